@@ -1,0 +1,151 @@
+"""The :class:`Dataset`: one measured or generated record in SI units."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field, replace
+
+import numpy as np
+import pandas as pd
+from numpy.typing import NDArray
+
+OPTIONAL_COLUMNS = ("velocity", "reference", "friction")
+COLUMN_UNITS = {"time": "s", "position": "m", "force": "N", "velocity": "m/s", "reference": "m", "friction": "N"}
+
+
+def derivatives(
+    t: NDArray[np.float64], x: NDArray[np.float64], cutoff_hz: float | None = None
+) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+    """Velocity and acceleration of ``x(t)`` by zero-phase low-pass filtering and central differences.
+
+    Parameters
+    ----------
+    t : ndarray
+        Time [s], increasing, about uniformly sampled.
+    x : ndarray
+        Position [m].
+    cutoff_hz : float, optional
+        Cut-off of the 4th-order Butterworth filter run forwards and backwards
+        (``filtfilt``, no phase lag). Default: a tenth of the sampling rate, the
+        usual choice of IDIM-LS for a 1 kHz drive record (100 Hz).
+
+    Returns
+    -------
+    velocity, acceleration : ndarray
+        [m/s] and [m/s^2], same length as ``t``.
+
+    Examples
+    --------
+    >>> t = np.arange(0, 2, 1e-3)
+    >>> v, a = derivatives(t, 0.01 * np.sin(2 * np.pi * t))
+    >>> bool(abs(v[1000] - 0.02 * np.pi) < 1e-4), bool(abs(a[1250] + 0.04 * np.pi**2) < 1e-3)
+    (True, True)
+    """
+    from scipy.signal import butter, filtfilt
+
+    dt = float(np.median(np.diff(t)))
+    fs = 1.0 / dt
+    fc = fs / 10.0 if cutoff_hz is None else float(cutoff_hz)
+    xf = x
+    if fc < 0.5 * fs and len(x) > 27:
+        b, a = butter(4, fc / (0.5 * fs))
+        xf = filtfilt(b, a, x, padlen=min(3 * max(len(a), len(b)) * 10, len(x) - 1))
+    v = np.gradient(xf, t)
+    acc = np.gradient(v, t)
+    return v, acc
+
+
+@dataclass(frozen=True)
+class Dataset:
+    """A record of an axis: time, position, motor force and optional columns, in SI.
+
+    Parameters
+    ----------
+    time : ndarray
+        Time [s], strictly increasing.
+    position : ndarray
+        Measured position [m].
+    force : ndarray
+        Motor force on the axis [N].
+    velocity : ndarray, optional
+        Measured velocity [m/s]; estimated from position when absent.
+    reference : ndarray, optional
+        Position reference of the closed loop [m].
+    friction : ndarray, optional
+        Ground-truth friction [N] (generated data only).
+    source : str
+        Where the record comes from (file name or generator).
+    meta : dict
+        Free-form notes (generator settings, units of the original file).
+
+    Examples
+    --------
+    >>> t = np.linspace(0.0, 1.0, 1001)
+    >>> d = Dataset(time=t, position=1e-3 * t, force=np.full_like(t, 20.0))
+    >>> d.n_samples, round(d.sample_time, 6), round(float(d.velocity_estimate()[500]), 6)
+    (1001, 0.001, 0.001)
+    """
+
+    time: NDArray[np.float64]
+    position: NDArray[np.float64]
+    force: NDArray[np.float64]
+    velocity: NDArray[np.float64] | None = None
+    reference: NDArray[np.float64] | None = None
+    friction: NDArray[np.float64] | None = None
+    source: str = ""
+    meta: dict = field(default_factory=dict)
+
+    def __post_init__(self) -> None:
+        n = len(self.time)
+        for name in ("time", "position", "force", *OPTIONAL_COLUMNS):
+            value = getattr(self, name)
+            if value is None:
+                continue
+            array = np.asarray(value, dtype=float)
+            if array.shape != (n,):
+                raise ValueError(f"column '{name}' has shape {array.shape}, expected ({n},)")
+            array.setflags(write=False)
+            object.__setattr__(self, name, array)
+
+    @property
+    def n_samples(self) -> int:
+        """Number of samples."""
+        return len(self.time)
+
+    @property
+    def sample_time(self) -> float:
+        """Median sample interval [s]."""
+        return float(np.median(np.diff(self.time)))
+
+    @property
+    def duration(self) -> float:
+        """Length of the record [s]."""
+        return float(self.time[-1] - self.time[0])
+
+    def velocity_estimate(self, cutoff_hz: float | None = None) -> NDArray[np.float64]:
+        """Measured velocity if present, else the zero-phase estimate from position [m/s]."""
+        if self.velocity is not None:
+            return self.velocity
+        return derivatives(self.time, self.position, cutoff_hz)[0]
+
+    def acceleration_estimate(self, cutoff_hz: float | None = None) -> NDArray[np.float64]:
+        """Zero-phase estimate of the acceleration [m/s^2] (from velocity when measured)."""
+        if self.velocity is not None:
+            return derivatives(self.time, np.cumsum(np.r_[0.0, np.diff(self.time)] * self.velocity), cutoff_hz)[1]
+        return derivatives(self.time, self.position, cutoff_hz)[1]
+
+    def columns(self) -> dict[str, NDArray[np.float64]]:
+        """The columns that are present, contract names as keys."""
+        out = {"time": self.time, "position": self.position, "force": self.force}
+        out.update({name: getattr(self, name) for name in OPTIONAL_COLUMNS if getattr(self, name) is not None})
+        return out
+
+    def to_pandas(self) -> pd.DataFrame:
+        """The columns as a DataFrame (contract names, SI units)."""
+        return pd.DataFrame(self.columns())
+
+    def window(self, t_start: float, t_stop: float) -> "Dataset":
+        """The samples with ``t_start <= time <= t_stop``."""
+        keep = (self.time >= t_start) & (self.time <= t_stop)
+        cols = {name: (None if getattr(self, name) is None else getattr(self, name)[keep])
+                for name in ("time", "position", "force", *OPTIONAL_COLUMNS)}
+        return replace(self, **cols)

@@ -1,0 +1,393 @@
+"""Experiment generators: identification records of a simulated axis with known truth.
+
+Every record is produced by the closed-loop engine (:mod:`ident.simulation.engine`): a
+PID with acceleration feedforward follows a position reference on the default
+illustrative axis (:func:`ident.models.default_axis`), and the record holds what a drive
+would measure: encoder position (quantised), motor force (with noise), the reference,
+and the true friction (a ground-truth column only simulated data can have).
+
+Three experiments:
+
+* :func:`generate_constant_velocity`: plateaus of constant velocity in both directions,
+  log-spaced from well below the Stribeck velocity to the top speed (friction map).
+* :func:`generate_presliding`: nested reversals inside the pre-sliding range (virgin curve
+  and hysteresis), then a gross-sliding segment through the Stribeck region.
+* :func:`generate_frf`: a periodic multisine force riding on a constant-velocity move, so
+  the axis never reverses and friction does not bias the plant's FRF.
+
+Randomness (force noise, multisine phases) comes only from ``numpy.random.default_rng(seed)``.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import asdict, dataclass, field
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+from ident.control.pid import PIDController
+from ident.data.dataset import Dataset
+from ident.models.plant import AxisPlant, default_axis
+from ident.simulation.engine import ClosedLoopResponse, simulate_closed_loop
+
+EXPERIMENTS = ("constant-velocity", "presliding", "frf")
+
+
+@dataclass(frozen=True)
+class MeasurementSetup:
+    """How the simulated drive is controlled and measured.
+
+    Parameters
+    ----------
+    sample_time : float
+        Controller and recording sample time [s].
+    substeps : int
+        Plant integration steps per sample.
+    encoder_resolution : float
+        Encoder quantum [m].
+    force_noise : float
+        Standard deviation of the white noise on the recorded motor force [N].
+    bandwidth_hz : float
+        Closed-loop bandwidth of the PID tuning [Hz].
+    """
+
+    sample_time: float = 1e-3
+    substeps: int = 10
+    encoder_resolution: float = 5e-9
+    force_noise: float = 0.05
+    bandwidth_hz: float = 20.0
+
+
+@dataclass(frozen=True)
+class Experiment:
+    """A generated record and its truth.
+
+    Attributes
+    ----------
+    name : str
+        Experiment name (``constant-velocity``, ``presliding``, ``frf``).
+    dataset : Dataset
+        The record as a drive would measure it (plus the true friction column).
+    truth : dict
+        Model-file document of the true friction and plant, with a ``generator`` section.
+    response : ClosedLoopResponse
+        The noise-free simulated signals.
+    """
+
+    name: str
+    dataset: Dataset
+    truth: dict[str, Any]
+    response: ClosedLoopResponse = field(repr=False)
+
+
+def smooth_profile(points: list[tuple[float, float]], sample_time: float) -> NDArray[np.float64]:
+    """Sampled signal through ``(duration, target)`` points with raised-cosine transitions.
+
+    Each point moves the signal from the previous target to ``target`` over ``duration``
+    seconds along ``(1 - cos(pi s)) / 2``, so the signal and its derivative are
+    continuous (zero slope at each target). The signal starts at 0.
+
+    Examples
+    --------
+    >>> y = smooth_profile([(1.0, 2.0), (0.5, 2.0)], 0.25)
+    >>> y.round(3).tolist()
+    [0.0, 0.293, 1.0, 1.707, 2.0, 2.0, 2.0]
+    """
+    pieces = [np.zeros(1)]
+    start = 0.0
+    for duration, target in points:
+        n = max(int(round(duration / sample_time)), 1)
+        s = np.arange(1, n + 1) / n
+        pieces.append(start + (target - start) * 0.5 * (1.0 - np.cos(np.pi * s)))
+        start = target
+    return np.concatenate(pieces)
+
+
+def _integrate(v: NDArray[np.float64], sample_time: float) -> NDArray[np.float64]:
+    """Position from velocity by the trapezoidal rule, starting at 0."""
+    return np.concatenate([[0.0], np.cumsum(0.5 * (v[1:] + v[:-1]) * sample_time)])
+
+
+def _truth(plant: AxisPlant, name: str, setup: MeasurementSetup, seed: int, extra: dict[str, Any]) -> dict[str, Any]:
+    from ident.modelfile import model_to_dict
+
+    generator = {"experiment": name, "seed": seed, **asdict(setup), **extra}
+    return model_to_dict(
+        plant.friction,
+        plant={"mass": plant.mass, "damping": plant.damping, "force_limit": plant.force_limit},
+        fit={"source": f"ident generate {name} (seed {seed}): true parameters of the simulated axis"},
+        extra={"generator": generator},
+    )
+
+
+def _run(
+    name: str,
+    plant: AxisPlant,
+    setup: MeasurementSetup,
+    seed: int,
+    reference_velocity: NDArray[np.float64],
+    external_force: NDArray[np.float64] | None,
+    extra: dict[str, Any],
+) -> Experiment:
+    Ts = setup.sample_time
+    r = _integrate(reference_velocity, Ts)
+    pid = PIDController.from_bandwidth(plant.mass, setup.bandwidth_hz, plant.damping, u_max=plant.force_limit)
+    response = simulate_closed_loop(
+        plant, pid, r, Ts, substeps=setup.substeps, reference_velocity=reference_velocity,
+        reference_acceleration=np.gradient(reference_velocity, Ts), external_force=external_force,
+        encoder_resolution=setup.encoder_resolution,
+    )
+    rng = np.random.default_rng(seed)
+    force = response.motor_force + setup.force_noise * rng.standard_normal(len(r))
+    dataset = Dataset(
+        time=response.t, position=response.measured_position, force=force, reference=r,
+        friction=response.friction, source=f"generated:{name}",
+        meta={"experiment": name, "seed": seed},
+    )
+    return Experiment(name=name, dataset=dataset, truth=_truth(plant, name, setup, seed, extra), response=response)
+
+
+def plateau_velocities(v_min: float = 5e-5, v_max: float = 0.1, n: int = 14) -> NDArray[np.float64]:
+    """Log-spaced plateau speeds [m/s] of the constant-velocity run (positive values).
+
+    Examples
+    --------
+    >>> plateau_velocities(1e-4, 1e-1, 4).tolist()
+    [0.0001, 0.001, 0.01, 0.1]
+    """
+    return np.geomspace(v_min, v_max, n)
+
+
+def generate_constant_velocity(
+    seed: int = 0,
+    plant: AxisPlant | None = None,
+    setup: MeasurementSetup = MeasurementSetup(),
+    velocities: NDArray[np.float64] | None = None,
+    hold_time: float = 1.5,
+    max_travel: float = 0.05,
+    max_acceleration: float = 1.0,
+) -> Experiment:
+    """Constant-velocity runs: plateaus in both directions for the friction-velocity map.
+
+    For each speed ``v`` (default :func:`plateau_velocities`, 0.05 mm/s to 100 mm/s) the
+    axis moves at ``+v``, stops, moves back at ``-v`` and stops, so it returns to its start
+    and never leaves a stroke of ``max_travel``. Each plateau lasts ``hold_time`` seconds,
+    shortened at high speed so that one plateau travels at most ``max_travel``.
+
+    Parameters
+    ----------
+    seed : int
+        Seed of the force noise.
+    plant : AxisPlant, optional
+        Simulated axis (default :func:`~ident.models.default_axis`).
+    setup : MeasurementSetup
+        Control and measurement settings.
+    velocities : ndarray, optional
+        Plateau speeds [m/s], positive.
+    hold_time : float
+        Plateau duration [s].
+    max_travel : float
+        Longest travel of one plateau [m].
+    max_acceleration : float
+        Peak acceleration of the speed changes [m/s^2].
+
+    Examples
+    --------
+    >>> exp = generate_constant_velocity(seed=1, velocities=np.array([1e-2]), hold_time=0.3)
+    >>> exp.dataset.n_samples, exp.truth["model"]
+    (1005, 'gms')
+    """
+    plant = plant or default_axis()
+    speeds = plateau_velocities() if velocities is None else np.asarray(velocities, dtype=float)
+    points: list[tuple[float, float]] = [(0.2, 0.0)]
+    for v in speeds:
+        hold = min(hold_time, max_travel / v)
+        ramp = max(0.05, math.pi / 2 * v / max_acceleration)
+        for signed in (v, -v):
+            points += [(ramp, signed), (hold, signed), (ramp, 0.0), (0.15, 0.0)]
+    vr = smooth_profile(points, setup.sample_time)
+    extra = {"plateau_velocities": [float(v) for v in speeds], "hold_time": hold_time, "max_travel": max_travel}
+    return _run("constant-velocity", plant, setup, seed, vr, None, extra)
+
+
+def nested_reversals(amplitudes: tuple[float, ...]) -> list[float]:
+    """Reversal points of a decaying oscillation: ``+A1, -A1, +A2, -A2, ..., 0``.
+
+    Each loop lies inside the previous one: nested minor loops for non-local memory.
+
+    Examples
+    --------
+    >>> nested_reversals((2.0, 1.0))
+    [2.0, -2.0, 1.0, -1.0, 0.0]
+    """
+    points: list[float] = []
+    for a in amplitudes:
+        points += [a, -a]
+    return points + [0.0]
+
+
+def generate_presliding(
+    seed: int = 0,
+    plant: AxisPlant | None = None,
+    setup: MeasurementSetup = MeasurementSetup(),
+    amplitudes: tuple[float, ...] = (30e-6, 20e-6, 12e-6, 6e-6, 3e-6),
+    frequency: float = 0.1,
+    gross_amplitude: float = 1e-3,
+    gross_frequency: float = 0.5,
+    gross_cycles: int = 2,
+) -> Experiment:
+    """Pre-sliding run: nested reversals from rest, then gross sliding.
+
+    The reference starts at rest (virgin loading), visits the reversal points of
+    :func:`nested_reversals` with half-cosine strokes at ``frequency`` (each stroke lasts
+    half a period, as a sinusoid of that frequency would), then makes ``gross_cycles``
+    sinusoidal cycles of ``gross_amplitude`` at ``gross_frequency``, whose speed passes
+    through the Stribeck region (this part carries the attraction parameter ``C``).
+
+    Parameters
+    ----------
+    seed : int
+        Seed of the force noise.
+    plant : AxisPlant, optional
+        Simulated axis (default :func:`~ident.models.default_axis`).
+    setup : MeasurementSetup
+        Control and measurement settings.
+    amplitudes : tuple of float
+        Reversal amplitudes [m], decreasing; the first should exceed the pre-sliding range.
+    frequency : float
+        Frequency of the nested strokes [Hz] (the seed thesis used 0.1 Hz).
+    gross_amplitude : float
+        Amplitude of the gross-sliding cycles [m] (0 to leave them out).
+    gross_frequency : float
+        Their frequency [Hz].
+    gross_cycles : int
+        Their number.
+
+    Examples
+    --------
+    >>> exp = generate_presliding(seed=0, amplitudes=(5e-6,), frequency=2.0, gross_amplitude=0.0)
+    >>> bool(abs(exp.dataset.reference).max() <= 5e-6 + 1e-12), exp.name
+    (True, 'presliding')
+    """
+    plant = plant or default_axis()
+    Ts = setup.sample_time
+    stroke = 0.5 / frequency
+    position = [(0.5, 0.0)] + [(stroke, p) for p in nested_reversals(amplitudes)] + [(0.5, 0.0)]
+    x = smooth_profile(position, Ts)
+    if gross_amplitude > 0 and gross_cycles > 0:
+        tg = np.arange(1, int(round(gross_cycles / gross_frequency / Ts)) + 1) * Ts
+        # Start at the rest position and end there: sin wave, then a pause.
+        x = np.concatenate([x, gross_amplitude * np.sin(2 * np.pi * gross_frequency * tg), np.zeros(int(0.5 / Ts))])
+    vr = np.gradient(x, Ts)
+    extra = {"amplitudes": list(amplitudes), "frequency": frequency, "gross_amplitude": gross_amplitude,
+             "gross_frequency": gross_frequency, "gross_cycles": gross_cycles}
+    return _run("presliding", plant, setup, seed, vr, None, extra)
+
+
+def multisine(
+    frequencies: NDArray[np.float64], amplitude: float, period: float, sample_time: float, n_periods: int,
+    seed: int,
+) -> NDArray[np.float64]:
+    """Periodic random-phase multisine [N]: equal amplitude lines at ``frequencies``.
+
+    The frequencies are rounded to harmonics of ``1 / period`` so the signal is exactly
+    periodic (no leakage over whole periods).
+
+    Examples
+    --------
+    >>> u = multisine(np.array([1.0, 3.0]), 1.0, 1.0, 0.01, 2, seed=0)
+    >>> len(u), bool(np.allclose(u[:100], u[100:]))
+    (200, True)
+    """
+    rng = np.random.default_rng(seed)
+    harmonics = np.unique(np.maximum(np.round(np.asarray(frequencies) * period), 1)).astype(int)
+    phases = rng.uniform(0, 2 * np.pi, len(harmonics))
+    t = np.arange(int(round(n_periods * period / sample_time))) * sample_time
+    return amplitude * np.sin(2 * np.pi * np.outer(t, harmonics / period) + phases).sum(axis=1)
+
+
+def generate_frf(
+    seed: int = 0,
+    plant: AxisPlant | None = None,
+    setup: MeasurementSetup = MeasurementSetup(),
+    velocity: float = 0.02,
+    f_min: float = 2.0,
+    f_max: float = 200.0,
+    n_lines: int = 40,
+    line_amplitude: float = 2.0,
+    period: float = 1.0,
+    n_periods: int = 6,
+) -> Experiment:
+    """FRF run: a periodic multisine force on top of a constant-velocity move.
+
+    The axis accelerates to ``velocity``, settles for one period, runs ``n_periods``
+    periods of the multisine (lines log-spaced from ``f_min`` to ``f_max``, rounded to
+    harmonics of ``1 / period``) added to the motor force, then stops. The velocity
+    stays positive, so friction acts as ``F_ss(v0) + (sigma_2 + s'(v0)) dv``: a constant
+    plus extra damping; the truth file gives that effective damping.
+
+    Parameters
+    ----------
+    seed : int
+        Seed of the multisine phases and of the force noise.
+    plant : AxisPlant, optional
+        Simulated axis.
+    setup : MeasurementSetup
+        Control and measurement settings.
+    velocity : float
+        Speed of the move [m/s].
+    f_min, f_max : float
+        Frequency band [Hz].
+    n_lines : int
+        Number of log-spaced lines before rounding to harmonics.
+    line_amplitude : float
+        Amplitude of each line [N].
+    period : float
+        Multisine period [s].
+    n_periods : int
+        Number of periods recorded at constant speed.
+
+    Examples
+    --------
+    >>> exp = generate_frf(seed=0, n_periods=1, n_lines=5)
+    >>> exp.truth["generator"]["excitation_start"] > 0
+    True
+    """
+    plant = plant or default_axis()
+    Ts = setup.sample_time
+    ramp = max(0.1, math.pi / 2 * velocity / 1.0)
+    vr = smooth_profile([(0.2, 0.0), (ramp, velocity), ((n_periods + 1.5) * period, velocity), (ramp, 0.0),
+                         (0.3, 0.0)], Ts)
+    start = int(round((0.2 + ramp + period) / Ts))
+    excitation = np.zeros(len(vr))
+    ms = multisine(np.geomspace(f_min, f_max, n_lines), line_amplitude, period, Ts, n_periods, seed + 1)
+    excitation[start:start + len(ms)] = ms
+    static = getattr(plant.friction, "static", plant.friction)
+    dv = 1e-6 * velocity
+    slope = float((static.force(velocity + dv) - static.force(velocity - dv)) / (2 * dv))
+    extra = {
+        "velocity": velocity, "excitation_start": start * Ts, "excitation_stop": (start + len(ms)) * Ts,
+        "period": period, "n_periods": n_periods, "line_amplitude": line_amplitude,
+        "lines_hz": [float(f) for f in np.unique(np.maximum(np.round(np.geomspace(f_min, f_max, n_lines) * period), 1)) / period],
+        "effective_damping": plant.damping + slope,
+        "effective_damping_note": "damping + dF_ss/dv at the move's speed: what an FRF of this record sees",
+    }
+    return _run("frf", plant, setup, seed, vr, excitation, extra)
+
+
+def generate(name: str, seed: int = 0) -> Experiment:
+    """Run the named default experiment (one of :data:`EXPERIMENTS`).
+
+    Examples
+    --------
+    >>> generate("nothing")
+    Traceback (most recent call last):
+    ...
+    ValueError: unknown experiment 'nothing'; expected one of constant-velocity, presliding, frf
+    """
+    makers = {"constant-velocity": generate_constant_velocity, "presliding": generate_presliding, "frf": generate_frf}
+    if name not in makers:
+        raise ValueError(f"unknown experiment {name!r}; expected one of {', '.join(EXPERIMENTS)}")
+    return makers[name](seed=seed)

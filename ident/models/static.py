@@ -1,0 +1,247 @@
+"""Static (steady-state) friction maps: Coulomb-viscous and Stribeck.
+
+Sign convention (DESIGN.md): friction opposes motion and is reported with the sign of
+the velocity, so that ``F_motor = mass * a + F_ss(v) + offset``.
+
+    s(v)    = sgn(v) * [F_c + (F_s - F_c) * exp(-|v / v_s|^delta)]
+    F_ss(v) = s(v) + sigma_2 * v
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, replace
+from typing import Union
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from ident.models.parameters import ParameterSpec
+
+STRIBECK_PARAMETERS: tuple[ParameterSpec, ...] = (
+    ParameterSpec("F_c", "N", 0.0, math.inf, 20.0, "Coulomb friction level in gross sliding"),
+    ParameterSpec("F_s", "N", 0.0, math.inf, 25.0, "static (break-away) friction level at zero speed"),
+    ParameterSpec("v_s", "m/s", 1e-7, 10.0, 2e-3, "Stribeck velocity: speed scale of the drop from F_s to F_c"),
+    ParameterSpec("delta", "-", 0.2, 5.0, 2.0, "Stribeck shape exponent"),
+    ParameterSpec("sigma_2", "N s/m", 0.0, math.inf, 50.0, "viscous friction coefficient"),
+)
+
+COULOMB_VISCOUS_PARAMETERS: tuple[ParameterSpec, ...] = (
+    STRIBECK_PARAMETERS[0],
+    STRIBECK_PARAMETERS[4],
+)
+
+
+def stribeck_curve(
+    v: ArrayLike, F_c: float, F_s: float, v_s: float, delta: float, sigma_2: float
+) -> NDArray[np.float64]:
+    """Signed steady-state friction ``F_ss(v)`` of a symmetric Stribeck map [N].
+
+    Parameters
+    ----------
+    v : array_like
+        Velocity [m/s].
+    F_c, F_s : float
+        Coulomb and static friction levels [N].
+    v_s : float
+        Stribeck velocity [m/s].
+    delta : float
+        Shape exponent [-].
+    sigma_2 : float
+        Viscous coefficient [N s/m].
+
+    Returns
+    -------
+    ndarray
+        Friction force [N], with the sign of ``v`` (zero at ``v = 0``).
+
+    Examples
+    --------
+    >>> stribeck_curve([-1e-9, 0.0, 1e-9], 20.0, 25.0, 2e-3, 2.0, 50.0).round(3)
+    array([-25.,   0.,  25.])
+    """
+    v = np.asarray(v, dtype=float)
+    level = F_c + (F_s - F_c) * np.exp(-np.abs(v / v_s) ** delta)
+    return np.sign(v) * level + sigma_2 * v
+
+
+@dataclass(frozen=True)
+class Stribeck:
+    """Symmetric Stribeck map with viscous friction.
+
+    Parameters
+    ----------
+    F_c : float
+        Coulomb friction level [N].
+    F_s : float
+        Static friction level [N].
+    v_s : float
+        Stribeck velocity [m/s].
+    delta : float
+        Stribeck shape exponent [-].
+    sigma_2 : float
+        Viscous coefficient [N s/m].
+
+    Examples
+    --------
+    >>> m = Stribeck(F_c=20.0, F_s=25.0, v_s=2e-3, delta=2.0, sigma_2=50.0)
+    >>> float(m.force(0.1))
+    25.0
+    >>> float(m.force(-2e-3)).__round__(3)
+    -21.939
+    """
+
+    F_c: float = 20.0
+    F_s: float = 25.0
+    v_s: float = 2e-3
+    delta: float = 2.0
+    sigma_2: float = 50.0
+
+    MODEL = "stribeck"
+    PARAMETERS = STRIBECK_PARAMETERS
+
+    def __post_init__(self) -> None:
+        for spec in STRIBECK_PARAMETERS:
+            value = getattr(self, spec.name)
+            if not (spec.lower <= value <= spec.upper) or not math.isfinite(value):
+                raise ValueError(
+                    f"The '{spec.name}' parameter must be a finite number in "
+                    f"[{spec.lower:g}, {spec.upper:g}] {spec.unit}. Got {value!r} instead."
+                )
+
+    def stribeck(self, v: ArrayLike) -> NDArray[np.float64]:
+        """Signed Stribeck part ``s(v)`` [N] (no viscous term)."""
+        return stribeck_curve(v, self.F_c, self.F_s, self.v_s, self.delta, 0.0)
+
+    def force(self, v: ArrayLike) -> NDArray[np.float64]:
+        """Steady-state friction ``F_ss(v) = s(v) + sigma_2 v`` [N]."""
+        return stribeck_curve(v, self.F_c, self.F_s, self.v_s, self.delta, self.sigma_2)
+
+    def parameters(self) -> dict[str, float]:
+        """Parameter values by name (model-file keys)."""
+        return {spec.name: float(getattr(self, spec.name)) for spec in STRIBECK_PARAMETERS}
+
+    def kernel_params(self) -> NDArray[np.float64]:
+        """Flat vector used by the simulation kernels: positive then negative side."""
+        side = [self.F_c, self.F_s, self.v_s, self.delta, self.sigma_2]
+        return np.array(side + side, dtype=float)
+
+    @property
+    def peak(self) -> float:
+        """Largest Stribeck level ``max(F_s, F_c)`` [N] (the break-away force)."""
+        return max(self.F_s, self.F_c)
+
+
+@dataclass(frozen=True)
+class AsymmetricStribeck:
+    """Direction-dependent Stribeck map: one :class:`Stribeck` per direction.
+
+    The negative side holds magnitudes; ``force(v)`` is negative for ``v < 0``.
+
+    Examples
+    --------
+    >>> m = AsymmetricStribeck(Stribeck(20, 20, 1, 1, 160), Stribeck(21, 21, 1, 1, 240))
+    >>> m.force([0.1, -0.1]).round(2)
+    array([ 36., -45.])
+    >>> sorted(m.parameters())[:3]
+    ['F_c_neg', 'F_c_pos', 'F_s_neg']
+    """
+
+    positive: Stribeck
+    negative: Stribeck
+
+    MODEL = "stribeck"
+    PARAMETERS = STRIBECK_PARAMETERS
+
+    def _pick(self, v: NDArray[np.float64], name: str) -> NDArray[np.float64]:
+        return np.where(v >= 0, getattr(self.positive, name), getattr(self.negative, name))
+
+    def stribeck(self, v: ArrayLike) -> NDArray[np.float64]:
+        """Signed Stribeck part ``s(v)`` [N]."""
+        v = np.asarray(v, dtype=float)
+        return np.where(v >= 0, self.positive.stribeck(v), self.negative.stribeck(v))
+
+    def force(self, v: ArrayLike) -> NDArray[np.float64]:
+        """Steady-state friction [N]."""
+        v = np.asarray(v, dtype=float)
+        return np.where(v >= 0, self.positive.force(v), self.negative.force(v))
+
+    def parameters(self) -> dict[str, float]:
+        """Parameter values by name, with ``_pos`` and ``_neg`` suffixes."""
+        out: dict[str, float] = {}
+        for suffix, side in (("_pos", self.positive), ("_neg", self.negative)):
+            out.update({k + suffix: v for k, v in side.parameters().items()})
+        return out
+
+    def kernel_params(self) -> NDArray[np.float64]:
+        """Flat vector used by the simulation kernels: positive then negative side."""
+        return np.concatenate([self.positive.kernel_params()[:5], self.negative.kernel_params()[:5]])
+
+    @property
+    def peak(self) -> float:
+        """Largest Stribeck level of both directions [N]."""
+        return max(self.positive.peak, self.negative.peak)
+
+
+@dataclass(frozen=True)
+class CoulombViscous:
+    """Coulomb plus viscous friction: ``F = F_c sgn(v) + sigma_2 v``.
+
+    Parameters
+    ----------
+    F_c : float
+        Coulomb friction level [N].
+    sigma_2 : float
+        Viscous coefficient [N s/m].
+
+    Examples
+    --------
+    >>> CoulombViscous(20.0, 200.0).force([-0.1, 0.0, 0.1]).round(1)
+    array([-40.,   0.,  40.])
+    """
+
+    F_c: float = 20.0
+    sigma_2: float = 50.0
+
+    MODEL = "coulomb-viscous"
+    PARAMETERS = COULOMB_VISCOUS_PARAMETERS
+
+    def to_stribeck(self) -> Stribeck:
+        """The same map as a :class:`Stribeck` with ``F_s = F_c``."""
+        return Stribeck(F_c=self.F_c, F_s=self.F_c, v_s=1.0, delta=1.0, sigma_2=self.sigma_2)
+
+    def stribeck(self, v: ArrayLike) -> NDArray[np.float64]:
+        """Signed Coulomb part [N]."""
+        return self.F_c * np.sign(np.asarray(v, dtype=float))
+
+    def force(self, v: ArrayLike) -> NDArray[np.float64]:
+        """Friction force [N]."""
+        v = np.asarray(v, dtype=float)
+        return self.F_c * np.sign(v) + self.sigma_2 * v
+
+    def parameters(self) -> dict[str, float]:
+        """Parameter values by name."""
+        return {"F_c": float(self.F_c), "sigma_2": float(self.sigma_2)}
+
+    def kernel_params(self) -> NDArray[np.float64]:
+        """Flat vector used by the simulation kernels."""
+        return self.to_stribeck().kernel_params()
+
+    @property
+    def peak(self) -> float:
+        """Coulomb level [N]."""
+        return self.F_c
+
+
+StaticMap = Union[Stribeck, AsymmetricStribeck, CoulombViscous]
+
+
+def with_values(model: Stribeck, **values: float) -> Stribeck:
+    """Return a copy of ``model`` with some parameters replaced (validated again).
+
+    Examples
+    --------
+    >>> with_values(Stribeck(), F_c=18.0).F_c
+    18.0
+    """
+    return replace(model, **values)

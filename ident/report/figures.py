@@ -1,0 +1,55 @@
+"""Figures of records and simulations (matplotlib, imported lazily, Agg backend)."""
+
+from __future__ import annotations
+
+import os
+from typing import TYPE_CHECKING, Sequence
+
+if TYPE_CHECKING:  # pragma: no cover
+    from matplotlib.figure import Figure
+
+    from ident.data.generators import Experiment
+
+
+def new_figure(nrows: int = 1, ncols: int = 1, size: tuple[float, float] = (9.0, 5.0)):
+    """A figure and its axes, on the non-interactive Agg canvas (no display needed)."""
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+    from matplotlib.figure import Figure
+
+    fig = Figure(figsize=size, layout="constrained")
+    FigureCanvasAgg(fig)
+    axes = fig.subplots(nrows, ncols, squeeze=False)
+    return fig, axes
+
+
+def save_figure(fig: "Figure", path: str | os.PathLike) -> None:
+    """Save a figure atomically; the format follows the file's ending (png, svg, pdf)."""
+    from pathlib import Path
+
+    from ident.errors import InputError
+    from ident.fileio import atomic_write
+
+    fmt = Path(path).suffix.lower().lstrip(".")
+    if fmt not in ("png", "svg", "pdf"):
+        raise InputError(f"--plot {path}: expected a .png, .svg or .pdf file name")
+    atomic_write(path, lambda tmp: fig.savefig(tmp, format=fmt, dpi=120))
+
+
+def plot_experiments(experiments: Sequence["Experiment"]) -> "Figure":
+    """One column per generated record: position and reference, then motor force and friction."""
+    fig, axes = new_figure(2, len(experiments), size=(5.0 * len(experiments), 6.0))
+    for j, exp in enumerate(experiments):
+        d = exp.dataset
+        top, bottom = axes[0, j], axes[1, j]
+        scale, unit = (1e6, "um") if abs(d.position).max() < 1e-3 else (1e3, "mm")
+        top.plot(d.time, d.position * scale, label="position")
+        if d.reference is not None:
+            top.plot(d.time, d.reference * scale, "--", lw=0.8, label="reference")
+        top.set(title=exp.name, ylabel=f"position [{unit}]")
+        top.legend(loc="best", fontsize=8)
+        bottom.plot(d.time, d.force, lw=0.6, label="motor force")
+        if d.friction is not None:
+            bottom.plot(d.time, d.friction, lw=0.8, label="true friction")
+        bottom.set(xlabel="time [s]", ylabel="force [N]")
+        bottom.legend(loc="best", fontsize=8)
+    return fig

@@ -1,0 +1,231 @@
+"""Closed-loop engine of one axis: the one hot path of the workbench.
+
+A controller runs at the sample time ``Ts`` with zero-order hold; inside each sample the
+plant ``mass a = u + f_ext - damping v - F_friction`` is integrated with ``substeps``
+semi-implicit Euler steps of ``h = Ts / substeps``:
+
+    v <- v + h (u + f_ext - damping v - F) / mass,   x <- x + h v,   F <- friction_step(v, h)
+
+so the friction state sees exactly the displacement the mass makes. The friction kernels
+integrate their own relaxations exactly; the step limit comes from the contact
+stiffness: the pre-sliding spring ``k_tot = sum k_i`` (or ``sigma_0``) with the mass has
+``w_c = sqrt(k_tot / mass)``, and semi-implicit Euler is stable for ``h w_c < 2``;
+:func:`step_limit` reports it and :func:`simulate_closed_loop` refuses steps beyond it.
+
+:func:`run_closed_loop` is the kernel: plain lists of numbers in and out, no objects, no
+allocation per step. It is the plain-Python reference backend; faster backends run the
+same arithmetic.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from ident.control.pid import CONTROL_STEPS, PIDController
+from ident.models import kernels
+from ident.models.dynamic import GMS, Dahl, LuGre, MaxwellSlip, kernel_of
+from ident.models.plant import AxisPlant
+
+
+def contact_stiffness(plant: AxisPlant) -> float:
+    """Largest tangent stiffness of the friction contact [N/m] (0 for static maps)."""
+    model = plant.friction
+    if isinstance(model, (GMS, MaxwellSlip)):
+        return float(sum(model.k))
+    if isinstance(model, (LuGre, Dahl)):
+        return float(model.sigma_0)
+    return 0.0
+
+
+def step_limit(plant: AxisPlant) -> float:
+    """Largest stable integration step [s] of the plant with its contact, ``2 / w_c``.
+
+    Examples
+    --------
+    >>> round(step_limit(AxisPlant()) * 1e3, 3)  # 20 kg on 1.3e7 N/m
+    2.457
+    """
+    k = contact_stiffness(plant)
+    return math.inf if k <= 0 else 2.0 / math.sqrt(k / plant.mass)
+
+
+def run_closed_loop(
+    fk: int, fp: list[float], fs: list[float],
+    ck: int, cp: list[float], cs: list[float],
+    mass: float, damping: float, u_max: float,
+    Ts: float, substeps: int,
+    r: list[float], v_ref: list[float], a_ref: list[float], f_ext: list[float], y_noise: list[float],
+    quantum: float, x0: float,
+    out_x: list[float], out_y: list[float], out_v: list[float], out_u: list[float], out_f: list[float],
+) -> None:
+    """Plain-Python kernel of the closed loop (reference backend).
+
+    Arguments are the kernel forms of the friction model (``fk, fp, fs``) and of the
+    controller (``ck, cp, cs``), the plant, the sample time and sub-steps, the
+    per-sample signals and the output lists (filled in place, one value per sample:
+    true position, measured position, velocity, motor force, friction force, each at the
+    start of the sample).
+    """
+    friction_step = kernels.STEPS[fk]
+    control_step = CONTROL_STEPS[ck]
+    h = Ts / substeps
+    x = x0
+    v = 0.0
+    F = friction_step(fp, fs, 0.0, 0.0)
+    inv_m = 1.0 / mass
+    for k in range(len(r)):
+        y = x + y_noise[k]
+        if quantum > 0.0:
+            y = quantum * math.floor(y / quantum + 0.5)
+        u = control_step(cp, cs, r[k], v_ref[k], a_ref[k], y, Ts)
+        if u > u_max:
+            u = u_max
+        elif u < -u_max:
+            u = -u_max
+        out_x[k] = x
+        out_y[k] = y
+        out_v[k] = v
+        out_u[k] = u
+        out_f[k] = F
+        force = u + f_ext[k]
+        for _ in range(substeps):
+            v += h * (force - damping * v - F) * inv_m
+            x += h * v
+            F = friction_step(fp, fs, v, h)
+
+
+@dataclass(frozen=True)
+class ClosedLoopResponse:
+    """Samples of a closed-loop run, one per controller sample (values at its start).
+
+    Attributes
+    ----------
+    t : ndarray
+        Time [s].
+    reference, reference_velocity : ndarray
+        Position reference [m] and its velocity [m/s].
+    position : ndarray
+        True position [m].
+    measured_position : ndarray
+        Encoder reading with noise and quantisation [m].
+    velocity : ndarray
+        True velocity [m/s].
+    motor_force : ndarray
+        Force of the motor, after saturation, plus the external force [N].
+    friction : ndarray
+        Friction force [N].
+    """
+
+    t: NDArray[np.float64]
+    reference: NDArray[np.float64]
+    reference_velocity: NDArray[np.float64]
+    position: NDArray[np.float64]
+    measured_position: NDArray[np.float64]
+    velocity: NDArray[np.float64]
+    motor_force: NDArray[np.float64]
+    friction: NDArray[np.float64]
+
+    @property
+    def error(self) -> NDArray[np.float64]:
+        """Tracking error ``reference - position`` [m]."""
+        return self.reference - self.position
+
+    def to_pandas(self):  # -> pandas.DataFrame
+        """All signals as a DataFrame indexed by time."""
+        import pandas as pd
+
+        return pd.DataFrame({name: getattr(self, name) for name in self.__dataclass_fields__}).set_index("t")
+
+
+def simulate_closed_loop(
+    plant: AxisPlant,
+    controller: PIDController,
+    reference: ArrayLike,
+    sample_time: float,
+    substeps: int = 10,
+    reference_velocity: ArrayLike | None = None,
+    reference_acceleration: ArrayLike | None = None,
+    external_force: ArrayLike | None = None,
+    position_noise: ArrayLike | None = None,
+    encoder_resolution: float = 0.0,
+    x0: float = 0.0,
+) -> ClosedLoopResponse:
+    """Run one axis in closed loop on a sampled reference.
+
+    Parameters
+    ----------
+    plant : AxisPlant
+        Mass, damping, friction and force limit.
+    controller : PIDController
+        Controller (kernel form: ``controller.kernel()``).
+    reference : array_like
+        Position reference at each controller sample [m].
+    sample_time : float
+        Controller sample time ``Ts`` [s].
+    substeps : int
+        Plant integration steps per sample (``h = Ts / substeps`` must be below
+        :func:`step_limit`).
+    reference_velocity, reference_acceleration : array_like, optional
+        Feedforward signals [m/s], [m/s^2]; default: central differences of ``reference``.
+    external_force : array_like, optional
+        Force added to the motor force, e.g. an excitation multisine [N].
+    position_noise : array_like, optional
+        Noise added to the position before quantisation [m] (draw it from a seeded
+        generator; the engine holds no random state).
+    encoder_resolution : float
+        Encoder quantum [m] (0: none).
+    x0 : float
+        Initial position [m].
+
+    Returns
+    -------
+    ClosedLoopResponse
+
+    Examples
+    --------
+    >>> from ident.models import Stribeck
+    >>> plant = AxisPlant(friction=GMS())
+    >>> pid = PIDController.from_bandwidth(plant.mass, 20.0)
+    >>> t = np.arange(0, 0.5, 1e-3)
+    >>> res = simulate_closed_loop(plant, pid, 1e-3 * np.minimum(t / 0.1, 1.0), 1e-3)
+    >>> bool(abs(res.position[-1] - 1e-3) < 2e-6)
+    True
+    """
+    r = np.asarray(reference, dtype=float)
+    n = len(r)
+    if r.ndim != 1 or n < 2:
+        raise ValueError("reference must be a 1-D array of at least 2 samples")
+    if not (sample_time > 0 and math.isfinite(sample_time)):
+        raise ValueError(f"The 'sample_time' parameter must be a positive number in s. Got {sample_time!r} instead.")
+    if int(substeps) != substeps or substeps < 1:
+        raise ValueError(f"The 'substeps' parameter must be an int >= 1. Got {substeps!r} instead.")
+    h_max = step_limit(plant)
+    if sample_time / substeps >= h_max:
+        need = math.ceil(sample_time / h_max * 1.25)
+        raise ValueError(
+            f"integration step {sample_time / substeps:.3g} s exceeds the stability limit {h_max:.3g} s "
+            f"of the contact stiffness; use substeps >= {need}"
+        )
+    vr = np.gradient(r, sample_time) if reference_velocity is None else np.asarray(reference_velocity, float)
+    ar = np.gradient(vr, sample_time) if reference_acceleration is None else np.asarray(reference_acceleration, float)
+    fe = np.zeros(n) if external_force is None else np.asarray(external_force, float)
+    yn = np.zeros(n) if position_noise is None else np.asarray(position_noise, float)
+    for name, arr in (("reference_velocity", vr), ("reference_acceleration", ar),
+                      ("external_force", fe), ("position_noise", yn)):
+        if arr.shape != (n,):
+            raise ValueError(f"{name} must have the length of reference ({n}); got shape {arr.shape}")
+    fk, fp, fs = kernel_of(plant.friction)
+    ck, cp, cs = controller.kernel()
+    outs = [[0.0] * n for _ in range(5)]
+    run_closed_loop(fk, fp, fs, ck, cp, cs, float(plant.mass), float(plant.damping), float(plant.force_limit),
+                    float(sample_time), int(substeps), r.tolist(), vr.tolist(), ar.tolist(), fe.tolist(),
+                    yn.tolist(), float(encoder_resolution), float(x0), *outs)
+    x, y, v, u, f = (np.array(o) for o in outs)
+    return ClosedLoopResponse(
+        t=np.arange(n) * sample_time, reference=r, reference_velocity=vr, position=x,
+        measured_position=y, velocity=v, motor_force=u + fe, friction=f,
+    )

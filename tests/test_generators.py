@@ -1,0 +1,70 @@
+"""Generated records: friction at the plateaus against the truth file's F_ss, and more."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from ident.data.generators import generate_constant_velocity, generate_frf, generate_presliding
+from ident.modelfile import model_from_dict
+
+
+def plateau_windows(v_ref: np.ndarray, min_len: int) -> list[slice]:
+    """Second halves of the runs where the reference velocity is constant and non-zero."""
+    flat = (np.abs(np.diff(v_ref, prepend=v_ref[0])) < 1e-12) & (np.abs(v_ref) > 0)
+    edges = np.flatnonzero(np.diff(np.r_[0, flat.astype(int), 0]))
+    return [slice((a + b) // 2, b) for a, b in zip(edges[::2], edges[1::2]) if b - a >= min_len]
+
+
+@pytest.fixture(scope="module")
+def constant_velocity():
+    return generate_constant_velocity(seed=3)
+
+
+def test_plateau_forces_match_truth_steady_state(constant_velocity) -> None:
+    exp = constant_velocity
+    d = exp.dataset
+    truth = model_from_dict(exp.truth)
+    v_ref = np.gradient(d.reference, d.sample_time)
+    windows = plateau_windows(v_ref, min_len=200)
+    speeds = exp.truth["generator"]["plateau_velocities"]
+    assert len(windows) == 2 * len(speeds)  # every plateau, both directions
+    rel = []
+    for w in windows:
+        v = float(np.mean(v_ref[w]))
+        expected = float(truth.model.steady_state(v))
+        # Motor force = friction in steady motion (a = 0); the 0.05 N noise averages out.
+        measured = float(np.mean(d.force[w]))
+        rel.append(abs(measured - expected) / abs(expected))
+    print(f"plateau force vs F_ss of the truth: max rel. error {max(rel) * 100:.4f} % over {len(rel)} plateaus")
+    assert max(rel) < 1e-3
+
+
+def test_presliding_stays_inside_range_then_slides() -> None:
+    exp = generate_presliding(seed=1)
+    d = exp.dataset
+    gen = exp.truth["generator"]
+    nested = d.time < d.time[-1] - gen["gross_cycles"] / gen["gross_frequency"] - 1.0
+    # Nested part: the axis moves by micrometres only, with at least 10 reversals.
+    assert np.abs(d.position[nested]).max() < 1.2 * gen["amplitudes"][0]
+    dx = np.diff(d.reference[nested])
+    reversals = np.count_nonzero(np.diff(np.sign(dx[np.abs(dx) > 0])) != 0)
+    assert reversals >= 2 * len(gen["amplitudes"]) - 1
+    # Gross sliding reaches the Coulomb level.
+    assert np.abs(d.friction[~nested]).max() > 0.95 * exp.truth["parameters"]["F_s"]["value"]
+
+
+def test_frf_run_never_reverses() -> None:
+    exp = generate_frf(seed=2)
+    gen = exp.truth["generator"]
+    resp = exp.response
+    during = (resp.t >= gen["excitation_start"]) & (resp.t < gen["excitation_stop"])
+    assert resp.velocity[during].min() > 0.1 * gen["velocity"]
+    assert np.std(resp.motor_force[during]) > 1.0  # the multisine is there
+
+
+def test_seeds_change_noise_only(constant_velocity) -> None:
+    other = generate_constant_velocity(seed=4)
+    a, b = constant_velocity.dataset, other.dataset
+    np.testing.assert_array_equal(a.position, b.position)
+    assert 0.03 < np.std(a.force - b.force) / np.sqrt(2) < 0.07  # 0.05 N noise, independent
