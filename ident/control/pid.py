@@ -4,7 +4,7 @@ The controller runs at the sample time ``Ts`` with zero-order hold. Its kernel f
 flat parameter list and a flat state list, like the friction kernels, so the closed-loop
 engine has no Python objects on its hot path.
 
-    u = m_ff a_ref + d_ff v_ref + kp e + I + D,    e = r - y
+    u = u_ff + m_ff a_ref + d_ff v_ref + kp e + I + D,    e = r - y
     I[k+1] = I[k] + ki Ts e + (Ts / Tt) (sat(u) - u)        (back-calculation)
     D      = first-order filtered kd de/dt, filter time constant Tf (backward Euler)
 """
@@ -114,8 +114,14 @@ class PIDController:
         return PID, p, [0.0, 0.0, 0.0, 1.0]
 
 
-def pid_step(c: list[float], cs: list[float], r: float, v_ref: float, a_ref: float, y: float, Ts: float) -> float:
-    """One PID sample: returns the saturated force command [N] and updates ``cs``."""
+def pid_step(
+    c: list[float], cs: list[float], r: float, v_ref: float, a_ref: float, y: float, u_ff: float, Ts: float
+) -> float:
+    """One PID sample: returns the saturated force command [N] and updates ``cs``.
+
+    ``u_ff`` is an external feedforward force [N] (e.g. friction compensation), added
+    before the saturation so that the anti-windup sees it.
+    """
     kp, ki, kd, tf, u_max, tt, m_ff, d_ff = c[0], c[1], c[2], c[3], c[4], c[5], c[6], c[7]
     e = r - y
     if cs[3] != 0.0:
@@ -123,7 +129,7 @@ def pid_step(c: list[float], cs: list[float], r: float, v_ref: float, a_ref: flo
         cs[2] = e
         cs[3] = 0.0
     D = (tf * cs[1] + kd * (e - cs[2])) / (tf + Ts)
-    u = m_ff * a_ref + d_ff * v_ref + kp * e + cs[0] + D
+    u = u_ff + m_ff * a_ref + d_ff * v_ref + kp * e + cs[0] + D
     u_sat = u_max if u > u_max else (-u_max if u < -u_max else u)
     cs[0] += ki * Ts * e + (Ts / tt) * (u_sat - u)
     cs[1] = D
@@ -131,4 +137,3 @@ def pid_step(c: list[float], cs: list[float], r: float, v_ref: float, a_ref: flo
     return u_sat
 
 
-CONTROL_STEPS = {PID: pid_step}

@@ -197,7 +197,7 @@ def generate_constant_velocity(
     --------
     >>> exp = generate_constant_velocity(seed=1, velocities=np.array([1e-2]), hold_time=0.3)
     >>> exp.dataset.n_samples, exp.truth["model"]
-    (1005, 'gms')
+    (1301, 'gms')
     """
     plant = plant or default_axis()
     speeds = plateau_velocities() if velocities is None else np.asarray(velocities, dtype=float)

@@ -1,0 +1,51 @@
+"""Model-based friction feedforward, computed from the reference before the run.
+
+The reference is known in advance, so the compensation force is a signal: the static map
+at the reference velocity (``static``), or a dynamic model (GMS, LuGre, ...) driven by the
+reference displacement (``gms``), which also predicts the pre-sliding force at reversals.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from numpy.typing import NDArray
+
+from ident.models.dynamic import FrictionModel, _Dynamic
+
+FEEDFORWARD_KINDS = ("none", "static", "gms")
+
+
+def friction_feedforward(
+    model: FrictionModel, kind: str, t: NDArray[np.float64], x_ref: NDArray[np.float64], v_ref: NDArray[np.float64]
+) -> NDArray[np.float64]:
+    """Feedforward force [N] that compensates the modelled friction along a reference.
+
+    Parameters
+    ----------
+    model : FrictionModel
+        Design model of the friction.
+    kind : str
+        ``none``, ``static`` (``F_ss(v_ref)``) or ``gms`` (the dynamic model driven by
+        ``x_ref``; needs a dynamic model).
+    t : ndarray
+        Time [s].
+    x_ref, v_ref : ndarray
+        Reference position [m] and velocity [m/s].
+
+    Examples
+    --------
+    >>> from ident.models import GMS
+    >>> t = np.linspace(0, 1, 11)
+    >>> ff = friction_feedforward(GMS(), "static", t, 0.01 * t, np.full(11, 0.01))
+    >>> round(float(ff[0]), 3)
+    20.5
+    """
+    if kind not in FEEDFORWARD_KINDS:
+        raise ValueError(f"unknown feedforward {kind!r}; expected one of {', '.join(FEEDFORWARD_KINDS)}")
+    if kind == "none":
+        return np.zeros_like(t)
+    if kind == "static":
+        return np.asarray(getattr(model, "static", model).force(v_ref), dtype=float)
+    if not isinstance(model, _Dynamic):
+        raise ValueError(f"feedforward 'gms' needs a dynamic friction model (GMS, LuGre, Dahl); got {model.MODEL!r}")
+    return model.simulate_displacement(t, x_ref).force

@@ -1,0 +1,87 @@
+"""Figures of a validation: circle contour with magnified error, errors, control, glitches."""
+
+from __future__ import annotations
+
+from typing import TYPE_CHECKING
+
+import numpy as np
+
+from ident.report.figures import new_figure
+
+if TYPE_CHECKING:  # pragma: no cover
+    from matplotlib.figure import Figure
+
+    from ident.validation.scenario import ValidationResult
+
+
+def magnified_contour(x: np.ndarray, y: np.ndarray, radius: float, gain: float) -> tuple[np.ndarray, np.ndarray]:
+    """Points of the path with the radial error multiplied by ``gain`` (for plotting).
+
+    Examples
+    --------
+    >>> xm, ym = magnified_contour(np.array([0.0301]), np.array([0.0]), 0.03, 100.0)
+    >>> round(float(xm[0]), 4)
+    0.04
+    """
+    angle = np.arctan2(y, x)
+    rho = radius + gain * (np.hypot(x, y) - radius)
+    return rho * np.cos(angle), rho * np.sin(angle)
+
+
+def plot_validation(result: "ValidationResult") -> "Figure":
+    """Four panels: contour (error magnified), contour error vs time with reversals, motor force
+    of the x axis, glitch heights per run."""
+    ref = result.scenario.reference
+    fig, axes = new_figure(2, 2, size=(12.0, 9.0))
+    ax_c, ax_e, ax_u, ax_g = axes[0, 0], axes[0, 1], axes[1, 0], axes[1, 1]
+    keep = ref.t >= ref.evaluate_from
+    # The control panel zooms on the x axis' reversal (odd crossings of the circle: theta = pi).
+    t_zoom = ref.reversals[1] if ref.kind == "circle" and len(ref.reversals) > 1 else ref.reversals[0]
+    zoom = (ref.t > t_zoom - 0.2) & (ref.t < t_zoom + 0.3)
+    peak = max(run.metrics.contour_max for run in result.runs.values()) or 1e-9
+    gain = 0.2 * ref.radius / peak if ref.kind == "circle" else 1.0
+    for label, run in result.runs.items():
+        if ref.kind == "circle":
+            xm, ym = magnified_contour(run.x.position[keep], run.y.position[keep], ref.radius, gain)
+            ax_c.plot(xm * 1e3, ym * 1e3, lw=0.9, label=label)
+            err = np.hypot(run.x.position, run.y.position) - ref.radius
+        else:
+            ax_c.plot(ref.t[keep], run.x.position[keep] * 1e3, lw=0.9, label=label)
+            err = run.x.error
+        ax_e.plot(ref.t[keep], err[keep] * 1e6, lw=0.8, label=label)
+        ax_u.plot(ref.t[zoom], run.x.motor_force[zoom], lw=0.6, label=label, alpha=0.8)
+    if ref.kind == "circle":
+        th = np.linspace(0, 2 * np.pi, 400)
+        ax_c.plot(ref.radius * 1e3 * np.cos(th), ref.radius * 1e3 * np.sin(th), "k:", lw=0.8, label="reference")
+        ax_c.set(aspect="equal", xlabel="x [mm]", ylabel="y [mm]",
+                 title=f"contour, radial error x{gain:,.0f} (peak {peak * 1e6:.2f} um)")
+    else:
+        ax_c.set(xlabel="time [s]", ylabel="position [mm]", title="position")
+    for tr in ref.reversals:
+        ax_e.axvline(tr, color="0.6", lw=0.6, ls="--")
+    ax_e.set(xlabel="time [s]", ylabel="contour error [um]", title="contour error (reversals dashed)")
+    ax_u.set(xlabel="time [s]", ylabel="motor force x [N]", title=f"control signal, x axis, at its reversal ({t_zoom:.1f} s)")
+    labels = list(result.runs)
+    n = len(ref.reversals)
+    width = 0.8 / max(len(labels), 1)
+    for j, label in enumerate(labels):
+        g = np.asarray(result.runs[label].metrics.glitches) * 1e6
+        ax_g.bar(np.arange(n) + j * width, g, width, label=label)
+    ax_g.set_xticks(np.arange(n) + 0.4 - width / 2, [f"{t:.1f} s" for t in ref.reversals])
+    ax_g.set(ylabel="glitch height [um]", title="glitch height at each reversal", yscale="log")
+    for ax in (ax_c, ax_e, ax_u, ax_g):
+        ax.legend(fontsize=7, loc="best")
+    return fig
+
+
+def plot_sweep(values: np.ndarray, metrics: dict[str, np.ndarray], param: str, unit: str) -> "Figure":
+    """Glitch mean, RMS error and chattering against the swept gain."""
+    fig, axes = new_figure(1, 3, size=(13.0, 4.0))
+    for ax, (name, scale, ylabel) in zip(axes[0], (("glitch_mean", 1e6, "glitch mean [um]"),
+                                                    ("rms_error", 1e6, "RMS error [um]"),
+                                                    ("chattering", 1.0, "chattering [N]"))):
+        ax.plot(values, metrics[name] * scale, "o-")
+        ax.set(xlabel=f"{param} [{unit}]", ylabel=ylabel)
+        if values.min() > 0 and values.max() / values.min() > 20:
+            ax.set_xscale("log")
+    return fig

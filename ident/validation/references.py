@@ -1,0 +1,173 @@
+"""Position references for validation: circle test, sine, or a CSV."""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.typing import NDArray
+
+
+@dataclass(frozen=True)
+class Reference:
+    """A sampled two-axis (or one-axis, ``y`` all zeros) position reference.
+
+    Attributes
+    ----------
+    t : ndarray
+        Time [s] at the controller samples.
+    x, y : ndarray
+        Positions [m].
+    vx, vy, ax, ay : ndarray
+        Velocities [m/s] and accelerations [m/s^2] (analytic where the reference is).
+    reversals : tuple of float
+        Times of the axis reversals (quadrant crossings) to evaluate [s].
+    evaluate_from : float
+        Start of the evaluation window, after the run-in [s].
+    kind : str
+        ``circle``, ``sine`` or ``csv``.
+    radius : float
+        Circle radius [m] (0 for other references).
+    """
+
+    t: NDArray[np.float64]
+    x: NDArray[np.float64]
+    y: NDArray[np.float64]
+    vx: NDArray[np.float64]
+    vy: NDArray[np.float64]
+    ax: NDArray[np.float64]
+    ay: NDArray[np.float64]
+    reversals: tuple[float, ...]
+    evaluate_from: float
+    kind: str
+    radius: float = 0.0
+
+    @property
+    def sample_time(self) -> float:
+        """Sample time [s]."""
+        return float(self.t[1] - self.t[0])
+
+
+def _ramped_angle(t: NDArray[np.float64], omega: float, ramp_time: float):
+    """Angle, rate and acceleration whose rate rises from 0 to ``omega`` along a raised cosine."""
+    s = np.clip(t / ramp_time, 0.0, 1.0) if ramp_time > 0 else np.ones_like(t)
+    rate = omega * 0.5 * (1.0 - np.cos(np.pi * s))
+    acc = np.where(t < ramp_time, omega * 0.5 * np.pi / ramp_time * np.sin(np.pi * s), 0.0) if ramp_time > 0 \
+        else np.zeros_like(t)
+    # Exact integral of the rate over the ramp, then linear.
+    during = omega * 0.5 * (t - ramp_time / np.pi * np.sin(np.pi * s))
+    after = omega * 0.5 * ramp_time + omega * (t - ramp_time)
+    theta = np.where(t < ramp_time, during, after) if ramp_time > 0 else omega * t
+    return theta, rate, acc
+
+
+def circle_reference(
+    radius: float = 0.03,
+    frequency: float = 0.1,
+    sample_time: float = 1e-4,
+    revolutions: float = 1.0,
+    ramp_time: float = 1.0,
+    tail: float = 0.5,
+) -> Reference:
+    """Circle test ``x = R cos(theta)``, ``y = R sin(theta)``, centred at the origin.
+
+    The angular rate rises smoothly to ``2 pi frequency`` over ``ramp_time`` (no step
+    in velocity at the start); the evaluated part is the following ``revolutions``, whose
+    quadrant crossings (one axis reverses at each) are listed in ``reversals``.
+
+    Parameters
+    ----------
+    radius : float
+        Circle radius R [m] (seed thesis: 30 mm).
+    frequency : float
+        Revolutions per second [Hz]; the feed is ``2 pi R frequency`` [m/s].
+    sample_time : float
+        Controller sample time [s].
+    revolutions : float
+        Evaluated revolutions after the run-in.
+    ramp_time : float
+        Run-in of the angular rate [s].
+    tail : float
+        Time simulated after the last evaluated crossing [s].
+
+    Examples
+    --------
+    >>> ref = circle_reference(0.03, 0.1, 1e-3)
+    >>> len(ref.reversals), round(ref.reversals[0] - ref.evaluate_from, 3)
+    (4, 2.0)
+    >>> bool(np.allclose(np.hypot(ref.x, ref.y), 0.03))
+    True
+    """
+    if radius <= 0 or frequency <= 0:
+        raise ValueError(f"circle radius and frequency must be positive; got {radius!r} m, {frequency!r} Hz")
+    omega = 2.0 * math.pi * frequency
+    theta_ramp = omega * 0.5 * ramp_time
+    # Crossings: theta = k pi / 2 after the run-in.
+    k0 = math.floor(theta_ramp / (math.pi / 2)) + 1
+    n_cross = int(round(4 * revolutions))
+    thetas = [(k0 + j) * math.pi / 2 for j in range(n_cross)]
+    times = tuple(ramp_time + (th - theta_ramp) / omega for th in thetas)
+    t_end = times[-1] + tail
+    t = np.arange(0.0, t_end + sample_time / 2, sample_time)
+    theta, rate, acc = _ramped_angle(t, omega, ramp_time)
+    c, s = np.cos(theta), np.sin(theta)
+    x, y = radius * c, radius * s
+    vx, vy = -radius * s * rate, radius * c * rate
+    ax = -radius * (c * rate**2 + s * acc)
+    ay = radius * (-s * rate**2 + c * acc)
+    evaluate_from = times[0] - (math.pi / 2) / omega
+    return Reference(t, x, y, vx, vy, ax, ay, times, max(evaluate_from, ramp_time), "circle", radius)
+
+
+def sine_reference(
+    amplitude: float = 0.03, frequency: float = 0.1, sample_time: float = 1e-4, periods: float = 1.0,
+    ramp_time: float = 1.0, tail: float = 0.5,
+) -> Reference:
+    """One-axis sine ``x = A sin(theta)`` (the seed thesis' 30 mm, 0.1 Hz reference), ``y = 0``.
+
+    Reversals are at the peaks, ``theta = pi/2 + k pi``.
+
+    Examples
+    --------
+    >>> ref = sine_reference(0.03, 0.1, 1e-3)
+    >>> len(ref.reversals), float(abs(ref.y).max())
+    (2, 0.0)
+    """
+    circle = circle_reference(amplitude, frequency, sample_time, periods, ramp_time, tail)
+    zeros = np.zeros_like(circle.t)
+    # The circle's y axis is a sine; its reversals are every other crossing.
+    omega = 2.0 * math.pi * frequency
+    theta_ramp = omega * 0.5 * ramp_time
+    rev = [th for th in ((k + 0.5) * math.pi for k in range(0, 100))
+           if th > theta_ramp][: int(round(2 * periods))]
+    times = tuple(ramp_time + (th - theta_ramp) / omega for th in rev)
+    return Reference(circle.t, circle.y, zeros, circle.vy, zeros, circle.ay, zeros, times, circle.evaluate_from,
+                     "sine", 0.0)
+
+
+def reference_from_samples(t: NDArray[np.float64], x: NDArray[np.float64], y: NDArray[np.float64] | None,
+                           run_in: float = 0.0) -> Reference:
+    """A reference from sampled positions (e.g. a CSV): derivatives by central differences.
+
+    Reversals are the sign changes of each axis' velocity after ``run_in``.
+
+    Examples
+    --------
+    >>> t = np.arange(0, 4, 1e-3)
+    >>> ref = reference_from_samples(t, 1e-3 * np.sin(np.pi * t), None)
+    >>> [round(r, 2) for r in ref.reversals]
+    [0.5, 1.5, 2.5, 3.5]
+    """
+    y = np.zeros_like(x) if y is None else y
+    dt = float(t[1] - t[0])
+    vx, vy = np.gradient(x, dt), np.gradient(y, dt)
+    ax, ay = np.gradient(vx, dt), np.gradient(vy, dt)
+    reversals: list[float] = []
+    for v in (vx, vy):
+        moving = np.abs(v) > 1e-3 * max(np.abs(v).max(), 1e-300)
+        idx = np.flatnonzero(moving)
+        sign = np.sign(v[idx])
+        flips = idx[1:][np.diff(sign) != 0]
+        reversals += [float(t[i]) for i in flips if t[i] >= run_in]
+    return Reference(t, x, y, vx, vy, ax, ay, tuple(sorted(reversals)), run_in, "csv", 0.0)

@@ -1,0 +1,313 @@
+"""Validation scenarios: the identified friction as the plant of a two-axis closed loop.
+
+A scenario fixes the reference (circle test by default), the true plant of each axis and
+the *design model* the controllers are built on (mass, damping, friction for the
+feedforward). They may differ: a plant from a truth file and a design model from a fit is
+validation under model mismatch. Each run is one controller (PID or an SMC variant, with
+or without friction feedforward); the same noise draws serve every run.
+"""
+
+from __future__ import annotations
+
+import math
+import sys
+from dataclasses import dataclass, field, replace
+from typing import Callable
+
+import numpy as np
+
+from ident.control import PIDController, SMCController
+from ident.control.feedforward import friction_feedforward
+from ident.models.dynamic import FrictionModel
+from ident.models.plant import AxisPlant
+from ident.simulation.engine import ClosedLoopResponse, simulate_closed_loop
+from ident.validation.metrics import (
+    RunMetrics,
+    chattering_index,
+    contour_error,
+    glitch_heights,
+    reduction_pct,
+)
+from ident.validation.references import Reference, circle_reference
+
+CONTROLLERS = ("pid", "smc", "smc-pseudo", "smc-sat")
+
+# Gains a user may set (flags and --sweep): name -> (unit, meaning, controllers it applies to).
+GAINS: dict[str, tuple[str, str, tuple[str, ...]]] = {
+    "bandwidth": ("Hz", "PID closed-loop bandwidth (triple-pole placement on the design mass)", ("pid",)),
+    "lam": ("1/s", "SMC sliding-surface slope lambda, s = lambda e + de/dt", ("smc", "smc-pseudo", "smc-sat")),
+    "K": ("N", "SMC switching gain", ("smc", "smc-pseudo", "smc-sat")),
+    "delta": ("m/s", "pseudo-sliding constant, sw = s / (|s| + delta)", ("smc-pseudo",)),
+    "phi": ("m/s", "boundary-layer width, sw = sat(s / phi)", ("smc-sat",)),
+}
+DEFAULT_GAINS = {"bandwidth": 30.0, "lam": 300.0, "K": 40.0, "delta": 2e-4, "phi": 2e-4}
+
+
+@dataclass(frozen=True)
+class DesignModel:
+    """What the controllers know about the axis.
+
+    Attributes
+    ----------
+    mass : float
+        Model mass [kg].
+    damping : float
+        Model damping [N s/m].
+    friction : FrictionModel
+        Model friction (feedforward).
+    sources : dict
+        Where each part came from (printed by ``validate``).
+    """
+
+    mass: float
+    damping: float
+    friction: FrictionModel
+    sources: dict = field(default_factory=dict)
+
+
+@dataclass(frozen=True)
+class RunSpec:
+    """One controller of a comparison.
+
+    Attributes
+    ----------
+    controller : str
+        ``pid``, ``smc``, ``smc-pseudo`` or ``smc-sat``.
+    feedforward : str
+        ``none``, ``static`` or ``gms``.
+    gains : dict
+        Overrides of :data:`DEFAULT_GAINS`.
+    name : str, optional
+        Label to use instead of the default one.
+    """
+
+    controller: str
+    feedforward: str = "none"
+    gains: dict = field(default_factory=dict)
+    name: str | None = None
+
+    @property
+    def label(self) -> str:
+        """Run label: the controller name, ``+ff`` appended for feedforward runs."""
+        return self.name or self.controller + ("" if self.feedforward == "none" else "+ff")
+
+
+@dataclass(frozen=True)
+class Scenario:
+    """Everything a validation run needs apart from the controller.
+
+    Attributes
+    ----------
+    reference : Reference
+        Two-axis reference.
+    plant : AxisPlant
+        True plant of each axis (both axes alike).
+    design : DesignModel
+        Model the controllers are designed on.
+    sample_time : float
+        Controller sample time [s].
+    substeps : int
+        Plant steps per sample.
+    encoder_resolution : float
+        Encoder quantum [m].
+    position_noise : float
+        Standard deviation of the encoder noise [m].
+    observer_bandwidth_hz : float
+        Disturbance-observer bandwidth [Hz] (0: none).
+    seed : int
+        Seed of the noise.
+    glitch_window : float
+        Window after each reversal for the glitch height [s].
+    """
+
+    reference: Reference
+    plant: AxisPlant
+    design: DesignModel
+    sample_time: float = 1e-4
+    substeps: int = 1
+    encoder_resolution: float = 5e-9
+    position_noise: float = 2e-9
+    observer_bandwidth_hz: float = 0.0
+    seed: int = 0
+    glitch_window: float = 0.0
+
+
+def default_scenario(plant: AxisPlant, design: DesignModel, radius: float = 0.03, frequency: float = 0.1,
+                     sample_time: float = 1e-4, **options) -> Scenario:
+    """The default circle test: R = 30 mm at 0.1 Hz (feed 18.8 mm/s), controllers at 10 kHz.
+
+    The glitch window is a sixteenth of a revolution after each quadrant crossing.
+    """
+    ref = circle_reference(radius, frequency, sample_time)
+    return Scenario(reference=ref, plant=plant, design=design, sample_time=sample_time,
+                    glitch_window=options.pop("glitch_window", 1.0 / (16 * frequency)), **options)
+
+
+def build_controller(spec: RunSpec, design: DesignModel, u_max: float) -> PIDController | SMCController:
+    """The controller of a run, designed on the design model."""
+    gains = {**DEFAULT_GAINS, **spec.gains}
+    if spec.controller == "pid":
+        return PIDController.from_bandwidth(design.mass, gains["bandwidth"], design.damping, u_max=u_max)
+    if spec.controller in ("smc", "smc-pseudo", "smc-sat"):
+        return SMCController(spec.controller, lam=gains["lam"], K=gains["K"], delta=gains["delta"],
+                             phi=gains["phi"], mass=design.mass, damping=design.damping, u_max=u_max)
+    raise ValueError(f"unknown controller {spec.controller!r}; expected one of {', '.join(CONTROLLERS)}")
+
+
+@dataclass(frozen=True)
+class RunResult:
+    """One run: both axes' responses, the feedforward used and the metrics."""
+
+    spec: RunSpec
+    x: ClosedLoopResponse
+    y: ClosedLoopResponse
+    metrics: RunMetrics
+
+    @property
+    def label(self) -> str:
+        """Run label."""
+        return self.spec.label
+
+
+def check_feasible(scenario: Scenario) -> None:
+    """Refuse a reference the axis cannot follow within its force limit (ValueError).
+
+    The force needed is ``mass |a_ref| + damping |v_ref| + |F_ss(v_ref)|``, with the true
+    plant's friction map.
+    """
+    ref, plant = scenario.reference, scenario.plant
+    static = getattr(plant.friction, "static", plant.friction)
+    need = 0.0
+    for v, a in ((ref.vx, ref.ax), (ref.vy, ref.ay)):
+        need = max(need, float(np.max(plant.mass * np.abs(a) + plant.damping * np.abs(v)
+                                      + np.abs(static.force(v)))))
+    if need > plant.force_limit:
+        raise ValueError(
+            f"the reference needs {need:.1f} N but the motor is limited to {plant.force_limit:.1f} N: "
+            f"lower the feed or the radius"
+        )
+
+
+def run_one(scenario: Scenario, spec: RunSpec) -> RunResult:
+    """Simulate both axes of one controller and evaluate it."""
+    ref, plant, design = scenario.reference, scenario.plant, scenario.design
+    controller = build_controller(spec, design, plant.force_limit)
+    rng = np.random.default_rng(scenario.seed)
+    noise = scenario.position_noise * rng.standard_normal((2, len(ref.t)))
+    responses = []
+    for axis, (r, v, a) in enumerate(((ref.x, ref.vx, ref.ax), (ref.y, ref.vy, ref.ay))):
+        ff = friction_feedforward(design.friction, spec.feedforward, ref.t, r, v)
+        responses.append(simulate_closed_loop(
+            plant, controller, r, scenario.sample_time, substeps=scenario.substeps, reference_velocity=v,
+            reference_acceleration=a, feedforward_force=ff, position_noise=noise[axis],
+            encoder_resolution=scenario.encoder_resolution, x0=float(r[0]),
+            observer_bandwidth_hz=scenario.observer_bandwidth_hz,
+        ))
+    rx, ry = responses
+    return RunResult(spec, rx, ry, evaluate(scenario, rx, ry))
+
+
+def evaluate(scenario: Scenario, rx: ClosedLoopResponse, ry: ClosedLoopResponse) -> RunMetrics:
+    """Metrics of one run over the evaluation window."""
+    ref = scenario.reference
+    keep = ref.t >= ref.evaluate_from
+    ex, ey = rx.error[keep], ry.error[keep]
+    norm = np.hypot(ex, ey)
+    if ref.kind == "circle":
+        ce = contour_error(rx.position, ry.position, ref.radius)
+    else:
+        ce = rx.error
+    window = scenario.glitch_window or 0.05 * (ref.t[-1] - ref.evaluate_from)
+    glitches = glitch_heights(ref.t, ce, ref.reversals, window)
+    u = np.concatenate([rx.motor_force[keep], ry.motor_force[keep]])
+    chatter = math.sqrt(0.5 * (chattering_index(rx.motor_force[keep], scenario.sample_time) ** 2
+                               + chattering_index(ry.motor_force[keep], scenario.sample_time) ** 2))
+    rms = lambda a: float(np.sqrt(np.mean(a**2)))  # noqa: E731
+    return RunMetrics(
+        rms_error=rms(norm), max_error=float(norm.max()), rms_error_x=rms(ex), rms_error_y=rms(ey),
+        max_error_x=float(np.abs(ex).max()), max_error_y=float(np.abs(ey).max()),
+        contour_rms=rms(ce[keep]), contour_max=float(np.abs(ce[keep]).max()),
+        glitches=tuple(float(g) for g in glitches), glitch_mean=float(np.mean(glitches)),
+        chattering=chatter, control_effort=rms(u),
+    )
+
+
+@dataclass(frozen=True)
+class ValidationResult:
+    """Runs of one scenario with reductions against a baseline.
+
+    Methods ``report()`` (text table), ``to_dict()`` (``metrics.json``) and ``plot()``.
+    """
+
+    scenario: Scenario
+    runs: dict[str, RunResult]
+    baseline: str
+
+    def report(self) -> str:
+        """A table of the runs: errors in um, chattering and effort in N."""
+        head = (f"{'run':<16}{'rms err':>10}{'max err':>10}{'contour':>10}{'glitch':>10}{'reduct.':>9}"
+                f"{'chatter':>9}{'effort':>9}")
+        units = f"{'':<16}{'[um]':>10}{'[um]':>10}{'rms [um]':>10}{'mean[um]':>10}{'[%]':>9}{'[N]':>9}{'[N]':>9}"
+        lines = [head, units]
+        for label, run in self.runs.items():
+            m = run.metrics
+            red = "base" if label == self.baseline else (
+                "-" if m.glitch_reduction_pct is None else f"{m.glitch_reduction_pct:.1f}")
+            lines.append(f"{label:<16}{m.rms_error * 1e6:>10.3f}{m.max_error * 1e6:>10.3f}{m.contour_rms * 1e6:>10.3f}"
+                         f"{m.glitch_mean * 1e6:>10.3f}{red:>9}{m.chattering:>9.3f}{m.control_effort:>9.2f}")
+        return "\n".join(lines)
+
+    def to_dict(self) -> dict:
+        """``metrics.json``: an object keyed by run label (DESIGN.md contract)."""
+        return {label: run.metrics.to_dict() for label, run in self.runs.items()}
+
+    def plot(self, what: str = "overview"):
+        """Figure of the runs (see :mod:`ident.report.validation_plots`)."""
+        from ident.report.validation_plots import plot_validation
+
+        return plot_validation(self)
+
+
+def run_validation(
+    scenario: Scenario,
+    specs: list[RunSpec],
+    baseline: str | None = None,
+    progress: Callable[[int, int, str], None] | None = None,
+) -> ValidationResult:
+    """Run every controller on the scenario and compute glitch reductions against the baseline.
+
+    Parameters
+    ----------
+    scenario : Scenario
+        Reference, plant, design model, sampling and noise.
+    specs : list of RunSpec
+        Runs; labels must be distinct.
+    baseline : str, optional
+        Label of the baseline run (default ``pid`` when present, else the first run).
+    progress : callable, optional
+        Called as ``progress(done, total, label)`` after each run.
+    """
+    labels = [s.label for s in specs]
+    if len(set(labels)) != len(labels):
+        raise ValueError(f"run labels must be distinct; got {labels}")
+    base = baseline or ("pid" if "pid" in labels else labels[0])
+    if base not in labels:
+        raise ValueError(f"baseline {base!r} is not among the runs {labels}")
+    check_feasible(scenario)
+    runs: dict[str, RunResult] = {}
+    for i, spec in enumerate(specs):
+        runs[spec.label] = run_one(scenario, spec)
+        if progress:
+            progress(i + 1, len(specs), spec.label)
+    g0 = runs[base].metrics.glitch_mean
+    runs = {label: replace(run, metrics=replace(run.metrics, glitch_reduction_pct=reduction_pct(g0, run.metrics.glitch_mean)))
+            for label, run in runs.items()}
+    return ValidationResult(scenario, runs, base)
+
+
+def print_progress(done: int, total: int, label: str) -> None:
+    """A one-line progress bar on stderr."""
+    width = 20
+    filled = int(width * done / total)
+    end = "\n" if done == total else ""
+    print(f"\r[{'#' * filled}{'.' * (width - filled)}] {done}/{total} {label:<16}", end=end, file=sys.stderr, flush=True)
