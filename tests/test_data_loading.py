@@ -76,7 +76,7 @@ def error_of(path: Path, **kwargs) -> str:
 def test_contract_csv_loads(good_csv: Path) -> None:
     d = load_record(good_csv)
     assert d.n_samples == 30
-    assert d.source == "good.csv"
+    assert d.source == str(good_csv)
     assert d.time[1] == 0.001 and d.force[2] == 7.0
     assert d.velocity is None and d.reference is None and d.friction is None
     assert d.meta["format"] == "csv"
@@ -245,7 +245,7 @@ def test_emps_loads_with_mapping_and_gain() -> None:
     assert np.array_equal(d.force, EMPS_GAIN * raw["vir"].ravel())
     assert np.array_equal(d.position, raw["qm"].ravel())
     assert np.array_equal(d.reference, raw["qg"].ravel())
-    assert d.source == "DATA_EMPS.mat" and d.meta["format"] == "mat"
+    assert Path(d.source).name == "DATA_EMPS.mat" and d.meta["format"] == "mat"
     assert d.meta["columns"] == EMPS_COLUMNS and d.meta["force_gain"] == EMPS_GAIN
     assert d.duration == pytest.approx(24.84, abs=1e-3)
     assert 0.2 < np.ptp(d.position) < 0.3  # metres: the axis travels about 0.25 m
@@ -280,7 +280,7 @@ def test_tribometer_loads_in_si() -> None:
     t0, t1 = d.meta["loaded_window"]
     assert 7.7 < t0 < 7.8 and 209.7 < t1 < 209.9
     assert d.meta["units"] == {"time": "s", "normal": "uN", "position": "mm", "friction": "uN"}
-    assert "flipped" in d.meta["sign"] and d.source == "test_data_2.txt"
+    assert "flipped" in d.meta["sign"] and Path(d.source).name == "test_data_2.txt"
     via_record = load_record(TRIBOMETER)
     assert via_record.meta["format"] == "tribometer" and np.array_equal(via_record.friction, d.friction)
 

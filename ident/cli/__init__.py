@@ -51,12 +51,21 @@ def main(argv: Sequence[str] | None = None) -> int:
     from ident.errors import FitError, InputError
 
     parser = build_parser()
-    args = parser.parse_args(argv)
+    try:
+        args = parser.parse_args(argv)
+    except SystemExit as exc:  # usage error (2) or --help / --version (0)
+        return exc.code if isinstance(exc.code, int) else 2
     if args.command is None:
         parser.print_help()
         return 2
     try:
         return int(args.run(args) or 0)
+    except BrokenPipeError:
+        # Output piped into a pager or `head` that closed early: stop quietly.
+        import os
+
+        os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
+        return 1
     except InputError as exc:
         print(f"ident {args.command}: error: {exc}", file=sys.stderr)
         return 2

@@ -188,6 +188,10 @@ def run(args: argparse.Namespace) -> int:
     for name, value in gains.items():
         if not value > 0:
             raise InputError(f"--{name} must be positive [{GAINS[name][0]}]; got {value!r}")
+    sweep_values = parse_sweep(args.sweep) if args.sweep else None
+    if sweep_values and args.controller not in GAINS[sweep_values[0]][2]:
+        raise InputError(f"--sweep {sweep_values[0]} does not apply to {args.controller} (it applies to "
+                         f"{', '.join(GAINS[sweep_values[0]][2])})")
     scenario, plant_note = build_scenario(args)
     design = scenario.design
     specs = _specs(args, gains, isinstance(design.friction, _Dynamic))
@@ -207,11 +211,8 @@ def run(args: argparse.Namespace) -> int:
         "report.txt": result.report() + "\n",
         "overview.png": result.plot(),
     }
-    if args.sweep:
-        name, values = parse_sweep(args.sweep)
-        if args.controller not in GAINS[name][2]:
-            raise InputError(f"--sweep {name} does not apply to {args.controller} (it applies to "
-                             f"{', '.join(GAINS[name][2])})")
+    if sweep_values:
+        name, values = sweep_values
         base = specs[0]
         sweep_specs = [RunSpec(base.controller, base.feedforward, {**base.gains, name: float(v)},
                                name=f"{name}={v:.4g}") for v in values]

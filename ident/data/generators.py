@@ -318,7 +318,7 @@ def generate_frf(
     n_lines: int = 40,
     line_amplitude: float = 2.0,
     period: float = 1.0,
-    n_periods: int = 6,
+    n_periods: int = 24,
 ) -> Experiment:
     """FRF run: a periodic multisine force on top of a constant-velocity move.
 
@@ -365,7 +365,7 @@ def generate_frf(
     ms = multisine(np.geomspace(f_min, f_max, n_lines), line_amplitude, period, Ts, n_periods, seed + 1)
     excitation[start:start + len(ms)] = ms
     static = getattr(plant.friction, "static", plant.friction)
-    dv = 1e-6 * velocity
+    dv = max(1e-6 * abs(velocity), 1e-9)
     slope = float((static.force(velocity + dv) - static.force(velocity - dv)) / (2 * dv))
     extra = {
         "velocity": velocity, "excitation_start": start * Ts, "excitation_stop": (start + len(ms)) * Ts,

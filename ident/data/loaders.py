@@ -585,7 +585,7 @@ def _contract_dataset(table: _Table, mapping: Mapping[str, str], force_gain: flo
         meta["delimiter"] = table.delimiter
     if extra_meta:
         meta.update(extra_meta)
-    return Dataset(source=table.path.name, meta=meta, **values)
+    return Dataset(source=str(table.path), meta=meta, **values)
 
 
 def load_record(path: str | os.PathLike, columns: Mapping[str, str] | None = None,
@@ -648,8 +648,8 @@ def load_record(path: str | os.PathLike, columns: Mapping[str, str] | None = Non
     >>> d = load_record(csv_file, columns=mapping, force_gain=10.0)
     >>> d.n_samples, float(d.position[2]), float(d.force[1]), d.meta["units"]["position"]
     (30, 0.0001, 30.0, 'mm')
-    >>> d.meta["comments"], d.source
-    (['axis 1'], 'run.csv')
+    >>> d.meta["comments"], d.source == str(csv_file)
+    (['axis 1'], True)
     >>> load_record(csv_file, columns=mapping)
     Traceback (most recent call last):
     ...
@@ -878,7 +878,7 @@ def _tribometer_dataset(table: _Table, *, loaded_only: bool, load_fraction: floa
         "delimiter": table.delimiter,
     }
     return Dataset(time=time, position=position, force=friction.copy(), friction=friction,
-                   source=table.path.name, meta=meta)
+                   source=str(table.path), meta=meta)
 
 
 # --------------------------------------------------------------------------- writing

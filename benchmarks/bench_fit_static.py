@@ -1,0 +1,93 @@
+"""Benchmark: time of ``ident fit-static`` on a 60k-sample record (not a timed test).
+
+Run ``python benchmarks/bench_fit_static.py`` from the repository root. It generates a
+constant-velocity record of about 60,000 samples (the default experiment with longer
+plateaus), writes it as a contract CSV in a temporary folder and times
+
+* the library fit alone (plateau route, Stribeck, with the Coulomb-viscous comparison),
+* the whole command (CSV load, fit, model file, report),
+* the inverse-dynamics route on the same record (``--estimate-mass --offset``),
+* the EMPS benchmark fit (24,841 samples, IDIM-LS) when the data are available.
+
+Each time is the median of ``--repeat`` runs (default 5), wall clock, on the machine at
+hand. Recorded results (2 cores, Python 3.11, numpy 2.4, scipy 1.17):
+
+    record                                  samples   median [s]
+    library fit_static, plateaus             59,995      0.083
+    ident fit-static (CSV), plateaus         59,995      0.36
+    ident fit-static --estimate-mass         59,995      3.1
+    ident fit-static EMPS IDIM-LS            24,841      1.1
+
+(the inverse-dynamics times include the Stribeck fit of the model comparison.)
+"""
+
+from __future__ import annotations
+
+import argparse
+import statistics
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+
+def _median_time(fn, repeat: int) -> float:
+    times = []
+    for _ in range(repeat):
+        t0 = time.perf_counter()
+        fn()
+        times.append(time.perf_counter() - t0)
+    return statistics.median(times)
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--repeat", type=int, default=5)
+    parser.add_argument("--emps", default=None, help="folder with DATA_EMPS.mat (default data/emps or the shared copy)")
+    args = parser.parse_args(argv)
+
+    import contextlib
+    import io
+
+    from ident.cli import main as ident
+    from ident.data.generators import generate_constant_velocity
+    from ident.data.loaders import write_csv
+    from ident.fitting.static import fit_static
+
+    exp = generate_constant_velocity(seed=0, hold_time=2.1)
+    d = exp.dataset
+    rows = []
+    with tempfile.TemporaryDirectory() as tmp:
+        csv = write_csv(d, Path(tmp) / "cv60k.csv")
+        out = str(Path(tmp) / "static.json")
+
+        def cli(*extra: str) -> None:
+            with contextlib.redirect_stdout(io.StringIO()):
+                code = ident(["fit-static", str(csv), "--out", out, *extra])
+            if code != 0:
+                raise SystemExit(f"ident fit-static failed with exit code {code}")
+
+        rows.append(("library fit_static, plateaus", d.n_samples, _median_time(lambda: fit_static(d), args.repeat)))
+        rows.append(("ident fit-static (CSV), plateaus", d.n_samples, _median_time(cli, args.repeat)))
+        rows.append(("ident fit-static --estimate-mass", d.n_samples,
+                     _median_time(lambda: cli("--estimate-mass", "--offset"), args.repeat)))
+        candidates = [args.emps, "data/emps", "/work/shared/data/emps"]
+        emps = next((Path(c) for c in candidates if c and (Path(c) / "DATA_EMPS.mat").exists()), None)
+        if emps is not None:
+            def emps_fit() -> None:
+                with contextlib.redirect_stdout(io.StringIO()):
+                    code = ident(["fit-static", str(emps / "DATA_EMPS.mat"), "--column", "time=t", "--column",
+                                  "position=qm", "--column", "force=vir", "--force-gain", "35.15065188",
+                                  "--model", "coulomb-viscous", "--estimate-mass", "--offset", "--out", out])
+                if code != 0:
+                    raise SystemExit(f"EMPS fit failed with exit code {code}")
+
+            rows.append(("ident fit-static EMPS IDIM-LS", 24841, _median_time(emps_fit, args.repeat)))
+    print(f"{'record':<40}{'samples':>9}   median [s]")
+    for name, n, seconds in rows:
+        print(f"{name:<40}{n:>9,}   {seconds:8.3f}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

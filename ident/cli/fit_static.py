@@ -1,0 +1,110 @@
+"""``ident fit-static``: friction-velocity map (plateaus) or inverse dynamics (mass, offset)."""
+
+from __future__ import annotations
+
+import argparse
+
+from ident.cli.common import add_data_options, add_plot_option, parse_columns
+
+DEFAULT_OUT = "fitting/static.json"
+
+DESCRIPTION = """\
+Fit the static (steady-state) friction map F_ss(v) = sgn(v) [F_c + (F_s - F_c) exp(-|v/v_s|^delta)]
++ sigma_2 v of an axis, by one of two routes:
+
+  plateaus          constant-velocity segments of the record (found from the 'reference' column,
+                    else from the measured position), transients dropped; each plateau's mean
+                    force and velocity with standard errors; weighted bounded nonlinear least
+                    squares (default for records without a mass option)
+  inverse-dynamics  F_motor = mass a + F_ss(v) + offset on any trajectory, IDIM-LS style:
+                    Butterworth filtfilt on the position, central differences, parallel
+                    decimation of every column (chosen by --mass or --estimate-mass)
+
+The report gives each parameter with its standard error and says what the data cannot
+identify; both models are compared (rmse, AIC, BIC). The model file is written atomically.
+"""
+
+
+def _epilog() -> str:
+    from ident.modelfile import OFFSET_PARAMETER
+    from ident.models.plant import PLANT_PARAMETERS
+    from ident.models.static import STRIBECK_PARAMETERS
+
+    rows = STRIBECK_PARAMETERS + (PLANT_PARAMETERS[0], OFFSET_PARAMETER)
+    lines = ["parameters (suffixes _pos/_neg with --asymmetric):"]
+    lines += [f"  {s.name:<8} {'[' + s.unit + ']':<8} {s.description}" for s in rows]
+    lines += ["", "exit codes: 0 done, 1 the fit failed, 2 bad usage or bad input",
+              "example (EMPS benchmark): ident fit-static DATA_EMPS.mat --column time=t --column position=qm "
+              "--column force=vir --force-gain 35.15065188 --model coulomb-viscous --estimate-mass --offset"]
+    return "\n".join(lines)
+
+
+def add_parser(subparsers: argparse._SubParsersAction) -> None:
+    """Register ``fit-static``."""
+    p = subparsers.add_parser(
+        "fit-static", help="fit the static friction map (Stribeck / Coulomb-viscous), mass and offset",
+        description=DESCRIPTION, epilog=_epilog(), formatter_class=argparse.RawDescriptionHelpFormatter)
+    p.add_argument("data", metavar="DATA", help="record: contract CSV or MATLAB .mat")
+    p.add_argument("--model", choices=("stribeck", "coulomb-viscous"), default="stribeck",
+                   help="static map: stribeck (F_c, F_s, v_s, delta, sigma_2) or coulomb-viscous (F_c, sigma_2) "
+                        "[stribeck]")
+    p.add_argument("--asymmetric", action="store_true",
+                   help="direction-dependent parameters (_pos for v > 0, _neg for v < 0)")
+    mass = p.add_mutually_exclusive_group()
+    mass.add_argument("--mass", type=float, default=None, metavar="KG",
+                      help="known moving mass [kg]: inverse-dynamics route with this mass")
+    mass.add_argument("--estimate-mass", action="store_true",
+                      help="estimate the moving mass [kg] (inverse-dynamics route)")
+    p.add_argument("--offset", action="store_true",
+                   help="estimate a constant force offset [N] (not with --asymmetric)")
+    p.add_argument("--route", choices=("auto", "plateaus", "inverse-dynamics"), default="auto",
+                   help="auto: inverse dynamics with --mass/--estimate-mass, else plateaus [auto]")
+    p.add_argument("--cutoff", type=float, default=None, metavar="HZ",
+                   help="inverse dynamics: Butterworth cut-off on the position [Hz] (default fs/10)")
+    p.add_argument("--decimate", type=int, default=None, metavar="N",
+                   help="inverse dynamics: decimation factor (default round(fs / cutoff))")
+    p.add_argument("--out", default=DEFAULT_OUT, metavar="FILE", help=f"model file to write [{DEFAULT_OUT}]")
+    p.add_argument("--validate-on", default=None, metavar="FILE",
+                   help="another record: report the fitted model's relative force error 100 |F - F_hat| / |F| [%%]")
+    add_plot_option(p)
+    add_data_options(p)
+    p.set_defaults(run=run)
+
+
+def run(args: argparse.Namespace) -> int:
+    """Load, fit, (validate), write, print."""
+    from ident.data.loaders import load_record
+    from ident.fitting.static import fit_static, validate_static
+    from ident.modelfile import write_model
+
+    columns = parse_columns(args.column)
+    dataset = load_record(args.data, columns=columns or None, force_gain=args.force_gain)
+    validation_data = None
+    if args.validate_on:
+        validation_data = load_record(args.validate_on, columns=columns or None, force_gain=args.force_gain)
+    result = fit_static(dataset, model=args.model, asymmetric=args.asymmetric, mass=args.mass,
+                        estimate_mass=args.estimate_mass, offset=args.offset, route=args.route,
+                        cutoff_hz=args.cutoff, decimation=args.decimate)
+    if validation_data is not None:
+        from dataclasses import replace
+
+        result = replace(result, validation=validate_static(result, validation_data))
+    figure = None
+    if args.plot:
+        from ident.report.static_plots import FORMATS
+
+        if args.plot.rsplit(".", 1)[-1].lower() not in FORMATS:
+            from ident.errors import InputError
+
+            raise InputError(f"{args.plot}: unknown figure format; expected a file ending in "
+                             f"{', '.join('.' + f for f in FORMATS)}")
+        figure = result.plot()
+    write_model(args.out, result.to_dict())
+    print(result.report())
+    print(f"wrote {args.out}")
+    if figure is not None:
+        from ident.report.static_plots import save_figure
+
+        save_figure(figure, args.plot)
+        print(f"wrote {args.plot}")
+    return 0

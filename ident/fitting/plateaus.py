@@ -1,0 +1,350 @@
+"""Constant-velocity plateaus of a record: where, at what speed, with what mean force.
+
+A constant-velocity experiment drives the axis at a series of speeds; in each plateau
+the motor force balances the steady-state friction, ``F_motor = F_ss(v)`` (the inertial
+term vanishes). :func:`find_plateaus` finds those segments and gives each its mean
+velocity and force with standard errors:
+
+1. Segmentation. The record (the ``reference`` column when present, else the measured
+   position) is cut into short blocks (about 10 ms) and each block gets its velocity (the
+   least-squares slope of position over the block). Consecutive blocks whose velocities
+   agree within ``tolerance`` (relative) plus the block noise (absolute) form a segment.
+2. Transients. In each segment the leading part is dropped until the tracking error
+   ``reference - position`` (when there is a reference), the measured velocity and the
+   force have settled to their values of the second half of the segment.
+3. Statistics. The mean force of the remaining samples, and the velocity (slope of the
+   position), each with a batch-means standard error (10 consecutive batches), which stays
+   honest when the noise is correlated.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+from ident.data.dataset import Dataset
+from ident.errors import InputError
+
+BLOCK_DURATION = 0.01  # s, length of the blocks the segmentation works on
+N_BATCHES = 10
+
+
+@dataclass(frozen=True)
+class Plateau:
+    """One constant-velocity segment, transients dropped.
+
+    Parameters
+    ----------
+    t_start, t_stop : float
+        Time span of the samples used [s].
+    n_samples : int
+        Number of samples used.
+    velocity : float
+        Mean velocity, slope of the position over the span [m/s].
+    velocity_stderr : float
+        Standard error of ``velocity`` [m/s] (batch means).
+    force : float
+        Mean motor force over the span [N].
+    force_stderr : float
+        Standard error of ``force`` [N] (batch means).
+    reference_velocity : float or None
+        Slope of the reference over the span [m/s] (None without a reference).
+
+    Examples
+    --------
+    >>> p = Plateau(1.0, 3.0, 2001, 0.01, 1e-6, 20.5, 0.01, 0.01)
+    >>> p.duration, p.direction
+    (2.0, 1)
+    """
+
+    t_start: float
+    t_stop: float
+    n_samples: int
+    velocity: float
+    velocity_stderr: float
+    force: float
+    force_stderr: float
+    reference_velocity: float | None = None
+
+    @property
+    def duration(self) -> float:
+        """Length of the span used [s]."""
+        return self.t_stop - self.t_start
+
+    @property
+    def direction(self) -> int:
+        """+1 for positive, -1 for negative velocity."""
+        return 1 if self.velocity > 0 else -1
+
+    def to_dict(self) -> dict[str, Any]:
+        """Plain dictionary (JSON-ready)."""
+        return {"t_start": self.t_start, "t_stop": self.t_stop, "n_samples": self.n_samples,
+                "velocity": self.velocity, "velocity_stderr": self.velocity_stderr,
+                "force": self.force, "force_stderr": self.force_stderr,
+                "reference_velocity": self.reference_velocity}
+
+
+def _block_slopes(t: NDArray[np.float64], p: NDArray[np.float64], block: int) -> NDArray[np.float64]:
+    """Least-squares slope of ``p(t)`` over consecutive blocks of ``block`` samples."""
+    nb = len(t) // block
+    tb = t[: nb * block].reshape(nb, block)
+    pb = p[: nb * block].reshape(nb, block)
+    tc = tb - tb.mean(axis=1, keepdims=True)
+    pc = pb - pb.mean(axis=1, keepdims=True)
+    return np.sum(tc * pc, axis=1) / np.sum(tc * tc, axis=1)
+
+
+def _robust_sigma(x: NDArray[np.float64]) -> float:
+    """White-noise level of a sequence: median absolute second difference / sqrt(6).
+
+    Second differences cancel constant and linear trends, so slow variations of the
+    signal itself are not taken for noise.
+    """
+    if len(x) < 4:
+        return 0.0
+    return float(1.4826 * np.median(np.abs(np.diff(x, 2))) / math.sqrt(6.0))
+
+
+def _resolution(p: NDArray[np.float64]) -> float:
+    """Smallest non-zero step of a (possibly quantised) signal."""
+    steps = np.abs(np.diff(p))
+    steps = steps[steps > 0]
+    return float(steps.min()) if len(steps) else 0.0
+
+
+def _segments(v: NDArray[np.float64], rtol: float, atol: float) -> list[tuple[int, int]]:
+    """Runs of consecutive blocks whose velocities agree with their running mean."""
+    out = []
+    start = 0
+    total = v[0]
+    count = 1
+    for j in range(1, len(v)):
+        mean = total / count
+        if abs(v[j] - mean) <= rtol * abs(mean) + atol:
+            total += v[j]
+            count += 1
+        else:
+            out.append((start, j))
+            start, total, count = j, v[j], 1
+    out.append((start, len(v)))
+    return out
+
+
+def _settled_from(x: NDArray[np.float64], floor: float) -> int:
+    """First index after which ``x`` stays near its value of the second half.
+
+    Only violations in the first half count, so that a late outlier does not discard the
+    whole segment.
+    """
+    n = len(x)
+    half = x[n // 2:]
+    final = float(np.median(half))
+    spread = 1.4826 * float(np.median(np.abs(half - final)))
+    limit = max(4.0 * spread, floor)
+    bad = np.nonzero(np.abs(x[: n // 2] - final) > limit)[0]
+    return int(bad[-1] + 1) if len(bad) else 0
+
+
+def _stationary_from(fb: NDArray[np.float64], start: int, stop: int, min_blocks: int) -> int | None:
+    """Start block from which the block forces ``fb[start:stop]`` look stationary.
+
+    The means of the two halves must agree within four standard errors (batch means);
+    when they do not, the leading third is dropped and the test repeated once. None when
+    the segment never settles (a pre-sliding transition, a drifting force).
+    """
+    for _ in range(2):
+        if stop - start < min_blocks:
+            return None
+        mid = (start + stop) // 2
+        m1, s1 = batch_mean(fb[start:mid], 5)
+        m2, s2 = batch_mean(fb[mid:stop], 5)
+        if abs(m1 - m2) <= 4.0 * math.hypot(s1, s2):
+            return start
+        start += (stop - start) // 3
+    return None
+
+
+def _constant_speed(vb: NDArray[np.float64], tolerance: float, atol: float) -> bool:
+    """True when the three thirds of a segment move at the same speed.
+
+    Within ``tolerance / 4`` (relative) plus the block noise: a drifting or curved speed
+    (the crest of a sine, a slow ramp) is not a plateau.
+    """
+    thirds = np.array([part.mean() for part in np.array_split(vb, 3)])
+    mean = float(np.mean(vb))
+    noise = atol / math.sqrt(max(len(vb) / 3.0, 1.0))
+    return bool(np.max(np.abs(thirds - mean)) <= 0.25 * tolerance * abs(mean) + noise)
+
+
+def batch_mean(x: NDArray[np.float64], n_batches: int = N_BATCHES) -> tuple[float, float]:
+    """Mean of ``x`` and its batch-means standard error.
+
+    The record is cut into ``n_batches`` consecutive batches; the standard error is the
+    standard deviation of the batch means over ``sqrt(n_batches)``, which accounts for
+    correlated noise as long as a batch is longer than the correlation time.
+
+    Examples
+    --------
+    >>> x = np.random.default_rng(0).normal(5.0, 1.0, 10000)
+    >>> m, se = batch_mean(x)
+    >>> round(m, 1), bool(0.003 < se < 0.02)
+    (5.0, True)
+    """
+    x = np.asarray(x, dtype=float)
+    n_batches = int(min(n_batches, len(x)))
+    if n_batches < 2:
+        return float(np.mean(x)), math.nan
+    means = np.array([b.mean() for b in np.array_split(x, n_batches)])
+    return float(np.mean(x)), float(np.std(means, ddof=1) / math.sqrt(n_batches))
+
+
+def _slope(t: NDArray[np.float64], p: NDArray[np.float64]) -> float:
+    tc = t - t.mean()
+    return float(np.dot(tc, p - p.mean()) / np.dot(tc, tc))
+
+
+def _slope_with_stderr(t: NDArray[np.float64], p: NDArray[np.float64], n_batches: int = N_BATCHES) -> tuple[float, float]:
+    """Slope of ``p(t)`` and a batch-means standard error (slopes of the batches)."""
+    slope = _slope(t, p)
+    n_batches = int(min(n_batches, len(t) // 3))
+    if n_batches < 2:
+        return slope, math.nan
+    parts = zip(np.array_split(t, n_batches), np.array_split(p, n_batches))
+    slopes = np.array([_slope(tt, pp) for tt, pp in parts])
+    # The slope of the whole span is far better determined than a batch mean of slopes:
+    # sd(batch slope) / n_batches**1.5 for white position noise, / sqrt(n_batches) for
+    # a random-walk velocity; the latter (conservative) is used.
+    return slope, float(np.std(slopes, ddof=1) / math.sqrt(n_batches))
+
+
+def find_plateaus(
+    dataset: Dataset,
+    *,
+    tolerance: float = 0.02,
+    min_duration: float = 0.2,
+    settle: float = 0.0,
+    use_reference: bool | None = None,
+) -> tuple[Plateau, ...]:
+    """Find the constant-velocity plateaus of a record.
+
+    Parameters
+    ----------
+    dataset : Dataset
+        The record (time, position, force; the ``reference`` column is used when present).
+    tolerance : float
+        Relative velocity variation [-] still counted as constant (on top of the noise).
+    min_duration : float
+        Shortest settled plateau kept [s].
+    settle : float
+        Time dropped at the start of every plateau in any case [s], on top of the
+        automatic transient detection.
+    use_reference : bool, optional
+        Segment on the reference (True) or on the measured position (False); default:
+        the reference when the record has one.
+
+    Returns
+    -------
+    tuple of Plateau
+        In time order; zero-velocity dwells are left out.
+
+    Raises
+    ------
+    InputError
+        For an invalid ``tolerance`` or ``min_duration``.
+
+    Examples
+    --------
+    >>> t = np.arange(0.0, 4.0, 1e-3)
+    >>> v = np.where(t < 2.0, 0.01, -0.02)
+    >>> x = np.cumsum(v) * 1e-3
+    >>> F = np.where(v > 0, 21.0, -22.0) + np.random.default_rng(1).normal(0, 0.1, t.size)
+    >>> ps = find_plateaus(Dataset(time=t, position=x, force=F))
+    >>> [(round(p.velocity, 4), round(p.force, 1)) for p in ps]
+    [(0.01, 21.0), (-0.02, -22.0)]
+    """
+    if not (0.0 < tolerance < 1.0):
+        raise InputError(f"The 'tolerance' parameter must be in (0, 1). Got {tolerance!r} instead.")
+    if not (min_duration > 0.0):
+        raise InputError(f"The 'min_duration' parameter must be > 0 s. Got {min_duration!r} instead.")
+    t = np.asarray(dataset.time, dtype=float)
+    x = np.asarray(dataset.position, dtype=float)
+    force = np.asarray(dataset.force, dtype=float)
+    if use_reference is None:
+        use_reference = dataset.reference is not None
+    if use_reference and dataset.reference is None:
+        raise InputError(f"{dataset.source or 'record'}: no 'reference' column to find the plateaus on")
+    guide = np.asarray(dataset.reference if use_reference else x, dtype=float)
+
+    dt = float(np.median(np.diff(t)))
+    block = max(3, int(round(BLOCK_DURATION / dt)))
+    nb = len(t) // block
+    if nb < 4:
+        return ()
+    vb = _block_slopes(t, guide, block)
+    tblock = block * dt
+    atol = max(4.0 * _robust_sigma(vb), 2.0 * _resolution(guide) / tblock, 1e-12)
+    # block statistics of the measured signals, for settling
+    vmeas = _block_slopes(t, x, block) if use_reference else vb
+    fb = force[: nb * block].reshape(nb, block).mean(axis=1)
+    f_floor = 4.0 * _robust_sigma(fb)
+    v_floor = max(4.0 * _robust_sigma(vmeas), 2.0 * _resolution(x) / tblock)
+    err_b = None
+    if use_reference:
+        err = guide - x
+        err_b = err[: nb * block].reshape(nb, block).mean(axis=1)
+        e_floor = 4.0 * _robust_sigma(err_b) + _resolution(x)
+
+    min_blocks = max(4, int(math.ceil(min_duration / tblock)))
+    settle_blocks = int(math.ceil(settle / tblock)) if settle > 0 else 0
+    plateaus = []
+    for j0, j1 in _segments(vb, tolerance, atol):
+        j1 -= 1  # the last block may hold the start of the next move
+        if j1 - j0 < min_blocks:
+            continue
+        v_seg = float(np.median(vb[j0:j1]))
+        if abs(v_seg) <= atol or (np.any(np.sign(vb[j0:j1]) != np.sign(v_seg)) and abs(v_seg) < 3 * atol):
+            continue  # a dwell, or a speed that cannot be told from zero
+        start = j0 + settle_blocks
+        if j1 - start < min_blocks:
+            continue
+        signals = [(vmeas, max(v_floor, 0.5 * tolerance * abs(v_seg))), (fb, f_floor)]
+        if err_b is not None:
+            signals.append((err_b, e_floor))
+        head = max(_settled_from(sig[start:j1], floor) for sig, floor in signals)
+        tail = max(_settled_from(sig[start:j1][::-1], floor) for sig, floor in signals)
+        start, j1 = start + head, j1 - tail
+        if j1 - start < min_blocks:
+            continue
+        start = _stationary_from(fb, start, j1, min_blocks)
+        if start is None or not _constant_speed(vb[start:j1], tolerance, atol):
+            continue
+        i0, i1 = start * block, j1 * block
+        ts, xs = t[i0:i1], x[i0:i1]
+        velocity, velocity_se = _slope_with_stderr(ts, xs)
+        if velocity == 0.0 or np.sign(velocity) != np.sign(v_seg):
+            continue
+        mean_force, force_se = batch_mean(force[i0:i1])
+        ref_v = _slope(ts, guide[i0:i1]) if use_reference else None
+        plateaus.append(Plateau(float(ts[0]), float(ts[-1]), int(i1 - i0), velocity, velocity_se,
+                                mean_force, force_se, ref_v))
+    return tuple(plateaus)
+
+
+def plateau_arrays(plateaus: tuple[Plateau, ...]) -> dict[str, NDArray[np.float64]]:
+    """Columns of a plateau list: ``velocity``, ``velocity_stderr``, ``force``, ``force_stderr``.
+
+    Examples
+    --------
+    >>> plateau_arrays((Plateau(0, 1, 10, 0.1, 0.0, 25.0, 0.1),))["force"]
+    array([25.])
+    """
+    return {
+        "velocity": np.array([p.velocity for p in plateaus], dtype=float),
+        "velocity_stderr": np.array([p.velocity_stderr for p in plateaus], dtype=float),
+        "force": np.array([p.force for p in plateaus], dtype=float),
+        "force_stderr": np.array([p.force_stderr for p in plateaus], dtype=float),
+    }

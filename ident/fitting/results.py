@@ -1,0 +1,435 @@
+"""Shared pieces of fit results: parameter estimates with uncertainties, covariance from a
+Jacobian, information criteria, and lmfit-style text reports.
+
+Every fit of the package returns a frozen result object whose parameters are
+:class:`ParameterEstimate` rows: value, standard error (or the reason it is missing:
+fixed, at a bound, not identifiable), unit and one-line meaning, taken from the model's
+parameter table.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from typing import Any, Iterable, Sequence
+
+import numpy as np
+from numpy.typing import NDArray
+
+from ident.models.parameters import ParameterSpec
+
+#: A parameter whose relative standard error exceeds this is reported as not identifiable.
+MAX_RELATIVE_STDERR = 1.0
+#: Correlations above this (in magnitude) are listed in reports.
+REPORT_CORRELATION = 0.9
+
+
+def format_value(value: float, stderr: float | None = None) -> str:
+    """A value with as many decimals as its standard error warrants (two significant digits).
+
+    Examples
+    --------
+    >>> format_value(20.000076, 0.00074), format_value(95.1089, 0.1085), format_value(2e-3)
+    ('20.00008', '95.11', '0.002')
+    >>> format_value(-5.6427e-05, 2.76e-06), format_value(1234.5, 120.0)
+    ('-5.64e-05', '1230')
+    """
+    if stderr is None or not math.isfinite(stderr) or stderr <= 0 or not math.isfinite(value):
+        return f"{value:.6g}"
+    decimals = 1 - int(math.floor(math.log10(stderr)))
+    if (abs(value) >= 1e-3 or value == 0.0) and decimals <= 9:
+        if decimals < 0:
+            return f"{round(value, decimals):.0f}"
+        return f"{value:.{decimals}f}"
+    digits = max(int(math.floor(math.log10(abs(value)))) - int(math.floor(math.log10(stderr))) + 2, 2) \
+        if value != 0 else 2
+    return f"{value:.{min(digits, 9) - 1}e}"
+
+
+@dataclass(frozen=True)
+class ParameterEstimate:
+    """One fitted (or fixed) parameter.
+
+    Parameters
+    ----------
+    name : str
+        Model-file name (``F_c``, ``sigma_2_neg``, ``mass``...).
+    value : float
+        Estimate, in ``unit``.
+    stderr : float or None
+        One-sigma standard error, or None when it cannot be given (see ``note``).
+    unit : str
+        SI unit.
+    description : str
+        One line saying what the parameter is.
+    fixed : bool
+        True when the value was given, not fitted.
+    identifiable : bool
+        False when the data cannot determine the parameter.
+    note : str
+        Why the standard error is missing or what to make of the value ("" if nothing).
+
+    Examples
+    --------
+    >>> p = ParameterEstimate("F_c", 20.01, 0.02, "N", "Coulomb friction level")
+    >>> p.line()
+    'F_c         =       20.010 +/- 0.02      N      (0.1 %)    Coulomb friction level'
+    >>> round(p.relative_stderr, 4)
+    0.001
+    """
+
+    name: str
+    value: float
+    stderr: float | None
+    unit: str = ""
+    description: str = ""
+    fixed: bool = False
+    identifiable: bool = True
+    note: str = ""
+
+    @property
+    def relative_stderr(self) -> float | None:
+        """``stderr / |value|`` (None without a standard error or for a zero value)."""
+        if self.stderr is None or self.value == 0.0:
+            return None
+        return abs(self.stderr / self.value)
+
+    def line(self) -> str:
+        """One report line: ``name = value +/- stderr unit (rel %)  meaning [note]``."""
+        value = format_value(self.value, self.stderr)
+        if self.stderr is not None:
+            rel = self.relative_stderr
+            rel_text = f"({100 * rel:.2g} %)" if rel is not None else ""
+            body = f"{self.name:<11} = {value:>12} +/- {self.stderr:<9.2g} {self.unit:<6} {rel_text:<10}"
+        else:
+            why = "(fixed)" if self.fixed else "(no stderr)"
+            body = f"{self.name:<11} = {value:>12}     {why:<9} {self.unit:<6} {'':<10}"
+        text = f"{body} {self.description}".rstrip()
+        if self.note:
+            text += f"  [{self.note}]"
+        return text
+
+    def to_dict(self) -> dict[str, Any]:
+        """Plain dictionary (JSON-ready)."""
+        out: dict[str, Any] = {"value": self.value, "stderr": self.stderr, "unit": self.unit}
+        if self.fixed:
+            out["fixed"] = True
+        if not self.identifiable:
+            out["identifiable"] = False
+        if self.note:
+            out["note"] = self.note
+        return out
+
+
+@dataclass(frozen=True)
+class ModelComparison:
+    """One row of a model comparison: how well a model explains the same data.
+
+    Parameters
+    ----------
+    model : str
+        Model label (``stribeck``, ``coulomb-viscous``...).
+    n_samples : int
+        Number of residuals (plateaus or decimated samples).
+    n_parameters : int
+        Number of fitted parameters.
+    rss : float
+        (Weighted) residual sum of squares.
+    rmse : float
+        Root-mean-square force residual [N] (unweighted).
+    aic, bic : float
+        Akaike and Bayesian information criteria, ``n ln(rss/n) + 2k`` and
+        ``n ln(rss/n) + k ln n`` (lmfit's convention).
+
+    Examples
+    --------
+    >>> row = ModelComparison.from_rss("stribeck", 40, 5, 36.0, 0.1)
+    >>> round(row.aic, 2), round(row.bic, 2)
+    (5.79, 14.23)
+    """
+
+    model: str
+    n_samples: int
+    n_parameters: int
+    rss: float
+    rmse: float
+    aic: float
+    bic: float
+
+    @classmethod
+    def from_rss(cls, model: str, n: int, k: int, rss: float, rmse: float) -> "ModelComparison":
+        """Build a row from the residual sum of squares."""
+        aic, bic = information_criteria(rss, n, k)
+        return cls(model, int(n), int(k), float(rss), float(rmse), aic, bic)
+
+    def to_dict(self) -> dict[str, Any]:
+        """Plain dictionary (JSON-ready)."""
+        return {"model": self.model, "n_samples": self.n_samples, "n_parameters": self.n_parameters,
+                "rss": self.rss, "rmse": self.rmse, "aic": self.aic, "bic": self.bic}
+
+
+def linear_least_squares(
+    A: NDArray[np.float64], b: NDArray[np.float64]
+) -> NDArray[np.float64]:
+    """Least-squares solution of ``A x = b`` for a tall, well-conditioned ``A``.
+
+    Solved through the column-scaled normal equations (fast for the few columns of an
+    observation matrix); falls back to :func:`numpy.linalg.lstsq` when the scaled
+    Gram matrix is ill-conditioned.
+
+    Examples
+    --------
+    >>> A = np.c_[np.ones(5), np.arange(5.0)]
+    >>> linear_least_squares(A, 1.0 + 2.0 * np.arange(5.0)).round(6)
+    array([1., 2.])
+    """
+    A = np.asarray(A, dtype=float)
+    b = np.asarray(b, dtype=float)
+    norms = np.sqrt(np.einsum("ij,ij->j", A, A))
+    norms = np.where(norms > 0, norms, 1.0)
+    As = A / norms
+    G = As.T @ As
+    lam = np.linalg.eigvalsh(G)
+    if lam[0] > 1e-10 * lam[-1]:
+        return np.linalg.solve(G, As.T @ b) / norms
+    return np.linalg.lstsq(A, b, rcond=None)[0]
+
+
+def information_criteria(rss: float, n: int, k: int) -> tuple[float, float]:
+    """AIC and BIC of a least-squares fit, ``n ln(rss/n) + 2k`` and ``n ln(rss/n) + k ln n``.
+
+    Parameters
+    ----------
+    rss : float
+        Residual sum of squares (weighted when the fit is weighted).
+    n : int
+        Number of residuals.
+    k : int
+        Number of fitted parameters.
+
+    Examples
+    --------
+    >>> [round(x, 3) for x in information_criteria(10.0, 100, 2)]
+    [-226.259, -221.048]
+    """
+    rss = max(float(rss), np.finfo(float).tiny)
+    base = n * math.log(rss / n)
+    return base + 2.0 * k, base + k * math.log(n)
+
+
+def covariance_from_jacobian(
+    jac: NDArray[np.float64], residuals: NDArray[np.float64], scale: bool = True
+) -> tuple[NDArray[np.float64] | None, float]:
+    """Parameter covariance ``s^2 (J^T J)^-1`` of a least-squares fit.
+
+    Parameters
+    ----------
+    jac : ndarray, shape (n, k)
+        Jacobian of the (weighted) residuals with respect to the parameters.
+    residuals : ndarray, shape (n,)
+        (Weighted) residuals at the solution.
+    scale : bool
+        Multiply by the reduced chi-square ``s^2 = rss / (n - k)`` (lmfit's
+        ``scale_covar``); False when the weights are exact inverse standard deviations.
+
+    Returns
+    -------
+    covariance : ndarray or None
+        ``(k, k)`` covariance, None when ``J^T J`` is singular or ``n <= k``.
+    condition : float
+        Condition number of the column-scaled Jacobian (inf when singular).
+
+    Examples
+    --------
+    >>> J = np.c_[np.ones(4), np.arange(4.0)]
+    >>> cov, cond = covariance_from_jacobian(J, np.array([0.1, -0.1, 0.1, -0.1]))
+    >>> cov.shape, bool(cond < 10)
+    ((2, 2), True)
+    """
+    jac = np.asarray(jac, dtype=float)
+    n, k = jac.shape
+    if n <= k or k == 0:
+        return None, math.inf
+    norms = np.sqrt(np.einsum("ij,ij->j", jac, jac))
+    if np.any(norms == 0) or not np.all(np.isfinite(jac)):
+        return None, math.inf
+    js = jac / norms
+    # eigen-decomposition of the small Gram matrix instead of an SVD of the tall Jacobian
+    # (same result; LAPACK on tall matrices is slow with oversubscribed BLAS threads)
+    lam, vec = np.linalg.eigh(js.T @ js)
+    if lam[0] <= 0 or lam[-1] <= 0:
+        return None, math.inf
+    cond = float(math.sqrt(lam[-1] / lam[0]))
+    if not math.isfinite(cond) or cond > 1e7:
+        return None, cond
+    inv_scaled = (vec / lam) @ vec.T
+    cov = inv_scaled / np.outer(norms, norms)
+    if scale:
+        rss = float(np.sum(np.asarray(residuals, dtype=float) ** 2))
+        cov = cov * rss / (n - k)
+    return cov, cond
+
+
+def correlation_matrix(cov: NDArray[np.float64]) -> NDArray[np.float64]:
+    """Correlation matrix of a covariance matrix.
+
+    Examples
+    --------
+    >>> correlation_matrix(np.array([[4.0, 1.0], [1.0, 1.0]])).round(2)
+    array([[1. , 0.5],
+           [0.5, 1. ]])
+    """
+    sd = np.sqrt(np.diag(cov))
+    return cov / np.outer(sd, sd)
+
+
+def estimates(
+    names: Sequence[str],
+    values: Sequence[float],
+    cov: NDArray[np.float64] | None,
+    specs: Sequence[ParameterSpec],
+    notes: dict[str, str] | None = None,
+    unidentifiable: Iterable[str] = (),
+) -> tuple[ParameterEstimate, ...]:
+    """Parameter rows from values and covariance, with table units and meanings.
+
+    Parameters
+    ----------
+    names : sequence of str
+        Parameter names, in the order of ``values`` and ``cov``.
+    values : sequence of float
+        Estimates.
+    cov : ndarray or None
+        Covariance (None: no standard errors).
+    specs : sequence of ParameterSpec
+        Table row of each parameter (same order).
+    notes : dict, optional
+        Note per parameter name.
+    unidentifiable : iterable of str
+        Names the data cannot determine: their standard error is dropped.
+
+    Examples
+    --------
+    >>> spec = ParameterSpec("F_c", "N", 0.0, math.inf, 20.0, "Coulomb friction level")
+    >>> estimates(["F_c"], [20.0], np.array([[0.0004]]), [spec])[0].stderr
+    0.02
+    """
+    notes = dict(notes or {})
+    bad = set(unidentifiable)
+    out = []
+    for i, (name, value, spec) in enumerate(zip(names, values, specs)):
+        stderr: float | None = None
+        if cov is not None and name not in bad:
+            var = float(cov[i, i])
+            stderr = math.sqrt(var) if var >= 0 and math.isfinite(var) else None
+        identifiable = name not in bad
+        note = notes.get(name, "")
+        if stderr is None and not note:
+            note = "not identifiable from these data" if not identifiable else "covariance not available"
+        out.append(ParameterEstimate(name, float(value), stderr, spec.unit, spec.description,
+                                     identifiable=identifiable, note=note))
+    return tuple(out)
+
+
+@dataclass(frozen=True)
+class FitSummary:
+    """What every fit reports besides its parameters.
+
+    Parameters
+    ----------
+    method : str
+        How the fit was made (``plateaus + weighted NLS``, ``IDIM-LS``...).
+    n_samples : int
+        Number of residuals.
+    rmse : float
+        Root-mean-square residual [N] (unweighted).
+    rss : float
+        Residual sum of squares used by the criteria (weighted when the fit is).
+    aic, bic : float
+        Information criteria.
+    condition : float
+        Condition number of the column-scaled Jacobian / observation matrix.
+    source : str
+        Data source (file name).
+    warnings : tuple of str
+        What the user should know (identifiability, reversals, bounds).
+
+    Examples
+    --------
+    >>> FitSummary("IDIM-LS", 100, 1.5, 225.0, 1.0, 2.0, 26.0).to_dict()["rmse"]
+    1.5
+    """
+
+    method: str
+    n_samples: int
+    rmse: float
+    rss: float
+    aic: float
+    bic: float
+    condition: float
+    source: str = ""
+    warnings: tuple[str, ...] = field(default_factory=tuple)
+
+    def to_dict(self) -> dict[str, Any]:
+        """Plain dictionary (JSON-ready; an infinite condition number becomes None)."""
+        return {"method": self.method, "n_samples": self.n_samples, "rmse": self.rmse, "rss": self.rss,
+                "aic": self.aic, "bic": self.bic,
+                "condition_number": self.condition if math.isfinite(self.condition) else None,
+                "source": self.source, "warnings": list(self.warnings)}
+
+
+def parameter_table(params: Sequence[ParameterEstimate]) -> str:
+    """The parameter block of a report, one line per parameter.
+
+    Examples
+    --------
+    >>> print(parameter_table([ParameterEstimate("mass", 20.0, None, "kg", "moving mass", fixed=True)]))
+    mass        =           20     (fixed)   kg                moving mass
+    """
+    return "\n".join(p.line() for p in params)
+
+
+def correlation_lines(
+    names: Sequence[str], corr: NDArray[np.float64] | None, threshold: float = REPORT_CORRELATION
+) -> list[str]:
+    """Report lines for the strongest correlations (``|r| >= threshold``), largest first.
+
+    Examples
+    --------
+    >>> correlation_lines(["a", "b"], np.array([[1.0, -0.97], [-0.97, 1.0]]))
+    ['C(a, b) = -0.970']
+    """
+    if corr is None:
+        return []
+    pairs = []
+    for i in range(len(names)):
+        for j in range(i + 1, len(names)):
+            r = float(corr[i, j])
+            if math.isfinite(r) and abs(r) >= threshold:
+                pairs.append((abs(r), f"C({names[i]}, {names[j]}) = {r:+.3f}".replace("+", "")))
+    return [text for _, text in sorted(pairs, reverse=True)]
+
+
+def comparison_lines(rows: Sequence[ModelComparison], chosen: str) -> list[str]:
+    """Report lines of a model comparison, the preferred model (lowest BIC) marked.
+
+    Examples
+    --------
+    >>> rows = [ModelComparison.from_rss("stribeck", 40, 5, 36.0, 0.1),
+    ...         ModelComparison.from_rss("coulomb-viscous", 40, 2, 400.0, 0.3)]
+    >>> print(comparison_lines(rows, "stribeck")[1])
+      stribeck           5     40     0.1       5.8      14.2  fitted, lowest BIC
+    """
+    if not rows:
+        return []
+    best = min(rows, key=lambda r: r.bic).model
+    out = [f"  {'model':<16} {'k':>3} {'n':>6} {'rmse':>7} {'AIC':>9} {'BIC':>9}"]
+    for r in rows:
+        tags = []
+        if r.model == chosen:
+            tags.append("fitted")
+        if r.model == best:
+            tags.append("lowest BIC")
+        out.append(f"  {r.model:<16} {r.n_parameters:>3} {r.n_samples:>6} {r.rmse:>7.3g} {r.aic:>9.1f} {r.bic:>9.1f}"
+                   + (f"  {', '.join(tags)}" if tags else ""))
+    return out

@@ -1,0 +1,133 @@
+"""The self-contained HTML report of a pipeline run (figures embedded as base64 PNG)."""
+
+from __future__ import annotations
+
+import base64
+import html
+import json
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+STYLE = """
+body{font-family:system-ui,sans-serif;max-width:1100px;margin:2em auto;padding:0 1em;color:#222}
+h1{font-size:1.6em} h2{border-bottom:1px solid #ccc;padding-bottom:.2em;margin-top:1.6em}
+table{border-collapse:collapse;margin:.6em 0;font-size:.9em} td,th{border:1px solid #ccc;padding:.25em .6em}
+th{background:#f2f2f2} td.n{text-align:right;font-variant-numeric:tabular-nums}
+pre{background:#f7f7f7;padding:.6em;overflow-x:auto;font-size:.82em} img{max-width:100%;border:1px solid #eee}
+.warn{color:#a33} .note{color:#555;font-size:.9em}
+"""
+
+
+@dataclass(frozen=True)
+class Step:
+    """One pipeline step as it ran.
+
+    Attributes
+    ----------
+    title : str
+        What the step is.
+    command : str
+        The equivalent command line.
+    output : str
+        What it printed.
+    seconds : float
+        Wall time [s].
+    """
+
+    title: str
+    command: str
+    output: str
+    seconds: float
+
+
+def _fmt(value: Any) -> str:
+    if value is None:
+        return "-"
+    if isinstance(value, list):
+        return ", ".join(_fmt(v) for v in value)
+    if isinstance(value, float):
+        return f"{value:.6g}"
+    return html.escape(str(value))
+
+
+def _rel_error(value: Any, truth: Any) -> str:
+    try:
+        if isinstance(value, list):
+            if len(value) != len(truth):
+                return "-"
+            return ", ".join(f"{(v - t) / t * 100:+.2f}" if t else "-" for v, t in zip(value, truth))
+        return f"{(value - truth) / truth * 100:+.3f}" if truth else "-"
+    except (TypeError, ValueError):
+        return "-"
+
+
+def parameter_table(document: dict[str, Any], truth: dict[str, Any] | None = None) -> str:
+    """HTML table of a model file's parameters (value, stderr, unit, meaning, truth, error %).
+
+    Examples
+    --------
+    >>> doc = {"parameters": {"F_c": {"value": 20.1, "stderr": 0.02, "unit": "N", "description": "Coulomb"}}}
+    >>> "20.1" in parameter_table(doc, {"parameters": {"F_c": {"value": 20.0}}})
+    True
+    """
+    truth_params = (truth or {}).get("parameters", {})
+    head = "<tr><th>parameter</th><th>value</th><th>std. error</th><th>unit</th><th>meaning</th>"
+    head += "<th>truth</th><th>error [%]</th></tr>" if truth else "</tr>"
+    rows = [head]
+    for name, entry in document.get("parameters", {}).items():
+        cells = [f"<td>{html.escape(name)}</td>", f"<td class=n>{_fmt(entry.get('value'))}</td>",
+                 f"<td class=n>{_fmt(entry.get('stderr'))}</td>", f"<td>{html.escape(entry.get('unit', ''))}</td>",
+                 f"<td>{html.escape(entry.get('description', ''))}</td>"]
+        if truth:
+            t = truth_params.get(name, {}).get("value")
+            cells += [f"<td class=n>{_fmt(t)}</td>", f"<td class=n>{_rel_error(entry.get('value'), t) if t is not None else '-'}</td>"]
+        rows.append("<tr>" + "".join(cells) + "</tr>")
+    return "<table>" + "".join(rows) + "</table>"
+
+
+def metrics_table(metrics: dict[str, Any], baseline: str | None = None) -> str:
+    """HTML table of a ``metrics.json`` (errors in um)."""
+    rows = ["<tr><th>run</th><th>RMS error [um]</th><th>max error [um]</th><th>contour RMS [um]</th>"
+            "<th>glitch mean [um]</th><th>glitches [um]</th><th>reduction [%]</th><th>chattering [N]</th>"
+            "<th>effort [N]</th></tr>"]
+    for label, m in metrics.items():
+        red = m.get("glitch_reduction_pct")
+        rows.append(
+            f"<tr><td>{html.escape(label)}</td><td class=n>{m['rms_error'] * 1e6:.3f}</td>"
+            f"<td class=n>{m['max_error'] * 1e6:.3f}</td><td class=n>{m['contour_rms'] * 1e6:.3f}</td>"
+            f"<td class=n>{m['glitch_mean'] * 1e6:.3f}</td>"
+            f"<td class=n>{', '.join(f'{g * 1e6:.2f}' for g in m['glitches'])}</td>"
+            f"<td class=n>{'base' if label == baseline else ('-' if red is None else f'{red:.1f}')}</td>"
+            f"<td class=n>{m['chattering']:.3f}</td><td class=n>{m['control_effort']:.2f}</td></tr>")
+    return "<table>" + "".join(rows) + "</table>"
+
+
+def figure(path: str | Path, caption: str) -> str:
+    """An ``<img>`` with the PNG embedded (or a note when the file is missing)."""
+    p = Path(path)
+    if not p.exists():
+        return f"<p class=warn>figure {html.escape(p.name)} was not produced</p>"
+    data = base64.b64encode(p.read_bytes()).decode("ascii")
+    return f"<figure><img alt='{html.escape(caption)}' src='data:image/png;base64,{data}'><figcaption class=note>" \
+           f"{html.escape(caption)}</figcaption></figure>"
+
+
+def read_json(path: str | Path) -> dict[str, Any] | None:
+    """A JSON file's content, or None when it is missing."""
+    p = Path(path)
+    return json.loads(p.read_text(encoding="utf-8")) if p.exists() else None
+
+
+def render(title: str, intro: str, sections: list[tuple[str, str]], steps: list[Step]) -> str:
+    """The whole page: intro, sections (heading, HTML body), then the log of the steps."""
+    parts = [f"<!doctype html><html><head><meta charset='utf-8'><title>{html.escape(title)}</title>"
+             f"<style>{STYLE}</style></head><body><h1>{html.escape(title)}</h1>{intro}"]
+    parts += [f"<h2>{html.escape(head)}</h2>{body}" for head, body in sections]
+    parts.append("<h2>What each step did</h2>")
+    total = sum(s.seconds for s in steps)
+    for s in steps:
+        parts.append(f"<h3>{html.escape(s.title)} <span class=note>({s.seconds:.1f} s)</span></h3>"
+                     f"<pre>$ {html.escape(s.command)}\n{html.escape(s.output)}</pre>")
+    parts.append(f"<p class=note>Total {total:.1f} s.</p></body></html>")
+    return "".join(parts)

@@ -1,0 +1,89 @@
+"""EMPS benchmark (real data): IDIM-LS estimates against the published values.
+
+Janot, Gautier, Brunot, "Data Set and Reference Models of EMPS", Workshop on Nonlinear
+System Identification Benchmarks, 2019 (data/emps/SOURCE.md). The published IDIM-LS
+estimates come from the benchmark's script: Butterworth order 4 at 100 Hz (5 x the 20 Hz
+position-loop bandwidth) run with filtfilt, central differences, 50 border samples,
+decimation by 10 (Chebyshev order 8, zero phase), least squares on [qdd, qd, sign(qd), 1].
+``ident fit-static`` with its defaults (cut-off fs/10, decimation round(fs / cut-off),
+border 5 fs / cut-off) is that recipe.
+"""
+
+from __future__ import annotations
+
+import os
+from pathlib import Path
+
+import pytest
+
+from ident.cli import main
+from ident.modelfile import read_model
+
+GAIN = "35.15065188"
+COLUMNS = ["--column", "time=t", "--column", "position=qm", "--column", "force=vir", "--force-gain", GAIN]
+PUBLISHED = {"mass": 95.1089, "sigma_2": 203.5034, "F_c": 20.3935, "offset": -3.1648}
+PUBLISHED_ASYMMETRIC = {"mass": 95.1540, "sigma_2_pos": 166.7061, "F_c_pos": 20.1440,
+                        "sigma_2_neg": 240.4236, "F_c_neg": 20.6277}
+PUBLISHED_RELATIVE_ERROR = 4.0834  # % on the estimation record
+PUBLISHED_CROSS_VALIDATION = 5.9824  # % on DATA_EMPS_PULSES.mat
+
+
+def _emps_dir() -> Path | None:
+    candidates = [os.environ.get("IDENT_EMPS_DIR"), Path(__file__).resolve().parents[1] / "data" / "emps",
+                  "/work/shared/data/emps"]
+    for c in candidates:
+        if c and (Path(c) / "DATA_EMPS.mat").exists() and (Path(c) / "DATA_EMPS_PULSES.mat").exists():
+            return Path(c)
+    return None
+
+
+EMPS = _emps_dir()
+pytestmark = pytest.mark.skipif(EMPS is None, reason="EMPS data not found (data/emps or IDENT_EMPS_DIR)")
+
+
+def _fit(tmp_path, capsys, *options):
+    out = tmp_path / "static.json"
+    code = main(["fit-static", str(EMPS / "DATA_EMPS.mat"), *COLUMNS, "--model", "coulomb-viscous",
+                 "--estimate-mass", *options, "--out", str(out),
+                 "--validate-on", str(EMPS / "DATA_EMPS_PULSES.mat")])
+    captured = capsys.readouterr()
+    assert code == 0, captured.err
+    return read_model(out), captured.out
+
+
+def test_emps_idim_ls_matches_published_estimates(tmp_path, capsys):
+    mf, report = _fit(tmp_path, capsys, "--offset")
+    values = mf.values
+    for name in ("mass", "sigma_2", "F_c"):
+        assert values[name] == pytest.approx(PUBLISHED[name], rel=0.01), name
+    assert abs(values["offset"] - PUBLISHED["offset"]) < 0.1
+    # relative standard deviations of the paper: M 0.11 %, Fv 0.56 %, Fc 0.50 %
+    for name, rel in (("mass", 0.0011), ("sigma_2", 0.0056), ("F_c", 0.0050)):
+        assert mf.stderr[name] / values[name] == pytest.approx(rel, rel=0.25), name
+    assert "4.0" in report  # relative force error of the fit, published 4.08 %
+    validation = mf.fit["validation"]["relative_error_pct"]
+    assert validation == pytest.approx(PUBLISHED_CROSS_VALIDATION, abs=0.1)
+
+
+def test_emps_direction_dependent_friction_matches_published(tmp_path, capsys):
+    mf, _ = _fit(tmp_path, capsys, "--asymmetric")
+    for name, value in PUBLISHED_ASYMMETRIC.items():
+        assert mf.values[name] == pytest.approx(value, rel=0.01), name
+    assert mf.fit["validation"]["relative_error_pct"] < PUBLISHED_CROSS_VALIDATION
+
+
+def test_emps_stribeck_is_reported_without_inventing_static_friction(tmp_path, capsys):
+    """The axis never stays long at low speed: F_s, v_s, delta must not come out as firm numbers."""
+    out = tmp_path / "stribeck.json"
+    code = main(["fit-static", str(EMPS / "DATA_EMPS.mat"), *COLUMNS, "--estimate-mass", "--offset",
+                 "--out", str(out)])
+    captured = capsys.readouterr()
+    assert code == 0, captured.err
+    mf = read_model(out)
+    assert mf.values["mass"] == pytest.approx(PUBLISHED["mass"], rel=0.01)
+    for name in ("F_s", "v_s", "delta"):
+        entry = mf.document["parameters"][name]
+        assert entry["stderr"] is None and entry["identifiable"] is False, name
+    assert "not identifiable" in captured.out and "coulomb-viscous" in captured.out
+    rows = {row["model"]: row for row in mf.fit["comparison"]}
+    assert set(rows) == {"stribeck", "coulomb-viscous"}

@@ -1,0 +1,297 @@
+"""Static friction fits: plateaus, Stribeck / Coulomb-viscous recovery, inverse dynamics, CLI.
+
+Recovery is checked against the truth of generated records (the lead's closed-loop
+generator with a GMS axis and force noise), over five seeds, at the floors the issue sets
+(F_c, F_s 0.2 %, sigma_2 1 %, v_s, delta 3 %); the reported standard errors must cover
+the true errors (|error| <= 5 stderr). Bad inputs go through the command line.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+
+import numpy as np
+import pytest
+
+from ident.cli import main
+from ident.data.dataset import Dataset
+from ident.errors import InputError
+from ident.fitting.plateaus import Plateau, batch_mean, find_plateaus
+from ident.fitting.static import fit_inverse_dynamics, fit_static, fit_stribeck, validate_static
+from ident.modelfile import read_model
+from ident.models.static import AsymmetricStribeck, Stribeck
+
+TRUTH = {"F_c": 20.0, "F_s": 25.0, "v_s": 2e-3, "delta": 2.0, "sigma_2": 50.0}
+TOLERANCE = {"F_c": 0.002, "F_s": 0.002, "v_s": 0.03, "delta": 0.03, "sigma_2": 0.01}
+SEEDS = (0, 1, 2, 3, 4)
+
+
+# --------------------------------------------------------------------------- helpers
+
+
+def plateau_record(
+    friction, seed: int, speeds=None, hold: float = 1.0, noise: float = 0.2, mass: float = 20.0,
+    tau: float = 0.03, reference: bool = True, fs: float = 1000.0,
+) -> Dataset:
+    """Plateaus in both directions: first-order speed changes, F = m a + friction(v) + noise."""
+    rng = np.random.default_rng(seed)
+    speeds = np.geomspace(2e-4, 0.1, 12) if speeds is None else np.asarray(speeds)
+    dt = 1.0 / fs
+    vref = np.concatenate([np.full(int(hold * fs), s) for v in speeds for s in (v, 0.0, -v, 0.0)])
+    alpha = math.exp(-dt / tau)
+    from scipy.signal import lfilter
+
+    v = lfilter([1 - alpha], [1, -alpha], vref)
+    x = np.cumsum(v) * dt
+    a = np.gradient(v, dt)
+    moving = np.abs(v) > 1e-9
+    F = mass * a + np.where(moving, friction(v), 0.0) + rng.normal(0.0, noise, len(v))
+    t = np.arange(len(v)) * dt
+    return Dataset(time=t, position=x + rng.normal(0, 2e-8, len(t)), force=F,
+                   reference=np.cumsum(vref) * dt if reference else None, source=f"synthetic-{seed}")
+
+
+@pytest.fixture(scope="module")
+def generated():
+    from ident.data.generators import generate_constant_velocity
+
+    return {seed: generate_constant_velocity(seed=seed) for seed in SEEDS}
+
+
+# --------------------------------------------------------------------------- plateaus
+
+
+def test_batch_mean_standard_error_is_honest():
+    rng = np.random.default_rng(3)
+    ses, means = [], []
+    for _ in range(200):
+        m, se = batch_mean(rng.normal(1.0, 0.5, 2000))
+        means.append(m)
+        ses.append(se)
+    assert np.std(means) == pytest.approx(np.mean(ses), rel=0.15)
+
+
+@pytest.mark.parametrize("reference", [True, False])
+def test_find_plateaus_finds_every_speed_and_drops_transients(reference):
+    speeds = np.geomspace(5e-4, 0.05, 6)
+    d = plateau_record(Stribeck().force, seed=1, speeds=speeds, reference=reference, noise=0.05)
+    ps = find_plateaus(d)
+    assert len(ps) == 2 * len(speeds)
+    found = np.sort([p.velocity for p in ps])
+    assert found == pytest.approx(np.sort(np.r_[speeds, -speeds]), rel=2e-3)
+    for p in ps:
+        truth = float(Stribeck().force(p.velocity))
+        assert abs(p.force - truth) < 5 * p.force_stderr + 1e-3
+        assert p.duration > 0.5
+
+
+def test_find_plateaus_on_a_sine_finds_none():
+    t = np.arange(0.0, 5.0, 1e-3)
+    x = 0.01 * np.sin(2 * np.pi * t)
+    assert find_plateaus(Dataset(time=t, position=x, force=np.zeros_like(t))) == ()
+
+
+def test_find_plateaus_rejects_bad_settings():
+    d = plateau_record(Stribeck().force, seed=0, speeds=[1e-2])
+    with pytest.raises(InputError, match="tolerance"):
+        find_plateaus(d, tolerance=2.0)
+
+
+# --------------------------------------------------------------------------- recovery
+
+
+@pytest.mark.parametrize("seed", SEEDS)
+def test_stribeck_recovery_on_generated_record(generated, seed):
+    exp = generated[seed]
+    truth = exp.truth["parameters"]
+    res = fit_static(exp.dataset)
+    assert res.route == "plateaus" and res.identifiable and not res.summary.warnings
+    for name, tol in TOLERANCE.items():
+        true = truth[name]["value"]
+        est = res[name]
+        assert abs(est.value / true - 1.0) < tol, (name, est.value, true)
+        assert est.stderr is not None and abs(est.value - true) < 5 * est.stderr + 1e-9 * abs(true), name
+    rows = {r.model: r for r in res.comparison}
+    assert rows["stribeck"].bic < rows["coulomb-viscous"].bic
+
+
+def test_stribeck_recovery_is_far_below_the_floors(generated):
+    worst = {name: 0.0 for name in TRUTH}
+    for exp in generated.values():
+        res = fit_static(exp.dataset, compare=False)
+        for name in TRUTH:
+            worst[name] = max(worst[name], abs(res[name].value / TRUTH[name] - 1.0))
+    # a plain plateau-and-least-squares fit reaches ~0.15 % on such a record
+    assert worst["F_c"] < 2e-4 and worst["F_s"] < 2e-4
+    assert worst["sigma_2"] < 2e-3 and worst["v_s"] < 2e-3 and worst["delta"] < 5e-3
+
+
+def test_asymmetric_recovery_and_model_file_roundtrip(tmp_path):
+    true = AsymmetricStribeck(Stribeck(18.0, 24.0, 1.5e-3, 1.5, 60.0), Stribeck(21.0, 26.0, 2.5e-3, 2.5, 40.0))
+    d = plateau_record(true.force, seed=5, speeds=np.geomspace(1.5e-4, 0.1, 14), noise=0.1)
+    res = fit_static(d, asymmetric=True)
+    for name, value in true.parameters().items():
+        assert res[name].value == pytest.approx(value, rel=0.03), name
+    path = tmp_path / "static.json"
+    from ident.modelfile import write_model
+
+    write_model(path, res.to_dict())
+    mf = read_model(path)
+    assert isinstance(mf.model, AsymmetricStribeck)
+    assert mf.model.negative.F_c == pytest.approx(21.0, rel=2e-3)
+    assert mf.document["parameters"]["sigma_2_neg"]["unit"] == "N s/m"
+
+
+def test_coulomb_viscous_with_offset_on_plateaus():
+    d = plateau_record(lambda v: 15.0 * np.sign(v) + 120.0 * v - 1.5, seed=2, speeds=np.geomspace(1e-3, 0.1, 8))
+    res = fit_static(d, model="coulomb-viscous", offset=True)
+    assert res["F_c"].value == pytest.approx(15.0, rel=2e-3)
+    assert res["sigma_2"].value == pytest.approx(120.0, rel=5e-3)
+    assert res["offset"].value == pytest.approx(-1.5, abs=0.01)
+    doc = res.to_dict()
+    assert doc["model"] == "coulomb-viscous" and set(doc["parameters"]) == {"F_c", "sigma_2", "offset"}
+
+
+def test_stribeck_parameters_flagged_without_low_speed_plateaus():
+    d = plateau_record(Stribeck().force, seed=4, speeds=np.geomspace(1e-2, 0.1, 8), noise=0.05)
+    res = fit_static(d)
+    assert not res.identifiable
+    for name in ("F_s", "v_s", "delta"):
+        assert res[name].stderr is None and not res[name].identifiable
+    assert res["F_c"].stderr is not None and res["F_c"].value == pytest.approx(20.0, rel=0.02)
+    warning = " ".join(res.summary.warnings)
+    assert "not identifiable" in warning and "coulomb-viscous" in warning
+    assert "not identifiable" in res.report()
+
+
+def test_fit_stribeck_needs_enough_plateaus():
+    ps = [Plateau(0, 1, 100, v, 0.0, 20.0 + v, 0.01) for v in (0.01, 0.02, 0.03)]
+    with pytest.raises(InputError, match="needs at least 6"):
+        fit_stribeck(ps)
+
+
+def test_offset_with_asymmetric_is_refused():
+    d = plateau_record(Stribeck().force, seed=0, speeds=[1e-2, 2e-2])
+    with pytest.raises(InputError, match="indistinguishable"):
+        fit_static(d, asymmetric=True, offset=True)
+
+
+def test_inverse_dynamics_recovers_mass_friction_offset():
+    t = np.arange(0.0, 20.0, 1e-3)
+    x = 0.1 * np.sin(2 * np.pi * 0.3 * t) + 0.01 * np.sin(2 * np.pi * 2.3 * t)
+    v = np.gradient(x, t)
+    a = np.gradient(v, t)
+    rng = np.random.default_rng(0)
+    F = 30.0 * a + 18.0 * np.sign(v) + 90.0 * v + 2.0 + rng.normal(0, 0.5, t.size)
+    res = fit_inverse_dynamics(Dataset(time=t, position=x, force=F, source="traj"))
+    assert res["mass"].value == pytest.approx(30.0, rel=0.01)
+    assert res["F_c"].value == pytest.approx(18.0, rel=0.01)
+    assert res["sigma_2"].value == pytest.approx(90.0, rel=0.01)
+    assert res["offset"].value == pytest.approx(2.0, abs=0.05)
+    # the known mass route
+    fixed = fit_inverse_dynamics(Dataset(time=t, position=x, force=F), mass=30.0, compare=False)
+    assert fixed["mass"].fixed and fixed["F_c"].value == pytest.approx(18.0, rel=0.01)
+    # the same model predicts another record of the same axis
+    x2 = 0.05 * np.sin(2 * np.pi * 0.7 * t)
+    v2 = np.gradient(x2, t)
+    F2 = 30.0 * np.gradient(v2, t) + 18.0 * np.sign(v2) + 90.0 * v2 + 2.0
+    assert validate_static(res, Dataset(time=t, position=x2, force=F2)).relative_error_pct < 3.0
+
+
+def test_inverse_dynamics_needs_a_mass_option():
+    t = np.arange(0.0, 2.0, 1e-3)
+    d = Dataset(time=t, position=np.sin(t), force=np.zeros_like(t))
+    with pytest.raises(InputError, match="--mass KG or --estimate-mass"):
+        fit_inverse_dynamics(d, estimate_mass=False)
+
+
+# --------------------------------------------------------------------------- command line
+
+
+def write_csv(path, header, rows):
+    path.write_text(header + "\n" + "\n".join(",".join(str(c) for c in r) for r in rows) + "\n")
+    return path
+
+
+@pytest.fixture()
+def plateau_csv(tmp_path):
+    from ident.data.loaders import write_csv as write
+
+    d = plateau_record(Stribeck().force, seed=7, speeds=np.geomspace(2e-4, 0.1, 10), noise=0.05)
+    return write(d, tmp_path / "cv.csv")
+
+
+def test_cli_fit_static_writes_model_plot_and_report(tmp_path, plateau_csv, capsys):
+    out = tmp_path / "fit" / "static.json"
+    png = tmp_path / "static.png"
+    code = main(["fit-static", str(plateau_csv), "--out", str(out), "--plot", str(png),
+                 "--validate-on", str(plateau_csv)])
+    captured = capsys.readouterr()
+    assert code == 0, captured.err
+    doc = json.loads(out.read_text())
+    assert doc["format"] == "ident-model" and doc["model"] == "stribeck"
+    for name, entry in doc["parameters"].items():
+        assert entry["unit"] and entry["description"] and entry["stderr"] is not None, name
+    assert doc["fit"]["validation"]["relative_error_pct"] < 0.1
+    assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    assert "F_c" in captured.out and "+/-" in captured.out and "BIC" in captured.out
+    assert read_model(out).model.F_s == pytest.approx(25.0, rel=2e-3)
+
+
+def _bad(capsys, argv):
+    try:
+        code = main(argv)
+    except SystemExit as exc:  # argparse usage errors
+        code = exc.code
+    err = capsys.readouterr().err.strip()
+    assert code == 2, err
+    assert len(err.splitlines()) == 1 and "Traceback" not in err
+    return err
+
+
+def test_cli_bad_inputs_one_line_exit_2(tmp_path, capsys):
+    rows = [(0.001 * i, 1e-4 * i, 20.0) for i in range(100)]
+    missing = write_csv(tmp_path / "missing.csv", "time,position", [r[:2] for r in rows])
+    assert "force" in _bad(capsys, ["fit-static", str(missing)])
+
+    nan_rows = list(rows)
+    nan_rows[10] = (0.010, "nan", 20.0)
+    nan = write_csv(tmp_path / "nan.csv", "time,position,force", nan_rows)
+    err = _bad(capsys, ["fit-static", str(nan)])
+    assert "nan.csv" in err and "position" in err and "NaN" in err
+
+    unsorted_rows = list(rows)
+    unsorted_rows[20], unsorted_rows[21] = unsorted_rows[21], unsorted_rows[20]
+    unsorted = write_csv(tmp_path / "unsorted.csv", "time,position,force", unsorted_rows)
+    err = _bad(capsys, ["fit-static", str(unsorted)])
+    assert "time" in err and "increasing" in err
+
+    t = np.arange(0.0, 3.0, 1e-3)
+    sine = write_csv(tmp_path / "sine.csv", "time,position,force",
+                     [(ti, 0.01 * math.sin(2 * math.pi * ti), 20.0) for ti in t])
+    err = _bad(capsys, ["fit-static", str(sine)])
+    assert "no constant-velocity plateaus" in err and "--estimate-mass" in err
+
+    const = write_csv(tmp_path / "const.csv", "time,position,force", [(r[0], 0.0, 20.0) for r in rows])
+    err = _bad(capsys, ["fit-static", str(const)])
+    assert "constant" in err and "position" in err
+
+    empty = tmp_path / "empty.csv"
+    empty.write_text("")
+    assert "empty" in _bad(capsys, ["fit-static", str(empty)])
+
+    assert "argument" in _bad(capsys, ["fit-static", str(sine), "--mass", "-1", "--estimate-mass"])
+
+
+def test_cli_inconsistent_options(tmp_path, plateau_csv, capsys):
+    err = _bad(capsys, ["fit-static", str(plateau_csv), "--asymmetric", "--offset", "--out",
+                        str(tmp_path / "x.json")])
+    assert "--offset" in err
+    err = _bad(capsys, ["fit-static", str(plateau_csv), "--mass", "-3", "--out", str(tmp_path / "x.json")])
+    assert "mass" in err and "-3" in err
+    assert not (tmp_path / "x.json").exists()
+    err = _bad(capsys, ["fit-static", str(plateau_csv), "--plot", str(tmp_path / "x.gif"),
+                        "--out", str(tmp_path / "x.json")])
+    assert "gif" in err or "format" in err
+    assert not (tmp_path / "x.json").exists()
