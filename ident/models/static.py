@@ -153,9 +153,6 @@ class AsymmetricStribeck:
     MODEL = "stribeck"
     PARAMETERS = STRIBECK_PARAMETERS
 
-    def _pick(self, v: NDArray[np.float64], name: str) -> NDArray[np.float64]:
-        return np.where(v >= 0, getattr(self.positive, name), getattr(self.negative, name))
-
     def stribeck(self, v: ArrayLike) -> NDArray[np.float64]:
         """Signed Stribeck part ``s(v)`` [N]."""
         v = np.asarray(v, dtype=float)
