@@ -244,7 +244,9 @@ def generate_presliding(
     :func:`nested_reversals` with half-cosine strokes at ``frequency`` (each stroke lasts
     half a period, as a sinusoid of that frequency would), then makes ``gross_cycles``
     sinusoidal cycles of ``gross_amplitude`` at ``gross_frequency``, whose speed passes
-    through the Stribeck region (this part carries the attraction parameter ``C``).
+    through the Stribeck region (this part carries the attraction parameter ``C``); the
+    gross cycles are half-cosine strokes between the reversal points, so they start and
+    end at rest.
 
     Parameters
     ----------
@@ -275,11 +277,15 @@ def generate_presliding(
     Ts = setup.sample_time
     stroke = 0.5 / frequency
     position = [(0.5, 0.0)] + [(stroke, p) for p in nested_reversals(amplitudes)] + [(0.5, 0.0)]
-    x = smooth_profile(position, Ts)
     if gross_amplitude > 0 and gross_cycles > 0:
-        tg = np.arange(1, int(round(gross_cycles / gross_frequency / Ts)) + 1) * Ts
-        # Start at the rest position and end there: sin wave, then a pause.
-        x = np.concatenate([x, gross_amplitude * np.sin(2 * np.pi * gross_frequency * tg), np.zeros(int(0.5 / Ts))])
+        # Half-cosine strokes between +-A: the peak speed of a sine of that frequency, but
+        # starting and ending at rest (no velocity step, no acceleration spike).
+        half = 0.5 / gross_frequency
+        gross = [(half / 2, gross_amplitude)]
+        for _ in range(gross_cycles - 1):
+            gross += [(half, -gross_amplitude), (half, gross_amplitude)]
+        position += gross + [(half, -gross_amplitude), (half / 2, 0.0), (0.5, 0.0)]
+    x = smooth_profile(position, Ts)
     vr = np.gradient(x, Ts)
     extra = {"amplitudes": list(amplitudes), "frequency": frequency, "gross_amplitude": gross_amplitude,
              "gross_frequency": gross_frequency, "gross_cycles": gross_cycles}

@@ -1,0 +1,154 @@
+"""``ident fit-gms``: GMS elements from the virgin curve, C, time-domain refinement, comparison."""
+
+from __future__ import annotations
+
+import argparse
+from pathlib import Path
+from typing import TYPE_CHECKING, Any
+
+if TYPE_CHECKING:  # pragma: no cover
+    from ident.data.dataset import Dataset
+    from ident.modelfile import ModelFile
+
+from ident.cli.common import add_data_options, add_plot_option, parse_columns
+
+DEFAULT_DATA = "data/presliding.csv"
+DEFAULT_STATIC = "fitting/static.json"
+DEFAULT_OUT = "fitting/gms.json"
+
+DESCRIPTION = """\
+Identify a Generalized Maxwell-Slip model (force-state form, DESIGN.md) from a pre-sliding record:
+
+  1. friction = force - mass a - offset (mass and offset from the static model file or --mass),
+     force and position low-passed zero-phase at the same cut-off
+  2. reversals by a hysteresis detector; a virgin-curve estimate from every branch (Masing rule,
+     loading from rest directly), Stribeck-corrected, pooled with its spread
+  3. knots-and-slopes fit of the pooled curve (bounded, scaled NLP, casadi/ipopt, three starts);
+     --elements auto picks N at the knee of the residual curve; k_i, W_i, alpha_i from the knots
+  4. C by a 1-D search, then k_i, W_i, C refined together by time-domain least squares
+     (casadi mapaccum with the switching pattern fixed, re-read after each solve)
+  5. NRMSE of the friction predicted from the measured displacement, on the record and on
+     --validate-on FILE; LuGre (sigma_0, sigma_1) and Dahl (sigma_0, delta_d) fitted on the same
+     record and compared with the GMS and the static model
+
+sum W is the static model's F_s. The model file (k, alpha, W, C and the static parameters, with
+standard errors) is written atomically.
+"""
+
+EPILOG = """\
+exit codes: 0 done, 1 a fit failed, 2 bad usage or bad input (missing static model, no reversals,
+no pre-sliding range, more elements than the data support)
+examples:
+  ident generate all && ident fit-static data/constant_velocity.csv && ident fit-plant data/frf.csv && ident fit-gms
+  ident fit-gms data/tribometer/test_data_2.txt --static fitting/tribometer_static.json   (mass 0: measured friction)
+"""
+
+
+def add_parser(subparsers: argparse._SubParsersAction) -> None:
+    """Register ``fit-gms``."""
+    p = subparsers.add_parser(
+        "fit-gms", help="identify the GMS model (virgin curve, elements, C) and compare with LuGre/Dahl",
+        description=DESCRIPTION, epilog=EPILOG, formatter_class=argparse.RawDescriptionHelpFormatter)
+    p.add_argument("data", metavar="DATA", nargs="?", default=None,
+                   help=f"pre-sliding record: contract CSV, MATLAB .mat or the tribometer file [{DEFAULT_DATA}]")
+    p.add_argument("--static", default=DEFAULT_STATIC, metavar="FILE",
+                   help=f"static model file from `ident fit-static` (sets F_s = sum W, s(v), mass, offset) "
+                        f"[{DEFAULT_STATIC}]")
+    p.add_argument("--elements", default="auto", metavar="N|auto",
+                   help="number of Maxwell-slip elements, 1..20, or auto (knee of the residual curve) [auto]")
+    p.add_argument("--mass", type=float, default=None, metavar="KG",
+                   help="moving mass [kg] (default: the static model file's, else plant.json beside it; 0 for the tribometer, which measures friction)")
+    p.add_argument("--out", default=DEFAULT_OUT, metavar="FILE", help=f"model file to write [{DEFAULT_OUT}]")
+    p.add_argument("--validate-on", default=None, metavar="FILE",
+                   help="a second record for validation only (same column mapping and force gain)")
+    p.add_argument("--cutoff", type=float, default=None, metavar="HZ",
+                   help="zero-phase low-pass of force and position [Hz] (default fs/10)")
+    p.add_argument("--no-refine", action="store_true", help="stop after the knots fit and C (stage 1)")
+    p.add_argument("--no-compare", action="store_true", help="skip the LuGre and Dahl fits")
+    p.add_argument("--free-sum-w", action="store_true",
+                   help="let the refinement move sum W (and so F_s) away from the static model")
+    p.add_argument("--quiet", action="store_true", help="no progress lines on stderr")
+    add_plot_option(p)
+    add_data_options(p)
+    p.set_defaults(run=run)
+
+
+def _load(path: str, columns: dict[str, str], force_gain: float | None) -> "Dataset":
+    from ident.data.loaders import load_record
+    from ident.errors import InputError
+
+    if not Path(path).exists():
+        if path == DEFAULT_DATA:
+            raise InputError(f"{path}: the shipped pre-sliding record is missing; run `ident generate presliding` "
+                             f"(or give DATA.csv)")
+        raise InputError(f"{path}: file not found")
+    return load_record(path, columns=columns or None, force_gain=force_gain)
+
+
+def _static_model(path: str) -> tuple["ModelFile", Any]:
+    from ident.errors import InputError
+    from ident.modelfile import read_model
+    from ident.models.static import AsymmetricStribeck, CoulombViscous, Stribeck
+
+    if not Path(path).exists():
+        raise InputError(f"{path}: static model not found; run `ident fit-static DATA.csv` first (or pass "
+                         f"--static FILE)")
+    mf = read_model(path)
+    static = mf.model if isinstance(mf.model, (Stribeck, AsymmetricStribeck, CoulombViscous)) \
+        else getattr(mf.model, "static", None)
+    if static is None:
+        raise InputError(f"{path}: a '{mf.name}' model file has no static friction map; expected the output of "
+                         f"`ident fit-static`")
+    return mf, static
+
+
+def run(args: argparse.Namespace) -> int:
+    """Load, fit, validate, write, print."""
+    import math
+
+    from ident.errors import InputError
+    from ident.fitting.gms import fit_gms, measured_friction
+    from ident.modelfile import read_model, write_model
+
+    columns = parse_columns(args.column)
+    data_path = args.data or DEFAULT_DATA
+    mf, static = _static_model(args.static)
+    dataset = _load(data_path, columns, args.force_gain)
+    direct = dataset.meta.get("format") == "tribometer"
+    plant_file = Path(args.static).with_name("plant.json")
+    if args.mass is not None:
+        mass, mass_from = float(args.mass), "--mass"
+        if not (math.isfinite(mass) and mass >= 0):
+            raise InputError(f"--mass {args.mass}: expected a non-negative mass in kg")
+    elif direct:
+        mass, mass_from = 0.0, "none: the rig measures friction directly"
+    elif mf.plant_value("mass") is not None:
+        mass, mass_from = float(mf.plant_value("mass")), str(args.static)
+    elif plant_file.exists() and read_model(plant_file).plant_value("mass") is not None:
+        mass, mass_from = float(read_model(plant_file).plant_value("mass")), str(plant_file)
+    else:
+        raise InputError(f"{args.static}: the static model file has no 'mass' and there is no {plant_file}; pass "
+                         f"--mass KG (or run `ident fit-plant`, or fit-static with --mass/--estimate-mass)")
+    offset = float(mf.plant_value("offset") or 0.0)
+    progress = not args.quiet
+    record = measured_friction(dataset, mass, offset, args.cutoff)
+    held_out = []
+    if args.validate_on:
+        other = _load(args.validate_on, columns, args.force_gain)
+        held_out.append((Path(args.validate_on).name, measured_friction(other, mass, offset, args.cutoff)))
+    fit = fit_gms(record, static, elements=args.elements, refine=not args.no_refine, fit_sum_W=args.free_sum_w,
+                  held_out=held_out, compare=not args.no_compare, progress=progress)
+    document = fit.model_document(plant={"mass": mass, "offset": offset})
+    document["fit"]["source"] = str(data_path)
+    document["fit"]["static_file"] = str(args.static)
+    write_model(args.out, document)
+    print(f"mass {mass:g} kg ({mass_from}), offset {offset:g} N ({args.static})")
+    print(fit.report())
+    print(f"-> {args.out}")
+    if args.plot:
+        from ident.report.figures import save_figure
+        from ident.report.gms_plots import plot_gms_fit
+
+        save_figure(plot_gms_fit(fit), args.plot)
+        print(f"plot -> {args.plot}")
+    return 0

@@ -1,0 +1,275 @@
+"""LuGre and Dahl fits on the same record as the GMS, and the model comparison table.
+
+Both models have two dynamic parameters on top of a static part that is taken from the
+static model (LuGre: ``sigma_0``, ``sigma_1``, with ``s(v)`` and ``sigma_2``; Dahl:
+``sigma_0``, ``delta_d``, with ``F_c`` and ``sigma_2``). They are fitted by bounded
+least squares on the log-parameters over the exact kernels driven by the measured
+displacement (scipy ``trf`` with finite-difference Jacobians: two parameters and a
+smooth response make casadi unnecessary here), started from a small deterministic set
+of values around the initial slope of the virgin curve (``sigma_0``) and the best kept.
+"""
+
+from __future__ import annotations
+
+import math
+import sys
+from dataclasses import dataclass, replace
+from typing import Any, Sequence
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from ident.errors import FitError
+from ident.fitting.gms import FrictionRecord, Validation, predict_friction, validate_model
+from ident.fitting.results import ParameterEstimate, covariance_from_jacobian, estimates
+from ident.models.dynamic import DAHL_PARAMETERS, LUGRE_PARAMETERS, Dahl, LuGre
+
+
+@dataclass(frozen=True)
+class DynamicFit:
+    """A LuGre or Dahl fit.
+
+    Attributes
+    ----------
+    model : LuGre or Dahl
+        The fitted model.
+    parameters : tuple of ParameterEstimate
+        The two dynamic parameters with standard errors.
+    rmse : float
+        RMS residual on the fit record [N].
+    """
+
+    model: Any
+    parameters: tuple[ParameterEstimate, ...]
+    rmse: float
+
+    def report(self) -> str:
+        """Parameter lines."""
+        from ident.fitting.results import parameter_table
+
+        return f"[[{self.model.MODEL}]] RMSE {self.rmse:.4g} N\n" + parameter_table(self.parameters)
+
+    def to_dict(self) -> dict[str, Any]:
+        """Plain dictionary (JSON-ready)."""
+        return {"model": self.model.MODEL, "rmse": self.rmse,
+                "parameters": {p.name: p.to_dict() for p in self.parameters}}
+
+
+def _fit_two(make: Any, names: tuple[str, str], specs: Sequence[Any], starts: Sequence[tuple[float, float]],
+             log_second: bool, record: FrictionRecord, weights: NDArray[np.float64]) -> DynamicFit:
+    from scipy.optimize import least_squares
+
+    sw = np.sqrt(weights)
+
+    def unpack(p: NDArray[np.float64]) -> tuple[float, float]:
+        return float(10.0 ** p[0]), float(10.0 ** p[1] if log_second else p[1])
+
+    def fun(p: NDArray[np.float64]) -> NDArray[np.float64]:
+        a, b = unpack(p)
+        return sw * (predict_friction(make(a, b), record) - record.friction)
+
+    lo = [math.log10(specs[0].lower), math.log10(max(specs[1].lower, 1e-3)) if log_second else specs[1].lower]
+    hi = [math.log10(specs[0].upper), math.log10(specs[1].upper) if log_second else specs[1].upper]
+    best = None
+    for a0, b0 in starts:
+        p0 = np.array([math.log10(a0), math.log10(max(b0, 1e-3)) if log_second else b0])
+        p0 = np.clip(p0, np.array(lo) + 1e-9, np.array(hi) - 1e-9)
+        try:
+            res = least_squares(fun, p0, bounds=(lo, hi), method="trf", diff_step=1e-4, max_nfev=60,
+                                xtol=1e-8, ftol=1e-10)
+        except (ValueError, FloatingPointError):
+            continue
+        if best is None or res.cost < best.cost:
+            best = res
+    if best is None:
+        raise FitError(f"the {names[0]}/{names[1]} fit failed from every start")
+    a, b = unpack(best.x)
+    model = make(a, b)
+    # Covariance in the physical parameters: chain rule of the log scaling.
+    scale = np.array([a * math.log(10), b * math.log(10) if log_second else 1.0])
+    cov, _ = covariance_from_jacobian(best.jac / scale, best.fun)
+    keep = weights > 0
+    rmse = float(np.sqrt(np.mean((best.fun[keep] / sw[keep]) ** 2)))
+    notes = {}
+    for i, name in enumerate(names):
+        if best.x[i] <= lo[i] + 1e-6 or best.x[i] >= hi[i] - 1e-6:
+            notes[name] = "at its bound"
+    rows = estimates(names, [a, b], cov, specs, notes=notes, unidentifiable=notes.keys())
+    return DynamicFit(model, rows, rmse)
+
+
+def fit_lugre(record: FrictionRecord, static: Any, sigma_0_start: float, weights: ArrayLike | None = None) -> DynamicFit:
+    """Fit LuGre's ``sigma_0`` [N/m] and ``sigma_1`` [N s/m] with the static part fixed.
+
+    Parameters
+    ----------
+    record : FrictionRecord
+        Measured friction and displacement.
+    static : static map
+        Supplies ``s(v)`` and ``sigma_2``.
+    sigma_0_start : float
+        Start of ``sigma_0`` (the initial slope of the virgin curve) [N/m].
+    weights : array_like, optional
+        Per-sample weights.
+
+    Returns
+    -------
+    DynamicFit
+
+    Examples
+    --------
+    >>> from ident.models import Stribeck
+    >>> t = np.arange(0, 2, 1e-3); x = 2e-5 * np.sin(np.pi * t)
+    >>> true = LuGre(sigma_0=2e6, sigma_1=1000.0, static=Stribeck())
+    >>> F = true.simulate_displacement(t, x).force
+    >>> rec = FrictionRecord(t, x, F, np.gradient(x, t), 0.0, 0.0, 100.0)
+    >>> fit = fit_lugre(rec, Stribeck(), sigma_0_start=5e6)
+    >>> round(fit.model.sigma_0 / 1e6, 3)
+    2.0
+    """
+    w = np.ones(record.n_samples) if weights is None else np.asarray(weights, dtype=float)
+    starts = [(sigma_0_start * f, math.sqrt(sigma_0_start * f) * 0.1) for f in (0.1, 0.3, 1.0)]
+    return _fit_two(lambda a, b: LuGre(sigma_0=a, sigma_1=b, static=static), ("sigma_0", "sigma_1"),
+                    LUGRE_PARAMETERS, starts, True, record, w)
+
+
+def fit_dahl(record: FrictionRecord, static: Any, sigma_0_start: float, weights: ArrayLike | None = None) -> DynamicFit:
+    """Fit Dahl's ``sigma_0`` [N/m] and ``delta_d`` [-] with ``F_c`` and ``sigma_2`` from the static model.
+
+    Examples
+    --------
+    >>> from ident.models import CoulombViscous
+    >>> t = np.arange(0, 2, 1e-3); x = 2e-5 * np.sin(np.pi * t)
+    >>> true = Dahl(sigma_0=3e6, delta_d=1.5, static=CoulombViscous(20.0, 0.0))
+    >>> rec = FrictionRecord(t, x, true.simulate_displacement(t, x).force, np.gradient(x, t), 0.0, 0.0, 100.0)
+    >>> fit = fit_dahl(rec, CoulombViscous(20.0, 0.0), sigma_0_start=1e7)
+    >>> round(fit.model.sigma_0 / 1e6, 3), round(fit.model.delta_d, 3)
+    (3.0, 1.5)
+    """
+    w = np.ones(record.n_samples) if weights is None else np.asarray(weights, dtype=float)
+    starts = [(sigma_0_start * f, d) for f in (0.1, 0.5) for d in (1.0, 2.0)]
+    return _fit_two(lambda a, b: Dahl(sigma_0=a, delta_d=b, static=static), ("sigma_0", "delta_d"),
+                    DAHL_PARAMETERS, starts, False, record, w)
+
+
+@dataclass(frozen=True)
+class ComparisonRow:
+    """One model of the comparison table.
+
+    Attributes
+    ----------
+    model : str
+        ``gms``, ``lugre``, ``dahl``, ``static``.
+    n_parameters : int
+        Dynamic parameters fitted on top of the static part.
+    validations : tuple of Validation
+        Fit record first, then held-out records.
+    """
+
+    model: str
+    n_parameters: int
+    validations: tuple[Validation, ...]
+
+    def to_dict(self) -> dict[str, Any]:
+        """Plain dictionary (JSON-ready)."""
+        return {"model": self.model, "n_parameters": self.n_parameters,
+                "validation": [v.to_dict() for v in self.validations]}
+
+
+@dataclass(frozen=True)
+class ComparisonTable:
+    """GMS, LuGre, Dahl and the static model on the same records.
+
+    Attributes
+    ----------
+    rows : tuple of ComparisonRow
+        One per model.
+    fits : dict
+        ``{"lugre": DynamicFit, "dahl": DynamicFit}``.
+    models : dict
+        Every compared model by name (for plots).
+    """
+
+    rows: tuple[ComparisonRow, ...]
+    fits: dict[str, DynamicFit]
+    models: dict[str, Any]
+
+    def report(self) -> str:
+        """The table as text: NRMSE [%] per model and record."""
+        labels = [v.label for v in self.rows[0].validations]
+        head = f"  {'model':<8} {'dyn. par.':>9} " + " ".join(f"{lab[:22]:>22}" for lab in labels)
+        lines = ["[[model comparison]] friction NRMSE [%] (RMSE [N])", head]
+        for r in self.rows:
+            cells = " ".join(f"{100 * v.nrmse:>11.3f} ({v.rmse:7.3g})" for v in r.validations)
+            lines.append(f"  {r.model:<8} {r.n_parameters:>9} {cells}")
+        for fit in self.fits.values():
+            lines.append(fit.report())
+        return "\n".join(lines)
+
+    def to_dict(self) -> dict[str, Any]:
+        """Plain dictionary (JSON-ready)."""
+        return {"rows": [r.to_dict() for r in self.rows], "fits": {k: f.to_dict() for k, f in self.fits.items()}}
+
+    def plot(self, ax: Any = None) -> Any:
+        """Bar chart of the NRMSE per model and record."""
+        from ident.report.gms_plots import plot_comparison
+
+        return plot_comparison(self, ax=ax)
+
+
+def compare_models(
+    gms: Any,
+    static: Any,
+    record: FrictionRecord,
+    weights: ArrayLike | None = None,
+    held_out: Sequence[tuple[str, FrictionRecord]] = (),
+    sigma_0_start: float = 1e7,
+    progress: bool = False,
+) -> ComparisonTable:
+    """Fit LuGre and Dahl on ``record`` and compare them with the GMS and the static model.
+
+    Parameters
+    ----------
+    gms : GMS
+        The identified GMS.
+    static : static map
+        The static model (also the static row of the table).
+    record : FrictionRecord
+        Fit record.
+    weights : array_like, optional
+        Time-domain weights of the fit record.
+    held_out : sequence of (label, FrictionRecord)
+        Validation records.
+    sigma_0_start : float
+        Start of ``sigma_0`` of both fits [N/m].
+    progress : bool
+        Print one line per fit to stderr.
+
+    Returns
+    -------
+    ComparisonTable
+
+    Examples
+    --------
+    >>> from ident.models import GMS
+    >>> t = np.arange(0, 3, 1e-3); x = 2e-5 * np.sin(np.pi * t)
+    >>> g = GMS()
+    >>> rec = FrictionRecord(t, x, g.simulate_displacement(t, x).force, np.gradient(x, t), 0.0, 0.0, 100.0)
+    >>> table = compare_models(g, g.static, rec, sigma_0_start=1.3e7)
+    >>> [r.model for r in table.rows], table.rows[0].validations[0].nrmse
+    (['gms', 'lugre', 'dahl', 'static'], 0.0)
+    """
+    w = np.ones(record.n_samples) if weights is None else np.asarray(weights, dtype=float)
+    lugre = fit_lugre(record, static, sigma_0_start, w)
+    if progress:
+        print(f"  LuGre: sigma_0 {lugre.model.sigma_0:.4g} N/m, sigma_1 {lugre.model.sigma_1:.4g} N s/m", file=sys.stderr)
+    dahl = fit_dahl(record, static, sigma_0_start, w)
+    if progress:
+        print(f"  Dahl: sigma_0 {dahl.model.sigma_0:.4g} N/m, delta_d {dahl.model.delta_d:.4g}", file=sys.stderr)
+    models = {"gms": gms, "lugre": lugre.model, "dahl": dahl.model, "static": static}
+    n_par = {"gms": 2 * gms.n_elements, "lugre": 2, "dahl": 2, "static": 0}
+    rows = []
+    for name, m in models.items():
+        vals = [validate_model(m, record, "fit record", w)] + [validate_model(m, rec, label) for label, rec in held_out]
+        rows.append(ComparisonRow(name, n_par[name], tuple(vals)))
+    return ComparisonTable(tuple(rows), {"lugre": lugre, "dahl": dahl}, models)

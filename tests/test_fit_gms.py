@@ -1,0 +1,264 @@
+"""fit-gms: reversals, Masing estimates, knots fit, refinement, recovery against the truth, CLI errors.
+
+The recovery tests use shortened pre-sliding records (nested reversals at 0.5 Hz and one
+1 mm cycle, about 14 s) so that three noisy seeds run in well under a minute; the full
+five-seed study on the default record is benchmarks/bench_fit_gms.py.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+
+import numpy as np
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from ident.cli import main
+from ident.data.dataset import Dataset
+from ident.data.generators import generate_presliding
+from ident.data.loaders import write_csv
+from ident.fitting.gms import (
+    fit_gms,
+    measured_friction,
+    nrmse,
+    simulate_pattern,
+)
+from ident.fitting.reversals import find_reversals
+from ident.fitting.virgin import (
+    fit_knots,
+    pool_virgin_curves,
+    select_elements,
+    virgin_curve_estimates,
+)
+from ident.modelfile import model_to_dict, read_model, write_model
+from ident.models import GMS, MaxwellSlip, Stribeck
+
+TRUE = GMS()
+SHORT = dict(amplitudes=(30e-6, 20e-6, 12e-6, 6e-6, 3e-6), frequency=0.5, gross_amplitude=1e-3, gross_cycles=1)
+HELD_OUT = dict(amplitudes=(25e-6, 15e-6, 8e-6, 4e-6, 2e-6), frequency=0.5, gross_amplitude=0.0)
+U_EVAL = np.linspace(0.0, 30e-6, 601)
+
+
+def vc_rms_pct(model: GMS) -> float:
+    return 100 * float(np.sqrt(np.mean((model.virgin_curve(U_EVAL) - TRUE.virgin_curve(U_EVAL)) ** 2))) / 25.0
+
+
+# ----------------------------------------------------------------------------- kernels and reversals
+
+
+@settings(max_examples=15, deadline=None)
+@given(seed=st.integers(0, 10_000), n=st.integers(1, 5))
+def test_simulate_pattern_is_the_kernel(seed: int, n: int) -> None:
+    rng = np.random.default_rng(seed)
+    model = GMS(k=tuple(rng.uniform(1e5, 1e7, n)), alpha=tuple(rng.uniform(0.1, 1, n)), C=float(rng.uniform(1e2, 1e4)))
+    t = np.arange(0, 2, 1e-3)
+    x = np.round(np.cumsum(rng.normal(0, 1e-6, len(t))) / 5e-9) * 5e-9
+    F, modes = simulate_pattern(model, t, x)
+    assert np.allclose(F, model.simulate_displacement(t, x).force, atol=1e-10)
+    assert set(np.unique(modes)) <= {0, 1, 2, 3}
+
+
+@settings(max_examples=20, deadline=None)
+@given(amps=st.lists(st.floats(2e-6, 40e-6), min_size=1, max_size=5), seed=st.integers(0, 1000))
+def test_reversals_survive_noise_and_quantisation(amps: list[float], seed: int) -> None:
+    """One reversal per half-stroke: none lost, none added by 5 nm quantisation and 2 nm noise."""
+    rng = np.random.default_rng(seed)
+    points = [0.0]
+    for a in amps:
+        points += [a, -a]
+    t_parts, x_parts, t0 = [], [], 0.0
+    for p0, p1 in zip(points[:-1], points[1:]):
+        s = np.linspace(0, 1, 500, endpoint=False)
+        x_parts.append(p0 + (p1 - p0) * 0.5 * (1 - np.cos(np.pi * s)))
+    x = np.r_[np.zeros(100), np.concatenate(x_parts), np.full(100, points[-1])]
+    x = np.round((x + rng.normal(0, 2e-9, len(x))) / 5e-9) * 5e-9
+    t = np.arange(len(x)) * 1e-3
+    rv = find_reversals(t, x)
+    assert len(rv.reversals) == len(points) - 2
+    got = np.array([r.position for r in rv.reversals])
+    assert np.allclose(got, points[1:-1], atol=2e-8)
+    assert rv.starts_at_rest and rv.branches[0].from_rest
+
+
+def test_masing_estimates_of_an_exact_maxwell_slip_are_its_virgin_curve() -> None:
+    m = MaxwellSlip(k=(1e7, 2e6, 4e5), W=(10.0, 6.0, 4.0))
+    t = np.arange(0, 8, 1e-3)
+    amp = np.where(t < 2, 3e-5, np.where(t < 4, 1.5e-5, 6e-6))
+    x = amp * np.sin(np.pi * np.clip(t - 0.5, 0, None))
+    F = m.simulate_displacement(t, x).force
+    est = virgin_curve_estimates(x, F, find_reversals(t, x))
+    assert len(est) >= 5
+    for e in est:
+        assert np.allclose(e.force, m.virgin_curve(e.u), atol=1e-9)
+
+
+# ----------------------------------------------------------------------------- virgin curve and knots
+
+
+@pytest.fixture(scope="module")
+def default_record():
+    exp = generate_presliding(seed=0)
+    return measured_friction(exp.dataset, mass=20.0)
+
+
+def test_stribeck_correction_lifts_the_top_of_gross_sliding_branches(default_record) -> None:
+    rec = default_record
+    rv = find_reversals(rec.time, rec.position)
+    raw = virgin_curve_estimates(rec.position, rec.friction, rv)
+    corrected = virgin_curve_estimates(rec.position, rec.friction, rv, static=Stribeck(), velocity=rec.velocity)
+    gross = [i for i, e in enumerate(raw) if e.u[-1] > 200e-6]
+    assert len(gross) >= 3
+    u = np.array([40e-6])
+    naive = np.array([float(np.interp(u, raw[i].u, raw[i].force)[0]) for i in gross])
+    fixed = np.array([float(np.interp(u, corrected[i].u, corrected[i].force)[0]) for i in gross])
+    print(f"virgin curve at 40 um from gross-sliding branches: naive {naive.round(3)}, corrected {fixed.round(3)} N")
+    assert np.all(naive < 0.97 * 25.0)          # the naive Masing curve sits 3-5 % low
+    assert np.all(np.abs(fixed / 25.0 - 1) < 0.01)
+    pooled = pool_virgin_curves(corrected, rv.resolution)
+    fit = fit_knots(pooled, 4, sum_W=25.0)
+    assert vc_rms_pct(GMS.from_elements(fit.k, fit.W, 2000.0, Stribeck())) < 0.5
+    assert select_elements(pooled, max_elements=6, sum_W=25.0).chosen == 4
+
+
+# ----------------------------------------------------------------------------- recovery over seeds
+
+
+@pytest.fixture(scope="module")
+def seed_fits():
+    fits = []
+    for seed in (0, 1, 2):
+        rec = measured_friction(generate_presliding(seed=seed, **SHORT).dataset, mass=20.0)
+        held = measured_friction(generate_presliding(seed=100 + seed, **HELD_OUT).dataset, mass=20.0)
+        fits.append(fit_gms(rec, Stribeck(), elements=4, held_out=[("held-out", held)], compare=(seed == 0)))
+    return fits
+
+
+def test_refined_gms_recovers_the_truth_over_seeds(seed_fits) -> None:
+    for fit in seed_fits:
+        m = fit.model
+        k_err = np.abs(np.array(m.k) / TRUE.k - 1)
+        W_err = np.abs(np.array(m.W) / np.array(TRUE.W) - 1)
+        print(f"refined: virgin RMS {vc_rms_pct(m):.4f} % F_s, k {100 * k_err.round(4)} %, W {100 * W_err.round(4)} %, "
+              f"C {m.C:.0f} N/s, held-out NRMSE {100 * fit.validations['refined'][1].nrmse:.3f} %; knots stage: "
+              f"virgin RMS {vc_rms_pct(fit.knots_model):.3f} %, NRMSE {100 * fit.validations['knots'][1].nrmse:.3f} %")
+        assert vc_rms_pct(m) < 0.2
+        assert abs(sum(m.W) / 25.0 - 1) < 0.005
+        assert k_err.max() < 0.05 and W_err.max() < 0.05
+        assert abs(m.C / TRUE.C - 1) < 0.2
+        assert fit.validations["refined"][1].nrmse < 0.01
+        # The refinement improves on the knots stage, which is already near (it is the start).
+        assert fit.validations["refined"][0].nrmse < fit.validations["knots"][0].nrmse
+        assert vc_rms_pct(fit.knots_model) < 1.0
+
+
+def test_comparison_table_ranks_gms_first(seed_fits) -> None:
+    table = seed_fits[0].comparison
+    held = {r.model: r.validations[1].nrmse for r in table.rows}
+    print(table.report())
+    assert list(held) == ["gms", "lugre", "dahl", "static"]
+    assert held["gms"] < 0.01 < held["lugre"] < held["static"]
+    assert held["dahl"] > held["gms"]
+    assert all(math.isfinite(v) for v in held.values())
+
+
+def test_model_document_follows_the_contract(seed_fits, tmp_path) -> None:
+    fit = seed_fits[1]
+    path = tmp_path / "gms.json"
+    write_model(path, fit.model_document(plant={"mass": 20.0, "offset": 0.0}))
+    doc = json.loads(path.read_text())
+    assert doc["model"] == "gms" and doc["format"] == "ident-model"
+    for name in ("k", "alpha", "W", "C", "F_c", "F_s", "v_s", "delta", "sigma_2"):
+        assert name in doc["parameters"]
+    assert len(doc["parameters"]["k"]["stderr"]) == 4 and doc["parameters"]["C"]["stderr"] > 0
+    back = read_model(path).model
+    assert np.allclose(back.k, fit.model.k) and math.isclose(back.C, fit.model.C)
+
+
+def test_nrmse_definition() -> None:
+    assert nrmse([1.0, 2.0, 3.0], [1.0, 2.0, 3.0]) == 0.0
+    assert math.isclose(nrmse([2.0, 2.0, 2.0], [1.0, 2.0, 3.0]), 1.0)
+
+
+# ----------------------------------------------------------------------------- command line
+
+
+@pytest.fixture()
+def workdir(tmp_path, monkeypatch):
+    monkeypatch.chdir(tmp_path)
+    write_model(tmp_path / "fitting" / "static.json", model_to_dict(Stribeck(), plant={"mass": 20.0}))
+    return tmp_path
+
+
+def _record(path, t, x, force) -> None:
+    write_csv(Dataset(time=t, position=x, force=force), path)
+
+
+def test_cli_missing_static_model(workdir, capsys) -> None:
+    exp = generate_presliding(seed=0, amplitudes=(20e-6,), frequency=1.0, gross_amplitude=0.0)
+    write_csv(exp.dataset, workdir / "rec.csv")
+    code = main(["fit-gms", "rec.csv", "--static", "nothing/static.json"])
+    err = capsys.readouterr().err
+    print(err)
+    assert code == 2 and "run `ident fit-static" in err and "nothing/static.json" in err
+    assert len(err.strip().splitlines()) == 1
+
+
+def test_cli_missing_default_record(workdir, capsys) -> None:
+    assert main(["fit-gms"]) == 2
+    err = capsys.readouterr().err
+    assert "data/presliding.csv" in err and "ident generate presliding" in err
+
+
+def test_cli_no_reversals(workdir, capsys) -> None:
+    t = np.arange(0, 2, 1e-3)
+    _record(workdir / "ramp.csv", t, 1e-3 * t, np.full_like(t, 20.0))
+    assert main(["fit-gms", "ramp.csv", "--quiet"]) == 2
+    err = capsys.readouterr().err
+    print(err)
+    assert "no velocity reversals" in err and "ramp.csv" in err
+
+
+def test_cli_no_presliding_range(workdir, capsys) -> None:
+    """A fast triangle wave: the friction flips within a few samples of each reversal."""
+    t = np.arange(0, 4, 1e-3)
+    x = 1e-3 * (2 / np.pi) * np.arcsin(np.sin(2 * np.pi * 1.0 * t))
+    F = TRUE.simulate_displacement(t, x).force
+    _record(workdir / "fast.csv", t, x, F)
+    assert main(["fit-gms", "fast.csv", "--quiet", "--mass", "0"]) == 2
+    err = capsys.readouterr().err
+    print(err)
+    assert "fast.csv: no pre-sliding range" in err
+
+
+def test_cli_more_elements_than_the_data_support(workdir, capsys) -> None:
+    t = np.arange(0, 3, 1e-3)
+    x = 1e-3 * np.sin(2 * np.pi * 2.0 * t) * (t > 0.5)
+    F = TRUE.simulate_displacement(t, x).force
+    _record(workdir / "quick.csv", t, x, F)
+    assert main(["fit-gms", "quick.csv", "--quiet", "--mass", "0", "--elements", "20"]) == 2
+    err = capsys.readouterr().err
+    print(err)
+    assert "quick.csv: --elements 20: the data support at most" in err
+
+
+def test_cli_bad_elements_value(workdir, capsys) -> None:
+    exp = generate_presliding(seed=0, amplitudes=(20e-6,), frequency=1.0, gross_amplitude=0.0)
+    write_csv(exp.dataset, workdir / "rec.csv")
+    assert main(["fit-gms", "rec.csv", "--elements", "0", "--quiet"]) == 2
+    assert "must be an int in [1, 20] or 'auto'. Got '0' instead." in capsys.readouterr().err
+
+
+def test_cli_fit_writes_model_and_plot(workdir, capsys) -> None:
+    exp = generate_presliding(seed=3, amplitudes=(25e-6, 10e-6, 4e-6), frequency=1.0, gross_amplitude=0.0)
+    held = generate_presliding(seed=4, amplitudes=(20e-6, 5e-6), frequency=1.0, gross_amplitude=0.0)
+    write_csv(exp.dataset, workdir / "data" / "presliding.csv")
+    write_csv(held.dataset, workdir / "held.csv")
+    code = main(["fit-gms", "--elements", "4", "--validate-on", "held.csv", "--plot", "gms.png", "--quiet"])
+    out = capsys.readouterr().out
+    assert code == 0, out
+    assert (workdir / "fitting" / "gms.json").exists() and (workdir / "gms.png").stat().st_size > 10_000
+    assert "held.csv" in out and "[[model comparison]]" in out
+    doc = read_model(workdir / "fitting" / "gms.json")
+    assert doc.model.n_elements == 4 and doc.fit["validation"]["refined"][1]["nrmse"] < 0.01
