@@ -1,45 +1,193 @@
-"""Closed-loop simulation speed: one axis, GMS N = 4, controller and plant at 10 kHz.
+"""Closed-loop simulation speed: the compiled engine against the plain-Python reference.
 
-Run: ``python benchmarks/bench_engine.py [--seconds S] [--repeat R]``. Prints wall seconds
-per simulated second for each friction model (best of R runs) and the step rate.
+Run: ``python benchmarks/bench_engine.py [--seconds S] [--repeat R] [--batch N] [--quick]``.
+
+Measures, in one run:
+
+1. Single scenario, one axis, GMS N = 4, SMC (ideal sign), controller and plant at
+   10 kHz (one sub-step), 30 mm / 0.5 Hz sine reference: wall and CPU milliseconds per
+   simulated second and steps per second of ``simulate_closed_loop`` with
+   ``backend="c"`` and ``backend="python"`` (the foundation's plain-Python loop), their
+   ratio, and the bare C call (preallocated buffers, no Python work) to show what the
+   Python side costs. Then PID, LuGre and the static map.
+2. The driven model simulation (``GMS.simulate_displacement``, used by the fits).
+3. Batch throughput of ``simulate_batch``: axis-steps (plant integration steps of one
+   axis) per second over all cores, for the default (a thread pool), a new and a warm
+   process pool, a thread pool passed in, with ``reduce`` (a metric back) and without
+   (full responses back, to show the cost of moving results between processes).
+
+Timings are the best of ``--repeat`` runs; CPU time is the process's (it leaves out
+time the OS gave to other programs, so it is steadier on a shared machine). Results go
+in benchmarks/RESULTS.md with the command and the machine.
 """
 
 from __future__ import annotations
 
 import argparse
+import os
 import platform
+import subprocess
 import time
+from collections.abc import Callable
+from concurrent.futures import ProcessPoolExecutor, ThreadPoolExecutor
 
 import numpy as np
 
-from ident.control.pid import PIDController
+from ident.control import PIDController, SMCController
 from ident.models import GMS, AxisPlant, LuGre, Stribeck
-from ident.simulation.engine import simulate_closed_loop
+from ident.models.dynamic import kernel_of
+from ident.simulation import native
+from ident.simulation.batch import ClosedLoopRun, rms_error, simulate_batch
+from ident.simulation.engine import observer_kernel, simulate_closed_loop
+
+TS = 1e-4
 
 
-def measure(plant: AxisPlant, seconds: float, repeat: int, sample_time: float = 1e-4, substeps: int = 1) -> float:
-    """Best wall time [s] per simulated second of a 30 mm, 0.5 Hz sine reference."""
-    pid = PIDController.from_bandwidth(plant.mass, 30.0)
-    t = np.arange(0, seconds, sample_time)
-    r = 0.03 * np.sin(2 * np.pi * 0.5 * t)
-    best = np.inf
+def machine() -> str:
+    """CPU model (lscpu), core count, Python and numpy versions, load average."""
+    try:
+        model = next(line.split(":", 1)[1].strip() for line in subprocess.run(
+            ["lscpu"], capture_output=True, text=True, check=True).stdout.splitlines() if line.startswith("Model name"))
+    except (OSError, subprocess.CalledProcessError, StopIteration):
+        model = platform.processor() or platform.machine()
+    load = ", ".join(f"{x:.2f}" for x in os.getloadavg())
+    return (f"{model}, {os.cpu_count()} cores, Python {platform.python_version()}, numpy {np.__version__}; "
+            f"load average {load}")
+
+
+def best_of(fn: Callable[[], object], repeat: int) -> tuple[float, float]:
+    """Best wall and best CPU time [s] of ``repeat`` calls."""
+    wall = cpu = np.inf
     for _ in range(repeat):
-        t0 = time.perf_counter()
-        simulate_closed_loop(plant, pid, r, sample_time, substeps=substeps)
-        best = min(best, time.perf_counter() - t0)
-    return best / seconds
+        w0, c0 = time.perf_counter(), time.process_time()
+        fn()
+        wall = min(wall, time.perf_counter() - w0)
+        cpu = min(cpu, time.process_time() - c0)
+    return wall, cpu
+
+
+def sine(seconds: float) -> np.ndarray:
+    """The 30 mm, 0.5 Hz sine reference at 10 kHz [m]."""
+    t = np.arange(0, seconds, TS)
+    return 0.03 * np.sin(2 * np.pi * 0.5 * t)
+
+
+def single(name: str, plant: AxisPlant, controller, seconds: float, repeat: int, python: bool = True) -> None:
+    r = sine(seconds)
+    row = {}
+    for backend in ("c", "python") if python else ("c",):
+        wall, cpu = best_of(lambda: simulate_closed_loop(plant, controller, r, TS, substeps=1, backend=backend),
+                            repeat if backend == "c" else max(1, repeat // 2))
+        row[backend] = (wall, cpu)
+        print(f"  {name:24s} {backend:6s}: {wall / seconds * 1e3:8.3f} ms wall ({cpu / seconds * 1e3:7.3f} ms CPU) "
+              f"per simulated s, {len(r) / wall:12,.0f} steps/s, {wall / len(r) * 1e9:7.1f} ns/step")
+    if python:
+        print(f"  {'':24s} ratio python/c: {row['python'][0] / row['c'][0]:5.1f}x wall, "
+              f"{row['python'][1] / row['c'][1]:5.1f}x CPU")
+
+
+def bare_kernel(seconds: float, repeat: int) -> None:
+    """The C call alone on preallocated buffers: the floor under simulate_closed_loop."""
+    lib = native.load(required=True)
+    plant = AxisPlant(friction=GMS())
+    fk, fp, fs = kernel_of(plant.friction)
+    ck, cp, cs = SMCController("smc").kernel()
+    ob, obs = observer_kernel(20.0, 0.0, 0.0)
+    r = sine(seconds)
+    n = len(r)
+    vr, ar = lib.gradient(r, TS), lib.gradient(lib.gradient(r, TS), TS)
+    out = np.empty((5, n))
+
+    def run() -> None:
+        lib.closed_loop(fk, fp, list(fs), ck, cp, list(cs), ob, list(obs), plant.mass, plant.damping,
+                        plant.force_limit, TS, 1, r, vr, ar, None, None, None, 0.0, 0.0, *out)
+
+    wall, cpu = best_of(run, repeat)
+    print(f"  {'bare C kernel call':24s} {'c':6s}: {wall / seconds * 1e3:8.3f} ms wall "
+          f"({cpu / seconds * 1e3:7.3f} ms CPU) per simulated s, {n / wall:12,.0f} steps/s, "
+          f"{wall / n * 1e9:7.1f} ns/step")
+
+
+def driven(repeat: int) -> None:
+    model = GMS()
+    t = np.linspace(0.0, 2.0, 20001)
+    x = 20e-6 * np.sin(2 * np.pi * 1.0 * t) + 1e-3 * np.sin(2 * np.pi * 0.25 * t)
+    fast = best_of(lambda: model.simulate_displacement(t, x, substeps=4), repeat)[0]
+    env = os.environ.get("IDENT_CC")
+    os.environ["IDENT_CC"] = "none"
+    try:
+        import warnings
+
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", native.CompiledBackendWarning)
+            slow = best_of(lambda: model.simulate_displacement(t, x, substeps=4), max(1, repeat // 2))[0]
+    finally:
+        if env is None:
+            del os.environ["IDENT_CC"]
+        else:
+            os.environ["IDENT_CC"] = env
+    steps = 4 * (len(t) - 1)
+    print(f"  GMS.simulate_displacement, {steps} kernel steps: c {fast * 1e3:.2f} ms "
+          f"({fast / steps * 1e9:.1f} ns/step), python {slow * 1e3:.1f} ms; ratio {slow / fast:.0f}x")
+
+
+def batch(n_scenarios: int, seconds: float, repeat: int) -> None:
+    r = sine(seconds)
+    plant = AxisPlant(friction=GMS())
+    # A gain sweep of the SMC: switching gain and surface slope.
+    gains = np.linspace(20.0, 60.0, n_scenarios)
+    scenarios = [ClosedLoopRun(plant, SMCController("smc", K=float(k), lam=150.0 + k), r, TS, substeps=1) for k in gains]
+    steps = sum(s.axis_steps for s in scenarios)
+    workers = os.cpu_count() or 1
+    serial = best_of(lambda: [rms_error(s.run()) for s in scenarios], 1)[0]
+    print(f"  {n_scenarios} scenarios x {seconds:g} s at 10 kHz = {steps:,} axis-steps; {workers} workers")
+    print(f"  {'serial, one core':44s}: {steps / serial:12,.0f} axis-steps/s")
+
+    def new_process_pool() -> object:
+        with ProcessPoolExecutor(workers) as fresh:
+            return simulate_batch(scenarios, fresh, reduce=rms_error)
+
+    cases: list[tuple[str, Callable[[], object]]] = [
+        ("default (threads), reduce", lambda: simulate_batch(scenarios, reduce=rms_error)),
+        ("new process pool (incl. start), reduce", new_process_pool),
+    ]
+    with ProcessPoolExecutor(workers) as pool, ThreadPoolExecutor(workers) as threads:
+        simulate_batch(scenarios[:workers], pool, reduce=rms_error, chunk_size=1)  # start the workers
+        cases += [
+            ("warm process pool, reduce", lambda: simulate_batch(scenarios, pool, reduce=rms_error)),
+            ("warm process pool, full responses", lambda: simulate_batch(scenarios, pool)),
+            ("thread pool, reduce", lambda: simulate_batch(scenarios, threads, reduce=rms_error)),
+            ("thread pool, full responses", lambda: simulate_batch(scenarios, threads)),
+        ]
+        for name, fn in cases:
+            wall = best_of(fn, repeat)[0]
+            print(f"  {name:44s}: {steps / wall:12,.0f} axis-steps/s ({wall * 1e3:7.1f} ms; "
+                  f"x{serial / wall:.2f} of serial)")
 
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--seconds", type=float, default=2.0)
-    parser.add_argument("--repeat", type=int, default=3)
+    parser.add_argument("--seconds", type=float, default=2.0, help="simulated seconds of a single run")
+    parser.add_argument("--repeat", type=int, default=5)
+    parser.add_argument("--batch", type=int, default=256, help="scenarios of the batch (1 s each)")
+    parser.add_argument("--quick", action="store_true", help="short runs (a smoke test of this script)")
     args = parser.parse_args()
-    print(f"machine: {platform.processor() or platform.machine()}, Python {platform.python_version()}")
-    for name, friction in (("GMS N=4", GMS()), ("LuGre", LuGre(static=Stribeck())), ("Stribeck (static)", Stribeck())):
-        per_s = measure(AxisPlant(friction=friction), args.seconds, args.repeat)
-        print(f"{name:18s} plain-Python engine, 10 kHz: {per_s * 1e3:8.2f} ms wall per simulated s "
-              f"({1e4 / per_s:,.0f} steps/s)")
+    if args.quick:
+        args.seconds, args.repeat, args.batch = 0.2, 2, 8
+    lib = native.load(required=True)
+    print(f"machine: {machine()}")
+    print(f"compiled kernel: {lib.path}")
+    print("\n1. single scenario, 30 mm / 0.5 Hz sine, 10 kHz, one sub-step")
+    single("GMS N=4, SMC", AxisPlant(friction=GMS()), SMCController("smc"), args.seconds, args.repeat)
+    bare_kernel(args.seconds, args.repeat)
+    pid = PIDController.from_bandwidth(20.0, 30.0)
+    single("GMS N=4, PID", AxisPlant(friction=GMS()), pid, args.seconds, args.repeat)
+    single("LuGre, PID", AxisPlant(friction=LuGre(static=Stribeck())), pid, args.seconds, args.repeat)
+    single("Stribeck (static), PID", AxisPlant(friction=Stribeck()), pid, args.seconds, args.repeat)
+    print("\n2. driven model simulation")
+    driven(args.repeat)
+    print("\n3. batch, GMS N=4, SMC gain sweep")
+    batch(args.batch, 1.0 if not args.quick else 0.2, max(1, args.repeat // 2))
 
 
 if __name__ == "__main__":

@@ -17,8 +17,8 @@ def test_demo_runs_the_whole_pipeline(tmp_path: Path, capsys) -> None:
                  "validation/circle-mismatch/metrics.json"):
         assert (out / name).exists(), name
     page = (out / "report.html").read_text()
-    # Self-contained: every figure embedded, nothing linked.
-    assert len(re.findall(r"<img [^>]*src='data:image/png;base64,", page)) >= 7
+    # Self-contained: the six figures (records, static, plant, GMS, two circle tests) embedded.
+    assert len(re.findall(r"<img [^>]*src='data:image/png;base64,", page)) == 6
     assert "src='http" not in page and 'src="http' not in page
     assert "was not produced" not in page
     metrics = json.loads((out / "validation/circle/metrics.json").read_text())

@@ -163,6 +163,14 @@ class _Dynamic:
         kind, p, st = self.kernel()
         if state is not None:
             st = [float(value) for value in np.asarray(state, dtype=float)]
+        # The compiled kernel when a C compiler is available (same numbers; the import is
+        # lazy and ident.simulation.native imports nothing of the package).
+        from ident.simulation import native
+
+        lib = native.load()
+        if lib is not None:
+            forces = lib.drive(kind, p, st, v[:-1], np.diff(t) / substeps, int(substeps))
+            return FrictionResponse(t=t, x=x, v=v, force=forces)
         step = kernels.STEPS[kind]
         h = np.repeat(np.diff(t) / substeps, substeps).tolist()
         vv = np.repeat(v[:-1], substeps).tolist()
@@ -201,6 +209,9 @@ class Dahl(_Dynamic):
     MODEL = "dahl"
     KIND = kernels.DAHL
     PARAMETERS = DAHL_PARAMETERS
+
+    def __post_init__(self) -> None:
+        _check_levels(self.static, "Dahl")
 
     def _kernel_params(self) -> list[float]:
         return _as_kernel_static(self.static) + [float(self.sigma_0), float(self.delta_d)]
@@ -252,6 +263,9 @@ class LuGre(_Dynamic):
         static = Stribeck(F_c=1.0, F_s=1.5, v_s=0.001, delta=2.0, sigma_2=0.4)
         return cls(sigma_0=1e5, sigma_1=math.sqrt(1e5), static=static)
 
+    def __post_init__(self) -> None:
+        _check_levels(self.static, "LuGre")
+
     def _kernel_params(self) -> list[float]:
         return _as_kernel_static(self.static) + [float(self.sigma_0), float(self.sigma_1)]
 
@@ -262,6 +276,13 @@ class LuGre(_Dynamic):
     def parameters(self) -> dict[str, float]:
         """Dynamic parameter values by name."""
         return {"sigma_0": float(self.sigma_0), "sigma_1": float(self.sigma_1)}
+
+
+def _check_levels(static: StaticMap, model: str) -> None:
+    """The relaxation laws divide by |s(v)|: both directions need a positive friction level."""
+    p = static.kernel_params()
+    if min(p[0], p[1], p[5], p[6]) <= 0:
+        raise ValueError(f"{model} needs positive friction levels F_c and F_s in both directions; got {static!r}")
 
 
 def _check_elements(k: tuple[float, ...], other: tuple[float, ...], other_name: str) -> None:
@@ -379,6 +400,7 @@ class GMS(_Dynamic):
         object.__setattr__(self, "alpha", tuple(value / total for value in alpha))
         if not (math.isfinite(self.C) and self.C > 0):
             raise ValueError(f"The 'C' parameter must be a positive number in N/s. Got {self.C!r} instead.")
+        _check_levels(self.static, "GMS")
 
     @classmethod
     def from_elements(cls, k: ArrayLike, W: ArrayLike, C: float, static: StaticMap) -> "GMS":

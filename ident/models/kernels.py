@@ -43,11 +43,22 @@ def stribeck_level(p: list[float], v: float) -> float:
     """
     if v > 0.0:
         F_c, F_s, v_s, delta = p[0], p[1], p[2], p[3]
-        return F_c + (F_s - F_c) * exp(-((v / v_s) ** delta))
+        return F_c + (F_s - F_c) * exp(-stribeck_power(v / v_s, delta))
     if v < 0.0:
         F_c, F_s, v_s, delta = p[5], p[6], p[7], p[8]
-        return -(F_c + (F_s - F_c) * exp(-((-v / v_s) ** delta)))
+        return -(F_c + (F_s - F_c) * exp(-stribeck_power(-v / v_s, delta)))
     return 0.0
+
+
+def stribeck_power(u: float, delta: float) -> float:
+    """``u ** delta`` of the Stribeck curve; ``u * u`` for the common Gaussian shape.
+
+    The product is correctly rounded and faster than ``pow``; the compiled kernel does the
+    same, so both backends give identical numbers.
+    """
+    if delta == 2.0:
+        return u * u
+    return u if delta == 1.0 else u**delta
 
 
 def viscous(p: list[float], v: float) -> float:

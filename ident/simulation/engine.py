@@ -13,8 +13,12 @@ stiffness: the pre-sliding spring ``k_tot = sum k_i`` (or ``sigma_0``) with the 
 :func:`step_limit` reports it and :func:`simulate_closed_loop` refuses steps beyond it.
 
 :func:`run_closed_loop` is the kernel: plain lists of numbers in and out, no objects, no
-allocation per step. It is the plain-Python reference backend; faster backends run the
-same arithmetic.
+allocation per step. It is the plain-Python reference backend. The compiled backend
+(:mod:`ident.simulation.native`, C source ``ckernel.c``) runs the same arithmetic in
+the same order on numpy buffers, 35-70x faster (60x for GMS with SMC at 10 kHz: about
+0.33 ms of wall time per simulated second, see benchmarks/RESULTS.md);
+:func:`simulate_closed_loop` picks it with ``backend="auto"`` whenever a C compiler is
+available. Many scenarios at once: :func:`ident.simulation.batch.simulate_batch`.
 """
 
 from __future__ import annotations
@@ -25,10 +29,15 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from ident.control.pid import CONTROL_STEPS, PIDController
+from ident.control import CONTROL_STEPS, PIDController, SMCController
 from ident.models import kernels
 from ident.models.dynamic import GMS, Dahl, LuGre, MaxwellSlip, kernel_of
 from ident.models.plant import AxisPlant
+from ident.simulation import native
+
+BACKENDS = ("auto", "python", "c")
+"""Engine backends: ``auto`` (compiled when available, else Python), ``python`` (the
+plain-Python reference :func:`run_closed_loop`), ``c`` (compiled, an error if unavailable)."""
 
 
 def contact_stiffness(plant: AxisPlant) -> float:
@@ -56,16 +65,19 @@ def step_limit(plant: AxisPlant) -> float:
 def run_closed_loop(
     fk: int, fp: list[float], fs: list[float],
     ck: int, cp: list[float], cs: list[float],
+    ob: list[float], obs: list[float],
     mass: float, damping: float, u_max: float,
     Ts: float, substeps: int,
-    r: list[float], v_ref: list[float], a_ref: list[float], f_ext: list[float], y_noise: list[float],
+    r: list[float], v_ref: list[float], a_ref: list[float], u_ff: list[float], f_ext: list[float],
+    y_noise: list[float],
     quantum: float, x0: float,
     out_x: list[float], out_y: list[float], out_v: list[float], out_u: list[float], out_f: list[float],
 ) -> None:
     """Plain-Python kernel of the closed loop (reference backend).
 
-    Arguments are the kernel forms of the friction model (``fk, fp, fs``) and of the
-    controller (``ck, cp, cs``), the plant, the sample time and sub-steps, the
+    Arguments are the kernel forms of the friction model (``fk, fp, fs``), of the
+    controller (``ck, cp, cs``) and of the disturbance observer (``ob, obs``, see
+    :func:`observer_kernel`; ``ob[0] = 0`` switches it off), the plant, the sample time and sub-steps, the
     per-sample signals and the output lists (filled in place, one value per sample:
     true position, measured position, velocity, motor force, friction force, each at the
     start of the sample).
@@ -81,7 +93,23 @@ def run_closed_loop(
         y = x + y_noise[k]
         if quantum > 0.0:
             y = quantum * math.floor(y / quantum + 0.5)
-        u = control_step(cp, cs, r[k], v_ref[k], a_ref[k], y, Ts)
+        u = control_step(cp, cs, r[k], v_ref[k], a_ref[k], y, u_ff[k], Ts)
+        if ob[0] != 0.0:
+            # Extended-state observer of the lumped disturbance force (friction and more).
+            m_hat, d_hat, l1, l2, l3 = ob[1], ob[2], ob[3], ob[4], ob[5]
+            if obs[3] != 0.0:
+                obs[0] = y
+                obs[3] = 0.0
+            u += obs[2]
+            if u > u_max:
+                u = u_max
+            elif u < -u_max:
+                u = -u_max
+            ex = y - obs[0]
+            x_hat, v_hat = obs[0], obs[1]
+            obs[0] = x_hat + Ts * (v_hat + l1 * ex)
+            obs[1] = v_hat + Ts * ((u - d_hat * v_hat - obs[2]) / m_hat + l2 * ex)
+            obs[2] -= Ts * m_hat * l3 * ex
         if u > u_max:
             u = u_max
         elif u < -u_max:
@@ -96,6 +124,24 @@ def run_closed_loop(
             v += h * (force - damping * v - F) * inv_m
             x += h * v
             F = friction_step(fp, fs, v, h)
+
+
+def observer_kernel(mass: float, damping: float, bandwidth_hz: float) -> tuple[list[float], list[float]]:
+    """Parameters and initial state of the disturbance observer (``bandwidth_hz = 0``: off).
+
+    A third-order extended-state observer on the encoder position estimates the lumped
+    force ``F_d`` in ``mass a = u - damping v - F_d`` (friction and model error) with a
+    triple pole at ``-w`` (``w = 2 pi bandwidth_hz``); the controller adds the estimate
+    to its command. Gains: ``l1 = 3 w``, ``l2 = 3 w^2``, ``l3 = w^3``.
+
+    Examples
+    --------
+    >>> observer_kernel(20.0, 0.0, 0.0)[0][0]
+    0.0
+    """
+    w = 2.0 * math.pi * bandwidth_hz
+    on = 1.0 if bandwidth_hz > 0 else 0.0
+    return [on, float(mass), float(damping), 3.0 * w, 3.0 * w**2, w**3], [0.0, 0.0, 0.0, 1.0]
 
 
 @dataclass(frozen=True)
@@ -143,16 +189,19 @@ class ClosedLoopResponse:
 
 def simulate_closed_loop(
     plant: AxisPlant,
-    controller: PIDController,
+    controller: PIDController | SMCController,
     reference: ArrayLike,
     sample_time: float,
     substeps: int = 10,
     reference_velocity: ArrayLike | None = None,
     reference_acceleration: ArrayLike | None = None,
+    feedforward_force: ArrayLike | None = None,
     external_force: ArrayLike | None = None,
     position_noise: ArrayLike | None = None,
     encoder_resolution: float = 0.0,
     x0: float = 0.0,
+    observer_bandwidth_hz: float = 0.0,
+    backend: str = "auto",
 ) -> ClosedLoopResponse:
     """Run one axis in closed loop on a sampled reference.
 
@@ -160,7 +209,7 @@ def simulate_closed_loop(
     ----------
     plant : AxisPlant
         Mass, damping, friction and force limit.
-    controller : PIDController
+    controller : PIDController or SMCController
         Controller (kernel form: ``controller.kernel()``).
     reference : array_like
         Position reference at each controller sample [m].
@@ -171,6 +220,9 @@ def simulate_closed_loop(
         :func:`step_limit`).
     reference_velocity, reference_acceleration : array_like, optional
         Feedforward signals [m/s], [m/s^2]; default: central differences of ``reference``.
+    feedforward_force : array_like, optional
+        Feedforward force the controller adds to its command before saturation, e.g.
+        friction compensation computed from the reference [N].
     external_force : array_like, optional
         Force added to the motor force, e.g. an excitation multisine [N].
     position_noise : array_like, optional
@@ -180,6 +232,15 @@ def simulate_closed_loop(
         Encoder quantum [m] (0: none).
     x0 : float
         Initial position [m].
+    observer_bandwidth_hz : float
+        Bandwidth of the disturbance observer [Hz] (0: no observer); it uses the
+        controller's model mass and damping (:func:`observer_kernel`).
+    backend : {"auto", "python", "c"}
+        ``auto``: the compiled kernel when a C compiler is available (built once and
+        cached, see :mod:`ident.simulation.native`), else the plain-Python reference
+        with a one-time :class:`~ident.simulation.native.CompiledBackendWarning`;
+        ``python``: the reference :func:`run_closed_loop`; ``c``: compiled, or
+        ``RuntimeError``. All give the same numbers (to rounding, ~1e-12 relative).
 
     Returns
     -------
@@ -194,7 +255,12 @@ def simulate_closed_loop(
     >>> res = simulate_closed_loop(plant, pid, 1e-3 * np.minimum(t / 0.1, 1.0), 1e-3)
     >>> bool(abs(res.position[-1] - 1e-3) < 2e-6)
     True
+    >>> ref = simulate_closed_loop(plant, pid, 1e-3 * np.minimum(t / 0.1, 1.0), 1e-3, backend="python")
+    >>> bool(np.allclose(ref.position, res.position, rtol=1e-12, atol=0.0))
+    True
     """
+    if backend not in BACKENDS:
+        raise ValueError(f"The 'backend' parameter must be one of {', '.join(BACKENDS)}. Got {backend!r} instead.")
     r = np.asarray(reference, dtype=float)
     n = len(r)
     if r.ndim != 1 or n < 2:
@@ -210,22 +276,38 @@ def simulate_closed_loop(
             f"integration step {sample_time / substeps:.3g} s exceeds the stability limit {h_max:.3g} s "
             f"of the contact stiffness; use substeps >= {need}"
         )
-    vr = np.gradient(r, sample_time) if reference_velocity is None else np.asarray(reference_velocity, float)
-    ar = np.gradient(vr, sample_time) if reference_acceleration is None else np.asarray(reference_acceleration, float)
-    fe = np.zeros(n) if external_force is None else np.asarray(external_force, float)
-    yn = np.zeros(n) if position_noise is None else np.asarray(position_noise, float)
-    for name, arr in (("reference_velocity", vr), ("reference_acceleration", ar),
-                      ("external_force", fe), ("position_noise", yn)):
-        if arr.shape != (n,):
-            raise ValueError(f"{name} must have the length of reference ({n}); got shape {arr.shape}")
+    lib = None if backend == "python" else native.load(required=backend == "c")
+    given = {
+        "reference_velocity": reference_velocity, "reference_acceleration": reference_acceleration,
+        "feedforward_force": feedforward_force, "external_force": external_force, "position_noise": position_noise,
+    }
+    for name, value in given.items():
+        if value is not None:
+            arr = given[name] = np.asarray(value, dtype=float)
+            if arr.shape != (n,):
+                raise ValueError(f"{name} must have the length of reference ({n}); got shape {arr.shape}")
+    vr, ar, ff, fe, yn = given.values()
     fk, fp, fs = kernel_of(plant.friction)
     ck, cp, cs = controller.kernel()
-    outs = [[0.0] * n for _ in range(5)]
-    run_closed_loop(fk, fp, fs, ck, cp, cs, float(plant.mass), float(plant.damping), float(plant.force_limit),
-                    float(sample_time), int(substeps), r.tolist(), vr.tolist(), ar.tolist(), fe.tolist(),
-                    yn.tolist(), float(encoder_resolution), float(x0), *outs)
-    x, y, v, u, f = (np.array(o) for o in outs)
+    model_mass = getattr(controller, "mass", getattr(controller, "m_ff", plant.mass)) or plant.mass
+    ob, obs = observer_kernel(model_mass, getattr(controller, "damping", 0.0), observer_bandwidth_hz)
+    args = (float(plant.mass), float(plant.damping), float(plant.force_limit), float(sample_time), int(substeps))
+    if lib is not None:
+        # One C call: t, the default feedforward signals (numpy.gradient, same numbers) and the loop.
+        t, vr, _, x, y, v, u, f = lib.simulate(fk, fp, fs, ck, cp, cs, ob, obs, *args, r, vr, ar, ff, fe, yn,
+                                               float(encoder_resolution), float(x0))
+    else:
+        # Default feedforward signals: central differences of the reference.
+        vr = np.gradient(r, sample_time) if vr is None else vr
+        ar = np.gradient(vr, sample_time) if ar is None else ar
+        zeros = [0.0] * n
+        outs = [[0.0] * n for _ in range(5)]
+        run_closed_loop(fk, fp, fs, ck, cp, cs, ob, obs, *args, r.tolist(), vr.tolist(), ar.tolist(),
+                        zeros if ff is None else ff.tolist(), zeros if fe is None else fe.tolist(),
+                        zeros if yn is None else yn.tolist(), float(encoder_resolution), float(x0), *outs)
+        x, y, v, u, f = (np.array(o) for o in outs)
+        t = np.arange(n) * sample_time
     return ClosedLoopResponse(
-        t=np.arange(n) * sample_time, reference=r, reference_velocity=vr, position=x,
-        measured_position=y, velocity=v, motor_force=u + fe, friction=f,
+        t=t, reference=r, reference_velocity=vr, position=x,
+        measured_position=y, velocity=v, motor_force=u if fe is None else u + fe, friction=f,
     )

@@ -1,0 +1,199 @@
+"""Many closed-loop scenarios in one call: gain sweeps, Monte Carlo parameter draws.
+
+A :class:`ClosedLoopRun` holds the arguments of
+:func:`~ident.simulation.engine.simulate_closed_loop` as plain values (frozen
+dataclasses of floats and numpy arrays: picklable, no ctypes object inside), so any
+:class:`concurrent.futures.Executor` can run them: a
+:class:`~concurrent.futures.ProcessPoolExecutor`, a
+:class:`~concurrent.futures.ThreadPoolExecutor`, or a Dask cluster's
+``distributed.Client(...).get_executor()``. Scenarios travel in chunks (one task per
+chunk) to amortise the per-task overhead; each worker process loads the compiled
+kernel itself (:func:`ident.simulation.native.load`, built once per machine and
+cached on disk).
+
+The default executor uses ``os.cpu_count()`` workers: threads when the compiled
+backend runs (the C call releases the GIL, so threads use every core with nothing
+pickled and no process to start: measured 1.2-3x the throughput of a process pool
+for full responses, see benchmarks/RESULTS.md), processes for the Python backend
+(which holds the GIL).
+
+Results come back in the order of the scenarios. Full responses carry every signal of
+every sample (5 to 8 arrays per scenario); pass ``reduce`` (a picklable function of a
+:class:`~ident.simulation.engine.ClosedLoopResponse`, defined at module level) to
+return only what you need, e.g. a metric, which keeps the traffic between processes
+small.
+
+Examples
+--------
+>>> import numpy as np
+>>> from concurrent.futures import ThreadPoolExecutor
+>>> from ident.control import PIDController
+>>> from ident.models import AxisPlant
+>>> plant = AxisPlant()
+>>> r = 1e-3 * np.minimum(np.arange(0, 0.2, 1e-3) / 0.05, 1.0)
+>>> sweep = [ClosedLoopRun(plant, PIDController.from_bandwidth(plant.mass, bw), r, 1e-3) for bw in (10.0, 20.0, 40.0)]
+>>> with ThreadPoolExecutor(2) as pool:
+...     errors = simulate_batch(sweep, pool, reduce=final_error)
+>>> [f"{abs(e):.1e}" for e in errors] == [f"{abs(s.run().error[-1]):.1e}" for s in sweep]
+True
+"""
+
+from __future__ import annotations
+
+import math
+import os
+from collections.abc import Callable, Sequence
+from concurrent.futures import Executor, ProcessPoolExecutor, ThreadPoolExecutor
+from dataclasses import dataclass, fields
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+from ident.control import PIDController, SMCController
+from ident.models.plant import AxisPlant
+from ident.simulation import native
+from ident.simulation.engine import BACKENDS, ClosedLoopResponse, simulate_closed_loop
+
+
+@dataclass(frozen=True, eq=False)
+class ClosedLoopRun:
+    """One closed-loop run: the arguments of :func:`simulate_closed_loop` as values.
+
+    Parameters and units are those of
+    :func:`~ident.simulation.engine.simulate_closed_loop` (positions [m], velocities
+    [m/s], accelerations [m/s^2], forces [N], ``sample_time`` [s],
+    ``observer_bandwidth_hz`` [Hz]). Arrays are stored as given: scenarios of a sweep
+    can share one reference array (it is then pickled once per chunk).
+    """
+
+    plant: AxisPlant
+    controller: PIDController | SMCController
+    reference: NDArray[np.float64]
+    sample_time: float
+    substeps: int = 10
+    reference_velocity: NDArray[np.float64] | None = None
+    reference_acceleration: NDArray[np.float64] | None = None
+    feedforward_force: NDArray[np.float64] | None = None
+    external_force: NDArray[np.float64] | None = None
+    position_noise: NDArray[np.float64] | None = None
+    encoder_resolution: float = 0.0
+    x0: float = 0.0
+    observer_bandwidth_hz: float = 0.0
+
+    def run(self, backend: str = "auto") -> ClosedLoopResponse:
+        """Simulate this scenario in this process (:func:`simulate_closed_loop`)."""
+        kwargs = {f.name: getattr(self, f.name) for f in fields(self)}
+        return simulate_closed_loop(**kwargs, backend=backend)
+
+    @property
+    def axis_steps(self) -> int:
+        """Plant integration steps of the run: samples times sub-steps."""
+        return len(self.reference) * int(self.substeps)
+
+
+def final_error(response: ClosedLoopResponse) -> float:
+    """Tracking error at the last sample [m] (a small ``reduce`` example)."""
+    return float(response.error[-1])
+
+
+def rms_error(response: ClosedLoopResponse) -> float:
+    """RMS tracking error over the run [m] (a ``reduce`` for sweeps)."""
+    return float(np.sqrt(np.mean(response.error**2)))
+
+
+def _run_chunk(
+    chunk: Sequence[ClosedLoopRun], backend: str, reduce: Callable[[ClosedLoopResponse], Any] | None
+) -> list[Any]:
+    """Worker task: run a chunk of scenarios (the worker loads the kernel itself)."""
+    out = []
+    for scenario in chunk:
+        response = scenario.run(backend)
+        out.append(response if reduce is None else reduce(response))
+    return out
+
+
+def simulate_batch(
+    scenarios: Sequence[ClosedLoopRun],
+    executor: Executor | None = None,
+    *,
+    reduce: Callable[[ClosedLoopResponse], Any] | None = None,
+    chunk_size: int | None = None,
+    max_workers: int | None = None,
+    backend: str = "auto",
+) -> list[Any]:
+    """Run many scenarios on all cores (or a cluster); results in scenario order.
+
+    Parameters
+    ----------
+    scenarios : sequence of ClosedLoopRun
+        The runs.
+    executor : concurrent.futures.Executor, optional
+        Where to run the chunks: any executor (thread or process pool, a Dask
+        ``Client.get_executor()``). Default: a pool of ``max_workers`` workers created and
+        shut down by this call, threads for the compiled backend and processes for the
+        Python one; with a single chunk the call runs in this thread without a pool.
+        Pass a process pool when ``reduce`` is slow pure-Python code (it holds the GIL).
+    reduce : callable, optional
+        Applied to each response in the worker; its result is returned instead of the
+        response. Must be picklable for process pools (a module-level function).
+    chunk_size : int, optional
+        Scenarios per task. Default: enough for about four tasks per worker.
+    max_workers : int, optional
+        Workers of the default pool (default ``os.cpu_count()``); also sets the default
+        chunking.
+    backend : {"auto", "python", "c"}
+        Engine backend in the workers (see :func:`simulate_closed_loop`).
+
+    Returns
+    -------
+    list
+        One response (or ``reduce`` result) per scenario, in order.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from ident.control import SMCController
+    >>> from ident.models import AxisPlant
+    >>> r = 1e-3 * np.sin(np.arange(0, 0.1, 1e-4) * 20.0)
+    >>> s = [ClosedLoopRun(AxisPlant(), SMCController("smc-sat", K=k), r, 1e-4, substeps=1) for k in (20.0, 40.0)]
+    >>> [len(res.position) for res in simulate_batch(s, chunk_size=2)]  # one chunk: no pool
+    [1000, 1000]
+    """
+    if backend not in BACKENDS:
+        raise ValueError(f"The 'backend' parameter must be one of {', '.join(BACKENDS)}. Got {backend!r} instead.")
+    scenarios = list(scenarios)
+    for index, scenario in enumerate(scenarios):
+        if not isinstance(scenario, ClosedLoopRun):
+            raise TypeError(f"scenarios[{index}] must be a ClosedLoopRun; got {type(scenario).__name__}")
+    if not scenarios:
+        return []
+    workers = max_workers if max_workers is not None else (os.cpu_count() or 1)
+    if workers < 1:
+        raise ValueError(f"The 'max_workers' parameter must be an int >= 1. Got {max_workers!r} instead.")
+    if chunk_size is None:
+        chunk_size = max(1, math.ceil(len(scenarios) / (4 * workers)))
+    elif int(chunk_size) != chunk_size or chunk_size < 1:
+        raise ValueError(f"The 'chunk_size' parameter must be an int >= 1. Got {chunk_size!r} instead.")
+    chunk_size = int(chunk_size)
+    chunks = [scenarios[i : i + chunk_size] for i in range(0, len(scenarios), chunk_size)]
+    if executor is None and (len(chunks) == 1 or workers == 1):
+        return [item for chunk in chunks for item in _run_chunk(chunk, backend, reduce)]
+    if executor is None:
+        compiled = backend == "c" or (backend == "auto" and native.load() is not None)
+        pool_type = ThreadPoolExecutor if compiled else ProcessPoolExecutor
+        with pool_type(max_workers=workers) as pool:
+            return _gather(pool, chunks, backend, reduce)
+    return _gather(executor, chunks, backend, reduce)
+
+
+def _gather(
+    executor: Executor, chunks: list[list[ClosedLoopRun]], backend: str,
+    reduce: Callable[[ClosedLoopResponse], Any] | None,
+) -> list[Any]:
+    futures = [executor.submit(_run_chunk, chunk, backend, reduce) for chunk in chunks]
+    try:
+        return [item for future in futures for item in future.result()]
+    finally:
+        for future in futures:
+            future.cancel()

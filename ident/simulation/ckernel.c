@@ -1,0 +1,465 @@
+/* Compiled backend of the closed-loop engine and of the driven friction models.
+ *
+ * A line-by-line transcription of the plain-Python reference:
+ *   ident/models/kernels.py   (friction step kernels, same parameter/state layouts)
+ *   ident/control/pid.py      (pid_step)     ident/control/smc.py (smc_step)
+ *   ident/simulation/engine.py (run_closed_loop, with the disturbance observer)
+ *   ident/models/dynamic.py    (_Dynamic._drive)
+ * Every expression keeps the reference's operation order, and the transcendental
+ * functions are the C library's exp/pow/floor that CPython's math module and float
+ * power call too, so the two backends agree to the last bit or so (the test suite
+ * checks 1e-9 relative; see stribeck_power for the one deliberate exception). Compile without -ffast-math and with -ffp-contract=off
+ * (no fused multiply-add: Python rounds every product).
+ *
+ * Units: SI throughout (m, m/s, N, s), as in the Python modules.
+ * No allocation, no global state: every call works on the buffers it is given.
+ */
+
+#include <math.h>
+#include <stdint.h>
+
+#define IDENT_KERNEL_ABI 1
+
+enum { STATIC = 0, DAHL = 1, LUGRE = 2, MAXWELL_SLIP = 3, GMS = 4 };
+enum { PID = 0, SMC = 1 };
+
+int ident_kernel_abi(void) { return IDENT_KERNEL_ABI; }
+
+int ident_gradient(const double *f, int64_t n, double dx, double *out);
+
+/* ---- friction kernels (ident/models/kernels.py) -------------------------------- */
+
+/* Speed |v| beyond which exp(-(|v| / v_s)^delta) underflows to exactly 0: there
+ * (|v| / v_s)^delta > 746 > 745.14, with a 1 % margin on the speed for the rounding of
+ * the division and of pow. Skipping the division, pow and exp there gives the identical
+ * number (F_c + (F_s - F_c) * 0 = F_c), and takes them off the step's critical path. */
+static double underflow_speed(double v_s, double delta)
+{
+    if (!(delta > 0.0) || !(v_s > 0.0)) {
+        return INFINITY;
+    }
+    const double v = pow(746.0, 1.0 / delta) * 1.01 * v_s;
+    return isfinite(v) ? v : INFINITY;
+}
+
+/* Per-run constants of a parameter vector (underflow speeds of both directions) and the
+ * last GMS relaxation factor exp(-C dt / |s|) with its (s, dt): in fast sliding s(v) is
+ * exactly F_c, so the factor repeats and its exp is skipped (same number). */
+typedef struct {
+    const double *p;
+    double v_pos, v_neg; /* underflow speeds [m/s] */
+    double decay_s, decay_dt, decay;
+} model_t;
+
+static inline model_t model_of(const double *p)
+{
+    model_t m = {p, underflow_speed(p[2], p[3]), underflow_speed(p[7], p[8]), NAN, NAN, 0.0};
+    return m;
+}
+
+static inline double gms_decay(model_t *m, double s, double dt)
+{
+    if (s != m->decay_s || dt != m->decay_dt) {
+        m->decay_s = s;
+        m->decay_dt = dt;
+        m->decay = exp(-m->p[10] * dt / fabs(s));
+    }
+    return m->decay;
+}
+
+/* (|v| / v_s)^delta of the Stribeck curve. delta = 1 gives u exactly, as pow does (its
+ * error is below 1 ulp). delta = 2, the common Gaussian shape, is u * u: the correctly
+ * rounded square, faster than glibc's pow (which differs by 1 ulp in about 1 of 1200
+ * calls). kernels.stribeck_power does the same, so the backends agree bit for bit. */
+static inline double stribeck_power(double u, double delta)
+{
+    if (delta == 2.0) {
+        return u * u;
+    }
+    return delta == 1.0 ? u : pow(u, delta);
+}
+
+static inline double stribeck_level(const model_t *m, double v)
+{
+    const double *p = m->p;
+    if (v > 0.0) {
+        return p[0] + (p[1] - p[0]) * (v > m->v_pos ? 0.0 : exp(-stribeck_power(v / p[2], p[3])));
+    }
+    if (v < 0.0) {
+        return -(p[5] + (p[6] - p[5]) * (-v > m->v_neg ? 0.0 : exp(-stribeck_power(-v / p[7], p[8]))));
+    }
+    return 0.0;
+}
+
+static inline double viscous(const double *p, double v)
+{
+    return v >= 0.0 ? p[4] * v : p[9] * v;
+}
+
+static inline double static_step(const model_t *m, double v)
+{
+    return stribeck_level(m, v) + viscous(m->p, v);
+}
+
+static inline double dahl_step(const double *p, double *st, double v, double dt)
+{
+    double F = st[0];
+    if (v == 0.0) {
+        return F;
+    }
+    const double sigma_0 = p[10], delta_d = p[11];
+    const double F_c = v > 0.0 ? p[0] : p[5];
+    const double d = v > 0.0 ? 1.0 : -1.0;
+    double u = 1.0 - F * d / F_c;
+    const double r = sigma_0 / F_c * fabs(v) * dt;
+    double au = fabs(u);
+    if (delta_d == 1.0) {
+        au = au * exp(-r);
+    } else if (delta_d < 1.0) {
+        const double base = pow(au, 1.0 - delta_d) - (1.0 - delta_d) * r;
+        au = base > 0.0 ? pow(base, 1.0 / (1.0 - delta_d)) : 0.0;
+    } else if (au > 0.0) {
+        au = pow(pow(au, 1.0 - delta_d) + (delta_d - 1.0) * r, 1.0 / (1.0 - delta_d));
+    }
+    u = u >= 0.0 ? au : -au;
+    F = d * F_c * (1.0 - u);
+    st[0] = F;
+    return F + viscous(p, v);
+}
+
+static inline double lugre_step(const model_t *m, double *st, double v, double dt)
+{
+    const double *p = m->p;
+    double z = st[0];
+    const double sigma_0 = p[10], sigma_1 = p[11];
+    if (v == 0.0) {
+        return sigma_0 * z;
+    }
+    const double s = stribeck_level(m, v);
+    const double a = sigma_0 * fabs(v) / fabs(s);
+    const double z_ss = s / sigma_0;
+    z = z_ss + (z - z_ss) * exp(-a * dt);
+    st[0] = z;
+    return sigma_0 * z + sigma_1 * (v - a * z) + viscous(p, v);
+}
+
+static inline double maxwell_slip_step(const double *p, double *st, double v, double dt)
+{
+    const int n = (int)p[10];
+    const double dx = v * dt;
+    double total = 0.0;
+    for (int i = 0; i < n; i++) {
+        double F = st[i] + p[11 + i] * dx;
+        const double W = p[11 + n + i];
+        if (F > W) {
+            F = W;
+        } else if (F < -W) {
+            F = -W;
+        }
+        st[i] = F;
+        total += F;
+    }
+    return total + viscous(p, v);
+}
+
+/* GMS with the Stribeck level s = s(v) given (a driven record reuses it over the
+ * sub-steps of one interval); the relaxation factor exp(-C dt / |s|) is computed only
+ * when an element slips, and reused while (s, dt) repeat: the numbers of the reference. */
+static inline double gms_core(model_t *m, double *st, double v, double dt, double s)
+{
+    const double *p = m->p;
+    const int n = (int)p[11];
+    const double d = v > 0.0 ? 1.0 : -1.0;
+    double total = 0.0;
+    if (d != st[0]) {
+        /* A reversal (or the first motion): every element sticks. */
+        st[0] = d;
+        for (int i = 0; i < n; i++) {
+            st[1 + n + i] = 0.0;
+        }
+    }
+    for (int i = 0; i < n; i++) {
+        double F = st[1 + i];
+        const double target = p[12 + n + i] * s;
+        if (st[1 + n + i] == 0.0 && d * F < d * target) {
+            F += p[12 + i] * v * dt;
+            if (d * F >= d * target) {
+                F = target;
+                st[1 + n + i] = 1.0;
+            }
+        } else {
+            st[1 + n + i] = 1.0;
+            F = target + (F - target) * gms_decay(m, s, dt);
+        }
+        st[1 + i] = F;
+        total += F;
+    }
+    return total + viscous(p, v);
+}
+
+static inline double gms_rest(const double *p, const double *st)
+{
+    const int n = (int)p[11];
+    double total = 0.0;
+    for (int i = 0; i < n; i++) {
+        total += st[1 + i];
+    }
+    return total;
+}
+
+static inline double gms_step(model_t *m, double *st, double v, double dt)
+{
+    if (v == 0.0) {
+        return gms_rest(m->p, st);
+    }
+    return gms_core(m, st, v, dt, stribeck_level(m, v));
+}
+
+static inline double friction_step(int kind, model_t *m, double *st, double v, double dt)
+{
+    switch (kind) {
+    case GMS:
+        return gms_step(m, st, v, dt);
+    case LUGRE:
+        return lugre_step(m, st, v, dt);
+    case DAHL:
+        return dahl_step(m->p, st, v, dt);
+    case MAXWELL_SLIP:
+        return maxwell_slip_step(m->p, st, v, dt);
+    default:
+        return static_step(m, v);
+    }
+}
+
+/* ---- controllers (ident/control/pid.py, smc.py) --------------------------------- */
+
+static inline double pid_step(const double *c, double *cs, double r, double v_ref, double a_ref,
+                              double y, double u_ff, double Ts)
+{
+    const double kp = c[0], ki = c[1], kd = c[2], tf = c[3], u_max = c[4], tt = c[5], m_ff = c[6],
+                 d_ff = c[7];
+    const double e = r - y;
+    if (cs[3] != 0.0) {
+        cs[2] = e;
+        cs[3] = 0.0;
+    }
+    const double D = (tf * cs[1] + kd * (e - cs[2])) / (tf + Ts);
+    const double u = u_ff + m_ff * a_ref + d_ff * v_ref + kp * e + cs[0] + D;
+    const double u_sat = u > u_max ? u_max : (u < -u_max ? -u_max : u);
+    cs[0] += ki * Ts * e + (Ts / tt) * (u_sat - u);
+    cs[1] = D;
+    cs[2] = e;
+    return u_sat;
+}
+
+static inline double smc_step(const double *c, double *cs, double r, double v_ref, double a_ref,
+                              double y, double u_ff, double Ts)
+{
+    const double law = c[0], lam = c[1], K = c[2], width = c[3], mass = c[4], damping = c[5],
+                 tf = c[6], u_max = c[7];
+    if (cs[2] != 0.0) {
+        cs[0] = y;
+        cs[2] = 0.0;
+    }
+    const double v_hat = (tf * cs[1] + (y - cs[0])) / (tf + Ts);
+    cs[0] = y;
+    cs[1] = v_hat;
+    const double e = r - y;
+    const double de = v_ref - v_hat;
+    const double s = lam * e + de;
+    double sw;
+    if (law == 0.0) {
+        sw = s > 0.0 ? 1.0 : (s < 0.0 ? -1.0 : 0.0);
+    } else if (law == 1.0) {
+        sw = s / (fabs(s) + width);
+    } else {
+        sw = s / width;
+        sw = sw > 1.0 ? 1.0 : (sw < -1.0 ? -1.0 : sw);
+    }
+    const double u = mass * (a_ref + lam * de) + damping * v_ref + u_ff + K * sw;
+    return u > u_max ? u_max : (u < -u_max ? -u_max : u);
+}
+
+/* ---- closed loop (ident/simulation/engine.py: run_closed_loop) ----------------- */
+
+/* The plant sub-steps of one sample with a friction kernel inlined (one copy of the loop
+ * per kind, so no switch runs per step): semi-implicit Euler, as the reference. */
+#define SUBSTEPS(STEP)                                                                    \
+    for (int j = 0; j < substeps; j++) {                                                  \
+        v += h * (force - damping * v - F) * inv_m;                                       \
+        x += h * v;                                                                       \
+        F = STEP;                                                                         \
+    }
+
+/* Returns 0, or -1 for an unknown friction or controller kind. u_ff, f_ext and y_noise
+ * may be NULL (all zero). The states fs, cs and obs are updated in place. */
+int ident_closed_loop(int fk, const double *fp, double *fs, int ck, const double *cp, double *cs,
+                      const double *ob, double *obs, double mass, double damping, double u_max,
+                      double Ts, int substeps, int64_t n, const double *r, const double *v_ref,
+                      const double *a_ref, const double *u_ff, const double *f_ext,
+                      const double *y_noise, double quantum, double x0, double *out_x,
+                      double *out_y, double *out_v, double *out_u, double *out_f)
+{
+    if (fk < STATIC || fk > GMS || (ck != PID && ck != SMC)) {
+        return -1;
+    }
+    const double h = Ts / substeps;
+    double x = x0;
+    double v = 0.0;
+    model_t model = model_of(fp);
+    model_t *m = &model;
+    double F = friction_step(fk, m, fs, 0.0, 0.0);
+    const double inv_m = 1.0 / mass;
+    const int observer = ob[0] != 0.0;
+    for (int64_t k = 0; k < n; k++) {
+        double y = x + (y_noise ? y_noise[k] : 0.0);
+        if (quantum > 0.0) {
+            y = quantum * floor(y / quantum + 0.5);
+        }
+        const double uff = u_ff ? u_ff[k] : 0.0;
+        double u = ck == PID ? pid_step(cp, cs, r[k], v_ref[k], a_ref[k], y, uff, Ts)
+                             : smc_step(cp, cs, r[k], v_ref[k], a_ref[k], y, uff, Ts);
+        if (observer) {
+            const double m_hat = ob[1], d_hat = ob[2], l1 = ob[3], l2 = ob[4], l3 = ob[5];
+            if (obs[3] != 0.0) {
+                obs[0] = y;
+                obs[3] = 0.0;
+            }
+            u += obs[2];
+            if (u > u_max) {
+                u = u_max;
+            } else if (u < -u_max) {
+                u = -u_max;
+            }
+            const double ex = y - obs[0];
+            const double x_hat = obs[0], v_hat = obs[1];
+            obs[0] = x_hat + Ts * (v_hat + l1 * ex);
+            obs[1] = v_hat + Ts * ((u - d_hat * v_hat - obs[2]) / m_hat + l2 * ex);
+            obs[2] -= Ts * m_hat * l3 * ex;
+        }
+        if (u > u_max) {
+            u = u_max;
+        } else if (u < -u_max) {
+            u = -u_max;
+        }
+        out_x[k] = x;
+        out_y[k] = y;
+        out_v[k] = v;
+        out_u[k] = u;
+        out_f[k] = F;
+        const double force = u + (f_ext ? f_ext[k] : 0.0);
+        switch (fk) {
+        case GMS:
+            SUBSTEPS(gms_step(m, fs, v, h))
+            break;
+        case LUGRE:
+            SUBSTEPS(lugre_step(m, fs, v, h))
+            break;
+        case DAHL:
+            SUBSTEPS(dahl_step(fp, fs, v, h))
+            break;
+        case MAXWELL_SLIP:
+            SUBSTEPS(maxwell_slip_step(fp, fs, v, h))
+            break;
+        default:
+            SUBSTEPS(static_step(m, v))
+            break;
+        }
+    }
+    return 0;
+}
+
+/* ---- driven model (ident/models/dynamic.py: _Dynamic._drive) ------------------- */
+
+/* out[0] = step(0, 0); then v[j] is held for `substeps` steps of h[j] and out[j + 1] is
+ * the force after the last of them (j < n). The GMS reuses s(v) and its decay over the
+ * sub-steps of an interval: the same numbers the reference recomputes. */
+int ident_drive(int kind, const double *p, double *st, int64_t n, const double *v,
+                const double *h, int substeps, double *out)
+{
+    if (kind < STATIC || kind > GMS || substeps < 1) {
+        return -1;
+    }
+    model_t model = model_of(p);
+    model_t *m = &model;
+    out[0] = friction_step(kind, m, st, 0.0, 0.0);
+    if (kind == GMS) {
+        for (int64_t j = 0; j < n; j++) {
+            const double vj = v[j], hj = h[j];
+            double f = 0.0;
+            if (vj == 0.0) {
+                f = gms_rest(p, st);
+            } else {
+                const double s = stribeck_level(m, vj);
+                for (int i = 0; i < substeps; i++) {
+                    f = gms_core(m, st, vj, hj, s);
+                }
+            }
+            out[j + 1] = f;
+        }
+        return 0;
+    }
+    for (int64_t j = 0; j < n; j++) {
+        double f = 0.0;
+        for (int i = 0; i < substeps; i++) {
+            f = friction_step(kind, m, st, v[j], h[j]);
+        }
+        out[j + 1] = f;
+    }
+    return 0;
+}
+
+/* ---- numpy.gradient of a uniformly sampled signal (edge_order=1) --------------- */
+
+/* out = numpy.gradient(f, dx): the same operations (central differences over 2 dx
+ * inside, one-sided at the ends), so the same numbers; n >= 2. */
+int ident_gradient(const double *f, int64_t n, double dx, double *out)
+{
+    if (n < 2) {
+        return -1;
+    }
+    const double dx2 = 2. * dx;
+    for (int64_t i = 1; i < n - 1; i++) {
+        out[i] = (f[i + 1] - f[i - 1]) / dx2;
+    }
+    out[0] = (f[1] - f[0]) / dx;
+    out[n - 1] = (f[n - 1] - f[n - 2]) / dx;
+    return 0;
+}
+
+/* ---- one call for simulate_closed_loop ------------------------------------------ */
+
+/* Fills out[8 n] = t, v_ref, a_ref, x, y, v, u, f (rows of n samples): t[k] = k Ts as
+ * numpy.arange(n) * Ts; v_ref and a_ref are copied, or numpy.gradient of r and of v_ref
+ * when NULL; then the closed loop. Other arguments as ident_closed_loop. */
+int ident_simulate(int fk, const double *fp, double *fs, int ck, const double *cp, double *cs,
+                   const double *ob, double *obs, double mass, double damping, double u_max,
+                   double Ts, int substeps, int64_t n, const double *r, const double *v_ref,
+                   const double *a_ref, const double *u_ff, const double *f_ext,
+                   const double *y_noise, double quantum, double x0, double *out)
+{
+    if (n < 2) {
+        return -1;
+    }
+    double *t = out, *vr = out + n, *ar = out + 2 * n;
+    for (int64_t k = 0; k < n; k++) {
+        t[k] = (double)k * Ts;
+    }
+    if (v_ref) {
+        for (int64_t k = 0; k < n; k++) {
+            vr[k] = v_ref[k];
+        }
+    } else {
+        ident_gradient(r, n, Ts, vr);
+    }
+    if (a_ref) {
+        for (int64_t k = 0; k < n; k++) {
+            ar[k] = a_ref[k];
+        }
+    } else {
+        ident_gradient(vr, n, Ts, ar);
+    }
+    return ident_closed_loop(fk, fp, fs, ck, cp, cs, ob, obs, mass, damping, u_max, Ts, substeps, n,
+                             r, vr, ar, u_ff, f_ext, y_noise, quantum, x0, out + 3 * n,
+                             out + 4 * n, out + 5 * n, out + 6 * n, out + 7 * n);
+}
