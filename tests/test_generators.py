@@ -68,3 +68,19 @@ def test_seeds_change_noise_only(constant_velocity) -> None:
     a, b = constant_velocity.dataset, other.dataset
     np.testing.assert_array_equal(a.position, b.position)
     assert 0.03 < np.std(a.force - b.force) / np.sqrt(2) < 0.07  # 0.05 N noise, independent
+
+
+@pytest.mark.parametrize("name", ["constant-velocity", "presliding", "frf"])
+def test_shipped_records_are_what_the_generators_make(name: str) -> None:
+    # The defaults in data/ are `ident generate all` (seed 0); regenerate them when a
+    # generator changes. Both backends are bit-identical, so equality is exact.
+    from pathlib import Path
+
+    from ident.data.generators import generate
+    from ident.data.loaders import load_record
+
+    root = Path(__file__).resolve().parents[1] / "data"
+    shipped = load_record(root / f"{name.replace('-', '_')}.csv")
+    fresh = generate(name, seed=0).dataset
+    for column in ("time", "position", "force", "reference", "friction"):
+        np.testing.assert_array_equal(getattr(shipped, column), getattr(fresh, column), err_msg=column)

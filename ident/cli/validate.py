@@ -188,6 +188,8 @@ def run(args: argparse.Namespace) -> int:
     for name, value in gains.items():
         if not value > 0:
             raise InputError(f"--{name} must be positive [{GAINS[name][0]}]; got {value!r}")
+    if args.plot and Path(args.plot).suffix.lower() != ".png":
+        raise InputError(f"--plot {args.plot}: validate writes a .png figure")
     sweep_values = parse_sweep(args.sweep) if args.sweep else None
     if sweep_values and args.controller not in GAINS[sweep_values[0]][2]:
         raise InputError(f"--sweep {sweep_values[0]} does not apply to {args.controller} (it applies to "
@@ -227,8 +229,9 @@ def run(args: argparse.Namespace) -> int:
     out = Path(args.out or Path("validation") / args.controller)
     write_folder(out, files)
     if args.plot:
-        from ident.report.figures import save_figure
+        from ident.fileio import atomic_write
 
-        save_figure(files["overview.png"], args.plot)
+        png = (out / "overview.png").read_bytes()
+        atomic_write(args.plot, lambda tmp: tmp.write_bytes(png))
     print(f"metrics -> {out / 'metrics.json'}")
     return 0

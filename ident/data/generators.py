@@ -318,7 +318,7 @@ def generate_frf(
     seed: int = 0,
     plant: AxisPlant | None = None,
     setup: MeasurementSetup = MeasurementSetup(),
-    velocity: float = 0.02,
+    velocity: float = 0.01,
     f_min: float = 2.0,
     f_max: float = 200.0,
     n_lines: int = 40,

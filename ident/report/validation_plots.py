@@ -34,7 +34,10 @@ def plot_validation(result: "ValidationResult") -> "Figure":
     ref = result.scenario.reference
     fig, axes = new_figure(2, 2, size=(12.0, 9.0))
     ax_c, ax_e, ax_u, ax_g = axes[0, 0], axes[0, 1], axes[1, 0], axes[1, 1]
-    keep = ref.t >= ref.evaluate_from
+    # Plot at most about 5000 points a line: a stride of a few samples keeps every glitch
+    # (they last tens of milliseconds) and makes the figure fast to draw.
+    stride = max(1, int(np.count_nonzero(ref.t >= ref.evaluate_from) // 5000))
+    keep = (ref.t >= ref.evaluate_from) & (np.arange(len(ref.t)) % stride == 0)
     # The control panel zooms on the x axis' reversal (odd crossings of the circle: theta = pi).
     t_zoom = ref.reversals[1] if ref.kind == "circle" and len(ref.reversals) > 1 else ref.reversals[0]
     zoom = (ref.t > t_zoom - 0.2) & (ref.t < t_zoom + 0.3)
@@ -49,7 +52,10 @@ def plot_validation(result: "ValidationResult") -> "Figure":
             ax_c.plot(ref.t[keep], run.x.position[keep] * 1e3, lw=0.9, label=label)
             err = run.x.error
         ax_e.plot(ref.t[keep], err[keep] * 1e6, lw=0.8, label=label)
-        ax_u.plot(ref.t[zoom], run.x.motor_force[zoom], lw=0.6, label=label, alpha=0.8)
+        # Chattering runs go to the back, translucent, so the smooth ones stay visible.
+        loud = run.metrics.chattering > 1.0
+        ax_u.plot(ref.t[zoom], run.x.motor_force[zoom], lw=0.6, label=label, alpha=0.3 if loud else 0.9,
+                  zorder=1 if loud else 2)
     if ref.kind == "circle":
         th = np.linspace(0, 2 * np.pi, 400)
         ax_c.plot(ref.radius * 1e3 * np.cos(th), ref.radius * 1e3 * np.sin(th), "k:", lw=0.8, label="reference")
