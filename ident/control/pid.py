@@ -14,7 +14,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
-from ident.models.parameters import ParameterSpec
+from ident.models.parameters import ParameterSpec, check_values
 
 PID_PARAMETERS: tuple[ParameterSpec, ...] = (
     ParameterSpec("kp", "N/m", 0.0, math.inf, 9.4e5, "proportional gain"),
@@ -55,13 +55,7 @@ class PIDController:
     PARAMETERS = PID_PARAMETERS
 
     def __post_init__(self) -> None:
-        for spec in PID_PARAMETERS:
-            value = getattr(self, spec.name)
-            if not (spec.lower <= value <= spec.upper) or math.isnan(value):
-                raise ValueError(
-                    f"The '{spec.name}' parameter must be in [{spec.lower:g}, {spec.upper:g}] {spec.unit}. "
-                    f"Got {value!r} instead."
-                )
+        check_values(self, PID_PARAMETERS, finite=False)
 
     @classmethod
     def from_bandwidth(

@@ -14,7 +14,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
-from ident.models.parameters import ParameterSpec
+from ident.models.parameters import ParameterSpec, check_values
 
 SMC = 1
 """Controller kernel kind of the sliding mode controllers."""
@@ -72,13 +72,7 @@ class SMCController:
             raise ValueError(
                 f"unknown sliding mode controller {self.switching!r}; expected one of {', '.join(SWITCHING)}"
             )
-        for spec in SMC_PARAMETERS:
-            value = getattr(self, spec.name)
-            if not (spec.lower <= value <= spec.upper) or math.isnan(value):
-                raise ValueError(
-                    f"The '{spec.name}' parameter must be in [{spec.lower:g}, {spec.upper:g}] {spec.unit}. "
-                    f"Got {value!r} instead."
-                )
+        check_values(self, SMC_PARAMETERS, finite=False)
         if self.switching == "smc-pseudo" and self.delta <= 0:
             raise ValueError("The 'delta' parameter must be > 0 m/s for smc-pseudo.")
         if self.switching == "smc-sat" and self.phi <= 0:

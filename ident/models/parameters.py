@@ -57,6 +57,36 @@ def table_text(specs: tuple[ParameterSpec, ...]) -> str:
     return "\n".join(spec.line() for spec in specs)
 
 
+def check_values(obj: object, specs: tuple[ParameterSpec, ...], finite: bool = True) -> None:
+    """Raise ValueError unless each attribute named in ``specs`` lies in its bounds.
+
+    Parameters
+    ----------
+    obj : object
+        Holder of the values (a model or controller dataclass).
+    specs : tuple of ParameterSpec
+        The parameter table.
+    finite : bool
+        Refuse infinite values too (limits such as a force limit may be infinite).
+
+    Examples
+    --------
+    >>> from types import SimpleNamespace
+    >>> check_values(SimpleNamespace(m=-1.0), (ParameterSpec("m", "kg", 0, math.inf, 20.0, "mass"),))
+    Traceback (most recent call last):
+    ...
+    ValueError: The 'm' parameter must be a finite number in [0, inf] kg. Got -1.0 instead.
+    """
+    for spec in specs:
+        value = getattr(obj, spec.name)
+        if math.isnan(value) or not (spec.lower <= value <= spec.upper) or (finite and math.isinf(value)):
+            kind = "a finite number" if finite else "a number"
+            raise ValueError(
+                f"The '{spec.name}' parameter must be {kind} in [{spec.lower:g}, {spec.upper:g}] {spec.unit}. "
+                f"Got {value!r} instead."
+            )
+
+
 def spec_by_name(specs: tuple[ParameterSpec, ...], name: str) -> ParameterSpec:
     """Return the row called ``name`` (the direction suffix ``_pos``/``_neg`` is ignored).
 

@@ -6,7 +6,7 @@ import math
 from dataclasses import dataclass
 
 from ident.models.dynamic import GMS, FrictionModel
-from ident.models.parameters import ParameterSpec
+from ident.models.parameters import ParameterSpec, check_values
 
 PLANT_PARAMETERS: tuple[ParameterSpec, ...] = (
     ParameterSpec("mass", "kg", 1e-6, 1e6, 20.0, "moving mass of the axis"),
@@ -42,13 +42,7 @@ class AxisPlant:
     force_limit: float = 400.0
 
     def __post_init__(self) -> None:
-        for spec in PLANT_PARAMETERS:
-            value = getattr(self, spec.name)
-            if not (spec.lower <= value <= spec.upper):
-                raise ValueError(
-                    f"The '{spec.name}' parameter must be in [{spec.lower:g}, {spec.upper:g}] {spec.unit}. "
-                    f"Got {value!r} instead."
-                )
+        check_values(self, PLANT_PARAMETERS, finite=False)
 
 
 def default_axis() -> AxisPlant:

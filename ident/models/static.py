@@ -16,7 +16,7 @@ from typing import Union
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from ident.models.parameters import ParameterSpec
+from ident.models.parameters import ParameterSpec, check_values
 
 STRIBECK_PARAMETERS: tuple[ParameterSpec, ...] = (
     ParameterSpec("F_c", "N", 0.0, math.inf, 20.0, "Coulomb friction level in gross sliding"),
@@ -101,13 +101,7 @@ class Stribeck:
     PARAMETERS = STRIBECK_PARAMETERS
 
     def __post_init__(self) -> None:
-        for spec in STRIBECK_PARAMETERS:
-            value = getattr(self, spec.name)
-            if not (spec.lower <= value <= spec.upper) or not math.isfinite(value):
-                raise ValueError(
-                    f"The '{spec.name}' parameter must be a finite number in "
-                    f"[{spec.lower:g}, {spec.upper:g}] {spec.unit}. Got {value!r} instead."
-                )
+        check_values(self, STRIBECK_PARAMETERS)
 
     def stribeck(self, v: ArrayLike) -> NDArray[np.float64]:
         """Signed Stribeck part ``s(v)`` [N] (no viscous term)."""
@@ -202,6 +196,9 @@ class CoulombViscous:
 
     MODEL = "coulomb-viscous"
     PARAMETERS = COULOMB_VISCOUS_PARAMETERS
+
+    def __post_init__(self) -> None:
+        check_values(self, COULOMB_VISCOUS_PARAMETERS)
 
     def to_stribeck(self) -> Stribeck:
         """The same map as a :class:`Stribeck` with ``F_s = F_c``."""
