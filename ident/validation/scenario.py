@@ -9,8 +9,10 @@ or without friction feedforward); the same noise draws serve every run.
 
 from __future__ import annotations
 
+import contextlib
 import math
 import sys
+from concurrent.futures import Executor, ThreadPoolExecutor
 from dataclasses import dataclass, field, replace
 from typing import Callable
 
@@ -20,7 +22,8 @@ from ident.control import PIDController, SMCController
 from ident.control.feedforward import friction_feedforward
 from ident.models.dynamic import FrictionModel
 from ident.models.plant import AxisPlant
-from ident.simulation.engine import ClosedLoopResponse, simulate_closed_loop
+from ident.simulation.batch import ClosedLoopRun, simulate_batch
+from ident.simulation.engine import ClosedLoopResponse
 from ident.validation.metrics import (
     RunMetrics,
     chattering_index,
@@ -188,22 +191,27 @@ def check_feasible(scenario: Scenario) -> None:
         )
 
 
-def run_one(scenario: Scenario, spec: RunSpec) -> RunResult:
-    """Simulate both axes of one controller and evaluate it."""
+def axis_runs(scenario: Scenario, spec: RunSpec) -> list[ClosedLoopRun]:
+    """The two single-axis closed-loop runs (x, y) of one controller on the scenario."""
     ref, plant, design = scenario.reference, scenario.plant, scenario.design
     controller = build_controller(spec, design, plant.force_limit)
     rng = np.random.default_rng(scenario.seed)
     noise = scenario.position_noise * rng.standard_normal((2, len(ref.t)))
-    responses = []
+    runs = []
     for axis, (r, v, a) in enumerate(((ref.x, ref.vx, ref.ax), (ref.y, ref.vy, ref.ay))):
         ff = friction_feedforward(design.friction, spec.feedforward, ref.t, r, v)
-        responses.append(simulate_closed_loop(
+        runs.append(ClosedLoopRun(
             plant, controller, r, scenario.sample_time, substeps=scenario.substeps, reference_velocity=v,
             reference_acceleration=a, feedforward_force=ff, position_noise=noise[axis],
             encoder_resolution=scenario.encoder_resolution, x0=float(r[0]),
             observer_bandwidth_hz=scenario.observer_bandwidth_hz,
         ))
-    rx, ry = responses
+    return runs
+
+
+def run_one(scenario: Scenario, spec: RunSpec, executor: Executor | None = None) -> RunResult:
+    """Simulate both axes of one controller (in parallel on ``executor``) and evaluate it."""
+    rx, ry = simulate_batch(axis_runs(scenario, spec), executor, chunk_size=1)
     return RunResult(spec, rx, ry, evaluate(scenario, rx, ry))
 
 
@@ -273,6 +281,7 @@ def run_validation(
     specs: list[RunSpec],
     baseline: str | None = None,
     progress: Callable[[int, int, str], None] | None = None,
+    executor: Executor | None = None,
 ) -> ValidationResult:
     """Run every controller on the scenario and compute glitch reductions against the baseline.
 
@@ -286,6 +295,9 @@ def run_validation(
         Label of the baseline run (default ``pid`` when present, else the first run).
     progress : callable, optional
         Called as ``progress(done, total, label)`` after each run.
+    executor : concurrent.futures.Executor, optional
+        Where the two axes of each run are simulated (any executor, e.g. a Dask
+        cluster's); default: a pool of two threads (the compiled kernel releases the GIL).
     """
     labels = [s.label for s in specs]
     if len(set(labels)) != len(labels):
@@ -295,10 +307,12 @@ def run_validation(
         raise ValueError(f"baseline {base!r} is not among the runs {labels}")
     check_feasible(scenario)
     runs: dict[str, RunResult] = {}
-    for i, spec in enumerate(specs):
-        runs[spec.label] = run_one(scenario, spec)
-        if progress:
-            progress(i + 1, len(specs), spec.label)
+    with contextlib.ExitStack() as stack:
+        pool = executor or stack.enter_context(ThreadPoolExecutor(max_workers=2))
+        for i, spec in enumerate(specs):
+            runs[spec.label] = run_one(scenario, spec, pool)
+            if progress:
+                progress(i + 1, len(specs), spec.label)
     g0 = runs[base].metrics.glitch_mean
     runs = {label: replace(run, metrics=replace(run.metrics, glitch_reduction_pct=reduction_pct(g0, run.metrics.glitch_mean)))
             for label, run in runs.items()}
