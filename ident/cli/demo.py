@@ -104,7 +104,8 @@ def build_report(out: Path, steps: list[Step]) -> str:
              "Stribeck friction F_c 20 N, F_s 25 N, v_s 2 mm/s, a 4-element GMS with a 1-20 um pre-sliding range; "
              "not from a paper). Every record is simulated in closed loop with encoder quantisation and force noise; "
              "the fits see only what a drive would measure, and their results are compared with the truth.</p>")
-    sections = [("Records", report.figure(fig / "records.png", "generated records: position and force"))]
+    sections = [("Summary", summary(fit, val, truth)),
+                ("Records", report.figure(fig / "records.png", "generated records: position and force"))]
     for name, title, plot in (("static.json", "Static friction map", "static.png"),
                               ("plant.json", "Plant", "plant.png"), ("gms.json", "GMS", "gms.png")):
         doc = report.read_json(fit / name)
@@ -119,3 +120,40 @@ def build_report(out: Path, steps: list[Step]) -> str:
         sections.append((title, report.metrics_table(metrics, baseline)
                          + report.figure(fig / f"{folder}.png", title + ": contour with magnified radial error")))
     return report.render("friction-ident demo", intro, sections, steps)
+
+
+def summary(fit: Path, val: Path, truth: dict | None) -> str:
+    """The page's first lines: what was identified, how close to the truth, what the controllers did."""
+    import html
+
+    from ident.report.html import read_json
+
+    items = []
+    truth_values = {k: v["value"] for k, v in (truth or {}).get("parameters", {}).items()}
+    shown = {"static.json": ("F_c", "F_s", "v_s", "delta", "sigma_2"), "plant.json": ("mass",),
+             "gms.json": ("k", "W", "C")}
+    for name, label in (("static.json", "static map"), ("plant.json", "plant"), ("gms.json", "GMS")):
+        doc = read_json(fit / name)
+        if not doc:
+            continue
+        errors = []
+        for key, entry in doc["parameters"].items():
+            if key not in shown[name]:
+                continue
+            t, v = truth_values.get(key), entry.get("value")
+            if isinstance(t, (int, float)) and isinstance(v, (int, float)) and t:
+                errors.append(f"{key} {100 * (v - t) / t:+.2f} %")
+            elif isinstance(t, list) and isinstance(v, list) and len(t) == len(v) and key in ("k", "W"):
+                worst = max(abs(a - b) / abs(b) for a, b in zip(v, t) if b)
+                errors.append(f"{key} within {100 * worst:.2f} %")
+        if errors:
+            items.append(f"<li>{label}: error against the truth {html.escape(', '.join(errors))}</li>")
+    for folder, title in (("circle", "on the fitted model"), ("circle-mismatch", "against the true plant")):
+        metrics = read_json(val / folder / "metrics.json")
+        if not metrics:
+            continue
+        parts = [f"{html.escape(label)} {m['glitch_mean'] * 1e6:.2f} um"
+                 + ("" if not m.get("glitch_reduction_pct") else f" ({m['glitch_reduction_pct']:.0f} % less)")
+                 for label, m in metrics.items()]
+        items.append(f"<li>circle test {title}, glitch mean: {'; '.join(parts)}</li>")
+    return "<ul>" + "".join(items) + "</ul>"
