@@ -17,9 +17,9 @@ Run: ``python benchmarks/bench_fit_gms.py [--seeds 5] [--skip-seeds] [--skip-tim
    default record, wall and CPU.
 3. The tribometer record (default ../shared/data/tribometer/test_data_2.txt, else
    data/tribometer/test_data_2.txt): GMS, LuGre, Dahl, static, fitted on the first half of
-   the loaded part and validated on the second half. Its static map is the median
-   friction per direction at the sliding speed (a single-speed record cannot separate
-   Coulomb from viscous friction: see the closing note of issue 4).
+   the loaded part and validated on the second half. Its static map is ``fit_static`` on
+   the first half: a single-speed record cannot separate Coulomb from viscous friction,
+   so fit-static gives the friction level F_c with sigma_2 held at 0 (and says so).
 """
 
 from __future__ import annotations
@@ -27,14 +27,13 @@ from __future__ import annotations
 import argparse
 import sys
 import time
-from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
 
 from ident.data.generators import generate_constant_velocity, generate_presliding
 from ident.fitting.gms import fit_gms, measured_friction
-from ident.models import GMS, AsymmetricStribeck, Stribeck
+from ident.models import GMS, Stribeck
 
 HELD_OUT = dict(amplitudes=(25e-6, 15e-6, 8e-6, 4e-6, 2e-6), frequency=0.2, gross_amplitude=0.0)
 U_EVAL = np.linspace(0.0, 30e-6, 601)
@@ -121,25 +120,21 @@ def timing() -> None:
 
 
 def tribometer(path: Path) -> None:
-    from ident.data.dataset import derivatives
     from ident.data.loaders import load_tribometer
+    from ident.fitting.static import fit_static
 
     d = load_tribometer(path)
-    v, _ = derivatives(d.time, d.position)
-    fast = np.abs(v) > 0.95 * np.percentile(np.abs(v), 90)
-    pos = float(np.median(d.friction[fast & (v > 0)]))
-    neg = float(-np.median(d.friction[fast & (v < 0)]))
-    static = AsymmetricStribeck(Stribeck(pos, pos, 1.0, 1.0, 0.0), Stribeck(neg, neg, 1.0, 1.0, 0.0))
     mid = 0.5 * (d.time[0] + d.time[-1])
     first, second = d.window(d.time[0], mid), d.window(mid, d.time[-1])
+    w0 = time.perf_counter()
+    static_fit = fit_static(first)  # one sliding speed: F_c = the level there, sigma_2 held at 0
     rec = measured_friction(first, mass=0.0)
     held = measured_friction(second, mass=0.0)
-    fit = fit_gms(rec, static, elements="auto", held_out=[("second half", held)])
-    print(f"tribometer: sliding level +{pos:.4f} / -{neg:.4f} N; fit on {first.time[0]:.1f}..{mid:.1f} s, "
-          f"validated on {mid:.1f}..{d.time[-1]:.1f} s")
+    fit = fit_gms(rec, static_fit.model, elements="auto", held_out=[("second half", held)])
+    print(f"tribometer: fit on {first.time[0]:.1f}..{mid:.1f} s, validated on {mid:.1f}..{d.time[-1]:.1f} s "
+          f"({time.perf_counter() - w0:.1f} s)")
+    print(static_fit.report())
     print(fit.report())
-
-
 def main(argv: list[str] | None = None) -> int:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("--seeds", type=int, default=5)

@@ -20,7 +20,11 @@ from ident.data.dataset import Dataset
 from ident.data.generators import generate_presliding
 from ident.data.loaders import write_csv
 from ident.fitting.gms import (
+    FrictionRecord,
+    _CasadiPatternModel,
+    _PatternModel,
     fit_gms,
+    linear_recurrence,
     measured_friction,
     nrmse,
     simulate_pattern,
@@ -33,7 +37,7 @@ from ident.fitting.virgin import (
     virgin_curve_estimates,
 )
 from ident.modelfile import model_to_dict, read_model, write_model
-from ident.models import GMS, MaxwellSlip, Stribeck
+from ident.models import GMS, AsymmetricStribeck, MaxwellSlip, Stribeck
 
 TRUE = GMS()
 SHORT = dict(amplitudes=(30e-6, 20e-6, 12e-6, 6e-6, 3e-6), frequency=0.5, gross_amplitude=1e-3, gross_cycles=1)
@@ -61,6 +65,62 @@ def test_simulate_pattern_is_the_kernel(seed: int, n: int) -> None:
 
 
 @settings(max_examples=20, deadline=None)
+@given(seed=st.integers(0, 10_000), m=st.integers(1, 700), n=st.integers(1, 3))
+def test_linear_recurrence_is_the_loop(seed: int, m: int, n: int) -> None:
+    rng = np.random.default_rng(seed)
+    a = rng.choice([0.0, 1.0, 0.5, 0.999], size=(m, n))
+    b = rng.normal(size=(m, n, 2))
+    x, ref = np.zeros((n, 2)), np.empty((m, n, 2))
+    for j in range(m):
+        x = a[j][:, None] * x + b[j]
+        ref[j] = x
+    assert np.allclose(linear_recurrence(a, b), ref, rtol=1e-12, atol=1e-12)
+
+
+def _small_record():
+    t = np.arange(0, 3, 1e-3)
+    x = np.where(t < 1.5, 2e-5 * np.sin(2 * np.pi * t), 1e-3 * np.sin(np.pi * t))
+    x = np.round(x / 5e-9) * 5e-9  # quantised: zero-velocity steps, jitter reversals
+    F = TRUE.simulate_displacement(t, x).force
+    return FrictionRecord(t, x, F, np.gradient(x, t), 0.0, 0.0, 100.0)
+
+
+@pytest.mark.parametrize("fit_sum_W", [False, True])
+@pytest.mark.parametrize("fit_C", [False, True])
+@pytest.mark.parametrize("asymmetric", [False, True])
+def test_hand_derived_sensitivities_are_casadis_ad(fit_sum_W: bool, fit_C: bool, asymmetric: bool) -> None:
+    """The numpy forward sensitivities of the fixed-pattern recursion against casadi's AD of it."""
+    static = AsymmetricStribeck(Stribeck(), Stribeck(F_c=18.0, F_s=24.0, v_s=1e-3, delta=1.5, sigma_2=40.0)) \
+        if asymmetric else Stribeck()
+    rec = _small_record()
+    start = GMS(k=(1.2e7, 0.9e6, 2.2e5), alpha=(0.45, 0.35, 0.2), C=1000.0, static=static)
+    args = (rec, static, np.array(start.k), np.array(start.W), start.C, fit_sum_W, fit_C)
+    fast, ref = _PatternModel(*args), _CasadiPatternModel(*args)
+    modes = simulate_pattern(start, rec.time, rec.position)[1]
+    fast.set_pattern(modes)
+    ref.set_pattern(modes)
+    th = np.random.default_rng(1).normal(0, 0.05, fast.n_p)
+    rows = np.arange(0, rec.n_samples, 7)
+    (y, J), (y_ref, J_ref) = fast.jacobian(th, rows), ref.jacobian(th, rows)
+    assert np.allclose(y, y_ref, rtol=0, atol=1e-11)
+    assert np.allclose(J, J_ref, rtol=0, atol=1e-12 * np.abs(J_ref).max())
+
+
+@pytest.mark.parametrize("scale", [1e-3, 3e-2, 0.5])
+def test_pattern_update_gives_the_exact_kernel(scale: float) -> None:
+    """Re-read pattern (vectorised fixed point, or the fallback) = the kernel's forces."""
+    rec = _small_record()
+    start = GMS(k=(1.2e7, 0.9e6, 2.2e5), alpha=(0.45, 0.35, 0.2), C=1000.0)
+    pm = _PatternModel(rec, start.static, np.array(start.k), np.array(start.W), start.C, True, True)
+    pm.set_pattern(simulate_pattern(start, rec.time, rec.position)[1])
+    th = np.random.default_rng(2).normal(0, scale, pm.n_p)
+    changed = pm.update_pattern(th)
+    exact = pm.model(th).simulate_displacement(rec.time, rec.position).force
+    assert changed > 0 or scale < 1e-2
+    assert np.max(np.abs(pm.simulate(th) - exact)) < 1e-9
+
+
+@settings(max_examples=20, deadline=None)
 @given(amps=st.lists(st.floats(2e-6, 40e-6), min_size=1, max_size=5), seed=st.integers(0, 1000))
 def test_reversals_survive_noise_and_quantisation(amps: list[float], seed: int) -> None:
     """One reversal per half-stroke: none lost, none added by 5 nm quantisation and 2 nm noise."""
@@ -68,7 +128,7 @@ def test_reversals_survive_noise_and_quantisation(amps: list[float], seed: int) 
     points = [0.0]
     for a in amps:
         points += [a, -a]
-    t_parts, x_parts, t0 = [], [], 0.0
+    x_parts = []
     for p0, p1 in zip(points[:-1], points[1:]):
         s = np.linspace(0, 1, 500, endpoint=False)
         x_parts.append(p0 + (p1 - p0) * 0.5 * (1 - np.cos(np.pi * s)))

@@ -20,7 +20,7 @@ from ident.errors import InputError
 from ident.fitting.plateaus import Plateau, batch_mean, find_plateaus
 from ident.fitting.static import fit_inverse_dynamics, fit_static, fit_stribeck, validate_static
 from ident.modelfile import read_model
-from ident.models.static import AsymmetricStribeck, Stribeck
+from ident.models.static import AsymmetricStribeck, CoulombViscous, Stribeck
 
 TRUTH = {"F_c": 20.0, "F_s": 25.0, "v_s": 2e-3, "delta": 2.0, "sigma_2": 50.0}
 TOLERANCE = {"F_c": 0.002, "F_s": 0.002, "v_s": 0.03, "delta": 0.03, "sigma_2": 0.01}
@@ -163,6 +163,49 @@ def test_stribeck_parameters_flagged_without_low_speed_plateaus():
     warning = " ".join(res.summary.warnings)
     assert "not identifiable" in warning and "coulomb-viscous" in warning
     assert "not identifiable" in res.report()
+
+
+@pytest.mark.parametrize("model", ["stribeck", "coulomb-viscous"])
+@pytest.mark.parametrize("asymmetric", [False, True])
+def test_one_speed_plateaus_give_the_friction_level_with_sigma_2_held(model, asymmetric):
+    """Plateaus within 7 % of one speed: F_c = the level there, sigma_2 held at 0 (not identifiable)."""
+    d = plateau_record(Stribeck().force, seed=5, speeds=[1e-2, 1.05e-2, 0.98e-2], noise=0.05)
+    res = fit_static(d, model=model, asymmetric=asymmetric)
+    print(res.report())
+    level = float(Stribeck().force(1e-2))  # 20.5 N: Coulomb plus viscous at the recorded speed
+    assert res.model_name == "coulomb-viscous" and res.comparison and len(res.comparison) == 1
+    for suffix in (("_pos", "_neg") if asymmetric else ("",)):
+        assert res["F_c" + suffix].value == pytest.approx(level, rel=2e-3)
+        held = res["sigma_2" + suffix]
+        assert held.value == 0.0 and held.fixed and not held.identifiable and held.stderr is None
+    assert "cannot be told apart" in res.report() and "factor 1.07" in res.report()
+    assert isinstance(res.model, (CoulombViscous, AsymmetricStribeck))
+    assert float(res.model.force(1e-2)) == pytest.approx(level, rel=2e-3)
+
+
+def test_two_speeds_a_factor_four_apart_separate_viscous_from_coulomb():
+    d = plateau_record(lambda v: 20.0 * np.sign(v) + 50.0 * v, seed=6, speeds=[5e-3, 2e-2], noise=0.05)
+    res = fit_static(d, model="coulomb-viscous")
+    assert not any("cannot be told apart" in w for w in res.summary.warnings)
+    assert res["sigma_2"].value == pytest.approx(50.0, rel=0.02) and res["sigma_2"].identifiable
+
+
+def test_inverse_dynamics_at_one_speed_holds_sigma_2():
+    """A reversing move at one speed (smoothed square wave of velocity): mass and level only."""
+    from scipy.signal import lfilter
+
+    t = np.arange(0.0, 20.0, 1e-3)
+    alpha = math.exp(-1e-3 / 0.02)
+    v = lfilter([1 - alpha], [1, -alpha], 0.01 * np.sign(np.sin(2 * np.pi * 0.5 * t + 0.1)))
+    x = np.cumsum(v) * 1e-3
+    a = np.gradient(v, 1e-3)
+    F = 20.0 * a + 20.0 * np.sign(v) + 50.0 * v + np.random.default_rng(3).normal(0, 0.05, t.size)
+    res = fit_inverse_dynamics(Dataset(time=t, position=x, force=F), offset=False)
+    print(res.report())
+    assert res.model_name == "coulomb-viscous" and res["sigma_2"].fixed and not res["sigma_2"].identifiable
+    assert "quasi-steady sliding samples span only" in res.report()
+    assert res["F_c"].value == pytest.approx(20.5, rel=0.01)
+    assert res["mass"].value == pytest.approx(20.0, rel=0.03)
 
 
 def test_fit_stribeck_needs_enough_plateaus():

@@ -26,7 +26,8 @@ Identify a Generalized Maxwell-Slip model (force-state form, DESIGN.md) from a p
   3. knots-and-slopes fit of the pooled curve (bounded, scaled NLP, casadi/ipopt, three starts);
      --elements auto picks N at the knee of the residual curve; k_i, W_i, alpha_i from the knots
   4. C by a 1-D search, then k_i, W_i, C refined together by time-domain least squares
-     (casadi mapaccum with the switching pattern fixed, re-read after each solve)
+     (exact Jacobian of the kernel's recursion for its switching pattern, the pattern re-read
+     at every evaluation; Gauss-Newton trust region on thinned rows, then on all rows)
   5. NRMSE of the friction predicted from the measured displacement, on the record and on
      --validate-on FILE; LuGre (sigma_0, sigma_1) and Dahl (sigma_0, delta_d) fitted on the same
      record and compared with the GMS and the static model

@@ -21,7 +21,10 @@ Fit the static (steady-state) friction map F_ss(v) = sgn(v) [F_c + (F_s - F_c) e
                     decimation of every column (chosen by --mass or --estimate-mass)
 
 The report gives each parameter with its standard error and says what the data cannot
-identify; both models are compared (rmse, AIC, BIC). The model file is written atomically.
+identify; both models are compared (rmse, AIC, BIC). A record whose sliding speeds span less
+than a factor 2 (one speed, e.g. a reciprocating tribometer) cannot separate viscous from
+Coulomb friction: it gives the friction level F_c at that speed with sigma_2 held at 0, as a
+coulomb-viscous model, and says so. The model file is written atomically.
 """
 
 
@@ -35,7 +38,9 @@ def _epilog() -> str:
     lines += [f"  {s.name:<8} {'[' + s.unit + ']':<8} {s.description}" for s in rows]
     lines += ["", "exit codes: 0 done, 1 the fit failed, 2 bad usage or bad input",
               "example (EMPS benchmark): ident fit-static DATA_EMPS.mat --column time=t --column position=qm "
-              "--column force=vir --force-gain 35.15065188 --model coulomb-viscous --estimate-mass --offset"]
+              "--column force=vir --force-gain 35.15065188 --model coulomb-viscous --estimate-mass --offset",
+              "example (one-speed tribometer record, friction measured directly, no mass): ident fit-static "
+              "data/tribometer/test_data_2.txt --out fitting/tribometer_static.json"]
     return "\n".join(lines)
 
 

@@ -18,20 +18,23 @@ at a reversal) makes the simulated friction a piecewise-smooth function of the
 parameters: between switches each element obeys ``F+ = F + k dx`` (stick),
 ``F+ = alpha s(v)`` (the step where it reaches its slip level) or
 ``F+ = alpha s + (F - alpha s) exp(-C dt / |s|)`` (slip), all smooth. With the
-*switching pattern fixed* (which branch each element takes at each step, read from an
-exact-kernel simulation) the record is a smooth recursion, built once in casadi as one
-step function accumulated over the record with ``mapaccum``; casadi gives its exact
-Jacobian with respect to the (log-scaled, order-one) parameters by forward AD. Those
-residuals and Jacobians feed a bounded trust-region least-squares solver (scipy's
-``trf``: a Gauss-Newton method is what a ``2N + 1`` parameter least-squares problem
-wants; ipopt would have to be given the same Gauss-Newton Hessian). After each inner
-solve the pattern is re-read from the exact kernel with the new parameters, and the
-outer loop stops when the exact cost no longer falls (the pattern is then consistent
-with the parameters: the fixed-pattern model *is* the exact kernel there, so the
-solution is a stationary point of the exact problem). A smoothed switch would change
-the model; multiple shooting would add ``N`` states per sample for a recursion that is
-not stiff (the kernel integrates exactly). The knots fit is what makes this start near
-the truth: its pattern is already almost the final one.
+*switching pattern fixed* (which branch each element takes at each step) the record is a
+smooth recursion, linear in the element forces: ``F+ = a F + b``. Its forward
+sensitivities obey the same linear recursion, so the friction and its exact Jacobian in
+the (log-scaled, order-one) parameters are a few vectorised linear-recurrence passes
+(:class:`_PatternModel`; the hand-derived sensitivities are tested against casadi's AD of
+the same recursion built with ``mapaccum``, :class:`_CasadiPatternModel`, which is
+``O(m N^2)`` and seconds per Jacobian on a 60k-sample record). The pattern is re-read at
+every evaluation, as the exact kernel would switch at those parameters (vectorised,
+:meth:`_PatternModel.update_pattern`), so the least-squares problem *is* the exact
+kernel's, only differentiated piece by piece. Those residuals and Jacobians feed a
+bounded trust-region least-squares solver (scipy's ``trf``: a Gauss-Newton method is
+what a ``2N + 1`` parameter least-squares problem wants; ipopt would have to be given the
+same Gauss-Newton Hessian): first on every q-th residual row (the model still runs at the
+full rate), then on all rows from there, so the answer is the full problem's. A smoothed
+switch would change the model; multiple shooting would add ``N`` states per sample for a
+recursion that is not stiff (the kernel integrates exactly). The knots fit is what makes
+this start near the truth: its pattern is already almost the final one.
 """
 
 from __future__ import annotations
@@ -45,7 +48,7 @@ from typing import Any, Sequence
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from ident.errors import FitError, InputError
+from ident.errors import InputError
 from ident.fitting.results import ParameterEstimate, covariance_from_jacobian
 from ident.fitting.reversals import Reversals, find_reversals
 from ident.fitting.virgin import (
@@ -67,8 +70,11 @@ from ident.models.static import AsymmetricStribeck, CoulombViscous, Stribeck
 C_BOUNDS = (1.0, 1e7)
 #: The refinement may move each k_i and W_i by at most this factor from its start.
 REFINE_FACTOR = 20.0
-#: Outer iterations (pattern updates) of :func:`refine_gms`.
-MAX_OUTER = 6
+#: Residual rows of the coarse stage of :func:`refine_gms` (every q-th sample).
+COARSE_ROWS = 8000
+#: Relative cost tolerances and evaluation limits of the coarse and the full stage.
+COARSE_FTOL, FULL_FTOL = 1e-8, 1e-10
+MAX_NFEV_COARSE, MAX_NFEV_FULL = 100, 30
 #: C is called not identifiable when the cost changes by less than this (relative)
 #: between C / 10 and C * 10.
 C_FLAT = 1e-4
@@ -293,82 +299,346 @@ def _scaled_static(static: Any, rho: float) -> Any:
     raise InputError("sum W can only be refined with a Stribeck static model (F_s separate from F_c)")
 
 
+def linear_recurrence(a: NDArray[np.float64], b: NDArray[np.float64]) -> NDArray[np.float64]:
+    """``x[j + 1] = a[j] x[j] + b[j]`` from ``x[0] = 0``, for many channels at once.
+
+    A blocked scan: the record is cut into about ``sqrt(m)`` blocks of about
+    ``sqrt(m)`` steps; the steps inside the blocks are run all blocks at once (one numpy
+    operation per step over every block), then the block carries in one short pass,
+    so there are ``2 sqrt(m)`` Python iterations instead of ``m``. Only products of the
+    ``a`` are formed, never their inverses: with ``0 <= a <= 1`` (the GMS factors) it
+    cannot overflow.
+
+    Parameters
+    ----------
+    a : ndarray, shape (m, n)
+        Factor of step ``j`` for each of ``n`` elements.
+    b : ndarray, shape (m, n, c)
+        Input of step ``j``: ``c`` channels per element share the element's factor.
+
+    Returns
+    -------
+    ndarray, shape (m, n, c)
+        ``x[1:]``: the state after each step.
+
+    Examples
+    --------
+    >>> a = np.array([[1.0], [0.5], [0.0], [0.5]]); b = np.ones((4, 1, 1))
+    >>> linear_recurrence(a, b)[:, 0, 0].tolist()
+    [1.0, 1.5, 1.0, 1.5]
+    """
+    m, n = a.shape
+    c = b.shape[2]
+    size = max(1, int(math.ceil(math.sqrt(m))))
+    nb = -(-m // size)
+    pad = nb * size - m
+    if pad:
+        a = np.concatenate([a, np.ones((pad, n))])
+        b = np.concatenate([b, np.zeros((pad, n, c))])
+    A = a.reshape(nb, size, n)
+    Bb = b.reshape(nb, size, n, c)
+    local = np.empty((nb, size, n, c))
+    prod = np.empty((nb, size, n))
+    x = np.zeros((nb, n, c))
+    p = np.ones((nb, n))
+    for j in range(size):
+        aj = A[:, j]
+        x = aj[:, :, None] * x
+        x += Bb[:, j]
+        local[:, j] = x
+        p = p * aj
+        prod[:, j] = p
+    carry = np.empty((nb, n, c))
+    cur = np.zeros((n, c))
+    last_p, last_x = prod[:, -1], local[:, -1]
+    for blk in range(nb):
+        carry[blk] = cur
+        cur = last_p[blk][:, None] * cur + last_x[blk]
+    local += prod[..., None] * carry[:, None]
+    return local.reshape(nb * size, n, c)[:m]
+
+
 class _PatternModel:
-    """Casadi fixed-pattern GMS over a record: residual and exact Jacobian in log parameters."""
+    """Fixed-pattern GMS over a record: residual and exact Jacobian in the log parameters.
+
+    With the branch of every element at every step fixed, element ``i`` obeys the linear
+    recursion ``F+ = a F + b`` with ``a = 1`` (stick or hold), ``0`` (reaches its slip
+    level: ``F+ = target``) or ``decay = exp(-C dt / level)`` (slip:
+    ``F+ = decay F + (1 - decay) target``), ``target = d level alpha_i``,
+    ``level = F_c (1 - E) + rho F_s E`` (``E = exp(-|v / v_s|^delta)``, ``rho = sum W / F_s``).
+    Its forward sensitivities to ``k_i``, ``alpha_i``, ``rho`` and ``C`` obey recursions
+    with the same factor ``a`` (derived by hand from the step; checked against casadi's
+    AD of the same recursion in the tests), so the force and all the sensitivities are
+    two :func:`linear_recurrence` passes, and the Jacobian in the free parameters follows
+    by the chain rule: ``O(m N)`` work where AD of the whole recursion is ``O(m N^2)``.
+    Steps at zero velocity change nothing (the kernel holds its state) and are left out
+    of the recursions exactly (a third of a slow, finely quantised record).
+
+    :meth:`update_pattern` re-reads the switching pattern that the exact kernel takes at
+    given parameters, vectorised: within each kernel branch (a run of steps in one
+    direction) an element sticks until the first step where it reaches its slip level
+    and slips from then on, so the pattern is a function of the element forces, which
+    are a function of the pattern; iterating the two from the previous pattern fixes at
+    least the earliest wrong step each time (usually one or two passes), with the plain
+    :func:`simulate_pattern` as the fallback.
+    """
+
+    #: Passes of the vectorised pattern update before falling back to simulate_pattern.
+    MAX_PATTERN_PASSES = 12
+
+    def __init__(self, record: FrictionRecord, static: Any, k0: NDArray[np.float64], W0: NDArray[np.float64],
+                 C0: float, fit_sum_W: bool, fit_C: bool) -> None:
+        self.n = n = len(k0)
+        self.k0, self.W0, self.C0 = np.asarray(k0, float), np.asarray(W0, float), float(C0)
+        self.fit_sum_W, self.fit_C = fit_sum_W, fit_C
+        self.static = static
+        self.record = record
+        t, x = record.time, record.position
+        dt_all = np.diff(t)
+        dx_all = np.diff(x)
+        v_all = dx_all / dt_all
+        self.m = len(v_all)
+        self.moving = moving = v_all != 0.0
+        self.idx = np.flatnonzero(moving)
+        # Output step j (after step j) holds the state after the last moving step <= j.
+        self.last = np.cumsum(moving) - 1
+        arr = _static_arrays(static, v_all)
+        self.F_s_ref = float(arr["F_s_ref"])
+        self.visc = np.where(moving, arr["visc"], 0.0)
+        sel = self.idx
+        v = v_all[sel]
+        self.dt = dt_all[sel]
+        self.vdt = v * self.dt                         # the kernel's stick increment is k (v dt)
+        self.d = np.sign(v)
+        self.A = (arr["F_c"] * (1.0 - arr["E"]))[sel]  # level = A + rho B
+        self.B = (arr["F_s"] * arr["E"])[sel]
+        # Kernel branches: runs of moving steps in one direction (a reversal resets the slip flags).
+        new_branch = np.r_[True, self.d[1:] != self.d[:-1]] if len(v) else np.zeros(0, bool)
+        self.branch_start = np.flatnonzero(new_branch)
+        self.branch_of = np.cumsum(new_branch) - 1
+        # Free parameters: log k (n), log W (n, or n - 1 with sum W fixed), log C (if fitted).
+        self.n_w = n if fit_sum_W else n - 1
+        self.n_p = n + self.n_w + (1 if fit_C else 0)
+        self.modes: NDArray[np.int8] | None = None     # moving steps only
+        self.tie_tolerance = 1e-9 * self.F_s_ref
+        self.fallbacks = 0
+        self._state: dict[str, Any] = {}
+
+    # ---- parameters
+
+    def _physical(self, th: Any) -> tuple[NDArray[np.float64], NDArray[np.float64], float]:
+        th = np.asarray(th, dtype=float)
+        n = self.n
+        k = self.k0 * np.exp(th[:n])
+        if self.fit_sum_W:
+            W = self.W0 * np.exp(th[n:2 * n])
+        elif n == 1:
+            W = np.array([self.F_s_ref])
+        else:
+            w = np.r_[self.W0[:-1] * np.exp(th[n:2 * n - 1]), self.W0[-1]]
+            W = w * (self.F_s_ref / np.sum(w))
+        C = self.C0 * math.exp(th[self.n_p - 1]) if self.fit_C else self.C0
+        return k, W, float(C)
+
+    def model(self, th: NDArray[np.float64]) -> GMS:
+        k, W, C = self._physical(th)
+        rho = float(np.sum(W)) / self.F_s_ref
+        return GMS.from_elements(k, W, C, _scaled_static(self.static, rho) if self.fit_sum_W else self.static)
+
+    def _coefficients(self, th: NDArray[np.float64]) -> dict[str, Any]:
+        key = np.asarray(th, dtype=float).tobytes()
+        if self._state.get("key") != key:
+            k, W, C = self._physical(th)
+            total = float(np.sum(W))
+            rho = total / self.F_s_ref if self.fit_sum_W else 1.0
+            level = self.A + rho * self.B
+            decay = np.exp(-C * self.dt / level)
+            dl = self.d * level
+            self._state = {"key": key, "k": k, "alpha": W / total, "rho": rho, "C": C, "level": level,
+                           "decay": decay, "dl": dl, "target": dl[:, None] * (W / total)[None, :],
+                           "kv": k[None, :] * self.vdt[:, None]}
+        return self._state
+
+    # ---- pattern
+
+    def set_pattern(self, modes: NDArray[np.int8]) -> None:
+        """Fix the pattern: ``modes`` of every step, shape (len(t) - 1, N), as from :func:`simulate_pattern`."""
+        self.modes = np.ascontiguousarray(np.asarray(modes)[self.idx], dtype=np.int8)
+        for name in ("F", "a", "S", "exact"):
+            self._state.pop(name, None)
+
+    def _forces(self, c: dict[str, Any]) -> NDArray[np.float64]:
+        """Element forces after each moving step for the current pattern, shape (m_moving, N)."""
+        if "F" not in c:
+            modes = self.modes
+            stick, clamp, slip = modes == 1, modes == 2, modes == 3
+            a = np.where(clamp, 0.0, np.where(slip, c["decay"][:, None], 1.0))
+            bF = np.where(stick, c["kv"], 0.0) + (1.0 - a) * c["target"]
+            c["a"] = a
+            c["F"] = linear_recurrence(a, bF[:, :, None])[:, :, 0]
+        return c["F"]
+
+    def _pattern_of(self, c: dict[str, Any], F: NDArray[np.float64]) -> NDArray[np.int8]:
+        """The kernel's branches given the element forces (module docstring)."""
+        F_pre = np.vstack([np.zeros((1, self.n)), F[:-1]])
+        d = self.d[:, None]
+        target = d * c["target"]
+        pre = d * F_pre >= target                      # already at (or past) the slip level: slip
+        post = d * (F_pre + c["kv"]) >= target         # reaches it in this step: clamp
+        trigger = (pre | post).astype(np.int32)
+        before = np.cumsum(trigger, axis=0) - trigger  # triggers before step j ...
+        before -= before[self.branch_start][self.branch_of]  # ... within its branch
+        return np.where(before > 0, 3, np.where(trigger > 0, np.where(pre, 3, 2), 1)).astype(np.int8)
+
+    def update_pattern(self, th: NDArray[np.float64]) -> int:
+        """Make the pattern the exact kernel's at ``th``; returns the element-steps changed."""
+        c = self._coefficients(th)
+        if c.get("exact"):
+            return 0
+        old = self.modes
+        if old is None:
+            raise RuntimeError("set_pattern first")
+        F = self._forces(c)
+        for _ in range(self.MAX_PATTERN_PASSES):
+            new = self._pattern_of(c, F)
+            if np.array_equal(new, self.modes):
+                break
+            self.modes = new
+            for name in ("F", "a", "S"):
+                c.pop(name, None)
+            F_old, F = F, self._forces(c)
+            # Ties decided by rounding (a quantised record returns an element exactly to its
+            # slip level) flip a step between stick and clamp without changing the forces.
+            if np.max(np.abs(F - F_old)) <= self.tie_tolerance:
+                break
+        else:
+            self.fallbacks += 1
+            self.modes = np.ascontiguousarray(simulate_pattern(self.model(th), self.record.time,
+                                                               self.record.position)[1][self.idx])
+            for name in ("F", "a", "S"):
+                c.pop(name, None)
+        c["exact"] = True
+        return int(np.sum(self.modes != old))
+
+    # ---- outputs
+
+    def _expand(self, y: NDArray[np.float64], rows: NDArray[np.intp] | None) -> NDArray[np.float64]:
+        """Friction at the record's samples (``rows`` of them) from the per-moving-step values."""
+        full = np.r_[0.0, np.where(self.last >= 0, np.r_[y, 0.0][self.last], 0.0) + self.visc]
+        return full if rows is None else full[rows]
+
+    def simulate(self, th: NDArray[np.float64], rows: NDArray[np.intp] | None = None) -> NDArray[np.float64]:
+        """Friction [N] at every sample (or at ``rows``) for the current pattern."""
+        c = self._coefficients(th)
+        return self._expand(self._forces(c).sum(axis=1), rows)
+
+    def jacobian(self, th: NDArray[np.float64], rows: NDArray[np.intp] | None = None
+                 ) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+        """Friction and its Jacobian in the free parameters, at every sample (or at ``rows``)."""
+        c = self._coefficients(th)
+        F = self._forces(c)
+        if "S" not in c:
+            slip = self.modes == 3
+            a = c["a"]
+            one_a = 1.0 - a
+            F_pre = np.vstack([np.zeros((1, self.n)), F[:-1]])
+            g = np.where(slip, F_pre - c["target"], 0.0) * (c["decay"] * self.dt / c["level"])[:, None]
+            b = np.empty(F.shape + (4,))
+            b[:, :, 0] = np.where(self.modes == 1, self.vdt[:, None], 0.0)
+            b[:, :, 1] = one_a * c["dl"][:, None]
+            b[:, :, 2] = one_a * (self.d * self.B)[:, None] * c["alpha"][None, :] \
+                + g * (c["C"] * self.B / c["level"])[:, None]
+            b[:, :, 3] = -g
+            c["S"] = linear_recurrence(a, b)
+        S = c["S"]
+        # Gather the rows (state after the last moving step; zero before the first).
+        steps = np.arange(self.m + 1) - 1 if rows is None else np.asarray(rows) - 1
+        src = np.where(steps >= 0, self.last[np.maximum(steps, 0)], -1)
+        valid = src >= 0
+        Sr = np.zeros((len(steps),) + S.shape[1:])
+        Sr[valid] = S[src[valid]]
+        y = self._expand(F.sum(axis=1), rows)
+        return y, self._chain(Sr, c["k"], c["alpha"], c["rho"], c["C"])
+
+    def _chain(self, S: NDArray[np.float64], k: NDArray[np.float64], alpha: NDArray[np.float64], rho: float,
+               C: float) -> NDArray[np.float64]:
+        """Jacobian of the summed force in the free (log) parameters from the element sensitivities."""
+        n, m = self.n, S.shape[0]
+        J = np.zeros((m, self.n_p))
+        J[:, :n] = S[:, :, 0] * k[None, :]
+        if self.n_w:
+            free = np.arange(self.n_w)
+            # d alpha_i / d theta_j = alpha_i (delta_ij - alpha_j): alpha = w / sum w, w_j = w0_j exp(theta_j).
+            dalpha = np.diag(alpha)[:, free] - np.outer(alpha, alpha[free])
+            J[:, n:n + self.n_w] = S[:, :, 1] @ dalpha
+            if self.fit_sum_W:
+                J[:, n:n + self.n_w] += S[:, :, 2].sum(axis=1)[:, None] * (rho * alpha[free])[None, :]
+        if self.fit_C:
+            J[:, -1] = S[:, :, 3].sum(axis=1) * C
+        return J
+
+
+class _CasadiPatternModel(_PatternModel):
+    """The same fixed-pattern recursion built in casadi (``mapaccum``) with its AD Jacobian.
+
+    The reference the hand-derived sensitivities of :class:`_PatternModel` are tested
+    against (tests/test_fit_gms.py); too slow for whole records (``O(m N^2)``, seconds
+    per Jacobian on 60k samples).
+    """
 
     def __init__(self, record: FrictionRecord, static: Any, k0: NDArray[np.float64], W0: NDArray[np.float64],
                  C0: float, fit_sum_W: bool, fit_C: bool) -> None:
         import casadi as ca
 
-        self.n = n = len(k0)
-        self.k0, self.W0, self.C0 = np.asarray(k0, float), np.asarray(W0, float), float(C0)
-        self.fit_sum_W, self.fit_C = fit_sum_W, fit_C
-        self.static = static
-        t, x = record.time, record.position
-        dtn = np.diff(t)
-        v = np.diff(x) / dtn
-        arr = _static_arrays(static, v)
-        self.F_s_ref = float(arr["F_s_ref"])
-        self.visc = np.where(v != 0.0, arr["visc"], 0.0)
-        self.base = np.vstack([np.diff(x), np.sign(v), arr["F_c"], arr["F_s"], arr["E"], dtn])
-        # Free parameters: log k (n), log W (n, or n - 1 with sum W fixed), log C (if fitted).
-        self.n_w = n if fit_sum_W else n - 1
-        self.n_p = n + self.n_w + (1 if fit_C else 0)
+        super().__init__(record, static, k0, W0, C0, fit_sum_W, fit_C)
+        n = self.n
         th = ca.SX.sym("th", self.n_p)
         F = ca.SX.sym("F", n)
-        u = ca.SX.sym("u", 6 + 3 * n)
-        k, W, C = self._physical(th, ca)
+        u = ca.SX.sym("u", 5 + 3 * n)
+        k = self.k0 * ca.exp(th[:n])
+        if fit_sum_W:
+            W = self.W0 * ca.exp(th[n:2 * n])
+        elif n == 1:
+            W = ca.DM([self.F_s_ref])
+        else:
+            w = ca.vertcat(self.W0[:-1] * ca.exp(th[n:2 * n - 1]), self.W0[-1])
+            W = w * (self.F_s_ref / ca.sum1(w))
+        C = self.C0 * ca.exp(th[self.n_p - 1]) if fit_C else self.C0
         sum_W = ca.sum1(W)
         rho = sum_W / self.F_s_ref
-        dx, d, Fc, Fs, E, dt = (u[i] for i in range(6))
-        stick, clamp, slip = u[6:6 + n], u[6 + n:6 + 2 * n], u[6 + 2 * n:6 + 3 * n]
-        level = Fc + (rho * Fs - Fc) * E
+        dx, d, A, B, dt = (u[i] for i in range(5))
+        stick, clamp, slip = u[5:5 + n], u[5 + n:5 + 2 * n], u[5 + 2 * n:5 + 3 * n]
+        level = A + rho * B
         target = d * level * W / sum_W
         decay = ca.exp(-C * dt / level)
         Fn = F + stick * (k * dx) + clamp * (target - F) + slip * ((target - F) * (1 - decay))
         step = ca.Function("gms_step", [F, th, u], [Fn, ca.sum1(Fn)])
-        m = len(dtn)
+        m = len(self.dt)  # moving steps only
         sim = step.mapaccum("gms_record", m)
         TH = ca.MX.sym("TH", self.n_p)
-        U = ca.MX.sym("U", 6 + 3 * n, m)
+        U = ca.MX.sym("U", 5 + 3 * n, m)
         _, Y = sim(ca.DM.zeros(n), ca.repmat(TH, 1, m), U)
-        self._f = ca.Function("f", [TH, U], [Y.T])
         self._fj = ca.Function("fj", [TH, U], [Y.T, ca.jacobian(Y.T, TH)])
         self._U: Any = None
 
-    def _physical(self, th: Any, ca: Any = None) -> tuple[Any, Any, Any]:
-        lib = ca if ca is not None else np
-        n = self.n
-        k = self.k0 * lib.exp(th[:n])
-        if self.fit_sum_W:
-            W = self.W0 * lib.exp(th[n:2 * n])
-        elif n == 1:
-            W = ca.DM([self.F_s_ref]) if ca is not None else np.array([self.F_s_ref])
-        else:
-            w_free = self.W0[:-1] * lib.exp(th[n:2 * n - 1])
-            w = lib.vertcat(w_free, self.W0[-1]) if ca is not None else np.r_[w_free, self.W0[-1]]
-            W = w * (self.F_s_ref / (lib.sum1(w) if ca is not None else np.sum(w)))
-        C = self.C0 * lib.exp(th[self.n_p - 1]) if self.fit_C else self.C0
-        return k, W, C
-
-    def model(self, th: NDArray[np.float64]) -> GMS:
-        k, W, C = self._physical(np.asarray(th, dtype=float))
-        rho = float(np.sum(W)) / self.F_s_ref
-        return GMS.from_elements(k, W, float(C), _scaled_static(self.static, rho) if self.fit_sum_W else self.static)
-
     def set_pattern(self, modes: NDArray[np.int8]) -> None:
-        masks = [(modes == c).T.astype(float) for c in (1, 2, 3)]
         import casadi as ca
 
-        self._U = ca.DM(np.vstack([self.base, *masks]))
+        super().set_pattern(modes)
+        masks = [(self.modes == c).T.astype(float) for c in (1, 2, 3)]
+        self._U = ca.DM(np.vstack([self.vdt, self.d, self.A, self.B, self.dt, *masks]))
 
-    def simulate(self, th: NDArray[np.float64]) -> NDArray[np.float64]:
-        y = np.asarray(self._f(th, self._U)).ravel()
-        return np.r_[0.0, y + self.visc]
+    def simulate(self, th: NDArray[np.float64], rows: NDArray[np.intp] | None = None) -> NDArray[np.float64]:
+        return self.jacobian(th, rows)[0]
 
-    def jacobian(self, th: NDArray[np.float64]) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+    def jacobian(self, th: NDArray[np.float64], rows: NDArray[np.intp] | None = None
+                 ) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
         y, J = self._fj(th, self._U)
-        return np.r_[0.0, np.asarray(y).ravel() + self.visc], np.vstack([np.zeros((1, self.n_p)), np.asarray(J)])
+        J = np.asarray(J)
+        steps = np.arange(self.m + 1) - 1 if rows is None else np.asarray(rows) - 1
+        src = np.where(steps >= 0, self.last[np.maximum(steps, 0)], -1)
+        Jr = np.where((src >= 0)[:, None], J[np.maximum(src, 0)], 0.0)
+        return self._expand(np.asarray(y).ravel(), rows), Jr
 
 
 def default_weights(record: FrictionRecord, reversals: Reversals) -> NDArray[np.float64]:
@@ -504,11 +774,14 @@ class Refinement:
     cost_start, cost : float
         Exact weighted residual sum of squares before and after [N^2].
     outer_iterations : int
-        Pattern updates made.
+        Least-squares stages run (coarse rows, all rows).
     pattern_changes : tuple of int
-        Element-steps whose branch changed at each update.
+        Element-steps whose branch changed over each stage (the pattern is re-read at
+        every evaluation).
     stderr_inflation : float
         Factor applied to the standard errors for the autocorrelation of the residuals.
+    evaluations : int
+        Model evaluations of the least-squares solver.
     """
 
     model: GMS
@@ -518,20 +791,27 @@ class Refinement:
     outer_iterations: int
     pattern_changes: tuple[int, ...]
     stderr_inflation: float
+    evaluations: int = 0
 
 
 def _autocorrelation_inflation(r: NDArray[np.float64], max_lag: int = 200) -> float:
-    """``sqrt(1 + 2 sum rho_k)`` over the lags until the autocorrelation first drops below 0."""
+    """``sqrt(1 + 2 sum rho_k)`` over the lags until the autocorrelation first drops below 0.
+
+    Examples
+    --------
+    >>> round(_autocorrelation_inflation(np.repeat(np.random.default_rng(0).normal(size=5000), 4)), 2)
+    2.0
+    """
     r = r - r.mean()
     den = float(np.dot(r, r))
     if den <= 0 or len(r) < 4:
         return 1.0
-    total = 0.0
-    for lag in range(1, min(max_lag, len(r) // 4)):
-        rho = float(np.dot(r[:-lag], r[lag:])) / den
-        if rho <= 0:
-            break
-        total += rho
+    lags = min(max_lag, len(r) // 4)
+    size = 1 << int(math.ceil(math.log2(2 * len(r))))
+    spectrum = np.fft.rfft(r, size)
+    rho = np.fft.irfft(spectrum * np.conj(spectrum), size)[1:lags] / den
+    negative = np.flatnonzero(rho <= 0)
+    total = float(np.sum(rho[:negative[0]] if len(negative) else rho))
     return math.sqrt(1.0 + 2.0 * total)
 
 
@@ -541,10 +821,16 @@ def refine_gms(
     weights: ArrayLike | None = None,
     fit_sum_W: bool = False,
     fit_C: bool = True,
-    max_outer: int = MAX_OUTER,
+    coarse_rows: int = COARSE_ROWS,
     progress: bool = False,
 ) -> Refinement:
     """Refine ``k_i``, ``W_i`` and ``C`` by time-domain least squares (module docstring).
+
+    Two stages of the same bounded Gauss-Newton (scipy ``trf``) on the exact model: first
+    on every ``q``-th residual (about ``coarse_rows`` of them; the model is still run at
+    the full rate, only the rows of the least-squares problem are thinned), then on all
+    residuals from there, so the solution is the full problem's; the coarse stage only
+    makes the long way from the start cheap.
 
     Parameters
     ----------
@@ -559,10 +845,10 @@ def refine_gms(
         ``sum W`` stays at the static model's ``F_s``.
     fit_C : bool
         Refine ``C`` (False when it is not identifiable).
-    max_outer : int
-        Most pattern updates.
+    coarse_rows : int
+        Residual rows of the coarse stage (no coarse stage for records at most twice as long).
     progress : bool
-        Print the cost after each outer iteration to stderr.
+        Print the cost after each stage to stderr.
 
     Returns
     -------
@@ -583,7 +869,6 @@ def refine_gms(
 
     w = np.ones(record.n_samples) if weights is None else np.asarray(weights, dtype=float)
     sw = np.sqrt(w)
-    n = model.n_elements
     k0 = np.maximum(np.asarray(model.k, float), 1e-9 * max(model.k))
     W0 = np.maximum(np.asarray(model.W, float), 1e-9 * max(model.W))
     if fit_sum_W and isinstance(model.static, CoulombViscous):
@@ -596,42 +881,43 @@ def refine_gms(
         lower[-1] = math.log(C_BOUNDS[0] / model.C)
         upper[-1] = math.log(C_BOUNDS[1] / model.C)
     th = np.zeros(pm.n_p)
-    current = pm.model(th)
-    F, modes = simulate_pattern(current, record.time, record.position)
-    cost_start = best_cost = float(np.sum(w * (F - record.friction) ** 2))
-    best_th = th.copy()
+    F, modes = simulate_pattern(pm.model(th), record.time, record.position)
+    cost_start = float(np.sum(w * (F - record.friction) ** 2))
+    pm.set_pattern(modes)
+    _progress(progress, f"  refinement start: cost {cost_start:.6g} N^2")
+    everything = np.flatnonzero(w > 0)
+    q = max(1, len(everything) // max(int(coarse_rows), 1))
+    stages = [("coarse", everything[::q], COARSE_FTOL, MAX_NFEV_COARSE)] if q > 1 else []
+    stages.append(("full", everything, FULL_FTOL, MAX_NFEV_FULL))
+    best_th = th
     changes: list[int] = []
-    outer = 0
-    _progress(progress, f"  refinement start: cost {best_cost:.6g} N^2")
-    result = None
-    for outer in range(1, max_outer + 1):
-        pm.set_pattern(modes)
+    evaluations = 0
+    for label, rows, ftol, max_nfev in stages:
+        sw_r, target = sw[rows], record.friction[rows]
+        start_modes = pm.modes.copy()
 
         def fun(p: NDArray[np.float64]) -> NDArray[np.float64]:
-            return sw * (pm.simulate(p) - record.friction)
+            pm.update_pattern(p)
+            return sw_r * (pm.simulate(p, rows) - target)
 
         def jac(p: NDArray[np.float64]) -> NDArray[np.float64]:
-            return sw[:, None] * pm.jacobian(p)[1]
+            pm.update_pattern(p)
+            return sw_r[:, None] * pm.jacobian(p, rows)[1]
 
         result = least_squares(fun, best_th, jac=jac, bounds=(lower, upper), method="trf", x_scale=1.0,
-                               ftol=1e-10, xtol=1e-10, gtol=1e-10, max_nfev=60)
-        trial = pm.model(result.x)
-        F, new_modes = simulate_pattern(trial, record.time, record.position)
-        cost = float(np.sum(w * (F - record.friction) ** 2))
-        changed = int(np.sum(new_modes != modes))
-        changes.append(changed)
-        _progress(progress, f"  refinement outer {outer}: exact cost {cost:.6g} N^2, pattern changes {changed}")
-        if cost < best_cost:
-            improvement = (best_cost - cost) / best_cost
-            best_cost, best_th = cost, result.x.copy()
-            modes = new_modes
-            if changed == 0 or improvement < 1e-9:
-                break
-        else:
-            break
+                               ftol=ftol, xtol=1e-10, gtol=1e-10, max_nfev=max_nfev)
+        best_th = result.x.copy()
+        evaluations += int(result.nfev)
+        pm.update_pattern(best_th)
+        changes.append(int(np.sum(pm.modes != start_modes)))
+        _progress(progress, f"  refinement {label} ({len(rows)} rows): cost {2 * result.cost * len(everything) / len(rows):.6g} "
+                            f"N^2, {result.nfev} evaluations, pattern changes {changes[-1]}")
     final = pm.model(best_th)
-    # Standard errors from the Jacobian at the solution (pattern of the solution).
-    pm.set_pattern(simulate_pattern(final, record.time, record.position)[1])
+    cost = _cost(final, record, w)  # the exact kernel
+    if not cost <= cost_start:  # pragma: no cover - the least-squares solver never increases the cost
+        best_th, final, cost = th, pm.model(th), cost_start
+    # Standard errors from the Jacobian at the solution (all rows).
+    pm.update_pattern(best_th)
     sim, J = pm.jacobian(best_th)
     keep = w > 0
     r = (sim - record.friction)[keep] * sw[keep]
@@ -639,7 +925,7 @@ def refine_gms(
     cov, _cond = covariance_from_jacobian(Jw, r)
     inflation = _autocorrelation_inflation(r)
     params = _element_estimates(pm, best_th, None if cov is None else cov * inflation**2, fit_C, lower, upper)
-    return Refinement(final, params, cost_start, best_cost, outer, tuple(changes), inflation)
+    return Refinement(final, params, cost_start, cost, len(stages), tuple(changes), inflation, evaluations)
 
 
 def _element_estimates(pm: _PatternModel, th: NDArray[np.float64], cov: NDArray[np.float64] | None, fit_C: bool,
@@ -830,8 +1116,9 @@ class GMSFit:
                      + ("  [at its search bound]" if self.attraction.at_bound else ""))
         if self.refinement is not None:
             r = self.refinement
-            lines.append(f"time-domain refinement: cost {r.cost_start:.5g} -> {r.cost:.5g} N^2 in {r.outer_iterations} "
-                         f"pattern update(s) (changes {list(r.pattern_changes)}); standard errors x "
+            lines.append(f"time-domain refinement: cost {r.cost_start:.5g} -> {r.cost:.5g} N^2 in {r.evaluations} "
+                         f"evaluations over {r.outer_iterations} stage(s) (pattern changes {list(r.pattern_changes)}); "
+                         f"standard errors x "
                          f"{r.stderr_inflation:.2f} for residual autocorrelation")
         lines.append(f"[[GMS parameters]] N = {m.n_elements}, sum W = {sum(m.W):.5g} N")
         lines.append(parameter_table(self.parameters()))
@@ -849,7 +1136,8 @@ class GMSFit:
         """Fit summary (JSON-ready): the model file's ``fit`` section."""
         out: dict[str, Any] = {
             "method": "Masing virgin-curve estimates -> knots-and-slopes NLP (casadi/ipopt) -> C by 1-D search "
-                      "-> time-domain least squares (casadi mapaccum, fixed switching pattern)",
+                      "-> time-domain least squares (exact forward sensitivities of the kernel's switching pattern, "
+                      "re-read at every evaluation; trf on thinned then all rows)",
             "source": self.record.source, "n_samples": self.record.n_samples,
             "mass": self.record.mass, "offset": self.record.offset, "cutoff_hz": self.record.cutoff_hz,
             "reversals": len(self.reversals.reversals), "branches_used": len(self.estimates),
@@ -869,6 +1157,7 @@ class GMSFit:
         if self.refinement is not None:
             r = self.refinement
             out["refinement"] = {"cost_start": r.cost_start, "cost": r.cost, "outer_iterations": r.outer_iterations,
+                                 "evaluations": r.evaluations,
                                  "pattern_changes": list(r.pattern_changes), "stderr_inflation": r.stderr_inflation}
         if self.comparison is not None:
             out["comparison"] = self.comparison.to_dict()

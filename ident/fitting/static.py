@@ -23,6 +23,14 @@ linear least-squares problem; the best one starts the nonlinear fit.
 Uncertainties are ``s^2 (J^T J)^-1`` (lmfit's scaled covariance); a parameter at a bound
 has none, and ``F_s``, ``v_s``, ``delta`` are flagged as not identifiable when no data lie
 in the Stribeck region or their standard errors exceed their values.
+
+A record at one sliding speed (plateau speeds, or quasi-steady sliding samples, spanning
+less than ``MIN_SPEED_SPAN``: a reciprocating tribometer) cannot tell viscous from Coulomb
+friction (``sgn v`` and ``v`` are the same regressor up to a constant) nor show the
+Stribeck curve. Fitting them anyway turns drifts between strokes into a huge ``sigma_2``
+and a meaningless ``F_c``. Such a record gets the friction level alone, ``F_c`` at the
+recorded speed, written as a coulomb-viscous model with ``sigma_2`` held at 0 (fixed,
+flagged not identifiable), and a warning that says why.
 """
 
 from __future__ import annotations
@@ -57,7 +65,10 @@ from ident.models.static import STRIBECK_PARAMETERS, AsymmetricStribeck, Coulomb
 
 MODELS = ("stribeck", "coulomb-viscous")
 ROUTES = ("auto", "plateaus", "inverse-dynamics")
-SIDE_PARAMETERS = {"stribeck": ("F_c", "F_s", "v_s", "delta", "sigma_2"), "coulomb-viscous": ("F_c", "sigma_2")}
+SIDE_PARAMETERS = {"stribeck": ("F_c", "F_s", "v_s", "delta", "sigma_2"), "coulomb-viscous": ("F_c", "sigma_2"),
+                   # internal: the friction level alone, for records at one speed (written as
+                   # coulomb-viscous with sigma_2 held at 0, see _speed_span_warning)
+                   "coulomb": ("F_c",)}
 STRIBECK_ONLY = ("F_s", "v_s", "delta")
 MASS_SPEC = spec_by_name(PLANT_PARAMETERS, "mass")
 OFFSET_SPEC = OFFSET_PARAMETER
@@ -67,6 +78,10 @@ MIN_STRIBECK_PLATEAUS = 2
 MIN_STRIBECK_SAMPLES = 20
 #: Inverse dynamics: a sample is quasi-steady when its speed changes by less than v_s / 2 in this time [s].
 STEADY_TIME = 0.1
+#: The sliding speeds of a record must span at least this factor (fastest / slowest, per
+#: direction) for viscous friction to be told from Coulomb friction (and F_s, v_s, delta
+#: from both); a record at one speed gives the friction level only.
+MIN_SPEED_SPAN = 2.0
 _DELTA_GRID = (0.5, 1.0, 1.5, 2.0, 3.0)
 _N_VS_GRID = 25
 
@@ -152,6 +167,8 @@ def _side_friction(
     """
     sgn = np.sign(v)
     av = np.abs(v)
+    if model == "coulomb":
+        return p[0] * sgn, (sgn[:, None] if jac else None), np.zeros(v.shape)
     if model == "coulomb-viscous":
         F_c, sigma_2 = p
         force = F_c * sgn + sigma_2 * v
@@ -207,15 +224,15 @@ def static_model(layout_model: str, values: dict[str, float], asymmetric: bool) 
     """
     def side(suffix: str) -> Stribeck:
         F_c = values["F_c" + suffix]
-        if layout_model == "coulomb-viscous":
-            return Stribeck(F_c=F_c, F_s=F_c, v_s=1.0, delta=1.0, sigma_2=values["sigma_2" + suffix])
+        if layout_model in ("coulomb-viscous", "coulomb"):
+            return Stribeck(F_c=F_c, F_s=F_c, v_s=1.0, delta=1.0, sigma_2=values.get("sigma_2" + suffix, 0.0))
         return Stribeck(F_c=F_c, F_s=values["F_s" + suffix], v_s=values["v_s" + suffix],
                         delta=values["delta" + suffix], sigma_2=values["sigma_2" + suffix])
 
     if asymmetric:
         return AsymmetricStribeck(side("_pos"), side("_neg"))
-    if layout_model == "coulomb-viscous":
-        return CoulombViscous(F_c=values["F_c"], sigma_2=values["sigma_2"])
+    if layout_model in ("coulomb-viscous", "coulomb"):
+        return CoulombViscous(F_c=values["F_c"], sigma_2=values.get("sigma_2", 0.0))
     return side("")
 
 
@@ -495,7 +512,9 @@ def _grid_basis(layout: _Layout, v: NDArray[np.float64], v_s: float, delta: floa
     for mask in layout.side_masks(v):
         vv = np.where(mask, v, 0.0)
         sgn = np.sign(vv)
-        if layout.model == "coulomb-viscous":
+        if layout.model == "coulomb":
+            cols += [sgn]
+        elif layout.model == "coulomb-viscous":
             cols += [sgn, vv]
         else:
             E = np.exp(-(np.abs(vv) / v_s) ** delta)
@@ -506,10 +525,12 @@ def _grid_basis(layout: _Layout, v: NDArray[np.float64], v_s: float, delta: floa
 def _values_from_linear(layout: _Layout, coef: NDArray[np.float64], v_s: float, delta: float) -> NDArray[np.float64]:
     """Full parameter vector (external values) from the linear coefficients of a grid point."""
     out = []
-    n_lin = 2 if layout.model == "coulomb-viscous" else 3
+    n_lin = {"coulomb": 1, "coulomb-viscous": 2}.get(layout.model, 3)
     for s in range(len(layout.sides)):
         c = coef[s * n_lin:(s + 1) * n_lin]
-        if layout.model == "coulomb-viscous":
+        if layout.model == "coulomb":
+            out += [c[0]]
+        elif layout.model == "coulomb-viscous":
             out += [c[0], c[1]]
         else:
             out += [c[0], c[1], v_s, delta, c[2]]
@@ -576,6 +597,57 @@ def _stribeck_flags(
                             "use --model coulomb-viscous, or add plateaus below the Stribeck velocity "
                             "(the other standard errors hold these three fixed)")
     return bad, warnings, notes
+
+
+# --------------------------------------------------------------------------- one-speed records
+
+
+def _speed_span_warning(asymmetric: bool, speeds: NDArray[np.float64], what: str) -> str | None:
+    """Why the friction level is all these data give, or None when the speeds span enough.
+
+    ``speeds``: signed sliding velocities (plateau means, or quasi-steady samples); their
+    span is ``max |v| / min |v|`` per direction (both directions pooled for a symmetric
+    map), robustly (5th to 95th percentile) for more than 20 values.
+
+    Examples
+    --------
+    >>> print(_speed_span_warning(False, np.array([2.5e-4, -2.48e-4, 2.52e-4]), "plateaus"))  # doctest: +ELLIPSIS
+    the plateaus span only |v| = 0.000248..0.000252 m/s (a factor 1.02; ...
+    >>> _speed_span_warning(False, np.array([1e-3, -4e-3, 1e-2]), "plateaus") is None
+    True
+    """
+    groups = [("", np.abs(speeds))] if not asymmetric else [(" (positive direction)", speeds[speeds > 0]),
+                                                              (" (negative direction)", -speeds[speeds < 0])]
+    narrow = []
+    for label, s in groups:
+        s = s[s > 0]
+        if len(s) == 0:
+            continue
+        lo, hi = (float(np.percentile(s, 5)), float(np.percentile(s, 95))) if len(s) > 20 else \
+            (float(s.min()), float(s.max()))
+        if hi < MIN_SPEED_SPAN * lo:
+            narrow.append(f"|v| = {lo:.3g}..{hi:.3g} m/s{label} (a factor {hi / lo:.3g}")
+    if not narrow:
+        return None
+    return (f"the {what} span only {'; '.join(narrow)}; at least {MIN_SPEED_SPAN:g} is needed): viscous and "
+            f"Coulomb friction cannot be told apart, nor F_s, v_s, delta found; fitted the friction level F_c with "
+            f"sigma_2 held at 0 (model coulomb-viscous): F_c is the friction at the recorded speed, any viscous "
+            f"part included; record several speeds (a factor {MIN_SPEED_SPAN:g} or more apart) for the full map")
+
+
+def _level_only_rows(params: Sequence[ParameterEstimate], layout: _Layout) -> tuple[ParameterEstimate, ...]:
+    """The rows of a ``coulomb`` (level-only) fit as a coulomb-viscous model: sigma_2 held at 0."""
+    spec = spec_by_name(STRIBECK_PARAMETERS, "sigma_2")
+    rows = []
+    for p in params:
+        if p.name.startswith("F_c"):
+            p = ParameterEstimate(p.name, p.value, p.stderr, p.unit, p.description, p.fixed, p.identifiable,
+                                  p.note or "the friction level at the recorded speed (viscous part included)")
+        rows.append(p)
+        if p.name.startswith("F_c"):
+            rows.append(ParameterEstimate("sigma_2" + p.name[3:], 0.0, None, spec.unit, spec.description, fixed=True,
+                                          identifiable=False, note="not identifiable: one sliding speed; held at 0"))
+    return tuple(rows)
 
 
 # --------------------------------------------------------------------------- generic solver
@@ -761,9 +833,10 @@ def fit_stribeck(
     plateaus = tuple(plateaus)
     if not plateaus:
         raise InputError(f"{source or 'record'}: no constant-velocity plateaus to fit")
-    best = _fit_plateaus(plateaus, model, asymmetric, offset, source)
+    narrow = _speed_span_warning(asymmetric, plateau_arrays(plateaus)["velocity"], "plateaus")
+    best = _fit_plateaus(plateaus, "coulomb" if narrow else model, asymmetric, offset, source, narrow)
     rows = [best[1]]
-    if compare:
+    if compare and not narrow:
         other = "coulomb-viscous" if model == "stribeck" else "stribeck"
         try:
             rows.append(_fit_plateaus(plateaus, other, asymmetric, offset, source)[1])
@@ -776,8 +849,10 @@ def fit_stribeck(
 
 
 def _fit_plateaus(
-    plateaus: tuple[Plateau, ...], model: str, asymmetric: bool, offset: bool, source: str
+    plateaus: tuple[Plateau, ...], model: str, asymmetric: bool, offset: bool, source: str,
+    level_only: str | None = None,
 ) -> tuple[StaticFitResult, ModelComparison]:
+    """One plateau fit; ``model`` ``coulomb`` with ``level_only`` (the warning) for a one-speed record."""
     layout = _Layout(model, asymmetric, mass=False, offset=offset)
     cols = plateau_arrays(plateaus)
     v, F = cols["velocity"], cols["force"]
@@ -792,7 +867,8 @@ def _fit_plateaus(
         n = int(np.sum(mask))
         direction = {"_pos": " in the positive direction", "_neg": " in the negative direction"}.get(suffix, "")
         if n < need + 1:
-            raise InputError(f"{source or 'record'}: {n} constant-velocity plateaus{direction}, the {model} model "
+            what = "a friction level" if model == "coulomb" else f"the {model} model"
+            raise InputError(f"{source or 'record'}: {n} constant-velocity plateaus{direction}, {what} "
                              f"needs at least {need + 1}; record more speeds or use --model coulomb-viscous")
     if offset and not (np.any(v > 0) and np.any(v < 0)):
         raise InputError(f"{source or 'record'}: --offset needs plateaus in both directions")
@@ -821,6 +897,9 @@ def _fit_plateaus(
     if bad:
         sol = sol.without(bad)
     params, names, corr = _estimates(sol, bad, notes, None)
+    if level_only:
+        params, model = _level_only_rows(params, layout), "coulomb-viscous"
+        warnings.insert(0, level_only)
     warnings += [f"{n} ended at a bound of its range" for n in sol.at_bound]
     rss_w = float(np.sum(sol.residual_w**2))
     rmse = float(np.sqrt(np.mean(sol.residual**2)))
@@ -854,7 +933,7 @@ def _grid_starts(
     Without ``extra`` the offset column is added here when the layout has one.
     """
     speeds = np.abs(v[v != 0])
-    if layout.model == "coulomb-viscous":
+    if layout.model in ("coulomb-viscous", "coulomb"):
         grid = [(1.0, 1.0)]
     else:
         lo = max(float(np.percentile(speeds, 1)) / 3.0, 1e-7)
@@ -1041,9 +1120,12 @@ def fit_inverse_dynamics(
         source = source or dataset.source
         _check_motion(dataset)
         prep = prepare_inverse_dynamics(dataset, cutoff_hz, decimation)
-    first = _fit_id(prep, model, asymmetric, mass, estimate_mass, offset, source)
+    v, a = prep.velocity_d, prep.acceleration_d
+    sliding = (np.abs(v) > 0.05 * np.max(np.abs(v))) & (np.abs(a) * STEADY_TIME < 0.5 * np.abs(v))
+    narrow = _speed_span_warning(asymmetric, v[sliding], "quasi-steady sliding samples")
+    first = _fit_id(prep, "coulomb" if narrow else model, asymmetric, mass, estimate_mass, offset, source, narrow)
     rows = [first[1]]
-    if compare:
+    if compare and not narrow:
         other = "coulomb-viscous" if model == "stribeck" else "stribeck"
         try:
             rows.append(_fit_id(prep, other, asymmetric, mass, estimate_mass, offset, source)[1])
@@ -1056,7 +1138,7 @@ def fit_inverse_dynamics(
 
 def _fit_id(
     prep: InverseDynamicsData, model: str, asymmetric: bool, mass: float | None, estimate_mass: bool,
-    offset: bool, source: str,
+    offset: bool, source: str, level_only: str | None = None,
 ) -> tuple[StaticFitResult, ModelComparison]:
     layout = _Layout(model, asymmetric, mass=estimate_mass, offset=offset)
     v_full = prep.velocity
@@ -1100,6 +1182,9 @@ def _fit_id(
     if bad:
         sol = sol.without(bad)
     params, names, corr = _estimates(sol, bad, notes, mass)
+    if level_only:
+        params, model = _level_only_rows(params, layout), "coulomb-viscous"
+        warnings.insert(0, level_only)
     warnings += [f"{n} ended at a bound of its range" for n in sol.at_bound]
     rss = float(np.sum(sol.residual**2))
     rmse = float(np.sqrt(np.mean(sol.residual**2)))

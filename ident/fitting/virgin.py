@@ -53,10 +53,16 @@ AUTO_MAX_ELEMENTS = 10
 KNEE_FACTOR = 1.15
 #: ... or within this fraction of the curve's top level.
 KNEE_FLOOR = 2e-4
+#: ``auto`` stops adding elements after this many in a row that each lower the best RMS by
+#: less than ``AUTO_MIN_GAIN`` (relative): the curve is resolved, more knots only sit on it.
+AUTO_PATIENCE = 2
+AUTO_MIN_GAIN = 0.01
 #: Pooled grid points per element needed in the pre-sliding range.
 POINTS_PER_ELEMENT = 4
 #: The pre-sliding range ends where the pooled curve reaches this fraction of its top.
 SATURATION_LEVEL = 0.995
+#: ipopt settings of the knots fit (scaled problem: curve and knots of order one).
+IPOPT_OPTIONS = {"print_level": 0, "max_iter": 500, "tol": 1e-12, "acceptable_tol": 1e-9}
 
 
 def _static_levels(static: Any) -> NDArray[np.float64]:
@@ -541,8 +547,7 @@ def fit_knots(
         opti.subject_to(opti.bounded(0.0, kap, 1e4))
         if sW is not None:
             opti.subject_to(ca.dot(kap, d) == sW)
-        opti.solver("ipopt", {"print_time": False, "ipopt.sb": "yes"},
-                    {"print_level": 0, "max_iter": 500, "tol": 1e-12, "acceptable_tol": 1e-9})
+        opti.solver("ipopt", {"print_time": False, "ipopt.sb": "yes"}, dict(IPOPT_OPTIONS))
         opti.set_initial(d, start)
         opti.set_initial(kap, kap0)
         ok = False
@@ -621,7 +626,10 @@ def select_elements(
     """Choose N at the knee of the residual curve of the knots fits N = 1..max_elements.
 
     The knee is the smallest N whose weighted RMS residual is within 15 % of the best
-    RMS over all N tried, or below 0.02 % of the curve's top (a noise floor). An
+    RMS over all N tried, or below 0.02 % of the curve's top (a noise floor). N is
+    increased until ``max_elements`` or until two elements in a row lower the best RMS
+    by less than 1 % each (beyond the resolved curve the fits are degenerate, slow and
+    cannot move the knee). An
     information criterion is not used: the pooled points are strongly correlated (the
     same branches at neighbouring grid points), so BIC keeps adding elements.
 
@@ -653,14 +661,22 @@ def select_elements(
     if top < 1:
         raise InputError(f"the data support no element ({pooled.n_presliding_points} measured points in the "
                          f"pre-sliding range)")
-    fits = []
+    fits: list[KnotsFit] = []
+    stale = 0
     for n in range(1, top + 1):
+        best_so_far = min((f.rms for f in fits), default=math.inf)
         fits.append(fit_knots(pooled, n, sum_W=sum_W))
         if progress:
             print(f"  knots fit N = {n}: RMS {fits[-1].rms:.4g} N", file=sys.stderr)
+        stale = stale + 1 if fits[-1].rms > (1.0 - AUTO_MIN_GAIN) * best_so_far else 0
+        if stale >= AUTO_PATIENCE:
+            break
     best = min(f.rms for f in fits)
     limit = max(KNEE_FACTOR * best, KNEE_FLOOR * pooled.top)
     chosen = next(f.n_elements for f in fits if f.rms <= limit)
+    tried = len(fits)
+    stop = (f"; stopped at N = {tried}: {AUTO_PATIENCE} more elements gained less than "
+            f"{100 * AUTO_MIN_GAIN:g} % each" if tried < top else "")
     rule = (f"knee of the residual curve: smallest N with RMS <= max({KNEE_FACTOR:g} x best, "
-            f"{KNEE_FLOOR:g} x top) = {limit:.3g} N over N = 1..{top}")
+            f"{KNEE_FLOOR:g} x top) = {limit:.3g} N over N = 1..{tried}{stop}")
     return ElementSelection(tuple(fits), chosen, rule)

@@ -1,0 +1,103 @@
+"""The real tribometer record (data/tribometer/test_data_2.txt): fit-static and fit-gms end to end.
+
+A reciprocating pin-on-flat record at one sliding speed (about 0.25 mm/s, 0.24 mm stroke,
+a 1 s dwell at each end) with friction measured directly (data/tribometer/SOURCE.md). No
+reference parameters exist for it, so the checks are against the data themselves: the
+static fit must see that one speed cannot separate viscous from Coulomb friction and give
+the friction level, which must match the median friction measured in steady sliding; the
+GMS (elements positive, sum W = that level) must predict the friction better than LuGre
+and than the static map, on the fit half and on the held-out second half.
+"""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from ident.cli import main
+from ident.data.loaders import load_tribometer
+from ident.fitting.gms import fit_gms, measured_friction
+from ident.fitting.static import fit_static
+
+PATH = Path(__file__).resolve().parents[1] / "data" / "tribometer" / "test_data_2.txt"
+pytestmark = pytest.mark.skipif(not PATH.exists(), reason=f"{PATH} not found")
+
+
+@pytest.fixture(scope="module")
+def record():
+    return load_tribometer(PATH)
+
+
+def sliding_median(dataset) -> float:
+    """Median |friction| in steady sliding: the far half of each stroke (past the pre-sliding
+    range, which is about 0.12 mm of travel here), at the sliding speed, before the stroke end."""
+    from ident.data.dataset import derivatives
+
+    t, x, F = dataset.time, dataset.position, dataset.friction
+    v, _ = derivatives(t, x)
+    mid, half = 0.5 * (x.max() + x.min()), 0.5 * (x.max() - x.min())
+    speed = np.percentile(np.abs(v), 90)
+    far = np.where(v > 0, x - mid, mid - x)
+    steady = (np.abs(v) > 0.9 * speed) & (far > 0.1 * half) & (far < 0.8 * half)
+    assert steady.sum() > 1000
+    return float(np.median(np.abs(F[steady])))
+
+
+def test_static_fit_of_a_one_speed_record_gives_the_friction_level(record) -> None:
+    res = fit_static(record)
+    print(res.report())
+    assert res.route == "plateaus" and res.model_name == "coulomb-viscous"
+    sigma_2 = res["sigma_2"]
+    assert sigma_2.value == 0.0 and sigma_2.fixed and not sigma_2.identifiable
+    assert any("cannot be told apart" in w for w in res.summary.warnings)
+    level = sliding_median(record)
+    print(f"F_c {res['F_c'].value:.4f} N, measured median in steady sliding {level:.4f} N")
+    assert abs(res["F_c"].value / level - 1) < 0.02
+    assert res["F_c"].stderr is not None and res["F_c"].stderr < 0.01 * res["F_c"].value
+    doc = res.to_dict()
+    assert doc["model"] == "coulomb-viscous" and doc["parameters"]["sigma_2"]["identifiable"] is False
+    assert set(doc["parameters"]) == {"F_c", "sigma_2"}
+
+
+def test_gms_beats_lugre_and_the_static_map_on_held_out_half(record) -> None:
+    """Fit on the first half of the loaded part, validate on the second."""
+    mid = 0.5 * (record.time[0] + record.time[-1])
+    first, second = record.window(record.time[0], mid), record.window(mid, record.time[-1])
+    static = fit_static(first).model
+    fit = fit_gms(measured_friction(first, 0.0), static, held_out=[("second half", measured_friction(second, 0.0))])
+    print(fit.report())
+    m = fit.model
+    assert all(k > 0 for k in m.k) and all(w > 0 for w in m.W)
+    assert abs(sum(m.W) / sliding_median(first) - 1) < 0.02
+    table = {r.model: [v.nrmse for v in r.validations] for r in fit.comparison.rows}
+    for j in (0, 1):  # fit half, held-out half
+        assert table["gms"][j] < table["lugre"][j] < table["static"][j]
+        assert table["gms"][j] <= table["dahl"][j] * 1.05
+    # Measured: GMS 7.1 % / 9.5 % (fit / held-out), LuGre 16.6 % / 18.2 %, Dahl 7.2 % / 9.6 %.
+    assert table["gms"][0] < 0.09 and table["gms"][1] < 0.12
+    assert table["gms"][1] < 0.6 * table["lugre"][1]
+
+
+def test_cli_fit_static_then_fit_gms_end_to_end(tmp_path, capsys, monkeypatch) -> None:
+    monkeypatch.chdir(tmp_path)
+    static_file = tmp_path / "fitting" / "tribometer_static.json"
+    assert main(["fit-static", str(PATH), "--out", str(static_file)]) == 0
+    out = capsys.readouterr().out
+    assert "sigma_2" in out and "not identifiable" in out
+    code = main(["fit-gms", str(PATH), "--static", str(static_file), "--out", "fitting/gms.json",
+                 "--plot", "gms.png", "--quiet"])
+    out = capsys.readouterr().out
+    print(out)
+    assert code == 0
+    assert "mass 0 kg (none: the rig measures friction directly)" in out
+    assert (tmp_path / "gms.png").stat().st_size > 10_000
+    doc = json.loads((tmp_path / "fitting" / "gms.json").read_text())
+    assert doc["model"] == "gms"
+    k, W = doc["parameters"]["k"]["value"], doc["parameters"]["W"]["value"]
+    assert all(v > 0 for v in k) and all(v > 0 for v in W)
+    rows = {r["model"]: r["validation"][0]["nrmse"] for r in doc["fit"]["comparison"]["rows"]}
+    assert set(rows) == {"gms", "lugre", "dahl", "static"}
+    assert rows["gms"] < rows["lugre"] < rows["static"]
