@@ -29,3 +29,25 @@ def test_demo_runs_the_whole_pipeline(tmp_path: Path, capsys) -> None:
     # Fitted static parameters sit close to the truth the report compares them with.
     static = json.loads((out / "fitting/static.json").read_text())["parameters"]
     assert abs(static["F_c"]["value"] - 20.0) < 0.1
+
+
+def test_shipped_fitted_models_are_what_the_fits_give(tmp_path: Path) -> None:
+    # fitting/*.json ship so that `ident validate --controller smc` works out of the box;
+    # they must be what the card's commands give on the shipped records.
+    root = Path(__file__).resolve().parents[1]
+    out = tmp_path / "fitting"
+    assert main(["fit-static", str(root / "data/constant_velocity.csv"), "--out", str(out / "static.json")]) == 0
+    assert main(["fit-plant", str(root / "data/frf.csv"), "--static", str(out / "static.json"),
+                 "--out", str(out / "plant.json")]) == 0
+    assert main(["fit-gms", str(root / "data/presliding.csv"), "--static", str(out / "static.json"),
+                 "--out", str(out / "gms.json"), "--quiet"]) == 0
+    for name in ("static.json", "plant.json", "gms.json"):
+        shipped = json.loads((root / "fitting" / name).read_text())["parameters"]
+        fresh = json.loads((out / name).read_text())["parameters"]
+        assert shipped.keys() == fresh.keys(), name
+        for key, entry in shipped.items():
+            a, b = entry["value"], fresh[key]["value"]
+            if isinstance(a, list):
+                assert len(a) == len(b) and all(abs(x - y) <= 1e-6 * max(abs(x), 1e-12) for x, y in zip(a, b)), key
+            elif isinstance(a, (int, float)):
+                assert abs(a - b) <= 1e-6 * max(abs(a), 1e-9), (name, key, a, b)
