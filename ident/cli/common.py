@@ -40,3 +40,29 @@ def parse_columns(items: list[str]) -> dict[str, str]:
             raise InputError(f"--column expects KEY=HEADER, got {item!r}")
         out[key.strip()] = header
     return out
+
+
+def check_plot(args) -> None:
+    """Refuse a bad ``--plot`` file name before any work is done (InputError)."""
+    if getattr(args, "plot", None):
+        from ident.report.figures import check_figure_path
+
+        check_figure_path(args.plot)
+
+
+def write_result(out: str, document: dict, report: str, make_figure, plot: str | None) -> None:
+    """Draw the figure (if asked), write the model file, print the report, save the figure.
+
+    The figure is drawn before anything is written, so a plotting failure leaves no file.
+    """
+    from ident.modelfile import write_model
+
+    figure = make_figure() if make_figure is not None and plot else None
+    write_model(out, document)
+    print(report)
+    print(f"wrote {out}")
+    if figure is not None:
+        from ident.report.figures import save_figure
+
+        save_figure(figure, plot)
+        print(f"wrote {plot}")

@@ -10,7 +10,7 @@ if TYPE_CHECKING:  # pragma: no cover
     from ident.data.dataset import Dataset
     from ident.modelfile import ModelFile
 
-from ident.cli.common import add_data_options, add_plot_option, parse_columns
+from ident.cli.common import add_data_options, add_plot_option, check_plot, parse_columns, write_result
 
 DEFAULT_DATA = "data/presliding.csv"
 DEFAULT_STATIC = "fitting/static.json"
@@ -105,11 +105,12 @@ def _static_model(path: str) -> tuple["ModelFile", Any]:
 
 def run(args: argparse.Namespace) -> int:
     """Load, fit, validate, write, print."""
+    check_plot(args)
     import math
 
     from ident.errors import InputError
     from ident.fitting.gms import fit_gms, measured_friction
-    from ident.modelfile import read_model, write_model
+    from ident.modelfile import read_model
 
     columns = parse_columns(args.column)
     data_path = args.data or DEFAULT_DATA
@@ -142,14 +143,8 @@ def run(args: argparse.Namespace) -> int:
     document = fit.model_document(plant={"mass": mass, "offset": offset})
     document["fit"]["source"] = str(data_path)
     document["fit"]["static_file"] = str(args.static)
-    write_model(args.out, document)
-    print(f"mass {mass:g} kg ({mass_from}), offset {offset:g} N ({args.static})")
-    print(fit.report())
-    print(f"-> {args.out}")
-    if args.plot:
-        from ident.report.figures import save_figure
-        from ident.report.gms_plots import plot_gms_fit
+    from ident.report.gms_plots import plot_gms_fit
 
-        save_figure(plot_gms_fit(fit), args.plot)
-        print(f"plot -> {args.plot}")
+    report = f"mass {mass:g} kg ({mass_from}), offset {offset:g} N ({args.static})\n" + fit.report()
+    write_result(args.out, document, report, lambda: plot_gms_fit(fit), args.plot)
     return 0

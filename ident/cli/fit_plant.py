@@ -5,7 +5,7 @@ from __future__ import annotations
 import argparse
 import os
 
-from ident.cli.common import add_data_options, add_plot_option, parse_columns
+from ident.cli.common import add_data_options, add_plot_option, check_plot, parse_columns, write_result
 
 DEFAULT_OUT = "fitting/plant.json"
 DEFAULT_STATIC = "fitting/static.json"
@@ -57,10 +57,11 @@ def add_parser(subparsers: argparse._SubParsersAction) -> None:
 
 def run(args: argparse.Namespace) -> int:
     """Load, fit, write, print."""
+    check_plot(args)
     from ident.data.loaders import load_record
     from ident.errors import InputError
     from ident.fitting.plant import fit_plant
-    from ident.modelfile import read_model, write_model
+    from ident.modelfile import read_model
 
     static_path = args.static
     if static_path is None and os.path.exists(DEFAULT_STATIC):
@@ -80,20 +81,5 @@ def run(args: argparse.Namespace) -> int:
     dataset = load_record(args.data, columns=columns or None, force_gain=args.force_gain)
     result = fit_plant(dataset, static=static, static_source=static_path, nperseg=args.nperseg,
                        min_coherence=args.min_coherence, fit_delay=not args.no_delay)
-    figure = None
-    if args.plot:
-        from ident.report.static_plots import FORMATS
-
-        if args.plot.rsplit(".", 1)[-1].lower() not in FORMATS:
-            raise InputError(f"{args.plot}: unknown figure format; expected a file ending in "
-                             f"{', '.join('.' + f for f in FORMATS)}")
-        figure = result.plot()
-    write_model(args.out, result.to_dict())
-    print(result.report())
-    print(f"wrote {args.out}")
-    if figure is not None:
-        from ident.report.static_plots import save_figure
-
-        save_figure(figure, args.plot)
-        print(f"wrote {args.plot}")
+    write_result(args.out, result.to_dict(), result.report(), result.plot if args.plot else None, args.plot)
     return 0

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import argparse
 
-from ident.cli.common import add_data_options, add_plot_option, parse_columns
+from ident.cli.common import add_data_options, add_plot_option, check_plot, parse_columns, write_result
 
 DEFAULT_OUT = "fitting/static.json"
 
@@ -78,9 +78,9 @@ def add_parser(subparsers: argparse._SubParsersAction) -> None:
 
 def run(args: argparse.Namespace) -> int:
     """Load, fit, (validate), write, print."""
+    check_plot(args)
     from ident.data.loaders import load_record
     from ident.fitting.static import fit_static, validate_static
-    from ident.modelfile import write_model
 
     columns = parse_columns(args.column)
     dataset = load_record(args.data, columns=columns or None, force_gain=args.force_gain)
@@ -94,22 +94,5 @@ def run(args: argparse.Namespace) -> int:
         from dataclasses import replace
 
         result = replace(result, validation=validate_static(result, validation_data))
-    figure = None
-    if args.plot:
-        from ident.report.static_plots import FORMATS
-
-        if args.plot.rsplit(".", 1)[-1].lower() not in FORMATS:
-            from ident.errors import InputError
-
-            raise InputError(f"{args.plot}: unknown figure format; expected a file ending in "
-                             f"{', '.join('.' + f for f in FORMATS)}")
-        figure = result.plot()
-    write_model(args.out, result.to_dict())
-    print(result.report())
-    print(f"wrote {args.out}")
-    if figure is not None:
-        from ident.report.static_plots import save_figure
-
-        save_figure(figure, args.plot)
-        print(f"wrote {args.plot}")
+    write_result(args.out, result.to_dict(), result.report(), result.plot if args.plot else None, args.plot)
     return 0

@@ -5,7 +5,7 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
-from ident.cli.common import add_plot_option
+from ident.cli.common import add_plot_option, check_plot
 
 DEFAULT_FILES = {"constant-velocity": "constant_velocity.csv", "presliding": "presliding.csv", "frf": "frf.csv"}
 
@@ -34,6 +34,7 @@ def truth_path(csv_path: Path) -> Path:
 
 def run(args: argparse.Namespace) -> int:
     """Generate, write CSV + truth file, print a summary."""
+    check_plot(args)
     from ident.data.generators import generate
     from ident.data.loaders import write_csv
     from ident.errors import InputError

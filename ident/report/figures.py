@@ -11,27 +11,66 @@ if TYPE_CHECKING:  # pragma: no cover
     from ident.data.generators import Experiment
 
 
-def new_figure(nrows: int = 1, ncols: int = 1, size: tuple[float, float] = (9.0, 5.0)):
-    """A figure and its axes, on the non-interactive Agg canvas (no display needed)."""
+FORMATS = ("png", "svg", "pdf")
+"""Figure formats ``--plot FILE`` writes, chosen by the file's ending."""
+
+
+def new_figure(
+    nrows: int = 1,
+    ncols: int = 1,
+    size: tuple[float, float] = (9.0, 5.0),
+    sharex: bool | str = False,
+    height_ratios: Sequence[float] | None = None,
+):
+    """A figure and its 2-D array of axes on the non-interactive Agg canvas.
+
+    No pyplot: nothing global is touched and no display is needed.
+
+    Examples
+    --------
+    >>> fig, axes = new_figure(2, 1, sharex=True, height_ratios=[3, 1])
+    >>> axes.shape
+    (2, 1)
+    """
     from matplotlib.backends.backend_agg import FigureCanvasAgg
     from matplotlib.figure import Figure
 
     fig = Figure(figsize=size, layout="constrained")
     FigureCanvasAgg(fig)
-    axes = fig.subplots(nrows, ncols, squeeze=False)
+    axes = fig.subplots(nrows, ncols, squeeze=False, sharex=sharex,
+                        gridspec_kw=None if height_ratios is None else {"height_ratios": list(height_ratios)})
     return fig, axes
+
+
+def check_figure_path(path: str | os.PathLike) -> str:
+    """The format of a ``--plot`` file name; an unknown ending raises InputError.
+
+    Call it before the computation, so that a bad name fails before anything is written.
+
+    Examples
+    --------
+    >>> check_figure_path("fit.svg")
+    'svg'
+    >>> check_figure_path("fit.gif")
+    Traceback (most recent call last):
+    ...
+    ident.errors.InputError: --plot fit.gif: unknown figure format 'gif'; expected a file ending in .png, .svg or .pdf
+    """
+    from pathlib import Path
+
+    from ident.errors import InputError
+
+    fmt = Path(path).suffix.lower().lstrip(".")
+    if fmt not in FORMATS:
+        raise InputError(f"--plot {path}: unknown figure format {fmt!r}; expected a file ending in .png, .svg or .pdf")
+    return fmt
 
 
 def save_figure(fig: "Figure", path: str | os.PathLike) -> None:
     """Save a figure atomically; the format follows the file's ending (png, svg, pdf)."""
-    from pathlib import Path
-
-    from ident.errors import InputError
     from ident.fileio import atomic_write
 
-    fmt = Path(path).suffix.lower().lstrip(".")
-    if fmt not in ("png", "svg", "pdf"):
-        raise InputError(f"--plot {path}: expected a .png, .svg or .pdf file name")
+    fmt = check_figure_path(path)
     atomic_write(path, lambda tmp: fig.savefig(tmp, format=fmt, dpi=120))
 
 

@@ -9,24 +9,12 @@
 
 from __future__ import annotations
 
-import os
-from pathlib import Path
 from typing import Any
 
 import numpy as np
 
-from ident.errors import InputError
+from ident.report.figures import new_figure
 
-FORMATS = ("png", "svg", "pdf")
-
-
-def _pyplot() -> Any:
-    import matplotlib
-
-    matplotlib.use("Agg", force=False)
-    import matplotlib.pyplot as plt
-
-    return plt
 
 
 def _binned(v: np.ndarray, F: np.ndarray, n_bins: int = 30) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -73,7 +61,6 @@ def plot_static_fit(result: Any, ax: Any = None) -> Any:
     >>> len(fig.axes)
     4
     """
-    plt = _pyplot()
     v = np.asarray(result.points_velocity, dtype=float)
     F = np.asarray(result.points_force, dtype=float)
     err = result.points_stderr
@@ -94,7 +81,7 @@ def plot_static_fit(result: Any, ax: Any = None) -> Any:
         ax.set_title(title)
         ax.legend()
         return ax.figure
-    fig, axes = plt.subplots(2, 2, figsize=(10, 7), sharex="col", gridspec_kw={"height_ratios": [3, 1.3]})
+    fig, axes = new_figure(2, 2, size=(10, 7), sharex="col", height_ratios=[3, 1.3])
     for col, (sign, name) in enumerate(((1, "v > 0"), (-1, "v < 0 (magnitudes)"))):
         top, bottom = axes[0, col], axes[1, col]
         sel = np.sign(v) == sign
@@ -123,7 +110,6 @@ def plot_static_fit(result: Any, ax: Any = None) -> Any:
         bottom.set_xlabel("|velocity| [m/s]")
         top.legend(fontsize=8)
     fig.suptitle(title)
-    fig.tight_layout()
     return fig
 
 
@@ -141,10 +127,10 @@ def plot_bode(result: Any, ax: Any = None) -> Any:
     -------
     matplotlib.figure.Figure
     """
-    plt = _pyplot()
     frf = result.frf
     if ax is None:
-        fig, axes = plt.subplots(3, 1, figsize=(8, 8), sharex=True, gridspec_kw={"height_ratios": [3, 2, 1]})
+        fig, axes = new_figure(3, 1, size=(8, 8), sharex=True, height_ratios=[3, 2, 1])
+        axes = axes[:, 0]
     else:
         axes = list(ax)
         fig = axes[0].figure
@@ -173,32 +159,4 @@ def plot_bode(result: Any, ax: Any = None) -> Any:
     for a in axes:
         a.grid(True, which="both", alpha=0.3)
     fig.suptitle("plant FRF: force to position")
-    fig.tight_layout()
     return fig
-
-
-def save_figure(fig: Any, path: str | os.PathLike) -> Path:
-    """Write ``fig`` to ``path`` atomically; the format comes from the file's ending.
-
-    Raises
-    ------
-    InputError
-        An ending other than ``.png``, ``.svg`` or ``.pdf``.
-
-    Examples
-    --------
-    >>> save_figure(None, "figure.gif")
-    Traceback (most recent call last):
-    ...
-    ident.errors.InputError: figure.gif: unknown figure format 'gif'; expected one of png, svg, pdf
-    """
-    from ident.fileio import atomic_write
-
-    fmt = Path(path).suffix.lower().lstrip(".")
-    if fmt not in FORMATS:
-        raise InputError(f"{path}: unknown figure format {fmt!r}; expected one of {', '.join(FORMATS)}")
-    plt = _pyplot()
-    try:
-        return atomic_write(path, lambda p: fig.savefig(p, format=fmt, dpi=120))
-    finally:
-        plt.close(fig)
