@@ -549,6 +549,25 @@ def _clip_to_bounds(layout: _Layout, values: NDArray[np.float64]) -> NDArray[np.
 # --------------------------------------------------------------------------- identifiability
 
 
+def _flag_and_estimate(
+    layout: _Layout, sol: "_Solution", values: dict[str, float], v: NDArray[np.float64], min_count: int,
+    what: str, mass: float | None, level_only: str | None, a: NDArray[np.float64] | None = None,
+):
+    """Shared end of both routes: flag what the data cannot identify, refit without it, and
+    build the parameter rows and warnings. Returns ``(sol, params, names, corr, warnings)``."""
+    stderr0 = {n: (math.sqrt(sol.cov[i, i]) if sol.cov is not None and math.isfinite(sol.cov[i, i]) else None)
+               for i, n in enumerate(layout.names)}
+    bad, warnings, notes = _stribeck_flags(layout, values, stderr0, v, min_count, what, a=a)
+    if bad:
+        sol = sol.without(bad)
+    params, names, corr = _estimates(sol, bad, notes, mass)
+    if level_only:
+        params = _level_only_rows(params, layout)
+        warnings.insert(0, level_only)
+    warnings += [f"{n} ended at a bound of its range" for n in sol.at_bound]
+    return sol, params, names, corr, warnings
+
+
 def _stribeck_flags(
     layout: _Layout, values: dict[str, float], stderr: dict[str, float | None], v: NDArray[np.float64],
     min_count: int, what: str, a: NDArray[np.float64] | None = None,
@@ -891,16 +910,10 @@ def _fit_plateaus(
         starts = [layout.internal(sol.values)]
     sol = _solve(layout, residual_fn, starts, scale_cov=True)
     values = dict(zip(layout.names, sol.values))
-    stderr0 = {n: (math.sqrt(sol.cov[i, i]) if sol.cov is not None and math.isfinite(sol.cov[i, i]) else None)
-               for i, n in enumerate(layout.names)}
-    bad, warnings, notes = _stribeck_flags(layout, values, stderr0, v, MIN_STRIBECK_PLATEAUS, "plateaus")
-    if bad:
-        sol = sol.without(bad)
-    params, names, corr = _estimates(sol, bad, notes, None)
+    sol, params, names, corr, warnings = _flag_and_estimate(layout, sol, values, v, MIN_STRIBECK_PLATEAUS, "plateaus",
+                                                            None, level_only)
     if level_only:
-        params, model = _level_only_rows(params, layout), "coulomb-viscous"
-        warnings.insert(0, level_only)
-    warnings += [f"{n} ended at a bound of its range" for n in sol.at_bound]
+        model = "coulomb-viscous"
     rss_w = float(np.sum(sol.residual_w**2))
     rmse = float(np.sqrt(np.mean(sol.residual**2)))
     k = len(layout.names) - len(sol.at_bound)
@@ -1175,17 +1188,11 @@ def _fit_id(
 
     sol = _solve(layout, residual_fn, starts, scale_cov=True, max_nfev=100)
     values = dict(zip(layout.names, sol.values))
-    stderr0 = {n: (math.sqrt(sol.cov[i, i]) if sol.cov is not None and math.isfinite(sol.cov[i, i]) else None)
-               for i, n in enumerate(layout.names)}
-    bad, warnings, notes = _stribeck_flags(layout, values, stderr0, prep.velocity_d, MIN_STRIBECK_SAMPLES,
-                                           "decimated samples", a=prep.acceleration_d)
-    if bad:
-        sol = sol.without(bad)
-    params, names, corr = _estimates(sol, bad, notes, mass)
+    sol, params, names, corr, warnings = _flag_and_estimate(layout, sol, values, prep.velocity_d, MIN_STRIBECK_SAMPLES,
+                                                            "decimated samples", mass, level_only,
+                                                            a=prep.acceleration_d)
     if level_only:
-        params, model = _level_only_rows(params, layout), "coulomb-viscous"
-        warnings.insert(0, level_only)
-    warnings += [f"{n} ended at a bound of its range" for n in sol.at_bound]
+        model = "coulomb-viscous"
     rss = float(np.sum(sol.residual**2))
     rmse = float(np.sqrt(np.mean(sol.residual**2)))
     k = len(layout.names) - len(sol.at_bound)
