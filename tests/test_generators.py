@@ -70,7 +70,7 @@ def test_seeds_change_noise_only(constant_velocity) -> None:
     assert 0.03 < np.std(a.force - b.force) / np.sqrt(2) < 0.07  # 0.05 N noise, independent
 
 
-@pytest.mark.parametrize("name", ["constant-velocity", "presliding", "frf"])
+@pytest.mark.parametrize("name", ["constant-velocity", "presliding", "presliding-heldout", "frf"])
 def test_shipped_records_are_what_the_generators_make(name: str) -> None:
     # The defaults in data/ are `ident generate all` (seed 0); regenerate them when a
     # generator changes. Both backends are bit-identical, so equality is exact.

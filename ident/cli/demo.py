@@ -80,6 +80,7 @@ def run(args: argparse.Namespace) -> int:
                                            "--plot", str(fig / "plant.png")], steps)
     _step("GMS from pre-sliding (virgin curve, knots, C)",
           ["fit-gms", str(data / "presliding.csv"), "--static", str(fit / "static.json"), "--out", str(fit / "gms.json"),
+           "--validate-on", str(data / "presliding_heldout.csv"),
            "--plot", str(fig / "gms.png")], steps)
     common = ["--model", str(fit / "gms.json"), "--plant-params", str(fit / "plant.json"),
               "--controller", CONTROLLERS[0], "--compare", *CONTROLLERS[1:]]

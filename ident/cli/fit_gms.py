@@ -13,6 +13,7 @@ if TYPE_CHECKING:  # pragma: no cover
 from ident.cli.common import add_data_options, add_plot_option, check_plot, parse_columns, write_result
 
 DEFAULT_DATA = "data/presliding.csv"
+DEFAULT_HELD_OUT = "data/presliding_heldout.csv"
 DEFAULT_STATIC = "fitting/static.json"
 DEFAULT_OUT = "fitting/gms.json"
 
@@ -61,7 +62,8 @@ def add_parser(subparsers: argparse._SubParsersAction) -> None:
                    help="moving mass [kg] (default: the static model file's, else plant.json beside it; 0 for the tribometer, which measures friction)")
     p.add_argument("--out", default=DEFAULT_OUT, metavar="FILE", help=f"model file to write [{DEFAULT_OUT}]")
     p.add_argument("--validate-on", default=None, metavar="FILE",
-                   help="a second record for validation only (same column mapping and force gain)")
+                   help="a second record for validation only (same column mapping and force gain) [without DATA: "
+                        f"{DEFAULT_HELD_OUT} when it exists]")
     p.add_argument("--cutoff", type=float, default=None, metavar="HZ",
                    help="zero-phase low-pass of force and position [Hz] (default fs/10)")
     p.add_argument("--no-refine", action="store_true", help="stop after the knots fit and C (stage 1)")
@@ -135,9 +137,13 @@ def run(args: argparse.Namespace) -> int:
     progress = not args.quiet
     record = measured_friction(dataset, mass, offset, args.cutoff)
     held_out = []
-    if args.validate_on:
-        other = _load(args.validate_on, columns, args.force_gain)
-        held_out.append((Path(args.validate_on).name, measured_friction(other, mass, offset, args.cutoff)))
+    validate_on = args.validate_on
+    if validate_on is None and args.data is None and Path(DEFAULT_HELD_OUT).exists():
+        # The shipped record comes with a held-out twin: validate on it unasked.
+        validate_on = DEFAULT_HELD_OUT
+    if validate_on:
+        other = _load(validate_on, columns, args.force_gain)
+        held_out.append((Path(validate_on).name, measured_friction(other, mass, offset, args.cutoff)))
     fit = fit_gms(record, static, elements=args.elements, refine=not args.no_refine, fit_sum_W=args.free_sum_w,
                   held_out=held_out, compare=not args.no_compare, progress=progress)
     document = fit.model_document(plant={"mass": mass, "offset": offset})

@@ -7,7 +7,8 @@ from pathlib import Path
 
 from ident.cli.common import add_plot_option, check_plot
 
-DEFAULT_FILES = {"constant-velocity": "constant_velocity.csv", "presliding": "presliding.csv", "frf": "frf.csv"}
+DEFAULT_FILES = {"constant-velocity": "constant_velocity.csv", "presliding": "presliding.csv",
+                 "presliding-heldout": "presliding_heldout.csv", "frf": "frf.csv"}
 
 
 def add_parser(sub: argparse._SubParsersAction) -> None:
@@ -18,8 +19,9 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
         description="Simulate identification records of the default illustrative axis in closed loop and write "
                     "each as a contract CSV plus FILE.truth.json (the true model in model-file format).",
     )
-    p.add_argument("experiment", choices=["constant-velocity", "presliding", "frf", "all"],
-                   help="which record; 'all' writes the three into the --out folder")
+    p.add_argument("experiment", choices=[*DEFAULT_FILES, "all"],
+                   help="which record (presliding-heldout: other reversals and speeds, for --validate-on); 'all' writes "
+                        "every one into the --out folder")
     p.add_argument("--out", default=None, metavar="FILE",
                    help="CSV file to write (default data/<experiment>.csv); with 'all', a folder (default data/)")
     p.add_argument("--seed", type=int, default=0, help="seed of the noise and the multisine phases (default 0)")

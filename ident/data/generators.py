@@ -32,7 +32,7 @@ from ident.data.dataset import Dataset
 from ident.models.plant import AxisPlant, default_axis
 from ident.simulation.engine import ClosedLoopResponse, simulate_closed_loop
 
-EXPERIMENTS = ("constant-velocity", "presliding", "frf")
+EXPERIMENTS = ("constant-velocity", "presliding", "presliding-heldout", "frf")
 
 
 @dataclass(frozen=True)
@@ -237,6 +237,7 @@ def generate_presliding(
     gross_amplitude: float = 1e-3,
     gross_frequency: float = 0.5,
     gross_cycles: int = 2,
+    experiment_name: str = "presliding",
 ) -> Experiment:
     """Pre-sliding run: nested reversals from rest, then gross sliding.
 
@@ -266,6 +267,8 @@ def generate_presliding(
         Their frequency [Hz].
     gross_cycles : int
         Their number.
+    experiment_name : str
+        Name recorded in the dataset and the truth file.
 
     Examples
     --------
@@ -289,7 +292,7 @@ def generate_presliding(
     vr = np.gradient(x, Ts)
     extra = {"amplitudes": list(amplitudes), "frequency": frequency, "gross_amplitude": gross_amplitude,
              "gross_frequency": gross_frequency, "gross_cycles": gross_cycles}
-    return _run("presliding", plant, setup, seed, vr, None, extra)
+    return _run(experiment_name, plant, setup, seed, vr, None, extra)
 
 
 def multisine(
@@ -383,6 +386,28 @@ def generate_frf(
     return _run("frf", plant, setup, seed, vr, excitation, extra)
 
 
+HELD_OUT_PRESLIDING = dict(amplitudes=(25e-6, 15e-6, 8e-6, 4e-6, 2e-6), frequency=0.2, gross_amplitude=0.5e-3,
+                           gross_frequency=1.0, gross_cycles=2)
+"""Settings of the held-out pre-sliding record: other reversal points and speeds than the fit record's."""
+
+
+def generate_presliding_heldout(seed: int = 0, plant: AxisPlant | None = None,
+                                setup: MeasurementSetup = MeasurementSetup()) -> Experiment:
+    """A second pre-sliding record for validation only (:data:`HELD_OUT_PRESLIDING`).
+
+    Nested reversals at 25, 15, 8, 4, 2 um at 0.2 Hz, then two 0.5 mm cycles at 1 Hz. Its
+    noise is drawn with ``seed + 1000``, so it never repeats the fit record's noise.
+
+    Examples
+    --------
+    >>> exp = generate_presliding_heldout(seed=0)
+    >>> exp.name, exp.truth["generator"]["amplitudes"][0]
+    ('presliding-heldout', 2.5e-05)
+    """
+    return generate_presliding(seed=seed + 1000, plant=plant, setup=setup, experiment_name="presliding-heldout",
+                               **HELD_OUT_PRESLIDING)
+
+
 def generate(name: str, seed: int = 0) -> Experiment:
     """Run the named default experiment (one of :data:`EXPERIMENTS`).
 
@@ -391,9 +416,10 @@ def generate(name: str, seed: int = 0) -> Experiment:
     >>> generate("nothing")
     Traceback (most recent call last):
     ...
-    ValueError: unknown experiment 'nothing'; expected one of constant-velocity, presliding, frf
+    ValueError: unknown experiment 'nothing'; expected one of constant-velocity, presliding, presliding-heldout, frf
     """
-    makers = {"constant-velocity": generate_constant_velocity, "presliding": generate_presliding, "frf": generate_frf}
+    makers = {"constant-velocity": generate_constant_velocity, "presliding": generate_presliding,
+              "presliding-heldout": generate_presliding_heldout, "frf": generate_frf}
     if name not in makers:
         raise ValueError(f"unknown experiment {name!r}; expected one of {', '.join(EXPERIMENTS)}")
     return makers[name](seed=seed)
