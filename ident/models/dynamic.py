@@ -404,8 +404,26 @@ class GMS(_Dynamic):
 
     @classmethod
     def from_elements(cls, k: ArrayLike, W: ArrayLike, C: float, static: StaticMap) -> "GMS":
-        """GMS from virgin-curve elements ``(k_i, W_i)``: ``alpha_i = W_i / sum W``."""
+        """GMS from virgin-curve elements ``(k_i, W_i)``: ``alpha_i = W_i / sum W``.
+
+        In steady sliding the elements carry ``alpha_i s(v)``, so ``sum W`` must be the
+        static map's break-away level ``F_s``; a mismatch beyond 1e-6 (relative) raises
+        ValueError rather than rescaling the elements silently.
+
+        Examples
+        --------
+        >>> GMS.from_elements([1e7, 1e6], [15.0, 10.0], 2000.0, Stribeck()).alpha
+        (0.6, 0.4)
+        >>> GMS.from_elements([1e7], [20.0], 2000.0, Stribeck())
+        Traceback (most recent call last):
+        ...
+        ValueError: sum W = 20 N differs from the static map's F_s = 25 N; scale W or the static map
+        """
         W = np.asarray(W, dtype=float)
+        F_s = float(static.stribeck(1e-300))
+        if abs(W.sum() - F_s) > 1e-6 * F_s:
+            raise ValueError(f"sum W = {W.sum():g} N differs from the static map's F_s = {F_s:g} N; "
+                             "scale W or the static map")
         return cls(k=tuple(np.asarray(k, dtype=float)), alpha=tuple(W / W.sum()), C=C, static=static)
 
     @property
