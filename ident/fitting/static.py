@@ -484,12 +484,8 @@ class StaticFitResult:
             entry = doc["parameters"].get(p.name)
             if entry is None:
                 continue
-            if p.fixed:
-                entry["fixed"] = True
-            if not p.identifiable:
-                entry["identifiable"] = False
-            if p.note:
-                entry["note"] = p.note
+            # The estimate's own flags (fixed, identifiable, note), as ParameterEstimate writes them.
+            entry.update({k: v for k, v in p.to_dict().items() if k in ("fixed", "identifiable", "note")})
         return doc
 
     def plot(self, ax: Any = None) -> Any:

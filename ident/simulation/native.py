@@ -212,6 +212,15 @@ def _check_vectors(fk: int, fp: Sequence[float], fs: Sequence[float], ck: int, c
             raise ValueError(f"{name} must have {size} values for these kernel kinds; got {len(values)}")
 
 
+def _signals(n: int, signals: Sequence[object]) -> list[NDArray[np.float64] | None]:
+    """Contiguous float64 copies (or views) of the per-sample signals, each of length ``n``."""
+    out = [None if a is None else np.ascontiguousarray(a, dtype=np.float64) for a in signals]
+    for a in out:
+        if a is not None and a.shape != (n,):
+            raise ValueError(f"every signal needs {n} samples; got shape {a.shape}")
+    return out
+
+
 def _pack(vectors: Sequence[Sequence[float]]) -> tuple[NDArray[np.float64], list[int]]:
     """The small parameter/state vectors in one float64 buffer, and their addresses."""
     values: list[float] = []
@@ -313,11 +322,7 @@ class KernelLibrary:
         True
         """
         n = len(r)
-        sig = [None if a is None else np.ascontiguousarray(a, dtype=np.float64)
-               for a in (r, v_ref, a_ref, u_ff, f_ext, y_noise)]
-        for a in sig:
-            if a is not None and a.shape != (n,):
-                raise ValueError(f"every signal needs {n} samples; got shape {a.shape}")
+        sig = _signals(n, (r, v_ref, a_ref, u_ff, f_ext, y_noise))
         outs = [_writable_f64(o, n, name) for o, name in
                 zip((out_x, out_y, out_v, out_u, out_f), ("out_x", "out_y", "out_v", "out_u", "out_f"))]
         _check_vectors(fk, fp, fs, ck, cp, cs, ob, obs)
@@ -364,11 +369,7 @@ class KernelLibrary:
         True
         """
         n = len(r)
-        sig = [None if a is None else np.ascontiguousarray(a, dtype=np.float64)
-               for a in (r, v_ref, a_ref, u_ff, f_ext, y_noise)]
-        for a in sig:
-            if a is not None and a.shape != (n,):
-                raise ValueError(f"every signal needs {n} samples; got shape {a.shape}")
+        sig = _signals(n, (r, v_ref, a_ref, u_ff, f_ext, y_noise))
         if n < 2:
             raise ValueError("r must have at least 2 samples")
         _check_vectors(fk, fp, fs, ck, cp, cs, ob, obs)
