@@ -9,11 +9,13 @@ from __future__ import annotations
 
 import json
 import math
+from typing import Any
 
 import numpy as np
 import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
+from numpy.typing import NDArray
 
 from ident.cli import main
 from ident.data.dataset import Dataset
@@ -21,8 +23,7 @@ from ident.data.generators import generate_presliding
 from ident.data.loaders import write_csv
 from ident.fitting.gms import (
     FrictionRecord,
-    _CasadiPatternModel,
-    _PatternModel,
+    PatternModel,
     fit_gms,
     linear_recurrence,
     measured_friction,
@@ -77,6 +78,68 @@ def test_linear_recurrence_is_the_loop(seed: int, m: int, n: int) -> None:
     assert np.allclose(linear_recurrence(a, b), ref, rtol=1e-12, atol=1e-12)
 
 
+class CasadiPatternModel(PatternModel):
+    """The same fixed-pattern recursion built in casadi (``mapaccum``) with its AD Jacobian.
+
+    The reference the hand-derived sensitivities of :class:`PatternModel` are tested
+    against; too slow for whole records (``O(m N^2)``, seconds per Jacobian on 60k samples).
+    """
+
+    def __init__(self, record: FrictionRecord, static: Any, k0: NDArray[np.float64], W0: NDArray[np.float64],
+                 C0: float, fit_sum_W: bool, fit_C: bool) -> None:
+        import casadi as ca
+
+        super().__init__(record, static, k0, W0, C0, fit_sum_W, fit_C)
+        n = self.n
+        th = ca.SX.sym("th", self.n_p)
+        F = ca.SX.sym("F", n)
+        u = ca.SX.sym("u", 5 + 3 * n)
+        k = self.k0 * ca.exp(th[:n])
+        if fit_sum_W:
+            W = self.W0 * ca.exp(th[n:2 * n])
+        elif n == 1:
+            W = ca.DM([self.F_s_ref])
+        else:
+            w = ca.vertcat(self.W0[:-1] * ca.exp(th[n:2 * n - 1]), self.W0[-1])
+            W = w * (self.F_s_ref / ca.sum1(w))
+        C = self.C0 * ca.exp(th[self.n_p - 1]) if fit_C else self.C0
+        sum_W = ca.sum1(W)
+        rho = sum_W / self.F_s_ref
+        dx, d, A, B, dt = (u[i] for i in range(5))
+        stick, clamp, slip = u[5:5 + n], u[5 + n:5 + 2 * n], u[5 + 2 * n:5 + 3 * n]
+        level = A + rho * B
+        target = d * level * W / sum_W
+        decay = ca.exp(-C * dt / level)
+        Fn = F + stick * (k * dx) + clamp * (target - F) + slip * ((target - F) * (1 - decay))
+        step = ca.Function("gms_step", [F, th, u], [Fn, ca.sum1(Fn)])
+        m = len(self.dt)  # moving steps only
+        sim = step.mapaccum("gms_record", m)
+        TH = ca.MX.sym("TH", self.n_p)
+        U = ca.MX.sym("U", 5 + 3 * n, m)
+        _, Y = sim(ca.DM.zeros(n), ca.repmat(TH, 1, m), U)
+        self._fj = ca.Function("fj", [TH, U], [Y.T, ca.jacobian(Y.T, TH)])
+        self._U: Any = None
+
+    def set_pattern(self, modes: NDArray[np.int8]) -> None:
+        import casadi as ca
+
+        super().set_pattern(modes)
+        masks = [(self.modes == c).T.astype(float) for c in (1, 2, 3)]
+        self._U = ca.DM(np.vstack([self.vdt, self.d, self.A, self.B, self.dt, *masks]))
+
+    def simulate(self, th: NDArray[np.float64], rows: NDArray[np.intp] | None = None) -> NDArray[np.float64]:
+        return self.jacobian(th, rows)[0]
+
+    def jacobian(self, th: NDArray[np.float64], rows: NDArray[np.intp] | None = None
+                 ) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+        y, J = self._fj(th, self._U)
+        J = np.asarray(J)
+        steps = np.arange(self.m + 1) - 1 if rows is None else np.asarray(rows) - 1
+        src = np.where(steps >= 0, self.last[np.maximum(steps, 0)], -1)
+        Jr = np.where((src >= 0)[:, None], J[np.maximum(src, 0)], 0.0)
+        return self._expand(np.asarray(y).ravel(), rows), Jr
+
+
 def _small_record():
     t = np.arange(0, 3, 1e-3)
     x = np.where(t < 1.5, 2e-5 * np.sin(2 * np.pi * t), 1e-3 * np.sin(np.pi * t))
@@ -95,7 +158,7 @@ def test_hand_derived_sensitivities_are_casadis_ad(fit_sum_W: bool, fit_C: bool,
     rec = _small_record()
     start = GMS(k=(1.2e7, 0.9e6, 2.2e5), alpha=(0.45, 0.35, 0.2), C=1000.0, static=static)
     args = (rec, static, np.array(start.k), np.array(start.W), start.C, fit_sum_W, fit_C)
-    fast, ref = _PatternModel(*args), _CasadiPatternModel(*args)
+    fast, ref = PatternModel(*args), CasadiPatternModel(*args)
     modes = simulate_pattern(start, rec.time, rec.position)[1]
     fast.set_pattern(modes)
     ref.set_pattern(modes)
@@ -111,7 +174,7 @@ def test_pattern_update_gives_the_exact_kernel(scale: float) -> None:
     """Re-read pattern (vectorised fixed point, or the fallback) = the kernel's forces."""
     rec = _small_record()
     start = GMS(k=(1.2e7, 0.9e6, 2.2e5), alpha=(0.45, 0.35, 0.2), C=1000.0)
-    pm = _PatternModel(rec, start.static, np.array(start.k), np.array(start.W), start.C, True, True)
+    pm = PatternModel(rec, start.static, np.array(start.k), np.array(start.W), start.C, True, True)
     pm.set_pattern(simulate_pattern(start, rec.time, rec.position)[1])
     th = np.random.default_rng(2).normal(0, scale, pm.n_p)
     changed = pm.update_pattern(th)

@@ -109,6 +109,7 @@ def run(args: argparse.Namespace) -> int:
     """Load, fit, validate, write, print."""
     check_plot(args)
     import math
+    import sys
 
     from ident.errors import InputError
     from ident.fitting.gms import fit_gms, measured_friction
@@ -134,7 +135,7 @@ def run(args: argparse.Namespace) -> int:
         raise InputError(f"{args.static}: the static model file has no 'mass' and there is no {plant_file}; pass "
                          f"--mass KG (or run `ident fit-plant`, or fit-static with --mass/--estimate-mass)")
     offset = float(mf.plant_value("offset") or 0.0)
-    progress = not args.quiet
+    progress = None if args.quiet else (lambda line: print(line, file=sys.stderr, flush=True))
     record = measured_friction(dataset, mass, offset, args.cutoff)
     held_out = []
     validate_on = args.validate_on
@@ -149,8 +150,6 @@ def run(args: argparse.Namespace) -> int:
     document = fit.model_document(plant={"mass": mass, "offset": offset})
     document["fit"]["source"] = str(data_path)
     document["fit"]["static_file"] = str(args.static)
-    from ident.report.gms_plots import plot_gms_fit
-
     report = f"mass {mass:g} kg ({mass_from}), offset {offset:g} N ({args.static})\n" + fit.report()
-    write_result(args.out, document, report, lambda: plot_gms_fit(fit), args.plot)
+    write_result(args.out, document, report, fit.plot, args.plot)
     return 0

@@ -12,15 +12,16 @@ of values around the initial slope of the virgin curve (``sigma_0``) and the bes
 from __future__ import annotations
 
 import math
-import sys
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
-from typing import Any, Sequence
+from typing import Any
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from ident.errors import FitError
-from ident.fitting.gms import FrictionRecord, Validation, predict_friction, validate_model
+from ident.fitting.gms.prediction import Validation, predict_friction, validate_model
+from ident.fitting.gms.record import FrictionRecord
 from ident.fitting.results import ParameterEstimate, covariance_from_jacobian, estimates
 from ident.models.dynamic import DAHL_PARAMETERS, LUGRE_PARAMETERS, Dahl, LuGre
 
@@ -211,10 +212,31 @@ class ComparisonTable:
         return {"rows": [r.to_dict() for r in self.rows], "fits": {k: f.to_dict() for k, f in self.fits.items()}}
 
     def plot(self, ax: Any = None) -> Any:
-        """Bar chart of the NRMSE per model and record."""
-        from ident.report.gms_plots import plot_comparison
+        """Grouped bars of the friction NRMSE [%] of each model on each record (log scale).
 
-        return plot_comparison(self, ax=ax)
+        Examples
+        --------
+        >>> rows = (ComparisonRow("gms", 8, (Validation("fit record", 0.002, 0.05, 10),)),
+        ...         ComparisonRow("lugre", 2, (Validation("fit record", 0.1, 2.0, 10),)))
+        >>> ComparisonTable(rows, {}, {}).plot().get_ylabel()
+        'friction NRMSE [%]'
+        """
+        from ident.fitting._figure import axes_or_new
+
+        ax = axes_or_new(ax)
+        labels = [v.label for v in self.rows[0].validations]
+        width = 0.8 / max(len(labels), 1)
+        for j, lab in enumerate(labels):
+            values = [100 * r.validations[j].nrmse for r in self.rows]
+            pos = np.arange(len(self.rows)) + (j - (len(labels) - 1) / 2) * width
+            bars = ax.bar(pos, values, width, label=lab)
+            for b, v in zip(bars, values):
+                ax.annotate(f"{v:.2g}", (b.get_x() + b.get_width() / 2, v), ha="center", va="bottom", fontsize=7)
+        ax.set_xticks(np.arange(len(self.rows)), [r.model for r in self.rows])
+        ax.set_yscale("log")
+        ax.set(ylabel="friction NRMSE [%]", title="model comparison")
+        ax.legend(fontsize=7)
+        return ax
 
 
 def compare_models(
@@ -224,7 +246,7 @@ def compare_models(
     weights: ArrayLike | None = None,
     held_out: Sequence[tuple[str, FrictionRecord]] = (),
     sigma_0_start: float = 1e7,
-    progress: bool = False,
+    progress: Callable[[str], None] | None = None,
 ) -> ComparisonTable:
     """Fit LuGre and Dahl on ``record`` and compare them with the GMS and the static model.
 
@@ -242,8 +264,8 @@ def compare_models(
         Validation records.
     sigma_0_start : float
         Start of ``sigma_0`` of both fits [N/m].
-    progress : bool
-        Print one line per fit to stderr.
+    progress : callable, optional
+        Called with one line of text per fit.
 
     Returns
     -------
@@ -261,11 +283,11 @@ def compare_models(
     """
     w = np.ones(record.n_samples) if weights is None else np.asarray(weights, dtype=float)
     lugre = fit_lugre(record, static, sigma_0_start, w)
-    if progress:
-        print(f"  LuGre: sigma_0 {lugre.model.sigma_0:.4g} N/m, sigma_1 {lugre.model.sigma_1:.4g} N s/m", file=sys.stderr)
+    if progress is not None:
+        progress(f"  LuGre: sigma_0 {lugre.model.sigma_0:.4g} N/m, sigma_1 {lugre.model.sigma_1:.4g} N s/m")
     dahl = fit_dahl(record, static, sigma_0_start, w)
-    if progress:
-        print(f"  Dahl: sigma_0 {dahl.model.sigma_0:.4g} N/m, delta_d {dahl.model.delta_d:.4g}", file=sys.stderr)
+    if progress is not None:
+        progress(f"  Dahl: sigma_0 {dahl.model.sigma_0:.4g} N/m, delta_d {dahl.model.delta_d:.4g}")
     models = {"gms": gms, "lugre": lugre.model, "dahl": dahl.model, "static": static}
     n_par = {"gms": 2 * gms.n_elements, "lugre": 2, "dahl": 2, "static": 0}
     rows = []

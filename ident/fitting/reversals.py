@@ -157,10 +157,26 @@ class Reversals:
                 "branches": [b.to_dict() for b in self.branches]}
 
     def plot(self, t: ArrayLike, x: ArrayLike, ax: Any = None) -> Any:
-        """Position with the reversals marked and usable branches shaded; returns the axes."""
-        from ident.report.gms_plots import plot_reversals
+        """Position [um] against time ``t`` [s] (the record these reversals were found in,
+        ``x`` [m]) with the confirmed reversals marked; returns the axes.
 
-        return plot_reversals(self, np.asarray(t, dtype=float), np.asarray(x, dtype=float), ax=ax)
+        Examples
+        --------
+        >>> t = np.linspace(0, 2, 2001); x = 1e-5 * np.sin(np.pi * t)
+        >>> find_reversals(t, x).plot(t, x).get_ylabel()
+        'position [um]'
+        """
+        from ident.fitting._figure import axes_or_new
+
+        t = np.asarray(t, dtype=float)
+        x = np.asarray(x, dtype=float)
+        ax = axes_or_new(ax)
+        ax.plot(t, x * 1e6, lw=0.8, color="0.3")
+        idx = [r.index for r in self.reversals]
+        ax.plot(t[idx], x[idx] * 1e6, "o", ms=3, color="C3", label=f"{len(idx)} reversals")
+        ax.set(xlabel="time [s]", ylabel="position [um]")
+        ax.legend(fontsize=8)
+        return ax
 
 
 def position_resolution(x: ArrayLike) -> float:

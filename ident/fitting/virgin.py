@@ -1,6 +1,6 @@
 """The virgin curve of pre-sliding friction: Masing estimates, pooling, knots-and-slopes fit.
 
-Every branch of a record gives an estimate of the virgin curve ``F_vc`` (DESIGN.md):
+Every branch of a record gives an estimate of the virgin curve ``F_vc`` (the Masing rule):
 the loading from rest directly, ``F_vc(u) = s (F - F_0)`` at ``u = s (x - x_0)``, and
 each branch after a reversal at ``(x_r, F_r)`` by the Masing rule,
 ``F_vc(u) = s (F - F_r) / 2`` at ``u = s (x - x_r) / 2`` (``s`` the branch direction),
@@ -35,9 +35,9 @@ start. :func:`select_elements` picks ``N`` at the knee of the residual curve.
 from __future__ import annotations
 
 import math
-import sys
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
-from typing import Any, Sequence
+from typing import Any
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -62,6 +62,8 @@ POINTS_PER_ELEMENT = 4
 #: The pre-sliding range ends where the pooled curve reaches this fraction of its top.
 SATURATION_LEVEL = 0.995
 #: ipopt settings of the knots fit (scaled problem: curve and knots of order one).
+#: Largest relative miss of ``sum W = F_s`` by the knots fit's solver that is scaled away.
+SUM_W_RESIDUAL = 1e-3
 IPOPT_OPTIONS = {"print_level": 0, "max_iter": 500, "tol": 1e-12, "acceptable_tol": 1e-9}
 
 
@@ -254,14 +256,12 @@ class PooledVirginCurve:
 
     def to_dict(self) -> dict[str, Any]:
         """Summary (JSON-ready; the arrays are left out)."""
-        return {"n_branches": len(self.estimates), "n_grid": int(len(self.u)), "top": self.top,
+        return {"n_branches": len(self.estimates), "n_grid": len(self.u), "top": self.top,
                 "u_saturation": self.u_saturation, "max_spread": float(self.spread.max()),
                 "max_elements": self.max_elements}
 
-    def plot(self, ax: Any = None, knots: "KnotsFit | None" = None) -> Any:
+    def plot(self, ax: Any = None, knots: KnotsFit | None = None) -> Any:
         """All branch estimates, the pooled mean with its spread (and a knots fit)."""
-        from ident.report.gms_plots import plot_virgin_curve
-
         return plot_virgin_curve(self, knots=knots, ax=ax)
 
 
@@ -373,6 +373,9 @@ class KnotsFit:
         True when ``sum W`` was fixed to the static model's ``F_s``.
     starts : tuple of float
         Objective of each start (best first is kept) [-].
+    sum_W_residual : float
+        ``sum W - F_s`` of the solver's solution [N], removed by scaling the ``k_j``
+        (the solver meets the constraint only to its tolerance); 0 when ``sum W`` is free.
     """
 
     knots: tuple[float, ...]
@@ -380,6 +383,7 @@ class KnotsFit:
     rms: float
     sum_W_fixed: bool
     starts: tuple[float, ...] = ()
+    sum_W_residual: float = 0.0
 
     @property
     def n_elements(self) -> int:
@@ -411,7 +415,8 @@ class KnotsFit:
     def report(self) -> str:
         """Text block: one line per element."""
         lines = [f"knots-and-slopes fit, N = {self.n_elements} (weighted RMS {self.rms:.3g} N"
-                 + (", sum W fixed to F_s)" if self.sum_W_fixed else ")")]
+                 + (f", sum W fixed to F_s; solver residual {self.sum_W_residual:.2g} N removed)"
+                    if self.sum_W_fixed else ")")]
         for j, (d, k, w, s) in enumerate(zip(self.knots, self.k, self.W, self.slopes), 1):
             lines.append(f"  {j:>2}: Delta = {d * 1e6:8.4g} um  S = {s:10.4g} N/m  k = {k:10.4g} N/m  W = {w:8.4g} N")
         return "\n".join(lines)
@@ -420,7 +425,7 @@ class KnotsFit:
         """Plain dictionary (JSON-ready)."""
         return {"n_elements": self.n_elements, "knots": list(self.knots), "slopes": list(self.slopes),
                 "k": list(self.k), "W": list(self.W), "alpha": list(self.alpha), "rms": self.rms,
-                "sum_W_fixed": self.sum_W_fixed}
+                "sum_W_fixed": self.sum_W_fixed, "sum_W_residual": self.sum_W_residual}
 
     def plot(self, pooled: PooledVirginCurve, ax: Any = None) -> Any:
         """The pooled data with this fit and its knots."""
@@ -574,10 +579,21 @@ def fit_knots(
     order = np.argsort(dv)
     # ipopt honours bounds to its tolerance: clip the last 1e-9 so that no k_j or W_j is negative.
     dv, kv = np.maximum(dv[order], gap), np.maximum(kv[order], 0.0)
-    knots = tuple(float(v) for v in dv * u_unit)
-    k = tuple(float(v) for v in kv * F_unit / u_unit)
+    knots_m = dv * u_unit
+    k_si = kv * F_unit / u_unit
+    residual = 0.0
+    if sum_W is not None:
+        # sum W = F_s by construction: scale the k_j (the knots stay) by the solver's small miss.
+        total = float(np.dot(k_si, knots_m))
+        residual = total - float(sum_W)
+        if not abs(residual) <= SUM_W_RESIDUAL * float(sum_W):
+            raise FitError(f"the knots-and-slopes fit with {n} element(s) missed sum W = {float(sum_W):.6g} N by "
+                           f"{residual:.3g} N (more than {100 * SUM_W_RESIDUAL:g} %)")
+        k_si = k_si * (float(sum_W) / total)
+    knots = tuple(float(v) for v in knots_m)
+    k = tuple(float(v) for v in k_si)
     rms = math.sqrt(obj) * F_unit
-    return KnotsFit(knots, k, rms, sum_W is not None, tuple(float(r[0]) for r in results))
+    return KnotsFit(knots, k, rms, sum_W is not None, tuple(float(r[0]) for r in results), residual)
 
 
 @dataclass(frozen=True)
@@ -621,7 +637,7 @@ def select_elements(
     pooled: PooledVirginCurve,
     max_elements: int = AUTO_MAX_ELEMENTS,
     sum_W: float | None = None,
-    progress: bool = False,
+    progress: Callable[[str], None] | None = None,
 ) -> ElementSelection:
     """Choose N at the knee of the residual curve of the knots fits N = 1..max_elements.
 
@@ -641,8 +657,8 @@ def select_elements(
         Largest N tried (capped by what the data support).
     sum_W : float, optional
         As in :func:`fit_knots`.
-    progress : bool
-        Print one line per N to stderr.
+    progress : callable, optional
+        Called with one line of text per N.
 
     Returns
     -------
@@ -666,8 +682,8 @@ def select_elements(
     for n in range(1, top + 1):
         best_so_far = min((f.rms for f in fits), default=math.inf)
         fits.append(fit_knots(pooled, n, sum_W=sum_W))
-        if progress:
-            print(f"  knots fit N = {n}: RMS {fits[-1].rms:.4g} N", file=sys.stderr)
+        if progress is not None:
+            progress(f"  knots fit N = {n}: RMS {fits[-1].rms:.4g} N")
         stale = stale + 1 if fits[-1].rms > (1.0 - AUTO_MIN_GAIN) * best_so_far else 0
         if stale >= AUTO_PATIENCE:
             break
@@ -680,3 +696,65 @@ def select_elements(
     rule = (f"knee of the residual curve: smallest N with RMS <= max({KNEE_FACTOR:g} x best, "
             f"{KNEE_FLOOR:g} x top) = {limit:.3g} N over N = 1..{tried}{stop}")
     return ElementSelection(tuple(fits), chosen, rule)
+
+
+def plot_virgin_curve(
+    pooled: PooledVirginCurve,
+    knots: KnotsFit | None = None,
+    ax: Any = None,
+    model: Any = None,
+    raw: Sequence[VirginEstimate] | None = None,
+) -> Any:
+    """Branch estimates (thin), the pooled curve with its spread, the knots fit with its knots.
+
+    Parameters
+    ----------
+    pooled : PooledVirginCurve
+        Pooled curve; its ``estimates`` are drawn thin.
+    knots : KnotsFit, optional
+        Piecewise-linear fit (line and knot markers).
+    ax : matplotlib axes, optional
+        Drawn on a new figure (Agg canvas) when None.
+    model : GMS, optional
+        The identified model: its virgin curve ``sum_i min(k_i u, W_i)`` (dashed).
+    raw : sequence of VirginEstimate, optional
+        Uncorrected Masing estimates (drawn in orange, thin).
+
+    Returns
+    -------
+    matplotlib axes
+
+    Examples
+    --------
+    >>> from ident.fitting.reversals import Branch
+    >>> u = np.linspace(0, 6e-5, 601)
+    >>> e = VirginEstimate(Branch(0, 600, 1, 0.0, True, 6e-5, math.inf, True), u, np.minimum(1e7 * u, 10.0))
+    >>> p = pool_virgin_curves([e], 5e-9)
+    >>> plot_virgin_curve(p, fit_knots(p, 1)).get_xlabel()
+    'u = displacement from the reversal / 2 [um]'
+    """
+    from ident.fitting._figure import axes_or_new
+
+    um = 1e6
+    ax = axes_or_new(ax)
+    end = pooled.u[-1]
+    for j, e in enumerate(raw or ()):
+        keep = e.u <= end
+        ax.plot(e.u[keep] * um, e.force[keep], lw=0.5, color="C1", alpha=0.5,
+                label="naive Masing (no Stribeck correction)" if j == 0 else None)
+    for j, e in enumerate(pooled.estimates):
+        keep = e.u <= end
+        ax.plot(e.u[keep] * um, e.force[keep], lw=0.5, color="0.6",
+                label=f"{len(pooled.estimates)} branch estimates" if j == 0 else None)
+    ax.fill_between(pooled.u * um, pooled.mean - pooled.spread, pooled.mean + pooled.spread, color="C0", alpha=0.2,
+                    label="pooled +/- spread")
+    ax.plot(pooled.u * um, pooled.mean, color="C0", lw=1.2, label="pooled (median)")
+    if knots is not None:
+        ax.plot(pooled.u * um, knots.virgin_curve(pooled.u), color="C3", lw=1.0, label=f"knots fit, N = {knots.n_elements}")
+        kn = np.asarray(knots.knots)
+        ax.plot(kn * um, knots.virgin_curve(kn), "s", color="C3", ms=4)
+    if model is not None:
+        ax.plot(pooled.u * um, model.virgin_curve(pooled.u), "--", color="k", lw=1.0, label="refined GMS")
+    ax.set(xlabel="u = displacement from the reversal / 2 [um]", ylabel="virgin curve F_vc [N]")
+    ax.legend(fontsize=7, loc="lower right")
+    return ax

@@ -1,0 +1,140 @@
+"""Figures of a GMS fit, drawn from what the fit carries (the predictions it computed).
+
+matplotlib is imported lazily; every function draws on a given axes (or on a new
+figure's axes, Agg canvas, no pyplot) and returns the axes, except
+:func:`plot_gms_fit`, which returns the figure.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+from typing import TYPE_CHECKING, Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+from ident.fitting._figure import axes_or_new, new_figure
+from ident.fitting.gms.prediction import nrmse
+from ident.fitting.gms.record import FrictionRecord
+
+if TYPE_CHECKING:  # pragma: no cover
+    from matplotlib.figure import Figure
+
+    from ident.fitting.gms.result import GMSFit
+
+UM = 1e6
+
+
+def presliding_window(record: FrictionRecord, span: float) -> NDArray[np.bool_]:
+    """The samples up to the first excursion beyond ``span`` [m] from the starting position:
+    the nested pre-sliding loops, without the gross-sliding part that follows them.
+
+    Examples
+    --------
+    >>> t = np.arange(5.0); x = np.array([0, 1e-6, 1e-3, 0, -1e-6])
+    >>> presliding_window(FrictionRecord(t, x, 0 * t, 0 * t, 0.0, 0.0, 1.0), 1e-5).tolist()
+    [True, True, False, False, False]
+    """
+    out = np.abs(record.position - record.position[0]) > span
+    keep = np.ones(record.n_samples, bool)
+    if out.any():
+        keep[int(np.argmax(out)):] = False
+    return keep
+
+
+def plot_hysteresis(
+    record: FrictionRecord, predictions: Mapping[str, NDArray[np.float64]], ax: Any = None,
+    span: float | None = None, title: str = "",
+) -> Any:
+    """Measured friction against displacement with predicted loops.
+
+    Parameters
+    ----------
+    record : FrictionRecord
+        The record (measured friction and displacement).
+    predictions : mapping of str to ndarray
+        Label -> friction predicted at every sample of ``record`` [N] (the models were
+        driven by the whole record, memory included).
+    ax : matplotlib axes, optional
+    span : float, optional
+        Show only the samples within ``span`` [m] of the start (:func:`presliding_window`).
+    title : str
+
+    Examples
+    --------
+    >>> from ident.models import GMS
+    >>> t = np.linspace(0, 2, 2001); x = 2e-5 * np.sin(np.pi * t)
+    >>> F = GMS().simulate_displacement(t, x).force
+    >>> plot_hysteresis(FrictionRecord(t, x, F, np.gradient(x, t), 0.0, 0.0, 100.0), {"gms": F}).get_ylabel()
+    'friction [N]'
+    """
+    ax = axes_or_new(ax)
+    keep = np.ones(record.n_samples, bool) if span is None else presliding_window(record, span)
+    x0 = float(record.position[0])
+    xs = (record.position - x0) * UM
+    xm = np.where(keep, xs, np.nan)
+    ax.plot(xm, np.where(keep, record.friction, np.nan), color="0.5", lw=2.0, label="measured")
+    for j, (label, F) in enumerate(predictions.items()):
+        ax.plot(xm, np.where(keep, F, np.nan), lw=0.8, color=f"C{(j + 3) % 10}",
+                label=f"{label} (NRMSE of the samples shown {100 * nrmse(F, record.friction, keep):.2f} %)")
+    ax.set(xlabel="displacement [um]", ylabel="friction [N]", title=title)
+    ax.legend(fontsize=7, loc="upper left")
+    return ax
+
+
+def plot_residuals(record: FrictionRecord, predictions: Mapping[str, NDArray[np.float64]], ax: Any = None) -> Any:
+    """Predicted minus measured friction against time, one line per prediction.
+
+    Examples
+    --------
+    >>> t = np.linspace(0, 2, 201); F = np.sin(t)
+    >>> plot_residuals(FrictionRecord(t, 0 * t, F, 0 * t, 0.0, 0.0, 10.0), {"model": F + 0.1}).get_xlabel()
+    'time [s]'
+    """
+    ax = axes_or_new(ax)
+    for label, F in predictions.items():
+        ax.plot(record.time, F - record.friction, lw=0.6, label=label)
+    ax.set(xlabel="time [s]", ylabel="simulated - measured [N]")
+    ax.legend(fontsize=7)
+    return ax
+
+
+def plot_gms_fit(fit: GMSFit) -> Figure:
+    """The fit-gms figure: virgin curve with knots (both stages), hysteresis of each stage,
+    residuals, model comparison, held-out hysteresis.
+
+    Everything drawn is carried by ``fit``: the predictions are the ones its validations
+    were computed from.
+
+    Examples
+    --------
+    >>> callable(plot_gms_fit)
+    True
+    """
+    from ident.fitting.virgin import plot_virgin_curve
+
+    fig, axes = new_figure(2, 3, size=(17.0, 9.5))
+    plot_virgin_curve(fit.pooled, fit.knots, ax=axes[0, 0], model=fit.refinement.model if fit.refinement else None,
+                      raw=fit.raw_estimates)
+    axes[0, 0].set_title("virgin curve: Masing estimates, knots fit, refined")
+    span = 4.0 * fit.pooled.u_saturation
+    knots = fit.prediction("knots")
+    plot_hysteresis(fit.record, {"stage 1: knots fit + C": knots}, ax=axes[0, 1], span=span,
+                    title="fit record, stage 1 (knots)")
+    refined = fit.prediction("refined") if fit.refinement is not None else None
+    stage2 = {"stage 2: refined": refined} if refined is not None else {"stage 1": knots}
+    plot_hysteresis(fit.record, stage2, ax=axes[0, 2], span=span, title="fit record, stage 2 (time-domain refinement)")
+    stages = {"stage 1 (knots)": knots}
+    stages.update({"stage 2 (refined)": refined} if refined is not None else {})
+    plot_residuals(fit.record, stages, ax=axes[1, 0])
+    axes[1, 0].set_title("friction residual on the fit record")
+    if fit.comparison is not None:
+        fit.comparison.plot(ax=axes[1, 1])
+        target, index = (fit.held_out[0], 1) if fit.held_out else (fit.record, 0)
+        loops = {r.model: r.validations[index].prediction for r in fit.comparison.rows if r.model != "static"}
+        plot_hysteresis(target, loops, ax=axes[1, 2],
+                        title="held-out record: GMS, LuGre, Dahl" if fit.held_out else "fit record: GMS, LuGre, Dahl")
+    else:
+        axes[1, 1].set_axis_off()
+        axes[1, 2].set_axis_off()
+    return fig

@@ -1,0 +1,167 @@
+"""Predictions of a friction model along a record and their quality (NRMSE)."""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from math import exp
+from typing import Any
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from ident.fitting.gms.record import FrictionRecord
+from ident.models.dynamic import GMS
+from ident.models.kernels import stribeck_level
+
+
+def nrmse(simulated: ArrayLike, measured: ArrayLike, mask: ArrayLike | None = None) -> float:
+    """Normalised RMS error ``||F_sim - F_meas|| / ||F_meas - mean(F_meas)||`` [-].
+
+    (MATLAB's ``goodnessOfFit`` NRMSE; 0 is a perfect prediction, 1 predicts no better
+    than the mean.)
+
+    Examples
+    --------
+    >>> round(nrmse([1.0, 2.0, 3.0], [1.0, 2.0, 3.5]), 4)
+    0.281
+    """
+    s = np.asarray(simulated, dtype=float)
+    m = np.asarray(measured, dtype=float)
+    if mask is not None:
+        keep = np.asarray(mask, dtype=bool)
+        s, m = s[keep], m[keep]
+    den = float(np.sqrt(np.sum((m - m.mean()) ** 2)))
+    return float(np.sqrt(np.sum((s - m) ** 2)) / den) if den > 0 else math.inf
+
+
+
+def simulate_pattern(model: GMS, t: ArrayLike, x: ArrayLike) -> tuple[NDArray[np.float64], NDArray[np.int8]]:
+    """Exact GMS simulation along ``x(t)`` that also returns each element's branch per step.
+
+    The same arithmetic as :func:`ident.models.kernels.gms_step` (one step per sample
+    interval, velocity ``dx / dt``), with the branch taken recorded: 0 hold (``v = 0``),
+    1 stick, 2 reaches its slip level in this step, 3 slip.
+
+    Returns
+    -------
+    force : ndarray
+        Friction at ``t`` [N] (``force[0]`` at rest = 0).
+    modes : ndarray of int8, shape (len(t) - 1, N)
+
+    Examples
+    --------
+    >>> m = GMS()
+    >>> t = np.linspace(0, 1, 101); x = 3e-6 * t
+    >>> F, modes = simulate_pattern(m, t, x)
+    >>> bool(np.allclose(F, m.simulate_displacement(t, x).force)), modes[-1].tolist()
+    (True, [3, 2, 1, 1])
+    """
+    kind, p, st = model.kernel()
+    n = int(p[11])
+    t = np.asarray(t, dtype=float)
+    x = np.asarray(x, dtype=float)
+    dt = np.diff(t).tolist()
+    v = (np.diff(x) / np.diff(t)).tolist()
+    modes = np.zeros((len(v), n), dtype=np.int8)
+    out = np.zeros(len(t))
+    sig_pos, sig_neg = p[4], p[9]
+    total = 0.0
+    for j in range(len(v)):
+        vj = v[j]
+        if vj == 0.0:
+            out[j + 1] = total
+            continue
+        d = 1.0 if vj > 0.0 else -1.0
+        if d != st[0]:
+            st[0] = d
+            for i in range(n):
+                st[1 + n + i] = 0.0
+        s = stribeck_level(p, vj)
+        decay = exp(-p[10] * dt[j] / abs(s))
+        total = 0.0
+        row = modes[j]
+        for i in range(n):
+            F = st[1 + i]
+            target = p[12 + n + i] * s
+            if st[1 + n + i] == 0.0 and d * F < d * target:
+                F += p[12 + i] * vj * dt[j]
+                if d * F >= d * target:
+                    F = target
+                    st[1 + n + i] = 1.0
+                    row[i] = 2
+                else:
+                    row[i] = 1
+            else:
+                st[1 + n + i] = 1.0
+                F = target + (F - target) * decay
+                row[i] = 3
+            st[1 + i] = F
+            total += F
+        out[j + 1] = total + (sig_pos if vj >= 0 else sig_neg) * vj
+    # Hold steps return the sum of element forces without the viscous term (kernel rule).
+    return out, modes
+
+
+
+@dataclass(frozen=True)
+class Validation:
+    """Prediction quality of one model on one record.
+
+    Attributes
+    ----------
+    label : str
+        Which record (``fit record``, a file name).
+    nrmse : float
+        Normalised RMS error [-] (:func:`nrmse`).
+    rmse : float
+        RMS error [N].
+    n_samples : int
+        Samples compared.
+    prediction : ndarray or None
+        The predicted friction at every sample of the record [N] (for figures; left out
+        of :meth:`to_dict`).
+    """
+
+    label: str
+    nrmse: float
+    rmse: float
+    n_samples: int
+    prediction: NDArray[np.float64] | None = field(default=None, repr=False, compare=False)
+
+    def to_dict(self) -> dict[str, Any]:
+        """Plain dictionary (JSON-ready)."""
+        return {"record": self.label, "nrmse": self.nrmse, "rmse": self.rmse, "n_samples": self.n_samples}
+
+
+def predict_friction(model: Any, record: FrictionRecord) -> NDArray[np.float64]:
+    """Friction predicted by a model along a record [N]: dynamic models driven by the
+    measured displacement, static maps evaluated at the velocity estimate.
+
+    Examples
+    --------
+    >>> t = np.linspace(0, 1, 11); x = 1e-3 * t
+    >>> rec = FrictionRecord(t, x, 0 * t, np.full(11, 1e-3), 0.0, 0.0, 100.0)
+    >>> predict_friction(Stribeck(), rec)[-1].round(3)
+    np.float64(23.944)
+    """
+    if hasattr(model, "simulate_displacement"):
+        return np.asarray(model.simulate_displacement(record.time, record.position).force)
+    return np.asarray(model.force(record.velocity))
+
+
+def validate_model(model: Any, record: FrictionRecord, label: str, weights: ArrayLike | None = None) -> Validation:
+    """NRMSE and RMSE of a model's friction prediction on a record.
+
+    Examples
+    --------
+    >>> t = np.linspace(0, 1, 11); x = 1e-3 * t
+    >>> rec = FrictionRecord(t, x, Stribeck().force(np.full(11, 1e-3)), np.full(11, 1e-3), 0.0, 0.0, 100.0)
+    >>> validate_model(Stribeck(), rec, "demo").rmse
+    0.0
+    """
+    F = predict_friction(model, record)
+    mask = None if weights is None else np.asarray(weights) > 0
+    e = F - record.friction if mask is None else (F - record.friction)[mask]
+    return Validation(label, nrmse(F, record.friction, mask), float(np.sqrt(np.mean(e**2))), len(e), F)
+

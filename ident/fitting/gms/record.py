@@ -1,0 +1,199 @@
+"""The friction of a record, ready for the GMS fit: measured friction and time-domain weights."""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+from ident.errors import InputError
+from ident.fitting.reversals import Reversals
+
+#: A branch with fewer samples than this is a reversal the sampling does not resolve.
+MIN_BRANCH_SAMPLES = 5
+#: A sample interval off the median step by more than this fraction counts as irregular ...
+IRREGULAR_STEP = 0.01
+#: ... and more than this fraction of irregular intervals makes the record non-uniform.
+IRREGULAR_FRACTION = 1e-3
+
+
+@dataclass(frozen=True)
+class FrictionRecord:
+    """Friction of a record, ready for fitting.
+
+    Attributes
+    ----------
+    time : ndarray
+        Time [s].
+    position : ndarray
+        Measured (raw) position [m]: models are driven by it unfiltered, since the
+        contact stiffness turns any position filtering error into force.
+    friction : ndarray
+        ``force - mass a - offset``, low-passed zero-phase [N].
+    velocity : ndarray
+        Zero-phase velocity estimate [m/s] (static model, Stribeck correction).
+    mass : float
+        Mass used [kg].
+    offset : float
+        Force offset removed [N].
+    cutoff_hz : float
+        Low-pass cut-off [Hz].
+    source : str
+        Where the record comes from.
+    true_friction : ndarray or None
+        Ground-truth friction of generated data [N].
+    warnings : tuple of str
+        What is suspect about the record (e.g. a non-uniform time step).
+    """
+
+    time: NDArray[np.float64]
+    position: NDArray[np.float64]
+    friction: NDArray[np.float64]
+    velocity: NDArray[np.float64]
+    mass: float
+    offset: float
+    cutoff_hz: float
+    source: str = ""
+    true_friction: NDArray[np.float64] | None = field(default=None, repr=False)
+    warnings: tuple[str, ...] = ()
+
+    @property
+    def n_samples(self) -> int:
+        """Number of samples."""
+        return len(self.time)
+
+
+def measured_friction(dataset: Any, mass: float, offset: float = 0.0, cutoff_hz: float | None = None) -> FrictionRecord:
+    """Friction from a record: ``force - mass a - offset``, filtered zero-phase.
+
+    Force and position are low-passed by the same 4th-order Butterworth filter run
+    forwards and backwards (default cut-off a tenth of the sampling rate), the
+    acceleration is the second central difference of the filtered position.
+
+    Parameters
+    ----------
+    dataset : Dataset
+        The record.
+    mass : float
+        Moving mass [kg] (0 for a rig that measures friction directly).
+    offset : float
+        Constant force offset [N] (from the static fit).
+    cutoff_hz : float, optional
+        Cut-off [Hz].
+
+    Returns
+    -------
+    FrictionRecord
+
+    A time step that is not uniform (rows missing, logging gaps) is named in the
+    record's ``warnings``: the filter and the derivatives assume uniform sampling.
+
+    Raises
+    ------
+    InputError
+        Negative or non-finite mass, or a cut-off above the Nyquist frequency.
+
+    Examples
+    --------
+    >>> from ident.data.dataset import Dataset
+    >>> t = np.arange(0, 2, 1e-3)
+    >>> d = Dataset(time=t, position=1e-3 * t**2, force=20.0 * 2e-3 + 5.0 + 0 * t)
+    >>> r = measured_friction(d, mass=20.0, offset=1.0)
+    >>> round(float(r.friction[1000]), 6), round(r.cutoff_hz, 6)
+    (4.0, 100.0)
+    """
+    from scipy.signal import butter, filtfilt
+
+    from ident.data.dataset import derivatives
+
+    if not (math.isfinite(mass) and mass >= 0):
+        raise InputError(f"The 'mass' parameter must be a non-negative number in kg. Got {mass!r} instead.")
+    t = np.asarray(dataset.time, dtype=float)
+    x = np.asarray(dataset.position, dtype=float)
+    fs = 1.0 / float(np.median(np.diff(t)))
+    fc = fs / 10.0 if cutoff_hz is None else float(cutoff_hz)
+    if not (0 < fc < 0.5 * fs):
+        raise InputError(f"the friction filter cut-off must be in (0, {0.5 * fs:g}) Hz (Nyquist). Got {fc!r} instead.")
+    v, a = derivatives(t, x, fc)
+    force = np.asarray(dataset.force, dtype=float)
+    if len(force) > 27:
+        b, aa = butter(4, fc / (0.5 * fs))
+        force = filtfilt(b, aa, force, padlen=min(30, len(force) - 1))
+    friction = force - mass * a - offset
+    true = getattr(dataset, "friction", None)
+    source = getattr(dataset, "source", "")
+    irregular = time_step_warning(t, source)
+    return FrictionRecord(t, x, friction, v, float(mass), float(offset), float(fc), source,
+                          None if true is None else np.asarray(true, dtype=float),
+                          () if irregular is None else (irregular,))
+
+
+def time_step_warning(t: NDArray[np.float64], source: str = "") -> str | None:
+    """A one-line warning when the time step of a record is not uniform, else None.
+
+    An interval counts as irregular when it differs from the median step by more than
+    ``IRREGULAR_STEP`` (1 %); the record is non-uniform when more than
+    ``IRREGULAR_FRACTION`` (0.1 %) of its intervals are.
+
+    Examples
+    --------
+    >>> t = np.arange(0, 1, 1e-3)
+    >>> time_step_warning(t) is None
+    True
+    >>> keep = np.random.default_rng(0).random(len(t)) > 0.3
+    >>> print(time_step_warning(t[keep], "rec.csv"))  # doctest: +ELLIPSIS
+    rec.csv: the time step is not uniform: 28.9 % of the sample intervals differ from the median step 1 ms ...
+    """
+    steps = np.diff(np.asarray(t, dtype=float))
+    if len(steps) < 2:
+        return None
+    dt = float(np.median(steps))
+    irregular = np.abs(steps - dt) > IRREGULAR_STEP * dt
+    fraction = float(np.mean(irregular))
+    if fraction <= IRREGULAR_FRACTION:
+        return None
+    return (f"{source or 'record'}: the time step is not uniform: {100 * fraction:.3g} % of the sample intervals "
+            f"differ from the median step {dt * 1e3:.4g} ms by more than {100 * IRREGULAR_STEP:g} % (largest "
+            f"{float(steps.max()) * 1e3:.4g} ms: rows missing?); the zero-phase filter, the derivatives and the "
+            f"fitted elements assume uniform sampling: resample the record")
+
+
+
+def default_weights(record: FrictionRecord, reversals: Reversals) -> NDArray[np.float64]:
+    """Time-domain weights: 1, except where the record cannot be reproduced at its sampling rate.
+
+    Left out (weight 0): the samples before the first reversal of a record that does not
+    start at rest (unknown initial state), and, after a branch shorter than
+    ``MIN_BRANCH_SAMPLES`` samples (the axis turned round faster than the sampling
+    resolves, e.g. hunting after an abrupt stop), everything up to the next branch long
+    enough for a virgin-curve estimate: the model, driven by the sampled position,
+    cannot follow those sub-sample reversals and its element states stay off until a
+    large motion wipes them out.
+
+    Examples
+    --------
+    >>> from ident.data.dataset import Dataset
+    >>> t = np.linspace(0, 2, 2001); x = 1e-5 * np.sin(np.pi * t)
+    >>> rec = measured_friction(Dataset(time=t, position=x, force=0 * t), 0.0)
+    >>> w = default_weights(rec, find_reversals(t, x)); float(w[:400].sum()), float(w[600:].min())
+    (0.0, 1.0)
+    """
+    w = np.ones(record.n_samples)
+    if not reversals.starts_at_rest and reversals.reversals:
+        w[:reversals.reversals[0].index + 1] = 0.0
+    branches = reversals.branches
+    j = 0
+    while j < len(branches):
+        b = branches[j]
+        if b.stop - b.start < MIN_BRANCH_SAMPLES and not b.from_rest:
+            nxt = next((c for c in branches[j + 1:] if c.usable and c.stop - c.start >= MIN_BRANCH_SAMPLES), None)
+            stop = nxt.start if nxt is not None else record.n_samples
+            w[b.start:stop] = 0.0
+            j = branches.index(nxt) if nxt is not None else len(branches)
+        else:
+            j += 1
+    return w
+

@@ -1,0 +1,349 @@
+"""Time-domain stages of the GMS fit: the attraction ``C`` by a 1-D search, then all of
+``k_i``, ``W_i``, ``C`` by least squares.
+
+Why the refinement is built as it is. The GMS switch from stick to slip (and the reset
+at a reversal) makes the simulated friction a piecewise-smooth function of the
+parameters: between switches each element obeys ``F+ = F + k dx`` (stick),
+``F+ = alpha s(v)`` (the step where it reaches its slip level) or
+``F+ = alpha s + (F - alpha s) exp(-C dt / |s|)`` (slip), all smooth. With the
+*switching pattern fixed* (which branch each element takes at each step) the record is a
+smooth recursion, linear in the element forces: ``F+ = a F + b``. Its forward
+sensitivities obey the same linear recursion, so the friction and its exact Jacobian in
+the (log-scaled, order-one) parameters are a few vectorised linear-recurrence passes
+(:class:`~ident.fitting.gms.pattern.PatternModel`; the hand-derived sensitivities are tested
+against casadi's AD of the same recursion built with ``mapaccum``, a reference in the tests
+that is ``O(m N^2)`` and seconds per Jacobian on a 60k-sample record). The pattern is re-read at
+every evaluation, as the exact kernel would switch at those parameters (vectorised,
+:meth:`~ident.fitting.gms.pattern.PatternModel.update_pattern`), so the least-squares problem *is* the exact
+kernel's, only differentiated piece by piece. Those residuals and Jacobians feed a
+bounded trust-region least-squares solver (scipy's ``trf``: a Gauss-Newton method is
+what a ``2N + 1`` parameter least-squares problem wants; ipopt would have to be given the
+same Gauss-Newton Hessian): first on every q-th residual row (the model still runs at the
+full rate), then on all rows from there, so the answer is the full problem's. A smoothed
+switch would change the model; multiple shooting would add ``N`` states per sample for a
+recursion that is not stiff (the kernel integrates exactly). The knots fit is what makes
+this start near the truth: its pattern is already almost the final one.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable
+from dataclasses import dataclass, replace
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from ident.fitting.gms.pattern import PatternModel
+from ident.fitting.gms.prediction import simulate_pattern
+from ident.fitting.gms.record import FrictionRecord
+from ident.fitting.results import ParameterEstimate, covariance_from_jacobian
+from ident.models.dynamic import GMS, GMS_PARAMETERS
+from ident.models.static import CoulombViscous
+
+#: Bounds of the attraction parameter searched by :func:`fit_attraction` [N/s].
+C_BOUNDS = (1.0, 1e7)
+#: The refinement may move each k_i and W_i by at most this factor from its start.
+REFINE_FACTOR = 20.0
+#: Residual rows of the coarse stage of :func:`refine_gms` (every q-th sample).
+COARSE_ROWS = 8000
+#: Relative cost tolerances and evaluation limits of the coarse and the full stage.
+COARSE_FTOL, FULL_FTOL = 1e-8, 1e-10
+MAX_NFEV_COARSE, MAX_NFEV_FULL = 100, 30
+#: C is called not identifiable when the cost changes by less than this (relative)
+#: between C / 10 and C * 10.
+C_FLAT = 1e-4
+
+
+def _cost(model: GMS, record: FrictionRecord, w: NDArray[np.float64]) -> float:
+    F = model.simulate_displacement(record.time, record.position).force  # same numbers as simulate_pattern
+    return float(np.sum(w * (F - record.friction) ** 2))
+
+
+
+@dataclass(frozen=True)
+class AttractionFit:
+    """The attraction parameter from a 1-D search with the elements fixed.
+
+    Attributes
+    ----------
+    C : float
+        Estimate [N/s].
+    identifiable : bool
+        False when the cost hardly changes between C / 10 and 10 C (no Stribeck
+        effect in the data: e.g. pre-sliding only, or a Coulomb static model).
+    at_bound : bool
+        True when the estimate is at a search bound.
+    grid : tuple of tuple of float
+        ``(C, cost)`` of the coarse grid.
+    """
+
+    C: float
+    identifiable: bool
+    at_bound: bool
+    grid: tuple[tuple[float, float], ...] = ()
+
+
+def fit_attraction(
+    model: GMS, record: FrictionRecord, weights: ArrayLike | None = None, bounds: tuple[float, float] = C_BOUNDS
+) -> AttractionFit:
+    """The attraction ``C`` [N/s] minimising the time-domain friction residual, elements fixed.
+
+    A coarse grid of 15 log-spaced values, then a bounded Brent search on ``log10 C``
+    around the best grid point (deterministic).
+
+    Parameters
+    ----------
+    model : GMS
+        Elements and static part (its ``C`` is ignored).
+    record : FrictionRecord
+        Measured friction and displacement.
+    weights : array_like, optional
+        Per-sample weights (default 1).
+    bounds : tuple of float
+        Search interval [N/s].
+
+    Returns
+    -------
+    AttractionFit
+
+    Examples
+    --------
+    >>> from ident.data.dataset import Dataset
+    >>> t = np.arange(0, 2, 1e-3); x = 1e-3 * np.sin(np.pi * t)
+    >>> true = GMS(C=3000.0)
+    >>> F = true.simulate_displacement(t, x).force
+    >>> rec = FrictionRecord(t, x, F, np.gradient(x, t), 0.0, 0.0, 100.0)
+    >>> fit = fit_attraction(replace(true, C=100.0), rec)
+    >>> round(fit.C), fit.identifiable
+    (3000, True)
+    """
+    from scipy.optimize import minimize_scalar
+
+    w = np.ones(record.n_samples) if weights is None else np.asarray(weights, dtype=float)
+    lo, hi = math.log10(bounds[0]), math.log10(bounds[1])
+
+    def cost(logc: float) -> float:
+        return _cost(replace(model, C=10.0**logc), record, w)
+
+    grid = np.linspace(lo, hi, 15)
+    costs = np.array([cost(g) for g in grid])
+    i = int(np.argmin(costs))
+    a, b = grid[max(i - 1, 0)], grid[min(i + 1, len(grid) - 1)]
+    res = minimize_scalar(cost, bounds=(a, b), method="bounded", options={"xatol": 1e-4})
+    best = float(res.x) if res.fun <= costs[i] else float(grid[i])
+    c_best = cost(best)
+    spread = max(abs(cost(min(best + 1, hi)) - c_best), abs(cost(max(best - 1, lo)) - c_best))
+    identifiable = spread > C_FLAT * max(c_best, 1e-300)
+    at_bound = best <= lo + 1e-3 or best >= hi - 1e-3
+    return AttractionFit(10.0**best, bool(identifiable), bool(at_bound),
+                         tuple((float(10.0**g), float(c)) for g, c in zip(grid, costs)))
+
+
+
+@dataclass(frozen=True)
+class Refinement:
+    """Result of the time-domain refinement.
+
+    Attributes
+    ----------
+    model : GMS
+        Refined model.
+    parameters : tuple of ParameterEstimate
+        ``k_i``, ``W_i``, ``alpha_i``, ``C`` with standard errors.
+    cost_start, cost : float
+        Exact weighted residual sum of squares before and after [N^2].
+    outer_iterations : int
+        Least-squares stages run (coarse rows, all rows).
+    pattern_changes : tuple of int
+        Element-steps whose branch changed over each stage (the pattern is re-read at
+        every evaluation).
+    stderr_inflation : float
+        Factor applied to the standard errors for the autocorrelation of the residuals.
+    evaluations : int
+        Model evaluations of the least-squares solver.
+    """
+
+    model: GMS
+    parameters: tuple[ParameterEstimate, ...]
+    cost_start: float
+    cost: float
+    outer_iterations: int
+    pattern_changes: tuple[int, ...]
+    stderr_inflation: float
+    evaluations: int = 0
+
+
+def _autocorrelation_inflation(r: NDArray[np.float64], max_lag: int = 200) -> float:
+    """``sqrt(1 + 2 sum rho_k)`` over the lags until the autocorrelation first drops below 0.
+
+    Examples
+    --------
+    >>> round(_autocorrelation_inflation(np.repeat(np.random.default_rng(0).normal(size=5000), 4)), 2)
+    2.0
+    """
+    r = r - r.mean()
+    den = float(np.dot(r, r))
+    if den <= 0 or len(r) < 4:
+        return 1.0
+    lags = min(max_lag, len(r) // 4)
+    size = 1 << int(math.ceil(math.log2(2 * len(r))))
+    spectrum = np.fft.rfft(r, size)
+    rho = np.fft.irfft(spectrum * np.conj(spectrum), size)[1:lags] / den
+    negative = np.flatnonzero(rho <= 0)
+    total = float(np.sum(rho[:negative[0]] if len(negative) else rho))
+    return math.sqrt(1.0 + 2.0 * total)
+
+
+def refine_gms(
+    model: GMS,
+    record: FrictionRecord,
+    weights: ArrayLike | None = None,
+    fit_sum_W: bool = False,
+    fit_C: bool = True,
+    coarse_rows: int = COARSE_ROWS,
+    progress: Callable[[str], None] | None = None,
+) -> Refinement:
+    """Refine ``k_i``, ``W_i`` and ``C`` by time-domain least squares (module docstring).
+
+    Two stages of the same bounded Gauss-Newton (scipy ``trf``) on the exact model: first
+    on every ``q``-th residual (about ``coarse_rows`` of them; the model is still run at
+    the full rate, only the rows of the least-squares problem are thinned), then on all
+    residuals from there, so the solution is the full problem's; the coarse stage only
+    makes the long way from the start cheap.
+
+    Parameters
+    ----------
+    model : GMS
+        Start (the knots fit with its ``C``).
+    record : FrictionRecord
+        Measured friction and displacement.
+    weights : array_like, optional
+        Per-sample weights (0 leaves a sample out); default 1.
+    fit_sum_W : bool
+        Also refine ``sum W`` (the static level ``F_s`` is then scaled to it); by default
+        ``sum W`` stays at the static model's ``F_s``.
+    fit_C : bool
+        Refine ``C`` (False when it is not identifiable).
+    coarse_rows : int
+        Residual rows of the coarse stage (no coarse stage for records at most twice as long).
+    progress : callable, optional
+        Called with one line of text (the cost) at the start and after each stage.
+
+    Returns
+    -------
+    Refinement
+
+    Examples
+    --------
+    >>> t = np.arange(0, 4, 1e-3)
+    >>> x = np.where(t < 2, 2e-5 * np.sin(np.pi * t), 1e-3 * np.sin(np.pi * t))
+    >>> true = GMS(k=(1e7, 1e6), alpha=(0.5, 0.5))
+    >>> rec = FrictionRecord(t, x, true.simulate_displacement(t, x).force, np.gradient(x, t), 0.0, 0.0, 100.0)
+    >>> start = GMS(k=(1.2e7, 0.9e6), alpha=(0.45, 0.55), C=1000.0)
+    >>> ref = refine_gms(start, rec)
+    >>> [round(k / 1e6, 4) for k in ref.model.k], round(ref.model.C)
+    ([10.0, 1.0], 2000)
+    """
+    from scipy.optimize import least_squares
+
+    w = np.ones(record.n_samples) if weights is None else np.asarray(weights, dtype=float)
+    sw = np.sqrt(w)
+    k0 = np.maximum(np.asarray(model.k, float), 1e-9 * max(model.k))
+    W0 = np.maximum(np.asarray(model.W, float), 1e-9 * max(model.W))
+    if fit_sum_W and isinstance(model.static, CoulombViscous):
+        fit_sum_W = False
+    pm = PatternModel(record, model.static, k0, W0, model.C, fit_sum_W, fit_C)
+    lim = math.log(REFINE_FACTOR)
+    lower = np.full(pm.n_p, -lim)
+    upper = np.full(pm.n_p, lim)
+    if fit_C:
+        lower[-1] = math.log(C_BOUNDS[0] / model.C)
+        upper[-1] = math.log(C_BOUNDS[1] / model.C)
+    th = np.zeros(pm.n_p)
+    F, modes = simulate_pattern(pm.model(th), record.time, record.position)
+    cost_start = float(np.sum(w * (F - record.friction) ** 2))
+    pm.set_pattern(modes)
+    if progress is not None:
+        progress(f"  refinement start: cost {cost_start:.6g} N^2")
+    everything = np.flatnonzero(w > 0)
+    q = max(1, len(everything) // max(int(coarse_rows), 1))
+    stages = [("coarse", everything[::q], COARSE_FTOL, MAX_NFEV_COARSE)] if q > 1 else []
+    stages.append(("full", everything, FULL_FTOL, MAX_NFEV_FULL))
+    best_th = th
+    changes: list[int] = []
+    evaluations = 0
+    for label, rows, ftol, max_nfev in stages:
+        sw_r, target = sw[rows], record.friction[rows]
+        start_modes = pm.modes.copy()
+
+        def fun(p: NDArray[np.float64]) -> NDArray[np.float64]:
+            pm.update_pattern(p)
+            return sw_r * (pm.simulate(p, rows) - target)
+
+        def jac(p: NDArray[np.float64]) -> NDArray[np.float64]:
+            pm.update_pattern(p)
+            return sw_r[:, None] * pm.jacobian(p, rows)[1]
+
+        result = least_squares(fun, best_th, jac=jac, bounds=(lower, upper), method="trf", x_scale=1.0,
+                               ftol=ftol, xtol=1e-10, gtol=1e-10, max_nfev=max_nfev)
+        best_th = result.x.copy()
+        evaluations += int(result.nfev)
+        pm.update_pattern(best_th)
+        changes.append(int(np.sum(pm.modes != start_modes)))
+        if progress is not None:
+            progress(f"  refinement {label} ({len(rows)} rows): cost {2 * result.cost * len(everything) / len(rows):.6g} "
+                     f"N^2, {result.nfev} evaluations, pattern changes {changes[-1]}")
+    final = pm.model(best_th)
+    cost = _cost(final, record, w)  # the exact kernel
+    if not cost <= cost_start:  # pragma: no cover - the least-squares solver never increases the cost
+        best_th, final, cost = th, pm.model(th), cost_start
+    # Standard errors from the Jacobian at the solution (all rows).
+    pm.update_pattern(best_th)
+    sim, J = pm.jacobian(best_th)
+    keep = w > 0
+    r = (sim - record.friction)[keep] * sw[keep]
+    Jw = J[keep] * sw[keep, None]
+    cov, _cond = covariance_from_jacobian(Jw, r)
+    inflation = _autocorrelation_inflation(r)
+    params = _element_estimates(pm, best_th, None if cov is None else cov * inflation**2, fit_C, lower, upper)
+    return Refinement(final, params, cost_start, cost, len(stages), tuple(changes), inflation, evaluations)
+
+
+def _element_estimates(pm: PatternModel, th: NDArray[np.float64], cov: NDArray[np.float64] | None, fit_C: bool,
+                       lower: NDArray[np.float64], upper: NDArray[np.float64]) -> tuple[ParameterEstimate, ...]:
+    """k_i, W_i, alpha_i, C with standard errors by the delta method (finite differences)."""
+    n = pm.n
+
+    def values(p: NDArray[np.float64]) -> NDArray[np.float64]:
+        k, W, C = pm._physical(p)
+        W = np.asarray(W, float)
+        return np.r_[np.asarray(k, float), W, W / W.sum(), float(C)]
+
+    base = values(th)
+    G = np.zeros((len(base), len(th)))
+    for j in range(len(th)):
+        h = 1e-6
+        e = np.zeros(len(th))
+        e[j] = h
+        G[:, j] = (values(th + e) - values(th - e)) / (2 * h)
+    var = None if cov is None else np.einsum("ij,jk,ik->i", G, cov, G)
+    specs = {s.name: s for s in GMS_PARAMETERS}
+    names = [f"k_{i + 1}" for i in range(n)] + [f"W_{i + 1}" for i in range(n)] + \
+            [f"alpha_{i + 1}" for i in range(n)] + ["C"]
+    at_bound = (th <= lower + 1e-6) | (th >= upper - 1e-6)
+    out = []
+    for i, name in enumerate(names):
+        spec = specs[name.split("_")[0] if name != "C" else "C"]
+        note = ""
+        stderr = None if var is None or not (var[i] >= 0) else float(math.sqrt(var[i]))
+        if name == "C" and not fit_C:
+            stderr, note = None, "fixed: not identifiable from these data (no Stribeck effect)"
+        elif name == "C" and fit_C and at_bound[-1]:
+            stderr, note = None, "at its bound"
+        if var is None and not note:
+            note = "covariance not available"
+        out.append(ParameterEstimate(name, float(base[i]), stderr, spec.unit, spec.description,
+                                     fixed=(name == "C" and not fit_C), note=note))
+    return tuple(out)
+

@@ -1,0 +1,195 @@
+"""The result of :func:`~ident.fitting.gms.fit_gms`: both stages, validation, comparison."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+from ident.fitting.gms.prediction import Validation
+from ident.fitting.gms.record import FrictionRecord
+from ident.fitting.gms.refinement import AttractionFit, Refinement
+from ident.fitting.results import ParameterEstimate
+from ident.fitting.reversals import Reversals
+from ident.fitting.virgin import (
+    ElementSelection,
+    KnotsFit,
+    PooledVirginCurve,
+    VirginEstimate,
+)
+from ident.models.dynamic import GMS
+
+
+@dataclass(frozen=True)
+class GMSFit:
+    """Everything :func:`fit_gms` found.
+
+    Attributes
+    ----------
+    record : FrictionRecord
+        The fit record.
+    reversals : Reversals
+        Turning points and branches.
+    estimates : tuple of VirginEstimate
+        Branch estimates (Stribeck-corrected).
+    raw_estimates : tuple of VirginEstimate
+        The naive Masing estimates (no correction), for comparison.
+    pooled : PooledVirginCurve
+        Pooled virgin curve with spread.
+    selection : ElementSelection or None
+        The N = 1.. fits when N was chosen automatically.
+    knots : KnotsFit
+        Knots-and-slopes fit with the chosen N.
+    attraction : AttractionFit
+        C of the knots stage.
+    knots_model : GMS
+        Stage 1: elements from the knots, C from the 1-D search.
+    refinement : Refinement or None
+        Stage 2 (None when refinement was switched off).
+    weights : ndarray
+        Time-domain weights used.
+    validations : dict
+        ``{"knots": [Validation...], "refined": [...]}`` on the fit record and held-out records.
+    comparison : ComparisonTable or None
+        GMS / LuGre / Dahl / static (from :mod:`ident.fitting.dynamic`).
+    warnings : tuple of str
+        What the user should know.
+    """
+
+    record: FrictionRecord
+    reversals: Reversals
+    estimates: tuple[VirginEstimate, ...]
+    raw_estimates: tuple[VirginEstimate, ...]
+    pooled: PooledVirginCurve
+    selection: ElementSelection | None
+    knots: KnotsFit
+    attraction: AttractionFit
+    knots_model: GMS
+    refinement: Refinement | None
+    weights: NDArray[np.float64] = field(repr=False)
+    validations: dict[str, tuple[Validation, ...]] = field(default_factory=dict)
+    comparison: Any = None
+    held_out: tuple[FrictionRecord, ...] = field(default=(), repr=False)
+    warnings: tuple[str, ...] = ()
+
+    @property
+    def model(self) -> GMS:
+        """The identified GMS (refined when available)."""
+        return self.refinement.model if self.refinement is not None else self.knots_model
+
+    def parameters(self) -> tuple[ParameterEstimate, ...]:
+        """k_i, W_i, alpha_i, C with standard errors where they can be had."""
+        if self.refinement is not None:
+            return self.refinement.parameters
+        m = self.knots_model
+        note = "knots fit only: no standard error"
+        rows = [ParameterEstimate(f"k_{i + 1}", k, None, "N/m", "element stiffness", note=note)
+                for i, k in enumerate(m.k)]
+        rows += [ParameterEstimate(f"W_{i + 1}", w, None, "N", "element break-away force", note=note)
+                 for i, w in enumerate(m.W)]
+        rows += [ParameterEstimate(f"alpha_{i + 1}", a, None, "-", "element weight", note=note)
+                 for i, a in enumerate(m.alpha)]
+        rows.append(ParameterEstimate("C", m.C, None, "N/s", "attraction parameter", note=note))
+        return tuple(rows)
+
+    def report(self) -> str:
+        """lmfit-style text report of both stages, the validation and the comparison."""
+        from ident.fitting.results import parameter_table
+
+        m = self.model
+        lines = [f"GMS fit of {self.record.source or 'record'}: {self.record.n_samples} samples, mass "
+                 f"{self.record.mass:g} kg, offset {self.record.offset:g} N, friction low-passed at "
+                 f"{self.record.cutoff_hz:g} Hz",
+                 self.reversals.report(),
+                 f"virgin curve: {len(self.estimates)} branch estimates (Stribeck-corrected), top "
+                 f"{self.pooled.top:.4g} N, pre-sliding range {self.pooled.u_saturation * 1e6:.3g} um, "
+                 f"max spread {self.pooled.spread.max():.3g} N"]
+        if self.selection is not None:
+            lines.append(self.selection.report())
+        lines.append(self.knots.report())
+        lines.append(f"attraction C (elements fixed): {self.attraction.C:.4g} N/s"
+                     + ("" if self.attraction.identifiable else "  [not identifiable: kept]")
+                     + ("  [at its search bound]" if self.attraction.at_bound else ""))
+        if self.refinement is not None:
+            r = self.refinement
+            lines.append(f"time-domain refinement: cost {r.cost_start:.5g} -> {r.cost:.5g} N^2 in {r.evaluations} "
+                         f"evaluations over {r.outer_iterations} stage(s) (pattern changes {list(r.pattern_changes)}); "
+                         f"standard errors x "
+                         f"{r.stderr_inflation:.2f} for residual autocorrelation")
+        lines.append(f"[[GMS parameters]] N = {m.n_elements}, sum W = {sum(m.W):.5g} N")
+        lines.append(parameter_table(self.parameters()))
+        lines.append("[[validation]] NRMSE of the friction prediction (driven by the measured displacement)")
+        for stage, rows in self.validations.items():
+            for v in rows:
+                lines.append(f"  {stage:<8} {v.label:<28} NRMSE {100 * v.nrmse:7.3f} %   RMSE {v.rmse:.4g} N")
+        if self.comparison is not None:
+            lines.append(self.comparison.report())
+        for w in self.warnings:
+            lines.append(f"warning: {w}")
+        return "\n".join(lines)
+
+    def to_dict(self) -> dict[str, Any]:
+        """Fit summary (JSON-ready): the model file's ``fit`` section."""
+        out: dict[str, Any] = {
+            "method": "Masing virgin-curve estimates -> knots-and-slopes NLP (casadi/ipopt) -> C by 1-D search "
+                      "-> time-domain least squares (exact forward sensitivities of the kernel's switching pattern, "
+                      "re-read at every evaluation; trf on thinned then all rows)",
+            "source": self.record.source, "n_samples": self.record.n_samples,
+            "mass": self.record.mass, "offset": self.record.offset, "cutoff_hz": self.record.cutoff_hz,
+            "reversals": len(self.reversals.reversals), "branches_used": len(self.estimates),
+            "virgin_curve": self.pooled.to_dict(),
+            "knots_fit": self.knots.to_dict(),
+            "knots_stage": {"C": self.knots_model.C, "C_identifiable": self.attraction.identifiable,
+                            "k": list(self.knots_model.k), "W": list(self.knots_model.W)},
+            "validation": {stage: [v.to_dict() for v in rows] for stage, rows in self.validations.items()},
+            "warnings": list(self.warnings),
+        }
+        fit_v = self.validations.get("refined" if self.refinement is not None else "knots", ())
+        if fit_v:
+            out["rmse"] = fit_v[0].rmse
+            out["nrmse"] = fit_v[0].nrmse
+        if self.selection is not None:
+            out["element_selection"] = self.selection.to_dict()
+        if self.refinement is not None:
+            r = self.refinement
+            out["refinement"] = {"cost_start": r.cost_start, "cost": r.cost, "outer_iterations": r.outer_iterations,
+                                 "evaluations": r.evaluations,
+                                 "pattern_changes": list(r.pattern_changes), "stderr_inflation": r.stderr_inflation}
+        if self.comparison is not None:
+            out["comparison"] = self.comparison.to_dict()
+        return out
+
+    def model_document(self, plant: dict[str, float] | None = None) -> dict[str, Any]:
+        """The model-file dictionary (the model-file contract) of the identified GMS."""
+        from ident.modelfile import model_to_dict
+
+        params = {p.name: p for p in self.parameters()}
+        n = self.model.n_elements
+        stderr: dict[str, Any] = {
+            "k": [params[f"k_{i + 1}"].stderr for i in range(n)],
+            "W": [params[f"W_{i + 1}"].stderr for i in range(n)],
+            "alpha": [params[f"alpha_{i + 1}"].stderr for i in range(n)],
+            "C": params["C"].stderr,
+        }
+        return model_to_dict(self.model, plant=plant, stderr=stderr, fit=self.to_dict())
+
+    def prediction(self, stage: str, index: int = 0) -> NDArray[np.float64]:
+        """Friction [N] the ``stage`` model (``knots`` or ``refined``) predicts along the fit record
+        (``index`` 0) or the held-out record ``index`` (1, 2, ...), as computed by the fit."""
+        F = self.validations[stage][index].prediction
+        if F is None:  # pragma: no cover - fit_gms always stores them
+            raise ValueError(f"no stored prediction of the {stage} stage")
+        return F
+
+    def plot(self, ax: Any = None) -> Any:
+        """Virgin curve with the knots and the identified model (on ``ax``), or the full figure
+        (:func:`~ident.fitting.gms.plots.plot_gms_fit`) when ``ax`` is None."""
+        from ident.fitting.gms.plots import plot_gms_fit
+        from ident.fitting.virgin import plot_virgin_curve
+
+        if ax is not None:
+            return plot_virgin_curve(self.pooled, knots=self.knots, ax=ax, model=self.model)
+        return plot_gms_fit(self)
+
