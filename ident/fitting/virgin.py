@@ -415,8 +415,9 @@ class KnotsFit:
     def report(self) -> str:
         """Text block: one line per element."""
         lines = [f"knots-and-slopes fit, N = {self.n_elements} (weighted RMS {self.rms:.3g} N"
-                 + (f", sum W fixed to F_s; solver residual {self.sum_W_residual:.2g} N removed)"
-                    if self.sum_W_fixed else ")")]
+                 + (", sum W fixed to F_s" if self.sum_W_fixed else "")
+                 + (f"; solver residual {self.sum_W_residual:.2g} N scaled away" if self.sum_W_residual else "")
+                 + ")"]
         for j, (d, k, w, s) in enumerate(zip(self.knots, self.k, self.W, self.slopes), 1):
             lines.append(f"  {j:>2}: Delta = {d * 1e6:8.4g} um  S = {s:10.4g} N/m  k = {k:10.4g} N/m  W = {w:8.4g} N")
         return "\n".join(lines)

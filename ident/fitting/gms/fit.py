@@ -91,6 +91,8 @@ def fit_gms(
     Examples
     --------
     >>> from ident.data.generators import generate_presliding
+    >>> from ident.fitting.gms import measured_friction
+    >>> from ident.models import Stribeck
     >>> exp = generate_presliding(seed=1, amplitudes=(25e-6, 8e-6, 3e-6), frequency=0.5, gross_amplitude=0.0)
     >>> rec = measured_friction(exp.dataset, mass=20.0)
     >>> fit = fit_gms(rec, Stribeck(), elements=4, compare=False)

@@ -140,6 +140,7 @@ def predict_friction(model: Any, record: FrictionRecord) -> NDArray[np.float64]:
 
     Examples
     --------
+    >>> from ident.models import Stribeck
     >>> t = np.linspace(0, 1, 11); x = 1e-3 * t
     >>> rec = FrictionRecord(t, x, 0 * t, np.full(11, 1e-3), 0.0, 0.0, 100.0)
     >>> predict_friction(Stribeck(), rec)[-1].round(3)
@@ -155,6 +156,7 @@ def validate_model(model: Any, record: FrictionRecord, label: str, weights: Arra
 
     Examples
     --------
+    >>> from ident.models import Stribeck
     >>> t = np.linspace(0, 1, 11); x = 1e-3 * t
     >>> rec = FrictionRecord(t, x, Stribeck().force(np.full(11, 1e-3)), np.full(11, 1e-3), 0.0, 0.0, 100.0)
     >>> validate_model(Stribeck(), rec, "demo").rmse

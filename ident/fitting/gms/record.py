@@ -176,6 +176,7 @@ def default_weights(record: FrictionRecord, reversals: Reversals) -> NDArray[np.
     Examples
     --------
     >>> from ident.data.dataset import Dataset
+    >>> from ident.fitting.reversals import find_reversals
     >>> t = np.linspace(0, 2, 2001); x = 1e-5 * np.sin(np.pi * t)
     >>> rec = measured_friction(Dataset(time=t, position=x, force=0 * t), 0.0)
     >>> w = default_weights(rec, find_reversals(t, x)); float(w[:400].sum()), float(w[600:].min())
