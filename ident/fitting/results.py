@@ -1,5 +1,5 @@
-"""Shared pieces of fit results: parameter estimates with uncertainties, covariance from a
-Jacobian, information criteria, and lmfit-style text reports.
+"""Shared pieces of fit results: parameter estimates with uncertainties, information criteria,
+and lmfit-style text reports (the least-squares bookkeeping is :mod:`ident.fitting.lsq`).
 
 Every fit of the package returns a frozen result object whose parameters are
 :class:`ParameterEstimate` rows: value, standard error (or the reason it is missing:
@@ -16,6 +16,7 @@ from typing import Any, Iterable, Sequence
 import numpy as np
 from numpy.typing import NDArray
 
+from ident.fitting.lsq import covariance_from_jacobian, linear_least_squares  # noqa: F401 (re-exported)
 from ident.models.parameters import ParameterSpec
 
 #: A parameter whose relative standard error exceeds this is reported as not identifiable.
@@ -168,33 +169,6 @@ class ModelComparison:
                 "rss": self.rss, "rmse": self.rmse, "aic": self.aic, "bic": self.bic}
 
 
-def linear_least_squares(
-    A: NDArray[np.float64], b: NDArray[np.float64]
-) -> NDArray[np.float64]:
-    """Least-squares solution of ``A x = b`` for a tall, well-conditioned ``A``.
-
-    Solved through the column-scaled normal equations (fast for the few columns of an
-    observation matrix); falls back to :func:`numpy.linalg.lstsq` when the scaled
-    Gram matrix is ill-conditioned.
-
-    Examples
-    --------
-    >>> A = np.c_[np.ones(5), np.arange(5.0)]
-    >>> linear_least_squares(A, 1.0 + 2.0 * np.arange(5.0)).round(6)
-    array([1., 2.])
-    """
-    A = np.asarray(A, dtype=float)
-    b = np.asarray(b, dtype=float)
-    norms = np.sqrt(np.einsum("ij,ij->j", A, A))
-    norms = np.where(norms > 0, norms, 1.0)
-    As = A / norms
-    G = As.T @ As
-    lam = np.linalg.eigvalsh(G)
-    if lam[0] > 1e-10 * lam[-1]:
-        return np.linalg.solve(G, As.T @ b) / norms
-    return np.linalg.lstsq(A, b, rcond=None)[0]
-
-
 def information_criteria(rss: float, n: int, k: int) -> tuple[float, float]:
     """AIC and BIC of a least-squares fit, ``n ln(rss/n) + 2k`` and ``n ln(rss/n) + k ln n``.
 
@@ -215,59 +189,6 @@ def information_criteria(rss: float, n: int, k: int) -> tuple[float, float]:
     rss = max(float(rss), np.finfo(float).tiny)
     base = n * math.log(rss / n)
     return base + 2.0 * k, base + k * math.log(n)
-
-
-def covariance_from_jacobian(
-    jac: NDArray[np.float64], residuals: NDArray[np.float64], scale: bool = True
-) -> tuple[NDArray[np.float64] | None, float]:
-    """Parameter covariance ``s^2 (J^T J)^-1`` of a least-squares fit.
-
-    Parameters
-    ----------
-    jac : ndarray, shape (n, k)
-        Jacobian of the (weighted) residuals with respect to the parameters.
-    residuals : ndarray, shape (n,)
-        (Weighted) residuals at the solution.
-    scale : bool
-        Multiply by the reduced chi-square ``s^2 = rss / (n - k)`` (lmfit's
-        ``scale_covar``); False when the weights are exact inverse standard deviations.
-
-    Returns
-    -------
-    covariance : ndarray or None
-        ``(k, k)`` covariance, None when ``J^T J`` is singular or ``n <= k``.
-    condition : float
-        Condition number of the column-scaled Jacobian (inf when singular).
-
-    Examples
-    --------
-    >>> J = np.c_[np.ones(4), np.arange(4.0)]
-    >>> cov, cond = covariance_from_jacobian(J, np.array([0.1, -0.1, 0.1, -0.1]))
-    >>> cov.shape, bool(cond < 10)
-    ((2, 2), True)
-    """
-    jac = np.asarray(jac, dtype=float)
-    n, k = jac.shape
-    if n <= k or k == 0:
-        return None, math.inf
-    norms = np.sqrt(np.einsum("ij,ij->j", jac, jac))
-    if np.any(norms == 0) or not np.all(np.isfinite(jac)):
-        return None, math.inf
-    js = jac / norms
-    # eigen-decomposition of the small Gram matrix instead of an SVD of the tall Jacobian
-    # (same result; LAPACK on tall matrices is slow with oversubscribed BLAS threads)
-    lam, vec = np.linalg.eigh(js.T @ js)
-    if lam[0] <= 0 or lam[-1] <= 0:
-        return None, math.inf
-    cond = float(math.sqrt(lam[-1] / lam[0]))
-    if not math.isfinite(cond) or cond > 1e7:
-        return None, cond
-    inv_scaled = (vec / lam) @ vec.T
-    cov = inv_scaled / np.outer(norms, norms)
-    if scale:
-        rss = float(np.sum(np.asarray(residuals, dtype=float) ** 2))
-        cov = cov * rss / (n - k)
-    return cov, cond
 
 
 def correlation_matrix(cov: NDArray[np.float64]) -> NDArray[np.float64]:
