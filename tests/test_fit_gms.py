@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import json
 import math
+from pathlib import Path
 from typing import Any
 
 import numpy as np
@@ -245,6 +246,40 @@ def test_stribeck_correction_lifts_the_top_of_gross_sliding_branches(default_rec
     assert select_elements(pooled, max_elements=6, sum_W=25.0).chosen == 4
 
 
+@pytest.mark.parametrize("n", [3, 8])
+def test_knots_fit_meets_sum_W_by_construction(default_record, n: int) -> None:
+    """sum W = F_s exactly (to rounding), whatever the solver's tolerance; its miss is reported."""
+    rec = default_record
+    rv = find_reversals(rec.time, rec.position)
+    pooled = pool_virgin_curves(virgin_curve_estimates(rec.position, rec.friction, rv, static=Stribeck(),
+                                                       velocity=rec.velocity), rv.resolution)
+    F_s = 25.0 * (1 + 1.7e-5)  # a static level the knots do not hit by themselves
+    fit = fit_knots(pooled, n, sum_W=F_s)
+    print(f"N = {n}: solver residual {fit.sum_W_residual:.3g} N, sum W - F_s = {sum(fit.W) - F_s:.3g} N")
+    assert abs(sum(fit.W) - F_s) <= 1e-12 * F_s
+    assert fit.to_dict()["sum_W_residual"] == fit.sum_W_residual
+    assert GMS.from_elements(fit.k, fit.W, 2000.0, Stribeck(F_s=F_s)).n_elements == n
+
+
+def _thinned(dataset: Dataset, fraction: float, seed: int) -> Dataset:
+    keep = np.random.default_rng(seed).random(len(dataset.time)) >= fraction
+    keep[0] = keep[-1] = True
+    return Dataset(time=dataset.time[keep], position=dataset.position[keep], force=dataset.force[keep],
+                   source="thinned.csv")
+
+
+def test_missing_rows_are_named(capsys) -> None:
+    """A record with 30 % of its rows missing (non-uniform time) fits with a warning naming the figure."""
+    exp = generate_presliding(seed=0, amplitudes=(25e-6, 8e-6, 3e-6), frequency=0.5, gross_amplitude=0.0)
+    assert measured_friction(exp.dataset, mass=20.0).warnings == ()
+    rec = measured_friction(_thinned(exp.dataset, 0.3, 1), mass=20.0)
+    assert len(rec.warnings) == 1 and rec.warnings[0].startswith("thinned.csv: the time step is not uniform: ")
+    share = float(rec.warnings[0].split("uniform: ")[1].split(" %")[0])
+    assert 25 < share < 35  # about the share of rows removed: each gap is an interval of two steps or more
+    fit = fit_gms(rec, Stribeck(), elements=2, refine=False, compare=False)
+    assert rec.warnings[0] in fit.warnings and rec.warnings[0] in fit.report()
+
+
 # ----------------------------------------------------------------------------- recovery over seeds
 
 
@@ -260,6 +295,7 @@ def seed_fits():
 
 def test_refined_gms_recovers_the_truth_over_seeds(seed_fits) -> None:
     for fit in seed_fits:
+        assert not any("not uniform" in w for w in fit.warnings)
         m = fit.model
         k_err = np.abs(np.array(m.k) / TRUE.k - 1)
         W_err = np.abs(np.array(m.W) / np.array(TRUE.W) - 1)
@@ -297,6 +333,29 @@ def test_model_document_follows_the_contract(seed_fits, tmp_path) -> None:
     assert len(doc["parameters"]["k"]["stderr"]) == 4 and doc["parameters"]["C"]["stderr"] > 0
     back = read_model(path).model
     assert np.allclose(back.k, fit.model.k) and math.isclose(back.C, fit.model.C)
+
+
+def test_figure_draws_the_stored_predictions(seed_fits) -> None:
+    """The fit's figure draws what the fit carries: the predictions its validations came from."""
+    fit = seed_fits[0]
+    refined = fit.prediction("refined")
+    assert np.array_equal(refined, fit.model.simulate_displacement(fit.record.time, fit.record.position).force)
+    fig = fit.plot()
+    assert len(fig.axes) == 6
+    drawn = fig.axes[2].lines[1].get_ydata()  # stage 2 hysteresis: measured, then the refined loop
+    shown = np.isfinite(drawn)
+    assert shown.sum() > 100 and np.array_equal(drawn[shown], refined[shown])
+
+
+def test_gms_fitting_never_imports_report() -> None:
+    """The GMS fit and its figures stand below the report layer (no import of it, not even lazily)."""
+    import ident.fitting
+
+    root = Path(ident.fitting.__file__).parent
+    files = [*(root / "gms").glob("*.py"), *(root / name for name in ("virgin.py", "reversals.py", "dynamic.py"))]
+    assert len(files) >= 10
+    offenders = [str(p.relative_to(root)) for p in files if "ident.report" in p.read_text()]
+    assert offenders == []
 
 
 def test_nrmse_definition() -> None:

@@ -1,11 +1,27 @@
-"""Fits: static friction maps (plateaus, inverse dynamics), the plant FRF, result objects.
+"""Fits: static friction maps (plateaus, inverse dynamics), the plant FRF, the GMS and its
+LuGre/Dahl comparison, result objects.
 
-scipy is imported inside the functions that use it.
+scipy, casadi and matplotlib are imported inside the functions that use them.
 """
 
+from ident.fitting.dynamic import ComparisonTable, DynamicFit, compare_models, fit_dahl, fit_lugre
+from ident.fitting.gms import (
+    FrictionRecord,
+    GMSFit,
+    Refinement,
+    Validation,
+    fit_attraction,
+    fit_gms,
+    measured_friction,
+    nrmse,
+    predict_friction,
+    refine_gms,
+    validate_model,
+)
 from ident.fitting.plant import FrequencyResponse, PlantFitResult, estimate_frf, fit_plant, zoh_response
 from ident.fitting.plateaus import Plateau, find_plateaus
 from ident.fitting.results import FitSummary, ModelComparison, ParameterEstimate
+from ident.fitting.reversals import Reversals, find_reversals
 from ident.fitting.static import (
     StaticFitResult,
     StaticValidation,
@@ -15,10 +31,16 @@ from ident.fitting.static import (
     prepare_inverse_dynamics,
     validate_static,
 )
+from ident.fitting.virgin import ElementSelection, KnotsFit, PooledVirginCurve, fit_knots, select_elements
 
 __all__ = [
     "FrequencyResponse", "PlantFitResult", "estimate_frf", "fit_plant", "zoh_response",
     "Plateau", "find_plateaus", "FitSummary", "ModelComparison", "ParameterEstimate",
     "StaticFitResult", "StaticValidation", "fit_inverse_dynamics", "fit_static", "fit_stribeck",
     "prepare_inverse_dynamics", "validate_static",
+    "FrictionRecord", "GMSFit", "Refinement", "Validation", "fit_attraction", "fit_gms", "measured_friction",
+    "nrmse", "predict_friction", "refine_gms", "validate_model",
+    "ComparisonTable", "DynamicFit", "compare_models", "fit_dahl", "fit_lugre",
+    "Reversals", "find_reversals", "ElementSelection", "KnotsFit", "PooledVirginCurve", "fit_knots",
+    "select_elements",
 ]

@@ -22,7 +22,7 @@ from numpy.typing import ArrayLike, NDArray
 from ident.errors import FitError
 from ident.fitting.gms.prediction import Validation, predict_friction, validate_model
 from ident.fitting.gms.record import FrictionRecord
-from ident.fitting.results import ParameterEstimate, covariance_from_jacobian, estimates
+from ident.fitting.results import ParameterEstimate, estimates
 from ident.models.dynamic import DAHL_PARAMETERS, LUGRE_PARAMETERS, Dahl, LuGre
 
 
@@ -58,7 +58,7 @@ class DynamicFit:
 
 def _fit_two(make: Any, names: tuple[str, str], specs: Sequence[Any], starts: Sequence[tuple[float, float]],
              log_second: bool, record: FrictionRecord, weights: NDArray[np.float64]) -> DynamicFit:
-    from scipy.optimize import least_squares
+    from ident.fitting.lsq import fit_least_squares
 
     sw = np.sqrt(weights)
 
@@ -69,32 +69,23 @@ def _fit_two(make: Any, names: tuple[str, str], specs: Sequence[Any], starts: Se
         a, b = unpack(p)
         return sw * (predict_friction(make(a, b), record) - record.friction)
 
+    # Solved in log10 of the parameters (the second one linear for Dahl's exponent).
     lo = [math.log10(specs[0].lower), math.log10(max(specs[1].lower, 1e-3)) if log_second else specs[1].lower]
     hi = [math.log10(specs[0].upper), math.log10(specs[1].upper) if log_second else specs[1].upper]
-    best = None
-    for a0, b0 in starts:
-        p0 = np.array([math.log10(a0), math.log10(max(b0, 1e-3)) if log_second else b0])
-        p0 = np.clip(p0, np.array(lo) + 1e-9, np.array(hi) - 1e-9)
-        try:
-            res = least_squares(fun, p0, bounds=(lo, hi), method="trf", diff_step=1e-4, max_nfev=60,
-                                xtol=1e-8, ftol=1e-10)
-        except (ValueError, FloatingPointError):
-            continue
-        if best is None or res.cost < best.cost:
-            best = res
-    if best is None:
-        raise FitError(f"the {names[0]}/{names[1]} fit failed from every start")
-    a, b = unpack(best.x)
+    p0 = [[math.log10(a0), math.log10(max(b0, 1e-3)) if log_second else b0] for a0, b0 in starts]
+    try:
+        best = fit_least_squares(fun, p0, lower=lo, upper=hi, names=names, x_scale=None, tr_solver=None,
+                                 diff_step=1e-4, max_nfev=60, xtol=1e-8, ftol=1e-10, gtol=1e-8)
+    except FitError:
+        raise FitError(f"the {names[0]}/{names[1]} fit failed from every start") from None
+    a, b = unpack(best.values)
     model = make(a, b)
-    # Covariance in the physical parameters: chain rule of the log scaling.
+    # Covariance in the physical parameters: chain rule of the log10 scaling.
     scale = np.array([a * math.log(10), b * math.log(10) if log_second else 1.0])
-    cov, _ = covariance_from_jacobian(best.jac / scale, best.fun)
+    cov = None if best.covariance is None else best.covariance * np.outer(scale, scale)
     keep = weights > 0
-    rmse = float(np.sqrt(np.mean((best.fun[keep] / sw[keep]) ** 2)))
-    notes = {}
-    for i, name in enumerate(names):
-        if best.x[i] <= lo[i] + 1e-6 or best.x[i] >= hi[i] - 1e-6:
-            notes[name] = "at its bound"
+    rmse = float(np.sqrt(np.mean((best.residual[keep] / sw[keep]) ** 2)))
+    notes = {name: "at its bound" for name in best.at_bound}
     rows = estimates(names, [a, b], cov, specs, notes=notes, unidentifiable=notes.keys())
     return DynamicFit(model, rows, rmse)
 

@@ -37,7 +37,8 @@ from numpy.typing import ArrayLike, NDArray
 from ident.fitting.gms.pattern import PatternModel
 from ident.fitting.gms.prediction import simulate_pattern
 from ident.fitting.gms.record import FrictionRecord
-from ident.fitting.results import ParameterEstimate, covariance_from_jacobian
+from ident.fitting.lsq import covariance_from_jacobian
+from ident.fitting.results import ParameterEstimate
 from ident.models.dynamic import GMS, GMS_PARAMETERS
 from ident.models.static import CoulombViscous
 
@@ -245,7 +246,7 @@ def refine_gms(
     >>> [round(k / 1e6, 4) for k in ref.model.k], round(ref.model.C)
     ([10.0, 1.0], 2000)
     """
-    from scipy.optimize import least_squares
+    from ident.fitting.lsq import fit_least_squares
 
     w = np.ones(record.n_samples) if weights is None else np.asarray(weights, dtype=float)
     sw = np.sqrt(w)
@@ -270,6 +271,8 @@ def refine_gms(
     q = max(1, len(everything) // max(int(coarse_rows), 1))
     stages = [("coarse", everything[::q], COARSE_FTOL, MAX_NFEV_COARSE)] if q > 1 else []
     stages.append(("full", everything, FULL_FTOL, MAX_NFEV_FULL))
+    names = [f"log k_{i + 1}" for i in range(pm.n)] + [f"log W_{i + 1}" for i in range(pm.n_w)] \
+        + (["log C"] if fit_C else [])
     best_th = th
     changes: list[int] = []
     evaluations = 0
@@ -285,15 +288,16 @@ def refine_gms(
             pm.update_pattern(p)
             return sw_r[:, None] * pm.jacobian(p, rows)[1]
 
-        result = least_squares(fun, best_th, jac=jac, bounds=(lower, upper), method="trf", x_scale=1.0,
-                               ftol=ftol, xtol=1e-10, gtol=1e-10, max_nfev=max_nfev)
-        best_th = result.x.copy()
-        evaluations += int(result.nfev)
+        # The solver's coordinates are the log offsets th themselves (scale 1, no log scale of its own).
+        result = fit_least_squares(fun, best_th, jac=jac, lower=lower, upper=upper, names=names, x_scale=1.0,
+                                   tr_solver=None, ftol=ftol, xtol=1e-10, gtol=1e-10, max_nfev=max_nfev)
+        best_th = result.values.copy()
+        evaluations += result.n_evaluations
         pm.update_pattern(best_th)
         changes.append(int(np.sum(pm.modes != start_modes)))
         if progress is not None:
             progress(f"  refinement {label} ({len(rows)} rows): cost {2 * result.cost * len(everything) / len(rows):.6g} "
-                     f"N^2, {result.nfev} evaluations, pattern changes {changes[-1]}")
+                     f"N^2, {result.n_evaluations} evaluations, pattern changes {changes[-1]}")
     final = pm.model(best_th)
     cost = _cost(final, record, w)  # the exact kernel
     if not cost <= cost_start:  # pragma: no cover - the least-squares solver never increases the cost
