@@ -11,12 +11,15 @@ from ident.data.loaders import (
     unit_factor,
     write_csv,
 )
+from ident.data.preprocess import Preprocessed, Preprocessing
 
 __all__ = [
     "CONTRACT_COLUMNS",
-    "Dataset",
     "MIN_SAMPLES",
     "UNITS",
+    "Dataset",
+    "Preprocessed",
+    "Preprocessing",
     "derivatives",
     "load_emps",
     "load_record",

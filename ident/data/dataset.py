@@ -3,10 +3,15 @@
 from __future__ import annotations
 
 from dataclasses import dataclass, field, replace
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
-import pandas as pd
 from numpy.typing import NDArray
+
+from ident.data.preprocess import Preprocessing
+
+if TYPE_CHECKING:
+    import pandas as pd
 
 OPTIONAL_COLUMNS = ("velocity", "reference", "friction")
 COLUMN_UNITS = {"time": "s", "position": "m", "force": "N", "velocity": "m/s", "reference": "m", "friction": "N"}
@@ -17,6 +22,8 @@ def derivatives(
 ) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
     """Velocity and acceleration of ``x(t)`` by zero-phase low-pass filtering and central differences.
 
+    The default :class:`~ident.data.preprocess.Preprocessing` with the given cut-off.
+
     Parameters
     ----------
     t : ndarray
@@ -25,13 +32,18 @@ def derivatives(
         Position [m].
     cutoff_hz : float, optional
         Cut-off of the 4th-order Butterworth filter run forwards and backwards
-        (``filtfilt``, no phase lag). Default: a tenth of the sampling rate, the
-        usual choice of IDIM-LS for a 1 kHz drive record (100 Hz).
+        (``filtfilt``, no phase lag), below the Nyquist frequency. Default: a tenth of
+        the sampling rate, the usual choice of IDIM-LS for a 1 kHz drive record (100 Hz).
 
     Returns
     -------
     velocity, acceleration : ndarray
         [m/s] and [m/s^2], same length as ``t``.
+
+    Raises
+    ------
+    InputError
+        A cut-off at or above the Nyquist frequency.
 
     Examples
     --------
@@ -40,18 +52,8 @@ def derivatives(
     >>> bool(abs(v[1000] - 0.02 * np.pi) < 1e-4), bool(abs(a[1250] + 0.04 * np.pi**2) < 1e-3)
     (True, True)
     """
-    from scipy.signal import butter, filtfilt
-
-    dt = float(np.median(np.diff(t)))
-    fs = 1.0 / dt
-    fc = fs / 10.0 if cutoff_hz is None else float(cutoff_hz)
-    xf = x
-    if fc < 0.5 * fs and len(x) > 27:
-        b, a = butter(4, fc / (0.5 * fs))
-        xf = filtfilt(b, a, x, padlen=min(3 * max(len(a), len(b)) * 10, len(x) - 1))
-    v = np.gradient(xf, t)
-    acc = np.gradient(v, t)
-    return v, acc
+    out = Preprocessing(cutoff_hz=cutoff_hz).apply(t, x)
+    return out.velocity, out.acceleration
 
 
 @dataclass(frozen=True)
@@ -121,6 +123,25 @@ class Dataset:
         """Length of the record [s]."""
         return float(self.time[-1] - self.time[0])
 
+    @property
+    def sample_rate(self) -> float:
+        """Sampling rate [Hz], the inverse of the median sample interval."""
+        return 1.0 / self.sample_time
+
+    def describe(self) -> str:
+        """One line: samples, the time they cover [s] and the sampling rate [Hz].
+
+        The time covered is ``n_samples * sample_time`` (each sample stands for one
+        interval), i.e. :attr:`duration` plus one interval.
+
+        Examples
+        --------
+        >>> t = np.arange(12000) * 1e-3
+        >>> Dataset(time=t, position=t, force=t).describe()
+        '12000 samples, 12.0 s at 1000 Hz'
+        """
+        return f"{self.n_samples} samples, {_figure(self.duration + self.sample_time, 4)} s at {self.sample_rate:.6g} Hz"
+
     def velocity_estimate(self, cutoff_hz: float | None = None) -> NDArray[np.float64]:
         """Measured velocity if present, else the zero-phase estimate from position [m/s]."""
         if self.velocity is not None:
@@ -141,11 +162,21 @@ class Dataset:
 
     def to_pandas(self) -> pd.DataFrame:
         """The columns as a DataFrame (contract names, SI units)."""
+        import pandas as pd
+
         return pd.DataFrame(self.columns())
 
-    def window(self, t_start: float, t_stop: float) -> "Dataset":
+    def window(self, t_start: float, t_stop: float) -> Dataset:
         """The samples with ``t_start <= time <= t_stop``."""
         keep = (self.time >= t_start) & (self.time <= t_stop)
-        cols = {name: (None if getattr(self, name) is None else getattr(self, name)[keep])
+        cols: dict[str, Any] = {name: (None if getattr(self, name) is None else getattr(self, name)[keep])
                 for name in ("time", "position", "force", *OPTIONAL_COLUMNS)}
         return replace(self, **cols)
+
+
+def _figure(value: float, digits: int) -> str:
+    """``value`` to ``digits`` significant digits; whole numbers below 1000 keep one decimal (``12.0``)."""
+    text = f"{value:.{digits}g}"
+    if abs(value) < 1e3 and "e" not in text and "." not in text:
+        text += ".0"
+    return text
