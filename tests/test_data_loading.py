@@ -331,10 +331,10 @@ def test_missing_file_and_directory(tmp_path: Path) -> None:
 
 
 def test_unreadable_file(tmp_path: Path, good_csv: Path, monkeypatch: pytest.MonkeyPatch) -> None:
-    def refuse(self: Path) -> bytes:
+    def refuse(self: Path, *args: object, **kwargs: object) -> bytes:
         raise PermissionError(13, "Permission denied")
 
-    monkeypatch.setattr(Path, "read_bytes", refuse)
+    monkeypatch.setattr(Path, "open", refuse)
     assert "permission denied" in error_of(good_csv)
 
 
@@ -460,9 +460,10 @@ def test_unknown_and_wrong_units(tmp_path: Path, good_csv: Path) -> None:
         write(tmp_path, table("time,position,u [V]", rows), "volts.csv"), columns={"force": "u"})
 
 
-@pytest.mark.parametrize("gain", [0.0, -35.0, float("nan"), float("inf")])
+@pytest.mark.parametrize("gain", [0.0, float("nan"), float("inf"), float("-inf"), "ten"])
 def test_bad_force_gain(good_csv: Path, gain: float) -> None:
-    with pytest.raises(InputError, match=r"--force-gain must be a positive finite number .* got (0\.0|-35\.0|nan|inf)"):
+    with pytest.raises(InputError, match=r"'force_gain' parameter must be a finite non-zero number .* Got "
+                                         r"(0\.0|nan|inf|-inf|'ten') instead"):
         load_record(good_csv, force_gain=gain)
 
 

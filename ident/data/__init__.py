@@ -1,10 +1,12 @@
-"""Records of an axis: the :class:`Dataset`, loaders for CSV / MAT / tribometer files, CSV writer."""
+"""Records of an axis: the :class:`Dataset`, loaders for CSV / MAT / tribometer files, CSV writer, preprocessing."""
 
-from ident.data.dataset import Dataset, derivatives
+from ident.data.dataset import Columns, Dataset, derivatives, describe_time
 from ident.data.loaders import (
     CONTRACT_COLUMNS,
     MIN_SAMPLES,
     UNITS,
+    DataWarning,
+    load_columns,
     load_emps,
     load_record,
     load_tribometer,
@@ -17,10 +19,14 @@ __all__ = [
     "CONTRACT_COLUMNS",
     "MIN_SAMPLES",
     "UNITS",
+    "Columns",
+    "DataWarning",
     "Dataset",
     "Preprocessed",
     "Preprocessing",
     "derivatives",
+    "describe_time",
+    "load_columns",
     "load_emps",
     "load_record",
     "load_tribometer",

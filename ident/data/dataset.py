@@ -129,10 +129,7 @@ class Dataset:
         return 1.0 / self.sample_time
 
     def describe(self) -> str:
-        """One line: samples, the time they cover [s] and the sampling rate [Hz].
-
-        The time covered is ``n_samples * sample_time`` (each sample stands for one
-        interval), i.e. :attr:`duration` plus one interval.
+        """One line: samples, the time they cover [s] and the sampling rate [Hz] (see :func:`describe_time`).
 
         Examples
         --------
@@ -140,7 +137,7 @@ class Dataset:
         >>> Dataset(time=t, position=t, force=t).describe()
         '12000 samples, 12.0 s at 1000 Hz'
         """
-        return f"{self.n_samples} samples, {_figure(self.duration + self.sample_time, 4)} s at {self.sample_rate:.6g} Hz"
+        return describe_time(self.time)
 
     def velocity_estimate(self, cutoff_hz: float | None = None) -> NDArray[np.float64]:
         """Measured velocity if present, else the zero-phase estimate from position [m/s]."""
@@ -172,6 +169,79 @@ class Dataset:
         cols: dict[str, Any] = {name: (None if getattr(self, name) is None else getattr(self, name)[keep])
                 for name in ("time", "position", "force", *OPTIONAL_COLUMNS)}
         return replace(self, **cols)
+
+
+def describe_time(time: NDArray[np.float64]) -> str:
+    """One line for a time column: samples, the time they cover [s], the sampling rate [Hz].
+
+    The time covered is the number of samples times the median step (each sample stands
+    for one interval): the span from first to last sample plus one step.
+
+    Examples
+    --------
+    >>> describe_time(np.arange(500) * 2e-3)
+    '500 samples, 1.0 s at 500 Hz'
+    """
+    step = float(np.median(np.diff(time)))
+    covered = float(time[-1] - time[0]) + step
+    return f"{len(time)} samples, {_figure(covered, 4)} s at {1.0 / step:.6g} Hz"
+
+
+@dataclass(frozen=True)
+class Columns:
+    """Some contract columns of a file in SI, e.g. a position reference (time and position only).
+
+    Parameters
+    ----------
+    values : mapping of str to ndarray
+        Contract column -> values in SI (``time`` [s] and ``position`` [m] always).
+    source : str
+        The file.
+    meta : dict
+        As :attr:`Dataset.meta`.
+
+    Examples
+    --------
+    >>> t = np.arange(100) * 1e-3
+    >>> c = Columns(values={"time": t, "position": 1e-3 * t})
+    >>> c.describe(), float(c["position"][10])
+    ('100 samples, 0.1 s at 1000 Hz', 1e-05)
+    """
+
+    values: dict[str, NDArray[np.float64]]
+    source: str = ""
+    meta: dict = field(default_factory=dict)
+
+    def __post_init__(self) -> None:
+        for key in ("time", "position"):
+            if key not in self.values:
+                raise ValueError(f"column {key!r} is missing; Columns always hold time and position")
+        n = len(self.values["time"])
+        frozen: dict[str, NDArray[np.float64]] = {}
+        for name, value in self.values.items():
+            array = np.asarray(value, dtype=float)
+            if array.shape != (n,):
+                raise ValueError(f"column {name!r} has shape {array.shape}, expected ({n},)")
+            array.setflags(write=False)
+            frozen[name] = array
+        object.__setattr__(self, "values", frozen)
+
+    def __getitem__(self, key: str) -> NDArray[np.float64]:
+        return self.values[key]
+
+    @property
+    def time(self) -> NDArray[np.float64]:
+        """Time [s]."""
+        return self.values["time"]
+
+    @property
+    def position(self) -> NDArray[np.float64]:
+        """Position [m]."""
+        return self.values["position"]
+
+    def describe(self) -> str:
+        """One line: samples, the time they cover [s] and the sampling rate [Hz]."""
+        return describe_time(self.time)
 
 
 def _figure(value: float, digits: int) -> str:

@@ -1,0 +1,128 @@
+"""Units of the contract columns: SI factors and the ``HEADER:UNIT`` / ``Name [unit]`` notations.
+
+A column is converted to SI from the unit given in the column mapping
+(``HEADER:UNIT``, e.g. ``{"position": "x:mm"}``) or, failing that, from a unit written
+in its header as ``Name [unit]`` (``Position [mm]``). Without either the column is taken
+to be in SI already. Known units, by the dimension of the contract column:
+
+========== ==========================================================
+dimension  units
+========== ==========================================================
+time       s, sec, ms, us, min
+length     m, cm, mm, um, nm (``µm`` and ``μm`` are accepted too)
+force      N, kN, mN, uN (``µN``)
+velocity   m/s, mm/s, um/s, nm/s, m/min, mm/min
+========== ==========================================================
+
+A force column recorded as a signal (``V``, ``mV``, ``A``, ``mA``, ``%``) loads only
+together with a force gain (newtons per signal unit).
+"""
+
+from __future__ import annotations
+
+import re
+from collections.abc import Mapping
+from types import MappingProxyType
+
+from ident.data.dataset import OPTIONAL_COLUMNS
+from ident.errors import InputError
+
+__all__ = ["CONTRACT_COLUMNS", "REQUIRED_COLUMNS", "UNITS", "split_header", "unit_factor", "unit_ratio"]
+
+#: Contract column names, in file order.
+CONTRACT_COLUMNS: tuple[str, ...] = ("time", "position", "force", *OPTIONAL_COLUMNS)
+#: Columns a record (:func:`ident.data.load_record`) must have.
+REQUIRED_COLUMNS: tuple[str, ...] = ("time", "position", "force")
+
+#: Dimension of each contract column.
+DIMENSION: Mapping[str, str] = MappingProxyType({
+    "time": "time", "position": "length", "reference": "length",
+    "force": "force", "friction": "force", "velocity": "velocity",
+})
+
+#: Units by dimension: unit -> factor to SI, as an exact ratio (multiplier, divisor),
+#: so that ``mm`` converts by an exact division by 1000.
+UNITS: Mapping[str, Mapping[str, tuple[int, int]]] = MappingProxyType({
+    "time": MappingProxyType({"s": (1, 1), "sec": (1, 1), "ms": (1, 1000), "us": (1, 10**6),
+                              "µs": (1, 10**6), "μs": (1, 10**6), "min": (60, 1)}),
+    "length": MappingProxyType({"m": (1, 1), "cm": (1, 100), "mm": (1, 1000), "um": (1, 10**6),
+                                "µm": (1, 10**6), "μm": (1, 10**6), "nm": (1, 10**9)}),
+    "force": MappingProxyType({"N": (1, 1), "kN": (1000, 1), "mN": (1, 1000), "uN": (1, 10**6),
+                               "µN": (1, 10**6), "μN": (1, 10**6)}),
+    "velocity": MappingProxyType({"m/s": (1, 1), "mm/s": (1, 1000), "um/s": (1, 10**6),
+                                  "µm/s": (1, 10**6), "μm/s": (1, 10**6), "nm/s": (1, 10**9),
+                                  "m/min": (1, 60), "mm/min": (1, 60000)}),
+})
+#: SI unit of each dimension.
+SI_UNIT: Mapping[str, str] = MappingProxyType({"time": "s", "length": "m", "force": "N", "velocity": "m/s"})
+#: Signal units a force column may carry when a force gain converts it to newtons.
+SIGNAL_UNITS = frozenset({"V", "mV", "A", "mA", "%"})
+
+_HEADER_UNIT = re.compile(r"^(?P<name>.*?)\s*\[(?P<unit>[^\[\]]*)\]\s*$")
+
+
+def unit_factor(unit: str, column: str) -> float:
+    """Factor that converts ``column`` values given in ``unit`` to SI.
+
+    Parameters
+    ----------
+    unit : str
+        Unit of the values, e.g. ``"mm"``, ``"uN"``, ``"mm/s"`` (see the module table).
+    column : str
+        Contract column (``time``, ``position``, ``force``, ``velocity``, ``reference``,
+        ``friction``); it fixes the dimension.
+
+    Returns
+    -------
+    float
+        Multiply by it to get SI (s, m, N, m/s).
+
+    Raises
+    ------
+    InputError
+        Unknown column, or a unit that is not a unit of that column's dimension.
+
+    Examples
+    --------
+    >>> unit_factor("mm", "position"), unit_factor("uN", "friction"), unit_factor("ms", "time")
+    (0.001, 1e-06, 0.001)
+    """
+    if column not in DIMENSION:
+        raise InputError(f"unknown column {column!r}; expected one of {', '.join(CONTRACT_COLUMNS)}")
+    mult, div = unit_ratio(unit, column, where=f"column {column!r}")
+    return mult / div
+
+
+def unit_ratio(unit: str, key: str, where: str) -> tuple[int, int]:
+    """``(multiplier, divisor)`` to SI of ``unit`` for contract column ``key``; InputError prefixed by ``where``.
+
+    Examples
+    --------
+    >>> unit_ratio("mm/min", "velocity", where="here")
+    (1, 60000)
+    """
+    dimension = DIMENSION[key]
+    table = UNITS[dimension]
+    if unit in table:
+        return table[unit]
+    other = [dim for dim, units in UNITS.items() if unit in units]
+    known = ", ".join(u for u in table if u.isascii())
+    if other:
+        raise InputError(f"{where}: unit {unit!r} is a {other[0]} unit, expected a {dimension} unit for {key}: "
+                         f"one of {known}")
+    raise InputError(f"{where}: unknown unit {unit!r} for {key}; expected one of {known}")
+
+
+def split_header(header: str) -> tuple[str, str | None]:
+    """``"Position [mm]"`` -> ``("Position", "mm")``; no brackets -> ``(header, None)``.
+
+    Examples
+    --------
+    >>> split_header("Position [mm]"), split_header("t")
+    (('Position', 'mm'), ('t', None))
+    """
+    match = _HEADER_UNIT.match(header)
+    if not match:
+        return header, None
+    unit = match.group("unit").strip()
+    return match.group("name").strip(), (unit or None)
