@@ -273,9 +273,9 @@ def test_missing_rows_are_named(capsys) -> None:
     exp = generate_presliding(seed=0, amplitudes=(25e-6, 8e-6, 3e-6), frequency=0.5, gross_amplitude=0.0)
     assert measured_friction(exp.dataset, mass=20.0).warnings == ()
     rec = measured_friction(_thinned(exp.dataset, 0.3, 1), mass=20.0)
-    assert len(rec.warnings) == 1 and rec.warnings[0].startswith("thinned.csv: the time step is not uniform: ")
-    share = float(rec.warnings[0].split("uniform: ")[1].split(" %")[0])
-    assert 25 < share < 35  # about the share of rows removed: each gap is an interval of two steps or more
+    assert len(rec.warnings) == 1 and rec.warnings[0].startswith("thinned.csv: time: non-uniform grid: ")
+    share = float(rec.warnings[0].split("samples (")[1].split(" %)")[0])
+    assert 28 < share < 32  # the share of rows removed
     fit = fit_gms(rec, Stribeck(), elements=2, refine=False, compare=False)
     assert rec.warnings[0] in fit.warnings and rec.warnings[0] in fit.report()
 

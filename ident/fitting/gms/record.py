@@ -14,10 +14,6 @@ from ident.fitting.reversals import Reversals
 
 #: A branch with fewer samples than this is a reversal the sampling does not resolve.
 MIN_BRANCH_SAMPLES = 5
-#: A sample interval off the median step by more than this fraction counts as irregular ...
-IRREGULAR_STEP = 0.01
-#: ... and more than this fraction of irregular intervals makes the record non-uniform.
-IRREGULAR_FRACTION = 1e-3
 
 
 @dataclass(frozen=True)
@@ -47,6 +43,9 @@ class FrictionRecord:
         Ground-truth friction of generated data [N].
     warnings : tuple of str
         What is suspect about the record (e.g. a non-uniform time step).
+    preprocessing : dict or None
+        How the record was filtered and differentiated
+        (:meth:`ident.data.preprocess.Preprocessed.to_dict`).
     """
 
     time: NDArray[np.float64]
@@ -59,6 +58,7 @@ class FrictionRecord:
     source: str = ""
     true_friction: NDArray[np.float64] | None = field(default=None, repr=False)
     warnings: tuple[str, ...] = ()
+    preprocessing: dict[str, Any] | None = field(default=None, repr=False)
 
     @property
     def n_samples(self) -> int:
@@ -71,7 +71,8 @@ def measured_friction(dataset: Any, mass: float, offset: float = 0.0, cutoff_hz:
 
     Force and position are low-passed by the same 4th-order Butterworth filter run
     forwards and backwards (default cut-off a tenth of the sampling rate), the
-    acceleration is the second central difference of the filtered position.
+    acceleration is the second central difference of the filtered position
+    (``Preprocessing(cutoff_hz, filter_force=True)`` of :mod:`ident.data.preprocess`).
 
     Parameters
     ----------
@@ -105,61 +106,50 @@ def measured_friction(dataset: Any, mass: float, offset: float = 0.0, cutoff_hz:
     >>> round(float(r.friction[1000]), 6), round(r.cutoff_hz, 6)
     (4.0, 100.0)
     """
-    from scipy.signal import butter, filtfilt
-
-    from ident.data.dataset import derivatives
+    from ident.data.preprocess import Preprocessing
 
     if not (math.isfinite(mass) and mass >= 0):
         raise InputError(f"The 'mass' parameter must be a non-negative number in kg. Got {mass!r} instead.")
     t = np.asarray(dataset.time, dtype=float)
     x = np.asarray(dataset.position, dtype=float)
     fs = 1.0 / float(np.median(np.diff(t)))
-    fc = fs / 10.0 if cutoff_hz is None else float(cutoff_hz)
-    if not (0 < fc < 0.5 * fs):
-        raise InputError(f"the friction filter cut-off must be in (0, {0.5 * fs:g}) Hz (Nyquist). Got {fc!r} instead.")
-    v, a = derivatives(t, x, fc)
-    force = np.asarray(dataset.force, dtype=float)
-    if len(force) > 27:
-        b, aa = butter(4, fc / (0.5 * fs))
-        force = filtfilt(b, aa, force, padlen=min(30, len(force) - 1))
+    fc = fs / 10.0 if cutoff_hz is None else cutoff_hz
+    done = Preprocessing(cutoff_hz=fc, filter_force=True).apply(t, x, np.asarray(dataset.force, dtype=float))
+    v, a, force = done.velocity, done.acceleration, done.force
     friction = force - mass * a - offset
     true = getattr(dataset, "friction", None)
     source = getattr(dataset, "source", "")
     irregular = time_step_warning(t, source)
-    return FrictionRecord(t, x, friction, v, float(mass), float(offset), float(fc), source,
+    return FrictionRecord(t, x, friction, v, float(mass), float(offset), float(done.cutoff_hz or fc), source,
                           None if true is None else np.asarray(true, dtype=float),
-                          () if irregular is None else (irregular,))
+                          () if irregular is None else (irregular,), done.to_dict())
 
 
 def time_step_warning(t: NDArray[np.float64], source: str = "") -> str | None:
-    """A one-line warning when the time step of a record is not uniform, else None.
+    """A one-line warning when the time grid of a record is not uniform, else None.
 
-    An interval counts as irregular when it differs from the median step by more than
-    ``IRREGULAR_STEP`` (1 %); the record is non-uniform when more than
-    ``IRREGULAR_FRACTION`` (0.1 %) of its intervals are.
+    The criterion is the loaders' (:func:`ident.data.records.time_warnings`: rows missing
+    at the median step, or irregular steps); the fit adds what it means for the friction.
 
     Examples
     --------
     >>> t = np.arange(0, 1, 1e-3)
     >>> time_step_warning(t) is None
     True
-    >>> keep = np.random.default_rng(0).random(len(t)) > 0.3
-    >>> print(time_step_warning(t[keep], "rec.csv"))  # doctest: +ELLIPSIS
-    rec.csv: the time step is not uniform: 28.9 % of the sample intervals differ from the median step 1 ms ...
+    >>> print(time_step_warning(np.delete(t, np.arange(100, 400)), "rec.csv"))  # doctest: +ELLIPSIS
+    rec.csv: time: non-uniform grid: 300 of the 1000 samples (30 %) ... are missing; the zero-phase filter, ...
     """
-    steps = np.diff(np.asarray(t, dtype=float))
-    if len(steps) < 2:
-        return None
-    dt = float(np.median(steps))
-    irregular = np.abs(steps - dt) > IRREGULAR_STEP * dt
-    fraction = float(np.mean(irregular))
-    if fraction <= IRREGULAR_FRACTION:
-        return None
-    return (f"{source or 'record'}: the time step is not uniform: {100 * fraction:.3g} % of the sample intervals "
-            f"differ from the median step {dt * 1e3:.4g} ms by more than {100 * IRREGULAR_STEP:g} % (largest "
-            f"{float(steps.max()) * 1e3:.4g} ms: rows missing?); the zero-phase filter, the derivatives and the "
-            f"fitted elements assume uniform sampling: resample the record")
+    from ident.data.records import Column, time_warnings
 
+    t = np.asarray(t, dtype=float)
+    if len(t) < 3:
+        return None
+    found = [m for m in time_warnings(Column("time", "time", 0, "s", "mapping"), t) if "non-uniform" in m]
+    if not found:
+        return None
+    what = found[0].replace("time (header 'time'): ", "time: ", 1)
+    return (f"{source or 'record'}: {what}; the zero-phase filter, the derivatives and the fitted elements assume "
+            f"uniform sampling: resample the record")
 
 
 def default_weights(record: FrictionRecord, reversals: Reversals) -> NDArray[np.float64]:

@@ -138,6 +138,7 @@ class GMSFit:
                       "re-read at every evaluation; trf on thinned then all rows)",
             "source": self.record.source, "n_samples": self.record.n_samples,
             "mass": self.record.mass, "offset": self.record.offset, "cutoff_hz": self.record.cutoff_hz,
+            "preprocessing": self.record.preprocessing,
             "reversals": len(self.reversals.reversals), "branches_used": len(self.estimates),
             "virgin_curve": self.pooled.to_dict(),
             "knots_fit": self.knots.to_dict(),
