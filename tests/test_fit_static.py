@@ -245,7 +245,7 @@ def test_inverse_dynamics_recovers_mass_friction_offset():
 def test_inverse_dynamics_needs_a_mass_option():
     t = np.arange(0.0, 2.0, 1e-3)
     d = Dataset(time=t, position=np.sin(t), force=np.zeros_like(t))
-    with pytest.raises(InputError, match="--mass KG or --estimate-mass"):
+    with pytest.raises(InputError, match="'mass' parameter \\(kg\\) or set 'estimate_mass'"):
         fit_inverse_dynamics(d, estimate_mass=False)
 
 
@@ -314,7 +314,8 @@ def test_cli_bad_inputs_one_line_exit_2(tmp_path, capsys):
     sine = write_csv(tmp_path / "sine.csv", "time,position,force",
                      [(ti, 0.01 * math.sin(2 * math.pi * ti), 20.0) for ti in t])
     err = _bad(capsys, ["fit-static", str(sine)])
-    assert "no constant-velocity plateaus" in err and "--estimate-mass" in err
+    # the library names the API parameter; the command line may translate it to its flag
+    assert "no constant-velocity plateaus" in err and ("--estimate-mass" in err or "'estimate_mass'" in err)
 
     const = write_csv(tmp_path / "const.csv", "time,position,force", [(r[0], 0.0, 20.0) for r in rows])
     err = _bad(capsys, ["fit-static", str(const)])
@@ -330,7 +331,7 @@ def test_cli_bad_inputs_one_line_exit_2(tmp_path, capsys):
 def test_cli_inconsistent_options(tmp_path, plateau_csv, capsys):
     err = _bad(capsys, ["fit-static", str(plateau_csv), "--asymmetric", "--offset", "--out",
                         str(tmp_path / "x.json")])
-    assert "--offset" in err
+    assert "--offset" in err or "'offset'" in err
     err = _bad(capsys, ["fit-static", str(plateau_csv), "--mass", "-3", "--out", str(tmp_path / "x.json")])
     assert "mass" in err and "-3" in err
     assert not (tmp_path / "x.json").exists()

@@ -21,8 +21,9 @@ blocks (also used on their own for linear problems).
 from __future__ import annotations
 
 import math
+from collections.abc import Callable, Iterable, Sequence
 from dataclasses import dataclass, replace
-from typing import Any, Callable, Iterable, Sequence
+from typing import Any
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -147,6 +148,9 @@ class LeastSquaresResult:
         Residual evaluations of the solver, over all starts.
     message : str
         The solver's message for the best start.
+    status : int
+        The solver's status for the best start (``> 0``: converged; see
+        :func:`scipy.optimize.least_squares`).
 
     Examples
     --------
@@ -174,11 +178,12 @@ class LeastSquaresResult:
     cost: float
     n_evaluations: int
     message: str = ""
+    status: int = 1
 
     @property
     def n_residuals(self) -> int:
         """Number of residuals ``n``."""
-        return int(len(self.residual))
+        return len(self.residual)
 
     @property
     def n_free(self) -> int:
@@ -229,7 +234,7 @@ class LeastSquaresResult:
         sd = np.sqrt(np.diag(sub))
         return sub / np.outer(sd, sd)
 
-    def hold(self, names: Iterable[str]) -> "LeastSquaresResult":
+    def hold(self, names: Iterable[str]) -> LeastSquaresResult:
         """The same solution with the covariance of the other parameters, ``names`` held fixed.
 
         Used when the data cannot determine some parameters: the others' standard
@@ -286,9 +291,9 @@ def fit_least_squares(
         ``residual(x) -> r`` (shape ``(n,)``), ``x`` the parameter values; with
         ``jac=True`` it returns ``(r, J)``, ``J = dr/dx`` of shape ``(n, k)``.
     x0 : array_like, shape (k,) or (m, k)
-        Starting point, or ``m`` starting points (the lowest cost wins). Starts are
-        clipped into the bounds (a margin of ``1e-9`` of the span in the solver's
-        coordinates).
+        Starting point, or ``m`` starting points (the lowest cost wins). A start
+        outside the bounds is clipped into them (a margin of ``1e-9`` of the span in the
+        solver's coordinates); one on a bound is moved inside by the solver.
     lower, upper : array_like, shape (k,)
         Bounds of the parameters (``-inf``/``inf`` for none; ``lower > 0`` for a
         log-scale parameter, or 0 for none).
@@ -355,11 +360,12 @@ def fit_least_squares(
     sc[is_log] = 1.0
 
     def to_x(z: NDArray[np.float64]) -> NDArray[np.float64]:
-        return np.where(is_log, np.exp(np.where(is_log, z, 0.0)), z * sc)
+        # math.exp, not np.exp: the same last bit on every platform for the few parameters
+        return np.array([math.exp(zi) if lg else zi * si for zi, lg, si in zip(z, is_log, sc)], dtype=float)
 
     def to_z(x: NDArray[np.float64]) -> NDArray[np.float64]:
-        with np.errstate(divide="ignore"):
-            return np.where(is_log, np.log(np.where(is_log, np.maximum(x, 1e-300), 1.0)), x / sc)
+        return np.array([math.log(max(xi, 1e-300)) if lg else xi / si for xi, lg, si in zip(x, is_log, sc)],
+                        dtype=float)
 
     with np.errstate(divide="ignore"):
         lo = np.where(is_log, np.log(np.where(is_log, lo_x, 1.0)), lo_x / sc)
@@ -396,8 +402,8 @@ def fit_least_squares(
         return J
 
     span_fixed = np.where(np.isfinite(hi - lo), hi - lo, 1.0)
-    options: dict[str, Any] = dict(bounds=(lo, hi), method="trf", x_scale=x_scale, xtol=xtol, ftol=ftol,
-                                   gtol=gtol, max_nfev=max_nfev)
+    options: dict[str, Any] = {"bounds": (lo, hi), "method": "trf", "x_scale": x_scale, "xtol": xtol, "ftol": ftol,
+                               "gtol": gtol, "max_nfev": max_nfev}
     if tr_solver is not None:
         options["tr_solver"] = tr_solver
     if diff_step is not None:
@@ -406,7 +412,9 @@ def fit_least_squares(
     evaluations = 0
     failure = ""
     for start in starts:
-        z0 = np.clip(to_z(start), lo + 1e-9 * span_fixed, hi - 1e-9 * span_fixed)
+        z0 = to_z(start)
+        outside = ~((z0 >= lo) & (z0 <= hi))
+        z0 = np.where(outside, np.clip(z0, lo + 1e-9 * span_fixed, hi - 1e-9 * span_fixed), z0)
         try:
             sol = least_squares(fun, z0, jac=jac_z if jac else "2-point", **options)
         except (ValueError, FloatingPointError, np.linalg.LinAlgError) as exc:
@@ -433,4 +441,4 @@ def fit_least_squares(
     return LeastSquaresResult(
         names=names, values=x, at_bound=tuple(n for n, a in zip(names, active) if a), held=(), residual=r,
         jacobian=J, derivative=d, scaled=scale_covariance, cost=float(best.cost), n_evaluations=evaluations,
-        message=str(best.message), **_covariance(J, r, ~active, d, scale_covariance))
+        message=str(best.message), status=int(best.status), **_covariance(J, r, ~active, d, scale_covariance))

@@ -18,7 +18,7 @@ is subtracted to give the plant's damping.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from typing import Any
 
 import numpy as np
@@ -26,7 +26,8 @@ from numpy.typing import ArrayLike, NDArray
 
 from ident.data.dataset import Dataset
 from ident.errors import FitError, InputError
-from ident.fitting.results import FitSummary, ParameterEstimate, covariance_from_jacobian, information_criteria
+from ident.fitting.lsq import LeastSquaresResult, fit_least_squares
+from ident.fitting.results import FitSummary, ParameterEstimate, information_criteria
 from ident.models.parameters import spec_by_name
 from ident.models.plant import PLANT_PARAMETERS
 from ident.models.static import StaticMap
@@ -310,6 +311,15 @@ class PlantFitResult:
         Residuals, criteria, warnings.
     correlation : float
         Correlation of the mass and damping estimates.
+    static_source : str
+        Where the static map came from.
+    notes : tuple of str
+        What the user should know that is not a warning.
+    one_direction : bool
+        Whether a one-direction run was analysed (else the whole record).
+    model_frf : ndarray or None
+        The fitted FRF at ``frf.frequency`` (apparent damping and delay, as measured) [m/N],
+        for :meth:`plot`.
     """
 
     parameters: tuple[ParameterEstimate, ...]
@@ -326,6 +336,7 @@ class PlantFitResult:
     static_source: str = ""
     notes: tuple[str, ...] = field(default_factory=tuple)
     one_direction: bool = True
+    model_frf: NDArray[np.complex128] | None = None
 
     def values(self) -> dict[str, float]:
         """Parameter values by name."""
@@ -405,22 +416,70 @@ class PlantFitResult:
         return doc
 
     def plot(self, ax: Any = None) -> Any:
-        """Bode plot of the estimate with the fit (coherence below). Returns the figure."""
-        from ident.report.static_plots import plot_bode
+        """Bode plot of the estimate with the fit, and the coherence below.
 
-        return plot_bode(self, ax=ax)
+        Parameters
+        ----------
+        ax : sequence of three matplotlib Axes, optional
+            Magnitude, phase and coherence axes to draw on (default: a new figure).
+
+        Returns
+        -------
+        matplotlib.figure.Figure
+
+        Raises
+        ------
+        FitError
+            A result without :attr:`model_frf` (not made by :func:`fit_plant`).
+        """
+        from ident.plotting import new_figure
+
+        if self.model_frf is None:
+            raise FitError("this plant fit result carries no fitted FRF to draw (make it with fit_plant)")
+        frf = self.frf
+        if ax is None:
+            fig, axes = new_figure(3, 1, size=(8, 8), sharex=True, height_ratios=[3, 2, 1])
+            axes = axes[:, 0]
+        else:
+            axes = list(ax)
+            fig = axes[0].figure
+        f = frf.frequency
+        used = self.fitted
+        model = self.model_frf
+        shown = f <= 0.45 / frf.sample_time
+        axes[0].loglog(f, np.abs(frf.response), ".", ms=2, color="0.6", label="H1 estimate")
+        axes[0].loglog(f[used], np.abs(frf.response[used]), "o", ms=3, color="C0", label="fitted points")
+        axes[0].loglog(f[shown], np.abs(model[shown]), "-", color="C3",
+                       label=f"fit: mass {self.mass:.4g} kg, damping {self.apparent_damping.value:.3g} N s/m")
+        axes[0].set_ylabel("|H| [m/N]")
+        axes[0].legend(fontsize=8)
+
+        def phase(h: NDArray[np.complex128]) -> NDArray[np.float64]:
+            return np.mod(np.degrees(np.angle(h)), 360.0) - 360.0  # in [-360, 0): a mass sits at -180
+
+        axes[1].semilogx(f, phase(frf.response), ".", ms=2, color="0.6")
+        axes[1].semilogx(f[used], phase(frf.response[used]), "o", ms=3, color="C0")
+        axes[1].semilogx(f[shown], phase(model[shown]), "-", color="C3")
+        axes[1].set_ylabel("phase [deg]")
+        axes[1].set_ylim(-360, 0)
+        axes[2].semilogx(f, frf.coherence, "-", color="C2")
+        axes[2].set_ylim(0, 1.05)
+        axes[2].set_ylabel("coherence")
+        axes[2].set_xlabel("frequency [Hz]")
+        for a in axes:
+            a.grid(True, which="both", alpha=0.3)
+        fig.suptitle("plant FRF: force to position")
+        return fig
 
 
 def _fit_log(
     frf: FrequencyResponse, mask: NDArray[np.bool_], m0: float, d0: float, fit_delay: bool
-) -> tuple[NDArray[np.float64], NDArray[np.float64] | None, float, NDArray[np.float64], bool]:
-    """Weighted NLS of ``log H`` in ``(ln mass, damping, delay)``.
+) -> LeastSquaresResult:
+    """Weighted NLS of ``log H`` in ``(mass, damping[, delay])``, the mass on a log scale.
 
-    Returns the values ``(mass, damping, delay)``, their covariance (None if singular),
-    the condition number, the weighted residuals and whether the damping sits at 0.
+    The residuals are the real and imaginary parts of ``log H - log H_model`` (phase
+    wrapped) over their standard deviations from the coherence.
     """
-    from scipy.optimize import least_squares
-
     f = frf.frequency[mask]
     H = frf.response[mask]
     coh = np.clip(frf.coherence[mask], 0.0, 0.9999)
@@ -430,36 +489,24 @@ def _fit_log(
     T = frf.sample_time
     lnH = np.log(H)
     d_scale = max(abs(d0), m0 * 2 * np.pi * float(f.min()) * 0.01, 1e-9)
-    tau_scale = T
-    n_par = 3 if fit_delay else 2
+    names = ("mass", "damping", "delay")[:3 if fit_delay else 2]
 
-    def unpack(p: NDArray[np.float64]) -> tuple[float, float, float]:
-        return math.exp(p[0]), p[1] * d_scale, (p[2] * tau_scale if fit_delay else 0.0)
-
-    def res(p: NDArray[np.float64]) -> NDArray[np.float64]:
-        m, d, tau = unpack(p)
+    def res(x: NDArray[np.float64]) -> NDArray[np.float64]:
+        m, d = x[0], x[1]
+        tau = x[2] if fit_delay else 0.0
         r = lnH - np.log(zoh_response(f, m, max(d, 0.0), T)) + 1j * 2 * np.pi * f * tau
         r = r.real + 1j * ((r.imag + np.pi) % (2 * np.pi) - np.pi)  # wrap the phase
         return np.concatenate([r.real, r.imag]) / np.concatenate([sig, sig])
 
-    x0 = [math.log(m0), max(d0, 0.0) / d_scale, 0.0][:n_par]
-    lo = [-30.0, 0.0, -np.inf][:n_par]
-    hi = [30.0, np.inf, np.inf][:n_par]
-    sol = least_squares(res, x0, bounds=(lo, hi), method="trf", tr_solver="lsmr", x_scale="jac",
-                        xtol=1e-12, ftol=1e-12, gtol=1e-12, max_nfev=500)
-    if sol.status <= 0 or not np.all(np.isfinite(sol.fun)):
+    x0 = [m0, max(d0, 0.0), 0.0][:len(names)]
+    lo = [math.exp(-30.0), 0.0, -np.inf][:len(names)]
+    hi = [math.exp(30.0), np.inf, np.inf][:len(names)]
+    sol = fit_least_squares(res, x0, lower=lo, upper=hi, names=names, log_scale=("mass",),
+                            scale=[1.0, d_scale, T][:len(names)], scale_covariance=True, bound_tolerance=1e-9,
+                            x_scale="jac", tr_solver="lsmr", xtol=1e-12, ftol=1e-12, gtol=1e-12, max_nfev=500)
+    if sol.status <= 0:
         raise FitError(f"the plant fit did not converge ({sol.message})")
-    m, d, tau = unpack(sol.x)
-    J = sol.jac.toarray() if hasattr(sol.jac, "toarray") else np.asarray(sol.jac)
-    at_bound = bool(sol.x[1] <= 1e-9)
-    free = [i for i in range(n_par) if not (i == 1 and at_bound)]
-    cov_z, cond = covariance_from_jacobian(J[:, free], sol.fun, scale=True)
-    cov = None
-    if cov_z is not None:
-        D = np.array([m, d_scale, tau_scale][:n_par])[free]
-        cov = np.full((3, 3), np.nan)
-        cov[np.ix_(free, free)] = cov_z * np.outer(D, D)
-    return np.array([m, d, tau]), cov, cond, sol.fun, at_bound
+    return sol
 
 
 def fit_plant(
@@ -557,14 +604,14 @@ def fit_plant(
     d0 = float(np.sum(inv.imag * w) / np.sum(w**2))
     if not (m0 > 0):
         raise FitError(f"{where}: the FRF does not look like a mass (negative real part of 1/H); no plant fit")
-    values, cov, cond, res, d_at_zero = _fit_log(frf, mask, m0, max(d0, 0.0), fit_delay)
-    m, d_app, tau = values
-
-    def se(i: int) -> float | None:
-        return math.sqrt(cov[i, i]) if cov is not None and math.isfinite(cov[i, i]) else None
-
-    m_se, d_se, tau_se = se(0), se(1), se(2)
-    corr = float(cov[0, 1] / math.sqrt(cov[0, 0] * cov[1, 1])) if (m_se and d_se) else math.nan
+    sol = _fit_log(frf, mask, m0, max(d0, 0.0), fit_delay)
+    fitted = sol.as_dict()
+    m, d_app, tau = fitted["mass"], fitted["damping"], fitted.get("delay", 0.0)
+    d_at_zero = "damping" in sol.at_bound
+    cov, cond, res = sol.covariance, sol.condition, sol.residual
+    m_se, d_se = sol.stderr_of("mass"), sol.stderr_of("damping")
+    tau_se = sol.stderr_of("delay") if fit_delay else None
+    corr = float(cov[0, 1] / math.sqrt(cov[0, 0] * cov[1, 1])) if (cov is not None and m_se and d_se) else math.nan
     v0 = float(np.mean(v[start:stop]))
     slope = None
     if static is not None:
@@ -591,7 +638,7 @@ def fit_plant(
                                     note="apparent: includes the friction slope F_ss'(v0)")
         if reversals == 0 or (start, stop) != (0, n):
             warnings.append("no static friction map given: the damping includes the viscous friction slope at the "
-                            "move's speed; give --static FILE (a fit-static model file) to separate them")
+                            "move's speed; give the 'static' parameter (a fitted static map) to separate them")
     mass = ParameterEstimate("mass", float(m), m_se, MASS_SPEC.unit, MASS_SPEC.description)
     rss = float(np.sum(res**2))
     n_res = len(res)
@@ -603,8 +650,9 @@ def fit_plant(
     summary = FitSummary(method="weighted nonlinear least squares on log H (weights from the coherence)",
                          n_samples=int(mask.sum()), rmse=rms, rss=rss, aic=aic, bic=bic, condition=cond,
                          source=where, warnings=tuple(warnings))
-    return PlantFitResult(
-        parameters=(mass, damping), apparent_damping=apparent, delay=delay, friction_slope=slope, mean_velocity=v0, frf=frf,
-        fitted=mask, reversals=reversals,
+    result = PlantFitResult(
+        parameters=(mass, damping), apparent_damping=apparent, delay=delay, friction_slope=slope, mean_velocity=v0,
+        frf=frf, fitted=mask, reversals=reversals,
         window=(float(dataset.time[start]), float(dataset.time[stop - 1])), summary=summary, correlation=corr,
         static_source=static_source, notes=tuple(notes), one_direction=not (reversals > 0 and (start, stop) == (0, n)))
+    return replace(result, model_frf=result.model_response(frf.frequency))

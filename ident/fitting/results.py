@@ -10,8 +10,9 @@ parameter table.
 from __future__ import annotations
 
 import math
+from collections.abc import Iterable, Sequence
 from dataclasses import dataclass, field
-from typing import Any, Iterable, Sequence
+from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
@@ -158,7 +159,7 @@ class ModelComparison:
     bic: float
 
     @classmethod
-    def from_rss(cls, model: str, n: int, k: int, rss: float, rmse: float) -> "ModelComparison":
+    def from_rss(cls, model: str, n: int, k: int, rss: float, rmse: float) -> ModelComparison:
         """Build a row from the residual sum of squares."""
         aic, bic = information_criteria(rss, n, k)
         return cls(model, int(n), int(k), float(rss), float(rmse), aic, bic)

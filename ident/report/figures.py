@@ -1,9 +1,16 @@
-"""Figures of records and simulations (matplotlib, imported lazily, Agg backend)."""
+"""Figures of records and simulations (matplotlib, imported lazily, Agg backend), and saving.
+
+The bare figure helper :func:`~ident.plotting.new_figure` lives in :mod:`ident.plotting`
+(re-exported here for the report modules).
+"""
 
 from __future__ import annotations
 
 import os
-from typing import TYPE_CHECKING, Sequence
+from collections.abc import Sequence
+from typing import TYPE_CHECKING
+
+from ident.plotting import new_figure
 
 if TYPE_CHECKING:  # pragma: no cover
     from matplotlib.figure import Figure
@@ -11,35 +18,10 @@ if TYPE_CHECKING:  # pragma: no cover
     from ident.data.generators import Experiment
 
 
+__all__ = ["FORMATS", "check_figure_path", "new_figure", "plot_experiments", "save_figure"]
+
 FORMATS = ("png", "svg", "pdf")
 """Figure formats ``--plot FILE`` writes, chosen by the file's ending."""
-
-
-def new_figure(
-    nrows: int = 1,
-    ncols: int = 1,
-    size: tuple[float, float] = (9.0, 5.0),
-    sharex: bool | str = False,
-    height_ratios: Sequence[float] | None = None,
-):
-    """A figure and its 2-D array of axes on the non-interactive Agg canvas.
-
-    No pyplot: nothing global is touched and no display is needed.
-
-    Examples
-    --------
-    >>> fig, axes = new_figure(2, 1, sharex=True, height_ratios=[3, 1])
-    >>> axes.shape
-    (2, 1)
-    """
-    from matplotlib.backends.backend_agg import FigureCanvasAgg
-    from matplotlib.figure import Figure
-
-    fig = Figure(figsize=size, layout="constrained")
-    FigureCanvasAgg(fig)
-    axes = fig.subplots(nrows, ncols, squeeze=False, sharex=sharex,
-                        gridspec_kw=None if height_ratios is None else {"height_ratios": list(height_ratios)})
-    return fig, axes
 
 
 def check_figure_path(path: str | os.PathLike) -> str:
@@ -66,7 +48,7 @@ def check_figure_path(path: str | os.PathLike) -> str:
     return fmt
 
 
-def save_figure(fig: "Figure", path: str | os.PathLike) -> None:
+def save_figure(fig: Figure, path: str | os.PathLike) -> None:
     """Save a figure atomically; the format follows the file's ending (png, svg, pdf)."""
     from ident.fileio import atomic_write
 
@@ -74,7 +56,7 @@ def save_figure(fig: "Figure", path: str | os.PathLike) -> None:
     atomic_write(path, lambda tmp: fig.savefig(tmp, format=fmt, dpi=120))
 
 
-def plot_experiments(experiments: Sequence["Experiment"]) -> "Figure":
+def plot_experiments(experiments: Sequence[Experiment]) -> Figure:
     """One column per generated record: position and reference, then motor force and friction."""
     fig, axes = new_figure(2, len(experiments), size=(5.0 * len(experiments), 6.0))
     for j, exp in enumerate(experiments):

@@ -1,0 +1,156 @@
+"""The front functions: :func:`fit_static` picks the route that suits a record;
+:func:`validate_static` checks a fitted model on another record.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from ident.data.dataset import Dataset
+from ident.errors import InputError
+from ident.fitting.plateaus import find_plateaus, plateau_arrays
+from ident.fitting.static.inverse_dynamics import (
+    fit_inverse_dynamics,
+    prepare_inverse_dynamics,
+)
+from ident.fitting.static.layout import _check_model, _offset_check, check_motion
+from ident.fitting.static.plateau_fit import fit_stribeck
+from ident.fitting.static.result import StaticFitResult, StaticValidation
+
+
+def fit_static(
+    dataset: Dataset,
+    *,
+    model: str = "stribeck",
+    asymmetric: bool = False,
+    mass: float | None = None,
+    estimate_mass: bool = False,
+    offset: bool = False,
+    route: str = "auto",
+    cutoff_hz: float | None = None,
+    decimation: int | None = None,
+    compare: bool = True,
+) -> StaticFitResult:
+    """Fit the static friction map of a record by the route that suits it.
+
+    Parameters
+    ----------
+    dataset : Dataset
+        The record.
+    model : {"stribeck", "coulomb-viscous"}
+        Static map.
+    asymmetric : bool
+        Direction-dependent parameters.
+    mass : float, optional
+        Known mass [kg] (inverse-dynamics route).
+    estimate_mass : bool
+        Estimate the mass (inverse-dynamics route).
+    offset : bool
+        Fit a constant force offset [N].
+    route : {"auto", "plateaus", "inverse-dynamics"}
+        ``auto``: inverse dynamics when a mass is given or asked for, else the plateaus
+        (an error if the record has none).
+    cutoff_hz, decimation : optional
+        Processing of the inverse-dynamics route (see :func:`prepare_inverse_dynamics`).
+    compare : bool
+        Also fit the other model and compare.
+
+    Returns
+    -------
+    StaticFitResult
+
+    Raises
+    ------
+    InputError
+        Constant position, no plateaus where they are needed, inconsistent options.
+
+    Examples
+    --------
+    >>> t = np.arange(0.0, 4.0, 1e-3)
+    >>> d = Dataset(time=t, position=np.zeros_like(t), force=np.zeros_like(t), source="still.csv")
+    >>> fit_static(d)
+    Traceback (most recent call last):
+    ...
+    ident.errors.InputError: still.csv: column 'position' is constant (0 m): the axis never moves, so the record holds no friction-velocity information
+    """
+    _check_model(model, route)
+    _offset_check(asymmetric, offset)
+    check_motion(dataset)
+    source = dataset.source
+    if mass is not None and estimate_mass:
+        raise InputError("give either the 'mass' parameter or 'estimate_mass', not both")
+    wants_id = route == "inverse-dynamics" or (route == "auto" and (mass is not None or estimate_mass))
+    if route == "plateaus" and (mass is not None or estimate_mass):
+        raise InputError("the plateau route does not use a mass (accelerations vanish on plateaus); drop 'mass' / "
+                         "'estimate_mass' or use the inverse-dynamics route")
+    if wants_id:
+        return fit_inverse_dynamics(dataset, model=model, asymmetric=asymmetric, mass=mass,
+                                    estimate_mass=estimate_mass, offset=offset, cutoff_hz=cutoff_hz,
+                                    decimation=decimation, source=source, compare=compare)
+    plateaus = find_plateaus(dataset)
+    if not plateaus:
+        raise InputError(f"{source or 'record'}: no constant-velocity plateaus found (segments of at least 0.2 s at a "
+                         "steady non-zero speed); for a general trajectory use the inverse-dynamics route: "
+                         "set 'estimate_mass' or give the 'mass' parameter (kg)")
+    return fit_stribeck(plateaus, model=model, asymmetric=asymmetric, offset=offset, source=source, compare=compare)
+
+
+def validate_static(result: StaticFitResult, dataset: Dataset) -> StaticValidation:
+    """Relative force error of a fitted model on another record, ``100 norm(F - F_hat) / norm(F)``.
+
+    A model with a mass (inverse-dynamics route, or a given mass) is compared sample by
+    sample on the record processed exactly as for its fit (filter, differences,
+    decimation), as the EMPS benchmark's cross-validation does. A plateau fit without a
+    mass is compared on the plateaus of the record.
+
+    Parameters
+    ----------
+    result : StaticFitResult
+        The fit.
+    dataset : Dataset
+        Another record.
+
+    Returns
+    -------
+    StaticValidation
+
+    Raises
+    ------
+    InputError
+        A plateau model on a record without plateaus, or a record without motion.
+
+    Examples
+    --------
+    >>> from ident.models.static import stribeck_curve
+    >>> v = np.r_[np.geomspace(1e-3, 0.1, 5), -np.geomspace(1e-3, 0.1, 5)]
+    >>> from ident.fitting.plateaus import Plateau
+    >>> ps = [Plateau(0, 1, 100, x, 0.0, float(stribeck_curve(x, 20, 20, 1, 1, 50)), 0.01) for x in v]
+    >>> res = fit_stribeck(ps, model="coulomb-viscous", compare=False)
+    >>> t = np.arange(0.0, 4.0, 1e-3); x = np.where(t < 2, 0.01 * t, 0.04 - 0.01 * t)
+    >>> F = np.where(t < 2, 20.5, -20.5)
+    >>> round(validate_static(res, Dataset(time=t, position=x, force=F)).relative_error_pct, 3)
+    0.0
+    """
+    check_motion(dataset)
+    source = dataset.source
+    values = result.values()
+    model = result.model
+    if "mass" in values:
+        pr = result.processing
+        prep = prepare_inverse_dynamics(dataset, pr.get("cutoff_hz"), pr.get("decimation"), pr.get("border_samples"))
+        friction = prep.decimate(np.asarray(model.force(prep.velocity), dtype=float))
+        pred = values["mass"] * prep.acceleration_d + friction + values.get("offset", 0.0)
+        y = prep.force
+        method = f"inverse dynamics, {prep.cutoff_hz:.4g} Hz filter, decimation {prep.decimation}"
+    else:
+        plateaus = find_plateaus(dataset)
+        if not plateaus:
+            raise InputError(f"{source or 'record'}: no constant-velocity plateaus to validate a plateau fit on; the "
+                             "model has no mass for a trajectory: refit with 'estimate_mass' or a given 'mass'")
+        cols = plateau_arrays(plateaus)
+        y = cols["force"]
+        pred = np.asarray(model.force(cols["velocity"]), dtype=float) + values.get("offset", 0.0)
+        method = f"{len(plateaus)} plateau means"
+    err = y - pred
+    rel = 100.0 * float(np.linalg.norm(err) / np.linalg.norm(y))
+    return StaticValidation(rel, float(np.sqrt(np.mean(err**2))), len(y), method, source)

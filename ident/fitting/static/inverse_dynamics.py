@@ -1,0 +1,324 @@
+"""The inverse-dynamics route (IDIM-LS) for any trajectory.
+
+As IDIM-LS does it (Gautier; the EMPS benchmark): the position is low-pass filtered
+forwards and backwards (4th-order Butterworth, ``filtfilt``), differentiated twice by
+central differences, and every column of ``F_motor = mass a + F_ss(v) + offset`` is
+decimated (parallel filtering with an order-8 Chebyshev filter run both ways, then one
+sample in ``decimation`` kept). Linear models (Coulomb-viscous) are solved by least
+squares in one step, exactly IDIM-LS; the Stribeck map by nonlinear least squares on the
+same decimated columns.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, replace
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+from ident.data.dataset import Dataset
+from ident.errors import FitError, InputError
+from ident.fitting.results import FitSummary, ModelComparison, information_criteria
+from ident.fitting.static.identifiability import (
+    MIN_STRIBECK_SAMPLES,
+    STEADY_TIME,
+    flag_and_estimate,
+    speed_span_warning,
+)
+from ident.fitting.static.layout import (
+    MODELS,
+    _check_model,
+    _friction,
+    _grid_starts,
+    _Layout,
+    _offset_check,
+    check_motion,
+)
+from ident.fitting.static.result import StaticFitResult, map_curves
+from ident.fitting.static.solve import solve
+
+
+@dataclass(frozen=True, eq=False)
+class InverseDynamicsData:
+    """A trajectory prepared the IDIM-LS way (filtered, differentiated, decimated).
+
+    Parameters
+    ----------
+    velocity : ndarray
+        Filtered velocity at the full rate, border samples removed [m/s].
+    acceleration : ndarray
+        Filtered acceleration at the full rate, border samples removed [m/s^2].
+    force : ndarray
+        Decimated motor force [N].
+    acceleration_d, velocity_d : ndarray
+        Decimated acceleration [m/s^2] and velocity [m/s] (observation columns).
+    time_d : ndarray
+        Time of the decimated samples [s].
+    cutoff_hz : float
+        Cut-off of the position filter [Hz].
+    decimation : int
+        Decimation factor.
+    border : int
+        Samples dropped at each end (edge effects of filter and differences).
+    """
+
+    velocity: NDArray[np.float64]
+    acceleration: NDArray[np.float64]
+    force: NDArray[np.float64]
+    acceleration_d: NDArray[np.float64]
+    velocity_d: NDArray[np.float64]
+    time_d: NDArray[np.float64]
+    cutoff_hz: float
+    decimation: int
+    border: int
+
+    def decimate(self, columns: NDArray[np.float64]) -> NDArray[np.float64]:
+        """Parallel filtering and decimation of full-rate columns (axis 0)."""
+        return _decimate(columns, self.decimation)
+
+    def processing(self) -> dict[str, Any]:
+        """Settings as a plain dictionary."""
+        return {"filter": "butterworth order 4, filtfilt", "cutoff_hz": self.cutoff_hz,
+                "derivatives": "central differences", "decimation": self.decimation,
+                "decimation_filter": "chebyshev I order 8, zero phase", "border_samples": self.border}
+
+
+
+def _decimate(columns: NDArray[np.float64], q: int) -> NDArray[np.float64]:
+    from scipy.signal import decimate
+
+    if q <= 1:
+        return np.asarray(columns, dtype=float)
+    return decimate(np.asarray(columns, dtype=float), q, ftype="iir", zero_phase=True, axis=0)
+
+
+def prepare_inverse_dynamics(
+    dataset: Dataset,
+    cutoff_hz: float | None = None,
+    decimation: int | None = None,
+    border: int | None = None,
+) -> InverseDynamicsData:
+    """Filter, differentiate and decimate a record the IDIM-LS way.
+
+    Parameters
+    ----------
+    dataset : Dataset
+        Record with time [s], position [m], force [N].
+    cutoff_hz : float, optional
+        Cut-off of the 4th-order Butterworth filter on the position, run forwards and
+        backwards [Hz]. Default: a tenth of the sampling rate (100 Hz at 1 kHz), i.e.
+        five times a 20 Hz closed-loop bandwidth (the EMPS setting ``5 * 20`` Hz).
+    decimation : int, optional
+        Decimation factor of the parallel filtering. Default ``round(fs / cutoff_hz)``
+        (10 at 1 kHz): the decimation filter's cut-off is then ``0.4 cutoff_hz``, twice
+        the closed-loop bandwidth (the EMPS script's ``0.8 fnyq / (2 * 20 Hz)``).
+    border : int, optional
+        Samples dropped at each end after differentiation (edge effects). Default
+        ``5 * fs / cutoff_hz`` (50 at 1 kHz, as in the EMPS script).
+
+    Returns
+    -------
+    InverseDynamicsData
+
+    Raises
+    ------
+    InputError
+        A cut-off at or above the Nyquist frequency, a decimation below 1, or a record
+        too short for the border and decimation.
+
+    Examples
+    --------
+    >>> t = np.arange(0.0, 2.0, 1e-3)
+    >>> d = Dataset(time=t, position=0.01 * np.sin(2 * np.pi * t), force=np.zeros_like(t))
+    >>> prep = prepare_inverse_dynamics(d)
+    >>> prep.decimation, prep.border, len(prep.force)
+    (10, 50, 190)
+    >>> v_true = 0.02 * np.pi * np.cos(2 * np.pi * prep.time_d)
+    >>> bool(np.max(np.abs(prep.velocity_d - v_true)) < 0.015 * 0.02 * np.pi)  # Chebyshev passband ripple
+    True
+    """
+    from scipy.signal import butter, filtfilt
+
+    t = np.asarray(dataset.time, dtype=float)
+    dt = float(np.median(np.diff(t)))
+    fs = 1.0 / dt
+    fc = fs / 10.0 if cutoff_hz is None else float(cutoff_hz)
+    where = dataset.source or "record"
+    if not (0.0 < fc < 0.5 * fs):
+        raise InputError(f"The 'cutoff_hz' parameter (cut-off frequency) must be in (0, {0.5 * fs:g}) Hz (below the "
+                         f"Nyquist frequency of {where}). "
+                         f"Got {fc!r} instead.")
+    q = max(1, int(round(fs / fc))) if decimation is None else int(decimation)
+    if q < 1:
+        raise InputError(f"The 'decimation' parameter must be an int >= 1. Got {decimation!r} instead.")
+    nb = int(round(5.0 * fs / fc)) if border is None else int(border)
+    n = len(t)
+    if n - 2 * nb < max(30 * q, 60):
+        raise InputError(f"{where}: {n} samples are too few for inverse dynamics with a {fc:g} Hz filter "
+                         f"(border {nb} samples each end, decimation {q}); need at least {2 * nb + max(30 * q, 60)}")
+    b, a = butter(4, fc / (0.5 * fs))
+    xf = filtfilt(b, a, np.asarray(dataset.position, dtype=float))
+    vel = np.gradient(xf, t)
+    acc = np.gradient(vel, t)
+    keep = slice(nb, n - nb)
+    vel, acc = vel[keep], acc[keep]
+    force = np.asarray(dataset.force, dtype=float)[keep]
+    cols = _decimate(np.column_stack([force, acc, vel]), q)
+    return InverseDynamicsData(
+        velocity=vel, acceleration=acc, force=cols[:, 0], acceleration_d=cols[:, 1], velocity_d=cols[:, 2],
+        time_d=t[keep][::q], cutoff_hz=fc, decimation=q, border=nb)
+
+
+def fit_inverse_dynamics(
+    dataset: Dataset | InverseDynamicsData,
+    *,
+    model: str = "coulomb-viscous",
+    asymmetric: bool = False,
+    mass: float | None = None,
+    estimate_mass: bool = True,
+    offset: bool = True,
+    cutoff_hz: float | None = None,
+    decimation: int | None = None,
+    source: str = "",
+    compare: bool = True,
+) -> StaticFitResult:
+    """Fit ``F_motor = mass a + F_ss(v) + offset`` on a trajectory (IDIM-LS).
+
+    Parameters
+    ----------
+    dataset : Dataset or InverseDynamicsData
+        The record, or one already prepared by :func:`prepare_inverse_dynamics`.
+    model : {"coulomb-viscous", "stribeck"}
+        Static map ``F_ss``.
+    asymmetric : bool
+        One parameter set per direction.
+    mass : float, optional
+        Known mass [kg] (then not estimated).
+    estimate_mass : bool
+        Estimate the mass (ignored when ``mass`` is given).
+    offset : bool
+        Estimate a constant force offset [N] (not with ``asymmetric``).
+    cutoff_hz, decimation : optional
+        Processing (see :func:`prepare_inverse_dynamics`).
+    source : str
+        Data source, for the report.
+    compare : bool
+        Also fit the other model and compare.
+
+    Returns
+    -------
+    StaticFitResult
+
+    Raises
+    ------
+    InputError
+        Neither ``mass`` nor ``estimate_mass``, ``offset`` with ``asymmetric``, a bad mass,
+        or a record without motion.
+    FitError
+        The least-squares problem has no finite solution.
+
+    Examples
+    --------
+    >>> t = np.arange(0.0, 10.0, 1e-3)
+    >>> x = 0.1 * np.sin(2 * np.pi * 0.5 * t) + 0.02 * np.sin(2 * np.pi * 3.1 * t)
+    >>> v = np.gradient(x, t); a = np.gradient(v, t)
+    >>> F = 95.0 * a + 200.0 * v + 20.0 * np.sign(v) - 3.0
+    >>> res = fit_inverse_dynamics(Dataset(time=t, position=x, force=F))
+    >>> {k: round(x, 1) for k, x in res.values().items()}
+    {'F_c': 20.0, 'sigma_2': 200.0, 'mass': 95.0, 'offset': -3.0}
+    """
+    _check_model(model)
+    _offset_check(asymmetric, offset)
+    if mass is not None:
+        if not (isinstance(mass, (int, float)) and math.isfinite(mass) and mass > 0):
+            raise InputError(f"The 'mass' parameter must be a positive number in kg. Got {mass!r} instead.")
+        estimate_mass = False
+    elif not estimate_mass:
+        raise InputError("the inverse-dynamics route needs the mass: give the 'mass' parameter (kg) or set "
+                         "'estimate_mass'")
+    if isinstance(dataset, InverseDynamicsData):
+        prep = dataset
+    else:
+        source = source or dataset.source
+        check_motion(dataset)
+        prep = prepare_inverse_dynamics(dataset, cutoff_hz, decimation)
+    v, a = prep.velocity_d, prep.acceleration_d
+    sliding = (np.abs(v) > 0.05 * np.max(np.abs(v))) & (np.abs(a) * STEADY_TIME < 0.5 * np.abs(v))
+    narrow = speed_span_warning(asymmetric, v[sliding], "quasi-steady sliding samples")
+    first = _fit_id(prep, "coulomb" if narrow else model, asymmetric, mass, estimate_mass, offset, source, narrow)
+    rows = [first[1]]
+    if compare and not narrow:
+        other = "coulomb-viscous" if model == "stribeck" else "stribeck"
+        try:
+            rows.append(_fit_id(prep, other, asymmetric, mass, estimate_mass, offset, source)[1])
+        except (InputError, FitError):
+            pass
+    return replace(first[0], comparison=tuple(sorted(rows, key=lambda r: MODELS.index(r.model))),
+                   curves=map_curves(first[0]))
+
+
+def _fit_id(
+    prep: InverseDynamicsData, model: str, asymmetric: bool, mass: float | None, estimate_mass: bool,
+    offset: bool, source: str, level_only: str | None = None,
+) -> tuple[StaticFitResult, ModelComparison]:
+    layout = _Layout(model, asymmetric, mass=estimate_mass, offset=offset)
+    v_full = prep.velocity
+    y = prep.force - (mass * prep.acceleration_d if mass is not None else 0.0)
+    other_cols = []
+    if estimate_mass:
+        other_cols.append(prep.acceleration_d)
+    if offset:
+        other_cols.append(np.ones_like(y))
+    extra = np.column_stack(other_cols) if other_cols else None
+    for suffix, mask in zip(layout.sides, layout.side_masks(prep.velocity_d)):
+        if int(np.sum(mask)) < 3 * len(layout.names):
+            direction = {"_pos": "positive", "_neg": "negative"}.get(suffix, "any")
+            raise InputError(f"{source or 'record'}: too few samples moving in the {direction} direction for a "
+                             f"direction-dependent fit")
+    ones = np.ones(len(y))
+    starts = _grid_starts(layout, v_full, y, ones, extra, prep.decimate, n_keep=1)
+
+    def residual_fn(z: NDArray[np.float64]) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+        f, J, _ = _friction(layout, z, v_full)
+        cols = prep.decimate(np.column_stack([f, J]))
+        pred = cols[:, 0]
+        Jd = cols[:, 1:]
+        i = layout.n_friction
+        if estimate_mass:
+            pred = pred + z[i] * prep.acceleration_d
+            Jd = np.column_stack([Jd, prep.acceleration_d])
+            i += 1
+        if offset:
+            pred = pred + z[i]
+            Jd = np.column_stack([Jd, ones])
+        r = y - pred
+        return r, -Jd
+
+    sol = solve(layout, residual_fn, starts, max_nfev=100)
+    values = dict(zip(layout.names, sol.values))
+    sol, params, names, corr, warnings = flag_and_estimate(layout, sol, values, prep.velocity_d, MIN_STRIBECK_SAMPLES,
+                                                           "decimated samples", mass, level_only,
+                                                           a=prep.acceleration_d)
+    if level_only:
+        model = "coulomb-viscous"
+    rss = float(np.sum(sol.residual**2))
+    rmse = float(np.sqrt(np.mean(sol.residual**2)))
+    k = len(layout.names) - len(sol.at_bound)
+    n = len(y)
+    aic, bic = information_criteria(rss, n, k)
+    rel = 100.0 * float(np.linalg.norm(sol.residual) / np.linalg.norm(prep.force))
+    linear = model == "coulomb-viscous"
+    method = ("IDIM-LS: linear least squares on the decimated observation matrix" if linear else
+              "IDIM with nonlinear least squares on the decimated columns")
+    summary = FitSummary(method=f"{method} (relative force error {rel:.3g} %)", n_samples=n, rmse=rmse, rss=rss,
+                         aic=aic, bic=bic, condition=sol.condition, source=source, warnings=tuple(warnings))
+    friction_seen = prep.force - values.get("mass", mass or 0.0) * prep.acceleration_d - values.get("offset", 0.0)
+    result = StaticFitResult(
+        model_name=model, asymmetric=asymmetric, route="inverse-dynamics", parameters=params, fitted_names=names,
+        correlation=corr, summary=summary, points_velocity=prep.velocity_d, points_force=friction_seen,
+        points_stderr=None, processing=prep.processing())
+    return result, ModelComparison.from_rss(model, n, k, rss, rmse)
+
+

@@ -1,0 +1,100 @@
+"""The figure of a static fit, drawn from what the result carries (:class:`~ident.fitting.static.result.MapCurves`).
+
+The friction-velocity map on log velocity axes, one panel per direction (magnitudes for
+``v < 0``), plateaus with error bars (or binned inverse-dynamics samples), the fitted
+curve, and the residuals below. matplotlib is imported when a figure is made.
+"""
+
+from __future__ import annotations
+
+from typing import TYPE_CHECKING, Any
+
+import numpy as np
+
+from ident.errors import FitError
+from ident.plotting import new_figure
+
+if TYPE_CHECKING:  # pragma: no cover
+    from ident.fitting.static.result import StaticFitResult
+
+
+def plot_static_fit(result: StaticFitResult, ax: Any = None) -> Any:
+    """Figure of a :class:`~ident.fitting.static.StaticFitResult`.
+
+    Parameters
+    ----------
+    result : StaticFitResult
+        The fit (with its :attr:`~ident.fitting.static.StaticFitResult.curves`).
+    ax : matplotlib Axes, optional
+        Draw only the signed map (symmetric-log velocity axis) on this Axes.
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+
+    Raises
+    ------
+    FitError
+        A result without curves (not made by a fit function).
+
+    Examples
+    --------
+    >>> from ident.fitting.static import fit_stribeck
+    >>> from ident.fitting.plateaus import Plateau
+    >>> from ident.models.static import stribeck_curve
+    >>> v = np.r_[np.geomspace(2e-4, 0.1, 8), -np.geomspace(2e-4, 0.1, 8)]
+    >>> ps = [Plateau(0, 1, 100, x, 0.0, float(stribeck_curve(x, 20, 25, 2e-3, 2, 50)), 0.01) for x in v]
+    >>> fig = plot_static_fit(fit_stribeck(ps, compare=False))
+    >>> len(fig.axes)
+    4
+    """
+    curves = result.curves
+    if curves is None:
+        raise FitError("this static fit result carries no curves to draw (make it with fit_static, fit_stribeck "
+                       "or fit_inverse_dynamics)")
+    v = np.asarray(result.points_velocity, dtype=float)
+    F = np.asarray(result.points_force, dtype=float)
+    err = result.points_stderr
+    plateau = result.route == "plateaus"
+    grid = curves.speed
+    title = f"{result.model_name}{' (direction-dependent)' if result.asymmetric else ''}, {result.route} route"
+    if ax is not None:
+        vv, FF = curves.signed
+        ax.plot(v, F, "o" if plateau else ".", ms=4 if plateau else 1, alpha=1 if plateau else 0.3,
+                label="plateaus" if plateau else "F - mass a - offset")
+        ax.plot(vv, FF, "-", color="C3", label="fit")
+        ax.set_xscale("symlog", linthresh=float(grid[0]))
+        ax.set_xlabel("velocity [m/s]")
+        ax.set_ylabel("friction [N]")
+        ax.set_title(title)
+        ax.legend()
+        return ax.figure
+    fig, axes = new_figure(2, 2, size=(10, 7), sharex="col", height_ratios=[3, 1.3])
+    for col, (side, name) in enumerate(((curves.positive, "v > 0"), (curves.negative, "v < 0 (magnitudes)"))):
+        top, bottom = axes[0, col], axes[1, col]
+        sign = side.sign
+        sel = np.sign(v) == sign
+        top.plot(grid, side.force, "-", color="C3", lw=1.5, label="fitted F_ss")
+        if plateau:
+            e = None if err is None else np.asarray(err)[sel]
+            top.errorbar(np.abs(v[sel]), sign * F[sel], yerr=e, fmt="o", ms=4, capsize=2, color="C0",
+                         label="plateaus (+/- stderr)")
+            bottom.errorbar(np.abs(v[sel]), side.residual, yerr=e, fmt="o", ms=3, capsize=2, color="C0")
+        else:
+            top.plot(np.abs(v[sel]), sign * F[sel], ".", ms=1, alpha=0.25, color="0.5", label="F - mass a - offset")
+            if len(side.bin_speed):
+                top.errorbar(side.bin_speed, side.bin_force, yerr=side.bin_stderr, fmt="o", ms=3, capsize=2,
+                             color="C0", label="binned means")
+                bottom.errorbar(side.bin_speed, side.bin_residual, yerr=side.bin_stderr, fmt="o", ms=3, capsize=2,
+                                color="C0")
+        bottom.axhline(0.0, color="k", lw=0.8)
+        for a in (top, bottom):
+            a.set_xscale("log")
+            a.grid(True, which="both", alpha=0.3)
+        top.set_title(name)
+        top.set_ylabel("|friction| [N]")
+        bottom.set_ylabel("residual [N]")
+        bottom.set_xlabel("|velocity| [m/s]")
+        top.legend(fontsize=8)
+    fig.suptitle(title)
+    return fig

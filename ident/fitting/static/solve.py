@@ -1,0 +1,73 @@
+"""The nonlinear step of every static fit and its parameter rows.
+
+:func:`solve` runs :func:`~ident.fitting.lsq.fit_least_squares` on a layout (its bounds,
+``v_s`` on a log scale, the residuals weighted or not) from several starts;
+:func:`estimates` turns the solution into :class:`~ident.fitting.results.ParameterEstimate`
+rows, with the reason where a standard error is missing, and the correlation matrix of
+the parameters that have one.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable, Sequence
+
+import numpy as np
+from numpy.typing import NDArray
+
+from ident.fitting.lsq import LeastSquaresResult, fit_least_squares
+from ident.fitting.results import ParameterEstimate, correlation_matrix
+from ident.fitting.static.layout import MASS_SPEC, _Layout
+
+
+def solve(
+    layout: _Layout,
+    residual_fn: Callable[[NDArray[np.float64]], tuple[NDArray[np.float64], NDArray[np.float64]]],
+    starts: Sequence[NDArray[np.float64]],
+    max_nfev: int = 400,
+) -> LeastSquaresResult:
+    """Bounded nonlinear least squares of a layout from several starts (the best wins).
+
+    ``residual_fn(values) -> (r, dr/dvalues)``; the covariance is scaled by the residual
+    variance (lmfit's ``scale_covar``).
+    """
+    lo, hi = layout.bounds()
+    return fit_least_squares(residual_fn, np.array(starts), lower=lo, upper=hi, names=layout.names,
+                             log_scale=layout.log_scale, jac=True, scale_covariance=True, x_scale="jac",
+                             tr_solver="lsmr", xtol=1e-10, ftol=1e-12, gtol=1e-10, max_nfev=max_nfev)
+
+
+def estimates(
+    layout: _Layout, sol: LeastSquaresResult, unidentifiable: set[str], notes: dict[str, str],
+    fixed_mass: float | None,
+) -> tuple[tuple[ParameterEstimate, ...], tuple[str, ...], NDArray[np.float64] | None]:
+    """Parameter rows, the names with a covariance, and their correlation matrix."""
+    rows = []
+    cov = sol.covariance
+    for i, name in enumerate(layout.names):
+        spec = layout.spec(name)
+        stderr = None
+        note = notes.get(name, "")
+        if name in sol.at_bound:
+            bound = spec.lower if abs(sol.values[i] - spec.lower) <= abs(sol.values[i] - spec.upper) else spec.upper
+            note = note or f"at the bound {bound:g} {spec.unit}: no standard error"
+        elif cov is not None and math.isfinite(cov[i, i]) and name not in unidentifiable:
+            stderr = math.sqrt(max(cov[i, i], 0.0))
+        elif not note:
+            note = "covariance not available (singular Jacobian)"
+        rows.append(ParameterEstimate(name, float(sol.values[i]), stderr, spec.unit, spec.description,
+                                      identifiable=name not in unidentifiable, note=note))
+    if fixed_mass is not None:
+        rows.append(ParameterEstimate("mass", float(fixed_mass), None, MASS_SPEC.unit, MASS_SPEC.description,
+                                      fixed=True, note="given (parameter 'mass')"))
+    names = tuple(n for n in layout.names if n not in sol.at_bound and n not in unidentifiable)
+    corr = None
+    if cov is not None:
+        idx = [layout.names.index(n) for n in names]
+        sub = cov[np.ix_(idx, idx)]
+        if np.all(np.isfinite(sub)) and np.all(np.diag(sub) > 0):
+            corr = correlation_matrix(sub)
+    return tuple(rows), names, corr
+
+
+__all__ = ["estimates", "solve"]
