@@ -212,9 +212,9 @@ class ComparisonTable:
         >>> ComparisonTable(rows, {}, {}).plot().get_ylabel()
         'friction NRMSE [%]'
         """
-        from ident.fitting._figure import axes_or_new
+        from ident.plotting import axes_figure
 
-        ax = axes_or_new(ax)
+        ax = axes_figure(ax, size=(7.0, 4.5))[1][0, 0]
         labels = [v.label for v in self.rows[0].validations]
         width = 0.8 / max(len(labels), 1)
         for j, lab in enumerate(labels):

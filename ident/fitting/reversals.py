@@ -166,11 +166,11 @@ class Reversals:
         >>> find_reversals(t, x).plot(t, x).get_ylabel()
         'position [um]'
         """
-        from ident.fitting._figure import axes_or_new
+        from ident.plotting import axes_figure
 
         t = np.asarray(t, dtype=float)
         x = np.asarray(x, dtype=float)
-        ax = axes_or_new(ax)
+        ax = axes_figure(ax, size=(7.0, 4.5))[1][0, 0]
         ax.plot(t, x * 1e6, lw=0.8, color="0.3")
         idx = [r.index for r in self.reversals]
         ax.plot(t[idx], x[idx] * 1e6, "o", ms=3, color="C3", label=f"{len(idx)} reversals")

@@ -734,10 +734,10 @@ def plot_virgin_curve(
     >>> plot_virgin_curve(p, fit_knots(p, 1)).get_xlabel()
     'u = displacement from the reversal / 2 [um]'
     """
-    from ident.fitting._figure import axes_or_new
+    from ident.plotting import axes_figure
 
     um = 1e6
-    ax = axes_or_new(ax)
+    ax = axes_figure(ax, size=(7.0, 4.5))[1][0, 0]
     end = pooled.u[-1]
     for j, e in enumerate(raw or ()):
         keep = e.u <= end

@@ -13,7 +13,7 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 from numpy.typing import NDArray
 
-from ident.fitting._figure import axes_or_new, new_figure
+from ident.plotting import axes_figure, new_figure
 from ident.fitting.gms.prediction import nrmse
 from ident.fitting.gms.record import FrictionRecord
 
@@ -68,7 +68,7 @@ def plot_hysteresis(
     >>> plot_hysteresis(FrictionRecord(t, x, F, np.gradient(x, t), 0.0, 0.0, 100.0), {"gms": F}).get_ylabel()
     'friction [N]'
     """
-    ax = axes_or_new(ax)
+    ax = axes_figure(ax, size=(7.0, 4.5))[1][0, 0]
     keep = np.ones(record.n_samples, bool) if span is None else presliding_window(record, span)
     x0 = float(record.position[0])
     xs = (record.position - x0) * UM
@@ -91,7 +91,7 @@ def plot_residuals(record: FrictionRecord, predictions: Mapping[str, NDArray[np.
     >>> plot_residuals(FrictionRecord(t, 0 * t, F, 0 * t, 0.0, 0.0, 10.0), {"model": F + 0.1}).get_xlabel()
     'time [s]'
     """
-    ax = axes_or_new(ax)
+    ax = axes_figure(ax, size=(7.0, 4.5))[1][0, 0]
     for label, F in predictions.items():
         ax.plot(record.time, F - record.friction, lw=0.6, label=label)
     ax.set(xlabel="time [s]", ylabel="simulated - measured [N]")
