@@ -7,6 +7,7 @@ five-seed study on the default record is benchmarks/bench_fit_gms.py.
 
 from __future__ import annotations
 
+import itertools
 import json
 import math
 from pathlib import Path
@@ -42,8 +43,8 @@ from ident.modelfile import model_to_dict, read_model, write_model
 from ident.models import GMS, AsymmetricStribeck, MaxwellSlip, Stribeck
 
 TRUE = GMS()
-SHORT = dict(amplitudes=(30e-6, 20e-6, 12e-6, 6e-6, 3e-6), frequency=0.5, gross_amplitude=1e-3, gross_cycles=1)
-HELD_OUT = dict(amplitudes=(25e-6, 15e-6, 8e-6, 4e-6, 2e-6), frequency=0.5, gross_amplitude=0.0)
+SHORT = {"amplitudes": (30e-6, 20e-6, 12e-6, 6e-6, 3e-6), "frequency": 0.5, "gross_amplitude": 1e-3, "gross_cycles": 1}
+HELD_OUT = {"amplitudes": (25e-6, 15e-6, 8e-6, 4e-6, 2e-6), "frequency": 0.5, "gross_amplitude": 0.0}
 U_EVAL = np.linspace(0.0, 30e-6, 601)
 
 
@@ -193,7 +194,7 @@ def test_reversals_survive_noise_and_quantisation(amps: list[float], seed: int) 
     for a in amps:
         points += [a, -a]
     x_parts = []
-    for p0, p1 in zip(points[:-1], points[1:]):
+    for p0, p1 in itertools.pairwise(points):
         s = np.linspace(0, 1, 500, endpoint=False)
         x_parts.append(p0 + (p1 - p0) * 0.5 * (1 - np.cos(np.pi * s)))
     x = np.r_[np.zeros(100), np.concatenate(x_parts), np.full(100, points[-1])]

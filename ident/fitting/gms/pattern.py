@@ -76,7 +76,7 @@ def linear_recurrence(a: NDArray[np.float64], b: NDArray[np.float64]) -> NDArray
     """
     m, n = a.shape
     c = b.shape[2]
-    size = max(1, int(math.ceil(math.sqrt(m))))
+    size = max(1, math.ceil(math.sqrt(m)))
     nb = -(-m // size)
     pad = nb * size - m
     if pad:

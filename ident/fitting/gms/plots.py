@@ -13,9 +13,9 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 from numpy.typing import NDArray
 
-from ident.plotting import axes_figure, new_figure
 from ident.fitting.gms.prediction import nrmse
 from ident.fitting.gms.record import FrictionRecord
+from ident.plotting import axes_figure, new_figure
 
 if TYPE_CHECKING:  # pragma: no cover
     from matplotlib.figure import Figure

@@ -57,7 +57,7 @@ def simulate_pattern(model: GMS, t: ArrayLike, x: ArrayLike) -> tuple[NDArray[np
     >>> bool(np.allclose(F, m.simulate_displacement(t, x).force)), modes[-1].tolist()
     (True, [3, 2, 1, 1])
     """
-    kind, p, st = model.kernel()
+    _, p, st = model.kernel()
     n = int(p[11])
     t = np.asarray(t, dtype=float)
     x = np.asarray(x, dtype=float)

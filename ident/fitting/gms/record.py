@@ -115,7 +115,7 @@ def measured_friction(dataset: Any, mass: float, offset: float = 0.0, cutoff_hz:
     fs = 1.0 / float(np.median(np.diff(t)))
     fc = fs / 10.0 if cutoff_hz is None else cutoff_hz
     done = Preprocessing(cutoff_hz=fc, filter_force=True).apply(t, x, np.asarray(dataset.force, dtype=float))
-    v, a, force = done.velocity, done.acceleration, done.force
+    v, a, force = done.velocity, done.acceleration, np.asarray(done.force, dtype=float)
     friction = force - mass * a - offset
     true = getattr(dataset, "friction", None)
     source = getattr(dataset, "source", "")

@@ -188,7 +188,7 @@ def _autocorrelation_inflation(r: NDArray[np.float64], max_lag: int = 200) -> fl
     if den <= 0 or len(r) < 4:
         return 1.0
     lags = min(max_lag, len(r) // 4)
-    size = 1 << int(math.ceil(math.log2(2 * len(r))))
+    size = 1 << math.ceil(math.log2(2 * len(r)))
     spectrum = np.fft.rfft(r, size)
     rho = np.fft.irfft(spectrum * np.conj(spectrum), size)[1:lags] / den
     negative = np.flatnonzero(rho <= 0)
@@ -277,17 +277,8 @@ def refine_gms(
     changes: list[int] = []
     evaluations = 0
     for label, rows, ftol, max_nfev in stages:
-        sw_r, target = sw[rows], record.friction[rows]
         start_modes = pm.modes.copy()
-
-        def fun(p: NDArray[np.float64]) -> NDArray[np.float64]:
-            pm.update_pattern(p)
-            return sw_r * (pm.simulate(p, rows) - target)
-
-        def jac(p: NDArray[np.float64]) -> NDArray[np.float64]:
-            pm.update_pattern(p)
-            return sw_r[:, None] * pm.jacobian(p, rows)[1]
-
+        fun, jac = _stage_problem(pm, rows, sw[rows], record.friction[rows])
         # The solver's coordinates are the log offsets th themselves (scale 1, no log scale of its own).
         result = fit_least_squares(fun, best_th, jac=jac, lower=lower, upper=upper, names=names, x_scale=1.0,
                                    tr_solver=None, ftol=ftol, xtol=1e-10, gtol=1e-10, max_nfev=max_nfev)
@@ -312,6 +303,22 @@ def refine_gms(
     inflation = _autocorrelation_inflation(r)
     params = _element_estimates(pm, best_th, None if cov is None else cov * inflation**2, fit_C, lower, upper)
     return Refinement(final, params, cost_start, cost, len(stages), tuple(changes), inflation, evaluations)
+
+
+def _stage_problem(pm: PatternModel, rows: NDArray[np.intp], sw: NDArray[np.float64], target: NDArray[np.float64]
+                   ) -> tuple[Callable[[NDArray[np.float64]], NDArray[np.float64]],
+                              Callable[[NDArray[np.float64]], NDArray[np.float64]]]:
+    """Weighted residual and Jacobian on ``rows``, the pattern re-read at every evaluation."""
+
+    def fun(p: NDArray[np.float64]) -> NDArray[np.float64]:
+        pm.update_pattern(p)
+        return sw * (pm.simulate(p, rows) - target)
+
+    def jac(p: NDArray[np.float64]) -> NDArray[np.float64]:
+        pm.update_pattern(p)
+        return sw[:, None] * pm.jacobian(p, rows)[1]
+
+    return fun, jac
 
 
 def _element_estimates(pm: PatternModel, th: NDArray[np.float64], cov: NDArray[np.float64] | None, fit_C: bool,

@@ -99,13 +99,13 @@ class GMSFit:
         from ident.fitting.results import parameter_table
 
         m = self.model
-        lines = [f"GMS fit of {self.record.source or 'record'}: {self.record.n_samples} samples, mass "
-                 f"{self.record.mass:g} kg, offset {self.record.offset:g} N, friction low-passed at "
-                 f"{self.record.cutoff_hz:g} Hz",
+        lines = [(f"GMS fit of {self.record.source or 'record'}: {self.record.n_samples} samples, mass "
+                  f"{self.record.mass:g} kg, offset {self.record.offset:g} N, friction low-passed at "
+                  f"{self.record.cutoff_hz:g} Hz"),
                  self.reversals.report(),
-                 f"virgin curve: {len(self.estimates)} branch estimates (Stribeck-corrected), top "
-                 f"{self.pooled.top:.4g} N, pre-sliding range {self.pooled.u_saturation * 1e6:.3g} um, "
-                 f"max spread {self.pooled.spread.max():.3g} N"]
+                 (f"virgin curve: {len(self.estimates)} branch estimates (Stribeck-corrected), top "
+                  f"{self.pooled.top:.4g} N, pre-sliding range {self.pooled.u_saturation * 1e6:.3g} um, "
+                  f"max spread {self.pooled.spread.max():.3g} N")]
         if self.selection is not None:
             lines.append(self.selection.report())
         lines.append(self.knots.report())
