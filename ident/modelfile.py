@@ -4,11 +4,13 @@
      "parameters": {"F_c": {"value": 20.0, "stderr": 0.02, "unit": "N", "description": "..."}, ...},
      "fit": {"rmse": ..., "n_samples": ..., "source": "...", "warnings": [...]}}
 
-Static files carry the Stribeck or Coulomb-viscous parameters (``_pos``/``_neg`` suffixes
-for direction-dependent fits) and optionally ``mass`` and ``offset``; GMS files carry
-``k``, ``alpha``, ``W`` (lists), ``C`` and the static parameters; plant files ``mass``
-and ``damping``. Truth files of generated data are GMS files that also carry the plant
-parameters.
+The ``model`` names are those of the model registry (:mod:`ident.models.registry`)
+plus ``plant``; each model's parameters are its ``parameters()`` (every one required
+when read back, an unknown name refused). Static files carry the Stribeck or
+Coulomb-viscous parameters (``_pos``/``_neg`` suffixes for direction-dependent fits) and
+optionally ``mass`` and ``offset``; GMS files carry ``k``, ``alpha``, ``W`` (lists), ``C``
+and the static parameters; plant files ``mass`` and ``damping``. Truth files of
+generated data are GMS files that also carry the plant parameters.
 """
 
 from __future__ import annotations
@@ -21,32 +23,21 @@ from typing import Any
 
 from ident.errors import InputError
 from ident.fileio import atomic_write_text
-from ident.models import (
-    GMS,
-    AsymmetricStribeck,
-    CoulombViscous,
-    Dahl,
-    FrictionModel,
-    LuGre,
-    MaxwellSlip,
-    Stribeck,
-)
-from ident.models.dynamic import DAHL_PARAMETERS, GMS_PARAMETERS, LUGRE_PARAMETERS, MAXWELL_SLIP_PARAMETERS
+from ident.models import GMS, FrictionModel  # noqa: F401  (GMS: doctest)
 from ident.models.parameters import ParameterSpec
 from ident.models.plant import PLANT_PARAMETERS
-from ident.models.static import STRIBECK_PARAMETERS
+from ident.models.registry import model_from_parameters, model_names, parameter_specs
 
 FORMAT = "ident-model"
 VERSION = 1
-MODEL_NAMES = ("stribeck", "coulomb-viscous", "gms", "lugre", "dahl", "maxwell-slip", "plant")
+MODEL_NAMES = (*model_names(), "plant")
 
 OFFSET_PARAMETER = ParameterSpec(
     "offset", "N", -math.inf, math.inf, 0.0, "constant force offset: F_motor = mass a + F_ss(v) + offset"
 )
-ALL_SPECS: tuple[ParameterSpec, ...] = (
-    STRIBECK_PARAMETERS + PLANT_PARAMETERS + (OFFSET_PARAMETER,) + GMS_PARAMETERS
-    + LUGRE_PARAMETERS + DAHL_PARAMETERS[1:] + MAXWELL_SLIP_PARAMETERS[1:]
-)
+PLANT_SPECS: tuple[ParameterSpec, ...] = PLANT_PARAMETERS + (OFFSET_PARAMETER,)
+"""Plant values a model file may carry beside the friction model's parameters."""
+ALL_SPECS: tuple[ParameterSpec, ...] = parameter_specs() + PLANT_SPECS
 
 
 def describe(name: str) -> ParameterSpec:
@@ -71,12 +62,6 @@ def _entry(name: str, value: Any, stderr: Any = None) -> dict[str, Any]:
     except KeyError:
         unit, description = "", ""
     return {"value": value, "stderr": stderr, "unit": unit, "description": description}
-
-
-def static_parameters(model: FrictionModel) -> dict[str, float]:
-    """Static parameters of a friction model by model-file name."""
-    static = getattr(model, "static", model)
-    return dict(static.parameters())
 
 
 def model_to_dict(
@@ -113,9 +98,7 @@ def model_to_dict(
     stderr = stderr or {}
     values: dict[str, Any] = {}
     if model is not None:
-        values.update(static_parameters(model))
-        if not isinstance(model, (Stribeck, AsymmetricStribeck, CoulombViscous)):
-            values.update(model.parameters())
+        values.update(model.parameters())
     values.update(plant or {})
     out: dict[str, Any] = {
         "format": FORMAT,
@@ -164,63 +147,69 @@ class ModelFile:
         return None if value is None else float(value)
 
 
-def _static_from(values: dict[str, Any], where: str) -> Stribeck | AsymmetricStribeck | CoulombViscous:
-    def side(suffix: str) -> Stribeck:
-        get = lambda key, default=None: values.get(key + suffix, default)  # noqa: E731
-        F_c = get("F_c")
-        if F_c is None:
-            raise InputError(f"{where}: parameter 'F_c{suffix}' is missing")
-        F_s = get("F_s", F_c)
-        return Stribeck(F_c=float(F_c), F_s=float(F_s), v_s=float(get("v_s", 1.0)),
-                        delta=float(get("delta", 1.0)), sigma_2=float(get("sigma_2", 0.0)))
-
-    if "F_c_pos" in values:
-        return AsymmetricStribeck(side("_pos"), side("_neg"))
-    if "F_s" not in values:
-        return CoulombViscous(F_c=float(values["F_c"]), sigma_2=float(values.get("sigma_2", 0.0))) \
-            if "F_c" in values else side("")
-    return side("")
+def _finite(value: Any, name: str, where: str) -> None:
+    """Refuse a non-finite number anywhere in a parameter value (NaN, inf, 1e999)."""
+    items = value if isinstance(value, list) else [value]
+    for item in items:
+        if isinstance(item, float) and not math.isfinite(item):
+            raise InputError(f"{where}: parameter {name!r} must be finite; got {item!r}")
 
 
 def model_from_dict(document: dict[str, Any], where: str = "model file") -> ModelFile:
-    """Rebuild the model of a model-file dictionary (see :func:`read_model`)."""
+    """Rebuild the model of a model-file dictionary (see :func:`read_model`).
+
+    Examples
+    --------
+    >>> doc = model_to_dict(GMS())
+    >>> del doc["parameters"]["v_s"]
+    >>> model_from_dict(doc, "gms.json")
+    Traceback (most recent call last):
+    ...
+    ident.errors.InputError: gms.json: The 'v_s' parameter of model 'gms' is missing.
+    """
     if not isinstance(document, dict) or document.get("format") != FORMAT:
         raise InputError(f"{where}: not an ident model file (expected \"format\": \"{FORMAT}\")")
     if document.get("version") != VERSION:
         raise InputError(f"{where}: model-file version {document.get('version')!r} is not supported (expected {VERSION})")
     name = document.get("model")
-    if name not in MODEL_NAMES:
+    if not isinstance(name, str) or name not in MODEL_NAMES:
         raise InputError(f"{where}: unknown model {name!r}; expected one of {', '.join(MODEL_NAMES)}")
     params = document.get("parameters")
     if not isinstance(params, dict):
         raise InputError(f"{where}: 'parameters' must be an object")
+    fit = document.get("fit", {})
+    if fit is None:
+        fit = {}
+    if not isinstance(fit, dict):
+        raise InputError(f"{where}: 'fit' must be an object; got {type(fit).__name__}")
     try:
         values = {key: entry["value"] for key, entry in params.items()}
         stderr = {key: entry.get("stderr") for key, entry in params.items()}
-    except (TypeError, KeyError):
+    except (TypeError, KeyError, AttributeError):
         raise InputError(f"{where}: every parameter must be an object with a 'value'") from None
+    for key, value in values.items():
+        _finite(value, key, where)
+    plant_names = {spec.name for spec in PLANT_SPECS}
+    friction = {key: value for key, value in values.items() if key not in plant_names}
+    for key in plant_names & set(values):
+        if isinstance(values[key], bool) or not isinstance(values[key], (int, float)):
+            raise InputError(f"{where}: parameter {key!r} must be a number; got {values[key]!r}")
     try:
         model: FrictionModel | None
         if name == "plant":
+            if friction:
+                raise ValueError(f"a 'plant' model file has no parameter {sorted(friction)[0]!r}; its parameters "
+                                 f"are {', '.join(sorted(plant_names))}")
             model = None
-        elif name == "maxwell-slip":
-            model = MaxwellSlip(k=tuple(values["k"]), W=tuple(values["W"]), sigma_2=float(values.get("sigma_2", 0.0)))
         else:
-            static = _static_from(values, where)
-            if name in ("stribeck", "coulomb-viscous"):
-                model = static
-            elif name == "gms":
-                model = GMS(k=tuple(values["k"]), alpha=tuple(values["alpha"]), C=float(values["C"]), static=static)
-            elif name == "lugre":
-                model = LuGre(sigma_0=float(values["sigma_0"]), sigma_1=float(values["sigma_1"]), static=static)
-            else:
-                model = Dahl(sigma_0=float(values["sigma_0"]), delta_d=float(values.get("delta_d", 1.0)), static=static)
-    except KeyError as exc:
-        raise InputError(f"{where}: parameter {exc.args[0]!r} is missing for model {name!r}") from None
+            model = model_from_parameters(name, friction)
     except (TypeError, ValueError) as exc:
         raise InputError(f"{where}: {exc}") from None
-    return ModelFile(name=name, model=model, values=values, stderr=stderr,
-                     fit=dict(document.get("fit") or {}), document=document)
+    return ModelFile(name=name, model=model, values=values, stderr=stderr, fit=dict(fit), document=document)
+
+
+def _constant(name: str) -> float:
+    raise ValueError(f"non-finite number {name} in the model file; every value must be finite")
 
 
 def read_model(path: str | os.PathLike) -> ModelFile:
@@ -238,11 +227,15 @@ def read_model(path: str | os.PathLike) -> ModelFile:
     where = str(path)
     try:
         with open(path, encoding="utf-8") as handle:
-            document = json.load(handle)
+            document = json.load(handle, parse_constant=_constant)
     except FileNotFoundError:
         raise InputError(f"{where}: model file not found") from None
     except (OSError, UnicodeDecodeError) as exc:
         raise InputError(f"{where}: cannot read the model file ({exc})") from None
     except json.JSONDecodeError as exc:
         raise InputError(f"{where}: not valid JSON ({exc.msg} at line {exc.lineno})") from None
+    except RecursionError:
+        raise InputError(f"{where}: not a model file (JSON nested too deeply)") from None
+    except ValueError as exc:  # a non-finite constant (NaN, Infinity), refused by _constant
+        raise InputError(f"{where}: {exc}") from None
     return model_from_dict(document, where)

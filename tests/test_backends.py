@@ -1,6 +1,6 @@
 """Engine backends: the compiled kernel against the plain-Python reference.
 
-The compiled backend (ident/simulation/ckernel.c) transcribes the Python kernels with
+The compiled backend (ident/kernels/ckernel.c) transcribes the Python kernels with
 the same operation order and the same C-library exp/pow, so the two agree to the last
 bit; the contract tested here is 1e-9 relative (of each signal's scale) on short runs
 of every friction kind and controller, with the observer, quantisation, noise,
@@ -23,9 +23,8 @@ import numpy as np
 import pytest
 
 from ident.control import PIDController, SMCController
+from ident.kernels import native
 from ident.models import GMS, AsymmetricStribeck, AxisPlant, CoulombViscous, Dahl, LuGre, MaxwellSlip, Stribeck
-from ident.models.dynamic import kernel_of
-from ident.simulation import native
 from ident.simulation.batch import ClosedLoopRun, rms_error, simulate_batch
 from ident.simulation.engine import observer_kernel, run_closed_loop, simulate_closed_loop
 
@@ -112,7 +111,7 @@ def test_backends_agree_with_observer_quantisation_noise_and_forces(controller: 
 @pytest.mark.parametrize("friction", ["gms", "lugre", "dahl-0.5", "maxwell-slip"])
 def test_kernel_states_after_a_run_are_identical(friction: str) -> None:
     # The low-level kernels take the same arguments and update the same states in place.
-    fk, fp, fs = kernel_of(FRICTIONS[friction])
+    fk, fp, fs = FRICTIONS[friction].kernel()
     ck, cp, cs = CONTROLLERS["smc-pseudo"].kernel()
     ob, obs = observer_kernel(20.0, 0.0, 30.0)
     r = _reference(0.1)
@@ -201,7 +200,7 @@ def test_fallback_when_the_cache_folder_is_unusable(monkeypatch, tmp_path) -> No
 
 @needs_compiler
 def test_malformed_kernel_vectors_are_refused_before_the_c_call() -> None:
-    fk, fp, fs = kernel_of(GMS())
+    fk, fp, fs = GMS().kernel()
     ck, cp, cs = CONTROLLERS["smc"].kernel()
     ob, obs = observer_kernel(20.0, 0.0, 0.0)
     r = np.zeros(4)
@@ -221,7 +220,7 @@ def test_build_cache_is_keyed_by_source_and_safe_under_concurrency(monkeypatch, 
     cache = tmp_path / "cache"
     monkeypatch.setenv("IDENT_KERNEL_CACHE", str(cache))
     # Two processes build into the empty cache at the same time.
-    code = "from ident.simulation import native; lib = native.load(required=True); print(lib.path)"
+    code = "from ident.kernels import native; lib = native.load(required=True); print(lib.path)"
     env = {**os.environ, "IDENT_KERNEL_CACHE": str(cache)}
     procs = [subprocess.Popen([sys.executable, "-c", code], stdout=subprocess.PIPE, text=True, env=env)
              for _ in range(2)]

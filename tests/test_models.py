@@ -20,7 +20,7 @@ from hypothesis import strategies as st
 from scipy.integrate import solve_ivp
 
 from ident.models import GMS, AsymmetricStribeck, CoulombViscous, Dahl, LuGre, MaxwellSlip, Stribeck
-from ident.models import kernels
+from ident.kernels import friction as kernels
 
 # The python run sets IDENT_CC=none; its one-off "backend unavailable" note is expected.
 pytestmark = pytest.mark.filterwarnings("ignore:.*compiled simulation backend unavailable")
@@ -47,7 +47,7 @@ def _print_figures():
 @pytest.fixture(scope="module", params=["compiled", "python"])
 def backend(request):
     """Run a test through ``simulate_*`` with the compiled kernel (when a C compiler is
-    available) and with the plain-Python reference kernels of ident.models.kernels."""
+    available) and with the plain-Python reference kernels of ident.kernels.friction."""
     with pytest.MonkeyPatch.context() as mp:
         if request.param == "python":
             mp.setenv("IDENT_CC", "none")

@@ -91,14 +91,12 @@ def _load(path: str, columns: dict[str, str], force_gain: float | None) -> "Data
 def _static_model(path: str) -> tuple["ModelFile", Any]:
     from ident.errors import InputError
     from ident.modelfile import read_model
-    from ident.models.static import AsymmetricStribeck, CoulombViscous, Stribeck
 
     if not Path(path).exists():
         raise InputError(f"{path}: static model not found; run `ident fit-static DATA.csv` first (or pass "
                          f"--static FILE)")
     mf = read_model(path)
-    static = mf.model if isinstance(mf.model, (Stribeck, AsymmetricStribeck, CoulombViscous)) \
-        else getattr(mf.model, "static", None)
+    static = None if mf.model is None else mf.model.static
     if static is None:
         raise InputError(f"{path}: a '{mf.name}' model file has no static friction map; expected the output of "
                          f"`ident fit-static`")

@@ -69,7 +69,7 @@ def run(args: argparse.Namespace) -> int:
     static = None
     if static_path and static_path.lower() != "none":
         model_file = read_model(static_path)
-        static = getattr(model_file.model, "static", model_file.model)
+        static = None if model_file.model is None else model_file.model.static
         if static is None or not hasattr(static, "force"):
             raise InputError(f"{static_path}: a {model_file.name!r} model file has no static friction map; "
                              "give a fit-static or fit-gms model file")

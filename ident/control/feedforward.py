@@ -10,7 +10,7 @@ from __future__ import annotations
 import numpy as np
 from numpy.typing import NDArray
 
-from ident.models.dynamic import FrictionModel, _Dynamic
+from ident.models.base import FrictionModel, is_dynamic
 
 FEEDFORWARD_KINDS = ("none", "static", "gms")
 
@@ -23,10 +23,10 @@ def friction_feedforward(
     Parameters
     ----------
     model : FrictionModel
-        Design model of the friction.
+        Design model of the friction (any registered model).
     kind : str
-        ``none``, ``static`` (``F_ss(v_ref)``) or ``gms`` (the dynamic model driven by
-        ``x_ref``; needs a dynamic model).
+        ``none``, ``static`` (the model's static map at ``v_ref``) or ``gms`` (the
+        dynamic model driven by ``x_ref``; needs a dynamic model).
     t : ndarray
         Time [s].
     x_ref, v_ref : ndarray
@@ -41,11 +41,12 @@ def friction_feedforward(
     20.5
     """
     if kind not in FEEDFORWARD_KINDS:
-        raise ValueError(f"unknown feedforward {kind!r}; expected one of {', '.join(FEEDFORWARD_KINDS)}")
+        raise ValueError(f"The 'kind' parameter must be one of {', '.join(FEEDFORWARD_KINDS)}. Got {kind!r} instead.")
     if kind == "none":
         return np.zeros_like(t)
     if kind == "static":
-        return np.asarray(getattr(model, "static", model).force(v_ref), dtype=float)
-    if not isinstance(model, _Dynamic):
-        raise ValueError(f"feedforward 'gms' needs a dynamic friction model (GMS, LuGre, Dahl); got {model.MODEL!r}")
+        return np.asarray(model.static.force(v_ref), dtype=float)
+    if not is_dynamic(model):
+        raise ValueError(f"The 'model' parameter must be a dynamic friction model for feedforward 'gms' "
+                         f"(GMS, LuGre, Dahl, ...). Got the static map {model.MODEL!r} instead.")
     return model.simulate_displacement(t, x_ref).force

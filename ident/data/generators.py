@@ -373,7 +373,7 @@ def generate_frf(
     excitation = np.zeros(len(vr))
     ms = multisine(np.geomspace(f_min, f_max, n_lines), line_amplitude, period, Ts, n_periods, seed + 1)
     excitation[start:start + len(ms)] = ms
-    static = getattr(plant.friction, "static", plant.friction)
+    static = plant.friction.static
     dv = max(1e-6 * abs(velocity), 1e-9)
     slope = float((static.force(velocity + dv) - static.force(velocity - dv)) / (2 * dv))
     extra = {

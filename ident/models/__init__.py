@@ -1,21 +1,20 @@
-"""Friction models and the axis plant: pure numerics, no I/O, no plotting."""
+"""Friction models and the axis plant: pure numerics, no I/O, no plotting.
 
-from ident.models.dynamic import (
-    GMS,
-    Dahl,
-    FrictionModel,
-    FrictionResponse,
-    LuGre,
-    MaxwellSlip,
-    kernel_of,
-    virgin_curve,
-)
+Every friction model satisfies :class:`FrictionModel`; :data:`REGISTRY` maps model-file
+names to classes (:mod:`ident.models.registry`).
+"""
+
+from ident.models.base import FrictionModel, FrictionResponse, is_dynamic
+from ident.models.bristle import Bristle
+from ident.models.dynamic import GMS, Dahl, LuGre, MaxwellSlip, kernel_of, virgin_curve
 from ident.models.parameters import ParameterSpec, table_text
 from ident.models.plant import PLANT_PARAMETERS, AxisPlant, default_axis
+from ident.models.registry import REGISTRY, model_class, model_from_parameters, model_names
 from ident.models.static import AsymmetricStribeck, CoulombViscous, StaticMap, Stribeck, stribeck_curve
 
 __all__ = [
-    "GMS", "Dahl", "LuGre", "MaxwellSlip", "FrictionModel", "FrictionResponse", "kernel_of", "virgin_curve",
-    "ParameterSpec", "table_text", "PLANT_PARAMETERS", "AxisPlant", "default_axis",
+    "GMS", "Dahl", "LuGre", "MaxwellSlip", "Bristle", "FrictionModel", "FrictionResponse", "is_dynamic",
+    "kernel_of", "virgin_curve", "ParameterSpec", "table_text", "PLANT_PARAMETERS", "AxisPlant", "default_axis",
+    "REGISTRY", "model_class", "model_from_parameters", "model_names",
     "AsymmetricStribeck", "CoulombViscous", "StaticMap", "Stribeck", "stribeck_curve",
 ]

@@ -8,21 +8,33 @@ Each model is a frozen dataclass of its own parameters plus a static map
 * is driven by a displacement record ``x(t)`` (:meth:`simulate_displacement`) or a
   velocity record (:meth:`simulate_velocity`) and returns the friction force.
 
-Equations and signs are those of DESIGN.md; see :mod:`ident.models.kernels`.
+Each one also satisfies :class:`ident.models.base.FrictionModel` and checks its own
+parameter table when built. Kernel equations: :mod:`ident.kernels.friction`.
 """
 
 from __future__ import annotations
 
 import math
+from collections.abc import Mapping
 from dataclasses import dataclass
-from typing import Union
+from typing import Any
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from ident.models import kernels
-from ident.models.parameters import ParameterSpec
-from ident.models.static import AsymmetricStribeck, CoulombViscous, StaticMap, Stribeck
+from ident.kernels import friction as kernels
+from ident.kernels.layout import state_size
+from ident.models.base import FrictionModel, FrictionResponse, KernelDriven, number, numbers, take
+from ident.models.parameters import ParameterSpec, check_values
+from ident.models.static import (
+    COULOMB_VISCOUS_PARAMETERS,
+    SIDES,
+    STRIBECK_PARAMETERS,
+    CoulombViscous,
+    StaticMap,
+    Stribeck,
+    static_from_parameters,
+)
 
 LUGRE_PARAMETERS: tuple[ParameterSpec, ...] = (
     ParameterSpec("sigma_0", "N/m", 1.0, 1e12, 1e7, "bristle (pre-sliding) stiffness"),
@@ -35,6 +47,7 @@ DAHL_PARAMETERS: tuple[ParameterSpec, ...] = (
 MAXWELL_SLIP_PARAMETERS: tuple[ParameterSpec, ...] = (
     ParameterSpec("k", "N/m", 0.0, 1e12, 1e7, "stiffness of each elasto-plastic element (list)"),
     ParameterSpec("W", "N", 0.0, 1e6, 10.0, "slip force of each element (list)"),
+    COULOMB_VISCOUS_PARAMETERS[1],
 )
 GMS_PARAMETERS: tuple[ParameterSpec, ...] = (
     ParameterSpec("k", "N/m", 0.0, 1e12, 1e7, "stiffness of each Maxwell-slip element (list)"),
@@ -44,141 +57,46 @@ GMS_PARAMETERS: tuple[ParameterSpec, ...] = (
 )
 
 
-@dataclass(frozen=True)
-class FrictionResponse:
-    """Friction force along a driven record.
-
-    Attributes
-    ----------
-    t : ndarray
-        Time [s].
-    x : ndarray
-        Displacement [m].
-    v : ndarray
-        Velocity held over each interval, ``v[j]`` on ``[t[j], t[j+1]]`` [m/s]
-        (the last value repeats).
-    force : ndarray
-        Friction force at ``t`` [N].
-    """
-
-    t: NDArray[np.float64]
-    x: NDArray[np.float64]
-    v: NDArray[np.float64]
-    force: NDArray[np.float64]
-
-
 def _as_kernel_static(static: StaticMap) -> list[float]:
     return [float(value) for value in static.kernel_params()]
 
 
-class _Dynamic:
-    """Shared driving code of the dynamic models (kernel form defined by subclasses)."""
+STATIC_NAMES = tuple(spec.name for spec in STRIBECK_PARAMETERS) + tuple(
+    spec.name + suffix for suffix in SIDES for spec in STRIBECK_PARAMETERS
+)
+"""Every name a static part may carry in a model file."""
+
+
+class _Dynamic(KernelDriven):
+    """Shared code of the dynamic models (kernel form defined by subclasses)."""
 
     KIND: int
+    MODEL: str
+    PARAMETERS: tuple[ParameterSpec, ...]
 
     def kernel(self) -> tuple[int, list[float], list[float]]:
         """Kernel form: ``(kind, parameter list, initial state list)``."""
         p = self._kernel_params()
-        return self.KIND, p, [0.0] * kernels.state_size(self.KIND, p)
+        return self.KIND, p, [0.0] * state_size(self.KIND, p)
 
     def _kernel_params(self) -> list[float]:  # pragma: no cover - abstract
         raise NotImplementedError
 
-    def initial_state(self) -> NDArray[np.float64]:
-        """State at rest with no pre-sliding memory."""
-        return np.array(self.kernel()[2], dtype=float)
+    def _own(self) -> dict[str, Any]:  # pragma: no cover - abstract
+        raise NotImplementedError
 
-    def step(self, state: ArrayLike, v: float, dt: float) -> tuple[float, NDArray[np.float64]]:
-        """Advance ``state`` over ``dt`` [s] at velocity ``v`` [m/s].
+    def parameters(self) -> dict[str, Any]:
+        """Every parameter value by model-file name: the static part's, then the model's own."""
+        static: StaticMap = getattr(self, "static")
+        return {**static.parameters(), **self._own()}
 
-        Returns
-        -------
-        force : float
-            Friction force at the end of the step [N].
-        state : ndarray
-            New state (the input is not modified).
-        """
-        kind, p, _ = self.kernel()
-        st = [float(value) for value in np.asarray(state, dtype=float)]
-        force = kernels.STEPS[kind](p, st, float(v), float(dt))
-        return force, np.array(st)
-
-    def simulate_velocity(
-        self, t: ArrayLike, v: ArrayLike, substeps: int = 1, state: ArrayLike | None = None
-    ) -> FrictionResponse:
-        """Friction along a velocity record, ``v[j]`` held on ``[t[j], t[j+1]]``.
-
-        Parameters
-        ----------
-        t : array_like
-            Increasing time [s].
-        v : array_like
-            Velocity [m/s], same length as ``t``.
-        substeps : int
-            Kernel steps per interval (the stick-slip switch is located to one sub-step).
-        state : array_like, optional
-            Initial state (default: at rest, no memory).
-        """
-        t = np.asarray(t, dtype=float)
-        v = np.asarray(v, dtype=float)
-        x = np.concatenate([[0.0], np.cumsum(v[:-1] * np.diff(t))])
-        return self._drive(t, x, v, substeps, state)
-
-    def simulate_displacement(
-        self, t: ArrayLike, x: ArrayLike, substeps: int = 1, state: ArrayLike | None = None
-    ) -> FrictionResponse:
-        """Friction along a displacement record ``x(t)`` (linear between samples).
-
-        Parameters
-        ----------
-        t : array_like
-            Increasing time [s].
-        x : array_like
-            Displacement [m], same length as ``t``.
-        substeps : int
-            Kernel steps per interval.
-        state : array_like, optional
-            Initial state (default: at rest, no memory).
-        """
-        t = np.asarray(t, dtype=float)
-        x = np.asarray(x, dtype=float)
-        dt = np.diff(t)
-        v = np.diff(x) / dt
-        return self._drive(t, x, np.append(v, v[-1] if len(v) else 0.0), substeps, state)
-
-    def _drive(
-        self,
-        t: NDArray[np.float64],
-        x: NDArray[np.float64],
-        v: NDArray[np.float64],
-        substeps: int,
-        state: ArrayLike | None,
-    ) -> FrictionResponse:
-        if t.ndim != 1 or t.shape != x.shape or len(t) < 2:
-            raise ValueError("t and x (or v) must be 1-D arrays of the same length, at least 2")
-        if np.any(np.diff(t) <= 0):
-            raise ValueError("t must be strictly increasing")
-        if substeps < 1:
-            raise ValueError(f"The 'substeps' parameter must be an int >= 1. Got {substeps!r} instead.")
-        kind, p, st = self.kernel()
-        if state is not None:
-            st = [float(value) for value in np.asarray(state, dtype=float)]
-        # The compiled kernel when a C compiler is available (same numbers; the import is
-        # lazy and ident.simulation.native imports nothing of the package).
-        from ident.simulation import native
-
-        lib = native.load()
-        if lib is not None:
-            forces = lib.drive(kind, p, st, v[:-1], np.diff(t) / substeps, int(substeps))
-            return FrictionResponse(t=t, x=x, v=v, force=forces)
-        step = kernels.STEPS[kind]
-        h = np.repeat(np.diff(t) / substeps, substeps).tolist()
-        vv = np.repeat(v[:-1], substeps).tolist()
-        forces = np.empty(len(t))
-        forces[0] = step(p, st, 0.0, 0.0)
-        out = [step(p, st, vv[j], h[j]) for j in range(len(vv))]
-        forces[1:] = out[substeps - 1 :: substeps]
-        return FrictionResponse(t=t, x=x, v=v, force=forces)
+    @classmethod
+    def _split(cls, values: Mapping[str, Any], own: tuple[str, ...]) -> tuple[dict[str, Any], StaticMap]:
+        """The model's own values (each required) and the static map of the others."""
+        take(values, [], cls.MODEL, known=own + STATIC_NAMES)
+        mine = take({k: v for k, v in values.items() if k in own}, own, cls.MODEL)
+        rest = {k: v for k, v in values.items() if k not in own}
+        return mine, static_from_parameters(rest, cls.MODEL)
 
 
 @dataclass(frozen=True)
@@ -211,7 +129,25 @@ class Dahl(_Dynamic):
     PARAMETERS = DAHL_PARAMETERS
 
     def __post_init__(self) -> None:
+        check_values(self, DAHL_PARAMETERS)
         _check_levels(self.static, "Dahl")
+
+    @classmethod
+    def from_parameters(cls, values: Mapping[str, Any]) -> "Dahl":
+        """Dahl from values by name (:meth:`parameters`); every one required.
+
+        Examples
+        --------
+        >>> Dahl.from_parameters(Dahl().parameters()) == Dahl()
+        True
+        """
+        own, static = cls._split(values, ("sigma_0", "delta_d"))
+        return cls(**{name: number(value, name) for name, value in own.items()}, static=static)
+
+    @property
+    def contact_stiffness(self) -> float:
+        """Stiffness at a reversal ``sigma_0`` [N/m]."""
+        return float(self.sigma_0)
 
     def _kernel_params(self) -> list[float]:
         return _as_kernel_static(self.static) + [float(self.sigma_0), float(self.delta_d)]
@@ -222,8 +158,7 @@ class Dahl(_Dynamic):
         p = self._kernel_params()
         return np.where(v >= 0, p[0] * np.sign(v) + p[4] * v, p[5] * np.sign(v) + p[9] * v)
 
-    def parameters(self) -> dict[str, float]:
-        """Dynamic parameter values by name."""
+    def _own(self) -> dict[str, Any]:
         return {"sigma_0": float(self.sigma_0), "delta_d": float(self.delta_d)}
 
 
@@ -264,7 +199,27 @@ class LuGre(_Dynamic):
         return cls(sigma_0=1e5, sigma_1=math.sqrt(1e5), static=static)
 
     def __post_init__(self) -> None:
+        check_values(self, LUGRE_PARAMETERS)
         _check_levels(self.static, "LuGre")
+
+    @classmethod
+    def from_parameters(cls, values: Mapping[str, Any]) -> "LuGre":
+        """LuGre from values by name (:meth:`parameters`); every one required.
+
+        Examples
+        --------
+        >>> LuGre.from_parameters({**Stribeck().parameters(), "sigma_0": 1e7})
+        Traceback (most recent call last):
+        ...
+        ValueError: The 'sigma_1' parameter of model 'lugre' is missing.
+        """
+        own, static = cls._split(values, ("sigma_0", "sigma_1"))
+        return cls(**{name: number(value, name) for name, value in own.items()}, static=static)
+
+    @property
+    def contact_stiffness(self) -> float:
+        """Bristle stiffness ``sigma_0`` [N/m]."""
+        return float(self.sigma_0)
 
     def _kernel_params(self) -> list[float]:
         return _as_kernel_static(self.static) + [float(self.sigma_0), float(self.sigma_1)]
@@ -273,8 +228,7 @@ class LuGre(_Dynamic):
         """Steady sliding force, equal to the static map [N]."""
         return self.static.force(v)
 
-    def parameters(self) -> dict[str, float]:
-        """Dynamic parameter values by name."""
+    def _own(self) -> dict[str, Any]:
         return {"sigma_0": float(self.sigma_0), "sigma_1": float(self.sigma_1)}
 
 
@@ -290,6 +244,14 @@ def _check_elements(k: tuple[float, ...], other: tuple[float, ...], other_name: 
         raise ValueError(f"k and {other_name} must be non-empty and of the same length; got {len(k)} and {len(other)}")
     if any((not math.isfinite(value)) or value < 0 for value in (*k, *other)):
         raise ValueError(f"k and {other_name} must be finite and non-negative")
+
+
+def _check_list(values: tuple[float, ...], spec: ParameterSpec) -> None:
+    """Every element of a list parameter within its table row's bounds."""
+    for value in values:
+        if not (spec.lower <= value <= spec.upper):
+            raise ValueError(f"The '{spec.name}' parameter must be a list of finite numbers in [{spec.lower:g}, "
+                             f"{spec.upper:g}] {spec.unit}. Got {list(values)!r} instead.")
 
 
 def virgin_curve(d: ArrayLike, k: ArrayLike, W: ArrayLike) -> NDArray[np.float64]:
@@ -346,6 +308,39 @@ class MaxwellSlip(_Dynamic):
         object.__setattr__(self, "k", tuple(float(value) for value in self.k))
         object.__setattr__(self, "W", tuple(float(value) for value in self.W))
         _check_elements(self.k, self.W, "W")
+        _check_list(self.k, MAXWELL_SLIP_PARAMETERS[0])
+        _check_list(self.W, MAXWELL_SLIP_PARAMETERS[1])
+        check_values(self, MAXWELL_SLIP_PARAMETERS[2:])
+
+    @classmethod
+    def from_parameters(cls, values: Mapping[str, Any]) -> "MaxwellSlip":
+        """Maxwell-slip from ``k``, ``W`` (lists) and ``sigma_2``; every one required.
+
+        Examples
+        --------
+        >>> MaxwellSlip.from_parameters({"k": [1e7], "W": [5.0], "sigma_2": 0.0}).W
+        (5.0,)
+        """
+        got = take(values, ("k", "W", "sigma_2"), cls.MODEL)
+        return cls(k=numbers(got["k"], "k"), W=numbers(got["W"], "W"), sigma_2=number(got["sigma_2"], "sigma_2"))
+
+    def parameters(self) -> dict[str, Any]:
+        """Parameter values by name (lists for the elements)."""
+        return {"k": list(self.k), "W": list(self.W), "sigma_2": float(self.sigma_2)}
+
+    @property
+    def static(self) -> CoulombViscous:
+        """The steady sliding map: every element at its slip force, ``sum W sgn(v) + sigma_2 v``."""
+        return CoulombViscous(F_c=float(sum(self.W)), sigma_2=float(self.sigma_2))
+
+    @property
+    def contact_stiffness(self) -> float:
+        """Pre-sliding stiffness at a reversal ``sum k`` [N/m]."""
+        return float(sum(self.k))
+
+    def steady_state(self, v: ArrayLike) -> NDArray[np.float64]:
+        """Steady sliding force ``sum W sgn(v) + sigma_2 v`` [N]."""
+        return self.static.force(v)
 
     def _kernel_params(self) -> list[float]:
         static = [0.0, 0.0, 1.0, 1.0, float(self.sigma_2)] * 2
@@ -365,7 +360,9 @@ class GMS(_Dynamic):
     k : tuple of float
         Element stiffnesses [N/m].
     alpha : tuple of float
-        Element weights [-], normalised to sum 1.
+        Element weights [-]. The constructor normalises them to sum 1 (``(2, 1)`` gives
+        ``(2/3, 1/3)``); a model file whose alpha does not sum to 1 is refused instead
+        (:meth:`from_parameters`).
     C : float
         Attraction parameter [N/s].
     static : StaticMap
@@ -398,9 +395,46 @@ class GMS(_Dynamic):
         if total <= 0:
             raise ValueError("alpha must have a positive sum")
         object.__setattr__(self, "alpha", tuple(value / total for value in alpha))
-        if not (math.isfinite(self.C) and self.C > 0):
-            raise ValueError(f"The 'C' parameter must be a positive number in N/s. Got {self.C!r} instead.")
+        _check_list(self.k, GMS_PARAMETERS[0])
+        _check_list(self.alpha, GMS_PARAMETERS[1])
+        check_values(self, GMS_PARAMETERS[3:])
         _check_levels(self.static, "GMS")
+
+    @classmethod
+    def from_parameters(cls, values: Mapping[str, Any]) -> "GMS":
+        """GMS from values by name (:meth:`parameters`), every one required, checked as a file is:
+
+        ``alpha`` must sum to 1 (within 1e-9; no silent renormalisation), each ``W_i``
+        must equal ``alpha_i F_s`` (within 1e-9 of ``F_s``), and each ``k_i > 0``.
+
+        Examples
+        --------
+        >>> values = GMS().parameters()
+        >>> GMS.from_parameters(values) == GMS()
+        True
+        >>> GMS.from_parameters({**values, "alpha": [0.8, 0.6, 0.4, 0.2]})
+        Traceback (most recent call last):
+        ...
+        ValueError: The 'alpha' parameter must sum to 1. Got a sum of 2 instead.
+        """
+        own, static = cls._split(values, ("k", "alpha", "W", "C"))
+        k, alpha, W = (numbers(own[name], name) for name in ("k", "alpha", "W"))
+        if abs(sum(alpha) - 1.0) > 1e-9:
+            raise ValueError(f"The 'alpha' parameter must sum to 1. Got a sum of {sum(alpha):.12g} instead.")
+        if any(value <= 0 for value in k):
+            raise ValueError(f"The 'k' parameter must be a list of positive stiffnesses in N/m. Got {list(k)!r} "
+                             "instead.")
+        model = cls(k=k, alpha=alpha, C=number(own["C"], "C"), static=static)
+        F_s = float(static.stribeck(1e-300))
+        if len(W) != len(k) or any(abs(w - ref) > 1e-9 * F_s for w, ref in zip(W, model.W)):
+            raise ValueError(f"The 'W' parameter must be alpha_i F_s = {[float(f'{w:.12g}') for w in model.W]} N "
+                             f"(F_s = {F_s:g} N). Got {list(W)!r} instead.")
+        return model
+
+    @property
+    def contact_stiffness(self) -> float:
+        """Pre-sliding stiffness at a reversal ``sum k`` [N/m]."""
+        return float(sum(self.k))
 
     @classmethod
     def from_elements(cls, k: ArrayLike, W: ArrayLike, C: float, static: StaticMap) -> "GMS":
@@ -453,16 +487,14 @@ class GMS(_Dynamic):
         """Steady sliding force: ``sum_i alpha_i s(v) + sigma_2 v = F_ss(v)`` [N]."""
         return self.static.force(v)
 
-    def parameters(self) -> dict[str, object]:
-        """Dynamic parameter values by name (lists for the elements)."""
+    def _own(self) -> dict[str, Any]:
         return {"k": list(self.k), "alpha": list(self.alpha), "W": list(self.W), "C": float(self.C)}
 
 
-FrictionModel = Union[Stribeck, AsymmetricStribeck, CoulombViscous, Dahl, LuGre, MaxwellSlip, GMS]
-
-
 def kernel_of(model: FrictionModel) -> tuple[int, list[float], list[float]]:
-    """Kernel form ``(kind, parameters, initial state)`` of any friction model.
+    """Kernel form ``(kind, parameters, initial state)`` of any friction model: ``model.kernel()``.
+
+    Kept for existing callers; new code calls ``model.kernel()``.
 
     Examples
     --------
@@ -470,8 +502,4 @@ def kernel_of(model: FrictionModel) -> tuple[int, list[float], list[float]]:
     >>> kind == kernels.STATIC, len(p), st
     (True, 10, [])
     """
-    if isinstance(model, _Dynamic):
-        return model.kernel()
-    if isinstance(model, (Stribeck, AsymmetricStribeck, CoulombViscous)):
-        return kernels.STATIC, _as_kernel_static(model), []
-    raise TypeError(f"not a friction model: {type(model).__name__}")
+    return model.kernel()

@@ -10,13 +10,18 @@ the velocity, so that ``F_motor = mass * a + F_ss(v) + offset``.
 from __future__ import annotations
 
 import math
+from collections.abc import Mapping
 from dataclasses import dataclass, replace
-from typing import Union
+from typing import Any, Union
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from ident.kernels.friction import STATIC
+from ident.models.base import KernelDriven, number, take
 from ident.models.parameters import ParameterSpec, check_values
+
+SIDES = ("_pos", "_neg")
 
 STRIBECK_PARAMETERS: tuple[ParameterSpec, ...] = (
     ParameterSpec("F_c", "N", 0.0, math.inf, 20.0, "Coulomb friction level in gross sliding"),
@@ -66,7 +71,7 @@ def stribeck_curve(
 
 
 @dataclass(frozen=True)
-class Stribeck:
+class Stribeck(KernelDriven):
     """Symmetric Stribeck map with viscous friction.
 
     Parameters
@@ -103,6 +108,43 @@ class Stribeck:
     def __post_init__(self) -> None:
         check_values(self, STRIBECK_PARAMETERS)
 
+    @classmethod
+    def from_parameters(cls, values: Mapping[str, Any]) -> "Stribeck | AsymmetricStribeck":
+        """The map from values by name; ``_pos``/``_neg`` names give an :class:`AsymmetricStribeck`.
+
+        Every parameter is required (no defaults); an unknown name raises ValueError.
+
+        Examples
+        --------
+        >>> Stribeck.from_parameters({"F_c": 20.0, "F_s": 25.0, "delta": 2.0, "sigma_2": 50.0})
+        Traceback (most recent call last):
+        ...
+        ValueError: The 'v_s' parameter of model 'stribeck' is missing.
+        """
+        if any(name.endswith(SIDES) for name in values):
+            return AsymmetricStribeck.from_parameters(values)
+        names = [spec.name for spec in STRIBECK_PARAMETERS]
+        got = take(values, names, cls.MODEL)
+        return cls(**{name: number(value, name) for name, value in got.items()})
+
+    @property
+    def static(self) -> "Stribeck":
+        """The static part of a static map: the map itself."""
+        return self
+
+    @property
+    def contact_stiffness(self) -> float:
+        """A static map has no pre-sliding spring: 0 N/m."""
+        return 0.0
+
+    def steady_state(self, v: ArrayLike) -> NDArray[np.float64]:
+        """Steady sliding force, the map itself [N]."""
+        return self.force(v)
+
+    def kernel(self) -> tuple[int, list[float], list[float]]:
+        """Kernel form ``(STATIC, kernel_params, [])`` (no state)."""
+        return STATIC, [float(value) for value in self.kernel_params()], []
+
     def stribeck(self, v: ArrayLike) -> NDArray[np.float64]:
         """Signed Stribeck part ``s(v)`` [N] (no viscous term)."""
         return stribeck_curve(v, self.F_c, self.F_s, self.v_s, self.delta, 0.0)
@@ -127,7 +169,7 @@ class Stribeck:
 
 
 @dataclass(frozen=True)
-class AsymmetricStribeck:
+class AsymmetricStribeck(KernelDriven):
     """Direction-dependent Stribeck map: one :class:`Stribeck` per direction.
 
     The negative side holds magnitudes; ``force(v)`` is negative for ``v < 0``.
@@ -146,6 +188,32 @@ class AsymmetricStribeck:
 
     MODEL = "stribeck"
     PARAMETERS = STRIBECK_PARAMETERS
+
+    @classmethod
+    def from_parameters(cls, values: Mapping[str, Any]) -> "AsymmetricStribeck":
+        """The map from ``F_c_pos``, ``F_c_neg``, ... (every one required, no unknown names)."""
+        names = [spec.name + suffix for suffix in SIDES for spec in STRIBECK_PARAMETERS]
+        got = {name: number(value, name) for name, value in take(values, names, cls.MODEL).items()}
+        sides = [Stribeck(**{spec.name: got[spec.name + suffix] for spec in STRIBECK_PARAMETERS}) for suffix in SIDES]
+        return cls(*sides)
+
+    @property
+    def static(self) -> "AsymmetricStribeck":
+        """The static part of a static map: the map itself."""
+        return self
+
+    @property
+    def contact_stiffness(self) -> float:
+        """A static map has no pre-sliding spring: 0 N/m."""
+        return 0.0
+
+    def steady_state(self, v: ArrayLike) -> NDArray[np.float64]:
+        """Steady sliding force, the map itself [N]."""
+        return self.force(v)
+
+    def kernel(self) -> tuple[int, list[float], list[float]]:
+        """Kernel form ``(STATIC, kernel_params, [])`` (no state)."""
+        return STATIC, [float(value) for value in self.kernel_params()], []
 
     def stribeck(self, v: ArrayLike) -> NDArray[np.float64]:
         """Signed Stribeck part ``s(v)`` [N]."""
@@ -175,7 +243,7 @@ class AsymmetricStribeck:
 
 
 @dataclass(frozen=True)
-class CoulombViscous:
+class CoulombViscous(KernelDriven):
     """Coulomb plus viscous friction: ``F = F_c sgn(v) + sigma_2 v``.
 
     Parameters
@@ -199,6 +267,43 @@ class CoulombViscous:
 
     def __post_init__(self) -> None:
         check_values(self, COULOMB_VISCOUS_PARAMETERS)
+
+    @classmethod
+    def from_parameters(cls, values: Mapping[str, Any]) -> "CoulombViscous | AsymmetricStribeck":
+        """The map from ``F_c`` and ``sigma_2`` (or both with ``_pos``/``_neg``: then the
+        :class:`AsymmetricStribeck` with ``F_s = F_c`` in each direction, the same map).
+
+        Examples
+        --------
+        >>> CoulombViscous.from_parameters({"F_c": 20.0, "sigma_2": 50.0})
+        CoulombViscous(F_c=20.0, sigma_2=50.0)
+        """
+        names = [spec.name for spec in COULOMB_VISCOUS_PARAMETERS]
+        if any(name.endswith(SIDES) for name in values):
+            sided = [name + suffix for suffix in SIDES for name in names]
+            got = {name: number(value, name) for name, value in take(values, sided, cls.MODEL).items()}
+            pos, neg = (cls(**{name: got[name + suffix] for name in names}).to_stribeck() for suffix in SIDES)
+            return AsymmetricStribeck(pos, neg)
+        got = take(values, names, cls.MODEL)
+        return cls(**{name: number(value, name) for name, value in got.items()})
+
+    @property
+    def static(self) -> "CoulombViscous":
+        """The static part of a static map: the map itself."""
+        return self
+
+    @property
+    def contact_stiffness(self) -> float:
+        """A static map has no pre-sliding spring: 0 N/m."""
+        return 0.0
+
+    def steady_state(self, v: ArrayLike) -> NDArray[np.float64]:
+        """Steady sliding force, the map itself [N]."""
+        return self.force(v)
+
+    def kernel(self) -> tuple[int, list[float], list[float]]:
+        """Kernel form ``(STATIC, kernel_params, [])`` (no state)."""
+        return STATIC, [float(value) for value in self.kernel_params()], []
 
     def to_stribeck(self) -> Stribeck:
         """The same map as a :class:`Stribeck` with ``F_s = F_c``."""
@@ -228,6 +333,29 @@ class CoulombViscous:
 
 
 StaticMap = Union[Stribeck, AsymmetricStribeck, CoulombViscous]
+
+STRIBECK_ONLY = tuple(spec.name for spec in STRIBECK_PARAMETERS if spec not in COULOMB_VISCOUS_PARAMETERS)
+
+
+def static_from_parameters(values: Mapping[str, Any], model: str = "stribeck") -> StaticMap:
+    """The static map of a set of values: Stribeck when any Stribeck-only name is present
+    (``F_s``, ``v_s``, ``delta``, with or without direction suffix), else Coulomb-viscous.
+
+    Examples
+    --------
+    >>> static_from_parameters({"F_c": 20.0, "sigma_2": 50.0})
+    CoulombViscous(F_c=20.0, sigma_2=50.0)
+    >>> static_from_parameters({"F_c": 20.0, "F_s": 25.0, "sigma_2": 50.0, "delta": 2.0}, "gms")
+    Traceback (most recent call last):
+    ...
+    ValueError: The 'v_s' parameter of model 'gms' is missing.
+    """
+    stribeck = any(name.removesuffix("_pos").removesuffix("_neg") in STRIBECK_ONLY for name in values)
+    cls = Stribeck if stribeck else CoulombViscous
+    try:
+        return cls.from_parameters(values)
+    except ValueError as exc:
+        raise ValueError(str(exc).replace(f"model '{cls.MODEL}'", f"model '{model}'")) from None
 
 
 def with_values(model: Stribeck, **values: float) -> Stribeck:

@@ -14,7 +14,7 @@ stiffness: the pre-sliding spring ``k_tot = sum k_i`` (or ``sigma_0``) with the 
 
 :func:`run_closed_loop` is the kernel: plain lists of numbers in and out, no objects, no
 allocation per step. It is the plain-Python reference backend. The compiled backend
-(:mod:`ident.simulation.native`, C source ``ckernel.c``) runs the same arithmetic in
+(:mod:`ident.kernels.native`, C source ``ident/kernels/ckernel.c``) runs the same arithmetic in
 the same order on numpy buffers, 35-70x faster (60x for GMS with SMC at 10 kHz: about
 0.33 ms of wall time per simulated second, see benchmarks/RESULTS.md);
 :func:`simulate_closed_loop` picks it with ``backend="auto"`` whenever a C compiler is
@@ -30,10 +30,9 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from ident.control import CONTROL_STEPS, PIDController, SMCController
-from ident.models import kernels
-from ident.models.dynamic import GMS, Dahl, LuGre, MaxwellSlip, kernel_of
+from ident.kernels import friction as kernels
+from ident.kernels import native
 from ident.models.plant import AxisPlant
-from ident.simulation import native
 
 BACKENDS = ("auto", "python", "c")
 """Engine backends: ``auto`` (compiled when available, else Python), ``python`` (the
@@ -42,12 +41,7 @@ plain-Python reference :func:`run_closed_loop`), ``c`` (compiled, an error if un
 
 def contact_stiffness(plant: AxisPlant) -> float:
     """Largest tangent stiffness of the friction contact [N/m] (0 for static maps)."""
-    model = plant.friction
-    if isinstance(model, (GMS, MaxwellSlip)):
-        return float(sum(model.k))
-    if isinstance(model, (LuGre, Dahl)):
-        return float(model.sigma_0)
-    return 0.0
+    return float(plant.friction.contact_stiffness)
 
 
 def step_limit(plant: AxisPlant) -> float:
@@ -237,8 +231,8 @@ def simulate_closed_loop(
         controller's model mass and damping (:func:`observer_kernel`).
     backend : {"auto", "python", "c"}
         ``auto``: the compiled kernel when a C compiler is available (built once and
-        cached, see :mod:`ident.simulation.native`), else the plain-Python reference
-        with a one-time :class:`~ident.simulation.native.CompiledBackendWarning`;
+        cached, see :mod:`ident.kernels.native`), else the plain-Python reference
+        with a one-time :class:`~ident.kernels.native.CompiledBackendWarning`;
         ``python``: the reference :func:`run_closed_loop`; ``c``: compiled, or
         ``RuntimeError``. All give the same numbers (to rounding, ~1e-12 relative).
 
@@ -248,7 +242,7 @@ def simulate_closed_loop(
 
     Examples
     --------
-    >>> from ident.models import Stribeck
+    >>> from ident.models import GMS
     >>> plant = AxisPlant(friction=GMS())
     >>> pid = PIDController.from_bandwidth(plant.mass, 20.0)
     >>> t = np.arange(0, 0.5, 1e-3)
@@ -287,7 +281,7 @@ def simulate_closed_loop(
             if arr.shape != (n,):
                 raise ValueError(f"{name} must have the length of reference ({n}); got shape {arr.shape}")
     vr, ar, ff, fe, yn = given.values()
-    fk, fp, fs = kernel_of(plant.friction)
+    fk, fp, fs = plant.friction.kernel()
     ck, cp, cs = controller.kernel()
     model_mass = getattr(controller, "mass", getattr(controller, "m_ff", plant.mass)) or plant.mass
     ob, obs = observer_kernel(model_mass, getattr(controller, "damping", 0.0), observer_bandwidth_hz)

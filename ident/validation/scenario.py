@@ -179,7 +179,7 @@ def check_feasible(scenario: Scenario) -> None:
     plant's friction map.
     """
     ref, plant = scenario.reference, scenario.plant
-    static = getattr(plant.friction, "static", plant.friction)
+    static = plant.friction.static
     need = 0.0
     for v, a in ((ref.vx, ref.ax), (ref.vy, ref.ay)):
         need = max(need, float(np.max(plant.mass * np.abs(a) + plant.damping * np.abs(v)

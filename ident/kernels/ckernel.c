@@ -1,10 +1,10 @@
 /* Compiled backend of the closed-loop engine and of the driven friction models.
  *
  * A line-by-line transcription of the plain-Python reference:
- *   ident/models/kernels.py   (friction step kernels, same parameter/state layouts)
+ *   ident/kernels/friction.py (friction step kernels, same parameter/state layouts)
  *   ident/control/pid.py      (pid_step)     ident/control/smc.py (smc_step)
  *   ident/simulation/engine.py (run_closed_loop, with the disturbance observer)
- *   ident/models/dynamic.py    (_Dynamic._drive)
+ *   ident/models/dynamic.py    (simulate_displacement of the dynamic models)
  * Every expression keeps the reference's operation order, and the transcendental
  * functions are the C library's exp/pow/floor that CPython's math module and float
  * power call too, so the two backends agree to the last bit or so (the test suite
@@ -20,14 +20,22 @@
 
 #define IDENT_KERNEL_ABI 1
 
-enum { STATIC = 0, DAHL = 1, LUGRE = 2, MAXWELL_SLIP = 3, GMS = 4 };
-enum { PID = 0, SMC = 1 };
+/* Kind numbers: the #define block that ident/kernels/layout.py (c_header) prepends to
+ * this file at build time, the one table of both backends. */
+#ifndef IDENT_KIND_STATIC
+#error "build through ident.kernels.native: the kind numbers come from ident/kernels/layout.py"
+#endif
+enum {
+    STATIC = IDENT_KIND_STATIC, DAHL = IDENT_KIND_DAHL, LUGRE = IDENT_KIND_LUGRE,
+    MAXWELL_SLIP = IDENT_KIND_MAXWELL_SLIP, GMS = IDENT_KIND_GMS, BRISTLE = IDENT_KIND_BRISTLE
+};
+enum { PID = IDENT_KIND_PID, SMC = IDENT_KIND_SMC };
 
 int ident_kernel_abi(void) { return IDENT_KERNEL_ABI; }
 
 int ident_gradient(const double *f, int64_t n, double dx, double *out);
 
-/* ---- friction kernels (ident/models/kernels.py) -------------------------------- */
+/* ---- friction kernels (ident/kernels/friction.py) ------------------------------ */
 
 /* Speed |v| beyond which exp(-(|v| / v_s)^delta) underflows to exactly 0: there
  * (|v| / v_s)^delta > 746 > 745.14, with a 1 % margin on the speed for the rounding of
@@ -162,6 +170,25 @@ static inline double maxwell_slip_step(const double *p, double *st, double v, do
     return total + viscous(p, v);
 }
 
+/* Bristle model: strain_i follows the displacement; at |strain_i| >= delta_s the bond
+ * snaps and re-forms at zero strain: the exact remainder fmod(strain_i + v dt, delta_s). */
+static inline double bristle_step(const double *p, double *st, double v, double dt)
+{
+    const int n = (int)p[10];
+    const double sigma_0 = p[11], delta_s = p[12];
+    const double dx = v * dt;
+    double total = 0.0;
+    for (int i = 0; i < n; i++) {
+        double s = st[i] + dx;
+        if (fabs(s) >= delta_s) {
+            s = fmod(s, delta_s);
+        }
+        st[i] = s;
+        total += s;
+    }
+    return sigma_0 * total + viscous(p, v);
+}
+
 /* GMS with the Stribeck level s = s(v) given (a driven record reuses it over the
  * sub-steps of one interval); the relaxation factor exp(-C dt / |s|) is computed only
  * when an element slips, and reused while (s, dt) repeat: the numbers of the reference. */
@@ -226,6 +253,8 @@ static inline double friction_step(int kind, model_t *m, double *st, double v, d
         return dahl_step(m->p, st, v, dt);
     case MAXWELL_SLIP:
         return maxwell_slip_step(m->p, st, v, dt);
+    case BRISTLE:
+        return bristle_step(m->p, st, v, dt);
     default:
         return static_step(m, v);
     }
@@ -300,7 +329,7 @@ int ident_closed_loop(int fk, const double *fp, double *fs, int ck, const double
                       const double *y_noise, double quantum, double x0, double *out_x,
                       double *out_y, double *out_v, double *out_u, double *out_f)
 {
-    if (fk < STATIC || fk > GMS || (ck != PID && ck != SMC)) {
+    if (fk < STATIC || fk > IDENT_KIND_FRICTION_MAX || (ck != PID && ck != SMC)) {
         return -1;
     }
     const double h = Ts / substeps;
@@ -361,6 +390,9 @@ int ident_closed_loop(int fk, const double *fp, double *fs, int ck, const double
         case MAXWELL_SLIP:
             SUBSTEPS(maxwell_slip_step(fp, fs, v, h))
             break;
+        case BRISTLE:
+            SUBSTEPS(bristle_step(fp, fs, v, h))
+            break;
         default:
             SUBSTEPS(static_step(m, v))
             break;
@@ -377,7 +409,7 @@ int ident_closed_loop(int fk, const double *fp, double *fs, int ck, const double
 int ident_drive(int kind, const double *p, double *st, int64_t n, const double *v,
                 const double *h, int substeps, double *out)
 {
-    if (kind < STATIC || kind > GMS || substeps < 1) {
+    if (kind < STATIC || kind > IDENT_KIND_FRICTION_MAX || substeps < 1) {
         return -1;
     }
     model_t model = model_of(p);

@@ -1,0 +1,481 @@
+"""Compiled backend: build, cache and load the C kernel of the engine (``ckernel.c``).
+
+The C source ships in the package. At first use it is compiled with the system C
+compiler into a shared library in a per-user cache folder, keyed by a hash of the
+source, the compiler and the flags, and loaded with :mod:`ctypes` (no new dependency:
+the kernel is ~300 lines of plain C, and ctypes releases the GIL during the call, so
+threads run kernels in parallel too). When no compiler works, :func:`load` returns
+``None`` with a one-time :class:`CompiledBackendWarning` and the callers use the
+plain-Python reference backend, which computes the same numbers (to rounding: the
+kernel keeps the reference's operation order; see ``ckernel.c``) 35-70x slower.
+
+Environment variables (read at each :func:`load`, so they can be changed at run time;
+each configuration is built or loaded once per process):
+
+``IDENT_CC``
+    Compiler command (default: ``cc``, else ``gcc``). ``IDENT_CC=none`` disables the
+    compiled backend (the ``auto`` backend then runs the Python reference).
+``IDENT_KERNEL_CACHE``
+    Cache folder of the compiled library (default ``$XDG_CACHE_HOME/friction-ident``,
+    else ``~/.cache/friction-ident``; when that is not writable, a private folder in the
+    temp dir). Never inside site-packages.
+
+Build safety: the compiler writes a temporary file in the cache folder, which is then
+renamed into place (atomic on POSIX), so concurrent processes (a process pool's
+workers, Dask workers on one host) never load a half-written library; each of them
+loads the library itself, nothing ctypes-related is pickled.
+
+Module state: ``_LOADED`` is the one explicit cache of this module: the loaded library
+(or ``None`` and the reason after a failure) keyed by the values of ``IDENT_CC`` and
+``IDENT_KERNEL_CACHE`` (``_ENV_KEYS``; the default folder is resolved at the first
+load), so each
+process builds or loads at most once per configuration and warns at most once
+(``_LOCK`` serialises the first load between threads).
+
+Examples
+--------
+>>> lib = load()  # compiles on the first call of a machine (about 0.3 s), then cached
+>>> lib is None or lib.abi == ABI
+True
+"""
+
+from __future__ import annotations
+
+import ctypes
+import hashlib
+import os
+import platform
+import shlex
+import shutil
+import subprocess
+import tempfile
+import threading
+import warnings
+from dataclasses import dataclass
+from importlib import resources
+from pathlib import Path
+from typing import MutableSequence, Sequence
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from ident.kernels.layout import c_header, controller_sizes, friction_sizes
+
+ABI = 1
+"""ABI version the Python side expects from ``ident_kernel_abi()`` of the library."""
+
+FLAGS = ("-O2", "-shared", "-fPIC", "-ffp-contract=off", "-fno-fast-math")
+"""Compiler flags: optimised, but no fused multiply-add and no value-changing math."""
+
+SOURCE_NAME = "ckernel.c"
+
+
+class CompiledBackendWarning(RuntimeWarning):
+    """The compiled backend is unavailable; the plain-Python reference runs instead."""
+
+
+_ENV_KEYS = ("IDENT_CC", "IDENT_KERNEL_CACHE")
+_LOADED: dict[tuple[str | None, ...], tuple["KernelLibrary | None", str]] = {}
+_LOCK = threading.Lock()
+
+_D = ctypes.c_double
+_P = ctypes.c_void_p
+_I = ctypes.c_int
+_I64 = ctypes.c_int64
+
+
+def source_text() -> str:
+    """The C source compiled: the kind numbers of :func:`ident.kernels.layout.c_header`,
+    then the kernel ``ckernel.c`` shipped in the package."""
+    return c_header() + resources.files("ident.kernels").joinpath(SOURCE_NAME).read_text(encoding="utf-8")
+
+
+def cache_dir() -> Path:
+    """Folder of the compiled library (``IDENT_KERNEL_CACHE`` or the user cache)."""
+    env = os.environ.get("IDENT_KERNEL_CACHE")
+    if env:
+        return Path(env).expanduser()
+    base = os.environ.get("XDG_CACHE_HOME") or os.path.join(os.path.expanduser("~"), ".cache")
+    return Path(base) / "friction-ident"
+
+
+def compiler() -> list[str] | None:
+    """Compiler command (``IDENT_CC``, else ``cc`` or ``gcc`` on the PATH), or ``None``."""
+    env = os.environ.get("IDENT_CC")
+    if env is not None:
+        if env.strip().lower() in ("", "none", "0", "off"):
+            return None
+        cmd = shlex.split(env)
+        return cmd if shutil.which(cmd[0]) else None
+    for name in ("cc", "gcc"):
+        path = shutil.which(name)
+        if path:
+            return [path]
+    return None
+
+
+def library_path(cc: list[str], source: str, folder: Path | None = None) -> Path:
+    """Cache path of the library built from ``source`` by ``cc`` (hash-keyed name).
+
+    The key covers the source, the compiler command, the flags and the machine type,
+    so an edited kernel or another compiler never loads a stale library.
+    """
+    key = hashlib.sha256("\0".join([source, *cc, *FLAGS, platform.machine(), str(ABI)]).encode()).hexdigest()
+    return (cache_dir() if folder is None else folder) / f"ckernel-{key[:20]}.so"
+
+
+def build(cc: list[str], source: str, target: Path) -> None:
+    """Compile ``source`` into ``target``: temp file in the same folder, then rename.
+
+    Raises
+    ------
+    RuntimeError
+        With the compiler's message when the build fails.
+    OSError
+        When the folder is not writable.
+    """
+    target.parent.mkdir(parents=True, exist_ok=True)
+    fd, src_tmp = tempfile.mkstemp(prefix=".ckernel-", suffix=".c", dir=target.parent)
+    with os.fdopen(fd, "w", encoding="utf-8") as fh:
+        fh.write(source)
+    fd, lib_tmp = tempfile.mkstemp(prefix=".ckernel-", suffix=".so", dir=target.parent)
+    os.close(fd)
+    try:
+        try:
+            proc = subprocess.run([*cc, *FLAGS, "-o", lib_tmp, src_tmp, "-lm"], capture_output=True, text=True,
+                                  timeout=120)
+        except subprocess.SubprocessError as exc:
+            raise RuntimeError(f"{' '.join(cc)} did not finish: {exc}") from exc
+        if proc.returncode != 0:
+            raise RuntimeError(f"{' '.join(cc)} failed ({proc.returncode}): {proc.stderr.strip()[:800]}")
+        os.chmod(lib_tmp, 0o755)
+        os.replace(lib_tmp, target)
+    finally:
+        for path in (src_tmp, lib_tmp):
+            if os.path.exists(path):
+                os.unlink(path)
+
+
+def _addr(arr: NDArray[np.float64]) -> int:
+    """Address of the first element of a C-contiguous float64 array."""
+    return arr.__array_interface__["data"][0]
+
+
+def _writable_f64(arr: object, n: int, name: str) -> NDArray[np.float64]:
+    if not (isinstance(arr, np.ndarray) and arr.dtype == np.float64 and arr.flags.c_contiguous
+            and arr.flags.writeable and arr.shape == (n,)):
+        raise ValueError(f"{name} must be a writable C-contiguous float64 array of {n} samples")
+    return arr
+
+
+def kernel_sizes(fk: int, fp: Sequence[float], ck: int | None = None) -> tuple[int, int, int, int]:
+    """Lengths ``(fp, fs, cp, cs)`` the C kernel reads for these kinds (the table of
+    :mod:`ident.kernels.layout`); ``ValueError`` if malformed.
+
+    The wrappers check them before every call: the C code trusts its buffers.
+
+    Examples
+    --------
+    >>> kernel_sizes(4, [0.0] * 11 + [4.0] + [0.0] * 8, 1)  # GMS N=4 with SMC
+    (20, 9, 8, 3)
+    """
+    sizes = friction_sizes(fk, fp)
+    if ck is None:
+        return (*sizes, 0, 0)
+    return (*sizes, *controller_sizes(ck))
+
+
+def _check_vectors(fk: int, fp: Sequence[float], fs: Sequence[float], ck: int, cp: Sequence[float],
+                   cs: Sequence[float], ob: Sequence[float], obs: Sequence[float]) -> None:
+    need = (*kernel_sizes(fk, fp, ck), 6, 4)
+    for name, values, size in zip(("fp", "fs", "cp", "cs", "ob", "obs"), (fp, fs, cp, cs, ob, obs), need):
+        if len(values) != size:
+            raise ValueError(f"{name} must have {size} values for these kernel kinds; got {len(values)}")
+
+
+def _signals(n: int, signals: Sequence[object]) -> list[NDArray[np.float64] | None]:
+    """Contiguous float64 copies (or views) of the per-sample signals, each of length ``n``."""
+    out = [None if a is None else np.ascontiguousarray(a, dtype=np.float64) for a in signals]
+    for a in out:
+        if a is not None and a.shape != (n,):
+            raise ValueError(f"every signal needs {n} samples; got shape {a.shape}")
+    return out
+
+
+def _pack(vectors: Sequence[Sequence[float]]) -> tuple[NDArray[np.float64], list[int]]:
+    """The small parameter/state vectors in one float64 buffer, and their addresses."""
+    values: list[float] = []
+    ptrs = []
+    for vector in vectors:
+        ptrs.append(8 * len(values))
+        values.extend(vector)
+    pack = np.array(values or [0.0], dtype=np.float64)
+    base = _addr(pack)
+    return pack, [base + offset for offset in ptrs]
+
+
+def _unpack(pack: NDArray[np.float64], vectors: Sequence[MutableSequence[float]]) -> None:
+    """Write the states (odd positions: fs, cs, obs) back into the caller's vectors."""
+    at = 0
+    for index, values in enumerate(vectors):
+        size = len(values)
+        if index % 2 and size:
+            values[:] = pack[at:at + size].tolist()
+        at += size
+
+
+@dataclass(frozen=True)
+class KernelLibrary:
+    """The loaded C kernel: thin typed wrappers of its entry points.
+
+    Signals are read from numpy buffers without copies when they are C-contiguous
+    float64 (else converted once); outputs are written into the caller's buffers; the
+    small parameter and state vectors are packed into one buffer per call and the
+    states written back into the caller's lists or arrays, like the Python reference.
+    """
+
+    path: Path
+    cdll: ctypes.CDLL
+    abi: int
+
+    @classmethod
+    def open(cls, path: Path) -> "KernelLibrary":
+        """Load ``path`` and declare the signatures (``OSError`` if unusable or of another ABI)."""
+        lib = ctypes.CDLL(str(path))
+        lib.ident_kernel_abi.restype = _I
+        lib.ident_kernel_abi.argtypes = []
+        abi = int(lib.ident_kernel_abi())
+        if abi != ABI:
+            raise OSError(f"{path}: kernel ABI {abi}, expected {ABI}")
+        lib.ident_closed_loop.restype = _I
+        lib.ident_closed_loop.argtypes = [
+            _I, _P, _P, _I, _P, _P, _P, _P, _D, _D, _D, _D, _I, _I64,
+            _P, _P, _P, _P, _P, _P, _D, _D, _P, _P, _P, _P, _P,
+        ]
+        lib.ident_drive.restype = _I
+        lib.ident_drive.argtypes = [_I, _P, _P, _I64, _P, _P, _I, _P]
+        lib.ident_gradient.restype = _I
+        lib.ident_gradient.argtypes = [_P, _I64, _D, _P]
+        lib.ident_simulate.restype = _I
+        lib.ident_simulate.argtypes = [
+            _I, _P, _P, _I, _P, _P, _P, _P, _D, _D, _D, _D, _I, _I64,
+            _P, _P, _P, _P, _P, _P, _D, _D, _P,
+        ]
+        return cls(path=path, cdll=lib, abi=abi)
+
+    def closed_loop(
+        self,
+        fk: int, fp: Sequence[float], fs: MutableSequence[float],
+        ck: int, cp: Sequence[float], cs: MutableSequence[float],
+        ob: Sequence[float], obs: MutableSequence[float],
+        mass: float, damping: float, u_max: float, Ts: float, substeps: int,
+        r: ArrayLike, v_ref: ArrayLike, a_ref: ArrayLike,
+        u_ff: ArrayLike | None, f_ext: ArrayLike | None, y_noise: ArrayLike | None,
+        quantum: float, x0: float,
+        out_x: NDArray[np.float64], out_y: NDArray[np.float64], out_v: NDArray[np.float64],
+        out_u: NDArray[np.float64], out_f: NDArray[np.float64],
+    ) -> None:
+        """:func:`ident.simulation.engine.run_closed_loop` in C: same arguments and units.
+
+        The per-sample signals are array-likes of ``n = len(r)`` samples (``u_ff``,
+        ``f_ext`` and ``y_noise`` may be ``None``: zero); the outputs are writable
+        C-contiguous float64 arrays of ``n`` samples; the states ``fs``, ``cs`` and
+        ``obs`` (lists or float64 arrays) are updated in place.
+
+        Examples
+        --------
+        A unit step on a 1 kg mass with Coulomb friction under P control, against the
+        plain-Python reference:
+
+        >>> from ident.simulation.engine import run_closed_loop
+        >>> lib = load()
+        >>> fp = [1.0, 1.0, 1.0, 1.0, 0.0] * 2
+        >>> cp = [1e3, 0.0, 0.0, 1e-3, 1e3, 1.0, 0.0, 0.0]
+        >>> def run(kernel, out):
+        ...     cs = [0.0, 0.0, 0.0, 1.0]
+        ...     kernel(0, fp, [], 0, cp, cs, [0.0] * 6, [0.0] * 4, 1.0, 0.0, 1e3, 1e-3, 2, [1.0] * 3,
+        ...            [0.0] * 3, [0.0] * 3, [0.0] * 3, [0.0] * 3, [0.0] * 3, 0.0, 0.0, *out)
+        ...     return [float(u) for u in out[3]], cs[2]
+        >>> ref = run(run_closed_loop, [[0.0] * 3 for _ in range(5)])
+        >>> ref
+        ([1000.0, 999.25025, 997.5020623125], 0.9975020623125)
+        >>> lib is None or run(lib.closed_loop, np.zeros((5, 3))) == ref
+        True
+        """
+        n = len(r)
+        sig = _signals(n, (r, v_ref, a_ref, u_ff, f_ext, y_noise))
+        outs = [_writable_f64(o, n, name) for o, name in
+                zip((out_x, out_y, out_v, out_u, out_f), ("out_x", "out_y", "out_v", "out_u", "out_f"))]
+        _check_vectors(fk, fp, fs, ck, cp, cs, ob, obs)
+        pack, ptrs = _pack((fp, fs, cp, cs, ob, obs))
+        rc = self.cdll.ident_closed_loop(
+            fk, ptrs[0], ptrs[1], ck, ptrs[2], ptrs[3], ptrs[4], ptrs[5],
+            mass, damping, u_max, Ts, substeps, n,
+            *[None if a is None else _addr(a) for a in sig], quantum, x0, *[_addr(o) for o in outs],
+        )
+        if rc != 0:
+            raise ValueError(f"unknown friction kind {fk!r} or controller kind {ck!r}")
+        _unpack(pack, (fp, fs, cp, cs, ob, obs))
+
+    def simulate(
+        self,
+        fk: int, fp: Sequence[float], fs: MutableSequence[float],
+        ck: int, cp: Sequence[float], cs: MutableSequence[float],
+        ob: Sequence[float], obs: MutableSequence[float],
+        mass: float, damping: float, u_max: float, Ts: float, substeps: int,
+        r: NDArray[np.float64], v_ref: NDArray[np.float64] | None, a_ref: NDArray[np.float64] | None,
+        u_ff: NDArray[np.float64] | None, f_ext: NDArray[np.float64] | None, y_noise: NDArray[np.float64] | None,
+        quantum: float, x0: float,
+    ) -> NDArray[np.float64]:
+        """The whole of ``simulate_closed_loop``'s numerics in one call (one buffer out).
+
+        As :meth:`closed_loop`, with ``v_ref`` and ``a_ref`` optional (``None``: the
+        ``numpy.gradient`` of ``r`` and of ``v_ref``, computed in C with the same numbers).
+        The signals must be 1-D float64 arrays of ``n >= 2`` samples (converted if not).
+
+        Returns
+        -------
+        ndarray, shape (8, n)
+            Rows ``t`` [s] (``arange(n) * Ts``), ``v_ref`` [m/s], ``a_ref`` [m/s^2],
+            position, measured position [m], velocity [m/s], motor force, friction [N].
+
+        Examples
+        --------
+        >>> lib = load()
+        >>> out = None if lib is None else lib.simulate(
+        ...     0, [0.0, 0.0, 1.0, 1.0, 0.0] * 2, [], 0, [1e3, 0, 0, 1e-3, 1e3, 1.0, 0, 0], [0.0, 0.0, 0.0, 1.0],
+        ...     [0.0] * 6, [0.0] * 4, 1.0, 0.0, 1e3, 1e-3, 1, np.array([0.0, 1.0, 4.0]), None, None, None, None,
+        ...     None, 0.0, 0.0)
+        >>> out is None or out[:3].tolist() == [[0.0, 0.001, 0.002], [1000.0, 2000.0, 3000.0], [1e6, 1e6, 1e6]]
+        True
+        """
+        n = len(r)
+        sig = _signals(n, (r, v_ref, a_ref, u_ff, f_ext, y_noise))
+        if n < 2:
+            raise ValueError("r must have at least 2 samples")
+        _check_vectors(fk, fp, fs, ck, cp, cs, ob, obs)
+        pack, ptrs = _pack((fp, fs, cp, cs, ob, obs))
+        out = np.empty((8, n))
+        rc = self.cdll.ident_simulate(
+            fk, ptrs[0], ptrs[1], ck, ptrs[2], ptrs[3], ptrs[4], ptrs[5],
+            mass, damping, u_max, Ts, substeps, n,
+            *[None if a is None else _addr(a) for a in sig], quantum, x0, _addr(out),
+        )
+        if rc != 0:
+            raise ValueError(f"unknown friction kind {fk!r} or controller kind {ck!r}")
+        _unpack(pack, (fp, fs, cp, cs, ob, obs))
+        return out
+
+    def gradient(
+        self, f: NDArray[np.float64], dx: float, out: NDArray[np.float64] | None = None
+    ) -> NDArray[np.float64]:
+        """``numpy.gradient(f, dx)`` of a 1-D signal (the same numbers, ~5x faster).
+
+        Examples
+        --------
+        >>> lib = load()
+        >>> f = np.array([0.0, 1.0, 4.0, 9.0])
+        >>> lib is None or bool(np.array_equal(lib.gradient(f, 0.5), np.gradient(f, 0.5)))
+        True
+        """
+        f = np.ascontiguousarray(f, dtype=np.float64)
+        n = len(f)
+        if f.ndim != 1 or n < 2:
+            raise ValueError("f must be a 1-D array of at least 2 samples")
+        out = np.empty(n) if out is None else _writable_f64(out, n, "out")
+        self.cdll.ident_gradient(_addr(f), n, dx, _addr(out))
+        return out
+
+    def drive(
+        self, kind: int, p: Sequence[float], st: MutableSequence[float], v: ArrayLike, h: ArrayLike, substeps: int,
+    ) -> NDArray[np.float64]:
+        """Forces of a model driven by ``v[j]`` held for ``substeps`` steps of ``h[j]`` [N].
+
+        Returns ``len(v) + 1`` forces: at rest, then after each interval (the driven
+        record of ``simulate_displacement`` of the dynamic models); ``st`` is updated in place.
+
+        Examples
+        --------
+        >>> lib = load()
+        >>> p = [0.0, 0.0, 1.0, 1.0, 0.0] * 2 + [1.0, 1e6, 5.0]  # Maxwell-slip, 1 element
+        >>> st = [0.0]
+        >>> lib is None or lib.drive(3, p, st, [1e-6, 1e-5], [1.0, 1.0], 1).tolist() == [0.0, 1.0, 5.0]
+        True
+        """
+        v = np.ascontiguousarray(v, dtype=np.float64)
+        h = np.ascontiguousarray(h, dtype=np.float64)
+        if v.ndim != 1 or h.shape != v.shape:
+            raise ValueError("v and h must be 1-D arrays of the same length")
+        need = kernel_sizes(kind, p)[:2]
+        if (len(p), len(st)) != need:
+            raise ValueError(f"parameters and state must have {need} values for kind {kind}; got {len(p), len(st)}")
+        if int(substeps) != substeps or substeps < 1:
+            raise ValueError(f"The 'substeps' parameter must be an int >= 1. Got {substeps!r} instead.")
+        pack = np.array([*p, *st], dtype=np.float64)
+        base = _addr(pack)
+        out = np.empty(len(v) + 1)
+        rc = self.cdll.ident_drive(kind, base, base + 8 * len(p), len(v), _addr(v), _addr(h), substeps, _addr(out))
+        if rc != 0:
+            raise ValueError(f"unknown friction kind {kind!r} or substeps {substeps!r}")
+        if len(st):
+            st[:] = pack[len(p):].tolist()
+        return out
+
+
+def load(required: bool = False) -> KernelLibrary | None:
+    """The compiled kernel, built on first use; ``None`` (one warning) when unavailable.
+
+    Parameters
+    ----------
+    required : bool
+        Raise ``RuntimeError`` instead of returning ``None``.
+    """
+    key = tuple(os.environ.get(name) for name in _ENV_KEYS)
+    entry = _LOADED.get(key)
+    first = False
+    if entry is None:
+        with _LOCK:
+            if key not in _LOADED:
+                _LOADED[key] = _build_and_open(compiler())
+                first = True
+            entry = _LOADED[key]
+    lib, reason = entry
+    if lib is None:
+        if required:
+            raise RuntimeError(f"the compiled backend is unavailable: {reason}")
+        if first:
+            warnings.warn(
+                f"ident: compiled simulation backend unavailable ({reason}); using the plain-Python "
+                "backend (same results, about 35-70x slower). Install a C compiler (gcc) or set IDENT_CC.",
+                CompiledBackendWarning,
+                stacklevel=2,
+            )
+    return lib
+
+
+def _build_and_open(cc: list[str] | None) -> tuple[KernelLibrary | None, str]:
+    if cc is None:
+        return None, "no C compiler (cc/gcc not found, or IDENT_CC=none)"
+    try:
+        source = source_text()
+    except OSError as exc:
+        return None, f"kernel source missing from the package: {exc}"
+    folders = [cache_dir()]
+    if not os.environ.get("IDENT_KERNEL_CACHE"):
+        # A read-only home (some CI containers): a private folder in the temp dir.
+        folders.append(Path(tempfile.gettempdir()) / f"friction-ident-{os.getuid()}")
+    last = ""
+    for folder in folders:
+        path = library_path(cc, source, folder)
+        for attempt in range(2):
+            try:
+                if attempt or not path.exists():
+                    folder.mkdir(mode=0o700, parents=True, exist_ok=True)
+                    build(cc, source, path)
+                return KernelLibrary.open(path), ""
+            except RuntimeError as exc:  # the compiler failed: another folder will not help
+                return None, str(exc)
+            except OSError as exc:
+                # Unwritable folder, or a stale or damaged cached file: rebuild once, then next folder.
+                last = f"{path}: {exc}"
+    return None, last
