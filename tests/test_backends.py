@@ -24,7 +24,17 @@ import pytest
 
 from ident.control import PIDController, SMCController
 from ident.kernels import native
-from ident.models import GMS, AsymmetricStribeck, AxisPlant, CoulombViscous, Dahl, LuGre, MaxwellSlip, Stribeck
+from ident.models import (
+    GMS,
+    AsymmetricStribeck,
+    AxisPlant,
+    Bristle,
+    CoulombViscous,
+    Dahl,
+    LuGre,
+    MaxwellSlip,
+    Stribeck,
+)
 from ident.simulation.batch import ClosedLoopRun, rms_error, simulate_batch
 from ident.simulation.engine import observer_kernel, run_closed_loop, simulate_closed_loop
 
@@ -44,6 +54,7 @@ FRICTIONS = {
     "stribeck": Stribeck(),
     "asymmetric": AsymmetricStribeck(Stribeck(F_c=20.0, F_s=26.0), Stribeck(F_c=15.0, F_s=18.0, delta=1.3)),
     "coulomb-viscous": CoulombViscous(F_c=20.0, sigma_2=50.0),
+    "bristle": Bristle(N=8, sigma_0=2.5e5, delta_s=1e-5, sigma_2=30.0),
 }
 CONTROLLERS = {
     "pid": PIDController.from_bandwidth(20.0, 30.0),
@@ -108,7 +119,7 @@ def test_backends_agree_with_observer_quantisation_noise_and_forces(controller: 
 
 
 @needs_compiler
-@pytest.mark.parametrize("friction", ["gms", "lugre", "dahl-0.5", "maxwell-slip"])
+@pytest.mark.parametrize("friction", ["gms", "lugre", "dahl-0.5", "maxwell-slip", "bristle"])
 def test_kernel_states_after_a_run_are_identical(friction: str) -> None:
     # The low-level kernels take the same arguments and update the same states in place.
     fk, fp, fs = FRICTIONS[friction].kernel()
@@ -140,7 +151,7 @@ def test_compiled_gradient_is_numpy_gradient() -> None:
 
 
 @needs_compiler
-@pytest.mark.parametrize("friction", ["gms", "gms-1", "lugre", "dahl", "dahl-0.5", "dahl-2", "maxwell-slip"])
+@pytest.mark.parametrize("friction", ["gms", "gms-1", "lugre", "dahl", "dahl-0.5", "dahl-2", "maxwell-slip", "bristle"])
 @pytest.mark.parametrize("substeps", [1, 3])
 def test_driven_model_simulation_agrees(friction: str, substeps: int, monkeypatch) -> None:
     model = FRICTIONS[friction]
@@ -155,6 +166,38 @@ def test_driven_model_simulation_agrees(friction: str, substeps: int, monkeypatc
         ref = [model.simulate_displacement(t, x, substeps), model.simulate_velocity(t, v, substeps, state=state)]
     for a, b in zip(fast, ref):
         assert_same(a, b, names=("force",))
+
+
+@needs_compiler
+def test_bristle_backends_agree_bit_for_bit(monkeypatch) -> None:
+    # fmod is exact in IEEE arithmetic, so the snap of a bond gives the same bits in C and Python.
+    plant = AxisPlant(friction=FRICTIONS["bristle"], damping=5.0, force_limit=300.0)
+    r = _reference()
+    runs = [simulate_closed_loop(plant, CONTROLLERS["pid"], r, 5e-4, substeps=3, backend=b) for b in ("python", "c")]
+    for name in SIGNALS:
+        assert np.array_equal(getattr(runs[0], name), getattr(runs[1], name)), name
+    t = np.linspace(0.0, 0.5, 2001)
+    x = 40e-6 * np.sin(2 * np.pi * 3 * t)
+    fast = FRICTIONS["bristle"].simulate_displacement(t, x, 3).force
+    monkeypatch.setenv("IDENT_CC", "none")
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", native.CompiledBackendWarning)
+        ref = FRICTIONS["bristle"].simulate_displacement(t, x, 3).force
+    assert np.array_equal(fast, ref) and np.ptp(ref) > 10.0
+
+
+def test_kernel_layout_is_the_one_table() -> None:
+    # The C kind numbers are generated from ident.kernels.layout; the Python kernels use the same table.
+    from ident.control import PID, SMC
+    from ident.kernels import friction, layout
+
+    assert native.source_text().startswith(layout.c_header())
+    assert {name: friction.KIND_NAMES[lay.kind] for name, lay in layout.FRICTION.items()} == \
+        {name: name for name in layout.FRICTION}
+    assert (layout.CONTROLLER["pid"].kind, layout.CONTROLLER["smc"].kind) == (PID, SMC)
+    for model in FRICTIONS.values():
+        kind, p, st = model.kernel()
+        assert layout.friction_sizes(kind, p) == (len(p), len(st))
 
 
 def test_fallback_without_compiler_warns_once_and_gives_the_reference(monkeypatch, tmp_path) -> None:

@@ -19,7 +19,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 from scipy.integrate import solve_ivp
 
-from ident.models import GMS, AsymmetricStribeck, CoulombViscous, Dahl, LuGre, MaxwellSlip, Stribeck
+from ident.models import GMS, AsymmetricStribeck, Bristle, CoulombViscous, Dahl, LuGre, MaxwellSlip, Stribeck
 from ident.kernels import friction as kernels
 
 # The python run sets IDENT_CC=none; its one-off "backend unavailable" note is expected.
@@ -761,3 +761,70 @@ def test_gms_stick_element_beyond_slip_level_relaxes():
     for dt in (1e-3, 1e-2, 0.1):
         F, _ = m.step(state, 0.05, dt)
         assert F == pytest.approx(s + (24.0 - s) * math.exp(-100.0 * dt / s), rel=1e-12)
+
+
+# ----------------------------------------------------------------------------- bristle model
+
+BRISTLE_CASES = [(20, 5e5, 4e-6), (7, 2e6, 1e-6), (1, 1e6, 2e-6)]
+
+
+@pytest.mark.parametrize("N, sigma_0, delta_s", BRISTLE_CASES)
+def test_bristle_presliding_stiffness_from_rest(backend, N, sigma_0, delta_s):
+    """Haessig and Friedland (1991): from rest every bristle is bonded, F = N sigma_0 x,
+    up to the first snap at x = delta_s (1 + 1/N) / 2 (strains spread over +-delta_s/2)."""
+    m = Bristle(N=N, sigma_0=sigma_0, delta_s=delta_s, sigma_2=0.0)
+    x_end = 0.999 * m.presliding_range()
+    t = np.linspace(0.0, 1.0, 201)
+    r = m.simulate_displacement(t, x_end * t)
+    slope = np.polyfit(r.x, r.force, 1)[0]
+    record("bristle pre-sliding stiffness rel. error", abs(slope / (N * sigma_0) - 1.0))
+    assert slope == pytest.approx(N * sigma_0, rel=1e-9)
+    assert r.force[0] == pytest.approx(0.0, abs=1e-12 * N * sigma_0 * delta_s)
+    # Just past the first snap the force drops by one bristle's sigma_0 delta_s.
+    after = m.simulate_displacement([0.0, 1.0], [0.0, 1.001 * m.presliding_range()]).force[-1]
+    peak = sigma_0 * delta_s * (N + 1) / 2
+    assert after == pytest.approx(peak - sigma_0 * delta_s + 0.001 * m.presliding_range() * N * sigma_0, rel=1e-6)
+
+
+@pytest.mark.parametrize("N, sigma_0, delta_s", BRISTLE_CASES)
+def test_bristle_sliding_mean_ripple_and_period(backend, N, sigma_0, delta_s):
+    """In sliding the force is a sawtooth: mean N sigma_0 delta_s / 2, peak-to-peak one
+    bristle's sigma_0 delta_s, period delta_s / N in displacement (the model's drawback)."""
+    m = Bristle(N=N, sigma_0=sigma_0, delta_s=delta_s, sigma_2=0.0)
+    period = delta_s / N
+    per = 64  # samples per ripple period
+    n_periods = 200
+    x0 = 2 * delta_s  # every bristle has snapped at least once
+    x = x0 + period * np.arange(n_periods * per + 1) / per
+    x = np.concatenate([np.linspace(0.0, x0, 101)[:-1], x])
+    t = np.arange(len(x)) * 1e-4
+    F = m.simulate_displacement(t, x).force[100:]
+    mean_exact = N * sigma_0 * delta_s / 2
+    ripple = float(np.ptp(F))
+    spectrum = np.abs(np.fft.rfft(F[:-1] - F[:-1].mean()))
+    cycles = int(np.argmax(spectrum))  # dominant ripple: cycles over the n_periods window
+    record("bristle mean force rel. error", abs(F[:-1].mean() / mean_exact - 1.0))
+    record("bristle ripple rel. error", abs(ripple / (sigma_0 * delta_s) - 1.0))
+    # Sampled sawtooth: mean within one sample's rise, ripple within one sample's rise.
+    assert F[:-1].mean() == pytest.approx(mean_exact, abs=sigma_0 * delta_s / per)
+    assert ripple == pytest.approx(sigma_0 * delta_s, rel=2.0 / per)
+    assert cycles == n_periods
+    assert m.static.F_c == pytest.approx(mean_exact, rel=1e-15)
+
+
+def test_bristle_is_rate_independent(backend):
+    """Force against displacement does not depend on the speed (sigma_2 = 0), also over reversals."""
+    m = Bristle(N=9, sigma_0=3e5, delta_s=5e-6, sigma_2=0.0)
+    s = np.linspace(0.0, 1.0, 4001)
+    x = 12e-6 * np.sin(2 * np.pi * 2.5 * s) + 3e-6 * s
+    forces = [m.simulate_displacement(T * s, x).force for T in (1e-3, 1.0, 1e3)]
+    worst = max(float(np.max(np.abs(f - forces[1]))) for f in forces)
+    record("bristle rate dependence [N]", worst)
+    assert worst <= 1e-12 * m.static.F_c
+    assert np.ptp(forces[1]) > m.static.F_c  # the record loads and reverses the contact
+
+
+def test_bristle_checks_its_parameters():
+    for bad in (dict(N=0), dict(N=2.5), dict(sigma_0=float("nan")), dict(delta_s=-1e-6), dict(sigma_2=-1.0)):
+        with pytest.raises(ValueError, match=f"'{next(iter(bad))}' parameter"):
+            Bristle(**bad)

@@ -404,7 +404,8 @@ class GMS(_Dynamic):
     def from_parameters(cls, values: Mapping[str, Any]) -> "GMS":
         """GMS from values by name (:meth:`parameters`), every one required, checked as a file is:
 
-        ``alpha`` must sum to 1 (within 1e-9; no silent renormalisation), each ``W_i``
+        ``alpha`` must sum to 1 (within 1e-9; no silent renormalisation: the weights are
+        kept as given, so a written model reads back identical), each ``W_i``
         must equal ``alpha_i F_s`` (within 1e-9 of ``F_s``), and each ``k_i > 0``.
 
         Examples
@@ -425,6 +426,8 @@ class GMS(_Dynamic):
             raise ValueError(f"The 'k' parameter must be a list of positive stiffnesses in N/m. Got {list(k)!r} "
                              "instead.")
         model = cls(k=k, alpha=alpha, C=number(own["C"], "C"), static=static)
+        # The weights as written (they sum to 1 to 1e-9): normalising again would move them by an ulp.
+        object.__setattr__(model, "alpha", alpha)
         F_s = float(static.stribeck(1e-300))
         if len(W) != len(k) or any(abs(w - ref) > 1e-9 * F_s for w, ref in zip(W, model.W)):
             raise ValueError(f"The 'W' parameter must be alpha_i F_s = {[float(f'{w:.12g}') for w in model.W]} N "
