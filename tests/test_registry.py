@@ -186,3 +186,49 @@ def test_steady_state_is_the_long_run_kernel_force(case: str) -> None:
         worst = max(worst, abs(long_run / expect - 1.0))
     assert worst <= 1e-4
     note(case, "steady state", f"rel {worst:.0e}")
+
+
+@pytest.mark.parametrize("make, message", [
+    (lambda: LuGre(sigma_0=float("nan")), "The 'sigma_0' parameter must be a finite number in [1, 1e+12] N/m. Got nan"),
+    (lambda: Dahl(delta_d=-3.0), "The 'delta_d' parameter must be a finite number in [0.1, 5] -. Got -3.0"),
+    (lambda: GMS(C=1e-9), "The 'C' parameter must be a finite number in [0.001, 1e+09] N/s. Got 1e-09"),
+    (lambda: GMS(k=(1e7, -1.0), alpha=(0.5, 0.5)), "The 'k' parameter must be a list of finite numbers"),
+])
+def test_dynamic_models_check_their_parameter_tables(make, message: str) -> None:
+    with pytest.raises(ValueError, match=message.replace("[", r"\[").replace("]", r"\]").replace(".", r"\.")
+                       .replace("+", r"\+")):
+        make()
+
+
+def _gms_doc(**changes):
+    doc = model_to_dict(GMS(), plant={"mass": 20.0})
+    for name, value in changes.items():
+        doc["parameters"][name]["value"] = value
+    return doc
+
+
+@pytest.mark.parametrize("doc, message", [
+    (_gms_doc(alpha=[0.8, 0.6, 0.4, 0.2]), "'alpha' parameter must sum to 1. Got a sum of 2 instead"),
+    (_gms_doc(k=[1e7, 0.0, 6.25e5, 1.25e5]), "'k' parameter must be a list of positive stiffnesses"),
+    (_gms_doc(W=[10.0, 7.5, 5.0, 5.0]), "'W' parameter must be alpha_i F_s"),
+    (_gms_doc(C=float("inf")), "parameter 'C' must be finite"),
+    (_gms_doc(C="2000"), "'C' parameter must be a finite number. Got '2000'"),
+    ({**_gms_doc(), "fit": [1]}, "'fit' must be an object; got list"),
+])
+def test_gms_model_file_checks(doc, message: str, tmp_path) -> None:
+    with pytest.raises(InputError, match=message.replace(".", r"\.").replace("[", r"\[")) as info:
+        model_from_dict(doc, "gms.json")
+    assert "\n" not in str(info.value) and str(info.value).startswith("gms.json: ")
+
+
+def test_model_file_json_edge_cases(tmp_path) -> None:
+    deep = tmp_path / "deep.json"
+    deep.write_text("[" * 100000 + "]" * 100000)
+    nan = tmp_path / "nan.json"
+    nan.write_text(__import__("json").dumps(model_to_dict(Stribeck())).replace("25.0", "NaN"))
+    huge = tmp_path / "huge.json"
+    huge.write_text(__import__("json").dumps(model_to_dict(Stribeck())).replace("25.0", "1e999"))
+    for path, message in ((deep, "nested too deeply"), (nan, "non-finite number NaN"), (huge, "must be finite")):
+        with pytest.raises(InputError, match=message) as info:
+            read_model(path)
+        assert "\n" not in str(info.value)

@@ -241,9 +241,12 @@ def _check_levels(static: StaticMap, model: str) -> None:
 
 def _check_elements(k: tuple[float, ...], other: tuple[float, ...], other_name: str) -> None:
     if len(k) < 1 or len(k) != len(other):
-        raise ValueError(f"k and {other_name} must be non-empty and of the same length; got {len(k)} and {len(other)}")
-    if any((not math.isfinite(value)) or value < 0 for value in (*k, *other)):
-        raise ValueError(f"k and {other_name} must be finite and non-negative")
+        raise ValueError(f"The 'k' and '{other_name}' parameters must be non-empty lists of the same length. "
+                         f"Got {len(k)} and {len(other)} values instead.")
+    for name, values in (("k", k), (other_name, other)):
+        if any((not math.isfinite(value)) or value < 0 for value in values):
+            raise ValueError(f"The '{name}' parameter must be a list of finite numbers >= 0. Got {list(values)!r} "
+                             "instead.")
 
 
 def _check_list(values: tuple[float, ...], spec: ParameterSpec) -> None:
