@@ -23,7 +23,7 @@ from typing import Any
 
 from ident.errors import InputError
 from ident.fileio import atomic_write_text
-from ident.models import GMS, FrictionModel  # noqa: F401  (GMS: doctest)
+from ident.models import FrictionModel
 from ident.models.parameters import ParameterSpec
 from ident.models.plant import PLANT_PARAMETERS
 from ident.models.registry import model_from_parameters, model_names, parameter_specs
@@ -91,6 +91,7 @@ def model_to_dict(
 
     Examples
     --------
+    >>> from ident.models import CoulombViscous
     >>> d = model_to_dict(CoulombViscous(20.0, 200.0), plant={"mass": 95.0})
     >>> d["model"], d["parameters"]["F_c"]["unit"], d["parameters"]["mass"]["value"]
     ('coulomb-viscous', 'N', 95.0)
@@ -160,6 +161,7 @@ def model_from_dict(document: dict[str, Any], where: str = "model file") -> Mode
 
     Examples
     --------
+    >>> from ident.models import GMS
     >>> doc = model_to_dict(GMS())
     >>> del doc["parameters"]["v_s"]
     >>> model_from_dict(doc, "gms.json")
@@ -218,6 +220,7 @@ def read_model(path: str | os.PathLike) -> ModelFile:
     Examples
     --------
     >>> import tempfile, pathlib
+    >>> from ident.models import GMS
     >>> p = pathlib.Path(tempfile.mkdtemp()) / "gms.json"
     >>> write_model(p, model_to_dict(GMS(), plant={"mass": 20.0, "damping": 0.0}))
     >>> mf = read_model(p)

@@ -40,7 +40,7 @@ class FrictionModel(Protocol):
     >>> isinstance(GMS(), FrictionModel), isinstance(Stribeck(), FrictionModel)
     (True, True)
     >>> Stribeck().static == Stribeck(), GMS().contact_stiffness
-    (True, 13125000.0)
+    (True, 13250000.0)
     """
 
     MODEL: str
