@@ -200,7 +200,7 @@ def model_from_dict(document: dict[str, Any], where: str = "model file") -> Mode
         model: FrictionModel | None
         if name == "plant":
             if friction:
-                raise ValueError(f"a 'plant' model file has no parameter {sorted(friction)[0]!r}; its parameters "
+                raise ValueError(f"a 'plant' model file has no parameter {min(friction)!r}; its parameters "
                                  f"are {', '.join(sorted(plant_names))}")
             model = None
         else:

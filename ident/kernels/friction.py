@@ -205,9 +205,25 @@ STEPS = {
 }
 
 __all__ = [
-    "STATIC", "DAHL", "LUGRE", "MAXWELL_SLIP", "GMS", "BRISTLE", "KIND_NAMES", "STEPS", "state_size", "drive",
-    "stribeck_level", "stribeck_power", "viscous", "static_step", "dahl_step", "lugre_step", "maxwell_slip_step",
-    "gms_step", "bristle_step",
+    "BRISTLE",
+    "DAHL",
+    "GMS",
+    "KIND_NAMES",
+    "LUGRE",
+    "MAXWELL_SLIP",
+    "STATIC",
+    "STEPS",
+    "bristle_step",
+    "dahl_step",
+    "drive",
+    "gms_step",
+    "lugre_step",
+    "maxwell_slip_step",
+    "state_size",
+    "static_step",
+    "stribeck_level",
+    "stribeck_power",
+    "viscous",
 ]
 
 

@@ -51,10 +51,11 @@ import subprocess
 import tempfile
 import threading
 import warnings
+from collections.abc import MutableSequence, Sequence
 from dataclasses import dataclass
 from importlib import resources
 from pathlib import Path
-from typing import MutableSequence, Sequence
+from typing import cast
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -75,7 +76,7 @@ class CompiledBackendWarning(RuntimeWarning):
 
 
 _ENV_KEYS = ("IDENT_CC", "IDENT_KERNEL_CACHE")
-_LOADED: dict[tuple[str | None, ...], tuple["KernelLibrary | None", str]] = {}
+_LOADED: dict[tuple[str | None, ...], tuple[KernelLibrary | None, str]] = {}
 _LOCK = threading.Lock()
 
 _D = ctypes.c_double
@@ -143,7 +144,7 @@ def build(cc: list[str], source: str, target: Path) -> None:
     try:
         try:
             proc = subprocess.run([*cc, *FLAGS, "-o", lib_tmp, src_tmp, "-lm"], capture_output=True, text=True,
-                                  timeout=120)
+                                  check=False, timeout=120)
         except subprocess.SubprocessError as exc:
             raise RuntimeError(f"{' '.join(cc)} did not finish: {exc}") from exc
         if proc.returncode != 0:
@@ -214,13 +215,14 @@ def _pack(vectors: Sequence[Sequence[float]]) -> tuple[NDArray[np.float64], list
     return pack, [base + offset for offset in ptrs]
 
 
-def _unpack(pack: NDArray[np.float64], vectors: Sequence[MutableSequence[float]]) -> None:
-    """Write the states (odd positions: fs, cs, obs) back into the caller's vectors."""
+def _unpack(pack: NDArray[np.float64], vectors: Sequence[Sequence[float]]) -> None:
+    """Write the states (odd positions: fs, cs, obs, mutable) back into the caller's vectors."""
     at = 0
     for index, values in enumerate(vectors):
         size = len(values)
         if index % 2 and size:
-            values[:] = pack[at:at + size].tolist()
+            state = cast(MutableSequence[float], values)
+            state[:] = pack[at:at + size].tolist()
         at += size
 
 
@@ -239,7 +241,7 @@ class KernelLibrary:
     abi: int
 
     @classmethod
-    def open(cls, path: Path) -> "KernelLibrary":
+    def open(cls, path: Path) -> KernelLibrary:
         """Load ``path`` and declare the signatures (``OSError`` if unusable or of another ABI)."""
         lib = ctypes.CDLL(str(path))
         lib.ident_kernel_abi.restype = _I
@@ -302,7 +304,7 @@ class KernelLibrary:
         >>> lib is None or run(lib.closed_loop, np.zeros((5, 3))) == ref
         True
         """
-        n = len(r)
+        n = len(np.asarray(r))
         sig = _signals(n, (r, v_ref, a_ref, u_ff, f_ext, y_noise))
         outs = [_writable_f64(o, n, name) for o, name in
                 zip((out_x, out_y, out_v, out_u, out_f), ("out_x", "out_y", "out_v", "out_u", "out_f"))]
@@ -349,7 +351,7 @@ class KernelLibrary:
         >>> out is None or out[:3].tolist() == [[0.0, 0.001, 0.002], [1000.0, 2000.0, 3000.0], [1e6, 1e6, 1e6]]
         True
         """
-        n = len(r)
+        n = len(np.asarray(r))
         sig = _signals(n, (r, v_ref, a_ref, u_ff, f_ext, y_noise))
         if n < 2:
             raise ValueError("r must have at least 2 samples")

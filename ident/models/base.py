@@ -75,7 +75,7 @@ class FrictionModel(Protocol):
 
     def simulate_displacement(
         self, t: ArrayLike, x: ArrayLike, substeps: int = 1, state: ArrayLike | None = None
-    ) -> "FrictionResponse":
+    ) -> FrictionResponse:
         """Friction along a displacement record ``x(t)``."""
         ...
 

@@ -83,7 +83,7 @@ class Bristle(KernelDriven):
         object.__setattr__(self, "N", int(self.N))
 
     @classmethod
-    def from_parameters(cls, values: Mapping[str, Any]) -> "Bristle":
+    def from_parameters(cls, values: Mapping[str, Any]) -> Bristle:
         """The model from ``N``, ``sigma_0``, ``delta_s`` and ``sigma_2``; every one required.
 
         Examples

@@ -24,7 +24,7 @@ from numpy.typing import ArrayLike, NDArray
 
 from ident.kernels import friction as kernels
 from ident.kernels.layout import state_size
-from ident.models.base import FrictionModel, FrictionResponse, KernelDriven, number, numbers, take
+from ident.models.base import FrictionModel, KernelDriven, number, numbers, take
 from ident.models.parameters import ParameterSpec, check_values
 from ident.models.static import (
     COULOMB_VISCOUS_PARAMETERS,
@@ -87,7 +87,7 @@ class _Dynamic(KernelDriven):
 
     def parameters(self) -> dict[str, Any]:
         """Every parameter value by model-file name: the static part's, then the model's own."""
-        static: StaticMap = getattr(self, "static")
+        static: StaticMap = self.static  # type: ignore[attr-defined]
         return {**static.parameters(), **self._own()}
 
     @classmethod
@@ -133,7 +133,7 @@ class Dahl(_Dynamic):
         _check_levels(self.static, "Dahl")
 
     @classmethod
-    def from_parameters(cls, values: Mapping[str, Any]) -> "Dahl":
+    def from_parameters(cls, values: Mapping[str, Any]) -> Dahl:
         """Dahl from values by name (:meth:`parameters`); every one required.
 
         Examples
@@ -193,7 +193,7 @@ class LuGre(_Dynamic):
     PARAMETERS = LUGRE_PARAMETERS
 
     @classmethod
-    def canudas_1995(cls) -> "LuGre":
+    def canudas_1995(cls) -> LuGre:
         """The published parameters of Canudas de Wit et al. (1995), Table I."""
         static = Stribeck(F_c=1.0, F_s=1.5, v_s=0.001, delta=2.0, sigma_2=0.4)
         return cls(sigma_0=1e5, sigma_1=math.sqrt(1e5), static=static)
@@ -203,7 +203,7 @@ class LuGre(_Dynamic):
         _check_levels(self.static, "LuGre")
 
     @classmethod
-    def from_parameters(cls, values: Mapping[str, Any]) -> "LuGre":
+    def from_parameters(cls, values: Mapping[str, Any]) -> LuGre:
         """LuGre from values by name (:meth:`parameters`); every one required.
 
         Examples
@@ -316,7 +316,7 @@ class MaxwellSlip(_Dynamic):
         check_values(self, MAXWELL_SLIP_PARAMETERS[2:])
 
     @classmethod
-    def from_parameters(cls, values: Mapping[str, Any]) -> "MaxwellSlip":
+    def from_parameters(cls, values: Mapping[str, Any]) -> MaxwellSlip:
         """Maxwell-slip from ``k``, ``W`` (lists) and ``sigma_2``; every one required.
 
         Examples
@@ -404,7 +404,7 @@ class GMS(_Dynamic):
         _check_levels(self.static, "GMS")
 
     @classmethod
-    def from_parameters(cls, values: Mapping[str, Any]) -> "GMS":
+    def from_parameters(cls, values: Mapping[str, Any]) -> GMS:
         """GMS from values by name (:meth:`parameters`), every one required, checked as a file is:
 
         ``alpha`` must sum to 1 (within 1e-9; no silent renormalisation: the weights are
@@ -443,7 +443,7 @@ class GMS(_Dynamic):
         return float(sum(self.k))
 
     @classmethod
-    def from_elements(cls, k: ArrayLike, W: ArrayLike, C: float, static: StaticMap) -> "GMS":
+    def from_elements(cls, k: ArrayLike, W: ArrayLike, C: float, static: StaticMap) -> GMS:
         """GMS from virgin-curve elements ``(k_i, W_i)``: ``alpha_i = W_i / sum W``.
 
         In steady sliding the elements carry ``alpha_i s(v)``, so ``sum W`` must be the

@@ -3,5 +3,4 @@
 Kept so existing imports keep working; new code imports :mod:`ident.kernels.friction`.
 """
 
-from ident.kernels.friction import *  # noqa: F401,F403
-from ident.kernels.friction import __all__  # noqa: F401
+from ident.kernels.friction import *

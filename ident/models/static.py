@@ -12,7 +12,7 @@ from __future__ import annotations
 import math
 from collections.abc import Mapping
 from dataclasses import dataclass, replace
-from typing import Any, Union
+from typing import Any
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -109,7 +109,7 @@ class Stribeck(KernelDriven):
         check_values(self, STRIBECK_PARAMETERS)
 
     @classmethod
-    def from_parameters(cls, values: Mapping[str, Any]) -> "Stribeck | AsymmetricStribeck":
+    def from_parameters(cls, values: Mapping[str, Any]) -> Stribeck | AsymmetricStribeck:
         """The map from values by name; ``_pos``/``_neg`` names give an :class:`AsymmetricStribeck`.
 
         Every parameter is required (no defaults); an unknown name raises ValueError.
@@ -128,7 +128,7 @@ class Stribeck(KernelDriven):
         return cls(**{name: number(value, name) for name, value in got.items()})
 
     @property
-    def static(self) -> "Stribeck":
+    def static(self) -> Stribeck:
         """The static part of a static map: the map itself."""
         return self
 
@@ -190,7 +190,7 @@ class AsymmetricStribeck(KernelDriven):
     PARAMETERS = STRIBECK_PARAMETERS
 
     @classmethod
-    def from_parameters(cls, values: Mapping[str, Any]) -> "AsymmetricStribeck":
+    def from_parameters(cls, values: Mapping[str, Any]) -> AsymmetricStribeck:
         """The map from ``F_c_pos``, ``F_c_neg``, ... (every one required, no unknown names)."""
         names = [spec.name + suffix for suffix in SIDES for spec in STRIBECK_PARAMETERS]
         got = {name: number(value, name) for name, value in take(values, names, cls.MODEL).items()}
@@ -198,7 +198,7 @@ class AsymmetricStribeck(KernelDriven):
         return cls(*sides)
 
     @property
-    def static(self) -> "AsymmetricStribeck":
+    def static(self) -> AsymmetricStribeck:
         """The static part of a static map: the map itself."""
         return self
 
@@ -269,7 +269,7 @@ class CoulombViscous(KernelDriven):
         check_values(self, COULOMB_VISCOUS_PARAMETERS)
 
     @classmethod
-    def from_parameters(cls, values: Mapping[str, Any]) -> "CoulombViscous | AsymmetricStribeck":
+    def from_parameters(cls, values: Mapping[str, Any]) -> CoulombViscous | AsymmetricStribeck:
         """The map from ``F_c`` and ``sigma_2`` (or both with ``_pos``/``_neg``: then the
         :class:`AsymmetricStribeck` with ``F_s = F_c`` in each direction, the same map).
 
@@ -288,7 +288,7 @@ class CoulombViscous(KernelDriven):
         return cls(**{name: number(value, name) for name, value in got.items()})
 
     @property
-    def static(self) -> "CoulombViscous":
+    def static(self) -> CoulombViscous:
         """The static part of a static map: the map itself."""
         return self
 
@@ -332,7 +332,7 @@ class CoulombViscous(KernelDriven):
         return self.F_c
 
 
-StaticMap = Union[Stribeck, AsymmetricStribeck, CoulombViscous]
+StaticMap = Stribeck | AsymmetricStribeck | CoulombViscous
 
 STRIBECK_ONLY = tuple(spec.name for spec in STRIBECK_PARAMETERS if spec not in COULOMB_VISCOUS_PARAMETERS)
 
