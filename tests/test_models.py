@@ -1,4 +1,4 @@
-"""Friction models against outside references (DESIGN.md section 2).
+"""Friction models against outside references.
 
 References used here are analytic results or independent solvers, never numbers taken
 from our own code: the Stribeck formula written out again, sum_i min(k_i d, W_i), the
@@ -60,7 +60,7 @@ def backend(request):
 
 
 def stribeck_ref(v, F_c, F_s, v_s, delta, sigma_2):
-    """DESIGN.md: F_ss(v) = sgn(v) [F_c + (F_s - F_c) exp(-|v/v_s|^delta)] + sigma_2 v."""
+    """The Stribeck map written out: F_ss(v) = sgn(v) [F_c + (F_s - F_c) exp(-|v/v_s|^delta)] + sigma_2 v."""
     v = np.asarray(v, dtype=float)
     return np.sign(v) * (F_c + (F_s - F_c) * np.exp(-np.abs(v / v_s) ** delta)) + sigma_2 * v
 
@@ -79,7 +79,7 @@ def static_ref(static, v):
 
 
 def virgin_ref(d, k, W):
-    """DESIGN.md: F_vc(d) = sum_i min(k_i d, W_i), evaluated element by element."""
+    """The virgin curve: F_vc(d) = sum_i min(k_i d, W_i), evaluated element by element."""
     d = np.asarray(d, dtype=float)
     return sum(np.minimum(ki * d, Wi) for ki, Wi in zip(k, W))
 
@@ -188,7 +188,7 @@ def test_gms_steady_state_equals_stribeck(backend, static):
     s(v) gives errors of order alpha_i (F_s - F_c) ~ 1 N)."""
     model = GMS(static=static)
     diffs = [abs(gms_final_force(model, v) - float(static_ref(static, v))) for v in VELOCITIES]
-    # The package's own static map must agree with the DESIGN formula as well.
+    # The package's own static map must agree with the formula written out as well.
     assert np.max(np.abs(static.force(VELOCITIES) - static_ref(static, VELOCITIES))) < 1e-12 * static.peak
     worst = max(diffs)
     record(f"GMS steady state vs Stribeck, {static.__class__.__name__}: max |diff| [N] over 26 v", worst)
@@ -495,7 +495,7 @@ def test_lugre_presliding_stiffness(backend):
 def test_dahl_exponential(backend, static):
     """delta_d = 1: from rest F = F_c (1 - exp(-sigma_0 x / F_c)); after a reversal at
     (x_r, F_r): F = -F_c + (F_r + F_c) exp(-sigma_0 (x_r - x) / F_c). The limit force is
-    F_c (DESIGN), also with a Stribeck map. Exact kernel: bound 1e-10 F_c."""
+    F_c, also with a Stribeck map. Exact kernel: bound 1e-10 F_c."""
     sigma_0, F_c = 1e6, 2.0
     m = Dahl(sigma_0=sigma_0, delta_d=1.0, static=static)
     L = 5 * F_c / sigma_0
@@ -580,7 +580,7 @@ def test_gms_constant_level_is_maxwell_slip(backend, C):
 
 
 def gms_limit_reference(model: GMS, x, t):
-    """C -> infinity limit of the DESIGN GMS equations, written independently:
+    """C -> infinity limit of the GMS equations, written independently:
     stick elements are elastic, slip elements sit on alpha_i s(v); all stick at a reversal."""
     k, alpha = np.array(model.k), np.array(model.alpha)
     F = np.zeros_like(k)

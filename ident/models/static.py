@@ -1,6 +1,6 @@
 """Static (steady-state) friction maps: Coulomb-viscous and Stribeck.
 
-Sign convention (DESIGN.md): friction opposes motion and is reported with the sign of
+Sign convention: friction opposes motion and is reported with the sign of
 the velocity, so that ``F_motor = mass * a + F_ss(v) + offset``.
 
     s(v)    = sgn(v) * [F_c + (F_s - F_c) * exp(-|v / v_s|^delta)]
@@ -12,7 +12,7 @@ from __future__ import annotations
 import math
 from collections.abc import Mapping
 from dataclasses import dataclass, replace
-from typing import Any
+from typing import Any, Self
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -70,8 +70,36 @@ def stribeck_curve(
     return np.sign(v) * level + sigma_2 * v
 
 
+class _Static(KernelDriven):
+    """What the three static maps share: they are their own static part and have no state."""
+
+    def force(self, v: ArrayLike) -> NDArray[np.float64]:  # pragma: no cover - defined by each map
+        raise NotImplementedError
+
+    def kernel_params(self) -> NDArray[np.float64]:  # pragma: no cover - defined by each map
+        raise NotImplementedError
+
+    @property
+    def static(self) -> Self:
+        """The static part of a static map: the map itself."""
+        return self
+
+    @property
+    def contact_stiffness(self) -> float:
+        """A static map has no pre-sliding spring: 0 N/m."""
+        return 0.0
+
+    def steady_state(self, v: ArrayLike) -> NDArray[np.float64]:
+        """Steady sliding force, the map itself [N]."""
+        return self.force(v)
+
+    def kernel(self) -> tuple[int, list[float], list[float]]:
+        """Kernel form ``(STATIC, kernel_params, [])`` (no state)."""
+        return STATIC, [float(value) for value in self.kernel_params()], []
+
+
 @dataclass(frozen=True)
-class Stribeck(KernelDriven):
+class Stribeck(_Static):
     """Symmetric Stribeck map with viscous friction.
 
     Parameters
@@ -127,24 +155,6 @@ class Stribeck(KernelDriven):
         got = take(values, names, cls.MODEL)
         return cls(**{name: number(value, name) for name, value in got.items()})
 
-    @property
-    def static(self) -> Stribeck:
-        """The static part of a static map: the map itself."""
-        return self
-
-    @property
-    def contact_stiffness(self) -> float:
-        """A static map has no pre-sliding spring: 0 N/m."""
-        return 0.0
-
-    def steady_state(self, v: ArrayLike) -> NDArray[np.float64]:
-        """Steady sliding force, the map itself [N]."""
-        return self.force(v)
-
-    def kernel(self) -> tuple[int, list[float], list[float]]:
-        """Kernel form ``(STATIC, kernel_params, [])`` (no state)."""
-        return STATIC, [float(value) for value in self.kernel_params()], []
-
     def stribeck(self, v: ArrayLike) -> NDArray[np.float64]:
         """Signed Stribeck part ``s(v)`` [N] (no viscous term)."""
         return stribeck_curve(v, self.F_c, self.F_s, self.v_s, self.delta, 0.0)
@@ -169,7 +179,7 @@ class Stribeck(KernelDriven):
 
 
 @dataclass(frozen=True)
-class AsymmetricStribeck(KernelDriven):
+class AsymmetricStribeck(_Static):
     """Direction-dependent Stribeck map: one :class:`Stribeck` per direction.
 
     The negative side holds magnitudes; ``force(v)`` is negative for ``v < 0``.
@@ -196,24 +206,6 @@ class AsymmetricStribeck(KernelDriven):
         got = {name: number(value, name) for name, value in take(values, names, cls.MODEL).items()}
         sides = [Stribeck(**{spec.name: got[spec.name + suffix] for spec in STRIBECK_PARAMETERS}) for suffix in SIDES]
         return cls(*sides)
-
-    @property
-    def static(self) -> AsymmetricStribeck:
-        """The static part of a static map: the map itself."""
-        return self
-
-    @property
-    def contact_stiffness(self) -> float:
-        """A static map has no pre-sliding spring: 0 N/m."""
-        return 0.0
-
-    def steady_state(self, v: ArrayLike) -> NDArray[np.float64]:
-        """Steady sliding force, the map itself [N]."""
-        return self.force(v)
-
-    def kernel(self) -> tuple[int, list[float], list[float]]:
-        """Kernel form ``(STATIC, kernel_params, [])`` (no state)."""
-        return STATIC, [float(value) for value in self.kernel_params()], []
 
     def stribeck(self, v: ArrayLike) -> NDArray[np.float64]:
         """Signed Stribeck part ``s(v)`` [N]."""
@@ -243,7 +235,7 @@ class AsymmetricStribeck(KernelDriven):
 
 
 @dataclass(frozen=True)
-class CoulombViscous(KernelDriven):
+class CoulombViscous(_Static):
     """Coulomb plus viscous friction: ``F = F_c sgn(v) + sigma_2 v``.
 
     Parameters
@@ -286,24 +278,6 @@ class CoulombViscous(KernelDriven):
             return AsymmetricStribeck(pos, neg)
         got = take(values, names, cls.MODEL)
         return cls(**{name: number(value, name) for name, value in got.items()})
-
-    @property
-    def static(self) -> CoulombViscous:
-        """The static part of a static map: the map itself."""
-        return self
-
-    @property
-    def contact_stiffness(self) -> float:
-        """A static map has no pre-sliding spring: 0 N/m."""
-        return 0.0
-
-    def steady_state(self, v: ArrayLike) -> NDArray[np.float64]:
-        """Steady sliding force, the map itself [N]."""
-        return self.force(v)
-
-    def kernel(self) -> tuple[int, list[float], list[float]]:
-        """Kernel form ``(STATIC, kernel_params, [])`` (no state)."""
-        return STATIC, [float(value) for value in self.kernel_params()], []
 
     def to_stribeck(self) -> Stribeck:
         """The same map as a :class:`Stribeck` with ``F_s = F_c``."""
