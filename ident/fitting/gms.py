@@ -62,6 +62,7 @@ from ident.fitting.virgin import (
     select_elements,
     virgin_curve_estimates,
 )
+from ident.models.base import is_dynamic
 from ident.models.dynamic import GMS, GMS_PARAMETERS
 from ident.models.kernels import stribeck_level
 from ident.models.static import AsymmetricStribeck, CoulombViscous, Stribeck
@@ -1003,7 +1004,7 @@ def predict_friction(model: Any, record: FrictionRecord) -> NDArray[np.float64]:
     >>> predict_friction(Stribeck(), rec)[-1].round(3)
     np.float64(23.944)
     """
-    if hasattr(model, "simulate_displacement"):
+    if is_dynamic(model):
         return np.asarray(model.simulate_displacement(record.time, record.position).force)
     return np.asarray(model.force(record.velocity))
 
