@@ -36,7 +36,7 @@ import numpy as np
 from ident.control import PIDController, SMCController
 from ident.models import GMS, AxisPlant, LuGre, Stribeck
 from ident.models.dynamic import kernel_of
-from ident.simulation import native
+from ident.kernels import native
 from ident.simulation.batch import ClosedLoopRun, rms_error, simulate_batch
 from ident.simulation.engine import observer_kernel, simulate_closed_loop
 

@@ -1,4 +1,4 @@
-"""Friction models against outside references (DESIGN.md section 2).
+"""Friction models against outside references.
 
 References used here are analytic results or independent solvers, never numbers taken
 from our own code: the Stribeck formula written out again, sum_i min(k_i d, W_i), the
@@ -19,8 +19,8 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 from scipy.integrate import solve_ivp
 
-from ident.models import GMS, AsymmetricStribeck, CoulombViscous, Dahl, LuGre, MaxwellSlip, Stribeck
-from ident.models import kernels
+from ident.models import GMS, AsymmetricStribeck, Bristle, CoulombViscous, Dahl, LuGre, MaxwellSlip, Stribeck
+from ident.kernels import friction as kernels
 
 # The python run sets IDENT_CC=none; its one-off "backend unavailable" note is expected.
 pytestmark = pytest.mark.filterwarnings("ignore:.*compiled simulation backend unavailable")
@@ -47,7 +47,7 @@ def _print_figures():
 @pytest.fixture(scope="module", params=["compiled", "python"])
 def backend(request):
     """Run a test through ``simulate_*`` with the compiled kernel (when a C compiler is
-    available) and with the plain-Python reference kernels of ident.models.kernels."""
+    available) and with the plain-Python reference kernels of ident.kernels.friction."""
     with pytest.MonkeyPatch.context() as mp:
         if request.param == "python":
             mp.setenv("IDENT_CC", "none")
@@ -60,7 +60,7 @@ def backend(request):
 
 
 def stribeck_ref(v, F_c, F_s, v_s, delta, sigma_2):
-    """DESIGN.md: F_ss(v) = sgn(v) [F_c + (F_s - F_c) exp(-|v/v_s|^delta)] + sigma_2 v."""
+    """The Stribeck map written out: F_ss(v) = sgn(v) [F_c + (F_s - F_c) exp(-|v/v_s|^delta)] + sigma_2 v."""
     v = np.asarray(v, dtype=float)
     return np.sign(v) * (F_c + (F_s - F_c) * np.exp(-np.abs(v / v_s) ** delta)) + sigma_2 * v
 
@@ -79,7 +79,7 @@ def static_ref(static, v):
 
 
 def virgin_ref(d, k, W):
-    """DESIGN.md: F_vc(d) = sum_i min(k_i d, W_i), evaluated element by element."""
+    """The virgin curve: F_vc(d) = sum_i min(k_i d, W_i), evaluated element by element."""
     d = np.asarray(d, dtype=float)
     return sum(np.minimum(ki * d, Wi) for ki, Wi in zip(k, W))
 
@@ -188,7 +188,7 @@ def test_gms_steady_state_equals_stribeck(backend, static):
     s(v) gives errors of order alpha_i (F_s - F_c) ~ 1 N)."""
     model = GMS(static=static)
     diffs = [abs(gms_final_force(model, v) - float(static_ref(static, v))) for v in VELOCITIES]
-    # The package's own static map must agree with the DESIGN formula as well.
+    # The package's own static map must agree with the formula written out as well.
     assert np.max(np.abs(static.force(VELOCITIES) - static_ref(static, VELOCITIES))) < 1e-12 * static.peak
     worst = max(diffs)
     record(f"GMS steady state vs Stribeck, {static.__class__.__name__}: max |diff| [N] over 26 v", worst)
@@ -495,7 +495,7 @@ def test_lugre_presliding_stiffness(backend):
 def test_dahl_exponential(backend, static):
     """delta_d = 1: from rest F = F_c (1 - exp(-sigma_0 x / F_c)); after a reversal at
     (x_r, F_r): F = -F_c + (F_r + F_c) exp(-sigma_0 (x_r - x) / F_c). The limit force is
-    F_c (DESIGN), also with a Stribeck map. Exact kernel: bound 1e-10 F_c."""
+    F_c, also with a Stribeck map. Exact kernel: bound 1e-10 F_c."""
     sigma_0, F_c = 1e6, 2.0
     m = Dahl(sigma_0=sigma_0, delta_d=1.0, static=static)
     L = 5 * F_c / sigma_0
@@ -580,7 +580,7 @@ def test_gms_constant_level_is_maxwell_slip(backend, C):
 
 
 def gms_limit_reference(model: GMS, x, t):
-    """C -> infinity limit of the DESIGN GMS equations, written independently:
+    """C -> infinity limit of the GMS equations, written independently:
     stick elements are elastic, slip elements sit on alpha_i s(v); all stick at a reversal."""
     k, alpha = np.array(model.k), np.array(model.alpha)
     F = np.zeros_like(k)
@@ -761,3 +761,70 @@ def test_gms_stick_element_beyond_slip_level_relaxes():
     for dt in (1e-3, 1e-2, 0.1):
         F, _ = m.step(state, 0.05, dt)
         assert F == pytest.approx(s + (24.0 - s) * math.exp(-100.0 * dt / s), rel=1e-12)
+
+
+# ----------------------------------------------------------------------------- bristle model
+
+BRISTLE_CASES = [(20, 5e5, 4e-6), (7, 2e6, 1e-6), (1, 1e6, 2e-6)]
+
+
+@pytest.mark.parametrize("N, sigma_0, delta_s", BRISTLE_CASES)
+def test_bristle_presliding_stiffness_from_rest(backend, N, sigma_0, delta_s):
+    """Haessig and Friedland (1991): from rest every bristle is bonded, F = N sigma_0 x,
+    up to the first snap at x = delta_s (1 + 1/N) / 2 (strains spread over +-delta_s/2)."""
+    m = Bristle(N=N, sigma_0=sigma_0, delta_s=delta_s, sigma_2=0.0)
+    x_end = 0.999 * m.presliding_range()
+    t = np.linspace(0.0, 1.0, 201)
+    r = m.simulate_displacement(t, x_end * t)
+    slope = np.polyfit(r.x, r.force, 1)[0]
+    record("bristle pre-sliding stiffness rel. error", abs(slope / (N * sigma_0) - 1.0))
+    assert slope == pytest.approx(N * sigma_0, rel=1e-9)
+    assert r.force[0] == pytest.approx(0.0, abs=1e-12 * N * sigma_0 * delta_s)
+    # Just past the first snap the force drops by one bristle's sigma_0 delta_s.
+    after = m.simulate_displacement([0.0, 1.0], [0.0, 1.001 * m.presliding_range()]).force[-1]
+    peak = sigma_0 * delta_s * (N + 1) / 2
+    assert after == pytest.approx(peak - sigma_0 * delta_s + 0.001 * m.presliding_range() * N * sigma_0, rel=1e-6)
+
+
+@pytest.mark.parametrize("N, sigma_0, delta_s", BRISTLE_CASES)
+def test_bristle_sliding_mean_ripple_and_period(backend, N, sigma_0, delta_s):
+    """In sliding the force is a sawtooth: mean N sigma_0 delta_s / 2, peak-to-peak one
+    bristle's sigma_0 delta_s, period delta_s / N in displacement (the model's drawback)."""
+    m = Bristle(N=N, sigma_0=sigma_0, delta_s=delta_s, sigma_2=0.0)
+    period = delta_s / N
+    per = 64  # samples per ripple period
+    n_periods = 200
+    x0 = 2 * delta_s  # every bristle has snapped at least once
+    x = x0 + period * np.arange(n_periods * per + 1) / per
+    x = np.concatenate([np.linspace(0.0, x0, 101)[:-1], x])
+    t = np.arange(len(x)) * 1e-4
+    F = m.simulate_displacement(t, x).force[100:]
+    mean_exact = N * sigma_0 * delta_s / 2
+    ripple = float(np.ptp(F))
+    spectrum = np.abs(np.fft.rfft(F[:-1] - F[:-1].mean()))
+    cycles = int(np.argmax(spectrum))  # dominant ripple: cycles over the n_periods window
+    record("bristle mean force rel. error", abs(F[:-1].mean() / mean_exact - 1.0))
+    record("bristle ripple rel. error", abs(ripple / (sigma_0 * delta_s) - 1.0))
+    # Sampled sawtooth: mean within one sample's rise, ripple within one sample's rise.
+    assert F[:-1].mean() == pytest.approx(mean_exact, abs=sigma_0 * delta_s / per)
+    assert ripple == pytest.approx(sigma_0 * delta_s, rel=2.0 / per)
+    assert cycles == n_periods
+    assert m.static.F_c == pytest.approx(mean_exact, rel=1e-15)
+
+
+def test_bristle_is_rate_independent(backend):
+    """Force against displacement does not depend on the speed (sigma_2 = 0), also over reversals."""
+    m = Bristle(N=9, sigma_0=3e5, delta_s=5e-6, sigma_2=0.0)
+    s = np.linspace(0.0, 1.0, 4001)
+    x = 12e-6 * np.sin(2 * np.pi * 2.5 * s) + 3e-6 * s
+    forces = [m.simulate_displacement(T * s, x).force for T in (1e-3, 1.0, 1e3)]
+    worst = max(float(np.max(np.abs(f - forces[1]))) for f in forces)
+    record("bristle rate dependence [N]", worst)
+    assert worst <= 1e-12 * m.static.F_c
+    assert np.ptp(forces[1]) > m.static.F_c  # the record loads and reverses the contact
+
+
+def test_bristle_checks_its_parameters():
+    for bad in (dict(N=0), dict(N=2.5), dict(sigma_0=float("nan")), dict(delta_s=-1e-6), dict(sigma_2=-1.0)):
+        with pytest.raises(ValueError, match=f"'{next(iter(bad))}' parameter"):
+            Bristle(**bad)

@@ -8,7 +8,7 @@ dataclasses of floats and numpy arrays: picklable, no ctypes object inside), so 
 :class:`~concurrent.futures.ThreadPoolExecutor`, or a Dask cluster's
 ``distributed.Client(...).get_executor()``. Scenarios travel in chunks (one task per
 chunk) to amortise the per-task overhead; each worker process loads the compiled
-kernel itself (:func:`ident.simulation.native.load`, built once per machine and
+kernel itself (:func:`ident.kernels.native.load`, built once per machine and
 cached on disk).
 
 The default executor uses ``os.cpu_count()`` workers: threads when the compiled
@@ -52,7 +52,7 @@ from numpy.typing import NDArray
 
 from ident.control import PIDController, SMCController
 from ident.models.plant import AxisPlant
-from ident.simulation import native
+from ident.kernels import native
 from ident.simulation.engine import BACKENDS, ClosedLoopResponse, simulate_closed_loop
 
 

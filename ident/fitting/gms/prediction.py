@@ -12,7 +12,8 @@ from numpy.typing import ArrayLike, NDArray
 
 from ident.fitting.gms.record import FrictionRecord
 from ident.models.dynamic import GMS
-from ident.models.kernels import stribeck_level
+from ident.kernels.friction import stribeck_level
+from ident.models.base import is_dynamic
 
 
 def nrmse(simulated: ArrayLike, measured: ArrayLike, mask: ArrayLike | None = None) -> float:
@@ -39,7 +40,7 @@ def nrmse(simulated: ArrayLike, measured: ArrayLike, mask: ArrayLike | None = No
 def simulate_pattern(model: GMS, t: ArrayLike, x: ArrayLike) -> tuple[NDArray[np.float64], NDArray[np.int8]]:
     """Exact GMS simulation along ``x(t)`` that also returns each element's branch per step.
 
-    The same arithmetic as :func:`ident.models.kernels.gms_step` (one step per sample
+    The same arithmetic as :func:`ident.kernels.friction.gms_step` (one step per sample
     interval, velocity ``dx / dt``), with the branch taken recorded: 0 hold (``v = 0``),
     1 stick, 2 reaches its slip level in this step, 3 slip.
 
@@ -146,7 +147,7 @@ def predict_friction(model: Any, record: FrictionRecord) -> NDArray[np.float64]:
     >>> predict_friction(Stribeck(), rec)[-1].round(3)
     np.float64(23.944)
     """
-    if hasattr(model, "simulate_displacement"):
+    if is_dynamic(model):
         return np.asarray(model.simulate_displacement(record.time, record.position).force)
     return np.asarray(model.force(record.velocity))
 
