@@ -8,6 +8,8 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import NDArray
 
+from ident.errors import InputError
+
 
 @dataclass(frozen=True)
 class Reference:
@@ -62,6 +64,29 @@ def _ramped_angle(t: NDArray[np.float64], omega: float, ramp_time: float):
     return theta, rate, acc
 
 
+def _positive(name: str, value: float, unit: str, zero: bool = False) -> None:
+    """InputError unless ``value`` is finite and positive (or zero when allowed)."""
+    ok = math.isfinite(value) and (value >= 0 if zero else value > 0)
+    if not ok:
+        kind = "non-negative" if zero else "positive"
+        raise InputError(f"The {name!r} parameter must be a finite {kind} number [{unit}]. Got {value!r} instead.")
+
+
+def _check_circle(radius: float, frequency: float, sample_time: float, revolutions: float, ramp_time: float,
+                  tail: float, minimum: float = 0.25, what: str = "a quarter revolution",
+                  name: str = "revolutions") -> None:
+    """Refuse values for which the reference has no evaluated reversal (InputError)."""
+    _positive("radius", radius, "m")
+    _positive("frequency", frequency, "Hz")
+    _positive("sample_time", sample_time, "s")
+    _positive(name, revolutions, "-")
+    _positive("ramp_time", ramp_time, "s", zero=True)
+    _positive("tail", tail, "s", zero=True)
+    if revolutions < minimum:
+        raise InputError(f"The {name!r} parameter must be at least {minimum:g} ({what}, one evaluated "
+                         f"reversal). Got {revolutions!r} instead.")
+
+
 def circle_reference(
     radius: float = 0.03,
     frequency: float = 0.1,
@@ -99,8 +124,7 @@ def circle_reference(
     >>> bool(np.allclose(np.hypot(ref.x, ref.y), 0.03))
     True
     """
-    if radius <= 0 or frequency <= 0:
-        raise ValueError(f"circle radius and frequency must be positive; got {radius!r} m, {frequency!r} Hz")
+    _check_circle(radius, frequency, sample_time, revolutions, ramp_time, tail)
     omega = 2.0 * math.pi * frequency
     theta_ramp = omega * 0.5 * ramp_time
     # Crossings: theta = k pi / 2 after the run-in.
@@ -134,6 +158,7 @@ def sine_reference(
     >>> len(ref.reversals), float(abs(ref.y).max())
     (2, 0.0)
     """
+    _check_circle(amplitude, frequency, sample_time, periods, ramp_time, tail, 0.5, "half a period", "periods")
     circle = circle_reference(amplitude, frequency, sample_time, periods, ramp_time, tail)
     zeros = np.zeros_like(circle.t)
     # The circle's y axis is a sine; its reversals are every other crossing.
@@ -159,6 +184,8 @@ def reference_from_samples(t: NDArray[np.float64], x: NDArray[np.float64], y: ND
     >>> [round(r, 2) for r in ref.reversals]
     [0.5, 1.5, 2.5, 3.5]
     """
+    if len(t) < 3:
+        raise InputError(f"The 't' parameter must hold at least 3 samples. Got {len(t)} instead.")
     y = np.zeros_like(x) if y is None else y
     dt = float(t[1] - t[0])
     vx, vy = np.gradient(x, dt), np.gradient(y, dt)

@@ -11,15 +11,15 @@ from __future__ import annotations
 
 import contextlib
 import math
-import sys
 from concurrent.futures import Executor, ThreadPoolExecutor
 from dataclasses import dataclass, field, replace
-from typing import Callable
+from typing import Any, Callable
 
 import numpy as np
 
 from ident.control import PIDController, SMCController
 from ident.control.feedforward import friction_feedforward
+from ident.errors import FitError, InputError
 from ident.models.dynamic import FrictionModel
 from ident.models.plant import AxisPlant
 from ident.simulation.batch import ClosedLoopRun, simulate_batch
@@ -135,15 +135,22 @@ class Scenario:
     glitch_window: float = 0.0
 
 
-def default_scenario(plant: AxisPlant, design: DesignModel, radius: float = 0.03, frequency: float = 0.1,
-                     sample_time: float = 1e-4, **options) -> Scenario:
-    """The default circle test: R = 30 mm at 0.1 Hz (feed 18.8 mm/s), controllers at 10 kHz.
+def check_gains(gains: dict) -> None:
+    """Refuse an unknown gain or a value that is not finite and positive (InputError).
 
-    The glitch window is a sixteenth of a revolution after each quadrant crossing.
+    Examples
+    --------
+    >>> check_gains({"K": float("inf")})
+    Traceback (most recent call last):
+    ...
+    ident.errors.InputError: The 'K' parameter must be a finite positive number [N]. Got inf instead.
     """
-    ref = circle_reference(radius, frequency, sample_time)
-    return Scenario(reference=ref, plant=plant, design=design, sample_time=sample_time,
-                    glitch_window=options.pop("glitch_window", 1.0 / (16 * frequency)), **options)
+    for name, value in gains.items():
+        if name not in GAINS:
+            raise InputError(f"The 'gains' parameter has an unknown gain {name!r}; expected {', '.join(GAINS)}.")
+        if not (isinstance(value, (int, float)) and math.isfinite(value) and value > 0):
+            raise InputError(f"The {name!r} parameter must be a finite positive number [{GAINS[name][0]}]. "
+                             f"Got {value!r} instead.")
 
 
 def build_controller(spec: RunSpec, design: DesignModel, u_max: float) -> PIDController | SMCController:
@@ -154,7 +161,7 @@ def build_controller(spec: RunSpec, design: DesignModel, u_max: float) -> PIDCon
     if spec.controller in ("smc", "smc-pseudo", "smc-sat"):
         return SMCController(spec.controller, lam=gains["lam"], K=gains["K"], delta=gains["delta"],
                              phi=gains["phi"], mass=design.mass, damping=design.damping, u_max=u_max)
-    raise ValueError(f"unknown controller {spec.controller!r}; expected one of {', '.join(CONTROLLERS)}")
+    raise InputError(f"unknown controller {spec.controller!r}; expected one of {', '.join(CONTROLLERS)}")
 
 
 @dataclass(frozen=True)
@@ -173,7 +180,7 @@ class RunResult:
 
 
 def check_feasible(scenario: Scenario) -> None:
-    """Refuse a reference the axis cannot follow within its force limit (ValueError).
+    """Refuse a reference the axis cannot follow within its force limit (InputError).
 
     The force needed is ``mass |a_ref| + damping |v_ref| + |F_ss(v_ref)|``, with the true
     plant's friction map.
@@ -185,7 +192,7 @@ def check_feasible(scenario: Scenario) -> None:
         need = max(need, float(np.max(plant.mass * np.abs(a) + plant.damping * np.abs(v)
                                       + np.abs(static.force(v)))))
     if need > plant.force_limit:
-        raise ValueError(
+        raise InputError(
             f"the reference needs {need:.1f} N but the motor is limited to {plant.force_limit:.1f} N: "
             f"lower the feed or the radius"
         )
@@ -269,11 +276,27 @@ class ValidationResult:
         """``metrics.json``: an object keyed by run label (DESIGN.md contract)."""
         return {label: run.metrics.to_dict() for label, run in self.runs.items()}
 
-    def plot(self, what: str = "overview"):
-        """Figure of the runs (see :mod:`ident.report.validation_plots`)."""
-        from ident.report.validation_plots import plot_validation
+    def plot(self, ax: Any = None) -> Any:
+        """Draw the runs.
 
-        return plot_validation(self)
+        Parameters
+        ----------
+        ax : matplotlib Axes, optional
+            Draw the contour of every run (radial error magnified) into these axes.
+            Without it, a new four-panel figure: contour, contour error against time,
+            the x axis' motor force at its reversal, the glitch heights.
+
+        Returns
+        -------
+        matplotlib.figure.Figure
+            The figure drawn into.
+        """
+        from ident.validation.plots import plot_contour, plot_validation
+
+        if ax is None:
+            return plot_validation(self)
+        plot_contour(self, ax)
+        return ax.figure
 
 
 def run_validation(
@@ -299,12 +322,14 @@ def run_validation(
         Where the two axes of each run are simulated (any executor, e.g. a Dask
         cluster's); default: a pool of two threads (the compiled kernel releases the GIL).
     """
+    for spec in specs:
+        check_gains(spec.gains)
     labels = [s.label for s in specs]
     if len(set(labels)) != len(labels):
-        raise ValueError(f"run labels must be distinct; got {labels}")
+        raise InputError(f"The 'specs' parameter must have distinct labels. Got {labels} instead.")
     base = baseline or ("pid" if "pid" in labels else labels[0])
     if base not in labels:
-        raise ValueError(f"baseline {base!r} is not among the runs {labels}")
+        raise InputError(f"The 'baseline' parameter must be one of the run labels {labels}. Got {base!r} instead.")
     check_feasible(scenario)
     runs: dict[str, RunResult] = {}
     with contextlib.ExitStack() as stack:
@@ -313,15 +338,25 @@ def run_validation(
             runs[spec.label] = run_one(scenario, spec, pool)
             if progress:
                 progress(i + 1, len(specs), spec.label)
+    check_converged(runs)
     g0 = runs[base].metrics.glitch_mean
     runs = {label: replace(run, metrics=replace(run.metrics, glitch_reduction_pct=reduction_pct(g0, run.metrics.glitch_mean)))
             for label, run in runs.items()}
     return ValidationResult(scenario, runs, base)
 
 
-def print_progress(done: int, total: int, label: str) -> None:
-    """A one-line progress bar on stderr."""
-    width = 20
-    filled = int(width * done / total)
-    end = "\n" if done == total else ""
-    print(f"\r[{'#' * filled}{'.' * (width - filled)}] {done}/{total} {label:<16}", end=end, file=sys.stderr, flush=True)
+def check_converged(runs: dict[str, RunResult]) -> None:
+    """Raise FitError when a run's closed loop diverged (non-finite position or metrics).
+
+    Examples
+    --------
+    >>> check_converged({})
+    """
+    for label, run in runs.items():
+        m = run.metrics
+        numbers = (m.rms_error, m.max_error, m.contour_rms, m.glitch_mean, m.chattering, m.control_effort)
+        finite = all(math.isfinite(v) for v in numbers) and bool(np.isfinite(run.x.position).all()
+                                                              and np.isfinite(run.y.position).all())
+        if not finite:
+            raise FitError(f"the closed loop diverged: run {label!r} gives an RMS error of {m.rms_error:.3g} m; "
+                           "lower the gains or the observer bandwidth, or shorten the sample time")

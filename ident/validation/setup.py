@@ -14,8 +14,19 @@ DEFAULT_MODEL = Path("fitting/gms.json")
 DEFAULT_PLANT = Path("fitting/plant.json")
 
 
-def _mass_damping(model_file: ModelFile, plant_path: str | os.PathLike | None) -> tuple[float, float, str]:
-    """Mass and damping: the plant file when present, else the model file, else the default axis."""
+def _mass_damping(model_file: ModelFile, plant_path: str | os.PathLike | None,
+                  required: bool = False) -> tuple[float, float, str]:
+    """Mass and damping: the plant file when present, else the model file, else the default axis.
+
+    A ``plant_path`` that does not exist is refused when ``required`` (the caller named
+    it); otherwise the fallback says that the file was not found.
+    """
+    if plant_path is not None and not Path(plant_path).exists():
+        if required:
+            raise InputError(f"The 'plant_params' file {plant_path} does not exist.")
+        missing = f"{plant_path} not found, "
+    else:
+        missing = ""
     if plant_path is not None and Path(plant_path).exists():
         plant = read_model(plant_path)
         mass = plant.plant_value("mass")
@@ -26,7 +37,7 @@ def _mass_damping(model_file: ModelFile, plant_path: str | os.PathLike | None) -
     if mass is not None:
         return mass, model_file.plant_value("damping") or 0.0, f"{model_file.document.get('_path', 'model file')}"
     axis = default_axis()
-    return axis.mass, axis.damping, "the default axis (no plant file, no mass in the model file)"
+    return axis.mass, axis.damping, f"the default axis ({missing or 'no plant file, '}no mass in the model file)"
 
 
 def load_model_file(path: str | os.PathLike, what: str) -> ModelFile:
@@ -41,10 +52,11 @@ def load_model_file(path: str | os.PathLike, what: str) -> ModelFile:
     return mf
 
 
-def design_from_files(model_path: str | os.PathLike, plant_path: str | os.PathLike | None) -> DesignModel:
+def design_from_files(model_path: str | os.PathLike, plant_path: str | os.PathLike | None,
+                      plant_required: bool = False) -> DesignModel:
     """The design model: friction of ``model_path``; mass and damping as :func:`_mass_damping` finds them."""
     mf = load_model_file(model_path, "model")
-    mass, damping, source = _mass_damping(mf, plant_path)
+    mass, damping, source = _mass_damping(mf, plant_path, plant_required)
     return DesignModel(mass=mass, damping=damping, friction=mf.model,
                        sources={"friction": str(model_path), "mass and damping": source})
 
@@ -52,14 +64,19 @@ def design_from_files(model_path: str | os.PathLike, plant_path: str | os.PathLi
 def plant_from_design(design: DesignModel, force_limit: float | None = None) -> AxisPlant:
     """A plant equal to the design model (validation without mismatch)."""
     return AxisPlant(mass=design.mass, damping=design.damping, friction=design.friction,
-                     force_limit=force_limit or default_axis().force_limit)
+                     force_limit=default_axis().force_limit if force_limit is None else force_limit)
 
 
 def plant_from_file(path: str | os.PathLike, plant_path: str | os.PathLike | None = None,
-                    force_limit: float | None = None) -> tuple[AxisPlant, str]:
-    """The true plant from a model or truth file (``--plant-model``); returns it and a note."""
+                    force_limit: float | None = None, plant_required: bool = False) -> tuple[AxisPlant, str]:
+    """The true plant from a model or truth file; returns it and a note."""
     mf = load_model_file(path, "plant model")
-    mass, damping, source = _mass_damping(mf, None if mf.plant_value("mass") is not None else plant_path)
-    limit = force_limit or mf.plant_value("force_limit") or default_axis().force_limit
+    mass, damping, source = _mass_damping(mf, None if mf.plant_value("mass") is not None else plant_path,
+                                          plant_required)
+    limit = force_limit
+    if limit is None:
+        limit = mf.plant_value("force_limit")
+    if limit is None:
+        limit = default_axis().force_limit
     return AxisPlant(mass=mass, damping=damping, friction=mf.model, force_limit=limit), \
         f"friction {path}, mass and damping from {source}"

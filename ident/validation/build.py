@@ -1,0 +1,314 @@
+"""Scenario building from plain options: checks first, then model files and the reference.
+
+Every option is checked before any file is read or any sample simulated: bad values
+raise :class:`~ident.errors.InputError` naming the parameter, and a run too large for
+the machine is refused with the memory it would need.
+"""
+
+from __future__ import annotations
+
+import inspect
+import math
+import os
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from ident.errors import InputError
+from ident.models.plant import AxisPlant
+from ident.validation.references import Reference, circle_reference, reference_from_samples, sine_reference
+from ident.validation.scenario import DesignModel, Scenario
+from ident.validation.setup import DEFAULT_PLANT, design_from_files, plant_from_design, plant_from_file
+
+REFERENCE_KINDS = ("circle", "sine")
+"""Built-in references; anything else names a CSV file."""
+
+RAMP_TIME = 1.0
+"""Run-in of the built-in references [s]."""
+
+TAIL = 0.5
+"""Time simulated after the last evaluated reversal [s]."""
+
+ARRAYS_SHARED = 9
+"""Arrays of one sample length held once per scenario (reference: 7, noise: 2)."""
+
+ARRAYS_PER_AXIS = 10
+"""Arrays of one sample length per axis and run (8 response signals, feedforward, error)."""
+
+MEMORY_FRACTION = 0.25
+"""Largest share of the machine's physical memory a run may ask for."""
+
+
+@dataclass(frozen=True)
+class ScenarioOptions:
+    """Reference, sampling, sensor and motor options of a validation run.
+
+    Attributes
+    ----------
+    reference : str
+        ``circle``, ``sine`` or the path of a CSV with ``time`` and ``position`` [m].
+    radius : float
+        Circle radius or sine amplitude [m].
+    frequency : float
+        Revolutions (or sine periods) per second [Hz].
+    duration : float or None
+        Evaluated duration after the run-in [s]; None: one revolution.
+    sample_time : float
+        Controller sample time [s].
+    substeps : int
+        Plant integration steps per sample.
+    encoder_resolution : float
+        Encoder quantum [m] (0: none).
+    position_noise : float
+        Encoder noise standard deviation [m].
+    observer_bandwidth_hz : float
+        Disturbance-observer bandwidth [Hz] (0: none).
+    seed : int
+        Seed of the encoder noise.
+    force_limit : float or None
+        Motor force limit [N]; None: the plant file's, else the default axis' 400 N.
+    """
+
+    reference: str = "circle"
+    radius: float = 0.03
+    frequency: float = 0.1
+    duration: float | None = None
+    sample_time: float = 1e-4
+    substeps: int = 1
+    encoder_resolution: float = 5e-9
+    position_noise: float = 2e-9
+    observer_bandwidth_hz: float = 0.0
+    seed: int = 0
+    force_limit: float | None = None
+
+    @property
+    def glitch_window(self) -> float:
+        """Window after each reversal for the glitch height: a sixteenth of a revolution [s]."""
+        return 1.0 / (16.0 * self.frequency)
+
+    def check(self) -> None:
+        """Refuse bad values (InputError naming the parameter); reads no file.
+
+        Examples
+        --------
+        >>> ScenarioOptions(duration=1.0).check()
+        Traceback (most recent call last):
+        ...
+        ident.errors.InputError: The 'duration' parameter must be at least 2.5 s (a quarter revolution at 0.1 Hz). Got 1.0 instead.
+        """
+        for name, unit in (("radius", "m"), ("frequency", "Hz"), ("sample_time", "s")):
+            _finite(name, getattr(self, name), unit, positive=True)
+        for name, unit in (("encoder_resolution", "m"), ("position_noise", "m"), ("observer_bandwidth_hz", "Hz")):
+            _finite(name, getattr(self, name), unit, positive=False)
+        if not isinstance(self.substeps, int) or isinstance(self.substeps, bool) or not 1 <= self.substeps <= 1000:
+            raise InputError(f"The 'substeps' parameter must be an int in [1, 1000]. Got {self.substeps!r} instead.")
+        if self.force_limit is not None:
+            _finite("force_limit", self.force_limit, "N", positive=True)
+        if self.duration is not None:
+            _finite("duration", self.duration, "s", positive=True)
+            minimum = (0.5 if self.reference == "sine" else 0.25) / self.frequency
+            if self.duration < minimum:
+                what = "half a period" if self.reference == "sine" else "a quarter revolution"
+                raise InputError(f"The 'duration' parameter must be at least {minimum:g} s ({what} at "
+                                 f"{self.frequency:g} Hz). Got {self.duration!r} instead.")
+        longest = self.glitch_window / 10.0
+        if self.sample_time > longest:
+            raise InputError(f"The 'sample_time' parameter must be at most {longest:g} s (ten samples in the "
+                             f"glitch window of a sixteenth of a revolution). Got {self.sample_time!r} instead.")
+        if self.reference in REFERENCE_KINDS:
+            _check_encoder(self.encoder_resolution, self.radius, "radius")
+
+    def built_in_samples(self) -> int:
+        """Samples of the built-in reference, from the options alone (an upper bound)."""
+        periods = 1.0 if self.duration is None else self.duration * self.frequency
+        return int(math.ceil((RAMP_TIME + (periods + 0.25) / self.frequency + TAIL) / self.sample_time)) + 1
+
+
+def _finite(name: str, value: float, unit: str, positive: bool) -> None:
+    ok = isinstance(value, (int, float)) and math.isfinite(value) and (value > 0 if positive else value >= 0)
+    if not ok:
+        kind = "positive" if positive else "non-negative"
+        raise InputError(f"The {name!r} parameter must be a finite {kind} number [{unit}]. Got {value!r} instead.")
+
+
+def _check_encoder(resolution: float, size: float, what: str) -> None:
+    """An encoder coarser than a tenth of the path's size measures nothing useful (InputError)."""
+    if resolution > 0.1 * size:
+        raise InputError(f"The 'encoder_resolution' parameter ({resolution:g} m) must be finer than a tenth of the "
+                         f"{what} ({0.1 * size:g} m). Got {resolution!r} instead.")
+
+
+def memory_bound() -> int:
+    """The most memory a run may ask for [bytes]: a quarter of the physical memory.
+
+    Examples
+    --------
+    >>> memory_bound() > 0
+    True
+    """
+    try:
+        total = os.sysconf("SC_PAGE_SIZE") * os.sysconf("SC_PHYS_PAGES")
+    except (ValueError, OSError, AttributeError):  # pragma: no cover - no sysconf
+        total = 8 * 2**30
+    return int(MEMORY_FRACTION * total)
+
+
+def estimate_memory(samples: int, runs: int) -> int:
+    """Memory of a validation [bytes]: samples x (shared + runs x 2 axes x per-axis arrays) x 8 bytes.
+
+    Examples
+    --------
+    >>> estimate_memory(10**6, 1) / 2**20
+    221.2524...
+    """
+    return int(samples) * (ARRAYS_SHARED + int(runs) * 2 * ARRAYS_PER_AXIS) * 8
+
+
+def check_memory(samples: int, runs: int, lower: str = "'sample_time' or the 'duration'") -> None:
+    """Refuse a run whose memory estimate exceeds :func:`memory_bound` (InputError).
+
+    Parameters
+    ----------
+    samples : int
+        Controller samples of the reference.
+    runs : int
+        Controller runs kept in memory.
+    lower : str
+        What the caller can change, named in the message.
+    """
+    need, bound = estimate_memory(samples, runs), memory_bound()
+    if need > bound:
+        raise InputError(f"the run needs about {need / 2**30:.1f} GiB of memory ({samples:.3g} samples x {runs} "
+                         f"run{'s' if runs > 1 else ''} x 2 axes); this machine allows {bound / 2**30:.1f} GiB "
+                         f"(a quarter of its memory): raise the {lower}")
+
+
+def _load_positions(path: str) -> tuple[np.ndarray, np.ndarray]:
+    """Time and position [s, m] of a reference CSV; no force column needed."""
+    from ident.data import loaders
+
+    if not Path(path).exists():
+        raise InputError(f"The 'reference' file {path} does not exist.")
+    params = inspect.signature(loaders.load_record).parameters
+    for name in ("required", "required_columns"):
+        if name in params:
+            data = loaders.load_record(path, **{name: ("time", "position")})
+            return np.asarray(data.time), np.asarray(data.position)
+    # A loader without a required-columns option: read the two columns with its mapping rules.
+    table = loaders._read_table(path)
+    out = []
+    for key in ("time", "position"):
+        col = loaders._resolve(table, key, None, required=True)
+        raw = loaders._raw_values(table, col, None)
+        values, _ = loaders._to_si(table, col, raw, None)
+        loaders._check_finite(table, col, values)
+        out.append(values)
+    loaders._check_samples(table.label, out[0].size)
+    loaders._check_time(table, loaders._resolve(table, "time", None, required=True), out[0])
+    return out[0], out[1]
+
+
+def make_reference(options: ScenarioOptions, runs: int = 1) -> Reference:
+    """The reference of the options, after the memory check.
+
+    Examples
+    --------
+    >>> ref = make_reference(ScenarioOptions(sample_time=1e-3))
+    >>> ref.kind, len(ref.reversals)
+    ('circle', 4)
+    """
+    options.check()
+    if options.reference in REFERENCE_KINDS:
+        check_memory(options.built_in_samples(), runs)
+        periods = 1.0 if options.duration is None else options.duration * options.frequency
+        make = circle_reference if options.reference == "circle" else sine_reference
+        return make(options.radius, options.frequency, options.sample_time, periods, RAMP_TIME, TAIL)
+    time, position = _load_positions(options.reference)
+    span = float(time[-1] - time[0])
+    check_memory(int(span / options.sample_time) + 1, runs, "'sample_time' or give a shorter reference "
+                 f"({span:.6g} s long; a time column in ms?)")
+    t = np.arange(time[0], time[-1], options.sample_time)
+    x = np.interp(t, time, position)
+    _check_encoder(options.encoder_resolution, 0.5 * float(np.ptp(x)), "reference's half stroke")
+    ref = reference_from_samples(t - t[0], x, None)
+    if not ref.reversals:
+        raise InputError(f"The 'reference' file {options.reference} has no reversals to evaluate.")
+    return ref
+
+
+@dataclass(frozen=True)
+class ScenarioSetup:
+    """A scenario and where its parts came from.
+
+    Attributes
+    ----------
+    scenario : Scenario
+        The scenario to run.
+    notes : tuple of str
+        One line each: design model, plant, reference.
+    """
+
+    scenario: Scenario
+    notes: tuple[str, ...] = field(default_factory=tuple)
+
+
+def make_scenario(design: DesignModel, plant: AxisPlant, options: ScenarioOptions, runs: int = 1,
+                  plant_note: str = "the design model (no mismatch)") -> ScenarioSetup:
+    """A scenario from a design model and a plant in memory (no files).
+
+    Parameters
+    ----------
+    design : DesignModel
+        What the controllers are designed on.
+    plant : AxisPlant
+        The true plant of each axis.
+    options : ScenarioOptions
+        Reference, sampling, sensor.
+    runs : int
+        Controller runs that will be kept in memory (for the memory check).
+    plant_note : str
+        Where the plant came from (for the notes).
+    """
+    ref = make_reference(options, runs)
+    scenario = Scenario(reference=ref, plant=plant, design=design, sample_time=options.sample_time,
+                        substeps=options.substeps, encoder_resolution=options.encoder_resolution,
+                        position_noise=options.position_noise, observer_bandwidth_hz=options.observer_bandwidth_hz,
+                        seed=options.seed, glitch_window=options.glitch_window)
+    notes = (f"design model: friction from {design.sources.get('friction', 'memory')}, mass {design.mass:g} kg and "
+             f"damping {design.damping:g} N s/m from {design.sources.get('mass and damping', 'memory')}",
+             f"plant: {plant_note}",
+             f"reference: {ref.kind}, {len(ref.reversals)} reversals evaluated, {ref.t[-1]:.1f} s at "
+             f"{1 / options.sample_time:.0f} Hz")
+    return ScenarioSetup(scenario, notes)
+
+
+def build_scenario(model: str | os.PathLike, options: ScenarioOptions, plant_params: str | os.PathLike | None = None,
+                   plant_model: str | os.PathLike | None = None, runs: int = 1) -> ScenarioSetup:
+    """A scenario from model files and options; every option is checked before a file is read.
+
+    Parameters
+    ----------
+    model : path-like
+        Friction model file the controllers are designed on.
+    options : ScenarioOptions
+        Reference, sampling, sensor and motor options.
+    plant_params : path-like, optional
+        Plant file with mass [kg] and damping [N s/m]; must exist when given. Without it
+        ``fitting/plant.json`` is used when it exists, else the model file's mass, else
+        the default axis (the notes say which).
+    plant_model : path-like, optional
+        True plant to run against (validation under model mismatch); default: the
+        design model itself.
+    runs : int
+        Controller runs kept in memory (for the memory check).
+    """
+    options.check()
+    required = plant_params is not None
+    plant_path = plant_params if required else DEFAULT_PLANT
+    design = design_from_files(model, plant_path, plant_required=required)
+    if plant_model is not None:
+        plant, note = plant_from_file(plant_model, plant_path, options.force_limit, plant_required=required)
+    else:
+        plant, note = plant_from_design(design, options.force_limit), "the design model (no mismatch)"
+    return make_scenario(design, plant, options, runs, note)

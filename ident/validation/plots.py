@@ -1,0 +1,137 @@
+"""Drawing of validation results (matplotlib imported lazily; no pyplot state).
+
+The functions draw only what a result carries: responses, metrics and the reference.
+"""
+
+from __future__ import annotations
+
+from typing import TYPE_CHECKING, Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+if TYPE_CHECKING:  # pragma: no cover
+    from matplotlib.figure import Figure
+
+    from ident.validation.scenario import ValidationResult
+    from ident.validation.sweep import SweepResult
+
+
+def _figure(nrows: int, ncols: int, size: tuple[float, float]) -> tuple["Figure", Any]:
+    """A bare figure on the Agg canvas and its 2-D array of axes."""
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+    from matplotlib.figure import Figure
+
+    fig = Figure(figsize=size, layout="constrained")
+    FigureCanvasAgg(fig)
+    return fig, fig.subplots(nrows, ncols, squeeze=False)
+
+
+def magnified_contour(x: NDArray[np.float64], y: NDArray[np.float64], radius: float,
+                      gain: float) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+    """Points of the path with the radial error multiplied by ``gain`` (for plotting).
+
+    Parameters
+    ----------
+    x, y : ndarray
+        Path [m].
+    radius : float
+        Circle radius [m].
+    gain : float
+        Magnification of the radial error [-].
+
+    Examples
+    --------
+    >>> xm, ym = magnified_contour(np.array([0.0301]), np.array([0.0]), 0.03, 100.0)
+    >>> round(float(xm[0]), 4)
+    0.04
+    """
+    angle = np.arctan2(y, x)
+    rho = radius + gain * (np.hypot(x, y) - radius)
+    return rho * np.cos(angle), rho * np.sin(angle)
+
+
+def _log_scale_possible(values: NDArray[np.float64]) -> bool:
+    """A log axis needs positive finite values."""
+    return bool(values.size) and bool(np.all(np.isfinite(values))) and bool(np.all(values > 0))
+
+
+def plot_contour(result: "ValidationResult", ax: Any) -> None:
+    """The contour (radial error magnified) of every run, or the position of a non-circle reference."""
+    ref = result.scenario.reference
+    stride = max(1, int(np.count_nonzero(ref.t >= ref.evaluate_from) // 5000))
+    keep = (ref.t >= ref.evaluate_from) & (np.arange(len(ref.t)) % stride == 0)
+    peaks = [run.metrics.contour_max for run in result.runs.values()]
+    peak = max((p for p in peaks if np.isfinite(p)), default=0.0) or 1e-9
+    gain = 0.2 * ref.radius / peak if ref.kind == "circle" else 1.0
+    for label, run in result.runs.items():
+        if ref.kind == "circle":
+            xm, ym = magnified_contour(run.x.position[keep], run.y.position[keep], ref.radius, gain)
+            ax.plot(xm * 1e3, ym * 1e3, lw=0.9, label=label)
+        else:
+            ax.plot(ref.t[keep], run.x.position[keep] * 1e3, lw=0.9, label=label)
+    if ref.kind == "circle":
+        th = np.linspace(0, 2 * np.pi, 400)
+        ax.plot(ref.radius * 1e3 * np.cos(th), ref.radius * 1e3 * np.sin(th), "k:", lw=0.8, label="reference")
+        ax.set(aspect="equal", xlabel="x [mm]", ylabel="y [mm]",
+               title=f"contour, radial error x{gain:,.0f} (peak {peak * 1e6:.2f} um)")
+    else:
+        ax.set(xlabel="time [s]", ylabel="position [mm]", title="position")
+    ax.legend(fontsize=7, loc="best")
+
+
+def plot_validation(result: "ValidationResult") -> "Figure":
+    """Four panels: contour (error magnified), contour error against time with the reversals,
+    motor force of the x axis at its reversal, glitch height of each run at each reversal."""
+    ref = result.scenario.reference
+    fig, axes = _figure(2, 2, (12.0, 9.0))
+    ax_c, ax_e, ax_u, ax_g = axes[0, 0], axes[0, 1], axes[1, 0], axes[1, 1]
+    plot_contour(result, ax_c)
+    # At most about 5000 points a line: a stride of a few samples keeps every glitch
+    # (they last tens of milliseconds) and makes the figure fast to draw.
+    stride = max(1, int(np.count_nonzero(ref.t >= ref.evaluate_from) // 5000))
+    keep = (ref.t >= ref.evaluate_from) & (np.arange(len(ref.t)) % stride == 0)
+    # The control panel zooms on the x axis' reversal (odd crossings of the circle: theta = pi).
+    t_zoom = ref.reversals[1] if ref.kind == "circle" and len(ref.reversals) > 1 else ref.reversals[0]
+    zoom = (ref.t > t_zoom - 0.2) & (ref.t < t_zoom + 0.3)
+    for label, run in result.runs.items():
+        err = np.hypot(run.x.position, run.y.position) - ref.radius if ref.kind == "circle" else run.x.error
+        ax_e.plot(ref.t[keep], err[keep] * 1e6, lw=0.8, label=label)
+        # Chattering runs go to the back, translucent, so the smooth ones stay visible.
+        loud = run.metrics.chattering > 1.0
+        ax_u.plot(ref.t[zoom], run.x.motor_force[zoom], lw=0.6, label=label, alpha=0.3 if loud else 0.9,
+                  zorder=1 if loud else 2)
+    for tr in ref.reversals:
+        ax_e.axvline(tr, color="0.6", lw=0.6, ls="--")
+    ax_e.set(xlabel="time [s]", ylabel="contour error [um]", title="contour error (reversals dashed)")
+    ax_u.set(xlabel="time [s]", ylabel="motor force x [N]",
+             title=f"control signal, x axis, at its reversal ({t_zoom:.1f} s)")
+    labels = list(result.runs)
+    n = len(ref.reversals)
+    width = 0.8 / max(len(labels), 1)
+    heights = np.array([result.runs[label].metrics.glitches for label in labels], dtype=float) * 1e6
+    for j, label in enumerate(labels):
+        ax_g.bar(np.arange(n) + j * width, heights[j], width, label=label)
+    ax_g.set_xticks(np.arange(n) + 0.4 - width / 2, [f"{t:.1f} s" for t in ref.reversals])
+    ax_g.set(ylabel="glitch height [um]", title="glitch height at each reversal")
+    if _log_scale_possible(heights):
+        ax_g.set_yscale("log")
+    for ax in (ax_e, ax_u, ax_g):
+        ax.legend(fontsize=7, loc="best")
+    return fig
+
+
+SWEEP_PANELS = (("glitch_mean", 1e6, "glitch mean [um]"), ("rms_error", 1e6, "RMS error [um]"),
+                ("chattering", 1.0, "chattering [N]"))
+
+
+def plot_sweep(result: "SweepResult") -> "Figure":
+    """Glitch mean, RMS error and chattering against the swept gain."""
+    fig, axes = _figure(1, 3, (13.0, 4.0))
+    values = np.asarray(result.values, dtype=float)
+    for ax, (name, scale, ylabel) in zip(axes[0], SWEEP_PANELS):
+        ax.plot(values, result.metric(name) * scale, "o-")
+        ax.set(xlabel=f"{result.parameter} [{result.unit}]", ylabel=ylabel)
+        if _log_scale_possible(values) and values.max() / values.min() > 20:
+            ax.set_xscale("log")
+    return fig

@@ -1,0 +1,125 @@
+"""Sweeps of one controller gain on a scenario."""
+
+from __future__ import annotations
+
+import math
+from concurrent.futures import Executor
+from dataclasses import dataclass
+from typing import Any, Callable
+
+import numpy as np
+from numpy.typing import NDArray
+
+from ident.errors import InputError
+from ident.validation.scenario import GAINS, RunSpec, Scenario, ValidationResult, run_validation
+
+
+def sweep_values(start: float, stop: float, n: int) -> NDArray[np.float64]:
+    """``n`` values from ``start`` to ``stop``: log-spaced when the range spans a decade or more.
+
+    Examples
+    --------
+    >>> sweep_values(10, 40, 4).tolist()
+    [10.0, 20.0, 30.0, 40.0]
+    >>> sweep_values(1e-4, 1e-2, 3).tolist()
+    [0.0001, 0.001, 0.01]
+    """
+    for name, value in (("start", start), ("stop", stop)):
+        if not (math.isfinite(value) and value > 0):
+            raise InputError(f"The {name!r} parameter must be a finite positive number. Got {value!r} instead.")
+    if isinstance(n, bool) or not isinstance(n, int) or n < 2:
+        raise InputError(f"The 'n' parameter must be an int >= 2. Got {n!r} instead.")
+    if start == stop:
+        raise InputError(f"The 'start' and 'stop' parameters must differ. Got {start!r} for both.")
+    if max(start, stop) / min(start, stop) >= 10:
+        return np.geomspace(start, stop, n)
+    return np.linspace(start, stop, n)
+
+
+@dataclass(frozen=True)
+class SweepResult:
+    """Runs of one controller for several values of one gain.
+
+    Attributes
+    ----------
+    parameter : str
+        The swept gain (a key of :data:`~ident.validation.scenario.GAINS`).
+    unit : str
+        Its unit.
+    values : tuple of float
+        Its values, in the order of the runs.
+    result : ValidationResult
+        The runs, labelled ``parameter=value``.
+    """
+
+    parameter: str
+    unit: str
+    values: tuple[float, ...]
+    result: ValidationResult
+
+    def metric(self, name: str) -> NDArray[np.float64]:
+        """One metric of every run (e.g. ``glitch_mean``), in the order of ``values``."""
+        return np.array([getattr(run.metrics, name) for run in self.result.runs.values()], dtype=float)
+
+    def report(self) -> str:
+        """A header line and the table of the runs."""
+        return f"sweep of {self.parameter} over {len(self.values)} values:\n" + self.result.report()
+
+    def to_dict(self) -> dict[str, Any]:
+        """``sweep.json``: the parameter, its unit, the values and each run's metrics."""
+        return {"parameter": self.parameter, "unit": self.unit, "values": list(self.values),
+                "runs": self.result.to_dict()}
+
+    def plot(self, ax: Any = None) -> Any:
+        """Glitch mean, RMS error and chattering against the gain (a new figure), or the glitch
+        mean alone into ``ax``; returns the figure."""
+        from ident.validation.plots import SWEEP_PANELS, plot_sweep
+
+        if ax is None:
+            return plot_sweep(self)
+        name, scale, ylabel = SWEEP_PANELS[0]
+        ax.plot(self.values, self.metric(name) * scale, "o-")
+        ax.set(xlabel=f"{self.parameter} [{self.unit}]", ylabel=ylabel)
+        return ax.figure
+
+
+def check_sweep(spec: RunSpec, parameter: str, values: Any) -> tuple[float, ...]:
+    """Refuse a sweep that does not apply to the run or has bad values (InputError)."""
+    if parameter not in GAINS:
+        raise InputError(f"The 'parameter' parameter must be one of {', '.join(GAINS)}. Got {parameter!r} instead.")
+    applies = GAINS[parameter][2]
+    if spec.controller not in applies:
+        raise InputError(f"The 'parameter' parameter {parameter!r} does not apply to {spec.controller} "
+                         f"(it applies to {', '.join(applies)}).")
+    vals = tuple(float(v) for v in values)
+    if len(vals) < 2 or len(set(vals)) != len(vals) or not all(math.isfinite(v) and v > 0 for v in vals):
+        raise InputError(f"The 'values' parameter must hold at least two distinct finite positive numbers. "
+                         f"Got {list(vals)} instead.")
+    return vals
+
+
+def run_sweep(scenario: Scenario, spec: RunSpec, parameter: str, values: Any,
+              progress: Callable[[int, int, str], None] | None = None,
+              executor: Executor | None = None) -> SweepResult:
+    """Run ``spec`` once per value of one gain.
+
+    Parameters
+    ----------
+    scenario : Scenario
+        The scenario.
+    spec : RunSpec
+        The run whose gain is swept (its other gains stay).
+    parameter : str
+        The gain: a key of :data:`~ident.validation.scenario.GAINS` that applies to the controller.
+    values : sequence of float
+        Distinct positive values, in the gain's unit.
+    progress : callable, optional
+        ``progress(done, total, label)`` after each run.
+    executor : concurrent.futures.Executor, optional
+        Where the axes are simulated (see :func:`~ident.validation.scenario.run_validation`).
+    """
+    vals = check_sweep(spec, parameter, values)
+    specs = [RunSpec(spec.controller, spec.feedforward, {**spec.gains, parameter: v}, name=f"{parameter}={v:.4g}")
+             for v in vals]
+    result = run_validation(scenario, specs, progress=progress, executor=executor)
+    return SweepResult(parameter, GAINS[parameter][0], vals, result)
