@@ -11,9 +11,12 @@ numpy, scipy, casadi and matplotlib are imported inside the commands, so that
 from __future__ import annotations
 
 import argparse
+import contextlib
 import importlib
+import io
+import os
 import sys
-from typing import Sequence
+from typing import Any, Sequence
 
 COMMANDS = ("generate", "fit_static", "fit_plant", "fit_gms", "validate", "demo")
 
@@ -46,9 +49,25 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
+def _raise_terminated(signum: int, frame: object) -> None:
+    from ident.fileio import Terminated
+
+    raise Terminated(signum)
+
+
 def main(argv: Sequence[str] | None = None) -> int:
-    """Entry point of the ``ident`` console script."""
+    """Entry point of the ``ident`` console script.
+
+    Exit codes: 0 done, 1 a computation failed, 2 bad usage or bad input, 130 interrupted
+    (SIGINT, Ctrl-C), 143 terminated (SIGTERM). An interrupted command writes nothing: its
+    outputs are committed together at the end (:class:`ident.fileio.OutputSet`). A closed
+    standard output (``| head -1``) does not stop a command: its files are still written,
+    the rest of its text is dropped, and it exits as it would have (0 when done).
+    """
+    import signal
+
     from ident.errors import FitError, InputError
+    from ident.fileio import Terminated
 
     parser = build_parser()
     try:
@@ -58,23 +77,83 @@ def main(argv: Sequence[str] | None = None) -> int:
     if args.command is None:
         parser.print_help()
         return 2
+    previous = None
+    if threading_is_main():
+        previous = signal.signal(signal.SIGTERM, _raise_terminated)
+    stdout = _PipeSafe(sys.stdout)
     try:
-        return int(args.run(args) or 0)
-    except BrokenPipeError:
-        # Output piped into a pager or `head` that closed early: stop quietly.
-        import os
-
-        os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
-        return 1
+        with contextlib.redirect_stdout(stdout):
+            return int(args.run(args) or 0)
     except InputError as exc:
-        print(f"ident {args.command}: error: {exc}", file=sys.stderr)
+        _say(f"ident {args.command}: error: {exc}")
         return 2
     except FitError as exc:
-        print(f"ident {args.command}: failed: {exc}", file=sys.stderr)
+        _say(f"ident {args.command}: failed: {exc}")
         return 1
-    except KeyboardInterrupt:
-        print(f"ident {args.command}: interrupted", file=sys.stderr)
-        return 130
+    except KeyboardInterrupt as exc:
+        _say(f"ident {args.command}: interrupted")
+        return 143 if isinstance(exc, Terminated) else 130
+    finally:
+        stdout.flush()
+        if previous is not None:
+            signal.signal(signal.SIGTERM, previous)
+
+
+def threading_is_main() -> bool:
+    """Signal handlers can only be installed from the main thread."""
+    import threading
+
+    return threading.current_thread() is threading.main_thread()
+
+
+def _say(line: str) -> None:
+    """One line on stderr (a closed stderr is ignored)."""
+    try:
+        print(line, file=sys.stderr, flush=True)
+    except (BrokenPipeError, OSError, ValueError):
+        pass
+
+
+class _PipeSafe(io.TextIOBase):
+    """Standard output that goes quiet, instead of failing, once its reader has gone (``| head``).
+
+    The command's work and its files do not depend on anyone reading what it prints.
+    """
+
+    def __init__(self, stream: Any) -> None:
+        self.stream = stream
+        self.closed_pipe = False
+
+    def write(self, text: str) -> int:
+        if not self.closed_pipe:
+            try:
+                self.stream.write(text)
+            except BrokenPipeError:
+                self._close()
+        return len(text)
+
+    def flush(self) -> None:
+        if not self.closed_pipe:
+            try:
+                self.stream.flush()
+            except BrokenPipeError:
+                self._close()
+
+    def _close(self) -> None:
+        self.closed_pipe = True
+        # Point the descriptor at /dev/null so that the interpreter's final flush is quiet.
+        try:
+            devnull = os.open(os.devnull, os.O_WRONLY)
+            os.dup2(devnull, self.stream.fileno())
+            os.close(devnull)
+        except (OSError, ValueError, AttributeError):
+            pass
+
+    def isatty(self) -> bool:
+        try:
+            return bool(self.stream.isatty())
+        except (OSError, ValueError, AttributeError):
+            return False
 
 
 if __name__ == "__main__":  # pragma: no cover
