@@ -80,10 +80,12 @@ def model_files(tmp_path: Path) -> tuple[Path, Path]:
 FAST = ["--radius", "0.01", "--frequency", "0.5", "--sample-time", "2e-4"]
 
 
-def test_validate_command_writes_metrics_with_mismatch(model_files, tmp_path: Path, capsys) -> None:
+def test_validate_command_writes_metrics_with_mismatch(model_files, tmp_path: Path, capsys, monkeypatch) -> None:
     design, truth = model_files
     out = tmp_path / "run"
-    code = main(["validate", "--model", str(design), "--plant-params", str(tmp_path / "none.json"),
+    # No plant file in the working folder: the design mass comes from the model file.
+    monkeypatch.chdir(tmp_path)
+    code = main(["validate", "--model", str(design),
                  "--plant-model", str(truth), "--controller", "pid", "--compare", "smc-pseudo", "smc-pseudo+ff",
                  "--out", str(out), *FAST])
     assert code == 0
@@ -133,3 +135,158 @@ def test_validate_bad_input_exits_2(model_files, tmp_path: Path, capsys, argv, m
     assert message in err
     assert len(err.strip().splitlines()) == 1, err
     assert not out.exists()
+
+
+@pytest.mark.parametrize(
+    ("argv", "message"),
+    [
+        (["--duration", "1"], "--duration must be at least 2.5 s (a quarter revolution at 0.1 Hz)"),
+        (["--reference", "sine", "--duration", "4"], "--duration must be at least 5 s (half a period"),
+        (["--force-limit", "-1"], "--force-limit must be a finite positive number [N]"),
+        (["--force-limit", "0"], "--force-limit must be a finite positive number [N]"),
+        (["--encoder", "nan"], "--encoder must be a finite non-negative number [m]. Got nan"),
+        (["--observer", "nan"], "--observer must be a finite non-negative number [Hz]. Got nan"),
+        (["--noise", "inf"], "--noise must be a finite non-negative number [m]"),
+        (["--encoder", "1"], "--encoder (1 m) must be finer than a tenth of the radius (0.003 m)"),
+        (["--plant-params", "{tmp}/plnat.json"], "--plant-params {tmp}/plnat.json does not exist"),
+        (["--duration", "inf"], "--duration must be a finite positive number [s]. Got inf"),
+        (["--sample-time", "inf"], "--sample-time must be a finite positive number [s]. Got inf"),
+        (["--sample-time", "0.5"], "--sample-time must be at most 0.0625 s"),
+        (["--sample-time", "1e-9"], "GiB of memory"),
+        (["--duration", "1e4"], "raise --sample-time or --duration"),
+        (["--controller", "smc", "--sample-time", "1e-9", "--duration", "0.001"], "--duration must be at least"),
+        (["--sweep", "K=10:10:3"], "expected distinct finite positive START and STOP"),
+        (["--sweep", "K=10:inf:3"], "expected distinct finite positive START and STOP"),
+        (["--controller", "smc", "--K", "inf"], "--K must be positive and finite [N]. Got inf"),
+        (["--controller", "smc", "--lam", "inf"], "--lam must be positive and finite [1/s]. Got inf"),
+        (["--baseline", "smc"], "--baseline must be one of the run labels"),
+        (["--reference", "{tmp}/nothere.csv"], "--reference {tmp}/nothere.csv does not exist"),
+    ],
+)
+def test_validate_input_cases_exit_2_before_any_simulation(model_files, tmp_path: Path, capsys, monkeypatch,
+                                                           argv, message) -> None:
+    import ident.validation.scenario as scenario
+
+    def no_simulation(*args, **kwargs):
+        raise AssertionError("simulated before refusing the input")
+
+    monkeypatch.setattr(scenario, "run_one", no_simulation)
+    design, _ = model_files
+    argv = [a.format(tmp=tmp_path) for a in argv]
+    if "--controller" not in argv:
+        argv = ["--controller", "pid", *argv]
+    out = tmp_path / "never"
+    code = main(["validate", "--model", str(design), *argv, "--out", str(out)])
+    err = capsys.readouterr().err
+    assert code == 2, err
+    assert message.format(tmp=tmp_path) in err
+    assert len(err.strip().splitlines()) == 1, err
+    assert not out.exists()
+
+
+def test_memory_estimate_names_the_figure(monkeypatch) -> None:
+    from ident.errors import InputError
+    from ident.validation import build
+
+    # 1e-9 s over the default circle (1 s run-in, 2 s to the first crossing, 7.5 s to the
+    # fourth, 0.5 s tail: 11 s): 1.1e10 samples, 20 arrays of 8 bytes per axis and run.
+    samples = build.ScenarioOptions(sample_time=1e-9).built_in_samples()
+    assert abs(samples - 1.1e10) <= 1
+    assert build.estimate_memory(samples, 1) == samples * (9 + 20) * 8
+    monkeypatch.setattr(build, "memory_bound", lambda: 2**30)
+    with pytest.raises(InputError, match=r"about 2376\.7 GiB .* allows 1\.0 GiB"):
+        build.check_memory(samples, 1)
+
+
+@pytest.mark.parametrize("argv", [["--observer", "1e4"], ["--bandwidth", "1e6"]])
+def test_unstable_loop_exits_1_without_a_figure(model_files, tmp_path: Path, capsys, argv) -> None:
+    design, _ = model_files
+    out = tmp_path / "unstable"
+    code = main(["validate", "--model", str(design), "--controller", "pid", *argv, "--out", str(out), *FAST])
+    err = capsys.readouterr().err
+    assert code == 1
+    assert "the closed loop diverged: run 'pid'" in err
+    assert not out.exists()
+
+
+def test_plot_survives_non_positive_glitches(circle_runs) -> None:
+    from dataclasses import replace
+
+    runs = {k: replace(r, metrics=replace(r.metrics, glitches=(0.0,) * len(r.metrics.glitches)))
+            for k, r in circle_runs.runs.items()}
+    fig = replace(circle_runs, runs=runs).plot()
+    fig.canvas.draw()
+    assert fig.axes[3].get_yscale() == "linear"
+    assert circle_runs.plot().axes[3].get_yscale() == "log"
+
+
+def test_plot_into_given_axes(circle_runs) -> None:
+    from matplotlib.figure import Figure
+
+    fig = Figure()
+    ax = fig.subplots()
+    assert circle_runs.plot(ax) is fig
+    assert len(ax.lines) == len(circle_runs.runs) + 1  # every run and the reference circle
+
+
+def test_reference_csv_with_time_and_position_only(model_files, tmp_path: Path) -> None:
+    design, _ = model_files
+    t = np.arange(0.0, 6.0, 1e-3)
+    csv = tmp_path / "ref.csv"
+    np.savetxt(csv, np.c_[t, 0.005 * np.sin(2 * np.pi * 0.5 * t)], delimiter=",", header="time,position",
+               comments="")
+    out = tmp_path / "csv"
+    code = main(["validate", "--model", str(design), "--controller", "pid", "--reference", str(csv),
+                 "--frequency", "0.5", "--sample-time", "2e-4", "--out", str(out)])
+    assert code == 0
+    metrics = json.loads((out / "metrics.json").read_text())
+    # Reversals at the sine's peaks: 0.5 s, 1.5 s, ... (six in six seconds).
+    assert len(metrics["pid"]["glitches"]) == 6
+
+
+def test_reference_csv_in_ms_is_refused_by_its_size(model_files, tmp_path: Path, capsys, monkeypatch) -> None:
+    from ident.validation import build
+
+    design, _ = model_files
+    t = np.arange(0.0, 46574.0, 2.0)  # a record of 46.6 s logged in ms, read as s
+    csv = tmp_path / "ref_ms.csv"
+    np.savetxt(csv, np.c_[t, 0.01 * np.sin(2 * np.pi * t / 4000)], delimiter=",", header="time,position", comments="")
+    monkeypatch.setattr(build, "memory_bound", lambda: 8 * 2**30)
+    code = main(["validate", "--model", str(design), "--controller", "pid", "--reference", str(csv),
+                 "--out", str(tmp_path / "never")])
+    err = capsys.readouterr().err
+    assert code == 2
+    assert "GiB of memory" in err and "46572 s long; a time column in ms?" in err
+    assert len(err.strip().splitlines()) == 1
+
+
+def test_out_folder_keeps_the_users_files(model_files, tmp_path: Path) -> None:
+    design, _ = model_files
+    keep = tmp_path / "keep"
+    keep.mkdir()
+    (keep / "notes.txt").write_text("mine")
+    assert main(["validate", "--model", str(design), "--controller", "pid", "--out", str(keep), *FAST]) == 0
+    assert (keep / "notes.txt").read_text() == "mine"
+    assert sorted(p.name for p in keep.iterdir()) == ["metrics.json", "notes.txt", "overview.png", "report.txt"]
+
+
+def test_out_folder_holding_the_inputs_keeps_them(model_files, tmp_path: Path) -> None:
+    design, truth = model_files
+    before = {p.name: p.read_bytes() for p in (design, truth)}
+    code = main(["validate", "--model", str(design), "--plant-model", str(truth), "--controller", "pid",
+                 "--out", str(tmp_path), *FAST])
+    assert code == 0
+    assert {p.name: p.read_bytes() for p in (design, truth)} == before
+    assert (tmp_path / "metrics.json").exists()
+
+
+def test_out_naming_an_input_is_refused(model_files, tmp_path: Path, capsys) -> None:
+    design, _ = model_files
+    folder = tmp_path / "m"
+    folder.mkdir()
+    model = folder / "metrics.json"
+    model.write_bytes(design.read_bytes())
+    code = main(["validate", "--model", str(model), "--controller", "pid", "--out", str(folder), *FAST])
+    assert code == 2
+    assert "would overwrite the input" in capsys.readouterr().err
+    assert model.read_bytes() == design.read_bytes()

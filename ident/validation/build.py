@@ -17,7 +17,7 @@ import numpy as np
 
 from ident.errors import InputError
 from ident.models.plant import AxisPlant
-from ident.validation.references import Reference, circle_reference, reference_from_samples, sine_reference
+from ident.validation.references import Reference, circle_reference, circle_samples, reference_from_samples, sine_reference
 from ident.validation.scenario import DesignModel, Scenario
 from ident.validation.setup import DEFAULT_PLANT, design_from_files, plant_from_design, plant_from_file
 
@@ -120,9 +120,9 @@ class ScenarioOptions:
             _check_encoder(self.encoder_resolution, self.radius, "radius")
 
     def built_in_samples(self) -> int:
-        """Samples of the built-in reference, from the options alone (an upper bound)."""
+        """Samples of the built-in reference, from the options alone."""
         periods = 1.0 if self.duration is None else self.duration * self.frequency
-        return int(math.ceil((RAMP_TIME + (periods + 0.25) / self.frequency + TAIL) / self.sample_time)) + 1
+        return circle_samples(self.frequency, self.sample_time, periods, RAMP_TIME, TAIL)
 
 
 def _finite(name: str, value: float, unit: str, positive: bool) -> None:

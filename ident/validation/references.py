@@ -87,6 +87,29 @@ def _check_circle(radius: float, frequency: float, sample_time: float, revolutio
                          f"reversal). Got {revolutions!r} instead.")
 
 
+def _crossings(frequency: float, revolutions: float, ramp_time: float) -> tuple[float, ...]:
+    """Times of the evaluated quadrant crossings (theta = k pi / 2 after the run-in) [s]."""
+    omega = 2.0 * math.pi * frequency
+    theta_ramp = omega * 0.5 * ramp_time
+    k0 = math.floor(theta_ramp / (math.pi / 2)) + 1
+    n_cross = int(round(4 * revolutions))
+    return tuple(ramp_time + ((k0 + j) * math.pi / 2 - theta_ramp) / omega for j in range(n_cross))
+
+
+def circle_samples(frequency: float, sample_time: float, revolutions: float = 1.0, ramp_time: float = 1.0,
+                   tail: float = 0.5) -> int:
+    """Samples of :func:`circle_reference` (and :func:`sine_reference`) for these arguments, without
+    building it.
+
+    Examples
+    --------
+    >>> circle_samples(0.1, 1e-3) == len(circle_reference(0.03, 0.1, 1e-3).t)
+    True
+    """
+    _check_circle(1.0, frequency, sample_time, revolutions, ramp_time, tail)
+    return int(math.floor((_crossings(frequency, revolutions, ramp_time)[-1] + tail) / sample_time + 0.5)) + 1
+
+
 def circle_reference(
     radius: float = 0.03,
     frequency: float = 0.1,
@@ -126,12 +149,7 @@ def circle_reference(
     """
     _check_circle(radius, frequency, sample_time, revolutions, ramp_time, tail)
     omega = 2.0 * math.pi * frequency
-    theta_ramp = omega * 0.5 * ramp_time
-    # Crossings: theta = k pi / 2 after the run-in.
-    k0 = math.floor(theta_ramp / (math.pi / 2)) + 1
-    n_cross = int(round(4 * revolutions))
-    thetas = [(k0 + j) * math.pi / 2 for j in range(n_cross)]
-    times = tuple(ramp_time + (th - theta_ramp) / omega for th in thetas)
+    times = _crossings(frequency, revolutions, ramp_time)
     t_end = times[-1] + tail
     t = np.arange(0.0, t_end + sample_time / 2, sample_time)
     theta, rate, acc = _ramped_angle(t, omega, ramp_time)

@@ -143,13 +143,13 @@ def check_gains(gains: dict) -> None:
     >>> check_gains({"K": float("inf")})
     Traceback (most recent call last):
     ...
-    ident.errors.InputError: The 'K' parameter must be a finite positive number [N]. Got inf instead.
+    ident.errors.InputError: The 'K' parameter must be positive and finite [N]. Got inf instead.
     """
     for name, value in gains.items():
         if name not in GAINS:
             raise InputError(f"The 'gains' parameter has an unknown gain {name!r}; expected {', '.join(GAINS)}.")
         if not (isinstance(value, (int, float)) and math.isfinite(value) and value > 0):
-            raise InputError(f"The {name!r} parameter must be a finite positive number [{GAINS[name][0]}]. "
+            raise InputError(f"The {name!r} parameter must be positive and finite [{GAINS[name][0]}]. "
                              f"Got {value!r} instead.")
 
 
