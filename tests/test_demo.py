@@ -51,3 +51,35 @@ def test_shipped_fitted_models_are_what_the_fits_give(tmp_path: Path) -> None:
                 assert len(a) == len(b) and all(abs(x - y) <= 1e-6 * max(abs(x), 1e-12) for x, y in zip(a, b)), key
             elif isinstance(a, (int, float)):
                 assert abs(a - b) <= 1e-6 * max(abs(a), 1e-9), (name, key, a, b)
+
+
+def test_errors_against_the_truth_are_relative_and_per_element() -> None:
+    from ident.pipeline import compare_with_truth
+
+    fitted = {"parameters": {"F_c": {"value": 20.2}, "k": {"value": [1.1, 1.8]}, "C": {"value": 1.0},
+                             "mass": {"value": 20.0}}}
+    truth = {"parameters": {"F_c": {"value": 20.0}, "k": {"value": [1.0, 2.0]}, "C": {"value": 0.0}}}
+    c = compare_with_truth("gms", fitted, truth)
+    assert abs(c.errors["F_c"] - 1.0) < 1e-9
+    assert [round(e, 9) for e in c.errors["k"]] == [10.0, -10.0]
+    assert "C" not in c.errors and "mass" not in c.errors  # no truth (or a zero one): no error
+    assert c.summary == {"k": c.summary["k"]} and abs(c.summary["k"] - 10.0) < 1e-9
+
+
+def test_interrupted_demo_exits_130_and_leaves_the_previous_files(tmp_path: Path, monkeypatch, capsys) -> None:
+    import ident.fitting.static
+
+    out = tmp_path / "demo"
+    out.mkdir()
+    (out / "report.html").write_text("old report")
+    (out / "notes.txt").write_text("mine")
+
+    def interrupted(*args, **kwargs):
+        raise KeyboardInterrupt
+
+    # Ctrl-C during the second step: the records of the first are generated but not written.
+    monkeypatch.setattr(ident.fitting.static, "fit_static", interrupted)
+    assert main(["demo", "--out", str(out)]) == 130
+    assert "interrupted" in capsys.readouterr().err
+    assert sorted(p.name for p in out.iterdir()) == ["notes.txt", "report.html"]
+    assert (out / "report.html").read_text() == "old report"

@@ -416,10 +416,18 @@ def generate(name: str, seed: int = 0) -> Experiment:
     >>> generate("nothing")
     Traceback (most recent call last):
     ...
-    ValueError: unknown experiment 'nothing'; expected one of constant-velocity, presliding, presliding-heldout, frf
+    ident.errors.InputError: The 'name' parameter must be one of constant-velocity, presliding, presliding-heldout, frf. Got 'nothing' instead.
+    >>> generate("frf", seed=-1)
+    Traceback (most recent call last):
+    ...
+    ident.errors.InputError: The 'seed' parameter must be an int >= 0. Got -1 instead.
     """
+    from ident.errors import InputError
+
+    if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)) or seed < 0:
+        raise InputError(f"The 'seed' parameter must be an int >= 0. Got {seed!r} instead.")
     makers = {"constant-velocity": generate_constant_velocity, "presliding": generate_presliding,
               "presliding-heldout": generate_presliding_heldout, "frf": generate_frf}
     if name not in makers:
-        raise ValueError(f"unknown experiment {name!r}; expected one of {', '.join(EXPERIMENTS)}")
+        raise InputError(f"The 'name' parameter must be one of {', '.join(EXPERIMENTS)}. Got {name!r} instead.")
     return makers[name](seed=seed)

@@ -4,9 +4,7 @@ from __future__ import annotations
 
 import base64
 import html
-import json
 from dataclasses import dataclass
-from pathlib import Path
 from typing import Any
 
 STYLE = """
@@ -51,37 +49,46 @@ def _fmt(value: Any) -> str:
     return html.escape(str(value))
 
 
-def _rel_error(value: Any, truth: Any) -> str:
-    try:
-        if isinstance(value, list):
-            if len(value) != len(truth):
-                return "-"
-            return ", ".join(f"{(v - t) / t * 100:+.2f}" if t else "-" for v, t in zip(value, truth))
-        return f"{(value - truth) / truth * 100:+.3f}" if truth else "-"
-    except (TypeError, ValueError):
+def _fmt_error(error: Any) -> str:
+    """A relative error [%] as computed by the caller (a list for element vectors)."""
+    if error is None:
         return "-"
+    if isinstance(error, list):
+        return ", ".join(f"{e:+.2f}" for e in error)
+    return f"{error:+.3f}"
 
 
-def parameter_table(document: dict[str, Any], truth: dict[str, Any] | None = None) -> str:
-    """HTML table of a model file's parameters (value, stderr, unit, meaning, truth, error %).
+def parameter_table(document: dict[str, Any], truth: dict[str, Any] | None = None,
+                    errors: dict[str, Any] | None = None) -> str:
+    """HTML table of a model file's parameters (value, stderr, unit, meaning; truth and error % when given).
+
+    Parameters
+    ----------
+    document : dict
+        Model-file document.
+    truth : dict, optional
+        Parameter name -> true value.
+    errors : dict, optional
+        Parameter name -> relative error [%] (a list for element vectors), as computed by the caller.
 
     Examples
     --------
     >>> doc = {"parameters": {"F_c": {"value": 20.1, "stderr": 0.02, "unit": "N", "description": "Coulomb"}}}
-    >>> "20.1" in parameter_table(doc, {"parameters": {"F_c": {"value": 20.0}}})
+    >>> page = parameter_table(doc, {"F_c": 20.0}, {"F_c": 0.5})
+    >>> "20.1" in page and "+0.500" in page
     True
     """
-    truth_params = (truth or {}).get("parameters", {})
+    with_truth = truth is not None
     head = "<tr><th>parameter</th><th>value</th><th>std. error</th><th>unit</th><th>meaning</th>"
-    head += "<th>truth</th><th>error [%]</th></tr>" if truth else "</tr>"
+    head += "<th>truth</th><th>error [%]</th></tr>" if with_truth else "</tr>"
     rows = [head]
     for name, entry in document.get("parameters", {}).items():
         cells = [f"<td>{html.escape(name)}</td>", f"<td class=n>{_fmt(entry.get('value'))}</td>",
                  f"<td class=n>{_fmt(entry.get('stderr'))}</td>", f"<td>{html.escape(entry.get('unit', ''))}</td>",
                  f"<td>{html.escape(entry.get('description', ''))}</td>"]
-        if truth:
-            t = truth_params.get(name, {}).get("value")
-            cells += [f"<td class=n>{_fmt(t)}</td>", f"<td class=n>{_rel_error(entry.get('value'), t) if t is not None else '-'}</td>"]
+        if with_truth:
+            cells += [f"<td class=n>{_fmt((truth or {}).get(name))}</td>",
+                      f"<td class=n>{_fmt_error((errors or {}).get(name))}</td>"]
         rows.append("<tr>" + "".join(cells) + "</tr>")
     return "<table>" + "".join(rows) + "</table>"
 
@@ -103,20 +110,35 @@ def metrics_table(metrics: dict[str, Any], baseline: str | None = None) -> str:
     return "<table>" + "".join(rows) + "</table>"
 
 
-def figure(path: str | Path, caption: str) -> str:
-    """An ``<img>`` with the PNG embedded (or a note when the file is missing)."""
-    p = Path(path)
-    if not p.exists():
-        return f"<p class=warn>figure {html.escape(p.name)} was not produced</p>"
-    data = base64.b64encode(p.read_bytes()).decode("ascii")
+def figure(png: bytes | None, caption: str) -> str:
+    """An ``<img>`` with the PNG embedded (or a note when there is none).
+
+    Examples
+    --------
+    >>> figure(None, "fit")
+    '<p class=warn>figure fit was not produced</p>'
+    """
+    if not png:
+        return f"<p class=warn>figure {html.escape(caption)} was not produced</p>"
+    data = base64.b64encode(png).decode("ascii")
     return f"<figure><img alt='{html.escape(caption)}' src='data:image/png;base64,{data}'><figcaption class=note>" \
            f"{html.escape(caption)}</figcaption></figure>"
 
 
-def read_json(path: str | Path) -> dict[str, Any] | None:
-    """A JSON file's content, or None when it is missing."""
-    p = Path(path)
-    return json.loads(p.read_text(encoding="utf-8")) if p.exists() else None
+def bullet_list(items: list[str]) -> str:
+    """An HTML list of text items (escaped).
+
+    Examples
+    --------
+    >>> bullet_list(["a < b"])
+    '<ul><li>a &lt; b</li></ul>'
+    """
+    return "<ul>" + "".join(f"<li>{html.escape(item)}</li>" for item in items) + "</ul>"
+
+
+def warning(text: str) -> str:
+    """A warning paragraph (escaped)."""
+    return f"<p class=warn>warning: {html.escape(text)}</p>"
 
 
 def render(title: str, intro: str, sections: list[tuple[str, str]], steps: list[Step]) -> str:

@@ -67,16 +67,28 @@ def plant_from_design(design: DesignModel, force_limit: float | None = None) -> 
                      force_limit=default_axis().force_limit if force_limit is None else force_limit)
 
 
-def plant_from_file(path: str | os.PathLike, plant_path: str | os.PathLike | None = None,
-                    force_limit: float | None = None, plant_required: bool = False) -> tuple[AxisPlant, str]:
-    """The true plant from a model or truth file; returns it and a note."""
-    mf = load_model_file(path, "plant model")
-    mass, damping, source = _mass_damping(mf, None if mf.plant_value("mass") is not None else plant_path,
-                                          plant_required)
+def plant_from_model_file(mf: ModelFile, source: str, plant_path: str | os.PathLike | None = None,
+                          force_limit: float | None = None, plant_required: bool = False) -> tuple[AxisPlant, str]:
+    """The true plant of a model or truth file already read; returns it and a note.
+
+    Mass and damping come from the file when it has a mass, else as :func:`_mass_damping`
+    finds them; the force limit is ``force_limit``, else the file's, else the default axis'.
+    """
+    if mf.model is None:
+        raise InputError(f"{source}: a plant file has no friction model; pass a static, GMS, LuGre or Dahl model file")
+    mass, damping, where = _mass_damping(mf, None if mf.plant_value("mass") is not None else plant_path,
+                                         plant_required)
     limit = force_limit
     if limit is None:
         limit = mf.plant_value("force_limit")
     if limit is None:
         limit = default_axis().force_limit
     return AxisPlant(mass=mass, damping=damping, friction=mf.model, force_limit=limit), \
-        f"friction {path}, mass and damping from {source}"
+        f"friction {source}, mass and damping from {where}"
+
+
+def plant_from_file(path: str | os.PathLike, plant_path: str | os.PathLike | None = None,
+                    force_limit: float | None = None, plant_required: bool = False) -> tuple[AxisPlant, str]:
+    """The true plant from a model or truth file; returns it and a note."""
+    mf = load_model_file(path, "plant model")
+    return plant_from_model_file(mf, str(path), plant_path, force_limit, plant_required)
