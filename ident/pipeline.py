@@ -13,9 +13,10 @@ import json
 import math
 import os
 import time
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import TYPE_CHECKING, Any, Callable
+from typing import TYPE_CHECKING, Any
 
 if TYPE_CHECKING:  # pragma: no cover
     from ident.data.generators import Experiment
@@ -133,13 +134,13 @@ class DemoResult:
     """
 
     out_dir: Path
-    experiments: dict[str, "Experiment"]
+    experiments: dict[str, Experiment]
     static: Any
     plant: Any
     gms: Any
     comparisons: dict[str, FitComparison]
-    validations: dict[str, "ValidationResult"]
-    steps: tuple["Step", ...] = ()
+    validations: dict[str, ValidationResult]
+    steps: tuple[Step, ...] = ()
     files: tuple[Path, ...] = field(default_factory=tuple)
     seconds: float = 0.0
 
@@ -248,7 +249,7 @@ def run_demo(out_dir: str | os.PathLike, seed: int = 0, progress: Callable[[str]
     DemoResult
         Every step's result and the summary numbers.
     """
-    from ident.errors import InputError
+    from ident.errors import FitError, InputError
     from ident.fileio import OutputSet, check_output_path
     from ident.report.html import Step
 
@@ -281,8 +282,8 @@ def run_demo(out_dir: str | os.PathLike, seed: int = 0, progress: Callable[[str]
         csv = data / RECORDS[name]
         truth = csv.with_name(csv.stem + ".truth.json")
         comments = [f"friction-ident generated record: {name}, seed {seed}",
-                    "units: time s, position m (encoder, quantised), force N (motor force with noise), reference m, "
-                    "friction N (true friction)", f"truth: {truth.name}"]
+                    ("units: time s, position m (encoder, quantised), force N (motor force with noise), reference m, "
+                    "friction N (true friction)"), f"truth: {truth.name}"]
         files.add_writer(csv, _csv_writer(exp.dataset, comments))
         files.add_text(truth, json.dumps(exp.truth, indent=2, allow_nan=False) + "\n")
         d = exp.dataset
@@ -299,7 +300,11 @@ def run_demo(out_dir: str | os.PathLike, seed: int = 0, progress: Callable[[str]
     t0 = step(title, command)
     static = fit_static(experiments["constant-velocity"].dataset, model="stribeck")
     static_doc = static.to_dict()
+    from ident.models.static import AsymmetricStribeck, CoulombViscous, Stribeck
+
     static_model = model_from_dict(static_doc, "static fit").model
+    if not isinstance(static_model, (Stribeck, AsymmetricStribeck, CoulombViscous)):  # pragma: no cover
+        raise FitError("the static fit gave no static friction map")
     figures["static"] = _png(static.plot())
     done(title, command, t0, static.report())
 
@@ -345,8 +350,10 @@ def run_demo(out_dir: str | os.PathLike, seed: int = 0, progress: Callable[[str]
     from ident.validation.setup import plant_from_design, plant_from_model_file
 
     truth_doc = experiments["presliding"].truth
-    design = DesignModel(mass=mass, damping=plant_file.plant_value("damping") or 0.0,
-                         friction=model_from_dict(gms_doc, "GMS fit").model,
+    gms_model = model_from_dict(gms_doc, "GMS fit").model
+    if gms_model is None:  # pragma: no cover - a GMS fit always has a model
+        raise FitError("the GMS fit gave no friction model")
+    design = DesignModel(mass=mass, damping=plant_file.plant_value("damping") or 0.0, friction=gms_model,
                          sources={"friction": str(fit_dir / "gms.json"), "mass and damping": str(fit_dir / "plant.json")})
     truth_path = data / (Path(RECORDS["presliding"]).stem + ".truth.json")
     true_plant, true_note = plant_from_model_file(model_from_dict(truth_doc, str(truth_path)), str(truth_path))

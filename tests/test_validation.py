@@ -165,7 +165,7 @@ def test_validate_bad_input_exits_2(model_files, tmp_path: Path, capsys, argv, m
 )
 def test_validate_input_cases_exit_2_before_any_simulation(model_files, tmp_path: Path, capsys, monkeypatch,
                                                            argv, message) -> None:
-    import ident.validation.scenario as scenario
+    from ident.validation import scenario
 
     def no_simulation(*args, **kwargs):
         raise AssertionError("simulated before refusing the input")

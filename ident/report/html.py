@@ -95,9 +95,9 @@ def parameter_table(document: dict[str, Any], truth: dict[str, Any] | None = Non
 
 def metrics_table(metrics: dict[str, Any], baseline: str | None = None) -> str:
     """HTML table of a ``metrics.json`` (errors in um)."""
-    rows = ["<tr><th>run</th><th>RMS error [um]</th><th>max error [um]</th><th>contour RMS [um]</th>"
+    rows = [("<tr><th>run</th><th>RMS error [um]</th><th>max error [um]</th><th>contour RMS [um]</th>"
             "<th>glitch mean [um]</th><th>glitches [um]</th><th>reduction [%]</th><th>chattering [N]</th>"
-            "<th>effort [N]</th></tr>"]
+            "<th>effort [N]</th></tr>")]
     for label, m in metrics.items():
         red = m.get("glitch_reduction_pct")
         rows.append(
@@ -143,8 +143,8 @@ def warning(text: str) -> str:
 
 def render(title: str, intro: str, sections: list[tuple[str, str]], steps: list[Step]) -> str:
     """The whole page: intro, sections (heading, HTML body), then the log of the steps."""
-    parts = [f"<!doctype html><html><head><meta charset='utf-8'><title>{html.escape(title)}</title>"
-             f"<style>{STYLE}</style></head><body><h1>{html.escape(title)}</h1>{intro}"]
+    parts = [(f"<!doctype html><html><head><meta charset='utf-8'><title>{html.escape(title)}</title>"
+             f"<style>{STYLE}</style></head><body><h1>{html.escape(title)}</h1>{intro}")]
     parts += [f"<h2>{html.escape(head)}</h2>{body}" for head, body in sections]
     parts.append("<h2>What each step did</h2>")
     total = sum(s.seconds for s in steps)

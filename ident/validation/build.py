@@ -12,14 +12,26 @@ import math
 import os
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
 from ident.errors import InputError
 from ident.models.plant import AxisPlant
-from ident.validation.references import Reference, circle_reference, circle_samples, reference_from_samples, sine_reference
+from ident.validation.references import (
+    Reference,
+    circle_reference,
+    circle_samples,
+    reference_from_samples,
+    sine_reference,
+)
 from ident.validation.scenario import DesignModel, Scenario
-from ident.validation.setup import DEFAULT_PLANT, design_from_files, plant_from_design, plant_from_file
+from ident.validation.setup import (
+    DEFAULT_PLANT,
+    design_from_files,
+    plant_from_design,
+    plant_from_file,
+)
 
 REFERENCE_KINDS = ("circle", "sine")
 """Built-in references; anything else names a CSV file."""
@@ -191,21 +203,24 @@ def _load_positions(path: str) -> tuple[np.ndarray, np.ndarray]:
     if not Path(path).exists():
         raise InputError(f"The 'reference' file {path} does not exist.")
     params = inspect.signature(loaders.load_record).parameters
+    load: Any = loaders.load_record
     for name in ("required", "required_columns"):
         if name in params:
-            data = loaders.load_record(path, **{name: ("time", "position")})
+            data = load(path, **{name: ("time", "position")})
             return np.asarray(data.time), np.asarray(data.position)
     # A loader without a required-columns option: read the two columns with its mapping rules.
     table = loaders._read_table(path)
-    out = []
+    out, cols = [], []
     for key in ("time", "position"):
         col = loaders._resolve(table, key, None, required=True)
+        assert col is not None  # required=True raises instead of returning None
         raw = loaders._raw_values(table, col, None)
         values, _ = loaders._to_si(table, col, raw, None)
         loaders._check_finite(table, col, values)
         out.append(values)
+        cols.append(col)
     loaders._check_samples(table.label, out[0].size)
-    loaders._check_time(table, loaders._resolve(table, "time", None, required=True), out[0])
+    loaders._check_time(table, cols[0], out[0])
     return out[0], out[1]
 
 
@@ -275,11 +290,11 @@ def make_scenario(design: DesignModel, plant: AxisPlant, options: ScenarioOption
                         substeps=options.substeps, encoder_resolution=options.encoder_resolution,
                         position_noise=options.position_noise, observer_bandwidth_hz=options.observer_bandwidth_hz,
                         seed=options.seed, glitch_window=options.glitch_window)
-    notes = (f"design model: friction from {design.sources.get('friction', 'memory')}, mass {design.mass:g} kg and "
-             f"damping {design.damping:g} N s/m from {design.sources.get('mass and damping', 'memory')}",
+    notes = ((f"design model: friction from {design.sources.get('friction', 'memory')}, mass {design.mass:g} kg and "
+             f"damping {design.damping:g} N s/m from {design.sources.get('mass and damping', 'memory')}"),
              f"plant: {plant_note}",
-             f"reference: {ref.kind}, {len(ref.reversals)} reversals evaluated, {ref.t[-1]:.1f} s at "
-             f"{1 / options.sample_time:.0f} Hz")
+             (f"reference: {ref.kind}, {len(ref.reversals)} reversals evaluated, {ref.t[-1]:.1f} s at "
+             f"{1 / options.sample_time:.0f} Hz"))
     return ScenarioSetup(scenario, notes)
 
 

@@ -10,21 +10,13 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 from numpy.typing import NDArray
 
+from ident.plotting import new_figure
+
 if TYPE_CHECKING:  # pragma: no cover
     from matplotlib.figure import Figure
 
     from ident.validation.scenario import ValidationResult
     from ident.validation.sweep import SweepResult
-
-
-def _figure(nrows: int, ncols: int, size: tuple[float, float]) -> tuple["Figure", Any]:
-    """A bare figure on the Agg canvas and its 2-D array of axes."""
-    from matplotlib.backends.backend_agg import FigureCanvasAgg
-    from matplotlib.figure import Figure
-
-    fig = Figure(figsize=size, layout="constrained")
-    FigureCanvasAgg(fig)
-    return fig, fig.subplots(nrows, ncols, squeeze=False)
 
 
 def magnified_contour(x: NDArray[np.float64], y: NDArray[np.float64], radius: float,
@@ -56,7 +48,7 @@ def _log_scale_possible(values: NDArray[np.float64]) -> bool:
     return bool(values.size) and bool(np.all(np.isfinite(values))) and bool(np.all(values > 0))
 
 
-def plot_contour(result: "ValidationResult", ax: Any) -> None:
+def plot_contour(result: ValidationResult, ax: Any) -> None:
     """The contour (radial error magnified) of every run, or the position of a non-circle reference."""
     ref = result.scenario.reference
     stride = max(1, int(np.count_nonzero(ref.t >= ref.evaluate_from) // 5000))
@@ -80,11 +72,11 @@ def plot_contour(result: "ValidationResult", ax: Any) -> None:
     ax.legend(fontsize=7, loc="best")
 
 
-def plot_validation(result: "ValidationResult") -> "Figure":
+def plot_validation(result: ValidationResult) -> Figure:
     """Four panels: contour (error magnified), contour error against time with the reversals,
     motor force of the x axis at its reversal, glitch height of each run at each reversal."""
     ref = result.scenario.reference
-    fig, axes = _figure(2, 2, (12.0, 9.0))
+    fig, axes = new_figure(2, 2, size=(12.0, 9.0))
     ax_c, ax_e, ax_u, ax_g = axes[0, 0], axes[0, 1], axes[1, 0], axes[1, 1]
     plot_contour(result, ax_c)
     # At most about 5000 points a line: a stride of a few samples keeps every glitch
@@ -125,9 +117,9 @@ SWEEP_PANELS = (("glitch_mean", 1e6, "glitch mean [um]"), ("rms_error", 1e6, "RM
                 ("chattering", 1.0, "chattering [N]"))
 
 
-def plot_sweep(result: "SweepResult") -> "Figure":
+def plot_sweep(result: SweepResult) -> Figure:
     """Glitch mean, RMS error and chattering against the swept gain."""
-    fig, axes = _figure(1, 3, (13.0, 4.0))
+    fig, axes = new_figure(1, 3, size=(13.0, 4.0))
     values = np.asarray(result.values, dtype=float)
     for ax, (name, scale, ylabel) in zip(axes[0], SWEEP_PANELS):
         ax.plot(values, result.metric(name) * scale, "o-")

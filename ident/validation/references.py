@@ -92,7 +92,7 @@ def _crossings(frequency: float, revolutions: float, ramp_time: float) -> tuple[
     omega = 2.0 * math.pi * frequency
     theta_ramp = omega * 0.5 * ramp_time
     k0 = math.floor(theta_ramp / (math.pi / 2)) + 1
-    n_cross = int(round(4 * revolutions))
+    n_cross = round(4 * revolutions)
     return tuple(ramp_time + ((k0 + j) * math.pi / 2 - theta_ramp) / omega for j in range(n_cross))
 
 
@@ -107,7 +107,7 @@ def circle_samples(frequency: float, sample_time: float, revolutions: float = 1.
     True
     """
     _check_circle(1.0, frequency, sample_time, revolutions, ramp_time, tail)
-    return int(math.floor((_crossings(frequency, revolutions, ramp_time)[-1] + tail) / sample_time + 0.5)) + 1
+    return math.floor((_crossings(frequency, revolutions, ramp_time)[-1] + tail) / sample_time + 0.5) + 1
 
 
 def circle_reference(
@@ -182,8 +182,8 @@ def sine_reference(
     # The circle's y axis is a sine; its reversals are every other crossing.
     omega = 2.0 * math.pi * frequency
     theta_ramp = omega * 0.5 * ramp_time
-    rev = [th for th in ((k + 0.5) * math.pi for k in range(0, 100))
-           if th > theta_ramp][: int(round(2 * periods))]
+    rev = [th for th in ((k + 0.5) * math.pi for k in range(100))
+           if th > theta_ramp][: round(2 * periods)]
     times = tuple(ramp_time + (th - theta_ramp) / omega for th in rev)
     return Reference(circle.t, circle.y, zeros, circle.vy, zeros, circle.ay, zeros, times, circle.evaluate_from,
                      "sine", 0.0)

@@ -4,13 +4,21 @@ from __future__ import annotations
 
 import json
 import os
+from collections.abc import Callable, Sequence
 from concurrent.futures import Executor
 from dataclasses import dataclass
-from typing import Any, Callable, Sequence
+from typing import Any
 
 from ident.errors import InputError
 from ident.validation.build import ScenarioOptions, ScenarioSetup, build_scenario
-from ident.validation.scenario import CONTROLLERS, DesignModel, RunSpec, ValidationResult, check_gains, run_validation
+from ident.validation.scenario import (
+    CONTROLLERS,
+    DesignModel,
+    RunSpec,
+    ValidationResult,
+    check_gains,
+    run_validation,
+)
 from ident.validation.sweep import SweepResult, check_sweep, run_sweep
 
 FEEDFORWARD = ("none", "static", "gms")

@@ -11,9 +11,10 @@ from __future__ import annotations
 
 import contextlib
 import math
+from collections.abc import Callable
 from concurrent.futures import Executor, ThreadPoolExecutor
 from dataclasses import dataclass, field, replace
-from typing import Any, Callable
+from typing import Any
 
 import numpy as np
 
@@ -31,7 +32,7 @@ from ident.validation.metrics import (
     glitch_heights,
     reduction_pct,
 )
-from ident.validation.references import Reference, circle_reference
+from ident.validation.references import Reference
 
 CONTROLLERS = ("pid", "smc", "smc-pseudo", "smc-sat")
 
@@ -237,7 +238,7 @@ def evaluate(scenario: Scenario, rx: ClosedLoopResponse, ry: ClosedLoopResponse)
     u = np.concatenate([rx.motor_force[keep], ry.motor_force[keep]])
     chatter = math.sqrt(0.5 * (chattering_index(rx.motor_force[keep], scenario.sample_time) ** 2
                                + chattering_index(ry.motor_force[keep], scenario.sample_time) ** 2))
-    rms = lambda a: float(np.sqrt(np.mean(a**2)))  # noqa: E731
+    rms = lambda a: float(np.sqrt(np.mean(a**2)))
     return RunMetrics(
         rms_error=rms(norm), max_error=float(norm.max()), rms_error_x=rms(ex), rms_error_y=rms(ey),
         max_error_x=float(np.abs(ex).max()), max_error_y=float(np.abs(ey).max()),

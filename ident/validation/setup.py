@@ -57,7 +57,9 @@ def design_from_files(model_path: str | os.PathLike, plant_path: str | os.PathLi
     """The design model: friction of ``model_path``; mass and damping as :func:`_mass_damping` finds them."""
     mf = load_model_file(model_path, "model")
     mass, damping, source = _mass_damping(mf, plant_path, plant_required)
-    return DesignModel(mass=mass, damping=damping, friction=mf.model,
+    friction = mf.model
+    assert friction is not None  # load_model_file refuses plant-only files
+    return DesignModel(mass=mass, damping=damping, friction=friction,
                        sources={"friction": str(model_path), "mass and damping": source})
 
 

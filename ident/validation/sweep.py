@@ -3,15 +3,22 @@
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 from concurrent.futures import Executor
 from dataclasses import dataclass
-from typing import Any, Callable
+from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
 
 from ident.errors import InputError
-from ident.validation.scenario import GAINS, RunSpec, Scenario, ValidationResult, run_validation
+from ident.validation.scenario import (
+    GAINS,
+    RunSpec,
+    Scenario,
+    ValidationResult,
+    run_validation,
+)
 
 
 def sweep_values(start: float, stop: float, n: int) -> NDArray[np.float64]:
