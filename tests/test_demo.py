@@ -83,3 +83,14 @@ def test_interrupted_demo_exits_130_and_leaves_the_previous_files(tmp_path: Path
     assert "interrupted" in capsys.readouterr().err
     assert sorted(p.name for p in out.iterdir()) == ["notes.txt", "report.html"]
     assert (out / "report.html").read_text() == "old report"
+
+
+def test_demo_bad_input_exits_2_before_any_work(tmp_path: Path, capsys) -> None:
+    afile = tmp_path / "x.csv"
+    afile.write_text("mine")
+    for argv, message in ((["--seed", "-1", "--out", str(tmp_path / "d")], "--seed must be an int >= 0"),
+                          (["--out", str(afile)], "exists and is not a folder")):
+        assert main(["demo", *argv]) == 2
+        err = capsys.readouterr().err
+        assert message in err and len(err.strip().splitlines()) == 1, err
+    assert not (tmp_path / "d").exists() and afile.read_text() == "mine"

@@ -23,13 +23,13 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
 def run(args: argparse.Namespace) -> int:
     """Run the pipeline (one call), print the summary."""
     from ident.errors import InputError
-    from ident.fileio import check_output_path
     from ident.pipeline import run_demo
 
-    check_output_path(args.out, folder=True, flag="--out")
-    if args.seed < 0:
-        raise InputError(f"--seed must be an int >= 0; got {args.seed}")
-    result = run_demo(args.out, seed=args.seed, progress=lambda line: print(line, flush=True))
+    try:
+        result = run_demo(args.out, seed=args.seed, progress=lambda line: print(line, flush=True))
+    except InputError as exc:
+        text = str(exc).replace("The 'seed' parameter", "--seed").replace("The 'out_dir' path", "--out")
+        raise InputError(text) from None
     print(result.report())
     print(f"report -> {result.out_dir / 'report.html'} ({result.seconds:.1f} s in all, {len(result.files)} files)")
     return 0
