@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import hashlib
 import tempfile
+import warnings
 from pathlib import Path
 
 import numpy as np
@@ -14,7 +15,9 @@ from scipy.io import loadmat, savemat
 
 from ident.data import (
     MIN_SAMPLES,
+    DataWarning,
     Dataset,
+    load_columns,
     load_emps,
     load_record,
     load_tribometer,
@@ -501,3 +504,235 @@ def test_emps_without_gain(tmp_path: Path) -> None:
     assert load_emps(path, force_gain=EMPS_GAIN).meta["force_gain_from"] == "force_gain argument"
     with pytest.raises(InputError, match="not a MATLAB .mat file"):
         load_emps(TRIBOMETER)
+
+
+# --------------------------------------------------------------------------- separators, decimal commas, facts
+
+
+def test_semicolon_and_decimal_comma_scope_export(tmp_path: Path) -> None:
+    rows = [f"{0.001 * i:.3f};{1e-4 * i:.6f};{1.5 + 0.25 * i:.2f}".replace(".", ",") for i in range(40)]
+    d = load_record(write(tmp_path, "# scope export\n" + table("time;position;force", rows), "scope.csv"))
+    assert d.meta["delimiter"] == ";" and d.meta["decimal"] == ","
+    assert d.time[7] == float("0.007") and d.position[3] == float("0.000300") and d.force[2] == 2.0
+    assert d.meta["samples"] == 40 and d.meta["sample_rate_hz"] == pytest.approx(1000.0)
+    assert d.meta["duration_s"] == pytest.approx(0.039)
+    assert d.describe() == "40 samples, 0.04 s at 1000 Hz"
+    # the smallest European file of the issue: "time;position;force\n0,000;0,0;1,5"
+    first = error_of(write(tmp_path, "time;position;force\n0,000;0,0;1,5\n", "one.csv"))
+    assert "1 samples, expected at least 20" in first
+
+
+def test_tab_separated_with_decimal_commas_and_the_fast_reader(tmp_path: Path) -> None:
+    rows = good_rows()
+    base = load_record(write(tmp_path, table("time,position,force", rows), "base.csv"))
+    tabbed = [r.replace(",", "\t").replace(".", ",") for r in rows]
+    d = load_record(write(tmp_path, table("time\tposition\tforce", tabbed), "tab.txt"))
+    assert d.meta["delimiter"] == "\t" and d.meta["decimal"] == "," and d.meta["reader"] == "pandas"
+    for key in ("time", "position", "force"):
+        np.testing.assert_array_equal(getattr(d, key), getattr(base, key))
+    assert base.meta["reader"] == "pandas" and base.meta["decimal"] == "."
+
+
+def test_decimal_point_in_a_decimal_comma_file_names_the_cell(tmp_path: Path) -> None:
+    rows = [f"{0.001 * i:.3f};{1e-4 * i:.6f};1,5".replace(".", ",") for i in range(30)]
+    rows[25] = "0,025;0.0025;1,5"
+    msg = error_of(write(tmp_path, table("time;position;force", rows)))
+    assert "line 27 (sample 26), column 'position' (header 'position'): '0.0025' is not a number" in msg
+    assert "decimal commas" in msg
+
+
+def test_comment_after_the_header_uses_the_precise_reader(tmp_path: Path) -> None:
+    rows = good_rows()
+    d = load_record(write(tmp_path, table("time,position,force", rows[:5] + ["# note"] + rows[5:])))
+    assert d.meta["reader"] == "python" and d.meta["comments"] == ["note"]
+
+
+def test_ragged_row_in_an_unused_column_is_refused(tmp_path: Path) -> None:
+    """pandas with usecols would drop the missing field silently; the separator count catches it."""
+    rows = [r + ",1.0" for r in good_rows()]
+    rows[12] = rows[12].rsplit(",", 1)[0]
+    assert "line 14 has 3 fields, the header has 4 (','-separated)" in error_of(
+        write(tmp_path, table("time,position,force,extra", rows)))
+    rows = [r + ",1.0" for r in good_rows()]
+    rows[3] += ",7"
+    assert "line 5 has 5 fields, the header has 4" in error_of(
+        write(tmp_path, table("time,position,force,extra", rows), "long.csv"))
+
+
+# --------------------------------------------------------------------------- suspect time grids
+
+
+def test_time_in_milliseconds_is_warned_with_the_fix(tmp_path: Path) -> None:
+    rows = [f"{i},{float(1e-4 * np.sin(0.3 * i))!r},{5.0 + i}" for i in range(200)]  # 1 ms steps written as ms
+    path = write(tmp_path, table("t,position,force", rows))
+    with pytest.warns(DataWarning, match=r"median step 1 s \(1 Hz\).*--column time=t:ms"):
+        d = load_record(path, columns={"time": "t"})
+    assert any("--column time=t:ms" in w for w in d.meta["warnings"])
+    with warnings.catch_warnings():
+        warnings.simplefilter("error", DataWarning)
+        fixed = load_record(path, columns={"time": "t:ms"})
+    assert fixed.sample_time == pytest.approx(1e-3) and fixed.meta["warnings"] == []
+
+
+def test_non_uniform_time_is_warned_with_figures(tmp_path: Path) -> None:
+    t = np.arange(1000) * 1e-3
+    keep = np.ones(1000, bool)
+    keep[100:400] = False  # 30 % of the rows missing
+    rows = [f"{float(ti)!r},{float(1e-4 * np.sin(30 * ti))!r},1.0" for ti in t[keep]]
+    with pytest.warns(DataWarning, match=r"non-uniform grid: 300 of the 1000 samples \(30 %\).*median step 0.001 s"):
+        load_record(write(tmp_path, table("time,position,force", rows)))
+    rng = np.random.default_rng(4)
+    jitter = np.cumsum(rng.uniform(0.8e-3, 1.2e-3, 1000))  # steps +-20 %
+    rows = [f"{float(ti)!r},{float(1e-4 * np.sin(30 * ti))!r},1.0" for ti in jitter]
+    with pytest.warns(DataWarning, match=r"steps \(\d+(\.\d+)? %\) differ from the median step .* by more than 5 %"):
+        load_record(write(tmp_path, table("time,position,force", rows), "jitter.csv"))
+    with warnings.catch_warnings():
+        warnings.simplefilter("error", DataWarning)
+        load_record(write(tmp_path, table("time,position,force", good_rows(1000)), "uniform.csv"))
+
+
+def test_shipped_records_load_without_warnings_and_describe_themselves() -> None:
+    with warnings.catch_warnings():
+        warnings.simplefilter("error", DataWarning)
+        d = load_record(DATA / "presliding.csv")
+        tribo = load_record(TRIBOMETER)
+        emps = load_record(EMPS)
+    assert d.describe() == "60501 samples, 60.5 s at 1000 Hz"
+    assert tribo.describe() == "40410 samples, 202.0 s at 200 Hz"
+    assert emps.describe() == "24841 samples, 24.84 s at 1000 Hz" and emps.meta["sample_rate_hz"] == pytest.approx(1e3, rel=1e-4)
+
+
+# --------------------------------------------------------------------------- gains, overflow, huge cells
+
+
+def test_negative_force_gain_flips_the_sign(good_csv: Path) -> None:
+    plain = load_record(good_csv)
+    flipped = load_record(good_csv, force_gain=-10)
+    np.testing.assert_array_equal(flipped.force, -10.0 * plain.force)
+    assert flipped.meta["force_gain"] == -10.0 and flipped.meta["conversion"]["force"]["force_gain"] == -10.0
+
+
+def test_values_overflowing_with_the_gain_are_refused(tmp_path: Path) -> None:
+    rows = good_rows()
+    rows[6] = "0.006,0.0,1e10"
+    msg = error_of(write(tmp_path, table("time,position,force", rows)), force_gain=1e300)
+    assert "line 8 (sample 7), column 'force' (header 'force'): 10000000000.0 overflows to inf with the force gain 1e+300" in msg
+    msg = error_of(write(tmp_path, table("time,position,force", good_rows()), "plain.csv"), force_gain=1e300)
+    assert "force (header 'force') reaches 3.4e+301 N, implausible for a drive (limit 1e+15 N)" in msg
+
+
+def test_a_cell_over_128_kib_gives_one_line(tmp_path: Path) -> None:
+    for filler in ("a", "1"):
+        rows = good_rows()
+        rows[5] = "0.005," + filler * (200 * 1024) + ",7.0"
+        msg = error_of(write(tmp_path, table("time,position,force", rows), f"huge_{filler}.csv"))
+        assert "line 7: a cell longer than 131072 characters; expected numbers" in msg
+
+
+# --------------------------------------------------------------------------- readers and memory
+
+
+@pytest.mark.parametrize("name", sorted(p.name for p in DATA.glob("*.csv")))
+def test_pandas_reader_gives_the_precise_readers_floats(name: str) -> None:
+    from ident.data.formats import read_table
+    from ident.data.tables import read_columns
+
+    path = DATA / name
+    columns = [(i, f"column {n!r}") for i, n in enumerate(read_table(path).names)]
+    fast = read_columns(read_table(path), columns, engine="pandas")
+    precise = read_columns(read_table(path), columns, engine="python")
+    for a, b in zip(fast, precise, strict=True):
+        assert a.dtype == b.dtype == np.float64
+        assert np.array_equal(a, b) and np.array_equal(np.signbit(a), np.signbit(b))
+    assert load_record(path).meta["reader"] == "pandas"
+
+
+def test_reading_a_large_table_stays_within_four_times_the_file(tmp_path: Path) -> None:
+    """Peak Python-visible allocation while loading 2e5 rows (tracemalloc sees numpy's buffers)."""
+    import tracemalloc
+
+    n = 200_000
+    t = np.arange(n) * 1e-3
+    body = np.column_stack([t, 1e-3 * np.sin(2 * np.pi * t), 20.0 * np.cos(2 * np.pi * t)])
+    path = tmp_path / "big.csv"
+    with path.open("w") as handle:
+        handle.write("time,position,force\n")
+        np.savetxt(handle, body, delimiter=",", fmt="%.17g")
+    size = path.stat().st_size
+    tracemalloc.start()
+    try:
+        d = load_record(path)
+        _, peak = tracemalloc.get_traced_memory()
+    finally:
+        tracemalloc.stop()
+    assert d.n_samples == n and d.meta["reader"] == "pandas"
+    assert peak < 4 * size, f"peak {peak / 1e6:.1f} MB for a {size / 1e6:.1f} MB file"
+
+
+# --------------------------------------------------------------------------- only some columns
+
+
+def test_load_columns_reads_a_time_position_reference(tmp_path: Path) -> None:
+    rows = [f"{0.001 * i!r},{0.01 * i!r}" for i in range(50)]
+    path = write(tmp_path, table("time,position [mm]", rows), "ref.csv")
+    ref = load_columns(path)
+    assert sorted(ref.values) == ["position", "time"] and ref.position[10] == pytest.approx(1e-4, rel=1e-15)
+    assert ref.meta["units"] == {"time": "s", "position": "mm"} and ref.describe() == "50 samples, 0.05 s at 1000 Hz"
+    assert "no column for 'force' [N]" in error_of(path)
+    with pytest.raises(InputError, match="'required' parameter must list distinct contract columns"):
+        load_columns(path, required=("position",))
+    with pytest.raises(InputError, match="no column for 'velocity'"):
+        load_columns(path, required=("time", "position", "velocity"))
+    rows = [f"{0.001 * i!r},{0.01 * i!r},oops" for i in range(50)]
+    extra = load_columns(write(tmp_path, table("time,position,force", rows), "extra.csv"))
+    assert "force" not in extra.values  # an unread column is never parsed
+
+
+# --------------------------------------------------------------------------- preprocessing
+
+
+def test_derivatives_is_the_default_preprocessing() -> None:
+    from ident.data import Preprocessing, derivatives
+
+    rng = np.random.default_rng(7)
+    t = np.cumsum(rng.uniform(0.9e-3, 1.1e-3, 3000))
+    x = np.cumsum(rng.normal(size=3000)) * 1e-6
+    v, a = derivatives(t, x, 40.0)
+    p = Preprocessing(cutoff_hz=40.0).apply(t, x)
+    assert np.array_equal(v, p.velocity) and np.array_equal(a, p.acceleration)
+    assert p.to_dict()["cutoff_hz"] == 40.0 and Preprocessing().to_dict()["padlen"] == 150
+
+
+def test_preprocessing_expresses_the_inverse_dynamics_and_gms_settings() -> None:
+    """The filter-differentiate-trim-decimate chain written out with scipy gives the same floats."""
+    from scipy.signal import butter, decimate, filtfilt
+
+    from ident.data import Preprocessing
+
+    rng = np.random.default_rng(8)
+    n = 4000
+    t = np.arange(n) * 1e-3
+    x = np.cumsum(rng.normal(size=n)) * 1e-6
+    f = rng.normal(size=n)
+    fs = 1.0 / float(np.median(np.diff(t)))
+    fc = 100.0
+    b, a = butter(4, fc / (0.5 * fs))
+    vel = np.gradient(filtfilt(b, a, x), t)
+    acc = np.gradient(vel, t)
+    nb, q = round(5 * fs / fc), round(fs / fc)
+    keep = slice(nb, n - nb)
+    cols = decimate(np.column_stack([f[keep], acc[keep], vel[keep]]), q, ftype="iir", zero_phase=True, axis=0)
+    p = Preprocessing(cutoff_hz=fc, padlen=None, border=None, decimation=None).apply(t, x, f)
+    d = p.decimated()
+    assert (p.border, p.decimation, d.time.size) == (50, 10, 390)
+    assert np.array_equal(p.velocity, vel[keep]) and np.array_equal(p.acceleration, acc[keep])
+    assert np.array_equal(d.force, cols[:, 0]) and np.array_equal(d.acceleration, cols[:, 1])
+    assert np.array_equal(d.velocity, cols[:, 2]) and np.array_equal(d.time, t[keep][::q])
+    g = Preprocessing(cutoff_hz=80.0, filter_force=True).apply(t, x, f)
+    b, a = butter(4, 80.0 / (0.5 * fs))
+    assert np.array_equal(g.force, filtfilt(b, a, f, padlen=30))
+    with pytest.raises(InputError, match=r"'cutoff_hz' parameter must be in \(0, 500"):
+        Preprocessing(cutoff_hz=600.0).apply(t, x)
+    for bad in ({"order": 0}, {"method": "savgol"}, {"cutoff_hz": -1.0}, {"decimation": 0}, {"border": -2}):
+        with pytest.raises(InputError, match="parameter must be"):
+            Preprocessing(**bad)

@@ -184,7 +184,7 @@ def describe_time(time: NDArray[np.float64]) -> str:
     """
     step = float(np.median(np.diff(time)))
     covered = float(time[-1] - time[0]) + step
-    return f"{len(time)} samples, {_figure(covered, 4)} s at {1.0 / step:.6g} Hz"
+    return f"{len(time)} samples, {_figure(covered, 4)} s at {1.0 / step:.5g} Hz"
 
 
 @dataclass(frozen=True)

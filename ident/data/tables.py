@@ -11,8 +11,9 @@ comma (a European scope export: ``time;position;force`` / ``0,000;0,0;1,5``).
 Only the columns asked for are parsed. The fast path is :func:`pandas.read_csv` (C
 engine, float64, ``usecols``), which reads in bounded memory (the result plus the
 parser's buffers). It is used when a scan of the file shows nothing it would read
-differently from the precise reader: no ``#`` after the header and exactly
-``fields - 1`` separators on every data row (checked by count). Whenever the fast path
+differently from the precise reader: no ``#`` after the header, no decimal point in a
+decimal-comma file, and exactly ``fields - 1`` separators on every data row (checked
+by count). Whenever the fast path
 fails or finds a non-finite value, the precise reader runs instead: a streaming pass
 with Python's :mod:`csv` that names the first line with the wrong number of fields and
 the first cell of each column that is not a number. Both give identical floats.
@@ -204,7 +205,8 @@ def text_table(path: Path) -> Table:
         raise InputError(f"{path}: a header row but no data rows, expected at least {MIN_SAMPLES} samples")
     decimal = _decimal(delimiter, sample)
     before = "".join(preamble_text)
-    fast = scan["#"] == before.count("#")
+    # pandas would read a '#' as a comment and, with decimal commas, accept decimal points too
+    fast = scan["#"] == before.count("#") and (decimal == "." or scan["."] == before.count("."))
     table = Table(path=path, kind="csv", names=names, comments=tuple(comments), delimiter=delimiter,
                   decimal=decimal, encoding=encoding, header_line=header_line, fast=fast)
     table._cache["separators_after_header"] = scan[delimiter] - before.count(delimiter)
@@ -212,8 +214,8 @@ def text_table(path: Path) -> Table:
 
 
 def _scan(path: Path) -> dict[str, Any]:
-    """One pass over the bytes: NUL present, valid UTF-8, counts of each separator and of ``#``."""
-    counts: dict[str, Any] = dict.fromkeys((*_SEPARATORS, "#"), 0)
+    """One pass over the bytes: NUL present, valid UTF-8, counts of each separator, of ``#`` and ``.``."""
+    counts: dict[str, Any] = dict.fromkeys((*_SEPARATORS, "#", "."), 0)
     decoder = codecs.getincrementaldecoder("utf-8")()
     utf8, nul = True, False
     with open_binary(path) as handle:
@@ -421,9 +423,10 @@ def _read_precise(table: Table, columns: Sequence[tuple[int, str]], indices: lis
                                  f"({table.separator_name}-separated)")
             for index in indices:
                 cell = row[index]
-                text = cell.replace(",", ".") if comma and "." not in cell else cell
                 try:
-                    value = float(text)
+                    if comma and "." in cell:
+                        raise ValueError(cell)  # a point in a decimal-comma file
+                    value = float(cell.replace(",", ".") if comma else cell)
                 except ValueError:
                     value = math.nan
                     if index not in bad:
