@@ -166,56 +166,85 @@ def text_table(path: Path) -> Table:
     [0.001, 1.6]
     >>> folder.cleanup()
     """
-    scan = _scan(path)
-    if scan["nul"]:
+    with open_binary(path) as handle:
+        first = handle.read(_CHUNK)
+    if b"\x00" in first:
         raise InputError(f"{path}: neither a text table (CSV) nor a MATLAB .mat file (binary content)")
-    encoding = "utf-8-sig" if scan["utf8"] else ("cp1252" if _decodes(path, "cp1252") else "")
-    if not encoding:
-        raise InputError(f"{path}: neither a text table (CSV, UTF-8) nor a MATLAB .mat file")
-    comments: list[str] = []
-    header = ""
-    header_line = 0
-    sample: list[str] = []
-    preamble_text: list[str] = []
-    with path.open("r", encoding=encoding, newline=None) as handle:
-        number = 0
-        for line in iter(handle.readline, ""):
-            number += 1
-            preamble_text.append(line)
-            stripped = line.strip()
-            if not stripped:
-                continue
-            if stripped.startswith("#"):
-                comments.append(_comment(stripped))
-                continue
-            header, header_line = line.rstrip("\r\n"), number
-            break
-        if header:
-            for _, line in _data_lines(handle, header_line):
-                sample.append(line)
-                if len(sample) >= SAMPLE_ROWS:
-                    break
-    if not header:
-        if comments:
+    layout = _preamble(path, "utf-8-sig")
+    if layout is None:
+        layout = _preamble(path, "cp1252")
+        if layout is None:
+            raise InputError(f"{path}: neither a text table (CSV, UTF-8) nor a MATLAB .mat file")
+    if not layout.header:
+        if layout.comments:
             raise InputError(f"{path}: only comment lines, expected a header row and data rows")
         raise InputError(f"{path}: the file is empty, expected a header row and data rows")
-    delimiter = _separator(header, sample)
-    names = tuple(cell.strip() for cell in next(csv.reader([header], delimiter=delimiter)))
-    if not sample:
+    # the separator and decimal mark depend on ASCII characters only, the same in either encoding
+    delimiter = _separator(layout.header, layout.sample)
+    decimal = _decimal(delimiter, layout.sample)
+    scan = _scan(path, (delimiter, "#", ".") if decimal == "," else (delimiter, "#"))
+    if scan["nul"]:
+        raise InputError(f"{path}: neither a text table (CSV) nor a MATLAB .mat file (binary content)")
+    if not scan["utf8"] or layout.encoding == "cp1252":
+        cp1252 = _preamble(path, "cp1252") if _decodes(path, "cp1252") else None
+        if cp1252 is None:
+            raise InputError(f"{path}: neither a text table (CSV, UTF-8) nor a MATLAB .mat file")
+        layout = cp1252
+    names = tuple(cell.strip() for cell in next(csv.reader([layout.header], delimiter=delimiter)))
+    if not layout.sample:
         raise InputError(f"{path}: a header row but no data rows, expected at least {MIN_SAMPLES} samples")
-    decimal = _decimal(delimiter, sample)
-    before = "".join(preamble_text)
+    before = layout.before
     # pandas would read a '#' as a comment and, with decimal commas, accept decimal points too
     fast = scan["#"] == before.count("#") and (decimal == "." or scan["."] == before.count("."))
-    table = Table(path=path, kind="csv", names=names, comments=tuple(comments), delimiter=delimiter,
-                  decimal=decimal, encoding=encoding, header_line=header_line, fast=fast)
+    table = Table(path=path, kind="csv", names=names, comments=layout.comments, delimiter=delimiter,
+                  decimal=decimal, encoding=layout.encoding, header_line=layout.header_line, fast=fast)
     table._cache["separators_after_header"] = scan[delimiter] - before.count(delimiter)
     return table
 
 
-def _scan(path: Path) -> dict[str, Any]:
-    """One pass over the bytes: NUL present, valid UTF-8, counts of each separator, of ``#`` and ``.``."""
-    counts: dict[str, Any] = dict.fromkeys((*_SEPARATORS, "#", "."), 0)
+@dataclass(frozen=True)
+class _Preamble:
+    encoding: str
+    comments: tuple[str, ...]
+    header: str            # "" when the file holds no header
+    header_line: int
+    sample: tuple[str, ...]  # the first data rows
+    before: str            # the text up to and including the header line
+
+
+def _preamble(path: Path, encoding: str) -> _Preamble | None:
+    """Comments, header and first data rows decoded with ``encoding``; None when they do not decode."""
+    comments: list[str] = []
+    header, header_line = "", 0
+    sample: list[str] = []
+    before: list[str] = []
+    try:
+        with path.open("r", encoding=encoding, newline=None) as handle:
+            number = 0
+            for line in iter(handle.readline, ""):
+                number += 1
+                before.append(line)
+                stripped = line.strip()
+                if not stripped:
+                    continue
+                if stripped.startswith("#"):
+                    comments.append(_comment(stripped))
+                    continue
+                header, header_line = line.rstrip("\r\n"), number
+                break
+            if header:
+                for _, line in _data_lines(handle, header_line):
+                    sample.append(line)
+                    if len(sample) >= SAMPLE_ROWS:
+                        break
+    except UnicodeDecodeError:
+        return None
+    return _Preamble(encoding, tuple(comments), header, header_line, tuple(sample), "".join(before))
+
+
+def _scan(path: Path, characters: Sequence[str]) -> dict[str, Any]:
+    """One pass over the bytes: NUL present, valid UTF-8, the count of each of ``characters`` (ASCII)."""
+    counts = dict.fromkeys(characters, 0)
     decoder = codecs.getincrementaldecoder("utf-8")()
     utf8, nul = True, False
     with open_binary(path) as handle:
@@ -225,7 +254,7 @@ def _scan(path: Path) -> dict[str, Any]:
                 break
             for key in counts:
                 counts[key] += block.count(key.encode())
-            if utf8:
+            if utf8 and not (block.isascii() and not decoder.getstate()[0]):
                 try:
                     decoder.decode(block)
                 except UnicodeDecodeError:
@@ -235,8 +264,9 @@ def _scan(path: Path) -> dict[str, Any]:
                 decoder.decode(b"", final=True)
             except UnicodeDecodeError:
                 utf8 = False
-    counts["utf8"], counts["nul"] = utf8, nul
-    return counts
+    out: dict[str, Any] = dict(counts)
+    out["utf8"], out["nul"] = utf8, nul
+    return out
 
 
 def _decodes(path: Path, encoding: str) -> bool:
