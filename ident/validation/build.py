@@ -7,12 +7,10 @@ the machine is refused with the memory it would need.
 
 from __future__ import annotations
 
-import inspect
 import math
 import os
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any
 
 import numpy as np
 
@@ -197,31 +195,13 @@ def check_memory(samples: int, runs: int, lower: str = "'sample_time' or the 'du
 
 
 def _load_positions(path: str) -> tuple[np.ndarray, np.ndarray]:
-    """Time and position [s, m] of a reference CSV; no force column needed."""
-    from ident.data import loaders
+    """Time and position [s, m] of a reference CSV or MAT file; no force column needed."""
+    from ident.data.loaders import load_columns
 
     if not Path(path).exists():
         raise InputError(f"The 'reference' file {path} does not exist.")
-    params = inspect.signature(loaders.load_record).parameters
-    load: Any = loaders.load_record
-    for name in ("required", "required_columns"):
-        if name in params:
-            data = load(path, **{name: ("time", "position")})
-            return np.asarray(data.time), np.asarray(data.position)
-    # A loader without a required-columns option: read the two columns with its mapping rules.
-    table = loaders._read_table(path)
-    out, cols = [], []
-    for key in ("time", "position"):
-        col = loaders._resolve(table, key, None, required=True)
-        assert col is not None  # required=True raises instead of returning None
-        raw = loaders._raw_values(table, col, None)
-        values, _ = loaders._to_si(table, col, raw, None)
-        loaders._check_finite(table, col, values)
-        out.append(values)
-        cols.append(col)
-    loaders._check_samples(table.label, out[0].size)
-    loaders._check_time(table, cols[0], out[0])
-    return out[0], out[1]
+    columns = load_columns(path, required=("time", "position"))
+    return np.asarray(columns.values["time"]), np.asarray(columns.values["position"])
 
 
 def make_reference(options: ScenarioOptions, runs: int = 1) -> Reference:
