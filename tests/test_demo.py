@@ -67,18 +67,22 @@ def test_errors_against_the_truth_are_relative_and_per_element() -> None:
 
 
 def test_interrupted_demo_exits_130_and_leaves_the_previous_files(tmp_path: Path, monkeypatch, capsys) -> None:
-    import ident.fitting.static
+    import ident.data.generators
 
     out = tmp_path / "demo"
     out.mkdir()
     (out / "report.html").write_text("old report")
     (out / "notes.txt").write_text("mine")
 
-    def interrupted(*args, **kwargs):
-        raise KeyboardInterrupt
+    generate = ident.data.generators.generate
 
-    # Ctrl-C during the second step: the records of the first are generated but not written.
-    monkeypatch.setattr(ident.fitting.static, "fit_static", interrupted)
+    def interrupted(name, seed=0):
+        if name != "constant-velocity":
+            raise KeyboardInterrupt
+        return generate(name, seed)
+
+    # Ctrl-C while the second record is generated: the first is made but not written.
+    monkeypatch.setattr(ident.data.generators, "generate", interrupted)
     assert main(["demo", "--out", str(out)]) == 130
     assert "interrupted" in capsys.readouterr().err
     assert sorted(p.name for p in out.iterdir()) == ["notes.txt", "report.html"]
