@@ -10,6 +10,7 @@ from dataclasses import dataclass
 from typing import Any
 
 from ident.errors import InputError
+from ident.models.base import is_dynamic
 from ident.validation.build import ScenarioOptions, ScenarioSetup, build_scenario
 from ident.validation.scenario import (
     CONTROLLERS,
@@ -24,11 +25,6 @@ from ident.validation.sweep import SweepResult, check_sweep, run_sweep
 FEEDFORWARD = ("none", "static", "gms")
 
 
-def is_dynamic(design: DesignModel) -> bool:
-    """Whether the design friction has a state (GMS, LuGre, Dahl...) rather than a static map."""
-    from ident.models.static import AsymmetricStribeck, CoulombViscous, Stribeck
-
-    return not isinstance(design.friction, (Stribeck, AsymmetricStribeck, CoulombViscous))
 
 
 def run_specs(controller: str, compare: Sequence[str] = (), feedforward: str = "none",
@@ -165,7 +161,7 @@ def validate(
                          f"{[s.label for s in specs]}. Got {baseline!r} instead.")
     n_runs = len(specs) + (0 if sweep is None else len(sweep[1]))
     setup = build_scenario(model, options, plant_params, plant_model, runs=n_runs)
-    specs = run_specs(controller, compare, feedforward, gains, dynamic=is_dynamic(setup.scenario.design))
+    specs = run_specs(controller, compare, feedforward, gains, dynamic=is_dynamic(setup.scenario.design.friction))
     result = run_validation(setup.scenario, specs, baseline, progress=progress, executor=executor)
     swept = None
     if sweep is not None:
