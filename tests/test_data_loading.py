@@ -15,8 +15,8 @@ from scipy.io import loadmat, savemat
 
 from ident.data import (
     MIN_SAMPLES,
-    DataWarning,
     Dataset,
+    DataWarning,
     load_columns,
     load_emps,
     load_record,

@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import io
 import math
+import os
 from collections.abc import Mapping
 from pathlib import Path
 from types import MappingProxyType
@@ -46,7 +47,7 @@ _TRIBOMETER_HEADERS = MappingProxyType(
     {"time": "time", "normal": "normal", "position": "position", "friction": "friction"})
 
 
-def read_table(path: str | Path) -> Table:
+def read_table(path: str | os.PathLike) -> Table:
     """Read ``path`` as a MAT file (by signature or ``.mat`` ending) or as the layout of a text table."""
     p = Path(path)
     with open_binary(p) as handle:

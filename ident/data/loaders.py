@@ -381,5 +381,8 @@ def write_csv(dataset: Dataset, path: str | os.PathLike, comments: Iterable[str]
     table = np.column_stack([np.asarray(v, dtype=np.float64) for v in cols.values()]).tolist()
     lines.extend(",".join(map(repr, row)) for row in table)
     text = "\n".join(lines) + "\n"
-    return atomic_write(path, lambda tmp: tmp.write_text(text, encoding="utf-8", newline="\n"))
+    def write(tmp: Path) -> None:
+        tmp.write_text(text, encoding="utf-8", newline="\n")
+
+    return atomic_write(path, write)
 

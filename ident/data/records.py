@@ -25,7 +25,7 @@ import sys
 import warnings
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
-from types import MappingProxyType
+from types import FrameType, MappingProxyType
 
 import numpy as np
 from numpy.typing import NDArray
@@ -332,19 +332,16 @@ def check_plausible(table: Table, columns: Mapping[str, Column], values: Mapping
             raise InputError(f"{table.label}: {key} (header {col.name!r}) {size}, implausible for a precision "
                              f"axis in metres (limits {MAX_POSITION_SPAN:g} m span, {MAX_ABS_POSITION:g} m from zero); "
                              f"if the file holds millimetres use --column {key}={shell(col.name)}:mm")
-    if "velocity" in values:
-        peak = float(np.max(np.abs(values["velocity"])))
-        if peak > MAX_SPEED:
-            col = columns["velocity"]
-            raise InputError(f"{table.label}: velocity (header {col.name!r}) reaches {peak:.4g} m/s, implausible "
-                             f"for a precision axis (limit {MAX_SPEED:g} m/s); if the file holds mm/s use "
-                             f"--column velocity={shell(col.name)}:mm/s")
-    if "force" in values:
-        peak = float(np.max(np.abs(values["force"])))
-        if peak > MAX_ABS_FORCE:
-            col = columns["force"]
-            raise InputError(f"{table.label}: force (header {col.name!r}) reaches {peak:.4g} N, implausible for a "
-                             f"drive (limit {MAX_ABS_FORCE:g} N); check the force column's unit and the force gain")
+    limits = (("velocity", MAX_SPEED, "m/s", "for a precision axis", "; if the file holds mm/s use "
+               "--column velocity={name}:mm/s"),
+              ("force", MAX_ABS_FORCE, "N", "for a drive", "; check the force column's unit and the force gain"))
+    for key, limit, unit, what, hint in limits:
+        if key in values:
+            peak = float(np.max(np.abs(values[key])))
+            if peak > limit:
+                name = columns[key].name
+                raise InputError(f"{table.label}: {key} (header {name!r}) reaches {peak:.4g} {unit}, implausible "
+                                 f"{what} (limit {limit:g} {unit}){hint.format(name=shell(name))}")
 
 
 def shell(name: str) -> str:
@@ -410,7 +407,8 @@ def warn(label: str, messages: Sequence[str]) -> None:
 
 def _caller_level() -> int:
     """``stacklevel`` of the first frame outside this package, so a warning points at the user's call."""
-    level, frame = 1, sys._getframe(1)
+    level = 1
+    frame: FrameType | None = sys._getframe(1)
     while frame is not None and frame.f_code.co_filename.startswith(_PACKAGE_DIR):
         frame, level = frame.f_back, level + 1
     return level

@@ -220,18 +220,14 @@ def _preamble(path: Path, encoding: str) -> _Preamble | None:
     before: list[str] = []
     try:
         with path.open("r", encoding=encoding, newline=None) as handle:
-            number = 0
-            for line in iter(handle.readline, ""):
-                number += 1
+            for number, line in enumerate(iter(handle.readline, ""), start=1):
                 before.append(line)
-                stripped = line.strip()
-                if not stripped:
-                    continue
-                if stripped.startswith("#"):
-                    comments.append(_comment(stripped))
-                    continue
-                header, header_line = line.rstrip("\r\n"), number
-                break
+                kind = _classify(line)
+                if kind is not None and kind[0]:
+                    comments.append(kind[1])
+                elif kind is not None:
+                    header, header_line = kind[1], number
+                    break
             if header:
                 for _, line in _data_lines(handle, header_line):
                     sample.append(line)
@@ -303,14 +299,29 @@ def _comment(stripped: str) -> str:
     return body.removeprefix(" ")
 
 
+def _classify(line: str) -> tuple[bool, str] | None:
+    """None for a blank line, else ``(is_comment, text)``: a comment without ``#``, a row without its newline."""
+    stripped = line.strip()
+    if not stripped:
+        return None
+    if stripped.startswith("#"):
+        return True, _comment(stripped)
+    return False, line.rstrip("\r\n")
+
+
+def _lines(handle: IO[str], start: int) -> Iterator[tuple[int, str, bool]]:
+    """``(file line, text, is_comment)`` of the non-blank lines after line ``start`` (see :func:`_classify`)."""
+    number = start
+    for line in iter(handle.readline, ""):
+        number += 1
+        kind = _classify(line)
+        if kind is not None:
+            yield number, kind[1], kind[0]
+
+
 def _data_lines(handle: IO[str], header_line: int) -> Iterator[tuple[int, str]]:
     """``(file line, text)`` of the data rows after a handle positioned past line ``header_line``."""
-    number = header_line
-    for line in handle:
-        number += 1
-        stripped = line.strip()
-        if stripped and not stripped.startswith("#"):
-            yield number, line.rstrip("\r\n")
+    return ((number, text) for number, text, comment in _lines(handle, header_line) if not comment)
 
 
 def _skip_to_data(handle: IO[str], header_line: int) -> None:
@@ -421,17 +432,12 @@ def _read_precise(table: Table, columns: Sequence[tuple[int, str]], indices: lis
     comma = table.decimal == ","
 
     def lines() -> Iterator[str]:
-        number = table.header_line
-        for line in handle:
-            number += 1
-            stripped = line.strip()
-            if not stripped:
-                continue
-            if stripped.startswith("#"):
-                comments.append(_comment(stripped))
+        for number, text, comment in _lines(handle, table.header_line):
+            if comment:
+                comments.append(text)
                 continue
             current[0] = number
-            yield line.rstrip("\r\n")
+            yield text
 
     with _open_text(table) as handle:
         _skip_to_data(handle, table.header_line)
