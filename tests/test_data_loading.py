@@ -648,7 +648,9 @@ def test_pandas_reader_gives_the_precise_readers_floats(name: str) -> None:
 
 
 def test_reading_a_large_table_stays_within_four_times_the_file(tmp_path: Path) -> None:
-    """Peak Python-visible allocation while loading 2e5 rows (tracemalloc sees numpy's buffers)."""
+    """Peak Python-visible allocation while loading 2e5 rows (tracemalloc sees numpy's buffers).
+
+    The former reader (rows as lists of Python strings) peaked at 9.7 times the file."""
     import tracemalloc
 
     n = 200_000
@@ -659,6 +661,9 @@ def test_reading_a_large_table_stays_within_four_times_the_file(tmp_path: Path) 
         handle.write("time,position,force\n")
         np.savetxt(handle, body, delimiter=",", fmt="%.17g")
     size = path.stat().st_size
+    small = tmp_path / "small.csv"
+    small.write_text(table("time,position,force", good_rows()))
+    load_record(small)  # first use: imports and the readers' one-time set-up are not part of the figure
     tracemalloc.start()
     try:
         d = load_record(path)

@@ -48,7 +48,7 @@ SAMPLE_ROWS = 20
 MIN_SAMPLES = 20
 
 _MAX_LISTED = 12
-_CHUNK = 1 << 24  # bytes per block of the scan
+_CHUNK = 1 << 20  # bytes per block of the scan
 _SEPARATORS = ("\t", ";", ",")
 _DECIMAL_COMMA_CELL = re.compile(r"^\s*[+-]?\d*,\d+(?:[eE][+-]?\d+)?\s*$")
 
@@ -167,8 +167,8 @@ def text_table(path: Path) -> Table:
     >>> folder.cleanup()
     """
     with open_binary(path) as handle:
-        first = handle.read(_CHUNK)
-    if b"\x00" in first:
+        binary = b"\x00" in handle.read(_CHUNK)
+    if binary:
         raise InputError(f"{path}: neither a text table (CSV) nor a MATLAB .mat file (binary content)")
     layout = _preamble(path, "utf-8-sig")
     if layout is None:
