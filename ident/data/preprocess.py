@@ -27,7 +27,7 @@ inverse dynamics (IDIM-LS)      ``Preprocessing(cutoff_hz=fc, padlen=None, borde
 from __future__ import annotations
 
 import math
-from dataclasses import asdict, dataclass
+from dataclasses import asdict, dataclass, replace
 from typing import Any
 
 import numpy as np
@@ -218,6 +218,23 @@ class Preprocessing:
                              f"frequency of the record). Got {fc!r} instead.")
         return float(fc)
 
+    def resolved(self, sample_rate_hz: float) -> Preprocessing:
+        """These settings with the cut-off, border and decimation made concrete for ``sample_rate_hz``.
+
+        Use it to check a record's length before the work, or to record the settings used.
+
+        Examples
+        --------
+        >>> p = Preprocessing(padlen=None, border=None, decimation=None).resolved(1000.0)
+        >>> p.cutoff_hz, p.border, p.decimation
+        (100.0, 50, 10)
+        """
+        fc = self.resolved_cutoff(sample_rate_hz) if self.method == "butterworth" else None
+        reference = fc if fc is not None else self.cutoff_ratio * sample_rate_hz
+        border = round(5.0 * sample_rate_hz / reference) if self.border is None else self.border
+        q = max(1, round(sample_rate_hz / reference)) if self.decimation is None else self.decimation
+        return replace(self, cutoff_hz=fc if fc is not None else self.cutoff_hz, border=border, decimation=q)
+
     def apply(self, time: ArrayLike, position: ArrayLike, force: ArrayLike | None = None) -> Preprocessed:
         """Filter ``position`` (and ``force``), differentiate, drop the border.
 
@@ -252,24 +269,21 @@ class Preprocessing:
         if n < 3:
             raise InputError(f"The 'time' array must hold at least 3 samples. Got {n} instead.")
         fs = 1.0 / float(np.median(np.diff(t)))
-        fc: float | None = None
-        xf, ff = x, f
-        if self.method == "butterworth":
-            fc = self.resolved_cutoff(fs)
-            if n > MIN_FILTER_SAMPLES:
-                from scipy.signal import butter, filtfilt
-
-                b, a = butter(self.order, fc / (0.5 * fs))
-                xf = filtfilt(b, a, x, padlen=_pad(self.padlen, n))
-                if f is not None and self.filter_force:
-                    ff = filtfilt(b, a, f, padlen=_pad(self.force_padlen, n))
-        v = np.gradient(xf, t)
-        acc = np.gradient(v, t)
-        reference = fc if fc is not None else self.cutoff_ratio * fs
-        nb = round(5.0 * fs / reference) if self.border is None else self.border
-        q = max(1, round(fs / reference)) if self.decimation is None else self.decimation
+        plan = self.resolved(fs)
+        fc = plan.cutoff_hz if self.method == "butterworth" else None
+        nb, q = int(plan.border or 0), int(plan.decimation or 1)
         if n - 2 * nb < 1:
             raise InputError(f"The 'border' parameter leaves no samples: {nb} dropped at each end of {n}.")
+        xf, ff = x, f
+        if fc is not None and n > MIN_FILTER_SAMPLES:
+            from scipy.signal import butter, filtfilt
+
+            b, a = butter(self.order, fc / (0.5 * fs))
+            xf = filtfilt(b, a, x, padlen=_pad(self.padlen, n))
+            if f is not None and self.filter_force:
+                ff = filtfilt(b, a, f, padlen=_pad(self.force_padlen, n))
+        v = np.gradient(xf, t)
+        acc = np.gradient(v, t)
         keep = slice(nb, n - nb)
         return Preprocessed(time=t[keep], position=np.asarray(xf)[keep], velocity=v[keep], acceleration=acc[keep],
                             force=None if ff is None else np.asarray(ff)[keep], sample_rate_hz=fs, cutoff_hz=fc,
