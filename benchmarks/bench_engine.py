@@ -7,7 +7,7 @@ Measures, in one run:
 1. Single scenario, one axis, GMS N = 4, SMC (ideal sign), controller and plant at
    10 kHz (one sub-step), 30 mm / 0.5 Hz sine reference: wall and CPU milliseconds per
    simulated second and steps per second of ``simulate_closed_loop`` with
-   ``backend="c"`` and ``backend="python"`` (the foundation's plain-Python loop), their
+   ``backend="c"`` and ``backend="python"`` (the plain-Python reference loop), their
    ratio, and the bare C call (preallocated buffers, no Python work) to show what the
    Python side costs. Then PID, LuGre and the static map.
 2. The driven model simulation (``GMS.simulate_displacement``, used by the fits).

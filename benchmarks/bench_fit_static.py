@@ -43,7 +43,7 @@ def _median_time(fn, repeat: int) -> float:
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--repeat", type=int, default=5)
-    parser.add_argument("--emps", default=None, help="folder with DATA_EMPS.mat (default data/emps or the shared copy)")
+    parser.add_argument("--emps", default=None, help="folder with DATA_EMPS.mat (default: the repository's data/emps)")
     args = parser.parse_args(argv)
 
     import contextlib
@@ -71,8 +71,8 @@ def main(argv: list[str] | None = None) -> int:
         rows.append(("ident fit-static (CSV), plateaus", d.n_samples, _median_time(cli, args.repeat)))
         rows.append(("ident fit-static --estimate-mass", d.n_samples,
                      _median_time(lambda: cli("--estimate-mass", "--offset"), args.repeat)))
-        candidates = [args.emps, "data/emps", "/work/shared/data/emps"]
-        emps = next((Path(c) for c in candidates if c and (Path(c) / "DATA_EMPS.mat").exists()), None)
+        emps_dir = Path(args.emps) if args.emps else Path(__file__).resolve().parents[1] / "data" / "emps"
+        emps = emps_dir if (emps_dir / "DATA_EMPS.mat").exists() else None
         if emps is not None:
             def emps_fit() -> None:
                 with contextlib.redirect_stdout(io.StringIO()):
