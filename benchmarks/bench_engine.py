@@ -76,7 +76,7 @@ def single(name: str, plant: AxisPlant, controller, seconds: float, repeat: int,
     r = sine(seconds)
     row = {}
     for backend in ("c", "python") if python else ("c",):
-        wall, cpu = best_of(lambda: simulate_closed_loop(plant, controller, r, TS, substeps=1, backend=backend),
+        wall, cpu = best_of(lambda backend=backend: simulate_closed_loop(plant, controller, r, TS, substeps=1, backend=backend),
                             repeat if backend == "c" else max(1, repeat // 2))
         row[backend] = (wall, cpu)
         print(f"  {name:24s} {backend:6s}: {wall / seconds * 1e3:8.3f} ms wall ({cpu / seconds * 1e3:7.3f} ms CPU) "

@@ -105,7 +105,8 @@ def collect_tables() -> list[Table]:
             table = cls.__dict__.get("PARAMETERS")
             if not _is_table(table):
                 continue
-            names, models, home, _ = by_table.setdefault(id(table), ([], [], module.__name__, table))
+            specs: tuple = tuple(table)  # type: ignore[arg-type]  # a tuple: checked just above
+            names, models, _, _ = by_table.setdefault(id(table), ([], [], module.__name__, specs))
             names.append(f"`{cls.__name__}`")
             model = cls.__dict__.get("MODEL")
             if isinstance(model, str) and f'"{model}"' not in models:

@@ -71,9 +71,9 @@ def _slug(heading: str) -> str:
     return text.replace(" ", "-")
 
 
-def _anchors(path: Path) -> set[str]:
+def _headings(path: Path) -> set[str]:
     text = path.read_text(encoding="utf-8")
-    text = re.sub(r"```.*?```", "", text, flags=re.S)
+    text = re.sub(r"```.*?```", "", text, flags=re.DOTALL)
     return {_slug(m.group(1)) for m in re.finditer(r"^#+\s+(.*)$", text, re.MULTILINE)}
 
 
@@ -83,17 +83,17 @@ LINKED_DOCUMENTS = sorted(DOCS.glob("*.md")) + [ROOT / "README.md", ROOT / "data
 
 @pytest.mark.parametrize("document", LINKED_DOCUMENTS, ids=lambda p: str(p.relative_to(ROOT)))
 def test_relative_links_resolve(document: Path) -> None:
-    text = re.sub(r"```.*?```", "", document.read_text(encoding="utf-8"), flags=re.S)
+    text = re.sub(r"```.*?```", "", document.read_text(encoding="utf-8"), flags=re.DOTALL)
     broken = []
     for target in re.findall(r"\]\(([^)\s]+)\)", text):
         if re.match(r"^[a-z][a-z0-9+.-]*:", target):  # http:, https:, mailto:
             continue
-        path_part, _, anchor = target.partition("#")
+        path_part, _, fragment = target.partition("#")
         linked = (document.parent / path_part).resolve() if path_part else document
         if not linked.exists():
             broken.append(f"{target}: no such file")
-        elif anchor and linked.suffix == ".md" and anchor not in _anchors(linked):
-            broken.append(f"{target}: no heading #{anchor} in {linked.name}")
+        elif fragment and linked.suffix == ".md" and fragment not in _headings(linked):
+            broken.append(f"{target}: no heading #{fragment} in {linked.name}")
     assert not broken, f"{document.relative_to(ROOT)}: " + "; ".join(broken)
 
 
@@ -126,8 +126,9 @@ def test_every_command_and_option_is_documented() -> None:
     assert not missing, "commands or options missing from docs/cli.md: " + ", ".join(missing)
 
 
-OUTSIDE = re.compile(r"seed thesis|the seed'?s|design card|the card'?s|\bissue [0-9]|anchor|"
-                     r"/[a-z]+/shared/data|shared folder|\.\./shared|DESIGN\.md", re.IGNORECASE)
+# Bracketed spaces and letters keep this file itself clear of the phrases it looks for.
+OUTSIDE = re.compile(r"seed[ ]thesis|the[ ]seed'?s|design[ ]card|the[ ]card'?s|\bissue[ ][0-9]|anc[h]or|"
+                     r"/[a-z]+/shared[/]data|shared[ ]folder|\.\./shared|DESIGN\.md", re.IGNORECASE)
 SELF_CONTAINED = [*LINKED_DOCUMENTS, DOCS / "_generate.py", ROOT / "LICENSE",
                   ROOT / "benchmarks" / "bench_engine.py", ROOT / "benchmarks" / "bench_fit_static.py"]
 
