@@ -8,18 +8,20 @@ of the GMS axis in closed loop). The FRF sees the apparent damping ``damping + F
 from __future__ import annotations
 
 import json
+from pathlib import Path
 
 import numpy as np
 import pytest
 
 from ident.cli import main
 from ident.data.dataset import Dataset
-from ident.errors import InputError
+from ident.errors import FitError, InputError
 from ident.fitting.plant import excited_bins, fit_plant, one_direction_window, zoh_response
 from ident.modelfile import read_model
 from ident.models.static import Stribeck
 
 SEEDS = (0, 1, 2, 3, 4)
+DATA = Path(__file__).resolve().parents[1] / "data"
 
 
 @pytest.fixture(scope="module")
@@ -79,13 +81,54 @@ def test_plant_damping_within_5_percent_on_a_longer_run(long_frf_runs, seed):
     assert any("includes the viscous friction slope" in w for w in res.summary.warnings)
 
 
-def test_reversing_axis_is_detected_and_warned():
+def test_reversing_axis_is_detected_and_refused():
     from ident.data.generators import generate_frf
 
+    # a multisine on an axis at rest: it reverses all the time, pre-sliding friction shapes
+    # the FRF and the fit gives about 4.6 +/- 3.9 kg for the 20 kg axis: refused with the reason
     exp = generate_frf(seed=0, velocity=0.0, n_periods=3)
-    res = fit_plant(exp.dataset)
-    assert res.reversals > 10 and not res.one_direction
-    assert any("reverses" in w and "biases" in w for w in res.summary.warnings)
+    start, stop, reversals, _ = one_direction_window(exp.dataset)
+    assert reversals > 10
+    with pytest.raises(FitError, match=r"does not determine the plant: mass .*\(relative standard error .*"
+                                       r"the axis reverses \d+ times"):
+        fit_plant(exp.dataset)
+
+
+def test_records_without_broadband_excitation_are_refused():
+    from ident.data.loaders import load_record
+
+    # constant-velocity plateaus (no excitation of its own, 15 reversals): 151 coherent
+    # points, but the FRF is not that of a mass (the fit would give 28 kg for 20 kg)
+    with pytest.raises(FitError, match=r"does not follow 1/\(mass s\^2 \+ damping s\): rms log error"):
+        fit_plant(load_record(DATA / "constant_velocity.csv"))
+    # pre-sliding reversals: a few coherent lines only, no FRF to fit
+    with pytest.raises(InputError, match=r"only \d FRF points at excited frequencies .*\(need at least 10\)"):
+        fit_plant(load_record(DATA / "presliding.csv"))
+    # the held-out pre-sliding record: enough lines, but the mass is not determined
+    with pytest.raises(FitError, match="does not determine the plant"):
+        fit_plant(load_record(DATA / "presliding_heldout.csv"))
+
+
+def test_the_shipped_frf_record_gives_the_shipped_plant():
+    from ident.data.loaders import load_record
+
+    res = fit_plant(load_record(DATA / "frf.csv"))
+    truth = json.loads((DATA / "frf.truth.json").read_text())
+    assert res.mass == pytest.approx(truth["parameters"]["mass"]["value"], rel=5e-4)
+    assert res.parameters[0].relative_stderr < 1e-3 and res.summary.rmse < 0.1
+
+
+def test_nperseg_must_fit_the_record(tmp_path, capsys):
+    t = np.arange(0.0, 4.0, 1e-3)
+    d = Dataset(time=t, position=0.01 * t, force=np.random.default_rng(0).normal(0, 1, t.size), source="r.csv")
+    for bad in (100000, 16, 2.5):
+        with pytest.raises(InputError, match=r"The 'nperseg' parameter must be an int in \[32, 4000\]"):
+            fit_plant(d, nperseg=bad)
+    code = main(["fit-plant", str(DATA / "frf.csv"), "--nperseg", "100000", "--static", "none",
+                 "--out", str(tmp_path / "plant.json")])
+    err = capsys.readouterr().err.strip()
+    assert code == 2 and len(err.splitlines()) == 1 and "nperseg" in err and "100000" in err
+    assert not (tmp_path / "plant.json").exists()
 
 
 def test_one_direction_window_and_excited_bins():

@@ -38,6 +38,15 @@ DAMPING_SPEC = spec_by_name(PLANT_PARAMETERS, "damping")
 MIN_COHERENCE = 0.9
 #: A one-direction run must cover this fraction of the record to be analysed alone.
 MIN_RUN_FRACTION = 0.3
+#: Fewest coherent FRF points at excited frequencies for a plant fit (else the record has
+#: no broadband excitation: InputError).
+MIN_FRF_POINTS = 10
+#: Largest relative standard error of the fitted mass (else FitError: the record does not
+#: determine the plant).
+MAX_MASS_RELATIVE_STDERR = 0.10
+#: Largest rms error of ``log H`` between the estimate and the fitted model (about the mean
+#: relative error in magnitude and phase; else FitError: the FRF is not that of a mass).
+MAX_RMS_LOG_ERROR = 0.3
 
 
 @dataclass(frozen=True, eq=False)
@@ -509,6 +518,34 @@ def _fit_log(
     return sol
 
 
+def _check_plausible(where: str, mass: float, mass_se: float | None, rms_log: float, n_points: int,
+                     reversals: int) -> None:
+    """Refuse a plant the record does not determine (FitError with the reason).
+
+    Examples
+    --------
+    >>> _check_plausible("rec.csv", 20.0, 0.01, 0.06, 89, 0)
+    >>> _check_plausible("rec.csv", 2e-4, 1.2e3, 0.34, 12, 4)
+    Traceback (most recent call last):
+    ...
+    ident.errors.FitError: rec.csv: the record does not determine the plant: mass 0.0002 +/- 1.2e+03 kg (relative standard error 6e+08 %, at most 10 % accepted); the axis reverses 4 times in the analysed record, where pre-sliding friction shapes the response; excite with a multisine (or broadband force) riding on a constant-velocity move
+    """
+    hint = (f"; the axis reverses {reversals} times in the analysed record, where pre-sliding friction shapes the "
+            "response" if reversals else "")
+    advice = "; excite with a multisine (or broadband force) riding on a constant-velocity move"
+    rel = None if mass_se is None else abs(mass_se / mass)
+    if rel is None or not rel <= MAX_MASS_RELATIVE_STDERR:
+        what = (f"mass {mass:.4g} kg without a standard error (singular Jacobian)" if mass_se is None else
+                f"mass {mass:.4g} +/- {mass_se:.2g} kg (relative standard error {100 * rel:.2g} %")
+        raise FitError(f"{where}: the record does not determine the plant: {what}, at most "
+                       f"{100 * MAX_MASS_RELATIVE_STDERR:.0f} % accepted{')' if mass_se is not None else ''}"
+                       f"{hint}{advice}")
+    if not rms_log <= MAX_RMS_LOG_ERROR:
+        raise FitError(f"{where}: the FRF does not follow 1/(mass s^2 + damping s): rms log error {rms_log:.2g} over "
+                       f"{n_points} points (at most {MAX_RMS_LOG_ERROR:g} accepted; the fit gave mass {mass:.4g} kg)"
+                       f"{hint}{advice}")
+
+
 def fit_plant(
     dataset: Dataset,
     *,
@@ -548,9 +585,14 @@ def fit_plant(
     Raises
     ------
     InputError
-        A record without motion, too short, or without coherent FRF points.
+        A record without motion, too short, a bad ``nperseg`` or ``min_coherence``, or
+        fewer than ``MIN_FRF_POINTS`` coherent FRF points at excited frequencies (no
+        broadband excitation).
     FitError
-        The fit does not converge.
+        The fit does not converge, or gives an implausible plant: a relative standard
+        error of the mass above ``MAX_MASS_RELATIVE_STDERR``, or an rms ``log H`` error
+        above ``MAX_RMS_LOG_ERROR`` (the FRF is not that of a mass, e.g. a record
+        without excitation of its own, or one where friction dominates).
 
     Examples
     --------
@@ -573,10 +615,14 @@ def fit_plant(
                          "holds no frequency response")
     if not (0.0 < min_coherence < 1.0):
         raise InputError(f"The 'min_coherence' parameter must be in (0, 1). Got {min_coherence!r} instead.")
+    n = dataset.n_samples
+    if nperseg is not None and not (isinstance(nperseg, (int, np.integer)) and not isinstance(nperseg, bool)
+                                    and 32 <= nperseg <= n):
+        raise InputError(f"The 'nperseg' parameter must be an int in [32, {n}] (the samples of {where}). "
+                         f"Got {nperseg!r} instead.")
     start, stop, reversals, v = one_direction_window(dataset)
     warnings: list[str] = []
     notes: list[str] = []
-    n = dataset.n_samples
     if stop - start < MIN_RUN_FRACTION * n:
         start, stop = 0, n
     if reversals > 0 and (start, stop) == (0, n):
@@ -586,6 +632,9 @@ def fit_plant(
     elif reversals > 0:
         notes.append(f"the record reverses {reversals} times; only the longest one-direction run "
                      f"({dataset.time[start]:.3g}-{dataset.time[stop - 1]:.3g} s) is analysed")
+    if nperseg is not None and nperseg > stop - start:
+        raise InputError(f"The 'nperseg' parameter must be at most {stop - start}, the samples of the analysed "
+                         f"one-direction run of {where}. Got {nperseg!r} instead.")
     frf = estimate_frf(dataset, start, stop, nperseg)
     fs = 1.0 / frf.sample_time
     top = 0.4 * fs if f_max is None else float(f_max)
@@ -594,9 +643,10 @@ def fit_plant(
         notes.append(f"line spectrum (multisine): only the {int(excited.sum())} bins at the excited lines are fitted")
     mask = (frf.coherence >= min_coherence) & excited & (frf.frequency <= top) & np.isfinite(frf.response)
     mask &= frf.frequency >= 2.0 * frf.frequency[0]  # leave out the first bins (window leakage of the detrend)
-    if int(mask.sum()) < 3:
-        raise InputError(f"{where}: only {int(mask.sum())} FRF points have a coherence >= {min_coherence:g}; the force "
-                         "does not excite the position (a broadband or multisine force excitation is needed)")
+    if int(mask.sum()) < MIN_FRF_POINTS:
+        raise InputError(f"{where}: only {int(mask.sum())} FRF points at excited frequencies have a coherence >= "
+                         f"{min_coherence:g} (need at least {MIN_FRF_POINTS}); the force does not excite the position "
+                         "over a band (a broadband or multisine force excitation is needed)")
     # linear start from 1/H = -m w^2 + j d w (continuous, low frequencies)
     w = 2 * np.pi * frf.frequency[mask]
     inv = 1.0 / frf.response[mask]
@@ -647,6 +697,7 @@ def fit_plant(
     log_err = np.log(mf / zoh_response(frf.frequency[mask], m, d_app, frf.sample_time)) \
         + 1j * 2 * np.pi * frf.frequency[mask] * tau
     rms = float(np.sqrt(np.mean(np.abs(log_err) ** 2)))
+    _check_plausible(where, m, m_se, rms, int(mask.sum()), reversals if (start, stop) == (0, n) else 0)
     summary = FitSummary(method="weighted nonlinear least squares on log H (weights from the coherence)",
                          n_samples=int(mask.sum()), rmse=rms, rss=rss, aic=aic, bic=bic, condition=cond,
                          source=where, warnings=tuple(warnings))
