@@ -384,6 +384,8 @@ def fit_least_squares(
         x = to_x(np.asarray(z, dtype=float))
         if jac is True:
             r, J = residual(x)
+        elif hit is not None:  # the residuals are known: only the Jacobian is wanted
+            r, J = hit[0], jac(x) if callable(jac) else None
         else:
             r = residual(x)
             J = jac(x) if (callable(jac) and need_jac) else None

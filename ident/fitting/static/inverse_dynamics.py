@@ -30,7 +30,6 @@ from ident.fitting.static.identifiability import (
 from ident.fitting.static.layout import (
     MODELS,
     _check_model,
-    _friction,
     _grid_starts,
     _Layout,
     _offset_check,
@@ -87,11 +86,111 @@ class InverseDynamicsData:
 
 
 def _decimate(columns: NDArray[np.float64], q: int) -> NDArray[np.float64]:
+    """Parallel filtering and decimation of full-rate columns (axis 0)."""
+    columns = np.asarray(columns, dtype=float)
+    if columns.ndim == 1:
+        return _decimate_rows(columns[None, :], q)[0]
+    return _decimate_rows(np.ascontiguousarray(columns.T), q).T
+
+
+def _decimate_rows(rows: NDArray[np.float64], q: int) -> NDArray[np.float64]:
+    """:func:`_decimate` of signals stored as contiguous rows, shape ``(k, n)`` (the fast layout).
+
+    Each signal is filtered on its own, so the result is that of :func:`_decimate` to the bit.
+    """
     from scipy.signal import decimate
 
     if q <= 1:
-        return np.asarray(columns, dtype=float)
-    return decimate(np.asarray(columns, dtype=float), q, ftype="iir", zero_phase=True, axis=0)
+        return np.asarray(rows, dtype=float)
+    return decimate(np.asarray(rows, dtype=float), q, ftype="iir", zero_phase=True, axis=-1)
+
+
+class _DecimatedFriction:
+    """The decimated friction columns of a layout, in time linear in the samples.
+
+    Decimation is linear, so the columns that do not depend on ``v_s`` and ``delta``
+    (``sgn v`` and ``v`` of each direction) are decimated once; an evaluation decimates
+    only ``sgn v exp(-|v/v_s|^delta)`` of each direction, and the Jacobian two more
+    columns (Stribeck). The Coulomb-viscous map needs no decimation after the first.
+    """
+
+    def __init__(self, layout: _Layout, v: NDArray[np.float64], q: int) -> None:
+        self.layout, self.q = layout, q
+        self.masks = layout.side_masks(v)
+        sgn = np.sign(v)
+        self.v = v
+        self.sgn = [np.where(m, sgn, 0.0) for m in self.masks]
+        lin = _decimate_rows(np.array([c for m, g in zip(self.masks, self.sgn) for c in (g, np.where(m, v, 0.0))]), q)
+        self.d_sgn, self.d_v = lin[0::2], lin[1::2]
+        self._key: bytes | None = None
+        self._d_e: NDArray[np.float64] | None = None
+
+    def _exp_terms(self, side: int, v_s: float, delta: float) -> tuple[NDArray[np.float64], ...]:
+        """``sgn E``, ``ud`` and ``ln u`` of one direction at full rate (zero outside it)."""
+        av = np.abs(self.v)
+        u = av / v_s
+        with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
+            ud = np.where(u > 0, u ** delta, 0.0)
+            E = np.exp(-ud)
+            lnu = np.where(u > 0, np.log(np.where(u > 0, u, 1.0)), 0.0)
+        return np.where(self.masks[side], self.sgn[side] * E, 0.0), ud, lnu
+
+    def grid_basis(self, v_s: float, delta: float) -> NDArray[np.float64]:
+        """Decimated linear columns for fixed ``v_s``, ``delta`` (see ``layout._grid_basis``)."""
+        model = self.layout.model
+        if model == "coulomb":
+            return self.d_sgn.T.copy()
+        if model == "coulomb-viscous":
+            return np.column_stack([c for a, b in zip(self.d_sgn, self.d_v) for c in (a, b)])
+        d_e = _decimate_rows(np.array([self._exp_terms(s, v_s, delta)[0] for s in range(len(self.masks))]), self.q)
+        return np.column_stack([c for a, e, b in zip(self.d_sgn, d_e, self.d_v) for c in (a - e, e, b)])
+
+    def _decimated_exp(self, p: NDArray[np.float64]) -> NDArray[np.float64]:
+        key = np.asarray(p, dtype=float).tobytes()
+        if key != self._key or self._d_e is None:
+            k = len(self.layout.side_names)
+            rows = [self._exp_terms(s, p[s * k + 2], p[s * k + 3])[0] for s in range(len(self.masks))]
+            self._d_e, self._key = _decimate_rows(np.array(rows), self.q), key
+        return self._d_e
+
+    def force(self, p: NDArray[np.float64]) -> NDArray[np.float64]:
+        """Decimated friction at the parameters ``p`` (friction part of the layout) [N]."""
+        k = len(self.layout.side_names)
+        model = self.layout.model
+        out = np.zeros(self.d_sgn.shape[1])
+        d_e = self._decimated_exp(p) if model == "stribeck" else None
+        for s in range(len(self.masks)):
+            q = p[s * k:(s + 1) * k]
+            if model == "coulomb":
+                out += q[0] * self.d_sgn[s]
+            elif model == "coulomb-viscous":
+                out += q[0] * self.d_sgn[s] + q[1] * self.d_v[s]
+            else:
+                assert d_e is not None
+                out += q[0] * (self.d_sgn[s] - d_e[s]) + q[1] * d_e[s] + q[4] * self.d_v[s]
+        return out
+
+    def jacobian(self, p: NDArray[np.float64]) -> NDArray[np.float64]:
+        """Decimated ``dF/dp`` of the friction parameters, shape ``(n_decimated, n_friction)``."""
+        k = len(self.layout.side_names)
+        model = self.layout.model
+        if model == "coulomb":
+            return self.d_sgn.T.copy()
+        if model == "coulomb-viscous":
+            return np.column_stack([c for a, b in zip(self.d_sgn, self.d_v) for c in (a, b)])
+        d_e = self._decimated_exp(p)
+        rows = []
+        for s in range(len(self.masks)):
+            F_c, F_s, v_s, delta, _ = p[s * k:(s + 1) * k]
+            sgn_e, ud, lnu = self._exp_terms(s, v_s, delta)
+            m = self.masks[s]
+            rows += [np.where(m, sgn_e * (F_s - F_c) * delta * ud / v_s, 0.0),
+                     np.where(m, -sgn_e * (F_s - F_c) * ud * lnu, 0.0)]
+        d_j = _decimate_rows(np.array(rows), self.q)
+        cols = []
+        for s in range(len(self.masks)):
+            cols += [self.d_sgn[s] - d_e[s], d_e[s], d_j[2 * s], d_j[2 * s + 1], self.d_v[s]]
+        return np.column_stack(cols)
 
 
 def prepare_inverse_dynamics(
@@ -278,25 +377,28 @@ def _fit_id(
             raise InputError(f"{source or 'record'}: too few samples moving in the {direction} direction for a "
                              f"direction-dependent fit")
     ones = np.ones(len(y))
-    starts = _grid_starts(layout, v_full, y, ones, extra, prep.decimate, n_keep=1)
+    friction = _DecimatedFriction(layout, v_full, prep.decimation)
+    starts = _grid_starts(layout, v_full, y, ones, extra, None, n_keep=1, basis=friction.grid_basis)
+    i_mass = layout.n_friction
+    i_offset = i_mass + (1 if estimate_mass else 0)
 
-    def residual_fn(z: NDArray[np.float64]) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
-        f, J, _ = _friction(layout, z, v_full)
-        cols = prep.decimate(np.column_stack([f, J]))
-        pred = cols[:, 0]
-        Jd = cols[:, 1:]
-        i = layout.n_friction
+    def residual(z: NDArray[np.float64]) -> NDArray[np.float64]:
+        pred = friction.force(z)
         if estimate_mass:
-            pred = pred + z[i] * prep.acceleration_d
-            Jd = np.column_stack([Jd, prep.acceleration_d])
-            i += 1
+            pred = pred + z[i_mass] * prep.acceleration_d
         if offset:
-            pred = pred + z[i]
-            Jd = np.column_stack([Jd, ones])
-        r = y - pred
-        return r, -Jd
+            pred = pred + z[i_offset]
+        return y - pred
 
-    sol = solve(layout, residual_fn, starts, max_nfev=100)
+    def jacobian(z: NDArray[np.float64]) -> NDArray[np.float64]:
+        cols = [friction.jacobian(z)]
+        if estimate_mass:
+            cols.append(prep.acceleration_d[:, None])
+        if offset:
+            cols.append(ones[:, None])
+        return -np.hstack(cols)
+
+    sol = solve(layout, residual, starts, max_nfev=100, jac=jacobian)
     values = dict(zip(layout.names, sol.values))
     sol, params, names, corr, warnings = flag_and_estimate(layout, sol, values, prep.velocity_d, MIN_STRIBECK_SAMPLES,
                                                            "decimated samples", mass, level_only,

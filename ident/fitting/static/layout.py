@@ -214,11 +214,14 @@ def _grid_starts(
     extra: NDArray[np.float64] | None,
     decimate: Any,
     n_keep: int = 3,
+    basis: Any = None,
 ) -> list[NDArray[np.float64]]:
     """Starting points: linear least squares over a ``(v_s, delta)`` grid, best ``n_keep``.
 
     ``extra`` holds the linear non-friction columns (mass, offset) already decimated;
-    ``decimate`` maps full-rate columns to the residual space (None: identity).
+    ``decimate`` maps full-rate columns to the residual space (None: identity);
+    ``basis(v_s, delta)``, when given, returns the friction columns in the residual space
+    directly (the inverse-dynamics route's precomputed decimated columns).
     Without ``extra`` the offset column is added here when the layout has one.
     """
     speeds = np.abs(v[v != 0])
@@ -235,9 +238,12 @@ def _grid_starts(
         other = np.ones((len(y), 1))
     scored = []
     for vs, d in grid:
-        B = _grid_basis(layout, v, vs, d)
-        if decimate is not None:
-            B = decimate(B)
+        if basis is not None:
+            B = basis(vs, d)
+        else:
+            B = _grid_basis(layout, v, vs, d)
+            if decimate is not None:
+                B = decimate(B)
         if other is not None:
             B = np.column_stack([B, other])
         coef = linear_least_squares(B * w[:, None], y * w)

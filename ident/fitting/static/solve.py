@@ -22,18 +22,20 @@ from ident.fitting.static.layout import MASS_SPEC, _Layout
 
 def solve(
     layout: _Layout,
-    residual_fn: Callable[[NDArray[np.float64]], tuple[NDArray[np.float64], NDArray[np.float64]]],
+    residual_fn: Callable[[NDArray[np.float64]], Any],
     starts: Sequence[NDArray[np.float64]],
     max_nfev: int = 400,
+    jac: Callable[[NDArray[np.float64]], NDArray[np.float64]] | bool = True,
 ) -> LeastSquaresResult:
     """Bounded nonlinear least squares of a layout from several starts (the best wins).
 
-    ``residual_fn(values) -> (r, dr/dvalues)``; the covariance is scaled by the residual
-    variance (lmfit's ``scale_covar``).
+    ``residual_fn(values) -> (r, dr/dvalues)`` (``jac=True``), or ``-> r`` with ``jac``
+    the Jacobian's function; the covariance is scaled by the residual variance (lmfit's
+    ``scale_covar``).
     """
     lo, hi = layout.bounds()
     return fit_least_squares(residual_fn, np.array(starts), lower=lo, upper=hi, names=layout.names,
-                             log_scale=layout.log_scale, jac=True, scale_covariance=True, x_scale="jac",
+                             log_scale=layout.log_scale, jac=jac, scale_covariance=True, x_scale="jac",
                              tr_solver="lsmr", xtol=1e-10, ftol=1e-12, gtol=1e-10, max_nfev=max_nfev)
 
 
