@@ -8,7 +8,7 @@ figures to files and the composite figures of a report are in :mod:`ident.report
 from __future__ import annotations
 
 from collections.abc import Sequence
-from typing import TYPE_CHECKING, Any
+from typing import TYPE_CHECKING, Any, Literal
 
 if TYPE_CHECKING:  # pragma: no cover
     from matplotlib.figure import Figure
@@ -18,7 +18,7 @@ def new_figure(
     nrows: int = 1,
     ncols: int = 1,
     size: tuple[float, float] = (9.0, 5.0),
-    sharex: bool | str = False,
+    sharex: bool | Literal["none", "all", "row", "col"] = False,
     height_ratios: Sequence[float] | None = None,
 ) -> tuple[Figure, Any]:
     """A figure and its 2-D array of axes on the Agg canvas (constrained layout).

@@ -55,8 +55,8 @@ def linear_least_squares(A: NDArray[np.float64], b: NDArray[np.float64]) -> NDAr
     G = As.T @ As
     lam = np.linalg.eigvalsh(G)
     if lam[0] > 1e-10 * lam[-1]:
-        return np.linalg.solve(G, As.T @ b) / norms
-    return np.linalg.lstsq(A, b, rcond=None)[0]
+        return np.asarray(np.linalg.solve(G, As.T @ b) / norms, dtype=float)
+    return np.asarray(np.linalg.lstsq(A, b, rcond=None)[0], dtype=float)
 
 
 def covariance_from_jacobian(

@@ -126,7 +126,7 @@ def zoh_response(
     w = 2.0 * np.pi * f
     if sample_time <= 0:
         s = 1j * w
-        return 1.0 / (mass * s**2 + damping * s)
+        return np.asarray(1.0 / (mass * s**2 + damping * s), dtype=complex)
     T = float(sample_time)
     a = damping / mass
     # A = [[0, 1], [0, -a]], B = [0, 1/m]; closed forms valid for a -> 0
@@ -535,8 +535,8 @@ def _check_plausible(where: str, mass: float, mass_se: float | None, rms_log: fl
     advice = "; excite with a multisine (or broadband force) riding on a constant-velocity move"
     rel = None if mass_se is None else abs(mass_se / mass)
     if rel is None or not rel <= MAX_MASS_RELATIVE_STDERR:
-        what = (f"mass {mass:.4g} kg without a standard error (singular Jacobian)" if mass_se is None else
-                f"mass {mass:.4g} +/- {mass_se:.2g} kg (relative standard error {100 * rel:.2g} %")
+        what = (f"mass {mass:.4g} kg without a standard error (singular Jacobian)" if mass_se is None or rel is None
+                else f"mass {mass:.4g} +/- {mass_se:.2g} kg (relative standard error {100 * rel:.2g} %")
         raise FitError(f"{where}: the record does not determine the plant: {what}, at most "
                        f"{100 * MAX_MASS_RELATIVE_STDERR:.0f} % accepted{')' if mass_se is not None else ''}"
                        f"{hint}{advice}")

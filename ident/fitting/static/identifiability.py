@@ -92,7 +92,7 @@ def _stribeck_flags(
                            f"({detail}need {min_count})")
         drop = values["F_s" + suffix] - values["F_c" + suffix]
         big = [n for n in names if stderr.get(n) is None
-               or abs(stderr[n]) > MAX_RELATIVE_STDERR * abs(values[n])]
+               or abs(stderr[n] or 0.0) > MAX_RELATIVE_STDERR * abs(values[n])]
         if big and not reasons:
             reasons.append(f"{side}relative standard error above {100 * MAX_RELATIVE_STDERR:.0f} % for "
                            f"{', '.join(big)} (F_s - F_c = {drop:.3g} N)")

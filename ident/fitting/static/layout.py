@@ -99,7 +99,7 @@ class _Layout:
 
 
 def _side_friction(
-    model: str, p: Sequence[float], v: NDArray[np.float64], jac: bool
+    model: str, p: Sequence[float] | NDArray[np.float64], v: NDArray[np.float64], jac: bool
 ) -> tuple[NDArray[np.float64], NDArray[np.float64] | None, NDArray[np.float64]]:
     """``F_ss(v)``, its Jacobian with respect to the side parameters, and dF/dv.
 

@@ -132,6 +132,7 @@ def _fit_plateaus(
         f, J, _ = _friction(layout, p, v)
         pred = f + (p[-1] if offset else 0.0)
         r = F - pred
+        assert J is not None
         dpred = np.column_stack([J, np.ones_like(v)]) if offset else J
         return r / sigma, -dpred / sigma[:, None]
 

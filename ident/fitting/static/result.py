@@ -204,7 +204,7 @@ class StaticFitResult:
         from ident.modelfile import model_to_dict
 
         values = self.values()
-        plant = {k: values[k] for k in ("mass", "offset") if k in values}
+        plant: dict[str, float] = {k: values[k] for k in ("mass", "offset") if k in values}
         fit: dict[str, Any] = self.summary.to_dict()
         fit.update({
             "route": self.route,

@@ -10,6 +10,7 @@ the parameters that have one.
 from __future__ import annotations
 
 import math
+from typing import Any, Callable, Sequence
 from collections.abc import Callable, Sequence
 
 import numpy as np
