@@ -3,6 +3,9 @@
 from __future__ import annotations
 
 import argparse
+import math
+import os
+from typing import Any, Iterable
 
 from ident.errors import InputError
 
@@ -44,25 +47,91 @@ def parse_columns(items: list[str]) -> dict[str, str]:
 
 def check_plot(args) -> None:
     """Refuse a bad ``--plot`` file name before any work is done (InputError)."""
-    if getattr(args, "plot", None):
-        from ident.report.figures import check_figure_path
+    check_outputs(args, inputs=())
 
-        check_figure_path(args.plot)
+
+def check_outputs(args, inputs: Iterable[str | os.PathLike | None], *, out: str | None = None,
+                  folder: bool = False, names: Iterable[str] | None = None) -> None:
+    """Refuse bad ``--out`` and ``--plot`` paths before any work is done (InputError, exit 2).
+
+    Parameters
+    ----------
+    args : argparse.Namespace
+        The parsed command line; ``args.out`` (unless ``out`` is given) and ``args.plot`` are checked.
+    inputs : iterable of path-like
+        Every file the command reads; an output equal to one of them is refused.
+    out : str, optional
+        The output path when it is not ``args.out`` (a default filled in by the command).
+    folder : bool, optional
+        The output names a folder.
+    names : iterable of str, optional
+        With ``folder``: the file names written into it.
+    """
+    from ident.fileio import check_distinct, check_output_path
+    from ident.report.figures import FORMATS
+
+    sources = [p for p in inputs if p]
+    target = out if out is not None else getattr(args, "out", None)
+    if target is not None:
+        check_output_path(target, folder=folder, inputs=sources, flag="--out", names=names)
+    plot = getattr(args, "plot", None)
+    if plot is not None:
+        check_output_path(plot, inputs=sources, flag="--plot", suffixes=FORMATS)
+        if target is not None and not folder:
+            check_distinct({"--out": target, "--plot": plot})
+
+
+def check_finite_document(document: Any, path: str | os.PathLike) -> None:
+    """Refuse to write a model file that holds inf or nan (JSON has no such numbers).
+
+    Raises
+    ------
+    InputError
+        Naming the first non-finite entry; such values come from inputs out of range
+        (a force gain of 1e300, a record in the wrong units).
+
+    Examples
+    --------
+    >>> check_finite_document({"parameters": {"F_c": {"value": 20.0}}}, "m.json")
+    >>> check_finite_document({"parameters": {"F_c": {"value": float("inf")}}}, "m.json")
+    Traceback (most recent call last):
+    ...
+    ident.errors.InputError: m.json: the result's parameters.F_c.value is inf, not a finite number; the input's values are out of range (check the record's units and --force-gain)
+    """
+    def walk(node: Any, where: str) -> None:
+        if isinstance(node, float) and not math.isfinite(node):
+            raise InputError(f"{path}: the result's {where} is {node!r}, not a finite number; the input's values are "
+                             f"out of range (check the record's units and --force-gain)")
+        if isinstance(node, dict):
+            for key, value in node.items():
+                walk(value, f"{where}.{key}" if where else str(key))
+        elif isinstance(node, (list, tuple)):
+            for i, value in enumerate(node):
+                walk(value, f"{where}[{i}]")
+
+    walk(document, "")
 
 
 def write_result(out: str, document: dict, report: str, make_figure, plot: str | None) -> None:
-    """Draw the figure (if asked), write the model file, print the report, save the figure.
+    """Draw the figure (if asked), then commit the model file and the figure together, print.
 
-    The figure is drawn before anything is written, so a plotting failure leaves no file.
+    The figure is drawn and the document checked before anything is written, so a plotting
+    failure or an interrupt leaves no file; model file and figure are renamed into place
+    together (:class:`ident.fileio.OutputSet`).
     """
+    from ident.fileio import OutputSet
     from ident.modelfile import write_model
 
     figure = make_figure() if make_figure is not None and plot else None
-    write_model(out, document)
+    check_finite_document(document, out)
+    outputs = OutputSet()
+    outputs.add_writer(out, lambda tmp: write_model(tmp, document))
+    if figure is not None:
+        from ident.report.figures import add_figure
+
+        add_figure(outputs, figure, plot)
     print(report)
+    outputs.commit()
     print(f"wrote {out}")
     if figure is not None:
-        from ident.report.figures import save_figure
-
-        save_figure(figure, plot)
         print(f"wrote {plot}")

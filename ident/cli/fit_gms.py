@@ -10,7 +10,7 @@ if TYPE_CHECKING:  # pragma: no cover
     from ident.data.dataset import Dataset
     from ident.modelfile import ModelFile
 
-from ident.cli.common import add_data_options, add_plot_option, check_plot, parse_columns, write_result
+from ident.cli.common import add_data_options, add_plot_option, check_outputs, parse_columns, write_result
 
 DEFAULT_DATA = "data/presliding.csv"
 DEFAULT_HELD_OUT = "data/presliding_heldout.csv"
@@ -107,7 +107,13 @@ def _static_model(path: str) -> tuple["ModelFile", Any]:
 
 def run(args: argparse.Namespace) -> int:
     """Load, fit, validate, write, print."""
-    check_plot(args)
+    data_path = args.data or DEFAULT_DATA
+    validate_on = args.validate_on
+    if validate_on is None and args.data is None and Path(DEFAULT_HELD_OUT).exists():
+        # The shipped record comes with a held-out twin: validate on it unasked.
+        validate_on = DEFAULT_HELD_OUT
+    check_outputs(args, inputs=[data_path, args.static, validate_on,
+                               Path(args.static).with_name("plant.json") if args.mass is None else None])
     import math
 
     from ident.errors import InputError
@@ -115,7 +121,6 @@ def run(args: argparse.Namespace) -> int:
     from ident.modelfile import read_model
 
     columns = parse_columns(args.column)
-    data_path = args.data or DEFAULT_DATA
     mf, static = _static_model(args.static)
     dataset = _load(data_path, columns, args.force_gain)
     direct = dataset.meta.get("format") == "tribometer"
@@ -137,10 +142,6 @@ def run(args: argparse.Namespace) -> int:
     progress = not args.quiet
     record = measured_friction(dataset, mass, offset, args.cutoff)
     held_out = []
-    validate_on = args.validate_on
-    if validate_on is None and args.data is None and Path(DEFAULT_HELD_OUT).exists():
-        # The shipped record comes with a held-out twin: validate on it unasked.
-        validate_on = DEFAULT_HELD_OUT
     if validate_on:
         other = _load(validate_on, columns, args.force_gain)
         held_out.append((Path(validate_on).name, measured_friction(other, mass, offset, args.cutoff)))

@@ -5,7 +5,7 @@ from __future__ import annotations
 import argparse
 import os
 
-from ident.cli.common import add_data_options, add_plot_option, check_plot, parse_columns, write_result
+from ident.cli.common import add_data_options, add_plot_option, check_outputs, parse_columns, write_result
 
 DEFAULT_OUT = "fitting/plant.json"
 DEFAULT_STATIC = "fitting/static.json"
@@ -57,15 +57,15 @@ def add_parser(subparsers: argparse._SubParsersAction) -> None:
 
 def run(args: argparse.Namespace) -> int:
     """Load, fit, write, print."""
-    check_plot(args)
+    static_path = args.static
+    if static_path is None and os.path.exists(DEFAULT_STATIC):
+        static_path = DEFAULT_STATIC
+    check_outputs(args, inputs=[args.data, static_path if static_path and static_path.lower() != "none" else None])
     from ident.data.loaders import load_record
     from ident.errors import InputError
     from ident.fitting.plant import fit_plant
     from ident.modelfile import read_model
 
-    static_path = args.static
-    if static_path is None and os.path.exists(DEFAULT_STATIC):
-        static_path = DEFAULT_STATIC
     static = None
     if static_path and static_path.lower() != "none":
         model_file = read_model(static_path)

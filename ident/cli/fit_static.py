@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import argparse
 
-from ident.cli.common import add_data_options, add_plot_option, check_plot, parse_columns, write_result
+from ident.cli.common import add_data_options, add_plot_option, check_outputs, parse_columns, write_result
 
 DEFAULT_OUT = "fitting/static.json"
 
@@ -78,7 +78,7 @@ def add_parser(subparsers: argparse._SubParsersAction) -> None:
 
 def run(args: argparse.Namespace) -> int:
     """Load, fit, (validate), write, print."""
-    check_plot(args)
+    check_outputs(args, inputs=[args.data, args.validate_on])
     from ident.data.loaders import load_record
     from ident.fitting.static import fit_static, validate_static
 

@@ -5,7 +5,8 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
-from ident.cli.common import add_plot_option, check_plot
+from ident.cli.common import add_plot_option, check_finite_document, check_outputs
+from ident.fileio import OutputSet, check_distinct, check_output_path
 
 DEFAULT_FILES = {"constant-velocity": "constant_velocity.csv", "presliding": "presliding.csv",
                  "presliding-heldout": "presliding_heldout.csv", "frf": "frf.csv"}
@@ -35,25 +36,35 @@ def truth_path(csv_path: Path) -> Path:
 
 
 def run(args: argparse.Namespace) -> int:
-    """Generate, write CSV + truth file, print a summary."""
-    check_plot(args)
-    from ident.data.generators import generate
-    from ident.data.loaders import write_csv
+    """Generate, commit every CSV + truth file (and the figure) together, print a summary."""
     from ident.errors import InputError
-    from ident.modelfile import write_model
 
+    if args.seed < 0:
+        raise InputError(f"--seed {args.seed}: expected a non-negative integer")
     names = list(DEFAULT_FILES) if args.experiment == "all" else [args.experiment]
     if args.experiment == "all":
         folder = Path(args.out or "data")
         if folder.suffix:
             raise InputError(f"--out {folder}: with 'all' --out names a folder, not a file")
         targets = {name: folder / DEFAULT_FILES[name] for name in names}
+        written = [n for name in names for n in (DEFAULT_FILES[name], truth_path(Path(DEFAULT_FILES[name])).name)]
+        check_outputs(args, inputs=(), out=str(folder), folder=True, names=written)
+        if args.plot:
+            check_distinct({"--plot": args.plot, **{f"--out {n}": folder / n for n in written}})
     else:
         target = Path(args.out or Path("data") / DEFAULT_FILES[args.experiment])
         if target.suffix.lower() != ".csv":
             raise InputError(f"--out {target}: expected a .csv file name")
         targets = {args.experiment: target}
+        check_outputs(args, inputs=(), out=str(target))
+        check_output_path(truth_path(target), flag="--out (truth file)")
+    from ident.data.generators import generate
+    from ident.data.loaders import write_csv
+    from ident.modelfile import write_model
+
+    outputs = OutputSet()
     experiments = []
+    lines = []
     for name in names:
         exp = generate(name, seed=args.seed)
         csv_path = targets[name]
@@ -63,16 +74,21 @@ def run(args: argparse.Namespace) -> int:
             "friction N (true friction)",
             f"truth: {truth_path(csv_path).name}",
         ]
-        write_csv(exp.dataset, csv_path, comments=comments)
-        write_model(truth_path(csv_path), exp.truth)
+        check_finite_document(exp.truth, truth_path(csv_path))
+        outputs.add_writer(csv_path, lambda tmp, d=exp.dataset, c=comments: write_csv(d, tmp, comments=c))
+        outputs.add_writer(truth_path(csv_path), lambda tmp, doc=exp.truth: write_model(tmp, doc))
         d = exp.dataset
-        print(f"{name}: {d.n_samples} samples, {d.duration:.1f} s at {1 / d.sample_time:.0f} Hz, "
-              f"position {d.position.min() * 1e3:.3f}..{d.position.max() * 1e3:.3f} mm, "
-              f"|force| <= {abs(d.force).max():.1f} N -> {csv_path} (+ {truth_path(csv_path).name})")
+        lines.append(f"{name}: {d.n_samples} samples, {d.duration:.1f} s at {1 / d.sample_time:.0f} Hz, "
+                     f"position {d.position.min() * 1e3:.3f}..{d.position.max() * 1e3:.3f} mm, "
+                     f"|force| <= {abs(d.force).max():.1f} N -> {csv_path} (+ {truth_path(csv_path).name})")
         experiments.append(exp)
     if args.plot:
-        from ident.report.figures import plot_experiments, save_figure
+        from ident.report.figures import add_figure, plot_experiments
 
-        save_figure(plot_experiments(experiments), args.plot)
+        add_figure(outputs, plot_experiments(experiments), args.plot)
+    outputs.commit()
+    for line in lines:
+        print(line)
+    if args.plot:
         print(f"plot -> {args.plot}")
     return 0

@@ -34,10 +34,13 @@ start. :func:`select_elements` picks ``N`` at the knee of the residual curve.
 
 from __future__ import annotations
 
+import contextlib
 import math
+import signal
 import sys
+import threading
 from dataclasses import dataclass, field
-from typing import Any, Sequence
+from typing import Any, Iterator, Sequence
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -427,6 +430,39 @@ class KnotsFit:
         return pooled.plot(ax=ax, knots=self)
 
 
+@contextlib.contextmanager
+def _interrupts_pass_ipopt() -> Iterator[None]:
+    """Let Ctrl-C (and a SIGTERM handled by Python code) end an ipopt solve, not just the solve.
+
+    casadi turns the interrupt into a failed solve (it prints ``KeyboardInterruptException``
+    and ``opti.solve`` raises RuntimeError, which the caller would treat as a non-converged
+    start). The handlers installed here note the signal; it is re-raised after the solve.
+    """
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+    caught: list[int] = []
+    previous = {}
+
+    def note(signum: int, frame: Any) -> None:
+        caught.append(signum)
+        raise KeyboardInterrupt
+
+    for sig in (signal.SIGINT, signal.SIGTERM):
+        handler = signal.getsignal(sig)
+        if callable(handler):  # only signals that Python code handles (SIG_DFL kills at once anyway)
+            previous[sig] = handler
+            signal.signal(sig, note)
+    try:
+        yield
+    finally:
+        for sig, handler in previous.items():
+            signal.signal(sig, handler)
+        if caught:
+            previous[caught[0]](caught[0], None)  # the caller's handler raises (KeyboardInterrupt by default)
+            raise KeyboardInterrupt
+
+
 def _smin(a: Any, b: Any, eps: float) -> Any:
     import casadi as ca
 
@@ -555,7 +591,8 @@ def fit_knots(
         for e in (0.2, 0.05, 0.01):
             opti.set_value(eps, e * max(float(start[0]), 0.05))
             try:
-                sol = opti.solve()
+                with _interrupts_pass_ipopt():
+                    sol = opti.solve()
                 dv, kv = np.array(sol.value(d)).ravel(), np.array(sol.value(kap)).ravel()
                 ok = True
             except RuntimeError:

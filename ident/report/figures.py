@@ -9,6 +9,7 @@ if TYPE_CHECKING:  # pragma: no cover
     from matplotlib.figure import Figure
 
     from ident.data.generators import Experiment
+    from ident.fileio import OutputSet
 
 
 FORMATS = ("png", "svg", "pdf")
@@ -66,12 +67,23 @@ def check_figure_path(path: str | os.PathLike) -> str:
     return fmt
 
 
-def save_figure(fig: "Figure", path: str | os.PathLike) -> None:
-    """Save a figure atomically; the format follows the file's ending (png, svg, pdf)."""
-    from ident.fileio import atomic_write
+DPI = 120
+"""Resolution of saved raster figures [dots per inch]."""
 
-    fmt = check_figure_path(path)
-    atomic_write(path, lambda tmp: fig.savefig(tmp, format=fmt, dpi=120))
+
+def add_figure(outputs: "OutputSet", fig: "Figure", path: str | os.PathLike) -> None:
+    """Add a figure to a set of result files (committed with the others; format by the ending)."""
+    check_figure_path(path)
+    outputs.add_figure(path, fig, dpi=DPI)
+
+
+def save_figure(fig: "Figure", path: str | os.PathLike) -> None:
+    """Save one figure atomically; the format follows the file's ending (png, svg, pdf)."""
+    from ident.fileio import OutputSet
+
+    outputs = OutputSet()
+    add_figure(outputs, fig, path)
+    outputs.commit()
 
 
 def plot_experiments(experiments: Sequence["Experiment"]) -> "Figure":
