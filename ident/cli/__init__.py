@@ -66,6 +66,24 @@ def main(argv: Sequence[str] | None = None) -> int:
     """
     import signal
 
+    from ident.fileio import Terminated
+
+    previous = None
+    if threading_is_main():
+        previous = signal.signal(signal.SIGTERM, _raise_terminated)
+    try:
+        return _main(argv)
+    except KeyboardInterrupt as exc:  # before the command started (while the parser is built)
+        words = list(sys.argv[1:] if argv is None else argv)
+        name = next((w for w in words if not w.startswith("-")), "")
+        _say(f"ident {name}: interrupted" if name.replace("-", "_") in COMMANDS else "ident: interrupted")
+        return 143 if isinstance(exc, Terminated) else 130
+    finally:
+        if previous is not None:
+            signal.signal(signal.SIGTERM, previous)
+
+
+def _main(argv: Sequence[str] | None) -> int:
     from ident.errors import FitError, InputError
     from ident.fileio import Terminated
 
@@ -77,9 +95,6 @@ def main(argv: Sequence[str] | None = None) -> int:
     if args.command is None:
         parser.print_help()
         return 2
-    previous = None
-    if threading_is_main():
-        previous = signal.signal(signal.SIGTERM, _raise_terminated)
     stdout = _PipeSafe(sys.stdout)
     try:
         with contextlib.redirect_stdout(stdout):
@@ -95,8 +110,6 @@ def main(argv: Sequence[str] | None = None) -> int:
         return 143 if isinstance(exc, Terminated) else 130
     finally:
         stdout.flush()
-        if previous is not None:
-            signal.signal(signal.SIGTERM, previous)
 
 
 def threading_is_main() -> bool:

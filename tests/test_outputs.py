@@ -1,0 +1,360 @@
+"""The output policy: refused output paths, files committed together, interrupts, closed pipes.
+
+Every case checks the exit code, the one line on stderr and what is on disk afterwards
+(old files intact, no temporary file, inputs unchanged byte for byte).
+"""
+
+from __future__ import annotations
+
+import hashlib
+import math
+import os
+import signal
+import stat
+import subprocess
+import sys
+import threading
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from ident.errors import InputError
+from ident.fileio import TEMP_MARK, OutputSet, check_output_path
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+def run_ident(*argv: str, cwd: Path, timeout: float = 120) -> subprocess.CompletedProcess:
+    env = {**os.environ, "PYTHONPATH": str(ROOT)}
+    return subprocess.run([sys.executable, "-m", "ident", *argv], cwd=cwd, capture_output=True, text=True,
+                          timeout=timeout, env=env)
+
+
+def start_ident(*argv: str, cwd: Path, stdout=subprocess.DEVNULL) -> subprocess.Popen:
+    env = {**os.environ, "PYTHONPATH": str(ROOT)}
+    return subprocess.Popen([sys.executable, "-m", "ident", *argv], cwd=cwd, stdout=stdout,
+                            stderr=subprocess.PIPE, text=True, env=env)
+
+
+def wait_started(p: subprocess.Popen, extra: float) -> None:
+    """Wait until the interpreter has started and imported numpy (the command runs), then ``extra`` s."""
+    maps = Path(f"/proc/{p.pid}/maps")
+    if not maps.exists():
+        time.sleep(1.5 + extra)
+        return
+    t0 = time.perf_counter()
+    while time.perf_counter() - t0 < 30 and p.poll() is None:
+        try:
+            if "_multiarray_umath" in maps.read_text():
+                break
+        except OSError:
+            break
+        time.sleep(0.05)
+    time.sleep(extra)
+
+
+def snapshot(folder: Path) -> dict[str, str]:
+    """Relative path -> sha256 of every file below ``folder`` (symlinks by their target's name)."""
+    out = {}
+    for p in sorted(folder.rglob("*")):
+        if p.is_symlink():
+            out[str(p.relative_to(folder))] = "link:" + os.readlink(p)
+        elif p.is_file():
+            out[str(p.relative_to(folder))] = hashlib.sha256(p.read_bytes()).hexdigest()
+    return out
+
+
+def temporaries(folder: Path) -> list[Path]:
+    return [p for p in folder.rglob("*") if TEMP_MARK in p.name]
+
+
+def one_line(stderr: str) -> str:
+    lines = [line for line in stderr.splitlines() if line.strip() and "Warning" not in line
+             and not line.startswith("  ")]
+    assert len(lines) == 1, stderr
+    assert "Traceback" not in stderr
+    return lines[0]
+
+
+@pytest.fixture(scope="module")
+def work(tmp_path_factory) -> Path:
+    """A folder with a generated constant-velocity record and a complete earlier fit-static result.
+
+    The fit runs with its standard output closed from the start (``| head -0``) and writes
+    under folders that do not exist yet: the files must be written all the same, exit 0.
+    """
+    d = tmp_path_factory.mktemp("outputs")
+    r = run_ident("generate", "constant-velocity", "--out", "rec/cv.csv", cwd=d)
+    assert r.returncode == 0, r.stderr
+    assert (d / "rec" / "cv.csv").is_file() and (d / "rec" / "cv.truth.json").is_file()
+    p = start_ident("fit-static", "rec/cv.csv", "--out", "new/deeper/static.json", "--plot", "new/fig/static.png",
+                    cwd=d, stdout=subprocess.PIPE)
+    p.stdout.close()  # the reader has gone before the first line
+    _, err = p.communicate(timeout=120)
+    assert p.returncode == 0, err
+    assert err == ""
+    assert json_ok(d / "new" / "deeper" / "static.json")
+    assert (d / "new" / "fig" / "static.png").read_bytes()[:4] == b"\x89PNG"
+    assert temporaries(d) == []
+    return d
+
+
+def json_ok(path: Path) -> bool:
+    import json
+
+    from ident.modelfile import FORMAT
+
+    return json.loads(path.read_text())["format"] == FORMAT
+
+
+# --------------------------------------------------------------------------- refusals before any work
+
+
+@pytest.mark.parametrize(("argv", "expected"), [
+    (["fit-static", "rec/cv.csv", "--out", "rec/cv.csv"], "--out rec/cv.csv: is an input of this command"),
+    (["fit-static", "rec/cv.csv", "--out", "./rec/../rec/cv.csv"], "is an input of this command"),
+    (["fit-static", "rec/cv.csv", "--out", "link.csv"], "is an input of this command"),
+    (["fit-static", "rec/cv.csv", "--validate-on", "rec/cv.truth.json", "--out", "rec/cv.truth.json"],
+     "is an input of this command"),
+    (["fit-static", "rec/cv.csv", "--plot", "rec/cv.csv"], "--plot rec/cv.csv: expected a file name ending in"),
+    (["fit-static", "rec/cv.csv", "--out", "/dev/null"], "--out /dev/null: is not a regular file"),
+    (["fit-static", "rec/cv.csv", "--out", ""], "--out: empty file name"),
+    (["fit-static", "rec/cv.csv", "--out", "rec"], "--out rec: is an existing folder; expected a file name"),
+    (["fit-static", "rec/cv.csv", "--out", "rec/cv.csv/static.json"], "cv.csv is a file, not a folder"),
+    (["fit-static", "rec/cv.csv", "--plot", "rec/cv.csv/a/b.png"], "cv.csv is a file, not a folder"),
+    (["fit-static", "rec/cv.csv", "--plot", "fig.gif"], "--plot fig.gif: expected a file name ending in .png"),
+    (["fit-static", "rec/cv.csv", "--out", "a.png", "--plot", "./a.png"], "--plot ./a.png: is the same file as"),
+    (["fit-gms", "rec/cv.csv", "--static", "new/deeper/static.json", "--out", "new/deeper/static.json"],
+     "--out new/deeper/static.json: is an input of this command"),
+    (["fit-gms", "rec/cv.csv", "--static", "new/deeper/static.json", "--out", "rec/cv.csv/gms.json"],
+     "is a file, not a folder"),
+    (["fit-plant", "rec/cv.csv", "--static", "new/deeper/static.json", "--out", "new/deeper/static.json"],
+     "is an input of this command"),
+    (["generate", "frf", "--seed", "-1"], "--seed -1: expected a non-negative integer"),
+    (["generate", "frf", "--out", "rec/cv.csv/frf.csv"], "is a file, not a folder"),
+    (["generate", "all", "--out", "rec/cv.csv"], "with 'all' --out names a folder"),
+    (["generate", "all", "--out", "rec/cv.csv/data"], "is a file, not a folder"),
+])
+def test_refused_before_any_work(work: Path, argv: list[str], expected: str) -> None:
+    if not (work / "link.csv").is_symlink():
+        (work / "link.csv").symlink_to("rec/cv.csv")
+    before = snapshot(work)
+    t0 = time.perf_counter()
+    r = run_ident(*argv, cwd=work)
+    assert r.returncode == 2, r.stderr
+    line = one_line(r.stderr)
+    assert line.startswith(f"ident {argv[0]}: error: ")
+    assert expected in line
+    assert snapshot(work) == before  # nothing written, inputs and earlier outputs intact
+    assert time.perf_counter() - t0 < 15  # refused before the fit (fit-gms fits for 20 s and more)
+    assert stat.S_ISCHR(os.stat("/dev/null").st_mode)
+
+
+def test_refusals_in_process(work: Path, monkeypatch: pytest.MonkeyPatch, capsys: pytest.CaptureFixture) -> None:
+    """A read-only output folder (checked through os.access, which root always passes)."""
+    from ident.cli import main
+
+    monkeypatch.chdir(work)
+    ro = work / "readonly"
+    ro.mkdir(exist_ok=True)
+    ro.chmod(0o555)
+    try:
+        if os.geteuid() == 0:
+            real_access = os.access
+            monkeypatch.setattr(os, "access", lambda p, mode, **kw: False if Path(p) == ro else real_access(p, mode))
+        assert main(["fit-static", "rec/cv.csv", "--out", "readonly/static.json"]) == 2
+        err = capsys.readouterr().err.strip()
+        assert err.endswith("the folder " + str(ro) + " is not writable") and "\n" not in err
+        assert main(["generate", "all", "--out", "readonly/sub"]) == 2
+        assert "is not writable" in capsys.readouterr().err
+        assert list(ro.iterdir()) == []
+    finally:
+        ro.chmod(0o755)
+
+
+def test_non_finite_result_is_refused_in_one_line(work: Path) -> None:
+    before = snapshot(work)
+    r = run_ident("fit-static", "rec/cv.csv", "--force-gain", "1e300", "--out", "huge.json", cwd=work)
+    assert r.returncode == 2, r.stderr
+    line = one_line(r.stderr)
+    assert "huge.json: the result's" in line and "not a finite number" in line
+    assert snapshot(work) == before
+
+
+def test_failed_plot_writes_no_model(work: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    """The figure is drawn before anything is written: a plotting failure leaves no model file."""
+    from ident.cli import common
+
+    calls = []
+
+    def broken_figure() -> None:
+        calls.append(1)
+        raise RuntimeError("plotting failed")
+
+    target = work / "plotfail" / "static.json"
+    with pytest.raises(RuntimeError, match="plotting failed"):
+        common.write_result(str(target), {"format": "x"}, "report", broken_figure, str(work / "plotfail" / "p.png"))
+    assert calls and not (work / "plotfail").exists()
+
+
+# --------------------------------------------------------------------------- OutputSet
+
+
+def test_output_set_keeps_other_files_and_replaces_its_own(tmp_path: Path) -> None:
+    (tmp_path / "notes.txt").write_text("user notes")
+    (tmp_path / "metrics.json").write_text("old")
+    (tmp_path / "metrics.json").chmod(0o640)
+    s = OutputSet()
+    s.add_text(tmp_path / "metrics.json", "new")
+    s.add_bytes(tmp_path / "deep" / "er" / "fig.png", b"png")
+    assert s.commit() == [tmp_path / "metrics.json", tmp_path / "deep" / "er" / "fig.png"]
+    assert (tmp_path / "notes.txt").read_text() == "user notes"
+    assert (tmp_path / "metrics.json").read_text() == "new"
+    assert stat.S_IMODE((tmp_path / "metrics.json").stat().st_mode) == 0o640  # the old file's permissions
+    assert temporaries(tmp_path) == []
+
+
+def test_output_set_failure_leaves_the_old_set_and_no_folder(tmp_path: Path) -> None:
+    (tmp_path / "a.json").write_text("old a")
+    (tmp_path / "b.png").write_text("old b")
+    before = snapshot(tmp_path)
+    s = OutputSet()
+    s.add_text(tmp_path / "a.json", "new a")
+    s.add_text(tmp_path / "new" / "c.txt", "new c")
+
+    def fail(tmp: Path) -> None:
+        tmp.write_text("half")
+        raise OSError("disk full")
+
+    s.add_writer(tmp_path / "b.png", fail)
+    with pytest.raises(OSError, match="disk full"):
+        s.commit()
+    assert snapshot(tmp_path) == before
+    assert not (tmp_path / "new").exists()
+    with pytest.raises(RuntimeError):
+        s.commit()  # one commit per set
+
+
+def test_output_set_writes_through_a_symlink(tmp_path: Path) -> None:
+    (tmp_path / "real.json").write_text("old")
+    (tmp_path / "link.json").symlink_to("real.json")
+    s = OutputSet()
+    s.add_text(tmp_path / "link.json", "new")
+    s.commit()
+    assert (tmp_path / "link.json").is_symlink()
+    assert (tmp_path / "real.json").read_text() == "new"
+
+
+def test_stale_temporaries_of_dead_processes_are_removed(tmp_path: Path) -> None:
+    dead = subprocess.Popen([sys.executable, "-c", "pass"])
+    dead.wait()
+    stale = tmp_path / f".m.json{TEMP_MARK}{dead.pid}-0a1b2c3d"
+    alive = tmp_path / f".m.json{TEMP_MARK}{os.getpid()}-0a1b2c3d"
+    stale.write_text("left by kill -9")
+    alive.write_text("another writer at work")
+    s = OutputSet()
+    s.add_text(tmp_path / "m.json", "{}")
+    s.commit()
+    assert not stale.exists() and alive.exists()
+
+
+def test_output_set_refuses_one_file_twice(tmp_path: Path) -> None:
+    s = OutputSet()
+    s.add_text(tmp_path / "a.txt", "1")
+    with pytest.raises(InputError, match="written twice"):
+        s.add_text(tmp_path / "." / "a.txt", "2")
+
+
+def test_check_output_path_folder_rules(tmp_path: Path) -> None:
+    (tmp_path / "keep").mkdir()
+    (tmp_path / "keep" / "gms.json").write_text("{}")
+    (tmp_path / "file").write_text("x")
+    with pytest.raises(InputError, match="exists and is not a folder"):
+        check_output_path(tmp_path / "file", folder=True, flag="--out")
+    # A folder that holds an input is fine when the command writes other names into it ...
+    check_output_path(tmp_path / "keep", folder=True, inputs=[tmp_path / "keep" / "gms.json"],
+                      names=["metrics.json", "overview.png"])
+    # ... and refused when it would overwrite the input, or when the names are unknown.
+    with pytest.raises(InputError, match="would overwrite the input"):
+        check_output_path(tmp_path / "keep", folder=True, inputs=[tmp_path / "keep" / "gms.json"],
+                          names=["gms.json"])
+    with pytest.raises(InputError, match="holds the input"):
+        check_output_path(tmp_path / "keep", folder=True, inputs=[tmp_path / "keep" / "gms.json"])
+    os.link(tmp_path / "keep" / "gms.json", tmp_path / "hard.json")
+    with pytest.raises(InputError, match="is an input"):
+        check_output_path(tmp_path / "hard.json", inputs=[tmp_path / "keep" / "gms.json"])
+
+
+def test_commit_interrupted_before_the_renames_replaces_nothing(tmp_path: Path) -> None:
+    """SIGINT while the last file is written: KeyboardInterrupt, the old set, no temporary."""
+    (tmp_path / "a.txt").write_text("old a")
+    (tmp_path / "b.txt").write_text("old b")
+    before = snapshot(tmp_path)
+    s = OutputSet()
+    s.add_text(tmp_path / "a.txt", "new a")
+
+    def slow(tmp: Path) -> None:
+        tmp.write_text("new b, half")
+        os.kill(os.getpid(), signal.SIGINT)
+        time.sleep(0.5)
+
+    s.add_writer(tmp_path / "b.txt", slow)
+    with pytest.raises(KeyboardInterrupt):
+        s.commit()
+    assert snapshot(tmp_path) == before
+
+
+# --------------------------------------------------------------------------- interrupts
+
+
+@pytest.mark.parametrize(("sig", "code"), [(signal.SIGINT, 130), (signal.SIGTERM, 143)])
+def test_interrupted_fit_keeps_the_old_set(work: Path, sig: int, code: int) -> None:
+    before = snapshot(work)
+    p = start_ident("fit-static", "rec/cv.csv", "--out", "new/deeper/static.json", "--plot", "new/fig/static.png",
+                    cwd=work)
+    wait_started(p, 0.5)
+    p.send_signal(sig)
+    _, err = p.communicate(timeout=60)
+    if p.returncode == 0:  # finished first (a very fast machine): the new set, complete
+        assert err == ""
+    else:
+        assert p.returncode == code, err
+        assert one_line(err) == "ident fit-static: interrupted"
+        assert snapshot(work) == before
+    assert temporaries(work) == []
+
+
+def test_interrupted_generate_all_writes_nothing(tmp_path: Path) -> None:
+    (tmp_path / "data").mkdir()
+    (tmp_path / "data" / "notes.txt").write_text("mine")
+    before = snapshot(tmp_path)
+    p = start_ident("generate", "all", "--out", "data", cwd=tmp_path)
+    wait_started(p, 1.0)
+    p.send_signal(signal.SIGTERM)
+    _, err = p.communicate(timeout=60)
+    assert p.returncode == 143, err
+    assert one_line(err) == "ident generate: interrupted"
+    assert snapshot(tmp_path) == before
+
+
+def test_ctrl_c_inside_ipopt_is_not_swallowed() -> None:
+    """casadi turns Ctrl-C during an ipopt solve into a failed start; the knots fit must stop instead."""
+    from ident.fitting.reversals import Branch
+    from ident.fitting.virgin import VirginEstimate, fit_knots, pool_virgin_curves
+
+    u = np.linspace(0, 6e-5, 6001)
+    y = sum(np.minimum(k * u, w) for k, w in [(1e7, 10), (2e6, 8), (5e5, 5), (1e5, 2), (3e4, 1)])
+    pooled = pool_virgin_curves([VirginEstimate(Branch(0, 6000, 1, 0.0, True, 6e-5, math.inf, True), u, y)],
+                                resolution=5e-9)
+    timer = threading.Timer(0.4, lambda: os.kill(os.getpid(), signal.SIGINT))
+    t0 = time.perf_counter()
+    timer.start()
+    try:
+        with pytest.raises(KeyboardInterrupt):
+            fit_knots(pooled, 5)
+    finally:
+        timer.cancel()
+    assert time.perf_counter() - t0 < 2.5  # stopped at the interrupt, not after every start
+    assert signal.getsignal(signal.SIGINT) is signal.default_int_handler
