@@ -137,19 +137,33 @@ def json_ok(path: Path) -> bool:
     (["generate", "all", "--out", "rec/cv.csv"], "with 'all' --out names a folder"),
     (["generate", "all", "--out", "rec/cv.csv/data"], "is a file, not a folder"),
 ])
-def test_refused_before_any_work(work: Path, argv: list[str], expected: str) -> None:
+def test_refused_before_any_work(work: Path, argv: list[str], expected: str, monkeypatch: pytest.MonkeyPatch,
+                                 capsys: pytest.CaptureFixture) -> None:
+    from ident.cli import main
+
+    monkeypatch.chdir(work)
     if not (work / "link.csv").is_symlink():
         (work / "link.csv").symlink_to("rec/cv.csv")
     before = snapshot(work)
     t0 = time.perf_counter()
-    r = run_ident(*argv, cwd=work)
-    assert r.returncode == 2, r.stderr
-    line = one_line(r.stderr)
+    assert main(argv) == 2
+    line = one_line(capsys.readouterr().err)
     assert line.startswith(f"ident {argv[0]}: error: ")
     assert expected in line
     assert snapshot(work) == before  # nothing written, inputs and earlier outputs intact
-    assert time.perf_counter() - t0 < 15  # refused before the fit (fit-gms fits for 20 s and more)
+    assert time.perf_counter() - t0 < 5  # refused before the fit (fit-gms fits for 20 s and more)
     assert stat.S_ISCHR(os.stat("/dev/null").st_mode)
+
+
+def test_refusal_exit_code_of_the_command(work: Path) -> None:
+    """The same through the interpreter: exit status 2 and one line on stderr."""
+    before = snapshot(work)
+    r = run_ident("fit-static", "rec/cv.csv", "--out", "rec/cv.csv", cwd=work)
+    assert r.returncode == 2
+    assert one_line(r.stderr) == "ident fit-static: error: --out rec/cv.csv: is an input of this command; choose " \
+                                 "another file name"
+    assert r.stdout == ""
+    assert snapshot(work) == before
 
 
 def test_refusals_in_process(work: Path, monkeypatch: pytest.MonkeyPatch, capsys: pytest.CaptureFixture) -> None:
@@ -174,11 +188,15 @@ def test_refusals_in_process(work: Path, monkeypatch: pytest.MonkeyPatch, capsys
         ro.chmod(0o755)
 
 
-def test_non_finite_result_is_refused_in_one_line(work: Path) -> None:
+def test_non_finite_result_is_refused_in_one_line(work: Path, monkeypatch: pytest.MonkeyPatch,
+                                                  capsys: pytest.CaptureFixture) -> None:
+    from ident.cli import main
+
+    monkeypatch.chdir(work)
     before = snapshot(work)
-    r = run_ident("fit-static", "rec/cv.csv", "--force-gain", "1e300", "--out", "huge.json", cwd=work)
-    assert r.returncode == 2, r.stderr
-    line = one_line(r.stderr)
+    with np.errstate(all="ignore"):
+        assert main(["fit-static", "rec/cv.csv", "--force-gain", "1e300", "--out", "huge.json"]) == 2
+    line = one_line(capsys.readouterr().err)
     assert "huge.json: the result's" in line and "not a finite number" in line
     assert snapshot(work) == before
 
