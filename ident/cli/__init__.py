@@ -21,6 +21,20 @@ from typing import Any, Sequence
 COMMANDS = ("generate", "fit_static", "fit_plant", "fit_gms", "validate", "demo")
 
 
+EPILOG = """\
+outputs: --out and --plot are checked before any work: an empty name, an existing folder where
+  a file is wanted (or a file where a folder is wanted), a device such as /dev/null, an output
+  that is one of the command's inputs, a parent that is a file, or a folder that is not
+  writable exits 2. Missing folders are created. A command writes all its files together at
+  the end (each to a temporary beside it, then renamed into place), so an interrupt leaves the
+  earlier files, never a mix; into an output folder it writes only its own named files. A
+  symlinked output is written through (the link stays, its target gets the new content).
+exit codes: 0 done, 1 a computation failed, 2 bad usage or bad input, 130 interrupted
+  (Ctrl-C), 143 terminated (SIGTERM); an interrupted command writes nothing.
+  A closed standard output (| head -1) does not stop a command: it writes its files and exits 0.
+"""
+
+
 class _Parser(argparse.ArgumentParser):
     """argparse that reports usage errors in one line with exit code 2."""
 
@@ -33,6 +47,7 @@ def build_parser() -> argparse.ArgumentParser:
     parser = _Parser(
         prog="ident",
         description="Identify friction in precision drives and test friction compensators in closed loop.",
+        epilog=EPILOG, formatter_class=argparse.RawDescriptionHelpFormatter,
     )
     from ident import __version__
 

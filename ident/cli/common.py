@@ -45,11 +45,6 @@ def parse_columns(items: list[str]) -> dict[str, str]:
     return out
 
 
-def check_plot(args) -> None:
-    """Refuse a bad ``--plot`` file name before any work is done (InputError)."""
-    check_outputs(args, inputs=())
-
-
 def check_outputs(args, inputs: Iterable[str | os.PathLike | None], *, out: str | None = None,
                   folder: bool = False, names: Iterable[str] | None = None) -> None:
     """Refuse bad ``--out`` and ``--plot`` paths before any work is done (InputError, exit 2).
