@@ -46,8 +46,9 @@ import re
 import secrets
 import signal
 import stat
+from collections.abc import Callable, Collection, Iterable, Iterator
 from pathlib import Path
-from typing import TYPE_CHECKING, Callable, Collection, Iterable, Iterator
+from typing import TYPE_CHECKING
 
 from ident.errors import InputError
 
@@ -55,6 +56,7 @@ if TYPE_CHECKING:  # pragma: no cover
     from matplotlib.figure import Figure
 
 __all__ = [
+    "TEMP_MARK",
     "OutputSet",
     "Terminated",
     "atomic_write",
@@ -62,7 +64,6 @@ __all__ = [
     "check_distinct",
     "check_output_path",
     "signals_blocked",
-    "TEMP_MARK",
 ]
 
 TEMP_MARK = ".ident-tmp-"
@@ -374,7 +375,7 @@ class OutputSet:
         blob = bytes(data)
         self.add_writer(path, lambda tmp: tmp.write_bytes(blob))
 
-    def add_figure(self, path: str | os.PathLike, figure: "Figure", dpi: int = 110) -> None:
+    def add_figure(self, path: str | os.PathLike, figure: Figure, dpi: int = 110) -> None:
         """Add a matplotlib figure; the format follows the path's ending (png, svg, pdf...)."""
         fmt = Path(path).suffix.lower().lstrip(".")
         if not fmt:

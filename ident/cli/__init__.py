@@ -120,6 +120,8 @@ def _main(argv: Sequence[str] | None) -> int:
     except FitError as exc:
         _say(f"ident {args.command}: failed: {exc}")
         return 1
+    except BrokenPipeError:  # standard error closed under a progress line: nobody to tell
+        return 1
     except KeyboardInterrupt as exc:
         _say(f"ident {args.command}: interrupted")
         return 143 if isinstance(exc, Terminated) else 130
