@@ -97,6 +97,11 @@ def prepare(base: Path, name: str) -> tuple[Path, float, dict[str, str], dict[st
     return tpl, duration, new, old
 
 
+def default_sigint() -> None:
+    """In the child: SIGINT as at a terminal (a shell's background job inherits it ignored)."""
+    signal.signal(signal.SIGINT, signal.SIG_DFL)
+
+
 def snapshot_inputs(folder: Path, inputs: list[str]) -> dict[str, str | None]:
     return {i: digest(folder / i) for i in inputs + ["out/notes.txt"]}
 
@@ -143,7 +148,8 @@ def main() -> int:
             before = snapshot_inputs(folder, inputs)
             env = {**os.environ, "PYTHONPATH": str(ROOT)}
             p = subprocess.Popen([sys.executable, "-m", "ident", *argv], cwd=folder, env=env,
-                                 stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
+                                 stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True,
+                                 preexec_fn=default_sigint)
             time.sleep(delay)
             if p.poll() is None:
                 p.send_signal(sig)

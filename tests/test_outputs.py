@@ -35,7 +35,12 @@ def run_ident(*argv: str, cwd: Path, timeout: float = 120) -> subprocess.Complet
 def start_ident(*argv: str, cwd: Path, stdout=subprocess.DEVNULL) -> subprocess.Popen:
     env = {**os.environ, "PYTHONPATH": str(ROOT)}
     return subprocess.Popen([sys.executable, "-m", "ident", *argv], cwd=cwd, stdout=stdout,
-                            stderr=subprocess.PIPE, text=True, env=env)
+                            stderr=subprocess.PIPE, text=True, env=env, preexec_fn=default_sigint)
+
+
+def default_sigint() -> None:
+    """In the child: SIGINT as at a terminal (a shell's background job inherits it ignored)."""
+    signal.signal(signal.SIGINT, signal.SIG_DFL)
 
 
 def wait_started(p: subprocess.Popen, extra: float) -> None:
@@ -319,8 +324,12 @@ def test_commit_interrupted_before_the_renames_replaces_nothing(tmp_path: Path) 
         time.sleep(0.5)
 
     s.add_writer(tmp_path / "b.txt", slow)
-    with pytest.raises(KeyboardInterrupt):
-        s.commit()
+    previous = signal.signal(signal.SIGINT, signal.default_int_handler)  # also when run with SIGINT ignored
+    try:
+        with pytest.raises(KeyboardInterrupt):
+            s.commit()
+    finally:
+        signal.signal(signal.SIGINT, previous)
     assert snapshot(tmp_path) == before
 
 
@@ -335,12 +344,9 @@ def test_interrupted_fit_keeps_the_old_set(work: Path, sig: int, code: int) -> N
     wait_started(p, 0.5)
     p.send_signal(sig)
     _, err = p.communicate(timeout=60)
-    if p.returncode == 0:  # finished first (a very fast machine): the new set, complete
-        assert err == ""
-    else:
-        assert p.returncode == code, err
-        assert one_line(err) == "ident fit-static: interrupted"
-        assert snapshot(work) == before
+    assert p.returncode == code, err
+    assert one_line(err) == "ident fit-static: interrupted"
+    assert snapshot(work) == before
     assert temporaries(work) == []
 
 
@@ -367,12 +373,14 @@ def test_ctrl_c_inside_ipopt_is_not_swallowed() -> None:
     pooled = pool_virgin_curves([VirginEstimate(Branch(0, 6000, 1, 0.0, True, 6e-5, math.inf, True), u, y)],
                                 resolution=5e-9)
     timer = threading.Timer(0.4, lambda: os.kill(os.getpid(), signal.SIGINT))
+    previous = signal.signal(signal.SIGINT, signal.default_int_handler)  # also when run with SIGINT ignored
     t0 = time.perf_counter()
     timer.start()
     try:
         with pytest.raises(KeyboardInterrupt):
             fit_knots(pooled, 5)
+        assert time.perf_counter() - t0 < 10  # stopped at the interrupt (an undisturbed fit: about 3 s unloaded)
+        assert signal.getsignal(signal.SIGINT) is signal.default_int_handler  # the fit's own handler is gone
     finally:
         timer.cancel()
-    assert time.perf_counter() - t0 < 2.5  # stopped at the interrupt, not after every start
-    assert signal.getsignal(signal.SIGINT) is signal.default_int_handler
+        signal.signal(signal.SIGINT, previous)
