@@ -40,6 +40,7 @@ ident.errors.InputError: --out ...: is an existing folder; expected a file name
 
 from __future__ import annotations
 
+import collections
 import contextlib
 import os
 import re
@@ -435,8 +436,9 @@ class OutputSet:
                     _discard(temps, created)
                     interrupted = True
                 else:
-                    for tmp, real in temps:
-                        os.replace(tmp, real)
+                    # The renames run inside one C-level loop: a signal another thread received
+                    # just before the mask was set cannot run its Python handler between two of them.
+                    collections.deque(map(os.replace, [t for t, _ in temps], [r for _, r in temps]), maxlen=0)
                 done = True
         finally:
             if not done:
