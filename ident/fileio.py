@@ -212,7 +212,8 @@ def check_output_path(
                 raise InputError(f"{where}: is an input of this command; choose another file name")
         elif names is None:
             if _is_inside(source, resolved):
-                raise InputError(f"{where}: holds the input {item}, which must not be overwritten; choose another folder")
+                raise InputError(f"{where}: holds the input {item}, which must not be overwritten; "
+                                 f"choose another folder")
         else:
             for name in names:
                 if _same_file(source, Path(os.path.realpath(resolved / name))):

@@ -16,7 +16,8 @@ import importlib
 import io
 import os
 import sys
-from typing import Any, Sequence
+from collections.abc import Sequence
+from typing import Any
 
 COMMANDS = ("generate", "fit_static", "fit_plant", "fit_gms", "validate", "demo")
 

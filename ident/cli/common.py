@@ -5,7 +5,8 @@ from __future__ import annotations
 import argparse
 import math
 import os
-from typing import Any, Iterable
+from collections.abc import Iterable
+from typing import Any
 
 from ident.errors import InputError
 
@@ -91,7 +92,7 @@ def check_finite_document(document: Any, path: str | os.PathLike) -> None:
     >>> check_finite_document({"parameters": {"F_c": {"value": float("inf")}}}, "m.json")
     Traceback (most recent call last):
     ...
-    ident.errors.InputError: m.json: the result's parameters.F_c.value is inf, not a finite number; the input's values are out of range (check the record's units and --force-gain)
+    ident.errors.InputError: m.json: the result's parameters.F_c.value is inf, not a finite number; ...
     """
     def walk(node: Any, where: str) -> None:
         if isinstance(node, float) and not math.isfinite(node):

@@ -76,7 +76,7 @@ def add_parser(subparsers: argparse._SubParsersAction) -> None:
     p.set_defaults(run=run)
 
 
-def _load(path: str, columns: dict[str, str], force_gain: float | None) -> "Dataset":
+def _load(path: str, columns: dict[str, str], force_gain: float | None) -> Dataset:
     from ident.data.loaders import load_record
     from ident.errors import InputError
 
@@ -88,7 +88,7 @@ def _load(path: str, columns: dict[str, str], force_gain: float | None) -> "Data
     return load_record(path, columns=columns or None, force_gain=force_gain)
 
 
-def _static_model(path: str) -> tuple["ModelFile", Any]:
+def _static_model(path: str) -> tuple[ModelFile, Any]:
     from ident.errors import InputError
     from ident.modelfile import read_model
     from ident.models.static import AsymmetricStribeck, CoulombViscous, Stribeck

@@ -3,7 +3,8 @@
 from __future__ import annotations
 
 import os
-from typing import TYPE_CHECKING, Sequence
+from collections.abc import Sequence
+from typing import TYPE_CHECKING
 
 if TYPE_CHECKING:  # pragma: no cover
     from matplotlib.figure import Figure
@@ -71,13 +72,13 @@ DPI = 120
 """Resolution of saved raster figures [dots per inch]."""
 
 
-def add_figure(outputs: "OutputSet", fig: "Figure", path: str | os.PathLike) -> None:
+def add_figure(outputs: OutputSet, fig: Figure, path: str | os.PathLike) -> None:
     """Add a figure to a set of result files (committed with the others; format by the ending)."""
     check_figure_path(path)
     outputs.add_figure(path, fig, dpi=DPI)
 
 
-def save_figure(fig: "Figure", path: str | os.PathLike) -> None:
+def save_figure(fig: Figure, path: str | os.PathLike) -> None:
     """Save one figure atomically; the format follows the file's ending (png, svg, pdf)."""
     from ident.fileio import OutputSet
 
@@ -86,7 +87,7 @@ def save_figure(fig: "Figure", path: str | os.PathLike) -> None:
     outputs.commit()
 
 
-def plot_experiments(experiments: Sequence["Experiment"]) -> "Figure":
+def plot_experiments(experiments: Sequence[Experiment]) -> Figure:
     """One column per generated record: position and reference, then motor force and friction."""
     fig, axes = new_figure(2, len(experiments), size=(5.0 * len(experiments), 6.0))
     for j, exp in enumerate(experiments):
