@@ -40,14 +40,16 @@ ident.errors.InputError: --out ...: is an existing folder; expected a file name
 
 from __future__ import annotations
 
+import collections
 import contextlib
 import os
 import re
 import secrets
 import signal
 import stat
+from collections.abc import Callable, Collection, Iterable, Iterator
 from pathlib import Path
-from typing import TYPE_CHECKING, Callable, Collection, Iterable, Iterator
+from typing import TYPE_CHECKING
 
 from ident.errors import InputError
 
@@ -55,6 +57,7 @@ if TYPE_CHECKING:  # pragma: no cover
     from matplotlib.figure import Figure
 
 __all__ = [
+    "TEMP_MARK",
     "OutputSet",
     "Terminated",
     "atomic_write",
@@ -62,7 +65,6 @@ __all__ = [
     "check_distinct",
     "check_output_path",
     "signals_blocked",
-    "TEMP_MARK",
 ]
 
 TEMP_MARK = ".ident-tmp-"
@@ -210,7 +212,8 @@ def check_output_path(
                 raise InputError(f"{where}: is an input of this command; choose another file name")
         elif names is None:
             if _is_inside(source, resolved):
-                raise InputError(f"{where}: holds the input {item}, which must not be overwritten; choose another folder")
+                raise InputError(f"{where}: holds the input {item}, which must not be overwritten; "
+                                 f"choose another folder")
         else:
             for name in names:
                 if _same_file(source, Path(os.path.realpath(resolved / name))):
@@ -374,7 +377,7 @@ class OutputSet:
         blob = bytes(data)
         self.add_writer(path, lambda tmp: tmp.write_bytes(blob))
 
-    def add_figure(self, path: str | os.PathLike, figure: "Figure", dpi: int = 110) -> None:
+    def add_figure(self, path: str | os.PathLike, figure: Figure, dpi: int = 110) -> None:
         """Add a matplotlib figure; the format follows the path's ending (png, svg, pdf...)."""
         fmt = Path(path).suffix.lower().lstrip(".")
         if not fmt:
@@ -434,8 +437,9 @@ class OutputSet:
                     _discard(temps, created)
                     interrupted = True
                 else:
-                    for tmp, real in temps:
-                        os.replace(tmp, real)
+                    # The renames run inside one C-level loop: a signal another thread received
+                    # just before the mask was set cannot run its Python handler between two of them.
+                    collections.deque(map(os.replace, [t for t, _ in temps], [r for _, r in temps]), maxlen=0)
                 done = True
         finally:
             if not done:

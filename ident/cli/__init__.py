@@ -16,9 +16,24 @@ import importlib
 import io
 import os
 import sys
-from typing import Any, Sequence
+from collections.abc import Sequence
+from typing import Any
 
 COMMANDS = ("generate", "fit_static", "fit_plant", "fit_gms", "validate", "demo")
+
+
+EPILOG = """\
+outputs: --out and --plot are checked before any work: an empty name, an existing folder where
+  a file is wanted (or a file where a folder is wanted), a device such as /dev/null, an output
+  that is one of the command's inputs, a parent that is a file, or a folder that is not
+  writable exits 2. Missing folders are created. A command writes all its files together at
+  the end (each to a temporary beside it, then renamed into place), so an interrupt leaves the
+  earlier files, never a mix; into an output folder it writes only its own named files. A
+  symlinked output is written through (the link stays, its target gets the new content).
+exit codes: 0 done, 1 a computation failed, 2 bad usage or bad input, 130 interrupted
+  (Ctrl-C), 143 terminated (SIGTERM); an interrupted command writes nothing.
+  A closed standard output (| head -1) does not stop a command: it writes its files and exits 0.
+"""
 
 
 class _Parser(argparse.ArgumentParser):
@@ -33,6 +48,7 @@ def build_parser() -> argparse.ArgumentParser:
     parser = _Parser(
         prog="ident",
         description="Identify friction in precision drives and test friction compensators in closed loop.",
+        epilog=EPILOG, formatter_class=argparse.RawDescriptionHelpFormatter,
     )
     from ident import __version__
 
@@ -66,6 +82,30 @@ def main(argv: Sequence[str] | None = None) -> int:
     """
     import signal
 
+    from ident.fileio import Terminated
+
+    previous = None
+    if threading_is_main():
+        previous = signal.signal(signal.SIGTERM, _raise_terminated)
+    try:
+        code = _main(argv)
+    except KeyboardInterrupt as exc:  # before the command started (while the parser is built)
+        words = list(sys.argv[1:] if argv is None else argv)
+        name = next((w for w in words if not w.startswith("-")), "")
+        _say(f"ident {name}: interrupted" if name.replace("-", "_") in COMMANDS else "ident: interrupted")
+        code = 143 if isinstance(exc, Terminated) else 130
+    finally:
+        if previous is not None:
+            signal.signal(signal.SIGTERM, previous)
+    if argv is None and code in (130, 143) and threading_is_main():
+        # The process ends now: a further interrupt (or one still pending in a worker thread's
+        # wake-up) must not turn the clean exit into a traceback during interpreter shutdown.
+        signal.signal(signal.SIGINT, signal.SIG_IGN)
+        signal.signal(signal.SIGTERM, signal.SIG_IGN)
+    return code
+
+
+def _main(argv: Sequence[str] | None) -> int:
     from ident.errors import FitError, InputError
     from ident.fileio import Terminated
 
@@ -77,9 +117,6 @@ def main(argv: Sequence[str] | None = None) -> int:
     if args.command is None:
         parser.print_help()
         return 2
-    previous = None
-    if threading_is_main():
-        previous = signal.signal(signal.SIGTERM, _raise_terminated)
     stdout = _PipeSafe(sys.stdout)
     try:
         with contextlib.redirect_stdout(stdout):
@@ -90,13 +127,13 @@ def main(argv: Sequence[str] | None = None) -> int:
     except FitError as exc:
         _say(f"ident {args.command}: failed: {exc}")
         return 1
+    except BrokenPipeError:  # standard error closed under a progress line: nobody to tell
+        return 1
     except KeyboardInterrupt as exc:
         _say(f"ident {args.command}: interrupted")
         return 143 if isinstance(exc, Terminated) else 130
     finally:
         stdout.flush()
-        if previous is not None:
-            signal.signal(signal.SIGTERM, previous)
 
 
 def threading_is_main() -> bool:
