@@ -52,12 +52,188 @@ def glitch_heights(
     return np.array(out)
 
 
+BLOCK = 32
+"""Samples per block of :func:`sos_filter` (the length of its small Toeplitz products)."""
+
+
+def butter_lowpass_sos(order: int, cutoff: float) -> NDArray[np.float64]:
+    """Second-order sections of a digital Butterworth low-pass (``scipy.signal.butter(..., output="sos")``).
+
+    Parameters
+    ----------
+    order : int
+        Filter order (even or odd) [-].
+    cutoff : float
+        Corner frequency as a fraction of the Nyquist frequency, in (0, 1) [-].
+
+    Returns
+    -------
+    ndarray, shape (ceil(order / 2), 6)
+        Rows ``[b0, b1, b2, 1, a1, a2]``; the gain is in the first section and the poles
+        nearest the unit circle are in the last one (as scipy orders them).
+
+    Examples
+    --------
+    >>> butter_lowpass_sos(2, 0.5).round(4).tolist()
+    [[0.2929, 0.5858, 0.2929, 1.0, -0.0, 0.1716]]
+    """
+    # Analog prototype poles, pre-warped corner, bilinear transform (fs = 2 as in scipy).
+    k = np.arange(-order + 1, order, 2)
+    poles = -np.exp(1j * np.pi * k / (2 * order)) * (4.0 * np.tan(np.pi * cutoff / 2.0))
+    z_poles = (4.0 + poles) / (4.0 - poles)
+    gain = float(np.real(np.prod(-poles) / np.prod(4.0 - poles)))
+    upper = z_poles[z_poles.imag > 0]
+    real = np.sort(z_poles[np.abs(z_poles.imag) <= 0].real)
+    sections = [[1.0, 2.0, 1.0, 1.0, -2.0 * p.real, abs(p) ** 2] for p in upper]
+    if real.size:
+        sections.append([1.0, 1.0, 0.0, 1.0, -real[0], 0.0])
+    sos = np.array(sorted(sections, key=lambda s: s[5] if s[2] else abs(s[4]) ** 2), dtype=float)
+    sos[0, :3] *= gain
+    return sos
+
+
+def _state_space(sos: NDArray[np.float64]) -> tuple[NDArray, NDArray, NDArray, float]:
+    """``(A, B, C, D)`` of the cascade whose state is the sections' direct-form-II-transposed
+    delays in the order of ``scipy.signal.sosfilt``'s ``zi`` (section by section)."""
+    m = 2 * len(sos)
+    a_mat, b_vec, c_vec, d = np.zeros((m, m)), np.zeros(m), np.zeros(m), 1.0
+    for i, (b0, b1, b2, _, a1, a2) in enumerate(sos):
+        j = 2 * i
+        # The section's input is the output of the previous ones: C_prev s + D_prev x.
+        a_mat[j:j + 2, :] = np.outer([b1 - a1 * b0, b2 - a2 * b0], c_vec)
+        a_mat[j:j + 2, j:j + 2] = [[-a1, 1.0], [-a2, 0.0]]
+        b_vec[j:j + 2] = np.array([b1 - a1 * b0, b2 - a2 * b0]) * d
+        c_vec = b0 * c_vec
+        c_vec[j] += 1.0
+        d *= b0
+    return a_mat, b_vec, c_vec, d
+
+
+def sos_filter(sos: NDArray[np.float64], x: NDArray[np.float64], zi: NDArray[np.float64]) -> NDArray[np.float64]:
+    """Filter each row of ``x`` through the sections from the state ``zi`` (``scipy.signal.sosfilt``).
+
+    The recursion is evaluated in blocks of :data:`BLOCK` samples: a Toeplitz product of
+    the impulse response inside each block, and the state carried from block to block by a
+    prefix scan of the block transition matrix, so the work is a few matrix products
+    instead of a loop over samples. The result equals the sample-by-sample recursion to
+    rounding.
+
+    Parameters
+    ----------
+    sos : ndarray, shape (n_sections, 6)
+        Second-order sections.
+    x : ndarray, shape (rows, n)
+        Input signals.
+    zi : ndarray, shape (rows, 2 * n_sections)
+        Initial delays of each row.
+
+    Returns
+    -------
+    ndarray, shape (rows, n)
+
+    Examples
+    --------
+    >>> sos = butter_lowpass_sos(4, 0.1)
+    >>> y = sos_filter(sos, np.ones((1, 500)), np.zeros((1, 4)))
+    >>> round(float(y[0, -1]), 6)
+    1.0
+    """
+    a_mat, b_vec, c_vec, d = _state_space(sos)
+    rows, n = x.shape
+    m, length = len(b_vec), BLOCK
+    powers = [np.eye(m)]
+    for _ in range(length):
+        powers.append(a_mat @ powers[-1])
+    # Impulse response h[0] = D, h[k] = C A^(k-1) B, arranged as the block's Toeplitz matrix over
+    # the output of the block's start state C A^j; and each input's share of the block's end state.
+    h = np.concatenate([[d], [c_vec @ p @ b_vec for p in powers[:length - 1]]])
+    weights = np.zeros((length + m, length))
+    for i in range(length):
+        weights[i, i:] = h[:length - i]
+    weights[length:] = np.array([c_vec @ p for p in powers[:length]]).T
+    to_end = np.array([powers[length - 1 - i] @ b_vec for i in range(length)])
+    nb = -(-n // length)
+    # One row per block: its inputs, then (after the scan) its start state.
+    buf = np.zeros((rows * nb, length + m))
+    blocks, full = buf.reshape(rows, nb, length + m), n // length
+    blocks[:, :full, :length] = x[:, :full * length].reshape(rows, full, length)
+    if n > full * length:
+        blocks[:, full, :n - full * length] = x[:, full * length:]
+    ends = (buf[:, :length] @ to_end).reshape(rows, nb, m)
+    # Start state of block b: sum over k <= b of M^(b-k) v[k], v[0] = zi, v[k] = end state of block k - 1.
+    step = powers[length]
+    for r in range(rows):
+        state = np.empty((nb, m))
+        state[0], state[1:] = zi[r], ends[r, :-1]
+        shift, power = 1, step.T
+        while shift < nb and np.abs(power).max() > 1e-30:
+            state[shift:] += state[:-shift] @ power
+            shift, power = 2 * shift, power @ power
+        buf[r * nb:(r + 1) * nb, length:] = state
+    return (buf @ weights).reshape(rows, nb * length)[:, :n]
+
+
+def sos_filtfilt(sos: NDArray[np.float64], x: NDArray[np.float64], padlen: int) -> NDArray[np.float64]:
+    """Zero-phase filtering of each row of ``x`` (``scipy.signal.sosfiltfilt`` with ``padlen``).
+
+    Odd extension by ``padlen`` samples at both ends, a forward pass from the steady state
+    of the first sample, a backward pass from the steady state of the last output.
+
+    Parameters
+    ----------
+    sos : ndarray, shape (n_sections, 6)
+        Second-order sections.
+    x : ndarray, shape (rows, n)
+        Input signals, ``n > padlen``.
+    padlen : int
+        Samples of odd extension at each end, ``0 <= padlen < n``.
+
+    Returns
+    -------
+    ndarray, shape (rows, n)
+
+    Examples
+    --------
+    >>> t = np.arange(2000) * 1e-4
+    >>> y = sos_filtfilt(butter_lowpass_sos(4, 0.02), np.sin(2 * np.pi * t)[None], 1000)
+    >>> bool(np.abs(y - np.sin(2 * np.pi * t)).max() < 1e-6)
+    True
+    """
+    ext = np.concatenate([2 * x[:, :1] - x[:, padlen:0:-1], x,
+                          2 * x[:, -1:] - x[:, -2:-padlen - 2:-1]], axis=1) if padlen else x
+    a_mat, b_vec, _, _ = _state_space(sos)
+    steady = np.linalg.solve(np.eye(len(b_vec)) - a_mat, b_vec)  # the delays at unit constant input
+    y = sos_filter(sos, ext, steady * ext[:, :1])
+    y = sos_filter(sos, y[:, ::-1], steady * y[:, -1:])[:, ::-1]
+    return y[:, padlen:y.shape[1] - padlen]
+
+
+def chattering_indices(u: NDArray[np.float64], sample_time: float,
+                       cutoff_hz: float = CHATTER_CUTOFF_HZ) -> NDArray[np.float64]:
+    """:func:`chattering_index` of each row of ``u`` (rows filtered together) [N].
+
+    Examples
+    --------
+    >>> u = np.where(np.arange(2000) % 2 == 0, 10.0, -10.0)
+    >>> chattering_indices(np.stack([u, 0.5 * u]), 1e-4).round(1).tolist()
+    [10.0, 5.0]
+    """
+    u = np.atleast_2d(np.asarray(u, dtype=float))
+    fs = 1.0 / sample_time
+    if cutoff_hz >= 0.5 * fs:
+        return np.zeros(len(u))
+    sos = butter_lowpass_sos(4, cutoff_hz / (0.5 * fs))
+    # Pad by several time constants of the filter, so the ends add no spurious content.
+    padlen = min(u.shape[1] - 1, int(10 * fs / cutoff_hz))
+    return np.sqrt(np.mean((u - sos_filtfilt(sos, u, padlen)) ** 2, axis=1))
+
+
 def chattering_index(u: NDArray[np.float64], sample_time: float, cutoff_hz: float = CHATTER_CUTOFF_HZ) -> float:
     """RMS of the control signal's part above ``cutoff_hz`` [N].
 
     The high-frequency part is ``u`` minus its zero-phase low-pass (4th-order Butterworth
-    run forwards and backwards). Smooth control scores near 0; switching between
-    ``+K`` and ``-K`` at the sample rate scores about ``K``.
+    run forwards and backwards, :func:`sos_filtfilt`). Smooth control scores near 0;
+    switching between ``+K`` and ``-K`` at the sample rate scores about ``K``.
 
     Examples
     --------
@@ -67,15 +243,7 @@ def chattering_index(u: NDArray[np.float64], sample_time: float, cutoff_hz: floa
     >>> chattering_index(np.sin(np.linspace(0, 6, 2000)), 1e-4) < 1e-3
     True
     """
-    from scipy.signal import butter, sosfiltfilt
-
-    fs = 1.0 / sample_time
-    if cutoff_hz >= 0.5 * fs:
-        return 0.0
-    sos = butter(4, cutoff_hz / (0.5 * fs), output="sos")
-    # Pad by several time constants of the filter, so the ends add no spurious content.
-    padlen = min(len(u) - 1, int(10 * fs / cutoff_hz))
-    return float(np.sqrt(np.mean((u - sosfiltfilt(sos, u, padlen=padlen)) ** 2)))
+    return float(chattering_indices(np.asarray(u, dtype=float)[None], sample_time, cutoff_hz)[0])
 
 
 @dataclass(frozen=True)

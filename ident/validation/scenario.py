@@ -27,7 +27,7 @@ from ident.simulation.batch import ClosedLoopRun, simulate_batch
 from ident.simulation.engine import ClosedLoopResponse
 from ident.validation.metrics import (
     RunMetrics,
-    chattering_index,
+    chattering_indices,
     contour_error,
     glitch_heights,
     reduction_pct,
@@ -235,9 +235,10 @@ def evaluate(scenario: Scenario, rx: ClosedLoopResponse, ry: ClosedLoopResponse)
         ce = rx.error
     window = scenario.glitch_window or 0.05 * (ref.t[-1] - ref.evaluate_from)
     glitches = glitch_heights(ref.t, ce, ref.reversals, window)
-    u = np.concatenate([rx.motor_force[keep], ry.motor_force[keep]])
-    chatter = math.sqrt(0.5 * (chattering_index(rx.motor_force[keep], scenario.sample_time) ** 2
-                               + chattering_index(ry.motor_force[keep], scenario.sample_time) ** 2))
+    forces = np.stack([rx.motor_force[keep], ry.motor_force[keep]])
+    # Both axes through one filtering pass; their chattering indices pooled by RMS.
+    chatter = math.sqrt(0.5 * float(np.sum(chattering_indices(forces, scenario.sample_time) ** 2)))
+    u = forces.ravel()
     rms = lambda a: float(np.sqrt(np.mean(a**2)))
     return RunMetrics(
         rms_error=rms(norm), max_error=float(norm.max()), rms_error_x=rms(ex), rms_error_y=rms(ey),
