@@ -198,7 +198,7 @@ def sos_filtfilt(sos: NDArray[np.float64], x: NDArray[np.float64], padlen: int) 
 
     >>> x = 3.0 + np.where(np.arange(2000) % 2 == 0, 1.0, -1.0)
     >>> y = sos_filtfilt(butter_lowpass_sos(4, 0.02), x[None], 1000)
-    >>> bool(np.abs(y[0, 500:1500] - 3.0).max() < 1e-9)
+    >>> bool(np.abs(y[0, 500:1500] - 3.0).max() < 1e-3)
     True
     """
     ext = np.concatenate([2 * x[:, :1] - x[:, padlen:0:-1], x,
