@@ -43,6 +43,55 @@ def magnified_contour(x: NDArray[np.float64], y: NDArray[np.float64], radius: fl
     return rho * np.cos(angle), rho * np.sin(angle)
 
 
+SCREEN_DPI = 200
+"""Resolution [dots per inch] whose pixel columns the decimated lines resolve (above the saving dpi)."""
+
+
+def minmax_indices(values: NDArray[np.float64], columns: int) -> NDArray[np.intp]:
+    """Indices of the smallest and largest value in each of ``columns`` equal runs of samples.
+
+    A line through these points, in time order, covers the same pixels as the full line
+    when each run falls in one pixel column: every peak stays, at most ``2 * columns + 2``
+    points are drawn. Fewer samples than that come back whole.
+
+    Parameters
+    ----------
+    values : ndarray, shape (n,)
+        The drawn quantity (its extremes are kept).
+    columns : int
+        Number of runs (pixel columns of the drawing) [-].
+
+    Returns
+    -------
+    ndarray of int
+        Increasing indices into ``values``, the first and last sample included.
+
+    Examples
+    --------
+    >>> v = np.zeros(1000); v[437] = 5.0; v[438] = -2.0
+    >>> idx = minmax_indices(v, 10)
+    >>> len(idx) <= 22, 437 in idx, 438 in idx, int(idx[0]), int(idx[-1])
+    (True, True, True, 0, 999)
+    """
+    n = len(values)
+    if n <= 2 * columns + 2:
+        return np.arange(n)
+    run = -(-n // columns)
+    count = -(-n // run)
+    # The last run is filled up with the last sample (an index past the end maps back to it).
+    runs = np.empty(run * count)
+    runs[:n], runs[n:] = values, values[-1]
+    runs = runs.reshape(count, run)
+    start = np.arange(count) * run
+    lo, hi = start + runs.argmin(axis=1), start + runs.argmax(axis=1)
+    return np.unique(np.minimum(np.concatenate([[0, n - 1], lo, hi]), n - 1))
+
+
+def pixel_columns(ax: Any) -> int:
+    """Pixel columns of an Axes at :data:`SCREEN_DPI` (its width in the figure, before layout)."""
+    return max(1, int(np.ceil(ax.get_position().width * ax.figure.get_figwidth() * SCREEN_DPI)))
+
+
 def _log_scale_possible(values: NDArray[np.float64]) -> bool:
     """A log axis needs positive finite values."""
     return bool(values.size) and bool(np.all(np.isfinite(values))) and bool(np.all(values > 0))
@@ -51,17 +100,22 @@ def _log_scale_possible(values: NDArray[np.float64]) -> bool:
 def plot_contour(result: ValidationResult, ax: Any) -> None:
     """The contour (radial error magnified) of every run, or the position of a non-circle reference."""
     ref = result.scenario.reference
-    stride = max(1, int(np.count_nonzero(ref.t >= ref.evaluate_from) // 5000))
-    keep = (ref.t >= ref.evaluate_from) & (np.arange(len(ref.t)) % stride == 0)
+    first = int(np.searchsorted(ref.t, ref.evaluate_from))
     peaks = [run.metrics.contour_max for run in result.runs.values()]
     peak = max((p for p in peaks if np.isfinite(p)), default=0.0) or 1e-9
     gain = 0.2 * ref.radius / peak if ref.kind == "circle" else 1.0
+    # Along the path, the extremes of the radial error (of the position otherwise) in runs
+    # of samples: a few per pixel of the circumference, every glitch peak kept.
+    columns = 4 * pixel_columns(ax)
     for label, run in result.runs.items():
+        x, y = run.x.position[first:], run.y.position[first:]
         if ref.kind == "circle":
-            xm, ym = magnified_contour(run.x.position[keep], run.y.position[keep], ref.radius, gain)
+            keep = minmax_indices(np.hypot(x, y), columns)
+            xm, ym = magnified_contour(x[keep], y[keep], ref.radius, gain)
             ax.plot(xm * 1e3, ym * 1e3, lw=0.9, label=label)
         else:
-            ax.plot(ref.t[keep], run.x.position[keep] * 1e3, lw=0.9, label=label)
+            keep = minmax_indices(x, columns)
+            ax.plot(ref.t[first:][keep], x[keep] * 1e3, lw=0.9, label=label)
     if ref.kind == "circle":
         th = np.linspace(0, 2 * np.pi, 400)
         ax.plot(ref.radius * 1e3 * np.cos(th), ref.radius * 1e3 * np.sin(th), "k:", lw=0.8, label="reference")
@@ -79,19 +133,23 @@ def plot_validation(result: ValidationResult) -> Figure:
     fig, axes = new_figure(2, 2, size=(12.0, 9.0))
     ax_c, ax_e, ax_u, ax_g = axes[0, 0], axes[0, 1], axes[1, 0], axes[1, 1]
     plot_contour(result, ax_c)
-    # At most about 5000 points a line: a stride of a few samples keeps every glitch
-    # (they last tens of milliseconds) and makes the figure fast to draw.
-    stride = max(1, int(np.count_nonzero(ref.t >= ref.evaluate_from) // 5000))
-    keep = (ref.t >= ref.evaluate_from) & (np.arange(len(ref.t)) % stride == 0)
+    # Lines drawn through the extremes of each pixel column (min/max decimation): the look
+    # of every sample, every glitch peak kept, a few thousand points a line.
+    first = int(np.searchsorted(ref.t, ref.evaluate_from))
     # The control panel zooms on the x axis' reversal (odd crossings of the circle: theta = pi).
     t_zoom = ref.reversals[1] if ref.kind == "circle" and len(ref.reversals) > 1 else ref.reversals[0]
-    zoom = (ref.t > t_zoom - 0.2) & (ref.t < t_zoom + 0.3)
+    lo, hi = np.searchsorted(ref.t, t_zoom - 0.2, side="right"), np.searchsorted(ref.t, t_zoom + 0.3)
+    columns_e, columns_u = pixel_columns(ax_e), pixel_columns(ax_u)
     for label, run in result.runs.items():
-        err = np.hypot(run.x.position, run.y.position) - ref.radius if ref.kind == "circle" else run.x.error
-        ax_e.plot(ref.t[keep], err[keep] * 1e6, lw=0.8, label=label)
+        x = run.x.position[first:]
+        err = np.hypot(x, run.y.position[first:]) - ref.radius if ref.kind == "circle" else run.x.error[first:]
+        keep = minmax_indices(err, columns_e)
+        ax_e.plot(ref.t[first:][keep], err[keep] * 1e6, lw=0.8, label=label)
         # Chattering runs go to the back, translucent, so the smooth ones stay visible.
         loud = run.metrics.chattering > 1.0
-        ax_u.plot(ref.t[zoom], run.x.motor_force[zoom], lw=0.6, label=label, alpha=0.3 if loud else 0.9,
+        force = run.x.motor_force[lo:hi]
+        keep = minmax_indices(force, columns_u)
+        ax_u.plot(ref.t[lo:hi][keep], force[keep], lw=0.6, label=label, alpha=0.3 if loud else 0.9,
                   zorder=1 if loud else 2)
     for tr in ref.reversals:
         ax_e.axvline(tr, color="0.6", lw=0.6, ls="--")
@@ -104,7 +162,9 @@ def plot_validation(result: ValidationResult) -> Figure:
     heights = np.array([result.runs[label].metrics.glitches for label in labels], dtype=float) * 1e6
     for j, label in enumerate(labels):
         ax_g.bar(np.arange(n) + j * width, heights[j], width, label=label)
-    ax_g.set_xticks(np.arange(n) + 0.4 - width / 2, [f"{t:.1f} s" for t in ref.reversals])
+    # At most eight labelled reversals: more would overlap and cost the drawing its time.
+    every = max(1, -(-n // 8))
+    ax_g.set_xticks(np.arange(0, n, every) + 0.4 - width / 2, [f"{t:.1f} s" for t in ref.reversals[::every]])
     ax_g.set(ylabel="glitch height [um]", title="glitch height at each reversal")
     if _log_scale_possible(heights):
         ax_g.set_yscale("log")
