@@ -25,6 +25,7 @@ from ident.models.dynamic import FrictionModel
 from ident.models.plant import AxisPlant
 from ident.simulation.batch import ClosedLoopRun, simulate_batch
 from ident.simulation.engine import ClosedLoopResponse
+from ident.validation.gains import CONTROLLERS, DEFAULT_GAINS, GAINS
 from ident.validation.metrics import (
     RunMetrics,
     chattering_indices,
@@ -33,18 +34,6 @@ from ident.validation.metrics import (
     reduction_pct,
 )
 from ident.validation.references import Reference
-
-CONTROLLERS = ("pid", "smc", "smc-pseudo", "smc-sat")
-
-# Gains a user may set (flags and --sweep): name -> (unit, meaning, controllers it applies to).
-GAINS: dict[str, tuple[str, str, tuple[str, ...]]] = {
-    "bandwidth": ("Hz", "PID closed-loop bandwidth (triple-pole placement on the design mass)", ("pid",)),
-    "lam": ("1/s", "SMC sliding-surface slope lambda, s = lambda e + de/dt", ("smc", "smc-pseudo", "smc-sat")),
-    "K": ("N", "SMC switching gain", ("smc", "smc-pseudo", "smc-sat")),
-    "delta": ("m/s", "pseudo-sliding constant, sw = s / (|s| + delta)", ("smc-pseudo",)),
-    "phi": ("m/s", "boundary-layer width, sw = sat(s / phi)", ("smc-sat",)),
-}
-DEFAULT_GAINS = {"bandwidth": 30.0, "lam": 300.0, "K": 40.0, "delta": 2e-4, "phi": 2e-4}
 
 
 @dataclass(frozen=True)

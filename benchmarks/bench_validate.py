@@ -1,0 +1,122 @@
+"""What ``ident validate`` costs end to end, per simulated second, beside its kernel.
+
+Run: ``python benchmarks/bench_validate.py [--durations 3 23 103] [--repeat 3]``.
+
+Measures, in one run:
+
+1. ``python -m ident validate --controller smc --duration D --out TMP`` as a subprocess
+   (start-up, scenario, both axes' simulation, metrics, the overview figure, the files),
+   best wall time of ``--repeat`` for each duration D. The differences between durations
+   give the cost of one more simulated second per axis (the fixed start-up and figure
+   costs cancel).
+2. The kernel alone and the plain-Python loop on the closed loop of
+   ``benchmarks/bench_engine.py`` (one axis, GMS N = 4, SMC, 10 kHz), timed with its
+   :func:`bench_engine.best_of`.
+3. Start-up: ``python -m ident --help``, ``validate --help``, ``fit-static --help``.
+
+Results go in benchmarks/RESULTS.md with the command and the machine.
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import subprocess
+import sys
+import tempfile
+import time
+from collections.abc import Sequence
+from dataclasses import dataclass
+from pathlib import Path
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+
+from bench_engine import TS, best_of, machine, sine
+
+ROOT = Path(__file__).resolve().parent.parent
+STARTUP_COMMANDS = (("--help",), ("validate", "--help"), ("fit-static", "--help"))
+
+
+def command_time(args: Sequence[str], repeat: int) -> float:
+    """Best wall time [s] of ``python -m ident ARGS`` run from the repository root."""
+    best = float("inf")
+    for _ in range(repeat):
+        t0 = time.perf_counter()
+        subprocess.run([sys.executable, "-m", "ident", *args], cwd=ROOT, check=True,
+                       stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+        best = min(best, time.perf_counter() - t0)
+    return best
+
+
+def validate_time(duration: float, repeat: int) -> float:
+    """Best wall time [s] of ``ident validate --controller smc --duration D`` into a fresh folder."""
+    with tempfile.TemporaryDirectory() as tmp:
+        best = float("inf")
+        for i in range(repeat):
+            best = min(best, command_time(["validate", "--controller", "smc", "--duration", f"{duration:g}",
+                                           "--out", os.path.join(tmp, f"run{i}")], 1))
+    return best
+
+
+def loop_ms_per_second(backend: str, seconds: float, repeat: int) -> float:
+    """Wall milliseconds per simulated second of one axis of bench_engine's closed loop."""
+    from ident.control import SMCController
+    from ident.models import GMS, AxisPlant
+    from ident.simulation.engine import simulate_closed_loop
+
+    plant, controller, r = AxisPlant(friction=GMS()), SMCController("smc"), sine(seconds)
+    wall, _ = best_of(lambda: simulate_closed_loop(plant, controller, r, TS, substeps=1, backend=backend), repeat)
+    return wall / seconds * 1e3
+
+
+@dataclass(frozen=True)
+class Figures:
+    """The measured figures (wall times [s], costs [ms per axis per simulated second])."""
+
+    durations: tuple[float, ...]
+    walls: tuple[float, ...]
+    kernel_ms: float
+    python_ms: float
+    startup: dict[str, float]
+
+    def end_to_end_ms(self) -> float:
+        """Cost of one more simulated second per axis: the longest against the shortest run."""
+        return (self.walls[-1] - self.walls[0]) / (self.durations[-1] - self.durations[0]) / 2 * 1e3
+
+    def report(self) -> str:
+        lines = [f"machine: {machine()}", "ident validate --controller smc --duration D (best wall):"]
+        lines += [f"  D = {d:5g} s: {w:6.2f} s" for d, w in zip(self.durations, self.walls)]
+        for i in range(1, len(self.durations)):
+            d0, d1, w0, w1 = self.durations[0], self.durations[i], self.walls[0], self.walls[i]
+            lines.append(f"  D = {d0:g} -> {d1:g}: {(w1 - w0) / (d1 - d0) / 2 * 1e3:6.3f} ms per axis per simulated s")
+        e2e = self.end_to_end_ms()
+        lines += [f"kernel alone (compiled, one axis): {self.kernel_ms:6.3f} ms per simulated s",
+                  f"plain-Python loop (one axis):      {self.python_ms:6.2f} ms per simulated s",
+                  (f"end to end / kernel: {e2e / self.kernel_ms:5.2f}x; Python loop / end to end: "
+                   f"{self.python_ms / e2e:5.1f}x"),
+                  "start-up (best wall):"]
+        lines += [f"  python -m ident {' '.join(c):18s} {t:6.3f} s" for c, t in
+                  ((c.split(" "), t) for c, t in self.startup.items())]
+        return "\n".join(lines)
+
+
+def measure(durations: Sequence[float] = (3.0, 23.0, 103.0), repeat: int = 3, python_seconds: float = 2.0,
+            kernel_seconds: float = 20.0) -> Figures:
+    """Time the command at each duration, the kernel, the Python loop and the start-up."""
+    walls = tuple(validate_time(d, repeat) for d in durations)
+    kernel = loop_ms_per_second("c", kernel_seconds, repeat)
+    python = loop_ms_per_second("python", python_seconds, max(1, repeat - 1))
+    startup = {" ".join(c): command_time(c, repeat) for c in STARTUP_COMMANDS}
+    return Figures(tuple(durations), walls, kernel, python, startup)
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--durations", type=float, nargs="+", default=[3.0, 23.0, 103.0])
+    parser.add_argument("--repeat", type=int, default=3)
+    args = parser.parse_args()
+    print(measure(sorted(args.durations), args.repeat).report())
+
+
+if __name__ == "__main__":
+    main()
