@@ -46,10 +46,26 @@ def glitch_heights(
     [2e-06]
     """
     out = []
+    if is_sorted(t):  # a window is a slice: no pass over the whole record per reversal
+        for tr in reversals:
+            part = error[np.searchsorted(t, tr, side="left"):np.searchsorted(t, tr + window, side="right")]
+            out.append(float(np.abs(part).max()) if part.size else float("nan"))
+        return np.array(out)
     for tr in reversals:
         inside = (t >= tr) & (t <= tr + window)
         out.append(float(np.abs(error[inside]).max()) if inside.any() else float("nan"))
     return np.array(out)
+
+
+def is_sorted(t: NDArray[np.float64]) -> bool:
+    """Whether ``t`` never decreases (then time windows are slices found by bisection).
+
+    Examples
+    --------
+    >>> is_sorted(np.array([0.0, 0.1, 0.1, 0.2])), is_sorted(np.array([0.0, 0.2, 0.1]))
+    (True, False)
+    """
+    return bool(np.all(t[1:] >= t[:-1]))
 
 
 BLOCK = 32

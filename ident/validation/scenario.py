@@ -31,6 +31,7 @@ from ident.validation.metrics import (
     chattering_indices,
     contour_error,
     glitch_heights,
+    is_sorted,
     reduction_pct,
 )
 from ident.validation.references import Reference
@@ -215,7 +216,9 @@ def run_one(scenario: Scenario, spec: RunSpec, executor: Executor | None = None)
 def evaluate(scenario: Scenario, rx: ClosedLoopResponse, ry: ClosedLoopResponse) -> RunMetrics:
     """Metrics of one run over the evaluation window."""
     ref = scenario.reference
-    keep = ref.t >= ref.evaluate_from
+    # The evaluation window: a slice of an increasing time base (no copies), a mask otherwise.
+    keep = slice(int(np.searchsorted(ref.t, ref.evaluate_from)), None) if is_sorted(ref.t) \
+        else ref.t >= ref.evaluate_from
     ex, ey = rx.error[keep], ry.error[keep]
     norm = np.hypot(ex, ey)
     if ref.kind == "circle":
