@@ -151,8 +151,8 @@ def plot_validation(result: ValidationResult) -> Figure:
         keep = minmax_indices(force, columns_u)
         ax_u.plot(ref.t[lo:hi][keep], force[keep], lw=0.6, label=label, alpha=0.3 if loud else 0.9,
                   zorder=1 if loud else 2)
-    for tr in ref.reversals:
-        ax_e.axvline(tr, color="0.6", lw=0.6, ls="--")
+    # One collection for all reversal lines (full height), so the legend's placement stays cheap.
+    ax_e.vlines(ref.reversals, 0.0, 1.0, transform=ax_e.get_xaxis_transform(), colors="0.6", lw=0.6, ls="--")
     ax_e.set(xlabel="time [s]", ylabel="contour error [um]", title="contour error (reversals dashed)")
     ax_u.set(xlabel="time [s]", ylabel="motor force x [N]",
              title=f"control signal, x axis, at its reversal ({t_zoom:.1f} s)")
