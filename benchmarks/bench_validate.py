@@ -11,7 +11,8 @@ Measures, in one run:
    costs cancel).
 2. The kernel alone and the plain-Python loop on the closed loop of
    ``benchmarks/bench_engine.py`` (one axis, GMS N = 4, SMC, 10 kHz), timed with its
-   :func:`bench_engine.best_of`.
+   :func:`bench_engine.best_of`; and the command's own simulation (both axes of its smc run,
+   observer, encoder and noise included, through ``simulate_batch`` as the command calls it).
 3. Start-up: ``python -m ident --help``, ``validate --help``, ``fit-static --help``.
 
 Results go in benchmarks/RESULTS.md with the command and the machine.
@@ -69,6 +70,20 @@ def loop_ms_per_second(backend: str, seconds: float, repeat: int) -> float:
     return wall / seconds * 1e3
 
 
+def command_kernel_ms(duration: float, repeat: int) -> float:
+    """Wall milliseconds per axis per simulated second of the command's own two-axis simulation."""
+    from ident.simulation.batch import simulate_batch
+    from ident.validation.build import ScenarioOptions
+    from ident.validation.run import validate
+    from ident.validation.scenario import RunSpec, axis_runs
+
+    scenario = validate(str(ROOT / "fitting" / "gms.json"), "smc",
+                        options=ScenarioOptions(duration=duration)).result.scenario
+    runs = axis_runs(scenario, RunSpec("smc"))
+    wall, _ = best_of(lambda: simulate_batch(runs, None, chunk_size=1), repeat)
+    return wall / duration / 2 * 1e3
+
+
 @dataclass(frozen=True)
 class Figures:
     """The measured figures (wall times [s], costs [ms per axis per simulated second])."""
@@ -77,6 +92,7 @@ class Figures:
     walls: tuple[float, ...]
     kernel_ms: float
     python_ms: float
+    command_kernel_ms: float
     startup: dict[str, float]
 
     def end_to_end_ms(self) -> float:
@@ -91,6 +107,8 @@ class Figures:
             lines.append(f"  D = {d0:g} -> {d1:g}: {(w1 - w0) / (d1 - d0) / 2 * 1e3:6.3f} ms per axis per simulated s")
         e2e = self.end_to_end_ms()
         lines += [f"kernel alone (compiled, one axis): {self.kernel_ms:6.3f} ms per simulated s",
+                  (f"the command's simulation:          {self.command_kernel_ms:6.3f} ms per axis per simulated s "
+                  f"(end to end / it: {e2e / self.command_kernel_ms:4.2f}x)"),
                   f"plain-Python loop (one axis):      {self.python_ms:6.2f} ms per simulated s",
                   (f"end to end / kernel: {e2e / self.kernel_ms:5.2f}x; Python loop / end to end: "
                    f"{self.python_ms / e2e:5.1f}x"),
@@ -106,8 +124,9 @@ def measure(durations: Sequence[float] = (3.0, 23.0, 103.0), repeat: int = 3, py
     walls = tuple(validate_time(d, repeat) for d in durations)
     kernel = loop_ms_per_second("c", kernel_seconds, repeat)
     python = loop_ms_per_second("python", python_seconds, max(1, repeat - 1))
+    command = command_kernel_ms(durations[-1], repeat)
     startup = {" ".join(c): command_time(c, repeat) for c in STARTUP_COMMANDS}
-    return Figures(tuple(durations), walls, kernel, python, startup)
+    return Figures(tuple(durations), walls, kernel, python, command, startup)
 
 
 def main() -> None:

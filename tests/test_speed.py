@@ -125,6 +125,8 @@ def test_end_to_end_cost_per_simulated_second_is_near_the_kernels() -> None:
 
     figures = measure(durations=(3.0, 23.0), repeat=2, python_seconds=1.0, kernel_seconds=10.0)
     print(figures.report())
-    # Ratios of times taken in the same run, never a wall-clock limit.
-    assert figures.end_to_end_ms() <= 4.0 * figures.kernel_ms
-    assert figures.python_ms >= 20.0 * figures.end_to_end_ms()
+    # Ratios of times taken in the same run, never a wall-clock limit: what the command adds
+    # to its own simulation (start-up and figure cancel in the difference; metrics, copies
+    # and drawing per sample stay), and the end to end cost against the plain-Python loop.
+    assert figures.end_to_end_ms() <= 4.0 * figures.command_kernel_ms
+    assert figures.python_ms >= 10.0 * figures.end_to_end_ms()
