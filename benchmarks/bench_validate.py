@@ -22,6 +22,7 @@ from __future__ import annotations
 
 import argparse
 import os
+import resource
 import subprocess
 import sys
 import tempfile
@@ -40,23 +41,28 @@ STARTUP_COMMANDS = (("--help",), ("validate", "--help"), ("fit-static", "--help"
 
 def command_time(args: Sequence[str], repeat: int) -> float:
     """Best wall time [s] of ``python -m ident ARGS`` run from the repository root."""
-    best = float("inf")
+    return command_times(args, repeat)[0]
+
+
+def command_times(args: Sequence[str], repeat: int) -> tuple[float, float]:
+    """Best wall and best CPU time (user + system of the child) [s] of ``python -m ident ARGS``."""
+    wall = cpu = float("inf")
     for _ in range(repeat):
+        c0 = resource.getrusage(resource.RUSAGE_CHILDREN)
         t0 = time.perf_counter()
         subprocess.run([sys.executable, "-m", "ident", *args], cwd=ROOT, check=True,
                        stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
-        best = min(best, time.perf_counter() - t0)
-    return best
+        wall = min(wall, time.perf_counter() - t0)
+        c1 = resource.getrusage(resource.RUSAGE_CHILDREN)
+        cpu = min(cpu, c1.ru_utime - c0.ru_utime + c1.ru_stime - c0.ru_stime)
+    return wall, cpu
 
 
-def validate_time(duration: float, repeat: int) -> float:
-    """Best wall time [s] of ``ident validate --controller smc --duration D`` into a fresh folder."""
+def validate_times(duration: float) -> tuple[float, float]:
+    """Wall and CPU time [s] of one ``ident validate --controller smc --duration D`` into a fresh folder."""
     with tempfile.TemporaryDirectory() as tmp:
-        best = float("inf")
-        for i in range(repeat):
-            best = min(best, command_time(["validate", "--controller", "smc", "--duration", f"{duration:g}",
-                                           "--out", os.path.join(tmp, f"run{i}")], 1))
-    return best
+        return command_times(["validate", "--controller", "smc", "--duration", f"{duration:g}",
+                              "--out", os.path.join(tmp, "out")], 1)
 
 
 def loop_ms_per_second(backend: str, seconds: float, repeat: int) -> float:
@@ -90,6 +96,7 @@ class Figures:
 
     durations: tuple[float, ...]
     walls: tuple[float, ...]
+    cpus: tuple[float, ...]
     kernel_ms: float
     python_ms: float
     command_kernel_ms: float
@@ -101,10 +108,12 @@ class Figures:
 
     def report(self) -> str:
         lines = [f"machine: {machine()}", "ident validate --controller smc --duration D (best wall):"]
-        lines += [f"  D = {d:5g} s: {w:6.2f} s" for d, w in zip(self.durations, self.walls)]
+        lines += [f"  D = {d:5g} s: {w:6.2f} s wall, {c:6.2f} s CPU" for d, w, c in zip(self.durations, self.walls, self.cpus)]
         for i in range(1, len(self.durations)):
             d0, d1, w0, w1 = self.durations[0], self.durations[i], self.walls[0], self.walls[i]
-            lines.append(f"  D = {d0:g} -> {d1:g}: {(w1 - w0) / (d1 - d0) / 2 * 1e3:6.3f} ms per axis per simulated s")
+            c0, c1 = self.cpus[0], self.cpus[i]
+            lines.append(f"  D = {d0:g} -> {d1:g}: {(w1 - w0) / (d1 - d0) / 2 * 1e3:6.3f} ms wall "
+                         f"({(c1 - c0) / (d1 - d0) / 2 * 1e3:6.3f} ms CPU) per axis per simulated s")
         e2e = self.end_to_end_ms()
         lines += [f"kernel alone (compiled, one axis): {self.kernel_ms:6.3f} ms per simulated s",
                   (f"the command's simulation:          {self.command_kernel_ms:6.3f} ms per axis per simulated s "
@@ -121,12 +130,17 @@ class Figures:
 def measure(durations: Sequence[float] = (3.0, 23.0, 103.0), repeat: int = 3, python_seconds: float = 2.0,
             kernel_seconds: float = 20.0) -> Figures:
     """Time the command at each duration, the kernel, the Python loop and the start-up."""
-    walls = tuple(validate_time(d, repeat) for d in durations)
+    # Round robin over the durations, so that a load on the machine hits every duration alike.
+    walls, cpus = [float("inf")] * len(durations), [float("inf")] * len(durations)
+    for _ in range(repeat):
+        for i, d in enumerate(durations):
+            wall, cpu = validate_times(d)
+            walls[i], cpus[i] = min(walls[i], wall), min(cpus[i], cpu)
     kernel = loop_ms_per_second("c", kernel_seconds, repeat)
     python = loop_ms_per_second("python", python_seconds, max(1, repeat - 1))
     command = command_kernel_ms(durations[-1], repeat)
     startup = {" ".join(c): command_time(c, repeat) for c in STARTUP_COMMANDS}
-    return Figures(tuple(durations), walls, kernel, python, command, startup)
+    return Figures(tuple(durations), tuple(walls), tuple(cpus), kernel, python, command, startup)
 
 
 def main() -> None:
