@@ -86,7 +86,8 @@ def butter_lowpass_sos(order: int, cutoff: float) -> NDArray[np.float64]:
     -------
     ndarray, shape (ceil(order / 2), 6)
         Rows ``[b0, b1, b2, 1, a1, a2]``; the gain is in the first section and the poles
-        nearest the unit circle are in the last one (as scipy orders them).
+        nearest the unit circle are in the last one (as scipy orders them; for an odd order
+        the zeros are grouped differently, the filter is the same).
 
     Examples
     --------

@@ -79,9 +79,9 @@ def minmax_indices(values: NDArray[np.float64], columns: int) -> NDArray[np.intp
     run = -(-n // columns)
     count = -(-n // run)
     # The last run is filled up with the last sample (an index past the end maps back to it).
-    runs = np.empty(run * count)
-    runs[:n], runs[n:] = values, values[-1]
-    runs = runs.reshape(count, run)
+    padded = np.empty(run * count)
+    padded[:n], padded[n:] = values, values[-1]
+    runs = padded.reshape(count, run)
     start = np.arange(count) * run
     lo, hi = start + runs.argmin(axis=1), start + runs.argmax(axis=1)
     return np.unique(np.minimum(np.concatenate([[0, n - 1], lo, hi]), n - 1))
