@@ -25,26 +25,16 @@ from ident.models.dynamic import FrictionModel
 from ident.models.plant import AxisPlant
 from ident.simulation.batch import ClosedLoopRun, simulate_batch
 from ident.simulation.engine import ClosedLoopResponse
+from ident.validation.gains import CONTROLLERS, DEFAULT_GAINS, GAINS
 from ident.validation.metrics import (
     RunMetrics,
-    chattering_index,
+    chattering_indices,
     contour_error,
     glitch_heights,
+    is_sorted,
     reduction_pct,
 )
 from ident.validation.references import Reference
-
-CONTROLLERS = ("pid", "smc", "smc-pseudo", "smc-sat")
-
-# Gains a user may set (flags and --sweep): name -> (unit, meaning, controllers it applies to).
-GAINS: dict[str, tuple[str, str, tuple[str, ...]]] = {
-    "bandwidth": ("Hz", "PID closed-loop bandwidth (triple-pole placement on the design mass)", ("pid",)),
-    "lam": ("1/s", "SMC sliding-surface slope lambda, s = lambda e + de/dt", ("smc", "smc-pseudo", "smc-sat")),
-    "K": ("N", "SMC switching gain", ("smc", "smc-pseudo", "smc-sat")),
-    "delta": ("m/s", "pseudo-sliding constant, sw = s / (|s| + delta)", ("smc-pseudo",)),
-    "phi": ("m/s", "boundary-layer width, sw = sat(s / phi)", ("smc-sat",)),
-}
-DEFAULT_GAINS = {"bandwidth": 30.0, "lam": 300.0, "K": 40.0, "delta": 2e-4, "phi": 2e-4}
 
 
 @dataclass(frozen=True)
@@ -226,7 +216,9 @@ def run_one(scenario: Scenario, spec: RunSpec, executor: Executor | None = None)
 def evaluate(scenario: Scenario, rx: ClosedLoopResponse, ry: ClosedLoopResponse) -> RunMetrics:
     """Metrics of one run over the evaluation window."""
     ref = scenario.reference
-    keep = ref.t >= ref.evaluate_from
+    # The evaluation window: a slice of an increasing time base (no copies), a mask otherwise.
+    keep = slice(int(np.searchsorted(ref.t, ref.evaluate_from)), None) if is_sorted(ref.t) \
+        else ref.t >= ref.evaluate_from
     ex, ey = rx.error[keep], ry.error[keep]
     norm = np.hypot(ex, ey)
     if ref.kind == "circle":
@@ -235,9 +227,10 @@ def evaluate(scenario: Scenario, rx: ClosedLoopResponse, ry: ClosedLoopResponse)
         ce = rx.error
     window = scenario.glitch_window or 0.05 * (ref.t[-1] - ref.evaluate_from)
     glitches = glitch_heights(ref.t, ce, ref.reversals, window)
-    u = np.concatenate([rx.motor_force[keep], ry.motor_force[keep]])
-    chatter = math.sqrt(0.5 * (chattering_index(rx.motor_force[keep], scenario.sample_time) ** 2
-                               + chattering_index(ry.motor_force[keep], scenario.sample_time) ** 2))
+    forces = np.stack([rx.motor_force[keep], ry.motor_force[keep]])
+    # Both axes through one filtering pass; their chattering indices pooled by RMS.
+    chatter = math.sqrt(0.5 * float(np.sum(chattering_indices(forces, scenario.sample_time) ** 2)))
+    u = forces.ravel()
     rms = lambda a: float(np.sqrt(np.mean(a**2)))
     return RunMetrics(
         rms_error=rms(norm), max_error=float(norm.max()), rms_error_x=rms(ex), rms_error_y=rms(ey),
