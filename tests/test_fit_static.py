@@ -315,7 +315,7 @@ def test_cli_bad_inputs_one_line_exit_2(tmp_path, capsys):
                      [(ti, 0.01 * math.sin(2 * math.pi * ti), 20.0) for ti in t])
     err = _bad(capsys, ["fit-static", str(sine)])
     # the library names the API parameter; the command line may translate it to its flag
-    assert "no constant-velocity plateaus" in err and ("--estimate-mass" in err or "'estimate_mass'" in err)
+    assert "no constant-velocity plateaus" in err and "--estimate-mass" in err
 
     const = write_csv(tmp_path / "const.csv", "time,position,force", [(r[0], 0.0, 20.0) for r in rows])
     err = _bad(capsys, ["fit-static", str(const)])
@@ -331,7 +331,7 @@ def test_cli_bad_inputs_one_line_exit_2(tmp_path, capsys):
 def test_cli_inconsistent_options(tmp_path, plateau_csv, capsys):
     err = _bad(capsys, ["fit-static", str(plateau_csv), "--asymmetric", "--offset", "--out",
                         str(tmp_path / "x.json")])
-    assert "--offset" in err or "'offset'" in err
+    assert "--offset" in err
     err = _bad(capsys, ["fit-static", str(plateau_csv), "--mass", "-3", "--out", str(tmp_path / "x.json")])
     assert "mass" in err and "-3" in err
     assert not (tmp_path / "x.json").exists()

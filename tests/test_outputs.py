@@ -193,17 +193,16 @@ def test_refusals_in_process(work: Path, monkeypatch: pytest.MonkeyPatch, capsys
         ro.chmod(0o755)
 
 
-def test_non_finite_result_is_refused_in_one_line(work: Path, monkeypatch: pytest.MonkeyPatch,
-                                                  capsys: pytest.CaptureFixture) -> None:
-    from ident.cli import main
-
-    monkeypatch.chdir(work)
+def test_out_of_range_force_gain_is_refused_in_one_line(work: Path) -> None:
+    """A gain that makes the forces implausible (or inf) is refused before the fit: one line, no numpy warning."""
     before = snapshot(work)
-    with np.errstate(all="ignore"):
-        assert main(["fit-static", "rec/cv.csv", "--force-gain", "1e300", "--out", "huge.json"]) == 2
-    line = one_line(capsys.readouterr().err)
-    assert "huge.json: the result's" in line and "not a finite number" in line
-    assert snapshot(work) == before
+    for gain in ("1e300", "1e308"):
+        proc = run_ident("fit-static", "rec/cv.csv", "--force-gain", gain, "--out", "huge.json", cwd=work)
+        assert proc.returncode == 2
+        lines = proc.stderr.strip().splitlines()
+        assert len(lines) == 1, proc.stderr
+        assert lines[0].startswith("ident fit-static: error: rec/cv.csv: ") and "force gain" in lines[0]
+        assert snapshot(work) == before
 
 
 def test_failed_plot_writes_no_model(work: Path, monkeypatch: pytest.MonkeyPatch) -> None:
@@ -384,3 +383,44 @@ def test_ctrl_c_inside_ipopt_is_not_swallowed() -> None:
     finally:
         timer.cancel()
         signal.signal(signal.SIGINT, previous)
+
+
+def test_data_warning_is_one_line_and_the_summary_comes_first(work: Path, tmp_path: Path) -> None:
+    """A record in ms: the warning is one line ``ident CMD: warning: ...``; the summary line is printed first."""
+    lines = [line for line in (work / "rec" / "cv.csv").read_text().splitlines() if not line.startswith("#")]
+    header, rows = lines[0].split(","), [line.split(",") for line in lines[1:]]
+    i = header.index("time")
+    ms = tmp_path / "cv_ms.csv"
+    ms.write_text("\n".join([",".join(header)] + [",".join(r[:i] + [repr(float(r[i]) * 1e3)] + r[i + 1:])
+                                                  for r in rows]) + "\n")
+    proc = run_ident("fit-static", str(ms), "--out", str(tmp_path / "ms.json"), cwd=work)
+    assert proc.returncode == 0, proc.stderr
+    warnings_ = proc.stderr.strip().splitlines()
+    assert len(warnings_) == 1, proc.stderr
+    assert warnings_[0].startswith(f"ident fit-static: warning: {ms}: time (header 'time'): median step 1 s")
+    assert "--column time=time:ms" in warnings_[0]
+    first = proc.stdout.splitlines()[0]
+    assert first.startswith(f"{ms}: {len(rows)} samples, ") and first.endswith(" s at 1 Hz")
+    proc = run_ident("fit-static", "rec/cv.csv", "--out", str(tmp_path / "s.json"), cwd=work)
+    assert proc.returncode == 0 and proc.stderr == ""
+    from ident.data.loaders import load_record
+
+    described = load_record(work / "rec" / "cv.csv").describe()
+    assert described.startswith(f"{len(rows)} samples, ") and described.endswith(" s at 1000 Hz")
+    assert proc.stdout.splitlines()[0] == f"rec/cv.csv: {described}"
+
+
+@pytest.mark.parametrize(("argv", "message"), [
+    (["--asymmetric", "--offset"], "--offset cannot be estimated with --asymmetric"),
+    (["--mass", "20", "--cutoff", "-1"], "--cutoff must be"),
+    (["--mass", "20", "--decimate", "0"], "--decimate must be an int >= 1"),
+])
+def test_library_parameter_names_become_flags(work: Path, capsys: pytest.CaptureFixture, argv: list[str],
+                                              message: str) -> None:
+    from ident.cli import main
+
+    assert main(["fit-static", str(work / "rec" / "cv.csv"), *argv, "--out", str(work / "never.json")]) == 2
+    line = one_line(capsys.readouterr().err)
+    assert line.startswith("ident fit-static: error: ") and message in line
+    assert "'" + argv[-2].lstrip("-") + "'" not in line
+    assert not (work / "never.json").exists()

@@ -257,7 +257,10 @@ def test_reference_csv_in_ms_is_refused_by_its_size(model_files, tmp_path: Path,
     err = capsys.readouterr().err
     assert code == 2
     assert "GiB of memory" in err and "46572 s long; a time column in ms?" in err
-    assert len(err.strip().splitlines()) == 1
+    # one line for the data warning (with the hint that validate accepts), one for the error
+    warning, error = err.strip().splitlines()
+    assert warning.startswith("ident validate: warning: ") and "--column time=time:ms" in warning
+    assert error.startswith("ident validate: error: ")
 
 
 def test_out_folder_keeps_the_users_files(model_files, tmp_path: Path) -> None:

@@ -16,8 +16,9 @@ import importlib
 import io
 import os
 import sys
-from collections.abc import Sequence
-from typing import Any
+import warnings
+from collections.abc import Callable, Sequence
+from typing import Any, TextIO
 
 COMMANDS = ("generate", "fit_static", "fit_plant", "fit_gms", "validate", "demo")
 
@@ -117,15 +118,18 @@ def _main(argv: Sequence[str] | None) -> int:
     if args.command is None:
         parser.print_help()
         return 2
+    from ident.cli.flags import to_flags
+
     stdout = _PipeSafe(sys.stdout)
     try:
-        with contextlib.redirect_stdout(stdout):
+        with contextlib.redirect_stdout(stdout), warnings.catch_warnings():
+            warnings.showwarning = _one_line_warnings(args.command, warnings.showwarning)
             return int(args.run(args) or 0)
     except InputError as exc:
-        _say(f"ident {args.command}: error: {exc}")
+        _say(f"ident {args.command}: error: {to_flags(args.command, str(exc))}")
         return 2
     except FitError as exc:
-        _say(f"ident {args.command}: failed: {exc}")
+        _say(f"ident {args.command}: failed: {to_flags(args.command, str(exc))}")
         return 1
     except BrokenPipeError:  # standard error closed under a progress line: nobody to tell
         return 1
@@ -134,6 +138,25 @@ def _main(argv: Sequence[str] | None) -> int:
         return 143 if isinstance(exc, Terminated) else 130
     finally:
         stdout.flush()
+
+
+def _one_line_warnings(command: str, fallback: Callable[..., None]) -> Callable[..., None]:
+    """A ``warnings.showwarning`` that prints a UserWarning as ``ident CMD: warning: <message>``.
+
+    Data warnings (:class:`ident.data.records.DataWarning`) and the other warnings of the
+    library are meant for the user: one line each, without the Python file and source line.
+    Other warnings (a library's DeprecationWarning, ...) go to ``fallback``.
+    """
+    from ident.cli.flags import to_flags
+
+    def show(message: Warning | str, category: type[Warning], filename: str, lineno: int,
+             file: TextIO | None = None, line: str | None = None) -> None:
+        if issubclass(category, UserWarning):
+            _say(f"ident {command}: warning: {to_flags(command, str(message))}")
+        else:
+            fallback(message, category, filename, lineno, file, line)
+
+    return show
 
 
 def threading_is_main() -> bool:

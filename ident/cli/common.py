@@ -6,18 +6,27 @@ import argparse
 import math
 import os
 from collections.abc import Iterable
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 from ident.errors import InputError
+
+if TYPE_CHECKING:  # pragma: no cover
+    from ident.data.dataset import Dataset
+
+
+def add_column_option(parser: argparse.ArgumentParser,
+                      what: str = "(time, position, force, velocity, reference, friction)") -> None:
+    """``--column KEY=HEADER[:UNIT]`` (repeatable)."""
+    parser.add_argument(
+        "--column", action="append", default=[], metavar="KEY=HEADER[:UNIT]",
+        help=f"map a contract column {what} to a header or MAT variable of the file, optionally with its "
+             "unit (mm, um, nm, uN, mN, kN, ms...); repeatable",
+    )
 
 
 def add_data_options(parser: argparse.ArgumentParser) -> None:
     """``--column KEY=HEADER[:UNIT]`` (repeatable) and ``--force-gain G``."""
-    parser.add_argument(
-        "--column", action="append", default=[], metavar="KEY=HEADER[:UNIT]",
-        help="map a contract column (time, position, force, velocity, reference, friction) to a "
-             "header or MAT variable of the file, optionally with its unit (mm, um, nm, uN, mN, kN, ms...); repeatable",
-    )
+    add_column_option(parser)
     parser.add_argument(
         "--force-gain", type=float, default=None, metavar="G",
         help="multiply the force column by G (e.g. N/V of a drive whose record holds volts)",
@@ -44,6 +53,19 @@ def parse_columns(items: list[str]) -> dict[str, str]:
             raise InputError(f"--column expects KEY=HEADER, got {item!r}")
         out[key.strip()] = header
     return out
+
+
+def load_data(path: str | os.PathLike, columns: dict[str, str], force_gain: float | None) -> Dataset:
+    """Load a record (:func:`ident.data.loaders.load_record`) and print its summary line.
+
+    The line (``data/frf.csv: 26000 samples, 26.0 s at 1000 Hz``) comes before the
+    command's work, so that a record in the wrong units shows at once.
+    """
+    from ident.data.loaders import load_record
+
+    dataset = load_record(path, columns=columns or None, force_gain=force_gain)
+    print(f"{path}: {dataset.describe()}", flush=True)
+    return dataset
 
 
 def check_outputs(args, inputs: Iterable[str | os.PathLike | None], *, out: str | None = None,

@@ -22,14 +22,9 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
 
 def run(args: argparse.Namespace) -> int:
     """Run the pipeline (one call), print the summary."""
-    from ident.errors import InputError
     from ident.pipeline import run_demo
 
-    try:
-        result = run_demo(args.out, seed=args.seed, progress=lambda line: print(line, flush=True))
-    except InputError as exc:
-        text = str(exc).replace("The 'seed' parameter", "--seed").replace("The 'out_dir' path", "--out")
-        raise InputError(text) from None
+    result = run_demo(args.out, seed=args.seed, progress=lambda line: print(line, flush=True))
     print(result.report())
     print(f"report -> {result.out_dir / 'report.html'} ({result.seconds:.1f} s in all, {len(result.files)} files)")
     return 0

@@ -10,7 +10,7 @@ if TYPE_CHECKING:  # pragma: no cover
     from ident.data.dataset import Dataset
     from ident.modelfile import ModelFile
 
-from ident.cli.common import add_data_options, add_plot_option, check_outputs, parse_columns, write_result
+from ident.cli.common import add_data_options, add_plot_option, check_outputs, load_data, parse_columns, write_result
 
 DEFAULT_DATA = "data/presliding.csv"
 DEFAULT_HELD_OUT = "data/presliding_heldout.csv"
@@ -77,7 +77,6 @@ def add_parser(subparsers: argparse._SubParsersAction) -> None:
 
 
 def _load(path: str, columns: dict[str, str], force_gain: float | None) -> Dataset:
-    from ident.data.loaders import load_record
     from ident.errors import InputError
 
     if not Path(path).exists():
@@ -85,7 +84,7 @@ def _load(path: str, columns: dict[str, str], force_gain: float | None) -> Datas
             raise InputError(f"{path}: the shipped pre-sliding record is missing; run `ident generate presliding` "
                              f"(or give DATA.csv)")
         raise InputError(f"{path}: file not found")
-    return load_record(path, columns=columns or None, force_gain=force_gain)
+    return load_data(path, columns, force_gain)
 
 
 def _static_model(path: str) -> tuple[ModelFile, Any]:
@@ -135,7 +134,7 @@ def run(args: argparse.Namespace) -> int:
     elif plant_file.exists() and read_model(plant_file).plant_value("mass") is not None:
         mass, mass_from = float(read_model(plant_file).plant_value("mass")), str(plant_file)
     else:
-        raise InputError(f"{args.static}: the static model file has no 'mass' and there is no {plant_file}; pass "
+        raise InputError(f"{args.static}: the static model file has no mass and there is no {plant_file}; pass "
                          f"--mass KG (or run `ident fit-plant`, or fit-static with --mass/--estimate-mass)")
     offset = float(mf.plant_value("offset") or 0.0)
     progress = None if args.quiet else (lambda line: print(line, file=sys.stderr, flush=True))

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import argparse
 
-from ident.cli.common import add_data_options, add_plot_option, check_outputs, parse_columns, write_result
+from ident.cli.common import add_data_options, add_plot_option, check_outputs, load_data, parse_columns, write_result
 
 DEFAULT_OUT = "fitting/static.json"
 
@@ -79,14 +79,13 @@ def add_parser(subparsers: argparse._SubParsersAction) -> None:
 def run(args: argparse.Namespace) -> int:
     """Load, fit, (validate), write, print."""
     check_outputs(args, inputs=[args.data, args.validate_on])
-    from ident.data.loaders import load_record
     from ident.fitting.static import fit_static, validate_static
 
     columns = parse_columns(args.column)
-    dataset = load_record(args.data, columns=columns or None, force_gain=args.force_gain)
+    dataset = load_data(args.data, columns, args.force_gain)
     validation_data = None
     if args.validate_on:
-        validation_data = load_record(args.validate_on, columns=columns or None, force_gain=args.force_gain)
+        validation_data = load_data(args.validate_on, columns, args.force_gain)
     result = fit_static(dataset, model=args.model, asymmetric=args.asymmetric, mass=args.mass,
                         estimate_mass=args.estimate_mass, offset=args.offset, route=args.route,
                         cutoff_hz=args.cutoff, decimation=args.decimate)

@@ -78,7 +78,7 @@ def run(args: argparse.Namespace) -> int:
         outputs.add_writer(csv_path, lambda tmp, d=exp.dataset, c=comments: write_csv(d, tmp, comments=c))
         outputs.add_writer(truth_path(csv_path), lambda tmp, doc=exp.truth: write_model(tmp, doc))
         d = exp.dataset
-        lines.append(f"{name}: {d.n_samples} samples, {d.duration:.1f} s at {1 / d.sample_time:.0f} Hz, "
+        lines.append(f"{name}: {d.describe()}, "
                      f"position {d.position.min() * 1e3:.3f}..{d.position.max() * 1e3:.3f} mm, "
                      f"|force| <= {abs(d.force).max():.1f} N -> {csv_path} (+ {truth_path(csv_path).name})")
         experiments.append(exp)

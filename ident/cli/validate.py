@@ -3,9 +3,10 @@
 from __future__ import annotations
 
 import argparse
-import re
 import sys
 from pathlib import Path
+
+from ident.cli.common import add_column_option, parse_columns
 
 CONTROLLER_HELP = "pid, smc (ideal sign), smc-pseudo (s/(|s|+delta)), smc-sat (boundary layer sat(s/phi))"
 
@@ -40,6 +41,7 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
                    help="run the glitch reductions refer to (default pid when among the runs, else the first)")
     p.add_argument("--reference", default="circle", metavar="circle|sine|FILE.csv",
                    help="circle test, one-axis sine, or a CSV with time and position (and y) columns [m]")
+    add_column_option(p, "(time, position) of a --reference file")
     p.add_argument("--radius", type=float, default=0.03, help="circle radius / sine amplitude [m] (default 0.03)")
     p.add_argument("--frequency", type=float, default=0.1, help="revolutions (or sine periods) per second [Hz] "
                    "(default 0.1: feed 18.8 mm/s)")
@@ -64,35 +66,6 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
                    "command's own files (metrics.json, report.txt, overview.png, sweep.*) are written there")
     p.add_argument("--plot", default=None, metavar="FILE", help="also write the overview figure here")
     p.set_defaults(run=run)
-
-
-FLAGS = {
-    "sample_time": "--sample-time", "duration": "--duration", "revolutions": "--duration", "periods": "--duration",
-    "encoder_resolution": "--encoder", "position_noise": "--noise", "observer_bandwidth_hz": "--observer",
-    "force_limit": "--force-limit", "radius": "--radius", "frequency": "--frequency", "substeps": "--substeps",
-    "plant_params": "--plant-params", "reference": "--reference", "compare": "--compare", "baseline": "--baseline",
-    "controller": "--controller", "feedforward": "--feedforward", "start": "--sweep START", "stop": "--sweep STOP",
-    "n": "--sweep N", "values": "--sweep", "parameter": "--sweep",
-    "bandwidth": "--bandwidth", "lam": "--lam", "K": "--K", "delta": "--delta", "phi": "--phi",
-}
-
-
-def to_flags(message: str) -> str:
-    """A library message with its parameter names replaced by this command's flags.
-
-    Examples
-    --------
-    >>> to_flags("The 'sample_time' parameter must be at most 0.00625 s. Got inf instead.")
-    '--sample-time must be at most 0.00625 s. Got inf instead.'
-    >>> to_flags("raise the 'sample_time' or the 'duration'")
-    'raise --sample-time or --duration'
-    """
-    def flag(match: re.Match) -> str:
-        return FLAGS.get(match.group(1), match.group(0))
-
-    message = re.sub(r"The '(\w+)' (?:parameter|file)", flag, message)
-    message = re.sub(r"(?:the )?'(\w+)'(?= or | parameter|$|\s\()", flag, message)
-    return message
 
 
 def parse_sweep(text: str) -> tuple[str, list[float]]:
@@ -147,16 +120,17 @@ def run(args: argparse.Namespace) -> int:
         check_output_path(args.plot, inputs=inputs, flag="--plot", suffixes={"png"})
         check_distinct({"--plot": args.plot, "--out overview.png": out / "overview.png"})
     gains = {name: getattr(args, name) for name in GAINS if getattr(args, name) is not None}
+    columns = parse_columns(args.column)
+    if columns and args.reference in ("circle", "sine"):
+        raise InputError(f"--column maps the columns of a --reference file; --reference {args.reference} has none")
     options = ScenarioOptions(reference=args.reference, radius=args.radius, frequency=args.frequency,
                               duration=args.duration, sample_time=args.sample_time, substeps=args.substeps,
                               encoder_resolution=args.encoder, position_noise=args.noise,
-                              observer_bandwidth_hz=args.observer, seed=args.seed, force_limit=args.force_limit)
-    try:
-        run_ = validate(args.model, args.controller, args.compare, args.feedforward, gains, options,
-                        plant_params=args.plant_params, plant_model=args.plant_model, baseline=args.baseline,
-                        sweep=sweep, progress=print_progress)
-    except InputError as exc:
-        raise InputError(to_flags(str(exc))) from None
+                              observer_bandwidth_hz=args.observer, seed=args.seed, force_limit=args.force_limit,
+                              reference_columns=tuple(columns.items()))
+    run_ = validate(args.model, args.controller, args.compare, args.feedforward, gains, options,
+                    plant_params=args.plant_params, plant_model=args.plant_model, baseline=args.baseline,
+                    sweep=sweep, progress=print_progress)
     files = OutputSet()
     for name, content in run_.files().items():
         if isinstance(content, str):

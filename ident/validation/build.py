@@ -78,6 +78,9 @@ class ScenarioOptions:
         Seed of the encoder noise.
     force_limit : float or None
         Motor force limit [N]; None: the plant file's, else the default axis' 400 N.
+    reference_columns : tuple of (str, str)
+        Column mapping of a reference file, ``(key, "HEADER[:UNIT]")`` pairs as the
+        ``columns`` of :func:`ident.data.loaders.load_columns` (e.g. ``(("time", "t:ms"),)``).
     """
 
     reference: str = "circle"
@@ -91,6 +94,7 @@ class ScenarioOptions:
     observer_bandwidth_hz: float = 0.0
     seed: int = 0
     force_limit: float | None = None
+    reference_columns: tuple[tuple[str, str], ...] = ()
 
     @property
     def glitch_window(self) -> float:
@@ -194,14 +198,14 @@ def check_memory(samples: int, runs: int, lower: str = "'sample_time' or the 'du
                          f"(a quarter of its memory): raise the {lower}")
 
 
-def _load_positions(path: str) -> tuple[np.ndarray, np.ndarray]:
-    """Time and position [s, m] of a reference CSV or MAT file; no force column needed."""
+def _load_positions(path: str, columns: tuple[tuple[str, str], ...] = ()) -> tuple[np.ndarray, np.ndarray, str]:
+    """Time and position [s, m] of a reference CSV or MAT file (no force column needed), and its summary line."""
     from ident.data.loaders import load_columns
 
     if not Path(path).exists():
         raise InputError(f"The 'reference' file {path} does not exist.")
-    columns = load_columns(path, required=("time", "position"))
-    return np.asarray(columns.values["time"]), np.asarray(columns.values["position"])
+    loaded = load_columns(path, required=("time", "position"), columns=dict(columns) or None)
+    return np.asarray(loaded.values["time"]), np.asarray(loaded.values["position"]), f"{path}: {loaded.describe()}"
 
 
 def make_reference(options: ScenarioOptions, runs: int = 1) -> Reference:
@@ -213,13 +217,18 @@ def make_reference(options: ScenarioOptions, runs: int = 1) -> Reference:
     >>> ref.kind, len(ref.reversals)
     ('circle', 4)
     """
+    return _reference(options, runs)[0]
+
+
+def _reference(options: ScenarioOptions, runs: int) -> tuple[Reference, str | None]:
+    """The reference and, for a file, its summary line (``path: samples, duration at rate``)."""
     options.check()
     if options.reference in REFERENCE_KINDS:
         check_memory(options.built_in_samples(), runs)
         periods = 1.0 if options.duration is None else options.duration * options.frequency
         make = circle_reference if options.reference == "circle" else sine_reference
-        return make(options.radius, options.frequency, options.sample_time, periods, RAMP_TIME, TAIL)
-    time, position = _load_positions(options.reference)
+        return make(options.radius, options.frequency, options.sample_time, periods, RAMP_TIME, TAIL), None
+    time, position, summary = _load_positions(options.reference, options.reference_columns)
     span = float(time[-1] - time[0])
     check_memory(int(span / options.sample_time) + 1, runs, "'sample_time' or give a shorter reference "
                  f"({span:.6g} s long; a time column in ms?)")
@@ -229,7 +238,7 @@ def make_reference(options: ScenarioOptions, runs: int = 1) -> Reference:
     ref = reference_from_samples(t - t[0], x, None)
     if not ref.reversals:
         raise InputError(f"The 'reference' file {options.reference} has no reversals to evaluate.")
-    return ref
+    return ref, summary
 
 
 @dataclass(frozen=True)
@@ -265,7 +274,7 @@ def make_scenario(design: DesignModel, plant: AxisPlant, options: ScenarioOption
     plant_note : str
         Where the plant came from (for the notes).
     """
-    ref = make_reference(options, runs)
+    ref, summary = _reference(options, runs)
     scenario = Scenario(reference=ref, plant=plant, design=design, sample_time=options.sample_time,
                         substeps=options.substeps, encoder_resolution=options.encoder_resolution,
                         position_noise=options.position_noise, observer_bandwidth_hz=options.observer_bandwidth_hz,
@@ -275,6 +284,8 @@ def make_scenario(design: DesignModel, plant: AxisPlant, options: ScenarioOption
              f"plant: {plant_note}",
              (f"reference: {ref.kind}, {len(ref.reversals)} reversals evaluated, {ref.t[-1]:.1f} s at "
              f"{1 / options.sample_time:.0f} Hz"))
+    if summary is not None:
+        notes += (f"reference file: {summary}",)
     return ScenarioSetup(scenario, notes)
 
 

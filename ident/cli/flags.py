@@ -1,0 +1,72 @@
+"""Library parameter names -> command-line flags, for the messages the commands print.
+
+The library names its API parameters in its errors (``The 'cutoff_hz' parameter must be
+...``); a command prints the same message with its own flags (``--cutoff must be ...``).
+One mapping per command, applied by :func:`ident.cli.main` to every
+:class:`~ident.errors.InputError` and :class:`~ident.errors.FitError`.
+"""
+
+from __future__ import annotations
+
+import re
+
+_DATA = {"force_gain": "--force-gain", "columns": "--column"}
+
+COMMAND_FLAGS: dict[str, dict[str, str]] = {
+    "generate": {"seed": "--seed", "out": "--out"},
+    "fit-static": {
+        **_DATA, "mass": "--mass", "estimate_mass": "--estimate-mass", "offset": "--offset",
+        "asymmetric": "--asymmetric", "cutoff_hz": "--cutoff", "decimation": "--decimate", "model": "--model",
+        "route": "--route",
+    },
+    "fit-plant": {
+        **_DATA, "static": "--static", "nperseg": "--nperseg", "min_coherence": "--min-coherence",
+        "fit_delay": "--no-delay",
+    },
+    "fit-gms": {
+        **_DATA, "elements": "--elements", "mass": "--mass", "cutoff_hz": "--cutoff", "static": "--static",
+        "fit_sum_W": "--free-sum-w",
+    },
+    "validate": {
+        **_DATA, "sample_time": "--sample-time", "duration": "--duration", "revolutions": "--duration",
+        "periods": "--duration", "encoder_resolution": "--encoder", "position_noise": "--noise",
+        "observer_bandwidth_hz": "--observer", "force_limit": "--force-limit", "radius": "--radius",
+        "frequency": "--frequency", "substeps": "--substeps", "plant_params": "--plant-params",
+        "plant_model": "--plant-model", "reference": "--reference", "compare": "--compare",
+        "baseline": "--baseline", "controller": "--controller", "feedforward": "--feedforward",
+        "seed": "--seed", "start": "--sweep START", "stop": "--sweep STOP", "n": "--sweep N",
+        "values": "--sweep", "parameter": "--sweep", "bandwidth": "--bandwidth", "lam": "--lam", "K": "--K",
+        "delta": "--delta", "phi": "--phi",
+    },
+    "demo": {"seed": "--seed", "out_dir": "--out"},
+}
+
+_NAME = re.compile(r"(?P<the>\b[Tt]he )?(?<!Got )'(?P<name>\w+)'(?P<kind> (?:parameter|file|path)\b)?")
+
+
+def to_flags(command: str, message: str) -> str:
+    """``message`` with the library parameter names it quotes replaced by ``command``'s flags.
+
+    A quoted name that is not one of the command's parameters (a column header, a model
+    name) and a quoted value after ``Got`` stay as they are.
+
+    Examples
+    --------
+    >>> to_flags("fit-static", "The 'cutoff_hz' parameter must be positive. Got -1.0 instead.")
+    '--cutoff must be positive. Got -1.0 instead.'
+    >>> to_flags("fit-static", "give the 'mass' parameter (kg) or set 'estimate_mass'")
+    'give --mass (kg) or set --estimate-mass'
+    >>> to_flags("validate", "The 'sample_time' parameter must be at most 0.00625 s. Got inf instead.")
+    '--sample-time must be at most 0.00625 s. Got inf instead.'
+    >>> to_flags("fit-static", "The 'offset' parameter cannot be estimated with 'asymmetric': ...")
+    '--offset cannot be estimated with --asymmetric: ...'
+    >>> to_flags("fit-gms", "The 'elements' parameter must be an int in [1, 20] or 'auto'. Got 'mass' instead.")
+    "--elements must be an int in [1, 20] or 'auto'. Got 'mass' instead."
+    """
+    flags = COMMAND_FLAGS.get(command, {})
+
+    def flag(match: re.Match[str]) -> str:
+        name = flags.get(match.group("name"))
+        return match.group(0) if name is None else name
+
+    return _NAME.sub(flag, message)
