@@ -15,8 +15,7 @@ Run: ``python benchmarks/bench_fit_gms.py [--seeds 5] [--skip-seeds] [--skip-tim
    held-out record (seed 0), and the element count chosen by ``auto``.
 2. Time of ``fit_gms`` (refinement on, comparison off) for N = 4 and N = 10 on the
    default record, wall and CPU.
-3. The tribometer record (default ../shared/data/tribometer/test_data_2.txt, else
-   data/tribometer/test_data_2.txt): GMS, LuGre, Dahl, static, fitted on the first half of
+3. The tribometer record (default data/tribometer/test_data_2.txt, or ``--tribometer FILE``): GMS, LuGre, Dahl, static, fitted on the first half of
    the loaded part and validated on the second half. Its static map is ``fit_static`` on
    the first half: a single-speed record cannot separate Coulomb from viscous friction,
    so fit-static gives the friction level F_c with sigma_2 held at 0 (and says so).
@@ -149,11 +148,8 @@ def main(argv: list[str] | None = None) -> int:
         timing()
     if not args.skip_tribometer:
         here = Path(__file__).resolve().parent.parent
-        candidates = [Path(args.tribometer)] if args.tribometer else [
-            here.parent / "shared" / "data" / "tribometer" / "test_data_2.txt",
-            here / "data" / "tribometer" / "test_data_2.txt"]
-        path = next((c for c in candidates if c.exists()), None)
-        if path is None:
+        path = Path(args.tribometer) if args.tribometer else here / "data" / "tribometer" / "test_data_2.txt"
+        if not path.exists():
             print("tribometer record not found; skipped", file=sys.stderr)
         else:
             tribometer(path)

@@ -33,7 +33,7 @@ def test_demo_runs_the_whole_pipeline(tmp_path: Path, capsys) -> None:
 
 def test_shipped_fitted_models_are_what_the_fits_give(tmp_path: Path) -> None:
     # fitting/*.json ship so that `ident validate --controller smc` works out of the box;
-    # they must be what the card's commands give on the shipped records.
+    # they must be what the commands in fitting/README.md give on the shipped records.
     root = Path(__file__).resolve().parents[1]
     out = tmp_path / "fitting"
     assert main(["fit-static", str(root / "data/constant_velocity.csv"), "--out", str(out / "static.json")]) == 0

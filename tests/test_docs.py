@@ -4,7 +4,7 @@
   ``docs/_generate.py`` writes from the code's ``ParameterSpec`` tables: every parameter
   (name and unit) of every model, plant and controller is documented.
 * Every relative link of the documentation points to a file (and heading) that exists.
-* The user-facing documents speak only of the repository itself.
+* The documents, the package, the tests and the benchmarks speak only of the repository itself.
 """
 
 from __future__ import annotations
@@ -129,8 +129,10 @@ def test_every_command_and_option_is_documented() -> None:
 # Bracketed spaces and letters keep this file itself clear of the phrases it looks for.
 OUTSIDE = re.compile(r"seed[ ]thesis|the[ ]seed'?s|design[ ]card|the[ ]card'?s|\bissue[ ][0-9]|anc[h]or|"
                      r"/[a-z]+/shared[/]data|shared[ ]folder|\.\./shared|DESIGN\.md", re.IGNORECASE)
-SELF_CONTAINED = [*LINKED_DOCUMENTS, DOCS / "_generate.py", ROOT / "LICENSE",
-                  ROOT / "benchmarks" / "bench_engine.py", ROOT / "benchmarks" / "bench_fit_static.py"]
+SOURCE_SUFFIXES = {".py", ".md", ".txt", ".toml", ".c", ".cfg", ".ini"}
+SELF_CONTAINED = [*LINKED_DOCUMENTS, DOCS / "_generate.py", ROOT / "LICENSE", ROOT / "pyproject.toml",
+                  *sorted(p for folder in ("ident", "tests", "benchmarks") for p in (ROOT / folder).rglob("*")
+                          if p.suffix in SOURCE_SUFFIXES and p.is_file() and "__pycache__" not in p.parts)]
 
 
 @pytest.mark.parametrize("document", SELF_CONTAINED, ids=lambda p: str(p.relative_to(ROOT)))

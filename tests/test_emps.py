@@ -29,8 +29,7 @@ PUBLISHED_CROSS_VALIDATION = 5.9824  # % on DATA_EMPS_PULSES.mat
 
 
 def _emps_dir() -> Path | None:
-    candidates = [os.environ.get("IDENT_EMPS_DIR"), Path(__file__).resolve().parents[1] / "data" / "emps",
-                  "/work/shared/data/emps"]
+    candidates = [os.environ.get("IDENT_EMPS_DIR"), Path(__file__).resolve().parents[1] / "data" / "emps"]
     for c in candidates:
         if c and (Path(c) / "DATA_EMPS.mat").exists() and (Path(c) / "DATA_EMPS_PULSES.mat").exists():
             return Path(c)

@@ -18,7 +18,7 @@ DEFAULT_STATIC = "fitting/static.json"
 DEFAULT_OUT = "fitting/gms.json"
 
 DESCRIPTION = """\
-Identify a Generalized Maxwell-Slip model (force-state form, DESIGN.md) from a pre-sliding record:
+Identify a Generalized Maxwell-Slip model (force-state form, docs/models.md) from a pre-sliding record:
 
   1. friction = force - mass a - offset (mass and offset from the static model file or --mass),
      force and position low-passed zero-phase at the same cut-off

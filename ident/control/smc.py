@@ -1,4 +1,4 @@
-"""Sliding mode position control (as in the seed thesis), three switching laws.
+"""Sliding mode position control, three switching laws.
 
     e = x_ref - x,   s = lambda e + de/dt
     u = mass (a_ref + lambda de/dt) + damping v_ref + u_ff + K sw(s)

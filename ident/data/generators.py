@@ -260,7 +260,7 @@ def generate_presliding(
     amplitudes : tuple of float
         Reversal amplitudes [m], decreasing; the first should exceed the pre-sliding range.
     frequency : float
-        Frequency of the nested strokes [Hz] (the seed thesis used 0.1 Hz).
+        Frequency of the nested strokes [Hz] (default test: 0.1 Hz).
     gross_amplitude : float
         Amplitude of the gross-sliding cycles [m] (0 to leave them out).
     gross_frequency : float

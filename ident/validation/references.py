@@ -127,7 +127,7 @@ def circle_reference(
     Parameters
     ----------
     radius : float
-        Circle radius R [m] (seed thesis: 30 mm).
+        Circle radius R [m] (default test: 30 mm).
     frequency : float
         Revolutions per second [Hz]; the feed is ``2 pi R frequency`` [m/s].
     sample_time : float
@@ -166,7 +166,7 @@ def sine_reference(
     amplitude: float = 0.03, frequency: float = 0.1, sample_time: float = 1e-4, periods: float = 1.0,
     ramp_time: float = 1.0, tail: float = 0.5,
 ) -> Reference:
-    """One-axis sine ``x = A sin(theta)`` (the seed thesis' 30 mm, 0.1 Hz reference), ``y = 0``.
+    """One-axis sine ``x = A sin(theta)`` (default test: 30 mm at 0.1 Hz), ``y = 0``.
 
     Reversals are at the peaks, ``theta = pi/2 + k pi``.
 

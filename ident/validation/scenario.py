@@ -274,7 +274,7 @@ class ValidationResult:
         return "\n".join(lines)
 
     def to_dict(self) -> dict:
-        """``metrics.json``: an object keyed by run label (DESIGN.md contract)."""
+        """``metrics.json``: an object keyed by run label (see docs/metrics.md)."""
         return {label: run.metrics.to_dict() for label, run in self.runs.items()}
 
     def plot(self, ax: Any = None) -> Any:

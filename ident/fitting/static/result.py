@@ -200,7 +200,7 @@ class StaticFitResult:
         return "\n".join(lines)
 
     def to_dict(self) -> dict[str, Any]:
-        """The model-file document (DESIGN.md section 3)."""
+        """The model-file document (see docs/model-file.md)."""
         from ident.modelfile import model_to_dict
 
         values = self.values()
