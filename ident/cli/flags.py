@@ -41,14 +41,17 @@ COMMAND_FLAGS: dict[str, dict[str, str]] = {
     "demo": {"seed": "--seed", "out_dir": "--out"},
 }
 
-_NAME = re.compile(r"(?P<the>\b[Tt]he )?(?<!Got )'(?P<name>\w+)'(?P<kind> (?:parameter|file|path)\b)?")
+# A quoted name, not a value (after "Got") and not a model file's parameter ("parameter 'x'",
+# "The 'x' parameter of model ..."), with the words around it that the flag replaces.
+_NAME = re.compile(r"(?P<the>\b[Tt]he )?(?<!Got )(?<!parameter )'(?P<name>\w+)'"
+                   r"(?! parameter of )(?P<kind> (?:parameter|file|path)\b)?")
 
 
 def to_flags(command: str, message: str) -> str:
     """``message`` with the library parameter names it quotes replaced by ``command``'s flags.
 
     A quoted name that is not one of the command's parameters (a column header, a model
-    name) and a quoted value after ``Got`` stay as they are.
+    name), a quoted value after ``Got`` and a model file's parameter stay as they are.
 
     Examples
     --------
@@ -62,6 +65,8 @@ def to_flags(command: str, message: str) -> str:
     '--offset cannot be estimated with --asymmetric: ...'
     >>> to_flags("fit-gms", "The 'elements' parameter must be an int in [1, 20] or 'auto'. Got 'mass' instead.")
     "--elements must be an int in [1, 20] or 'auto'. Got 'mass' instead."
+    >>> to_flags("validate", "m.json: The 'delta' parameter of model 'stribeck' is missing.")
+    "m.json: The 'delta' parameter of model 'stribeck' is missing."
     """
     flags = COMMAND_FLAGS.get(command, {})
 
