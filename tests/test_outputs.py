@@ -7,6 +7,7 @@ Every case checks the exit code, the one line on stderr and what is on disk afte
 from __future__ import annotations
 
 import hashlib
+import json
 import math
 import os
 import signal
@@ -96,6 +97,7 @@ def work(tmp_path_factory) -> Path:
     assert (d / "rec" / "cv.csv").is_file() and (d / "rec" / "cv.truth.json").is_file()
     p = start_ident("fit-static", "rec/cv.csv", "--out", "new/deeper/static.json", "--plot", "new/fig/static.png",
                     cwd=d, stdout=subprocess.PIPE)
+    assert p.stdout is not None
     p.stdout.close()  # the reader has gone before the first line
     _, err = p.communicate(timeout=120)
     assert p.returncode == 0, err
@@ -368,7 +370,7 @@ def test_ctrl_c_inside_ipopt_is_not_swallowed() -> None:
     from ident.fitting.virgin import VirginEstimate, fit_knots, pool_virgin_curves
 
     u = np.linspace(0, 6e-5, 6001)
-    y = sum(np.minimum(k * u, w) for k, w in [(1e7, 10), (2e6, 8), (5e5, 5), (1e5, 2), (3e4, 1)])
+    y = np.sum([np.minimum(k * u, w) for k, w in [(1e7, 10), (2e6, 8), (5e5, 5), (1e5, 2), (3e4, 1)]], axis=0)
     pooled = pool_virgin_curves([VirginEstimate(Branch(0, 6000, 1, 0.0, True, 6e-5, math.inf, True), u, y)],
                                 resolution=5e-9)
     timer = threading.Timer(0.4, lambda: os.kill(os.getpid(), signal.SIGINT))
@@ -424,3 +426,55 @@ def test_library_parameter_names_become_flags(work: Path, capsys: pytest.Capture
     assert line.startswith("ident fit-static: error: ") and message in line
     assert "'" + argv[-2].lstrip("-") + "'" not in line
     assert not (work / "never.json").exists()
+
+
+def test_validate_commits_its_folder_and_plot_together_and_keeps_the_fits(tmp_path: Path,
+                                                                           monkeypatch: pytest.MonkeyPatch) -> None:
+    """``--model fitting/gms.json --out fitting --plot FILE``: one commit; the fits stay byte for byte."""
+    from ident.cli import main
+    from ident.fileio import OutputSet
+
+    (tmp_path / "fitting").mkdir()
+    fits = {name: (ROOT / "fitting" / name).read_bytes() for name in ("static.json", "plant.json", "gms.json")}
+    for name, content in fits.items():
+        (tmp_path / "fitting" / name).write_bytes(content)
+    commits: list[list[str]] = []
+    real_commit = OutputSet.commit
+
+    def commit(self: OutputSet) -> None:
+        commits.append(sorted(str(Path(p).resolve().relative_to(tmp_path.resolve())) for p in self.paths))
+        real_commit(self)
+
+    monkeypatch.setattr(OutputSet, "commit", commit)
+    monkeypatch.chdir(tmp_path)
+    assert main(["validate", "--model", "fitting/gms.json", "--controller", "pid", "--out", "fitting",
+                 "--plot", "figures/overview.png", "--radius", "0.01", "--frequency", "0.5",
+                 "--sample-time", "2e-4"]) == 0
+    assert commits == [["figures/overview.png", "fitting/metrics.json", "fitting/overview.png",
+                        "fitting/report.txt"]]
+    assert {name: (tmp_path / "fitting" / name).read_bytes() for name in fits} == fits
+    assert (tmp_path / "figures" / "overview.png").read_bytes().startswith(b"\x89PNG")
+    assert sorted(p.name for p in (tmp_path / "fitting").iterdir()) == sorted(
+        [*fits, "metrics.json", "overview.png", "report.txt"])
+    assert temporaries(tmp_path) == []
+
+
+def test_validate_reference_in_ms_with_column(tmp_path: Path, monkeypatch: pytest.MonkeyPatch,
+                                               capsys: pytest.CaptureFixture) -> None:
+    """The ms hint of a reference file names an option validate has: ``--column time=HEADER:ms`` works."""
+    from ident.cli import main
+
+    t = np.arange(0.0, 6.0, 1e-3)
+    csv = tmp_path / "ref_ms.csv"
+    np.savetxt(csv, np.c_[t * 1e3, 0.005 * np.sin(2 * np.pi * 0.5 * t)], delimiter=",", header="t,position",
+               comments="")
+    monkeypatch.chdir(tmp_path)
+    common = ["validate", "--model", str(ROOT / "fitting" / "gms.json"), "--controller", "pid", "--reference",
+              str(csv), "--frequency", "0.5", "--sample-time", "2e-4"]
+    assert main([*common, "--column", "time=t:ms", "--out", "ms"]) == 0
+    out = capsys.readouterr().out
+    assert f"reference file: {csv}: 6000 samples, 6.0 s at 1000 Hz" in out
+    assert len(json.loads((tmp_path / "ms" / "metrics.json").read_text())["pid"]["glitches"]) == 6
+    assert main([*common[:5], "--column", "time=t:ms", "--out", "circle"]) == 2
+    assert "--column maps the columns of a --reference file" in capsys.readouterr().err
+    assert not (tmp_path / "circle").exists()

@@ -18,7 +18,7 @@ import os
 import sys
 import warnings
 from collections.abc import Callable, Sequence
-from typing import Any, TextIO
+from typing import Any, NoReturn, TextIO
 
 COMMANDS = ("generate", "fit_static", "fit_plant", "fit_gms", "validate", "demo")
 
@@ -40,7 +40,7 @@ exit codes: 0 done, 1 a computation failed, 2 bad usage or bad input, 130 interr
 class _Parser(argparse.ArgumentParser):
     """argparse that reports usage errors in one line with exit code 2."""
 
-    def error(self, message: str) -> None:  # noqa: D401 - argparse API
+    def error(self, message: str) -> NoReturn:  # noqa: D401 - argparse API
         self.exit(2, f"{self.prog}: error: {message}\n")
 
 

@@ -144,7 +144,7 @@ def write_result(out: str, document: dict, report: str, make_figure, plot: str |
     check_finite_document(document, out)
     outputs = OutputSet()
     outputs.add_writer(out, lambda tmp: write_model(tmp, document))
-    if figure is not None:
+    if figure is not None and plot is not None:
         from ident.report.figures import add_figure
 
         add_figure(outputs, figure, plot)

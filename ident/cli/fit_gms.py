@@ -59,7 +59,8 @@ def add_parser(subparsers: argparse._SubParsersAction) -> None:
     p.add_argument("--elements", default="auto", metavar="N|auto",
                    help="number of Maxwell-slip elements, 1..20, or auto (knee of the residual curve) [auto]")
     p.add_argument("--mass", type=float, default=None, metavar="KG",
-                   help="moving mass [kg] (default: the static model file's, else plant.json beside it; 0 for the tribometer, which measures friction)")
+                   help="moving mass [kg] (default: the static model file's, else plant.json beside it; 0 for the "
+                        "tribometer, which measures friction)")
     p.add_argument("--out", default=DEFAULT_OUT, metavar="FILE", help=f"model file to write [{DEFAULT_OUT}]")
     p.add_argument("--validate-on", default=None, metavar="FILE",
                    help="a second record for validation only (same column mapping and force gain) [without DATA: "
@@ -129,10 +130,10 @@ def run(args: argparse.Namespace) -> int:
             raise InputError(f"--mass {args.mass}: expected a non-negative mass in kg")
     elif direct:
         mass, mass_from = 0.0, "none: the rig measures friction directly"
-    elif mf.plant_value("mass") is not None:
-        mass, mass_from = float(mf.plant_value("mass")), str(args.static)
-    elif plant_file.exists() and read_model(plant_file).plant_value("mass") is not None:
-        mass, mass_from = float(read_model(plant_file).plant_value("mass")), str(plant_file)
+    elif (file_mass := mf.plant_value("mass")) is not None:
+        mass, mass_from = float(file_mass), str(args.static)
+    elif plant_file.exists() and (plant_mass := read_model(plant_file).plant_value("mass")) is not None:
+        mass, mass_from = float(plant_mass), str(plant_file)
     else:
         raise InputError(f"{args.static}: the static model file has no mass and there is no {plant_file}; pass "
                          f"--mass KG (or run `ident fit-plant`, or fit-static with --mass/--estimate-mass)")

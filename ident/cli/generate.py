@@ -3,10 +3,15 @@
 from __future__ import annotations
 
 import argparse
+from functools import partial
 from pathlib import Path
+from typing import TYPE_CHECKING, Any
 
 from ident.cli.common import add_plot_option, check_finite_document, check_outputs
 from ident.fileio import OutputSet, check_distinct, check_output_path
+
+if TYPE_CHECKING:  # pragma: no cover
+    from ident.data.dataset import Dataset
 
 DEFAULT_FILES = {"constant-velocity": "constant_velocity.csv", "presliding": "presliding.csv",
                  "presliding-heldout": "presliding_heldout.csv", "frf": "frf.csv"}
@@ -21,8 +26,8 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
                     "each as a contract CSV plus FILE.truth.json (the true model in model-file format).",
     )
     p.add_argument("experiment", choices=[*DEFAULT_FILES, "all"],
-                   help="which record (presliding-heldout: other reversals and speeds, for --validate-on); 'all' writes "
-                        "every one into the --out folder")
+                   help="which record (presliding-heldout: other reversals and speeds, for --validate-on); "
+                        "'all' writes every one into the --out folder")
     p.add_argument("--out", default=None, metavar="FILE",
                    help="CSV file to write (default data/<experiment>.csv); with 'all', a folder (default data/)")
     p.add_argument("--seed", type=int, default=0, help="seed of the noise and the multisine phases (default 0)")
@@ -33,6 +38,18 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
 def truth_path(csv_path: Path) -> Path:
     """``data/frf.csv`` -> ``data/frf.truth.json``."""
     return csv_path.with_name(csv_path.stem + ".truth.json")
+
+
+def _write_record(dataset: Dataset, comments: list[str], tmp: Path) -> None:
+    from ident.data.loaders import write_csv
+
+    write_csv(dataset, tmp, comments=comments)
+
+
+def _write_truth(document: dict[str, Any], tmp: Path) -> None:
+    from ident.modelfile import write_model
+
+    write_model(tmp, document)
 
 
 def run(args: argparse.Namespace) -> int:
@@ -59,8 +76,6 @@ def run(args: argparse.Namespace) -> int:
         check_outputs(args, inputs=(), out=str(target))
         check_output_path(truth_path(target), flag="--out (truth file)")
     from ident.data.generators import generate
-    from ident.data.loaders import write_csv
-    from ident.modelfile import write_model
 
     outputs = OutputSet()
     experiments = []
@@ -75,8 +90,8 @@ def run(args: argparse.Namespace) -> int:
             f"truth: {truth_path(csv_path).name}",
         ]
         check_finite_document(exp.truth, truth_path(csv_path))
-        outputs.add_writer(csv_path, lambda tmp, d=exp.dataset, c=comments: write_csv(d, tmp, comments=c))
-        outputs.add_writer(truth_path(csv_path), lambda tmp, doc=exp.truth: write_model(tmp, doc))
+        outputs.add_writer(csv_path, partial(_write_record, exp.dataset, comments))
+        outputs.add_writer(truth_path(csv_path), partial(_write_truth, exp.truth))
         d = exp.dataset
         lines.append(f"{name}: {d.describe()}, "
                      f"position {d.position.min() * 1e3:.3f}..{d.position.max() * 1e3:.3f} mm, "

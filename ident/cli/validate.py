@@ -47,7 +47,8 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
                    "(default 0.1: feed 18.8 mm/s)")
     p.add_argument("--duration", type=float, default=None, metavar="S",
                    help="evaluated duration after the 1 s run-in [s] (default one revolution)")
-    p.add_argument("--sample-time", type=float, default=1e-4, metavar="S", help="controller sample time [s] (default 1e-4)")
+    p.add_argument("--sample-time", type=float, default=1e-4, metavar="S",
+                   help="controller sample time [s] (default 1e-4)")
     p.add_argument("--substeps", type=int, default=1, help="plant integration steps per sample (default 1)")
     p.add_argument("--encoder", type=float, default=5e-9, metavar="M", help="encoder resolution [m] (default 5e-9)")
     p.add_argument("--noise", type=float, default=2e-9, metavar="M", help="encoder noise std [m] (default 2e-9)")
