@@ -414,7 +414,7 @@ def test_data_warning_is_one_line_and_the_summary_comes_first(work: Path, tmp_pa
 
 @pytest.mark.parametrize(("argv", "message"), [
     (["--asymmetric", "--offset"], "--offset cannot be estimated with --asymmetric"),
-    (["--mass", "20", "--cutoff", "-1"], "--cutoff must be"),
+    (["--mass", "20", "--cutoff", "-1"], "--cutoff (cut-off frequency) must be in (0, 500) Hz"),
     (["--mass", "20", "--decimate", "0"], "--decimate must be an int >= 1"),
 ])
 def test_library_parameter_names_become_flags(work: Path, capsys: pytest.CaptureFixture, argv: list[str],
