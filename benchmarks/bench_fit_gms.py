@@ -15,10 +15,11 @@ Run: ``python benchmarks/bench_fit_gms.py [--seeds 5] [--skip-seeds] [--skip-tim
    held-out record (seed 0), and the element count chosen by ``auto``.
 2. Time of ``fit_gms`` (refinement on, comparison off) for N = 4 and N = 10 on the
    default record, wall and CPU.
-3. The tribometer record (default data/tribometer/test_data_2.txt, or ``--tribometer FILE``): GMS, LuGre, Dahl, static, fitted on the first half of
-   the loaded part and validated on the second half. Its static map is ``fit_static`` on
-   the first half: a single-speed record cannot separate Coulomb from viscous friction,
-   so fit-static gives the friction level F_c with sigma_2 held at 0 (and says so).
+3. The tribometer record (default data/tribometer/test_data_2.txt, or ``--tribometer FILE``):
+   GMS, LuGre, Dahl, static, fitted on the first half of the loaded part and validated on
+   the second half. Its static map is ``fit_static`` on the first half: a single-speed
+   record cannot separate Coulomb from viscous friction, so fit-static gives the friction
+   level F_c with sigma_2 held at 0 (and says so).
 """
 
 from __future__ import annotations

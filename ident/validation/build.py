@@ -279,6 +279,7 @@ def make_scenario(design: DesignModel, plant: AxisPlant, options: ScenarioOption
                         substeps=options.substeps, encoder_resolution=options.encoder_resolution,
                         position_noise=options.position_noise, observer_bandwidth_hz=options.observer_bandwidth_hz,
                         seed=options.seed, glitch_window=options.glitch_window)
+    notes: tuple[str, ...]
     notes = ((f"design model: friction from {design.sources.get('friction', 'memory')}, mass {design.mass:g} kg and "
              f"damping {design.damping:g} N s/m from {design.sources.get('mass and damping', 'memory')}"),
              f"plant: {plant_note}",
