@@ -7,6 +7,7 @@ Every case checks the exit code, the one line on stderr and what is on disk afte
 from __future__ import annotations
 
 import hashlib
+import json
 import math
 import os
 import signal
@@ -96,6 +97,7 @@ def work(tmp_path_factory) -> Path:
     assert (d / "rec" / "cv.csv").is_file() and (d / "rec" / "cv.truth.json").is_file()
     p = start_ident("fit-static", "rec/cv.csv", "--out", "new/deeper/static.json", "--plot", "new/fig/static.png",
                     cwd=d, stdout=subprocess.PIPE)
+    assert p.stdout is not None
     p.stdout.close()  # the reader has gone before the first line
     _, err = p.communicate(timeout=120)
     assert p.returncode == 0, err
@@ -193,17 +195,16 @@ def test_refusals_in_process(work: Path, monkeypatch: pytest.MonkeyPatch, capsys
         ro.chmod(0o755)
 
 
-def test_non_finite_result_is_refused_in_one_line(work: Path, monkeypatch: pytest.MonkeyPatch,
-                                                  capsys: pytest.CaptureFixture) -> None:
-    from ident.cli import main
-
-    monkeypatch.chdir(work)
+def test_out_of_range_force_gain_is_refused_in_one_line(work: Path) -> None:
+    """A gain that makes the forces implausible (or inf) is refused before the fit: one line, no numpy warning."""
     before = snapshot(work)
-    with np.errstate(all="ignore"):
-        assert main(["fit-static", "rec/cv.csv", "--force-gain", "1e300", "--out", "huge.json"]) == 2
-    line = one_line(capsys.readouterr().err)
-    assert "huge.json: the result's" in line and "not a finite number" in line
-    assert snapshot(work) == before
+    for gain in ("1e300", "1e308"):
+        proc = run_ident("fit-static", "rec/cv.csv", "--force-gain", gain, "--out", "huge.json", cwd=work)
+        assert proc.returncode == 2
+        lines = proc.stderr.strip().splitlines()
+        assert len(lines) == 1, proc.stderr
+        assert lines[0].startswith("ident fit-static: error: rec/cv.csv: ") and "force gain" in lines[0]
+        assert snapshot(work) == before
 
 
 def test_failed_plot_writes_no_model(work: Path, monkeypatch: pytest.MonkeyPatch) -> None:
@@ -369,7 +370,7 @@ def test_ctrl_c_inside_ipopt_is_not_swallowed() -> None:
     from ident.fitting.virgin import VirginEstimate, fit_knots, pool_virgin_curves
 
     u = np.linspace(0, 6e-5, 6001)
-    y = sum(np.minimum(k * u, w) for k, w in [(1e7, 10), (2e6, 8), (5e5, 5), (1e5, 2), (3e4, 1)])
+    y = np.sum([np.minimum(k * u, w) for k, w in [(1e7, 10), (2e6, 8), (5e5, 5), (1e5, 2), (3e4, 1)]], axis=0)
     pooled = pool_virgin_curves([VirginEstimate(Branch(0, 6000, 1, 0.0, True, 6e-5, math.inf, True), u, y)],
                                 resolution=5e-9)
     timer = threading.Timer(0.4, lambda: os.kill(os.getpid(), signal.SIGINT))
@@ -384,3 +385,96 @@ def test_ctrl_c_inside_ipopt_is_not_swallowed() -> None:
     finally:
         timer.cancel()
         signal.signal(signal.SIGINT, previous)
+
+
+def test_data_warning_is_one_line_and_the_summary_comes_first(work: Path, tmp_path: Path) -> None:
+    """A record in ms: the warning is one line ``ident CMD: warning: ...``; the summary line is printed first."""
+    lines = [line for line in (work / "rec" / "cv.csv").read_text().splitlines() if not line.startswith("#")]
+    header, rows = lines[0].split(","), [line.split(",") for line in lines[1:]]
+    i = header.index("time")
+    ms = tmp_path / "cv_ms.csv"
+    ms.write_text("\n".join([",".join(header)] + [",".join(r[:i] + [repr(float(r[i]) * 1e3)] + r[i + 1:])
+                                                  for r in rows]) + "\n")
+    proc = run_ident("fit-static", str(ms), "--out", str(tmp_path / "ms.json"), cwd=work)
+    assert proc.returncode == 0, proc.stderr
+    warnings_ = proc.stderr.strip().splitlines()
+    assert len(warnings_) == 1, proc.stderr
+    assert warnings_[0].startswith(f"ident fit-static: warning: {ms}: time (header 'time'): median step 1 s")
+    assert "--column time=time:ms" in warnings_[0]
+    first = proc.stdout.splitlines()[0]
+    assert first.startswith(f"{ms}: {len(rows)} samples, ") and first.endswith(" s at 1 Hz")
+    proc = run_ident("fit-static", "rec/cv.csv", "--out", str(tmp_path / "s.json"), cwd=work)
+    assert proc.returncode == 0 and proc.stderr == ""
+    from ident.data.loaders import load_record
+
+    described = load_record(work / "rec" / "cv.csv").describe()
+    assert described.startswith(f"{len(rows)} samples, ") and described.endswith(" s at 1000 Hz")
+    assert proc.stdout.splitlines()[0] == f"rec/cv.csv: {described}"
+
+
+@pytest.mark.parametrize(("argv", "message"), [
+    (["--asymmetric", "--offset"], "--offset cannot be estimated with --asymmetric"),
+    (["--mass", "20", "--cutoff", "-1"], "--cutoff (cut-off frequency) must be in (0, 500) Hz"),
+    (["--mass", "20", "--decimate", "0"], "--decimate must be an int >= 1"),
+])
+def test_library_parameter_names_become_flags(work: Path, capsys: pytest.CaptureFixture, argv: list[str],
+                                              message: str) -> None:
+    from ident.cli import main
+
+    assert main(["fit-static", str(work / "rec" / "cv.csv"), *argv, "--out", str(work / "never.json")]) == 2
+    line = one_line(capsys.readouterr().err)
+    assert line.startswith("ident fit-static: error: ") and message in line
+    assert "'" + argv[-2].lstrip("-") + "'" not in line
+    assert not (work / "never.json").exists()
+
+
+def test_validate_commits_its_folder_and_plot_together_and_keeps_the_fits(tmp_path: Path,
+                                                                           monkeypatch: pytest.MonkeyPatch) -> None:
+    """``--model fitting/gms.json --out fitting --plot FILE``: one commit; the fits stay byte for byte."""
+    from ident.cli import main
+    from ident.fileio import OutputSet
+
+    (tmp_path / "fitting").mkdir()
+    fits = {name: (ROOT / "fitting" / name).read_bytes() for name in ("static.json", "plant.json", "gms.json")}
+    for name, content in fits.items():
+        (tmp_path / "fitting" / name).write_bytes(content)
+    commits: list[list[str]] = []
+    real_commit = OutputSet.commit
+
+    def commit(self: OutputSet) -> None:
+        commits.append(sorted(str(Path(p).resolve().relative_to(tmp_path.resolve())) for p in self.paths))
+        real_commit(self)
+
+    monkeypatch.setattr(OutputSet, "commit", commit)
+    monkeypatch.chdir(tmp_path)
+    assert main(["validate", "--model", "fitting/gms.json", "--controller", "pid", "--out", "fitting",
+                 "--plot", "figures/overview.png", "--radius", "0.01", "--frequency", "0.5",
+                 "--sample-time", "2e-4"]) == 0
+    assert commits == [["figures/overview.png", "fitting/metrics.json", "fitting/overview.png",
+                        "fitting/report.txt"]]
+    assert {name: (tmp_path / "fitting" / name).read_bytes() for name in fits} == fits
+    assert (tmp_path / "figures" / "overview.png").read_bytes().startswith(b"\x89PNG")
+    assert sorted(p.name for p in (tmp_path / "fitting").iterdir()) == sorted(
+        [*fits, "metrics.json", "overview.png", "report.txt"])
+    assert temporaries(tmp_path) == []
+
+
+def test_validate_reference_in_ms_with_column(tmp_path: Path, monkeypatch: pytest.MonkeyPatch,
+                                               capsys: pytest.CaptureFixture) -> None:
+    """The ms hint of a reference file names an option validate has: ``--column time=HEADER:ms`` works."""
+    from ident.cli import main
+
+    t = np.arange(0.0, 6.0, 1e-3)
+    csv = tmp_path / "ref_ms.csv"
+    np.savetxt(csv, np.c_[t * 1e3, 0.005 * np.sin(2 * np.pi * 0.5 * t)], delimiter=",", header="t,position",
+               comments="")
+    monkeypatch.chdir(tmp_path)
+    common = ["validate", "--model", str(ROOT / "fitting" / "gms.json"), "--controller", "pid", "--reference",
+              str(csv), "--frequency", "0.5", "--sample-time", "2e-4"]
+    assert main([*common, "--column", "time=t:ms", "--out", "ms"]) == 0
+    out = capsys.readouterr().out
+    assert f"reference file: {csv}: 6000 samples, 6.0 s at 1000 Hz" in out
+    assert len(json.loads((tmp_path / "ms" / "metrics.json").read_text())["pid"]["glitches"]) == 6
+    assert main([*common[:5], "--column", "time=t:ms", "--out", "circle"]) == 2
+    assert "--column maps the columns of a --reference file" in capsys.readouterr().err
+    assert not (tmp_path / "circle").exists()

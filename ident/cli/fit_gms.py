@@ -10,7 +10,7 @@ if TYPE_CHECKING:  # pragma: no cover
     from ident.data.dataset import Dataset
     from ident.modelfile import ModelFile
 
-from ident.cli.common import add_data_options, add_plot_option, check_outputs, parse_columns, write_result
+from ident.cli.common import add_data_options, add_plot_option, check_outputs, load_data, parse_columns, write_result
 
 DEFAULT_DATA = "data/presliding.csv"
 DEFAULT_HELD_OUT = "data/presliding_heldout.csv"
@@ -18,7 +18,7 @@ DEFAULT_STATIC = "fitting/static.json"
 DEFAULT_OUT = "fitting/gms.json"
 
 DESCRIPTION = """\
-Identify a Generalized Maxwell-Slip model (force-state form, DESIGN.md) from a pre-sliding record:
+Identify a Generalized Maxwell-Slip model (force-state form, docs/models.md) from a pre-sliding record:
 
   1. friction = force - mass a - offset (mass and offset from the static model file or --mass),
      force and position low-passed zero-phase at the same cut-off
@@ -59,7 +59,8 @@ def add_parser(subparsers: argparse._SubParsersAction) -> None:
     p.add_argument("--elements", default="auto", metavar="N|auto",
                    help="number of Maxwell-slip elements, 1..20, or auto (knee of the residual curve) [auto]")
     p.add_argument("--mass", type=float, default=None, metavar="KG",
-                   help="moving mass [kg] (default: the static model file's, else plant.json beside it; 0 for the tribometer, which measures friction)")
+                   help="moving mass [kg] (default: the static model file's, else plant.json beside it; 0 for the "
+                        "tribometer, which measures friction)")
     p.add_argument("--out", default=DEFAULT_OUT, metavar="FILE", help=f"model file to write [{DEFAULT_OUT}]")
     p.add_argument("--validate-on", default=None, metavar="FILE",
                    help="a second record for validation only (same column mapping and force gain) [without DATA: "
@@ -77,7 +78,6 @@ def add_parser(subparsers: argparse._SubParsersAction) -> None:
 
 
 def _load(path: str, columns: dict[str, str], force_gain: float | None) -> Dataset:
-    from ident.data.loaders import load_record
     from ident.errors import InputError
 
     if not Path(path).exists():
@@ -85,7 +85,7 @@ def _load(path: str, columns: dict[str, str], force_gain: float | None) -> Datas
             raise InputError(f"{path}: the shipped pre-sliding record is missing; run `ident generate presliding` "
                              f"(or give DATA.csv)")
         raise InputError(f"{path}: file not found")
-    return load_record(path, columns=columns or None, force_gain=force_gain)
+    return load_data(path, columns, force_gain)
 
 
 def _static_model(path: str) -> tuple[ModelFile, Any]:
@@ -130,12 +130,12 @@ def run(args: argparse.Namespace) -> int:
             raise InputError(f"--mass {args.mass}: expected a non-negative mass in kg")
     elif direct:
         mass, mass_from = 0.0, "none: the rig measures friction directly"
-    elif mf.plant_value("mass") is not None:
-        mass, mass_from = float(mf.plant_value("mass")), str(args.static)
-    elif plant_file.exists() and read_model(plant_file).plant_value("mass") is not None:
-        mass, mass_from = float(read_model(plant_file).plant_value("mass")), str(plant_file)
+    elif (file_mass := mf.plant_value("mass")) is not None:
+        mass, mass_from = float(file_mass), str(args.static)
+    elif plant_file.exists() and (plant_mass := read_model(plant_file).plant_value("mass")) is not None:
+        mass, mass_from = float(plant_mass), str(plant_file)
     else:
-        raise InputError(f"{args.static}: the static model file has no 'mass' and there is no {plant_file}; pass "
+        raise InputError(f"{args.static}: the static model file has no mass and there is no {plant_file}; pass "
                          f"--mass KG (or run `ident fit-plant`, or fit-static with --mass/--estimate-mass)")
     offset = float(mf.plant_value("offset") or 0.0)
     progress = None if args.quiet else (lambda line: print(line, file=sys.stderr, flush=True))
