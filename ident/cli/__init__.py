@@ -43,6 +43,12 @@ class _Parser(argparse.ArgumentParser):
     def error(self, message: str) -> NoReturn:  # noqa: D401 - argparse API
         self.exit(2, f"{self.prog}: error: {message}\n")
 
+    def format_help(self) -> str:
+        # An epilog may be a function: its text needs the models, which help alone should load.
+        if callable(self.epilog):
+            self.epilog = self.epilog()
+        return super().format_help()
+
 
 def build_parser() -> argparse.ArgumentParser:
     """The full argument parser with every available command."""

@@ -39,7 +39,8 @@ def add_parser(subparsers: argparse._SubParsersAction) -> None:
     """Register ``fit-plant``."""
     p = subparsers.add_parser(
         "fit-plant", help="fit the plant's mass and damping to the FRF of a force excitation",
-        description=DESCRIPTION, epilog=_epilog(), formatter_class=argparse.RawDescriptionHelpFormatter)
+        description=DESCRIPTION, epilog=_epilog,  # type: ignore[arg-type]  # built when help is shown (it loads the models)
+        formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("data", metavar="DATA", help="record of a force excitation: contract CSV or MATLAB .mat")
     p.add_argument("--out", default=DEFAULT_OUT, metavar="FILE", help=f"model file to write [{DEFAULT_OUT}]")
     p.add_argument("--static", default=None, metavar="FILE",

@@ -37,8 +37,9 @@ def _epilog() -> str:
     lines = ["parameters (suffixes _pos/_neg with --asymmetric):"]
     lines += [f"  {s.name:<8} {'[' + s.unit + ']':<8} {s.description}" for s in rows]
     lines += ["", "exit codes: 0 done, 1 the fit failed, 2 bad usage or bad input",
-              "example (EMPS benchmark): ident fit-static DATA_EMPS.mat --column time=t --column position=qm "
-              "--column force=vir --force-gain 35.15065188 --model coulomb-viscous --estimate-mass --offset",
+              "example (EMPS benchmark): ident fit-static data/emps/DATA_EMPS.mat --column time=t --column position=qm "
+              "--column force=vir --force-gain 35.15065188 --model coulomb-viscous --estimate-mass --offset "
+              "--out fitting/emps_static.json",
               "example (one-speed tribometer record, friction measured directly, no mass): ident fit-static "
               "data/tribometer/test_data_2.txt --out fitting/tribometer_static.json"]
     return "\n".join(lines)
@@ -48,7 +49,8 @@ def add_parser(subparsers: argparse._SubParsersAction) -> None:
     """Register ``fit-static``."""
     p = subparsers.add_parser(
         "fit-static", help="fit the static friction map (Stribeck / Coulomb-viscous), mass and offset",
-        description=DESCRIPTION, epilog=_epilog(), formatter_class=argparse.RawDescriptionHelpFormatter)
+        description=DESCRIPTION, epilog=_epilog,  # type: ignore[arg-type]  # built when help is shown (it loads the models)
+        formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("data", metavar="DATA", help="record: contract CSV or MATLAB .mat")
     p.add_argument("--model", choices=("stribeck", "coulomb-viscous"), default="stribeck",
                    help="static map: stribeck (F_c, F_s, v_s, delta, sigma_2) or coulomb-viscous (F_c, sigma_2) "

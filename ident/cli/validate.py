@@ -13,7 +13,7 @@ CONTROLLER_HELP = "pid, smc (ideal sign), smc-pseudo (s/(|s|+delta)), smc-sat (b
 
 def add_parser(sub: argparse._SubParsersAction) -> None:
     """Register the command."""
-    from ident.validation.scenario import DEFAULT_GAINS, GAINS
+    from ident.validation.gains import DEFAULT_GAINS, GAINS
 
     p = sub.add_parser(
         "validate",
@@ -78,7 +78,7 @@ def parse_sweep(text: str) -> tuple[str, list[float]]:
     [10.0, 20.0, 30.0, 40.0]
     """
     from ident.errors import InputError
-    from ident.validation.scenario import GAINS
+    from ident.validation.gains import GAINS
     from ident.validation.sweep import sweep_values
 
     name, sep, rng = text.partition("=")
@@ -110,7 +110,7 @@ def run(args: argparse.Namespace) -> int:
     from ident.fileio import OutputSet, check_distinct, check_output_path
     from ident.validation.build import ScenarioOptions
     from ident.validation.run import validate
-    from ident.validation.scenario import GAINS
+    from ident.validation.gains import GAINS
 
     sweep = parse_sweep(args.sweep) if args.sweep else None
     out = Path(args.out if args.out is not None else Path("validation") / args.controller)
