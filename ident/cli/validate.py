@@ -109,8 +109,8 @@ def run(args: argparse.Namespace) -> int:
     from ident.errors import InputError
     from ident.fileio import OutputSet, check_distinct, check_output_path
     from ident.validation.build import ScenarioOptions
-    from ident.validation.run import validate
     from ident.validation.gains import GAINS
+    from ident.validation.run import validate
 
     sweep = parse_sweep(args.sweep) if args.sweep else None
     out = Path(args.out if args.out is not None else Path("validation") / args.controller)
