@@ -34,9 +34,9 @@ from concurrent.futures import ProcessPoolExecutor, ThreadPoolExecutor
 import numpy as np
 
 from ident.control import PIDController, SMCController
+from ident.kernels import native
 from ident.models import GMS, AxisPlant, LuGre, Stribeck
 from ident.models.dynamic import kernel_of
-from ident.kernels import native
 from ident.simulation.batch import ClosedLoopRun, rms_error, simulate_batch
 from ident.simulation.engine import observer_kernel, simulate_closed_loop
 
@@ -76,8 +76,9 @@ def single(name: str, plant: AxisPlant, controller, seconds: float, repeat: int,
     r = sine(seconds)
     row = {}
     for backend in ("c", "python") if python else ("c",):
-        wall, cpu = best_of(lambda backend=backend: simulate_closed_loop(plant, controller, r, TS, substeps=1, backend=backend),
-                            repeat if backend == "c" else max(1, repeat // 2))
+        wall, cpu = best_of(
+            lambda backend=backend: simulate_closed_loop(plant, controller, r, TS, substeps=1, backend=backend),
+            repeat if backend == "c" else max(1, repeat // 2))
         row[backend] = (wall, cpu)
         print(f"  {name:24s} {backend:6s}: {wall / seconds * 1e3:8.3f} ms wall ({cpu / seconds * 1e3:7.3f} ms CPU) "
               f"per simulated s, {len(r) / wall:12,.0f} steps/s, {wall / len(r) * 1e9:7.1f} ns/step")
@@ -136,7 +137,8 @@ def batch(n_scenarios: int, seconds: float, repeat: int) -> None:
     plant = AxisPlant(friction=GMS())
     # A gain sweep of the SMC: switching gain and surface slope.
     gains = np.linspace(20.0, 60.0, n_scenarios)
-    scenarios = [ClosedLoopRun(plant, SMCController("smc", K=float(k), lam=150.0 + k), r, TS, substeps=1) for k in gains]
+    scenarios = [ClosedLoopRun(plant, SMCController("smc", K=float(k), lam=150.0 + k), r, TS, substeps=1)
+                 for k in gains]
     steps = sum(s.axis_steps for s in scenarios)
     workers = os.cpu_count() or 1
     serial = best_of(lambda: [rms_error(s.run()) for s in scenarios], 1)[0]

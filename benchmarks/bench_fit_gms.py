@@ -50,7 +50,8 @@ def metrics(model: GMS, true: GMS) -> dict[str, object]:
     """Virgin-curve RMS [% F_s], sum W error [%], element and C errors [%]."""
     F_s = true.static.F_s
     out: dict[str, object] = {
-        "vc_rms_pct": 100 * float(np.sqrt(np.mean((model.virgin_curve(U_EVAL) - true.virgin_curve(U_EVAL)) ** 2))) / F_s,
+        "vc_rms_pct": 100 * float(np.sqrt(np.mean((model.virgin_curve(U_EVAL) - true.virgin_curve(U_EVAL)) ** 2)))
+        / F_s,
         "sumW_pct": 100 * (sum(model.W) / sum(true.W) - 1),
         "C_pct": 100 * (model.C / true.C - 1),
     }

@@ -172,7 +172,8 @@ def model_from_dict(document: dict[str, Any], where: str = "model file") -> Mode
     if not isinstance(document, dict) or document.get("format") != FORMAT:
         raise InputError(f"{where}: not an ident model file (expected \"format\": \"{FORMAT}\")")
     if document.get("version") != VERSION:
-        raise InputError(f"{where}: model-file version {document.get('version')!r} is not supported (expected {VERSION})")
+        raise InputError(
+            f"{where}: model-file version {document.get('version')!r} is not supported (expected {VERSION})")
     name = document.get("model")
     if not isinstance(name, str) or name not in MODEL_NAMES:
         raise InputError(f"{where}: unknown model {name!r}; expected one of {', '.join(MODEL_NAMES)}")

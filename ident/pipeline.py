@@ -354,7 +354,8 @@ def run_demo(out_dir: str | os.PathLike, seed: int = 0, progress: Callable[[str]
     if gms_model is None:  # pragma: no cover - a GMS fit always has a model
         raise FitError("the GMS fit gave no friction model")
     design = DesignModel(mass=mass, damping=plant_file.plant_value("damping") or 0.0, friction=gms_model,
-                         sources={"friction": str(fit_dir / "gms.json"), "mass and damping": str(fit_dir / "plant.json")})
+                         sources={"friction": str(fit_dir / "gms.json"),
+                                  "mass and damping": str(fit_dir / "plant.json")})
     truth_path = data / (Path(RECORDS["presliding"]).stem + ".truth.json")
     true_plant, true_note = plant_from_model_file(model_from_dict(truth_doc, str(truth_path)), str(truth_path))
     specs = run_specs(CONTROLLERS[0], CONTROLLERS[1:], dynamic=True)

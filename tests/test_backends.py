@@ -285,7 +285,8 @@ def _scenarios() -> list[ClosedLoopRun]:
     for _ in range(5):  # Monte Carlo draws of the GMS attraction and the mass
         plant = AxisPlant(mass=20.0 * (1 + 0.05 * rng.standard_normal()),
                           friction=GMS(C=2000.0 * (1 + 0.2 * rng.standard_normal())))
-        out.append(ClosedLoopRun(plant, SMCController("smc-sat", K=30.0), r, 5e-4, substeps=2, observer_bandwidth_hz=20.0))
+        out.append(ClosedLoopRun(plant, SMCController("smc-sat", K=30.0), r, 5e-4, substeps=2,
+                                 observer_bandwidth_hz=20.0))
     return out
 
 

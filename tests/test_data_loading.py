@@ -455,7 +455,8 @@ def test_units_suspected(tmp_path: Path) -> None:
 def test_unknown_and_wrong_units(tmp_path: Path, good_csv: Path) -> None:
     assert "unknown unit 'furlong' for position; expected one of m, cm, mm, um, nm" in error_of(
         good_csv, columns={"position": "position:furlong"})
-    assert "unit 'mm' is a length unit, expected a force unit for force: one of N, kN, mN, uN" in error_of(good_csv, columns={"force": "force:mm"})
+    assert "unit 'mm' is a length unit, expected a force unit for force: one of N, kN, mN, uN" in error_of(
+        good_csv, columns={"force": "force:mm"})
     rows = good_rows()
     assert "unknown unit 'inch' for position" in error_of(
         write(tmp_path, table("time,position [inch],force", rows), "inch.csv"))
@@ -599,7 +600,8 @@ def test_shipped_records_load_without_warnings_and_describe_themselves() -> None
         emps = load_record(EMPS)
     assert d.describe() == "60501 samples, 60.5 s at 1000 Hz"
     assert tribo.describe() == "40410 samples, 202.0 s at 200 Hz"
-    assert emps.describe() == "24841 samples, 24.84 s at 1000 Hz" and emps.meta["sample_rate_hz"] == pytest.approx(1e3, rel=1e-4)
+    assert emps.describe() == "24841 samples, 24.84 s at 1000 Hz"
+    assert emps.meta["sample_rate_hz"] == pytest.approx(1e3, rel=1e-4)
 
 
 # --------------------------------------------------------------------------- gains, overflow, huge cells
@@ -616,7 +618,8 @@ def test_values_overflowing_with_the_gain_are_refused(tmp_path: Path) -> None:
     rows = good_rows()
     rows[6] = "0.006,0.0,1e10"
     msg = error_of(write(tmp_path, table("time,position,force", rows)), force_gain=1e300)
-    assert "line 8 (sample 7), column 'force' (header 'force'): 10000000000.0 overflows to inf with the force gain 1e+300" in msg
+    assert ("line 8 (sample 7), column 'force' (header 'force'): 10000000000.0 overflows to inf "
+            "with the force gain 1e+300") in msg
     msg = error_of(write(tmp_path, table("time,position,force", good_rows()), "plain.csv"), force_gain=1e300)
     assert "force (header 'force') reaches 3.4e+301 N, implausible for a drive (limit 1e+15 N)" in msg
 

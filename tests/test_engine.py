@@ -47,7 +47,8 @@ def test_anti_windup_limits_overshoot_under_saturation() -> None:
     without = PIDController(**{**with_aw.__dict__, "tt": 1e9})
     over = {}
     for name, pid in (("aw", with_aw), ("none", without)):
-        res = simulate_closed_loop(plant, pid, r, Ts, substeps=2, reference_velocity=zeros, reference_acceleration=zeros)
+        res = simulate_closed_loop(plant, pid, r, Ts, substeps=2, reference_velocity=zeros,
+                                   reference_acceleration=zeros)
         assert np.all(np.abs(res.motor_force) <= 50.0 + 1e-9)
         over[name] = (res.position.max() - 5e-3) / 5e-3
     # Back-calculation keeps the overshoot small; without it the integrator winds up.

@@ -19,8 +19,8 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 from scipy.integrate import solve_ivp
 
-from ident.models import GMS, AsymmetricStribeck, Bristle, CoulombViscous, Dahl, LuGre, MaxwellSlip, Stribeck
 from ident.kernels import friction as kernels
+from ident.models import GMS, AsymmetricStribeck, Bristle, CoulombViscous, Dahl, LuGre, MaxwellSlip, Stribeck
 
 # The python run sets IDENT_CC=none; its one-off "backend unavailable" note is expected.
 pytestmark = pytest.mark.filterwarnings("ignore:.*compiled simulation backend unavailable")
@@ -520,11 +520,11 @@ def dahl_reference(x, sigma_0, delta_d, F_c_pos, F_c_neg):
         d = math.copysign(1.0, x[b] - x[a])
         F_c = F_c_pos if d > 0 else F_c_neg
 
-        def rhs(xx, y):
+        def rhs(xx, y, d=d, F_c=F_c):
             u = 1.0 - y[0] * d / F_c
             return [sigma_0 * abs(u) ** delta_d * math.copysign(1.0, u)]
 
-        def saturated(xx, y):  # u = 0: for delta_d < 1 reached at a finite distance, then F stays
+        def saturated(xx, y, d=d, F_c=F_c):  # u = 0: for delta_d < 1 reached at a finite distance, then F stays
             return 1.0 - y[0] * d / F_c
 
         saturated.terminal = True

@@ -66,7 +66,7 @@ class PIDController:
         u_max: float = 400.0,
         filter_ratio: float = 10.0,
         feedforward: bool = True,
-    ) -> "PIDController":
+    ) -> PIDController:
         """Tune for a mass plant ``1 / (mass s^2 + damping s)`` by pole placement.
 
         The closed loop gets a triple pole at ``-w`` (``w = 2 pi bandwidth_hz``):

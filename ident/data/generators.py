@@ -379,7 +379,8 @@ def generate_frf(
     extra = {
         "velocity": velocity, "excitation_start": start * Ts, "excitation_stop": (start + len(ms)) * Ts,
         "period": period, "n_periods": n_periods, "line_amplitude": line_amplitude,
-        "lines_hz": [float(f) for f in np.unique(np.maximum(np.round(np.geomspace(f_min, f_max, n_lines) * period), 1)) / period],
+        "lines_hz": [float(f) for f in
+                     np.unique(np.maximum(np.round(np.geomspace(f_min, f_max, n_lines) * period), 1)) / period],
         "effective_damping": plant.damping + slope,
         "effective_damping_note": "damping + dF_ss/dv at the move's speed: what an FRF of this record sees",
     }
@@ -413,10 +414,11 @@ def generate(name: str, seed: int = 0) -> Experiment:
 
     Examples
     --------
-    >>> generate("nothing")
+    >>> generate("nothing")  # doctest: +NORMALIZE_WHITESPACE
     Traceback (most recent call last):
     ...
-    ident.errors.InputError: The 'name' parameter must be one of constant-velocity, presliding, presliding-heldout, frf. Got 'nothing' instead.
+    ident.errors.InputError: The 'name' parameter must be one of constant-velocity, presliding,
+        presliding-heldout, frf. Got 'nothing' instead.
     >>> generate("frf", seed=-1)
     Traceback (most recent call last):
     ...

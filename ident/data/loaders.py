@@ -134,10 +134,11 @@ def load_record(path: str | os.PathLike, columns: Mapping[str, str] | None = Non
     (30, 0.0001, 30.0, 'mm')
     >>> d.meta["comments"], d.source == str(csv_file)
     (['axis 1'], True)
-    >>> load_record(csv_file, columns=mapping)
+    >>> load_record(csv_file, columns=mapping)  # doctest: +NORMALIZE_WHITESPACE
     Traceback (most recent call last):
     ...
-    ident.errors.InputError: ...run.csv: column 'force' (header 'u [V]') is in V, expected N; give --force-gain G (newtons per V)
+    ident.errors.InputError: ...run.csv: column 'force' (header 'u [V]') is in V, expected N; give --force-gain G
+        (newtons per V)
     >>> folder.cleanup()
     """
     gain = check_force_gain(force_gain)

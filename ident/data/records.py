@@ -108,10 +108,11 @@ def check_force_gain(force_gain: float | None) -> float | None:
     --------
     >>> check_force_gain(-10), check_force_gain(None)
     (-10.0, None)
-    >>> check_force_gain(0)
+    >>> check_force_gain(0)  # doctest: +NORMALIZE_WHITESPACE
     Traceback (most recent call last):
     ...
-    ident.errors.InputError: The 'force_gain' parameter must be a finite non-zero number (newtons per unit of the force column; negative flips the sign). Got 0 instead.
+    ident.errors.InputError: The 'force_gain' parameter must be a finite non-zero number (newtons per unit of the
+        force column; negative flips the sign). Got 0 instead.
     """
     if force_gain is None:
         return None
@@ -146,8 +147,8 @@ def check_required(required: Sequence[str]) -> tuple[str, ...]:
     keys = tuple(required) if not isinstance(required, str) else (required,)
     unknown = [k for k in keys if k not in CONTRACT_COLUMNS]
     if unknown or "time" not in keys or "position" not in keys or len(set(keys)) != len(keys):
-        raise InputError(f"The 'required' parameter must list distinct contract columns ({', '.join(CONTRACT_COLUMNS)}) "
-                         f"including 'time' and 'position'. Got {required!r} instead.")
+        raise InputError("The 'required' parameter must list distinct contract columns "
+                         f"({', '.join(CONTRACT_COLUMNS)}) including 'time' and 'position'. Got {required!r} instead.")
     return keys
 
 
@@ -373,8 +374,9 @@ def time_warnings(column: Column, time: NDArray[np.float64]) -> list[str]:
     >>> time_warnings(col, np.arange(100.0))[0][:60]
     "time (header 't'): median step 1 s (1 Hz); a drive record is"
     >>> t = np.delete(np.arange(1000) * 1e-3, np.arange(100, 400))
-    >>> time_warnings(col, t)
-    ["time (header 't'): non-uniform grid: 300 of the 1000 samples (30 %) the time span holds at the median step 0.001 s are missing"]
+    >>> time_warnings(col, t)  # doctest: +NORMALIZE_WHITESPACE
+    ["time (header 't'): non-uniform grid: 300 of the 1000 samples (30 %) the time span holds at the median step
+        0.001 s are missing"]
     """
     steps = np.diff(time)
     step = float(np.median(steps))

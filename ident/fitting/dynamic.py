@@ -90,7 +90,9 @@ def _fit_two(make: Any, names: tuple[str, str], specs: Sequence[Any], starts: Se
     return DynamicFit(model, rows, rmse)
 
 
-def fit_lugre(record: FrictionRecord, static: Any, sigma_0_start: float, weights: ArrayLike | None = None) -> DynamicFit:
+def fit_lugre(
+    record: FrictionRecord, static: Any, sigma_0_start: float, weights: ArrayLike | None = None
+) -> DynamicFit:
     """Fit LuGre's ``sigma_0`` [N/m] and ``sigma_1`` [N s/m] with the static part fixed.
 
     Parameters

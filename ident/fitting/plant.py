@@ -390,7 +390,8 @@ class PlantFitResult:
         if self.friction_slope is not None:
             lines.append("  " + self.apparent_damping.line())
             lines.append(f"  friction slope F_ss'(v0) = {self.friction_slope:.5g} N s/m at v0 = "
-                         f"{self.mean_velocity:.4g} m/s (from {self.static_source}), subtracted from the apparent damping")
+                         f"{self.mean_velocity:.4g} m/s (from {self.static_source}), "
+                         "subtracted from the apparent damping")
         lines.append(f"fit: {s.method}; rms log error {s.rmse:.3g}; condition number {s.condition:.3g}; "
                      f"C(mass, damping) = {self.correlation:.3f}")
         lines += [f"note: {n}" for n in self.notes]
@@ -525,10 +526,13 @@ def _check_plausible(where: str, mass: float, mass_se: float | None, rms_log: fl
     Examples
     --------
     >>> _check_plausible("rec.csv", 20.0, 0.01, 0.06, 89, 0)
-    >>> _check_plausible("rec.csv", 2e-4, 1.2e3, 0.34, 12, 4)
+    >>> _check_plausible("rec.csv", 2e-4, 1.2e3, 0.34, 12, 4)  # doctest: +NORMALIZE_WHITESPACE
     Traceback (most recent call last):
     ...
-    ident.errors.FitError: rec.csv: the record does not determine the plant: mass 0.0002 +/- 1.2e+03 kg (relative standard error 6e+08 %, at most 10 % accepted); the axis reverses 4 times in the analysed record, where pre-sliding friction shapes the response; excite with a multisine (or broadband force) riding on a constant-velocity move
+    ident.errors.FitError: rec.csv: the record does not determine the plant: mass 0.0002 +/- 1.2e+03 kg (relative
+        standard error 6e+08 %, at most 10 % accepted); the axis reverses 4 times in the analysed record, where
+        pre-sliding friction shapes the response; excite with a multisine (or broadband force) riding on a
+        constant-velocity move
     """
     hint = (f"; the axis reverses {reversals} times in the analysed record, where pre-sliding friction shapes the "
             "response" if reversals else "")

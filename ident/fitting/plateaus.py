@@ -207,7 +207,9 @@ def _slope(t: NDArray[np.float64], p: NDArray[np.float64]) -> float:
     return float(np.dot(tc, p - p.mean()) / np.dot(tc, tc))
 
 
-def _slope_with_stderr(t: NDArray[np.float64], p: NDArray[np.float64], n_batches: int = N_BATCHES) -> tuple[float, float]:
+def _slope_with_stderr(
+    t: NDArray[np.float64], p: NDArray[np.float64], n_batches: int = N_BATCHES
+) -> tuple[float, float]:
     """Slope of ``p(t)`` and a batch-means standard error (slopes of the batches)."""
     slope = _slope(t, p)
     n_batches = int(min(n_batches, len(t) // 3))

@@ -260,7 +260,8 @@ def find_reversals(
     if min_excursion is None:
         min_excursion = EXCURSION_FACTOR * hysteresis
     if not (math.isfinite(min_excursion) and min_excursion > 0):
-        raise InputError(f"The 'min_excursion' parameter must be a positive length in m. Got {min_excursion!r} instead.")
+        raise InputError(
+            f"The 'min_excursion' parameter must be a positive length in m. Got {min_excursion!r} instead.")
 
     # Initial rest: the samples within the band around x[0].
     moved = np.flatnonzero(np.abs(x - x[0]) > hysteresis)

@@ -37,7 +37,6 @@ from __future__ import annotations
 import contextlib
 import math
 import signal
-import sys
 import threading
 from collections.abc import Callable, Iterator, Sequence
 from dataclasses import dataclass, field
@@ -789,7 +788,8 @@ def plot_virgin_curve(
                     label="pooled +/- spread")
     ax.plot(pooled.u * um, pooled.mean, color="C0", lw=1.2, label="pooled (median)")
     if knots is not None:
-        ax.plot(pooled.u * um, knots.virgin_curve(pooled.u), color="C3", lw=1.0, label=f"knots fit, N = {knots.n_elements}")
+        ax.plot(pooled.u * um, knots.virgin_curve(pooled.u), color="C3", lw=1.0,
+                label=f"knots fit, N = {knots.n_elements}")
         kn = np.asarray(knots.knots)
         ax.plot(kn * um, knots.virgin_curve(kn), "s", color="C3", ms=4)
     if model is not None:

@@ -46,10 +46,11 @@ def model_class(name: str) -> Any:
 
     Examples
     --------
-    >>> model_class("lugree")
+    >>> model_class("lugree")  # doctest: +NORMALIZE_WHITESPACE
     Traceback (most recent call last):
     ...
-    ValueError: The 'model' parameter must be one of stribeck, coulomb-viscous, dahl, lugre, maxwell-slip, gms, bristle. Got 'lugree' instead.
+    ValueError: The 'model' parameter must be one of stribeck, coulomb-viscous, dahl, lugre, maxwell-slip, gms,
+        bristle. Got 'lugree' instead.
     """
     try:
         return REGISTRY[name]

@@ -51,8 +51,8 @@ import numpy as np
 from numpy.typing import NDArray
 
 from ident.control import PIDController, SMCController
-from ident.models.plant import AxisPlant
 from ident.kernels import native
+from ident.models.plant import AxisPlant
 from ident.simulation.engine import BACKENDS, ClosedLoopResponse, simulate_closed_loop
 
 

@@ -102,10 +102,11 @@ class ScenarioOptions:
 
         Examples
         --------
-        >>> ScenarioOptions(duration=1.0).check()
+        >>> ScenarioOptions(duration=1.0).check()  # doctest: +NORMALIZE_WHITESPACE
         Traceback (most recent call last):
         ...
-        ident.errors.InputError: The 'duration' parameter must be at least 2.5 s (a quarter revolution at 0.1 Hz). Got 1.0 instead.
+        ident.errors.InputError: The 'duration' parameter must be at least 2.5 s (a quarter revolution at 0.1 Hz).
+            Got 1.0 instead.
         """
         for name, unit in (("radius", "m"), ("frequency", "Hz"), ("sample_time", "s")):
             _finite(name, getattr(self, name), unit, positive=True)

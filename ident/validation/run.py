@@ -14,7 +14,6 @@ from ident.models.base import is_dynamic
 from ident.validation.build import ScenarioOptions, ScenarioSetup, build_scenario
 from ident.validation.scenario import (
     CONTROLLERS,
-    DesignModel,
     RunSpec,
     ValidationResult,
     check_gains,
@@ -53,7 +52,8 @@ def run_specs(controller: str, compare: Sequence[str] = (), feedforward: str = "
     for item in compare:
         name, plus, _ = item.partition("+")
         if name not in CONTROLLERS or (plus and item != name + "+ff"):
-            raise InputError(f"The 'compare' parameter {item!r} is not a run; expected one of {', '.join(CONTROLLERS)}, "
+            raise InputError(f"The 'compare' parameter {item!r} is not a run; "
+                             f"expected one of {', '.join(CONTROLLERS)}, "
                              "optionally with +ff.")
         specs.append(RunSpec(name, ff_default if plus else "none", gains))
     labels = [s.label for s in specs]

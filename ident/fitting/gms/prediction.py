@@ -11,9 +11,9 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from ident.fitting.gms.record import FrictionRecord
-from ident.models.dynamic import GMS
 from ident.kernels.friction import stribeck_level
 from ident.models.base import is_dynamic
+from ident.models.dynamic import GMS
 
 
 def nrmse(simulated: ArrayLike, measured: ArrayLike, mask: ArrayLike | None = None) -> float:

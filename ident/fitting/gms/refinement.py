@@ -287,7 +287,8 @@ def refine_gms(
         pm.update_pattern(best_th)
         changes.append(int(np.sum(pm.modes != start_modes)))
         if progress is not None:
-            progress(f"  refinement {label} ({len(rows)} rows): cost {2 * result.cost * len(everything) / len(rows):.6g} "
+            row_cost = 2 * result.cost * len(everything) / len(rows)
+            progress(f"  refinement {label} ({len(rows)} rows): cost {row_cost:.6g} "
                      f"N^2, {result.n_evaluations} evaluations, pattern changes {changes[-1]}")
     final = pm.model(best_th)
     cost = _cost(final, record, w)  # the exact kernel

@@ -68,10 +68,11 @@ def fit_static(
     --------
     >>> t = np.arange(0.0, 4.0, 1e-3)
     >>> d = Dataset(time=t, position=np.zeros_like(t), force=np.zeros_like(t), source="still.csv")
-    >>> fit_static(d)
+    >>> fit_static(d)  # doctest: +NORMALIZE_WHITESPACE
     Traceback (most recent call last):
     ...
-    ident.errors.InputError: still.csv: column 'position' is constant (0 m): the axis never moves, so the record holds no friction-velocity information
+    ident.errors.InputError: still.csv: column 'position' is constant (0 m): the axis never moves, so the record
+        holds no friction-velocity information
     """
     _check_model(model, route)
     _offset_check(asymmetric, offset)

@@ -251,7 +251,7 @@ def _grid_starts(
         scored.append((rss, vs, d, coef))
     scored.sort(key=lambda item: item[0])
     starts = []
-    for rss, vs, d, coef in scored[:n_keep]:
+    for _rss, vs, d, coef in scored[:n_keep]:
         starts.append(_values_from_linear(layout, coef, vs, d))
     return starts
 

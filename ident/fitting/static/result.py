@@ -301,7 +301,9 @@ class MapCurves:
         return np.r_[-g[::-1], g], np.r_[-self.negative.force[::-1], self.positive.force]
 
 
-def _binned(av: NDArray[np.float64], F: NDArray[np.float64], n_bins: int = CURVE_BINS) -> tuple[NDArray[np.float64], ...]:
+def _binned(
+    av: NDArray[np.float64], F: NDArray[np.float64], n_bins: int = CURVE_BINS
+) -> tuple[NDArray[np.float64], ...]:
     """Mean and standard error of ``F`` in log-spaced bins of the speeds ``av`` (bins of >= 3 samples)."""
     if len(av) == 0:
         return np.zeros(0), np.zeros(0), np.zeros(0)

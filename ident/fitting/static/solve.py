@@ -10,8 +10,8 @@ the parameters that have one.
 from __future__ import annotations
 
 import math
-from typing import Any, Callable, Sequence
 from collections.abc import Callable, Sequence
+from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
