@@ -12,7 +12,7 @@ from __future__ import annotations
 import math
 from collections.abc import Mapping
 from dataclasses import dataclass, replace
-from typing import Any, Self
+from typing import Any, TypeVar
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -70,6 +70,9 @@ def stribeck_curve(
     return np.sign(v) * level + sigma_2 * v
 
 
+_StaticT = TypeVar("_StaticT", bound="_Static")
+
+
 class _Static(KernelDriven):
     """What the three static maps share: they are their own static part and have no state."""
 
@@ -80,7 +83,7 @@ class _Static(KernelDriven):
         raise NotImplementedError
 
     @property
-    def static(self) -> Self:
+    def static(self: _StaticT) -> _StaticT:
         """The static part of a static map: the map itself."""
         return self
 
