@@ -271,15 +271,15 @@ def simulate_closed_loop(
             f"of the contact stiffness; use substeps >= {need}"
         )
     lib = None if backend == "python" else native.load(required=backend == "c")
-    given = {
+    signals = {
         "reference_velocity": reference_velocity, "reference_acceleration": reference_acceleration,
         "feedforward_force": feedforward_force, "external_force": external_force, "position_noise": position_noise,
     }
-    for name, value in given.items():
-        if value is not None:
-            arr = given[name] = np.asarray(value, dtype=float)
-            if arr.shape != (n,):
-                raise ValueError(f"{name} must have the length of reference ({n}); got shape {arr.shape}")
+    given: dict[str, NDArray[np.float64] | None] = {}
+    for name, value in signals.items():
+        arr = given[name] = None if value is None else np.asarray(value, dtype=float)
+        if arr is not None and arr.shape != (n,):
+            raise ValueError(f"{name} must have the length of reference ({n}); got shape {arr.shape}")
     vr, ar, ff, fe, yn = given.values()
     fk, fp, fs = plant.friction.kernel()
     ck, cp, cs = controller.kernel()
