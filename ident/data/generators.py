@@ -21,8 +21,9 @@ Randomness (force noise, multisine phases) comes only from ``numpy.random.defaul
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 from dataclasses import asdict, dataclass, field
-from typing import Any
+from typing import Any, TypedDict
 
 import numpy as np
 from numpy.typing import NDArray
@@ -387,8 +388,18 @@ def generate_frf(
     return _run("frf", plant, setup, seed, vr, excitation, extra)
 
 
-HELD_OUT_PRESLIDING = dict(amplitudes=(25e-6, 15e-6, 8e-6, 4e-6, 2e-6), frequency=0.2, gross_amplitude=0.5e-3,
-                           gross_frequency=1.0, gross_cycles=2)
+class PreslidingSettings(TypedDict):
+    """Keyword arguments of :func:`generate_presliding` that shape the reversal pattern."""
+
+    amplitudes: tuple[float, ...]
+    frequency: float
+    gross_amplitude: float
+    gross_frequency: float
+    gross_cycles: int
+
+
+HELD_OUT_PRESLIDING: PreslidingSettings = dict(amplitudes=(25e-6, 15e-6, 8e-6, 4e-6, 2e-6), frequency=0.2,
+                                               gross_amplitude=0.5e-3, gross_frequency=1.0, gross_cycles=2)
 """Settings of the held-out pre-sliding record: other reversal points and speeds than the fit record's."""
 
 
@@ -428,8 +439,9 @@ def generate(name: str, seed: int = 0) -> Experiment:
 
     if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)) or seed < 0:
         raise InputError(f"The 'seed' parameter must be an int >= 0. Got {seed!r} instead.")
-    makers = {"constant-velocity": generate_constant_velocity, "presliding": generate_presliding,
-              "presliding-heldout": generate_presliding_heldout, "frf": generate_frf}
+    makers: dict[str, Callable[..., Experiment]] = {
+        "constant-velocity": generate_constant_velocity, "presliding": generate_presliding,
+        "presliding-heldout": generate_presliding_heldout, "frf": generate_frf}
     if name not in makers:
         raise InputError(f"The 'name' parameter must be one of {', '.join(EXPERIMENTS)}. Got {name!r} instead.")
     return makers[name](seed=seed)
