@@ -284,7 +284,7 @@ def _pid_alive(pid: int) -> bool:
     return True
 
 
-def remove_stale_temporaries(folder: str | os.PathLike) -> list[Path]:
+def remove_stale_temporaries(folder: str | os.PathLike[str]) -> list[Path]:
     """Delete the temporary output files that dead processes left in ``folder``.
 
     Returns
@@ -347,7 +347,7 @@ class OutputSet:
     """
 
     def __init__(self) -> None:
-        self._items: list[tuple[Path, Callable[[Path], None]]] = []
+        self._items: list[tuple[Path, Callable[[Path], object]]] = []
         self._committed = False
 
     def __len__(self) -> int:
@@ -358,7 +358,7 @@ class OutputSet:
         """The target paths, in the order they were added."""
         return [p for p, _ in self._items]
 
-    def add_writer(self, path: str | os.PathLike, writer: Callable[[Path], None]) -> None:
+    def add_writer(self, path: str | os.PathLike, writer: Callable[[Path], object]) -> None:
         """Add a file written by ``writer(tmp_path)`` (it must write the complete file there)."""
         if self._committed:
             raise RuntimeError("this OutputSet has been committed already")
@@ -458,7 +458,7 @@ def _discard(temps: list[tuple[Path, Path]], created: list[Path]) -> None:
             folder.rmdir()
 
 
-def atomic_write(path: str | os.PathLike, writer: Callable[[Path], None]) -> Path:
+def atomic_write(path: str | os.PathLike, writer: Callable[[Path], object]) -> Path:
     """Call ``writer(tmp_path)`` and rename the result onto ``path`` (a one-file :class:`OutputSet`).
 
     Parameters
