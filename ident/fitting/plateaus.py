@@ -321,9 +321,10 @@ def find_plateaus(
         start, j1 = start + head, j1 - tail
         if j1 - start < min_blocks:
             continue
-        start = _stationary_from(fb, start, j1, min_blocks)
-        if start is None or not _constant_speed(vb[start:j1], tolerance, atol):
+        stationary = _stationary_from(fb, start, j1, min_blocks)
+        if stationary is None or not _constant_speed(vb[stationary:j1], tolerance, atol):
             continue
+        start = stationary
         i0, i1 = start * block, j1 * block
         ts, xs = t[i0:i1], x[i0:i1]
         velocity, velocity_se = _slope_with_stderr(ts, xs)

@@ -40,13 +40,17 @@ import signal
 import threading
 from collections.abc import Callable, Iterator, Sequence
 from dataclasses import dataclass, field
-from typing import Any
+from types import FrameType
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from ident.errors import FitError, InputError
 from ident.fitting.reversals import Branch, Reversals
+
+if TYPE_CHECKING:
+    from casadi import MX
 
 #: Largest number of elements a fit accepts.
 MAX_ELEMENTS = 20
@@ -448,7 +452,7 @@ def _interrupts_pass_ipopt() -> Iterator[None]:
         yield
         return
     caught: list[int] = []
-    previous = {}
+    previous: dict[int, Callable[[int, FrameType | None], Any]] = {}
 
     def note(signum: int, frame: Any) -> None:
         caught.append(signum)
@@ -462,14 +466,14 @@ def _interrupts_pass_ipopt() -> Iterator[None]:
     try:
         yield
     finally:
-        for sig, handler in previous.items():
-            signal.signal(sig, handler)
+        for signum, handler in previous.items():
+            signal.signal(signum, handler)
         if caught:
             previous[caught[0]](caught[0], None)  # the caller's handler raises (KeyboardInterrupt by default)
             raise KeyboardInterrupt
 
 
-def _smin(a: Any, b: Any, eps: float) -> Any:
+def _smin(a: Any, b: Any, eps: float | MX) -> Any:
     import casadi as ca
 
     return 0.5 * (a + b - ca.sqrt((a - b) ** 2 + eps**2))

@@ -209,6 +209,13 @@ class PatternModel:
 
     # ---- pattern
 
+    @property
+    def pattern(self) -> NDArray[np.int8]:
+        """The fixed pattern of the moving steps (RuntimeError before :meth:`set_pattern`)."""
+        if self.modes is None:
+            raise RuntimeError("set_pattern first")
+        return self.modes
+
     def set_pattern(self, modes: NDArray[np.int8]) -> None:
         """Fix the pattern: ``modes`` of every step, shape (len(t) - 1, N), as from :func:`simulate_pattern`."""
         self.modes = np.ascontiguousarray(np.asarray(modes)[self.idx], dtype=np.int8)
@@ -243,15 +250,13 @@ class PatternModel:
         c = self._coefficients(th)
         if c.get("exact"):
             return 0
-        old = self.modes
-        if old is None:
-            raise RuntimeError("set_pattern first")
+        old = current = self.pattern
         F = self._forces(c)
         for _ in range(self.MAX_PATTERN_PASSES):
             new = self._pattern_of(c, F)
-            if np.array_equal(new, self.modes):
+            if np.array_equal(new, current):
                 break
-            self.modes = new
+            self.modes = current = new
             for name in ("F", "a", "S"):
                 c.pop(name, None)
             F_old, F = F, self._forces(c)

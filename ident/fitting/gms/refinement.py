@@ -277,7 +277,7 @@ def refine_gms(
     changes: list[int] = []
     evaluations = 0
     for label, rows, ftol, max_nfev in stages:
-        start_modes = pm.modes.copy()
+        start_modes = pm.pattern.copy()
         fun, jac = _stage_problem(pm, rows, sw[rows], record.friction[rows])
         # The solver's coordinates are the log offsets th themselves (scale 1, no log scale of its own).
         result = fit_least_squares(fun, best_th, jac=jac, lower=lower, upper=upper, names=names, x_scale=1.0,
@@ -285,7 +285,7 @@ def refine_gms(
         best_th = result.values.copy()
         evaluations += result.n_evaluations
         pm.update_pattern(best_th)
-        changes.append(int(np.sum(pm.modes != start_modes)))
+        changes.append(int(np.sum(pm.pattern != start_modes)))
         if progress is not None:
             row_cost = 2 * result.cost * len(everything) / len(rows)
             progress(f"  refinement {label} ({len(rows)} rows): cost {row_cost:.6g} "
