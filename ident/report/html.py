@@ -12,7 +12,7 @@ body{font-family:system-ui,sans-serif;max-width:1100px;margin:2em auto;padding:0
 h1{font-size:1.6em} h2{border-bottom:1px solid #ccc;padding-bottom:.2em;margin-top:1.6em}
 table{border-collapse:collapse;margin:.6em 0;font-size:.9em} td,th{border:1px solid #ccc;padding:.25em .6em}
 th{background:#f2f2f2} td.n{text-align:right;font-variant-numeric:tabular-nums}
-pre{background:#f7f7f7;padding:.6em;overflow-x:auto;font-size:.82em}
+pre{background:#f7f7f7;padding:.6em;overflow-x:auto;font-size:.82em} \
 img{max-width:100%;max-height:820px;border:1px solid #eee}
 .warn{color:#a33} .note{color:#555;font-size:.9em}
 """
