@@ -277,7 +277,7 @@ def refine_gms(
     changes: list[int] = []
     evaluations = 0
     for label, rows, ftol, max_nfev in stages:
-        start_modes = pm.modes.copy()
+        start_modes = pm.pattern.copy()
         fun, jac = _stage_problem(pm, rows, sw[rows], record.friction[rows])
         # The solver's coordinates are the log offsets th themselves (scale 1, no log scale of its own).
         result = fit_least_squares(fun, best_th, jac=jac, lower=lower, upper=upper, names=names, x_scale=1.0,
@@ -285,9 +285,10 @@ def refine_gms(
         best_th = result.values.copy()
         evaluations += result.n_evaluations
         pm.update_pattern(best_th)
-        changes.append(int(np.sum(pm.modes != start_modes)))
+        changes.append(int(np.sum(pm.pattern != start_modes)))
         if progress is not None:
-            progress(f"  refinement {label} ({len(rows)} rows): cost {2 * result.cost * len(everything) / len(rows):.6g} "
+            row_cost = 2 * result.cost * len(everything) / len(rows)
+            progress(f"  refinement {label} ({len(rows)} rows): cost {row_cost:.6g} "
                      f"N^2, {result.n_evaluations} evaluations, pattern changes {changes[-1]}")
     final = pm.model(best_th)
     cost = _cost(final, record, w)  # the exact kernel
