@@ -108,7 +108,8 @@ class Figures:
 
     def report(self) -> str:
         lines = [f"machine: {machine()}", "ident validate --controller smc --duration D (best wall):"]
-        lines += [f"  D = {d:5g} s: {w:6.2f} s wall, {c:6.2f} s CPU" for d, w, c in zip(self.durations, self.walls, self.cpus)]
+        lines += [f"  D = {d:5g} s: {w:6.2f} s wall, {c:6.2f} s CPU"
+                  for d, w, c in zip(self.durations, self.walls, self.cpus)]
         for i in range(1, len(self.durations)):
             d0, d1, w0, w1 = self.durations[0], self.durations[i], self.walls[0], self.walls[i]
             c0, c1 = self.cpus[0], self.cpus[i]

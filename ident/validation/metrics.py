@@ -327,3 +327,14 @@ def reduction_pct(base: float, value: float) -> float | None:
     60.0
     """
     return None if base == 0 else float((base - value) / base * 100.0)
+
+
+def rms(values: NDArray[np.float64]) -> float:
+    """Root mean square of ``values`` (in their unit).
+
+    Examples
+    --------
+    >>> rms(np.array([3.0, -3.0]))
+    3.0
+    """
+    return float(np.sqrt(np.mean(np.square(values))))

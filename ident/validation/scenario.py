@@ -33,6 +33,7 @@ from ident.validation.metrics import (
     glitch_heights,
     is_sorted,
     reduction_pct,
+    rms,
 )
 from ident.validation.references import Reference
 
@@ -231,7 +232,6 @@ def evaluate(scenario: Scenario, rx: ClosedLoopResponse, ry: ClosedLoopResponse)
     # Both axes through one filtering pass; their chattering indices pooled by RMS.
     chatter = math.sqrt(0.5 * float(np.sum(chattering_indices(forces, scenario.sample_time) ** 2)))
     u = forces.ravel()
-    rms = lambda a: float(np.sqrt(np.mean(a**2)))
     return RunMetrics(
         rms_error=rms(norm), max_error=float(norm.max()), rms_error_x=rms(ex), rms_error_y=rms(ey),
         max_error_x=float(np.abs(ex).max()), max_error_y=float(np.abs(ey).max()),
@@ -334,7 +334,8 @@ def run_validation(
                 progress(i + 1, len(specs), spec.label)
     check_converged(runs)
     g0 = runs[base].metrics.glitch_mean
-    runs = {label: replace(run, metrics=replace(run.metrics, glitch_reduction_pct=reduction_pct(g0, run.metrics.glitch_mean)))
+    runs = {label: replace(run, metrics=replace(run.metrics,
+                                                glitch_reduction_pct=reduction_pct(g0, run.metrics.glitch_mean)))
             for label, run in runs.items()}
     return ValidationResult(scenario, runs, base)
 
