@@ -44,7 +44,7 @@ COMMANDS: dict[str, tuple[list[str], list[str], list[str]]] = {
                  "--no-refine", "--no-compare", "--quiet", "--out", "out/gms.json", "--plot", "out/gms.png"],
                 ["out/gms.json", "out/gms.png"], ["data/presliding.csv", "fitting/static.json"]),
     "validate": (["validate", "--controller", "pid", "--model", "fitting/gms.json",
-                  "--duration", "2", "--out", "out/val", "--plot", "out/val.png"],
+                  "--duration", "3", "--out", "out/val", "--plot", "out/val.png"],
                  ["out/val/metrics.json", "out/val/report.txt", "out/val/overview.png", "out/val.png"],
                  ["fitting/gms.json"]),
     "generate": (["generate", "all", "--out", "out/data", "--seed", "3", "--plot", "out/records.png"],
