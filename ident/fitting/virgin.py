@@ -48,6 +48,7 @@ from numpy.typing import ArrayLike, NDArray
 
 from ident.errors import FitError, InputError
 from ident.fitting.reversals import Branch, Reversals
+from ident.models.static import side_parameters
 
 if TYPE_CHECKING:
     from casadi import MX
@@ -105,16 +106,10 @@ def stribeck_correction(static: Any, v: ArrayLike) -> tuple[NDArray[np.float64],
     >>> f.round(4).tolist(), visc.tolist()
     ([1.0, 1.1447, 1.25], [0.0, 0.1, 50.0])
     """
-    p = _static_levels(static)
     v = np.asarray(v, dtype=float)
-    pos = v >= 0
-    F_c = np.where(pos, p[0], p[5])
-    F_s = np.where(pos, p[1], p[6])
-    v_s = np.where(pos, p[2], p[7])
-    delta = np.where(pos, p[3], p[8])
-    sigma_2 = np.where(pos, p[4], p[9])
+    F_c, F_s, v_s, delta, sigma_2 = side_parameters(static, v)
     level = F_c + (F_s - F_c) * np.exp(-np.abs(v / v_s) ** delta)
-    return p[1] / level, sigma_2 * v
+    return _static_levels(static)[1] / level, sigma_2 * v
 
 
 @dataclass(frozen=True)

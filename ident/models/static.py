@@ -73,6 +73,30 @@ def stribeck_curve(
 _StaticT = TypeVar("_StaticT", bound="_Static")
 
 
+def side_parameters(static: Any, v: ArrayLike) -> tuple[NDArray[np.float64], ...]:
+    """Per-sample ``(F_c, F_s, v_s, delta, sigma_2)`` of the side each velocity is on.
+
+    The vectorised reading of a static map's kernel block (positive side for ``v >= 0``),
+    for fits that need the levels element by element.
+
+    Parameters
+    ----------
+    static : static map
+        Anything with ``kernel_params()`` (Stribeck, asymmetric or Coulomb-viscous).
+    v : array_like
+        Velocity [m/s].
+
+    Examples
+    --------
+    >>> F_c, F_s, v_s, delta, sigma_2 = side_parameters(Stribeck(), [-1.0, 1.0])
+    >>> F_c.tolist(), sigma_2.tolist()
+    ([20.0, 20.0], [50.0, 50.0])
+    """
+    p = np.asarray(static.kernel_params(), dtype=float)
+    pos = np.asarray(v, dtype=float) >= 0
+    return tuple(np.where(pos, p[i], p[i + 5]) for i in range(5))
+
+
 class _Static(KernelDriven):
     """What the three static maps share: they are their own static part and have no state."""
 

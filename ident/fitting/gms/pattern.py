@@ -19,18 +19,13 @@ from ident.errors import InputError
 from ident.fitting.gms.prediction import simulate_pattern
 from ident.fitting.gms.record import FrictionRecord
 from ident.models.dynamic import GMS
-from ident.models.static import AsymmetricStribeck, Stribeck
+from ident.models.static import AsymmetricStribeck, Stribeck, side_parameters
 
 
-def _static_arrays(static: Any, v: NDArray[np.float64]) -> dict[str, NDArray[np.float64]]:
-    p = np.asarray(static.kernel_params(), dtype=float)
-    pos = v >= 0
-    F_c = np.where(pos, p[0], p[5])
-    F_s = np.where(pos, p[1], p[6])
-    v_s = np.where(pos, p[2], p[7])
-    delta = np.where(pos, p[3], p[8])
-    sigma_2 = np.where(pos, p[4], p[9])
-    return {"F_c": F_c, "F_s": F_s, "E": np.exp(-np.abs(v / v_s) ** delta), "visc": sigma_2 * v, "F_s_ref": p[1]}
+def _static_arrays(static: Any, v: NDArray[np.float64]) -> dict[str, Any]:
+    F_c, F_s, v_s, delta, sigma_2 = side_parameters(static, v)
+    F_s_ref = float(static.kernel_params()[1])
+    return {"F_c": F_c, "F_s": F_s, "E": np.exp(-np.abs(v / v_s) ** delta), "visc": sigma_2 * v, "F_s_ref": F_s_ref}
 
 
 def _scaled_static(static: Any, rho: float) -> Any:
