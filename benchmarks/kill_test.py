@@ -171,6 +171,9 @@ def main() -> int:
             modified += bool(changed)
             note = f" leftovers {junk}" if junk else ""
             note += f" modified {changed}" if changed else ""
+            if p.returncode not in (0, 130, 143, -sig):
+                # An exit the policy does not foresee: show what the command said.
+                note += " | " + " / ".join(err.strip().splitlines()[-3:])
             print(f"{trial:3d} {name:<10} {signal.Signals(sig).name:<7} at {delay:6.2f} s -> exit {p.returncode:4d}, "
                   f"{state}{note}", flush=True)
             shutil.rmtree(folder)
