@@ -14,7 +14,6 @@ import signal
 import stat
 import subprocess
 import sys
-import threading
 import time
 from pathlib import Path
 
@@ -373,17 +372,33 @@ def test_ctrl_c_inside_ipopt_is_not_swallowed() -> None:
     y = np.sum([np.minimum(k * u, w) for k, w in [(1e7, 10), (2e6, 8), (5e5, 5), (1e5, 2), (3e4, 1)]], axis=0)
     pooled = pool_virgin_curves([VirginEstimate(Branch(0, 6000, 1, 0.0, True, 6e-5, math.inf, True), u, y)],
                                 resolution=5e-9)
-    timer = threading.Timer(0.4, lambda: os.kill(os.getpid(), signal.SIGINT))
+    import casadi
+
+    # The interrupt arrives inside ipopt: from its third iteration's callback, whatever the
+    # machine's speed (a timer could fire before the solve, or after a fast one).
+    solve = casadi.Opti.solve
+    iterations: list[int] = []
+
+    def interrupted_solve(opti: casadi.Opti) -> object:
+        def at_iteration(i: int) -> None:
+            iterations.append(i)
+            if i == 2:
+                os.kill(os.getpid(), signal.SIGINT)
+
+        opti.callback(at_iteration)
+        return solve(opti)
+
     previous = signal.signal(signal.SIGINT, signal.default_int_handler)  # also when run with SIGINT ignored
     t0 = time.perf_counter()
-    timer.start()
     try:
+        casadi.Opti.solve = interrupted_solve
         with pytest.raises(KeyboardInterrupt):
             fit_knots(pooled, 5)
+        assert 2 in iterations  # the signal came from inside the solve
         assert time.perf_counter() - t0 < 10  # stopped at the interrupt (an undisturbed fit: about 3 s unloaded)
         assert signal.getsignal(signal.SIGINT) is signal.default_int_handler  # the fit's own handler is gone
     finally:
-        timer.cancel()
+        casadi.Opti.solve = solve
         signal.signal(signal.SIGINT, previous)
 
 
