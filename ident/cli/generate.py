@@ -15,15 +15,22 @@ if TYPE_CHECKING:  # pragma: no cover
 
 DEFAULT_FILES = {"constant-velocity": "constant_velocity.csv", "presliding": "presliding.csv",
                  "presliding-heldout": "presliding_heldout.csv", "frf": "frf.csv"}
+AXES = ("default", "realistic")
+
+
+def default_file(experiment: str, axis: str) -> str:
+    """File name of an experiment's record: ``frf.csv``, or ``realistic_frf.csv`` for the realistic axis."""
+    return DEFAULT_FILES[experiment] if axis == "default" else f"{axis}_{DEFAULT_FILES[experiment]}"
 
 
 def add_parser(sub: argparse._SubParsersAction) -> None:
     """Register the command."""
     p = sub.add_parser(
         "generate",
-        help="simulate identification records (constant-velocity, presliding, frf) on the default axis",
-        description="Simulate identification records of the default illustrative axis in closed loop and write "
-                    "each as a contract CSV plus FILE.truth.json (the true model in model-file format).",
+        help="simulate identification records (constant-velocity, presliding, frf) on a simulated axis",
+        description="Simulate identification records of the default illustrative axis (or, with --axis realistic, "
+                    "of a realistic linear-motor axis) in closed loop and write each as a contract CSV plus "
+                    "FILE.truth.json (the true model in model-file format).",
     )
     p.add_argument("experiment", choices=[*DEFAULT_FILES, "all"],
                    help="which record (presliding-heldout: other reversals and speeds, for --validate-on); "
@@ -31,6 +38,11 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--out", default=None, metavar="FILE",
                    help="CSV file to write (default data/<experiment>.csv); with 'all', a folder (default data/)")
     p.add_argument("--seed", type=int, default=0, help="seed of the noise and the multisine phases (default 0)")
+    p.add_argument("--axis", choices=AXES, default="default",
+                   help="which simulated axis: 'default' (the illustrative axis, simulated with the project's "
+                        "GMS model) or 'realistic' (another simulator: direction-dependent friction, a spread of "
+                        "160 pre-sliding elements, cogging, a 600 Hz current loop, the position logged one "
+                        "sample late, 10 nm encoder, drift; files realistic_<experiment>.csv) (default default)")
     add_plot_option(p)
     p.set_defaults(run=run)
 
@@ -63,32 +75,43 @@ def run(args: argparse.Namespace) -> int:
         folder = Path(args.out or "data")
         if folder.suffix:
             raise InputError(f"--out {folder}: with 'all' --out names a folder, not a file")
-        targets = {name: folder / DEFAULT_FILES[name] for name in names}
-        written = [n for name in names for n in (DEFAULT_FILES[name], truth_path(Path(DEFAULT_FILES[name])).name)]
+        files = {name: default_file(name, args.axis) for name in names}
+        targets = {name: folder / files[name] for name in names}
+        written = [n for name in names for n in (files[name], truth_path(Path(files[name])).name)]
         check_outputs(args, inputs=(), out=str(folder), folder=True, names=written)
         if args.plot:
             check_distinct({"--plot": args.plot, **{f"--out {n}": folder / n for n in written}})
     else:
-        target = Path(args.out or Path("data") / DEFAULT_FILES[args.experiment])
+        target = Path(args.out or Path("data") / default_file(args.experiment, args.axis))
         if target.suffix.lower() != ".csv":
             raise InputError(f"--out {target}: expected a .csv file name")
         targets = {args.experiment: target}
         check_outputs(args, inputs=(), out=str(target))
         check_output_path(truth_path(target), flag="--out (truth file)")
     from ident.data.generators import generate
+    from ident.data.realistic import realistic_record
 
     outputs = OutputSet()
     experiments = []
     lines = []
     for name in names:
-        exp = generate(name, seed=args.seed)
+        if args.axis == "realistic":
+            exp = realistic_record(name, seed=args.seed)
+            comments = [
+                f"friction-ident generated record of the realistic axis: {name}, seed {args.seed}",
+                "units: time s, position m (encoder, quantised, logged one sample late), force N (the force "
+                "command with noise; the motor force follows it through the current loop), reference m, "
+                "friction N (true friction, without the position force)",
+            ]
+        else:
+            exp = generate(name, seed=args.seed)
+            comments = [
+                f"friction-ident generated record: {name}, seed {args.seed}",
+                "units: time s, position m (encoder, quantised), force N (motor force with noise), reference m, "
+                "friction N (true friction)",
+            ]
         csv_path = targets[name]
-        comments = [
-            f"friction-ident generated record: {name}, seed {args.seed}",
-            "units: time s, position m (encoder, quantised), force N (motor force with noise), reference m, "
-            "friction N (true friction)",
-            f"truth: {truth_path(csv_path).name}",
-        ]
+        comments.append(f"truth: {truth_path(csv_path).name}")
         check_finite_document(exp.truth, truth_path(csv_path))
         outputs.add_writer(csv_path, partial(_write_record, exp.dataset, comments))
         outputs.add_writer(truth_path(csv_path), partial(_write_truth, exp.truth))

@@ -75,12 +75,17 @@ class Experiment:
         Model-file document of the true friction and plant, with a ``generator`` section.
     response : ClosedLoopResponse
         The noise-free simulated signals.
+    signals : dict
+        Further true signals by name, one value per sample (the realistic axis of
+        :mod:`ident.data.realistic` adds ``position_force`` [N], ``drift_force`` [N],
+        ``command`` [N] and ``actuator_force`` [N]); empty for the default generators.
     """
 
     name: str
     dataset: Dataset
     truth: dict[str, Any]
     response: ClosedLoopResponse = field(repr=False)
+    signals: dict[str, NDArray[np.float64]] = field(default_factory=dict, repr=False)
 
 
 def smooth_profile(points: list[tuple[float, float]], sample_time: float) -> NDArray[np.float64]:
@@ -201,6 +206,25 @@ def generate_constant_velocity(
     (1301, 'gms')
     """
     plant = plant or default_axis()
+    vr, extra = constant_velocity_reference(setup.sample_time, velocities, hold_time, max_travel, max_acceleration)
+    return _run("constant-velocity", plant, setup, seed, vr, None, extra)
+
+
+def constant_velocity_reference(
+    sample_time: float,
+    velocities: NDArray[np.float64] | None = None,
+    hold_time: float = 1.5,
+    max_travel: float = 0.05,
+    max_acceleration: float = 1.0,
+) -> tuple[NDArray[np.float64], dict[str, Any]]:
+    """Reference velocity [m/s] of :func:`generate_constant_velocity` and its generator notes.
+
+    Examples
+    --------
+    >>> vr, extra = constant_velocity_reference(1e-3, np.array([1e-2]), hold_time=0.3)
+    >>> len(vr), float(vr.max()), extra["plateau_velocities"]
+    (1301, 0.01, [0.01])
+    """
     speeds = plateau_velocities() if velocities is None else np.asarray(velocities, dtype=float)
     points: list[tuple[float, float]] = [(0.2, 0.0)]
     for v in speeds:
@@ -208,9 +232,9 @@ def generate_constant_velocity(
         ramp = max(0.05, math.pi / 2 * v / max_acceleration)
         for signed in (v, -v):
             points += [(ramp, signed), (hold, signed), (ramp, 0.0), (0.15, 0.0)]
-    vr = smooth_profile(points, setup.sample_time)
+    vr = smooth_profile(points, sample_time)
     extra = {"plateau_velocities": [float(v) for v in speeds], "hold_time": hold_time, "max_travel": max_travel}
-    return _run("constant-velocity", plant, setup, seed, vr, None, extra)
+    return vr, extra
 
 
 def nested_reversals(amplitudes: tuple[float, ...]) -> list[float]:
@@ -278,7 +302,28 @@ def generate_presliding(
     (True, 'presliding')
     """
     plant = plant or default_axis()
-    Ts = setup.sample_time
+    vr, extra = presliding_reference(setup.sample_time, amplitudes, frequency, gross_amplitude, gross_frequency,
+                                     gross_cycles)
+    return _run(experiment_name, plant, setup, seed, vr, None, extra)
+
+
+def presliding_reference(
+    sample_time: float,
+    amplitudes: tuple[float, ...] = (30e-6, 20e-6, 12e-6, 6e-6, 3e-6),
+    frequency: float = 0.1,
+    gross_amplitude: float = 1e-3,
+    gross_frequency: float = 0.5,
+    gross_cycles: int = 2,
+) -> tuple[NDArray[np.float64], dict[str, Any]]:
+    """Reference velocity [m/s] of :func:`generate_presliding` and its generator notes.
+
+    Examples
+    --------
+    >>> vr, extra = presliding_reference(1e-3, (5e-6,), frequency=2.0, gross_amplitude=0.0)
+    >>> len(vr), extra["amplitudes"]
+    (1751, [5e-06])
+    """
+    Ts = sample_time
     stroke = 0.5 / frequency
     position = [(0.5, 0.0)] + [(stroke, p) for p in nested_reversals(amplitudes)] + [(0.5, 0.0)]
     if gross_amplitude > 0 and gross_cycles > 0:
@@ -293,7 +338,7 @@ def generate_presliding(
     vr = np.gradient(x, Ts)
     extra = {"amplitudes": list(amplitudes), "frequency": frequency, "gross_amplitude": gross_amplitude,
              "gross_frequency": gross_frequency, "gross_cycles": gross_cycles}
-    return _run(experiment_name, plant, setup, seed, vr, None, extra)
+    return vr, extra
 
 
 def multisine(
@@ -366,7 +411,40 @@ def generate_frf(
     True
     """
     plant = plant or default_axis()
-    Ts = setup.sample_time
+    vr, excitation, extra = frf_reference(setup.sample_time, seed, velocity, f_min, f_max, n_lines, line_amplitude,
+                                          period, n_periods)
+    static = plant.friction.static
+    dv = max(1e-6 * abs(velocity), 1e-9)
+    slope = float((static.force(velocity + dv) - static.force(velocity - dv)) / (2 * dv))
+    extra.update({
+        "effective_damping": plant.damping + slope,
+        "effective_damping_note": "damping + dF_ss/dv at the move's speed: what an FRF of this record sees",
+    })
+    return _run("frf", plant, setup, seed, vr, excitation, extra)
+
+
+def frf_reference(
+    sample_time: float,
+    seed: int = 0,
+    velocity: float = 0.01,
+    f_min: float = 2.0,
+    f_max: float = 200.0,
+    n_lines: int = 40,
+    line_amplitude: float = 2.0,
+    period: float = 1.0,
+    n_periods: int = 24,
+) -> tuple[NDArray[np.float64], NDArray[np.float64], dict[str, Any]]:
+    """Reference velocity [m/s], multisine force [N] and notes of :func:`generate_frf`.
+
+    The multisine phases are drawn with ``seed + 1``.
+
+    Examples
+    --------
+    >>> vr, u, extra = frf_reference(1e-3, seed=0, n_periods=1, n_lines=5)
+    >>> len(vr) == len(u), extra["excitation_start"] > 0
+    (True, True)
+    """
+    Ts = sample_time
     ramp = max(0.1, math.pi / 2 * velocity / 1.0)
     vr = smooth_profile([(0.2, 0.0), (ramp, velocity), ((n_periods + 1.5) * period, velocity), (ramp, 0.0),
                          (0.3, 0.0)], Ts)
@@ -374,18 +452,13 @@ def generate_frf(
     excitation = np.zeros(len(vr))
     ms = multisine(np.geomspace(f_min, f_max, n_lines), line_amplitude, period, Ts, n_periods, seed + 1)
     excitation[start:start + len(ms)] = ms
-    static = plant.friction.static
-    dv = max(1e-6 * abs(velocity), 1e-9)
-    slope = float((static.force(velocity + dv) - static.force(velocity - dv)) / (2 * dv))
     extra = {
         "velocity": velocity, "excitation_start": start * Ts, "excitation_stop": (start + len(ms)) * Ts,
         "period": period, "n_periods": n_periods, "line_amplitude": line_amplitude,
         "lines_hz": [float(f) for f in
                      np.unique(np.maximum(np.round(np.geomspace(f_min, f_max, n_lines) * period), 1)) / period],
-        "effective_damping": plant.damping + slope,
-        "effective_damping_note": "damping + dF_ss/dv at the move's speed: what an FRF of this record sees",
     }
-    return _run("frf", plant, setup, seed, vr, excitation, extra)
+    return vr, excitation, extra
 
 
 class PreslidingSettings(TypedDict):
