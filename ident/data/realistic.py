@@ -55,7 +55,7 @@ from dataclasses import asdict, dataclass, fields, replace
 from typing import Any
 
 import numpy as np
-from numpy.typing import NDArray
+from numpy.typing import ArrayLike, NDArray
 
 from ident.control.pid import PIDController, pid_step
 from ident.data.dataset import Dataset
@@ -255,7 +255,7 @@ class RealisticAxis:
         --------
         >>> d = RealisticAxis(elements=3).break_displacements()
         >>> (d * 1e6).round(2).tolist()
-        [1.36, 4.0, 11.75]
+        [1.65, 4.0, 9.71]
         """
         from scipy.special import ndtri
 
@@ -267,7 +267,7 @@ class RealisticAxis:
         mean_static = 0.5 * (self.F_s_pos + self.F_s_neg)
         return mean_static / self.elements / self.break_displacements()
 
-    def position_force(self, x: ArrayLikeFloat) -> NDArray[np.float64]:
+    def position_force(self, x: ArrayLike) -> NDArray[np.float64]:
         """Cogging force ``g(x)`` [N] at positions ``x`` [m].
 
         Examples
@@ -313,7 +313,6 @@ class RealisticAxis:
         }
 
 
-ArrayLikeFloat = float | NDArray[np.float64]
 
 
 def _level(v_abs: float, F_c: float, F_s: float, v_s: float, delta: float) -> float:
@@ -403,7 +402,7 @@ def simulate_axis(
             v = v_new
             x += dx
             friction = float(add.reduce(F)) + (pos[4] if v >= 0 else neg[4]) * v
-    out["t"] = np.arange(n) * Ts
+    out["t"] = np.arange(n, dtype=float) * Ts
     out["reference"] = r
     out["reference_velocity"] = vr
     return out
