@@ -30,8 +30,8 @@ with the artifacts a real drive record carries, each one switchable
 ``noise``
     White noise of ``force_noise`` (0.1 N) on the logged force.
 ``drift``
-    A slow force on the axis (cable carrier, thermal), ``drift_amplitude`` (0.15 N) sine of
-    period ``drift_period`` (240 s).
+    A slow force on the axis (cable carrier, thermal), a ``drift_amplitude`` (0.1 N) sine of
+    period ``drift_period`` (30 s) whose phase is drawn from the record's seed.
 
 The loop is the one of the default generators (a PID from
 :meth:`~ident.control.pid.PIDController.from_bandwidth` with mass feedforward, at 1 kHz, on
@@ -120,8 +120,8 @@ class RealisticAxis:
         Amplitude of the slow disturbance force on the axis [N].
     drift_period : float
         Its period [s].
-    drift_phase : float
-        Its phase at t = 0 [rad].
+    drift_phase : float or None
+        Its phase at t = 0 [rad]; None: drawn uniformly from the record's seed.
     sample_time : float
         Controller and logging sample time [s].
     substeps : int
@@ -143,16 +143,16 @@ class RealisticAxis:
     sigma_2_pos: float = 46.0
     sigma_2_neg: float = 57.0
     elements: int = 160
-    break_median: float = 4e-6
-    break_spread: float = 2.5
+    break_median: float = 3e-6
+    break_spread: float = 2.0
     cogging: tuple[tuple[float, float, float], ...] = ((2.4, 0.024, 0.6), (0.9, 0.012, 2.3))
     current_loop_hz: float = 600.0
     log_delay: int = 1
     encoder_resolution: float = 1e-8
     force_noise: float = 0.1
-    drift_amplitude: float = 0.15
-    drift_period: float = 240.0
-    drift_phase: float = 1.0
+    drift_amplitude: float = 0.1
+    drift_period: float = 30.0
+    drift_phase: float | None = None
     sample_time: float = 1e-3
     substeps: int = 2
     bandwidth_hz: float = 20.0
@@ -162,6 +162,8 @@ class RealisticAxis:
 
         for f in fields(self):
             value = getattr(self, f.name)
+            if f.name == "drift_phase" and value is None:
+                continue
             if f.name == "cogging":
                 for harmonic in value:
                     if len(harmonic) != 3 or not all(math.isfinite(float(h)) for h in harmonic) or harmonic[1] <= 0:
@@ -365,6 +367,7 @@ def simulate_axis(
     neg = tuple(float(getattr(axis, p + "_neg")) for p in SIDE_PARAMETERS)
     cog = [(a, 2 * math.pi / p, ph) for a, p, ph in axis.cogging]
     drift_w = 2 * math.pi / axis.drift_period
+    drift_phase = axis.drift_phase or 0.0
     q = axis.encoder_resolution
     inv_m = 1.0 / axis.mass
     F = np.zeros(axis.elements)
@@ -382,7 +385,7 @@ def simulate_axis(
         g = 0.0
         for a, w, ph in cog:
             g += a * math.sin(w * x + ph)
-        d = axis.drift_amplitude * math.sin(drift_w * t0 + axis.drift_phase)
+        d = axis.drift_amplitude * math.sin(drift_w * t0 + drift_phase)
         out["position"][i], out["encoder"][i], out["velocity"][i] = x, y, v
         out["command"][i], out["position_force"][i], out["drift_force"][i] = u, g, d
         out["actuator_force"][i] = f_act if axis.current_loop_hz > 0 else u
@@ -393,7 +396,7 @@ def simulate_axis(
                 g = 0.0
                 for a, w, ph in cog:
                     g += a * math.sin(w * x + ph)
-                d = axis.drift_amplitude * math.sin(drift_w * (t0 + j * h) + axis.drift_phase)
+                d = axis.drift_amplitude * math.sin(drift_w * (t0 + j * h) + drift_phase)
             v_new = v + h * inv_m * (f_act - friction - g - d)
             dx = v_new * h
             speed = abs(v_new)
@@ -470,9 +473,11 @@ def realistic_record(kind: str, axis: RealisticAxis = RealisticAxis(), seed: int
         noise_seed = seed + 1000
     else:
         vr, external, extra = frf_reference(Ts, seed)
+    rng = np.random.default_rng(noise_seed)
+    if axis.drift_phase is None:
+        axis = replace(axis, drift_phase=round(float(rng.uniform(0.0, 2 * np.pi)), 6))
     sim = simulate_axis(axis, vr, external)
     n = len(vr)
-    rng = np.random.default_rng(noise_seed)
     force = sim["command"] + axis.force_noise * rng.standard_normal(n)
     encoder = sim["encoder"]
     d = axis.log_delay

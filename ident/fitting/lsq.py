@@ -151,6 +151,8 @@ class LeastSquaresResult:
     status : int
         The solver's status for the best start (``> 0``: converged; see
         :func:`scipy.optimize.least_squares`).
+    inflation : float
+        Factor the covariance carries on top of ``s^2 (J^T J)^-1`` (see :meth:`inflate`).
 
     Examples
     --------
@@ -179,6 +181,7 @@ class LeastSquaresResult:
     n_evaluations: int
     message: str = ""
     status: int = 1
+    inflation: float = 1.0
 
     @property
     def n_residuals(self) -> int:
@@ -242,8 +245,19 @@ class LeastSquaresResult:
         """
         held = tuple(n for n in self.names if n in set(names) | set(self.held))
         keep = np.array([n not in set(held) | set(self.at_bound) for n in self.names])
-        return replace(self, held=held, **_covariance(self.jacobian, self.residual, keep, self.derivative,
-                                                       self.scaled))
+        out = _covariance(self.jacobian, self.residual, keep, self.derivative, self.scaled)
+        if out["covariance"] is not None:
+            out["covariance"] = out["covariance"] * self.inflation
+        return replace(self, held=held, **out)
+
+    def inflate(self, factor: float) -> LeastSquaresResult:
+        """The same solution with the covariance multiplied by ``factor`` (>= 1).
+
+        For residuals that are not independent (correlated in time, say), whose
+        ``s^2 (J^T J)^-1`` understates the uncertainty; :meth:`hold` keeps the factor.
+        """
+        cov = None if self.covariance is None else self.covariance * factor
+        return replace(self, covariance=cov, inflation=self.inflation * factor)
 
 
 def _covariance(
@@ -444,3 +458,87 @@ def fit_least_squares(
         names=names, values=x, at_bound=tuple(n for n, a in zip(names, active) if a), held=(), residual=r,
         jacobian=J, derivative=d, scaled=scale_covariance, cost=float(best.cost), n_evaluations=evaluations,
         message=str(best.message), status=int(best.status), **_covariance(J, r, ~active, d, scale_covariance))
+
+
+def excess_scatter(residuals: ArrayLike, stderr: ArrayLike, dof: int) -> float:
+    """Scatter ``tau`` the points show beyond their own standard errors (Paule-Mandel).
+
+    The extra standard deviation, common to every point, for which the weighted residuals
+    give a reduced chi-square of one: ``sum r_j^2 / (s_j^2 + tau^2) = dof``; 0 when the
+    points scatter no more than their errors say. Weighting by ``1 / (s_j^2 + tau^2)``
+    is the random-effects weighting of points that each carry an error of their own (a
+    drift, a position-dependent force) on top of their noise.
+
+    Parameters
+    ----------
+    residuals : array_like
+        Unweighted residuals ``r_j`` of the points.
+    stderr : array_like
+        The points' own standard errors ``s_j``.
+    dof : int
+        Degrees of freedom, points minus fitted parameters (>= 1).
+
+    Returns
+    -------
+    float
+        ``tau``, in the unit of the residuals.
+
+    Examples
+    --------
+    >>> r = np.array([1.0, -1.0, 1.0, -1.0])
+    >>> round(excess_scatter(r, np.zeros(4), 4), 6), excess_scatter(r, np.full(4, 2.0), 4)
+    (1.0, 0.0)
+    """
+    r2 = np.asarray(residuals, dtype=float) ** 2
+    s2 = np.asarray(stderr, dtype=float) ** 2
+    dof = max(int(dof), 1)
+    if float(np.sum(r2 / np.maximum(s2, 1e-300))) <= dof:
+        return 0.0
+    lo, hi = 0.0, float(np.sum(r2)) / dof
+    for _ in range(200):
+        mid = 0.5 * (lo + hi)
+        if float(np.sum(r2 / (s2 + mid))) > dof:
+            lo = mid
+        else:
+            hi = mid
+        if hi - lo <= 1e-12 * hi:
+            break
+    return math.sqrt(0.5 * (lo + hi))
+
+
+def correlation_inflation(residuals: ArrayLike, min_points: int = 8) -> tuple[float, float]:
+    """Variance inflation ``(1 + rho) / (1 - rho)`` of residuals with lag-one correlation ``rho``.
+
+    Residuals in the order they were taken (time) that follow each other (a slow drift
+    common to neighbouring points) carry less information than independent ones: the
+    effective number of points is ``n (1 - rho) / (1 + rho)``. Only a correlation beyond
+    chance counts, ``rho > 2 / sqrt(n)`` (about two standard errors of ``rho`` for
+    independent residuals); otherwise, and for fewer than ``min_points``, the factor is 1.
+
+    Returns
+    -------
+    factor, rho : float
+        The variance factor (>= 1) and the lag-one autocorrelation.
+
+    Examples
+    --------
+    >>> drift = np.sin(np.linspace(0, 3, 40))
+    >>> factor, rho = correlation_inflation(drift - drift.mean())
+    >>> bool(factor > 10), bool(rho > 0.9)
+    (True, True)
+    >>> correlation_inflation(np.random.default_rng(0).standard_normal(40))[0]
+    1.0
+    """
+    r = np.asarray(residuals, dtype=float)
+    n = len(r)
+    if n < min_points:
+        return 1.0, 0.0
+    c = r - r.mean()
+    denom = float(np.dot(c, c))
+    if denom <= 0:
+        return 1.0, 0.0
+    rho = float(np.dot(c[1:], c[:-1]) / denom)
+    if rho <= 2.0 / math.sqrt(n):
+        return 1.0, rho
+    rho = min(rho, 0.95)
+    return (1.0 + rho) / (1.0 - rho), rho

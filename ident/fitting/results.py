@@ -275,6 +275,11 @@ class FitSummary:
         Data source (file name).
     warnings : tuple of str
         What the user should know (identifiability, reversals, bounds).
+    uncertainty : str
+        How the standard errors were obtained ("" when not stated).
+    scatter : float or None
+        Scatter of the points beyond their own standard errors, added to every point's
+        error before the fit [N] (plateau route; None where not estimated).
 
     Examples
     --------
@@ -291,13 +296,18 @@ class FitSummary:
     condition: float
     source: str = ""
     warnings: tuple[str, ...] = field(default_factory=tuple)
+    uncertainty: str = ""
+    scatter: float | None = None
 
     def to_dict(self) -> dict[str, Any]:
         """Plain dictionary (JSON-ready; an infinite condition number becomes None)."""
-        return {"method": self.method, "n_samples": self.n_samples, "rmse": self.rmse, "rss": self.rss,
-                "aic": self.aic, "bic": self.bic,
-                "condition_number": self.condition if math.isfinite(self.condition) else None,
-                "source": self.source, "warnings": list(self.warnings)}
+        out = {"method": self.method, "n_samples": self.n_samples, "rmse": self.rmse, "rss": self.rss,
+               "aic": self.aic, "bic": self.bic,
+               "condition_number": self.condition if math.isfinite(self.condition) else None,
+               "source": self.source, "warnings": list(self.warnings)}
+        if self.uncertainty:
+            out["uncertainty"] = {"method": self.uncertainty, "scatter": self.scatter}
+        return out
 
 
 def parameter_table(params: Sequence[ParameterEstimate]) -> str:

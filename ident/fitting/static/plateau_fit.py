@@ -9,14 +9,16 @@ weighted nonlinear least squares. The weights are the effective variances
 from __future__ import annotations
 
 from collections.abc import Sequence
-from dataclasses import replace
+from dataclasses import dataclass, replace
 
 import numpy as np
 from numpy.typing import NDArray
 
 from ident.errors import FitError, InputError
+from ident.fitting.lsq import correlation_inflation, excess_scatter
 from ident.fitting.plateaus import Plateau, plateau_arrays
 from ident.fitting.results import FitSummary, ModelComparison, information_criteria
+from ident.fitting.static.direction import check_asymmetric, direction_test
 from ident.fitting.static.identifiability import (
     MIN_STRIBECK_PLATEAUS,
     flag_and_estimate,
@@ -33,12 +35,15 @@ from ident.fitting.static.layout import (
 from ident.fitting.static.result import StaticFitResult, map_curves
 from ident.fitting.static.solve import solve
 
+#: Quantile of the chi-square test beyond which the plateaus scatter more than their own errors.
+SCATTER_TEST_LEVEL = 0.99
+
 
 def fit_stribeck(
     plateaus: Sequence[Plateau],
     *,
     model: str = "stribeck",
-    asymmetric: bool = False,
+    asymmetric: bool | str = False,
     offset: bool = False,
     source: str = "",
     compare: bool = True,
@@ -51,10 +56,15 @@ def fit_stribeck(
         Plateau means with standard errors (:func:`~ident.fitting.plateaus.find_plateaus`).
     model : {"stribeck", "coulomb-viscous"}
         Static map: ``F_c, F_s, v_s, delta, sigma_2`` or ``F_c, sigma_2``.
-    asymmetric : bool
-        One parameter set per direction (suffixes ``_pos``, ``_neg``).
+    asymmetric : bool or "auto"
+        One parameter set per direction (suffixes ``_pos``, ``_neg``); ``auto``: the
+        symmetric or the direction-dependent map, whichever has the lower BIC. A
+        symmetric (or ``auto``) fit also fits the direction-dependent map and tests the
+        directions against each other (:attr:`StaticFitResult.direction_test`); when
+        they differ beyond their uncertainty, a symmetric fit warns.
     offset : bool
-        Also fit a constant force offset [N] (not with ``asymmetric``).
+        Also fit a constant force offset [N] (not with ``asymmetric``; with ``auto``,
+        only the symmetric candidate has it).
     source : str
         Data source, for the report.
     compare : bool
@@ -82,29 +92,86 @@ def fit_stribeck(
     {'F_c': 20.0, 'F_s': 25.0, 'v_s': 0.002, 'delta': 2.0, 'sigma_2': 50.0}
     """
     _check_model(model)
-    _offset_check(asymmetric, offset)
+    check_asymmetric(asymmetric)
+    auto = asymmetric == "auto"
+    if not auto:
+        _offset_check(bool(asymmetric), offset)
     plateaus = tuple(plateaus)
     if not plateaus:
         raise InputError(f"{source or 'record'}: no constant-velocity plateaus to fit")
-    narrow = speed_span_warning(asymmetric, plateau_arrays(plateaus)["velocity"], "plateaus")
-    best = _fit_plateaus(plateaus, "coulomb" if narrow else model, asymmetric, offset, source, narrow)
-    rows = [best[1]]
+    both = bool(asymmetric) and not auto
+    narrow = speed_span_warning(both, plateau_arrays(plateaus)["velocity"], "plateaus")
+    first = _fit_plateaus(plateaus, "coulomb" if narrow else model, both, offset and not both, source, narrow)
+    test = None
+    if not both and not narrow:
+        try:
+            other_side = _fit_plateaus(plateaus, model, True, False, source)
+        except (InputError, FitError):
+            other_side = None
+        if other_side is not None:
+            tau = min(first.tau, other_side.tau)
+            test = direction_test(first.result, other_side.result, first.row(tau, plateaus).bic,
+                                  other_side.row(tau, plateaus).bic, offset)
+            if auto and test.prefers_asymmetric:
+                test = replace(test, chosen="direction-dependent")
+                first = other_side
+    fits = [first]
+    chosen_both = first.result.asymmetric
     if compare and not narrow:
         other = "coulomb-viscous" if model == "stribeck" else "stribeck"
         try:
-            rows.append(_fit_plateaus(plateaus, other, asymmetric, offset, source)[1])
+            fits.append(_fit_plateaus(plateaus, other, chosen_both, offset and not chosen_both, source))
         except (InputError, FitError):
             pass
-    result = best[0]
+    tau = min(f.tau for f in fits)
+    rows = [f.row(tau, plateaus) for f in fits]
+    result = first.result
+    warnings = list(result.summary.warnings)
+    if test is not None and test.differs and not chosen_both:
+        warnings.insert(0, test.warning())
+    if chosen_both and offset:
+        warnings.insert(0, "the direction-dependent map has no offset: a constant force is indistinguishable from "
+                           "a difference of F_c_pos and F_c_neg, which carry it")
     return replace(result, comparison=tuple(sorted(rows, key=lambda r: MODELS.index(r.model))),
-                   curves=map_curves(result))
+                   curves=map_curves(result), direction_test=test,
+                   summary=replace(result.summary, warnings=tuple(warnings)))
+
+
+@dataclass(frozen=True, eq=False)
+class _PlateauFit:
+    """One plateau fit and what a comparison on common weights needs."""
+
+    result: StaticFitResult
+    model: str
+    offset: bool
+    residual: NDArray[np.float64]
+    own: NDArray[np.float64]
+    tau: float
+    k: int
+
+    def row(self, tau: float, plateaus: tuple[Plateau, ...]) -> ModelComparison:
+        """The comparison row of this model fitted with the plateau errors widened by the scatter ``tau`` [N].
+
+        Models are compared on common weights (the smallest scatter of the compared fits:
+        a misfit is not scatter); a fit made with another scatter is refitted for its row.
+        """
+        fit = self
+        if tau != self.tau:
+            fit = _fit_plateaus(plateaus, self.model, self.result.asymmetric, self.offset, "", tau_fixed=tau)
+        sigma = np.sqrt(fit.own**2 + tau**2)
+        rss = float(np.sum((fit.residual / sigma) ** 2))
+        rmse = float(np.sqrt(np.mean(fit.residual**2)))
+        return ModelComparison.from_rss(fit.result.model_name, len(fit.residual), fit.k, rss, rmse)
 
 
 def _fit_plateaus(
     plateaus: tuple[Plateau, ...], model: str, asymmetric: bool, offset: bool, source: str,
-    level_only: str | None = None,
-) -> tuple[StaticFitResult, ModelComparison]:
-    """One plateau fit; ``model`` ``coulomb`` with ``level_only`` (the warning) for a one-speed record."""
+    level_only: str | None = None, tau_fixed: float | None = None,
+) -> _PlateauFit:
+    """One plateau fit; ``model`` ``coulomb`` with ``level_only`` (the warning) for a one-speed record.
+
+    ``tau_fixed``: the plateau-to-plateau scatter [N] to use instead of estimating it.
+    """
     layout = _Layout(model, asymmetric, mass=False, offset=offset)
     cols = plateau_arrays(plateaus)
     v, F = cols["velocity"], cols["force"]
@@ -142,6 +209,30 @@ def _fit_plateaus(
         sigma = np.sqrt(sF**2 + (dfdv * sv) ** 2)
         starts = [sol.values]
     sol = solve(layout, residual_fn, starts)
+    # Plateau-to-plateau scatter beyond the plateaus' own errors (a drift, a position
+    # force, a model that does not quite fit): when the chi-square test rejects the
+    # plateaus' errors, a common scatter tau is added to each (random-effects weights).
+    from scipy.stats import chi2 as chi2_dist
+
+    own = sigma.copy()
+    chi2_first = sol.rss / max(sol.dof, 1)
+    tau = 0.0
+    if tau_fixed is not None:
+        tau = float(tau_fixed)
+        if tau > 0:
+            sigma = np.sqrt(own**2 + tau**2)
+            sol = solve(layout, residual_fn, [sol.values])
+    elif sol.dof >= 1 and sol.rss > float(chi2_dist.ppf(SCATTER_TEST_LEVEL, sol.dof)):
+        for _ in range(4):
+            tau = excess_scatter(sol.residual * sigma, own, sol.dof)
+            sigma = np.sqrt(own**2 + tau**2)
+            sol = solve(layout, residual_fn, [sol.values])
+    # Residuals that follow each other in time (a drift shared by neighbouring plateaus)
+    # are fewer independent points than they look: inflate by the effective number.
+    order = np.argsort([p.t_start for p in plateaus])
+    inflation, rho = correlation_inflation(sol.residual[order])
+    if inflation > 1.0:
+        sol = sol.inflate(inflation)
     values = dict(zip(layout.names, sol.values))
     sol, params, names, corr, warnings = flag_and_estimate(layout, sol, values, v, MIN_STRIBECK_PLATEAUS, "plateaus",
                                                            None, level_only)
@@ -152,14 +243,25 @@ def _fit_plateaus(
     k = len(layout.names) - len(sol.at_bound)
     aic, bic = information_criteria(rss_w, len(v), k)
     chi2_red = rss_w / max(len(v) - k, 1)
+    if tau > 0:
+        uncertainty = (f"s^2 (J^T J)^-1 with each plateau's standard error widened by a plateau-to-plateau scatter "
+                       f"of {tau:.3g} N (the plateaus scatter beyond their own errors: reduced chi-square "
+                       f"{chi2_first:.3g} before, chi-square test at {100 * (1 - SCATTER_TEST_LEVEL):g} %)")
+    else:
+        uncertainty = ("s^2 (J^T J)^-1 from the plateaus' standard errors (batch means), scaled by the reduced "
+                       "chi-square (no scatter beyond the plateaus' errors, chi-square test at "
+                       f"{100 * (1 - SCATTER_TEST_LEVEL):g} %)")
+    if inflation > 1.0:
+        uncertainty += (f"; covariance inflated {inflation:.3g}x for residuals correlated in time order (lag-one "
+                        f"correlation {rho:.2f}: effective plateaus n (1 - rho) / (1 + rho))")
     summary = FitSummary(
         method=f"weighted bounded nonlinear least squares on plateau means (reduced chi-square {chi2_red:.3g})",
         n_samples=len(v), rmse=rmse, rss=rss_w, aic=aic, bic=bic, condition=sol.condition, source=source,
-        warnings=tuple(warnings))
+        warnings=tuple(warnings), uncertainty=uncertainty, scatter=tau)
     result = StaticFitResult(
         model_name=model, asymmetric=asymmetric, route="plateaus", parameters=params, fitted_names=names,
         correlation=corr, summary=summary, plateaus=plateaus, points_velocity=v,
         points_force=F - (values.get("offset", 0.0)), points_stderr=sigma)
-    return result, ModelComparison.from_rss(model, len(v), k, rss_w, rmse)
+    return _PlateauFit(result, layout.model, offset, sol.residual * sigma, own, tau, k)
 
 

@@ -20,6 +20,7 @@ from ident.fitting.results import (
     correlation_lines,
     parameter_table,
 )
+from ident.fitting.static.direction import DirectionTest
 from ident.fitting.static.layout import STRIBECK_ONLY, static_model
 from ident.models.static import StaticMap
 
@@ -97,6 +98,9 @@ class StaticFitResult:
         Result of :meth:`validate` when requested.
     curves : MapCurves or None
         The fitted map on a velocity grid and the residuals, for :meth:`plot`.
+    direction_test : DirectionTest or None
+        The symmetric map tested against the direction-dependent one (fits asked
+        symmetric or ``auto``; None for a fit asked direction-dependent).
     """
 
     model_name: str
@@ -114,6 +118,7 @@ class StaticFitResult:
     processing: dict[str, Any] = field(default_factory=dict)
     validation: StaticValidation | None = None
     curves: MapCurves | None = None
+    direction_test: DirectionTest | None = None
 
     # ---- values
 
@@ -193,6 +198,10 @@ class StaticFitResult:
         if self.comparison:
             lines.append("model comparison (same data):")
             lines += comparison_lines(self.comparison, self.model_name)
+        if self.direction_test is not None:
+            lines.append(self.direction_test.line())
+        if s.uncertainty:
+            lines.append(f"standard errors: {s.uncertainty}")
         if self.validation is not None:
             lines.append(self.validation.line())
         for w in s.warnings:
@@ -220,6 +229,8 @@ class StaticFitResult:
             fit["processing"] = dict(self.processing)
         if self.validation is not None:
             fit["validation"] = self.validation.to_dict()
+        if self.direction_test is not None:
+            fit["direction_test"] = self.direction_test.to_dict()
         doc = model_to_dict(self.model, plant=plant, stderr=self.stderr(), fit=fit, name=self.model_name)
         if self.model_name == "coulomb-viscous":
             for key in list(doc["parameters"]):
