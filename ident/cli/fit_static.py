@@ -55,15 +55,19 @@ def add_parser(subparsers: argparse._SubParsersAction) -> None:
     p.add_argument("--model", choices=("stribeck", "coulomb-viscous"), default="stribeck",
                    help="static map: stribeck (F_c, F_s, v_s, delta, sigma_2) or coulomb-viscous (F_c, sigma_2) "
                         "[stribeck]")
-    p.add_argument("--asymmetric", action="store_true",
-                   help="direction-dependent parameters (_pos for v > 0, _neg for v < 0)")
+    p.add_argument("--asymmetric", nargs="?", const=True, default=False, choices=("auto",), metavar="auto",
+                   help="direction-dependent parameters (_pos for v > 0, _neg for v < 0); '--asymmetric auto': the "
+                        "symmetric or the direction-dependent map, whichever has the lower BIC (both BICs "
+                        "reported). Without it the fit tests the two directions against each other and warns "
+                        "when they differ beyond their uncertainty")
     mass = p.add_mutually_exclusive_group()
     mass.add_argument("--mass", type=float, default=None, metavar="KG",
                       help="known moving mass [kg]: inverse-dynamics route with this mass")
     mass.add_argument("--estimate-mass", action="store_true",
                       help="estimate the moving mass [kg] (inverse-dynamics route)")
     p.add_argument("--offset", action="store_true",
-                   help="estimate a constant force offset [N] (not with --asymmetric)")
+                   help="estimate a constant force offset [N] (not with --asymmetric; with --asymmetric auto only "
+                        "the symmetric candidate has it)")
     p.add_argument("--route", choices=("auto", "plateaus", "inverse-dynamics"), default="auto",
                    help="auto: inverse dynamics with --mass/--estimate-mass, else plateaus [auto]")
     p.add_argument("--cutoff", type=float, default=None, metavar="HZ",
@@ -95,5 +99,10 @@ def run(args: argparse.Namespace) -> int:
         from dataclasses import replace
 
         result = replace(result, validation=validate_static(result, validation_data))
-    write_result(args.out, result.to_dict(), result.report(), result.plot if args.plot else None, args.plot)
+    from ident.cli.flags import to_flags
+    from ident.fitting.static.direction import DIRECTION_HINT
+
+    report = to_flags("fit-static", result.report().replace(
+        DIRECTION_HINT, "fit with --asymmetric (or --asymmetric auto: the map of lower BIC)"))
+    write_result(args.out, result.to_dict(), report, result.plot if args.plot else None, args.plot)
     return 0

@@ -13,7 +13,7 @@ with the artifacts a real drive record carries, each one switchable
 ``spread``
     Pre-sliding by a distributed Maxwell-slip of ``elements`` (160) elasto-plastic
     elements of equal weight whose break displacements are the quantiles of a log-normal
-    distribution (median ``break_median``, geometric spread ``break_spread``): a smooth
+    distribution (median ``break_median`` 3 um, geometric spread ``break_spread`` 2; 0.45-20 um): a smooth
     virgin curve, not a few knots. Each element carries ``F_i = clip(F_i + k_i dx,
     -s_neg(|v|) / N, s_pos(|v|) / N)``: rate independent, with the Stribeck level of the
     current speed (no attraction dynamics). Switched off, 4 elements.
@@ -257,7 +257,7 @@ class RealisticAxis:
         --------
         >>> d = RealisticAxis(elements=3).break_displacements()
         >>> (d * 1e6).round(2).tolist()
-        [1.65, 4.0, 9.71]
+        [1.53, 3.0, 5.87]
         """
         from scipy.special import ndtri
 
@@ -378,6 +378,8 @@ def simulate_axis(
     x = v = f_act = 0.0
     friction = 0.0
     clip, add, multiply = np.clip, np.add, np.multiply
+    k_min = float(k.min())
+    sliding, bound = 0, 0.0  # +-1 while every element slips at its bound `bound` [N]
     for i in range(n):
         y = round(x / q) * q if q > 0 else x
         u = pid_step(c, cs, float(r[i]), float(vr[i]), float(ar[i]), y, 0.0, Ts) + float(u_ext[i])
@@ -400,11 +402,25 @@ def simulate_axis(
             v_new = v + h * inv_m * (f_act - friction - g - d)
             dx = v_new * h
             speed = abs(v_new)
-            add(F, multiply(k, dx, out=step), out=F)
-            clip(F, -weight * _level(speed, *neg[:4]), weight * _level(speed, *pos[:4]), out=F)
+            up, lo = weight * _level(speed, *pos[:4]), -weight * _level(speed, *neg[:4])
+            if sliding and dx * sliding > 0 and k_min * abs(dx) >= abs((up if sliding > 0 else lo) - bound):
+                # Every element slips at its bound and stays there: F_i = bound, exactly
+                # what the update below gives (no element's step falls short of the change).
+                bound = up if sliding > 0 else lo
+            else:
+                if sliding:
+                    F.fill(bound)
+                    sliding = 0
+                add(F, multiply(k, dx, out=step), out=F)
+                clip(F, lo, up, out=F)
+                if i % 8 == 0 and dx != 0.0:
+                    edge = up if dx > 0 else lo
+                    if float(np.min(F) if dx > 0 else np.max(F)) == edge:
+                        sliding, bound = (1 if dx > 0 else -1), edge
             v = v_new
             x += dx
-            friction = float(add.reduce(F)) + (pos[4] if v >= 0 else neg[4]) * v
+            total = bound * axis.elements if sliding else float(add.reduce(F))
+            friction = total + (pos[4] if v >= 0 else neg[4]) * v
     out["t"] = np.arange(n, dtype=float) * Ts
     out["reference"] = r
     out["reference_velocity"] = vr
@@ -453,7 +469,6 @@ def realistic_record(kind: str, axis: RealisticAxis = RealisticAxis(), seed: int
         presliding-heldout, frf. Got 'circle' instead.
     """
     from ident.errors import InputError
-    from ident.modelfile import model_to_dict
 
     if kind not in KINDS:
         raise InputError(f"The 'kind' parameter must be one of {', '.join(KINDS)}. Got {kind!r} instead.")
@@ -473,30 +488,70 @@ def realistic_record(kind: str, axis: RealisticAxis = RealisticAxis(), seed: int
         noise_seed = seed + 1000
     else:
         vr, external, extra = frf_reference(Ts, seed)
-    rng = np.random.default_rng(noise_seed)
+    return realistic_run(axis, vr, seed, external, kind, extra, noise_seed=noise_seed)
+
+
+def realistic_run(
+    axis: RealisticAxis,
+    reference_velocity: NDArray[np.float64],
+    seed: int = 0,
+    external_force: NDArray[np.float64] | None = None,
+    name: str = "custom",
+    extra: dict[str, Any] | None = None,
+    *,
+    noise_seed: int | None = None,
+) -> Experiment:
+    """A record of the realistic axis along any reference velocity (see :func:`realistic_record`).
+
+    Parameters
+    ----------
+    axis : RealisticAxis
+        The axis.
+    reference_velocity : ndarray
+        Reference velocity per sample [m/s], from rest.
+    seed : int
+        Seed recorded in the truth; the noise and the drift phase are drawn with ``noise_seed``.
+    external_force : ndarray, optional
+        Force added to the command [N].
+    name : str
+        Experiment name.
+    extra : dict, optional
+        Further ``generator`` notes for the truth document.
+    noise_seed : int, optional
+        Seed of the force noise and drift phase (default ``seed``).
+
+    Examples
+    --------
+    >>> exp = realistic_run(RealisticAxis(), np.full(300, 0.01), seed=2)
+    >>> exp.name, exp.dataset.n_samples, exp.truth["generator"]["seed"]
+    ('custom', 300, 2)
+    """
+    rng = np.random.default_rng(seed if noise_seed is None else noise_seed)
     if axis.drift_phase is None:
         axis = replace(axis, drift_phase=round(float(rng.uniform(0.0, 2 * np.pi)), 6))
-    sim = simulate_axis(axis, vr, external)
-    n = len(vr)
+    sim = simulate_axis(axis, reference_velocity, external_force)
+    n = len(sim["t"])
     force = sim["command"] + axis.force_noise * rng.standard_normal(n)
     encoder = sim["encoder"]
-    d = axis.log_delay
+    d = min(axis.log_delay, n)
     logged = np.concatenate([np.full(d, encoder[0]), encoder[:n - d]]) if d else encoder.copy()
-    name = f"realistic-{kind}"
+    label = f"realistic-{name}"
     dataset = Dataset(time=sim["t"], position=logged, force=force, reference=sim["reference"],
-                      friction=sim["friction"], source=f"generated:{name}",
-                      meta={"experiment": name, "seed": seed})
+                      friction=sim["friction"], source=f"generated:{label}",
+                      meta={"experiment": label, "seed": seed})
     response = ClosedLoopResponse(
         t=sim["t"], reference=sim["reference"], reference_velocity=sim["reference_velocity"],
         position=sim["position"], measured_position=encoder, velocity=sim["velocity"],
         motor_force=sim["actuator_force"], friction=sim["friction"])
-    generator = {"experiment": kind, "axis_kind": "realistic", "seed": seed, **extra}
+    generator = {"experiment": name, "axis_kind": "realistic", "seed": seed, **(extra or {})}
+    from ident.modelfile import model_to_dict
+
     truth = model_to_dict(
         axis.static_map(),
         plant={"mass": axis.mass, "damping": 0.0, "force_limit": axis.force_limit},
-        fit={"source": f"ident generate {kind} --axis realistic (seed {seed}): true parameters of the "
+        fit={"source": f"ident generate {name} --axis realistic (seed {seed}): true parameters of the "
                        "realistic axis (static map per direction; the other parts in their own sections)"},
         extra={"generator": generator, **axis.truth_sections()},
     )
     signals = {key: sim[key] for key in ("position_force", "drift_force", "command", "actuator_force")}
-    return Experiment(name=kind, dataset=dataset, truth=truth, response=response, signals=signals)
+    return Experiment(name=name, dataset=dataset, truth=truth, response=response, signals=signals)

@@ -34,6 +34,10 @@ Z_LIMIT = 3.0
 #: What a warning suggests; the command line puts its flags in its place.
 DIRECTION_HINT = "fit the direction-dependent map ('asymmetric' True, or \"auto\" to choose by BIC)"
 
+#: The note of an ``auto`` fit with an offset that chose the direction-dependent map.
+OFFSET_ABSORBED = ("the direction-dependent map has no offset: a constant force is indistinguishable from a "
+                   "difference of F_c_pos and F_c_neg, which carry it")
+
 
 @dataclass(frozen=True)
 class DirectionDifference:
@@ -219,5 +223,5 @@ def check_asymmetric(asymmetric: Any) -> None:
         raise InputError(f"The 'asymmetric' parameter must be True, False or 'auto'. Got {asymmetric!r} instead.")
 
 
-__all__ = ["DIRECTION_HINT", "Z_LIMIT", "DirectionDifference", "DirectionTest", "check_asymmetric",
+__all__ = ["DIRECTION_HINT", "OFFSET_ABSORBED", "Z_LIMIT", "DirectionDifference", "DirectionTest", "check_asymmetric",
            "direction_test"]

@@ -9,6 +9,7 @@ import numpy as np
 from ident.data.dataset import Dataset
 from ident.errors import InputError
 from ident.fitting.plateaus import find_plateaus, plateau_arrays
+from ident.fitting.static.direction import check_asymmetric
 from ident.fitting.static.inverse_dynamics import (
     fit_inverse_dynamics,
     prepare_inverse_dynamics,
@@ -22,7 +23,7 @@ def fit_static(
     dataset: Dataset,
     *,
     model: str = "stribeck",
-    asymmetric: bool = False,
+    asymmetric: bool | str = False,
     mass: float | None = None,
     estimate_mass: bool = False,
     offset: bool = False,
@@ -39,8 +40,11 @@ def fit_static(
         The record.
     model : {"stribeck", "coulomb-viscous"}
         Static map.
-    asymmetric : bool
-        Direction-dependent parameters.
+    asymmetric : bool or "auto"
+        Direction-dependent parameters; ``auto``: the symmetric or the direction-dependent
+        map, whichever has the lower BIC. Symmetric and ``auto`` fits carry a
+        :attr:`~StaticFitResult.direction_test`, and a symmetric fit warns when the two
+        directions differ beyond their uncertainty.
     mass : float, optional
         Known mass [kg] (inverse-dynamics route).
     estimate_mass : bool
@@ -75,7 +79,9 @@ def fit_static(
         holds no friction-velocity information
     """
     _check_model(model, route)
-    _offset_check(asymmetric, offset)
+    check_asymmetric(asymmetric)
+    if asymmetric != "auto":
+        _offset_check(bool(asymmetric), offset)
     check_motion(dataset)
     source = dataset.source
     if mass is not None and estimate_mass:

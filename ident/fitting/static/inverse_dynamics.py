@@ -21,6 +21,7 @@ from numpy.typing import NDArray
 from ident.data.dataset import Dataset
 from ident.errors import FitError, InputError
 from ident.fitting.results import FitSummary, ModelComparison, information_criteria
+from ident.fitting.static.direction import OFFSET_ABSORBED, check_asymmetric, direction_test
 from ident.fitting.static.identifiability import (
     MIN_STRIBECK_SAMPLES,
     STEADY_TIME,
@@ -274,7 +275,7 @@ def fit_inverse_dynamics(
     dataset: Dataset | InverseDynamicsData,
     *,
     model: str = "coulomb-viscous",
-    asymmetric: bool = False,
+    asymmetric: bool | str = False,
     mass: float | None = None,
     estimate_mass: bool = True,
     offset: bool = True,
@@ -291,8 +292,10 @@ def fit_inverse_dynamics(
         The record, or one already prepared by :func:`prepare_inverse_dynamics`.
     model : {"coulomb-viscous", "stribeck"}
         Static map ``F_ss``.
-    asymmetric : bool
-        One parameter set per direction.
+    asymmetric : bool or "auto"
+        One parameter set per direction; ``auto``: the map of lower BIC. A symmetric (or
+        ``auto``) fit also fits the direction-dependent map and tests the directions
+        against each other (:attr:`StaticFitResult.direction_test`), warning when they differ.
     mass : float, optional
         Known mass [kg] (then not estimated).
     estimate_mass : bool
@@ -329,7 +332,11 @@ def fit_inverse_dynamics(
     {'F_c': 20.0, 'sigma_2': 200.0, 'mass': 95.0, 'offset': -3.0}
     """
     _check_model(model)
-    _offset_check(asymmetric, offset)
+    check_asymmetric(asymmetric)
+    auto = asymmetric == "auto"
+    both = bool(asymmetric) and not auto
+    if not auto:
+        _offset_check(both, offset)
     if mass is not None:
         if not (isinstance(mass, (int, float)) and math.isfinite(mass) and mass > 0):
             raise InputError(f"The 'mass' parameter must be a positive number in kg. Got {mass!r} instead.")
@@ -345,17 +352,38 @@ def fit_inverse_dynamics(
         prep = prepare_inverse_dynamics(dataset, cutoff_hz, decimation)
     v, a = prep.velocity_d, prep.acceleration_d
     sliding = (np.abs(v) > 0.05 * np.max(np.abs(v))) & (np.abs(a) * STEADY_TIME < 0.5 * np.abs(v))
-    narrow = speed_span_warning(asymmetric, v[sliding], "quasi-steady sliding samples")
-    first = _fit_id(prep, "coulomb" if narrow else model, asymmetric, mass, estimate_mass, offset, source, narrow)
+    narrow = speed_span_warning(both, v[sliding], "quasi-steady sliding samples")
+    first = _fit_id(prep, "coulomb" if narrow else model, both, mass, estimate_mass, offset and not both, source,
+                    narrow)
+    test = None
+    if not both and not narrow:
+        try:
+            other_side = _fit_id(prep, model, True, mass, estimate_mass, False, source)
+        except (InputError, FitError):
+            other_side = None
+        if other_side is not None:
+            test = direction_test(first[0], other_side[0], first[1].bic, other_side[1].bic, offset)
+            if auto and test.prefers_asymmetric:
+                test = replace(test, chosen="direction-dependent")
+                first = other_side
+    chosen_both = first[0].asymmetric
     rows = [first[1]]
     if compare and not narrow:
         other = "coulomb-viscous" if model == "stribeck" else "stribeck"
         try:
-            rows.append(_fit_id(prep, other, asymmetric, mass, estimate_mass, offset, source)[1])
+            rows.append(_fit_id(prep, other, chosen_both, mass, estimate_mass, offset and not chosen_both,
+                                source)[1])
         except (InputError, FitError):
             pass
-    return replace(first[0], comparison=tuple(sorted(rows, key=lambda r: MODELS.index(r.model))),
-                   curves=map_curves(first[0]))
+    result = first[0]
+    warnings = list(result.summary.warnings)
+    if test is not None and test.differs and not chosen_both:
+        warnings.insert(0, test.warning())
+    if chosen_both and offset:
+        warnings.insert(0, OFFSET_ABSORBED)
+    return replace(result, comparison=tuple(sorted(rows, key=lambda r: MODELS.index(r.model))),
+                   curves=map_curves(result), direction_test=test,
+                   summary=replace(result.summary, warnings=tuple(warnings)))
 
 
 def _fit_id(
@@ -415,7 +443,9 @@ def _fit_id(
     method = ("IDIM-LS: linear least squares on the decimated observation matrix" if linear else
               "IDIM with nonlinear least squares on the decimated columns")
     summary = FitSummary(method=f"{method} (relative force error {rel:.3g} %)", n_samples=n, rmse=rmse, rss=rss,
-                         aic=aic, bic=bic, condition=sol.condition, source=source, warnings=tuple(warnings))
+                         aic=aic, bic=bic, condition=sol.condition, source=source, warnings=tuple(warnings),
+                         uncertainty="s^2 (J^T J)^-1 of the decimated samples, scaled by the residual variance "
+                                     "(the IDIM-LS standard errors)")
     friction_seen = prep.force - values.get("mass", mass or 0.0) * prep.acceleration_d - values.get("offset", 0.0)
     result = StaticFitResult(
         model_name=model, asymmetric=asymmetric, route="inverse-dynamics", parameters=params, fitted_names=names,

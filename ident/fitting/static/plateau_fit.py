@@ -18,7 +18,7 @@ from ident.errors import FitError, InputError
 from ident.fitting.lsq import correlation_inflation, excess_scatter
 from ident.fitting.plateaus import Plateau, plateau_arrays
 from ident.fitting.results import FitSummary, ModelComparison, information_criteria
-from ident.fitting.static.direction import check_asymmetric, direction_test
+from ident.fitting.static.direction import OFFSET_ABSORBED, check_asymmetric, direction_test
 from ident.fitting.static.identifiability import (
     MIN_STRIBECK_PLATEAUS,
     flag_and_estimate,
@@ -130,8 +130,7 @@ def fit_stribeck(
     if test is not None and test.differs and not chosen_both:
         warnings.insert(0, test.warning())
     if chosen_both and offset:
-        warnings.insert(0, "the direction-dependent map has no offset: a constant force is indistinguishable from "
-                           "a difference of F_c_pos and F_c_neg, which carry it")
+        warnings.insert(0, OFFSET_ABSORBED)
     return replace(result, comparison=tuple(sorted(rows, key=lambda r: MODELS.index(r.model))),
                    curves=map_curves(result), direction_test=test,
                    summary=replace(result.summary, warnings=tuple(warnings)))

@@ -1,0 +1,197 @@
+"""The realistic-axis generator, and static fits proven on records our models did not make.
+
+The generator (ident.data.realistic) has its own integrator and another structure than
+the project's models: a direction-dependent Stribeck map, a 160-element distributed
+Maxwell-slip, cogging, a 600 Hz current loop between the logged command and the force,
+the position logged one sample late, quantisation, noise and a slow drift. The static fit
+must find the direction dependence when asked for a symmetric map, and its standard
+errors must cover the truth under that mismatch, over seeds.
+"""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+
+from ident.data.generators import constant_velocity_reference
+from ident.data.realistic import ARTIFACTS, RealisticAxis, realistic_record, realistic_run
+from ident.errors import InputError
+from ident.fitting.static import fit_static
+
+AXIS = RealisticAxis()
+SIDE = ("F_c", "F_s", "sigma_2")
+COVERAGE_SEEDS = tuple(range(8))
+
+
+def short_constant_velocity(axis: RealisticAxis, seed: int):
+    """9 speeds 0.1-100 mm/s, 1 s plateaus: the default run's shape, a third of its length."""
+    vr, extra = constant_velocity_reference(axis.sample_time, np.geomspace(1e-4, 0.1, 9), hold_time=1.0)
+    return realistic_run(axis, vr, seed, name="constant-velocity", extra=extra)
+
+
+def plateau_slices(v_ref: np.ndarray, min_len: int) -> list[slice]:
+    """Second halves of the runs where the reference velocity is constant and non-zero."""
+    flat = (np.abs(np.diff(v_ref, prepend=v_ref[0])) < 1e-12) & (np.abs(v_ref) > 0)
+    edges = np.flatnonzero(np.diff(np.r_[0, flat.astype(int), 0]))
+    return [slice((a + b) // 2, b) for a, b in zip(edges[::2], edges[1::2]) if b - a >= min_len]
+
+
+@pytest.fixture(scope="module")
+def record():
+    return short_constant_velocity(AXIS, seed=0)
+
+
+# --------------------------------------------------------------------------- the generator
+
+
+def test_friction_on_plateaus_is_the_direction_dependent_map(record) -> None:
+    d = record.dataset
+    true_map = AXIS.static_map()
+    windows = plateau_slices(record.response.reference_velocity, 200)
+    assert len(windows) == 18
+    for w in windows:
+        v = float(np.mean(record.response.velocity[w]))
+        # every element slips at the level of the current speed: the friction is F_ss(v)
+        assert np.mean(d.friction[w]) == pytest.approx(float(true_map.force(v)), rel=2e-3)
+    fast = [w for w in windows if abs(np.mean(record.response.velocity[w])) > 0.05]
+    levels = sorted(abs(float(np.mean(d.friction[w]))) for w in fast)
+    assert levels[-1] - levels[0] > 1.5  # 27.0 N against 25.3 N at 100 mm/s
+
+
+def test_logged_force_is_friction_plus_position_force_and_drift(record) -> None:
+    d, s = record.dataset, record.signals
+    w = plateau_slices(record.response.reference_velocity, 200)[-1]  # 100 mm/s: 40 mm, cogging visible
+    balance = s["actuator_force"][w] - d.friction[w] - s["position_force"][w] - s["drift_force"][w]
+    assert np.sqrt(np.mean(balance**2)) < 0.2  # the mass term of the small speed ripple
+    g = AXIS.position_force(record.response.position[w])
+    assert np.ptp(g) > 4.0 and np.allclose(s["position_force"][w], g)
+
+
+def test_position_is_logged_one_sample_late_and_force_is_the_command(record) -> None:
+    d = record.dataset
+    np.testing.assert_array_equal(d.position[1:], record.response.measured_position[:-1])
+    assert np.std(d.force - record.signals["command"]) == pytest.approx(AXIS.force_noise, rel=0.05)
+    # the motor force follows the command through the first-order current loop
+    tau = record.truth["drive"]["actuator_time_constant"]
+    assert tau == pytest.approx(1 / (2 * np.pi * 600.0))
+    u, f = record.signals["command"], record.signals["actuator_force"]
+    lag = np.exp(-AXIS.sample_time / AXIS.substeps / tau) ** AXIS.substeps
+    np.testing.assert_allclose(f[1:], u[:-1] + (f[:-1] - u[:-1]) * lag, atol=1e-9)
+
+
+def test_encoder_is_quantised() -> None:
+    exp = realistic_run(AXIS, np.full(400, 1e-3), seed=1)
+    steps = np.unique(np.round(np.diff(exp.dataset.position) / AXIS.encoder_resolution, 6))
+    assert np.allclose(steps, np.round(steps))
+
+
+def test_each_artifact_switches_off() -> None:
+    clean = AXIS.without(*ARTIFACTS)
+    assert clean.symmetric and clean.cogging == () and clean.current_loop_hz == 0.0 and clean.log_delay == 0
+    assert clean.elements == 4 and clean.encoder_resolution == 0.0 and clean.force_noise == 0.0
+    assert clean.drift_amplitude == 0.0
+    exp = realistic_run(clean, np.full(300, 1e-2), seed=3)
+    np.testing.assert_array_equal(exp.dataset.position, exp.response.position)
+    np.testing.assert_array_equal(exp.dataset.force, exp.signals["command"])
+    assert not np.any(exp.signals["position_force"]) and not np.any(exp.signals["drift_force"])
+    assert exp.truth["model"] == "stribeck" and "F_c_pos" not in exp.truth["parameters"]
+
+
+def test_truth_document_carries_every_part() -> None:
+    exp = realistic_record("frf", AXIS, seed=0)
+    doc = json.loads(json.dumps(exp.truth))  # JSON-ready
+    p = doc["parameters"]
+    for name in SIDE + ("v_s", "delta"):
+        assert p[name + "_pos"]["value"] == getattr(AXIS, name + "_pos")
+        assert p[name + "_neg"]["value"] == getattr(AXIS, name + "_neg")
+    assert [(h["amplitude"], h["pitch"]) for h in doc["position_force"]["harmonics"]] == [(2.4, 0.024), (0.9, 0.012)]
+    assert doc["drive"]["position_delay"] == pytest.approx(1e-3) and doc["drive"]["current_loop_hz"] == 600.0
+    assert doc["presliding"]["elements"] == 160 and len(doc["presliding"]["k"]) == 160
+    assert doc["generator"]["experiment"] == "frf" and doc["parameters"]["mass"]["value"] == AXIS.mass
+
+
+def test_seeds_change_noise_and_drift_only() -> None:
+    a = realistic_run(AXIS.without("drift"), np.full(500, 1e-2), seed=0)
+    b = realistic_run(AXIS.without("drift"), np.full(500, 1e-2), seed=1)
+    np.testing.assert_array_equal(a.dataset.position, b.dataset.position)
+    assert 0.05 < np.std(a.dataset.force - b.dataset.force) / np.sqrt(2) < 0.15
+    c = realistic_run(AXIS, np.full(10, 1e-2), seed=0)
+    assert c.truth["drift"]["phase"] != realistic_run(AXIS, np.full(10, 1e-2), seed=1).truth["drift"]["phase"]
+
+
+def test_bad_settings_are_refused() -> None:
+    with pytest.raises(InputError, match="'kind'"):
+        realistic_record("sine")
+    with pytest.raises(InputError, match="'seed'"):
+        realistic_record("frf", seed=-1)
+    with pytest.raises(InputError, match="'elements'"):
+        RealisticAxis(elements=0)
+    with pytest.raises(InputError, match="'cogging'"):
+        RealisticAxis(cogging=((1.0, 0.0, 0.0),))
+    with pytest.raises(InputError, match="'artifacts'"):
+        AXIS.without("gravity")
+
+
+def test_cli_generate_realistic(tmp_path, capsys) -> None:
+    from ident.cli import main
+    from ident.data.loaders import load_record
+    from ident.modelfile import read_model
+
+    code = main(["generate", "frf", "--axis", "realistic", "--seed", "2", "--out", str(tmp_path / "r.csv")])
+    out = capsys.readouterr().out
+    assert code == 0 and "r.csv" in out
+    d = load_record(tmp_path / "r.csv")
+    assert d.n_samples == realistic_record("frf", seed=2).dataset.n_samples
+    mf = read_model(tmp_path / "r.truth.json")
+    assert mf.document["parameters"]["F_c_neg"]["value"] == 19.6
+
+
+# --------------------------------------------------------------------------- static fits on it
+
+
+def test_symmetric_fit_finds_the_direction_dependence_and_auto_picks_it(record) -> None:
+    sym = fit_static(record.dataset)
+    test = sym.direction_test
+    assert test is not None and test.differs and test.bic_asymmetric < test.bic_symmetric
+    warning = sym.summary.warnings[0]
+    assert warning.startswith("the friction depends on the direction: F_c") and "asymmetric" in warning
+    assert "for v > 0 against" in warning and len(warning.splitlines()) == 1
+    auto = fit_static(record.dataset, asymmetric="auto")
+    assert auto.asymmetric and auto.direction_test is not None
+    assert auto.direction_test.chosen == "direction-dependent"
+    assert "direction-dependent map chosen by BIC" in auto.report()
+    doc = auto.to_dict()["fit"]
+    assert doc["direction_test"]["bic_asymmetric"] < doc["direction_test"]["bic_symmetric"]
+    assert "method" in doc["uncertainty"]
+    with pytest.raises(InputError, match="'asymmetric'"):
+        fit_static(record.dataset, asymmetric="both")
+
+
+def test_standard_errors_cover_the_truth_over_seeds() -> None:
+    """Direction-dependent fits of mismatched records (every artifact but cogging): |error| <= 3 stderr.
+
+    The records carry drift, the spread of pre-sliding elements, the current loop, the late
+    position, quantisation and noise; cogging is left to the position-force fit. Without
+    the plateau-to-plateau scatter and the time-correlation inflation, about a third of the
+    errors exceed three standard errors.
+    """
+    axis = AXIS.without("cogging")
+    z, rel = [], {name: [] for name in SIDE}
+    for seed in COVERAGE_SEEDS:
+        exp = realistic_record("constant-velocity", axis, seed)
+        res = fit_static(exp.dataset, asymmetric=True, compare=False)
+        for name in SIDE:
+            for suffix in ("_pos", "_neg"):
+                true = getattr(axis, name + suffix)
+                est = res[name + suffix]
+                assert est.stderr is not None, name + suffix
+                z.append((est.value - true) / est.stderr)
+                rel[name].append(abs(est.value / true - 1.0))
+    z = np.abs(np.array(z))
+    coverage = float(np.mean(z <= 3.0))
+    print(f"coverage |error| <= 3 stderr: {coverage:.3f} over {len(z)} estimates; max |z| {z.max():.2f}; "
+          + ", ".join(f"{n} worst {100 * max(r):.2f} %" for n, r in rel.items()))
+    assert coverage >= 0.95
+    assert max(rel["F_c"]) < 0.01 and max(rel["F_s"]) < 0.01 and max(rel["sigma_2"]) < 0.08
