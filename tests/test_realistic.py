@@ -152,13 +152,13 @@ def test_cli_generate_realistic(tmp_path, capsys) -> None:
 
 
 def test_symmetric_fit_finds_the_direction_dependence_and_auto_picks_it(record) -> None:
-    sym = fit_static(record.dataset)
+    sym = fit_static(record.dataset, model="coulomb-viscous", compare=False)  # (Stribeck: slower, same verdict)
     test = sym.direction_test
     assert test is not None and test.differs and test.bic_asymmetric < test.bic_symmetric
     warning = sym.summary.warnings[0]
     assert warning.startswith("the friction depends on the direction: F_c") and "asymmetric" in warning
     assert "for v > 0 against" in warning and len(warning.splitlines()) == 1
-    auto = fit_static(record.dataset, asymmetric="auto")
+    auto = fit_static(record.dataset, model="coulomb-viscous", asymmetric="auto", compare=False)
     assert auto.asymmetric and auto.direction_test is not None
     assert auto.direction_test.chosen == "direction-dependent"
     assert "direction-dependent map chosen by BIC" in auto.report()

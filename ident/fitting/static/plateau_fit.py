@@ -37,6 +37,8 @@ from ident.fitting.static.solve import solve
 
 #: Quantile of the chi-square test beyond which the plateaus scatter more than their own errors.
 SCATTER_TEST_LEVEL = 0.99
+#: Evaluations of a re-solve from a solution with other weights (scatter iterations, comparisons).
+RESOLVE_NFEV = 100
 
 
 def fit_stribeck(
@@ -104,8 +106,8 @@ def fit_stribeck(
     first = _fit_plateaus(plateaus, "coulomb" if narrow else model, both, offset and not both, source, narrow)
     test = None
     if not both and not narrow:
-        try:
-            other_side = _fit_plateaus(plateaus, model, True, False, source)
+        try:  # a symmetric fit without scatter leaves none to the direction-dependent one
+            other_side = _fit_plateaus(plateaus, model, True, False, source, tau_fixed=0.0 if first.tau == 0 else None)
         except (InputError, FitError):
             other_side = None
         if other_side is not None:
@@ -120,7 +122,8 @@ def fit_stribeck(
     if compare and not narrow:
         other = "coulomb-viscous" if model == "stribeck" else "stribeck"
         try:
-            fits.append(_fit_plateaus(plateaus, other, chosen_both, offset and not chosen_both, source))
+            fits.append(_fit_plateaus(plateaus, other, chosen_both, offset and not chosen_both, source,
+                                      tau_fixed=0.0 if first.tau == 0 else None))
         except (InputError, FitError):
             pass
     tau = min(f.tau for f in fits)
@@ -156,7 +159,10 @@ class _PlateauFit:
         """
         fit = self
         if tau != self.tau:
-            fit = _fit_plateaus(plateaus, self.model, self.result.asymmetric, self.offset, "", tau_fixed=tau)
+            start = np.array([self.result.values()[n] for n in _Layout(self.model, self.result.asymmetric, False,
+                                                                           self.offset).names])
+            fit = _fit_plateaus(plateaus, self.model, self.result.asymmetric, self.offset, "", tau_fixed=tau,
+                                start=start, own_fixed=self.own)
         sigma = np.sqrt(fit.own**2 + tau**2)
         rss = float(np.sum((fit.residual / sigma) ** 2))
         rmse = float(np.sqrt(np.mean(fit.residual**2)))
@@ -165,11 +171,14 @@ class _PlateauFit:
 
 def _fit_plateaus(
     plateaus: tuple[Plateau, ...], model: str, asymmetric: bool, offset: bool, source: str,
-    level_only: str | None = None, tau_fixed: float | None = None,
+    level_only: str | None = None, tau_fixed: float | None = None, start: NDArray[np.float64] | None = None,
+    own_fixed: NDArray[np.float64] | None = None,
 ) -> _PlateauFit:
     """One plateau fit; ``model`` ``coulomb`` with ``level_only`` (the warning) for a one-speed record.
 
-    ``tau_fixed``: the plateau-to-plateau scatter [N] to use instead of estimating it.
+    ``tau_fixed``: the plateau-to-plateau scatter [N] to use instead of estimating it;
+    ``start`` and ``own_fixed`` (the plateaus' errors [N]): a refit with other weights, one
+    solve from ``start``.
     """
     layout = _Layout(model, asymmetric, mass=False, offset=offset)
     cols = plateau_arrays(plateaus)
@@ -191,8 +200,8 @@ def _fit_plateaus(
     if offset and not (np.any(v > 0) and np.any(v < 0)):
         raise InputError(f"{source or 'record'}: the 'offset' parameter needs plateaus in both directions")
 
-    starts = _grid_starts(layout, v, F, 1.0 / sF, None, None)
-    sigma = sF.copy()
+    starts = _grid_starts(layout, v, F, 1.0 / sF, None, None) if start is None else [start]
+    sigma = sF.copy() if own_fixed is None else np.sqrt(own_fixed**2 + (tau_fixed or 0.0) ** 2)
 
     def residual_fn(p: NDArray[np.float64]) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
         f, J, _ = _friction(layout, p, v)
@@ -202,30 +211,32 @@ def _fit_plateaus(
         dpred = np.column_stack([J, np.ones_like(v)]) if offset else J
         return r / sigma, -dpred / sigma[:, None]
 
-    for _ in range(3):  # effective variance: errors in velocity through the local slope
+    for _ in range(3 if own_fixed is None else 0):  # effective variance: errors in velocity through the slope
         sol = solve(layout, residual_fn, starts)
         _, _, dfdv = _friction(layout, sol.values, v, jac=False)
         sigma = np.sqrt(sF**2 + (dfdv * sv) ** 2)
         starts = [sol.values]
-    sol = solve(layout, residual_fn, starts)
+    sol = solve(layout, residual_fn, starts, max_nfev=400 if own_fixed is None else RESOLVE_NFEV)
     # Plateau-to-plateau scatter beyond the plateaus' own errors (a drift, a position
     # force, a model that does not quite fit): when the chi-square test rejects the
     # plateaus' errors, a common scatter tau is added to each (random-effects weights).
     from scipy.stats import chi2 as chi2_dist
 
-    own = sigma.copy()
+    own = sigma.copy() if own_fixed is None else own_fixed
     chi2_first = sol.rss / max(sol.dof, 1)
     tau = 0.0
     if tau_fixed is not None:
         tau = float(tau_fixed)
-        if tau > 0:
+        if tau > 0 and own_fixed is None:
             sigma = np.sqrt(own**2 + tau**2)
-            sol = solve(layout, residual_fn, [sol.values])
+            sol = solve(layout, residual_fn, [sol.values], max_nfev=RESOLVE_NFEV)
     elif sol.dof >= 1 and sol.rss > float(chi2_dist.ppf(SCATTER_TEST_LEVEL, sol.dof)):
-        for _ in range(4):
-            tau = excess_scatter(sol.residual * sigma, own, sol.dof)
+        for _ in range(3):
+            previous, tau = tau, excess_scatter(sol.residual * sigma, own, sol.dof)
             sigma = np.sqrt(own**2 + tau**2)
-            sol = solve(layout, residual_fn, [sol.values])
+            sol = solve(layout, residual_fn, [sol.values], max_nfev=RESOLVE_NFEV)
+            if abs(tau - previous) <= 0.02 * tau:
+                break
     # Residuals that follow each other in time (a drift shared by neighbouring plateaus)
     # are fewer independent points than they look: inflate by the effective number.
     order = np.argsort([p.t_start for p in plateaus])
