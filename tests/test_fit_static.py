@@ -339,3 +339,63 @@ def test_cli_inconsistent_options(tmp_path, plateau_csv, capsys):
                         "--out", str(tmp_path / "x.json")])
     assert "gif" in err or "format" in err
     assert not (tmp_path / "x.json").exists()
+
+
+# --------------------------------------------------------------------------- direction dependence
+
+
+def test_direction_test_finds_an_asymmetric_map_and_auto_picks_it_by_bic(capsys, tmp_path):
+    true = AsymmetricStribeck(Stribeck(21.0, 21.0, 1.0, 1.0, 45.0), Stribeck(19.0, 19.0, 1.0, 1.0, 55.0))
+    d = plateau_record(true.force, seed=8, speeds=np.geomspace(2e-4, 0.1, 10), noise=0.05)
+    res = fit_static(d, model="coulomb-viscous", compare=False)
+    assert res.direction_test is not None and res.direction_test.differs
+    first = res.summary.warnings[0]
+    assert first.startswith("the friction depends on the direction: F_c") and len(first.splitlines()) == 1
+    assert res.direction_test.largest.name == "F_c" and abs(res.direction_test.largest.z) > 10
+    from ident.data.loaders import write_csv as write
+
+    path = write(d, tmp_path / "asym.csv")
+    code = main(["fit-static", str(path), "--model", "coulomb-viscous", "--asymmetric", "auto",
+                 "--out", str(tmp_path / "auto.json")])
+    out = capsys.readouterr().out
+    assert code == 0
+    doc = json.loads((tmp_path / "auto.json").read_text())
+    assert doc["fit"]["asymmetric"] is True and doc["fit"]["direction_test"]["chosen"] == "direction-dependent"
+    bics = doc["fit"]["direction_test"]
+    assert bics["bic_asymmetric"] < bics["bic_symmetric"] and "chosen by BIC" in out
+    assert doc["parameters"]["F_c_neg"]["value"] == pytest.approx(19.0, rel=0.01)
+    code = main(["fit-static", str(path), "--model", "coulomb-viscous", "--out", str(tmp_path / "sym.json")])
+    out = capsys.readouterr().out
+    warning = [line for line in out.splitlines() if line.startswith("warning: the friction depends")]
+    assert code == 0 and len(warning) == 1 and "--asymmetric auto" in warning[0]
+
+
+def test_direction_test_stays_quiet_on_a_symmetric_map():
+    d = plateau_record(Stribeck().force, seed=9, speeds=np.geomspace(2e-4, 0.1, 10), noise=0.05)
+    res = fit_static(d, asymmetric="auto", compare=False)
+    assert not res.asymmetric and not res.direction_test.differs and not res.summary.warnings
+    assert "no direction dependence" in res.report()
+    assert res.summary.uncertainty and res.to_dict()["fit"]["uncertainty"]["scatter"] == 0.0
+
+
+def test_emps_direction_test_verdict(tmp_path, capsys):
+    """EMPS: the published direction-dependent fit has Fv+ 166.7 and Fv- 240.4 N s/m."""
+    from pathlib import Path
+
+    emps = Path(__file__).resolve().parents[1] / "data" / "emps" / "DATA_EMPS.mat"
+    if not emps.exists():
+        pytest.skip("EMPS data not found")
+    out = tmp_path / "emps.json"
+    code = main(["fit-static", str(emps), "--column", "time=t", "--column", "position=qm", "--column", "force=vir",
+                 "--force-gain", "35.15065188", "--model", "coulomb-viscous", "--estimate-mass", "--offset",
+                 "--out", str(out)])
+    report = capsys.readouterr().out
+    assert code == 0
+    test = json.loads(out.read_text())["fit"]["direction_test"]
+    assert test["differs"] and test["bic_asymmetric"] < test["bic_symmetric"]
+    (sigma_2,) = [row for row in test["differences"] if row["name"] == "sigma_2"]
+    assert sigma_2["positive"] == pytest.approx(166.7061, rel=0.01)
+    assert sigma_2["negative"] == pytest.approx(240.4236, rel=0.01)
+    assert abs(sigma_2["z"]) > 10
+    assert test["excluded"] == ["F_c"]  # with the offset, the levels' difference is not evidence
+    assert "warning: the friction depends on the direction: sigma_2" in report

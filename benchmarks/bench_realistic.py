@@ -1,0 +1,131 @@
+"""Benchmark: static fits on records of the realistic axis, and what each artifact costs.
+
+Run ``python benchmarks/bench_realistic.py [--seeds N] [--gms]`` from the repository root.
+For the realistic linear-motor axis (:mod:`ident.data.realistic`: direction-dependent
+Stribeck map, 160-element distributed Maxwell-slip, cogging 2.4 N at 24 mm + 0.9 N at
+12 mm, 600 Hz current loop, position logged one sample late, 10 nm encoder, 0.1 N force
+noise, 0.1 N drift), and then with each artifact switched off in turn, it generates the
+constant-velocity record for seeds 0..N-1, fits the direction-dependent Stribeck map
+(``fit_static(..., asymmetric=True)``, the plateau route) and prints, per parameter:
+
+* the truth, the mean estimate, the mean relative error and its spread over seeds [%],
+* the mean standard error [%] and the largest ``|error| / stderr`` over seeds,
+
+then one summary line per variant: the worst F_c, F_s error [%], the worst sigma_2 error
+[%], the fraction of estimates within 3 standard errors, and whether the targets are met
+(F_c, F_s within 1 %, sigma_2 within 5 %, every error within 3 standard errors). A
+symmetric fit of each record gives the direction test's verdict (``differs``).
+
+With ``--gms`` it also fits the GMS (``fit_gms``, 4 elements, no LuGre/Dahl comparison) on
+the realistic pre-sliding record of seed 0 with that variant's static fit and the true
+mass, and reports the held-out NRMSE (the presliding-heldout record): about 30 s of CPU a
+variant.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+import time
+
+import numpy as np
+
+SIDE = ("F_c", "F_s", "v_s", "delta", "sigma_2")
+
+
+def static_row(axis, seeds):  # -> (per-parameter stats, fits)
+    from ident.data.realistic import realistic_record
+    from ident.fitting.static import fit_static
+
+    err, se, z, fits, verdicts, plateaus = {}, {}, {}, [], [], []
+    for seed in seeds:
+        exp = realistic_record("constant-velocity", axis, seed)
+        res = fit_static(exp.dataset, asymmetric=True, compare=False)
+        sym = fit_static(exp.dataset, model="coulomb-viscous", compare=False)
+        verdicts.append(bool(sym.direction_test is not None and sym.direction_test.differs))
+        plateaus.append(len(res.plateaus))
+        fits.append(res)
+        for name in SIDE:
+            for suffix in ("_pos", "_neg"):
+                key = name + suffix
+                true = getattr(axis, key)
+                est = res[key]
+                err.setdefault(key, []).append(100 * (est.value / true - 1.0))
+                s = est.stderr if est.stderr is not None else np.nan
+                se.setdefault(key, []).append(100 * s / abs(true))
+                z.setdefault(key, []).append((est.value - true) / s if s else np.nan)
+    return err, se, z, fits, verdicts, plateaus
+
+
+def print_table(label, axis, err, se, z, verdicts, plateaus) -> dict[str, float]:
+    print(f"\n### {label}  (plateaus found {min(plateaus)}..{max(plateaus)} of 28; direction test: "
+          f"{sum(verdicts)}/{len(verdicts)} records say the directions differ)")
+    print(f"{'parameter':<12} {'truth':>10} {'mean est':>10} {'err %':>8} {'sd err %':>9} {'stderr %':>9} "
+          f"{'max|err/se|':>11}")
+    for key in err:
+        e, s, zz = np.array(err[key]), np.array(se[key]), np.abs(np.array(z[key]))
+        true = getattr(axis, key)
+        est = true * (1 + np.mean(e) / 100)
+        print(f"{key:<12} {true:>10.4g} {est:>10.4g} {np.mean(e):>+8.3f} {np.std(e):>9.3f} {np.nanmean(s):>9.3f} "
+              f"{np.nanmax(zz):>11.2f}")
+    main_keys = [k + s for k in ("F_c", "F_s", "sigma_2") for s in ("_pos", "_neg")]
+    levels = max(np.max(np.abs(err[k])) for k in main_keys[:4])
+    viscous = max(np.max(np.abs(err[k])) for k in main_keys[4:])
+    all_z = np.abs(np.concatenate([np.array(z[k]) for k in main_keys]))
+    within = float(np.mean(all_z <= 3.0))
+    met = levels < 1.0 and viscous < 5.0 and within == 1.0
+    print(f"summary: worst F_c/F_s error {levels:.2f} %, worst sigma_2 error {viscous:.2f} %, "
+          f"{100 * within:.0f} % of F_c/F_s/sigma_2 estimates within 3 stderr; targets {'met' if met else 'NOT met'}")
+    return {"levels": levels, "viscous": viscous, "within": within}
+
+
+def gms_nrmse(axis, static_fit) -> float:
+    from ident.data.realistic import realistic_record
+    from ident.fitting.gms import fit_gms, measured_friction
+
+    fit_record = realistic_record("presliding", axis, 0)
+    held = realistic_record("presliding-heldout", axis, 0)
+    rec = measured_friction(fit_record.dataset, mass=axis.mass)
+    rec_h = measured_friction(held.dataset, mass=axis.mass)
+    fit = fit_gms(rec, static_fit.model, elements=4, compare=False, held_out=[("held-out", rec_h)])
+    return 100 * fit.validations["refined"][-1].nrmse
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--seeds", type=int, default=4, help="seeds 0..N-1 per variant [4]")
+    parser.add_argument("--gms", action="store_true", help="also the held-out GMS NRMSE (seed 0, ~30 s a variant)")
+    parser.add_argument("--only", default=None, help="comma-separated variants (full, -asymmetry, -cogging, ...)")
+    args = parser.parse_args(argv)
+
+    from ident.data.realistic import ARTIFACTS, RealisticAxis
+
+    base = RealisticAxis()
+    variants = [("full", base)] + [(f"-{a}", base.without(a)) for a in ARTIFACTS]
+    variants.append(("none (every artifact off)", base.without(*ARTIFACTS)))
+    if args.only:
+        keep = set(args.only.split(","))
+        variants = [(label, axis) for label, axis in variants if label in keep]
+    seeds = range(args.seeds)
+    summary = []
+    t0 = time.process_time()
+    for label, axis in variants:
+        err, se, z, fits, verdicts, plateaus = static_row(axis, seeds)
+        row = print_table(label, axis, err, se, z, verdicts, plateaus)
+        if args.gms:
+            row["gms"] = gms_nrmse(axis, fits[0])
+            print(f"GMS held-out NRMSE (seed 0, 4 elements, this variant's static fit): {row['gms']:.2f} %")
+        summary.append((label, row))
+        sys.stdout.flush()
+    print("\n| variant | worst F_c, F_s error [%] | worst sigma_2 error [%] | within 3 stderr [%] |"
+          + (" GMS held-out NRMSE [%] |" if args.gms else ""))
+    print("| --- | --- | --- | --- |" + (" --- |" if args.gms else ""))
+    for label, row in summary:
+        gms = f" {row['gms']:.2f} |" if args.gms else ""
+        print(f"| {label} | {row['levels']:.2f} | {row['viscous']:.2f} | {100 * row['within']:.0f} |{gms}")
+    print(f"\nCPU time {time.process_time() - t0:.0f} s")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
