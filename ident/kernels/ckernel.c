@@ -27,7 +27,8 @@
 #endif
 enum {
     STATIC = IDENT_KIND_STATIC, DAHL = IDENT_KIND_DAHL, LUGRE = IDENT_KIND_LUGRE,
-    MAXWELL_SLIP = IDENT_KIND_MAXWELL_SLIP, GMS = IDENT_KIND_GMS, BRISTLE = IDENT_KIND_BRISTLE
+    MAXWELL_SLIP = IDENT_KIND_MAXWELL_SLIP, GMS = IDENT_KIND_GMS, BRISTLE = IDENT_KIND_BRISTLE,
+    POSITION = IDENT_KIND_POSITION
 };
 enum { PID = IDENT_KIND_PID, SMC = IDENT_KIND_SMC };
 
@@ -242,7 +243,7 @@ static inline double gms_step(model_t *m, double *st, double v, double dt)
     return gms_core(m, st, v, dt, stribeck_level(m, v));
 }
 
-static inline double friction_step(int kind, model_t *m, double *st, double v, double dt)
+static inline double base_friction_step(int kind, model_t *m, double *st, double v, double dt)
 {
     switch (kind) {
     case GMS:
@@ -258,6 +259,59 @@ static inline double friction_step(int kind, model_t *m, double *st, double v, d
     default:
         return static_step(m, v);
     }
+}
+
+/* Position force g(x) of the block q (kernels.position_force_value): form 0 periodic,
+ * sum A_j sin(w_j x + phi_j); form 1 a cubic spline on m knots, held at its end values. */
+static inline double position_force_value(const double *q, int form, int m, double x)
+{
+    if (form == 0) {
+        double total = 0.0;
+        for (int j = 0; j < m; j++) {
+            total += q[m + j] * sin(q[j] * x + q[2 * m + j]);
+        }
+        return total;
+    }
+    if (x <= q[0]) {
+        return q[m];
+    }
+    if (x >= q[m - 1]) {
+        return q[2 * m - 1];
+    }
+    int lo = 0, hi = m - 1;
+    while (hi - lo > 1) {
+        const int mid = (lo + hi) / 2;
+        if (q[mid] <= x) {
+            lo = mid;
+        } else {
+            hi = mid;
+        }
+    }
+    const double d = x - q[lo];
+    return ((q[4 * m + lo] * d + q[3 * m + lo]) * d + q[2 * m + lo]) * d + q[m + lo];
+}
+
+/* Composite kernel (kernels.position_step): the position integrates x += v dt, the inner
+ * kernel (parameters from IDENT_POSITION_HEADER, same static block, so the same underflow
+ * speeds) runs on st + 1 with its own GMS decay cache carried in m, then g(x) is added. */
+static inline double position_step(model_t *m, double *st, double v, double dt)
+{
+    const double *p = m->p;
+    const double x = st[0] + v * dt;
+    st[0] = x;
+    const int n_p = (int)p[11];
+    model_t inner = *m;
+    inner.p = p + IDENT_POSITION_HEADER;
+    const double f = base_friction_step((int)p[10], &inner, st + 1, v, dt);
+    m->decay_s = inner.decay_s;
+    m->decay_dt = inner.decay_dt;
+    m->decay = inner.decay;
+    return f + position_force_value(p + IDENT_POSITION_HEADER + n_p, (int)p[13], (int)p[14], x);
+}
+
+static inline double friction_step(int kind, model_t *m, double *st, double v, double dt)
+{
+    return kind == POSITION ? position_step(m, st, v, dt) : base_friction_step(kind, m, st, v, dt);
 }
 
 /* ---- controllers (ident/control/pid.py, smc.py) --------------------------------- */
@@ -392,6 +446,9 @@ int ident_closed_loop(int fk, const double *fp, double *fs, int ck, const double
             break;
         case BRISTLE:
             SUBSTEPS(bristle_step(fp, fs, v, h))
+            break;
+        case POSITION:
+            SUBSTEPS(position_step(m, fs, v, h))
             break;
         default:
             SUBSTEPS(static_step(m, v))

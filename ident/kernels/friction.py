@@ -22,19 +22,28 @@ LUGRE           S, sigma_0, sigma_1                    z
 MAXWELL_SLIP    S, N, k_1..k_N, W_1..W_N               F_1..F_N
 GMS             S, C, N, k_1..k_N, alpha_1..alpha_N    dir, F_1..F_N, slip_1..slip_N
 BRISTLE         S, N, sigma_0, delta_s                 strain_1..strain_N
+POSITION        S, kind, P, Q, form, M, p_inner, g     x, st_inner
 ==============  =====================================  ===============================
+
+``POSITION`` adds a position-dependent force ``g(x)`` to another kernel (``p_inner`` of
+length ``P``, ``st_inner`` of length ``Q``, ``S`` the inner model's static block); the
+state integrates the position ``x += v dt``. ``g`` is periodic (form 0:
+``w_1..w_M, A_1..A_M, phi_1..phi_M``, ``g = sum A_j sin(w_j x + phi_j)``) or a
+tabulated cubic spline (form 1: knots ``x_1..x_M`` then the coefficients ``c0, c1, c2,
+c3`` of the cubic starting at each knot, ``M`` values each; held at the end values
+outside the knots).
 
 Kind numbers and sizes are those of :mod:`ident.kernels.layout` (the one table).
 """
 
 from __future__ import annotations
 
-from math import exp, fmod
+from math import exp, fmod, sin
 
-from ident.kernels.layout import FRICTION, state_size
+from ident.kernels.layout import FRICTION, POSITION_HEADER, state_size
 
-STATIC, DAHL, LUGRE, MAXWELL_SLIP, GMS, BRISTLE = (
-    FRICTION[name].kind for name in ("static", "dahl", "lugre", "maxwell-slip", "gms", "bristle")
+STATIC, DAHL, LUGRE, MAXWELL_SLIP, GMS, BRISTLE, POSITION = (
+    FRICTION[name].kind for name in ("static", "dahl", "lugre", "maxwell-slip", "gms", "bristle", "position")
 )
 KIND_NAMES = {layout.kind: name for name, layout in FRICTION.items()}
 
@@ -199,9 +208,54 @@ def bristle_step(p: list[float], st: list[float], v: float, dt: float) -> float:
     return sigma_0 * total + viscous(p, v)
 
 
+def position_force_value(p: list[float], at: int, form: int, m: int, x: float) -> float:
+    """Position force ``g(x)`` [N] of the block of ``p`` starting at ``at`` (form 0 or 1, ``m`` entries).
+
+    Examples
+    --------
+    >>> round(position_force_value([0.0, 1.0, 2.0, 0.5], 1, 0, 1, 0.25), 12)  # 2 sin(x + 0.5)
+    1.363277520047
+    >>> position_force_value([0.0, 1.0, 3.0, 5.0, 0.0, 0.0, 0.0, 0.0, 0.0], 0, 1, 2, 9.0)  # held at the end
+    5.0
+    """
+    if form == 0:
+        total = 0.0
+        for j in range(m):
+            total += p[at + m + j] * sin(p[at + j] * x + p[at + 2 * m + j])
+        return total
+    if x <= p[at]:
+        return p[at + m]
+    if x >= p[at + m - 1]:
+        return p[at + 2 * m - 1]
+    lo, hi = 0, m - 1  # p[at + lo] <= x < p[at + hi]
+    while hi - lo > 1:
+        mid = (lo + hi) // 2
+        if p[at + mid] <= x:
+            lo = mid
+        else:
+            hi = mid
+    d = x - p[at + lo]
+    return ((p[at + 4 * m + lo] * d + p[at + 3 * m + lo]) * d + p[at + 2 * m + lo]) * d + p[at + m + lo]
+
+
+def position_step(p: list[float], st: list[float], v: float, dt: float) -> float:
+    """Friction of the inner kernel plus the position force ``g(x)`` at the position after the step.
+
+    The position integrates ``x += v dt``, the plant's own update in the closed loop, so
+    it stays the plant position bit for bit when it starts there.
+    """
+    x = st[0] + v * dt
+    st[0] = x
+    n_p, n_s = int(p[11]), int(p[12])
+    inner = st[1:1 + n_s]
+    force = STEPS[int(p[10])](p[POSITION_HEADER:POSITION_HEADER + n_p], inner, v, dt)
+    st[1:1 + n_s] = inner
+    return force + position_force_value(p, POSITION_HEADER + n_p, int(p[13]), int(p[14]), x)
+
+
 STEPS = {
     STATIC: static_step, DAHL: dahl_step, LUGRE: lugre_step, MAXWELL_SLIP: maxwell_slip_step, GMS: gms_step,
-    BRISTLE: bristle_step,
+    BRISTLE: bristle_step, POSITION: position_step,
 }
 
 __all__ = [
@@ -211,6 +265,7 @@ __all__ = [
     "KIND_NAMES",
     "LUGRE",
     "MAXWELL_SLIP",
+    "POSITION",
     "STATIC",
     "STEPS",
     "bristle_step",
@@ -219,6 +274,8 @@ __all__ = [
     "gms_step",
     "lugre_step",
     "maxwell_slip_step",
+    "position_force_value",
+    "position_step",
     "state_size",
     "static_step",
     "stribeck_level",

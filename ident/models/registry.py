@@ -10,6 +10,10 @@ Examples
 ('stribeck', 'coulomb-viscous', 'dahl', 'lugre', 'maxwell-slip', 'gms', 'bristle')
 >>> model_class("lugre").__name__
 'LuGre'
+
+A position-dependent force (:mod:`ident.models.position`) is not a model of its own: its
+``position_*`` parameters sit beside any model's, and :func:`model_from_parameters`
+wraps the model in a :class:`~ident.models.position.PositionDependent`.
 """
 
 from __future__ import annotations
@@ -21,6 +25,7 @@ from ident.models.base import FrictionModel
 from ident.models.bristle import Bristle
 from ident.models.dynamic import GMS, Dahl, LuGre, MaxwellSlip
 from ident.models.parameters import ParameterSpec
+from ident.models.position import POSITION_FORCES, POSITION_NAMES, PositionDependent
 from ident.models.static import CoulombViscous, Stribeck
 
 REGISTRY: dict[str, Any] = {
@@ -65,15 +70,23 @@ def model_from_parameters(name: str, values: Mapping[str, Any]) -> FrictionModel
     --------
     >>> model_from_parameters("coulomb-viscous", {"F_c": 20.0, "sigma_2": 50.0})
     CoulombViscous(F_c=20.0, sigma_2=50.0)
+    >>> model_from_parameters("coulomb-viscous", {"F_c": 20.0, "sigma_2": 50.0, "position_knots": [0.0, 0.1],
+    ...                                           "position_table": [0.5, -0.5]}).position_force.KIND
+    'table'
     """
-    model: FrictionModel = model_class(name).from_parameters(values)
+    cls = model_class(name)
+    model: FrictionModel
+    if any(key in POSITION_NAMES for key in values):
+        model = PositionDependent.from_parameters(values, cls)
+    else:
+        model = cls.from_parameters(values)
     return model
 
 
 def parameter_specs() -> tuple[ParameterSpec, ...]:
-    """Every registered model's parameter-table rows (first row of each name)."""
+    """Every registered model's parameter-table rows (first row of each name), then the position force's."""
     seen: dict[str, ParameterSpec] = {}
-    for cls in REGISTRY.values():
+    for cls in (*REGISTRY.values(), *POSITION_FORCES.values()):
         for spec in cls.PARAMETERS:
             seen.setdefault(spec.name, spec)
     return tuple(seen.values())
