@@ -1,0 +1,259 @@
+"""A model's force along a record: how a user checks any model file on any record.
+
+:func:`predict` drives the friction model sample by sample at the record's velocity
+(each sample advances the model one step, at that sample's velocity, over the interval
+from the previous sample) and adds the position force ``g(x)`` at the record's position
+(:mod:`ident.models.position`; zero for a model without one). The result carries the
+columns ``time, position, velocity, friction, position_force, total`` [s, m, m/s, N, N,
+N] and, when the record has a ``friction`` or ``force`` column, the NRMSE of the total
+against it.
+"""
+
+from __future__ import annotations
+
+import math
+import os
+from collections.abc import Mapping
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+from ident.data.dataset import Columns
+from ident.errors import InputError
+from ident.kernels import friction as kernels
+from ident.models.base import FrictionModel
+from ident.models.position import split_position
+
+COLUMNS = ("time", "position", "velocity", "friction", "position_force", "total")
+"""The prediction's columns, in order."""
+UNITS = {"time": "s", "position": "m", "velocity": "m/s", "friction": "N", "position_force": "N", "total": "N"}
+"""Their SI units."""
+OPTIONAL = ("velocity", "friction", "force")
+"""Record columns read when present."""
+
+
+def load_prediction_record(path: str | os.PathLike, columns: Mapping[str, str] | None = None,
+                           force_gain: float | None = None) -> Columns:
+    """Read ``time`` and ``position`` (required) and ``velocity``, ``friction``, ``force`` (when present), in SI.
+
+    The columns are found, converted and checked as by :func:`ident.data.loaders.load_record`;
+    a record without a position raises :class:`~ident.errors.InputError` naming the file.
+
+    Examples
+    --------
+    >>> import tempfile, pathlib
+    >>> folder = tempfile.TemporaryDirectory()
+    >>> csv = pathlib.Path(folder.name) / "r.csv"
+    >>> _ = csv.write_text("time,velocity\\n" + "\\n".join(f"{0.01 * i},0.01" for i in range(30)))
+    >>> load_prediction_record(csv)  # doctest: +ELLIPSIS
+    Traceback (most recent call last):
+    ...
+    ident.errors.InputError: ...r.csv: no column for 'position' [m]; headers found: 'time', 'velocity'; ...
+    >>> folder.cleanup()
+    """
+    from ident.data.formats import _meta, read_table
+    from ident.data.records import check_force_gain, check_mapping, contract_columns
+
+    gain = check_force_gain(force_gain)
+    mapping = check_mapping(columns)
+    table = read_table(path)
+    resolved, values, notes, messages = contract_columns(table, mapping, gain, ("time", "position"), OPTIONAL)
+    meta = _meta(table, resolved, notes, gain, table.kind, messages, values["time"], None)
+    return Columns(values=values, source=str(table.path), meta=meta)
+
+
+def _nrmse(predicted: NDArray[np.float64], measured: NDArray[np.float64]) -> float:
+    """``||predicted - measured|| / ||measured - mean(measured)||`` [-] (inf for a constant record)."""
+    den = float(np.linalg.norm(measured - measured.mean()))
+    return float(np.linalg.norm(predicted - measured)) / den if den > 0 else math.inf
+
+
+@dataclass(frozen=True)
+class Prediction:
+    """The model's force along a record.
+
+    Attributes
+    ----------
+    time, position, velocity : ndarray
+        The record's time [s] and position [m], and the velocity the model was driven
+        with [m/s].
+    friction : ndarray
+        The friction model's force [N].
+    position_force : ndarray
+        The position force ``g(x)`` at the record's position [N] (zeros without one).
+    total : ndarray
+        ``friction + position_force`` [N].
+    velocity_source : str
+        ``"velocity column"`` or ``"position differences"``.
+    measured_name : str or None
+        The record's column compared with ``total`` (``friction``, else ``force``).
+    measured : ndarray or None
+        That column [N].
+    nrmse : float or None
+        NRMSE of ``total`` against ``measured`` [-].
+    nrmse_friction : float or None
+        NRMSE of ``friction`` alone against the record's ``friction`` column [-].
+    model_name : str
+        The model's registry name (with ``+ position force`` when it has one).
+    source, model_source : str
+        The record and the model file.
+    """
+
+    time: NDArray[np.float64]
+    position: NDArray[np.float64]
+    velocity: NDArray[np.float64]
+    friction: NDArray[np.float64]
+    position_force: NDArray[np.float64]
+    total: NDArray[np.float64]
+    velocity_source: str
+    measured_name: str | None = None
+    measured: NDArray[np.float64] | None = None
+    nrmse: float | None = None
+    nrmse_friction: float | None = None
+    model_name: str = ""
+    source: str = ""
+    model_source: str = ""
+
+    def columns(self) -> dict[str, NDArray[np.float64]]:
+        """The output columns by name (:data:`COLUMNS`)."""
+        return {name: getattr(self, name) for name in COLUMNS}
+
+    def csv_text(self) -> str:
+        """The columns as CSV text: header of the column names, then repr-exact floats."""
+        cols = self.columns()
+        rows = np.column_stack([cols[name] for name in COLUMNS]).tolist()
+        units = ", ".join(f"{name} [{UNITS[name]}]" for name in COLUMNS)
+        lines = [f"# prediction of {self.model_source or self.model_name} on {self.source or 'the record'}: {units}",
+                 ",".join(COLUMNS)]
+        lines += [",".join(map(repr, row)) for row in rows]
+        return "\n".join(lines) + "\n"
+
+    def report(self) -> str:
+        """A few lines: what was predicted, and the NRMSE against the record when it has a force."""
+        lines = [f"{self.model_name} on {self.source or 'the record'}: {len(self.time)} samples, velocity from "
+                 f"the {self.velocity_source}",
+                 f"  friction {np.min(self.friction):.4g} .. {np.max(self.friction):.4g} N, "
+                 + (f"position force {np.min(self.position_force):.4g} .. {np.max(self.position_force):.4g} N"
+                    if " position force" in self.model_name else "no position force in the model")]
+        if self.measured_name is None:
+            lines.append("  the record has no friction or force column: no error to report")
+        else:
+            lines.append(f"  NRMSE of the total against the record's '{self.measured_name}' column: "
+                         f"{100 * (self.nrmse if self.nrmse is not None else math.nan):.3f} %")
+            if self.measured_name == "force":
+                lines.append("  (the force column also holds the inertial force mass a: the error includes it)")
+            if self.nrmse_friction is not None:
+                lines.append(f"  NRMSE of the friction part alone against 'friction': {100 * self.nrmse_friction:.3f} %")
+        return "\n".join(lines)
+
+    def to_dict(self) -> dict[str, Any]:
+        """Summary (JSON-ready; the columns are in :meth:`columns`)."""
+        return {"model": self.model_name, "model_file": self.model_source, "source": self.source,
+                "n_samples": len(self.time), "velocity_source": self.velocity_source, "columns": list(COLUMNS),
+                "units": dict(UNITS), "compared_with": self.measured_name,
+                "nrmse": self.nrmse, "nrmse_friction": self.nrmse_friction}
+
+    def plot(self, ax: Any = None) -> Any:
+        """Force against time (predicted and measured) and the position force against position.
+
+        Parameters
+        ----------
+        ax : sequence of two matplotlib Axes, optional
+            Default: a new figure.
+
+        Returns
+        -------
+        matplotlib.figure.Figure
+        """
+        from ident.plotting import new_figure
+
+        if ax is None:
+            fig, axes = new_figure(2, 1, size=(9, 7))
+            axes = axes[:, 0]
+        else:
+            axes = list(ax)
+            fig = axes[0].figure
+        if self.measured is not None:
+            axes[0].plot(self.time, self.measured, color="0.6", lw=0.8, label=f"record: {self.measured_name}")
+        axes[0].plot(self.time, self.total, color="C3", lw=0.9, label="predicted total")
+        axes[0].plot(self.time, self.friction, color="C0", lw=0.7, ls="--", label="predicted friction")
+        axes[0].set_xlabel("time [s]")
+        axes[0].set_ylabel("force [N]")
+        title = self.model_name if self.nrmse is None else f"{self.model_name}: NRMSE {100 * self.nrmse:.3g} %"
+        axes[0].set_title(title, fontsize=9)
+        axes[0].legend(fontsize=8)
+        order = np.argsort(self.position)
+        axes[1].plot(1e3 * self.position[order], self.position_force[order], color="C2", lw=1.0)
+        axes[1].set_xlabel("position [mm]")
+        axes[1].set_ylabel("position force g(x) [N]")
+        return fig
+
+
+def predict(model: FrictionModel, record: Columns, *, model_source: str = "") -> Prediction:
+    """The model's friction, position force and total along a record.
+
+    Parameters
+    ----------
+    model : FrictionModel
+        Any registered model, with or without a position force.
+    record : Columns
+        ``time`` [s] and ``position`` [m]; ``velocity`` [m/s] is used when present (else
+        the backward differences of the position, the mean velocity of each interval);
+        ``friction`` or ``force`` [N] are compared with the total when present. The
+        first sample is the model at rest set in motion at the first velocity.
+    model_source : str
+        The model file, for the report.
+
+    Returns
+    -------
+    Prediction
+
+    Raises
+    ------
+    InputError
+        A record without ``time`` or ``position``.
+
+    Examples
+    --------
+    >>> from ident.models import CoulombViscous, PeriodicForce, PositionDependent
+    >>> t = np.arange(0.0, 1.0, 1e-3)
+    >>> model = PositionDependent(CoulombViscous(20.0, 50.0), PeriodicForce(0.004, (1,), (1.0,), (0.0,)))
+    >>> rec = Columns(values={"time": t, "position": 0.01 * t, "friction": 20.5 + np.sin(2 * np.pi * 2.5 * t)})
+    >>> p = predict(model, rec)
+    >>> round(p.nrmse, 9), p.velocity_source, round(float(p.total[100]), 9)  # a quarter pitch in
+    (0.0, 'position differences', 21.5)
+    """
+    values = record.values
+    for key in ("time", "position"):
+        if key not in values:
+            raise InputError(f"{record.source or 'record'}: no column {key!r}; predict needs time and position")
+    t = np.asarray(values["time"], dtype=float)
+    x = np.asarray(values["position"], dtype=float)
+    if "velocity" in values:
+        v = np.asarray(values["velocity"], dtype=float)
+        velocity_source = "velocity column"
+    else:
+        v = np.empty_like(x)
+        v[1:] = np.diff(x) / np.diff(t)
+        v[0] = v[1]
+        velocity_source = "position differences"
+    friction_model, g = split_position(model)
+    # The first sample sets the model, at rest, in motion at v[0] (a step of zero length);
+    # then sample j advances it over [t[j-1], t[j]] at v[j]: the driven record holds v[j]
+    # on the interval that ends at sample j.
+    kind, p, state = friction_model.kernel()
+    first = kernels.STEPS[kind](p, state, float(v[0]), 0.0)
+    friction = np.asarray(friction_model.simulate_velocity(t, np.append(v[1:], v[-1]), state=state).force,
+                          dtype=float)
+    friction[0] = first
+    position_force = np.zeros_like(x) if g is None else np.asarray(g.force(x), dtype=float)
+    total = friction + position_force
+    measured_name = "friction" if "friction" in values else ("force" if "force" in values else None)
+    measured = None if measured_name is None else np.asarray(values[measured_name], dtype=float)
+    nrmse = None if measured is None else _nrmse(total, measured)
+    nrmse_friction = _nrmse(friction, measured) if measured_name == "friction" and measured is not None else None
+    name = str(model.MODEL) + ("" if g is None else f" + {g.KIND} position force")
+    return Prediction(t, x, v, friction, position_force, total, velocity_source, measured_name, measured, nrmse,
+                      nrmse_friction, name, record.source, model_source)
