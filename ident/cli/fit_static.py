@@ -70,6 +70,10 @@ def add_parser(subparsers: argparse._SubParsersAction) -> None:
                    help="inverse dynamics: Butterworth cut-off on the position [Hz] (default fs/10)")
     p.add_argument("--decimate", type=int, default=None, metavar="N",
                    help="inverse dynamics: decimation factor (default round(fs / cutoff))")
+    p.add_argument("--position-force", choices=("none", "auto", "periodic", "table"), default="none",
+                   help="fit a position-dependent force g(x) with the plateaus (cogging: pitch and harmonics found "
+                        "from the data; table: a spline over the stroke; auto: periodic when one is found) and "
+                        "store it in the model file [none]")
     p.add_argument("--out", default=DEFAULT_OUT, metavar="FILE", help=f"model file to write [{DEFAULT_OUT}]")
     p.add_argument("--validate-on", default=None, metavar="FILE",
                    help="another record: report the fitted model's relative force error 100 |F - F_hat| / |F| [%%]")
@@ -90,7 +94,7 @@ def run(args: argparse.Namespace) -> int:
         validation_data = load_data(args.validate_on, columns, args.force_gain)
     result = fit_static(dataset, model=args.model, asymmetric=args.asymmetric, mass=args.mass,
                         estimate_mass=args.estimate_mass, offset=args.offset, route=args.route,
-                        cutoff_hz=args.cutoff, decimation=args.decimate)
+                        cutoff_hz=args.cutoff, decimation=args.decimate, position_force=args.position_force)
     if validation_data is not None:
         from dataclasses import replace
 

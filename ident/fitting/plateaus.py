@@ -15,11 +15,19 @@ velocity and force with standard errors:
 3. Statistics. The mean force of the remaining samples, and the velocity (slope of the
    position), each with a batch-means standard error (10 consecutive batches), which stays
    honest when the noise is correlated.
+
+A force that varies with the position (cogging, :mod:`ident.models.position`) makes the
+force of a slow plateau drift over the part of a pitch it covers, which step 2 would take
+for a transient. ``check_force=False`` keeps such constant-velocity passes (settling and
+stationarity judged on velocity and tracking error only), and ``position_force`` removes a
+known ``g(x)`` from the force before any test and mean (:mod:`ident.fitting.position`
+fits it from those passes).
 """
 
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Any
 
@@ -230,6 +238,8 @@ def find_plateaus(
     min_duration: float = 0.2,
     settle: float = 0.0,
     use_reference: bool | None = None,
+    position_force: Callable[[NDArray[np.float64]], NDArray[np.float64]] | None = None,
+    check_force: bool = True,
 ) -> tuple[Plateau, ...]:
     """Find the constant-velocity plateaus of a record.
 
@@ -247,6 +257,13 @@ def find_plateaus(
     use_reference : bool, optional
         Segment on the reference (True) or on the measured position (False); default:
         the reference when the record has one.
+    position_force : callable, optional
+        ``g(x)`` [N] of the positions [m]: subtracted from the force before the tests and
+        the means, so the plateau forces are those of the friction alone.
+    check_force : bool
+        Require a settled, stationary force (default). False keeps every settled
+        constant-velocity pass whatever its force does (passes whose force varies with
+        the position, before ``g`` is known).
 
     Returns
     -------
@@ -275,6 +292,8 @@ def find_plateaus(
     t = np.asarray(dataset.time, dtype=float)
     x = np.asarray(dataset.position, dtype=float)
     force = np.asarray(dataset.force, dtype=float)
+    if position_force is not None:
+        force = force - np.asarray(position_force(x), dtype=float)
     if use_reference is None:
         use_reference = dataset.reference is not None
     if use_reference and dataset.reference is None:
@@ -313,7 +332,9 @@ def find_plateaus(
         start = j0 + settle_blocks
         if j1 - start < min_blocks:
             continue
-        signals = [(vmeas, max(v_floor, 0.5 * tolerance * abs(v_seg))), (fb, f_floor)]
+        signals = [(vmeas, max(v_floor, 0.5 * tolerance * abs(v_seg)))]
+        if check_force:
+            signals.append((fb, f_floor))
         if err_b is not None:
             signals.append((err_b, e_floor))
         head = max(_settled_from(sig[start:j1], floor) for sig, floor in signals)
@@ -321,7 +342,7 @@ def find_plateaus(
         start, j1 = start + head, j1 - tail
         if j1 - start < min_blocks:
             continue
-        stationary = _stationary_from(fb, start, j1, min_blocks)
+        stationary = _stationary_from(fb, start, j1, min_blocks) if check_force else start
         if stationary is None or not _constant_speed(vb[stationary:j1], tolerance, atol):
             continue
         start = stationary

@@ -30,6 +30,7 @@ def fit_static(
     cutoff_hz: float | None = None,
     decimation: int | None = None,
     compare: bool = True,
+    position_force: str = "none",
 ) -> StaticFitResult:
     """Fit the static friction map of a record by the route that suits it.
 
@@ -54,6 +55,9 @@ def fit_static(
         Processing of the inverse-dynamics route (see :func:`prepare_inverse_dynamics`).
     compare : bool
         Also fit the other model and compare.
+    position_force : {"none", "auto", "periodic", "table"}
+        Fit a position-dependent force ``g(x)`` jointly on the plateau route and take the
+        plateau means of ``F - g(x)`` (:func:`ident.fitting.position.with_position_force`).
 
     Returns
     -------
@@ -84,10 +88,17 @@ def fit_static(
     if route == "plateaus" and (mass is not None or estimate_mass):
         raise InputError("the plateau route does not use a mass (accelerations vanish on plateaus); drop 'mass' / "
                          "'estimate_mass' or use the inverse-dynamics route")
+    if wants_id and position_force != "none":
+        raise InputError("a position force is fitted on the plateau route only; drop 'position_force' or the mass")
     if wants_id:
         return fit_inverse_dynamics(dataset, model=model, asymmetric=asymmetric, mass=mass,
                                     estimate_mass=estimate_mass, offset=offset, cutoff_hz=cutoff_hz,
                                     decimation=decimation, source=source, compare=compare)
+    if position_force != "none":
+        from ident.fitting.position import with_position_force
+
+        return with_position_force(dataset, position_force, lambda ps: fit_stribeck(
+            ps, model=model, asymmetric=asymmetric, offset=offset, source=source, compare=compare))
     plateaus = find_plateaus(dataset)
     if not plateaus:
         raise InputError(f"{source or 'record'}: no constant-velocity plateaus found (segments of at least 0.2 s at a "

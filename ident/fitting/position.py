@@ -1,0 +1,662 @@
+"""Fit a position-dependent force ``g(x)`` from the constant-velocity passes of a record.
+
+In a constant-velocity pass the motor force is the friction at that speed plus the
+position force, ``F_i = c_p + g(x_i) + e_i`` (``c_p`` the friction level of pass ``p``).
+With one free level per pass (fixed effects, so the friction map is free) ``g`` is
+linear in its coefficients:
+
+* periodic: ``g = sum_j a_j sin(w_j x) + b_j cos(w_j x)``, ``w_j = 2 pi n_j / pitch``;
+  the pitch is found from the data: a periodogram of the pass-demeaned force against
+  position (the reduction of the residual sum of squares by one sine pair, scanned over
+  wavenumbers between one longest pass and four samples of the fastest pass), the
+  strongest line tested against the noise with a false-alarm probability over the
+  frequencies searched, the pitch taken as the longest period of which that line is a
+  harmonic and which itself carries a significant line, then refined (with its standard
+  error) by Gauss-Newton on the full model. Harmonics ``n = 1 .. max_harmonics`` are
+  fitted by linear least squares and kept when significant (amplitude over its standard
+  error beyond the Bonferroni threshold), so a record without a position force reports none.
+* tabulated: a natural cubic spline over the stroke, its knot values by linear least
+  squares with zero mean (a constant belongs to the friction levels).
+
+Standard errors use the residual variance inflated for the residuals' lag-1
+autocorrelation (``n / n_eff``, ``n_eff = n (1 - rho) / (1 + rho)``).
+
+:func:`fit_position_force` returns a :class:`PositionForceFit`; :func:`with_position_force`
+adds it to a static fit, whose plateau means then have ``g`` removed
+(:func:`ident.fitting.plateaus.find_plateaus` with ``position_force``).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+from ident.data.dataset import Dataset
+from ident.errors import InputError
+from ident.fitting.plateaus import Plateau, find_plateaus
+from ident.fitting.results import format_value
+from ident.fitting.static.result import StaticFitResult
+from ident.models.position import PeriodicForce, TabulatedForce
+
+KINDS = ("auto", "none", "periodic", "table")
+"""Values of the ``kind`` parameter: ``auto`` fits a periodic force when one is found."""
+
+FALSE_ALARM = 1e-6
+"""False-alarm probability of the periodogram's line and of each harmonic's test."""
+MIN_TRAVEL = 2e-3
+"""Shortest pass travel [m] in which a pitch is searched."""
+MIN_PERIOD = 1e-3
+"""Shortest period [m] searched (cogging and screw pitches are longer)."""
+MAJOR_LINE = 0.1
+"""Amplitude ratio to the strongest line above which a line decides the pitch."""
+MAX_SAMPLES = 4000
+"""Samples of the passes used by the periodogram scan (evenly thinned beyond)."""
+OVERSAMPLE = 4
+"""Periodogram grid points per resolution step ``1 / stroke``."""
+
+
+@dataclass(frozen=True)
+class Harmonic:
+    """One fitted harmonic ``A sin(2 pi n x / pitch + phi)`` of a periodic position force.
+
+    Parameters
+    ----------
+    n : int
+        Harmonic number.
+    amplitude, amplitude_stderr : float
+        ``A`` and its standard error [N].
+    phase, phase_stderr : float
+        ``phi`` and its standard error [rad].
+    period : float
+        ``pitch / n`` [m].
+    significance : float
+        ``A / stderr(A)``.
+    """
+
+    n: int
+    amplitude: float
+    amplitude_stderr: float
+    phase: float
+    phase_stderr: float
+    period: float
+    significance: float
+
+    def to_dict(self) -> dict[str, Any]:
+        """Plain dictionary (JSON-ready)."""
+        return {"n": self.n, "amplitude": self.amplitude, "amplitude_stderr": self.amplitude_stderr,
+                "phase": self.phase, "phase_stderr": self.phase_stderr, "period": self.period,
+                "significance": self.significance}
+
+
+@dataclass(frozen=True, eq=False)
+class PositionForceFit:
+    """Result of :func:`fit_position_force`.
+
+    Attributes
+    ----------
+    kind : str
+        ``periodic``, ``table`` or ``none`` (nothing found, or not asked for).
+    force : PeriodicForce or TabulatedForce or None
+        The fitted ``g(x)``.
+    pitch, pitch_stderr : float or None
+        Pitch of a periodic force [m] and its standard error.
+    harmonics : tuple of Harmonic
+        The significant harmonics (periodic).
+    knots, values, values_stderr : ndarray
+        Knots [m], values [N] and their standard errors [N] (table).
+    n_passes, n_samples : int
+        Passes and samples fitted.
+    residual_rms : float
+        RMS of the pass-demeaned force after removing ``g`` [N].
+    inflation : float
+        Variance inflation for correlated residuals ``n / n_eff`` [-].
+    wavenumber, power : ndarray
+        The periodogram: wavenumbers [1/m] and the normalised power (residual-sum-of-squares
+        reduction over twice the noise variance) [-].
+    threshold : float
+        Power of the false-alarm threshold [-].
+    passes : tuple of Plateau
+        The constant-velocity passes.
+    x, residual : ndarray
+        Positions [m] and pass-demeaned force without ``g`` [N] of the fitted samples
+        (thinned), for the figure.
+    warnings : tuple of str
+        What the fit could not do.
+    """
+
+    kind: str
+    force: PeriodicForce | TabulatedForce | None
+    pitch: float | None = None
+    pitch_stderr: float | None = None
+    harmonics: tuple[Harmonic, ...] = ()
+    knots: NDArray[np.float64] = field(default_factory=lambda: np.zeros(0))
+    values: NDArray[np.float64] = field(default_factory=lambda: np.zeros(0))
+    values_stderr: NDArray[np.float64] = field(default_factory=lambda: np.zeros(0))
+    n_passes: int = 0
+    n_samples: int = 0
+    residual_rms: float = math.nan
+    inflation: float = 1.0
+    wavenumber: NDArray[np.float64] = field(default_factory=lambda: np.zeros(0))
+    power: NDArray[np.float64] = field(default_factory=lambda: np.zeros(0))
+    threshold: float = math.nan
+    passes: tuple[Plateau, ...] = ()
+    x: NDArray[np.float64] = field(default_factory=lambda: np.zeros(0))
+    residual: NDArray[np.float64] = field(default_factory=lambda: np.zeros(0))
+    warnings: tuple[str, ...] = ()
+
+    @property
+    def found(self) -> bool:
+        """True when a position force was fitted."""
+        return self.force is not None
+
+    def force_function(self, x: NDArray[np.float64]) -> NDArray[np.float64]:
+        """``g(x)`` [N] (zeros when none was found)."""
+        x = np.asarray(x, dtype=float)
+        return np.zeros_like(x) if self.force is None else np.asarray(self.force.force(x), dtype=float)
+
+    def stderr(self) -> dict[str, Any]:
+        """Standard errors by model-file name."""
+        if self.kind == "periodic":
+            return {"position_pitch": self.pitch_stderr, "position_harmonic": None,
+                    "position_amplitude": [h.amplitude_stderr for h in self.harmonics],
+                    "position_phase": [h.phase_stderr for h in self.harmonics]}
+        if self.kind == "table":
+            return {"position_knots": None, "position_table": [float(s) for s in self.values_stderr]}
+        return {}
+
+    def report(self) -> str:
+        """Report lines."""
+        if self.kind == "none":
+            head = "position force: none found" if self.n_passes else "position force: not fitted"
+            if self.n_passes:
+                head += (f" ({self.n_passes} constant-velocity passes, {self.n_samples} samples; the strongest "
+                         f"periodogram line {np.max(self.power) if self.power.size else 0:.3g} against the threshold "
+                         f"{self.threshold:.3g})")
+            lines = [head]
+        elif self.kind == "periodic":
+            assert self.pitch is not None
+            lines = [f"position force: periodic, pitch {format_value(1e3 * self.pitch, _scaled(self.pitch_stderr))} "
+                     f"+/- {_fmt(_scaled(self.pitch_stderr))} mm, {len(self.harmonics)} harmonic(s) "
+                     f"({self.n_passes} constant-velocity passes, {self.n_samples} samples, residual rms "
+                     f"{self.residual_rms:.3g} N)"]
+            for h in self.harmonics:
+                lines.append(f"  n = {h.n} (period {1e3 * h.period:.4g} mm): amplitude "
+                             f"{format_value(h.amplitude, h.amplitude_stderr)} +/- {h.amplitude_stderr:.2g} N, "
+                             f"phase {format_value(h.phase, h.phase_stderr)} +/- {h.phase_stderr:.2g} rad "
+                             f"({h.significance:.1f} standard errors)")
+        else:
+            peak = float(np.max(np.abs(self.values))) if self.values.size else 0.0
+            lines = [f"position force: table of {len(self.knots)} knots over {1e3 * self.knots[0]:.4g} .. "
+                     f"{1e3 * self.knots[-1]:.4g} mm, peak |g| {peak:.3g} N, knot stderr up to "
+                     f"{float(np.max(self.values_stderr)):.2g} N ({self.n_passes} passes, residual rms "
+                     f"{self.residual_rms:.3g} N)"]
+        lines += [f"warning: {w}" for w in self.warnings]
+        return "\n".join(lines)
+
+    def to_dict(self) -> dict[str, Any]:
+        """Summary (JSON-ready; the fit section of a model file)."""
+        return {"kind": self.kind, "pitch": self.pitch, "pitch_stderr": self.pitch_stderr,
+                "harmonics": [h.to_dict() for h in self.harmonics], "n_passes": self.n_passes,
+                "n_samples": self.n_samples, "residual_rms": self.residual_rms, "variance_inflation": self.inflation,
+                "false_alarm": FALSE_ALARM, "threshold": self.threshold,
+                "peak_power": float(np.max(self.power)) if self.power.size else None,
+                "n_knots": int(self.knots.size), "warnings": list(self.warnings)}
+
+    def plot(self, ax: Any = None) -> Any:
+        """``g`` against position with the pass-demeaned force, and the periodogram.
+
+        Parameters
+        ----------
+        ax : sequence of two matplotlib Axes, optional
+            Default: a new figure.
+
+        Returns
+        -------
+        matplotlib.figure.Figure
+        """
+        from ident.plotting import new_figure
+
+        if ax is None:
+            fig, axes = new_figure(2, 1, size=(9, 7))
+            axes = axes[:, 0]
+        else:
+            axes = list(ax)
+            fig = axes[0].figure
+        if self.x.size:
+            axes[0].plot(1e3 * self.x, self.residual + self.force_function(self.x), ".", ms=1.5, color="0.6",
+                         label="pass-demeaned force")
+            grid = np.linspace(float(np.min(self.x)), float(np.max(self.x)), 2000)
+            axes[0].plot(1e3 * grid, self.force_function(grid), color="C3", lw=1.2, label=f"g(x): {self.kind}")
+            axes[0].legend(fontsize=8)
+        axes[0].set_xlabel("position [mm]")
+        axes[0].set_ylabel("force [N]")
+        if self.wavenumber.size:
+            axes[1].semilogx(1e3 / self.wavenumber, self.power, color="C0", lw=0.8)
+            axes[1].axhline(self.threshold, color="C3", ls="--", lw=0.8, label="false-alarm threshold")
+            axes[1].legend(fontsize=8)
+        axes[1].set_xlabel("period [mm]")
+        axes[1].set_ylabel("periodogram power [-]")
+        return fig
+
+
+def _scaled(value: float | None) -> float | None:
+    return None if value is None else 1e3 * value
+
+
+def _fmt(value: float | None) -> str:
+    return "?" if value is None or not math.isfinite(value) else f"{value:.2g}"
+
+
+@dataclass(frozen=True)
+class _Passes:
+    """Samples of the passes: position [m], force [N], pass index."""
+
+    x: NDArray[np.float64]
+    force: NDArray[np.float64]
+    group: NDArray[np.intp]
+    n_groups: int
+    travel: NDArray[np.float64]
+    spacing: float
+
+    def demean(self, a: NDArray[np.float64]) -> NDArray[np.float64]:
+        """``a`` (rows: samples, in pass order) minus its mean over each pass."""
+        a2 = a.reshape(len(self.x), -1)
+        starts = np.flatnonzero(np.r_[True, self.group[1:] != self.group[:-1]])
+        counts = np.diff(np.r_[starts, len(self.x)])[:, None]
+        means = np.add.reduceat(a2, starts, axis=0) / counts
+        return (a2 - np.repeat(means, counts[:, 0], axis=0)).reshape(a.shape)
+
+
+def _passes(dataset: Dataset, passes: tuple[Plateau, ...]) -> _Passes:
+    t = np.asarray(dataset.time, dtype=float)
+    xs, fs, gs, travel, spacing = [], [], [], [], 0.0
+    for index, p in enumerate(passes):
+        i0, i1 = np.searchsorted(t, [p.t_start, p.t_stop], side="left")
+        x = np.asarray(dataset.position[i0:i1 + 1], dtype=float)
+        xs.append(x)
+        fs.append(np.asarray(dataset.force[i0:i1 + 1], dtype=float))
+        gs.append(np.full(len(x), index))
+        travel.append(float(np.ptp(x)))
+        spacing = max(spacing, abs(p.velocity) * dataset.sample_time)
+    return _Passes(np.concatenate(xs), np.concatenate(fs), np.concatenate(gs).astype(np.intp), len(passes),
+                   np.array(travel), spacing)
+
+
+def _inflation(residual: NDArray[np.float64], group: NDArray[np.intp]) -> float:
+    """``n / n_eff`` from the lag-1 autocorrelation of the residuals within passes (at least 1)."""
+    same = group[1:] == group[:-1]
+    a, b = residual[1:][same], residual[:-1][same]
+    den = float(np.dot(residual, residual))
+    if den <= 0 or a.size < 3:
+        return 1.0
+    rho = float(np.clip(np.dot(a, b) / den * len(residual) / a.size, 0.0, 0.99))
+    return (1.0 + rho) / (1.0 - rho)
+
+
+def _periodic_design(x: NDArray[np.float64], pitch: float, harmonics: tuple[int, ...]) -> NDArray[np.float64]:
+    w = 2.0 * math.pi * np.asarray(harmonics, dtype=float) / pitch
+    phase = np.outer(x, w)
+    return np.concatenate([np.sin(phase), np.cos(phase)], axis=1)
+
+
+def _harmonic_fit(data: _Passes, pitch: float, harmonics: tuple[int, ...]) -> tuple[NDArray[np.float64], float]:
+    """Coefficients ``(a_1..a_H, b_1..b_H)`` and the residual sum of squares."""
+    a = data.demean(_periodic_design(data.x, pitch, harmonics))
+    y = data.demean(data.force)
+    coef, *_ = np.linalg.lstsq(a, y, rcond=None)
+    r = y - a @ coef
+    return coef, float(np.dot(r, r))
+
+
+def _periodogram(data: _Passes, residual: NDArray[np.float64], k: NDArray[np.float64],
+                 sigma2: float) -> NDArray[np.float64]:
+    """Normalised power of one sine pair in ``residual`` at each wavenumber ``k`` [1/m] (thinned samples)."""
+    step = max(1, len(data.x) // MAX_SAMPLES)
+    sub = _Passes(data.x[::step], residual[::step], data.group[::step], data.n_groups, data.travel, data.spacing)
+    y = sub.demean(sub.force)
+    power = np.empty(len(k))
+    for chunk in np.array_split(np.arange(len(k)), max(1, len(k) // 64)):
+        phase = 2.0 * math.pi * np.outer(sub.x, k[chunk])
+        s, c = sub.demean(np.sin(phase)), sub.demean(np.cos(phase))
+        ss, cc, sc = np.sum(s * s, 0), np.sum(c * c, 0), np.sum(s * c, 0)
+        ys, yc = y @ s, y @ c
+        det = ss * cc - sc * sc
+        ok = det > 1e-12 * np.maximum(ss * cc, 1e-300)
+        red = np.where(ok, (cc * ys**2 - 2 * sc * ys * yc + ss * yc**2) / np.where(ok, det, 1.0), 0.0)
+        power[chunk] = red * step / (2.0 * sigma2)
+    return power
+
+
+def _threshold(m: int) -> float:
+    """Normalised power (chi-square with 2 dof over 2) of false-alarm probability FALSE_ALARM over ``m`` trials."""
+    return float(-math.log(-math.expm1(math.log1p(-FALSE_ALARM) / max(m, 1))))
+
+
+def check_kind(kind: str) -> None:
+    """Refuse an unknown ``kind`` (InputError)."""
+    if kind not in KINDS:
+        raise InputError(f"The 'position_force' parameter must be one of {', '.join(KINDS)}. Got {kind!r} instead.")
+
+
+def fit_position_force(
+    dataset: Dataset,
+    *,
+    kind: str = "auto",
+    pitch: float | None = None,
+    max_harmonics: int = 4,
+    knots: int = 40,
+    passes: tuple[Plateau, ...] | None = None,
+) -> PositionForceFit:
+    """Fit ``g(x)`` from the constant-velocity passes of a record (see the module text).
+
+    Parameters
+    ----------
+    dataset : Dataset
+        A constant-velocity record (time, position, force; the reference when present).
+    kind : {"auto", "none", "periodic", "table"}
+        ``auto``: a periodic force when the periodogram finds one, else none.
+    pitch : float, optional
+        A known pitch [m] (a motor's magnet pitch); default: found from the data.
+    max_harmonics : int
+        Harmonics of the pitch tried (1 .. 10).
+    knots : int
+        Knots of a table over the stroke (4 .. 400).
+    passes : tuple of Plateau, optional
+        The passes (default: :func:`find_plateaus` with ``check_force=False``).
+
+    Returns
+    -------
+    PositionForceFit
+
+    Raises
+    ------
+    InputError
+        Bad options; no constant-velocity pass; passes shorter than one given pitch, or
+        too short to search one.
+
+    Examples
+    --------
+    >>> t = np.arange(0.0, 12.0, 1e-3)
+    >>> v = np.where((t // 3) % 2 == 0, 0.02, -0.02)
+    >>> x = np.concatenate([[0.0], np.cumsum(v[:-1]) * 1e-3])
+    >>> g = 1.5 * np.sin(2 * np.pi * x / 0.012 + 0.4)
+    >>> noise = np.random.default_rng(0).normal(0.0, 0.05, t.size)
+    >>> fit = fit_position_force(Dataset(time=t, position=x, force=np.sign(v) * 21.0 + g + noise))
+    >>> round(fit.pitch * 1e3, 2), [(h.n, round(h.amplitude, 2)) for h in fit.harmonics]
+    (12.0, [(1, 1.5)])
+    """
+    check_kind(kind)
+    if not (isinstance(max_harmonics, int) and 1 <= max_harmonics <= 10):
+        raise InputError(f"The 'max_harmonics' parameter must be an int in [1, 10]. Got {max_harmonics!r} instead.")
+    if not (isinstance(knots, int) and 4 <= knots <= 400):
+        raise InputError(f"The 'knots' parameter must be an int in [4, 400]. Got {knots!r} instead.")
+    if pitch is not None and not (math.isfinite(pitch) and pitch > 0):
+        raise InputError(f"The 'pitch' parameter must be a positive number in m. Got {pitch!r} instead.")
+    if kind == "none":
+        return PositionForceFit("none", None)
+    if passes is None:
+        passes = find_plateaus(dataset, check_force=False)
+    if not passes:
+        raise InputError(f"{dataset.source or 'record'}: no constant-velocity passes to fit a position force on")
+    data = _passes(dataset, passes)
+    stroke = float(np.ptp(data.x))
+    if pitch is not None and stroke < pitch:
+        raise InputError(f"{dataset.source or 'record'}: the constant-velocity passes cover {1e3 * stroke:.3g} mm, "
+                         f"less than one pitch ({1e3 * pitch:.3g} mm) of the position force; a position map needs "
+                         "passes over at least one pitch")
+    if kind == "table":
+        return _fit_table(data, passes, knots)
+    longest = float(np.max(data.travel))
+    if pitch is None and longest < MIN_TRAVEL:
+        raise InputError(f"{dataset.source or 'record'}: the longest constant-velocity pass covers "
+                         f"{1e3 * longest:.3g} mm, less than {1e3 * MIN_TRAVEL:.3g} mm: too short to find the pitch "
+                         "of a position force; record longer passes or give the pitch")
+    return _fit_periodic(data, passes, kind, pitch, max_harmonics, dataset.source)
+
+
+def _fit_periodic(data: _Passes, passes: tuple[Plateau, ...], kind: str, pitch: float | None,
+                  max_harmonics: int, source: str) -> PositionForceFit:
+    y = data.demean(data.force)
+    stroke = float(np.ptp(data.x))
+    longest = float(np.max(data.travel))
+    lam_min = max(4.0 * data.spacing, MIN_PERIOD)
+    lam_max = longest if pitch is None else pitch
+    dk = 1.0 / (OVERSAMPLE * max(stroke, lam_max))
+    k = np.arange(1.0 / lam_max, 1.0 / lam_min + dk, dk)
+    threshold = _threshold(max(1, int(len(k) / OVERSAMPLE)))
+    # Lines one at a time (each removed before the next is looked for), with the noise
+    # level of the residual at that stage.
+    lines: list[float] = []
+    heights: list[float] = []
+    power = np.zeros(len(k))
+    first = power
+    residual = y
+    for _ in range(max_harmonics + 2):
+        sigma2 = float(np.dot(residual, residual)) / max(len(y) - data.n_groups - 2 * len(lines), 1) \
+            * _inflation(residual, data.group)
+        power = _periodogram(data, residual, k, sigma2)
+        first = power if not lines else first
+        best = int(np.argmax(power))
+        if power[best] <= threshold or (heights and power[best] * sigma2 < MAJOR_LINE**2 * max(heights)):
+            break
+        lines.append(_refine_line(data, residual, float(k[best]), dk))
+        heights.append(float(power[best] * sigma2))
+        residual = _residual(data, lines)
+    power = first
+    # The pitch rests on the major lines (at least a tenth of the strongest in amplitude);
+    # weaker lines (sidebands of model error) only count as harmonics of it.
+    major = [line for line, h in zip(lines, heights) if h >= MAJOR_LINE**2 * max(heights)]
+    base = dict(n_passes=len(passes), n_samples=len(data.x), wavenumber=k, power=power, threshold=threshold,
+                passes=passes)
+    warnings: list[str] = []
+    if pitch is None:
+        if not lines:
+            return PositionForceFit("none", None, residual_rms=float(np.sqrt(np.mean(y**2))), x=data.x[::10],
+                                    residual=y[::10], **base)  # type: ignore[arg-type]
+        pitch = _common_pitch(major, max_harmonics, lam_max, 2.0 * dk)
+        if pitch is None:
+            pitch = 1.0 / lines[0]
+            warnings.append("the strong lines of the periodogram are not harmonics of one pitch: the strongest "
+                            "one's period is taken")
+        pitch = _refine_pitch(data, pitch, _harmonic_set(pitch, max_harmonics, lam_min), dk)
+    harmonics = _harmonic_set(pitch, max_harmonics, lam_min)
+    t_limit = math.sqrt(2.0 * _threshold(len(harmonics)))
+    kept = harmonics
+    for _ in range(3):
+        est = _periodic_estimate(data, pitch, kept)
+        significant = tuple(h.n for h in est[2] if h.significance > t_limit)
+        if significant == kept or not significant:
+            kept = significant
+            break
+        kept = significant
+        pitch = _refine_pitch(data, pitch, kept, dk / 4)
+    if not kept:
+        if kind == "periodic":
+            warnings.append("no harmonic of the pitch is significant: no position force fitted")
+        return PositionForceFit("none", None, residual_rms=float(np.sqrt(np.mean(y**2))), x=data.x[::10],
+                                residual=y[::10], warnings=tuple(warnings), **base)  # type: ignore[arg-type]
+    pitch, pitch_se, found, residual, inflation = _periodic_estimate(data, pitch, kept)
+    if longest < pitch:
+        warnings.append(f"no pass covers a whole pitch ({1e3 * pitch:.3g} mm): the pitch rests on the joined "
+                        "passes only")
+    force = PeriodicForce(pitch, tuple(h.n for h in found), tuple(h.amplitude for h in found),
+                          tuple(h.phase for h in found))
+    return PositionForceFit("periodic", force, pitch=pitch, pitch_stderr=pitch_se, harmonics=found,
+                            residual_rms=float(np.sqrt(np.mean(residual**2))), inflation=inflation,
+                            x=data.x[::10], residual=residual[::10], warnings=tuple(warnings),
+                            **base)  # type: ignore[arg-type]
+
+
+def _residual(data: _Passes, lines: list[float]) -> NDArray[np.float64]:
+    """Pass-demeaned force minus the joint fit of one sine pair per line (wavenumbers [1/m])."""
+    phase = 2.0 * math.pi * np.outer(data.x, lines)
+    a = data.demean(np.concatenate([np.sin(phase), np.cos(phase)], axis=1))
+    y = data.demean(data.force)
+    coef, *_ = np.linalg.lstsq(a, y, rcond=None)
+    return np.asarray(y - a @ coef, dtype=float)
+
+
+def _refine_line(data: _Passes, residual: NDArray[np.float64], k0: float, dk: float) -> float:
+    """The wavenumber [1/m] within a grid step of ``k0`` where the periodogram of ``residual`` peaks."""
+    from scipy.optimize import minimize_scalar
+
+    res = minimize_scalar(lambda kk: -float(_periodogram(data, residual, np.array([kk]), 1.0)[0]),
+                          bounds=(k0 - dk, k0 + dk), method="bounded", options={"xatol": dk * 1e-4})
+    return float(res.x)
+
+
+def _common_pitch(lines: list[float], max_harmonics: int, lam_max: float, tol: float) -> float | None:
+    """The shortest period (at most ``lam_max``) of which every line is a harmonic up to ``max_harmonics``."""
+    k1 = min(lines)
+    for m in range(1, max_harmonics + 1):
+        k0 = k1 / m
+        if 1.0 / k0 > lam_max * (1.0 + 1e-9):
+            continue
+        n = [round(k / k0) for k in lines]
+        if all(1 <= ni <= max_harmonics and abs(k - ni * k0) <= tol * ni for k, ni in zip(lines, n)):
+            return 1.0 / k0
+    return None
+
+
+def _harmonic_set(pitch: float, max_harmonics: int, lam_min: float) -> tuple[int, ...]:
+    return tuple(n for n in range(1, max_harmonics + 1) if pitch / n >= lam_min) or (1,)
+
+
+def _refine_pitch(data: _Passes, pitch: float, harmonics: tuple[int, ...], dk: float) -> float:
+    """The pitch minimising the residual sum of squares within a grid step of ``pitch``."""
+    from scipy.optimize import minimize_scalar
+
+    k0 = 1.0 / pitch
+    res = minimize_scalar(lambda k: _harmonic_fit(data, 1.0 / k, harmonics)[1], bounds=(k0 - dk, k0 + dk),
+                          method="bounded", options={"xatol": dk * 1e-4})
+    return float(1.0 / res.x)
+
+
+def _periodic_estimate(data: _Passes, pitch: float, harmonics: tuple[int, ...], fit_pitch: bool = True
+                       ) -> tuple[float, float | None, tuple[Harmonic, ...], NDArray[np.float64], float]:
+    """Coefficients, their covariance (with the pitch as a parameter) and the harmonics."""
+    coef, _ = _harmonic_fit(data, pitch, harmonics)
+    h = len(harmonics)
+    a = data.demean(_periodic_design(data.x, pitch, harmonics))
+    y = data.demean(data.force)
+    residual = y - a @ coef
+    columns = [a]
+    if fit_pitch:
+        # d g / d pitch = sum_j -(w_j x / pitch) (a_j cos(w_j x) - b_j sin(w_j x))
+        w = 2.0 * math.pi * np.asarray(harmonics, dtype=float) / pitch
+        phase = np.outer(data.x, w)
+        dg = -(phase / pitch) * (coef[:h] * np.cos(phase) - coef[h:] * np.sin(phase))
+        columns.append(data.demean(dg.sum(axis=1))[:, None])
+    jac = np.concatenate(columns, axis=1)
+    inflation = _inflation(residual, data.group)
+    dof = max(len(y) - data.n_groups - jac.shape[1], 1)
+    sigma2 = float(np.dot(residual, residual)) / dof * inflation
+    cov = sigma2 * np.linalg.pinv(jac.T @ jac)
+    out = []
+    for j, n in enumerate(harmonics):
+        aj, bj = float(coef[j]), float(coef[h + j])
+        amp = math.hypot(aj, bj)
+        grad_a = np.array([aj, bj]) / amp if amp > 0 else np.zeros(2)
+        grad_p = np.array([-bj, aj]) / amp**2 if amp > 0 else np.zeros(2)
+        sub = cov[np.ix_([j, h + j], [j, h + j])]
+        amp_se = float(math.sqrt(max(grad_a @ sub @ grad_a, 0.0)))
+        phase_se = float(math.sqrt(max(grad_p @ sub @ grad_p, 0.0)))
+        out.append(Harmonic(int(n), amp, amp_se, float(math.atan2(bj, aj)), phase_se, pitch / n,
+                            amp / amp_se if amp_se > 0 else math.inf))
+    pitch_se = float(math.sqrt(max(cov[-1, -1], 0.0))) if fit_pitch else None
+    return pitch, pitch_se, tuple(out), residual, inflation
+
+
+def _fit_table(data: _Passes, passes: tuple[Plateau, ...], knots: int) -> PositionForceFit:
+    lo, hi = float(np.min(data.x)), float(np.max(data.x))
+    grid = np.linspace(lo, hi, knots)
+    basis = np.column_stack([TabulatedForce(tuple(grid), tuple(np.eye(knots)[i])).force(data.x)
+                             for i in range(knots)])
+    a = data.demean(basis)
+    y = data.demean(data.force)
+    # Zero-mean knot values: the constant belongs to the pass levels (the friction map).
+    q = np.linalg.qr(np.concatenate([np.ones((knots, 1)), np.eye(knots)], axis=1))[0][:, 1:]
+    z, *_ = np.linalg.lstsq(a @ q, y, rcond=None)
+    values = q @ z
+    residual = y - a @ values
+    inflation = _inflation(residual, data.group)
+    dof = max(len(y) - data.n_groups - (knots - 1), 1)
+    sigma2 = float(np.dot(residual, residual)) / dof * inflation
+    aq = a @ q
+    cov = q @ (sigma2 * np.linalg.pinv(aq.T @ aq)) @ q.T
+    force = TabulatedForce(tuple(float(g) for g in grid), tuple(float(v) for v in values))
+    return PositionForceFit("table", force, knots=grid, values=values, values_stderr=np.sqrt(np.diag(cov)),
+                            n_passes=len(passes), n_samples=len(data.x),
+                            residual_rms=float(np.sqrt(np.mean(residual**2))), inflation=inflation,
+                            passes=passes, x=data.x[::10], residual=residual[::10])
+
+
+@dataclass(frozen=True, eq=False)
+class StaticPositionFit(StaticFitResult):
+    """A static fit on plateaus with a position force removed, and that position force.
+
+    The plateau means are those of ``F - g(x)``; :meth:`to_dict` writes the position
+    part as further ``position_*`` parameters of the same model file.
+    """
+
+    position: PositionForceFit = field(default_factory=lambda: PositionForceFit("none", None))
+
+    def report(self) -> str:
+        """The static fit's report, then the position force's."""
+        return super().report() + "\n" + self.position.report()
+
+    def to_dict(self) -> dict[str, Any]:
+        """The model-file document with the position force's parameters and fit summary."""
+        from ident.modelfile import model_to_dict
+
+        doc = super().to_dict()
+        force = self.position.force
+        if force is not None:
+            extra = model_to_dict(None, plant=force.parameters(), stderr=self.position.stderr())["parameters"]
+            doc["parameters"].update(extra)
+        doc["fit"]["position_force"] = self.position.to_dict()
+        return doc
+
+
+def with_position_force(dataset: Dataset, kind: str, fit: Any) -> StaticFitResult:
+    """Fit ``g`` (``kind``), then ``fit(plateaus)`` on the plateaus of ``F - g(x)``; the static fit with ``g``.
+
+    Parameters
+    ----------
+    dataset : Dataset
+        The constant-velocity record.
+    kind : {"auto", "none", "periodic", "table"}
+        As in :func:`fit_position_force`; ``none`` gives ``fit`` the plain plateaus.
+    fit : callable
+        ``fit(plateaus) -> StaticFitResult`` (the plateau fit with its options).
+
+    Returns
+    -------
+    StaticFitResult
+        A :class:`StaticPositionFit` unless ``kind`` is ``none``.
+    """
+    check_kind(kind)
+    if kind == "none":
+        return fit(find_plateaus(dataset))
+    position = fit_position_force(dataset, kind=kind)
+    plateaus = find_plateaus(dataset, position_force=position.force_function if position.found else None)
+    if not plateaus:
+        raise InputError(f"{dataset.source or 'record'}: no constant-velocity plateaus found")
+    result = fit(plateaus)
+    values = {f.name: getattr(result, f.name) for f in result.__dataclass_fields__.values()}
+    return StaticPositionFit(**values, position=position)
+
+
+__all__ = [
+    "KINDS",
+    "Harmonic",
+    "PositionForceFit",
+    "StaticPositionFit",
+    "check_kind",
+    "fit_position_force",
+    "with_position_force",
+]
