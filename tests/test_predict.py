@@ -1,0 +1,94 @@
+"""``ident predict`` and :func:`ident.validation.predict.predict`: a model's force along a record."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+
+from ident.cli import main
+from ident.data.dataset import Columns
+from ident.errors import InputError
+from ident.modelfile import model_to_dict, write_model
+from ident.models import GMS, PeriodicForce, PositionDependent, Stribeck
+from ident.validation.predict import COLUMNS, load_prediction_record, predict
+
+COGGING = PeriodicForce(0.012, (1, 2), (1.5, 0.5), (0.4, 2.0))
+
+
+def sine_record(n: int = 3001, dt: float = 1e-3) -> tuple[np.ndarray, np.ndarray]:
+    t = np.arange(n) * dt
+    return t, 0.01 + 0.004 * np.sin(2 * np.pi * 0.5 * t)
+
+
+def test_total_is_the_friction_plus_the_position_force_at_the_record_position():
+    t, x = sine_record()
+    model = PositionDependent(GMS(), COGGING)
+    p = predict(model, Columns(values={"time": t, "position": x}))
+    assert p.velocity_source == "position differences" and p.measured_name is None and p.nrmse is None
+    assert np.array_equal(p.position_force, COGGING.force(x))
+    assert np.array_equal(p.total, p.friction + p.position_force)
+    # Each sample advances the model over the interval that ends there: the driven displacement.
+    assert np.allclose(p.friction[1:], GMS().simulate_displacement(t, x).force[1:], rtol=0, atol=1e-12)
+    assert list(p.columns()) == list(COLUMNS)
+
+
+def test_velocity_column_is_used_and_the_error_names_its_column():
+    t, x = sine_record()
+    v = np.gradient(x, t)
+    truth = Stribeck().force(v) + COGGING.force(x)
+    model = PositionDependent(Stribeck(), COGGING)
+    p = predict(model, Columns(values={"time": t, "position": x, "velocity": v, "friction": truth}))
+    assert p.velocity_source == "velocity column" and p.measured_name == "friction"
+    assert p.nrmse < 1e-9 and p.nrmse_friction > 0.01
+    force = predict(model, Columns(values={"time": t, "position": x, "velocity": v, "force": truth + 0.5}))
+    assert force.measured_name == "force" and 0.0 < force.nrmse < 0.1 and force.nrmse_friction is None
+    assert "'force' column" in force.report()
+    assert force.to_dict()["compared_with"] == "force"
+
+
+def test_first_sample_sets_the_model_in_motion():
+    t = np.arange(100) * 1e-3
+    p = predict(Stribeck(), Columns(values={"time": t, "position": 0.02 * t}))
+    assert np.allclose(p.friction, Stribeck().force(0.02), rtol=1e-12)
+
+
+def write_csv(path, columns: dict[str, np.ndarray]) -> None:
+    rows = np.column_stack(list(columns.values())).tolist()
+    path.write_text(",".join(columns) + "\n" + "\n".join(",".join(map(repr, r)) for r in rows) + "\n")
+
+
+def test_cli_writes_the_columns_and_prints_the_nrmse(tmp_path, capsys):
+    t, x = sine_record()
+    model = PositionDependent(Stribeck(), COGGING)
+    truth = predict(model, Columns(values={"time": t, "position": x})).total
+    write_csv(tmp_path / "rec.csv", {"time": t, "position": x, "friction": truth})
+    write_model(tmp_path / "m.json", model_to_dict(model, plant={"mass": 20.0}))
+    out, png = tmp_path / "pred.csv", tmp_path / "pred.png"
+    assert main(["predict", str(tmp_path / "m.json"), str(tmp_path / "rec.csv"), "--out", str(out),
+                 "--plot", str(png)]) == 0
+    text = capsys.readouterr().out
+    assert "NRMSE of the total against the record's 'friction' column: 0.000 %" in text
+    lines = out.read_text().splitlines()
+    assert lines[1] == ",".join(COLUMNS)
+    table = np.loadtxt(out, delimiter=",", skiprows=2)
+    assert table.shape == (len(t), 6) and np.array_equal(table[:, 5], truth)
+    assert png.stat().st_size > 1000
+
+
+def test_cli_refuses_a_record_without_position_and_writes_nothing(tmp_path, capsys):
+    t = np.arange(50) * 1e-3
+    write_csv(tmp_path / "v.csv", {"time": t, "velocity": np.full(50, 0.01)})
+    write_model(tmp_path / "m.json", model_to_dict(GMS()))
+    out = tmp_path / "pred.csv"
+    assert main(["predict", str(tmp_path / "m.json"), str(tmp_path / "v.csv"), "--out", str(out)]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "'position'" in err[0] and not out.exists()
+    with pytest.raises(InputError, match="position"):
+        load_prediction_record(tmp_path / "v.csv")
+    plant = tmp_path / "plant.json"
+    plant.write_text(json.dumps(model_to_dict(None, plant={"mass": 20.0, "damping": 0.0})))
+    write_csv(tmp_path / "x.csv", {"time": t, "position": 0.01 * t})
+    assert main(["predict", str(plant), str(tmp_path / "x.csv")]) == 2
+    assert "no friction model" in capsys.readouterr().err
