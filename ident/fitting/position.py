@@ -309,7 +309,7 @@ def _harmonic_fit(data: _Passes, pitch: float, harmonics: tuple[int, ...]) -> tu
     y = data.demean(data.force)
     coef, *_ = np.linalg.lstsq(a, y, rcond=None)
     r = y - a @ coef
-    return coef, float(np.dot(r, r))
+    return np.asarray(coef, dtype=np.float64), float(np.dot(r, r))
 
 
 def _periodogram(data: _Passes, residual: NDArray[np.float64], k: NDArray[np.float64],

@@ -26,7 +26,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Mapping
-from dataclasses import dataclass, replace
+from dataclasses import dataclass, field, replace
 from typing import Any
 
 import numpy as np
@@ -312,6 +312,10 @@ class PositionDependent(KernelDriven):
     friction: FrictionModel
     position_force: PeriodicForce | TabulatedForce
     x0: float = 0.0
+    MODEL: str = field(init=False, repr=False, compare=False, default="")
+    """The friction model's registry name (the file keeps it; the position part adds keys)."""
+    PARAMETERS: tuple[ParameterSpec, ...] = field(init=False, repr=False, compare=False, default=())
+    """The friction model's parameter table and the position force's."""
 
     def __post_init__(self) -> None:
         if isinstance(self.friction, PositionDependent):
@@ -321,16 +325,8 @@ class PositionDependent(KernelDriven):
                              f"Got {type(self.position_force).__name__} instead.")
         if not math.isfinite(self.x0):
             raise ValueError(f"The 'x0' parameter must be a finite number in m. Got {self.x0!r} instead.")
-
-    @property
-    def MODEL(self) -> str:  # noqa: N802 - the interface's name
-        """The friction model's registry name (the file keeps it; the position part adds keys)."""
-        return str(self.friction.MODEL)
-
-    @property
-    def PARAMETERS(self) -> tuple[ParameterSpec, ...]:  # noqa: N802 - the interface's name
-        """The friction model's parameter table and the position force's."""
-        return tuple(self.friction.PARAMETERS) + self.position_force.PARAMETERS
+        object.__setattr__(self, "MODEL", str(self.friction.MODEL))
+        object.__setattr__(self, "PARAMETERS", tuple(self.friction.PARAMETERS) + self.position_force.PARAMETERS)
 
     def kernel(self) -> tuple[int, list[float], list[float]]:
         """Kernel form of kind ``position``: header, inner kernel, force block; state ``[x0, inner state]``."""
@@ -358,7 +354,7 @@ class PositionDependent(KernelDriven):
         return {**self.friction.parameters(), **self.position_force.parameters()}
 
     @classmethod
-    def from_parameters(cls, values: Mapping[str, Any], friction: type | None = None) -> PositionDependent:
+    def from_parameters(cls, values: Mapping[str, Any], friction: Any = None) -> PositionDependent:
         """The model from its values; ``friction`` is the friction model's class (required).
 
         Examples
@@ -377,7 +373,7 @@ class PositionDependent(KernelDriven):
     def simulate_displacement(
         self, t: ArrayLike, x: ArrayLike, substeps: int = 1, state: ArrayLike | None = None
     ) -> FrictionResponse:
-        """Friction plus ``g`` along ``x(t)``; the integrated position starts at ``x[0]`` (unless ``state`` is given)."""
+        """Friction plus ``g`` along ``x(t)``; the integrated position starts at ``x[0]`` (or as ``state`` says)."""
         x = np.asarray(x, dtype=float)
         model = self if state is not None or x.size == 0 else replace(self, x0=float(x.flat[0]))
         return KernelDriven.simulate_displacement(model, t, x, substeps, state)

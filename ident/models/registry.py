@@ -19,7 +19,7 @@ wraps the model in a :class:`~ident.models.position.PositionDependent`.
 from __future__ import annotations
 
 from collections.abc import Mapping
-from typing import Any
+from typing import Any, cast
 
 from ident.models.base import FrictionModel
 from ident.models.bristle import Bristle
@@ -77,7 +77,8 @@ def model_from_parameters(name: str, values: Mapping[str, Any]) -> FrictionModel
     cls = model_class(name)
     model: FrictionModel
     if any(key in POSITION_NAMES for key in values):
-        model = PositionDependent.from_parameters(values, cls)
+        # A frozen dataclass's MODEL is read-only for mypy; the protocol is met at run time.
+        model = cast(FrictionModel, PositionDependent.from_parameters(values, cls))
     else:
         model = cls.from_parameters(values)
     return model

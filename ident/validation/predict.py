@@ -15,7 +15,7 @@ import math
 import os
 from collections.abc import Mapping
 from dataclasses import dataclass
-from typing import Any
+from typing import Any, cast
 
 import numpy as np
 from numpy.typing import NDArray
@@ -145,7 +145,8 @@ class Prediction:
             if self.measured_name == "force":
                 lines.append("  (the force column also holds the inertial force mass a: the error includes it)")
             if self.nrmse_friction is not None:
-                lines.append(f"  NRMSE of the friction part alone against 'friction': {100 * self.nrmse_friction:.3f} %")
+                lines.append("  NRMSE of the friction part alone against 'friction': "
+                             f"{100 * self.nrmse_friction:.3f} %")
         return "\n".join(lines)
 
     def to_dict(self) -> dict[str, Any]:
@@ -245,8 +246,8 @@ def predict(model: FrictionModel, record: Columns, *, model_source: str = "") ->
     # on the interval that ends at sample j.
     kind, p, state = friction_model.kernel()
     first = kernels.STEPS[kind](p, state, float(v[0]), 0.0)
-    friction = np.asarray(friction_model.simulate_velocity(t, np.append(v[1:], v[-1]), state=state).force,
-                          dtype=float)
+    driven = cast(Any, friction_model).simulate_velocity(t, np.append(v[1:], v[-1]), state=state)
+    friction = np.asarray(driven.force, dtype=np.float64)
     friction[0] = first
     position_force = np.zeros_like(x) if g is None else np.asarray(g.force(x), dtype=float)
     total = friction + position_force
