@@ -13,7 +13,7 @@ with the artifacts a real drive record carries, each one switchable
 ``spread``
     Pre-sliding by a distributed Maxwell-slip of ``elements`` (160) elasto-plastic
     elements of equal weight whose break displacements are the quantiles of a log-normal
-    distribution (median ``break_median``, geometric spread ``break_spread``): a smooth
+    distribution (median ``break_median`` 3 um, geometric spread ``break_spread`` 2; 0.45-20 um): a smooth
     virgin curve, not a few knots. Each element carries ``F_i = clip(F_i + k_i dx,
     -s_neg(|v|) / N, s_pos(|v|) / N)``: rate independent, with the Stribeck level of the
     current speed (no attraction dynamics). Switched off, 4 elements.
@@ -30,8 +30,8 @@ with the artifacts a real drive record carries, each one switchable
 ``noise``
     White noise of ``force_noise`` (0.1 N) on the logged force.
 ``drift``
-    A slow force on the axis (cable carrier, thermal), ``drift_amplitude`` (0.15 N) sine of
-    period ``drift_period`` (240 s).
+    A slow force on the axis (cable carrier, thermal), a ``drift_amplitude`` (0.1 N) sine of
+    period ``drift_period`` (30 s) whose phase is drawn from the record's seed.
 
 The loop is the one of the default generators (a PID from
 :meth:`~ident.control.pid.PIDController.from_bandwidth` with mass feedforward, at 1 kHz, on
@@ -55,7 +55,7 @@ from dataclasses import asdict, dataclass, fields, replace
 from typing import Any
 
 import numpy as np
-from numpy.typing import NDArray
+from numpy.typing import ArrayLike, NDArray
 
 from ident.control.pid import PIDController, pid_step
 from ident.data.dataset import Dataset
@@ -120,8 +120,8 @@ class RealisticAxis:
         Amplitude of the slow disturbance force on the axis [N].
     drift_period : float
         Its period [s].
-    drift_phase : float
-        Its phase at t = 0 [rad].
+    drift_phase : float or None
+        Its phase at t = 0 [rad]; None: drawn uniformly from the record's seed.
     sample_time : float
         Controller and logging sample time [s].
     substeps : int
@@ -143,16 +143,16 @@ class RealisticAxis:
     sigma_2_pos: float = 46.0
     sigma_2_neg: float = 57.0
     elements: int = 160
-    break_median: float = 4e-6
-    break_spread: float = 2.5
+    break_median: float = 3e-6
+    break_spread: float = 2.0
     cogging: tuple[tuple[float, float, float], ...] = ((2.4, 0.024, 0.6), (0.9, 0.012, 2.3))
     current_loop_hz: float = 600.0
     log_delay: int = 1
     encoder_resolution: float = 1e-8
     force_noise: float = 0.1
-    drift_amplitude: float = 0.15
-    drift_period: float = 240.0
-    drift_phase: float = 1.0
+    drift_amplitude: float = 0.1
+    drift_period: float = 30.0
+    drift_phase: float | None = None
     sample_time: float = 1e-3
     substeps: int = 2
     bandwidth_hz: float = 20.0
@@ -162,6 +162,8 @@ class RealisticAxis:
 
         for f in fields(self):
             value = getattr(self, f.name)
+            if f.name == "drift_phase" and value is None:
+                continue
             if f.name == "cogging":
                 for harmonic in value:
                     if len(harmonic) != 3 or not all(math.isfinite(float(h)) for h in harmonic) or harmonic[1] <= 0:
@@ -255,7 +257,7 @@ class RealisticAxis:
         --------
         >>> d = RealisticAxis(elements=3).break_displacements()
         >>> (d * 1e6).round(2).tolist()
-        [1.36, 4.0, 11.75]
+        [1.53, 3.0, 5.87]
         """
         from scipy.special import ndtri
 
@@ -267,7 +269,7 @@ class RealisticAxis:
         mean_static = 0.5 * (self.F_s_pos + self.F_s_neg)
         return mean_static / self.elements / self.break_displacements()
 
-    def position_force(self, x: ArrayLikeFloat) -> NDArray[np.float64]:
+    def position_force(self, x: ArrayLike) -> NDArray[np.float64]:
         """Cogging force ``g(x)`` [N] at positions ``x`` [m].
 
         Examples
@@ -313,7 +315,6 @@ class RealisticAxis:
         }
 
 
-ArrayLikeFloat = float | NDArray[np.float64]
 
 
 def _level(v_abs: float, F_c: float, F_s: float, v_s: float, delta: float) -> float:
@@ -366,6 +367,7 @@ def simulate_axis(
     neg = tuple(float(getattr(axis, p + "_neg")) for p in SIDE_PARAMETERS)
     cog = [(a, 2 * math.pi / p, ph) for a, p, ph in axis.cogging]
     drift_w = 2 * math.pi / axis.drift_period
+    drift_phase = axis.drift_phase or 0.0
     q = axis.encoder_resolution
     inv_m = 1.0 / axis.mass
     F = np.zeros(axis.elements)
@@ -376,6 +378,8 @@ def simulate_axis(
     x = v = f_act = 0.0
     friction = 0.0
     clip, add, multiply = np.clip, np.add, np.multiply
+    k_min = float(k.min())
+    sliding, bound = 0, 0.0  # +-1 while every element slips at its bound `bound` [N]
     for i in range(n):
         y = round(x / q) * q if q > 0 else x
         u = pid_step(c, cs, float(r[i]), float(vr[i]), float(ar[i]), y, 0.0, Ts) + float(u_ext[i])
@@ -383,7 +387,7 @@ def simulate_axis(
         g = 0.0
         for a, w, ph in cog:
             g += a * math.sin(w * x + ph)
-        d = axis.drift_amplitude * math.sin(drift_w * t0 + axis.drift_phase)
+        d = axis.drift_amplitude * math.sin(drift_w * t0 + drift_phase)
         out["position"][i], out["encoder"][i], out["velocity"][i] = x, y, v
         out["command"][i], out["position_force"][i], out["drift_force"][i] = u, g, d
         out["actuator_force"][i] = f_act if axis.current_loop_hz > 0 else u
@@ -394,16 +398,30 @@ def simulate_axis(
                 g = 0.0
                 for a, w, ph in cog:
                     g += a * math.sin(w * x + ph)
-                d = axis.drift_amplitude * math.sin(drift_w * (t0 + j * h) + axis.drift_phase)
+                d = axis.drift_amplitude * math.sin(drift_w * (t0 + j * h) + drift_phase)
             v_new = v + h * inv_m * (f_act - friction - g - d)
             dx = v_new * h
             speed = abs(v_new)
-            add(F, multiply(k, dx, out=step), out=F)
-            clip(F, -weight * _level(speed, *neg[:4]), weight * _level(speed, *pos[:4]), out=F)
+            up, lo = weight * _level(speed, *pos[:4]), -weight * _level(speed, *neg[:4])
+            if sliding and dx * sliding > 0 and k_min * abs(dx) >= abs((up if sliding > 0 else lo) - bound):
+                # Every element slips at its bound and stays there: F_i = bound, exactly
+                # what the update below gives (no element's step falls short of the change).
+                bound = up if sliding > 0 else lo
+            else:
+                if sliding:
+                    F.fill(bound)
+                    sliding = 0
+                add(F, multiply(k, dx, out=step), out=F)
+                clip(F, lo, up, out=F)
+                if i % 8 == 0 and dx != 0.0:
+                    edge = up if dx > 0 else lo
+                    if float(np.min(F) if dx > 0 else np.max(F)) == edge:
+                        sliding, bound = (1 if dx > 0 else -1), edge
             v = v_new
             x += dx
-            friction = float(add.reduce(F)) + (pos[4] if v >= 0 else neg[4]) * v
-    out["t"] = np.arange(n) * Ts
+            total = bound * axis.elements if sliding else float(add.reduce(F))
+            friction = total + (pos[4] if v >= 0 else neg[4]) * v
+    out["t"] = np.arange(n, dtype=float) * Ts
     out["reference"] = r
     out["reference_velocity"] = vr
     return out
@@ -451,7 +469,6 @@ def realistic_record(kind: str, axis: RealisticAxis = RealisticAxis(), seed: int
         presliding-heldout, frf. Got 'circle' instead.
     """
     from ident.errors import InputError
-    from ident.modelfile import model_to_dict
 
     if kind not in KINDS:
         raise InputError(f"The 'kind' parameter must be one of {', '.join(KINDS)}. Got {kind!r} instead.")
@@ -471,28 +488,70 @@ def realistic_record(kind: str, axis: RealisticAxis = RealisticAxis(), seed: int
         noise_seed = seed + 1000
     else:
         vr, external, extra = frf_reference(Ts, seed)
-    sim = simulate_axis(axis, vr, external)
-    n = len(vr)
-    rng = np.random.default_rng(noise_seed)
+    return realistic_run(axis, vr, seed, external, kind, extra, noise_seed=noise_seed)
+
+
+def realistic_run(
+    axis: RealisticAxis,
+    reference_velocity: NDArray[np.float64],
+    seed: int = 0,
+    external_force: NDArray[np.float64] | None = None,
+    name: str = "custom",
+    extra: dict[str, Any] | None = None,
+    *,
+    noise_seed: int | None = None,
+) -> Experiment:
+    """A record of the realistic axis along any reference velocity (see :func:`realistic_record`).
+
+    Parameters
+    ----------
+    axis : RealisticAxis
+        The axis.
+    reference_velocity : ndarray
+        Reference velocity per sample [m/s], from rest.
+    seed : int
+        Seed recorded in the truth; the noise and the drift phase are drawn with ``noise_seed``.
+    external_force : ndarray, optional
+        Force added to the command [N].
+    name : str
+        Experiment name.
+    extra : dict, optional
+        Further ``generator`` notes for the truth document.
+    noise_seed : int, optional
+        Seed of the force noise and drift phase (default ``seed``).
+
+    Examples
+    --------
+    >>> exp = realistic_run(RealisticAxis(), np.full(300, 0.01), seed=2)
+    >>> exp.name, exp.dataset.n_samples, exp.truth["generator"]["seed"]
+    ('custom', 300, 2)
+    """
+    rng = np.random.default_rng(seed if noise_seed is None else noise_seed)
+    if axis.drift_phase is None:
+        axis = replace(axis, drift_phase=round(float(rng.uniform(0.0, 2 * np.pi)), 6))
+    sim = simulate_axis(axis, reference_velocity, external_force)
+    n = len(sim["t"])
     force = sim["command"] + axis.force_noise * rng.standard_normal(n)
     encoder = sim["encoder"]
-    d = axis.log_delay
+    d = min(axis.log_delay, n)
     logged = np.concatenate([np.full(d, encoder[0]), encoder[:n - d]]) if d else encoder.copy()
-    name = f"realistic-{kind}"
+    label = f"realistic-{name}"
     dataset = Dataset(time=sim["t"], position=logged, force=force, reference=sim["reference"],
-                      friction=sim["friction"], source=f"generated:{name}",
-                      meta={"experiment": name, "seed": seed})
+                      friction=sim["friction"], source=f"generated:{label}",
+                      meta={"experiment": label, "seed": seed})
     response = ClosedLoopResponse(
         t=sim["t"], reference=sim["reference"], reference_velocity=sim["reference_velocity"],
         position=sim["position"], measured_position=encoder, velocity=sim["velocity"],
         motor_force=sim["actuator_force"], friction=sim["friction"])
-    generator = {"experiment": kind, "axis_kind": "realistic", "seed": seed, **extra}
+    generator = {"experiment": name, "axis_kind": "realistic", "seed": seed, **(extra or {})}
+    from ident.modelfile import model_to_dict
+
     truth = model_to_dict(
         axis.static_map(),
         plant={"mass": axis.mass, "damping": 0.0, "force_limit": axis.force_limit},
-        fit={"source": f"ident generate {kind} --axis realistic (seed {seed}): true parameters of the "
+        fit={"source": f"ident generate {name} --axis realistic (seed {seed}): true parameters of the "
                        "realistic axis (static map per direction; the other parts in their own sections)"},
         extra={"generator": generator, **axis.truth_sections()},
     )
     signals = {key: sim[key] for key in ("position_force", "drift_force", "command", "actuator_force")}
-    return Experiment(name=kind, dataset=dataset, truth=truth, response=response, signals=signals)
+    return Experiment(name=name, dataset=dataset, truth=truth, response=response, signals=signals)
