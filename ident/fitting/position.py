@@ -173,9 +173,11 @@ class PositionForceFit:
         if self.kind == "none":
             head = "position force: none found" if self.n_passes else "position force: not fitted"
             if self.n_passes:
-                head += (f" ({self.n_passes} constant-velocity passes, {self.n_samples} samples; the strongest "
-                         f"periodogram line {np.max(self.power) if self.power.size else 0:.3g} against the threshold "
-                         f"{self.threshold:.3g})")
+                peak = float(np.max(self.power)) if self.power.size else 0.0
+                why = ("no periodogram line beyond" if peak <= self.threshold else
+                       "no harmonic significant at its threshold; strongest periodogram line")
+                head += (f" ({self.n_passes} constant-velocity passes, {self.n_samples} samples; {why} "
+                         f"{peak:.3g} against the false-alarm threshold {self.threshold:.3g})")
             lines = [head]
         elif self.kind == "periodic":
             assert self.pitch is not None
