@@ -19,7 +19,9 @@ linear in its coefficients:
   squares with zero mean (a constant belongs to the friction levels).
 
 Standard errors use the residual variance inflated for the residuals' lag-1
-autocorrelation (``n / n_eff``, ``n_eff = n (1 - rho) / (1 + rho)``).
+autocorrelation (``n / n_eff``, ``n_eff = n (1 - rho) / (1 + rho)``), each raised to the
+leave-one-pass-out jackknife's where that is larger (what differs from pass to pass,
+such as speed-dependent effects the model lacks, shows there).
 
 :func:`fit_position_force` returns a :class:`PositionForceFit`; :func:`with_position_force`
 adds it to a static fit, whose plateau means then have ``g`` removed
@@ -49,6 +51,9 @@ FALSE_ALARM = 1e-6
 """False-alarm probability of the periodogram's line and of each harmonic's test."""
 MIN_TRAVEL = 2e-3
 """Shortest pass travel [m] in which a pitch is searched."""
+STDERR_METHOD = ("residual variance with lag-1 autocorrelation inflation, each standard error raised to the "
+                 "leave-one-pass-out jackknife's where larger")
+"""How the standard errors of a periodic force are made (written to the model file)."""
 MIN_PERIOD = 1e-3
 """Shortest period [m] searched (cogging and screw pitches are longer)."""
 MAJOR_LINE = 0.1
@@ -204,7 +209,7 @@ class PositionForceFit:
         return {"kind": self.kind, "pitch": self.pitch, "pitch_stderr": self.pitch_stderr,
                 "harmonics": [h.to_dict() for h in self.harmonics], "n_passes": self.n_passes,
                 "n_samples": self.n_samples, "residual_rms": self.residual_rms, "variance_inflation": self.inflation,
-                "false_alarm": FALSE_ALARM, "threshold": self.threshold,
+                "stderr_method": STDERR_METHOD, "false_alarm": FALSE_ALARM, "threshold": self.threshold,
                 "peak_power": float(np.max(self.power)) if self.power.size else None,
                 "n_knots": int(self.knots.size), "warnings": list(self.warnings)}
 
@@ -557,7 +562,7 @@ def _periodic_estimate(data: _Passes, pitch: float, harmonics: tuple[int, ...], 
     inflation = _inflation(residual, data.group)
     dof = max(len(y) - data.n_groups - jac.shape[1], 1)
     sigma2 = float(np.dot(residual, residual)) / dof * inflation
-    cov = sigma2 * np.linalg.pinv(jac.T @ jac)
+    cov = _honest_covariance(sigma2 * np.linalg.pinv(jac.T @ jac), jac, residual, data)
     out = []
     for j, n in enumerate(harmonics):
         aj, bj = float(coef[j]), float(coef[h + j])
@@ -571,6 +576,27 @@ def _periodic_estimate(data: _Passes, pitch: float, harmonics: tuple[int, ...], 
                             amp / amp_se if amp_se > 0 else math.inf))
     pitch_se = float(math.sqrt(max(cov[-1, -1], 0.0))) if fit_pitch else None
     return pitch, pitch_se, tuple(out), residual, inflation
+
+
+def _honest_covariance(cov: NDArray[np.float64], jac: NDArray[np.float64], residual: NDArray[np.float64],
+                       data: _Passes) -> NDArray[np.float64]:
+    """``cov`` with each standard error raised to the leave-one-pass-out jackknife's where that is larger.
+
+    The jackknife sees what differs from pass to pass (speed-dependent effects the model
+    lacks); each leave-out solution is the linearised step from the full fit.
+    """
+    if data.n_groups < 3:
+        return cov
+    full = jac.T @ jac
+    steps = []
+    for g in range(data.n_groups):
+        inside = data.group == g
+        jg, rg = jac[inside], residual[inside]
+        steps.append(np.linalg.lstsq(full - jg.T @ jg, -(jg.T @ rg), rcond=None)[0])
+    d = np.array(steps)
+    jack = (data.n_groups - 1) / data.n_groups * np.sum((d - d.mean(axis=0)) ** 2, axis=0)
+    scale = np.sqrt(np.maximum(1.0, jack / np.maximum(np.diag(cov), 1e-300)))
+    return np.asarray(cov * np.outer(scale, scale), dtype=np.float64)
 
 
 def _fit_table(data: _Passes, passes: tuple[Plateau, ...], knots: int) -> PositionForceFit:
