@@ -570,8 +570,8 @@ def _periodic_estimate(data: _Passes, pitch: float, harmonics: tuple[int, ...], 
         grad_a = np.array([aj, bj]) / amp if amp > 0 else np.zeros(2)
         grad_p = np.array([-bj, aj]) / amp**2 if amp > 0 else np.zeros(2)
         sub = cov[np.ix_([j, h + j], [j, h + j])]
-        amp_se = float(math.sqrt(max(grad_a @ sub @ grad_a, 0.0)))
-        phase_se = float(math.sqrt(max(grad_p @ sub @ grad_p, 0.0)))
+        amp_se = float(math.sqrt(max(float(grad_a @ sub @ grad_a), 0.0)))
+        phase_se = float(math.sqrt(max(float(grad_p @ sub @ grad_p), 0.0)))
         out.append(Harmonic(int(n), amp, amp_se, float(math.atan2(bj, aj)), phase_se, pitch / n,
                             amp / amp_se if amp_se > 0 else math.inf))
     pitch_se = float(math.sqrt(max(cov[-1, -1], 0.0))) if fit_pitch else None
