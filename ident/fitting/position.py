@@ -421,7 +421,7 @@ def fit_position_force(
     if pitch is None and longest < MIN_TRAVEL:
         raise InputError(f"{dataset.source or 'record'}: the longest constant-velocity pass covers "
                          f"{1e3 * longest:.3g} mm, less than {1e3 * MIN_TRAVEL:.3g} mm: too short to find the pitch "
-                         "of a position force; record longer passes or give the pitch")
+                         "of a position force; record passes over at least one pitch")
     return _fit_periodic(data, passes, kind, pitch, max_harmonics, dataset.source)
 
 
