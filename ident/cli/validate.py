@@ -8,11 +8,11 @@ from pathlib import Path
 
 from ident.cli.common import add_column_option, parse_columns
 
-CONTROLLER_HELP = "pid, smc (ideal sign), smc-pseudo (s/(|s|+delta)), smc-sat (boundary layer sat(s/phi))"
 
 
 def add_parser(sub: argparse._SubParsersAction) -> None:
     """Register the command."""
+    from ident.control.registry import CONTROLLERS
     from ident.validation.gains import DEFAULT_GAINS, GAINS
 
     p = sub.add_parser(
@@ -30,7 +30,8 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--plant-model", default=None, metavar="FILE",
                    help="true plant to run against (e.g. a *.truth.json): validation under model mismatch "
                         "(default: the design model itself)")
-    p.add_argument("--controller", required=True, choices=["pid", "smc", "smc-pseudo", "smc-sat"], help=CONTROLLER_HELP)
+    p.add_argument("--controller", required=True, choices=list(CONTROLLERS),
+                   help="; ".join(f"{name}: {entry.summary}" for name, entry in CONTROLLERS.items()))
     p.add_argument("--compare", nargs="+", default=[], metavar="CTRL",
                    help="more runs on the same scenario; append +ff for friction feedforward (e.g. smc-pseudo+ff)")
     p.add_argument("--feedforward", default="none", choices=["none", "static", "gms"],

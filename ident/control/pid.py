@@ -102,6 +102,13 @@ class PIDController:
             d_ff=damping if feedforward else 0.0,
         )
 
+    @classmethod
+    def for_design(
+        cls, mass: float, damping: float, u_max: float, gains: dict[str, float], name: str = "pid"
+    ) -> PIDController:
+        """Tuned on the design model with the ``bandwidth`` gain [Hz] (:meth:`from_bandwidth`)."""
+        return cls.from_bandwidth(mass, gains["bandwidth"], damping, u_max=u_max)
+
     def kernel(self) -> tuple[int, list[float], list[float]]:
         """Kernel form ``(kind, parameters, initial state)``; state is ``[I, D, e_prev, first]``."""
         p = [float(getattr(self, spec.name)) for spec in PID_PARAMETERS]

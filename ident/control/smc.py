@@ -78,6 +78,14 @@ class SMCController:
         if self.switching == "smc-sat" and self.phi <= 0:
             raise ValueError("The 'phi' parameter must be > 0 m/s for smc-sat.")
 
+    @classmethod
+    def for_design(
+        cls, mass: float, damping: float, u_max: float, gains: dict[str, float], name: str = "smc"
+    ) -> SMCController:
+        """The ``name`` variant with the gains ``lam``, ``K`` (and ``delta`` or ``phi``) on the design model."""
+        return cls(name, lam=gains["lam"], K=gains["K"], delta=gains.get("delta", 2e-3), phi=gains.get("phi", 2e-3),
+                   mass=mass, damping=damping, u_max=u_max)
+
     def kernel(self) -> tuple[int, list[float], list[float]]:
         """Kernel form ``(kind, parameters, initial state)``; state ``[y_prev, v_hat, first]``.
 

@@ -3,6 +3,8 @@
  * A line-by-line transcription of the plain-Python reference:
  *   ident/kernels/friction.py (friction step kernels, same parameter/state layouts)
  *   ident/control/pid.py      (pid_step)     ident/control/smc.py (smc_step)
+ *   ident/control/cascade.py  (cascade_step) ident/control/emps.py (emps_step)
+ *   ident/simulation/engine.py (run_loop: loop properties and the exact static-friction plant step)
  *   ident/simulation/engine.py (run_closed_loop, with the disturbance observer)
  *   ident/models/dynamic.py    (simulate_displacement of the dynamic models)
  * Every expression keeps the reference's operation order, and the transcendental
@@ -29,7 +31,7 @@ enum {
     STATIC = IDENT_KIND_STATIC, DAHL = IDENT_KIND_DAHL, LUGRE = IDENT_KIND_LUGRE,
     MAXWELL_SLIP = IDENT_KIND_MAXWELL_SLIP, GMS = IDENT_KIND_GMS, BRISTLE = IDENT_KIND_BRISTLE
 };
-enum { PID = IDENT_KIND_PID, SMC = IDENT_KIND_SMC };
+enum { PID = IDENT_KIND_PID, SMC = IDENT_KIND_SMC, CASCADE = IDENT_KIND_CASCADE, EMPS_LAW = IDENT_KIND_EMPS };
 
 int ident_kernel_abi(void) { return IDENT_KERNEL_ABI; }
 
@@ -309,6 +311,61 @@ static inline double smc_step(const double *c, double *cs, double r, double v_re
     return u > u_max ? u_max : (u < -u_max ? -u_max : u);
 }
 
+static inline double cascade_step(const double *c, double *cs, double r, double v_ref, double a_ref,
+                                  double y, double u_ff, double Ts)
+{
+    const double kp = c[0], kv = c[1], ti = c[2], kvff = c[3], kaff = c[4], tf = c[5], u_max = c[6];
+    if (cs[3] != 0.0) {
+        cs[2] = y;
+        cs[3] = 0.0;
+    }
+    const double v_hat = (tf * cs[1] + (y - cs[2])) / (tf + Ts);
+    cs[1] = v_hat;
+    cs[2] = y;
+    const double ev = kp * (r - y) + kvff * v_ref - v_hat;
+    const double u = u_ff + kaff * a_ref + kv * ev + cs[0];
+    const double u_sat = u > u_max ? u_max : (u < -u_max ? -u_max : u);
+    if (u == u_sat || (u > u_sat) != (ev > 0.0)) {
+        cs[0] += kv * Ts / ti * ev;
+    }
+    return u_sat;
+}
+
+static inline double emps_step(const double *c, double *cs, double r, double y, double u_ff, double Ts)
+{
+    const double kp = c[0], kv = c[1], w = c[2];
+    if (cs[2] != 0.0) {
+        cs[0] = y;
+        cs[1] = y;
+        cs[2] = 0.0;
+    }
+    const double y_f = w * y + (1.0 - w) * cs[1];
+    const double dq_f = (y_f - cs[0]) / Ts;
+    cs[0] = y_f;
+    cs[1] = y;
+    return u_ff + kp * kv * (r - y) - kv * dq_f;
+}
+
+static inline int control_known(int ck)
+{
+    return ck == PID || ck == SMC || ck == CASCADE || ck == EMPS_LAW;
+}
+
+static inline double control_step(int ck, const double *c, double *cs, double r, double v_ref, double a_ref,
+                                  double y, double u_ff, double Ts)
+{
+    switch (ck) {
+    case PID:
+        return pid_step(c, cs, r, v_ref, a_ref, y, u_ff, Ts);
+    case SMC:
+        return smc_step(c, cs, r, v_ref, a_ref, y, u_ff, Ts);
+    case CASCADE:
+        return cascade_step(c, cs, r, v_ref, a_ref, y, u_ff, Ts);
+    default:
+        return emps_step(c, cs, r, y, u_ff, Ts);
+    }
+}
+
 /* ---- closed loop (ident/simulation/engine.py: run_closed_loop) ----------------- */
 
 /* The plant sub-steps of one sample with a friction kernel inlined (one copy of the loop
@@ -329,7 +386,7 @@ int ident_closed_loop(int fk, const double *fp, double *fs, int ck, const double
                       const double *y_noise, double quantum, double x0, double *out_x,
                       double *out_y, double *out_v, double *out_u, double *out_f)
 {
-    if (fk < STATIC || fk > IDENT_KIND_FRICTION_MAX || (ck != PID && ck != SMC)) {
+    if (fk < STATIC || fk > IDENT_KIND_FRICTION_MAX || !control_known(ck)) {
         return -1;
     }
     const double h = Ts / substeps;
@@ -346,8 +403,7 @@ int ident_closed_loop(int fk, const double *fp, double *fs, int ck, const double
             y = quantum * floor(y / quantum + 0.5);
         }
         const double uff = u_ff ? u_ff[k] : 0.0;
-        double u = ck == PID ? pid_step(cp, cs, r[k], v_ref[k], a_ref[k], y, uff, Ts)
-                             : smc_step(cp, cs, r[k], v_ref[k], a_ref[k], y, uff, Ts);
+        double u = control_step(ck, cp, cs, r[k], v_ref[k], a_ref[k], y, uff, Ts);
         if (observer) {
             const double m_hat = ob[1], d_hat = ob[2], l1 = ob[3], l2 = ob[4], l3 = ob[5];
             if (obs[3] != 0.0) {
@@ -494,4 +550,129 @@ int ident_simulate(int fk, const double *fp, double *fs, int ck, const double *c
     return ident_closed_loop(fk, fp, fs, ck, cp, cs, ob, obs, mass, damping, u_max, Ts, substeps, n,
                              r, vr, ar, u_ff, f_ext, y_noise, quantum, x0, out + 3 * n,
                              out + 4 * n, out + 5 * n, out + 6 * n, out + 7 * n);
+}
+
+/* ---- loop of a measured experiment (ident/simulation/engine.py: run_loop) ------ */
+
+/* static_exact_step of the reference: mass a = force - s - c v with the level s held
+ * over the step, solved in closed form, sticking at a zero crossing of the velocity. */
+static inline void static_exact_step(const model_t *m, double *px, double *pv, double force, double inv_m,
+                                     double damping, double h)
+{
+    const double *p = m->p;
+    double x = *px, v = *pv, rem = h;
+    while (rem > 0.0) {
+        double d, s;
+        if (v == 0.0) {
+            if (force > p[1]) {
+                d = 1.0;
+            } else if (force < -p[6]) {
+                d = -1.0;
+            } else {
+                *px = x;
+                *pv = 0.0;
+                return;
+            }
+            s = d * (d > 0.0 ? p[1] : p[6]);
+        } else {
+            d = v > 0.0 ? 1.0 : -1.0;
+            s = stribeck_level(m, v);
+        }
+        const double c = (d > 0.0 ? p[4] : p[9]) + damping;
+        const double a0 = (force - s - c * v) * inv_m;
+        const double lam = c * inv_m;
+        const double z = lam * rem;
+        const double phi1 = lam == 0.0 ? rem : -expm1(-z) / lam;
+        const double vn = v + a0 * phi1;
+        if (vn * d > 0.0) {
+            const double phi2 = lam == 0.0 ? 0.5 * rem * rem : (rem - phi1) / lam;
+            *px = x + v * rem + a0 * phi2;
+            *pv = vn;
+            return;
+        }
+        double tc = lam == 0.0 ? -v / a0 : -log1p(lam * v / a0) / lam;
+        tc = !(tc < rem) ? rem : tc;
+        const double p1 = lam == 0.0 ? tc : -expm1(-lam * tc) / lam;
+        const double phi2 = lam == 0.0 ? 0.5 * tc * tc : (tc - p1) / lam;
+        x = x + v * tc + a0 * phi2;
+        v = 0.0;
+        rem = rem - tc;
+    }
+    *px = x;
+    *pv = v;
+}
+
+/* lp = [drive_gain, saturation, delay, L, taps (L)], ls = [first, index, history (L - 1),
+ * delay line (delay)]; f_sub has n * substeps forces; out has 5 n values (rows x, y, v, u, f).
+ * Returns 0, or -1 for an unknown kind. */
+int ident_loop(int fk, const double *fp, double *fs, int ck, const double *cp, double *cs,
+               const double *lp, double *ls, double mass, double damping, double Ts, int substeps,
+               int64_t n, const double *r, const double *v_ref, const double *a_ref, const double *f_sub,
+               double x0, double *out)
+{
+    if (fk < STATIC || fk > IDENT_KIND_FRICTION_MAX || !control_known(ck) || substeps < 1) {
+        return -1;
+    }
+    const double gain = lp[0], u_sat = lp[1];
+    const int n_delay = (int)lp[2], n_taps = (int)lp[3];
+    const double h = Ts / substeps;
+    double x = x0;
+    double v = 0.0;
+    model_t model = model_of(fp);
+    model_t *m = &model;
+    double F = friction_step(fk, m, fs, 0.0, 0.0);
+    const double inv_m = 1.0 / mass;
+    double *hist = ls + 2, *line = ls + 2 + n_taps - 1;
+    double *out_x = out, *out_y = out + n, *out_v = out + 2 * n, *out_u = out + 3 * n, *out_f = out + 4 * n;
+    for (int64_t k = 0; k < n; k++) {
+        if (ls[0] != 0.0) {
+            for (int i = 0; i < n_taps - 1; i++) {
+                hist[i] = x;
+            }
+            ls[0] = 0.0;
+        }
+        double y = lp[4] * x;
+        for (int i = 1; i < n_taps; i++) {
+            y += lp[4 + i] * hist[i - 1];
+        }
+        for (int i = n_taps - 2; i > 0; i--) {
+            hist[i] = hist[i - 1];
+        }
+        if (n_taps > 1) {
+            hist[0] = x;
+        }
+        double u = control_step(ck, cp, cs, r[k], v_ref[k], a_ref[k], y, 0.0, Ts);
+        if (n_delay > 0) {
+            const int j = (int)ls[1];
+            const double held = line[j];
+            line[j] = u;
+            u = held;
+            ls[1] = (double)((j + 1) % n_delay);
+        }
+        if (u > u_sat) {
+            u = u_sat;
+        } else if (u < -u_sat) {
+            u = -u_sat;
+        }
+        out_x[k] = x;
+        out_y[k] = y;
+        out_v[k] = v;
+        out_u[k] = u;
+        out_f[k] = F;
+        const double force = gain * u;
+        const double *fe = f_sub + k * substeps;
+        if (fk == STATIC) {
+            for (int i = 0; i < substeps; i++) {
+                static_exact_step(m, &x, &v, force + fe[i], inv_m, damping, h);
+            }
+            F = static_step(m, v);
+            continue;
+        }
+        for (int j = 0; j < substeps; j++) {
+            v += h * (force + fe[j] - damping * v - F) * inv_m;
+            x += h * v;
+            F = friction_step(fk, m, fs, v, h);
+        }
+    }
+    return 0;
 }

@@ -73,9 +73,12 @@ FRICTION: dict[str, KernelLayout] = {
 
 CONTROLLER: dict[str, KernelLayout] = {
     layout.name: layout
-    for layout in (KernelLayout("pid", 0, 8, s_fixed=4), KernelLayout("smc", 1, 8, s_fixed=3))
+    for layout in (
+        KernelLayout("pid", 0, 8, s_fixed=4), KernelLayout("smc", 1, 8, s_fixed=3),
+        KernelLayout("cascade", 2, 7, s_fixed=4), KernelLayout("emps", 3, 3, s_fixed=3),
+    )
 }
-"""Controller kernels by name (layouts: ``ident.control.pid`` and ``ident.control.smc``)."""
+"""Controller kernels by name (layouts: ``ident.control.pid``, ``smc``, ``cascade`` and ``emps``)."""
 
 _FRICTION_BY_KIND = {layout.kind: layout for layout in FRICTION.values()}
 _CONTROLLER_BY_KIND = {layout.kind: layout for layout in CONTROLLER.values()}

@@ -29,7 +29,7 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from ident.control import CONTROL_STEPS, PIDController, SMCController
+from ident.control import CONTROL_STEPS, CascadeController, EMPSController, PIDController, SMCController
 from ident.kernels import friction as kernels
 from ident.kernels import native
 from ident.models.plant import AxisPlant
@@ -183,7 +183,7 @@ class ClosedLoopResponse:
 
 def simulate_closed_loop(
     plant: AxisPlant,
-    controller: PIDController | SMCController,
+    controller: PIDController | SMCController | CascadeController | EMPSController,
     reference: ArrayLike,
     sample_time: float,
     substeps: int = 10,
@@ -305,3 +305,139 @@ def simulate_closed_loop(
         t=t, reference=r, reference_velocity=vr, position=x,
         measured_position=y, velocity=v, motor_force=u if fe is None else u + fe, friction=f,
     )
+
+
+def loop_kernel(drive_gain: float, saturation: float, delay: int, taps: list[float]) -> tuple[list[float], list[float]]:
+    """Kernel form ``(lp, ls)`` of the loop properties of :func:`run_loop`.
+
+    ``lp = [drive_gain, saturation, delay, L, taps...]`` (``L`` FIR taps on the position the
+    controller reads, newest first); ``ls = [first, index, history (L - 1), delay line (delay)]``.
+
+    Examples
+    --------
+    >>> loop_kernel(35.0, 10.0, 1, [1.0])
+    ([35.0, 10.0, 1.0, 1.0, 1.0], [1.0, 0.0, 0.0])
+    """
+    lp = [float(drive_gain), float(saturation), float(delay), float(len(taps)), *[float(t) for t in taps]]
+    return lp, [1.0, 0.0] + [0.0] * (len(taps) - 1) + [0.0] * int(delay)
+
+
+def static_exact_step(p: list[float], x: float, v: float, force: float, inv_m: float, damping: float,
+                      h: float) -> tuple[float, float]:
+    """Advance ``mass a = force - s(v) - c v`` over ``h`` exactly for a constant level ``s``.
+
+    The static map's level ``s`` (Stribeck part, taken at the step's start; ``F_s`` at
+    break-away) and its viscous coefficient plus the plant damping ``c`` give a linear ODE
+    solved in closed form; at a zero crossing of the velocity the axis sticks while
+    ``|force|`` stays within the static level, else it slides on in the other direction.
+    Exact for Coulomb-viscous friction with a piecewise-constant force; first order in ``h``
+    for the Stribeck part.
+
+    Examples
+    --------
+    >>> p = [10.0, 10.0, 1.0, 1.0, 0.0] * 2
+    >>> x, v = static_exact_step(p, 0.0, 1.0, 0.0, 1.0, 0.0, 1.0)  # decelerates at 10 m/s^2, stops at 0.1 s
+    >>> round(x, 12), v
+    (0.05, 0.0)
+    """
+    rem = h
+    while rem > 0.0:
+        if v == 0.0:
+            if force > p[1]:
+                d = 1.0
+            elif force < -p[6]:
+                d = -1.0
+            else:
+                return x, 0.0
+            s = d * (p[1] if d > 0.0 else p[6])
+        else:
+            d = 1.0 if v > 0.0 else -1.0
+            s = kernels.stribeck_level(p, v)
+        c = (p[4] if d > 0.0 else p[9]) + damping
+        a0 = (force - s - c * v) * inv_m
+        lam = c * inv_m
+        z = lam * rem
+        phi1 = rem if lam == 0.0 else -math.expm1(-z) / lam
+        vn = v + a0 * phi1
+        if vn * d > 0.0:
+            phi2 = 0.5 * rem * rem if lam == 0.0 else (rem - phi1) / lam
+            return x + v * rem + a0 * phi2, vn
+        # The velocity reaches zero inside the step, at tc.
+        tc = -v / a0 if lam == 0.0 else -math.log1p(lam * v / a0) / lam
+        tc = rem if not tc < rem else tc
+        p1 = tc if lam == 0.0 else -math.expm1(-lam * tc) / lam
+        phi2 = 0.5 * tc * tc if lam == 0.0 else (tc - p1) / lam
+        x = x + v * tc + a0 * phi2
+        v = 0.0
+        rem = rem - tc
+    return x, v
+
+
+def run_loop(
+    fk: int, fp: list[float], fs: list[float],
+    ck: int, cp: list[float], cs: list[float],
+    lp: list[float], ls: list[float],
+    mass: float, damping: float, Ts: float, substeps: int,
+    r: list[float], v_ref: list[float], a_ref: list[float], f_sub: list[float], x0: float,
+    out_x: list[float], out_y: list[float], out_v: list[float], out_u: list[float], out_f: list[float],
+) -> None:
+    """Plain-Python kernel of a measured experiment's loop (reference backend of the replay).
+
+    Per sample: the controller reads the position through the FIR of the loop
+    (``lp``, :func:`loop_kernel`), its command goes through the delay line and the
+    saturation (command units), the drive gain makes it a force, and the force of
+    ``f_sub`` (one value per sub-step, [N]: disturbances added after the saturation,
+    a plant offset) is added. The plant ``mass a = force - damping v - F`` is advanced
+    by ``substeps`` steps: exactly (:func:`static_exact_step`) for a static map, by
+    semi-implicit Euler with the friction kernel otherwise. Outputs per sample (at its
+    start): position, position the controller read, velocity, command after delay and
+    saturation, friction force.
+    """
+    friction_step = kernels.STEPS[fk]
+    control_step = CONTROL_STEPS[ck]
+    gain, u_sat, n_delay, n_taps = lp[0], lp[1], int(lp[2]), int(lp[3])
+    h = Ts / substeps
+    x = x0
+    v = 0.0
+    F = friction_step(fp, fs, 0.0, 0.0)
+    inv_m = 1.0 / mass
+    exact = fk == kernels.STATIC
+    hist0 = 2
+    line0 = 2 + n_taps - 1
+    for k in range(len(r)):
+        if ls[0] != 0.0:
+            for i in range(n_taps - 1):
+                ls[hist0 + i] = x
+            ls[0] = 0.0
+        y = lp[4] * x
+        for i in range(1, n_taps):
+            y += lp[4 + i] * ls[hist0 + i - 1]
+        for i in range(n_taps - 2, 0, -1):
+            ls[hist0 + i] = ls[hist0 + i - 1]
+        if n_taps > 1:
+            ls[hist0] = x
+        u = control_step(cp, cs, r[k], v_ref[k], a_ref[k], y, 0.0, Ts)
+        if n_delay > 0:
+            j = line0 + int(ls[1])
+            u, ls[j] = ls[j], u
+            ls[1] = float((int(ls[1]) + 1) % n_delay)
+        if u > u_sat:
+            u = u_sat
+        elif u < -u_sat:
+            u = -u_sat
+        out_x[k] = x
+        out_y[k] = y
+        out_v[k] = v
+        out_u[k] = u
+        out_f[k] = F
+        force = gain * u
+        base = k * substeps
+        if exact:
+            for i in range(substeps):
+                x, v = static_exact_step(fp, x, v, force + f_sub[base + i], inv_m, damping, h)
+            F = friction_step(fp, fs, v, h)
+        else:
+            for i in range(substeps):
+                v += h * (force + f_sub[base + i] - damping * v - F) * inv_m
+                x += h * v
+                F = friction_step(fp, fs, v, h)

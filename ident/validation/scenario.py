@@ -18,7 +18,7 @@ from typing import Any
 
 import numpy as np
 
-from ident.control import PIDController, SMCController
+from ident.control import registry
 from ident.control.feedforward import friction_feedforward
 from ident.errors import FitError, InputError
 from ident.models.dynamic import FrictionModel
@@ -145,15 +145,10 @@ def check_gains(gains: dict) -> None:
                              f"Got {value!r} instead.")
 
 
-def build_controller(spec: RunSpec, design: DesignModel, u_max: float) -> PIDController | SMCController:
-    """The controller of a run, designed on the design model."""
+def build_controller(spec: RunSpec, design: DesignModel, u_max: float) -> Any:
+    """The controller of a run, designed on the design model (:func:`ident.control.registry.build`)."""
     gains = {**DEFAULT_GAINS, **spec.gains}
-    if spec.controller == "pid":
-        return PIDController.from_bandwidth(design.mass, gains["bandwidth"], design.damping, u_max=u_max)
-    if spec.controller in ("smc", "smc-pseudo", "smc-sat"):
-        return SMCController(spec.controller, lam=gains["lam"], K=gains["K"], delta=gains["delta"],
-                             phi=gains["phi"], mass=design.mass, damping=design.damping, u_max=u_max)
-    raise InputError(f"unknown controller {spec.controller!r}; expected one of {', '.join(CONTROLLERS)}")
+    return registry.build(spec.controller, design.mass, design.damping, u_max, gains)
 
 
 @dataclass(frozen=True)

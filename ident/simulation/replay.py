@@ -1,0 +1,228 @@
+"""Simulate a measured experiment's loop: controller, loop properties and plant with offset.
+
+The loop of a real drive differs from the circle test's: the controller commands a drive
+(volts, amperes) through a gain, the command saturates in its own units, a computational
+delay holds it back a few samples, the controller may read the position through a filter,
+and disturbances (force pulses, say) enter after the saturation. :func:`simulate_loop` runs
+that loop on the kernel :func:`ident.simulation.engine.run_loop` (plain Python) or its
+compiled twin ``ident_loop`` of ``ckernel.c`` (the same numbers, to rounding).
+"""
+
+from __future__ import annotations
+
+import ctypes
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from ident.kernels import native
+from ident.kernels.layout import controller_sizes, friction_sizes
+from ident.models.plant import AxisPlant
+from ident.simulation.engine import BACKENDS, loop_kernel, run_loop
+
+
+@dataclass(frozen=True)
+class LoopProperties:
+    """Properties of a loop that apply to any controller.
+
+    Attributes
+    ----------
+    drive_gain : float
+        Force per command unit [N/cmd] (``gtau`` of the EMPS, 35.15 N/V).
+    saturation : float
+        Command limit ``|u| <= saturation`` [cmd] (``inf``: none).
+    delay : int
+        Computational delay [samples]: the command of sample ``k`` acts from sample ``k + delay``.
+    measurement_filter : tuple of float
+        FIR taps on the position the controller reads, newest sample first (``(1.0,)``: none).
+
+    Examples
+    --------
+    >>> LoopProperties(35.15, 10.0, 1).kernel()[0]
+    [35.15, 10.0, 1.0, 1.0, 1.0]
+    """
+
+    drive_gain: float = 1.0
+    saturation: float = math.inf
+    delay: int = 0
+    measurement_filter: tuple[float, ...] = field(default=(1.0,))
+
+    def __post_init__(self) -> None:
+        if not (math.isfinite(self.drive_gain) and self.drive_gain > 0):
+            raise ValueError(f"The 'drive_gain' parameter must be a positive number. Got {self.drive_gain!r} instead.")
+        if not self.saturation > 0:
+            raise ValueError(f"The 'saturation' parameter must be > 0. Got {self.saturation!r} instead.")
+        if isinstance(self.delay, bool) or int(self.delay) != self.delay or self.delay < 0:
+            raise ValueError(f"The 'delay' parameter must be an int >= 0 [samples]. Got {self.delay!r} instead.")
+        taps = self.measurement_filter
+        if not taps or not all(math.isfinite(t) for t in taps):
+            raise ValueError(f"The 'measurement_filter' parameter must be finite FIR taps. Got {taps!r} instead.")
+
+    def kernel(self) -> tuple[list[float], list[float]]:
+        """``(lp, ls)`` of :func:`ident.simulation.engine.loop_kernel`."""
+        return loop_kernel(self.drive_gain, self.saturation, int(self.delay), list(self.measurement_filter))
+
+
+@dataclass(frozen=True)
+class LoopResponse:
+    """Samples of a loop simulation (values at the start of each controller sample).
+
+    Attributes
+    ----------
+    t : ndarray
+        Time of the controller samples [s].
+    reference : ndarray
+        Position reference [m].
+    position, velocity, acceleration : ndarray
+        Plant states [m], [m/s], [m/s^2] (acceleration from the plant equation).
+    controller_position : ndarray
+        Position the controller read (after the measurement filter) [m].
+    command : ndarray
+        Command after delay and saturation [cmd].
+    force : ndarray
+        Motor force: drive gain times the command plus the added disturbance [N].
+    friction : ndarray
+        Friction force [N].
+    """
+
+    t: NDArray[np.float64]
+    reference: NDArray[np.float64]
+    position: NDArray[np.float64]
+    velocity: NDArray[np.float64]
+    acceleration: NDArray[np.float64]
+    controller_position: NDArray[np.float64]
+    command: NDArray[np.float64]
+    force: NDArray[np.float64]
+    friction: NDArray[np.float64]
+
+
+def _compiled_loop(lib: native.KernelLibrary, fk: int, fp: list[float], fs: list[float], ck: int, cp: list[float],
+                   cs: list[float], lp: list[float], ls: list[float], mass: float, damping: float, Ts: float,
+                   substeps: int, r: NDArray[np.float64], vr: NDArray[np.float64], ar: NDArray[np.float64],
+                   f_sub: NDArray[np.float64], x0: float) -> NDArray[np.float64]:
+    fn = lib.cdll.ident_loop
+    P, D, I32 = ctypes.c_void_p, ctypes.c_double, ctypes.c_int
+    fn.restype = I32
+    fn.argtypes = [I32, P, P, I32, P, P, P, P, D, D, D, I32, ctypes.c_int64, P, P, P, P, D, P]
+    vectors = [np.array(vec or [0.0], dtype=np.float64) for vec in (fp, fs, cp, cs, lp, ls)]
+    signals = [np.ascontiguousarray(a, dtype=np.float64) for a in (r, vr, ar, f_sub)]
+    n = len(r)
+    out = np.empty(5 * n)
+    addr = [a.__array_interface__["data"][0] for a in (*vectors, *signals, out)]
+    rc = fn(fk, addr[0], addr[1], ck, addr[2], addr[3], addr[4], addr[5], mass, damping, Ts, substeps, n,
+            addr[6], addr[7], addr[8], addr[9], x0, addr[10])
+    if rc != 0:
+        raise ValueError(f"unknown friction kind {fk!r} or controller kind {ck!r}")
+    return out.reshape(5, n)
+
+
+def simulate_loop(
+    plant: AxisPlant,
+    controller: object,
+    reference: ArrayLike,
+    sample_time: float,
+    loop: LoopProperties,
+    substeps: int = 10,
+    added_force: ArrayLike | None = None,
+    added_force_substeps: ArrayLike | None = None,
+    offset: float = 0.0,
+    reference_velocity: ArrayLike | None = None,
+    reference_acceleration: ArrayLike | None = None,
+    x0: float = 0.0,
+    backend: str = "auto",
+) -> LoopResponse:
+    """Run a measured experiment's loop on a sampled reference.
+
+    Parameters
+    ----------
+    plant : AxisPlant
+        Mass [kg], damping [N s/m] and friction (its force limit is not used: the loop
+        saturates the command).
+    controller : object
+        Any registered controller (``controller.kernel()``), in command units.
+    reference : array_like
+        Position reference at each controller sample [m].
+    sample_time : float
+        Controller sample time [s].
+    loop : LoopProperties
+        Drive gain, saturation, delay, measurement filter.
+    substeps : int
+        Plant steps per sample.
+    added_force : array_like, optional
+        Force added after the saturation at each sample instant [N] (for the logged force
+        and acceleration).
+    added_force_substeps : array_like, optional
+        The same force over the sub-steps, shape ``(n, substeps)`` (each sub-step's mean,
+        e.g. at its midpoint) [N]; default: ``added_force`` held over the sample.
+    offset : float
+        Constant force offset of the plant, ``mass a = force - F - offset`` [N].
+    reference_velocity, reference_acceleration : array_like, optional
+        Feedforward signals [m/s], [m/s^2]; default central differences of ``reference``.
+    x0 : float
+        Initial position [m].
+    backend : {"auto", "python", "c"}
+        As :func:`ident.simulation.engine.simulate_closed_loop`.
+
+    Returns
+    -------
+    LoopResponse
+
+    Examples
+    --------
+    >>> from ident.control.emps import EMPSController
+    >>> from ident.models import CoulombViscous
+    >>> plant = AxisPlant(mass=95.0, friction=CoulombViscous(20.0, 200.0))
+    >>> r = np.minimum(np.arange(2000) * 1e-3, 0.5) * 0.02
+    >>> res = simulate_loop(plant, EMPSController(), r, 1e-3, LoopProperties(35.15, 10.0, 1))
+    >>> bool(abs(res.position[-1] - 0.01) < 1e-4)
+    True
+    >>> ref = simulate_loop(plant, EMPSController(), r, 1e-3, LoopProperties(35.15, 10.0, 1), backend="python")
+    >>> bool(np.allclose(ref.position, res.position, rtol=1e-12, atol=1e-15))
+    True
+    """
+    if backend not in BACKENDS:
+        raise ValueError(f"The 'backend' parameter must be one of {', '.join(BACKENDS)}. Got {backend!r} instead.")
+    r = np.ascontiguousarray(reference, dtype=float)
+    n = len(r)
+    if r.ndim != 1 or n < 2:
+        raise ValueError("reference must be a 1-D array of at least 2 samples")
+    if not (sample_time > 0 and math.isfinite(sample_time)):
+        raise ValueError(f"The 'sample_time' parameter must be a positive number in s. Got {sample_time!r} instead.")
+    if int(substeps) != substeps or substeps < 1:
+        raise ValueError(f"The 'substeps' parameter must be an int >= 1. Got {substeps!r} instead.")
+    if loop.delay >= n:
+        raise ValueError(f"The 'delay' parameter ({loop.delay} samples) must be shorter than the record ({n} samples).")
+    substeps = int(substeps)
+    fa = np.zeros(n) if added_force is None else np.asarray(added_force, dtype=float)
+    if fa.shape != (n,):
+        raise ValueError(f"added_force must have the length of reference ({n}); got shape {fa.shape}")
+    if added_force_substeps is None:
+        fsub = np.repeat(fa[:, None], substeps, axis=1)
+    else:
+        fsub = np.asarray(added_force_substeps, dtype=float)
+        if fsub.shape != (n, substeps):
+            raise ValueError(f"added_force_substeps must have shape {(n, substeps)}; got {fsub.shape}")
+    fsub = np.ascontiguousarray((fsub - offset).ravel())
+    vr = np.gradient(r, sample_time) if reference_velocity is None else np.asarray(reference_velocity, dtype=float)
+    ar = np.gradient(vr, sample_time) if reference_acceleration is None else np.asarray(reference_acceleration,
+                                                                                         dtype=float)
+    fk, fp, fs = plant.friction.kernel()  # type: ignore[attr-defined]
+    ck, cp, cs = controller.kernel()  # type: ignore[attr-defined]
+    if (len(fp), len(fs)) != friction_sizes(fk, fp) or (len(cp), len(cs)) != controller_sizes(ck):
+        raise ValueError("malformed friction or controller kernel vectors")
+    lp, ls = loop.kernel()
+    args = (float(plant.mass), float(plant.damping), float(sample_time), substeps)
+    lib = None if backend == "python" else native.load(required=backend == "c")
+    if lib is not None:
+        x, y, v, u, f = _compiled_loop(lib, fk, fp, fs, ck, cp, cs, lp, ls, *args, r, vr, ar, fsub, float(x0))
+    else:
+        outs = [[0.0] * n for _ in range(5)]
+        run_loop(fk, fp, fs, ck, cp, cs, lp, ls, *args, r.tolist(), vr.tolist(), ar.tolist(), fsub.tolist(),
+                 float(x0), *outs)
+        x, y, v, u, f = (np.array(o) for o in outs)
+    force = loop.drive_gain * u + fa
+    accel = (force - offset - f - plant.damping * v) / plant.mass
+    return LoopResponse(t=np.arange(n) * sample_time, reference=r, position=x, velocity=v, acceleration=accel,
+                        controller_position=y, command=u, force=force, friction=f)
