@@ -1,0 +1,54 @@
+"""``ident replay``: simulate a measured experiment in its closed loop with a model and compare."""
+
+from __future__ import annotations
+
+import argparse
+from pathlib import Path
+
+DESCRIPTION = """\
+Simulate the measured experiment: the loop file's controller, drive gain, saturation, delay
+and filters on the record's reference (and its added disturbances), with the model file's
+plant (mass, friction of any model, offset). Compares simulated with measured position,
+velocity, acceleration and force: relative error 100 ||y - y_sim|| / ||y|| [%] and NRMSE,
+over the samples the loop file names. Writes DIR/metrics.json, DIR/report.txt and
+DIR/replay.png.
+"""
+
+
+def add_parser(subparsers: argparse._SubParsersAction) -> None:
+    """Register ``replay``."""
+    p = subparsers.add_parser("replay", help="replay a measured closed-loop experiment with a model and compare",
+                              description=DESCRIPTION, formatter_class=argparse.RawDescriptionHelpFormatter,
+                              epilog="exit codes: 0 done, 1 the simulation failed, 2 bad usage or bad input")
+    p.add_argument("data", metavar="DATA", help="record (MATLAB .mat or CSV) with the loop file's columns")
+    p.add_argument("--model", required=True, metavar="MODEL.json",
+                   help="model file: friction model with mass [kg] (offset [N], damping [N s/m] when present)")
+    p.add_argument("--loop", required=True, metavar="LOOP.json", help="loop file of the experiment")
+    p.add_argument("--substeps", type=int, default=10, metavar="N",
+                   help="plant steps per controller sample, in [1, 10000] (default 10; static maps are "
+                        "integrated exactly)")
+    p.add_argument("--out", default="validation/replay", metavar="DIR",
+                   help="output folder (default validation/replay); only metrics.json, report.txt and "
+                        "replay.png are written there")
+    p.set_defaults(run=run)
+
+
+def run(args: argparse.Namespace) -> int:
+    """Check the outputs, replay (one call), write the folder, print the table."""
+    import json
+
+    from ident.fileio import OutputSet, check_output_path
+    from ident.validation.replay import replay
+
+    out = Path(args.out)
+    check_output_path(out, folder=True, inputs=[args.data, args.model, args.loop],
+                      names=["metrics.json", "report.txt", "replay.png"], flag="--out")
+    result = replay(args.data, args.model, args.loop, substeps=args.substeps)
+    files = OutputSet()
+    files.add_text(out / "metrics.json", json.dumps(result.to_dict(), indent=2, allow_nan=False) + "\n")
+    files.add_text(out / "report.txt", result.report() + "\n")
+    files.add_figure(out / "replay.png", result.plot())
+    files.commit()
+    print(result.report())
+    print(f"metrics -> {out / 'metrics.json'}")
+    return 0

@@ -1,0 +1,349 @@
+"""Loop files: the closed loop of a measured experiment, and the measured side of a replay.
+
+A loop file (JSON, ``{"format": "ident-loop", "version": 1, ...}``) names the controller and
+its gains, the drive gain, the command saturation, the computational delay, the filter on
+the position the controller reads, the controller's sample grid, the record's columns,
+the disturbances added after the saturation (with their units), the samples over which
+errors are computed and how the measured signals are processed for the comparison.
+:func:`read_loop` parses one (one :class:`~ident.errors.InputError` line per problem);
+:func:`loop_record` reads a record through it and :func:`measured_signals` gives the
+measured position, velocity, acceleration and force.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import os
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+from ident.control import registry
+from ident.errors import InputError
+
+FORMAT = "ident-loop"
+VERSION = 1
+COLUMN_KEYS = ("time", "reference", "position", "command")
+"""Columns a loop file must map (``disturbance`` columns come with the disturbances)."""
+
+_KEYS = {"format", "version", "description", "controller", "drive_gain", "saturation", "delay",
+         "measurement_filter", "sample_grid", "columns", "disturbances", "errors_from_sample", "measured"}
+
+
+@dataclass(frozen=True)
+class Disturbance:
+    """A signal of the record added to the command after the saturation.
+
+    Attributes
+    ----------
+    column : str
+        Column (MAT variable) holding it.
+    unit : str
+        ``cmd`` units (multiplied by the drive gain) or ``N``.
+    scale : float
+        Factor on the column [-] (1: as recorded).
+    optional : bool
+        Records without the column have no such disturbance (else a missing column is an error).
+    """
+
+    column: str
+    unit: str
+    scale: float = 1.0
+    optional: bool = False
+
+
+@dataclass(frozen=True)
+class LoopSpec:
+    """A parsed loop file.
+
+    Attributes
+    ----------
+    controller : str
+        Registered controller name (:mod:`ident.control.registry`).
+    gains : dict
+        Its gains by name (units of :data:`ident.control.registry.GAINS`).
+    drive_gain : float
+        Force per command unit [N/cmd].
+    command_unit : str
+        Unit of the command (``V`` for the EMPS).
+    saturation : float
+        Command limit [cmd] (``inf``: none).
+    delay : int
+        Computational delay [samples].
+    measurement_filter : tuple of float
+        FIR taps on the position the controller reads, newest first.
+    sample_time : float or None
+        Controller sample time [s]; None: from the record (``grid_step``).
+    grid_step : tuple of int
+        Samples ``(i, j)`` (0-based) of the record whose time difference ``t[j] - t[i]`` is the
+        sample time when ``sample_time`` is None (the EMPS benchmark: ``t(10) - t(9)``).
+    columns : dict
+        Record column of each of ``time``, ``reference``, ``position``, ``command``.
+    disturbances : tuple of Disturbance
+        Signals added after the saturation.
+    errors_from_sample : int
+        First sample (0-based) of the error norms.
+    measured_filter : tuple
+        ``(order, cutoff)`` of the zero-phase Butterworth low-pass of the measured position
+        (cut-off as a fraction of Nyquist); ``(0, 0.0)``: none.
+    """
+
+    controller: str
+    gains: dict[str, float]
+    drive_gain: float
+    command_unit: str
+    saturation: float
+    delay: int
+    measurement_filter: tuple[float, ...]
+    sample_time: float | None
+    grid_step: tuple[int, int]
+    columns: dict[str, str]
+    disturbances: tuple[Disturbance, ...] = ()
+    errors_from_sample: int = 0
+    measured_filter: tuple[int, float] = (0, 0.0)
+    source: str = ""
+    document: dict[str, Any] = field(default_factory=dict)
+
+
+def _number(doc: dict[str, Any], key: str, where: str, unit: str | None = None) -> float:
+    entry = doc.get(key)
+    value = entry.get("value") if isinstance(entry, dict) else entry
+    if isinstance(value, bool) or not isinstance(value, (int, float)) or math.isnan(value):
+        raise InputError(f"{where}: '{key}' must be a number{f' [{unit}]' if unit else ''}. Got {value!r} instead.")
+    return float(value)
+
+
+def loop_from_dict(doc: Any, where: str = "loop file") -> LoopSpec:
+    """Parse a loop-file document; InputError naming the key for anything missing or wrong.
+
+    Examples
+    --------
+    >>> doc = {"format": "ident-loop", "version": 1, "controller": {"name": "emps", "gains": {"kp": 160.18}},
+    ...        "drive_gain": 35.15, "columns": {}}
+    >>> loop_from_dict(doc)
+    Traceback (most recent call last):
+    ...
+    ident.errors.InputError: loop file: the 'kv' gain of controller 'emps' is missing (cmd s/m: EMPS velocity gain: command per m/s of velocity error).
+    """
+    if not isinstance(doc, dict) or doc.get("format") != FORMAT:
+        raise InputError(f"{where}: not a loop file (expected \"format\": \"{FORMAT}\")")
+    if doc.get("version") != VERSION:
+        raise InputError(f"{where}: loop-file version {doc.get('version')!r} is not supported (expected {VERSION})")
+    unknown = sorted(set(doc) - _KEYS)
+    if unknown:
+        raise InputError(f"{where}: unknown key {unknown[0]!r}; expected some of {', '.join(sorted(_KEYS))}")
+    ctrl = doc.get("controller")
+    if not isinstance(ctrl, dict) or not isinstance(ctrl.get("name"), str):
+        raise InputError(f"{where}: 'controller' must be an object with a 'name' and 'gains'")
+    name = ctrl["name"]
+    if name not in registry.CONTROLLERS:
+        raise InputError(f"{where}: unknown controller {name!r}; expected one of {', '.join(registry.CONTROLLERS)}")
+    raw_gains = ctrl.get("gains", {})
+    if not isinstance(raw_gains, dict):
+        raise InputError(f"{where}: 'controller.gains' must be an object of gain values")
+    gains: dict[str, float] = {}
+    for gain in registry.CONTROLLERS[name].gains:
+        if gain not in raw_gains:
+            unit, meaning, _ = registry.GAINS[gain]
+            raise InputError(f"{where}: the '{gain}' gain of controller {name!r} is missing ({unit}: {meaning}).")
+        gains[gain] = _number(raw_gains, gain, f"{where}: controller.gains", registry.GAINS[gain][0])
+    extra = sorted(set(raw_gains) - set(gains))
+    if extra:
+        raise InputError(f"{where}: controller {name!r} has no gain {extra[0]!r}; its gains: "
+                         f"{', '.join(registry.CONTROLLERS[name].gains)}")
+    drive_gain = _number(doc, "drive_gain", where, "N/cmd")
+    if not drive_gain > 0 or not math.isfinite(drive_gain):
+        raise InputError(f"{where}: 'drive_gain' must be positive and finite [N/cmd]. Got {drive_gain!r} instead.")
+    dg = doc["drive_gain"]
+    command_unit = str(dg.get("unit", "N/cmd")).split("/")[-1] if isinstance(dg, dict) else "cmd"
+    saturation = _number(doc, "saturation", where, "cmd") if doc.get("saturation") is not None else math.inf
+    if not saturation > 0:
+        raise InputError(f"{where}: 'saturation' must be > 0 [cmd] or null. Got {saturation!r} instead.")
+    delay = _number(doc, "delay", where, "samples") if "delay" in doc else 0.0
+    if not delay.is_integer() or delay < 0:
+        raise InputError(f"{where}: 'delay' must be an int >= 0 [samples]. Got {delay!r} instead.")
+    taps = doc.get("measurement_filter", [1.0])
+    if (not isinstance(taps, list) or not taps
+            or not all(isinstance(t, (int, float)) and not isinstance(t, bool) and math.isfinite(t) for t in taps)):
+        raise InputError(f"{where}: 'measurement_filter' must be a list of FIR taps (newest first). Got {taps!r}.")
+    grid = doc.get("sample_grid", {})
+    if not isinstance(grid, dict):
+        raise InputError(f"{where}: 'sample_grid' must be an object")
+    sample_time: float | None = None
+    step = (0, 1)
+    if "sample_time" in grid:
+        sample_time = _number(grid, "sample_time", f"{where}: sample_grid", "s")
+        if not sample_time > 0 or not math.isfinite(sample_time):
+            raise InputError(f"{where}: 'sample_grid.sample_time' must be a positive number [s]. Got {sample_time}.")
+    elif "step_of_samples" in grid:
+        pair = grid["step_of_samples"]
+        if (not isinstance(pair, list) or len(pair) != 2 or not all(isinstance(i, int) and i >= 0 for i in pair)
+                or pair[0] == pair[1]):
+            raise InputError(f"{where}: 'sample_grid.step_of_samples' must be two distinct sample indices [i, j] "
+                             f"(0-based; sample time t[j] - t[i]). Got {pair!r} instead.")
+        step = (pair[0], pair[1])
+    columns = doc.get("columns")
+    if not isinstance(columns, dict):
+        raise InputError(f"{where}: 'columns' must map {', '.join(COLUMN_KEYS)} to record columns")
+    for key in COLUMN_KEYS:
+        if not isinstance(columns.get(key), str):
+            raise InputError(f"{where}: 'columns.{key}' is missing (the record column of the {key})")
+    disturbances = []
+    for i, d in enumerate(doc.get("disturbances", [])):
+        units = ("cmd", command_unit, "N")
+        if not isinstance(d, dict) or not isinstance(d.get("column"), str) or d.get("unit") not in units:
+            raise InputError(f"{where}: disturbances[{i}] must be {{\"column\": NAME, \"unit\": one of "
+                             f"{', '.join(dict.fromkeys(units))}}}. Got {d!r} instead.")
+        scale = _number(d, "scale", f"{where}: disturbances[{i}]") if "scale" in d else 1.0
+        unit = "N" if d["unit"] == "N" else "cmd"
+        disturbances.append(Disturbance(d["column"], unit, scale, bool(d.get("optional", False))))
+    first = doc.get("errors_from_sample", 0)
+    if isinstance(first, bool) or not isinstance(first, int) or first < 0:
+        raise InputError(f"{where}: 'errors_from_sample' must be an int >= 0 (0-based). Got {first!r} instead.")
+    measured = doc.get("measured", {})
+    mf = measured.get("position_filter") if isinstance(measured, dict) else None
+    mfilter = (0, 0.0)
+    if mf is not None:
+        order, cutoff = mf.get("order") if isinstance(mf, dict) else None, mf.get("cutoff") if isinstance(mf, dict) else None
+        if not (isinstance(order, int) and order >= 1 and isinstance(cutoff, (int, float)) and 0 < cutoff < 1):
+            raise InputError(f"{where}: 'measured.position_filter' must be {{\"order\": int >= 1, \"cutoff\": "
+                             f"(0, 1) of Nyquist}}. Got {mf!r} instead.")
+        mfilter = (order, float(cutoff))
+    return LoopSpec(controller=name, gains=gains, drive_gain=drive_gain, command_unit=command_unit,
+                    saturation=saturation, delay=int(delay), measurement_filter=tuple(float(t) for t in taps),
+                    sample_time=sample_time, grid_step=step, columns={k: columns[k] for k in COLUMN_KEYS},
+                    disturbances=tuple(disturbances), errors_from_sample=first, measured_filter=mfilter,
+                    source=where, document=doc)
+
+
+def read_loop(path: str | os.PathLike) -> LoopSpec:
+    """Read and parse a loop file (InputError: unreadable, not JSON, or a bad key)."""
+    p = Path(path)
+    try:
+        doc = json.loads(p.read_text(encoding="utf-8"))
+    except OSError as exc:
+        raise InputError(f"{p}: cannot read the loop file ({exc.strerror or exc})") from None
+    except (json.JSONDecodeError, UnicodeDecodeError) as exc:
+        raise InputError(f"{p}: not a JSON loop file ({exc})") from None
+    return loop_from_dict(doc, str(p))
+
+
+@dataclass(frozen=True)
+class LoopRecord:
+    """A record read through a loop file: the signals of a replay, in SI and command units.
+
+    Attributes
+    ----------
+    t, reference, position, command : ndarray
+        Time [s], reference and measured position [m], logged command [cmd].
+    sample_time : float
+        Controller sample time [s] of the loop file.
+    disturbance : ndarray
+        Sum of the added disturbances as a force [N], on the record's time grid.
+    source : str
+        Record path.
+    """
+
+    t: NDArray[np.float64]
+    reference: NDArray[np.float64]
+    position: NDArray[np.float64]
+    command: NDArray[np.float64]
+    sample_time: float
+    disturbance: NDArray[np.float64]
+    source: str
+
+
+def _columns(path: Path) -> dict[str, NDArray[np.float64]]:
+    from ident.data.formats import read_table
+
+    table = read_table(path)
+    if table.kind == "mat":
+        out = {}
+        for name, value in table.variables.items():
+            arr = np.asarray(value)
+            if arr.dtype.kind in "biuf":
+                out[name] = arr.astype(float).ravel()
+        return out
+    import pandas as pd
+
+    frame = pd.read_csv(path, comment="#")
+    return {str(c): frame[c].to_numpy(dtype=float) for c in frame.columns}
+
+
+def loop_record(path: str | os.PathLike, spec: LoopSpec) -> LoopRecord:
+    """Read the record's columns named by ``spec`` (InputError: a column the record lacks).
+
+    The sample time comes from the loop file, or from the record's samples ``grid_step``.
+    """
+    p = Path(path)
+    cols = _columns(p)
+    present = tuple(d for d in spec.disturbances if not (d.optional and d.column not in cols))
+    need = [*spec.columns.items(), *(("disturbance", d.column) for d in present)]
+    for key, name in need:
+        if name not in cols:
+            raise InputError(f"{p}: no column {name!r} (the loop file's {key}); the record has "
+                             f"{', '.join(sorted(cols))}")
+    t = cols[spec.columns["time"]]
+    n = len(t)
+    for key, name in need:
+        if len(cols[name]) != n:
+            raise InputError(f"{p}: column {name!r} has {len(cols[name])} samples, the time column {n}")
+    if n < 3 or not np.all(np.diff(t) > 0):
+        raise InputError(f"{p}: the time column must increase strictly over at least 3 samples")
+    if spec.delay >= n:
+        raise InputError(f"{spec.source}: 'delay' of {spec.delay} samples is not shorter than the record "
+                         f"({n} samples)")
+    if spec.sample_time is not None:
+        ts = spec.sample_time
+    else:
+        i, j = spec.grid_step
+        if max(i, j) >= n:
+            raise InputError(f"{spec.source}: 'sample_grid.step_of_samples' {list(spec.grid_step)} lies beyond the "
+                             f"record ({n} samples)")
+        ts = float(t[j] - t[i]) / (j - i)
+    if spec.errors_from_sample >= n - 1:
+        raise InputError(f"{spec.source}: 'errors_from_sample' {spec.errors_from_sample} leaves no samples "
+                         f"of the record ({n})")
+    dist = np.zeros(n)
+    for d in present:
+        dist += d.scale * cols[d.column] * (spec.drive_gain if d.unit == "cmd" else 1.0)
+    return LoopRecord(t=t, reference=cols[spec.columns["reference"]], position=cols[spec.columns["position"]],
+                      command=cols[spec.columns["command"]], sample_time=ts, disturbance=dist, source=str(p))
+
+
+def central_differences(t: NDArray[np.float64], s: NDArray[np.float64]) -> NDArray[np.float64]:
+    """``(s[k+1] - s[k-1]) / (t[k+1] - t[k-1])`` inside, the neighbour's value at both ends.
+
+    Examples
+    --------
+    >>> central_differences(np.arange(4.0), np.arange(4.0) ** 2).tolist()
+    [2.0, 2.0, 4.0, 4.0]
+    """
+    out = np.empty_like(s)
+    out[1:-1] = (s[2:] - s[:-2]) / (t[2:] - t[:-2])
+    out[0], out[-1] = out[1], out[-2]
+    return out
+
+
+def measured_signals(record: LoopRecord, spec: LoopSpec) -> dict[str, NDArray[np.float64]]:
+    """Measured position, velocity, acceleration and force of a replay's comparison.
+
+    Position as recorded; velocity and acceleration by central differences of the position
+    low-passed by the loop file's zero-phase Butterworth filter (``filtfilt``); force = drive
+    gain times the logged command [N].
+    """
+    q = record.position
+    if spec.measured_filter[0]:
+        from scipy.signal import butter, filtfilt
+
+        b, a = butter(spec.measured_filter[0], spec.measured_filter[1])
+        q_f = filtfilt(b, a, q)
+    else:
+        q_f = q
+    v = central_differences(record.t, q_f)
+    return {"position": q, "velocity": v, "acceleration": central_differences(record.t, v),
+            "force": spec.drive_gain * record.command}

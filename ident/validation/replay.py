@@ -1,0 +1,179 @@
+"""Replay a measured experiment: simulate its closed loop with a model and compare.
+
+The model file gives the plant (mass, friction of any registered model, offset, damping),
+the loop file the controller and its loop (:mod:`ident.data.loop`); the loop is simulated
+on the measured reference (:func:`ident.simulation.replay.simulate_loop`) and the simulated
+position, velocity, acceleration and force are compared with the measured ones:
+relative error ``100 ||y - y_sim|| / ||y||`` [%] and NRMSE ``||y - y_sim|| / ||y - mean(y)||``
+[-] over the samples the loop file names.
+"""
+
+from __future__ import annotations
+
+import math
+import os
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+from ident.control import registry
+from ident.data.loop import LoopRecord, LoopSpec, loop_record, measured_signals, read_loop
+from ident.errors import InputError
+from ident.modelfile import ModelFile, read_model
+from ident.models.plant import AxisPlant
+from ident.simulation.replay import LoopProperties, LoopResponse, simulate_loop
+
+SIGNALS = ("position", "velocity", "acceleration", "force")
+UNITS = {"position": "m", "velocity": "m/s", "acceleration": "m/s^2", "force": "N"}
+
+
+@dataclass(frozen=True)
+class ReplayResult:
+    """Measured against simulated signals of one replay.
+
+    Attributes
+    ----------
+    t : ndarray
+        Record time [s].
+    measured, simulated : dict of ndarray
+        ``position`` [m], ``velocity`` [m/s], ``acceleration`` [m/s^2], ``force`` [N].
+    first : int
+        First sample of the error norms (0-based).
+    relative_error_pct : dict
+        ``100 ||y - y_sim|| / ||y||`` per signal [%].
+    nrmse : dict
+        ``||y - y_sim|| / ||y - mean(y)||`` per signal [-].
+    substeps : int
+        Plant steps per controller sample.
+    source : dict
+        Record, model and loop files.
+    """
+
+    t: NDArray[np.float64]
+    measured: dict[str, NDArray[np.float64]]
+    simulated: dict[str, NDArray[np.float64]]
+    first: int
+    relative_error_pct: dict[str, float]
+    nrmse: dict[str, float]
+    substeps: int
+    source: dict[str, str]
+
+    def report(self) -> str:
+        """Relative errors and NRMSE, one line per signal."""
+        lines = [f"replay of {self.source.get('record', '?')} (model {self.source.get('model', '?')}, "
+                 f"loop {self.source.get('loop', '?')}; samples {self.first + 1}..{len(self.t)}, "
+                 f"{self.substeps} plant steps per sample)",
+                 f"{'signal':<14}{'rel. error [%]':>16}{'NRMSE [-]':>12}"]
+        for name in SIGNALS:
+            lines.append(f"{name:<14}{self.relative_error_pct[name]:>16.6g}{self.nrmse[name]:>12.4g}")
+        return "\n".join(lines)
+
+    def to_dict(self) -> dict[str, Any]:
+        """The metrics (``relative_error_pct``, ``nrmse``) and where they come from."""
+        return {"relative_error_pct": dict(self.relative_error_pct), "nrmse": dict(self.nrmse),
+                "samples": [self.first, len(self.t)], "substeps": self.substeps, "source": dict(self.source)}
+
+    def plot(self, ax: Any = None) -> Any:
+        """Measured and simulated signals, one panel per signal (``ax``: a sequence of 4 axes)."""
+        from matplotlib.backends.backend_agg import FigureCanvasAgg
+        from matplotlib.figure import Figure
+
+        if ax is None:
+            fig = Figure(figsize=(9, 8))
+            FigureCanvasAgg(fig)
+            axes = fig.subplots(4, 1, sharex=True)
+        else:
+            axes = list(ax)
+            fig = axes[0].figure
+        for a, name in zip(axes, SIGNALS):
+            a.plot(self.t, self.measured[name], lw=0.8, label="measured")
+            a.plot(self.t, self.simulated[name], lw=0.8, ls="--", label="simulated")
+            a.set_ylabel(f"{name} [{UNITS[name]}]")
+            a.set_title(f"{name}: {self.relative_error_pct[name]:.4g} %", fontsize=9)
+        axes[0].legend(loc="best", fontsize=8)
+        axes[-1].set_xlabel("time [s]")
+        return fig
+
+
+def _plant(mf: ModelFile) -> tuple[AxisPlant, float]:
+    if mf.model is None:
+        raise InputError(f"{mf.document.get('source', 'model file')}: a plant file has no friction model; "
+                         f"give a friction model file with 'mass'")
+    mass = mf.plant_value("mass")
+    if mass is None or not mass > 0:
+        raise InputError("The model file must carry a positive 'mass' [kg] for a replay.")
+    damping = mf.plant_value("damping") or 0.0
+    offset = mf.plant_value("offset") or 0.0
+    return AxisPlant(mass=mass, damping=damping, friction=mf.model, force_limit=math.inf), offset
+
+
+def _errors(measured: NDArray[np.float64], simulated: NDArray[np.float64]) -> tuple[float, float]:
+    diff = float(np.linalg.norm(measured - simulated))
+    norm = float(np.linalg.norm(measured))
+    spread = float(np.linalg.norm(measured - measured.mean()))
+    return (100.0 * diff / norm if norm > 0 else math.inf), (diff / spread if spread > 0 else math.inf)
+
+
+def simulate_record(record: LoopRecord, spec: LoopSpec, plant: AxisPlant, offset: float, substeps: int,
+                    backend: str = "auto") -> LoopResponse:
+    """The loop of ``spec`` on the record's reference, with the plant (mass, friction, offset).
+
+    The controller samples at ``t[0] + k Ts`` (the loop file's grid); the reference is read on
+    that grid by linear interpolation, the added disturbances too (at each sub-step's midpoint
+    inside the sample, as a continuous signal); the plant starts at rest at the first
+    measured position.
+    """
+    n = len(record.t)
+    ts = record.sample_time
+    tk = record.t[0] + np.arange(n) * ts
+    r = np.interp(tk, record.t, record.reference)
+    mid = record.t[0] + (np.arange(n * substeps) + 0.5) * (ts / substeps)
+    added = np.interp(tk, record.t, record.disturbance)
+    added_sub = np.interp(mid, record.t, record.disturbance).reshape(n, substeps)
+    controller = registry.build(spec.controller, plant.mass, plant.damping, spec.saturation, spec.gains)
+    loop = LoopProperties(spec.drive_gain, spec.saturation, spec.delay, spec.measurement_filter)
+    return simulate_loop(plant, controller, r, ts, loop, substeps=substeps, added_force=added,
+                         added_force_substeps=added_sub, offset=offset, x0=float(record.position[0]),
+                         backend=backend)
+
+
+def replay(record: str | os.PathLike, model: str | os.PathLike, loop: str | os.PathLike, substeps: int = 10,
+           backend: str = "auto") -> ReplayResult:
+    """Simulate a measured experiment in its loop with a model and compare with the measurement.
+
+    Parameters
+    ----------
+    record : path
+        Record (MAT or CSV) with the loop file's columns.
+    model : path
+        Model file: friction model with ``mass`` [kg], optionally ``offset`` [N] and ``damping`` [N s/m].
+    loop : path
+        Loop file (:mod:`ident.data.loop`).
+    substeps : int
+        Plant steps per controller sample (exact steps for static maps).
+    backend : {"auto", "python", "c"}
+        Engine backend.
+
+    Returns
+    -------
+    ReplayResult
+    """
+    if isinstance(substeps, bool) or not isinstance(substeps, int) or not 1 <= substeps <= 10000:
+        raise InputError(f"The 'substeps' parameter must be an int in [1, 10000]. Got {substeps!r} instead.")
+    spec = read_loop(loop)
+    mf = read_model(model)
+    plant, offset = _plant(mf)
+    rec = loop_record(record, spec)
+    sim = simulate_record(rec, spec, plant, offset, substeps, backend)
+    measured = measured_signals(rec, spec)
+    simulated = {"position": sim.position, "velocity": sim.velocity, "acceleration": sim.acceleration,
+                 "force": sim.force}
+    first = spec.errors_from_sample
+    rel, nr = {}, {}
+    for name in SIGNALS:
+        rel[name], nr[name] = _errors(measured[name][first:], simulated[name][first:])
+    return ReplayResult(t=rec.t, measured=measured, simulated=simulated, first=first, relative_error_pct=rel,
+                        nrmse=nr, substeps=substeps,
+                        source={"record": str(record), "model": str(model), "loop": str(loop)})
