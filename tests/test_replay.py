@@ -1,0 +1,113 @@
+"""Replay of the EMPS benchmark's measured closed loop against the published figures, and loop-file errors.
+
+Published figures (Janot, Gautier, Brunot, "Data Set and Reference Models of EMPS", 2019,
+section 3.5: the benchmark's Simulation_EMPS.m / Simulation_EMPS_Validation.m with the IDIM-LS
+estimates): relative errors of position / velocity / acceleration / force.
+"""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from ident.cli import main
+from ident.errors import InputError
+from ident.validation.replay import replay
+
+EMPS = Path(__file__).resolve().parents[1] / "data" / "emps"
+PUBLISHED = {
+    "DATA_EMPS": {"position": 0.013752, "velocity": 0.22911, "acceleration": 8.6036, "force": 5.848},
+    "DATA_EMPS_PULSES": {"position": 0.0080248, "velocity": 0.47888, "acceleration": 19.8152, "force": 8.9409},
+}
+IDIM_LS = {"F_c": (20.3935, "N"), "sigma_2": (203.5034, "N s/m"), "mass": (95.1089, "kg"), "offset": (-3.1648, "N")}
+
+pytestmark = pytest.mark.skipif(not (EMPS / "DATA_EMPS_PULSES.mat").exists(), reason="EMPS data not shipped")
+
+
+@pytest.fixture(scope="module")
+def model(tmp_path_factory) -> Path:
+    path = tmp_path_factory.mktemp("replay") / "idim.json"
+    doc = {"format": "ident-model", "version": 1, "model": "coulomb-viscous",
+           "parameters": {k: {"value": v, "unit": u} for k, (v, u) in IDIM_LS.items()}, "fit": {}}
+    path.write_text(json.dumps(doc))
+    return path
+
+
+@pytest.mark.parametrize("record", sorted(PUBLISHED))
+def test_replay_reproduces_the_published_relative_errors(record, model):
+    """Position, velocity and force within 2 % of the published figures. The acceleration is
+    the plant's own at the sample instants; where the simulated axis sticks (about 75 samples)
+    the published Simulink run chatters between the two signs of sign(dq) (our a = force / M there, sign(0) = 0),
+    which the published figure includes: within 6 % on DATA_EMPS, 2 % on the pulses record."""
+    result = replay(EMPS / f"{record}.mat", model, EMPS / "loop.json")
+    for name, value in PUBLISHED[record].items():
+        tol = 0.06 if (name == "acceleration" and record == "DATA_EMPS") else 0.02
+        assert result.relative_error_pct[name] == pytest.approx(value, rel=tol), name
+
+
+def test_replay_does_not_move_when_the_plant_step_is_refined(model):
+    """Step study: the exact stick-slip step gives the same errors at 1, 2, 4 and 8 sub-steps."""
+    errs = [replay(EMPS / "DATA_EMPS.mat", model, EMPS / "loop.json", substeps=s).relative_error_pct
+            for s in (1, 2, 4, 8)]
+    for e in errs[1:]:
+        for name in e:
+            assert e[name] == pytest.approx(errs[0][name], rel=2e-3), name
+
+
+def test_hardware_loop_replays_closer_than_the_published_loop(model):
+    """Without the unit delay the benchmark's simulation adds (and on the record's own grid), the
+    simulated position follows the measurement about 10 times closer."""
+    bench = replay(EMPS / "DATA_EMPS_PULSES.mat", model, EMPS / "loop.json").relative_error_pct
+    hard = replay(EMPS / "DATA_EMPS_PULSES.mat", model, EMPS / "loop_hardware.json").relative_error_pct
+    assert hard["position"] < bench["position"] / 3
+    assert hard["force"] < bench["force"]
+
+
+def test_backends_agree_on_a_replay(model):
+    fast = replay(EMPS / "DATA_EMPS.mat", model, EMPS / "loop.json", substeps=2, backend="c")
+    ref = replay(EMPS / "DATA_EMPS.mat", model, EMPS / "loop.json", substeps=2, backend="python")
+    for name in fast.simulated:
+        np.testing.assert_allclose(fast.simulated[name], ref.simulated[name], rtol=1e-12, atol=1e-12 * np.abs(
+            ref.simulated[name]).max())
+
+
+def test_cli_writes_metrics(model, tmp_path, capsys):
+    out = tmp_path / "run"
+    code = main(["replay", str(EMPS / "DATA_EMPS_PULSES.mat"), "--model", str(model), "--loop",
+                 str(EMPS / "loop.json"), "--out", str(out)])
+    assert code == 0, capsys.readouterr().err
+    metrics = json.loads((out / "metrics.json").read_text())
+    assert set(metrics["relative_error_pct"]) == {"position", "velocity", "acceleration", "force"}
+    assert metrics["relative_error_pct"]["force"] == pytest.approx(8.9409, rel=0.02)
+    assert (out / "replay.png").stat().st_size > 0
+
+
+def _loop(tmp_path, **changes) -> Path:
+    doc = json.loads((EMPS / "loop.json").read_text())
+    for key, value in changes.items():
+        if value is None:
+            doc.pop(key)
+        else:
+            doc[key] = value
+    path = tmp_path / "loop.json"
+    path.write_text(json.dumps(doc))
+    return path
+
+
+@pytest.mark.parametrize("changes, message", [
+    ({"controller": {"name": "emps", "gains": {"kp": 160.18}}}, "the 'kv' gain of controller 'emps' is missing"),
+    ({"controller": {"name": "lqr", "gains": {}}}, "unknown controller 'lqr'"),
+    ({"columns": {"time": "t", "reference": "q_ref", "position": "qm", "command": "vir"}}, "no column 'q_ref'"),
+    ({"delay": {"value": 30000, "unit": "samples"}}, "not shorter than the record"),
+])
+def test_bad_loop_files_give_one_line(changes, message, model, tmp_path, capsys):
+    loop = _loop(tmp_path, **changes)
+    with pytest.raises(InputError, match=message):
+        replay(EMPS / "DATA_EMPS.mat", model, loop)
+    code = main(["replay", str(EMPS / "DATA_EMPS.mat"), "--model", str(model), "--loop", str(loop),
+                 "--out", str(tmp_path / "out")])
+    err = capsys.readouterr().err
+    assert code == 2 and message in err and "Traceback" not in err and len(err.strip().splitlines()) == 1
