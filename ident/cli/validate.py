@@ -9,7 +9,6 @@ from pathlib import Path
 from ident.cli.common import add_column_option, parse_columns
 
 
-
 def add_parser(sub: argparse._SubParsersAction) -> None:
     """Register the command."""
     from ident.control.registry import CONTROLLERS

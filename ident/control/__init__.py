@@ -27,7 +27,10 @@ _WHERE = {
     "CONTROL_STEPS": "steps",
 }
 
-__all__ = list(_WHERE)
+__all__ = [
+    "PID", "PIDController", "pid_step", "SMC", "SWITCHING", "SMCController", "smc_step",
+    "CASCADE", "CascadeController", "cascade_step", "EMPS", "EMPSController", "emps_step", "CONTROL_STEPS",
+]
 
 
 def __getattr__(name: str) -> Any:

@@ -88,10 +88,10 @@ def entry(name: str) -> ControllerEntry:
 
     Examples
     --------
-    >>> entry("lqr")
+    >>> entry("lqr")  # doctest: +ELLIPSIS
     Traceback (most recent call last):
     ...
-    ident.errors.InputError: The 'controller' parameter must be one of pid, smc, smc-pseudo, smc-sat, cascade, emps. Got 'lqr' instead.
+    ident.errors.InputError: The 'controller' parameter must be one of pid, smc, ..., emps. Got 'lqr' instead.
     """
     try:
         return CONTROLLERS[name]

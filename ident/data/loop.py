@@ -124,10 +124,10 @@ def loop_from_dict(doc: Any, where: str = "loop file") -> LoopSpec:
     --------
     >>> doc = {"format": "ident-loop", "version": 1, "controller": {"name": "emps", "gains": {"kp": 160.18}},
     ...        "drive_gain": 35.15, "columns": {}}
-    >>> loop_from_dict(doc)
+    >>> loop_from_dict(doc)  # doctest: +ELLIPSIS
     Traceback (most recent call last):
     ...
-    ident.errors.InputError: loop file: the 'kv' gain of controller 'emps' is missing (cmd s/m: EMPS velocity gain: command per m/s of velocity error).
+    ident.errors.InputError: loop file: the 'kv' gain of controller 'emps' is missing (cmd s/m: EMPS velocity ...).
     """
     if not isinstance(doc, dict) or doc.get("format") != FORMAT:
         raise InputError(f"{where}: not a loop file (expected \"format\": \"{FORMAT}\")")
@@ -208,7 +208,8 @@ def loop_from_dict(doc: Any, where: str = "loop file") -> LoopSpec:
     mf = measured.get("position_filter") if isinstance(measured, dict) else None
     mfilter = (0, 0.0)
     if mf is not None:
-        order, cutoff = mf.get("order") if isinstance(mf, dict) else None, mf.get("cutoff") if isinstance(mf, dict) else None
+        order = mf.get("order") if isinstance(mf, dict) else None
+        cutoff = mf.get("cutoff") if isinstance(mf, dict) else None
         if not (isinstance(order, int) and order >= 1 and isinstance(cutoff, (int, float)) and 0 < cutoff < 1):
             raise InputError(f"{where}: 'measured.position_filter' must be {{\"order\": int >= 1, \"cutoff\": "
                              f"(0, 1) of Nyquist}}. Got {mf!r} instead.")
@@ -289,7 +290,7 @@ def loop_record(path: str | os.PathLike, spec: LoopSpec) -> LoopRecord:
                              f"{', '.join(sorted(cols))}")
     t = cols[spec.columns["time"]]
     n = len(t)
-    for key, name in need:
+    for _, name in need:
         if len(cols[name]) != n:
             raise InputError(f"{p}: column {name!r} has {len(cols[name])} samples, the time column {n}")
     if n < 3 or not np.all(np.diff(t) > 0):

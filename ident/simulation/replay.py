@@ -208,7 +208,7 @@ def simulate_loop(
     vr = np.gradient(r, sample_time) if reference_velocity is None else np.asarray(reference_velocity, dtype=float)
     ar = np.gradient(vr, sample_time) if reference_acceleration is None else np.asarray(reference_acceleration,
                                                                                          dtype=float)
-    fk, fp, fs = plant.friction.kernel()  # type: ignore[attr-defined]
+    fk, fp, fs = plant.friction.kernel()
     ck, cp, cs = controller.kernel()  # type: ignore[attr-defined]
     if (len(fp), len(fs)) != friction_sizes(fk, fp) or (len(cp), len(cs)) != controller_sizes(ck):
         raise ValueError("malformed friction or controller kernel vectors")
@@ -224,5 +224,6 @@ def simulate_loop(
         x, y, v, u, f = (np.array(o) for o in outs)
     force = loop.drive_gain * u + fa
     accel = (force - offset - f - plant.damping * v) / plant.mass
-    return LoopResponse(t=np.arange(n) * sample_time, reference=r, position=x, velocity=v, acceleration=accel,
+    t = np.arange(n, dtype=np.float64) * sample_time
+    return LoopResponse(t=t, reference=r, position=x, velocity=v, acceleration=accel,
                         controller_position=y, command=u, force=force, friction=f)

@@ -25,7 +25,8 @@ from ident.models.dynamic import FrictionModel
 from ident.models.plant import AxisPlant
 from ident.simulation.batch import ClosedLoopRun, simulate_batch
 from ident.simulation.engine import ClosedLoopResponse
-from ident.validation.gains import CONTROLLERS, DEFAULT_GAINS, GAINS
+from ident.validation.gains import CONTROLLERS as CONTROLLERS  # re-exported: the names validate accepts
+from ident.validation.gains import DEFAULT_GAINS, GAINS
 from ident.validation.metrics import (
     RunMetrics,
     chattering_indices,
