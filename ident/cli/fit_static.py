@@ -73,6 +73,8 @@ def add_parser(subparsers: argparse._SubParsersAction) -> None:
     p.add_argument("--out", default=DEFAULT_OUT, metavar="FILE", help=f"model file to write [{DEFAULT_OUT}]")
     p.add_argument("--validate-on", default=None, metavar="FILE",
                    help="another record: report the fitted model's relative force error 100 |F - F_hat| / |F| [%%]")
+    p.add_argument("--closed-loop", default=None, metavar="LOOP.json", help="fit by the output error of the force "
+                   "replayed in this loop file's loop (IDIM-LS start; candidates compared by BIC)")
     add_plot_option(p)
     add_data_options(p)
     p.set_defaults(run=run)
@@ -80,7 +82,11 @@ def add_parser(subparsers: argparse._SubParsersAction) -> None:
 
 def run(args: argparse.Namespace) -> int:
     """Load, fit, (validate), write, print."""
-    check_outputs(args, inputs=[args.data, args.validate_on])
+    check_outputs(args, inputs=[args.data, args.validate_on, args.closed_loop])
+    if args.closed_loop:
+        from ident.cli.replay import run_closed_loop_fit
+
+        return run_closed_loop_fit(args)
     from ident.fitting.static import fit_static, validate_static
 
     columns = parse_columns(args.column)

@@ -24,6 +24,8 @@ from numpy.typing import NDArray
 
 from ident.control import registry
 from ident.errors import InputError
+from ident.models.plant import AxisPlant
+from ident.simulation.replay import LoopProperties, LoopResponse, simulate_loop
 
 FORMAT = "ident-loop"
 VERSION = 1
@@ -348,3 +350,26 @@ def measured_signals(record: LoopRecord, spec: LoopSpec) -> dict[str, NDArray[np
     v = central_differences(record.t, q_f)
     return {"position": q, "velocity": v, "acceleration": central_differences(record.t, v),
             "force": spec.drive_gain * record.command}
+
+
+def simulate_record(record: LoopRecord, spec: LoopSpec, plant: AxisPlant, offset: float, substeps: int,
+                    backend: str = "auto") -> LoopResponse:
+    """The loop of ``spec`` on the record's reference, with the plant (mass, friction, offset).
+
+    The controller samples at ``t[0] + k Ts`` (the loop file's grid); the reference is read on
+    that grid by linear interpolation, the added disturbances too (at each sub-step's midpoint
+    inside the sample, as a continuous signal); the plant starts at rest at the first
+    measured position.
+    """
+    n = len(record.t)
+    ts = record.sample_time
+    tk = record.t[0] + np.arange(n) * ts
+    r = np.interp(tk, record.t, record.reference)
+    mid = record.t[0] + (np.arange(n * substeps) + 0.5) * (ts / substeps)
+    added = np.interp(tk, record.t, record.disturbance)
+    added_sub = np.interp(mid, record.t, record.disturbance).reshape(n, substeps)
+    controller = registry.build(spec.controller, plant.mass, plant.damping, spec.saturation, spec.gains)
+    loop = LoopProperties(spec.drive_gain, spec.saturation, spec.delay, spec.measurement_filter)
+    return simulate_loop(plant, controller, r, ts, loop, substeps=substeps, added_force=added,
+                         added_force_substeps=added_sub, offset=offset, x0=float(record.position[0]),
+                         backend=backend)

@@ -18,12 +18,10 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from ident.control import registry
-from ident.data.loop import LoopRecord, LoopSpec, loop_record, measured_signals, read_loop
+from ident.data.loop import loop_record, measured_signals, read_loop, simulate_record
 from ident.errors import InputError
 from ident.modelfile import ModelFile, read_model
 from ident.models.plant import AxisPlant
-from ident.simulation.replay import LoopProperties, LoopResponse, simulate_loop
 
 SIGNALS = ("position", "velocity", "acceleration", "force")
 UNITS = {"position": "m", "velocity": "m/s", "acceleration": "m/s^2", "force": "N"}
@@ -114,29 +112,6 @@ def _errors(measured: NDArray[np.float64], simulated: NDArray[np.float64]) -> tu
     norm = float(np.linalg.norm(measured))
     spread = float(np.linalg.norm(measured - measured.mean()))
     return (100.0 * diff / norm if norm > 0 else math.inf), (diff / spread if spread > 0 else math.inf)
-
-
-def simulate_record(record: LoopRecord, spec: LoopSpec, plant: AxisPlant, offset: float, substeps: int,
-                    backend: str = "auto") -> LoopResponse:
-    """The loop of ``spec`` on the record's reference, with the plant (mass, friction, offset).
-
-    The controller samples at ``t[0] + k Ts`` (the loop file's grid); the reference is read on
-    that grid by linear interpolation, the added disturbances too (at each sub-step's midpoint
-    inside the sample, as a continuous signal); the plant starts at rest at the first
-    measured position.
-    """
-    n = len(record.t)
-    ts = record.sample_time
-    tk = record.t[0] + np.arange(n) * ts
-    r = np.interp(tk, record.t, record.reference)
-    mid = record.t[0] + (np.arange(n * substeps) + 0.5) * (ts / substeps)
-    added = np.interp(tk, record.t, record.disturbance)
-    added_sub = np.interp(mid, record.t, record.disturbance).reshape(n, substeps)
-    controller = registry.build(spec.controller, plant.mass, plant.damping, spec.saturation, spec.gains)
-    loop = LoopProperties(spec.drive_gain, spec.saturation, spec.delay, spec.measurement_filter)
-    return simulate_loop(plant, controller, r, ts, loop, substeps=substeps, added_force=added,
-                         added_force_substeps=added_sub, offset=offset, x0=float(record.position[0]),
-                         backend=backend)
 
 
 def replay(record: str | os.PathLike, model: str | os.PathLike, loop: str | os.PathLike, substeps: int = 10,

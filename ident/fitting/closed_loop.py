@@ -1,0 +1,334 @@
+"""Closed-loop identification: friction map, mass and offset by the output error of a replay.
+
+DIDIM-style output error: the measured experiment is simulated in its loop (the loop file's
+controller, delay, saturation, disturbances: :mod:`ident.data.loop`) and the parameters
+minimise ``||F_meas - F_sim||``, the force the simulated loop commands against the measured
+one, over the loop file's samples. The inverse-dynamics least-squares fit (IDIM-LS,
+:func:`ident.fitting.static.fit_static`) is the start. Candidate friction maps:
+
+``symmetric``            F_c sgn(v) + sigma_2 v                          (coulomb-viscous)
+``direction-dependent``  F_c and sigma_2 per direction                  (coulomb-viscous, _pos/_neg)
+``stribeck``             per direction F_c + (F_s - F_c) exp(-|v|/v_s) + sigma_2 v (F_s < F_c:
+                         a concave rise from rest), delta = 1
+
+each with the mass and the offset; the one with the lowest information criterion (BIC by
+default) is chosen. Standard errors come from the Jacobian at the optimum
+(``s^2 (J^T J)^-1``, ``s^2 = RSS / (n - k)``); the force residuals of a closed loop are
+correlated in time, so they are lower bounds.
+"""
+
+from __future__ import annotations
+
+import logging
+import math
+import os
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+from ident.data.dataset import Dataset
+from ident.data.loop import LoopRecord, LoopSpec, loop_record, measured_signals, read_loop, simulate_record
+from ident.errors import FitError, InputError
+from ident.modelfile import model_to_dict
+from ident.models.plant import AxisPlant
+from ident.models.static import AsymmetricStribeck, CoulombViscous, Stribeck
+
+LOG = logging.getLogger(__name__)
+
+CANDIDATES = ("symmetric", "direction-dependent", "stribeck")
+CRITERIA = ("bic", "aic")
+
+_NAMES = {
+    "symmetric": ("mass", "F_c", "sigma_2", "offset"),
+    "direction-dependent": ("mass", "F_c_pos", "sigma_2_pos", "F_c_neg", "sigma_2_neg", "offset"),
+    "stribeck": ("mass", "F_c_pos", "F_s_pos", "v_s_pos", "sigma_2_pos", "F_c_neg", "F_s_neg", "v_s_neg",
+                 "sigma_2_neg", "offset"),
+}
+_LOWER = {"mass": 1e-3, "offset": -math.inf, "v_s_pos": 1e-5, "v_s_neg": 1e-5}
+
+
+def _friction(candidate: str, p: dict[str, float]) -> CoulombViscous | AsymmetricStribeck:
+    if candidate == "symmetric":
+        return CoulombViscous(p["F_c"], p["sigma_2"])
+    if candidate == "direction-dependent":
+        return AsymmetricStribeck(Stribeck(p["F_c_pos"], p["F_c_pos"], 1.0, 1.0, p["sigma_2_pos"]),
+                                  Stribeck(p["F_c_neg"], p["F_c_neg"], 1.0, 1.0, p["sigma_2_neg"]))
+    return AsymmetricStribeck(Stribeck(p["F_c_pos"], p["F_s_pos"], p["v_s_pos"], 1.0, p["sigma_2_pos"]),
+                              Stribeck(p["F_c_neg"], p["F_s_neg"], p["v_s_neg"], 1.0, p["sigma_2_neg"]))
+
+
+@dataclass(frozen=True)
+class ClosedLoopCandidate:
+    """One fitted candidate map.
+
+    Attributes
+    ----------
+    name : str
+        ``symmetric``, ``direction-dependent`` or ``stribeck``.
+    values, stderr : dict
+        Parameter values and standard errors (SI units: N, N s/m, m/s, kg).
+    rss : float
+        Residual sum of squares of the force [N^2].
+    n_samples, n_parameters : int
+        Residuals and parameters.
+    aic, bic : float
+        Information criteria ``n ln(RSS/n) + 2k`` and ``n ln(RSS/n) + k ln n``.
+    relative_error_pct : float
+        ``100 ||F - F_sim|| / ||F||`` on the fitted record [%].
+    validation_pct : float or None
+        The same on the validation record [%].
+    evaluations : int
+        Loop simulations of the fit.
+    """
+
+    name: str
+    values: dict[str, float]
+    stderr: dict[str, float | None]
+    rss: float
+    n_samples: int
+    n_parameters: int
+    aic: float
+    bic: float
+    relative_error_pct: float
+    validation_pct: float | None
+    evaluations: int
+
+    def model(self) -> CoulombViscous | AsymmetricStribeck:
+        """The friction map of this candidate."""
+        return _friction(self.name, self.values)
+
+
+@dataclass(frozen=True)
+class ClosedLoopFit:
+    """Result of :func:`fit_closed_loop`.
+
+    Attributes
+    ----------
+    chosen : str
+        Name of the candidate with the lowest criterion.
+    criterion : str
+        ``bic`` or ``aic``.
+    candidates : tuple of ClosedLoopCandidate
+        Every fitted candidate.
+    start : dict
+        The IDIM-LS start (mass, F_c, sigma_2, offset).
+    t, measured_force, simulated_force : ndarray
+        Record time [s], measured and simulated (chosen model) force [N].
+    first : int
+        First sample of the residuals.
+    source : dict
+        Record, loop and validation files.
+    """
+
+    chosen: str
+    criterion: str
+    candidates: tuple[ClosedLoopCandidate, ...]
+    start: dict[str, float]
+    t: NDArray[np.float64]
+    measured_force: NDArray[np.float64]
+    simulated_force: NDArray[np.float64]
+    first: int
+    source: dict[str, str]
+
+    @property
+    def best(self) -> ClosedLoopCandidate:
+        """The chosen candidate."""
+        return next(c for c in self.candidates if c.name == self.chosen)
+
+    def report(self) -> str:
+        """Candidates (errors, criteria) and the chosen model's parameters with standard errors."""
+        val = self.source.get("validate_on")
+        lines = [f"closed-loop fit (output error on the force) of {self.source['record']} in the loop "
+                 f"{self.source['loop']}; IDIM-LS start: "
+                 + ", ".join(f"{k} {v:.6g}" for k, v in self.start.items()),
+                 f"{'candidate':<22}{'k':>3}{'force err [%]':>15}{'validation [%]':>16}{'AIC':>12}{'BIC':>12}"]
+        for c in self.candidates:
+            v = "-" if c.validation_pct is None else f"{c.validation_pct:.4g}"
+            mark = "  <- chosen" if c.name == self.chosen else ""
+            lines.append(f"{c.name:<22}{c.n_parameters:>3}{c.relative_error_pct:>15.4g}{v:>16}{c.aic:>12.1f}"
+                         f"{c.bic:>12.1f}{mark}")
+        if val:
+            lines.append(f"validation record: {val}")
+        lines.append(f"{self.chosen} (lowest {self.criterion.upper()}):")
+        for name, value in self.best.values.items():
+            se = self.best.stderr.get(name)
+            lines.append(f"  {name:<12} {value:>12.6g} +/- {'n/a' if se is None else f'{se:.3g}'}")
+        lines.append("standard errors from the Jacobian with white residuals: lower bounds (closed-loop residuals "
+                     "are correlated)")
+        return "\n".join(lines)
+
+    def to_dict(self) -> dict[str, Any]:
+        """Model-file document of the chosen model (mass and offset as plant values)."""
+        best = self.best
+        plant = {"mass": best.values["mass"], "offset": best.values["offset"]}
+        fit = {
+            "source": self.source["record"], "method": "closed-loop output error on the force",
+            "loop": self.source["loop"], "n_samples": best.n_samples, "criterion": self.criterion,
+            "relative_error_pct": best.relative_error_pct, "start": dict(self.start),
+            "candidates": [{"name": c.name, "n_parameters": c.n_parameters, "relative_error_pct": c.relative_error_pct,
+                            "validation_pct": c.validation_pct, "aic": c.aic, "bic": c.bic, "values": c.values}
+                           for c in self.candidates],
+        }
+        if best.validation_pct is not None:
+            fit["validation"] = {"source": self.source.get("validate_on", ""),
+                                 "relative_error_pct": best.validation_pct}
+        return model_to_dict(best.model(), plant=plant, stderr=dict(best.stderr), fit=fit)
+
+    def plot(self, ax: Any = None) -> Any:
+        """Measured and simulated force of the chosen model against time."""
+        from matplotlib.backends.backend_agg import FigureCanvasAgg
+        from matplotlib.figure import Figure
+
+        if ax is None:
+            fig = Figure(figsize=(9, 4))
+            FigureCanvasAgg(fig)
+            ax = fig.add_subplot(1, 1, 1)
+        ax.plot(self.t, self.measured_force, lw=0.7, label="measured")
+        ax.plot(self.t, self.simulated_force, lw=0.7, ls="--", label=f"simulated ({self.chosen})")
+        ax.set_xlabel("time [s]")
+        ax.set_ylabel("force [N]")
+        ax.set_title(f"closed-loop fit: force error {self.best.relative_error_pct:.3g} %", fontsize=9)
+        ax.legend(loc="best", fontsize=8)
+        return ax.figure
+
+
+def _residual_fn(rec: LoopRecord, spec: LoopSpec, measured: NDArray[np.float64], candidate: str, substeps: int
+                 ) -> Callable[[dict[str, float]], NDArray[np.float64]]:
+    first = spec.errors_from_sample
+
+    def residual(p: dict[str, float]) -> NDArray[np.float64]:
+        plant = AxisPlant(mass=p["mass"], damping=0.0, friction=_friction(candidate, p), force_limit=math.inf)
+        sim = simulate_record(rec, spec, plant, p["offset"], substeps)
+        return np.asarray((sim.force - measured)[first:], dtype=float)
+
+    return residual
+
+
+def _fit_candidate(candidate: str, start: dict[str, float], residual: Callable[[dict[str, float]], NDArray[np.float64]],
+                   ) -> tuple[dict[str, float], dict[str, float | None], NDArray[np.float64], int]:
+    from scipy.optimize import least_squares
+
+    names = _NAMES[candidate]
+    x0 = np.array([start[n] for n in names], dtype=float)
+    scale = np.maximum(np.abs(x0), 1e-3)
+    lower = np.array([_LOWER.get(n, 0.0) for n in names]) / scale
+    x0s = np.maximum(x0 / scale, lower + 1e-9)
+
+    def fun(z: NDArray[np.float64]) -> NDArray[np.float64]:
+        return residual(dict(zip(names, (z * scale).tolist())))
+
+    try:
+        sol = least_squares(fun, x0s, bounds=(lower, np.full(len(names), np.inf)), diff_step=1e-5, x_scale=1.0)
+    except ValueError as exc:  # a step outside a model's domain
+        raise FitError(f"closed-loop fit of the {candidate} map failed: {exc}") from None
+    values = dict(zip(names, (sol.x * scale).tolist()))
+    r = sol.fun
+    n, k = len(r), len(names)
+    s2 = float(r @ r) / max(n - k, 1)
+    J = sol.jac / scale  # d r / d theta (z = theta / scale)
+    stderr: dict[str, float | None] = {}
+    try:
+        cov = s2 * np.linalg.inv(J.T @ J)
+        for i, name in enumerate(names):
+            stderr[name] = float(math.sqrt(cov[i, i])) if cov[i, i] > 0 and not sol.active_mask[i] else None
+    except np.linalg.LinAlgError:
+        stderr = {name: None for name in names}
+    return values, stderr, r, int(sol.nfev)
+
+
+def idim_start(rec: LoopRecord, spec: LoopSpec) -> dict[str, float]:
+    """IDIM-LS estimates (coulomb-viscous, mass, offset) of a loop record: the start of the output-error fit."""
+    from ident.fitting.static import fit_static
+
+    dataset = Dataset(time=rec.t, position=rec.position, force=spec.drive_gain * rec.command, source=rec.source)
+    result = fit_static(dataset, model="coulomb-viscous", estimate_mass=True, offset=True, compare=False)
+    values = result.values()
+    return {name: float(values[name]) for name in ("mass", "F_c", "sigma_2", "offset")}
+
+
+def fit_closed_loop(
+    record: str | os.PathLike,
+    loop: str | os.PathLike,
+    *,
+    models: Sequence[str] = CANDIDATES,
+    criterion: str = "bic",
+    substeps: int = 2,
+    validate_on: str | os.PathLike | None = None,
+) -> ClosedLoopFit:
+    """Fit friction, mass and offset by the output error of the replayed force.
+
+    Parameters
+    ----------
+    record : path
+        Record of the closed-loop experiment (the loop file's columns).
+    loop : path
+        Loop file.
+    models : sequence of str
+        Candidates among ``symmetric``, ``direction-dependent``, ``stribeck``.
+    criterion : {"bic", "aic"}
+        Information criterion of the choice.
+    substeps : int
+        Plant steps per controller sample, in [1, 100].
+    validate_on : path, optional
+        A second record of the same loop: every candidate's force error there.
+
+    Returns
+    -------
+    ClosedLoopFit
+    """
+    models = tuple(models)
+    if not models or any(m not in CANDIDATES for m in models):
+        raise InputError(f"The 'models' parameter must be a non-empty subset of {', '.join(CANDIDATES)}. "
+                         f"Got {models!r} instead.")
+    if criterion not in CRITERIA:
+        raise InputError(f"The 'criterion' parameter must be one of {', '.join(CRITERIA)}. Got {criterion!r} instead.")
+    if isinstance(substeps, bool) or not isinstance(substeps, int) or not 1 <= substeps <= 100:
+        raise InputError(f"The 'substeps' parameter must be an int in [1, 100]. Got {substeps!r} instead.")
+    spec = read_loop(loop)
+    rec = loop_record(record, spec)
+    val = None if validate_on is None else loop_record(validate_on, spec)
+    measured = measured_signals(rec, spec)["force"]
+    start = idim_start(rec, spec)
+    LOG.info("IDIM-LS start: %s", start)
+    guesses: dict[str, float] = dict(start)
+    fitted: list[ClosedLoopCandidate] = []
+    for candidate in CANDIDATES:
+        if candidate not in models and not (candidate == "symmetric" and len(models) > 0):
+            continue
+        guess = dict(guesses)
+        for side in ("_pos", "_neg"):
+            guess.setdefault("F_c" + side, guesses["F_c"])
+            guess.setdefault("sigma_2" + side, guesses["sigma_2"])
+            guess.setdefault("F_s" + side, 0.9 * guess["F_c" + side])
+            guess.setdefault("v_s" + side, 1e-2)
+        values, stderr, r, nfev = _fit_candidate(candidate, guess, _residual_fn(rec, spec, measured, candidate,
+                                                                                 substeps))
+        guesses.update(values)
+        n, k = len(r), len(values)
+        rss = float(r @ r)
+        if not math.isfinite(rss) or rss <= 0:
+            raise FitError(f"closed-loop fit of the {candidate} map gave a residual of {rss}")
+        rel = 100.0 * math.sqrt(rss) / float(np.linalg.norm(measured[spec.errors_from_sample:]))
+        vpct = None
+        if val is not None:
+            vmeas = measured_signals(val, spec)["force"]
+            vr = _residual_fn(val, spec, vmeas, candidate, substeps)(values)
+            vpct = 100.0 * float(np.linalg.norm(vr)) / float(np.linalg.norm(vmeas[spec.errors_from_sample:]))
+        LOG.info("%s: force error %.4g %%, %d simulations", candidate, rel, nfev)
+        if candidate in models:
+            fitted.append(ClosedLoopCandidate(
+                name=candidate, values=values, stderr=stderr, rss=rss, n_samples=n, n_parameters=k,
+                aic=n * math.log(rss / n) + 2 * k, bic=n * math.log(rss / n) + k * math.log(n),
+                relative_error_pct=rel, validation_pct=vpct, evaluations=nfev))
+    best = min(fitted, key=lambda c: c.bic if criterion == "bic" else c.aic)
+    plant = AxisPlant(mass=best.values["mass"], damping=0.0, friction=best.model(), force_limit=math.inf)
+    sim = simulate_record(rec, spec, plant, best.values["offset"], substeps)
+    source = {"record": str(record), "loop": str(loop)}
+    if validate_on is not None:
+        source["validate_on"] = str(validate_on)
+    return ClosedLoopFit(chosen=best.name, criterion=criterion, candidates=tuple(fitted), start=start, t=rec.t,
+                         measured_force=measured, simulated_force=sim.force, first=spec.errors_from_sample,
+                         source=source)
