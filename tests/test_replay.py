@@ -27,6 +27,16 @@ IDIM_LS = {"F_c": (20.3935, "N"), "sigma_2": (203.5034, "N s/m"), "mass": (95.10
 pytestmark = pytest.mark.skipif(not (EMPS / "DATA_EMPS_PULSES.mat").exists(), reason="EMPS data not shipped")
 
 
+_CACHE: dict = {}
+
+
+def _replay(record: str, model: Path, loop: str = "loop.json", substeps: int = 10):
+    key = (record, loop, substeps)
+    if key not in _CACHE:
+        _CACHE[key] = replay(EMPS / f"{record}.mat", model, EMPS / loop, substeps=substeps)
+    return _CACHE[key]
+
+
 @pytest.fixture(scope="module")
 def model(tmp_path_factory) -> Path:
     path = tmp_path_factory.mktemp("replay") / "idim.json"
@@ -42,7 +52,7 @@ def test_replay_reproduces_the_published_relative_errors(record, model):
     the plant's own at the sample instants; where the simulated axis sticks (about 75 samples)
     the published Simulink run chatters between the two signs of sign(dq) (our a = force / M there, sign(0) = 0),
     which the published figure includes: within 6 % on DATA_EMPS, 2 % on the pulses record."""
-    result = replay(EMPS / f"{record}.mat", model, EMPS / "loop.json")
+    result = _replay(record, model)
     for name, value in PUBLISHED[record].items():
         tol = 0.06 if (name == "acceleration" and record == "DATA_EMPS") else 0.02
         assert result.relative_error_pct[name] == pytest.approx(value, rel=tol), name
@@ -50,8 +60,7 @@ def test_replay_reproduces_the_published_relative_errors(record, model):
 
 def test_replay_does_not_move_when_the_plant_step_is_refined(model):
     """Step study: the exact stick-slip step gives the same errors at 1, 2, 4 and 8 sub-steps."""
-    errs = [replay(EMPS / "DATA_EMPS.mat", model, EMPS / "loop.json", substeps=s).relative_error_pct
-            for s in (1, 2, 4, 8)]
+    errs = [_replay("DATA_EMPS", model, substeps=s).relative_error_pct for s in (1, 2, 4, 8)]
     for e in errs[1:]:
         for name in e:
             assert e[name] == pytest.approx(errs[0][name], rel=2e-3), name
@@ -60,14 +69,14 @@ def test_replay_does_not_move_when_the_plant_step_is_refined(model):
 def test_hardware_loop_replays_closer_than_the_published_loop(model):
     """Without the unit delay the benchmark's simulation adds (and on the record's own grid), the
     simulated position follows the measurement about 10 times closer."""
-    bench = replay(EMPS / "DATA_EMPS_PULSES.mat", model, EMPS / "loop.json").relative_error_pct
-    hard = replay(EMPS / "DATA_EMPS_PULSES.mat", model, EMPS / "loop_hardware.json").relative_error_pct
+    bench = _replay("DATA_EMPS_PULSES", model).relative_error_pct
+    hard = _replay("DATA_EMPS_PULSES", model, "loop_hardware.json").relative_error_pct
     assert hard["position"] < bench["position"] / 3
     assert hard["force"] < bench["force"]
 
 
 def test_backends_agree_on_a_replay(model):
-    fast = replay(EMPS / "DATA_EMPS.mat", model, EMPS / "loop.json", substeps=2, backend="c")
+    fast = _replay("DATA_EMPS", model, substeps=2)
     ref = replay(EMPS / "DATA_EMPS.mat", model, EMPS / "loop.json", substeps=2, backend="python")
     for name in fast.simulated:
         np.testing.assert_allclose(fast.simulated[name], ref.simulated[name], rtol=1e-12, atol=1e-12 * np.abs(
@@ -111,3 +120,34 @@ def test_bad_loop_files_give_one_line(changes, message, model, tmp_path, capsys)
                  "--out", str(tmp_path / "out")])
     err = capsys.readouterr().err
     assert code == 2 and message in err and "Traceback" not in err and len(err.strip().splitlines()) == 1
+
+
+def test_closed_loop_fit_lowers_the_replayed_force_error(tmp_path, capsys):
+    """Output error from the IDIM-LS start: the fitted direction-dependent map replays DATA_EMPS closer
+    than the start does (the IDIM-LS fit minimises another error), and the pulses record too."""
+    from ident.fitting.closed_loop import fit_closed_loop
+
+    fit = fit_closed_loop(EMPS / "DATA_EMPS.mat", EMPS / "loop_hardware.json", models=("direction-dependent",),
+                          validate_on=EMPS / "DATA_EMPS_PULSES.mat")
+    start = fit.start
+    assert start["mass"] == pytest.approx(95.1089, rel=0.01)  # the IDIM-LS start is the published estimate
+    path = tmp_path / "start.json"
+    path.write_text(json.dumps({"format": "ident-model", "version": 1, "model": "coulomb-viscous", "fit": {},
+                                "parameters": {k: {"value": v} for k, v in start.items()}}))
+    at_start = replay(EMPS / "DATA_EMPS.mat", path, EMPS / "loop_hardware.json", substeps=2)
+    best = fit.best
+    assert best.relative_error_pct < at_start.relative_error_pct["force"] - 0.01
+    on_pulses = replay(EMPS / "DATA_EMPS_PULSES.mat", path, EMPS / "loop_hardware.json", substeps=2)
+    assert best.validation_pct < on_pulses.relative_error_pct["force"]
+    se = best.stderr
+    assert all(se[name] is not None and 0 < se[name] < 0.05 * abs(best.values[name])
+               for name in ("mass", "F_c_pos", "F_c_neg", "sigma_2_pos", "sigma_2_neg"))
+    doc = fit.to_dict()
+    assert doc["parameters"]["mass"]["stderr"] == se["mass"] and "sigma_2_neg" in doc["parameters"]
+
+
+def test_fit_static_closed_loop_refuses_column_options(tmp_path, capsys):
+    code = main(["fit-static", str(EMPS / "DATA_EMPS.mat"), "--closed-loop", str(EMPS / "loop.json"),
+                 "--column", "time=t", "--out", str(tmp_path / "m.json")])
+    err = capsys.readouterr().err
+    assert code == 2 and "--column does not apply with --closed-loop" in err

@@ -50,12 +50,17 @@ class Disturbance:
         Factor on the column [-] (1: as recorded).
     optional : bool
         Records without the column have no such disturbance (else a missing column is an error).
+    hold : bool
+        ``interpolation: "hold"``: the value logged at a controller sample acts over that sample
+        (a digital drive adds it to its command); default ``"linear"``: a continuous signal
+        interpolated linearly between the record's samples (the benchmark's simulation).
     """
 
     column: str
     unit: str
     scale: float = 1.0
     optional: bool = False
+    hold: bool = False
 
 
 @dataclass(frozen=True)
@@ -202,7 +207,12 @@ def loop_from_dict(doc: Any, where: str = "loop file") -> LoopSpec:
                              f"{', '.join(dict.fromkeys(units))}}}. Got {d!r} instead.")
         scale = _number(d, "scale", f"{where}: disturbances[{i}]") if "scale" in d else 1.0
         unit = "N" if d["unit"] == "N" else "cmd"
-        disturbances.append(Disturbance(d["column"], unit, scale, bool(d.get("optional", False))))
+        interpolation = d.get("interpolation", "linear")
+        if interpolation not in ("linear", "hold"):
+            raise InputError(f"{where}: disturbances[{i}].interpolation must be 'linear' or 'hold'. "
+                             f"Got {interpolation!r} instead.")
+        disturbances.append(Disturbance(d["column"], unit, scale, bool(d.get("optional", False)),
+                                        interpolation == "hold"))
     first = doc.get("errors_from_sample", 0)
     if isinstance(first, bool) or not isinstance(first, int) or first < 0:
         raise InputError(f"{where}: 'errors_from_sample' must be an int >= 0 (0-based). Got {first!r} instead.")
@@ -246,7 +256,9 @@ class LoopRecord:
     sample_time : float
         Controller sample time [s] of the loop file.
     disturbance : ndarray
-        Sum of the added disturbances as a force [N], on the record's time grid.
+        Sum of the added disturbances interpolated linearly, as a force [N], on the record's grid.
+    disturbance_held : ndarray
+        Sum of those held over each controller sample [N].
     source : str
         Record path.
     """
@@ -257,6 +269,7 @@ class LoopRecord:
     command: NDArray[np.float64]
     sample_time: float
     disturbance: NDArray[np.float64]
+    disturbance_held: NDArray[np.float64]
     source: str
 
 
@@ -311,11 +324,16 @@ def loop_record(path: str | os.PathLike, spec: LoopSpec) -> LoopRecord:
     if spec.errors_from_sample >= n - 1:
         raise InputError(f"{spec.source}: 'errors_from_sample' {spec.errors_from_sample} leaves no samples "
                          f"of the record ({n})")
-    dist = np.zeros(n)
+    dist, held = np.zeros(n), np.zeros(n)
     for d in present:
-        dist += d.scale * cols[d.column] * (spec.drive_gain if d.unit == "cmd" else 1.0)
+        force = d.scale * cols[d.column] * (spec.drive_gain if d.unit == "cmd" else 1.0)
+        if d.hold:
+            held += force
+        else:
+            dist += force
     return LoopRecord(t=t, reference=cols[spec.columns["reference"]], position=cols[spec.columns["position"]],
-                      command=cols[spec.columns["command"]], sample_time=ts, disturbance=dist, source=str(p))
+                      command=cols[spec.columns["command"]], sample_time=ts, disturbance=dist, disturbance_held=held,
+                      source=str(p))
 
 
 def central_differences(t: NDArray[np.float64], s: NDArray[np.float64]) -> NDArray[np.float64]:
@@ -358,7 +376,8 @@ def simulate_record(record: LoopRecord, spec: LoopSpec, plant: AxisPlant, offset
 
     The controller samples at ``t[0] + k Ts`` (the loop file's grid); the reference is read on
     that grid by linear interpolation, the added disturbances too (at each sub-step's midpoint
-    inside the sample, as a continuous signal); the plant starts at rest at the first
+    inside the sample, as a continuous signal), or held over the sample from the record's
+    nearest sample (``interpolation: "hold"``); the plant starts at rest at the first
     measured position.
     """
     n = len(record.t)
@@ -366,8 +385,10 @@ def simulate_record(record: LoopRecord, spec: LoopSpec, plant: AxisPlant, offset
     tk = record.t[0] + np.arange(n) * ts
     r = np.interp(tk, record.t, record.reference)
     mid = record.t[0] + (np.arange(n * substeps) + 0.5) * (ts / substeps)
-    added = np.interp(tk, record.t, record.disturbance)
-    added_sub = np.interp(mid, record.t, record.disturbance).reshape(n, substeps)
+    nearest = np.rint(np.interp(tk, record.t, np.arange(n, dtype=float))).astype(int)
+    held = record.disturbance_held[nearest]
+    added = np.interp(tk, record.t, record.disturbance) + held
+    added_sub = np.interp(mid, record.t, record.disturbance).reshape(n, substeps) + held[:, None]
     controller = registry.build(spec.controller, plant.mass, plant.damping, spec.saturation, spec.gains)
     loop = LoopProperties(spec.drive_gain, spec.saturation, spec.delay, spec.measurement_filter)
     return simulate_loop(plant, controller, r, ts, loop, substeps=substeps, added_force=added,

@@ -11,8 +11,9 @@ one, over the loop file's samples. The inverse-dynamics least-squares fit (IDIM-
 ``stribeck``             per direction F_c + (F_s - F_c) exp(-|v|/v_s) + sigma_2 v (F_s < F_c:
                          a concave rise from rest), delta = 1
 
-each with the mass and the offset; the one with the lowest information criterion (BIC by
-default) is chosen. Standard errors come from the Jacobian at the optimum
+each with the mass (and the offset for the symmetric map: with direction-dependent levels a
+constant offset is their difference, not identifiable while the axis moves); the one with the
+lowest information criterion (BIC by default) is chosen. Standard errors come from the Jacobian at the optimum
 (``s^2 (J^T J)^-1``, ``s^2 = RSS / (n - k)``); the force residuals of a closed loop are
 correlated in time, so they are lower bounds.
 """
@@ -43,9 +44,9 @@ CRITERIA = ("bic", "aic")
 
 _NAMES = {
     "symmetric": ("mass", "F_c", "sigma_2", "offset"),
-    "direction-dependent": ("mass", "F_c_pos", "sigma_2_pos", "F_c_neg", "sigma_2_neg", "offset"),
+    "direction-dependent": ("mass", "F_c_pos", "sigma_2_pos", "F_c_neg", "sigma_2_neg"),
     "stribeck": ("mass", "F_c_pos", "F_s_pos", "v_s_pos", "sigma_2_pos", "F_c_neg", "F_s_neg", "v_s_neg",
-                 "sigma_2_neg", "offset"),
+                 "sigma_2_neg"),
 }
 _LOWER = {"mass": 1e-3, "offset": -math.inf, "v_s_pos": 1e-5, "v_s_neg": 1e-5}
 
@@ -163,7 +164,7 @@ class ClosedLoopFit:
     def to_dict(self) -> dict[str, Any]:
         """Model-file document of the chosen model (mass and offset as plant values)."""
         best = self.best
-        plant = {"mass": best.values["mass"], "offset": best.values["offset"]}
+        plant = {"mass": best.values["mass"], "offset": best.values.get("offset", 0.0)}
         fit = {
             "source": self.source["record"], "method": "closed-loop output error on the force",
             "loop": self.source["loop"], "n_samples": best.n_samples, "criterion": self.criterion,
@@ -201,7 +202,7 @@ def _residual_fn(rec: LoopRecord, spec: LoopSpec, measured: NDArray[np.float64],
 
     def residual(p: dict[str, float]) -> NDArray[np.float64]:
         plant = AxisPlant(mass=p["mass"], damping=0.0, friction=_friction(candidate, p), force_limit=math.inf)
-        sim = simulate_record(rec, spec, plant, p["offset"], substeps)
+        sim = simulate_record(rec, spec, plant, p.get("offset", 0.0), substeps)
         return np.asarray((sim.force - measured)[first:], dtype=float)
 
     return residual
@@ -300,7 +301,9 @@ def fit_closed_loop(
             continue
         guess = dict(guesses)
         for side in ("_pos", "_neg"):
-            guess.setdefault("F_c" + side, guesses["F_c"])
+            # The symmetric fit's offset folded into the levels of each direction.
+            sign = 1.0 if side == "_pos" else -1.0
+            guess.setdefault("F_c" + side, guesses["F_c"] + sign * guesses["offset"])
             guess.setdefault("sigma_2" + side, guesses["sigma_2"])
             guess.setdefault("F_s" + side, 0.9 * guess["F_c" + side])
             guess.setdefault("v_s" + side, 1e-2)
@@ -325,7 +328,7 @@ def fit_closed_loop(
                 relative_error_pct=rel, validation_pct=vpct, evaluations=nfev))
     best = min(fitted, key=lambda c: c.bic if criterion == "bic" else c.aic)
     plant = AxisPlant(mass=best.values["mass"], damping=0.0, friction=best.model(), force_limit=math.inf)
-    sim = simulate_record(rec, spec, plant, best.values["offset"], substeps)
+    sim = simulate_record(rec, spec, plant, best.values.get("offset", 0.0), substeps)
     source = {"record": str(record), "loop": str(loop)}
     if validate_on is not None:
         source["validate_on"] = str(validate_on)
