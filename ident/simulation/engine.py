@@ -138,6 +138,32 @@ def observer_kernel(mass: float, damping: float, bandwidth_hz: float) -> tuple[l
     return [on, float(mass), float(damping), 3.0 * w, 3.0 * w**2, w**3], [0.0, 0.0, 0.0, 1.0]
 
 
+def check_run(plant: AxisPlant, reference: ArrayLike, sample_time: float, substeps: int,
+              backend: str) -> NDArray[np.float64]:
+    """The reference as a float array, after the checks every engine run makes (ValueError).
+
+    Backend name, a 1-D reference of at least 2 samples, a positive sample time, an int
+    ``substeps >= 1`` and an integration step below :func:`step_limit`.
+    """
+    if backend not in BACKENDS:
+        raise ValueError(f"The 'backend' parameter must be one of {', '.join(BACKENDS)}. Got {backend!r} instead.")
+    r = np.ascontiguousarray(reference, dtype=float)
+    if r.ndim != 1 or len(r) < 2:
+        raise ValueError("reference must be a 1-D array of at least 2 samples")
+    if not (sample_time > 0 and math.isfinite(sample_time)):
+        raise ValueError(f"The 'sample_time' parameter must be a positive number in s. Got {sample_time!r} instead.")
+    if int(substeps) != substeps or substeps < 1:
+        raise ValueError(f"The 'substeps' parameter must be an int >= 1. Got {substeps!r} instead.")
+    h_max = step_limit(plant)
+    if sample_time / substeps >= h_max:
+        need = math.ceil(sample_time / h_max * 1.25)
+        raise ValueError(
+            f"integration step {sample_time / substeps:.3g} s exceeds the stability limit {h_max:.3g} s "
+            f"of the contact stiffness; use substeps >= {need}"
+        )
+    return r
+
+
 @dataclass(frozen=True)
 class ClosedLoopResponse:
     """Samples of a closed-loop run, one per controller sample (values at its start).
@@ -253,23 +279,8 @@ def simulate_closed_loop(
     >>> bool(np.allclose(ref.position, res.position, rtol=1e-12, atol=0.0))
     True
     """
-    if backend not in BACKENDS:
-        raise ValueError(f"The 'backend' parameter must be one of {', '.join(BACKENDS)}. Got {backend!r} instead.")
-    r = np.asarray(reference, dtype=float)
+    r = check_run(plant, reference, sample_time, substeps, backend)
     n = len(r)
-    if r.ndim != 1 or n < 2:
-        raise ValueError("reference must be a 1-D array of at least 2 samples")
-    if not (sample_time > 0 and math.isfinite(sample_time)):
-        raise ValueError(f"The 'sample_time' parameter must be a positive number in s. Got {sample_time!r} instead.")
-    if int(substeps) != substeps or substeps < 1:
-        raise ValueError(f"The 'substeps' parameter must be an int >= 1. Got {substeps!r} instead.")
-    h_max = step_limit(plant)
-    if sample_time / substeps >= h_max:
-        need = math.ceil(sample_time / h_max * 1.25)
-        raise ValueError(
-            f"integration step {sample_time / substeps:.3g} s exceeds the stability limit {h_max:.3g} s "
-            f"of the contact stiffness; use substeps >= {need}"
-        )
     lib = None if backend == "python" else native.load(required=backend == "c")
     signals = {
         "reference_velocity": reference_velocity, "reference_acceleration": reference_acceleration,

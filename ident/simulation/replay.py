@@ -20,7 +20,7 @@ from numpy.typing import ArrayLike, NDArray
 from ident.kernels import native
 from ident.kernels.layout import controller_sizes, friction_sizes
 from ident.models.plant import AxisPlant
-from ident.simulation.engine import BACKENDS, loop_kernel, run_loop
+from ident.simulation.engine import check_run, loop_kernel, run_loop
 
 
 @dataclass(frozen=True)
@@ -182,16 +182,8 @@ def simulate_loop(
     >>> bool(np.allclose(ref.position, res.position, rtol=1e-12, atol=1e-15))
     True
     """
-    if backend not in BACKENDS:
-        raise ValueError(f"The 'backend' parameter must be one of {', '.join(BACKENDS)}. Got {backend!r} instead.")
-    r = np.ascontiguousarray(reference, dtype=float)
+    r = check_run(plant, reference, sample_time, substeps, backend)
     n = len(r)
-    if r.ndim != 1 or n < 2:
-        raise ValueError("reference must be a 1-D array of at least 2 samples")
-    if not (sample_time > 0 and math.isfinite(sample_time)):
-        raise ValueError(f"The 'sample_time' parameter must be a positive number in s. Got {sample_time!r} instead.")
-    if int(substeps) != substeps or substeps < 1:
-        raise ValueError(f"The 'substeps' parameter must be an int >= 1. Got {substeps!r} instead.")
     if loop.delay >= n:
         raise ValueError(f"The 'delay' parameter ({loop.delay} samples) must be shorter than the record ({n} samples).")
     substeps = int(substeps)
