@@ -34,9 +34,9 @@ def test_new_controllers_agree_between_backends(controller):
 @needs_c
 @pytest.mark.parametrize("friction", [GMS(), LuGre(), CoulombViscous(20.0, 50.0)], ids=["gms", "lugre", "static"])
 def test_loop_kernel_agrees_between_backends(friction):
-    """Drive gain, saturation that bites, a 3-sample delay, a 3-tap FIR and pulses after the saturation."""
+    """Drive gain, saturation that bites, a 3.5-sample delay, a 3-tap FIR and pulses after the saturation."""
     plant = AxisPlant(friction=friction)
-    loop = LoopProperties(drive_gain=4.0, saturation=20.0, delay=3, measurement_filter=(0.5, 0.3, 0.2))
+    loop = LoopProperties(drive_gain=4.0, saturation=20.0, delay=3.5, measurement_filter=(0.5, 0.3, 0.2))
     ctrl = CascadeController.from_bandwidth(20.0 / 4.0, 10.0, u_max=math.inf)
     pulses = 30.0 * ((T > 0.2) & (T < 0.25))
     runs = [simulate_loop(plant, ctrl, REF, 5e-4, loop, substeps=4, added_force=pulses, offset=-3.0, backend=b)
@@ -54,6 +54,15 @@ def test_delay_holds_the_command_back():
     res = simulate_loop(plant, EMPSController(10.0, 1.0), np.ones(50), 1e-3, LoopProperties(delay=4))
     assert res.command[:4].tolist() == [0.0] * 4
     assert res.command[4] == pytest.approx(10.0)  # kp kv (1 - 0), no derivative kick on the first sample
+
+
+def test_a_fraction_of_a_sample_delay_needs_whole_substeps():
+    plant = AxisPlant(mass=1.0, friction=CoulombViscous(0.0, 0.0))
+    with pytest.raises(ValueError, match="'substeps' parameter \\(3\\) must make the fraction"):
+        simulate_loop(plant, EMPSController(10.0, 1.0), np.ones(50), 1e-3, LoopProperties(delay=0.5), substeps=3)
+    # A half-sample delay on a free mass: the first command acts for half the first sample only.
+    res = simulate_loop(plant, EMPSController(10.0, 1.0), np.ones(3), 1e-3, LoopProperties(delay=0.5), substeps=2)
+    assert res.velocity[1] == pytest.approx(10.0 * 0.5e-3, rel=1e-12)
 
 
 def test_exact_static_step_against_the_closed_form():

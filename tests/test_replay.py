@@ -134,10 +134,10 @@ def test_closed_loop_fit_lowers_the_replayed_force_error(tmp_path, capsys):
     path = tmp_path / "start.json"
     path.write_text(json.dumps({"format": "ident-model", "version": 1, "model": "coulomb-viscous", "fit": {},
                                 "parameters": {k: {"value": v} for k, v in start.items()}}))
-    at_start = replay(EMPS / "DATA_EMPS.mat", path, EMPS / "loop_hardware.json", substeps=2)
+    at_start = replay(EMPS / "DATA_EMPS.mat", path, EMPS / "loop_hardware.json", substeps=5)
     best = fit.best
     assert best.relative_error_pct < at_start.relative_error_pct["force"] - 0.01
-    on_pulses = replay(EMPS / "DATA_EMPS_PULSES.mat", path, EMPS / "loop_hardware.json", substeps=2)
+    on_pulses = replay(EMPS / "DATA_EMPS_PULSES.mat", path, EMPS / "loop_hardware.json", substeps=5)
     assert best.validation_pct < on_pulses.relative_error_pct["force"]
     se = best.stderr
     assert all(se[name] is not None and 0 < se[name] < 0.05 * abs(best.values[name])

@@ -79,8 +79,8 @@ class LoopSpec:
         Unit of the command (``V`` for the EMPS).
     saturation : float
         Command limit [cmd] (``inf``: none).
-    delay : int
-        Computational delay [samples].
+    delay : float
+        Computational delay [samples]; a fraction of a sample acts over plant sub-steps.
     measurement_filter : tuple of float
         FIR taps on the position the controller reads, newest first.
     sample_time : float or None
@@ -104,7 +104,7 @@ class LoopSpec:
     drive_gain: float
     command_unit: str
     saturation: float
-    delay: int
+    delay: float
     measurement_filter: tuple[float, ...]
     sample_time: float | None
     grid_step: tuple[int, int]
@@ -171,8 +171,8 @@ def loop_from_dict(doc: Any, where: str = "loop file") -> LoopSpec:
     if not saturation > 0:
         raise InputError(f"{where}: 'saturation' must be > 0 [cmd] or null. Got {saturation!r} instead.")
     delay = _number(doc, "delay", where, "samples") if "delay" in doc else 0.0
-    if not delay.is_integer() or delay < 0:
-        raise InputError(f"{where}: 'delay' must be an int >= 0 [samples]. Got {delay!r} instead.")
+    if not (math.isfinite(delay) and delay >= 0):
+        raise InputError(f"{where}: 'delay' must be a number >= 0 [samples]. Got {delay!r} instead.")
     taps = doc.get("measurement_filter", [1.0])
     if (not isinstance(taps, list) or not taps
             or not all(isinstance(t, (int, float)) and not isinstance(t, bool) and math.isfinite(t) for t in taps)):
@@ -227,7 +227,7 @@ def loop_from_dict(doc: Any, where: str = "loop file") -> LoopSpec:
                              f"(0, 1) of Nyquist}}. Got {mf!r} instead.")
         mfilter = (order, float(cutoff))
     return LoopSpec(controller=name, gains=gains, drive_gain=drive_gain, command_unit=command_unit,
-                    saturation=saturation, delay=int(delay), measurement_filter=tuple(float(t) for t in taps),
+                    saturation=saturation, delay=delay, measurement_filter=tuple(float(t) for t in taps),
                     sample_time=sample_time, grid_step=step, columns={k: columns[k] for k in COLUMN_KEYS},
                     disturbances=tuple(disturbances), errors_from_sample=first, measured_filter=mfilter,
                     source=where, document=doc)
@@ -310,7 +310,7 @@ def loop_record(path: str | os.PathLike, spec: LoopSpec) -> LoopRecord:
             raise InputError(f"{p}: column {name!r} has {len(cols[name])} samples, the time column {n}")
     if n < 3 or not np.all(np.diff(t) > 0):
         raise InputError(f"{p}: the time column must increase strictly over at least 3 samples")
-    if spec.delay >= n:
+    if math.floor(spec.delay) >= n:
         raise InputError(f"{spec.source}: 'delay' of {spec.delay} samples is not shorter than the record "
                          f"({n} samples)")
     if spec.sample_time is not None:

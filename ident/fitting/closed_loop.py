@@ -256,7 +256,7 @@ def fit_closed_loop(
     *,
     models: Sequence[str] = CANDIDATES,
     criterion: str = "bic",
-    substeps: int = 2,
+    substeps: int = 5,
     validate_on: str | os.PathLike | None = None,
 ) -> ClosedLoopFit:
     """Fit friction, mass and offset by the output error of the replayed force.

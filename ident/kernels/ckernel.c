@@ -602,8 +602,8 @@ static inline void static_exact_step(const model_t *m, double *px, double *pv, d
     *pv = v;
 }
 
-/* lp = [drive_gain, saturation, delay, L, taps (L)], ls = [first, index, history (L - 1),
- * delay line (delay)]; f_sub has n * substeps forces; out has 5 n values (rows x, y, v, u, f).
+/* lp = [drive_gain, saturation, delay, lag_substeps, L, taps (L)], ls = [first, index,
+ * previous command, history (L - 1), delay line (delay)]; f_sub has n * substeps forces; out has 5 n values (rows x, y, v, u, f).
  * Returns 0, or -1 for an unknown kind. */
 int ident_loop(int fk, const double *fp, double *fs, int ck, const double *cp, double *cs,
                const double *lp, double *ls, double mass, double damping, double Ts, int substeps,
@@ -614,7 +614,7 @@ int ident_loop(int fk, const double *fp, double *fs, int ck, const double *cp, d
         return -1;
     }
     const double gain = lp[0], u_sat = lp[1];
-    const int n_delay = (int)lp[2], n_taps = (int)lp[3];
+    const int n_delay = (int)lp[2], lag = (int)lp[3], n_taps = (int)lp[4];
     const double h = Ts / substeps;
     double x = x0;
     double v = 0.0;
@@ -622,7 +622,7 @@ int ident_loop(int fk, const double *fp, double *fs, int ck, const double *cp, d
     model_t *m = &model;
     double F = friction_step(fk, m, fs, 0.0, 0.0);
     const double inv_m = 1.0 / mass;
-    double *hist = ls + 2, *line = ls + 2 + n_taps - 1;
+    double *hist = ls + 3, *line = ls + 3 + n_taps - 1;
     double *out_x = out, *out_y = out + n, *out_v = out + 2 * n, *out_u = out + 3 * n, *out_f = out + 4 * n;
     for (int64_t k = 0; k < n; k++) {
         if (ls[0] != 0.0) {
@@ -631,9 +631,9 @@ int ident_loop(int fk, const double *fp, double *fs, int ck, const double *cp, d
             }
             ls[0] = 0.0;
         }
-        double y = lp[4] * x;
+        double y = lp[5] * x;
         for (int i = 1; i < n_taps; i++) {
-            y += lp[4 + i] * hist[i - 1];
+            y += lp[5 + i] * hist[i - 1];
         }
         for (int i = n_taps - 2; i > 0; i--) {
             hist[i] = hist[i - 1];
@@ -659,17 +659,21 @@ int ident_loop(int fk, const double *fp, double *fs, int ck, const double *cp, d
         out_v[k] = v;
         out_u[k] = u;
         out_f[k] = F;
+        const double force_prev = gain * ls[2];
         const double force = gain * u;
+        ls[2] = u;
         const double *fe = f_sub + k * substeps;
         if (fk == STATIC) {
             for (int i = 0; i < substeps; i++) {
-                static_exact_step(m, &x, &v, force + fe[i], inv_m, damping, h);
+                const double fi = i < lag ? force_prev : force;
+                static_exact_step(m, &x, &v, fi + fe[i], inv_m, damping, h);
             }
             F = static_step(m, v);
             continue;
         }
         for (int j = 0; j < substeps; j++) {
-            v += h * (force + fe[j] - damping * v - F) * inv_m;
+            const double fi = j < lag ? force_prev : force;
+            v += h * (fi + fe[j] - damping * v - F) * inv_m;
             x += h * v;
             F = friction_step(fk, m, fs, v, h);
         }

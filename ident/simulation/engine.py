@@ -318,19 +318,23 @@ def simulate_closed_loop(
     )
 
 
-def loop_kernel(drive_gain: float, saturation: float, delay: int, taps: list[float]) -> tuple[list[float], list[float]]:
+def loop_kernel(drive_gain: float, saturation: float, delay: int, taps: list[float],
+                lag_substeps: int = 0) -> tuple[list[float], list[float]]:
     """Kernel form ``(lp, ls)`` of the loop properties of :func:`run_loop`.
 
-    ``lp = [drive_gain, saturation, delay, L, taps...]`` (``L`` FIR taps on the position the
-    controller reads, newest first); ``ls = [first, index, history (L - 1), delay line (delay)]``.
+    ``lp = [drive_gain, saturation, delay, lag_substeps, L, taps...]`` (``delay`` whole samples
+    of the delay line, then ``lag_substeps`` sub-steps of each sample during which the previous
+    command still acts; ``L`` FIR taps on the position the controller reads, newest first);
+    ``ls = [first, index, previous command, history (L - 1), delay line (delay)]``.
 
     Examples
     --------
     >>> loop_kernel(35.0, 10.0, 1, [1.0])
-    ([35.0, 10.0, 1.0, 1.0, 1.0], [1.0, 0.0, 0.0])
+    ([35.0, 10.0, 1.0, 0.0, 1.0, 1.0], [1.0, 0.0, 0.0, 0.0])
     """
-    lp = [float(drive_gain), float(saturation), float(delay), float(len(taps)), *[float(t) for t in taps]]
-    return lp, [1.0, 0.0] + [0.0] * (len(taps) - 1) + [0.0] * int(delay)
+    lp = [float(drive_gain), float(saturation), float(delay), float(lag_substeps), float(len(taps)),
+          *[float(t) for t in taps]]
+    return lp, [1.0, 0.0, 0.0] + [0.0] * (len(taps) - 1) + [0.0] * int(delay)
 
 
 def static_exact_step(p: list[float], x: float, v: float, force: float, inv_m: float, damping: float,
@@ -396,7 +400,9 @@ def run_loop(
 
     Per sample: the controller reads the position through the FIR of the loop
     (``lp``, :func:`loop_kernel`), its command goes through the delay line and the
-    saturation (command units), the drive gain makes it a force, and the force of
+    saturation (command units) and acts after the first ``lag_substeps`` sub-steps (the
+    previous command acts until then: a delay of a fraction of a sample), the drive gain
+    makes it a force, and the force of
     ``f_sub`` (one value per sub-step, [N]: disturbances added after the saturation,
     a plant offset) is added. The plant ``mass a = force - damping v - F`` is advanced
     by ``substeps`` steps: exactly (:func:`static_exact_step`) for a static map, by
@@ -406,23 +412,23 @@ def run_loop(
     """
     friction_step = kernels.STEPS[fk]
     control_step = CONTROL_STEPS[ck]
-    gain, u_sat, n_delay, n_taps = lp[0], lp[1], int(lp[2]), int(lp[3])
+    gain, u_sat, n_delay, lag, n_taps = lp[0], lp[1], int(lp[2]), int(lp[3]), int(lp[4])
     h = Ts / substeps
     x = x0
     v = 0.0
     F = friction_step(fp, fs, 0.0, 0.0)
     inv_m = 1.0 / mass
     exact = fk == kernels.STATIC
-    hist0 = 2
-    line0 = 2 + n_taps - 1
+    hist0 = 3
+    line0 = 3 + n_taps - 1
     for k in range(len(r)):
         if ls[0] != 0.0:
             for i in range(n_taps - 1):
                 ls[hist0 + i] = x
             ls[0] = 0.0
-        y = lp[4] * x
+        y = lp[5] * x
         for i in range(1, n_taps):
-            y += lp[4 + i] * ls[hist0 + i - 1]
+            y += lp[5 + i] * ls[hist0 + i - 1]
         for i in range(n_taps - 2, 0, -1):
             ls[hist0 + i] = ls[hist0 + i - 1]
         if n_taps > 1:
@@ -441,14 +447,18 @@ def run_loop(
         out_v[k] = v
         out_u[k] = u
         out_f[k] = F
+        force_prev = gain * ls[2]
         force = gain * u
+        ls[2] = u
         base = k * substeps
         if exact:
             for i in range(substeps):
-                x, v = static_exact_step(fp, x, v, force + f_sub[base + i], inv_m, damping, h)
+                fi = force_prev if i < lag else force
+                x, v = static_exact_step(fp, x, v, fi + f_sub[base + i], inv_m, damping, h)
             F = friction_step(fp, fs, v, h)
         else:
             for i in range(substeps):
-                v += h * (force + f_sub[base + i] - damping * v - F) * inv_m
+                fi = force_prev if i < lag else force
+                v += h * (fi + f_sub[base + i] - damping * v - F) * inv_m
                 x += h * v
                 F = friction_step(fp, fs, v, h)

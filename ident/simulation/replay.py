@@ -33,20 +33,22 @@ class LoopProperties:
         Force per command unit [N/cmd] (``gtau`` of the EMPS, 35.15 N/V).
     saturation : float
         Command limit ``|u| <= saturation`` [cmd] (``inf``: none).
-    delay : int
-        Computational delay [samples]: the command of sample ``k`` acts from sample ``k + delay``.
+    delay : float
+        Computational delay [samples]: the command of sample ``k`` acts from ``k + delay``; a
+        fraction of a sample is a number of plant sub-steps (``delay * substeps`` must then be
+        whole for the fraction).
     measurement_filter : tuple of float
         FIR taps on the position the controller reads, newest sample first (``(1.0,)``: none).
 
     Examples
     --------
-    >>> LoopProperties(35.15, 10.0, 1).kernel()[0]
-    [35.15, 10.0, 1.0, 1.0, 1.0]
+    >>> LoopProperties(35.15, 10.0, 1.25).kernel(4)[0]
+    [35.15, 10.0, 1.0, 1.0, 1.0, 1.0]
     """
 
     drive_gain: float = 1.0
     saturation: float = math.inf
-    delay: int = 0
+    delay: float = 0
     measurement_filter: tuple[float, ...] = field(default=(1.0,))
 
     def __post_init__(self) -> None:
@@ -54,15 +56,20 @@ class LoopProperties:
             raise ValueError(f"The 'drive_gain' parameter must be a positive number. Got {self.drive_gain!r} instead.")
         if not self.saturation > 0:
             raise ValueError(f"The 'saturation' parameter must be > 0. Got {self.saturation!r} instead.")
-        if isinstance(self.delay, bool) or int(self.delay) != self.delay or self.delay < 0:
-            raise ValueError(f"The 'delay' parameter must be an int >= 0 [samples]. Got {self.delay!r} instead.")
+        if isinstance(self.delay, bool) or not (math.isfinite(self.delay) and self.delay >= 0):
+            raise ValueError(f"The 'delay' parameter must be a number >= 0 [samples]. Got {self.delay!r} instead.")
         taps = self.measurement_filter
         if not taps or not all(math.isfinite(t) for t in taps):
             raise ValueError(f"The 'measurement_filter' parameter must be finite FIR taps. Got {taps!r} instead.")
 
-    def kernel(self) -> tuple[list[float], list[float]]:
-        """``(lp, ls)`` of :func:`ident.simulation.engine.loop_kernel`."""
-        return loop_kernel(self.drive_gain, self.saturation, int(self.delay), list(self.measurement_filter))
+    def kernel(self, substeps: int = 1) -> tuple[list[float], list[float]]:
+        """``(lp, ls)`` of :func:`ident.simulation.engine.loop_kernel` for ``substeps`` plant steps a sample."""
+        whole = math.floor(self.delay)
+        lag = (self.delay - whole) * substeps
+        if abs(lag - round(lag)) > 1e-9:
+            raise ValueError(f"The 'substeps' parameter ({substeps}) must make the fraction of the delay "
+                             f"({self.delay - whole:g} samples) whole sub-steps.")
+        return loop_kernel(self.drive_gain, self.saturation, whole, list(self.measurement_filter), round(lag))
 
 
 @dataclass(frozen=True)
@@ -184,7 +191,7 @@ def simulate_loop(
     """
     r = check_run(plant, reference, sample_time, substeps, backend)
     n = len(r)
-    if loop.delay >= n:
+    if math.floor(loop.delay) >= n:
         raise ValueError(f"The 'delay' parameter ({loop.delay} samples) must be shorter than the record ({n} samples).")
     substeps = int(substeps)
     fa = np.zeros(n) if added_force is None else np.asarray(added_force, dtype=float)
@@ -204,7 +211,7 @@ def simulate_loop(
     ck, cp, cs = controller.kernel()  # type: ignore[attr-defined]
     if (len(fp), len(fs)) != friction_sizes(fk, fp) or (len(cp), len(cs)) != controller_sizes(ck):
         raise ValueError("malformed friction or controller kernel vectors")
-    lp, ls = loop.kernel()
+    lp, ls = loop.kernel(substeps)
     args = (float(plant.mass), float(plant.damping), float(sample_time), substeps)
     lib = None if backend == "python" else native.load(required=backend == "c")
     if lib is not None:
@@ -215,7 +222,9 @@ def simulate_loop(
                  float(x0), *outs)
         x, y, v, u, f = (np.array(o) for o in outs)
     force = loop.drive_gain * u + fa
-    accel = (force - offset - f - plant.damping * v) / plant.mass
+    # The force acting at each sample instant: the previous command's while a fraction of a delay runs.
+    acting = force if lp[3] == 0 else loop.drive_gain * np.r_[0.0, u[:-1]] + fa
+    accel = (acting - offset - f - plant.damping * v) / plant.mass
     t = np.arange(n, dtype=np.float64) * sample_time
     return LoopResponse(t=t, reference=r, position=x, velocity=v, acceleration=accel,
                         controller_position=y, command=u, force=force, friction=f)
