@@ -71,6 +71,28 @@ def is_sorted(t: NDArray[np.float64]) -> bool:
 BLOCK = 32
 """Samples per block of :func:`sos_filter` (the length of its small Toeplitz products)."""
 
+SMALL_PRODUCT = 2**18
+"""Multiply-adds of one matrix product of :func:`sos_filter` at most: OpenBLAS runs a product
+this small in one thread; spread over threads, the tall and thin products of the filter
+take several times longer (much longer on a loaded machine), so they go in row chunks."""
+
+
+def _product(a: NDArray[np.float64], b: NDArray[np.float64], out: NDArray[np.float64] | None = None
+             ) -> NDArray[np.float64]:
+    """``a @ b`` of a tall 2-D ``a``, in chunks of rows of at most :data:`SMALL_PRODUCT` multiply-adds.
+
+    Examples
+    --------
+    >>> a, b = np.arange(12.0).reshape(6, 2), np.array([[1.0], [2.0]])
+    >>> _product(a, b).ravel().tolist()
+    [2.0, 8.0, 14.0, 20.0, 26.0, 32.0]
+    """
+    out = np.empty((a.shape[0], b.shape[1])) if out is None else out
+    step = max(1, SMALL_PRODUCT // max(1, b.size))
+    for i in range(0, a.shape[0], step):
+        np.matmul(a[i:i + step], b, out=out[i:i + step])
+    return out
+
 
 def butter_lowpass_sos(order: int, cutoff: float) -> NDArray[np.float64]:
     """Second-order sections of a digital Butterworth low-pass (``scipy.signal.butter(..., output="sos")``).
@@ -176,7 +198,7 @@ def sos_filter(sos: NDArray[np.float64], x: NDArray[np.float64], zi: NDArray[np.
     blocks[:, :full, :length] = x[:, :full * length].reshape(rows, full, length)
     if n > full * length:
         blocks[:, full, :n - full * length] = x[:, full * length:]
-    ends = (buf[:, :length] @ to_end).reshape(rows, nb, m)
+    ends = _product(buf[:, :length], to_end).reshape(rows, nb, m)
     # Start state of block b: sum over k <= b of M^(b-k) v[k], v[0] = zi, v[k] = end state of block k - 1.
     step = powers[length]
     for r in range(rows):
@@ -184,10 +206,10 @@ def sos_filter(sos: NDArray[np.float64], x: NDArray[np.float64], zi: NDArray[np.
         state[0], state[1:] = zi[r], ends[r, :-1]
         shift, power = 1, step.T
         while shift < nb and np.abs(power).max() > 1e-30:
-            state[shift:] += state[:-shift] @ power
+            state[shift:] += _product(state[:-shift], power)
             shift, power = 2 * shift, power @ power
         buf[r * nb:(r + 1) * nb, length:] = state
-    return (buf @ weights).reshape(rows, nb * length)[:, :n]
+    return _product(buf, weights).reshape(rows, nb * length)[:, :n]
 
 
 def sos_filtfilt(sos: NDArray[np.float64], x: NDArray[np.float64], padlen: int) -> NDArray[np.float64]:

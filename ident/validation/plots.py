@@ -92,13 +92,54 @@ def pixel_columns(ax: Any) -> int:
     return max(1, int(np.ceil(ax.get_position().width * ax.figure.get_figwidth() * SCREEN_DPI)))
 
 
+def plain_log_labels(axis: Any) -> None:
+    """Label a log axis with plain numbers (``%g``: 0.01, 1, 100, 2e+05), not math text.
+
+    The ticks labelled are those of matplotlib's own log labels (minor ticks only when the
+    axis spans about a decade or less); only the text differs.
+    """
+    from matplotlib.ticker import LogFormatter
+
+    class PlainLogFormatter(LogFormatter):
+        def __call__(self, x: float, pos: int | None = None) -> str:
+            return f"{x:g}" if super().__call__(x, pos) else ""
+
+    axis.set_major_formatter(PlainLogFormatter())
+    axis.set_minor_formatter(PlainLogFormatter())
+
+
 def _log_scale_possible(values: NDArray[np.float64]) -> bool:
     """A log axis needs positive finite values."""
     return bool(values.size) and bool(np.all(np.isfinite(values))) and bool(np.all(values > 0))
 
 
-def plot_contour(result: ValidationResult, ax: Any) -> None:
-    """The contour (radial error magnified) of every run, or the position of a non-circle reference."""
+def drawn_errors(result: ValidationResult) -> dict[str, NDArray[np.float64]]:
+    """Contour error (circle) or x tracking error of each run over the evaluation window [m], for drawing.
+
+    The radius is ``sqrt(x^2 + y^2)`` (a few products a sample; the metrics use the
+    overflow-safe ``hypot``, the two differ by rounding, far below a pixel).
+    """
+    ref = result.scenario.reference
+    first = int(np.searchsorted(ref.t, ref.evaluate_from))
+    errors = {}
+    for label, run in result.runs.items():
+        if ref.kind == "circle":
+            x, y = run.x.position[first:], run.y.position[first:]
+            err = x * x
+            err += y * y
+            np.sqrt(err, out=err)
+            err -= ref.radius
+        else:
+            err = run.x.error[first:]
+        errors[label] = err
+    return errors
+
+
+def plot_contour(result: ValidationResult, ax: Any, errors: dict[str, NDArray[np.float64]] | None = None) -> None:
+    """The contour (radial error magnified) of every run, or the position of a non-circle reference.
+
+    ``errors`` are the runs' :func:`drawn_errors` when the caller has them already.
+    """
     ref = result.scenario.reference
     first = int(np.searchsorted(ref.t, ref.evaluate_from))
     peaks = [run.metrics.contour_max for run in result.runs.values()]
@@ -107,10 +148,12 @@ def plot_contour(result: ValidationResult, ax: Any) -> None:
     # Along the path, the extremes of the radial error (of the position otherwise) in runs
     # of samples: a few per pixel of the circumference, every glitch peak kept.
     columns = 4 * pixel_columns(ax)
+    if ref.kind == "circle" and errors is None:
+        errors = drawn_errors(result)
     for label, run in result.runs.items():
         x, y = run.x.position[first:], run.y.position[first:]
         if ref.kind == "circle":
-            keep = minmax_indices(np.hypot(x, y), columns)
+            keep = minmax_indices(errors[label], columns)
             xm, ym = magnified_contour(x[keep], y[keep], ref.radius, gain)
             ax.plot(xm * 1e3, ym * 1e3, lw=0.9, label=label)
         else:
@@ -132,7 +175,8 @@ def plot_validation(result: ValidationResult) -> Figure:
     ref = result.scenario.reference
     fig, axes = new_figure(2, 2, size=(12.0, 9.0))
     ax_c, ax_e, ax_u, ax_g = axes[0, 0], axes[0, 1], axes[1, 0], axes[1, 1]
-    plot_contour(result, ax_c)
+    errors = drawn_errors(result)
+    plot_contour(result, ax_c, errors)
     # Lines drawn through the extremes of each pixel column (min/max decimation): the look
     # of every sample, every glitch peak kept, a few thousand points a line.
     first = int(np.searchsorted(ref.t, ref.evaluate_from))
@@ -141,8 +185,7 @@ def plot_validation(result: ValidationResult) -> Figure:
     lo, hi = np.searchsorted(ref.t, t_zoom - 0.2, side="right"), np.searchsorted(ref.t, t_zoom + 0.3)
     columns_e, columns_u = pixel_columns(ax_e), pixel_columns(ax_u)
     for label, run in result.runs.items():
-        x = run.x.position[first:]
-        err = np.hypot(x, run.y.position[first:]) - ref.radius if ref.kind == "circle" else run.x.error[first:]
+        err = errors[label]
         keep = minmax_indices(err, columns_e)
         ax_e.plot(ref.t[first:][keep], err[keep] * 1e6, lw=0.8, label=label)
         # Chattering runs go to the back, translucent, so the smooth ones stay visible.
@@ -168,6 +211,9 @@ def plot_validation(result: ValidationResult) -> Figure:
     ax_g.set(ylabel="glitch height [um]", title="glitch height at each reversal")
     if _log_scale_possible(heights):
         ax_g.set_yscale("log")
+        # Plain numbers (0.1, 1, 10): the default labels are math text, whose first use costs
+        # the drawing a parser.
+        plain_log_labels(ax_g.yaxis)
     for ax in (ax_e, ax_u, ax_g):
         ax.legend(fontsize=7, loc="best")
     return fig

@@ -52,15 +52,13 @@ class Reference:
 
 
 def _ramped_angle(t: NDArray[np.float64], omega: float, ramp_time: float):
-    """Angle, rate and acceleration whose rate rises from 0 to ``omega`` along a raised cosine."""
-    s = np.clip(t / ramp_time, 0.0, 1.0) if ramp_time > 0 else np.ones_like(t)
+    """Angle, rate and acceleration on the ramp (``0 <= t < ramp_time``): the rate rises from 0
+    to ``omega`` along a raised cosine."""
+    s = np.clip(t / ramp_time, 0.0, 1.0)
     rate = omega * 0.5 * (1.0 - np.cos(np.pi * s))
-    acc = np.where(t < ramp_time, omega * 0.5 * np.pi / ramp_time * np.sin(np.pi * s), 0.0) if ramp_time > 0 \
-        else np.zeros_like(t)
-    # Exact integral of the rate over the ramp, then linear.
-    during = omega * 0.5 * (t - ramp_time / np.pi * np.sin(np.pi * s))
-    after = omega * 0.5 * ramp_time + omega * (t - ramp_time)
-    theta = np.where(t < ramp_time, during, after) if ramp_time > 0 else omega * t
+    acc = omega * 0.5 * np.pi / ramp_time * np.sin(np.pi * s)
+    # Exact integral of the rate over the ramp.
+    theta = omega * 0.5 * (t - ramp_time / np.pi * np.sin(np.pi * s))
     return theta, rate, acc
 
 
@@ -152,12 +150,31 @@ def circle_reference(
     times = _crossings(frequency, revolutions, ramp_time)
     t_end = times[-1] + tail
     t = np.arange(0.0, t_end + sample_time / 2, sample_time)
-    theta, rate, acc = _ramped_angle(t, omega, ramp_time)
+    # The ramp's samples (t < ramp_time) take its formulas; after it the rate is omega, the
+    # angular acceleration zero, and each signal one or two products a sample.
+    ramp = int(np.searchsorted(t, ramp_time, side="left")) if ramp_time > 0 else 0
+    theta = np.empty_like(t)
+    np.subtract(t[ramp:], ramp_time, out=theta[ramp:])
+    theta[ramp:] *= omega
+    theta[ramp:] += omega * 0.5 * ramp_time
+    if ramp:
+        theta_r, rate_r, acc_r = _ramped_angle(t[:ramp], omega, ramp_time)
+        theta[:ramp] = theta_r
     c, s = np.cos(theta), np.sin(theta)
     x, y = radius * c, radius * s
-    vx, vy = -radius * s * rate, radius * c * rate
-    ax = -radius * (c * rate**2 + s * acc)
-    ay = radius * (-s * rate**2 + c * acc)
+    vx, vy, ax, ay = (np.empty_like(t) for _ in range(4))
+    w2 = omega * omega
+    if ramp:
+        vx[:ramp], vy[:ramp] = -radius * s[:ramp] * rate_r, radius * c[:ramp] * rate_r
+        ax[:ramp] = -radius * (c[:ramp] * rate_r**2 + s[:ramp] * acc_r)
+        ay[:ramp] = radius * (-s[:ramp] * rate_r**2 + c[:ramp] * acc_r)
+    np.multiply(y[ramp:], -omega, out=vx[ramp:])  # -R sin(theta) omega
+    np.multiply(x[ramp:], omega, out=vy[ramp:])  # R cos(theta) omega
+    np.multiply(c[ramp:], w2, out=ax[ramp:])
+    ax[ramp:] *= -radius  # -R cos(theta) omega^2
+    np.multiply(s[ramp:], w2, out=ay[ramp:])
+    ay[ramp:] *= radius
+    np.subtract(0.0, ay[ramp:], out=ay[ramp:])  # -R sin(theta) omega^2 (+0 at theta = 0)
     evaluate_from = times[0] - (math.pi / 2) / omega
     return Reference(t, x, y, vx, vy, ax, ay, times, max(evaluate_from, ramp_time), "circle", radius)
 
