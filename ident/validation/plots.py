@@ -169,11 +169,22 @@ def plot_contour(result: ValidationResult, ax: Any, errors: dict[str, NDArray[np
     ax.legend(fontsize=7, loc="best")
 
 
+OVERVIEW_MARGINS = {"left": 0.065, "right": 0.985, "bottom": 0.06, "top": 0.965, "wspace": 0.2, "hspace": 0.2}
+"""Subplot margins of the overview figure (fractions of its 12 x 9 inch)."""
+
+
 def plot_validation(result: ValidationResult) -> Figure:
     """Four panels: contour (error magnified), contour error against time with the reversals,
     motor force of the x axis at its reversal, glitch height of each run at each reversal."""
     ref = result.scenario.reference
-    fig, axes = new_figure(2, 2, size=(12.0, 9.0))
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+    from matplotlib.figure import Figure
+
+    # Fixed margins instead of the constrained layout: that layout measures every text of the
+    # figure twice, most of the cost of saving it; the panels' texts are short and fit.
+    fig = Figure(figsize=(12.0, 9.0))
+    FigureCanvasAgg(fig)
+    axes = fig.subplots(2, 2, squeeze=False, gridspec_kw=OVERVIEW_MARGINS)
     ax_c, ax_e, ax_u, ax_g = axes[0, 0], axes[0, 1], axes[1, 0], axes[1, 1]
     errors = drawn_errors(result)
     plot_contour(result, ax_c, errors)
