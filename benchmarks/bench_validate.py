@@ -13,8 +13,13 @@ Measures, in one run:
    ``benchmarks/bench_engine.py`` (one axis, GMS N = 4, SMC, 10 kHz), timed with its
    :func:`bench_engine.best_of`; and the command's own simulation (both axes of its smc run,
    observer, encoder and noise included, through ``simulate_batch`` as the command calls it).
-3. Start-up: ``python -m ident --help``, ``validate --help``, ``fit-static --help``.
+3. Start-up: ``python -m ident --help``, ``validate --help``, ``fit-static --help``, and the
+   fixed overhead of ``ident validate`` before its simulation (a process that runs the command
+   up to its first simulation call and exits there).
 
+It prints each cost in ms per axis per simulated second and the ratios of interest: end to
+end against the kernel, and the plain-Python loop against end to end (targets: end to end
+at most 1 ms per axis per simulated second and at least 50x faster than the Python loop).
 Results go in benchmarks/RESULTS.md with the command and the machine.
 """
 
@@ -37,6 +42,20 @@ from bench_engine import TS, best_of, machine, sine
 
 ROOT = Path(__file__).resolve().parent.parent
 STARTUP_COMMANDS = (("--help",), ("validate", "--help"), ("fit-static", "--help"))
+BEFORE_SIMULATION = "validate before simulation"
+"""Start-up entry of ``ident validate --controller smc --duration 3`` up to its first simulation call."""
+
+_STOP_AT_SIMULATION = (
+    "import os, sys\n"
+    "import ident.validation.scenario as scenario\n"
+    "def _stop(*args, **kwargs):\n"
+    "    sys.stdout.flush()\n"
+    "    os._exit(0)\n"
+    "scenario.simulate_batch = _stop\n"
+    "from ident.cli import main\n"
+    "main(['validate', '--controller', 'smc', '--duration', '3', '--out', sys.argv[1]])\n"
+    "sys.exit(3)  # the simulation was never reached\n"
+)
 
 
 def command_time(args: Sequence[str], repeat: int) -> float:
@@ -56,6 +75,18 @@ def command_times(args: Sequence[str], repeat: int) -> tuple[float, float]:
         c1 = resource.getrusage(resource.RUSAGE_CHILDREN)
         cpu = min(cpu, c1.ru_utime - c0.ru_utime + c1.ru_stime - c0.ru_stime)
     return wall, cpu
+
+
+def before_simulation_time(repeat: int) -> float:
+    """Best wall time [s] of ``ident validate --controller smc --duration 3`` up to its first simulation call."""
+    best = float("inf")
+    with tempfile.TemporaryDirectory() as tmp:
+        for _ in range(repeat):
+            t0 = time.perf_counter()
+            subprocess.run([sys.executable, "-c", _STOP_AT_SIMULATION, os.path.join(tmp, "out")], cwd=ROOT,
+                           check=True, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+            best = min(best, time.perf_counter() - t0)
+    return best
 
 
 def validate_times(duration: float) -> tuple[float, float]:
@@ -106,6 +137,14 @@ class Figures:
         """Cost of one more simulated second per axis: the longest against the shortest run."""
         return (self.walls[-1] - self.walls[0]) / (self.durations[-1] - self.durations[0]) / 2 * 1e3
 
+    def end_to_end_cpu_ms(self) -> float:
+        """The same from the CPU times (user + system) of the command."""
+        return (self.cpus[-1] - self.cpus[0]) / (self.durations[-1] - self.durations[0]) / 2 * 1e3
+
+    def python_ratio(self) -> float:
+        """How many times faster than the plain-Python loop the command is per simulated second."""
+        return self.python_ms / self.end_to_end_ms()
+
     def report(self) -> str:
         lines = [f"machine: {machine()}", "ident validate --controller smc --duration D (best wall):"]
         lines += [f"  D = {d:5g} s: {w:6.2f} s wall, {c:6.2f} s CPU"
@@ -120,27 +159,31 @@ class Figures:
                   (f"the command's simulation:          {self.command_kernel_ms:6.3f} ms per axis per simulated s "
                   f"(end to end / it: {e2e / self.command_kernel_ms:4.2f}x)"),
                   f"plain-Python loop (one axis):      {self.python_ms:6.2f} ms per simulated s",
+                  (f"end to end ({self.durations[0]:g} -> {self.durations[-1]:g} s): {e2e:6.3f} ms wall, "
+                   f"{self.end_to_end_cpu_ms():6.3f} ms CPU per axis per simulated s (target <= 1 ms)"),
                   (f"end to end / kernel: {e2e / self.kernel_ms:5.2f}x; Python loop / end to end: "
-                   f"{self.python_ms / e2e:5.1f}x"),
+                   f"{self.python_ratio():5.1f}x (target >= 50x)"),
                   "start-up (best wall):"]
-        lines += [f"  python -m ident {' '.join(c):18s} {t:6.3f} s" for c, t in
-                  ((c.split(" "), t) for c, t in self.startup.items())]
+        lines += [f"  python -m ident {c:26s} {t:6.3f} s (target < 0.5 s)" for c, t in self.startup.items()]
         return "\n".join(lines)
 
 
 def measure(durations: Sequence[float] = (3.0, 23.0, 103.0), repeat: int = 3, python_seconds: float = 2.0,
             kernel_seconds: float = 20.0) -> Figures:
     """Time the command at each duration, the kernel, the Python loop and the start-up."""
-    # Round robin over the durations, so that a load on the machine hits every duration alike.
+    # Round robin over the durations and the two loops, so that a load on the machine hits
+    # every figure alike; the best of each.
     walls, cpus = [float("inf")] * len(durations), [float("inf")] * len(durations)
+    kernel = python = float("inf")
     for _ in range(repeat):
         for i, d in enumerate(durations):
             wall, cpu = validate_times(d)
             walls[i], cpus[i] = min(walls[i], wall), min(cpus[i], cpu)
-    kernel = loop_ms_per_second("c", kernel_seconds, repeat)
-    python = loop_ms_per_second("python", python_seconds, max(1, repeat - 1))
+        kernel = min(kernel, loop_ms_per_second("c", kernel_seconds, 1))
+        python = min(python, loop_ms_per_second("python", python_seconds, 1))
     command = command_kernel_ms(durations[-1], repeat)
     startup = {" ".join(c): command_time(c, repeat) for c in STARTUP_COMMANDS}
+    startup[BEFORE_SIMULATION] = before_simulation_time(repeat)
     return Figures(tuple(durations), tuple(walls), tuple(cpus), kernel, python, command, startup)
 
 

@@ -1,9 +1,13 @@
-"""What ``ident validate`` costs: the numpy zero-phase filter of the chattering index against
-scipy's, min/max decimation of the figures, imports on demand, and (marked ``benchmark``,
-deselected by default) the end-to-end cost against the kernel's."""
+"""What ``ident validate`` costs: the circle reference built cheaply with the same numbers, the
+numpy zero-phase filter of the chattering index against scipy's, min/max decimation and plain
+labels of the figures, imports on demand, the default circle test's figures as the README prints
+them, and (marked ``benchmark``, deselected by default) the end-to-end cost against the kernel's
+and the plain-Python loop's."""
 
 from __future__ import annotations
 
+import math
+import re
 import subprocess
 import sys
 from pathlib import Path
@@ -13,13 +17,15 @@ import pytest
 from scipy import signal
 
 from ident.validation.metrics import (
+    SMALL_PRODUCT,
     butter_lowpass_sos,
     chattering_index,
     chattering_indices,
     sos_filter,
     sos_filtfilt,
 )
-from ident.validation.plots import minmax_indices
+from ident.validation.plots import minmax_indices, plain_log_labels
+from ident.validation.references import _crossings, circle_reference
 
 ROOT = Path(__file__).resolve().parent.parent
 
@@ -30,6 +36,47 @@ def scipy_chattering(u: np.ndarray, sample_time: float, cutoff_hz: float = 100.0
     sos = signal.butter(4, cutoff_hz / (0.5 * fs), output="sos")
     padlen = min(len(u) - 1, int(10 * fs / cutoff_hz))
     return float(np.sqrt(np.mean((u - signal.sosfiltfilt(sos, u, padlen=padlen)) ** 2)))
+
+
+def circle_by_formula(radius: float, frequency: float, sample_time: float, revolutions: float, ramp_time: float,
+                      tail: float) -> tuple[np.ndarray, ...]:
+    """The circle reference with the ramp's formulas evaluated over the whole record (as it was built)."""
+    omega = 2.0 * math.pi * frequency
+    t = np.arange(0.0, _crossings(frequency, revolutions, ramp_time)[-1] + tail + sample_time / 2, sample_time)
+    if ramp_time > 0:
+        s = np.clip(t / ramp_time, 0.0, 1.0)
+        rate = omega * 0.5 * (1.0 - np.cos(np.pi * s))
+        acc = np.where(t < ramp_time, omega * 0.5 * np.pi / ramp_time * np.sin(np.pi * s), 0.0)
+        during = omega * 0.5 * (t - ramp_time / np.pi * np.sin(np.pi * s))
+        theta = np.where(t < ramp_time, during, omega * 0.5 * ramp_time + omega * (t - ramp_time))
+    else:
+        rate, acc, theta = omega * 0.5 * (1.0 - np.cos(np.pi * np.ones_like(t))), np.zeros_like(t), omega * t
+    c, s = np.cos(theta), np.sin(theta)
+    return (t, radius * c, radius * s, -radius * s * rate, radius * c * rate, -radius * (c * rate**2 + s * acc),
+            radius * (-s * rate**2 + c * acc))
+
+
+@pytest.mark.parametrize("args", [(0.03, 0.1, 1e-4, 1.0, 1.0, 0.5), (0.03, 0.1, 1e-4, 2.3, 1.0, 0.5),
+                                  (0.01, 0.25, 1e-4, 1.0, 0.5, 0.5), (0.02, 1.3, 3.7e-4, 2.0, 0.0, 0.1),
+                                  (0.05, 0.7, 1e-3, 1.5, 0.33, 0.0), (0.03, 0.1, 1e-4, 1.0, 12.0, 0.5)])
+def test_circle_reference_is_the_formula_bit_for_bit(args: tuple[float, ...]) -> None:
+    # Ramp formulas on the ramp only, one or two products a sample after it: the same numbers,
+    # signed zeros included, as the formulas over the whole record.
+    ref = circle_reference(*args)
+    for ours, theirs in zip((ref.t, ref.x, ref.y, ref.vx, ref.vy, ref.ax, ref.ay), circle_by_formula(*args)):
+        assert np.array_equal(ours, theirs) and np.array_equal(np.signbit(ours), np.signbit(theirs))
+
+
+@pytest.mark.parametrize("n", [2, 20011, 300_007])
+def test_blocked_filter_in_chunks_is_the_sample_recursion(n: int) -> None:
+    # Long enough for the products to go in several row chunks (SMALL_PRODUCT), two rows.
+    assert n < 100 or n // 32 > SMALL_PRODUCT // (36 * 32)
+    rng = np.random.default_rng(n)
+    sos = signal.butter(4, 0.02, output="sos")
+    x = rng.normal(size=(2, n))
+    zi = signal.sosfilt_zi(sos).ravel() * x[:, :1]
+    theirs = np.stack([signal.sosfilt(sos, row, zi=z.reshape(2, 2))[0] for row, z in zip(x, zi)])
+    np.testing.assert_allclose(sos_filter(sos, x, zi), theirs, rtol=0, atol=1e-12 * np.abs(theirs).max())
 
 
 @pytest.mark.parametrize("order", [2, 4, 6, 8])
@@ -104,6 +151,68 @@ def test_short_lines_are_drawn_whole() -> None:
     np.testing.assert_array_equal(minmax_indices(np.arange(10.0), 5), np.arange(10))
 
 
+@pytest.mark.parametrize("low, high", [(0.02, 9.0), (0.25, 0.4)])
+def test_log_labels_are_plain_numbers_at_matplotlibs_ticks(low: float, high: float) -> None:
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+    from matplotlib.figure import Figure
+
+    labels = []
+    for plain in (False, True):
+        fig = Figure()
+        FigureCanvasAgg(fig)
+        ax = fig.add_subplot()
+        ax.bar([0, 1], [low, high])
+        ax.set_yscale("log")
+        if plain:
+            plain_log_labels(ax.yaxis)
+        fig.canvas.draw()
+        ticks = list(ax.yaxis.get_majorticklocs()) + list(ax.yaxis.get_minorticklocs())
+        texts = [t.get_text() for t in ax.yaxis.get_majorticklabels() + ax.yaxis.get_minorticklabels()]
+        labels.append({v: text for v, text in zip(ticks, texts) if low / 2 <= v <= 2 * high})
+    default, plain_labels = labels
+    # The same ticks carry a label; the label is the tick's value, without math text.
+    assert {v for v, text in default.items() if text} == {v for v, text in plain_labels.items() if text}
+    for v, text in plain_labels.items():
+        assert not text or (float(text) == pytest.approx(v, rel=1e-5) and "$" not in text)
+
+
+def readme_circle_table() -> dict[str, list[str]]:
+    """The README's table of the default circle test: run label -> its cells."""
+    text = (ROOT / "README.md").read_text(encoding="utf-8")
+    rows = {}
+    names = {"pid": "pid", "smc (ideal sign)": "smc", "smc-pseudo": "smc-pseudo",
+             "smc-pseudo + GMS feedforward": "smc-pseudo+ff"}
+    for line in text.splitlines():
+        cells = [c.strip() for c in line.strip().strip("|").split("|")]
+        if cells[0] in names and len(cells) == 5:
+            rows[names[cells[0]]] = cells[1:]
+    return rows
+
+
+def test_default_circle_test_gives_the_readme_figures() -> None:
+    # The published table (glitch mean, reduction, RMS error, chattering) to its printed digits.
+    from ident.validation.build import ScenarioOptions
+    from ident.validation.run import validate
+
+    table = readme_circle_table()
+    assert sorted(table) == ["pid", "smc", "smc-pseudo", "smc-pseudo+ff"]
+    run = validate(ROOT / "fitting" / "gms.json", "pid", ["smc", "smc-pseudo", "smc-pseudo+ff"],
+                   options=ScenarioOptions())
+    for label, (glitch, reduction, rms_error, chatter) in table.items():
+        m = run.result.runs[label].metrics
+
+        def printed(value: float, cell: str) -> str:
+            digits = len(cell.split(".")[1]) if "." in cell else 0
+            return f"{value:.{digits}f}"
+
+        assert printed(m.glitch_mean * 1e6, glitch) == glitch
+        assert printed(m.rms_error * 1e6, rms_error) == rms_error
+        assert printed(m.chattering, chatter) == chatter
+        if reduction != "base":
+            number = re.fullmatch(r"([0-9.]+) %", reduction)
+            assert number is not None and printed(m.glitch_reduction_pct, number.group(1)) == number.group(1)
+
+
 def test_validation_loads_no_scipy_signal_and_help_no_numpy() -> None:
     # A validation run (metrics and figure) and the gain tables of the command line, in a fresh interpreter.
     code = ("import sys\n"
@@ -123,10 +232,11 @@ def test_end_to_end_cost_per_simulated_second_is_near_the_kernels() -> None:
     sys.path.insert(0, str(ROOT / "benchmarks"))
     from bench_validate import measure
 
-    figures = measure(durations=(3.0, 23.0), repeat=2, python_seconds=1.0, kernel_seconds=10.0)
+    figures = measure(durations=(3.0, 103.0), repeat=2, python_seconds=1.0, kernel_seconds=10.0)
     print(figures.report())
-    # Ratios of times taken in the same run, never a wall-clock limit: what the command adds
-    # to its own simulation (start-up and figure cancel in the difference; metrics, copies
-    # and drawing per sample stay), and the end to end cost against the plain-Python loop.
-    assert figures.end_to_end_ms() <= 4.0 * figures.command_kernel_ms
-    assert figures.python_ms >= 10.0 * figures.end_to_end_ms()
+    # Ratios of times taken in the same run, never a wall-clock limit. The targets: at least 50x
+    # the plain-Python loop per axis per simulated second, and at most 1 ms where the kernel
+    # loop takes 0.3 ms (start-up and figure cancel in the difference; simulation, metrics,
+    # copies and drawing per sample stay).
+    assert figures.python_ms >= 50.0 * figures.end_to_end_ms()
+    assert figures.end_to_end_ms() <= 1.0 / 0.3 * figures.kernel_ms
