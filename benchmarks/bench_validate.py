@@ -17,6 +17,10 @@ Measures, in one run:
    fixed overhead of ``ident validate`` before its simulation (a process that runs the command
    up to its first simulation call and exits there).
 
+The commands run with a bytecode cache in a temporary folder (``PYTHONPYCACHEPREFIX``, with
+``PYTHONDONTWRITEBYTECODE`` removed), warmed by one untimed run: start-up as an installed
+package has it, not the compilation of every module at each start.
+
 It prints each cost in ms per axis per simulated second and the ratios of interest: end to
 end against the kernel, and the plain-Python loop against end to end (targets: end to end
 at most 1 ms per axis per simulated second and at least 50x faster than the Python loop).
@@ -32,15 +36,16 @@ import subprocess
 import sys
 import tempfile
 import time
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 
-sys.path.insert(0, str(Path(__file__).resolve().parent))
-
-from bench_engine import TS, best_of, machine, sine
-
 ROOT = Path(__file__).resolve().parent.parent
+# This tree's package (not an installed one) for the in-process figures, and bench_engine.
+sys.path[:0] = [str(ROOT), str(Path(__file__).resolve().parent)]
+
+from bench_engine import TS, best_of, machine, sine  # noqa: E402
+
 STARTUP_COMMANDS = (("--help",), ("validate", "--help"), ("fit-static", "--help"))
 BEFORE_SIMULATION = "validate before simulation"
 """Start-up entry of ``ident validate --controller smc --duration 3`` up to its first simulation call."""
@@ -58,18 +63,25 @@ _STOP_AT_SIMULATION = (
 )
 
 
-def command_time(args: Sequence[str], repeat: int) -> float:
+def child_env(cache: str) -> dict[str, str]:
+    """The environment of the timed commands: this one, with the bytecode cached in ``cache``."""
+    env = {k: v for k, v in os.environ.items() if k != "PYTHONDONTWRITEBYTECODE"}
+    env["PYTHONPYCACHEPREFIX"] = cache
+    return env
+
+
+def command_time(args: Sequence[str], repeat: int, env: Mapping[str, str] | None = None) -> float:
     """Best wall time [s] of ``python -m ident ARGS`` run from the repository root."""
-    return command_times(args, repeat)[0]
+    return command_times(args, repeat, env)[0]
 
 
-def command_times(args: Sequence[str], repeat: int) -> tuple[float, float]:
+def command_times(args: Sequence[str], repeat: int, env: Mapping[str, str] | None = None) -> tuple[float, float]:
     """Best wall and best CPU time (user + system of the child) [s] of ``python -m ident ARGS``."""
     wall = cpu = float("inf")
     for _ in range(repeat):
         c0 = resource.getrusage(resource.RUSAGE_CHILDREN)
         t0 = time.perf_counter()
-        subprocess.run([sys.executable, "-m", "ident", *args], cwd=ROOT, check=True,
+        subprocess.run([sys.executable, "-m", "ident", *args], cwd=ROOT, check=True, env=env,
                        stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
         wall = min(wall, time.perf_counter() - t0)
         c1 = resource.getrusage(resource.RUSAGE_CHILDREN)
@@ -77,23 +89,23 @@ def command_times(args: Sequence[str], repeat: int) -> tuple[float, float]:
     return wall, cpu
 
 
-def before_simulation_time(repeat: int) -> float:
+def before_simulation_time(repeat: int, env: Mapping[str, str] | None = None) -> float:
     """Best wall time [s] of ``ident validate --controller smc --duration 3`` up to its first simulation call."""
     best = float("inf")
     with tempfile.TemporaryDirectory() as tmp:
         for _ in range(repeat):
             t0 = time.perf_counter()
             subprocess.run([sys.executable, "-c", _STOP_AT_SIMULATION, os.path.join(tmp, "out")], cwd=ROOT,
-                           check=True, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+                           check=True, env=env, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
             best = min(best, time.perf_counter() - t0)
     return best
 
 
-def validate_times(duration: float) -> tuple[float, float]:
+def validate_times(duration: float, env: Mapping[str, str] | None = None) -> tuple[float, float]:
     """Wall and CPU time [s] of one ``ident validate --controller smc --duration D`` into a fresh folder."""
     with tempfile.TemporaryDirectory() as tmp:
         return command_times(["validate", "--controller", "smc", "--duration", f"{duration:g}",
-                              "--out", os.path.join(tmp, "out")], 1)
+                              "--out", os.path.join(tmp, "out")], 1, env)
 
 
 def loop_ms_per_second(backend: str, seconds: float, repeat: int) -> float:
@@ -171,19 +183,28 @@ class Figures:
 def measure(durations: Sequence[float] = (3.0, 23.0, 103.0), repeat: int = 3, python_seconds: float = 2.0,
             kernel_seconds: float = 20.0) -> Figures:
     """Time the command at each duration, the kernel, the Python loop and the start-up."""
+    with tempfile.TemporaryDirectory() as cache:
+        return _measure(durations, repeat, python_seconds, kernel_seconds, child_env(cache))
+
+
+def _measure(durations: Sequence[float], repeat: int, python_seconds: float, kernel_seconds: float,
+             env: Mapping[str, str]) -> Figures:
+    for args in STARTUP_COMMANDS:  # warm the bytecode cache
+        command_time(args, 1, env)
+    validate_times(durations[0], env)
     # Round robin over the durations and the two loops, so that a load on the machine hits
     # every figure alike; the best of each.
     walls, cpus = [float("inf")] * len(durations), [float("inf")] * len(durations)
     kernel = python = float("inf")
     for _ in range(repeat):
         for i, d in enumerate(durations):
-            wall, cpu = validate_times(d)
+            wall, cpu = validate_times(d, env)
             walls[i], cpus[i] = min(walls[i], wall), min(cpus[i], cpu)
         kernel = min(kernel, loop_ms_per_second("c", kernel_seconds, 1))
         python = min(python, loop_ms_per_second("python", python_seconds, 1))
     command = command_kernel_ms(durations[-1], repeat)
-    startup = {" ".join(c): command_time(c, repeat) for c in STARTUP_COMMANDS}
-    startup[BEFORE_SIMULATION] = before_simulation_time(repeat)
+    startup = {" ".join(c): command_time(c, repeat, env) for c in STARTUP_COMMANDS}
+    startup[BEFORE_SIMULATION] = before_simulation_time(repeat, env)
     return Figures(tuple(durations), tuple(walls), tuple(cpus), kernel, python, command, startup)
 
 
