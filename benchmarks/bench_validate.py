@@ -108,15 +108,15 @@ def validate_times(duration: float, env: Mapping[str, str] | None = None) -> tup
                               "--out", os.path.join(tmp, "out")], 1, env)
 
 
-def loop_ms_per_second(backend: str, seconds: float, repeat: int) -> float:
-    """Wall milliseconds per simulated second of one axis of bench_engine's closed loop."""
+def loop_costs(backend: str, seconds: float, repeat: int) -> tuple[float, float]:
+    """Wall and CPU milliseconds per simulated second of one axis of bench_engine's closed loop."""
     from ident.control import SMCController
     from ident.models import GMS, AxisPlant
     from ident.simulation.engine import simulate_closed_loop
 
     plant, controller, r = AxisPlant(friction=GMS()), SMCController("smc"), sine(seconds)
-    wall, _ = best_of(lambda: simulate_closed_loop(plant, controller, r, TS, substeps=1, backend=backend), repeat)
-    return wall / seconds * 1e3
+    wall, cpu = best_of(lambda: simulate_closed_loop(plant, controller, r, TS, substeps=1, backend=backend), repeat)
+    return wall / seconds * 1e3, cpu / seconds * 1e3
 
 
 def command_kernel_ms(duration: float, repeat: int) -> float:
@@ -144,6 +144,8 @@ class Figures:
     python_ms: float
     command_kernel_ms: float
     startup: dict[str, float]
+    kernel_cpu_ms: float = float("nan")
+    python_cpu_ms: float = float("nan")
 
     def end_to_end_ms(self) -> float:
         """Cost of one more simulated second per axis: the longest against the shortest run."""
@@ -175,6 +177,10 @@ class Figures:
                    f"{self.end_to_end_cpu_ms():6.3f} ms CPU per axis per simulated s (target <= 1 ms)"),
                   (f"end to end / kernel: {e2e / self.kernel_ms:5.2f}x; Python loop / end to end: "
                    f"{self.python_ratio():5.1f}x (target >= 50x)"),
+                  (f"the same from CPU times: kernel {self.kernel_cpu_ms:6.3f} ms, Python loop "
+                   f"{self.python_cpu_ms:6.2f} ms per simulated s; end to end / kernel "
+                   f"{self.end_to_end_cpu_ms() / self.kernel_cpu_ms:5.2f}x, Python loop / end to end "
+                   f"{self.python_cpu_ms / self.end_to_end_cpu_ms():5.1f}x"),
                   "start-up (best wall):"]
         lines += [f"  python -m ident {c:26s} {t:6.3f} s (target < 0.5 s)" for c, t in self.startup.items()]
         return "\n".join(lines)
@@ -195,17 +201,20 @@ def _measure(durations: Sequence[float], repeat: int, python_seconds: float, ker
     # Round robin over the durations and the two loops, so that a load on the machine hits
     # every figure alike; the best of each.
     walls, cpus = [float("inf")] * len(durations), [float("inf")] * len(durations)
-    kernel = python = float("inf")
+    kernel = python = kernel_cpu = python_cpu = float("inf")
     for _ in range(repeat):
         for i, d in enumerate(durations):
             wall, cpu = validate_times(d, env)
             walls[i], cpus[i] = min(walls[i], wall), min(cpus[i], cpu)
-        kernel = min(kernel, loop_ms_per_second("c", kernel_seconds, 1))
-        python = min(python, loop_ms_per_second("python", python_seconds, 1))
+        wall, cpu = loop_costs("c", kernel_seconds, 1)
+        kernel, kernel_cpu = min(kernel, wall), min(kernel_cpu, cpu)
+        wall, cpu = loop_costs("python", python_seconds, 1)
+        python, python_cpu = min(python, wall), min(python_cpu, cpu)
     command = command_kernel_ms(durations[-1], repeat)
     startup = {" ".join(c): command_time(c, repeat, env) for c in STARTUP_COMMANDS}
     startup[BEFORE_SIMULATION] = before_simulation_time(repeat, env)
-    return Figures(tuple(durations), tuple(walls), tuple(cpus), kernel, python, command, startup)
+    return Figures(tuple(durations), tuple(walls), tuple(cpus), kernel, python, command, startup, kernel_cpu,
+                   python_cpu)
 
 
 def main() -> None:

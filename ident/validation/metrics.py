@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import os
 from dataclasses import dataclass
 
 import numpy as np
@@ -249,9 +250,16 @@ def sos_filtfilt(sos: NDArray[np.float64], x: NDArray[np.float64], padlen: int) 
     return y[:, padlen:y.shape[1] - padlen]
 
 
+PARALLEL_SAMPLES = 200_000
+"""Rows at least this long are filtered in threads, one a row (numpy releases the GIL in the
+products, so the rows use the cores; the numbers are those of one thread)."""
+
+
 def chattering_indices(u: NDArray[np.float64], sample_time: float,
                        cutoff_hz: float = CHATTER_CUTOFF_HZ) -> NDArray[np.float64]:
-    """:func:`chattering_index` of each row of ``u`` (rows filtered together) [N].
+    """:func:`chattering_index` of each row of ``u`` [N].
+
+    Short rows are filtered together; rows of :data:`PARALLEL_SAMPLES` or more in threads.
 
     Examples
     --------
@@ -266,7 +274,17 @@ def chattering_indices(u: NDArray[np.float64], sample_time: float,
     sos = butter_lowpass_sos(4, cutoff_hz / (0.5 * fs))
     # Pad by several time constants of the filter, so the ends add no spurious content.
     padlen = min(u.shape[1] - 1, int(10 * fs / cutoff_hz))
-    return np.sqrt(np.mean((u - sos_filtfilt(sos, u, padlen)) ** 2, axis=1))
+
+    def indices(rows: NDArray[np.float64]) -> NDArray[np.float64]:
+        return np.sqrt(np.mean((rows - sos_filtfilt(sos, rows, padlen)) ** 2, axis=1))
+
+    workers = min(len(u), os.cpu_count() or 1)
+    if workers < 2 or u.shape[1] < PARALLEL_SAMPLES:
+        return indices(u)
+    from concurrent.futures import ThreadPoolExecutor
+
+    with ThreadPoolExecutor(max_workers=workers) as pool:
+        return np.concatenate(list(pool.map(indices, [u[i:i + 1] for i in range(len(u))])))
 
 
 def chattering_index(u: NDArray[np.float64], sample_time: float, cutoff_hz: float = CHATTER_CUTOFF_HZ) -> float:

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+import os
 from dataclasses import dataclass
 
 import numpy as np
@@ -60,6 +61,22 @@ def _ramped_angle(t: NDArray[np.float64], omega: float, ramp_time: float):
     # Exact integral of the rate over the ramp.
     theta = omega * 0.5 * (t - ramp_time / np.pi * np.sin(np.pi * s))
     return theta, rate, acc
+
+
+PARALLEL_SAMPLES = 200_000
+"""References at least this long get their sine in a second thread beside the cosine."""
+
+
+def _cos_sin(theta: NDArray[np.float64]) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+    """``(cos(theta), sin(theta))``, the two in parallel threads for long arrays (numpy releases
+    the GIL in them; the numbers are those of one thread)."""
+    if len(theta) < PARALLEL_SAMPLES or (os.cpu_count() or 1) < 2:
+        return np.cos(theta), np.sin(theta)
+    from concurrent.futures import ThreadPoolExecutor
+
+    with ThreadPoolExecutor(max_workers=1) as pool:
+        sine = pool.submit(np.sin, theta)
+        return np.cos(theta), sine.result()
 
 
 def _positive(name: str, value: float, unit: str, zero: bool = False) -> None:
@@ -160,7 +177,7 @@ def circle_reference(
     if ramp:
         theta_r, rate_r, acc_r = _ramped_angle(t[:ramp], omega, ramp_time)
         theta[:ramp] = theta_r
-    c, s = np.cos(theta), np.sin(theta)
+    c, s = _cos_sin(theta)
     x, y = radius * c, radius * s
     vx, vy, ax, ay = (np.empty_like(t) for _ in range(4))
     w2 = omega * omega
