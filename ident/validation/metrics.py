@@ -276,7 +276,9 @@ def chattering_indices(u: NDArray[np.float64], sample_time: float,
     padlen = min(u.shape[1] - 1, int(10 * fs / cutoff_hz))
 
     def indices(rows: NDArray[np.float64]) -> NDArray[np.float64]:
-        return np.sqrt(np.mean((rows - sos_filtfilt(sos, rows, padlen)) ** 2, axis=1))
+        high = rows - sos_filtfilt(sos, rows, padlen)
+        high *= high
+        return np.sqrt(np.mean(high, axis=1))
 
     workers = min(len(u), os.cpu_count() or 1)
     if workers < 2 or u.shape[1] < PARALLEL_SAMPLES:

@@ -178,20 +178,24 @@ def circle_reference(
         theta_r, rate_r, acc_r = _ramped_angle(t[:ramp], omega, ramp_time)
         theta[:ramp] = theta_r
     c, s = _cos_sin(theta)
-    x, y = radius * c, radius * s
-    vx, vy, ax, ay = (np.empty_like(t) for _ in range(4))
-    w2 = omega * omega
+    # Seven arrays of the record in all (each new one costs its pages): ax takes theta's place,
+    # x and y are c and s scaled in place.
+    vx, vy, ay = np.empty_like(t), np.empty_like(t), np.empty_like(t)
+    ax, w2 = theta, omega * omega
     if ramp:
         vx[:ramp], vy[:ramp] = -radius * s[:ramp] * rate_r, radius * c[:ramp] * rate_r
         ax[:ramp] = -radius * (c[:ramp] * rate_r**2 + s[:ramp] * acc_r)
         ay[:ramp] = radius * (-s[:ramp] * rate_r**2 + c[:ramp] * acc_r)
-    np.multiply(y[ramp:], -omega, out=vx[ramp:])  # -R sin(theta) omega
-    np.multiply(x[ramp:], omega, out=vy[ramp:])  # R cos(theta) omega
     np.multiply(c[ramp:], w2, out=ax[ramp:])
     ax[ramp:] *= -radius  # -R cos(theta) omega^2
     np.multiply(s[ramp:], w2, out=ay[ramp:])
     ay[ramp:] *= radius
     np.subtract(0.0, ay[ramp:], out=ay[ramp:])  # -R sin(theta) omega^2 (+0 at theta = 0)
+    x, y = c, s
+    x *= radius
+    y *= radius
+    np.multiply(y[ramp:], -omega, out=vx[ramp:])  # -R sin(theta) omega
+    np.multiply(x[ramp:], omega, out=vy[ramp:])  # R cos(theta) omega
     evaluate_from = times[0] - (math.pi / 2) / omega
     return Reference(t, x, y, vx, vy, ax, ay, times, max(evaluate_from, ramp_time), "circle", radius)
 
