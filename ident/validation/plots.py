@@ -148,12 +148,11 @@ def plot_contour(result: ValidationResult, ax: Any, errors: dict[str, NDArray[np
     # Along the path, the extremes of the radial error (of the position otherwise) in runs
     # of samples: a few per pixel of the circumference, every glitch peak kept.
     columns = 4 * pixel_columns(ax)
-    if ref.kind == "circle" and errors is None:
-        errors = drawn_errors(result)
+    radial = (errors if errors is not None else drawn_errors(result)) if ref.kind == "circle" else {}
     for label, run in result.runs.items():
         x, y = run.x.position[first:], run.y.position[first:]
         if ref.kind == "circle":
-            keep = minmax_indices(errors[label], columns)
+            keep = minmax_indices(radial[label], columns)
             xm, ym = magnified_contour(x[keep], y[keep], ref.radius, gain)
             ax.plot(xm * 1e3, ym * 1e3, lw=0.9, label=label)
         else:
