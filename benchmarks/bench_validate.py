@@ -13,8 +13,17 @@ Measures, in one run:
    ``benchmarks/bench_engine.py`` (one axis, GMS N = 4, SMC, 10 kHz), timed with its
    :func:`bench_engine.best_of`; and the command's own simulation (both axes of its smc run,
    observer, encoder and noise included, through ``simulate_batch`` as the command calls it).
-3. Start-up: ``python -m ident --help``, ``validate --help``, ``fit-static --help``.
+3. Start-up: ``python -m ident --help``, ``validate --help``, ``fit-static --help``, and the
+   fixed overhead of ``ident validate`` before its simulation (a process that runs the command
+   up to its first simulation call and exits there).
 
+The commands run with a bytecode cache in a temporary folder (``PYTHONPYCACHEPREFIX``, with
+``PYTHONDONTWRITEBYTECODE`` removed), warmed by one untimed run: start-up as an installed
+package has it, not the compilation of every module at each start.
+
+It prints each cost in ms per axis per simulated second and the ratios of interest: end to
+end against the kernel, and the plain-Python loop against end to end (targets: end to end
+at most 1 ms per axis per simulated second and at least 50x faster than the Python loop).
 Results go in benchmarks/RESULTS.md with the command and the machine.
 """
 
@@ -27,30 +36,52 @@ import subprocess
 import sys
 import tempfile
 import time
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 
-sys.path.insert(0, str(Path(__file__).resolve().parent))
-
-from bench_engine import TS, best_of, machine, sine
-
 ROOT = Path(__file__).resolve().parent.parent
+# This tree's package (not an installed one) for the in-process figures, and bench_engine.
+sys.path[:0] = [str(ROOT), str(Path(__file__).resolve().parent)]
+
+from bench_engine import TS, best_of, machine, sine  # noqa: E402
+
 STARTUP_COMMANDS = (("--help",), ("validate", "--help"), ("fit-static", "--help"))
+BEFORE_SIMULATION = "validate before simulation"
+"""Start-up entry of ``ident validate --controller smc --duration 3`` up to its first simulation call."""
+
+_STOP_AT_SIMULATION = (
+    "import os, sys\n"
+    "import ident.validation.scenario as scenario\n"
+    "def _stop(*args, **kwargs):\n"
+    "    sys.stdout.flush()\n"
+    "    os._exit(0)\n"
+    "scenario.simulate_batch = _stop\n"
+    "from ident.cli import main\n"
+    "main(['validate', '--controller', 'smc', '--duration', '3', '--out', sys.argv[1]])\n"
+    "sys.exit(3)  # the simulation was never reached\n"
+)
 
 
-def command_time(args: Sequence[str], repeat: int) -> float:
+def child_env(cache: str) -> dict[str, str]:
+    """The environment of the timed commands: this one, with the bytecode cached in ``cache``."""
+    env = {k: v for k, v in os.environ.items() if k != "PYTHONDONTWRITEBYTECODE"}
+    env["PYTHONPYCACHEPREFIX"] = cache
+    return env
+
+
+def command_time(args: Sequence[str], repeat: int, env: Mapping[str, str] | None = None) -> float:
     """Best wall time [s] of ``python -m ident ARGS`` run from the repository root."""
-    return command_times(args, repeat)[0]
+    return command_times(args, repeat, env)[0]
 
 
-def command_times(args: Sequence[str], repeat: int) -> tuple[float, float]:
+def command_times(args: Sequence[str], repeat: int, env: Mapping[str, str] | None = None) -> tuple[float, float]:
     """Best wall and best CPU time (user + system of the child) [s] of ``python -m ident ARGS``."""
     wall = cpu = float("inf")
     for _ in range(repeat):
         c0 = resource.getrusage(resource.RUSAGE_CHILDREN)
         t0 = time.perf_counter()
-        subprocess.run([sys.executable, "-m", "ident", *args], cwd=ROOT, check=True,
+        subprocess.run([sys.executable, "-m", "ident", *args], cwd=ROOT, check=True, env=env,
                        stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
         wall = min(wall, time.perf_counter() - t0)
         c1 = resource.getrusage(resource.RUSAGE_CHILDREN)
@@ -58,22 +89,34 @@ def command_times(args: Sequence[str], repeat: int) -> tuple[float, float]:
     return wall, cpu
 
 
-def validate_times(duration: float) -> tuple[float, float]:
+def before_simulation_time(repeat: int, env: Mapping[str, str] | None = None) -> float:
+    """Best wall time [s] of ``ident validate --controller smc --duration 3`` up to its first simulation call."""
+    best = float("inf")
+    with tempfile.TemporaryDirectory() as tmp:
+        for _ in range(repeat):
+            t0 = time.perf_counter()
+            subprocess.run([sys.executable, "-c", _STOP_AT_SIMULATION, os.path.join(tmp, "out")], cwd=ROOT,
+                           check=True, env=env, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+            best = min(best, time.perf_counter() - t0)
+    return best
+
+
+def validate_times(duration: float, env: Mapping[str, str] | None = None) -> tuple[float, float]:
     """Wall and CPU time [s] of one ``ident validate --controller smc --duration D`` into a fresh folder."""
     with tempfile.TemporaryDirectory() as tmp:
         return command_times(["validate", "--controller", "smc", "--duration", f"{duration:g}",
-                              "--out", os.path.join(tmp, "out")], 1)
+                              "--out", os.path.join(tmp, "out")], 1, env)
 
 
-def loop_ms_per_second(backend: str, seconds: float, repeat: int) -> float:
-    """Wall milliseconds per simulated second of one axis of bench_engine's closed loop."""
+def loop_costs(backend: str, seconds: float, repeat: int) -> tuple[float, float]:
+    """Wall and CPU milliseconds per simulated second of one axis of bench_engine's closed loop."""
     from ident.control import SMCController
     from ident.models import GMS, AxisPlant
     from ident.simulation.engine import simulate_closed_loop
 
     plant, controller, r = AxisPlant(friction=GMS()), SMCController("smc"), sine(seconds)
-    wall, _ = best_of(lambda: simulate_closed_loop(plant, controller, r, TS, substeps=1, backend=backend), repeat)
-    return wall / seconds * 1e3
+    wall, cpu = best_of(lambda: simulate_closed_loop(plant, controller, r, TS, substeps=1, backend=backend), repeat)
+    return wall / seconds * 1e3, cpu / seconds * 1e3
 
 
 def command_kernel_ms(duration: float, repeat: int) -> float:
@@ -101,10 +144,20 @@ class Figures:
     python_ms: float
     command_kernel_ms: float
     startup: dict[str, float]
+    kernel_cpu_ms: float = float("nan")
+    python_cpu_ms: float = float("nan")
 
     def end_to_end_ms(self) -> float:
         """Cost of one more simulated second per axis: the longest against the shortest run."""
         return (self.walls[-1] - self.walls[0]) / (self.durations[-1] - self.durations[0]) / 2 * 1e3
+
+    def end_to_end_cpu_ms(self) -> float:
+        """The same from the CPU times (user + system) of the command."""
+        return (self.cpus[-1] - self.cpus[0]) / (self.durations[-1] - self.durations[0]) / 2 * 1e3
+
+    def python_ratio(self) -> float:
+        """How many times faster than the plain-Python loop the command is per simulated second."""
+        return self.python_ms / self.end_to_end_ms()
 
     def report(self) -> str:
         lines = [f"machine: {machine()}", "ident validate --controller smc --duration D (best wall):"]
@@ -120,28 +173,48 @@ class Figures:
                   (f"the command's simulation:          {self.command_kernel_ms:6.3f} ms per axis per simulated s "
                   f"(end to end / it: {e2e / self.command_kernel_ms:4.2f}x)"),
                   f"plain-Python loop (one axis):      {self.python_ms:6.2f} ms per simulated s",
+                  (f"end to end ({self.durations[0]:g} -> {self.durations[-1]:g} s): {e2e:6.3f} ms wall, "
+                   f"{self.end_to_end_cpu_ms():6.3f} ms CPU per axis per simulated s (target <= 1 ms)"),
                   (f"end to end / kernel: {e2e / self.kernel_ms:5.2f}x; Python loop / end to end: "
-                   f"{self.python_ms / e2e:5.1f}x"),
+                   f"{self.python_ratio():5.1f}x (target >= 50x)"),
+                  (f"the same from CPU times: kernel {self.kernel_cpu_ms:6.3f} ms, Python loop "
+                   f"{self.python_cpu_ms:6.2f} ms per simulated s; end to end / kernel "
+                   f"{self.end_to_end_cpu_ms() / self.kernel_cpu_ms:5.2f}x, Python loop / end to end "
+                   f"{self.python_cpu_ms / self.end_to_end_cpu_ms():5.1f}x"),
                   "start-up (best wall):"]
-        lines += [f"  python -m ident {' '.join(c):18s} {t:6.3f} s" for c, t in
-                  ((c.split(" "), t) for c, t in self.startup.items())]
+        lines += [f"  python -m ident {c:26s} {t:6.3f} s (target < 0.5 s)" for c, t in self.startup.items()]
         return "\n".join(lines)
 
 
 def measure(durations: Sequence[float] = (3.0, 23.0, 103.0), repeat: int = 3, python_seconds: float = 2.0,
             kernel_seconds: float = 20.0) -> Figures:
     """Time the command at each duration, the kernel, the Python loop and the start-up."""
-    # Round robin over the durations, so that a load on the machine hits every duration alike.
+    with tempfile.TemporaryDirectory() as cache:
+        return _measure(durations, repeat, python_seconds, kernel_seconds, child_env(cache))
+
+
+def _measure(durations: Sequence[float], repeat: int, python_seconds: float, kernel_seconds: float,
+             env: Mapping[str, str]) -> Figures:
+    for args in STARTUP_COMMANDS:  # warm the bytecode cache
+        command_time(args, 1, env)
+    validate_times(durations[0], env)
+    # Round robin over the durations and the two loops, so that a load on the machine hits
+    # every figure alike; the best of each.
     walls, cpus = [float("inf")] * len(durations), [float("inf")] * len(durations)
+    kernel = python = kernel_cpu = python_cpu = float("inf")
     for _ in range(repeat):
         for i, d in enumerate(durations):
-            wall, cpu = validate_times(d)
+            wall, cpu = validate_times(d, env)
             walls[i], cpus[i] = min(walls[i], wall), min(cpus[i], cpu)
-    kernel = loop_ms_per_second("c", kernel_seconds, repeat)
-    python = loop_ms_per_second("python", python_seconds, max(1, repeat - 1))
+        wall, cpu = loop_costs("c", kernel_seconds, 1)
+        kernel, kernel_cpu = min(kernel, wall), min(kernel_cpu, cpu)
+        wall, cpu = loop_costs("python", python_seconds, 1)
+        python, python_cpu = min(python, wall), min(python_cpu, cpu)
     command = command_kernel_ms(durations[-1], repeat)
-    startup = {" ".join(c): command_time(c, repeat) for c in STARTUP_COMMANDS}
-    return Figures(tuple(durations), tuple(walls), tuple(cpus), kernel, python, command, startup)
+    startup = {" ".join(c): command_time(c, repeat, env) for c in STARTUP_COMMANDS}
+    startup[BEFORE_SIMULATION] = before_simulation_time(repeat, env)
+    return Figures(tuple(durations), tuple(walls), tuple(cpus), kernel, python, command, startup, kernel_cpu,
+                   python_cpu)
 
 
 def main() -> None:

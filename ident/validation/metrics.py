@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import os
 from dataclasses import dataclass
 
 import numpy as np
@@ -70,6 +71,28 @@ def is_sorted(t: NDArray[np.float64]) -> bool:
 
 BLOCK = 32
 """Samples per block of :func:`sos_filter` (the length of its small Toeplitz products)."""
+
+SMALL_PRODUCT = 2**18
+"""Multiply-adds of one matrix product of :func:`sos_filter` at most: OpenBLAS runs a product
+this small in one thread; spread over threads, the tall and thin products of the filter
+take several times longer (much longer on a loaded machine), so they go in row chunks."""
+
+
+def _product(a: NDArray[np.float64], b: NDArray[np.float64], out: NDArray[np.float64] | None = None
+             ) -> NDArray[np.float64]:
+    """``a @ b`` of a tall 2-D ``a``, in chunks of rows of at most :data:`SMALL_PRODUCT` multiply-adds.
+
+    Examples
+    --------
+    >>> a, b = np.arange(12.0).reshape(6, 2), np.array([[1.0], [2.0]])
+    >>> _product(a, b).ravel().tolist()
+    [2.0, 8.0, 14.0, 20.0, 26.0, 32.0]
+    """
+    out = np.empty((a.shape[0], b.shape[1])) if out is None else out
+    step = max(1, SMALL_PRODUCT // max(1, b.size))
+    for i in range(0, a.shape[0], step):
+        np.matmul(a[i:i + step], b, out=out[i:i + step])
+    return out
 
 
 def butter_lowpass_sos(order: int, cutoff: float) -> NDArray[np.float64]:
@@ -176,7 +199,7 @@ def sos_filter(sos: NDArray[np.float64], x: NDArray[np.float64], zi: NDArray[np.
     blocks[:, :full, :length] = x[:, :full * length].reshape(rows, full, length)
     if n > full * length:
         blocks[:, full, :n - full * length] = x[:, full * length:]
-    ends = (buf[:, :length] @ to_end).reshape(rows, nb, m)
+    ends = _product(buf[:, :length], to_end).reshape(rows, nb, m)
     # Start state of block b: sum over k <= b of M^(b-k) v[k], v[0] = zi, v[k] = end state of block k - 1.
     step = powers[length]
     for r in range(rows):
@@ -184,10 +207,10 @@ def sos_filter(sos: NDArray[np.float64], x: NDArray[np.float64], zi: NDArray[np.
         state[0], state[1:] = zi[r], ends[r, :-1]
         shift, power = 1, step.T
         while shift < nb and np.abs(power).max() > 1e-30:
-            state[shift:] += state[:-shift] @ power
+            state[shift:] += _product(state[:-shift], power)
             shift, power = 2 * shift, power @ power
         buf[r * nb:(r + 1) * nb, length:] = state
-    return (buf @ weights).reshape(rows, nb * length)[:, :n]
+    return _product(buf, weights).reshape(rows, nb * length)[:, :n]
 
 
 def sos_filtfilt(sos: NDArray[np.float64], x: NDArray[np.float64], padlen: int) -> NDArray[np.float64]:
@@ -227,9 +250,16 @@ def sos_filtfilt(sos: NDArray[np.float64], x: NDArray[np.float64], padlen: int) 
     return y[:, padlen:y.shape[1] - padlen]
 
 
+PARALLEL_SAMPLES = 200_000
+"""Rows at least this long are filtered in threads, one a row (numpy releases the GIL in the
+products, so the rows use the cores; the numbers are those of one thread)."""
+
+
 def chattering_indices(u: NDArray[np.float64], sample_time: float,
                        cutoff_hz: float = CHATTER_CUTOFF_HZ) -> NDArray[np.float64]:
-    """:func:`chattering_index` of each row of ``u`` (rows filtered together) [N].
+    """:func:`chattering_index` of each row of ``u`` [N].
+
+    Short rows are filtered together; rows of :data:`PARALLEL_SAMPLES` or more in threads.
 
     Examples
     --------
@@ -244,7 +274,19 @@ def chattering_indices(u: NDArray[np.float64], sample_time: float,
     sos = butter_lowpass_sos(4, cutoff_hz / (0.5 * fs))
     # Pad by several time constants of the filter, so the ends add no spurious content.
     padlen = min(u.shape[1] - 1, int(10 * fs / cutoff_hz))
-    return np.sqrt(np.mean((u - sos_filtfilt(sos, u, padlen)) ** 2, axis=1))
+
+    def indices(rows: NDArray[np.float64]) -> NDArray[np.float64]:
+        high = rows - sos_filtfilt(sos, rows, padlen)
+        high *= high
+        return np.sqrt(np.mean(high, axis=1))
+
+    workers = min(len(u), os.cpu_count() or 1)
+    if workers < 2 or u.shape[1] < PARALLEL_SAMPLES:
+        return indices(u)
+    from concurrent.futures import ThreadPoolExecutor
+
+    with ThreadPoolExecutor(max_workers=workers) as pool:
+        return np.concatenate(list(pool.map(indices, [u[i:i + 1] for i in range(len(u))])))
 
 
 def chattering_index(u: NDArray[np.float64], sample_time: float, cutoff_hz: float = CHATTER_CUTOFF_HZ) -> float:

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+import os
 from dataclasses import dataclass
 
 import numpy as np
@@ -52,16 +53,30 @@ class Reference:
 
 
 def _ramped_angle(t: NDArray[np.float64], omega: float, ramp_time: float):
-    """Angle, rate and acceleration whose rate rises from 0 to ``omega`` along a raised cosine."""
-    s = np.clip(t / ramp_time, 0.0, 1.0) if ramp_time > 0 else np.ones_like(t)
+    """Angle, rate and acceleration on the ramp (``0 <= t < ramp_time``): the rate rises from 0
+    to ``omega`` along a raised cosine."""
+    s = np.clip(t / ramp_time, 0.0, 1.0)
     rate = omega * 0.5 * (1.0 - np.cos(np.pi * s))
-    acc = np.where(t < ramp_time, omega * 0.5 * np.pi / ramp_time * np.sin(np.pi * s), 0.0) if ramp_time > 0 \
-        else np.zeros_like(t)
-    # Exact integral of the rate over the ramp, then linear.
-    during = omega * 0.5 * (t - ramp_time / np.pi * np.sin(np.pi * s))
-    after = omega * 0.5 * ramp_time + omega * (t - ramp_time)
-    theta = np.where(t < ramp_time, during, after) if ramp_time > 0 else omega * t
+    acc = omega * 0.5 * np.pi / ramp_time * np.sin(np.pi * s)
+    # Exact integral of the rate over the ramp.
+    theta = omega * 0.5 * (t - ramp_time / np.pi * np.sin(np.pi * s))
     return theta, rate, acc
+
+
+PARALLEL_SAMPLES = 200_000
+"""References at least this long get their sine in a second thread beside the cosine."""
+
+
+def _cos_sin(theta: NDArray[np.float64]) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+    """``(cos(theta), sin(theta))``, the two in parallel threads for long arrays (numpy releases
+    the GIL in them; the numbers are those of one thread)."""
+    if len(theta) < PARALLEL_SAMPLES or (os.cpu_count() or 1) < 2:
+        return np.cos(theta), np.sin(theta)
+    from concurrent.futures import ThreadPoolExecutor
+
+    with ThreadPoolExecutor(max_workers=1) as pool:
+        sine = pool.submit(np.sin, theta)
+        return np.cos(theta), sine.result()
 
 
 def _positive(name: str, value: float, unit: str, zero: bool = False) -> None:
@@ -152,12 +167,35 @@ def circle_reference(
     times = _crossings(frequency, revolutions, ramp_time)
     t_end = times[-1] + tail
     t = np.arange(0.0, t_end + sample_time / 2, sample_time)
-    theta, rate, acc = _ramped_angle(t, omega, ramp_time)
-    c, s = np.cos(theta), np.sin(theta)
-    x, y = radius * c, radius * s
-    vx, vy = -radius * s * rate, radius * c * rate
-    ax = -radius * (c * rate**2 + s * acc)
-    ay = radius * (-s * rate**2 + c * acc)
+    # The ramp's samples (t < ramp_time) take its formulas; after it the rate is omega, the
+    # angular acceleration zero, and each signal one or two products a sample.
+    ramp = int(np.searchsorted(t, ramp_time, side="left")) if ramp_time > 0 else 0
+    theta = np.empty_like(t)
+    np.subtract(t[ramp:], ramp_time, out=theta[ramp:])
+    theta[ramp:] *= omega
+    theta[ramp:] += omega * 0.5 * ramp_time
+    if ramp:
+        theta_r, rate_r, acc_r = _ramped_angle(t[:ramp], omega, ramp_time)
+        theta[:ramp] = theta_r
+    c, s = _cos_sin(theta)
+    # Seven arrays of the record in all (each new one costs its pages): ax takes theta's place,
+    # x and y are c and s scaled in place.
+    vx, vy, ay = np.empty_like(t), np.empty_like(t), np.empty_like(t)
+    ax, w2 = theta, omega * omega
+    if ramp:
+        vx[:ramp], vy[:ramp] = -radius * s[:ramp] * rate_r, radius * c[:ramp] * rate_r
+        ax[:ramp] = -radius * (c[:ramp] * rate_r**2 + s[:ramp] * acc_r)
+        ay[:ramp] = radius * (-s[:ramp] * rate_r**2 + c[:ramp] * acc_r)
+    np.multiply(c[ramp:], w2, out=ax[ramp:])
+    ax[ramp:] *= -radius  # -R cos(theta) omega^2
+    np.multiply(s[ramp:], w2, out=ay[ramp:])
+    ay[ramp:] *= radius
+    np.subtract(0.0, ay[ramp:], out=ay[ramp:])  # -R sin(theta) omega^2 (+0 at theta = 0)
+    x, y = c, s
+    x *= radius
+    y *= radius
+    np.multiply(y[ramp:], -omega, out=vx[ramp:])  # -R sin(theta) omega
+    np.multiply(x[ramp:], omega, out=vy[ramp:])  # R cos(theta) omega
     evaluate_from = times[0] - (math.pi / 2) / omega
     return Reference(t, x, y, vx, vy, ax, ay, times, max(evaluate_from, ramp_time), "circle", radius)
 
