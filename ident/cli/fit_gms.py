@@ -26,6 +26,9 @@ Identify a Generalized Maxwell-Slip model (force-state form, docs/models.md) fro
      loading from rest directly), Stribeck-corrected, pooled with its spread
   3. knots-and-slopes fit of the pooled curve (bounded, scaled NLP, casadi/ipopt, three starts);
      --elements auto picks N at the knee of the residual curve; k_i, W_i, alpha_i from the knots
+  1b. with --delay/--lag: the force that acted at each position sample in place of the logged
+     command (delay and first-order lag undone; auto: estimated from the record's force balance
+     with the GMS of two fit rounds), reported and stored in the model file's fit block
   4. C by a 1-D search, then k_i, W_i, C refined together by time-domain least squares
      (exact Jacobian of the kernel's recursion for its switching pattern, the pattern re-read
      at every evaluation; Gauss-Newton trust region on thinned rows, then on all rows)
@@ -71,6 +74,13 @@ def add_parser(subparsers: argparse._SubParsersAction) -> None:
     p.add_argument("--no-compare", action="store_true", help="skip the LuGre and Dahl fits")
     p.add_argument("--free-sum-w", action="store_true",
                    help="let the refinement move sum W (and so F_s) away from the static model")
+    p.add_argument("--delay", default="none", metavar="auto|none|SECONDS",
+                   help="delay of the logged position behind the logged force [s]: auto estimates it (GMS fit and "
+                        "force balance, two rounds), a number undoes that value, none uses the force as logged [none]")
+    p.add_argument("--lag", default="none", metavar="auto|none|SECONDS",
+                   help="time constant of a first-order actuator (current-loop) lag between the commanded and the "
+                        "acting force [s]: a number (1/(2 pi f) of a current loop of bandwidth f), auto (weakly "
+                        "determined by a pre-sliding record) or none [none]")
     p.add_argument("--quiet", action="store_true", help="no progress lines on stderr")
     add_plot_option(p)
     add_data_options(p)
@@ -119,6 +129,14 @@ def run(args: argparse.Namespace) -> int:
     from ident.fitting.gms import fit_gms, measured_friction
     from ident.modelfile import read_model
 
+    from ident.data.delay import check_drive_setting
+
+    for flag, name, value in (("--delay", "delay", args.delay), ("--lag", "lag", args.lag)):
+        try:
+            check_drive_setting(name, value)
+        except InputError:
+            raise InputError(f"{flag} {value}: expected auto, none or a number of seconds"
+                             + (" >= 0" if name == "lag" else "")) from None
     columns = parse_columns(args.column)
     mf, static = _static_model(args.static)
     dataset = _load(data_path, columns, args.force_gain)
@@ -144,8 +162,15 @@ def run(args: argparse.Namespace) -> int:
     if validate_on:
         other = _load(validate_on, columns, args.force_gain)
         held_out.append((Path(validate_on).name, measured_friction(other, mass, offset, args.cutoff)))
-    fit = fit_gms(record, static, elements=args.elements, refine=not args.no_refine, fit_sum_W=args.free_sum_w,
-                  held_out=held_out, compare=not args.no_compare, progress=progress)
+    try:
+        fit = fit_gms(record, static, elements=args.elements, refine=not args.no_refine, fit_sum_W=args.free_sum_w,
+                      held_out=held_out, compare=not args.no_compare, progress=progress, delay=args.delay, lag=args.lag)
+    except InputError as exc:
+        text = str(exc)
+        for flag, name in (("--delay", "'delay'"), ("--lag", "'lag'")):
+            if text.startswith(f"The {name} parameter"):
+                raise InputError(f"{data_path}: {flag}: {text.split(' parameter ', 1)[1]}") from None
+        raise
     document = fit.model_document(plant={"mass": mass, "offset": offset})
     document["fit"]["source"] = str(data_path)
     document["fit"]["static_file"] = str(args.static)

@@ -20,7 +20,7 @@ stages and why they are built as they are), :mod:`~ident.fitting.gms.result` (:c
 :mod:`~ident.fitting.gms.plots` (its figure) and :mod:`~ident.fitting.gms.fit` (:func:`fit_gms`).
 """
 
-from ident.fitting.gms.fit import fit_gms
+from ident.fitting.gms.fit import estimate_gms_drive, fit_gms
 from ident.fitting.gms.pattern import PatternModel, linear_recurrence
 from ident.fitting.gms.prediction import (
     Validation,
@@ -32,6 +32,7 @@ from ident.fitting.gms.prediction import (
 from ident.fitting.gms.record import (
     FrictionRecord,
     default_weights,
+    drive_corrected,
     measured_friction,
     time_step_warning,
 )
@@ -53,7 +54,9 @@ __all__ = [
     "Refinement",
     "Validation",
     "default_weights",
+    "drive_corrected",
     "fit_attraction",
+    "estimate_gms_drive",
     "fit_gms",
     "linear_recurrence",
     "measured_friction",

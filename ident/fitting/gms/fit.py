@@ -8,9 +8,10 @@ from typing import Any
 
 import numpy as np
 
+from ident.data.delay import DEFAULT_MAX_DELAY_SAMPLES, DriveEstimate, check_drive_setting, estimate_drive, sampled_friction_average
 from ident.errors import InputError
 from ident.fitting.gms.prediction import Validation, validate_model
-from ident.fitting.gms.record import FrictionRecord, default_weights
+from ident.fitting.gms.record import FrictionRecord, default_weights, drive_corrected
 from ident.fitting.gms.refinement import fit_attraction, refine_gms
 from ident.fitting.gms.result import GMSFit
 from ident.fitting.reversals import find_reversals
@@ -50,6 +51,8 @@ def fit_gms(
     hysteresis: float | None = None,
     min_excursion: float | None = None,
     progress: Callable[[str], None] | None = None,
+    delay: str | float = "none",
+    lag: str | float = "none",
 ) -> GMSFit:
     """Identify a GMS from a record (module docstring), validate it, compare with LuGre/Dahl/static.
 
@@ -75,6 +78,12 @@ def fit_gms(
         Reversal detection settings [m] (:func:`~ident.fitting.reversals.find_reversals`).
     progress : callable, optional
         Called with one line of text at each step (the command line prints them).
+    delay, lag : "none", "auto" or float
+        Delay of the logged position behind the logged force [s] and time constant of a
+        first-order actuator lag [s] (:mod:`ident.data.delay`): ``"none"`` uses the force
+        as logged, a number undoes that value, ``"auto"`` estimates it
+        (:func:`estimate_gms_drive`). The fit record and the held-out records are then
+        fitted with the force that acted.
 
     Returns
     -------
@@ -107,6 +116,20 @@ def fit_gms(
     def say(text: str) -> None:
         if progress is not None:
             progress(text)
+
+    drive = None
+    settings = _drive_settings(record, delay, lag)
+    if settings != ("none", "none"):
+        d_set, l_set = settings
+        if "auto" in settings:
+            drive = estimate_gms_drive(record, static, elements, d_set, l_set, max_elements=max_elements,
+                                       hysteresis=hysteresis, min_excursion=min_excursion, progress=progress)
+        else:
+            drive = DriveEstimate.fixed(0.0 if d_set == "none" else float(d_set),
+                                        0.0 if l_set == "none" else float(l_set), _sample_time(record))
+        say(f"  {drive.report()}")
+        record = drive_corrected(record, drive)
+        held_out = [(label, drive_corrected(rec, drive)) for label, rec in held_out]
 
     warnings: list[str] = list(record.warnings)
     for label, rec in held_out:
@@ -189,4 +212,120 @@ def fit_gms(
         comparison = compare_models(stages.get("refined", knots_model), static, record, weights, held_out,
                                     sigma_0_start=float(knots.slopes[0]), progress=progress)
     return GMSFit(record, reversals, estimates, raw, pooled, selection, knots, attraction, knots_model, refinement,
-                  weights, validations, comparison, tuple(rec for _, rec in held_out), tuple(warnings))
+                  weights, validations, comparison, tuple(rec for _, rec in held_out), tuple(warnings), drive)
+
+
+#: Rounds of (knots-stage fit, delay and lag estimate) in :func:`estimate_gms_drive`.
+DRIVE_ROUNDS = 2
+
+
+def _sample_time(record: FrictionRecord) -> float:
+    return float(np.median(np.diff(record.time)))
+
+
+def _drive_settings(record: FrictionRecord, delay: str | float, lag: str | float) -> tuple[str | float, str | float]:
+    """The delay and lag settings checked against the record (a tenth of its length at most)."""
+    duration = float(record.time[-1] - record.time[0]) + _sample_time(record)
+    out = (check_drive_setting("delay", delay, duration), check_drive_setting("lag", lag, duration))
+    if out != ("none", "none") and record.force is None:
+        raise InputError("The 'record' parameter must carry its force to correct the delay or lag (a record from "
+                         "measured_friction).")
+    return out
+
+
+def estimate_gms_drive(
+    record: FrictionRecord,
+    static: Any,
+    elements: int | str = "auto",
+    delay: str | float = "auto",
+    lag: str | float = "none",
+    rounds: int = DRIVE_ROUNDS,
+    max_elements: int = AUTO_MAX_ELEMENTS,
+    hysteresis: float | None = None,
+    min_excursion: float | None = None,
+    progress: Callable[[str], None] | None = None,
+) -> DriveEstimate:
+    """Delay and lag of a pre-sliding record, from the friction of a GMS fitted to it.
+
+    Each round fits the GMS (without the comparison) to the record corrected by the
+    previous round's estimate, then fits the delay and lag that make the logged force
+    match ``mass a + offset`` plus the model's friction
+    (:func:`ident.data.delay.estimate_drive`, the zero-order hold accounted for, the same
+    zero-phase filter on both sides). The model fitted to a delayed record absorbs part
+    of the delay (the delay found moves a fraction ``1 - s`` of the way to the truth), so
+    from the second round on the delay steps to the fixed point ``d + (g - d) / (1 - s)``,
+    ``s`` from the last two rounds (the lag, when estimated, is iterated plainly).
+
+    On a pre-sliding record the lag and the delay act alike over the band the friction
+    covers: with ``lag="none"`` the delay found is the equivalent delay (delay plus
+    lag); ``lag="auto"`` is poorly determined there (see the standard error), and a lag
+    known from the current loop or from a record rich in high frequencies
+    (:func:`ident.data.delay.estimate_record_drive` on a multisine record) is better given.
+
+    Parameters
+    ----------
+    record : FrictionRecord
+        From :func:`measured_friction` (as logged).
+    static : static map
+        As :func:`fit_gms`.
+    elements : int or "auto"
+        As :func:`fit_gms`.
+    delay, lag : "auto", "none" or float
+        What to estimate [s].
+    rounds : int
+        Rounds of fit and estimate (1 to 10).
+    max_elements, hysteresis, min_excursion, progress
+        As :func:`fit_gms`.
+
+    Returns
+    -------
+    DriveEstimate
+    """
+    from ident.data.preprocess import Preprocessing
+
+    settings = _drive_settings(record, delay, lag)
+    if isinstance(rounds, bool) or not isinstance(rounds, int) or not 1 <= rounds <= 10:
+        raise InputError(f"The 'rounds' parameter must be an int in [1, 10]. Got {rounds!r} instead.")
+    force = np.asarray(record.force)
+    inertia = force - record.friction  # mass a + offset
+    filt = Preprocessing(cutoff_hz=record.cutoff_hz, filter_force=True)
+    n_elements: int | str = elements
+
+    def round_at(at: DriveEstimate, j: int) -> tuple[DriveEstimate, int]:
+        current = drive_corrected(record, at)
+        stage = fit_gms(current, static, elements=n_elements, refine=True, compare=False, max_elements=max_elements,
+                        hysteresis=hysteresis, min_excursion=min_excursion)
+        F = stage.model.simulate_displacement(record.time, record.position).force
+        seen = np.asarray(filt.apply(record.time, record.position, sampled_friction_average(F)).force)
+        found = estimate_drive(record.time, force, inertia + seen, settings[0], settings[1], weights=stage.weights)
+        if progress is not None:
+            progress(f"  drive round {j + 1}: {found.report()}")
+        return found, stage.model.n_elements
+
+    ts = _sample_time(record)
+    points: list[tuple[float, float]] = []  # (delay the record was corrected by, delay found)
+    # The first round: the hold's half sample only (and a given lag).
+    at = DriveEstimate.fixed(settings[0] if isinstance(settings[0], float) else 0.0,
+                             settings[1] if isinstance(settings[1], float) else 0.0, ts)
+    estimate: DriveEstimate | None = None
+    for j in range(rounds):
+        estimate, n_found = round_at(at, j)
+        n_elements = n_found
+        points.append((at.delay, estimate.delay))
+        nxt = estimate
+        if settings[0] == "auto" and len(points) >= 2:
+            # The model fitted to a record corrected by d absorbs part of the rest: the delay found is
+            # about d + (1 - s) (d_true - d). Two rounds give s; step to the fixed point.
+            (d0, g0), (d1, g1) = points[-2], points[-1]
+            slope = (g1 - g0) / (d1 - d0) if d1 != d0 else 0.0
+            if 0.0 <= slope < 0.9:
+                target = d1 + (g1 - d1) / (1.0 - slope)
+                limit = DEFAULT_MAX_DELAY_SAMPLES * ts
+                nxt = replace(estimate, delay=float(min(max(target, -limit), limit)))
+        at = nxt
+    assert estimate is not None
+    if at.delay != estimate.delay:
+        at = replace(at, method=f"{at.method}; the delay stepped to the fixed point of {len(points)} rounds of GMS fit "
+                                f"and estimate (standard error and residual of the last round)")
+    return at
+

@@ -46,6 +46,12 @@ class FrictionRecord:
     preprocessing : dict or None
         How the record was filtered and differentiated
         (:meth:`ident.data.preprocess.Preprocessed.to_dict`).
+    force : ndarray or None
+        The force the friction came from, low-passed like it [N] (as logged, or the
+        force that acted after :func:`drive_corrected`).
+    drive : dict or None
+        The drive correction applied (:meth:`ident.data.delay.DriveEstimate.to_dict`),
+        None when the force is used as logged.
     """
 
     time: NDArray[np.float64]
@@ -59,6 +65,8 @@ class FrictionRecord:
     true_friction: NDArray[np.float64] | None = field(default=None, repr=False)
     warnings: tuple[str, ...] = ()
     preprocessing: dict[str, Any] | None = field(default=None, repr=False)
+    force: NDArray[np.float64] | None = field(default=None, repr=False)
+    drive: dict[str, Any] | None = field(default=None, repr=False)
 
     @property
     def n_samples(self) -> int:
@@ -122,7 +130,40 @@ def measured_friction(dataset: Any, mass: float, offset: float = 0.0, cutoff_hz:
     irregular = time_step_warning(t, source)
     return FrictionRecord(t, x, friction, v, float(mass), float(offset), float(done.cutoff_hz or fc), source,
                           None if true is None else np.asarray(true, dtype=float),
-                          () if irregular is None else (irregular,), done.to_dict())
+                          () if irregular is None else (irregular,), done.to_dict(), force)
+
+
+def drive_corrected(record: FrictionRecord, drive: Any) -> FrictionRecord:
+    """The record with the force that acted in place of the logged one (delay and lag undone).
+
+    ``friction + (F_acted - F_logged)``, with ``F_acted`` from
+    :meth:`ident.data.delay.DriveEstimate.at_samples` on the low-passed force (the
+    zero-phase filter commutes with the shift and the lag): the force at the sample
+    instants, the hold's half sample included. The input is not modified.
+
+    Parameters
+    ----------
+    record : FrictionRecord
+        From :func:`measured_friction` (it carries the low-passed force).
+    drive : DriveEstimate
+        Delay and lag to undo.
+
+    Examples
+    --------
+    >>> from ident.data.dataset import Dataset
+    >>> from ident.data.delay import DriveEstimate
+    >>> t = np.arange(0, 1, 1e-3)
+    >>> rec = measured_friction(Dataset(time=t, position=0 * t, force=np.sin(2 * np.pi * t)), mass=0.0)
+    >>> out = drive_corrected(rec, DriveEstimate.fixed(2.5e-3, 0.0, 1e-3))
+    >>> bool(np.allclose(out.friction[3:], rec.friction[:-3])), out.drive["delay"]
+    (True, 0.0025)
+    """
+    from dataclasses import replace
+
+    if record.force is None:
+        raise InputError("The 'record' parameter must carry its force (a record from measured_friction).")
+    acted = drive.at_samples(record.time, record.force)
+    return replace(record, friction=record.friction + (acted - record.force), force=acted, drive=drive.to_dict())
 
 
 def time_step_warning(t: NDArray[np.float64], source: str = "") -> str | None:

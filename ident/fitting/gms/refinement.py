@@ -34,6 +34,7 @@ from dataclasses import dataclass, replace
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from ident.data.delay import autocorrelation_inflation
 from ident.fitting.gms.pattern import PatternModel
 from ident.fitting.gms.prediction import simulate_pattern
 from ident.fitting.gms.record import FrictionRecord
@@ -175,27 +176,6 @@ class Refinement:
     evaluations: int = 0
 
 
-def _autocorrelation_inflation(r: NDArray[np.float64], max_lag: int = 200) -> float:
-    """``sqrt(1 + 2 sum rho_k)`` over the lags until the autocorrelation first drops below 0.
-
-    Examples
-    --------
-    >>> round(_autocorrelation_inflation(np.repeat(np.random.default_rng(0).normal(size=5000), 4)), 2)
-    2.0
-    """
-    r = r - r.mean()
-    den = float(np.dot(r, r))
-    if den <= 0 or len(r) < 4:
-        return 1.0
-    lags = min(max_lag, len(r) // 4)
-    size = 1 << math.ceil(math.log2(2 * len(r)))
-    spectrum = np.fft.rfft(r, size)
-    rho = np.fft.irfft(spectrum * np.conj(spectrum), size)[1:lags] / den
-    negative = np.flatnonzero(rho <= 0)
-    total = float(np.sum(rho[:negative[0]] if len(negative) else rho))
-    return math.sqrt(1.0 + 2.0 * total)
-
-
 def refine_gms(
     model: GMS,
     record: FrictionRecord,
@@ -301,7 +281,7 @@ def refine_gms(
     r = (sim - record.friction)[keep] * sw[keep]
     Jw = J[keep] * sw[keep, None]
     cov, _cond = covariance_from_jacobian(Jw, r)
-    inflation = _autocorrelation_inflation(r)
+    inflation = autocorrelation_inflation(r)
     params = _element_estimates(pm, best_th, None if cov is None else cov * inflation**2, fit_C, lower, upper)
     return Refinement(final, params, cost_start, cost, len(stages), tuple(changes), inflation, evaluations)
 

@@ -56,6 +56,8 @@ class GMSFit:
         GMS / LuGre / Dahl / static (from :mod:`ident.fitting.dynamic`).
     warnings : tuple of str
         What the user should know.
+    drive : DriveEstimate or None
+        Delay and lag undone before the fit (None: the force as logged).
     """
 
     record: FrictionRecord
@@ -73,6 +75,7 @@ class GMSFit:
     comparison: Any = None
     held_out: tuple[FrictionRecord, ...] = field(default=(), repr=False)
     warnings: tuple[str, ...] = ()
+    drive: Any = None
 
     @property
     def model(self) -> GMS:
@@ -102,6 +105,7 @@ class GMSFit:
         lines = [(f"GMS fit of {self.record.source or 'record'}: {self.record.n_samples} samples, mass "
                   f"{self.record.mass:g} kg, offset {self.record.offset:g} N, friction low-passed at "
                   f"{self.record.cutoff_hz:g} Hz"),
+                 *([] if self.drive is None else [self.drive.report()]),
                  self.reversals.report(),
                  (f"virgin curve: {len(self.estimates)} branch estimates (Stribeck-corrected), top "
                   f"{self.pooled.top:.4g} N, pre-sliding range {self.pooled.u_saturation * 1e6:.3g} um, "
@@ -151,6 +155,8 @@ class GMSFit:
         if fit_v:
             out["rmse"] = fit_v[0].rmse
             out["nrmse"] = fit_v[0].nrmse
+        if self.drive is not None:
+            out["drive"] = self.drive.to_dict()
         if self.selection is not None:
             out["element_selection"] = self.selection.to_dict()
         if self.refinement is not None:
