@@ -125,11 +125,10 @@ def run(args: argparse.Namespace) -> int:
     import math
     import sys
 
+    from ident.data.delay import check_drive_setting
     from ident.errors import InputError
     from ident.fitting.gms import fit_gms, measured_friction
     from ident.modelfile import read_model
-
-    from ident.data.delay import check_drive_setting
 
     for flag, name, value in (("--delay", "delay", args.delay), ("--lag", "lag", args.lag)):
         try:

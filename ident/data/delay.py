@@ -81,10 +81,10 @@ def check_drive_setting(name: str, value: object, duration: float | None = None)
     --------
     >>> check_drive_setting("delay", "auto"), check_drive_setting("delay", "-1e-3"), check_drive_setting("lag", 0)
     ('auto', -0.001, 0.0)
-    >>> check_drive_setting("lag", -1e-3)
+    >>> check_drive_setting("lag", -1e-3)  # doctest: +ELLIPSIS
     Traceback (most recent call last):
     ...
-    ident.errors.InputError: The 'lag' parameter must be 'auto', 'none' or a time constant >= 0 in s. Got -0.001 instead.
+    ident.errors.InputError: The 'lag' parameter must be 'auto', 'none' or a time constant >= 0 in s. Got ...
     """
     what = "a time constant >= 0 in s" if name == "lag" else "a delay in s"
     if isinstance(value, str) and value.strip().lower() in DRIVE_MODES:

@@ -8,7 +8,13 @@ from typing import Any
 
 import numpy as np
 
-from ident.data.delay import DEFAULT_MAX_DELAY_SAMPLES, DriveEstimate, check_drive_setting, estimate_drive, sampled_friction_average
+from ident.data.delay import (
+    DEFAULT_MAX_DELAY_SAMPLES,
+    DriveEstimate,
+    check_drive_setting,
+    estimate_drive,
+    sampled_friction_average,
+)
 from ident.errors import InputError
 from ident.fitting.gms.prediction import Validation, validate_model
 from ident.fitting.gms.record import FrictionRecord, default_weights, drive_corrected
