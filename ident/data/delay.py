@@ -352,9 +352,9 @@ class DriveEstimate:
 
         Examples
         --------
-        >>> t = np.arange(5) * 1e-3
-        >>> DriveEstimate.fixed(0.0, 0.0, 1e-3).at_samples(t, [0.0, 0.0, 16.0, 16.0, 16.0]).tolist()
-        [0.0, 1.0, 8.0, 15.0, 16.0]
+        >>> t = np.arange(6) * 1e-3
+        >>> DriveEstimate.fixed(0.0, 0.0, 1e-3).at_samples(t, np.arange(6.0)).round(3).tolist()
+        [0.0, 0.438, 1.5, 2.5, 3.5, 4.562]
         """
         return acting_force(time, force, self.delay + 0.5 * self.sample_time, self.lag)
 
@@ -439,7 +439,7 @@ def estimate_drive(
     """Fit the delay and lag that turn a logged force into a reference force, in least squares.
 
     Minimises ``sum w (acting_force(force; delay, lag) - reference)^2``: a scan of the delay
-    in quarter samples (lag at its start value), then a bounded least-squares refinement
+    in whole samples, then quarter samples around the best (lag at its start value), then a bounded least-squares refinement
     of the free ones (scipy's ``least_squares``), standard errors from its Jacobian times
     the residuals' autocorrelation factor (:func:`autocorrelation_inflation`).
 
@@ -517,8 +517,11 @@ def estimate_drive(
         raise InputError(f"The 'hold' parameter must be True or False. Got {hold!r} instead.")
     seen = held_force_average if hold else (lambda values: values)
 
-    def resid(d: float, tau: float) -> NDArray[np.float64]:
-        return sw * (seen(acting_force(t, f, d, tau))[keep] - g[keep])
+    def resid(d: float, tau: float, lagged: NDArray[np.float64] | None = None) -> NDArray[np.float64]:
+        out = first_order_lag(f, tau, ts) if lagged is None else lagged
+        if d != 0.0:
+            out = fractional_shift(out, d / ts)
+        return sw * (seen(out)[keep] - g[keep])
 
     def rms_of(r: NDArray[np.float64]) -> float:
         return float(np.sqrt(np.sum(r**2) / np.sum(sw**2)))
@@ -535,9 +538,18 @@ def estimate_drive(
     scan: list[float] = []
     costs: list[float] = []
     if d_fixed is None:
-        steps = np.arange(-math.floor(4 * limit / ts), math.floor(4 * limit / ts) + 1) * 0.25 * ts
-        scan = steps.tolist()
-        costs = [rms_of(resid(d, tau0)) for d in scan]
+        # Whole samples over the range, then quarter samples around the best.
+        lagged = first_order_lag(f, tau0, ts)
+        n_max = math.floor(limit / ts)
+        whole = (np.arange(-n_max, n_max + 1) * ts).tolist()
+        cost = {d: rms_of(resid(d, tau0, lagged)) for d in whole}
+        best = min(cost, key=lambda d: cost[d])
+        for q in (-0.75, -0.5, -0.25, 0.25, 0.5, 0.75):
+            d = best + q * ts
+            if abs(d) <= limit:
+                cost[d] = rms_of(resid(d, tau0, lagged))
+        scan = sorted(cost)
+        costs = [cost[d] for d in scan]
         d0 = float(scan[int(np.argmin(costs))])
     else:
         d0 = d_fixed
@@ -567,7 +579,7 @@ def estimate_drive(
             stderr[name] = float(math.sqrt(max(cov[i, i], 0.0)))
     except np.linalg.LinAlgError:
         pass
-    method = ("delay scanned in quarter samples, then " if d_fixed is None else "") + \
+    method = ("delay scanned in whole, then quarter samples, then " if d_fixed is None else "") + \
         f"bounded least squares of {' and '.join(free)} (acting force against the reference), standard errors " \
         f"from the Jacobian x {inflation:.2f} for residual autocorrelation"
     return DriveEstimate(float(d_hat), stderr.get("delay"), float(tau_hat), stderr.get("lag"), d_name, l_name, ts,
