@@ -440,8 +440,8 @@ def estimate_drive(
 
     Minimises ``sum w (acting_force(force; delay, lag) - reference)^2``: a scan of the delay
     in whole samples, then quarter samples around the best (lag at its start value), then
-    a bounded least-squares refinement of the free ones (scipy's ``least_squares``), standard errors from its Jacobian times
-    the residuals' autocorrelation factor (:func:`autocorrelation_inflation`).
+    a bounded least-squares refinement of the free ones (scipy's ``least_squares``),
+    standard errors from its Jacobian times the residuals' autocorrelation factor (:func:`autocorrelation_inflation`).
 
     Parameters
     ----------
