@@ -156,11 +156,15 @@ def run(args: argparse.Namespace) -> int:
                          f"--mass KG (or run `ident fit-plant`, or fit-static with --mass/--estimate-mass)")
     offset = float(mf.plant_value("offset") or 0.0)
     progress = None if args.quiet else (lambda line: print(line, file=sys.stderr, flush=True))
-    record = measured_friction(dataset, mass, offset, args.cutoff)
+    from ident.models.position import split_position
+
+    # A position force of the static fit is removed from the records and kept in the GMS file.
+    g = split_position(mf.model)[1] if mf.model is not None else None
+    record = measured_friction(dataset, mass, offset, args.cutoff, position_force=g)
     held_out = []
     if validate_on:
         other = _load(validate_on, columns, args.force_gain)
-        held_out.append((Path(validate_on).name, measured_friction(other, mass, offset, args.cutoff)))
+        held_out.append((Path(validate_on).name, measured_friction(other, mass, offset, args.cutoff, position_force=g)))
     try:
         fit = fit_gms(record, static, elements=args.elements, refine=not args.no_refine, fit_sum_W=args.free_sum_w,
                       held_out=held_out, compare=not args.no_compare, progress=progress, delay=args.delay, lag=args.lag)
@@ -173,6 +177,8 @@ def run(args: argparse.Namespace) -> int:
     document = fit.model_document(plant={"mass": mass, "offset": offset})
     document["fit"]["source"] = str(data_path)
     document["fit"]["static_file"] = str(args.static)
+    if g is not None:
+        document["parameters"].update({k: v for k, v in mf.document["parameters"].items() if k.startswith("position_")})
     report = f"mass {mass:g} kg ({mass_from}), offset {offset:g} N ({args.static})\n" + fit.report()
     write_result(args.out, document, report, fit.plot, args.plot)
     return 0

@@ -33,6 +33,7 @@ from ident.control import CONTROL_STEPS, CascadeController, EMPSController, PIDC
 from ident.kernels import friction as kernels
 from ident.kernels import native
 from ident.models.plant import AxisPlant
+from ident.models.position import at_position
 
 BACKENDS = ("auto", "python", "c")
 """Engine backends: ``auto`` (compiled when available, else Python), ``python`` (the
@@ -292,7 +293,8 @@ def simulate_closed_loop(
         if arr is not None and arr.shape != (n,):
             raise ValueError(f"{name} must have the length of reference ({n}); got shape {arr.shape}")
     vr, ar, ff, fe, yn = given.values()
-    fk, fp, fs = plant.friction.kernel()
+    # A position force starts at the plant's initial position, not at x = 0.
+    fk, fp, fs = at_position(plant.friction, x0).kernel()
     ck, cp, cs = controller.kernel()
     model_mass = getattr(controller, "mass", getattr(controller, "m_ff", plant.mass)) or plant.mass
     ob, obs = observer_kernel(model_mass, getattr(controller, "damping", 0.0), observer_bandwidth_hz)

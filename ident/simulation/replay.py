@@ -20,6 +20,7 @@ from numpy.typing import ArrayLike, NDArray
 from ident.kernels import native
 from ident.kernels.layout import controller_sizes, friction_sizes
 from ident.models.plant import AxisPlant
+from ident.models.position import at_position
 from ident.simulation.engine import check_run, loop_kernel, run_loop
 
 
@@ -207,7 +208,8 @@ def simulate_loop(
     vr = np.gradient(r, sample_time) if reference_velocity is None else np.asarray(reference_velocity, dtype=float)
     ar = np.gradient(vr, sample_time) if reference_acceleration is None else np.asarray(reference_acceleration,
                                                                                          dtype=float)
-    fk, fp, fs = plant.friction.kernel()
+    # A position force starts at the plant's initial position, not at x = 0.
+    fk, fp, fs = at_position(plant.friction, x0).kernel()
     ck, cp, cs = controller.kernel()  # type: ignore[attr-defined]
     if (len(fp), len(fs)) != friction_sizes(fk, fp) or (len(cp), len(cs)) != controller_sizes(ck):
         raise ValueError("malformed friction or controller kernel vectors")

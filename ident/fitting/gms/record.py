@@ -74,8 +74,9 @@ class FrictionRecord:
         return len(self.time)
 
 
-def measured_friction(dataset: Any, mass: float, offset: float = 0.0, cutoff_hz: float | None = None) -> FrictionRecord:
-    """Friction from a record: ``force - mass a - offset``, filtered zero-phase.
+def measured_friction(dataset: Any, mass: float, offset: float = 0.0, cutoff_hz: float | None = None,
+                      position_force: Any = None) -> FrictionRecord:
+    """Friction from a record: ``force - mass a - offset [- g(x)]``, filtered zero-phase.
 
     Force and position are low-passed by the same 4th-order Butterworth filter run
     forwards and backwards (default cut-off a tenth of the sampling rate), the
@@ -92,6 +93,9 @@ def measured_friction(dataset: Any, mass: float, offset: float = 0.0, cutoff_hz:
         Constant force offset [N] (from the static fit).
     cutoff_hz : float, optional
         Cut-off [Hz].
+    position_force : PeriodicForce or TabulatedForce, optional
+        Position-dependent force ``g(x)`` [N] of the static fit (:mod:`ident.models.position`),
+        removed from the friction at the filtered position.
 
     Returns
     -------
@@ -125,6 +129,8 @@ def measured_friction(dataset: Any, mass: float, offset: float = 0.0, cutoff_hz:
     done = Preprocessing(cutoff_hz=fc, filter_force=True).apply(t, x, np.asarray(dataset.force, dtype=float))
     v, a, force = done.velocity, done.acceleration, np.asarray(done.force, dtype=float)
     friction = force - mass * a - offset
+    if position_force is not None:
+        friction = friction - position_force.force(done.position)
     true = getattr(dataset, "friction", None)
     source = getattr(dataset, "source", "")
     irregular = time_step_warning(t, source)
