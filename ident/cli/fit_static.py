@@ -52,7 +52,7 @@ def add_parser(subparsers: argparse._SubParsersAction) -> None:
         description=DESCRIPTION, epilog=_epilog,  # type: ignore[arg-type]  # built when help is shown (it loads the models)
         formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("data", metavar="DATA", help="record: contract CSV or MATLAB .mat")
-    p.add_argument("--model", choices=("stribeck", "coulomb-viscous"), default="stribeck",
+    p.add_argument("--model", choices=("stribeck", "coulomb-viscous"), default=None,
                    help="static map: stribeck (F_c, F_s, v_s, delta, sigma_2) or coulomb-viscous (F_c, sigma_2) "
                         "[stribeck]")
     p.add_argument("--asymmetric", nargs="?", const=True, default=False, choices=("auto",), metavar="auto",
@@ -102,7 +102,7 @@ def run(args: argparse.Namespace) -> int:
     validation_data = None
     if args.validate_on:
         validation_data = load_data(args.validate_on, columns, args.force_gain)
-    result = fit_static(dataset, model=args.model, asymmetric=args.asymmetric, mass=args.mass,
+    result = fit_static(dataset, model=args.model or "stribeck", asymmetric=args.asymmetric, mass=args.mass,
                         estimate_mass=args.estimate_mass, offset=args.offset, route=args.route,
                         cutoff_hz=args.cutoff, decimation=args.decimate, position_force=args.position_force)
     if validation_data is not None:

@@ -58,13 +58,20 @@ def run_closed_loop_fit(args: argparse.Namespace) -> int:
     """``ident fit-static DATA --closed-loop LOOP.json``: fit (one call), write the model file, print."""
     from ident.cli.common import write_result
     from ident.errors import InputError
-    from ident.fitting.closed_loop import fit_closed_loop
+    from ident.fitting.closed_loop import CANDIDATES, fit_closed_loop
 
     ignored = [flag for flag, value in (("--column", args.column), ("--force-gain", args.force_gain),
-                                         ("--mass", args.mass), ("--asymmetric", args.asymmetric)) if value]
+                                         ("--mass", args.mass)) if value]
     if ignored:
         raise InputError(f"{ignored[0]} does not apply with --closed-loop: the loop file maps the columns and "
-                         f"gives the drive gain, and the candidates include the direction-dependent map")
-    result = fit_closed_loop(args.data, args.closed_loop, validate_on=args.validate_on)
+                         f"gives the drive gain, and the mass is fitted")
+    # --model and --asymmetric narrow the candidates; without them the criterion chooses among all.
+    if args.model == "stribeck":
+        models: tuple[str, ...] = ("stribeck",)
+    elif args.model == "coulomb-viscous":
+        models = ("direction-dependent",) if args.asymmetric is True else ("symmetric", "direction-dependent")
+    else:
+        models = ("direction-dependent", "stribeck") if args.asymmetric is True else CANDIDATES
+    result = fit_closed_loop(args.data, args.closed_loop, models=models, validate_on=args.validate_on)
     write_result(args.out, result.to_dict(), result.report(), result.plot if args.plot else None, args.plot)
     return 0
