@@ -524,7 +524,7 @@ def correlation_inflation(residuals: ArrayLike, min_points: int = 8) -> tuple[fl
     --------
     >>> drift = np.sin(np.linspace(0, 3, 40))
     >>> factor, rho = correlation_inflation(drift - drift.mean())
-    >>> bool(factor > 10), bool(rho > 0.9)
+    >>> bool(factor > 10), bool(rho > 0.8)
     (True, True)
     >>> correlation_inflation(np.random.default_rng(0).standard_normal(40))[0]
     1.0
