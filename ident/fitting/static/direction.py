@@ -186,8 +186,8 @@ def direction_test(
     """
     sides = [n.removesuffix("_pos") for n in (p.name for p in asymmetric.parameters) if n.endswith("_pos")]
     excluded = tuple(n for n in sides if offset and n in ("F_c", "F_s"))
-    note = ("F_c, F_s not compared: the offset is indistinguishable from a difference of the two directions' "
-            "levels" if excluded else "")
+    note = (f"{', '.join(excluded)} not compared: the offset is indistinguishable from a difference of the two "
+            "directions' levels" if excluded else "")
     names = list(asymmetric.fitted_names)
     corr = asymmetric.correlation
     rows = []
