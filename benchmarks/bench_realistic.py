@@ -6,7 +6,8 @@ Stribeck map, 160-element distributed Maxwell-slip, cogging 2.4 N at 24 mm + 0.9
 12 mm, 600 Hz current loop, position logged one sample late, 10 nm encoder, 0.1 N force
 noise, 0.1 N drift), and then with each artifact switched off in turn, it generates the
 constant-velocity record for seeds 0..N-1, fits the direction-dependent Stribeck map
-(``fit_static(..., asymmetric=True)``, the plateau route) and prints, per parameter:
+(``fit_static(..., asymmetric=True, position_force="auto")``, the plateau route; ``--position-force
+none`` fits the map alone) and prints, per parameter:
 
 * the truth, the mean estimate, the mean relative error and its spread over seeds [%],
 * the mean standard error [%] and the largest ``|error| / stderr`` over seeds,
@@ -33,15 +34,15 @@ import numpy as np
 SIDE = ("F_c", "F_s", "v_s", "delta", "sigma_2")
 
 
-def static_row(axis, seeds):  # -> (per-parameter stats, fits)
+def static_row(axis, seeds, position_force="auto"):  # -> (per-parameter stats, fits)
     from ident.data.realistic import realistic_record
     from ident.fitting.static import fit_static
 
     err, se, z, fits, verdicts, plateaus = {}, {}, {}, [], [], []
     for seed in seeds:
         exp = realistic_record("constant-velocity", axis, seed)
-        res = fit_static(exp.dataset, asymmetric=True, compare=False)
-        sym = fit_static(exp.dataset, model="coulomb-viscous", compare=False)
+        res = fit_static(exp.dataset, asymmetric=True, compare=False, position_force=position_force)
+        sym = fit_static(exp.dataset, model="coulomb-viscous", compare=False, position_force=position_force)
         verdicts.append(bool(sym.direction_test is not None and sym.direction_test.differs))
         plateaus.append(len(res.plateaus))
         fits.append(res)
@@ -79,15 +80,17 @@ def print_table(label, axis, err, se, z, verdicts, plateaus) -> dict[str, float]
     return {"levels": levels, "viscous": viscous, "within": within}
 
 
-def gms_nrmse(axis, static_fit) -> float:
+def gms_nrmse(axis, static_fit, delay="none") -> float:
     from ident.data.realistic import realistic_record
     from ident.fitting.gms import fit_gms, measured_friction
 
     fit_record = realistic_record("presliding", axis, 0)
     held = realistic_record("presliding-heldout", axis, 0)
-    rec = measured_friction(fit_record.dataset, mass=axis.mass)
-    rec_h = measured_friction(held.dataset, mass=axis.mass)
-    fit = fit_gms(rec, static_fit.model, elements=4, compare=False, held_out=[("held-out", rec_h)])
+    # The static fit's position force (if it found one) is removed from both records, as fit-gms does.
+    g = getattr(getattr(static_fit, "position", None), "force", None)
+    rec = measured_friction(fit_record.dataset, mass=axis.mass, position_force=g)
+    rec_h = measured_friction(held.dataset, mass=axis.mass, position_force=g)
+    fit = fit_gms(rec, static_fit.model, elements=4, compare=False, held_out=[("held-out", rec_h)], delay=delay)
     return 100 * fit.validations["refined"][-1].nrmse
 
 
@@ -95,6 +98,10 @@ def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--seeds", type=int, default=4, help="seeds 0..N-1 per variant [4]")
     parser.add_argument("--gms", action="store_true", help="also the held-out GMS NRMSE (seed 0, ~30 s a variant)")
+    parser.add_argument("--position-force", default="auto", choices=("auto", "none"),
+                        help="fit a position force with the static map (fit-static --position-force) [auto]")
+    parser.add_argument("--delay", default="none", choices=("auto", "none"),
+                        help="estimate the drive delay in the GMS fit (fit-gms --delay) [none]")
     parser.add_argument("--only", default=None, help="comma-separated variants (full, -asymmetry, -cogging, ...)")
     args = parser.parse_args(argv)
 
@@ -110,10 +117,10 @@ def main(argv: list[str] | None = None) -> int:
     summary = []
     t0 = time.process_time()
     for label, axis in variants:
-        err, se, z, fits, verdicts, plateaus = static_row(axis, seeds)
+        err, se, z, fits, verdicts, plateaus = static_row(axis, seeds, args.position_force)
         row = print_table(label, axis, err, se, z, verdicts, plateaus)
         if args.gms:
-            row["gms"] = gms_nrmse(axis, fits[0])
+            row["gms"] = gms_nrmse(axis, fits[0], args.delay)
             print(f"GMS held-out NRMSE (seed 0, 4 elements, this variant's static fit): {row['gms']:.2f} %")
         summary.append((label, row))
         sys.stdout.flush()
