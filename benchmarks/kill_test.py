@@ -14,7 +14,7 @@ undisturbed) and then classifies what is on disk:
 
 Usage::
 
-    nice python benchmarks/kill_test.py [--trials 100] [--seed N] [--commands fit-static fit-gms validate generate]
+    nice python benchmarks/kill_test.py [--trials 100] [--seed N] [--commands fit-static ... demo]
 
 The seed is printed; the same seed gives the same kill points.
 """
@@ -23,6 +23,7 @@ from __future__ import annotations
 
 import argparse
 import collections
+import dataclasses
 import hashlib
 import os
 import random
@@ -47,9 +48,13 @@ COMMANDS: dict[str, tuple[list[str], list[str], list[str]]] = {
                   "--duration", "3", "--out", "out/val", "--plot", "out/val.png"],
                  ["out/val/metrics.json", "out/val/report.txt", "out/val/overview.png", "out/val.png"],
                  ["fitting/gms.json"]),
+    "fit-plant": (["fit-plant", "data/frf.csv", "--static", "fitting/static.json", "--out", "out/plant.json",
+                   "--plot", "out/plant.png"],
+                  ["out/plant.json", "out/plant.png"], ["data/frf.csv", "fitting/static.json"]),
     "generate": (["generate", "all", "--out", "out/data", "--seed", "3", "--plot", "out/records.png"],
                  [f"out/data/{n}{e}" for n in ("constant_velocity", "presliding", "presliding_heldout", "frf")
                   for e in (".csv", ".truth.json")] + ["out/records.png"], []),
+    "demo": (["demo", "--out", "out/demo", "--seed", "1"], ["out/demo/report.html"], []),
 }
 
 TEMP_PATTERNS = (".ident-tmp-", ".tmp", ".res.")
@@ -74,7 +79,7 @@ def prepare(base: Path, name: str) -> tuple[Path, float, dict[str, str], dict[st
     tpl = base / f"template-{name}"
     (tpl / "data").mkdir(parents=True)
     (tpl / "fitting").mkdir()
-    for f in ("constant_velocity.csv", "presliding.csv"):
+    for f in ("constant_velocity.csv", "presliding.csv", "frf.csv"):
         shutil.copy(ROOT / "data" / f, tpl / "data" / f)
     shutil.copy(base / "static.json", tpl / "fitting" / "static.json")
     shutil.copy(base / "gms.json", tpl / "fitting" / "gms.json")
@@ -112,6 +117,56 @@ def leftovers(folder: Path) -> list[str]:
             if p.name.startswith(".") or any(t in p.name for t in TEMP_PATTERNS)]
 
 
+@dataclasses.dataclass(frozen=True)
+class Trial:
+    """What one interrupted run left: exit code, each output's state, leftovers, changed inputs."""
+
+    code: int
+    kinds: tuple[str, ...]  # per output: new, old or torn
+    leftovers: tuple[str, ...]
+    modified: tuple[str, ...]
+    stderr: str
+
+    @property
+    def state(self) -> str:
+        kinds = set(self.kinds)
+        return "new" if kinds == {"new"} else "old" if kinds == {"old"} else "mixed/torn"
+
+
+def run_trial(name: str, template: Path, folder: Path, new: dict[str, str], old: dict[str, str], sig: int,
+              delay: float) -> Trial:
+    """Copy ``template`` to ``folder``, run ``name`` there, send ``sig`` after ``delay`` s, classify, clean up."""
+    argv, outputs, inputs = COMMANDS[name]
+    shutil.copytree(template, folder, symlinks=True)
+    before = snapshot_inputs(folder, inputs)
+    env = {**os.environ, "PYTHONPATH": str(ROOT)}
+    p = subprocess.Popen([sys.executable, "-m", "ident", *argv], cwd=folder, env=env,
+                         stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True,
+                         preexec_fn=default_sigint)
+    time.sleep(delay)
+    if p.poll() is None:
+        p.send_signal(sig)
+    _, err = p.communicate(timeout=600)
+    kinds = []
+    for o in outputs:
+        h = digest(folder / o)
+        kinds.append("new" if h == new[o] else "old" if h == old[o] else "torn")
+    junk = leftovers(folder)
+    changed = [i for i, h in snapshot_inputs(folder, inputs).items() if h != before[i]]
+    shutil.rmtree(folder)
+    return Trial(p.returncode, tuple(kinds), tuple(junk), tuple(changed), err)
+
+
+def prepare_models(base: Path) -> None:
+    """The shared inputs of the trials in ``base``: the records, a static and a GMS model file."""
+    shutil.copytree(ROOT / "data", base / "data", ignore=shutil.ignore_patterns("emps", "tribometer"))
+    r = run(["fit-static", "data/constant_velocity.csv", "--out", "static.json"], base)
+    assert r.returncode == 0, r.stderr
+    r = run(["fit-gms", "data/presliding.csv", "--static", "static.json", "--mass", "20", "--elements", "4",
+             "--no-refine", "--no-compare", "--quiet", "--out", "gms.json"], base)
+    assert r.returncode == 0, r.stderr
+
+
 def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--trials", type=int, default=100)
@@ -123,13 +178,7 @@ def main() -> int:
     rng = random.Random(seed)
     with tempfile.TemporaryDirectory(prefix="ident-kill-") as tmp:
         base = Path(tmp)
-        # The shared inputs: a static model and a GMS model file.
-        shutil.copytree(ROOT / "data", base / "data", ignore=shutil.ignore_patterns("emps", "tribometer"))
-        r = run(["fit-static", "data/constant_velocity.csv", "--out", "static.json"], base)
-        assert r.returncode == 0, r.stderr
-        r = run(["fit-gms", "data/presliding.csv", "--static", "static.json", "--mass", "20", "--elements", "4",
-                 "--no-refine", "--no-compare", "--quiet", "--out", "gms.json"], base)
-        assert r.returncode == 0, r.stderr
+        prepare_models(base)
         templates = {}
         for name in args.commands:
             templates[name] = prepare(base, name)
@@ -139,44 +188,24 @@ def main() -> int:
         states: dict[str, collections.Counter] = {n: collections.Counter() for n in args.commands}
         for trial in range(args.trials):
             name = rng.choice(args.commands)
-            argv, outputs, inputs = COMMANDS[name]
             tpl, duration, new, old = templates[name]
             sig = rng.choice([signal.SIGTERM, signal.SIGINT])
             delay = rng.uniform(0.0, 1.1 * duration)
             folder = base / f"trial-{trial}"
-            shutil.copytree(tpl, folder, symlinks=True)
-            before = snapshot_inputs(folder, inputs)
-            env = {**os.environ, "PYTHONPATH": str(ROOT)}
-            p = subprocess.Popen([sys.executable, "-m", "ident", *argv], cwd=folder, env=env,
-                                 stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True,
-                                 preexec_fn=default_sigint)
-            time.sleep(delay)
-            if p.poll() is None:
-                p.send_signal(sig)
-            _, err = p.communicate(timeout=600)
-            codes[name][p.returncode] += 1
-            kinds = []
-            for o in outputs:
-                h = digest(folder / o)
-                kinds.append("new" if h == new[o] else "old" if h == old[o] else "torn")
-            if "torn" in kinds:
-                torn += 1
-            if "new" in kinds and "old" in kinds:
-                mixed += 1
-            state = "new" if set(kinds) == {"new"} else "old" if set(kinds) == {"old"} else "mixed/torn"
-            states[name][state] += 1
-            junk = leftovers(folder)
-            left += bool(junk)
-            changed = [i for i, h in snapshot_inputs(folder, inputs).items() if h != before[i]]
-            modified += bool(changed)
-            note = f" leftovers {junk}" if junk else ""
-            note += f" modified {changed}" if changed else ""
-            if p.returncode not in (0, 130, 143, -sig):
+            t = run_trial(name, tpl, folder, new, old, sig, delay)
+            codes[name][t.code] += 1
+            torn += "torn" in t.kinds
+            mixed += "new" in t.kinds and "old" in t.kinds
+            states[name][t.state] += 1
+            left += bool(t.leftovers)
+            modified += bool(t.modified)
+            note = f" leftovers {t.leftovers}" if t.leftovers else ""
+            note += f" modified {t.modified}" if t.modified else ""
+            if t.code not in (0, 130, 143, -sig):
                 # An exit the policy does not foresee: show what the command said.
-                note += " | " + " / ".join(err.strip().splitlines()[-3:])
-            print(f"{trial:3d} {name:<10} {signal.Signals(sig).name:<7} at {delay:6.2f} s -> exit {p.returncode:4d}, "
-                  f"{state}{note}", flush=True)
-            shutil.rmtree(folder)
+                note += " | " + " / ".join(t.stderr.strip().splitlines()[-3:])
+            print(f"{trial:3d} {name:<10} {signal.Signals(sig).name:<7} at {delay:6.2f} s -> exit {t.code:4d}, "
+                  f"{t.state}{note}", flush=True)
         print()
         print(f"seed {seed}: {args.trials} trials; mixed sets {mixed}, torn files {torn}, trials with temporary "
               f"leftovers {left}, trials with a modified input or user file {modified}")

@@ -9,6 +9,8 @@ from __future__ import annotations
 
 import math
 import os
+import warnings
+from collections.abc import Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -23,7 +25,8 @@ from ident.validation.references import (
     reference_from_samples,
     sine_reference,
 )
-from ident.validation.scenario import DesignModel, Scenario
+from ident.validation.gains import DEFAULT_GAINS
+from ident.validation.scenario import DesignModel, RunSpec, Scenario
 from ident.validation.setup import (
     DEFAULT_PLANT,
     design_from_files,
@@ -48,6 +51,13 @@ ARRAYS_PER_AXIS = 10
 
 MEMORY_FRACTION = 0.25
 """Largest share of the machine's physical memory a run may ask for."""
+
+SAMPLES_PER_BANDWIDTH = 10.0
+"""Fewest controller samples per period of the loop's fastest bandwidth before a warning."""
+
+
+class PlausibilityWarning(UserWarning):
+    """A valid setting that makes the result doubtful (the message names the value and the expectation)."""
 
 
 @dataclass(frozen=True)
@@ -152,6 +162,84 @@ def _check_encoder(resolution: float, size: float, what: str) -> None:
     if resolution > 0.1 * size:
         raise InputError(f"The 'encoder_resolution' parameter ({resolution:g} m) must be finer than a tenth of the "
                          f"{what} ({0.1 * size:g} m). Got {resolution!r} instead.")
+
+
+def loop_bandwidths(specs: Sequence[RunSpec], observer_bandwidth_hz: float = 0.0,
+                    sweep: tuple[str, Sequence[float]] | None = None) -> dict[str, float]:
+    """The bandwidths [Hz] of the runs' loops: PID ``bandwidth``, SMC ``lam / (2 pi)``, the observer.
+
+    Examples
+    --------
+    >>> loop_bandwidths([RunSpec("pid"), RunSpec("smc", gains={"lam": 600.0})])  # doctest: +ELLIPSIS
+    {'pid bandwidth': 30.0, 'smc lam / (2 pi)': 95.49...}
+    """
+    found: dict[str, float] = {}
+    for i, spec in enumerate(specs):
+        gains = {**DEFAULT_GAINS, **spec.gains}
+        if sweep is not None and i == 0 and sweep[0] in ("bandwidth", "lam") and len(sweep[1]):
+            gains[sweep[0]] = max(float(v) for v in sweep[1])
+        if spec.controller == "pid":
+            found[f"{spec.label} bandwidth"] = float(gains["bandwidth"])
+        else:
+            found[f"{spec.label} lam / (2 pi)"] = float(gains["lam"]) / (2.0 * math.pi)
+    if observer_bandwidth_hz > 0:
+        found["observer"] = float(observer_bandwidth_hz)
+    return found
+
+
+def check_sampling(sample_time: float, bandwidths: dict[str, float]) -> None:
+    """Warn (:class:`PlausibilityWarning`) when a loop's bandwidth is too fast for the sample time.
+
+    A sampled loop needs about :data:`SAMPLES_PER_BANDWIDTH` samples per period of its
+    bandwidth; slower sampling gives a poor or unstable loop whose metrics say little.
+
+    Examples
+    --------
+    >>> import warnings
+    >>> with warnings.catch_warnings(record=True) as caught:
+    ...     warnings.simplefilter("always")
+    ...     check_sampling(1e-4, {"pid bandwidth": 30.0})
+    ...     check_sampling(5e-3, {"pid bandwidth": 30.0})
+    >>> print(caught[0].message)  # doctest: +NORMALIZE_WHITESPACE
+    The 'sample_time' parameter (0.005 s, a 200 Hz sample rate) is slow for the loop: pid bandwidth 30 Hz
+        needs a sample rate of at least 300 Hz (10 samples per period, 'sample_time' <= 0.00333 s); expect a
+        poor or unstable loop
+    >>> len(caught)
+    1
+    """
+    if not bandwidths:
+        return
+    name, fastest = max(bandwidths.items(), key=lambda item: item[1])
+    rate = 1.0 / sample_time
+    if fastest * SAMPLES_PER_BANDWIDTH > rate:
+        need = fastest * SAMPLES_PER_BANDWIDTH
+        warnings.warn(f"The 'sample_time' parameter ({sample_time:g} s, a {rate:.3g} Hz sample rate) is slow for the "
+                      f"loop: {name} {fastest:.3g} Hz needs a sample rate of at least {need:.3g} Hz "
+                      f"({SAMPLES_PER_BANDWIDTH:g} samples per period, 'sample_time' <= {1.0 / need:.3g} s); expect "
+                      "a poor or unstable loop", PlausibilityWarning, stacklevel=2)
+
+
+def check_step(plant: AxisPlant, sample_time: float, substeps: int) -> None:
+    """Refuse an integration step beyond the plant's stability limit (InputError naming what to raise).
+
+    Examples
+    --------
+    >>> check_step(AxisPlant(), 1e-4, 1)
+    >>> check_step(AxisPlant(), 5e-3, 1)  # doctest: +NORMALIZE_WHITESPACE
+    Traceback (most recent call last):
+    ...
+    ident.errors.InputError: The 'substeps' parameter must be at least 3 for a 'sample_time' of 0.005 s: the
+        integration step 0.005 s exceeds the stability limit 0.00246 s of the plant's contact stiffness. Got 1
+        instead.
+    """
+    from ident.simulation.engine import step_limit
+
+    h_max = step_limit(plant)
+    if sample_time / substeps >= h_max:
+        need = math.ceil(sample_time / h_max * 1.25)
+        raise InputError(f"The 'substeps' parameter must be at least {need} for a 'sample_time' of {sample_time:g} s: "
+                         f"the integration step {sample_time / substeps:.3g} s exceeds the stability limit "
+                         f"{h_max:.3g} s of the plant's contact stiffness. Got {substeps!r} instead.")
 
 
 def memory_bound() -> int:
@@ -276,6 +364,7 @@ def make_scenario(design: DesignModel, plant: AxisPlant, options: ScenarioOption
         Where the plant came from (for the notes).
     """
     ref, summary = _reference(options, runs)
+    check_step(plant, options.sample_time, options.substeps)
     scenario = Scenario(reference=ref, plant=plant, design=design, sample_time=options.sample_time,
                         substeps=options.substeps, encoder_resolution=options.encoder_resolution,
                         position_noise=options.position_noise, observer_bandwidth_hz=options.observer_bandwidth_hz,

@@ -11,7 +11,7 @@ from typing import Any
 
 from ident.errors import InputError
 from ident.models.base import is_dynamic
-from ident.validation.build import ScenarioOptions, ScenarioSetup, build_scenario
+from ident.validation.build import ScenarioOptions, ScenarioSetup, build_scenario, check_sampling, loop_bandwidths
 from ident.validation.scenario import (
     CONTROLLERS,
     RunSpec,
@@ -159,6 +159,7 @@ def validate(
     if baseline is not None and baseline not in [s.label for s in specs]:
         raise InputError(f"The 'baseline' parameter must be one of the run labels "
                          f"{[s.label for s in specs]}. Got {baseline!r} instead.")
+    check_sampling(options.sample_time, loop_bandwidths(specs, options.observer_bandwidth_hz, sweep))
     n_runs = len(specs) + (0 if sweep is None else len(sweep[1]))
     setup = build_scenario(model, options, plant_params, plant_model, runs=n_runs)
     specs = run_specs(controller, compare, feedforward, gains, dynamic=is_dynamic(setup.scenario.design.friction))

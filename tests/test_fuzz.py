@@ -1,0 +1,119 @@
+"""The fast slice of the command-line fuzzing (the long run is ``benchmarks/fuzz_cli.py``).
+
+Every command of the parser gets random options (valid, boundary and wrong-typed values)
+and corrupted input files; each case must end with exit 0 and a sane result, exit 2 and
+one line, or exit 1 and a reason, never with a traceback, a file from a failed run or a
+modified input. The cases are drawn by hypothesis from a fixed seed (``derandomize``),
+the expensive commands (``demo``) with bad values only. One interrupt test per writing
+command family checks SIGINT and SIGTERM at a random point (``benchmarks/kill_test.py``
+runs many).
+"""
+
+from __future__ import annotations
+
+import random
+import shutil
+import signal
+import sys
+from pathlib import Path
+
+import pytest
+from hypothesis import HealthCheck, given, settings
+
+ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT / "benchmarks"))
+
+import fuzz_cli  # noqa: E402  (benchmarks/ is not a package)
+import kill_test  # noqa: E402
+
+COMMANDS = fuzz_cli.commands()
+#: Examples per command in the fast slice (a command not listed gets the default).
+EXAMPLES = {"demo": 6, "fit-gms": 5, "validate": 6}
+DEFAULT_EXAMPLES = 8
+
+
+@pytest.fixture(scope="module")
+def inputs(tmp_path_factory: pytest.TempPathFactory) -> fuzz_cli.Inputs:
+    return fuzz_cli.make_inputs(tmp_path_factory.mktemp("fuzz-inputs"))
+
+
+def test_every_command_of_the_parser_is_fuzzed() -> None:
+    from ident.cli import COMMANDS as MODULES
+
+    assert set(COMMANDS) == {m.replace("_", "-") for m in MODULES}
+    for name, options in COMMANDS.items():
+        argv = fuzz_cli.base_argv(name, options)
+        assert argv[0] == name
+        assert all(fuzz_cli._pools(name, o)["valid"] for o in options), name
+
+
+@pytest.mark.parametrize("command", sorted(COMMANDS))
+def test_fuzz_command(command: str, inputs: fuzz_cli.Inputs, tmp_path: Path) -> None:
+    options = COMMANDS[command]
+
+    @settings(max_examples=EXAMPLES.get(command, DEFAULT_EXAMPLES), deadline=None, derandomize=True,
+              database=None, suppress_health_check=list(HealthCheck))
+    @given(fuzz_cli.cases(command, options, allow_valid_expensive=False, cheap=True))
+    def case(c: fuzz_cli.Case) -> None:
+        outcome = fuzz_cli.run_case(c, inputs, tmp_path, timeout=120)
+        assert not outcome.problems, (f"{c.describe()}\nexit {outcome.code}, {', '.join(outcome.problems)}\n"
+                                      f"stderr:\n{outcome.stderr[-3000:]}")
+
+    case()
+
+
+def test_the_checks_see_a_traceback_a_failed_run_that_wrote_and_a_modified_input(tmp_path: Path) -> None:
+    """The invariants can fail: each broken behaviour is reported."""
+    case = fuzz_cli.Case("fit-static", ("fit-static", "@cv"), None, False, True)
+    before = {"out/old.json": "a", "in.csv": "b"}
+    same = dict(before)
+    assert fuzz_cli.check(case, 2, "", "ident fit-static: error: bad\n", None, before, same, {}, {}, {"in.csv"},
+                          tmp_path) == []
+    assert "traceback" in fuzz_cli.check(case, None, "", "", ValueError("x"), before, same, {}, {}, set(), tmp_path)
+    assert "exit code" in fuzz_cli.check(case, 2, "", "one\ntwo\n", None, before, same, {}, {}, set(), tmp_path)
+    assert "exit code" in fuzz_cli.check(case, 1, "", "ident fit-static: failed:\n", None, before, same, {}, {},
+                                         set(), tmp_path)
+    wrote = {**before, "out/new.json": "c"}
+    assert "output from a failed run" in fuzz_cli.check(case, 1, "", "ident fit-static: failed: no fit here\n", None,
+                                                        before, wrote, {}, {}, set(), tmp_path)
+    changed = {**before, "in.csv": "z"}
+    assert "modified input" in fuzz_cli.check(case, 0, "ok", "", None, before, changed, {}, {}, {"in.csv"}, tmp_path)
+    left = {**before, "out/.old.json.ident-tmp-1-ab": "t"}
+    assert "temporary file left" in fuzz_cli.check(case, 2, "", "ident fit-static: error: x\n", None, before, left,
+                                                   {}, {}, set(), tmp_path)
+
+
+@pytest.mark.parametrize("how", fuzz_cli.CSV_CORRUPTIONS)
+def test_csv_corruptions_change_the_record(how: str, inputs: fuzz_cli.Inputs) -> None:
+    data = inputs.text("cv")
+    assert fuzz_cli.corrupt(data, "csv", how, 0.5) != data
+
+
+@pytest.mark.parametrize("how", fuzz_cli.JSON_CORRUPTIONS)
+def test_json_corruptions_change_the_model_file(how: str, inputs: fuzz_cli.Inputs) -> None:
+    data = inputs.text("gms")
+    assert fuzz_cli.corrupt(data, "json", how, 0.5) != data
+
+
+@pytest.fixture(scope="module")
+def fit_plant_template(tmp_path_factory: pytest.TempPathFactory) -> tuple[Path, float, dict, dict]:
+    """The kill test's fit-plant folder: inputs, an earlier (marked) output set, the undisturbed time."""
+    base = tmp_path_factory.mktemp("kill")
+    shutil.copy(ROOT / "fitting" / "static.json", base / "static.json")
+    shutil.copy(ROOT / "fitting" / "gms.json", base / "gms.json")
+    return kill_test.prepare(base, "fit-plant")
+
+
+@pytest.mark.parametrize(("sig", "code"), [(signal.SIGINT, 130), (signal.SIGTERM, 143)])
+def test_interrupted_fit_plant_keeps_the_earlier_outputs(fit_plant_template: tuple[Path, float, dict, dict],
+                                                          tmp_path: Path, sig: int, code: int) -> None:
+    """SIGINT / SIGTERM at a random point of a writing command whose outputs exist: the old set or the new."""
+    template, duration, new, old = fit_plant_template
+    delay = random.Random(int(sig)).uniform(0.2, 0.9) * duration
+    trial = kill_test.run_trial("fit-plant", template, tmp_path / "trial", new, old, sig, delay)
+    assert trial.code in (0, code), trial.stderr
+    assert trial.state == ("new" if trial.code == 0 else "old"), (trial.kinds, delay)
+    if trial.code == code:
+        assert trial.stderr.strip().splitlines()[-1] == "ident fit-plant: interrupted"
+    assert trial.leftovers == ()
+    assert trial.modified == ()
