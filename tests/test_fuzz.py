@@ -12,6 +12,7 @@ runs many).
 from __future__ import annotations
 
 import random
+import re
 import shutil
 import signal
 import sys
@@ -117,3 +118,80 @@ def test_interrupted_fit_plant_keeps_the_earlier_outputs(fit_plant_template: tup
         assert trial.stderr.strip().splitlines()[-1] == "ident fit-plant: interrupted"
     assert trial.leftovers == ()
     assert trial.modified == ()
+
+
+# --------------------------------------------------------------------------- the cases found by hand and by fuzzing
+
+def _run(argv: list[str], cwd: Path, monkeypatch: pytest.MonkeyPatch, capsys: pytest.CaptureFixture) -> tuple[int, str]:
+    from ident.cli import main
+
+    monkeypatch.chdir(cwd)
+    code = main(argv)
+    captured = capsys.readouterr()
+    assert "Traceback" not in captured.err
+    return code, captured.err
+
+
+SHORT = ["--model", str(ROOT / "fitting" / "gms.json"), "--plant-params", str(ROOT / "fitting" / "plant.json"),
+         "--frequency", "1", "--duration", "0.25", "--out", "val"]
+
+
+@pytest.mark.parametrize(("argv", "expected"), [
+    (["--K", "inf"], "ident validate: error: --K must be positive and finite [N]. Got inf instead."),
+    (["--sample-time", "1e-9", "--duration", "0.001"],
+     "ident validate: error: --duration must be at least 0.25 s (a quarter revolution at 1 Hz). Got 0.001 instead."),
+    (["--encoder", "1"], "ident validate: error: --encoder (1 m) must be finer than a tenth of the radius (0.003 m). "
+                         "Got 1.0 instead."),
+    (["--sample-time", "5e-3"], "ident validate: error: --substeps must be at least 3 for a --sample-time of 0.005 s: "
+                                "the integration step 0.005 s exceeds the stability limit 0.00246 s of the plant's "
+                                "contact stiffness. Got 1 instead."),
+])
+def test_validate_refuses_meaningless_settings_in_one_line(argv: list[str], expected: str, tmp_path: Path,
+                                                           monkeypatch: pytest.MonkeyPatch,
+                                                           capsys: pytest.CaptureFixture) -> None:
+    code, err = _run(["validate", "--controller", "smc", *SHORT, *argv], tmp_path, monkeypatch, capsys)
+    assert (code, err.strip().splitlines()[-1]) == (2, expected)
+    assert len([w for w in err.splitlines() if ": error: " in w]) == 1
+    assert list(tmp_path.iterdir()) == []
+
+
+def test_sample_time_slow_for_the_loop_is_a_warning_naming_both(tmp_path: Path, monkeypatch: pytest.MonkeyPatch,
+                                                                capsys: pytest.CaptureFixture) -> None:
+    argv = ["validate", "--controller", "smc", *SHORT, "--sample-time", "5e-3", "--substeps", "3", "--compare", "pid"]
+    code, err = _run(argv, tmp_path, monkeypatch, capsys)
+    warning = ("ident validate: warning: --sample-time (0.005 s, a 200 Hz sample rate) is slow for the loop: smc lam "
+               "/ (2 pi) 47.7 Hz needs a sample rate of at least 477 Hz (10 samples per period, --sample-time <= "
+               "0.00209 s); expect a poor or unstable loop")
+    assert warning in err.splitlines()
+    assert code in (0, 1)
+    # the default sampling gives no such warning
+    code, err = _run(["validate", "--controller", "smc", *SHORT, "--sample-time", "1e-3"], tmp_path, monkeypatch, capsys)
+    assert code == 0 and "slow for the loop" not in err
+
+
+def test_generate_refuses_an_empty_out(tmp_path: Path, monkeypatch: pytest.MonkeyPatch,
+                                       capsys: pytest.CaptureFixture) -> None:
+    for experiment in ("frf", "all"):
+        code, err = _run(["generate", experiment, "--out", ""], tmp_path, monkeypatch, capsys)
+        assert (code, err.strip()) == (2, "ident generate: error: --out: empty file name")
+    assert list(tmp_path.iterdir()) == []
+
+
+@pytest.mark.parametrize(("command", "flag"), [(name, o.flag or o.dest) for name, options in sorted(COMMANDS.items())
+                                               for o in options if o.kind == "text"])
+def test_an_empty_value_is_refused_not_taken_as_the_default(command: str, flag: str, tmp_path: Path,
+                                                            monkeypatch: pytest.MonkeyPatch,
+                                                            capsys: pytest.CaptureFixture) -> None:
+    options = COMMANDS[command]
+    positionals, given = fuzz_cli._split(fuzz_cli.base_argv(command, options)[1:], options)
+    option = next(o for o in options if (o.flag or o.dest) == flag)
+    if option.flag is None:
+        positionals = [""] * max(1, len(positionals))
+    else:
+        given[flag] = [""]
+    argv = [command, *positionals, *[w for k, v in given.items() for w in [k, *v]]]
+    argv = [str(ROOT / "fitting" / "gms.json") if w.startswith("@") else w for w in argv]
+    code, err = _run(argv, tmp_path, monkeypatch, capsys)
+    assert code == 2
+    assert re.fullmatch(rf"ident {command}: error: \S+: empty (file name|folder name|value)", err.strip()), err
+    assert list(tmp_path.iterdir()) == []

@@ -124,12 +124,14 @@ def _main(argv: Sequence[str] | None) -> int:
     if args.command is None:
         parser.print_help()
         return 2
+    from ident.cli.common import refuse_empty_values
     from ident.cli.flags import to_flags
 
     stdout = _PipeSafe(sys.stdout)
     try:
         with contextlib.redirect_stdout(stdout), warnings.catch_warnings():
             warnings.showwarning = _one_line_warnings(args.command, warnings.showwarning)
+            refuse_empty_values(_command_parser(parser, args.command), args)
             return int(args.run(args) or 0)
     except InputError as exc:
         _say(f"ident {args.command}: error: {to_flags(args.command, str(exc))}")
@@ -144,6 +146,12 @@ def _main(argv: Sequence[str] | None) -> int:
         return 143 if isinstance(exc, Terminated) else 130
     finally:
         stdout.flush()
+
+
+def _command_parser(parser: argparse.ArgumentParser, command: str) -> argparse.ArgumentParser:
+    """The subparser of ``command``."""
+    sub = next(a for a in parser._actions if isinstance(a, argparse._SubParsersAction))
+    return sub.choices[command]
 
 
 def _one_line_warnings(command: str, fallback: Callable[..., None]) -> Callable[..., None]:

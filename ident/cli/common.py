@@ -38,6 +38,42 @@ def add_plot_option(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--plot", metavar="FILE", default=None, help="write a figure of the result (png, svg, pdf)")
 
 
+PATH_OPTIONS = frozenset({"data", "out", "plot", "static", "model", "plant_params", "plant_model", "reference",
+                          "validate_on"})
+"""Destinations of the options that name a file or folder (for the wording of the empty-value refusal)."""
+
+
+def refuse_empty_values(parser: argparse.ArgumentParser, args: argparse.Namespace) -> None:
+    """An empty text value (``--out ''``, ``--static ''``) is never taken as the default: InputError.
+
+    Parameters
+    ----------
+    parser : argparse.ArgumentParser
+        The command's parser (its actions name the options).
+    args : argparse.Namespace
+        The parsed command line.
+
+    Examples
+    --------
+    >>> p = argparse.ArgumentParser(prog="x")
+    >>> _ = p.add_argument("--static", default=None, metavar="FILE")
+    >>> refuse_empty_values(p, p.parse_args(["--static", "a.json"]))
+    >>> refuse_empty_values(p, p.parse_args(["--static", " "]))
+    Traceback (most recent call last):
+    ...
+    ident.errors.InputError: --static: empty file name
+    """
+    for action in parser._actions:
+        value = getattr(args, action.dest, None)
+        if value == action.default:
+            continue
+        values = value if isinstance(value, list) else [value]
+        if any(isinstance(v, str) and not v.strip() for v in values):
+            name = max(action.option_strings, key=len) if action.option_strings else str(action.metavar or action.dest)
+            what = ("folder name" if action.metavar == "DIR" else "file name") if action.dest in PATH_OPTIONS else "value"
+            raise InputError(f"{name}: empty {what}")
+
+
 def parse_columns(items: list[str]) -> dict[str, str]:
     """``["position=qm", ...]`` -> ``{"position": "qm"}``; bad items raise InputError.
 
