@@ -143,6 +143,7 @@ class ScenarioOptions:
                              f"glitch window of a sixteenth of a revolution). Got {self.sample_time!r} instead.")
         if self.reference in REFERENCE_KINDS:
             _check_encoder(self.encoder_resolution, self.radius, "radius")
+            _check_noise(self.position_noise, self.radius, "radius")
 
     def built_in_samples(self) -> int:
         """Samples of the built-in reference, from the options alone."""
@@ -242,6 +243,13 @@ def check_step(plant: AxisPlant, sample_time: float, substeps: int) -> None:
                          f"{h_max:.3g} s of the plant's contact stiffness. Got {substeps!r} instead.")
 
 
+def _check_noise(noise: float, size: float, what: str) -> None:
+    """Encoder noise above a tenth of the path's size buries the response (InputError)."""
+    if noise > 0.1 * size:
+        raise InputError(f"The 'position_noise' parameter ({noise:g} m) must be below a tenth of the {what} "
+                         f"({0.1 * size:g} m). Got {noise!r} instead.")
+
+
 def memory_bound() -> int:
     """The most memory a run may ask for [bytes]: a quarter of the physical memory.
 
@@ -324,6 +332,7 @@ def _reference(options: ScenarioOptions, runs: int) -> tuple[Reference, str | No
     t = np.arange(time[0], time[-1], options.sample_time)
     x = np.interp(t, time, position)
     _check_encoder(options.encoder_resolution, 0.5 * float(np.ptp(x)), "reference's half stroke")
+    _check_noise(options.position_noise, 0.5 * float(np.ptp(x)), "reference's half stroke")
     ref = reference_from_samples(t - t[0], x, None)
     if not ref.reversals:
         raise InputError(f"The 'reference' file {options.reference} has no reversals to evaluate.")
