@@ -682,6 +682,8 @@ def run_case(case: Case, inputs: Inputs, work: Path, timeout: float = 300.0) -> 
     problems = check(case, code, out.getvalue(), err.getvalue(), raised, before, after, inputs_before,
                      snapshot(inputs.folder), input_names, folder)
     shutil.rmtree(folder, ignore_errors=True)
+    if code in (130, 143):  # the in-process command caught an interrupt meant for the fuzzing: stop
+        raise KeyboardInterrupt
     return Outcome(case, code, out.getvalue(), err.getvalue(), seconds, tuple(problems))
 
 

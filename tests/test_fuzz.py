@@ -165,7 +165,8 @@ def test_sample_time_slow_for_the_loop_is_a_warning_naming_both(tmp_path: Path, 
     assert warning in err.splitlines()
     assert code in (0, 1)
     # the default sampling gives no such warning
-    code, err = _run(["validate", "--controller", "smc", *SHORT, "--sample-time", "1e-3"], tmp_path, monkeypatch, capsys)
+    argv = ["validate", "--controller", "smc", *SHORT, "--sample-time", "1e-3"]
+    code, err = _run(argv, tmp_path, monkeypatch, capsys)
     assert code == 0 and "slow for the loop" not in err
 
 

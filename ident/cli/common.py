@@ -70,7 +70,9 @@ def refuse_empty_values(parser: argparse.ArgumentParser, args: argparse.Namespac
         values = value if isinstance(value, list) else [value]
         if any(isinstance(v, str) and not v.strip() for v in values):
             name = max(action.option_strings, key=len) if action.option_strings else str(action.metavar or action.dest)
-            what = ("folder name" if action.metavar == "DIR" else "file name") if action.dest in PATH_OPTIONS else "value"
+            what = "value"
+            if action.dest in PATH_OPTIONS:
+                what = "folder name" if action.metavar == "DIR" else "file name"
             raise InputError(f"{name}: empty {what}")
 
 

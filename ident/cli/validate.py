@@ -63,8 +63,8 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--sweep", default=None, metavar="PARAM=START:STOP:N",
                    help=f"run --controller for N values of one gain ({', '.join(GAINS)}), log-spaced when the "
                         "range spans a decade or more; writes sweep.json and sweep.png")
-    p.add_argument("--out", default=None, metavar="DIR", help="output folder (default validation/<controller>/); only the "
-                   "command's own files (metrics.json, report.txt, overview.png, sweep.*) are written there")
+    p.add_argument("--out", default=None, metavar="DIR", help="output folder (default validation/<controller>/); only "
+                   "the command's own files (metrics.json, report.txt, overview.png, sweep.*) are written there")
     p.add_argument("--plot", default=None, metavar="FILE", help="also write the overview figure here")
     p.set_defaults(run=run)
 

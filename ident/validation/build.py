@@ -18,6 +18,7 @@ import numpy as np
 
 from ident.errors import InputError
 from ident.models.plant import AxisPlant
+from ident.validation.gains import DEFAULT_GAINS
 from ident.validation.references import (
     Reference,
     circle_reference,
@@ -25,7 +26,6 @@ from ident.validation.references import (
     reference_from_samples,
     sine_reference,
 )
-from ident.validation.gains import DEFAULT_GAINS
 from ident.validation.scenario import DesignModel, RunSpec, Scenario
 from ident.validation.setup import (
     DEFAULT_PLANT,
