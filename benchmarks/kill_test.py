@@ -33,6 +33,7 @@ import subprocess
 import sys
 import tempfile
 import time
+from collections.abc import Callable
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -134,8 +135,12 @@ class Trial:
 
 
 def run_trial(name: str, template: Path, folder: Path, new: dict[str, str], old: dict[str, str], sig: int,
-              delay: float) -> Trial:
-    """Copy ``template`` to ``folder``, run ``name`` there, send ``sig`` after ``delay`` s, classify, clean up."""
+              delay: float, wait: Callable[[subprocess.Popen, float], None] | None = None) -> Trial:
+    """Copy ``template`` to ``folder``, run ``name`` there, send ``sig`` after ``delay`` s, classify, clean up.
+
+    ``wait(process, delay)``, when given, replaces the plain sleep (e.g. to count the delay
+    from the end of the interpreter's start-up).
+    """
     argv, outputs, inputs = COMMANDS[name]
     shutil.copytree(template, folder, symlinks=True)
     before = snapshot_inputs(folder, inputs)
@@ -143,7 +148,10 @@ def run_trial(name: str, template: Path, folder: Path, new: dict[str, str], old:
     p = subprocess.Popen([sys.executable, "-m", "ident", *argv], cwd=folder, env=env,
                          stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True,
                          preexec_fn=default_sigint)
-    time.sleep(delay)
+    if wait is None:
+        time.sleep(delay)
+    else:
+        wait(p, delay)
     if p.poll() is None:
         p.send_signal(sig)
     _, err = p.communicate(timeout=600)

@@ -109,10 +109,14 @@ def fit_plant_template(tmp_path_factory: pytest.TempPathFactory) -> tuple[Path, 
 def test_interrupted_fit_plant_keeps_the_earlier_outputs(fit_plant_template: tuple[Path, float, dict, dict],
                                                           tmp_path: Path, sig: int, code: int) -> None:
     """SIGINT / SIGTERM at a random point of a writing command whose outputs exist: the old set or the new."""
+    from test_outputs import wait_started
+
     template, duration, new, old = fit_plant_template
-    delay = random.Random(int(sig)).uniform(0.2, 0.9) * duration
-    trial = kill_test.run_trial("fit-plant", template, tmp_path / "trial", new, old, sig, delay)
-    assert trial.code in (0, code), trial.stderr
+    # counted from the end of the interpreter's start-up (an interrupt inside Python's own start-up,
+    # before the first line of the package runs, is Python's: it writes nothing)
+    delay = random.Random(int(sig)).uniform(0.0, 0.7) * duration
+    trial = kill_test.run_trial("fit-plant", template, tmp_path / "trial", new, old, sig, delay, wait=wait_started)
+    assert trial.code in (0, code), (trial.code, trial.stderr)
     assert trial.state == ("new" if trial.code == 0 else "old"), (trial.kinds, delay)
     if trial.code == code:
         assert trial.stderr.strip().splitlines()[-1] == "ident fit-plant: interrupted"

@@ -124,14 +124,14 @@ def _main(argv: Sequence[str] | None) -> int:
     if args.command is None:
         parser.print_help()
         return 2
-    from ident.cli.common import refuse_empty_values
+    from ident.cli.common import check_text_values
     from ident.cli.flags import to_flags
 
     stdout = _PipeSafe(sys.stdout)
     try:
         with contextlib.redirect_stdout(stdout), warnings.catch_warnings():
             warnings.showwarning = _one_line_warnings(args.command, warnings.showwarning)
-            refuse_empty_values(_command_parser(parser, args.command), args)
+            check_text_values(_command_parser(parser, args.command), args)
             return int(args.run(args) or 0)
     except InputError as exc:
         _say(f"ident {args.command}: error: {to_flags(args.command, str(exc))}")

@@ -43,8 +43,11 @@ PATH_OPTIONS = frozenset({"data", "out", "plot", "static", "model", "plant_param
 """Destinations of the options that name a file or folder (for the wording of the empty-value refusal)."""
 
 
-def refuse_empty_values(parser: argparse.ArgumentParser, args: argparse.Namespace) -> None:
+def check_text_values(parser: argparse.ArgumentParser, args: argparse.Namespace) -> None:
     """An empty text value (``--out ''``, ``--static ''``) is never taken as the default: InputError.
+
+    A value holding a NUL character (possible from Python, never from a shell) is refused too:
+    no file name can hold one.
 
     Parameters
     ----------
@@ -57,19 +60,26 @@ def refuse_empty_values(parser: argparse.ArgumentParser, args: argparse.Namespac
     --------
     >>> p = argparse.ArgumentParser(prog="x")
     >>> _ = p.add_argument("--static", default=None, metavar="FILE")
-    >>> refuse_empty_values(p, p.parse_args(["--static", "a.json"]))
-    >>> refuse_empty_values(p, p.parse_args(["--static", " "]))
+    >>> check_text_values(p, p.parse_args(["--static", "a.json"]))
+    >>> check_text_values(p, p.parse_args(["--static", " "]))
     Traceback (most recent call last):
     ...
     ident.errors.InputError: --static: empty file name
+    >>> check_text_values(p, p.parse_args(["--static", "a" + chr(0) + "b"]))
+    Traceback (most recent call last):
+    ...
+    ident.errors.InputError: --static: a NUL character in 'a\\x00b'
     """
     for action in parser._actions:
         value = getattr(args, action.dest, None)
         if value == action.default:
             continue
         values = value if isinstance(value, list) else [value]
+        name = max(action.option_strings, key=len) if action.option_strings else str(action.metavar or action.dest)
+        for v in values:
+            if isinstance(v, str) and "\x00" in v:
+                raise InputError(f"{name}: a NUL character in {v!r}")
         if any(isinstance(v, str) and not v.strip() for v in values):
-            name = max(action.option_strings, key=len) if action.option_strings else str(action.metavar or action.dest)
             what = "value"
             if action.dest in PATH_OPTIONS:
                 what = "folder name" if action.metavar == "DIR" else "file name"
