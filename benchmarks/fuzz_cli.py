@@ -21,7 +21,7 @@ cases may be valid (the others get at least one bad value).
 
 Usage::
 
-    nice python benchmarks/fuzz_cli.py [--cases 1200] [--seed S] [--commands fit-static ...] [--demo-runs 1]
+    nice python benchmarks/fuzz_cli.py [--cases 1200] [--seed S] [--commands fit-static ...] [--demo-runs 1] [--full]
 
 The seed is printed; the same seed draws the same cases. The fast slice of these cases
 is ``tests/test_fuzz.py``; interrupts (SIGINT, SIGTERM at random points) are
@@ -242,6 +242,7 @@ class Option:
     kind: str  # float, int, choice, flag, text
     choices: tuple[str, ...] = ()
     required: bool = False
+    repeat: bool = False  # action "append": each occurrence adds a value
 
 
 def commands() -> dict[str, list[Option]]:
@@ -269,7 +270,8 @@ def commands() -> dict[str, list[Option]]:
                 kind = "text"
             options.append(Option(action.option_strings[-1] if action.option_strings else None, action.dest, takes,
                                   action.nargs in ("+", "*"), kind,
-                                  tuple(str(c) for c in action.choices or ()), bool(action.required)))
+                                  tuple(str(c) for c in action.choices or ()), bool(action.required),
+                                  isinstance(action, argparse._AppendAction)))
         found[name] = options
     return found
 
@@ -463,9 +465,8 @@ def cases(draw: Callable[..., Any], command: str, options: list[Option], allow_v
             continue
         if option.many:
             values = draw(st.lists(st.sampled_from(pools[mode]), min_size=1, max_size=2))
-        elif option.dest == "column" and option.flag in given:
-            values = given[option.flag] + ["--column", draw(st.sampled_from(pools[mode]))]
-            values = [v for v in values if v != "--column"]
+        elif option.repeat:  # a repeatable option (--column): one more occurrence
+            values = given.get(option.flag, []) + [draw(st.sampled_from(pools[mode]))]
         else:
             values = [draw(st.sampled_from(pools[mode]))]
         given[option.flag] = values
@@ -495,8 +496,9 @@ def cases(draw: Callable[..., Any], command: str, options: list[Option], allow_v
         given[flag] = [value]
         all_valid = False
     words = [command] + positionals
+    repeated = {o.flag for o in options if o.repeat}
     for flag, values in given.items():
-        if flag == "--column":
+        if flag in repeated:
             for v in values:
                 words += [flag, v]
         else:
@@ -694,7 +696,7 @@ WEIGHTS = {"generate": 1.0, "fit-static": 1.0, "fit-plant": 1.0, "fit-gms": 1.0,
 
 
 def fuzz(command: str, n: int, seed: int, inputs: Inputs, work: Path, options: list[Option],
-         record: Callable[[Outcome], None], demo_runs: int = 0) -> None:
+         record: Callable[[Outcome], None], demo_runs: int = 0, cheap: bool = True) -> None:
     """Run ``n`` hypothesis cases of ``command`` (seeded), passing each outcome to ``record``."""
     valid_expensive = [demo_runs]
 
@@ -704,7 +706,7 @@ def fuzz(command: str, n: int, seed: int, inputs: Inputs, work: Path, options: l
     @given(st.data())
     def body(data: st.DataObject) -> None:
         allow = valid_expensive[0] > 0
-        case = data.draw(cases(command, options, allow_valid_expensive=allow))
+        case = data.draw(cases(command, options, allow_valid_expensive=allow, cheap=cheap))
         if command in EXPENSIVE and case.all_valid:
             valid_expensive[0] -= 1
         record(run_case(case, inputs, work))
@@ -718,6 +720,8 @@ def main() -> int:
     parser.add_argument("--seed", type=int, default=None)
     parser.add_argument("--commands", nargs="+", default=None, help="commands to fuzz (default: every one)")
     parser.add_argument("--demo-runs", type=int, default=1, help="valid (full, about a minute) demo runs allowed")
+    parser.add_argument("--full", action="store_true", help="also drop the options that keep a case cheap "
+                        "(fit-gms --no-refine, --no-compare: about 10 s a case)")
     parser.add_argument("--verbose", action="store_true", help="print every case")
     args = parser.parse_args()
     seed = args.seed if args.seed is not None else int(time.time()) % 100000
@@ -748,7 +752,8 @@ def main() -> int:
                           f"{outcome.line()[:200]} {flag}", flush=True)
 
             t1 = time.perf_counter()
-            fuzz(name, share[name], seed + i, inputs, Path(tmp), found[name], record, args.demo_runs)
+            fuzz(name, share[name], seed + i, inputs, Path(tmp), found[name], record, args.demo_runs,
+                 cheap=not args.full)
             c = counts[name]
             print(f"{name}: {c['cases']} cases in {time.perf_counter() - t1:.0f} s, exits "
                   f"{ {k: v for k, v in sorted(c.items()) if k.startswith('exit')} }", flush=True)

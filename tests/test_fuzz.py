@@ -29,7 +29,7 @@ import kill_test  # noqa: E402
 
 COMMANDS = fuzz_cli.commands()
 #: Examples per command in the fast slice (a command not listed gets the default).
-EXAMPLES = {"demo": 6, "fit-gms": 5, "validate": 6}
+EXAMPLES = {"demo": 6, "fit-gms": 5, "fit-static": 6, "generate": 6, "validate": 6}
 DEFAULT_EXAMPLES = 8
 
 
