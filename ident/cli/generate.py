@@ -58,8 +58,6 @@ def run(args: argparse.Namespace) -> int:
 
     if args.seed < 0:
         raise InputError(f"--seed {args.seed}: expected a non-negative integer")
-    if args.out is not None and not args.out.strip():
-        raise InputError("--out: empty file name")
     names = list(DEFAULT_FILES) if args.experiment == "all" else [args.experiment]
     if args.experiment == "all":
         folder = Path(args.out or "data")
