@@ -283,7 +283,7 @@ def commands() -> dict[str, list[Option]]:
 BOUNDARY_NUMBERS = ("0", "-1", "-0.5", "nan", "inf", "-inf", "1e300", "-1e300", "1e-300", "", "0.0", "5e-324")
 WRONG_VALUES = ("abc", "1,5", "0x10", "[1]", "1 2", "None", "--", "1e", "true", "é", "-")
 BOUNDARY_INTS = ("0", "-1", "99999999999999999999", "", "2147483648", "-2147483649", "1e3", "3.5")
-PATHS_BAD = ("@missing", "@dir", "", "/dev/null", "@bad", "@old", "out", "/", "a\x00b", "x" * 300)
+PATHS_BAD = ("@missing", "@dir", "", "/dev/null", "@bad", "@old", "out", "@old/x", "a\x00b", "x" * 300)
 OUT_VALID = ("out/new/file.json", "@old", "out/x.json")
 PLOT_VALID = ("out/fig.png", "out/fig.svg", "out/fig.pdf")
 PLOT_BAD = ("fig.xyz", "fig", "@dir", "", "/dev/null", "@old", "@input")
@@ -568,7 +568,7 @@ def _resolve(word: str, inputs: Inputs, folder: Path, bad_path: Path | None, fir
 _STRICT = re.compile(r"^ident(?: [\w-]+)?: error: \S.*$")
 _FAILED = re.compile(r"^ident [\w-]+: failed: .{8,}$")
 _WARNING = re.compile(r"^ident(?: [\w-]+)?: warning: ")
-_PROGRESS = re.compile(r"^\s*(\[[#.]+\]|\r)")
+_RAW_WARNING = re.compile(r"\.py:\d+: \w*Warning: ")
 
 
 def _finite_json(text: str) -> bool:
@@ -592,10 +592,12 @@ def check(case: Case, code: int | None, out: str, err: str, raised: BaseExceptio
     if raised is not None or "Traceback" in err or "Traceback" in out:
         problems.append("traceback")
     lines = [w for w in err.replace("\r", "\n").splitlines() if w.strip()]
-    other = [w for w in lines if not _WARNING.match(w) and not _PROGRESS.match(w)]
+    if any(_RAW_WARNING.search(w) for w in lines):
+        problems.append("raw warning")  # a Python warning with its file and source line, not one line
+    errors = [w for w in lines if w.startswith("ident") and not _WARNING.match(w)]
     if code == 2:
-        if len(other) != 1 or not _STRICT.match(other[0]):
-            problems.append("exit code")  # exit 2 without exactly one error line
+        if len(errors) != 1 or not _STRICT.match(errors[0]) or lines[-1] != errors[0]:
+            problems.append("exit code")  # exit 2 without exactly one error line (progress lines may precede it)
     elif code == 1:
         if not any(_FAILED.match(w) for w in lines):
             problems.append("exit code")

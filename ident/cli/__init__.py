@@ -159,7 +159,9 @@ def _one_line_warnings(command: str, fallback: Callable[..., None]) -> Callable[
 
     Data warnings (:class:`ident.data.records.DataWarning`) and the other warnings of the
     library are meant for the user: one line each, without the Python file and source line.
-    Other warnings (a library's DeprecationWarning, ...) go to ``fallback``.
+    A RuntimeWarning (numpy's overflow from values out of range, ...) is one line too, with
+    the module and line it came from. Other warnings (a library's DeprecationWarning, ...)
+    go to ``fallback``.
     """
     from ident.cli.flags import to_flags
 
@@ -167,6 +169,8 @@ def _one_line_warnings(command: str, fallback: Callable[..., None]) -> Callable[
              file: TextIO | None = None, line: str | None = None) -> None:
         if issubclass(category, UserWarning):
             _say(f"ident {command}: warning: {to_flags(command, str(message))}")
+        elif issubclass(category, RuntimeWarning):
+            _say(f"ident {command}: warning: {message} ({os.path.basename(filename)} line {lineno})")
         else:
             fallback(message, category, filename, lineno, file, line)
 

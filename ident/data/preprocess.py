@@ -213,7 +213,7 @@ class Preprocessing:
         (100.0, 50.0)
         """
         fc = self.cutoff_ratio * sample_rate_hz if self.cutoff_hz is None else self.cutoff_hz
-        if not fc < 0.5 * sample_rate_hz:
+        if not 0.0 < fc / (0.5 * sample_rate_hz) < 1.0:  # positive after normalising (5e-324 Hz is not)
             raise InputError(f"The 'cutoff_hz' parameter must be in (0, {0.5 * sample_rate_hz:g}) Hz (the Nyquist "
                              f"frequency of the record). Got {fc!r} instead.")
         return float(fc)

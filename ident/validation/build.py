@@ -413,8 +413,14 @@ def build_scenario(model: str | os.PathLike, options: ScenarioOptions, plant_par
     required = plant_params is not None
     plant_path = plant_params if required else DEFAULT_PLANT
     design = design_from_files(model, plant_path, plant_required=required)
-    if plant_model is not None:
-        plant, note = plant_from_file(plant_model, plant_path, options.force_limit, plant_required=required)
-    else:
-        plant, note = plant_from_design(design, options.force_limit), "the design model (no mismatch)"
+    try:
+        if plant_model is not None:
+            plant, note = plant_from_file(plant_model, plant_path, options.force_limit, plant_required=required)
+        else:
+            plant, note = plant_from_design(design, options.force_limit), "the design model (no mismatch)"
+    except InputError:
+        raise
+    except ValueError as exc:  # a plant value out of its bounds (a negative damping in a plant file, ...)
+        where = plant_model if plant_model is not None else design.sources.get("mass and damping", "the design model")
+        raise InputError(f"{where}: {exc}") from None
     return make_scenario(design, plant, options, runs, note)
