@@ -200,3 +200,25 @@ def test_an_empty_value_is_refused_not_taken_as_the_default(command: str, flag: 
     assert code == 2
     assert re.fullmatch(rf"ident {command}: error: \S+: empty (file name|folder name|value)", err.strip()), err
     assert list(tmp_path.iterdir()) == []
+
+
+GMS_CHEAP = ("--mass", "20", "--elements", "4", "--no-refine", "--no-compare", "--quiet", "--out", "out/gms.json")
+
+
+@pytest.mark.parametrize(("case", "code", "line"), [
+    (fuzz_cli.Case("fit-gms", ("fit-gms", "@ps", "--static", "@static", *GMS_CHEAP, "--cutoff", "5e-324"), None,
+                   False, False), 2, "ident fit-gms: error: --cutoff must be in (0, 500) Hz"),
+    (fuzz_cli.Case("validate", ("validate", "--controller", "pid", "--model", "@gms", "--plant-params", "@bad",
+                                "--frequency", "1", "--duration", "0.25", "--sample-time", "1e-3", "--out", "out/val"),
+                   ("plant", "negative_value", 0.36), False, False),
+     2, "bad.json: The 'damping' parameter must be a number in [0, 1e+07] N s/m. Got -1.0 instead."),
+    (fuzz_cli.Case("fit-plant", ("fit-plant", "@frf", "--static", "a\x00b", "--out", "@old"), None, True, False),
+     2, "ident fit-plant: error: --static: a NUL character in 'a\\x00b'"),
+    (fuzz_cli.Case("fit-gms", ("fit-gms", "@bad", "--static", "@static", *GMS_CHEAP[2:], "--mass", "1e300"),
+                   ("ps", "rename_column", 0.66), False, False), 2, "the friction does not rise along the branches"),
+], ids=["cutoff-underflow", "negative-plant-damping", "nul-in-path", "overflow-warning"])
+def test_cases_the_fuzzing_found(case: fuzz_cli.Case, code: int, line: str, inputs: fuzz_cli.Inputs,
+                                 tmp_path: Path) -> None:
+    outcome = fuzz_cli.run_case(case, inputs, tmp_path)
+    assert outcome.problems == () and outcome.code == code, (outcome.problems, outcome.stderr)
+    assert line in outcome.stderr.strip().splitlines()[-1]
