@@ -124,12 +124,14 @@ def _main(argv: Sequence[str] | None) -> int:
     if args.command is None:
         parser.print_help()
         return 2
+    from ident.cli.common import check_text_values
     from ident.cli.flags import to_flags
 
     stdout = _PipeSafe(sys.stdout)
     try:
         with contextlib.redirect_stdout(stdout), warnings.catch_warnings():
             warnings.showwarning = _one_line_warnings(args.command, warnings.showwarning)
+            check_text_values(_command_parser(parser, args.command), args)
             return int(args.run(args) or 0)
     except InputError as exc:
         _say(f"ident {args.command}: error: {to_flags(args.command, str(exc))}")
@@ -146,12 +148,20 @@ def _main(argv: Sequence[str] | None) -> int:
         stdout.flush()
 
 
+def _command_parser(parser: argparse.ArgumentParser, command: str) -> argparse.ArgumentParser:
+    """The subparser of ``command``."""
+    sub = next(a for a in parser._actions if isinstance(a, argparse._SubParsersAction))
+    return sub.choices[command]
+
+
 def _one_line_warnings(command: str, fallback: Callable[..., None]) -> Callable[..., None]:
     """A ``warnings.showwarning`` that prints a UserWarning as ``ident CMD: warning: <message>``.
 
     Data warnings (:class:`ident.data.records.DataWarning`) and the other warnings of the
     library are meant for the user: one line each, without the Python file and source line.
-    Other warnings (a library's DeprecationWarning, ...) go to ``fallback``.
+    A RuntimeWarning (numpy's overflow from values out of range, ...) is one line too, with
+    the module and line it came from. Other warnings (a library's DeprecationWarning, ...)
+    go to ``fallback``.
     """
     from ident.cli.flags import to_flags
 
@@ -159,6 +169,8 @@ def _one_line_warnings(command: str, fallback: Callable[..., None]) -> Callable[
              file: TextIO | None = None, line: str | None = None) -> None:
         if issubclass(category, UserWarning):
             _say(f"ident {command}: warning: {to_flags(command, str(message))}")
+        elif issubclass(category, RuntimeWarning):
+            _say(f"ident {command}: warning: {message} ({os.path.basename(filename)} line {lineno})")
         else:
             fallback(message, category, filename, lineno, file, line)
 
