@@ -43,7 +43,7 @@ from __future__ import annotations
 import math
 import os
 from collections.abc import Callable, Sequence
-from concurrent.futures import Executor, ProcessPoolExecutor, ThreadPoolExecutor
+from concurrent.futures import Executor, ThreadPoolExecutor
 from dataclasses import dataclass, fields
 from typing import Any
 
@@ -181,7 +181,11 @@ def simulate_batch(
         return [item for chunk in chunks for item in _run_chunk(chunk, backend, reduce)]
     if executor is None:
         compiled = backend == "c" or (backend == "auto" and native.load() is not None)
-        pool_type = ThreadPoolExecutor if compiled else ProcessPoolExecutor
+        pool_type: type[Executor] = ThreadPoolExecutor
+        if not compiled:  # imported here: multiprocessing would cost every start-up
+            from concurrent.futures import ProcessPoolExecutor
+
+            pool_type = ProcessPoolExecutor
         with pool_type(max_workers=workers) as pool:
             return _gather(pool, chunks, backend, reduce)
     return _gather(executor, chunks, backend, reduce)
