@@ -1,0 +1,340 @@
+"""A friction model as dependency-free C99 for a real-time target (a ``.h`` and a ``.c``).
+
+The generated source is not a new transcription of the equations: it embeds, verbatim, the
+friction part of the compiled backend's C source (``ident/kernels/ckernel.c``, the kernels
+the simulation engine runs, which keep the operation order of the plain-Python kernels of
+:mod:`ident.kernels.friction`), with the kind numbers of :mod:`ident.kernels.layout`, the
+model's kernel parameters as ``static const`` data and a three-function interface:
+
+.. code-block:: c
+
+    ident_friction_state s;                 /* fixed size, no allocation */
+    ident_friction_init(&s);                /* at rest, no pre-sliding memory */
+    double F = ident_friction_step(&s, v, dt);   /* friction [N] after dt [s] at v [m/s] */
+
+so a step gives the numbers of the model's ``step`` and ``simulate_velocity`` (the same
+kernel). It needs ``<math.h>`` only (``exp``, ``pow``, ``fmod``); compile without
+``-ffast-math`` and, for bit-identical numbers, with ``-ffp-contract=off``.
+"""
+
+from __future__ import annotations
+
+import re
+from dataclasses import dataclass
+from typing import Any
+
+from ident.errors import InputError
+from ident.kernels import native
+from ident.kernels.layout import FRICTION, c_header, friction_layout, friction_sizes
+from ident.models import FrictionModel
+
+HEADER_NAME = "ident_friction.h"
+"""File name of the generated header."""
+SOURCE_NAME = "ident_friction.c"
+"""File name of the generated source."""
+
+EXPORT_KINDS = ("static", "dahl", "lugre", "maxwell-slip", "gms", "bristle")
+"""Kernel kinds :func:`export_c` knows: each is driven by velocity alone."""
+
+_SECTION_START = "/* ---- friction kernels"
+_SECTION_END = "/* ---- controllers"
+
+
+@dataclass(frozen=True)
+class StepCost:
+    """Worst-case work of one step, counted on the embedded kernel.
+
+    Attributes
+    ----------
+    flops : int
+        Floating-point operations and comparisons (``+ - * /``, ``fabs``, ``<``, ``==``...).
+    libm : int
+        Calls of ``exp``, ``pow`` or ``fmod``.
+    """
+
+    flops: int
+    libm: int
+
+    def cycles(self) -> int:
+        """Cycle bound estimate [cycles]: 4 per operation, 150 per libm call.
+
+        4 cycles is the latency of a double add or multiply on current x86-64 and ARM cores
+        (a division counts as about 4 of them, which the per-operation margin covers in the
+        kernels' mix); 150 cycles bounds glibc's ``exp`` and ``pow`` (typically 20-60).
+        ``fmod`` (bristle model) takes longer when the step is many ``delta_s`` long.
+        """
+        return 4 * self.flops + 150 * self.libm
+
+
+def step_cost(kind: str, n: int) -> StepCost:
+    """Worst-case operation count of one step of kernel ``kind`` with ``n`` elements.
+
+    Counted along the longest path of the C kernel (negative velocity, ``delta`` neither 1
+    nor 2, every element on its longer branch); loops run exactly ``n`` times.
+
+    Examples
+    --------
+    >>> step_cost("gms", 4)
+    StepCost(flops=71, libm=3)
+    """
+    stribeck, viscous = 13, 2  # stribeck_level: 5 comparisons, 8 operations, pow + exp
+    costs = {
+        "static": (stribeck + viscous + 1, 2),
+        "dahl": (28, 2),
+        "lugre": (1 + stribeck + 4 + 1 + 5 + 6 + viscous, 3),
+        "maxwell-slip": (1 + 6 * n + viscous + 1, 0),
+        "gms": (1 + stribeck + 2 + 4 + 12 * n + viscous + 1, 3),
+        "bristle": (1 + 4 * n + 1 + viscous + 1, n),
+    }
+    flops, libm = costs[kind]
+    return StepCost(flops=flops, libm=libm)
+
+
+def kernel_section(source: str | None = None) -> str:
+    """The friction part of the compiled backend's C source, verbatim.
+
+    It is the kernels' kind enumeration and the text from the ``friction kernels`` banner
+    to the ``controllers`` banner of ``ckernel.c``.
+
+    Parameters
+    ----------
+    source : str, optional
+        The C source (default: :func:`ident.kernels.native.source_text`).
+
+    Raises
+    ------
+    RuntimeError
+        When the source no longer has the banners or the enumeration.
+
+    Examples
+    --------
+    >>> "static inline double gms_core(" in kernel_section()
+    True
+    """
+    text = native.source_text() if source is None else source
+    start, end = text.find(_SECTION_START), text.find(_SECTION_END)
+    enum = re.search(r"^enum \{\n    STATIC = IDENT_KIND_STATIC.*?^\};\n", text, flags=re.S | re.M)
+    if start < 0 or end < start or enum is None:
+        raise RuntimeError("ckernel.c: the friction-kernel section (its banners or kind enum) was not found")
+    return enum.group(0) + "\n" + text[start:end].rstrip() + "\n"
+
+
+def _number(value: float) -> str:
+    """A double as a C literal that reads back to the same bits (shortest repr)."""
+    text = repr(float(value))
+    return text if any(c in text for c in ".en") else text + ".0"
+
+
+def _array(values: list[float], per_line: int = 4) -> str:
+    rows = [", ".join(_number(v) for v in values[i : i + per_line]) for i in range(0, len(values), per_line)]
+    return ",\n    ".join(rows)
+
+
+def _comment_lines(parameters: dict[str, Any]) -> list[str]:
+    lines = []
+    for key, value in parameters.items():
+        shown = ", ".join(_number(v) for v in value) if isinstance(value, (list, tuple)) else _number(value)
+        lines.append(f" *   {key} = {shown}")
+    return lines
+
+
+@dataclass(frozen=True)
+class ExportResult:
+    """Generated C99 of one friction model.
+
+    Attributes
+    ----------
+    model : str
+        Model-file name of the model (``gms``, ``stribeck``...).
+    kind : str
+        Kernel kind (:data:`ident.kernels.layout.FRICTION`).
+    header : str
+        Text of ``ident_friction.h``.
+    source : str
+        Text of ``ident_friction.c``.
+    state_size : int
+        Doubles of kernel state in ``ident_friction_state`` (at least 1: C has no empty array).
+    parameter_count : int
+        Doubles of constant parameter data.
+    cost : StepCost
+        Worst-case operations of one step.
+    """
+
+    model: str
+    kind: str
+    header: str
+    source: str
+    state_size: int
+    parameter_count: int
+    cost: StepCost
+
+    def files(self) -> dict[str, str]:
+        """File name -> text of the two generated files."""
+        return {HEADER_NAME: self.header, SOURCE_NAME: self.source}
+
+    def report(self) -> str:
+        """Summary: model, storage, the step's bound and code size."""
+        lines = [
+            f"C99 export of model {self.model!r} (kernel {self.kind})",
+            f"  state: {self.state_size} doubles, parameters: {self.parameter_count} doubles (const), no allocation",
+            f"  step: at most {self.cost.flops} floating-point operations and {self.cost.libm} libm calls "
+            f"(exp/pow/fmod), about {self.cost.cycles()} cycles at most",
+            f"  {HEADER_NAME}: {len(self.header.splitlines())} lines, {SOURCE_NAME}: "
+            f"{len(self.source.splitlines())} lines",
+        ]
+        return "\n".join(lines)
+
+    def to_dict(self) -> dict[str, Any]:
+        """JSON-ready summary (without the texts)."""
+        return {
+            "model": self.model, "kind": self.kind, "files": [HEADER_NAME, SOURCE_NAME],
+            "state_size": self.state_size, "parameter_count": self.parameter_count,
+            "step": {"flops": self.cost.flops, "libm_calls": self.cost.libm, "cycles_bound": self.cost.cycles()},
+        }
+
+
+def export_c(model: FrictionModel, source: str = "") -> ExportResult:
+    """Generate C99 (header and source, libm only) of a friction model's step.
+
+    Parameters
+    ----------
+    model : FrictionModel
+        Any registered friction model (static maps, direction-dependent ones included,
+        Dahl, LuGre, Maxwell-slip, GMS, bristle): its ``kernel()`` form is exported.
+    source : str, optional
+        Where the model comes from (a file name), quoted in the header comment.
+
+    Returns
+    -------
+    ExportResult
+        The two texts and the step's operation bound.
+
+    Raises
+    ------
+    InputError
+        When ``model`` has no kernel form, or its kernel kind is not driven by velocity alone.
+
+    Examples
+    --------
+    >>> from ident.models import GMS
+    >>> result = export_c(GMS())
+    >>> result.state_size, "malloc" in result.source
+    (9, False)
+    >>> export_c(42)
+    Traceback (most recent call last):
+    ...
+    ident.errors.InputError: The 'model' parameter must be a friction model with a kernel form. Got int instead.
+    """
+    kernel = getattr(model, "kernel", None)
+    if not callable(kernel):
+        raise InputError(
+            f"The 'model' parameter must be a friction model with a kernel form. Got {type(model).__name__} instead.")
+    kind_number, p, st0 = kernel()
+    try:
+        layout = friction_layout(kind_number)
+    except ValueError:
+        layout = None
+    if layout is None or layout.name not in EXPORT_KINDS:
+        name = layout.name if layout is not None else repr(kind_number)
+        raise InputError(f"The 'model' parameter has kernel kind {name}, which export does not support; "
+                         f"supported kinds are {', '.join(EXPORT_KINDS)}.")
+    n_p, n_s = friction_sizes(kind_number, p)
+    n = int(p[layout.count_index]) if layout.count_index is not None else 0
+    name = str(getattr(model, "MODEL", layout.name))
+    cost = step_cost(layout.name, n)
+    size = max(n_s, 1)
+    parameters = model.parameters() if callable(getattr(model, "parameters", None)) else {}
+    origin = f" (from {source})" if source else ""
+    guard = "IDENT_FRICTION_H"
+    header = "\n".join([
+        f"/* {HEADER_NAME}: friction model '{name}'{origin}, exported by friction-ident.",
+        " *",
+        " * Dependency-free C99 (libm only), for a real-time target:",
+        " *   ident_friction_state s;  ident_friction_init(&s);",
+        " *   double F = ident_friction_step(&s, velocity, dt);",
+        " * returns the friction force [N] at the end of a step of dt [s] at constant velocity [m/s]",
+        " * (SI units; the same kernel and numbers as the model's simulation in friction-ident).",
+        " * No allocation, no global state, no recursion: every loop runs over the model's",
+        f" * {n} element(s) (0: none).",
+        " *",
+        f" * Bound per step (worst path, counted on the kernel): {cost.flops} floating-point",
+        f" * operations and comparisons, {cost.libm} libm calls (exp, pow, fmod); about",
+        f" * {cost.cycles()} cycles at most at 4 cycles an operation and 150 a libm call.",
+        " * Compile without -ffast-math, with -ffp-contract=off for bit-identical numbers.",
+        " *",
+        " * Model parameters:",
+        *_comment_lines(parameters),
+        " */",
+        f"#ifndef {guard}",
+        f"#define {guard}",
+        "",
+        f"#define IDENT_FRICTION_STATE_SIZE {size}",
+        "",
+        "typedef struct {",
+        "    double state[IDENT_FRICTION_STATE_SIZE]; /* kernel state (element forces, strains...) */",
+        "    double v_pos, v_neg;                    /* speeds where the Stribeck term is exactly 0 [m/s] */",
+        "    double decay_s, decay_dt, decay;        /* last relaxation factor and its (s [N], dt [s]) */",
+        "} ident_friction_state;",
+        "",
+        "/* At rest, no pre-sliding memory. */",
+        "void ident_friction_init(ident_friction_state *s);",
+        "",
+        "/* Advance the state over dt [s] at constant velocity [m/s]; friction force [N] at the end. */",
+        "double ident_friction_step(ident_friction_state *s, double velocity, double dt);",
+        "",
+        f"#endif /* {guard} */",
+        "",
+    ])
+    st0_text = _array([float(v) for v in st0]) if n_s else "0.0"
+    source_text = "\n".join([
+        f"/* {SOURCE_NAME}: friction model '{name}'{origin}, exported by friction-ident.",
+        " * The kernel functions below are those of friction-ident's compiled simulation kernel,",
+        " * verbatim; the model is the constant parameter vector IDENT_P. */",
+        "#include <math.h>",
+        "",
+        f'#include "{HEADER_NAME}"',
+        "",
+        c_header().rstrip(),
+        "",
+        kernel_section().rstrip(),
+        "",
+        "/* ---- the exported model ------------------------------------------------------ */",
+        "",
+        f"#define IDENT_FRICTION_KIND {layout.macro}",
+        "",
+        f"static const double IDENT_P[{n_p}] = {{",
+        f"    {_array([float(v) for v in p])}",
+        "};",
+        "",
+        f"static const double IDENT_STATE0[IDENT_FRICTION_STATE_SIZE] = {{{st0_text}}};",
+        "",
+        "void ident_friction_init(ident_friction_state *s)",
+        "{",
+        "    const model_t m = model_of(IDENT_P);",
+        "    for (int i = 0; i < IDENT_FRICTION_STATE_SIZE; i++) {",
+        "        s->state[i] = IDENT_STATE0[i];",
+        "    }",
+        "    s->v_pos = m.v_pos;",
+        "    s->v_neg = m.v_neg;",
+        "    s->decay_s = m.decay_s;",
+        "    s->decay_dt = m.decay_dt;",
+        "    s->decay = m.decay;",
+        "}",
+        "",
+        "double ident_friction_step(ident_friction_state *s, double velocity, double dt)",
+        "{",
+        "    model_t m = {IDENT_P, s->v_pos, s->v_neg, s->decay_s, s->decay_dt, s->decay};",
+        "    const double force = friction_step(IDENT_FRICTION_KIND, &m, s->state, velocity, dt);",
+        "    s->decay_s = m.decay_s;",
+        "    s->decay_dt = m.decay_dt;",
+        "    s->decay = m.decay;",
+        "    return force;",
+        "}",
+        "",
+    ])
+    return ExportResult(model=name, kind=layout.name, header=header, source=source_text, state_size=size,
+                        parameter_count=n_p, cost=cost)
+
+
+__all__ = ["EXPORT_KINDS", "FRICTION", "HEADER_NAME", "SOURCE_NAME", "ExportResult", "StepCost", "export_c",
+           "kernel_section", "step_cost"]
