@@ -1,0 +1,252 @@
+"""``ident export``: the generated C99, compiled with the system compiler, against the Python kernels."""
+
+from __future__ import annotations
+
+import json
+import re
+import subprocess
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from ident.cli import main
+from ident.errors import InputError
+from ident.export import HEADER_NAME, SOURCE_NAME, export_c, kernel_section
+from ident.export.c99 import step_cost
+from ident.kernels import friction as kernels
+from ident.kernels import native
+from ident.kernels.layout import FRICTION
+from ident.modelfile import model_to_dict, write_model
+from ident.models import (
+    GMS,
+    AsymmetricStribeck,
+    Bristle,
+    CoulombViscous,
+    Dahl,
+    LuGre,
+    MaxwellSlip,
+    Stribeck,
+)
+
+ASYMMETRIC = AsymmetricStribeck(Stribeck(20.0, 25.0, 2e-3, 2.0, 50.0), Stribeck(14.0, 19.0, 3e-3, 1.4, 35.0))
+
+MODELS = {
+    "stribeck": Stribeck(),
+    "stribeck-asymmetric": ASYMMETRIC,
+    "stribeck-delta-1.5": Stribeck(20.0, 25.0, 2e-3, 1.5, 50.0),
+    "coulomb-viscous": CoulombViscous(20.0, 200.0),
+    "dahl": Dahl(),
+    "dahl-delta-0.5": Dahl(sigma_0=5e6, delta_d=0.5, static=ASYMMETRIC),
+    "dahl-delta-2": Dahl(sigma_0=5e6, delta_d=2.0),
+    "lugre": LuGre(),
+    "lugre-asymmetric": LuGre(static=ASYMMETRIC),
+    "maxwell-slip": MaxwellSlip(),
+    "gms": GMS(),
+    "gms-asymmetric": GMS(k=(1e7, 2e6, 4e5), alpha=(0.5, 0.3, 0.2), C=1500.0, static=ASYMMETRIC),
+    "bristle": Bristle(),
+}
+
+DRIVER = r"""
+#include <stdio.h>
+#include "ident_friction.h"
+
+/* Reads n, then n lines "velocity dt"; prints the force after each step. */
+int main(void)
+{
+    ident_friction_state s;
+    ident_friction_init(&s);
+    long n = 0;
+    if (scanf("%ld", &n) != 1) {
+        return 1;
+    }
+    for (long j = 0; j < n; j++) {
+        double v, dt;
+        if (scanf("%lf %lf", &v, &dt) != 2) {
+            return 1;
+        }
+        printf("%.17g\n", ident_friction_step(&s, v, dt));
+    }
+    return 0;
+}
+"""
+
+
+def velocity_sequence(seed: int = 0) -> tuple[np.ndarray, np.ndarray]:
+    """Nested reversals (pre-sliding), rests, a slow Stribeck sweep and fast sliding; uneven steps."""
+    rng = np.random.default_rng(seed)
+    t = np.linspace(0.0, 4.0, 1201)
+    v = 2e-5 * np.sin(2 * np.pi * 2.0 * t) * np.exp(-t)  # reversals of decreasing amplitude
+    v[300:330] = 0.0  # a rest
+    v[400:700] = np.linspace(-5e-3, 8e-3, 300)  # through zero and the Stribeck region
+    v[700:800] = 0.2  # fast sliding: the Stribeck term underflows
+    v[800:900] = -0.15
+    dt = np.full(len(v), 1e-3) * rng.uniform(0.5, 1.5, len(v))
+    dt[500:520] = 1e-3  # repeated (s, dt): the cached relaxation factor
+    return v, dt
+
+
+def compile_and_run(folder: Path, v: np.ndarray, dt: np.ndarray) -> np.ndarray:
+    """Compile the exported files with a small driver (strict C99) and step it over (v, dt)."""
+    cc = native.compiler()
+    if cc is None:
+        pytest.skip("no C compiler (cc/gcc, or IDENT_CC)")
+    (folder / "main.c").write_text(DRIVER, encoding="utf-8")
+    exe = folder / "drive"
+    flags = ["-std=c99", "-pedantic", "-Wall", "-Wextra", "-Werror", "-O2", "-ffp-contract=off"]
+    build = subprocess.run([*cc, *flags, "-o", str(exe), str(folder / "main.c"), str(folder / SOURCE_NAME), "-lm"],
+                           capture_output=True, text=True)
+    assert build.returncode == 0, build.stderr
+    lines = [str(len(v))] + [f"{a!r} {b!r}" for a, b in zip(v.tolist(), dt.tolist())]
+    run = subprocess.run([str(exe)], input="\n".join(lines) + "\n", capture_output=True, text=True, check=True)
+    return np.array([float(x) for x in run.stdout.split()])
+
+
+def reference(model, v: np.ndarray, dt: np.ndarray) -> np.ndarray:
+    """The project's Python kernel driven over the same sequence from the model's initial state."""
+    kind, p, st = model.kernel()
+    return np.array(kernels.drive(kind, p, list(st), v.tolist(), dt.tolist()))
+
+
+@pytest.mark.parametrize("label", list(MODELS))
+def test_exported_c_matches_python(label, tmp_path, capsys):
+    model = MODELS[label]
+    path = tmp_path / "model.json"
+    write_model(path, model_to_dict(model))
+    out = tmp_path / "c"
+    assert main(["export", str(path), "--out", str(out)]) == 0
+    assert sorted(p.name for p in out.iterdir()) == [SOURCE_NAME, HEADER_NAME]
+    v, dt = velocity_sequence()
+    got = compile_and_run(out, v, dt)
+    want = reference(model, v, dt)
+    scale = np.max(np.abs(want))
+    assert scale > 1.0  # the sequence produces friction
+    np.testing.assert_allclose(got, want, rtol=1e-9, atol=1e-9 * scale)
+    # the model's own simulation API (compiled or Python backend) gives the same numbers
+    t = np.concatenate([[0.0], np.cumsum(dt)])
+    sim = model.simulate_velocity(t, np.append(v, v[-1])).force[1:]
+    np.testing.assert_allclose(got, sim, rtol=1e-9, atol=1e-9 * scale)
+
+
+def test_every_exportable_kind_is_covered():
+    kinds = {FRICTION[name].kind for name in FRICTION}
+    covered = {model.kernel()[0] for model in MODELS.values()}
+    assert covered == kinds
+    assert any(m.kernel()[1][:5] != m.kernel()[1][5:10] for m in MODELS.values())
+
+
+def test_shipped_gms_model_bit_for_bit(tmp_path):
+    """The shipped GMS model file: with -ffp-contract=off the numbers are identical."""
+    shipped = Path(__file__).resolve().parents[1] / "fitting" / "gms.json"
+    if not shipped.exists():
+        pytest.skip("no shipped fitting/gms.json")
+    from ident.modelfile import read_model
+
+    model = read_model(shipped).model
+    assert main(["export", str(shipped), "--out", str(tmp_path)]) == 0
+    v, dt = velocity_sequence(seed=3)
+    got = compile_and_run(tmp_path, v, dt)
+    want = reference(model, v, dt)
+    assert np.array_equal(got, want)
+
+
+def test_no_allocation_fixed_size_and_libm_only():
+    for model in MODELS.values():
+        result = export_c(model)
+        text = result.header + result.source
+        assert not re.search(r"\b(malloc|calloc|realloc|free|alloca)\s*\(", text)
+        assert set(re.findall(r"#include\s*[<\"]([^>\"]+)[>\"]", text)) == {"math.h", HEADER_NAME}
+        size = int(re.search(r"#define IDENT_FRICTION_STATE_SIZE (\d+)", result.header).group(1))
+        assert size == max(len(model.kernel()[2]), 1) == result.state_size
+        assert "double state[IDENT_FRICTION_STATE_SIZE];" in result.header
+        assert f"{result.cost.flops} floating-point" in result.header
+        assert json.loads(json.dumps(result.to_dict()))["step"]["libm_calls"] == result.cost.libm
+        assert result.model in result.report()
+
+
+def test_the_kernels_are_embedded_not_rewritten():
+    """The generated source holds the compiled backend's friction functions verbatim."""
+    section = kernel_section()
+    source = export_c(GMS()).source
+    assert section in source
+    for name in ("stribeck_level", "gms_core", "lugre_step", "dahl_step", "bristle_step", "maxwell_slip_step"):
+        assert f" {name}(" in section
+    assert "pid_step" not in source and "ident_closed_loop" not in source
+    with pytest.raises(RuntimeError, match="friction-kernel section"):
+        kernel_section("int main(void) { return 0; }")
+
+
+def test_step_cost_grows_with_the_elements():
+    assert step_cost("gms", 8).flops - step_cost("gms", 4).flops == 4 * 12
+    assert step_cost("bristle", 20).libm == 20
+    assert step_cost("gms", 4).cycles() == 4 * step_cost("gms", 4).flops + 150 * 3
+
+
+def test_library_refuses_what_is_not_a_friction_model():
+    with pytest.raises(InputError, match="^The 'model' parameter must be a friction model"):
+        export_c("gms")  # type: ignore[arg-type]
+
+    class Positional:
+        MODEL = "position"
+
+        def kernel(self):
+            return 99, [0.0] * 10, []
+
+    with pytest.raises(InputError, match="export does not support"):
+        export_c(Positional())  # type: ignore[arg-type]
+
+
+def _one_line_exit_2(argv, capsys, match):
+    code = main(argv)
+    err = capsys.readouterr().err
+    assert code == 2
+    assert len(err.strip().splitlines()) == 1 and "Traceback" not in err
+    assert re.search(match, err), err
+
+
+def test_bad_input_one_line_exit_2(tmp_path, capsys):
+    not_model = tmp_path / "data.json"
+    not_model.write_text('{"time": [0, 1]}', encoding="utf-8")
+    plant = tmp_path / "plant.json"
+    write_model(plant, model_to_dict(None, plant={"mass": 20.0, "damping": 0.0}))
+    good = tmp_path / "gms.json"
+    write_model(good, model_to_dict(GMS()))
+    a_file = tmp_path / "taken"
+    a_file.write_text("x", encoding="utf-8")
+    out = tmp_path / "out"
+    _one_line_exit_2(["export", str(not_model), "--out", str(out)], capsys, "not an ident model file")
+    _one_line_exit_2(["export", str(plant), "--out", str(out)], capsys, "no friction model to export")
+    _one_line_exit_2(["export", str(tmp_path / "missing.json"), "--out", str(out)], capsys, "not found")
+    _one_line_exit_2(["export", str(good), "--out", str(a_file)], capsys, "not a folder")
+    _one_line_exit_2(["export", str(good)], capsys, "--out")
+    assert not out.exists()
+    assert a_file.read_text(encoding="utf-8") == "x"
+
+
+def test_out_checked_before_reading_the_model(tmp_path, capsys):
+    """A bad --out is refused even when the model file is bad too (checked before any work)."""
+    a_file = tmp_path / "taken"
+    a_file.write_text("x", encoding="utf-8")
+    _one_line_exit_2(["export", str(tmp_path / "missing.json"), "--out", str(a_file)], capsys, "--out")
+
+
+def test_all_or_nothing(tmp_path, monkeypatch, capsys):
+    """A failure while writing leaves neither file."""
+    good = tmp_path / "gms.json"
+    write_model(good, model_to_dict(GMS()))
+    out = tmp_path / "out"
+    out.mkdir()
+    calls = []
+
+    def failing_write_text(self, *args, **kwargs):
+        calls.append(self)
+        if len(calls) == 2:
+            raise OSError("disk full")
+        return original(self, *args, **kwargs)
+
+    original = Path.write_text
+    monkeypatch.setattr(Path, "write_text", failing_write_text)
+    with pytest.raises(OSError, match="disk full"):
+        main(["export", str(good), "--out", str(out)])
+    monkeypatch.setattr(Path, "write_text", original)
+    assert list(out.iterdir()) == []
