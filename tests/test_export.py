@@ -12,7 +12,7 @@ import pytest
 
 from ident.cli import main
 from ident.errors import InputError
-from ident.export import HEADER_NAME, SOURCE_NAME, export_c, kernel_section
+from ident.export import EXPORT_KINDS, HEADER_NAME, SOURCE_NAME, export_c, kernel_section
 from ident.export.c99 import step_cost
 from ident.kernels import friction as kernels
 from ident.kernels import native
@@ -129,9 +129,10 @@ def test_exported_c_matches_python(label, tmp_path, capsys):
 
 
 def test_every_exportable_kind_is_covered():
-    kinds = {FRICTION[name].kind for name in FRICTION}
+    kinds = {FRICTION[name].kind for name in EXPORT_KINDS}
     covered = {model.kernel()[0] for model in MODELS.values()}
     assert covered == kinds
+    assert set(EXPORT_KINDS) <= set(FRICTION)
     assert any(m.kernel()[1][:5] != m.kernel()[1][5:10] for m in MODELS.values())
 
 
@@ -192,7 +193,7 @@ def test_library_refuses_what_is_not_a_friction_model():
         def kernel(self):
             return 99, [0.0] * 10, []
 
-    with pytest.raises(InputError, match="export does not support"):
+    with pytest.raises(InputError, match="^The 'model' parameter must have a kernel of kind static, .*Got kind 99"):
         export_c(Positional())  # type: ignore[arg-type]
 
 

@@ -25,7 +25,7 @@ from typing import Any
 
 from ident.errors import InputError
 from ident.kernels import native
-from ident.kernels.layout import FRICTION, c_header, friction_layout, friction_sizes
+from ident.kernels.layout import c_header, friction_layout, friction_sizes
 from ident.models import FrictionModel
 
 HEADER_NAME = "ident_friction.h"
@@ -236,8 +236,8 @@ def export_c(model: FrictionModel, source: str = "") -> ExportResult:
         layout = None
     if layout is None or layout.name not in EXPORT_KINDS:
         name = layout.name if layout is not None else repr(kind_number)
-        raise InputError(f"The 'model' parameter has kernel kind {name}, which export does not support; "
-                         f"supported kinds are {', '.join(EXPORT_KINDS)}.")
+        raise InputError(f"The 'model' parameter must have a kernel of kind {', '.join(EXPORT_KINDS)} "
+                         f"(driven by velocity alone). Got kind {name!r} instead.")
     n_p, n_s = friction_sizes(kind_number, p)
     n = int(p[layout.count_index]) if layout.count_index is not None else 0
     name = str(getattr(model, "MODEL", layout.name))
@@ -336,5 +336,5 @@ def export_c(model: FrictionModel, source: str = "") -> ExportResult:
                         parameter_count=n_p, cost=cost)
 
 
-__all__ = ["EXPORT_KINDS", "FRICTION", "HEADER_NAME", "SOURCE_NAME", "ExportResult", "StepCost", "export_c",
+__all__ = ["EXPORT_KINDS", "HEADER_NAME", "SOURCE_NAME", "ExportResult", "StepCost", "export_c",
            "kernel_section", "step_cost"]
