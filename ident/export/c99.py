@@ -235,7 +235,7 @@ def export_c(model: FrictionModel, source: str = "") -> ExportResult:
     except ValueError:
         layout = None
     if layout is None or layout.name not in EXPORT_KINDS:
-        name = layout.name if layout is not None else repr(kind_number)
+        name = layout.name if layout is not None else str(kind_number)
         raise InputError(f"The 'model' parameter must have a kernel of kind {', '.join(EXPORT_KINDS)} "
                          f"(driven by velocity alone). Got kind {name!r} instead.")
     n_p, n_s = friction_sizes(kind_number, p)
