@@ -193,7 +193,7 @@ def test_library_refuses_what_is_not_a_friction_model():
         def kernel(self):
             return 99, [0.0] * 10, []
 
-    with pytest.raises(InputError, match="^The 'model' parameter must have a kernel of kind static, .*Got kind '99' instead"):
+    with pytest.raises(InputError, match="^The 'model' parameter must have a kernel of kind static, .*Got kind '99'"):
         export_c(Positional())  # type: ignore[arg-type]
 
 
