@@ -1,0 +1,877 @@
+"""Experiment plans: reference trajectories a drive can run for the identification records.
+
+A plan is what a user runs on their own axis: a sampled reference (time, position,
+velocity, acceleration) inside the limits of the machine (stroke, speed, acceleration,
+jerk, sample time). Three plans, one per identification record:
+
+* :func:`plan_constant_velocity`: plateaus of constant speed in both directions,
+  log-spaced from well below the expected Stribeck velocity to the top speed, each long
+  enough in time (and in travel, several cogging pitches where a pitch is given), joined
+  by jerk-limited speed changes (S-curves); each ``+v`` run is followed by a ``-v`` run
+  back, so the axis never leaves its stroke.
+* :func:`plan_presliding`: from rest, nested reversals of decreasing amplitude (the
+  virgin curve and non-local memory), then gross-sliding strokes through the Stribeck
+  region.
+* :func:`plan_frf`: a periodic multisine in the acceleration riding on a one-way move
+  (the axis never reverses, so friction does not bias the plant's FRF).
+
+Every speed change is a raised-cosine S-curve in velocity (:func:`~ident.data.generators.smooth_profile`):
+velocity and acceleration are continuous and the jerk is bounded. Positions are measured
+from the start of the usable stroke: every sample lies in ``[0, stroke]``; the
+constant-velocity and FRF plans start at 0, the pre-sliding plan in the middle of the stroke.
+
+A plan is written as a CSV (``time, position, velocity, acceleration`` [s, m, m/s, m/s^2])
+whose ``#`` header lines hold the plan's kind and settings (:meth:`ExperimentPlan.csv_text`,
+:func:`read_plan`); :func:`simulate_plan` runs one on the simulated axis, so that a plan is
+tested (its record fitted back) before it goes to a machine.
+
+Examples
+--------
+>>> plan = plan_constant_velocity(stroke=0.05, max_velocity=0.01, speeds=3)
+>>> plan.kind, plan.settings["plateau_velocities"]
+('constant-velocity', [5e-05, 0.000707106781187, 0.01])
+>>> p = plan.peaks()
+>>> bool(p["max_abs_velocity"] <= 0.01 and p["position_max"] <= 0.05)
+True
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import os
+import re
+from dataclasses import dataclass, field
+from typing import TYPE_CHECKING, Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+from ident.data.generators import (
+    Experiment,
+    MeasurementSetup,
+    _integrate,
+    _run,
+    multisine,
+    nested_reversals,
+    plateau_velocities,
+    smooth_profile,
+)
+from ident.errors import InputError
+
+if TYPE_CHECKING:  # pragma: no cover
+    from ident.models.plant import AxisPlant
+
+PLAN_KINDS = ("constant-velocity", "presliding", "frf")
+"""The plans :func:`make_plan` knows."""
+
+HEADER = "friction-ident experiment plan"
+"""First ``#`` line of a plan file: ``friction-ident experiment plan: KIND``."""
+
+STRIBECK_FRACTION = 40.0
+"""The slowest constant-velocity plateau runs at ``stribeck_velocity / STRIBECK_FRACTION``."""
+
+PRESLIDING_RATIOS = (1.0, 2.0 / 3.0, 0.4, 0.2, 0.1)
+"""Reversal amplitudes of the pre-sliding plan as fractions of ``max_displacement``."""
+
+SETTING_UNITS = {
+    "stroke": "m", "max_velocity": "m/s", "max_acceleration": "m/s^2", "max_jerk": "m/s^3",
+    "sample_time": "s", "force_limit": "N", "mass": "kg", "friction_force": "N", "acceleration_limit": "m/s^2",
+    "stribeck_velocity": "m/s", "hold_time": "s", "min_hold_time": "s", "pitch": "m", "rest_time": "s",
+    "plateau_velocities": "m/s", "plateau_holds": "s", "max_displacement": "m", "amplitudes": "m",
+    "frequency": "Hz", "gross_amplitude": "m", "gross_frequency": "Hz", "start_position": "m", "velocity": "m/s",
+    "f_min": "Hz", "f_max": "Hz", "period": "s", "lines_hz": "Hz", "line_acceleration": "m/s^2",
+    "excitation_start": "s", "excitation_stop": "s",
+}
+"""Unit of each setting that has one (written into the plan file's header)."""
+
+_SETTING = re.compile(r"^(?P<name>\w+)(?: \[(?P<unit>[^\]]+)\])?: (?P<value>.*)$")
+
+
+@dataclass(frozen=True)
+class ExperimentPlan:
+    """A reference trajectory for one identification record, with the settings that made it.
+
+    Attributes
+    ----------
+    kind : str
+        One of :data:`PLAN_KINDS`.
+    settings : dict
+        The limits and choices of the plan (SI units, see :data:`SETTING_UNITS`).
+    time : ndarray
+        Sample times [s], from 0 on a uniform grid of ``settings["sample_time"]``.
+    position : ndarray
+        Position reference [m], inside ``[0, settings["stroke"]]``.
+    velocity : ndarray
+        Velocity reference [m/s].
+    acceleration : ndarray
+        Acceleration reference [m/s^2] (central differences of the velocity).
+
+    Examples
+    --------
+    >>> plan = plan_presliding(stroke=0.01, max_displacement=20e-6, gross_amplitude=0.0)
+    >>> round(float(np.ptp(plan.position)) * 1e6, 6), plan.report().splitlines()[0]
+    (40.0, 'plan presliding: 56001 samples, 56.0 s at 1000 Hz')
+    """
+
+    kind: str
+    settings: dict[str, Any]
+    time: NDArray[np.float64] = field(repr=False)
+    position: NDArray[np.float64] = field(repr=False)
+    velocity: NDArray[np.float64] = field(repr=False)
+    acceleration: NDArray[np.float64] = field(repr=False)
+
+    def __post_init__(self) -> None:
+        for name in ("time", "position", "velocity", "acceleration"):
+            array = np.array(getattr(self, name), dtype=float)
+            array.setflags(write=False)
+            object.__setattr__(self, name, array)
+
+    @property
+    def sample_time(self) -> float:
+        """Sample time [s]."""
+        return float(self.settings["sample_time"])
+
+    @property
+    def duration(self) -> float:
+        """Time the plan covers [s]."""
+        return float(self.time[-1] - self.time[0]) + self.sample_time
+
+    @property
+    def jerk(self) -> NDArray[np.float64]:
+        """Jerk [m/s^3] between samples: differences of the acceleration over the sample time."""
+        return np.diff(self.acceleration) / self.sample_time
+
+    def peaks(self) -> dict[str, float]:
+        """What the plan asks of the machine: peak speed, acceleration, jerk and the positions covered.
+
+        Returns
+        -------
+        dict
+            ``max_abs_velocity`` [m/s], ``max_abs_acceleration`` [m/s^2], ``max_abs_jerk``
+            [m/s^3], ``position_min`` and ``position_max`` [m], ``duration`` [s].
+        """
+        return {
+            "max_abs_velocity": float(np.abs(self.velocity).max()),
+            "max_abs_acceleration": float(np.abs(self.acceleration).max()),
+            "max_abs_jerk": float(np.abs(self.jerk).max()) if len(self.time) > 1 else 0.0,
+            "position_min": float(self.position.min()),
+            "position_max": float(self.position.max()),
+            "duration": self.duration,
+        }
+
+    def report(self) -> str:
+        """A few lines: the plan's size, its peaks against its limits."""
+        from ident.data.dataset import describe_time
+
+        s, p = self.settings, self.peaks()
+        lines = [f"plan {self.kind}: {describe_time(self.time)}",
+                 f"  position {p['position_min'] * 1e3:.4g}..{p['position_max'] * 1e3:.4g} mm "
+                 f"(stroke {s['stroke'] * 1e3:.4g} mm)",
+                 f"  |velocity| <= {p['max_abs_velocity']:.4g} m/s (limit {s['max_velocity']:.4g})",
+                 f"  |acceleration| <= {p['max_abs_acceleration']:.4g} m/s^2 (limit {s['acceleration_limit']:.4g})",
+                 f"  |jerk| <= {p['max_abs_jerk']:.4g} m/s^3 (limit {s['max_jerk']:.4g})"]
+        if self.kind == "constant-velocity":
+            speeds = s["plateau_velocities"]
+            lines.append(f"  {len(speeds)} speeds {speeds[0] * 1e3:.4g}..{speeds[-1] * 1e3:.4g} mm/s, both ways, "
+                         f"plateaus {min(s['plateau_holds']):.3g}..{max(s['plateau_holds']):.3g} s")
+        elif self.kind == "presliding":
+            amps = ", ".join(f"{a * 1e6:.3g}" for a in s["amplitudes"])
+            gross = (f"{s['gross_cycles']} gross cycles of +-{s['gross_amplitude'] * 1e3:.4g} mm"
+                     if s["gross_amplitude"] > 0 else "no gross sliding")
+            lines.append(f"  reversals {amps} um from rest at {s['start_position'] * 1e3:.4g} mm; {gross}")
+        else:
+            lines.append(f"  {len(s['lines_hz'])} lines {s['lines_hz'][0]:.3g}..{s['lines_hz'][-1]:.3g} Hz, "
+                         f"{s['periods']} periods of {s['period']:.3g} s on {s['velocity'] * 1e3:.4g} mm/s, "
+                         f"{s['line_acceleration']:.3g} m/s^2 a line")
+        return "\n".join(lines)
+
+    def to_dict(self) -> dict[str, Any]:
+        """JSON-ready summary: kind, settings, peaks and size (not the samples)."""
+        return {"kind": self.kind, "settings": dict(self.settings), "peaks": self.peaks(),
+                "n_samples": int(len(self.time))}
+
+    def csv_text(self) -> str:
+        """The plan file: ``#`` lines with the kind and each setting, then the four columns.
+
+        Examples
+        --------
+        >>> text = plan_frf(stroke=0.3, periods=2, n_lines=3).csv_text()
+        >>> text.splitlines()[0], text.splitlines()[3]
+        ('# friction-ident experiment plan: frf', '# stroke [m]: 0.3')
+        """
+        lines = [f"# {HEADER}: {self.kind}",
+                 "# columns: time s, position m (from the start of the stroke), velocity m/s, acceleration m/s^2",
+                 "# positions lie in [0, stroke]: move the axis to the plan's first position before running it"]
+        for name, value in self.settings.items():
+            unit = SETTING_UNITS.get(name)
+            label = f"{name} [{unit}]" if unit else name
+            lines.append(f"# {label}: {json.dumps(value, allow_nan=False)}")
+        lines.append("time,position,velocity,acceleration")
+        table = np.column_stack([self.time, self.position, self.velocity, self.acceleration])
+        lines += [",".join(f"{x:.12g}" for x in row) for row in table]
+        return "\n".join(lines) + "\n"
+
+    def plot(self, ax: Any = None) -> Any:
+        """Position and velocity against time.
+
+        Parameters
+        ----------
+        ax : matplotlib Axes, optional
+            Draw the velocity [mm/s] into these axes. Default: a new figure with the
+            position [mm] above the velocity.
+
+        Returns
+        -------
+        matplotlib.figure.Figure or Axes
+            The new figure, or ``ax``.
+        """
+        if ax is not None:
+            ax.plot(self.time, self.velocity * 1e3, lw=0.8)
+            ax.set_xlabel("time [s]")
+            ax.set_ylabel("velocity [mm/s]")
+            ax.set_title(f"plan {self.kind}")
+            return ax
+        from ident.plotting import new_figure
+
+        fig, axes = new_figure(2, 1, sharex=True)
+        top, bottom = axes[0, 0], axes[1, 0]
+        top.plot(self.time, self.position * 1e3, lw=0.8)
+        top.axhline(self.settings["stroke"] * 1e3, color="0.6", lw=0.6, ls="--")
+        top.axhline(0.0, color="0.6", lw=0.6, ls="--")
+        top.set_ylabel("position [mm]")
+        top.set_title(f"plan {self.kind}")
+        bottom.plot(self.time, self.velocity * 1e3, lw=0.8)
+        bottom.set_ylabel("velocity [mm/s]")
+        bottom.set_xlabel("time [s]")
+        if self.kind == "constant-velocity":
+            bottom.set_yscale("symlog", linthresh=max(self.settings["plateau_velocities"][0] * 1e3, 1e-6))
+        return fig
+
+
+# --------------------------------------------------------------------------- checks
+
+
+def _positive(name: str, value: Any, unit: str, upper: float | None = None) -> float:
+    if isinstance(value, bool) or not isinstance(value, (int, float, np.integer, np.floating)) \
+            or not math.isfinite(value) or value <= 0 or (upper is not None and value > upper):
+        where = f"in (0, {upper:g}]" if upper is not None else "> 0"
+        raise InputError(f"The '{name}' parameter must be a number {where} {unit}. Got {value!r} instead.")
+    return float(value)
+
+
+def _count(name: str, value: Any, low: int, high: int) -> int:
+    if isinstance(value, bool) or not isinstance(value, (int, np.integer)) or not low <= value <= high:
+        raise InputError(f"The '{name}' parameter must be an int in [{low}, {high}]. Got {value!r} instead.")
+    return int(value)
+
+
+def _limits(stroke: float, max_velocity: float, max_acceleration: float, max_jerk: float, sample_time: float,
+            force_limit: float | None, mass: float | None, friction_force: float) -> dict[str, Any]:
+    """Check the machine limits shared by every plan; the acceleration a force limit allows."""
+    settings: dict[str, Any] = {
+        "stroke": _positive("stroke", stroke, "m"),
+        "max_velocity": _positive("max_velocity", max_velocity, "m/s"),
+        "max_acceleration": _positive("max_acceleration", max_acceleration, "m/s^2"),
+        "max_jerk": _positive("max_jerk", max_jerk, "m/s^3"),
+        "sample_time": _positive("sample_time", sample_time, "s", upper=0.1),
+    }
+    acceleration = settings["max_acceleration"]
+    if (force_limit is None) != (mass is None):
+        raise InputError("The 'force_limit' parameter needs the 'mass' parameter (kg) and the other way round: "
+                         "together they give an acceleration limit")
+    if isinstance(friction_force, bool) or not isinstance(friction_force, (int, float)) \
+            or not math.isfinite(friction_force) or friction_force < 0:
+        raise InputError(f"The 'friction_force' parameter must be a number >= 0 N. Got {friction_force!r} instead.")
+    if force_limit is not None and mass is not None:
+        force = _positive("force_limit", force_limit, "N")
+        kg = _positive("mass", mass, "kg")
+        if force <= friction_force:
+            raise InputError(f"The 'force_limit' parameter must exceed the 'friction_force' parameter "
+                             f"({friction_force:g} N): no force is left to accelerate the axis. Got {force:g} N "
+                             f"instead.")
+        settings.update(force_limit=force, mass=kg, friction_force=float(friction_force))
+        acceleration = min(acceleration, (force - friction_force) / kg)
+    settings["acceleration_limit"] = acceleration
+    return settings
+
+
+def _ceil_steps(duration: float, step: float, multiple: int = 1) -> float:
+    """``duration`` rounded up to a whole number of ``multiple * step`` [s]."""
+    unit = multiple * step
+    return max(math.ceil(duration / unit - 1e-9), 1) * unit
+
+
+def _transition(change: float, settings: dict[str, Any]) -> float:
+    """Duration [s] of a raised-cosine speed change of ``change`` [m/s] within the limits.
+
+    A change ``dv`` over ``T`` along ``(1 - cos(pi t / T)) / 2`` peaks at ``pi dv / (2 T)``
+    in acceleration and ``pi^2 dv / (2 T^2)`` in jerk.
+    """
+    dv = abs(change)
+    ts = settings["sample_time"]
+    duration = max(math.pi * dv / (2 * settings["acceleration_limit"]),
+                   math.pi * math.sqrt(dv / (2 * settings["max_jerk"])), 4 * ts)
+    return _ceil_steps(duration, ts)
+
+
+def _bump(distance: float, settings: dict[str, Any], shortest: float) -> tuple[float, float]:
+    """Duration [s] and peak speed [m/s] of a stroke of ``distance`` [m] from rest to rest.
+
+    The velocity is a raised-cosine bump of ``T``: peak speed ``2 D / T``, acceleration
+    ``2 pi D / T^2``, jerk ``4 pi^2 D / T^3``.
+    """
+    d = abs(distance)
+    ts = settings["sample_time"]
+    duration = max(shortest, 2 * d / settings["max_velocity"],
+                   math.sqrt(2 * math.pi * d / settings["acceleration_limit"]),
+                   (4 * math.pi ** 2 * d / settings["max_jerk"]) ** (1 / 3), 8 * ts)
+    duration = _ceil_steps(duration, ts, multiple=2)
+    return duration, 2 * distance / duration
+
+
+def _plan(kind: str, settings: dict[str, Any], velocity: NDArray[np.float64], start: float) -> ExperimentPlan:
+    ts = settings["sample_time"]
+    position = start + _integrate(velocity, ts)
+    # Clip the rounding of the integration (1e-18 m) at the stroke's ends.
+    position = np.clip(position, 0.0, settings["stroke"])
+    time = np.arange(len(velocity)) * ts
+    return ExperimentPlan(kind=kind, settings=settings, time=time, position=position, velocity=velocity,
+                          acceleration=np.gradient(velocity, ts))
+
+
+# --------------------------------------------------------------------------- plans
+
+
+def plan_constant_velocity(
+    *,
+    stroke: float = 0.1,
+    max_velocity: float = 0.1,
+    max_acceleration: float = 1.0,
+    max_jerk: float = 1000.0,
+    sample_time: float = 1e-3,
+    force_limit: float | None = None,
+    mass: float | None = None,
+    friction_force: float = 0.0,
+    stribeck_velocity: float = 2e-3,
+    speeds: int = 14,
+    hold_time: float = 1.5,
+    min_hold_time: float = 0.5,
+    pitch: float | None = None,
+    pitches: int = 3,
+    rest_time: float = 0.2,
+) -> ExperimentPlan:
+    """Constant-velocity plan: plateaus both ways for the friction-velocity map.
+
+    ``speeds`` plateau speeds log-spaced (:func:`~ident.data.generators.plateau_velocities`)
+    from ``stribeck_velocity / 40`` to ``max_velocity``; for each, a run at ``+v`` and one
+    back at ``-v`` from the start of the stroke, each with an S-curve speed change at both
+    ends and a rest after. Each plateau lasts ``hold_time``, shortened at high speed to fit
+    the stroke, but never below ``min_hold_time`` nor below the time to travel ``pitches``
+    cogging pitches (where ``pitch`` is given).
+
+    Parameters
+    ----------
+    stroke : float
+        Usable travel of the axis [m].
+    max_velocity : float
+        Top speed [m/s]; the fastest plateau runs at it.
+    max_acceleration : float
+        Acceleration limit [m/s^2].
+    max_jerk : float
+        Jerk limit [m/s^3].
+    sample_time : float
+        Sample time of the drive's reference [s], at most 0.1 s.
+    force_limit : float, optional
+        Motor force limit [N]; with ``mass`` it bounds the acceleration by
+        ``(force_limit - friction_force) / mass``.
+    mass : float, optional
+        Moving mass [kg].
+    friction_force : float
+        Largest friction force expected [N], reserved out of ``force_limit``.
+    stribeck_velocity : float
+        Expected Stribeck velocity [m/s]; the slowest plateau runs 40 times slower.
+    speeds : int
+        Number of plateau speeds in [2, 100].
+    hold_time : float
+        Plateau duration [s] where the stroke allows.
+    min_hold_time : float
+        Shortest plateau [s]: the plan is refused when the stroke cannot hold it.
+    pitch : float, optional
+        Cogging (magnet or screw) pitch [m]: each plateau travels at least ``pitches`` of them.
+    pitches : int
+        Pitches a plateau travels at least, in [1, 1000].
+    rest_time : float
+        Rest after each run [s].
+
+    Returns
+    -------
+    ExperimentPlan
+
+    Raises
+    ------
+    InputError
+        A limit out of range, ``max_velocity`` not above the slowest plateau speed, or a
+        plateau that cannot fit in the stroke.
+
+    Examples
+    --------
+    >>> plan_constant_velocity(stroke=0.01, max_velocity=0.05)  # doctest: +NORMALIZE_WHITESPACE
+    Traceback (most recent call last):
+    ...
+    ident.errors.InputError: The 'stroke' parameter is too short for the plateau at 0.02939 m/s: it needs
+        0.0161 m (0.5 s at speed, 'min_hold_time', plus its speed changes). Got 0.01 m instead.
+    """
+    settings = _limits(stroke, max_velocity, max_acceleration, max_jerk, sample_time, force_limit, mass,
+                       friction_force)
+    vs = _positive("stribeck_velocity", stribeck_velocity, "m/s")
+    n = _count("speeds", speeds, 2, 100)
+    hold = _positive("hold_time", hold_time, "s")
+    shortest = _positive("min_hold_time", min_hold_time, "s")
+    if shortest > hold:
+        raise InputError(f"The 'min_hold_time' parameter must be at most 'hold_time' ({hold:g} s). "
+                         f"Got {shortest:g} s instead.")
+    if pitch is not None:
+        pitch = _positive("pitch", pitch, "m")
+    n_pitches = _count("pitches", pitches, 1, 1000)
+    rest = _positive("rest_time", rest_time, "s")
+    slowest = vs / STRIBECK_FRACTION
+    if settings["max_velocity"] <= slowest:
+        raise InputError(f"The 'max_velocity' parameter must be above the slowest plateau speed, "
+                         f"'stribeck_velocity' / {STRIBECK_FRACTION:g} = {slowest:.4g} m/s. "
+                         f"Got {settings['max_velocity']:g} m/s instead.")
+    ts = settings["sample_time"]
+    velocities = [float(f"{v:.12g}") for v in plateau_velocities(slowest, settings["max_velocity"], n)]
+    velocities[-1] = min(velocities[-1], settings["max_velocity"])
+    # Every plateau is checked before any profile is built.
+    holds: list[float] = []
+    ramps: list[float] = []
+    for v in velocities:
+        ramp = _transition(v, settings)
+        need = max(shortest, n_pitches * pitch / v if pitch is not None else 0.0)
+        need = _ceil_steps(need, ts)
+        room = (settings["stroke"] - v * ramp) / v  # travel of both speed changes: v * ramp
+        if room < need * (1 - 1e-9):
+            why = (f"{need:.3g} s at speed, 'min_hold_time'" if need <= _ceil_steps(shortest, ts)
+                   else f"{n_pitches} pitches of {pitch:g} m")
+            raise InputError(f"The 'stroke' parameter is too short for the plateau at {v:.4g} m/s: it needs "
+                             f"{v * (need + ramp):.3g} m ({why}, plus its speed changes). "
+                             f"Got {settings['stroke']:g} m instead.")
+        duration = max(math.floor(min(hold, room) / ts + 1e-9) * ts, need)
+        holds.append(duration)
+        ramps.append(ramp)
+    points: list[tuple[float, float]] = [(rest, 0.0)]
+    for v, duration, ramp in zip(velocities, holds, ramps):
+        for signed in (v, -v):
+            points += [(ramp, signed), (duration, signed), (ramp, 0.0), (rest, 0.0)]
+    settings.update(stribeck_velocity=vs, speeds=n, hold_time=hold, min_hold_time=shortest, pitch=pitch,
+                    pitches=n_pitches, rest_time=rest, plateau_velocities=velocities,
+                    plateau_holds=[round(h, 12) for h in holds], start_position=0.0)
+    return _plan("constant-velocity", settings, smooth_profile(points, ts), 0.0)
+
+
+def plan_presliding(
+    *,
+    stroke: float = 0.1,
+    max_velocity: float = 0.1,
+    max_acceleration: float = 1.0,
+    max_jerk: float = 1000.0,
+    sample_time: float = 1e-3,
+    force_limit: float | None = None,
+    mass: float | None = None,
+    friction_force: float = 0.0,
+    max_displacement: float = 30e-6,
+    frequency: float = 0.1,
+    gross_amplitude: float = 1e-3,
+    gross_frequency: float = 0.5,
+    gross_cycles: int = 2,
+    rest_time: float = 0.5,
+) -> ExperimentPlan:
+    """Pre-sliding plan: nested reversals from rest, then gross-sliding strokes.
+
+    From rest in the middle of the stroke, the axis visits the reversal points of
+    :func:`~ident.data.generators.nested_reversals` with amplitudes ``max_displacement``
+    times 1, 2/3, 0.4, 0.2, 0.1 (30, 20, 12, 6, 3 um by default), each stroke lasting half a
+    period of ``frequency`` (longer where a limit asks), back to the start; after a rest,
+    ``gross_cycles`` cycles of ``+-gross_amplitude`` at ``gross_frequency`` pass through the
+    Stribeck region. Every stroke goes from rest to rest with a raised-cosine velocity.
+
+    Parameters
+    ----------
+    stroke, max_velocity, max_acceleration, max_jerk, sample_time, force_limit, mass, friction_force
+        The machine's limits, as in :func:`plan_constant_velocity`.
+    max_displacement : float
+        Largest reversal amplitude [m]; it should exceed the pre-sliding range.
+    frequency : float
+        Frequency of the nested strokes [Hz] (a stroke lasts half a period).
+    gross_amplitude : float
+        Amplitude of the gross-sliding cycles [m]; 0 leaves them out.
+    gross_frequency : float
+        Their frequency [Hz].
+    gross_cycles : int
+        Their number, in [1, 100].
+    rest_time : float
+        Rest at the start, between the parts and at the end [s].
+
+    Returns
+    -------
+    ExperimentPlan
+
+    Raises
+    ------
+    InputError
+        A limit out of range, or amplitudes that do not fit in half the stroke.
+
+    Examples
+    --------
+    >>> plan_presliding(stroke=1e-3)  # doctest: +NORMALIZE_WHITESPACE
+    Traceback (most recent call last):
+    ...
+    ident.errors.InputError: The 'gross_amplitude' parameter must be at most half the 'stroke' (0.0005 m):
+        the plan starts in the middle of the stroke. Got 0.001 m instead.
+    """
+    settings = _limits(stroke, max_velocity, max_acceleration, max_jerk, sample_time, force_limit, mass,
+                       friction_force)
+    amplitude = _positive("max_displacement", max_displacement, "m")
+    f = _positive("frequency", frequency, "Hz")
+    if isinstance(gross_amplitude, bool) or not isinstance(gross_amplitude, (int, float)) \
+            or not math.isfinite(gross_amplitude) or gross_amplitude < 0:
+        raise InputError(f"The 'gross_amplitude' parameter must be a number >= 0 m. Got {gross_amplitude!r} instead.")
+    gf = _positive("gross_frequency", gross_frequency, "Hz")
+    cycles = _count("gross_cycles", gross_cycles, 1, 100)
+    rest = _positive("rest_time", rest_time, "s")
+    half = settings["stroke"] / 2
+    for name, value in (("max_displacement", amplitude), ("gross_amplitude", float(gross_amplitude))):
+        if value > half:
+            raise InputError(f"The '{name}' parameter must be at most half the 'stroke' ({half:g} m): the plan "
+                             f"starts in the middle of the stroke. Got {value:g} m instead.")
+    ts = settings["sample_time"]
+    amplitudes = [amplitude * r for r in PRESLIDING_RATIOS]
+    reversals = [0.0] + nested_reversals(tuple(amplitudes))
+    points: list[tuple[float, float]] = [(rest, 0.0)]
+    for a, b in zip(reversals[:-1], reversals[1:]):
+        duration, peak = _bump(b - a, settings, 0.5 / f)
+        points += [(duration / 2, peak), (duration / 2, 0.0)]
+    points.append((rest, 0.0))
+    if gross_amplitude > 0:
+        gross = [float(gross_amplitude)]
+        for _ in range(cycles - 1):
+            gross += [-float(gross_amplitude), float(gross_amplitude)]
+        gross += [-float(gross_amplitude), 0.0]
+        previous = 0.0
+        for target in gross:
+            distance = target - previous
+            shortest = 0.5 / gf * abs(distance) / (2 * gross_amplitude)  # a full 2A stroke lasts half a period
+            duration, peak = _bump(distance, settings, shortest)
+            points += [(duration / 2, peak), (duration / 2, 0.0)]
+            previous = target
+        points.append((rest, 0.0))
+    settings.update(max_displacement=amplitude, amplitudes=amplitudes, frequency=f,
+                    gross_amplitude=float(gross_amplitude), gross_frequency=gf, gross_cycles=cycles,
+                    rest_time=rest, start_position=half)
+    return _plan("presliding", settings, smooth_profile(points, ts), half)
+
+
+def plan_frf(
+    *,
+    stroke: float = 0.3,
+    max_velocity: float = 0.1,
+    max_acceleration: float = 1.0,
+    max_jerk: float = 1000.0,
+    sample_time: float = 1e-3,
+    force_limit: float | None = None,
+    mass: float | None = None,
+    friction_force: float = 0.0,
+    velocity: float = 0.01,
+    f_min: float = 2.0,
+    f_max: float = 200.0,
+    n_lines: int = 40,
+    period: float = 1.0,
+    periods: int | None = None,
+    seed: int = 0,
+    rest_time: float = 0.2,
+) -> ExperimentPlan:
+    """FRF plan: a periodic multisine acceleration riding on a one-way move.
+
+    The axis accelerates to ``velocity``, settles, then a multisine (``n_lines`` lines
+    log-spaced from ``f_min`` to ``f_max``, rounded to harmonics of ``1 / period``, equal
+    acceleration amplitude per line, random phases from ``seed``) is faded in over one
+    period, runs ``periods`` whole periods and is faded out over one more; then the axis
+    stops. The multisine is scaled to the largest level the limits allow: its velocity
+    stays within half of ``velocity`` (the axis never reverses), its acceleration and jerk
+    within the limits.
+
+    Parameters
+    ----------
+    stroke, max_velocity, max_acceleration, max_jerk, sample_time, force_limit, mass, friction_force
+        The machine's limits, as in :func:`plan_constant_velocity`.
+    velocity : float
+        Speed of the move [m/s]; 1.5 times it must not exceed ``max_velocity``.
+    f_min, f_max : float
+        Frequency band [Hz]; ``f_max`` below the Nyquist frequency.
+    n_lines : int
+        Lines before rounding to harmonics, in [1, 1000].
+    period : float
+        Multisine period [s].
+    periods : int, optional
+        Whole periods at steady state, in [1, 1000]; default as many as the stroke holds, at most 24.
+    seed : int
+        Seed of the phases (>= 0).
+    rest_time : float
+        Rest at the start and the end [s].
+
+    Returns
+    -------
+    ExperimentPlan
+
+    Raises
+    ------
+    InputError
+        A limit out of range, a band above the Nyquist frequency, a move faster than the
+        limit allows, or a stroke that cannot hold the periods.
+
+    Examples
+    --------
+    >>> plan = plan_frf(stroke=0.3, periods=4, n_lines=10)
+    >>> bool(plan.velocity.min() >= 0), plan.settings["periods"]
+    (True, 4)
+    """
+    settings = _limits(stroke, max_velocity, max_acceleration, max_jerk, sample_time, force_limit, mass,
+                       friction_force)
+    ts = settings["sample_time"]
+    v0 = _positive("velocity", velocity, "m/s")
+    if 1.5 * v0 > settings["max_velocity"]:
+        raise InputError(f"The 'velocity' parameter must be at most 'max_velocity' / 1.5 "
+                         f"({settings['max_velocity'] / 1.5:.4g} m/s): the multisine adds up to half the speed. "
+                         f"Got {v0:g} m/s instead.")
+    lo = _positive("f_min", f_min, "Hz")
+    hi = _positive("f_max", f_max, "Hz")
+    if hi >= 0.5 / ts or hi < lo:
+        raise InputError(f"The 'f_max' parameter must be in [f_min, Nyquist) = [{lo:g}, {0.5 / ts:g}) Hz. "
+                         f"Got {hi:g} Hz instead.")
+    lines = _count("n_lines", n_lines, 1, 1000)
+    t_period = _ceil_steps(_positive("period", period, "s"), ts)
+    if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)) or seed < 0:
+        raise InputError(f"The 'seed' parameter must be an int >= 0. Got {seed!r} instead.")
+    rest = _positive("rest_time", rest_time, "s")
+    ramp = _transition(v0, settings)
+    settle = _ceil_steps(0.5, ts)
+    # Travel: both speed changes (v0 ramp), the settling, fade-in, periods, fade-out; 2 % kept
+    # for the multisine's own displacement.
+    room = 0.98 * settings["stroke"] / v0 - ramp - settle
+    fits = math.floor(room / t_period + 1e-9) - 2
+    if periods is None:
+        if fits < 1:
+            raise InputError(f"The 'stroke' parameter is too short for one multisine period at {v0:g} m/s: it "
+                             f"needs {v0 * (ramp + settle + 3 * t_period) / 0.98:.3g} m. "
+                             f"Got {settings['stroke']:g} m instead.")
+        n = min(fits, 24)
+    else:
+        n = _count("periods", periods, 1, 1000)
+        if n > fits:
+            raise InputError(f"The 'stroke' parameter is too short for {n} multisine periods at {v0:g} m/s: it "
+                             f"needs {v0 * (ramp + settle + (n + 2) * t_period) / 0.98:.3g} m. "
+                             f"Got {settings['stroke']:g} m instead.")
+    per = int(round(t_period / ts))
+    freqs = np.geomspace(lo, hi, lines)
+    shape = multisine(freqs, 1.0, t_period, ts, n + 2, seed)  # acceleration, equal lines
+    vel = _integrate(shape, ts)
+    vel = vel - vel[per:-per].mean()
+    s = np.arange(per) / per
+    window = np.ones(len(vel))
+    window[:per] = 0.5 * (1 - np.cos(np.pi * s))
+    window[-per:] = 0.5 * (1 + np.cos(np.pi * s))
+    excitation = np.concatenate([[0.0], window * vel, [0.0]])
+    accel = np.gradient(excitation, ts)
+    jerk = np.diff(accel) / ts
+    scale = min(0.5 * v0 / np.abs(excitation).max(), settings["acceleration_limit"] / np.abs(accel).max(),
+                settings["max_jerk"] / np.abs(jerk).max())
+    move = smooth_profile([(rest, 0.0), (ramp, v0), (settle + (n + 2) * t_period + 2 * ts, v0), (ramp, 0.0),
+                           (rest, 0.0)], ts)
+    begin = int(round((rest + ramp + settle) / ts))
+    v = move.copy()
+    v[begin:begin + len(excitation)] += scale * excitation
+    harmonics = np.unique(np.maximum(np.round(freqs * t_period), 1)) / t_period
+    start = (begin + 1 + per) * ts
+    settings.update(velocity=v0, f_min=lo, f_max=hi, n_lines=lines, period=t_period, periods=n, seed=int(seed),
+                    rest_time=rest, lines_hz=[float(f"{h:.12g}") for h in harmonics],
+                    line_acceleration=float(f"{scale:.6g}"), excitation_start=round(start, 12),
+                    excitation_stop=round(start + n * t_period, 12), start_position=0.0)
+    top = float(_integrate(v, ts).max())
+    if top > settings["stroke"]:
+        raise InputError(f"The 'stroke' parameter is too short for the FRF move: it reaches {top:.4g} m. "
+                         f"Got {settings['stroke']:g} m instead.")
+    return _plan("frf", settings, v, 0.0)
+
+
+_MAKERS = {"constant-velocity": plan_constant_velocity, "presliding": plan_presliding, "frf": plan_frf}
+
+
+def make_plan(kind: str, **settings: Any) -> ExperimentPlan:
+    """The plan of ``kind`` (one of :data:`PLAN_KINDS`) with the given keyword settings.
+
+    A setting the kind does not take is refused (not ignored).
+
+    Examples
+    --------
+    >>> make_plan("presliding", pitch=1e-3)
+    Traceback (most recent call last):
+    ...
+    ident.errors.InputError: The 'pitch' parameter does not apply to the presliding plan.
+    """
+    import inspect
+
+    if kind not in _MAKERS:
+        raise InputError(f"The 'kind' parameter must be one of {', '.join(PLAN_KINDS)}. Got {kind!r} instead.")
+    maker = _MAKERS[kind]
+    accepted = inspect.signature(maker).parameters
+    for name in settings:
+        if name not in accepted:
+            raise InputError(f"The '{name}' parameter does not apply to the {kind} plan.")
+    return maker(**settings)
+
+
+def read_plan(path: str | os.PathLike) -> ExperimentPlan:
+    """Read a plan file written from :meth:`ExperimentPlan.csv_text`.
+
+    The columns are loaded by :func:`ident.data.loaders.load_columns` (so every check of
+    a record applies: units in headers, a uniform strictly increasing time, finite values);
+    the kind and settings come from the ``#`` header lines. The acceleration is taken again
+    as the central differences of the velocity.
+
+    Raises
+    ------
+    InputError
+        A file that is not a plan, or whose settings lines do not parse.
+
+    Examples
+    --------
+    >>> import tempfile, pathlib
+    >>> plan = plan_presliding(stroke=0.01, gross_amplitude=0.0)
+    >>> path = pathlib.Path(tempfile.mkdtemp()) / "plan.csv"
+    >>> _ = path.write_text(plan.csv_text())
+    >>> again = read_plan(path)
+    >>> again.kind, again.settings == plan.settings, bool(np.allclose(again.position, plan.position, atol=1e-15))
+    ('presliding', True, True)
+    """
+    from ident.data.loaders import load_columns
+
+    columns = load_columns(path, required=("time", "position", "velocity"))
+    comments = list(columns.meta.get("comments", []))
+    first = comments[0] if comments else ""
+    prefix = f"{HEADER}: "
+    if not first.startswith(prefix) or first[len(prefix):] not in PLAN_KINDS:
+        raise InputError(f"{path}: not an ident plan file (its first line must be '# {HEADER}: KIND' with KIND "
+                         f"one of {', '.join(PLAN_KINDS)})")
+    kind = first[len(prefix):]
+    settings: dict[str, Any] = {}
+    for line in comments[1:]:
+        match = _SETTING.match(line)
+        if match is None or match["name"] == "columns" or match["name"] == "positions":
+            continue
+        try:
+            settings[match["name"]] = json.loads(match["value"])
+        except json.JSONDecodeError:
+            raise InputError(f"{path}: plan setting {match['name']!r} is not a JSON value: "
+                             f"{match['value']!r}") from None
+    for name in ("stroke", "sample_time", "max_velocity", "max_jerk", "acceleration_limit"):
+        if not isinstance(settings.get(name), (int, float)):
+            raise InputError(f"{path}: the plan's header has no number for {name!r}")
+    ts = float(settings["sample_time"])
+    step = float(np.median(np.diff(columns.time)))
+    if abs(step - ts) > 1e-6 * ts:
+        raise InputError(f"{path}: the time step is {step:g} s, the plan's sample_time {ts:g} s")
+    velocity = columns["velocity"]
+    return ExperimentPlan(kind=kind, settings=settings, time=columns.time, position=columns.position,
+                          velocity=velocity, acceleration=np.gradient(velocity, ts))
+
+
+def simulate_plan(
+    plan: ExperimentPlan,
+    *,
+    plant: AxisPlant | None = None,
+    setup: MeasurementSetup | None = None,
+    seed: int = 0,
+) -> Experiment:
+    """Run a plan on the simulated axis: the record a drive would measure, with its truth.
+
+    The plan's velocity is the reference of the closed-loop generator of
+    :mod:`ident.data.generators` (PID with acceleration feedforward, quantised encoder,
+    force noise); positions are relative to the plan's first position.
+
+    Parameters
+    ----------
+    plan : ExperimentPlan
+        The plan.
+    plant : AxisPlant, optional
+        Simulated axis (default :func:`~ident.models.default_axis`).
+    setup : MeasurementSetup, optional
+        Control and measurement settings; default :class:`~ident.data.generators.MeasurementSetup`
+        at the plan's sample time.
+    seed : int
+        Seed of the force noise (>= 0).
+
+    Returns
+    -------
+    Experiment
+        Named after the plan's kind; the truth's ``generator`` section holds the plan's settings.
+
+    Examples
+    --------
+    >>> exp = simulate_plan(plan_presliding(stroke=0.01, max_displacement=10e-6, gross_amplitude=0.0))
+    >>> exp.name, exp.truth["generator"]["plan"]["max_displacement"]
+    ('presliding', 1e-05)
+    """
+    from ident.models.plant import default_axis
+
+    if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)) or seed < 0:
+        raise InputError(f"The 'seed' parameter must be an int >= 0. Got {seed!r} instead.")
+    plant = plant or default_axis()
+    if setup is None:
+        setup = MeasurementSetup(sample_time=plan.sample_time)
+    elif abs(setup.sample_time - plan.sample_time) > 1e-9 * plan.sample_time:
+        raise InputError(f"The 'setup' parameter's sample_time ({setup.sample_time:g} s) must be the plan's "
+                         f"({plan.sample_time:g} s).")
+    extra = {"plan": dict(plan.settings), "plan_kind": plan.kind}
+    return _run(plan.kind, plant, setup, int(seed), np.asarray(plan.velocity, dtype=float), None, extra)
+
+
+def plant_from_model(path: str | os.PathLike) -> AxisPlant:
+    """The simulated axis of a model file: its friction, and its plant values where it has them.
+
+    Mass, damping and force limit come from the file's plant section when present, else
+    from the default axis (:func:`~ident.models.default_axis`).
+
+    Raises
+    ------
+    InputError
+        A file that cannot be read, or a plant-only file (no friction model).
+
+    Examples
+    --------
+    >>> import tempfile, pathlib
+    >>> from ident.modelfile import model_to_dict, write_model
+    >>> from ident.models import Stribeck
+    >>> p = pathlib.Path(tempfile.mkdtemp()) / "m.json"
+    >>> write_model(p, model_to_dict(Stribeck(F_c=10.0), plant={"mass": 5.0}))
+    >>> axis = plant_from_model(p)
+    >>> axis.mass, axis.friction.F_c, axis.force_limit
+    (5.0, 10.0, 400.0)
+    """
+    from ident.modelfile import read_model
+    from ident.models.plant import AxisPlant, default_axis
+
+    model_file = read_model(path)
+    if model_file.model is None:
+        raise InputError(f"{path}: a plant file has no friction model; give a friction model file")
+    base = default_axis()
+    values = {name: model_file.plant_value(name) for name in ("mass", "damping", "force_limit")}
+    try:
+        return AxisPlant(
+            mass=values["mass"] if values["mass"] is not None else base.mass,
+            damping=values["damping"] if values["damping"] is not None else base.damping,
+            friction=model_file.model,
+            force_limit=values["force_limit"] if values["force_limit"] is not None else base.force_limit,
+        )
+    except ValueError as exc:
+        raise InputError(f"{path}: {exc}") from None
