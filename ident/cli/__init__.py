@@ -20,7 +20,7 @@ import warnings
 from collections.abc import Callable, Sequence
 from typing import Any, NoReturn, TextIO
 
-COMMANDS = ("generate", "fit_static", "fit_plant", "fit_gms", "validate", "demo")
+COMMANDS = ("generate", "plan", "fit_static", "fit_plant", "fit_gms", "validate", "demo")
 
 
 EPILOG = """\

@@ -14,6 +14,16 @@ _DATA = {"force_gain": "--force-gain", "columns": "--column"}
 
 COMMAND_FLAGS: dict[str, dict[str, str]] = {
     "generate": {"seed": "--seed", "out": "--out"},
+    "plan": {
+        "stroke": "--stroke", "max_velocity": "--max-velocity", "max_acceleration": "--max-acceleration",
+        "max_jerk": "--max-jerk", "sample_time": "--sample-time", "force_limit": "--force-limit", "mass": "--mass",
+        "friction_force": "--friction-force", "stribeck_velocity": "--stribeck-velocity", "speeds": "--speeds",
+        "hold_time": "--hold-time", "min_hold_time": "--min-hold-time", "pitch": "--pitch", "pitches": "--pitches",
+        "max_displacement": "--max-displacement", "frequency": "--frequency", "gross_amplitude": "--gross-amplitude",
+        "gross_frequency": "--gross-frequency", "gross_cycles": "--gross-cycles", "velocity": "--velocity",
+        "f_min": "--f-min", "f_max": "--f-max", "n_lines": "--lines", "period": "--period", "periods": "--periods",
+        "seed": "--seed",
+    },
     "fit-static": {
         **_DATA, "mass": "--mass", "estimate_mass": "--estimate-mass", "offset": "--offset",
         "asymmetric": "--asymmetric", "cutoff_hz": "--cutoff", "decimation": "--decimate", "model": "--model",

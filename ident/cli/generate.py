@@ -31,6 +31,12 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--out", default=None, metavar="FILE",
                    help="CSV file to write (default data/<experiment>.csv); with 'all', a folder (default data/)")
     p.add_argument("--seed", type=int, default=0, help="seed of the noise and the multisine phases (default 0)")
+    p.add_argument("--plan", default=None, metavar="FILE.csv",
+                   help="run this plan (from 'ident plan', of the same kind) instead of the default record; "
+                        "needs --out")
+    p.add_argument("--truth", default=None, metavar="MODEL.json",
+                   help="with --plan: simulate the axis of this model file (friction, and mass, damping, force "
+                        "limit where it has them) [the default axis]")
     add_plot_option(p)
     p.set_defaults(run=run)
 
@@ -56,6 +62,10 @@ def run(args: argparse.Namespace) -> int:
     """Generate, commit every CSV + truth file (and the figure) together, print a summary."""
     from ident.errors import InputError
 
+    if args.plan is not None or args.truth is not None:
+        from ident.cli.plan import run_generate_plan
+
+        return run_generate_plan(args)
     if args.seed < 0:
         raise InputError(f"--seed {args.seed}: expected a non-negative integer")
     names = list(DEFAULT_FILES) if args.experiment == "all" else [args.experiment]

@@ -208,9 +208,12 @@ class ExperimentPlan:
             label = f"{name} [{unit}]" if unit else name
             lines.append(f"# {label}: {json.dumps(value, allow_nan=False)}")
         lines.append("time,position,velocity,acceleration")
+        import io
+
         table = np.column_stack([self.time, self.position, self.velocity, self.acceleration])
-        lines += [",".join(f"{x:.12g}" for x in row) for row in table]
-        return "\n".join(lines) + "\n"
+        buffer = io.StringIO()
+        np.savetxt(buffer, table, fmt="%.12g", delimiter=",")
+        return "\n".join(lines) + "\n" + buffer.getvalue()
 
     def plot(self, ax: Any = None) -> Any:
         """Position and velocity against time.

@@ -1,0 +1,264 @@
+"""Experiment plans (ident.data.plan, ``ident plan``, ``ident generate --plan``).
+
+Every plan keeps to the limits it was given (speed, acceleration, jerk, stroke, sample
+time) for random limits; a plan file round-trips through the record loader; and a plan
+run on the simulated axis gives a record whose fit recovers the axis's truth.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+from pathlib import Path
+
+import numpy as np
+import pytest
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
+
+from ident.cli import main
+from ident.data.loaders import load_columns
+from ident.data.plan import (
+    PLAN_KINDS,
+    make_plan,
+    plan_constant_velocity,
+    plan_frf,
+    plan_presliding,
+    read_plan,
+    simulate_plan,
+)
+from ident.errors import InputError
+from ident.models import default_axis
+
+LIMITS = st.fixed_dictionaries({
+    "stroke": st.floats(0.05, 0.5),
+    "max_velocity": st.floats(0.005, 0.3),
+    "max_acceleration": st.floats(0.05, 20.0),
+    "max_jerk": st.floats(5.0, 1e4),
+    "sample_time": st.sampled_from([2e-4, 5e-4, 1e-3, 2e-3, 5e-3]),
+})
+
+
+def _check_limits(plan, limits: dict[str, float]) -> None:
+    """The plan's samples keep to every limit it was given (to rounding)."""
+    ts = limits["sample_time"]
+    tol = 1 + 1e-9
+    assert np.allclose(np.diff(plan.time), ts, rtol=1e-9, atol=0)
+    assert plan.time[0] == 0.0
+    peaks = plan.peaks()
+    assert peaks["max_abs_velocity"] <= limits["max_velocity"] * tol
+    assert peaks["max_abs_acceleration"] <= limits["max_acceleration"] * tol
+    assert peaks["max_abs_jerk"] <= limits["max_jerk"] * tol
+    assert 0.0 <= peaks["position_min"] and peaks["position_max"] <= limits["stroke"] * tol
+    # The columns are consistent: position integrates velocity, acceleration differentiates it.
+    increments = np.diff(plan.position)
+    inside = (plan.position[1:] > 0) & (plan.position[1:] < limits["stroke"]) & (plan.position[:-1] > 0)
+    assert np.allclose(increments[inside], (0.5 * (plan.velocity[1:] + plan.velocity[:-1]) * ts)[inside],
+                       rtol=0, atol=1e-15)
+    assert np.allclose(plan.acceleration, np.gradient(plan.velocity, ts))
+    # From rest to rest.
+    assert plan.velocity[0] == 0.0 and abs(plan.velocity[-1]) < 1e-12 and abs(plan.acceleration[-1]) < 1e-9
+
+
+def _plan_or_stroke_error(maker, limits: dict[str, float], **extra):
+    try:
+        return maker(**limits, **extra)
+    except InputError as exc:  # only a stroke too short may refuse these limits
+        assert "'stroke' parameter is too short" in str(exc), str(exc)
+        return None
+
+
+@settings(max_examples=6, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(limits=LIMITS, pitch=st.one_of(st.none(), st.floats(1e-4, 5e-3)))
+def test_constant_velocity_plan_keeps_to_its_limits(limits, pitch) -> None:
+    plan = _plan_or_stroke_error(plan_constant_velocity, limits, pitch=pitch, speeds=6)
+    if plan is None:
+        return
+    _check_limits(plan, limits)
+    s = plan.settings
+    speeds = np.array(s["plateau_velocities"])
+    assert speeds[0] == pytest.approx(2e-3 / 40) and speeds[-1] == pytest.approx(limits["max_velocity"])
+    assert np.allclose(np.diff(np.log(speeds)), np.log(speeds[1] / speeds[0]), rtol=1e-6)
+    for v, hold in zip(speeds, s["plateau_holds"]):
+        assert hold >= s["min_hold_time"] - 1e-9
+        if pitch is not None:
+            assert v * hold >= 3 * pitch * (1 - 1e-9)
+        for signed in (v, -v):  # each plateau, in both directions, lasts its hold time at its speed
+            at_speed = np.isclose(plan.velocity, signed, rtol=1e-12, atol=0)
+            assert at_speed.sum() * limits["sample_time"] >= hold - 1e-9
+
+
+@settings(max_examples=5, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(limits=LIMITS, displacement=st.floats(5e-6, 100e-6))
+def test_presliding_plan_keeps_to_its_limits(limits, displacement) -> None:
+    plan = plan_presliding(**limits, max_displacement=displacement, gross_amplitude=min(1e-3, limits["stroke"] / 4))
+    _check_limits(plan, limits)
+    start = limits["stroke"] / 2
+    assert plan.position[0] == start and plan.position[-1] == pytest.approx(start, abs=1e-12)
+    # The axis rests (zero velocity) exactly at the reversal points: +-A_i around the start, decreasing.
+    rests = plan.position[plan.velocity == 0.0] - start
+    points = rests[np.concatenate([[True], np.abs(np.diff(rests)) > 1e-13])]
+    expected = [0.0] + [a * sign for a in plan.settings["amplitudes"] for sign in (1, -1)] + [0.0]
+    assert np.allclose(points[:len(expected)], expected, rtol=0, atol=1e-12)
+    assert np.abs(points).max() == pytest.approx(max(displacement, plan.settings["gross_amplitude"]), abs=1e-12)
+
+
+@settings(max_examples=5, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(limits=LIMITS, seed=st.integers(0, 100))
+def test_frf_plan_keeps_to_its_limits_and_never_reverses(limits, seed) -> None:
+    limits = {**limits, "stroke": limits["stroke"] + 0.1}
+    velocity = limits["max_velocity"] / 3
+    plan = _plan_or_stroke_error(plan_frf, limits, velocity=velocity, f_max=min(200.0, 0.4 / limits["sample_time"]),
+                                 n_lines=10, seed=seed, periods=None)
+    if plan is None:
+        return
+    _check_limits(plan, limits)
+    s = plan.settings
+    ts = limits["sample_time"]
+    i0, per = int(round(s["excitation_start"] / ts)), int(round(s["period"] / ts))
+    steady = plan.velocity[i0:i0 + s["periods"] * per]
+    assert steady.min() >= 0.5 * velocity * (1 - 1e-9)  # one-way: the multisine takes at most half the speed
+    if s["periods"] >= 2:  # periodic: whole periods repeat
+        assert np.allclose(steady[:per], steady[per:2 * per], rtol=0, atol=1e-9 * velocity)
+
+
+def test_force_limit_bounds_the_acceleration() -> None:
+    plan = plan_constant_velocity(max_acceleration=10.0, force_limit=60.0, mass=20.0, friction_force=30.0)
+    assert plan.settings["acceleration_limit"] == pytest.approx(1.5)
+    assert plan.peaks()["max_abs_acceleration"] <= 1.5 * (1 + 1e-9)
+    assert plan.peaks()["max_abs_acceleration"] > 1.2  # the fastest speed change uses it
+
+
+def test_plan_file_round_trips_through_the_loader(tmp_path: Path) -> None:
+    for kind in PLAN_KINDS:
+        plan = make_plan(kind, stroke=0.3, sample_time=2e-3)
+        path = tmp_path / f"{kind}.csv"
+        path.write_text(plan.csv_text(), encoding="utf-8")
+        columns = load_columns(path, required=("time", "position", "velocity"))
+        for name in ("time", "position", "velocity"):
+            assert np.allclose(columns[name], getattr(plan, name), rtol=1e-11, atol=1e-15)
+        again = read_plan(path)
+        assert again.kind == kind and again.settings == plan.settings
+        assert np.allclose(again.acceleration, plan.acceleration, rtol=0,
+                           atol=1e-9 * np.abs(plan.acceleration).max())
+        assert json.dumps(again.to_dict()) == json.dumps(plan.to_dict()) or \
+            again.peaks() == pytest.approx(plan.peaks(), rel=1e-9, abs=1e-15)
+
+
+def test_planned_constant_velocity_record_recovers_its_truth() -> None:
+    from ident.fitting.static import fit_static
+
+    truth = default_axis().friction.static
+    for seed in (0, 1):
+        exp = simulate_plan(plan_constant_velocity(), seed=seed)
+        fit = fit_static(exp.dataset)
+        for name in ("F_c", "F_s", "sigma_2"):
+            value, stderr = fit[name].value, fit[name].stderr
+            expected = getattr(truth, name)
+            assert abs(value - expected) <= max(4 * stderr, 1e-9), (seed, name, value, stderr)
+            assert abs(value - expected) <= 1e-3 * expected, (seed, name, value)
+
+
+def test_planned_presliding_record_recovers_the_gms_elements() -> None:
+    from ident.fitting.gms import fit_gms, measured_friction
+
+    axis = default_axis()
+    exp = simulate_plan(plan_presliding(gross_cycles=1), seed=3)
+    fit = fit_gms(measured_friction(exp.dataset, axis.mass), axis.friction.static, elements=4, refine=False,
+                  compare=False)
+    model = fit.knots_model
+    assert np.allclose(model.k, axis.friction.k, rtol=0.02)
+    assert np.allclose(np.array(model.alpha), np.array(axis.friction.alpha), rtol=0.02)
+    assert model.C == pytest.approx(axis.friction.C, rel=0.1)
+
+
+@pytest.mark.parametrize("call, message", [
+    (lambda: plan_constant_velocity(stroke=0.0), "The 'stroke' parameter must be a number > 0 m. Got 0.0"),
+    (lambda: plan_presliding(stroke=-1.0), "The 'stroke' parameter must be a number > 0 m"),
+    (lambda: plan_constant_velocity(max_velocity=5e-5), "must be above the slowest plateau speed"),
+    (lambda: plan_constant_velocity(stroke=0.01, pitch=5e-3), "too short for the plateau at 5e-05 m/s"),
+    (lambda: plan_constant_velocity(stroke=0.02), "'stroke' parameter is too short for the plateau"),
+    (lambda: plan_constant_velocity(sample_time=0.5), "The 'sample_time' parameter must be a number in (0, 0.1]"),
+    (lambda: plan_constant_velocity(force_limit=20.0, mass=20.0, friction_force=25.0), "must exceed"),
+    (lambda: plan_constant_velocity(force_limit=20.0), "needs the 'mass' parameter"),
+    (lambda: plan_presliding(stroke=5e-5, gross_amplitude=0.0),
+     "'max_displacement' parameter must be at most half the 'stroke'"),
+    (lambda: plan_frf(stroke=0.01), "too short for one multisine period"),
+    (lambda: plan_frf(velocity=0.1), "The 'velocity' parameter must be at most 'max_velocity' / 1.5"),
+    (lambda: plan_frf(f_max=600.0), "The 'f_max' parameter must be in [f_min, Nyquist)"),
+    (lambda: make_plan("frf", pitch=1e-3), "The 'pitch' parameter does not apply to the frf plan."),
+    (lambda: make_plan("circle"), "The 'kind' parameter must be one of"),
+])
+def test_bad_limits_are_refused_in_one_line(call, message) -> None:
+    with pytest.raises(InputError) as info:
+        call()
+    assert message in str(info.value) and "\n" not in str(info.value)
+
+
+def test_cli_plan_then_generate_then_fit(tmp_path: Path, capsys) -> None:
+    from ident.data.loaders import load_record
+    from ident.fitting.static import fit_static
+
+    plan_csv, record = tmp_path / "plan" / "cv.csv", tmp_path / "cv.csv"
+    assert main(["plan", "constant-velocity", "--stroke", "0.08", "--max-velocity", "0.05", "--speeds", "8",
+                 "--pitch", "5e-5", "--out", str(plan_csv), "--plot", str(tmp_path / "plan.png")]) == 0
+    out = capsys.readouterr().out
+    assert "plan constant-velocity" in out and f"wrote {plan_csv}" in out and (tmp_path / "plan.png").stat().st_size
+    plan = read_plan(plan_csv)
+    assert plan.settings["pitch"] == 5e-5 and plan.settings["plateau_holds"][0] == pytest.approx(3.0) and plan.peaks()["position_max"] <= 0.08
+    assert main(["generate", "constant-velocity", "--plan", str(plan_csv), "--out", str(record), "--seed", "4"]) == 0
+    truth = json.loads((tmp_path / "cv.truth.json").read_text())
+    assert truth["generator"]["plan"]["stroke"] == 0.08 and truth["model"] == "gms"
+    fit = fit_static(load_record(record))
+    for name, expected in (("F_c", 20.0), ("F_s", 25.0), ("sigma_2", 50.0)):
+        assert abs(fit[name].value - expected) <= max(4 * fit[name].stderr, 1e-9)
+
+
+def test_cli_generate_plan_on_a_model_file(tmp_path: Path) -> None:
+    from ident.modelfile import model_to_dict, write_model
+    from ident.models import Stribeck
+
+    plan_csv, model, record = tmp_path / "ps.csv", tmp_path / "axis.json", tmp_path / "rec.csv"
+    assert main(["plan", "presliding", "--stroke", "0.01", "--gross-amplitude", "0", "--frequency", "1",
+                 "--out", str(plan_csv)]) == 0
+    write_model(model, model_to_dict(Stribeck(F_c=5.0, F_s=6.0), plant={"mass": 4.0}))
+    assert main(["generate", "presliding", "--plan", str(plan_csv), "--truth", str(model), "--out", str(record)]) == 0
+    truth = json.loads((tmp_path / "rec.truth.json").read_text())
+    assert truth["model"] == "stribeck" and truth["parameters"]["mass"]["value"] == 4.0
+    assert truth["parameters"]["F_c"]["value"] == 5.0
+
+
+@pytest.mark.parametrize("argv, message", [
+    (["plan", "constant-velocity", "--stroke", "0", "--out", "{tmp}/p.csv"], "--stroke must be a number > 0 m"),
+    (["plan", "constant-velocity", "--max-velocity", "1e-5", "--out", "{tmp}/p.csv"],
+     "--max-velocity must be above the slowest plateau speed, --stribeck-velocity / 40"),
+    (["plan", "constant-velocity", "--stroke", "0.005", "--out", "{tmp}/p.csv"], "--stroke is too short"),
+    (["plan", "constant-velocity", "--out", "{tmp}"], "is an existing folder"),
+    (["plan", "frf", "--max-displacement", "1e-5", "--out", "{tmp}/p.csv"], "--max-displacement applies to the"),
+    (["plan", "presliding", "--force-limit", "10", "--mass", "5", "--friction-force", "12", "--out",
+      "{tmp}/p.csv"], "--force-limit must exceed --friction-force"),
+    (["generate", "presliding", "--plan", "{tmp}/cv.csv", "--out", "{tmp}/r.csv"], "a constant-velocity plan"),
+    (["generate", "constant-velocity", "--plan", "{tmp}/cv.csv"], "--plan needs --out"),
+    (["generate", "constant-velocity", "--plan", "{tmp}/nothing.csv", "--out", "{tmp}/r.csv"], "nothing.csv"),
+])
+def test_cli_bad_input_exits_2_with_one_line(tmp_path: Path, capsys, argv, message) -> None:
+    (tmp_path / "cv.csv").write_text(plan_constant_velocity(stroke=0.05, max_velocity=0.01, speeds=2).csv_text())
+    before = sorted(p.name for p in tmp_path.iterdir())
+    code = main([a.replace("{tmp}", str(tmp_path)) for a in argv])
+    err = capsys.readouterr().err
+    assert code == 2 and message in err and len(err.strip().splitlines()) == 1, err
+    assert sorted(p.name for p in tmp_path.iterdir()) == before  # nothing written
+
+
+def test_plan_results_carry_report_dict_and_plot() -> None:
+    plan = plan_frf(stroke=0.2, periods=3, n_lines=8)
+    d = plan.to_dict()
+    assert d["kind"] == "frf" and d["settings"]["periods"] == 3 and math.isfinite(d["peaks"]["max_abs_jerk"])
+    json.dumps(d, allow_nan=False)
+    assert "3 periods" in plan.report()
+    fig = plan.plot()
+    assert len(fig.axes) == 2
+    from matplotlib.figure import Figure
+
+    ax = Figure().add_subplot()
+    assert plan.plot(ax) is ax and len(ax.lines) == 1
