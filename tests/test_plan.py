@@ -205,7 +205,8 @@ def test_cli_plan_then_generate_then_fit(tmp_path: Path, capsys) -> None:
     out = capsys.readouterr().out
     assert "plan constant-velocity" in out and f"wrote {plan_csv}" in out and (tmp_path / "plan.png").stat().st_size
     plan = read_plan(plan_csv)
-    assert plan.settings["pitch"] == 5e-5 and plan.settings["plateau_holds"][0] == pytest.approx(3.0) and plan.peaks()["position_max"] <= 0.08
+    assert plan.settings["pitch"] == 5e-5 and plan.settings["plateau_holds"][0] == pytest.approx(3.0)
+    assert plan.peaks()["position_max"] <= 0.08
     assert main(["generate", "constant-velocity", "--plan", str(plan_csv), "--out", str(record), "--seed", "4"]) == 0
     truth = json.loads((tmp_path / "cv.truth.json").read_text())
     assert truth["generator"]["plan"]["stroke"] == 0.08 and truth["model"] == "gms"

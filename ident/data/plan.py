@@ -41,6 +41,7 @@ import json
 import math
 import os
 import re
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from typing import TYPE_CHECKING, Any
 
@@ -707,7 +708,8 @@ def plan_frf(
     return _plan("frf", settings, v, 0.0)
 
 
-_MAKERS = {"constant-velocity": plan_constant_velocity, "presliding": plan_presliding, "frf": plan_frf}
+_MAKERS: dict[str, Callable[..., ExperimentPlan]] = {
+    "constant-velocity": plan_constant_velocity, "presliding": plan_presliding, "frf": plan_frf}
 
 
 def make_plan(kind: str, **settings: Any) -> ExperimentPlan:
