@@ -20,6 +20,7 @@ from ident.cli import main
 from ident.data.loaders import load_columns
 from ident.data.plan import (
     PLAN_KINDS,
+    MachineLimits,
     make_plan,
     plan_constant_velocity,
     plan_frf,
@@ -62,7 +63,7 @@ def _check_limits(plan, limits: dict[str, float]) -> None:
 
 def _plan_or_stroke_error(maker, limits: dict[str, float], **extra):
     try:
-        return maker(**limits, **extra)
+        return maker(MachineLimits(**limits), **extra)
     except InputError as exc:  # only a stroke too short may refuse these limits
         assert "'stroke' parameter is too short" in str(exc), str(exc)
         return None
@@ -91,7 +92,8 @@ def test_constant_velocity_plan_keeps_to_its_limits(limits, pitch) -> None:
 @settings(max_examples=5, deadline=None, suppress_health_check=[HealthCheck.too_slow])
 @given(limits=LIMITS, displacement=st.floats(5e-6, 100e-6))
 def test_presliding_plan_keeps_to_its_limits(limits, displacement) -> None:
-    plan = plan_presliding(**limits, max_displacement=displacement, gross_amplitude=min(1e-3, limits["stroke"] / 4))
+    plan = plan_presliding(MachineLimits(**limits), max_displacement=displacement,
+                           gross_amplitude=min(1e-3, limits["stroke"] / 4))
     _check_limits(plan, limits)
     start = limits["stroke"] / 2
     assert plan.position[0] == start and plan.position[-1] == pytest.approx(start, abs=1e-12)
@@ -123,7 +125,8 @@ def test_frf_plan_keeps_to_its_limits_and_never_reverses(limits, seed) -> None:
 
 
 def test_force_limit_bounds_the_acceleration() -> None:
-    plan = plan_constant_velocity(max_acceleration=10.0, force_limit=60.0, mass=20.0, friction_force=30.0)
+    plan = plan_constant_velocity(MachineLimits(max_acceleration=10.0, force_limit=60.0, mass=20.0,
+                                                friction_force=30.0))
     assert plan.settings["acceleration_limit"] == pytest.approx(1.5)
     assert plan.peaks()["max_abs_acceleration"] <= 1.5 * (1 + 1e-9)
     assert plan.peaks()["max_abs_acceleration"] > 1.2  # the fastest speed change uses it
@@ -131,7 +134,7 @@ def test_force_limit_bounds_the_acceleration() -> None:
 
 def test_plan_file_round_trips_through_the_loader(tmp_path: Path) -> None:
     for kind in PLAN_KINDS:
-        plan = make_plan(kind, stroke=0.3, sample_time=2e-3)
+        plan = make_plan(kind, MachineLimits(stroke=0.3, sample_time=2e-3))
         path = tmp_path / f"{kind}.csv"
         path.write_text(plan.csv_text(), encoding="utf-8")
         columns = load_columns(path, required=("time", "position", "velocity"))
@@ -173,17 +176,18 @@ def test_planned_presliding_record_recovers_the_gms_elements() -> None:
 
 
 @pytest.mark.parametrize("call, message", [
-    (lambda: plan_constant_velocity(stroke=0.0), "The 'stroke' parameter must be a number > 0 m. Got 0.0"),
-    (lambda: plan_presliding(stroke=-1.0), "The 'stroke' parameter must be a number > 0 m"),
-    (lambda: plan_constant_velocity(max_velocity=5e-5), "must be above the slowest plateau speed"),
-    (lambda: plan_constant_velocity(stroke=0.01, pitch=5e-3), "too short for the plateau at 5e-05 m/s"),
-    (lambda: plan_constant_velocity(stroke=0.02), "'stroke' parameter is too short for the plateau"),
-    (lambda: plan_constant_velocity(sample_time=0.5), "The 'sample_time' parameter must be a number in (0, 0.1]"),
-    (lambda: plan_constant_velocity(force_limit=20.0, mass=20.0, friction_force=25.0), "must exceed"),
-    (lambda: plan_constant_velocity(force_limit=20.0), "needs the 'mass' parameter"),
-    (lambda: plan_presliding(stroke=5e-5, gross_amplitude=0.0),
+    (lambda: plan_constant_velocity(MachineLimits(stroke=0.0)),
+     "The 'stroke' parameter must be a number > 0 m. Got 0.0"),
+    (lambda: plan_presliding(MachineLimits(stroke=-1.0)), "The 'stroke' parameter must be a number > 0 m"),
+    (lambda: plan_constant_velocity(MachineLimits(max_velocity=5e-5)), "must be above the slowest plateau speed"),
+    (lambda: plan_constant_velocity(MachineLimits(stroke=0.01), pitch=5e-3), "too short for the plateau at 5e-05 m/s"),
+    (lambda: plan_constant_velocity(MachineLimits(stroke=0.02)), "'stroke' parameter is too short for the plateau"),
+    (lambda: MachineLimits(sample_time=0.5), "The 'sample_time' parameter must be a number in (0, 0.1]"),
+    (lambda: MachineLimits(force_limit=20.0, mass=20.0, friction_force=25.0), "must exceed"),
+    (lambda: MachineLimits(force_limit=20.0), "needs the 'mass' parameter"),
+    (lambda: plan_presliding(MachineLimits(stroke=5e-5), gross_amplitude=0.0),
      "'max_displacement' parameter must be at most half the 'stroke'"),
-    (lambda: plan_frf(stroke=0.01), "too short for one multisine period"),
+    (lambda: plan_frf(MachineLimits(stroke=0.01)), "too short for one multisine period"),
     (lambda: plan_frf(velocity=0.1), "The 'velocity' parameter must be at most 'max_velocity' / 1.5"),
     (lambda: plan_frf(f_max=600.0), "The 'f_max' parameter must be in [f_min, Nyquist)"),
     (lambda: make_plan("frf", pitch=1e-3), "The 'pitch' parameter does not apply to the frf plan."),
@@ -243,7 +247,8 @@ def test_cli_generate_plan_on_a_model_file(tmp_path: Path) -> None:
     (["generate", "constant-velocity", "--plan", "{tmp}/nothing.csv", "--out", "{tmp}/r.csv"], "nothing.csv"),
 ])
 def test_cli_bad_input_exits_2_with_one_line(tmp_path: Path, capsys, argv, message) -> None:
-    (tmp_path / "cv.csv").write_text(plan_constant_velocity(stroke=0.05, max_velocity=0.01, speeds=2).csv_text())
+    (tmp_path / "cv.csv").write_text(plan_constant_velocity(MachineLimits(stroke=0.05, max_velocity=0.01),
+                                                                speeds=2).csv_text())
     before = sorted(p.name for p in tmp_path.iterdir())
     code = main([a.replace("{tmp}", str(tmp_path)) for a in argv])
     err = capsys.readouterr().err
@@ -252,7 +257,7 @@ def test_cli_bad_input_exits_2_with_one_line(tmp_path: Path, capsys, argv, messa
 
 
 def test_plan_results_carry_report_dict_and_plot() -> None:
-    plan = plan_frf(stroke=0.2, periods=3, n_lines=8)
+    plan = plan_frf(MachineLimits(stroke=0.2), periods=3, n_lines=8)
     d = plan.to_dict()
     assert d["kind"] == "frf" and d["settings"]["periods"] == 3 and math.isfinite(d["peaks"]["max_abs_jerk"])
     json.dumps(d, allow_nan=False)

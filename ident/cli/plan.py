@@ -44,8 +44,7 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
                         "rest, then gross sliding), frf (periodic multisine on a one-way move)")
     p.add_argument("--out", required=True, metavar="FILE.csv", help="plan file to write (.csv)")
     limits = p.add_argument_group("limits of the axis (every kind)")
-    limits.add_argument("--stroke", type=float, metavar="M",
-                        help="usable travel [m] [0.1; frf 0.3]")
+    limits.add_argument("--stroke", type=float, metavar="M", help="usable travel [m] [0.1]")
     limits.add_argument("--max-velocity", type=float, metavar="V", help="speed limit [m/s] [0.1]")
     limits.add_argument("--max-acceleration", type=float, metavar="A", help="acceleration limit [m/s^2] [1.0]")
     limits.add_argument("--max-jerk", type=float, metavar="J", help="jerk limit [m/s^3] [1000]")
@@ -91,24 +90,24 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     p.set_defaults(run=run)
 
 
-def _settings(args: argparse.Namespace) -> dict[str, object]:
-    """The options given on the command line, as the library's keyword settings."""
+def _settings(args: argparse.Namespace) -> tuple[dict[str, object], dict[str, object]]:
+    """The options given on the command line: the axis's limits, and the kind's keyword settings."""
     from ident.errors import InputError
 
+    limits: dict[str, object] = {}
     settings: dict[str, object] = {}
     for name, kinds in _OPTIONS.items():
         value = getattr(args, name)
         if value is None:
             continue
-        if kinds is not None and args.kind not in kinds:
+        if kinds is None:
+            limits[name] = value
+            continue
+        if args.kind not in kinds:
             flag = "--" + name.replace("_", "-")
             raise InputError(f"{flag} applies to the {' and '.join(kinds)} plan, not to {args.kind}")
         settings["n_lines" if name == "lines" else name] = value
-    return settings
-
-
-def _write_plan(text: str, tmp: Path) -> None:
-    tmp.write_text(text, encoding="utf-8")
+    return limits, settings
 
 
 def run(args: argparse.Namespace) -> int:
@@ -118,11 +117,11 @@ def run(args: argparse.Namespace) -> int:
     check_outputs(args, inputs=())
     if Path(args.out).suffix.lower() != ".csv":
         raise InputError(f"--out {args.out}: expected a .csv file name")
-    settings = _settings(args)
-    from ident.data.plan import make_plan
+    limits, settings = _settings(args)
+    from ident.data.plan import MachineLimits, make_plan
     from ident.fileio import OutputSet
 
-    plan = make_plan(args.kind, **settings)
+    plan = make_plan(args.kind, MachineLimits(**limits), **settings)  # type: ignore[arg-type]
     outputs = OutputSet()
     outputs.add_text(args.out, plan.csv_text())
     if args.plot:

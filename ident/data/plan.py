@@ -27,7 +27,7 @@ tested (its record fitted back) before it goes to a machine.
 
 Examples
 --------
->>> plan = plan_constant_velocity(stroke=0.05, max_velocity=0.01, speeds=3)
+>>> plan = plan_constant_velocity(MachineLimits(stroke=0.05, max_velocity=0.01), speeds=3)
 >>> plan.kind, plan.settings["plateau_velocities"]
 ('constant-velocity', [5e-05, 0.000707106781187, 0.01])
 >>> p = plan.peaks()
@@ -110,7 +110,7 @@ class ExperimentPlan:
 
     Examples
     --------
-    >>> plan = plan_presliding(stroke=0.01, max_displacement=20e-6, gross_amplitude=0.0)
+    >>> plan = plan_presliding(MachineLimits(stroke=0.01), max_displacement=20e-6, gross_amplitude=0.0)
     >>> round(float(np.ptp(plan.position)) * 1e6, 6), plan.report().splitlines()[0]
     (40.0, 'plan presliding: 56001 samples, 56.0 s at 1000 Hz')
     """
@@ -197,7 +197,7 @@ class ExperimentPlan:
 
         Examples
         --------
-        >>> text = plan_frf(stroke=0.3, periods=2, n_lines=3).csv_text()
+        >>> text = plan_frf(MachineLimits(stroke=0.3), periods=2, n_lines=3).csv_text()
         >>> text.splitlines()[0], text.splitlines()[3]
         ('# friction-ident experiment plan: frf', '# stroke [m]: 0.3')
         """
@@ -270,34 +270,91 @@ def _count(name: str, value: Any, low: int, high: int) -> int:
     return int(value)
 
 
-def _limits(stroke: float, max_velocity: float, max_acceleration: float, max_jerk: float, sample_time: float,
-            force_limit: float | None, mass: float | None, friction_force: float) -> dict[str, Any]:
-    """Check the machine limits shared by every plan; the acceleration a force limit allows."""
-    settings: dict[str, Any] = {
-        "stroke": _positive("stroke", stroke, "m"),
-        "max_velocity": _positive("max_velocity", max_velocity, "m/s"),
-        "max_acceleration": _positive("max_acceleration", max_acceleration, "m/s^2"),
-        "max_jerk": _positive("max_jerk", max_jerk, "m/s^3"),
-        "sample_time": _positive("sample_time", sample_time, "s", upper=0.1),
-    }
-    acceleration = settings["max_acceleration"]
-    if (force_limit is None) != (mass is None):
-        raise InputError("The 'force_limit' parameter needs the 'mass' parameter (kg) and the other way round: "
-                         "together they give an acceleration limit")
-    if isinstance(friction_force, bool) or not isinstance(friction_force, (int, float)) \
-            or not math.isfinite(friction_force) or friction_force < 0:
-        raise InputError(f"The 'friction_force' parameter must be a number >= 0 N. Got {friction_force!r} instead.")
-    if force_limit is not None and mass is not None:
-        force = _positive("force_limit", force_limit, "N")
-        kg = _positive("mass", mass, "kg")
-        if force <= friction_force:
-            raise InputError(f"The 'force_limit' parameter must exceed the 'friction_force' parameter "
-                             f"({friction_force:g} N): no force is left to accelerate the axis. Got {force:g} N "
-                             f"instead.")
-        settings.update(force_limit=force, mass=kg, friction_force=float(friction_force))
-        acceleration = min(acceleration, (force - friction_force) / kg)
-    settings["acceleration_limit"] = acceleration
-    return settings
+@dataclass(frozen=True)
+class MachineLimits:
+    """What the axis allows: every plan keeps its samples within these limits.
+
+    Parameters
+    ----------
+    stroke : float
+        Usable travel of the axis [m]; every planned position lies in ``[0, stroke]``.
+    max_velocity : float
+        Speed limit [m/s].
+    max_acceleration : float
+        Acceleration limit [m/s^2].
+    max_jerk : float
+        Jerk limit [m/s^3].
+    sample_time : float
+        Sample time of the drive's reference [s], at most 0.1 s.
+    force_limit : float, optional
+        Motor force limit [N]; with ``mass`` it bounds the acceleration by
+        ``(force_limit - friction_force) / mass``.
+    mass : float, optional
+        Moving mass [kg] (given with ``force_limit``).
+    friction_force : float
+        Largest friction force expected [N], kept out of ``force_limit``.
+
+    Raises
+    ------
+    InputError
+        A limit out of range, a force limit without a mass, or one not above the friction.
+
+    Examples
+    --------
+    >>> MachineLimits(max_acceleration=5.0, force_limit=100.0, mass=20.0, friction_force=40.0).acceleration_limit
+    3.0
+    >>> MachineLimits(stroke=0.0)
+    Traceback (most recent call last):
+    ...
+    ident.errors.InputError: The 'stroke' parameter must be a number > 0 m. Got 0.0 instead.
+    """
+
+    stroke: float = 0.1
+    max_velocity: float = 0.1
+    max_acceleration: float = 1.0
+    max_jerk: float = 1000.0
+    sample_time: float = 1e-3
+    force_limit: float | None = None
+    mass: float | None = None
+    friction_force: float = 0.0
+
+    def __post_init__(self) -> None:
+        _positive("stroke", self.stroke, "m")
+        _positive("max_velocity", self.max_velocity, "m/s")
+        _positive("max_acceleration", self.max_acceleration, "m/s^2")
+        _positive("max_jerk", self.max_jerk, "m/s^3")
+        _positive("sample_time", self.sample_time, "s", upper=0.1)
+        friction = self.friction_force
+        if isinstance(friction, bool) or not isinstance(friction, (int, float)) \
+                or not math.isfinite(friction) or friction < 0:
+            raise InputError(f"The 'friction_force' parameter must be a number >= 0 N. Got {friction!r} instead.")
+        if (self.force_limit is None) != (self.mass is None):
+            raise InputError("The 'force_limit' parameter needs the 'mass' parameter (kg) and the other way round: "
+                             "together they give an acceleration limit")
+        if self.force_limit is not None and self.mass is not None:
+            force = _positive("force_limit", self.force_limit, "N")
+            _positive("mass", self.mass, "kg")
+            if force <= friction:
+                raise InputError(f"The 'force_limit' parameter must exceed the 'friction_force' parameter "
+                                 f"({friction:g} N): no force is left to accelerate the axis. Got {force:g} N "
+                                 f"instead.")
+
+    @property
+    def acceleration_limit(self) -> float:
+        """The acceleration a plan may use [m/s^2]: ``max_acceleration``, or less where the force limits it."""
+        if self.force_limit is None or self.mass is None:
+            return float(self.max_acceleration)
+        return min(float(self.max_acceleration), (self.force_limit - self.friction_force) / self.mass)
+
+    def to_dict(self) -> dict[str, Any]:
+        """The limits as plan settings (SI; the force entries only where a force limit is given)."""
+        settings: dict[str, Any] = {name: float(getattr(self, name)) for name in
+                                    ("stroke", "max_velocity", "max_acceleration", "max_jerk", "sample_time")}
+        if self.force_limit is not None and self.mass is not None:
+            settings.update(force_limit=float(self.force_limit), mass=float(self.mass),
+                            friction_force=float(self.friction_force))
+        settings["acceleration_limit"] = self.acceleration_limit
+        return settings
 
 
 def _ceil_steps(duration: float, step: float, multiple: int = 1) -> float:
@@ -348,15 +405,8 @@ def _plan(kind: str, settings: dict[str, Any], velocity: NDArray[np.float64], st
 
 
 def plan_constant_velocity(
+    limits: MachineLimits = MachineLimits(),
     *,
-    stroke: float = 0.1,
-    max_velocity: float = 0.1,
-    max_acceleration: float = 1.0,
-    max_jerk: float = 1000.0,
-    sample_time: float = 1e-3,
-    force_limit: float | None = None,
-    mass: float | None = None,
-    friction_force: float = 0.0,
     stribeck_velocity: float = 2e-3,
     speeds: int = 14,
     hold_time: float = 1.5,
@@ -376,23 +426,8 @@ def plan_constant_velocity(
 
     Parameters
     ----------
-    stroke : float
-        Usable travel of the axis [m].
-    max_velocity : float
-        Top speed [m/s]; the fastest plateau runs at it.
-    max_acceleration : float
-        Acceleration limit [m/s^2].
-    max_jerk : float
-        Jerk limit [m/s^3].
-    sample_time : float
-        Sample time of the drive's reference [s], at most 0.1 s.
-    force_limit : float, optional
-        Motor force limit [N]; with ``mass`` it bounds the acceleration by
-        ``(force_limit - friction_force) / mass``.
-    mass : float, optional
-        Moving mass [kg].
-    friction_force : float
-        Largest friction force expected [N], reserved out of ``force_limit``.
+    limits : MachineLimits
+        What the axis allows; the fastest plateau runs at ``limits.max_velocity``.
     stribeck_velocity : float
         Expected Stribeck velocity [m/s]; the slowest plateau runs 40 times slower.
     speeds : int
@@ -420,14 +455,13 @@ def plan_constant_velocity(
 
     Examples
     --------
-    >>> plan_constant_velocity(stroke=0.01, max_velocity=0.05)  # doctest: +NORMALIZE_WHITESPACE
+    >>> plan_constant_velocity(MachineLimits(stroke=0.01, max_velocity=0.05))  # doctest: +NORMALIZE_WHITESPACE
     Traceback (most recent call last):
     ...
     ident.errors.InputError: The 'stroke' parameter is too short for the plateau at 0.02939 m/s: it needs
         0.0161 m (0.5 s at speed, 'min_hold_time', plus its speed changes). Got 0.01 m instead.
     """
-    settings = _limits(stroke, max_velocity, max_acceleration, max_jerk, sample_time, force_limit, mass,
-                       friction_force)
+    settings = limits.to_dict()
     vs = _positive("stribeck_velocity", stribeck_velocity, "m/s")
     n = _count("speeds", speeds, 2, 100)
     hold = _positive("hold_time", hold_time, "s")
@@ -475,15 +509,8 @@ def plan_constant_velocity(
 
 
 def plan_presliding(
+    limits: MachineLimits = MachineLimits(),
     *,
-    stroke: float = 0.1,
-    max_velocity: float = 0.1,
-    max_acceleration: float = 1.0,
-    max_jerk: float = 1000.0,
-    sample_time: float = 1e-3,
-    force_limit: float | None = None,
-    mass: float | None = None,
-    friction_force: float = 0.0,
     max_displacement: float = 30e-6,
     frequency: float = 0.1,
     gross_amplitude: float = 1e-3,
@@ -502,8 +529,8 @@ def plan_presliding(
 
     Parameters
     ----------
-    stroke, max_velocity, max_acceleration, max_jerk, sample_time, force_limit, mass, friction_force
-        The machine's limits, as in :func:`plan_constant_velocity`.
+    limits : MachineLimits
+        What the axis allows.
     max_displacement : float
         Largest reversal amplitude [m]; it should exceed the pre-sliding range.
     frequency : float
@@ -528,14 +555,13 @@ def plan_presliding(
 
     Examples
     --------
-    >>> plan_presliding(stroke=1e-3)  # doctest: +NORMALIZE_WHITESPACE
+    >>> plan_presliding(MachineLimits(stroke=1e-3))  # doctest: +NORMALIZE_WHITESPACE
     Traceback (most recent call last):
     ...
     ident.errors.InputError: The 'gross_amplitude' parameter must be at most half the 'stroke' (0.0005 m):
         the plan starts in the middle of the stroke. Got 0.001 m instead.
     """
-    settings = _limits(stroke, max_velocity, max_acceleration, max_jerk, sample_time, force_limit, mass,
-                       friction_force)
+    settings = limits.to_dict()
     amplitude = _positive("max_displacement", max_displacement, "m")
     f = _positive("frequency", frequency, "Hz")
     if isinstance(gross_amplitude, bool) or not isinstance(gross_amplitude, (int, float)) \
@@ -577,15 +603,8 @@ def plan_presliding(
 
 
 def plan_frf(
+    limits: MachineLimits = MachineLimits(),
     *,
-    stroke: float = 0.3,
-    max_velocity: float = 0.1,
-    max_acceleration: float = 1.0,
-    max_jerk: float = 1000.0,
-    sample_time: float = 1e-3,
-    force_limit: float | None = None,
-    mass: float | None = None,
-    friction_force: float = 0.0,
     velocity: float = 0.01,
     f_min: float = 2.0,
     f_max: float = 200.0,
@@ -607,8 +626,8 @@ def plan_frf(
 
     Parameters
     ----------
-    stroke, max_velocity, max_acceleration, max_jerk, sample_time, force_limit, mass, friction_force
-        The machine's limits, as in :func:`plan_constant_velocity`.
+    limits : MachineLimits
+        What the axis allows.
     velocity : float
         Speed of the move [m/s]; 1.5 times it must not exceed ``max_velocity``.
     f_min, f_max : float
@@ -636,12 +655,11 @@ def plan_frf(
 
     Examples
     --------
-    >>> plan = plan_frf(stroke=0.3, periods=4, n_lines=10)
+    >>> plan = plan_frf(MachineLimits(stroke=0.3), periods=4, n_lines=10)
     >>> bool(plan.velocity.min() >= 0), plan.settings["periods"]
     (True, 4)
     """
-    settings = _limits(stroke, max_velocity, max_acceleration, max_jerk, sample_time, force_limit, mass,
-                       friction_force)
+    settings = limits.to_dict()
     ts = settings["sample_time"]
     v0 = _positive("velocity", velocity, "m/s")
     if 1.5 * v0 > settings["max_velocity"]:
@@ -712,13 +730,15 @@ _MAKERS: dict[str, Callable[..., ExperimentPlan]] = {
     "constant-velocity": plan_constant_velocity, "presliding": plan_presliding, "frf": plan_frf}
 
 
-def make_plan(kind: str, **settings: Any) -> ExperimentPlan:
-    """The plan of ``kind`` (one of :data:`PLAN_KINDS`) with the given keyword settings.
+def make_plan(kind: str, limits: MachineLimits = MachineLimits(), **settings: Any) -> ExperimentPlan:
+    """The plan of ``kind`` (one of :data:`PLAN_KINDS`) within ``limits``, with the kind's keyword settings.
 
     A setting the kind does not take is refused (not ignored).
 
     Examples
     --------
+    >>> make_plan("presliding", MachineLimits(stroke=0.01), max_displacement=10e-6).settings["amplitudes"][0]
+    1e-05
     >>> make_plan("presliding", pitch=1e-3)
     Traceback (most recent call last):
     ...
@@ -731,9 +751,9 @@ def make_plan(kind: str, **settings: Any) -> ExperimentPlan:
     maker = _MAKERS[kind]
     accepted = inspect.signature(maker).parameters
     for name in settings:
-        if name not in accepted:
+        if name not in accepted or name == "limits":
             raise InputError(f"The '{name}' parameter does not apply to the {kind} plan.")
-    return maker(**settings)
+    return maker(limits, **settings)
 
 
 def read_plan(path: str | os.PathLike) -> ExperimentPlan:
@@ -752,7 +772,7 @@ def read_plan(path: str | os.PathLike) -> ExperimentPlan:
     Examples
     --------
     >>> import tempfile, pathlib
-    >>> plan = plan_presliding(stroke=0.01, gross_amplitude=0.0)
+    >>> plan = plan_presliding(MachineLimits(stroke=0.01), gross_amplitude=0.0)
     >>> path = pathlib.Path(tempfile.mkdtemp()) / "plan.csv"
     >>> _ = path.write_text(plan.csv_text())
     >>> again = read_plan(path)
@@ -823,7 +843,7 @@ def simulate_plan(
 
     Examples
     --------
-    >>> exp = simulate_plan(plan_presliding(stroke=0.01, max_displacement=10e-6, gross_amplitude=0.0))
+    >>> exp = simulate_plan(plan_presliding(MachineLimits(stroke=0.01), max_displacement=10e-6, gross_amplitude=0.0))
     >>> exp.name, exp.truth["generator"]["plan"]["max_displacement"]
     ('presliding', 1e-05)
     """
