@@ -264,6 +264,13 @@ def _positive(name: str, value: Any, unit: str, upper: float | None = None) -> f
     return float(value)
 
 
+def _non_negative(name: str, value: Any, unit: str) -> float:
+    if isinstance(value, bool) or not isinstance(value, (int, float, np.integer, np.floating)) \
+            or not math.isfinite(value) or value < 0:
+        raise InputError(f"The '{name}' parameter must be a number >= 0 {unit}. Got {value!r} instead.")
+    return float(value)
+
+
 def _count(name: str, value: Any, low: int, high: int) -> int:
     if isinstance(value, bool) or not isinstance(value, (int, np.integer)) or not low <= value <= high:
         raise InputError(f"The '{name}' parameter must be an int in [{low}, {high}]. Got {value!r} instead.")
@@ -324,10 +331,7 @@ class MachineLimits:
         _positive("max_acceleration", self.max_acceleration, "m/s^2")
         _positive("max_jerk", self.max_jerk, "m/s^3")
         _positive("sample_time", self.sample_time, "s", upper=0.1)
-        friction = self.friction_force
-        if isinstance(friction, bool) or not isinstance(friction, (int, float)) \
-                or not math.isfinite(friction) or friction < 0:
-            raise InputError(f"The 'friction_force' parameter must be a number >= 0 N. Got {friction!r} instead.")
+        friction = _non_negative("friction_force", self.friction_force, "N")
         if (self.force_limit is None) != (self.mass is None):
             raise InputError("The 'force_limit' parameter needs the 'mass' parameter (kg) and the other way round: "
                              "together they give an acceleration limit")
@@ -564,9 +568,7 @@ def plan_presliding(
     settings = limits.to_dict()
     amplitude = _positive("max_displacement", max_displacement, "m")
     f = _positive("frequency", frequency, "Hz")
-    if isinstance(gross_amplitude, bool) or not isinstance(gross_amplitude, (int, float)) \
-            or not math.isfinite(gross_amplitude) or gross_amplitude < 0:
-        raise InputError(f"The 'gross_amplitude' parameter must be a number >= 0 m. Got {gross_amplitude!r} instead.")
+    gross_amplitude = _non_negative("gross_amplitude", gross_amplitude, "m")
     gf = _positive("gross_frequency", gross_frequency, "Hz")
     cycles = _count("gross_cycles", gross_cycles, 1, 100)
     rest = _positive("rest_time", rest_time, "s")
