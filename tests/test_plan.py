@@ -148,6 +148,17 @@ def test_plan_file_round_trips_through_the_loader(tmp_path: Path) -> None:
             again.peaks() == pytest.approx(plan.peaks(), rel=1e-9, abs=1e-15)
 
 
+def test_an_edited_plan_beyond_its_limits_is_refused(tmp_path: Path) -> None:
+    text = plan_constant_velocity(MachineLimits(stroke=0.05, max_velocity=0.01), speeds=2).csv_text()
+    path = tmp_path / "edited.csv"
+    path.write_text(text.replace("# max_velocity [m/s]: 0.01", "# max_velocity [m/s]: 0.005"))
+    with pytest.raises(InputError, match=r"\|velocity\| reaches 0.01, beyond its own limit 0.005"):
+        read_plan(path)
+    path.write_text(text.replace("# friction-ident experiment plan: constant-velocity", "# a table"))
+    with pytest.raises(InputError, match="not an ident plan file"):
+        read_plan(path)
+
+
 def test_planned_constant_velocity_record_recovers_its_truth() -> None:
     from ident.fitting.static import fit_static
 

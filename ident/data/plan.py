@@ -769,7 +769,8 @@ def read_plan(path: str | os.PathLike) -> ExperimentPlan:
     Raises
     ------
     InputError
-        A file that is not a plan, or whose settings lines do not parse.
+        A file that is not a plan, whose settings lines do not parse, or whose samples go
+        beyond the limits its header states (an edited file).
 
     Examples
     --------
@@ -809,8 +810,20 @@ def read_plan(path: str | os.PathLike) -> ExperimentPlan:
     if abs(step - ts) > 1e-6 * ts:
         raise InputError(f"{path}: the time step is {step:g} s, the plan's sample_time {ts:g} s")
     velocity = columns["velocity"]
-    return ExperimentPlan(kind=kind, settings=settings, time=columns.time, position=columns.position,
+    plan = ExperimentPlan(kind=kind, settings=settings, time=columns.time, position=columns.position,
                           velocity=velocity, acceleration=np.gradient(velocity, ts))
+    peaks = plan.peaks()
+    slack = 1 + 1e-6
+    for what, value, limit in (("|velocity|", peaks["max_abs_velocity"], settings["max_velocity"]),
+                               ("|acceleration|", peaks["max_abs_acceleration"], settings["acceleration_limit"]),
+                               ("|jerk|", peaks["max_abs_jerk"], settings["max_jerk"]),
+                               ("position", peaks["position_max"], settings["stroke"])):
+        if value > limit * slack + 1e-9:
+            raise InputError(f"{path}: the plan's {what} reaches {value:.6g}, beyond its own limit {limit:.6g}")
+    if peaks["position_min"] < -1e-9:
+        raise InputError(f"{path}: the plan's position reaches {peaks['position_min']:.6g} m, below the start "
+                         f"of the stroke (0)")
+    return plan
 
 
 def simulate_plan(
