@@ -43,6 +43,12 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
                         "GMS model) or 'realistic' (another simulator: direction-dependent friction, a spread of "
                         "160 pre-sliding elements, cogging, a 600 Hz current loop, the position logged one "
                         "sample late, 10 nm encoder, drift; files realistic_<experiment>.csv) (default default)")
+    p.add_argument("--plan", default=None, metavar="FILE.csv",
+                   help="run this plan (from 'ident plan', of the same kind) instead of the default record; "
+                        "needs --out")
+    p.add_argument("--truth", default=None, metavar="MODEL.json",
+                   help="with --plan: simulate the axis of this model file (friction, and mass, damping, force "
+                        "limit where it has them) [the default axis]")
     add_plot_option(p)
     p.set_defaults(run=run)
 
@@ -68,6 +74,14 @@ def run(args: argparse.Namespace) -> int:
     """Generate, commit every CSV + truth file (and the figure) together, print a summary."""
     from ident.errors import InputError
 
+    if args.plan is not None or args.truth is not None:
+        from ident.cli.plan import run_generate_plan
+
+        if args.axis != "default":
+            raise InputError(f"--axis {args.axis} does not apply with --plan: a plan runs on the default axis "
+                             f"or on the --truth model file")
+
+        return run_generate_plan(args)
     if args.seed < 0:
         raise InputError(f"--seed {args.seed}: expected a non-negative integer")
     names = list(DEFAULT_FILES) if args.experiment == "all" else [args.experiment]
