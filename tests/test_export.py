@@ -18,6 +18,7 @@ from ident.kernels import friction as kernels
 from ident.kernels import native
 from ident.kernels.layout import FRICTION
 from ident.modelfile import model_to_dict, write_model
+from ident.models.position import PeriodicForce, PositionDependent, TabulatedForce
 from ident.models import (
     GMS,
     AsymmetricStribeck,
@@ -45,6 +46,9 @@ MODELS = {
     "gms": GMS(),
     "gms-asymmetric": GMS(k=(1e7, 2e6, 4e5), alpha=(0.5, 0.3, 0.2), C=1500.0, static=ASYMMETRIC),
     "bristle": Bristle(),
+    # A position force integrates the position in the kernel state from x0.
+    "gms-periodic-position": PositionDependent(GMS(), PeriodicForce()),
+    "stribeck-table-position": PositionDependent(ASYMMETRIC, TabulatedForce((-1e-3, 0.0, 2e-3), (0.4, -0.2, 0.3))),
 }
 
 DRIVER = r"""
@@ -251,3 +255,81 @@ def test_all_or_nothing(tmp_path, monkeypatch, capsys):
         main(["export", str(good), "--out", str(out)])
     monkeypatch.setattr(Path, "write_text", original)
     assert list(out.iterdir()) == []
+
+
+def test_exported_c_gives_the_numbers_of_predict(tmp_path):
+    """The shipped GMS model along a record: the compiled export driven at predict's velocity and
+    sample intervals (the first sample a step of zero length) gives predict's friction column."""
+    from ident.modelfile import read_model
+    from ident.validation.predict import load_prediction_record, predict
+
+    root = Path(__file__).resolve().parents[1]
+    model = read_model(root / "fitting" / "gms.json").model
+    record = load_prediction_record(root / "data" / "presliding_heldout.csv")
+    pred = predict(model, record)
+    n = 3000
+    v = pred.velocity[:n]
+    dt = np.concatenate([[0.0], np.diff(pred.time[:n])])
+    for name, text in export_c(model).files().items():
+        (tmp_path / name).write_text(text, encoding="utf-8")
+    got = compile_and_run(tmp_path, v, dt)
+    want = pred.friction[:n]
+    assert np.max(np.abs(got - want)) <= 1e-9 * np.max(np.abs(want))
+
+
+POSITION_DRIVER = r"""
+#include <stdio.h>
+#include "ident_friction.h"
+
+/* Reads x0 and n, then n lines "position dt"; prints the force after each step. */
+int main(void)
+{
+    ident_friction_state s;
+    ident_friction_init(&s);
+    double x0 = 0.0;
+    long n = 0;
+    if (scanf("%lf %ld", &x0, &n) != 2) {
+        return 1;
+    }
+    ident_friction_set_position(&s, x0);
+    for (long j = 0; j < n; j++) {
+        double x, dt;
+        if (scanf("%lf %lf", &x, &dt) != 2) {
+            return 1;
+        }
+        printf("%.17g\n", ident_friction_step_position(&s, x, dt));
+    }
+    return 0;
+}
+"""
+
+
+def test_position_model_driven_by_position_gives_predict(tmp_path):
+    """A GMS with cogging exported, driven by a record's positions: predict's total (friction +
+    g at the record's position), the velocity from position differences."""
+    from ident.data.dataset import Columns
+    from ident.validation.predict import predict
+
+    cc = native.compiler()
+    if cc is None:
+        pytest.skip("no C compiler (cc/gcc, or IDENT_CC)")
+    model = PositionDependent(GMS(), PeriodicForce(pitch=0.024, harmonics=(1, 2), amplitude=(2.4, 0.9),
+                                                    phase=(0.6, 2.3)))
+    t = np.arange(0.0, 4.0, 1e-3)
+    x = 0.011 + 2e-3 * np.sin(2 * np.pi * 0.5 * t) + 1e-5 * np.sin(2 * np.pi * 7.0 * t)
+    pred = predict(model, Columns({"time": t, "position": x}, source="synthetic"))
+    for name, text in export_c(model).files().items():
+        (tmp_path / name).write_text(text, encoding="utf-8")
+    (tmp_path / "main.c").write_text(POSITION_DRIVER, encoding="utf-8")
+    exe = tmp_path / "drive"
+    flags = ["-std=c99", "-pedantic", "-Wall", "-Wextra", "-Werror", "-O2", "-ffp-contract=off"]
+    subprocess.run([*cc, *flags, "-o", str(exe), str(tmp_path / "main.c"), str(tmp_path / SOURCE_NAME), "-lm"],
+                   check=True, capture_output=True)
+    # Sample 0 is a step of zero length at x[0] (predict sets the model in motion at v[0] there).
+    dt = np.concatenate([[0.0], np.diff(t)])
+    lines = [f"{float(x[0])!r} {len(t)}"] + [f"{a!r} {b!r}" for a, b in zip(x.tolist(), dt.tolist())]
+    run = subprocess.run([str(exe)], input="\n".join(lines) + "\n", capture_output=True, text=True, check=True)
+    got = np.array([float(w) for w in run.stdout.split()])
+    scale = np.max(np.abs(pred.total))
+    assert scale > 10.0
+    np.testing.assert_allclose(got[1:], pred.total[1:], rtol=1e-9, atol=1e-9 * scale)

@@ -19,13 +19,15 @@ kernel). It needs ``<math.h>`` only (``exp``, ``pow``, ``fmod``); compile withou
 
 from __future__ import annotations
 
+import math
 import re
+from collections.abc import Sequence
 from dataclasses import dataclass
 from typing import Any
 
 from ident.errors import InputError
 from ident.kernels import native
-from ident.kernels.layout import c_header, friction_layout, friction_sizes
+from ident.kernels.layout import POSITION_HEADER, STATIC_BLOCK, c_header, friction_layout, friction_sizes
 from ident.models import FrictionModel
 
 HEADER_NAME = "ident_friction.h"
@@ -33,8 +35,9 @@ HEADER_NAME = "ident_friction.h"
 SOURCE_NAME = "ident_friction.c"
 """File name of the generated source."""
 
-EXPORT_KINDS = ("static", "dahl", "lugre", "maxwell-slip", "gms", "bristle")
-"""Kernel kinds :func:`export_c` knows: each is driven by velocity alone."""
+EXPORT_KINDS = ("static", "dahl", "lugre", "maxwell-slip", "gms", "bristle", "position")
+"""Kernel kinds :func:`export_c` knows. Each is driven by velocity alone: ``position`` (a friction
+model with a position force) integrates the position in its state from the initial one."""
 
 _SECTION_START = "/* ---- friction kernels"
 _SECTION_END = "/* ---- controllers"
@@ -88,6 +91,57 @@ def step_cost(kind: str, n: int) -> StepCost:
     }
     flops, libm = costs[kind]
     return StepCost(flops=flops, libm=libm)
+
+
+_POSITION_DECLARATIONS = [
+    "/* The model has a position force g(x): the state carries the position [m], which",
+    " * ident_friction_step integrates from the velocity. Set it once after init to where the",
+    " * axis is; or drive the model by the measured position instead of the velocity. */",
+    "void ident_friction_set_position(ident_friction_state *s, double position);",
+    "",
+    "/* Advance to the measured position [m] over dt [s] (velocity (position - previous) / dt,",
+    " * 0 when dt is 0); friction force with g at that position [N]. */",
+    "double ident_friction_step_position(ident_friction_state *s, double position, double dt);",
+    "",
+]
+
+_POSITION_DEFINITIONS = [
+    "void ident_friction_set_position(ident_friction_state *s, double position)",
+    "{",
+    "    s->state[0] = position;",
+    "}",
+    "",
+    "double ident_friction_step_position(ident_friction_state *s, double position, double dt)",
+    "{",
+    "    const double velocity = dt > 0.0 ? (position - s->state[0]) / dt : 0.0;",
+    "    s->state[0] = position - velocity * dt; /* the step then lands on position (to rounding) */",
+    "    return ident_friction_step(s, velocity, dt);",
+    "}",
+    "",
+]
+
+
+def position_step_cost(p: Sequence[float]) -> StepCost:
+    """Worst-case operation count of one step of a ``position`` kernel with parameters ``p``.
+
+    The inner kernel's, plus the position update (2), plus ``g(x)``: per harmonic 4
+    operations and one ``sin``; for a table, a binary search over its knots and the cubic.
+
+    Examples
+    --------
+    >>> from ident.models import PeriodicForce, PositionDependent, Stribeck
+    >>> position_step_cost(PositionDependent(Stribeck(), PeriodicForce()).kernel()[1])
+    StepCost(flops=22, libm=3)
+    """
+    inner_kind, _, _, form, count = (int(v) for v in p[STATIC_BLOCK:POSITION_HEADER])
+    inner = friction_layout(inner_kind)
+    q = p[POSITION_HEADER:]
+    n = int(q[inner.count_index]) if inner.count_index is not None else 0
+    base = step_cost(inner.name, n)
+    if form == 0:
+        return StepCost(flops=base.flops + 2 + 4 * count, libm=base.libm + count)
+    search = 3 * max(1, math.ceil(math.log2(max(count, 2))))
+    return StepCost(flops=base.flops + 2 + 2 + search + 7, libm=base.libm)
 
 
 def kernel_section(source: str | None = None) -> str:
@@ -241,7 +295,7 @@ def export_c(model: FrictionModel, source: str = "") -> ExportResult:
     n_p, n_s = friction_sizes(kind_number, p)
     n = int(p[layout.count_index]) if layout.count_index is not None else 0
     name = str(getattr(model, "MODEL", layout.name))
-    cost = step_cost(layout.name, n)
+    cost = position_step_cost(p) if layout.name == "position" else step_cost(layout.name, n)
     size = max(n_s, 1)
     parameters = model.parameters() if callable(getattr(model, "parameters", None)) else {}
     origin = f" (from {source})" if source else ""
@@ -282,6 +336,7 @@ def export_c(model: FrictionModel, source: str = "") -> ExportResult:
         "/* Advance the state over dt [s] at constant velocity [m/s]; friction force [N] at the end. */",
         "double ident_friction_step(ident_friction_state *s, double velocity, double dt);",
         "",
+        *(_POSITION_DECLARATIONS if layout.name == "position" else []),
         f"#endif /* {guard} */",
         "",
     ])
@@ -333,10 +388,11 @@ def export_c(model: FrictionModel, source: str = "") -> ExportResult:
         "    return force;",
         "}",
         "",
+        *(_POSITION_DEFINITIONS if layout.name == "position" else []),
     ])
     return ExportResult(model=name, kind=layout.name, header=header, source=source_text, state_size=size,
                         parameter_count=n_p, cost=cost)
 
 
 __all__ = ["EXPORT_KINDS", "HEADER_NAME", "SOURCE_NAME", "ExportResult", "StepCost", "export_c",
-           "kernel_section", "step_cost"]
+           "kernel_section", "position_step_cost", "step_cost"]
