@@ -331,6 +331,7 @@ BASE: dict[str, list[str]] = {
 }
 #: Commands whose valid case takes long: their cases get at least one bad value (unless allowed).
 EXPENSIVE = ("demo",)
+PRINT_ONLY = ("predict",)  # without --out these commands print and write nothing
 #: Options that keep a command cheap: never dropped in the fast slice (``cheap``).
 KEEP_CHEAP = {"fit-gms": ("--no-refine", "--no-compare")}
 #: Folder outputs (the --out of these commands names a folder).
@@ -603,7 +604,7 @@ def check(case: Case, code: int | None, out: str, err: str, raised: BaseExceptio
             problems.append("exit code")
     elif code == 0:
         changed = [k for k, v in after.items() if before.get(k) != v and v != "<dir>"]
-        if not changed:
+        if not changed and not (case.command in PRINT_ONLY and "--out" not in case.argv):
             problems.append("no output from a run that succeeded")
         for rel in changed:
             if rel.endswith(".json") and not _finite_json((folder / rel).read_text(errors="replace")):

@@ -38,8 +38,11 @@ def add_parser(subparsers: argparse._SubParsersAction) -> None:
 
 def run(args: argparse.Namespace) -> int:
     """Read, predict, write, print."""
-    check_outputs(args, inputs=[args.model, args.data])
     from ident.errors import InputError
+
+    if args.out and not str(args.out).lower().endswith(".csv"):
+        raise InputError(f"--out {args.out}: expected a .csv file name")
+    check_outputs(args, inputs=[args.model, args.data])
     from ident.fileio import OutputSet
     from ident.modelfile import read_model
     from ident.validation.predict import load_prediction_record, predict
