@@ -18,7 +18,6 @@ from ident.kernels import friction as kernels
 from ident.kernels import native
 from ident.kernels.layout import FRICTION
 from ident.modelfile import model_to_dict, write_model
-from ident.models.position import PeriodicForce, PositionDependent, TabulatedForce
 from ident.models import (
     GMS,
     AsymmetricStribeck,
@@ -29,6 +28,7 @@ from ident.models import (
     MaxwellSlip,
     Stribeck,
 )
+from ident.models.position import PeriodicForce, PositionDependent, TabulatedForce
 
 ASYMMETRIC = AsymmetricStribeck(Stribeck(20.0, 25.0, 2e-3, 2.0, 50.0), Stribeck(14.0, 19.0, 3e-3, 1.4, 35.0))
 

@@ -95,20 +95,26 @@ def main(argv: Sequence[str] | None = None) -> int:
     if threading_is_main():
         previous = signal.signal(signal.SIGTERM, _raise_terminated)
     try:
-        code = _main(argv)
-    except KeyboardInterrupt as exc:  # before the command started (while the parser is built)
-        words = list(sys.argv[1:] if argv is None else argv)
-        name = next((w for w in words if not w.startswith("-")), "")
-        _say(f"ident {name}: interrupted" if name.replace("-", "_") in COMMANDS else "ident: interrupted")
+        try:
+            code = _main(argv)
+        except KeyboardInterrupt as exc:  # before the command started (while the parser is built)
+            words = list(sys.argv[1:] if argv is None else argv)
+            name = next((w for w in words if not w.startswith("-")), "")
+            _say(f"ident {name}: interrupted" if name.replace("-", "_") in COMMANDS else "ident: interrupted")
+            code = 143 if isinstance(exc, Terminated) else 130
+        finally:
+            if previous is not None:
+                signal.signal(signal.SIGTERM, previous)
+        if argv is None and code in (130, 143) and threading_is_main():
+            # The process ends now: a further interrupt (or one still pending in a worker thread's
+            # wake-up) must not turn the clean exit into a traceback during interpreter shutdown.
+            signal.signal(signal.SIGINT, signal.SIG_IGN)
+            signal.signal(signal.SIGTERM, signal.SIG_IGN)
+    except KeyboardInterrupt as exc:  # a second interrupt while the first was being handled: said once
         code = 143 if isinstance(exc, Terminated) else 130
-    finally:
-        if previous is not None:
-            signal.signal(signal.SIGTERM, previous)
-    if argv is None and code in (130, 143) and threading_is_main():
-        # The process ends now: a further interrupt (or one still pending in a worker thread's
-        # wake-up) must not turn the clean exit into a traceback during interpreter shutdown.
-        signal.signal(signal.SIGINT, signal.SIG_IGN)
-        signal.signal(signal.SIGTERM, signal.SIG_IGN)
+        if argv is None and threading_is_main():
+            signal.signal(signal.SIGINT, signal.SIG_IGN)
+            signal.signal(signal.SIGTERM, signal.SIG_IGN)
     return code
 
 

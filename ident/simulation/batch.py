@@ -181,12 +181,14 @@ def simulate_batch(
         return [item for chunk in chunks for item in _run_chunk(chunk, backend, reduce)]
     if executor is None:
         compiled = backend == "c" or (backend == "auto" and native.load() is not None)
-        pool_type: type[Executor] = ThreadPoolExecutor
-        if not compiled:  # imported here: multiprocessing would cost every start-up
+        pool: Executor
+        if compiled:
+            pool = ThreadPoolExecutor(max_workers=workers)
+        else:  # imported here: multiprocessing would cost every start-up
             from concurrent.futures import ProcessPoolExecutor
 
-            pool_type = ProcessPoolExecutor
-        with pool_type(max_workers=workers) as pool:
+            pool = ProcessPoolExecutor(max_workers=workers)
+        with pool:
             return _gather(pool, chunks, backend, reduce)
     return _gather(executor, chunks, backend, reduce)
 
