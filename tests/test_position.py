@@ -216,6 +216,8 @@ def test_periodic_force_recovered_within_its_standard_errors(seed):
         assert abs(h.amplitude - amplitude) <= 4 * h.amplitude_stderr
         assert abs(h.phase - phase) <= 4 * h.phase_stderr
     assert "pitch 11.99" in fit.report() or "pitch 12.00" in fit.report()
+    fig = fit.plot()  # g against position and the periodogram, on a new figure or on given axes
+    assert len(fig.axes) == 2 and fit.plot(ax=fig.axes) is fig
 
 
 @pytest.mark.parametrize("seed", [0, 1, 2])

@@ -442,17 +442,14 @@ class PlantFitResult:
         FitError
             A result without :attr:`model_frf` (not made by :func:`fit_plant`).
         """
-        from ident.plotting import new_figure
+        from ident.plotting import axes_figure, new_figure
 
         if self.model_frf is None:
             raise FitError("this plant fit result carries no fitted FRF to draw (make it with fit_plant)")
         frf = self.frf
-        if ax is None:
-            fig, axes = new_figure(3, 1, size=(8, 8), sharex=True, height_ratios=[3, 2, 1])
-            axes = axes[:, 0]
-        else:
-            axes = list(ax)
-            fig = axes[0].figure
+        fig, grid = (new_figure(3, 1, size=(8, 8), sharex=True, height_ratios=[3, 2, 1]) if ax is None
+                     else axes_figure(ax))
+        axes = list(grid[:, 0])
         f = frf.frequency
         used = self.fitted
         model = self.model_frf

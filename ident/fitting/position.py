@@ -225,14 +225,10 @@ class PositionForceFit:
         -------
         matplotlib.figure.Figure
         """
-        from ident.plotting import new_figure
+        from ident.plotting import axes_figure
 
-        if ax is None:
-            fig, axes = new_figure(2, 1, size=(9, 7))
-            axes = axes[:, 0]
-        else:
-            axes = list(ax)
-            fig = axes[0].figure
+        fig, grid = axes_figure(ax, 2, 1, size=(9, 7))
+        axes = list(grid[:, 0])
         if self.x.size:
             axes[0].plot(1e3 * self.x, self.residual + self.force_function(self.x), ".", ms=1.5, color="0.6",
                          label="pass-demeaned force")

@@ -168,14 +168,10 @@ class Prediction:
         -------
         matplotlib.figure.Figure
         """
-        from ident.plotting import new_figure
+        from ident.plotting import axes_figure
 
-        if ax is None:
-            fig, axes = new_figure(2, 1, size=(9, 7))
-            axes = axes[:, 0]
-        else:
-            axes = list(ax)
-            fig = axes[0].figure
+        fig, grid = axes_figure(ax, 2, 1, size=(9, 7))
+        axes = list(grid[:, 0])
         if self.measured is not None:
             axes[0].plot(self.time, self.measured, color="0.6", lw=0.8, label=f"record: {self.measured_name}")
         axes[0].plot(self.time, self.total, color="C3", lw=0.9, label="predicted total")

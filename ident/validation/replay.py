@@ -75,16 +75,10 @@ class ReplayResult:
 
     def plot(self, ax: Any = None) -> Any:
         """Measured and simulated signals, one panel per signal (``ax``: a sequence of 4 axes)."""
-        from matplotlib.backends.backend_agg import FigureCanvasAgg
-        from matplotlib.figure import Figure
+        from ident.plotting import axes_figure, new_figure
 
-        if ax is None:
-            fig = Figure(figsize=(9, 8))
-            FigureCanvasAgg(fig)
-            axes = fig.subplots(4, 1, sharex=True)
-        else:
-            axes = list(ax)
-            fig = axes[0].figure
+        fig, grid = new_figure(4, 1, size=(9, 8), sharex=True) if ax is None else axes_figure(ax)
+        axes = list(grid[:, 0])
         for a, name in zip(axes, SIGNALS):
             a.plot(self.t, self.measured[name], lw=0.8, label="measured")
             a.plot(self.t, self.simulated[name], lw=0.8, ls="--", label="simulated")
