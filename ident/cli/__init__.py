@@ -105,9 +105,10 @@ def main(argv: Sequence[str] | None = None) -> int:
         finally:
             if previous is not None:
                 signal.signal(signal.SIGTERM, previous)
-        if argv is None and code in (130, 143) and threading_is_main():
-            # The process ends now: a further interrupt (or one still pending in a worker thread's
-            # wake-up) must not turn the clean exit into a traceback during interpreter shutdown.
+        if argv is None and threading_is_main():
+            # The process ends now, its files committed (or none written): an interrupt from here
+            # on (or one still pending in a worker thread's wake-up) must not turn the exit into a
+            # re-raised signal or a traceback during interpreter shutdown.
             signal.signal(signal.SIGINT, signal.SIG_IGN)
             signal.signal(signal.SIGTERM, signal.SIG_IGN)
     except KeyboardInterrupt as exc:  # a second interrupt while the first was being handled: said once
