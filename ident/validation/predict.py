@@ -20,6 +20,7 @@ from typing import Any, cast
 import numpy as np
 from numpy.typing import NDArray
 
+from ident.data.compare import nrmse
 from ident.data.dataset import Columns
 from ident.errors import InputError
 from ident.kernels import friction as kernels
@@ -62,12 +63,6 @@ def load_prediction_record(path: str | os.PathLike, columns: Mapping[str, str] |
     resolved, values, notes, messages = contract_columns(table, mapping, gain, ("time", "position"), OPTIONAL)
     meta = _meta(table, resolved, notes, gain, table.kind, messages, values["time"], None)
     return Columns(values=values, source=str(table.path), meta=meta)
-
-
-def _nrmse(predicted: NDArray[np.float64], measured: NDArray[np.float64]) -> float:
-    """``||predicted - measured|| / ||measured - mean(measured)||`` [-] (inf for a constant record)."""
-    den = float(np.linalg.norm(measured - measured.mean()))
-    return float(np.linalg.norm(predicted - measured)) / den if den > 0 else math.inf
 
 
 @dataclass(frozen=True)
@@ -249,8 +244,8 @@ def predict(model: FrictionModel, record: Columns, *, model_source: str = "") ->
     total = friction + position_force
     measured_name = "friction" if "friction" in values else ("force" if "force" in values else None)
     measured = None if measured_name is None else np.asarray(values[measured_name], dtype=float)
-    nrmse = None if measured is None else _nrmse(total, measured)
-    nrmse_friction = _nrmse(friction, measured) if measured_name == "friction" and measured is not None else None
+    total_error = None if measured is None else nrmse(total, measured)
+    friction_error = nrmse(friction, measured) if measured_name == "friction" and measured is not None else None
     name = str(model.MODEL) + ("" if g is None else f" + {g.KIND} position force")
-    return Prediction(t, x, v, friction, position_force, total, velocity_source, measured_name, measured, nrmse,
-                      nrmse_friction, name, record.source, model_source)
+    return Prediction(t, x, v, friction, position_force, total, velocity_source, measured_name, measured,
+                      total_error, friction_error, name, record.source, model_source)

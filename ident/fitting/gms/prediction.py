@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass, field
 from math import exp
 from typing import Any
@@ -10,31 +9,11 @@ from typing import Any
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from ident.data.compare import nrmse
 from ident.fitting.gms.record import FrictionRecord
 from ident.kernels.friction import stribeck_level
 from ident.models.base import is_dynamic
 from ident.models.dynamic import GMS
-
-
-def nrmse(simulated: ArrayLike, measured: ArrayLike, mask: ArrayLike | None = None) -> float:
-    """Normalised RMS error ``||F_sim - F_meas|| / ||F_meas - mean(F_meas)||`` [-].
-
-    (MATLAB's ``goodnessOfFit`` NRMSE; 0 is a perfect prediction, 1 predicts no better
-    than the mean.)
-
-    Examples
-    --------
-    >>> round(nrmse([1.0, 2.0, 3.0], [1.0, 2.0, 3.5]), 4)
-    0.281
-    """
-    s = np.asarray(simulated, dtype=float)
-    m = np.asarray(measured, dtype=float)
-    if mask is not None:
-        keep = np.asarray(mask, dtype=bool)
-        s, m = s[keep], m[keep]
-    den = float(np.sqrt(np.sum((m - m.mean()) ** 2)))
-    return float(np.sqrt(np.sum((s - m) ** 2)) / den) if den > 0 else math.inf
-
 
 
 def simulate_pattern(model: GMS, t: ArrayLike, x: ArrayLike) -> tuple[NDArray[np.float64], NDArray[np.int8]]:
