@@ -5,8 +5,12 @@ from __future__ import annotations
 import argparse
 import sys
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 from ident.cli.common import add_column_option, parse_columns
+
+if TYPE_CHECKING:  # pragma: no cover
+    from ident.validation.build import AxisFiles
 
 
 def add_parser(sub: argparse._SubParsersAction) -> None:
@@ -21,7 +25,7 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
                     "circle test (R 30 mm, 0.1 Hz by default, 10 kHz controllers, 5 nm encoder). Writes "
                     "metrics.json (keyed by run label) and figures to --out.",
     )
-    p.add_argument("--model", default="fitting/gms.json", help="friction model file the controllers are designed on "
+    p.add_argument("--model", default=None, help="friction model file the controllers of both axes are designed on "
                    "(default fitting/gms.json; static, LuGre, Dahl files work too)")
     p.add_argument("--plant-params", default=None, metavar="FILE",
                    help="plant file with mass [kg] and damping [N s/m]; must exist when given (default "
@@ -66,7 +70,73 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--out", default=None, metavar="DIR", help="output folder (default validation/<controller>/); only "
                    "the command's own files (metrics.json, report.txt, overview.png, sweep.*) are written there")
     p.add_argument("--plot", default=None, metavar="FILE", help="also write the overview figure here")
+    for axis in AXES:
+        p.add_argument(f"--model-{axis}", default=None, metavar="FILE",
+                       help=f"friction model file the {axis} axis' controller is designed on (its gains placed by "
+                            f"its own mass, its feedforward from its own model); instead of --model "
+                            f"(default fitting/gms.json)")
+        p.add_argument(f"--plant-params-{axis}", default=None, metavar="FILE",
+                       help=f"plant file with the {axis} axis' mass [kg] and damping [N s/m]; instead of "
+                            "--plant-params")
+        p.add_argument(f"--plant-model-{axis}", default=None, metavar="FILE",
+                       help=f"true plant of the {axis} axis (e.g. a *.truth.json); instead of --plant-model "
+                            f"(default: the {axis} axis' design model)")
+    p.add_argument("--scale-y", default=None, metavar="mass=M,friction=F",
+                   help="the y axis as the x axis (or as --model-y etc. give it) with its moving mass times M and "
+                        "every friction force times F, in its design model and its plant [-] (e.g. mass=0.6,"
+                        "friction=0.7: 40 %% lighter, friction 30 %% lower; a factor left out is 1)")
     p.set_defaults(run=run)
+
+
+AXES = ("x", "y")
+"""Axes of the circle test that take files of their own."""
+
+
+def parse_scale(text: str) -> tuple[float, float]:
+    """``mass=0.6,friction=0.7`` -> (0.6, 0.7); a factor left out is 1; bad text raises InputError.
+
+    Examples
+    --------
+    >>> parse_scale("friction=0.7")
+    (1.0, 0.7)
+    """
+    from ident.errors import InputError
+
+    factors = {"mass": 1.0, "friction": 1.0}
+    seen = set()
+    for item in text.split(","):
+        name, sep, value = item.strip().partition("=")
+        if not sep or name not in factors or name in seen:
+            raise InputError(f"--scale-y expects mass=M,friction=F (each at most once); got {text!r}")
+        try:
+            factors[name] = float(value)
+        except ValueError:
+            raise InputError(f"--scale-y {text!r}: {name} must be a number; got {value!r}") from None
+        seen.add(name)
+    return factors["mass"], factors["friction"]
+
+
+def axis_files(args: argparse.Namespace) -> tuple[AxisFiles, AxisFiles | None]:
+    """The x axis' model, plant-params and plant-model files, and the y axis' own (None: as x).
+
+    A per-axis option replaces the shared one for its axis; the two together are refused
+    (InputError), as is nothing else.
+    """
+    from ident.errors import InputError
+    from ident.validation.build import AxisFiles
+
+    chosen: dict[str, list[str | None]] = {}
+    for shared, default in (("model", "fitting/gms.json"), ("plant_params", None), ("plant_model", None)):
+        both = getattr(args, shared)
+        own = [getattr(args, f"{shared}_{axis}") for axis in AXES]
+        flag = "--" + shared.replace("_", "-")
+        if both is not None and any(value is not None for value in own):
+            given = " and ".join(f"{flag}-{axis}" for axis, value in zip(AXES, own) if value is not None)
+            raise InputError(f"{flag} sets both axes and cannot be combined with {given}; give {flag}-x and "
+                             f"{flag}-y instead")
+        chosen[shared] = [value if value is not None else (both if both is not None else default) for value in own]
+    x, y = (AxisFiles(str(chosen["model"][i]), chosen["plant_params"][i], chosen["plant_model"][i]) for i in (0, 1))
+    return x, (None if y == x else y)
 
 
 def parse_sweep(text: str) -> tuple[str, list[float]]:
@@ -111,11 +181,16 @@ def run(args: argparse.Namespace) -> int:
     from ident.validation.build import ScenarioOptions
     from ident.validation.gains import GAINS
     from ident.validation.run import validate
+    from ident.validation.setup import AxisScale
 
     sweep = parse_sweep(args.sweep) if args.sweep else None
     out = Path(args.out if args.out is not None else Path("validation") / args.controller)
     names = ["metrics.json", "report.txt", "overview.png"] + (["sweep.json", "sweep.png"] if sweep else [])
-    inputs = [p for p in (args.model, args.plant_params, args.plant_model, args.reference) if p]
+    x, y = axis_files(args)
+    scale = parse_scale(args.scale_y) if args.scale_y is not None else None
+    axes_files = [x] if y is None else [x, y]
+    inputs = [p for f in axes_files for p in (f.model, f.plant_params, f.plant_model)] + [args.reference]
+    inputs = [p for p in inputs if p]
     check_output_path(out, folder=True, inputs=inputs, names=names, flag="--out")
     if args.plot:
         check_output_path(args.plot, inputs=inputs, flag="--plot", suffixes={"png"})
@@ -129,9 +204,10 @@ def run(args: argparse.Namespace) -> int:
                               encoder_resolution=args.encoder, position_noise=args.noise,
                               observer_bandwidth_hz=args.observer, seed=args.seed, force_limit=args.force_limit,
                               reference_columns=tuple(columns.items()))
-    run_ = validate(args.model, args.controller, args.compare, args.feedforward, gains, options,
-                    plant_params=args.plant_params, plant_model=args.plant_model, baseline=args.baseline,
-                    sweep=sweep, progress=print_progress)
+    scale_y = None if scale is None else AxisScale(*scale)
+    run_ = validate(x.model, args.controller, args.compare, args.feedforward, gains, options,
+                    plant_params=x.plant_params, plant_model=x.plant_model, baseline=args.baseline,
+                    sweep=sweep, progress=print_progress, y=y, scale_y=scale_y)
     files = OutputSet()
     for name, content in run_.files().items():
         if isinstance(content, str):

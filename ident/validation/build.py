@@ -29,9 +29,11 @@ from ident.validation.references import (
 from ident.validation.scenario import DesignModel, RunSpec, Scenario
 from ident.validation.setup import (
     DEFAULT_PLANT,
+    AxisScale,
     design_from_files,
     plant_from_design,
     plant_from_file,
+    scale_axis,
 )
 
 REFERENCE_KINDS = ("circle", "sine")
@@ -355,48 +357,108 @@ class ScenarioSetup:
     notes: tuple[str, ...] = field(default_factory=tuple)
 
 
+@dataclass(frozen=True)
+class AxisFiles:
+    """The files of one axis: its design model and, optionally, its plant.
+
+    Attributes
+    ----------
+    model : path-like
+        Friction model file the axis' controller is designed on.
+    plant_params : path-like, optional
+        Plant file with the axis' mass [kg] and damping [N s/m]; must exist when given.
+        None: ``fitting/plant.json`` when it exists, else the model file's mass, else the
+        default axis.
+    plant_model : path-like, optional
+        True plant of the axis (validation under model mismatch); None: its design model.
+    """
+
+    model: str | os.PathLike
+    plant_params: str | os.PathLike | None = None
+    plant_model: str | os.PathLike | None = None
+
+
+def _note(design: DesignModel) -> str:
+    return (f"friction from {design.sources.get('friction', 'memory')}, mass {design.mass:g} kg and "
+            f"damping {design.damping:g} N s/m from {design.sources.get('mass and damping', 'memory')}")
+
+
 def make_scenario(design: DesignModel, plant: AxisPlant, options: ScenarioOptions, runs: int = 1,
-                  plant_note: str = "the design model (no mismatch)") -> ScenarioSetup:
+                  plant_note: str = "the design model (no mismatch)", design_y: DesignModel | None = None,
+                  plant_y: AxisPlant | None = None, plant_note_y: str | None = None) -> ScenarioSetup:
     """A scenario from a design model and a plant in memory (no files).
 
     Parameters
     ----------
     design : DesignModel
-        What the controllers are designed on.
+        What the controllers are designed on (the x axis', and the y axis' unless
+        ``design_y`` is given).
     plant : AxisPlant
-        The true plant of each axis.
+        The true plant of the x axis (and of the y axis unless ``plant_y`` is given).
     options : ScenarioOptions
         Reference, sampling, sensor.
     runs : int
         Controller runs that will be kept in memory (for the memory check).
     plant_note : str
         Where the plant came from (for the notes).
+    design_y, plant_y : DesignModel, AxisPlant, optional
+        The y axis' own design model and plant; None: as the x axis'.
+    plant_note_y : str, optional
+        Where the y axis' plant came from; None: ``plant_note``.
     """
     ref, summary = _reference(options, runs)
     check_step(plant, options.sample_time, options.substeps)
+    if plant_y is not None:
+        check_step(plant_y, options.sample_time, options.substeps)
+    note_y = plant_note if plant_note_y is None else plant_note_y
     scenario = Scenario(reference=ref, plant=plant, design=design, sample_time=options.sample_time,
                         substeps=options.substeps, encoder_resolution=options.encoder_resolution,
                         position_noise=options.position_noise, observer_bandwidth_hz=options.observer_bandwidth_hz,
-                        seed=options.seed, glitch_window=options.glitch_window)
+                        seed=options.seed, glitch_window=options.glitch_window, plant_y=plant_y,
+                        design_y=design_y, plant_notes=(plant_note, note_y))
     notes: tuple[str, ...]
-    notes = ((f"design model: friction from {design.sources.get('friction', 'memory')}, mass {design.mass:g} kg and "
-             f"damping {design.damping:g} N s/m from {design.sources.get('mass and damping', 'memory')}"),
-             f"plant: {plant_note}",
-             (f"reference: {ref.kind}, {len(ref.reversals)} reversals evaluated, {ref.t[-1]:.1f} s at "
-             f"{1 / options.sample_time:.0f} Hz"))
+    if scenario.axes_differ:
+        dy = scenario.designs[1]
+        notes = (f"design model x: {_note(design)}", f"design model y: {_note(dy)}",
+                 f"plant x: {plant_note}", f"plant y: {note_y}")
+    else:
+        notes = (f"design model: {_note(design)}", f"plant: {plant_note}")
+    notes += ((f"reference: {ref.kind}, {len(ref.reversals)} reversals evaluated, {ref.t[-1]:.1f} s at "
+               f"{1 / options.sample_time:.0f} Hz"),)
     if summary is not None:
         notes += (f"reference file: {summary}",)
     return ScenarioSetup(scenario, notes)
 
 
+def _axis(files: AxisFiles, options: ScenarioOptions) -> tuple[DesignModel, AxisPlant, str]:
+    """Design model, true plant and the plant's note of one axis from its files."""
+    required = files.plant_params is not None
+    plant_path = files.plant_params if required else DEFAULT_PLANT
+    design = design_from_files(files.model, plant_path, plant_required=required)
+    try:
+        if files.plant_model is not None:
+            plant, note = plant_from_file(files.plant_model, plant_path, options.force_limit, plant_required=required)
+        else:
+            plant, note = plant_from_design(design, options.force_limit), "the design model (no mismatch)"
+    except InputError:
+        raise
+    except ValueError as exc:  # a plant value out of its bounds (a negative damping in a plant file, ...)
+        where = files.plant_model if files.plant_model is not None else design.sources.get(
+            "mass and damping", "the design model")
+        raise InputError(f"{where}: {exc}") from None
+    return design, plant, note
+
+
 def build_scenario(model: str | os.PathLike, options: ScenarioOptions, plant_params: str | os.PathLike | None = None,
-                   plant_model: str | os.PathLike | None = None, runs: int = 1) -> ScenarioSetup:
+                   plant_model: str | os.PathLike | None = None, runs: int = 1, y: AxisFiles | None = None,
+                   scale_y: AxisScale | None = None) -> ScenarioSetup:
     """A scenario from model files and options; every option is checked before a file is read.
 
     Parameters
     ----------
     model : path-like
-        Friction model file the controllers are designed on.
+        Friction model file the controllers are designed on (the x axis', and the y
+        axis' unless ``y`` is given).
     options : ScenarioOptions
         Reference, sampling, sensor and motor options.
     plant_params : path-like, optional
@@ -408,19 +470,21 @@ def build_scenario(model: str | os.PathLike, options: ScenarioOptions, plant_par
         design model itself.
     runs : int
         Controller runs kept in memory (for the memory check).
+    y : AxisFiles, optional
+        The y axis' own files (design model, plant file, true plant); None: the y axis is
+        the x axis' copy.
+    scale_y : AxisScale, optional
+        The y axis made from the one ``y`` (or else the x axis' files) gives: its mass and
+        every friction force (design model and plant) multiplied by the factors.
     """
     options.check()
-    required = plant_params is not None
-    plant_path = plant_params if required else DEFAULT_PLANT
-    design = design_from_files(model, plant_path, plant_required=required)
-    try:
-        if plant_model is not None:
-            plant, note = plant_from_file(plant_model, plant_path, options.force_limit, plant_required=required)
-        else:
-            plant, note = plant_from_design(design, options.force_limit), "the design model (no mismatch)"
-    except InputError:
-        raise
-    except ValueError as exc:  # a plant value out of its bounds (a negative damping in a plant file, ...)
-        where = plant_model if plant_model is not None else design.sources.get("mass and damping", "the design model")
-        raise InputError(f"{where}: {exc}") from None
-    return make_scenario(design, plant, options, runs, note)
+    if scale_y is not None:
+        scale_y.check()
+    design, plant, note = _axis(AxisFiles(model, plant_params, plant_model), options)
+    design_y = plant_y = note_y = None
+    if y is not None:
+        design_y, plant_y, note_y = _axis(y, options)
+    if scale_y is not None:
+        design_y, plant_y = scale_axis(design_y or design, plant_y or plant, scale_y)
+        note_y = f"{note if note_y is None else note_y}, scaled ({scale_y.describe()})"
+    return make_scenario(design, plant, options, runs, note, design_y, plant_y, note_y)

@@ -11,7 +11,14 @@ from typing import Any
 
 from ident.errors import InputError
 from ident.models.base import is_dynamic
-from ident.validation.build import ScenarioOptions, ScenarioSetup, build_scenario, check_sampling, loop_bandwidths
+from ident.validation.build import (
+    AxisFiles,
+    ScenarioOptions,
+    ScenarioSetup,
+    build_scenario,
+    check_sampling,
+    loop_bandwidths,
+)
 from ident.validation.scenario import (
     CONTROLLERS,
     RunSpec,
@@ -19,6 +26,7 @@ from ident.validation.scenario import (
     check_gains,
     run_validation,
 )
+from ident.validation.setup import AxisScale
 from ident.validation.sweep import SweepResult, check_sweep, run_sweep
 
 FEEDFORWARD = ("none", "static", "gms")
@@ -121,6 +129,8 @@ def validate(
     sweep: tuple[str, Sequence[float]] | None = None,
     progress: Callable[[int, int, str], None] | None = None,
     executor: Executor | None = None,
+    y: AxisFiles | None = None,
+    scale_y: AxisScale | None = None,
 ) -> ValidationRun:
     """Build the scenario from files and options, run the controllers and an optional sweep.
 
@@ -150,6 +160,9 @@ def validate(
         ``progress(done, total, label)`` after each run.
     executor : concurrent.futures.Executor, optional
         Where the axes are simulated.
+    y, scale_y : AxisFiles, AxisScale, optional
+        The y axis' own files, or factors of its mass and friction (see
+        :func:`~ident.validation.build.build_scenario`); None: the y axis as the x axis.
     """
     options = options or ScenarioOptions()
     options.check()
@@ -161,8 +174,9 @@ def validate(
                          f"{[s.label for s in specs]}. Got {baseline!r} instead.")
     check_sampling(options.sample_time, loop_bandwidths(specs, options.observer_bandwidth_hz, sweep))
     n_runs = len(specs) + (0 if sweep is None else len(sweep[1]))
-    setup = build_scenario(model, options, plant_params, plant_model, runs=n_runs)
-    specs = run_specs(controller, compare, feedforward, gains, dynamic=is_dynamic(setup.scenario.design.friction))
+    setup = build_scenario(model, options, plant_params, plant_model, runs=n_runs, y=y, scale_y=scale_y)
+    dynamic = all(is_dynamic(design.friction) for design in setup.scenario.designs)
+    specs = run_specs(controller, compare, feedforward, gains, dynamic=dynamic)
     result = run_validation(setup.scenario, specs, baseline, progress=progress, executor=executor)
     swept = None
     if sweep is not None:

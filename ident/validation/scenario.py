@@ -97,9 +97,10 @@ class Scenario:
     reference : Reference
         Two-axis reference.
     plant : AxisPlant
-        True plant of each axis (both axes alike).
+        True plant of the x axis, and of the y axis unless ``plant_y`` is given.
     design : DesignModel
-        Model the controllers are designed on.
+        Model the controllers are designed on: of the x axis, and of the y axis unless
+        ``design_y`` is given.
     sample_time : float
         Controller sample time [s].
     substeps : int
@@ -114,6 +115,13 @@ class Scenario:
         Seed of the noise.
     glitch_window : float
         Window after each reversal for the glitch height [s].
+    plant_y : AxisPlant, optional
+        True plant of the y axis (an XY table's lower axis carries the upper one); None:
+        the same as ``plant``.
+    design_y : DesignModel, optional
+        Design model of the y axis; None: the same as ``design``.
+    plant_notes : tuple of str
+        Where each axis' plant came from (x, y), for ``metrics.json``; may be empty.
     """
 
     reference: Reference
@@ -126,6 +134,25 @@ class Scenario:
     observer_bandwidth_hz: float = 0.0
     seed: int = 0
     glitch_window: float = 0.0
+    plant_y: AxisPlant | None = None
+    design_y: DesignModel | None = None
+    plant_notes: tuple[str, ...] = ()
+
+    @property
+    def plants(self) -> tuple[AxisPlant, AxisPlant]:
+        """The true plants of the x and the y axis."""
+        return self.plant, self.plant if self.plant_y is None else self.plant_y
+
+    @property
+    def designs(self) -> tuple[DesignModel, DesignModel]:
+        """The design models of the x and the y axis."""
+        return self.design, self.design if self.design_y is None else self.design_y
+
+    @property
+    def axes_differ(self) -> bool:
+        """Whether the y axis has a plant or a design model of its own, unlike the x axis'."""
+        (px, py), (dx, dy) = self.plants, self.designs
+        return px != py or (dx.mass, dx.damping, dx.friction) != (dy.mass, dy.damping, dy.friction)
 
 
 def check_gains(gains: dict) -> None:
@@ -152,14 +179,60 @@ def build_controller(spec: RunSpec, design: DesignModel, u_max: float) -> Any:
     return registry.build(spec.controller, design.mass, design.damping, u_max, gains)
 
 
+AXES = ("x", "y")
+"""Names of the two axes, in the order of ``Scenario.plants`` and ``RunResult.axes``."""
+
+
+@dataclass(frozen=True)
+class AxisMetrics:
+    """Figures of one axis of a run (SI units).
+
+    Attributes
+    ----------
+    axis : str
+        ``x`` or ``y``.
+    glitches : tuple of float
+        Glitch heights after this axis' reversals [m] (the run's glitches at the reversals
+        where this axis' reference velocity changes sign; there the contour error is this
+        axis' error). Empty when the axis has none (the y axis of a one-axis reference).
+    glitch_mean : float or None
+        Their mean [m]; None without reversals.
+    rms_error, max_error : float
+        RMS and peak of this axis' tracking error [m].
+    chattering : float
+        Chattering index of this axis' motor force [N].
+    sources : dict
+        Where the axis' design model came from (``design``: the design model's sources)
+        and its plant (``plant``, when the scenario says).
+    """
+
+    axis: str
+    glitches: tuple[float, ...]
+    glitch_mean: float | None
+    rms_error: float
+    max_error: float
+    chattering: float
+    sources: dict = field(default_factory=dict)
+
+    def to_dict(self) -> dict:
+        """The ``axes`` entry of ``metrics.json`` (see docs/metrics.md)."""
+        return {"glitch_mean": self.glitch_mean, "glitches": list(self.glitches), "rms_error": self.rms_error,
+                "max_error": self.max_error, "chattering": self.chattering, "sources": self.sources}
+
+
 @dataclass(frozen=True)
 class RunResult:
-    """One run: both axes' responses, the feedforward used and the metrics."""
+    """One run: both axes' responses, the feedforward used and the metrics.
+
+    ``axes`` holds the figures of each axis (x, y), None where a caller built the
+    result without them.
+    """
 
     spec: RunSpec
     x: ClosedLoopResponse
     y: ClosedLoopResponse
     metrics: RunMetrics
+    axes: tuple[AxisMetrics, AxisMetrics] | None = None
 
     @property
     def label(self) -> str:
@@ -168,35 +241,43 @@ class RunResult:
 
 
 def check_feasible(scenario: Scenario) -> None:
-    """Refuse a reference the axis cannot follow within its force limit (InputError).
+    """Refuse a reference an axis cannot follow within its force limit (InputError).
 
-    The force needed is ``mass |a_ref| + damping |v_ref| + |F_ss(v_ref)|``, with the true
-    plant's friction map.
+    The force needed is ``mass |a_ref| + damping |v_ref| + |F_ss(v_ref)|``, with each
+    axis' true plant and its friction map; when the axes differ, the message names the
+    axis that cannot follow.
     """
-    ref, plant = scenario.reference, scenario.plant
-    static = plant.friction.static
-    need = 0.0
-    for v, a in ((ref.vx, ref.ax), (ref.vy, ref.ay)):
-        need = max(need, float(np.max(plant.mass * np.abs(a) + plant.damping * np.abs(v)
-                                      + np.abs(static.force(v)))))
-    if need > plant.force_limit:
-        raise InputError(
-            f"the reference needs {need:.1f} N but the motor is limited to {plant.force_limit:.1f} N: "
-            f"lower the feed or the radius"
-        )
+    ref = scenario.reference
+    for name, plant, v, a in zip(AXES, scenario.plants, (ref.vx, ref.vy), (ref.ax, ref.ay)):
+        need = float(np.max(plant.mass * np.abs(a) + plant.damping * np.abs(v)
+                            + np.abs(plant.friction.static.force(v))))
+        if need > plant.force_limit:
+            where = f" on the {name} axis" if scenario.axes_differ else ""
+            raise InputError(
+                f"the reference needs {need:.1f} N{where} but the motor is limited to {plant.force_limit:.1f} N: "
+                f"lower the feed or the radius"
+            )
 
 
 def axis_runs(scenario: Scenario, spec: RunSpec) -> list[ClosedLoopRun]:
-    """The two single-axis closed-loop runs (x, y) of one controller on the scenario."""
-    ref, plant, design = scenario.reference, scenario.plant, scenario.design
-    controller = build_controller(spec, design, plant.force_limit)
+    """The two single-axis closed-loop runs (x, y) of one controller on the scenario.
+
+    Each axis' controller is designed on its own design model (gains placed by its mass),
+    its feedforward computed from that model.
+    """
+    ref = scenario.reference
     rng = np.random.default_rng(scenario.seed)
     noise = scenario.position_noise * rng.standard_normal((2, len(ref.t)))
     runs = []
-    for axis, (r, v, a) in enumerate(((ref.x, ref.vx, ref.ax), (ref.y, ref.vy, ref.ay))):
+    controllers: dict[tuple[int, float], Any] = {}
+    for axis, (plant, design, r, v, a) in enumerate(zip(scenario.plants, scenario.designs, (ref.x, ref.y),
+                                                        (ref.vx, ref.vy), (ref.ax, ref.ay))):
+        key = (id(design), plant.force_limit)
+        if key not in controllers:
+            controllers[key] = build_controller(spec, design, plant.force_limit)
         ff = friction_feedforward(design.friction, spec.feedforward, ref.t, r, v)
         runs.append(ClosedLoopRun(
-            plant, controller, r, scenario.sample_time, substeps=scenario.substeps, reference_velocity=v,
+            plant, controllers[key], r, scenario.sample_time, substeps=scenario.substeps, reference_velocity=v,
             reference_acceleration=a, feedforward_force=ff, position_noise=noise[axis],
             encoder_resolution=scenario.encoder_resolution, x0=float(r[0]),
             observer_bandwidth_hz=scenario.observer_bandwidth_hz,
@@ -207,11 +288,43 @@ def axis_runs(scenario: Scenario, spec: RunSpec) -> list[ClosedLoopRun]:
 def run_one(scenario: Scenario, spec: RunSpec, executor: Executor | None = None) -> RunResult:
     """Simulate both axes of one controller (in parallel on ``executor``) and evaluate it."""
     rx, ry = simulate_batch(axis_runs(scenario, spec), executor, chunk_size=1)
-    return RunResult(spec, rx, ry, evaluate(scenario, rx, ry))
+    metrics, axes = _evaluate(scenario, rx, ry)
+    return RunResult(spec, rx, ry, metrics, axes)
 
 
 def evaluate(scenario: Scenario, rx: ClosedLoopResponse, ry: ClosedLoopResponse) -> RunMetrics:
     """Metrics of one run over the evaluation window."""
+    return _evaluate(scenario, rx, ry)[0]
+
+
+def reversal_axes(reference: Reference) -> tuple[str, ...]:
+    """The axis (``x`` or ``y``) that reverses at each of the reference's reversals.
+
+    The one whose reference speed, relative to its peak over the evaluation window, is
+    the lower at the reversal; every reversal is the x axis' when the y reference does
+    not move.
+
+    Examples
+    --------
+    >>> from ident.validation.references import circle_reference
+    >>> reversal_axes(circle_reference(0.03, 0.1, 1e-3))
+    ('y', 'x', 'y', 'x')
+    """
+    ref = reference
+    if not np.ptp(ref.y) > 0:
+        return tuple("x" for _ in ref.reversals)
+    keep = ref.t >= ref.evaluate_from
+    peak_x, peak_y = float(np.abs(ref.vx[keep]).max()) or 1.0, float(np.abs(ref.vy[keep]).max()) or 1.0
+    out = []
+    for tr in ref.reversals:
+        i = int(np.argmin(np.abs(ref.t - tr)))
+        out.append("x" if abs(ref.vx[i]) / peak_x <= abs(ref.vy[i]) / peak_y else "y")
+    return tuple(out)
+
+
+def _evaluate(scenario: Scenario, rx: ClosedLoopResponse, ry: ClosedLoopResponse
+              ) -> tuple[RunMetrics, tuple[AxisMetrics, AxisMetrics]]:
+    """The run's metrics and each axis' figures (one filtering pass for both)."""
     ref = scenario.reference
     # The evaluation window: a slice of an increasing time base (no copies), a mask otherwise.
     keep = slice(int(np.searchsorted(ref.t, ref.evaluate_from)), None) if is_sorted(ref.t) \
@@ -226,15 +339,27 @@ def evaluate(scenario: Scenario, rx: ClosedLoopResponse, ry: ClosedLoopResponse)
     glitches = glitch_heights(ref.t, ce, ref.reversals, window)
     forces = np.stack([rx.motor_force[keep], ry.motor_force[keep]])
     # Both axes through one filtering pass; their chattering indices pooled by RMS.
-    chatter = math.sqrt(0.5 * float(np.sum(chattering_indices(forces, scenario.sample_time) ** 2)))
+    indices = chattering_indices(forces, scenario.sample_time)
+    chatter = math.sqrt(0.5 * float(np.sum(indices ** 2)))
     u = forces.ravel()
-    return RunMetrics(
+    metrics = RunMetrics(
         rms_error=rms(norm), max_error=float(norm.max()), rms_error_x=rms(ex), rms_error_y=rms(ey),
         max_error_x=float(np.abs(ex).max()), max_error_y=float(np.abs(ey).max()),
         contour_rms=rms(ce[keep]), contour_max=float(np.abs(ce[keep]).max()),
         glitches=tuple(float(g) for g in glitches), glitch_mean=float(np.mean(glitches)),
         chattering=chatter, control_effort=rms(u),
     )
+    owners = reversal_axes(ref)
+    notes = scenario.plant_notes
+    axes = []
+    for i, (name, error, design) in enumerate(zip(AXES, (ex, ey), scenario.designs)):
+        own = tuple(float(g) for g, owner in zip(glitches, owners) if owner == name)
+        sources: dict[str, Any] = {"design": dict(design.sources)}
+        if len(notes) == 2:
+            sources["plant"] = notes[i]
+        axes.append(AxisMetrics(name, own, float(np.mean(own)) if own else None, rms(error),
+                                float(np.abs(error).max()), float(indices[i]), sources))
+    return metrics, (axes[0], axes[1])
 
 
 @dataclass(frozen=True)
@@ -260,11 +385,31 @@ class ValidationResult:
                 "-" if m.glitch_reduction_pct is None else f"{m.glitch_reduction_pct:.1f}")
             lines.append(f"{label:<16}{m.rms_error * 1e6:>10.3f}{m.max_error * 1e6:>10.3f}{m.contour_rms * 1e6:>10.3f}"
                          f"{m.glitch_mean * 1e6:>10.3f}{red:>9}{m.chattering:>9.3f}{m.control_effort:>9.2f}")
+        if self.scenario.axes_differ:
+            lines += self.axis_lines()
         return "\n".join(lines)
 
+    def axis_lines(self) -> list[str]:
+        """Per-axis lines of the runs: glitch mean, RMS and peak tracking error in um, chattering in N."""
+        lines = ["per axis", f"{'run':<16}{'axis':>5}{'glitch':>10}{'rms err':>10}{'max err':>10}{'chatter':>9}",
+                 f"{'':<16}{'':>5}{'mean[um]':>10}{'[um]':>10}{'[um]':>10}{'[N]':>9}"]
+        for label, run in self.runs.items():
+            for a in run.axes or ():
+                glitch = "-" if a.glitch_mean is None else f"{a.glitch_mean * 1e6:.3f}"
+                lines.append(f"{label:<16}{a.axis:>5}{glitch:>10}{a.rms_error * 1e6:>10.3f}"
+                             f"{a.max_error * 1e6:>10.3f}{a.chattering:>9.3f}")
+        return lines
+
     def to_dict(self) -> dict:
-        """``metrics.json``: an object keyed by run label (see docs/metrics.md)."""
-        return {label: run.metrics.to_dict() for label, run in self.runs.items()}
+        """``metrics.json``: an object keyed by run label (see docs/metrics.md); each run's
+        ``axes`` holds the figures of the x and the y axis."""
+        out = {}
+        for label, run in self.runs.items():
+            entry = run.metrics.to_dict()
+            if run.axes is not None:
+                entry["axes"] = {a.axis: a.to_dict() for a in run.axes}
+            out[label] = entry
+        return out
 
     def plot(self, ax: Any = None) -> Any:
         """Draw the runs.

@@ -2,12 +2,18 @@
 
 from __future__ import annotations
 
+import math
 import os
+from dataclasses import dataclass, replace
 from pathlib import Path
+from typing import Any
 
 from ident.errors import InputError
-from ident.modelfile import ModelFile, read_model
+from ident.modelfile import ModelFile, describe, read_model
+from ident.models.base import FrictionModel
 from ident.models.plant import AxisPlant, default_axis
+from ident.models.position import POSITION_NAMES
+from ident.models.registry import model_from_parameters
 from ident.validation.scenario import DesignModel
 
 DEFAULT_MODEL = Path("fitting/gms.json")
@@ -94,3 +100,110 @@ def plant_from_file(path: str | os.PathLike, plant_path: str | os.PathLike | Non
     """The true plant from a model or truth file; returns it and a note."""
     mf = load_model_file(path, "plant model")
     return plant_from_model_file(mf, str(path), plant_path, force_limit, plant_required)
+
+
+FORCE_UNITS = ("N", "N/m", "N s/m", "N/s")
+"""Units of the friction parameters :func:`scale_friction` multiplies."""
+
+
+def scale_friction(model: FrictionModel, factor: float) -> FrictionModel:
+    """The friction model with every friction force multiplied by ``factor`` [-].
+
+    Every parameter whose unit is in :data:`FORCE_UNITS` is multiplied: the static
+    levels and the viscous coefficient; a GMS's or Maxwell-slip model's element
+    stiffnesses ``k_i``, break-away forces ``W_i`` and attraction ``C``; the bristle
+    stiffnesses (and micro-damping) of LuGre, Dahl and the bristle model. Velocities
+    (``v_s``), displacements (``delta_s``), exponents and weights stay, so the
+    pre-sliding displacements (``W_i / k_i``) and the states' dynamics are the same and
+    the friction force along any motion is ``factor`` times the original, exactly. A
+    position-dependent force (``position_*``, cogging) is not friction and stays.
+
+    Parameters
+    ----------
+    model : FrictionModel
+        Any registered model (direction- and position-dependent ones included).
+    factor : float
+        Finite and positive; ``0.7`` is a friction 30 % lower.
+
+    Returns
+    -------
+    FrictionModel
+        A new model of the same kind.
+
+    Examples
+    --------
+    >>> from ident.models import GMS
+    >>> low = scale_friction(GMS(), 0.7)
+    >>> [round(w, 9) for w in low.W], round(low.C, 9), low.alpha == GMS().alpha
+    ([7.0, 5.25, 3.5, 1.75], 1400.0, True)
+    >>> scale_friction(GMS(), 0.0)
+    Traceback (most recent call last):
+    ...
+    ident.errors.InputError: The 'factor' parameter must be a finite positive number [-]. Got 0.0 instead.
+    """
+    _check_factor("factor", factor)
+    values: dict[str, Any] = {}
+    for name, value in model.parameters().items():
+        if name not in POSITION_NAMES and describe(name).unit in FORCE_UNITS:
+            value = [v * factor for v in value] if isinstance(value, (list, tuple)) else value * factor
+        values[name] = value
+    return model_from_parameters(model.MODEL, values)
+
+
+def _check_factor(name: str, value: float) -> None:
+    if isinstance(value, bool) or not isinstance(value, (int, float)) or not (math.isfinite(value) and value > 0):
+        raise InputError(f"The {name!r} parameter must be a finite positive number [-]. Got {value!r} instead.")
+
+
+@dataclass(frozen=True)
+class AxisScale:
+    """Factors of an axis made from another one (``validate --scale-y``).
+
+    Attributes
+    ----------
+    mass : float
+        Factor of the moving mass [-] (0.6: 40 % lighter); the plant damping stays.
+    friction : float
+        Factor of every friction force (:func:`scale_friction`) [-] (0.7: 30 % lower).
+    """
+
+    mass: float = 1.0
+    friction: float = 1.0
+
+    def check(self) -> None:
+        """Refuse a factor that is not finite and positive (InputError).
+
+        Examples
+        --------
+        >>> AxisScale(mass=-1.0).check()
+        Traceback (most recent call last):
+        ...
+        ident.errors.InputError: The 'mass' parameter must be a finite positive number [-]. Got -1.0 instead.
+        """
+        _check_factor("mass", self.mass)
+        _check_factor("friction", self.friction)
+
+    def describe(self) -> str:
+        """``mass x0.6, friction x0.7``."""
+        return f"mass x{self.mass:g}, friction x{self.friction:g}"
+
+
+def scale_axis(design: DesignModel, plant: AxisPlant, scale: AxisScale) -> tuple[DesignModel, AxisPlant]:
+    """The design model and the plant of an axis scaled by ``scale`` (mass, friction forces).
+
+    The damping and the force limit stay. The design model's ``sources`` say what was scaled.
+
+    Examples
+    --------
+    >>> plant = AxisPlant()
+    >>> d, p = scale_axis(DesignModel(plant.mass, 0.0, plant.friction), plant, AxisScale(0.6, 0.7))
+    >>> round(d.mass, 9), round(p.mass, 9), round(p.friction.static.F_c, 9), p.force_limit == plant.force_limit
+    (12.0, 12.0, 14.0, True)
+    """
+    scale.check()
+    note = f" ({scale.describe()})"
+    sources = {key: value + note for key, value in design.sources.items()} or {"scale": scale.describe()}
+    design = replace(design, mass=design.mass * scale.mass, friction=scale_friction(design.friction, scale.friction),
+                     sources=sources)
+    plant = replace(plant, mass=plant.mass * scale.mass, friction=scale_friction(plant.friction, scale.friction))
+    return design, plant
