@@ -197,3 +197,21 @@ def test_bad_axis_options_exit_2_before_any_run(tmp_path: Path, monkeypatch, cap
     assert code == 2
     assert words in err and len(err.strip().splitlines()) == 1 and "Traceback" not in err
     assert not (tmp_path / "never").exists()
+
+
+def test_a_plant_and_a_model_kind_per_axis(tmp_path: Path, monkeypatch) -> None:
+    files = _files(tmp_path)
+    monkeypatch.chdir(tmp_path)
+    truth = tmp_path / "rough.json"  # the y axis' true friction 30 % above its design model's
+    write_model(truth, model_to_dict(scale_friction(GMS(), 1.3), plant={"mass": 20.0, "damping": 0.0}))
+    static = tmp_path / "static.json"
+    write_model(static, model_to_dict(Stribeck(), plant={"mass": 20.0, "damping": 0.0}))
+    run = validate(files["a"], "pid", ["smc-pseudo+ff"], options=OPTIONS, y=AxisFiles(files["b"], plant_model=truth))
+    scenario = run.setup.scenario
+    assert scenario.axes_differ and scenario.plants[1].friction == scale_friction(GMS(), 1.3)
+    assert scenario.designs[1].friction == GMS() and "rough.json" in scenario.plant_notes[1]
+    x, y = run.result.runs["pid"].axes
+    assert abs(y.glitch_mean / x.glitch_mean / 1.3 - 1) < 0.06  # friction / mass again
+    # A static design model on y: the +ff runs take the static feedforward on both axes.
+    mixed = validate(files["a"], "pid", ["smc-pseudo+ff"], options=OPTIONS, y=AxisFiles(static))
+    assert mixed.result.runs["smc-pseudo+ff"].spec.feedforward == "static"
