@@ -215,3 +215,14 @@ def test_a_plant_and_a_model_kind_per_axis(tmp_path: Path, monkeypatch) -> None:
     # A static design model on y: the +ff runs take the static feedforward on both axes.
     mixed = validate(files["a"], "pid", ["smc-pseudo+ff"], options=OPTIONS, y=AxisFiles(static))
     assert mixed.result.runs["smc-pseudo+ff"].spec.feedforward == "static"
+
+
+def test_a_one_axis_reference_gives_every_glitch_to_x() -> None:
+    from ident.validation.references import sine_reference
+
+    ref = sine_reference(0.005, 0.5, 1e-4, 1.0, ramp_time=0.5)
+    run = run_validation(Scenario(reference=ref, plant=PLANT, design=DESIGN, glitch_window=0.125),
+                         [RunSpec("pid")]).runs["pid"]
+    x, y = run.axes
+    assert x.glitches == run.metrics.glitches and len(x.glitches) == 2
+    assert y.glitches == () and y.glitch_mean is None and y.max_error < 2 * 5e-9  # y holds still: noise

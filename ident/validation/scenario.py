@@ -313,13 +313,14 @@ def reversal_axes(reference: Reference) -> tuple[str, ...]:
     ref = reference
     if not np.ptp(ref.y) > 0:
         return tuple("x" for _ in ref.reversals)
-    keep = ref.t >= ref.evaluate_from
+    if is_sorted(ref.t):  # the sample at (or just after) each reversal, by bisection
+        keep: Any = slice(int(np.searchsorted(ref.t, ref.evaluate_from)), None)
+        at = np.minimum(np.searchsorted(ref.t, ref.reversals), len(ref.t) - 1)
+    else:
+        keep = ref.t >= ref.evaluate_from
+        at = np.array([int(np.argmin(np.abs(ref.t - tr))) for tr in ref.reversals], dtype=int)
     peak_x, peak_y = float(np.abs(ref.vx[keep]).max()) or 1.0, float(np.abs(ref.vy[keep]).max()) or 1.0
-    out = []
-    for tr in ref.reversals:
-        i = int(np.argmin(np.abs(ref.t - tr)))
-        out.append("x" if abs(ref.vx[i]) / peak_x <= abs(ref.vy[i]) / peak_y else "y")
-    return tuple(out)
+    return tuple("x" if abs(ref.vx[i]) / peak_x <= abs(ref.vy[i]) / peak_y else "y" for i in at)
 
 
 def _evaluate(scenario: Scenario, rx: ClosedLoopResponse, ry: ClosedLoopResponse
