@@ -248,15 +248,17 @@ def check_feasible(scenario: Scenario) -> None:
     axis that cannot follow.
     """
     ref = scenario.reference
-    for name, plant, v, a in zip(AXES, scenario.plants, (ref.vx, ref.vy), (ref.ax, ref.ay)):
-        need = float(np.max(plant.mass * np.abs(a) + plant.damping * np.abs(v)
-                            + np.abs(plant.friction.static.force(v))))
-        if need > plant.force_limit:
-            where = f" on the {name} axis" if scenario.axes_differ else ""
-            raise InputError(
-                f"the reference needs {need:.1f} N{where} but the motor is limited to {plant.force_limit:.1f} N: "
-                f"lower the feed or the radius"
-            )
+    plants = scenario.plants
+    needs = [float(np.max(plant.mass * np.abs(a) + plant.damping * np.abs(v) + np.abs(plant.friction.static.force(v))))
+             for plant, v, a in zip(plants, (ref.vx, ref.vy), (ref.ax, ref.ay))]
+    over = [i for i in range(2) if needs[i] > plants[i].force_limit]
+    if over:
+        i = max(over, key=lambda j: needs[j])
+        where = f" on the {AXES[i]} axis" if scenario.axes_differ else ""
+        raise InputError(
+            f"the reference needs {needs[i]:.1f} N{where} but the motor is limited to {plants[i].force_limit:.1f} N: "
+            f"lower the feed or the radius"
+        )
 
 
 def axis_runs(scenario: Scenario, spec: RunSpec) -> list[ClosedLoopRun]:
