@@ -30,11 +30,23 @@ pytestmark = pytest.mark.skipif(not (EMPS / "DATA_EMPS_PULSES.mat").exists(), re
 _CACHE: dict = {}
 
 
-def _replay(record: str, model: Path, loop: str = "loop.json", substeps: int = 10):
-    key = (record, loop, substeps)
+def _replay(record: str, model: Path, loop: str | Path = "loop.json", substeps: int | None = 10):
+    """``loop``: a shipped loop file's name, or a path."""
+    key = (record, str(loop), substeps)
     if key not in _CACHE:
-        _CACHE[key] = replay(EMPS / f"{record}.mat", model, EMPS / loop, substeps=substeps)
+        path = loop if isinstance(loop, Path) else EMPS / loop
+        _CACHE[key] = replay(EMPS / f"{record}.mat", model, path, substeps=substeps)
     return _CACHE[key]
+
+
+@pytest.fixture(scope="module")
+def exact(tmp_path_factory) -> Path:
+    """The benchmark's loop with the default (exact) plant step instead of the published integrator."""
+    doc = json.loads((EMPS / "loop.json").read_text())
+    doc.pop("integrator")
+    path = tmp_path_factory.mktemp("loops") / "exact.json"
+    path.write_text(json.dumps(doc))
+    return path
 
 
 @pytest.fixture(scope="module")
@@ -47,20 +59,32 @@ def model(tmp_path_factory) -> Path:
 
 
 @pytest.mark.parametrize("record", sorted(PUBLISHED))
-def test_replay_reproduces_the_published_relative_errors(record, model):
-    """Position, velocity and force within 2 % of the published figures. The acceleration is
+def test_published_integrator_reproduces_all_eight_published_figures(record, model):
+    """The benchmark's loop file names the published simulation's plant step (fifth-order
+    Dormand-Prince at tec/10, sign(0) = 0, the acceleration the plant's derivative at the sample
+    instant, where the simulated axis chatters about zero velocity): all four figures of each
+    record within 2 %."""
+    result = _replay(record, model, substeps=None)
+    assert result.integrator == "dormand-prince" and result.substeps == 10
+    for name, value in PUBLISHED[record].items():
+        assert result.relative_error_pct[name] == pytest.approx(value, rel=0.02), name
+
+
+@pytest.mark.parametrize("record", sorted(PUBLISHED))
+def test_replay_reproduces_the_published_relative_errors(record, model, exact):
+    """Exact plant step: position, velocity and force within 2 % of the published figures. The acceleration is
     the plant's own at the sample instants; where the simulated axis sticks (about 75 samples)
     the published Simulink run chatters between the two signs of sign(dq) (our a = force / M there, sign(0) = 0),
     which the published figure includes: within 6 % on DATA_EMPS, 2 % on the pulses record."""
-    result = _replay(record, model)
+    result = _replay(record, model, exact)
     for name, value in PUBLISHED[record].items():
         tol = 0.06 if (name == "acceleration" and record == "DATA_EMPS") else 0.02
         assert result.relative_error_pct[name] == pytest.approx(value, rel=tol), name
 
 
-def test_replay_does_not_move_when_the_plant_step_is_refined(model):
+def test_replay_does_not_move_when_the_plant_step_is_refined(model, exact):
     """Step study: the exact stick-slip step gives the same errors at 1, 2, 4 and 8 sub-steps."""
-    errs = [_replay("DATA_EMPS", model, substeps=s).relative_error_pct for s in (1, 2, 4, 8)]
+    errs = [_replay("DATA_EMPS", model, exact, substeps=s).relative_error_pct for s in (1, 2, 4, 8)]
     for e in errs[1:]:
         for name in e:
             assert e[name] == pytest.approx(errs[0][name], rel=2e-3), name
@@ -69,24 +93,24 @@ def test_replay_does_not_move_when_the_plant_step_is_refined(model):
 def test_hardware_loop_replays_closer_than_the_published_loop(model):
     """Without the unit delay the benchmark's simulation adds (and on the record's own grid), the
     simulated position follows the measurement about 10 times closer."""
-    bench = _replay("DATA_EMPS_PULSES", model).relative_error_pct
+    bench = _replay("DATA_EMPS_PULSES", model, substeps=None).relative_error_pct
     hard = _replay("DATA_EMPS_PULSES", model, "loop_hardware.json").relative_error_pct
     assert hard["position"] < bench["position"] / 3
     assert hard["force"] < bench["force"]
 
 
-def test_backends_agree_on_a_replay(model):
-    fast = _replay("DATA_EMPS", model, substeps=2)
-    ref = replay(EMPS / "DATA_EMPS.mat", model, EMPS / "loop.json", substeps=2, backend="python")
+def test_backends_agree_on_a_replay(model, exact):
+    fast = _replay("DATA_EMPS", model, exact, substeps=2)
+    ref = replay(EMPS / "DATA_EMPS.mat", model, exact, substeps=2, backend="python")
     for name in fast.simulated:
         np.testing.assert_allclose(fast.simulated[name], ref.simulated[name], rtol=1e-12, atol=1e-12 * np.abs(
             ref.simulated[name]).max())
 
 
-def test_cli_writes_metrics(model, tmp_path, capsys):
+def test_cli_writes_metrics(model, exact, tmp_path, capsys):
     out = tmp_path / "run"
     code = main(["replay", str(EMPS / "DATA_EMPS_PULSES.mat"), "--model", str(model), "--loop",
-                 str(EMPS / "loop.json"), "--out", str(out)])
+                 str(exact), "--out", str(out)])
     assert code == 0, capsys.readouterr().err
     metrics = json.loads((out / "metrics.json").read_text())
     assert set(metrics["relative_error_pct"]) == {"position", "velocity", "acceleration", "force"}
@@ -111,6 +135,7 @@ def _loop(tmp_path, **changes) -> Path:
     ({"controller": {"name": "lqr", "gains": {}}}, "unknown controller 'lqr'"),
     ({"columns": {"time": "t", "reference": "q_ref", "position": "qm", "command": "vir"}}, "no column 'q_ref'"),
     ({"delay": {"value": 30000, "unit": "samples"}}, "not shorter than the record"),
+    ({"integrator": {"method": "ode99", "steps": 10}}, "'integrator' must be"),
 ])
 def test_bad_loop_files_give_one_line(changes, message, model, tmp_path, capsys):
     loop = _loop(tmp_path, **changes)

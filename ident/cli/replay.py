@@ -24,9 +24,10 @@ def add_parser(subparsers: argparse._SubParsersAction) -> None:
     p.add_argument("--model", required=True, metavar="MODEL.json",
                    help="model file: friction model with mass [kg] (offset [N], damping [N s/m] when present)")
     p.add_argument("--loop", required=True, metavar="LOOP.json", help="loop file of the experiment")
-    p.add_argument("--substeps", type=int, default=10, metavar="N",
-                   help="plant steps per controller sample, in [1, 10000] (default 10; static maps are "
-                        "integrated exactly)")
+    p.add_argument("--substeps", type=int, default=None, metavar="N",
+                   help="plant steps per controller sample, in [1, 10000] (default: the loop file's "
+                        "integrator steps, else 10; static maps are integrated exactly unless the loop file "
+                        "names another integrator)")
     p.add_argument("--out", default="validation/replay", metavar="DIR",
                    help="output folder (default validation/replay); only metrics.json, report.txt and "
                         "replay.png are written there")

@@ -25,7 +25,7 @@ from numpy.typing import NDArray
 from ident.control import registry
 from ident.errors import InputError
 from ident.models.plant import AxisPlant
-from ident.simulation.replay import LoopProperties, LoopResponse, simulate_loop
+from ident.simulation.replay import INTEGRATORS, LoopProperties, LoopResponse, integrator_nodes, simulate_loop
 
 FORMAT = "ident-loop"
 VERSION = 1
@@ -33,7 +33,8 @@ COLUMN_KEYS = ("time", "reference", "position", "command")
 """Columns a loop file must map (``disturbance`` columns come with the disturbances)."""
 
 _KEYS = {"format", "version", "description", "controller", "drive_gain", "saturation", "delay",
-         "measurement_filter", "sample_grid", "columns", "disturbances", "errors_from_sample", "measured"}
+         "measurement_filter", "sample_grid", "columns", "disturbances", "errors_from_sample", "measured",
+         "integrator"}
 
 
 @dataclass(frozen=True)
@@ -97,6 +98,10 @@ class LoopSpec:
     measured_filter : tuple
         ``(order, cutoff)`` of the zero-phase Butterworth low-pass of the measured position
         (cut-off as a fraction of Nyquist); ``(0, 0.0)``: none.
+    integrator : str
+        Plant step of a replay (:data:`ident.simulation.replay.INTEGRATORS`; ``exact`` by default).
+    integrator_steps : int or None
+        Plant steps per controller sample the loop file names (None: the replay's own choice).
     """
 
     controller: str
@@ -112,6 +117,8 @@ class LoopSpec:
     disturbances: tuple[Disturbance, ...] = ()
     errors_from_sample: int = 0
     measured_filter: tuple[int, float] = (0, 0.0)
+    integrator: str = "exact"
+    integrator_steps: int | None = None
     source: str = ""
     document: dict[str, Any] = field(default_factory=dict)
 
@@ -226,11 +233,18 @@ def loop_from_dict(doc: Any, where: str = "loop file") -> LoopSpec:
             raise InputError(f"{where}: 'measured.position_filter' must be {{\"order\": int >= 1, \"cutoff\": "
                              f"(0, 1) of Nyquist}}. Got {mf!r} instead.")
         mfilter = (order, float(cutoff))
+    integ = doc.get("integrator", {"method": "exact"})
+    method = integ.get("method", "exact") if isinstance(integ, dict) else None
+    steps = integ.get("steps") if isinstance(integ, dict) else None
+    if (method not in INTEGRATORS or set(integ) - {"method", "steps"}
+            or not (steps is None or (isinstance(steps, int) and not isinstance(steps, bool) and 1 <= steps <= 10000))):
+        raise InputError(f"{where}: 'integrator' must be {{\"method\": one of {', '.join(INTEGRATORS)}, \"steps\": "
+                         f"plant steps per sample, an int in [1, 10000] (optional)}}. Got {integ!r} instead.")
     return LoopSpec(controller=name, gains=gains, drive_gain=drive_gain, command_unit=command_unit,
                     saturation=saturation, delay=delay, measurement_filter=tuple(float(t) for t in taps),
                     sample_time=sample_time, grid_step=step, columns={k: columns[k] for k in COLUMN_KEYS},
                     disturbances=tuple(disturbances), errors_from_sample=first, measured_filter=mfilter,
-                    source=where, document=doc)
+                    integrator=method, integrator_steps=steps, source=where, document=doc)
 
 
 def read_loop(path: str | os.PathLike) -> LoopSpec:
@@ -371,26 +385,33 @@ def measured_signals(record: LoopRecord, spec: LoopSpec) -> dict[str, NDArray[np
 
 
 def simulate_record(record: LoopRecord, spec: LoopSpec, plant: AxisPlant, offset: float, substeps: int,
-                    backend: str = "auto") -> LoopResponse:
+                    backend: str = "auto", integrator: str | None = None) -> LoopResponse:
     """The loop of ``spec`` on the record's reference, with the plant (mass, friction, offset).
 
     The controller samples at ``t[0] + k Ts`` (the loop file's grid); the reference is read on
     that grid by linear interpolation, the added disturbances too (at each sub-step's midpoint
     inside the sample, as a continuous signal), or held over the sample from the record's
     nearest sample (``interpolation: "hold"``); the plant starts at rest at the first
-    measured position.
+    measured position. ``integrator`` (default: the loop file's) is the plant step
+    (:func:`ident.simulation.replay.simulate_loop`); a Runge-Kutta step reads the continuous
+    disturbances at its stage times.
     """
+    method = spec.integrator if integrator is None else integrator
+    nodes = np.asarray(integrator_nodes(method))
     n = len(record.t)
     ts = record.sample_time
     tk = record.t[0] + np.arange(n) * ts
     r = np.interp(tk, record.t, record.reference)
-    mid = record.t[0] + (np.arange(n * substeps) + 0.5) * (ts / substeps)
+    at = record.t[0] + (np.arange(n * substeps)[:, None] + nodes[None, :]) * (ts / substeps)
     nearest = np.rint(np.interp(tk, record.t, np.arange(n, dtype=float))).astype(int)
     held = record.disturbance_held[nearest]
     added = np.interp(tk, record.t, record.disturbance) + held
-    added_sub = np.interp(mid, record.t, record.disturbance).reshape(n, substeps) + held[:, None]
+    added_sub = (np.interp(at.ravel(), record.t, record.disturbance).reshape(n, substeps, len(nodes))
+                 + held[:, None, None])
+    if method == "exact":
+        added_sub = added_sub[:, :, 0]
     controller = registry.build(spec.controller, plant.mass, plant.damping, spec.saturation, spec.gains)
     loop = LoopProperties(spec.drive_gain, spec.saturation, spec.delay, spec.measurement_filter)
     return simulate_loop(plant, controller, r, ts, loop, substeps=substeps, added_force=added,
                          added_force_substeps=added_sub, offset=offset, x0=float(record.position[0]),
-                         backend=backend)
+                         backend=backend, integrator=method)

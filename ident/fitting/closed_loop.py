@@ -13,9 +13,13 @@ one, over the loop file's samples. The inverse-dynamics least-squares fit (IDIM-
 
 each with the mass (and the offset for the symmetric map: with direction-dependent levels a
 constant offset is their difference, not identifiable while the axis moves); the one with the
-lowest information criterion (BIC by default) is chosen. Standard errors come from the Jacobian at the optimum
-(``s^2 (J^T J)^-1``, ``s^2 = RSS / (n - k)``); the force residuals of a closed loop are
-correlated in time, so they are lower bounds.
+lowest information criterion (BIC by default) is chosen. The force residuals of a closed loop
+are correlated in time, so the white-residual covariance ``s^2 (J^T J)^-1`` understates the
+uncertainty: the standard errors are the sandwich (batch-means) estimate
+``(J^T J)^-1 (sum_b S_b S_b^T) (J^T J)^-1`` with ``S_b`` the sum of ``J_t r_t`` over block
+``b`` of consecutive samples, blocks of :func:`block_length` samples (many times the residuals'
+correlation time), never below the white-residual ones. The plant is integrated by the exact
+step (a loop file's ``integrator`` applies to replays).
 """
 
 from __future__ import annotations
@@ -31,6 +35,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from ident.data.dataset import Dataset
+from ident.data.delay import autocorrelation_inflation
 from ident.data.loop import LoopRecord, LoopSpec, loop_record, measured_signals, read_loop, simulate_record
 from ident.errors import FitError, InputError
 from ident.modelfile import model_to_dict
@@ -41,6 +46,8 @@ LOG = logging.getLogger(__name__)
 
 CANDIDATES = ("symmetric", "direction-dependent", "stribeck")
 CRITERIA = ("bic", "aic")
+UNCERTAINTY = ("sandwich (J^T J)^-1 M (J^T J)^-1 with M the batch means of the scores J_t r_t over blocks of "
+               "20 residual correlation times (residuals correlated in time), never below s^2 (J^T J)^-1")
 
 _NAMES = {
     "symmetric": ("mass", "F_c", "sigma_2", "offset"),
@@ -157,8 +164,7 @@ class ClosedLoopFit:
         for name, value in self.best.values.items():
             se = self.best.stderr.get(name)
             lines.append(f"  {name:<12} {value:>12.6g} +/- {'n/a' if se is None else f'{se:.3g}'}")
-        lines.append("standard errors from the Jacobian with white residuals: lower bounds (closed-loop residuals "
-                     "are correlated)")
+        lines.append(f"standard errors: {UNCERTAINTY}")
         return "\n".join(lines)
 
     def to_dict(self) -> dict[str, Any]:
@@ -169,6 +175,7 @@ class ClosedLoopFit:
             "source": self.source["record"], "method": "closed-loop output error on the force",
             "loop": self.source["loop"], "n_samples": best.n_samples, "criterion": self.criterion,
             "relative_error_pct": best.relative_error_pct, "start": dict(self.start),
+            "uncertainty": {"method": UNCERTAINTY},
             "candidates": [{"name": c.name, "n_parameters": c.n_parameters, "relative_error_pct": c.relative_error_pct,
                             "validation_pct": c.validation_pct, "aic": c.aic, "bic": c.bic, "values": c.values}
                            for c in self.candidates],
@@ -202,7 +209,7 @@ def _residual_fn(rec: LoopRecord, spec: LoopSpec, measured: NDArray[np.float64],
 
     def residual(p: dict[str, float]) -> NDArray[np.float64]:
         plant = AxisPlant(mass=p["mass"], damping=0.0, friction=_friction(candidate, p), force_limit=math.inf)
-        sim = simulate_record(rec, spec, plant, p.get("offset", 0.0), substeps)
+        sim = simulate_record(rec, spec, plant, p.get("offset", 0.0), substeps, integrator="exact")
         return np.asarray((sim.force - measured)[first:], dtype=float)
 
     return residual
@@ -227,17 +234,77 @@ def _fit_candidate(candidate: str, start: dict[str, float], residual: Callable[[
         raise FitError(f"closed-loop fit of the {candidate} map failed: {exc}") from None
     values = dict(zip(names, (sol.x * scale).tolist()))
     r = sol.fun
-    n, k = len(r), len(names)
-    s2 = float(r @ r) / max(n - k, 1)
     J = sol.jac / scale  # d r / d theta (z = theta / scale)
     stderr: dict[str, float | None] = {}
     try:
-        cov = s2 * np.linalg.inv(J.T @ J)
+        cov = correlated_covariance(J, r)
         for i, name in enumerate(names):
             stderr[name] = float(math.sqrt(cov[i, i])) if cov[i, i] > 0 and not sol.active_mask[i] else None
     except np.linalg.LinAlgError:
         stderr = {name: None for name in names}
     return values, stderr, r, int(sol.nfev)
+
+
+def block_length(residual: NDArray[np.float64]) -> int:
+    """Samples per block of the batch-means covariance: 20 correlation times, at least 50.
+
+    The correlation time is ``autocorrelation_inflation(residual)^2`` samples
+    (``1 + 2 sum rho_k``, :func:`ident.data.delay.autocorrelation_inflation`, over lags up to
+    1000); the block is capped at a tenth of the record (at least 10 blocks).
+
+    Examples
+    --------
+    >>> block_length(np.random.default_rng(0).normal(size=10000))
+    50
+    >>> block_length(np.repeat(np.random.default_rng(0).normal(size=5000), 10))  # correlated over ~10 samples
+    200
+    """
+    tau = autocorrelation_inflation(residual, max_lag=1000) ** 2
+    return int(max(50, min(math.ceil(20.0 * tau), len(residual) // 10)))
+
+
+def correlated_covariance(jacobian: NDArray[np.float64], residual: NDArray[np.float64]) -> NDArray[np.float64]:
+    """Parameter covariance of a least-squares fit whose residuals are correlated in time.
+
+    ``(J^T J)^-1 M (J^T J)^-1`` with ``M = sum_b S_b S_b^T``, ``S_b`` the sum of the scores
+    ``J_t r_t`` over block ``b`` of :func:`block_length` consecutive samples (batch means of a
+    heteroscedasticity- and autocorrelation-consistent estimate), scaled by ``n / (n - k)``;
+    never below the white-residual ``s^2 (J^T J)^-1`` on the diagonal.
+
+    Parameters
+    ----------
+    jacobian : ndarray
+        ``d r / d theta``, shape ``(n, k)``.
+    residual : ndarray
+        Residuals ``r`` at the optimum, shape ``(n,)``.
+
+    Returns
+    -------
+    ndarray
+        Covariance, shape ``(k, k)`` (LinAlgError for a singular ``J^T J``).
+
+    Examples
+    --------
+    >>> rng = np.random.default_rng(1)
+    >>> J = np.c_[np.ones(4000), np.linspace(-1, 1, 4000)]
+    >>> white = correlated_covariance(J, rng.normal(size=4000))
+    >>> coloured = correlated_covariance(J, np.repeat(rng.normal(size=400), 10))
+    >>> bool(coloured[0, 0] > 5 * white[0, 0])
+    True
+    """
+    J = np.asarray(jacobian, dtype=float)
+    r = np.asarray(residual, dtype=float)
+    n, k = J.shape
+    inv = np.linalg.inv(J.T @ J)
+    white = float(r @ r) / max(n - k, 1) * inv
+    size = block_length(r)
+    blocks = n // size
+    g = (J * r[:, None])[: blocks * size].reshape(blocks, size, k).sum(axis=1)
+    meat = g.T @ g * (n / (blocks * size)) * n / max(n - k, 1)
+    cov = inv @ meat @ inv
+    ratio = np.sqrt(np.maximum(np.diag(cov), 0.0) / np.maximum(np.diag(white), 1e-300))
+    widen = np.maximum(1.0, 1.0 / np.maximum(ratio, 1e-12))
+    return cov * np.outer(widen, widen)
 
 
 def idim_start(rec: LoopRecord, spec: LoopSpec) -> dict[str, float]:
@@ -328,7 +395,7 @@ def fit_closed_loop(
                 relative_error_pct=rel, validation_pct=vpct, evaluations=nfev))
     best = min(fitted, key=lambda c: c.bic if criterion == "bic" else c.aic)
     plant = AxisPlant(mass=best.values["mass"], damping=0.0, friction=best.model(), force_limit=math.inf)
-    sim = simulate_record(rec, spec, plant, best.values.get("offset", 0.0), substeps)
+    sim = simulate_record(rec, spec, plant, best.values.get("offset", 0.0), substeps, integrator="exact")
     source = {"record": str(record), "loop": str(loop)}
     if validate_on is not None:
         source["validate_on"] = str(validate_on)

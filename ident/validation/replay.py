@@ -21,7 +21,9 @@ from numpy.typing import NDArray
 from ident.data.loop import loop_record, measured_signals, read_loop, simulate_record
 from ident.errors import InputError
 from ident.modelfile import ModelFile, read_model
+from ident.kernels.friction import STATIC
 from ident.models.plant import AxisPlant
+from ident.models.position import at_position
 
 SIGNALS = ("position", "velocity", "acceleration", "force")
 UNITS = {"position": "m", "velocity": "m/s", "acceleration": "m/s^2", "force": "N"}
@@ -45,6 +47,8 @@ class ReplayResult:
         ``||y - y_sim|| / ||y - mean(y)||`` per signal [-].
     substeps : int
         Plant steps per controller sample.
+    integrator : str
+        Plant step (``exact`` or a fixed-step Runge-Kutta method named by the loop file).
     source : dict
         Record, model and loop files.
     """
@@ -57,12 +61,13 @@ class ReplayResult:
     nrmse: dict[str, float]
     substeps: int
     source: dict[str, str]
+    integrator: str = "exact"
 
     def report(self) -> str:
         """Relative errors and NRMSE, one line per signal."""
         lines = [f"replay of {self.source.get('record', '?')} (model {self.source.get('model', '?')}, "
                  f"loop {self.source.get('loop', '?')}; samples {self.first + 1}..{len(self.t)}, "
-                 f"{self.substeps} plant steps per sample)",
+                 f"{self.substeps} {self.integrator} plant steps per sample)",
                  f"{'signal':<14}{'rel. error [%]':>16}{'NRMSE [-]':>12}"]
         for name in SIGNALS:
             lines.append(f"{name:<14}{self.relative_error_pct[name]:>16.6g}{self.nrmse[name]:>12.4g}")
@@ -71,7 +76,7 @@ class ReplayResult:
     def to_dict(self) -> dict[str, Any]:
         """The metrics (``relative_error_pct``, ``nrmse``) and where they come from."""
         return {"relative_error_pct": dict(self.relative_error_pct), "nrmse": dict(self.nrmse),
-                "samples": [self.first, len(self.t)], "substeps": self.substeps, "source": dict(self.source)}
+                "samples": [self.first, len(self.t)], "substeps": self.substeps, "integrator": self.integrator, "source": dict(self.source)}
 
     def plot(self, ax: Any = None) -> Any:
         """Measured and simulated signals, one panel per signal (``ax``: a sequence of 4 axes)."""
@@ -108,8 +113,8 @@ def _errors(measured: NDArray[np.float64], simulated: NDArray[np.float64]) -> tu
     return (100.0 * diff / norm if norm > 0 else math.inf), (diff / spread if spread > 0 else math.inf)
 
 
-def replay(record: str | os.PathLike, model: str | os.PathLike, loop: str | os.PathLike, substeps: int = 10,
-           backend: str = "auto") -> ReplayResult:
+def replay(record: str | os.PathLike, model: str | os.PathLike, loop: str | os.PathLike,
+           substeps: int | None = None, backend: str = "auto") -> ReplayResult:
     """Simulate a measured experiment in its loop with a model and compare with the measurement.
 
     Parameters
@@ -120,8 +125,9 @@ def replay(record: str | os.PathLike, model: str | os.PathLike, loop: str | os.P
         Model file: friction model with ``mass`` [kg], optionally ``offset`` [N] and ``damping`` [N s/m].
     loop : path
         Loop file (:mod:`ident.data.loop`).
-    substeps : int
-        Plant steps per controller sample (exact steps for static maps).
+    substeps : int, optional
+        Plant steps per controller sample (exact steps for static maps, unless the loop file
+        names another ``integrator``); default: the loop file's ``integrator.steps``, else 10.
     backend : {"auto", "python", "c"}
         Engine backend.
 
@@ -129,11 +135,18 @@ def replay(record: str | os.PathLike, model: str | os.PathLike, loop: str | os.P
     -------
     ReplayResult
     """
-    if isinstance(substeps, bool) or not isinstance(substeps, int) or not 1 <= substeps <= 10000:
+    if substeps is not None and (isinstance(substeps, bool) or not isinstance(substeps, int)
+                                 or not 1 <= substeps <= 10000):
         raise InputError(f"The 'substeps' parameter must be an int in [1, 10000]. Got {substeps!r} instead.")
     spec = read_loop(loop)
     mf = read_model(model)
     plant, offset = _plant(mf)
+    if substeps is None:
+        substeps = spec.integrator_steps or 10
+    if spec.integrator != "exact" and at_position(plant.friction, 0.0).kernel()[0] != STATIC:
+        raise InputError(f"{loop}: the integrator {spec.integrator!r} needs a static friction map; the model "
+                         f"file's {mf.document.get('model')!r} has a state or a position force (use the 'exact' "
+                         f"integrator)")
     rec = loop_record(record, spec)
     sim = simulate_record(rec, spec, plant, offset, substeps, backend)
     measured = measured_signals(rec, spec)
@@ -144,5 +157,5 @@ def replay(record: str | os.PathLike, model: str | os.PathLike, loop: str | os.P
     for name in SIGNALS:
         rel[name], nr[name] = _errors(measured[name][first:], simulated[name][first:])
     return ReplayResult(t=rec.t, measured=measured, simulated=simulated, first=first, relative_error_pct=rel,
-                        nrmse=nr, substeps=substeps,
+                        nrmse=nr, substeps=substeps, integrator=spec.integrator,
                         source={"record": str(record), "model": str(model), "loop": str(loop)})
