@@ -176,3 +176,49 @@ def test_fit_static_closed_loop_refuses_column_options(tmp_path, capsys):
                  "--column", "time=t", "--out", str(tmp_path / "m.json")])
     err = capsys.readouterr().err
     assert code == 2 and "--column does not apply with --closed-loop" in err
+
+
+def test_closed_loop_standard_errors_cover_the_truth_under_coloured_noise(tmp_path):
+    """Records simulated in the EMPS hardware loop (the first 6,300 samples of the DATA_EMPS reference,
+    one reversal) from a known symmetric model, with AR(1) noise (pole 0.95, 2 N RMS) on the logged
+    force: over 8 seeds the fitted parameters lie within 3 standard errors of the truth in at least
+    90 % of (seed, parameter) cases (the white-residual ``s^2 (J^T J)^-1`` covers it in about 1 case in
+    4 here), and the errors are not inflated beyond use (RMS of the z-scores above 0.4)."""
+    import math
+
+    from scipy.io import loadmat
+
+    from ident.data.loop import LoopRecord, read_loop, simulate_record
+    from ident.fitting.closed_loop import fit_closed_loop
+    from ident.models.plant import AxisPlant
+    from ident.models.static import CoulombViscous
+
+    truth = {"mass": 95.0, "F_c": 20.0, "sigma_2": 200.0, "offset": -3.0}
+    n = 6300
+    mat = loadmat(EMPS / "DATA_EMPS.mat")
+    t, qg = mat["t"].ravel()[:n], mat["qg"].ravel()[:n]
+    doc = json.loads((EMPS / "loop_hardware.json").read_text())
+    doc["sample_grid"] = {"step_of_samples": [0, n - 1]}
+    loop = tmp_path / "loop.json"
+    loop.write_text(json.dumps(doc))
+    spec = read_loop(loop)
+    zeros = np.zeros(n)
+    rec = LoopRecord(t=t, reference=qg, position=np.full(n, qg[0]), command=zeros, sample_time=(t[-1] - t[0]) / (n - 1),
+                     disturbance=zeros, disturbance_held=zeros, source="synthetic")
+    plant = AxisPlant(mass=truth["mass"], damping=0.0, friction=CoulombViscous(truth["F_c"], truth["sigma_2"]),
+                      force_limit=math.inf)
+    sim = simulate_record(rec, spec, plant, truth["offset"], 5)
+    from scipy.signal import lfilter
+
+    z = []
+    for seed in range(8):
+        e = np.random.default_rng(seed).normal(size=n) * 2.0 * math.sqrt(1 - 0.95**2)
+        noise = lfilter([1.0], [1.0, -0.95], e)
+        path = tmp_path / f"record_{seed}.csv"
+        np.savetxt(path, np.c_[t, qg, sim.position, sim.command + noise / spec.drive_gain], delimiter=",",
+                   header="t,qg,qm,vir", comments="")
+        best = fit_closed_loop(path, loop, models=("symmetric",)).best
+        z += [(best.values[k] - v) / best.stderr[k] for k, v in truth.items()]
+    z_arr = np.abs(np.array(z))
+    assert np.mean(z_arr < 3.0) >= 0.9, z
+    assert math.sqrt(float(np.mean(z_arr**2))) > 0.4, z

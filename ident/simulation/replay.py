@@ -29,7 +29,6 @@ from ident.models.plant import AxisPlant
 from ident.models.position import at_position
 from ident.simulation.engine import check_run, loop_kernel, run_loop
 
-
 #: Fixed-step explicit Runge-Kutta tableaus ``(A, b, c)`` of the plant step (``"exact"``: the
 #: closed-form step of a static map, semi-implicit Euler for dynamic models). ``dormand-prince``
 #: is the fifth-order solution of the Dormand-Prince pair (MATLAB's ode45 when its step is
@@ -212,8 +211,8 @@ def _rk_loop(method: str, fp: list[float], ck: int, cp: list[float], cs: list[fl
     f_mean = (f_stage.reshape(n * substeps, stages) @ np.asarray(b)).tolist()
     # Closed form of mass a = force - level - c v over h, per direction: exp(-beta h), (1 - exp(-beta h)) / beta.
     closed = []
-    for lev, c in ((fp[0], fp[4] + damping), (-fp[5], fp[9] + damping)):
-        beta = c * inv_m
+    for lev, visc in ((fp[0], fp[4] + damping), (-fp[5], fp[9] + damping)):
+        beta = visc * inv_m
         e = math.exp(-beta * h)
         closed.append((e, (1.0 - e) / beta if beta > 0.0 else h, lev, beta))
     for k in range(n):

@@ -20,8 +20,8 @@ from numpy.typing import NDArray
 
 from ident.data.loop import loop_record, measured_signals, read_loop, simulate_record
 from ident.errors import InputError
-from ident.modelfile import ModelFile, read_model
 from ident.kernels.friction import STATIC
+from ident.modelfile import ModelFile, read_model
 from ident.models.plant import AxisPlant
 from ident.models.position import at_position
 
@@ -76,7 +76,8 @@ class ReplayResult:
     def to_dict(self) -> dict[str, Any]:
         """The metrics (``relative_error_pct``, ``nrmse``) and where they come from."""
         return {"relative_error_pct": dict(self.relative_error_pct), "nrmse": dict(self.nrmse),
-                "samples": [self.first, len(self.t)], "substeps": self.substeps, "integrator": self.integrator, "source": dict(self.source)}
+                "samples": [self.first, len(self.t)], "substeps": self.substeps, "integrator": self.integrator,
+                "source": dict(self.source)}
 
     def plot(self, ax: Any = None) -> Any:
         """Measured and simulated signals, one panel per signal (``ax``: a sequence of 4 axes)."""
