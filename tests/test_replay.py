@@ -222,3 +222,29 @@ def test_closed_loop_standard_errors_cover_the_truth_under_coloured_noise(tmp_pa
     z_arr = np.abs(np.array(z))
     assert np.mean(z_arr < 3.0) >= 0.9, z
     assert math.sqrt(float(np.mean(z_arr**2))) > 0.4, z
+
+
+def test_runge_kutta_plant_step_skips_no_physics_away_from_zero_velocity():
+    """The Dormand-Prince loop takes the closed form where the velocity cannot reach zero within a
+    sample (a map with one level per direction); the stage-by-stage path everywhere (a Stribeck
+    level above it by 1e-9 N) gives the same trajectory to 1e-9 of the stroke; and a map with a
+    state is refused."""
+    from ident.control.emps import EMPSController
+    from ident.models import CoulombViscous, LuGre
+    from ident.models.plant import AxisPlant
+    from ident.models.static import AsymmetricStribeck, Stribeck
+    from ident.simulation.replay import LoopProperties, simulate_loop
+
+    t = np.arange(3000) * 1e-3
+    r = 0.02 * np.sin(2 * np.pi * t)  # two reversals
+    loop = LoopProperties(35.15, 10.0, 1)
+    fast = simulate_loop(AxisPlant(mass=95.0, friction=CoulombViscous(20.0, 200.0)), EMPSController(), r, 1e-3, loop,
+                         substeps=10, integrator="dormand-prince")
+    side = Stribeck(20.0, 20.0 + 1e-9, 1e-2, 1.0, 200.0)
+    stages = simulate_loop(AxisPlant(mass=95.0, friction=AsymmetricStribeck(side, side)), EMPSController(), r, 1e-3,
+                           loop, substeps=10, integrator="dormand-prince")
+    np.testing.assert_allclose(fast.position, stages.position, rtol=0, atol=1e-9 * 0.04)
+    exact = simulate_loop(AxisPlant(mass=95.0, friction=CoulombViscous(20.0, 200.0)), EMPSController(), r, 1e-3, loop)
+    assert np.max(np.abs(fast.position - exact.position)) < 1e-6  # the sticking differs, the motion does not
+    with pytest.raises(ValueError, match="needs a static friction map"):
+        simulate_loop(AxisPlant(mass=95.0, friction=LuGre()), EMPSController(), r, 1e-3, loop, integrator="rk4")
