@@ -168,7 +168,7 @@ def _compiled_loop(lib: native.KernelLibrary, fk: int, fp: list[float], fs: list
 
 
 def _rk_loop(method: str, fp: list[float], ck: int, cp: list[float], cs: list[float], lp: list[float],
-             ls: list[float], mass: float, damping: float, Ts: float, substeps: int, r: NDArray[np.float64],
+             mass: float, damping: float, Ts: float, substeps: int, r: NDArray[np.float64],
              vr: NDArray[np.float64], ar: NDArray[np.float64], f_stage: NDArray[np.float64],
              x0: float) -> NDArray[np.float64]:
     """The loop of :func:`ident.simulation.engine.run_loop` with a fixed-step Runge-Kutta plant step.
@@ -336,8 +336,11 @@ def simulate_loop(
     True
     >>> rk = simulate_loop(plant, EMPSController(), r, 1e-3, LoopProperties(35.15, 10.0, 1), substeps=4,
     ...                    integrator="rk4")
-    >>> bool(abs(rk.position[-1] - res.position[-1]) < 1e-6)
+    >>> bool(np.max(np.abs(rk.position[:500] - res.position[:500])) < 1e-7)  # the same motion
     True
+    >>> # The exact step sticks short of the reference; rk4's sign term chatters and the axis creeps on.
+    >>> print(f"{res.position[-1] - 0.01:.1e} {abs(rk.position[-1] - 0.01) < 1e-12}")
+    -3.6e-06 True
     """
     r = check_run(plant, reference, sample_time, substeps, backend)
     n = len(r)
@@ -374,7 +377,7 @@ def simulate_loop(
         if fk != kernels.STATIC:
             raise ValueError(f"The 'integrator' {integrator!r} needs a static friction map (no state, no position "
                              f"force); use 'exact' for {type(plant.friction).__name__}.")
-        x, y, v, u, f = _rk_loop(integrator, fp, ck, cp, cs, lp, ls, *args, r, vr, ar, fsub, float(x0))
+        x, y, v, u, f = _rk_loop(integrator, fp, ck, cp, cs, lp, *args, r, vr, ar, fsub, float(x0))
     elif (lib := None if backend == "python" else native.load(required=backend == "c")) is not None:
         x, y, v, u, f = _compiled_loop(lib, fk, fp, fs, ck, cp, cs, lp, ls, *args, r, vr, ar, fsub, float(x0))
     else:
