@@ -30,11 +30,23 @@ pytestmark = pytest.mark.skipif(not (EMPS / "DATA_EMPS_PULSES.mat").exists(), re
 _CACHE: dict = {}
 
 
-def _replay(record: str, model: Path, loop: str = "loop.json", substeps: int = 10):
-    key = (record, loop, substeps)
+def _replay(record: str, model: Path, loop: str | Path = "loop.json", substeps: int | None = 10):
+    """``loop``: a shipped loop file's name, or a path."""
+    key = (record, str(loop), substeps)
     if key not in _CACHE:
-        _CACHE[key] = replay(EMPS / f"{record}.mat", model, EMPS / loop, substeps=substeps)
+        path = loop if isinstance(loop, Path) else EMPS / loop
+        _CACHE[key] = replay(EMPS / f"{record}.mat", model, path, substeps=substeps)
     return _CACHE[key]
+
+
+@pytest.fixture(scope="module")
+def exact(tmp_path_factory) -> Path:
+    """The benchmark's loop with the default (exact) plant step instead of the published integrator."""
+    doc = json.loads((EMPS / "loop.json").read_text())
+    doc.pop("integrator")
+    path = tmp_path_factory.mktemp("loops") / "exact.json"
+    path.write_text(json.dumps(doc))
+    return path
 
 
 @pytest.fixture(scope="module")
@@ -47,20 +59,32 @@ def model(tmp_path_factory) -> Path:
 
 
 @pytest.mark.parametrize("record", sorted(PUBLISHED))
-def test_replay_reproduces_the_published_relative_errors(record, model):
-    """Position, velocity and force within 2 % of the published figures. The acceleration is
+def test_published_integrator_reproduces_all_eight_published_figures(record, model):
+    """The benchmark's loop file names the published simulation's plant step (fifth-order
+    Dormand-Prince at tec/10, sign(0) = 0, the acceleration the plant's derivative at the sample
+    instant, where the simulated axis chatters about zero velocity): all four figures of each
+    record within 2 %."""
+    result = _replay(record, model, substeps=None)
+    assert result.integrator == "dormand-prince" and result.substeps == 10
+    for name, value in PUBLISHED[record].items():
+        assert result.relative_error_pct[name] == pytest.approx(value, rel=0.02), name
+
+
+@pytest.mark.parametrize("record", sorted(PUBLISHED))
+def test_replay_reproduces_the_published_relative_errors(record, model, exact):
+    """Exact plant step: position, velocity and force within 2 % of the published figures. The acceleration is
     the plant's own at the sample instants; where the simulated axis sticks (about 75 samples)
     the published Simulink run chatters between the two signs of sign(dq) (our a = force / M there, sign(0) = 0),
     which the published figure includes: within 6 % on DATA_EMPS, 2 % on the pulses record."""
-    result = _replay(record, model)
+    result = _replay(record, model, exact)
     for name, value in PUBLISHED[record].items():
         tol = 0.06 if (name == "acceleration" and record == "DATA_EMPS") else 0.02
         assert result.relative_error_pct[name] == pytest.approx(value, rel=tol), name
 
 
-def test_replay_does_not_move_when_the_plant_step_is_refined(model):
+def test_replay_does_not_move_when_the_plant_step_is_refined(model, exact):
     """Step study: the exact stick-slip step gives the same errors at 1, 2, 4 and 8 sub-steps."""
-    errs = [_replay("DATA_EMPS", model, substeps=s).relative_error_pct for s in (1, 2, 4, 8)]
+    errs = [_replay("DATA_EMPS", model, exact, substeps=s).relative_error_pct for s in (1, 2, 4, 8)]
     for e in errs[1:]:
         for name in e:
             assert e[name] == pytest.approx(errs[0][name], rel=2e-3), name
@@ -69,24 +93,24 @@ def test_replay_does_not_move_when_the_plant_step_is_refined(model):
 def test_hardware_loop_replays_closer_than_the_published_loop(model):
     """Without the unit delay the benchmark's simulation adds (and on the record's own grid), the
     simulated position follows the measurement about 10 times closer."""
-    bench = _replay("DATA_EMPS_PULSES", model).relative_error_pct
+    bench = _replay("DATA_EMPS_PULSES", model, substeps=None).relative_error_pct
     hard = _replay("DATA_EMPS_PULSES", model, "loop_hardware.json").relative_error_pct
     assert hard["position"] < bench["position"] / 3
     assert hard["force"] < bench["force"]
 
 
-def test_backends_agree_on_a_replay(model):
-    fast = _replay("DATA_EMPS", model, substeps=2)
-    ref = replay(EMPS / "DATA_EMPS.mat", model, EMPS / "loop.json", substeps=2, backend="python")
+def test_backends_agree_on_a_replay(model, exact):
+    fast = _replay("DATA_EMPS", model, exact, substeps=2)
+    ref = replay(EMPS / "DATA_EMPS.mat", model, exact, substeps=2, backend="python")
     for name in fast.simulated:
         np.testing.assert_allclose(fast.simulated[name], ref.simulated[name], rtol=1e-12, atol=1e-12 * np.abs(
             ref.simulated[name]).max())
 
 
-def test_cli_writes_metrics(model, tmp_path, capsys):
+def test_cli_writes_metrics(model, exact, tmp_path, capsys):
     out = tmp_path / "run"
     code = main(["replay", str(EMPS / "DATA_EMPS_PULSES.mat"), "--model", str(model), "--loop",
-                 str(EMPS / "loop.json"), "--out", str(out)])
+                 str(exact), "--out", str(out)])
     assert code == 0, capsys.readouterr().err
     metrics = json.loads((out / "metrics.json").read_text())
     assert set(metrics["relative_error_pct"]) == {"position", "velocity", "acceleration", "force"}
@@ -111,6 +135,7 @@ def _loop(tmp_path, **changes) -> Path:
     ({"controller": {"name": "lqr", "gains": {}}}, "unknown controller 'lqr'"),
     ({"columns": {"time": "t", "reference": "q_ref", "position": "qm", "command": "vir"}}, "no column 'q_ref'"),
     ({"delay": {"value": 30000, "unit": "samples"}}, "not shorter than the record"),
+    ({"integrator": {"method": "ode99", "steps": 10}}, "'integrator' must be"),
 ])
 def test_bad_loop_files_give_one_line(changes, message, model, tmp_path, capsys):
     loop = _loop(tmp_path, **changes)
@@ -151,3 +176,75 @@ def test_fit_static_closed_loop_refuses_column_options(tmp_path, capsys):
                  "--column", "time=t", "--out", str(tmp_path / "m.json")])
     err = capsys.readouterr().err
     assert code == 2 and "--column does not apply with --closed-loop" in err
+
+
+def test_closed_loop_standard_errors_cover_the_truth_under_coloured_noise(tmp_path):
+    """Records simulated in the EMPS hardware loop (the first 6,300 samples of the DATA_EMPS reference,
+    one reversal) from a known symmetric model, with AR(1) noise (pole 0.95, 2 N RMS) on the logged
+    force: over 8 seeds the fitted parameters lie within 3 standard errors of the truth in at least
+    90 % of (seed, parameter) cases (the white-residual ``s^2 (J^T J)^-1`` covers it in about 1 case in
+    4 here), and the errors are not inflated beyond use (RMS of the z-scores above 0.4)."""
+    import math
+
+    from scipy.io import loadmat
+
+    from ident.data.loop import LoopRecord, read_loop, simulate_record
+    from ident.fitting.closed_loop import fit_closed_loop
+    from ident.models.plant import AxisPlant
+    from ident.models.static import CoulombViscous
+
+    truth = {"mass": 95.0, "F_c": 20.0, "sigma_2": 200.0, "offset": -3.0}
+    n = 6300
+    mat = loadmat(EMPS / "DATA_EMPS.mat")
+    t, qg = mat["t"].ravel()[:n], mat["qg"].ravel()[:n]
+    doc = json.loads((EMPS / "loop_hardware.json").read_text())
+    doc["sample_grid"] = {"step_of_samples": [0, n - 1]}
+    loop = tmp_path / "loop.json"
+    loop.write_text(json.dumps(doc))
+    spec = read_loop(loop)
+    zeros = np.zeros(n)
+    rec = LoopRecord(t=t, reference=qg, position=np.full(n, qg[0]), command=zeros, sample_time=(t[-1] - t[0]) / (n - 1),
+                     disturbance=zeros, disturbance_held=zeros, source="synthetic")
+    plant = AxisPlant(mass=truth["mass"], damping=0.0, friction=CoulombViscous(truth["F_c"], truth["sigma_2"]),
+                      force_limit=math.inf)
+    sim = simulate_record(rec, spec, plant, truth["offset"], 5)
+    from scipy.signal import lfilter
+
+    z = []
+    for seed in range(8):
+        e = np.random.default_rng(seed).normal(size=n) * 2.0 * math.sqrt(1 - 0.95**2)
+        noise = lfilter([1.0], [1.0, -0.95], e)
+        path = tmp_path / f"record_{seed}.csv"
+        np.savetxt(path, np.c_[t, qg, sim.position, sim.command + noise / spec.drive_gain], delimiter=",",
+                   header="t,qg,qm,vir", comments="")
+        best = fit_closed_loop(path, loop, models=("symmetric",)).best
+        z += [(best.values[k] - v) / best.stderr[k] for k, v in truth.items()]
+    z_arr = np.abs(np.array(z))
+    assert np.mean(z_arr < 3.0) >= 0.9, z
+    assert math.sqrt(float(np.mean(z_arr**2))) > 0.4, z
+
+
+def test_runge_kutta_plant_step_skips_no_physics_away_from_zero_velocity():
+    """The Dormand-Prince loop takes the closed form where the velocity cannot reach zero within a
+    sample (a map with one level per direction); the stage-by-stage path everywhere (a Stribeck
+    level above it by 1e-9 N) gives the same trajectory to 1e-9 of the stroke; and a map with a
+    state is refused."""
+    from ident.control.emps import EMPSController
+    from ident.models import CoulombViscous, LuGre
+    from ident.models.plant import AxisPlant
+    from ident.models.static import AsymmetricStribeck, Stribeck
+    from ident.simulation.replay import LoopProperties, simulate_loop
+
+    t = np.arange(3000) * 1e-3
+    r = 0.02 * np.sin(2 * np.pi * t)  # two reversals
+    loop = LoopProperties(35.15, 10.0, 1)
+    fast = simulate_loop(AxisPlant(mass=95.0, friction=CoulombViscous(20.0, 200.0)), EMPSController(), r, 1e-3, loop,
+                         substeps=10, integrator="dormand-prince")
+    side = Stribeck(20.0, 20.0 + 1e-9, 1e-2, 1.0, 200.0)
+    stages = simulate_loop(AxisPlant(mass=95.0, friction=AsymmetricStribeck(side, side)), EMPSController(), r, 1e-3,
+                           loop, substeps=10, integrator="dormand-prince")
+    np.testing.assert_allclose(fast.position, stages.position, rtol=0, atol=1e-9 * 0.04)
+    exact = simulate_loop(AxisPlant(mass=95.0, friction=CoulombViscous(20.0, 200.0)), EMPSController(), r, 1e-3, loop)
+    assert np.max(np.abs(fast.position - exact.position)) < 1e-6  # the sticking differs, the motion does not
+    with pytest.raises(ValueError, match="needs a static friction map"):
+        simulate_loop(AxisPlant(mass=95.0, friction=LuGre()), EMPSController(), r, 1e-3, loop, integrator="rk4")
