@@ -18,8 +18,12 @@ from __future__ import annotations
 import json
 import math
 import os
+from collections.abc import Sequence
 from dataclasses import dataclass, field
 from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
 
 from ident.errors import InputError
 from ident.fileio import atomic_write_text
@@ -243,3 +247,122 @@ def read_model(path: str | os.PathLike) -> ModelFile:
     except ValueError as exc:  # a non-finite constant (NaN, Infinity), refused by _constant
         raise InputError(f"{where}: {exc}") from None
     return model_from_dict(document, where)
+
+
+def element_names(name: str, value: Any) -> list[str]:
+    """Names of a parameter's numbers: ``[name]`` for a number, ``name_1 ... name_n`` for a list.
+
+    Examples
+    --------
+    >>> element_names("k", [1e7, 1e6]), element_names("C", 2000.0)
+    (['k_1', 'k_2'], ['C'])
+    """
+    if isinstance(value, (list, tuple)):
+        return [f"{name}_{i + 1}" for i in range(len(value))]
+    return [name]
+
+
+@dataclass(frozen=True)
+class Uncertainty:
+    """Standard errors and correlations of a model file's numbers, element by element.
+
+    Attributes
+    ----------
+    names : tuple of str
+        Every number of the file's parameters (:func:`element_names`).
+    values : ndarray
+        Their values, in each parameter's unit.
+    stderr : ndarray
+        Their standard errors (nan where the file has none), same units.
+    correlation : ndarray
+        Correlation matrix over ``names`` (0 off the diagonal where the file gives none).
+    """
+
+    names: tuple[str, ...]
+    values: NDArray[np.float64]
+    stderr: NDArray[np.float64]
+    correlation: NDArray[np.float64]
+
+    def covariance(self, names: Sequence[str]) -> NDArray[np.float64]:
+        """Covariance matrix of ``names`` (each with a standard error), in squared units.
+
+        Examples
+        --------
+        >>> u = parameter_uncertainty(model_from_dict(model_to_dict(None, {"mass": 20.0}, {"mass": 0.5})))
+        >>> u.covariance(["mass"])
+        array([[0.25]])
+        """
+        index = [self.names.index(n) for n in names]
+        s = self.stderr[index]
+        return self.correlation[np.ix_(index, index)] * np.outer(s, s)
+
+
+def parameter_uncertainty(mf: ModelFile, where: str = "model file") -> Uncertainty:
+    """Standard errors and ``fit.correlation`` of a model file read back (bad entries: InputError).
+
+    Parameters
+    ----------
+    mf : ModelFile
+        The file as read by :func:`read_model`.
+    where : str
+        The file's name for messages.
+
+    Returns
+    -------
+    Uncertainty
+
+    Examples
+    --------
+    >>> from ident.models import Stribeck
+    >>> doc = model_to_dict(Stribeck(), stderr={"F_c": 0.1, "F_s": 0.2})
+    >>> doc["fit"]["correlation"] = {"names": ["F_c", "F_s"], "matrix": [[1.0, 0.5], [0.5, 1.0]]}
+    >>> u = parameter_uncertainty(model_from_dict(doc))
+    >>> u.covariance(["F_c", "F_s"]).round(4).tolist()
+    [[0.01, 0.01], [0.01, 0.04]]
+    """
+    names: list[str] = []
+    values: list[float] = []
+    errors: list[float] = []
+    for key, value in mf.values.items():
+        items = value if isinstance(value, (list, tuple)) else [value]
+        if not all(isinstance(v, (int, float)) and not isinstance(v, bool) for v in items):
+            continue
+        err = mf.stderr.get(key)
+        if isinstance(value, (list, tuple)):
+            errs = list(err) if isinstance(err, (list, tuple)) else [None] * len(items)
+        else:
+            errs = [err]
+        if len(errs) != len(items):
+            raise InputError(f"{where}: the 'stderr' of parameter {key!r} must have {len(items)} entries; "
+                             f"got {len(errs)}")
+        for n, v, e in zip(element_names(key, value), items, errs):
+            if e is not None and not (isinstance(e, (int, float)) and not isinstance(e, bool)
+                                      and math.isfinite(e) and e >= 0):
+                raise InputError(f"{where}: the stderr of {n!r} must be a finite number >= 0 or null; got {e!r}")
+            names.append(n)
+            values.append(float(v))
+            errors.append(math.nan if e is None else float(e))
+    corr = np.eye(len(names))
+    block = mf.fit.get("correlation")
+    if block is not None:
+        if not isinstance(block, dict) or not isinstance(block.get("names"), list) or \
+                not isinstance(block.get("matrix"), list):
+            raise InputError(f"{where}: 'fit.correlation' must be an object with 'names' and 'matrix' lists")
+        cnames = block["names"]
+        try:
+            matrix = np.asarray(block["matrix"], dtype=float)
+        except (TypeError, ValueError):
+            raise InputError(f"{where}: 'fit.correlation.matrix' must be a square matrix of numbers") from None
+        m = len(cnames)
+        unknown = [n for n in cnames if n not in names]
+        if unknown:
+            raise InputError(f"{where}: 'fit.correlation' names {unknown[0]!r}, which is not a number of the "
+                             f"file's parameters")
+        if len(set(cnames)) != m or matrix.shape != (m, m) or not np.all(np.isfinite(matrix)) \
+                or not np.allclose(matrix, matrix.T, atol=1e-6) or not np.allclose(np.diag(matrix), 1.0, atol=1e-6) \
+                or np.any(np.abs(matrix) > 1.0 + 1e-9):
+            raise InputError(f"{where}: 'fit.correlation.matrix' must be a symmetric {m} x {m} matrix with a unit "
+                             f"diagonal and entries in [-1, 1] over distinct names")
+        index = [names.index(n) for n in cnames]
+        corr[np.ix_(index, index)] = 0.5 * (matrix + matrix.T)
+    return Uncertainty(tuple(names), np.asarray(values), np.asarray(errors), corr)

@@ -66,6 +66,10 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--out", default=None, metavar="DIR", help="output folder (default validation/<controller>/); only "
                    "the command's own files (metrics.json, report.txt, overview.png, sweep.*) are written there")
     p.add_argument("--plot", default=None, metavar="FILE", help="also write the overview figure here")
+    p.add_argument("--monte-carlo", type=int, default=None, metavar="N",
+                   help="also run every controller on N >= 1 plants drawn from the true plant's file's standard "
+                        "errors and correlations (--seed seeds the draw; parameters without a standard error are "
+                        "held fixed); adds a monte_carlo block per run to metrics.json and monte_carlo.png")
     p.set_defaults(run=run)
 
 
@@ -114,7 +118,10 @@ def run(args: argparse.Namespace) -> int:
 
     sweep = parse_sweep(args.sweep) if args.sweep else None
     out = Path(args.out if args.out is not None else Path("validation") / args.controller)
-    names = ["metrics.json", "report.txt", "overview.png"] + (["sweep.json", "sweep.png"] if sweep else [])
+    if args.monte_carlo is not None and args.monte_carlo < 1:
+        raise InputError(f"--monte-carlo must be an integer >= 1 (plants to draw); got {args.monte_carlo}")
+    names = ["metrics.json", "report.txt", "overview.png"] + (["sweep.json", "sweep.png"] if sweep else []) \
+        + (["monte_carlo.png"] if args.monte_carlo is not None else [])
     inputs = [p for p in (args.model, args.plant_params, args.plant_model, args.reference) if p]
     check_output_path(out, folder=True, inputs=inputs, names=names, flag="--out")
     if args.plot:
@@ -131,7 +138,7 @@ def run(args: argparse.Namespace) -> int:
                               reference_columns=tuple(columns.items()))
     run_ = validate(args.model, args.controller, args.compare, args.feedforward, gains, options,
                     plant_params=args.plant_params, plant_model=args.plant_model, baseline=args.baseline,
-                    sweep=sweep, progress=print_progress)
+                    sweep=sweep, progress=print_progress, monte_carlo=args.monte_carlo)
     files = OutputSet()
     for name, content in run_.files().items():
         if isinstance(content, str):

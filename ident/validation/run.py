@@ -12,6 +12,7 @@ from typing import Any
 from ident.errors import InputError
 from ident.models.base import is_dynamic
 from ident.validation.build import ScenarioOptions, ScenarioSetup, build_scenario, check_sampling, loop_bandwidths
+from ident.validation.monte_carlo import MonteCarloResult, check_count, draw_plants, plant_uncertainty, run_monte_carlo
 from ident.validation.scenario import (
     CONTROLLERS,
     RunSpec,
@@ -74,22 +75,35 @@ class ValidationRun:
         The compared runs.
     sweep : SweepResult or None
         The gain sweep of the first run, when asked for.
+    monte_carlo : MonteCarloResult or None
+        The runs over drawn plants, when asked for.
     """
 
     setup: ScenarioSetup
     result: ValidationResult
     sweep: SweepResult | None = None
+    monte_carlo: MonteCarloResult | None = None
 
     def report(self) -> str:
-        """The notes, the table of the runs and, with a sweep, its table."""
+        """The notes, the table of the runs and, with a sweep or a Monte Carlo, their tables."""
         parts = ["\n".join(self.setup.notes), self.result.report()]
         if self.sweep is not None:
             parts.append(self.sweep.report())
+        if self.monte_carlo is not None:
+            parts.append(self.monte_carlo.report())
         return "\n".join(parts)
+
+    def metrics(self) -> dict[str, Any]:
+        """``metrics.json``: the runs' metrics, each with its ``monte_carlo`` block when one was run."""
+        out = self.result.to_dict()
+        if self.monte_carlo is not None:
+            for label, block in self.monte_carlo.to_dict().items():
+                out[label]["monte_carlo"] = block
+        return out
 
     def to_dict(self) -> dict[str, Any]:
         """``{"metrics": ..., "sweep": ...}``: ``metrics.json`` and ``sweep.json`` contents."""
-        return {"metrics": self.result.to_dict(), "sweep": None if self.sweep is None else self.sweep.to_dict()}
+        return {"metrics": self.metrics(), "sweep": None if self.sweep is None else self.sweep.to_dict()}
 
     def plot(self, ax: Any = None) -> Any:
         """The overview figure of the runs (see :meth:`ValidationResult.plot`)."""
@@ -98,13 +112,15 @@ class ValidationRun:
     def files(self) -> dict[str, Any]:
         """File name -> content (text, or a matplotlib figure) of the result folder."""
         files: dict[str, Any] = {
-            "metrics.json": json.dumps(self.result.to_dict(), indent=2, allow_nan=False) + "\n",
+            "metrics.json": json.dumps(self.metrics(), indent=2, allow_nan=False) + "\n",
             "report.txt": self.result.report() + "\n",
             "overview.png": self.result.plot(),
         }
         if self.sweep is not None:
             files["sweep.json"] = json.dumps(self.sweep.to_dict(), indent=2, allow_nan=False) + "\n"
             files["sweep.png"] = self.sweep.plot()
+        if self.monte_carlo is not None:
+            files["monte_carlo.png"] = self.monte_carlo.plot()
         return files
 
 
@@ -121,6 +137,7 @@ def validate(
     sweep: tuple[str, Sequence[float]] | None = None,
     progress: Callable[[int, int, str], None] | None = None,
     executor: Executor | None = None,
+    monte_carlo: int | None = None,
 ) -> ValidationRun:
     """Build the scenario from files and options, run the controllers and an optional sweep.
 
@@ -150,7 +167,12 @@ def validate(
         ``progress(done, total, label)`` after each run.
     executor : concurrent.futures.Executor, optional
         Where the axes are simulated.
+    monte_carlo : int, optional
+        Also run every controller on this many plants drawn from the true plant's file's
+        covariance (:mod:`ident.validation.monte_carlo`), seeded by ``options.seed``.
     """
+    if monte_carlo is not None:
+        check_count(monte_carlo)
     options = options or ScenarioOptions()
     options.check()
     specs = run_specs(controller, compare, feedforward, gains, dynamic=True)
@@ -163,8 +185,13 @@ def validate(
     n_runs = len(specs) + (0 if sweep is None else len(sweep[1]))
     setup = build_scenario(model, options, plant_params, plant_model, runs=n_runs)
     specs = run_specs(controller, compare, feedforward, gains, dynamic=is_dynamic(setup.scenario.design.friction))
+    source = None if monte_carlo is None else plant_uncertainty(model, plant_params, plant_model)
     result = run_validation(setup.scenario, specs, baseline, progress=progress, executor=executor)
     swept = None
     if sweep is not None:
         swept = run_sweep(setup.scenario, specs[0], sweep[0], sweep[1], progress=progress, executor=executor)
-    return ValidationRun(setup, result, swept)
+    mc = None
+    if source is not None and monte_carlo is not None:
+        draws = draw_plants(source, setup.scenario.plant, monte_carlo, options.seed)
+        mc = run_monte_carlo(setup.scenario, specs, draws, executor=executor, progress=progress)
+    return ValidationRun(setup, result, swept, mc)

@@ -164,6 +164,9 @@ class Refinement:
         Factor applied to the standard errors for the autocorrelation of the residuals.
     evaluations : int
         Model evaluations of the least-squares solver.
+    correlation : tuple of tuple of float, optional
+        Correlation matrix of the ``parameters`` with a standard error, in their order
+        (None without a covariance).
     """
 
     model: GMS
@@ -174,6 +177,7 @@ class Refinement:
     pattern_changes: tuple[int, ...]
     stderr_inflation: float
     evaluations: int = 0
+    correlation: tuple[tuple[float, ...], ...] | None = None
 
 
 def refine_gms(
@@ -282,8 +286,8 @@ def refine_gms(
     Jw = J[keep] * sw[keep, None]
     cov, _cond = covariance_from_jacobian(Jw, r)
     inflation = autocorrelation_inflation(r)
-    params = _element_estimates(pm, best_th, None if cov is None else cov * inflation**2, fit_C, lower, upper)
-    return Refinement(final, params, cost_start, cost, len(stages), tuple(changes), inflation, evaluations)
+    params, corr = _element_estimates(pm, best_th, None if cov is None else cov * inflation**2, fit_C, lower, upper)
+    return Refinement(final, params, cost_start, cost, len(stages), tuple(changes), inflation, evaluations, corr)
 
 
 def _stage_problem(pm: PatternModel, rows: NDArray[np.intp], sw: NDArray[np.float64], target: NDArray[np.float64]
@@ -303,8 +307,10 @@ def _stage_problem(pm: PatternModel, rows: NDArray[np.intp], sw: NDArray[np.floa
 
 
 def _element_estimates(pm: PatternModel, th: NDArray[np.float64], cov: NDArray[np.float64] | None, fit_C: bool,
-                       lower: NDArray[np.float64], upper: NDArray[np.float64]) -> tuple[ParameterEstimate, ...]:
-    """k_i, W_i, alpha_i, C with standard errors by the delta method (finite differences)."""
+                       lower: NDArray[np.float64], upper: NDArray[np.float64]
+                       ) -> tuple[tuple[ParameterEstimate, ...], tuple[tuple[float, ...], ...] | None]:
+    """k_i, W_i, alpha_i, C with standard errors by the delta method (finite differences), and the
+    correlation matrix of those with a standard error (in their order)."""
     n = pm.n
 
     def values(p: NDArray[np.float64]) -> NDArray[np.float64]:
@@ -337,5 +343,11 @@ def _element_estimates(pm: PatternModel, th: NDArray[np.float64], cov: NDArray[n
             note = "covariance not available"
         out.append(ParameterEstimate(name, float(base[i]), stderr, spec.unit, spec.description,
                                      fixed=(name == "C" and not fit_C), note=note))
-    return tuple(out)
+    keep = [i for i, row in enumerate(out) if row.stderr is not None and row.stderr > 0]
+    corr = None
+    if cov is not None and keep:
+        sub = (G @ cov @ G.T)[np.ix_(keep, keep)]
+        scale = np.sqrt(np.diag(sub))
+        corr = tuple(tuple(round(float(v), 6) for v in row) for row in np.clip(sub / np.outer(scale, scale), -1, 1))
+    return tuple(out), corr
 

@@ -180,7 +180,13 @@ class GMSFit:
             "alpha": [params[f"alpha_{i + 1}"].stderr for i in range(n)],
             "C": params["C"].stderr,
         }
-        return model_to_dict(self.model, plant=plant, stderr=stderr, fit=self.to_dict())
+        fit = self.to_dict()
+        r = self.refinement
+        if r is not None and r.correlation is not None:
+            # Names as the report's rows (element i of list parameter P: P_i, from 1), in the matrix's order.
+            names = [p.name for p in r.parameters if p.stderr is not None and p.stderr > 0]
+            fit["correlation"] = {"names": names, "matrix": [list(row) for row in r.correlation]}
+        return model_to_dict(self.model, plant=plant, stderr=stderr, fit=fit)
 
     def prediction(self, stage: str, index: int = 0) -> NDArray[np.float64]:
         """Friction [N] the ``stage`` model (``knots`` or ``refined``) predicts along the fit record

@@ -1,0 +1,466 @@
+"""Monte Carlo through the closed loop: plants drawn from the identified parameters' covariance.
+
+The controllers stay designed on the nominal (design) model; only the true plant varies.
+Each draw takes the friction numbers and the mass that have a standard error from a
+multivariate normal around their values, with the fitted correlations
+(:func:`ident.modelfile.parameter_uncertainty`); parameters without a standard error are
+held fixed. Physically invalid draws (a value out of its model's bounds, such as a
+negative ``k``, ``W``, ``F_c`` or mass; ``F_s < F_c`` when the nominal has ``F_s >= F_c``) are
+rejected and counted, and drawing goes on until ``n`` plants are accepted. In a GMS the
+element forces follow the drawn weights and level, ``W_i = alpha_i F_s``.
+
+Every run of every plant goes through :func:`ident.simulation.batch.simulate_batch` (any
+:class:`concurrent.futures.Executor`, a Dask client's included), several plants per batch;
+the encoder noise is the nominal run's for every plant, so the spread is the plants' alone.
+"""
+
+from __future__ import annotations
+
+import math
+import os
+from collections.abc import Callable, Sequence
+from concurrent.futures import Executor
+from dataclasses import dataclass, field, replace
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+from ident.errors import FitError, InputError
+from ident.modelfile import ModelFile, Uncertainty, element_names, parameter_uncertainty, read_model
+from ident.models.plant import AxisPlant
+from ident.models.registry import model_from_parameters
+from ident.simulation.batch import simulate_batch
+from ident.validation.build import estimate_memory, memory_bound
+from ident.validation.metrics import RunMetrics
+from ident.validation.scenario import RunSpec, Scenario, axis_runs, evaluate
+from ident.validation.setup import DEFAULT_PLANT, load_model_file
+
+METRICS: dict[str, str] = {"glitch_mean": "m", "rms_error": "m", "chattering": "N"}
+"""Metrics summarised over the plants, with their units."""
+
+DERIVED: dict[str, tuple[str, ...]] = {"gms": ("W",)}
+"""Parameters that follow from others and are never drawn (GMS: ``W_i = alpha_i F_s``)."""
+
+MAX_DRAWS_PER_PLANT = 20
+"""Draws allowed per accepted plant before the draw is given up (FitError)."""
+
+MAX_PLANTS_PER_BATCH = 32
+"""Most plants simulated in one call of :func:`simulate_batch` (memory and progress)."""
+
+
+def check_count(n: Any, name: str = "monte_carlo") -> int:
+    """Refuse a plant count that is not an int >= 1 (InputError).
+
+    Examples
+    --------
+    >>> check_count(200)
+    200
+    >>> check_count(0)
+    Traceback (most recent call last):
+    ...
+    ident.errors.InputError: The 'monte_carlo' parameter must be an int >= 1 (plants to draw). Got 0 instead.
+    """
+    if isinstance(n, bool) or not isinstance(n, (int, np.integer)) or n < 1:
+        raise InputError(f"The {name!r} parameter must be an int >= 1 (plants to draw). Got {n!r} instead.")
+    return int(n)
+
+
+@dataclass(frozen=True)
+class PlantUncertainty:
+    """What a Monte Carlo draw varies: the plant's file and the mass' standard error.
+
+    Attributes
+    ----------
+    model_file : ModelFile
+        The file of the true plant's friction (its values are the nominal ones).
+    uncertainty : Uncertainty
+        Its standard errors and correlations.
+    mass_stderr : float or None
+        Standard error of the mass [kg] where the mass came from (None: held fixed).
+    source : str
+        The file's name for messages.
+    """
+
+    model_file: ModelFile
+    uncertainty: Uncertainty
+    mass_stderr: float | None = None
+    source: str = "model file"
+
+    def split(self) -> tuple[tuple[str, ...], tuple[str, ...]]:
+        """The numbers that vary (a standard error) and those held fixed (none), in file order.
+
+        Examples
+        --------
+        >>> from ident.modelfile import model_from_dict, model_to_dict
+        >>> from ident.models import Stribeck
+        >>> mf = model_from_dict(model_to_dict(Stribeck(), stderr={"F_c": 0.1}))
+        >>> PlantUncertainty(mf, parameter_uncertainty(mf), 0.01).split()
+        (('F_c', 'mass'), ('F_s', 'v_s', 'delta', 'sigma_2'))
+        """
+        model = self.model_file.model
+        assert model is not None  # load_model_file refuses plant-only files
+        skip = DERIVED.get(self.model_file.name, ())
+        candidates = [n for key, value in model.parameters().items() if key not in skip
+                      for n in element_names(key, value)]
+        u = self.uncertainty
+        varied = [n for n in candidates if n in u.names and math.isfinite(u.stderr[u.names.index(n)])]
+        fixed = [n for n in candidates if n not in varied]
+        (varied if self.mass_stderr is not None else fixed).append("mass")
+        return tuple(varied), tuple(fixed)
+
+
+def plant_uncertainty(model: str | os.PathLike, plant_params: str | os.PathLike | None = None,
+                      plant_model: str | os.PathLike | None = None) -> PlantUncertainty:
+    """The uncertainty of a validation's true plant, read from the files it was built from.
+
+    The friction comes from ``plant_model`` when given, else from ``model``; the mass'
+    standard error from the file its value came from (as the scenario builder takes it:
+    ``plant_model``'s own mass, else the plant file when it exists, else the model file).
+
+    Raises
+    ------
+    InputError
+        A bad file, or a file in which no parameter has a standard error (nothing to vary).
+    """
+    friction_path = plant_model if plant_model is not None else model
+    mf = load_model_file(friction_path, "plant model" if plant_model is not None else "model")
+    u = parameter_uncertainty(mf, str(friction_path))
+    plant_path = Path(plant_params) if plant_params is not None else DEFAULT_PLANT
+    mass_file = mf
+    if not (plant_model is not None and mf.plant_value("mass") is not None) and plant_path.exists():
+        mass_file = read_model(plant_path)
+    err = mass_file.stderr.get("mass") if mass_file.plant_value("mass") is not None else None
+    mass_stderr = float(err) if isinstance(err, (int, float)) and not isinstance(err, bool) and math.isfinite(err) \
+        and err >= 0 else None
+    found = PlantUncertainty(mf, u, mass_stderr, str(friction_path))
+    if not found.split()[0]:
+        raise InputError(f"{friction_path}: no parameter has a standard error (nor the mass); a Monte Carlo draw "
+                         "has nothing to vary")
+    return found
+
+
+@dataclass(frozen=True)
+class PlantDraws:
+    """Accepted plant draws.
+
+    Attributes
+    ----------
+    plants : tuple of AxisPlant
+        One true plant per accepted draw.
+    names : tuple of str
+        The numbers drawn (:func:`ident.modelfile.element_names`; ``mass`` for the mass).
+    samples : ndarray
+        Accepted draws, shape ``(n, len(names))``, in the parameters' units.
+    nominal : ndarray
+        The nominal values of ``names``.
+    covariance : ndarray
+        The covariance drawn from, in squared units.
+    fixed : tuple of str
+        Numbers held fixed (no standard error).
+    rejected : int
+        Physically invalid draws thrown away.
+    seed : int
+        Seed of the draw.
+    """
+
+    plants: tuple[AxisPlant, ...]
+    names: tuple[str, ...]
+    samples: NDArray[np.float64] = field(repr=False)
+    nominal: NDArray[np.float64] = field(repr=False)
+    covariance: NDArray[np.float64] = field(repr=False)
+    fixed: tuple[str, ...] = ()
+    rejected: int = 0
+    seed: int = 0
+
+    @property
+    def n(self) -> int:
+        """Accepted plants."""
+        return len(self.plants)
+
+
+def _plant_of(draw: dict[str, float], source: PlantUncertainty, plant: AxisPlant) -> AxisPlant | None:
+    """The plant of one draw, or None when it is physically invalid."""
+    mf = source.model_file
+    model = mf.model
+    assert model is not None
+    values = {key: (list(v) if isinstance(v, (list, tuple)) else v) for key, v in model.parameters().items()}
+    changed = False
+    for key, value in values.items():
+        for i, name in enumerate(element_names(key, value)):
+            if name in draw and draw[name] != (value[i] if isinstance(value, list) else value):
+                changed = True
+                if isinstance(value, list):
+                    value[i] = draw[name]
+                else:
+                    values[key] = draw[name]
+    mass = draw.get("mass", plant.mass)
+    if not changed:
+        friction = plant.friction
+    else:
+        for low, high in (("F_c", "F_s"), ("F_c_pos", "F_s_pos"), ("F_c_neg", "F_s_neg")):
+            nominal = model.parameters()
+            if low in values and high in values and nominal[high] >= nominal[low] and values[high] < values[low]:
+                return None
+        if mf.name == "gms":
+            alpha = np.asarray(values["alpha"], dtype=float)
+            if np.any(alpha <= 0):
+                return None
+            if abs(alpha.sum() - 1.0) > 1e-12:
+                alpha = alpha / alpha.sum()
+            values["alpha"] = alpha.tolist()
+            values["W"] = (alpha * float(values["F_s"])).tolist()
+        try:
+            friction = model_from_parameters(mf.name, values)
+        except (TypeError, ValueError):
+            return None
+    if not mass > 0:
+        return None
+    try:
+        return replace(plant, mass=float(mass), friction=friction)
+    except ValueError:
+        return None
+
+
+def draw_plants(source: PlantUncertainty, plant: AxisPlant, n: int, seed: int = 0) -> PlantDraws:
+    """Draw ``n`` physically valid plants around ``plant`` (module docstring).
+
+    Parameters
+    ----------
+    source : PlantUncertainty
+        The file the plant's friction came from, with its standard errors and correlations.
+    plant : AxisPlant
+        The nominal true plant (its damping and force limit are kept).
+    n : int
+        Plants to accept.
+    seed : int
+        Seed of the draw.
+
+    Returns
+    -------
+    PlantDraws
+
+    Raises
+    ------
+    FitError
+        When fewer than one draw in :data:`MAX_DRAWS_PER_PLANT` is physically valid.
+
+    Examples
+    --------
+    >>> from ident.modelfile import model_from_dict, model_to_dict
+    >>> from ident.models import GMS
+    >>> mf = model_from_dict(model_to_dict(GMS(), stderr={"C": 100.0}))
+    >>> draws = draw_plants(PlantUncertainty(mf, parameter_uncertainty(mf)), AxisPlant(), 50, seed=1)
+    >>> draws.n, draws.names, round(float(draws.samples.std()), -1)
+    (50, ('C',), 100.0)
+    """
+    n = check_count(n, "n")
+    varied, fixed = source.split()
+    u = source.uncertainty
+    friction_names = [v for v in varied if v != "mass"]
+    cov = np.zeros((len(varied), len(varied)))
+    k = len(friction_names)
+    cov[:k, :k] = u.covariance(friction_names)
+    nominal = np.array([u.values[u.names.index(v)] for v in friction_names] + ([plant.mass] if k < len(varied)
+                                                                                  else []))
+    if k < len(varied):
+        cov[k, k] = float(source.mass_stderr or 0.0) ** 2
+    w, V = np.linalg.eigh(0.5 * (cov + cov.T))
+    L = V * np.sqrt(np.clip(w, 0.0, None))
+    rng = np.random.default_rng(seed)
+    plants: list[AxisPlant] = []
+    samples: list[NDArray[np.float64]] = []
+    rejected = 0
+    while len(plants) < n:
+        if rejected > MAX_DRAWS_PER_PLANT * n:
+            raise FitError(f"only {len(plants)} of {len(plants) + rejected} plant draws were physically valid; "
+                           f"the standard errors of {source.source} are too large for a Monte Carlo draw")
+        batch = nominal + rng.standard_normal((n - len(plants), len(varied))) @ L.T
+        for row in batch:
+            p = _plant_of(dict(zip(varied, (float(v) for v in row))), source, plant)
+            if p is None:
+                rejected += 1
+            else:
+                plants.append(p)
+                samples.append(row)
+    return PlantDraws(tuple(plants), varied, np.array(samples).reshape(n, len(varied)), nominal, cov, fixed,
+                      rejected, int(seed))
+
+
+@dataclass(frozen=True)
+class MonteCarloResult:
+    """The runs' metrics over the drawn plants.
+
+    Attributes
+    ----------
+    values : dict
+        Run label -> metric name (:data:`METRICS`) -> one value per plant (nan where the loop diverged).
+    n : int
+        Accepted plants.
+    rejected : int
+        Physically invalid draws.
+    varied, fixed : tuple of str
+        Numbers drawn and numbers held fixed.
+    seed : int
+        Seed of the draw.
+    """
+
+    values: dict[str, dict[str, NDArray[np.float64]]]
+    n: int
+    rejected: int
+    varied: tuple[str, ...] = ()
+    fixed: tuple[str, ...] = ()
+    seed: int = 0
+
+    def block(self, label: str) -> dict[str, Any]:
+        """The ``monte_carlo`` block of one run label of ``metrics.json`` (SI units).
+
+        ``n`` accepted plants, ``rejected`` draws, ``diverged`` plants (left out of the
+        percentiles), and ``p50``, ``p95``, ``max`` of each metric of :data:`METRICS`.
+        """
+        out: dict[str, Any] = {"n": self.n, "rejected": self.rejected, "seed": self.seed}
+        diverged = 0
+        for name in METRICS:
+            v = self.values[label][name]
+            ok = v[np.isfinite(v)]
+            diverged = max(diverged, int(len(v) - len(ok)))
+            out[name] = {"p50": float(np.percentile(ok, 50)), "p95": float(np.percentile(ok, 95)),
+                         "max": float(ok.max())}
+        out["diverged"] = diverged
+        out["varied"] = list(self.varied)
+        out["fixed"] = list(self.fixed)
+        out["units"] = dict(METRICS)
+        return out
+
+    def to_dict(self) -> dict[str, Any]:
+        """``{label: block}`` for every run (see :meth:`block`)."""
+        return {label: self.block(label) for label in self.values}
+
+    def report(self) -> str:
+        """One line on the draw, then p50 / p95 / max of glitch [um], RMS error [um], chattering [N] per run."""
+        fixed = ", ".join(self.fixed) if self.fixed else "none"
+        lines = [f"monte carlo: {self.n} plants ({self.rejected} draws rejected as physically invalid, seed "
+                 f"{self.seed}); varied: {', '.join(self.varied)}; held fixed (no standard error): {fixed}",
+                 f"{'run':<16}{'glitch p50':>11}{'p95':>8}{'max':>8}{'rms p50':>9}{'p95':>8}"
+                 f"{'chat p50':>10}{'p95':>8}{'max':>8}",
+                 f"{'':<16}{'[um]':>11}{'[um]':>8}{'[um]':>8}{'[um]':>9}{'[um]':>8}{'[N]':>10}{'[N]':>8}{'[N]':>8}"]
+        for label in self.values:
+            b = self.block(label)
+            g, r, c = b["glitch_mean"], b["rms_error"], b["chattering"]
+            lines.append(f"{label:<16}{g['p50'] * 1e6:>11.3f}{g['p95'] * 1e6:>8.3f}{g['max'] * 1e6:>8.3f}"
+                         f"{r['p50'] * 1e6:>9.3f}{r['p95'] * 1e6:>8.3f}{c['p50']:>10.3f}{c['p95']:>8.3f}"
+                         f"{c['max']:>8.3f}" + (f"  ({b['diverged']} diverged)" if b["diverged"] else ""))
+        return "\n".join(lines)
+
+    def plot(self, ax: Any = None) -> Any:
+        """Distributions over the plants.
+
+        Parameters
+        ----------
+        ax : matplotlib Axes, optional
+            Draw the glitch distributions (one histogram per run, p95 marked) into these
+            axes. Without it, a new figure of three panels: glitch, RMS error, chattering.
+
+        Returns
+        -------
+        matplotlib.figure.Figure
+        """
+        if ax is not None:
+            self._histograms(ax, "glitch_mean")
+            return ax.figure
+        from matplotlib.backends.backend_agg import FigureCanvasAgg
+        from matplotlib.figure import Figure
+
+        fig = Figure(figsize=(13, 4), constrained_layout=True)
+        FigureCanvasAgg(fig)
+        for axis, name in zip(fig.subplots(1, 3), METRICS):
+            self._histograms(axis, name)
+        fig.suptitle(f"Monte Carlo over {self.n} plants ({self.rejected} draws rejected)")
+        return fig
+
+    def _histograms(self, ax: Any, name: str) -> None:
+        unit = METRICS[name]
+        scale, shown = (1e6, "um") if unit == "m" else (1.0, unit)
+        for i, (label, metrics) in enumerate(self.values.items()):
+            v = metrics[name][np.isfinite(metrics[name])] * scale
+            color = f"C{i}"
+            ax.hist(v, bins=min(40, max(5, len(v) // 5)), alpha=0.5, color=color, label=label)
+            ax.axvline(float(np.percentile(v, 95)), color=color, linestyle="--", linewidth=1)
+        ax.set_xlabel(f"{name} [{shown}]")
+        ax.set_ylabel("plants")
+        ax.set_title(f"{name} (dashed: p95)")
+        ax.legend(fontsize="small")
+
+
+def plants_per_batch(samples: int, n: int) -> int:
+    """Plants per batch: as many as an eighth of :func:`~ident.validation.build.memory_bound` holds (1 to 32).
+
+    Examples
+    --------
+    >>> plants_per_batch(115_000, 200)
+    32
+    """
+    per_plant = max(1, estimate_memory(samples, 1))
+    return int(max(1, min(MAX_PLANTS_PER_BATCH, n, memory_bound() // (8 * per_plant))))
+
+
+def metric_values(metrics: Sequence[RunMetrics]) -> dict[str, NDArray[np.float64]]:
+    """:data:`METRICS` of each run as arrays (nan where a value is not finite)."""
+    return {name: np.array([float(getattr(m, name)) for m in metrics]) for name in METRICS}
+
+
+def run_monte_carlo(
+    scenario: Scenario,
+    specs: Sequence[RunSpec],
+    draws: PlantDraws,
+    executor: Executor | None = None,
+    progress: Callable[[int, int, str], None] | None = None,
+) -> MonteCarloResult:
+    """Run every controller on every drawn plant (the design model stays the scenario's).
+
+    Parameters
+    ----------
+    scenario : Scenario
+        The nominal scenario (reference, design model, sampling, noise).
+    specs : sequence of RunSpec
+        The runs.
+    draws : PlantDraws
+        The plants (:func:`draw_plants`).
+    executor : concurrent.futures.Executor, optional
+        Where :func:`~ident.simulation.batch.simulate_batch` runs the axes (any executor,
+        e.g. ``distributed.Client(...).get_executor()``); default: its own pool.
+    progress : callable, optional
+        ``progress(done, total, label)`` after each batch of plants (``done`` counts
+        plant runs over every label).
+
+    Returns
+    -------
+    MonteCarloResult
+
+    Raises
+    ------
+    FitError
+        When a run's closed loop diverges on every plant.
+    """
+    batch = plants_per_batch(len(scenario.reference.t), draws.n)
+    total, done = draws.n * len(specs), 0
+    values: dict[str, dict[str, NDArray[np.float64]]] = {}
+    for spec in specs:
+        nominal = axis_runs(scenario, spec)
+        metrics: list[RunMetrics] = []
+        for start in range(0, draws.n, batch):
+            plants = draws.plants[start:start + batch]
+            runs = [replace(run, plant=p) for p in plants for run in nominal]
+            responses = simulate_batch(runs, executor, chunk_size=1)
+            metrics += [evaluate(scenario, responses[2 * i], responses[2 * i + 1]) for i in range(len(plants))]
+            done += len(plants)
+            if progress:
+                progress(done, total, spec.label)
+        found = metric_values(metrics)
+        for name, v in found.items():
+            if not np.isfinite(v).any():
+                raise FitError(f"the closed loop of run {spec.label!r} diverged on every drawn plant ({name}); "
+                               "lower the gains or the standard errors")
+        values[spec.label] = found
+    return MonteCarloResult(values, draws.n, draws.rejected, draws.names, draws.fixed, draws.seed)
