@@ -1,0 +1,186 @@
+"""Monte Carlo through the closed loop: the draw, the rejections, the metrics over plants."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from ident.cli import main
+from ident.errors import FitError, InputError
+from ident.modelfile import model_from_dict, model_to_dict, parameter_uncertainty, write_model
+from ident.models import GMS, AxisPlant, Stribeck
+from ident.validation.build import ScenarioOptions, make_scenario
+from ident.validation.monte_carlo import (
+    PlantUncertainty,
+    check_count,
+    draw_plants,
+    plant_uncertainty,
+    run_monte_carlo,
+)
+from ident.validation.run import validate
+from ident.validation.scenario import DesignModel, RunSpec, run_validation
+
+NAMES = ["F_c", "F_s", "v_s", "sigma_2"]
+STDERR = {"F_c": 0.2, "F_s": 0.3, "v_s": 1e-5, "sigma_2": 0.5}
+CORR = [[1.0, 0.6, -0.3, 0.0], [0.6, 1.0, 0.2, -0.5], [-0.3, 0.2, 1.0, 0.1], [0.0, -0.5, 0.1, 1.0]]
+SHORT = ScenarioOptions(frequency=0.5, duration=0.5, sample_time=2e-4)
+
+
+def stribeck_file(stderr: dict, correlation: dict | None = None):
+    doc = model_to_dict(Stribeck(), plant={"mass": 20.0}, stderr=stderr)
+    if correlation is not None:
+        doc["fit"]["correlation"] = correlation
+    return model_from_dict(doc)
+
+
+def test_draws_recover_the_files_covariance_with_its_correlations() -> None:
+    mf = stribeck_file({**STDERR, "mass": 0.05}, {"names": NAMES, "matrix": CORR})
+    source = PlantUncertainty(mf, parameter_uncertainty(mf), mass_stderr=0.05)
+    draws = draw_plants(source, AxisPlant(mass=20.0, friction=mf.model), 4000, seed=3)
+    assert draws.names == (*NAMES, "mass") and draws.fixed == ("delta",) and draws.rejected == 0
+    s = np.array([STDERR[n] for n in NAMES] + [0.05])
+    want = np.zeros((5, 5))
+    want[:4, :4] = np.array(CORR)
+    want[4, 4] = 1.0
+    cov = np.cov(draws.samples.T)
+    np.testing.assert_allclose(np.sqrt(np.diag(cov)) / s, 1.0, atol=0.06)
+    np.testing.assert_allclose(cov / np.outer(np.sqrt(np.diag(cov)), np.sqrt(np.diag(cov))), want, atol=0.05)
+    assert np.all(np.abs(draws.samples.mean(axis=0) - draws.nominal) < 4 * s / np.sqrt(4000))
+    # The drawn numbers are the plants' values.
+    first = draws.plants[0]
+    assert first.friction.F_c == draws.samples[0, 0] and first.mass == draws.samples[0, 4]
+
+
+def test_invalid_draws_are_rejected_and_counted() -> None:
+    # F_c = 20 +- 20 N, F_s = 25 N fixed: F_c < 0 (p = 0.159) and F_c > F_s (p = 0.401) are invalid.
+    mf = stribeck_file({"F_c": 20.0})
+    draws = draw_plants(PlantUncertainty(mf, parameter_uncertainty(mf)), AxisPlant(friction=mf.model), 400, seed=5)
+    f_c = draws.samples[:, 0]
+    assert draws.n == 400 and f_c.min() >= 0.0 and f_c.max() <= 25.0
+    total = draws.n + draws.rejected
+    p = 0.5600
+    assert abs(draws.rejected - p * total) < 4 * np.sqrt(p * (1 - p) * total)
+
+
+def test_hopeless_draws_fail_as_a_computation() -> None:
+    mf = stribeck_file({"F_c": 1e4, "v_s": 1.0})
+    with pytest.raises(FitError, match="physically valid"):
+        draw_plants(PlantUncertainty(mf, parameter_uncertainty(mf)), AxisPlant(friction=mf.model), 50, seed=0)
+
+
+def gms_setup(stderr: dict):
+    gms = GMS()
+    mf = model_from_dict(model_to_dict(gms, plant={"mass": 20.0}, stderr=stderr))
+    design = DesignModel(mass=20.0, damping=0.0, friction=mf.model)
+    plant = AxisPlant(mass=20.0, friction=mf.model)
+    return mf, make_scenario(design, plant, SHORT).scenario
+
+
+def test_same_seed_same_block_other_seed_another() -> None:
+    mf, scenario = gms_setup({"k": [2e6, 5e5, 1e5, 2e4], "F_s": 1.0, "C": 300.0})
+    source = PlantUncertainty(mf, parameter_uncertainty(mf), mass_stderr=1.0)
+    specs = [RunSpec("smc-pseudo")]
+
+    def block(seed: int) -> dict:
+        return run_monte_carlo(scenario, specs, draw_plants(source, scenario.plant, 6, seed)).to_dict()["smc-pseudo"]
+
+    a, b, c = block(1), block(1), block(2)
+    assert a == b
+    assert a["glitch_mean"] != c["glitch_mean"] and a["chattering"] != c["chattering"]
+    assert a["n"] == 6 and a["glitch_mean"]["p50"] <= a["glitch_mean"]["p95"] <= a["glitch_mean"]["max"]
+
+
+def test_zero_stderr_gives_the_nominal_plant_and_the_plain_runs_metrics() -> None:
+    mf, scenario = gms_setup({"k": [0.0] * 4, "alpha": [0.0] * 4, "F_c": 0.0, "C": 0.0})
+    source = PlantUncertainty(mf, parameter_uncertainty(mf), mass_stderr=0.0)
+    draws = draw_plants(source, scenario.plant, 4, seed=7)
+    assert all(p == scenario.plant for p in draws.plants)
+    np.testing.assert_array_equal(draws.samples, np.tile(draws.nominal, (4, 1)))
+    specs = [RunSpec("pid"), RunSpec("smc-pseudo")]
+    mc = run_monte_carlo(scenario, specs, draws)
+    plain = run_validation(scenario, specs)
+    for label in ("pid", "smc-pseudo"):
+        block = mc.to_dict()[label]
+        for name in ("glitch_mean", "rms_error", "chattering"):
+            want = getattr(plain.runs[label].metrics, name)
+            assert block[name]["p50"] == pytest.approx(want, rel=1e-12)
+            assert block[name]["p95"] == pytest.approx(want, rel=1e-12)
+    fig = mc.plot()
+    assert len(fig.axes) == 3
+    assert "monte carlo: 4 plants" in mc.report()
+
+
+def test_bad_counts_are_refused_before_any_work(tmp_path: Path) -> None:
+    for bad in (0, -3, 2.5, True):
+        with pytest.raises(InputError, match="'monte_carlo' parameter must be an int >= 1"):
+            check_count(bad)
+    with pytest.raises(InputError, match="monte_carlo"):  # the file does not exist: the count is checked first
+        validate(tmp_path / "missing.json", "pid", monte_carlo=0)
+    assert main(["validate", "--controller", "pid", "--monte-carlo", "0", "--out", str(tmp_path / "v")]) == 2
+    assert not (tmp_path / "v").exists()
+
+
+def test_a_file_without_standard_errors(tmp_path: Path, capsys: pytest.CaptureFixture) -> None:
+    bare = tmp_path / "bare.json"
+    write_model(bare, model_to_dict(GMS(), plant={"mass": 20.0}))
+    with pytest.raises(InputError, match="nothing to vary"):
+        plant_uncertainty(bare, plant_params=tmp_path / "none.json")
+    assert main(["validate", "--model", str(bare), "--plant-params", str(bare), "--controller", "pid",
+                 "--monte-carlo", "3", "--out", str(tmp_path / "v")]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "nothing to vary" in err[0]
+    # Some standard errors: the rest are held fixed and named.
+    partial = tmp_path / "partial.json"
+    write_model(partial, model_to_dict(GMS(), plant={"mass": 20.0}, stderr={"C": 50.0}))
+    found = plant_uncertainty(partial, plant_params=tmp_path / "none.json")
+    varied, fixed = found.split()
+    assert varied == ("C",) and "F_c" in fixed and "k_1" in fixed and "mass" in fixed and "W_1" not in fixed
+
+
+def test_validate_writes_a_monte_carlo_block_per_run(tmp_path: Path) -> None:
+    model = tmp_path / "gms.json"
+    write_model(model, model_to_dict(GMS(), plant={"mass": 20.0, "damping": 0.0},
+                                     stderr={"k": [1e5] * 4, "mass": 0.2}))
+    out = tmp_path / "v"
+    code = main(["validate", "--model", str(model), "--plant-params", str(model), "--controller", "smc-pseudo",
+                 "--frequency", "0.5", "--duration", "0.5", "--sample-time", "2e-4",
+                 "--monte-carlo", "3", "--out", str(out)])
+    assert code == 0
+    metrics = json.loads((out / "metrics.json").read_text())
+    for label in ("smc-pseudo",):
+        block = metrics[label]["monte_carlo"]
+        assert block["n"] == 3 and block["rejected"] == 0 and "mass" in block["varied"]
+        assert set(block["chattering"]) == {"p50", "p95", "max"}
+    assert (out / "monte_carlo.png").exists()
+
+
+def test_bad_correlation_blocks_are_refused() -> None:
+    for bad in ({"names": ["F_c", "F_s"], "matrix": [[1.0, 1.5], [1.5, 1.0]]},
+                {"names": ["F_c", "nope"], "matrix": [[1.0, 0.0], [0.0, 1.0]]},
+                {"names": ["F_c"], "matrix": [[2.0]]}, "not an object"):
+        mf = stribeck_file(STDERR, bad)  # type: ignore[arg-type]
+        with pytest.raises(InputError, match="correlation"):
+            parameter_uncertainty(mf)
+
+
+def test_the_gms_refinement_writes_a_correlation_matrix() -> None:
+    from ident.fitting.gms.record import FrictionRecord
+    from ident.fitting.gms.refinement import refine_gms
+
+    t = np.arange(0, 4, 1e-3)
+    x = np.where(t < 2, 2e-5 * np.sin(np.pi * t), 1e-3 * np.sin(np.pi * t))
+    true = GMS(k=(1e7, 1e6), alpha=(0.5, 0.5))
+    rec = FrictionRecord(t, x, true.simulate_displacement(t, x).force + 0.01 * np.random.default_rng(0).standard_normal(
+        len(t)), np.gradient(x, t), 0.0, 0.0, 100.0)
+    ref = refine_gms(GMS(k=(1.2e7, 0.9e6), alpha=(0.45, 0.55), C=1000.0), rec)
+    named = [p.name for p in ref.parameters if p.stderr]
+    assert ref.correlation is not None
+    r = np.array(ref.correlation)
+    assert r.shape == (len(named), len(named))
+    np.testing.assert_allclose(np.diag(r), 1.0, atol=1e-6)
+    np.testing.assert_allclose(r, r.T)
+    # W_1 + W_2 = F_s is held: the two element forces are fully anti-correlated.
+    assert r[named.index("W_1"), named.index("W_2")] == pytest.approx(-1.0, abs=1e-3)
