@@ -20,7 +20,8 @@ import warnings
 from collections.abc import Callable, Sequence
 from typing import Any, NoReturn, TextIO
 
-COMMANDS = ("generate", "plan", "fit_static", "fit_plant", "fit_gms", "validate", "predict", "replay", "export", "demo")
+COMMANDS = ("generate", "plan", "fit_static", "fit_plant", "fit_gms", "validate", "tune", "predict", "replay", "export",
+            "demo")
 
 
 EPILOG = """\

@@ -1,0 +1,432 @@
+"""Gain tuning: the gains of one controller that minimise the mean glitch within limits.
+
+The search runs many designs per batch on :func:`ident.simulation.batch.simulate_batch`:
+
+1. a coarse log grid around the default gains (each gain from a quarter to four times its
+   default: 9 values for one gain, 7 for two, 5 for three);
+2. a local refinement from the best feasible design: every gain multiplied and divided by
+   a step (all ``2 d`` neighbours in one batch), moving to the best improving neighbour and
+   halving the log step when none improves, for :data:`REFINE_ROUNDS` rounds.
+
+A design is feasible when its chattering index is at most ``max_chattering`` [N] and its
+motor force never reaches the motor limit (no saturation) and its loop stays finite. With
+``robust`` plants (:mod:`ident.validation.monte_carlo`), each design runs on every drawn
+plant and its objective and limits are their 95th percentiles (the peak force: its maximum).
+Manual tuning, one gain at a time, is :mod:`ident.validation.sweep`.
+"""
+
+from __future__ import annotations
+
+import itertools
+import math
+import os
+from collections.abc import Callable, Sequence
+from concurrent.futures import Executor
+from dataclasses import dataclass, field, replace
+from typing import Any
+
+import numpy as np
+
+from ident.control import registry
+from ident.errors import FitError, InputError
+from ident.simulation.batch import simulate_batch
+from ident.simulation.engine import ClosedLoopResponse
+from ident.validation.build import ScenarioOptions, ScenarioSetup, build_scenario
+from ident.validation.gains import DEFAULT_GAINS
+from ident.validation.monte_carlo import PlantDraws, check_count, draw_plants, plant_uncertainty, plants_per_batch
+from ident.validation.scenario import RunSpec, Scenario, axis_runs, build_controller, check_feasible, evaluate
+
+SPAN = 4.0
+"""The coarse grid spans each gain's default divided and multiplied by this."""
+
+GRID_POINTS = {1: 9, 2: 7, 3: 5}
+"""Coarse grid values per gain, by the number of gains."""
+
+REFINE_ROUNDS = 6
+"""Rounds of the local refinement."""
+
+SATURATION = 0.999
+"""A peak motor force at or above this fraction of the motor limit counts as saturating."""
+
+
+@dataclass(frozen=True)
+class Evaluation:
+    """One design's figures (over the drawn plants: p95, the peak force: max).
+
+    Attributes
+    ----------
+    gains : dict
+        The design's gains (names and units of :data:`ident.control.registry.GAINS`).
+    glitch_mean : float
+        Mean glitch height [m].
+    chattering : float
+        Chattering index [N].
+    peak_force : float
+        Largest |motor force| [N].
+    rms_error : float
+        RMS tracking error [m].
+    feasible : bool
+        Within the limits, finite.
+    """
+
+    gains: dict[str, float]
+    glitch_mean: float
+    chattering: float
+    peak_force: float
+    rms_error: float
+    feasible: bool
+
+    def to_dict(self) -> dict[str, Any]:
+        """``glitch_mean`` [m], ``chattering`` [N], ``peak_force`` [N], ``rms_error`` [m], ``feasible``."""
+        return {"glitch_mean": self.glitch_mean, "chattering": self.chattering, "peak_force": self.peak_force,
+                "rms_error": self.rms_error, "feasible": self.feasible,
+                "units": {"glitch_mean": "m", "chattering": "N", "peak_force": "N", "rms_error": "m"}}
+
+
+@dataclass(frozen=True)
+class TuneResult:
+    """The tuned gains, the defaults' figures beside them and every design tried.
+
+    Attributes
+    ----------
+    controller : str
+        The tuned controller.
+    best : Evaluation
+        The tuned design.
+    default : Evaluation
+        The default gains on the same plants.
+    designs : tuple of Evaluation
+        Every design evaluated, coarse grid first.
+    max_chattering : float or None
+        Chattering limit [N].
+    force_limit : float
+        Motor force limit [N].
+    robust : int
+        Drawn plants per design (0: the nominal plant only).
+    search : str
+        How the search went (one line).
+    """
+
+    controller: str
+    best: Evaluation
+    default: Evaluation
+    designs: tuple[Evaluation, ...] = field(repr=False)
+    max_chattering: float | None = None
+    force_limit: float = 0.0
+    robust: int = 0
+    search: str = ""
+
+    @property
+    def gains(self) -> dict[str, float]:
+        """The tuned gains."""
+        return dict(self.best.gains)
+
+    def gain_flags(self) -> list[str]:
+        """``validate`` options that set the tuned gains (``--lam 412.3 ...``).
+
+        Examples
+        --------
+        >>> e = Evaluation({"bandwidth": 42.5}, 1e-6, 0.1, 50.0, 1e-7, True)
+        >>> TuneResult("pid", e, e, (e,)).gain_flags()
+        ['--bandwidth', '42.5']
+        """
+        return [item for name, value in self.best.gains.items() for item in (f"--{name}", f"{value:.6g}")]
+
+    def report(self) -> str:
+        """The search, the tuned gains and their figures beside the defaults'."""
+        what = "p95 over " + f"{self.robust} drawn plants" if self.robust else "nominal plant"
+        limit = "none" if self.max_chattering is None else f"{self.max_chattering:g} N"
+        lines = [f"tune {self.controller}: {self.search}",
+                 f"limits: chattering {limit}, motor force {self.force_limit:g} N (no saturation); figures: {what}",
+                 f"{'design':<10}{'gains':<44}{'glitch [um]':>12}{'chatter [N]':>12}{'peak F [N]':>11}"]
+        for name, e in (("default", self.default), ("tuned", self.best)):
+            gains = ", ".join(f"{k} {v:.4g} {registry.GAINS[k][0]}" for k, v in e.gains.items())
+            lines.append(f"{name:<10}{gains:<44}{e.glitch_mean * 1e6:>12.4f}{e.chattering:>12.4f}"
+                         f"{e.peak_force:>11.2f}" + ("" if e.feasible else "  (outside the limits)"))
+        if self.default.glitch_mean > 0:
+            lines.append(f"tuned / default mean glitch: {self.best.glitch_mean / self.default.glitch_mean:.3f}")
+        return "\n".join(lines)
+
+    def to_dict(self) -> dict[str, Any]:
+        """``tuned.json``: ``controller``, ``gains``, ``metrics``, then the defaults, the limits and the search."""
+        return {"controller": self.controller, "gains": self.gains, "metrics": self.best.to_dict(),
+                "gain_units": {k: registry.GAINS[k][0] for k in self.best.gains},
+                "default": {"gains": self.default.gains, "metrics": self.default.to_dict()},
+                "limits": {"max_chattering": self.max_chattering, "force_limit": self.force_limit,
+                           "units": {"max_chattering": "N", "force_limit": "N"}},
+                "robust": self.robust, "search": self.search, "designs": len(self.designs)}
+
+    def plot(self, ax: Any = None) -> Any:
+        """Mean glitch against chattering of every design; feasible ones filled, tuned and default marked.
+
+        Parameters
+        ----------
+        ax : matplotlib Axes, optional
+            Draw into these axes; default a new figure.
+
+        Returns
+        -------
+        matplotlib.figure.Figure
+        """
+        if ax is None:
+            from matplotlib.backends.backend_agg import FigureCanvasAgg
+            from matplotlib.figure import Figure
+
+            fig = Figure(figsize=(7, 5), constrained_layout=True)
+            FigureCanvasAgg(fig)
+            ax = fig.subplots()
+        ok = [e for e in self.designs if e.feasible and math.isfinite(e.glitch_mean)]
+        bad = [e for e in self.designs if not e.feasible and math.isfinite(e.glitch_mean)
+               and math.isfinite(e.chattering)]
+        ax.scatter([e.chattering for e in bad], [e.glitch_mean * 1e6 for e in bad], s=12, facecolors="none",
+                   edgecolors="0.6", label="outside the limits")
+        ax.scatter([e.chattering for e in ok], [e.glitch_mean * 1e6 for e in ok], s=12, color="C0", label="feasible")
+        ax.scatter([self.default.chattering], [self.default.glitch_mean * 1e6], marker="s", s=60, color="C1",
+                   label="default gains")
+        ax.scatter([self.best.chattering], [self.best.glitch_mean * 1e6], marker="*", s=140, color="C3",
+                   label="tuned")
+        if self.max_chattering is not None:
+            ax.axvline(self.max_chattering, color="C3", linestyle="--", linewidth=1)
+        ax.set_xscale("log")
+        ax.set_yscale("log")
+        ax.set_xlabel("chattering [N]" + (" (p95)" if self.robust else ""))
+        ax.set_ylabel("mean glitch [um]" + (" (p95)" if self.robust else ""))
+        ax.set_title(f"tune {self.controller}: {len(self.designs)} designs")
+        ax.legend(fontsize="small")
+        return ax.figure
+
+
+def check_limits(controller: str, max_chattering: float | None, force_limit: float) -> tuple[str, ...]:
+    """The controller's gains; limits impossible on their face raise InputError.
+
+    Examples
+    --------
+    >>> check_limits("smc-pseudo", 0.5, 400.0)
+    ('lam', 'K', 'delta')
+    >>> check_limits("pid", 0.0, 400.0)
+    Traceback (most recent call last):
+    ...
+    ident.errors.InputError: The 'max_chattering' parameter must be a finite positive number [N]. Got 0.0 instead.
+    """
+    gains = registry.entry(controller).gains
+    if max_chattering is not None and not (isinstance(max_chattering, (int, float)) and math.isfinite(max_chattering)
+                                           and max_chattering > 0):
+        raise InputError(f"The 'max_chattering' parameter must be a finite positive number [N]. "
+                         f"Got {max_chattering!r} instead.")
+    if not (isinstance(force_limit, (int, float)) and math.isfinite(force_limit) and force_limit > 0):
+        raise InputError(f"The 'force_limit' parameter must be a finite positive number [N]. Got {force_limit!r} "
+                         "instead.")
+    return gains
+
+
+def coarse_grid(gains: Sequence[str]) -> list[dict[str, float]]:
+    """The coarse log grid around the defaults (module docstring).
+
+    Examples
+    --------
+    >>> [round(g["bandwidth"], 2) for g in coarse_grid(["bandwidth"])][:3]
+    [7.5, 10.61, 15.0]
+    >>> len(coarse_grid(["lam", "K", "delta"]))
+    125
+    """
+    points = GRID_POINTS.get(len(gains), 4)
+    axes = [DEFAULT_GAINS[g] * np.geomspace(1 / SPAN, SPAN, points) for g in gains]
+    return [{g: float(v) for g, v in zip(gains, combo)} for combo in itertools.product(*axes)]
+
+
+def _peak(response: ClosedLoopResponse, keep: slice) -> float:
+    return float(np.max(np.abs(response.motor_force[keep])))
+
+
+def evaluate_designs(scenario: Scenario, controller: str, designs: Sequence[dict[str, float]],
+                     plants: PlantDraws | None = None, max_chattering: float | None = None,
+                     executor: Executor | None = None) -> list[Evaluation]:
+    """Each design on the nominal plant (or on every drawn plant: p95, max), many per batch.
+
+    Parameters
+    ----------
+    scenario : Scenario
+        Reference, design model, nominal plant, sampling, noise.
+    controller : str
+        Registered controller name.
+    designs : sequence of dict
+        Gains of each design.
+    plants : PlantDraws, optional
+        Drawn plants (robust figures); default the scenario's plant.
+    max_chattering : float, optional
+        Chattering limit [N].
+    executor : concurrent.futures.Executor, optional
+        Where :func:`simulate_batch` runs.
+
+    Returns
+    -------
+    list of Evaluation
+    """
+    base = axis_runs(scenario, RunSpec(controller))
+    true_plants = plants.plants if plants is not None else (scenario.plant,)
+    limit = scenario.plant.force_limit
+    start = int(np.searchsorted(scenario.reference.t, scenario.reference.evaluate_from))
+    keep = slice(start, None)
+    per_batch = max(1, plants_per_batch(len(scenario.reference.t), len(designs) * len(true_plants)))
+    jobs = [(d, p) for d in range(len(designs)) for p in range(len(true_plants))]
+    figures = np.full((len(jobs), 4), np.nan)
+    for first in range(0, len(jobs), per_batch):
+        chunk = jobs[first:first + per_batch]
+        runs = []
+        for d, p in chunk:
+            ctrl = build_controller(RunSpec(controller, gains=designs[d]), scenario.design, limit)
+            runs += [replace(run, controller=ctrl, plant=true_plants[p]) for run in base]
+        responses = simulate_batch(runs, executor, chunk_size=1)
+        for j in range(len(chunk)):
+            rx, ry = responses[2 * j], responses[2 * j + 1]
+            with np.errstate(all="ignore"):
+                m = evaluate(scenario, rx, ry)
+            figures[first + j] = (m.glitch_mean, m.chattering, max(_peak(rx, keep), _peak(ry, keep)), m.rms_error)
+    out = []
+    for d, gains in enumerate(designs):
+        rows = figures[d * len(true_plants):(d + 1) * len(true_plants)]
+        finite = bool(np.all(np.isfinite(rows)))
+        if finite and len(rows) > 1:
+            glitch, chatter, rms = (float(np.percentile(rows[:, i], 95)) for i in (0, 1, 3))
+            peak = float(rows[:, 2].max())
+        else:
+            glitch, chatter, peak, rms = (float(v) for v in rows[0]) if finite else (math.inf,) * 4
+        feasible = finite and peak < SATURATION * limit and (max_chattering is None or chatter <= max_chattering)
+        out.append(Evaluation(dict(gains), glitch, chatter, peak, rms, feasible))
+    return out
+
+
+def tune(
+    scenario: Scenario,
+    controller: str,
+    max_chattering: float | None = None,
+    plants: PlantDraws | None = None,
+    executor: Executor | None = None,
+    progress: Callable[[int, int, str], None] | None = None,
+) -> TuneResult:
+    """Gains of ``controller`` minimising the mean glitch within the limits (module docstring).
+
+    Parameters
+    ----------
+    scenario : Scenario
+        The scenario; its plant's ``force_limit`` [N] is the motor limit no design may reach.
+    controller : str
+        Registered controller name (:data:`ident.control.registry.CONTROLLERS`).
+    max_chattering : float, optional
+        Largest chattering index [N]; default none.
+    plants : PlantDraws, optional
+        Drawn plants: tune on the p95 over them (``--robust``).
+    executor : concurrent.futures.Executor, optional
+        Where the designs are simulated.
+    progress : callable, optional
+        ``progress(done, total, stage)`` after each batch of designs.
+
+    Returns
+    -------
+    TuneResult
+
+    Raises
+    ------
+    InputError
+        Limits impossible on their face (non-positive), a reference beyond the motor.
+    FitError
+        No design meets the limits (the message says the best reached).
+    """
+    gains = check_limits(controller, max_chattering, scenario.plant.force_limit)
+    check_feasible(scenario)
+    defaults = {g: float(DEFAULT_GAINS[g]) for g in gains}
+    grid = coarse_grid(gains)
+    total = len(grid) + 1 + 2 * len(gains) * REFINE_ROUNDS
+
+    done = [0]
+
+    def run(designs: list[dict[str, float]], stage: str) -> list[Evaluation]:
+        found = evaluate_designs(scenario, controller, designs, plants, max_chattering, executor)
+        done[0] += len(designs)
+        if progress:
+            progress(min(done[0], total), total, stage)
+        return found
+
+    default, *coarse = run([defaults, *grid], "grid")
+    designs = [default, *coarse]
+    feasible = [e for e in designs if e.feasible]
+    if not feasible:
+        raise FitError(_best_reached(designs, max_chattering, scenario.plant.force_limit))
+    best = min(feasible, key=lambda e: e.glitch_mean)
+    step = math.log(SPAN) / (GRID_POINTS.get(len(gains), 4) - 1)
+    rounds = 0
+    for _ in range(REFINE_ROUNDS):
+        rounds += 1
+        factor = math.exp(step)
+        neighbours = [{**best.gains, g: best.gains[g] * f} for g in gains for f in (factor, 1 / factor)]
+        found = run(neighbours, "refine")
+        designs += found
+        better = [e for e in found if e.feasible and e.glitch_mean < best.glitch_mean]
+        if better:
+            best = min(better, key=lambda e: e.glitch_mean)
+        else:
+            step /= 2.0
+    if progress:
+        progress(total, total, "done")
+    search = (f"coarse log grid of {len(grid)} designs (each gain x{1 / SPAN:g}..x{SPAN:g} its default), then "
+              f"{rounds} rounds of local refinement ({2 * len(gains)} neighbours a round, step halved when none "
+              f"improves); {len(designs)} designs in all")
+    return TuneResult(controller, best, default, tuple(designs), max_chattering, scenario.plant.force_limit,
+                      0 if plants is None else plants.n, search)
+
+
+def _best_reached(designs: Sequence[Evaluation], max_chattering: float | None, force_limit: float) -> str:
+    """The FitError line when no design is feasible: what the best design reached."""
+    finite = [e for e in designs if math.isfinite(e.chattering) and math.isfinite(e.peak_force)]
+    if not finite:
+        return f"no gains of the {len(designs)} designs tried gave a stable loop"
+    unsaturated = [e for e in finite if e.peak_force < SATURATION * force_limit]
+    if max_chattering is not None and unsaturated:
+        e = min(unsaturated, key=lambda d: d.chattering)
+        return (f"no gains meet the limits: the lowest chattering reached without saturation is {e.chattering:.3g} N "
+                f"(limit {max_chattering:g} N; gains {_gain_text(e.gains)}) over {len(designs)} designs")
+    e = min(finite, key=lambda d: d.peak_force)
+    return (f"no gains meet the limits: the lowest peak motor force reached is {e.peak_force:.4g} N (motor limit "
+            f"{force_limit:g} N; gains {_gain_text(e.gains)}) over {len(designs)} designs")
+
+
+def _gain_text(gains: dict[str, float]) -> str:
+    return ", ".join(f"{k} {v:.4g} {registry.GAINS[k][0]}" for k, v in gains.items())
+
+
+
+def tune_from_files(
+    model: str | os.PathLike,
+    controller: str,
+    options: ScenarioOptions | None = None,
+    max_chattering: float | None = None,
+    robust: int | None = None,
+    plant_params: str | os.PathLike | None = None,
+    plant_model: str | os.PathLike | None = None,
+    executor: Executor | None = None,
+    progress: Callable[[int, int, str], None] | None = None,
+) -> tuple[ScenarioSetup, TuneResult]:
+    """:func:`tune` on the scenario ``ident validate`` builds from the same files and options.
+
+    Every argument is checked before any simulation; ``robust`` plants are drawn with
+    ``options.seed`` (:func:`ident.validation.monte_carlo.draw_plants`).
+
+    Returns
+    -------
+    (ScenarioSetup, TuneResult)
+        The scenario with its notes, and the tuning.
+    """
+    if robust is not None:
+        check_count(robust, "robust")
+    options = options or ScenarioOptions()
+    options.check()
+    check_limits(controller, max_chattering, options.force_limit if options.force_limit is not None else 1.0)
+    setup = build_scenario(model, options, plant_params, plant_model)
+    plants = None
+    if robust is not None:
+        source = plant_uncertainty(model, plant_params, plant_model)
+        plants = draw_plants(source, setup.scenario.plant, robust, options.seed)
+        setup = replace(setup, notes=(*setup.notes, f"robust: {plants.n} plants drawn ({plants.rejected} rejected); "
+                                      f"varied {', '.join(plants.names)}; held fixed (no standard error): "
+                                      f"{', '.join(plants.fixed) or 'none'}"))
+    return setup, tune(setup.scenario, controller, max_chattering, plants, executor, progress)
