@@ -1,0 +1,84 @@
+"""Gain tuning: tuned gains meet the limits and beat the defaults; impossible limits fail clearly."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import pytest
+
+from ident.cli import main
+from ident.errors import FitError, InputError
+from ident.modelfile import model_from_dict, model_to_dict, parameter_uncertainty
+from ident.models import GMS, AxisPlant
+from ident.validation.build import ScenarioOptions, make_scenario
+from ident.validation.monte_carlo import PlantUncertainty, draw_plants
+from ident.validation.scenario import DesignModel, RunSpec, run_validation
+from ident.validation.tune import check_limits, tune
+
+SHORT = ScenarioOptions(frequency=0.5, duration=0.5, sample_time=2e-4)
+
+
+def scenario(force_limit: float = 400.0):
+    design = DesignModel(mass=20.0, damping=0.0, friction=GMS())
+    return make_scenario(design, AxisPlant(mass=20.0, friction=GMS(), force_limit=force_limit), SHORT).scenario
+
+
+def test_tuned_gains_meet_the_limits_and_beat_the_defaults() -> None:
+    sc = scenario()
+    result = tune(sc, "pid", max_chattering=0.2)
+    assert result.best.feasible and result.best.chattering <= 0.2
+    assert result.best.glitch_mean < result.default.glitch_mean
+    # The tuned figures are those of a plain validation run with the tuned gains.
+    plain = run_validation(sc, [RunSpec("pid", gains=result.gains)]).runs["pid"].metrics
+    assert plain.glitch_mean == pytest.approx(result.best.glitch_mean, rel=1e-12)
+    assert plain.chattering <= 0.2
+    doc = result.to_dict()
+    assert doc["controller"] == "pid" and set(doc["gains"]) == {"bandwidth"}
+    assert doc["metrics"]["glitch_mean"] == result.best.glitch_mean
+    assert len(result.plot().axes) == 1
+
+
+def test_robust_tuning_on_drawn_plants() -> None:
+    sc = scenario()
+    mf = model_from_dict(model_to_dict(GMS(), plant={"mass": 20.0}, stderr={"F_c": 0.5, "k": [1e6] * 4}))
+    plants = draw_plants(PlantUncertainty(mf, parameter_uncertainty(mf), 0.5), sc.plant, 3, seed=2)
+    result = tune(sc, "pid", plants=plants)
+    assert result.robust == 3 and result.best.feasible
+    assert result.best.glitch_mean <= result.default.glitch_mean
+
+
+def test_limits_no_gain_can_meet_fail_with_the_best_reached() -> None:
+    with pytest.raises(FitError, match=r"lowest chattering reached without saturation is .* \(limit 1e-06 N"):
+        tune(scenario(), "pid", max_chattering=1e-6)
+
+
+def test_limits_impossible_on_their_face_are_bad_input(tmp_path: Path, capsys: pytest.CaptureFixture) -> None:
+    with pytest.raises(InputError, match="max_chattering"):
+        check_limits("pid", -1.0, 400.0)
+    with pytest.raises(InputError, match="controller"):
+        check_limits("lqr", 1.0, 400.0)
+    with pytest.raises(InputError, match="limited to 5.0 N"):  # the reference alone needs more
+        tune(scenario(force_limit=5.0), "pid")
+    assert main(["tune", "--controller", "pid", "--max-chattering", "0", "--out", str(tmp_path / "t")]) == 2
+    assert main(["tune", "--controller", "pid", "--robust", "0", "--out", str(tmp_path / "t")]) == 2
+    assert not (tmp_path / "t").exists()
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 2
+
+
+def test_cli_writes_tuned_json_and_the_validate_command(tmp_path: Path, capsys: pytest.CaptureFixture) -> None:
+    from ident.modelfile import write_model
+
+    model = tmp_path / "gms.json"
+    write_model(model, model_to_dict(GMS(), plant={"mass": 20.0, "damping": 0.0}))
+    out = tmp_path / "t"
+    assert main(["tune", "--controller", "pid", "--model", str(model), "--plant-params", str(model),
+                 "--frequency", "0.5", "--duration", "0.5", "--sample-time", "2e-4", "--out", str(out)]) == 0
+    doc = json.loads((out / "tuned.json").read_text())
+    assert {"controller", "gains", "metrics"} <= set(doc)
+    printed = capsys.readouterr().out
+    assert "reproduce: ident validate" in printed and f"--bandwidth {doc['gains']['bandwidth']:.6g}" in printed
+    assert main(["tune", "--controller", "pid", "--model", str(model), "--plant-params", str(model),
+                 "--frequency", "0.5", "--duration", "0.5", "--sample-time", "2e-4", "--max-chattering", "1e-6",
+                 "--out", str(tmp_path / "u")]) == 1
