@@ -52,7 +52,8 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--substeps", type=int, default=1, help="plant integration steps per sample (default 1)")
     p.add_argument("--encoder", type=float, default=5e-9, metavar="M", help="encoder resolution [m] (default 5e-9)")
     p.add_argument("--noise", type=float, default=2e-9, metavar="M", help="encoder noise std [m] (default 2e-9)")
-    p.add_argument("--seed", type=int, default=0, help="seed of the encoder noise (default 0)")
+    p.add_argument("--seed", type=int, default=0, help="seed of the encoder noise and of the --monte-carlo plant draw "
+                   "(default 0)")
     p.add_argument("--observer", type=float, default=0.0, metavar="HZ",
                    help="disturbance-observer bandwidth [Hz] for every run (default 0: off)")
     p.add_argument("--force-limit", type=float, default=None, metavar="N",

@@ -203,14 +203,14 @@ def _plant_of(draw: dict[str, float], source: PlantUncertainty, plant: AxisPlant
             nominal = model.parameters()
             if low in values and high in values and nominal[high] >= nominal[low] and values[high] < values[low]:
                 return None
-        if mf.name == "gms":
+        if mf.name == "gms" and isinstance(values.get("F_s"), (int, float)):
             alpha = np.asarray(values["alpha"], dtype=float)
             if np.any(alpha <= 0):
                 return None
             if abs(alpha.sum() - 1.0) > 1e-12:
                 alpha = alpha / alpha.sum()
             values["alpha"] = alpha.tolist()
-            values["W"] = (alpha * float(values["F_s"])).tolist()
+            values["W"] = (alpha * float(values["F_s"])).tolist()  # type: ignore[arg-type]
         try:
             friction = model_from_parameters(mf.name, values)
         except (TypeError, ValueError):

@@ -1,0 +1,106 @@
+"""Monte Carlo through the closed loop: cost per axis per simulated second beside the Python loop.
+
+Run: ``python benchmarks/bench_monte_carlo.py [--model FILE] [--plant-params FILE] [--plants N]
+[--python-seconds S]``.
+
+Measures, in one run, on the default circle test (R 30 mm, 0.1 Hz, one revolution, 10 kHz):
+
+1. ``N`` plants drawn from the model file's covariance (:mod:`ident.validation.monte_carlo`)
+   and every one of pid, smc-pseudo and smc-pseudo+ff run on each through the batch path
+   (simulation, metrics): wall and CPU time, and milliseconds per axis per simulated second
+   (two axes per plant and run);
+2. the plain-Python loop (``backend="python"`` of the engine), one axis of smc-pseudo on the
+   nominal plant over the first ``S`` seconds of the same reference: milliseconds per
+   simulated second;
+3. their ratio, and the p50 / p95 of the mean glitch and the chattering of each run.
+
+CPU time is the process's (every thread), steadier than wall time on a shared machine.
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import time
+from dataclasses import dataclass, replace
+
+from ident.validation.build import ScenarioOptions, build_scenario
+from ident.validation.monte_carlo import MonteCarloResult, draw_plants, plant_uncertainty, run_monte_carlo
+from ident.validation.run import run_specs
+from ident.validation.scenario import axis_runs
+
+RUNS = ("pid", "smc-pseudo", "smc-pseudo+ff")
+
+
+@dataclass(frozen=True)
+class Figures:
+    """What one benchmark run measured."""
+
+    plants: int
+    axis_seconds: float
+    wall: float
+    cpu: float
+    python_ms: float
+    result: MonteCarloResult
+
+    @property
+    def ms_per_axis_second(self) -> float:
+        """Wall milliseconds per axis per simulated second of the Monte Carlo."""
+        return 1e3 * self.wall / self.axis_seconds
+
+    def report(self) -> str:
+        """The figures as text."""
+        lines = [f"Monte Carlo: {self.plants} plants x {len(RUNS)} runs x 2 axes, {self.axis_seconds:.0f} axis-seconds "
+                 f"simulated in {self.wall:.2f} s wall ({self.cpu:.2f} s CPU): {self.ms_per_axis_second:.3f} ms wall "
+                 f"({1e3 * self.cpu / self.axis_seconds:.3f} ms CPU) per axis per simulated second",
+                 f"plain-Python loop (one axis, smc-pseudo): {self.python_ms:.1f} ms per simulated second; "
+                 f"ratio {self.python_ms / self.ms_per_axis_second:.0f}x",
+                 f"load average {', '.join(f'{x:.2f}' for x in os.getloadavg())}, {os.cpu_count()} cores"]
+        for label in RUNS:
+            b = self.result.block(label)
+            lines.append(f"  {label:<14} glitch p50 {b['glitch_mean']['p50'] * 1e6:.3f} um, p95 "
+                         f"{b['glitch_mean']['p95'] * 1e6:.3f} um; chattering p50 {b['chattering']['p50']:.3f} N, "
+                         f"p95 {b['chattering']['p95']:.3f} N")
+        lines.append(f"  {self.result.rejected} draws rejected; varied {', '.join(self.result.varied)}; held fixed "
+                     f"{', '.join(self.result.fixed) or 'none'}")
+        return "\n".join(lines)
+
+
+def measure(model: str = "fitting/gms.json", plants: int = 200, python_seconds: float = 1.0,
+            seed: int = 0, plant_params: str | None = None) -> Figures:
+    """Time the Monte Carlo and the plain-Python loop in one run (module docstring)."""
+    setup = build_scenario(model, ScenarioOptions(seed=seed), plant_params)
+    scenario = setup.scenario
+    specs = run_specs(RUNS[0], RUNS[1:])
+    draws = draw_plants(plant_uncertainty(model, plant_params), scenario.plant, plants, seed)
+    w0, c0 = time.perf_counter(), time.process_time()
+    result = run_monte_carlo(scenario, specs, draws)
+    wall, cpu = time.perf_counter() - w0, time.process_time() - c0
+    axis_seconds = plants * len(specs) * 2 * float(scenario.reference.t[-1])
+    # The plain-Python loop: one axis of smc-pseudo over the first seconds of the same reference.
+    run = axis_runs(scenario, specs[1])[0]
+    n = int(round(python_seconds / scenario.sample_time))
+    cut = {name: getattr(run, name)[:n] for name in ("reference", "reference_velocity", "reference_acceleration",
+                                                     "feedforward_force", "position_noise")
+           if getattr(run, name) is not None}
+    short = replace(run, **cut)
+    p0 = time.perf_counter()
+    short.run(backend="python")
+    python_ms = 1e3 * (time.perf_counter() - p0) / (n * scenario.sample_time)
+    return Figures(plants, axis_seconds, wall, cpu, python_ms, result)
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--model", default="fitting/gms.json")
+    parser.add_argument("--plants", type=int, default=200)
+    parser.add_argument("--python-seconds", type=float, default=1.0)
+    parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument("--plant-params", default=None)
+    args = parser.parse_args()
+    figures = measure(args.model, args.plants, args.python_seconds, args.seed, args.plant_params)
+    print(figures.report())
+
+
+if __name__ == "__main__":
+    main()
