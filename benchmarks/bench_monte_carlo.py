@@ -41,6 +41,7 @@ class Figures:
     wall: float
     cpu: float
     python_ms: float
+    python_cpu_ms: float
     result: MonteCarloResult
 
     @property
@@ -53,8 +54,9 @@ class Figures:
         lines = [f"Monte Carlo: {self.plants} plants x {len(RUNS)} runs x 2 axes, {self.axis_seconds:.0f} axis-seconds "
                  f"simulated in {self.wall:.2f} s wall ({self.cpu:.2f} s CPU): {self.ms_per_axis_second:.3f} ms wall "
                  f"({1e3 * self.cpu / self.axis_seconds:.3f} ms CPU) per axis per simulated second",
-                 f"plain-Python loop (one axis, smc-pseudo): {self.python_ms:.1f} ms per simulated second; "
-                 f"ratio {self.python_ms / self.ms_per_axis_second:.0f}x",
+                 f"plain-Python loop (one axis, smc-pseudo): {self.python_ms:.1f} ms wall ({self.python_cpu_ms:.1f} ms "
+                 f"CPU) per simulated second; ratio {self.python_ms / self.ms_per_axis_second:.0f}x wall, "
+                 f"{self.python_cpu_ms * self.axis_seconds / (1e3 * self.cpu):.0f}x CPU",
                  f"load average {', '.join(f'{x:.2f}' for x in os.getloadavg())}, {os.cpu_count()} cores"]
         for label in RUNS:
             b = self.result.block(label)
@@ -84,10 +86,11 @@ def measure(model: str = "fitting/gms.json", plants: int = 200, python_seconds: 
                                                      "feedforward_force", "position_noise")
            if getattr(run, name) is not None}
     short = replace(run, **cut)
-    p0 = time.perf_counter()
+    p0, q0 = time.perf_counter(), time.process_time()
     short.run(backend="python")
     python_ms = 1e3 * (time.perf_counter() - p0) / (n * scenario.sample_time)
-    return Figures(plants, axis_seconds, wall, cpu, python_ms, result)
+    python_cpu_ms = 1e3 * (time.process_time() - q0) / (n * scenario.sample_time)
+    return Figures(plants, axis_seconds, wall, cpu, python_ms, python_cpu_ms, result)
 
 
 def main() -> None:

@@ -184,3 +184,17 @@ def test_the_gms_refinement_writes_a_correlation_matrix() -> None:
     np.testing.assert_allclose(r, r.T)
     # W_1 + W_2 = F_s is held: the two element forces are fully anti-correlated.
     assert r[named.index("W_1"), named.index("W_2")] == pytest.approx(-1.0, abs=1e-3)
+
+
+@pytest.mark.benchmark
+def test_monte_carlo_cost_per_axis_second_beside_the_python_loop() -> None:
+    import sys
+
+    sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "benchmarks"))
+    from bench_monte_carlo import measure
+
+    figures = measure(plants=10, python_seconds=1.0)
+    print(figures.report())
+    # A ratio of times taken in the same run: the Monte Carlo (simulation and metrics, every core) per
+    # axis per simulated second against one axis of the plain-Python loop; the target is 250x.
+    assert figures.python_ms >= 250.0 * figures.ms_per_axis_second
