@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
 
 import numpy as np
@@ -89,6 +90,9 @@ def test_same_seed_same_block_other_seed_another() -> None:
 
     a, b, c = block(1), block(1), block(2)
     assert a == b
+    with ThreadPoolExecutor(max_workers=2) as pool:  # any executor gives the same block
+        draws = draw_plants(source, scenario.plant, 6, 1)
+        assert run_monte_carlo(scenario, specs, draws, executor=pool).to_dict()["smc-pseudo"] == a
     assert a["glitch_mean"] != c["glitch_mean"] and a["chattering"] != c["chattering"]
     assert a["n"] == 6 and a["glitch_mean"]["p50"] <= a["glitch_mean"]["p95"] <= a["glitch_mean"]["max"]
 
@@ -198,3 +202,15 @@ def test_monte_carlo_cost_per_axis_second_beside_the_python_loop() -> None:
     # A ratio of times taken in the same run: the Monte Carlo (simulation and metrics, every core) per
     # axis per simulated second against one axis of the plain-Python loop; the target is 250x.
     assert figures.python_ms >= 250.0 * figures.ms_per_axis_second
+
+
+def test_monte_carlo_on_a_dask_cluster() -> None:
+    distributed = pytest.importorskip("distributed")
+    mf, scenario = gms_setup({"C": 300.0})
+    source = PlantUncertainty(mf, parameter_uncertainty(mf))
+    draws = draw_plants(source, scenario.plant, 2, 4)
+    specs = [RunSpec("pid")]
+    with distributed.LocalCluster(n_workers=1, threads_per_worker=2, processes=False, dashboard_address=None) \
+            as cluster, distributed.Client(cluster) as client:
+        remote = run_monte_carlo(scenario, specs, draws, executor=client.get_executor())
+    assert remote.to_dict() == run_monte_carlo(scenario, specs, draws).to_dict()
