@@ -240,7 +240,8 @@ def _peak(response: ClosedLoopResponse, keep: slice) -> float:
 
 def evaluate_designs(scenario: Scenario, controller: str, designs: Sequence[dict[str, float]],
                      plants: PlantDraws | None = None, max_chattering: float | None = None,
-                     executor: Executor | None = None) -> list[Evaluation]:
+                     executor: Executor | None = None,
+                     progress: Callable[[int, int], None] | None = None) -> list[Evaluation]:
     """Each design on the nominal plant (or on every drawn plant: p95, max), many per batch.
 
     Parameters
@@ -257,6 +258,8 @@ def evaluate_designs(scenario: Scenario, controller: str, designs: Sequence[dict
         Chattering limit [N].
     executor : concurrent.futures.Executor, optional
         Where :func:`simulate_batch` runs.
+    progress : callable, optional
+        ``progress(done, total)`` in design-plant runs after each batch.
 
     Returns
     -------
@@ -282,6 +285,8 @@ def evaluate_designs(scenario: Scenario, controller: str, designs: Sequence[dict
             with np.errstate(all="ignore"):
                 m = evaluate(scenario, rx, ry)
             figures[first + j] = (m.glitch_mean, m.chattering, max(_peak(rx, keep), _peak(ry, keep)), m.rms_error)
+        if progress:
+            progress(first + len(chunk), len(jobs))
     out = []
     for d, gains in enumerate(designs):
         rows = figures[d * len(true_plants):(d + 1) * len(true_plants)]
@@ -319,7 +324,7 @@ def tune(
     executor : concurrent.futures.Executor, optional
         Where the designs are simulated.
     progress : callable, optional
-        ``progress(done, total, stage)`` after each batch of designs.
+        ``progress(done, total, stage)`` after each batch (``done`` and ``total`` in designs).
 
     Returns
     -------
@@ -341,10 +346,12 @@ def tune(
     done = [0]
 
     def run(designs: list[dict[str, float]], stage: str) -> list[Evaluation]:
-        found = evaluate_designs(scenario, controller, designs, plants, max_chattering, executor)
+        def step(runs: int, of: int) -> None:
+            if progress:
+                progress(min(done[0] + len(designs) * runs // of, total), total, stage)
+
+        found = evaluate_designs(scenario, controller, designs, plants, max_chattering, executor, step)
         done[0] += len(designs)
-        if progress:
-            progress(min(done[0], total), total, stage)
         return found
 
     default, *coarse = run([defaults, *grid], "grid")
