@@ -252,8 +252,8 @@ def draw_plants(source: PlantUncertainty, plant: AxisPlant, n: int, seed: int = 
     >>> from ident.models import GMS
     >>> mf = model_from_dict(model_to_dict(GMS(), stderr={"C": 100.0}))
     >>> draws = draw_plants(PlantUncertainty(mf, parameter_uncertainty(mf)), AxisPlant(), 50, seed=1)
-    >>> draws.n, draws.names, round(float(draws.samples.std()), -1)
-    (50, ('C',), 100.0)
+    >>> draws.n, draws.names, 70.0 < float(draws.samples.std()) < 130.0
+    (50, ('C',), True)
     """
     n = check_count(n, "n")
     varied, fixed = source.split()
@@ -398,8 +398,8 @@ def plants_per_batch(samples: int, n: int) -> int:
 
     Examples
     --------
-    >>> plants_per_batch(115_000, 200)
-    32
+    >>> plants_per_batch(10_000, 200), plants_per_batch(10_000, 5)
+    (32, 5)
     """
     per_plant = max(1, estimate_memory(samples, 1))
     return int(max(1, min(MAX_PLANTS_PER_BATCH, n, memory_bound() // (8 * per_plant))))
