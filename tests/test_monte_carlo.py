@@ -113,7 +113,11 @@ def test_zero_stderr_gives_the_nominal_plant_and_the_plain_runs_metrics() -> Non
             assert block[name]["p50"] == pytest.approx(want, rel=1e-12)
             assert block[name]["p95"] == pytest.approx(want, rel=1e-12)
     fig = mc.plot()
-    assert len(fig.axes) == 3
+    assert len(fig.axes) == 2 * 3
+    import matplotlib.figure
+
+    ax = matplotlib.figure.Figure().subplots()
+    assert mc.plot(ax) is ax.figure and len(ax.get_xticklabels()) == 2
     assert "monte carlo: 4 plants" in mc.report()
 
 

@@ -359,38 +359,42 @@ class MonteCarloResult:
         Parameters
         ----------
         ax : matplotlib Axes, optional
-            Draw the glitch distributions (one histogram per run, p95 marked) into these
-            axes. Without it, a new figure of three panels: glitch, RMS error, chattering.
+            Draw the mean glitch of every run relative to its median [%] (one box per run)
+            into these axes. Without it, a new figure: one row per run, one histogram per
+            metric of :data:`METRICS`, with its p50 (solid) and p95 (dashed).
 
         Returns
         -------
         matplotlib.figure.Figure
         """
         if ax is not None:
-            self._histograms(ax, "glitch_mean")
+            labels = list(self.values)
+            rel = [100.0 * (v / np.median(v) - 1.0) for v in
+                   (self.values[label]["glitch_mean"][np.isfinite(self.values[label]["glitch_mean"])]
+                    for label in labels)]
+            ax.boxplot(rel, whis=(5, 95))
+            ax.set_xticks(range(1, len(labels) + 1), labels)
+            ax.set_ylabel("mean glitch / its median - 1 [%]")
+            ax.set_title(f"Monte Carlo over {self.n} plants (whiskers: p5, p95)")
             return ax.figure
         from matplotlib.backends.backend_agg import FigureCanvasAgg
         from matplotlib.figure import Figure
 
-        fig = Figure(figsize=(13, 4), constrained_layout=True)
+        rows = len(self.values)
+        fig = Figure(figsize=(12, 2.6 * rows + 0.6), constrained_layout=True)
         FigureCanvasAgg(fig)
-        for axis, name in zip(fig.subplots(1, 3), METRICS):
-            self._histograms(axis, name)
-        fig.suptitle(f"Monte Carlo over {self.n} plants ({self.rejected} draws rejected)")
-        return fig
-
-    def _histograms(self, ax: Any, name: str) -> None:
-        unit = METRICS[name]
-        scale, shown = (1e6, "um") if unit == "m" else (1.0, unit)
+        axes = np.atleast_2d(fig.subplots(rows, len(METRICS), squeeze=False))
         for i, (label, metrics) in enumerate(self.values.items()):
-            v = metrics[name][np.isfinite(metrics[name])] * scale
-            color = f"C{i}"
-            ax.hist(v, bins=min(40, max(5, len(v) // 5)), alpha=0.5, color=color, label=label)
-            ax.axvline(float(np.percentile(v, 95)), color=color, linestyle="--", linewidth=1)
-        ax.set_xlabel(f"{name} [{shown}]")
-        ax.set_ylabel("plants")
-        ax.set_title(f"{name} (dashed: p95)")
-        ax.legend(fontsize="small")
+            for axis, name in zip(axes[i], METRICS):
+                scale, unit = (1e6, "um") if METRICS[name] == "m" else (1.0, METRICS[name])
+                v = metrics[name][np.isfinite(metrics[name])] * scale
+                axis.hist(v, bins=min(40, max(5, len(v) // 5)), color=f"C{i}", alpha=0.7)
+                axis.axvline(float(np.percentile(v, 50)), color="k", linewidth=1)
+                axis.axvline(float(np.percentile(v, 95)), color="k", linestyle="--", linewidth=1)
+                axis.set_xlabel(f"{name} [{unit}]")
+                axis.set_ylabel(f"{label}: plants")
+        fig.suptitle(f"Monte Carlo over {self.n} plants ({self.rejected} draws rejected; solid p50, dashed p95)")
+        return fig
 
 
 def plants_per_batch(samples: int, n: int) -> int:
