@@ -56,7 +56,8 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--substeps", type=int, default=1, help="plant integration steps per sample (default 1)")
     p.add_argument("--encoder", type=float, default=5e-9, metavar="M", help="encoder resolution [m] (default 5e-9)")
     p.add_argument("--noise", type=float, default=2e-9, metavar="M", help="encoder noise std [m] (default 2e-9)")
-    p.add_argument("--seed", type=int, default=0, help="seed of the encoder noise (default 0)")
+    p.add_argument("--seed", type=int, default=0, help="seed of the encoder noise and of the --monte-carlo plant draw "
+                   "(default 0)")
     p.add_argument("--observer", type=float, default=0.0, metavar="HZ",
                    help="disturbance-observer bandwidth [Hz] for every run (default 0: off)")
     p.add_argument("--force-limit", type=float, default=None, metavar="N",
@@ -85,6 +86,10 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
                    help="the y axis as the x axis (or as --model-y etc. give it) with its moving mass times M and "
                         "every friction force times F, in its design model and its plant [-] (e.g. mass=0.6,"
                         "friction=0.7: 40 %% lighter, friction 30 %% lower; a factor left out is 1)")
+    p.add_argument("--monte-carlo", type=int, default=None, metavar="N",
+                   help="also run every controller on N >= 1 plants drawn from the true plant's file's standard "
+                        "errors and correlations (--seed seeds the draw; parameters without a standard error are "
+                        "held fixed); adds a monte_carlo block per run to metrics.json and monte_carlo.png")
     p.set_defaults(run=run)
 
 
@@ -185,7 +190,10 @@ def run(args: argparse.Namespace) -> int:
 
     sweep = parse_sweep(args.sweep) if args.sweep else None
     out = Path(args.out if args.out is not None else Path("validation") / args.controller)
-    names = ["metrics.json", "report.txt", "overview.png"] + (["sweep.json", "sweep.png"] if sweep else [])
+    if args.monte_carlo is not None and args.monte_carlo < 1:
+        raise InputError(f"--monte-carlo must be an integer >= 1 (plants to draw); got {args.monte_carlo}")
+    names = ["metrics.json", "report.txt", "overview.png"] + (["sweep.json", "sweep.png"] if sweep else []) \
+        + (["monte_carlo.png"] if args.monte_carlo is not None else [])
     x, y = axis_files(args)
     scale = parse_scale(args.scale_y) if args.scale_y is not None else None
     axes_files = [x] if y is None else [x, y]
@@ -207,7 +215,7 @@ def run(args: argparse.Namespace) -> int:
     scale_y = None if scale is None else AxisScale(*scale)
     run_ = validate(x.model, args.controller, args.compare, args.feedforward, gains, options,
                     plant_params=x.plant_params, plant_model=x.plant_model, baseline=args.baseline,
-                    sweep=sweep, progress=print_progress, y=y, scale_y=scale_y)
+                    sweep=sweep, progress=print_progress, y=y, scale_y=scale_y, monte_carlo=args.monte_carlo)
     files = OutputSet()
     for name, content in run_.files().items():
         if isinstance(content, str):
