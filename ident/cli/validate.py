@@ -29,10 +29,14 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--plant-model", default=None, metavar="FILE",
                    help="true plant to run against (e.g. a *.truth.json): validation under model mismatch "
                         "(default: the design model itself)")
-    p.add_argument("--controller", required=True, choices=list(CONTROLLERS),
-                   help="; ".join(f"{name}: {entry.summary}" for name, entry in CONTROLLERS.items()))
+    runs = [f"{name}{suffix}" for suffix in ("", "+ff", "+rc", "+ff+rc") for name in CONTROLLERS]
+    p.add_argument("--controller", required=True, choices=runs, metavar="CTRL",
+                   help="; ".join(f"{name}: {entry.summary}" for name, entry in CONTROLLERS.items())
+                   + "; append +rc for repetitive control (e.g. pid+rc)")
     p.add_argument("--compare", nargs="+", default=[], metavar="CTRL",
-                   help="more runs on the same scenario; append +ff for friction feedforward (e.g. smc-pseudo+ff)")
+                   help="more runs on the same scenario; append +ff for friction feedforward (e.g. smc-pseudo+ff), "
+                        "+rc for repetitive control (a memory loop of one revolution; circle or sine reference, "
+                        "a whole number of samples a revolution, --duration of 2 revolutions or more), or +ff+rc")
     p.add_argument("--feedforward", default="none", choices=["none", "static", "gms"],
                    help="friction feedforward of --controller and of the +ff runs: static map at the reference "
                         "velocity, or the dynamic model driven by the reference (default none; +ff runs use gms "
@@ -58,13 +62,14 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--force-limit", type=float, default=None, metavar="N",
                    help="motor force limit [N], > 0 (default: the plant model file's, else 400)")
     for name, (unit, meaning, ctrls) in GAINS.items():
-        p.add_argument(f"--{name}", type=float, default=None,
+        p.add_argument(f"--{name.replace('_', '-')}", dest=name, type=float, default=None,
                        help=f"{meaning} [{unit}] (default {DEFAULT_GAINS[name]:g}; {', '.join(ctrls)})")
     p.add_argument("--sweep", default=None, metavar="PARAM=START:STOP:N",
                    help=f"run --controller for N values of one gain ({', '.join(GAINS)}), log-spaced when the "
                         "range spans a decade or more; writes sweep.json and sweep.png")
     p.add_argument("--out", default=None, metavar="DIR", help="output folder (default validation/<controller>/); only "
-                   "the command's own files (metrics.json, report.txt, overview.png, sweep.*) are written there")
+                   "the command's own files (metrics.json, report.txt, overview.png, glitch_per_revolution.png, "
+                   "sweep.*) are written there")
     p.add_argument("--plot", default=None, metavar="FILE", help="also write the overview figure here")
     p.set_defaults(run=run)
 
@@ -114,7 +119,8 @@ def run(args: argparse.Namespace) -> int:
 
     sweep = parse_sweep(args.sweep) if args.sweep else None
     out = Path(args.out if args.out is not None else Path("validation") / args.controller)
-    names = ["metrics.json", "report.txt", "overview.png"] + (["sweep.json", "sweep.png"] if sweep else [])
+    names = ["metrics.json", "report.txt", "overview.png", "glitch_per_revolution.png"] \
+        + (["sweep.json", "sweep.png"] if sweep else [])
     inputs = [p for p in (args.model, args.plant_params, args.plant_model, args.reference) if p]
     check_output_path(out, folder=True, inputs=inputs, names=names, flag="--out")
     if args.plot:

@@ -14,6 +14,8 @@ Examples
 ('bandwidth',)
 >>> GAINS["kv"][0]
 'cmd s/m'
+>>> ADD_ONS["rc"].gains
+('rc_gain', 'rc_lead')
 """
 
 from __future__ import annotations
@@ -55,6 +57,9 @@ GAINS: dict[str, tuple[str, str, float]] = {
     "phi": ("m/s", "boundary-layer width, sw = sat(s / phi)", 2e-4),
     "kp": ("1/s", "EMPS position gain: velocity demand per metre of error", 160.18),
     "kv": ("cmd s/m", "EMPS velocity gain: command per m/s of velocity error", 243.45),
+    "rc_gain": ("N/m", "repetitive-control learning gain k_rc: force learnt per metre of error per period", 2e6),
+    "rc_lead": ("samples", "repetitive-control phase lead: the error this many samples later in the last period",
+                25.0),
 }
 """Gains a user may set: name -> (unit, meaning, default)."""
 
@@ -76,6 +81,16 @@ CONTROLLERS: dict[str, ControllerEntry] = {
     )
 }
 """Registered controllers by name."""
+
+ADD_ONS: dict[str, ControllerEntry] = {
+    entry.name: entry
+    for entry in (
+        ControllerEntry("rc", "ident.control.repetitive:RepetitiveControl",
+                        "repetitive control: a memory loop of one reference period with a robustness filter",
+                        ("rc_gain", "rc_lead")),
+    )
+}
+"""Add-ons any controller can carry (run label ``CTRL+NAME``), with the gains they read."""
 
 
 def names() -> tuple[str, ...]:

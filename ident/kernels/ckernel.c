@@ -6,6 +6,7 @@
  *   ident/control/cascade.py  (cascade_step) ident/control/emps.py (emps_step)
  *   ident/simulation/engine.py (run_loop: loop properties and the exact static-friction plant step)
  *   ident/simulation/engine.py (run_closed_loop, with the disturbance observer)
+ *   ident/control/repetitive.py (repetitive_step: the memory loop of one period)
  *   ident/models/dynamic.py    (simulate_displacement of the dynamic models)
  * Every expression keeps the reference's operation order, and the transcendental
  * functions are the C library's exp/pow/floor that CPython's math module and float
@@ -20,7 +21,7 @@
 #include <math.h>
 #include <stdint.h>
 
-#define IDENT_KERNEL_ABI 1
+#define IDENT_KERNEL_ABI 2
 
 /* Kind numbers: the #define block that ident/kernels/layout.py (c_header) prepends to
  * this file at build time, the one table of both backends. */
@@ -431,10 +432,40 @@ static inline double control_step(int ck, const double *c, double *cs, double r,
         F = STEP;                                                                         \
     }
 
+/* ---- repetitive control (ident/control/repetitive.py: repetitive_step) --------- */
+
+/* rp = [on, N, lead, k_rc, nq, q (nq)], rs = [slot, u_rc ring (N + nq / 2 + 1), e ring (same)]. */
+static inline double repetitive_step(const double *rp, double *rs, double e)
+{
+    const int n = (int)rp[1], lead = (int)rp[2], nq = (int)rp[4];
+    const double k_rc = rp[3];
+    const int m = nq / 2;
+    const int size = n + m + 1;
+    const int slot = (int)rs[0];
+    double u = 0.0;
+    for (int i = 0; i < nq; i++) {
+        int iu = slot - n + i - m;
+        if (iu < 0) {
+            iu += size;
+        }
+        int ie = iu + lead;
+        if (ie >= size) {
+            ie -= size;
+        }
+        u += rp[5 + i] * (rs[1 + iu] + k_rc * rs[1 + size + ie]);
+    }
+    rs[1 + slot] = u;
+    rs[1 + size + slot] = e;
+    rs[0] = (double)(slot + 1 < size ? slot + 1 : 0);
+    return u;
+}
+
 /* Returns 0, or -1 for an unknown friction or controller kind. u_ff, f_ext and y_noise
- * may be NULL (all zero). The states fs, cs and obs are updated in place. */
+ * may be NULL (all zero); rp and rs NULL: no repetitive controller. The states fs, cs,
+ * obs and rs are updated in place. */
 int ident_closed_loop(int fk, const double *fp, double *fs, int ck, const double *cp, double *cs,
-                      const double *ob, double *obs, double mass, double damping, double u_max,
+                      const double *ob, double *obs, const double *rp, double *rs, double mass,
+                      double damping, double u_max,
                       double Ts, int substeps, int64_t n, const double *r, const double *v_ref,
                       const double *a_ref, const double *u_ff, const double *f_ext,
                       const double *y_noise, double quantum, double x0, double *out_x,
@@ -458,6 +489,9 @@ int ident_closed_loop(int fk, const double *fp, double *fs, int ck, const double
         }
         const double uff = u_ff ? u_ff[k] : 0.0;
         double u = control_step(ck, cp, cs, r[k], v_ref[k], a_ref[k], y, uff, Ts);
+        if (rp && rs) {
+            u += repetitive_step(rp, rs, r[k] - y);
+        }
         if (observer) {
             const double m_hat = ob[1], d_hat = ob[2], l1 = ob[3], l2 = ob[4], l3 = ob[5];
             if (obs[3] != 0.0) {
@@ -578,7 +612,8 @@ int ident_gradient(const double *f, int64_t n, double dx, double *out)
  * numpy.arange(n) * Ts; v_ref and a_ref are copied, or numpy.gradient of r and of v_ref
  * when NULL; then the closed loop. Other arguments as ident_closed_loop. */
 int ident_simulate(int fk, const double *fp, double *fs, int ck, const double *cp, double *cs,
-                   const double *ob, double *obs, double mass, double damping, double u_max,
+                   const double *ob, double *obs, const double *rp, double *rs, double mass,
+                   double damping, double u_max,
                    double Ts, int substeps, int64_t n, const double *r, const double *v_ref,
                    const double *a_ref, const double *u_ff, const double *f_ext,
                    const double *y_noise, double quantum, double x0, double *out)
@@ -604,7 +639,7 @@ int ident_simulate(int fk, const double *fp, double *fs, int ck, const double *c
     } else {
         ident_gradient(vr, n, Ts, ar);
     }
-    return ident_closed_loop(fk, fp, fs, ck, cp, cs, ob, obs, mass, damping, u_max, Ts, substeps, n,
+    return ident_closed_loop(fk, fp, fs, ck, cp, cs, ob, obs, rp, rs, mass, damping, u_max, Ts, substeps, n,
                              r, vr, ar, u_ff, f_ext, y_noise, quantum, x0, out + 3 * n,
                              out + 4 * n, out + 5 * n, out + 6 * n, out + 7 * n);
 }

@@ -62,7 +62,7 @@ from numpy.typing import ArrayLike, NDArray
 
 from ident.kernels.layout import c_header, controller_sizes, friction_sizes
 
-ABI = 1
+ABI = 2
 """ABI version the Python side expects from ``ident_kernel_abi()`` of the library."""
 
 FLAGS = ("-O2", "-shared", "-fPIC", "-ffp-contract=off", "-fno-fast-math")
@@ -194,6 +194,23 @@ def _check_vectors(fk: int, fp: Sequence[float], fs: Sequence[float], ck: int, c
             raise ValueError(f"{name} must have {size} values for these kernel kinds; got {len(values)}")
 
 
+def _repetitive_vectors(rp: Sequence[float] | None, rs: Sequence[float] | None) -> tuple[Sequence[float], ...]:
+    """``(rp, rs)`` of a repetitive controller after the size checks, or ``()`` for none."""
+    if rp is None and rs is None:
+        return ()
+    if rp is None or rs is None:
+        raise ValueError("rp and rs must be given together")
+    if len(rp) < 5 or rp[0] != 1.0 or len(rp) != 5 + int(rp[4]) or int(rp[4]) % 2 != 1:
+        raise ValueError(f"rp must be [1, N, lead, k_rc, nq, q (nq, odd)]; got {len(rp)} values")
+    n, lead, m = int(rp[1]), int(rp[2]), int(rp[4]) // 2
+    if not (n >= 2 * m + 2 and 0 <= lead <= n - m - 1):
+        raise ValueError(f"rp: period {n} and lead {lead} out of range for {2 * m + 1} taps")
+    size = n + m + 1
+    if len(rs) != 1 + 2 * size or not 0 <= int(rs[0]) < size:
+        raise ValueError(f"rs must have {1 + 2 * size} values with its slot in [0, {size}); got {len(rs)}")
+    return rp, rs
+
+
 def _signals(n: int, signals: Sequence[object]) -> list[NDArray[np.float64] | None]:
     """Contiguous float64 copies (or views) of the per-sample signals, each of length ``n``."""
     out = [None if a is None else np.ascontiguousarray(a, dtype=np.float64) for a in signals]
@@ -251,7 +268,7 @@ class KernelLibrary:
             raise OSError(f"{path}: kernel ABI {abi}, expected {ABI}")
         lib.ident_closed_loop.restype = _I
         lib.ident_closed_loop.argtypes = [
-            _I, _P, _P, _I, _P, _P, _P, _P, _D, _D, _D, _D, _I, _I64,
+            _I, _P, _P, _I, _P, _P, _P, _P, _P, _P, _D, _D, _D, _D, _I, _I64,
             _P, _P, _P, _P, _P, _P, _D, _D, _P, _P, _P, _P, _P,
         ]
         lib.ident_drive.restype = _I
@@ -260,7 +277,7 @@ class KernelLibrary:
         lib.ident_gradient.argtypes = [_P, _I64, _D, _P]
         lib.ident_simulate.restype = _I
         lib.ident_simulate.argtypes = [
-            _I, _P, _P, _I, _P, _P, _P, _P, _D, _D, _D, _D, _I, _I64,
+            _I, _P, _P, _I, _P, _P, _P, _P, _P, _P, _D, _D, _D, _D, _I, _I64,
             _P, _P, _P, _P, _P, _P, _D, _D, _P,
         ]
         return cls(path=path, cdll=lib, abi=abi)
@@ -276,13 +293,15 @@ class KernelLibrary:
         quantum: float, x0: float,
         out_x: NDArray[np.float64], out_y: NDArray[np.float64], out_v: NDArray[np.float64],
         out_u: NDArray[np.float64], out_f: NDArray[np.float64],
+        rp: Sequence[float] | None = None, rs: MutableSequence[float] | None = None,
     ) -> None:
         """:func:`ident.simulation.engine.run_closed_loop` in C: same arguments and units.
 
         The per-sample signals are array-likes of ``n = len(r)`` samples (``u_ff``,
         ``f_ext`` and ``y_noise`` may be ``None``: zero); the outputs are writable
-        C-contiguous float64 arrays of ``n`` samples; the states ``fs``, ``cs`` and
-        ``obs`` (lists or float64 arrays) are updated in place.
+        C-contiguous float64 arrays of ``n`` samples; the states ``fs``, ``cs``,
+        ``obs`` and ``rs`` (lists or float64 arrays) are updated in place. ``rp, rs``: the
+        repetitive controller (:meth:`ident.control.repetitive.RepetitiveControl.kernel`), or None.
 
         Examples
         --------
@@ -309,15 +328,17 @@ class KernelLibrary:
         outs = [_writable_f64(o, n, name) for o, name in
                 zip((out_x, out_y, out_v, out_u, out_f), ("out_x", "out_y", "out_v", "out_u", "out_f"))]
         _check_vectors(fk, fp, fs, ck, cp, cs, ob, obs)
-        pack, ptrs = _pack((fp, fs, cp, cs, ob, obs))
+        vectors = (fp, fs, cp, cs, ob, obs, *_repetitive_vectors(rp, rs))
+        pack, ptrs = _pack(vectors)
+        rc_ptrs = ptrs[6:8] if len(vectors) == 8 else [None, None]
         rc = self.cdll.ident_closed_loop(
-            fk, ptrs[0], ptrs[1], ck, ptrs[2], ptrs[3], ptrs[4], ptrs[5],
+            fk, ptrs[0], ptrs[1], ck, ptrs[2], ptrs[3], ptrs[4], ptrs[5], *rc_ptrs,
             mass, damping, u_max, Ts, substeps, n,
             *[None if a is None else _addr(a) for a in sig], quantum, x0, *[_addr(o) for o in outs],
         )
         if rc != 0:
             raise ValueError(f"unknown friction kind {fk!r} or controller kind {ck!r}")
-        _unpack(pack, (fp, fs, cp, cs, ob, obs))
+        _unpack(pack, vectors)
 
     def simulate(
         self,
@@ -328,6 +349,7 @@ class KernelLibrary:
         r: NDArray[np.float64], v_ref: NDArray[np.float64] | None, a_ref: NDArray[np.float64] | None,
         u_ff: NDArray[np.float64] | None, f_ext: NDArray[np.float64] | None, y_noise: NDArray[np.float64] | None,
         quantum: float, x0: float,
+        rp: Sequence[float] | None = None, rs: MutableSequence[float] | None = None,
     ) -> NDArray[np.float64]:
         """The whole of ``simulate_closed_loop``'s numerics in one call (one buffer out).
 
@@ -356,16 +378,18 @@ class KernelLibrary:
         if n < 2:
             raise ValueError("r must have at least 2 samples")
         _check_vectors(fk, fp, fs, ck, cp, cs, ob, obs)
-        pack, ptrs = _pack((fp, fs, cp, cs, ob, obs))
+        vectors = (fp, fs, cp, cs, ob, obs, *_repetitive_vectors(rp, rs))
+        pack, ptrs = _pack(vectors)
+        rc_ptrs = ptrs[6:8] if len(vectors) == 8 else [None, None]
         out = np.empty((8, n))
         rc = self.cdll.ident_simulate(
-            fk, ptrs[0], ptrs[1], ck, ptrs[2], ptrs[3], ptrs[4], ptrs[5],
+            fk, ptrs[0], ptrs[1], ck, ptrs[2], ptrs[3], ptrs[4], ptrs[5], *rc_ptrs,
             mass, damping, u_max, Ts, substeps, n,
             *[None if a is None else _addr(a) for a in sig], quantum, x0, _addr(out),
         )
         if rc != 0:
             raise ValueError(f"unknown friction kind {fk!r} or controller kind {ck!r}")
-        _unpack(pack, (fp, fs, cp, cs, ob, obs))
+        _unpack(pack, vectors)
         return out
 
     def gradient(

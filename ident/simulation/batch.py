@@ -51,6 +51,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from ident.control import PIDController, SMCController
+from ident.control.repetitive import RepetitiveControl
 from ident.kernels import native
 from ident.models.plant import AxisPlant
 from ident.simulation.engine import BACKENDS, ClosedLoopResponse, simulate_closed_loop
@@ -63,8 +64,8 @@ class ClosedLoopRun:
     Parameters and units are those of
     :func:`~ident.simulation.engine.simulate_closed_loop` (positions [m], velocities
     [m/s], accelerations [m/s^2], forces [N], ``sample_time`` [s],
-    ``observer_bandwidth_hz`` [Hz]). Arrays are stored as given: scenarios of a sweep
-    can share one reference array (it is then pickled once per chunk).
+    ``observer_bandwidth_hz`` [Hz], ``repetitive`` a repetitive controller or None). Arrays are
+    stored as given: scenarios of a sweep can share one reference array (it is then pickled once per chunk).
     """
 
     plant: AxisPlant
@@ -80,6 +81,7 @@ class ClosedLoopRun:
     encoder_resolution: float = 0.0
     x0: float = 0.0
     observer_bandwidth_hz: float = 0.0
+    repetitive: RepetitiveControl | None = None
 
     def run(self, backend: str = "auto") -> ClosedLoopResponse:
         """Simulate this scenario in this process (:func:`simulate_closed_loop`)."""

@@ -30,6 +30,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from ident.control import CONTROL_STEPS, CascadeController, EMPSController, PIDController, SMCController
+from ident.control.repetitive import RepetitiveControl, repetitive_step
 from ident.kernels import friction as kernels
 from ident.kernels import native
 from ident.models.plant import AxisPlant
@@ -67,6 +68,7 @@ def run_closed_loop(
     y_noise: list[float],
     quantum: float, x0: float,
     out_x: list[float], out_y: list[float], out_v: list[float], out_u: list[float], out_f: list[float],
+    rp: list[float] | None = None, rs: list[float] | None = None,
 ) -> None:
     """Plain-Python kernel of the closed loop (reference backend).
 
@@ -75,7 +77,9 @@ def run_closed_loop(
     :func:`observer_kernel`; ``ob[0] = 0`` switches it off), the plant, the sample time and sub-steps, the
     per-sample signals and the output lists (filled in place, one value per sample:
     true position, measured position, velocity, motor force, friction force, each at the
-    start of the sample).
+    start of the sample). ``rp, rs`` (:meth:`~ident.control.repetitive.RepetitiveControl.kernel`,
+    ``None``: none) add a repetitive controller on the measured error to the command
+    before the observer and the saturation.
     """
     friction_step = kernels.STEPS[fk]
     control_step = CONTROL_STEPS[ck]
@@ -89,6 +93,8 @@ def run_closed_loop(
         if quantum > 0.0:
             y = quantum * math.floor(y / quantum + 0.5)
         u = control_step(cp, cs, r[k], v_ref[k], a_ref[k], y, u_ff[k], Ts)
+        if rp is not None and rs is not None:
+            u += repetitive_step(rp, rs, r[k] - y)
         if ob[0] != 0.0:
             # Extended-state observer of the lumped disturbance force (friction and more).
             m_hat, d_hat, l1, l2, l3 = ob[1], ob[2], ob[3], ob[4], ob[5]
@@ -222,6 +228,7 @@ def simulate_closed_loop(
     encoder_resolution: float = 0.0,
     x0: float = 0.0,
     observer_bandwidth_hz: float = 0.0,
+    repetitive: RepetitiveControl | None = None,
     backend: str = "auto",
 ) -> ClosedLoopResponse:
     """Run one axis in closed loop on a sampled reference.
@@ -256,6 +263,9 @@ def simulate_closed_loop(
     observer_bandwidth_hz : float
         Bandwidth of the disturbance observer [Hz] (0: no observer); it uses the
         controller's model mass and damping (:func:`observer_kernel`).
+    repetitive : RepetitiveControl, optional
+        A repetitive controller whose force is added to the controller's before the
+        saturation (its period in samples of this run); None: none.
     backend : {"auto", "python", "c"}
         ``auto``: the compiled kernel when a C compiler is available (built once and
         cached, see :mod:`ident.kernels.native`), else the plain-Python reference
@@ -299,10 +309,11 @@ def simulate_closed_loop(
     model_mass = getattr(controller, "mass", getattr(controller, "m_ff", plant.mass)) or plant.mass
     ob, obs = observer_kernel(model_mass, getattr(controller, "damping", 0.0), observer_bandwidth_hz)
     args = (float(plant.mass), float(plant.damping), float(plant.force_limit), float(sample_time), int(substeps))
+    rp, rs = (None, None) if repetitive is None else repetitive.kernel()
     if lib is not None:
         # One C call: t, the default feedforward signals (numpy.gradient, same numbers) and the loop.
         t, vr, _, x, y, v, u, f = lib.simulate(fk, fp, fs, ck, cp, cs, ob, obs, *args, r, vr, ar, ff, fe, yn,
-                                               float(encoder_resolution), float(x0))
+                                               float(encoder_resolution), float(x0), rp, rs)
     else:
         # Default feedforward signals: central differences of the reference.
         vr = np.gradient(r, sample_time) if vr is None else vr
@@ -311,7 +322,8 @@ def simulate_closed_loop(
         outs = [[0.0] * n for _ in range(5)]
         run_closed_loop(fk, fp, fs, ck, cp, cs, ob, obs, *args, r.tolist(), vr.tolist(), ar.tolist(),
                         zeros if ff is None else ff.tolist(), zeros if fe is None else fe.tolist(),
-                        zeros if yn is None else yn.tolist(), float(encoder_resolution), float(x0), *outs)
+                        zeros if yn is None else yn.tolist(), float(encoder_resolution), float(x0),
+                        outs[0], outs[1], outs[2], outs[3], outs[4], rp, rs)
         x, y, v, u, f = (np.array(o) for o in outs)
         t = np.arange(n) * sample_time
     return ClosedLoopResponse(

@@ -7,18 +7,23 @@ Examples
 ['K', 'lam', 'phi']
 >>> GAINS["bandwidth"][2]
 ('pid', 'cascade')
+>>> GAINS["rc_gain"][2]
+('+rc',)
 """
 
 from __future__ import annotations
 
+from ident.control.registry import ADD_ONS as _ADD_ONS
 from ident.control.registry import CONTROLLERS as _REGISTRY
 from ident.control.registry import GAINS as _GAINS
 
 CONTROLLERS = tuple(_REGISTRY)
 
-# Gains a user may set (flags and --sweep): name -> (unit, meaning, controllers it applies to).
+# Gains a user may set (flags and --sweep): name -> (unit, meaning, controllers it applies to);
+# an add-on's gains apply to the runs labelled CTRL+NAME, written "+NAME".
 GAINS: dict[str, tuple[str, str, tuple[str, ...]]] = {
-    name: (unit, meaning, tuple(c for c, e in _REGISTRY.items() if name in e.gains))
+    name: (unit, meaning, tuple(c for c, e in _REGISTRY.items() if name in e.gains)
+           + tuple(f"+{a}" for a, e in _ADD_ONS.items() if name in e.gains))
     for name, (unit, meaning, _) in _GAINS.items()
 }
 DEFAULT_GAINS = {name: default for name, (_, _, default) in _GAINS.items()}

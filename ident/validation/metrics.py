@@ -329,6 +329,9 @@ class RunMetrics:
         RMS motor force [N] (both axes pooled).
     glitch_reduction_pct : float or None
         ``(G_base - G) / G_base * 100`` against the baseline run.
+    glitch_per_revolution : tuple of float
+        Mean glitch height of each whole revolution (or sine period) in the evaluation
+        window [m] (:func:`glitch_per_revolution`; empty for a reference from a file).
     """
 
     rms_error: float
@@ -344,6 +347,7 @@ class RunMetrics:
     chattering: float
     control_effort: float
     glitch_reduction_pct: float | None = None
+    glitch_per_revolution: tuple[float, ...] = ()
 
     def to_dict(self) -> dict:
         """JSON-ready values (contract keys of ``metrics.json`` first)."""
@@ -355,8 +359,9 @@ class RunMetrics:
             "max_error_x": self.max_error_x, "max_error_y": self.max_error_y,
             "contour_rms": self.contour_rms, "contour_max": self.contour_max,
             "control_effort": self.control_effort,
+            "glitch_per_revolution": list(self.glitch_per_revolution),
             "units": {"rms_error": "m", "max_error": "m", "glitches": "m", "glitch_mean": "m", "chattering": "N",
-                      "control_effort": "N", "glitch_reduction_pct": "%"},
+                      "control_effort": "N", "glitch_reduction_pct": "%", "glitch_per_revolution": "m"},
         }
 
 
@@ -380,3 +385,54 @@ def rms(values: NDArray[np.float64]) -> float:
     3.0
     """
     return float(np.sqrt(np.mean(np.square(values))))
+
+
+REVERSALS_PER_PERIOD = {"circle": 4, "sine": 2}
+"""Reversals evaluated in one revolution (circle: the four quadrant crossings) or one sine period."""
+
+
+def glitch_per_revolution(glitches: NDArray[np.float64] | tuple[float, ...], kind: str) -> tuple[float, ...]:
+    """Mean glitch height of each revolution [m]: the glitches in consecutive groups of one period.
+
+    Parameters
+    ----------
+    glitches : array_like
+        Glitch height after each reversal, in time order [m] (:func:`glitch_heights`).
+    kind : str
+        Reference kind: ``circle`` (4 reversals a revolution), ``sine`` (2 a period); any
+        other (a reference from a file, no period) gives an empty tuple.
+
+    Returns
+    -------
+    tuple of float
+        One mean per whole revolution; an incomplete last group is left out.
+
+    Examples
+    --------
+    >>> [round(g * 1e6, 9) for g in glitch_per_revolution([4e-6, 2e-6, 4e-6, 2e-6, 1e-6, 1e-6, 1e-6, 1e-6, 9e-6],
+    ...                                                   "circle")]
+    [3.0, 1.0]
+    >>> glitch_per_revolution([1e-6, 2e-6], "csv")
+    ()
+    """
+    per = REVERSALS_PER_PERIOD.get(kind, 0)
+    g = np.asarray(glitches, dtype=float)
+    if per == 0 or len(g) < per:
+        return ()
+    whole = len(g) // per
+    return tuple(float(v) for v in g[:whole * per].reshape(whole, per).mean(axis=1))
+
+
+def per_revolution_text(values: tuple[float, ...]) -> str:
+    """The per-revolution glitches for a report line (in um), empty below two revolutions.
+
+    Examples
+    --------
+    >>> per_revolution_text((3e-6, 1.25e-6))
+    '  per rev [um]: 3.000 1.250'
+    >>> per_revolution_text((3e-6,))
+    ''
+    """
+    if len(values) < 2:
+        return ""
+    return "  per rev [um]: " + " ".join(f"{v * 1e6:.3f}" for v in values)

@@ -9,9 +9,11 @@ from concurrent.futures import Executor
 from dataclasses import dataclass
 from typing import Any
 
+from ident.control.repetitive import RepetitiveControl, period_samples
 from ident.errors import InputError
 from ident.models.base import is_dynamic
 from ident.validation.build import ScenarioOptions, ScenarioSetup, build_scenario, check_sampling, loop_bandwidths
+from ident.validation.gains import DEFAULT_GAINS
 from ident.validation.scenario import (
     CONTROLLERS,
     RunSpec,
@@ -26,40 +28,148 @@ FEEDFORWARD = ("none", "static", "gms")
 
 
 
+def parse_run(item: str, parameter: str = "compare") -> tuple[str, bool, bool]:
+    """``CTRL[+ff][+rc]`` -> (controller, feedforward, repetitive); anything else: InputError.
+
+    Examples
+    --------
+    >>> parse_run("smc-pseudo+ff+rc")
+    ('smc-pseudo', True, True)
+    >>> parse_run("pid+rc+ff")  # doctest: +ELLIPSIS
+    Traceback (most recent call last):
+    ...
+    ident.errors.InputError: The 'compare' parameter 'pid+rc+ff' is not a run; ... optionally with +ff, +rc or +ff+rc.
+    """
+    name, _, rest = item.partition("+")
+    suffix = "+" + rest if rest else ""
+    if name not in CONTROLLERS or suffix not in ("", "+ff", "+rc", "+ff+rc"):
+        raise InputError(f"The {parameter!r} parameter {item!r} is not a run; "
+                         f"expected one of {', '.join(CONTROLLERS)}, optionally with +ff, +rc or +ff+rc.")
+    return name, suffix.startswith("+ff"), suffix.endswith("+rc")
+
+
 def run_specs(controller: str, compare: Sequence[str] = (), feedforward: str = "none",
-              gains: dict | None = None, dynamic: bool = True) -> list[RunSpec]:
+              gains: dict | None = None, dynamic: bool = True, period: int | None = None) -> list[RunSpec]:
     """The runs of a comparison: ``controller`` with ``feedforward``, then each of ``compare``.
 
-    A ``compare`` item is a controller name, optionally with ``+ff``: friction feedforward
-    of kind ``feedforward``, or when that is ``none`` ``gms`` for a dynamic design model
-    and ``static`` otherwise.
+    A run is a controller name, optionally with ``+ff``: friction feedforward of kind
+    ``feedforward``, or when that is ``none`` ``gms`` for a dynamic design model and
+    ``static`` otherwise; and with ``+rc``: repetitive control
+    (:class:`~ident.control.repetitive.RepetitiveControl`, gains ``rc_gain`` and
+    ``rc_lead``) of ``period`` samples a revolution, which a ``+rc`` run requires.
 
     Examples
     --------
     >>> [s.label for s in run_specs("pid", ["smc", "smc-pseudo+ff"])]
     ['pid', 'smc', 'smc-pseudo+ff']
+    >>> [s.label for s in run_specs("pid", ["pid+rc", "smc-pseudo+ff+rc"], period=100000)]
+    ['pid', 'pid+rc', 'smc-pseudo+ff+rc']
     """
     gains = dict(gains or {})
     check_gains(gains)
-    if controller not in CONTROLLERS:
-        raise InputError(f"The 'controller' parameter must be one of {', '.join(CONTROLLERS)}. "
-                         f"Got {controller!r} instead.")
     if feedforward not in FEEDFORWARD:
         raise InputError(f"The 'feedforward' parameter must be one of {', '.join(FEEDFORWARD)}. "
                          f"Got {feedforward!r} instead.")
+    if controller not in CONTROLLERS and "+" not in str(controller):
+        raise InputError(f"The 'controller' parameter must be one of {', '.join(CONTROLLERS)}. "
+                         f"Got {controller!r} instead.")
     ff_default = feedforward if feedforward != "none" else ("gms" if dynamic else "static")
-    specs = [RunSpec(controller, feedforward, gains)]
-    for item in compare:
-        name, plus, _ = item.partition("+")
-        if name not in CONTROLLERS or (plus and item != name + "+ff"):
-            raise InputError(f"The 'compare' parameter {item!r} is not a run; "
-                             f"expected one of {', '.join(CONTROLLERS)}, "
-                             "optionally with +ff.")
-        specs.append(RunSpec(name, ff_default if plus else "none", gains))
+    items = [(*parse_run(controller, "controller"), True), *((*parse_run(item), False) for item in compare)]
+    if any(rc for _, _, rc, _ in items) and period is None:
+        raise InputError("The 'period' parameter must be given for a +rc run: repetitive control needs a "
+                         "periodic reference (circle or sine).")
+    rc_gains = {**DEFAULT_GAINS, **gains}
+    specs = []
+    for name, plus_ff, rc, first in items:
+        ff = (feedforward if not plus_ff else ff_default) if first else (ff_default if plus_ff else "none")
+        repetitive = RepetitiveControl.for_design(period, rc_gains) if rc and period is not None else None
+        specs.append(RunSpec(name, ff, gains, repetitive=repetitive))
     labels = [s.label for s in specs]
     if len(set(labels)) != len(labels):
         raise InputError(f"The 'compare' parameter must name each run once. Got {', '.join(labels)} instead.")
     return specs
+
+
+def reference_period(options: ScenarioOptions) -> int:
+    """Samples per revolution of the scenario's reference, for repetitive control (InputError if none).
+
+    The reference must be the circle or the sine (a file has no period), the period
+    ``1 / frequency`` a whole number of samples, and the evaluated duration at least two
+    revolutions.
+
+    Examples
+    --------
+    >>> reference_period(ScenarioOptions(duration=50.0))
+    100000
+    >>> reference_period(ScenarioOptions())  # doctest: +ELLIPSIS
+    Traceback (most recent call last):
+    ...
+    ident.errors.InputError: The 'duration' parameter must cover at least 2 revolutions ... Got None instead ...
+    """
+    if options.reference not in ("circle", "sine"):
+        raise InputError(f"The 'reference' parameter must be circle or sine for repetitive control (a +rc run "
+                         f"needs a periodic reference). Got {options.reference!r} instead.")
+    n = period_samples(options.frequency, options.sample_time)
+    revolutions = 1.0 if options.duration is None else options.duration * options.frequency
+    if revolutions < 2.0 - 1e-9:
+        got = "None instead (one revolution)" if options.duration is None else f"{options.duration!r} instead"
+        raise InputError(f"The 'duration' parameter must cover at least 2 revolutions for repetitive control "
+                         f"({2.0 / options.frequency:g} s at {options.frequency:g} Hz). Got {got}.")
+    return n
+
+
+@dataclass(frozen=True)
+class RevolutionGlitches:
+    """Mean glitch height of each revolution, per run (the learning of repetitive control).
+
+    Attributes
+    ----------
+    runs : dict
+        Run label -> mean glitch of each revolution [m]
+        (:attr:`~ident.validation.metrics.RunMetrics.glitch_per_revolution`).
+
+    Examples
+    --------
+    >>> g = RevolutionGlitches({"pid": (8e-6, 8e-6), "pid+rc": (8e-6, 5e-6)})
+    >>> print(g.report())
+    glitch per revolution [um]
+    run                    1       2
+    pid                8.000   8.000
+    pid+rc             8.000   5.000
+    >>> len(g.plot().axes)
+    1
+    """
+
+    runs: dict[str, tuple[float, ...]]
+
+    @property
+    def revolutions(self) -> int:
+        """Most revolutions of any run."""
+        return max((len(v) for v in self.runs.values()), default=0)
+
+    def report(self) -> str:
+        """A table: one row per run, one column per revolution [um]."""
+        lines = ["glitch per revolution [um]",
+                 f"{'run':<16}" + "".join(f"{i + 1:>8}" for i in range(self.revolutions))]
+        lines += [f"{label:<16}" + "".join(f"{v * 1e6:>8.3f}" for v in values) for label, values in self.runs.items()]
+        return "\n".join(lines)
+
+    def to_dict(self) -> dict[str, Any]:
+        """``{label: [glitch of each revolution]}`` [m]."""
+        return {label: list(values) for label, values in self.runs.items()}
+
+    def plot(self, ax: Any = None) -> Any:
+        """The glitch of each run against the revolution (into ``ax``, or a new figure); returns the figure."""
+        from ident.plotting import axes_figure
+
+        fig, axes = axes_figure(ax, size=(6.0, 4.0))
+        target = axes[0, 0]
+        for label, values in self.runs.items():
+            target.plot(range(1, len(values) + 1), [v * 1e6 for v in values], "o-", label=label)
+        target.set(xlabel="revolution", ylabel="mean glitch [um]", ylim=(0.0, None))
+        if self.runs:
+            target.legend()
+        return fig
 
 
 @dataclass(frozen=True)
@@ -95,6 +205,11 @@ class ValidationRun:
         """The overview figure of the runs (see :meth:`ValidationResult.plot`)."""
         return self.result.plot(ax)
 
+    @property
+    def revolution_glitches(self) -> RevolutionGlitches:
+        """The mean glitch of each revolution of every run."""
+        return RevolutionGlitches({label: run.metrics.glitch_per_revolution for label, run in self.result.runs.items()})
+
     def files(self) -> dict[str, Any]:
         """File name -> content (text, or a matplotlib figure) of the result folder."""
         files: dict[str, Any] = {
@@ -102,6 +217,8 @@ class ValidationRun:
             "report.txt": self.result.report() + "\n",
             "overview.png": self.result.plot(),
         }
+        if self.revolution_glitches.revolutions >= 2:
+            files["glitch_per_revolution.png"] = self.revolution_glitches.plot()
         if self.sweep is not None:
             files["sweep.json"] = json.dumps(self.sweep.to_dict(), indent=2, allow_nan=False) + "\n"
             files["sweep.png"] = self.sweep.plot()
@@ -153,7 +270,10 @@ def validate(
     """
     options = options or ScenarioOptions()
     options.check()
-    specs = run_specs(controller, compare, feedforward, gains, dynamic=True)
+    rc = any(parse_run(item, parameter)[2] for item, parameter in
+             ((controller, "controller"), *((c, "compare") for c in compare)))
+    period = reference_period(options) if rc else None
+    specs = run_specs(controller, compare, feedforward, gains, dynamic=True, period=period)
     if sweep is not None:
         check_sweep(specs[0], sweep[0], sweep[1])
     if baseline is not None and baseline not in [s.label for s in specs]:
@@ -162,7 +282,8 @@ def validate(
     check_sampling(options.sample_time, loop_bandwidths(specs, options.observer_bandwidth_hz, sweep))
     n_runs = len(specs) + (0 if sweep is None else len(sweep[1]))
     setup = build_scenario(model, options, plant_params, plant_model, runs=n_runs)
-    specs = run_specs(controller, compare, feedforward, gains, dynamic=is_dynamic(setup.scenario.design.friction))
+    specs = run_specs(controller, compare, feedforward, gains, dynamic=is_dynamic(setup.scenario.design.friction),
+                      period=period)
     result = run_validation(setup.scenario, specs, baseline, progress=progress, executor=executor)
     swept = None
     if sweep is not None:

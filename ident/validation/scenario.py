@@ -20,6 +20,7 @@ import numpy as np
 
 from ident.control import registry
 from ident.control.feedforward import friction_feedforward
+from ident.control.repetitive import RepetitiveControl
 from ident.errors import FitError, InputError
 from ident.models.dynamic import FrictionModel
 from ident.models.plant import AxisPlant
@@ -32,7 +33,9 @@ from ident.validation.metrics import (
     chattering_indices,
     contour_error,
     glitch_heights,
+    glitch_per_revolution,
     is_sorted,
+    per_revolution_text,
     reduction_pct,
     rms,
 )
@@ -75,17 +78,21 @@ class RunSpec:
         Overrides of :data:`DEFAULT_GAINS`.
     name : str, optional
         Label to use instead of the default one.
+    repetitive : RepetitiveControl, optional
+        Repetitive controller added to the controller (period in samples of the scenario).
     """
 
     controller: str
     feedforward: str = "none"
     gains: dict = field(default_factory=dict)
     name: str | None = None
+    repetitive: RepetitiveControl | None = None
 
     @property
     def label(self) -> str:
-        """Run label: the controller name, ``+ff`` appended for feedforward runs."""
-        return self.name or self.controller + ("" if self.feedforward == "none" else "+ff")
+        """Run label: the controller name, ``+ff`` appended for feedforward runs, ``+rc`` for repetitive control."""
+        return self.name or (self.controller + ("" if self.feedforward == "none" else "+ff")
+                             + ("" if self.repetitive is None else "+rc"))
 
 
 @dataclass(frozen=True)
@@ -199,7 +206,7 @@ def axis_runs(scenario: Scenario, spec: RunSpec) -> list[ClosedLoopRun]:
             plant, controller, r, scenario.sample_time, substeps=scenario.substeps, reference_velocity=v,
             reference_acceleration=a, feedforward_force=ff, position_noise=noise[axis],
             encoder_resolution=scenario.encoder_resolution, x0=float(r[0]),
-            observer_bandwidth_hz=scenario.observer_bandwidth_hz,
+            observer_bandwidth_hz=scenario.observer_bandwidth_hz, repetitive=spec.repetitive,
         ))
     return runs
 
@@ -234,6 +241,7 @@ def evaluate(scenario: Scenario, rx: ClosedLoopResponse, ry: ClosedLoopResponse)
         contour_rms=rms(ce[keep]), contour_max=float(np.abs(ce[keep]).max()),
         glitches=tuple(float(g) for g in glitches), glitch_mean=float(np.mean(glitches)),
         chattering=chatter, control_effort=rms(u),
+        glitch_per_revolution=glitch_per_revolution(glitches, ref.kind),
     )
 
 
@@ -259,7 +267,8 @@ class ValidationResult:
             red = "base" if label == self.baseline else (
                 "-" if m.glitch_reduction_pct is None else f"{m.glitch_reduction_pct:.1f}")
             lines.append(f"{label:<16}{m.rms_error * 1e6:>10.3f}{m.max_error * 1e6:>10.3f}{m.contour_rms * 1e6:>10.3f}"
-                         f"{m.glitch_mean * 1e6:>10.3f}{red:>9}{m.chattering:>9.3f}{m.control_effort:>9.2f}")
+                         f"{m.glitch_mean * 1e6:>10.3f}{red:>9}{m.chattering:>9.3f}{m.control_effort:>9.2f}"
+                         + per_revolution_text(m.glitch_per_revolution))
         return "\n".join(lines)
 
     def to_dict(self) -> dict:
