@@ -19,6 +19,7 @@
  */
 
 #include <math.h>
+#include <stddef.h>
 #include <stdint.h>
 
 #define IDENT_KERNEL_ABI 2
@@ -460,92 +461,30 @@ static inline double repetitive_step(const double *rp, double *rs, double e)
     return u;
 }
 
+/* ident_closed_loop and ident_loop: both run loop_core (below, after the exact static step). */
+static int loop_core(int fk, const double *fp, double *fs, int ck, const double *cp, double *cs,
+                     const double *ob, double *obs, const double *rp, double *rs, const double *lp,
+                     double *ls, double command_scale, double mass, double damping, double u_max,
+                     double Ts, int substeps, int64_t n, const double *r, const double *v_ref,
+                     const double *a_ref, const double *u_ff, const double *f_ext, int per_substep,
+                     const double *y_noise, double quantum, double x0, int exact, double *out_x,
+                     double *out_y, double *out_v, double *out_u, double *out_f);
+
 /* Returns 0, or -1 for an unknown friction or controller kind. u_ff, f_ext and y_noise
- * may be NULL (all zero); rp and rs NULL: no repetitive controller. The states fs, cs,
- * obs and rs are updated in place. */
+ * may be NULL (all zero); rp and rs NULL: no repetitive controller; lp and ls NULL: no
+ * loop properties (else as ident_loop, the controller's force times command_scale being
+ * the command). The states fs, cs, obs, rs and ls are updated in place. */
 int ident_closed_loop(int fk, const double *fp, double *fs, int ck, const double *cp, double *cs,
-                      const double *ob, double *obs, const double *rp, double *rs, double mass,
-                      double damping, double u_max,
+                      const double *ob, double *obs, const double *rp, double *rs, const double *lp,
+                      double *ls, double command_scale, double mass, double damping, double u_max,
                       double Ts, int substeps, int64_t n, const double *r, const double *v_ref,
                       const double *a_ref, const double *u_ff, const double *f_ext,
                       const double *y_noise, double quantum, double x0, double *out_x,
                       double *out_y, double *out_v, double *out_u, double *out_f)
 {
-    if (fk < STATIC || fk > IDENT_KIND_FRICTION_MAX || !control_known(ck)) {
-        return -1;
-    }
-    const double h = Ts / substeps;
-    double x = x0;
-    double v = 0.0;
-    model_t model = model_of(fp);
-    model_t *m = &model;
-    double F = friction_step(fk, m, fs, 0.0, 0.0);
-    const double inv_m = 1.0 / mass;
-    const int observer = ob[0] != 0.0;
-    for (int64_t k = 0; k < n; k++) {
-        double y = x + (y_noise ? y_noise[k] : 0.0);
-        if (quantum > 0.0) {
-            y = quantum * floor(y / quantum + 0.5);
-        }
-        const double uff = u_ff ? u_ff[k] : 0.0;
-        double u = control_step(ck, cp, cs, r[k], v_ref[k], a_ref[k], y, uff, Ts);
-        if (rp && rs) {
-            u += repetitive_step(rp, rs, r[k] - y);
-        }
-        if (observer) {
-            const double m_hat = ob[1], d_hat = ob[2], l1 = ob[3], l2 = ob[4], l3 = ob[5];
-            if (obs[3] != 0.0) {
-                obs[0] = y;
-                obs[3] = 0.0;
-            }
-            u += obs[2];
-            if (u > u_max) {
-                u = u_max;
-            } else if (u < -u_max) {
-                u = -u_max;
-            }
-            const double ex = y - obs[0];
-            const double x_hat = obs[0], v_hat = obs[1];
-            obs[0] = x_hat + Ts * (v_hat + l1 * ex);
-            obs[1] = v_hat + Ts * ((u - d_hat * v_hat - obs[2]) / m_hat + l2 * ex);
-            obs[2] -= Ts * m_hat * l3 * ex;
-        }
-        if (u > u_max) {
-            u = u_max;
-        } else if (u < -u_max) {
-            u = -u_max;
-        }
-        out_x[k] = x;
-        out_y[k] = y;
-        out_v[k] = v;
-        out_u[k] = u;
-        out_f[k] = F;
-        const double force = u + (f_ext ? f_ext[k] : 0.0);
-        switch (fk) {
-        case GMS:
-            SUBSTEPS(gms_step(m, fs, v, h))
-            break;
-        case LUGRE:
-            SUBSTEPS(lugre_step(m, fs, v, h))
-            break;
-        case DAHL:
-            SUBSTEPS(dahl_step(fp, fs, v, h))
-            break;
-        case MAXWELL_SLIP:
-            SUBSTEPS(maxwell_slip_step(fp, fs, v, h))
-            break;
-        case BRISTLE:
-            SUBSTEPS(bristle_step(fp, fs, v, h))
-            break;
-        case POSITION:
-            SUBSTEPS(position_step(m, fs, v, h))
-            break;
-        default:
-            SUBSTEPS(static_step(m, v))
-            break;
-        }
-    }
-    return 0;
+    return loop_core(fk, fp, fs, ck, cp, cs, ob, obs, rp, rs, lp, ls, command_scale, mass, damping, u_max, Ts,
+                     substeps, n, r, v_ref, a_ref, u_ff, f_ext, 0, y_noise, quantum, x0, 0, out_x, out_y,
+                     out_v, out_u, out_f);
 }
 
 /* ---- driven model (ident/models/dynamic.py: _Dynamic._drive) ------------------- */
@@ -612,8 +551,8 @@ int ident_gradient(const double *f, int64_t n, double dx, double *out)
  * numpy.arange(n) * Ts; v_ref and a_ref are copied, or numpy.gradient of r and of v_ref
  * when NULL; then the closed loop. Other arguments as ident_closed_loop. */
 int ident_simulate(int fk, const double *fp, double *fs, int ck, const double *cp, double *cs,
-                   const double *ob, double *obs, const double *rp, double *rs, double mass,
-                   double damping, double u_max,
+                   const double *ob, double *obs, const double *rp, double *rs, const double *lp,
+                   double *ls, double command_scale, double mass, double damping, double u_max,
                    double Ts, int substeps, int64_t n, const double *r, const double *v_ref,
                    const double *a_ref, const double *u_ff, const double *f_ext,
                    const double *y_noise, double quantum, double x0, double *out)
@@ -639,7 +578,8 @@ int ident_simulate(int fk, const double *fp, double *fs, int ck, const double *c
     } else {
         ident_gradient(vr, n, Ts, ar);
     }
-    return ident_closed_loop(fk, fp, fs, ck, cp, cs, ob, obs, rp, rs, mass, damping, u_max, Ts, substeps, n,
+    return ident_closed_loop(fk, fp, fs, ck, cp, cs, ob, obs, rp, rs, lp, ls, command_scale, mass, damping,
+                             u_max, Ts, substeps, n,
                              r, vr, ar, u_ff, f_ext, y_noise, quantum, x0, out + 3 * n,
                              out + 4 * n, out + 5 * n, out + 6 * n, out + 7 * n);
 }
@@ -694,19 +634,26 @@ static inline void static_exact_step(const model_t *m, double *px, double *pv, d
     *pv = v;
 }
 
-/* lp = [drive_gain, saturation, delay, lag_substeps, L, taps (L)], ls = [first, index,
- * previous command, history (L - 1), delay line (delay)]; f_sub has n * substeps forces; out has 5 n values (rows x, y, v, u, f).
- * Returns 0, or -1 for an unknown kind. */
-int ident_loop(int fk, const double *fp, double *fs, int ck, const double *cp, double *cs,
-               const double *lp, double *ls, double mass, double damping, double Ts, int substeps,
-               int64_t n, const double *r, const double *v_ref, const double *a_ref, const double *f_sub,
-               double x0, double *out)
+/* The one closed loop (ident/simulation/engine.py: run_closed_loop). Per sample: the
+ * encoder (noise, quantum), the loop's FIR, the controller, the repetitive controller, the
+ * observer, the force limit u_max; with loop properties the command (times command_scale)
+ * through the delay line, the loop's saturation and the drive gain, the previous command
+ * acting for lag sub-steps; then the plant with f_ext per sample (or per sub-step), by
+ * semi-implicit Euler, or exactly for a static map with `exact`. */
+static int loop_core(int fk, const double *fp, double *fs, int ck, const double *cp, double *cs,
+                     const double *ob, double *obs, const double *rp, double *rs, const double *lp,
+                     double *ls, double command_scale, double mass, double damping, double u_max,
+                     double Ts, int substeps, int64_t n, const double *r, const double *v_ref,
+                     const double *a_ref, const double *u_ff, const double *f_ext, int per_substep,
+                     const double *y_noise, double quantum, double x0, int exact, double *out_x,
+                     double *out_y, double *out_v, double *out_u, double *out_f)
 {
     if (fk < STATIC || fk > IDENT_KIND_FRICTION_MAX || !control_known(ck) || substeps < 1) {
         return -1;
     }
-    const double gain = lp[0], u_sat = lp[1];
-    const int n_delay = (int)lp[2], lag = (int)lp[3], n_taps = (int)lp[4];
+    const int looped = lp != NULL && ls != NULL;
+    const double gain = looped ? lp[0] : 1.0, u_sat = looped ? lp[1] : INFINITY;
+    const int n_delay = looped ? (int)lp[2] : 0, lag = looped ? (int)lp[3] : 0, n_taps = looped ? (int)lp[4] : 1;
     const double h = Ts / substeps;
     double x = x0;
     double v = 0.0;
@@ -714,61 +661,142 @@ int ident_loop(int fk, const double *fp, double *fs, int ck, const double *cp, d
     model_t *m = &model;
     double F = friction_step(fk, m, fs, 0.0, 0.0);
     const double inv_m = 1.0 / mass;
-    double *hist = ls + 3, *line = ls + 3 + n_taps - 1;
-    double *out_x = out, *out_y = out + n, *out_v = out + 2 * n, *out_u = out + 3 * n, *out_f = out + 4 * n;
+    const int observer = ob != NULL && ob[0] != 0.0;
+    const int exact_static = exact && fk == STATIC;
+    double *hist = looped ? ls + 3 : NULL, *line = looped ? ls + 3 + n_taps - 1 : NULL;
     for (int64_t k = 0; k < n; k++) {
-        if (ls[0] != 0.0) {
-            for (int i = 0; i < n_taps - 1; i++) {
-                hist[i] = x;
+        double y = y_noise ? x + y_noise[k] : x;
+        if (quantum > 0.0) {
+            y = quantum * floor(y / quantum + 0.5);
+        }
+        if (looped) {
+            if (ls[0] != 0.0) {
+                for (int i = 0; i < n_taps - 1; i++) {
+                    hist[i] = y;
+                }
+                ls[0] = 0.0;
             }
-            ls[0] = 0.0;
+            const double ym = y;
+            y = lp[5] * ym;
+            for (int i = 1; i < n_taps; i++) {
+                y += lp[5 + i] * hist[i - 1];
+            }
+            for (int i = n_taps - 2; i > 0; i--) {
+                hist[i] = hist[i - 1];
+            }
+            if (n_taps > 1) {
+                hist[0] = ym;
+            }
         }
-        double y = lp[5] * x;
-        for (int i = 1; i < n_taps; i++) {
-            y += lp[5 + i] * hist[i - 1];
+        const double uff = u_ff ? u_ff[k] : 0.0;
+        double u = control_step(ck, cp, cs, r[k], v_ref[k], a_ref[k], y, uff, Ts);
+        if (rp && rs) {
+            u += repetitive_step(rp, rs, r[k] - y);
         }
-        for (int i = n_taps - 2; i > 0; i--) {
-            hist[i] = hist[i - 1];
+        if (observer) {
+            const double m_hat = ob[1], d_hat = ob[2], l1 = ob[3], l2 = ob[4], l3 = ob[5];
+            if (obs[3] != 0.0) {
+                obs[0] = y;
+                obs[3] = 0.0;
+            }
+            u += obs[2];
+            if (u > u_max) {
+                u = u_max;
+            } else if (u < -u_max) {
+                u = -u_max;
+            }
+            const double ex = y - obs[0];
+            const double x_hat = obs[0], v_hat = obs[1];
+            obs[0] = x_hat + Ts * (v_hat + l1 * ex);
+            obs[1] = v_hat + Ts * ((u - d_hat * v_hat - obs[2]) / m_hat + l2 * ex);
+            obs[2] -= Ts * m_hat * l3 * ex;
         }
-        if (n_taps > 1) {
-            hist[0] = x;
+        if (u > u_max) {
+            u = u_max;
+        } else if (u < -u_max) {
+            u = -u_max;
         }
-        double u = control_step(ck, cp, cs, r[k], v_ref[k], a_ref[k], y, 0.0, Ts);
-        if (n_delay > 0) {
-            const int j = (int)ls[1];
-            const double held = line[j];
-            line[j] = u;
-            u = held;
-            ls[1] = (double)((j + 1) % n_delay);
-        }
-        if (u > u_sat) {
-            u = u_sat;
-        } else if (u < -u_sat) {
-            u = -u_sat;
+        double force_prev = u, force = u;
+        if (looped) {
+            u = u * command_scale;
+            if (n_delay > 0) {
+                const int j = (int)ls[1];
+                const double held = line[j];
+                line[j] = u;
+                u = held;
+                ls[1] = (double)((j + 1) % n_delay);
+            }
+            if (u > u_sat) {
+                u = u_sat;
+            } else if (u < -u_sat) {
+                u = -u_sat;
+            }
+            force_prev = gain * ls[2];
+            force = gain * u;
+            ls[2] = u;
         }
         out_x[k] = x;
         out_y[k] = y;
         out_v[k] = v;
         out_u[k] = u;
         out_f[k] = F;
-        const double force_prev = gain * ls[2];
-        const double force = gain * u;
-        ls[2] = u;
-        const double *fe = f_sub + k * substeps;
-        if (fk == STATIC) {
+        if (exact_static) {
             for (int i = 0; i < substeps; i++) {
                 const double fi = i < lag ? force_prev : force;
-                static_exact_step(m, &x, &v, fi + fe[i], inv_m, damping, h);
+                const double fe = f_ext ? (per_substep ? f_ext[k * substeps + i] : f_ext[k]) : 0.0;
+                static_exact_step(m, &x, &v, fi + fe, inv_m, damping, h);
             }
             F = static_step(m, v);
             continue;
         }
+        if (lag == 0 && !per_substep) {
+            force = force + (f_ext ? f_ext[k] : 0.0);
+            switch (fk) {
+            case GMS:
+                SUBSTEPS(gms_step(m, fs, v, h))
+                break;
+            case LUGRE:
+                SUBSTEPS(lugre_step(m, fs, v, h))
+                break;
+            case DAHL:
+                SUBSTEPS(dahl_step(fp, fs, v, h))
+                break;
+            case MAXWELL_SLIP:
+                SUBSTEPS(maxwell_slip_step(fp, fs, v, h))
+                break;
+            case BRISTLE:
+                SUBSTEPS(bristle_step(fp, fs, v, h))
+                break;
+            case POSITION:
+                SUBSTEPS(position_step(m, fs, v, h))
+                break;
+            default:
+                SUBSTEPS(static_step(m, v))
+                break;
+            }
+            continue;
+        }
         for (int j = 0; j < substeps; j++) {
             const double fi = j < lag ? force_prev : force;
-            v += h * (fi + fe[j] - damping * v - F) * inv_m;
+            const double fe = f_ext ? (per_substep ? f_ext[k * substeps + j] : f_ext[k]) : 0.0;
+            v += h * (fi + fe - damping * v - F) * inv_m;
             x += h * v;
             F = friction_step(fk, m, fs, v, h);
         }
     }
     return 0;
+}
+
+/* lp = [drive_gain, saturation, delay, lag_substeps, L, taps (L)], ls = [first, index,
+ * previous command, history (L - 1), delay line (delay)]; f_sub has n * substeps forces; out has 5 n values
+ * (rows x, y, v, u, f). Returns 0, or -1 for an unknown kind. The loop of run_loop: loop_core with the loop
+ * properties, no noise, no observer, no force limit before the command's, f_sub per sub-step, exact static step. */
+int ident_loop(int fk, const double *fp, double *fs, int ck, const double *cp, double *cs,
+               const double *lp, double *ls, double mass, double damping, double Ts, int substeps,
+               int64_t n, const double *r, const double *v_ref, const double *a_ref, const double *f_sub,
+               double x0, double *out)
+{
+    return loop_core(fk, fp, fs, ck, cp, cs, NULL, NULL, NULL, NULL, lp, ls, 1.0, mass, damping, INFINITY, Ts,
+                     substeps, n, r, v_ref, a_ref, NULL, f_sub, 1, NULL, 0.0, x0, 1, out, out + n, out + 2 * n,
+                     out + 3 * n, out + 4 * n);
 }

@@ -211,6 +211,29 @@ def _repetitive_vectors(rp: Sequence[float] | None, rs: Sequence[float] | None) 
     return rp, rs
 
 
+def _optional_pointers(ptrs: Sequence[int], extra: Sequence[Sequence[Sequence[float]]]) -> list[int | float | None]:
+    """Pointers of the optional vector pairs (``()``: two NULLs), in order."""
+    out: list[int | float | None] = []
+    rest = iter(ptrs)
+    for pair in extra:
+        out += [next(rest) for _ in pair] if pair else [None, None]
+    return out
+
+
+def _loop_vectors(lp: Sequence[float] | None, ls: Sequence[float] | None) -> tuple[Sequence[float], ...]:
+    """``(lp, ls)`` of loop properties after the size checks, or ``()`` for none."""
+    if lp is None and ls is None:
+        return ()
+    if lp is None or ls is None:
+        raise ValueError("lp and ls must be given together")
+    n_taps = int(lp[4]) if len(lp) >= 5 else 0
+    if n_taps < 1 or len(lp) != 5 + n_taps or int(lp[2]) < 0 or int(lp[3]) < 0:
+        raise ValueError(f"lp must be [drive_gain, saturation, delay, lag, L, taps (L >= 1)]; got {len(lp)} values")
+    if len(ls) != 3 + n_taps - 1 + int(lp[2]):
+        raise ValueError(f"ls must have {3 + n_taps - 1 + int(lp[2])} values; got {len(ls)}")
+    return lp, ls
+
+
 def _signals(n: int, signals: Sequence[object]) -> list[NDArray[np.float64] | None]:
     """Contiguous float64 copies (or views) of the per-sample signals, each of length ``n``."""
     out = [None if a is None else np.ascontiguousarray(a, dtype=np.float64) for a in signals]
@@ -268,7 +291,7 @@ class KernelLibrary:
             raise OSError(f"{path}: kernel ABI {abi}, expected {ABI}")
         lib.ident_closed_loop.restype = _I
         lib.ident_closed_loop.argtypes = [
-            _I, _P, _P, _I, _P, _P, _P, _P, _P, _P, _D, _D, _D, _D, _I, _I64,
+            _I, _P, _P, _I, _P, _P, _P, _P, _P, _P, _P, _P, _D, _D, _D, _D, _D, _I, _I64,
             _P, _P, _P, _P, _P, _P, _D, _D, _P, _P, _P, _P, _P,
         ]
         lib.ident_drive.restype = _I
@@ -277,7 +300,7 @@ class KernelLibrary:
         lib.ident_gradient.argtypes = [_P, _I64, _D, _P]
         lib.ident_simulate.restype = _I
         lib.ident_simulate.argtypes = [
-            _I, _P, _P, _I, _P, _P, _P, _P, _P, _P, _D, _D, _D, _D, _I, _I64,
+            _I, _P, _P, _I, _P, _P, _P, _P, _P, _P, _P, _P, _D, _D, _D, _D, _D, _I, _I64,
             _P, _P, _P, _P, _P, _P, _D, _D, _P,
         ]
         return cls(path=path, cdll=lib, abi=abi)
@@ -294,6 +317,7 @@ class KernelLibrary:
         out_x: NDArray[np.float64], out_y: NDArray[np.float64], out_v: NDArray[np.float64],
         out_u: NDArray[np.float64], out_f: NDArray[np.float64],
         rp: Sequence[float] | None = None, rs: MutableSequence[float] | None = None,
+        lp: Sequence[float] | None = None, ls: MutableSequence[float] | None = None, command_scale: float = 1.0,
     ) -> None:
         """:func:`ident.simulation.engine.run_closed_loop` in C: same arguments and units.
 
@@ -328,9 +352,10 @@ class KernelLibrary:
         outs = [_writable_f64(o, n, name) for o, name in
                 zip((out_x, out_y, out_v, out_u, out_f), ("out_x", "out_y", "out_v", "out_u", "out_f"))]
         _check_vectors(fk, fp, fs, ck, cp, cs, ob, obs)
-        vectors = (fp, fs, cp, cs, ob, obs, *_repetitive_vectors(rp, rs))
+        extra = _repetitive_vectors(rp, rs), _loop_vectors(lp, ls)
+        vectors = (fp, fs, cp, cs, ob, obs, *extra[0], *extra[1])
         pack, ptrs = _pack(vectors)
-        rc_ptrs = ptrs[6:8] if len(vectors) == 8 else [None, None]
+        rc_ptrs = _optional_pointers(ptrs[6:], extra) + [float(command_scale)]
         rc = self.cdll.ident_closed_loop(
             fk, ptrs[0], ptrs[1], ck, ptrs[2], ptrs[3], ptrs[4], ptrs[5], *rc_ptrs,
             mass, damping, u_max, Ts, substeps, n,
@@ -350,6 +375,7 @@ class KernelLibrary:
         u_ff: NDArray[np.float64] | None, f_ext: NDArray[np.float64] | None, y_noise: NDArray[np.float64] | None,
         quantum: float, x0: float,
         rp: Sequence[float] | None = None, rs: MutableSequence[float] | None = None,
+        lp: Sequence[float] | None = None, ls: MutableSequence[float] | None = None, command_scale: float = 1.0,
     ) -> NDArray[np.float64]:
         """The whole of ``simulate_closed_loop``'s numerics in one call (one buffer out).
 
@@ -378,9 +404,10 @@ class KernelLibrary:
         if n < 2:
             raise ValueError("r must have at least 2 samples")
         _check_vectors(fk, fp, fs, ck, cp, cs, ob, obs)
-        vectors = (fp, fs, cp, cs, ob, obs, *_repetitive_vectors(rp, rs))
+        extra = _repetitive_vectors(rp, rs), _loop_vectors(lp, ls)
+        vectors = (fp, fs, cp, cs, ob, obs, *extra[0], *extra[1])
         pack, ptrs = _pack(vectors)
-        rc_ptrs = ptrs[6:8] if len(vectors) == 8 else [None, None]
+        rc_ptrs = _optional_pointers(ptrs[6:], extra) + [float(command_scale)]
         out = np.empty((8, n))
         rc = self.cdll.ident_simulate(
             fk, ptrs[0], ptrs[1], ck, ptrs[2], ptrs[3], ptrs[4], ptrs[5], *rc_ptrs,

@@ -25,6 +25,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -35,6 +36,9 @@ from ident.kernels import friction as kernels
 from ident.kernels import native
 from ident.models.plant import AxisPlant
 from ident.models.position import at_position
+
+if TYPE_CHECKING:
+    from ident.simulation.replay import LoopProperties
 
 BACKENDS = ("auto", "python", "c")
 """Engine backends: ``auto`` (compiled when available, else Python), ``python`` (the
@@ -64,22 +68,34 @@ def run_closed_loop(
     ob: list[float], obs: list[float],
     mass: float, damping: float, u_max: float,
     Ts: float, substeps: int,
-    r: list[float], v_ref: list[float], a_ref: list[float], u_ff: list[float], f_ext: list[float],
-    y_noise: list[float],
+    r: list[float], v_ref: list[float], a_ref: list[float], u_ff: list[float] | None, f_ext: list[float] | None,
+    y_noise: list[float] | None,
     quantum: float, x0: float,
     out_x: list[float], out_y: list[float], out_v: list[float], out_u: list[float], out_f: list[float],
     rp: list[float] | None = None, rs: list[float] | None = None,
+    lp: list[float] | None = None, ls: list[float] | None = None, command_scale: float = 1.0,
+    per_substep: bool = False, exact: bool = False,
 ) -> None:
-    """Plain-Python kernel of the closed loop (reference backend).
+    """Plain-Python kernel of the closed loop (reference backend), the one loop of every simulation.
 
     Arguments are the kernel forms of the friction model (``fk, fp, fs``), of the
     controller (``ck, cp, cs``) and of the disturbance observer (``ob, obs``, see
     :func:`observer_kernel`; ``ob[0] = 0`` switches it off), the plant, the sample time and sub-steps, the
-    per-sample signals and the output lists (filled in place, one value per sample:
-    true position, measured position, velocity, motor force, friction force, each at the
-    start of the sample). ``rp, rs`` (:meth:`~ident.control.repetitive.RepetitiveControl.kernel`,
-    ``None``: none) add a repetitive controller on the measured error to the command
-    before the observer and the saturation.
+    per-sample signals (``u_ff``, ``f_ext``, ``y_noise``: None is all zero) and the output
+    lists (filled in place, one value per sample: true position, position the controller
+    read, velocity, command, friction force, each at the start of the sample).
+
+    Per sample: the encoder reads the position with noise and quantisation; with loop
+    properties ``lp, ls`` (:func:`loop_kernel`; None: none) the controller reads it
+    through their FIR; the controller's force, plus a repetitive controller's on the error
+    (``rp, rs``, :meth:`~ident.control.repetitive.RepetitiveControl.kernel`; None: none)
+    and the observer's estimate, is limited to ``u_max``; with loop properties it is then
+    scaled by ``command_scale`` to command units, held back by the delay line, limited to
+    the loop's saturation and made a force by the drive gain, the previous command acting
+    for the first ``lag_substeps`` sub-steps. The force of ``f_ext`` (per sample, or per
+    sub-step with ``per_substep``) is added and the plant ``mass a = force - damping v - F``
+    is advanced by ``substeps`` semi-implicit Euler steps with the friction kernel, or,
+    with ``exact`` and a static map, exactly (:func:`static_exact_step`).
     """
     friction_step = kernels.STEPS[fk]
     control_step = CONTROL_STEPS[ck]
@@ -88,11 +104,31 @@ def run_closed_loop(
     v = 0.0
     F = friction_step(fp, fs, 0.0, 0.0)
     inv_m = 1.0 / mass
+    exact = exact and fk == kernels.STATIC
+    gain, u_sat, n_delay, lag, n_taps = 1.0, math.inf, 0, 0, 1
+    if lp is not None and ls is not None:
+        gain, u_sat, n_delay, lag, n_taps = lp[0], lp[1], int(lp[2]), int(lp[3]), int(lp[4])
+    hist0 = 3
+    line0 = 3 + n_taps - 1
     for k in range(len(r)):
-        y = x + y_noise[k]
+        y = x if y_noise is None else x + y_noise[k]
         if quantum > 0.0:
             y = quantum * math.floor(y / quantum + 0.5)
-        u = control_step(cp, cs, r[k], v_ref[k], a_ref[k], y, u_ff[k], Ts)
+        if lp is not None and ls is not None:
+            # The controller reads the encoder through the loop's FIR (newest tap first).
+            if ls[0] != 0.0:
+                for i in range(n_taps - 1):
+                    ls[hist0 + i] = y
+                ls[0] = 0.0
+            ym = y
+            y = lp[5] * ym
+            for i in range(1, n_taps):
+                y += lp[5 + i] * ls[hist0 + i - 1]
+            for i in range(n_taps - 2, 0, -1):
+                ls[hist0 + i] = ls[hist0 + i - 1]
+            if n_taps > 1:
+                ls[hist0] = ym
+        u = control_step(cp, cs, r[k], v_ref[k], a_ref[k], y, 0.0 if u_ff is None else u_ff[k], Ts)
         if rp is not None and rs is not None:
             u += repetitive_step(rp, rs, r[k] - y)
         if ob[0] != 0.0:
@@ -115,16 +151,45 @@ def run_closed_loop(
             u = u_max
         elif u < -u_max:
             u = -u_max
+        force_prev = force = u
+        if lp is not None and ls is not None:
+            u = u * command_scale
+            if n_delay > 0:
+                j = line0 + int(ls[1])
+                u, ls[j] = ls[j], u
+                ls[1] = float((int(ls[1]) + 1) % n_delay)
+            if u > u_sat:
+                u = u_sat
+            elif u < -u_sat:
+                u = -u_sat
+            force_prev = gain * ls[2]
+            force = gain * u
+            ls[2] = u
         out_x[k] = x
         out_y[k] = y
         out_v[k] = v
         out_u[k] = u
         out_f[k] = F
-        force = u + f_ext[k]
-        for _ in range(substeps):
-            v += h * (force - damping * v - F) * inv_m
-            x += h * v
+        base = k * substeps
+        if exact:
+            for i in range(substeps):
+                fi = force_prev if i < lag else force
+                fe = 0.0 if f_ext is None else (f_ext[base + i] if per_substep else f_ext[k])
+                x, v = static_exact_step(fp, x, v, fi + fe, inv_m, damping, h)
             F = friction_step(fp, fs, v, h)
+        elif lag == 0 and not per_substep:
+            force = force + (0.0 if f_ext is None else f_ext[k])
+            for _ in range(substeps):
+                v += h * (force - damping * v - F) * inv_m
+                x += h * v
+                F = friction_step(fp, fs, v, h)
+        else:
+            for i in range(substeps):
+                fi = force_prev if i < lag else force
+                fe = 0.0 if f_ext is None else (f_ext[base + i] if per_substep else f_ext[k])
+                v += h * (fi + fe - damping * v - F) * inv_m
+                x += h * v
+                F = friction_step(fp, fs, v, h)
 
 
 def observer_kernel(mass: float, damping: float, bandwidth_hz: float) -> tuple[list[float], list[float]]:
@@ -184,7 +249,7 @@ class ClosedLoopResponse:
     position : ndarray
         True position [m].
     measured_position : ndarray
-        Encoder reading with noise and quantisation [m].
+        Encoder reading with noise and quantisation [m] (through the loop's FIR with loop properties).
     velocity : ndarray
         True velocity [m/s].
     motor_force : ndarray
@@ -229,6 +294,8 @@ def simulate_closed_loop(
     x0: float = 0.0,
     observer_bandwidth_hz: float = 0.0,
     repetitive: RepetitiveControl | None = None,
+    loop: LoopProperties | None = None,
+    command_scale: float = 1.0,
     backend: str = "auto",
 ) -> ClosedLoopResponse:
     """Run one axis in closed loop on a sampled reference.
@@ -266,6 +333,15 @@ def simulate_closed_loop(
     repetitive : RepetitiveControl, optional
         A repetitive controller whose force is added to the controller's before the
         saturation (its period in samples of this run); None: none.
+    loop : LoopProperties, optional
+        Loop properties of a drive (:class:`ident.simulation.replay.LoopProperties`): the
+        controller reads the encoder through their FIR; its force, limited to the plant's
+        force limit, times ``command_scale`` is the command, which the delay line holds
+        back, the saturation limits [cmd] and the drive gain makes a force again [N/cmd].
+        None: none (the force limit alone).
+    command_scale : float
+        Command per newton of the controller's force [cmd/N] with ``loop`` (typically
+        ``1 / drive_gain``).
     backend : {"auto", "python", "c"}
         ``auto``: the compiled kernel when a C compiler is available (built once and
         cached, see :mod:`ident.kernels.native`), else the plain-Python reference
@@ -310,10 +386,12 @@ def simulate_closed_loop(
     ob, obs = observer_kernel(model_mass, getattr(controller, "damping", 0.0), observer_bandwidth_hz)
     args = (float(plant.mass), float(plant.damping), float(plant.force_limit), float(sample_time), int(substeps))
     rp, rs = (None, None) if repetitive is None else repetitive.kernel()
+    lp, ls = (None, None) if loop is None else loop.kernel(int(substeps))
     if lib is not None:
         # One C call: t, the default feedforward signals (numpy.gradient, same numbers) and the loop.
         t, vr, _, x, y, v, u, f = lib.simulate(fk, fp, fs, ck, cp, cs, ob, obs, *args, r, vr, ar, ff, fe, yn,
-                                               float(encoder_resolution), float(x0), rp, rs)
+                                               float(encoder_resolution), float(x0), rp, rs, lp, ls,
+                                               float(command_scale))
     else:
         # Default feedforward signals: central differences of the reference.
         vr = np.gradient(r, sample_time) if vr is None else vr
@@ -323,12 +401,13 @@ def simulate_closed_loop(
         run_closed_loop(fk, fp, fs, ck, cp, cs, ob, obs, *args, r.tolist(), vr.tolist(), ar.tolist(),
                         zeros if ff is None else ff.tolist(), zeros if fe is None else fe.tolist(),
                         zeros if yn is None else yn.tolist(), float(encoder_resolution), float(x0),
-                        outs[0], outs[1], outs[2], outs[3], outs[4], rp, rs)
+                        outs[0], outs[1], outs[2], outs[3], outs[4], rp, rs, lp, ls, float(command_scale))
         x, y, v, u, f = (np.array(o) for o in outs)
         t = np.arange(n) * sample_time
+    force = u if loop is None else loop.drive_gain * u
     return ClosedLoopResponse(
         t=t, reference=r, reference_velocity=vr, position=x,
-        measured_position=y, velocity=v, motor_force=u if fe is None else u + fe, friction=f,
+        measured_position=y, velocity=v, motor_force=force if fe is None else force + fe, friction=f,
     )
 
 
@@ -423,56 +502,11 @@ def run_loop(
     semi-implicit Euler with the friction kernel otherwise. Outputs per sample (at its
     start): position, position the controller read, velocity, command after delay and
     saturation, friction force.
+
+    It is :func:`run_closed_loop` with the loop properties, no encoder noise, no
+    observer, no force limit before the command's and the added force per sub-step.
     """
-    friction_step = kernels.STEPS[fk]
-    control_step = CONTROL_STEPS[ck]
-    gain, u_sat, n_delay, lag, n_taps = lp[0], lp[1], int(lp[2]), int(lp[3]), int(lp[4])
-    h = Ts / substeps
-    x = x0
-    v = 0.0
-    F = friction_step(fp, fs, 0.0, 0.0)
-    inv_m = 1.0 / mass
-    exact = fk == kernels.STATIC
-    hist0 = 3
-    line0 = 3 + n_taps - 1
-    for k in range(len(r)):
-        if ls[0] != 0.0:
-            for i in range(n_taps - 1):
-                ls[hist0 + i] = x
-            ls[0] = 0.0
-        y = lp[5] * x
-        for i in range(1, n_taps):
-            y += lp[5 + i] * ls[hist0 + i - 1]
-        for i in range(n_taps - 2, 0, -1):
-            ls[hist0 + i] = ls[hist0 + i - 1]
-        if n_taps > 1:
-            ls[hist0] = x
-        u = control_step(cp, cs, r[k], v_ref[k], a_ref[k], y, 0.0, Ts)
-        if n_delay > 0:
-            j = line0 + int(ls[1])
-            u, ls[j] = ls[j], u
-            ls[1] = float((int(ls[1]) + 1) % n_delay)
-        if u > u_sat:
-            u = u_sat
-        elif u < -u_sat:
-            u = -u_sat
-        out_x[k] = x
-        out_y[k] = y
-        out_v[k] = v
-        out_u[k] = u
-        out_f[k] = F
-        force_prev = gain * ls[2]
-        force = gain * u
-        ls[2] = u
-        base = k * substeps
-        if exact:
-            for i in range(substeps):
-                fi = force_prev if i < lag else force
-                x, v = static_exact_step(fp, x, v, fi + f_sub[base + i], inv_m, damping, h)
-            F = friction_step(fp, fs, v, h)
-        else:
-            for i in range(substeps):
-                fi = force_prev if i < lag else force
-                v += h * (fi + f_sub[base + i] - damping * v - F) * inv_m
-                x += h * v
-                F = friction_step(fp, fs, v, h)
+    ob, obs = observer_kernel(mass, damping, 0.0)
+    run_closed_loop(fk, fp, fs, ck, cp, cs, ob, obs, mass, damping, math.inf, Ts, substeps, r, v_ref, a_ref,
+                    None, f_sub, None, 0.0, x0, out_x, out_y, out_v, out_u, out_f, lp=lp, ls=ls,
+                    per_substep=True, exact=True)

@@ -167,6 +167,7 @@ class RevolutionGlitches:
         for label, values in self.runs.items():
             target.plot(range(1, len(values) + 1), [v * 1e6 for v in values], "o-", label=label)
         target.set(xlabel="revolution", ylabel="mean glitch [um]", ylim=(0.0, None))
+        target.set_xticks(range(1, self.revolutions + 1))
         if self.runs:
             target.legend()
         return fig
