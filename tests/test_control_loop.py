@@ -93,3 +93,63 @@ def test_registry_is_complete():
                                                                    if v.kind == kind][0]].s_fixed)
     with pytest.raises(ValueError, match="'controller' parameter must be one of"):
         registry.build("lqr", 20.0, 0.0, 400.0, gains)
+
+
+def _validate_files(tmp_path):
+    import json as _json
+
+    from ident.modelfile import model_to_dict, write_model
+
+    design = tmp_path / "gms.json"
+    write_model(design, model_to_dict(GMS(), plant={"mass": 20.0, "damping": 0.0}))
+    loop = tmp_path / "loop.json"
+    loop.write_text(_json.dumps({
+        "format": "ident-loop", "version": 1, "controller": {"name": "emps", "gains": {
+            "kp": {"value": 160.18, "unit": "1/s"}, "kv": {"value": 243.45, "unit": "V s/m"}}},
+        "drive_gain": {"value": 35.0, "unit": "N/V"}, "saturation": {"value": 10.0, "unit": "V"},
+        "delay": {"value": 2.5, "unit": "samples"}, "measurement_filter": [0.5, 0.5],
+        "columns": {"time": "t", "reference": "qg", "position": "qm", "command": "vir"}}))
+    return design, loop
+
+
+VALIDATE_FAST = ["--radius", "0.01", "--frequency", "0.5", "--sample-time", "2e-4"]
+
+
+def test_validate_runs_every_controller_through_the_loop_properties(tmp_path, capsys):
+    import json as _json
+
+    from ident.cli import main
+
+    design, loop = _validate_files(tmp_path)
+    outs = {}
+    for name, extra in (("plain", []), ("loop", ["--loop", str(loop)])):
+        outs[name] = tmp_path / name
+        assert main(["validate", "--model", str(design), "--controller", "cascade", "--compare", "pid",
+                     "--out", str(outs[name]), "--substeps", "2", *VALIDATE_FAST, *extra]) == 0
+    printed = capsys.readouterr().out
+    assert f"loop properties from {loop}: delay 2.5 samples, measurement filter [0.5, 0.5], drive gain 35 N/V, " \
+           "saturation 10 V (350 N)" in printed
+    plain = _json.loads((outs["plain"] / "metrics.json").read_text())
+    looped = _json.loads((outs["loop"] / "metrics.json").read_text())
+    assert all("loop_properties" not in m for m in plain.values())
+    for label in ("cascade", "pid"):
+        props = looped[label]["loop_properties"]
+        assert props["delay"] == 2.5 and props["drive_gain"] == 35.0 and props["saturation"] == 10.0
+        assert props["measurement_filter"] == [0.5, 0.5] and props["source"] == str(loop)
+        # 2.5 samples of delay and the FIR's half-sample lag on the encoder: the controllers track
+        # an old position, so the true position lags the reference more, and the glitches grow.
+        assert looped[label]["rms_error"] > 1.3 * plain[label]["rms_error"]
+        assert looped[label]["glitch_mean"] > plain[label]["glitch_mean"]
+
+
+def test_validate_refuses_a_loop_delay_the_substeps_cannot_split(tmp_path, capsys):
+    from ident.cli import main
+
+    design, loop = _validate_files(tmp_path)
+    code = main(["validate", "--model", str(design), "--controller", "pid", "--loop", str(loop),
+                 "--out", str(tmp_path / "never"), *VALIDATE_FAST])
+    err = capsys.readouterr().err
+    assert code == 2
+    assert "--substeps must make the delay" in err and "use a multiple of 2. Got 1 instead." in err
+    assert len(err.strip().splitlines()) == 1
+    assert not (tmp_path / "never").exists()

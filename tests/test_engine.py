@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 import pytest
 from scipy import signal
@@ -93,3 +95,59 @@ def test_tracking_removes_constant_disturbance_and_saturates() -> None:
     late = t > 1.0
     assert np.abs(res.error[late]).max() < 1e-7
     assert abs(np.mean(res.motor_force[late]) - (20.0 + 50.0 * 0.01)) < 1e-3
+
+
+# ---- loop properties in the closed loop: the circle test and the replay run one loop -------------
+
+LOOP_T = np.arange(0, 0.4, 5e-4)
+LOOP_REF = 2e-3 * np.sin(2 * np.pi * 2.0 * LOOP_T)
+
+
+@pytest.mark.parametrize("backend", ["python", "c"])
+@pytest.mark.parametrize("delay", [0, 3.5])
+def test_circle_loop_with_loop_properties_is_the_replay_loop(backend: str, delay: float) -> None:
+    # The same controller, plant and loop properties through simulate_closed_loop (the circle
+    # test's path) and simulate_loop (the replay's): the same numbers, to the last bit.
+    from ident.control import CascadeController
+    from ident.kernels import native
+    from ident.simulation.replay import LoopProperties, simulate_loop
+
+    if backend == "c" and native.load() is None:
+        pytest.skip("no C compiler")
+    plant = AxisPlant(friction=GMS(), force_limit=1e12)
+    loop = LoopProperties(drive_gain=4.0, saturation=20.0, delay=delay, measurement_filter=(0.5, 0.3, 0.2))
+    ctrl = CascadeController.from_bandwidth(20.0 / 4.0, 10.0, u_max=math.inf)
+    circle = simulate_closed_loop(plant, ctrl, LOOP_REF, 5e-4, substeps=4, loop=loop, backend=backend)
+    replay = simulate_loop(plant, ctrl, LOOP_REF, 5e-4, loop, substeps=4, backend=backend)
+    assert np.abs(replay.command).max() == 20.0  # the saturation bites
+    assert np.array_equal(circle.position, replay.position)
+    assert np.array_equal(circle.measured_position, replay.controller_position)
+    assert np.array_equal(circle.motor_force, loop.drive_gain * replay.command)
+
+
+def test_neutral_loop_properties_change_nothing_and_real_ones_do() -> None:
+    from ident.control.repetitive import RepetitiveControl
+    from ident.simulation.replay import LoopProperties
+
+    rng = np.random.default_rng(2)
+    plant = AxisPlant(friction=GMS())
+    pid = PIDController.from_bandwidth(plant.mass, 30.0)
+    n = len(LOOP_REF)
+    kwargs = dict(substeps=2, position_noise=1e-8 * rng.standard_normal(n), encoder_resolution=5e-9,
+                  observer_bandwidth_hz=20.0, feedforward_force=np.full(n, 2.0),
+                  repetitive=RepetitiveControl(400, gain=1e5, lead=3))
+    for backend in ("python", "auto"):
+        plain = simulate_closed_loop(plant, pid, LOOP_REF, 5e-4, backend=backend, **kwargs)
+        neutral = simulate_closed_loop(plant, pid, LOOP_REF, 5e-4, backend=backend, loop=LoopProperties(), **kwargs)
+        for name in ("position", "measured_position", "velocity", "motor_force", "friction"):
+            assert np.array_equal(getattr(neutral, name), getattr(plain, name)), (backend, name)
+    # A drive of 35 N/V with a 2-sample delay and a 2-tap FIR: the command is volts, the force newtons.
+    loop = LoopProperties(drive_gain=35.0, saturation=10.0, delay=2, measurement_filter=(0.5, 0.5))
+    ref = simulate_closed_loop(plant, pid, LOOP_REF, 5e-4, backend="python", loop=loop, command_scale=1 / 35.0,
+                               **kwargs)
+    fast = simulate_closed_loop(plant, pid, LOOP_REF, 5e-4, backend="auto", loop=loop, command_scale=1 / 35.0,
+                                **kwargs)
+    np.testing.assert_allclose(fast.position, ref.position, rtol=0, atol=1e-9 * np.abs(ref.position).max())
+    np.testing.assert_allclose(fast.motor_force, ref.motor_force, rtol=0, atol=1e-9 * np.abs(ref.motor_force).max())
+    assert np.abs(ref.motor_force).max() <= 350.0 + 1e-9
+    assert np.abs(ref.error).max() > 1.2 * np.abs(plain.error).max()  # the delay costs tracking

@@ -67,6 +67,10 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--sweep", default=None, metavar="PARAM=START:STOP:N",
                    help=f"run --controller for N values of one gain ({', '.join(GAINS)}), log-spaced when the "
                         "range spans a decade or more; writes sweep.json and sweep.png")
+    p.add_argument("--loop", default=None, metavar="LOOP.json",
+                   help="loop file whose loop properties every run goes through: computational delay [samples of "
+                        "this test], measurement FIR, drive gain and command saturation (not its controller, sample "
+                        "grid or columns)")
     p.add_argument("--out", default=None, metavar="DIR", help="output folder (default validation/<controller>/); only "
                    "the command's own files (metrics.json, report.txt, overview.png, glitch_per_revolution.png, "
                    "sweep.*) are written there")
@@ -121,7 +125,7 @@ def run(args: argparse.Namespace) -> int:
     out = Path(args.out if args.out is not None else Path("validation") / args.controller)
     names = ["metrics.json", "report.txt", "overview.png", "glitch_per_revolution.png"] \
         + (["sweep.json", "sweep.png"] if sweep else [])
-    inputs = [p for p in (args.model, args.plant_params, args.plant_model, args.reference) if p]
+    inputs = [p for p in (args.model, args.plant_params, args.plant_model, args.reference, args.loop) if p]
     check_output_path(out, folder=True, inputs=inputs, names=names, flag="--out")
     if args.plot:
         check_output_path(args.plot, inputs=inputs, flag="--plot", suffixes={"png"})
@@ -137,7 +141,7 @@ def run(args: argparse.Namespace) -> int:
                               reference_columns=tuple(columns.items()))
     run_ = validate(args.model, args.controller, args.compare, args.feedforward, gains, options,
                     plant_params=args.plant_params, plant_model=args.plant_model, baseline=args.baseline,
-                    sweep=sweep, progress=print_progress)
+                    sweep=sweep, progress=print_progress, loop=args.loop)
     files = OutputSet()
     for name, content in run_.files().items():
         if isinstance(content, str):

@@ -55,6 +55,7 @@ from ident.control.repetitive import RepetitiveControl
 from ident.kernels import native
 from ident.models.plant import AxisPlant
 from ident.simulation.engine import BACKENDS, ClosedLoopResponse, simulate_closed_loop
+from ident.simulation.replay import LoopProperties
 
 
 @dataclass(frozen=True, eq=False)
@@ -64,8 +65,9 @@ class ClosedLoopRun:
     Parameters and units are those of
     :func:`~ident.simulation.engine.simulate_closed_loop` (positions [m], velocities
     [m/s], accelerations [m/s^2], forces [N], ``sample_time`` [s],
-    ``observer_bandwidth_hz`` [Hz], ``repetitive`` a repetitive controller or None). Arrays are
-    stored as given: scenarios of a sweep can share one reference array (it is then pickled once per chunk).
+    ``observer_bandwidth_hz`` [Hz], ``repetitive`` a repetitive controller or None, ``loop``
+    loop properties or None with ``command_scale`` [cmd/N]). Arrays are stored as given:
+    scenarios of a sweep can share one reference array (it is then pickled once per chunk).
     """
 
     plant: AxisPlant
@@ -82,6 +84,8 @@ class ClosedLoopRun:
     x0: float = 0.0
     observer_bandwidth_hz: float = 0.0
     repetitive: RepetitiveControl | None = None
+    loop: LoopProperties | None = None
+    command_scale: float = 1.0
 
     def run(self, backend: str = "auto") -> ClosedLoopResponse:
         """Simulate this scenario in this process (:func:`simulate_closed_loop`)."""

@@ -3,15 +3,19 @@
 from __future__ import annotations
 
 import json
+import math
 import os
 from collections.abc import Callable, Sequence
 from concurrent.futures import Executor
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
+from fractions import Fraction
 from typing import Any
 
 from ident.control.repetitive import RepetitiveControl, period_samples
+from ident.data.loop import read_loop
 from ident.errors import InputError
 from ident.models.base import is_dynamic
+from ident.simulation.replay import LoopProperties
 from ident.validation.build import ScenarioOptions, ScenarioSetup, build_scenario, check_sampling, loop_bandwidths
 from ident.validation.gains import DEFAULT_GAINS
 from ident.validation.scenario import (
@@ -118,6 +122,47 @@ def reference_period(options: ScenarioOptions) -> int:
     return n
 
 
+def circle_loop(path: str | os.PathLike, substeps: int) -> tuple[LoopProperties, str]:
+    """The loop properties of a loop file for the circle test, and a note saying which.
+
+    Delay, measurement filter, drive gain and saturation are read (not the file's
+    controller, sample grid, columns or disturbances); the delay counts samples of the
+    circle test's controller. The fraction of a delay must be whole plant sub-steps.
+
+    Parameters
+    ----------
+    path : path-like
+        Loop file (:func:`ident.data.loop.read_loop`).
+    substeps : int
+        Plant steps per sample of the circle test.
+    """
+    spec = read_loop(path)
+    props = LoopProperties(spec.drive_gain, spec.saturation, spec.delay, spec.measurement_filter)
+    lag = (spec.delay - math.floor(spec.delay)) * substeps
+    if abs(lag - round(lag)) > 1e-9:
+        need = Fraction(spec.delay % 1.0).limit_denominator(1000).denominator
+        raise InputError(f"The 'substeps' parameter must make the delay of {path} ({spec.delay:g} samples) whole "
+                         f"sub-steps; use a multiple of {need}. Got {substeps!r} instead.")
+    unit = spec.command_unit
+    note = (f"loop properties from {path}: delay {spec.delay:g} samples, measurement filter "
+            f"{list(spec.measurement_filter)}, drive gain {spec.drive_gain:g} N/{unit}, saturation "
+            f"{spec.saturation:g} {unit} ({spec.drive_gain * spec.saturation:.4g} N)")
+    return props, note
+
+
+def loop_dict(props: LoopProperties, source: str) -> dict[str, Any]:
+    """The loop properties a run went through, for ``metrics.json`` (``loop_properties``).
+
+    Examples
+    --------
+    >>> loop_dict(LoopProperties(35.0, 10.0, 1, (1.0,)), "loop.json")["drive_gain"]
+    35.0
+    """
+    return {"source": source, "delay": props.delay, "measurement_filter": list(props.measurement_filter),
+            "drive_gain": props.drive_gain, "saturation": None if math.isinf(props.saturation) else props.saturation,
+            "units": {"delay": "samples", "drive_gain": "N/cmd", "saturation": "cmd"}}
+
+
 @dataclass(frozen=True)
 class RevolutionGlitches:
     """Mean glitch height of each revolution, per run (the learning of repetitive control).
@@ -190,6 +235,7 @@ class ValidationRun:
     setup: ScenarioSetup
     result: ValidationResult
     sweep: SweepResult | None = None
+    loop_source: str | None = None
 
     def report(self) -> str:
         """The notes, the table of the runs and, with a sweep, its table."""
@@ -198,9 +244,18 @@ class ValidationRun:
             parts.append(self.sweep.report())
         return "\n".join(parts)
 
+    def metrics(self) -> dict[str, Any]:
+        """``metrics.json``: the runs' metrics, each with ``loop_properties`` when a loop file ran."""
+        metrics = self.result.to_dict()
+        loop = self.setup.scenario.loop
+        if loop is not None:
+            for values in metrics.values():
+                values["loop_properties"] = loop_dict(loop, str(self.loop_source))
+        return metrics
+
     def to_dict(self) -> dict[str, Any]:
         """``{"metrics": ..., "sweep": ...}``: ``metrics.json`` and ``sweep.json`` contents."""
-        return {"metrics": self.result.to_dict(), "sweep": None if self.sweep is None else self.sweep.to_dict()}
+        return {"metrics": self.metrics(), "sweep": None if self.sweep is None else self.sweep.to_dict()}
 
     def plot(self, ax: Any = None) -> Any:
         """The overview figure of the runs (see :meth:`ValidationResult.plot`)."""
@@ -214,7 +269,7 @@ class ValidationRun:
     def files(self) -> dict[str, Any]:
         """File name -> content (text, or a matplotlib figure) of the result folder."""
         files: dict[str, Any] = {
-            "metrics.json": json.dumps(self.result.to_dict(), indent=2, allow_nan=False) + "\n",
+            "metrics.json": json.dumps(self.metrics(), indent=2, allow_nan=False) + "\n",
             "report.txt": self.result.report() + "\n",
             "overview.png": self.result.plot(),
         }
@@ -239,6 +294,7 @@ def validate(
     sweep: tuple[str, Sequence[float]] | None = None,
     progress: Callable[[int, int, str], None] | None = None,
     executor: Executor | None = None,
+    loop: str | os.PathLike | None = None,
 ) -> ValidationRun:
     """Build the scenario from files and options, run the controllers and an optional sweep.
 
@@ -268,12 +324,16 @@ def validate(
         ``progress(done, total, label)`` after each run.
     executor : concurrent.futures.Executor, optional
         Where the axes are simulated.
+    loop : path-like, optional
+        Loop file whose loop properties (delay, measurement filter, drive gain,
+        saturation: :func:`circle_loop`) every run goes through.
     """
     options = options or ScenarioOptions()
     options.check()
     rc = any(parse_run(item, parameter)[2] for item, parameter in
              ((controller, "controller"), *((c, "compare") for c in compare)))
     period = reference_period(options) if rc else None
+    loop_props, loop_note = (None, "") if loop is None else circle_loop(loop, options.substeps)
     specs = run_specs(controller, compare, feedforward, gains, dynamic=True, period=period)
     if sweep is not None:
         check_sweep(specs[0], sweep[0], sweep[1])
@@ -283,10 +343,12 @@ def validate(
     check_sampling(options.sample_time, loop_bandwidths(specs, options.observer_bandwidth_hz, sweep))
     n_runs = len(specs) + (0 if sweep is None else len(sweep[1]))
     setup = build_scenario(model, options, plant_params, plant_model, runs=n_runs)
+    if loop_props is not None:
+        setup = replace(setup, scenario=replace(setup.scenario, loop=loop_props), notes=(*setup.notes, loop_note))
     specs = run_specs(controller, compare, feedforward, gains, dynamic=is_dynamic(setup.scenario.design.friction),
                       period=period)
     result = run_validation(setup.scenario, specs, baseline, progress=progress, executor=executor)
     swept = None
     if sweep is not None:
         swept = run_sweep(setup.scenario, specs[0], sweep[0], sweep[1], progress=progress, executor=executor)
-    return ValidationRun(setup, result, swept)
+    return ValidationRun(setup, result, swept, None if loop is None else str(loop))

@@ -26,6 +26,7 @@ from ident.models.dynamic import FrictionModel
 from ident.models.plant import AxisPlant
 from ident.simulation.batch import ClosedLoopRun, simulate_batch
 from ident.simulation.engine import ClosedLoopResponse
+from ident.simulation.replay import LoopProperties
 from ident.validation.gains import CONTROLLERS as CONTROLLERS  # re-exported: the names validate accepts
 from ident.validation.gains import DEFAULT_GAINS, GAINS
 from ident.validation.metrics import (
@@ -121,6 +122,9 @@ class Scenario:
         Seed of the noise.
     glitch_window : float
         Window after each reversal for the glitch height [s].
+    loop : LoopProperties, optional
+        Loop properties of a drive every run goes through (delay, FIR on the encoder, drive
+        gain, command saturation); the controller's force over the drive gain is the command.
     """
 
     reference: Reference
@@ -133,6 +137,7 @@ class Scenario:
     observer_bandwidth_hz: float = 0.0
     seed: int = 0
     glitch_window: float = 0.0
+    loop: LoopProperties | None = None
 
 
 def check_gains(gains: dict) -> None:
@@ -207,6 +212,7 @@ def axis_runs(scenario: Scenario, spec: RunSpec) -> list[ClosedLoopRun]:
             reference_acceleration=a, feedforward_force=ff, position_noise=noise[axis],
             encoder_resolution=scenario.encoder_resolution, x0=float(r[0]),
             observer_bandwidth_hz=scenario.observer_bandwidth_hz, repetitive=spec.repetitive,
+            loop=scenario.loop, command_scale=1.0 if scenario.loop is None else 1.0 / scenario.loop.drive_gain,
         ))
     return runs
 
