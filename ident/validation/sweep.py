@@ -5,7 +5,7 @@ from __future__ import annotations
 import math
 from collections.abc import Callable
 from concurrent.futures import Executor
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from typing import Any
 
 import numpy as np
@@ -126,7 +126,7 @@ def run_sweep(scenario: Scenario, spec: RunSpec, parameter: str, values: Any,
         Where the axes are simulated (see :func:`~ident.validation.scenario.run_validation`).
     """
     vals = check_sweep(spec, parameter, values)
-    specs = [RunSpec(spec.controller, spec.feedforward, {**spec.gains, parameter: v}, name=f"{parameter}={v:.4g}")
+    specs = [replace(spec, gains={**spec.gains, parameter: v}, name=f"{parameter}={v:.4g}")
              for v in vals]
     result = run_validation(scenario, specs, progress=progress, executor=executor)
     return SweepResult(parameter, GAINS[parameter][0], vals, result)
