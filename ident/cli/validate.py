@@ -33,10 +33,14 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--plant-model", default=None, metavar="FILE",
                    help="true plant to run against (e.g. a *.truth.json): validation under model mismatch "
                         "(default: the design model itself)")
-    p.add_argument("--controller", required=True, choices=list(CONTROLLERS),
-                   help="; ".join(f"{name}: {entry.summary}" for name, entry in CONTROLLERS.items()))
+    runs = [f"{name}{suffix}" for suffix in ("", "+ff", "+rc", "+ff+rc") for name in CONTROLLERS]
+    p.add_argument("--controller", required=True, choices=runs, metavar="CTRL",
+                   help="; ".join(f"{name}: {entry.summary}" for name, entry in CONTROLLERS.items())
+                   + "; append +rc for repetitive control (e.g. pid+rc)")
     p.add_argument("--compare", nargs="+", default=[], metavar="CTRL",
-                   help="more runs on the same scenario; append +ff for friction feedforward (e.g. smc-pseudo+ff)")
+                   help="more runs on the same scenario; append +ff for friction feedforward (e.g. smc-pseudo+ff), "
+                        "+rc for repetitive control (a memory loop of one revolution; circle or sine reference, "
+                        "a whole number of samples a revolution, --duration of 2 revolutions or more), or +ff+rc")
     p.add_argument("--feedforward", default="none", choices=["none", "static", "gms"],
                    help="friction feedforward of --controller and of the +ff runs: static map at the reference "
                         "velocity, or the dynamic model driven by the reference (default none; +ff runs use gms "
@@ -63,13 +67,18 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--force-limit", type=float, default=None, metavar="N",
                    help="motor force limit [N], > 0 (default: the plant model file's, else 400)")
     for name, (unit, meaning, ctrls) in GAINS.items():
-        p.add_argument(f"--{name}", type=float, default=None,
+        p.add_argument(f"--{name.replace('_', '-')}", dest=name, type=float, default=None,
                        help=f"{meaning} [{unit}] (default {DEFAULT_GAINS[name]:g}; {', '.join(ctrls)})")
     p.add_argument("--sweep", default=None, metavar="PARAM=START:STOP:N",
                    help=f"run --controller for N values of one gain ({', '.join(GAINS)}), log-spaced when the "
                         "range spans a decade or more; writes sweep.json and sweep.png")
+    p.add_argument("--loop", default=None, metavar="LOOP.json",
+                   help="loop file whose loop properties every run goes through: computational delay [samples of "
+                        "this test], measurement FIR, drive gain and command saturation (not its controller, sample "
+                        "grid or columns)")
     p.add_argument("--out", default=None, metavar="DIR", help="output folder (default validation/<controller>/); only "
-                   "the command's own files (metrics.json, report.txt, overview.png, sweep.*) are written there")
+                   "the command's own files (metrics.json, report.txt, overview.png, glitch_per_revolution.png, "
+                   "sweep.*) are written there")
     p.add_argument("--plot", default=None, metavar="FILE", help="also write the overview figure here")
     for axis in AXES:
         p.add_argument(f"--model-{axis}", default=None, metavar="FILE",
@@ -190,14 +199,12 @@ def run(args: argparse.Namespace) -> int:
 
     sweep = parse_sweep(args.sweep) if args.sweep else None
     out = Path(args.out if args.out is not None else Path("validation") / args.controller)
-    if args.monte_carlo is not None and args.monte_carlo < 1:
-        raise InputError(f"--monte-carlo must be an integer >= 1 (plants to draw); got {args.monte_carlo}")
-    names = ["metrics.json", "report.txt", "overview.png"] + (["sweep.json", "sweep.png"] if sweep else []) \
-        + (["monte_carlo.png"] if args.monte_carlo is not None else [])
+    names = ["metrics.json", "report.txt", "overview.png", "glitch_per_revolution.png"] \
+        + (["sweep.json", "sweep.png"] if sweep else []) + (["monte_carlo.png"] if args.monte_carlo is not None else [])
     x, y = axis_files(args)
     scale = parse_scale(args.scale_y) if args.scale_y is not None else None
     axes_files = [x] if y is None else [x, y]
-    inputs = [p for f in axes_files for p in (f.model, f.plant_params, f.plant_model)] + [args.reference]
+    inputs = [p for f in axes_files for p in (f.model, f.plant_params, f.plant_model)] + [args.reference, args.loop]
     inputs = [p for p in inputs if p]
     check_output_path(out, folder=True, inputs=inputs, names=names, flag="--out")
     if args.plot:
@@ -215,7 +222,8 @@ def run(args: argparse.Namespace) -> int:
     scale_y = None if scale is None else AxisScale(*scale)
     run_ = validate(x.model, args.controller, args.compare, args.feedforward, gains, options,
                     plant_params=x.plant_params, plant_model=x.plant_model, baseline=args.baseline,
-                    sweep=sweep, progress=print_progress, y=y, scale_y=scale_y, monte_carlo=args.monte_carlo)
+                    sweep=sweep, progress=print_progress, y=y, scale_y=scale_y, monte_carlo=args.monte_carlo,
+                    loop=args.loop)
     files = OutputSet()
     for name, content in run_.files().items():
         if isinstance(content, str):

@@ -3,14 +3,19 @@
 from __future__ import annotations
 
 import json
+import math
 import os
 from collections.abc import Callable, Sequence
 from concurrent.futures import Executor
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
+from fractions import Fraction
 from typing import Any
 
+from ident.control.repetitive import RepetitiveControl, period_samples
+from ident.data.loop import read_loop
 from ident.errors import InputError
 from ident.models.base import is_dynamic
+from ident.simulation.replay import LoopProperties
 from ident.validation.build import (
     AxisFiles,
     ScenarioOptions,
@@ -19,6 +24,7 @@ from ident.validation.build import (
     check_sampling,
     loop_bandwidths,
 )
+from ident.validation.gains import DEFAULT_GAINS
 from ident.validation.monte_carlo import MonteCarloResult, check_count, draw_plants, plant_uncertainty, run_monte_carlo
 from ident.validation.scenario import (
     CONTROLLERS,
@@ -35,40 +41,190 @@ FEEDFORWARD = ("none", "static", "gms")
 
 
 
+def parse_run(item: str, parameter: str = "compare") -> tuple[str, bool, bool]:
+    """``CTRL[+ff][+rc]`` -> (controller, feedforward, repetitive); anything else: InputError.
+
+    Examples
+    --------
+    >>> parse_run("smc-pseudo+ff+rc")
+    ('smc-pseudo', True, True)
+    >>> parse_run("pid+rc+ff")  # doctest: +ELLIPSIS
+    Traceback (most recent call last):
+    ...
+    ident.errors.InputError: The 'compare' parameter 'pid+rc+ff' is not a run; ... optionally with +ff, +rc or +ff+rc.
+    """
+    name, _, rest = item.partition("+")
+    suffix = "+" + rest if rest else ""
+    if name not in CONTROLLERS or suffix not in ("", "+ff", "+rc", "+ff+rc"):
+        raise InputError(f"The {parameter!r} parameter {item!r} is not a run; "
+                         f"expected one of {', '.join(CONTROLLERS)}, optionally with +ff, +rc or +ff+rc.")
+    return name, suffix.startswith("+ff"), suffix.endswith("+rc")
+
+
 def run_specs(controller: str, compare: Sequence[str] = (), feedforward: str = "none",
-              gains: dict | None = None, dynamic: bool = True) -> list[RunSpec]:
+              gains: dict | None = None, dynamic: bool = True, period: int | None = None) -> list[RunSpec]:
     """The runs of a comparison: ``controller`` with ``feedforward``, then each of ``compare``.
 
-    A ``compare`` item is a controller name, optionally with ``+ff``: friction feedforward
-    of kind ``feedforward``, or when that is ``none`` ``gms`` for a dynamic design model
-    and ``static`` otherwise.
+    A run is a controller name, optionally with ``+ff``: friction feedforward of kind
+    ``feedforward``, or when that is ``none`` ``gms`` for a dynamic design model and
+    ``static`` otherwise; and with ``+rc``: repetitive control
+    (:class:`~ident.control.repetitive.RepetitiveControl`, gains ``rc_gain`` and
+    ``rc_lead``) of ``period`` samples a revolution, which a ``+rc`` run requires.
 
     Examples
     --------
     >>> [s.label for s in run_specs("pid", ["smc", "smc-pseudo+ff"])]
     ['pid', 'smc', 'smc-pseudo+ff']
+    >>> [s.label for s in run_specs("pid", ["pid+rc", "smc-pseudo+ff+rc"], period=100000)]
+    ['pid', 'pid+rc', 'smc-pseudo+ff+rc']
     """
     gains = dict(gains or {})
     check_gains(gains)
-    if controller not in CONTROLLERS:
-        raise InputError(f"The 'controller' parameter must be one of {', '.join(CONTROLLERS)}. "
-                         f"Got {controller!r} instead.")
     if feedforward not in FEEDFORWARD:
         raise InputError(f"The 'feedforward' parameter must be one of {', '.join(FEEDFORWARD)}. "
                          f"Got {feedforward!r} instead.")
+    if controller not in CONTROLLERS and "+" not in str(controller):
+        raise InputError(f"The 'controller' parameter must be one of {', '.join(CONTROLLERS)}. "
+                         f"Got {controller!r} instead.")
     ff_default = feedforward if feedforward != "none" else ("gms" if dynamic else "static")
-    specs = [RunSpec(controller, feedforward, gains)]
-    for item in compare:
-        name, plus, _ = item.partition("+")
-        if name not in CONTROLLERS or (plus and item != name + "+ff"):
-            raise InputError(f"The 'compare' parameter {item!r} is not a run; "
-                             f"expected one of {', '.join(CONTROLLERS)}, "
-                             "optionally with +ff.")
-        specs.append(RunSpec(name, ff_default if plus else "none", gains))
+    items = [(*parse_run(controller, "controller"), True), *((*parse_run(item), False) for item in compare)]
+    if any(rc for _, _, rc, _ in items) and period is None:
+        raise InputError("The 'period' parameter must be given for a +rc run: repetitive control needs a "
+                         "periodic reference (circle or sine).")
+    rc_gains = {**DEFAULT_GAINS, **gains}
+    specs = []
+    for name, plus_ff, rc, first in items:
+        ff = (feedforward if not plus_ff else ff_default) if first else (ff_default if plus_ff else "none")
+        repetitive = RepetitiveControl.for_design(period, rc_gains) if rc and period is not None else None
+        specs.append(RunSpec(name, ff, gains, repetitive=repetitive))
     labels = [s.label for s in specs]
     if len(set(labels)) != len(labels):
         raise InputError(f"The 'compare' parameter must name each run once. Got {', '.join(labels)} instead.")
     return specs
+
+
+def reference_period(options: ScenarioOptions) -> int:
+    """Samples per revolution of the scenario's reference, for repetitive control (InputError if none).
+
+    The reference must be the circle or the sine (a file has no period), the period
+    ``1 / frequency`` a whole number of samples, and the evaluated duration at least two
+    revolutions.
+
+    Examples
+    --------
+    >>> reference_period(ScenarioOptions(duration=50.0))
+    100000
+    >>> reference_period(ScenarioOptions())  # doctest: +ELLIPSIS
+    Traceback (most recent call last):
+    ...
+    ident.errors.InputError: The 'duration' parameter must cover at least 2 revolutions ... Got None instead ...
+    """
+    if options.reference not in ("circle", "sine"):
+        raise InputError(f"The 'reference' parameter must be circle or sine for repetitive control (a +rc run "
+                         f"needs a periodic reference). Got {options.reference!r} instead.")
+    n = period_samples(options.frequency, options.sample_time)
+    revolutions = 1.0 if options.duration is None else options.duration * options.frequency
+    if revolutions < 2.0 - 1e-9:
+        got = "None instead (one revolution)" if options.duration is None else f"{options.duration!r} instead"
+        raise InputError(f"The 'duration' parameter must cover at least 2 revolutions for repetitive control "
+                         f"({2.0 / options.frequency:g} s at {options.frequency:g} Hz). Got {got}.")
+    return n
+
+
+def circle_loop(path: str | os.PathLike, substeps: int) -> tuple[LoopProperties, str]:
+    """The loop properties of a loop file for the circle test, and a note saying which.
+
+    Delay, measurement filter, drive gain and saturation are read (not the file's
+    controller, sample grid, columns or disturbances); the delay counts samples of the
+    circle test's controller. The fraction of a delay must be whole plant sub-steps.
+
+    Parameters
+    ----------
+    path : path-like
+        Loop file (:func:`ident.data.loop.read_loop`).
+    substeps : int
+        Plant steps per sample of the circle test.
+    """
+    spec = read_loop(path)
+    props = LoopProperties(spec.drive_gain, spec.saturation, spec.delay, spec.measurement_filter)
+    lag = (spec.delay - math.floor(spec.delay)) * substeps
+    if abs(lag - round(lag)) > 1e-9:
+        need = Fraction(spec.delay % 1.0).limit_denominator(1000).denominator
+        raise InputError(f"The 'substeps' parameter must make the delay of {path} ({spec.delay:g} samples) whole "
+                         f"sub-steps; use a multiple of {need}. Got {substeps!r} instead.")
+    unit = spec.command_unit
+    note = (f"loop properties from {path}: delay {spec.delay:g} samples, measurement filter "
+            f"{list(spec.measurement_filter)}, drive gain {spec.drive_gain:g} N/{unit}, saturation "
+            f"{spec.saturation:g} {unit} ({spec.drive_gain * spec.saturation:.4g} N)")
+    return props, note
+
+
+def loop_dict(props: LoopProperties, source: str) -> dict[str, Any]:
+    """The loop properties a run went through, for ``metrics.json`` (``loop_properties``).
+
+    Examples
+    --------
+    >>> loop_dict(LoopProperties(35.0, 10.0, 1, (1.0,)), "loop.json")["drive_gain"]
+    35.0
+    """
+    return {"source": source, "delay": props.delay, "measurement_filter": list(props.measurement_filter),
+            "drive_gain": props.drive_gain, "saturation": None if math.isinf(props.saturation) else props.saturation,
+            "units": {"delay": "samples", "drive_gain": "N/cmd", "saturation": "cmd"}}
+
+
+@dataclass(frozen=True)
+class RevolutionGlitches:
+    """Mean glitch height of each revolution, per run (the learning of repetitive control).
+
+    Attributes
+    ----------
+    runs : dict
+        Run label -> mean glitch of each revolution [m]
+        (:attr:`~ident.validation.metrics.RunMetrics.glitch_per_revolution`).
+
+    Examples
+    --------
+    >>> g = RevolutionGlitches({"pid": (8e-6, 8e-6), "pid+rc": (8e-6, 5e-6)})
+    >>> print(g.report())
+    glitch per revolution [um]
+    run                    1       2
+    pid                8.000   8.000
+    pid+rc             8.000   5.000
+    >>> len(g.plot().axes)
+    1
+    """
+
+    runs: dict[str, tuple[float, ...]]
+
+    @property
+    def revolutions(self) -> int:
+        """Most revolutions of any run."""
+        return max((len(v) for v in self.runs.values()), default=0)
+
+    def report(self) -> str:
+        """A table: one row per run, one column per revolution [um]."""
+        lines = ["glitch per revolution [um]",
+                 f"{'run':<16}" + "".join(f"{i + 1:>8}" for i in range(self.revolutions))]
+        lines += [f"{label:<16}" + "".join(f"{v * 1e6:>8.3f}" for v in values) for label, values in self.runs.items()]
+        return "\n".join(lines)
+
+    def to_dict(self) -> dict[str, Any]:
+        """``{label: [glitch of each revolution]}`` [m]."""
+        return {label: list(values) for label, values in self.runs.items()}
+
+    def plot(self, ax: Any = None) -> Any:
+        """The glitch of each run against the revolution (into ``ax``, or a new figure); returns the figure."""
+        from ident.plotting import axes_figure
+
+        fig, axes = axes_figure(ax, size=(6.0, 4.0))
+        target = axes[0, 0]
+        for label, values in self.runs.items():
+            target.plot(range(1, len(values) + 1), [v * 1e6 for v in values], "o-", label=label)
+        target.set(xlabel="revolution", ylabel="mean glitch [um]", ylim=(0.0, None))
+        target.set_xticks(range(1, self.revolutions + 1))
+        if self.runs:
+            target.legend()
+        return fig
 
 
 @dataclass(frozen=True)
@@ -91,6 +247,7 @@ class ValidationRun:
     result: ValidationResult
     sweep: SweepResult | None = None
     monte_carlo: MonteCarloResult | None = None
+    loop_source: str | None = None
 
     def report(self) -> str:
         """The notes, the table of the runs and, with a sweep or a Monte Carlo, their tables."""
@@ -102,11 +259,16 @@ class ValidationRun:
         return "\n".join(parts)
 
     def metrics(self) -> dict[str, Any]:
-        """``metrics.json``: the runs' metrics, each with its ``monte_carlo`` block when one was run."""
+        """``metrics.json``: the runs' metrics, each with its ``monte_carlo`` block when one was run
+        and ``loop_properties`` when a loop file ran."""
         out = self.result.to_dict()
         if self.monte_carlo is not None:
             for label, block in self.monte_carlo.to_dict().items():
                 out[label]["monte_carlo"] = block
+        loop = self.setup.scenario.loop
+        if loop is not None:
+            for values in out.values():
+                values["loop_properties"] = loop_dict(loop, str(self.loop_source))
         return out
 
     def to_dict(self) -> dict[str, Any]:
@@ -117,6 +279,11 @@ class ValidationRun:
         """The overview figure of the runs (see :meth:`ValidationResult.plot`)."""
         return self.result.plot(ax)
 
+    @property
+    def revolution_glitches(self) -> RevolutionGlitches:
+        """The mean glitch of each revolution of every run."""
+        return RevolutionGlitches({label: run.metrics.glitch_per_revolution for label, run in self.result.runs.items()})
+
     def files(self) -> dict[str, Any]:
         """File name -> content (text, or a matplotlib figure) of the result folder."""
         files: dict[str, Any] = {
@@ -124,6 +291,8 @@ class ValidationRun:
             "report.txt": self.result.report() + "\n",
             "overview.png": self.result.plot(),
         }
+        if self.revolution_glitches.revolutions >= 2:
+            files["glitch_per_revolution.png"] = self.revolution_glitches.plot()
         if self.sweep is not None:
             files["sweep.json"] = json.dumps(self.sweep.to_dict(), indent=2, allow_nan=False) + "\n"
             files["sweep.png"] = self.sweep.plot()
@@ -148,6 +317,7 @@ def validate(
     y: AxisFiles | None = None,
     scale_y: AxisScale | None = None,
     monte_carlo: int | None = None,
+    loop: str | os.PathLike | None = None,
 ) -> ValidationRun:
     """Build the scenario from files and options, run the controllers and an optional sweep.
 
@@ -183,6 +353,9 @@ def validate(
     monte_carlo : int, optional
         Also run every controller on this many plants drawn from the true plant's file's
         covariance (:mod:`ident.validation.monte_carlo`), seeded by ``options.seed``.
+    loop : path-like, optional
+        Loop file whose loop properties (delay, measurement filter, drive gain,
+        saturation: :func:`circle_loop`) every run goes through.
     """
     if monte_carlo is not None:
         check_count(monte_carlo)
@@ -191,7 +364,11 @@ def validate(
                              "with a y axis of its own ('y' or 'scale_y').")
     options = options or ScenarioOptions()
     options.check()
-    specs = run_specs(controller, compare, feedforward, gains, dynamic=True)
+    rc = any(parse_run(item, parameter)[2] for item, parameter in
+             ((controller, "controller"), *((c, "compare") for c in compare)))
+    period = reference_period(options) if rc else None
+    loop_props, loop_note = (None, "") if loop is None else circle_loop(loop, options.substeps)
+    specs = run_specs(controller, compare, feedforward, gains, dynamic=True, period=period)
     if sweep is not None:
         check_sweep(specs[0], sweep[0], sweep[1])
     if baseline is not None and baseline not in [s.label for s in specs]:
@@ -200,8 +377,10 @@ def validate(
     check_sampling(options.sample_time, loop_bandwidths(specs, options.observer_bandwidth_hz, sweep))
     n_runs = len(specs) + (0 if sweep is None else len(sweep[1]))
     setup = build_scenario(model, options, plant_params, plant_model, runs=n_runs, y=y, scale_y=scale_y)
+    if loop_props is not None:
+        setup = replace(setup, scenario=replace(setup.scenario, loop=loop_props), notes=(*setup.notes, loop_note))
     dynamic = all(is_dynamic(design.friction) for design in setup.scenario.designs)
-    specs = run_specs(controller, compare, feedforward, gains, dynamic=dynamic)
+    specs = run_specs(controller, compare, feedforward, gains, dynamic=dynamic, period=period)
     source = None if monte_carlo is None else plant_uncertainty(model, plant_params, plant_model)
     result = run_validation(setup.scenario, specs, baseline, progress=progress, executor=executor)
     swept = None
@@ -211,4 +390,4 @@ def validate(
     if source is not None and monte_carlo is not None:
         draws = draw_plants(source, setup.scenario.plant, monte_carlo, options.seed)
         mc = run_monte_carlo(setup.scenario, specs, draws, executor=executor, progress=progress)
-    return ValidationRun(setup, result, swept, mc)
+    return ValidationRun(setup, result, swept, mc, None if loop is None else str(loop))
