@@ -43,7 +43,7 @@ int ident_gradient(const double *f, int64_t n, double dx, double *out);
 /* The GMS step and its helpers are forced inline (IDENT_INLINE): at -O2 gcc kept gms_core
  * as a call of its own, on the loop's serial chain (force -> velocity -> Stribeck level ->
  * relaxation -> force). The same operations in the same order: the same numbers. */
-#define IDENT_INLINE IDENT_INLINE
+#define IDENT_INLINE static inline __attribute__((always_inline))
 
 /* Speed |v| beyond which exp(-(|v| / v_s)^delta) underflows to exactly 0: there
  * (|v| / v_s)^delta > 746 > 745.14, with a 1 % margin on the speed for the rounding of
