@@ -50,8 +50,21 @@ class _Parser(argparse.ArgumentParser):
         return super().format_help()
 
 
-def build_parser() -> argparse.ArgumentParser:
-    """The full argument parser with every available command."""
+def build_parser(only: str | None = None) -> argparse.ArgumentParser:
+    """The full argument parser with every available command.
+
+    Parameters
+    ----------
+    only : str, optional
+        A command name (``fit-static``): the parser with that command alone, for parsing
+        its command line (the other commands' modules are not loaded).
+
+    Examples
+    --------
+    >>> sub = next(a for a in build_parser("fit-static")._actions if isinstance(a, argparse._SubParsersAction))
+    >>> list(sub.choices)
+    ['fit-static']
+    """
     parser = _Parser(
         prog="ident",
         description="Identify friction in precision drives and test friction compensators in closed loop.",
@@ -61,7 +74,8 @@ def build_parser() -> argparse.ArgumentParser:
 
     parser.add_argument("--version", action="version", version=f"friction-ident {__version__}")
     sub = parser.add_subparsers(dest="command", metavar="COMMAND", parser_class=_Parser)
-    for name in COMMANDS:
+    names = COMMANDS if only is None else [only.replace("-", "_")]
+    for name in names:
         try:
             module = importlib.import_module(f"ident.cli.{name}")
         except ModuleNotFoundError as exc:
@@ -123,9 +137,11 @@ def _main(argv: Sequence[str] | None) -> int:
     from ident.errors import FitError, InputError
     from ident.fileio import Terminated
 
-    parser = build_parser()
+    words = list(sys.argv[1:] if argv is None else argv)
+    # A command line that starts with a command needs that command's parser only.
+    parser = _parser_for(words[0] if words else "")
     try:
-        args = parser.parse_args(argv)
+        args = parser.parse_args(words)
     except SystemExit as exc:  # usage error (2) or --help / --version (0)
         return exc.code if isinstance(exc.code, int) else 2
     if args.command is None:
@@ -153,6 +169,16 @@ def _main(argv: Sequence[str] | None) -> int:
         return 143 if isinstance(exc, Terminated) else 130
     finally:
         stdout.flush()
+
+
+def _parser_for(word: str) -> argparse.ArgumentParser:
+    """The parser of the command ``word`` alone when it is one, else the full parser."""
+    if word.replace("-", "_") in COMMANDS and "_" not in word:
+        parser = build_parser(word)
+        sub = next(a for a in parser._actions if isinstance(a, argparse._SubParsersAction))
+        if word in sub.choices:
+            return parser
+    return build_parser()
 
 
 def _command_parser(parser: argparse.ArgumentParser, command: str) -> argparse.ArgumentParser:
