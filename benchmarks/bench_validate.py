@@ -15,7 +15,16 @@ Measures, in one run:
    observer, encoder and noise included, through ``simulate_batch`` as the command calls it).
 3. Start-up: ``python -m ident --help``, ``validate --help``, ``fit-static --help``, and the
    fixed overhead of ``ident validate`` before its simulation (a process that runs the command
-   up to its first simulation call and exits there).
+   up to its first simulation call and exits there), wall and CPU.
+4. Where the time of one more simulated second goes: the command's steps timed one by one in
+   this process (scenario and reference, feasibility check, the two axes' runs with their
+   noise, the simulation in two threads and serially, the metrics with the chattering filter
+   and the contour error apart, the overview figure drawn and saved, metrics.json), at the
+   shortest and the longest duration; each step's cost per axis per simulated second is the
+   difference of the two over the difference of the durations.
+
+The load average (``os.getloadavg``) is printed at the start and at the end: on a shared
+machine, compare the ratios of one run, and CPU times beside wall times.
 
 The commands run with a bytecode cache in a temporary folder (``PYTHONPYCACHEPREFIX``, with
 ``PYTHONDONTWRITEBYTECODE`` removed), warmed by one untimed run: start-up as an installed
@@ -36,9 +45,10 @@ import subprocess
 import sys
 import tempfile
 import time
-from collections.abc import Mapping, Sequence
-from dataclasses import dataclass
+from collections.abc import Callable, Mapping, Sequence
+from dataclasses import dataclass, field
 from pathlib import Path
+from typing import Any
 
 ROOT = Path(__file__).resolve().parent.parent
 # This tree's package (not an installed one) for the in-process figures, and bench_engine.
@@ -91,14 +101,23 @@ def command_times(args: Sequence[str], repeat: int, env: Mapping[str, str] | Non
 
 def before_simulation_time(repeat: int, env: Mapping[str, str] | None = None) -> float:
     """Best wall time [s] of ``ident validate --controller smc --duration 3`` up to its first simulation call."""
-    best = float("inf")
+    return before_simulation_times(repeat, env)[0]
+
+
+def before_simulation_times(repeat: int, env: Mapping[str, str] | None = None) -> tuple[float, float]:
+    """Best wall and CPU time [s] of ``ident validate --controller smc --duration 3`` up to its first
+    simulation call."""
+    wall = cpu = float("inf")
     with tempfile.TemporaryDirectory() as tmp:
         for _ in range(repeat):
+            c0 = resource.getrusage(resource.RUSAGE_CHILDREN)
             t0 = time.perf_counter()
             subprocess.run([sys.executable, "-c", _STOP_AT_SIMULATION, os.path.join(tmp, "out")], cwd=ROOT,
                            check=True, env=env, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
-            best = min(best, time.perf_counter() - t0)
-    return best
+            wall = min(wall, time.perf_counter() - t0)
+            c1 = resource.getrusage(resource.RUSAGE_CHILDREN)
+            cpu = min(cpu, c1.ru_utime - c0.ru_utime + c1.ru_stime - c0.ru_stime)
+    return wall, cpu
 
 
 def validate_times(duration: float, env: Mapping[str, str] | None = None) -> tuple[float, float]:
@@ -133,6 +152,59 @@ def command_kernel_ms(duration: float, repeat: int) -> float:
     return wall / duration / 2 * 1e3
 
 
+STAGES = ("scenario and reference", "feasibility check", "axis runs (noise)", "simulation, 2 threads",
+          "simulation, serial", "metrics", "  chattering filter", "  contour error", "figure, draw and save",
+          "metrics.json and report")
+"""The steps of ``ident validate`` timed apart by :func:`stage_times` (the serial simulation and the
+indented parts of the metrics are shown beside, not added)."""
+
+
+def _timed(call: Callable[[], Any], repeat: int) -> tuple[Any, float, float]:
+    """The result of ``call`` and its best wall and CPU time [s] (process CPU: every thread)."""
+    wall = cpu = float("inf")
+    for _ in range(repeat):
+        t0, c0 = time.perf_counter(), time.process_time()
+        out = call()
+        wall, cpu = min(wall, time.perf_counter() - t0), min(cpu, time.process_time() - c0)
+    return out, wall, cpu
+
+
+def stage_times(duration: float, repeat: int) -> dict[str, tuple[float, float]]:
+    """Best wall and CPU time [s] of each step (:data:`STAGES`) of ``validate --controller smc``."""
+    import io
+    import json
+    from concurrent.futures import ThreadPoolExecutor
+
+    import numpy as np
+
+    from ident.simulation.batch import simulate_batch
+    from ident.validation.build import ScenarioOptions, build_scenario
+    from ident.validation.metrics import chattering_indices, contour_error
+    from ident.validation.scenario import RunResult, RunSpec, ValidationResult, axis_runs, check_feasible, evaluate
+
+    model, spec, times = str(ROOT / "fitting" / "gms.json"), RunSpec("smc"), {}
+    setup, times[STAGES[0]] = _split(_timed(lambda: build_scenario(model, ScenarioOptions(duration=duration)), repeat))
+    scenario = setup.scenario
+    _, times[STAGES[1]] = _split(_timed(lambda: check_feasible(scenario), repeat))
+    runs, times[STAGES[2]] = _split(_timed(lambda: axis_runs(scenario, spec), repeat))
+    with ThreadPoolExecutor(max_workers=2) as pool:
+        (rx, ry), times[STAGES[3]] = _split(_timed(lambda: simulate_batch(runs, pool, chunk_size=1), repeat))
+    _, times[STAGES[4]] = _split(_timed(lambda: [run.run() for run in runs], repeat))
+    metrics, times[STAGES[5]] = _split(_timed(lambda: evaluate(scenario, rx, ry), repeat))
+    forces = np.stack([rx.motor_force, ry.motor_force])
+    _, times[STAGES[6]] = _split(_timed(lambda: chattering_indices(forces, scenario.sample_time), repeat))
+    _, times[STAGES[7]] = _split(_timed(lambda: contour_error(rx.position, ry.position, scenario.reference.radius),
+                                        repeat))
+    result = ValidationResult(scenario, {spec.label: RunResult(spec, rx, ry, metrics)}, spec.label)
+    _, times[STAGES[8]] = _split(_timed(lambda: result.plot().savefig(io.BytesIO(), format="png", dpi=110), repeat))
+    _, times[STAGES[9]] = _split(_timed(lambda: (json.dumps(result.to_dict(), indent=2), result.report()), repeat))
+    return times
+
+
+def _split(timed: tuple[Any, float, float]) -> tuple[Any, tuple[float, float]]:
+    return timed[0], (timed[1], timed[2])
+
+
 @dataclass(frozen=True)
 class Figures:
     """The measured figures (wall times [s], costs [ms per axis per simulated second])."""
@@ -146,6 +218,19 @@ class Figures:
     startup: dict[str, float]
     kernel_cpu_ms: float = float("nan")
     python_cpu_ms: float = float("nan")
+    startup_cpu: dict[str, float] = field(default_factory=dict)
+    stages: dict[float, dict[str, tuple[float, float]]] = field(default_factory=dict)
+    load: tuple[float, float] = (float("nan"), float("nan"))
+    repeat: int = 1
+    """One-minute load average at the start and at the end of the run."""
+
+    def stage_ms(self) -> dict[str, tuple[float, float]]:
+        """Wall and CPU ms per axis per simulated second of each step, from the shortest and longest run."""
+        if len(self.stages) < 2:
+            return {}
+        (d0, s0), (d1, s1) = min(self.stages.items()), max(self.stages.items())
+        scale = 1e3 / (d1 - d0) / 2
+        return {k: ((s1[k][0] - s0[k][0]) * scale, (s1[k][1] - s0[k][1]) * scale) for k in s0}
 
     def end_to_end_ms(self) -> float:
         """Cost of one more simulated second per axis: the longest against the shortest run."""
@@ -160,7 +245,9 @@ class Figures:
         return self.python_ms / self.end_to_end_ms()
 
     def report(self) -> str:
-        lines = [f"machine: {machine()}", "ident validate --controller smc --duration D (best wall):"]
+        lines = [f"machine: {machine()}",
+                 f"load average (1 min): {self.load[0]:.2f} at the start, {self.load[1]:.2f} at the end",
+                 "ident validate --controller smc --duration D (best wall):"]
         lines += [f"  D = {d:5g} s: {w:6.2f} s wall, {c:6.2f} s CPU"
                   for d, w, c in zip(self.durations, self.walls, self.cpus)]
         for i in range(1, len(self.durations)):
@@ -181,20 +268,33 @@ class Figures:
                    f"{self.python_cpu_ms:6.2f} ms per simulated s; end to end / kernel "
                    f"{self.end_to_end_cpu_ms() / self.kernel_cpu_ms:5.2f}x, Python loop / end to end "
                    f"{self.python_cpu_ms / self.end_to_end_cpu_ms():5.1f}x"),
-                  "start-up (best wall):"]
-        lines += [f"  python -m ident {c:26s} {t:6.3f} s (target < 0.5 s)" for c, t in self.startup.items()]
+                  "start-up (best wall, best CPU):"]
+        lines += [f"  python -m ident {c:26s} {t:6.3f} s wall, {self.startup_cpu.get(c, float('nan')):6.3f} s CPU "
+                  "(target < 0.5 s)" for c, t in self.startup.items()]
+        stages = self.stage_ms()
+        if stages:
+            (d0, s0), (d1, s1) = min(self.stages.items()), max(self.stages.items())
+            lines.append(f"steps of the command in this process (best of {self.repeat}), ms at D = {d0:g} and "
+                         f"{d1:g}, and ms per axis per simulated s from the difference (wall, CPU):")
+            for k, (wall, cpu) in stages.items():
+                lines.append(f"  {k:26s} {s0[k][0] * 1e3:8.1f} {s1[k][0] * 1e3:8.1f} ms   {wall:6.3f} wall "
+                             f"{cpu:6.3f} CPU")
+            total = sum(v[0] for k, v in stages.items() if not k.startswith(" ") and k != STAGES[4])
+            lines.append(f"  {'sum (2 threads)':26s} {'':17s}      {total:6.3f} wall")
         return "\n".join(lines)
 
 
 def measure(durations: Sequence[float] = (3.0, 23.0, 103.0), repeat: int = 3, python_seconds: float = 2.0,
-            kernel_seconds: float = 20.0) -> Figures:
-    """Time the command at each duration, the kernel, the Python loop and the start-up."""
+            kernel_seconds: float = 20.0, with_stages: bool = True) -> Figures:
+    """Time the command at each duration, the kernel, the Python loop, the start-up and (``with_stages``)
+    the command's steps one by one."""
     with tempfile.TemporaryDirectory() as cache:
-        return _measure(durations, repeat, python_seconds, kernel_seconds, child_env(cache))
+        return _measure(durations, repeat, python_seconds, kernel_seconds, child_env(cache), with_stages)
 
 
 def _measure(durations: Sequence[float], repeat: int, python_seconds: float, kernel_seconds: float,
-             env: Mapping[str, str]) -> Figures:
+             env: Mapping[str, str], with_stages: bool = True) -> Figures:
+    load = os.getloadavg()[0]
     for args in STARTUP_COMMANDS:  # warm the bytecode cache
         command_time(args, 1, env)
     validate_times(durations[0], env)
@@ -211,10 +311,12 @@ def _measure(durations: Sequence[float], repeat: int, python_seconds: float, ker
         wall, cpu = loop_costs("python", python_seconds, 1)
         python, python_cpu = min(python, wall), min(python_cpu, cpu)
     command = command_kernel_ms(durations[-1], repeat)
-    startup = {" ".join(c): command_time(c, repeat, env) for c in STARTUP_COMMANDS}
-    startup[BEFORE_SIMULATION] = before_simulation_time(repeat, env)
-    return Figures(tuple(durations), tuple(walls), tuple(cpus), kernel, python, command, startup, kernel_cpu,
-                   python_cpu)
+    timed = {" ".join(c): command_times(c, repeat, env) for c in STARTUP_COMMANDS}
+    timed[BEFORE_SIMULATION] = before_simulation_times(repeat, env)
+    stages = {d: stage_times(d, repeat) for d in (durations[0], durations[-1])} if with_stages else {}
+    return Figures(tuple(durations), tuple(walls), tuple(cpus), kernel, python, command,
+                   {k: v[0] for k, v in timed.items()}, kernel_cpu, python_cpu, {k: v[1] for k, v in timed.items()},
+                   stages, (load, os.getloadavg()[0]), repeat)
 
 
 def main() -> None:

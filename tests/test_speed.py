@@ -21,6 +21,7 @@ from ident.validation.metrics import (
     butter_lowpass_sos,
     chattering_index,
     chattering_indices,
+    contour_error,
     sos_filter,
     sos_filtfilt,
 )
@@ -232,7 +233,7 @@ def test_end_to_end_cost_per_simulated_second_is_near_the_kernels() -> None:
     sys.path.insert(0, str(ROOT / "benchmarks"))
     from bench_validate import measure
 
-    figures = measure(durations=(3.0, 103.0), repeat=2, python_seconds=1.0, kernel_seconds=10.0)
+    figures = measure(durations=(3.0, 103.0), repeat=2, python_seconds=1.0, kernel_seconds=10.0, with_stages=False)
     print(figures.report())
     # Ratios of times taken in the same run, never a wall-clock limit. The targets: at least 50x
     # the plain-Python loop per axis per simulated second, and at most 1 ms where the kernel
@@ -240,3 +241,22 @@ def test_end_to_end_cost_per_simulated_second_is_near_the_kernels() -> None:
     # copies and drawing per sample stay).
     assert figures.python_ms >= 50.0 * figures.end_to_end_ms()
     assert figures.end_to_end_ms() <= 1.0 / 0.3 * figures.kernel_ms
+
+
+def test_contour_error_is_the_formula_bit_for_bit() -> None:
+    rng = np.random.default_rng(3)
+    x, y = rng.normal(0.0, 0.03, 5000), rng.normal(0.0, 0.03, 5000)
+    assert np.array_equal(contour_error(x, y, 0.03), np.hypot(x, y) - 0.03)
+
+
+def test_a_command_line_loads_its_own_command_only() -> None:
+    # `ident validate ...` builds the parser of validate alone; `ident --help` lists every command.
+    code = ("import sys\n"
+            "from ident.cli import COMMANDS, main\n"
+            "assert main(['validate', '--controller', 'bogus']) == 2\n"
+            "loaded = [c for c in COMMANDS if 'ident.cli.' + c in sys.modules]\n"
+            "assert loaded == ['validate'], loaded\n")
+    subprocess.run([sys.executable, "-c", code], cwd=ROOT, check=True, timeout=120, capture_output=True)
+    listed = subprocess.run([sys.executable, "-m", "ident", "--help"], cwd=ROOT, check=True, timeout=120,
+                            capture_output=True, text=True).stdout
+    assert all(c.replace("_", "-") in listed for c in ("fit_static", "fit_gms", "validate", "demo"))

@@ -20,7 +20,9 @@ def contour_error(x: NDArray[np.float64], y: NDArray[np.float64], radius: float)
     >>> contour_error(np.array([0.0301]), np.array([0.0]), 0.03).round(6)
     array([0.0001])
     """
-    return np.hypot(x, y) - radius
+    error = np.hypot(x, y)
+    error -= radius  # in place: one array of the record, not two
+    return error
 
 
 def glitch_heights(
