@@ -205,6 +205,34 @@ def _split(timed: tuple[Any, float, float]) -> tuple[Any, tuple[float, float]]:
     return timed[0], (timed[1], timed[2])
 
 
+def step_costs(duration: float, repeat: int) -> dict[str, float]:
+    """Best CPU ns per step of one axis: the command's x axis (smc, and pid), the same with the
+    model's Stribeck exponent set to exactly 2, and bench_engine's loop (GMS N = 4, SMC, sine)."""
+    from dataclasses import replace
+
+    from ident.control import SMCController
+    from ident.models import GMS, AxisPlant
+    from ident.simulation.engine import simulate_closed_loop
+    from ident.validation.build import ScenarioOptions, build_scenario
+    from ident.validation.scenario import RunSpec, axis_runs
+
+    scenario = build_scenario(str(ROOT / "fitting" / "gms.json"), ScenarioOptions(duration=duration)).scenario
+    friction = scenario.plant.friction
+    runs = {"command's x axis, smc": axis_runs(scenario, RunSpec("smc"))[0],
+            "command's x axis, pid": axis_runs(scenario, RunSpec("pid"))[0]}
+    square = replace(friction, static=replace(friction.static, delta=2.0))
+    runs[f"the same smc, delta {friction.static.delta:.4g} -> 2"] = replace(
+        runs["command's x axis, smc"], plant=replace(scenario.plant, friction=square))
+    costs = {}
+    for name, run in runs.items():
+        _, _, cpu = _timed(run.run, repeat)
+        costs[name] = cpu / len(run.reference) * 1e9
+    plant, controller, r = AxisPlant(friction=GMS()), SMCController("smc"), sine(duration)
+    _, _, cpu = _timed(lambda: simulate_closed_loop(plant, controller, r, TS, substeps=1, backend="c"), repeat)
+    costs["bench_engine loop (GMS(), SMC, sine)"] = cpu / len(r) * 1e9
+    return costs
+
+
 @dataclass(frozen=True)
 class Figures:
     """The measured figures (wall times [s], costs [ms per axis per simulated second])."""
@@ -222,6 +250,8 @@ class Figures:
     stages: dict[float, dict[str, tuple[float, float]]] = field(default_factory=dict)
     load: tuple[float, float] = (float("nan"), float("nan"))
     repeat: int = 1
+    steps: dict[str, float] = field(default_factory=dict)
+    """CPU ns per step of one axis (:func:`step_costs`)."""
     """One-minute load average at the start and at the end of the run."""
 
     def stage_ms(self) -> dict[str, tuple[float, float]]:
@@ -271,6 +301,9 @@ class Figures:
                   "start-up (best wall, best CPU):"]
         lines += [f"  python -m ident {c:26s} {t:6.3f} s wall, {self.startup_cpu.get(c, float('nan')):6.3f} s CPU "
                   "(target < 0.5 s)" for c, t in self.startup.items()]
+        if self.steps:
+            lines.append("kernel per step, one axis (best CPU):")
+            lines += [f"  {k:40s} {v:6.1f} ns" for k, v in self.steps.items()]
         stages = self.stage_ms()
         if stages:
             (d0, s0), (d1, s1) = min(self.stages.items()), max(self.stages.items())
@@ -314,9 +347,10 @@ def _measure(durations: Sequence[float], repeat: int, python_seconds: float, ker
     timed = {" ".join(c): command_times(c, repeat, env) for c in STARTUP_COMMANDS}
     timed[BEFORE_SIMULATION] = before_simulation_times(repeat, env)
     stages = {d: stage_times(d, repeat) for d in (durations[0], durations[-1])} if with_stages else {}
+    steps = step_costs(durations[0], 3 * repeat) if with_stages else {}
     return Figures(tuple(durations), tuple(walls), tuple(cpus), kernel, python, command,
                    {k: v[0] for k, v in timed.items()}, kernel_cpu, python_cpu, {k: v[1] for k, v in timed.items()},
-                   stages, (load, os.getloadavg()[0]), repeat)
+                   stages, (load, os.getloadavg()[0]), repeat, steps)
 
 
 def main() -> None:
