@@ -77,14 +77,15 @@ def minmax_indices(values: NDArray[np.float64], columns: int) -> NDArray[np.intp
     if n <= 2 * columns + 2:
         return np.arange(n)
     run = -(-n // columns)
-    count = -(-n // run)
-    # The last run is filled up with the last sample (an index past the end maps back to it).
-    padded = np.empty(run * count)
-    padded[:n], padded[n:] = values, values[-1]
-    runs = padded.reshape(count, run)
-    start = np.arange(count) * run
-    lo, hi = start + runs.argmin(axis=1), start + runs.argmax(axis=1)
-    return np.unique(np.minimum(np.concatenate([[0, n - 1], lo, hi]), n - 1))
+    full = n // run
+    # The full runs as a view of the samples (no copy), the shorter last run apart.
+    runs = values[:full * run].reshape(full, run)
+    start = np.arange(full) * run
+    ends = [[0, n - 1], start + runs.argmin(axis=1), start + runs.argmax(axis=1)]
+    if full * run < n:
+        tail = values[full * run:]
+        ends.append([full * run + int(tail.argmin()), full * run + int(tail.argmax())])
+    return np.unique(np.concatenate(ends))
 
 
 def pixel_columns(ax: Any) -> int:
