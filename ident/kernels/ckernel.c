@@ -40,11 +40,6 @@ int ident_gradient(const double *f, int64_t n, double dx, double *out);
 
 /* ---- friction kernels (ident/kernels/friction.py) ------------------------------ */
 
-/* The GMS step and its helpers are forced inline (IDENT_INLINE): at -O2 gcc kept gms_core
- * as a call of its own, on the loop's serial chain (force -> velocity -> Stribeck level ->
- * relaxation -> force). The same operations in the same order: the same numbers. */
-#define IDENT_INLINE static inline __attribute__((always_inline))
-
 /* Speed |v| beyond which exp(-(|v| / v_s)^delta) underflows to exactly 0: there
  * (|v| / v_s)^delta > 746 > 745.14, with a 1 % margin on the speed for the rounding of
  * the division and of pow. Skipping the division, pow and exp there gives the identical
@@ -73,7 +68,7 @@ static inline model_t model_of(const double *p)
     return m;
 }
 
-IDENT_INLINE double gms_decay(model_t *m, double s, double dt)
+static inline double gms_decay(model_t *m, double s, double dt)
 {
     if (s != m->decay_s || dt != m->decay_dt) {
         m->decay_s = s;
@@ -87,7 +82,7 @@ IDENT_INLINE double gms_decay(model_t *m, double s, double dt)
  * error is below 1 ulp). delta = 2, the common Gaussian shape, is u * u: the correctly
  * rounded square, faster than glibc's pow (which differs by 1 ulp in about 1 of 1200
  * calls). kernels.stribeck_power does the same, so the backends agree bit for bit. */
-IDENT_INLINE double stribeck_power(double u, double delta)
+static inline double stribeck_power(double u, double delta)
 {
     if (delta == 2.0) {
         return u * u;
@@ -95,7 +90,7 @@ IDENT_INLINE double stribeck_power(double u, double delta)
     return delta == 1.0 ? u : pow(u, delta);
 }
 
-IDENT_INLINE double stribeck_level(const model_t *m, double v)
+static inline double stribeck_level(const model_t *m, double v)
 {
     const double *p = m->p;
     if (v > 0.0) {
@@ -107,7 +102,7 @@ IDENT_INLINE double stribeck_level(const model_t *m, double v)
     return 0.0;
 }
 
-IDENT_INLINE double viscous(const double *p, double v)
+static inline double viscous(const double *p, double v)
 {
     return v >= 0.0 ? p[4] * v : p[9] * v;
 }
@@ -200,7 +195,7 @@ static inline double bristle_step(const double *p, double *st, double v, double 
 /* GMS with the Stribeck level s = s(v) given (a driven record reuses it over the
  * sub-steps of one interval); the relaxation factor exp(-C dt / |s|) is computed only
  * when an element slips, and reused while (s, dt) repeat: the numbers of the reference. */
-IDENT_INLINE double gms_core(model_t *m, double *st, double v, double dt, double s)
+static inline double gms_core(model_t *m, double *st, double v, double dt, double s)
 {
     const double *p = m->p;
     const int n = (int)p[11];
@@ -232,7 +227,7 @@ IDENT_INLINE double gms_core(model_t *m, double *st, double v, double dt, double
     return total + viscous(p, v);
 }
 
-IDENT_INLINE double gms_rest(const double *p, const double *st)
+static inline double gms_rest(const double *p, const double *st)
 {
     const int n = (int)p[11];
     double total = 0.0;
@@ -242,7 +237,7 @@ IDENT_INLINE double gms_rest(const double *p, const double *st)
     return total;
 }
 
-IDENT_INLINE double gms_step(model_t *m, double *st, double v, double dt)
+static inline double gms_step(model_t *m, double *st, double v, double dt)
 {
     if (v == 0.0) {
         return gms_rest(m->p, st);
