@@ -27,6 +27,7 @@ from ident.models import FrictionModel
 from ident.models.parameters import ParameterSpec
 from ident.models.plant import PLANT_PARAMETERS
 from ident.models.registry import model_from_parameters, model_names, parameter_specs
+from ident.units import AXIS_KINDS, check_axis
 
 FORMAT = "ident-model"
 VERSION = 1
@@ -55,10 +56,10 @@ def describe(name: str) -> ParameterSpec:
     raise KeyError(name)
 
 
-def _entry(name: str, value: Any, stderr: Any = None) -> dict[str, Any]:
+def _entry(name: str, value: Any, stderr: Any = None, axis: str = "linear") -> dict[str, Any]:
     try:
         spec = describe(name)
-        unit, description = spec.unit, spec.description
+        unit, description = spec.unit_for(axis), spec.description
     except KeyError:
         unit, description = "", ""
     return {"value": value, "stderr": stderr, "unit": unit, "description": description}
@@ -71,6 +72,7 @@ def model_to_dict(
     fit: dict[str, Any] | None = None,
     extra: dict[str, Any] | None = None,
     name: str | None = None,
+    axis: str = "linear",
 ) -> dict[str, Any]:
     """The model-file dictionary of a friction model and/or plant parameters.
 
@@ -88,6 +90,9 @@ def model_to_dict(
         Further top-level sections (e.g. ``generator`` settings of a truth file).
     name : str, optional
         Model name; default from the model (``plant`` without one).
+    axis : {"linear", "rotary"}
+        Axis kind (:mod:`ident.units`): a rotary axis' file carries ``"axis": "rotary"`` and
+        its parameters' units in rad, N m, kg m^2; a linear axis' file has no ``axis`` key.
 
     Examples
     --------
@@ -95,7 +100,11 @@ def model_to_dict(
     >>> d = model_to_dict(CoulombViscous(20.0, 200.0), plant={"mass": 95.0})
     >>> d["model"], d["parameters"]["F_c"]["unit"], d["parameters"]["mass"]["value"]
     ('coulomb-viscous', 'N', 95.0)
+    >>> d = model_to_dict(CoulombViscous(2.0, 0.5), plant={"mass": 0.01}, axis="rotary")
+    >>> d["axis"], d["parameters"]["sigma_2"]["unit"], d["parameters"]["mass"]["unit"]
+    ('rotary', 'N m s/rad', 'kg m^2')
     """
+    check_axis(axis)
     stderr = stderr or {}
     values: dict[str, Any] = {}
     if model is not None:
@@ -105,10 +114,37 @@ def model_to_dict(
         "format": FORMAT,
         "version": VERSION,
         "model": name or (model.MODEL if model is not None else "plant"),
-        "parameters": {key: _entry(key, value, stderr.get(key)) for key, value in values.items()},
+        "parameters": {key: _entry(key, value, stderr.get(key), axis) for key, value in values.items()},
         "fit": dict(fit or {}),
     }
+    if axis != "linear":
+        out["axis"] = axis
     out.update(extra or {})
+    return out
+
+
+def document_on_axis(document: dict[str, Any], axis: str) -> dict[str, Any]:
+    """A copy of a linear axis' model-file document with its units named for ``axis``.
+
+    The values stay; each parameter's unit is that of its table row on the axis kind
+    (:func:`ident.units.render_unit`), and a rotary document carries ``"axis": "rotary"``.
+    The input is not modified.
+
+    Examples
+    --------
+    >>> from ident.models import Stribeck
+    >>> doc = document_on_axis(model_to_dict(Stribeck()), "rotary")
+    >>> doc["axis"], doc["parameters"]["v_s"]["unit"], model_to_dict(Stribeck())["parameters"]["v_s"]["unit"]
+    ('rotary', 'rad/s', 'm/s')
+    """
+    check_axis(axis)
+    out = dict(document)
+    out["parameters"] = {key: dict(entry, unit=_entry(key, None, None, axis)["unit"] or entry.get("unit", ""))
+                         for key, entry in document.get("parameters", {}).items()}
+    if axis != "linear":
+        out["axis"] = axis
+    else:
+        out.pop("axis", None)
     return out
 
 
@@ -142,6 +178,11 @@ class ModelFile:
     fit: dict[str, Any] = field(default_factory=dict)
     document: dict[str, Any] = field(default_factory=dict)
 
+    @property
+    def axis(self) -> str:
+        """Axis kind of the file: ``rotary`` when it says so (``"axis": "rotary"``), else ``linear``."""
+        return str(self.document.get("axis", "linear"))
+
     def plant_value(self, name: str) -> float | None:
         """``mass``, ``damping``, ``offset``... if the file carries it."""
         value = self.values.get(name)
@@ -174,6 +215,9 @@ def model_from_dict(document: dict[str, Any], where: str = "model file") -> Mode
     if document.get("version") != VERSION:
         raise InputError(
             f"{where}: model-file version {document.get('version')!r} is not supported (expected {VERSION})")
+    axis = document.get("axis", "linear")
+    if not isinstance(axis, str) or axis not in AXIS_KINDS:
+        raise InputError(f"{where}: unknown axis {axis!r}; expected one of {', '.join(AXIS_KINDS)}")
     name = document.get("model")
     if not isinstance(name, str) or name not in MODEL_NAMES:
         raise InputError(f"{where}: unknown model {name!r}; expected one of {', '.join(MODEL_NAMES)}")

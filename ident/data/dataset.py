@@ -78,6 +78,9 @@ class Dataset:
         Where the record comes from (file name or generator).
     meta : dict
         Free-form notes (generator settings, units of the original file).
+    axis : {"linear", "rotary"}
+        Axis kind (:mod:`ident.units`): a rotary axis' columns are in rad, rad/s and N m
+        in the places of m, m/s and N.
 
     Examples
     --------
@@ -95,8 +98,12 @@ class Dataset:
     friction: NDArray[np.float64] | None = None
     source: str = ""
     meta: dict = field(default_factory=dict)
+    axis: str = "linear"
 
     def __post_init__(self) -> None:
+        from ident.units import check_axis
+
+        check_axis(self.axis)
         n = len(self.time)
         for name in ("time", "position", "force", *OPTIONAL_COLUMNS):
             value = getattr(self, name)
@@ -136,8 +143,16 @@ class Dataset:
         >>> t = np.arange(12000) * 1e-3
         >>> Dataset(time=t, position=t, force=t).describe()
         '12000 samples, 12.0 s at 1000 Hz'
+        >>> Dataset(time=t, position=t, force=t, axis="rotary").describe()
+        '12000 samples, 12.0 s at 1000 Hz, rotary axis (rad, N m)'
         """
-        return describe_time(self.time)
+        text = describe_time(self.time)
+        if self.axis != "linear":
+            from ident.units import unit_system
+
+            units = unit_system(self.axis)
+            text += f", {self.axis} axis ({units.position}, {units.force})"
+        return text
 
     def velocity_estimate(self, cutoff_hz: float | None = None) -> NDArray[np.float64]:
         """Measured velocity if present, else the zero-phase estimate from position [m/s]."""

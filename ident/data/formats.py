@@ -31,7 +31,7 @@ from ident.data.records import (
     warn,
 )
 from ident.data.tables import Table, open_binary, text_table
-from ident.data.units import CONTRACT_COLUMNS, REQUIRED_COLUMNS, split_header
+from ident.data.units import CONTRACT_COLUMNS, REQUIRED_COLUMNS, axis_of_columns, split_header
 from ident.errors import InputError
 
 __all__ = ["DEFAULT_LOAD_FRACTION", "contract_dataset", "emps_dataset", "is_emps", "is_tribometer", "read_table",
@@ -85,8 +85,8 @@ def contract_dataset(table: Table, mapping: Mapping[str, str], force_gain: float
     """A :class:`Dataset` of the contract columns of ``table`` (time, position, force and the optional ones)."""
     optional = tuple(k for k in CONTRACT_COLUMNS if k not in REQUIRED_COLUMNS)
     resolved, values, notes, messages = contract_columns(table, mapping, force_gain, REQUIRED_COLUMNS, optional)
-    return Dataset(source=str(table.path), meta=_meta(table, resolved, notes, force_gain, fmt, messages,
-                                                      values["time"], extra_meta), **values)
+    meta = _meta(table, resolved, notes, force_gain, fmt, messages, values["time"], extra_meta)
+    return Dataset(source=str(table.path), meta=meta, axis=meta.get("axis", "linear"), **values)
 
 
 def _meta(table: Table, resolved: Mapping[str, Column], notes: Mapping[str, dict], force_gain: float | None,
@@ -104,6 +104,8 @@ def _meta(table: Table, resolved: Mapping[str, Column], notes: Mapping[str, dict
         "warnings": messages,
         **layout_meta(table, time),
     }
+    if axis_of_columns({key: col.unit for key, col in resolved.items()}, table.label) == "rotary":
+        meta["axis"] = "rotary"
     if extra_meta:
         meta.update(extra_meta)
     return meta

@@ -87,6 +87,24 @@ class Experiment:
     response: ClosedLoopResponse = field(repr=False)
     signals: dict[str, NDArray[np.float64]] = field(default_factory=dict, repr=False)
 
+    def on_axis(self, axis: str) -> Experiment:
+        """The same record read as the record of another axis kind (``rotary``: rad, N m, kg m^2).
+
+        The numbers stay; the dataset's :attr:`~ident.data.dataset.Dataset.axis` and the
+        truth document's units (and its ``axis`` key) change (:mod:`ident.units`).
+
+        Examples
+        --------
+        >>> exp = generate("constant-velocity").on_axis("rotary")
+        >>> exp.dataset.axis, exp.truth["axis"], exp.truth["parameters"]["mass"]["unit"]
+        ('rotary', 'rotary', 'kg m^2')
+        """
+        from dataclasses import replace
+
+        from ident.modelfile import document_on_axis
+
+        return replace(self, dataset=replace(self.dataset, axis=axis), truth=document_on_axis(self.truth, axis))
+
 
 def smooth_profile(points: list[tuple[float, float]], sample_time: float) -> NDArray[np.float64]:
     """Sampled signal through ``(duration, target)`` points with raised-cosine transitions.

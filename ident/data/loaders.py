@@ -23,7 +23,7 @@ from pathlib import Path
 
 import numpy as np
 
-from ident.data.dataset import Columns, Dataset
+from ident.data.dataset import COLUMN_UNITS, Columns, Dataset
 from ident.data.formats import (
     DEFAULT_LOAD_FRACTION,
     _meta,
@@ -331,7 +331,7 @@ def write_csv(dataset: Dataset, path: str | os.PathLike, comments: Iterable[str]
 
     Columns in contract order (``time``, ``position``, ``force``, then the optional
     ``velocity``, ``reference``, ``friction`` that are present), SI units, header row
-    of contract names, each value written as Python's shortest repr so that
+    of contract names (with their units, ``position [rad]``, for a rotary axis' record), each value written as Python's shortest repr so that
     :func:`load_record` reads back the identical floats.
 
     Parameters
@@ -378,7 +378,12 @@ def write_csv(dataset: Dataset, path: str | os.PathLike, comments: Iterable[str]
     for comment in comments:
         parts = str(comment).splitlines() or [""]
         lines.extend(f"# {part}".rstrip() for part in parts)
-    lines.append(",".join(cols))
+    if dataset.axis == "linear":
+        lines.append(",".join(cols))
+    else:  # the units in the header: the file loads back as the record of that axis kind
+        from ident.units import render_unit
+
+        lines.append(",".join(f"{name} [{render_unit(COLUMN_UNITS[name], dataset.axis)}]" for name in cols))
     table = np.column_stack([np.asarray(v, dtype=np.float64) for v in cols.values()]).tolist()
     lines.extend(",".join(map(repr, row)) for row in table)
     text = "\n".join(lines) + "\n"

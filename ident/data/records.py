@@ -37,6 +37,7 @@ from ident.data.units import (
     DIMENSION,
     SI_UNIT,
     SIGNAL_UNITS,
+    axis_of_columns,
     split_header,
     unit_ratio,
 )
@@ -318,12 +319,17 @@ def check_samples(label: str, n: int) -> None:
 
 
 def check_plausible(table: Table, columns: Mapping[str, Column], values: Mapping[str, NDArray[np.float64]]) -> None:
-    """Constant position and units that cannot be SI for a precision axis."""
+    """Constant position and units that cannot be SI for a precision axis.
+
+    A rotary axis (columns in rad, rad/s, N m) may turn many revolutions: its angle and
+    speed are not limited; units of both axis kinds mixed are refused.
+    """
+    rotary = axis_of_columns({key: col.unit for key, col in columns.items()}, table.label) == "rotary"
     pos = values["position"]
     if np.ptp(pos) == 0.0:
         raise InputError(f"{table.label}: position (header {columns['position'].name!r}) is constant "
-                         f"({float(pos[0])!r} m); expected a moving axis")
-    for key in ("position", "reference"):
+                         f"({float(pos[0])!r} {'rad' if rotary else 'm'}); expected a moving axis")
+    for key in () if rotary else ("position", "reference"):
         if key not in values:
             continue
         span, peak = float(np.ptp(values[key])), float(np.max(np.abs(values[key])))
@@ -337,7 +343,7 @@ def check_plausible(table: Table, columns: Mapping[str, Column], values: Mapping
                "--column velocity={name}:mm/s"),
               ("force", MAX_ABS_FORCE, "N", "for a drive", "; check the force column's unit and the force gain"))
     for key, limit, unit, what, hint in limits:
-        if key in values:
+        if key in values and not (rotary and key == "velocity"):
             peak = float(np.max(np.abs(values[key])))
             if peak > limit:
                 name = columns[key].name

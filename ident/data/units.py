@@ -14,6 +14,11 @@ force      N, kN, mN, uN (``µN``)
 velocity   m/s, mm/s, um/s, nm/s, m/min, mm/min
 ========== ==========================================================
 
+A rotary axis (a joint) gives its angle in ``rad``, ``mrad`` or ``urad``, its velocity in
+``rad/s`` or ``mrad/s`` and its torque in ``N m`` (also written ``Nm``), ``mN m`` or
+``kN m``: a record whose columns carry such units is the record of a rotary axis
+(:func:`axis_of_columns`; :mod:`ident.units`), converted to rad, rad/s and N m.
+
 A force column recorded as a signal (``V``, ``mV``, ``A``, ``mA``, ``%``) loads only
 together with a force gain (newtons per signal unit).
 """
@@ -27,7 +32,8 @@ from types import MappingProxyType
 from ident.data.dataset import OPTIONAL_COLUMNS
 from ident.errors import InputError
 
-__all__ = ["CONTRACT_COLUMNS", "REQUIRED_COLUMNS", "UNITS", "split_header", "unit_factor", "unit_ratio"]
+__all__ = ["CONTRACT_COLUMNS", "REQUIRED_COLUMNS", "ROTARY_UNITS", "UNITS", "axis_of_columns", "split_header",
+           "unit_factor", "unit_ratio"]
 
 #: Contract column names, in file order.
 CONTRACT_COLUMNS: tuple[str, ...] = ("time", "position", "force", *OPTIONAL_COLUMNS)
@@ -40,18 +46,27 @@ DIMENSION: Mapping[str, str] = MappingProxyType({
     "force": "force", "friction": "force", "velocity": "velocity",
 })
 
+#: Units of a rotary axis by dimension (angle in the place of length, torque of force).
+ROTARY_UNITS: Mapping[str, Mapping[str, tuple[int, int]]] = MappingProxyType({
+    "length": MappingProxyType({"rad": (1, 1), "mrad": (1, 1000), "urad": (1, 10**6), "µrad": (1, 10**6),
+                                "μrad": (1, 10**6)}),
+    "force": MappingProxyType({"N m": (1, 1), "Nm": (1, 1), "mN m": (1, 1000), "mNm": (1, 1000),
+                               "kN m": (1000, 1), "kNm": (1000, 1)}),
+    "velocity": MappingProxyType({"rad/s": (1, 1), "mrad/s": (1, 1000)}),
+})
+
 #: Units by dimension: unit -> factor to SI, as an exact ratio (multiplier, divisor),
-#: so that ``mm`` converts by an exact division by 1000.
+#: so that ``mm`` converts by an exact division by 1000 (rotary units included).
 UNITS: Mapping[str, Mapping[str, tuple[int, int]]] = MappingProxyType({
     "time": MappingProxyType({"s": (1, 1), "sec": (1, 1), "ms": (1, 1000), "us": (1, 10**6),
                               "µs": (1, 10**6), "μs": (1, 10**6), "min": (60, 1)}),
     "length": MappingProxyType({"m": (1, 1), "cm": (1, 100), "mm": (1, 1000), "um": (1, 10**6),
-                                "µm": (1, 10**6), "μm": (1, 10**6), "nm": (1, 10**9)}),
+                                "µm": (1, 10**6), "μm": (1, 10**6), "nm": (1, 10**9), **ROTARY_UNITS["length"]}),
     "force": MappingProxyType({"N": (1, 1), "kN": (1000, 1), "mN": (1, 1000), "uN": (1, 10**6),
-                               "µN": (1, 10**6), "μN": (1, 10**6)}),
+                               "µN": (1, 10**6), "μN": (1, 10**6), **ROTARY_UNITS["force"]}),
     "velocity": MappingProxyType({"m/s": (1, 1), "mm/s": (1, 1000), "um/s": (1, 10**6),
                                   "µm/s": (1, 10**6), "μm/s": (1, 10**6), "nm/s": (1, 10**9),
-                                  "m/min": (1, 60), "mm/min": (1, 60000)}),
+                                  "m/min": (1, 60), "mm/min": (1, 60000), **ROTARY_UNITS["velocity"]}),
 })
 #: SI unit of each dimension.
 SI_UNIT: Mapping[str, str] = MappingProxyType({"time": "s", "length": "m", "force": "N", "velocity": "m/s"})
@@ -126,3 +141,52 @@ def split_header(header: str) -> tuple[str, str | None]:
         return header, None
     unit = match.group("unit").strip()
     return match.group("name").strip(), (unit or None)
+
+
+def axis_of_columns(units: Mapping[str, str | None], where: str) -> str:
+    """Axis kind (``linear`` or ``rotary``) of a record from the units of its columns.
+
+    Parameters
+    ----------
+    units : mapping of str to (str or None)
+        Contract column -> its unit as given by the mapping or the header (None: not given).
+    where : str
+        The file, for the message.
+
+    Returns
+    -------
+    str
+        ``rotary`` when a position, velocity or force column is in a rotary unit (rad, rad/s,
+        N m...), else ``linear``.
+
+    Raises
+    ------
+    InputError
+        Rotary and linear units mixed (an angle with a force in N, a torque with a position in mm).
+
+    Examples
+    --------
+    >>> axis_of_columns({"time": "ms", "position": "rad", "force": None}, "r.csv")
+    'rotary'
+    >>> axis_of_columns({"position": "mm", "force": "N"}, "r.csv")
+    'linear'
+    >>> axis_of_columns({"position": "rad", "force": "N"}, "r.csv")
+    Traceback (most recent call last):
+    ...
+    ident.errors.InputError: r.csv: column 'position' is in rad (a rotary axis) but column 'force' in N (a linear axis); give every column in the units of one axis kind
+    """
+    rotary: dict[str, str] = {}
+    linear: dict[str, str] = {}
+    for key, unit in units.items():
+        if unit is None or key not in DIMENSION:
+            continue
+        dimension = DIMENSION[key]
+        if unit in ROTARY_UNITS.get(dimension, {}):
+            rotary.setdefault(key, unit)
+        elif dimension in ROTARY_UNITS and unit in UNITS[dimension]:
+            linear.setdefault(key, unit)
+    if rotary and linear:
+        (rk, ru), (lk, lu) = next(iter(rotary.items())), next(iter(linear.items()))
+        raise InputError(f"{where}: column {rk!r} is in {ru} (a rotary axis) but column {lk!r} in {lu} (a linear "
+                         f"axis); give every column in the units of one axis kind")
+    return "rotary" if rotary else "linear"

@@ -640,7 +640,8 @@ class StaticPositionFit(StaticFitResult):
         doc = super().to_dict()
         force = self.position.force
         if force is not None:
-            extra = model_to_dict(None, plant=force.parameters(), stderr=self.position.stderr())["parameters"]
+            extra = model_to_dict(None, plant=force.parameters(), stderr=self.position.stderr(),
+                                  axis=self.axis)["parameters"]
             doc["parameters"].update(extra)
         doc["fit"]["position_force"] = self.position.to_dict()
         return doc

@@ -253,6 +253,44 @@ def estimates(
     return tuple(out)
 
 
+def on_axis(params: Sequence[ParameterEstimate], axis: str) -> tuple[ParameterEstimate, ...]:
+    """The estimates with their units named for an axis kind (:func:`ident.units.render_unit`).
+
+    Estimates carry the linear SI unit of their parameter table row; on a rotary axis the
+    same numbers are in rad, N m, kg m^2 (the fits are unit-agnostic).
+
+    Examples
+    --------
+    >>> rows = on_axis([ParameterEstimate("sigma_2", 0.5, 0.01, "N s/m"), ParameterEstimate("mass", 0.02, None, "kg")],
+    ...                "rotary")
+    >>> [p.unit for p in rows]
+    ['N m s/rad', 'kg m^2']
+    """
+    from dataclasses import replace
+
+    from ident.units import render_unit
+
+    return tuple(replace(p, unit=render_unit(p.unit, axis)) for p in params)
+
+
+def axis_line(axis: str) -> str | None:
+    """The report line naming a rotary axis' units (None for a linear axis, whose reports stay as they are).
+
+    Examples
+    --------
+    >>> axis_line("rotary")
+    'axis: rotary (angle rad, velocity rad/s, torque N m, inertia kg m^2)'
+    >>> axis_line("linear") is None
+    True
+    """
+    from ident.units import unit_system
+
+    if axis == "linear":
+        return None
+    u = unit_system(axis)
+    return f"axis: {axis} (angle {u.position}, velocity {u.velocity}, torque {u.force}, inertia {u.mass})"
+
+
 @dataclass(frozen=True)
 class FitSummary:
     """What every fit reports besides its parameters.

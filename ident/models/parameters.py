@@ -45,6 +45,18 @@ class ParameterSpec:
         """Return ``name [unit]: meaning (default value)`` for help texts."""
         return f"{self.name} [{self.unit}]: {self.description} (default {self.default:g})"
 
+    def unit_for(self, axis: str = "linear") -> str:
+        """The unit on an axis kind (``linear``: :attr:`unit`; ``rotary``: rad, N m, kg m^2...).
+
+        Examples
+        --------
+        >>> ParameterSpec("sigma_2", "N s/m", 0.0, math.inf, 50.0, "viscous").unit_for("rotary")
+        'N m s/rad'
+        """
+        from ident.units import render_unit
+
+        return render_unit(self.unit, axis)
+
 
 def table_text(specs: tuple[ParameterSpec, ...]) -> str:
     """Return a parameter table as lines of text, one per parameter.

@@ -66,6 +66,8 @@ def fit_static(
     Returns
     -------
     StaticFitResult
+        On a rotary record (``dataset.axis == "rotary"``) its units are rad, N m, kg m^2
+        (:meth:`StaticFitResult.on_axis`).
 
     Raises
     ------
@@ -82,6 +84,15 @@ def fit_static(
     ident.errors.InputError: still.csv: column 'position' is constant (0 m): the axis never moves, so the record
         holds no friction-velocity information
     """
+    return _fit_static(dataset, model=model, asymmetric=asymmetric, mass=mass, estimate_mass=estimate_mass,
+                       offset=offset, route=route, cutoff_hz=cutoff_hz, decimation=decimation, compare=compare,
+                       position_force=position_force).on_axis(getattr(dataset, "axis", "linear"))
+
+
+def _fit_static(dataset: Dataset, *, model: str, asymmetric: bool | str, mass: float | None, estimate_mass: bool,
+                offset: bool, route: str, cutoff_hz: float | None, decimation: int | None, compare: bool,
+                position_force: str) -> StaticFitResult:
+    """:func:`fit_static` on a linear axis' units."""
     _check_model(model, route)
     check_asymmetric(asymmetric)
     if asymmetric != "auto":

@@ -16,13 +16,16 @@ from ident.fitting.results import (
     FitSummary,
     ModelComparison,
     ParameterEstimate,
+    axis_line,
     comparison_lines,
     correlation_lines,
+    on_axis,
     parameter_table,
 )
 from ident.fitting.static.direction import DirectionTest
 from ident.fitting.static.layout import STRIBECK_ONLY, static_model
 from ident.models.static import StaticMap
+from ident.units import render_unit
 
 
 @dataclass(frozen=True)
@@ -119,6 +122,7 @@ class StaticFitResult:
     validation: StaticValidation | None = None
     curves: MapCurves | None = None
     direction_test: DirectionTest | None = None
+    axis: str = "linear"
 
     # ---- values
 
@@ -170,6 +174,24 @@ class StaticFitResult:
 
         return replace(self, validation=validate_static(self, dataset))
 
+    def on_axis(self, axis: str) -> StaticFitResult:
+        """This result on an axis kind: the parameters' units (and the model file's) named for it.
+
+        The numbers stay as fitted (the fit is unit-agnostic); a rotary axis' result names rad,
+        N m, N m s/rad and kg m^2 (:mod:`ident.units`).
+        """
+        from dataclasses import replace
+
+        if axis == self.axis:
+            return self
+        test = self.direction_test
+        if test is not None:
+            from ident.units import render_unit
+
+            test = replace(test, differences=tuple(replace(d, unit=render_unit(d.unit, axis))
+                                                   for d in test.differences))
+        return replace(self, parameters=on_axis(self.parameters, axis), direction_test=test, axis=axis)
+
     # ---- output
 
     def report(self) -> str:
@@ -187,9 +209,12 @@ class StaticFitResult:
         lines = [head]
         if s.source:
             lines.append(f"data: {s.source}")
+        axis = axis_line(self.axis)
+        if axis is not None:
+            lines.append(axis)
         lines.append("parameters (value +/- standard error):")
         lines += ["  " + line for line in parameter_table(self.parameters).splitlines()]
-        lines.append(f"fit: {s.method}; rmse {s.rmse:.4g} N over {s.n_samples} "
+        lines.append(f"fit: {s.method}; rmse {s.rmse:.4g} {render_unit('N', self.axis)} over {s.n_samples} "
                      f"{'plateaus' if self.route == 'plateaus' else 'samples'}; "
                      f"condition number {s.condition:.3g}")
         corr = correlation_lines(self.fitted_names, self.correlation)
@@ -231,7 +256,8 @@ class StaticFitResult:
             fit["validation"] = self.validation.to_dict()
         if self.direction_test is not None:
             fit["direction_test"] = self.direction_test.to_dict()
-        doc = model_to_dict(self.model, plant=plant, stderr=self.stderr(), fit=fit, name=self.model_name)
+        doc = model_to_dict(self.model, plant=plant, stderr=self.stderr(), fit=fit, name=self.model_name,
+                            axis=self.axis)
         if self.model_name == "coulomb-viscous":
             for key in list(doc["parameters"]):
                 if key.removesuffix("_pos").removesuffix("_neg") in STRIBECK_ONLY:

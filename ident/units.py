@@ -1,0 +1,162 @@
+"""The unit system of an axis: linear (m, N, kg) or rotary (rad, N m, kg m^2).
+
+Every computation of the workbench is unit-agnostic: a rotary joint's angle [rad],
+torque [N m] and inertia [kg m^2] take the places of a linear axis' position [m], force
+[N] and mass [kg], and the same equations hold. What changes is the names of the units
+in reports, model files and figures. Parameter tables (:mod:`ident.models.parameters`)
+write each unit once, for the linear axis (SI); :func:`render_unit` turns such a unit into
+the unit of the same dimension on another axis kind, and :class:`UnitSystem` names the
+units of one axis kind.
+
+A model file of a rotary axis carries the top-level key ``"axis": "rotary"`` (a linear
+axis' file has no such key: linear is the default).
+
+Examples
+--------
+>>> ROTARY.force, ROTARY.damping, render_unit("N s/m", "rotary"), render_unit("N s/m", "linear")
+('N m', 'N m s/rad', 'N m s/rad', 'N s/m')
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+from dataclasses import dataclass
+from types import MappingProxyType
+
+from ident.errors import InputError
+
+__all__ = ["AXIS_KINDS", "LINEAR", "ROTARY", "UnitSystem", "check_axis", "check_same_axis", "render_unit",
+           "unit_system"]
+
+#: Axis kinds, the default first.
+AXIS_KINDS: tuple[str, ...] = ("linear", "rotary")
+
+
+@dataclass(frozen=True)
+class UnitSystem:
+    """Names of the units of one axis kind.
+
+    Parameters
+    ----------
+    axis : str
+        ``"linear"`` or ``"rotary"``.
+    position, velocity, acceleration : str
+        Units of the position (displacement), velocity and acceleration.
+    force : str
+        Unit of the force (torque on a rotary axis).
+    mass : str
+        Unit of the mass (inertia).
+    stiffness, damping : str
+        Units of a stiffness (force per position) and of a viscous coefficient (force per velocity).
+
+    Examples
+    --------
+    >>> LINEAR.stiffness, ROTARY.mass, ROTARY.render("N/m")
+    ('N/m', 'kg m^2', 'N m/rad')
+    """
+
+    axis: str
+    position: str
+    velocity: str
+    acceleration: str
+    force: str
+    mass: str
+    stiffness: str
+    damping: str
+
+    @property
+    def table(self) -> Mapping[str, str]:
+        """Linear SI unit -> this system's unit of the same dimension."""
+        return _TABLES[self.axis]
+
+    def render(self, si_unit: str) -> str:
+        """The unit of this axis kind with the dimension of the linear SI unit ``si_unit``.
+
+        Units without a length or force dimension (``s``, ``1/s``, ``rad``, ``-``) are
+        the same on every axis kind.
+
+        Raises
+        ------
+        KeyError
+            A unit whose dimension is not known here.
+        """
+        if self.axis == "linear":
+            return si_unit
+        return self.table[si_unit]
+
+
+LINEAR = UnitSystem("linear", "m", "m/s", "m/s^2", "N", "kg", "N/m", "N s/m")
+"""Units of a linear axis (SI): the units written in the parameter tables."""
+ROTARY = UnitSystem("rotary", "rad", "rad/s", "rad/s^2", "N m", "kg m^2", "N m/rad", "N m s/rad")
+"""Units of a rotary axis (a joint): angle, torque, inertia."""
+
+# Linear SI unit -> rotary unit, for every unit the parameter tables use.
+_ROTARY_TABLE: Mapping[str, str] = MappingProxyType({
+    "m": "rad", "m/s": "rad/s", "m/s^2": "rad/s^2", "N": "N m", "kg": "kg m^2", "N/m": "N m/rad",
+    "N s/m": "N m s/rad", "N/s": "N m/s", "N/(m s)": "N m/(rad s)", "cmd s/m": "cmd s/rad",
+    "s": "s", "1/s": "1/s", "Hz": "Hz", "rad": "rad", "-": "-", "": "",
+})
+_TABLES: Mapping[str, Mapping[str, str]] = MappingProxyType({"rotary": _ROTARY_TABLE})
+
+
+def check_axis(axis: object, name: str = "axis") -> str:
+    """``axis`` if it is an axis kind (:data:`AXIS_KINDS`), else InputError naming ``name``.
+
+    Examples
+    --------
+    >>> check_axis("rotary")
+    'rotary'
+    >>> check_axis("angular")
+    Traceback (most recent call last):
+    ...
+    ident.errors.InputError: The 'axis' parameter must be one of linear, rotary. Got 'angular' instead.
+    """
+    if not isinstance(axis, str) or axis not in AXIS_KINDS:
+        raise InputError(f"The '{name}' parameter must be one of {', '.join(AXIS_KINDS)}. Got {axis!r} instead.")
+    return axis
+
+
+def unit_system(axis: str = "linear") -> UnitSystem:
+    """The :class:`UnitSystem` of an axis kind.
+
+    Examples
+    --------
+    >>> unit_system("rotary").position
+    'rad'
+    """
+    return ROTARY if check_axis(axis) == "rotary" else LINEAR
+
+
+def render_unit(si_unit: str, axis: str = "linear") -> str:
+    """A parameter's unit on an axis kind, from its linear SI unit (its dimension).
+
+    Examples
+    --------
+    >>> render_unit("kg", "rotary"), render_unit("m", "rotary"), render_unit("-", "rotary")
+    ('kg m^2', 'rad', '-')
+    """
+    return unit_system(axis).render(si_unit)
+
+
+def check_same_axis(model_axis: str, data_axis: str, model: str, data: str) -> None:
+    """Refuse a model of one axis kind on a record of the other (InputError, one line).
+
+    Parameters
+    ----------
+    model_axis, data_axis : str
+        Axis kinds of the model file and of the record.
+    model, data : str
+        Their names for the message (file names).
+
+    Examples
+    --------
+    >>> check_same_axis("linear", "linear", "m.json", "r.csv")
+    >>> check_same_axis("rotary", "linear", "m.json", "r.csv")
+    Traceback (most recent call last):
+    ...
+    ident.errors.InputError: m.json is a model of a rotary axis (rad, N m) but r.csv is a record of a linear axis (m, N)
+    """
+    if model_axis != data_axis:
+        m, d = unit_system(model_axis), unit_system(data_axis)
+        raise InputError(f"{model} is a model of a {model_axis} axis ({m.position}, {m.force}) but {data} is a "
+                         f"record of a {data_axis} axis ({d.position}, {d.force})")
