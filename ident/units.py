@@ -138,7 +138,7 @@ def render_unit(si_unit: str, axis: str = "linear") -> str:
     return unit_system(axis).render(si_unit)
 
 
-def check_same_axis(model_axis: str, data_axis: str, model: str, data: str) -> None:
+def check_same_axis(model_axis: str, data_axis: str, model: str, data: str, what: str = "model") -> None:
     """Refuse a model of one axis kind on a record of the other (InputError, one line).
 
     Parameters
@@ -147,6 +147,8 @@ def check_same_axis(model_axis: str, data_axis: str, model: str, data: str) -> N
         Axis kinds of the model file and of the record.
     model, data : str
         Their names for the message (file names).
+    what : str
+        What the first one is (``model``, or ``record`` when two records are compared).
 
     Examples
     --------
@@ -158,5 +160,5 @@ def check_same_axis(model_axis: str, data_axis: str, model: str, data: str) -> N
     """
     if model_axis != data_axis:
         m, d = unit_system(model_axis), unit_system(data_axis)
-        raise InputError(f"{model} is a model of a {model_axis} axis ({m.position}, {m.force}) but {data} is a "
+        raise InputError(f"{model} is a {what} of a {model_axis} axis ({m.position}, {m.force}) but {data} is a "
                          f"record of a {data_axis} axis ({d.position}, {d.force})")

@@ -25,12 +25,23 @@ def add_column_option(parser: argparse.ArgumentParser,
 
 
 def add_data_options(parser: argparse.ArgumentParser) -> None:
-    """``--column KEY=HEADER[:UNIT]`` (repeatable) and ``--force-gain G``."""
+    """``--column KEY=HEADER[:UNIT]`` (repeatable), ``--force-gain G`` and ``--rotary``."""
     add_column_option(parser)
     parser.add_argument(
         "--force-gain", type=float, default=None, metavar="G",
         help="multiply the force column by G (e.g. N/V of a drive whose record holds volts)",
     )
+    parser.add_argument(
+        "--rotary", action="store_true",
+        help="the record is of a rotary axis (a joint): angle in rad, velocity in rad/s, torque in N m, inertia "
+             "in kg m^2, named so in the report and the model file (also found from columns in rad, rad/s or "
+             "N m, e.g. --column position=q:rad or a header 'position [rad]')",
+    )
+
+
+def data_axis(args: argparse.Namespace) -> str | None:
+    """``"rotary"`` with ``--rotary``, else None (the axis kind from the record's units)."""
+    return "rotary" if getattr(args, "rotary", False) else None
 
 
 def add_plot_option(parser: argparse.ArgumentParser) -> None:
@@ -103,7 +114,8 @@ def parse_columns(items: list[str]) -> dict[str, str]:
     return out
 
 
-def load_data(path: str | os.PathLike, columns: dict[str, str], force_gain: float | None) -> Dataset:
+def load_data(path: str | os.PathLike, columns: dict[str, str], force_gain: float | None,
+              axis: str | None = None) -> Dataset:
     """Load a record (:func:`ident.data.loaders.load_record`) and print its summary line.
 
     The line (``data/frf.csv: 26000 samples, 26.0 s at 1000 Hz``) comes before the
@@ -111,7 +123,7 @@ def load_data(path: str | os.PathLike, columns: dict[str, str], force_gain: floa
     """
     from ident.data.loaders import load_record
 
-    dataset = load_record(path, columns=columns or None, force_gain=force_gain)
+    dataset = load_record(path, columns=columns or None, force_gain=force_gain, axis=axis)
     print(f"{path}: {dataset.describe()}", flush=True)
     return dataset
 

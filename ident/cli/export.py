@@ -49,7 +49,7 @@ def run(args: argparse.Namespace) -> int:
         raise InputError(f"{args.model}: a {model_file.name!r} model file has no friction model to export; "
                          "give a fit-static, fit-gms or truth model file")
     try:
-        result = export_c(model_file.model, source=Path(args.model).name)
+        result = export_c(model_file.model, source=Path(args.model).name, axis=model_file.axis)
     except InputError as exc:
         raise InputError(f"{args.model}: {exc}") from None
     out = Path(args.out)

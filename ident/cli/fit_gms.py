@@ -10,7 +10,15 @@ if TYPE_CHECKING:  # pragma: no cover
     from ident.data.dataset import Dataset
     from ident.modelfile import ModelFile
 
-from ident.cli.common import add_data_options, add_plot_option, check_outputs, load_data, parse_columns, write_result
+from ident.cli.common import (
+    add_data_options,
+    add_plot_option,
+    check_outputs,
+    data_axis,
+    load_data,
+    parse_columns,
+    write_result,
+)
 
 DEFAULT_DATA = "data/presliding.csv"
 DEFAULT_HELD_OUT = "data/presliding_heldout.csv"
@@ -87,7 +95,7 @@ def add_parser(subparsers: argparse._SubParsersAction) -> None:
     p.set_defaults(run=run)
 
 
-def _load(path: str, columns: dict[str, str], force_gain: float | None) -> Dataset:
+def _load(path: str, columns: dict[str, str], force_gain: float | None, axis: str | None = None) -> Dataset:
     from ident.errors import InputError
 
     if not Path(path).exists():
@@ -95,7 +103,7 @@ def _load(path: str, columns: dict[str, str], force_gain: float | None) -> Datas
             raise InputError(f"{path}: the shipped pre-sliding record is missing; run `ident generate presliding` "
                              f"(or give DATA.csv)")
         raise InputError(f"{path}: file not found")
-    return load_data(path, columns, force_gain)
+    return load_data(path, columns, force_gain, axis)
 
 
 def _static_model(path: str) -> tuple[ModelFile, Any]:
@@ -138,7 +146,10 @@ def run(args: argparse.Namespace) -> int:
                              + (" >= 0" if name == "lag" else "")) from None
     columns = parse_columns(args.column)
     mf, static = _static_model(args.static)
-    dataset = _load(data_path, columns, args.force_gain)
+    dataset = _load(data_path, columns, args.force_gain, data_axis(args))
+    from ident.units import check_same_axis
+
+    check_same_axis(mf.axis, dataset.axis, str(args.static), str(data_path))
     direct = dataset.meta.get("format") == "tribometer"
     plant_file = Path(args.static).with_name("plant.json")
     if args.mass is not None:
@@ -163,7 +174,8 @@ def run(args: argparse.Namespace) -> int:
     record = measured_friction(dataset, mass, offset, args.cutoff, position_force=g)
     held_out = []
     if validate_on:
-        other = _load(validate_on, columns, args.force_gain)
+        other = _load(validate_on, columns, args.force_gain, data_axis(args))
+        check_same_axis(mf.axis, other.axis, str(args.static), str(validate_on))
         held_out.append((Path(validate_on).name, measured_friction(other, mass, offset, args.cutoff, position_force=g)))
     try:
         fit = fit_gms(record, static, elements=args.elements, refine=not args.no_refine, fit_sum_W=args.free_sum_w,
@@ -179,6 +191,10 @@ def run(args: argparse.Namespace) -> int:
     document["fit"]["static_file"] = str(args.static)
     if g is not None:
         document["parameters"].update({k: v for k, v in mf.document["parameters"].items() if k.startswith("position_")})
-    report = f"mass {mass:g} kg ({mass_from}), offset {offset:g} N ({args.static})\n" + fit.report()
+    from ident.units import unit_system
+
+    units = unit_system(dataset.axis)
+    report = (f"mass {mass:g} {units.mass} ({mass_from}), offset {offset:g} {units.force} ({args.static})\n"
+              + fit.report())
     write_result(args.out, document, report, fit.plot, args.plot)
     return 0

@@ -4,7 +4,15 @@ from __future__ import annotations
 
 import argparse
 
-from ident.cli.common import add_data_options, add_plot_option, check_outputs, load_data, parse_columns, write_result
+from ident.cli.common import (
+    add_data_options,
+    add_plot_option,
+    check_outputs,
+    data_axis,
+    load_data,
+    parse_columns,
+    write_result,
+)
 
 DEFAULT_OUT = "fitting/static.json"
 
@@ -98,10 +106,13 @@ def run(args: argparse.Namespace) -> int:
     from ident.fitting.static import fit_static, validate_static
 
     columns = parse_columns(args.column)
-    dataset = load_data(args.data, columns, args.force_gain)
+    dataset = load_data(args.data, columns, args.force_gain, data_axis(args))
     validation_data = None
     if args.validate_on:
-        validation_data = load_data(args.validate_on, columns, args.force_gain)
+        validation_data = load_data(args.validate_on, columns, args.force_gain, data_axis(args))
+        from ident.units import check_same_axis
+
+        check_same_axis(dataset.axis, validation_data.axis, str(args.data), str(args.validate_on), "record")
     result = fit_static(dataset, model=args.model or "stribeck", asymmetric=args.asymmetric, mass=args.mass,
                         estimate_mass=args.estimate_mass, offset=args.offset, route=args.route,
                         cutoff_hz=args.cutoff, decimation=args.decimate, position_force=args.position_force)

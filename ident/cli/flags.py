@@ -10,7 +10,7 @@ from __future__ import annotations
 
 import re
 
-_DATA = {"force_gain": "--force-gain", "columns": "--column"}
+_DATA = {"force_gain": "--force-gain", "columns": "--column", "axis": "--rotary"}
 
 COMMAND_FLAGS: dict[str, dict[str, str]] = {
     "generate": {"seed": "--seed", "out": "--out"},

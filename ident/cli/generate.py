@@ -49,6 +49,10 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--truth", default=None, metavar="MODEL.json",
                    help="with --plan: simulate the axis of this model file (friction, and mass, damping, force "
                         "limit where it has them) [the default axis]")
+    p.add_argument("--rotary", action="store_true",
+                   help="write the record as that of a rotary axis (a joint): the same numbers in rad, rad/s, N m "
+                        "and kg m^2 (headers 'position [rad]', 'force [N m]'...; the truth file has \"axis\": "
+                        "\"rotary\")")
     add_plot_option(p)
     p.set_defaults(run=run)
 
@@ -80,6 +84,9 @@ def run(args: argparse.Namespace) -> int:
         if args.axis != "default":
             raise InputError(f"--axis {args.axis} does not apply with --plan: a plan runs on the default axis "
                              f"or on the --truth model file")
+        if args.rotary:
+            raise InputError("--rotary does not apply with --plan: the plan's units (and the --truth model "
+                             "file's axis) say it")
 
         return run_generate_plan(args)
     if args.seed < 0:
@@ -124,15 +131,22 @@ def run(args: argparse.Namespace) -> int:
                 "units: time s, position m (encoder, quantised), force N (motor force with noise), reference m, "
                 "friction N (true friction)",
             ]
+        if args.rotary:
+            exp = exp.on_axis("rotary")
+            comments[1] = ("units of a rotary axis (the same numbers): time s, position rad, force N m, reference "
+                           "rad, friction N m; inertia in kg m^2")
         csv_path = targets[name]
         comments.append(f"truth: {truth_path(csv_path).name}")
         check_finite_document(exp.truth, truth_path(csv_path))
         outputs.add_writer(csv_path, partial(_write_record, exp.dataset, comments))
         outputs.add_writer(truth_path(csv_path), partial(_write_truth, exp.truth))
         d = exp.dataset
+        from ident.units import unit_system
+
+        u = unit_system(d.axis)
         lines.append(f"{name}: {d.describe()}, "
-                     f"position {d.position.min() * 1e3:.3f}..{d.position.max() * 1e3:.3f} mm, "
-                     f"|force| <= {abs(d.force).max():.1f} N -> {csv_path} (+ {truth_path(csv_path).name})")
+                     f"position {d.position.min() * 1e3:.3f}..{d.position.max() * 1e3:.3f} m{u.position}, "
+                     f"|force| <= {abs(d.force).max():.1f} {u.force} -> {csv_path} (+ {truth_path(csv_path).name})")
         experiments.append(exp)
     if args.plot:
         from ident.report.figures import add_figure, plot_experiments

@@ -50,9 +50,14 @@ def run(args: argparse.Namespace) -> int:
     model_file = read_model(args.model)
     if model_file.model is None:
         raise InputError(f"{args.model}: a {model_file.name!r} model file has no friction model to predict with")
-    record = load_prediction_record(args.data, parse_columns(args.column) or None, args.force_gain)
-    print(f"{args.data}: {record.describe()}", flush=True)
-    result = predict(model_file.model, record, model_source=str(args.model))
+    from ident.units import check_same_axis
+
+    record = load_prediction_record(args.data, parse_columns(args.column) or None, args.force_gain,
+                                    "rotary" if args.rotary else None)
+    axis = record.meta.get("axis", "linear")
+    print(f"{args.data}: {record.describe()}" + ("" if axis == "linear" else f", {axis} axis"), flush=True)
+    check_same_axis(model_file.axis, axis, str(args.model), str(args.data))
+    result = predict(model_file.model, record, model_source=str(args.model), axis=axis)
     outputs = OutputSet()
     if args.out:
         outputs.add_text(args.out, result.csv_text())

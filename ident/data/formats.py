@@ -81,11 +81,14 @@ def _mat_table(path: Path, raw: bytes) -> Table:
 
 
 def contract_dataset(table: Table, mapping: Mapping[str, str], force_gain: float | None, fmt: str,
-                     extra_meta: Mapping | None = None) -> Dataset:
+                     extra_meta: Mapping | None = None, axis: str | None = None) -> Dataset:
     """A :class:`Dataset` of the contract columns of ``table`` (time, position, force and the optional ones)."""
     optional = tuple(k for k in CONTRACT_COLUMNS if k not in REQUIRED_COLUMNS)
-    resolved, values, notes, messages = contract_columns(table, mapping, force_gain, REQUIRED_COLUMNS, optional)
+    resolved, values, notes, messages = contract_columns(table, mapping, force_gain, REQUIRED_COLUMNS, optional,
+                                                         axis)
     meta = _meta(table, resolved, notes, force_gain, fmt, messages, values["time"], extra_meta)
+    if axis == "rotary":
+        meta["axis"] = "rotary"
     return Dataset(source=str(table.path), meta=meta, axis=meta.get("axis", "linear"), **values)
 
 

@@ -46,6 +46,7 @@ from ident.data.tables import MIN_SAMPLES
 from ident.data.units import CONTRACT_COLUMNS, REQUIRED_COLUMNS, UNITS, unit_factor
 from ident.errors import InputError
 from ident.fileio import atomic_write
+from ident.units import check_axis
 
 __all__ = [
     "CONTRACT_COLUMNS",
@@ -65,7 +66,7 @@ __all__ = [
 
 
 def load_record(path: str | os.PathLike, columns: Mapping[str, str] | None = None,
-                force_gain: float | None = None) -> Dataset:
+                force_gain: float | None = None, axis: str | None = None) -> Dataset:
     """Load a record (contract CSV, MATLAB ``.mat`` or the tribometer file) in SI units.
 
     The format is chosen by content: a file that starts with a MATLAB header (or ends in
@@ -93,6 +94,11 @@ def load_record(path: str | os.PathLike, columns: Mapping[str, str] | None = Non
         Multiplies the force column after its unit conversion (e.g. N/V for a record of
         the controller output in volts). Finite and non-zero; a negative gain flips the
         sign of a force recorded with the opposite convention.
+    axis : {"linear", "rotary"}, optional
+        Axis kind of the record (:mod:`ident.units`). None: rotary when its columns are in
+        rotary units (``rad``, ``rad/s``, ``N m``: a mapping's ``HEADER:UNIT`` or a header's
+        ``[unit]``), else linear. A rotary axis' angle and speed are not checked for
+        plausibility in metres; units of the other kind are refused.
 
     Returns
     -------
@@ -143,7 +149,12 @@ def load_record(path: str | os.PathLike, columns: Mapping[str, str] | None = Non
     """
     gain = check_force_gain(force_gain)
     mapping = check_mapping(columns)
+    if axis is not None:
+        check_axis(axis)
     table = read_table(path)
+    if axis == "rotary" and not mapping and (is_emps(table) or is_tribometer(table)):
+        raise InputError(f"{table.label}: a record of a linear axis (the {'EMPS' if is_emps(table) else 'tribometer'} "
+                         f"record, in m and N), but the 'axis' parameter is 'rotary'")
     if not mapping and is_emps(table):
         return emps_dataset(table, gain)
     if not mapping and is_tribometer(table):
@@ -151,7 +162,7 @@ def load_record(path: str | os.PathLike, columns: Mapping[str, str] | None = Non
             raise InputError(f"{table.label}: the tribometer record measures friction in uN directly; "
                              f"a force gain does not apply")
         return tribometer_dataset(table, loaded_only=True, load_fraction=DEFAULT_LOAD_FRACTION)
-    return contract_dataset(table, mapping, gain, fmt=table.kind)
+    return contract_dataset(table, mapping, gain, fmt=table.kind, axis=axis)
 
 
 

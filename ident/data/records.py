@@ -318,13 +318,14 @@ def check_samples(label: str, n: int) -> None:
         raise InputError(f"{label}: {n} samples, expected at least {MIN_SAMPLES}")
 
 
-def check_plausible(table: Table, columns: Mapping[str, Column], values: Mapping[str, NDArray[np.float64]]) -> None:
+def check_plausible(table: Table, columns: Mapping[str, Column], values: Mapping[str, NDArray[np.float64]],
+                    axis: str | None = None) -> None:
     """Constant position and units that cannot be SI for a precision axis.
 
     A rotary axis (columns in rad, rad/s, N m) may turn many revolutions: its angle and
     speed are not limited; units of both axis kinds mixed are refused.
     """
-    rotary = axis_of_columns({key: col.unit for key, col in columns.items()}, table.label) == "rotary"
+    rotary = axis_of_columns({key: col.unit for key, col in columns.items()}, table.label, axis) == "rotary"
     pos = values["position"]
     if np.ptp(pos) == 0.0:
         raise InputError(f"{table.label}: position (header {columns['position'].name!r}) is constant "
@@ -438,8 +439,9 @@ def layout_meta(table: Table, time: NDArray[np.float64]) -> dict:
 
 
 def contract_columns(table: Table, mapping: Mapping[str, str], force_gain: float | None,
-                     required: Sequence[str], optional: Sequence[str]) -> tuple[dict, dict, dict, list[str]]:
-    """Resolve, read, convert and check the contract columns of ``table``.
+                     required: Sequence[str], optional: Sequence[str],
+                     axis: str | None = None) -> tuple[dict, dict, dict, list[str]]:
+    """Resolve, read, convert and check the contract columns of ``table`` (of an ``axis`` kind, None: by its units).
 
     Returns ``(resolved, values, notes, warnings)``: the :class:`Column` of each key
     found, its SI values, its conversion notes, and the warnings (already issued as
@@ -461,7 +463,7 @@ def contract_columns(table: Table, mapping: Mapping[str, str], force_gain: float
         check_finite(table, col, raw[key], values[key], force_gain)
     check_samples(table.label, values["time"].size)
     check_time(table, resolved["time"], values["time"])
-    check_plausible(table, resolved, values)
+    check_plausible(table, resolved, values, axis)
     messages: list[str] = []
     for key, col in resolved.items():
         header_unit = split_header(col.name)[1]

@@ -143,7 +143,7 @@ def split_header(header: str) -> tuple[str, str | None]:
     return match.group("name").strip(), (unit or None)
 
 
-def axis_of_columns(units: Mapping[str, str | None], where: str) -> str:
+def axis_of_columns(units: Mapping[str, str | None], where: str, axis: str | None = None) -> str:
     """Axis kind (``linear`` or ``rotary``) of a record from the units of its columns.
 
     Parameters
@@ -152,17 +152,20 @@ def axis_of_columns(units: Mapping[str, str | None], where: str) -> str:
         Contract column -> its unit as given by the mapping or the header (None: not given).
     where : str
         The file, for the message.
+    axis : {"rotary", "linear"}, optional
+        The axis kind the record is said to be of (None: from the units alone).
 
     Returns
     -------
     str
-        ``rotary`` when a position, velocity or force column is in a rotary unit (rad, rad/s,
-        N m...), else ``linear``.
+        ``axis`` when given; else ``rotary`` when a position, velocity or force column is in
+        a rotary unit (rad, rad/s, N m...), else ``linear``.
 
     Raises
     ------
     InputError
-        Rotary and linear units mixed (an angle with a force in N, a torque with a position in mm).
+        Rotary and linear units mixed (an angle with a force in N, a torque with a position
+        in mm), or units of the other kind than ``axis``.
 
     Examples
     --------
@@ -170,6 +173,8 @@ def axis_of_columns(units: Mapping[str, str | None], where: str) -> str:
     'rotary'
     >>> axis_of_columns({"position": "mm", "force": "N"}, "r.csv")
     'linear'
+    >>> axis_of_columns({"position": None, "force": None}, "r.csv", axis="rotary")
+    'rotary'
     >>> axis_of_columns({"position": "rad", "force": "N"}, "r.csv")
     Traceback (most recent call last):
     ...
@@ -189,4 +194,9 @@ def axis_of_columns(units: Mapping[str, str | None], where: str) -> str:
         (rk, ru), (lk, lu) = next(iter(rotary.items())), next(iter(linear.items()))
         raise InputError(f"{where}: column {rk!r} is in {ru} (a rotary axis) but column {lk!r} in {lu} (a linear "
                          f"axis); give every column in the units of one axis kind")
-    return "rotary" if rotary else "linear"
+    found = "rotary" if rotary else "linear"
+    if axis is not None and (rotary if axis == "linear" else linear):
+        key, unit = next(iter((rotary if axis == "linear" else linear).items()))
+        raise InputError(f"{where}: column {key!r} is in {unit}, a unit of a {'rotary' if rotary else 'linear'} "
+                         f"axis, but the 'axis' parameter is {axis!r}")
+    return axis or found

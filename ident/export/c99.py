@@ -247,7 +247,7 @@ class ExportResult:
         }
 
 
-def export_c(model: FrictionModel, source: str = "") -> ExportResult:
+def export_c(model: FrictionModel, source: str = "", axis: str = "linear") -> ExportResult:
     """Generate C99 (header and source, libm only) of a friction model's step.
 
     Parameters
@@ -257,6 +257,9 @@ def export_c(model: FrictionModel, source: str = "") -> ExportResult:
         Dahl, LuGre, Maxwell-slip, GMS, bristle): its ``kernel()`` form is exported.
     source : str, optional
         Where the model comes from (a file name), quoted in the header comment.
+    axis : {"linear", "rotary"}
+        Axis kind of the model (:mod:`ident.units`); a rotary model's header names its units
+        (torque [N m], angle [rad], velocity [rad/s] in the places of [N], [m], [m/s]).
 
     Returns
     -------
@@ -390,6 +393,14 @@ def export_c(model: FrictionModel, source: str = "") -> ExportResult:
         "",
         *(_POSITION_DEFINITIONS if layout.name == "position" else []),
     ])
+    if axis != "linear":
+        from ident.units import unit_system
+
+        u = unit_system(axis)
+        lines = header.split("\n")
+        lines.insert(1, f" * {axis} axis: force [N] is a torque [{u.force}], position [m] an angle [{u.position}], "
+                        f"velocity [m/s] [{u.velocity}] (the same numbers).")
+        header = "\n".join(lines)
     return ExportResult(model=name, kind=layout.name, header=header, source=source_text, state_size=size,
                         parameter_count=n_p, cost=cost)
 

@@ -36,10 +36,11 @@ OPTIONAL = ("velocity", "friction", "force")
 
 
 def load_prediction_record(path: str | os.PathLike, columns: Mapping[str, str] | None = None,
-                           force_gain: float | None = None) -> Columns:
+                           force_gain: float | None = None, axis: str | None = None) -> Columns:
     """Read ``time`` and ``position`` (required) and ``velocity``, ``friction``, ``force`` (when present), in SI.
 
-    The columns are found, converted and checked as by :func:`ident.data.loaders.load_record`;
+    The columns are found, converted and checked as by :func:`ident.data.loaders.load_record`
+    (``axis`` as there; ``meta["axis"]`` is ``"rotary"`` for a rotary axis' record);
     a record without a position raises :class:`~ident.errors.InputError` naming the file.
 
     Examples
@@ -60,8 +61,10 @@ def load_prediction_record(path: str | os.PathLike, columns: Mapping[str, str] |
     gain = check_force_gain(force_gain)
     mapping = check_mapping(columns)
     table = read_table(path)
-    resolved, values, notes, messages = contract_columns(table, mapping, gain, ("time", "position"), OPTIONAL)
+    resolved, values, notes, messages = contract_columns(table, mapping, gain, ("time", "position"), OPTIONAL, axis)
     meta = _meta(table, resolved, notes, gain, table.kind, messages, values["time"], None)
+    if axis == "rotary":
+        meta["axis"] = "rotary"
     return Columns(values=values, source=str(table.path), meta=meta)
 
 
@@ -94,6 +97,8 @@ class Prediction:
         The model's registry name (with ``+ position force`` when it has one).
     source, model_source : str
         The record and the model file.
+    axis : {"linear", "rotary"}
+        Axis kind (:mod:`ident.units`): on a rotary axis the columns are in rad, rad/s, N m.
     """
 
     time: NDArray[np.float64]
@@ -110,6 +115,13 @@ class Prediction:
     model_name: str = ""
     source: str = ""
     model_source: str = ""
+    axis: str = "linear"
+
+    def units(self) -> dict[str, str]:
+        """Unit of each output column on the record's axis kind (:data:`UNITS` on a linear axis)."""
+        from ident.units import render_unit
+
+        return {name: render_unit(unit, self.axis) for name, unit in UNITS.items()}
 
     def columns(self) -> dict[str, NDArray[np.float64]]:
         """The output columns by name (:data:`COLUMNS`)."""
@@ -119,7 +131,7 @@ class Prediction:
         """The columns as CSV text: header of the column names, then repr-exact floats."""
         cols = self.columns()
         rows = np.column_stack([cols[name] for name in COLUMNS]).tolist()
-        units = ", ".join(f"{name} [{UNITS[name]}]" for name in COLUMNS)
+        units = ", ".join(f"{name} [{self.units()[name]}]" for name in COLUMNS)
         lines = [f"# prediction of {self.model_source or self.model_name} on {self.source or 'the record'}: {units}",
                  ",".join(COLUMNS)]
         lines += [",".join(map(repr, row)) for row in rows]
@@ -127,10 +139,11 @@ class Prediction:
 
     def report(self) -> str:
         """A few lines: what was predicted, and the NRMSE against the record when it has a force."""
+        N = self.units()["friction"]
         lines = [f"{self.model_name} on {self.source or 'the record'}: {len(self.time)} samples, velocity from "
-                 f"the {self.velocity_source}",
-                 f"  friction {np.min(self.friction):.4g} .. {np.max(self.friction):.4g} N, "
-                 + (f"position force {np.min(self.position_force):.4g} .. {np.max(self.position_force):.4g} N"
+                 f"the {self.velocity_source}" + ("" if self.axis == "linear" else f", {self.axis} axis"),
+                 f"  friction {np.min(self.friction):.4g} .. {np.max(self.friction):.4g} {N}, "
+                 + (f"position force {np.min(self.position_force):.4g} .. {np.max(self.position_force):.4g} {N}"
                     if " position force" in self.model_name else "no position force in the model")]
         if self.measured_name is None:
             lines.append("  the record has no friction or force column: no error to report")
@@ -148,7 +161,7 @@ class Prediction:
         """Summary (JSON-ready; the columns are in :meth:`columns`)."""
         return {"model": self.model_name, "model_file": self.model_source, "source": self.source,
                 "n_samples": len(self.time), "velocity_source": self.velocity_source, "columns": list(COLUMNS),
-                "units": dict(UNITS), "compared_with": self.measured_name,
+                "units": self.units(), "compared_with": self.measured_name,
                 "nrmse": self.nrmse, "nrmse_friction": self.nrmse_friction}
 
     def plot(self, ax: Any = None) -> Any:
@@ -172,18 +185,19 @@ class Prediction:
         axes[0].plot(self.time, self.total, color="C3", lw=0.9, label="predicted total")
         axes[0].plot(self.time, self.friction, color="C0", lw=0.7, ls="--", label="predicted friction")
         axes[0].set_xlabel("time [s]")
-        axes[0].set_ylabel("force [N]")
+        units = self.units()
+        axes[0].set_ylabel(f"force [{units['total']}]")
         title = self.model_name if self.nrmse is None else f"{self.model_name}: NRMSE {100 * self.nrmse:.3g} %"
         axes[0].set_title(title, fontsize=9)
         axes[0].legend(fontsize=8)
         order = np.argsort(self.position)
         axes[1].plot(1e3 * self.position[order], self.position_force[order], color="C2", lw=1.0)
-        axes[1].set_xlabel("position [mm]")
-        axes[1].set_ylabel("position force g(x) [N]")
+        axes[1].set_xlabel(f"position [m{units['position']}]")
+        axes[1].set_ylabel(f"position force g(x) [{units['position_force']}]")
         return fig
 
 
-def predict(model: FrictionModel, record: Columns, *, model_source: str = "") -> Prediction:
+def predict(model: FrictionModel, record: Columns, *, model_source: str = "", axis: str = "linear") -> Prediction:
     """The model's friction, position force and total along a record.
 
     Parameters
@@ -197,6 +211,8 @@ def predict(model: FrictionModel, record: Columns, *, model_source: str = "") ->
         first sample is the model at rest set in motion at the first velocity.
     model_source : str
         The model file, for the report.
+    axis : {"linear", "rotary"}
+        Axis kind of the model and the record (units of the report, :mod:`ident.units`).
 
     Returns
     -------
@@ -248,4 +264,4 @@ def predict(model: FrictionModel, record: Columns, *, model_source: str = "") ->
     friction_error = nrmse(friction, measured) if measured_name == "friction" and measured is not None else None
     name = str(model.MODEL) + ("" if g is None else f" + {g.KIND} position force")
     return Prediction(t, x, v, friction, position_force, total, velocity_source, measured_name, measured,
-                      total_error, friction_error, name, record.source, model_source)
+                      total_error, friction_error, name, record.source, model_source, axis)

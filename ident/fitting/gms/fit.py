@@ -123,6 +123,10 @@ def fit_gms(
         if progress is not None:
             progress(text)
 
+    from ident.units import check_same_axis
+
+    for label, rec in held_out:
+        check_same_axis(record.axis, rec.axis, record.source or "the fit record", label, "record")
     drive = None
     settings = _drive_settings(record, delay, lag)
     if settings != ("none", "none"):

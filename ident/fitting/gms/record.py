@@ -52,6 +52,8 @@ class FrictionRecord:
     drive : dict or None
         The drive correction applied (:meth:`ident.data.delay.DriveEstimate.to_dict`),
         None when the force is used as logged.
+    axis : {"linear", "rotary"}
+        Axis kind of the record (:mod:`ident.units`): rad, N m, kg m^2 on a rotary axis.
     """
 
     time: NDArray[np.float64]
@@ -67,6 +69,7 @@ class FrictionRecord:
     preprocessing: dict[str, Any] | None = field(default=None, repr=False)
     force: NDArray[np.float64] | None = field(default=None, repr=False)
     drive: dict[str, Any] | None = field(default=None, repr=False)
+    axis: str = "linear"
 
     @property
     def n_samples(self) -> int:
@@ -136,7 +139,8 @@ def measured_friction(dataset: Any, mass: float, offset: float = 0.0, cutoff_hz:
     irregular = time_step_warning(t, source)
     return FrictionRecord(t, x, friction, v, float(mass), float(offset), float(done.cutoff_hz or fc), source,
                           None if true is None else np.asarray(true, dtype=float),
-                          () if irregular is None else (irregular,), done.to_dict(), force)
+                          () if irregular is None else (irregular,), done.to_dict(), force,
+                          axis=getattr(dataset, "axis", "linear"))
 
 
 def drive_corrected(record: FrictionRecord, drive: Any) -> FrictionRecord:

@@ -78,12 +78,22 @@ class GMSFit:
     drive: Any = None
 
     @property
+    def axis(self) -> str:
+        """Axis kind of the fit record (``linear`` or ``rotary``, :mod:`ident.units`)."""
+        return self.record.axis
+
+    @property
     def model(self) -> GMS:
         """The identified GMS (refined when available)."""
         return self.refinement.model if self.refinement is not None else self.knots_model
 
     def parameters(self) -> tuple[ParameterEstimate, ...]:
-        """k_i, W_i, alpha_i, C with standard errors where they can be had."""
+        """k_i, W_i, alpha_i, C with standard errors where they can be had (units of the record's axis kind)."""
+        from ident.fitting.results import on_axis
+
+        return on_axis(self._parameters(), self.axis)
+
+    def _parameters(self) -> tuple[ParameterEstimate, ...]:
         if self.refinement is not None:
             return self.refinement.parameters
         m = self.knots_model
@@ -99,35 +109,40 @@ class GMSFit:
 
     def report(self) -> str:
         """lmfit-style text report of both stages, the validation and the comparison."""
-        from ident.fitting.results import parameter_table
+        from ident.fitting.results import axis_line, parameter_table
+        from ident.units import unit_system
 
         m = self.model
+        u = unit_system(self.axis)
+        N, micro = u.force, "u" + u.position
+        N2 = f"{N}^2" if " " not in N else f"({N})^2"
         lines = [(f"GMS fit of {self.record.source or 'record'}: {self.record.n_samples} samples, mass "
-                  f"{self.record.mass:g} kg, offset {self.record.offset:g} N, friction low-passed at "
+                  f"{self.record.mass:g} {u.mass}, offset {self.record.offset:g} {N}, friction low-passed at "
                   f"{self.record.cutoff_hz:g} Hz"),
+                 *([] if (axis := axis_line(self.axis)) is None else [axis]),
                  *([] if self.drive is None else [self.drive.report()]),
                  self.reversals.report(),
                  (f"virgin curve: {len(self.estimates)} branch estimates (Stribeck-corrected), top "
-                  f"{self.pooled.top:.4g} N, pre-sliding range {self.pooled.u_saturation * 1e6:.3g} um, "
-                  f"max spread {self.pooled.spread.max():.3g} N")]
+                  f"{self.pooled.top:.4g} {N}, pre-sliding range {self.pooled.u_saturation * 1e6:.3g} {micro}, "
+                  f"max spread {self.pooled.spread.max():.3g} {N}")]
         if self.selection is not None:
             lines.append(self.selection.report())
         lines.append(self.knots.report())
-        lines.append(f"attraction C (elements fixed): {self.attraction.C:.4g} N/s"
+        lines.append(f"attraction C (elements fixed): {self.attraction.C:.4g} {u.render('N/s')}"
                      + ("" if self.attraction.identifiable else "  [not identifiable: kept]")
                      + ("  [at its search bound]" if self.attraction.at_bound else ""))
         if self.refinement is not None:
             r = self.refinement
-            lines.append(f"time-domain refinement: cost {r.cost_start:.5g} -> {r.cost:.5g} N^2 in {r.evaluations} "
+            lines.append(f"time-domain refinement: cost {r.cost_start:.5g} -> {r.cost:.5g} {N2} in {r.evaluations} "
                          f"evaluations over {r.outer_iterations} stage(s) (pattern changes {list(r.pattern_changes)}); "
                          f"standard errors x "
                          f"{r.stderr_inflation:.2f} for residual autocorrelation")
-        lines.append(f"[[GMS parameters]] N = {m.n_elements}, sum W = {sum(m.W):.5g} N")
+        lines.append(f"[[GMS parameters]] N = {m.n_elements}, sum W = {sum(m.W):.5g} {N}")
         lines.append(parameter_table(self.parameters()))
         lines.append("[[validation]] NRMSE of the friction prediction (driven by the measured displacement)")
         for stage, rows in self.validations.items():
             for v in rows:
-                lines.append(f"  {stage:<8} {v.label:<28} NRMSE {100 * v.nrmse:7.3f} %   RMSE {v.rmse:.4g} N")
+                lines.append(f"  {stage:<8} {v.label:<28} NRMSE {100 * v.nrmse:7.3f} %   RMSE {v.rmse:.4g} {N}")
         if self.comparison is not None:
             lines.append(self.comparison.report())
         for w in self.warnings:
@@ -180,7 +195,7 @@ class GMSFit:
             "alpha": [params[f"alpha_{i + 1}"].stderr for i in range(n)],
             "C": params["C"].stderr,
         }
-        return model_to_dict(self.model, plant=plant, stderr=stderr, fit=self.to_dict())
+        return model_to_dict(self.model, plant=plant, stderr=stderr, fit=self.to_dict(), axis=self.axis)
 
     def prediction(self, stage: str, index: int = 0) -> NDArray[np.float64]:
         """Friction [N] the ``stage`` model (``knots`` or ``refined``) predicts along the fit record
