@@ -1,0 +1,162 @@
+"""Rotary axes: a joint's record (rad, rad/s, N m, kg m^2) runs through the same fits.
+
+The fits are unit-agnostic, so a linear record relabelled as a joint's must give the same
+numbers, with the rotary units named in the report and the model file; the axis kind is
+found from the units of the columns or given (``--rotary``), and a model of one kind on
+a record of the other is refused in one line (exit 2).
+"""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+
+from ident.cli import main
+from ident.data.dataset import Dataset
+from ident.data.generators import generate, generate_presliding
+from ident.data.loaders import load_record, write_csv
+from ident.errors import InputError
+from ident.fitting.gms import fit_gms, measured_friction
+from ident.fitting.static import fit_static
+from ident.modelfile import ALL_SPECS, model_from_dict, model_to_dict, read_model
+from ident.models import Stribeck
+from ident.units import LINEAR, ROTARY, check_same_axis, render_unit
+
+
+@pytest.fixture(scope="module")
+def records(tmp_path_factory):
+    """The default constant-velocity record as a linear CSV (no units) and as a joint's (rad, N m headers)."""
+    folder = tmp_path_factory.mktemp("rotary")
+    exp = generate("constant-velocity", seed=3)
+    linear = write_csv(exp.dataset, folder / "cv.csv")
+    rotary = write_csv(exp.on_axis("rotary").dataset, folder / "cv_rot.csv")
+    return folder, exp, linear, rotary
+
+
+def test_every_table_unit_has_a_rotary_unit_and_linear_units_stay():
+    for spec in ALL_SPECS:
+        assert spec.unit_for("linear") == spec.unit
+        rotary = spec.unit_for("rotary")
+        assert "m" not in rotary.replace("N m", "").replace("kg m^2", "") or rotary == spec.unit == "-"
+    assert [render_unit(LINEAR.__getattribute__(f), "rotary") for f in
+            ("position", "velocity", "force", "mass", "stiffness", "damping")] == \
+        [ROTARY.position, ROTARY.velocity, ROTARY.force, ROTARY.mass, ROTARY.stiffness, ROTARY.damping]
+
+
+def test_rotary_record_fits_the_same_numbers_with_rotary_units(records):
+    _, exp, linear_csv, rotary_csv = records
+    assert open(rotary_csv).read().splitlines()[0].startswith("time [s],position [rad],force [N m]")
+    d_lin, d_rot = load_record(linear_csv), load_record(rotary_csv)
+    assert (d_lin.axis, d_rot.axis) == ("linear", "rotary")
+    assert np.array_equal(d_lin.position, d_rot.position) and np.array_equal(d_lin.force, d_rot.force)
+    lin = fit_static(d_lin, compare=False)
+    rot = fit_static(d_rot, compare=False)
+    truth = exp.truth["parameters"]
+    for p_lin, p_rot in zip(lin.parameters, rot.parameters):
+        assert p_lin.value == p_rot.value and p_lin.stderr == p_rot.stderr
+        assert p_rot.unit == render_unit(p_lin.unit, "rotary")
+        # the truth is recovered (as the linear fit's tests demand: within 5 standard errors)
+        assert abs(p_rot.value - truth[p_rot.name]["value"]) <= 5 * p_rot.stderr
+    assert rot["sigma_2"].unit == "N m s/rad" and rot["v_s"].unit == "rad/s" and rot["F_c"].unit == "N m"
+    doc, doc_lin = rot.to_dict(), lin.to_dict()
+    assert doc["axis"] == "rotary" and "axis" not in doc_lin
+    assert {k: v["unit"] for k, v in doc["parameters"].items()} == {
+        "F_c": "N m", "F_s": "N m", "v_s": "rad/s", "delta": "-", "sigma_2": "N m s/rad"}
+    report = rot.report()
+    assert "axis: rotary (angle rad, velocity rad/s, torque N m, inertia kg m^2)" in report
+    assert "N m s/rad" in report and " N m over 28 plateaus" in report
+    assert "axis:" not in lin.report()
+    assert model_from_dict(doc).axis == "rotary" and model_from_dict(doc_lin).axis == "linear"
+
+
+def test_gms_on_a_rotary_record_same_numbers_rotary_units():
+    exp = generate_presliding(seed=1, amplitudes=(25e-6, 8e-6, 3e-6), frequency=0.5, gross_amplitude=0.0)
+    rot = exp.on_axis("rotary")
+    fits = [fit_gms(measured_friction(e.dataset, mass=20.0), Stribeck(), elements=4, compare=False)
+            for e in (exp, rot)]
+    lin, joint = fits
+    assert [p.value for p in lin.parameters()] == [p.value for p in joint.parameters()]
+    units = {p.name.split("_")[0]: p.unit for p in joint.parameters()}
+    assert units == {"k": "N m/rad", "W": "N m", "alpha": "-", "C": "N m/s"}
+    doc = joint.model_document(plant={"mass": 20.0})
+    assert doc["axis"] == "rotary" and doc["parameters"]["mass"]["unit"] == "kg m^2"
+    assert doc["parameters"]["k"]["unit"] == "N m/rad" and "axis" not in lin.model_document()
+    assert "mass 20 kg m^2" in joint.report() and "sum W = 25 N m" in joint.report()
+    assert joint.validations["refined"][0].nrmse < 0.01
+    # a held-out record of the other kind is refused before the fit
+    with pytest.raises(InputError, match="linear axis"):
+        fit_gms(measured_friction(rot.dataset, mass=20.0), Stribeck(), elements=4, compare=False,
+                held_out=[("h.csv", measured_friction(exp.dataset, mass=20.0))])
+
+
+def test_axis_from_the_mapped_units_and_mixed_units_refused(tmp_path):
+    t = np.arange(200) * 1e-3
+    rows = "\n".join(f"{a},{b},{c}" for a, b, c in zip(t, 5e-3 * np.sin(t), 3.0 + t))
+    csv = tmp_path / "joint.csv"
+    csv.write_text("t,q,tau\n" + rows + "\n")
+    d = load_record(csv, columns={"time": "t", "position": "q:mrad", "force": "tau:mN m"})
+    assert d.axis == "rotary" and float(d.force[0]) == pytest.approx(3e-3)
+    assert d.describe().endswith("rotary axis (rad, N m)")
+    assert load_record(csv, columns={"time": "t", "position": "q", "force": "tau"}, axis="rotary").axis == "rotary"
+    with pytest.raises(InputError, match="is in mrad .* but column 'force' in N"):
+        load_record(csv, columns={"time": "t", "position": "q:mrad", "force": "tau:N"})
+    with pytest.raises(InputError, match="is in mm, a unit of a linear axis, but the 'axis' parameter is 'rotary'"):
+        load_record(csv, columns={"time": "t", "position": "q:mm", "force": "tau"}, axis="rotary")
+    # a joint may turn many revolutions: no metre-based plausibility limit on its angle
+    csv.write_text("time,position [rad],force [N m]\n" + "\n".join(f"{a},{40 * a},{2.0}" for a in t) + "\n")
+    assert load_record(csv).axis == "rotary"
+
+
+def test_model_file_axis_key(tmp_path):
+    doc = model_to_dict(Stribeck(), plant={"mass": 0.02}, axis="rotary")
+    assert doc["axis"] == "rotary" and doc["parameters"]["mass"]["unit"] == "kg m^2"
+    assert model_to_dict(Stribeck()) == {k: v for k, v in model_to_dict(Stribeck()).items() if k != "axis"}
+    with pytest.raises(InputError, match="unknown axis 'angular'"):
+        model_from_dict(dict(doc, axis="angular"), "m.json")
+    with pytest.raises(InputError, match="m.json is a model of a rotary axis .* r.csv is a record of a linear axis"):
+        check_same_axis("rotary", "linear", "m.json", "r.csv")
+
+
+def _one_error_line(capsys) -> str:
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1, err
+    return err[0]
+
+
+def test_cli_rotary_fit_predict_export_and_mismatches(records, capsys):
+    folder, _, linear_csv, rotary_csv = records
+    out = folder / "static_rot.json"
+    assert main(["fit-static", str(linear_csv), "--rotary", "--model", "coulomb-viscous", "--out", str(out)]) == 0
+    text = capsys.readouterr().out
+    assert "rotary axis (rad, N m)" in text and "N m s/rad" in text
+    mf = read_model(out)
+    assert mf.axis == "rotary" and json.loads(out.read_text())["parameters"]["sigma_2"]["unit"] == "N m s/rad"
+    # the same model on the joint's record (units in its header) predicts; on a linear record it is refused
+    assert main(["predict", str(out), str(rotary_csv)]) == 0
+    assert "N m" in capsys.readouterr().out
+    assert main(["predict", str(out), str(linear_csv)]) == 2
+    assert "is a model of a rotary axis (rad, N m) but" in _one_error_line(capsys)
+    assert main(["fit-gms", str(linear_csv), "--static", str(out), "--mass", "20", "--out",
+                 str(folder / "g.json")]) == 2
+    assert "is a model of a rotary axis" in _one_error_line(capsys)
+    assert main(["fit-static", str(rotary_csv), "--validate-on", str(linear_csv), "--out",
+                 str(folder / "s2.json")]) == 2
+    assert "is a record of a rotary axis" in _one_error_line(capsys)
+    assert main(["fit-static", str(linear_csv), "--rotary", "--column", "position=position:mm", "--out",
+                 str(folder / "s3.json")]) == 2
+    assert "--rotary" in _one_error_line(capsys)
+    assert main(["export", str(out), "--out", str(folder / "c")]) == 0
+    assert "rotary axis: force [N] is a torque [N m]" in (folder / "c" / "ident_friction.h").read_text()
+    capsys.readouterr()
+
+
+def test_generate_rotary_writes_a_joints_record_and_truth(tmp_path, capsys):
+    out = tmp_path / "cv.csv"
+    assert main(["generate", "constant-velocity", "--rotary", "--out", str(out)]) == 0
+    assert "rotary axis (rad, N m)" in capsys.readouterr().out
+    truth = json.loads((tmp_path / "cv.truth.json").read_text())
+    assert truth["axis"] == "rotary" and truth["parameters"]["mass"]["unit"] == "kg m^2"
+    assert load_record(out).axis == "rotary"
+    assert Dataset(time=np.arange(3.0), position=np.arange(3.0), force=np.ones(3)).axis == "linear"
