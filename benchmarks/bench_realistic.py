@@ -17,10 +17,14 @@ then one summary line per variant: the worst F_c, F_s error [%], the worst sigma
 (F_c, F_s within 1 %, sigma_2 within 5 %, every error within 3 standard errors). A
 symmetric fit of each record gives the direction test's verdict (``differs``).
 
-With ``--gms`` it also fits the GMS (``fit_gms``, 4 elements, no LuGre/Dahl comparison) on
-the realistic pre-sliding record of seed 0 with that variant's static fit and the true
-mass, and reports the held-out NRMSE (the presliding-heldout record): about 30 s of CPU a
-variant.
+With ``--gms`` it also fits the GMS (``fit_gms``, ``--elements`` elements [4], no LuGre/Dahl
+comparison, ``--delay``/``--lag`` as ``fit-gms``) on the realistic pre-sliding record of seed 0
+with that variant's static fit and the true mass, and reports the held-out NRMSE (the
+presliding-heldout record) twice: against the measured friction ``F - m a - g(x)`` (what
+``fit-gms`` prints; it holds the record's noise, drift and drive artifacts) and against the
+record's true ``friction`` column (what ``ident predict`` compares with: the model's own
+error), with the measured friction's own NRMSE against the truth beside them (the floor of
+the first figure): about 30 s of CPU a variant at 4 elements.
 """
 
 from __future__ import annotations
@@ -80,7 +84,8 @@ def print_table(label, axis, err, se, z, verdicts, plateaus) -> dict[str, float]
     return {"levels": levels, "viscous": viscous, "within": within}
 
 
-def gms_nrmse(axis, static_fit, delay="none") -> float:
+def gms_nrmse(axis, static_fit, delay="none", lag="none", elements="4") -> dict[str, float]:
+    from ident.data.compare import nrmse
     from ident.data.realistic import realistic_record
     from ident.fitting.gms import fit_gms, measured_friction
 
@@ -90,8 +95,12 @@ def gms_nrmse(axis, static_fit, delay="none") -> float:
     g = getattr(getattr(static_fit, "position", None), "force", None)
     rec = measured_friction(fit_record.dataset, mass=axis.mass, position_force=g)
     rec_h = measured_friction(held.dataset, mass=axis.mass, position_force=g)
-    fit = fit_gms(rec, static_fit.model, elements=4, compare=False, held_out=[("held-out", rec_h)], delay=delay)
-    return 100 * fit.validations["refined"][-1].nrmse
+    fit = fit_gms(rec, static_fit.model, elements=elements if elements == "auto" else int(elements), compare=False,
+                  held_out=[("held-out", rec_h)], delay=delay, lag=lag)
+    held = fit.validations["refined"][-1]
+    truth = rec_h.true_friction
+    return {"gms": 100 * held.nrmse, "gms_true": 100 * nrmse(held.prediction, truth),
+            "floor": 100 * nrmse(rec_h.friction, truth), "elements": fit.model.n_elements}
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -102,7 +111,11 @@ def main(argv: list[str] | None = None) -> int:
                         help="fit a position force with the static map (fit-static --position-force) [auto]")
     parser.add_argument("--delay", default="none", choices=("auto", "none"),
                         help="estimate the drive delay in the GMS fit (fit-gms --delay) [none]")
-    parser.add_argument("--only", default=None, help="comma-separated variants (full, -asymmetry, -cogging, ...)")
+    parser.add_argument("--lag", default="none", help="actuator lag of the GMS fit: auto, none or seconds "
+                        "(fit-gms --lag) [none]")
+    parser.add_argument("--elements", default="4", help="GMS elements: an int or auto (fit-gms --elements) [4]")
+    parser.add_argument("--only", default=None, help="comma-separated variants (full, -asymmetry, -cogging, ..., "
+                        "+spread: only that artifact on)")
     args = parser.parse_args(argv)
 
     from ident.data.realistic import ARTIFACTS, RealisticAxis
@@ -110,9 +123,12 @@ def main(argv: list[str] | None = None) -> int:
     base = RealisticAxis()
     variants = [("full", base)] + [(f"-{a}", base.without(a)) for a in ARTIFACTS]
     variants.append(("none (every artifact off)", base.without(*ARTIFACTS)))
+    variants += [(f"+{a}", base.without(*(b for b in ARTIFACTS if b != a))) for a in ARTIFACTS]
     if args.only:
         keep = set(args.only.split(","))
         variants = [(label, axis) for label, axis in variants if label in keep]
+    else:
+        variants = [(label, axis) for label, axis in variants if not label.startswith("+")]
     seeds = range(args.seeds)
     summary = []
     t0 = time.process_time()
@@ -120,15 +136,17 @@ def main(argv: list[str] | None = None) -> int:
         err, se, z, fits, verdicts, plateaus = static_row(axis, seeds, args.position_force)
         row = print_table(label, axis, err, se, z, verdicts, plateaus)
         if args.gms:
-            row["gms"] = gms_nrmse(axis, fits[0], args.delay)
-            print(f"GMS held-out NRMSE (seed 0, 4 elements, this variant's static fit): {row['gms']:.2f} %")
+            row.update(gms_nrmse(axis, fits[0], args.delay, args.lag, args.elements))
+            print(f"GMS held-out NRMSE (seed 0, {row['elements']} elements, this variant's static fit): "
+                  f"{row['gms']:.2f} % against the measured friction, {row['gms_true']:.2f} % against the true "
+                  f"friction (measured against true: {row['floor']:.2f} %)")
         summary.append((label, row))
         sys.stdout.flush()
     print("\n| variant | worst F_c, F_s error [%] | worst sigma_2 error [%] | within 3 stderr [%] |"
-          + (" GMS held-out NRMSE [%] |" if args.gms else ""))
-    print("| --- | --- | --- | --- |" + (" --- |" if args.gms else ""))
+          + (" GMS held-out NRMSE [%] | against true friction [%] | measured vs true [%] |" if args.gms else ""))
+    print("| --- | --- | --- | --- |" + (" --- | --- | --- |" if args.gms else ""))
     for label, row in summary:
-        gms = f" {row['gms']:.2f} |" if args.gms else ""
+        gms = f" {row['gms']:.2f} | {row['gms_true']:.2f} | {row['floor']:.2f} |" if args.gms else ""
         print(f"| {label} | {row['levels']:.2f} | {row['viscous']:.2f} | {100 * row['within']:.0f} |{gms}")
     print(f"\nCPU time {time.process_time() - t0:.0f} s")
     return 0

@@ -5,7 +5,15 @@ from __future__ import annotations
 import argparse
 import os
 
-from ident.cli.common import add_data_options, add_plot_option, check_outputs, load_data, parse_columns, write_result
+from ident.cli.common import (
+    add_data_options,
+    add_plot_option,
+    check_outputs,
+    data_axis,
+    load_data,
+    parse_columns,
+    write_result,
+)
 
 DEFAULT_OUT = "fitting/plant.json"
 DEFAULT_STATIC = "fitting/static.json"
@@ -78,7 +86,7 @@ def run(args: argparse.Namespace) -> int:
     if args.nperseg is not None and args.nperseg < 32:
         raise InputError(f"The 'nperseg' parameter must be an int >= 32. Got {args.nperseg} instead.")
     columns = parse_columns(args.column)
-    dataset = load_data(args.data, columns, args.force_gain)
+    dataset = load_data(args.data, columns, args.force_gain, data_axis(args))
     result = fit_plant(dataset, static=static, static_source=static_path, nperseg=args.nperseg,
                        min_coherence=args.min_coherence, fit_delay=not args.no_delay)
     write_result(args.out, result.to_dict(), result.report(), result.plot if args.plot else None, args.plot)
