@@ -342,7 +342,8 @@ def write_csv(dataset: Dataset, path: str | os.PathLike, comments: Iterable[str]
 
     Columns in contract order (``time``, ``position``, ``force``, then the optional
     ``velocity``, ``reference``, ``friction`` that are present), SI units, header row
-    of contract names (with their units, ``position [rad]``, for a rotary axis' record), each value written as Python's shortest repr so that
+    of contract names (with their units, ``position [rad]``, for a rotary axis' record),
+    each value written as Python's shortest repr so that
     :func:`load_record` reads back the identical floats.
 
     Parameters

@@ -175,10 +175,11 @@ def axis_of_columns(units: Mapping[str, str | None], where: str, axis: str | Non
     'linear'
     >>> axis_of_columns({"position": None, "force": None}, "r.csv", axis="rotary")
     'rotary'
-    >>> axis_of_columns({"position": "rad", "force": "N"}, "r.csv")
+    >>> axis_of_columns({"position": "rad", "force": "N"}, "r.csv")  # doctest: +NORMALIZE_WHITESPACE
     Traceback (most recent call last):
     ...
-    ident.errors.InputError: r.csv: column 'position' is in rad (a rotary axis) but column 'force' in N (a linear axis); give every column in the units of one axis kind
+    ident.errors.InputError: r.csv: column 'position' is in rad (a rotary axis) but column 'force' in N (a linear
+        axis); give every column in the units of one axis kind
     """
     rotary: dict[str, str] = {}
     linear: dict[str, str] = {}

@@ -39,6 +39,11 @@ from ident.errors import InputError
 
 BLOCK_DURATION = 0.01  # s, length of the blocks the segmentation works on
 N_BATCHES = 10
+#: A plateau's force counts as settled and stationary when it stays within this fraction of
+#: ``tolerance`` (relative to its level) beyond its noise: the force's counterpart of the
+#: speed test of :func:`_constant_speed`, so that a record with almost no force noise does not
+#: lose its plateaus to a slow drift of a few hundredths of a newton.
+FORCE_TOLERANCE_SHARE = 0.25
 
 
 @dataclass(frozen=True)
@@ -157,12 +162,14 @@ def _settled_from(x: NDArray[np.float64], floor: float) -> int:
     return int(bad[-1] + 1) if len(bad) else 0
 
 
-def _stationary_from(fb: NDArray[np.float64], start: int, stop: int, min_blocks: int) -> int | None:
+def _stationary_from(fb: NDArray[np.float64], start: int, stop: int, min_blocks: int,
+                     floor: float = 0.0) -> int | None:
     """Start block from which the block forces ``fb[start:stop]`` look stationary.
 
-    The means of the two halves must agree within four standard errors (batch means);
-    when they do not, the leading third is dropped and the test repeated once. None when
-    the segment never settles (a pre-sliding transition, a drifting force).
+    The means of the two halves must agree within four standard errors (batch means)
+    plus ``floor`` [N]; when they do not, the leading third is dropped and the test
+    repeated once. None when the segment never settles (a pre-sliding transition, a
+    drifting force).
     """
     for _ in range(2):
         if stop - start < min_blocks:
@@ -170,7 +177,7 @@ def _stationary_from(fb: NDArray[np.float64], start: int, stop: int, min_blocks:
         mid = (start + stop) // 2
         m1, s1 = batch_mean(fb[start:mid], 5)
         m2, s2 = batch_mean(fb[mid:stop], 5)
-        if abs(m1 - m2) <= 4.0 * math.hypot(s1, s2):
+        if abs(m1 - m2) <= 4.0 * math.hypot(s1, s2) + floor:
             return start
         start += (stop - start) // 3
     return None
@@ -333,8 +340,9 @@ def find_plateaus(
         if j1 - start < min_blocks:
             continue
         signals = [(vmeas, max(v_floor, 0.5 * tolerance * abs(v_seg)))]
+        f_level = FORCE_TOLERANCE_SHARE * tolerance * float(np.median(np.abs(fb[start:j1])))
         if check_force:
-            signals.append((fb, f_floor))
+            signals.append((fb, max(f_floor, f_level)))
         if err_b is not None:
             signals.append((err_b, e_floor))
         head = max(_settled_from(sig[start:j1], floor) for sig, floor in signals)
@@ -342,7 +350,7 @@ def find_plateaus(
         start, j1 = start + head, j1 - tail
         if j1 - start < min_blocks:
             continue
-        stationary = _stationary_from(fb, start, j1, min_blocks) if check_force else start
+        stationary = _stationary_from(fb, start, j1, min_blocks, f_level) if check_force else start
         if stationary is None or not _constant_speed(vb[stationary:j1], tolerance, atol):
             continue
         start = stationary
