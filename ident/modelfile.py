@@ -91,7 +91,7 @@ def model_to_dict(
     name : str, optional
         Model name; default from the model (``plant`` without one).
     axis : {"linear", "rotary"}
-        Axis kind (:mod:`ident.units`): a rotary axis' file carries ``"axis": "rotary"`` and
+        Axis kind (:mod:`ident.units`): a rotary axis' file carries ``"axis_kind": "rotary"`` and
         its parameters' units in rad, N m, kg m^2; a linear axis' file has no ``axis`` key.
 
     Examples
@@ -101,7 +101,7 @@ def model_to_dict(
     >>> d["model"], d["parameters"]["F_c"]["unit"], d["parameters"]["mass"]["value"]
     ('coulomb-viscous', 'N', 95.0)
     >>> d = model_to_dict(CoulombViscous(2.0, 0.5), plant={"mass": 0.01}, axis="rotary")
-    >>> d["axis"], d["parameters"]["sigma_2"]["unit"], d["parameters"]["mass"]["unit"]
+    >>> d["axis_kind"], d["parameters"]["sigma_2"]["unit"], d["parameters"]["mass"]["unit"]
     ('rotary', 'N m s/rad', 'kg m^2')
     """
     check_axis(axis)
@@ -118,7 +118,7 @@ def model_to_dict(
         "fit": dict(fit or {}),
     }
     if axis != "linear":
-        out["axis"] = axis
+        out["axis_kind"] = axis
     out.update(extra or {})
     return out
 
@@ -127,14 +127,14 @@ def document_on_axis(document: dict[str, Any], axis: str) -> dict[str, Any]:
     """A copy of a linear axis' model-file document with its units named for ``axis``.
 
     The values stay; each parameter's unit is that of its table row on the axis kind
-    (:func:`ident.units.render_unit`), and a rotary document carries ``"axis": "rotary"``.
+    (:func:`ident.units.render_unit`), and a rotary document carries ``"axis_kind": "rotary"``.
     The input is not modified.
 
     Examples
     --------
     >>> from ident.models import Stribeck
     >>> doc = document_on_axis(model_to_dict(Stribeck()), "rotary")
-    >>> doc["axis"], doc["parameters"]["v_s"]["unit"], model_to_dict(Stribeck())["parameters"]["v_s"]["unit"]
+    >>> doc["axis_kind"], doc["parameters"]["v_s"]["unit"], model_to_dict(Stribeck())["parameters"]["v_s"]["unit"]
     ('rotary', 'rad/s', 'm/s')
     """
     check_axis(axis)
@@ -142,9 +142,9 @@ def document_on_axis(document: dict[str, Any], axis: str) -> dict[str, Any]:
     out["parameters"] = {key: dict(entry, unit=_entry(key, None, None, axis)["unit"] or entry.get("unit", ""))
                          for key, entry in document.get("parameters", {}).items()}
     if axis != "linear":
-        out["axis"] = axis
+        out["axis_kind"] = axis
     else:
-        out.pop("axis", None)
+        out.pop("axis_kind", None)
     return out
 
 
@@ -180,8 +180,8 @@ class ModelFile:
 
     @property
     def axis(self) -> str:
-        """Axis kind of the file: ``rotary`` when it says so (``"axis": "rotary"``), else ``linear``."""
-        return str(self.document.get("axis", "linear"))
+        """Axis kind of the file: ``rotary`` when it says so (``"axis_kind": "rotary"``), else ``linear``."""
+        return str(self.document.get("axis_kind", "linear"))
 
     def plant_value(self, name: str) -> float | None:
         """``mass``, ``damping``, ``offset``... if the file carries it."""
@@ -215,7 +215,7 @@ def model_from_dict(document: dict[str, Any], where: str = "model file") -> Mode
     if document.get("version") != VERSION:
         raise InputError(
             f"{where}: model-file version {document.get('version')!r} is not supported (expected {VERSION})")
-    axis = document.get("axis", "linear")
+    axis = document.get("axis_kind", "linear")
     if not isinstance(axis, str) or axis not in AXIS_KINDS:
         raise InputError(f"{where}: unknown axis {axis!r}; expected one of {', '.join(AXIS_KINDS)}")
     name = document.get("model")

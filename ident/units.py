@@ -8,7 +8,7 @@ write each unit once, for the linear axis (SI); :func:`render_unit` turns such a
 the unit of the same dimension on another axis kind, and :class:`UnitSystem` names the
 units of one axis kind.
 
-A model file of a rotary axis carries the top-level key ``"axis": "rotary"`` (a linear
+A model file of a rotary axis carries the top-level key ``"axis_kind": "rotary"`` (a linear
 axis' file has no such key: linear is the default).
 
 Examples

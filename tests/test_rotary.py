@@ -61,7 +61,7 @@ def test_rotary_record_fits_the_same_numbers_with_rotary_units(records):
         assert abs(p_rot.value - truth[p_rot.name]["value"]) <= 5 * p_rot.stderr
     assert rot["sigma_2"].unit == "N m s/rad" and rot["v_s"].unit == "rad/s" and rot["F_c"].unit == "N m"
     doc, doc_lin = rot.to_dict(), lin.to_dict()
-    assert doc["axis"] == "rotary" and "axis" not in doc_lin
+    assert doc["axis_kind"] == "rotary" and "axis_kind" not in doc_lin
     assert {k: v["unit"] for k, v in doc["parameters"].items()} == {
         "F_c": "N m", "F_s": "N m", "v_s": "rad/s", "delta": "-", "sigma_2": "N m s/rad"}
     report = rot.report()
@@ -81,8 +81,8 @@ def test_gms_on_a_rotary_record_same_numbers_rotary_units():
     units = {p.name.split("_")[0]: p.unit for p in joint.parameters()}
     assert units == {"k": "N m/rad", "W": "N m", "alpha": "-", "C": "N m/s"}
     doc = joint.model_document(plant={"mass": 20.0})
-    assert doc["axis"] == "rotary" and doc["parameters"]["mass"]["unit"] == "kg m^2"
-    assert doc["parameters"]["k"]["unit"] == "N m/rad" and "axis" not in lin.model_document()
+    assert doc["axis_kind"] == "rotary" and doc["parameters"]["mass"]["unit"] == "kg m^2"
+    assert doc["parameters"]["k"]["unit"] == "N m/rad" and "axis_kind" not in lin.model_document()
     assert "mass 20 kg m^2" in joint.report() and "sum W = 25 N m" in joint.report()
     assert joint.validations["refined"][0].nrmse < 0.01
     # a held-out record of the other kind is refused before the fit
@@ -111,10 +111,10 @@ def test_axis_from_the_mapped_units_and_mixed_units_refused(tmp_path):
 
 def test_model_file_axis_key(tmp_path):
     doc = model_to_dict(Stribeck(), plant={"mass": 0.02}, axis="rotary")
-    assert doc["axis"] == "rotary" and doc["parameters"]["mass"]["unit"] == "kg m^2"
-    assert model_to_dict(Stribeck()) == {k: v for k, v in model_to_dict(Stribeck()).items() if k != "axis"}
+    assert doc["axis_kind"] == "rotary" and doc["parameters"]["mass"]["unit"] == "kg m^2"
+    assert model_to_dict(Stribeck()) == {k: v for k, v in model_to_dict(Stribeck()).items() if k != "axis_kind"}
     with pytest.raises(InputError, match="unknown axis 'angular'"):
-        model_from_dict(dict(doc, axis="angular"), "m.json")
+        model_from_dict(dict(doc, axis_kind="angular"), "m.json")
     with pytest.raises(InputError, match="m.json is a model of a rotary axis .* r.csv is a record of a linear axis"):
         check_same_axis("rotary", "linear", "m.json", "r.csv")
 
@@ -157,6 +157,6 @@ def test_generate_rotary_writes_a_joints_record_and_truth(tmp_path, capsys):
     assert main(["generate", "constant-velocity", "--rotary", "--out", str(out)]) == 0
     assert "rotary axis (rad, N m)" in capsys.readouterr().out
     truth = json.loads((tmp_path / "cv.truth.json").read_text())
-    assert truth["axis"] == "rotary" and truth["parameters"]["mass"]["unit"] == "kg m^2"
+    assert truth["axis_kind"] == "rotary" and truth["parameters"]["mass"]["unit"] == "kg m^2"
     assert load_record(out).axis == "rotary"
     assert Dataset(time=np.arange(3.0), position=np.arange(3.0), force=np.ones(3)).axis == "linear"

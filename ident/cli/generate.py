@@ -51,7 +51,7 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
                         "limit where it has them) [the default axis]")
     p.add_argument("--rotary", action="store_true",
                    help="write the record as that of a rotary axis (a joint): the same numbers in rad, rad/s, N m "
-                        "and kg m^2 (headers 'position [rad]', 'force [N m]'...; the truth file has \"axis\": "
+                        "and kg m^2 (headers 'position [rad]', 'force [N m]'...; the truth file has \"axis_kind\": "
                         "\"rotary\")")
     add_plot_option(p)
     p.set_defaults(run=run)

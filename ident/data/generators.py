@@ -91,12 +91,12 @@ class Experiment:
         """The same record read as the record of another axis kind (``rotary``: rad, N m, kg m^2).
 
         The numbers stay; the dataset's :attr:`~ident.data.dataset.Dataset.axis` and the
-        truth document's units (and its ``axis`` key) change (:mod:`ident.units`).
+        truth document's units (and its ``axis_kind`` key) change (:mod:`ident.units`).
 
         Examples
         --------
         >>> exp = generate("constant-velocity").on_axis("rotary")
-        >>> exp.dataset.axis, exp.truth["axis"], exp.truth["parameters"]["mass"]["unit"]
+        >>> exp.dataset.axis, exp.truth["axis_kind"], exp.truth["parameters"]["mass"]["unit"]
         ('rotary', 'rotary', 'kg m^2')
         """
         from dataclasses import replace
