@@ -39,8 +39,8 @@ from ident.errors import InputError
 
 BLOCK_DURATION = 0.01  # s, length of the blocks the segmentation works on
 N_BATCHES = 10
-#: A plateau's force counts as settled and stationary when it stays within this fraction of
-#: ``tolerance`` (relative to its level) beyond its noise: the force's counterpart of the
+#: A plateau's force counts as stationary when its two halves agree within this fraction of
+#: ``tolerance`` (relative to its level) beyond their noise: the force's counterpart of the
 #: speed test of :func:`_constant_speed`, so that a record with almost no force noise does not
 #: lose its plateaus to a slow drift of a few hundredths of a newton.
 FORCE_TOLERANCE_SHARE = 0.25
@@ -342,7 +342,7 @@ def find_plateaus(
         signals = [(vmeas, max(v_floor, 0.5 * tolerance * abs(v_seg)))]
         f_level = FORCE_TOLERANCE_SHARE * tolerance * float(np.median(np.abs(fb[start:j1])))
         if check_force:
-            signals.append((fb, max(f_floor, f_level)))
+            signals.append((fb, f_floor))
         if err_b is not None:
             signals.append((err_b, e_floor))
         head = max(_settled_from(sig[start:j1], floor) for sig, floor in signals)
