@@ -335,7 +335,7 @@ def run_demo(out_dir: str | os.PathLike, seed: int = 0, progress: Callable[[str]
     held_out = [(RECORDS["presliding-heldout"], measured_friction(experiments["presliding-heldout"].dataset, mass,
                                                                    offset))]
     gms = fit_gms(record, static_model, held_out=held_out)
-    gms_doc = gms.model_document(plant={"mass": mass, "offset": offset})
+    gms_doc = gms.model_document(plant={"mass": mass, "offset": offset}, static=static_doc)
     gms_doc["fit"]["source"] = str(data / RECORDS["presliding"])
     gms_doc["fit"]["static_file"] = str(fit_dir / "static.json")
     figures["gms"] = _png(gms.plot())

@@ -78,12 +78,22 @@ class GMSFit:
     drive: Any = None
 
     @property
+    def axis(self) -> str:
+        """Axis kind of the fit record (``linear`` or ``rotary``, :mod:`ident.units`)."""
+        return self.record.axis
+
+    @property
     def model(self) -> GMS:
         """The identified GMS (refined when available)."""
         return self.refinement.model if self.refinement is not None else self.knots_model
 
     def parameters(self) -> tuple[ParameterEstimate, ...]:
-        """k_i, W_i, alpha_i, C with standard errors where they can be had."""
+        """k_i, W_i, alpha_i, C with standard errors where they can be had (units of the record's axis kind)."""
+        from ident.fitting.results import on_axis
+
+        return on_axis(self._parameters(), self.axis)
+
+    def _parameters(self) -> tuple[ParameterEstimate, ...]:
         if self.refinement is not None:
             return self.refinement.parameters
         m = self.knots_model
@@ -99,35 +109,40 @@ class GMSFit:
 
     def report(self) -> str:
         """lmfit-style text report of both stages, the validation and the comparison."""
-        from ident.fitting.results import parameter_table
+        from ident.fitting.results import axis_line, parameter_table
+        from ident.units import unit_system
 
         m = self.model
+        u = unit_system(self.axis)
+        N, micro = u.force, "u" + u.position
+        N2 = f"{N}^2" if " " not in N else f"({N})^2"
         lines = [(f"GMS fit of {self.record.source or 'record'}: {self.record.n_samples} samples, mass "
-                  f"{self.record.mass:g} kg, offset {self.record.offset:g} N, friction low-passed at "
+                  f"{self.record.mass:g} {u.mass}, offset {self.record.offset:g} {N}, friction low-passed at "
                   f"{self.record.cutoff_hz:g} Hz"),
+                 *([] if (axis := axis_line(self.axis)) is None else [axis]),
                  *([] if self.drive is None else [self.drive.report()]),
                  self.reversals.report(),
                  (f"virgin curve: {len(self.estimates)} branch estimates (Stribeck-corrected), top "
-                  f"{self.pooled.top:.4g} N, pre-sliding range {self.pooled.u_saturation * 1e6:.3g} um, "
-                  f"max spread {self.pooled.spread.max():.3g} N")]
+                  f"{self.pooled.top:.4g} {N}, pre-sliding range {self.pooled.u_saturation * 1e6:.3g} {micro}, "
+                  f"max spread {self.pooled.spread.max():.3g} {N}")]
         if self.selection is not None:
             lines.append(self.selection.report())
         lines.append(self.knots.report())
-        lines.append(f"attraction C (elements fixed): {self.attraction.C:.4g} N/s"
+        lines.append(f"attraction C (elements fixed): {self.attraction.C:.4g} {u.render('N/s')}"
                      + ("" if self.attraction.identifiable else "  [not identifiable: kept]")
                      + ("  [at its search bound]" if self.attraction.at_bound else ""))
         if self.refinement is not None:
             r = self.refinement
-            lines.append(f"time-domain refinement: cost {r.cost_start:.5g} -> {r.cost:.5g} N^2 in {r.evaluations} "
+            lines.append(f"time-domain refinement: cost {r.cost_start:.5g} -> {r.cost:.5g} {N2} in {r.evaluations} "
                          f"evaluations over {r.outer_iterations} stage(s) (pattern changes {list(r.pattern_changes)}); "
                          f"standard errors x "
                          f"{r.stderr_inflation:.2f} for residual autocorrelation")
-        lines.append(f"[[GMS parameters]] N = {m.n_elements}, sum W = {sum(m.W):.5g} N")
+        lines.append(f"[[GMS parameters]] N = {m.n_elements}, sum W = {sum(m.W):.5g} {N}")
         lines.append(parameter_table(self.parameters()))
         lines.append("[[validation]] NRMSE of the friction prediction (driven by the measured displacement)")
         for stage, rows in self.validations.items():
             for v in rows:
-                lines.append(f"  {stage:<8} {v.label:<28} NRMSE {100 * v.nrmse:7.3f} %   RMSE {v.rmse:.4g} N")
+                lines.append(f"  {stage:<8} {v.label:<28} NRMSE {100 * v.nrmse:7.3f} %   RMSE {v.rmse:.4g} {N}")
         if self.comparison is not None:
             lines.append(self.comparison.report())
         for w in self.warnings:
@@ -168,8 +183,20 @@ class GMSFit:
             out["comparison"] = self.comparison.to_dict()
         return out
 
-    def model_document(self, plant: dict[str, float] | None = None) -> dict[str, Any]:
-        """The model-file dictionary (the model-file contract) of the identified GMS."""
+    def model_document(self, plant: dict[str, float] | None = None,
+                       static: dict[str, Any] | None = None) -> dict[str, Any]:
+        """The model-file dictionary (the model-file contract) of the identified GMS.
+
+        Parameters
+        ----------
+        plant : dict, optional
+            ``mass`` [kg] and ``offset`` [N] the fit used.
+        static : dict, optional
+            The static model file the fit started from (``fit-static``'s output): the static
+            parameters keep its standard errors and correlations (the GMS fit holds them
+            fixed; its own correlations are of the element parameters, the two blocks taken
+            as uncorrelated), and its position force (``position_*`` keys) is carried over.
+        """
         from ident.modelfile import model_to_dict
 
         params = {p.name: p for p in self.parameters()}
@@ -186,7 +213,10 @@ class GMSFit:
             # Names as the report's rows (element i of list parameter P: P_i, from 1), in the matrix's order.
             names = [p.name for p in r.parameters if p.stderr is not None and p.stderr > 0]
             fit["correlation"] = {"names": names, "matrix": [list(row) for row in r.correlation]}
-        return model_to_dict(self.model, plant=plant, stderr=stderr, fit=fit)
+        document = model_to_dict(self.model, plant=plant, stderr=stderr, fit=fit, axis=self.axis)
+        if static is not None:
+            _carry_static(document, static)
+        return document
 
     def prediction(self, stage: str, index: int = 0) -> NDArray[np.float64]:
         """Friction [N] the ``stage`` model (``knots`` or ``refined``) predicts along the fit record
@@ -205,4 +235,31 @@ class GMSFit:
         if ax is not None:
             return plot_virgin_curve(self.pooled, knots=self.knots, ax=ax, model=self.model)
         return plot_gms_fit(self)
+
+
+def _carry_static(document: dict[str, Any], static: dict[str, Any]) -> None:
+    """Copy into a GMS model file the static file's standard errors of the parameters both
+    hold (same value), its correlation block and its position-force keys, in place."""
+    params, given = document["parameters"], static.get("parameters", {})
+    carried = []
+    for name, entry in given.items():
+        if name.startswith("position_"):
+            params[name] = entry
+        elif (name in params and isinstance(entry, dict) and entry.get("stderr") is not None
+              and params[name].get("stderr") is None and params[name].get("value") == entry.get("value")):
+            params[name]["stderr"] = entry["stderr"]
+            carried.append(name)
+    block = static.get("fit", {}).get("correlation")
+    if not carried or not block:
+        return
+    keep = [i for i, name in enumerate(block["names"]) if name in carried]
+    names = [block["names"][i] for i in keep]
+    matrix = [[block["matrix"][i][j] for j in keep] for i in keep]
+    own = document["fit"].get("correlation")
+    if own is None:
+        document["fit"]["correlation"] = {"names": names, "matrix": matrix}
+        return
+    n, m = len(own["names"]), len(names)
+    rows = [list(row) + [0.0] * m for row in own["matrix"]] + [[0.0] * n + list(row) for row in matrix]
+    document["fit"]["correlation"] = {"names": list(own["names"]) + names, "matrix": rows}
 
