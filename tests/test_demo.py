@@ -46,6 +46,8 @@ def test_shipped_fitted_models_are_what_the_fits_give(tmp_path: Path) -> None:
         fresh = json.loads((out / name).read_text())["parameters"]
         assert shipped.keys() == fresh.keys(), name
         for key, entry in shipped.items():
+            # The uncertainty travels too (a Monte Carlo on the shipped files draws from it).
+            assert (entry.get("stderr") is None) == (fresh[key].get("stderr") is None), (name, key)
             a, b = entry["value"], fresh[key]["value"]
             if isinstance(a, list):
                 assert len(a) == len(b) and all(abs(x - y) <= 1e-6 * max(abs(x), 1e-12) for x, y in zip(a, b)), key
