@@ -493,3 +493,21 @@ def test_validate_reference_in_ms_with_column(tmp_path: Path, monkeypatch: pytes
     assert main([*common[:5], "--column", "time=t:ms", "--out", "circle"]) == 2
     assert "--column maps the columns of a --reference file" in capsys.readouterr().err
     assert not (tmp_path / "circle").exists()
+
+
+@pytest.mark.parametrize("forget", [False, True])
+def test_an_interrupt_handled_inside_an_extension_import_does_not_turn_the_exit_into_sigint(
+        tmp_path: Path, forget: bool) -> None:
+    # CPython notes an interrupt that hits code run through PyRun_String (some extension
+    # modules' imports do) and, at the exit of `python -m`, re-raises SIGINT on itself even
+    # though the interrupt was handled. The command line clears that note; without it the
+    # exit status is -2.
+    (tmp_path / "interrupted_import.py").write_text(
+        "import ctypes, sys\n"
+        "ctypes.pythonapi.PyRun_SimpleString(b'raise KeyboardInterrupt')\n"
+        + ("from ident.cli import _forget_unhandled_interrupt\n_forget_unhandled_interrupt()\n" if forget else "")
+        + "sys.exit(130)\n")
+    env = {**os.environ, "PYTHONPATH": os.pathsep.join([str(ROOT), str(tmp_path)])}
+    p = subprocess.run([sys.executable, "-m", "interrupted_import"], env=env, capture_output=True, text=True,
+                       timeout=60, preexec_fn=default_sigint)
+    assert p.returncode == (130 if forget else -signal.SIGINT)

@@ -87,12 +87,6 @@ def build_parser(only: str | None = None) -> argparse.ArgumentParser:
     return parser
 
 
-def _raise_terminated(signum: int, frame: object) -> None:
-    from ident.fileio import Terminated
-
-    raise Terminated(signum)
-
-
 def main(argv: Sequence[str] | None = None) -> int:
     """Entry point of the ``ident`` console script.
 
@@ -104,22 +98,36 @@ def main(argv: Sequence[str] | None = None) -> int:
     """
     import signal
 
-    from ident.fileio import Terminated
+    received: list[int] = []
 
-    previous = None
+    def on_signal(signum: int, frame: object) -> None:
+        # Remembered: a library may turn the interrupt into another error (an interrupted
+        # import raises ImportError), which is then still reported as the interrupt.
+        received.append(signum)
+        if signum == signal.SIGTERM:
+            from ident.fileio import Terminated
+
+            raise Terminated(signum)
+        raise KeyboardInterrupt
+
+    previous: dict[int, Any] = {}
     if threading_is_main():
-        previous = signal.signal(signal.SIGTERM, _raise_terminated)
+        previous[signal.SIGTERM] = signal.signal(signal.SIGTERM, on_signal)
+        if signal.getsignal(signal.SIGINT) is signal.default_int_handler:  # not when SIGINT is ignored
+            previous[signal.SIGINT] = signal.signal(signal.SIGINT, on_signal)
     try:
         try:
-            code = _main(argv)
-        except KeyboardInterrupt as exc:  # before the command started (while the parser is built)
+            code = _main(argv, received)
+        except (KeyboardInterrupt, Exception) as exc:  # before the command started (the parser is built)
+            if not isinstance(exc, KeyboardInterrupt) and not received:
+                raise
             words = list(sys.argv[1:] if argv is None else argv)
             name = next((w for w in words if not w.startswith("-")), "")
             _say(f"ident {name}: interrupted" if name.replace("-", "_") in COMMANDS else "ident: interrupted")
-            code = 143 if isinstance(exc, Terminated) else 130
+            code = _interrupt_code(exc, received)
         finally:
-            if previous is not None:
-                signal.signal(signal.SIGTERM, previous)
+            for number, handler in previous.items():
+                signal.signal(number, handler)
         if argv is None and threading_is_main():
             # The process ends now, its files committed (or none written): an interrupt from here
             # on (or one still pending in a worker thread's wake-up) must not turn the exit into a
@@ -127,16 +135,41 @@ def main(argv: Sequence[str] | None = None) -> int:
             signal.signal(signal.SIGINT, signal.SIG_IGN)
             signal.signal(signal.SIGTERM, signal.SIG_IGN)
     except KeyboardInterrupt as exc:  # a second interrupt while the first was being handled: said once
-        code = 143 if isinstance(exc, Terminated) else 130
+        code = _interrupt_code(exc, received)
         if argv is None and threading_is_main():
             signal.signal(signal.SIGINT, signal.SIG_IGN)
             signal.signal(signal.SIGTERM, signal.SIG_IGN)
+    if argv is None and received:
+        _forget_unhandled_interrupt()
     return code
 
 
-def _main(argv: Sequence[str] | None) -> int:
-    from ident.errors import FitError, InputError
+def _interrupt_code(exc: BaseException, received: Sequence[int]) -> int:
+    """130 for an interrupt (SIGINT), 143 for a termination (SIGTERM)."""
+    import signal
+
     from ident.fileio import Terminated
+
+    return 143 if isinstance(exc, Terminated) or signal.SIGTERM in received else 130
+
+
+def _forget_unhandled_interrupt() -> None:
+    """Clear CPython's note of an interrupt that hit code run through ``PyRun_String`` (some
+    extension modules' imports do): although the interrupt was handled here, the interpreter
+    would otherwise end by re-raising SIGINT on itself (exit -2 instead of 130 or 143).
+    Running any string through the same call resets the note."""
+    if sys.implementation.name != "cpython":
+        return
+    try:
+        import ctypes
+
+        ctypes.pythonapi.PyRun_SimpleString(b"pass")
+    except (ImportError, AttributeError, OSError):  # pragma: no cover - no ctypes: the exit may say -2
+        pass
+
+
+def _main(argv: Sequence[str] | None, received: Sequence[int] = ()) -> int:
+    from ident.errors import FitError, InputError
 
     words = list(sys.argv[1:] if argv is None else argv)
     # A command line that starts with a command needs that command's parser only.
@@ -165,9 +198,11 @@ def _main(argv: Sequence[str] | None) -> int:
         return 1
     except BrokenPipeError:  # standard error closed under a progress line: nobody to tell
         return 1
-    except KeyboardInterrupt as exc:
+    except (KeyboardInterrupt, Exception) as exc:
+        if not isinstance(exc, KeyboardInterrupt) and not received:
+            raise
         _say(f"ident {args.command}: interrupted")
-        return 143 if isinstance(exc, Terminated) else 130
+        return _interrupt_code(exc, received)
     finally:
         stdout.flush()
 
