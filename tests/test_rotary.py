@@ -84,6 +84,9 @@ def test_gms_on_a_rotary_record_same_numbers_rotary_units():
     assert doc["axis_kind"] == "rotary" and doc["parameters"]["mass"]["unit"] == "kg m^2"
     assert doc["parameters"]["k"]["unit"] == "N m/rad" and "axis_kind" not in lin.model_document()
     assert "mass 20 kg m^2" in joint.report() and "sum W = 25 N m" in joint.report()
+    # every line of the rotary report in rotary units, the knots table included
+    assert " N/m" not in joint.report() and " um " not in joint.report() and " urad " in joint.report()
+    assert " N/m" in lin.report() and " um " in lin.report()
     assert joint.validations["refined"][0].nrmse < 0.01
     # a held-out record of the other kind is refused before the fit
     with pytest.raises(InputError, match="linear axis"):

@@ -49,6 +49,7 @@ from numpy.typing import ArrayLike, NDArray
 from ident.errors import FitError, InputError
 from ident.fitting.reversals import Branch, Reversals
 from ident.models.static import side_parameters
+from ident.units import LINEAR, UnitSystem
 
 if TYPE_CHECKING:
     from casadi import MX
@@ -414,14 +415,16 @@ class KnotsFit:
 
         return virgin_curve(u, self.k, self.W)
 
-    def report(self) -> str:
-        """Text block: one line per element."""
-        lines = [f"knots-and-slopes fit, N = {self.n_elements} (weighted RMS {self.rms:.3g} N"
+    def report(self, units: UnitSystem = LINEAR) -> str:
+        """Text block: one line per element, in the units of the axis kind (``units``)."""
+        N, S = units.force, units.stiffness
+        lines = [f"knots-and-slopes fit, N = {self.n_elements} (weighted RMS {self.rms:.3g} {N}"
                  + (", sum W fixed to F_s" if self.sum_W_fixed else "")
-                 + (f"; solver residual {self.sum_W_residual:.2g} N scaled away" if self.sum_W_residual else "")
+                 + (f"; solver residual {self.sum_W_residual:.2g} {N} scaled away" if self.sum_W_residual else "")
                  + ")"]
         for j, (d, k, w, s) in enumerate(zip(self.knots, self.k, self.W, self.slopes), 1):
-            lines.append(f"  {j:>2}: Delta = {d * 1e6:8.4g} um  S = {s:10.4g} N/m  k = {k:10.4g} N/m  W = {w:8.4g} N")
+            lines.append(f"  {j:>2}: Delta = {d * 1e6:8.4g} u{units.position}  S = {s:10.4g} {S}  "
+                         f"k = {k:10.4g} {S}  W = {w:8.4g} {N}")
         return "\n".join(lines)
 
     def to_dict(self) -> dict[str, Any]:
@@ -656,12 +659,12 @@ class ElementSelection:
         """The fit with the chosen N."""
         return next(f for f in self.fits if f.n_elements == self.chosen)
 
-    def report(self) -> str:
-        """Residual per N with the choice marked."""
+    def report(self, units: UnitSystem = LINEAR) -> str:
+        """Residual per N with the choice marked (force in the units of the axis kind)."""
         lines = [f"element count: {self.rule}"]
         for f in self.fits:
             mark = "  <- chosen" if f.n_elements == self.chosen else ""
-            lines.append(f"  N = {f.n_elements:>2}: RMS {f.rms:.4g} N{mark}")
+            lines.append(f"  N = {f.n_elements:>2}: RMS {f.rms:.4g} {units.force}{mark}")
         return "\n".join(lines)
 
     def to_dict(self) -> dict[str, Any]:

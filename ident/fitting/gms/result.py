@@ -126,8 +126,8 @@ class GMSFit:
                   f"{self.pooled.top:.4g} {N}, pre-sliding range {self.pooled.u_saturation * 1e6:.3g} {micro}, "
                   f"max spread {self.pooled.spread.max():.3g} {N}")]
         if self.selection is not None:
-            lines.append(self.selection.report())
-        lines.append(self.knots.report())
+            lines.append(self.selection.report(u))
+        lines.append(self.knots.report(u))
         lines.append(f"attraction C (elements fixed): {self.attraction.C:.4g} {u.render('N/s')}"
                      + ("" if self.attraction.identifiable else "  [not identifiable: kept]")
                      + ("  [at its search bound]" if self.attraction.at_bound else ""))
