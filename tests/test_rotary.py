@@ -87,6 +87,11 @@ def test_gms_on_a_rotary_record_same_numbers_rotary_units():
     # every line of the rotary report in rotary units, the knots table included
     assert " N/m" not in joint.report() and " um " not in joint.report() and " urad " in joint.report()
     assert " N/m" in lin.report() and " um " in lin.report()
+    from ident.fitting.gms.plots import plot_hysteresis, plot_residuals
+
+    assert joint.plot(ax=None).axes[0].get_xlabel().endswith("[urad]")
+    assert plot_hysteresis(joint.record, {"gms": joint.prediction("refined")}).get_ylabel() == "friction [N m]"
+    assert plot_residuals(lin.record, {"gms": lin.prediction("refined")}).get_ylabel() == "simulated - measured [N]"
     assert joint.validations["refined"][0].nrmse < 0.01
     # a held-out record of the other kind is refused before the fit
     with pytest.raises(InputError, match="linear axis"):

@@ -744,6 +744,7 @@ def plot_virgin_curve(
     ax: Any = None,
     model: Any = None,
     raw: Sequence[VirginEstimate] | None = None,
+    units: UnitSystem = LINEAR,
 ) -> Any:
     """Branch estimates (thin), the pooled curve with its spread, the knots fit with its knots.
 
@@ -759,6 +760,8 @@ def plot_virgin_curve(
         The identified model: its virgin curve ``sum_i min(k_i u, W_i)`` (dashed).
     raw : sequence of VirginEstimate, optional
         Uncorrected Masing estimates (drawn in orange, thin).
+    units : UnitSystem
+        Units of the axis kind the labels name (:data:`ident.units.LINEAR` by default).
 
     Returns
     -------
@@ -796,6 +799,7 @@ def plot_virgin_curve(
         ax.plot(kn * um, knots.virgin_curve(kn), "s", color="C3", ms=4)
     if model is not None:
         ax.plot(pooled.u * um, model.virgin_curve(pooled.u), "--", color="k", lw=1.0, label="refined GMS")
-    ax.set(xlabel="u = displacement from the reversal / 2 [um]", ylabel="virgin curve F_vc [N]")
+    ax.set(xlabel=f"u = displacement from the reversal / 2 [u{units.position}]",
+           ylabel=f"virgin curve F_vc [{units.force}]")
     ax.legend(fontsize=7, loc="lower right")
     return ax

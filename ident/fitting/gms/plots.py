@@ -16,6 +16,7 @@ from numpy.typing import NDArray
 from ident.fitting.gms.prediction import nrmse
 from ident.fitting.gms.record import FrictionRecord
 from ident.plotting import axes_figure, new_figure
+from ident.units import unit_system
 
 if TYPE_CHECKING:  # pragma: no cover
     from matplotlib.figure import Figure
@@ -77,7 +78,8 @@ def plot_hysteresis(
     for j, (label, F) in enumerate(predictions.items()):
         ax.plot(xm, np.where(keep, F, np.nan), lw=0.8, color=f"C{(j + 3) % 10}",
                 label=f"{label} (NRMSE of the samples shown {100 * nrmse(F, record.friction, keep):.2f} %)")
-    ax.set(xlabel="displacement [um]", ylabel="friction [N]", title=title)
+    u = unit_system(record.axis)
+    ax.set(xlabel=f"displacement [u{u.position}]", ylabel=f"friction [{u.force}]", title=title)
     ax.legend(fontsize=7, loc="upper left")
     return ax
 
@@ -94,7 +96,7 @@ def plot_residuals(record: FrictionRecord, predictions: Mapping[str, NDArray[np.
     ax = axes_figure(ax, size=(7.0, 4.5))[1][0, 0]
     for label, F in predictions.items():
         ax.plot(record.time, F - record.friction, lw=0.6, label=label)
-    ax.set(xlabel="time [s]", ylabel="simulated - measured [N]")
+    ax.set(xlabel="time [s]", ylabel=f"simulated - measured [{unit_system(record.axis).force}]")
     ax.legend(fontsize=7)
     return ax
 
@@ -115,7 +117,7 @@ def plot_gms_fit(fit: GMSFit) -> Figure:
 
     fig, axes = new_figure(2, 3, size=(17.0, 9.5))
     plot_virgin_curve(fit.pooled, fit.knots, ax=axes[0, 0], model=fit.refinement.model if fit.refinement else None,
-                      raw=fit.raw_estimates)
+                      raw=fit.raw_estimates, units=unit_system(fit.axis))
     axes[0, 0].set_title("virgin curve: Masing estimates, knots fit, refined")
     span = 4.0 * fit.pooled.u_saturation
     knots = fit.prediction("knots")

@@ -231,9 +231,11 @@ class GMSFit:
         (:func:`~ident.fitting.gms.plots.plot_gms_fit`) when ``ax`` is None."""
         from ident.fitting.gms.plots import plot_gms_fit
         from ident.fitting.virgin import plot_virgin_curve
+        from ident.units import unit_system
 
         if ax is not None:
-            return plot_virgin_curve(self.pooled, knots=self.knots, ax=ax, model=self.model)
+            return plot_virgin_curve(self.pooled, knots=self.knots, ax=ax, model=self.model,
+                                     units=unit_system(self.axis))
         return plot_gms_fit(self)
 
 
