@@ -117,8 +117,8 @@ def main(argv: Sequence[str] | None = None) -> int:
             previous[signal.SIGINT] = signal.signal(signal.SIGINT, on_signal)
     try:
         try:
-            code = _main(argv, received)
-        except (KeyboardInterrupt, Exception) as exc:  # before the command started (the parser is built)
+            code = _main(argv)
+        except (KeyboardInterrupt, Exception) as exc:  # an interrupt, or an error a library made of one
             if not isinstance(exc, KeyboardInterrupt) and not received:
                 raise
             words = list(sys.argv[1:] if argv is None else argv)
@@ -168,7 +168,7 @@ def _forget_unhandled_interrupt() -> None:
         pass
 
 
-def _main(argv: Sequence[str] | None, received: Sequence[int] = ()) -> int:
+def _main(argv: Sequence[str] | None) -> int:
     from ident.errors import FitError, InputError
 
     words = list(sys.argv[1:] if argv is None else argv)
@@ -198,11 +198,6 @@ def _main(argv: Sequence[str] | None, received: Sequence[int] = ()) -> int:
         return 1
     except BrokenPipeError:  # standard error closed under a progress line: nobody to tell
         return 1
-    except (KeyboardInterrupt, Exception) as exc:
-        if not isinstance(exc, KeyboardInterrupt) and not received:
-            raise
-        _say(f"ident {args.command}: interrupted")
-        return _interrupt_code(exc, received)
     finally:
         stdout.flush()
 
