@@ -47,7 +47,7 @@ COMMAND_FLAGS: dict[str, dict[str, str]] = {
         "seed": "--seed", "start": "--sweep START", "stop": "--sweep STOP", "n": "--sweep N",
         "values": "--sweep", "parameter": "--sweep", "bandwidth": "--bandwidth", "lam": "--lam", "K": "--K",
         "delta": "--delta", "phi": "--phi", "rc_gain": "--rc-gain", "rc_lead": "--rc-lead",
-        "loop": "--loop",
+        "loop": "--loop", "monte_carlo": "--monte-carlo", "y": "the -x/-y options", "scale_y": "--scale-y",
     },
     "demo": {"seed": "--seed", "out_dir": "--out"},
 }

@@ -203,9 +203,6 @@ def run(args: argparse.Namespace) -> int:
         + (["sweep.json", "sweep.png"] if sweep else []) + (["monte_carlo.png"] if args.monte_carlo is not None else [])
     x, y = axis_files(args)
     scale = parse_scale(args.scale_y) if args.scale_y is not None else None
-    if args.monte_carlo is not None and (y is not None or scale is not None):
-        raise InputError("--monte-carlo draws one plant for both axes: it cannot be combined with the -x/-y "
-                         "options or --scale-y")
     axes_files = [x] if y is None else [x, y]
     inputs = [p for f in axes_files for p in (f.model, f.plant_params, f.plant_model)] + [args.reference, args.loop]
     inputs = [p for p in inputs if p]

@@ -361,7 +361,7 @@ def validate(
         check_count(monte_carlo)
         if y is not None or scale_y is not None:
             raise InputError("The 'monte_carlo' parameter draws one plant for both axes: it cannot be combined "
-                             "with a y axis of its own ('y' or 'scale_y').")
+                             "with 'y' or 'scale_y' (a y axis of its own).")
     options = options or ScenarioOptions()
     options.check()
     rc = any(parse_run(item, parameter)[2] for item, parameter in
