@@ -195,3 +195,28 @@ def test_standard_errors_cover_the_truth_over_seeds() -> None:
           + ", ".join(f"{n} worst {100 * max(r):.2f} %" for n, r in rel.items()))
     assert coverage >= 0.95
     assert max(rel["F_c"]) < 0.01 and max(rel["F_s"]) < 0.01 and max(rel["sigma_2"]) < 0.08
+
+
+def test_position_force_uncertainty_covers_the_shared_bias_over_seeds() -> None:
+    """Every artifact but the drift, cogging fitted: each F_c, F_s, sigma_2 within 3 standard errors.
+
+    Without the drift's plateau-to-plateau scatter, the fitted position force's own error
+    is what the plateau means share (about -0.01 N at the middle speeds, in both
+    directions and in every seed: the F_c of both directions about 5 standard errors off
+    before it was carried into the covariance). The method is named in the model file.
+    """
+    axis = AXIS.without("drift")
+    z = []
+    for seed in range(3):
+        res = fit_static(realistic_record("constant-velocity", axis, seed).dataset, asymmetric=True, compare=False,
+                         position_force="auto")
+        assert res.position.found
+        for name in SIDE:
+            for suffix in ("_pos", "_neg"):
+                est = res[name + suffix]
+                assert est.stderr is not None, name + suffix
+                assert abs(est.value / getattr(axis, name + suffix) - 1.0) < (0.05 if name == "sigma_2" else 0.01)
+                z.append(abs(est.value - getattr(axis, name + suffix)) / est.stderr)
+    print(f"max |error| / stderr over {len(z)} estimates: {max(z):.2f}")
+    assert max(z) <= 3.0
+    assert "position force's uncertainty" in res.to_dict()["fit"]["uncertainty"]["method"]

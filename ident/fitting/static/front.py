@@ -4,6 +4,8 @@
 
 from __future__ import annotations
 
+from typing import Any
+
 import numpy as np
 
 from ident.data.dataset import Dataset
@@ -112,16 +114,43 @@ def _fit_static(dataset: Dataset, *, model: str, asymmetric: bool | str, mass: f
                                     estimate_mass=estimate_mass, offset=offset, cutoff_hz=cutoff_hz,
                                     decimation=decimation, source=source, compare=compare)
     if position_force != "none":
-        from ident.fitting.position import with_position_force
-
-        return with_position_force(dataset, position_force, lambda ps: fit_stribeck(
-            ps, model=model, asymmetric=asymmetric, offset=offset, source=source, compare=compare))
+        return _fit_with_position_force(dataset, position_force, model=model, asymmetric=asymmetric,
+                                        offset=offset, compare=compare)
     plateaus = find_plateaus(dataset)
     if not plateaus:
         raise InputError(f"{source or 'record'}: no constant-velocity plateaus found (segments of at least 0.2 s at a "
                          "steady non-zero speed); for a general trajectory use the inverse-dynamics route: "
                          "set 'estimate_mass' or give the 'mass' parameter (kg)")
     return fit_stribeck(plateaus, model=model, asymmetric=asymmetric, offset=offset, source=source, compare=compare)
+
+
+def _fit_with_position_force(dataset: Dataset, kind: str, *, model: str, asymmetric: bool | str, offset: bool,
+                             compare: bool) -> StaticFitResult:
+    """``g`` (``kind``) fitted, then the map on the plateaus of ``F - g(x)`` with ``g``'s uncertainty carried in.
+
+    As :func:`ident.fitting.position.with_position_force`, with the covariance the fitted
+    ``g`` gives the plateau means (:func:`~.position_error.plateau_covariance`) passed to
+    the plateau fit.
+    """
+    from ident.fitting.position import StaticPositionFit, check_kind, fit_position_force
+    from ident.fitting.static.position_error import plateau_covariance
+
+    check_kind(kind)
+    position = fit_position_force(dataset, kind=kind)
+    if not position.found:
+        return StaticPositionFit(**_fields(fit_stribeck(find_plateaus(dataset), model=model, asymmetric=asymmetric,
+                                                        offset=offset, source=dataset.source, compare=compare)),
+                                 position=position)
+    plateaus = find_plateaus(dataset, position_force=position.force_function)
+    if not plateaus:
+        raise InputError(f"{dataset.source or 'record'}: no constant-velocity plateaus found")
+    result = fit_stribeck(plateaus, model=model, asymmetric=asymmetric, offset=offset, source=dataset.source,
+                          compare=compare, plateau_covariance=plateau_covariance(dataset, position, plateaus))
+    return StaticPositionFit(**_fields(result), position=position)
+
+
+def _fields(result: StaticFitResult) -> dict[str, Any]:
+    return {f: getattr(result, f) for f in result.__dataclass_fields__}
 
 
 def validate_static(result: StaticFitResult, dataset: Dataset) -> StaticValidation:

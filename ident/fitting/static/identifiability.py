@@ -12,7 +12,7 @@ identifiable), and a warning that says why.
 from __future__ import annotations
 
 import math
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 
 import numpy as np
 from numpy.typing import NDArray
@@ -39,16 +39,21 @@ MIN_SPEED_SPAN = 2.0
 def flag_and_estimate(
     layout: _Layout, sol: LeastSquaresResult, values: dict[str, float], v: NDArray[np.float64], min_count: int,
     what: str, mass: float | None, level_only: str | None, a: NDArray[np.float64] | None = None,
+    widen: Callable[[LeastSquaresResult], LeastSquaresResult] | None = None,
 ) -> tuple[LeastSquaresResult, tuple[ParameterEstimate, ...], tuple[str, ...], NDArray[np.float64] | None, list[str]]:
     """Shared end of both routes: flag what the data cannot identify, hold it for the
     covariance of the others, and build the parameter rows and warnings.
 
-    Returns ``(sol, params, names, corr, warnings)``.
+    ``widen``: applied to the solution after the hold (errors the residuals do not show,
+    :func:`~ident.fitting.static.solve.add_data_covariance`); identifiability is judged
+    before it. Returns ``(sol, params, names, corr, warnings)``.
     """
     stderr0 = {n: sol.stderr_of(n) for n in layout.names}
     bad, warnings, notes = _stribeck_flags(layout, values, stderr0, v, min_count, what, a=a)
     if bad:
         sol = sol.hold(bad)
+    if widen is not None:
+        sol = widen(sol)
     params, names, corr = estimates(layout, sol, bad, notes, mass)
     if level_only:
         params = level_only_rows(params, layout)

@@ -33,7 +33,7 @@ from ident.fitting.static.layout import (
     _offset_check,
 )
 from ident.fitting.static.result import StaticFitResult, map_curves
-from ident.fitting.static.solve import solve
+from ident.fitting.static.solve import add_data_covariance, solve
 
 #: Quantile of the chi-square test beyond which the plateaus scatter more than their own errors.
 SCATTER_TEST_LEVEL = 0.99
@@ -49,6 +49,7 @@ def fit_stribeck(
     offset: bool = False,
     source: str = "",
     compare: bool = True,
+    plateau_covariance: NDArray[np.float64] | None = None,
 ) -> StaticFitResult:
     """Fit a static friction map to constant-velocity plateaus.
 
@@ -71,6 +72,10 @@ def fit_stribeck(
         Data source, for the report.
     compare : bool
         Also fit the other model and compare (rmse, AIC, BIC).
+    plateau_covariance : ndarray, optional
+        ``(n, n)`` covariance [N^2] of errors the plateau means share beyond their own
+        (those of a fitted position force, :func:`~.position_error.plateau_covariance`),
+        propagated into the parameters' covariance.
 
     Returns
     -------
@@ -103,11 +108,17 @@ def fit_stribeck(
         raise InputError(f"{source or 'record'}: no constant-velocity plateaus to fit")
     both = bool(asymmetric) and not auto
     narrow = speed_span_warning(both, plateau_arrays(plateaus)["velocity"], "plateaus")
-    first = _fit_plateaus(plateaus, "coulomb" if narrow else model, both, offset and not both, source, narrow)
+    shared = None if plateau_covariance is None else np.asarray(plateau_covariance, dtype=float)
+    if shared is not None and shared.shape != (len(plateaus), len(plateaus)):
+        raise InputError(f"The 'plateau_covariance' parameter must be a {len(plateaus)} x {len(plateaus)} matrix. "
+                         f"Got shape {shared.shape} instead.")
+    first = _fit_plateaus(plateaus, "coulomb" if narrow else model, both, offset and not both, source, narrow,
+                          shared=shared)
     test = None
     if not both and not narrow:
         try:  # a symmetric fit without scatter leaves none to the direction-dependent one
-            other_side = _fit_plateaus(plateaus, model, True, False, source, tau_fixed=0.0 if first.tau == 0 else None)
+            other_side = _fit_plateaus(plateaus, model, True, False, source, tau_fixed=0.0 if first.tau == 0 else None,
+                                       shared=shared)
         except (InputError, FitError):
             other_side = None
         if other_side is not None:
@@ -123,7 +134,7 @@ def fit_stribeck(
         other = "coulomb-viscous" if model == "stribeck" else "stribeck"
         try:
             fits.append(_fit_plateaus(plateaus, other, chosen_both, offset and not chosen_both, source,
-                                      tau_fixed=0.0 if first.tau == 0 else None))
+                                      tau_fixed=0.0 if first.tau == 0 else None, shared=shared))
         except (InputError, FitError):
             pass
     tau = min(f.tau for f in fits)
@@ -172,13 +183,14 @@ class _PlateauFit:
 def _fit_plateaus(
     plateaus: tuple[Plateau, ...], model: str, asymmetric: bool, offset: bool, source: str,
     level_only: str | None = None, tau_fixed: float | None = None, start: NDArray[np.float64] | None = None,
-    own_fixed: NDArray[np.float64] | None = None,
+    own_fixed: NDArray[np.float64] | None = None, shared: NDArray[np.float64] | None = None,
 ) -> _PlateauFit:
     """One plateau fit; ``model`` ``coulomb`` with ``level_only`` (the warning) for a one-speed record.
 
     ``tau_fixed``: the plateau-to-plateau scatter [N] to use instead of estimating it;
     ``start`` and ``own_fixed`` (the plateaus' errors [N]): a refit with other weights, one
-    solve from ``start``.
+    solve from ``start``; ``shared``: covariance [N^2] of errors shared by the plateau
+    means, added to the parameters' covariance.
     """
     layout = _Layout(model, asymmetric, mass=False, offset=offset)
     cols = plateau_arrays(plateaus)
@@ -244,8 +256,11 @@ def _fit_plateaus(
     if inflation > 1.0:
         sol = sol.inflate(inflation)
     values = dict(zip(layout.names, sol.values))
+    weights = 1.0 / sigma
+    widen = None if shared is None else (
+        lambda s: add_data_covariance(s, shared * np.outer(weights, weights)))  # noqa: E731
     sol, params, names, corr, warnings = flag_and_estimate(layout, sol, values, v, MIN_STRIBECK_PLATEAUS, "plateaus",
-                                                           None, level_only)
+                                                           None, level_only, widen=widen)
     if level_only:
         model = "coulomb-viscous"
     rss_w = sol.rss
@@ -264,6 +279,11 @@ def _fit_plateaus(
     if inflation > 1.0:
         uncertainty += (f"; covariance inflated {inflation:.3g}x for residuals correlated in time order (lag-one "
                         f"correlation {rho:.2f}: effective plateaus n (1 - rho) / (1 + rho))")
+    if shared is not None:
+        spread = float(np.sqrt(np.mean(np.diag(shared))))
+        uncertainty += (f"; plus the position force's uncertainty carried into the plateau means (rms "
+                        f"{spread:.2g} N, shared by neighbouring plateaus) and through the fit, "
+                        "A C_g A^T with A = (J^T W J)^-1 J^T W")
     summary = FitSummary(
         method=f"weighted bounded nonlinear least squares on plateau means (reduced chi-square {chi2_red:.3g})",
         n_samples=len(v), rmse=rmse, rss=rss_w, aic=aic, bic=bic, condition=sol.condition, source=source,

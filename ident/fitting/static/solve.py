@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Callable, Sequence
+from dataclasses import replace
 from typing import Any
 
 import numpy as np
@@ -38,6 +39,28 @@ def solve(
     return fit_least_squares(residual_fn, np.array(starts), lower=lo, upper=hi, names=layout.names,
                              log_scale=layout.log_scale, jac=jac, scale_covariance=True, x_scale="jac",
                              tr_solver="lsmr", xtol=1e-10, ftol=1e-12, gtol=1e-10, max_nfev=max_nfev)
+
+
+def add_data_covariance(sol: LeastSquaresResult, covariance: NDArray[np.float64]) -> LeastSquaresResult:
+    """``sol`` with errors of the data it was fitted to, of covariance ``covariance``, propagated and added.
+
+    ``covariance`` is that of the residuals as the residual function returns them
+    (weighted, dimensionless), errors the residuals' own scatter does not show (shared by
+    many points); the free parameters' covariance grows by ``A C A^T``,
+    ``A = (J^T J)^-1 J^T`` (a change of the data moves the solution by ``-A`` times it).
+    """
+    if sol.covariance is None:
+        return sol
+    out = set(sol.held) | set(sol.at_bound)
+    keep = np.array([n not in out for n in sol.names])
+    if not keep.any():
+        return sol
+    jac = sol.jacobian[:, keep]
+    a = np.linalg.pinv(jac.T @ jac) @ jac.T
+    d = sol.derivative[keep]
+    cov = sol.covariance.copy()
+    cov[np.ix_(keep, keep)] += (a @ covariance @ a.T) * np.outer(d, d)
+    return replace(sol, covariance=cov)
 
 
 def estimates(
@@ -73,4 +96,4 @@ def estimates(
     return tuple(rows), names, corr
 
 
-__all__ = ["estimates", "solve"]
+__all__ = ["add_data_covariance", "estimates", "solve"]
