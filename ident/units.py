@@ -20,7 +20,7 @@ Examples
 from __future__ import annotations
 
 from collections.abc import Mapping
-from dataclasses import dataclass
+from dataclasses import dataclass, fields
 from types import MappingProxyType
 
 from ident.errors import InputError
@@ -87,16 +87,20 @@ class UnitSystem:
 
 LINEAR = UnitSystem("linear", "m", "m/s", "m/s^2", "N", "kg", "N/m", "N s/m")
 """Units of a linear axis (SI): the units written in the parameter tables."""
-ROTARY = UnitSystem("rotary", "rad", "rad/s", "rad/s^2", "N m", "kg m^2", "N m/rad", "N m s/rad")
-"""Units of a rotary axis (a joint): angle, torque, inertia."""
 
-# Linear SI unit -> rotary unit, for every unit the parameter tables use.
+# Linear SI unit -> rotary unit, for every unit the parameter tables use (the one place
+# of the rotary names: ROTARY below is read from it).
 _ROTARY_TABLE: Mapping[str, str] = MappingProxyType({
-    "m": "rad", "m/s": "rad/s", "m/s^2": "rad/s^2", "N": "N m", "kg": "kg m^2", "N/m": "N m/rad",
-    "N s/m": "N m s/rad", "N/s": "N m/s", "N/(m s)": "N m/(rad s)", "cmd s/m": "cmd s/rad",
+    "m": "rad", "m/s": "rad/s", "m/s^2": "rad/s^2", "m/s^3": "rad/s^3", "N": "N m", "kg": "kg m^2",
+    "N/m": "N m/rad", "N s/m": "N m s/rad", "N/s": "N m/s", "N/(m s)": "N m/(rad s)", "cmd s/m": "cmd s/rad",
+    "m/N": "rad/(N m)", "dB re 1 m/N": "dB re 1 rad/(N m)", "N^2/Hz": "(N m)^2/Hz",
     "s": "s", "1/s": "1/s", "Hz": "Hz", "rad": "rad", "-": "-", "": "",
 })
 _TABLES: Mapping[str, Mapping[str, str]] = MappingProxyType({"rotary": _ROTARY_TABLE})
+
+ROTARY = UnitSystem("rotary", **{f.name: _ROTARY_TABLE[getattr(LINEAR, f.name)] for f in fields(UnitSystem)
+                                 if f.name != "axis"})
+"""Units of a rotary axis (a joint): angle, torque, inertia (from the linear units through the table)."""
 
 
 def check_axis(axis: object, name: str = "axis") -> str:

@@ -168,3 +168,29 @@ def test_generate_rotary_writes_a_joints_record_and_truth(tmp_path, capsys):
     assert truth["axis_kind"] == "rotary" and truth["parameters"]["mass"]["unit"] == "kg m^2"
     assert load_record(out).axis == "rotary"
     assert Dataset(time=np.arange(3.0), position=np.arange(3.0), force=np.ones(3)).axis == "linear"
+
+
+def test_fit_plant_of_a_joint_names_inertia_and_rotary_damping(tmp_path, capsys):
+    """The shipped FRF record read as a joint's: the same numbers, in kg m^2 and N m s/rad."""
+    from pathlib import Path
+
+    from ident.fitting.plant import fit_plant
+
+    frf = Path(__file__).resolve().parents[1] / "data" / "frf.csv"
+    lin = fit_plant(load_record(frf))
+    rot = fit_plant(load_record(frf, axis="rotary"))
+    assert [(p.value, p.stderr) for p in lin.parameters] == [(p.value, p.stderr) for p in rot.parameters]
+    assert [p.unit for p in rot.parameters] == ["kg m^2", "N m s/rad"] and rot.apparent_damping.unit == "N m s/rad"
+    assert "axis: rotary" in rot.report() and "rad/s" in rot.report() and " m/s" not in rot.report()
+    out = tmp_path / "plant.json"
+    assert main(["fit-plant", str(frf), "--rotary", "--static", "none", "--out", str(out)]) == 0
+    assert "kg m^2" in capsys.readouterr().out
+    doc = json.loads(out.read_text())
+    assert doc["axis_kind"] == "rotary" and doc["parameters"]["mass"]["unit"] == "kg m^2"
+    assert doc["parameters"]["damping"]["unit"] == "N m s/rad"
+    assert read_model(out).axis == "rotary"
+    # a joint's static map on a linear record is refused in one line
+    static = tmp_path / "static_rot.json"
+    static.write_text(json.dumps(model_to_dict(Stribeck(), axis="rotary")))
+    assert main(["fit-plant", str(frf), "--static", str(static), "--out", str(tmp_path / "p2.json")]) == 2
+    assert "is a model of a rotary axis" in _one_error_line(capsys)

@@ -87,6 +87,10 @@ def run(args: argparse.Namespace) -> int:
         raise InputError(f"The 'nperseg' parameter must be an int >= 32. Got {args.nperseg} instead.")
     columns = parse_columns(args.column)
     dataset = load_data(args.data, columns, args.force_gain, data_axis(args))
+    if static is not None:
+        from ident.units import check_same_axis
+
+        check_same_axis(model_file.axis, dataset.axis, static_path, args.data)
     result = fit_plant(dataset, static=static, static_source=static_path, nperseg=args.nperseg,
                        min_coherence=args.min_coherence, fit_delay=not args.no_delay)
     write_result(args.out, result.to_dict(), result.report(), result.plot if args.plot else None, args.plot)

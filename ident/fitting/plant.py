@@ -27,10 +27,11 @@ from numpy.typing import ArrayLike, NDArray
 from ident.data.dataset import Dataset
 from ident.errors import FitError, InputError
 from ident.fitting.lsq import LeastSquaresResult, fit_least_squares
-from ident.fitting.results import FitSummary, ParameterEstimate, information_criteria
+from ident.fitting.results import FitSummary, ParameterEstimate, axis_line, information_criteria, on_axis
 from ident.models.parameters import spec_by_name
 from ident.models.plant import PLANT_PARAMETERS
 from ident.models.static import StaticMap
+from ident.units import render_unit, unit_system
 
 MASS_SPEC = spec_by_name(PLANT_PARAMETERS, "mass")
 DAMPING_SPEC = spec_by_name(PLANT_PARAMETERS, "damping")
@@ -329,6 +330,10 @@ class PlantFitResult:
     model_frf : ndarray or None
         The fitted FRF at ``frf.frequency`` (apparent damping and delay, as measured) [m/N],
         for :meth:`plot`.
+    axis : str
+        Axis kind (:mod:`ident.units`): on a rotary axis the mass is an inertia [kg m^2], the
+        damping in N m s/rad, the FRF in rad/(N m), and the report, the figure and the model
+        file name them so (:meth:`on_axis`).
     """
 
     parameters: tuple[ParameterEstimate, ...]
@@ -346,6 +351,14 @@ class PlantFitResult:
     notes: tuple[str, ...] = field(default_factory=tuple)
     one_direction: bool = True
     model_frf: NDArray[np.complex128] | None = None
+    axis: str = "linear"
+
+    def on_axis(self, axis: str) -> PlantFitResult:
+        """This result with its units named for an axis kind (the numbers stay as fitted)."""
+        if axis == self.axis:
+            return self
+        return replace(self, parameters=on_axis(self.parameters, axis),
+                       apparent_damping=on_axis((self.apparent_damping,), axis)[0], axis=axis)
 
     def values(self) -> dict[str, float]:
         """Parameter values by name."""
@@ -374,23 +387,28 @@ class PlantFitResult:
     def report(self) -> str:
         """Human-readable fit report."""
         s = self.summary
+        u = unit_system(self.axis)
         f = self.frf.frequency[self.fitted]
         lines = [
             f"plant fit: 1/(mass s^2 + damping s) behind a zero-order hold, H1 estimate "
             f"({self.frf.n_averages} Welch averages, {int(self.fitted.sum())} points with coherence >= "
             f"{MIN_COHERENCE:g} from {f.min():.3g} to {f.max():.3g} Hz)" if len(f) else "plant fit",
             (f"data: {s.source}, {self.window[0]:.3g}-{self.window[1]:.3g} s moving one way at "
-             f"{self.mean_velocity:.4g} m/s; {self.reversals} reversal(s) in the record" if self.one_direction else
+             f"{self.mean_velocity:.4g} {u.velocity}; {self.reversals} reversal(s) in the record"
+             if self.one_direction else
              f"data: {s.source}, whole record {self.window[0]:.3g}-{self.window[1]:.3g} s analysed: the axis "
              f"reverses {self.reversals} times"),
-            "parameters (value +/- standard error):",
         ]
+        axis = axis_line(self.axis)
+        if axis is not None:
+            lines.append(axis)
+        lines.append("parameters (value +/- standard error):")
         lines += ["  " + p.line() for p in self.parameters]
         lines.append("  " + self.delay.line())
         if self.friction_slope is not None:
             lines.append("  " + self.apparent_damping.line())
-            lines.append(f"  friction slope F_ss'(v0) = {self.friction_slope:.5g} N s/m at v0 = "
-                         f"{self.mean_velocity:.4g} m/s (from {self.static_source}), "
+            lines.append(f"  friction slope F_ss'(v0) = {self.friction_slope:.5g} {u.damping} at v0 = "
+                         f"{self.mean_velocity:.4g} {u.velocity} (from {self.static_source}), "
                          "subtracted from the apparent damping")
         lines.append(f"fit: {s.method}; rms log error {s.rmse:.3g}; condition number {s.condition:.3g}; "
                      f"C(mass, damping) = {self.correlation:.3f}")
@@ -419,7 +437,7 @@ class PlantFitResult:
             "correlation_mass_damping": self.correlation if math.isfinite(self.correlation) else None,
             "notes": list(self.notes),
         })
-        doc = model_to_dict(None, plant=self.values(), stderr=self.stderr(), fit=fit)
+        doc = model_to_dict(None, plant=self.values(), stderr=self.stderr(), fit=fit, axis=self.axis)
         for p in self.parameters:
             if p.note:
                 doc["parameters"][p.name]["note"] = p.note
@@ -443,7 +461,7 @@ class PlantFitResult:
             A result without :attr:`model_frf` (not made by :func:`fit_plant`).
         """
         from ident.plotting import axes_figure, new_figure
-
+        u = unit_system(self.axis)
         if self.model_frf is None:
             raise FitError("this plant fit result carries no fitted FRF to draw (make it with fit_plant)")
         frf = self.frf
@@ -457,8 +475,9 @@ class PlantFitResult:
         axes[0].loglog(f, np.abs(frf.response), ".", ms=2, color="0.6", label="H1 estimate")
         axes[0].loglog(f[used], np.abs(frf.response[used]), "o", ms=3, color="C0", label="fitted points")
         axes[0].loglog(f[shown], np.abs(model[shown]), "-", color="C3",
-                       label=f"fit: mass {self.mass:.4g} kg, damping {self.apparent_damping.value:.3g} N s/m")
-        axes[0].set_ylabel("|H| [m/N]")
+                       label=f"fit: {'inertia' if self.axis == 'rotary' else 'mass'} {self.mass:.4g} {u.mass}, "
+                             f"damping {self.apparent_damping.value:.3g} {u.damping}")
+        axes[0].set_ylabel(f"|H| [{render_unit('m/N', self.axis)}]")
         axes[0].legend(fontsize=8)
 
         def phase(h: NDArray[np.complex128]) -> NDArray[np.float64]:
@@ -475,7 +494,7 @@ class PlantFitResult:
         axes[2].set_xlabel("frequency [Hz]")
         for a in axes:
             a.grid(True, which="both", alpha=0.3)
-        fig.suptitle("plant FRF: force to position")
+        fig.suptitle("plant FRF: torque to angle" if self.axis == "rotary" else "plant FRF: force to position")
         return fig
 
 
@@ -517,7 +536,7 @@ def _fit_log(
 
 
 def _check_plausible(where: str, mass: float, mass_se: float | None, rms_log: float, n_points: int,
-                     reversals: int) -> None:
+                     reversals: int, axis: str = "linear") -> None:
     """Refuse a plant the record does not determine (FitError with the reason).
 
     Examples
@@ -535,15 +554,16 @@ def _check_plausible(where: str, mass: float, mass_se: float | None, rms_log: fl
             "response" if reversals else "")
     advice = "; excite with a multisine (or broadband force) riding on a constant-velocity move"
     rel = None if mass_se is None else abs(mass_se / mass)
+    kg = unit_system(axis).mass
     if rel is None or not rel <= MAX_MASS_RELATIVE_STDERR:
-        what = (f"mass {mass:.4g} kg without a standard error (singular Jacobian)" if mass_se is None or rel is None
-                else f"mass {mass:.4g} +/- {mass_se:.2g} kg (relative standard error {100 * rel:.2g} %")
+        what = (f"mass {mass:.4g} {kg} without a standard error (singular Jacobian)" if mass_se is None or rel is None
+                else f"mass {mass:.4g} +/- {mass_se:.2g} {kg} (relative standard error {100 * rel:.2g} %")
         raise FitError(f"{where}: the record does not determine the plant: {what}, at most "
                        f"{100 * MAX_MASS_RELATIVE_STDERR:.0f} % accepted{')' if mass_se is not None else ''}"
                        f"{hint}{advice}")
     if not rms_log <= MAX_RMS_LOG_ERROR:
         raise FitError(f"{where}: the FRF does not follow 1/(mass s^2 + damping s): rms log error {rms_log:.2g} over "
-                       f"{n_points} points (at most {MAX_RMS_LOG_ERROR:g} accepted; the fit gave mass {mass:.4g} kg)"
+                       f"{n_points} points (at most {MAX_RMS_LOG_ERROR:g} accepted; the fit gave mass {mass:.4g} {kg})"
                        f"{hint}{advice}")
 
 
@@ -610,10 +630,12 @@ def fit_plant(
     (True, True)
     """
     where = dataset.source or "record"
+    axis = getattr(dataset, "axis", "linear")
+    u = unit_system(axis)
     x = np.asarray(dataset.position, dtype=float)
     if float(np.ptp(x)) == 0.0:
-        raise InputError(f"{where}: column 'position' is constant ({x[0]:g} m): the axis never moves, so the record "
-                         "holds no frequency response")
+        raise InputError(f"{where}: column 'position' is constant ({x[0]:g} {u.position}): the axis never moves, so "
+                         "the record holds no frequency response")
     if not (0.0 < min_coherence < 1.0):
         raise InputError(f"The 'min_coherence' parameter must be in (0, 1). Got {min_coherence!r} instead.")
     n = dataset.n_samples
@@ -670,7 +692,7 @@ def fit_plant(
         slope = float((static.force(v0 + dv) - static.force(v0 - dv)) / (2 * dv))
     apparent = ParameterEstimate("damping_apparent", float(d_app), d_se, DAMPING_SPEC.unit,
                                  "damping seen by the FRF: plant damping + friction slope at the move's speed",
-                                 note="at the bound 0 N s/m: no standard error" if d_at_zero else "")
+                                 note=f"at the bound 0 {u.damping}: no standard error" if d_at_zero else "")
     delay = ParameterEstimate("delay", float(tau), tau_se, "s",
                               "pure delay between recorded force and position (negative: lead)",
                               fixed=not fit_delay, note="" if fit_delay else "not fitted")
@@ -679,9 +701,9 @@ def fit_plant(
         note = "apparent damping minus the friction slope"
         if plant_d < 0.0:
             sigmas = f"{-plant_d / d_se:.1f} standard errors" if d_se else "no standard error"
-            warnings.append(f"the plant damping estimate {plant_d:.4g} N s/m is negative ({sigmas} below 0); the "
+            warnings.append(f"the plant damping estimate {plant_d:.4g} {u.damping} is negative ({sigmas} below 0); the "
                             "model file holds 0 (a plant damping cannot be negative)")
-            note = f"estimate {plant_d:.4g} N s/m is below 0: written as 0"
+            note = f"estimate {plant_d:.4g} {u.damping} is below 0: written as 0"
             plant_d = 0.0
         damping = ParameterEstimate("damping", plant_d, d_se, DAMPING_SPEC.unit, DAMPING_SPEC.description, note=note)
     else:
@@ -698,7 +720,7 @@ def fit_plant(
     log_err = np.log(mf / zoh_response(frf.frequency[mask], m, d_app, frf.sample_time)) \
         + 1j * 2 * np.pi * frf.frequency[mask] * tau
     rms = float(np.sqrt(np.mean(np.abs(log_err) ** 2)))
-    _check_plausible(where, m, m_se, rms, int(mask.sum()), reversals if (start, stop) == (0, n) else 0)
+    _check_plausible(where, m, m_se, rms, int(mask.sum()), reversals if (start, stop) == (0, n) else 0, axis)
     summary = FitSummary(method="weighted nonlinear least squares on log H (weights from the coherence)",
                          n_samples=int(mask.sum()), rmse=rms, rss=rss, aic=aic, bic=bic, condition=cond,
                          source=where, warnings=tuple(warnings))
@@ -707,4 +729,4 @@ def fit_plant(
         frf=frf, fitted=mask, reversals=reversals,
         window=(float(dataset.time[start]), float(dataset.time[stop - 1])), summary=summary, correlation=corr,
         static_source=static_source, notes=tuple(notes), one_direction=not (reversals > 0 and (start, stop) == (0, n)))
-    return replace(result, model_frf=result.model_response(frf.frequency))
+    return replace(result, model_frf=result.model_response(frf.frequency)).on_axis(axis)
