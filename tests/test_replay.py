@@ -248,3 +248,22 @@ def test_runge_kutta_plant_step_skips_no_physics_away_from_zero_velocity():
     assert np.max(np.abs(fast.position - exact.position)) < 1e-6  # the sticking differs, the motion does not
     with pytest.raises(ValueError, match="needs a static friction map"):
         simulate_loop(AxisPlant(mass=95.0, friction=LuGre()), EMPSController(), r, 1e-3, loop, integrator="rk4")
+
+
+def test_replay_of_a_joints_model_names_rotary_units(model, exact, tmp_path):
+    """A model file of a rotary axis: the same figures, its signals in rad, rad/s, rad/s^2 and N m."""
+    from ident.modelfile import document_on_axis
+
+    path = tmp_path / "idim_rot.json"
+    path.write_text(json.dumps(document_on_axis(json.loads(model.read_text()), "rotary")))
+    lin = _replay("DATA_EMPS", model, exact)
+    rot = replay(EMPS / "DATA_EMPS.mat", path, exact, substeps=10)
+    assert rot.relative_error_pct == lin.relative_error_pct and rot.axis == "rotary" and lin.axis == "linear"
+    text = rot.report()
+    assert "axis: rotary" in text and "position [rad]" in text and "force [N m]" in text
+    assert "[m]" not in lin.report() and "axis" not in lin.report()
+    doc = rot.to_dict()
+    assert doc["axis_kind"] == "rotary" and doc["units"]["velocity"] == "rad/s" and "axis_kind" not in lin.to_dict()
+    fig = rot.plot()
+    assert [a.get_ylabel() for a in fig.axes] == ["position [rad]", "velocity [rad/s]", "acceleration [rad/s^2]",
+                                                 "force [N m]"]

@@ -27,6 +27,7 @@ from ident.models.position import at_position
 
 SIGNALS = ("position", "velocity", "acceleration", "force")
 UNITS = {"position": "m", "velocity": "m/s", "acceleration": "m/s^2", "force": "N"}
+"""Linear SI unit of each signal; a rotary axis' are rendered from them (:func:`ident.units.render_unit`)."""
 
 
 @dataclass(frozen=True)
@@ -51,6 +52,9 @@ class ReplayResult:
         Plant step (``exact`` or a fixed-step Runge-Kutta method named by the loop file).
     source : dict
         Record, model and loop files.
+    axis : str
+        Axis kind of the model file (:mod:`ident.units`): a rotary axis' signals are an angle
+        [rad], its rates and a torque [N m], named so in the report, the metrics and the figure.
     """
 
     t: NDArray[np.float64]
@@ -62,22 +66,42 @@ class ReplayResult:
     substeps: int
     source: dict[str, str]
     integrator: str = "exact"
+    axis: str = "linear"
+
+    @property
+    def _width(self) -> int:
+        return 14 if self.axis == "linear" else 24
+
+    def units(self) -> dict[str, str]:
+        """Unit of each signal on this axis kind."""
+        from ident.units import render_unit
+
+        return {name: render_unit(unit, self.axis) for name, unit in UNITS.items()}
 
     def report(self) -> str:
         """Relative errors and NRMSE, one line per signal."""
         lines = [f"replay of {self.source.get('record', '?')} (model {self.source.get('model', '?')}, "
                  f"loop {self.source.get('loop', '?')}; samples {self.first + 1}..{len(self.t)}, "
                  f"{self.substeps} {self.integrator} plant steps per sample)",
-                 f"{'signal':<14}{'rel. error [%]':>16}{'NRMSE [-]':>12}"]
+                 f"{'signal':<{self._width}}{'rel. error [%]':>16}{'NRMSE [-]':>12}"]
+        if self.axis != "linear":
+            from ident.units import unit_system
+
+            u = unit_system(self.axis)
+            lines.insert(1, f"axis: {self.axis} (angle {u.position}, velocity {u.velocity}, torque {u.force}, "
+                            f"inertia {u.mass})")
+        units = self.units()
         for name in SIGNALS:
-            lines.append(f"{name:<14}{self.relative_error_pct[name]:>16.6g}{self.nrmse[name]:>12.4g}")
+            label = name if self.axis == "linear" else f"{name} [{units[name]}]"
+            lines.append(f"{label:<{self._width}}{self.relative_error_pct[name]:>16.6g}{self.nrmse[name]:>12.4g}")
         return "\n".join(lines)
 
     def to_dict(self) -> dict[str, Any]:
         """The metrics (``relative_error_pct``, ``nrmse``) and where they come from."""
         return {"relative_error_pct": dict(self.relative_error_pct), "nrmse": dict(self.nrmse),
                 "samples": [self.first, len(self.t)], "substeps": self.substeps, "integrator": self.integrator,
-                "source": dict(self.source)}
+                "source": dict(self.source), "units": self.units(),
+                **({"axis_kind": self.axis} if self.axis != "linear" else {})}
 
     def plot(self, ax: Any = None) -> Any:
         """Measured and simulated signals, one panel per signal (``ax``: a sequence of 4 axes)."""
@@ -85,10 +109,11 @@ class ReplayResult:
 
         fig, grid = new_figure(4, 1, size=(9, 8), sharex=True) if ax is None else axes_figure(ax)
         axes = list(grid[:, 0])
+        units = self.units()
         for a, name in zip(axes, SIGNALS):
             a.plot(self.t, self.measured[name], lw=0.8, label="measured")
             a.plot(self.t, self.simulated[name], lw=0.8, ls="--", label="simulated")
-            a.set_ylabel(f"{name} [{UNITS[name]}]")
+            a.set_ylabel(f"{name} [{units[name]}]")
             a.set_title(f"{name}: {self.relative_error_pct[name]:.4g} %", fontsize=9)
         axes[0].legend(loc="best", fontsize=8)
         axes[-1].set_xlabel("time [s]")
@@ -101,7 +126,9 @@ def _plant(mf: ModelFile) -> tuple[AxisPlant, float]:
                          f"give a friction model file with 'mass'")
     mass = mf.plant_value("mass")
     if mass is None or not mass > 0:
-        raise InputError("The model file must carry a positive 'mass' [kg] for a replay.")
+        from ident.units import unit_system
+
+        raise InputError(f"The model file must carry a positive 'mass' [{unit_system(mf.axis).mass}] for a replay.")
     damping = mf.plant_value("damping") or 0.0
     offset = mf.plant_value("offset") or 0.0
     return AxisPlant(mass=mass, damping=damping, friction=mf.model, force_limit=math.inf), offset
@@ -159,4 +186,4 @@ def replay(record: str | os.PathLike, model: str | os.PathLike, loop: str | os.P
         rel[name], nr[name] = _errors(measured[name][first:], simulated[name][first:])
     return ReplayResult(t=rec.t, measured=measured, simulated=simulated, first=first, relative_error_pct=rel,
                         nrmse=nr, substeps=substeps, integrator=spec.integrator,
-                        source={"record": str(record), "model": str(model), "loop": str(loop)})
+                        source={"record": str(record), "model": str(model), "loop": str(loop)}, axis=mf.axis)
