@@ -93,7 +93,8 @@ LINEAR = UnitSystem("linear", "m", "m/s", "m/s^2", "N", "kg", "N/m", "N s/m")
 _ROTARY_TABLE: Mapping[str, str] = MappingProxyType({
     "m": "rad", "m/s": "rad/s", "m/s^2": "rad/s^2", "m/s^3": "rad/s^3", "N": "N m", "kg": "kg m^2",
     "N/m": "N m/rad", "N s/m": "N m s/rad", "N/s": "N m/s", "N/(m s)": "N m/(rad s)", "cmd s/m": "cmd s/rad",
-    "m/N": "rad/(N m)", "dB re 1 m/N": "dB re 1 rad/(N m)", "N^2/Hz": "(N m)^2/Hz",
+    "m/N": "rad/(N m)", "mm": "mrad", "mm/s": "mrad/s", "um": "urad", "dB re 1 m/N": "dB re 1 rad/(N m)",
+    "N^2/Hz": "(N m)^2/Hz",
     "s": "s", "1/s": "1/s", "Hz": "Hz", "rad": "rad", "-": "-", "": "",
 })
 _TABLES: Mapping[str, Mapping[str, str]] = MappingProxyType({"rotary": _ROTARY_TABLE})

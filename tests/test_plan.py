@@ -279,3 +279,30 @@ def test_plan_results_carry_report_dict_and_plot() -> None:
 
     ax = Figure().add_subplot()
     assert plan.plot(ax) is ax and len(ax.lines) == 1
+
+
+def test_rotary_plan_names_its_units_and_keeps_them_through_the_file(tmp_path, capsys):
+    """``plan --rotary``: the same trajectory, in rad; the file says so, and ``generate --plan`` writes a joint's record."""
+    from ident.cli import main
+    from ident.data.loaders import load_record
+    from ident.data.plan import read_plan
+
+    out = tmp_path / "p.csv"
+    assert main(["plan", "constant-velocity", "--rotary", "--stroke", "1.0", "--max-velocity", "0.5",
+                 "--out", str(out)]) == 0
+    text = capsys.readouterr().out
+    assert "axis: rotary" in text and "mrad/s" in text and "rad/s^3" in text and " mm" not in text
+    head = out.read_text().splitlines()[:5]
+    assert head[1] == "# axis: rotary" and "position rad" in head[2] and head[4] == "# stroke [rad]: 1.0"
+    plan = read_plan(out)
+    assert plan.axis == "rotary" and plan.to_dict()["axis_kind"] == "rotary"
+    assert [a.get_ylabel() for a in plan.plot().axes] == ["position [mrad]", "velocity [mrad/s]"]
+    assert main(["plan", "constant-velocity", "--stroke", "1.0", "--max-velocity", "0.5",
+                 "--out", str(tmp_path / "lin.csv")]) == 0
+    linear = read_plan(tmp_path / "lin.csv")
+    assert linear.axis == "linear" and np.array_equal(linear.position, plan.position)
+    assert "axis" not in capsys.readouterr().out
+    record = tmp_path / "r.csv"
+    assert main(["generate", "constant-velocity", "--plan", str(out), "--out", str(record)]) == 0
+    assert "rotary axis (rad, N m)" in capsys.readouterr().out
+    assert load_record(record).axis == "rotary"

@@ -43,6 +43,10 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
                    help="constant-velocity (plateaus both ways, friction map), presliding (nested reversals from "
                         "rest, then gross sliding), frf (periodic multisine on a one-way move)")
     p.add_argument("--out", required=True, metavar="FILE.csv", help="plan file to write (.csv)")
+    p.add_argument("--rotary", action="store_true",
+                   help="a rotary axis (a joint): the stroke, positions and limits are in rad, rad/s, rad/s^2, "
+                        "rad/s^3, the force limit a torque [N m], the mass an inertia [kg m^2]; named so in the "
+                        "plan file ('# axis: rotary'), the report and the figure")
     limits = p.add_argument_group("limits of the axis (every kind)")
     limits.add_argument("--stroke", type=float, metavar="M", help="usable travel [m] [0.1]")
     limits.add_argument("--max-velocity", type=float, metavar="V", help="speed limit [m/s] [0.1]")
@@ -122,6 +126,8 @@ def run(args: argparse.Namespace) -> int:
     from ident.fileio import OutputSet
 
     plan = make_plan(args.kind, MachineLimits(**limits), **settings)  # type: ignore[arg-type]
+    if args.rotary:
+        plan = plan.on_axis("rotary")
     outputs = OutputSet()
     outputs.add_text(args.out, plan.csv_text())
     if args.plot:
@@ -162,12 +168,15 @@ def run_generate_plan(args: argparse.Namespace) -> int:
     if plan.kind != args.experiment:
         raise InputError(f"--plan {args.plan}: a {plan.kind} plan, not {args.experiment}")
     plant = plant_from_model(args.truth) if args.truth else None
-    exp = simulate_plan(plan, plant=plant, seed=args.seed)
+    exp = simulate_plan(plan, plant=plant, seed=args.seed).on_axis(plan.axis)
+    from ident.units import unit_system
+
+    u = unit_system(plan.axis)
     comments = [
         f"friction-ident generated record: {plan.kind} plan {args.plan}, seed {args.seed}"
         + (f", axis {args.truth}" if args.truth else ", default axis"),
-        "units: time s, position m (encoder, quantised, from the plan's first position), force N (motor force "
-        "with noise), reference m, friction N (true friction)",
+        f"units: time s, position {u.position} (encoder, quantised, from the plan's first position), force "
+        f"{u.force} (motor force with noise), reference {u.position}, friction {u.force} (true friction)",
         f"truth: {truth_path(target).name}",
     ]
     check_finite_document(exp.truth, truth_path(target))
@@ -181,7 +190,7 @@ def run_generate_plan(args: argparse.Namespace) -> int:
     outputs.commit()
     d = exp.dataset
     print(f"{plan.kind} (plan {args.plan}): {d.describe()}, position {d.position.min() * 1e3:.3f}.."
-          f"{d.position.max() * 1e3:.3f} mm, |force| <= {abs(d.force).max():.1f} N -> {target} "
+          f"{d.position.max() * 1e3:.3f} {u.render('mm')}, |force| <= {abs(d.force).max():.1f} {u.force} -> {target} "
           f"(+ {truth_path(target).name})")
     if args.plot:
         print(f"plot -> {args.plot}")

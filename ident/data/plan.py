@@ -121,6 +121,21 @@ class ExperimentPlan:
     position: NDArray[np.float64] = field(repr=False)
     velocity: NDArray[np.float64] = field(repr=False)
     acceleration: NDArray[np.float64] = field(repr=False)
+    axis: str = "linear"
+
+    def on_axis(self, axis: str) -> ExperimentPlan:
+        """The same plan for an axis kind (:mod:`ident.units`): on a rotary axis (a joint) its
+        positions are angles [rad] and its settings in rad, rad/s, N m, kg m^2; the numbers stay."""
+        from dataclasses import replace
+
+        from ident.units import check_axis
+
+        return replace(self, axis=check_axis(axis))
+
+    def _u(self, si_unit: str) -> str:
+        from ident.units import render_unit
+
+        return render_unit(si_unit, self.axis)
 
     def __post_init__(self) -> None:
         for name in ("time", "position", "velocity", "acceleration"):
@@ -165,32 +180,41 @@ class ExperimentPlan:
         """A few lines: the plan's size, its peaks against its limits."""
         from ident.data.dataset import describe_time
 
-        s, p = self.settings, self.peaks()
+        s, p, u = self.settings, self.peaks(), self._u
         lines = [f"plan {self.kind}: {describe_time(self.time)}",
-                 f"  position {p['position_min'] * 1e3:.4g}..{p['position_max'] * 1e3:.4g} mm "
-                 f"(stroke {s['stroke'] * 1e3:.4g} mm)",
-                 f"  |velocity| <= {p['max_abs_velocity']:.4g} m/s (limit {s['max_velocity']:.4g})",
-                 f"  |acceleration| <= {p['max_abs_acceleration']:.4g} m/s^2 (limit {s['acceleration_limit']:.4g})",
-                 f"  |jerk| <= {p['max_abs_jerk']:.4g} m/s^3 (limit {s['max_jerk']:.4g})"]
+                 f"  position {p['position_min'] * 1e3:.4g}..{p['position_max'] * 1e3:.4g} {u('mm')} "
+                 f"(stroke {s['stroke'] * 1e3:.4g} {u('mm')})",
+                 f"  |velocity| <= {p['max_abs_velocity']:.4g} {u('m/s')} (limit {s['max_velocity']:.4g})",
+                 f"  |acceleration| <= {p['max_abs_acceleration']:.4g} {u('m/s^2')} "
+                 f"(limit {s['acceleration_limit']:.4g})",
+                 f"  |jerk| <= {p['max_abs_jerk']:.4g} {u('m/s^3')} (limit {s['max_jerk']:.4g})"]
+        if self.axis != "linear":
+            from ident.units import unit_system
+
+            us = unit_system(self.axis)
+            lines.insert(1, f"  axis: {self.axis} (angle {us.position}, velocity {us.velocity}, torque {us.force}, "
+                            f"inertia {us.mass})")
         if self.kind == "constant-velocity":
             speeds = s["plateau_velocities"]
-            lines.append(f"  {len(speeds)} speeds {speeds[0] * 1e3:.4g}..{speeds[-1] * 1e3:.4g} mm/s, both ways, "
+            lines.append(f"  {len(speeds)} speeds {speeds[0] * 1e3:.4g}..{speeds[-1] * 1e3:.4g} {u('mm/s')}, "
+                         "both ways, "
                          f"plateaus {min(s['plateau_holds']):.3g}..{max(s['plateau_holds']):.3g} s")
         elif self.kind == "presliding":
             amps = ", ".join(f"{a * 1e6:.3g}" for a in s["amplitudes"])
-            gross = (f"{s['gross_cycles']} gross cycles of +-{s['gross_amplitude'] * 1e3:.4g} mm"
+            gross = (f"{s['gross_cycles']} gross cycles of +-{s['gross_amplitude'] * 1e3:.4g} {u('mm')}"
                      if s["gross_amplitude"] > 0 else "no gross sliding")
-            lines.append(f"  reversals {amps} um from rest at {s['start_position'] * 1e3:.4g} mm; {gross}")
+            lines.append(f"  reversals {amps} {u('um')} from rest at {s['start_position'] * 1e3:.4g} {u('mm')}; "
+                         f"{gross}")
         else:
             lines.append(f"  {len(s['lines_hz'])} lines {s['lines_hz'][0]:.3g}..{s['lines_hz'][-1]:.3g} Hz, "
-                         f"{s['periods']} periods of {s['period']:.3g} s on {s['velocity'] * 1e3:.4g} mm/s, "
-                         f"{s['line_acceleration']:.3g} m/s^2 a line")
+                         f"{s['periods']} periods of {s['period']:.3g} s on {s['velocity'] * 1e3:.4g} {u('mm/s')}, "
+                         f"{s['line_acceleration']:.3g} {u('m/s^2')} a line")
         return "\n".join(lines)
 
     def to_dict(self) -> dict[str, Any]:
         """JSON-ready summary: kind, settings, peaks and size (not the samples)."""
         return {"kind": self.kind, "settings": dict(self.settings), "peaks": self.peaks(),
-                "n_samples": int(len(self.time))}
+                "n_samples": int(len(self.time)), **({"axis_kind": self.axis} if self.axis != "linear" else {})}
 
     def csv_text(self) -> str:
         """The plan file: ``#`` lines with the kind and each setting, then the four columns.
@@ -201,11 +225,16 @@ class ExperimentPlan:
         >>> text.splitlines()[0], text.splitlines()[3]
         ('# friction-ident experiment plan: frf', '# stroke [m]: 0.3')
         """
+        u = self._u
         lines = [f"# {HEADER}: {self.kind}",
-                 "# columns: time s, position m (from the start of the stroke), velocity m/s, acceleration m/s^2",
+                 f"# columns: time s, position {u('m')} (from the start of the stroke), velocity {u('m/s')}, "
+                 f"acceleration {u('m/s^2')}",
                  "# positions lie in [0, stroke]: move the axis to the plan's first position before running it"]
+        if self.axis != "linear":
+            lines.insert(1, f"# axis: {self.axis}")
         for name, value in self.settings.items():
             unit = SETTING_UNITS.get(name)
+            unit = u(unit) if unit else unit
             label = f"{name} [{unit}]" if unit else name
             lines.append(f"# {label}: {json.dumps(value, allow_nan=False)}")
         lines.append("time,position,velocity,acceleration")
@@ -230,10 +259,11 @@ class ExperimentPlan:
         matplotlib.figure.Figure or Axes
             The new figure, or ``ax``.
         """
+        u = self._u
         if ax is not None:
             ax.plot(self.time, self.velocity * 1e3, lw=0.8)
             ax.set_xlabel("time [s]")
-            ax.set_ylabel("velocity [mm/s]")
+            ax.set_ylabel(f"velocity [{u('mm/s')}]")
             ax.set_title(f"plan {self.kind}")
             return ax
         from ident.plotting import new_figure
@@ -243,10 +273,10 @@ class ExperimentPlan:
         top.plot(self.time, self.position * 1e3, lw=0.8)
         top.axhline(self.settings["stroke"] * 1e3, color="0.6", lw=0.6, ls="--")
         top.axhline(0.0, color="0.6", lw=0.6, ls="--")
-        top.set_ylabel("position [mm]")
+        top.set_ylabel(f"position [{u('mm')}]")
         top.set_title(f"plan {self.kind}")
         bottom.plot(self.time, self.velocity * 1e3, lw=0.8)
-        bottom.set_ylabel("velocity [mm/s]")
+        bottom.set_ylabel(f"velocity [{u('mm/s')}]")
         bottom.set_xlabel("time [s]")
         if self.kind == "constant-velocity":
             bottom.set_yscale("symlog", linthresh=max(self.settings["plateau_velocities"][0] * 1e3, 1e-6))
@@ -793,9 +823,15 @@ def read_plan(path: str | os.PathLike) -> ExperimentPlan:
                          f"one of {', '.join(PLAN_KINDS)})")
     kind = first[len(prefix):]
     settings: dict[str, Any] = {}
+    axis = "linear"
     for line in comments[1:]:
         match = _SETTING.match(line)
         if match is None or match["name"] == "columns" or match["name"] == "positions":
+            continue
+        if match["name"] == "axis":
+            from ident.units import check_axis
+
+            axis = check_axis(match["value"].strip(), f"{path}: the plan's axis")
             continue
         try:
             settings[match["name"]] = json.loads(match["value"])
@@ -811,7 +847,7 @@ def read_plan(path: str | os.PathLike) -> ExperimentPlan:
         raise InputError(f"{path}: the time step is {step:g} s, the plan's sample_time {ts:g} s")
     velocity = columns["velocity"]
     plan = ExperimentPlan(kind=kind, settings=settings, time=columns.time, position=columns.position,
-                          velocity=velocity, acceleration=np.gradient(velocity, ts))
+                          velocity=velocity, acceleration=np.gradient(velocity, ts), axis=axis)
     peaks = plan.peaks()
     slack = 1 + 1e-6
     for what, value, limit in (("|velocity|", peaks["max_abs_velocity"], settings["max_velocity"]),
