@@ -80,8 +80,9 @@ def print_table(label, axis, err, se, z, verdicts, plateaus) -> dict[str, float]
     within = float(np.mean(all_z <= 3.0))
     met = levels < 1.0 and viscous < 5.0 and within == 1.0
     print(f"summary: worst F_c/F_s error {levels:.2f} %, worst sigma_2 error {viscous:.2f} %, "
-          f"{100 * within:.0f} % of F_c/F_s/sigma_2 estimates within 3 stderr; targets {'met' if met else 'NOT met'}")
-    return {"levels": levels, "viscous": viscous, "within": within}
+          f"{100 * within:.0f} % of F_c/F_s/sigma_2 estimates within 3 stderr (largest |error| / stderr "
+          f"{np.nanmax(all_z):.2f}); targets {'met' if met else 'NOT met'}")
+    return {"levels": levels, "viscous": viscous, "within": within, "z_max": float(np.nanmax(all_z))}
 
 
 def gms_nrmse(axis, static_fit, delay="none", lag="none", elements="4") -> dict[str, float]:
@@ -131,7 +132,7 @@ def main(argv: list[str] | None = None) -> int:
         variants = [(label, axis) for label, axis in variants if not label.startswith("+")]
     seeds = range(args.seeds)
     summary = []
-    t0 = time.process_time()
+    t0, w0 = time.process_time(), time.perf_counter()
     for label, axis in variants:
         err, se, z, fits, verdicts, plateaus = static_row(axis, seeds, args.position_force)
         row = print_table(label, axis, err, se, z, verdicts, plateaus)
@@ -142,13 +143,18 @@ def main(argv: list[str] | None = None) -> int:
                   f"friction (measured against true: {row['floor']:.2f} %)")
         summary.append((label, row))
         sys.stdout.flush()
-    print("\n| variant | worst F_c, F_s error [%] | worst sigma_2 error [%] | within 3 stderr [%] |"
+    print("\n| variant | worst F_c, F_s error [%] | worst sigma_2 error [%] | within 3 stderr [%] | "
+          "largest abs(error) / stderr |"
           + (" GMS held-out NRMSE [%] | against true friction [%] | measured vs true [%] |" if args.gms else ""))
-    print("| --- | --- | --- | --- |" + (" --- | --- | --- |" if args.gms else ""))
+    print("| --- | --- | --- | --- | --- |" + (" --- | --- | --- |" if args.gms else ""))
     for label, row in summary:
         gms = f" {row['gms']:.2f} | {row['gms_true']:.2f} | {row['floor']:.2f} |" if args.gms else ""
-        print(f"| {label} | {row['levels']:.2f} | {row['viscous']:.2f} | {100 * row['within']:.0f} |{gms}")
-    print(f"\nCPU time {time.process_time() - t0:.0f} s")
+        print(f"| {label} | {row['levels']:.2f} | {row['viscous']:.2f} | {100 * row['within']:.0f} | "
+              f"{row['z_max']:.2f} |{gms}")
+    import os
+
+    print(f"\nCPU time {time.process_time() - t0:.0f} s, wall {time.perf_counter() - w0:.0f} s, load average "
+          f"{', '.join(f'{x:.1f}' for x in os.getloadavg())}")
     return 0
 
 

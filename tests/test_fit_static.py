@@ -399,3 +399,32 @@ def test_emps_direction_test_verdict(tmp_path, capsys):
     assert abs(sigma_2["z"]) > 10
     assert test["excluded"] == ["F_c"]  # with the offset, the levels' difference is not evidence
     assert "warning: the friction depends on the direction: sigma_2" in report
+
+
+def test_position_force_error_carried_into_the_plateau_means_matches_its_scatter_over_seeds():
+    """The covariance a fitted cogging force gives the plateau means (D C_g D^T) against the
+    actual error of those means, mean over each plateau of g_fit - g_true, over noise seeds:
+    the standardised errors scatter like a unit normal (neither far below nor above one).
+    Plateaus of 8 mm and 20 mm, a 12 mm pitch: each mean keeps part of a pitch's error."""
+    from ident.fitting.position import fit_position_force
+    from ident.fitting.static.position_error import plateau_covariance
+
+    t = np.arange(0.0, 8.0, 1e-3)
+    v = np.select([t < 2, t < 4, t < 6], [0.004, -0.004, 0.01], -0.01)
+    x = np.concatenate([[0.0], np.cumsum(v[:-1]) * 1e-3])
+    g_true = 1.5 * np.sin(2 * np.pi * x / 0.012 + 0.4)
+    z = []
+    for seed in range(12):
+        noise = np.random.default_rng(seed).normal(0.0, 0.3, t.size)
+        d = Dataset(time=t, position=x, force=np.sign(v) * 21.0 + g_true + noise)
+        g = fit_position_force(d)
+        plateaus = find_plateaus(d, position_force=g.force_function)
+        cov = plateau_covariance(d, g, plateaus)
+        assert cov is not None and cov.shape == (len(plateaus), len(plateaus)) == (4, 4)
+        for j, p in enumerate(plateaus):
+            inside = (t >= p.t_start) & (t <= p.t_stop)
+            z.append(float(np.mean(g.force_function(x[inside]) - g_true[inside])) / math.sqrt(cov[j, j]))
+    spread = float(np.std(z))
+    print(f"standardised plateau-mean errors: sd {spread:.2f} over {len(z)}")
+    assert 0.5 < spread < 1.5
+    assert plateau_covariance(d, fit_position_force(d, kind="none"), plateaus) is None

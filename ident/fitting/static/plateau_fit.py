@@ -282,8 +282,9 @@ def _fit_plateaus(
     if shared is not None:
         spread = float(np.sqrt(np.mean(np.diag(shared))))
         uncertainty += (f"; plus the position force's uncertainty carried into the plateau means (rms "
-                        f"{spread:.2g} N, shared by neighbouring plateaus) and through the fit, "
-                        "A C_g A^T with A = (J^T W J)^-1 J^T W")
+                        f"{spread:.2g} N, shared by neighbouring plateaus) and through the fit: A D C_g D^T A^T, "
+                        "D the plateau means' sensitivity to the position force's parameters, C_g their "
+                        "covariance, A = (J^T W J)^-1 J^T W")
     summary = FitSummary(
         method=f"weighted bounded nonlinear least squares on plateau means (reduced chi-square {chi2_red:.3g})",
         n_samples=len(v), rmse=rmse, rss=rss_w, aic=aic, bic=bic, condition=sol.condition, source=source,
