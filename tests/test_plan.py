@@ -282,7 +282,7 @@ def test_plan_results_carry_report_dict_and_plot() -> None:
 
 
 def test_rotary_plan_names_its_units_and_keeps_them_through_the_file(tmp_path, capsys):
-    """``plan --rotary``: the same trajectory, in rad; the file says so, and ``generate --plan`` writes a joint's record."""
+    """``plan --rotary``: the same trajectory, in rad; the file says so; ``generate --plan`` writes a joint's record."""
     from ident.cli import main
     from ident.data.loaders import load_record
     from ident.data.plan import read_plan
