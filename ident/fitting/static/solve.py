@@ -36,9 +36,13 @@ def solve(
     ``scale_covar``).
     """
     lo, hi = layout.bounds()
+    # The lsmr solver steps in a two-dimensional subspace, which scipy's bounded trust-region
+    # step cannot take with one parameter (an IndexError): a one-parameter layout (the
+    # friction level of a one-speed record) takes the exact solver.
+    tr_solver = "lsmr" if len(layout.names) > 1 else "exact"
     return fit_least_squares(residual_fn, np.array(starts), lower=lo, upper=hi, names=layout.names,
                              log_scale=layout.log_scale, jac=jac, scale_covariance=True, x_scale="jac",
-                             tr_solver="lsmr", xtol=1e-10, ftol=1e-12, gtol=1e-10, max_nfev=max_nfev)
+                             tr_solver=tr_solver, xtol=1e-10, ftol=1e-12, gtol=1e-10, max_nfev=max_nfev)
 
 
 def add_data_covariance(sol: LeastSquaresResult, covariance: NDArray[np.float64]) -> LeastSquaresResult:
