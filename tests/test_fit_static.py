@@ -406,8 +406,7 @@ def test_position_force_error_carried_into_the_plateau_means_matches_its_scatter
     actual error of those means, mean over each plateau of g_fit - g_true, over noise seeds:
     the standardised errors scatter like a unit normal (neither far below nor above one).
     Plateaus of 8 mm and 20 mm, a 12 mm pitch: each mean keeps part of a pitch's error."""
-    from ident.fitting.position import fit_position_force
-    from ident.fitting.static.position_error import plateau_covariance
+    from ident.fitting.position import fit_position_force, plateau_covariance
 
     t = np.arange(0.0, 8.0, 1e-3)
     v = np.select([t < 2, t < 4, t < 6], [0.004, -0.004, 0.01], -0.01)

@@ -63,7 +63,8 @@ def fit_static(
         Also fit the other model and compare.
     position_force : {"none", "auto", "periodic", "table"}
         Fit a position-dependent force ``g(x)`` jointly on the plateau route and take the
-        plateau means of ``F - g(x)`` (:func:`ident.fitting.position.with_position_force`).
+        plateau means of ``F - g(x)``, with ``g``'s uncertainty in their covariance
+        (:func:`ident.fitting.position.plateau_covariance`).
 
     Returns
     -------
@@ -128,12 +129,10 @@ def _fit_with_position_force(dataset: Dataset, kind: str, *, model: str, asymmet
                              compare: bool) -> StaticFitResult:
     """``g`` (``kind``) fitted, then the map on the plateaus of ``F - g(x)`` with ``g``'s uncertainty carried in.
 
-    As :func:`ident.fitting.position.with_position_force`, with the covariance the fitted
-    ``g`` gives the plateau means (:func:`~.position_error.plateau_covariance`) passed to
-    the plateau fit.
+    The covariance the fitted ``g`` gives the plateau means
+    (:func:`ident.fitting.position.plateau_covariance`) is passed to the plateau fit.
     """
-    from ident.fitting.position import StaticPositionFit, check_kind, fit_position_force
-    from ident.fitting.static.position_error import plateau_covariance
+    from ident.fitting.position import StaticPositionFit, check_kind, fit_position_force, plateau_covariance
 
     check_kind(kind)
     position = fit_position_force(dataset, kind=kind)

@@ -74,7 +74,7 @@ def fit_stribeck(
         Also fit the other model and compare (rmse, AIC, BIC).
     plateau_covariance : ndarray, optional
         ``(n, n)`` covariance [N^2] of errors the plateau means share beyond their own
-        (those of a fitted position force, :func:`~.position_error.plateau_covariance`),
+        (those of a fitted position force, :func:`ident.fitting.position.plateau_covariance`),
         propagated into the parameters' covariance.
 
     Returns
