@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import os
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 
 import numpy as np
@@ -180,9 +181,31 @@ def sos_filter(sos: NDArray[np.float64], x: NDArray[np.float64], zi: NDArray[np.
     >>> round(float(y[0, -1]), 6)
     1.0
     """
-    a_mat, b_vec, c_vec, d = _state_space(sos)
+    return _filter_blocks(sos, _blocks(x, 2 * len(sos)), x.shape[1], zi)
+
+
+def _blocks(x: NDArray[np.float64], m: int) -> NDArray[np.float64]:
+    """The rows of ``x`` in blocks of :data:`BLOCK` samples, one row of ``BLOCK + m`` per block (its
+    inputs, zero-padded at the end of the last; ``m`` columns for the block's start state)."""
     rows, n = x.shape
+    length = BLOCK
+    nb = -(-n // length)
+    buf = np.zeros((rows * nb, length + m))
+    blocks, full = buf.reshape(rows, nb, length + m), n // length
+    blocks[:, :full, :length] = x[:, :full * length].reshape(rows, full, length)
+    if n > full * length:
+        blocks[:, full, :n - full * length] = x[:, full * length:]
+    return buf
+
+
+def _filter_blocks(sos: NDArray[np.float64], buf: NDArray[np.float64], n: int, zi: NDArray[np.float64]
+                   ) -> NDArray[np.float64]:
+    """:func:`sos_filter` of the rows that :func:`_blocks` laid out in ``buf`` (``n`` samples a row;
+    ``buf``'s state columns are overwritten)."""
+    a_mat, b_vec, c_vec, d = _state_space(sos)
     m, length = len(b_vec), BLOCK
+    nb = -(-n // length)
+    rows = buf.shape[0] // nb
     powers = [np.eye(m)]
     for _ in range(length):
         powers.append(a_mat @ powers[-1])
@@ -194,13 +217,7 @@ def sos_filter(sos: NDArray[np.float64], x: NDArray[np.float64], zi: NDArray[np.
         weights[i, i:] = h[:length - i]
     weights[length:] = np.array([c_vec @ p for p in powers[:length]]).T
     to_end = np.array([powers[length - 1 - i] @ b_vec for i in range(length)])
-    nb = -(-n // length)
     # One row per block: its inputs, then (after the scan) its start state.
-    buf = np.zeros((rows * nb, length + m))
-    blocks, full = buf.reshape(rows, nb, length + m), n // length
-    blocks[:, :full, :length] = x[:, :full * length].reshape(rows, full, length)
-    if n > full * length:
-        blocks[:, full, :n - full * length] = x[:, full * length:]
     ends = _product(buf[:, :length], to_end).reshape(rows, nb, m)
     # Start state of block b: sum over k <= b of M^(b-k) v[k], v[0] = zi, v[k] = end state of block k - 1.
     step = powers[length]
@@ -246,9 +263,15 @@ def sos_filtfilt(sos: NDArray[np.float64], x: NDArray[np.float64], padlen: int) 
     ext = np.concatenate([2 * x[:, :1] - x[:, padlen:0:-1], x,
                           2 * x[:, -1:] - x[:, -2:-padlen - 2:-1]], axis=1) if padlen else x
     a_mat, b_vec, _, _ = _state_space(sos)
-    steady = np.linalg.solve(np.eye(len(b_vec)) - a_mat, b_vec)  # the delays at unit constant input
-    y = sos_filter(sos, ext, steady * ext[:, :1])
-    y = sos_filter(sos, y[:, ::-1], steady * y[:, -1:])[:, ::-1]
+    m, n = len(b_vec), ext.shape[1]
+    steady = np.linalg.solve(np.eye(m) - a_mat, b_vec)  # the delays at unit constant input
+    # Each signal is freed once laid out in blocks: about two records of memory a row at a time.
+    zi, buf = steady * ext[:, :1], _blocks(ext, m)
+    del ext
+    y = _filter_blocks(sos, buf, n, zi)
+    zi, buf = steady * y[:, -1:], _blocks(y[:, ::-1], m)
+    del y
+    y = _filter_blocks(sos, buf, n, zi)[:, ::-1]
     return y[:, padlen:y.shape[1] - padlen]
 
 
@@ -257,11 +280,13 @@ PARALLEL_SAMPLES = 200_000
 products, so the rows use the cores; the numbers are those of one thread)."""
 
 
-def chattering_indices(u: NDArray[np.float64], sample_time: float,
+def chattering_indices(u: NDArray[np.float64] | Sequence[NDArray[np.float64]], sample_time: float,
                        cutoff_hz: float = CHATTER_CUTOFF_HZ) -> NDArray[np.float64]:
     """:func:`chattering_index` of each row of ``u`` [N].
 
-    Short rows are filtered together; rows of :data:`PARALLEL_SAMPLES` or more in threads.
+    Short rows are filtered together; rows of :data:`PARALLEL_SAMPLES` or more in threads. ``u``
+    may be a list of equally long rows (e.g. views of the runs' forces): long ones are then
+    filtered without a stacked copy (the same numbers).
 
     Examples
     --------
@@ -269,13 +294,16 @@ def chattering_indices(u: NDArray[np.float64], sample_time: float,
     >>> chattering_indices(np.stack([u, 0.5 * u]), 1e-4).round(1).tolist()
     [10.0, 5.0]
     """
-    u = np.atleast_2d(np.asarray(u, dtype=float))
     fs = 1.0 / sample_time
     if cutoff_hz >= 0.5 * fs:
         return np.zeros(len(u))
+    long = isinstance(u, (list, tuple)) and len(u[0]) >= PARALLEL_SAMPLES
+    # Long rows given apart are filtered apart (as the rows of a stacked array are): no stacked copy.
+    u = [np.asarray(row, dtype=float)[None] for row in u] if long else np.atleast_2d(np.asarray(u, dtype=float))
+    width = u[0].shape[1] if long else u.shape[1]
     sos = butter_lowpass_sos(4, cutoff_hz / (0.5 * fs))
     # Pad by several time constants of the filter, so the ends add no spurious content.
-    padlen = min(u.shape[1] - 1, int(10 * fs / cutoff_hz))
+    padlen = min(width - 1, int(10 * fs / cutoff_hz))
 
     def indices(rows: NDArray[np.float64]) -> NDArray[np.float64]:
         high = rows - sos_filtfilt(sos, rows, padlen)
@@ -283,12 +311,13 @@ def chattering_indices(u: NDArray[np.float64], sample_time: float,
         return np.sqrt(np.mean(high, axis=1))
 
     workers = min(len(u), os.cpu_count() or 1)
-    if workers < 2 or u.shape[1] < PARALLEL_SAMPLES:
-        return indices(u)
+    if workers < 2 or width < PARALLEL_SAMPLES:
+        return np.concatenate([indices(row) for row in u]) if long else indices(u)
     from concurrent.futures import ThreadPoolExecutor
 
+    rows = u if long else [u[i:i + 1] for i in range(len(u))]
     with ThreadPoolExecutor(max_workers=workers) as pool:
-        return np.concatenate(list(pool.map(indices, [u[i:i + 1] for i in range(len(u))])))
+        return np.concatenate(list(pool.map(indices, rows)))
 
 
 def chattering_index(u: NDArray[np.float64], sample_time: float, cutoff_hz: float = CHATTER_CUTOFF_HZ) -> float:
@@ -387,6 +416,151 @@ def rms(values: NDArray[np.float64]) -> float:
     3.0
     """
     return float(np.sqrt(np.mean(np.square(values))))
+
+
+PAIRWISE_LEAF = 1 << 13
+"""Samples of one chunk of :func:`pairwise_sums` (a node of numpy's pairwise summation tree: at
+least its 128-sample block; small enough that a chunk's temporaries stay in the cache)."""
+
+
+def pairwise_sums(n: int, leaf_sums: Callable[[int, int], tuple[float, ...]], leaf: int = PAIRWISE_LEAF,
+                  start: int = 0) -> tuple[float, ...]:
+    """Sums of ``n`` values, each bit for bit ``np.add.reduce`` of the whole, from chunks.
+
+    numpy adds the values of a contiguous array pairwise: a stretch of more than 128
+    values is split at half its length rounded down to a multiple of 8, and the two halves'
+    sums are added. Stopping that recursion at stretches of at most ``leaf`` samples and
+    summing each with ``np.add.reduce`` gives the same tree, so the same number, without the
+    whole array: ``leaf_sums(lo, hi)`` returns the sums of stretch ``[lo, hi)`` of each
+    quantity (one pass computes several).
+
+    Examples
+    --------
+    >>> x = np.random.default_rng(0).standard_normal(100_003)
+    >>> sq = pairwise_sums(len(x), lambda lo, hi: (float(np.add.reduce(np.square(x[lo:hi]))),), 1000)
+    >>> sq[0] == float(np.sum(np.square(x)))
+    True
+    """
+    if n <= max(leaf, 128):
+        return leaf_sums(start, start + n)
+    half = n // 2
+    half -= half % 8
+    left = pairwise_sums(half, leaf_sums, leaf, start)
+    right = pairwise_sums(n - half, leaf_sums, leaf, start + half)
+    return tuple(a + b for a, b in zip(left, right))
+
+
+@dataclass(frozen=True)
+class WindowFigures:
+    """Error and force figures of a two-axis run over its evaluation window (SI units).
+
+    Attributes
+    ----------
+    rms_error, max_error : float
+        RMS and peak of the tracking-error norm [m].
+    rms_error_x, max_error_x, rms_error_y, max_error_y : float
+        RMS and peak of each axis' tracking error [m].
+    contour_rms, contour_max : float
+        RMS and peak of the contour error (circle) or of the x tracking error [m].
+    control_effort : float
+        RMS of both axes' motor forces pooled [N].
+    glitches : tuple of float
+        Peak contour error in each reversal window [m] (NaN for a window without samples).
+    """
+
+    rms_error: float
+    max_error: float
+    rms_error_x: float
+    max_error_x: float
+    rms_error_y: float
+    max_error_y: float
+    contour_rms: float
+    contour_max: float
+    control_effort: float
+    glitches: tuple[float, ...]
+
+
+def window_figures(t: NDArray[np.float64], start: int, reference: tuple[NDArray[np.float64], NDArray[np.float64]],
+                   position: tuple[NDArray[np.float64], NDArray[np.float64]],
+                   force: tuple[NDArray[np.float64], NDArray[np.float64]], radius: float | None,
+                   reversals: tuple[float, ...], window: float) -> WindowFigures:
+    """The figures of samples ``start:`` of an increasing time base, in chunks that stay in the cache.
+
+    The same numbers, bit for bit, as the whole-record formulas: ``rms`` of the error norm
+    ``hypot(e_x, e_y)``, of each axis' error ``r - x``, of the contour error
+    (:func:`contour_error`, or the x error when ``radius`` is None) and of the two forces
+    one after the other; peaks of their magnitudes; :func:`glitch_heights` of the contour
+    error (sums by :func:`pairwise_sums`, peaks are exact in any order). No array of the
+    record's length is made.
+
+    Parameters
+    ----------
+    t : ndarray
+        Time [s], never decreasing.
+    start : int
+        First sample of the evaluation window.
+    reference, position : (ndarray, ndarray)
+        Reference and true position of the x and the y axis [m].
+    force : (ndarray, ndarray)
+        Motor force of each axis [N].
+    radius : float or None
+        Circle radius [m]; None: the contour error is the x tracking error.
+    reversals : tuple of float
+        Reversal times [s] (inside the window).
+    window : float
+        Glitch window after each reversal [s].
+
+    Examples
+    --------
+    >>> t = np.arange(6) * 0.1
+    >>> z = np.zeros(6)
+    >>> w = window_figures(t, 2, (z, z), (np.full(6, -1e-6), z), (np.ones(6), -np.ones(6)), None, (0.3,), 0.1)
+    >>> w.rms_error, w.max_error_y, w.control_effort, w.glitches
+    (1e-06, 0.0, 1.0, (1e-06,))
+    """
+    m = len(t) - start
+    bounds = [(int(np.searchsorted(t, tr, side="left")), int(np.searchsorted(t, tr + window, side="right")))
+              for tr in reversals]
+    # Peaks of |norm|, |e_x|, |e_y|, |contour| and of each glitch window (None: no sample yet);
+    # np.maximum keeps a NaN, as the peak of the whole array would.
+    peaks: list[float | None] = [None] * 4
+    glitch: list[float | None] = [None] * len(bounds)
+    (rx, ry), (px, py), (fx, fy) = reference, position, force
+
+    def leaf(lo: int, hi: int) -> tuple[float, ...]:
+        a, b = start + lo, start + hi
+        ex, ey = rx[a:b] - px[a:b], ry[a:b] - py[a:b]
+        norm = np.hypot(ex, ey)
+        ce = ex if radius is None else contour_error(px[a:b], py[a:b], radius)
+        sums = []
+        for k, values in enumerate((norm, ex, ey, ce)):
+            mag = np.abs(values)
+            peaks[k] = _peak(peaks[k], mag)
+            sums.append(float(np.add.reduce(np.square(values))))
+        for j, (w0, w1) in enumerate(bounds):  # mag: |contour error| of the chunk
+            if max(w0, a) < min(w1, b):
+                glitch[j] = _peak(glitch[j], mag[max(w0, a) - a:min(w1, b) - a])
+        return tuple(sums)
+
+    def force_leaf(lo: int, hi: int) -> tuple[float, ...]:
+        # The two forces one after the other: a chunk may straddle the end of the first.
+        parts = [f[start + max(lo, off) - off:start + min(hi, off + m) - off]
+                 for f, off in ((fx, 0), (fy, m)) if max(lo, off) < min(hi, off + m)]
+        values = parts[0] if len(parts) == 1 else np.concatenate(parts)
+        return (float(np.add.reduce(np.square(values))),)
+
+    sums = pairwise_sums(m, leaf)
+    (effort,) = pairwise_sums(2 * m, force_leaf)
+    r = [float(np.sqrt(s / m)) for s in sums]
+    p = [float("nan") if v is None else v for v in (*peaks, *glitch)]
+    return WindowFigures(r[0], p[0], r[1], p[1], r[2], p[2], r[3], p[3], float(np.sqrt(effort / (2 * m))),
+                         tuple(p[4:]))
+
+
+def _peak(so_far: float | None, values: NDArray[np.float64]) -> float:
+    """The larger of ``so_far`` (None: none yet) and the peak of ``values`` (NaN wins, as in ``max``)."""
+    peak = float(values.max())
+    return peak if so_far is None else float(np.maximum(so_far, peak))
 
 
 REVERSALS_PER_PERIOD = {"circle": 4, "sine": 2}

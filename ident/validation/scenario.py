@@ -39,6 +39,7 @@ from ident.validation.metrics import (
     per_revolution_text,
     reduction_pct,
     rms,
+    window_figures,
 )
 from ident.validation.references import Reference
 
@@ -343,40 +344,48 @@ def _evaluate(scenario: Scenario, rx: ClosedLoopResponse, ry: ClosedLoopResponse
               ) -> tuple[RunMetrics, tuple[AxisMetrics, AxisMetrics]]:
     """The run's metrics and each axis' figures (one filtering pass for both)."""
     ref = scenario.reference
-    # The evaluation window: a slice of an increasing time base (no copies), a mask otherwise.
-    keep = slice(int(np.searchsorted(ref.t, ref.evaluate_from)), None) if is_sorted(ref.t) \
-        else ref.t >= ref.evaluate_from
-    ex, ey = rx.error[keep], ry.error[keep]
-    norm = np.hypot(ex, ey)
-    if ref.kind == "circle":
-        ce = contour_error(rx.position, ry.position, ref.radius)
-    else:
-        ce = rx.error
     window = scenario.glitch_window or 0.05 * (ref.t[-1] - ref.evaluate_from)
-    glitches = glitch_heights(ref.t, ce, ref.reversals, window)
-    forces = np.stack([rx.motor_force[keep], ry.motor_force[keep]])
+    if is_sorted(ref.t) and all(tr >= ref.evaluate_from for tr in ref.reversals):
+        # The evaluation window is a slice: its figures in chunks, no array of the record's length.
+        start = int(np.searchsorted(ref.t, ref.evaluate_from))
+        w = window_figures(ref.t, start, (rx.reference, ry.reference), (rx.position, ry.position),
+                           (rx.motor_force, ry.motor_force), ref.radius if ref.kind == "circle" else None,
+                           ref.reversals, window)
+        figures = (w.rms_error, w.max_error, w.rms_error_x, w.rms_error_y, w.max_error_x, w.max_error_y,
+                   w.contour_rms, w.contour_max, w.control_effort)
+        glitches = np.array(w.glitches)
+        # The long rows as views (filtered apart, no stacked copy).
+        forces: Any = [rx.motor_force[start:], ry.motor_force[start:]]
+    else:
+        keep = ref.t >= ref.evaluate_from
+        ex, ey = rx.error[keep], ry.error[keep]
+        norm = np.hypot(ex, ey)
+        ce = contour_error(rx.position, ry.position, ref.radius) if ref.kind == "circle" else rx.error
+        glitches = glitch_heights(ref.t, ce, ref.reversals, window)
+        forces = np.stack([rx.motor_force[keep], ry.motor_force[keep]])
+        figures = (rms(norm), float(norm.max()), rms(ex), rms(ey), float(np.abs(ex).max()), float(np.abs(ey).max()),
+                   rms(ce[keep]), float(np.abs(ce[keep]).max()), rms(forces.ravel()))
     # Both axes through one filtering pass; their chattering indices pooled by RMS.
     indices = chattering_indices(forces, scenario.sample_time)
     chatter = math.sqrt(0.5 * float(np.sum(indices ** 2)))
-    u = forces.ravel()
+    rms_all, max_all, rms_x, rms_y, max_x, max_y, c_rms, c_max, effort = figures
     metrics = RunMetrics(
-        rms_error=rms(norm), max_error=float(norm.max()), rms_error_x=rms(ex), rms_error_y=rms(ey),
-        max_error_x=float(np.abs(ex).max()), max_error_y=float(np.abs(ey).max()),
-        contour_rms=rms(ce[keep]), contour_max=float(np.abs(ce[keep]).max()),
+        rms_error=rms_all, max_error=max_all, rms_error_x=rms_x, rms_error_y=rms_y,
+        max_error_x=max_x, max_error_y=max_y, contour_rms=c_rms, contour_max=c_max,
         glitches=tuple(float(g) for g in glitches), glitch_mean=float(np.mean(glitches)),
-        chattering=chatter, control_effort=rms(u),
+        chattering=chatter, control_effort=effort,
         glitch_per_revolution=glitch_per_revolution(glitches, ref.kind),
     )
     owners = reversal_axes(ref)
     notes = scenario.plant_notes
     axes = []
-    for i, (name, error, design) in enumerate(zip(AXES, (ex, ey), scenario.designs)):
+    for i, (name, error, peak, design) in enumerate(zip(AXES, (rms_x, rms_y), (max_x, max_y), scenario.designs)):
         own = tuple(float(g) for g, owner in zip(glitches, owners) if owner == name)
         sources: dict[str, Any] = {"design": dict(design.sources)}
         if len(notes) == 2:
             sources["plant"] = notes[i]
-        axes.append(AxisMetrics(name, own, float(np.mean(own)) if own else None, rms(error),
-                                float(np.abs(error).max()), float(indices[i]), sources))
+        axes.append(AxisMetrics(name, own, float(np.mean(own)) if own else None, error, peak, float(indices[i]),
+                                sources))
     return metrics, (axes[0], axes[1])
 
 
