@@ -297,27 +297,29 @@ def chattering_indices(u: NDArray[np.float64] | Sequence[NDArray[np.float64]], s
     fs = 1.0 / sample_time
     if cutoff_hz >= 0.5 * fs:
         return np.zeros(len(u))
-    long = isinstance(u, (list, tuple)) and len(u[0]) >= PARALLEL_SAMPLES
-    # Long rows given apart are filtered apart (as the rows of a stacked array are): no stacked copy.
-    u = [np.asarray(row, dtype=float)[None] for row in u] if long else np.atleast_2d(np.asarray(u, dtype=float))
-    width = u[0].shape[1] if long else u.shape[1]
+    given_apart = isinstance(u, (list, tuple))
+    rows = [np.asarray(row, dtype=float) for row in u] if given_apart else np.atleast_2d(np.asarray(u, dtype=float))
+    width = len(rows[0])
+    workers = min(len(rows), os.cpu_count() or 1)
+    # Long rows in threads, one a row (views: no stacked copy); short ones, or on one core, stacked
+    # and filtered together (as the numbers have always been computed).
+    apart = workers >= 2 and width >= PARALLEL_SAMPLES
+    groups = [row[None] for row in rows] if apart else [np.stack(list(rows)) if given_apart else np.asarray(rows)]
     sos = butter_lowpass_sos(4, cutoff_hz / (0.5 * fs))
     # Pad by several time constants of the filter, so the ends add no spurious content.
     padlen = min(width - 1, int(10 * fs / cutoff_hz))
 
-    def indices(rows: NDArray[np.float64]) -> NDArray[np.float64]:
-        high = rows - sos_filtfilt(sos, rows, padlen)
+    def indices(group: NDArray[np.float64]) -> NDArray[np.float64]:
+        high = group - sos_filtfilt(sos, group, padlen)
         high *= high
         return np.sqrt(np.mean(high, axis=1))
 
-    workers = min(len(u), os.cpu_count() or 1)
-    if workers < 2 or width < PARALLEL_SAMPLES:
-        return np.concatenate([indices(row) for row in u]) if long else indices(u)
+    if not apart:
+        return indices(groups[0])
     from concurrent.futures import ThreadPoolExecutor
 
-    rows = u if long else [u[i:i + 1] for i in range(len(u))]
     with ThreadPoolExecutor(max_workers=workers) as pool:
-        return np.concatenate(list(pool.map(indices, rows)))
+        return np.concatenate(list(pool.map(indices, groups)))
 
 
 def chattering_index(u: NDArray[np.float64], sample_time: float, cutoff_hz: float = CHATTER_CUTOFF_HZ) -> float:

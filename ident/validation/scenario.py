@@ -17,6 +17,7 @@ from dataclasses import dataclass, field, replace
 from typing import Any
 
 import numpy as np
+from numpy.typing import NDArray
 
 from ident.control import registry
 from ident.control.feedforward import friction_feedforward
@@ -263,8 +264,7 @@ def check_feasible(scenario: Scenario) -> None:
     """
     ref = scenario.reference
     plants = scenario.plants
-    needs = [float(np.max(plant.mass * np.abs(a) + plant.damping * np.abs(v) + np.abs(plant.friction.static.force(v))))
-             for plant, v, a in zip(plants, (ref.vx, ref.vy), (ref.ax, ref.ay))]
+    needs = [force_needed(plant, v, a) for plant, v, a in zip(plants, (ref.vx, ref.vy), (ref.ax, ref.ay))]
     over = [i for i in range(2) if needs[i] > plants[i].force_limit]
     if over:
         i = max(over, key=lambda j: needs[j])
@@ -275,15 +275,60 @@ def check_feasible(scenario: Scenario) -> None:
         )
 
 
-def axis_runs(scenario: Scenario, spec: RunSpec) -> list[ClosedLoopRun]:
+FEASIBILITY_CHUNK = 1 << 14
+"""Samples of one chunk of :func:`force_needed` (its temporaries stay in the cache)."""
+
+
+def force_needed(plant: AxisPlant, v: NDArray[np.float64], a: NDArray[np.float64]) -> float:
+    """Peak force ``mass |a| + damping |v| + |F_ss(v)|`` of a reference on a plant [N].
+
+    Computed in chunks of :data:`FEASIBILITY_CHUNK` samples: the same number as over the
+    whole record (a peak does not depend on the order), without its temporaries.
+
+    Examples
+    --------
+    >>> from ident.models import AxisPlant
+    >>> plant = AxisPlant()
+    >>> v = np.linspace(-0.1, 0.1, 50_001)
+    >>> force_needed(plant, v, np.zeros_like(v)) == float(np.max(np.abs(plant.friction.static.force(v))))
+    True
+    """
+    peak = -math.inf
+    for lo in range(0, len(v), FEASIBILITY_CHUNK):
+        vc, ac = v[lo:lo + FEASIBILITY_CHUNK], a[lo:lo + FEASIBILITY_CHUNK]
+        need = plant.mass * np.abs(ac) + plant.damping * np.abs(vc) + np.abs(plant.friction.static.force(vc))
+        peak = float(np.maximum(peak, need.max()))
+    return peak
+
+
+def encoder_noise(scenario: Scenario) -> NDArray[np.float64]:
+    """The encoder noise of the x and the y axis [m], shape (2, samples): the scenario's seed, the
+    same draws for every run.
+
+    Examples
+    --------
+    >>> from ident.validation.build import ScenarioOptions, build_scenario
+    >>> scenario = build_scenario("fitting/gms.json", ScenarioOptions(duration=1.0)).scenario
+    >>> noise = encoder_noise(scenario)
+    >>> noise.shape == (2, len(scenario.reference.t)), bool(np.array_equal(noise, encoder_noise(scenario)))
+    (True, True)
+    """
+    # Drawn into its array and scaled in place: the numbers of position_noise * standard_normal, one array.
+    noise = np.empty((2, len(scenario.reference.t)))
+    np.random.default_rng(scenario.seed).standard_normal(out=noise)
+    noise *= scenario.position_noise
+    return noise
+
+
+def axis_runs(scenario: Scenario, spec: RunSpec, noise: NDArray[np.float64] | None = None) -> list[ClosedLoopRun]:
     """The two single-axis closed-loop runs (x, y) of one controller on the scenario.
 
     Each axis' controller is designed on its own design model (gains placed by its mass),
-    its feedforward computed from that model.
+    its feedforward computed from that model; ``noise`` is the scenario's
+    :func:`encoder_noise` when the caller has it already (drawn here otherwise).
     """
     ref = scenario.reference
-    rng = np.random.default_rng(scenario.seed)
-    noise = scenario.position_noise * rng.standard_normal((2, len(ref.t)))
+    noise = encoder_noise(scenario) if noise is None else noise
     runs = []
     controllers: dict[tuple[int, float], Any] = {}
     for axis, (plant, design, r, v, a) in enumerate(zip(scenario.plants, scenario.designs, (ref.x, ref.y),
@@ -291,7 +336,8 @@ def axis_runs(scenario: Scenario, spec: RunSpec) -> list[ClosedLoopRun]:
         key = (id(design), plant.force_limit)
         if key not in controllers:
             controllers[key] = build_controller(spec, design, plant.force_limit)
-        ff = friction_feedforward(design.friction, spec.feedforward, ref.t, r, v)
+        # No feedforward is no array (the engine adds none), not a record of zeros.
+        ff = None if spec.feedforward == "none" else friction_feedforward(design.friction, spec.feedforward, ref.t, r, v)
         runs.append(ClosedLoopRun(
             plant, controllers[key], r, scenario.sample_time, substeps=scenario.substeps, reference_velocity=v,
             reference_acceleration=a, feedforward_force=ff, position_noise=noise[axis],
@@ -302,9 +348,11 @@ def axis_runs(scenario: Scenario, spec: RunSpec) -> list[ClosedLoopRun]:
     return runs
 
 
-def run_one(scenario: Scenario, spec: RunSpec, executor: Executor | None = None) -> RunResult:
-    """Simulate both axes of one controller (in parallel on ``executor``) and evaluate it."""
-    rx, ry = simulate_batch(axis_runs(scenario, spec), executor, chunk_size=1)
+def run_one(scenario: Scenario, spec: RunSpec, executor: Executor | None = None,
+            noise: NDArray[np.float64] | None = None) -> RunResult:
+    """Simulate both axes of one controller (in parallel on ``executor``) and evaluate it
+    (``noise``: the scenario's :func:`encoder_noise`, when the caller has it)."""
+    rx, ry = simulate_batch(axis_runs(scenario, spec, noise), executor, chunk_size=1)
     metrics, axes = _evaluate(scenario, rx, ry)
     return RunResult(spec, rx, ry, metrics, axes)
 
@@ -493,12 +541,15 @@ def run_validation(
     base = baseline or ("pid" if "pid" in labels else labels[0])
     if base not in labels:
         raise InputError(f"The 'baseline' parameter must be one of the run labels {labels}. Got {base!r} instead.")
-    check_feasible(scenario)
     runs: dict[str, RunResult] = {}
     with contextlib.ExitStack() as stack:
+        # The noise of every run, drawn once, beside the feasibility check (numpy releases the GIL).
+        drawing = stack.enter_context(ThreadPoolExecutor(max_workers=1)).submit(encoder_noise, scenario)
+        check_feasible(scenario)
+        noise = drawing.result()
         pool = executor or stack.enter_context(ThreadPoolExecutor(max_workers=2))
         for i, spec in enumerate(specs):
-            runs[spec.label] = run_one(scenario, spec, pool)
+            runs[spec.label] = run_one(scenario, spec, pool, noise)
             if progress:
                 progress(i + 1, len(specs), spec.label)
     check_converged(runs)
