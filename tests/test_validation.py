@@ -293,3 +293,68 @@ def test_out_naming_an_input_is_refused(model_files, tmp_path: Path, capsys) -> 
     assert code == 2
     assert "would overwrite the input" in capsys.readouterr().err
     assert model.read_bytes() == design.read_bytes()
+
+
+def _whole_record_figures(t, start, rx, ry, px, py, fx, fy, radius, reversals, window):
+    """The figures of the evaluation window as whole-record formulas (the definition)."""
+    from ident.validation.metrics import contour_error, glitch_heights, rms
+
+    ex, ey = (rx - px)[start:], (ry - py)[start:]
+    norm = np.hypot(ex, ey)
+    ce = (rx - px) if radius is None else contour_error(px, py, radius)
+    u = np.concatenate([fx[start:], fy[start:]])
+    return (rms(norm), float(norm.max()), rms(ex), float(np.abs(ex).max()), rms(ey), float(np.abs(ey).max()),
+            rms(ce[start:]), float(np.abs(ce[start:]).max()), rms(u),
+            tuple(glitch_heights(t, ce, reversals, window).tolist()))
+
+
+@pytest.mark.parametrize("n, radius", [(50_003, 0.03), (20_011, None), (1_000, 0.03)])
+def test_window_figures_are_the_whole_record_formulas_bit_for_bit(n: int, radius: float | None) -> None:
+    from ident.validation.metrics import window_figures
+
+    rng = np.random.default_rng(n)
+    t = np.arange(n) * 1e-4
+    theta = np.linspace(0.0, 7.0, n)
+    rx, ry = 0.03 * np.cos(theta), 0.03 * np.sin(theta)
+    px, py = rx + 1e-6 * rng.standard_normal(n), ry + 1e-6 * rng.standard_normal(n)
+    fx, fy = 20.0 * rng.standard_normal(n), 5.0 + rng.standard_normal(n)
+    start = n // 7
+    # Windows inside the record, one over its end, one past it (no samples: NaN).
+    reversals = (t[start] + 0.01, t[n // 2], t[-1] - 0.002, t[-1] + 1.0)
+    w = window_figures(t, start, (rx, ry), (px, py), (fx, fy), radius, reversals, 0.05)
+    ours = (w.rms_error, w.max_error, w.rms_error_x, w.max_error_x, w.rms_error_y, w.max_error_y, w.contour_rms,
+            w.contour_max, w.control_effort, w.glitches)
+    theirs = _whole_record_figures(t, start, rx, ry, px, py, fx, fy, radius, reversals, 0.05)
+    assert ours[:9] == theirs[:9]
+    assert ours[9][:3] == theirs[9][:3] and np.isnan(ours[9][3]) and np.isnan(theirs[9][3])
+
+
+def test_pairwise_sums_are_numpys_sum_for_any_length() -> None:
+    from ident.validation.metrics import pairwise_sums
+
+    x = np.random.default_rng(3).standard_normal(70_001) + 1e3
+    for n in (1, 7, 128, 129, 1_000, 8_193, 70_001):
+        for leaf in (128, 1_000, 8_192):
+            (total,) = pairwise_sums(n, lambda lo, hi: (float(np.add.reduce(x[lo:hi])),), leaf)
+            assert total == float(np.sum(x[:n]))
+
+
+def test_chattering_of_rows_given_apart_is_that_of_the_stacked_rows() -> None:
+    from ident.validation.metrics import PARALLEL_SAMPLES, chattering_indices
+
+    rng = np.random.default_rng(4)
+    for n in (3_000, PARALLEL_SAMPLES + 5):
+        u = np.stack([40.0 * np.sign(rng.standard_normal(n)), rng.standard_normal(n)])
+        assert chattering_indices([u[0], u[1]], 1e-4).tolist() == chattering_indices(u, 1e-4).tolist()
+
+
+def test_run_metrics_in_chunks_are_the_whole_record_ones(circle_runs, monkeypatch) -> None:
+    from ident.validation import scenario as scenario_module
+
+    result = circle_runs
+    run = result.runs["pid"]
+    chunked = scenario_module._evaluate(result.scenario, run.x, run.y)
+    # An unsorted time base takes the whole-record path: the same numbers on this record.
+    monkeypatch.setattr(scenario_module, "is_sorted", lambda t: False)
+    whole = scenario_module._evaluate(result.scenario, run.x, run.y)
+    assert chunked == whole

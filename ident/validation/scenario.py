@@ -394,16 +394,19 @@ def _evaluate(scenario: Scenario, rx: ClosedLoopResponse, ry: ClosedLoopResponse
     ref = scenario.reference
     window = scenario.glitch_window or 0.05 * (ref.t[-1] - ref.evaluate_from)
     if is_sorted(ref.t) and all(tr >= ref.evaluate_from for tr in ref.reversals):
-        # The evaluation window is a slice: its figures in chunks, no array of the record's length.
+        # The evaluation window is a slice: its figures in chunks, no array of the record's length,
+        # while the chattering filter runs in other threads (the forces as views: no stacked copy).
         start = int(np.searchsorted(ref.t, ref.evaluate_from))
-        w = window_figures(ref.t, start, (rx.reference, ry.reference), (rx.position, ry.position),
-                           (rx.motor_force, ry.motor_force), ref.radius if ref.kind == "circle" else None,
-                           ref.reversals, window)
+        with ThreadPoolExecutor(max_workers=1) as pool:
+            filtering = pool.submit(chattering_indices, [rx.motor_force[start:], ry.motor_force[start:]],
+                                    scenario.sample_time)
+            w = window_figures(ref.t, start, (rx.reference, ry.reference), (rx.position, ry.position),
+                               (rx.motor_force, ry.motor_force), ref.radius if ref.kind == "circle" else None,
+                               ref.reversals, window)
+            indices = filtering.result()
         figures = (w.rms_error, w.max_error, w.rms_error_x, w.rms_error_y, w.max_error_x, w.max_error_y,
                    w.contour_rms, w.contour_max, w.control_effort)
         glitches = np.array(w.glitches)
-        # The long rows as views (filtered apart, no stacked copy).
-        forces: Any = [rx.motor_force[start:], ry.motor_force[start:]]
     else:
         keep = ref.t >= ref.evaluate_from
         ex, ey = rx.error[keep], ry.error[keep]
@@ -413,8 +416,8 @@ def _evaluate(scenario: Scenario, rx: ClosedLoopResponse, ry: ClosedLoopResponse
         forces = np.stack([rx.motor_force[keep], ry.motor_force[keep]])
         figures = (rms(norm), float(norm.max()), rms(ex), rms(ey), float(np.abs(ex).max()), float(np.abs(ey).max()),
                    rms(ce[keep]), float(np.abs(ce[keep]).max()), rms(forces.ravel()))
-    # Both axes through one filtering pass; their chattering indices pooled by RMS.
-    indices = chattering_indices(forces, scenario.sample_time)
+        indices = chattering_indices(forces, scenario.sample_time)
+    # Both axes' chattering indices pooled by RMS.
     chatter = math.sqrt(0.5 * float(np.sum(indices ** 2)))
     rms_all, max_all, rms_x, rms_y, max_x, max_y, c_rms, c_max, effort = figures
     metrics = RunMetrics(
