@@ -337,7 +337,8 @@ def axis_runs(scenario: Scenario, spec: RunSpec, noise: NDArray[np.float64] | No
         if key not in controllers:
             controllers[key] = build_controller(spec, design, plant.force_limit)
         # No feedforward is no array (the engine adds none), not a record of zeros.
-        ff = None if spec.feedforward == "none" else friction_feedforward(design.friction, spec.feedforward, ref.t, r, v)
+        ff = (None if spec.feedforward == "none"
+              else friction_feedforward(design.friction, spec.feedforward, ref.t, r, v))
         runs.append(ClosedLoopRun(
             plant, controllers[key], r, scenario.sample_time, substeps=scenario.substeps, reference_velocity=v,
             reference_acceleration=a, feedforward_force=ff, position_noise=noise[axis],
