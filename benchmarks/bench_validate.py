@@ -11,7 +11,9 @@ Measures, in one run:
    costs cancel).
 2. The kernel alone and the plain-Python loop on the closed loop of
    ``benchmarks/bench_engine.py`` (one axis, GMS N = 4, SMC, 10 kHz), timed with its
-   :func:`bench_engine.best_of`; and the command's own simulation (both axes of its smc run,
+   :func:`bench_engine.best_of`; the plain-Python loop of the command's own scenario (its
+   x axis of the smc run, the first ``python_seconds`` of it, ``backend="python"``), beside the
+   same samples compiled; and the command's own simulation (both axes of its smc run,
    observer, encoder and noise included, through ``simulate_batch`` as the command calls it).
 3. Start-up: ``python -m ident --help``, ``validate --help``, ``fit-static --help``, and the
    fixed overhead of ``ident validate`` before its simulation (a process that runs the command
@@ -31,8 +33,9 @@ The commands run with a bytecode cache in a temporary folder (``PYTHONPYCACHEPRE
 package has it, not the compilation of every module at each start.
 
 It prints each cost in ms per axis per simulated second and the ratios of interest: end to
-end against the kernel, and the plain-Python loop against end to end (targets: end to end
-at most 1 ms per axis per simulated second and at least 50x faster than the Python loop).
+end against the kernel, and each plain-Python loop (bench_engine's and the command's own)
+against end to end (targets: end to end at most 1 ms per axis per simulated second and at
+least 50x faster than the Python loop).
 Results go in benchmarks/RESULTS.md with the command and the machine.
 """
 
@@ -138,6 +141,26 @@ def loop_costs(backend: str, seconds: float, repeat: int) -> tuple[float, float]
     return wall / seconds * 1e3, cpu / seconds * 1e3
 
 
+def command_loop_costs(backend: str, seconds: float, repeat: int) -> tuple[float, float]:
+    """Wall and CPU milliseconds per simulated second of the command's own x axis (``validate
+    --controller smc``, observer, encoder and noise included), its first ``seconds`` only."""
+    from dataclasses import replace
+
+    from ident.validation.build import ScenarioOptions, build_scenario
+    from ident.validation.scenario import RunSpec, axis_runs
+
+    scenario = build_scenario(str(ROOT / "fitting" / "gms.json"), ScenarioOptions(duration=3.0)).scenario
+    run = axis_runs(scenario, RunSpec("smc"))[0]
+    n = min(len(run.reference), int(round(seconds / scenario.sample_time)))
+    cut = {name: getattr(run, name)[:n] for name in ("reference", "reference_velocity", "reference_acceleration",
+                                                      "feedforward_force", "position_noise")
+           if getattr(run, name) is not None}
+    short = replace(run, **cut)
+    wall, cpu = best_of(lambda: short.run(backend), repeat)
+    simulated = n * scenario.sample_time
+    return wall / simulated * 1e3, cpu / simulated * 1e3
+
+
 def command_kernel_ms(duration: float, repeat: int) -> float:
     """Wall milliseconds per axis per simulated second of the command's own two-axis simulation."""
     from ident.simulation.batch import simulate_batch
@@ -153,7 +176,7 @@ def command_kernel_ms(duration: float, repeat: int) -> float:
 
 
 STAGES = ("scenario and reference", "feasibility check", "axis runs (noise)", "simulation, 2 threads",
-          "simulation, serial", "metrics", "  chattering filter", "  contour error", "figure, draw and save",
+          "simulation, serial", "metrics", "  chattering filter", "  chunked figures", "figure, draw and save",
           "metrics.json and report")
 """The steps of ``ident validate`` timed apart by :func:`stage_times` (the serial simulation and the
 indented parts of the metrics are shown beside, not added)."""
@@ -179,7 +202,7 @@ def stage_times(duration: float, repeat: int) -> dict[str, tuple[float, float]]:
 
     from ident.simulation.batch import simulate_batch
     from ident.validation.build import ScenarioOptions, build_scenario
-    from ident.validation.metrics import chattering_indices, contour_error
+    from ident.validation.metrics import chattering_indices, window_figures
     from ident.validation.scenario import RunResult, RunSpec, ValidationResult, axis_runs, check_feasible, evaluate
 
     model, spec, times = str(ROOT / "fitting" / "gms.json"), RunSpec("smc"), {}
@@ -191,10 +214,14 @@ def stage_times(duration: float, repeat: int) -> dict[str, tuple[float, float]]:
         (rx, ry), times[STAGES[3]] = _split(_timed(lambda: simulate_batch(runs, pool, chunk_size=1), repeat))
     _, times[STAGES[4]] = _split(_timed(lambda: [run.run() for run in runs], repeat))
     metrics, times[STAGES[5]] = _split(_timed(lambda: evaluate(scenario, rx, ry), repeat))
-    forces = np.stack([rx.motor_force, ry.motor_force])
+    ref = scenario.reference
+    start = int(np.searchsorted(ref.t, ref.evaluate_from))
+    forces = [rx.motor_force[start:], ry.motor_force[start:]]
     _, times[STAGES[6]] = _split(_timed(lambda: chattering_indices(forces, scenario.sample_time), repeat))
-    _, times[STAGES[7]] = _split(_timed(lambda: contour_error(rx.position, ry.position, scenario.reference.radius),
-                                        repeat))
+    window = scenario.glitch_window or 0.05 * (ref.t[-1] - ref.evaluate_from)
+    _, times[STAGES[7]] = _split(_timed(lambda: window_figures(
+        ref.t, start, (rx.reference, ry.reference), (rx.position, ry.position), (rx.motor_force, ry.motor_force),
+        ref.radius, ref.reversals, window), repeat))
     result = ValidationResult(scenario, {spec.label: RunResult(spec, rx, ry, metrics)}, spec.label)
     _, times[STAGES[8]] = _split(_timed(lambda: result.plot().savefig(io.BytesIO(), format="png", dpi=110), repeat))
     _, times[STAGES[9]] = _split(_timed(lambda: (json.dumps(result.to_dict(), indent=2), result.report()), repeat))
@@ -252,7 +279,11 @@ class Figures:
     repeat: int = 1
     steps: dict[str, float] = field(default_factory=dict)
     """CPU ns per step of one axis (:func:`step_costs`)."""
-    """One-minute load average at the start and at the end of the run."""
+    own_python_ms: float = float("nan")
+    """Wall ms per simulated second of the command's own x axis in the plain-Python loop."""
+    own_python_cpu_ms: float = float("nan")
+    own_kernel_ms: float = float("nan")
+    """The same samples compiled (wall)."""
 
     def stage_ms(self) -> dict[str, tuple[float, float]]:
         """Wall and CPU ms per axis per simulated second of each step, from the shortest and longest run."""
@@ -274,6 +305,10 @@ class Figures:
         """How many times faster than the plain-Python loop the command is per simulated second."""
         return self.python_ms / self.end_to_end_ms()
 
+    def own_python_ratio(self) -> float:
+        """The same against the plain-Python loop of the command's own scenario."""
+        return self.own_python_ms / self.end_to_end_ms()
+
     def report(self) -> str:
         lines = [f"machine: {machine()}",
                  f"load average (1 min): {self.load[0]:.2f} at the start, {self.load[1]:.2f} at the end",
@@ -289,15 +324,20 @@ class Figures:
         lines += [f"kernel alone (compiled, one axis): {self.kernel_ms:6.3f} ms per simulated s",
                   (f"the command's simulation:          {self.command_kernel_ms:6.3f} ms per axis per simulated s "
                   f"(end to end / it: {e2e / self.command_kernel_ms:4.2f}x)"),
-                  f"plain-Python loop (one axis):      {self.python_ms:6.2f} ms per simulated s",
+                  f"plain-Python loop (one axis):      {self.python_ms:6.2f} ms per simulated s (bench_engine's loop)",
+                  (f"plain-Python loop, the command's own x axis: {self.own_python_ms:6.2f} ms wall, "
+                   f"{self.own_python_cpu_ms:6.2f} ms CPU per simulated s (compiled: {self.own_kernel_ms:6.3f} ms; "
+                   f"Python / compiled {self.own_python_ms / self.own_kernel_ms:5.1f}x)"),
                   (f"end to end ({self.durations[0]:g} -> {self.durations[-1]:g} s): {e2e:6.3f} ms wall, "
                    f"{self.end_to_end_cpu_ms():6.3f} ms CPU per axis per simulated s (target <= 1 ms)"),
                   (f"end to end / kernel: {e2e / self.kernel_ms:5.2f}x; Python loop / end to end: "
-                   f"{self.python_ratio():5.1f}x (target >= 50x)"),
+                   f"{self.python_ratio():5.1f}x (bench_engine's loop), {self.own_python_ratio():5.1f}x (the "
+                   "command's own scenario) (target >= 50x)"),
                   (f"the same from CPU times: kernel {self.kernel_cpu_ms:6.3f} ms, Python loop "
                    f"{self.python_cpu_ms:6.2f} ms per simulated s; end to end / kernel "
                    f"{self.end_to_end_cpu_ms() / self.kernel_cpu_ms:5.2f}x, Python loop / end to end "
-                   f"{self.python_cpu_ms / self.end_to_end_cpu_ms():5.1f}x"),
+                   f"{self.python_cpu_ms / self.end_to_end_cpu_ms():5.1f}x (bench_engine's), "
+                   f"{self.own_python_cpu_ms / self.end_to_end_cpu_ms():5.1f}x (the command's own)"),
                   "start-up (best wall, best CPU):"]
         lines += [f"  python -m ident {c:26s} {t:6.3f} s wall, {self.startup_cpu.get(c, float('nan')):6.3f} s CPU "
                   "(target < 0.5 s)" for c, t in self.startup.items()]
@@ -334,7 +374,7 @@ def _measure(durations: Sequence[float], repeat: int, python_seconds: float, ker
     # Round robin over the durations and the two loops, so that a load on the machine hits
     # every figure alike; the best of each.
     walls, cpus = [float("inf")] * len(durations), [float("inf")] * len(durations)
-    kernel = python = kernel_cpu = python_cpu = float("inf")
+    kernel = python = kernel_cpu = python_cpu = own = own_cpu = own_c = float("inf")
     for _ in range(repeat):
         for i, d in enumerate(durations):
             wall, cpu = validate_times(d, env)
@@ -343,6 +383,9 @@ def _measure(durations: Sequence[float], repeat: int, python_seconds: float, ker
         kernel, kernel_cpu = min(kernel, wall), min(kernel_cpu, cpu)
         wall, cpu = loop_costs("python", python_seconds, 1)
         python, python_cpu = min(python, wall), min(python_cpu, cpu)
+        wall, cpu = command_loop_costs("python", python_seconds, 1)
+        own, own_cpu = min(own, wall), min(own_cpu, cpu)
+        own_c = min(own_c, command_loop_costs("c", python_seconds, 3)[0])
     command = command_kernel_ms(durations[-1], repeat)
     timed = {" ".join(c): command_times(c, repeat, env) for c in STARTUP_COMMANDS}
     timed[BEFORE_SIMULATION] = before_simulation_times(repeat, env)
@@ -350,7 +393,7 @@ def _measure(durations: Sequence[float], repeat: int, python_seconds: float, ker
     steps = step_costs(durations[0], 3 * repeat) if with_stages else {}
     return Figures(tuple(durations), tuple(walls), tuple(cpus), kernel, python, command,
                    {k: v[0] for k, v in timed.items()}, kernel_cpu, python_cpu, {k: v[1] for k, v in timed.items()},
-                   stages, (load, os.getloadavg()[0]), repeat, steps)
+                   stages, (load, os.getloadavg()[0]), repeat, steps, own, own_cpu, own_c)
 
 
 def main() -> None:
