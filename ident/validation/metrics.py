@@ -184,24 +184,27 @@ def sos_filter(sos: NDArray[np.float64], x: NDArray[np.float64], zi: NDArray[np.
     return _filter_blocks(sos, _blocks(x, 2 * len(sos)), x.shape[1], zi)
 
 
-def _blocks(x: NDArray[np.float64], m: int) -> NDArray[np.float64]:
+def _blocks(x: NDArray[np.float64], m: int, out: NDArray[np.float64] | None = None) -> NDArray[np.float64]:
     """The rows of ``x`` in blocks of :data:`BLOCK` samples, one row of ``BLOCK + m`` per block (its
-    inputs, zero-padded at the end of the last; ``m`` columns for the block's start state)."""
+    inputs, zero-padded at the end of the last; ``m`` columns for the block's start state, which
+    :func:`_filter_blocks` writes), into ``out`` when given (a buffer of the same layout)."""
     rows, n = x.shape
     length = BLOCK
     nb = -(-n // length)
-    buf = np.zeros((rows * nb, length + m))
+    buf = np.zeros((rows * nb, length + m)) if out is None else out
     blocks, full = buf.reshape(rows, nb, length + m), n // length
     blocks[:, :full, :length] = x[:, :full * length].reshape(rows, full, length)
     if n > full * length:
         blocks[:, full, :n - full * length] = x[:, full * length:]
+        blocks[:, full, n - full * length:length] = 0.0
     return buf
 
 
-def _filter_blocks(sos: NDArray[np.float64], buf: NDArray[np.float64], n: int, zi: NDArray[np.float64]
-                   ) -> NDArray[np.float64]:
+def _filter_blocks(sos: NDArray[np.float64], buf: NDArray[np.float64], n: int, zi: NDArray[np.float64],
+                   out: NDArray[np.float64] | None = None) -> NDArray[np.float64]:
     """:func:`sos_filter` of the rows that :func:`_blocks` laid out in ``buf`` (``n`` samples a row;
-    ``buf``'s state columns are overwritten)."""
+    ``buf``'s state columns are overwritten): a view of the first ``n`` columns of the rows of
+    whole blocks, which are ``out`` when given (an earlier result of the same layout)."""
     a_mat, b_vec, c_vec, d = _state_space(sos)
     m, length = len(b_vec), BLOCK
     nb = -(-n // length)
@@ -229,7 +232,8 @@ def _filter_blocks(sos: NDArray[np.float64], buf: NDArray[np.float64], n: int, z
             state[shift:] += _product(state[:-shift], power)
             shift, power = 2 * shift, power @ power
         buf[r * nb:(r + 1) * nb, length:] = state
-    return _product(buf, weights).reshape(rows, nb * length)[:, :n]
+    whole = None if out is None else out.reshape(rows * nb, length)
+    return _product(buf, weights, whole).reshape(rows, nb * length)[:, :n]
 
 
 def sos_filtfilt(sos: NDArray[np.float64], x: NDArray[np.float64], padlen: int) -> NDArray[np.float64]:
@@ -265,13 +269,14 @@ def sos_filtfilt(sos: NDArray[np.float64], x: NDArray[np.float64], padlen: int) 
     a_mat, b_vec, _, _ = _state_space(sos)
     m, n = len(b_vec), ext.shape[1]
     steady = np.linalg.solve(np.eye(m) - a_mat, b_vec)  # the delays at unit constant input
-    # Each signal is freed once laid out in blocks: about two records of memory a row at a time.
+    # The extension is freed once laid out in blocks; the backward pass reuses the forward pass'
+    # blocks and output (fresh memory costs more than the arithmetic): about 2.3 records a row.
     zi, buf = steady * ext[:, :1], _blocks(ext, m)
     del ext
     y = _filter_blocks(sos, buf, n, zi)
-    zi, buf = steady * y[:, -1:], _blocks(y[:, ::-1], m)
-    del y
-    y = _filter_blocks(sos, buf, n, zi)[:, ::-1]
+    zi = steady * y[:, -1:]
+    _blocks(y[:, ::-1], m, out=buf)
+    y = _filter_blocks(sos, buf, n, zi, out=y.base)[:, ::-1]
     return y[:, padlen:y.shape[1] - padlen]
 
 
