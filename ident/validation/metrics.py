@@ -286,12 +286,14 @@ products, so the rows use the cores; the numbers are those of one thread)."""
 
 
 def chattering_indices(u: NDArray[np.float64] | Sequence[NDArray[np.float64]], sample_time: float,
-                       cutoff_hz: float = CHATTER_CUTOFF_HZ) -> NDArray[np.float64]:
+                       cutoff_hz: float = CHATTER_CUTOFF_HZ, parallel: bool = True) -> NDArray[np.float64]:
     """:func:`chattering_index` of each row of ``u`` [N].
 
-    Short rows are filtered together; rows of :data:`PARALLEL_SAMPLES` or more in threads. ``u``
-    may be a list of equally long rows (e.g. views of the runs' forces): long ones are then
-    filtered without a stacked copy (the same numbers).
+    Short rows are filtered together; rows of :data:`PARALLEL_SAMPLES` or more one at a time,
+    in threads unless ``parallel`` is False (then one after the other in this thread, reusing
+    the memory: for a caller that keeps the other core busy). ``u`` may be a list of equally
+    long rows (e.g. views of the runs' forces): long ones are then filtered without a stacked
+    copy. The numbers are the same either way.
 
     Examples
     --------
@@ -319,8 +321,8 @@ def chattering_indices(u: NDArray[np.float64] | Sequence[NDArray[np.float64]], s
         high *= high
         return np.sqrt(np.mean(high, axis=1))
 
-    if not apart:
-        return indices(groups[0])
+    if not apart or not parallel:
+        return np.concatenate([indices(group) for group in groups])
     from concurrent.futures import ThreadPoolExecutor
 
     with ThreadPoolExecutor(max_workers=workers) as pool:

@@ -396,11 +396,12 @@ def _evaluate(scenario: Scenario, rx: ClosedLoopResponse, ry: ClosedLoopResponse
     window = scenario.glitch_window or 0.05 * (ref.t[-1] - ref.evaluate_from)
     if is_sorted(ref.t) and all(tr >= ref.evaluate_from for tr in ref.reversals):
         # The evaluation window is a slice: its figures in chunks, no array of the record's length,
-        # while the chattering filter runs in other threads (the forces as views: no stacked copy).
+        # while the chattering filter runs in another thread, one axis after the other (the forces
+        # as views: no stacked copy; the second axis reuses the first one's memory).
         start = int(np.searchsorted(ref.t, ref.evaluate_from))
         with ThreadPoolExecutor(max_workers=1) as pool:
             filtering = pool.submit(chattering_indices, [rx.motor_force[start:], ry.motor_force[start:]],
-                                    scenario.sample_time)
+                                    scenario.sample_time, parallel=False)
             w = window_figures(ref.t, start, (rx.reference, ry.reference), (rx.position, ry.position),
                                (rx.motor_force, ry.motor_force), ref.radius if ref.kind == "circle" else None,
                                ref.reversals, window)
