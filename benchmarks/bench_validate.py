@@ -25,6 +25,11 @@ Measures, in one run:
    shortest and the longest duration; each step's cost per axis per simulated second is the
    difference of the two over the difference of the durations.
 
+With ``--other-tree DIR`` (e.g. a checkout of the commit before a change), the command is
+first timed in that checkout and in this one alternately, command by command, best of
+``--repeat`` each, with the CPU, system time and peak memory of each child
+(:func:`compare_trees`).
+
 The load average (``os.getloadavg``) is printed at the start and at the end: on a shared
 machine, compare the ratios of one run, and CPU times beside wall times.
 
@@ -396,11 +401,59 @@ def _measure(durations: Sequence[float], repeat: int, python_seconds: float, ker
                    stages, (load, os.getloadavg()[0]), repeat, steps, own, own_cpu, own_c)
 
 
+def tree_times(tree: Path, duration: float, env: Mapping[str, str]) -> tuple[float, float, float, float]:
+    """Wall, CPU (user + system), system time [s] and peak resident memory [MB] of one
+    ``ident validate --controller smc --duration D`` run in the checkout ``tree``."""
+    with tempfile.TemporaryDirectory() as tmp:
+        t0 = time.perf_counter()
+        child = subprocess.Popen([sys.executable, "-m", "ident", "validate", "--controller", "smc", "--duration",
+                                  f"{duration:g}", "--out", os.path.join(tmp, "out")], cwd=tree, env=env,
+                                 stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+        _, status, usage = os.wait4(child.pid, 0)
+        wall = time.perf_counter() - t0
+    if status != 0:
+        raise RuntimeError(f"ident validate failed in {tree} (status {status})")
+    return wall, usage.ru_utime + usage.ru_stime, usage.ru_stime, usage.ru_maxrss / 1024
+
+
+def compare_trees(other: Path, durations: Sequence[float], repeat: int) -> str:
+    """The command in another checkout (e.g. the commit before a change) and in this one, run
+    alternately command by command (the same load for both), best of ``repeat``: a table."""
+    trees = {"other": other.resolve(), "this": ROOT}
+    best = {(k, d): [float("inf")] * 4 for k in trees for d in durations}
+    with tempfile.TemporaryDirectory() as cache:
+        env = child_env(cache)
+        for tree in trees.values():  # warm each tree's bytecode cache
+            tree_times(tree, durations[0], env)
+        load = os.getloadavg()[0]
+        for _ in range(repeat):
+            for d in durations:
+                for k, tree in trees.items():
+                    best[(k, d)] = [min(a, b) for a, b in zip(best[(k, d)], tree_times(tree, d, env))]
+    lines = [f"ident validate --controller smc --duration D in {other} (other) and here (this), alternately, "
+             f"best of {repeat}; load {load:.2f} -> {os.getloadavg()[0]:.2f}"]
+    for k in trees:
+        lines += [f"  {k:5s} D = {d:5g} s: {w:6.2f} s wall, {c:6.2f} s CPU ({s:5.2f} system), maxrss {m:5.0f} MB"
+                  for d in durations for w, c, s, m in [best[(k, d)]]]
+        (w0, c0, s0, m0), d0 = best[(k, durations[0])], durations[0]
+        for d in durations[1:]:
+            w, c, s, m = best[(k, d)]
+            scale = 1e3 / ((d - d0) * 2)  # seconds more -> ms per axis per simulated s
+            lines.append(f"  {k:5s} D = {d0:g} -> {d:g}: {(w - w0) * scale:6.3f} ms wall, {(c - c0) * scale:6.3f} "
+                         f"ms CPU ({(s - s0) * scale:6.3f} system) per axis per simulated s; "
+                         f"{(m - m0) * 2**20 / ((d - d0) * 2 * 1e4):5.0f} bytes per sample per axis (maxrss)")
+    return "\n".join(lines)
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--durations", type=float, nargs="+", default=[3.0, 23.0, 103.0])
     parser.add_argument("--repeat", type=int, default=3)
+    parser.add_argument("--other-tree", type=Path, default=None, metavar="DIR",
+                        help="also time the command in this checkout, alternately with this one")
     args = parser.parse_args()
+    if args.other_tree is not None:
+        print(compare_trees(args.other_tree, sorted(args.durations), args.repeat))
     print(measure(sorted(args.durations), args.repeat).report())
 
 
