@@ -307,8 +307,9 @@ def encoder_noise(scenario: Scenario) -> NDArray[np.float64]:
 
     Examples
     --------
-    >>> from ident.validation.build import ScenarioOptions, build_scenario
-    >>> scenario = build_scenario("fitting/gms.json", ScenarioOptions(duration=1.0)).scenario
+    >>> from ident.validation.references import circle_reference
+    >>> plant = AxisPlant()
+    >>> scenario = Scenario(circle_reference(0.01, 0.25, 1e-3), plant, DesignModel(1.0, 0.0, plant.friction))
     >>> noise = encoder_noise(scenario)
     >>> noise.shape == (2, len(scenario.reference.t)), bool(np.array_equal(noise, encoder_noise(scenario)))
     (True, True)
