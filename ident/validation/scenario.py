@@ -17,6 +17,7 @@ from dataclasses import dataclass, field, replace
 from typing import Any
 
 import numpy as np
+from numpy.typing import NDArray
 
 from ident.control import registry
 from ident.control.feedforward import friction_feedforward
@@ -39,6 +40,7 @@ from ident.validation.metrics import (
     per_revolution_text,
     reduction_pct,
     rms,
+    window_figures,
 )
 from ident.validation.references import Reference
 
@@ -262,8 +264,7 @@ def check_feasible(scenario: Scenario) -> None:
     """
     ref = scenario.reference
     plants = scenario.plants
-    needs = [float(np.max(plant.mass * np.abs(a) + plant.damping * np.abs(v) + np.abs(plant.friction.static.force(v))))
-             for plant, v, a in zip(plants, (ref.vx, ref.vy), (ref.ax, ref.ay))]
+    needs = [force_needed(plant, v, a) for plant, v, a in zip(plants, (ref.vx, ref.vy), (ref.ax, ref.ay))]
     over = [i for i in range(2) if needs[i] > plants[i].force_limit]
     if over:
         i = max(over, key=lambda j: needs[j])
@@ -274,15 +275,61 @@ def check_feasible(scenario: Scenario) -> None:
         )
 
 
-def axis_runs(scenario: Scenario, spec: RunSpec) -> list[ClosedLoopRun]:
+FEASIBILITY_CHUNK = 1 << 14
+"""Samples of one chunk of :func:`force_needed` (its temporaries stay in the cache)."""
+
+
+def force_needed(plant: AxisPlant, v: NDArray[np.float64], a: NDArray[np.float64]) -> float:
+    """Peak force ``mass |a| + damping |v| + |F_ss(v)|`` of a reference on a plant [N].
+
+    Computed in chunks of :data:`FEASIBILITY_CHUNK` samples: the same number as over the
+    whole record (a peak does not depend on the order), without its temporaries.
+
+    Examples
+    --------
+    >>> from ident.models import AxisPlant
+    >>> plant = AxisPlant()
+    >>> v = np.linspace(-0.1, 0.1, 50_001)
+    >>> force_needed(plant, v, np.zeros_like(v)) == float(np.max(np.abs(plant.friction.static.force(v))))
+    True
+    """
+    peak = -math.inf
+    for lo in range(0, len(v), FEASIBILITY_CHUNK):
+        vc, ac = v[lo:lo + FEASIBILITY_CHUNK], a[lo:lo + FEASIBILITY_CHUNK]
+        need = plant.mass * np.abs(ac) + plant.damping * np.abs(vc) + np.abs(plant.friction.static.force(vc))
+        peak = float(np.maximum(peak, need.max()))
+    return peak
+
+
+def encoder_noise(scenario: Scenario) -> NDArray[np.float64]:
+    """The encoder noise of the x and the y axis [m], shape (2, samples): the scenario's seed, the
+    same draws for every run.
+
+    Examples
+    --------
+    >>> from ident.validation.references import circle_reference
+    >>> plant = AxisPlant()
+    >>> scenario = Scenario(circle_reference(0.01, 0.25, 1e-3), plant, DesignModel(1.0, 0.0, plant.friction))
+    >>> noise = encoder_noise(scenario)
+    >>> noise.shape == (2, len(scenario.reference.t)), bool(np.array_equal(noise, encoder_noise(scenario)))
+    (True, True)
+    """
+    # Drawn into its array and scaled in place: the numbers of position_noise * standard_normal, one array.
+    noise = np.empty((2, len(scenario.reference.t)))
+    np.random.default_rng(scenario.seed).standard_normal(out=noise)
+    noise *= scenario.position_noise
+    return noise
+
+
+def axis_runs(scenario: Scenario, spec: RunSpec, noise: NDArray[np.float64] | None = None) -> list[ClosedLoopRun]:
     """The two single-axis closed-loop runs (x, y) of one controller on the scenario.
 
     Each axis' controller is designed on its own design model (gains placed by its mass),
-    its feedforward computed from that model.
+    its feedforward computed from that model; ``noise`` is the scenario's
+    :func:`encoder_noise` when the caller has it already (drawn here otherwise).
     """
     ref = scenario.reference
-    rng = np.random.default_rng(scenario.seed)
-    noise = scenario.position_noise * rng.standard_normal((2, len(ref.t)))
+    noise = encoder_noise(scenario) if noise is None else noise
     runs = []
     controllers: dict[tuple[int, float], Any] = {}
     for axis, (plant, design, r, v, a) in enumerate(zip(scenario.plants, scenario.designs, (ref.x, ref.y),
@@ -290,7 +337,9 @@ def axis_runs(scenario: Scenario, spec: RunSpec) -> list[ClosedLoopRun]:
         key = (id(design), plant.force_limit)
         if key not in controllers:
             controllers[key] = build_controller(spec, design, plant.force_limit)
-        ff = friction_feedforward(design.friction, spec.feedforward, ref.t, r, v)
+        # No feedforward is no array (the engine adds none), not a record of zeros.
+        ff = (None if spec.feedforward == "none"
+              else friction_feedforward(design.friction, spec.feedforward, ref.t, r, v))
         runs.append(ClosedLoopRun(
             plant, controllers[key], r, scenario.sample_time, substeps=scenario.substeps, reference_velocity=v,
             reference_acceleration=a, feedforward_force=ff, position_noise=noise[axis],
@@ -301,9 +350,11 @@ def axis_runs(scenario: Scenario, spec: RunSpec) -> list[ClosedLoopRun]:
     return runs
 
 
-def run_one(scenario: Scenario, spec: RunSpec, executor: Executor | None = None) -> RunResult:
-    """Simulate both axes of one controller (in parallel on ``executor``) and evaluate it."""
-    rx, ry = simulate_batch(axis_runs(scenario, spec), executor, chunk_size=1)
+def run_one(scenario: Scenario, spec: RunSpec, executor: Executor | None = None,
+            noise: NDArray[np.float64] | None = None) -> RunResult:
+    """Simulate both axes of one controller (in parallel on ``executor``) and evaluate it
+    (``noise``: the scenario's :func:`encoder_noise`, when the caller has it)."""
+    rx, ry = simulate_batch(axis_runs(scenario, spec, noise), executor, chunk_size=1)
     metrics, axes = _evaluate(scenario, rx, ry)
     return RunResult(spec, rx, ry, metrics, axes)
 
@@ -343,40 +394,52 @@ def _evaluate(scenario: Scenario, rx: ClosedLoopResponse, ry: ClosedLoopResponse
               ) -> tuple[RunMetrics, tuple[AxisMetrics, AxisMetrics]]:
     """The run's metrics and each axis' figures (one filtering pass for both)."""
     ref = scenario.reference
-    # The evaluation window: a slice of an increasing time base (no copies), a mask otherwise.
-    keep = slice(int(np.searchsorted(ref.t, ref.evaluate_from)), None) if is_sorted(ref.t) \
-        else ref.t >= ref.evaluate_from
-    ex, ey = rx.error[keep], ry.error[keep]
-    norm = np.hypot(ex, ey)
-    if ref.kind == "circle":
-        ce = contour_error(rx.position, ry.position, ref.radius)
-    else:
-        ce = rx.error
     window = scenario.glitch_window or 0.05 * (ref.t[-1] - ref.evaluate_from)
-    glitches = glitch_heights(ref.t, ce, ref.reversals, window)
-    forces = np.stack([rx.motor_force[keep], ry.motor_force[keep]])
-    # Both axes through one filtering pass; their chattering indices pooled by RMS.
-    indices = chattering_indices(forces, scenario.sample_time)
+    if is_sorted(ref.t) and all(tr >= ref.evaluate_from for tr in ref.reversals):
+        # The evaluation window is a slice: its figures in chunks, no array of the record's length,
+        # while the chattering filter runs in another thread, one axis after the other (the forces
+        # as views: no stacked copy; the second axis reuses the first one's memory).
+        start = int(np.searchsorted(ref.t, ref.evaluate_from))
+        with ThreadPoolExecutor(max_workers=1) as pool:
+            filtering = pool.submit(chattering_indices, [rx.motor_force[start:], ry.motor_force[start:]],
+                                    scenario.sample_time, parallel=False)
+            w = window_figures(ref.t, start, (rx.reference, ry.reference), (rx.position, ry.position),
+                               (rx.motor_force, ry.motor_force), ref.radius if ref.kind == "circle" else None,
+                               ref.reversals, window)
+            indices = filtering.result()
+        figures = (w.rms_error, w.max_error, w.rms_error_x, w.rms_error_y, w.max_error_x, w.max_error_y,
+                   w.contour_rms, w.contour_max, w.control_effort)
+        glitches = np.array(w.glitches)
+    else:
+        keep = ref.t >= ref.evaluate_from
+        ex, ey = rx.error[keep], ry.error[keep]
+        norm = np.hypot(ex, ey)
+        ce = contour_error(rx.position, ry.position, ref.radius) if ref.kind == "circle" else rx.error
+        glitches = glitch_heights(ref.t, ce, ref.reversals, window)
+        forces = np.stack([rx.motor_force[keep], ry.motor_force[keep]])
+        figures = (rms(norm), float(norm.max()), rms(ex), rms(ey), float(np.abs(ex).max()), float(np.abs(ey).max()),
+                   rms(ce[keep]), float(np.abs(ce[keep]).max()), rms(forces.ravel()))
+        indices = chattering_indices(forces, scenario.sample_time)
+    # Both axes' chattering indices pooled by RMS.
     chatter = math.sqrt(0.5 * float(np.sum(indices ** 2)))
-    u = forces.ravel()
+    rms_all, max_all, rms_x, rms_y, max_x, max_y, c_rms, c_max, effort = figures
     metrics = RunMetrics(
-        rms_error=rms(norm), max_error=float(norm.max()), rms_error_x=rms(ex), rms_error_y=rms(ey),
-        max_error_x=float(np.abs(ex).max()), max_error_y=float(np.abs(ey).max()),
-        contour_rms=rms(ce[keep]), contour_max=float(np.abs(ce[keep]).max()),
+        rms_error=rms_all, max_error=max_all, rms_error_x=rms_x, rms_error_y=rms_y,
+        max_error_x=max_x, max_error_y=max_y, contour_rms=c_rms, contour_max=c_max,
         glitches=tuple(float(g) for g in glitches), glitch_mean=float(np.mean(glitches)),
-        chattering=chatter, control_effort=rms(u),
+        chattering=chatter, control_effort=effort,
         glitch_per_revolution=glitch_per_revolution(glitches, ref.kind),
     )
     owners = reversal_axes(ref)
     notes = scenario.plant_notes
     axes = []
-    for i, (name, error, design) in enumerate(zip(AXES, (ex, ey), scenario.designs)):
+    for i, (name, error, peak, design) in enumerate(zip(AXES, (rms_x, rms_y), (max_x, max_y), scenario.designs)):
         own = tuple(float(g) for g, owner in zip(glitches, owners) if owner == name)
         sources: dict[str, Any] = {"design": dict(design.sources)}
         if len(notes) == 2:
             sources["plant"] = notes[i]
-        axes.append(AxisMetrics(name, own, float(np.mean(own)) if own else None, rms(error),
-                                float(np.abs(error).max()), float(indices[i]), sources))
+        axes.append(AxisMetrics(name, own, float(np.mean(own)) if own else None, error, peak, float(indices[i]),
+                                sources))
     return metrics, (axes[0], axes[1])
 
 
@@ -484,12 +547,15 @@ def run_validation(
     base = baseline or ("pid" if "pid" in labels else labels[0])
     if base not in labels:
         raise InputError(f"The 'baseline' parameter must be one of the run labels {labels}. Got {base!r} instead.")
-    check_feasible(scenario)
     runs: dict[str, RunResult] = {}
     with contextlib.ExitStack() as stack:
+        # The noise of every run, drawn once, beside the feasibility check (numpy releases the GIL).
+        drawing = stack.enter_context(ThreadPoolExecutor(max_workers=1)).submit(encoder_noise, scenario)
+        check_feasible(scenario)
+        noise = drawing.result()
         pool = executor or stack.enter_context(ThreadPoolExecutor(max_workers=2))
         for i, spec in enumerate(specs):
-            runs[spec.label] = run_one(scenario, spec, pool)
+            runs[spec.label] = run_one(scenario, spec, pool, noise)
             if progress:
                 progress(i + 1, len(specs), spec.label)
     check_converged(runs)
