@@ -22,7 +22,7 @@
 #include <stddef.h>
 #include <stdint.h>
 
-#define IDENT_KERNEL_ABI 2
+#define IDENT_KERNEL_ABI 3
 
 /* Kind numbers: the #define block that ident/kernels/layout.py (c_header) prepends to
  * this file at build time, the one table of both backends. */
@@ -547,19 +547,11 @@ int ident_gradient(const double *f, int64_t n, double dx, double *out)
 
 /* ---- one call for simulate_closed_loop ------------------------------------------ */
 
-/* Fills out[8 n] = t, v_ref, a_ref, x, y, v, u, f (rows of n samples): t[k] = k Ts as
- * numpy.arange(n) * Ts; v_ref and a_ref are copied, or numpy.gradient of r and of v_ref
- * when NULL; then the closed loop. Other arguments as ident_closed_loop. */
-int ident_simulate(int fk, const double *fp, double *fs, int ck, const double *cp, double *cs,
-                   const double *ob, double *obs, const double *rp, double *rs, const double *lp,
-                   double *ls, double command_scale, double mass, double damping, double u_max,
-                   double Ts, int substeps, int64_t n, const double *r, const double *v_ref,
-                   const double *a_ref, const double *u_ff, const double *f_ext,
-                   const double *y_noise, double quantum, double x0, double *out)
+/* Rows t, v_ref, a_ref of out[8 n]: t[k] = k Ts as numpy.arange(n) * Ts; v_ref and a_ref
+ * copied, or numpy.gradient of r and of v_ref when NULL. */
+static void prepare_signals(double Ts, int64_t n, const double *r, const double *v_ref, const double *a_ref,
+                            double *out)
 {
-    if (n < 2) {
-        return -1;
-    }
     double *t = out, *vr = out + n, *ar = out + 2 * n;
     for (int64_t k = 0; k < n; k++) {
         t[k] = (double)k * Ts;
@@ -578,10 +570,24 @@ int ident_simulate(int fk, const double *fp, double *fs, int ck, const double *c
     } else {
         ident_gradient(vr, n, Ts, ar);
     }
+}
+
+/* Fills out[8 n] = t, v_ref, a_ref, x, y, v, u, f (rows of n samples): prepare_signals,
+ * then the closed loop. Other arguments as ident_closed_loop. */
+int ident_simulate(int fk, const double *fp, double *fs, int ck, const double *cp, double *cs,
+                   const double *ob, double *obs, const double *rp, double *rs, const double *lp,
+                   double *ls, double command_scale, double mass, double damping, double u_max,
+                   double Ts, int substeps, int64_t n, const double *r, const double *v_ref,
+                   const double *a_ref, const double *u_ff, const double *f_ext,
+                   const double *y_noise, double quantum, double x0, double *out)
+{
+    if (n < 2) {
+        return -1;
+    }
+    prepare_signals(Ts, n, r, v_ref, a_ref, out);
     return ident_closed_loop(fk, fp, fs, ck, cp, cs, ob, obs, rp, rs, lp, ls, command_scale, mass, damping,
-                             u_max, Ts, substeps, n,
-                             r, vr, ar, u_ff, f_ext, y_noise, quantum, x0, out + 3 * n,
-                             out + 4 * n, out + 5 * n, out + 6 * n, out + 7 * n);
+                             u_max, Ts, substeps, n, r, out + n, out + 2 * n, u_ff, f_ext, y_noise, quantum, x0,
+                             out + 3 * n, out + 4 * n, out + 5 * n, out + 6 * n, out + 7 * n);
 }
 
 /* ---- loop of a measured experiment (ident/simulation/engine.py: run_loop) ------ */
@@ -634,12 +640,217 @@ static inline void static_exact_step(const model_t *m, double *px, double *pv, d
     *pv = v;
 }
 
-/* The one closed loop (ident/simulation/engine.py: run_closed_loop). Per sample: the
- * encoder (noise, quantum), the loop's FIR, the controller, the repetitive controller, the
- * observer, the force limit u_max; with loop properties the command (times command_scale)
- * through the delay line, the loop's saturation and the drive gain, the previous command
- * acting for lag sub-steps; then the plant with f_ext per sample (or per sub-step), by
- * semi-implicit Euler, or exactly for a static map with `exact`. */
+/* The arguments of one closed loop (ident/simulation/engine.py: run_closed_loop), as
+ * ident_simulate_many receives them (ident/kernels/native.py: RUN_FIELDS mirrors it). */
+typedef struct {
+    const double *fp;
+    double *fs;
+    const double *cp;
+    double *cs;
+    const double *ob;
+    double *obs;
+    const double *rp;
+    double *rs;
+    const double *lp;
+    double *ls;
+    const double *r, *v_ref, *a_ref, *u_ff, *f_ext, *y_noise;
+    double *out_x, *out_y, *out_v, *out_u, *out_f;
+    double command_scale, mass, damping, u_max, Ts, quantum, x0;
+    int64_t n;
+    int32_t fk, ck, substeps, per_substep, exact, reserved;
+} ident_run_t;
+
+/* One loop in flight: its arguments, the plant's state (x, v, F) between samples and the
+ * constants of the run. Several lanes stepped in turn are independent chains, which the
+ * core's pipeline overlaps; each lane computes exactly what it computes alone. */
+typedef struct {
+    ident_run_t a;
+    model_t model;
+    double x, v, F, h, inv_m, gain, u_sat;
+    int looped, n_delay, lag, n_taps, observer, exact_static;
+    double *hist, *line;
+} lane_t;
+
+/* The sample of a lane is inlined into each loop that steps lanes, so that the lanes' states
+ * live in registers (this section is not exported: the attribute is no concern of C99). */
+#if defined(__GNUC__)
+#define LANE_INLINE static inline __attribute__((always_inline))
+#else
+#define LANE_INLINE static inline
+#endif
+
+/* Starts a lane (the friction at rest); -1 for an unknown friction or controller kind. */
+static inline int lane_start(lane_t *L, const ident_run_t *a)
+{
+    if (a->fk < STATIC || a->fk > IDENT_KIND_FRICTION_MAX || !control_known(a->ck) || a->substeps < 1) {
+        return -1;
+    }
+    L->a = *a;
+    const double *lp = a->lp;
+    double *ls = a->ls;
+    L->looped = lp != NULL && ls != NULL;
+    L->gain = L->looped ? lp[0] : 1.0;
+    L->u_sat = L->looped ? lp[1] : INFINITY;
+    L->n_delay = L->looped ? (int)lp[2] : 0;
+    L->lag = L->looped ? (int)lp[3] : 0;
+    L->n_taps = L->looped ? (int)lp[4] : 1;
+    L->h = a->Ts / a->substeps;
+    L->x = a->x0;
+    L->v = 0.0;
+    L->model = model_of(a->fp);
+    L->F = friction_step(a->fk, &L->model, a->fs, 0.0, 0.0);
+    L->inv_m = 1.0 / a->mass;
+    L->observer = a->ob != NULL && a->ob[0] != 0.0;
+    L->exact_static = a->exact && a->fk == STATIC;
+    L->hist = L->looped ? ls + 3 : NULL;
+    L->line = L->looped ? ls + 3 + L->n_taps - 1 : NULL;
+    return 0;
+}
+
+/* The one closed loop (ident/simulation/engine.py: run_closed_loop), sample k of a lane. Per
+ * sample: the encoder (noise, quantum), the loop's FIR, the controller, the repetitive
+ * controller, the observer, the force limit u_max; with loop properties the command (times
+ * command_scale) through the delay line, the loop's saturation and the drive gain, the
+ * previous command acting for lag sub-steps; then the plant with f_ext per sample (or per
+ * sub-step), by semi-implicit Euler, or exactly for a static map with `exact`. */
+LANE_INLINE void lane_sample(lane_t *L, int64_t k)
+{
+    const ident_run_t *a = &L->a;
+    const int fk = a->fk, substeps = a->substeps, per_substep = a->per_substep, looped = L->looped;
+    const double *fp = a->fp, *lp = a->lp;
+    double *fs = a->fs, *ls = a->ls;
+    const double *f_ext = a->f_ext;
+    const double h = L->h, inv_m = L->inv_m, damping = a->damping, u_max = a->u_max, Ts = a->Ts;
+    const int lag = L->lag, n_taps = L->n_taps;
+    model_t *m = &L->model;
+    double x = L->x, v = L->v, F = L->F;
+    double y = a->y_noise ? x + a->y_noise[k] : x;
+    if (a->quantum > 0.0) {
+        y = a->quantum * floor(y / a->quantum + 0.5);
+    }
+    if (looped) {
+        double *hist = L->hist;
+        if (ls[0] != 0.0) {
+            for (int i = 0; i < n_taps - 1; i++) {
+                hist[i] = y;
+            }
+            ls[0] = 0.0;
+        }
+        const double ym = y;
+        y = lp[5] * ym;
+        for (int i = 1; i < n_taps; i++) {
+            y += lp[5 + i] * hist[i - 1];
+        }
+        for (int i = n_taps - 2; i > 0; i--) {
+            hist[i] = hist[i - 1];
+        }
+        if (n_taps > 1) {
+            hist[0] = ym;
+        }
+    }
+    const double uff = a->u_ff ? a->u_ff[k] : 0.0;
+    const double r = a->r[k];
+    double u = control_step(a->ck, a->cp, a->cs, r, a->v_ref[k], a->a_ref[k], y, uff, Ts);
+    if (a->rp && a->rs) {
+        u += repetitive_step(a->rp, a->rs, r - y);
+    }
+    if (L->observer) {
+        const double *ob = a->ob;
+        double *obs = a->obs;
+        const double m_hat = ob[1], d_hat = ob[2], l1 = ob[3], l2 = ob[4], l3 = ob[5];
+        if (obs[3] != 0.0) {
+            obs[0] = y;
+            obs[3] = 0.0;
+        }
+        u += obs[2];
+        if (u > u_max) {
+            u = u_max;
+        } else if (u < -u_max) {
+            u = -u_max;
+        }
+        const double ex = y - obs[0];
+        const double x_hat = obs[0], v_hat = obs[1];
+        obs[0] = x_hat + Ts * (v_hat + l1 * ex);
+        obs[1] = v_hat + Ts * ((u - d_hat * v_hat - obs[2]) / m_hat + l2 * ex);
+        obs[2] -= Ts * m_hat * l3 * ex;
+    }
+    if (u > u_max) {
+        u = u_max;
+    } else if (u < -u_max) {
+        u = -u_max;
+    }
+    double force_prev = u, force = u;
+    if (looped) {
+        u = u * a->command_scale;
+        if (L->n_delay > 0) {
+            double *line = L->line;
+            const int j = (int)ls[1];
+            const double held = line[j];
+            line[j] = u;
+            u = held;
+            ls[1] = (double)((j + 1) % L->n_delay);
+        }
+        if (u > L->u_sat) {
+            u = L->u_sat;
+        } else if (u < -L->u_sat) {
+            u = -L->u_sat;
+        }
+        force_prev = L->gain * ls[2];
+        force = L->gain * u;
+        ls[2] = u;
+    }
+    a->out_x[k] = x;
+    a->out_y[k] = y;
+    a->out_v[k] = v;
+    a->out_u[k] = u;
+    a->out_f[k] = F;
+    if (L->exact_static) {
+        for (int i = 0; i < substeps; i++) {
+            const double fi = i < lag ? force_prev : force;
+            const double fe = f_ext ? (per_substep ? f_ext[k * substeps + i] : f_ext[k]) : 0.0;
+            static_exact_step(m, &x, &v, fi + fe, inv_m, damping, h);
+        }
+        F = static_step(m, v);
+    } else if (lag == 0 && !per_substep) {
+        force = force + (f_ext ? f_ext[k] : 0.0);
+        switch (fk) {
+        case GMS:
+            SUBSTEPS(gms_step(m, fs, v, h))
+            break;
+        case LUGRE:
+            SUBSTEPS(lugre_step(m, fs, v, h))
+            break;
+        case DAHL:
+            SUBSTEPS(dahl_step(fp, fs, v, h))
+            break;
+        case MAXWELL_SLIP:
+            SUBSTEPS(maxwell_slip_step(fp, fs, v, h))
+            break;
+        case BRISTLE:
+            SUBSTEPS(bristle_step(fp, fs, v, h))
+            break;
+        case POSITION:
+            SUBSTEPS(position_step(m, fs, v, h))
+            break;
+        default:
+            SUBSTEPS(static_step(m, v))
+            break;
+        }
+    } else {
+        for (int j = 0; j < substeps; j++) {
+            const double fi = j < lag ? force_prev : force;
+            const double fe = f_ext ? (per_substep ? f_ext[k * substeps + j] : f_ext[k]) : 0.0;
+            v += h * (fi + fe - damping * v - F) * inv_m;
+            x += h * v;
+            F = friction_step(fk, m, fs, v, h);
+        }
+    }
+    L->x = x;
+    L->v = v;
+    L->F = F;
+}
+
+/* One loop alone (ident_closed_loop, ident_simulate, ident_loop). */
 static int loop_core(int fk, const double *fp, double *fs, int ck, const double *cp, double *cs,
                      const double *ob, double *obs, const double *rp, double *rs, const double *lp,
                      double *ls, double command_scale, double mass, double damping, double u_max,
@@ -648,141 +859,15 @@ static int loop_core(int fk, const double *fp, double *fs, int ck, const double 
                      const double *y_noise, double quantum, double x0, int exact, double *out_x,
                      double *out_y, double *out_v, double *out_u, double *out_f)
 {
-    if (fk < STATIC || fk > IDENT_KIND_FRICTION_MAX || !control_known(ck) || substeps < 1) {
+    const ident_run_t a = {fp, fs, cp, cs, ob, obs, rp, rs, lp, ls, r, v_ref, a_ref, u_ff, f_ext, y_noise,
+                           out_x, out_y, out_v, out_u, out_f, command_scale, mass, damping, u_max, Ts, quantum,
+                           x0, n, fk, ck, substeps, per_substep, exact, 0};
+    lane_t lane;
+    if (lane_start(&lane, &a) != 0) {
         return -1;
     }
-    const int looped = lp != NULL && ls != NULL;
-    const double gain = looped ? lp[0] : 1.0, u_sat = looped ? lp[1] : INFINITY;
-    const int n_delay = looped ? (int)lp[2] : 0, lag = looped ? (int)lp[3] : 0, n_taps = looped ? (int)lp[4] : 1;
-    const double h = Ts / substeps;
-    double x = x0;
-    double v = 0.0;
-    model_t model = model_of(fp);
-    model_t *m = &model;
-    double F = friction_step(fk, m, fs, 0.0, 0.0);
-    const double inv_m = 1.0 / mass;
-    const int observer = ob != NULL && ob[0] != 0.0;
-    const int exact_static = exact && fk == STATIC;
-    double *hist = looped ? ls + 3 : NULL, *line = looped ? ls + 3 + n_taps - 1 : NULL;
     for (int64_t k = 0; k < n; k++) {
-        double y = y_noise ? x + y_noise[k] : x;
-        if (quantum > 0.0) {
-            y = quantum * floor(y / quantum + 0.5);
-        }
-        if (looped) {
-            if (ls[0] != 0.0) {
-                for (int i = 0; i < n_taps - 1; i++) {
-                    hist[i] = y;
-                }
-                ls[0] = 0.0;
-            }
-            const double ym = y;
-            y = lp[5] * ym;
-            for (int i = 1; i < n_taps; i++) {
-                y += lp[5 + i] * hist[i - 1];
-            }
-            for (int i = n_taps - 2; i > 0; i--) {
-                hist[i] = hist[i - 1];
-            }
-            if (n_taps > 1) {
-                hist[0] = ym;
-            }
-        }
-        const double uff = u_ff ? u_ff[k] : 0.0;
-        double u = control_step(ck, cp, cs, r[k], v_ref[k], a_ref[k], y, uff, Ts);
-        if (rp && rs) {
-            u += repetitive_step(rp, rs, r[k] - y);
-        }
-        if (observer) {
-            const double m_hat = ob[1], d_hat = ob[2], l1 = ob[3], l2 = ob[4], l3 = ob[5];
-            if (obs[3] != 0.0) {
-                obs[0] = y;
-                obs[3] = 0.0;
-            }
-            u += obs[2];
-            if (u > u_max) {
-                u = u_max;
-            } else if (u < -u_max) {
-                u = -u_max;
-            }
-            const double ex = y - obs[0];
-            const double x_hat = obs[0], v_hat = obs[1];
-            obs[0] = x_hat + Ts * (v_hat + l1 * ex);
-            obs[1] = v_hat + Ts * ((u - d_hat * v_hat - obs[2]) / m_hat + l2 * ex);
-            obs[2] -= Ts * m_hat * l3 * ex;
-        }
-        if (u > u_max) {
-            u = u_max;
-        } else if (u < -u_max) {
-            u = -u_max;
-        }
-        double force_prev = u, force = u;
-        if (looped) {
-            u = u * command_scale;
-            if (n_delay > 0) {
-                const int j = (int)ls[1];
-                const double held = line[j];
-                line[j] = u;
-                u = held;
-                ls[1] = (double)((j + 1) % n_delay);
-            }
-            if (u > u_sat) {
-                u = u_sat;
-            } else if (u < -u_sat) {
-                u = -u_sat;
-            }
-            force_prev = gain * ls[2];
-            force = gain * u;
-            ls[2] = u;
-        }
-        out_x[k] = x;
-        out_y[k] = y;
-        out_v[k] = v;
-        out_u[k] = u;
-        out_f[k] = F;
-        if (exact_static) {
-            for (int i = 0; i < substeps; i++) {
-                const double fi = i < lag ? force_prev : force;
-                const double fe = f_ext ? (per_substep ? f_ext[k * substeps + i] : f_ext[k]) : 0.0;
-                static_exact_step(m, &x, &v, fi + fe, inv_m, damping, h);
-            }
-            F = static_step(m, v);
-            continue;
-        }
-        if (lag == 0 && !per_substep) {
-            force = force + (f_ext ? f_ext[k] : 0.0);
-            switch (fk) {
-            case GMS:
-                SUBSTEPS(gms_step(m, fs, v, h))
-                break;
-            case LUGRE:
-                SUBSTEPS(lugre_step(m, fs, v, h))
-                break;
-            case DAHL:
-                SUBSTEPS(dahl_step(fp, fs, v, h))
-                break;
-            case MAXWELL_SLIP:
-                SUBSTEPS(maxwell_slip_step(fp, fs, v, h))
-                break;
-            case BRISTLE:
-                SUBSTEPS(bristle_step(fp, fs, v, h))
-                break;
-            case POSITION:
-                SUBSTEPS(position_step(m, fs, v, h))
-                break;
-            default:
-                SUBSTEPS(static_step(m, v))
-                break;
-            }
-            continue;
-        }
-        for (int j = 0; j < substeps; j++) {
-            const double fi = j < lag ? force_prev : force;
-            const double fe = f_ext ? (per_substep ? f_ext[k * substeps + j] : f_ext[k]) : 0.0;
-            v += h * (fi + fe - damping * v - F) * inv_m;
-            x += h * v;
-            F = friction_step(fk, m, fs, v, h);
-        }
+        lane_sample(&lane, k);
     }
     return 0;
 }
@@ -799,4 +884,119 @@ int ident_loop(int fk, const double *fp, double *fs, int ck, const double *cp, d
     return loop_core(fk, fp, fs, ck, cp, cs, NULL, NULL, NULL, NULL, lp, ls, 1.0, mass, damping, INFINITY, Ts,
                      substeps, n, r, v_ref, a_ref, NULL, f_sub, 1, NULL, 0.0, x0, 1, out, out + n, out + 2 * n,
                      out + 3 * n, out + 4 * n);
+}
+
+/* ---- several closed loops interleaved (simulation/batch.py: simulate_batch) ---- */
+
+#define IDENT_MAX_LANES 8
+
+/* 1 to 4 lanes as local copies, each sample inlined: their states stay in registers. The
+ * lanes' own state vectors (friction, controller, ...) are in the callers' buffers. */
+#define LANE_STEP(L)                                                                      \
+    if (k < L.a.n) {                                                                      \
+        lane_sample(&L, k);                                                               \
+    }
+
+static void loop_lanes1(const lane_t *lanes, int64_t longest)
+{
+    lane_t l0 = lanes[0];
+    for (int64_t k = 0; k < longest; k++) {
+        LANE_STEP(l0)
+    }
+}
+
+static void loop_lanes2(const lane_t *lanes, int64_t longest)
+{
+    lane_t l0 = lanes[0], l1 = lanes[1];
+    for (int64_t k = 0; k < longest; k++) {
+        LANE_STEP(l0)
+        LANE_STEP(l1)
+    }
+}
+
+static void loop_lanes3(const lane_t *lanes, int64_t longest)
+{
+    lane_t l0 = lanes[0], l1 = lanes[1], l2 = lanes[2];
+    for (int64_t k = 0; k < longest; k++) {
+        LANE_STEP(l0)
+        LANE_STEP(l1)
+        LANE_STEP(l2)
+    }
+}
+
+static void loop_lanes4(const lane_t *lanes, int64_t longest)
+{
+    lane_t l0 = lanes[0], l1 = lanes[1], l2 = lanes[2], l3 = lanes[3];
+    for (int64_t k = 0; k < longest; k++) {
+        LANE_STEP(l0)
+        LANE_STEP(l1)
+        LANE_STEP(l2)
+        LANE_STEP(l3)
+    }
+}
+
+/* ident_simulate of count independent runs stepped together, one sample of each in turn,
+ * so that the core overlaps their serial chains (controller -> plant -> friction -> next
+ * sample). runs[i] holds the arguments of run i (its out_* and per_substep ignored, exact
+ * 0 as in ident_simulate), outs[i] its buffer of 8 n values; the runs may differ in every
+ * argument, their lengths included. Each run computes exactly the numbers it computes
+ * alone. Returns 0, -1 for an unknown kind or n < 2 (nothing run), -2 for a count out of
+ * [1, IDENT_MAX_LANES]. */
+int ident_simulate_many(int count, const ident_run_t *runs, double *const *outs)
+{
+    if (count < 1 || count > IDENT_MAX_LANES) {
+        return -2;
+    }
+    for (int i = 0; i < count; i++) {
+        const ident_run_t *a = &runs[i];
+        if (a->n < 2 || a->fk < STATIC || a->fk > IDENT_KIND_FRICTION_MAX || !control_known(a->ck)
+            || a->substeps < 1) {
+            return -1;
+        }
+    }
+    lane_t lanes[IDENT_MAX_LANES];
+    int64_t longest = 0;
+    for (int i = 0; i < count; i++) {
+        const ident_run_t *a = &runs[i];
+        ident_run_t b = *a;
+        const int64_t n = a->n;
+        double *out = outs[i];
+        b.v_ref = out + n;
+        b.a_ref = out + 2 * n;
+        b.out_x = out + 3 * n;
+        b.out_y = out + 4 * n;
+        b.out_v = out + 5 * n;
+        b.out_u = out + 6 * n;
+        b.out_f = out + 7 * n;
+        b.per_substep = 0;
+        b.exact = 0;
+        lane_start(&lanes[i], &b);
+        longest = n > longest ? n : longest;
+    }
+    for (int i = 0; i < count; i++) {
+        prepare_signals(runs[i].Ts, runs[i].n, runs[i].r, runs[i].v_ref, runs[i].a_ref, outs[i]);
+    }
+    switch (count) {
+    case 1:
+        loop_lanes1(lanes, longest);
+        break;
+    case 2:
+        loop_lanes2(lanes, longest);
+        break;
+    case 3:
+        loop_lanes3(lanes, longest);
+        break;
+    case 4:
+        loop_lanes4(lanes, longest);
+        break;
+    default:
+        for (int64_t k = 0; k < longest; k++) {
+            for (int i = 0; i < count; i++) {
+                if (k < lanes[i].a.n) {
+                    lane_sample(&lanes[i], k);
+                }
+            }
+        }
+    }
+    return 0;
 }

@@ -55,14 +55,14 @@ from collections.abc import MutableSequence, Sequence
 from dataclasses import dataclass
 from importlib import resources
 from pathlib import Path
-from typing import cast
+from typing import Any, cast
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from ident.kernels.layout import c_header, controller_sizes, friction_sizes
 
-ABI = 2
+ABI = 3
 """ABI version the Python side expects from ``ident_kernel_abi()`` of the library."""
 
 FLAGS = ("-O2", "-shared", "-fPIC", "-ffp-contract=off", "-fno-fast-math")
@@ -83,6 +83,21 @@ _D = ctypes.c_double
 _P = ctypes.c_void_p
 _I = ctypes.c_int
 _I64 = ctypes.c_int64
+
+
+MAX_LANES = 8
+"""Most runs :meth:`KernelLibrary.simulate_many` steps together (``IDENT_MAX_LANES`` of ``ckernel.c``)."""
+
+
+class _Run(ctypes.Structure):
+    """``ident_run_t`` of ``ckernel.c``: the arguments of one closed loop (same field order)."""
+
+    _fields_ = [(name, _P) for name in ("fp", "fs", "cp", "cs", "ob", "obs", "rp", "rs", "lp", "ls", "r", "v_ref",
+                                        "a_ref", "u_ff", "f_ext", "y_noise", "out_x", "out_y", "out_v", "out_u",
+                                        "out_f")] \
+        + [(name, _D) for name in ("command_scale", "mass", "damping", "u_max", "Ts", "quantum", "x0")] \
+        + [("n", _I64)] + [(name, ctypes.c_int32) for name in ("fk", "ck", "substeps", "per_substep", "exact",
+                                                                "reserved")]
 
 
 def source_text() -> str:
@@ -298,6 +313,8 @@ class KernelLibrary:
         lib.ident_drive.argtypes = [_I, _P, _P, _I64, _P, _P, _I, _P]
         lib.ident_gradient.restype = _I
         lib.ident_gradient.argtypes = [_P, _I64, _D, _P]
+        lib.ident_simulate_many.restype = _I
+        lib.ident_simulate_many.argtypes = [_I, ctypes.POINTER(_Run), _P]
         lib.ident_simulate.restype = _I
         lib.ident_simulate.argtypes = [
             _I, _P, _P, _I, _P, _P, _P, _P, _P, _P, _P, _P, _D, _D, _D, _D, _D, _I, _I64,
@@ -399,25 +416,83 @@ class KernelLibrary:
         >>> out is None or out[:3].tolist() == [[0.0, 0.001, 0.002], [1000.0, 2000.0, 3000.0], [1e6, 1e6, 1e6]]
         True
         """
-        n = len(np.asarray(r))
-        sig = _signals(n, (r, v_ref, a_ref, u_ff, f_ext, y_noise))
-        if n < 2:
-            raise ValueError("r must have at least 2 samples")
-        _check_vectors(fk, fp, fs, ck, cp, cs, ob, obs)
-        extra = _repetitive_vectors(rp, rs), _loop_vectors(lp, ls)
-        vectors = (fp, fs, cp, cs, ob, obs, *extra[0], *extra[1])
-        pack, ptrs = _pack(vectors)
-        rc_ptrs = _optional_pointers(ptrs[6:], extra) + [float(command_scale)]
-        out = np.empty((8, n))
-        rc = self.cdll.ident_simulate(
-            fk, ptrs[0], ptrs[1], ck, ptrs[2], ptrs[3], ptrs[4], ptrs[5], *rc_ptrs,
-            mass, damping, u_max, Ts, substeps, n,
-            *[None if a is None else _addr(a) for a in sig], quantum, x0, _addr(out),
-        )
+        return self.simulate_many([(fk, fp, fs, ck, cp, cs, ob, obs, mass, damping, u_max, Ts, substeps, r, v_ref,
+                                    a_ref, u_ff, f_ext, y_noise, quantum, x0, rp, rs, lp, ls, command_scale)])[0]
+
+    def simulate_many(self, calls: Sequence[Sequence[Any]], out: Sequence[NDArray[np.float64]] | None = None
+                      ) -> list[NDArray[np.float64]]:
+        """Several :meth:`simulate` calls stepped together in one compiled loop.
+
+        The runs are independent chains (controller, plant, friction), which the core
+        overlaps when their samples are stepped in turn; each gives exactly the numbers
+        it gives alone (:meth:`simulate`), whatever its neighbours. Up to
+        :data:`MAX_LANES` runs; they may differ in kinds, parameters and lengths.
+
+        Parameters
+        ----------
+        calls : sequence of tuples
+            The positional arguments of :meth:`simulate`, one tuple per run (its
+            optional trailing ``rp, rs, lp, ls, command_scale`` may be left out).
+        out : sequence of ndarray, optional
+            A writable C-contiguous float64 buffer of shape ``(8, n)`` per run to fill
+            (reused buffers spare the page faults of fresh memory); default: new ones.
+
+        Returns
+        -------
+        list of ndarray, shape (8, n) each
+            As :meth:`simulate`, in the order of ``calls``.
+
+        Examples
+        --------
+        >>> lib = load()
+        >>> args = [0, [0.0, 0.0, 1.0, 1.0, 0.0] * 2, [], 0, [1e3, 0, 0, 1e-3, 1e3, 1.0, 0, 0]]
+        >>> def call(r): return (*args, [0.0, 0.0, 0.0, 1.0], [0.0] * 6, [0.0] * 4, 1.0, 0.0, 1e3, 1e-3, 1, r,
+        ...                      None, None, None, None, None, 0.0, 0.0)
+        >>> rs = [np.array([0.0, 1.0, 4.0]), np.array([0.0, 2.0, 3.0, 5.0])]
+        >>> lib is None or all(np.array_equal(a, lib.simulate(*call(r))) for a, r in
+        ...                    zip(lib.simulate_many([call(r) for r in rs]), rs))
+        True
+        """
+        if not 1 <= len(calls) <= MAX_LANES:
+            raise ValueError(f"simulate_many runs 1 to {MAX_LANES} calls together; got {len(calls)}")
+        if out is not None and len(out) != len(calls):
+            raise ValueError(f"out must have one buffer per call ({len(calls)}); got {len(out)}")
+        structs = (_Run * len(calls))()
+        keep: list[Any] = []
+        unpacks = []
+        outs = []
+        for index, call in enumerate(calls):
+            full: tuple[Any, ...] = (*call, *(None, None, None, None, 1.0)[len(call) - 21:])
+            (fk, fp, fs, ck, cp, cs, ob, obs, mass, damping, u_max, Ts, substeps, r, v_ref, a_ref, u_ff, f_ext,
+             y_noise, quantum, x0, rp, rs, lp, ls, command_scale) = full
+            n = len(np.asarray(r))
+            sig = _signals(n, (r, v_ref, a_ref, u_ff, f_ext, y_noise))
+            if n < 2:
+                raise ValueError("r must have at least 2 samples")
+            _check_vectors(fk, fp, fs, ck, cp, cs, ob, obs)
+            extra = _repetitive_vectors(rp, rs), _loop_vectors(lp, ls)
+            vectors = (fp, fs, cp, cs, ob, obs, *extra[0], *extra[1])
+            pack, ptrs = _pack(vectors)
+            opt = _optional_pointers(ptrs[6:], extra)
+            buf = np.empty((8, n)) if out is None else out[index]
+            if not (isinstance(buf, np.ndarray) and buf.dtype == np.float64 and buf.flags.c_contiguous
+                    and buf.flags.writeable and buf.shape == (8, n)):
+                raise ValueError(f"out[{index}] must be a writable C-contiguous float64 array of shape (8, {n})")
+            structs[index] = _Run(*ptrs[:6], *opt, *[None if a is None else _addr(a) for a in sig],
+                                  None, None, None, None, None, float(command_scale), float(mass), float(damping),
+                                  float(u_max), float(Ts), float(quantum), float(x0), n, int(fk), int(ck),
+                                  int(substeps), 0, 0, 0)
+            keep += [pack, sig]
+            unpacks.append((pack, vectors))
+            outs.append(buf)
+        pointers = (_P * len(calls))(*[_addr(b) for b in outs])
+        rc = self.cdll.ident_simulate_many(len(calls), structs, pointers)
         if rc != 0:
-            raise ValueError(f"unknown friction kind {fk!r} or controller kind {ck!r}")
-        _unpack(pack, vectors)
-        return out
+            kinds = ", ".join(f"({c[0]!r}, {c[3]!r})" for c in calls)
+            raise ValueError(f"unknown friction or controller kind in {kinds}")
+        for pack, vectors in unpacks:
+            _unpack(pack, vectors)
+        return outs
 
     def gradient(
         self, f: NDArray[np.float64], dx: float, out: NDArray[np.float64] | None = None

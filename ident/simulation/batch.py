@@ -54,8 +54,11 @@ from ident.control import PIDController, SMCController
 from ident.control.repetitive import RepetitiveControl
 from ident.kernels import native
 from ident.models.plant import AxisPlant
-from ident.simulation.engine import BACKENDS, ClosedLoopResponse, simulate_closed_loop
+from ident.simulation.engine import BACKENDS, ClosedLoopResponse, simulate_closed_loop, simulate_interleaved
 from ident.simulation.replay import LoopProperties
+
+INTERLEAVE = 2
+"""Default runs per compiled loop of :func:`simulate_batch` (the best measured, benchmarks/RESULTS.md)."""
 
 
 @dataclass(frozen=True, eq=False)
@@ -89,8 +92,7 @@ class ClosedLoopRun:
 
     def run(self, backend: str = "auto") -> ClosedLoopResponse:
         """Simulate this scenario in this process (:func:`simulate_closed_loop`)."""
-        kwargs = {f.name: getattr(self, f.name) for f in fields(self)}
-        return simulate_closed_loop(**kwargs, backend=backend)
+        return simulate_closed_loop(**_arguments(self), backend=backend)
 
     @property
     def axis_steps(self) -> int:
@@ -108,25 +110,70 @@ def rms_error(response: ClosedLoopResponse) -> float:
     return float(np.sqrt(np.mean(response.error**2)))
 
 
+def interleaved_groups(scenarios: Sequence[ClosedLoopRun], interleave: int) -> list[list[int]]:
+    """Indices of ``scenarios`` in groups of at most ``interleave`` that one compiled loop steps together.
+
+    Only compatible runs share a loop: the same friction model type, sub-steps and length
+    (the lanes then cost alike and finish together); otherwise the scenarios' order is kept.
+
+    Examples
+    --------
+    >>> r = np.zeros(100)
+    >>> runs = [ClosedLoopRun(AxisPlant(), PIDController.from_bandwidth(20.0, 10.0), ref, 1e-3) for ref in
+    ...         (r, r, r[:50], r, r[:50])]
+    >>> interleaved_groups(runs, 2)
+    [[0, 1], [2, 4], [3]]
+    """
+    if interleave < 1:
+        raise ValueError(f"The 'interleave' parameter must be an int >= 1. Got {interleave!r} instead.")
+    open_groups: dict[tuple[Any, ...], list[int]] = {}
+    groups: list[list[int]] = []
+    for index, scenario in enumerate(scenarios):
+        key = (type(scenario.plant.friction), int(scenario.substeps), len(scenario.reference))
+        group = open_groups.get(key)
+        if group is None or len(group) >= interleave:
+            group = open_groups[key] = []
+            groups.append(group)
+        group.append(index)
+    return groups
+
+
 def _run_chunk(
-    chunk: Sequence[ClosedLoopRun], backend: str, reduce: Callable[[ClosedLoopResponse], Any] | None
+    chunk: Sequence[ClosedLoopRun], backend: str, reduce: Callable[..., Any] | None, interleave: int = 1,
+    reduce_over: int = 1,
 ) -> list[Any]:
-    """Worker task: run a chunk of scenarios (the worker loads the kernel itself)."""
-    out = []
-    for scenario in chunk:
-        response = scenario.run(backend)
-        out.append(response if reduce is None else reduce(response))
-    return out
+    """Worker task: run a chunk of scenarios (the worker loads the kernel itself).
+
+    Compatible scenarios go through one compiled loop ``interleave`` at a time; ``reduce``
+    takes each scenario's response, or the responses of each ``reduce_over`` consecutive ones.
+    """
+    responses: list[Any] = [None] * len(chunk)
+    for group in interleaved_groups(chunk, interleave if backend != "python" else 1):
+        done = simulate_interleaved([_arguments(chunk[i]) for i in group], backend)
+        for i, response in zip(group, done):
+            responses[i] = response
+    if reduce is None:
+        return responses
+    if reduce_over == 1:
+        return [reduce(response) for response in responses]
+    return [reduce(*responses[i:i + reduce_over]) for i in range(0, len(responses), reduce_over)]
+
+
+def _arguments(scenario: ClosedLoopRun) -> dict[str, Any]:
+    """The keyword arguments of :func:`simulate_closed_loop` of a scenario."""
+    return {f.name: getattr(scenario, f.name) for f in fields(scenario)}
 
 
 def simulate_batch(
     scenarios: Sequence[ClosedLoopRun],
     executor: Executor | None = None,
     *,
-    reduce: Callable[[ClosedLoopResponse], Any] | None = None,
+    reduce: Callable[..., Any] | None = None,
     chunk_size: int | None = None,
     max_workers: int | None = None,
     backend: str = "auto",
+    interleave: int = INTERLEAVE,
+    reduce_over: int = 1,
 ) -> list[Any]:
     """Run many scenarios on all cores (or a cluster); results in scenario order.
 
@@ -141,20 +188,32 @@ def simulate_batch(
         Python one; with a single chunk the call runs in this thread without a pool.
         Pass a process pool when ``reduce`` is slow pure-Python code (it holds the GIL).
     reduce : callable, optional
-        Applied to each response in the worker; its result is returned instead of the
-        response. Must be picklable for process pools (a module-level function).
+        Applied in the worker to each response (or, with ``reduce_over``, to each group of
+        responses); its result is returned instead of the response. Must be picklable
+        for process pools (a module-level function).
     chunk_size : int, optional
-        Scenarios per task. Default: enough for about four tasks per worker.
+        Scenarios per task (rounded up to whole groups of ``reduce_over``). Default: enough
+        for about four tasks per worker.
     max_workers : int, optional
         Workers of the default pool (default ``os.cpu_count()``); also sets the default
         chunking.
     backend : {"auto", "python", "c"}
         Engine backend in the workers (see :func:`simulate_closed_loop`).
+    interleave : int
+        Compatible scenarios of a task (same friction model type, sub-steps and length)
+        stepped together in one compiled loop, up to this many (1 to
+        :data:`ident.kernels.native.MAX_LANES`; 1: each alone). The results are the same
+        bit for bit; the core overlaps the runs' serial chains (throughput per core, see
+        benchmarks/RESULTS.md). The Python backend runs them one after the other.
+    reduce_over : int
+        Consecutive scenarios whose responses ``reduce`` takes together, as
+        ``reduce(response_1, ..., response_k)`` (e.g. the two axes of one machine, which
+        then run in one task); ``len(scenarios)`` must be a multiple of it; 1: one at a time.
 
     Returns
     -------
     list
-        One response (or ``reduce`` result) per scenario, in order.
+        One response (or ``reduce`` result) per scenario, or per group of ``reduce_over``, in order.
 
     Examples
     --------
@@ -165,13 +224,23 @@ def simulate_batch(
     >>> s = [ClosedLoopRun(AxisPlant(), SMCController("smc-sat", K=k), r, 1e-4, substeps=1) for k in (20.0, 40.0)]
     >>> [len(res.position) for res in simulate_batch(s, chunk_size=2)]  # one chunk: no pool
     [1000, 1000]
+    >>> def gap(a, b): return float(np.max(np.abs(a.position - b.position)))
+    >>> simulate_batch(s, reduce=gap, reduce_over=2) == [gap(s[0].run(), s[1].run())]
+    True
     """
     if backend not in BACKENDS:
         raise ValueError(f"The 'backend' parameter must be one of {', '.join(BACKENDS)}. Got {backend!r} instead.")
+    if isinstance(interleave, bool) or not isinstance(interleave, int) or not 1 <= interleave <= native.MAX_LANES:
+        raise ValueError(f"The 'interleave' parameter must be an int in [1, {native.MAX_LANES}]. "
+                         f"Got {interleave!r} instead.")
+    if isinstance(reduce_over, bool) or not isinstance(reduce_over, int) or reduce_over < 1:
+        raise ValueError(f"The 'reduce_over' parameter must be an int >= 1. Got {reduce_over!r} instead.")
     scenarios = list(scenarios)
     for index, scenario in enumerate(scenarios):
         if not isinstance(scenario, ClosedLoopRun):
             raise TypeError(f"scenarios[{index}] must be a ClosedLoopRun; got {type(scenario).__name__}")
+    if len(scenarios) % reduce_over:
+        raise ValueError(f"{len(scenarios)} scenarios do not make whole groups of reduce_over={reduce_over}")
     if not scenarios:
         return []
     workers = max_workers if max_workers is not None else (os.cpu_count() or 1)
@@ -181,10 +250,11 @@ def simulate_batch(
         chunk_size = max(1, math.ceil(len(scenarios) / (4 * workers)))
     elif int(chunk_size) != chunk_size or chunk_size < 1:
         raise ValueError(f"The 'chunk_size' parameter must be an int >= 1. Got {chunk_size!r} instead.")
-    chunk_size = int(chunk_size)
+    chunk_size = reduce_over * math.ceil(int(chunk_size) / reduce_over)
     chunks = [scenarios[i : i + chunk_size] for i in range(0, len(scenarios), chunk_size)]
+    task = (backend, reduce, interleave, reduce_over)
     if executor is None and (len(chunks) == 1 or workers == 1):
-        return [item for chunk in chunks for item in _run_chunk(chunk, backend, reduce)]
+        return [item for chunk in chunks for item in _run_chunk(chunk, *task)]
     if executor is None:
         compiled = backend == "c" or (backend == "auto" and native.load() is not None)
         pool: Executor
@@ -195,15 +265,12 @@ def simulate_batch(
 
             pool = ProcessPoolExecutor(max_workers=workers)
         with pool:
-            return _gather(pool, chunks, backend, reduce)
-    return _gather(executor, chunks, backend, reduce)
+            return _gather(pool, chunks, task)
+    return _gather(executor, chunks, task)
 
 
-def _gather(
-    executor: Executor, chunks: list[list[ClosedLoopRun]], backend: str,
-    reduce: Callable[[ClosedLoopResponse], Any] | None,
-) -> list[Any]:
-    futures = [executor.submit(_run_chunk, chunk, backend, reduce) for chunk in chunks]
+def _gather(executor: Executor, chunks: list[list[ClosedLoopRun]], task: tuple[Any, ...]) -> list[Any]:
+    futures = [executor.submit(_run_chunk, chunk, *task) for chunk in chunks]
     try:
         return [item for future in futures for item in future.result()]
     finally:

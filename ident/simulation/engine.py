@@ -23,9 +23,11 @@ available. Many scenarios at once: :func:`ident.simulation.batch.simulate_batch`
 
 from __future__ import annotations
 
+import inspect
 import math
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -366,9 +368,61 @@ def simulate_closed_loop(
     >>> bool(np.allclose(ref.position, res.position, rtol=1e-12, atol=0.0))
     True
     """
+    call = _prepare(plant, controller, reference, sample_time, substeps, reference_velocity, reference_acceleration,
+                    feedforward_force, external_force, position_noise, encoder_resolution, x0, observer_bandwidth_hz,
+                    repetitive, loop, command_scale, backend)
+    lib = None if backend == "python" else native.load(required=backend == "c")
+    if lib is not None:
+        # One C call: t, the default feedforward signals (numpy.gradient, same numbers) and the loop.
+        return call.response(lib.simulate(*call.args))
+    return call.run_python()
+
+
+@dataclass(frozen=True)
+class _Call:
+    """One run in kernel form after the checks: the arguments of the kernel and what the response needs."""
+
+    args: tuple
+    r: NDArray[np.float64]
+    external: NDArray[np.float64] | None
+    drive_gain: float | None
+
+    def response(self, out: NDArray[np.float64]) -> ClosedLoopResponse:
+        """The response of the kernel's ``(8, n)`` buffer (rows t, v_ref, a_ref, x, y, v, u, f)."""
+        t, vr, _, x, y, v, u, f = out
+        force = u if self.drive_gain is None else self.drive_gain * u
+        return ClosedLoopResponse(
+            t=t, reference=self.r, reference_velocity=vr, position=x, measured_position=y, velocity=v,
+            motor_force=force if self.external is None else force + self.external, friction=f,
+        )
+
+    def run_python(self) -> ClosedLoopResponse:
+        """The run on the plain-Python reference :func:`run_closed_loop`."""
+        (fk, fp, fs, ck, cp, cs, ob, obs, mass, damping, u_max, sample_time, substeps, r, vr, ar, ff, fe, yn,
+         quantum, x0, rp, rs, lp, ls, command_scale) = self.args
+        n = len(r)
+        # Default feedforward signals: central differences of the reference.
+        vr = np.gradient(r, sample_time) if vr is None else vr
+        ar = np.gradient(vr, sample_time) if ar is None else ar
+        zeros = [0.0] * n
+        outs = [[0.0] * n for _ in range(5)]
+        run_closed_loop(fk, fp, fs, ck, cp, cs, ob, obs, mass, damping, u_max, sample_time, substeps, r.tolist(),
+                        vr.tolist(), ar.tolist(), zeros if ff is None else ff.tolist(),
+                        zeros if fe is None else fe.tolist(), zeros if yn is None else yn.tolist(), quantum, x0,
+                        outs[0], outs[1], outs[2], outs[3], outs[4], rp, rs, lp, ls, command_scale)
+        return self.response(np.stack([np.arange(n) * sample_time, vr, ar, *(np.array(o) for o in outs)]))
+
+
+def _prepare(
+    plant: AxisPlant, controller: PIDController | SMCController | CascadeController | EMPSController,
+    reference: ArrayLike, sample_time: float, substeps: int, reference_velocity: ArrayLike | None,
+    reference_acceleration: ArrayLike | None, feedforward_force: ArrayLike | None, external_force: ArrayLike | None,
+    position_noise: ArrayLike | None, encoder_resolution: float, x0: float, observer_bandwidth_hz: float,
+    repetitive: RepetitiveControl | None, loop: LoopProperties | None, command_scale: float, backend: str,
+) -> _Call:
+    """The checks of :func:`simulate_closed_loop` and the kernel form of its arguments."""
     r = check_run(plant, reference, sample_time, substeps, backend)
     n = len(r)
-    lib = None if backend == "python" else native.load(required=backend == "c")
     signals = {
         "reference_velocity": reference_velocity, "reference_acceleration": reference_acceleration,
         "feedforward_force": feedforward_force, "external_force": external_force, "position_noise": position_noise,
@@ -384,31 +438,64 @@ def simulate_closed_loop(
     ck, cp, cs = controller.kernel()
     model_mass = getattr(controller, "mass", getattr(controller, "m_ff", plant.mass)) or plant.mass
     ob, obs = observer_kernel(model_mass, getattr(controller, "damping", 0.0), observer_bandwidth_hz)
-    args = (float(plant.mass), float(plant.damping), float(plant.force_limit), float(sample_time), int(substeps))
     rp, rs = (None, None) if repetitive is None else repetitive.kernel()
     lp, ls = (None, None) if loop is None else loop.kernel(int(substeps))
-    if lib is not None:
-        # One C call: t, the default feedforward signals (numpy.gradient, same numbers) and the loop.
-        t, vr, _, x, y, v, u, f = lib.simulate(fk, fp, fs, ck, cp, cs, ob, obs, *args, r, vr, ar, ff, fe, yn,
-                                               float(encoder_resolution), float(x0), rp, rs, lp, ls,
-                                               float(command_scale))
-    else:
-        # Default feedforward signals: central differences of the reference.
-        vr = np.gradient(r, sample_time) if vr is None else vr
-        ar = np.gradient(vr, sample_time) if ar is None else ar
-        zeros = [0.0] * n
-        outs = [[0.0] * n for _ in range(5)]
-        run_closed_loop(fk, fp, fs, ck, cp, cs, ob, obs, *args, r.tolist(), vr.tolist(), ar.tolist(),
-                        zeros if ff is None else ff.tolist(), zeros if fe is None else fe.tolist(),
-                        zeros if yn is None else yn.tolist(), float(encoder_resolution), float(x0),
-                        outs[0], outs[1], outs[2], outs[3], outs[4], rp, rs, lp, ls, float(command_scale))
-        x, y, v, u, f = (np.array(o) for o in outs)
-        t = np.arange(n) * sample_time
-    force = u if loop is None else loop.drive_gain * u
-    return ClosedLoopResponse(
-        t=t, reference=r, reference_velocity=vr, position=x,
-        measured_position=y, velocity=v, motor_force=force if fe is None else force + fe, friction=f,
-    )
+    args = (fk, fp, fs, ck, cp, cs, ob, obs, float(plant.mass), float(plant.damping), float(plant.force_limit),
+            float(sample_time), int(substeps), r, vr, ar, ff, fe, yn, float(encoder_resolution), float(x0),
+            rp, rs, lp, ls, float(command_scale))
+    return _Call(args, r, fe, None if loop is None else float(loop.drive_gain))
+
+
+def simulate_interleaved(runs: Sequence[Mapping[str, Any]], backend: str = "auto") -> list[ClosedLoopResponse]:
+    """Several independent runs stepped together in one compiled loop (a batch's inner call).
+
+    One axis is a serial chain (controller, plant, friction, next sample) that leaves most of
+    a core's pipeline idle; runs stepped in turn are independent chains the core overlaps,
+    so a group of two takes far less than twice one run's time. Each run gives exactly the
+    numbers it gives alone in :func:`simulate_closed_loop` (bit for bit, with any
+    neighbours: nothing is shared between them).
+
+    Parameters
+    ----------
+    runs : sequence of mapping
+        The keyword arguments of :func:`simulate_closed_loop` (without ``backend``), one
+        mapping per run; at most :data:`ident.kernels.native.MAX_LANES` runs. They may
+        differ in every argument; runs of equal length and cost gain the most.
+    backend : {"auto", "python", "c"}
+        As :func:`simulate_closed_loop`; the Python backend runs them one after the other.
+
+    Returns
+    -------
+    list of ClosedLoopResponse
+        In the order of ``runs``.
+
+    Examples
+    --------
+    >>> from ident.models import GMS
+    >>> plant = AxisPlant(friction=GMS())
+    >>> r = 1e-3 * np.minimum(np.arange(0, 0.2, 1e-4) / 0.05, 1.0)
+    >>> runs = [dict(plant=plant, controller=PIDController.from_bandwidth(20.0, bw), reference=r, sample_time=1e-4,
+    ...              substeps=1) for bw in (20.0, 40.0)]
+    >>> together = simulate_interleaved(runs)
+    >>> all(np.array_equal(a.position, simulate_closed_loop(**b).position) for a, b in zip(together, runs))
+    True
+    """
+    calls = [_prepare(**{"backend": backend, **_DEFAULTS, **run}) for run in runs]
+    lib = None if backend == "python" else native.load(required=backend == "c")
+    if lib is None:
+        return [call.run_python() for call in calls]
+    out: list[ClosedLoopResponse] = []
+    for start in range(0, len(calls), native.MAX_LANES):
+        group = calls[start:start + native.MAX_LANES]
+        out += [call.response(buf) for call, buf in zip(group, lib.simulate_many([c.args for c in group]))]
+    return out
+
+
+_DEFAULTS: dict[str, Any] = {
+    name: p.default for name, p in inspect.signature(simulate_closed_loop).parameters.items()
+    if p.default is not inspect.Parameter.empty and name != "backend"
+}
+"""Defaults of :func:`simulate_closed_loop`'s optional arguments (one place: its signature)."""
 
 
 def loop_kernel(drive_gain: float, saturation: float, delay: int, taps: list[float],

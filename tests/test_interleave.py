@@ -1,0 +1,201 @@
+"""Several scenarios stepped together in one compiled loop (``ident_simulate_many``).
+
+Interleaving is a matter of speed only: every run must give exactly the numbers it gives
+alone (``np.array_equal`` on every signal and on the states the kernel leaves), with any
+neighbours, for every friction family, controller and loop feature; the batch path packs
+compatible runs and returns them in order; the Python backend keeps its meaning.
+``-m benchmark`` adds the throughput ratio per core (no wall-clock limit).
+"""
+
+from __future__ import annotations
+
+import os
+import time
+from dataclasses import fields, replace
+
+import numpy as np
+import pytest
+
+from ident.control import CascadeController, PIDController, SMCController
+from ident.control.repetitive import RepetitiveControl
+from ident.kernels import native
+from ident.models import GMS, AxisPlant, LuGre, Stribeck
+from ident.models.dynamic import kernel_of
+from ident.simulation.batch import ClosedLoopRun, interleaved_groups, rms_error, simulate_batch
+from ident.simulation.engine import ClosedLoopResponse, observer_kernel, simulate_interleaved
+from ident.simulation.replay import LoopProperties
+
+LIB = native.load()
+needs_c = pytest.mark.skipif(LIB is None, reason="no C compiler")
+TS = 1e-4
+SIGNALS = [f.name for f in fields(ClosedLoopResponse)]
+
+
+def reference(n: int, amplitude: float = 2e-3, hz: float = 2.0) -> np.ndarray:
+    """A sine of ``n`` samples at 10 kHz [m]: reversals, sticking, sliding."""
+    return amplitude * np.sin(2 * np.pi * hz * np.arange(n) * TS)
+
+
+def frictions() -> dict[str, object]:
+    return {"gms": GMS(), "lugre": LuGre(static=Stribeck()), "static": Stribeck(delta=2.37)}
+
+
+def controllers(mass: float) -> dict[str, object]:
+    return {
+        "pid": PIDController.from_bandwidth(mass, 30.0),
+        "smc": SMCController("smc", mass=mass),
+        "smc-pseudo": SMCController("smc-pseudo", mass=mass),
+        "cascade": CascadeController.from_bandwidth(mass=mass, bandwidth_hz=20.0),
+    }
+
+
+def scenarios() -> list[ClosedLoopRun]:
+    """Every friction family with every controller, then feedforward, repetitive control, loop
+    properties, observer, noise and external force, at different lengths and sub-steps."""
+    rng = np.random.default_rng(7)
+    runs = []
+    for i, friction in enumerate(frictions().values()):
+        plant = AxisPlant(friction=friction)
+        for j, controller in enumerate(controllers(plant.mass).values()):
+            n = 3000 + 500 * ((i + j) % 3)
+            r = reference(n, 2e-3 * (1 + j))
+            runs.append(ClosedLoopRun(plant, controller, r, TS, substeps=1 + (i + j) % 2, x0=float(r[0])))
+    plant = AxisPlant(friction=GMS())
+    r = reference(4000)
+    smc = SMCController("smc-pseudo", mass=plant.mass)
+    runs += [
+        ClosedLoopRun(plant, smc, r, TS, substeps=1, feedforward_force=20.0 * np.tanh(np.gradient(r, TS) / 1e-3)),
+        ClosedLoopRun(plant, smc, r, TS, substeps=1, repetitive=RepetitiveControl(period=500)),
+        ClosedLoopRun(plant, smc, r, TS, substeps=2,
+                      loop=LoopProperties(drive_gain=35.0, saturation=5.0, delay=1.5, measurement_filter=(0.6, 0.4)),
+                      command_scale=1 / 35.0),
+        ClosedLoopRun(plant, PIDController.from_bandwidth(plant.mass, 30.0), r, TS, substeps=1,
+                      position_noise=rng.normal(0, 2e-9, len(r)), encoder_resolution=5e-9,
+                      observer_bandwidth_hz=40.0, external_force=rng.normal(0, 0.5, len(r))),
+    ]
+    return runs
+
+
+def assert_same(ours: ClosedLoopResponse, alone: ClosedLoopResponse) -> None:
+    for name in SIGNALS:
+        assert np.array_equal(getattr(ours, name), getattr(alone, name)), name
+
+
+@needs_c
+@pytest.mark.parametrize("lanes", [2, 3, 4, 8])
+def test_runs_stepped_together_are_bit_identical_to_each_alone(lanes: int) -> None:
+    runs = scenarios()
+    alone = [run.run("c") for run in runs]
+    # Neighbours of every kind, controller and length in one loop: no lane sees another.
+    for start in range(0, len(runs), lanes):
+        group = runs[start:start + lanes]
+        together = simulate_interleaved([{f.name: getattr(s, f.name) for f in fields(s)} for s in group], "c")
+        for ours, theirs in zip(together, alone[start:start + lanes]):
+            assert_same(ours, theirs)
+
+
+@needs_c
+def test_kernel_states_after_interleaved_runs_are_those_of_single_runs() -> None:
+    plant = AxisPlant(friction=GMS())
+    fk, fp, fs = kernel_of(plant.friction)
+    ob, obs = observer_kernel(plant.mass, 0.0, 30.0)
+    calls, single = [], []
+    for k, n in ((20.0, 3000), (45.0, 2500)):
+        ck, cp, cs = SMCController("smc-pseudo", K=k).kernel()
+        r = reference(n)
+        args = [fk, fp, list(fs), ck, cp, list(cs), ob, list(obs), plant.mass, plant.damping, plant.force_limit, TS,
+                1, r, None, None, None, None, None, 0.0, 0.0]
+        calls.append(args)
+        single.append([*args[:2], list(fs), *args[3:5], list(cs), ob, list(obs), *args[8:]])
+    outs = LIB.simulate_many(calls)
+    for out, args, call in zip(outs, single, calls):
+        assert np.array_equal(out, LIB.simulate(*args))
+        assert (call[2], call[5], call[7]) == (args[2], args[5], args[7])
+
+
+@needs_c
+@pytest.mark.parametrize("interleave", [1, 2, 4])
+def test_batch_packs_compatible_runs_and_keeps_the_order(interleave: int) -> None:
+    runs = scenarios()
+    alone = [run.run("c") for run in runs]
+    for ours, theirs in zip(simulate_batch(runs, interleave=interleave, chunk_size=len(runs)), alone):
+        assert_same(ours, theirs)
+    # Over a pool's workers, with a reduce of pairs.
+    pairs = simulate_batch(runs, reduce=lambda a, b: (rms_error(a), rms_error(b)), reduce_over=2, chunk_size=4,
+                           interleave=interleave)
+    assert [x for pair in pairs for x in pair] == [rms_error(a) for a in alone]
+
+
+def test_groups_hold_only_compatible_runs() -> None:
+    runs = scenarios()
+    groups = interleaved_groups(runs, 3)
+    assert sorted(i for g in groups for i in g) == list(range(len(runs)))
+    for group in groups:
+        assert len(group) <= 3
+        keys = {(type(runs[i].plant.friction), runs[i].substeps, len(runs[i].reference)) for i in group}
+        assert len(keys) == 1
+
+
+def test_python_backend_keeps_its_meaning() -> None:
+    # The reference backend runs each scenario alone: the numbers of each run's own call.
+    runs = [replace(run, reference=run.reference[:400], **{name: getattr(run, name)[:400] for name in
+                    ("feedforward_force", "external_force", "position_noise") if getattr(run, name) is not None})
+            for run in scenarios()[::3]]
+    for ours, theirs in zip(simulate_batch(runs, backend="python", interleave=4, chunk_size=len(runs)),
+                            [run.run("python") for run in runs]):
+        assert_same(ours, theirs)
+    if LIB is not None:
+        for ours, theirs in zip(simulate_batch(runs, backend="c", chunk_size=len(runs)), runs):
+            compiled = theirs.run("python")
+            for name in SIGNALS:
+                scale = np.abs(getattr(compiled, name)).max() or 1.0
+                np.testing.assert_allclose(getattr(ours, name), getattr(compiled, name), rtol=0, atol=1e-9 * scale)
+
+
+@pytest.mark.parametrize("bad", [0, 9, 2.0, True])
+def test_bad_interleave_is_refused(bad: object) -> None:
+    runs = scenarios()[:2]
+    with pytest.raises(ValueError, match="interleave"):
+        simulate_batch(runs, interleave=bad)  # type: ignore[arg-type]
+    with pytest.raises(ValueError, match="reduce_over"):
+        simulate_batch(runs[:1], reduce=rms_error, reduce_over=2)
+
+
+@needs_c
+def test_simulate_many_refuses_bad_calls() -> None:
+    plant = AxisPlant(friction=GMS())
+    fk, fp, fs = kernel_of(plant.friction)
+    ck, cp, cs = SMCController("smc").kernel()
+    ob, obs = observer_kernel(plant.mass, 0.0, 0.0)
+    call = (fk, fp, list(fs), ck, cp, list(cs), ob, list(obs), plant.mass, 0.0, 1e3, TS, 1, reference(100), None,
+            None, None, None, None, 0.0, 0.0)
+    with pytest.raises(ValueError, match="1 to"):
+        LIB.simulate_many([call] * (native.MAX_LANES + 1))
+    with pytest.raises(ValueError, match="out"):
+        LIB.simulate_many([call], [np.empty((8, 99))])
+    with pytest.raises(ValueError, match="kind"):
+        LIB.simulate_many([call, (99, *call[1:])])
+
+
+@needs_c
+@pytest.mark.benchmark
+def test_interleaved_batch_throughput_per_core() -> None:
+    # Ratios within one run, never a wall-clock limit: two runs in one loop against each alone
+    # (target of the engine: at least 2x per core), and the single run's path unchanged.
+    plant = AxisPlant(friction=GMS())
+    r = 0.03 * np.sin(2 * np.pi * 0.5 * np.arange(0, 1.0, TS))
+    runs = [ClosedLoopRun(plant, SMCController("smc", K=k, lam=150.0 + k), r, TS, substeps=1)
+            for k in np.linspace(20, 60, 16)]
+
+    def best(fn, repeat: int = 5) -> float:
+        times = []
+        for _ in range(repeat):
+            t0 = time.process_time()
+            fn()
+            times.append(time.process_time() - t0)
+        return min(times)
+
+    alone = best(lambda: simulate_batch(runs, interleave=1, max_workers=1, reduce=rms_error))
+    paired = best(lambda: simulate_batch(runs, interleave=2, max_workers=1, reduce=rms_error))
+    print(f"\none core: interleaved x{alone / paired:.2f} of single runs; load {os.getloadavg()}")
+    assert alone / paired >= 2.0
