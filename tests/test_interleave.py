@@ -199,3 +199,21 @@ def test_interleaved_batch_throughput_per_core() -> None:
     paired = best(lambda: simulate_batch(runs, interleave=2, max_workers=1, reduce=rms_error))
     print(f"\none core: interleaved x{alone / paired:.2f} of single runs; load {os.getloadavg()}")
     assert alone / paired >= 2.0
+
+
+@needs_c
+@pytest.mark.parametrize("F_c, F_s, delta", [
+    (20.0, 25.0, 2.0), (20.00008773548138, 25.00041577304293, 2.002093791523774), (16.0, 24.0, 1.0),
+    (16.0, 12.0, 0.6), (3.3, 3.3, 2.0), (0.0, 2.0, 3.7), (1e-3, 7.0, 0.25), (64.0, 64.0000001, 2.0)])
+def test_stribeck_level_shortcut_is_the_full_formula_bit_for_bit(F_c: float, F_s: float, delta: float) -> None:
+    # The compiled kernel skips the division, pow and exp where the level rounds to F_c; the
+    # Python kernel always computes the formula. Dense speeds around the threshold, both signs.
+    from ident.kernels import friction
+
+    v_s = 2e-3
+    p = [F_c, F_s, v_s, delta, 0.0, F_c * 1.1, F_s * 1.1, v_s * 0.7, delta, 0.0]
+    v = np.concatenate([np.geomspace(1e-6, 10.0, 20_000), np.linspace(5e-3, 0.2, 20_000)])
+    v = np.concatenate([v, -v, [0.0]])
+    ours = LIB.drive(friction.STATIC, p, [], v, np.full(len(v), 1e-4), 1)[1:]
+    theirs = np.array([friction.static_step(p, [], float(x), 1e-4) for x in v])
+    assert np.array_equal(ours, theirs)

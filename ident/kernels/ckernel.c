@@ -42,31 +42,48 @@ int ident_gradient(const double *f, int64_t n, double dx, double *out);
 
 /* ---- friction kernels (ident/kernels/friction.py) ------------------------------ */
 
-/* Speed |v| beyond which exp(-(|v| / v_s)^delta) underflows to exactly 0: there
- * (|v| / v_s)^delta > 746 > 745.14, with a 1 % margin on the speed for the rounding of
- * the division and of pow. Skipping the division, pow and exp there gives the identical
- * number (F_c + (F_s - F_c) * 0 = F_c), and takes them off the step's critical path. */
-static double underflow_speed(double v_s, double delta)
+/* Speed |v| beyond which the Stribeck level F_c + (F_s - F_c) exp(-(|v| / v_s)^delta) is
+ * exactly F_c: there the product (F_s - F_c) exp(...) is below a quarter of the gap between
+ * F_c and its nearer neighbour, so the sum rounds to F_c (round to nearest), or the
+ * exponential underflows to 0. The speed has a 1 % margin for the rounding of the division,
+ * pow and exp (a factor of at least (1.01)^delta on the exponent). Skipping the division,
+ * pow and exp there gives the identical number and takes them off the step's critical path;
+ * the GMS relaxation factor, computed from the level, then repeats too (see gms_decay). */
+static double exact_level_speed(double F_c, double F_s, double v_s, double delta)
 {
-    if (!(delta > 0.0) || !(v_s > 0.0)) {
+    if (!(delta > 0.0) || !(v_s > 0.0) || !isfinite(F_c) || !isfinite(F_s)) {
         return INFINITY;
     }
-    const double v = pow(746.0, 1.0 / delta) * 1.01 * v_s;
+    const double d = fabs(F_s - F_c);
+    double w = 746.0; /* exp(-w) underflows to 0 beyond 745.14 */
+    if (d == 0.0) {
+        return 0.0;
+    }
+    const double gap = fmin(nextafter(F_c, INFINITY) - F_c, F_c - nextafter(F_c, -INFINITY));
+    const double small = 0.25 * gap / d; /* largest exp(-w) whose product rounds away */
+    if (small > 0.0 && isfinite(small) && -log(small) < w) {
+        w = -log(small) + 1.0; /* one more unit on the exponent: a factor e of margin */
+    }
+    if (!(w > 0.0)) {
+        return 0.0;
+    }
+    const double v = pow(w, 1.0 / delta) * 1.01 * v_s;
     return isfinite(v) ? v : INFINITY;
 }
 
-/* Per-run constants of a parameter vector (underflow speeds of both directions) and the
+/* Per-run constants of a parameter vector (exact_level_speed of both directions) and the
  * last GMS relaxation factor exp(-C dt / |s|) with its (s, dt): in fast sliding s(v) is
  * exactly F_c, so the factor repeats and its exp is skipped (same number). */
 typedef struct {
     const double *p;
-    double v_pos, v_neg; /* underflow speeds [m/s] */
+    double v_pos, v_neg; /* speeds beyond which the level is F_c exactly [m/s] (exact_level_speed) */
     double decay_s, decay_dt, decay;
 } model_t;
 
 static inline model_t model_of(const double *p)
 {
-    model_t m = {p, underflow_speed(p[2], p[3]), underflow_speed(p[7], p[8]), NAN, NAN, 0.0};
+    model_t m = {p, exact_level_speed(p[0], p[1], p[2], p[3]), exact_level_speed(p[5], p[6], p[7], p[8]), NAN, NAN,
+                 0.0};
     return m;
 }
 
@@ -296,7 +313,7 @@ static inline double position_force_value(const double *q, int form, int m, doub
 }
 
 /* Composite kernel (kernels.position_step): the position integrates x += v dt, the inner
- * kernel (parameters from IDENT_POSITION_HEADER, same static block, so the same underflow
+ * kernel (parameters from IDENT_POSITION_HEADER, same static block, so the same exact-level
  * speeds) runs on st + 1 with its own GMS decay cache carried in m, then g(x) is added. */
 static inline double position_step(model_t *m, double *st, double v, double dt)
 {
@@ -667,6 +684,7 @@ typedef struct {
     ident_run_t a;
     model_t model;
     double x, v, F, h, inv_m, gain, u_sat;
+    double force, force_prev; /* the force of the sample, and the previous one (first lag sub-steps) */
     int looped, n_delay, lag, n_taps, observer, exact_static;
     double *hist, *line;
 } lane_t;
@@ -713,7 +731,7 @@ static inline int lane_start(lane_t *L, const ident_run_t *a)
  * command_scale) through the delay line, the loop's saturation and the drive gain, the
  * previous command acting for lag sub-steps; then the plant with f_ext per sample (or per
  * sub-step), by semi-implicit Euler, or exactly for a static map with `exact`. */
-LANE_INLINE void lane_sample(lane_t *L, int64_t k)
+LANE_INLINE void lane_control(lane_t *L, int64_t k)
 {
     const ident_run_t *a = &L->a;
     const int fk = a->fk, substeps = a->substeps, per_substep = a->per_substep, looped = L->looped;
@@ -804,6 +822,24 @@ LANE_INLINE void lane_sample(lane_t *L, int64_t k)
     a->out_v[k] = v;
     a->out_u[k] = u;
     a->out_f[k] = F;
+    L->force = force;
+    L->force_prev = force_prev;
+}
+
+/* The plant's sub-steps of sample k after lane_control: the kind's kernel inlined in one
+ * copy of the sub-step loop per kind (no switch per step) on the common path. */
+LANE_INLINE void lane_plant(lane_t *L, int64_t k)
+{
+    const ident_run_t *a = &L->a;
+    const int fk = a->fk, substeps = a->substeps, per_substep = a->per_substep;
+    const double *fp = a->fp;
+    double *fs = a->fs;
+    const double *f_ext = a->f_ext;
+    const double h = L->h, inv_m = L->inv_m, damping = a->damping;
+    const int lag = L->lag;
+    model_t *m = &L->model;
+    double x = L->x, v = L->v, F = L->F, force = L->force;
+    const double force_prev = L->force_prev;
     if (L->exact_static) {
         for (int i = 0; i < substeps; i++) {
             const double fi = i < lag ? force_prev : force;
@@ -850,6 +886,26 @@ LANE_INLINE void lane_sample(lane_t *L, int64_t k)
     L->F = F;
 }
 
+/* Sub-step j of sample k after lane_control, in the general form (one sub-step, the kind's
+ * kernel through friction_step): the same operations, so the same numbers as lane_plant. */
+LANE_INLINE void lane_substep(lane_t *L, int64_t k, int j)
+{
+    const ident_run_t *a = &L->a;
+    const double fi = j < L->lag ? L->force_prev : L->force;
+    const double fe = a->f_ext ? (a->per_substep ? a->f_ext[k * a->substeps + j] : a->f_ext[k]) : 0.0;
+    if (L->exact_static) {
+        static_exact_step(&L->model, &L->x, &L->v, fi + fe, L->inv_m, a->damping, L->h);
+        if (j == a->substeps - 1) {
+            L->F = static_step(&L->model, L->v);
+        }
+        return;
+    }
+    const double v = L->v + L->h * (fi + fe - a->damping * L->v - L->F) * L->inv_m;
+    L->x += L->h * v;
+    L->v = v;
+    L->F = friction_step(a->fk, &L->model, a->fs, v, L->h);
+}
+
 /* One loop alone (ident_closed_loop, ident_simulate, ident_loop). */
 static int loop_core(int fk, const double *fp, double *fs, int ck, const double *cp, double *cs,
                      const double *ob, double *obs, const double *rp, double *rs, const double *lp,
@@ -867,7 +923,8 @@ static int loop_core(int fk, const double *fp, double *fs, int ck, const double 
         return -1;
     }
     for (int64_t k = 0; k < n; k++) {
-        lane_sample(&lane, k);
+        lane_control(&lane, k);
+        lane_plant(&lane, k);
     }
     return 0;
 }
@@ -889,51 +946,6 @@ int ident_loop(int fk, const double *fp, double *fs, int ck, const double *cp, d
 /* ---- several closed loops interleaved (simulation/batch.py: simulate_batch) ---- */
 
 #define IDENT_MAX_LANES 8
-
-/* 1 to 4 lanes as local copies, each sample inlined: their states stay in registers. The
- * lanes' own state vectors (friction, controller, ...) are in the callers' buffers. */
-#define LANE_STEP(L)                                                                      \
-    if (k < L.a.n) {                                                                      \
-        lane_sample(&L, k);                                                               \
-    }
-
-static void loop_lanes1(const lane_t *lanes, int64_t longest)
-{
-    lane_t l0 = lanes[0];
-    for (int64_t k = 0; k < longest; k++) {
-        LANE_STEP(l0)
-    }
-}
-
-static void loop_lanes2(const lane_t *lanes, int64_t longest)
-{
-    lane_t l0 = lanes[0], l1 = lanes[1];
-    for (int64_t k = 0; k < longest; k++) {
-        LANE_STEP(l0)
-        LANE_STEP(l1)
-    }
-}
-
-static void loop_lanes3(const lane_t *lanes, int64_t longest)
-{
-    lane_t l0 = lanes[0], l1 = lanes[1], l2 = lanes[2];
-    for (int64_t k = 0; k < longest; k++) {
-        LANE_STEP(l0)
-        LANE_STEP(l1)
-        LANE_STEP(l2)
-    }
-}
-
-static void loop_lanes4(const lane_t *lanes, int64_t longest)
-{
-    lane_t l0 = lanes[0], l1 = lanes[1], l2 = lanes[2], l3 = lanes[3];
-    for (int64_t k = 0; k < longest; k++) {
-        LANE_STEP(l0)
-        LANE_STEP(l1)
-        LANE_STEP(l2)
-        LANE_STEP(l3)
-    }
-}
 
 /* ident_simulate of count independent runs stepped together, one sample of each in turn,
  * so that the core overlaps their serial chains (controller -> plant -> friction -> next
@@ -976,25 +988,11 @@ int ident_simulate_many(int count, const ident_run_t *runs, double *const *outs)
     for (int i = 0; i < count; i++) {
         prepare_signals(runs[i].Ts, runs[i].n, runs[i].r, runs[i].v_ref, runs[i].a_ref, outs[i]);
     }
-    switch (count) {
-    case 1:
-        loop_lanes1(lanes, longest);
-        break;
-    case 2:
-        loop_lanes2(lanes, longest);
-        break;
-    case 3:
-        loop_lanes3(lanes, longest);
-        break;
-    case 4:
-        loop_lanes4(lanes, longest);
-        break;
-    default:
-        for (int64_t k = 0; k < longest; k++) {
-            for (int i = 0; i < count; i++) {
-                if (k < lanes[i].a.n) {
-                    lane_sample(&lanes[i], k);
-                }
+    for (int64_t k = 0; k < longest; k++) {
+        for (int i = 0; i < count; i++) {
+            if (k < lanes[i].a.n) {
+                lane_control(&lanes[i], k);
+                lane_plant(&lanes[i], k);
             }
         }
     }

@@ -32,6 +32,7 @@ from ident.modelfile import ModelFile, Uncertainty, element_names, parameter_unc
 from ident.models.plant import AxisPlant
 from ident.models.registry import model_from_parameters
 from ident.simulation.batch import simulate_batch
+from ident.simulation.engine import ClosedLoopResponse
 from ident.validation.build import estimate_memory, memory_bound
 from ident.validation.metrics import RunMetrics
 from ident.validation.scenario import RunSpec, Scenario, axis_runs, evaluate
@@ -409,9 +410,33 @@ def plants_per_batch(samples: int, n: int) -> int:
     return int(max(1, min(MAX_PLANTS_PER_BATCH, n, memory_bound() // (8 * per_plant))))
 
 
-def metric_values(metrics: Sequence[RunMetrics]) -> dict[str, NDArray[np.float64]]:
-    """:data:`METRICS` of each run as arrays (nan where a value is not finite)."""
-    return {name: np.array([float(getattr(m, name)) for m in metrics]) for name in METRICS}
+def metric_values(metrics: Sequence[RunMetrics | Sequence[float]]) -> dict[str, NDArray[np.float64]]:
+    """:data:`METRICS` of each run as arrays (nan where a value is not finite).
+
+    Each run is a :class:`~ident.validation.metrics.RunMetrics` or the values of
+    :data:`METRICS` in order (what :class:`PlantMetrics` returns).
+    """
+    rows = [[float(getattr(m, name)) for name in METRICS] if isinstance(m, RunMetrics) else [float(v) for v in m]
+            for m in metrics]
+    table = np.array(rows, dtype=float).reshape(len(rows), len(METRICS))
+    return {name: table[:, i].copy() for i, name in enumerate(METRICS)}
+
+
+@dataclass(frozen=True)
+class PlantMetrics:
+    """The ``reduce`` of a plant's two axes: :data:`METRICS` of the run, computed in the worker.
+
+    ``simulate_batch(..., reduce=PlantMetrics(scenario), reduce_over=2)`` returns these few
+    numbers instead of the responses of both axes (16 arrays of the record's length), so
+    the metrics run on every worker, beside the simulation, and nothing large travels back.
+    The numbers are those of :func:`~ident.validation.scenario.evaluate`.
+    """
+
+    scenario: Scenario
+
+    def __call__(self, rx: ClosedLoopResponse, ry: ClosedLoopResponse) -> tuple[float, ...]:
+        metrics = evaluate(self.scenario, rx, ry)
+        return tuple(float(getattr(metrics, name)) for name in METRICS)
 
 
 def run_monte_carlo(
@@ -452,12 +477,13 @@ def run_monte_carlo(
     values: dict[str, dict[str, NDArray[np.float64]]] = {}
     for spec in specs:
         nominal = axis_runs(scenario, spec)
-        metrics: list[RunMetrics] = []
+        reduce = PlantMetrics(scenario)
+        metrics: list[Sequence[float]] = []
         for start in range(0, draws.n, batch):
             plants = draws.plants[start:start + batch]
             runs = [replace(run, plant=p) for p in plants for run in nominal]
-            responses = simulate_batch(runs, executor, chunk_size=1)
-            metrics += [evaluate(scenario, responses[2 * i], responses[2 * i + 1]) for i in range(len(plants))]
+            # One task per plant: its two axes in one compiled loop, then its metrics, on a worker.
+            metrics += simulate_batch(runs, executor, reduce=reduce, reduce_over=len(nominal), chunk_size=len(nominal))
             done += len(plants)
             if progress:
                 progress(done, total, spec.label)
