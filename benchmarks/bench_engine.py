@@ -12,9 +12,11 @@ Measures, in one run:
    Python side costs. Then PID, LuGre and the static map.
 2. The driven model simulation (``GMS.simulate_displacement``, used by the fits).
 3. Batch throughput of ``simulate_batch``: axis-steps (plant integration steps of one
-   axis) per second over all cores, for the default (a thread pool), a new and a warm
-   process pool, a thread pool passed in, with ``reduce`` (a metric back) and without
-   (full responses back, to show the cost of moving results between processes).
+   axis) per second, on one core with 1 to 4 runs interleaved in one compiled loop
+   (``interleave``), and over all cores for the default (a thread pool, two runs per
+   loop), each run alone, a new and a warm process pool, a thread pool passed in, with
+   ``reduce`` (a metric back) and without (full responses back, to show the cost of
+   moving results between processes).
 
 Timings are the best of ``--repeat`` runs; CPU time is the process's (it leaves out
 time the OS gave to other programs, so it is steadier on a shared machine). Results go
@@ -141,16 +143,29 @@ def batch(n_scenarios: int, seconds: float, repeat: int) -> None:
                  for k in gains]
     steps = sum(s.axis_steps for s in scenarios)
     workers = os.cpu_count() or 1
-    serial = best_of(lambda: [rms_error(s.run()) for s in scenarios], 1)[0]
+    serial = best_of(lambda: [rms_error(s.run()) for s in scenarios], repeat)[0]
     print(f"  {n_scenarios} scenarios x {seconds:g} s at 10 kHz = {steps:,} axis-steps; {workers} workers")
-    print(f"  {'serial, one core':44s}: {steps / serial:12,.0f} axis-steps/s")
+    print(f"  {'serial, one core, each run alone':48s}: {steps / serial:12,.0f} axis-steps/s")
+    # One core, K runs stepped together in one compiled loop (round robin over K, best of repeat).
+    lanes = (1, 2, 3, 4)
+    one_core = {k: np.inf for k in lanes}
+    for _ in range(repeat):
+        for k in lanes:
+            t0 = time.perf_counter()
+            simulate_batch(scenarios, max_workers=1, interleave=k, reduce=rms_error)
+            one_core[k] = min(one_core[k], time.perf_counter() - t0)
+    for k in lanes:
+        print(f"  {f'serial, one core, interleave={k}':48s}: {steps / one_core[k]:12,.0f} axis-steps/s "
+              f"(x{one_core[1] / one_core[k]:.2f} of interleave=1)")
 
     def new_process_pool() -> object:
         with ProcessPoolExecutor(workers) as fresh:
             return simulate_batch(scenarios, fresh, reduce=rms_error)
 
     cases: list[tuple[str, Callable[[], object]]] = [
-        ("default (threads), reduce", lambda: simulate_batch(scenarios, reduce=rms_error)),
+        ("default (threads, interleave=2), reduce", lambda: simulate_batch(scenarios, reduce=rms_error)),
+        ("threads, interleave=1 (each run alone), reduce",
+         lambda: simulate_batch(scenarios, reduce=rms_error, interleave=1)),
         ("new process pool (incl. start), reduce", new_process_pool),
     ]
     with ProcessPoolExecutor(workers) as pool, ThreadPoolExecutor(workers) as threads:
@@ -163,7 +178,7 @@ def batch(n_scenarios: int, seconds: float, repeat: int) -> None:
         ]
         for name, fn in cases:
             wall = best_of(fn, repeat)[0]
-            print(f"  {name:44s}: {steps / wall:12,.0f} axis-steps/s ({wall * 1e3:7.1f} ms; "
+            print(f"  {name:48s}: {steps / wall:12,.0f} axis-steps/s ({wall * 1e3:7.1f} ms; "
                   f"x{serial / wall:.2f} of serial)")
 
 
@@ -190,6 +205,7 @@ def main() -> None:
     driven(args.repeat)
     print("\n3. batch, GMS N=4, SMC gain sweep")
     batch(args.batch, 1.0 if not args.quick else 0.2, max(1, args.repeat // 2))
+    print(f"\nload average at the end: {', '.join(f'{x:.2f}' for x in os.getloadavg())}")
 
 
 if __name__ == "__main__":

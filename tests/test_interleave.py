@@ -109,7 +109,7 @@ def test_kernel_states_after_interleaved_runs_are_those_of_single_runs() -> None
         single.append([*args[:2], list(fs), *args[3:5], list(cs), ob, list(obs), *args[8:]])
     outs = LIB.simulate_many(calls)
     for out, args, call in zip(outs, single, calls):
-        assert np.array_equal(out, LIB.simulate(*args))
+        assert np.array_equal(out[[0, 6, 7, 1, 2, 3, 4, 5]], LIB.simulate(*args))
         assert (call[2], call[5], call[7]) == (args[2], args[5], args[7])
 
 
@@ -173,6 +173,8 @@ def test_simulate_many_refuses_bad_calls() -> None:
         LIB.simulate_many([call] * (native.MAX_LANES + 1))
     with pytest.raises(ValueError, match="out"):
         LIB.simulate_many([call], [np.empty((8, 99))])
+    with pytest.raises(ValueError, match="out"):
+        LIB.simulate_many([call], [np.empty((6, 100))])
     with pytest.raises(ValueError, match="kind"):
         LIB.simulate_many([call, (99, *call[1:])])
 

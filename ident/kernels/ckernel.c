@@ -658,7 +658,7 @@ static inline void static_exact_step(const model_t *m, double *px, double *pv, d
 }
 
 /* The arguments of one closed loop (ident/simulation/engine.py: run_closed_loop), as
- * ident_simulate_many receives them (ident/kernels/native.py: RUN_FIELDS mirrors it). */
+ * ident_simulate_many receives them (ident/kernels/native.py: _Run mirrors it). */
 typedef struct {
     const double *fp;
     double *fs;
@@ -947,13 +947,18 @@ int ident_loop(int fk, const double *fp, double *fs, int ck, const double *cp, d
 
 #define IDENT_MAX_LANES 8
 
+/* Rows of a run's buffer in ident_simulate_many: t, x, y, v, u, f, then v_ref when the run
+ * has none (numpy.gradient of r), then a_ref when it has none (numpy.gradient of v_ref). */
+#define IDENT_MANY_ROWS 6
+
 /* ident_simulate of count independent runs stepped together, one sample of each in turn,
  * so that the core overlaps their serial chains (controller -> plant -> friction -> next
  * sample). runs[i] holds the arguments of run i (its out_* and per_substep ignored, exact
- * 0 as in ident_simulate), outs[i] its buffer of 8 n values; the runs may differ in every
- * argument, their lengths included. Each run computes exactly the numbers it computes
- * alone. Returns 0, -1 for an unknown kind or n < 2 (nothing run), -2 for a count out of
- * [1, IDENT_MAX_LANES]. */
+ * 0 as in ident_simulate), outs[i] its buffer of IDENT_MANY_ROWS rows of n values, plus
+ * one for each of v_ref and a_ref that is NULL: a given v_ref or a_ref is not copied. The
+ * runs may differ in every argument, their lengths included. Each run computes exactly
+ * the numbers it computes alone. Returns 0, -1 for an unknown kind or n < 2 (nothing run),
+ * -2 for a count out of [1, IDENT_MAX_LANES]. */
 int ident_simulate_many(int count, const ident_run_t *runs, double *const *outs)
 {
     if (count < 1 || count > IDENT_MAX_LANES) {
@@ -969,24 +974,39 @@ int ident_simulate_many(int count, const ident_run_t *runs, double *const *outs)
     lane_t lanes[IDENT_MAX_LANES];
     int64_t longest = 0;
     for (int i = 0; i < count; i++) {
-        const ident_run_t *a = &runs[i];
-        ident_run_t b = *a;
-        const int64_t n = a->n;
+        ident_run_t b = runs[i];
+        const int64_t n = b.n;
         double *out = outs[i];
-        b.v_ref = out + n;
-        b.a_ref = out + 2 * n;
-        b.out_x = out + 3 * n;
-        b.out_y = out + 4 * n;
-        b.out_v = out + 5 * n;
-        b.out_u = out + 6 * n;
-        b.out_f = out + 7 * n;
+        for (int64_t k = 0; k < n; k++) {
+            out[k] = (double)k * b.Ts; /* numpy.arange(n) * Ts */
+        }
+        double *extra = out + IDENT_MANY_ROWS * n;
+        if (!b.v_ref) {
+            ident_gradient(b.r, n, b.Ts, extra);
+            b.v_ref = extra;
+            extra += n;
+        }
+        if (!b.a_ref) {
+            ident_gradient(b.v_ref, n, b.Ts, extra);
+            b.a_ref = extra;
+        }
+        b.out_x = out + n;
+        b.out_y = out + 2 * n;
+        b.out_v = out + 3 * n;
+        b.out_u = out + 4 * n;
+        b.out_f = out + 5 * n;
         b.per_substep = 0;
         b.exact = 0;
         lane_start(&lanes[i], &b);
         longest = n > longest ? n : longest;
     }
-    for (int i = 0; i < count; i++) {
-        prepare_signals(runs[i].Ts, runs[i].n, runs[i].r, runs[i].v_ref, runs[i].a_ref, outs[i]);
+    if (count == 1) { /* a local lane: its state in registers, as loop_core's */
+        lane_t lane = lanes[0];
+        for (int64_t k = 0; k < longest; k++) {
+            lane_control(&lane, k);
+            lane_plant(&lane, k);
+        }
+        return 0;
     }
     for (int64_t k = 0; k < longest; k++) {
         for (int i = 0; i < count; i++) {

@@ -89,6 +89,21 @@ MAX_LANES = 8
 """Most runs :meth:`KernelLibrary.simulate_many` steps together (``IDENT_MAX_LANES`` of ``ckernel.c``)."""
 
 
+MANY_ROWS = 6
+"""Rows of every run's buffer of :meth:`KernelLibrary.simulate_many` (``IDENT_MANY_ROWS`` of ``ckernel.c``)."""
+
+
+def many_rows(v_ref_given: bool, a_ref_given: bool) -> int:
+    """Rows of a run's buffer in :meth:`KernelLibrary.simulate_many`: one more for each feedforward signal not given.
+
+    Examples
+    --------
+    >>> many_rows(True, True), many_rows(False, False)
+    (6, 8)
+    """
+    return MANY_ROWS + (not v_ref_given) + (not a_ref_given)
+
+
 class _Run(ctypes.Structure):
     """``ident_run_t`` of ``ckernel.c``: the arguments of one closed loop (same field order)."""
 
@@ -416,12 +431,29 @@ class KernelLibrary:
         >>> out is None or out[:3].tolist() == [[0.0, 0.001, 0.002], [1000.0, 2000.0, 3000.0], [1e6, 1e6, 1e6]]
         True
         """
-        return self.simulate_many([(fk, fp, fs, ck, cp, cs, ob, obs, mass, damping, u_max, Ts, substeps, r, v_ref,
-                                    a_ref, u_ff, f_ext, y_noise, quantum, x0, rp, rs, lp, ls, command_scale)])[0]
+        n = len(np.asarray(r))
+        sig = _signals(n, (r, v_ref, a_ref, u_ff, f_ext, y_noise))
+        if n < 2:
+            raise ValueError("r must have at least 2 samples")
+        _check_vectors(fk, fp, fs, ck, cp, cs, ob, obs)
+        extra = _repetitive_vectors(rp, rs), _loop_vectors(lp, ls)
+        vectors = (fp, fs, cp, cs, ob, obs, *extra[0], *extra[1])
+        pack, ptrs = _pack(vectors)
+        rc_ptrs = _optional_pointers(ptrs[6:], extra) + [float(command_scale)]
+        out = np.empty((8, n))
+        rc = self.cdll.ident_simulate(
+            fk, ptrs[0], ptrs[1], ck, ptrs[2], ptrs[3], ptrs[4], ptrs[5], *rc_ptrs,
+            mass, damping, u_max, Ts, substeps, n,
+            *[None if a is None else _addr(a) for a in sig], quantum, x0, _addr(out),
+        )
+        if rc != 0:
+            raise ValueError(f"unknown friction kind {fk!r} or controller kind {ck!r}")
+        _unpack(pack, vectors)
+        return out
 
     def simulate_many(self, calls: Sequence[Sequence[Any]], out: Sequence[NDArray[np.float64]] | None = None
                       ) -> list[NDArray[np.float64]]:
-        """Several :meth:`simulate` calls stepped together in one compiled loop.
+        """Several closed loops stepped together in one compiled loop (lean outputs).
 
         The runs are independent chains (controller, plant, friction), which the core
         overlaps when their samples are stepped in turn; each gives exactly the numbers
@@ -434,13 +466,18 @@ class KernelLibrary:
             The positional arguments of :meth:`simulate`, one tuple per run (its
             optional trailing ``rp, rs, lp, ls, command_scale`` may be left out).
         out : sequence of ndarray, optional
-            A writable C-contiguous float64 buffer of shape ``(8, n)`` per run to fill
-            (reused buffers spare the page faults of fresh memory); default: new ones.
+            A writable C-contiguous float64 buffer per run, of shape :func:`many_rows`
+            ``x n``, to fill (reused buffers spare the page faults of fresh memory);
+            default: new ones.
 
         Returns
         -------
-        list of ndarray, shape (8, n) each
-            As :meth:`simulate`, in the order of ``calls``.
+        list of ndarray
+            Per run, in the order of ``calls``, rows ``t`` [s], position, measured
+            position [m], velocity [m/s], motor force, friction [N] (:data:`MANY_ROWS`),
+            then ``v_ref`` [m/s] when the call has none and ``a_ref`` [m/s^2] when it has
+            none (``numpy.gradient`` of ``r`` and of ``v_ref``); a given ``v_ref`` or
+            ``a_ref`` is not copied.
 
         Examples
         --------
@@ -449,8 +486,11 @@ class KernelLibrary:
         >>> def call(r): return (*args, [0.0, 0.0, 0.0, 1.0], [0.0] * 6, [0.0] * 4, 1.0, 0.0, 1e3, 1e-3, 1, r,
         ...                      None, None, None, None, None, 0.0, 0.0)
         >>> rs = [np.array([0.0, 1.0, 4.0]), np.array([0.0, 2.0, 3.0, 5.0])]
-        >>> lib is None or all(np.array_equal(a, lib.simulate(*call(r))) for a, r in
-        ...                    zip(lib.simulate_many([call(r) for r in rs]), rs))
+        >>> together = [] if lib is None else lib.simulate_many([call(r) for r in rs])
+        >>> [a.shape for a in together] in ([], [(8, 3), (8, 4)])
+        True
+        >>> lib is None or all(np.array_equal(a[[0, 6, 7, 1, 2, 3, 4, 5]], lib.simulate(*call(r)))
+        ...                    for a, r in zip(together, rs))
         True
         """
         if not 1 <= len(calls) <= MAX_LANES:
@@ -474,10 +514,11 @@ class KernelLibrary:
             vectors = (fp, fs, cp, cs, ob, obs, *extra[0], *extra[1])
             pack, ptrs = _pack(vectors)
             opt = _optional_pointers(ptrs[6:], extra)
-            buf = np.empty((8, n)) if out is None else out[index]
+            rows = many_rows(v_ref is not None, a_ref is not None)
+            buf = np.empty((rows, n)) if out is None else out[index]
             if not (isinstance(buf, np.ndarray) and buf.dtype == np.float64 and buf.flags.c_contiguous
-                    and buf.flags.writeable and buf.shape == (8, n)):
-                raise ValueError(f"out[{index}] must be a writable C-contiguous float64 array of shape (8, {n})")
+                    and buf.flags.writeable and buf.shape == (rows, n)):
+                raise ValueError(f"out[{index}] must be a writable C-contiguous float64 array of shape ({rows}, {n})")
             structs[index] = _Run(*ptrs[:6], *opt, *[None if a is None else _addr(a) for a in sig],
                                   None, None, None, None, None, float(command_scale), float(mass), float(damping),
                                   float(u_max), float(Ts), float(quantum), float(x0), n, int(fk), int(ck),

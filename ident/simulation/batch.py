@@ -148,15 +148,21 @@ def _run_chunk(
     takes each scenario's response, or the responses of each ``reduce_over`` consecutive ones.
     """
     responses: list[Any] = [None] * len(chunk)
+    units = len(chunk) // reduce_over
+    out: list[Any] = [None] * units if reduce is not None else responses
+    waiting = [reduce_over] * units
     for group in interleaved_groups(chunk, interleave if backend != "python" else 1):
         done = simulate_interleaved([_arguments(chunk[i]) for i in group], backend)
         for i, response in zip(group, done):
             responses[i] = response
-    if reduce is None:
-        return responses
-    if reduce_over == 1:
-        return [reduce(response) for response in responses]
-    return [reduce(*responses[i:i + reduce_over]) for i in range(0, len(responses), reduce_over)]
+            unit = i // reduce_over
+            waiting[unit] -= 1
+            if reduce is not None and not waiting[unit]:
+                # Reduced as soon as complete: only a few responses are alive at a time.
+                members = slice(unit * reduce_over, (unit + 1) * reduce_over)
+                out[unit] = reduce(*responses[members])
+                responses[members] = [None] * reduce_over
+    return out
 
 
 def _arguments(scenario: ClosedLoopRun) -> dict[str, Any]:

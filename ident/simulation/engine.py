@@ -374,7 +374,7 @@ def simulate_closed_loop(
     lib = None if backend == "python" else native.load(required=backend == "c")
     if lib is not None:
         # One C call: t, the default feedforward signals (numpy.gradient, same numbers) and the loop.
-        return call.response(lib.simulate(*call.args))
+        return call.response(lib.simulate_many([call.args])[0])
     return call.run_python()
 
 
@@ -388,8 +388,11 @@ class _Call:
     drive_gain: float | None
 
     def response(self, out: NDArray[np.float64]) -> ClosedLoopResponse:
-        """The response of the kernel's ``(8, n)`` buffer (rows t, v_ref, a_ref, x, y, v, u, f)."""
-        t, vr, _, x, y, v, u, f = out
+        """The response of the buffer of :meth:`~ident.kernels.native.KernelLibrary.simulate_many`
+        (rows t, x, y, v, u, f, then v_ref when the run has none)."""
+        t, x, y, v, u, f = out[:native.MANY_ROWS]
+        given = self.args[14]
+        vr = out[native.MANY_ROWS] if given is None else given
         force = u if self.drive_gain is None else self.drive_gain * u
         return ClosedLoopResponse(
             t=t, reference=self.r, reference_velocity=vr, position=x, measured_position=y, velocity=v,
@@ -410,7 +413,8 @@ class _Call:
                         vr.tolist(), ar.tolist(), zeros if ff is None else ff.tolist(),
                         zeros if fe is None else fe.tolist(), zeros if yn is None else yn.tolist(), quantum, x0,
                         outs[0], outs[1], outs[2], outs[3], outs[4], rp, rs, lp, ls, command_scale)
-        return self.response(np.stack([np.arange(n) * sample_time, vr, ar, *(np.array(o) for o in outs)]))
+        rows = [np.arange(n) * sample_time, *(np.array(o) for o in outs)]
+        return self.response(np.stack(rows if self.args[14] is not None else [*rows, vr]))
 
 
 def _prepare(
