@@ -219,3 +219,30 @@ def test_stribeck_level_shortcut_is_the_full_formula_bit_for_bit(F_c: float, F_s
     ours = LIB.drive(friction.STATIC, p, [], v, np.full(len(v), 1e-4), 1)[1:]
     theirs = np.array([friction.static_step(p, [], float(x), 1e-4) for x in v])
     assert np.array_equal(ours, theirs)
+
+
+@needs_c
+def test_recycled_buffers_never_overwrite_what_a_reduce_kept(monkeypatch) -> None:
+    # A reduce that keeps a view of its response's samples: that buffer must not serve the next
+    # scenario (the kept positions stay those of their own run); one that keeps only numbers
+    # lets the buffers be reused (same results).
+    plant = AxisPlant(friction=GMS())
+    runs = [ClosedLoopRun(plant, SMCController("smc-pseudo", K=k), reference(3000), TS, substeps=1)
+            for k in (20.0, 30.0, 40.0, 50.0, 60.0, 70.0)]
+    alone = [run.run("c") for run in runs]
+    kept = simulate_batch(runs, reduce=lambda r: r.position, chunk_size=len(runs), interleave=2)
+    for ours, theirs in zip(kept, alone):
+        assert np.array_equal(ours, theirs.position)
+    from ident.simulation import batch
+
+    reused = []
+    original = batch._buffer
+
+    def counted(spare, scenario):
+        reused.append(any(spare.values()))
+        return original(spare, scenario)
+
+    monkeypatch.setattr(batch, "_buffer", counted)
+    numbers = simulate_batch(runs, reduce=lambda r: float(r.position.sum()), chunk_size=len(runs), interleave=1)
+    assert numbers == [float(a.position.sum()) for a in alone]
+    assert reused == [False] + [True] * (len(runs) - 1)

@@ -42,6 +42,7 @@ from __future__ import annotations
 
 import math
 import os
+import sys
 from collections.abc import Callable, Sequence
 from concurrent.futures import Executor, ThreadPoolExecutor
 from dataclasses import dataclass, fields
@@ -151,18 +152,47 @@ def _run_chunk(
     units = len(chunk) // reduce_over
     out: list[Any] = [None] * units if reduce is not None else responses
     waiting = [reduce_over] * units
+    # With a reduce, the sample buffers of finished scenarios serve the next ones (fresh memory
+    # costs page faults, more so in threads), when nothing the reduce kept still refers to them.
+    spare: dict[tuple[int, int], list[NDArray[np.float64]]] = {}
+    owned: dict[int, NDArray[np.float64]] = {}
+    recycle = reduce is not None and backend != "python"
     for group in interleaved_groups(chunk, interleave if backend != "python" else 1):
-        done = simulate_interleaved([_arguments(chunk[i]) for i in group], backend)
-        for i, response in zip(group, done):
-            responses[i] = response
+        bufs = None
+        if recycle:
+            bufs = [_buffer(spare, chunk[i]) for i in group]
+            owned.update(zip(group, bufs))
+        done = simulate_interleaved([_arguments(chunk[i]) for i in group], backend, bufs)
+        for i in reversed(group):
+            responses[i] = done.pop()
+        del bufs, done
+        for i in group:
             unit = i // reduce_over
             waiting[unit] -= 1
             if reduce is not None and not waiting[unit]:
                 # Reduced as soon as complete: only a few responses are alive at a time.
-                members = slice(unit * reduce_over, (unit + 1) * reduce_over)
-                out[unit] = reduce(*responses[members])
-                responses[members] = [None] * reduce_over
+                members = range(unit * reduce_over, (unit + 1) * reduce_over)
+                out[unit] = reduce(*[responses[j] for j in members])
+                for j in members:
+                    responses[j] = None
+                    if recycle:
+                        _release(spare, owned.pop(j))
     return out
+
+
+def _buffer(spare: dict[tuple[int, int], list[NDArray[np.float64]]], scenario: ClosedLoopRun) -> NDArray[np.float64]:
+    """A spare sample buffer of the scenario's shape, or a new one."""
+    shape = (native.many_rows(scenario.reference_velocity is not None, scenario.reference_acceleration is not None),
+             len(scenario.reference))
+    free = spare.get(shape)
+    return free.pop() if free else np.empty(shape)
+
+
+def _release(spare: dict[tuple[int, int], list[NDArray[np.float64]]], buffer: NDArray[np.float64]) -> None:
+    """Keep ``buffer`` for the next scenario unless something still refers to it (a view the reduce kept)."""
+    # The references: this frame's name and getrefcount's argument, nothing else.
+    if sys.getrefcount(buffer) <= 2:
+        spare.setdefault(buffer.shape, []).append(buffer)
 
 
 def _arguments(scenario: ClosedLoopRun) -> dict[str, Any]:

@@ -450,7 +450,8 @@ def _prepare(
     return _Call(args, r, fe, None if loop is None else float(loop.drive_gain))
 
 
-def simulate_interleaved(runs: Sequence[Mapping[str, Any]], backend: str = "auto") -> list[ClosedLoopResponse]:
+def simulate_interleaved(runs: Sequence[Mapping[str, Any]], backend: str = "auto",
+                         out: Sequence[NDArray[np.float64]] | None = None) -> list[ClosedLoopResponse]:
     """Several independent runs stepped together in one compiled loop (a batch's inner call).
 
     One axis is a serial chain (controller, plant, friction, next sample) that leaves most of
@@ -467,6 +468,11 @@ def simulate_interleaved(runs: Sequence[Mapping[str, Any]], backend: str = "auto
         differ in every argument; runs of equal length and cost gain the most.
     backend : {"auto", "python", "c"}
         As :func:`simulate_closed_loop`; the Python backend runs them one after the other.
+    out : sequence of ndarray, optional
+        With the compiled backend, a buffer per run for its samples (shape
+        ``(many_rows(...), n)`` of :meth:`~ident.kernels.native.KernelLibrary.simulate_many`;
+        the responses are views of it): reused buffers spare the page faults of fresh
+        memory. Default: new ones.
 
     Returns
     -------
@@ -488,11 +494,12 @@ def simulate_interleaved(runs: Sequence[Mapping[str, Any]], backend: str = "auto
     lib = None if backend == "python" else native.load(required=backend == "c")
     if lib is None:
         return [call.run_python() for call in calls]
-    out: list[ClosedLoopResponse] = []
+    done: list[ClosedLoopResponse] = []
     for start in range(0, len(calls), native.MAX_LANES):
         group = calls[start:start + native.MAX_LANES]
-        out += [call.response(buf) for call, buf in zip(group, lib.simulate_many([c.args for c in group]))]
-    return out
+        bufs = None if out is None else out[start:start + native.MAX_LANES]
+        done += [call.response(buf) for call, buf in zip(group, lib.simulate_many([c.args for c in group], bufs))]
+    return done
 
 
 _DEFAULTS: dict[str, Any] = {

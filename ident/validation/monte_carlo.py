@@ -482,8 +482,9 @@ def run_monte_carlo(
         for start in range(0, draws.n, batch):
             plants = draws.plants[start:start + batch]
             runs = [replace(run, plant=p) for p in plants for run in nominal]
-            # One task per plant: its two axes in one compiled loop, then its metrics, on a worker.
-            metrics += simulate_batch(runs, executor, reduce=reduce, reduce_over=len(nominal), chunk_size=len(nominal))
+            # A few plants per task: each plant's two axes in one compiled loop, then its metrics,
+            # on the worker (the sample buffers serve the task's next plant).
+            metrics += simulate_batch(runs, executor, reduce=reduce, reduce_over=len(nominal))
             done += len(plants)
             if progress:
                 progress(done, total, spec.label)
