@@ -1,7 +1,7 @@
 """Monte Carlo through the closed loop: cost per axis per simulated second beside the Python loop.
 
 Run: ``python benchmarks/bench_monte_carlo.py [--model FILE] [--plant-params FILE] [--plants N]
-[--python-seconds S]``.
+[--python-seconds S] [--stages K]``.
 
 Measures, in one run, on the default circle test (R 30 mm, 0.1 Hz, one revolution, 10 kHz):
 
@@ -12,7 +12,10 @@ Measures, in one run, on the default circle test (R 30 mm, 0.1 Hz, one revolutio
 2. the plain-Python loop (``backend="python"`` of the engine), one axis of smc-pseudo on the
    nominal plant over the first ``S`` seconds of the same reference: milliseconds per
    simulated second;
-3. their ratio, and the p50 / p95 of the mean glitch and the chattering of each run.
+3. their ratio, and the p50 / p95 of the mean glitch and the chattering of each run;
+4. with ``--stages K``, where one plant's time goes, on ``K`` plants in this thread (best of
+   them, CPU ms per axis per simulated second): both axes in one compiled loop, the same
+   axes one after the other, and the run's metrics (``evaluate``).
 
 CPU time is the process's (every thread), steadier than wall time on a shared machine.
 """
@@ -22,12 +25,13 @@ from __future__ import annotations
 import argparse
 import os
 import time
-from dataclasses import dataclass, replace
+from dataclasses import dataclass, fields, replace
 
+from ident.simulation.engine import simulate_interleaved
 from ident.validation.build import ScenarioOptions, build_scenario
 from ident.validation.monte_carlo import MonteCarloResult, draw_plants, plant_uncertainty, run_monte_carlo
 from ident.validation.run import run_specs
-from ident.validation.scenario import axis_runs
+from ident.validation.scenario import axis_runs, evaluate
 
 RUNS = ("pid", "smc-pseudo", "smc-pseudo+ff")
 
@@ -93,6 +97,31 @@ def measure(model: str = "fitting/gms.json", plants: int = 200, python_seconds: 
     return Figures(plants, axis_seconds, wall, cpu, python_ms, python_cpu_ms, result)
 
 
+def stages(model: str = "fitting/gms.json", plants: int = 4, seed: int = 0, plant_params: str | None = None) -> str:
+    """Where one plant's time goes (module docstring, item 4), as text."""
+    scenario = build_scenario(model, ScenarioOptions(seed=seed), plant_params).scenario
+    draws = draw_plants(plant_uncertainty(model, plant_params), scenario.plant, plants, seed)
+    seconds = 2 * float(scenario.reference.t[-1])
+    lines = ["where a plant's time goes (CPU ms per axis per simulated second, best of the plants):"]
+    for spec in run_specs(RUNS[0], RUNS[1:]):
+        best = {"both axes in one loop": float("inf"), "the axes one after the other": float("inf"),
+                "metrics (evaluate)": float("inf")}
+        for plant in draws.plants:
+            runs = [replace(run, plant=plant) for run in axis_runs(scenario, spec)]
+            c0 = time.process_time()
+            rx, ry = simulate_interleaved([{f.name: getattr(r, f.name) for f in fields(r)} for r in runs])
+            c1 = time.process_time()
+            for run in runs:
+                run.run()
+            c2 = time.process_time()
+            evaluate(scenario, rx, ry)
+            c3 = time.process_time()
+            for name, value in zip(best, (c1 - c0, c2 - c1, c3 - c2)):
+                best[name] = min(best[name], value)
+        lines.append(f"  {spec.label:<14} " + ", ".join(f"{name} {1e3 * v / seconds:.3f}" for name, v in best.items()))
+    return "\n".join(lines)
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--model", default="fitting/gms.json")
@@ -100,9 +129,12 @@ def main() -> None:
     parser.add_argument("--python-seconds", type=float, default=1.0)
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--plant-params", default=None)
+    parser.add_argument("--stages", type=int, default=0, help="plants of the breakdown of a plant's time (0: none)")
     args = parser.parse_args()
     figures = measure(args.model, args.plants, args.python_seconds, args.seed, args.plant_params)
     print(figures.report())
+    if args.stages:
+        print(stages(args.model, args.stages, args.seed, args.plant_params))
 
 
 if __name__ == "__main__":

@@ -678,11 +678,11 @@ typedef struct {
 } ident_run_t;
 
 /* One loop in flight: its arguments, the plant's state (x, v, F) between samples and the
- * constants of the run. Several lanes stepped in turn are independent chains, which the
+ * constants of the run (its model_t, whose address the friction kernels take, apart: so
+ * that a lane held in a local variable lives in registers). Several lanes stepped in turn are independent chains, which the
  * core's pipeline overlaps; each lane computes exactly what it computes alone. */
 typedef struct {
     ident_run_t a;
-    model_t model;
     double x, v, F, h, inv_m, gain, u_sat;
     double force, force_prev; /* the force of the sample, and the previous one (first lag sub-steps) */
     int looped, n_delay, lag, n_taps, observer, exact_static;
@@ -698,7 +698,7 @@ typedef struct {
 #endif
 
 /* Starts a lane (the friction at rest); -1 for an unknown friction or controller kind. */
-static inline int lane_start(lane_t *L, const ident_run_t *a)
+static inline int lane_start(lane_t *L, model_t *m, const ident_run_t *a)
 {
     if (a->fk < STATIC || a->fk > IDENT_KIND_FRICTION_MAX || !control_known(a->ck) || a->substeps < 1) {
         return -1;
@@ -715,8 +715,8 @@ static inline int lane_start(lane_t *L, const ident_run_t *a)
     L->h = a->Ts / a->substeps;
     L->x = a->x0;
     L->v = 0.0;
-    L->model = model_of(a->fp);
-    L->F = friction_step(a->fk, &L->model, a->fs, 0.0, 0.0);
+    *m = model_of(a->fp);
+    L->F = friction_step(a->fk, m, a->fs, 0.0, 0.0);
     L->inv_m = 1.0 / a->mass;
     L->observer = a->ob != NULL && a->ob[0] != 0.0;
     L->exact_static = a->exact && a->fk == STATIC;
@@ -734,14 +734,12 @@ static inline int lane_start(lane_t *L, const ident_run_t *a)
 LANE_INLINE void lane_control(lane_t *L, int64_t k)
 {
     const ident_run_t *a = &L->a;
-    const int fk = a->fk, substeps = a->substeps, per_substep = a->per_substep, looped = L->looped;
-    const double *fp = a->fp, *lp = a->lp;
-    double *fs = a->fs, *ls = a->ls;
-    const double *f_ext = a->f_ext;
-    const double h = L->h, inv_m = L->inv_m, damping = a->damping, u_max = a->u_max, Ts = a->Ts;
-    const int lag = L->lag, n_taps = L->n_taps;
-    model_t *m = &L->model;
-    double x = L->x, v = L->v, F = L->F;
+    const int looped = L->looped;
+    const double *lp = a->lp;
+    double *ls = a->ls;
+    const double u_max = a->u_max, Ts = a->Ts;
+    const int n_taps = L->n_taps;
+    const double x = L->x, v = L->v, F = L->F;
     double y = a->y_noise ? x + a->y_noise[k] : x;
     if (a->quantum > 0.0) {
         y = a->quantum * floor(y / a->quantum + 0.5);
@@ -828,7 +826,7 @@ LANE_INLINE void lane_control(lane_t *L, int64_t k)
 
 /* The plant's sub-steps of sample k after lane_control: the kind's kernel inlined in one
  * copy of the sub-step loop per kind (no switch per step) on the common path. */
-LANE_INLINE void lane_plant(lane_t *L, int64_t k)
+LANE_INLINE void lane_plant(lane_t *L, model_t *m, int64_t k)
 {
     const ident_run_t *a = &L->a;
     const int fk = a->fk, substeps = a->substeps, per_substep = a->per_substep;
@@ -837,7 +835,6 @@ LANE_INLINE void lane_plant(lane_t *L, int64_t k)
     const double *f_ext = a->f_ext;
     const double h = L->h, inv_m = L->inv_m, damping = a->damping;
     const int lag = L->lag;
-    model_t *m = &L->model;
     double x = L->x, v = L->v, F = L->F, force = L->force;
     const double force_prev = L->force_prev;
     if (L->exact_static) {
@@ -886,26 +883,6 @@ LANE_INLINE void lane_plant(lane_t *L, int64_t k)
     L->F = F;
 }
 
-/* Sub-step j of sample k after lane_control, in the general form (one sub-step, the kind's
- * kernel through friction_step): the same operations, so the same numbers as lane_plant. */
-LANE_INLINE void lane_substep(lane_t *L, int64_t k, int j)
-{
-    const ident_run_t *a = &L->a;
-    const double fi = j < L->lag ? L->force_prev : L->force;
-    const double fe = a->f_ext ? (a->per_substep ? a->f_ext[k * a->substeps + j] : a->f_ext[k]) : 0.0;
-    if (L->exact_static) {
-        static_exact_step(&L->model, &L->x, &L->v, fi + fe, L->inv_m, a->damping, L->h);
-        if (j == a->substeps - 1) {
-            L->F = static_step(&L->model, L->v);
-        }
-        return;
-    }
-    const double v = L->v + L->h * (fi + fe - a->damping * L->v - L->F) * L->inv_m;
-    L->x += L->h * v;
-    L->v = v;
-    L->F = friction_step(a->fk, &L->model, a->fs, v, L->h);
-}
-
 /* One loop alone (ident_closed_loop, ident_simulate, ident_loop). */
 static int loop_core(int fk, const double *fp, double *fs, int ck, const double *cp, double *cs,
                      const double *ob, double *obs, const double *rp, double *rs, const double *lp,
@@ -919,12 +896,13 @@ static int loop_core(int fk, const double *fp, double *fs, int ck, const double 
                            out_x, out_y, out_v, out_u, out_f, command_scale, mass, damping, u_max, Ts, quantum,
                            x0, n, fk, ck, substeps, per_substep, exact, 0};
     lane_t lane;
-    if (lane_start(&lane, &a) != 0) {
+    model_t model;
+    if (lane_start(&lane, &model, &a) != 0) {
         return -1;
     }
     for (int64_t k = 0; k < n; k++) {
         lane_control(&lane, k);
-        lane_plant(&lane, k);
+        lane_plant(&lane, &model, k);
     }
     return 0;
 }
@@ -972,6 +950,7 @@ int ident_simulate_many(int count, const ident_run_t *runs, double *const *outs)
         }
     }
     lane_t lanes[IDENT_MAX_LANES];
+    model_t models[IDENT_MAX_LANES];
     int64_t longest = 0;
     for (int i = 0; i < count; i++) {
         ident_run_t b = runs[i];
@@ -997,14 +976,28 @@ int ident_simulate_many(int count, const ident_run_t *runs, double *const *outs)
         b.out_f = out + 5 * n;
         b.per_substep = 0;
         b.exact = 0;
-        lane_start(&lanes[i], &b);
+        lane_start(&lanes[i], &models[i], &b);
         longest = n > longest ? n : longest;
     }
     if (count == 1) { /* a local lane: its state in registers, as loop_core's */
         lane_t lane = lanes[0];
         for (int64_t k = 0; k < longest; k++) {
             lane_control(&lane, k);
-            lane_plant(&lane, k);
+            lane_plant(&lane, &models[0], k);
+        }
+        return 0;
+    }
+    if (count == 2) { /* two local lanes, their states in registers */
+        lane_t l0 = lanes[0], l1 = lanes[1];
+        for (int64_t k = 0; k < longest; k++) {
+            if (k < l0.a.n) {
+                lane_control(&l0, k);
+                lane_plant(&l0, &models[0], k);
+            }
+            if (k < l1.a.n) {
+                lane_control(&l1, k);
+                lane_plant(&l1, &models[1], k);
+            }
         }
         return 0;
     }
@@ -1012,7 +1005,7 @@ int ident_simulate_many(int count, const ident_run_t *runs, double *const *outs)
         for (int i = 0; i < count; i++) {
             if (k < lanes[i].a.n) {
                 lane_control(&lanes[i], k);
-                lane_plant(&lanes[i], k);
+                lane_plant(&lanes[i], &models[i], k);
             }
         }
     }
