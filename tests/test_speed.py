@@ -260,3 +260,15 @@ def test_a_command_line_loads_its_own_command_only() -> None:
     listed = subprocess.run([sys.executable, "-m", "ident", "--help"], cwd=ROOT, check=True, timeout=120,
                             capture_output=True, text=True).stdout
     assert all(c.replace("_", "-") in listed for c in ("fit_static", "fit_gms", "validate", "demo"))
+
+
+@pytest.mark.benchmark
+def test_monte_carlo_per_axis_second_against_the_python_loop() -> None:
+    # The Monte Carlo through the batch path (two axes of a plant in one task, metrics on the
+    # worker) against the plain-Python loop timed in the same run; target at least 250x.
+    sys.path.insert(0, str(ROOT / "benchmarks"))
+    from bench_monte_carlo import measure
+
+    figures = measure(str(ROOT / "fitting" / "gms.json"), plants=20, python_seconds=1.0)
+    print(figures.report())
+    assert figures.python_ms >= 250.0 * figures.ms_per_axis_second
