@@ -22,7 +22,7 @@
 #include <stddef.h>
 #include <stdint.h>
 
-#define IDENT_KERNEL_ABI 2
+#define IDENT_KERNEL_ABI 3
 
 /* Kind numbers: the #define block that ident/kernels/layout.py (c_header) prepends to
  * this file at build time, the one table of both backends. */
@@ -42,31 +42,48 @@ int ident_gradient(const double *f, int64_t n, double dx, double *out);
 
 /* ---- friction kernels (ident/kernels/friction.py) ------------------------------ */
 
-/* Speed |v| beyond which exp(-(|v| / v_s)^delta) underflows to exactly 0: there
- * (|v| / v_s)^delta > 746 > 745.14, with a 1 % margin on the speed for the rounding of
- * the division and of pow. Skipping the division, pow and exp there gives the identical
- * number (F_c + (F_s - F_c) * 0 = F_c), and takes them off the step's critical path. */
-static double underflow_speed(double v_s, double delta)
+/* Speed |v| beyond which the Stribeck level F_c + (F_s - F_c) exp(-(|v| / v_s)^delta) is
+ * exactly F_c: there the product (F_s - F_c) exp(...) is below a quarter of the gap between
+ * F_c and its nearer neighbour, so the sum rounds to F_c (round to nearest), or the
+ * exponential underflows to 0. The speed has a 1 % margin for the rounding of the division,
+ * pow and exp (a factor of at least (1.01)^delta on the exponent). Skipping the division,
+ * pow and exp there gives the identical number and takes them off the step's critical path;
+ * the GMS relaxation factor, computed from the level, then repeats too (see gms_decay). */
+static double exact_level_speed(double F_c, double F_s, double v_s, double delta)
 {
-    if (!(delta > 0.0) || !(v_s > 0.0)) {
+    if (!(delta > 0.0) || !(v_s > 0.0) || !isfinite(F_c) || !isfinite(F_s)) {
         return INFINITY;
     }
-    const double v = pow(746.0, 1.0 / delta) * 1.01 * v_s;
+    const double d = fabs(F_s - F_c);
+    double w = 746.0; /* exp(-w) underflows to 0 beyond 745.14 */
+    if (d == 0.0) {
+        return 0.0;
+    }
+    const double gap = fmin(nextafter(F_c, INFINITY) - F_c, F_c - nextafter(F_c, -INFINITY));
+    const double small = 0.25 * gap / d; /* largest exp(-w) whose product rounds away */
+    if (small > 0.0 && isfinite(small) && -log(small) < w) {
+        w = -log(small) + 1.0; /* one more unit on the exponent: a factor e of margin */
+    }
+    if (!(w > 0.0)) {
+        return 0.0;
+    }
+    const double v = pow(w, 1.0 / delta) * 1.01 * v_s;
     return isfinite(v) ? v : INFINITY;
 }
 
-/* Per-run constants of a parameter vector (underflow speeds of both directions) and the
+/* Per-run constants of a parameter vector (exact_level_speed of both directions) and the
  * last GMS relaxation factor exp(-C dt / |s|) with its (s, dt): in fast sliding s(v) is
  * exactly F_c, so the factor repeats and its exp is skipped (same number). */
 typedef struct {
     const double *p;
-    double v_pos, v_neg; /* underflow speeds [m/s] */
+    double v_pos, v_neg; /* speeds beyond which the level is F_c exactly [m/s] (exact_level_speed) */
     double decay_s, decay_dt, decay;
 } model_t;
 
 static inline model_t model_of(const double *p)
 {
-    model_t m = {p, underflow_speed(p[2], p[3]), underflow_speed(p[7], p[8]), NAN, NAN, 0.0};
+    model_t m = {p, exact_level_speed(p[0], p[1], p[2], p[3]), exact_level_speed(p[5], p[6], p[7], p[8]), NAN, NAN,
+                 0.0};
     return m;
 }
 
@@ -296,7 +313,7 @@ static inline double position_force_value(const double *q, int form, int m, doub
 }
 
 /* Composite kernel (kernels.position_step): the position integrates x += v dt, the inner
- * kernel (parameters from IDENT_POSITION_HEADER, same static block, so the same underflow
+ * kernel (parameters from IDENT_POSITION_HEADER, same static block, so the same exact-level
  * speeds) runs on st + 1 with its own GMS decay cache carried in m, then g(x) is added. */
 static inline double position_step(model_t *m, double *st, double v, double dt)
 {
@@ -547,19 +564,11 @@ int ident_gradient(const double *f, int64_t n, double dx, double *out)
 
 /* ---- one call for simulate_closed_loop ------------------------------------------ */
 
-/* Fills out[8 n] = t, v_ref, a_ref, x, y, v, u, f (rows of n samples): t[k] = k Ts as
- * numpy.arange(n) * Ts; v_ref and a_ref are copied, or numpy.gradient of r and of v_ref
- * when NULL; then the closed loop. Other arguments as ident_closed_loop. */
-int ident_simulate(int fk, const double *fp, double *fs, int ck, const double *cp, double *cs,
-                   const double *ob, double *obs, const double *rp, double *rs, const double *lp,
-                   double *ls, double command_scale, double mass, double damping, double u_max,
-                   double Ts, int substeps, int64_t n, const double *r, const double *v_ref,
-                   const double *a_ref, const double *u_ff, const double *f_ext,
-                   const double *y_noise, double quantum, double x0, double *out)
+/* Rows t, v_ref, a_ref of out[8 n]: t[k] = k Ts as numpy.arange(n) * Ts; v_ref and a_ref
+ * copied, or numpy.gradient of r and of v_ref when NULL. */
+static void prepare_signals(double Ts, int64_t n, const double *r, const double *v_ref, const double *a_ref,
+                            double *out)
 {
-    if (n < 2) {
-        return -1;
-    }
     double *t = out, *vr = out + n, *ar = out + 2 * n;
     for (int64_t k = 0; k < n; k++) {
         t[k] = (double)k * Ts;
@@ -578,10 +587,24 @@ int ident_simulate(int fk, const double *fp, double *fs, int ck, const double *c
     } else {
         ident_gradient(vr, n, Ts, ar);
     }
+}
+
+/* Fills out[8 n] = t, v_ref, a_ref, x, y, v, u, f (rows of n samples): prepare_signals,
+ * then the closed loop. Other arguments as ident_closed_loop. */
+int ident_simulate(int fk, const double *fp, double *fs, int ck, const double *cp, double *cs,
+                   const double *ob, double *obs, const double *rp, double *rs, const double *lp,
+                   double *ls, double command_scale, double mass, double damping, double u_max,
+                   double Ts, int substeps, int64_t n, const double *r, const double *v_ref,
+                   const double *a_ref, const double *u_ff, const double *f_ext,
+                   const double *y_noise, double quantum, double x0, double *out)
+{
+    if (n < 2) {
+        return -1;
+    }
+    prepare_signals(Ts, n, r, v_ref, a_ref, out);
     return ident_closed_loop(fk, fp, fs, ck, cp, cs, ob, obs, rp, rs, lp, ls, command_scale, mass, damping,
-                             u_max, Ts, substeps, n,
-                             r, vr, ar, u_ff, f_ext, y_noise, quantum, x0, out + 3 * n,
-                             out + 4 * n, out + 5 * n, out + 6 * n, out + 7 * n);
+                             u_max, Ts, substeps, n, r, out + n, out + 2 * n, u_ff, f_ext, y_noise, quantum, x0,
+                             out + 3 * n, out + 4 * n, out + 5 * n, out + 6 * n, out + 7 * n);
 }
 
 /* ---- loop of a measured experiment (ident/simulation/engine.py: run_loop) ------ */
@@ -634,12 +657,233 @@ static inline void static_exact_step(const model_t *m, double *px, double *pv, d
     *pv = v;
 }
 
-/* The one closed loop (ident/simulation/engine.py: run_closed_loop). Per sample: the
- * encoder (noise, quantum), the loop's FIR, the controller, the repetitive controller, the
- * observer, the force limit u_max; with loop properties the command (times command_scale)
- * through the delay line, the loop's saturation and the drive gain, the previous command
- * acting for lag sub-steps; then the plant with f_ext per sample (or per sub-step), by
- * semi-implicit Euler, or exactly for a static map with `exact`. */
+/* The arguments of one closed loop (ident/simulation/engine.py: run_closed_loop), as
+ * ident_simulate_many receives them (ident/kernels/native.py: _Run mirrors it). */
+typedef struct {
+    const double *fp;
+    double *fs;
+    const double *cp;
+    double *cs;
+    const double *ob;
+    double *obs;
+    const double *rp;
+    double *rs;
+    const double *lp;
+    double *ls;
+    const double *r, *v_ref, *a_ref, *u_ff, *f_ext, *y_noise;
+    double *out_x, *out_y, *out_v, *out_u, *out_f;
+    double command_scale, mass, damping, u_max, Ts, quantum, x0;
+    int64_t n;
+    int32_t fk, ck, substeps, per_substep, exact, reserved;
+} ident_run_t;
+
+/* One loop in flight: its arguments, the plant's state (x, v, F) between samples and the
+ * constants of the run (its model_t, whose address the friction kernels take, apart: so
+ * that a lane held in a local variable lives in registers). Several lanes stepped in turn are independent chains, which the
+ * core's pipeline overlaps; each lane computes exactly what it computes alone. */
+typedef struct {
+    ident_run_t a;
+    double x, v, F, h, inv_m, gain, u_sat;
+    double force, force_prev; /* the force of the sample, and the previous one (first lag sub-steps) */
+    int looped, n_delay, lag, n_taps, observer, exact_static;
+    double *hist, *line;
+} lane_t;
+
+/* The sample of a lane is inlined into each loop that steps lanes, so that the lanes' states
+ * live in registers (this section is not exported: the attribute is no concern of C99). */
+#if defined(__GNUC__)
+#define LANE_INLINE static inline __attribute__((always_inline))
+#else
+#define LANE_INLINE static inline
+#endif
+
+/* Starts a lane (the friction at rest); -1 for an unknown friction or controller kind. */
+static inline int lane_start(lane_t *L, model_t *m, const ident_run_t *a)
+{
+    if (a->fk < STATIC || a->fk > IDENT_KIND_FRICTION_MAX || !control_known(a->ck) || a->substeps < 1) {
+        return -1;
+    }
+    L->a = *a;
+    const double *lp = a->lp;
+    double *ls = a->ls;
+    L->looped = lp != NULL && ls != NULL;
+    L->gain = L->looped ? lp[0] : 1.0;
+    L->u_sat = L->looped ? lp[1] : INFINITY;
+    L->n_delay = L->looped ? (int)lp[2] : 0;
+    L->lag = L->looped ? (int)lp[3] : 0;
+    L->n_taps = L->looped ? (int)lp[4] : 1;
+    L->h = a->Ts / a->substeps;
+    L->x = a->x0;
+    L->v = 0.0;
+    *m = model_of(a->fp);
+    L->F = friction_step(a->fk, m, a->fs, 0.0, 0.0);
+    L->inv_m = 1.0 / a->mass;
+    L->observer = a->ob != NULL && a->ob[0] != 0.0;
+    L->exact_static = a->exact && a->fk == STATIC;
+    L->hist = L->looped ? ls + 3 : NULL;
+    L->line = L->looped ? ls + 3 + L->n_taps - 1 : NULL;
+    return 0;
+}
+
+/* The one closed loop (ident/simulation/engine.py: run_closed_loop), sample k of a lane. Per
+ * sample: the encoder (noise, quantum), the loop's FIR, the controller, the repetitive
+ * controller, the observer, the force limit u_max; with loop properties the command (times
+ * command_scale) through the delay line, the loop's saturation and the drive gain, the
+ * previous command acting for lag sub-steps; then the plant with f_ext per sample (or per
+ * sub-step), by semi-implicit Euler, or exactly for a static map with `exact`. */
+LANE_INLINE void lane_control(lane_t *L, int64_t k)
+{
+    const ident_run_t *a = &L->a;
+    const int looped = L->looped;
+    const double *lp = a->lp;
+    double *ls = a->ls;
+    const double u_max = a->u_max, Ts = a->Ts;
+    const int n_taps = L->n_taps;
+    const double x = L->x, v = L->v, F = L->F;
+    double y = a->y_noise ? x + a->y_noise[k] : x;
+    if (a->quantum > 0.0) {
+        y = a->quantum * floor(y / a->quantum + 0.5);
+    }
+    if (looped) {
+        double *hist = L->hist;
+        if (ls[0] != 0.0) {
+            for (int i = 0; i < n_taps - 1; i++) {
+                hist[i] = y;
+            }
+            ls[0] = 0.0;
+        }
+        const double ym = y;
+        y = lp[5] * ym;
+        for (int i = 1; i < n_taps; i++) {
+            y += lp[5 + i] * hist[i - 1];
+        }
+        for (int i = n_taps - 2; i > 0; i--) {
+            hist[i] = hist[i - 1];
+        }
+        if (n_taps > 1) {
+            hist[0] = ym;
+        }
+    }
+    const double uff = a->u_ff ? a->u_ff[k] : 0.0;
+    const double r = a->r[k];
+    double u = control_step(a->ck, a->cp, a->cs, r, a->v_ref[k], a->a_ref[k], y, uff, Ts);
+    if (a->rp && a->rs) {
+        u += repetitive_step(a->rp, a->rs, r - y);
+    }
+    if (L->observer) {
+        const double *ob = a->ob;
+        double *obs = a->obs;
+        const double m_hat = ob[1], d_hat = ob[2], l1 = ob[3], l2 = ob[4], l3 = ob[5];
+        if (obs[3] != 0.0) {
+            obs[0] = y;
+            obs[3] = 0.0;
+        }
+        u += obs[2];
+        if (u > u_max) {
+            u = u_max;
+        } else if (u < -u_max) {
+            u = -u_max;
+        }
+        const double ex = y - obs[0];
+        const double x_hat = obs[0], v_hat = obs[1];
+        obs[0] = x_hat + Ts * (v_hat + l1 * ex);
+        obs[1] = v_hat + Ts * ((u - d_hat * v_hat - obs[2]) / m_hat + l2 * ex);
+        obs[2] -= Ts * m_hat * l3 * ex;
+    }
+    if (u > u_max) {
+        u = u_max;
+    } else if (u < -u_max) {
+        u = -u_max;
+    }
+    double force_prev = u, force = u;
+    if (looped) {
+        u = u * a->command_scale;
+        if (L->n_delay > 0) {
+            double *line = L->line;
+            const int j = (int)ls[1];
+            const double held = line[j];
+            line[j] = u;
+            u = held;
+            ls[1] = (double)((j + 1) % L->n_delay);
+        }
+        if (u > L->u_sat) {
+            u = L->u_sat;
+        } else if (u < -L->u_sat) {
+            u = -L->u_sat;
+        }
+        force_prev = L->gain * ls[2];
+        force = L->gain * u;
+        ls[2] = u;
+    }
+    a->out_x[k] = x;
+    a->out_y[k] = y;
+    a->out_v[k] = v;
+    a->out_u[k] = u;
+    a->out_f[k] = F;
+    L->force = force;
+    L->force_prev = force_prev;
+}
+
+/* The plant's sub-steps of sample k after lane_control: the kind's kernel inlined in one
+ * copy of the sub-step loop per kind (no switch per step) on the common path. */
+LANE_INLINE void lane_plant(lane_t *L, model_t *m, int64_t k)
+{
+    const ident_run_t *a = &L->a;
+    const int fk = a->fk, substeps = a->substeps, per_substep = a->per_substep;
+    const double *fp = a->fp;
+    double *fs = a->fs;
+    const double *f_ext = a->f_ext;
+    const double h = L->h, inv_m = L->inv_m, damping = a->damping;
+    const int lag = L->lag;
+    double x = L->x, v = L->v, F = L->F, force = L->force;
+    const double force_prev = L->force_prev;
+    if (L->exact_static) {
+        for (int i = 0; i < substeps; i++) {
+            const double fi = i < lag ? force_prev : force;
+            const double fe = f_ext ? (per_substep ? f_ext[k * substeps + i] : f_ext[k]) : 0.0;
+            static_exact_step(m, &x, &v, fi + fe, inv_m, damping, h);
+        }
+        F = static_step(m, v);
+    } else if (lag == 0 && !per_substep) {
+        force = force + (f_ext ? f_ext[k] : 0.0);
+        switch (fk) {
+        case GMS:
+            SUBSTEPS(gms_step(m, fs, v, h))
+            break;
+        case LUGRE:
+            SUBSTEPS(lugre_step(m, fs, v, h))
+            break;
+        case DAHL:
+            SUBSTEPS(dahl_step(fp, fs, v, h))
+            break;
+        case MAXWELL_SLIP:
+            SUBSTEPS(maxwell_slip_step(fp, fs, v, h))
+            break;
+        case BRISTLE:
+            SUBSTEPS(bristle_step(fp, fs, v, h))
+            break;
+        case POSITION:
+            SUBSTEPS(position_step(m, fs, v, h))
+            break;
+        default:
+            SUBSTEPS(static_step(m, v))
+            break;
+        }
+    } else {
+        for (int j = 0; j < substeps; j++) {
+            const double fi = j < lag ? force_prev : force;
+            const double fe = f_ext ? (per_substep ? f_ext[k * substeps + j] : f_ext[k]) : 0.0;
+            v += h * (fi + fe - damping * v - F) * inv_m;
+            x += h * v;
+            F = friction_step(fk, m, fs, v, h);
+        }
+    }
+    L->x = x;
+    L->v = v;
+    L->F = F;
+}
+
+/* One loop alone (ident_closed_loop, ident_simulate, ident_loop). */
 static int loop_core(int fk, const double *fp, double *fs, int ck, const double *cp, double *cs,
                      const double *ob, double *obs, const double *rp, double *rs, const double *lp,
                      double *ls, double command_scale, double mass, double damping, double u_max,
@@ -648,141 +892,17 @@ static int loop_core(int fk, const double *fp, double *fs, int ck, const double 
                      const double *y_noise, double quantum, double x0, int exact, double *out_x,
                      double *out_y, double *out_v, double *out_u, double *out_f)
 {
-    if (fk < STATIC || fk > IDENT_KIND_FRICTION_MAX || !control_known(ck) || substeps < 1) {
+    const ident_run_t a = {fp, fs, cp, cs, ob, obs, rp, rs, lp, ls, r, v_ref, a_ref, u_ff, f_ext, y_noise,
+                           out_x, out_y, out_v, out_u, out_f, command_scale, mass, damping, u_max, Ts, quantum,
+                           x0, n, fk, ck, substeps, per_substep, exact, 0};
+    lane_t lane;
+    model_t model;
+    if (lane_start(&lane, &model, &a) != 0) {
         return -1;
     }
-    const int looped = lp != NULL && ls != NULL;
-    const double gain = looped ? lp[0] : 1.0, u_sat = looped ? lp[1] : INFINITY;
-    const int n_delay = looped ? (int)lp[2] : 0, lag = looped ? (int)lp[3] : 0, n_taps = looped ? (int)lp[4] : 1;
-    const double h = Ts / substeps;
-    double x = x0;
-    double v = 0.0;
-    model_t model = model_of(fp);
-    model_t *m = &model;
-    double F = friction_step(fk, m, fs, 0.0, 0.0);
-    const double inv_m = 1.0 / mass;
-    const int observer = ob != NULL && ob[0] != 0.0;
-    const int exact_static = exact && fk == STATIC;
-    double *hist = looped ? ls + 3 : NULL, *line = looped ? ls + 3 + n_taps - 1 : NULL;
     for (int64_t k = 0; k < n; k++) {
-        double y = y_noise ? x + y_noise[k] : x;
-        if (quantum > 0.0) {
-            y = quantum * floor(y / quantum + 0.5);
-        }
-        if (looped) {
-            if (ls[0] != 0.0) {
-                for (int i = 0; i < n_taps - 1; i++) {
-                    hist[i] = y;
-                }
-                ls[0] = 0.0;
-            }
-            const double ym = y;
-            y = lp[5] * ym;
-            for (int i = 1; i < n_taps; i++) {
-                y += lp[5 + i] * hist[i - 1];
-            }
-            for (int i = n_taps - 2; i > 0; i--) {
-                hist[i] = hist[i - 1];
-            }
-            if (n_taps > 1) {
-                hist[0] = ym;
-            }
-        }
-        const double uff = u_ff ? u_ff[k] : 0.0;
-        double u = control_step(ck, cp, cs, r[k], v_ref[k], a_ref[k], y, uff, Ts);
-        if (rp && rs) {
-            u += repetitive_step(rp, rs, r[k] - y);
-        }
-        if (observer) {
-            const double m_hat = ob[1], d_hat = ob[2], l1 = ob[3], l2 = ob[4], l3 = ob[5];
-            if (obs[3] != 0.0) {
-                obs[0] = y;
-                obs[3] = 0.0;
-            }
-            u += obs[2];
-            if (u > u_max) {
-                u = u_max;
-            } else if (u < -u_max) {
-                u = -u_max;
-            }
-            const double ex = y - obs[0];
-            const double x_hat = obs[0], v_hat = obs[1];
-            obs[0] = x_hat + Ts * (v_hat + l1 * ex);
-            obs[1] = v_hat + Ts * ((u - d_hat * v_hat - obs[2]) / m_hat + l2 * ex);
-            obs[2] -= Ts * m_hat * l3 * ex;
-        }
-        if (u > u_max) {
-            u = u_max;
-        } else if (u < -u_max) {
-            u = -u_max;
-        }
-        double force_prev = u, force = u;
-        if (looped) {
-            u = u * command_scale;
-            if (n_delay > 0) {
-                const int j = (int)ls[1];
-                const double held = line[j];
-                line[j] = u;
-                u = held;
-                ls[1] = (double)((j + 1) % n_delay);
-            }
-            if (u > u_sat) {
-                u = u_sat;
-            } else if (u < -u_sat) {
-                u = -u_sat;
-            }
-            force_prev = gain * ls[2];
-            force = gain * u;
-            ls[2] = u;
-        }
-        out_x[k] = x;
-        out_y[k] = y;
-        out_v[k] = v;
-        out_u[k] = u;
-        out_f[k] = F;
-        if (exact_static) {
-            for (int i = 0; i < substeps; i++) {
-                const double fi = i < lag ? force_prev : force;
-                const double fe = f_ext ? (per_substep ? f_ext[k * substeps + i] : f_ext[k]) : 0.0;
-                static_exact_step(m, &x, &v, fi + fe, inv_m, damping, h);
-            }
-            F = static_step(m, v);
-            continue;
-        }
-        if (lag == 0 && !per_substep) {
-            force = force + (f_ext ? f_ext[k] : 0.0);
-            switch (fk) {
-            case GMS:
-                SUBSTEPS(gms_step(m, fs, v, h))
-                break;
-            case LUGRE:
-                SUBSTEPS(lugre_step(m, fs, v, h))
-                break;
-            case DAHL:
-                SUBSTEPS(dahl_step(fp, fs, v, h))
-                break;
-            case MAXWELL_SLIP:
-                SUBSTEPS(maxwell_slip_step(fp, fs, v, h))
-                break;
-            case BRISTLE:
-                SUBSTEPS(bristle_step(fp, fs, v, h))
-                break;
-            case POSITION:
-                SUBSTEPS(position_step(m, fs, v, h))
-                break;
-            default:
-                SUBSTEPS(static_step(m, v))
-                break;
-            }
-            continue;
-        }
-        for (int j = 0; j < substeps; j++) {
-            const double fi = j < lag ? force_prev : force;
-            const double fe = f_ext ? (per_substep ? f_ext[k * substeps + j] : f_ext[k]) : 0.0;
-            v += h * (fi + fe - damping * v - F) * inv_m;
-            x += h * v;
-            F = friction_step(fk, m, fs, v, h);
-        }
+        lane_control(&lane, k);
+        lane_plant(&lane, &model, k);
     }
     return 0;
 }
@@ -799,4 +919,95 @@ int ident_loop(int fk, const double *fp, double *fs, int ck, const double *cp, d
     return loop_core(fk, fp, fs, ck, cp, cs, NULL, NULL, NULL, NULL, lp, ls, 1.0, mass, damping, INFINITY, Ts,
                      substeps, n, r, v_ref, a_ref, NULL, f_sub, 1, NULL, 0.0, x0, 1, out, out + n, out + 2 * n,
                      out + 3 * n, out + 4 * n);
+}
+
+/* ---- several closed loops interleaved (simulation/batch.py: simulate_batch) ---- */
+
+#define IDENT_MAX_LANES 8
+
+/* Rows of a run's buffer in ident_simulate_many: t, x, y, v, u, f, then v_ref when the run
+ * has none (numpy.gradient of r), then a_ref when it has none (numpy.gradient of v_ref). */
+#define IDENT_MANY_ROWS 6
+
+/* ident_simulate of count independent runs stepped together, one sample of each in turn,
+ * so that the core overlaps their serial chains (controller -> plant -> friction -> next
+ * sample). runs[i] holds the arguments of run i (its out_* and per_substep ignored, exact
+ * 0 as in ident_simulate), outs[i] its buffer of IDENT_MANY_ROWS rows of n values, plus
+ * one for each of v_ref and a_ref that is NULL: a given v_ref or a_ref is not copied. The
+ * runs may differ in every argument, their lengths included. Each run computes exactly
+ * the numbers it computes alone. Returns 0, -1 for an unknown kind or n < 2 (nothing run),
+ * -2 for a count out of [1, IDENT_MAX_LANES]. */
+int ident_simulate_many(int count, const ident_run_t *runs, double *const *outs)
+{
+    if (count < 1 || count > IDENT_MAX_LANES) {
+        return -2;
+    }
+    for (int i = 0; i < count; i++) {
+        const ident_run_t *a = &runs[i];
+        if (a->n < 2 || a->fk < STATIC || a->fk > IDENT_KIND_FRICTION_MAX || !control_known(a->ck)
+            || a->substeps < 1) {
+            return -1;
+        }
+    }
+    lane_t lanes[IDENT_MAX_LANES];
+    model_t models[IDENT_MAX_LANES];
+    int64_t longest = 0;
+    for (int i = 0; i < count; i++) {
+        ident_run_t b = runs[i];
+        const int64_t n = b.n;
+        double *out = outs[i];
+        for (int64_t k = 0; k < n; k++) {
+            out[k] = (double)k * b.Ts; /* numpy.arange(n) * Ts */
+        }
+        double *extra = out + IDENT_MANY_ROWS * n;
+        if (!b.v_ref) {
+            ident_gradient(b.r, n, b.Ts, extra);
+            b.v_ref = extra;
+            extra += n;
+        }
+        if (!b.a_ref) {
+            ident_gradient(b.v_ref, n, b.Ts, extra);
+            b.a_ref = extra;
+        }
+        b.out_x = out + n;
+        b.out_y = out + 2 * n;
+        b.out_v = out + 3 * n;
+        b.out_u = out + 4 * n;
+        b.out_f = out + 5 * n;
+        b.per_substep = 0;
+        b.exact = 0;
+        lane_start(&lanes[i], &models[i], &b);
+        longest = n > longest ? n : longest;
+    }
+    if (count == 1) { /* a local lane: its state in registers, as loop_core's */
+        lane_t lane = lanes[0];
+        for (int64_t k = 0; k < longest; k++) {
+            lane_control(&lane, k);
+            lane_plant(&lane, &models[0], k);
+        }
+        return 0;
+    }
+    if (count == 2) { /* two local lanes, their states in registers */
+        lane_t l0 = lanes[0], l1 = lanes[1];
+        for (int64_t k = 0; k < longest; k++) {
+            if (k < l0.a.n) {
+                lane_control(&l0, k);
+                lane_plant(&l0, &models[0], k);
+            }
+            if (k < l1.a.n) {
+                lane_control(&l1, k);
+                lane_plant(&l1, &models[1], k);
+            }
+        }
+        return 0;
+    }
+    for (int64_t k = 0; k < longest; k++) {
+        for (int i = 0; i < count; i++) {
+            if (k < lanes[i].a.n) {
+                lane_control(&lanes[i], k);
+                lane_plant(&lanes[i], &models[i], k);
+            }
+        }
+    }
+    return 0;
 }
