@@ -529,7 +529,7 @@ def _fit_log(
     hi = [math.exp(30.0), np.inf, np.inf][:len(names)]
     sol = fit_least_squares(res, x0, lower=lo, upper=hi, names=names, log_scale=("mass",),
                             scale=[1.0, d_scale, T][:len(names)], scale_covariance=True, bound_tolerance=1e-9,
-                            x_scale="jac", tr_solver="lsmr", xtol=1e-12, ftol=1e-12, gtol=1e-12, max_nfev=500)
+                            x_scale="jac", tr_solver="exact", xtol=1e-12, ftol=1e-12, gtol=1e-12, max_nfev=500)
     if sol.status <= 0:
         raise FitError(f"the plant fit did not converge ({sol.message})")
     return sol
