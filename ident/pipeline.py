@@ -3,23 +3,26 @@
 :func:`run_demo` runs every step in memory, compares the fits with the truth of the
 generated records, and writes every file of the run (records, model files, metrics,
 figures, ``report.html``) together at the end: an interrupted run leaves the previous
-run's files as they were, never a new record beside an old report.
+run's files as they were, never a new record beside an old report. Each figure is drawn
+in a child process while the next step computes (:class:`~ident.report.figures.BackgroundFiles`);
+the children write nothing and end with the run.
 """
 
 from __future__ import annotations
 
-import io
 import json
 import math
 import os
 import time
 from collections.abc import Callable
 from dataclasses import dataclass, field
+from functools import partial
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
 if TYPE_CHECKING:  # pragma: no cover
     from ident.data.generators import Experiment
+    from ident.report.figures import BackgroundFiles
     from ident.report.html import Step
     from ident.validation.scenario import ValidationResult
 
@@ -173,19 +176,37 @@ class DemoResult:
         return self.validations["circle"].plot(ax)
 
 
-def _png(figure: Any) -> bytes:
-    buffer = io.BytesIO()
-    figure.savefig(buffer, format="png", dpi=110)
-    return buffer.getvalue()
+DPI = 110
+"""Resolution of the demo's figures [dots per inch]."""
 
 
-def _csv_writer(dataset: Any, comments: list[str]) -> Callable[[Path], None]:
-    from ident.data.loaders import write_csv
+def _made_writer(made: BackgroundFiles, key: str) -> Callable[[Path], None]:
+    """A writer of :class:`~ident.fileio.OutputSet` for a content made in the background."""
 
     def write(tmp: Path) -> None:
-        write_csv(dataset, tmp, comments=comments)
+        tmp.write_bytes(made.get(key))
 
     return write
+
+
+def _same(value: Any) -> Any:
+    return value
+
+
+def csv_bytes(dataset: Any, comments: list[str]) -> bytes:
+    """The contract CSV of a record (:func:`~ident.data.loaders.write_csv`) as bytes.
+
+    Written into a private temporary folder and read back: the demo makes its records'
+    files in a child process and writes them with the others.
+    """
+    import tempfile
+
+    from ident.data.loaders import write_csv
+
+    with tempfile.TemporaryDirectory(prefix="ident-demo-") as folder:
+        path = Path(folder) / "record.csv"
+        write_csv(dataset, path, comments=comments)
+        return path.read_bytes()
 
 
 INTRO = ("<p>The whole pipeline of friction-ident on the default illustrative axis (20 kg linear-motor table, "
@@ -231,7 +252,8 @@ def demo_page(result: DemoResult, figures: dict[str, bytes]) -> str:
     return html.render("friction-ident demo", INTRO, sections, list(result.steps))
 
 
-def run_demo(out_dir: str | os.PathLike, seed: int = 0, progress: Callable[[str], None] | None = None) -> DemoResult:
+def run_demo(out_dir: str | os.PathLike, seed: int = 0, progress: Callable[[str], None] | None = None,
+             background: bool = True) -> DemoResult:
     """Run the whole pipeline on the default axis and write its files and ``report.html``.
 
     Parameters
@@ -243,25 +265,36 @@ def run_demo(out_dir: str | os.PathLike, seed: int = 0, progress: Callable[[str]
         Seed of the generated records (>= 0).
     progress : callable, optional
         Called with one line of text as each step starts.
+    background : bool
+        Draw the figures in child processes while the next steps compute (default; where
+        the platform can fork), or each in turn in this process. The files are the same.
 
     Returns
     -------
     DemoResult
         Every step's result and the summary numbers.
     """
-    from ident.errors import FitError, InputError
-    from ident.fileio import OutputSet, check_output_path
-    from ident.report.html import Step
+    from ident.errors import InputError
+    from ident.fileio import check_output_path
+    from ident.report.figures import BackgroundFiles
 
     if isinstance(seed, bool) or not isinstance(seed, int) or seed < 0:
         raise InputError(f"The 'seed' parameter must be an int >= 0. Got {seed!r} instead.")
     out = check_output_path(out_dir, folder=True, flag="out_dir")
-    say = progress or (lambda text: None)
+    with BackgroundFiles(dpi=DPI, background=background) as made:
+        return _run_demo(out, seed, progress or (lambda text: None), made)
+
+
+def _run_demo(out: Path, seed: int, say: Callable[[str], None], made: BackgroundFiles) -> DemoResult:
+    """The steps of :func:`run_demo` (checked arguments), figures and CSV files made by ``made``."""
+    from ident.errors import FitError, InputError
+    from ident.fileio import OutputSet
+    from ident.report.html import Step
+
     t_start = time.perf_counter()
     steps: list[Step] = []
     files = OutputSet()
     data, fit_dir, val, fig = out / "data", out / "fitting", out / "validation", out / "figures"
-    figures: dict[str, bytes] = {}
 
     def step(title: str, command: str) -> float:
         say(f"== {title}: ident {command}")
@@ -278,17 +311,21 @@ def run_demo(out_dir: str | os.PathLike, seed: int = 0, progress: Callable[[str]
     t0 = step(title, command)
     experiments = {name: generate(name, seed=seed) for name in RECORDS}
     lines = []
+    csvs: dict[str, tuple[Any, list[str]]] = {}
     for name, exp in experiments.items():
         csv = data / RECORDS[name]
         truth = csv.with_name(csv.stem + ".truth.json")
         comments = [f"friction-ident generated record: {name}, seed {seed}",
                     ("units: time s, position m (encoder, quantised), force N (motor force with noise), reference m, "
                     "friction N (true friction)"), f"truth: {truth.name}"]
-        files.add_writer(csv, _csv_writer(exp.dataset, comments))
+        csvs[str(csv)] = (exp.dataset, comments)
+        files.add_writer(csv, _made_writer(made, str(csv)))
         files.add_text(truth, json.dumps(exp.truth, indent=2, allow_nan=False) + "\n")
         d = exp.dataset
         lines.append(f"{name}: {d.n_samples} samples, {d.duration:.1f} s at {1 / d.sample_time:.0f} Hz -> {csv}")
-    figures["records"] = _png(plot_experiments(list(experiments.values())))
+    made.submit_group(list(csvs), lambda: [csv_bytes(dataset, comments) for dataset, comments in csvs.values()])
+    records = list(experiments.values())
+    made.submit_figure("records", lambda: plot_experiments(records))
     done(title, command, t0, "\n".join(lines))
 
     # 2. Static map.
@@ -305,7 +342,7 @@ def run_demo(out_dir: str | os.PathLike, seed: int = 0, progress: Callable[[str]
     static_model = model_from_dict(static_doc, "static fit").model
     if not isinstance(static_model, (Stribeck, AsymmetricStribeck, CoulombViscous)):  # pragma: no cover
         raise FitError("the static fit gave no static friction map")
-    figures["static"] = _png(static.plot())
+    made.submit_figure("static", static.plot)
     done(title, command, t0, static.report())
 
     # 3. Plant.
@@ -317,7 +354,7 @@ def run_demo(out_dir: str | os.PathLike, seed: int = 0, progress: Callable[[str]
     plant = fit_plant(experiments["frf"].dataset, static=static_model, static_source=str(fit_dir / "static.json"))
     plant_doc = plant.to_dict()
     plant_file = model_from_dict(plant_doc, "plant fit")
-    figures["plant"] = _png(plant.plot())
+    made.submit_figure("plant", plant.plot)
     done(title, command, t0, plant.report())
 
     # 4. GMS.
@@ -338,7 +375,7 @@ def run_demo(out_dir: str | os.PathLike, seed: int = 0, progress: Callable[[str]
     gms_doc = gms.model_document(plant={"mass": mass, "offset": offset}, static=static_doc)
     gms_doc["fit"]["source"] = str(data / RECORDS["presliding"])
     gms_doc["fit"]["static_file"] = str(fit_dir / "static.json")
-    figures["gms"] = _png(gms.plot())
+    made.submit_figure("gms", gms.plot)
     done(title, command, t0, f"mass {mass:g} kg (plant fit), offset {offset:g} N\n" + gms.report())
     for name, doc in (("static.json", static_doc), ("plant.json", plant_doc), ("gms.json", gms_doc)):
         files.add_text(fit_dir / name, json.dumps(doc, indent=2, allow_nan=False) + "\n")
@@ -376,8 +413,9 @@ def run_demo(out_dir: str | os.PathLike, seed: int = 0, progress: Callable[[str]
             if isinstance(content, str):
                 files.add_text(val / test / name, content)
             else:
-                files.add_bytes(val / test / name, _png(content))
-        figures[test] = _png(result.plot())
+                key = f"{test}/{name}"
+                made.submit_figure(key, partial(_same, content))
+                files.add_writer(val / test / name, _made_writer(made, key))
         done(title, command, t0, "\n".join(setup.notes) + "\n" + result.report())
 
     comparisons = {kind: compare_with_truth(kind, doc, truth_doc)
@@ -385,7 +423,11 @@ def run_demo(out_dir: str | os.PathLike, seed: int = 0, progress: Callable[[str]
     seconds = time.perf_counter() - t_start
     result_ = DemoResult(out, experiments, static, plant, gms, comparisons, validations, tuple(steps), (), seconds)
 
-    # 6. The page, then every file at once.
+    # 6. The page, then every file at once. The report's circle figures are the folders'
+    # overview.png, drawn once.
+    pngs = made.collect()  # every figure and record, before anything is written
+    figures = {name: pngs[name] for name in ("records", "static", "plant", "gms")}
+    figures.update({test: pngs[f"{test}/overview.png"] for test in TESTS})
     for name, png in figures.items():
         files.add_bytes(fig / f"{name}.png", png)
     files.add_text(out / "report.html", demo_page(result_, figures))

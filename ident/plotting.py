@@ -3,12 +3,19 @@
 matplotlib is imported when a figure is made; figures live on the non-interactive Agg
 canvas, without pyplot, so nothing global is touched and no display is needed. Saving
 figures to files and the composite figures of a report are in :mod:`ident.report`.
+
+Long records are drawn as a screen shows them: :func:`plot_columns` draws a line through
+the smallest and largest sample of each pixel column (:func:`minmax_indices`), so every
+peak stays and a line costs a few thousand points instead of every sample.
 """
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 from typing import TYPE_CHECKING, Any, Literal
+
+import numpy as np
+from numpy.typing import NDArray
 
 if TYPE_CHECKING:  # pragma: no cover
     from matplotlib.figure import Figure
@@ -20,8 +27,9 @@ def new_figure(
     size: tuple[float, float] = (9.0, 5.0),
     sharex: bool | Literal["none", "all", "row", "col"] = False,
     height_ratios: Sequence[float] | None = None,
+    margins: Mapping[str, float] | None = None,
 ) -> tuple[Figure, Any]:
-    """A figure and its 2-D array of axes on the Agg canvas (constrained layout).
+    """A figure and its 2-D array of axes on the Agg canvas (constrained layout, or fixed margins).
 
     Parameters
     ----------
@@ -33,6 +41,12 @@ def new_figure(
         Shared x axes (matplotlib's ``subplots``).
     height_ratios : sequence of float, optional
         Relative heights of the rows.
+    margins : mapping, optional
+        Fixed subplot margins and spacing (``left``, ``right``, ``bottom``, ``top`` as
+        fractions of the figure, ``wspace``, ``hspace`` as fractions of an Axes) instead of
+        the constrained layout. That layout measures every text of the figure twice before
+        drawing it, about a third of the cost of saving; give margins where the texts are
+        known to fit.
 
     Returns
     -------
@@ -48,11 +62,60 @@ def new_figure(
     from matplotlib.backends.backend_agg import FigureCanvasAgg
     from matplotlib.figure import Figure
 
-    fig = Figure(figsize=size, layout="constrained")
+    fig = Figure(figsize=size, layout="constrained" if margins is None else None)
     FigureCanvasAgg(fig)
-    axes = fig.subplots(nrows, ncols, squeeze=False, sharex=sharex,
-                        gridspec_kw=None if height_ratios is None else {"height_ratios": list(height_ratios)})
+    grid: dict[str, Any] = dict(margins or {})
+    if height_ratios is not None:
+        grid["height_ratios"] = list(height_ratios)
+    axes = fig.subplots(nrows, ncols, squeeze=False, sharex=sharex, gridspec_kw=grid or None)
     return fig, axes
+
+
+def inch_margins(size: tuple[float, float], nrows: int, ncols: int, left: float = 0.75, right: float = 0.15,
+                 bottom: float = 0.55, top: float = 0.35, wgap: float = 0.8, hgap: float = 0.55) -> dict[str, float]:
+    """Fixed subplot margins for :func:`new_figure` from distances in inches.
+
+    Parameters
+    ----------
+    size : tuple of float
+        Figure size (width, height) [inch].
+    nrows, ncols : int
+        Grid of axes.
+    left, right, bottom, top : float
+        Room between the figure's edges and the grid (tick labels, axis labels, titles) [inch].
+    wgap, hgap : float
+        Room between neighbouring columns and rows of axes [inch].
+
+    Returns
+    -------
+    dict
+        ``left``, ``right``, ``bottom``, ``top`` (fractions of the figure) and ``wspace``,
+        ``hspace`` (fractions of the mean Axes width and height), as ``gridspec_kw``.
+
+    Examples
+    --------
+    >>> m = inch_margins((10.0, 5.0), 1, 2, left=1.0, right=0.5, wgap=1.0)
+    >>> m["left"], m["right"], round(m["wspace"], 6)
+    (0.1, 0.95, 0.266667)
+    """
+    width, height = size
+    axes_w = (width - left - right - (ncols - 1) * wgap) / ncols
+    axes_h = (height - top - bottom - (nrows - 1) * hgap) / nrows
+    return {"left": left / width, "right": 1.0 - right / width, "bottom": bottom / height, "top": 1.0 - top / height,
+            "wspace": wgap / axes_w, "hspace": hgap / axes_h}
+
+
+def pin_titles(axes: Any) -> None:
+    """Place the titles of ``axes`` at the top of each Axes, where they are drawn anyway.
+
+    Without this, every draw measures each Axes' y tick labels to look for an offset text
+    that could collide with the title (a figure with x tick labels at the top, or a y
+    axis with an offset text, keeps the automatic placement).
+    """
+    for ax in np.ravel(np.asarray(axes, dtype=object)):
+        title = ax.get_title()
+        if title and ax.xaxis.get_ticks_position() == "bottom" and not ax.yaxis.offsetText.get_text():
+            ax.set_title(title, y=1.0)
 
 
 def axes_figure(ax: Any, nrows: int = 1, ncols: int = 1, size: tuple[float, float] = (9.0, 5.0)) -> tuple[Figure, Any]:
@@ -64,10 +127,91 @@ def axes_figure(ax: Any, nrows: int = 1, ncols: int = 1, size: tuple[float, floa
     >>> axes.shape, axes_figure(axes[0, 0])[1].shape, axes_figure(list(axes[:, 0]))[0] is fig
     ((3, 1), (1, 1), True)
     """
-    import numpy as np
-
     if ax is None:
         return new_figure(nrows, ncols, size)
     axes = np.array(ax if isinstance(ax, (list, tuple, np.ndarray)) else [ax], dtype=object)
     axes = axes.reshape(-1, 1) if axes.ndim == 1 else axes
     return axes.flat[0].figure, axes
+
+
+SCREEN_DPI = 200
+"""Resolution [dots per inch] whose pixel columns the decimated lines resolve (above the saving dpi)."""
+
+
+def minmax_indices(values: NDArray[np.float64], columns: int) -> NDArray[np.intp]:
+    """Indices of the smallest and largest value in each of ``columns`` equal runs of samples.
+
+    A line through these points, in time order, covers the same pixels as the full line
+    when each run falls in one pixel column: every peak stays, at most ``2 * columns + 2``
+    points are drawn. Fewer samples than that come back whole.
+
+    Parameters
+    ----------
+    values : ndarray, shape (n,)
+        The drawn quantity (its extremes are kept).
+    columns : int
+        Number of runs (pixel columns of the drawing) [-].
+
+    Returns
+    -------
+    ndarray of int
+        Increasing indices into ``values``, the first and last sample included.
+
+    Examples
+    --------
+    >>> v = np.zeros(1000); v[437] = 5.0; v[438] = -2.0
+    >>> idx = minmax_indices(v, 10)
+    >>> len(idx) <= 22, 437 in idx, 438 in idx, int(idx[0]), int(idx[-1])
+    (True, True, True, 0, 999)
+    """
+    n = len(values)
+    if n <= 2 * columns + 2:
+        return np.arange(n)
+    run = -(-n // columns)
+    full = n // run
+    # The full runs as a view of the samples (no copy), the shorter last run apart.
+    runs = values[:full * run].reshape(full, run)
+    start = np.arange(full) * run
+    ends = [[0, n - 1], start + runs.argmin(axis=1), start + runs.argmax(axis=1)]
+    if full * run < n:
+        tail = values[full * run:]
+        ends.append([full * run + int(tail.argmin()), full * run + int(tail.argmax())])
+    return np.unique(np.concatenate(ends))
+
+
+def pixel_columns(ax: Any) -> int:
+    """Pixel columns of an Axes at :data:`SCREEN_DPI` (its width in the figure, before layout)."""
+    return max(1, int(np.ceil(ax.get_position().width * ax.figure.get_figwidth() * SCREEN_DPI)))
+
+
+def plot_columns(ax: Any, x: NDArray[np.float64], y: NDArray[np.float64], *args: Any,
+                 columns: int | None = None, **kwargs: Any) -> list[Any]:
+    """Draw ``y`` against an increasing ``x`` through the extremes of each pixel column.
+
+    The line covers the same pixels as the line through every sample (each glitch peak
+    stays), with at most ``2 * columns + 2`` points (:func:`minmax_indices`).
+
+    Parameters
+    ----------
+    ax : matplotlib Axes
+    x, y : ndarray, shape (n,)
+        Abscissa (increasing, e.g. time [s]) and the drawn quantity.
+    *args, **kwargs
+        Format string and line properties, as for ``Axes.plot``.
+    columns : int, optional
+        Pixel columns the line spans (default: the Axes' width at :data:`SCREEN_DPI`).
+
+    Returns
+    -------
+    list of Line2D
+
+    Examples
+    --------
+    >>> fig, axes = new_figure()
+    >>> t = np.arange(100_000) * 1e-4; y = np.sin(t); y[54_321] = 9.0
+    >>> line, = plot_columns(axes[0, 0], t, y, lw=0.6)
+    >>> len(line.get_xdata()) < 5000, float(line.get_ydata().max())
+    (True, 9.0)
+    """
+    keep = minmax_indices(np.asarray(y), columns if columns is not None else pixel_columns(ax))
+    return list(ax.plot(np.asarray(x)[keep], np.asarray(y)[keep], *args, **kwargs))

@@ -10,7 +10,10 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 from numpy.typing import NDArray
 
-from ident.plotting import new_figure
+from ident.plotting import SCREEN_DPI, minmax_indices, new_figure, pin_titles, pixel_columns
+
+__all__ = ["SCREEN_DPI", "drawn_errors", "magnified_contour", "minmax_indices", "pixel_columns", "plain_log_labels",
+           "plot_contour", "plot_sweep", "plot_validation"]
 
 if TYPE_CHECKING:  # pragma: no cover
     from matplotlib.figure import Figure
@@ -41,56 +44,6 @@ def magnified_contour(x: NDArray[np.float64], y: NDArray[np.float64], radius: fl
     angle = np.arctan2(y, x)
     rho = radius + gain * (np.hypot(x, y) - radius)
     return rho * np.cos(angle), rho * np.sin(angle)
-
-
-SCREEN_DPI = 200
-"""Resolution [dots per inch] whose pixel columns the decimated lines resolve (above the saving dpi)."""
-
-
-def minmax_indices(values: NDArray[np.float64], columns: int) -> NDArray[np.intp]:
-    """Indices of the smallest and largest value in each of ``columns`` equal runs of samples.
-
-    A line through these points, in time order, covers the same pixels as the full line
-    when each run falls in one pixel column: every peak stays, at most ``2 * columns + 2``
-    points are drawn. Fewer samples than that come back whole.
-
-    Parameters
-    ----------
-    values : ndarray, shape (n,)
-        The drawn quantity (its extremes are kept).
-    columns : int
-        Number of runs (pixel columns of the drawing) [-].
-
-    Returns
-    -------
-    ndarray of int
-        Increasing indices into ``values``, the first and last sample included.
-
-    Examples
-    --------
-    >>> v = np.zeros(1000); v[437] = 5.0; v[438] = -2.0
-    >>> idx = minmax_indices(v, 10)
-    >>> len(idx) <= 22, 437 in idx, 438 in idx, int(idx[0]), int(idx[-1])
-    (True, True, True, 0, 999)
-    """
-    n = len(values)
-    if n <= 2 * columns + 2:
-        return np.arange(n)
-    run = -(-n // columns)
-    full = n // run
-    # The full runs as a view of the samples (no copy), the shorter last run apart.
-    runs = values[:full * run].reshape(full, run)
-    start = np.arange(full) * run
-    ends = [[0, n - 1], start + runs.argmin(axis=1), start + runs.argmax(axis=1)]
-    if full * run < n:
-        tail = values[full * run:]
-        ends.append([full * run + int(tail.argmin()), full * run + int(tail.argmax())])
-    return np.unique(np.concatenate(ends))
-
-
-def pixel_columns(ax: Any) -> int:
-    """Pixel columns of an Axes at :data:`SCREEN_DPI` (its width in the figure, before layout)."""
-    return max(1, int(np.ceil(ax.get_position().width * ax.figure.get_figwidth() * SCREEN_DPI)))
 
 
 def plain_log_labels(axis: Any) -> None:
@@ -227,6 +180,7 @@ def plot_validation(result: ValidationResult) -> Figure:
         plain_log_labels(ax_g.yaxis)
     for ax in (ax_e, ax_u, ax_g):
         ax.legend(fontsize=7, loc="best")
+    pin_titles(axes)
     return fig
 
 
