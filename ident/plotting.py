@@ -105,19 +105,6 @@ def inch_margins(size: tuple[float, float], nrows: int, ncols: int, left: float 
             "wspace": wgap / axes_w, "hspace": hgap / axes_h}
 
 
-def pin_titles(axes: Any) -> None:
-    """Place the titles of ``axes`` at the top of each Axes, where they are drawn anyway.
-
-    Without this, every draw measures each Axes' y tick labels to look for an offset text
-    that could collide with the title (a figure with x tick labels at the top, or a y
-    axis with an offset text, keeps the automatic placement).
-    """
-    for ax in np.ravel(np.asarray(axes, dtype=object)):
-        title = ax.get_title()
-        if title and ax.xaxis.get_ticks_position() == "bottom" and not ax.yaxis.offsetText.get_text():
-            ax.set_title(title, y=1.0)
-
-
 def axes_figure(ax: Any, nrows: int = 1, ncols: int = 1, size: tuple[float, float] = (9.0, 5.0)) -> tuple[Figure, Any]:
     """``(figure, axes array)`` of a given Axes (or sequence of Axes), or of a new figure when ``ax`` is None.
 

@@ -100,3 +100,49 @@ def test_demo_bad_input_exits_2_before_any_work(tmp_path: Path, capsys) -> None:
         err = capsys.readouterr().err
         assert message in err and len(err.strip().splitlines()) == 1, err
     assert not (tmp_path / "d").exists() and afile.read_text() == "mine"
+
+
+def test_demo_interrupted_while_figures_are_drawn_ends_the_children(tmp_path: Path, monkeypatch, capsys) -> None:
+    import multiprocessing
+
+    import ident.fitting.gms
+
+    out = tmp_path / "demo"
+    out.mkdir()
+    (out / "report.html").write_text("old report")
+
+    def interrupted(*args, **kwargs):
+        raise KeyboardInterrupt
+
+    # Ctrl-C in the GMS fit, after the records, static and plant figures went to children.
+    monkeypatch.setattr(ident.fitting.gms, "fit_gms", interrupted)
+    assert main(["demo", "--out", str(out)]) == 130
+    err = capsys.readouterr().err
+    assert err.strip() == "ident demo: interrupted", err
+    assert multiprocessing.active_children() == []
+    assert sorted(p.name for p in out.iterdir()) == ["report.html"]
+    assert (out / "report.html").read_text() == "old report"
+
+
+def test_background_contents_are_the_callers_and_failures_raise_there() -> None:
+    import pytest
+
+    from ident.errors import InputError
+    from ident.plotting import new_figure
+    from ident.report.figures import BackgroundFiles, png_bytes
+
+    def figure():
+        fig, axes = new_figure(size=(3.0, 2.0))
+        axes[0, 0].plot([0.0, 1.0, 0.5], label="line")
+        axes[0, 0].legend()
+        return fig
+
+    def broken() -> bytes:
+        raise InputError("made in the child, raised in the caller")
+
+    with BackgroundFiles(dpi=60) as made:
+        made.submit_figure("figure", figure)
+        made.submit("broken", broken)
+        assert made.get("figure") == png_bytes(figure(), dpi=60)  # the same bytes as drawn here
+        with pytest.raises(InputError, match="raised in the caller"):
+            made.get("broken")

@@ -10,7 +10,7 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 from numpy.typing import NDArray
 
-from ident.plotting import SCREEN_DPI, minmax_indices, new_figure, pin_titles, pixel_columns
+from ident.plotting import SCREEN_DPI, minmax_indices, new_figure, pixel_columns
 
 __all__ = ["SCREEN_DPI", "drawn_errors", "magnified_contour", "minmax_indices", "pixel_columns", "plain_log_labels",
            "plot_contour", "plot_sweep", "plot_validation"]
@@ -180,7 +180,6 @@ def plot_validation(result: ValidationResult) -> Figure:
         plain_log_labels(ax_g.yaxis)
     for ax in (ax_e, ax_u, ax_g):
         ax.legend(fontsize=7, loc="best")
-    pin_titles(axes)
     return fig
 
 
