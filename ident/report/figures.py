@@ -14,6 +14,7 @@ import pickle
 import signal
 import sys
 import tempfile
+import threading
 from collections.abc import Callable, Sequence
 from typing import TYPE_CHECKING, Any
 
@@ -109,7 +110,8 @@ class BackgroundFiles:
     that moment (nothing is pickled but the bytes coming back) and returns at once;
     :meth:`get` waits for the bytes. Content whose child failed is made again in the
     caller, so an error is raised where it would be without children; where ``fork`` does
-    not exist (or with ``background=False``) everything is made at :meth:`submit`. Used
+    not exist, while other threads run (a fork could copy a lock one of them holds) or with
+    ``background=False``, everything is made at :meth:`submit`. Used
     as a context manager, leaving the block (an interrupt included) ends every child
     still running. The children write nothing to the caller's outputs: the caller writes
     the bytes through its own :class:`~ident.fileio.OutputSet`, all files together.
@@ -163,7 +165,8 @@ class BackgroundFiles:
         for name in names:
             if name in self._jobs or name in self._done or names.count(name) > 1:
                 raise ValueError(f"content {name!r} submitted twice")
-        if self._context is None:
+        # Forking while other threads run may copy a lock one of them holds: then make it here.
+        if self._context is None or threading.active_count() > 1:
             self._store(names, produce())
             return
         # The contents come back in a temporary file without a name (it vanishes with the
