@@ -211,15 +211,15 @@ class BackgroundFiles:
         contents = None
         try:
             child.join(self.timeout)
-            if child.is_alive():
-                child.terminate()
-                child.join()
-            elif child.exitcode == 0:
+            if child.exitcode == 0:
                 out.seek(0)
                 contents = pickle.load(out)
         except (EOFError, OSError, pickle.UnpicklingError):  # the child died before it was done
             contents = None
-        finally:
+        finally:  # an interrupt while waiting, or the timeout, ends the child too
+            if child.is_alive():
+                child.terminate()
+                child.join()
             out.close()
         self._store(names, contents if contents is not None else produce())
         return self._done[name]
