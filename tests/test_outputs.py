@@ -354,7 +354,9 @@ def test_interrupted_generate_all_writes_nothing(tmp_path: Path) -> None:
     (tmp_path / "data").mkdir()
     (tmp_path / "data" / "notes.txt").write_text("mine")
     before = snapshot(tmp_path)
-    p = start_ident("generate", "all", "--out", "data", cwd=tmp_path)
+    # The realistic axis's records take seconds to simulate (the default ones can finish
+    # within a second of start-up on a fast machine, before the signal).
+    p = start_ident("generate", "all", "--axis", "realistic", "--out", "data", cwd=tmp_path)
     wait_started(p, 1.0)
     p.send_signal(signal.SIGTERM)
     _, err = p.communicate(timeout=60)
