@@ -18,6 +18,7 @@ import numpy as np
 
 from ident.errors import InputError
 from ident.models.plant import AxisPlant
+from ident.units import unit_system
 from ident.validation.gains import DEFAULT_GAINS
 from ident.validation.references import (
     Reference,
@@ -30,6 +31,7 @@ from ident.validation.scenario import DesignModel, RunSpec, Scenario
 from ident.validation.setup import (
     DEFAULT_PLANT,
     AxisScale,
+    check_axis_kinds,
     design_from_files,
     plant_from_design,
     plant_from_file,
@@ -379,8 +381,10 @@ class AxisFiles:
 
 
 def _note(design: DesignModel) -> str:
-    return (f"friction from {design.sources.get('friction', 'memory')}, mass {design.mass:g} kg and "
-            f"damping {design.damping:g} N s/m from {design.sources.get('mass and damping', 'memory')}")
+    u = unit_system(design.axis)
+    mass = "mass" if design.axis == "linear" else "inertia"
+    return (f"friction from {design.sources.get('friction', 'memory')}, {mass} {design.mass:g} {u.mass} and "
+            f"damping {design.damping:g} {u.damping} from {design.sources.get('mass and damping', 'memory')}")
 
 
 def make_scenario(design: DesignModel, plant: AxisPlant, options: ScenarioOptions, runs: int = 1,
@@ -406,6 +410,8 @@ def make_scenario(design: DesignModel, plant: AxisPlant, options: ScenarioOption
     plant_note_y : str, optional
         Where the y axis' plant came from; None: ``plant_note``.
     """
+    if design_y is not None:
+        check_axis_kinds([("the x axis' design model", design.axis), ("the y axis' design model", design_y.axis)])
     ref, summary = _reference(options, runs)
     check_step(plant, options.sample_time, options.substeps)
     if plant_y is not None:
@@ -423,6 +429,10 @@ def make_scenario(design: DesignModel, plant: AxisPlant, options: ScenarioOption
                  f"plant x: {plant_note}", f"plant y: {note_y}")
     else:
         notes = (f"design model: {_note(design)}", f"plant: {plant_note}")
+    if design.axis != "linear":
+        u = unit_system(design.axis)
+        notes = (f"axis: {design.axis}, two joints tracing the reference in joint space (angle {u.position}, "
+                 f"torque {u.force}, inertia {u.mass})", *notes)
     notes += ((f"reference: {ref.kind}, {len(ref.reversals)} reversals evaluated, {ref.t[-1]:.1f} s at "
                f"{1 / options.sample_time:.0f} Hz"),)
     if summary is not None:
@@ -437,7 +447,8 @@ def _axis(files: AxisFiles, options: ScenarioOptions) -> tuple[DesignModel, Axis
     design = design_from_files(files.model, plant_path, plant_required=required)
     try:
         if files.plant_model is not None:
-            plant, note = plant_from_file(files.plant_model, plant_path, options.force_limit, plant_required=required)
+            plant, note = plant_from_file(files.plant_model, plant_path, options.force_limit, plant_required=required,
+                                          design=(f"model file {files.model}", design.axis))
         else:
             plant, note = plant_from_design(design, options.force_limit), "the design model (no mismatch)"
     except InputError:
@@ -484,6 +495,8 @@ def build_scenario(model: str | os.PathLike, options: ScenarioOptions, plant_par
     design_y = plant_y = note_y = None
     if y is not None:
         design_y, plant_y, note_y = _axis(y, options)
+        check_axis_kinds([(f"the x axis' model file {model}", design.axis),
+                          (f"the y axis' model file {y.model}", design_y.axis)])
     if scale_y is not None:
         design_y, plant_y = scale_axis(design_y or design, plant_y or plant, scale_y)
         note_y = f"{note if note_y is None else note_y}, scaled ({scale_y.describe()})"

@@ -9,6 +9,8 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import NDArray
 
+from ident.units import render_unit
+
 CHATTER_CUTOFF_HZ = 100.0
 """Corner of the high-pass part of the control signal that the chattering index measures."""
 
@@ -347,6 +349,13 @@ def chattering_index(u: NDArray[np.float64], sample_time: float, cutoff_hz: floa
     return float(chattering_indices(np.asarray(u, dtype=float)[None], sample_time, cutoff_hz)[0])
 
 
+METRIC_UNITS: dict[str, str] = {"rms_error": "m", "max_error": "m", "glitches": "m", "glitch_mean": "m",
+                                "chattering": "N", "control_effort": "N", "glitch_reduction_pct": "%",
+                                "glitch_per_revolution": "m"}
+"""Linear SI unit of each unit-bearing figure of a run (``metrics.json`` ``units``); a rotary
+axis' are rendered from them (:func:`ident.units.render_unit`: rad, N m)."""
+
+
 @dataclass(frozen=True)
 class RunMetrics:
     """Figures of one validation run (SI units).
@@ -389,8 +398,13 @@ class RunMetrics:
     glitch_reduction_pct: float | None = None
     glitch_per_revolution: tuple[float, ...] = ()
 
-    def to_dict(self) -> dict:
-        """JSON-ready values (contract keys of ``metrics.json`` first)."""
+    def to_dict(self, axis: str = "linear") -> dict:
+        """JSON-ready values (contract keys of ``metrics.json`` first).
+
+        ``axis``: the axis kind (:mod:`ident.units`); on a rotary axis the ``units`` are
+        rad and N m and the entry ends with ``"axis_kind": "rotary"`` (a linear entry has
+        no such key). The values are the same numbers either way.
+        """
         return {
             "rms_error": self.rms_error, "max_error": self.max_error, "glitches": list(self.glitches),
             "glitch_mean": self.glitch_mean, "chattering": self.chattering,
@@ -400,8 +414,9 @@ class RunMetrics:
             "contour_rms": self.contour_rms, "contour_max": self.contour_max,
             "control_effort": self.control_effort,
             "glitch_per_revolution": list(self.glitch_per_revolution),
-            "units": {"rms_error": "m", "max_error": "m", "glitches": "m", "glitch_mean": "m", "chattering": "N",
-                      "control_effort": "N", "glitch_reduction_pct": "%", "glitch_per_revolution": "m"},
+            # A percentage is the same on every axis kind (the unit table names only dimensional units).
+            "units": {name: unit if unit == "%" else render_unit(unit, axis) for name, unit in METRIC_UNITS.items()},
+            **({"axis_kind": axis} if axis != "linear" else {}),
         }
 
 
@@ -608,16 +623,19 @@ def glitch_per_revolution(glitches: NDArray[np.float64] | tuple[float, ...], kin
     return tuple(float(v) for v in g[:whole * per].reshape(whole, per).mean(axis=1))
 
 
-def per_revolution_text(values: tuple[float, ...]) -> str:
-    """The per-revolution glitches for a report line (in um), empty below two revolutions.
+def per_revolution_text(values: tuple[float, ...], unit: str = "um") -> str:
+    """The per-revolution glitches for a report line (in um, or ``unit``: urad on a rotary axis),
+    empty below two revolutions.
 
     Examples
     --------
     >>> per_revolution_text((3e-6, 1.25e-6))
     '  per rev [um]: 3.000 1.250'
+    >>> per_revolution_text((3e-6, 1.25e-6), "urad")
+    '  per rev [urad]: 3.000 1.250'
     >>> per_revolution_text((3e-6,))
     ''
     """
     if len(values) < 2:
         return ""
-    return "  per rev [um]: " + " ".join(f"{v * 1e6:.3f}" for v in values)
+    return f"  per rev [{unit}]: " + " ".join(f"{v * 1e6:.3f}" for v in values)

@@ -16,6 +16,7 @@ from ident.data.loop import read_loop
 from ident.errors import InputError
 from ident.models.base import is_dynamic
 from ident.simulation.replay import LoopProperties
+from ident.units import render_unit, unit_system
 from ident.validation.build import (
     AxisFiles,
     ScenarioOptions,
@@ -131,7 +132,7 @@ def reference_period(options: ScenarioOptions) -> int:
     return n
 
 
-def circle_loop(path: str | os.PathLike, substeps: int) -> tuple[LoopProperties, str]:
+def circle_loop(path: str | os.PathLike, substeps: int, axis: str = "linear") -> tuple[LoopProperties, str]:
     """The loop properties of a loop file for the circle test, and a note saying which.
 
     Delay, measurement filter, drive gain and saturation are read (not the file's
@@ -144,6 +145,8 @@ def circle_loop(path: str | os.PathLike, substeps: int) -> tuple[LoopProperties,
         Loop file (:func:`ident.data.loop.read_loop`).
     substeps : int
         Plant steps per sample of the circle test.
+    axis : str
+        Axis kind of the scenario: the note names the drive gain in N (N m on a rotary axis) per command unit.
     """
     spec = read_loop(path)
     props = LoopProperties(spec.drive_gain, spec.saturation, spec.delay, spec.measurement_filter)
@@ -152,15 +155,16 @@ def circle_loop(path: str | os.PathLike, substeps: int) -> tuple[LoopProperties,
         need = Fraction(spec.delay % 1.0).limit_denominator(1000).denominator
         raise InputError(f"The 'substeps' parameter must make the delay of {path} ({spec.delay:g} samples) whole "
                          f"sub-steps; use a multiple of {need}. Got {substeps!r} instead.")
-    unit = spec.command_unit
+    unit, force = spec.command_unit, unit_system(axis).force
     note = (f"loop properties from {path}: delay {spec.delay:g} samples, measurement filter "
-            f"{list(spec.measurement_filter)}, drive gain {spec.drive_gain:g} N/{unit}, saturation "
-            f"{spec.saturation:g} {unit} ({spec.drive_gain * spec.saturation:.4g} N)")
+            f"{list(spec.measurement_filter)}, drive gain {spec.drive_gain:g} {force}/{unit}, saturation "
+            f"{spec.saturation:g} {unit} ({spec.drive_gain * spec.saturation:.4g} {force})")
     return props, note
 
 
-def loop_dict(props: LoopProperties, source: str) -> dict[str, Any]:
-    """The loop properties a run went through, for ``metrics.json`` (``loop_properties``).
+def loop_dict(props: LoopProperties, source: str, axis: str = "linear") -> dict[str, Any]:
+    """The loop properties a run went through, for ``metrics.json`` (``loop_properties``); the drive
+    gain in N/cmd (N m/cmd on a rotary ``axis``).
 
     Examples
     --------
@@ -169,7 +173,7 @@ def loop_dict(props: LoopProperties, source: str) -> dict[str, Any]:
     """
     return {"source": source, "delay": props.delay, "measurement_filter": list(props.measurement_filter),
             "drive_gain": props.drive_gain, "saturation": None if math.isinf(props.saturation) else props.saturation,
-            "units": {"delay": "samples", "drive_gain": "N/cmd", "saturation": "cmd"}}
+            "units": {"delay": "samples", "drive_gain": f"{unit_system(axis).force}/cmd", "saturation": "cmd"}}
 
 
 @dataclass(frozen=True)
@@ -179,8 +183,11 @@ class RevolutionGlitches:
     Attributes
     ----------
     runs : dict
-        Run label -> mean glitch of each revolution [m]
+        Run label -> mean glitch of each revolution [m] ([rad] on a rotary axis)
         (:attr:`~ident.validation.metrics.RunMetrics.glitch_per_revolution`).
+    axis : str
+        Axis kind (:mod:`ident.units`): the table and the figure are in um, or urad on a
+        rotary axis.
 
     Examples
     --------
@@ -192,9 +199,17 @@ class RevolutionGlitches:
     pid+rc             8.000   5.000
     >>> len(g.plot().axes)
     1
+    >>> RevolutionGlitches({"pid": (8e-6, 8e-6)}, "rotary").report().splitlines()[0]
+    'glitch per revolution [urad]'
     """
 
     runs: dict[str, tuple[float, ...]]
+    axis: str = "linear"
+
+    @property
+    def unit(self) -> str:
+        """Unit of the table and the figure: ``um`` (``urad`` on a rotary axis)."""
+        return render_unit("um", self.axis)
 
     @property
     def revolutions(self) -> int:
@@ -202,8 +217,8 @@ class RevolutionGlitches:
         return max((len(v) for v in self.runs.values()), default=0)
 
     def report(self) -> str:
-        """A table: one row per run, one column per revolution [um]."""
-        lines = ["glitch per revolution [um]",
+        """A table: one row per run, one column per revolution [um] ([urad] on a rotary axis)."""
+        lines = [f"glitch per revolution [{self.unit}]",
                  f"{'run':<16}" + "".join(f"{i + 1:>8}" for i in range(self.revolutions))]
         lines += [f"{label:<16}" + "".join(f"{v * 1e6:>8.3f}" for v in values) for label, values in self.runs.items()]
         return "\n".join(lines)
@@ -220,7 +235,7 @@ class RevolutionGlitches:
         target = axes[0, 0]
         for label, values in self.runs.items():
             target.plot(range(1, len(values) + 1), [v * 1e6 for v in values], "o-", label=label)
-        target.set(xlabel="revolution", ylabel="mean glitch [um]", ylim=(0.0, None))
+        target.set(xlabel="revolution", ylabel=f"mean glitch [{self.unit}]", ylim=(0.0, None))
         target.set_xticks(range(1, self.revolutions + 1))
         if self.runs:
             target.legend()
@@ -268,7 +283,7 @@ class ValidationRun:
         loop = self.setup.scenario.loop
         if loop is not None:
             for values in out.values():
-                values["loop_properties"] = loop_dict(loop, str(self.loop_source))
+                values["loop_properties"] = loop_dict(loop, str(self.loop_source), self.result.axis)
         return out
 
     def to_dict(self) -> dict[str, Any]:
@@ -282,7 +297,8 @@ class ValidationRun:
     @property
     def revolution_glitches(self) -> RevolutionGlitches:
         """The mean glitch of each revolution of every run."""
-        return RevolutionGlitches({label: run.metrics.glitch_per_revolution for label, run in self.result.runs.items()})
+        return RevolutionGlitches({label: run.metrics.glitch_per_revolution for label, run in self.result.runs.items()},
+                                  self.result.axis)
 
     def files(self) -> dict[str, Any]:
         """File name -> content (text, or a matplotlib figure) of the result folder."""
@@ -367,7 +383,6 @@ def validate(
     rc = any(parse_run(item, parameter)[2] for item, parameter in
              ((controller, "controller"), *((c, "compare") for c in compare)))
     period = reference_period(options) if rc else None
-    loop_props, loop_note = (None, "") if loop is None else circle_loop(loop, options.substeps)
     specs = run_specs(controller, compare, feedforward, gains, dynamic=True, period=period)
     if sweep is not None:
         check_sweep(specs[0], sweep[0], sweep[1])
@@ -377,6 +392,9 @@ def validate(
     check_sampling(options.sample_time, loop_bandwidths(specs, options.observer_bandwidth_hz, sweep))
     n_runs = len(specs) + (0 if sweep is None else len(sweep[1]))
     setup = build_scenario(model, options, plant_params, plant_model, runs=n_runs, y=y, scale_y=scale_y)
+    # The loop file is read once the axis kind is known (its note names the drive gain's unit).
+    loop_props, loop_note = (None, "") if loop is None else circle_loop(loop, options.substeps,
+                                                                         setup.scenario.axis)
     if loop_props is not None:
         setup = replace(setup, scenario=replace(setup.scenario, loop=loop_props), notes=(*setup.notes, loop_note))
     dynamic = all(is_dynamic(design.friction) for design in setup.scenario.designs)

@@ -28,6 +28,7 @@ from ident.models.plant import AxisPlant
 from ident.simulation.batch import ClosedLoopRun, simulate_batch
 from ident.simulation.engine import ClosedLoopResponse
 from ident.simulation.replay import LoopProperties
+from ident.units import UnitSystem, render_unit, unit_system
 from ident.validation.gains import CONTROLLERS as CONTROLLERS  # re-exported: the names validate accepts
 from ident.validation.gains import DEFAULT_GAINS, GAINS
 from ident.validation.metrics import (
@@ -59,12 +60,16 @@ class DesignModel:
         Model friction (feedforward).
     sources : dict
         Where each part came from (printed by ``validate``).
+    axis : str
+        Axis kind of its files (:mod:`ident.units`): ``linear`` (m, N, kg) or ``rotary`` (a
+        joint: rad, N m, kg m^2; the same equations, only the unit names change).
     """
 
     mass: float
     damping: float
     friction: FrictionModel
     sources: dict = field(default_factory=dict)
+    axis: str = "linear"
 
 
 @dataclass(frozen=True)
@@ -162,6 +167,16 @@ class Scenario:
     def designs(self) -> tuple[DesignModel, DesignModel]:
         """The design models of the x and the y axis."""
         return self.design, self.design if self.design_y is None else self.design_y
+
+    @property
+    def axis(self) -> str:
+        """Axis kind of the scenario (its design model's: ``linear`` or ``rotary``)."""
+        return self.design.axis
+
+    @property
+    def units(self) -> UnitSystem:
+        """Names of the scenario's units (m, N or rad, N m: :func:`ident.units.unit_system`)."""
+        return unit_system(self.axis)
 
     @property
     def axes_differ(self) -> bool:
@@ -269,9 +284,10 @@ def check_feasible(scenario: Scenario) -> None:
     if over:
         i = max(over, key=lambda j: needs[j])
         where = f" on the {AXES[i]} axis" if scenario.axes_differ else ""
+        unit = scenario.units.force
         raise InputError(
-            f"the reference needs {needs[i]:.1f} N{where} but the motor is limited to {plants[i].force_limit:.1f} N: "
-            f"lower the feed or the radius"
+            f"the reference needs {needs[i]:.1f} {unit}{where} but the motor is limited to "
+            f"{plants[i].force_limit:.1f} {unit}: lower the feed or the radius"
         )
 
 
@@ -454,40 +470,63 @@ class ValidationResult:
     runs: dict[str, RunResult]
     baseline: str
 
+    @property
+    def axis(self) -> str:
+        """Axis kind of the runs (``linear`` or ``rotary``: :attr:`Scenario.axis`)."""
+        return self.scenario.axis
+
+    @property
+    def units(self) -> UnitSystem:
+        """Names of the runs' units: ``units.position`` (m or rad), ``units.force`` (N or N m)..."""
+        return self.scenario.units
+
+    @property
+    def display_units(self) -> dict[str, str]:
+        """Units the report and the figures show: ``small`` (um or urad: errors, glitches), ``large``
+        (mm or mrad: positions, the circle), ``force`` (N or N m: chattering, effort, motor force)."""
+        return {"small": render_unit("um", self.axis), "large": render_unit("mm", self.axis),
+                "force": self.units.force}
+
     def report(self) -> str:
-        """A table of the runs: errors in um, chattering and effort in N."""
-        head = (f"{'run':<16}{'rms err':>10}{'max err':>10}{'contour':>10}{'glitch':>10}{'reduct.':>9}"
+        """A table of the runs: errors in um (urad on a rotary axis), chattering and effort in N (N m)."""
+        um, n = self.display_units["small"], self.display_units["force"]
+        w = max(10, len(f"mean[{um}]") + 1)  # 10 on a linear axis: its columns as they always were
+        head = (f"{'run':<16}{'rms err':>{w}}{'max err':>{w}}{'contour':>{w}}{'glitch':>{w}}{'reduct.':>9}"
                 f"{'chatter':>9}{'effort':>9}")
-        units = f"{'':<16}{'[um]':>10}{'[um]':>10}{'rms [um]':>10}{'mean[um]':>10}{'[%]':>9}{'[N]':>9}{'[N]':>9}"
+        units = (f"{'':<16}{f'[{um}]':>{w}}{f'[{um}]':>{w}}{f'rms [{um}]':>{w}}{f'mean[{um}]':>{w}}{'[%]':>9}"
+                 f"{f'[{n}]':>9}{f'[{n}]':>9}")
         lines = [head, units]
         for label, run in self.runs.items():
             m = run.metrics
             red = "base" if label == self.baseline else (
                 "-" if m.glitch_reduction_pct is None else f"{m.glitch_reduction_pct:.1f}")
-            lines.append(f"{label:<16}{m.rms_error * 1e6:>10.3f}{m.max_error * 1e6:>10.3f}{m.contour_rms * 1e6:>10.3f}"
-                         f"{m.glitch_mean * 1e6:>10.3f}{red:>9}{m.chattering:>9.3f}{m.control_effort:>9.2f}"
-                         + per_revolution_text(m.glitch_per_revolution))
+            lines.append(f"{label:<16}{m.rms_error * 1e6:>{w}.3f}{m.max_error * 1e6:>{w}.3f}"
+                         f"{m.contour_rms * 1e6:>{w}.3f}{m.glitch_mean * 1e6:>{w}.3f}{red:>9}{m.chattering:>9.3f}"
+                         f"{m.control_effort:>9.2f}" + per_revolution_text(m.glitch_per_revolution, um))
         if self.scenario.axes_differ:
             lines += self.axis_lines()
         return "\n".join(lines)
 
     def axis_lines(self) -> list[str]:
-        """Per-axis lines of the runs: glitch mean, RMS and peak tracking error in um, chattering in N."""
-        lines = ["per axis", f"{'run':<16}{'axis':>5}{'glitch':>10}{'rms err':>10}{'max err':>10}{'chatter':>9}",
-                 f"{'':<16}{'':>5}{'mean[um]':>10}{'[um]':>10}{'[um]':>10}{'[N]':>9}"]
+        """Per-axis lines of the runs: glitch mean, RMS and peak tracking error in um (urad), chattering in N
+        (N m)."""
+        um, n = self.display_units["small"], self.display_units["force"]
+        w = max(10, len(f"mean[{um}]") + 1)
+        lines = ["per axis", f"{'run':<16}{'axis':>5}{'glitch':>{w}}{'rms err':>{w}}{'max err':>{w}}{'chatter':>9}",
+                 f"{'':<16}{'':>5}{f'mean[{um}]':>{w}}{f'[{um}]':>{w}}{f'[{um}]':>{w}}{f'[{n}]':>9}"]
         for label, run in self.runs.items():
             for a in run.axes or ():
                 glitch = "-" if a.glitch_mean is None else f"{a.glitch_mean * 1e6:.3f}"
-                lines.append(f"{label:<16}{a.axis:>5}{glitch:>10}{a.rms_error * 1e6:>10.3f}"
-                             f"{a.max_error * 1e6:>10.3f}{a.chattering:>9.3f}")
+                lines.append(f"{label:<16}{a.axis:>5}{glitch:>{w}}{a.rms_error * 1e6:>{w}.3f}"
+                             f"{a.max_error * 1e6:>{w}.3f}{a.chattering:>9.3f}")
         return lines
 
     def to_dict(self) -> dict:
         """``metrics.json``: an object keyed by run label (see docs/metrics.md); each run's
-        ``axes`` holds the figures of the x and the y axis."""
+        ``axes`` holds the figures of the x and the y axis, its ``units`` those of the axis kind."""
         out = {}
         for label, run in self.runs.items():
-            entry = run.metrics.to_dict()
+            entry = run.metrics.to_dict(self.axis)
             if run.axes is not None:
                 entry["axes"] = {a.axis: a.to_dict() for a in run.axes}
             out[label] = entry

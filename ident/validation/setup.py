@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import math
 import os
+from collections.abc import Sequence
 from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import Any
@@ -14,10 +15,46 @@ from ident.models.base import FrictionModel
 from ident.models.plant import AxisPlant, default_axis
 from ident.models.position import POSITION_NAMES
 from ident.models.registry import model_from_parameters
+from ident.units import unit_system
 from ident.validation.scenario import DesignModel
 
 DEFAULT_MODEL = Path("fitting/gms.json")
 DEFAULT_PLANT = Path("fitting/plant.json")
+
+
+def check_axis_kinds(files: Sequence[tuple[str, str]]) -> str:
+    """The one axis kind of the files of a validation; InputError (one line) on a mix.
+
+    Parameters
+    ----------
+    files : sequence of (str, str)
+        ``(what and where, axis kind)`` of each file, e.g. ``("model file gms.json", "rotary")``
+        (:attr:`ident.modelfile.ModelFile.axis`).
+
+    Returns
+    -------
+    str
+        ``linear`` or ``rotary`` (``linear`` for no files).
+
+    Examples
+    --------
+    >>> check_axis_kinds([("model file a.json", "rotary"), ("plant file p.json", "rotary")])
+    'rotary'
+    >>> check_axis_kinds([("model file a.json", "rotary"), ("plant file p.json", "linear")])
+    Traceback (most recent call last):
+    ...
+    ident.errors.InputError: model file a.json is of a rotary axis (rad, N m) but plant file p.json is of a linear \
+axis (m, N): give the files of one axis kind
+    """
+    if not files:
+        return "linear"
+    first, kind = files[0]
+    for name, other in files[1:]:
+        if other != kind:
+            a, b = unit_system(kind), unit_system(other)
+            raise InputError(f"{first} is of a {kind} axis ({a.position}, {a.force}) but {name} is of a {other} axis "
+                             f"({b.position}, {b.force}): give the files of one axis kind")
+    return kind
 
 
 def _mass_damping(model_file: ModelFile, plant_path: str | os.PathLike | None,
@@ -25,7 +62,8 @@ def _mass_damping(model_file: ModelFile, plant_path: str | os.PathLike | None,
     """Mass and damping: the plant file when present, else the model file, else the default axis.
 
     A ``plant_path`` that does not exist is refused when ``required`` (the caller named
-    it); otherwise the fallback says that the file was not found.
+    it); otherwise the fallback says that the file was not found. A plant file of the
+    other axis kind than ``model_file`` is refused (:func:`check_axis_kinds`).
     """
     if plant_path is not None and not Path(plant_path).exists():
         if required:
@@ -35,6 +73,9 @@ def _mass_damping(model_file: ModelFile, plant_path: str | os.PathLike | None,
         missing = ""
     if plant_path is not None and Path(plant_path).exists():
         plant = read_model(plant_path)
+        what = f"plant file {plant_path}" if required else f"plant file {plant_path} (the default: pass --plant-params)"
+        check_axis_kinds([(f"model file {model_file.document.get('_path', 'model file')}", model_file.axis),
+                          (what, plant.axis)])
         mass = plant.plant_value("mass")
         if mass is None:
             raise InputError(f"{plant_path}: plant file without a 'mass' parameter")
@@ -66,7 +107,7 @@ def design_from_files(model_path: str | os.PathLike, plant_path: str | os.PathLi
     friction = mf.model
     assert friction is not None  # load_model_file refuses plant-only files
     return DesignModel(mass=mass, damping=damping, friction=friction,
-                       sources={"friction": str(model_path), "mass and damping": source})
+                       sources={"friction": str(model_path), "mass and damping": source}, axis=mf.axis)
 
 
 def plant_from_design(design: DesignModel, force_limit: float | None = None) -> AxisPlant:
@@ -96,9 +137,16 @@ def plant_from_model_file(mf: ModelFile, source: str, plant_path: str | os.PathL
 
 
 def plant_from_file(path: str | os.PathLike, plant_path: str | os.PathLike | None = None,
-                    force_limit: float | None = None, plant_required: bool = False) -> tuple[AxisPlant, str]:
-    """The true plant from a model or truth file; returns it and a note."""
+                    force_limit: float | None = None, plant_required: bool = False,
+                    design: tuple[str, str] | None = None) -> tuple[AxisPlant, str]:
+    """The true plant from a model or truth file; returns it and a note.
+
+    ``design``: ``(what and where, axis kind)`` of the design model; a plant file of the
+    other axis kind is refused (:func:`check_axis_kinds`).
+    """
     mf = load_model_file(path, "plant model")
+    if design is not None:
+        check_axis_kinds([design, (f"plant model {path}", mf.axis)])
     return plant_from_model_file(mf, str(path), plant_path, force_limit, plant_required)
 
 
