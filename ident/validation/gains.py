@@ -9,6 +9,8 @@ Examples
 ('pid', 'cascade')
 >>> GAINS["rc_gain"][2]
 ('+rc',)
+>>> gain_unit("K", "rotary"), gain_unit("rc_lead", "rotary"), unit_help("N")
+('N m', 'samples', 'N; N m on a rotary axis')
 """
 
 from __future__ import annotations
@@ -27,3 +29,26 @@ GAINS: dict[str, tuple[str, str, tuple[str, ...]]] = {
     for name, (unit, meaning, _) in _GAINS.items()
 }
 DEFAULT_GAINS = {name: default for name, (_, _, default) in _GAINS.items()}
+
+
+def gain_unit(name: str, axis: str = "linear") -> str:
+    """Unit of the gain ``name`` on an axis kind (``K``: N, or N m on a rotary axis: :func:`ident.units.render_unit`);
+    a unit without a length or force dimension (``Hz``, ``samples``) is the same on both."""
+    from ident.units import render_unit
+
+    unit = GAINS[name][0]
+    try:
+        return render_unit(unit, axis)
+    except KeyError:  # no dimension the unit table knows (``samples``): the same on every axis kind
+        return unit
+
+
+def unit_help(unit: str) -> str:
+    """A linear SI unit for an option's help, with its rotary unit when that differs (``N; N m on a rotary axis``)."""
+    from ident.units import render_unit
+
+    try:
+        rotary = render_unit(unit, "rotary")
+    except KeyError:
+        return unit
+    return unit if rotary == unit else f"{unit}; {rotary} on a rotary axis"

@@ -31,8 +31,9 @@ from ident.control import registry
 from ident.errors import FitError, InputError
 from ident.simulation.batch import simulate_batch
 from ident.simulation.engine import ClosedLoopResponse
+from ident.units import render_unit, unit_system
 from ident.validation.build import ScenarioOptions, ScenarioSetup, build_scenario
-from ident.validation.gains import DEFAULT_GAINS
+from ident.validation.gains import DEFAULT_GAINS, gain_unit
 from ident.validation.monte_carlo import PlantDraws, check_count, draw_plants, plant_uncertainty, plants_per_batch
 from ident.validation.scenario import RunSpec, Scenario, axis_runs, build_controller, check_feasible, evaluate
 
@@ -76,11 +77,14 @@ class Evaluation:
     rms_error: float
     feasible: bool
 
-    def to_dict(self) -> dict[str, Any]:
-        """``glitch_mean`` [m], ``chattering`` [N], ``peak_force`` [N], ``rms_error`` [m], ``feasible``."""
+    def to_dict(self, axis: str = "linear") -> dict[str, Any]:
+        """``glitch_mean`` [m], ``chattering`` [N], ``peak_force`` [N], ``rms_error`` [m], ``feasible``
+        (rad and N m on a rotary ``axis``: the ``units``)."""
+        u = unit_system(axis)
         return {"glitch_mean": self.glitch_mean, "chattering": self.chattering, "peak_force": self.peak_force,
                 "rms_error": self.rms_error, "feasible": self.feasible,
-                "units": {"glitch_mean": "m", "chattering": "N", "peak_force": "N", "rms_error": "m"}}
+                "units": {"glitch_mean": u.position, "chattering": u.force, "peak_force": u.force,
+                          "rms_error": u.position}}
 
 
 @dataclass(frozen=True)
@@ -105,6 +109,9 @@ class TuneResult:
         Drawn plants per design (0: the nominal plant only).
     search : str
         How the search went (one line).
+    axis : str
+        Axis kind of the scenario (:mod:`ident.units`): the units named in the report, the
+        figure and ``tuned.json`` (rad, N m on a rotary axis).
     """
 
     controller: str
@@ -115,6 +122,7 @@ class TuneResult:
     force_limit: float = 0.0
     robust: int = 0
     search: str = ""
+    axis: str = "linear"
 
     @property
     def gains(self) -> dict[str, float]:
@@ -135,26 +143,32 @@ class TuneResult:
     def report(self) -> str:
         """The search, the tuned gains and their figures beside the defaults'."""
         what = "p95 over " + f"{self.robust} drawn plants" if self.robust else "nominal plant"
-        limit = "none" if self.max_chattering is None else f"{self.max_chattering:g} N"
+        n, um = unit_system(self.axis).force, render_unit("um", self.axis)
+        # Wider columns for the longer rotary units; a linear axis' as they always were.
+        wg, wf = (12, 11) if self.axis == "linear" else (15, 14)
+        limit = "none" if self.max_chattering is None else f"{self.max_chattering:g} {n}"
         lines = [f"tune {self.controller}: {self.search}",
-                 f"limits: chattering {limit}, motor force {self.force_limit:g} N (no saturation); figures: {what}",
-                 f"{'design':<10}{'gains':<44}{'glitch [um]':>12}{'chatter [N]':>12}{'peak F [N]':>11}"]
+                 f"limits: chattering {limit}, motor force {self.force_limit:g} {n} (no saturation); figures: {what}",
+                 f"{'design':<10}{'gains':<44}{f'glitch [{um}]':>{wg}}{f'chatter [{n}]':>{wg}}"
+                 f"{f'peak F [{n}]':>{wf}}"]
         for name, e in (("default", self.default), ("tuned", self.best)):
-            gains = ", ".join(f"{k} {v:.4g} {registry.GAINS[k][0]}" for k, v in e.gains.items())
-            lines.append(f"{name:<10}{gains:<44}{e.glitch_mean * 1e6:>12.4f}{e.chattering:>12.4f}"
-                         f"{e.peak_force:>11.2f}" + ("" if e.feasible else "  (outside the limits)"))
+            gains = _gain_text(e.gains, self.axis)
+            lines.append(f"{name:<10}{gains:<44}{e.glitch_mean * 1e6:>{wg}.4f}{e.chattering:>{wg}.4f}"
+                         f"{e.peak_force:>{wf}.2f}" + ("" if e.feasible else "  (outside the limits)"))
         if self.default.glitch_mean > 0:
             lines.append(f"tuned / default mean glitch: {self.best.glitch_mean / self.default.glitch_mean:.3f}")
         return "\n".join(lines)
 
     def to_dict(self) -> dict[str, Any]:
         """``tuned.json``: ``controller``, ``gains``, ``metrics``, then the defaults, the limits and the search."""
-        return {"controller": self.controller, "gains": self.gains, "metrics": self.best.to_dict(),
-                "gain_units": {k: registry.GAINS[k][0] for k in self.best.gains},
-                "default": {"gains": self.default.gains, "metrics": self.default.to_dict()},
+        n = unit_system(self.axis).force
+        return {"controller": self.controller, "gains": self.gains, "metrics": self.best.to_dict(self.axis),
+                "gain_units": {k: gain_unit(k, self.axis) for k in self.best.gains},
+                "default": {"gains": self.default.gains, "metrics": self.default.to_dict(self.axis)},
                 "limits": {"max_chattering": self.max_chattering, "force_limit": self.force_limit,
-                           "units": {"max_chattering": "N", "force_limit": "N"}},
-                "robust": self.robust, "search": self.search, "designs": len(self.designs)}
+                           "units": {"max_chattering": n, "force_limit": n}},
+                "robust": self.robust, "search": self.search, "designs": len(self.designs),
+                **({"axis_kind": self.axis} if self.axis != "linear" else {})}
 
     def plot(self, ax: Any = None) -> Any:
         """Mean glitch against chattering of every design; feasible ones filled, tuned and default marked.
@@ -189,8 +203,8 @@ class TuneResult:
             ax.axvline(self.max_chattering, color="C3", linestyle="--", linewidth=1)
         ax.set_xscale("log")
         ax.set_yscale("log")
-        ax.set_xlabel("chattering [N]" + (" (p95)" if self.robust else ""))
-        ax.set_ylabel("mean glitch [um]" + (" (p95)" if self.robust else ""))
+        ax.set_xlabel(f"chattering [{unit_system(self.axis).force}]" + (" (p95)" if self.robust else ""))
+        ax.set_ylabel(f"mean glitch [{render_unit('um', self.axis)}]" + (" (p95)" if self.robust else ""))
         ax.set_title(f"tune {self.controller}: {len(self.designs)} designs")
         ax.legend(fontsize="small")
         return ax.figure
@@ -358,7 +372,7 @@ def tune(
     designs = [default, *coarse]
     feasible = [e for e in designs if e.feasible]
     if not feasible:
-        raise FitError(_best_reached(designs, max_chattering, scenario.plant.force_limit))
+        raise FitError(_best_reached(designs, max_chattering, scenario.plant.force_limit, scenario.axis))
     best = min(feasible, key=lambda e: e.glitch_mean)
     step = math.log(SPAN) / (GRID_POINTS.get(len(gains), 4) - 1)
     rounds = 0
@@ -379,26 +393,29 @@ def tune(
               f"{rounds} rounds of local refinement ({2 * len(gains)} neighbours a round, step halved when none "
               f"improves); {len(designs)} designs in all")
     return TuneResult(controller, best, default, tuple(designs), max_chattering, scenario.plant.force_limit,
-                      0 if plants is None else plants.n, search)
+                      0 if plants is None else plants.n, search, scenario.axis)
 
 
-def _best_reached(designs: Sequence[Evaluation], max_chattering: float | None, force_limit: float) -> str:
-    """The FitError line when no design is feasible: what the best design reached."""
+def _best_reached(designs: Sequence[Evaluation], max_chattering: float | None, force_limit: float,
+                  axis: str = "linear") -> str:
+    """The FitError line when no design is feasible: what the best design reached (forces in N, N m on a
+    rotary ``axis``)."""
+    n = unit_system(axis).force
     finite = [e for e in designs if math.isfinite(e.chattering) and math.isfinite(e.peak_force)]
     if not finite:
         return f"no gains of the {len(designs)} designs tried gave a stable loop"
     unsaturated = [e for e in finite if e.peak_force < SATURATION * force_limit]
     if max_chattering is not None and unsaturated:
         e = min(unsaturated, key=lambda d: d.chattering)
-        return (f"no gains meet the limits: the lowest chattering reached without saturation is {e.chattering:.3g} N "
-                f"(limit {max_chattering:g} N; gains {_gain_text(e.gains)}) over {len(designs)} designs")
+        return (f"no gains meet the limits: the lowest chattering reached without saturation is {e.chattering:.3g} "
+                f"{n} (limit {max_chattering:g} {n}; gains {_gain_text(e.gains, axis)}) over {len(designs)} designs")
     e = min(finite, key=lambda d: d.peak_force)
-    return (f"no gains meet the limits: the lowest peak motor force reached is {e.peak_force:.4g} N (motor limit "
-            f"{force_limit:g} N; gains {_gain_text(e.gains)}) over {len(designs)} designs")
+    return (f"no gains meet the limits: the lowest peak motor force reached is {e.peak_force:.4g} {n} (motor limit "
+            f"{force_limit:g} {n}; gains {_gain_text(e.gains, axis)}) over {len(designs)} designs")
 
 
-def _gain_text(gains: dict[str, float]) -> str:
-    return ", ".join(f"{k} {v:.4g} {registry.GAINS[k][0]}" for k, v in gains.items())
+def _gain_text(gains: dict[str, float], axis: str = "linear") -> str:
+    return ", ".join(f"{k} {v:.4g} {gain_unit(k, axis)}" for k, v in gains.items())
 
 
 
