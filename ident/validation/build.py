@@ -299,13 +299,22 @@ def check_memory(samples: int, runs: int, lower: str = "'sample_time' or the 'du
                          f"(a quarter of its memory): raise the {lower}")
 
 
-def _load_positions(path: str, columns: tuple[tuple[str, str], ...] = ()) -> tuple[np.ndarray, np.ndarray, str]:
-    """Time and position [s, m] of a reference CSV or MAT file (no force column needed), and its summary line."""
+def _load_positions(path: str, columns: tuple[tuple[str, str], ...] = (),
+                    axis: str = "linear") -> tuple[np.ndarray, np.ndarray, str]:
+    """Time and position [s, m] of a reference CSV or MAT file (no force column needed), and its summary line.
+
+    A position with a unit of the other axis kind than ``axis`` (``position [rad]`` for a linear
+    axis, ``position [m]`` for a rotary one) is refused; a position without a unit is in the
+    axis kind's unit (m or rad).
+    """
     from ident.data.loaders import load_columns
 
     if not Path(path).exists():
         raise InputError(f"The 'reference' file {path} does not exist.")
     loaded = load_columns(path, required=("time", "position"), columns=dict(columns) or None)
+    if loaded.meta.get("units", {}).get("position"):
+        check_axis_kinds([("the design model", axis),
+                          (f"reference file {path}", str(loaded.meta.get("axis", "linear")))])
     return np.asarray(loaded.values["time"]), np.asarray(loaded.values["position"]), f"{path}: {loaded.describe()}"
 
 
@@ -321,7 +330,7 @@ def make_reference(options: ScenarioOptions, runs: int = 1) -> Reference:
     return _reference(options, runs)[0]
 
 
-def _reference(options: ScenarioOptions, runs: int) -> tuple[Reference, str | None]:
+def _reference(options: ScenarioOptions, runs: int, axis: str = "linear") -> tuple[Reference, str | None]:
     """The reference and, for a file, its summary line (``path: samples, duration at rate``)."""
     options.check()
     if options.reference in REFERENCE_KINDS:
@@ -329,7 +338,7 @@ def _reference(options: ScenarioOptions, runs: int) -> tuple[Reference, str | No
         periods = 1.0 if options.duration is None else options.duration * options.frequency
         make = circle_reference if options.reference == "circle" else sine_reference
         return make(options.radius, options.frequency, options.sample_time, periods, RAMP_TIME, TAIL), None
-    time, position, summary = _load_positions(options.reference, options.reference_columns)
+    time, position, summary = _load_positions(options.reference, options.reference_columns, axis)
     span = float(time[-1] - time[0])
     check_memory(int(span / options.sample_time) + 1, runs, "'sample_time' or give a shorter reference "
                  f"({span:.6g} s long; a time column in ms?)")
@@ -412,7 +421,7 @@ def make_scenario(design: DesignModel, plant: AxisPlant, options: ScenarioOption
     """
     if design_y is not None:
         check_axis_kinds([("the x axis' design model", design.axis), ("the y axis' design model", design_y.axis)])
-    ref, summary = _reference(options, runs)
+    ref, summary = _reference(options, runs, design.axis)
     check_step(plant, options.sample_time, options.substeps)
     if plant_y is not None:
         check_step(plant_y, options.sample_time, options.substeps)

@@ -12,6 +12,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from ident.errors import InputError
+from ident.validation.gains import gain_unit
 from ident.validation.scenario import (
     GAINS,
     RunSpec,
@@ -84,9 +85,9 @@ class SweepResult:
 
         if ax is None:
             return plot_sweep(self)
-        name, scale, ylabel = SWEEP_PANELS[0]
+        name, scale, _ = SWEEP_PANELS[0]
         ax.plot(self.values, self.metric(name) * scale, "o-")
-        ax.set(xlabel=f"{self.parameter} [{self.unit}]", ylabel=ylabel)
+        ax.set(xlabel=f"{self.parameter} [{self.unit}]", ylabel=f"glitch mean [{self.result.display_units['small']}]")
         return ax.figure
 
 
@@ -129,4 +130,4 @@ def run_sweep(scenario: Scenario, spec: RunSpec, parameter: str, values: Any,
     specs = [replace(spec, gains={**spec.gains, parameter: v}, name=f"{parameter}={v:.4g}")
              for v in vals]
     result = run_validation(scenario, specs, progress=progress, executor=executor)
-    return SweepResult(parameter, GAINS[parameter][0], vals, result)
+    return SweepResult(parameter, gain_unit(parameter, scenario.axis), vals, result)
