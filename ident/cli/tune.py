@@ -18,7 +18,8 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
         description="Gain tuning on the validation scenario (circle test by default): a coarse log grid around "
                     "the default gains, then a local refinement, many designs per batch. Writes DIR/tuned.json "
                     "and tune.png and prints the `ident validate` command that reproduces the tuned run. "
-                    "One gain at a time by hand: `ident validate --sweep`.",
+                    "One gain at a time by hand: `ident validate --sweep`. On a rotary model file (a joint) "
+                    "every [m] below is rad and [N] N m, as in validate.",
         epilog="exit codes: 0 done, 1 no gains meet the limits (the best reached is printed), 2 bad input "
                "(limits impossible on their face, a reference beyond the motor limit)",
     )
@@ -26,19 +27,21 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
                    help="the controller to tune; its gains: " + "; ".join(
                        f"{name}: {', '.join(e.gains)}" for name, e in CONTROLLERS.items()))
     p.add_argument("--max-chattering", type=float, default=None, metavar="N",
-                   help="largest chattering index [N] (RMS of the motor force above 100 Hz), > 0 (default none)")
+                   help="largest chattering index [N; N m on a rotary axis] (RMS of the motor force above 100 Hz), "
+                        "> 0 (default none)")
     p.add_argument("--force-limit", type=float, default=None, metavar="N",
-                   help="motor force limit [N], > 0, that no design may reach (default: the plant model file's, "
-                        "else 400)")
+                   help="motor force limit [N; N m on a rotary axis], > 0, that no design may reach (default: the "
+                        "plant model file's, else 400)")
     p.add_argument("--robust", type=int, default=None, metavar="N",
                    help="tune on the p95 over N >= 1 plants drawn from the model file's standard errors and "
                         "correlations (as validate --monte-carlo; --seed seeds the draw)")
     p.add_argument("--model", default="fitting/gms.json", help="friction model file the controllers are designed on "
                    "(default fitting/gms.json)")
     p.add_argument("--plant-params", default=None, metavar="FILE",
-                   help="plant file with mass [kg] and damping [N s/m] (as validate)")
+                   help="plant file with mass [kg] and damping [N s/m] (kg m^2, N m s/rad on a rotary axis; as "
+                        "validate)")
     p.add_argument("--plant-model", default=None, metavar="FILE", help="true plant to tune against (as validate)")
-    p.add_argument("--radius", type=float, default=0.03, help="circle radius [m] (default 0.03)")
+    p.add_argument("--radius", type=float, default=0.03, help="circle radius [m; rad on a rotary axis] (default 0.03)")
     p.add_argument("--frequency", type=float, default=0.1, help="revolutions per second [Hz] (default 0.1)")
     p.add_argument("--duration", type=float, default=None, metavar="S",
                    help="evaluated duration after the 1 s run-in [s] (default one revolution)")

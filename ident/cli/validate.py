@@ -16,19 +16,23 @@ if TYPE_CHECKING:  # pragma: no cover
 def add_parser(sub: argparse._SubParsersAction) -> None:
     """Register the command."""
     from ident.control.registry import CONTROLLERS
-    from ident.validation.gains import DEFAULT_GAINS, GAINS
+    from ident.validation.gains import DEFAULT_GAINS, GAINS, unit_help
 
     p = sub.add_parser(
         "validate",
         help="run controllers on the identified model in closed loop (circle test) and compare them",
         description="Closed-loop validation: the identified friction model as the plant of a two-axis "
                     "circle test (R 30 mm, 0.1 Hz by default, 10 kHz controllers, 5 nm encoder). Writes "
-                    "metrics.json (keyed by run label) and figures to --out.",
+                    "metrics.json (keyed by run label) and figures to --out. On rotary model files (\"axis_kind\": "
+                    "\"rotary\") the two axes are joints tracing the circle in joint space: every [m] below is "
+                    "then rad, [N] N m and [kg] kg m^2 (R 30 mrad by default); files of mixed axis kinds are "
+                    "refused.",
     )
     p.add_argument("--model", default=None, help="friction model file the controllers of both axes are designed on "
                    "(default fitting/gms.json; static, LuGre, Dahl files work too)")
     p.add_argument("--plant-params", default=None, metavar="FILE",
-                   help="plant file with mass [kg] and damping [N s/m]; must exist when given (default "
+                   help="plant file with mass [kg; kg m^2 on a rotary axis] and damping [N s/m; N m s/rad]; must "
+                        "be of the model file's axis kind and exist when given (default "
                         "fitting/plant.json when it exists, else the model file's mass, else the default axis)")
     p.add_argument("--plant-model", default=None, metavar="FILE",
                    help="true plant to run against (e.g. a *.truth.json): validation under model mismatch "
@@ -48,27 +52,31 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--baseline", default=None, metavar="LABEL",
                    help="run the glitch reductions refer to (default pid when among the runs, else the first)")
     p.add_argument("--reference", default="circle", metavar="circle|sine|FILE.csv",
-                   help="circle test, one-axis sine, or a CSV with time and position (and y) columns [m]")
+                   help="circle test, one-axis sine, or a CSV with time and position (and y) columns [m; rad on a "
+                        "rotary axis: a position unit of the other axis kind is refused]")
     add_column_option(p, "(time, position) of a --reference file")
-    p.add_argument("--radius", type=float, default=0.03, help="circle radius / sine amplitude [m] (default 0.03)")
+    p.add_argument("--radius", type=float, default=0.03,
+                   help="circle radius / sine amplitude [m; rad on a rotary axis, a joint angle] (default 0.03)")
     p.add_argument("--frequency", type=float, default=0.1, help="revolutions (or sine periods) per second [Hz] "
-                   "(default 0.1: feed 18.8 mm/s)")
+                   "(default 0.1: feed 18.8 mm/s, or mrad/s on a rotary axis)")
     p.add_argument("--duration", type=float, default=None, metavar="S",
                    help="evaluated duration after the 1 s run-in [s] (default one revolution)")
     p.add_argument("--sample-time", type=float, default=1e-4, metavar="S",
                    help="controller sample time [s] (default 1e-4)")
     p.add_argument("--substeps", type=int, default=1, help="plant integration steps per sample (default 1)")
-    p.add_argument("--encoder", type=float, default=5e-9, metavar="M", help="encoder resolution [m] (default 5e-9)")
-    p.add_argument("--noise", type=float, default=2e-9, metavar="M", help="encoder noise std [m] (default 2e-9)")
+    p.add_argument("--encoder", type=float, default=5e-9, metavar="M",
+                   help="encoder resolution [m; rad on a rotary axis] (default 5e-9)")
+    p.add_argument("--noise", type=float, default=2e-9, metavar="M",
+                   help="encoder noise std [m; rad on a rotary axis] (default 2e-9)")
     p.add_argument("--seed", type=int, default=0, help="seed of the encoder noise and of the --monte-carlo plant draw "
                    "(default 0)")
     p.add_argument("--observer", type=float, default=0.0, metavar="HZ",
                    help="disturbance-observer bandwidth [Hz] for every run (default 0: off)")
     p.add_argument("--force-limit", type=float, default=None, metavar="N",
-                   help="motor force limit [N], > 0 (default: the plant model file's, else 400)")
+                   help="motor force limit [N; N m on a rotary axis], > 0 (default: the plant model file's, else 400)")
     for name, (unit, meaning, ctrls) in GAINS.items():
         p.add_argument(f"--{name.replace('_', '-')}", dest=name, type=float, default=None,
-                       help=f"{meaning} [{unit}] (default {DEFAULT_GAINS[name]:g}; {', '.join(ctrls)})")
+                       help=f"{meaning} [{unit_help(unit)}] (default {DEFAULT_GAINS[name]:g}; {', '.join(ctrls)})")
     p.add_argument("--sweep", default=None, metavar="PARAM=START:STOP:N",
                    help=f"run --controller for N values of one gain ({', '.join(GAINS)}), log-spaced when the "
                         "range spans a decade or more; writes sweep.json and sweep.png")
@@ -86,7 +94,8 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
                             f"its own mass, its feedforward from its own model); instead of --model "
                             f"(default fitting/gms.json)")
         p.add_argument(f"--plant-params-{axis}", default=None, metavar="FILE",
-                       help=f"plant file with the {axis} axis' mass [kg] and damping [N s/m]; instead of "
+                       help=f"plant file with the {axis} axis' mass [kg] and damping [N s/m] (kg m^2, N m s/rad on a "
+                            "rotary axis); instead of "
                             "--plant-params")
         p.add_argument(f"--plant-model-{axis}", default=None, metavar="FILE",
                        help=f"true plant of the {axis} axis (e.g. a *.truth.json); instead of --plant-model "
