@@ -1,0 +1,143 @@
+"""``ident validate`` and ``ident tune`` on a joint's model files (rad, N m, kg m^2).
+
+The closed loop is unit-agnostic: two joints tracing a circle in joint space give the
+numbers of two linear axes with the same values, so a rotary model file fitted on a joint's
+record and the same file relabelled linear must give the same metrics, with only the names
+of the units changed (rad, N m against m, N); files of mixed axis kinds are refused in one
+line (exit 2) before any simulation.
+"""
+
+from __future__ import annotations
+
+import json
+
+import pytest
+
+from ident.cli import main
+from ident.data.generators import generate
+from ident.fitting.static import fit_static
+from ident.modelfile import document_on_axis, model_to_dict, write_model
+from ident.simulation.replay import LoopProperties
+from ident.validation.run import loop_dict
+
+FAST = ["--radius", "0.01", "--frequency", "0.5", "--sample-time", "2e-4"]
+RUNS = ["--controller", "pid", "--compare", "smc-pseudo+ff", "--duration", "4"]
+
+
+@pytest.fixture(scope="module")
+def files(tmp_path_factory):
+    """A static map fitted on a joint's constant-velocity record (rotary model file), its linear
+    relabel, and a plant file of each kind with the generator's inertia (mass)."""
+    folder = tmp_path_factory.mktemp("vrot")
+    exp = generate("constant-velocity", seed=3)
+    fit = fit_static(exp.on_axis("rotary").dataset, compare=False)
+    doc = fit.to_dict()
+    assert doc["axis_kind"] == "rotary"
+    paths = {"rot": folder / "static_rot.json", "lin": folder / "static_lin.json",
+             "plant_rot": folder / "plant_rot.json", "plant_lin": folder / "plant_lin.json"}
+    write_model(paths["rot"], doc)
+    write_model(paths["lin"], document_on_axis(doc, "linear"))
+    plant = {"mass": exp.truth["parameters"]["mass"]["value"], "damping": 0.0}
+    write_model(paths["plant_rot"], model_to_dict(None, plant=plant, axis="rotary"))
+    write_model(paths["plant_lin"], model_to_dict(None, plant=plant))
+    return folder, paths
+
+
+def _validate(paths, kind, out, *extra):
+    return main(["validate", "--model", str(paths[kind]), "--plant-params", str(paths[f"plant_{kind}"]), *RUNS,
+                 *FAST, *extra, "--out", str(out)])
+
+
+def test_rotary_validation_same_numbers_rotary_units(files, capsys):
+    folder, paths = files
+    assert _validate(paths, "lin", folder / "v_lin") == 0
+    printed_lin = capsys.readouterr().out
+    assert _validate(paths, "rot", folder / "v_rot") == 0
+    printed_rot = capsys.readouterr().out
+    lin = json.loads((folder / "v_lin" / "metrics.json").read_text())
+    rot = json.loads((folder / "v_rot" / "metrics.json").read_text())
+    assert list(rot) == list(lin) == ["pid", "smc-pseudo+ff"]
+    for label in lin:
+        assert "axis_kind" not in lin[label] and rot[label].pop("axis_kind") == "rotary"
+        # every key kept, in its place; the unit names of the axis kind
+        assert list(rot[label]) == list(lin[label])
+        assert lin[label]["units"] == {"rms_error": "m", "max_error": "m", "glitches": "m", "glitch_mean": "m",
+                                       "chattering": "N", "control_effort": "N", "glitch_reduction_pct": "%",
+                                       "glitch_per_revolution": "m"}
+        assert rot[label]["units"] == {"rms_error": "rad", "max_error": "rad", "glitches": "rad",
+                                       "glitch_mean": "rad", "chattering": "N m", "control_effort": "N m",
+                                       "glitch_reduction_pct": "%", "glitch_per_revolution": "rad"}
+        # the same numbers: the loop does not know the units
+        for key in lin[label]:
+            if key not in ("units", "axes"):
+                assert rot[label][key] == lin[label][key], key
+        for axis in ("x", "y"):
+            a_lin, a_rot = lin[label]["axes"][axis], rot[label]["axes"][axis]
+            assert {k: v for k, v in a_rot.items() if k != "sources"} == \
+                {k: v for k, v in a_lin.items() if k != "sources"}
+    report_lin = (folder / "v_lin" / "report.txt").read_text()
+    report_rot = (folder / "v_rot" / "report.txt").read_text()
+    assert report_rot in printed_rot and report_lin in printed_lin
+    head_rot = report_rot.splitlines()[1]
+    assert head_rot.split() == ["[urad]", "[urad]", "rms", "[urad]", "mean[urad]", "[%]", "[N", "m]", "[N", "m]"]
+    assert report_lin.splitlines()[1].split() == ["[um]", "[um]", "rms", "[um]", "mean[um]", "[%]", "[N]", "[N]"]
+    # two revolutions: the per-revolution glitches in urad on the joint
+    assert "per rev [urad]:" in report_rot and "per rev [um]:" in report_lin
+    assert "[um]" not in report_rot and "[N]" not in report_rot
+    # the rows hold the same numbers
+    assert [line.replace("[urad]", "[um]").split() for line in report_rot.splitlines()[2:]] == \
+        [line.split() for line in report_lin.splitlines()[2:]]
+    assert "axis: rotary, two joints" in printed_rot and "inertia" in printed_rot and "kg m^2" in printed_rot
+    assert "N m s/rad" in printed_rot and "axis:" not in printed_lin and " kg and damping" in printed_lin
+
+
+def _one_error_line(capsys) -> str:
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1, err
+    return err[0]
+
+
+def test_mixed_axis_kinds_refused_before_any_run(files, capsys, tmp_path):
+    _, paths = files
+    rot, lin, plant_rot, plant_lin = (str(paths[k]) for k in ("rot", "lin", "plant_rot", "plant_lin"))
+    ref_m = tmp_path / "ref_m.csv"
+    ref_m.write_text("time [s],position [m]\n" + "".join(f"{i * 0.01:.2f},{0.01 * (i % 50 - 25) ** 2 / 625}\n"
+                                                          for i in range(400)))
+    cases = [
+        (["--model", rot, "--plant-params", plant_lin], "is of a rotary axis (rad, N m) but plant file"),
+        (["--model", lin, "--plant-params", plant_rot], "is of a linear axis (m, N) but plant file"),
+        (["--model", rot, "--plant-params", plant_rot, "--plant-model", lin], "but plant model"),
+        (["--model-x", rot, "--plant-params-x", plant_rot, "--model-y", lin, "--plant-params-y", plant_lin],
+         "the x axis' model file"),
+        (["--model", rot, "--plant-params", plant_rot, "--reference", str(ref_m)], "but reference file"),
+    ]
+    for i, (argv, expected) in enumerate(cases):
+        out = tmp_path / f"out{i}"
+        assert main(["validate", *argv, "--controller", "pid", *FAST, "--out", str(out)]) == 2, argv
+        line = _one_error_line(capsys)
+        assert expected in line and "give the files of one axis kind" in line, line
+        assert not out.exists()
+    assert main(["tune", "--controller", "pid", "--model", rot, "--plant-params", plant_lin,
+                 "--out", str(tmp_path / "t")]) == 2
+    assert "is of a rotary axis" in _one_error_line(capsys) and not (tmp_path / "t").exists()
+
+
+def test_rotary_tune_names_rotary_units(files, capsys):
+    folder, paths = files
+    out = folder / "tune_rot"
+    assert main(["tune", "--controller", "pid", "--model", str(paths["rot"]), "--plant-params",
+                 str(paths["plant_rot"]), "--frequency", "0.5", "--duration", "0.5", "--sample-time", "2e-4",
+                 "--out", str(out)]) == 0
+    doc = json.loads((out / "tuned.json").read_text())
+    assert doc["axis_kind"] == "rotary"
+    assert doc["metrics"]["units"] == {"glitch_mean": "rad", "chattering": "N m", "peak_force": "N m",
+                                       "rms_error": "rad"}
+    assert doc["limits"]["units"] == {"max_chattering": "N m", "force_limit": "N m"}
+    printed = capsys.readouterr().out
+    assert "glitch [urad]" in printed and "peak F [N m]" in printed and "motor force 400 N m" in printed
+
+
+def test_loop_properties_name_the_drive_gain_per_axis_kind():
+    props = LoopProperties(35.0, 10.0, 1, (1.0,))
+    assert loop_dict(props, "loop.json")["units"]["drive_gain"] == "N/cmd"
+    assert loop_dict(props, "loop.json", "rotary")["units"]["drive_gain"] == "N m/cmd"
