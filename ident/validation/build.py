@@ -18,6 +18,7 @@ import numpy as np
 
 from ident.errors import InputError
 from ident.models.plant import AxisPlant
+from ident.units import unit_system
 from ident.validation.gains import DEFAULT_GAINS
 from ident.validation.references import (
     Reference,
@@ -30,6 +31,7 @@ from ident.validation.scenario import DesignModel, RunSpec, Scenario
 from ident.validation.setup import (
     DEFAULT_PLANT,
     AxisScale,
+    check_axis_kinds,
     design_from_files,
     plant_from_design,
     plant_from_file,
@@ -297,13 +299,22 @@ def check_memory(samples: int, runs: int, lower: str = "'sample_time' or the 'du
                          f"(a quarter of its memory): raise the {lower}")
 
 
-def _load_positions(path: str, columns: tuple[tuple[str, str], ...] = ()) -> tuple[np.ndarray, np.ndarray, str]:
-    """Time and position [s, m] of a reference CSV or MAT file (no force column needed), and its summary line."""
+def _load_positions(path: str, columns: tuple[tuple[str, str], ...] = (),
+                    axis: str = "linear") -> tuple[np.ndarray, np.ndarray, str]:
+    """Time and position [s, m] of a reference CSV or MAT file (no force column needed), and its summary line.
+
+    A position with a unit of the other axis kind than ``axis`` (``position [rad]`` for a linear
+    axis, ``position [m]`` for a rotary one) is refused; a position without a unit is in the
+    axis kind's unit (m or rad).
+    """
     from ident.data.loaders import load_columns
 
     if not Path(path).exists():
         raise InputError(f"The 'reference' file {path} does not exist.")
     loaded = load_columns(path, required=("time", "position"), columns=dict(columns) or None)
+    if loaded.meta.get("units", {}).get("position"):
+        check_axis_kinds([("the design model", axis),
+                          (f"reference file {path}", str(loaded.meta.get("axis", "linear")))])
     return np.asarray(loaded.values["time"]), np.asarray(loaded.values["position"]), f"{path}: {loaded.describe()}"
 
 
@@ -319,7 +330,7 @@ def make_reference(options: ScenarioOptions, runs: int = 1) -> Reference:
     return _reference(options, runs)[0]
 
 
-def _reference(options: ScenarioOptions, runs: int) -> tuple[Reference, str | None]:
+def _reference(options: ScenarioOptions, runs: int, axis: str = "linear") -> tuple[Reference, str | None]:
     """The reference and, for a file, its summary line (``path: samples, duration at rate``)."""
     options.check()
     if options.reference in REFERENCE_KINDS:
@@ -327,7 +338,7 @@ def _reference(options: ScenarioOptions, runs: int) -> tuple[Reference, str | No
         periods = 1.0 if options.duration is None else options.duration * options.frequency
         make = circle_reference if options.reference == "circle" else sine_reference
         return make(options.radius, options.frequency, options.sample_time, periods, RAMP_TIME, TAIL), None
-    time, position, summary = _load_positions(options.reference, options.reference_columns)
+    time, position, summary = _load_positions(options.reference, options.reference_columns, axis)
     span = float(time[-1] - time[0])
     check_memory(int(span / options.sample_time) + 1, runs, "'sample_time' or give a shorter reference "
                  f"({span:.6g} s long; a time column in ms?)")
@@ -379,8 +390,10 @@ class AxisFiles:
 
 
 def _note(design: DesignModel) -> str:
-    return (f"friction from {design.sources.get('friction', 'memory')}, mass {design.mass:g} kg and "
-            f"damping {design.damping:g} N s/m from {design.sources.get('mass and damping', 'memory')}")
+    u = unit_system(design.axis)
+    mass = "mass" if design.axis == "linear" else "inertia"
+    return (f"friction from {design.sources.get('friction', 'memory')}, {mass} {design.mass:g} {u.mass} and "
+            f"damping {design.damping:g} {u.damping} from {design.sources.get('mass and damping', 'memory')}")
 
 
 def make_scenario(design: DesignModel, plant: AxisPlant, options: ScenarioOptions, runs: int = 1,
@@ -406,7 +419,9 @@ def make_scenario(design: DesignModel, plant: AxisPlant, options: ScenarioOption
     plant_note_y : str, optional
         Where the y axis' plant came from; None: ``plant_note``.
     """
-    ref, summary = _reference(options, runs)
+    if design_y is not None:
+        check_axis_kinds([("the x axis' design model", design.axis), ("the y axis' design model", design_y.axis)])
+    ref, summary = _reference(options, runs, design.axis)
     check_step(plant, options.sample_time, options.substeps)
     if plant_y is not None:
         check_step(plant_y, options.sample_time, options.substeps)
@@ -423,6 +438,10 @@ def make_scenario(design: DesignModel, plant: AxisPlant, options: ScenarioOption
                  f"plant x: {plant_note}", f"plant y: {note_y}")
     else:
         notes = (f"design model: {_note(design)}", f"plant: {plant_note}")
+    if design.axis != "linear":
+        u = unit_system(design.axis)
+        notes = (f"axis: {design.axis}, two joints tracing the reference in joint space (angle {u.position}, "
+                 f"torque {u.force}, inertia {u.mass})", *notes)
     notes += ((f"reference: {ref.kind}, {len(ref.reversals)} reversals evaluated, {ref.t[-1]:.1f} s at "
                f"{1 / options.sample_time:.0f} Hz"),)
     if summary is not None:
@@ -437,7 +456,8 @@ def _axis(files: AxisFiles, options: ScenarioOptions) -> tuple[DesignModel, Axis
     design = design_from_files(files.model, plant_path, plant_required=required)
     try:
         if files.plant_model is not None:
-            plant, note = plant_from_file(files.plant_model, plant_path, options.force_limit, plant_required=required)
+            plant, note = plant_from_file(files.plant_model, plant_path, options.force_limit, plant_required=required,
+                                          design=(f"model file {files.model}", design.axis))
         else:
             plant, note = plant_from_design(design, options.force_limit), "the design model (no mismatch)"
     except InputError:
@@ -484,6 +504,8 @@ def build_scenario(model: str | os.PathLike, options: ScenarioOptions, plant_par
     design_y = plant_y = note_y = None
     if y is not None:
         design_y, plant_y, note_y = _axis(y, options)
+        check_axis_kinds([(f"the x axis' model file {model}", design.axis),
+                          (f"the y axis' model file {y.model}", design_y.axis)])
     if scale_y is not None:
         design_y, plant_y = scale_axis(design_y or design, plant_y or plant, scale_y)
         note_y = f"{note if note_y is None else note_y}, scaled ({scale_y.describe()})"
