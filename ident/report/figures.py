@@ -111,7 +111,8 @@ class BackgroundFiles:
     :meth:`get` waits for the bytes. Content whose child failed is made again in the
     caller, so an error is raised where it would be without children; where ``fork`` does
     not exist, while other threads run (a fork could copy a lock one of them holds) or with
-    ``background=False``, everything is made at :meth:`submit`. Used
+    ``background=False``, everything is made at :meth:`submit` (its error raised at
+    :meth:`get`, as a child's would be). Used
     as a context manager, leaving the block (an interrupt included) ends every child
     still running. The children write nothing to the caller's outputs: the caller writes
     the bytes through its own :class:`~ident.fileio.OutputSet`, all files together.
@@ -154,6 +155,7 @@ class BackgroundFiles:
             png_bytes(fig, dpi=10)
         self._jobs: dict[str, tuple[tuple[str, ...], Callable[[], Sequence[bytes]], Any, Any]] = {}
         self._done: dict[str, bytes] = {}
+        self._failed: dict[str, Exception] = {}
 
     def submit(self, name: str, produce: Callable[[], bytes]) -> None:
         """Start making ``produce()`` (a callable returning the file's bytes) under ``name``."""
@@ -163,11 +165,15 @@ class BackgroundFiles:
         """Start making several contents in one child: ``produce()`` returns their bytes in the order of ``names``."""
         names = tuple(names)
         for name in names:
-            if name in self._jobs or name in self._done or names.count(name) > 1:
+            if name in self._jobs or name in self._done or name in self._failed or names.count(name) > 1:
                 raise ValueError(f"content {name!r} submitted twice")
         # Forking while other threads run may copy a lock one of them holds: then make it here.
         if self._context is None or threading.active_count() > 1:
-            self._store(names, produce())
+            try:
+                self._store(names, produce())
+            except Exception as error:  # raised at get(), where a child's failure is raised too
+                for name in names:
+                    self._failed[name] = error
             return
         # The contents come back in a temporary file without a name (it vanishes with the
         # last process that holds it), so the child can exit without waiting for a reader.
@@ -205,6 +211,8 @@ class BackgroundFiles:
         """The bytes of a submitted content (waits for its child)."""
         if name in self._done:
             return self._done[name]
+        if name in self._failed:
+            raise self._failed.pop(name)
         names, produce, child, out = self._jobs[name]
         for other in names:
             del self._jobs[other]
@@ -226,7 +234,7 @@ class BackgroundFiles:
 
     def collect(self) -> dict[str, bytes]:
         """Wait for every content: name -> bytes, in the order submitted."""
-        for name in list(self._jobs):
+        for name in [*self._jobs, *self._failed]:
             self.get(name)
         return dict(self._done)
 
