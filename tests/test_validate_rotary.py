@@ -141,3 +141,28 @@ def test_loop_properties_name_the_drive_gain_per_axis_kind():
     props = LoopProperties(35.0, 10.0, 1, (1.0,))
     assert loop_dict(props, "loop.json")["units"]["drive_gain"] == "N/cmd"
     assert loop_dict(props, "loop.json", "rotary")["units"]["drive_gain"] == "N m/cmd"
+
+
+def test_rotary_figures_name_rotary_units(files):
+    """The overview and the sweep figure of a joint say mrad, urad and N m; a linear axis mm, um and N."""
+    from ident.validation.build import ScenarioOptions
+    from ident.validation.plots import plot_sweep, plot_validation
+    from ident.validation.run import validate
+    from ident.validation.sweep import SweepResult
+
+    _, paths = files
+
+    def labels(fig):
+        return " ".join(t for ax in fig.axes for t in (ax.get_xlabel(), ax.get_ylabel(), ax.get_title()))
+
+    for kind, (small, large, force) in (("rot", ("urad", "mrad", "N m")), ("lin", ("um", "mm", "N"))):
+        options = ScenarioOptions(radius=0.01, frequency=0.5, sample_time=2e-4, duration=2.0)
+        result = validate(paths[kind], "pid", options=options, plant_params=paths[f"plant_{kind}"]).result
+        text = labels(plot_validation(result))
+        assert f"x [{large}]" in text and f"contour error [{small}]" in text and f"glitch height [{small}]" in text
+        assert f"x [{force}]" in text
+        assert ("motor torque" in text) == (kind == "rot")
+        sweep = labels(plot_sweep(SweepResult("bandwidth", "Hz", (1.0,), result)))
+        assert f"glitch mean [{small}]" in sweep and f"chattering [{force}]" in sweep
+        if kind == "rot":
+            assert "[um]" not in text + sweep and "[mm]" not in text and "[N]" not in text + sweep

@@ -101,6 +101,7 @@ def plot_contour(result: ValidationResult, ax: Any, errors: dict[str, NDArray[np
     gain = 0.2 * ref.radius / peak if ref.kind == "circle" else 1.0
     # Along the path, the extremes of the radial error (of the position otherwise) in runs
     # of samples: a few per pixel of the circumference, every glitch peak kept.
+    u = result.display_units
     columns = 4 * pixel_columns(ax)
     radial = (errors if errors is not None else drawn_errors(result)) if ref.kind == "circle" else {}
     for label, run in result.runs.items():
@@ -115,10 +116,10 @@ def plot_contour(result: ValidationResult, ax: Any, errors: dict[str, NDArray[np
     if ref.kind == "circle":
         th = np.linspace(0, 2 * np.pi, 400)
         ax.plot(ref.radius * 1e3 * np.cos(th), ref.radius * 1e3 * np.sin(th), "k:", lw=0.8, label="reference")
-        ax.set(aspect="equal", xlabel="x [mm]", ylabel="y [mm]",
-               title=f"contour, radial error x{gain:,.0f} (peak {peak * 1e6:.2f} um)")
+        ax.set(aspect="equal", xlabel=f"x [{u['large']}]", ylabel=f"y [{u['large']}]",
+               title=f"contour, radial error x{gain:,.0f} (peak {peak * 1e6:.2f} {u['small']})")
     else:
-        ax.set(xlabel="time [s]", ylabel="position [mm]", title="position")
+        ax.set(xlabel="time [s]", ylabel=f"position [{u['large']}]", title="position")
     ax.legend(fontsize=7, loc="best")
 
 
@@ -160,8 +161,10 @@ def plot_validation(result: ValidationResult) -> Figure:
                   zorder=1 if loud else 2)
     # One collection for all reversal lines (full height), so the legend's placement stays cheap.
     ax_e.vlines(ref.reversals, 0.0, 1.0, transform=ax_e.get_xaxis_transform(), colors="0.6", lw=0.6, ls="--")
-    ax_e.set(xlabel="time [s]", ylabel="contour error [um]", title="contour error (reversals dashed)")
-    ax_u.set(xlabel="time [s]", ylabel="motor force x [N]",
+    u = result.display_units
+    effort = "motor torque" if result.axis == "rotary" else "motor force"
+    ax_e.set(xlabel="time [s]", ylabel=f"contour error [{u['small']}]", title="contour error (reversals dashed)")
+    ax_u.set(xlabel="time [s]", ylabel=f"{effort} x [{u['force']}]",
              title=f"control signal, x axis, at its reversal ({t_zoom:.1f} s)")
     labels = list(result.runs)
     n = len(ref.reversals)
@@ -172,7 +175,7 @@ def plot_validation(result: ValidationResult) -> Figure:
     # At most eight labelled reversals: more would overlap and cost the drawing its time.
     every = max(1, -(-n // 8))
     ax_g.set_xticks(np.arange(0, n, every) + 0.4 - width / 2, [f"{t:.1f} s" for t in ref.reversals[::every]])
-    ax_g.set(ylabel="glitch height [um]", title="glitch height at each reversal")
+    ax_g.set(ylabel=f"glitch height [{u['small']}]", title="glitch height at each reversal")
     if _log_scale_possible(heights):
         ax_g.set_yscale("log")
         # Plain numbers (0.1, 1, 10): the default labels are math text, whose first use costs
@@ -183,8 +186,9 @@ def plot_validation(result: ValidationResult) -> Figure:
     return fig
 
 
-SWEEP_PANELS = (("glitch_mean", 1e6, "glitch mean [um]"), ("rms_error", 1e6, "RMS error [um]"),
-                ("chattering", 1.0, "chattering [N]"))
+SWEEP_PANELS = (("glitch_mean", 1e6, "glitch mean [{small}]"), ("rms_error", 1e6, "RMS error [{small}]"),
+                ("chattering", 1.0, "chattering [{force}]"))
+"""Panels of the sweep figure: metric, scale to the display unit, label (units from ``display_units``)."""
 
 
 def plot_sweep(result: SweepResult) -> Figure:
@@ -193,7 +197,7 @@ def plot_sweep(result: SweepResult) -> Figure:
     values = np.asarray(result.values, dtype=float)
     for ax, (name, scale, ylabel) in zip(axes[0], SWEEP_PANELS):
         ax.plot(values, result.metric(name) * scale, "o-")
-        ax.set(xlabel=f"{result.parameter} [{result.unit}]", ylabel=ylabel)
+        ax.set(xlabel=f"{result.parameter} [{result.unit}]", ylabel=ylabel.format(**result.result.display_units))
         if _log_scale_possible(values) and values.max() / values.min() > 20:
             ax.set_xscale("log")
     return fig

@@ -85,9 +85,9 @@ class SweepResult:
 
         if ax is None:
             return plot_sweep(self)
-        name, scale, _ = SWEEP_PANELS[0]
+        name, scale, ylabel = SWEEP_PANELS[0]
         ax.plot(self.values, self.metric(name) * scale, "o-")
-        ax.set(xlabel=f"{self.parameter} [{self.unit}]", ylabel=f"glitch mean [{self.result.display_units['small']}]")
+        ax.set(xlabel=f"{self.parameter} [{self.unit}]", ylabel=ylabel.format(**self.result.display_units))
         return ax.figure
 
 
