@@ -72,8 +72,8 @@ class UnitSystem:
     def render(self, si_unit: str) -> str:
         """The unit of this axis kind with the dimension of the linear SI unit ``si_unit``.
 
-        Units without a length or force dimension (``s``, ``1/s``, ``rad``, ``-``) are
-        the same on every axis kind.
+        Units without a length or force dimension (``s``, ``1/s``, ``rad``, ``-``, ``%``,
+        ``samples``) are the same on every axis kind.
 
         Raises
         ------
@@ -95,7 +95,7 @@ _ROTARY_TABLE: Mapping[str, str] = MappingProxyType({
     "N/m": "N m/rad", "N s/m": "N m s/rad", "N/s": "N m/s", "N/(m s)": "N m/(rad s)", "cmd s/m": "cmd s/rad",
     "m/N": "rad/(N m)", "mm": "mrad", "mm/s": "mrad/s", "um": "urad", "dB re 1 m/N": "dB re 1 rad/(N m)",
     "N^2/Hz": "(N m)^2/Hz",
-    "s": "s", "1/s": "1/s", "Hz": "Hz", "rad": "rad", "-": "-", "": "",
+    "s": "s", "1/s": "1/s", "Hz": "Hz", "rad": "rad", "-": "-", "": "", "%": "%", "samples": "samples",
 })
 _TABLES: Mapping[str, Mapping[str, str]] = MappingProxyType({"rotary": _ROTARY_TABLE})
 

@@ -36,19 +36,12 @@ def gain_unit(name: str, axis: str = "linear") -> str:
     a unit without a length or force dimension (``Hz``, ``samples``) is the same on both."""
     from ident.units import render_unit
 
-    unit = GAINS[name][0]
-    try:
-        return render_unit(unit, axis)
-    except KeyError:  # no dimension the unit table knows (``samples``): the same on every axis kind
-        return unit
+    return render_unit(GAINS[name][0], axis)
 
 
 def unit_help(unit: str) -> str:
     """A linear SI unit for an option's help, with its rotary unit when that differs (``N; N m on a rotary axis``)."""
     from ident.units import render_unit
 
-    try:
-        rotary = render_unit(unit, "rotary")
-    except KeyError:
-        return unit
+    rotary = render_unit(unit, "rotary")
     return unit if rotary == unit else f"{unit}; {rotary} on a rotary axis"

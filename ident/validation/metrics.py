@@ -415,7 +415,7 @@ class RunMetrics:
             "control_effort": self.control_effort,
             "glitch_per_revolution": list(self.glitch_per_revolution),
             # A percentage is the same on every axis kind (the unit table names only dimensional units).
-            "units": {name: unit if unit == "%" else render_unit(unit, axis) for name, unit in METRIC_UNITS.items()},
+            "units": {name: render_unit(unit, axis) for name, unit in METRIC_UNITS.items()},
             **({"axis_kind": axis} if axis != "linear" else {}),
         }
 
