@@ -84,13 +84,14 @@ def print_table(label, axis, err, se, z, verdicts, plateaus) -> dict[str, float]
     return {"levels": levels, "viscous": viscous, "within": within}
 
 
-def gms_nrmse(axis, static_fit, delay="none", lag="none", elements="4") -> dict[str, float]:
+def gms_nrmse(axis, static_fit, delay="none", lag="none", elements="4", seed=0) -> dict[str, float]:
     from ident.data.compare import nrmse
     from ident.data.realistic import realistic_record
     from ident.fitting.gms import fit_gms, measured_friction
+    from ident.models.dynamic import GMS
 
-    fit_record = realistic_record("presliding", axis, 0)
-    held = realistic_record("presliding-heldout", axis, 0)
+    fit_record = realistic_record("presliding", axis, seed)
+    held = realistic_record("presliding-heldout", axis, seed)
     # The static fit's position force (if it found one) is removed from both records, as fit-gms does.
     g = getattr(getattr(static_fit, "position", None), "force", None)
     rec = measured_friction(fit_record.dataset, mass=axis.mass, position_force=g)
@@ -98,9 +99,22 @@ def gms_nrmse(axis, static_fit, delay="none", lag="none", elements="4") -> dict[
     fit = fit_gms(rec, static_fit.model, elements=elements if elements == "auto" else int(elements), compare=False,
                   held_out=[("held-out", rec_h)], delay=delay, lag=lag)
     held = fit.validations["refined"][-1]
-    truth = rec_h.true_friction
-    return {"gms": 100 * held.nrmse, "gms_true": 100 * nrmse(held.prediction, truth),
-            "floor": 100 * nrmse(rec_h.friction, truth), "elements": fit.model.n_elements}
+    t, truth = rec_h.time, rec_h.true_friction
+    # The model is driven by the logged position: with a delay found, its prediction belongs to the
+    # instants that position was taken, so the truth is compared there (the measured friction is
+    # shifted alike by the drive correction).
+    shift = 0.0 if fit.drive is None else fit.drive.delay
+    truth_at = np.interp(t - shift, t, truth)
+    # The true model (the generator's elements as a GMS, fast attraction) along the same logged
+    # position: what a perfect fit would score in the two columns.
+    n_true = axis.elements
+    true_model = GMS.from_elements(axis.stiffnesses(), np.full(n_true, axis.F_s_pos / n_true), 1e7, axis.static_map())
+    F_true = true_model.simulate_displacement(t, rec_h.position).force
+    held_friction = fit.held_out[-1].friction
+    return {"gms": 100 * held.nrmse, "gms_true": 100 * nrmse(held.prediction, truth_at),
+            "floor": 100 * nrmse(held_friction, truth_at), "elements": fit.model.n_elements,
+            "true_model": 100 * nrmse(F_true, held_friction), "true_model_true": 100 * nrmse(F_true, truth_at),
+            "delay": shift}
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -114,6 +128,8 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--lag", default="none", help="actuator lag of the GMS fit: auto, none or seconds "
                         "(fit-gms --lag) [none]")
     parser.add_argument("--elements", default="4", help="GMS elements: an int or auto (fit-gms --elements) [4]")
+    parser.add_argument("--gms-seeds", type=int, default=1, help="GMS fits on seeds 0..N-1; the table shows the "
+                        "worst [1]")
     parser.add_argument("--only", default=None, help="comma-separated variants (full, -asymmetry, -cogging, ..., "
                         "+spread: only that artifact on)")
     args = parser.parse_args(argv)
@@ -136,17 +152,28 @@ def main(argv: list[str] | None = None) -> int:
         err, se, z, fits, verdicts, plateaus = static_row(axis, seeds, args.position_force)
         row = print_table(label, axis, err, se, z, verdicts, plateaus)
         if args.gms:
-            row.update(gms_nrmse(axis, fits[0], args.delay, args.lag, args.elements))
-            print(f"GMS held-out NRMSE (seed 0, {row['elements']} elements, this variant's static fit): "
-                  f"{row['gms']:.2f} % against the measured friction, {row['gms_true']:.2f} % against the true "
-                  f"friction (measured against true: {row['floor']:.2f} %)")
+            runs = []
+            for seed in range(args.gms_seeds):
+                static_fit = fits[seed] if seed < len(fits) else static_row(axis, [seed], args.position_force)[3][0]
+                runs.append(gms_nrmse(axis, static_fit, args.delay, args.lag, args.elements, seed))
+                r = runs[-1]
+                print(f"GMS held-out NRMSE (seed {seed}, {r['elements']} elements, this variant's static fit, delay "
+                      f"{r['delay'] * 1e3:.3g} ms): {r['gms']:.2f} % against the measured friction, {r['gms_true']:.2f} % "
+                      f"against the true friction (measured against true: {r['floor']:.2f} %; the true model: "
+                      f"{r['true_model']:.2f} % against the measured, {r['true_model_true']:.2f} % against the true)")
+                sys.stdout.flush()
+            for key in ("gms", "gms_true", "floor", "true_model", "true_model_true"):
+                row[key] = max(r[key] for r in runs)
+            row["elements"] = "/".join(sorted({str(r["elements"]) for r in runs}))
         summary.append((label, row))
         sys.stdout.flush()
     print("\n| variant | worst F_c, F_s error [%] | worst sigma_2 error [%] | within 3 stderr [%] |"
-          + (" GMS held-out NRMSE [%] | against true friction [%] | measured vs true [%] |" if args.gms else ""))
-    print("| --- | --- | --- | --- |" + (" --- | --- | --- |" if args.gms else ""))
+          + (" N | GMS held-out NRMSE [%] | against true friction [%] | measured vs true [%] | true model [%] |"
+             if args.gms else ""))
+    print("| --- | --- | --- | --- |" + (" --- | --- | --- | --- | --- |" if args.gms else ""))
     for label, row in summary:
-        gms = f" {row['gms']:.2f} | {row['gms_true']:.2f} | {row['floor']:.2f} |" if args.gms else ""
+        gms = (f" {row['elements']} | {row['gms']:.2f} | {row['gms_true']:.2f} | {row['floor']:.2f} | "
+               f"{row['true_model']:.2f} / {row['true_model_true']:.2f} |") if args.gms else ""
         print(f"| {label} | {row['levels']:.2f} | {row['viscous']:.2f} | {100 * row['within']:.0f} |{gms}")
     print(f"\nCPU time {time.process_time() - t0:.0f} s")
     return 0

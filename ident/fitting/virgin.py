@@ -113,6 +113,27 @@ def stribeck_correction(static: Any, v: ArrayLike) -> tuple[NDArray[np.float64],
     return _static_levels(static)[1] / level, sigma_2 * v
 
 
+def direction_ratio(static: Any, direction: float) -> float:
+    """``F_s / F_s,d``: the reference static level over the level of direction ``d`` [-].
+
+    1 for a symmetric map. A GMS element breaks at ``alpha_i F_s,d / k_i`` in direction
+    ``d``, so a branch of that direction is the reference virgin curve scaled by this
+    ratio in force and in displacement.
+
+    Examples
+    --------
+    >>> from ident.models import Stribeck
+    >>> from ident.models.static import AsymmetricStribeck
+    >>> direction_ratio(Stribeck(), -1.0)
+    1.0
+    >>> m = AsymmetricStribeck(Stribeck(F_s=30.0), Stribeck(F_s=25.0))
+    >>> direction_ratio(m, 1.0), direction_ratio(m, -1.0)
+    (1.0, 1.2)
+    """
+    F_s_d = float(side_parameters(static, np.array([1.0 if direction > 0 else -1.0]))[1][0])
+    return float(_static_levels(static)[1]) / F_s_d if F_s_d > 0 else 1.0
+
+
 @dataclass(frozen=True)
 class VirginEstimate:
     """The virgin-curve estimate of one branch.
@@ -189,22 +210,35 @@ def virgin_curve_estimates(
     """
     x = np.asarray(x, dtype=float)
     F = np.asarray(friction, dtype=float)
-    if static is not None and velocity is not None:
+    corrected = static is not None and velocity is not None
+    if corrected:
         factor, visc = stribeck_correction(static, velocity)
-        F = (F - visc) * factor
+        # Each sample to its own direction's zero-speed level; the branch's ratio below takes
+        # it to the reference level (the same as factor for a symmetric map).
+        own = side_parameters(static, np.asarray(velocity, dtype=float))[1] / _static_levels(static)[1]
+        F = (F - visc) * factor * own
     out = []
     for b in reversals.usable_branches:
         stop = b.valid_stop(x)
         if stop <= b.start + 1:
             continue
         seg = slice(b.start, stop + 1)
+        # Direction-dependent levels: an element (k_i shared) breaks at alpha_i F_s,d / k_i, so a
+        # branch is the reference virgin curve scaled in force and displacement alike,
+        # F_vc,ref(u) = r F_branch(u / r): r = F_s / F_s,d from rest, and F_s over the mean of the
+        # two directions' levels after a reversal (each element swings from one level to the other).
+        ratio = 1.0
+        if corrected:
+            ratio = direction_ratio(static, b.direction)
+            if not b.from_rest:
+                ratio = 2.0 / (1.0 / ratio + 1.0 / direction_ratio(static, -b.direction))
         if b.from_rest:
             F0 = float(np.mean(F[:b.start + 1]))  # friction at rest (offset residue)
-            u = b.direction * (x[seg] - b.origin)
-            y = b.direction * (F[seg] - F0)
+            u = ratio * b.direction * (x[seg] - b.origin)
+            y = ratio * b.direction * (F[seg] - F0)
         else:
-            u = 0.5 * b.direction * (x[seg] - b.origin)
-            y = 0.5 * b.direction * (F[seg] - F[b.start])
+            u = 0.5 * ratio * b.direction * (x[seg] - b.origin)
+            y = 0.5 * ratio * b.direction * (F[seg] - F[b.start])
         keep = u > 0
         if keep.sum() < 2:
             continue

@@ -51,7 +51,7 @@ REFINE_FACTOR = 20.0
 COARSE_ROWS = 8000
 #: Relative cost tolerances and evaluation limits of the coarse and the full stage.
 COARSE_FTOL, FULL_FTOL = 1e-8, 1e-10
-MAX_NFEV_COARSE, MAX_NFEV_FULL = 100, 30
+MAX_NFEV_COARSE, MAX_NFEV_FULL = 30, 30
 #: C is called not identifiable when the cost changes by less than this (relative)
 #: between C / 10 and C * 10.
 C_FLAT = 1e-4
