@@ -445,3 +445,26 @@ def test_cli_fit_writes_model_and_plot(workdir, capsys) -> None:
     assert "held.csv" in out and "[[model comparison]]" in out
     doc = read_model(workdir / "fitting" / "gms.json")
     assert doc.model.n_elements == 4 and doc.fit["validation"]["refined"][1]["nrmse"] < 0.01
+
+
+def test_branches_of_both_directions_pool_onto_one_curve_with_a_direction_dependent_map() -> None:
+    """Elements of shared k_i break at alpha_i F_s,d / k_i: every branch, scaled back by its
+    direction's level ratio in force and displacement, is the reference virgin curve."""
+    static = AsymmetricStribeck(Stribeck(F_c=22.0, F_s=28.0), Stribeck(F_c=19.0, F_s=24.0))
+    truth = GMS.from_elements((6e6, 2.5e6, 1e6, 3e5), (8.0, 9.0, 7.0, 4.0), 1e6, static)
+    t = np.arange(0.0, 12.0, 1e-3)
+    x = 30e-6 * np.sin(2 * np.pi * 0.25 * np.clip(t - 0.5, 0, None)) * np.exp(-0.1 * np.clip(t - 0.5, 0, None))
+    rec = FrictionRecord(t, x, truth.simulate_displacement(t, x).force, np.gradient(x, t), 20.0, 0.0, 100.0)
+    rv = find_reversals(rec.time, rec.position)
+    est = virgin_curve_estimates(rec.position, rec.friction, rv, static=static, velocity=rec.velocity)
+    assert {e.branch.direction for e in est} == {-1, 1} and len(est) >= 4
+    u = np.array([1e-6, 3e-6, 8e-6])
+    reference = truth.virgin_curve(u)  # sum min(k u, W), sum W = F_s of the positive side
+    for e in est:
+        inside = u <= e.u[-1]
+        got = np.interp(u[inside], e.u, e.force)
+        print(f"{e.label} (direction {e.branch.direction:+d}): {got.round(3)} against {reference[inside].round(3)} N")
+        assert np.all(np.abs(got - reference[inside]) < 0.005 * 28.0)
+    pooled = pool_virgin_curves(est, rv.resolution)
+    fit = fit_knots(pooled, 4, sum_W=28.0)
+    assert np.allclose(fit.k, truth.k, rtol=0.03) and np.allclose(fit.W, truth.W, rtol=0.03)

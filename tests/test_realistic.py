@@ -195,3 +195,64 @@ def test_standard_errors_cover_the_truth_over_seeds() -> None:
           + ", ".join(f"{n} worst {100 * max(r):.2f} %" for n, r in rel.items()))
     assert coverage >= 0.95
     assert max(rel["F_c"]) < 0.01 and max(rel["F_s"]) < 0.01 and max(rel["sigma_2"]) < 0.08
+
+
+# --------------------------------------------------------------------------- GMS on the realistic axis
+
+
+def test_presliding_branches_of_both_directions_agree_on_the_realistic_axis() -> None:
+    """The generator's elements share k_i and break at s_d / N per direction: scaled back by
+    the static map's level ratio, the reversal branches of both directions give one curve."""
+    from ident.fitting.gms import measured_friction
+    from ident.fitting.reversals import find_reversals
+    from ident.fitting.virgin import virgin_curve_estimates
+
+    axis = AXIS.without("cogging", "drift", "noise", "current-loop", "delay", "quantisation")
+    exp = realistic_record("presliding", axis, 0)
+    rec = measured_friction(exp.dataset, mass=axis.mass)
+    rv = find_reversals(rec.time, rec.position)
+    est = virgin_curve_estimates(rec.position, rec.friction, rv, static=axis.static_map(), velocity=rec.velocity)
+    from ident.models import GMS
+
+    u = np.array([1e-6, 3e-6, 6e-6])
+    # The reference curve: the generator's elements at the positive side's level (sum W = F_s,pos).
+    n = axis.elements
+    reference = GMS.from_elements(axis.stiffnesses(), np.full(n, axis.F_s_pos / n), 1e7, axis.static_map())
+    expected = reference.virgin_curve(u)
+    level = {d: np.median([np.interp(u, e.u, e.force) for e in est
+                           if e.branch.direction == d and not e.branch.from_rest and e.u[-1] > 8e-6], axis=0)
+             for d in (-1, 1)}
+    print(f"virgin curve at 1, 3, 6 um: positive branches {level[1].round(3)}, negative {level[-1].round(3)}, "
+          f"reference {expected.round(3)} N")
+    # Scaled in force only, the negative branches sit F_s,pos / F_s,neg - 1 = 16 % high.
+    for d in (-1, 1):
+        assert np.all(np.abs(level[d] / expected - 1) < 0.01)
+
+
+@pytest.mark.benchmark
+def test_gms_held_out_error_on_the_full_realistic_record() -> None:
+    """Every artifact on: the GMS (elements auto, delay auto) predicts the held-out record's true
+    friction within 0.5 % NRMSE, and the measured friction about as well as the true model does."""
+    from ident.data.compare import nrmse
+    from ident.fitting.gms import fit_gms, measured_friction
+    from ident.models import GMS
+
+    static = fit_static(realistic_record("constant-velocity", AXIS, 0).dataset, asymmetric=True, compare=False,
+                        position_force="auto")
+    g = static.position.force
+    rec = measured_friction(realistic_record("presliding", AXIS, 0).dataset, mass=AXIS.mass, position_force=g)
+    held = measured_friction(realistic_record("presliding-heldout", AXIS, 0).dataset, mass=AXIS.mass,
+                             position_force=g)
+    fit = fit_gms(rec, static.model, elements="auto", compare=False, held_out=[("held-out", held)], delay="auto")
+    t = held.time
+    truth = np.interp(t - fit.drive.delay, t, held.true_friction)
+    predicted = fit.validations["refined"][-1].prediction
+    n = AXIS.elements
+    true_model = GMS.from_elements(AXIS.stiffnesses(), np.full(n, AXIS.F_s_pos / n), 1e7, AXIS.static_map())
+    floor = nrmse(true_model.simulate_displacement(t, held.position).force, fit.held_out[-1].friction)
+    measured = fit.validations["refined"][-1].nrmse
+    print(f"N = {fit.model.n_elements}, delay {fit.drive.delay * 1e3:.3f} ms: held-out NRMSE {100 * measured:.3f} % "
+          f"against the measured friction (true model {100 * floor:.3f} %), {100 * nrmse(predicted, truth):.3f} % "
+          f"against the true friction")
+    assert nrmse(predicted, truth) < 0.005
+    assert measured < 1.5 * floor

@@ -57,7 +57,7 @@ if TYPE_CHECKING:
 #: Largest number of elements a fit accepts.
 MAX_ELEMENTS = 20
 #: Elements tried by ``select_elements`` by default (1..this).
-AUTO_MAX_ELEMENTS = 10
+AUTO_MAX_ELEMENTS = 16
 #: Knee rule: the smallest N whose RMS residual is within this factor of the best one...
 KNEE_FACTOR = 1.15
 #: ... or within this fraction of the curve's top level.
