@@ -23,8 +23,13 @@ with that variant's static fit and the true mass, and reports the held-out NRMSE
 presliding-heldout record) twice: against the measured friction ``F - m a - g(x)`` (what
 ``fit-gms`` prints; it holds the record's noise, drift and drive artifacts) and against the
 record's true ``friction`` column (what ``ident predict`` compares with: the model's own
-error), with the measured friction's own NRMSE against the truth beside them (the floor of
-the first figure): about 30 s of CPU a variant at 4 elements.
+error), with the measured friction's own NRMSE against the truth beside them, and the score
+of the true model (the generator's 160 elements as a GMS with a fast attraction, driven by
+the same logged position) in both columns: the floor of each figure. With a delay found
+(``--delay auto``) the truth is compared at the instants the logged position was taken (the
+measured friction is shifted alike by the drive correction). ``--gms-seeds N`` fits seeds
+0..N-1 and the table shows the worst. About 30 s of CPU a variant and seed at 4 elements,
+2-3 min at 14 elements with ``--delay auto`` (three fits).
 """
 
 from __future__ import annotations

@@ -43,44 +43,54 @@ def simulate_pattern(model: GMS, t: ArrayLike, x: ArrayLike) -> tuple[NDArray[np
     x = np.asarray(x, dtype=float)
     dt = np.diff(t).tolist()
     v = (np.diff(x) / np.diff(t)).tolist()
-    modes = np.zeros((len(v), n), dtype=np.int8)
-    out = np.zeros(len(t))
+    # Plain Python lists and floats in the loop (numpy scalar indexing is several times slower);
+    # the arithmetic is the kernel's, operation for operation.
+    k = [float(c) for c in p[12:12 + n]]
+    alpha = [float(c) for c in p[12 + n:12 + 2 * n]]
+    C = float(p[10])
+    forces = [float(c) for c in st[1:1 + n]]
+    slipping = [float(c) for c in st[1 + n:1 + 2 * n]]
+    direction = float(st[0])
+    codes = bytearray(len(v) * n)
+    out = [0.0] * len(t)
     sig_pos, sig_neg = p[4], p[9]
     total = 0.0
+    elements = range(n)
     for j in range(len(v)):
         vj = v[j]
         if vj == 0.0:
             out[j + 1] = total
             continue
         d = 1.0 if vj > 0.0 else -1.0
-        if d != st[0]:
-            st[0] = d
-            for i in range(n):
-                st[1 + n + i] = 0.0
+        if d != direction:
+            direction = d
+            slipping = [0.0] * n
         s = stribeck_level(p, vj)
-        decay = exp(-p[10] * dt[j] / abs(s))
+        dtj = dt[j]
+        decay = exp(-C * dtj / abs(s))
         total = 0.0
-        row = modes[j]
-        for i in range(n):
-            F = st[1 + i]
-            target = p[12 + n + i] * s
-            if st[1 + n + i] == 0.0 and d * F < d * target:
-                F += p[12 + i] * vj * dt[j]
+        base = j * n
+        for i in elements:
+            F = forces[i]
+            target = alpha[i] * s
+            if slipping[i] == 0.0 and d * F < d * target:
+                F += k[i] * vj * dtj
                 if d * F >= d * target:
                     F = target
-                    st[1 + n + i] = 1.0
-                    row[i] = 2
+                    slipping[i] = 1.0
+                    codes[base + i] = 2
                 else:
-                    row[i] = 1
+                    codes[base + i] = 1
             else:
-                st[1 + n + i] = 1.0
+                slipping[i] = 1.0
                 F = target + (F - target) * decay
-                row[i] = 3
-            st[1 + i] = F
+                codes[base + i] = 3
+            forces[i] = F
             total += F
         out[j + 1] = total + (sig_pos if vj >= 0 else sig_neg) * vj
+    modes = np.frombuffer(bytes(codes), dtype=np.int8).reshape(len(v), n).copy()
     # Hold steps return the sum of element forces without the viscous term (kernel rule).
-    return out, modes
+    return np.asarray(out), modes
 
 
 
