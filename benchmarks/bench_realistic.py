@@ -163,8 +163,9 @@ def main(argv: list[str] | None = None) -> int:
                 runs.append(gms_nrmse(axis, static_fit, args.delay, args.lag, args.elements, seed))
                 r = runs[-1]
                 print(f"GMS held-out NRMSE (seed {seed}, {r['elements']} elements, this variant's static fit, delay "
-                      f"{r['delay'] * 1e3:.3g} ms): {r['gms']:.2f} % against the measured friction, {r['gms_true']:.2f} % "
-                      f"against the true friction (measured against true: {r['floor']:.2f} %; the true model: "
+                      f"{r['delay'] * 1e3:.3g} ms): {r['gms']:.2f} % against the measured friction, "
+                      f"{r['gms_true']:.2f} % against the true friction (measured against true: {r['floor']:.2f} %; "
+                      f"the true model: "
                       f"{r['true_model']:.2f} % against the measured, {r['true_model_true']:.2f} % against the true)")
                 sys.stdout.flush()
             for key in ("gms", "gms_true", "floor", "true_model", "true_model_true"):

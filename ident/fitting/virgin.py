@@ -211,11 +211,12 @@ def virgin_curve_estimates(
     x = np.asarray(x, dtype=float)
     F = np.asarray(friction, dtype=float)
     corrected = static is not None and velocity is not None
-    if corrected:
-        factor, visc = stribeck_correction(static, velocity)
+    if static is not None and velocity is not None:
+        vel = np.asarray(velocity, dtype=float)
+        factor, visc = stribeck_correction(static, vel)
         # Each sample to its own direction's zero-speed level; the branch's ratio below takes
         # it to the reference level (the same as factor for a symmetric map).
-        own = side_parameters(static, np.asarray(velocity, dtype=float))[1] / _static_levels(static)[1]
+        own = side_parameters(static, vel)[1] / _static_levels(static)[1]
         F = (F - visc) * factor * own
     out = []
     for b in reversals.usable_branches:
