@@ -22,7 +22,7 @@
 #include <stddef.h>
 #include <stdint.h>
 
-#define IDENT_KERNEL_ABI 3
+#define IDENT_KERNEL_ABI 4
 
 /* Kind numbers: the #define block that ident/kernels/layout.py (c_header) prepends to
  * this file at build time, the one table of both backends. */
@@ -674,7 +674,8 @@ typedef struct {
     double *out_x, *out_y, *out_v, *out_u, *out_f;
     double command_scale, mass, damping, u_max, Ts, quantum, x0;
     int64_t n;
-    int32_t fk, ck, substeps, per_substep, exact, reserved;
+    int32_t fk, ck, substeps, per_substep, exact;
+    int32_t outputs; /* ident_simulate_many: its row mask (IDENT_OUT_T ... IDENT_OUT_F); ignored elsewhere */
 } ident_run_t;
 
 /* One loop in flight: its arguments, the plant's state (x, v, F) between samples and the
@@ -815,11 +816,22 @@ LANE_INLINE void lane_control(lane_t *L, int64_t k)
         force = L->gain * u;
         ls[2] = u;
     }
-    a->out_x[k] = x;
-    a->out_y[k] = y;
-    a->out_v[k] = v;
-    a->out_u[k] = u;
-    a->out_f[k] = F;
+    /* A NULL row is not stored (an output not selected); the branches always go the same way. */
+    if (a->out_x) {
+        a->out_x[k] = x;
+    }
+    if (a->out_y) {
+        a->out_y[k] = y;
+    }
+    if (a->out_v) {
+        a->out_v[k] = v;
+    }
+    if (a->out_u) {
+        a->out_u[k] = u;
+    }
+    if (a->out_f) {
+        a->out_f[k] = F;
+    }
     L->force = force;
     L->force_prev = force_prev;
 }
@@ -929,11 +941,22 @@ int ident_loop(int fk, const double *fp, double *fs, int ck, const double *cp, d
  * has none (numpy.gradient of r), then a_ref when it has none (numpy.gradient of v_ref). */
 #define IDENT_MANY_ROWS 6
 
+/* Bits of ident_run_t.outputs: the rows t, x, y, v, u, f a run stores, in that order (a row
+ * not selected has no place in the buffer and is not stored). */
+#define IDENT_OUT_T 1
+#define IDENT_OUT_X 2
+#define IDENT_OUT_Y 4
+#define IDENT_OUT_V 8
+#define IDENT_OUT_U 16
+#define IDENT_OUT_F 32
+#define IDENT_OUT_ALL 63
+
 /* ident_simulate of count independent runs stepped together, one sample of each in turn,
  * so that the core overlaps their serial chains (controller -> plant -> friction -> next
  * sample). runs[i] holds the arguments of run i (its out_* and per_substep ignored, exact
- * 0 as in ident_simulate), outs[i] its buffer of IDENT_MANY_ROWS rows of n values, plus
- * one for each of v_ref and a_ref that is NULL: a given v_ref or a_ref is not copied. The
+ * 0 as in ident_simulate), outs[i] its buffer: the rows of its outputs mask in the order
+ * t, x, y, v, u, f (IDENT_OUT_ALL: the IDENT_MANY_ROWS rows; the others are not stored), of n
+ * values each, plus one for each of v_ref and a_ref that is NULL: a given v_ref or a_ref is not copied. The
  * runs may differ in every argument, their lengths included. Each run computes exactly
  * the numbers it computes alone. Returns 0, -1 for an unknown kind or n < 2 (nothing run),
  * -2 for a count out of [1, IDENT_MAX_LANES]. */
@@ -945,7 +968,7 @@ int ident_simulate_many(int count, const ident_run_t *runs, double *const *outs)
     for (int i = 0; i < count; i++) {
         const ident_run_t *a = &runs[i];
         if (a->n < 2 || a->fk < STATIC || a->fk > IDENT_KIND_FRICTION_MAX || !control_known(a->ck)
-            || a->substeps < 1) {
+            || a->substeps < 1 || a->outputs < 0 || a->outputs > IDENT_OUT_ALL) {
             return -1;
         }
     }
@@ -956,10 +979,17 @@ int ident_simulate_many(int count, const ident_run_t *runs, double *const *outs)
         ident_run_t b = runs[i];
         const int64_t n = b.n;
         double *out = outs[i];
-        for (int64_t k = 0; k < n; k++) {
-            out[k] = (double)k * b.Ts; /* numpy.arange(n) * Ts */
+        double *rows[IDENT_MANY_ROWS];
+        for (int j = 0; j < IDENT_MANY_ROWS; j++) {
+            rows[j] = (b.outputs >> j) & 1 ? out : NULL;
+            out += (b.outputs >> j) & 1 ? n : 0;
         }
-        double *extra = out + IDENT_MANY_ROWS * n;
+        if (rows[0]) {
+            for (int64_t k = 0; k < n; k++) {
+                rows[0][k] = (double)k * b.Ts; /* numpy.arange(n) * Ts */
+            }
+        }
+        double *extra = out;
         if (!b.v_ref) {
             ident_gradient(b.r, n, b.Ts, extra);
             b.v_ref = extra;
@@ -969,11 +999,11 @@ int ident_simulate_many(int count, const ident_run_t *runs, double *const *outs)
             ident_gradient(b.v_ref, n, b.Ts, extra);
             b.a_ref = extra;
         }
-        b.out_x = out + n;
-        b.out_y = out + 2 * n;
-        b.out_v = out + 3 * n;
-        b.out_u = out + 4 * n;
-        b.out_f = out + 5 * n;
+        b.out_x = rows[1];
+        b.out_y = rows[2];
+        b.out_v = rows[3];
+        b.out_u = rows[4];
+        b.out_f = rows[5];
         b.per_substep = 0;
         b.exact = 0;
         lane_start(&lanes[i], &models[i], &b);

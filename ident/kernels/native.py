@@ -62,7 +62,7 @@ from numpy.typing import ArrayLike, NDArray
 
 from ident.kernels.layout import c_header, controller_sizes, friction_sizes
 
-ABI = 3
+ABI = 4
 """ABI version the Python side expects from ``ident_kernel_abi()`` of the library."""
 
 FLAGS = ("-O2", "-shared", "-fPIC", "-ffp-contract=off", "-fno-fast-math")
@@ -93,15 +93,27 @@ MANY_ROWS = 6
 """Rows of every run's buffer of :meth:`KernelLibrary.simulate_many` (``IDENT_MANY_ROWS`` of ``ckernel.c``)."""
 
 
-def many_rows(v_ref_given: bool, a_ref_given: bool) -> int:
-    """Rows of a run's buffer in :meth:`KernelLibrary.simulate_many`: one more for each feedforward signal not given.
+OUTPUTS = ("t", "x", "y", "v", "u", "f")
+"""The output rows of a run in :meth:`KernelLibrary.simulate_many`, in buffer order: time [s], position,
+measured position [m], velocity [m/s], command, friction [N]; bit ``i`` of an ``outputs`` mask selects
+``OUTPUTS[i]`` (``IDENT_OUT_T`` ... ``IDENT_OUT_F`` of ``ckernel.c``)."""
+
+ALL_OUTPUTS = (1 << len(OUTPUTS)) - 1
+"""The ``outputs`` mask of every row (the default)."""
+
+
+def many_rows(v_ref_given: bool, a_ref_given: bool, outputs: int = ALL_OUTPUTS) -> int:
+    """Rows of a run's buffer in :meth:`KernelLibrary.simulate_many`: one per output of the
+    ``outputs`` mask, and one more for each feedforward signal not given.
 
     Examples
     --------
-    >>> many_rows(True, True), many_rows(False, False)
-    (6, 8)
+    >>> many_rows(True, True), many_rows(False, False), many_rows(True, True, 0b10010)
+    (6, 8, 2)
     """
-    return MANY_ROWS + (not v_ref_given) + (not a_ref_given)
+    if isinstance(outputs, bool) or not isinstance(outputs, int) or not 0 <= outputs <= ALL_OUTPUTS:
+        raise ValueError(f"The 'outputs' mask must be an int in [0, {ALL_OUTPUTS}]. Got {outputs!r} instead.")
+    return bin(outputs).count("1") + (not v_ref_given) + (not a_ref_given)
 
 
 class _Run(ctypes.Structure):
@@ -112,7 +124,7 @@ class _Run(ctypes.Structure):
                                         "out_f")] \
         + [(name, _D) for name in ("command_scale", "mass", "damping", "u_max", "Ts", "quantum", "x0")] \
         + [("n", _I64)] + [(name, ctypes.c_int32) for name in ("fk", "ck", "substeps", "per_substep", "exact",
-                                                                "reserved")]
+                                                                "outputs")]
 
 
 def source_text() -> str:
@@ -451,8 +463,8 @@ class KernelLibrary:
         _unpack(pack, vectors)
         return out
 
-    def simulate_many(self, calls: Sequence[Sequence[Any]], out: Sequence[NDArray[np.float64]] | None = None
-                      ) -> list[NDArray[np.float64]]:
+    def simulate_many(self, calls: Sequence[Sequence[Any]], out: Sequence[NDArray[np.float64]] | None = None,
+                      outputs: Sequence[int] | None = None) -> list[NDArray[np.float64]]:
         """Several closed loops stepped together in one compiled loop (lean outputs).
 
         The runs are independent chains (controller, plant, friction), which the core
@@ -469,12 +481,17 @@ class KernelLibrary:
             A writable C-contiguous float64 buffer per run, of shape :func:`many_rows`
             ``x n``, to fill (reused buffers spare the page faults of fresh memory);
             default: new ones.
+        outputs : sequence of int, optional
+            Per run, the mask of the rows of :data:`OUTPUTS` it stores (default
+            :data:`ALL_OUTPUTS`): a row not selected has no place in the buffer and the
+            loop does not store it (the run's numbers are the same).
 
         Returns
         -------
         list of ndarray
             Per run, in the order of ``calls``, rows ``t`` [s], position, measured
-            position [m], velocity [m/s], motor force, friction [N] (:data:`MANY_ROWS`),
+            position [m], velocity [m/s], motor force, friction [N] (:data:`MANY_ROWS`;
+            those of its ``outputs`` mask, in that order),
             then ``v_ref`` [m/s] when the call has none and ``a_ref`` [m/s^2] when it has
             none (``numpy.gradient`` of ``r`` and of ``v_ref``); a given ``v_ref`` or
             ``a_ref`` is not copied.
@@ -497,6 +514,8 @@ class KernelLibrary:
             raise ValueError(f"simulate_many runs 1 to {MAX_LANES} calls together; got {len(calls)}")
         if out is not None and len(out) != len(calls):
             raise ValueError(f"out must have one buffer per call ({len(calls)}); got {len(out)}")
+        if outputs is not None and len(outputs) != len(calls):
+            raise ValueError(f"outputs must have one mask per call ({len(calls)}); got {len(outputs)}")
         structs = (_Run * len(calls))()
         keep: list[Any] = []
         unpacks = []
@@ -514,7 +533,8 @@ class KernelLibrary:
             vectors = (fp, fs, cp, cs, ob, obs, *extra[0], *extra[1])
             pack, ptrs = _pack(vectors)
             opt = _optional_pointers(ptrs[6:], extra)
-            rows = many_rows(v_ref is not None, a_ref is not None)
+            mask = ALL_OUTPUTS if outputs is None else outputs[index]
+            rows = many_rows(v_ref is not None, a_ref is not None, mask)
             buf = np.empty((rows, n)) if out is None else out[index]
             if not (isinstance(buf, np.ndarray) and buf.dtype == np.float64 and buf.flags.c_contiguous
                     and buf.flags.writeable and buf.shape == (rows, n)):
@@ -522,7 +542,7 @@ class KernelLibrary:
             structs[index] = _Run(*ptrs[:6], *opt, *[None if a is None else _addr(a) for a in sig],
                                   None, None, None, None, None, float(command_scale), float(mass), float(damping),
                                   float(u_max), float(Ts), float(quantum), float(x0), n, int(fk), int(ck),
-                                  int(substeps), 0, 0, 0)
+                                  int(substeps), 0, 0, mask)
             keep += [pack, sig]
             unpacks.append((pack, vectors))
             outs.append(buf)

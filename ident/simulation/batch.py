@@ -55,7 +55,14 @@ from ident.control import PIDController, SMCController
 from ident.control.repetitive import RepetitiveControl
 from ident.kernels import native
 from ident.models.plant import AxisPlant
-from ident.simulation.engine import BACKENDS, ClosedLoopResponse, simulate_closed_loop, simulate_interleaved
+from ident.simulation.engine import (
+    BACKENDS,
+    ClosedLoopResponse,
+    check_signals,
+    output_mask,
+    simulate_closed_loop,
+    simulate_interleaved,
+)
 from ident.simulation.replay import LoopProperties
 
 INTERLEAVE = 2
@@ -70,7 +77,8 @@ class ClosedLoopRun:
     :func:`~ident.simulation.engine.simulate_closed_loop` (positions [m], velocities
     [m/s], accelerations [m/s^2], forces [N], ``sample_time`` [s],
     ``observer_bandwidth_hz`` [Hz], ``repetitive`` a repetitive controller or None, ``loop``
-    loop properties or None with ``command_scale`` [cmd/N]). Arrays are stored as given:
+    loop properties or None with ``command_scale`` [cmd/N], ``signals`` the response's
+    signals to keep, None: all). Arrays are stored as given:
     scenarios of a sweep can share one reference array (it is then pickled once per chunk).
     """
 
@@ -90,6 +98,11 @@ class ClosedLoopRun:
     repetitive: RepetitiveControl | None = None
     loop: LoopProperties | None = None
     command_scale: float = 1.0
+    signals: tuple[str, ...] | None = None
+
+    def __post_init__(self) -> None:
+        # Checked (ValueError) and put in canonical order when the scenario is made, not in a worker.
+        object.__setattr__(self, "signals", check_signals(self.signals))
 
     def run(self, backend: str = "auto") -> ClosedLoopResponse:
         """Simulate this scenario in this process (:func:`simulate_closed_loop`)."""
@@ -182,8 +195,8 @@ def _run_chunk(
 
 def _buffer(spare: dict[tuple[int, int], list[NDArray[np.float64]]], scenario: ClosedLoopRun) -> NDArray[np.float64]:
     """A spare sample buffer of the scenario's shape, or a new one."""
-    shape = (native.many_rows(scenario.reference_velocity is not None, scenario.reference_acceleration is not None),
-             len(scenario.reference))
+    shape = (native.many_rows(scenario.reference_velocity is not None, scenario.reference_acceleration is not None,
+                              output_mask(scenario.signals)), len(scenario.reference))
     free = spare.get(shape)
     return free.pop() if free else np.empty(shape)
 

@@ -46,6 +46,52 @@ BACKENDS = ("auto", "python", "c")
 """Engine backends: ``auto`` (compiled when available, else Python), ``python`` (the
 plain-Python reference :func:`run_closed_loop`), ``c`` (compiled, an error if unavailable)."""
 
+SIGNALS = ("t", "reference", "reference_velocity", "position", "measured_position", "velocity", "motor_force",
+           "friction")
+"""The signals of a :class:`ClosedLoopResponse` (its attributes), the names ``signals=`` selects from."""
+
+OUTPUT_SIGNALS = ("t", "position", "measured_position", "velocity", "motor_force", "friction")
+"""The signals the loop stores, one row each (the kernel's rows :data:`ident.kernels.native.OUTPUTS`, in
+order); ``reference`` and ``reference_velocity`` are what the loop reads, always kept."""
+
+
+def check_signals(signals: Sequence[str] | None) -> tuple[str, ...] | None:
+    """The selection of a run's output signals in :data:`SIGNALS` order (``None``: all); ValueError if bad.
+
+    Examples
+    --------
+    >>> check_signals(["motor_force", "position"])
+    ('position', 'motor_force')
+    >>> check_signals(["speed"])  # doctest: +ELLIPSIS
+    Traceback (most recent call last):
+    ...
+    ValueError: The 'signals' parameter has an unknown signal 'speed'; expected names among t, reference, ...
+    """
+    if signals is None:
+        return None
+    if isinstance(signals, str) or not all(isinstance(name, str) for name in signals):
+        raise ValueError(f"The 'signals' parameter must be a sequence of signal names, e.g. ('position', "
+                         f"'motor_force'). Got {signals!r} instead.")
+    for name in signals:
+        if name not in SIGNALS:
+            raise ValueError(f"The 'signals' parameter has an unknown signal {name!r}; expected names among "
+                             f"{', '.join(SIGNALS)}.")
+    return tuple(name for name in SIGNALS if name in signals)
+
+
+def output_mask(signals: Sequence[str] | None) -> int:
+    """The kernel's ``outputs`` mask of a selection (:meth:`~ident.kernels.native.KernelLibrary.simulate_many`).
+
+    Examples
+    --------
+    >>> output_mask(None) == native.ALL_OUTPUTS, output_mask(("position", "motor_force"))
+    (True, 18)
+    """
+    chosen = check_signals(signals)
+    if chosen is None:
+        return native.ALL_OUTPUTS
+    return sum(1 << i for i, name in enumerate(OUTPUT_SIGNALS) if name in chosen)
+
 
 def contact_stiffness(plant: AxisPlant) -> float:
     """Largest tangent stiffness of the friction contact [N/m] (0 for static maps)."""
@@ -238,9 +284,23 @@ def check_run(plant: AxisPlant, reference: ArrayLike, sample_time: float, subste
     return r
 
 
+class _NotSelected:
+    """The value of a signal a run did not store (:func:`simulate_closed_loop`'s ``signals``)."""
+
+    def __repr__(self) -> str:
+        return "<not selected>"
+
+
+NOT_SELECTED: Any = _NotSelected()
+"""What a :class:`ClosedLoopResponse` holds for a signal not selected; reading it raises AttributeError."""
+
+
 @dataclass(frozen=True)
 class ClosedLoopResponse:
     """Samples of a closed-loop run, one per controller sample (values at its start).
+
+    A run simulated with ``signals=`` holds only those (and ``reference``,
+    ``reference_velocity``); reading another raises AttributeError with the reason.
 
     Attributes
     ----------
@@ -269,16 +329,32 @@ class ClosedLoopResponse:
     motor_force: NDArray[np.float64]
     friction: NDArray[np.float64]
 
+    def __getattribute__(self, name: str) -> Any:
+        value = object.__getattribute__(self, name)
+        if value is NOT_SELECTED:
+            raise AttributeError(f"{name} was not selected in this run (signals={self.signals}); simulate it with "
+                                 f"{name!r} among signals (or signals=None: all)")
+        return value
+
+    def __repr__(self) -> str:
+        return f"ClosedLoopResponse(samples={len(self.reference)}, signals={self.signals})"
+
+    @property
+    def signals(self) -> tuple[str, ...]:
+        """The signals this response holds (:data:`SIGNALS` order)."""
+        return tuple(name for name in SIGNALS if object.__getattribute__(self, name) is not NOT_SELECTED)
+
     @property
     def error(self) -> NDArray[np.float64]:
         """Tracking error ``reference - position`` [m]."""
         return self.reference - self.position
 
     def to_pandas(self):  # -> pandas.DataFrame
-        """All signals as a DataFrame indexed by time."""
+        """The signals held as a DataFrame, indexed by time when ``t`` is among them."""
         import pandas as pd
 
-        return pd.DataFrame({name: getattr(self, name) for name in self.__dataclass_fields__}).set_index("t")
+        frame = pd.DataFrame({name: getattr(self, name) for name in self.signals})
+        return frame.set_index("t") if "t" in self.signals else frame
 
 
 def simulate_closed_loop(
@@ -299,6 +375,7 @@ def simulate_closed_loop(
     loop: LoopProperties | None = None,
     command_scale: float = 1.0,
     backend: str = "auto",
+    signals: Sequence[str] | None = None,
 ) -> ClosedLoopResponse:
     """Run one axis in closed loop on a sampled reference.
 
@@ -350,6 +427,11 @@ def simulate_closed_loop(
         with a one-time :class:`~ident.kernels.native.CompiledBackendWarning`;
         ``python``: the reference :func:`run_closed_loop`; ``c``: compiled, or
         ``RuntimeError``. All give the same numbers (to rounding, ~1e-12 relative).
+    signals : sequence of str, optional
+        The response's signals to keep (names of :data:`SIGNALS`, e.g. ``("position",
+        "motor_force")``); the others are neither allocated nor stored by the loop (8 bytes
+        per sample each), and reading them raises AttributeError. ``reference`` and
+        ``reference_velocity`` are always kept. The numbers are the same. None: all.
 
     Returns
     -------
@@ -367,14 +449,17 @@ def simulate_closed_loop(
     >>> ref = simulate_closed_loop(plant, pid, 1e-3 * np.minimum(t / 0.1, 1.0), 1e-3, backend="python")
     >>> bool(np.allclose(ref.position, res.position, rtol=1e-12, atol=0.0))
     True
+    >>> lean = simulate_closed_loop(plant, pid, 1e-3 * np.minimum(t / 0.1, 1.0), 1e-3, signals=["position"])
+    >>> bool(np.array_equal(lean.position, res.position)), lean.signals
+    (True, ('reference', 'reference_velocity', 'position'))
     """
     call = _prepare(plant, controller, reference, sample_time, substeps, reference_velocity, reference_acceleration,
                     feedforward_force, external_force, position_noise, encoder_resolution, x0, observer_bandwidth_hz,
-                    repetitive, loop, command_scale, backend)
+                    repetitive, loop, command_scale, backend, signals)
     lib = None if backend == "python" else native.load(required=backend == "c")
     if lib is not None:
         # One C call: t, the default feedforward signals (numpy.gradient, same numbers) and the loop.
-        return call.response(lib.simulate_many([call.args])[0])
+        return call.response(lib.simulate_many([call.args], outputs=[call.outputs])[0])
     return call.run_python()
 
 
@@ -386,17 +471,22 @@ class _Call:
     r: NDArray[np.float64]
     external: NDArray[np.float64] | None
     drive_gain: float | None
+    outputs: int = native.ALL_OUTPUTS
 
     def response(self, out: NDArray[np.float64]) -> ClosedLoopResponse:
         """The response of the buffer of :meth:`~ident.kernels.native.KernelLibrary.simulate_many`
-        (rows t, x, y, v, u, f, then v_ref when the run has none)."""
-        t, x, y, v, u, f = out[:native.MANY_ROWS]
+        (the rows of t, x, y, v, u, f that ``outputs`` selects, then v_ref when the run has none)."""
+        rows = iter(out)
+        t, x, y, v, u, f = (next(rows) if self.outputs >> i & 1 else NOT_SELECTED for i in range(native.MANY_ROWS))
         given = self.args[14]
-        vr = out[native.MANY_ROWS] if given is None else given
-        force = u if self.drive_gain is None else self.drive_gain * u
+        vr = next(rows) if given is None else given
+        force = u
+        if u is not NOT_SELECTED:
+            force = u if self.drive_gain is None else self.drive_gain * u
+            force = force if self.external is None else force + self.external
         return ClosedLoopResponse(
             t=t, reference=self.r, reference_velocity=vr, position=x, measured_position=y, velocity=v,
-            motor_force=force if self.external is None else force + self.external, friction=f,
+            motor_force=force, friction=f,
         )
 
     def run_python(self) -> ClosedLoopResponse:
@@ -413,8 +503,12 @@ class _Call:
                         vr.tolist(), ar.tolist(), zeros if ff is None else ff.tolist(),
                         zeros if fe is None else fe.tolist(), zeros if yn is None else yn.tolist(), quantum, x0,
                         outs[0], outs[1], outs[2], outs[3], outs[4], rp, rs, lp, ls, command_scale)
-        rows = [np.arange(n) * sample_time, *(np.array(o) for o in outs)]
-        return self.response(np.stack(rows if self.args[14] is not None else [*rows, vr]))
+        # Every row is computed (the reference loop stores them all); the selected ones are kept.
+        rows = [np.arange(n) * sample_time if self.outputs & 1 else None,
+                *(np.array(o) if self.outputs >> (i + 1) & 1 else None for i, o in enumerate(outs))]
+        kept = [row for row in rows if row is not None]
+        kept = kept if self.args[14] is not None else [*kept, vr]
+        return self.response(np.stack(kept) if kept else np.empty((0, n)))
 
 
 def _prepare(
@@ -423,16 +517,18 @@ def _prepare(
     reference_acceleration: ArrayLike | None, feedforward_force: ArrayLike | None, external_force: ArrayLike | None,
     position_noise: ArrayLike | None, encoder_resolution: float, x0: float, observer_bandwidth_hz: float,
     repetitive: RepetitiveControl | None, loop: LoopProperties | None, command_scale: float, backend: str,
+    signals: Sequence[str] | None = None,
 ) -> _Call:
     """The checks of :func:`simulate_closed_loop` and the kernel form of its arguments."""
+    outputs = output_mask(signals)
     r = check_run(plant, reference, sample_time, substeps, backend)
     n = len(r)
-    signals = {
+    inputs = {
         "reference_velocity": reference_velocity, "reference_acceleration": reference_acceleration,
         "feedforward_force": feedforward_force, "external_force": external_force, "position_noise": position_noise,
     }
     given: dict[str, NDArray[np.float64] | None] = {}
-    for name, value in signals.items():
+    for name, value in inputs.items():
         arr = given[name] = None if value is None else np.asarray(value, dtype=float)
         if arr is not None and arr.shape != (n,):
             raise ValueError(f"{name} must have the length of reference ({n}); got shape {arr.shape}")
@@ -447,7 +543,7 @@ def _prepare(
     args = (fk, fp, fs, ck, cp, cs, ob, obs, float(plant.mass), float(plant.damping), float(plant.force_limit),
             float(sample_time), int(substeps), r, vr, ar, ff, fe, yn, float(encoder_resolution), float(x0),
             rp, rs, lp, ls, float(command_scale))
-    return _Call(args, r, fe, None if loop is None else float(loop.drive_gain))
+    return _Call(args, r, fe, None if loop is None else float(loop.drive_gain), outputs)
 
 
 def simulate_interleaved(runs: Sequence[Mapping[str, Any]], backend: str = "auto",
@@ -465,12 +561,12 @@ def simulate_interleaved(runs: Sequence[Mapping[str, Any]], backend: str = "auto
     runs : sequence of mapping
         The keyword arguments of :func:`simulate_closed_loop` (without ``backend``), one
         mapping per run; at most :data:`ident.kernels.native.MAX_LANES` runs. They may
-        differ in every argument; runs of equal length and cost gain the most.
+        differ in every argument (``signals`` included); runs of equal length and cost gain the most.
     backend : {"auto", "python", "c"}
         As :func:`simulate_closed_loop`; the Python backend runs them one after the other.
     out : sequence of ndarray, optional
         With the compiled backend, a buffer per run for its samples (shape
-        ``(many_rows(...), n)`` of :meth:`~ident.kernels.native.KernelLibrary.simulate_many`;
+        ``(many_rows(..., output_mask(signals)), n)`` of :meth:`~ident.kernels.native.KernelLibrary.simulate_many`;
         the responses are views of it): reused buffers spare the page faults of fresh
         memory. Default: new ones.
 
@@ -498,7 +594,8 @@ def simulate_interleaved(runs: Sequence[Mapping[str, Any]], backend: str = "auto
     for start in range(0, len(calls), native.MAX_LANES):
         group = calls[start:start + native.MAX_LANES]
         bufs = None if out is None else out[start:start + native.MAX_LANES]
-        done += [call.response(buf) for call, buf in zip(group, lib.simulate_many([c.args for c in group], bufs))]
+        filled = lib.simulate_many([c.args for c in group], bufs, [c.outputs for c in group])
+        done += [call.response(buf) for call, buf in zip(group, filled)]
     return done
 
 

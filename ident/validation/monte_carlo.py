@@ -433,6 +433,8 @@ class PlantMetrics:
     """
 
     scenario: Scenario
+    signals: tuple[str, ...] = ("position", "motor_force")
+    """The responses' signals :func:`~ident.validation.scenario.evaluate` reads (the runs keep only these)."""
 
     def __call__(self, rx: ClosedLoopResponse, ry: ClosedLoopResponse) -> tuple[float, ...]:
         metrics = evaluate(self.scenario, rx, ry)
@@ -481,7 +483,7 @@ def run_monte_carlo(
         metrics: list[Sequence[float]] = []
         for start in range(0, draws.n, batch):
             plants = draws.plants[start:start + batch]
-            runs = [replace(run, plant=p) for p in plants for run in nominal]
+            runs = [replace(run, plant=p, signals=reduce.signals) for p in plants for run in nominal]
             # A few plants per task: each plant's two axes in one compiled loop, then its metrics,
             # on the worker (the sample buffers serve the task's next plant).
             metrics += simulate_batch(runs, executor, reduce=reduce, reduce_over=len(nominal))

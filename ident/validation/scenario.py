@@ -346,6 +346,9 @@ def axis_runs(scenario: Scenario, spec: RunSpec, noise: NDArray[np.float64] | No
             encoder_resolution=scenario.encoder_resolution, x0=float(r[0]),
             observer_bandwidth_hz=scenario.observer_bandwidth_hz, repetitive=spec.repetitive,
             loop=scenario.loop, command_scale=1.0 if scenario.loop is None else 1.0 / scenario.loop.drive_gain,
+            # What the metrics, the figures and the convergence check read (the reference is kept):
+            # the loop stores 2 rows instead of 6.
+            signals=("position", "motor_force"),
         ))
     return runs
 
