@@ -8,6 +8,7 @@ read, with its name in a one-line reason, never return a stale or empty array.
 
 from __future__ import annotations
 
+import pickle
 from dataclasses import fields, replace
 
 import numpy as np
@@ -145,6 +146,11 @@ def test_reading_an_unselected_signal_fails_with_its_reason() -> None:
     assert not hasattr(lean, "friction") and hasattr(lean, "motor_force")
     assert "not selected" not in repr(lean) and "motor_force" in repr(lean)
     assert list(lean.to_pandas().columns) == ["reference", "reference_velocity", "motor_force"]
+    # Back from a process pool: still the response of its selection.
+    back = pickle.loads(pickle.dumps(lean))
+    assert back.signals == lean.signals and np.array_equal(back.motor_force, lean.motor_force)
+    with pytest.raises(AttributeError, match="^velocity was not selected"):
+        back.velocity  # noqa: B018
 
 
 @pytest.mark.parametrize("bad", ["position", ("position", "speed"), (1,)])

@@ -290,6 +290,10 @@ class _NotSelected:
     def __repr__(self) -> str:
         return "<not selected>"
 
+    def __reduce__(self) -> str:
+        # The one instance after pickling too (responses back from a process pool).
+        return "NOT_SELECTED"
+
 
 NOT_SELECTED: Any = _NotSelected()
 """What a :class:`ClosedLoopResponse` holds for a signal not selected; reading it raises AttributeError."""
