@@ -18,7 +18,8 @@ for full responses, see benchmarks/RESULTS.md), processes for the Python backend
 (which holds the GIL).
 
 Results come back in the order of the scenarios. Full responses carry every signal of
-every sample (5 to 8 arrays per scenario); pass ``reduce`` (a picklable function of a
+every sample (5 to 8 arrays per scenario; a scenario's ``signals`` keeps only those named,
+and the others are not stored); pass ``reduce`` (a picklable function of a
 :class:`~ident.simulation.engine.ClosedLoopResponse`, defined at module level) to
 return only what you need, e.g. a metric, which keeps the traffic between processes
 small.
