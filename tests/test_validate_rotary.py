@@ -166,3 +166,23 @@ def test_rotary_figures_name_rotary_units(files):
         assert f"glitch mean [{small}]" in sweep and f"chattering [{force}]" in sweep
         if kind == "rot":
             assert "[um]" not in text + sweep and "[mm]" not in text and "[N]" not in text + sweep
+
+
+def test_rotary_monte_carlo_same_draws_rotary_units(files, capsys):
+    """``--monte-carlo`` on a joint: the same plants and percentiles as its linear relabel, its
+    block's units, the report's columns and the figure's labels in rad (urad) and N m."""
+    folder, paths = files
+    blocks, printed = {}, {}
+    for kind in ("lin", "rot"):
+        out = folder / f"mc_{kind}"
+        assert _validate(paths, kind, out, "--monte-carlo", "3") == 0
+        printed[kind] = capsys.readouterr().out
+        blocks[kind] = {label: run["monte_carlo"]
+                        for label, run in json.loads((out / "metrics.json").read_text()).items()}
+    for label, block in blocks["rot"].items():
+        lin = blocks["lin"][label]
+        assert lin.pop("units") == {"glitch_mean": "m", "rms_error": "m", "chattering": "N"}
+        assert block.pop("units") == {"glitch_mean": "rad", "rms_error": "rad", "chattering": "N m"}
+        assert block == lin
+    table = printed["rot"][printed["rot"].index("monte carlo:"):]
+    assert "[urad]" in table and "[N m]" in table and "[um]" not in table

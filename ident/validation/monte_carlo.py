@@ -33,6 +33,7 @@ from ident.models.plant import AxisPlant
 from ident.models.registry import model_from_parameters
 from ident.simulation.batch import simulate_batch
 from ident.simulation.engine import ClosedLoopResponse
+from ident.units import render_unit
 from ident.validation.build import estimate_memory, memory_bound
 from ident.validation.metrics import RunMetrics
 from ident.validation.scenario import RunSpec, Scenario, axis_runs, evaluate
@@ -305,6 +306,8 @@ class MonteCarloResult:
         Numbers drawn and numbers held fixed.
     seed : int
         Seed of the draw.
+    axis : {"linear", "rotary"}
+        Axis kind: the units of the report, the figure and the ``units`` of the block.
     """
 
     values: dict[str, dict[str, NDArray[np.float64]]]
@@ -313,9 +316,10 @@ class MonteCarloResult:
     varied: tuple[str, ...] = ()
     fixed: tuple[str, ...] = ()
     seed: int = 0
+    axis: str = "linear"
 
     def block(self, label: str) -> dict[str, Any]:
-        """The ``monte_carlo`` block of one run label of ``metrics.json`` (SI units).
+        """The ``monte_carlo`` block of one run label of ``metrics.json`` (SI units of the axis kind).
 
         ``n`` accepted plants, ``rejected`` draws, ``diverged`` plants (left out of the
         percentiles), and ``p50``, ``p95``, ``max`` of each metric of :data:`METRICS`.
@@ -331,7 +335,7 @@ class MonteCarloResult:
         out["diverged"] = diverged
         out["varied"] = list(self.varied)
         out["fixed"] = list(self.fixed)
-        out["units"] = dict(METRICS)
+        out["units"] = {name: render_unit(unit, self.axis) for name, unit in METRICS.items()}
         return out
 
     def to_dict(self) -> dict[str, Any]:
@@ -339,13 +343,15 @@ class MonteCarloResult:
         return {label: self.block(label) for label in self.values}
 
     def report(self) -> str:
-        """One line on the draw, then p50 / p95 / max of glitch [um], RMS error [um], chattering [N] per run."""
+        """One line on the draw, then p50 / p95 / max of glitch [um], RMS error [um], chattering [N] per run
+        (urad and N m on a rotary axis)."""
         fixed = ", ".join(self.fixed) if self.fixed else "none"
+        um, n = (f"[{render_unit(u, self.axis)}]" for u in ("um", "N"))
         lines = [f"monte carlo: {self.n} plants ({self.rejected} draws rejected as physically invalid, seed "
                  f"{self.seed}); varied: {', '.join(self.varied)}; held fixed (no standard error): {fixed}",
                  f"{'run':<16}{'glitch p50':>11}{'p95':>8}{'max':>8}{'rms p50':>9}{'p95':>8}"
                  f"{'chat p50':>10}{'p95':>8}{'max':>8}",
-                 f"{'':<16}{'[um]':>11}{'[um]':>8}{'[um]':>8}{'[um]':>9}{'[um]':>8}{'[N]':>10}{'[N]':>8}{'[N]':>8}"]
+                 f"{'':<16}{um:>11}{um:>8}{um:>8}{um:>9}{um:>8}{n:>10}{n:>8}{n:>8}"]
         for label in self.values:
             b = self.block(label)
             g, r, c = b["glitch_mean"], b["rms_error"], b["chattering"]
@@ -388,6 +394,7 @@ class MonteCarloResult:
         for i, (label, metrics) in enumerate(self.values.items()):
             for axis, name in zip(axes[i], METRICS):
                 scale, unit = (1e6, "um") if METRICS[name] == "m" else (1.0, METRICS[name])
+                unit = render_unit(unit, self.axis)
                 v = metrics[name][np.isfinite(metrics[name])] * scale
                 axis.hist(v, bins=min(40, max(5, len(v) // 5)), color=f"C{i}", alpha=0.7)
                 axis.axvline(float(np.percentile(v, 50)), color="k", linewidth=1)
@@ -496,4 +503,4 @@ def run_monte_carlo(
                 raise FitError(f"the closed loop of run {spec.label!r} diverged on every drawn plant ({name}); "
                                "lower the gains or the standard errors")
         values[spec.label] = found
-    return MonteCarloResult(values, draws.n, draws.rejected, draws.names, draws.fixed, draws.seed)
+    return MonteCarloResult(values, draws.n, draws.rejected, draws.names, draws.fixed, draws.seed, scenario.axis)

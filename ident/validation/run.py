@@ -278,10 +278,7 @@ class ValidationRun:
         and ``loop_properties`` when a loop file ran."""
         out = self.result.to_dict()
         if self.monte_carlo is not None:
-            axis = self.result.axis
             for label, block in self.monte_carlo.to_dict().items():
-                if axis != "linear" and "units" in block:  # the block names linear SI units: a joint's instead
-                    block = {**block, "units": {k: render_unit(v, axis) for k, v in block["units"].items()}}
                 out[label]["monte_carlo"] = block
         loop = self.setup.scenario.loop
         if loop is not None:
