@@ -87,6 +87,22 @@ def build_parser(only: str | None = None) -> argparse.ArgumentParser:
     return parser
 
 
+BLAS_THREAD_VARIABLES = ("OPENBLAS_NUM_THREADS", "GOTO_NUM_THREADS", "OMP_NUM_THREADS")
+"""Environment variables that set the number of BLAS threads; when none is set, the CLI sets one."""
+
+
+def one_blas_thread() -> None:
+    """Run BLAS on one thread unless the user chose otherwise (one of :data:`BLAS_THREAD_VARIABLES`).
+
+    The fits' linear algebra is on tall, thin matrices (a 60,000 x 20 Jacobian), where a second
+    BLAS thread costs more than it gives: ``ident fit-gms --elements 10`` takes 14.0 s on one
+    thread against 26.6 s on two (2-core machine). Set before numpy loads; without effect when
+    numpy is already imported (``main`` called from Python).
+    """
+    if "numpy" not in sys.modules and not any(os.environ.get(name) for name in BLAS_THREAD_VARIABLES):
+        os.environ["OPENBLAS_NUM_THREADS"] = "1"
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     """Entry point of the ``ident`` console script.
 
@@ -98,6 +114,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     """
     import signal
 
+    one_blas_thread()
     received: list[int] = []
 
     def on_signal(signum: int, frame: object) -> None:
