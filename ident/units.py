@@ -25,8 +25,8 @@ from types import MappingProxyType
 
 from ident.errors import InputError
 
-__all__ = ["AXIS_KINDS", "LINEAR", "ROTARY", "UnitSystem", "check_axis", "check_same_axis", "render_unit",
-           "unit_system"]
+__all__ = ["AXIS_KINDS", "LINEAR", "ROTARY", "UnitSystem", "axis_line", "check_axis", "check_same_axis",
+           "render_unit", "unit_system"]
 
 #: Axis kinds, the default first.
 AXIS_KINDS: tuple[str, ...] = ("linear", "rotary")
@@ -141,6 +141,22 @@ def render_unit(si_unit: str, axis: str = "linear") -> str:
     ('kg m^2', 'rad', '-')
     """
     return unit_system(axis).render(si_unit)
+
+
+def axis_line(axis: str) -> str | None:
+    """The report line naming a rotary axis' units (None for a linear axis, whose reports stay as they are).
+
+    Examples
+    --------
+    >>> axis_line("rotary")
+    'axis: rotary (angle rad, velocity rad/s, torque N m, inertia kg m^2)'
+    >>> axis_line("linear") is None
+    True
+    """
+    if axis == "linear":
+        return None
+    u = unit_system(axis)
+    return f"axis: {axis} (angle {u.position}, velocity {u.velocity}, torque {u.force}, inertia {u.mass})"
 
 
 def check_same_axis(model_axis: str, data_axis: str, model: str, data: str, what: str = "model") -> None:

@@ -189,11 +189,9 @@ class ExperimentPlan:
                  f"(limit {s['acceleration_limit']:.4g})",
                  f"  |jerk| <= {p['max_abs_jerk']:.4g} {u('m/s^3')} (limit {s['max_jerk']:.4g})"]
         if self.axis != "linear":
-            from ident.units import unit_system
+            from ident.units import axis_line
 
-            us = unit_system(self.axis)
-            lines.insert(1, f"  axis: {self.axis} (angle {us.position}, velocity {us.velocity}, torque {us.force}, "
-                            f"inertia {us.mass})")
+            lines.insert(1, f"  {axis_line(self.axis)}")
         if self.kind == "constant-velocity":
             speeds = s["plateau_velocities"]
             lines.append(f"  {len(speeds)} speeds {speeds[0] * 1e3:.4g}..{speeds[-1] * 1e3:.4g} {u('mm/s')}, "

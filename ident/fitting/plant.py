@@ -27,11 +27,11 @@ from numpy.typing import ArrayLike, NDArray
 from ident.data.dataset import Dataset
 from ident.errors import FitError, InputError
 from ident.fitting.lsq import LeastSquaresResult, fit_least_squares
-from ident.fitting.results import FitSummary, ParameterEstimate, axis_line, information_criteria, on_axis
+from ident.fitting.results import FitSummary, ParameterEstimate, information_criteria, on_axis
 from ident.models.parameters import spec_by_name
 from ident.models.plant import PLANT_PARAMETERS
 from ident.models.static import StaticMap
-from ident.units import render_unit, unit_system
+from ident.units import axis_line, render_unit, unit_system
 
 MASS_SPEC = spec_by_name(PLANT_PARAMETERS, "mass")
 DAMPING_SPEC = spec_by_name(PLANT_PARAMETERS, "damping")

@@ -273,24 +273,6 @@ def on_axis(params: Sequence[ParameterEstimate], axis: str) -> tuple[ParameterEs
     return tuple(replace(p, unit=render_unit(p.unit, axis)) for p in params)
 
 
-def axis_line(axis: str) -> str | None:
-    """The report line naming a rotary axis' units (None for a linear axis, whose reports stay as they are).
-
-    Examples
-    --------
-    >>> axis_line("rotary")
-    'axis: rotary (angle rad, velocity rad/s, torque N m, inertia kg m^2)'
-    >>> axis_line("linear") is None
-    True
-    """
-    from ident.units import unit_system
-
-    if axis == "linear":
-        return None
-    u = unit_system(axis)
-    return f"axis: {axis} (angle {u.position}, velocity {u.velocity}, torque {u.force}, inertia {u.mass})"
-
-
 @dataclass(frozen=True)
 class FitSummary:
     """What every fit reports besides its parameters.

@@ -85,11 +85,9 @@ class ReplayResult:
                  f"{self.substeps} {self.integrator} plant steps per sample)",
                  f"{'signal':<{self._width}}{'rel. error [%]':>16}{'NRMSE [-]':>12}"]
         if self.axis != "linear":
-            from ident.units import unit_system
+            from ident.units import axis_line
 
-            u = unit_system(self.axis)
-            lines.insert(1, f"axis: {self.axis} (angle {u.position}, velocity {u.velocity}, torque {u.force}, "
-                            f"inertia {u.mass})")
+            lines.insert(1, str(axis_line(self.axis)))
         units = self.units()
         for name in SIGNALS:
             label = name if self.axis == "linear" else f"{name} [{units[name]}]"

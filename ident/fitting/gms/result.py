@@ -109,8 +109,8 @@ class GMSFit:
 
     def report(self) -> str:
         """lmfit-style text report of both stages, the validation and the comparison."""
-        from ident.fitting.results import axis_line, parameter_table
-        from ident.units import unit_system
+        from ident.fitting.results import parameter_table
+        from ident.units import axis_line, unit_system
 
         m = self.model
         u = unit_system(self.axis)

@@ -16,7 +16,6 @@ from ident.fitting.results import (
     FitSummary,
     ModelComparison,
     ParameterEstimate,
-    axis_line,
     comparison_lines,
     correlation_lines,
     on_axis,
@@ -25,7 +24,7 @@ from ident.fitting.results import (
 from ident.fitting.static.direction import DirectionTest
 from ident.fitting.static.layout import STRIBECK_ONLY, static_model
 from ident.models.static import StaticMap
-from ident.units import render_unit
+from ident.units import axis_line, render_unit
 
 
 @dataclass(frozen=True)
