@@ -285,6 +285,29 @@ def _signals(n: int, signals: Sequence[object]) -> list[NDArray[np.float64] | No
     return out
 
 
+def _prepare(
+    fk: int, fp: Sequence[float], fs: Sequence[float], ck: int, cp: Sequence[float], cs: Sequence[float],
+    ob: Sequence[float], obs: Sequence[float], signals: Sequence[object], rp: Sequence[float] | None,
+    rs: Sequence[float] | None, lp: Sequence[float] | None, ls: Sequence[float] | None,
+) -> tuple[int, list[NDArray[np.float64] | None], tuple[Sequence[float], ...], NDArray[np.float64], list[int],
+           list[int | float | None]]:
+    """One run's arguments checked and packed for C.
+
+    ``signals`` are ``(r, v_ref, a_ref, u_ff, f_ext, y_noise)``. Returns the samples ``n``,
+    the contiguous signals, the small vectors (unpacked into after the call), their pack
+    and addresses, and the optional vector pairs' pointers (repetitive, loop).
+    """
+    n = len(np.asarray(signals[0]))
+    sig = _signals(n, signals)
+    if n < 2:
+        raise ValueError("r must have at least 2 samples")
+    _check_vectors(fk, fp, fs, ck, cp, cs, ob, obs)
+    extra = _repetitive_vectors(rp, rs), _loop_vectors(lp, ls)
+    vectors = (fp, fs, cp, cs, ob, obs, *extra[0], *extra[1])
+    pack, ptrs = _pack(vectors)
+    return n, sig, vectors, pack, ptrs, _optional_pointers(ptrs[6:], extra)
+
+
 def _pack(vectors: Sequence[Sequence[float]]) -> tuple[NDArray[np.float64], list[int]]:
     """The small parameter/state vectors in one float64 buffer, and their addresses."""
     values: list[float] = []
@@ -443,15 +466,9 @@ class KernelLibrary:
         >>> out is None or out[:3].tolist() == [[0.0, 0.001, 0.002], [1000.0, 2000.0, 3000.0], [1e6, 1e6, 1e6]]
         True
         """
-        n = len(np.asarray(r))
-        sig = _signals(n, (r, v_ref, a_ref, u_ff, f_ext, y_noise))
-        if n < 2:
-            raise ValueError("r must have at least 2 samples")
-        _check_vectors(fk, fp, fs, ck, cp, cs, ob, obs)
-        extra = _repetitive_vectors(rp, rs), _loop_vectors(lp, ls)
-        vectors = (fp, fs, cp, cs, ob, obs, *extra[0], *extra[1])
-        pack, ptrs = _pack(vectors)
-        rc_ptrs = _optional_pointers(ptrs[6:], extra) + [float(command_scale)]
+        n, sig, vectors, pack, ptrs, opt = _prepare(fk, fp, fs, ck, cp, cs, ob, obs,
+                                                    (r, v_ref, a_ref, u_ff, f_ext, y_noise), rp, rs, lp, ls)
+        rc_ptrs = [*opt, float(command_scale)]
         out = np.empty((8, n))
         rc = self.cdll.ident_simulate(
             fk, ptrs[0], ptrs[1], ck, ptrs[2], ptrs[3], ptrs[4], ptrs[5], *rc_ptrs,
@@ -524,15 +541,8 @@ class KernelLibrary:
             full: tuple[Any, ...] = (*call, *(None, None, None, None, 1.0)[len(call) - 21:])
             (fk, fp, fs, ck, cp, cs, ob, obs, mass, damping, u_max, Ts, substeps, r, v_ref, a_ref, u_ff, f_ext,
              y_noise, quantum, x0, rp, rs, lp, ls, command_scale) = full
-            n = len(np.asarray(r))
-            sig = _signals(n, (r, v_ref, a_ref, u_ff, f_ext, y_noise))
-            if n < 2:
-                raise ValueError("r must have at least 2 samples")
-            _check_vectors(fk, fp, fs, ck, cp, cs, ob, obs)
-            extra = _repetitive_vectors(rp, rs), _loop_vectors(lp, ls)
-            vectors = (fp, fs, cp, cs, ob, obs, *extra[0], *extra[1])
-            pack, ptrs = _pack(vectors)
-            opt = _optional_pointers(ptrs[6:], extra)
+            n, sig, vectors, pack, ptrs, opt = _prepare(fk, fp, fs, ck, cp, cs, ob, obs,
+                                                        (r, v_ref, a_ref, u_ff, f_ext, y_noise), rp, rs, lp, ls)
             mask = ALL_OUTPUTS if outputs is None else outputs[index]
             rows = many_rows(v_ref is not None, a_ref is not None, mask)
             buf = np.empty((rows, n)) if out is None else out[index]
