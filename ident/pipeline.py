@@ -194,19 +194,10 @@ def _same(value: Any) -> Any:
 
 
 def csv_bytes(dataset: Any, comments: list[str]) -> bytes:
-    """The contract CSV of a record (:func:`~ident.data.loaders.write_csv`) as bytes.
+    """The contract CSV of a record (:func:`~ident.data.loaders.write_csv`'s file) as bytes."""
+    from ident.data.loaders import csv_text
 
-    Written into a private temporary folder and read back: the demo makes its records'
-    files in a child process and writes them with the others.
-    """
-    import tempfile
-
-    from ident.data.loaders import write_csv
-
-    with tempfile.TemporaryDirectory(prefix="ident-demo-") as folder:
-        path = Path(folder) / "record.csv"
-        write_csv(dataset, path, comments=comments)
-        return path.read_bytes()
+    return csv_text(dataset, comments).encode("utf-8")
 
 
 INTRO = ("<p>The whole pipeline of friction-ident on the default illustrative axis (20 kg linear-motor table, "
@@ -253,7 +244,7 @@ def demo_page(result: DemoResult, figures: dict[str, bytes]) -> str:
 
 
 def run_demo(out_dir: str | os.PathLike, seed: int = 0, progress: Callable[[str], None] | None = None,
-             background: bool = True) -> DemoResult:
+             background: bool = False) -> DemoResult:
     """Run the whole pipeline on the default axis and write its files and ``report.html``.
 
     Parameters
@@ -266,8 +257,10 @@ def run_demo(out_dir: str | os.PathLike, seed: int = 0, progress: Callable[[str]
     progress : callable, optional
         Called with one line of text as each step starts.
     background : bool
-        Draw the figures in child processes while the next steps compute (default; where
-        the platform can fork), or each in turn in this process. The files are the same.
+        Draw the figures in child processes while the next steps compute (where the
+        platform can fork; ``ident demo`` does), or each in turn in this process (default:
+        a library caller's threads, BLAS's included, are then never forked). The files are
+        the same.
 
     Returns
     -------

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import os
 import re
 from pathlib import Path
 
@@ -102,24 +103,39 @@ def test_demo_bad_input_exits_2_before_any_work(tmp_path: Path, capsys) -> None:
     assert not (tmp_path / "d").exists() and afile.read_text() == "mine"
 
 
-def test_demo_interrupted_while_figures_are_drawn_ends_the_children(tmp_path: Path, monkeypatch, capsys) -> None:
-    import multiprocessing
-
-    import ident.fitting.gms
+def test_demo_interrupted_while_figures_are_drawn_ends_the_children(tmp_path: Path) -> None:
+    """Ctrl-C in the GMS fit, after the records, static and plant figures went to children:
+    exit 130 with one line, every child ended, nothing written. In a fresh process, so that
+    the children are really forked (the suite's own threads would make everything inline)."""
+    import subprocess
+    import sys
 
     out = tmp_path / "demo"
     out.mkdir()
     (out / "report.html").write_text("old report")
-
-    def interrupted(*args, **kwargs):
-        raise KeyboardInterrupt
-
-    # Ctrl-C in the GMS fit, after the records, static and plant figures went to children.
-    monkeypatch.setattr(ident.fitting.gms, "fit_gms", interrupted)
-    assert main(["demo", "--out", str(out)]) == 130
-    err = capsys.readouterr().err
-    assert err.strip() == "ident demo: interrupted", err
-    assert multiprocessing.active_children() == []
+    script = (
+        "import multiprocessing, sys\n"
+        "import ident.fitting.gms, ident.report.figures as figures\n"
+        "from ident.cli import main\n"
+        "made = []\n"
+        "init = figures.BackgroundFiles.__init__\n"
+        "def record(self, *a, **k):\n"
+        "    init(self, *a, **k)\n"
+        "    made.append(self)\n"
+        "figures.BackgroundFiles.__init__ = record\n"
+        "def interrupted(*a, **k):\n"
+        "    raise KeyboardInterrupt\n"
+        "ident.fitting.gms.fit_gms = interrupted\n"
+        "code = main(['demo', '--out', sys.argv[1]])\n"
+        "print(code, made[0].forked, len(multiprocessing.active_children()))\n"
+    )
+    root = Path(__file__).resolve().parent.parent
+    done = subprocess.run([sys.executable, "-c", script, str(out)], capture_output=True, text=True, timeout=300,
+                          env={**os.environ, "PYTHONPATH": str(root)})
+    code, forked, alive = (int(w) for w in done.stdout.split()[-3:])
+    assert (code, alive) == (130, 0), done.stdout + done.stderr
+    assert forked >= 3, forked  # the records, the static and the plant figures
+    assert done.stderr.strip().splitlines()[-1] == "ident demo: interrupted", done.stderr
     assert sorted(p.name for p in out.iterdir()) == ["report.html"]
     assert (out / "report.html").read_text() == "old report"
 
@@ -144,5 +160,8 @@ def test_background_contents_are_the_callers_and_failures_raise_there() -> None:
         made.submit_figure("figure", figure)
         made.submit("broken", broken)
         assert made.get("figure") == png_bytes(figure(), dpi=60)  # the same bytes as drawn here
+        for _ in range(2):  # kept: asked again, the same error
+            with pytest.raises(InputError, match="raised in the caller"):
+                made.get("broken")
         with pytest.raises(InputError, match="raised in the caller"):
-            made.get("broken")
+            made.collect()

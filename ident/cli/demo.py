@@ -24,7 +24,7 @@ def run(args: argparse.Namespace) -> int:
     """Run the pipeline (one call), print the summary."""
     from ident.pipeline import run_demo
 
-    result = run_demo(args.out, seed=args.seed, progress=lambda line: print(line, flush=True))
+    result = run_demo(args.out, seed=args.seed, progress=lambda line: print(line, flush=True), background=True)
     print(result.report())
     print(f"report -> {result.out_dir / 'report.html'} ({result.seconds:.1f} s in all, {len(result.files)} files)")
     return 0

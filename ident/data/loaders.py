@@ -56,6 +56,7 @@ __all__ = [
     "UNITS",
     "VELOCITY_MISMATCH_FACTOR",
     "DataWarning",
+    "csv_text",
     "load_columns",
     "load_emps",
     "load_record",
@@ -378,13 +379,32 @@ def write_csv(dataset: Dataset, path: str | os.PathLike, comments: Iterable[str]
     True
     >>> folder.cleanup()
     """
+    text = csv_text(dataset, comments, where=str(path))
+
+    def write(tmp: Path) -> None:
+        tmp.write_text(text, encoding="utf-8", newline="\n")
+
+    return atomic_write(path, write)
+
+
+def csv_text(dataset: Dataset, comments: Iterable[str] = (), where: str = "record") -> str:
+    """The text of :func:`write_csv`'s file (comments, header, repr-exact rows).
+
+    ``where`` names the output in the error of a non-finite value.
+
+    Examples
+    --------
+    >>> d = Dataset(time=np.array([0.0, 1e-3]), position=np.array([0.0, 1e-6]), force=np.array([1.0, 2.0]))
+    >>> csv_text(d, ["a record"]).splitlines()
+    ['# a record', 'time,position,force', '0.0,0.0,1.0', '0.001,1e-06,2.0']
+    """
     if isinstance(comments, str):
         raise TypeError("comments must be a sequence of str (one per line), not a str")
     cols = dataset.columns()
     for name, values in cols.items():
         bad = np.flatnonzero(~np.isfinite(values))
         if bad.size:
-            raise InputError(f"{path}: cannot write column {name!r}: sample {int(bad[0]) + 1} is "
+            raise InputError(f"{where}: cannot write column {name!r}: sample {int(bad[0]) + 1} is "
                              f"{float(values[int(bad[0])])!r}; expected finite numbers")
     lines: list[str] = []
     for comment in comments:
@@ -398,9 +418,5 @@ def write_csv(dataset: Dataset, path: str | os.PathLike, comments: Iterable[str]
         lines.append(",".join(f"{name} [{render_unit(COLUMN_UNITS[name], dataset.axis)}]" for name in cols))
     table = np.column_stack([np.asarray(v, dtype=np.float64) for v in cols.values()]).tolist()
     lines.extend(",".join(map(repr, row)) for row in table)
-    text = "\n".join(lines) + "\n"
-    def write(tmp: Path) -> None:
-        tmp.write_text(text, encoding="utf-8", newline="\n")
-
-    return atomic_write(path, write)
+    return "\n".join(lines) + "\n"
 

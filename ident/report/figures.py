@@ -127,6 +127,11 @@ class BackgroundFiles:
         Longest wait for one child [s]; after it the child is ended and the content made
         in the caller.
 
+    Attributes
+    ----------
+    forked : int
+        Children started so far (0 where everything is made in the caller).
+
     Examples
     --------
     >>> from ident.plotting import new_figure
@@ -156,6 +161,8 @@ class BackgroundFiles:
         self._jobs: dict[str, tuple[tuple[str, ...], Callable[[], Sequence[bytes]], Any, Any]] = {}
         self._done: dict[str, bytes] = {}
         self._failed: dict[str, Exception] = {}
+        self._order: list[str] = []
+        self.forked = 0
 
     def submit(self, name: str, produce: Callable[[], bytes]) -> None:
         """Start making ``produce()`` (a callable returning the file's bytes) under ``name``."""
@@ -169,11 +176,8 @@ class BackgroundFiles:
                 raise ValueError(f"content {name!r} submitted twice")
         # Forking while other threads run may copy a lock one of them holds: then make it here.
         if self._context is None or threading.active_count() > 1:
-            try:
-                self._store(names, produce())
-            except Exception as error:  # raised at get(), where a child's failure is raised too
-                for name in names:
-                    self._failed[name] = error
+            self._order += names
+            self._make_here(names, produce)
             return
         # The contents come back in a temporary file without a name (it vanishes with the
         # last process that holds it), so the child can exit without waiting for a reader.
@@ -187,14 +191,26 @@ class BackgroundFiles:
         try:
             child = self._context.Process(target=_produce_in_child, args=(produce, out), daemon=True)
             child.start()
+            # Registered while signals are blocked: an interrupt waiting for them finds the
+            # child known, and close() ends it.
+            job = (names, produce, child, out)
+            for name in names:
+                self._jobs[name] = job
+            self._order += names
+            self.forked += 1
         except BaseException:
             out.close()
             raise
         finally:
             signal.pthread_sigmask(signal.SIG_SETMASK, previous)
-        job = (names, produce, child, out)
-        for name in names:
-            self._jobs[name] = job
+
+    def _make_here(self, names: tuple[str, ...], produce: Callable[[], Sequence[bytes]]) -> None:
+        """Make contents in the caller; an error is kept and raised by :meth:`get` of each name."""
+        try:
+            self._store(names, produce())
+        except Exception as error:
+            for name in names:
+                self._failed[name] = error
 
     def _store(self, names: tuple[str, ...], contents: Sequence[bytes]) -> None:
         contents = [bytes(b) for b in contents]
@@ -212,7 +228,7 @@ class BackgroundFiles:
         if name in self._done:
             return self._done[name]
         if name in self._failed:
-            raise self._failed.pop(name)
+            raise self._failed[name]
         names, produce, child, out = self._jobs[name]
         for other in names:
             del self._jobs[other]
@@ -229,14 +245,15 @@ class BackgroundFiles:
                 child.terminate()
                 child.join()
             out.close()
-        self._store(names, contents if contents is not None else produce())
-        return self._done[name]
+        if contents is not None:
+            self._store(names, contents)
+        else:
+            self._make_here(names, produce)
+        return self.get(name)
 
     def collect(self) -> dict[str, bytes]:
-        """Wait for every content: name -> bytes, in the order submitted."""
-        for name in [*self._jobs, *self._failed]:
-            self.get(name)
-        return dict(self._done)
+        """Wait for every content: name -> bytes, in the order submitted (the first failure raised)."""
+        return {name: self.get(name) for name in self._order}
 
     def close(self) -> None:
         """End every child still working and forget its content."""
