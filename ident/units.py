@@ -25,7 +25,7 @@ from types import MappingProxyType
 
 from ident.errors import InputError
 
-__all__ = ["AXIS_KINDS", "LINEAR", "ROTARY", "UnitSystem", "axis_line", "check_axis", "check_same_axis",
+__all__ = ["AXIS_KINDS", "LINEAR", "ROTARY", "UnitSystem", "axis_entry", "axis_line", "check_axis", "check_same_axis",
            "render_unit", "unit_system"]
 
 #: Axis kinds, the default first.
@@ -157,6 +157,18 @@ def axis_line(axis: str) -> str | None:
         return None
     u = unit_system(axis)
     return f"axis: {axis} (angle {u.position}, velocity {u.velocity}, torque {u.force}, inertia {u.mass})"
+
+
+def axis_entry(axis: str) -> dict[str, str]:
+    """The ``axis_kind`` entry of an output document: ``{"axis_kind": axis}`` on a rotary axis,
+    nothing on a linear one (whose documents stay as they were).
+
+    Examples
+    --------
+    >>> axis_entry("rotary"), axis_entry("linear")
+    ({'axis_kind': 'rotary'}, {})
+    """
+    return {"axis_kind": axis} if axis != "linear" else {}
 
 
 def check_same_axis(model_axis: str, data_axis: str, model: str, data: str, what: str = "model") -> None:

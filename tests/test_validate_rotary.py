@@ -87,7 +87,7 @@ def test_rotary_validation_same_numbers_rotary_units(files, capsys):
     # the rows hold the same numbers
     assert [line.replace("[urad]", "[um]").split() for line in report_rot.splitlines()[2:]] == \
         [line.split() for line in report_lin.splitlines()[2:]]
-    assert "axis: rotary, two joints" in printed_rot and "inertia" in printed_rot and "kg m^2" in printed_rot
+    assert "axis: rotary (angle rad, velocity rad/s, torque N m, inertia kg m^2): two joints" in printed_rot
     assert "N m s/rad" in printed_rot and "axis:" not in printed_lin and " kg and damping" in printed_lin
 
 

@@ -95,9 +95,9 @@ def one_blas_thread() -> None:
     """Run BLAS on one thread unless the user chose otherwise (one of :data:`BLAS_THREAD_VARIABLES`).
 
     The fits' linear algebra is on tall, thin matrices (a 60,000 x 20 Jacobian), where a second
-    BLAS thread costs more than it gives: ``ident fit-gms --elements 10`` takes 14.0 s on one
-    thread against 26.6 s on two (2-core machine). Set before numpy loads; without effect when
-    numpy is already imported (``main`` called from Python).
+    BLAS thread costs more than it gives (benchmarks/RESULTS.md). Set before numpy loads, by
+    the console command only (``main()`` without ``argv``): a Python caller's process is left
+    as it is.
     """
     if "numpy" not in sys.modules and not any(os.environ.get(name) for name in BLAS_THREAD_VARIABLES):
         os.environ["OPENBLAS_NUM_THREADS"] = "1"
@@ -114,7 +114,8 @@ def main(argv: Sequence[str] | None = None) -> int:
     """
     import signal
 
-    one_blas_thread()
+    if argv is None:
+        one_blas_thread()
     received: list[int] = []
 
     def on_signal(signum: int, frame: object) -> None:

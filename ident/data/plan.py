@@ -59,6 +59,7 @@ from ident.data.generators import (
     smooth_profile,
 )
 from ident.errors import InputError
+from ident.units import axis_entry
 
 if TYPE_CHECKING:  # pragma: no cover
     from ident.models.plant import AxisPlant
@@ -212,7 +213,7 @@ class ExperimentPlan:
     def to_dict(self) -> dict[str, Any]:
         """JSON-ready summary: kind, settings, peaks and size (not the samples)."""
         return {"kind": self.kind, "settings": dict(self.settings), "peaks": self.peaks(),
-                "n_samples": int(len(self.time)), **({"axis_kind": self.axis} if self.axis != "linear" else {})}
+                "n_samples": int(len(self.time)), **axis_entry(self.axis)}
 
     def csv_text(self) -> str:
         """The plan file: ``#`` lines with the kind and each setting, then the four columns.

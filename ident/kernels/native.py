@@ -538,6 +538,8 @@ class KernelLibrary:
         unpacks = []
         outs = []
         for index, call in enumerate(calls):
+            if not 21 <= len(call) <= 26:
+                raise ValueError(f"calls[{index}] must hold the 21 to 26 arguments of simulate(); got {len(call)}")
             full: tuple[Any, ...] = (*call, *(None, None, None, None, 1.0)[len(call) - 21:])
             (fk, fp, fs, ck, cp, cs, ob, obs, mass, damping, u_max, Ts, substeps, r, v_ref, a_ref, u_ff, f_ext,
              y_noise, quantum, x0, rp, rs, lp, ls, command_scale) = full

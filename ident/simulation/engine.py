@@ -299,12 +299,14 @@ NOT_SELECTED: Any = _NotSelected()
 """What a :class:`ClosedLoopResponse` holds for a signal not selected; reading it raises AttributeError."""
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, eq=False)
 class ClosedLoopResponse:
     """Samples of a closed-loop run, one per controller sample (values at its start).
 
     A run simulated with ``signals=`` holds only those (and ``reference``,
-    ``reference_velocity``); reading another raises AttributeError with the reason.
+    ``reference_velocity``); reading another raises AttributeError with the reason (so does
+    ``dataclasses.replace`` or ``asdict`` of such a response). Responses compare by
+    identity (their arrays have no single truth value).
 
     Attributes
     ----------

@@ -18,7 +18,7 @@ import numpy as np
 
 from ident.errors import InputError
 from ident.models.plant import AxisPlant
-from ident.units import unit_system
+from ident.units import axis_line, unit_system
 from ident.validation.gains import DEFAULT_GAINS
 from ident.validation.references import (
     Reference,
@@ -439,9 +439,7 @@ def make_scenario(design: DesignModel, plant: AxisPlant, options: ScenarioOption
     else:
         notes = (f"design model: {_note(design)}", f"plant: {plant_note}")
     if design.axis != "linear":
-        u = unit_system(design.axis)
-        notes = (f"axis: {design.axis}, two joints tracing the reference in joint space (angle {u.position}, "
-                 f"torque {u.force}, inertia {u.mass})", *notes)
+        notes = (f"{axis_line(design.axis)}: two joints tracing the reference in joint space", *notes)
     notes += ((f"reference: {ref.kind}, {len(ref.reversals)} reversals evaluated, {ref.t[-1]:.1f} s at "
                f"{1 / options.sample_time:.0f} Hz"),)
     if summary is not None:

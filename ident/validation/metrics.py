@@ -9,7 +9,7 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import NDArray
 
-from ident.units import render_unit
+from ident.units import axis_entry, render_unit
 
 CHATTER_CUTOFF_HZ = 100.0
 """Corner of the high-pass part of the control signal that the chattering index measures."""
@@ -416,7 +416,7 @@ class RunMetrics:
             "glitch_per_revolution": list(self.glitch_per_revolution),
             # A percentage is the same on every axis kind (the unit table names only dimensional units).
             "units": {name: render_unit(unit, axis) for name, unit in METRIC_UNITS.items()},
-            **({"axis_kind": axis} if axis != "linear" else {}),
+            **axis_entry(axis),
         }
 
 

@@ -24,6 +24,7 @@ from ident.kernels.friction import STATIC
 from ident.modelfile import ModelFile, read_model
 from ident.models.plant import AxisPlant
 from ident.models.position import at_position
+from ident.units import axis_entry
 
 SIGNALS = ("position", "velocity", "acceleration", "force")
 UNITS = {"position": "m", "velocity": "m/s", "acceleration": "m/s^2", "force": "N"}
@@ -99,7 +100,7 @@ class ReplayResult:
         return {"relative_error_pct": dict(self.relative_error_pct), "nrmse": dict(self.nrmse),
                 "samples": [self.first, len(self.t)], "substeps": self.substeps, "integrator": self.integrator,
                 "source": dict(self.source), "units": self.units(),
-                **({"axis_kind": self.axis} if self.axis != "linear" else {})}
+                **axis_entry(self.axis)}
 
     def plot(self, ax: Any = None) -> Any:
         """Measured and simulated signals, one panel per signal (``ax``: a sequence of 4 axes)."""

@@ -31,7 +31,7 @@ from ident.control import registry
 from ident.errors import FitError, InputError
 from ident.simulation.batch import simulate_batch
 from ident.simulation.engine import ClosedLoopResponse
-from ident.units import render_unit, unit_system
+from ident.units import axis_entry, render_unit, unit_system
 from ident.validation.build import ScenarioOptions, ScenarioSetup, build_scenario
 from ident.validation.gains import DEFAULT_GAINS, gain_unit
 from ident.validation.monte_carlo import PlantDraws, check_count, draw_plants, plant_uncertainty, plants_per_batch
@@ -168,7 +168,7 @@ class TuneResult:
                 "limits": {"max_chattering": self.max_chattering, "force_limit": self.force_limit,
                            "units": {"max_chattering": n, "force_limit": n}},
                 "robust": self.robust, "search": self.search, "designs": len(self.designs),
-                **({"axis_kind": self.axis} if self.axis != "linear" else {})}
+                **axis_entry(self.axis)}
 
     def plot(self, ax: Any = None) -> Any:
         """Mean glitch against chattering of every design; feasible ones filled, tuned and default marked.
