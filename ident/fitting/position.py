@@ -557,10 +557,7 @@ def _periodic_estimate(data: _Passes, pitch: float, harmonics: tuple[int, ...], 
         dg = -(phase / pitch) * (coef[:h] * np.cos(phase) - coef[h:] * np.sin(phase))
         columns.append(data.demean(dg.sum(axis=1))[:, None])
     jac = np.concatenate(columns, axis=1)
-    inflation = _inflation(residual, data.group)
-    dof = max(len(y) - data.n_groups - jac.shape[1], 1)
-    sigma2 = float(np.dot(residual, residual)) / dof * inflation
-    cov = _honest_covariance(sigma2 * np.linalg.pinv(jac.T @ jac), jac, residual, data)
+    cov, inflation = _parameter_covariance(jac, residual, data)
     out = []
     for j, n in enumerate(harmonics):
         aj, bj = float(coef[j]), float(coef[h + j])
@@ -574,6 +571,16 @@ def _periodic_estimate(data: _Passes, pitch: float, harmonics: tuple[int, ...], 
                             amp / amp_se if amp_se > 0 else math.inf))
     pitch_se = float(math.sqrt(max(cov[-1, -1], 0.0))) if fit_pitch else None
     return pitch, pitch_se, tuple(out), residual, inflation
+
+
+def _parameter_covariance(jac: NDArray[np.float64], residual: NDArray[np.float64], data: _Passes
+                          ) -> tuple[NDArray[np.float64], float]:
+    """Covariance of the parameters of ``g`` (Jacobian ``jac`` of the pass-demeaned force) and the
+    residuals' correlation inflation: ``s^2 (J^T J)^-1``, inflated, raised to the jackknife's."""
+    inflation = _inflation(residual, data.group)
+    dof = max(len(residual) - data.n_groups - jac.shape[1], 1)
+    sigma2 = float(np.dot(residual, residual)) / dof * inflation
+    return _honest_covariance(sigma2 * np.linalg.pinv(jac.T @ jac), jac, residual, data), inflation
 
 
 def _honest_covariance(cov: NDArray[np.float64], jac: NDArray[np.float64], residual: NDArray[np.float64],
@@ -723,9 +730,7 @@ def plateau_covariance(
     data = _passes(dataset, position.passes)
     jac = data.demean(_sensitivity(force, data.x))
     residual = data.demean(data.force - position.force_function(data.x))
-    dof = max(len(residual) - data.n_groups - jac.shape[1], 1)
-    sigma2 = float(np.dot(residual, residual)) / dof * _inflation(residual, data.group)
-    cov = _honest_covariance(sigma2 * np.linalg.pinv(jac.T @ jac), jac, residual, data)
+    cov, _ = _parameter_covariance(jac, residual, data)
     t = np.asarray(dataset.time, dtype=float)
     x = np.asarray(dataset.position, dtype=float)
     rows = []
