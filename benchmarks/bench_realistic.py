@@ -104,7 +104,7 @@ def gms_nrmse(axis, static_fit, delay="none", lag="none", elements="4", seed=0) 
     rec_h = measured_friction(held.dataset, mass=axis.mass, position_force=g)
     fit = fit_gms(rec, static_fit.model, elements=elements if elements == "auto" else int(elements), compare=False,
                   held_out=[("held-out", rec_h)], delay=delay, lag=lag)
-    held = fit.validations["refined"][-1]
+    held = fit.validations[fit.stage][-1]
     t, truth = rec_h.time, rec_h.true_friction
     # The model is driven by the logged position: with a delay found, its prediction belongs to the
     # instants that position was taken, so the truth is compared there (the measured friction is
@@ -117,7 +117,9 @@ def gms_nrmse(axis, static_fit, delay="none", lag="none", elements="4", seed=0) 
     true_model = GMS.from_elements(axis.stiffnesses(), np.full(n_true, axis.F_s_pos / n_true), 1e7, axis.static_map())
     F_true = true_model.simulate_displacement(t, rec_h.position).force
     held_friction = fit.held_out[-1].friction
-    return {"gms": 100 * held.nrmse, "gms_true": 100 * nrmse(held.prediction, truth_at),
+    by_stage = {f"{stage}_true": 100 * nrmse(rows[-1].prediction, truth_at) for stage, rows in fit.validations.items()}
+    return {**by_stage, "stage": fit.stage, "check": "" if fit.stage_check is None else fit.stage_check.report(),
+            "gms": 100 * held.nrmse, "gms_true": 100 * nrmse(held.prediction, truth_at),
             "floor": 100 * nrmse(held_friction, truth_at), "elements": fit.model.n_elements,
             "true_model": 100 * nrmse(F_true, held_friction), "true_model_true": 100 * nrmse(F_true, truth_at),
             "delay": shift}
@@ -167,7 +169,9 @@ def main(argv: list[str] | None = None) -> int:
                       f"{r['delay'] * 1e3:.3g} ms): {r['gms']:.2f} % against the measured friction, "
                       f"{r['gms_true']:.2f} % against the true friction (measured against true: {r['floor']:.2f} %; "
                       f"the true model: "
-                      f"{r['true_model']:.2f} % against the measured, {r['true_model_true']:.2f} % against the true)")
+                      f"{r['true_model']:.2f} % against the measured, {r['true_model_true']:.2f} % against the true); "
+                      f"stage kept: {r['stage']} (knots {r.get('knots_true', float('nan')):.2f} %, refined "
+                      f"{r.get('refined_true', float('nan')):.2f} % against the true; {r['check']})")
                 sys.stdout.flush()
             for key in ("gms", "gms_true", "floor", "true_model", "true_model_true"):
                 row[key] = max(r[key] for r in runs)

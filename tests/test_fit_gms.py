@@ -290,13 +290,18 @@ def seed_fits():
     for seed in (0, 1, 2):
         rec = measured_friction(generate_presliding(seed=seed, **SHORT).dataset, mass=20.0)
         held = measured_friction(generate_presliding(seed=100 + seed, **HELD_OUT).dataset, mass=20.0)
-        fits.append(fit_gms(rec, Stribeck(), elements=4, held_out=[("held-out", held)], compare=(seed == 0)))
+        fits.append(fit_gms(rec, Stribeck(), elements=4, held_out=[("held-out", held)], compare=(seed == 0),
+                            check_stage=True))
     return fits
 
 
 def test_refined_gms_recovers_the_truth_over_seeds(seed_fits) -> None:
     for fit in seed_fits:
         assert not any("not uniform" in w for w in fit.warnings)
+        # The left-out branches confirm the refinement on a record whose only error is noise.
+        check = fit.stage_check
+        print(check.report())
+        assert fit.stage == "refined" and check.refined_rmse < check.knots_rmse
         m = fit.model
         k_err = np.abs(np.array(m.k) / TRUE.k - 1)
         W_err = np.abs(np.array(m.W) / np.array(TRUE.W) - 1)
@@ -311,6 +316,60 @@ def test_refined_gms_recovers_the_truth_over_seeds(seed_fits) -> None:
         # The refinement improves on the knots stage, which is already near (it is the start).
         assert fit.validations["refined"][0].nrmse < fit.validations["knots"][0].nrmse
         assert vc_rms_pct(fit.knots_model) < 1.0
+
+
+def test_stage_check_keeps_the_start_when_the_refinement_only_fits_what_is_not_friction() -> None:
+    # Start at the truth on a record whose friction carries a random offset per branch (a
+    # disturbance no GMS reproduces): refining moves away from the truth to fit the offsets of
+    # the branches it sees, which says nothing of the branches left out, so the check must keep
+    # the start. With the start perturbed and no offsets, it must keep the refinement.
+    from dataclasses import replace
+
+    from ident.fitting.gms.record import default_weights, left_out_split
+    from ident.fitting.gms.refinement import check_stages
+
+    exp = generate_presliding(seed=4, **SHORT)
+    rec = measured_friction(exp.dataset, mass=20.0)
+    rev = find_reversals(rec.time, rec.position)
+    fit_w, left_w = left_out_split(default_weights(rec, rev), rev)
+    assert 0.1 < left_w.sum() / len(left_w) < 0.35 and not np.any(fit_w * left_w)
+    truth = TRUE
+    F = truth.simulate_displacement(rec.time, rec.position).force
+    offsets = np.random.default_rng(0).normal(0.0, 0.3, len(rev.branches))
+    disturbed = F.copy()
+    for j, b in enumerate(rev.branches):
+        disturbed[b.start + 1:b.stop + 1] += offsets[j]
+    noisy = FrictionRecord(rec.time, rec.position, disturbed, rec.velocity, 20.0, 0.0, rec.cutoff_hz)
+    check = check_stages(truth, noisy, fit_w, left_w)
+    print(check.report())
+    assert check is not None and check.stage == "knots"
+    clean = FrictionRecord(rec.time, rec.position, F, rec.velocity, 20.0, 0.0, rec.cutoff_hz)
+    start = replace(TRUE, k=tuple(1.3 * np.asarray(TRUE.k)))
+    check = check_stages(start, clean, fit_w, left_w)
+    print(check.report())
+    assert check is not None and check.stage == "refined"
+
+
+def test_level_shift_of_a_direction_dependent_map_is_recovered() -> None:
+    # Truth: the test GMS on a direction-dependent map. Given that map with both directions'
+    # friction shifted by -0.08 N (the positive levels down, the negative magnitudes up: what
+    # a constant-velocity fit leaves when its position force is slightly off), the search
+    # finds +0.08 N back from the pre-sliding record; a symmetric map is left alone.
+    from dataclasses import replace
+
+    from ident.fitting.gms.refinement import fit_level_shift, shifted_levels
+
+    exp = generate_presliding(seed=5, **SHORT)
+    rec = measured_friction(exp.dataset, mass=20.0)
+    sides = AsymmetricStribeck(Stribeck(F_c=22.0, F_s=27.0), Stribeck(F_c=19.0, F_s=24.0))
+    truth = replace(TRUE, static=sides)
+    F = truth.simulate_displacement(rec.time, rec.position).force
+    F = F + np.random.default_rng(1).normal(0.0, 0.05, len(F))
+    noisy = FrictionRecord(rec.time, rec.position, F, rec.velocity, 20.0, 0.0, rec.cutoff_hz)
+    found = fit_level_shift(replace(truth, static=shifted_levels(sides, -0.08)), noisy)
+    print(f"shift found {found:+.4f} N (truth +0.08)")
+    assert abs(found - 0.08) < 0.01
+    assert fit_level_shift(TRUE, noisy) == 0.0
 
 
 def test_comparison_table_ranks_gms_first(seed_fits) -> None:

@@ -239,3 +239,49 @@ def default_weights(record: FrictionRecord, reversals: Reversals) -> NDArray[np.
             j += 1
     return w
 
+
+
+#: Every ``LEFT_OUT_EVERY``-th branch (counting from the middle one of each group) is left out
+#: of the check refinement of :func:`~ident.fitting.gms.fit.fit_gms` (a fifth of the record).
+LEFT_OUT_EVERY = 5
+
+
+def left_out_split(weights: NDArray[np.float64], reversals: Reversals, every: int = LEFT_OUT_EVERY
+                   ) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+    """Split the time-domain weights into a part to fit and a left-out part, branch by branch.
+
+    Branch ``j`` (between two turning points) goes to the left-out part when
+    ``j % every == every // 2``: the left-out samples are spread over the record (small and
+    large excursions, both directions, the gross sliding) rather than one block of it. The
+    model is still run over the whole record; only the residual rows are split.
+
+    Parameters
+    ----------
+    weights : ndarray
+        Time-domain weights (:func:`default_weights`).
+    reversals : Reversals
+        The record's branches.
+    every : int
+        One branch in ``every`` is left out.
+
+    Returns
+    -------
+    fit, left_out : ndarray
+        The weights with the left-out samples at 0, and the weights of the left-out samples
+        only (zero elsewhere); ``left_out`` is all zero with fewer than ``every`` branches.
+
+    Examples
+    --------
+    >>> from ident.fitting.reversals import find_reversals
+    >>> t = np.linspace(0, 10, 10001); x = 1e-5 * np.sin(np.pi * t)
+    >>> fit, out = left_out_split(np.ones(len(t)), find_reversals(t, x))
+    >>> bool(np.all(fit + out == 1.0)), round(float(out.mean()), 1)
+    (True, 0.2)
+    """
+    left = np.zeros(len(weights))
+    if len(reversals.branches) >= every:
+        for j, b in enumerate(reversals.branches):
+            if j % every == every // 2:
+                left[b.start + 1:b.stop + 1] = 1.0  # the origin sample belongs to the branch before
+    out = np.asarray(weights, dtype=float) * left
+    return np.asarray(weights, dtype=float) - out, out

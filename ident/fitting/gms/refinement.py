@@ -30,6 +30,7 @@ from __future__ import annotations
 import math
 from collections.abc import Callable
 from dataclasses import dataclass, replace
+from typing import Any
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -41,7 +42,7 @@ from ident.fitting.gms.record import FrictionRecord
 from ident.fitting.lsq import covariance_from_jacobian
 from ident.fitting.results import ParameterEstimate
 from ident.models.dynamic import GMS, GMS_PARAMETERS
-from ident.models.static import CoulombViscous
+from ident.models.static import AsymmetricStribeck, CoulombViscous
 
 #: Bounds of the attraction parameter searched by :func:`fit_attraction` [N/s].
 C_BOUNDS = (1.0, 1e7)
@@ -141,6 +142,71 @@ def fit_attraction(
     return AttractionFit(10.0**best, bool(identifiable), bool(at_bound),
                          tuple((float(10.0**g), float(c)) for g, c in zip(grid, costs)))
 
+
+
+#: Largest level shift searched by :func:`fit_level_shift`, as a fraction of the mean static level.
+SHIFT_BOUND = 0.02
+
+
+def shifted_levels(static: Any, shift: float) -> Any:
+    """A direction-dependent map with its friction shifted by ``shift`` [N] in both directions.
+
+    The positive side's ``F_c`` and ``F_s`` rise by ``shift``, the negative side's magnitudes
+    fall by it: the one combination of the two directions' levels that a constant-velocity
+    fit does not separate from its position force (the plateaus of both directions move
+    alike) and that the pre-sliding loops show as a shift of every branch.
+
+    Parameters
+    ----------
+    static : AsymmetricStribeck
+        The direction-dependent map.
+    shift : float
+        Shift of the friction [N] (positive: towards the positive direction's level).
+
+    Returns
+    -------
+    AsymmetricStribeck
+    """
+    return AsymmetricStribeck(replace(static.positive, F_c=static.positive.F_c + shift,
+                                      F_s=static.positive.F_s + shift),
+                              replace(static.negative, F_c=static.negative.F_c - shift,
+                                      F_s=static.negative.F_s - shift))
+
+
+def fit_level_shift(model: GMS, record: FrictionRecord, weights: ArrayLike | None = None) -> float:
+    """The level shift [N] of a direction-dependent map minimising the time-domain residual.
+
+    Bounded Brent search on ``shift`` within ``SHIFT_BOUND`` of the mean static level,
+    the elements and ``C`` fixed (:func:`shifted_levels`); 0 for a symmetric map. The
+    constant-velocity fit leaves this one combination of the two directions' levels to
+    its position force; the pre-sliding record's branches fix it.
+
+    Parameters
+    ----------
+    model : GMS
+        The knots-stage model (elements, C, the static map to shift).
+    record : FrictionRecord
+        The fit record.
+    weights : array_like, optional
+        Per-sample weights (default 1).
+
+    Returns
+    -------
+    float
+        The shift [N] (0 when no shift lowers the cost, or the map is symmetric).
+    """
+    from scipy.optimize import minimize_scalar
+
+    if not isinstance(model.static, AsymmetricStribeck):
+        return 0.0
+    w = np.ones(record.n_samples) if weights is None else np.asarray(weights, dtype=float)
+    bound = SHIFT_BOUND * 0.5 * (model.static.positive.F_s + model.static.negative.F_s)
+
+    def cost(b: float) -> float:
+        return _cost(replace(model, static=shifted_levels(model.static, b)), record, w)
+
+    res = minimize_scalar(cost, bounds=(-bound, bound), method="bounded", options={"xatol": 1e-4 * bound})
+    return float(res.x) if res.fun < cost(0.0) else 0.0
 
 
 @dataclass(frozen=True)
@@ -351,3 +417,73 @@ def _element_estimates(pm: PatternModel, th: NDArray[np.float64], cov: NDArray[n
         corr = tuple(tuple(round(float(v), 6) for v in row) for row in np.clip(sub / np.outer(scale, scale), -1, 1))
     return tuple(out), corr
 
+
+
+@dataclass(frozen=True)
+class StageCheck:
+    """Which stage predicts the part of the fit record left out of a check refinement
+    (``fit_gms(..., check_stage=True)``).
+
+    The refinement is run once more with one branch in five left out
+    (:func:`~ident.fitting.gms.record.left_out_split`); the knots-stage model and that check
+    refinement are then scored on the left-out samples. The refined model is kept when the
+    check refinement predicts them better, the knots-stage model otherwise (the refinement
+    then fits the record's noise, drift or artifacts rather than the friction).
+
+    Attributes
+    ----------
+    stage : {"knots", "refined"}
+        The stage kept.
+    left_out_samples : int
+        Samples left out of the check refinement.
+    knots_rmse, refined_rmse : float
+        RMS friction error on the left-out samples of the knots-stage model and of the
+        check refinement [N].
+    """
+
+    stage: str
+    left_out_samples: int
+    knots_rmse: float
+    refined_rmse: float
+
+    def report(self, force_unit: str = "N") -> str:
+        """One line: the two left-out errors and the stage kept."""
+        return (f"stage check on {self.left_out_samples} left-out samples (one branch in five): knots "
+                f"{self.knots_rmse:.4g} {force_unit}, refined without them {self.refined_rmse:.4g} {force_unit} "
+                f"RMS -> {self.stage} kept")
+
+    def to_dict(self) -> dict[str, float | int | str]:
+        """JSON-ready summary."""
+        return {"stage": self.stage, "left_out_samples": self.left_out_samples, "knots_rmse": self.knots_rmse,
+                "refined_rmse": self.refined_rmse}
+
+
+def check_stages(model: GMS, record: FrictionRecord, fit_weights: ArrayLike, left_out: ArrayLike,
+                 fit_sum_W: bool = False, fit_C: bool = True) -> StageCheck | None:
+    """Refine on ``fit_weights`` from ``model`` and compare it with ``model`` on ``left_out``.
+
+    Parameters
+    ----------
+    model : GMS
+        The knots-stage model (the refinement's start).
+    record : FrictionRecord
+        The fit record.
+    fit_weights, left_out : array_like
+        Weights of the rows refined on and of the rows scored
+        (:func:`~ident.fitting.gms.record.left_out_split`).
+    fit_sum_W, fit_C : bool
+        As :func:`refine_gms`.
+
+    Returns
+    -------
+    StageCheck or None
+        None when nothing is left out.
+    """
+    out = np.asarray(left_out, dtype=float)
+    n = int(np.count_nonzero(out))
+    if n == 0:
+        return None
+    check = refine_gms(model, record, fit_weights, fit_sum_W=fit_sum_W, fit_C=fit_C).model
+    knots_rmse = math.sqrt(_cost(model, record, out) / float(out.sum()))
+    refined_rmse = math.sqrt(_cost(check, record, out) / float(out.sum()))
+    return StageCheck("refined" if refined_rmse < knots_rmse else "knots", n, knots_rmse, refined_rmse)
