@@ -118,7 +118,7 @@ def gms_nrmse(axis, static_fit, delay="none", lag="none", elements="4", seed=0) 
     F_true = true_model.simulate_displacement(t, rec_h.position).force
     held_friction = fit.held_out[-1].friction
     by_stage = {f"{stage}_true": 100 * nrmse(rows[-1].prediction, truth_at) for stage, rows in fit.validations.items()}
-    return {**by_stage, "stage": fit.stage, "check": "" if fit.stage_check is None else fit.stage_check.report(),
+    return {**by_stage, "stage": fit.stage,
             "gms": 100 * held.nrmse, "gms_true": 100 * nrmse(held.prediction, truth_at),
             "floor": 100 * nrmse(held_friction, truth_at), "elements": fit.model.n_elements,
             "true_model": 100 * nrmse(F_true, held_friction), "true_model_true": 100 * nrmse(F_true, truth_at),
@@ -171,7 +171,7 @@ def main(argv: list[str] | None = None) -> int:
                       f"the true model: "
                       f"{r['true_model']:.2f} % against the measured, {r['true_model_true']:.2f} % against the true); "
                       f"stage kept: {r['stage']} (knots {r.get('knots_true', float('nan')):.2f} %, refined "
-                      f"{r.get('refined_true', float('nan')):.2f} % against the true; {r['check']})")
+                      f"{r.get('refined_true', float('nan')):.2f} % against the true)")
                 sys.stdout.flush()
             for key in ("gms", "gms_true", "floor", "true_model", "true_model_true"):
                 row[key] = max(r[key] for r in runs)

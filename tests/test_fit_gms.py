@@ -290,18 +290,14 @@ def seed_fits():
     for seed in (0, 1, 2):
         rec = measured_friction(generate_presliding(seed=seed, **SHORT).dataset, mass=20.0)
         held = measured_friction(generate_presliding(seed=100 + seed, **HELD_OUT).dataset, mass=20.0)
-        fits.append(fit_gms(rec, Stribeck(), elements=4, held_out=[("held-out", held)], compare=(seed == 0),
-                            check_stage=True))
+        fits.append(fit_gms(rec, Stribeck(), elements=4, held_out=[("held-out", held)], compare=(seed == 0)))
     return fits
 
 
 def test_refined_gms_recovers_the_truth_over_seeds(seed_fits) -> None:
     for fit in seed_fits:
         assert not any("not uniform" in w for w in fit.warnings)
-        # The left-out branches confirm the refinement on a record whose only error is noise.
-        check = fit.stage_check
-        print(check.report())
-        assert fit.stage == "refined" and check.refined_rmse < check.knots_rmse
+        assert fit.stage == "refined"
         m = fit.model
         k_err = np.abs(np.array(m.k) / TRUE.k - 1)
         W_err = np.abs(np.array(m.W) / np.array(TRUE.W) - 1)
@@ -316,38 +312,6 @@ def test_refined_gms_recovers_the_truth_over_seeds(seed_fits) -> None:
         # The refinement improves on the knots stage, which is already near (it is the start).
         assert fit.validations["refined"][0].nrmse < fit.validations["knots"][0].nrmse
         assert vc_rms_pct(fit.knots_model) < 1.0
-
-
-def test_stage_check_keeps_the_start_when_the_refinement_only_fits_what_is_not_friction() -> None:
-    # Start at the truth on a record whose friction carries a random offset per branch (a
-    # disturbance no GMS reproduces): refining moves away from the truth to fit the offsets of
-    # the branches it sees, which says nothing of the branches left out, so the check must keep
-    # the start. With the start perturbed and no offsets, it must keep the refinement.
-    from dataclasses import replace
-
-    from ident.fitting.gms.record import default_weights, left_out_split
-    from ident.fitting.gms.refinement import check_stages
-
-    exp = generate_presliding(seed=4, **SHORT)
-    rec = measured_friction(exp.dataset, mass=20.0)
-    rev = find_reversals(rec.time, rec.position)
-    fit_w, left_w = left_out_split(default_weights(rec, rev), rev)
-    assert 0.1 < left_w.sum() / len(left_w) < 0.35 and not np.any(fit_w * left_w)
-    truth = TRUE
-    F = truth.simulate_displacement(rec.time, rec.position).force
-    offsets = np.random.default_rng(0).normal(0.0, 0.3, len(rev.branches))
-    disturbed = F.copy()
-    for j, b in enumerate(rev.branches):
-        disturbed[b.start + 1:b.stop + 1] += offsets[j]
-    noisy = FrictionRecord(rec.time, rec.position, disturbed, rec.velocity, 20.0, 0.0, rec.cutoff_hz)
-    check = check_stages(truth, noisy, fit_w, left_w)
-    print(check.report())
-    assert check is not None and check.stage == "knots"
-    clean = FrictionRecord(rec.time, rec.position, F, rec.velocity, 20.0, 0.0, rec.cutoff_hz)
-    start = replace(TRUE, k=tuple(1.3 * np.asarray(TRUE.k)))
-    check = check_stages(start, clean, fit_w, left_w)
-    print(check.report())
-    assert check is not None and check.stage == "refined"
 
 
 def test_level_shift_of_a_direction_dependent_map_is_recovered() -> None:

@@ -17,8 +17,8 @@ from ident.data.delay import (
 )
 from ident.errors import InputError
 from ident.fitting.gms.prediction import Validation, validate_model
-from ident.fitting.gms.record import FrictionRecord, default_weights, drive_corrected, left_out_split
-from ident.fitting.gms.refinement import check_stages, fit_attraction, fit_level_shift, refine_gms, shifted_levels
+from ident.fitting.gms.record import FrictionRecord, default_weights, drive_corrected
+from ident.fitting.gms.refinement import fit_attraction, fit_level_shift, refine_gms, shifted_levels
 from ident.fitting.gms.result import GMSFit
 from ident.fitting.reversals import find_reversals
 from ident.fitting.virgin import (
@@ -59,7 +59,6 @@ def fit_gms(
     progress: Callable[[str], None] | None = None,
     delay: str | float = "none",
     lag: str | float = "none",
-    check_stage: bool = False,
     shift_levels: bool = True,
 ) -> GMSFit:
     """Identify a GMS from a record (module docstring), validate it, compare with LuGre/Dahl/static.
@@ -92,12 +91,6 @@ def fit_gms(
         as logged, a number undoes that value, ``"auto"`` estimates it
         (:func:`estimate_gms_drive`). The fit record and the held-out records are then
         fitted with the force that acted.
-    check_stage : bool
-        Keep the refined model only if a refinement without one branch in five predicts
-        those branches better than the knots-stage model does
-        (:class:`~ident.fitting.gms.refinement.StageCheck`; no held-out record needed,
-        one more refinement). Off by default: on the realistic axis the left-out branches
-        favoured the wrong stage on one seed in three (benchmarks/RESULTS.md).
     shift_levels : bool
         With a direction-dependent static map, fit one level shift [N] of both directions'
         friction (the positive side's ``F_c`` and ``F_s`` up, the negative side's down:
@@ -227,17 +220,6 @@ def fit_gms(
         C_row = next(p for p in refinement.parameters if p.name == "C")
         if C_row.note == "at its bound":
             warnings.append(f"the refined C is at its bound ({C_row.value:.3g} N/s)")
-    stage_check = None
-    if refinement is not None and check_stage:
-        say("  stage check: refinement without one branch in five, scored on them")
-        fit_w, left_w = left_out_split(weights, reversals)
-        stage_check = check_stages(knots_model, record, fit_w, left_w, fit_sum_W=fit_sum_W,
-                                   fit_C=attraction.identifiable)
-        if stage_check is not None:
-            say(f"  {stage_check.report()}")
-            if stage_check.stage == "knots":
-                warnings.append("the refinement does not predict the branches left out of it better than the knots "
-                                "stage (it fits the record's noise or artifacts): the knots-stage model is kept")
     stages: dict[str, GMS] = {"knots": knots_model}
     if refinement is not None:
         stages["refined"] = refinement.model
@@ -251,13 +233,11 @@ def fit_gms(
         from ident.fitting.dynamic import compare_models
 
         say("  LuGre and Dahl fits for the comparison")
-        kept = stages["knots"] if stage_check is not None and stage_check.stage == "knots" else stages[
-            "refined" if "refined" in stages else "knots"]
-        comparison = compare_models(kept, static, record, weights, held_out,
+        comparison = compare_models(stages.get("refined", knots_model), static, record, weights, held_out,
                                     sigma_0_start=float(knots.slopes[0]), progress=progress)
     return GMSFit(record, reversals, estimates, raw, pooled, selection, knots, attraction, knots_model, refinement,
                   weights, validations, comparison, tuple(rec for _, rec in held_out), tuple(warnings), drive,
-                  stage_check, shift)
+                  shift)
 
 
 #: Rounds of (knots-stage fit, delay and lag estimate) in :func:`estimate_gms_drive`.

@@ -10,7 +10,7 @@ from numpy.typing import NDArray
 
 from ident.fitting.gms.prediction import Validation
 from ident.fitting.gms.record import FrictionRecord
-from ident.fitting.gms.refinement import AttractionFit, Refinement, StageCheck
+from ident.fitting.gms.refinement import AttractionFit, Refinement
 from ident.fitting.results import ParameterEstimate
 from ident.fitting.reversals import Reversals
 from ident.fitting.virgin import (
@@ -58,9 +58,6 @@ class GMSFit:
         What the user should know.
     drive : DriveEstimate or None
         Delay and lag undone before the fit (None: the force as logged).
-    stage_check : StageCheck or None
-        The left-out check that chose between the stages (None: not run, the refined model
-        is kept).
     level_shift : float
         Shift of the direction-dependent static map's friction found on this record [N]
         (0: the static model as given).
@@ -82,15 +79,12 @@ class GMSFit:
     held_out: tuple[FrictionRecord, ...] = field(default=(), repr=False)
     warnings: tuple[str, ...] = ()
     drive: Any = None
-    stage_check: StageCheck | None = None
     level_shift: float = 0.0
 
     @property
     def stage(self) -> str:
         """The stage whose model is kept: ``knots`` or ``refined``."""
-        if self.refinement is None or (self.stage_check is not None and self.stage_check.stage == "knots"):
-            return "knots"
-        return "refined"
+        return "knots" if self.refinement is None else "refined"
 
     @property
     def axis(self) -> str:
@@ -99,8 +93,8 @@ class GMSFit:
 
     @property
     def model(self) -> GMS:
-        """The identified GMS (refined when available and the stage check keeps it)."""
-        return self.refinement.model if self.stage == "refined" and self.refinement is not None else self.knots_model
+        """The identified GMS (refined when available)."""
+        return self.refinement.model if self.refinement is not None else self.knots_model
 
     def parameters(self) -> tuple[ParameterEstimate, ...]:
         """k_i, W_i, alpha_i, C with standard errors where they can be had (units of the record's axis kind)."""
@@ -109,7 +103,7 @@ class GMSFit:
         return on_axis(self._parameters(), self.axis)
 
     def _parameters(self) -> tuple[ParameterEstimate, ...]:
-        if self.refinement is not None and self.stage == "refined":
+        if self.refinement is not None:
             return self.refinement.parameters
         m = self.knots_model
         note = "knots fit only: no standard error"
@@ -155,8 +149,6 @@ class GMSFit:
                          f"evaluations over {r.outer_iterations} stage(s) (pattern changes {list(r.pattern_changes)}); "
                          f"standard errors x "
                          f"{r.stderr_inflation:.2f} for residual autocorrelation")
-        if self.stage_check is not None:
-            lines.append(self.stage_check.report(N))
         lines.append(f"[[GMS parameters]] N = {m.n_elements}, sum W = {sum(m.W):.5g} {N}")
         lines.append(parameter_table(self.parameters()))
         lines.append("[[validation]] NRMSE of the friction prediction (driven by the measured displacement)")
@@ -199,8 +191,6 @@ class GMSFit:
             out["refinement"] = {"cost_start": r.cost_start, "cost": r.cost, "outer_iterations": r.outer_iterations,
                                  "evaluations": r.evaluations,
                                  "pattern_changes": list(r.pattern_changes), "stderr_inflation": r.stderr_inflation}
-        if self.stage_check is not None:
-            out["stage_check"] = self.stage_check.to_dict()
         out["stage"] = self.stage
         out["level_shift"] = self.level_shift
         if self.comparison is not None:
