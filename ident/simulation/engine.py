@@ -462,11 +462,7 @@ def simulate_closed_loop(
     call = _prepare(plant, controller, reference, sample_time, substeps, reference_velocity, reference_acceleration,
                     feedforward_force, external_force, position_noise, encoder_resolution, x0, observer_bandwidth_hz,
                     repetitive, loop, command_scale, backend, signals)
-    lib = None if backend == "python" else native.load(required=backend == "c")
-    if lib is not None:
-        # One C call: t, the default feedforward signals (numpy.gradient, same numbers) and the loop.
-        return call.response(lib.simulate_many([call.args], outputs=[call.outputs])[0])
-    return call.run_python()
+    return _run_calls([call], backend)[0]
 
 
 @dataclass(frozen=True)
@@ -592,7 +588,13 @@ def simulate_interleaved(runs: Sequence[Mapping[str, Any]], backend: str = "auto
     >>> all(np.array_equal(a.position, simulate_closed_loop(**b).position) for a, b in zip(together, runs))
     True
     """
-    calls = [_prepare(**{"backend": backend, **_DEFAULTS, **run}) for run in runs]
+    return _run_calls([_prepare(**{"backend": backend, **_DEFAULTS, **run}) for run in runs], backend, out)
+
+
+def _run_calls(calls: Sequence[_Call], backend: str, out: Sequence[NDArray[np.float64]] | None = None
+               ) -> list[ClosedLoopResponse]:
+    """Checked runs on the compiled loop, up to :data:`~ident.kernels.native.MAX_LANES` at a time (one C
+    call each: t, the default feedforward signals and the loop), or one by one on the Python reference."""
     lib = None if backend == "python" else native.load(required=backend == "c")
     if lib is None:
         return [call.run_python() for call in calls]
