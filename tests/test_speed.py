@@ -16,15 +16,8 @@ import numpy as np
 import pytest
 from scipy import signal
 
-from ident.validation.metrics import (
-    SMALL_PRODUCT,
-    butter_lowpass_sos,
-    chattering_index,
-    chattering_indices,
-    contour_error,
-    sos_filter,
-    sos_filtfilt,
-)
+from ident.data.filters import SMALL_PRODUCT, butter_lowpass_sos, sos_filter, sos_filtfilt
+from ident.validation.metrics import chattering_index, chattering_indices, contour_error
 from ident.validation.plots import minmax_indices, plain_log_labels
 from ident.validation.references import _crossings, circle_reference
 
