@@ -712,7 +712,8 @@ def test_derivatives_is_the_default_preprocessing() -> None:
 
 
 def test_preprocessing_expresses_the_inverse_dynamics_and_gms_settings() -> None:
-    """The filter-differentiate-trim-decimate chain written out with scipy gives the same floats."""
+    """The filter-differentiate-trim-decimate chain written out with scipy gives the same numbers (to
+    rounding: the product filters in second-order sections, scipy's filtfilt in (b, a) form)."""
     from scipy.signal import butter, decimate, filtfilt
 
     from ident.data import Preprocessing
@@ -733,12 +734,15 @@ def test_preprocessing_expresses_the_inverse_dynamics_and_gms_settings() -> None
     p = Preprocessing(cutoff_hz=fc, padlen=None, border=None, decimation=None).apply(t, x, f)
     d = p.decimated()
     assert (p.border, p.decimation, d.time.size) == (50, 10, 390)
-    assert np.array_equal(p.velocity, vel[keep]) and np.array_equal(p.acceleration, acc[keep])
-    assert np.array_equal(d.force, cols[:, 0]) and np.array_equal(d.acceleration, cols[:, 1])
-    assert np.array_equal(d.velocity, cols[:, 2]) and np.array_equal(d.time, t[keep][::q])
+    def same(ours: np.ndarray, theirs: np.ndarray) -> bool:
+        return bool(np.abs(ours - theirs).max() <= 1e-10 * np.abs(theirs).max())
+
+    assert same(p.velocity, vel[keep]) and same(p.acceleration, acc[keep])
+    assert same(d.force, cols[:, 0]) and same(d.acceleration, cols[:, 1])
+    assert same(d.velocity, cols[:, 2]) and np.array_equal(d.time, t[keep][::q])
     g = Preprocessing(cutoff_hz=80.0, filter_force=True).apply(t, x, f)
     b, a = butter(4, 80.0 / (0.5 * fs))
-    assert np.array_equal(g.force, filtfilt(b, a, f, padlen=30))
+    assert same(g.force, filtfilt(b, a, f, padlen=30))
     with pytest.raises(InputError, match=r"'cutoff_hz' parameter must be in \(0, 500"):
         Preprocessing(cutoff_hz=600.0).apply(t, x)
     for bad in ({"order": 0}, {"method": "savgol"}, {"cutoff_hz": -1.0}, {"decimation": 0}, {"border": -2}):

@@ -31,6 +31,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from ident.data.filters import first_order_filter
 from ident.errors import InputError
 
 __all__ = [
@@ -159,13 +160,10 @@ def first_order_lag(values: ArrayLike, lag: float, sample_time: float) -> NDArra
     u = np.asarray(values, dtype=np.float64)
     if lag <= 0.0 or u.size == 0:
         return u.copy()
-    from scipy.signal import lfilter
-
     a = math.exp(-sample_time / lag)
     beta = lag / sample_time * (1.0 - a)
     # F at the interval starts: F[n] = a F[n-1] + (1 - a) u[n-1], F[0] = u[0].
-    start, _ = lfilter([0.0, 1.0 - a], [1.0, -a], u, zi=np.array([a * u[0]]))
-    start = np.asarray(start, dtype=np.float64)
+    start = first_order_filter((0.0, 1.0 - a), -a, u, a * u[0])
     return u - beta * (u - start)
 
 

@@ -9,7 +9,7 @@ over samples in Python and without importing ``scipy.signal`` (about a second of
 from __future__ import annotations
 
 import numpy as np
-from numpy.typing import NDArray
+from numpy.typing import ArrayLike, NDArray
 
 BLOCK = 32
 """Samples per block of :func:`sos_filter` (the length of its small Toeplitz products)."""
@@ -37,6 +37,25 @@ def _product(a: NDArray[np.float64], b: NDArray[np.float64], out: NDArray[np.flo
     return out
 
 
+def _lowpass_sos(poles: NDArray[np.complex128], gain: float, cutoff: float) -> NDArray[np.float64]:
+    """Second-order sections of the all-pole analog low-pass prototype (``poles``, ``gain``, corner
+    1 rad/s) at ``cutoff`` (a fraction of Nyquist): pre-warped corner, bilinear transform (fs = 2)
+    and scipy's ``zpk2sos`` layout (the gain in the first section, the poles nearest the unit
+    circle in the last one, all zeros at z = -1)."""
+    warped = 4.0 * np.tan(np.pi * cutoff / 2.0)
+    p = poles * warped
+    z_poles = (4.0 + p) / (4.0 - p)
+    k = float(np.real(gain * warped ** len(p) / np.prod(4.0 - p)))
+    upper = z_poles[z_poles.imag > 0]
+    real = np.sort(z_poles[np.abs(z_poles.imag) <= 0].real)
+    sections = [[1.0, 2.0, 1.0, 1.0, -2.0 * q.real, abs(q) ** 2] for q in upper]
+    if real.size:
+        sections.append([1.0, 1.0, 0.0, 1.0, -real[0], 0.0])
+    sos = np.array(sorted(sections, key=lambda s: s[5] if s[2] else abs(s[4]) ** 2), dtype=float)
+    sos[0, :3] *= k
+    return sos
+
+
 def butter_lowpass_sos(order: int, cutoff: float) -> NDArray[np.float64]:
     """Second-order sections of a digital Butterworth low-pass (``scipy.signal.butter(..., output="sos")``).
 
@@ -45,7 +64,7 @@ def butter_lowpass_sos(order: int, cutoff: float) -> NDArray[np.float64]:
     order : int
         Filter order (even or odd) [-].
     cutoff : float
-        Corner frequency as a fraction of the Nyquist frequency, in (0, 1) [-].
+        Corner (-3 dB) frequency as a fraction of the Nyquist frequency, in (0, 1) [-].
 
     Returns
     -------
@@ -59,19 +78,45 @@ def butter_lowpass_sos(order: int, cutoff: float) -> NDArray[np.float64]:
     >>> butter_lowpass_sos(2, 0.5).round(4).tolist()
     [[0.2929, 0.5858, 0.2929, 1.0, -0.0, 0.1716]]
     """
-    # Analog prototype poles, pre-warped corner, bilinear transform (fs = 2 as in scipy).
     k = np.arange(-order + 1, order, 2)
-    poles = -np.exp(1j * np.pi * k / (2 * order)) * (4.0 * np.tan(np.pi * cutoff / 2.0))
-    z_poles = (4.0 + poles) / (4.0 - poles)
-    gain = float(np.real(np.prod(-poles) / np.prod(4.0 - poles)))
-    upper = z_poles[z_poles.imag > 0]
-    real = np.sort(z_poles[np.abs(z_poles.imag) <= 0].real)
-    sections = [[1.0, 2.0, 1.0, 1.0, -2.0 * p.real, abs(p) ** 2] for p in upper]
-    if real.size:
-        sections.append([1.0, 1.0, 0.0, 1.0, -real[0], 0.0])
-    sos = np.array(sorted(sections, key=lambda s: s[5] if s[2] else abs(s[4]) ** 2), dtype=float)
-    sos[0, :3] *= gain
-    return sos
+    return _lowpass_sos(-np.exp(1j * np.pi * k / (2 * order)), 1.0, cutoff)
+
+
+def cheby1_lowpass_sos(order: int, ripple_db: float, cutoff: float) -> NDArray[np.float64]:
+    """Sections of a digital Chebyshev type I low-pass (``scipy.signal.cheby1(..., output="sos")``).
+
+    Parameters
+    ----------
+    order : int
+        Filter order (even or odd) [-].
+    ripple_db : float
+        Peak-to-peak ripple in the pass band, > 0 [dB].
+    cutoff : float
+        Pass-band edge (where the gain first falls below the ripple band) as a fraction of
+        the Nyquist frequency, in (0, 1) [-].
+
+    Returns
+    -------
+    ndarray, shape (ceil(order / 2), 6)
+        Rows ``[b0, b1, b2, 1, a1, a2]`` in scipy's order (see :func:`butter_lowpass_sos`).
+
+    Examples
+    --------
+    The gain at zero frequency is 1 for an odd order, the bottom of the ripple for an even one:
+
+    >>> sos = cheby1_lowpass_sos(8, 0.05, 0.08)
+    >>> dc = np.prod(sos[:, :3].sum(axis=1) / sos[:, 3:].sum(axis=1))
+    >>> round(float(-20 * np.log10(dc)), 6)
+    0.05
+    """
+    eps = np.sqrt(10.0 ** (0.1 * ripple_db) - 1.0)
+    mu = np.arcsinh(1.0 / eps) / order
+    theta = np.pi * np.arange(-order + 1, order, 2) / (2 * order)
+    poles = -np.sinh(mu + 1j * theta)
+    gain = float(np.real(np.prod(-poles)))
+    if order % 2 == 0:
+        gain /= np.sqrt(1.0 + eps * eps)
+    return _lowpass_sos(poles, gain, cutoff)
 
 
 def _state_space(sos: NDArray[np.float64]) -> tuple[NDArray, NDArray, NDArray, float]:
@@ -175,6 +220,19 @@ def _filter_blocks(sos: NDArray[np.float64], buf: NDArray[np.float64], n: int, z
     return _product(buf, weights, whole).reshape(rows, nb * length)[:, :n]
 
 
+def _steady_state(sos: NDArray[np.float64]) -> NDArray[np.float64]:
+    """The sections' delays at a unit constant input (``scipy.signal.sosfilt_zi``), section by
+    section: the cascade's ``I - A`` is ill-conditioned at low cut-offs (about 1e9 for an
+    order-8 Chebyshev at 0.08), each section's 2 x 2 system is not."""
+    out, scale = np.empty(2 * len(sos)), 1.0
+    for i, (b0, b1, b2, a0, a1, a2) in enumerate(sos):
+        r1, r2 = b1 - a1 * b0, b2 - a2 * b0
+        z1 = (r1 + r2) / (1.0 + a1 + a2)
+        out[2 * i:2 * i + 2] = scale * z1, scale * (r2 - a2 * z1)
+        scale *= (b0 + b1 + b2) / (a0 + a1 + a2)
+    return out
+
+
 def sos_filtfilt(sos: NDArray[np.float64], x: NDArray[np.float64], padlen: int) -> NDArray[np.float64]:
     """Zero-phase filtering of each row of ``x`` (``scipy.signal.sosfiltfilt`` with ``padlen``).
 
@@ -205,9 +263,8 @@ def sos_filtfilt(sos: NDArray[np.float64], x: NDArray[np.float64], padlen: int) 
     """
     ext = np.concatenate([2 * x[:, :1] - x[:, padlen:0:-1], x,
                           2 * x[:, -1:] - x[:, -2:-padlen - 2:-1]], axis=1) if padlen else x
-    a_mat, b_vec, _, _ = _state_space(sos)
-    m, n = len(b_vec), ext.shape[1]
-    steady = np.linalg.solve(np.eye(m) - a_mat, b_vec)  # the delays at unit constant input
+    m, n = 2 * len(sos), ext.shape[1]
+    steady = _steady_state(sos)
     # The extension is freed once laid out in blocks; the backward pass reuses the forward pass'
     # blocks and output (fresh memory costs more than the arithmetic): about 2.3 records a row.
     zi, buf = steady * ext[:, :1], _blocks(ext, m)
@@ -217,3 +274,186 @@ def sos_filtfilt(sos: NDArray[np.float64], x: NDArray[np.float64], padlen: int) 
     _blocks(y[:, ::-1], m, out=buf)
     y = _filter_blocks(sos, buf, n, zi, out=y.base)[:, ::-1]
     return y[:, padlen:y.shape[1] - padlen]
+
+
+def default_padlen(sos: NDArray[np.float64]) -> int:
+    """scipy's default ``padlen`` of a zero-phase filter: three times its number of taps [samples].
+
+    The taps are ``order + 1``, so this is the default of ``scipy.signal.filtfilt(b, a, x)``
+    with the transfer function of the same filter and of ``scipy.signal.sosfiltfilt(sos, x)``.
+
+    Examples
+    --------
+    >>> default_padlen(butter_lowpass_sos(4, 0.1)), default_padlen(butter_lowpass_sos(3, 0.1))
+    (15, 12)
+    """
+    taps = 2 * len(sos) + 1 - min(int((sos[:, 2] == 0).sum()), int((sos[:, 5] == 0).sum()))
+    return 3 * taps
+
+
+def filtfilt(sos: NDArray[np.float64], x: ArrayLike, padlen: int | None = None) -> NDArray[np.float64]:
+    """Zero-phase filtering of a signal or of each row of an array (along the last axis).
+
+    Equals ``scipy.signal.sosfiltfilt(sos, x, padlen=padlen)`` and, to rounding, the
+    transfer-function form ``scipy.signal.filtfilt(b, a, x, padlen=padlen)`` of the same
+    filter (for example ``butter(order, cutoff)`` against :func:`butter_lowpass_sos`): the
+    same odd extension and steady-state starts, the sections only round differently (and
+    better at low cut-offs).
+
+    Parameters
+    ----------
+    sos : ndarray, shape (n_sections, 6)
+        Second-order sections (:func:`butter_lowpass_sos`, :func:`cheby1_lowpass_sos`).
+    x : array_like, shape (n,) or (rows, n)
+        Signal(s), any unit; the result has the same unit.
+    padlen : int, optional
+        Samples of odd extension at each end, ``0 <= padlen < n``; default
+        :func:`default_padlen` (scipy's default).
+
+    Returns
+    -------
+    ndarray, the shape of ``x``
+
+    Raises
+    ------
+    ValueError
+        A signal of ``padlen`` samples or fewer (as scipy).
+
+    Examples
+    --------
+    A constant passes unchanged; away from the ends, an alternation at the Nyquist frequency
+    is removed:
+
+    >>> sos = butter_lowpass_sos(4, 0.1)
+    >>> bool(np.abs(filtfilt(sos, np.full(50, 3.0)) - 3.0).max() < 1e-12)
+    True
+    >>> y = filtfilt(sos, 3.0 + np.where(np.arange(1000) % 2 == 0, 1e-3, -1e-3))
+    >>> bool(np.abs(y[100:-100] - 3.0).max() < 1e-8)
+    True
+    """
+    values = np.asarray(x, dtype=np.float64)
+    pad = default_padlen(sos) if padlen is None else int(padlen)
+    if values.shape[-1] <= pad:
+        raise ValueError(f"The length of the input vector x must be greater than padlen, which is {pad}.")
+    rows = values.reshape(-1, values.shape[-1])
+    return sos_filtfilt(sos, rows, pad).reshape(values.shape)
+
+
+def decimate(x: ArrayLike, q: int) -> NDArray[np.float64]:
+    """Every ``q``-th sample of each row after a zero-phase anti-aliasing low-pass.
+
+    ``scipy.signal.decimate(x, q, ftype="iir", zero_phase=True)`` (along the last axis):
+    Chebyshev type I of order 8, 0.05 dB ripple, pass band to ``0.8 / q`` of the Nyquist
+    frequency (:func:`cheby1_lowpass_sos`), run forwards and backwards (:func:`filtfilt`
+    with its default pad of 27 samples).
+
+    Parameters
+    ----------
+    x : array_like, shape (n,) or (rows, n)
+        Signal(s) at the full rate, any unit, ``n > 27``.
+    q : int
+        Decimation factor, >= 1 [-].
+
+    Returns
+    -------
+    ndarray, shape (ceil(n / q),) or (rows, ceil(n / q))
+
+    Examples
+    --------
+    >>> t = np.arange(1000) * 1e-3
+    >>> y = decimate(np.sin(2 * np.pi * t), 10)
+    >>> y.shape, bool(np.abs(y - np.sin(2 * np.pi * t[::10])).max() < 0.015)  # the ripple, twice
+    ((100,), True)
+    """
+    values = np.asarray(x, dtype=np.float64)
+    if q <= 1:
+        return values.copy()
+    return filtfilt(cheby1_lowpass_sos(8, 0.05, 0.8 / q), values)[..., ::q]
+
+
+def first_order_filter(b: tuple[float, float], a1: float, x: ArrayLike, zi: float) -> NDArray[np.float64]:
+    """``y[n] = b0 x[n] + b1 x[n-1] - a1 y[n-1]`` from the delay ``zi``.
+
+    ``scipy.signal.lfilter([b0, b1], [1, a1], x, zi=[zi])[0]`` (direct form II transposed:
+    ``y[0] = b0 x[0] + zi``).
+
+    Parameters
+    ----------
+    b : tuple of float
+        Numerator ``(b0, b1)`` [-].
+    a1 : float
+        Denominator ``1 + a1 z^-1``, ``|a1| < 1`` [-].
+    x : array_like, shape (n,)
+        Input, any unit.
+    zi : float
+        Initial delay, the unit of ``x``.
+
+    Returns
+    -------
+    ndarray, shape (n,)
+
+    Examples
+    --------
+    >>> first_order_filter((0.0, 0.5), -0.5, np.ones(4), 0.0).tolist()
+    [0.0, 0.5, 0.75, 0.875]
+    """
+    values = np.asarray(x, dtype=np.float64)
+    sos = np.array([[b[0], b[1], 0.0, 1.0, a1, 0.0]])
+    return sos_filter(sos, values[None], np.array([[zi, 0.0]]))[0]
+
+
+def cross_spectral_density(x: ArrayLike, y: ArrayLike, sample_rate: float, nperseg: int
+                           ) -> tuple[NDArray[np.float64], NDArray[np.complex128]]:
+    """Welch's averaged cross spectral density ``E[conj(X) Y]`` of two signals, one-sided.
+
+    ``scipy.signal.csd(x, y, fs=sample_rate, window="hann", nperseg=nperseg,
+    noverlap=nperseg // 2, detrend="linear")`` (density scaling, mean over the segments);
+    with ``y`` the same as ``x`` its real part is ``scipy.signal.welch`` with the same settings.
+    Each segment loses its least-squares line and is weighted by the periodic Hann window.
+
+    Parameters
+    ----------
+    x, y : array_like, shape (n,)
+        Signals of one length, units ``[x]`` and ``[y]``.
+    sample_rate : float
+        Sampling rate [Hz].
+    nperseg : int
+        Segment length, ``2 <= nperseg <= n`` [samples]; segments overlap by half.
+
+    Returns
+    -------
+    frequency : ndarray, shape (nperseg // 2 + 1,)
+        [Hz].
+    density : ndarray of complex, shape (nperseg // 2 + 1,)
+        ``[x] [y] / Hz``.
+
+    Examples
+    --------
+    White noise of unit variance at 100 Hz has the density 2 / 100 one-sided:
+
+    >>> x = np.random.default_rng(0).normal(size=100000)
+    >>> f, s = cross_spectral_density(x, x, 100.0, 256)
+    >>> round(float(s[1:-1].real.mean()), 3)
+    0.02
+    """
+    a, b = np.asarray(x, dtype=np.float64), np.asarray(y, dtype=np.float64)
+    hop = nperseg - nperseg // 2
+    count = (len(a) - nperseg // 2) // hop
+    starts = np.arange(count) * hop
+    window = 0.5 - 0.5 * np.cos(2.0 * np.pi * np.arange(nperseg) / nperseg)
+    # Least-squares line of each segment, on scipy's abscissa (1..n)/n.
+    design = np.column_stack([np.arange(1, nperseg + 1) / nperseg, np.ones(nperseg)])
+
+    def spectra(s: NDArray[np.float64]) -> NDArray[np.complex128]:
+        seg = s[starts[:, None] + np.arange(nperseg)].T
+        seg = seg - design @ np.linalg.lstsq(design, seg, rcond=None)[0]
+        return np.fft.rfft(seg * window[:, None], axis=0)
+
+    fa = spectra(a)
+    if b is a or (b.shape == a.shape and np.array_equal(a, b)):
+        products = (fa.real**2 + fa.imag**2).astype(np.complex128)  # a power: real to the bit
+    else:
+        products = np.conj(fa) * spectra(b)
+    density = products.mean(axis=1) / (sample_rate * float((window * window).sum()))
+    density[1:-1 if nperseg % 2 == 0 else None] *= 2.0
+    return np.asarray(np.fft.rfftfreq(nperseg, 1.0 / sample_rate), dtype=np.float64), density

@@ -23,6 +23,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from ident.control import registry
+from ident.data.filters import butter_lowpass_sos, filtfilt
 from ident.errors import InputError
 from ident.models.plant import AxisPlant
 from ident.simulation.replay import INTEGRATORS, LoopProperties, LoopResponse, integrator_nodes, simulate_loop
@@ -373,10 +374,7 @@ def measured_signals(record: LoopRecord, spec: LoopSpec) -> dict[str, NDArray[np
     """
     q = record.position
     if spec.measured_filter[0]:
-        from scipy.signal import butter, filtfilt
-
-        b, a = butter(spec.measured_filter[0], spec.measured_filter[1])
-        q_f = filtfilt(b, a, q)
+        q_f = filtfilt(butter_lowpass_sos(spec.measured_filter[0], spec.measured_filter[1]), q)
     else:
         q_f = q
     v = central_differences(record.t, q_f)

@@ -33,6 +33,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from ident.data.filters import butter_lowpass_sos, decimate, filtfilt
 from ident.errors import InputError
 
 __all__ = ["METHODS", "Preprocessed", "Preprocessing"]
@@ -100,10 +101,8 @@ class Preprocessed:
         q = self.decimation
         if q <= 1:
             return self
-        from scipy.signal import decimate
-
         def dec(values: NDArray[np.float64]) -> NDArray[np.float64]:
-            return np.asarray(decimate(values, q, ftype="iir", zero_phase=True), dtype=np.float64)
+            return decimate(values, q)
 
         return Preprocessed(
             time=self.time[::q], position=dec(self.position), velocity=dec(self.velocity),
@@ -276,12 +275,10 @@ class Preprocessing:
             raise InputError(f"The 'border' parameter leaves no samples: {nb} dropped at each end of {n}.")
         xf, ff = x, f
         if fc is not None and n > MIN_FILTER_SAMPLES:
-            from scipy.signal import butter, filtfilt
-
-            b, a = butter(self.order, fc / (0.5 * fs))
-            xf = filtfilt(b, a, x, padlen=_pad(self.padlen, n))
+            sos = butter_lowpass_sos(self.order, fc / (0.5 * fs))
+            xf = filtfilt(sos, x, padlen=_pad(self.padlen, n))
             if f is not None and self.filter_force:
-                ff = filtfilt(b, a, f, padlen=_pad(self.force_padlen, n))
+                ff = filtfilt(sos, f, padlen=_pad(self.force_padlen, n))
         v = np.gradient(xf, t)
         acc = np.gradient(v, t)
         keep = slice(nb, n - nb)

@@ -19,6 +19,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from ident.data.dataset import Dataset
+from ident.data.filters import butter_lowpass_sos, decimate, filtfilt
 from ident.errors import FitError, InputError
 from ident.fitting.results import FitSummary, ModelComparison, information_criteria
 from ident.fitting.static.direction import OFFSET_ABSORBED, check_asymmetric, direction_test
@@ -99,11 +100,9 @@ def _decimate_rows(rows: NDArray[np.float64], q: int) -> NDArray[np.float64]:
 
     Each signal is filtered on its own, so the result is that of :func:`_decimate` to the bit.
     """
-    from scipy.signal import decimate
-
     if q <= 1:
         return np.asarray(rows, dtype=float)
-    return decimate(np.asarray(rows, dtype=float), q, ftype="iir", zero_phase=True, axis=-1)
+    return decimate(rows, q)
 
 
 class _DecimatedFriction:
@@ -239,8 +238,6 @@ def prepare_inverse_dynamics(
     >>> bool(np.max(np.abs(prep.velocity_d - v_true)) < 0.015 * 0.02 * np.pi)  # Chebyshev passband ripple
     True
     """
-    from scipy.signal import butter, filtfilt
-
     t = np.asarray(dataset.time, dtype=float)
     dt = float(np.median(np.diff(t)))
     fs = 1.0 / dt
@@ -258,8 +255,7 @@ def prepare_inverse_dynamics(
     if n - 2 * nb < max(30 * q, 60):
         raise InputError(f"{where}: {n} samples are too few for inverse dynamics with a {fc:g} Hz filter "
                          f"(border {nb} samples each end, decimation {q}); need at least {2 * nb + max(30 * q, 60)}")
-    b, a = butter(4, fc / (0.5 * fs))
-    xf = filtfilt(b, a, np.asarray(dataset.position, dtype=float))
+    xf = filtfilt(butter_lowpass_sos(4, fc / (0.5 * fs)), np.asarray(dataset.position, dtype=float))
     vel = np.gradient(xf, t)
     acc = np.gradient(vel, t)
     keep = slice(nb, n - nb)

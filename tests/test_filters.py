@@ -1,0 +1,141 @@
+"""The numpy filters and spectra of :mod:`ident.data.filters` against scipy.signal's own functions
+(random signals, several orders, corners and lengths, records just longer than the pad), and
+the fitting commands' paths running without importing scipy.signal or scipy.stats."""
+
+from __future__ import annotations
+
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+from scipy import signal
+
+from ident.data.filters import (
+    butter_lowpass_sos,
+    cheby1_lowpass_sos,
+    cross_spectral_density,
+    decimate,
+    default_padlen,
+    filtfilt,
+    first_order_filter,
+)
+
+ROOT = Path(__file__).resolve().parent.parent
+
+
+def walk(n: int, seed: int, rows: int | None = None) -> np.ndarray:
+    """A random walk plus noise: a large low-frequency part and a broad spectrum."""
+    rng = np.random.default_rng(seed)
+    shape = (n,) if rows is None else (rows, n)
+    return 1e-3 * rng.normal(size=shape).cumsum(axis=-1) + 1e-4 * rng.normal(size=shape)
+
+
+def close(ours: np.ndarray, theirs: np.ndarray, rel: float) -> None:
+    """Equal to ``rel`` times the size of the reference signal."""
+    np.testing.assert_allclose(ours, theirs, rtol=0, atol=rel * np.abs(theirs).max())
+
+
+@pytest.mark.parametrize("order", [1, 2, 3, 4, 5, 8])
+@pytest.mark.parametrize("cutoff", [0.01, 0.08, 0.4, 0.9])
+def test_chebyshev_sections_are_scipys(order: int, cutoff: float) -> None:
+    ours, theirs = cheby1_lowpass_sos(order, 0.05, cutoff), signal.cheby1(order, 0.05, cutoff, output="sos")
+    if order % 2 == 0:
+        np.testing.assert_allclose(ours, theirs, rtol=0, atol=1e-14)
+    # Odd orders group the zeros differently: compare the filters (their frequency responses).
+    w = np.linspace(0.0, np.pi, 257)
+    np.testing.assert_allclose(signal.sosfreqz(ours, w)[1], signal.sosfreqz(theirs, w)[1], rtol=0, atol=1e-12)
+
+
+@pytest.mark.parametrize("order, cutoff", [(2, 0.005), (3, 0.1), (4, 0.02), (4, 0.2), (5, 0.5)])
+@pytest.mark.parametrize("extra", [1, 2, 40, 5000])
+def test_filtfilt_is_scipys_transfer_function_filtfilt(order: int, cutoff: float, extra: int) -> None:
+    sos = butter_lowpass_sos(order, cutoff)
+    b, a = signal.butter(order, cutoff)
+    assert default_padlen(sos) == 3 * (order + 1)
+    x = walk(default_padlen(sos) + extra, seed=order + extra)
+    ours = filtfilt(sos, x)
+    # The same arithmetic as scipy's sections to rounding; the (b, a) form rounds worse at low corners.
+    close(ours, signal.sosfiltfilt(signal.butter(order, cutoff, output="sos"), x), 1e-11)
+    close(ours, signal.filtfilt(b, a, x), 1e-8)
+    padlen = min(len(x) - 1, 500)
+    close(filtfilt(sos, x, padlen=padlen), signal.filtfilt(b, a, x, padlen=padlen), 1e-8)
+
+
+def test_filtfilt_of_rows_and_too_short_records() -> None:
+    sos = butter_lowpass_sos(4, 0.1)
+    x = walk(300, seed=3, rows=3)
+    close(filtfilt(sos, x), np.stack([signal.sosfiltfilt(sos, row) for row in x]), 1e-11)
+    assert filtfilt(sos, x[0], padlen=0).shape == (300,)
+    for padlen in (None, 300):
+        with pytest.raises(ValueError):
+            filtfilt(sos, x[0, :15] if padlen is None else x[0], padlen=padlen)
+        with pytest.raises(ValueError):
+            signal.filtfilt(*signal.butter(4, 0.1), x[0, :15] if padlen is None else x[0], padlen=padlen)
+
+
+@pytest.mark.parametrize("q", [2, 5, 10, 13, 30])
+@pytest.mark.parametrize("n", [28, 29, 100, 5001, 60_001])
+def test_decimate_is_scipys_iir_zero_phase(q: int, n: int) -> None:
+    x = walk(n, seed=q * n)
+    # Rounding grows as the corner 0.8 / q approaches zero (poles near the unit circle).
+    close(decimate(x, q), signal.decimate(x, q, ftype="iir", zero_phase=True), 1e-10)
+    rows = np.stack([x, -0.5 * x[::-1]])
+    close(decimate(rows, q), signal.decimate(rows, q, ftype="iir", zero_phase=True, axis=-1), 1e-10)
+
+
+def test_decimate_by_one_is_the_signal() -> None:
+    x = walk(50, seed=1)
+    assert np.array_equal(decimate(x, 1), x)
+
+
+@pytest.mark.parametrize("a1, zi", [(-0.9, 0.3), (-0.999, -2.0), (0.5, 0.0)])
+def test_first_order_filter_is_lfilter(a1: float, zi: float) -> None:
+    x = np.random.default_rng(7).normal(size=1000)
+    theirs = signal.lfilter([0.1, 1.0 + a1], [1.0, a1], x, zi=[zi])[0]
+    close(first_order_filter((0.1, 1.0 + a1), a1, x, zi), theirs, 1e-12)
+
+
+@pytest.mark.parametrize("n, nperseg", [(64, 32), (1000, 45), (5000, 256), (60_001, 8192)])
+def test_cross_spectral_density_is_csd_and_welch(n: int, nperseg: int) -> None:
+    rng = np.random.default_rng(n)
+    x = walk(n, seed=n) + 1e-3 * np.sin(0.3 * np.arange(n))
+    y = np.convolve(x, [0.5, 0.3, 0.2], mode="same") + 1e-4 * rng.normal(size=n)
+    kw = dict(fs=250.0, window="hann", nperseg=nperseg, noverlap=nperseg // 2, detrend="linear")
+    freq, ours = cross_spectral_density(x, y, 250.0, nperseg)
+    f_ref, theirs = signal.csd(x, y, **kw)
+    np.testing.assert_allclose(freq, f_ref, rtol=1e-15)
+    close(ours, theirs, 1e-12)
+    _, power = cross_spectral_density(y, y, 250.0, nperseg)
+    close(power.real, signal.welch(y, **kw)[1], 1e-12)
+    assert np.all(power.imag == 0.0)
+
+
+def test_fitting_paths_import_neither_scipy_signal_nor_stats(tmp_path: Path) -> None:
+    # fit-static (plateaus, chi-square test) and fit-plant (FRF) through the command line on
+    # the shipped records; the filters of fit-gms, inverse dynamics, the actuator lag and the
+    # replay's measured signals on small records; the demo's command module.
+    code = f"""
+import sys
+import numpy as np
+from ident.cli import main
+assert main(['fit-static', 'data/constant_velocity.csv', '--model', 'stribeck',
+             '--out', {str(tmp_path / 'static.json')!r}]) == 0
+assert main(['fit-plant', 'data/frf.csv', '--static', 'fitting/static.json',
+             '--out', {str(tmp_path / 'plant.json')!r}]) == 0
+import ident.cli.demo, ident.cli.fit_gms, ident.fitting.gms
+from ident.data.dataset import Dataset
+from ident.data.delay import first_order_lag
+import ident.data.loop
+from ident.data.preprocess import Preprocessing
+from ident.fitting.static.inverse_dynamics import prepare_inverse_dynamics
+t = np.arange(0.0, 2.0, 1e-3)
+x = 1e-3 * np.sin(2 * np.pi * t)
+Preprocessing(cutoff_hz=100.0, padlen=None, border=None, decimation=5).apply(t, x, x).decimated()
+prepare_inverse_dynamics(Dataset(time=t, position=x, force=np.zeros_like(t)))
+first_order_lag(np.sign(x), 2e-3, 1e-3)
+heavy = [m for m in ('scipy.signal', 'scipy.stats') if m in sys.modules]
+assert not heavy, heavy
+"""
+    subprocess.run([sys.executable, "-c", code], cwd=ROOT, check=True, timeout=120, capture_output=True)
