@@ -1,10 +1,10 @@
 """Filtering and differentiation of a record, as one value: :class:`Preprocessing`.
 
 A record's position is low-pass filtered with a zero-phase Butterworth filter (run
-forwards and backwards, ``scipy.signal.filtfilt``) and differentiated twice by central
+forwards and backwards, :func:`ident.data.filters.filtfilt`) and differentiated twice by central
 differences (``numpy.gradient`` on the time stamps). Optionally the force is filtered
 the same way, a border is dropped at each end (edge effects of the filter), and the
-columns are decimated (``scipy.signal.decimate``, IIR, zero phase) for a regression at a
+columns are decimated (:func:`ident.data.filters.decimate`, IIR, zero phase) for a regression at a
 lower rate. Every fit that differentiates a record describes how with one
 :class:`Preprocessing`; its :meth:`Preprocessing.to_dict` (or the resolved figures of
 :meth:`Preprocessed.to_dict`) goes into the fit's result.

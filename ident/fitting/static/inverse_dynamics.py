@@ -98,7 +98,8 @@ def _decimate(columns: NDArray[np.float64], q: int) -> NDArray[np.float64]:
 def _decimate_rows(rows: NDArray[np.float64], q: int) -> NDArray[np.float64]:
     """:func:`_decimate` of signals stored as contiguous rows, shape ``(k, n)`` (the fast layout).
 
-    Each signal is filtered on its own, so the result is that of :func:`_decimate` to the bit.
+    The rows share the block products of :func:`ident.data.filters.decimate`: each is filtered
+    as on its own to rounding (``scipy.signal.decimate``, IIR, zero phase).
     """
     if q <= 1:
         return np.asarray(rows, dtype=float)
