@@ -156,6 +156,11 @@ def first_order_lag(values: ArrayLike, lag: float, sample_time: float) -> NDArra
     >>> u = np.r_[np.zeros(3), np.ones(5)]
     >>> first_order_lag(u, 1e-3, 1e-3).round(3).tolist()
     [0.0, 0.0, 0.0, 0.368, 0.767, 0.914, 0.969, 0.988]
+
+    A record that starts at rest stays there:
+
+    >>> first_order_lag(np.full(3, 2.0), 1e-3, 1e-3).tolist()
+    [2.0, 2.0, 2.0]
     """
     u = np.asarray(values, dtype=np.float64)
     if lag <= 0.0 or u.size == 0:
@@ -163,7 +168,7 @@ def first_order_lag(values: ArrayLike, lag: float, sample_time: float) -> NDArra
     a = math.exp(-sample_time / lag)
     beta = lag / sample_time * (1.0 - a)
     # F at the interval starts: F[n] = a F[n-1] + (1 - a) u[n-1], F[0] = u[0].
-    start = first_order_filter((0.0, 1.0 - a), -a, u, a * u[0])
+    start = first_order_filter((0.0, 1.0 - a), -a, u, u[0])  # the delay holding u[0]: at rest there
     return u - beta * (u - start)
 
 
