@@ -4,17 +4,21 @@ from __future__ import annotations
 
 import json
 from concurrent.futures import ThreadPoolExecutor
+from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
 import pytest
 
 from ident.cli import main
+from ident.data.filters import butter_lowpass_sos, sos_filtfilt
 from ident.errors import FitError, InputError
 from ident.modelfile import model_from_dict, model_to_dict, parameter_uncertainty, write_model
 from ident.models import GMS, AxisPlant, Stribeck
 from ident.validation.build import ScenarioOptions, make_scenario
+from ident.validation.metrics import chattering_indices, is_sorted, spread_figures, window_figures
 from ident.validation.monte_carlo import (
+    PlantMetrics,
     PlantUncertainty,
     check_count,
     draw_plants,
@@ -22,7 +26,7 @@ from ident.validation.monte_carlo import (
     run_monte_carlo,
 )
 from ident.validation.run import validate
-from ident.validation.scenario import DesignModel, RunSpec, run_validation
+from ident.validation.scenario import DesignModel, RunSpec, axis_runs, evaluate, run_validation
 
 NAMES = ["F_c", "F_s", "v_s", "sigma_2"]
 STDERR = {"F_c": 0.2, "F_s": 0.3, "v_s": 1e-5, "sigma_2": 0.5}
@@ -119,6 +123,55 @@ def test_zero_stderr_gives_the_nominal_plant_and_the_plain_runs_metrics() -> Non
     ax = matplotlib.figure.Figure().subplots()
     assert mc.plot(ax) is ax.figure and len(ax.get_xticklabels()) == 2
     assert "monte carlo: 4 plants" in mc.report()
+
+
+def test_a_plants_figures_are_those_of_its_whole_evaluation_bit_for_bit() -> None:
+    # PlantMetrics computes the three numbers alone (spread_figures); they must be evaluate's, to the bit.
+    mf, scenario = gms_setup({"k": [2e6, 5e5, 1e5, 2e4], "F_s": 1.0, "C": 300.0})
+    ref = scenario.reference
+    assert is_sorted(ref.t) and all(tr >= ref.evaluate_from for tr in ref.reversals)  # the chunked path
+    draws = draw_plants(PlantUncertainty(mf, parameter_uncertainty(mf), 1.0), scenario.plant, 2, seed=3)
+    start = int(np.searchsorted(ref.t, ref.evaluate_from))
+    window = 0.05 * (ref.t[-1] - ref.evaluate_from)
+    for spec in (RunSpec("pid"), RunSpec("smc-pseudo"), RunSpec("smc-pseudo", feedforward="gms")):
+        for plant in draws.plants:
+            rx, ry = (replace(run, plant=plant).run() for run in axis_runs(scenario, spec))
+            whole = evaluate(scenario, rx, ry)
+            assert PlantMetrics(scenario)(rx, ry) == (whole.glitch_mean, whole.rms_error, whole.chattering)
+            # No circle: the contour error is the x tracking error; a NaN in a window stays a NaN.
+            px = rx.position.copy()
+            px[int(np.searchsorted(ref.t, ref.reversals[0])) + 3] = np.nan
+            args = (ref.t, start, (rx.reference, ry.reference), (px, ry.position))
+            w = window_figures(*args, (rx.motor_force, ry.motor_force), None, ref.reversals, window)
+            f = spread_figures(*args, (rx.motor_force, ry.motor_force), None, ref.reversals, window, 2e-4)
+            np.testing.assert_array_equal(f.glitches, w.glitches)
+            assert np.isnan(f.glitches[0]) and np.isnan(f.glitch_mean) and np.isnan(f.rms_error)
+
+
+def test_chattering_indices_are_the_former_formula_bit_for_bit() -> None:
+    # The high-pass part now overwrites the call's own stacked copy; the numbers are those of the
+    # former "u - zero-phase low-pass" of the stacked rows, and an array passed in is left alone.
+    rng = np.random.default_rng(11)
+    u = np.cumsum(rng.standard_normal((2, 30_001)), axis=1) + 5.0 * np.sign(rng.standard_normal((2, 30_001)))
+    sos, padlen = butter_lowpass_sos(4, 100.0 / 5000.0), 1000
+    high = u - sos_filtfilt(sos, u, padlen)
+    high *= high
+    former = np.sqrt(np.mean(high, axis=1))
+    kept = u.copy()
+    np.testing.assert_array_equal(chattering_indices([u[0], u[1]], 1e-4, parallel=False), former)
+    np.testing.assert_array_equal(chattering_indices(u, 1e-4), former)
+    np.testing.assert_array_equal(u, kept)
+
+
+def test_progress_counts_every_plant_run_once() -> None:
+    mf, scenario = gms_setup({"C": 300.0})
+    draws = draw_plants(PlantUncertainty(mf, parameter_uncertainty(mf)), scenario.plant, 5, seed=2)
+    seen: list[tuple[int, int, str]] = []
+    specs = [RunSpec("pid"), RunSpec("smc-pseudo")]
+    out = run_monte_carlo(scenario, specs, draws, progress=lambda *a: seen.append(a), plants_per_task=2)
+    assert [d for d, _, _ in seen] == sorted(d for d, _, _ in seen) and seen[-1][:2] == (10, 10)
+    assert len(seen) == 6 and {label for _, _, label in seen} == {"pid", "smc-pseudo"}
+    assert out.to_dict() == run_monte_carlo(scenario, specs, draws, plants_per_task=5).to_dict()
 
 
 def test_bad_counts_are_refused_before_any_work(tmp_path: Path) -> None:

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import math
 import os
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
@@ -111,8 +112,10 @@ def chattering_indices(u: NDArray[np.float64] | Sequence[NDArray[np.float64]], s
     # Pad by several time constants of the filter, so the ends add no spurious content.
     padlen = min(width - 1, int(10 * fs / cutoff_hz))
 
+    own = given_apart and not apart  # the stacked copy is this call's: the high-pass part can overwrite it
+
     def indices(group: NDArray[np.float64]) -> NDArray[np.float64]:
-        high = group - sos_filtfilt(sos, group, padlen)
+        high = np.subtract(group, sos_filtfilt(sos, group, padlen), out=group if own else None)
         high *= high
         return np.sqrt(np.mean(high, axis=1))
 
@@ -336,8 +339,7 @@ def window_figures(t: NDArray[np.float64], start: int, reference: tuple[NDArray[
     (1e-06, 0.0, 1.0, (1e-06,))
     """
     m = len(t) - start
-    bounds = [(int(np.searchsorted(t, tr, side="left")), int(np.searchsorted(t, tr + window, side="right")))
-              for tr in reversals]
+    bounds = glitch_bounds(t, reversals, window)
     # Peaks of |norm|, |e_x|, |e_y|, |contour| and of each glitch window (None: no sample yet);
     # np.maximum keeps a NaN, as the peak of the whole array would.
     peaks: list[float | None] = [None] * 4
@@ -372,6 +374,86 @@ def window_figures(t: NDArray[np.float64], start: int, reference: tuple[NDArray[
     p = [float("nan") if v is None else v for v in (*peaks, *glitch)]
     return WindowFigures(r[0], p[0], r[1], p[1], r[2], p[2], r[3], p[3], float(np.sqrt(effort / (2 * m))),
                          tuple(p[4:]))
+
+
+def glitch_bounds(t: NDArray[np.float64], reversals: tuple[float, ...], window: float) -> list[tuple[int, int]]:
+    """Sample range ``[lo, hi)`` of each glitch window ``[t_r, t_r + window]`` of an increasing time base.
+
+    Examples
+    --------
+    >>> glitch_bounds(np.arange(10) * 0.1, (0.25,), 0.2)
+    [(3, 5)]
+    """
+    return [(int(np.searchsorted(t, tr, side="left")), int(np.searchsorted(t, tr + window, side="right")))
+            for tr in reversals]
+
+
+@dataclass(frozen=True)
+class SpreadFigures:
+    """The figures a Monte Carlo summarises of a two-axis run (SI units).
+
+    Attributes
+    ----------
+    rms_error : float
+        RMS of the tracking-error norm over the evaluation window [m].
+    glitches : tuple of float
+        Peak contour error in each reversal window [m] (NaN for a window without samples).
+    chattering : float
+        Chattering index of both axes pooled by RMS [N].
+    """
+
+    rms_error: float
+    glitches: tuple[float, ...]
+    chattering: float
+
+    @property
+    def glitch_mean(self) -> float:
+        """Mean glitch height [m]."""
+        return float(np.mean(np.array(self.glitches)))
+
+
+def spread_figures(t: NDArray[np.float64], start: int, reference: tuple[NDArray[np.float64], NDArray[np.float64]],
+                   position: tuple[NDArray[np.float64], NDArray[np.float64]],
+                   force: tuple[NDArray[np.float64], NDArray[np.float64]], radius: float | None,
+                   reversals: tuple[float, ...], window: float, sample_time: float) -> SpreadFigures:
+    """RMS error, glitches and chattering of samples ``start:`` alone, bit for bit those of a whole evaluation.
+
+    The same numbers as :func:`window_figures` (``rms_error``, ``glitches``) and the pooled
+    :func:`chattering_indices` of the two forces, computed with only the samples each needs:
+    the error norm in chunks of :func:`pairwise_sums` through two buffers reused from chunk to
+    chunk, the contour error only inside the glitch windows, the chattering filter in this
+    thread (a caller that runs many of these, such as a Monte Carlo's workers, keeps the cores
+    busy itself). Arguments as :func:`window_figures`; ``sample_time`` [s].
+
+    Examples
+    --------
+    >>> t = np.arange(6) * 0.1
+    >>> z = np.zeros(6)
+    >>> f = spread_figures(t, 2, (z, z), (np.full(6, -1e-6), z), (z, z), None, (0.3,), 0.1, 0.1)
+    >>> f.rms_error, f.glitches, f.chattering
+    (1e-06, (1e-06,), 0.0)
+    """
+    m = len(t) - start
+    (rx, ry), (px, py) = reference, position
+    ex_buf, ey_buf = np.empty(min(m, PAIRWISE_LEAF)), np.empty(min(m, PAIRWISE_LEAF))
+
+    def leaf(lo: int, hi: int) -> tuple[float, ...]:
+        a, b = start + lo, start + hi
+        ex, ey = np.subtract(rx[a:b], px[a:b], out=ex_buf[:b - a]), np.subtract(ry[a:b], py[a:b], out=ey_buf[:b - a])
+        norm = np.hypot(ex, ey, out=ex)
+        return (float(np.add.reduce(np.square(norm, out=norm))),)
+
+    (sum_sq,) = pairwise_sums(m, leaf)
+    glitches = []
+    for w0, w1 in glitch_bounds(t, reversals, window):
+        lo, hi = max(w0, start), min(w1, len(t))
+        if lo >= hi:
+            glitches.append(float("nan"))
+            continue
+        ce = rx[lo:hi] - px[lo:hi] if radius is None else contour_error(px[lo:hi], py[lo:hi], radius)
+        glitches.append(float(np.abs(ce).max()))
+    indices = chattering_indices([force[0][start:], force[1][start:]], sample_time, parallel=False)
+    return SpreadFigures(float(np.sqrt(sum_sq / m)), tuple(glitches), math.sqrt(0.5 * float(np.sum(indices ** 2))))
 
 
 def _peak(so_far: float | None, values: NDArray[np.float64]) -> float:

@@ -9,9 +9,11 @@ negative ``k``, ``W``, ``F_c`` or mass; ``F_s < F_c`` when the nominal has ``F_s
 rejected and counted, and drawing goes on until ``n`` plants are accepted. In a GMS the
 element forces follow the drawn weights and level, ``W_i = alpha_i F_s``.
 
-Every run of every plant goes through :func:`ident.simulation.batch.simulate_batch` (any
-:class:`concurrent.futures.Executor`, a Dask client's included), several plants per batch;
-the encoder noise is the nominal run's for every plant, so the spread is the plants' alone.
+Every run of every plant goes through :func:`ident.simulation.batch.simulate_batch`, a few
+plants per task, all tasks at once on one executor (any
+:class:`concurrent.futures.Executor`, a Dask client's included); each task computes its
+plants' metrics itself (:class:`PlantMetrics`: the three numbers alone). The encoder noise is
+the nominal run's for every plant, so the spread is the plants' alone.
 """
 
 from __future__ import annotations
@@ -19,7 +21,7 @@ from __future__ import annotations
 import math
 import os
 from collections.abc import Callable, Sequence
-from concurrent.futures import Executor
+from concurrent.futures import Executor, ThreadPoolExecutor, as_completed
 from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any
@@ -28,6 +30,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from ident.errors import FitError, InputError
+from ident.kernels import native
 from ident.modelfile import ModelFile, Uncertainty, element_names, parameter_uncertainty, read_model
 from ident.models.plant import AxisPlant
 from ident.models.registry import model_from_parameters
@@ -35,7 +38,7 @@ from ident.simulation.batch import simulate_batch
 from ident.simulation.engine import ClosedLoopResponse
 from ident.units import render_unit
 from ident.validation.build import estimate_memory, memory_bound
-from ident.validation.metrics import RunMetrics
+from ident.validation.metrics import RunMetrics, is_sorted, spread_figures
 from ident.validation.scenario import RunSpec, Scenario, axis_runs, evaluate
 from ident.validation.setup import DEFAULT_PLANT, load_model_file
 
@@ -50,6 +53,9 @@ MAX_DRAWS_PER_PLANT = 20
 
 MAX_PLANTS_PER_BATCH = 32
 """Most plants simulated in one call of :func:`simulate_batch` (memory and progress)."""
+
+PLANTS_PER_TASK = 4
+"""Plants of one task of :func:`run_monte_carlo` (few: the last tasks keep every worker busy)."""
 
 
 def check_count(n: Any, name: str = "monte_carlo") -> int:
@@ -444,8 +450,17 @@ class PlantMetrics:
     """The responses' signals :func:`~ident.validation.scenario.evaluate` reads (the runs keep only these)."""
 
     def __call__(self, rx: ClosedLoopResponse, ry: ClosedLoopResponse) -> tuple[float, ...]:
-        metrics = evaluate(self.scenario, rx, ry)
-        return tuple(float(getattr(metrics, name)) for name in METRICS)
+        scenario, ref = self.scenario, self.scenario.reference
+        if not (is_sorted(ref.t) and all(tr >= ref.evaluate_from for tr in ref.reversals)):
+            metrics = evaluate(scenario, rx, ry)
+            return tuple(float(getattr(metrics, name)) for name in METRICS)
+        # The evaluation window is a slice (evaluate's own condition for its chunked figures): the
+        # three numbers alone, the same bits, without the figures the Monte Carlo does not keep.
+        found = spread_figures(ref.t, int(np.searchsorted(ref.t, ref.evaluate_from)), (rx.reference, ry.reference),
+                               (rx.position, ry.position), (rx.motor_force, ry.motor_force),
+                               ref.radius if ref.kind == "circle" else None, ref.reversals,
+                               scenario.glitch_window or 0.05 * (ref.t[-1] - ref.evaluate_from), scenario.sample_time)
+        return tuple(float(getattr(found, name)) for name in METRICS)
 
 
 def run_monte_carlo(
@@ -454,8 +469,12 @@ def run_monte_carlo(
     draws: PlantDraws,
     executor: Executor | None = None,
     progress: Callable[[int, int, str], None] | None = None,
+    plants_per_task: int = PLANTS_PER_TASK,
 ) -> MonteCarloResult:
     """Run every controller on every drawn plant (the design model stays the scenario's).
+
+    The plants of every run go out at once, a few per task (:func:`plant_tasks`), so the
+    workers stay busy to the last task: no batch waits for its slowest plant.
 
     Parameters
     ----------
@@ -466,11 +485,15 @@ def run_monte_carlo(
     draws : PlantDraws
         The plants (:func:`draw_plants`).
     executor : concurrent.futures.Executor, optional
-        Where :func:`~ident.simulation.batch.simulate_batch` runs the axes (any executor,
-        e.g. ``distributed.Client(...).get_executor()``); default: its own pool.
+        Where the tasks run (any executor, e.g. ``distributed.Client(...).get_executor()``);
+        default: a pool of ``os.cpu_count()`` workers for this call, threads for the compiled
+        kernel (it releases the GIL), processes for the Python backend.
     progress : callable, optional
-        ``progress(done, total, label)`` after each batch of plants (``done`` counts
-        plant runs over every label).
+        ``progress(done, total, label)`` after each task (``done`` counts plant runs over
+        every label; ``label`` is the task's run).
+    plants_per_task : int
+        Plants simulated, one after the other, in one task (their sample buffers serve the
+        next plant), at most :func:`plants_per_batch` of the record.
 
     Returns
     -------
@@ -481,26 +504,48 @@ def run_monte_carlo(
     FitError
         When a run's closed loop diverges on every plant.
     """
-    batch = plants_per_batch(len(scenario.reference.t), draws.n)
-    total, done = draws.n * len(specs), 0
+    per_task = max(1, min(int(plants_per_task), plants_per_batch(len(scenario.reference.t), draws.n)))
+    reduce = PlantMetrics(scenario)
+    # (run, axes of a plant, the task's runs): the nominal runs with each plant of the task.
+    tasks = [(spec, len(nominal), [replace(run, plant=p, signals=reduce.signals)
+                                   for p in draws.plants[start:start + per_task] for run in nominal])
+             for spec, nominal in ((spec, axis_runs(scenario, spec)) for spec in specs)
+             for start in range(0, draws.n, per_task)]
+    pool = executor if executor is not None else _default_pool()
+    futures: dict[Any, int] = {}
+    try:
+        # One chunk a call: simulate_batch runs it in the worker's own thread, each plant's two
+        # axes in one compiled loop, then its metrics; only the three numbers come back.
+        for k, (_, axes, runs) in enumerate(tasks):
+            futures[pool.submit(simulate_batch, runs, reduce=reduce, reduce_over=axes, chunk_size=len(runs))] = k
+        found: list[list[Sequence[float]]] = [[] for _ in tasks]
+        total, done = draws.n * len(specs), 0
+        for future in as_completed(futures):
+            k = futures[future]
+            found[k] = future.result()
+            done += len(found[k])
+            if progress:
+                progress(done, total, tasks[k][0].label)
+    finally:
+        for future in futures:
+            future.cancel()
+        if executor is None:
+            pool.shutdown()
     values: dict[str, dict[str, NDArray[np.float64]]] = {}
     for spec in specs:
-        nominal = axis_runs(scenario, spec)
-        reduce = PlantMetrics(scenario)
-        metrics: list[Sequence[float]] = []
-        for start in range(0, draws.n, batch):
-            plants = draws.plants[start:start + batch]
-            runs = [replace(run, plant=p, signals=reduce.signals) for p in plants for run in nominal]
-            # A few plants per task: each plant's two axes in one compiled loop, then its metrics,
-            # on the worker (the sample buffers serve the task's next plant).
-            metrics += simulate_batch(runs, executor, reduce=reduce, reduce_over=len(nominal))
-            done += len(plants)
-            if progress:
-                progress(done, total, spec.label)
-        found = metric_values(metrics)
-        for name, v in found.items():
+        table = metric_values([m for (s, _, _), f in zip(tasks, found) if s is spec for m in f])
+        for name, v in table.items():
             if not np.isfinite(v).any():
                 raise FitError(f"the closed loop of run {spec.label!r} diverged on every drawn plant ({name}); "
                                "lower the gains or the standard errors")
-        values[spec.label] = found
+        values[spec.label] = table
     return MonteCarloResult(values, draws.n, draws.rejected, draws.names, draws.fixed, draws.seed, scenario.axis)
+
+
+def _default_pool() -> Executor:
+    """The pool of :func:`run_monte_carlo` without an executor (that of :func:`simulate_batch`)."""
+    if native.load() is not None:
+        return ThreadPoolExecutor(max_workers=os.cpu_count() or 1)
+    from concurrent.futures import ProcessPoolExecutor  # here: multiprocessing would cost every start-up
+
+    return ProcessPoolExecutor(max_workers=os.cpu_count() or 1)
