@@ -14,8 +14,9 @@ Measures, in one run, on the default circle test (R 30 mm, 0.1 Hz, one revolutio
    simulated second;
 3. their ratio, and the p50 / p95 of the mean glitch and the chattering of each run;
 4. with ``--stages K``, where one plant's time goes, on ``K`` plants in this thread (best of
-   them, CPU ms per axis per simulated second): both axes in one compiled loop, the same
-   axes one after the other, and the run's metrics (``evaluate``).
+   them, CPU ms per axis per simulated second): drawing the plant, both axes in one compiled
+   loop, the Monte Carlo's metrics of the run (``PlantMetrics``), the chattering filter
+   among them, and, for comparison, every figure of the run (``evaluate``).
 
 CPU time is the process's (every thread), steadier than wall time on a shared machine.
 """
@@ -27,9 +28,18 @@ import os
 import time
 from dataclasses import dataclass, fields, replace
 
+import numpy as np
+
 from ident.simulation.engine import simulate_interleaved
 from ident.validation.build import ScenarioOptions, build_scenario
-from ident.validation.monte_carlo import MonteCarloResult, draw_plants, plant_uncertainty, run_monte_carlo
+from ident.validation.metrics import chattering_indices
+from ident.validation.monte_carlo import (
+    MonteCarloResult,
+    PlantMetrics,
+    draw_plants,
+    plant_uncertainty,
+    run_monte_carlo,
+)
 from ident.validation.run import run_specs
 from ident.validation.scenario import axis_runs, evaluate
 
@@ -100,23 +110,30 @@ def measure(model: str = "fitting/gms.json", plants: int = 200, python_seconds: 
 def stages(model: str = "fitting/gms.json", plants: int = 4, seed: int = 0, plant_params: str | None = None) -> str:
     """Where one plant's time goes (module docstring, item 4), as text."""
     scenario = build_scenario(model, ScenarioOptions(seed=seed), plant_params).scenario
+    c0 = time.process_time()
     draws = draw_plants(plant_uncertainty(model, plant_params), scenario.plant, plants, seed)
+    draw_ms = 1e3 * (time.process_time() - c0) / plants
     seconds = 2 * float(scenario.reference.t[-1])
-    lines = ["where a plant's time goes (CPU ms per axis per simulated second, best of the plants):"]
+    ref = scenario.reference
+    start = int(np.searchsorted(ref.t, ref.evaluate_from))
+    reduce = PlantMetrics(scenario)
+    lines = ["where a plant's time goes (CPU ms per axis per simulated second, best of the plants; this thread):",
+             f"  drawing and building a plant: {draw_ms:.2f} ms CPU a plant"]
     for spec in run_specs(RUNS[0], RUNS[1:]):
-        best = {"both axes in one loop": float("inf"), "the axes one after the other": float("inf"),
-                "metrics (evaluate)": float("inf")}
+        best = {"both axes in one loop": float("inf"), "its metrics (PlantMetrics)": float("inf"),
+                "of which the chattering filter": float("inf"), "evaluate (every figure)": float("inf")}
         for plant in draws.plants:
-            runs = [replace(run, plant=plant) for run in axis_runs(scenario, spec)]
+            runs = [replace(run, plant=plant, signals=reduce.signals) for run in axis_runs(scenario, spec)]
             c0 = time.process_time()
             rx, ry = simulate_interleaved([{f.name: getattr(r, f.name) for f in fields(r)} for r in runs])
             c1 = time.process_time()
-            for run in runs:
-                run.run()
+            reduce(rx, ry)
             c2 = time.process_time()
-            evaluate(scenario, rx, ry)
+            chattering_indices([rx.motor_force[start:], ry.motor_force[start:]], scenario.sample_time, parallel=False)
             c3 = time.process_time()
-            for name, value in zip(best, (c1 - c0, c2 - c1, c3 - c2)):
+            evaluate(scenario, rx, ry)
+            c4 = time.process_time()
+            for name, value in zip(best, (c1 - c0, c2 - c1, c3 - c2, c4 - c3)):
                 best[name] = min(best[name], value)
         lines.append(f"  {spec.label:<14} " + ", ".join(f"{name} {1e3 * v / seconds:.3f}" for name, v in best.items()))
     return "\n".join(lines)

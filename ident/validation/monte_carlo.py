@@ -21,7 +21,7 @@ from __future__ import annotations
 import math
 import os
 from collections.abc import Callable, Sequence
-from concurrent.futures import Executor, ThreadPoolExecutor, as_completed
+from concurrent.futures import FIRST_COMPLETED, Executor, Future, ThreadPoolExecutor, wait
 from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any
@@ -511,23 +511,24 @@ def run_monte_carlo(
                                    for p in draws.plants[start:start + per_task] for run in nominal])
              for spec, nominal in ((spec, axis_runs(scenario, spec)) for spec in specs)
              for start in range(0, draws.n, per_task)]
+    # Tasks in flight at most: a batch's worth (what one simulate_batch call held before: the
+    # arguments a cluster's executor serialises stay bounded), and enough to keep every worker busy.
+    in_flight = max(2 * (os.cpu_count() or 1), -(-plants_per_batch(len(scenario.reference.t), draws.n) // per_task))
     pool = executor if executor is not None else _default_pool()
-    futures: dict[Any, int] = {}
+    found: list[list[Sequence[float]]] = [[] for _ in tasks]
+    running: dict[Future, int] = {}
+    total, done = draws.n * len(specs), 0
     try:
-        # One chunk a call: simulate_batch runs it in the worker's own thread, each plant's two
-        # axes in one compiled loop, then its metrics; only the three numbers come back.
         for k, (_, axes, runs) in enumerate(tasks):
-            futures[pool.submit(simulate_batch, runs, reduce=reduce, reduce_over=axes, chunk_size=len(runs))] = k
-        found: list[list[Sequence[float]]] = [[] for _ in tasks]
-        total, done = draws.n * len(specs), 0
-        for future in as_completed(futures):
-            k = futures[future]
-            found[k] = future.result()
-            done += len(found[k])
-            if progress:
-                progress(done, total, tasks[k][0].label)
+            if len(running) >= in_flight:
+                done += _collect(running, found, tasks, done, total, progress)
+            # One chunk a call: simulate_batch runs it in the worker's own thread, each plant's two
+            # axes in one compiled loop, then its metrics; only the three numbers come back.
+            running[pool.submit(simulate_batch, runs, reduce=reduce, reduce_over=axes, chunk_size=len(runs))] = k
+        while running:
+            done += _collect(running, found, tasks, done, total, progress)
     finally:
-        for future in futures:
+        for future in running:
             future.cancel()
         if executor is None:
             pool.shutdown()
@@ -540,6 +541,20 @@ def run_monte_carlo(
                                "lower the gains or the standard errors")
         values[spec.label] = table
     return MonteCarloResult(values, draws.n, draws.rejected, draws.names, draws.fixed, draws.seed, scenario.axis)
+
+
+def _collect(running: dict[Future, int], found: list[list[Sequence[float]]], tasks: Sequence[tuple[RunSpec, int, Any]],
+             done: int, total: int, progress: Callable[[int, int, str], None] | None) -> int:
+    """Wait for the next finished tasks of ``running``, store their results; the plant runs they held."""
+    finished, _ = wait(running, return_when=FIRST_COMPLETED)
+    count = 0
+    for future in finished:
+        k = running.pop(future)
+        found[k] = future.result()
+        count += len(found[k])
+        if progress:
+            progress(done + count, total, tasks[k][0].label)
+    return count
 
 
 def _default_pool() -> Executor:
