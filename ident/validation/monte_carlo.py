@@ -39,7 +39,7 @@ from ident.simulation.engine import ClosedLoopResponse
 from ident.units import render_unit
 from ident.validation.build import estimate_memory, memory_bound
 from ident.validation.metrics import RunMetrics, is_sorted, spread_figures
-from ident.validation.scenario import RunSpec, Scenario, axis_runs, evaluate
+from ident.validation.scenario import RunSpec, Scenario, axis_runs, encoder_noise, evaluate
 from ident.validation.setup import DEFAULT_PLANT, load_model_file
 
 METRICS: dict[str, str] = {"glitch_mean": "m", "rms_error": "m", "chattering": "N"}
@@ -507,9 +507,10 @@ def run_monte_carlo(
     per_task = max(1, min(int(plants_per_task), plants_per_batch(len(scenario.reference.t), draws.n)))
     reduce = PlantMetrics(scenario)
     # (run, axes of a plant, the task's runs): the nominal runs with each plant of the task.
+    noise = encoder_noise(scenario)  # drawn once: the same numbers for every run and plant
     tasks = [(spec, len(nominal), [replace(run, plant=p, signals=reduce.signals)
                                    for p in draws.plants[start:start + per_task] for run in nominal])
-             for spec, nominal in ((spec, axis_runs(scenario, spec)) for spec in specs)
+             for spec, nominal in ((spec, axis_runs(scenario, spec, noise)) for spec in specs)
              for start in range(0, draws.n, per_task)]
     # Tasks in flight at most: a batch's worth (what one simulate_batch call held before: the
     # arguments a cluster's executor serialises stay bounded), and enough to keep every worker busy.
