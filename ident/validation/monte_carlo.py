@@ -10,7 +10,7 @@ rejected and counted, and drawing goes on until ``n`` plants are accepted. In a 
 element forces follow the drawn weights and level, ``W_i = alpha_i F_s``.
 
 Every run of every plant goes through :func:`ident.simulation.batch.simulate_batch`, a few
-plants per task, all tasks at once on one executor (any
+plants per task, the tasks of every run on one executor (any
 :class:`concurrent.futures.Executor`, a Dask client's included); each task computes its
 plants' metrics itself (:class:`PlantMetrics`: the three numbers alone). The encoder noise is
 the nominal run's for every plant, so the spread is the plants' alone.
@@ -473,8 +473,9 @@ def run_monte_carlo(
 ) -> MonteCarloResult:
     """Run every controller on every drawn plant (the design model stays the scenario's).
 
-    The plants of every run go out at once, a few per task (:func:`plant_tasks`), so the
-    workers stay busy to the last task: no batch waits for its slowest plant.
+    The plants of every run go out together, ``plants_per_task`` per task, on one executor
+    (a batch's worth of tasks in flight), so the workers stay busy to the last task: no group
+    of plants waits for its slowest one.
 
     Parameters
     ----------
@@ -512,8 +513,8 @@ def run_monte_carlo(
                                    for p in draws.plants[start:start + per_task] for run in nominal])
              for spec, nominal in ((spec, axis_runs(scenario, spec, noise)) for spec in specs)
              for start in range(0, draws.n, per_task)]
-    # Tasks in flight at most: a batch's worth (what one simulate_batch call held before: the
-    # arguments a cluster's executor serialises stay bounded), and enough to keep every worker busy.
+    # Tasks in flight at most: a batch's worth (plants_per_batch: what a cluster's executor holds
+    # serialised stays bounded), and enough to keep every worker busy.
     in_flight = max(2 * (os.cpu_count() or 1), -(-plants_per_batch(len(scenario.reference.t), draws.n) // per_task))
     pool = executor if executor is not None else _default_pool()
     found: list[list[Sequence[float]]] = [[] for _ in tasks]
