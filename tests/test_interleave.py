@@ -19,7 +19,7 @@ import pytest
 from ident.control import CascadeController, PIDController, SMCController
 from ident.control.repetitive import RepetitiveControl
 from ident.kernels import native
-from ident.models import GMS, AxisPlant, LuGre, Stribeck
+from ident.models import GMS, AsymmetricStribeck, AxisPlant, LuGre, Stribeck
 from ident.models.dynamic import kernel_of
 from ident.simulation.batch import ClosedLoopRun, interleaved_groups, rms_error, simulate_batch
 from ident.simulation.engine import ClosedLoopResponse, observer_kernel, simulate_interleaved
@@ -126,6 +126,118 @@ def test_batch_packs_compatible_runs_and_keeps_the_order(interleave: int) -> Non
     assert [x for pair in pairs for x in pair] == [rms_error(a) for a in alone]
 
 
+VECTOR = pytest.mark.skipif(LIB is None or LIB.vector_lanes() == 0, reason="no vector lanes on this machine")
+
+
+def vector_frictions() -> dict[str, object]:
+    """The friction structures of the vector lanes: GMS of 4 elements (its own code) and of
+    other counts, with the Stribeck exponent 2 (u * u), 1 and a fitted one (pow); static maps."""
+    asymmetric = AsymmetricStribeck(Stribeck(F_c=18.0, F_s=26.0, v_s=1.5e-3, delta=1.7),
+                                    Stribeck(F_c=22.0, F_s=24.0, v_s=2.5e-3, delta=2.3, sigma_2=40.0))
+    return {"gms": GMS(), "gms-pow": GMS(static=Stribeck(delta=2.37)), "gms-2": GMS(k=(2e6, 4e5), alpha=(0.7, 0.3)),
+            "gms-7": GMS(k=tuple(1e7 / 2**i for i in range(7)), alpha=(7, 6, 5, 4, 3, 2, 1), static=asymmetric),
+            "static": Stribeck(), "static-1": Stribeck(delta=1.0), "static-pow": asymmetric}
+
+
+def vector_controllers(mass: float) -> dict[str, object]:
+    return {"pid": PIDController.from_bandwidth(mass, 30.0), "smc": SMCController("smc", mass=mass),
+            "smc-pseudo": SMCController("smc-pseudo", mass=mass), "smc-sat": SMCController("smc-sat", mass=mass)}
+
+
+def quad(friction: object, controller: object, substeps: int, n: int = 3000) -> list[ClosedLoopRun]:
+    """Four runs of one structure that differ in everything else: gains, mass, reference (its
+    phase: the lanes reverse, stick and slip at different samples), noise and quantisation,
+    feedforward and external force, start position; two share one reference array."""
+    rng = np.random.default_rng(11)
+    runs = []
+    shared = reference(n, 3e-3, 3.0)
+    for lane in range(4):
+        plant = AxisPlant(mass=20.0 + 3 * lane, friction=friction, damping=2.0 * lane)
+        r = shared if lane < 2 else reference(n, 1e-3 * (1 + lane), 1.0 + 0.7 * lane)
+        extra: dict[str, object] = {}
+        if lane == 1:
+            extra = {"position_noise": rng.normal(0, 2e-9, n), "encoder_resolution": 5e-9}
+        elif lane == 2:
+            extra = {"feedforward_force": 15.0 * np.tanh(np.gradient(r, TS) / 1e-3),
+                     "external_force": rng.normal(0, 0.5, n), "x0": float(r[0])}
+        elif lane == 3:
+            extra = {"encoder_resolution": 1e-8, "x0": 1e-4}
+        gain = replace(controller, K=controller.K * (1 + 0.2 * lane)) if isinstance(controller, SMCController) else \
+            replace(controller, kp=controller.kp * (1 + 0.2 * lane))
+        runs.append(ClosedLoopRun(plant, gain, r, TS, substeps=substeps, **extra))
+    return runs
+
+
+def calls_of(runs: list[ClosedLoopRun]) -> list[dict[str, object]]:
+    return [{f.name: getattr(s, f.name) for f in fields(s)} for s in runs]
+
+
+@needs_c
+@VECTOR
+@pytest.mark.parametrize("friction", list(vector_frictions()))
+def test_vector_lanes_are_bit_identical_to_each_run_alone(friction: str) -> None:
+    # Every controller law, one and two sub-steps: each lane gives exactly the numbers of its run alone.
+    for controller in vector_controllers(20.0).values():
+        for substeps in (1, 2):
+            runs = quad(vector_frictions()[friction], controller, substeps)
+            alone = [run.run("c") for run in runs]
+            for ours, theirs in zip(simulate_interleaved(calls_of(runs), "c"), alone):
+                assert_same(ours, theirs)
+
+
+@needs_c
+@VECTOR
+def test_only_quads_of_one_structure_take_the_vector_lanes() -> None:
+    # Eight runs of one structure: two quads of vector lanes, each run's numbers those of it alone.
+    # A quad with another switching law, an observer or another length among them takes the
+    # scalar loops (and keeps its numbers: the other tests).
+    plant = AxisPlant(friction=GMS())
+    fk, fp, fs = kernel_of(plant.friction)
+    off = observer_kernel(plant.mass, 0.0, 0.0)
+
+    def call(K: float, n: int = 2500, law: str = "smc-pseudo", observer: tuple = off) -> list:
+        ck, cp, cs = SMCController(law, K=K).kernel()
+        return [fk, fp, list(fs), ck, cp, list(cs), observer[0], list(observer[1]), plant.mass, plant.damping,
+                plant.force_limit, TS, 1, reference(n, 2e-3, 2.0 + K / 40), None, None, None, None, None, 0.0, 0.0]
+
+    def vector_runs(calls: list[list]) -> tuple[list[np.ndarray], int]:
+        counted: list[int] = []
+        outs = LIB.simulate_many(calls, vector_runs=counted)
+        return outs, counted[0]
+
+    eight = [call(20.0 + 5 * i) for i in range(8)]
+    alone = [vector_runs([c])[0][0] for c in [call(20.0 + 5 * i) for i in range(8)]]
+    outs, counted = vector_runs(eight)
+    assert counted == 8
+    assert all(np.array_equal(a, b) for a, b in zip(outs, alone))
+    assert vector_runs([call(20.0) for _ in range(3)])[1] == 0
+    for odd in (call(40.0, law="smc"), call(40.0, observer=observer_kernel(plant.mass, 0.0, 30.0)), call(40.0, 2400)):
+        assert vector_runs([call(20.0), call(25.0), call(30.0), odd])[1] == 0
+
+
+@needs_c
+@VECTOR
+def test_vector_lanes_leave_the_kernel_states_of_single_runs() -> None:
+    plant = AxisPlant(friction=GMS())
+    fk, fp, fs = kernel_of(plant.friction)
+    ob, obs = observer_kernel(plant.mass, 0.0, 0.0)
+    for law in ("pid", "smc"):
+        together, alone = [], []
+        for i in range(4):
+            ctrl = PIDController.from_bandwidth(plant.mass, 20.0 + 5 * i) if law == "pid" else SMCController(K=20.0 + i)
+            ck, cp, cs = ctrl.kernel()
+            args = [fk, fp, list(fs), ck, cp, list(cs), ob, list(obs), plant.mass, plant.damping, plant.force_limit,
+                    TS, 1, reference(2000, 2e-3, 2.0 + i), None, None, None, None, None, 0.0, 0.0]
+            together.append(args)
+            alone.append([*args[:2], list(fs), *args[3:5], list(cs), ob, list(obs), *args[8:]])
+        counted: list[int] = []
+        outs = LIB.simulate_many(together, vector_runs=counted)
+        assert counted == [4]
+        for out, args, call in zip(outs, alone, together):
+            assert np.array_equal(out, LIB.simulate_many([args])[0])
+            assert (call[2], call[5]) == (args[2], args[5])
+
+
 def test_groups_hold_only_compatible_runs() -> None:
     runs = scenarios()
     groups = interleaved_groups(runs, 3)
@@ -182,12 +294,12 @@ def test_simulate_many_refuses_bad_calls() -> None:
 @needs_c
 @pytest.mark.benchmark
 def test_interleaved_batch_throughput_per_core() -> None:
-    # Ratios within one run, never a wall-clock limit: two runs in one loop against each alone
-    # (target of the engine: at least 2x per core), and the single run's path unchanged.
+    # Ratios within one run, never a wall-clock limit: the default interleave (four runs of one
+    # structure in vector lanes) against each run alone (target of the engine: at least 2x per core).
     plant = AxisPlant(friction=GMS())
     r = 0.03 * np.sin(2 * np.pi * 0.5 * np.arange(0, 1.0, TS))
     runs = [ClosedLoopRun(plant, SMCController("smc", K=k, lam=150.0 + k), r, TS, substeps=1)
-            for k in np.linspace(20, 60, 16)]
+            for k in np.linspace(20, 60, 32)]
 
     def best(fn, repeat: int = 5) -> float:
         times = []
@@ -197,8 +309,10 @@ def test_interleaved_batch_throughput_per_core() -> None:
             times.append(time.process_time() - t0)
         return min(times)
 
-    alone = best(lambda: simulate_batch(runs, interleave=1, max_workers=1, reduce=rms_error))
-    paired = best(lambda: simulate_batch(runs, interleave=2, max_workers=1, reduce=rms_error))
+    # One task: the sample buffers of finished runs serve the next ones in both (fresh memory costs
+    # page faults, and four lanes hold four buffers at a time).
+    alone = best(lambda: simulate_batch(runs, interleave=1, max_workers=1, reduce=rms_error, chunk_size=len(runs)))
+    paired = best(lambda: simulate_batch(runs, max_workers=1, reduce=rms_error, chunk_size=len(runs)))
     print(f"\none core: interleaved x{alone / paired:.2f} of single runs; load {os.getloadavg()}")
     assert alone / paired >= 2.0
 

@@ -89,6 +89,11 @@ MAX_LANES = 8
 """Most runs :meth:`KernelLibrary.simulate_many` steps together (``IDENT_MAX_LANES`` of ``ckernel.c``)."""
 
 
+VECTOR_LANES = 4
+"""Runs of one structure that :meth:`KernelLibrary.simulate_many` steps as the lanes of one vector
+(``VEC_W`` of ``ckernel.c``; where the CPU has AVX2, :meth:`KernelLibrary.vector_lanes`)."""
+
+
 MANY_ROWS = 6
 """Rows of every run's buffer of :meth:`KernelLibrary.simulate_many` (``IDENT_MANY_ROWS`` of ``ckernel.c``)."""
 
@@ -365,6 +370,8 @@ class KernelLibrary:
         lib.ident_gradient.argtypes = [_P, _I64, _D, _P]
         lib.ident_simulate_many.restype = _I
         lib.ident_simulate_many.argtypes = [_I, ctypes.POINTER(_Run), _P]
+        lib.ident_vector_lanes.restype = _I
+        lib.ident_vector_lanes.argtypes = []
         lib.ident_simulate.restype = _I
         lib.ident_simulate.argtypes = [
             _I, _P, _P, _I, _P, _P, _P, _P, _P, _P, _P, _P, _D, _D, _D, _D, _D, _I, _I64,
@@ -481,13 +488,18 @@ class KernelLibrary:
         return out
 
     def simulate_many(self, calls: Sequence[Sequence[Any]], out: Sequence[NDArray[np.float64]] | None = None,
-                      outputs: Sequence[int] | None = None) -> list[NDArray[np.float64]]:
+                      outputs: Sequence[int] | None = None,
+                      vector_runs: list[int] | None = None) -> list[NDArray[np.float64]]:
         """Several closed loops stepped together in one compiled loop (lean outputs).
 
         The runs are independent chains (controller, plant, friction), which the core
         overlaps when their samples are stepped in turn; each gives exactly the numbers
         it gives alone (:meth:`simulate`), whatever its neighbours. Up to
-        :data:`MAX_LANES` runs; they may differ in kinds, parameters and lengths.
+        :data:`MAX_LANES` runs; they may differ in kinds, parameters and lengths. Each
+        :data:`VECTOR_LANES` consecutive runs of one structure (the same friction kind, GMS
+        or a static map, element count, controller kind, PID or SMC, and switching law, length
+        and sub-steps; no loop properties, observer or repetitive controller) step as the
+        lanes of vectors where :meth:`vector_lanes` says so, with the same numbers.
 
         Parameters
         ----------
@@ -502,6 +514,8 @@ class KernelLibrary:
             Per run, the mask of the rows of :data:`OUTPUTS` it stores (default
             :data:`ALL_OUTPUTS`): a row not selected has no place in the buffer and the
             loop does not store it (the run's numbers are the same).
+        vector_runs : list, optional
+            Appended with the number of runs that stepped as vector lanes.
 
         Returns
         -------
@@ -560,12 +574,26 @@ class KernelLibrary:
             outs.append(buf)
         pointers = (_P * len(calls))(*[_addr(b) for b in outs])
         rc = self.cdll.ident_simulate_many(len(calls), structs, pointers)
-        if rc != 0:
+        if rc < 0:
             kinds = ", ".join(f"({c[0]!r}, {c[3]!r})" for c in calls)
             raise ValueError(f"unknown friction or controller kind in {kinds}")
         for pack, vectors in unpacks:
             _unpack(pack, vectors)
+        if vector_runs is not None:
+            vector_runs.append(int(rc))
         return outs
+
+    def vector_lanes(self) -> int:
+        """Runs of one structure that :meth:`simulate_many` steps as the lanes of vectors on this
+        machine (:data:`VECTOR_LANES` with AVX2 on x86-64, else 0: every run on the scalar loops).
+
+        Examples
+        --------
+        >>> lib = load()
+        >>> lib is None or lib.vector_lanes() in (0, VECTOR_LANES)
+        True
+        """
+        return int(self.cdll.ident_vector_lanes())
 
     def gradient(
         self, f: NDArray[np.float64], dx: float, out: NDArray[np.float64] | None = None

@@ -66,8 +66,9 @@ from ident.simulation.engine import (
 )
 from ident.simulation.replay import LoopProperties
 
-INTERLEAVE = 2
-"""Default runs per compiled loop of :func:`simulate_batch` (the best measured, benchmarks/RESULTS.md)."""
+INTERLEAVE = 4
+"""Default runs per compiled loop of :func:`simulate_batch`: four runs of one structure step as the
+lanes of vectors (:data:`ident.kernels.native.VECTOR_LANES`; the best measured, benchmarks/RESULTS.md)."""
 
 
 @dataclass(frozen=True, eq=False)
@@ -129,7 +130,10 @@ def interleaved_groups(scenarios: Sequence[ClosedLoopRun], interleave: int) -> l
     """Indices of ``scenarios`` in groups of at most ``interleave`` that one compiled loop steps together.
 
     Only compatible runs share a loop: the same friction model type, sub-steps and length
-    (the lanes then cost alike and finish together); otherwise the scenarios' order is kept.
+    (the lanes then cost alike and finish together), and the same controller type and switching
+    law and the same extras (loop properties, observer, repetitive controller) or none, so that
+    runs of one structure meet (they step as vector lanes, :data:`ident.kernels.native.VECTOR_LANES`
+    at a time); otherwise the scenarios' order is kept.
 
     Examples
     --------
@@ -144,7 +148,9 @@ def interleaved_groups(scenarios: Sequence[ClosedLoopRun], interleave: int) -> l
     open_groups: dict[tuple[Any, ...], list[int]] = {}
     groups: list[list[int]] = []
     for index, scenario in enumerate(scenarios):
-        key = (type(scenario.plant.friction), int(scenario.substeps), len(scenario.reference))
+        extras = (scenario.loop is not None, scenario.observer_bandwidth_hz > 0, scenario.repetitive is not None)
+        key = (type(scenario.plant.friction), int(scenario.substeps), len(scenario.reference),
+               type(scenario.controller), getattr(scenario.controller, "switching", None), extras)
         group = open_groups.get(key)
         if group is None or len(group) >= interleave:
             group = open_groups[key] = []
@@ -250,11 +256,13 @@ def simulate_batch(
     backend : {"auto", "python", "c"}
         Engine backend in the workers (see :func:`simulate_closed_loop`).
     interleave : int
-        Compatible scenarios of a task (same friction model type, sub-steps and length)
-        stepped together in one compiled loop, up to this many (1 to
-        :data:`ident.kernels.native.MAX_LANES`; 1: each alone). The results are the same
-        bit for bit; the core overlaps the runs' serial chains (throughput per core, see
-        benchmarks/RESULTS.md). The Python backend runs them one after the other.
+        Compatible scenarios of a task (:func:`interleaved_groups`) stepped together in one
+        compiled loop, up to this many (1 to :data:`ident.kernels.native.MAX_LANES`; 1: each
+        alone). The results are the same bit for bit. Four runs of one structure (GMS or a
+        static map, PID or SMC, no loop properties, observer or repetitive controller) step as
+        the lanes of vectors on a CPU with AVX2 (about 2x the throughput per core of runs
+        alone), others in pairs whose serial chains the core overlaps (see benchmarks/RESULTS.md).
+        The Python backend runs them one after the other.
     reduce_over : int
         Consecutive scenarios whose responses ``reduce`` takes together, as
         ``reduce(response_1, ..., response_k)`` (e.g. the two axes of one machine, which
