@@ -12,8 +12,9 @@ Measures, in one run:
    Python side costs. Then PID, LuGre and the static map.
 2. The driven model simulation (``GMS.simulate_displacement``, used by the fits).
 3. Batch throughput of ``simulate_batch``: axis-steps (plant integration steps of one
-   axis) per second, on one core with 1 to 4 runs interleaved in one compiled loop
-   (``interleave``), and over all cores for the default (a thread pool, two runs per
+   axis) per second, on one core with 1, 2, 4 and 8 runs interleaved in one compiled loop
+   (``interleave``; 4 and 8: the runs step as vector lanes, four at a time, where the CPU
+   has AVX2), and over all cores for the default (a thread pool, four runs per
    loop), each run alone, a new and a warm process pool, a thread pool passed in, with
    ``reduce`` (a metric back) and without (full responses back, to show the cost of
    moving results between processes).
@@ -147,23 +148,26 @@ def batch(n_scenarios: int, seconds: float, repeat: int) -> None:
     print(f"  {n_scenarios} scenarios x {seconds:g} s at 10 kHz = {steps:,} axis-steps; {workers} workers")
     print(f"  {'serial, one core, each run alone':48s}: {steps / serial:12,.0f} axis-steps/s")
     # One core, K runs stepped together in one compiled loop (round robin over K, best of repeat).
-    lanes = (1, 2, 3, 4)
+    lanes = (1, 2, 4, 8)
     one_core = {k: np.inf for k in lanes}
+    one_cpu = {k: np.inf for k in lanes}
     for _ in range(repeat):
         for k in lanes:
-            t0 = time.perf_counter()
+            t0, c0 = time.perf_counter(), time.process_time()
             simulate_batch(scenarios, max_workers=1, interleave=k, reduce=rms_error)
             one_core[k] = min(one_core[k], time.perf_counter() - t0)
+            one_cpu[k] = min(one_cpu[k], time.process_time() - c0)
     for k in lanes:
         print(f"  {f'serial, one core, interleave={k}':48s}: {steps / one_core[k]:12,.0f} axis-steps/s "
-              f"(x{one_core[1] / one_core[k]:.2f} of interleave=1)")
+              f"(x{one_core[1] / one_core[k]:.2f} of interleave=1; CPU {steps / one_cpu[k]:12,.0f}, "
+              f"x{one_cpu[1] / one_cpu[k]:.2f})")
 
     def new_process_pool() -> object:
         with ProcessPoolExecutor(workers) as fresh:
             return simulate_batch(scenarios, fresh, reduce=rms_error)
 
     cases: list[tuple[str, Callable[[], object]]] = [
-        ("default (threads, interleave=2), reduce", lambda: simulate_batch(scenarios, reduce=rms_error)),
+        ("default (threads, interleave=4), reduce", lambda: simulate_batch(scenarios, reduce=rms_error)),
         ("threads, interleave=1 (each run alone), reduce",
          lambda: simulate_batch(scenarios, reduce=rms_error, interleave=1)),
         ("new process pool (incl. start), reduce", new_process_pool),
@@ -193,7 +197,7 @@ def main() -> None:
         args.seconds, args.repeat, args.batch = 0.2, 2, 8
     lib = native.load(required=True)
     print(f"machine: {machine()}")
-    print(f"compiled kernel: {lib.path}")
+    print(f"compiled kernel: {lib.path}; vector lanes: {lib.vector_lanes()}")
     print("\n1. single scenario, 30 mm / 0.5 Hz sine, 10 kHz, one sub-step")
     single("GMS N=4, SMC", AxisPlant(friction=GMS()), SMCController("smc"), args.seconds, args.repeat)
     bare_kernel(args.seconds, args.repeat)
