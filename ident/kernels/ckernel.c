@@ -23,7 +23,7 @@
 #include <stdint.h>
 #include <string.h>
 
-#define IDENT_KERNEL_ABI 4
+#define IDENT_KERNEL_ABI 5
 
 /* Kind numbers: the #define block that ident/kernels/layout.py (c_header) prepends to
  * this file at build time, the one table of both backends. */

@@ -62,7 +62,7 @@ from numpy.typing import ArrayLike, NDArray
 
 from ident.kernels.layout import c_header, controller_sizes, friction_sizes
 
-ABI = 4
+ABI = 5
 """ABI version the Python side expects from ``ident_kernel_abi()`` of the library."""
 
 FLAGS = ("-O2", "-shared", "-fPIC", "-ffp-contract=off", "-fno-fast-math")
