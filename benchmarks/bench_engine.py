@@ -18,6 +18,9 @@ Measures, in one run:
    loop), each run alone, a new and a warm process pool, a thread pool passed in, with
    ``reduce`` (a metric back) and without (full responses back, to show the cost of
    moving results between processes).
+4. The batch's C loops alone (``simulate_many`` on prepared calls): CPU time per axis-step of
+   runs alone, in pairs and as four vector lanes, for GMS with SMC, SMC-pseudo, PID, a fitted
+   Stribeck exponent (``pow``) and the static map with PID.
 
 Timings are the best of ``--repeat`` runs; CPU time is the process's (it leaves out
 time the OS gave to other programs, so it is steadier on a shared machine). Results go
@@ -110,6 +113,40 @@ def bare_kernel(seconds: float, repeat: int) -> None:
     print(f"  {'bare C kernel call':24s} {'c':6s}: {wall / seconds * 1e3:8.3f} ms wall "
           f"({cpu / seconds * 1e3:7.3f} ms CPU) per simulated s, {n / wall:12,.0f} steps/s, "
           f"{wall / n * 1e9:7.1f} ns/step")
+
+
+def batch_kernel(n_runs: int, seconds: float, repeat: int) -> None:
+    """The batch's C loops alone (``simulate_many`` on prepared calls, preallocated buffers): runs
+    alone, in pairs and as four vector lanes, per structure; CPU time per axis-step."""
+    lib = native.load(required=True)
+    r = sine(seconds)
+    n = len(r)
+    cases = [("GMS N=4, SMC", GMS(), "smc"), ("GMS N=4, SMC-pseudo", GMS(), "smc-pseudo"),
+             ("GMS N=4, PID", GMS(), "pid"), ("GMS N=4 delta 1.6 (pow), SMC", GMS(static=Stribeck(delta=1.6)), "smc"),
+             ("Stribeck (static), PID", Stribeck(), "pid")]
+    for name, friction, law in cases:
+        plant = AxisPlant(friction=friction)
+        fk, fp, fs = kernel_of(plant.friction)
+        ob, obs = observer_kernel(plant.mass, 0.0, 0.0)
+        gains = np.linspace(20.0, 60.0, n_runs)
+        controllers = [PIDController.from_bandwidth(plant.mass, 20.0 + g / 4) if law == "pid"
+                       else SMCController(law, K=float(g), lam=150.0 + g) for g in gains]
+        best = {}
+        for _ in range(repeat):
+            for lanes in (1, 2, 4):
+                calls = []
+                for controller in controllers:
+                    ck, cp, cs = controller.kernel()
+                    calls.append([fk, fp, list(fs), ck, cp, list(cs), ob, list(obs), plant.mass, plant.damping,
+                                  plant.force_limit, TS, 1, r, None, None, None, None, None, 0.0, 0.0])
+                bufs = [np.empty((native.many_rows(False, False, native.ALL_OUTPUTS), n)) for _ in calls]
+                c0 = time.process_time()
+                for i in range(0, len(calls), lanes):
+                    lib.simulate_many(calls[i:i + lanes], bufs[i:i + lanes])
+                best[lanes] = min(best.get(lanes, np.inf), time.process_time() - c0)
+        ns = {lanes: t / (n_runs * n) * 1e9 for lanes, t in best.items()}
+        print(f"  {name:30s}: {ns[1]:5.1f} / {ns[2]:5.1f} / {ns[4]:5.1f} ns CPU per axis-step alone / pairs / "
+              f"4 lanes: x{ns[1] / ns[4]:.2f} of alone, x{ns[2] / ns[4]:.2f} of pairs")
 
 
 def driven(repeat: int) -> None:
@@ -209,6 +246,9 @@ def main() -> None:
     driven(args.repeat)
     print("\n3. batch, GMS N=4, SMC gain sweep")
     batch(args.batch, 1.0 if not args.quick else 0.2, max(1, args.repeat // 2))
+    runs, seconds = max(4, args.batch // 4), 1.0 if not args.quick else 0.2
+    print(f"\n4. the batch's C loops alone, {runs} runs of {seconds:g} s (vector lanes: {lib.vector_lanes()})")
+    batch_kernel(runs, seconds, args.repeat)
     print(f"\nload average at the end: {', '.join(f'{x:.2f}' for x in os.getloadavg())}")
 
 
