@@ -553,10 +553,11 @@ def simulate_interleaved(runs: Sequence[Mapping[str, Any]], backend: str = "auto
     """Several independent runs stepped together in one compiled loop (a batch's inner call).
 
     One axis is a serial chain (controller, plant, friction, next sample) that leaves most of
-    a core's pipeline idle; runs stepped in turn are independent chains the core overlaps,
-    so a group of two takes far less than twice one run's time. Each run gives exactly the
-    numbers it gives alone in :func:`simulate_closed_loop` (bit for bit, with any
-    neighbours: nothing is shared between them).
+    a core's pipeline idle; runs stepped in turn are independent chains the core overlaps, and
+    four consecutive runs of one structure step as the lanes of vectors (see
+    :meth:`~ident.kernels.native.KernelLibrary.simulate_many`): four take about twice one run's
+    time. Each run gives exactly the numbers it gives alone in :func:`simulate_closed_loop`
+    (bit for bit, with any neighbours: nothing is shared between them).
 
     Parameters
     ----------
