@@ -12,11 +12,15 @@ Measures, in one run:
    Python side costs. Then PID, LuGre and the static map.
 2. The driven model simulation (``GMS.simulate_displacement``, used by the fits).
 3. Batch throughput of ``simulate_batch``: axis-steps (plant integration steps of one
-   axis) per second, on one core with 1 to 4 runs interleaved in one compiled loop
-   (``interleave``), and over all cores for the default (a thread pool, two runs per
+   axis) per second, on one core with 1, 2, 4 and 8 runs interleaved in one compiled loop
+   (``interleave``; 4 and 8: the runs step as vector lanes, four at a time, where the CPU
+   has AVX2), and over all cores for the default (a thread pool, four runs per
    loop), each run alone, a new and a warm process pool, a thread pool passed in, with
    ``reduce`` (a metric back) and without (full responses back, to show the cost of
    moving results between processes).
+4. The batch's C loops alone (``simulate_many`` on prepared calls): CPU time per axis-step of
+   runs alone, in pairs and as four vector lanes, for GMS with SMC, SMC-pseudo, PID, a fitted
+   Stribeck exponent (``pow``) and the static map with PID.
 
 Timings are the best of ``--repeat`` runs; CPU time is the process's (it leaves out
 time the OS gave to other programs, so it is steadier on a shared machine). Results go
@@ -111,6 +115,40 @@ def bare_kernel(seconds: float, repeat: int) -> None:
           f"{wall / n * 1e9:7.1f} ns/step")
 
 
+def batch_kernel(n_runs: int, seconds: float, repeat: int) -> None:
+    """The batch's C loops alone (``simulate_many`` on prepared calls, preallocated buffers): runs
+    alone, in pairs and as four vector lanes, per structure; CPU time per axis-step."""
+    lib = native.load(required=True)
+    r = sine(seconds)
+    n = len(r)
+    cases = [("GMS N=4, SMC", GMS(), "smc"), ("GMS N=4, SMC-pseudo", GMS(), "smc-pseudo"),
+             ("GMS N=4, PID", GMS(), "pid"), ("GMS N=4 delta 1.6 (pow), SMC", GMS(static=Stribeck(delta=1.6)), "smc"),
+             ("Stribeck (static), PID", Stribeck(), "pid")]
+    for name, friction, law in cases:
+        plant = AxisPlant(friction=friction)
+        fk, fp, fs = kernel_of(plant.friction)
+        ob, obs = observer_kernel(plant.mass, 0.0, 0.0)
+        gains = np.linspace(20.0, 60.0, n_runs)
+        controllers = [PIDController.from_bandwidth(plant.mass, 20.0 + g / 4) if law == "pid"
+                       else SMCController(law, K=float(g), lam=150.0 + g) for g in gains]
+        best = {}
+        for _ in range(repeat):
+            for lanes in (1, 2, 4):
+                calls = []
+                for controller in controllers:
+                    ck, cp, cs = controller.kernel()
+                    calls.append([fk, fp, list(fs), ck, cp, list(cs), ob, list(obs), plant.mass, plant.damping,
+                                  plant.force_limit, TS, 1, r, None, None, None, None, None, 0.0, 0.0])
+                bufs = [np.empty((native.many_rows(False, False, native.ALL_OUTPUTS), n)) for _ in calls]
+                c0 = time.process_time()
+                for i in range(0, len(calls), lanes):
+                    lib.simulate_many(calls[i:i + lanes], bufs[i:i + lanes])
+                best[lanes] = min(best.get(lanes, np.inf), time.process_time() - c0)
+        ns = {lanes: t / (n_runs * n) * 1e9 for lanes, t in best.items()}
+        print(f"  {name:30s}: {ns[1]:5.1f} / {ns[2]:5.1f} / {ns[4]:5.1f} ns CPU per axis-step alone / pairs / "
+              f"4 lanes: x{ns[1] / ns[4]:.2f} of alone, x{ns[2] / ns[4]:.2f} of pairs")
+
+
 def driven(repeat: int) -> None:
     model = GMS()
     t = np.linspace(0.0, 2.0, 20001)
@@ -147,23 +185,26 @@ def batch(n_scenarios: int, seconds: float, repeat: int) -> None:
     print(f"  {n_scenarios} scenarios x {seconds:g} s at 10 kHz = {steps:,} axis-steps; {workers} workers")
     print(f"  {'serial, one core, each run alone':48s}: {steps / serial:12,.0f} axis-steps/s")
     # One core, K runs stepped together in one compiled loop (round robin over K, best of repeat).
-    lanes = (1, 2, 3, 4)
+    lanes = (1, 2, 4, 8)
     one_core = {k: np.inf for k in lanes}
+    one_cpu = {k: np.inf for k in lanes}
     for _ in range(repeat):
         for k in lanes:
-            t0 = time.perf_counter()
+            t0, c0 = time.perf_counter(), time.process_time()
             simulate_batch(scenarios, max_workers=1, interleave=k, reduce=rms_error)
             one_core[k] = min(one_core[k], time.perf_counter() - t0)
+            one_cpu[k] = min(one_cpu[k], time.process_time() - c0)
     for k in lanes:
         print(f"  {f'serial, one core, interleave={k}':48s}: {steps / one_core[k]:12,.0f} axis-steps/s "
-              f"(x{one_core[1] / one_core[k]:.2f} of interleave=1)")
+              f"(x{one_core[1] / one_core[k]:.2f} of interleave=1; CPU {steps / one_cpu[k]:12,.0f}, "
+              f"x{one_cpu[1] / one_cpu[k]:.2f})")
 
     def new_process_pool() -> object:
         with ProcessPoolExecutor(workers) as fresh:
             return simulate_batch(scenarios, fresh, reduce=rms_error)
 
     cases: list[tuple[str, Callable[[], object]]] = [
-        ("default (threads, interleave=2), reduce", lambda: simulate_batch(scenarios, reduce=rms_error)),
+        ("default (threads, interleave=4), reduce", lambda: simulate_batch(scenarios, reduce=rms_error)),
         ("threads, interleave=1 (each run alone), reduce",
          lambda: simulate_batch(scenarios, reduce=rms_error, interleave=1)),
         ("new process pool (incl. start), reduce", new_process_pool),
@@ -193,7 +234,7 @@ def main() -> None:
         args.seconds, args.repeat, args.batch = 0.2, 2, 8
     lib = native.load(required=True)
     print(f"machine: {machine()}")
-    print(f"compiled kernel: {lib.path}")
+    print(f"compiled kernel: {lib.path}; vector lanes: {lib.vector_lanes()}")
     print("\n1. single scenario, 30 mm / 0.5 Hz sine, 10 kHz, one sub-step")
     single("GMS N=4, SMC", AxisPlant(friction=GMS()), SMCController("smc"), args.seconds, args.repeat)
     bare_kernel(args.seconds, args.repeat)
@@ -205,6 +246,9 @@ def main() -> None:
     driven(args.repeat)
     print("\n3. batch, GMS N=4, SMC gain sweep")
     batch(args.batch, 1.0 if not args.quick else 0.2, max(1, args.repeat // 2))
+    runs, seconds = max(4, args.batch // 4), 1.0 if not args.quick else 0.2
+    print(f"\n4. the batch's C loops alone, {runs} runs of {seconds:g} s (vector lanes: {lib.vector_lanes()})")
+    batch_kernel(runs, seconds, args.repeat)
     print(f"\nload average at the end: {', '.join(f'{x:.2f}' for x in os.getloadavg())}")
 
 
