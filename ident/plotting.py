@@ -11,7 +11,7 @@ peak stays and a line costs a few thousand points instead of every sample.
 
 from __future__ import annotations
 
-from collections.abc import Mapping, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from typing import TYPE_CHECKING, Any, Literal
 
 import numpy as np
@@ -125,6 +125,105 @@ SCREEN_DPI = 200
 """Resolution [dots per inch] whose pixel columns the decimated lines resolve (above the saving dpi)."""
 
 
+DECIMATION_CHUNK = 1 << 15
+"""Samples of one chunk of :func:`column_extremes` (whole runs; a chunk's values stay in the cache)."""
+
+Values = Callable[[Any], NDArray[np.float64]]
+"""The drawn quantity at a slice or at an index array of the samples (e.g. ``lambda k: v[k]``)."""
+
+
+def column_extremes(n: int, run: int, values: Values) -> tuple[NDArray[np.intp], NDArray[np.intp]]:
+    """Index of the smallest and of the largest sample of each run of ``run`` samples.
+
+    The values are asked for chunk by chunk (whole runs of about :data:`DECIMATION_CHUNK`
+    samples), so a quantity computed from the record (a radial error, a difference) never
+    exists at its full length. The last run is shorter when ``run`` does not divide ``n``.
+    Ties go to the first sample, as ``argmin`` and ``argmax`` have them.
+
+    Parameters
+    ----------
+    n : int
+        Samples [-].
+    run : int
+        Samples of a run (one pixel column) [-], at least 1.
+    values : callable
+        ``values(slice(lo, hi))`` gives samples ``lo`` to ``hi - 1`` of the drawn quantity.
+
+    Returns
+    -------
+    lowest, highest : ndarray of int, shape (ceil(n / run),)
+        The sample of each run's minimum and of its maximum.
+
+    Examples
+    --------
+    >>> v = np.array([3.0, 1.0, 2.0, 5.0, 4.0, 0.0, 9.0])
+    >>> lowest, highest = column_extremes(len(v), 3, lambda k: v[k])
+    >>> lowest.tolist(), highest.tolist()
+    ([1, 5, 6], [0, 3, 6])
+    """
+    full = n // run
+    count = full + (full * run < n)
+    lowest, highest = np.empty(count, dtype=np.intp), np.empty(count, dtype=np.intp)
+    per = max(1, DECIMATION_CHUNK // run)
+    for first in range(0, full, per):
+        last = min(full, first + per)
+        block = np.asarray(values(slice(first * run, last * run))).reshape(last - first, run)
+        start = np.arange(first, last) * run
+        lowest[first:last] = start + block.argmin(axis=1)
+        highest[first:last] = start + block.argmax(axis=1)
+    if count > full:
+        tail = np.asarray(values(slice(full * run, n)))
+        lowest[full], highest[full] = full * run + int(tail.argmin()), full * run + int(tail.argmax())
+    return lowest, highest
+
+
+def coarser_extremes(lowest: NDArray[np.intp], highest: NDArray[np.intp], factor: int,
+                     values: Values) -> tuple[NDArray[np.intp], NDArray[np.intp]]:
+    """The extremes of runs ``factor`` times as long from those of :func:`column_extremes`.
+
+    Each longer run is ``factor`` consecutive runs; its minimum is the smallest of their
+    minima (the first of equal ones), so the result is that of :func:`column_extremes` with
+    ``factor * run`` samples a run, from ``2 * len(lowest)`` values instead of the record.
+
+    Examples
+    --------
+    >>> v = np.array([3.0, 1.0, 2.0, 5.0, 4.0, 0.0, 9.0])
+    >>> fine = column_extremes(len(v), 2, lambda k: v[k])
+    >>> [i.tolist() for i in coarser_extremes(*fine, 2, lambda k: v[k])]
+    [[1, 5], [3, 6]]
+    >>> [i.tolist() for i in column_extremes(len(v), 4, lambda k: v[k])]
+    [[1, 5], [3, 6]]
+    """
+    picked = []
+    for index, pick in ((lowest, np.argmin), (highest, np.argmax)):
+        m = len(index)
+        full = m // factor
+        at = np.asarray(values(index))
+        out = np.empty(full + (full * factor < m), dtype=np.intp)
+        out[:full] = index[:full * factor].reshape(full, factor)[
+            np.arange(full), pick(at[:full * factor].reshape(full, factor), axis=1)]
+        if len(out) > full:
+            out[full] = index[full * factor + int(pick(at[full * factor:]))]
+        picked.append(out)
+    return picked[0], picked[1]
+
+
+def minmax_run(n: int, columns: int) -> int:
+    """Samples of one run of :func:`minmax_indices` for ``n`` samples over ``columns`` pixel columns.
+
+    Examples
+    --------
+    >>> minmax_run(1000, 10), minmax_run(1001, 10)
+    (100, 101)
+    """
+    return -(-n // columns)
+
+
+def drawn_indices(n: int, lowest: NDArray[np.intp], highest: NDArray[np.intp]) -> NDArray[np.intp]:
+    """The samples a decimated line goes through, in time order: the first, the last and every extreme."""
+    return np.unique(np.concatenate([[0, n - 1], lowest, highest]))
+
+
 def minmax_indices(values: NDArray[np.float64], columns: int) -> NDArray[np.intp]:
     """Indices of the smallest and largest value in each of ``columns`` equal runs of samples.
 
@@ -154,21 +253,13 @@ def minmax_indices(values: NDArray[np.float64], columns: int) -> NDArray[np.intp
     n = len(values)
     if n <= 2 * columns + 2:
         return np.arange(n)
-    run = -(-n // columns)
-    full = n // run
-    # The full runs as a view of the samples (no copy), the shorter last run apart.
-    runs = values[:full * run].reshape(full, run)
-    start = np.arange(full) * run
-    ends = [[0, n - 1], start + runs.argmin(axis=1), start + runs.argmax(axis=1)]
-    if full * run < n:
-        tail = values[full * run:]
-        ends.append([full * run + int(tail.argmin()), full * run + int(tail.argmax())])
-    return np.unique(np.concatenate(ends))
+    # The runs as views of the samples (no copy), a chunk at a time.
+    return drawn_indices(n, *column_extremes(n, minmax_run(n, columns), lambda k: values[k]))
 
 
 def pixel_columns(ax: Any) -> int:
     """Pixel columns of an Axes at :data:`SCREEN_DPI` (its width in the figure, before layout)."""
-    return max(1, int(np.ceil(ax.get_position().width * ax.figure.get_figwidth() * SCREEN_DPI)))
+    return max(1, int(np.ceil(ax.get_position(original=True).width * ax.figure.get_figwidth() * SCREEN_DPI)))
 
 
 def plot_columns(ax: Any, x: NDArray[np.float64], y: NDArray[np.float64], *args: Any,

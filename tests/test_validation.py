@@ -358,3 +358,82 @@ def test_run_metrics_in_chunks_are_the_whole_record_ones(circle_runs, monkeypatc
     monkeypatch.setattr(scenario_module, "is_sorted", lambda t: False)
     whole = scenario_module._evaluate(result.scenario, run.x, run.y)
     assert chunked == whole
+
+
+@pytest.mark.parametrize("seed", range(4))
+def test_chunked_column_extremes_are_those_of_each_whole_run(seed: int, monkeypatch) -> None:
+    from ident import plotting
+
+    rng = np.random.default_rng(seed)
+    n, run, factor = int(rng.integers(10, 40_000)), int(rng.integers(1, 2_500)), int(rng.integers(1, 6))
+    v = np.round(rng.normal(size=n).cumsum())  # rounded: ties, which go to the first sample
+    v[rng.integers(0, n, 5)] += rng.normal(0, 100, 5)  # glitches of one sample
+    monkeypatch.setattr(plotting, "DECIMATION_CHUNK", int(rng.integers(1, 5_000)))  # runs cut into many chunks
+
+    def values(k):
+        return v[k]
+
+    lowest, highest = plotting.column_extremes(n, run, values)
+    starts = range(0, n, run)
+    assert lowest.tolist() == [s + int(np.argmin(v[s:s + run])) for s in starts]
+    assert highest.tolist() == [s + int(np.argmax(v[s:s + run])) for s in starts]
+    coarse = plotting.coarser_extremes(lowest, highest, factor, values)
+    whole = plotting.column_extremes(n, factor * run, values)
+    assert [c.tolist() for c in coarse] == [w.tolist() for w in whole]
+
+
+def test_overview_lines_keep_every_pixel_columns_extremes(circle_runs) -> None:
+    from ident.plotting import minmax_run, pixel_columns
+
+    result = circle_runs
+    ref = result.scenario.reference
+    first = int(np.searchsorted(ref.t, ref.evaluate_from))
+    fig = result.plot()
+    ax_c, ax_e = fig.axes[0], fig.axes[1]
+    fine = 4 * pixel_columns(ax_c)
+    n = len(ref.t) - first
+    run = fine // pixel_columns(ax_e) * minmax_run(n, fine)
+    for (label, r), contour, line in zip(result.runs.items(), ax_c.lines, ax_e.lines):
+        x, y = r.x.position[first:], r.y.position[first:]
+        error = (np.sqrt(x**2 + y**2) - ref.radius) * 1e6
+        t, drawn = line.get_xdata(), line.get_ydata()
+        assert len(drawn) <= 2 * pixel_columns(ax_e) + 2 < n  # a screen's worth, not every sample
+        at = np.searchsorted(ref.t[first:], t)
+        assert np.array_equal(ref.t[first:][at], t) and np.array_equal(error[at], drawn)
+        # Every run of samples (one pixel column) shows the range of all its samples.
+        for start in range(0, n, run):
+            part = drawn[(at >= start) & (at < start + run)]
+            assert part.max() == error[start:start + run].max() and part.min() == error[start:start + run].min()
+        # The contour panel: every glitch peak, magnified, at four points per pixel column.
+        xm, ym = contour.get_xdata() * 1e-3, contour.get_ydata() * 1e-3
+        assert len(xm) <= 2 * fine + 2
+        gain = 0.2 * ref.radius / max(run_.metrics.contour_max for run_ in result.runs.values())
+        radial = (np.hypot(xm, ym) - ref.radius) / gain * 1e6
+        assert radial.max() == pytest.approx(error.max(), rel=1e-6)
+        assert radial.min() == pytest.approx(error.min(), rel=1e-6)
+
+
+@pytest.mark.parametrize("heights", [[8.1, 0.3, 1.1, 0.03], [0.0, -1.0, 2.0, np.nan]])
+def test_glitch_bars_draw_what_axes_bar_draws(heights: list[float]) -> None:
+    from ident.plotting import new_figure
+    from ident.validation.plots import glitch_bars
+
+    h = np.array(heights)
+    images, limits = [], []
+    for ours in (False, True):
+        fig, axes = new_figure(size=(4.0, 3.0), margins={"left": 0.15, "right": 0.95, "bottom": 0.1, "top": 0.95})
+        ax = axes[0, 0]
+        for j in range(3):
+            x = np.arange(len(h)) + j * 0.25
+            if ours:
+                glitch_bars(ax, x, h * (j + 1), 0.25, f"C{j}", f"run {j}")
+            else:
+                ax.bar(x, h * (j + 1), 0.25, label=f"run {j}")
+        if np.all(h > 0):
+            ax.set_yscale("log")
+        ax.legend(loc="best")
+        fig.canvas.draw()
+        images.append(np.asarray(fig.canvas.buffer_rgba()).copy())
+        limits.append((ax.get_xlim(), ax.get_ylim()))
+    assert limits[0] == limits[1]
+    assert np.array_equal(images[0], images[1])

@@ -5,14 +5,26 @@ The functions draw only what a result carries: responses, metrics and the refere
 
 from __future__ import annotations
 
+from dataclasses import dataclass
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
 from numpy.typing import NDArray
 
-from ident.plotting import SCREEN_DPI, minmax_indices, new_figure, pixel_columns
+from ident.plotting import (
+    SCREEN_DPI,
+    Values,
+    coarser_extremes,
+    column_extremes,
+    drawn_indices,
+    minmax_indices,
+    minmax_run,
+    new_figure,
+    pixel_columns,
+)
 
-__all__ = ["SCREEN_DPI", "drawn_errors", "magnified_contour", "minmax_indices", "pixel_columns", "plain_log_labels",
+__all__ = ["SCREEN_DPI", "ErrorColumns", "drawn_error", "error_columns", "glitch_bars",
+           "magnified_contour", "minmax_indices", "pixel_columns", "plain_log_labels",
            "plot_contour", "plot_sweep", "plot_validation"]
 
 if TYPE_CHECKING:  # pragma: no cover
@@ -67,32 +79,80 @@ def _log_scale_possible(values: NDArray[np.float64]) -> bool:
     return bool(values.size) and bool(np.all(np.isfinite(values))) and bool(np.all(values > 0))
 
 
-def drawn_errors(result: ValidationResult) -> dict[str, NDArray[np.float64]]:
-    """Contour error (circle) or x tracking error of each run over the evaluation window [m], for drawing.
+def drawn_error(result: ValidationResult, label: str) -> Values:
+    """The drawn error of a run over the evaluation window [m], at a slice or an index array of it.
 
-    The radius is ``sqrt(x^2 + y^2)`` (a few products a sample; the metrics use the
-    overflow-safe ``hypot``, the two differ by rounding, far below a pixel).
+    The contour error of a circle, ``sqrt(x^2 + y^2) - R`` (a few products a sample; the
+    metrics use the overflow-safe ``hypot``, the two differ by rounding, far below a pixel),
+    else the x axis' tracking error. Each call computes the samples it is given: the same
+    numbers for a sample whichever slice it comes in.
     """
     ref = result.scenario.reference
     first = int(np.searchsorted(ref.t, ref.evaluate_from))
-    errors = {}
-    for label, run in result.runs.items():
-        if ref.kind == "circle":
-            x, y = run.x.position[first:], run.y.position[first:]
-            err = x * x
-            err += y * y
+    run = result.runs[label]
+    if ref.kind == "circle":
+        x, y, radius = run.x.position[first:], run.y.position[first:], ref.radius
+
+        def contour(k: Any) -> NDArray[np.float64]:
+            xk, yk = x[k], y[k]
+            err = xk * xk
+            err += yk * yk
             np.sqrt(err, out=err)
-            err -= ref.radius
-        else:
-            err = run.x.error[first:]
-        errors[label] = err
-    return errors
+            err -= radius
+            return err
+
+        return contour
+    reference, position = run.x.reference[first:], run.x.position[first:]
+    return lambda k: reference[k] - position[k]
 
 
-def plot_contour(result: ValidationResult, ax: Any, errors: dict[str, NDArray[np.float64]] | None = None) -> None:
+@dataclass(frozen=True)
+class ErrorColumns:
+    """The samples of a run's drawn error that a decimated line goes through, at two widths.
+
+    Attributes
+    ----------
+    fine, coarse : ndarray of int
+        Increasing indices into the evaluation window: the first and last sample and the
+        smallest and largest error of each run of ``run`` samples (``fine``) and of
+        ``factor * run`` samples (``coarse``).
+    error : callable
+        :func:`drawn_error` of the run (the values at those indices).
+    """
+
+    fine: NDArray[np.intp]
+    coarse: NDArray[np.intp]
+    error: Values
+
+
+def error_columns(result: ValidationResult, columns: int, factor: int) -> dict[str, ErrorColumns]:
+    """Each run's drawn error decimated to ``columns`` runs of samples and to runs ``factor`` times
+    as long (the contour's pixel columns and the error panel's), in one pass over the record.
+
+    Every run of samples keeps its extremes (:func:`~ident.plotting.column_extremes`); the
+    coarse ones come from the fine ones (:func:`~ident.plotting.coarser_extremes`), so the
+    error is computed once a sample, in cache-sized chunks, never as an array of the record.
+    """
+    ref = result.scenario.reference
+    n = len(ref.t) - int(np.searchsorted(ref.t, ref.evaluate_from))
+    out = {}
+    for label in result.runs:
+        error = drawn_error(result, label)
+        if n <= 2 * columns + 2:
+            whole = np.arange(n)
+            out[label] = ErrorColumns(whole, minmax_indices(error(whole), max(1, columns // factor)), error)
+            continue
+        fine = column_extremes(n, minmax_run(n, columns), error)
+        out[label] = ErrorColumns(drawn_indices(n, *fine), drawn_indices(n, *coarser_extremes(*fine, factor, error)),
+                                  error)
+    return out
+
+
+def plot_contour(result: ValidationResult, ax: Any, columns: dict[str, ErrorColumns] | None = None) -> None:
     """The contour (radial error magnified) of every run, or the position of a non-circle reference.
 
-    ``errors`` are the runs' :func:`drawn_errors` when the caller has them already.
+    ``columns`` are the runs' :func:`error_columns` when the caller has them already (their
+    ``fine`` level at four points per pixel column of ``ax``).
     """
     ref = result.scenario.reference
     first = int(np.searchsorted(ref.t, ref.evaluate_from))
@@ -102,16 +162,16 @@ def plot_contour(result: ValidationResult, ax: Any, errors: dict[str, NDArray[np
     # Along the path, the extremes of the radial error (of the position otherwise) in runs
     # of samples: a few per pixel of the circumference, every glitch peak kept.
     u = result.display_units
-    columns = 4 * pixel_columns(ax)
-    radial = (errors if errors is not None else drawn_errors(result)) if ref.kind == "circle" else {}
+    fine = 4 * pixel_columns(ax)
+    circle = (columns if columns is not None else error_columns(result, fine, 1)) if ref.kind == "circle" else {}
     for label, run in result.runs.items():
         x, y = run.x.position[first:], run.y.position[first:]
         if ref.kind == "circle":
-            keep = minmax_indices(radial[label], columns)
+            keep = circle[label].fine
             xm, ym = magnified_contour(x[keep], y[keep], ref.radius, gain)
             ax.plot(xm * 1e3, ym * 1e3, lw=0.9, label=label)
         else:
-            keep = minmax_indices(x, columns)
+            keep = minmax_indices(x, fine)
             ax.plot(ref.t[first:][keep], x[keep] * 1e3, lw=0.9, label=label)
     if ref.kind == "circle":
         th = np.linspace(0, 2 * np.pi, 400)
@@ -121,6 +181,51 @@ def plot_contour(result: ValidationResult, ax: Any, errors: dict[str, NDArray[np
     else:
         ax.set(xlabel="time [s]", ylabel=f"position [{u['large']}]", title="position")
     ax.legend(fontsize=7, loc="best")
+
+
+def glitch_bars(ax: Any, x: NDArray[np.floating], heights: NDArray[np.floating], width: float, color: str,
+                label: str) -> Any:
+    """Bars of ``heights`` centred on ``x`` (``width`` wide) as one collection, drawn in one call.
+
+    What ``Axes.bar`` shows (bars from zero, the y axis sticky at zero, no edges), without an
+    artist per bar: drawing, the limits and the legend's placement cost about the same for
+    four bars or four hundred. Bars of a non-finite height are left out.
+
+    Parameters
+    ----------
+    ax : matplotlib Axes
+    x, heights : ndarray, shape (n,)
+        Bar centres and heights (data units).
+    width : float
+        Bar width (data units).
+    color : str
+        Face colour (e.g. ``"C0"``).
+    label : str
+        Legend label.
+
+    Returns
+    -------
+    matplotlib.collections.PolyCollection
+
+    Examples
+    --------
+    >>> from ident.plotting import new_figure
+    >>> fig, axes = new_figure()
+    >>> bars = glitch_bars(axes[0, 0], np.arange(3.0), np.array([1.0, np.nan, 2.0]), 0.8, "C0", "pid")
+    >>> len(bars.get_paths()), float(axes[0, 0].get_ylim()[0])
+    (2, 0.0)
+    """
+    from matplotlib.collections import PolyCollection
+
+    ok = np.isfinite(heights)
+    left, right, top = x[ok] - width / 2, x[ok] + width / 2, heights[ok]
+    zero = np.zeros_like(top)
+    # Each bar's outline: straight sides on a linear and on a log axis (zero lies below a log axis).
+    verts = np.stack([np.stack([left, zero], -1), np.stack([left, top], -1), np.stack([right, top], -1),
+                      np.stack([right, zero], -1)], axis=1)
+    bars = PolyCollection(list(verts), facecolors=color, edgecolors="none", linewidths=0.0, label=label)
+    bars.sticky_edges.y.append(0.0)
+    return ax.add_collection(bars)
 
 
 OVERVIEW_MARGINS = {"left": 0.065, "right": 0.985, "bottom": 0.06, "top": 0.965, "wspace": 0.2, "hspace": 0.2}
@@ -140,19 +245,20 @@ def plot_validation(result: ValidationResult) -> Figure:
     FigureCanvasAgg(fig)
     axes = fig.subplots(2, 2, squeeze=False, gridspec_kw=OVERVIEW_MARGINS)
     ax_c, ax_e, ax_u, ax_g = axes[0, 0], axes[0, 1], axes[1, 0], axes[1, 1]
-    errors = drawn_errors(result)
-    plot_contour(result, ax_c, errors)
+    # The error in one pass: four points per pixel column of the contour, one of the error panel.
+    fine = 4 * pixel_columns(ax_c)
+    columns = error_columns(result, fine, max(1, fine // pixel_columns(ax_e)))
+    plot_contour(result, ax_c, columns)
     # Lines drawn through the extremes of each pixel column (min/max decimation): the look
     # of every sample, every glitch peak kept, a few thousand points a line.
     first = int(np.searchsorted(ref.t, ref.evaluate_from))
     # The control panel zooms on the x axis' reversal (odd crossings of the circle: theta = pi).
     t_zoom = ref.reversals[1] if ref.kind == "circle" and len(ref.reversals) > 1 else ref.reversals[0]
     lo, hi = np.searchsorted(ref.t, t_zoom - 0.2, side="right"), np.searchsorted(ref.t, t_zoom + 0.3)
-    columns_e, columns_u = pixel_columns(ax_e), pixel_columns(ax_u)
+    columns_u = pixel_columns(ax_u)
     for label, run in result.runs.items():
-        err = errors[label]
-        keep = minmax_indices(err, columns_e)
-        ax_e.plot(ref.t[first:][keep], err[keep] * 1e6, lw=0.8, label=label)
+        keep = columns[label].coarse
+        ax_e.plot(ref.t[first:][keep], columns[label].error(keep) * 1e6, lw=0.8, label=label)
         # Chattering runs go to the back, translucent, so the smooth ones stay visible.
         loud = run.metrics.chattering > 1.0
         force = run.x.motor_force[lo:hi]
@@ -171,7 +277,7 @@ def plot_validation(result: ValidationResult) -> Figure:
     width = 0.8 / max(len(labels), 1)
     heights = np.array([result.runs[label].metrics.glitches for label in labels], dtype=float) * 1e6
     for j, label in enumerate(labels):
-        ax_g.bar(np.arange(n) + j * width, heights[j], width, label=label)
+        glitch_bars(ax_g, np.arange(n) + j * width, heights[j], width, f"C{j}", label)
     # At most eight labelled reversals: more would overlap and cost the drawing its time.
     every = max(1, -(-n // 8))
     ax_g.set_xticks(np.arange(0, n, every) + 0.4 - width / 2, [f"{t:.1f} s" for t in ref.reversals[::every]])

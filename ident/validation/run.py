@@ -229,9 +229,13 @@ class RevolutionGlitches:
 
     def plot(self, ax: Any = None) -> Any:
         """The glitch of each run against the revolution (into ``ax``, or a new figure); returns the figure."""
-        from ident.plotting import axes_figure
+        from ident.plotting import axes_figure, inch_margins, new_figure
 
-        fig, axes = axes_figure(ax, size=(6.0, 4.0))
+        # Fixed margins on a new figure: the constrained layout would measure every text twice,
+        # most of the cost of saving a figure this small.
+        size = (6.0, 4.0)
+        fig, axes = axes_figure(ax) if ax is not None else new_figure(
+            size=size, margins=inch_margins(size, 1, 1, bottom=0.5, top=0.15, right=0.2))
         target = axes[0, 0]
         for label, values in self.runs.items():
             target.plot(range(1, len(values) + 1), [v * 1e6 for v in values], "o-", label=label)
