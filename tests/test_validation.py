@@ -437,3 +437,24 @@ def test_glitch_bars_draw_what_axes_bar_draws(heights: list[float]) -> None:
         limits.append((ax.get_xlim(), ax.get_ylim()))
     assert limits[0] == limits[1]
     assert np.array_equal(images[0], images[1])
+
+
+def test_validate_draws_the_scenarios_noise_while_building_it(model_files, monkeypatch) -> None:
+    from ident.errors import InputError
+    from ident.validation import run as run_module
+    from ident.validation.build import ScenarioOptions
+    from ident.validation.scenario import encoder_noise
+
+    seen = {}
+    real = run_module.run_validation
+
+    def spy(scenario, specs, *args, noise=None, **kwargs):
+        seen["scenario"], seen["noise"] = scenario, noise
+        return real(scenario, specs, *args, noise=noise, **kwargs)
+
+    monkeypatch.setattr(run_module, "run_validation", spy)
+    options = ScenarioOptions(radius=0.01, frequency=0.5, sample_time=2e-4, seed=7)
+    run_module.validate(model_files[0], "pid", options=options)
+    assert seen["noise"] is not None and np.array_equal(seen["noise"], encoder_noise(seen["scenario"]))
+    with pytest.raises(InputError, match="'noise' parameter must have shape"):
+        real(seen["scenario"], [RunSpec("pid")], noise=seen["noise"][:, 1:])

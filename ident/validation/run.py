@@ -2,11 +2,12 @@
 
 from __future__ import annotations
 
+import contextlib
 import json
 import math
 import os
 from collections.abc import Callable, Sequence
-from concurrent.futures import Executor
+from concurrent.futures import Executor, ThreadPoolExecutor
 from dataclasses import dataclass, replace
 from fractions import Fraction
 from typing import Any
@@ -18,10 +19,12 @@ from ident.models.base import is_dynamic
 from ident.simulation.replay import LoopProperties
 from ident.units import render_unit, unit_system
 from ident.validation.build import (
+    REFERENCE_KINDS,
     AxisFiles,
     ScenarioOptions,
     ScenarioSetup,
     build_scenario,
+    check_memory,
     check_sampling,
     loop_bandwidths,
 )
@@ -32,6 +35,7 @@ from ident.validation.scenario import (
     RunSpec,
     ValidationResult,
     check_gains,
+    draw_encoder_noise,
     run_validation,
 )
 from ident.validation.setup import AxisScale
@@ -176,6 +180,10 @@ def loop_dict(props: LoopProperties, source: str, axis: str = "linear") -> dict[
             "units": {"delay": "samples", "drive_gain": f"{unit_system(axis).force}/cmd", "saturation": "cmd"}}
 
 
+LABELLED_REVOLUTIONS = 12
+"""Most revolutions of the glitch-per-revolution figure that get a tick each."""
+
+
 @dataclass(frozen=True)
 class RevolutionGlitches:
     """Mean glitch height of each revolution, per run (the learning of repetitive control).
@@ -240,7 +248,12 @@ class RevolutionGlitches:
         for label, values in self.runs.items():
             target.plot(range(1, len(values) + 1), [v * 1e6 for v in values], "o-", label=label)
         target.set(xlabel="revolution", ylabel=f"mean glitch [{self.unit}]", ylim=(0.0, None))
-        target.set_xticks(range(1, self.revolutions + 1))
+        if self.revolutions <= LABELLED_REVOLUTIONS:
+            target.set_xticks(range(1, self.revolutions + 1))
+        else:  # whole revolutions, a few labels (each costs the drawing a tick)
+            from matplotlib.ticker import MaxNLocator
+
+            target.xaxis.set_major_locator(MaxNLocator(integer=True, steps=[1, 2, 5, 10]))
         if self.runs:
             target.legend()
         return fig
@@ -395,7 +408,19 @@ def validate(
                          f"{[s.label for s in specs]}. Got {baseline!r} instead.")
     check_sampling(options.sample_time, loop_bandwidths(specs, options.observer_bandwidth_hz, sweep))
     n_runs = len(specs) + (0 if sweep is None else len(sweep[1]))
-    setup = build_scenario(model, options, plant_params, plant_model, runs=n_runs, y=y, scale_y=scale_y)
+    with contextlib.ExitStack() as stack:
+        drawing = None
+        if options.reference in REFERENCE_KINDS:
+            # The encoder noise needs the options alone: drawn in a thread while the files are read
+            # and the reference is built (after the memory check, which the build repeats).
+            samples = options.built_in_samples()
+            check_memory(samples, n_runs)
+            drawing = stack.enter_context(ThreadPoolExecutor(max_workers=1)).submit(
+                draw_encoder_noise, options.seed, options.position_noise, samples)
+        setup = build_scenario(model, options, plant_params, plant_model, runs=n_runs, y=y, scale_y=scale_y)
+        noise = None if drawing is None else drawing.result()
+    if noise is not None and noise.shape[1] != len(setup.scenario.reference.t):
+        noise = None  # not the reference's length: run_validation draws its own
     # The loop file is read once the axis kind is known (its note names the drive gain's unit).
     loop_props, loop_note = (None, "") if loop is None else circle_loop(loop, options.substeps,
                                                                          setup.scenario.axis)
@@ -404,7 +429,8 @@ def validate(
     dynamic = all(is_dynamic(design.friction) for design in setup.scenario.designs)
     specs = run_specs(controller, compare, feedforward, gains, dynamic=dynamic, period=period)
     source = None if monte_carlo is None else plant_uncertainty(model, plant_params, plant_model)
-    result = run_validation(setup.scenario, specs, baseline, progress=progress, executor=executor)
+    result = run_validation(setup.scenario, specs, baseline, progress=progress, executor=executor, noise=noise)
+    del noise  # freed: the sweep and the Monte Carlo draw their own
     swept = None
     if sweep is not None:
         swept = run_sweep(setup.scenario, specs[0], sweep[0], sweep[1], progress=progress, executor=executor)

@@ -270,16 +270,22 @@ class RunResult:
         return self.spec.label
 
 
-def check_feasible(scenario: Scenario) -> None:
+def check_feasible(scenario: Scenario, executor: Executor | None = None) -> None:
     """Refuse a reference an axis cannot follow within its force limit (InputError).
 
     The force needed is ``mass |a_ref| + damping |v_ref| + |F_ss(v_ref)|``, with each
     axis' true plant and its friction map; when the axes differ, the message names the
-    axis that cannot follow.
+    axis that cannot follow. With an ``executor``, the x axis' peak is computed there while
+    this thread computes the y axis' (numpy releases the GIL in its loops).
     """
     ref = scenario.reference
     plants = scenario.plants
-    needs = [force_needed(plant, v, a) for plant, v, a in zip(plants, (ref.vx, ref.vy), (ref.ax, ref.ay))]
+    if executor is None:
+        needs = [force_needed(plant, v, a) for plant, v, a in zip(plants, (ref.vx, ref.vy), (ref.ax, ref.ay))]
+    else:
+        first = executor.submit(force_needed, plants[0], ref.vx, ref.ax)
+        second = force_needed(plants[1], ref.vy, ref.ay)
+        needs = [first.result(), second]
     over = [i for i in range(2) if needs[i] > plants[i].force_limit]
     if over:
         i = max(over, key=lambda j: needs[j])
@@ -319,7 +325,7 @@ def force_needed(plant: AxisPlant, v: NDArray[np.float64], a: NDArray[np.float64
 
 def encoder_noise(scenario: Scenario) -> NDArray[np.float64]:
     """The encoder noise of the x and the y axis [m], shape (2, samples): the scenario's seed, the
-    same draws for every run.
+    same draws for every run (:func:`draw_encoder_noise` of its seed, noise and length).
 
     Examples
     --------
@@ -330,10 +336,35 @@ def encoder_noise(scenario: Scenario) -> NDArray[np.float64]:
     >>> noise.shape == (2, len(scenario.reference.t)), bool(np.array_equal(noise, encoder_noise(scenario)))
     (True, True)
     """
+    return draw_encoder_noise(scenario.seed, scenario.position_noise, len(scenario.reference.t))
+
+
+def draw_encoder_noise(seed: int, position_noise: float, samples: int) -> NDArray[np.float64]:
+    """Encoder noise of two axes [m], shape (2, samples): ``position_noise`` times standard normal
+    draws of ``default_rng(seed)``, the x axis' first.
+
+    It needs no reference, so a caller that knows the length can draw it while the
+    reference is built.
+
+    Parameters
+    ----------
+    seed : int
+        Seed of the draws.
+    position_noise : float
+        Standard deviation [m].
+    samples : int
+        Samples per axis [-].
+
+    Examples
+    --------
+    >>> noise = draw_encoder_noise(0, 2e-9, 5)
+    >>> noise.shape, bool(np.array_equal(noise, 2e-9 * np.random.default_rng(0).standard_normal((2, 5))))
+    ((2, 5), True)
+    """
     # Drawn into its array and scaled in place: the numbers of position_noise * standard_normal, one array.
-    noise = np.empty((2, len(scenario.reference.t)))
-    np.random.default_rng(scenario.seed).standard_normal(out=noise)
-    noise *= scenario.position_noise
+    noise = np.empty((2, samples))
+    np.random.default_rng(seed).standard_normal(out=noise)
+    noise *= position_noise
     return noise
 
 
@@ -564,6 +595,7 @@ def run_validation(
     baseline: str | None = None,
     progress: Callable[[int, int, str], None] | None = None,
     executor: Executor | None = None,
+    noise: NDArray[np.float64] | None = None,
 ) -> ValidationResult:
     """Run every controller on the scenario and compute glitch reductions against the baseline.
 
@@ -580,6 +612,9 @@ def run_validation(
     executor : concurrent.futures.Executor, optional
         Where the two axes of each run are simulated (any executor, e.g. a Dask
         cluster's); default: a pool of two threads (the compiled kernel releases the GIL).
+    noise : ndarray, shape (2, samples), optional
+        The scenario's :func:`encoder_noise`, when the caller has drawn it already (e.g.
+        while the reference was built); drawn here otherwise.
     """
     for spec in specs:
         check_gains(spec.gains)
@@ -589,12 +624,19 @@ def run_validation(
     base = baseline or ("pid" if "pid" in labels else labels[0])
     if base not in labels:
         raise InputError(f"The 'baseline' parameter must be one of the run labels {labels}. Got {base!r} instead.")
+    if noise is not None and noise.shape != (2, len(scenario.reference.t)):
+        raise InputError(f"The 'noise' parameter must have shape (2, {len(scenario.reference.t)}) (two axes, the "
+                         f"reference's samples). Got {noise.shape} instead.")
     runs: dict[str, RunResult] = {}
     with contextlib.ExitStack() as stack:
-        # The noise of every run, drawn once, beside the feasibility check (numpy releases the GIL).
-        drawing = stack.enter_context(ThreadPoolExecutor(max_workers=1)).submit(encoder_noise, scenario)
-        check_feasible(scenario)
-        noise = drawing.result()
+        helper = stack.enter_context(ThreadPoolExecutor(max_workers=1))
+        if noise is None:
+            # The noise of every run, drawn once, beside the feasibility check (numpy releases the GIL).
+            drawing = helper.submit(encoder_noise, scenario)
+            check_feasible(scenario)
+            noise = drawing.result()
+        else:
+            check_feasible(scenario, helper)  # the two axes' peaks side by side
         pool = executor or stack.enter_context(ThreadPoolExecutor(max_workers=2))
         for i, spec in enumerate(specs):
             runs[spec.label] = run_one(scenario, spec, pool, noise)
