@@ -19,11 +19,13 @@ Measures, in one run:
    fixed overhead of ``ident validate`` before its simulation (a process that runs the command
    up to its first simulation call and exits there), wall and CPU.
 4. Where the time of one more simulated second goes: the command's steps timed one by one in
-   this process (scenario and reference, feasibility check, the two axes' runs with their
-   noise, the simulation in two threads and serially, the metrics with the chattering filter
-   and the contour error apart, the overview figure drawn and saved, metrics.json), at the
-   shortest and the longest duration; each step's cost per axis per simulated second is the
-   difference of the two over the difference of the durations.
+   this process (:data:`STAGES`: the scenario with the noise drawn beside it, and each alone;
+   the feasibility check; the two axes' runs; the simulation in two threads and serially; the
+   metrics with the chattering filter and the chunked figures apart; the overview figure and
+   the glitch-per-revolution figure drawn and saved; metrics.json; the convergence check), at
+   the shortest and the longest duration; each step's cost per axis per simulated second is
+   the difference of the two over the difference of the durations (the glitch-per-revolution
+   figure, made from two revolutions on, is a step between them, not a slope).
 
 With ``--other-tree DIR`` (e.g. a checkout of the commit before a change), the command is
 first timed in that checkout and in this one alternately, command by command, best of
@@ -180,11 +182,13 @@ def command_kernel_ms(duration: float, repeat: int) -> float:
     return wall / duration / 2 * 1e3
 
 
-STAGES = ("scenario and reference", "feasibility check", "axis runs (noise)", "simulation, 2 threads",
-          "simulation, serial", "metrics", "  chattering filter", "  chunked figures", "figure, draw and save",
-          "metrics.json and report")
-"""The steps of ``ident validate`` timed apart by :func:`stage_times` (the serial simulation and the
-indented parts of the metrics are shown beside, not added)."""
+STAGES = ("scenario and noise", "  scenario and reference", "  noise", "feasibility check", "axis runs",
+          "simulation, 2 threads", "  simulation, serial", "metrics", "  chattering filter", "  chunked figures",
+          "overview figure", "glitch per revolution figure", "metrics.json and report", "convergence check")
+"""The steps of ``ident validate`` timed apart by :func:`stage_times`, in the command's order. The
+indented ones are shown beside, not added: the scenario and the noise drawn alone (the command
+draws the noise in a thread while it builds the scenario), the serial simulation, the two parts
+of the metrics (side by side in the command)."""
 
 
 def _timed(call: Callable[[], Any], repeat: int) -> tuple[Any, float, float]:
@@ -208,28 +212,57 @@ def stage_times(duration: float, repeat: int) -> dict[str, tuple[float, float]]:
     from ident.simulation.batch import simulate_batch
     from ident.validation.build import ScenarioOptions, build_scenario
     from ident.validation.metrics import chattering_indices, window_figures
-    from ident.validation.scenario import RunResult, RunSpec, ValidationResult, axis_runs, check_feasible, evaluate
+    from ident.validation.run import ValidationRun
+    from ident.validation.scenario import (
+        RunResult,
+        RunSpec,
+        ValidationResult,
+        axis_runs,
+        check_converged,
+        check_feasible,
+        draw_encoder_noise,
+        evaluate,
+    )
 
     model, spec, times = str(ROOT / "fitting" / "gms.json"), RunSpec("smc"), {}
-    setup, times[STAGES[0]] = _split(_timed(lambda: build_scenario(model, ScenarioOptions(duration=duration)), repeat))
+    options = ScenarioOptions(duration=duration)
+    samples = options.built_in_samples()
+
+    def scenario_and_noise() -> Any:  # as validate does it: the noise in a thread beside the build
+        with ThreadPoolExecutor(max_workers=1) as pool:
+            drawing = pool.submit(draw_encoder_noise, options.seed, options.position_noise, samples)
+            return build_scenario(model, options), drawing.result()
+
+    (setup, noise), times[STAGES[0]] = _split(_timed(scenario_and_noise, repeat))
+    _, times[STAGES[1]] = _split(_timed(lambda: build_scenario(model, options), repeat))
+    _, times[STAGES[2]] = _split(_timed(lambda: draw_encoder_noise(options.seed, options.position_noise, samples),
+                                        repeat))
     scenario = setup.scenario
-    _, times[STAGES[1]] = _split(_timed(lambda: check_feasible(scenario), repeat))
-    runs, times[STAGES[2]] = _split(_timed(lambda: axis_runs(scenario, spec), repeat))
+    with ThreadPoolExecutor(max_workers=1) as helper:
+        _, times[STAGES[3]] = _split(_timed(lambda: check_feasible(scenario, helper), repeat))
+    runs, times[STAGES[4]] = _split(_timed(lambda: axis_runs(scenario, spec, noise), repeat))
     with ThreadPoolExecutor(max_workers=2) as pool:
-        (rx, ry), times[STAGES[3]] = _split(_timed(lambda: simulate_batch(runs, pool, chunk_size=1), repeat))
-    _, times[STAGES[4]] = _split(_timed(lambda: [run.run() for run in runs], repeat))
-    metrics, times[STAGES[5]] = _split(_timed(lambda: evaluate(scenario, rx, ry), repeat))
+        (rx, ry), times[STAGES[5]] = _split(_timed(lambda: simulate_batch(runs, pool, chunk_size=1), repeat))
+    _, times[STAGES[6]] = _split(_timed(lambda: [run.run() for run in runs], repeat))
+    metrics, times[STAGES[7]] = _split(_timed(lambda: evaluate(scenario, rx, ry), repeat))
     ref = scenario.reference
     start = int(np.searchsorted(ref.t, ref.evaluate_from))
     forces = [rx.motor_force[start:], ry.motor_force[start:]]
-    _, times[STAGES[6]] = _split(_timed(lambda: chattering_indices(forces, scenario.sample_time), repeat))
+    _, times[STAGES[8]] = _split(_timed(lambda: chattering_indices(forces, scenario.sample_time), repeat))
     window = scenario.glitch_window or 0.05 * (ref.t[-1] - ref.evaluate_from)
-    _, times[STAGES[7]] = _split(_timed(lambda: window_figures(
+    _, times[STAGES[9]] = _split(_timed(lambda: window_figures(
         ref.t, start, (rx.reference, ry.reference), (rx.position, ry.position), (rx.motor_force, ry.motor_force),
         ref.radius, ref.reversals, window), repeat))
     result = ValidationResult(scenario, {spec.label: RunResult(spec, rx, ry, metrics)}, spec.label)
-    _, times[STAGES[8]] = _split(_timed(lambda: result.plot().savefig(io.BytesIO(), format="png", dpi=110), repeat))
-    _, times[STAGES[9]] = _split(_timed(lambda: (json.dumps(result.to_dict(), indent=2), result.report()), repeat))
+    run = ValidationRun(setup, result)
+    _, times[STAGES[10]] = _split(_timed(lambda: result.plot().savefig(io.BytesIO(), format="png", dpi=110), repeat))
+    glitches = run.revolution_glitches
+    # Written from two revolutions on (D = 3 has none: a step between the durations, not a slope).
+    _, times[STAGES[11]] = _split(_timed(
+        lambda: glitches.plot().savefig(io.BytesIO(), format="png", dpi=110) if glitches.revolutions >= 2 else None,
+        repeat))
+    _, times[STAGES[12]] = _split(_timed(lambda: (json.dumps(run.metrics(), indent=2), result.report()), repeat))
+    _, times[STAGES[13]] = _split(_timed(lambda: check_converged(result.runs), repeat))
     return times
 
 
@@ -320,9 +353,12 @@ class Figures:
                  "ident validate --controller smc --duration D (best wall):"]
         lines += [f"  D = {d:5g} s: {w:6.2f} s wall, {c:6.2f} s CPU"
                   for d, w, c in zip(self.durations, self.walls, self.cpus)]
-        for i in range(1, len(self.durations)):
-            d0, d1, w0, w1 = self.durations[0], self.durations[i], self.walls[0], self.walls[i]
-            c0, c1 = self.cpus[0], self.cpus[i]
+        # From the shortest run, then between neighbours (the longer ones share the figure that
+        # two revolutions or more add).
+        pairs = [(0, i) for i in range(1, len(self.durations))] + [(i - 1, i) for i in range(2, len(self.durations))]
+        for i, j in pairs:
+            d0, d1, w0, w1 = self.durations[i], self.durations[j], self.walls[i], self.walls[j]
+            c0, c1 = self.cpus[i], self.cpus[j]
             lines.append(f"  D = {d0:g} -> {d1:g}: {(w1 - w0) / (d1 - d0) / 2 * 1e3:6.3f} ms wall "
                          f"({(c1 - c0) / (d1 - d0) / 2 * 1e3:6.3f} ms CPU) per axis per simulated s")
         e2e = self.end_to_end_ms()
@@ -355,10 +391,10 @@ class Figures:
             lines.append(f"steps of the command in this process (best of {self.repeat}), ms at D = {d0:g} and "
                          f"{d1:g}, and ms per axis per simulated s from the difference (wall, CPU):")
             for k, (wall, cpu) in stages.items():
-                lines.append(f"  {k:26s} {s0[k][0] * 1e3:8.1f} {s1[k][0] * 1e3:8.1f} ms   {wall:6.3f} wall "
+                lines.append(f"  {k:30s} {s0[k][0] * 1e3:8.1f} {s1[k][0] * 1e3:8.1f} ms   {wall:6.3f} wall "
                              f"{cpu:6.3f} CPU")
-            total = sum(v[0] for k, v in stages.items() if not k.startswith(" ") and k != STAGES[4])
-            lines.append(f"  {'sum (2 threads)':26s} {'':17s}      {total:6.3f} wall")
+            total = sum(v[0] for k, v in stages.items() if not k.startswith(" "))
+            lines.append(f"  {'sum (2 threads)':30s} {'':17s}      {total:6.3f} wall")
         return "\n".join(lines)
 
 
