@@ -2,8 +2,11 @@
 
 from __future__ import annotations
 
+import contextlib
 import math
 import os
+import threading
+from concurrent.futures import Future, ThreadPoolExecutor
 from dataclasses import dataclass
 
 import numpy as np
@@ -64,19 +67,29 @@ def _ramped_angle(t: NDArray[np.float64], omega: float, ramp_time: float):
 
 
 PARALLEL_SAMPLES = 200_000
-"""References at least this long get their sine in a second thread beside the cosine."""
+"""References at least this long build their sine side (y, vx, ay) in a second thread beside the
+cosine side (x, vy, ax)."""
 
 
-def _cos_sin(theta: NDArray[np.float64]) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
-    """``(cos(theta), sin(theta))``, the two in parallel threads for long arrays (numpy releases
-    the GIL in them; the numbers are those of one thread)."""
-    if len(theta) < PARALLEL_SAMPLES or (os.cpu_count() or 1) < 2:
-        return np.cos(theta), np.sin(theta)
-    from concurrent.futures import ThreadPoolExecutor
+def _sine_side(theta: NDArray[np.float64], ramp: int, radius: float, omega: float, sine_done: threading.Event
+               ) -> tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.float64], NDArray[np.float64]]:
+    """The sine of the angle, then after the ramp ``y = R sin``, ``vx = -omega y`` and
+    ``ay = -(sin omega^2) R``; returns ``(sin over the ramp, y, vx, ay)``.
 
-    with ThreadPoolExecutor(max_workers=1) as pool:
-        sine = pool.submit(np.sin, theta)
-        return np.cos(theta), sine.result()
+    ``sine_done`` is set once ``theta`` is read: the cosine side may then write over it.
+    """
+    s = np.sin(theta)
+    sine_done.set()
+    s_ramp = s[:ramp].copy()
+    ay = np.empty_like(s)
+    np.multiply(s[ramp:], omega * omega, out=ay[ramp:])
+    ay[ramp:] *= radius
+    np.subtract(0.0, ay[ramp:], out=ay[ramp:])  # -R sin(theta) omega^2 (+0 at theta = 0)
+    y = s
+    y *= radius
+    vx = np.empty_like(s)
+    np.multiply(y[ramp:], -omega, out=vx[ramp:])  # -R sin(theta) omega
+    return s_ramp, y, vx, ay
 
 
 def _positive(name: str, value: float, unit: str, zero: bool = False) -> None:
@@ -177,25 +190,32 @@ def circle_reference(
     if ramp:
         theta_r, rate_r, acc_r = _ramped_angle(t[:ramp], omega, ramp_time)
         theta[:ramp] = theta_r
-    c, s = _cos_sin(theta)
-    # Seven arrays of the record in all (each new one costs its pages): ax takes theta's place,
-    # x and y are c and s scaled in place.
-    vx, vy, ay = np.empty_like(t), np.empty_like(t), np.empty_like(t)
-    ax, w2 = theta, omega * omega
+    # Seven arrays of the record in all (each new one costs its pages): ax takes theta's place
+    # once the sine has read it, x and y are the cosine and the sine scaled in place. The two
+    # sides in two threads for long references (numpy releases the GIL; the same numbers).
+    sine_done = threading.Event()
+    with contextlib.ExitStack() as stack:
+        if len(t) >= PARALLEL_SAMPLES and (os.cpu_count() or 1) >= 2:
+            sine_side = stack.enter_context(ThreadPoolExecutor(max_workers=1)).submit(
+                _sine_side, theta, ramp, radius, omega, sine_done)
+        else:
+            sine_side = Future()
+            sine_side.set_result(_sine_side(theta, ramp, radius, omega, sine_done))
+        c = np.cos(theta)
+        c_ramp = c[:ramp].copy()
+        sine_done.wait()
+        ax = theta
+        np.multiply(c[ramp:], omega * omega, out=ax[ramp:])
+        ax[ramp:] *= -radius  # -R cos(theta) omega^2
+        x = c
+        x *= radius
+        vy = np.empty_like(t)
+        np.multiply(x[ramp:], omega, out=vy[ramp:])  # R cos(theta) omega
+        s_ramp, y, vx, ay = sine_side.result()
     if ramp:
-        vx[:ramp], vy[:ramp] = -radius * s[:ramp] * rate_r, radius * c[:ramp] * rate_r
-        ax[:ramp] = -radius * (c[:ramp] * rate_r**2 + s[:ramp] * acc_r)
-        ay[:ramp] = radius * (-s[:ramp] * rate_r**2 + c[:ramp] * acc_r)
-    np.multiply(c[ramp:], w2, out=ax[ramp:])
-    ax[ramp:] *= -radius  # -R cos(theta) omega^2
-    np.multiply(s[ramp:], w2, out=ay[ramp:])
-    ay[ramp:] *= radius
-    np.subtract(0.0, ay[ramp:], out=ay[ramp:])  # -R sin(theta) omega^2 (+0 at theta = 0)
-    x, y = c, s
-    x *= radius
-    y *= radius
-    np.multiply(y[ramp:], -omega, out=vx[ramp:])  # -R sin(theta) omega
-    np.multiply(x[ramp:], omega, out=vy[ramp:])  # R cos(theta) omega
+        vx[:ramp], vy[:ramp] = -radius * s_ramp * rate_r, radius * c_ramp * rate_r
+        ax[:ramp] = -radius * (c_ramp * rate_r**2 + s_ramp * acc_r)
+        ay[:ramp] = radius * (-s_ramp * rate_r**2 + c_ramp * acc_r)
     evaluate_from = times[0] - (math.pi / 2) / omega
     return Reference(t, x, y, vx, vy, ax, ay, times, max(evaluate_from, ramp_time), "circle", radius)
 
