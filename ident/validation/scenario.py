@@ -436,7 +436,8 @@ def reversal_axes(reference: Reference) -> tuple[str, ...]:
     else:
         keep = ref.t >= ref.evaluate_from
         at = np.array([int(np.argmin(np.abs(ref.t - tr))) for tr in ref.reversals], dtype=int)
-    peak_x, peak_y = float(np.abs(ref.vx[keep]).max()) or 1.0, float(np.abs(ref.vy[keep]).max()) or 1.0
+    # |v| at its peak from the largest and the smallest value: no array of absolute values.
+    peak_x, peak_y = (max(float(v[keep].max()), -float(v[keep].min())) or 1.0 for v in (ref.vx, ref.vy))
     return tuple("x" if abs(ref.vx[i]) / peak_x <= abs(ref.vy[i]) / peak_y else "y" for i in at)
 
 
