@@ -393,7 +393,7 @@ def test_overview_lines_keep_every_pixel_columns_extremes(circle_runs) -> None:
     fine = 4 * pixel_columns(ax_c)
     n = len(ref.t) - first
     run = fine // pixel_columns(ax_e) * minmax_run(n, fine)
-    for (label, r), contour, line in zip(result.runs.items(), ax_c.lines, ax_e.lines):
+    for r, contour, line in zip(result.runs.values(), ax_c.lines, ax_e.lines):
         x, y = r.x.position[first:], r.y.position[first:]
         error = (np.sqrt(x**2 + y**2) - ref.radius) * 1e6
         t, drawn = line.get_xdata(), line.get_ydata()
