@@ -232,6 +232,32 @@ class ComparisonTable:
         return ax
 
 
+def fit_lugre_dahl(record: FrictionRecord, static: Any, sigma_0_start: float, weights: ArrayLike | None = None
+                   ) -> tuple[DynamicFit, DynamicFit]:
+    """LuGre and Dahl fitted on ``record`` (:func:`fit_lugre`, :func:`fit_dahl`), for :func:`compare_models`.
+
+    They need no GMS, so :func:`~ident.fitting.gms.fit_gms` runs them beside its refinement.
+
+    Parameters
+    ----------
+    record : FrictionRecord
+        Fit record.
+    static : static map
+        The static model.
+    sigma_0_start : float
+        Start of ``sigma_0`` of both fits [N/m].
+    weights : array_like, optional
+        Time-domain weights of the fit record.
+
+    Returns
+    -------
+    tuple of DynamicFit
+        LuGre, Dahl.
+    """
+    w = np.ones(record.n_samples) if weights is None else np.asarray(weights, dtype=float)
+    return fit_lugre(record, static, sigma_0_start, w), fit_dahl(record, static, sigma_0_start, w)
+
+
 def compare_models(
     gms: Any,
     static: Any,
@@ -240,6 +266,7 @@ def compare_models(
     held_out: Sequence[tuple[str, FrictionRecord]] = (),
     sigma_0_start: float = 1e7,
     progress: Callable[[str], None] | None = None,
+    fitted: tuple[DynamicFit, DynamicFit] | None = None,
 ) -> ComparisonTable:
     """Fit LuGre and Dahl on ``record`` and compare them with the GMS and the static model.
 
@@ -259,6 +286,9 @@ def compare_models(
         Start of ``sigma_0`` of both fits [N/m].
     progress : callable, optional
         Called with one line of text per fit.
+    fitted : tuple of DynamicFit, optional
+        LuGre and Dahl fitted beforehand (:func:`fit_lugre_dahl` with the same record,
+        static model, weights and ``sigma_0_start``); fitted here when None.
 
     Returns
     -------
@@ -275,10 +305,10 @@ def compare_models(
     (['gms', 'lugre', 'dahl', 'static'], 0.0)
     """
     w = np.ones(record.n_samples) if weights is None else np.asarray(weights, dtype=float)
-    lugre = fit_lugre(record, static, sigma_0_start, w)
+    lugre = fit_lugre(record, static, sigma_0_start, w) if fitted is None else fitted[0]
     if progress is not None:
         progress(f"  LuGre: sigma_0 {lugre.model.sigma_0:.4g} N/m, sigma_1 {lugre.model.sigma_1:.4g} N s/m")
-    dahl = fit_dahl(record, static, sigma_0_start, w)
+    dahl = fit_dahl(record, static, sigma_0_start, w) if fitted is None else fitted[1]
     if progress is not None:
         progress(f"  Dahl: sigma_0 {dahl.model.sigma_0:.4g} N/m, delta_d {dahl.model.delta_d:.4g}")
     models = {"gms": gms, "lugre": lugre.model, "dahl": dahl.model, "static": static}

@@ -39,6 +39,7 @@ import math
 import signal
 import threading
 from collections.abc import Callable, Iterator, Sequence
+from concurrent.futures import Executor
 from dataclasses import dataclass, field
 from types import FrameType
 from typing import TYPE_CHECKING, Any
@@ -551,10 +552,57 @@ def _initial_knots(u: NDArray[np.float64], y: NDArray[np.float64], n: int, u_sat
     return out
 
 
+def _solve_start(ut: NDArray[np.float64], yt: NDArray[np.float64], w: NDArray[np.float64],
+                 start: NDArray[np.float64], sW: float | None, gap: float
+                 ) -> tuple[float, NDArray[np.float64], NDArray[np.float64]] | None:
+    """One start of :func:`fit_knots` (scaled units): ``(objective, knots, slopes)``, None if ipopt failed."""
+    import casadi as ca
+
+    n = len(start)
+    u_hi = float(ut[-1])
+    kap0 = _nnls_slopes(ut, yt, w, start, sW)
+    opti = ca.Opti()
+    d = opti.variable(n)
+    kap = opti.variable(n)
+    eps = opti.parameter()
+    model = 0
+    for j in range(n):
+        model = model + kap[j] * _smin(ca.DM(ut), d[j], eps)
+    r = ca.DM(yt) - model
+    opti.minimize(ca.sum1(ca.DM(w) * r**2))
+    opti.subject_to(opti.bounded(gap, d, u_hi))
+    for j in range(n - 1):
+        opti.subject_to(d[j + 1] - d[j] >= gap)
+    opti.subject_to(opti.bounded(0.0, kap, 1e4))
+    if sW is not None:
+        opti.subject_to(ca.dot(kap, d) == sW)
+    opti.solver("ipopt", {"print_time": False, "ipopt.sb": "yes"}, dict(IPOPT_OPTIONS))
+    opti.set_initial(d, start)
+    opti.set_initial(kap, kap0)
+    ok = False
+    dv, kv = start, kap0
+    for e in (0.2, 0.05, 0.01):
+        opti.set_value(eps, e * max(float(start[0]), 0.05))
+        try:
+            with _interrupts_pass_ipopt():
+                sol = opti.solve()
+            dv, kv = np.array(sol.value(d)).ravel(), np.array(sol.value(kap)).ravel()
+            ok = True
+        except RuntimeError:
+            dv, kv = np.array(opti.debug.value(d)).ravel(), np.array(opti.debug.value(kap)).ravel()
+        opti.set_initial(d, dv)
+        opti.set_initial(kap, kv)
+    if not ok:
+        return None
+    pred = np.minimum(ut[:, None], dv[None, :]) @ kv
+    return float(np.sum(w * (yt - pred) ** 2)), dv, kv
+
+
 def fit_knots(
     pooled: PooledVirginCurve,
     n_elements: int,
     sum_W: float | None = None,
+    executor: Executor | None = None,
 ) -> KnotsFit:
     """Knots-and-slopes fit of the pooled virgin curve (bounded, scaled NLP; ipopt via casadi).
 
@@ -566,6 +614,9 @@ def fit_knots(
         Number of elements N, in [1, 20] and at most ``pooled.max_elements``.
     sum_W : float, optional
         Fix ``sum_j W_j`` [N] (the static model's ``F_s``); free when None.
+    executor : concurrent.futures.Executor, optional
+        Runs the starts side by side (ipopt releases the GIL, so threads do); the result
+        is the same as from the calling thread alone (the default).
 
     Returns
     -------
@@ -588,8 +639,6 @@ def fit_knots(
     >>> [round(d * 1e6, 3) for d in fit.knots], [round(w, 3) for w in fit.W]
     ([1.0, 10.0], [10.0, 10.0])
     """
-    import casadi as ca
-
     if isinstance(n_elements, bool) or not isinstance(n_elements, (int, np.integer)) \
             or not 1 <= int(n_elements) <= MAX_ELEMENTS:
         raise InputError(f"The 'elements' parameter must be an int in [1, {MAX_ELEMENTS}]. Got {n_elements!r} instead.")
@@ -605,48 +654,18 @@ def fit_knots(
     yt = pooled.mean / F_unit
     w = pooled.count / pooled.count.sum()
     sW = None if sum_W is None else float(sum_W) / F_unit
-    u_hi = float(ut[-1])
     gap = max(float(pooled.resolution / u_unit), 1e-3)
-
-    results = []
-    for start in _initial_knots(ut, yt, n, pooled.u_saturation / u_unit):
-        kap0 = _nnls_slopes(ut, yt, w, start, sW)
-        opti = ca.Opti()
-        d = opti.variable(n)
-        kap = opti.variable(n)
-        eps = opti.parameter()
-        model = 0
-        for j in range(n):
-            model = model + kap[j] * _smin(ca.DM(ut), d[j], eps)
-        r = ca.DM(yt) - model
-        opti.minimize(ca.sum1(ca.DM(w) * r**2))
-        opti.subject_to(opti.bounded(gap, d, u_hi))
-        for j in range(n - 1):
-            opti.subject_to(d[j + 1] - d[j] >= gap)
-        opti.subject_to(opti.bounded(0.0, kap, 1e4))
-        if sW is not None:
-            opti.subject_to(ca.dot(kap, d) == sW)
-        opti.solver("ipopt", {"print_time": False, "ipopt.sb": "yes"}, dict(IPOPT_OPTIONS))
-        opti.set_initial(d, start)
-        opti.set_initial(kap, kap0)
-        ok = False
-        dv, kv = start, kap0
-        for e in (0.2, 0.05, 0.01):
-            opti.set_value(eps, e * max(float(start[0]), 0.05))
-            try:
-                with _interrupts_pass_ipopt():
-                    sol = opti.solve()
-                dv, kv = np.array(sol.value(d)).ravel(), np.array(sol.value(kap)).ravel()
-                ok = True
-            except RuntimeError:
-                dv, kv = np.array(opti.debug.value(d)).ravel(), np.array(opti.debug.value(kap)).ravel()
-            opti.set_initial(d, dv)
-            opti.set_initial(kap, kv)
-        if not ok:
-            continue
-        pred = np.minimum(ut[:, None], dv[None, :]) @ kv
-        obj = float(np.sum(w * (yt - pred) ** 2))
-        results.append((obj, dv, kv))
+    starts = _initial_knots(ut, yt, n, pooled.u_saturation / u_unit)
+    if executor is None:
+        solved = [_solve_start(ut, yt, w, start, sW, gap) for start in starts]
+    else:
+        futures = [executor.submit(_solve_start, ut, yt, w, start, sW, gap) for start in starts]
+        try:
+            solved = [future.result() for future in futures]
+        finally:
+            for future in futures:
+                future.cancel()
+    results = [item for item in solved if item is not None]
     if not results:
         raise FitError(f"the knots-and-slopes fit with {n} element(s) did not converge from any start")
     results.sort(key=lambda item: item[0])
@@ -713,6 +732,7 @@ def select_elements(
     max_elements: int = AUTO_MAX_ELEMENTS,
     sum_W: float | None = None,
     progress: Callable[[str], None] | None = None,
+    executor: Executor | None = None,
 ) -> ElementSelection:
     """Choose N at the knee of the residual curve of the knots fits N = 1..max_elements.
 
@@ -734,6 +754,8 @@ def select_elements(
         As in :func:`fit_knots`.
     progress : callable, optional
         Called with one line of text per N.
+    executor : concurrent.futures.Executor, optional
+        Runs each fit's starts side by side (:func:`fit_knots`).
 
     Returns
     -------
@@ -756,7 +778,7 @@ def select_elements(
     stale = 0
     for n in range(1, top + 1):
         best_so_far = min((f.rms for f in fits), default=math.inf)
-        fits.append(fit_knots(pooled, n, sum_W=sum_W))
+        fits.append(fit_knots(pooled, n, sum_W=sum_W, executor=executor))
         if progress is not None:
             progress(f"  knots fit N = {n}: RMS {fits[-1].rms:.4g} N")
         stale = stale + 1 if fits[-1].rms > (1.0 - AUTO_MIN_GAIN) * best_so_far else 0

@@ -2,7 +2,9 @@
 
 from __future__ import annotations
 
+import os
 from collections.abc import Callable, Sequence
+from concurrent.futures import Executor, ThreadPoolExecutor
 from dataclasses import replace
 from typing import Any
 
@@ -60,6 +62,7 @@ def fit_gms(
     delay: str | float = "none",
     lag: str | float = "none",
     shift_levels: bool = True,
+    max_workers: int | None = None,
 ) -> GMSFit:
     """Identify a GMS from a record (module docstring), validate it, compare with LuGre/Dahl/static.
 
@@ -96,6 +99,10 @@ def fit_gms(
         friction (the positive side's ``F_c`` and ``F_s`` up, the negative side's down:
         :func:`~ident.fitting.gms.refinement.fit_level_shift`) on this record before the
         refinement; the model then carries the shifted map. A symmetric map is never shifted.
+    max_workers : int, optional
+        Threads of the fit (default ``os.cpu_count()``, at most 3 used): the knots fit's
+        starts run side by side, and the LuGre and Dahl fits beside the refinement. The
+        result is the same for every count; 1 runs everything in the calling thread.
 
     Returns
     -------
@@ -125,6 +132,29 @@ def fit_gms(
         raise InputError(f"The 'progress' parameter must be a callable taking one str, or None. Got {progress!r} "
                          f"instead.")
 
+    workers = (os.cpu_count() or 1) if max_workers is None else max_workers
+    if isinstance(workers, bool) or not isinstance(workers, int) or workers < 1:
+        raise InputError(f"The 'max_workers' parameter must be an int >= 1 or None. Got {max_workers!r} instead.")
+    pool = ThreadPoolExecutor(max_workers=min(workers, MAX_THREADS)) if workers > 1 else None
+    try:
+        return _fit(record, static, n_fixed, elements, refine, fit_sum_W, held_out, compare, max_elements,
+                    hysteresis, min_excursion, progress, delay, lag, shift_levels, workers, pool)
+    finally:
+        if pool is not None:
+            pool.shutdown(wait=True, cancel_futures=True)
+
+
+#: Threads :func:`fit_gms` uses at most (the knots fit has three starts; the comparison one task).
+MAX_THREADS = 3
+
+
+def _fit(record: FrictionRecord, static: Any, n_fixed: int | None, elements: int | str, refine: bool,
+         fit_sum_W: bool, held_out: Sequence[tuple[str, FrictionRecord]], compare: bool, max_elements: int,
+         hysteresis: float | None, min_excursion: float | None, progress: Callable[[str], None] | None,
+         delay: str | float, lag: str | float, shift_levels: bool, workers: int, pool: Executor | None
+         ) -> GMSFit:
+    """:func:`fit_gms` after its argument checks, with its thread pool (None: the calling thread only)."""
+
     def say(text: str) -> None:
         if progress is not None:
             progress(text)
@@ -139,7 +169,8 @@ def fit_gms(
         d_set, l_set = settings
         if "auto" in settings:
             drive = estimate_gms_drive(record, static, elements, d_set, l_set, max_elements=max_elements,
-                                       hysteresis=hysteresis, min_excursion=min_excursion, progress=progress)
+                                       hysteresis=hysteresis, min_excursion=min_excursion, progress=progress,
+                                       max_workers=workers)
         else:
             drive = DriveEstimate.fixed(0.0 if d_set == "none" else float(d_set),
                                         0.0 if l_set == "none" else float(l_set), _sample_time(record))
@@ -175,11 +206,12 @@ def fit_gms(
     selection = None
     if n_fixed is None:
         say("  choosing the number of elements (knots fits N = 1..)")
-        selection = select_elements(pooled, max_elements=max_elements, sum_W=sum_W, progress=progress)
+        selection = select_elements(pooled, max_elements=max_elements, sum_W=sum_W, progress=progress,
+                                    executor=pool)
         knots = selection.best
     else:
         try:
-            knots = fit_knots(pooled, n_fixed, sum_W=sum_W)
+            knots = fit_knots(pooled, n_fixed, sum_W=sum_W, executor=pool)
         except InputError as exc:
             raise InputError(f"{where}: {exc}") from None
     say(knots.report())
@@ -194,6 +226,12 @@ def fit_gms(
         left = record.time[weights == 0.0]
         warnings.append(f"{len(left)} samples ({left[0]:.3f}..{left[-1]:.3f} s) left out of the time-domain fit: "
                         f"reversals faster than the sampling resolves, or an unknown initial state")
+    fitted = None
+    if compare and pool is not None:
+        from ident.fitting.dynamic import fit_lugre_dahl
+
+        # The LuGre and Dahl fits need no GMS: they run beside the GMS stages.
+        fitted = pool.submit(fit_lugre_dahl, record, static, float(knots.slopes[0]), weights)
     start = GMS.from_elements(knots.k, np.asarray(knots.W), 2000.0, static)
     say("  attraction C by 1-D search (elements fixed)")
     attraction = fit_attraction(start, record, weights)
@@ -234,7 +272,8 @@ def fit_gms(
 
         say("  LuGre and Dahl fits for the comparison")
         comparison = compare_models(stages.get("refined", knots_model), static, record, weights, held_out,
-                                    sigma_0_start=float(knots.slopes[0]), progress=progress)
+                                    sigma_0_start=float(knots.slopes[0]), progress=progress,
+                                    fitted=None if fitted is None else fitted.result())
     return GMSFit(record, reversals, estimates, raw, pooled, selection, knots, attraction, knots_model, refinement,
                   weights, validations, comparison, tuple(rec for _, rec in held_out), tuple(warnings), drive,
                   shift)
@@ -269,6 +308,7 @@ def estimate_gms_drive(
     hysteresis: float | None = None,
     min_excursion: float | None = None,
     progress: Callable[[str], None] | None = None,
+    max_workers: int | None = None,
 ) -> DriveEstimate:
     """Delay and lag of a pre-sliding record, from the friction of a GMS fitted to it.
 
@@ -299,7 +339,7 @@ def estimate_gms_drive(
         What to estimate [s].
     rounds : int
         Rounds of fit and estimate (1 to 10).
-    max_elements, hysteresis, min_excursion, progress
+    max_elements, hysteresis, min_excursion, progress, max_workers
         As :func:`fit_gms`.
 
     Returns
@@ -319,7 +359,7 @@ def estimate_gms_drive(
     def round_at(at: DriveEstimate, j: int) -> tuple[DriveEstimate, int]:
         current = drive_corrected(record, at)
         stage = fit_gms(current, static, elements=n_elements, refine=True, compare=False, max_elements=max_elements,
-                        hysteresis=hysteresis, min_excursion=min_excursion)
+                        hysteresis=hysteresis, min_excursion=min_excursion, max_workers=max_workers)
         F = stage.model.simulate_displacement(record.time, record.position).force
         seen = np.asarray(filt.apply(record.time, record.position, sampled_friction_average(F)).force)
         found = estimate_drive(record.time, force, inertia + seen, settings[0], settings[1], weights=stage.weights)
