@@ -71,33 +71,46 @@ def linear_recurrence(a: NDArray[np.float64], b: NDArray[np.float64]) -> NDArray
     """
     m, n = a.shape
     c = b.shape[2]
+    if c == 1:
+        return _scan(a, b[:, :, 0])[:, :, None]
+    # Channel-major columns (one factor column per element and channel): no broadcast in the scan.
+    wide = np.empty((m, c, n))
+    wide[:] = a[:, None, :]
+    x = _scan(wide.reshape(m, c * n), np.ascontiguousarray(b.transpose(0, 2, 1)).reshape(m, c * n))
+    return x.reshape(m, c, n).transpose(0, 2, 1)
+
+
+def _scan(a: NDArray[np.float64], b: NDArray[np.float64]) -> NDArray[np.float64]:
+    """:func:`linear_recurrence` of ``k`` columns, ``a`` and ``b`` of shape (m, k).
+
+    The same operations in the same order as the blocked scan of the docstring there, in
+    two buffers that become the running products and the states in place (no temporaries
+    of the record's size).
+    """
+    m, k = b.shape
     size = max(1, math.ceil(math.sqrt(m)))
     nb = -(-m // size)
-    pad = nb * size - m
-    if pad:
-        a = np.concatenate([a, np.ones((pad, n))])
-        b = np.concatenate([b, np.zeros((pad, n, c))])
-    A = a.reshape(nb, size, n)
-    Bb = b.reshape(nb, size, n, c)
-    local = np.empty((nb, size, n, c))
-    prod = np.empty((nb, size, n))
-    x = np.zeros((nb, n, c))
-    p = np.ones((nb, n))
-    for j in range(size):
-        aj = A[:, j]
-        x = aj[:, :, None] * x
-        x += Bb[:, j]
-        local[:, j] = x
-        p = p * aj
-        prod[:, j] = p
-    carry = np.empty((nb, n, c))
-    cur = np.zeros((n, c))
-    last_p, last_x = prod[:, -1], local[:, -1]
-    for blk in range(nb):
-        carry[blk] = cur
-        cur = last_p[blk][:, None] * cur + last_x[blk]
-    local += prod[..., None] * carry[:, None]
-    return local.reshape(nb * size, n, c)[:m]
+    P = np.ones((nb * size, k))
+    P[:m] = a
+    X = np.zeros((nb * size, k))
+    X[:m] = b
+    P = P.reshape(nb, size, k)  # the factors, turned into their running products within a block
+    X = X.reshape(nb, size, k)  # the inputs, turned into the states within a block
+    tmp = np.zeros((nb, k))     # a_0 times the zero state first
+    np.multiply(P[:, 0], tmp, out=tmp)
+    np.add(tmp, X[:, 0], out=X[:, 0])
+    for j in range(1, size):
+        np.multiply(P[:, j], X[:, j - 1], out=tmp)
+        np.add(tmp, X[:, j], out=X[:, j])
+        np.multiply(P[:, j - 1], P[:, j], out=P[:, j])
+    carry = np.zeros((nb, k))
+    last_p, last_x = P[:, -1], X[:, -1]
+    for blk in range(nb - 1):
+        np.multiply(last_p[blk], carry[blk], out=carry[blk + 1])
+        np.add(carry[blk + 1], last_x[blk], out=carry[blk + 1])
+    P *= carry[:, None]
+    X += P
+    return X.reshape(nb * size, k)[:m]
 
 
 
@@ -159,6 +172,7 @@ class PatternModel:
         new_branch = np.r_[True, self.d[1:] != self.d[:-1]] if len(v) else np.zeros(0, bool)
         self.branch_start = np.flatnonzero(new_branch)
         self.branch_of = np.cumsum(new_branch) - 1
+        self.branch_length = np.diff(np.r_[self.branch_start, len(v)])
         # Free parameters: log k (n), log W (n, or n - 1 with sum W fixed), log C (if fitted).
         self.n_w = n if fit_sum_W else n - 1
         self.n_p = n + self.n_w + (1 if fit_C else 0)
@@ -225,20 +239,32 @@ class PatternModel:
             a = np.where(clamp, 0.0, np.where(slip, c["decay"][:, None], 1.0))
             bF = np.where(stick, c["kv"], 0.0) + (1.0 - a) * c["target"]
             c["a"] = a
-            c["F"] = linear_recurrence(a, bF[:, :, None])[:, :, 0]
+            c["F"] = _scan(a, bF)
         return c["F"]
 
     def _pattern_of(self, c: dict[str, Any], F: NDArray[np.float64]) -> NDArray[np.int8]:
         """The kernel's branches given the element forces (module docstring)."""
-        F_pre = np.vstack([np.zeros((1, self.n)), F[:-1]])
         d = self.d[:, None]
-        target = d * c["target"]
-        pre = d * F_pre >= target                      # already at (or past) the slip level: slip
-        post = d * (F_pre + c["kv"]) >= target         # reaches it in this step: clamp
-        trigger = (pre | post).astype(np.int32)
-        before = np.cumsum(trigger, axis=0) - trigger  # triggers before step j ...
-        before -= before[self.branch_start][self.branch_of]  # ... within its branch
-        return np.where(before > 0, 3, np.where(trigger > 0, np.where(pre, 3, 2), 1)).astype(np.int8)
+        if "d_target" not in c:
+            c["d_target"] = d * c["target"]
+        target = c["d_target"]
+        F_pre = np.empty_like(F)
+        F_pre[0] = 0.0
+        F_pre[1:] = F[:-1]
+        work = np.multiply(d, F_pre)
+        pre = work >= target                           # already at (or past) the slip level: slip
+        np.add(F_pre, c["kv"], out=work)
+        work *= d
+        trigger = work >= target                       # reaches it in this step: clamp ...
+        trigger |= pre                                 # ... or slips
+        before = np.cumsum(trigger, axis=0, dtype=np.int32)
+        before -= trigger                              # triggers before step j ...
+        before -= np.repeat(before[self.branch_start], self.branch_length, axis=0)  # ... within its branch
+        modes = trigger.astype(np.int8)
+        modes += pre
+        modes += 1                                     # 1 stick, 2 clamp, 3 slip at the trigger
+        modes[before > 0] = 3                          # slips after its branch's trigger
+        return modes
 
     def update_pattern(self, th: NDArray[np.float64]) -> int:
         """Make the pattern the exact kernel's at ``th``; returns the element-steps changed."""
@@ -291,13 +317,17 @@ class PatternModel:
             one_a = 1.0 - a
             F_pre = np.vstack([np.zeros((1, self.n)), F[:-1]])
             g = np.where(slip, F_pre - c["target"], 0.0) * (c["decay"] * self.dt / c["level"])[:, None]
-            b = np.empty(F.shape + (4,))
-            b[:, :, 0] = np.where(self.modes == 1, self.vdt[:, None], 0.0)
-            b[:, :, 1] = one_a * c["dl"][:, None]
-            b[:, :, 2] = one_a * (self.d * self.B)[:, None] * c["alpha"][None, :] \
+            m, n = F.shape
+            # Channel-major (step, channel, element): the four recursions share the factor a.
+            b = np.empty((m, 4, n))
+            b[:, 0] = np.where(self.modes == 1, self.vdt[:, None], 0.0)
+            b[:, 1] = one_a * c["dl"][:, None]
+            b[:, 2] = one_a * (self.d * self.B)[:, None] * c["alpha"][None, :] \
                 + g * (c["C"] * self.B / c["level"])[:, None]
-            b[:, :, 3] = -g
-            c["S"] = linear_recurrence(a, b)
+            b[:, 3] = -g
+            wide = np.empty((m, 4, n))
+            wide[:] = a[:, None, :]
+            c["S"] = _scan(wide.reshape(m, 4 * n), b.reshape(m, 4 * n)).reshape(m, 4, n)
         S = c["S"]
         # Gather the rows (state after the last moving step; zero before the first).
         steps = np.arange(self.m + 1) - 1 if rows is None else np.asarray(rows) - 1
@@ -310,18 +340,19 @@ class PatternModel:
 
     def _chain(self, S: NDArray[np.float64], k: NDArray[np.float64], alpha: NDArray[np.float64], rho: float,
                C: float) -> NDArray[np.float64]:
-        """Jacobian of the summed force in the free (log) parameters from the element sensitivities."""
+        """Jacobian of the summed force in the free (log) parameters from the element sensitivities
+        ``S`` of shape (rows, 4, N): to k, alpha, rho and C."""
         n, m = self.n, S.shape[0]
         J = np.zeros((m, self.n_p))
-        J[:, :n] = S[:, :, 0] * k[None, :]
+        J[:, :n] = S[:, 0] * k[None, :]
         if self.n_w:
             free = np.arange(self.n_w)
             # d alpha_i / d theta_j = alpha_i (delta_ij - alpha_j): alpha = w / sum w, w_j = w0_j exp(theta_j).
             dalpha = np.diag(alpha)[:, free] - np.outer(alpha, alpha[free])
-            J[:, n:n + self.n_w] = S[:, :, 1] @ dalpha
+            J[:, n:n + self.n_w] = np.ascontiguousarray(S[:, 1]) @ dalpha
             if self.fit_sum_W:
-                J[:, n:n + self.n_w] += S[:, :, 2].sum(axis=1)[:, None] * (rho * alpha[free])[None, :]
+                J[:, n:n + self.n_w] += S[:, 2].sum(axis=1)[:, None] * (rho * alpha[free])[None, :]
         if self.fit_C:
-            J[:, -1] = S[:, :, 3].sum(axis=1) * C
+            J[:, -1] = S[:, 3].sum(axis=1) * C
         return J
 
