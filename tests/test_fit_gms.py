@@ -80,6 +80,19 @@ def test_linear_recurrence_is_the_loop(seed: int, m: int, n: int) -> None:
     assert np.allclose(linear_recurrence(a, b), ref, rtol=1e-12, atol=1e-12)
 
 
+@settings(max_examples=15, deadline=None)
+@given(seed=st.integers(0, 10_000), m=st.integers(1, 900), n=st.integers(1, 4), c=st.integers(2, 4))
+def test_linear_recurrence_of_several_channels_is_each_channel_alone(seed: int, m: int, n: int, c: int) -> None:
+    # The channels of an element share its factor; the many-channel path (one wide scan) must
+    # give each channel bit for bit what the one-channel path gives it.
+    rng = np.random.default_rng(seed)
+    a = rng.choice([0.0, 1.0, 0.5, 0.999], size=(m, n))
+    b = rng.normal(size=(m, n, c))
+    x = linear_recurrence(a, b)
+    for j in range(c):
+        assert np.array_equal(x[:, :, j], linear_recurrence(a, b[:, :, j:j + 1])[:, :, 0])
+
+
 class CasadiPatternModel(PatternModel):
     """The same fixed-pattern recursion built in casadi (``mapaccum``) with its AD Jacobian.
 
@@ -334,6 +347,16 @@ def test_level_shift_of_a_direction_dependent_map_is_recovered() -> None:
     print(f"shift found {found:+.4f} N (truth +0.08)")
     assert abs(found - 0.08) < 0.01
     assert fit_level_shift(TRUE, noisy) == 0.0
+
+
+def test_one_thread_gives_the_same_fit(seed_fits) -> None:
+    # fit_gms runs the knots fit's starts and the LuGre/Dahl fits in threads by default; in the
+    # calling thread alone every number must be the same.
+    rec = seed_fits[0].record
+    held = seed_fits[0].held_out
+    alone = fit_gms(rec, Stribeck(), elements=4, held_out=[("held-out", held[0])], compare=True, max_workers=1)
+    assert alone.model == seed_fits[0].model and alone.knots == seed_fits[0].knots
+    assert alone.comparison.to_dict() == seed_fits[0].comparison.to_dict()
 
 
 def test_comparison_table_ranks_gms_first(seed_fits) -> None:
