@@ -14,7 +14,7 @@ Run: ``python benchmarks/bench_fit_gms.py [--seeds 5] [--skip-seeds] [--skip-tim
    gross_amplitude=0)``). Then the comparison table GMS / LuGre / Dahl / static on the
    held-out record (seed 0), and the element count chosen by ``auto``.
 2. Time of ``fit_gms`` (refinement on, comparison off) for N = 4 and N = 10 on the
-   default record, wall and CPU.
+   default record, wall and CPU, with its threads and in one thread (``max_workers=1``).
 3. The tribometer record (default data/tribometer/test_data_2.txt, or ``--tribometer FILE``):
    GMS, LuGre, Dahl, static, fitted on the first half of the loaded part and validated on
    the second half. Its static map is ``fit_static`` on the first half: a single-speed
@@ -113,11 +113,12 @@ def timing() -> None:
     rec = measured_friction(generate_presliding(seed=0).dataset, mass=20.0)
     static = static_of(0)
     for n in (4, 10):
-        w0, c0 = time.perf_counter(), time.process_time()
-        fit = fit_gms(rec, static, elements=n, compare=False)
-        print(f"fit_gms N = {n:>2}: {time.perf_counter() - w0:.1f} s wall, {time.process_time() - c0:.1f} s CPU "
-              f"({rec.n_samples} samples; refined fit NRMSE {100 * fit.validations['refined'][0].nrmse:.3f} %)",
-              flush=True)
+        for workers, label in ((None, "threads"), (1, "one thread")):
+            w0, c0 = time.perf_counter(), time.process_time()
+            fit = fit_gms(rec, static, elements=n, compare=False, max_workers=workers)
+            print(f"fit_gms N = {n:>2} ({label}): {time.perf_counter() - w0:.1f} s wall, "
+                  f"{time.process_time() - c0:.1f} s CPU ({rec.n_samples} samples; refined fit NRMSE "
+                  f"{100 * fit.validations['refined'][0].nrmse:.3f} %)", flush=True)
 
 
 def tribometer(path: Path) -> None:

@@ -88,12 +88,28 @@ def _scan(a: NDArray[np.float64], b: NDArray[np.float64]) -> NDArray[np.float64]
     of the record's size).
     """
     m, k = b.shape
-    size = max(1, math.ceil(math.sqrt(m)))
-    nb = -(-m // size)
-    P = np.ones((nb * size, k))
+    P, X = _scan_buffers(m, k)
     P[:m] = a
-    X = np.zeros((nb * size, k))
     X[:m] = b
+    return _scan_in_place(P, X, m)
+
+
+def _scan_buffers(m: int, k: int) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+    """Factor and input buffers of :func:`_scan_in_place` for ``m`` steps of ``k`` columns (padding set)."""
+    size = max(1, math.ceil(math.sqrt(m)))
+    rows = -(-m // size) * size
+    P = np.empty((rows, k))
+    P[m:] = 1.0
+    X = np.empty((rows, k))
+    X[m:] = 0.0
+    return P, X
+
+
+def _scan_in_place(P: NDArray[np.float64], X: NDArray[np.float64], m: int) -> NDArray[np.float64]:
+    """:func:`_scan` on buffers from :func:`_scan_buffers` holding the factors and inputs (both overwritten)."""
+    k = P.shape[1]
+    size = max(1, math.ceil(math.sqrt(m)))
+    nb = P.shape[0] // size
     P = P.reshape(nb, size, k)  # the factors, turned into their running products within a block
     X = X.reshape(nb, size, k)  # the inputs, turned into the states within a block
     tmp = np.zeros((nb, k))     # a_0 times the zero state first
@@ -228,19 +244,32 @@ class PatternModel:
     def set_pattern(self, modes: NDArray[np.int8]) -> None:
         """Fix the pattern: ``modes`` of every step, shape (len(t) - 1, N), as from :func:`simulate_pattern`."""
         self.modes = np.ascontiguousarray(np.asarray(modes)[self.idx], dtype=np.int8)
-        for name in ("F", "a", "S", "exact"):
+        for name in ("F", "S", "exact"):
             self._state.pop(name, None)
 
     def _forces(self, c: dict[str, Any]) -> NDArray[np.float64]:
         """Element forces after each moving step for the current pattern, shape (m_moving, N)."""
         if "F" not in c:
-            modes = self.modes
-            stick, clamp, slip = modes == 1, modes == 2, modes == 3
-            a = np.where(clamp, 0.0, np.where(slip, c["decay"][:, None], 1.0))
-            bF = np.where(stick, c["kv"], 0.0) + (1.0 - a) * c["target"]
-            c["a"] = a
-            c["F"] = _scan(a, bF)
+            # Written straight into the scan's buffers: a = 1 (stick), 0 (clamp), decay (slip);
+            # b = kv (stick) + (1 - a) target.
+            m, n = self.modes.shape
+            P, X = _scan_buffers(m, n)
+            a, b = P[:m], X[:m]
+            a[:] = 1.0
+            np.copyto(a, c["decay"][:, None], where=self.modes == 3)
+            np.copyto(a, 0.0, where=self.modes == 2)
+            np.subtract(1.0, a, out=b)
+            b *= c["target"]
+            np.add(b, c["kv"], out=b, where=self.modes == 1)
+            c["F"] = _scan_in_place(P, X, m)
         return c["F"]
+
+    def _factors(self, c: dict[str, Any]) -> NDArray[np.float64]:
+        """The factor ``a`` of every moving step and element for the current pattern (as :meth:`_forces`)."""
+        a = np.ones(self.modes.shape)
+        np.copyto(a, c["decay"][:, None], where=self.modes == 3)
+        np.copyto(a, 0.0, where=self.modes == 2)
+        return a
 
     def _pattern_of(self, c: dict[str, Any], F: NDArray[np.float64]) -> NDArray[np.int8]:
         """The kernel's branches given the element forces (module docstring)."""
@@ -278,7 +307,7 @@ class PatternModel:
             if np.array_equal(new, current):
                 break
             self.modes = current = new
-            for name in ("F", "a", "S"):
+            for name in ("F", "S"):
                 c.pop(name, None)
             F_old, F = F, self._forces(c)
             # Ties decided by rounding (a quantised record returns an element exactly to its
@@ -289,7 +318,7 @@ class PatternModel:
             self.fallbacks += 1
             self.modes = np.ascontiguousarray(simulate_pattern(self.model(th), self.record.time,
                                                                self.record.position)[1][self.idx])
-            for name in ("F", "a", "S"):
+            for name in ("F", "S"):
                 c.pop(name, None)
         c["exact"] = True
         return int(np.sum(self.modes != old))
@@ -313,7 +342,7 @@ class PatternModel:
         F = self._forces(c)
         if "S" not in c:
             slip = self.modes == 3
-            a = c["a"]
+            a = self._factors(c)
             one_a = 1.0 - a
             F_pre = np.vstack([np.zeros((1, self.n)), F[:-1]])
             g = np.where(slip, F_pre - c["target"], 0.0) * (c["decay"] * self.dt / c["level"])[:, None]
