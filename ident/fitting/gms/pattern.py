@@ -252,23 +252,25 @@ class PatternModel:
         if "F" not in c:
             # Written straight into the scan's buffers: a = 1 (stick), 0 (clamp), decay (slip);
             # b = kv (stick) + (1 - a) target.
-            m, n = self.modes.shape
+            modes = self.pattern
+            m, n = modes.shape
             P, X = _scan_buffers(m, n)
             a, b = P[:m], X[:m]
             a[:] = 1.0
-            np.copyto(a, c["decay"][:, None], where=self.modes == 3)
-            np.copyto(a, 0.0, where=self.modes == 2)
+            np.copyto(a, c["decay"][:, None], where=modes == 3)
+            np.copyto(a, 0.0, where=modes == 2)
             np.subtract(1.0, a, out=b)
             b *= c["target"]
-            np.add(b, c["kv"], out=b, where=self.modes == 1)
+            np.add(b, c["kv"], out=b, where=modes == 1)
             c["F"] = _scan_in_place(P, X, m)
         return c["F"]
 
     def _factors(self, c: dict[str, Any]) -> NDArray[np.float64]:
         """The factor ``a`` of every moving step and element for the current pattern (as :meth:`_forces`)."""
-        a = np.ones(self.modes.shape)
-        np.copyto(a, c["decay"][:, None], where=self.modes == 3)
-        np.copyto(a, 0.0, where=self.modes == 2)
+        modes = self.pattern
+        a = np.ones(modes.shape)
+        np.copyto(a, c["decay"][:, None], where=modes == 3)
+        np.copyto(a, 0.0, where=modes == 2)
         return a
 
     def _pattern_of(self, c: dict[str, Any], F: NDArray[np.float64]) -> NDArray[np.int8]:
