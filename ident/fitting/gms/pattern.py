@@ -16,7 +16,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from ident.errors import InputError
-from ident.fitting.gms.prediction import simulate_pattern
+from ident.fitting.gms.prediction import simulate_pattern, step_levels
 from ident.fitting.gms.record import FrictionRecord
 from ident.models.dynamic import GMS
 from ident.models.static import AsymmetricStribeck, Stribeck, side_parameters
@@ -196,6 +196,7 @@ class PatternModel:
         self.tie_tolerance = 1e-9 * self.F_s_ref
         self.fallbacks = 0
         self._state: dict[str, Any] = {}
+        self._levels: tuple[tuple[float, ...], list[float]] | None = None  # (static parameters, s(v) per step)
 
     # ---- parameters
 
@@ -318,12 +319,23 @@ class PatternModel:
                 break
         else:
             self.fallbacks += 1
-            self.modes = np.ascontiguousarray(simulate_pattern(self.model(th), self.record.time,
-                                                               self.record.position)[1][self.idx])
+            self.modes = np.ascontiguousarray(self.exact_pattern(th)[1][self.idx])
             for name in ("F", "S"):
                 c.pop(name, None)
         c["exact"] = True
         return int(np.sum(self.modes != old))
+
+    def exact_pattern(self, th: NDArray[np.float64]) -> tuple[NDArray[np.float64], NDArray[np.int8]]:
+        """:func:`simulate_pattern` of the model at ``th`` along the record (friction, modes of every step).
+
+        The Stribeck levels of the steps are kept for the next call with the same static part.
+        """
+        model = self.model(th)
+        key = tuple(model.kernel()[1][:10])  # the static block of the kernel's parameters
+        if self._levels is None or self._levels[0] != key:
+            t, x = self.record.time, self.record.position
+            self._levels = (key, step_levels(model, (np.diff(x) / np.diff(t)).tolist()))
+        return simulate_pattern(model, self.record.time, self.record.position, self._levels[1])
 
     # ---- outputs
 

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from dataclasses import dataclass, field
 from math import exp
 from typing import Any
@@ -16,12 +17,17 @@ from ident.models.base import is_dynamic
 from ident.models.dynamic import GMS
 
 
-def simulate_pattern(model: GMS, t: ArrayLike, x: ArrayLike) -> tuple[NDArray[np.float64], NDArray[np.int8]]:
+def simulate_pattern(model: GMS, t: ArrayLike, x: ArrayLike, levels: Sequence[float] | None = None
+                     ) -> tuple[NDArray[np.float64], NDArray[np.int8]]:
     """Exact GMS simulation along ``x(t)`` that also returns each element's branch per step.
 
     The same arithmetic as :func:`ident.kernels.friction.gms_step` (one step per sample
     interval, velocity ``dx / dt``), with the branch taken recorded: 0 hold (``v = 0``),
     1 stick, 2 reaches its slip level in this step, 3 slip.
+
+    ``levels``, when given, are the signed Stribeck levels ``s(v)`` [N] of every step
+    (:func:`step_levels` of the model's static part along the same record): a caller that
+    simulates many models with one static part computes them once.
 
     Returns
     -------
@@ -48,6 +54,7 @@ def simulate_pattern(model: GMS, t: ArrayLike, x: ArrayLike) -> tuple[NDArray[np
     k = [float(c) for c in p[12:12 + n]]
     alpha = [float(c) for c in p[12 + n:12 + 2 * n]]
     C = float(p[10])
+    s_of = step_levels(model, v) if levels is None else levels
     forces = [float(c) for c in st[1:1 + n]]
     slipping = [float(c) for c in st[1 + n:1 + 2 * n]]
     direction = float(st[0])
@@ -65,7 +72,7 @@ def simulate_pattern(model: GMS, t: ArrayLike, x: ArrayLike) -> tuple[NDArray[np
         if d != direction:
             direction = d
             slipping = [0.0] * n
-        s = stribeck_level(p, vj)
+        s = s_of[j]
         dtj = dt[j]
         decay = exp(-C * dtj / abs(s))
         total = 0.0
@@ -91,6 +98,20 @@ def simulate_pattern(model: GMS, t: ArrayLike, x: ArrayLike) -> tuple[NDArray[np
     modes = np.frombuffer(bytes(codes), dtype=np.int8).reshape(len(v), n).copy()
     # Hold steps return the sum of element forces without the viscous term (kernel rule).
     return np.asarray(out), modes
+
+
+def step_levels(model: Any, v: Sequence[float]) -> list[float]:
+    """Signed Stribeck level ``s(v)`` [N] of a model's static part at each step velocity ``v`` [m/s].
+
+    What :func:`simulate_pattern` computes at every step (0 where ``v = 0``), as plain floats.
+
+    Examples
+    --------
+    >>> step_levels(GMS(), [0.0, 1.0])[0], round(step_levels(GMS(), [0.0, 1.0])[1], 3)
+    (0.0, 20.0)
+    """
+    p = model.kernel()[1]
+    return [stribeck_level(p, float(vj)) for vj in v]
 
 
 

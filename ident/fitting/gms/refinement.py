@@ -37,7 +37,6 @@ from numpy.typing import ArrayLike, NDArray
 
 from ident.data.delay import autocorrelation_inflation
 from ident.fitting.gms.pattern import PatternModel
-from ident.fitting.gms.prediction import simulate_pattern
 from ident.fitting.gms.record import FrictionRecord
 from ident.fitting.lsq import covariance_from_jacobian
 from ident.fitting.results import ParameterEstimate
@@ -312,7 +311,7 @@ def refine_gms(
         lower[-1] = math.log(C_BOUNDS[0] / model.C)
         upper[-1] = math.log(C_BOUNDS[1] / model.C)
     th = np.zeros(pm.n_p)
-    F, modes = simulate_pattern(pm.model(th), record.time, record.position)
+    F, modes = pm.exact_pattern(th)
     cost_start = float(np.sum(w * (F - record.friction) ** 2))
     pm.set_pattern(modes)
     if progress is not None:
