@@ -266,14 +266,6 @@ class PatternModel:
             c["F"] = _scan_in_place(P, X, m)
         return c["F"]
 
-    def _factors(self, c: dict[str, Any]) -> NDArray[np.float64]:
-        """The factor ``a`` of every moving step and element for the current pattern (as :meth:`_forces`)."""
-        modes = self.pattern
-        a = np.ones(modes.shape)
-        np.copyto(a, c["decay"][:, None], where=modes == 3)
-        np.copyto(a, 0.0, where=modes == 2)
-        return a
-
     def _pattern_of(self, c: dict[str, Any], F: NDArray[np.float64]) -> NDArray[np.int8]:
         """The kernel's branches given the element forces (module docstring)."""
         d = self.d[:, None]
@@ -355,29 +347,33 @@ class PatternModel:
         c = self._coefficients(th)
         F = self._forces(c)
         if "S" not in c:
-            slip = self.modes == 3
-            a = self._factors(c)
+            modes = self.pattern
+            m, n = F.shape
+            # Channel-major (step, channel, element), written straight into the scan's buffers:
+            # the four recursions share the factor a (as in _forces).
+            P, X = _scan_buffers(m, 4 * n)
+            wide, b = P[:m].reshape(m, 4, n), X[:m].reshape(m, 4, n)
+            a = wide[:, 0]
+            a[:] = 1.0
+            np.copyto(a, c["decay"][:, None], where=modes == 3)
+            np.copyto(a, 0.0, where=modes == 2)
+            wide[:, 1:] = a[:, None, :]
             one_a = 1.0 - a
             F_pre = np.vstack([np.zeros((1, self.n)), F[:-1]])
-            g = np.where(slip, F_pre - c["target"], 0.0) * (c["decay"] * self.dt / c["level"])[:, None]
-            m, n = F.shape
-            # Channel-major (step, channel, element): the four recursions share the factor a.
-            b = np.empty((m, 4, n))
-            b[:, 0] = np.where(self.modes == 1, self.vdt[:, None], 0.0)
-            b[:, 1] = one_a * c["dl"][:, None]
-            b[:, 2] = one_a * (self.d * self.B)[:, None] * c["alpha"][None, :] \
-                + g * (c["C"] * self.B / c["level"])[:, None]
-            b[:, 3] = -g
-            wide = np.empty((m, 4, n))
-            wide[:] = a[:, None, :]
-            c["S"] = _scan(wide.reshape(m, 4 * n), b.reshape(m, 4 * n)).reshape(m, 4, n)
+            g = np.where(modes == 3, F_pre - c["target"], 0.0) * (c["decay"] * self.dt / c["level"])[:, None]
+            b[:, 0] = np.where(modes == 1, self.vdt[:, None], 0.0)
+            np.multiply(one_a, c["dl"][:, None], out=b[:, 1])
+            np.multiply(one_a, (self.d * self.B)[:, None], out=b[:, 2])
+            b[:, 2] *= c["alpha"][None, :]
+            b[:, 2] += g * (c["C"] * self.B / c["level"])[:, None]
+            np.negative(g, out=b[:, 3])
+            c["S"] = _scan_in_place(P, X, m).reshape(m, 4, n)
         S = c["S"]
         # Gather the rows (state after the last moving step; zero before the first).
         steps = np.arange(self.m + 1) - 1 if rows is None else np.asarray(rows) - 1
         src = np.where(steps >= 0, self.last[np.maximum(steps, 0)], -1)
-        valid = src >= 0
-        Sr = np.zeros((len(steps),) + S.shape[1:])
-        Sr[valid] = S[src[valid]]
+        Sr = np.take(S, np.maximum(src, 0), axis=0)
+        Sr[src < 0] = 0.0
         y = self._expand(F.sum(axis=1), rows)
         return y, self._chain(Sr, c["k"], c["alpha"], c["rho"], c["C"])
 
