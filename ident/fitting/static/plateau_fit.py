@@ -224,11 +224,11 @@ def _fit_plateaus(
         return r / sigma, -dpred / sigma[:, None]
 
     for _ in range(3 if own_fixed is None else 0):  # effective variance: errors in velocity through the slope
-        sol = solve(layout, residual_fn, starts)
+        sol = solve(layout, residual_fn, starts, dense=True)
         _, _, dfdv = _friction(layout, sol.values, v, jac=False)
         sigma = np.sqrt(sF**2 + (dfdv * sv) ** 2)
         starts = [sol.values]
-    sol = solve(layout, residual_fn, starts, max_nfev=400 if own_fixed is None else RESOLVE_NFEV)
+    sol = solve(layout, residual_fn, starts, max_nfev=400 if own_fixed is None else RESOLVE_NFEV, dense=True)
     # Plateau-to-plateau scatter beyond the plateaus' own errors (a drift, a position
     # force, a model that does not quite fit): when the chi-square test rejects the
     # plateaus' errors, a common scatter tau is added to each (random-effects weights).
@@ -241,12 +241,12 @@ def _fit_plateaus(
         tau = float(tau_fixed)
         if tau > 0 and own_fixed is None:
             sigma = np.sqrt(own**2 + tau**2)
-            sol = solve(layout, residual_fn, [sol.values], max_nfev=RESOLVE_NFEV)
+            sol = solve(layout, residual_fn, [sol.values], max_nfev=RESOLVE_NFEV, dense=True)
     elif sol.dof >= 1 and sol.rss > 2.0 * float(gammaincinv(sol.dof / 2.0, SCATTER_TEST_LEVEL)):
         for _ in range(3):
             previous, tau = tau, excess_scatter(sol.residual * sigma, own, sol.dof)
             sigma = np.sqrt(own**2 + tau**2)
-            sol = solve(layout, residual_fn, [sol.values], max_nfev=RESOLVE_NFEV)
+            sol = solve(layout, residual_fn, [sol.values], max_nfev=RESOLVE_NFEV, dense=True)
             if abs(tau - previous) <= 0.02 * tau:
                 break
     # Residuals that follow each other in time (a drift shared by neighbouring plateaus)

@@ -28,18 +28,21 @@ def solve(
     starts: Sequence[NDArray[np.float64]],
     max_nfev: int = 400,
     jac: Callable[[NDArray[np.float64]], NDArray[np.float64]] | bool = True,
+    dense: bool = False,
 ) -> LeastSquaresResult:
     """Bounded nonlinear least squares of a layout from several starts (the best wins).
 
     ``residual_fn(values) -> (r, dr/dvalues)`` (``jac=True``), or ``-> r`` with ``jac``
     the Jacobian's function; the covariance is scaled by the residual variance (lmfit's
-    ``scale_covar``).
+    ``scale_covar``). ``dense``: few residuals (plateau means), for which the exact
+    trust-region step (an SVD of the small Jacobian) costs less than the iterative lsmr
+    one (about half the time of a plateau fit) and ends on the same solution.
     """
     lo, hi = layout.bounds()
     # The lsmr solver steps in a two-dimensional subspace, which scipy's bounded trust-region
     # step cannot take with one parameter (an IndexError): a one-parameter layout (the
     # friction level of a one-speed record) takes the exact solver.
-    tr_solver = "lsmr" if len(layout.names) > 1 else "exact"
+    tr_solver = "lsmr" if len(layout.names) > 1 and not dense else "exact"
     return fit_least_squares(residual_fn, np.array(starts), lower=lo, upper=hi, names=layout.names,
                              log_scale=layout.log_scale, jac=jac, scale_covariance=True, x_scale="jac",
                              tr_solver=tr_solver, xtol=1e-10, ftol=1e-12, gtol=1e-10, max_nfev=max_nfev)
