@@ -143,6 +143,26 @@ def test_asymmetric_recovery_and_model_file_roundtrip(tmp_path):
     assert mf.document["parameters"]["sigma_2_neg"]["unit"] == "N s/m"
 
 
+def test_plateau_fit_converges_on_the_tiny_errors_of_a_noise_free_record():
+    """Plateau means with errors of 1e-14..1e-10 N (a record without noise): the weighted
+    problem spans four decades of weights, and the solver must still reach the minimum, so
+    that the chi-square test finds no scatter beyond the plateaus' errors and the truth lies
+    within the standard errors (an inexact trust-region step stopped short, added a spurious
+    scatter and put the truth 4 standard errors away)."""
+    speeds = np.geomspace(2e-4, 0.1, 14)
+    true = AsymmetricStribeck(Stribeck(21.0, 26.0, 2.2e-3, 2.0, 51.5), Stribeck(19.0, 24.0, 1.8e-3, 1.6, 48.0))
+    v = np.r_[speeds, -speeds]
+    for seed in range(2):
+        rng = np.random.default_rng(seed)
+        se = 10 ** rng.uniform(-14, -10, v.size)
+        F = true.force(v) + se * rng.standard_normal(v.size)
+        ps = [Plateau(i, i + 1, 1000, vi, 1e-16, Fi, s) for i, (vi, Fi, s) in enumerate(zip(v, F, se))]
+        res = fit_stribeck(ps, asymmetric=True, compare=False)
+        assert res.summary.scatter == 0.0
+        for name, value in true.parameters().items():
+            assert res[name].stderr is not None and abs(res[name].value - value) < 4 * res[name].stderr, name
+
+
 def test_coulomb_viscous_with_offset_on_plateaus():
     d = plateau_record(lambda v: 15.0 * np.sign(v) + 120.0 * v - 1.5, seed=2, speeds=np.geomspace(1e-3, 0.1, 8))
     res = fit_static(d, model="coulomb-viscous", offset=True)
