@@ -9,8 +9,14 @@ plateaus), writes it as a contract CSV in a temporary folder and times
 * the inverse-dynamics route on the same record (``--estimate-mass --offset``),
 * the EMPS benchmark fit (24,841 samples, IDIM-LS) when the data are available.
 
-Each time is the median of ``--repeat`` runs (default 5), wall clock, on the machine at
-hand. Recorded results (2 cores, Python 3.11, numpy 2.4, scipy 1.17):
+Each time is the median of ``--repeat`` runs (default 5), wall clock and CPU (process time;
+the library rows only, the command rows run in process too), on the machine at hand, with the
+load average. ``--record FILE`` times that record instead of the generated one (the demo's
+``D/data/constant_velocity.csv`` after ``ident demo --out D``; the inverse-dynamics row is then
+left out); ``--imports`` also times, each in a fresh interpreter, the imports a fit pays once
+(``scipy.optimize``, ``pandas``, ``ident.fitting.static``, beyond ``numpy``), which the command
+pays on every run and the demo once in all. Set ``OPENBLAS_NUM_THREADS=1`` for comparable
+figures. Recorded results (2 cores, Python 3.11, numpy 2.4, scipy 1.17):
 
     record                                  samples   median [s]
     library fit_static, plateaus             59,995      0.083
@@ -24,41 +30,60 @@ hand. Recorded results (2 cores, Python 3.11, numpy 2.4, scipy 1.17):
 from __future__ import annotations
 
 import argparse
+import os
 import statistics
+import subprocess
 import sys
 import tempfile
 import time
 from pathlib import Path
 
 
-def _median_time(fn, repeat: int) -> float:
-    times = []
+def _median_time(fn, repeat: int) -> tuple[float, float]:
+    """Median wall and CPU (process) seconds of ``repeat`` calls."""
+    wall, cpu = [], []
     for _ in range(repeat):
-        t0 = time.perf_counter()
+        t0, c0 = time.perf_counter(), time.process_time()
         fn()
-        times.append(time.perf_counter() - t0)
-    return statistics.median(times)
+        wall.append(time.perf_counter() - t0)
+        cpu.append(time.process_time() - c0)
+    return statistics.median(wall), statistics.median(cpu)
+
+
+def _import_seconds(module: str) -> float:
+    """Wall seconds of ``import numpy, module`` in a fresh interpreter, less ``import numpy``."""
+    def run(code: str) -> float:
+        t0 = time.perf_counter()
+        subprocess.run([sys.executable, "-c", code], check=True)
+        return time.perf_counter() - t0
+    return min(run(f"import numpy, {module}") for _ in range(3)) - min(run("import numpy") for _ in range(3))
 
 
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--repeat", type=int, default=5)
     parser.add_argument("--emps", default=None, help="folder with DATA_EMPS.mat (default: the repository's data/emps)")
+    parser.add_argument("--record", default=None, help="time this constant-velocity record (CSV) instead")
+    parser.add_argument("--imports", action="store_true", help="also time the imports in fresh interpreters")
     args = parser.parse_args(argv)
+    print("load average {:.2f} {:.2f} {:.2f}".format(*os.getloadavg()))
+    if args.imports:
+        for module in ("scipy.optimize", "pandas", "ident.fitting.static"):
+            print(f"import {module:<33} {_import_seconds(module):8.3f} s wall beyond numpy")
 
     import contextlib
     import io
 
     from ident.cli import main as ident
     from ident.data.generators import generate_constant_velocity
-    from ident.data.loaders import write_csv
+    from ident.data.loaders import load_record, write_csv
     from ident.fitting.static import fit_static
 
-    exp = generate_constant_velocity(seed=0, hold_time=2.1)
-    d = exp.dataset
+    d = load_record(args.record) if args.record else generate_constant_velocity(seed=0, hold_time=2.1).dataset
+    fit_static(d)  # the first fit imports scipy.optimize: not timed
     rows = []
     with tempfile.TemporaryDirectory() as tmp:
-        csv = write_csv(d, Path(tmp) / "cv60k.csv")
+        csv = Path(args.record) if args.record else write_csv(d, Path(tmp) / "cv60k.csv")
         out = str(Path(tmp) / "static.json")
 
         def cli(*extra: str) -> None:
@@ -69,11 +94,12 @@ def main(argv: list[str] | None = None) -> int:
 
         rows.append(("library fit_static, plateaus", d.n_samples, _median_time(lambda: fit_static(d), args.repeat)))
         rows.append(("ident fit-static (CSV), plateaus", d.n_samples, _median_time(cli, args.repeat)))
-        rows.append(("ident fit-static --estimate-mass", d.n_samples,
-                     _median_time(lambda: cli("--estimate-mass", "--offset"), args.repeat)))
+        if not args.record:
+            rows.append(("ident fit-static --estimate-mass", d.n_samples,
+                         _median_time(lambda: cli("--estimate-mass", "--offset"), args.repeat)))
         emps_dir = Path(args.emps) if args.emps else Path(__file__).resolve().parents[1] / "data" / "emps"
         emps = emps_dir if (emps_dir / "DATA_EMPS.mat").exists() else None
-        if emps is not None:
+        if emps is not None and not args.record:
             def emps_fit() -> None:
                 with contextlib.redirect_stdout(io.StringIO()):
                     code = ident(["fit-static", str(emps / "DATA_EMPS.mat"), "--column", "time=t", "--column",
@@ -83,9 +109,10 @@ def main(argv: list[str] | None = None) -> int:
                     raise SystemExit(f"EMPS fit failed with exit code {code}")
 
             rows.append(("ident fit-static EMPS IDIM-LS", 24841, _median_time(emps_fit, args.repeat)))
-    print(f"{'record':<40}{'samples':>9}   median [s]")
-    for name, n, seconds in rows:
-        print(f"{name:<40}{n:>9,}   {seconds:8.3f}")
+    print(f"{'record':<40}{'samples':>9}   median [s]   CPU [s]")
+    for name, n, (seconds, cpu) in rows:
+        print(f"{name:<40}{n:>9,}   {seconds:8.3f}   {cpu:8.3f}")
+    print("load average {:.2f} {:.2f} {:.2f}".format(*os.getloadavg()))
     return 0
 
 
