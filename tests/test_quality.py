@@ -65,3 +65,27 @@ def test_mypy_clean() -> None:
     pytest.importorskip("mypy")
     result = _run([sys.executable, "-m", "mypy", "ident"])
     assert result.returncode == 0, result.stdout[-4000:] + result.stderr
+
+
+def test_fitting_package_names_load_on_demand() -> None:
+    # The static fit must not pay for the GMS, LuGre/Dahl and plant fits' imports; every
+    # public name still resolves to the object its module defines.
+    code = textwrap.dedent("""
+        import importlib, sys
+        import ident.fitting.static
+        assert "ident.fitting.gms" not in sys.modules, "the static fit imported the GMS fits"
+        assert "ident.fitting.dynamic" not in sys.modules
+        import ident.fitting as f
+        assert sorted(f.__all__) == sorted(f._MODULES)
+        for name in f.__all__:
+            assert getattr(f, name) is getattr(importlib.import_module(f._MODULES[name]), name), name
+        assert "fit_gms" in dir(f)
+        try:
+            f.no_such_fit
+        except AttributeError:
+            pass
+        else:
+            raise AssertionError("an unknown name resolved")
+        """)
+    proc = _run([sys.executable, "-c", code])
+    assert proc.returncode == 0, proc.stderr
