@@ -174,6 +174,35 @@ def test_progress_counts_every_plant_run_once() -> None:
     assert out.to_dict() == run_monte_carlo(scenario, specs, draws, plants_per_task=5).to_dict()
 
 
+def test_every_run_that_can_take_the_vector_lanes_takes_them(monkeypatch: pytest.MonkeyPatch) -> None:
+    # The runs of one structure (smc-pseudo with and without feedforward share one) fill quads
+    # together: of 2 x 5 runs of pid 8 can step as lanes, of 2 x 2 x 5 of smc-pseudo all 20.
+    from ident.kernels import native
+
+    lib = native.load()
+    if lib is None or lib.vector_lanes() != native.VECTOR_LANES:
+        pytest.skip("no vector lanes on this machine")
+    mf, scenario = gms_setup({"C": 300.0, "F_s": 1.0})
+    draws = draw_plants(PlantUncertainty(mf, parameter_uncertainty(mf), 1.0), scenario.plant, 5, seed=4)
+    specs = [RunSpec("pid"), RunSpec("smc-pseudo"), RunSpec("smc-pseudo", feedforward="gms")]
+    counts: list[tuple[int, int]] = []
+    plain = type(lib).simulate_many
+
+    def counted(self, calls, out=None, outputs=None, vector_runs=None):  # type: ignore[no-untyped-def]
+        found: list[int] = []
+        filled = plain(self, calls, out, outputs, found)
+        counts.append((len(calls), found[0]))
+        return filled
+
+    monkeypatch.setattr(type(lib), "simulate_many", counted)
+    for per_task in (4, 3, 1):  # rounded up to whole quads (2 plants of 2 axes)
+        counts.clear()
+        out = run_monte_carlo(scenario, specs, draws, plants_per_task=per_task)
+        assert sum(n for n, _ in counts) == 30 and sum(v for _, v in counts) == 8 + 20
+    monkeypatch.undo()
+    assert out.to_dict() == run_monte_carlo(scenario, specs, draws, plants_per_task=5).to_dict()
+
+
 def test_bad_counts_are_refused_before_any_work(tmp_path: Path) -> None:
     for bad in (0, -3, 2.5, True):
         with pytest.raises(InputError, match="'monte_carlo' parameter must be an int >= 1"):

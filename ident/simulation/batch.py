@@ -126,6 +126,28 @@ def rms_error(response: ClosedLoopResponse) -> float:
     return float(np.sqrt(np.mean(response.error**2)))
 
 
+def structure_key(scenario: ClosedLoopRun) -> tuple[Any, ...]:
+    """What runs that share a compiled loop of :func:`simulate_batch` have in common (:func:`interleaved_groups`).
+
+    The friction model type, sub-steps, length, controller type and switching law, and which
+    extras (loop properties, observer, repetitive controller) it has: runs with equal keys step
+    together, :data:`ident.kernels.native.VECTOR_LANES` of them as the lanes of vectors where
+    the kernel supports their structure. A caller that groups its runs by this key into fours
+    (a Monte Carlo) lets every run it can take the vector path.
+
+    Examples
+    --------
+    >>> r = np.zeros(100)
+    >>> a, b = (ClosedLoopRun(AxisPlant(), PIDController.from_bandwidth(20.0, bw), r, 1e-3) for bw in (10.0, 20.0))
+    >>> structure_key(a) == structure_key(b), structure_key(a) == structure_key(ClosedLoopRun(
+    ...     AxisPlant(), SMCController("smc-sat"), r, 1e-3))
+    (True, False)
+    """
+    extras = (scenario.loop is not None, scenario.observer_bandwidth_hz > 0, scenario.repetitive is not None)
+    return (type(scenario.plant.friction), int(scenario.substeps), len(scenario.reference),
+            type(scenario.controller), getattr(scenario.controller, "switching", None), extras)
+
+
 def interleaved_groups(scenarios: Sequence[ClosedLoopRun], interleave: int) -> list[list[int]]:
     """Indices of ``scenarios`` in groups of at most ``interleave`` that one compiled loop steps together.
 
@@ -148,9 +170,7 @@ def interleaved_groups(scenarios: Sequence[ClosedLoopRun], interleave: int) -> l
     open_groups: dict[tuple[Any, ...], list[int]] = {}
     groups: list[list[int]] = []
     for index, scenario in enumerate(scenarios):
-        extras = (scenario.loop is not None, scenario.observer_bandwidth_hz > 0, scenario.repetitive is not None)
-        key = (type(scenario.plant.friction), int(scenario.substeps), len(scenario.reference),
-               type(scenario.controller), getattr(scenario.controller, "switching", None), extras)
+        key = structure_key(scenario)
         group = open_groups.get(key)
         if group is None or len(group) >= interleave:
             group = open_groups[key] = []

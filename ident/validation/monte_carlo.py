@@ -34,7 +34,7 @@ from ident.kernels import native
 from ident.modelfile import ModelFile, Uncertainty, element_names, parameter_uncertainty, read_model
 from ident.models.plant import AxisPlant
 from ident.models.registry import model_from_parameters
-from ident.simulation.batch import simulate_batch
+from ident.simulation.batch import ClosedLoopRun, simulate_batch, structure_key
 from ident.simulation.engine import ClosedLoopResponse
 from ident.units import render_unit
 from ident.validation.build import estimate_memory, memory_bound
@@ -475,7 +475,10 @@ def run_monte_carlo(
 
     The plants of every run go out together, ``plants_per_task`` per task, on one executor
     (a batch's worth of tasks in flight), so the workers stay busy to the last task: no group
-    of plants waits for its slowest one.
+    of plants waits for its slowest one. The plant runs of runs whose loops share a structure
+    (:func:`~ident.simulation.batch.structure_key`: pid; smc-pseudo with and without
+    feedforward) fill the tasks together, so that every task but the last of a structure holds
+    whole quads of runs of one structure, which step as the lanes of vectors.
 
     Parameters
     ----------
@@ -493,8 +496,9 @@ def run_monte_carlo(
         ``progress(done, total, label)`` after each task (``done`` counts plant runs over
         every label; ``label`` is the task's run).
     plants_per_task : int
-        Plants simulated, one after the other, in one task (their sample buffers serve the
-        next plant), at most :func:`plants_per_batch` of the record.
+        Plant runs simulated in one task (their sample buffers serve the next ones), at most
+        :func:`plants_per_batch` of the record, rounded up so that their axes fill whole quads
+        of vector lanes (2 plants of 2 axes).
 
     Returns
     -------
@@ -507,12 +511,24 @@ def run_monte_carlo(
     """
     per_task = max(1, min(int(plants_per_task), plants_per_batch(len(scenario.reference.t), draws.n)))
     reduce = PlantMetrics(scenario)
-    # (run, axes of a plant, the task's runs): the nominal runs with each plant of the task.
     noise = encoder_noise(scenario)  # drawn once: the same numbers for every run and plant
-    tasks = [(spec, len(nominal), [replace(run, plant=p, signals=reduce.signals)
-                                   for p in draws.plants[start:start + per_task] for run in nominal])
-             for spec, nominal in ((spec, axis_runs(scenario, spec, noise)) for spec in specs)
-             for start in range(0, draws.n, per_task)]
+    # Units (run, plant, the plant's axes of that run), by the structure of their runs: the units of
+    # every run whose loops share a structure (pid; smc-pseudo with and without feedforward) go out
+    # together, so that every task holds whole quads of runs of one structure (vector lanes) and
+    # only the last task of a structure may hold fewer.
+    by_structure: dict[tuple[Any, ...], list[tuple[int, int, list[ClosedLoopRun]]]] = {}
+    for s, spec in enumerate(specs):
+        nominal = axis_runs(scenario, spec, noise)
+        for p, plant in enumerate(draws.plants):
+            runs = [replace(run, plant=plant, signals=reduce.signals) for run in nominal]
+            by_structure.setdefault(tuple(structure_key(run) for run in runs), []).append((s, p, runs))
+    tasks: list[tuple[list[tuple[int, int]], list[ClosedLoopRun], int]] = []
+    for key, units in by_structure.items():
+        # Plants a task: a multiple of those whose axes fill the vector lanes.
+        whole = native.VECTOR_LANES // math.gcd(native.VECTOR_LANES, len(key))
+        step = whole * -(-per_task // whole)
+        tasks += [([(s, p) for s, p, _ in units[i:i + step]], [run for *_, runs in units[i:i + step] for run in runs],
+                   len(key)) for i in range(0, len(units), step)]
     # Tasks in flight at most: a batch's worth (plants_per_batch: what a cluster's executor holds
     # serialised stays bounded), and enough to keep every worker busy.
     in_flight = max(2 * (os.cpu_count() or 1), -(-plants_per_batch(len(scenario.reference.t), draws.n) // per_task))
@@ -520,23 +536,28 @@ def run_monte_carlo(
     found: list[list[Sequence[float]]] = [[] for _ in tasks]
     running: dict[Future, int] = {}
     total, done = draws.n * len(specs), 0
+    labels = [specs[units[-1][0]].label for units, _, _ in tasks]
     try:
-        for k, (_, axes, runs) in enumerate(tasks):
+        for k, (_, runs, axes) in enumerate(tasks):
             if len(running) >= in_flight:
-                done += _collect(running, found, tasks, done, total, progress)
-            # One chunk a call: simulate_batch runs it in the worker's own thread, each plant's two
-            # axes in one compiled loop, then its metrics; only the three numbers come back.
+                done += _collect(running, found, labels, done, total, progress)
+            # One chunk a call: simulate_batch runs it in the worker's own thread, each quad of runs
+            # in one compiled loop, then each plant's metrics; only the three numbers come back.
             running[pool.submit(simulate_batch, runs, reduce=reduce, reduce_over=axes, chunk_size=len(runs))] = k
         while running:
-            done += _collect(running, found, tasks, done, total, progress)
+            done += _collect(running, found, labels, done, total, progress)
     finally:
         for future in running:
             future.cancel()
         if executor is None:
             pool.shutdown()
+    per_plant: list[list[Sequence[float]]] = [[() for _ in draws.plants] for _ in specs]
+    for (units, _, _), got in zip(tasks, found):
+        for (s, p), m in zip(units, got):
+            per_plant[s][p] = m
     values: dict[str, dict[str, NDArray[np.float64]]] = {}
-    for spec in specs:
-        table = metric_values([m for (s, _, _), f in zip(tasks, found) if s is spec for m in f])
+    for s, spec in enumerate(specs):
+        table = metric_values(per_plant[s])
         for name, v in table.items():
             if not np.isfinite(v).any():
                 raise FitError(f"the closed loop of run {spec.label!r} diverged on every drawn plant ({name}); "
@@ -545,7 +566,7 @@ def run_monte_carlo(
     return MonteCarloResult(values, draws.n, draws.rejected, draws.names, draws.fixed, draws.seed, scenario.axis)
 
 
-def _collect(running: dict[Future, int], found: list[list[Sequence[float]]], tasks: Sequence[tuple[RunSpec, int, Any]],
+def _collect(running: dict[Future, int], found: list[list[Sequence[float]]], labels: Sequence[str],
              done: int, total: int, progress: Callable[[int, int, str], None] | None) -> int:
     """Wait for the next finished tasks of ``running``, store their results; the plant runs they held."""
     finished, _ = wait(running, return_when=FIRST_COMPLETED)
@@ -555,7 +576,7 @@ def _collect(running: dict[Future, int], found: list[list[Sequence[float]]], tas
         found[k] = future.result()
         count += len(found[k])
         if progress:
-            progress(done + count, total, tasks[k][0].label)
+            progress(done + count, total, labels[k])
     return count
 
 
