@@ -136,6 +136,95 @@ def _state_space(sos: NDArray[np.float64]) -> tuple[NDArray, NDArray, NDArray, f
     return a_mat, b_vec, c_vec, d
 
 
+class Workspace:
+    """Reusable memory of repeated zero-phase filtering (:func:`sos_filtfilt`), kept by its caller.
+
+    The filter's temporaries (the blocks, their states and the output: about 2.3 records a
+    row) are taken from here instead of fresh memory on every call, which the system hands out
+    page by page (a page fault each, often more than the arithmetic costs), and the block
+    matrices of the last sections are kept. A caller that filters many records in turn (a Monte
+    Carlo's task, the rows of :func:`ident.validation.metrics.chattering_indices`) keeps one;
+    the numbers are the same bit for bit. Not for two threads at once: one per thread or task.
+    A copy (pickle, e.g. to another process) starts empty.
+
+    Examples
+    --------
+    >>> work, sos = Workspace(), butter_lowpass_sos(4, 0.1)
+    >>> x = np.random.default_rng(0).standard_normal((2, 1000))
+    >>> first = sos_filtfilt(sos, x, 30, work).copy()  # the result is a view of work's memory
+    >>> bool(np.array_equal(sos_filtfilt(sos, x, 30, work), first)), np.array_equal(first, sos_filtfilt(sos, x, 30))
+    (True, True)
+    """
+
+    def __init__(self) -> None:
+        self._arrays: dict[str, NDArray[np.float64]] = {}
+        self._sections: tuple[bytes, _Blocks] | None = None
+
+    def __reduce__(self) -> tuple[type, tuple[()]]:
+        return (Workspace, ())
+
+    def take(self, name: str, shape: tuple[int, ...]) -> NDArray[np.float64]:
+        """A C-contiguous float64 array of ``shape``, the memory of ``name`` (grown when too small).
+
+        Its values are whatever the last user of ``name`` left; an earlier array of ``name``
+        shares the memory (only one is in use at a time).
+        """
+        size = int(np.prod(shape))
+        flat = self._arrays.get(name)
+        if flat is None or flat.size < size:
+            flat = self._arrays[name] = np.empty(size)
+        return flat[:size].reshape(shape)
+
+    def blocks(self, sos: NDArray[np.float64]) -> _Blocks:
+        """The block matrices of ``sos`` (:class:`_Blocks`), kept for the next call with the same sections."""
+        key = np.ascontiguousarray(sos, dtype=np.float64).tobytes()
+        if self._sections is None or self._sections[0] != key:
+            self._sections = (key, _Blocks.of(sos))
+        return self._sections[1]
+
+
+class _Blocks:
+    """The matrices of the block recursion of one cascade of sections (:func:`_filter_blocks`)."""
+
+    def __init__(self, weights: NDArray[np.float64], to_end: NDArray[np.float64], step: NDArray[np.float64],
+                 steady: NDArray[np.float64]) -> None:
+        self.weights, self.to_end, self.steady = weights, to_end, steady
+        self._scan = [step.T]  # the block transition's powers 1, 2, 4, ... (transposed), as the scan needs them
+        self._alive = [bool(np.abs(step).max() > 1e-30)]
+
+    @classmethod
+    def of(cls, sos: NDArray[np.float64]) -> _Blocks:
+        a_mat, b_vec, c_vec, d = _state_space(sos)
+        m, length = len(b_vec), BLOCK
+        powers = [np.eye(m)]
+        for _ in range(length):
+            powers.append(a_mat @ powers[-1])
+        # Impulse response h[0] = D, h[k] = C A^(k-1) B, arranged as the block's Toeplitz matrix over
+        # the output of the block's start state C A^j; and each input's share of the block's end state.
+        h = np.concatenate([[d], [c_vec @ p @ b_vec for p in powers[:length - 1]]])
+        weights = np.zeros((length + m, length))
+        for i in range(length):
+            weights[i, i:] = h[:length - i]
+        weights[length:] = np.array([c_vec @ p for p in powers[:length]]).T
+        to_end = np.array([powers[length - 1 - i] @ b_vec for i in range(length)])
+        return cls(weights, to_end, powers[length], _steady_state(sos))
+
+    def scan(self, blocks: int) -> list[NDArray[np.float64]]:
+        """The transition's powers ``M^(2^j)`` (transposed) that a prefix scan over ``blocks`` blocks
+        adds: those with ``2^j < blocks``, up to the first that has decayed to 1e-30 (whose terms no
+        longer change a state)."""
+        powers, alive = self._scan, self._alive
+        while (1 << (len(powers) - 1)) < blocks and alive[-1]:
+            powers.append(powers[-1] @ powers[-1])
+            alive.append(bool(np.abs(powers[-1]).max() > 1e-30))
+        used = []
+        for j, (power, ok) in enumerate(zip(powers, alive)):
+            if (1 << j) >= blocks or not ok:
+                break
+            used.append(power)
+        return used
+
+
 def sos_filter(sos: NDArray[np.float64], x: NDArray[np.float64], zi: NDArray[np.float64]) -> NDArray[np.float64]:
     """Filter each row of ``x`` through the sections from the state ``zi`` (``scipy.signal.sosfilt``).
 
@@ -165,59 +254,67 @@ def sos_filter(sos: NDArray[np.float64], x: NDArray[np.float64], zi: NDArray[np.
     >>> round(float(y[0, -1]), 6)
     1.0
     """
-    return _filter_blocks(sos, _blocks(x, 2 * len(sos)), x.shape[1], zi)
-
-
-def _blocks(x: NDArray[np.float64], m: int, out: NDArray[np.float64] | None = None) -> NDArray[np.float64]:
-    """The rows of ``x`` in blocks of :data:`BLOCK` samples, one row of ``BLOCK + m`` per block (its
-    inputs, zero-padded at the end of the last; ``m`` columns for the block's start state, which
-    :func:`_filter_blocks` writes), into ``out`` when given (a buffer of the same layout)."""
+    work = Workspace()
     rows, n = x.shape
+    buf = _layout(work, rows, n, 2 * len(sos))
+    _put(buf, rows, 0, x)
+    _pad_end(buf, rows, n)
+    return _filter_blocks(work.blocks(sos), buf, n, zi, work)
+
+
+def _layout(work: Workspace, rows: int, n: int, m: int) -> NDArray[np.float64]:
+    """``work``'s buffer of the blocks of ``rows`` signals of ``n`` samples: one row of ``BLOCK + m`` per
+    block of :data:`BLOCK` samples (its inputs, then ``m`` columns for its start state, which
+    :func:`_filter_blocks` writes), blocks of a signal in turn (:func:`_put` fills them)."""
+    return work.take("blocks", (rows * -(-n // BLOCK), BLOCK + m))
+
+
+def _put(buf: NDArray[np.float64], rows: int, start: int, values: NDArray[np.float64]) -> None:
+    """Write ``values`` (rows, k) as the samples ``start:start + k`` of each signal laid out in ``buf``."""
     length = BLOCK
-    nb = -(-n // length)
-    buf = np.zeros((rows * nb, length + m)) if out is None else out
-    blocks, full = buf.reshape(rows, nb, length + m), n // length
-    blocks[:, :full, :length] = x[:, :full * length].reshape(rows, full, length)
-    if n > full * length:
-        blocks[:, full, :n - full * length] = x[:, full * length:]
-        blocks[:, full, n - full * length:length] = 0.0
-    return buf
+    blocks = buf.reshape(rows, -1, buf.shape[1])
+    k, done = values.shape[1], 0
+    block, offset = divmod(start, length)
+    if offset:
+        done = min(length - offset, k)
+        blocks[:, block, offset:offset + done] = values[:, :done]
+        block += 1
+    full = (k - done) // length
+    if full:
+        blocks[:, block:block + full, :length] = values[:, done:done + full * length].reshape(rows, full, length)
+        done, block = done + full * length, block + full
+    if done < k:
+        blocks[:, block, :k - done] = values[:, done:]
 
 
-def _filter_blocks(sos: NDArray[np.float64], buf: NDArray[np.float64], n: int, zi: NDArray[np.float64],
-                   out: NDArray[np.float64] | None = None) -> NDArray[np.float64]:
-    """:func:`sos_filter` of the rows that :func:`_blocks` laid out in ``buf`` (``n`` samples a row;
-    ``buf``'s state columns are overwritten): a view of the first ``n`` columns of the rows of
-    whole blocks, which are ``out`` when given (an earlier result of the same layout)."""
-    a_mat, b_vec, c_vec, d = _state_space(sos)
-    m, length = len(b_vec), BLOCK
+def _pad_end(buf: NDArray[np.float64], rows: int, n: int) -> None:
+    """Zeros after the ``n`` samples of each signal laid out in ``buf``, to the end of its last block."""
+    if n % BLOCK:
+        buf.reshape(rows, -1, buf.shape[1])[:, -1, n % BLOCK:BLOCK] = 0.0
+
+
+def _filter_blocks(blocks: _Blocks, buf: NDArray[np.float64], n: int, zi: NDArray[np.float64],
+                   work: Workspace) -> NDArray[np.float64]:
+    """:func:`sos_filter` of the rows laid out in ``buf`` (:func:`_layout`; ``n`` samples a row; its
+    state columns are overwritten): a view of the first ``n`` columns of the rows of whole
+    blocks, in ``work``'s memory ``"output"`` (a later call overwrites it)."""
+    length, m = BLOCK, blocks.to_end.shape[1]
     nb = -(-n // length)
     rows = buf.shape[0] // nb
-    powers = [np.eye(m)]
-    for _ in range(length):
-        powers.append(a_mat @ powers[-1])
-    # Impulse response h[0] = D, h[k] = C A^(k-1) B, arranged as the block's Toeplitz matrix over
-    # the output of the block's start state C A^j; and each input's share of the block's end state.
-    h = np.concatenate([[d], [c_vec @ p @ b_vec for p in powers[:length - 1]]])
-    weights = np.zeros((length + m, length))
-    for i in range(length):
-        weights[i, i:] = h[:length - i]
-    weights[length:] = np.array([c_vec @ p for p in powers[:length]]).T
-    to_end = np.array([powers[length - 1 - i] @ b_vec for i in range(length)])
     # One row per block: its inputs, then (after the scan) its start state.
-    ends = _product(buf[:, :length], to_end).reshape(rows, nb, m)
+    ends = _product(buf[:, :length], blocks.to_end, work.take("ends", (rows * nb, m))).reshape(rows, nb, m)
     # Start state of block b: sum over k <= b of M^(b-k) v[k], v[0] = zi, v[k] = end state of block k - 1.
-    step = powers[length]
+    scan = blocks.scan(nb)
+    state, term = work.take("state", (nb, m)), work.take("term", (nb, m))
     for r in range(rows):
-        state = np.empty((nb, m))
         state[0], state[1:] = zi[r], ends[r, :-1]
-        shift, power = 1, step.T
-        while shift < nb and np.abs(power).max() > 1e-30:
-            state[shift:] += _product(state[:-shift], power)
-            shift, power = 2 * shift, power @ power
+        shift = 1
+        for power in scan:
+            state[shift:] += _product(state[:-shift], power, term[:nb - shift])
+            shift *= 2
         buf[r * nb:(r + 1) * nb, length:] = state
-    whole = None if out is None else out.reshape(rows * nb, length)
-    return _product(buf, weights, whole).reshape(rows, nb * length)[:, :n]
+    out = _product(buf, blocks.weights, work.take("output", (rows * nb, length)))
+    return out.reshape(rows, nb * length)[:, :n]
 
 
 def _steady_state(sos: NDArray[np.float64]) -> NDArray[np.float64]:
@@ -233,7 +330,8 @@ def _steady_state(sos: NDArray[np.float64]) -> NDArray[np.float64]:
     return out
 
 
-def sos_filtfilt(sos: NDArray[np.float64], x: NDArray[np.float64], padlen: int) -> NDArray[np.float64]:
+def sos_filtfilt(sos: NDArray[np.float64], x: NDArray[np.float64], padlen: int,
+                 work: Workspace | None = None) -> NDArray[np.float64]:
     """Zero-phase filtering of each row of ``x`` (``scipy.signal.sosfiltfilt`` with ``padlen``).
 
     Odd extension by ``padlen`` samples at both ends, a forward pass from the steady state
@@ -247,6 +345,9 @@ def sos_filtfilt(sos: NDArray[np.float64], x: NDArray[np.float64], padlen: int) 
         Input signals, ``n > padlen``.
     padlen : int
         Samples of odd extension at each end, ``0 <= padlen < n``.
+    work : Workspace, optional
+        Memory for the temporaries, reused from call to call (the same numbers); the result is
+        then a view of it, valid until ``work``'s next use. Default: fresh memory.
 
     Returns
     -------
@@ -261,18 +362,25 @@ def sos_filtfilt(sos: NDArray[np.float64], x: NDArray[np.float64], padlen: int) 
     >>> bool(np.abs(y[0, 500:1500] - 3.0).max() < 1e-3)
     True
     """
-    ext = np.concatenate([2 * x[:, :1] - x[:, padlen:0:-1], x,
-                          2 * x[:, -1:] - x[:, -2:-padlen - 2:-1]], axis=1) if padlen else x
-    m, n = 2 * len(sos), ext.shape[1]
-    steady = _steady_state(sos)
-    # The extension is freed once laid out in blocks; the backward pass reuses the forward pass'
-    # blocks and output (fresh memory costs more than the arithmetic): about 2.3 records a row.
-    zi, buf = steady * ext[:, :1], _blocks(ext, m)
-    del ext
-    y = _filter_blocks(sos, buf, n, zi)
-    zi = steady * y[:, -1:]
-    _blocks(y[:, ::-1], m, out=buf)
-    y = _filter_blocks(sos, buf, n, zi, out=y.base)[:, ::-1]
+    work = Workspace() if work is None else work
+    blocks = work.blocks(sos)
+    rows, width = x.shape
+    m, n = 2 * len(sos), width + 2 * padlen
+    # The odd extension goes straight into the blocks; the backward pass reuses the forward pass'
+    # blocks, and its output the forward pass' (fresh memory costs more than the arithmetic).
+    buf = _layout(work, rows, n, m)
+    if padlen:
+        _put(buf, rows, 0, 2 * x[:, :1] - x[:, padlen:0:-1])
+        _put(buf, rows, padlen + width, 2 * x[:, -1:] - x[:, -2:-padlen - 2:-1])
+        zi = blocks.steady * (2 * x[:, :1] - x[:, padlen:padlen + 1])
+    else:
+        zi = blocks.steady * x[:, :1]
+    _put(buf, rows, padlen, x)
+    _pad_end(buf, rows, n)
+    y = _filter_blocks(blocks, buf, n, zi, work)
+    zi = blocks.steady * y[:, -1:]
+    _put(buf, rows, 0, y[:, ::-1])
+    y = _filter_blocks(blocks, buf, n, zi, work)[:, ::-1]
     return y[:, padlen:y.shape[1] - padlen]
 
 

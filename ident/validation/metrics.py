@@ -10,7 +10,7 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import NDArray
 
-from ident.data.filters import butter_lowpass_sos, sos_filtfilt
+from ident.data.filters import Workspace, butter_lowpass_sos, sos_filtfilt
 from ident.units import axis_entry, render_unit
 
 CHATTER_CUTOFF_HZ = 100.0
@@ -82,14 +82,18 @@ products, so the rows use the cores; the numbers are those of one thread)."""
 
 
 def chattering_indices(u: NDArray[np.float64] | Sequence[NDArray[np.float64]], sample_time: float,
-                       cutoff_hz: float = CHATTER_CUTOFF_HZ, parallel: bool = True) -> NDArray[np.float64]:
+                       cutoff_hz: float = CHATTER_CUTOFF_HZ, parallel: bool = True,
+                       work: Workspace | None = None) -> NDArray[np.float64]:
     """:func:`chattering_index` of each row of ``u`` [N].
 
     Short rows are filtered together; rows of :data:`PARALLEL_SAMPLES` or more one at a time,
     in threads unless ``parallel`` is False (then one after the other in this thread, reusing
     the memory: for a caller that keeps the other core busy). ``u`` may be a list of equally
     long rows (e.g. views of the runs' forces): long ones are then filtered without a stacked
-    copy. The numbers are the same either way.
+    copy. ``work`` is memory the filter and the stacked copy reuse from call to call
+    (:class:`~ident.data.filters.Workspace`; for a caller that filters many runs in one thread);
+    default: a new one for this call, which rows filtered in turn share (threads each have
+    their own). The numbers are the same either way.
 
     Examples
     --------
@@ -107,24 +111,31 @@ def chattering_indices(u: NDArray[np.float64] | Sequence[NDArray[np.float64]], s
     # Long rows in threads, one a row (views: no stacked copy); short ones, or on one core, stacked
     # and filtered together (as the numbers have always been computed).
     apart = workers >= 2 and width >= PARALLEL_SAMPLES
-    groups = [row[None] for row in rows] if apart else [np.stack(list(rows)) if given_apart else np.asarray(rows)]
+    here = Workspace() if work is None else work
+    if apart:
+        groups = [row[None] for row in rows]
+    elif given_apart:
+        groups = [np.stack(list(rows), out=here.take("signals", (len(rows), width)))]
+    else:
+        groups = [np.asarray(rows)]
     sos = butter_lowpass_sos(4, cutoff_hz / (0.5 * fs))
     # Pad by several time constants of the filter, so the ends add no spurious content.
     padlen = min(width - 1, int(10 * fs / cutoff_hz))
 
     own = given_apart and not apart  # the stacked copy is this call's: the high-pass part can overwrite it
 
-    def indices(group: NDArray[np.float64]) -> NDArray[np.float64]:
-        high = np.subtract(group, sos_filtfilt(sos, group, padlen), out=group if own else None)
+    def indices(group: NDArray[np.float64], memory: Workspace) -> NDArray[np.float64]:
+        low = sos_filtfilt(sos, group, padlen, memory)  # a view of memory: used before its next call
+        high = np.subtract(group, low, out=group if own else memory.take("high", group.shape))
         high *= high
         return np.sqrt(np.mean(high, axis=1))
 
     if not apart or not parallel:
-        return np.concatenate([indices(group) for group in groups])
+        return np.concatenate([indices(group, here) for group in groups])
     from concurrent.futures import ThreadPoolExecutor
 
     with ThreadPoolExecutor(max_workers=workers) as pool:
-        return np.concatenate(list(pool.map(indices, groups)))
+        return np.concatenate(list(pool.map(indices, groups, [here] + [Workspace() for _ in groups[1:]])))
 
 
 def chattering_index(u: NDArray[np.float64], sample_time: float, cutoff_hz: float = CHATTER_CUTOFF_HZ) -> float:
@@ -415,7 +426,8 @@ class SpreadFigures:
 def spread_figures(t: NDArray[np.float64], start: int, reference: tuple[NDArray[np.float64], NDArray[np.float64]],
                    position: tuple[NDArray[np.float64], NDArray[np.float64]],
                    force: tuple[NDArray[np.float64], NDArray[np.float64]], radius: float | None,
-                   reversals: tuple[float, ...], window: float, sample_time: float) -> SpreadFigures:
+                   reversals: tuple[float, ...], window: float, sample_time: float,
+                   work: Workspace | None = None) -> SpreadFigures:
     """RMS error, glitches and chattering of samples ``start:`` alone, bit for bit those of a whole evaluation.
 
     The same numbers as :func:`window_figures` (``rms_error``, ``glitches``) and the pooled
@@ -423,7 +435,8 @@ def spread_figures(t: NDArray[np.float64], start: int, reference: tuple[NDArray[
     the error norm in chunks of :func:`pairwise_sums` through two buffers reused from chunk to
     chunk, the contour error only inside the glitch windows, the chattering filter in this
     thread (a caller that runs many of these, such as a Monte Carlo's workers, keeps the cores
-    busy itself). Arguments as :func:`window_figures`; ``sample_time`` [s].
+    busy itself). Arguments as :func:`window_figures`; ``sample_time`` [s]; ``work`` the filter's
+    reused memory (:func:`chattering_indices`).
 
     Examples
     --------
@@ -452,7 +465,7 @@ def spread_figures(t: NDArray[np.float64], start: int, reference: tuple[NDArray[
             continue
         ce = rx[lo:hi] - px[lo:hi] if radius is None else contour_error(px[lo:hi], py[lo:hi], radius)
         glitches.append(float(np.abs(ce).max()))
-    indices = chattering_indices([force[0][start:], force[1][start:]], sample_time, parallel=False)
+    indices = chattering_indices([force[0][start:], force[1][start:]], sample_time, parallel=False, work=work)
     return SpreadFigures(float(np.sqrt(sum_sq / m)), tuple(glitches), math.sqrt(0.5 * float(np.sum(indices ** 2))))
 
 

@@ -29,6 +29,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
+from ident.data.filters import Workspace
 from ident.errors import FitError, InputError
 from ident.kernels import native
 from ident.modelfile import ModelFile, Uncertainty, element_names, parameter_uncertainty, read_model
@@ -448,10 +449,18 @@ class PlantMetrics:
     scenario: Scenario
     signals: tuple[str, ...] = ("position", "motor_force")
     """The responses' signals :func:`~ident.validation.scenario.evaluate` reads (the runs keep only these)."""
+    work: Workspace | None = field(default=None, compare=False, repr=False)
+    """Memory the chattering filter reuses from plant to plant (one task's: not for two threads at once)."""
+    chunked: bool = field(default=False, init=False, compare=False, repr=False)
+    """Whether the evaluation window is a slice (evaluate's own condition for its chunked figures)."""
+
+    def __post_init__(self) -> None:
+        ref = self.scenario.reference
+        object.__setattr__(self, "chunked", is_sorted(ref.t) and all(tr >= ref.evaluate_from for tr in ref.reversals))
 
     def __call__(self, rx: ClosedLoopResponse, ry: ClosedLoopResponse) -> tuple[float, ...]:
         scenario, ref = self.scenario, self.scenario.reference
-        if not (is_sorted(ref.t) and all(tr >= ref.evaluate_from for tr in ref.reversals)):
+        if not self.chunked:
             metrics = evaluate(scenario, rx, ry)
             return tuple(float(getattr(metrics, name)) for name in METRICS)
         # The evaluation window is a slice (evaluate's own condition for its chunked figures): the
@@ -459,7 +468,8 @@ class PlantMetrics:
         found = spread_figures(ref.t, int(np.searchsorted(ref.t, ref.evaluate_from)), (rx.reference, ry.reference),
                                (rx.position, ry.position), (rx.motor_force, ry.motor_force),
                                ref.radius if ref.kind == "circle" else None, ref.reversals,
-                               scenario.glitch_window or 0.05 * (ref.t[-1] - ref.evaluate_from), scenario.sample_time)
+                               scenario.glitch_window or 0.05 * (ref.t[-1] - ref.evaluate_from), scenario.sample_time,
+                               self.work)
         return tuple(float(getattr(found, name)) for name in METRICS)
 
 
@@ -542,8 +552,10 @@ def run_monte_carlo(
             if len(running) >= in_flight:
                 done += _collect(running, found, labels, done, total, progress)
             # One chunk a call: simulate_batch runs it in the worker's own thread, each quad of runs
-            # in one compiled loop, then each plant's metrics; only the three numbers come back.
-            running[pool.submit(simulate_batch, runs, reduce=reduce, reduce_over=axes, chunk_size=len(runs))] = k
+            # in one compiled loop, then each plant's metrics (the task's filter memory serves its
+            # plants in turn); only the three numbers come back.
+            running[pool.submit(simulate_batch, runs, reduce=replace(reduce, work=Workspace()), reduce_over=axes,
+                                chunk_size=len(runs))] = k
         while running:
             done += _collect(running, found, labels, done, total, progress)
     finally:
