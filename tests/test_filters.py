@@ -139,3 +139,30 @@ heavy = [m for m in ('scipy.signal', 'scipy.stats') if m in sys.modules]
 assert not heavy, heavy
 """
     subprocess.run([sys.executable, "-c", code], cwd=ROOT, check=True, timeout=120, capture_output=True)
+
+
+def test_a_reused_workspace_gives_the_bits_of_fresh_memory() -> None:
+    # One workspace through calls of other lengths, row counts, pads and sections (its memory then
+    # holds another call's numbers, and is larger than the next call needs): the same bits as fresh
+    # memory, rows given apart the bits of the stacked rows, and scipy's numbers to rounding.
+    import pickle
+
+    from ident.data.filters import Workspace, sos_filtfilt
+
+    work = Workspace()
+    rng = np.random.default_rng(5)
+    cases = [(2, 30_001, 1000, butter_lowpass_sos(4, 0.02)), (1, 777, 0, butter_lowpass_sos(3, 0.3)),
+             (3, 12_345, 400, cheby1_lowpass_sos(8, 0.05, 0.08)), (2, 30_001, 1000, butter_lowpass_sos(4, 0.02)),
+             (2, 65, 64, butter_lowpass_sos(4, 0.02)), (2, 30_001, 1000, butter_lowpass_sos(4, 0.02))]
+    for rows, n, pad, sos in cases:
+        x = walk(n, int(rng.integers(1000)), rows) + 1e-3 * np.sign(rng.normal(size=(rows, n)))
+        fresh = sos_filtfilt(sos, x, pad)
+        for left in work._arrays.values():  # what fresh memory may hold too
+            left.fill(np.nan)
+        reused = sos_filtfilt(sos, x, pad, work)
+        np.testing.assert_array_equal(reused, fresh)
+        np.testing.assert_array_equal(sos_filtfilt(sos, list(x), pad, work), fresh)
+        close(fresh, signal.sosfiltfilt(sos, x, padlen=pad), 1e-9)
+    assert not pickle.loads(pickle.dumps(work))._arrays  # a copy starts empty
+    with pytest.raises(ValueError, match="one length"):
+        sos_filtfilt(butter_lowpass_sos(4, 0.1), [np.zeros(100), np.zeros(99)], 10, work)

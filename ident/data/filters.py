@@ -8,6 +8,8 @@ over samples in Python and without importing ``scipy.signal`` (about a second of
 
 from __future__ import annotations
 
+from collections.abc import Sequence
+
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
@@ -330,7 +332,7 @@ def _steady_state(sos: NDArray[np.float64]) -> NDArray[np.float64]:
     return out
 
 
-def sos_filtfilt(sos: NDArray[np.float64], x: NDArray[np.float64], padlen: int,
+def sos_filtfilt(sos: NDArray[np.float64], x: NDArray[np.float64] | Sequence[NDArray[np.float64]], padlen: int,
                  work: Workspace | None = None) -> NDArray[np.float64]:
     """Zero-phase filtering of each row of ``x`` (``scipy.signal.sosfiltfilt`` with ``padlen``).
 
@@ -341,8 +343,9 @@ def sos_filtfilt(sos: NDArray[np.float64], x: NDArray[np.float64], padlen: int,
     ----------
     sos : ndarray, shape (n_sections, 6)
         Second-order sections.
-    x : ndarray, shape (rows, n)
-        Input signals, ``n > padlen``.
+    x : ndarray, shape (rows, n), or sequence of ndarray, shape (n,)
+        Input signals, ``n > padlen``; rows given apart (e.g. views of several records) are
+        filtered as if stacked, with the same numbers, without a stacked copy.
     padlen : int
         Samples of odd extension at each end, ``0 <= padlen < n``.
     work : Workspace, optional
@@ -364,18 +367,26 @@ def sos_filtfilt(sos: NDArray[np.float64], x: NDArray[np.float64], padlen: int,
     """
     work = Workspace() if work is None else work
     blocks = work.blocks(sos)
-    rows, width = x.shape
+    rows, width = len(x), len(x[0])
     m, n = 2 * len(sos), width + 2 * padlen
-    # The odd extension goes straight into the blocks; the backward pass reuses the forward pass'
-    # blocks, and its output the forward pass' (fresh memory costs more than the arithmetic).
+    # The odd extension goes straight into the blocks, row by row (rows given apart need no stacked
+    # copy: the blocks are the same); the backward pass reuses the forward pass' blocks, and its
+    # output the forward pass' (fresh memory costs more than the arithmetic).
     buf = _layout(work, rows, n, m)
-    if padlen:
-        _put(buf, rows, 0, 2 * x[:, :1] - x[:, padlen:0:-1])
-        _put(buf, rows, padlen + width, 2 * x[:, -1:] - x[:, -2:-padlen - 2:-1])
-        zi = blocks.steady * (2 * x[:, :1] - x[:, padlen:padlen + 1])
-    else:
-        zi = blocks.steady * x[:, :1]
-    _put(buf, rows, padlen, x)
+    nb = buf.shape[0] // rows
+    starts = []
+    for r, row in enumerate(x):
+        if len(row) != width:
+            raise ValueError(f"the rows of x must have one length; row {r} has {len(row)} samples, not {width}")
+        own = buf[r * nb:(r + 1) * nb]
+        if padlen:
+            _put(own, 1, 0, (2 * row[:1] - row[padlen:0:-1])[None])
+            _put(own, 1, padlen + width, (2 * row[-1:] - row[-2:-padlen - 2:-1])[None])
+            starts.append(2 * row[:1] - row[padlen:padlen + 1])
+        else:
+            starts.append(row[:1])
+        _put(own, 1, padlen, np.asarray(row)[None])
+    zi = blocks.steady * np.stack(starts)
     _pad_end(buf, rows, n)
     y = _filter_blocks(blocks, buf, n, zi, work)
     zi = blocks.steady * y[:, -1:]

@@ -6,6 +6,7 @@ import math
 import os
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
@@ -89,9 +90,9 @@ def chattering_indices(u: NDArray[np.float64] | Sequence[NDArray[np.float64]], s
     Short rows are filtered together; rows of :data:`PARALLEL_SAMPLES` or more one at a time,
     in threads unless ``parallel`` is False (then one after the other in this thread, reusing
     the memory: for a caller that keeps the other core busy). ``u`` may be a list of equally
-    long rows (e.g. views of the runs' forces): long ones are then filtered without a stacked
-    copy. ``work`` is memory the filter and the stacked copy reuse from call to call
-    (:class:`~ident.data.filters.Workspace`; for a caller that filters many runs in one thread);
+    long rows (e.g. views of the runs' forces), filtered without a stacked copy. ``work`` is
+    memory the filter reuses from call to call (:class:`~ident.data.filters.Workspace`; for a
+    caller that filters many runs in one thread);
     default: a new one for this call, which rows filtered in turn share (threads each have
     their own). The numbers are the same either way.
 
@@ -108,25 +109,20 @@ def chattering_indices(u: NDArray[np.float64] | Sequence[NDArray[np.float64]], s
     rows = [np.asarray(row, dtype=float) for row in u] if given_apart else np.atleast_2d(np.asarray(u, dtype=float))
     width = len(rows[0])
     workers = min(len(rows), os.cpu_count() or 1)
-    # Long rows in threads, one a row (views: no stacked copy); short ones, or on one core, stacked
-    # and filtered together (as the numbers have always been computed).
+    # Long rows in threads, one a row; short ones, or on one core, filtered together (as the numbers
+    # have always been computed: rows given apart as if stacked, without the copy).
     apart = workers >= 2 and width >= PARALLEL_SAMPLES
     here = Workspace() if work is None else work
-    if apart:
-        groups = [row[None] for row in rows]
-    elif given_apart:
-        groups = [np.stack(list(rows), out=here.take("signals", (len(rows), width)))]
-    else:
-        groups = [np.asarray(rows)]
+    groups: list[Any] = [[row] for row in rows] if apart else [rows]
     sos = butter_lowpass_sos(4, cutoff_hz / (0.5 * fs))
     # Pad by several time constants of the filter, so the ends add no spurious content.
     padlen = min(width - 1, int(10 * fs / cutoff_hz))
 
-    own = given_apart and not apart  # the stacked copy is this call's: the high-pass part can overwrite it
-
-    def indices(group: NDArray[np.float64], memory: Workspace) -> NDArray[np.float64]:
+    def indices(group: Sequence[NDArray[np.float64]], memory: Workspace) -> NDArray[np.float64]:
         low = sos_filtfilt(sos, group, padlen, memory)  # a view of memory: used before its next call
-        high = np.subtract(group, low, out=group if own else memory.take("high", group.shape))
+        high = memory.take("high", low.shape)
+        for r, row in enumerate(group):
+            np.subtract(row, low[r], out=high[r])
         high *= high
         return np.sqrt(np.mean(high, axis=1))
 
