@@ -8,7 +8,9 @@ over samples in Python and without importing ``scipy.signal`` (about a second of
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+import threading
+from collections.abc import Iterator, Sequence
+from contextlib import contextmanager
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -183,6 +185,43 @@ class Workspace:
         if self._sections is None or self._sections[0] != key:
             self._sections = (key, _Blocks.of(sos))
         return self._sections[1]
+
+
+class Workspaces:
+    """Workspaces lent to tasks that may run at the same time (threads): each :meth:`lend` gets one
+    that no other holds, and gives it back after (a Monte Carlo's tasks share one object).
+
+    A copy (pickle, e.g. to another process) starts empty.
+
+    Examples
+    --------
+    >>> pool = Workspaces()
+    >>> with pool.lend() as a:
+    ...     with pool.lend() as b:
+    ...         print(a is b)
+    False
+    >>> with pool.lend() as c:
+    ...     print(c is a or c is b)
+    True
+    """
+
+    def __init__(self) -> None:
+        self._free: list[Workspace] = []
+        self._lock = threading.Lock()
+
+    def __reduce__(self) -> tuple[type, tuple[()]]:
+        return (Workspaces, ())
+
+    @contextmanager
+    def lend(self) -> Iterator[Workspace]:
+        """A workspace for the ``with`` block (a kept one, or a new one)."""
+        with self._lock:
+            work = self._free.pop() if self._free else Workspace()
+        try:
+            yield work
+        finally:
+            with self._lock:
+                self._free.append(work)
 
 
 class _Blocks:

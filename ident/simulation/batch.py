@@ -44,6 +44,7 @@ from __future__ import annotations
 import math
 import os
 import sys
+import threading
 from collections.abc import Callable, Sequence
 from concurrent.futures import Executor, ThreadPoolExecutor
 from dataclasses import dataclass, fields
@@ -179,24 +180,59 @@ def interleaved_groups(scenarios: Sequence[ClosedLoopRun], interleave: int) -> l
     return groups
 
 
+class SampleBuffers:
+    """Spare sample buffers of the compiled loop, kept from chunk to chunk of :func:`simulate_batch` calls.
+
+    With a ``reduce``, the buffers of finished scenarios serve the next ones (fresh memory
+    costs a page fault a page, more so in threads), when nothing the reduce kept still refers
+    to them. A chunk takes a few spare buffers when it starts and leaves its own when it ends,
+    so one object may serve many calls at once in threads (it takes a lock); a copy (pickle,
+    e.g. to another process) starts empty.
+    """
+
+    def __init__(self) -> None:
+        self._free: dict[tuple[int, int], list[NDArray[np.float64]]] = {}
+        self._lock = threading.Lock()
+
+    def __reduce__(self) -> tuple[type, tuple[()]]:
+        return (SampleBuffers, ())
+
+    def lend(self, most: int) -> dict[tuple[int, int], list[NDArray[np.float64]]]:
+        """Up to ``most`` spare buffers of each shape, taken out (shape -> buffers)."""
+        with self._lock:
+            lent = {shape: free[-most:] for shape, free in self._free.items() if free}
+            for shape, taken in lent.items():
+                del self._free[shape][-len(taken):]
+        return lent
+
+    def keep(self, spare: dict[tuple[int, int], list[NDArray[np.float64]]]) -> None:
+        """Take back the buffers of ``spare`` (those :func:`_release` kept)."""
+        with self._lock:
+            for shape, free in spare.items():
+                self._free.setdefault(shape, []).extend(free)
+        spare.clear()
+
+
 def _run_chunk(
     chunk: Sequence[ClosedLoopRun], backend: str, reduce: Callable[..., Any] | None, interleave: int = 1,
-    reduce_over: int = 1,
+    reduce_over: int = 1, buffers: SampleBuffers | None = None,
 ) -> list[Any]:
     """Worker task: run a chunk of scenarios (the worker loads the kernel itself).
 
     Compatible scenarios go through one compiled loop ``interleave`` at a time; ``reduce``
-    takes each scenario's response, or the responses of each ``reduce_over`` consecutive ones.
+    takes each scenario's response, or the responses of each ``reduce_over`` consecutive ones;
+    with a reduce, the sample buffers come from ``buffers`` and go back there.
     """
     responses: list[Any] = [None] * len(chunk)
     units = len(chunk) // reduce_over
     out: list[Any] = [None] * units if reduce is not None else responses
     waiting = [reduce_over] * units
     # With a reduce, the sample buffers of finished scenarios serve the next ones (fresh memory
-    # costs page faults, more so in threads), when nothing the reduce kept still refers to them.
-    spare: dict[tuple[int, int], list[NDArray[np.float64]]] = {}
-    owned: dict[int, NDArray[np.float64]] = {}
+    # costs page faults, more so in threads), when nothing the reduce kept still refers to them;
+    # as many as one compiled loop and the runs waiting for their reduce hold come from ``buffers``.
     recycle = reduce is not None and backend != "python"
+    spare = buffers.lend(interleave + reduce_over) if recycle and buffers is not None else {}
+    owned: dict[int, NDArray[np.float64]] = {}
     for group in interleaved_groups(chunk, interleave if backend != "python" else 1):
         bufs = None
         if recycle:
@@ -217,6 +253,8 @@ def _run_chunk(
                     responses[j] = None
                     if recycle:
                         _release(spare, owned.pop(j))
+    if buffers is not None:
+        buffers.keep(spare)
     return out
 
 
@@ -250,6 +288,7 @@ def simulate_batch(
     backend: str = "auto",
     interleave: int = INTERLEAVE,
     reduce_over: int = 1,
+    buffers: SampleBuffers | None = None,
 ) -> list[Any]:
     """Run many scenarios on all cores (or a cluster); results in scenario order.
 
@@ -287,6 +326,10 @@ def simulate_batch(
         Consecutive scenarios whose responses ``reduce`` takes together, as
         ``reduce(response_1, ..., response_k)`` (e.g. the two axes of one machine, which
         then run in one task); ``len(scenarios)`` must be a multiple of it; 1: one at a time.
+    buffers : SampleBuffers, optional
+        With a ``reduce``, where the compiled loop's sample buffers come from and go back to: a
+        caller that makes many calls (a Monte Carlo's tasks) keeps one for all of them. Default:
+        one for this call, which its chunks share in threads (each process has its own).
 
     Returns
     -------
@@ -330,7 +373,7 @@ def simulate_batch(
         raise ValueError(f"The 'chunk_size' parameter must be an int >= 1. Got {chunk_size!r} instead.")
     chunk_size = reduce_over * math.ceil(int(chunk_size) / reduce_over)
     chunks = [scenarios[i : i + chunk_size] for i in range(0, len(scenarios), chunk_size)]
-    task = (backend, reduce, interleave, reduce_over)
+    task = (backend, reduce, interleave, reduce_over, SampleBuffers() if buffers is None else buffers)
     if executor is None and (len(chunks) == 1 or workers == 1):
         return [item for chunk in chunks for item in _run_chunk(chunk, *task)]
     if executor is None:

@@ -22,6 +22,7 @@ import math
 import os
 from collections.abc import Callable, Sequence
 from concurrent.futures import FIRST_COMPLETED, Executor, Future, ThreadPoolExecutor, wait
+from contextlib import nullcontext
 from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any
@@ -29,13 +30,13 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from ident.data.filters import Workspace
+from ident.data.filters import Workspaces
 from ident.errors import FitError, InputError
 from ident.kernels import native
 from ident.modelfile import ModelFile, Uncertainty, element_names, parameter_uncertainty, read_model
 from ident.models.plant import AxisPlant
 from ident.models.registry import model_from_parameters
-from ident.simulation.batch import ClosedLoopRun, simulate_batch, structure_key
+from ident.simulation.batch import ClosedLoopRun, SampleBuffers, simulate_batch, structure_key
 from ident.simulation.engine import ClosedLoopResponse
 from ident.units import render_unit
 from ident.validation.build import estimate_memory, memory_bound
@@ -449,8 +450,8 @@ class PlantMetrics:
     scenario: Scenario
     signals: tuple[str, ...] = ("position", "motor_force")
     """The responses' signals :func:`~ident.validation.scenario.evaluate` reads (the runs keep only these)."""
-    work: Workspace | None = field(default=None, compare=False, repr=False)
-    """Memory the chattering filter reuses from plant to plant (one task's: not for two threads at once)."""
+    work: Workspaces | None = field(default=None, compare=False, repr=False)
+    """Memory the chattering filter reuses from plant to plant (lent to one call at a time)."""
     chunked: bool = field(default=False, init=False, compare=False, repr=False)
     """Whether the evaluation window is a slice (evaluate's own condition for its chunked figures)."""
 
@@ -465,11 +466,12 @@ class PlantMetrics:
             return tuple(float(getattr(metrics, name)) for name in METRICS)
         # The evaluation window is a slice (evaluate's own condition for its chunked figures): the
         # three numbers alone, the same bits, without the figures the Monte Carlo does not keep.
-        found = spread_figures(ref.t, int(np.searchsorted(ref.t, ref.evaluate_from)), (rx.reference, ry.reference),
-                               (rx.position, ry.position), (rx.motor_force, ry.motor_force),
-                               ref.radius if ref.kind == "circle" else None, ref.reversals,
-                               scenario.glitch_window or 0.05 * (ref.t[-1] - ref.evaluate_from), scenario.sample_time,
-                               self.work)
+        with nullcontext() if self.work is None else self.work.lend() as work:
+            found = spread_figures(ref.t, int(np.searchsorted(ref.t, ref.evaluate_from)),
+                                   (rx.reference, ry.reference), (rx.position, ry.position),
+                                   (rx.motor_force, ry.motor_force), ref.radius if ref.kind == "circle" else None,
+                                   ref.reversals, scenario.glitch_window or 0.05 * (ref.t[-1] - ref.evaluate_from),
+                                   scenario.sample_time, work)
         return tuple(float(getattr(found, name)) for name in METRICS)
 
 
@@ -520,7 +522,9 @@ def run_monte_carlo(
         When a run's closed loop diverges on every plant.
     """
     per_task = max(1, min(int(plants_per_task), plants_per_batch(len(scenario.reference.t), draws.n)))
-    reduce = PlantMetrics(scenario)
+    # The filter's memory and the compiled loop's sample buffers serve task after task (fresh memory
+    # costs a page fault a page): lent to one task at a time in threads; a process' copy starts empty.
+    reduce, buffers = PlantMetrics(scenario, work=Workspaces()), SampleBuffers()
     noise = encoder_noise(scenario)  # drawn once: the same numbers for every run and plant
     # Units (run, plant, the plant's axes of that run), by the structure of their runs: the units of
     # every run whose loops share a structure (pid; smc-pseudo with and without feedforward) go out
@@ -552,10 +556,9 @@ def run_monte_carlo(
             if len(running) >= in_flight:
                 done += _collect(running, found, labels, done, total, progress)
             # One chunk a call: simulate_batch runs it in the worker's own thread, each quad of runs
-            # in one compiled loop, then each plant's metrics (the task's filter memory serves its
-            # plants in turn); only the three numbers come back.
-            running[pool.submit(simulate_batch, runs, reduce=replace(reduce, work=Workspace()), reduce_over=axes,
-                                chunk_size=len(runs))] = k
+            # in one compiled loop, then each plant's metrics; only the three numbers come back.
+            running[pool.submit(simulate_batch, runs, reduce=reduce, reduce_over=axes, chunk_size=len(runs),
+                                buffers=buffers)] = k
         while running:
             done += _collect(running, found, labels, done, total, progress)
     finally:
@@ -564,8 +567,8 @@ def run_monte_carlo(
         if executor is None:
             pool.shutdown()
     per_plant: list[list[Sequence[float]]] = [[() for _ in draws.plants] for _ in specs]
-    for (units, _, _), got in zip(tasks, found):
-        for (s, p), m in zip(units, got):
+    for (members, _, _), got in zip(tasks, found):
+        for (s, p), m in zip(members, got):
             per_plant[s][p] = m
     values: dict[str, dict[str, NDArray[np.float64]]] = {}
     for s, spec in enumerate(specs):
