@@ -15,8 +15,8 @@ Measures, in one run, on the default circle test (R 30 mm, 0.1 Hz, one revolutio
 3. their ratio, and the p50 / p95 of the mean glitch and the chattering of each run;
 4. with ``--stages K``, where one plant's time goes, on ``K`` plants in this thread (best of
    them, CPU ms per axis per simulated second): drawing the plant, both axes in one compiled
-   loop, the Monte Carlo's metrics of the run (``PlantMetrics``), the chattering filter
-   among them, and, for comparison, every figure of the run (``evaluate``).
+   loop, the Monte Carlo's metrics of the run (``PlantMetrics``, its filter memory kept from plant
+   to plant as in the tasks), the chattering filter among them, and, for comparison, every figure of the run (``evaluate``).
 
 CPU time is the process's (every thread), steadier than wall time on a shared machine.
 """
@@ -30,6 +30,7 @@ from dataclasses import dataclass, fields, replace
 
 import numpy as np
 
+from ident.data.filters import Workspace, Workspaces
 from ident.simulation.engine import simulate_interleaved
 from ident.validation.build import ScenarioOptions, build_scenario
 from ident.validation.metrics import chattering_indices
@@ -116,7 +117,7 @@ def stages(model: str = "fitting/gms.json", plants: int = 4, seed: int = 0, plan
     seconds = 2 * float(scenario.reference.t[-1])
     ref = scenario.reference
     start = int(np.searchsorted(ref.t, ref.evaluate_from))
-    reduce = PlantMetrics(scenario)
+    reduce, work = PlantMetrics(scenario, work=Workspaces()), Workspace()  # kept from plant to plant, as the tasks do
     lines = ["where a plant's time goes (CPU ms per axis per simulated second, best of the plants; this thread):",
              f"  drawing and building a plant: {draw_ms:.2f} ms CPU a plant"]
     for spec in run_specs(RUNS[0], RUNS[1:]):
@@ -129,7 +130,8 @@ def stages(model: str = "fitting/gms.json", plants: int = 4, seed: int = 0, plan
             c1 = time.process_time()
             reduce(rx, ry)
             c2 = time.process_time()
-            chattering_indices([rx.motor_force[start:], ry.motor_force[start:]], scenario.sample_time, parallel=False)
+            chattering_indices([rx.motor_force[start:], ry.motor_force[start:]], scenario.sample_time, parallel=False,
+                               work=work)
             c3 = time.process_time()
             evaluate(scenario, rx, ry)
             c4 = time.process_time()
