@@ -16,7 +16,8 @@ Measures, in one run, on the default circle test (R 30 mm, 0.1 Hz, one revolutio
 4. with ``--stages K``, where one plant's time goes, on ``K`` plants in this thread (best of
    them, CPU ms per axis per simulated second): drawing the plant, both axes in one compiled
    loop, the Monte Carlo's metrics of the run (``PlantMetrics``, its filter memory kept from plant
-   to plant as in the tasks), the chattering filter among them, and, for comparison, every figure of the run (``evaluate``).
+   to plant as in the tasks), the chattering filter among them, and, for comparison, every figure
+   of the run (``evaluate``).
 
 CPU time is the process's (every thread), steadier than wall time on a shared machine.
 """
