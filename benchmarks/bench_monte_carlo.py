@@ -12,7 +12,8 @@ Measures, in one run, on the default circle test (R 30 mm, 0.1 Hz, one revolutio
 2. the plain-Python loop (``backend="python"`` of the engine), one axis of smc-pseudo on the
    nominal plant over the first ``S`` seconds of the same reference: milliseconds per
    simulated second;
-3. their ratio, and the p50 / p95 of the mean glitch and the chattering of each run;
+3. their ratio, the runs that stepped as vector lanes (the count ``simulate_many`` returns), and
+   the p50 / p95 of the mean glitch and the chattering of each run;
 4. with ``--stages K``, where one plant's time goes, on ``K`` plants in this thread (best of
    them, CPU ms per axis per simulated second): drawing the plant, both axes in one compiled
    loop, the Monte Carlo's metrics of the run (``PlantMetrics``, its filter memory kept from plant
@@ -27,11 +28,14 @@ from __future__ import annotations
 import argparse
 import os
 import time
+from contextlib import nullcontext
 from dataclasses import dataclass, fields, replace
+from unittest import mock
 
 import numpy as np
 
 from ident.data.filters import Workspace, Workspaces
+from ident.kernels import native
 from ident.simulation.engine import simulate_interleaved
 from ident.validation.build import ScenarioOptions, build_scenario
 from ident.validation.metrics import chattering_indices
@@ -59,6 +63,8 @@ class Figures:
     python_ms: float
     python_cpu_ms: float
     result: MonteCarloResult
+    lanes: tuple[int, int] = (0, 0)
+    """Runs of the compiled loop that stepped as vector lanes, and all its runs."""
 
     @property
     def ms_per_axis_second(self) -> float:
@@ -73,6 +79,7 @@ class Figures:
                  f"plain-Python loop (one axis, smc-pseudo): {self.python_ms:.1f} ms wall ({self.python_cpu_ms:.1f} ms "
                  f"CPU) per simulated second; ratio {self.python_ms / self.ms_per_axis_second:.0f}x wall, "
                  f"{self.python_cpu_ms * self.axis_seconds / (1e3 * self.cpu):.0f}x CPU",
+                 f"runs stepped as vector lanes: {self.lanes[0]} of {self.lanes[1]}",
                  f"load average {', '.join(f'{x:.2f}' for x in os.getloadavg())}, {os.cpu_count()} cores"]
         for label in RUNS:
             b = self.result.block(label)
@@ -91,9 +98,21 @@ def measure(model: str = "fitting/gms.json", plants: int = 200, python_seconds: 
     scenario = setup.scenario
     specs = run_specs(RUNS[0], RUNS[1:])
     draws = draw_plants(plant_uncertainty(model, plant_params), scenario.plant, plants, seed)
-    w0, c0 = time.perf_counter(), time.process_time()
-    result = run_monte_carlo(scenario, specs, draws)
-    wall, cpu = time.perf_counter() - w0, time.process_time() - c0
+    lanes = [0, 0]
+    lib = native.load()
+    plain = native.KernelLibrary.simulate_many
+
+    def counted(self, calls, out=None, outputs=None, vector_runs=None):  # type: ignore[no-untyped-def]
+        found: list[int] = []
+        filled = plain(self, calls, out, outputs, found)
+        lanes[0], lanes[1] = lanes[0] + found[0], lanes[1] + len(calls)
+        return filled
+
+    # Counts what simulate_many returns (the runs it stepped as lanes), during this call only.
+    with mock.patch.object(native.KernelLibrary, "simulate_many", counted) if lib is not None else nullcontext():
+        w0, c0 = time.perf_counter(), time.process_time()
+        result = run_monte_carlo(scenario, specs, draws)
+        wall, cpu = time.perf_counter() - w0, time.process_time() - c0
     axis_seconds = plants * len(specs) * 2 * float(scenario.reference.t[-1])
     # The plain-Python loop: one axis of smc-pseudo over the first seconds of the same reference.
     run = axis_runs(scenario, specs[1])[0]
@@ -106,7 +125,7 @@ def measure(model: str = "fitting/gms.json", plants: int = 200, python_seconds: 
     short.run(backend="python")
     python_ms = 1e3 * (time.perf_counter() - p0) / (n * scenario.sample_time)
     python_cpu_ms = 1e3 * (time.process_time() - q0) / (n * scenario.sample_time)
-    return Figures(plants, axis_seconds, wall, cpu, python_ms, python_cpu_ms, result)
+    return Figures(plants, axis_seconds, wall, cpu, python_ms, python_cpu_ms, result, (lanes[0], lanes[1]))
 
 
 def stages(model: str = "fitting/gms.json", plants: int = 4, seed: int = 0, plant_params: str | None = None) -> str:
