@@ -506,7 +506,7 @@ def run_monte_carlo(
         kernel (it releases the GIL), processes for the Python backend.
     progress : callable, optional
         ``progress(done, total, label)`` after each task (``done`` counts plant runs over
-        every label; ``label`` is the task's run).
+        every label; ``label`` is the run of the task's last plant run).
     plants_per_task : int
         Plant runs simulated in one task (their sample buffers serve the next ones), at most
         :func:`plants_per_batch` of the record, rounded up so that their axes fill whole quads
