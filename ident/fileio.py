@@ -42,29 +42,37 @@ from __future__ import annotations
 
 import collections
 import contextlib
+import io
 import os
+import pickle
 import re
 import secrets
 import signal
 import stat
-from collections.abc import Callable, Collection, Iterable, Iterator
+import sys
+import tempfile
+import threading
+from collections.abc import Callable, Collection, Iterable, Iterator, Sequence
 from pathlib import Path
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, Any, TypeVar
 
-from ident.errors import InputError
+from ident.errors import FitError, InputError
 
 if TYPE_CHECKING:  # pragma: no cover
     from matplotlib.figure import Figure
 
 __all__ = [
     "TEMP_MARK",
+    "BackgroundContents",
     "OutputSet",
     "Terminated",
     "atomic_write",
     "atomic_write_text",
     "check_distinct",
     "check_output_path",
+    "figure_bytes",
     "signals_blocked",
+    "warm_figures",
 ]
 
 TEMP_MARK = ".ident-tmp-"
@@ -72,6 +80,7 @@ TEMP_MARK = ".ident-tmp-"
 
 _TEMP_RE = re.compile(r"^\..+\.ident-tmp-(\d+)-[0-9a-f]+$")
 _SIGNALS = {signal.SIGINT, signal.SIGTERM}
+_Contents = TypeVar("_Contents", bound="BackgroundContents")
 
 
 class Terminated(KeyboardInterrupt):
@@ -269,6 +278,215 @@ def _pending_interrupt() -> bool:
     return bool(_SIGNALS & signal.sigpending())
 
 
+# --------------------------------------------------------------------------- contents made in children
+
+
+def figure_bytes(figure: Figure, fmt: str = "png", dpi: int = 110) -> bytes:
+    """The file of a matplotlib figure in format ``fmt`` at ``dpi`` [dots per inch], in memory.
+
+    The same bytes as ``figure.savefig(path, format=fmt, dpi=dpi)`` writes to a file.
+    """
+    buffer = io.BytesIO()
+    figure.savefig(buffer, format=fmt, dpi=dpi)
+    return buffer.getvalue()
+
+
+def warm_figures() -> None:
+    """Import matplotlib's Agg drawing and load its default font (about 0.4 s), once in a parent
+    rather than in each of its children; changes no figure."""
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+    from matplotlib.figure import Figure
+
+    fig = Figure(figsize=(1.0, 1.0))
+    FigureCanvasAgg(fig)
+    fig.add_subplot().set_title("0")
+    figure_bytes(fig, "png", 10)
+
+
+def _produce_in_child(produce: Callable[[], Sequence[bytes]], out: Any) -> None:
+    """Body of a child: make the contents, put them in ``out`` (an unnamed temporary file), exit.
+
+    The child ignores Ctrl-C (the parent, in the same process group, reports it and ends
+    the child) and dies quietly on SIGTERM; it prints nothing and exits 1 when making the
+    contents failed. It exits as soon as it is done, so that the parent's memory is no
+    longer shared (every page the parent writes while a child lives is copied).
+    """
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+    signal.signal(signal.SIGTERM, signal.SIG_DFL)
+    signal.pthread_sigmask(signal.SIG_UNBLOCK, _SIGNALS)
+    try:
+        pickle.dump([bytes(b) for b in produce()], out, protocol=pickle.HIGHEST_PROTOCOL)
+        out.flush()
+    except Exception:  # the parent makes them again and raises the error itself
+        raise SystemExit(1) from None
+
+
+class BackgroundContents:
+    """File contents (bytes) made in forked child processes, collected by name.
+
+    :meth:`submit` forks a child that runs ``produce()`` on the parent's memory as it is at
+    that moment (nothing is pickled but the bytes coming back) and returns at once;
+    :meth:`get` waits for the bytes. Content whose child failed is made again in the
+    caller, so an error is raised where it would be without children; where ``fork`` does
+    not exist, while other threads run (a fork could copy a lock one of them holds) or with
+    ``background=False``, everything is made at :meth:`submit` (its error raised at
+    :meth:`get`, as a child's would be). Either way the bytes are those of ``produce()``.
+    Used as a context manager, leaving the block (an interrupt included) ends every child
+    still running. The children write nothing: the caller writes the bytes through its
+    own :class:`OutputSet`, all files together.
+
+    Parameters
+    ----------
+    background : bool
+        Make the contents in child processes (default) or in the caller.
+    timeout : float
+        Longest wait for one child [s]; after it the child is ended and :meth:`get`
+        raises :class:`~ident.errors.FitError` (a content that hangs would hang again).
+    prepare : callable, optional
+        Called once before the first fork (imports and caches every child would otherwise
+        load again, such as matplotlib's fonts).
+
+    Attributes
+    ----------
+    forked : int
+        Children started so far (0 where everything is made in the caller).
+
+    Examples
+    --------
+    >>> with BackgroundContents() as jobs:
+    ...     jobs.submit("text", lambda: b"made in a child")
+    ...     jobs.submit_group(["a", "b"], lambda: [b"one child", b"two files"])
+    ...     text, b = jobs.get("text"), jobs.get("b")
+    >>> text, b
+    (b'made in a child', b'two files')
+    """
+
+    def __init__(self, background: bool = True, timeout: float = 600.0,
+                 prepare: Callable[[], object] | None = None) -> None:
+        import multiprocessing
+
+        self.timeout = timeout
+        forks = background and "fork" in multiprocessing.get_all_start_methods()
+        self._context = multiprocessing.get_context("fork") if forks else None
+        self._prepare = prepare if forks else None
+        self._jobs: dict[str, tuple[tuple[str, ...], Callable[[], Sequence[bytes]], Any, Any]] = {}
+        self._done: dict[str, bytes] = {}
+        self._failed: dict[str, Exception] = {}
+        self._order: list[str] = []
+        self.forked = 0
+
+    def submit(self, name: str, produce: Callable[[], bytes]) -> None:
+        """Start making ``produce()`` (a callable returning the file's bytes) under ``name``."""
+        self.submit_group([name], lambda: [produce()])
+
+    def submit_group(self, names: Sequence[str], produce: Callable[[], Sequence[bytes]]) -> None:
+        """Start making several contents in one child: ``produce()`` returns their bytes in the order of ``names``."""
+        names = tuple(names)
+        for name in names:
+            if name in self._jobs or name in self._done or name in self._failed or names.count(name) > 1:
+                raise ValueError(f"content {name!r} submitted twice")
+        # Forking while other threads run may copy a lock one of them holds: then make it here.
+        if self._context is None or threading.active_count() > 1:
+            self._order += names
+            self._make_here(names, produce)
+            return
+        if self._prepare is not None:
+            prepare, self._prepare = self._prepare, None
+            prepare()
+        # The contents come back in a temporary file without a name (it vanishes with the
+        # last process that holds it), so the child can exit without waiting for a reader.
+        out = tempfile.TemporaryFile(prefix="ident-")
+        # The child inherits the parent's buffers: empty them, or the child prints them again.
+        sys.stdout.flush()
+        sys.stderr.flush()
+        # Signals stay blocked until the child has set its own handlers (no traceback from
+        # a Ctrl-C that lands between fork and those lines).
+        previous = signal.pthread_sigmask(signal.SIG_BLOCK, _SIGNALS)
+        try:
+            child = self._context.Process(target=_produce_in_child, args=(produce, out), daemon=True)
+            child.start()
+            # Registered while signals are blocked: an interrupt waiting for them finds the
+            # child known, and close() ends it.
+            job = (names, produce, child, out)
+            for name in names:
+                self._jobs[name] = job
+            self._order += names
+            self.forked += 1
+        except BaseException:
+            out.close()
+            raise
+        finally:
+            signal.pthread_sigmask(signal.SIG_SETMASK, previous)
+
+    def _make_here(self, names: tuple[str, ...], produce: Callable[[], Sequence[bytes]]) -> None:
+        """Make contents in the caller; an error is kept and raised by :meth:`get` of each name."""
+        try:
+            self._store(names, produce())
+        except Exception as error:
+            for name in names:
+                self._failed[name] = error
+
+    def _store(self, names: tuple[str, ...], contents: Sequence[bytes]) -> None:
+        contents = [bytes(b) for b in contents]
+        if len(contents) != len(names):
+            raise ValueError(f"{len(contents)} contents made for {len(names)} names")
+        self._done.update(zip(names, contents))
+
+    def get(self, name: str) -> bytes:
+        """The bytes of a submitted content (waits for its child)."""
+        if name in self._done:
+            return self._done[name]
+        if name in self._failed:
+            raise self._failed[name]
+        names, produce, child, out = self._jobs[name]
+        for other in names:
+            del self._jobs[other]
+        contents = None
+        late = False
+        try:
+            child.join(self.timeout)
+            late = child.is_alive()
+            if child.exitcode == 0:
+                out.seek(0)
+                contents = pickle.load(out)
+        except (EOFError, OSError, pickle.UnpicklingError):  # the child died before it was done
+            contents = None
+        finally:  # an interrupt while waiting, or the timeout, ends the child too
+            if child.is_alive():
+                child.terminate()
+                child.join()
+            out.close()
+        if late:
+            error = FitError(f"{', '.join(names)}: not made within {self.timeout:g} s; the child process "
+                             f"making it was ended")
+            for other in names:
+                self._failed[other] = error
+        elif contents is not None:
+            self._store(names, contents)
+        else:
+            self._make_here(names, produce)
+        return self.get(name)
+
+    def collect(self) -> dict[str, bytes]:
+        """Wait for every content: name -> bytes, in the order submitted (the first failure raised)."""
+        return {name: self.get(name) for name in self._order}
+
+    def close(self) -> None:
+        """End every child still working and forget its content."""
+        for _, _, child, out in set(self._jobs.values()):
+            if child.is_alive():
+                child.terminate()
+            child.join()
+            out.close()
+        self._jobs.clear()
+
+    def __enter__(self: _Contents) -> _Contents:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()
+
+
 # --------------------------------------------------------------------------- commit
 
 
@@ -346,9 +564,23 @@ class OutputSet:
     ['old.txt']
     """
 
-    def __init__(self) -> None:
+    def __init__(self, background: bool = True, timeout: float = 600.0) -> None:
         self._items: list[tuple[Path, Callable[[Path], object]]] = []
         self._committed = False
+        self._background = background
+        self._timeout = timeout
+        self._made: BackgroundContents | None = None
+
+    def __enter__(self) -> OutputSet:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()
+
+    def close(self) -> None:
+        """End every child process still making a file of :meth:`add_made` (the set is not written)."""
+        if self._made is not None:
+            self._made.close()
 
     def __len__(self) -> int:
         return len(self._items)
@@ -383,6 +615,50 @@ class OutputSet:
         if not fmt:
             raise InputError(f"{path}: a figure file needs an ending that names its format (.png, .svg, .pdf)")
         self.add_writer(path, lambda tmp: figure.savefig(tmp, format=fmt, dpi=dpi))
+
+    def add_made(self, path: str | os.PathLike, produce: Callable[[], bytes],
+                 prepare: Callable[[], object] | None = None) -> None:
+        """Add a file whose bytes ``produce()`` makes, in a forked child process from now on.
+
+        The child starts at once (:class:`BackgroundContents`; in the caller where ``fork``
+        does not exist or other threads run, with the same bytes), so that it works while
+        the caller adds the other files; :meth:`commit` waits for it. A failure is raised by
+        :meth:`commit` as it would be without a child, an error other than
+        :class:`~ident.errors.InputError` or :class:`~ident.errors.FitError` as a
+        :class:`~ident.errors.FitError` naming the file (exit 1); nothing is written then.
+
+        Parameters
+        ----------
+        path : path-like
+            The target file.
+        produce : callable
+            Returns the file's complete contents.
+        prepare : callable, optional
+            Called once in the caller before the first child is forked (imports every child
+            would otherwise repeat).
+        """
+        key = os.fspath(path)
+        self.add_writer(path, lambda tmp: tmp.write_bytes(self._made_bytes(key)))
+        if self._made is None:
+            self._made = BackgroundContents(self._background, self._timeout, prepare)
+        self._made.submit(key, produce)
+
+    def add_figure_builder(self, path: str | os.PathLike, build: Callable[[], Figure], dpi: int = 110) -> None:
+        """Add a figure drawn by ``build()`` in a child process (:meth:`add_made`); the format follows
+        the path's ending; the same bytes as :meth:`add_figure` of ``build()``'s figure."""
+        fmt = Path(path).suffix.lower().lstrip(".")
+        if not fmt:
+            raise InputError(f"{path}: a figure file needs an ending that names its format (.png, .svg, .pdf)")
+        self.add_made(path, lambda: figure_bytes(build(), fmt, dpi), prepare=warm_figures)
+
+    def _made_bytes(self, key: str) -> bytes:
+        assert self._made is not None
+        try:
+            return self._made.get(key)
+        except (InputError, FitError):
+            raise
+        except Exception as exc:
+            raise FitError(f"{key}: could not be made ({type(exc).__name__}: {exc})") from exc
 
     def commit(self) -> list[Path]:
         """Write every file to a temporary beside its target, then rename all into place.
@@ -445,6 +721,7 @@ class OutputSet:
             if not done:
                 with signals_blocked():
                     _discard(temps, created)
+            self.close()
         return [] if interrupted else [p for p, _ in self._items]
 
 

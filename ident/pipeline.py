@@ -16,7 +16,6 @@ import os
 import time
 from collections.abc import Callable
 from dataclasses import dataclass, field
-from functools import partial
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
@@ -187,10 +186,6 @@ def _made_writer(made: BackgroundFiles, key: str) -> Callable[[Path], None]:
         tmp.write_bytes(made.get(key))
 
     return write
-
-
-def _same(value: Any) -> Any:
-    return value
 
 
 def csv_bytes(dataset: Any, comments: list[str]) -> bytes:
@@ -407,7 +402,7 @@ def _run_demo(out: Path, seed: int, say: Callable[[str], None], made: Background
                 files.add_text(val / test / name, content)
             else:
                 key = f"{test}/{name}"
-                made.submit_figure(key, partial(_same, content))
+                made.submit_figure(key, content)
                 files.add_writer(val / test / name, _made_writer(made, key))
         done(title, command, t0, "\n".join(setup.notes) + "\n" + result.report())
 

@@ -233,15 +233,17 @@ def run(args: argparse.Namespace) -> int:
                     plant_params=x.plant_params, plant_model=x.plant_model, baseline=args.baseline,
                     sweep=sweep, progress=print_progress, y=y, scale_y=scale_y, monte_carlo=args.monte_carlo,
                     loop=args.loop)
-    files = OutputSet()
-    for name, content in run_.files().items():
-        if isinstance(content, str):
-            files.add_text(out / name, content)
-        else:
-            files.add_figure(out / name, content)
-    if args.plot:
-        files.add_figure(args.plot, run_.result.plot())
-    files.commit()
-    print(run_.report())
+    # The figures are drawn in child processes (where fork exists) while the text is written.
+    with OutputSet() as files:
+        for name, content in run_.files().items():
+            if isinstance(content, str):
+                files.add_text(out / name, content)
+            else:
+                files.add_figure_builder(out / name, content)
+        if args.plot:
+            files.add_figure_builder(args.plot, run_.result.plot)
+        report = run_.report()
+        files.commit()
+    print(report)
     print(f"metrics -> {out / 'metrics.json'}")
     return 0

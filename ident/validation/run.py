@@ -317,20 +317,26 @@ class ValidationRun:
         return RevolutionGlitches({label: run.metrics.glitch_per_revolution for label, run in self.result.runs.items()},
                                   self.result.axis)
 
-    def files(self) -> dict[str, Any]:
-        """File name -> content (text, or a matplotlib figure) of the result folder."""
-        files: dict[str, Any] = {
+    def files(self) -> dict[str, str | Callable[[], Any]]:
+        """File name -> content of the result folder: text, or for a figure a callable that draws it.
+
+        A figure's callable (``build() -> matplotlib Figure``) needs nothing but this result,
+        so the caller can draw it in a child process (:meth:`~ident.fileio.OutputSet.add_figure_builder`)
+        while it writes the text files.
+        """
+        files: dict[str, str | Callable[[], Any]] = {
             "metrics.json": json.dumps(self.metrics(), indent=2, allow_nan=False) + "\n",
             "report.txt": self.result.report() + "\n",
-            "overview.png": self.result.plot(),
+            "overview.png": self.result.plot,
         }
-        if self.revolution_glitches.revolutions >= 2:
-            files["glitch_per_revolution.png"] = self.revolution_glitches.plot()
+        glitches = self.revolution_glitches
+        if glitches.revolutions >= 2:
+            files["glitch_per_revolution.png"] = glitches.plot
         if self.sweep is not None:
             files["sweep.json"] = json.dumps(self.sweep.to_dict(), indent=2, allow_nan=False) + "\n"
-            files["sweep.png"] = self.sweep.plot()
+            files["sweep.png"] = self.sweep.plot
         if self.monte_carlo is not None:
-            files["monte_carlo.png"] = self.monte_carlo.plot()
+            files["monte_carlo.png"] = self.monte_carlo.plot
         return files
 
 
