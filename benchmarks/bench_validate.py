@@ -57,6 +57,7 @@ import tempfile
 import time
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field
+from functools import partial
 from pathlib import Path
 from typing import Any
 
@@ -184,11 +185,13 @@ def command_kernel_ms(duration: float, repeat: int) -> float:
 
 STAGES = ("scenario and noise", "  scenario and reference", "  noise", "feasibility check", "axis runs",
           "simulation, 2 threads", "  simulation, serial", "metrics", "  chattering filter", "  chunked figures",
-          "overview figure", "glitch per revolution figure", "metrics.json and report", "convergence check")
+          "overview figure", "glitch per revolution figure", "  both figures in children",
+          "metrics.json and report", "convergence check")
 """The steps of ``ident validate`` timed apart by :func:`stage_times`, in the command's order. The
 indented ones are shown beside, not added: the scenario and the noise drawn alone (the command
 draws the noise in a thread while it builds the scenario), the serial simulation, the two parts
-of the metrics (side by side in the command)."""
+of the metrics (side by side in the command), and the two figures drawn at once in forked children
+as the command draws them (wall time; the children's CPU time is not the process's)."""
 
 
 def _timed(call: Callable[[], Any], repeat: int) -> tuple[Any, float, float]:
@@ -209,6 +212,7 @@ def stage_times(duration: float, repeat: int) -> dict[str, tuple[float, float]]:
 
     import numpy as np
 
+    from ident.fileio import BackgroundContents
     from ident.simulation.batch import simulate_batch
     from ident.validation.build import ScenarioOptions, build_scenario
     from ident.validation.metrics import chattering_indices, window_figures
@@ -261,9 +265,24 @@ def stage_times(duration: float, repeat: int) -> dict[str, tuple[float, float]]:
     _, times[STAGES[11]] = _split(_timed(
         lambda: glitches.plot().savefig(io.BytesIO(), format="png", dpi=110) if glitches.revolutions >= 2 else None,
         repeat))
-    _, times[STAGES[12]] = _split(_timed(lambda: (json.dumps(run.metrics(), indent=2), result.report()), repeat))
-    _, times[STAGES[13]] = _split(_timed(lambda: check_converged(result.runs), repeat))
+    figures = {name: content for name, content in run.files().items() if callable(content)}
+
+    def in_children() -> None:  # as the command's OutputSet does it (matplotlib imported once above)
+        with BackgroundContents() as made:
+            for name, build in figures.items():
+                made.submit(name, partial(_png, build))
+            made.collect()
+
+    _, times[STAGES[12]] = _split(_timed(in_children, repeat))
+    _, times[STAGES[13]] = _split(_timed(lambda: (json.dumps(run.metrics(), indent=2), result.report()), repeat))
+    _, times[STAGES[14]] = _split(_timed(lambda: check_converged(result.runs), repeat))
     return times
+
+
+def _png(build: Callable[[], Any]) -> bytes:
+    from ident.fileio import figure_bytes
+
+    return figure_bytes(build(), "png", 110)
 
 
 def _split(timed: tuple[Any, float, float]) -> tuple[Any, tuple[float, float]]:
@@ -471,9 +490,12 @@ def compare_trees(other: Path, durations: Sequence[float], repeat: int) -> str:
     for k in trees:
         lines += [f"  {k:5s} D = {d:5g} s: {w:6.2f} s wall, {c:6.2f} s CPU ({s:5.2f} system), maxrss {m:5.0f} MB"
                   for d in durations for w, c, s, m in [best[(k, d)]]]
-        (w0, c0, s0, m0), d0 = best[(k, durations[0])], durations[0]
-        for d in durations[1:]:
-            w, c, s, m = best[(k, d)]
+        # From the shortest duration to each longer one, and between neighbours (23 -> 103 leaves
+        # out the glitch-per-revolution figure's step, which comes with the second revolution).
+        pairs = [(durations[0], d) for d in durations[1:]]
+        pairs += [(a, b) for a, b in zip(durations[1:], durations[2:])]
+        for d0, d in pairs:
+            (w0, c0, s0, m0), (w, c, s, m) = best[(k, d0)], best[(k, d)]
             scale = 1e3 / ((d - d0) * 2)  # seconds more -> ms per axis per simulated s
             lines.append(f"  {k:5s} D = {d0:g} -> {d:g}: {(w - w0) * scale:6.3f} ms wall, {(c - c0) * scale:6.3f} "
                          f"ms CPU ({(s - s0) * scale:6.3f} system) per axis per simulated s; "

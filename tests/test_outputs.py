@@ -513,3 +513,72 @@ def test_an_interrupt_handled_inside_an_extension_import_does_not_turn_the_exit_
     p = subprocess.run([sys.executable, "-m", "interrupted_import"], env=env, capture_output=True, text=True,
                        timeout=60, preexec_fn=default_sigint)
     assert p.returncode == (130 if forget else -signal.SIGINT)
+
+
+# --------------------------------------------------------------------------- contents made in children
+
+_CHILDREN_SCRIPT = r"""
+import sys, time
+from pathlib import Path
+from ident.errors import FitError
+from ident.fileio import BackgroundContents, OutputSet
+from ident.plotting import new_figure
+
+def figure():
+    fig, axes = new_figure(size=(3.0, 2.0))
+    axes[0, 0].plot([0.0, 1.0, 0.5], label="line")
+    axes[0, 0].set_title("made where?")
+    axes[0, 0].legend()
+    return fig
+
+def broken():
+    raise RuntimeError("the drawing failed")
+
+out = Path(sys.argv[1])
+for background in (True, False):
+    with OutputSet(background=background) as files:
+        files.add_figure_builder(out / f"child-{background}.png", figure)
+        files.add_text(out / f"text-{background}.txt", "text")
+        forked = files._made.forked
+        files.commit()
+    print("forked", background, forked)
+files = OutputSet()
+files.add_figure(out / "in-caller.png", figure())
+files.commit()
+# A failing builder: a FitError naming the file, nothing written.
+with OutputSet() as files:
+    files.add_text(out / "failed" / "a.txt", "a")
+    files.add_figure_builder(out / "failed" / "b.png", broken)
+    try:
+        files.commit()
+    except FitError as exc:
+        print("error", exc)
+# A child that hangs is ended after the timeout and reported, not waited for.
+t0 = time.perf_counter()
+with BackgroundContents(timeout=0.3) as made:
+    made.submit("slow", lambda: time.sleep(60) or b"")
+    try:
+        made.get("slow")
+    except FitError as exc:
+        print("late", round(time.perf_counter() - t0), exc)
+"""
+
+
+def test_figures_made_in_children_are_the_callers_bytes_and_failures_are_fit_errors(tmp_path: Path) -> None:
+    """In a fresh process (the suite's threads would make everything in the caller): a figure
+    drawn in a forked child, in the caller (``background=False``) and by ``add_figure`` is the
+    same file; a failing builder is a FitError naming the file, with nothing written; a child
+    that hangs is ended after the timeout."""
+    env = {**os.environ, "PYTHONPATH": str(ROOT)}
+    done = subprocess.run([sys.executable, "-c", _CHILDREN_SCRIPT, str(tmp_path)], capture_output=True, text=True,
+                          timeout=120, env=env)
+    assert done.returncode == 0, done.stderr
+    lines = done.stdout.splitlines()
+    assert "forked True 1" in lines and "forked False 0" in lines, done.stdout
+    child, here, caller = (tmp_path / n for n in ("child-True.png", "child-False.png", "in-caller.png"))
+    assert child.read_bytes() == here.read_bytes() == caller.read_bytes()
+    assert child.read_bytes()[1:4] == b"PNG"
+    assert f"error {tmp_path / 'failed' / 'b.png'}: could not be made (RuntimeError: the drawing failed)" in lines
+    assert not (tmp_path / "failed").exists()
+    late = [line for line in lines if line.startswith("late")]
+    assert late and late[0].startswith("late 0 slow: not made within 0.3 s"), done.stdout

@@ -458,3 +458,63 @@ def test_validate_draws_the_scenarios_noise_while_building_it(model_files, monke
     assert seen["noise"] is not None and np.array_equal(seen["noise"], encoder_noise(seen["scenario"]))
     with pytest.raises(InputError, match="'noise' parameter must have shape"):
         real(seen["scenario"], [RunSpec("pid")], noise=seen["noise"][:, 1:])
+
+
+_FAILING_FIGURE = r"""
+import sys
+import ident.fileio as fileio
+import ident.validation.run as run_module
+from ident.cli import main
+
+forks = []
+submit = fileio.BackgroundContents.submit_group
+def counted(self, names, produce):
+    submit(self, names, produce)
+    forks.append(self.forked)
+fileio.BackgroundContents.submit_group = counted
+def broken(self, ax=None):
+    raise RuntimeError("no room left for the figure")
+run_module.RevolutionGlitches.plot = broken
+code = main(sys.argv[1:])
+print("exit", code, "forked", max(forks))
+"""
+
+
+def test_validate_figure_failing_in_its_child_exits_1_with_a_message(model_files, tmp_path: Path) -> None:
+    """The glitch-per-revolution figure fails in its forked child (a fresh process: the suite's
+    threads would draw in the caller): exit 1, one line naming the file and the error, the
+    old folder untouched."""
+    import os
+    import subprocess
+    import sys
+
+    design, _ = model_files
+    out = tmp_path / "run"
+    out.mkdir()
+    (out / "metrics.json").write_text("old")
+    root = Path(__file__).resolve().parents[1]
+    argv = ["validate", "--model", str(design), "--controller", "pid", "--duration", "4", "--out", str(out), *FAST]
+    done = subprocess.run([sys.executable, "-c", _FAILING_FIGURE, *argv], capture_output=True, text=True,
+                          timeout=120, env={**os.environ, "PYTHONPATH": str(root)})
+    assert done.stdout.splitlines()[-1] == "exit 1 forked 2", done.stdout + done.stderr
+    last = done.stderr.strip().splitlines()[-1]
+    assert last == (f"ident validate: failed: {out / 'glitch_per_revolution.png'}: could not be made "
+                    f"(RuntimeError: no room left for the figure)"), done.stderr
+    assert "Traceback" not in done.stderr
+    assert sorted(p.name for p in out.iterdir()) == ["metrics.json"]
+    assert (out / "metrics.json").read_text() == "old"
+
+
+def test_validation_files_draw_the_same_figures_as_before(circle_runs) -> None:
+    """``ValidationRun.files()`` hands out builders: each draws the figure the result's own
+    ``plot`` draws (the bytes of a PNG at the command's resolution)."""
+    from types import SimpleNamespace
+
+    from ident.fileio import figure_bytes
+    from ident.validation.build import ScenarioSetup
+    from ident.validation.run import ValidationRun
+
+    run_ = ValidationRun(ScenarioSetup(SimpleNamespace(loop=None)), circle_runs)  # type: ignore[arg-type]
+    files = run_.files()
+    assert [name for name, content in files.items() if callable(content)] == ["overview.png"]
+    assert figure_bytes(files["overview.png"]()) == figure_bytes(circle_runs.plot())
