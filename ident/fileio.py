@@ -418,6 +418,14 @@ class BackgroundContents:
         finally:
             signal.pthread_sigmask(signal.SIG_SETMASK, previous)
 
+    def make_here(self, name: str, produce: Callable[[], bytes]) -> None:
+        """Make ``produce()`` in the caller now, kept under ``name`` as a child's content would be
+        (its error raised by :meth:`get`): the caller's share of the work while the children run."""
+        if name in self._jobs or name in self._done or name in self._failed:
+            raise ValueError(f"content {name!r} submitted twice")
+        self._order.append(name)
+        self._make_here((name,), lambda: [produce()])
+
     def _make_here(self, names: tuple[str, ...], produce: Callable[[], Sequence[bytes]]) -> None:
         """Make contents in the caller; an error is kept and raised by :meth:`get` of each name."""
         try:
@@ -570,6 +578,7 @@ class OutputSet:
         self._background = background
         self._timeout = timeout
         self._made: BackgroundContents | None = None
+        self._last: tuple[str, Callable[[], bytes]] | None = None  # made in the caller at commit
 
     def __enter__(self) -> OutputSet:
         return self
@@ -618,11 +627,14 @@ class OutputSet:
 
     def add_made(self, path: str | os.PathLike, produce: Callable[[], bytes],
                  prepare: Callable[[], object] | None = None) -> None:
-        """Add a file whose bytes ``produce()`` makes, in a forked child process from now on.
+        """Add a file whose bytes ``produce()`` makes, in a forked child process or in the caller.
 
-        The child starts at once (:class:`BackgroundContents`; in the caller where ``fork``
-        does not exist or other threads run, with the same bytes), so that it works while
-        the caller adds the other files; :meth:`commit` waits for it. A failure is raised by
+        Each such file but the last added is made in a child of its own, started as soon as
+        the next one is added (:class:`BackgroundContents`; in the caller where ``fork`` does
+        not exist or other threads run, with the same bytes), so that the children work while
+        the caller adds the other files; the last is made by the caller at :meth:`commit`
+        while the children work (rather than waiting idle; a single one needs no child), and
+        :meth:`commit` then waits for the children. A failure is raised by
         :meth:`commit` as it would be without a child, an error other than
         :class:`~ident.errors.InputError` or :class:`~ident.errors.FitError` as a
         :class:`~ident.errors.FitError` naming the file (exit 1); nothing is written then.
@@ -641,7 +653,9 @@ class OutputSet:
         self.add_writer(path, lambda tmp: tmp.write_bytes(self._made_bytes(key)))
         if self._made is None:
             self._made = BackgroundContents(self._background, self._timeout, prepare)
-        self._made.submit(key, produce)
+        if self._last is not None:
+            self._made.submit(*self._last)
+        self._last = (key, produce)
 
     def add_figure_builder(self, path: str | os.PathLike, build: Callable[[], Figure], dpi: int = 110) -> None:
         """Add a figure drawn by ``build()`` in a child process (:meth:`add_made`); the format follows
@@ -683,6 +697,9 @@ class OutputSet:
         created: list[Path] = []
         done = interrupted = False
         try:
+            if self._made is not None and self._last is not None:
+                self._made.make_here(*self._last)  # the caller's share, while the children work
+                self._last = None
             for target, writer in self._items:
                 real = Path(os.path.realpath(target))  # through a symlink: the link stays
                 with signals_blocked():

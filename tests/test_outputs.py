@@ -539,6 +539,7 @@ for background in (True, False):
     with OutputSet(background=background) as files:
         files.add_figure_builder(out / f"child-{background}.png", figure)
         files.add_text(out / f"text-{background}.txt", "text")
+        files.add_figure_builder(out / f"last-{background}.png", figure)  # made in the caller
         forked = files._made.forked
         files.commit()
     print("forked", background, forked)
@@ -549,6 +550,7 @@ files.commit()
 with OutputSet() as files:
     files.add_text(out / "failed" / "a.txt", "a")
     files.add_figure_builder(out / "failed" / "b.png", broken)
+    files.add_figure_builder(out / "failed" / "c.png", figure)
     try:
         files.commit()
     except FitError as exc:
@@ -566,8 +568,8 @@ with BackgroundContents(timeout=0.3) as made:
 
 def test_figures_made_in_children_are_the_callers_bytes_and_failures_are_fit_errors(tmp_path: Path) -> None:
     """In a fresh process (the suite's threads would make everything in the caller): a figure
-    drawn in a forked child, in the caller (``background=False``) and by ``add_figure`` is the
-    same file; a failing builder is a FitError naming the file, with nothing written; a child
+    drawn in a forked child, by the caller as the last one added, with ``background=False`` and
+    by ``add_figure`` is the same file; a failing builder is a FitError naming the file, with nothing written; a child
     that hangs is ended after the timeout."""
     env = {**os.environ, "PYTHONPATH": str(ROOT)}
     done = subprocess.run([sys.executable, "-c", _CHILDREN_SCRIPT, str(tmp_path)], capture_output=True, text=True,
@@ -576,7 +578,7 @@ def test_figures_made_in_children_are_the_callers_bytes_and_failures_are_fit_err
     lines = done.stdout.splitlines()
     assert "forked True 1" in lines and "forked False 0" in lines, done.stdout
     child, here, caller = (tmp_path / n for n in ("child-True.png", "child-False.png", "in-caller.png"))
-    assert child.read_bytes() == here.read_bytes() == caller.read_bytes()
+    assert child.read_bytes() == here.read_bytes() == caller.read_bytes() == (tmp_path / "last-True.png").read_bytes()
     assert child.read_bytes()[1:4] == b"PNG"
     assert f"error {tmp_path / 'failed' / 'b.png'}: could not be made (RuntimeError: the drawing failed)" in lines
     assert not (tmp_path / "failed").exists()

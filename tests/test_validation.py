@@ -474,16 +474,16 @@ def counted(self, names, produce):
 fileio.BackgroundContents.submit_group = counted
 def broken(self, ax=None):
     raise RuntimeError("no room left for the figure")
-run_module.RevolutionGlitches.plot = broken
+run_module.ValidationResult.plot = broken
 code = main(sys.argv[1:])
 print("exit", code, "forked", max(forks))
 """
 
 
 def test_validate_figure_failing_in_its_child_exits_1_with_a_message(model_files, tmp_path: Path) -> None:
-    """The glitch-per-revolution figure fails in its forked child (a fresh process: the suite's
-    threads would draw in the caller): exit 1, one line naming the file and the error, the
-    old folder untouched."""
+    """The overview fails in its forked child (the glitch-per-revolution figure, the last, is
+    drawn in the caller; a fresh process: the suite's threads would draw all in the caller):
+    exit 1, one line naming the file and the error, the old folder untouched."""
     import os
     import subprocess
     import sys
@@ -496,9 +496,9 @@ def test_validate_figure_failing_in_its_child_exits_1_with_a_message(model_files
     argv = ["validate", "--model", str(design), "--controller", "pid", "--duration", "4", "--out", str(out), *FAST]
     done = subprocess.run([sys.executable, "-c", _FAILING_FIGURE, *argv], capture_output=True, text=True,
                           timeout=120, env={**os.environ, "PYTHONPATH": str(root)})
-    assert done.stdout.splitlines()[-1] == "exit 1 forked 2", done.stdout + done.stderr
+    assert done.stdout.splitlines()[-1] == "exit 1 forked 1", done.stdout + done.stderr
     last = done.stderr.strip().splitlines()[-1]
-    assert last == (f"ident validate: failed: {out / 'glitch_per_revolution.png'}: could not be made "
+    assert last == (f"ident validate: failed: {out / 'overview.png'}: could not be made "
                     f"(RuntimeError: no room left for the figure)"), done.stderr
     assert "Traceback" not in done.stderr
     assert sorted(p.name for p in out.iterdir()) == ["metrics.json"]

@@ -233,7 +233,7 @@ def run(args: argparse.Namespace) -> int:
                     plant_params=x.plant_params, plant_model=x.plant_model, baseline=args.baseline,
                     sweep=sweep, progress=print_progress, y=y, scale_y=scale_y, monte_carlo=args.monte_carlo,
                     loop=args.loop)
-    # The figures are drawn in child processes (where fork exists) while the text is written.
+    # The figures are drawn at once, in child processes where fork exists, the last one here.
     with OutputSet() as files:
         for name, content in run_.files().items():
             if isinstance(content, str):
