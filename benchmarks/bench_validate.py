@@ -185,13 +185,14 @@ def command_kernel_ms(duration: float, repeat: int) -> float:
 
 STAGES = ("scenario and noise", "  scenario and reference", "  noise", "feasibility check", "axis runs",
           "simulation, 2 threads", "  simulation, serial", "metrics", "  chattering filter", "  chunked figures",
-          "overview figure", "glitch per revolution figure", "  both figures in children",
+          "overview figure", "glitch per revolution figure", "  both figures, as the command",
           "metrics.json and report", "convergence check")
 """The steps of ``ident validate`` timed apart by :func:`stage_times`, in the command's order. The
 indented ones are shown beside, not added: the scenario and the noise drawn alone (the command
 draws the noise in a thread while it builds the scenario), the serial simulation, the two parts
-of the metrics (side by side in the command), and the two figures drawn at once in forked children
-as the command draws them (wall time; the children's CPU time is not the process's)."""
+of the metrics (side by side in the command), and the two figures drawn at once as the command draws
+them, the overview in a forked child and the last one here (wall time; the child's CPU time is
+not the process's)."""
 
 
 def _timed(call: Callable[[], Any], repeat: int) -> tuple[Any, float, float]:
@@ -267,10 +268,12 @@ def stage_times(duration: float, repeat: int) -> dict[str, tuple[float, float]]:
         repeat))
     figures = {name: content for name, content in run.files().items() if callable(content)}
 
-    def in_children() -> None:  # as the command's OutputSet does it (matplotlib imported once above)
+    def in_children() -> None:  # as the command's OutputSet does it: the last one here
         with BackgroundContents() as made:
-            for name, build in figures.items():
-                made.submit(name, partial(_png, build))
+            *first, last = figures
+            for name in first:
+                made.submit(name, partial(_png, figures[name]))
+            made.make_here(last, partial(_png, figures[last]))
             made.collect()
 
     _, times[STAGES[12]] = _split(_timed(in_children, repeat))
