@@ -327,8 +327,9 @@ class BackgroundContents:
     :meth:`submit` forks a child that runs ``produce()`` on the parent's memory as it is at
     that moment (nothing is pickled but the bytes coming back) and returns at once;
     :meth:`get` waits for the bytes. Content whose child failed is made again in the
-    caller, so an error is raised where it would be without children; where ``fork`` does
-    not exist, while other threads run (a fork could copy a lock one of them holds) or with
+    caller, so an error is raised where it would be without children; off Linux, where
+    ``fork`` does not exist or a child cannot be started (no memory or process left), while
+    other threads run (a fork could copy a lock one of them holds) or with
     ``background=False``, everything is made at :meth:`submit` (its error raised at
     :meth:`get`, as a child's would be). Either way the bytes are those of ``produce()``.
     Used as a context manager, leaving the block (an interrupt included) ends every child
@@ -366,7 +367,8 @@ class BackgroundContents:
         import multiprocessing
 
         self.timeout = timeout
-        forks = background and "fork" in multiprocessing.get_all_start_methods()
+        # Only on Linux: elsewhere system libraries are not safe to use in a forked child.
+        forks = background and sys.platform.startswith("linux") and "fork" in multiprocessing.get_all_start_methods()
         self._context = multiprocessing.get_context("fork") if forks else None
         self._prepare = prepare if forks else None
         self._jobs: dict[str, tuple[tuple[str, ...], Callable[[], Sequence[bytes]], Any, Any]] = {}
@@ -404,7 +406,13 @@ class BackgroundContents:
         previous = signal.pthread_sigmask(signal.SIG_BLOCK, _SIGNALS)
         try:
             child = self._context.Process(target=_produce_in_child, args=(produce, out), daemon=True)
-            child.start()
+            try:
+                child.start()
+            except OSError:  # no memory or process left for a child: make it here instead
+                out.close()
+                self._order += names
+                self._make_here(names, produce)
+                return
             # Registered while signals are blocked: an interrupt waiting for them finds the
             # child known, and close() ends it.
             job = (names, produce, child, out)

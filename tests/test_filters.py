@@ -166,3 +166,17 @@ def test_a_reused_workspace_gives_the_bits_of_fresh_memory() -> None:
     assert not pickle.loads(pickle.dumps(work))._arrays  # a copy starts empty
     with pytest.raises(ValueError, match="one length"):
         sos_filtfilt(butter_lowpass_sos(4, 0.1), [np.zeros(100), np.zeros(99)], 10, work)
+
+
+def test_bad_filter_designs_and_segments_are_refused() -> None:
+    with pytest.raises(ValueError, match="order"):
+        butter_lowpass_sos(0, 0.2)
+    for cutoff in (0.0, 1.0, 1.5):
+        with pytest.raises(ValueError, match="corner"):
+            cheby1_lowpass_sos(8, 0.05, cutoff)
+    with pytest.raises(ValueError, match="ripple"):
+        cheby1_lowpass_sos(4, 0.0, 0.2)
+    x = np.zeros(100)
+    for nperseg in (1, 101):
+        with pytest.raises(ValueError, match="segment length"):
+            cross_spectral_density(x, x, 100.0, nperseg)

@@ -555,6 +555,16 @@ with OutputSet() as files:
         files.commit()
     except FitError as exc:
         print("error", exc)
+# No process left for a child (fork fails): the content is made in the caller, the same bytes.
+import multiprocessing.process
+start = multiprocessing.process.BaseProcess.start
+def no_fork(self):
+    raise OSError(11, "Resource temporarily unavailable")
+multiprocessing.process.BaseProcess.start = no_fork
+with BackgroundContents() as made:
+    made.submit("nofork", lambda: b"made anyway")
+    print("nofork", made.forked, made.get("nofork").decode())
+multiprocessing.process.BaseProcess.start = start
 # A child that hangs is ended after the timeout and reported, not waited for.
 t0 = time.perf_counter()
 with BackgroundContents(timeout=0.3) as made:
@@ -569,14 +579,15 @@ with BackgroundContents(timeout=0.3) as made:
 def test_figures_made_in_children_are_the_callers_bytes_and_failures_are_fit_errors(tmp_path: Path) -> None:
     """In a fresh process (the suite's threads would make everything in the caller): a figure
     drawn in a forked child, by the caller as the last one added, with ``background=False`` and
-    by ``add_figure`` is the same file; a failing builder is a FitError naming the file, with nothing written; a child
-    that hangs is ended after the timeout."""
+    by ``add_figure`` is the same file; a failing builder is a FitError naming the file, with nothing written; a
+    child that cannot be started is made in the caller; a child that hangs is ended after the timeout."""
     env = {**os.environ, "PYTHONPATH": str(ROOT)}
     done = subprocess.run([sys.executable, "-c", _CHILDREN_SCRIPT, str(tmp_path)], capture_output=True, text=True,
                           timeout=120, env=env)
     assert done.returncode == 0, done.stderr
     lines = done.stdout.splitlines()
     assert "forked True 1" in lines and "forked False 0" in lines, done.stdout
+    assert "nofork 0 made anyway" in lines, done.stdout
     child, here, caller = (tmp_path / n for n in ("child-True.png", "child-False.png", "in-caller.png"))
     assert child.read_bytes() == here.read_bytes() == caller.read_bytes() == (tmp_path / "last-True.png").read_bytes()
     assert child.read_bytes()[1:4] == b"PNG"

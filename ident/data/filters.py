@@ -41,6 +41,14 @@ def _product(a: NDArray[np.float64], b: NDArray[np.float64], out: NDArray[np.flo
     return out
 
 
+def _check_lowpass(order: int, cutoff: float) -> None:
+    """A ValueError unless ``order >= 1`` and ``0 < cutoff < 1`` (a fraction of Nyquist)."""
+    if not (isinstance(order, (int, np.integer)) and order >= 1):
+        raise ValueError(f"filter order must be an int >= 1, got {order!r}")
+    if not 0.0 < cutoff < 1.0:
+        raise ValueError(f"corner frequency must lie in (0, 1) of the Nyquist frequency, got {cutoff!r}")
+
+
 def _lowpass_sos(poles: NDArray[np.complex128], gain: float, cutoff: float) -> NDArray[np.float64]:
     """Second-order sections of the all-pole analog low-pass prototype (``poles``, ``gain``, corner
     1 rad/s) at ``cutoff`` (a fraction of Nyquist): pre-warped corner, bilinear transform (fs = 2)
@@ -82,6 +90,7 @@ def butter_lowpass_sos(order: int, cutoff: float) -> NDArray[np.float64]:
     >>> butter_lowpass_sos(2, 0.5).round(4).tolist()
     [[0.2929, 0.5858, 0.2929, 1.0, -0.0, 0.1716]]
     """
+    _check_lowpass(order, cutoff)
     k = np.arange(-order + 1, order, 2)
     return _lowpass_sos(-np.exp(1j * np.pi * k / (2 * order)), 1.0, cutoff)
 
@@ -113,6 +122,9 @@ def cheby1_lowpass_sos(order: int, ripple_db: float, cutoff: float) -> NDArray[n
     >>> round(float(-20 * np.log10(dc)), 6)
     0.05
     """
+    _check_lowpass(order, cutoff)
+    if not ripple_db > 0.0:
+        raise ValueError(f"pass-band ripple must be > 0 dB, got {ripple_db!r}")
     eps = np.sqrt(10.0 ** (0.1 * ripple_db) - 1.0)
     mu = np.arcsinh(1.0 / eps) / order
     theta = np.pi * np.arange(-order + 1, order, 2) / (2 * order)
@@ -274,6 +286,9 @@ def sos_filter(sos: NDArray[np.float64], x: NDArray[np.float64], zi: NDArray[np.
     prefix scan of the block transition matrix, so the work is a few matrix products
     instead of a loop over samples. The result equals the sample-by-sample recursion to
     rounding.
+
+    A NaN or infinity spoils its whole block here (scipy's recursion: only the samples from
+    it on): give finite signals (the records' loaders refuse missing values).
 
     Parameters
     ----------
@@ -510,7 +525,8 @@ def decimate(x: ArrayLike, q: int) -> NDArray[np.float64]:
     x : array_like, shape (n,) or (rows, n)
         Signal(s) at the full rate, any unit, ``n > 27``.
     q : int
-        Decimation factor, >= 1 [-].
+        Decimation factor, >= 1 [-]; ``q = 1`` returns a copy, unfiltered (scipy would still
+        filter).
 
     Returns
     -------
@@ -595,6 +611,8 @@ def cross_spectral_density(x: ArrayLike, y: ArrayLike, sample_rate: float, npers
     0.02
     """
     a, b = np.asarray(x, dtype=np.float64), np.asarray(y, dtype=np.float64)
+    if not 2 <= nperseg <= min(len(a), len(b)):
+        raise ValueError(f"segment length must lie in [2, {min(len(a), len(b))}] samples, got {nperseg!r}")
     hop = nperseg - nperseg // 2
     count = (len(a) - nperseg // 2) // hop
     starts = np.arange(count) * hop

@@ -552,6 +552,22 @@ def _initial_knots(u: NDArray[np.float64], y: NDArray[np.float64], n: int, u_sat
     return out
 
 
+def casadi_thread_safe() -> bool:
+    """Whether the installed casadi builds and solves problems safely in several threads at once.
+
+    One start builds its problem while another one's ipopt runs without the GIL: that needs
+    casadi's thread-safe symbolics (a build flag of its binaries, on in recent releases).
+
+    Examples
+    --------
+    >>> isinstance(casadi_thread_safe(), bool)
+    True
+    """
+    import casadi as ca
+
+    return "CASADI_WITH_THREADSAFE_SYMBOLICS" in ca.CasadiMeta.compiler_flags()
+
+
 def _solve_start(ut: NDArray[np.float64], yt: NDArray[np.float64], w: NDArray[np.float64],
                  start: NDArray[np.float64], sW: float | None, gap: float
                  ) -> tuple[float, NDArray[np.float64], NDArray[np.float64]] | None:
@@ -615,8 +631,9 @@ def fit_knots(
     sum_W : float, optional
         Fix ``sum_j W_j`` [N] (the static model's ``F_s``); free when None.
     executor : concurrent.futures.Executor, optional
-        Runs the starts side by side (ipopt releases the GIL, so threads do); the result
-        is the same as from the calling thread alone (the default).
+        Runs the starts side by side (ipopt releases the GIL, so threads do) where casadi
+        was built with thread-safe symbolics (:func:`casadi_thread_safe`; else in the
+        calling thread); the result is the same as from the calling thread alone (the default).
 
     Returns
     -------
@@ -656,7 +673,7 @@ def fit_knots(
     sW = None if sum_W is None else float(sum_W) / F_unit
     gap = max(float(pooled.resolution / u_unit), 1e-3)
     starts = _initial_knots(ut, yt, n, pooled.u_saturation / u_unit)
-    if executor is None:
+    if executor is None or not casadi_thread_safe():
         solved = [_solve_start(ut, yt, w, start, sW, gap) for start in starts]
     else:
         futures = [executor.submit(_solve_start, ut, yt, w, start, sW, gap) for start in starts]

@@ -266,10 +266,20 @@ def _buffer(spare: dict[tuple[int, int], list[NDArray[np.float64]]], scenario: C
     return free.pop() if free else np.empty(shape)
 
 
+def _unshared_references() -> int:
+    """What ``sys.getrefcount`` reports, in :func:`_release`, of a buffer nothing else refers to:
+    its argument name and getrefcount's own argument (a count that differs between Python
+    versions, so it is measured the same way, not assumed)."""
+    def release_like(buffer: object) -> int:
+        return sys.getrefcount(buffer)
+
+    owned = {0: np.empty(1)}
+    return release_like(owned.pop(0))
+
+
 def _release(spare: dict[tuple[int, int], list[NDArray[np.float64]]], buffer: NDArray[np.float64]) -> None:
     """Keep ``buffer`` for the next scenario unless something still refers to it (a view the reduce kept)."""
-    # The references: this frame's name and getrefcount's argument, nothing else.
-    if sys.getrefcount(buffer) <= 2:
+    if sys.getrefcount(buffer) <= _unshared_references():
         spare.setdefault(buffer.shape, []).append(buffer)
 
 
@@ -377,17 +387,34 @@ def simulate_batch(
     if executor is None and (len(chunks) == 1 or workers == 1):
         return [item for chunk in chunks for item in _run_chunk(chunk, *task)]
     if executor is None:
-        compiled = backend == "c" or (backend == "auto" and native.load() is not None)
-        pool: Executor
-        if compiled:
-            pool = ThreadPoolExecutor(max_workers=workers)
-        else:  # imported here: multiprocessing would cost every start-up
-            from concurrent.futures import ProcessPoolExecutor
-
-            pool = ProcessPoolExecutor(max_workers=workers)
-        with pool:
+        with default_pool(backend, workers) as pool:
             return _gather(pool, chunks, task)
     return _gather(executor, chunks, task)
+
+
+def default_pool(backend: str = "auto", max_workers: int | None = None) -> Executor:
+    """The executor :func:`simulate_batch` uses when given none: threads for the compiled
+    kernel (it releases the GIL), processes for the Python one.
+
+    Parameters
+    ----------
+    backend : {"auto", "c", "python"}
+        The backend the runs use (``"auto"``: compiled when the library loads).
+    max_workers : int, optional
+        Workers; None: ``os.cpu_count()``.
+
+    Examples
+    --------
+    >>> with default_pool("c", 2) as pool:
+    ...     type(pool).__name__
+    'ThreadPoolExecutor'
+    """
+    workers = max_workers if max_workers is not None else (os.cpu_count() or 1)
+    if backend == "c" or (backend == "auto" and native.load() is not None):
+        return ThreadPoolExecutor(max_workers=workers)
+    from concurrent.futures import ProcessPoolExecutor  # here: multiprocessing would cost every start-up
+
+    return ProcessPoolExecutor(max_workers=workers)
 
 
 def _gather(executor: Executor, chunks: list[list[ClosedLoopRun]], task: tuple[Any, ...]) -> list[Any]:

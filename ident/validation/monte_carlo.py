@@ -21,7 +21,7 @@ from __future__ import annotations
 import math
 import os
 from collections.abc import Callable, Sequence
-from concurrent.futures import FIRST_COMPLETED, Executor, Future, ThreadPoolExecutor, wait
+from concurrent.futures import FIRST_COMPLETED, Executor, Future, wait
 from contextlib import nullcontext
 from dataclasses import dataclass, field, replace
 from pathlib import Path
@@ -36,7 +36,7 @@ from ident.kernels import native
 from ident.modelfile import ModelFile, Uncertainty, element_names, parameter_uncertainty, read_model
 from ident.models.plant import AxisPlant
 from ident.models.registry import model_from_parameters
-from ident.simulation.batch import ClosedLoopRun, SampleBuffers, simulate_batch, structure_key
+from ident.simulation.batch import ClosedLoopRun, SampleBuffers, default_pool, simulate_batch, structure_key
 from ident.simulation.engine import ClosedLoopResponse
 from ident.units import render_unit
 from ident.validation.build import estimate_memory, memory_bound
@@ -518,10 +518,14 @@ def run_monte_carlo(
 
     Raises
     ------
+    InputError
+        A ``plants_per_task`` that is not an int >= 1.
     FitError
         When a run's closed loop diverges on every plant.
     """
-    per_task = max(1, min(int(plants_per_task), plants_per_batch(len(scenario.reference.t), draws.n)))
+    if isinstance(plants_per_task, bool) or not isinstance(plants_per_task, (int, np.integer)) or plants_per_task < 1:
+        raise InputError(f"The 'plants_per_task' parameter must be an int >= 1. Got {plants_per_task!r} instead.")
+    per_task = min(int(plants_per_task), plants_per_batch(len(scenario.reference.t), draws.n))
     # The filter's memory and the compiled loop's sample buffers serve task after task (fresh memory
     # costs a page fault a page): lent to one task at a time in threads; a process' copy starts empty.
     reduce, buffers = PlantMetrics(scenario, work=Workspaces()), SampleBuffers()
@@ -546,7 +550,7 @@ def run_monte_carlo(
     # Tasks in flight at most: a batch's worth (plants_per_batch: what a cluster's executor holds
     # serialised stays bounded), and enough to keep every worker busy.
     in_flight = max(2 * (os.cpu_count() or 1), -(-plants_per_batch(len(scenario.reference.t), draws.n) // per_task))
-    pool = executor if executor is not None else _default_pool()
+    pool = executor if executor is not None else default_pool()
     found: list[list[Sequence[float]]] = [[] for _ in tasks]
     running: dict[Future, int] = {}
     total, done = draws.n * len(specs), 0
@@ -593,12 +597,3 @@ def _collect(running: dict[Future, int], found: list[list[Sequence[float]]], lab
         if progress:
             progress(done + count, total, labels[k])
     return count
-
-
-def _default_pool() -> Executor:
-    """The pool of :func:`run_monte_carlo` without an executor (that of :func:`simulate_batch`)."""
-    if native.load() is not None:
-        return ThreadPoolExecutor(max_workers=os.cpu_count() or 1)
-    from concurrent.futures import ProcessPoolExecutor  # here: multiprocessing would cost every start-up
-
-    return ProcessPoolExecutor(max_workers=os.cpu_count() or 1)

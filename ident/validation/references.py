@@ -78,8 +78,10 @@ def _sine_side(theta: NDArray[np.float64], ramp: int, radius: float, omega: floa
 
     ``sine_done`` is set once ``theta`` is read: the cosine side may then write over it.
     """
-    s = np.sin(theta)
-    sine_done.set()
+    try:
+        s = np.sin(theta)
+    finally:
+        sine_done.set()  # also on an error, which sine_side.result() then raises: no wait forever
     s_ramp = s[:ramp].copy()
     ay = np.empty_like(s)
     np.multiply(s[ramp:], omega * omega, out=ay[ramp:])
