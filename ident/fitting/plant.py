@@ -459,13 +459,18 @@ class PlantFitResult:
         FitError
             A result without :attr:`model_frf` (not made by :func:`fit_plant`).
         """
-        from ident.plotting import axes_figure, new_figure
+        from ident.plotting import axes_figure, inch_margins, new_figure
         u = unit_system(self.axis)
         if self.model_frf is None:
             raise FitError("this plant fit result carries no fitted FRF to draw (make it with fit_plant)")
         frf = self.frf
-        fig, grid = (new_figure(3, 1, size=(8, 8), sharex=True, height_ratios=[3, 2, 1]) if ax is None
-                     else axes_figure(ax))
+        size = (8.0, 8.0)
+        # Fixed margins (no constrained layout measuring every text twice): the labels are
+        # known, the tick labels short (powers of ten, angles, 0-1), the legend inside.
+        fig, grid = (new_figure(3, 1, size=size, sharex=True, height_ratios=[3, 2, 1],
+                                margins=inch_margins(size, 3, 1, left=0.95, right=0.2, bottom=0.55, top=0.4,
+                                                     hgap=0.2))
+                     if ax is None else axes_figure(ax))
         axes = list(grid[:, 0])
         f = frf.frequency
         used = self.fitted

@@ -15,7 +15,7 @@ from numpy.typing import NDArray
 
 from ident.fitting.gms.prediction import nrmse
 from ident.fitting.gms.record import FrictionRecord
-from ident.plotting import axes_figure, new_figure
+from ident.plotting import axes_figure, inch_margins, new_figure, plot_columns
 from ident.units import unit_system
 
 if TYPE_CHECKING:  # pragma: no cover
@@ -95,7 +95,8 @@ def plot_residuals(record: FrictionRecord, predictions: Mapping[str, NDArray[np.
     """
     ax = axes_figure(ax, size=(7.0, 4.5))[1][0, 0]
     for label, F in predictions.items():
-        ax.plot(record.time, F - record.friction, lw=0.6, label=label)
+        # Through the extremes of each pixel column: every spike kept, a few thousand points a line.
+        plot_columns(ax, record.time, F - record.friction, lw=0.6, label=label)
     ax.set(xlabel="time [s]", ylabel=f"simulated - measured [{unit_system(record.axis).force}]")
     ax.legend(fontsize=7)
     return ax
@@ -115,7 +116,11 @@ def plot_gms_fit(fit: GMSFit) -> Figure:
     """
     from ident.fitting.virgin import plot_virgin_curve
 
-    fig, axes = new_figure(2, 3, size=(17.0, 9.5))
+    size = (17.0, 9.5)
+    # Fixed margins (no constrained layout measuring every text twice): titles and labels
+    # are known, tick labels short, the legends inside the axes.
+    fig, axes = new_figure(2, 3, size=size, margins=inch_margins(size, 2, 3, left=0.8, right=0.2, bottom=0.6,
+                                                                 top=0.35, wgap=0.9, hgap=0.85))
     plot_virgin_curve(fit.pooled, fit.knots, ax=axes[0, 0], model=fit.refinement.model if fit.refinement else None,
                       raw=fit.raw_estimates, units=unit_system(fit.axis))
     axes[0, 0].set_title("virgin curve: Masing estimates, knots fit, refined")

@@ -12,7 +12,7 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from ident.errors import FitError
-from ident.plotting import new_figure
+from ident.plotting import inch_margins, new_figure
 
 if TYPE_CHECKING:  # pragma: no cover
     from ident.fitting.static.result import StaticFitResult
@@ -69,7 +69,12 @@ def plot_static_fit(result: StaticFitResult, ax: Any = None) -> Any:
         ax.set_title(title)
         ax.legend()
         return ax.figure
-    fig, axes = new_figure(2, 2, size=(10, 7), sharex="col", height_ratios=[3, 1.3])
+    size = (10.0, 7.0)
+    # Fixed margins (the constrained layout would measure every text twice before drawing):
+    # the labels are fixed, tick labels at most about seven characters, the legends inside.
+    fig, axes = new_figure(2, 2, size=size, sharex="col", height_ratios=[3, 1.3],
+                           margins=inch_margins(size, 2, 2, left=0.9, right=0.2, bottom=0.6, top=0.65, wgap=1.0,
+                                                hgap=0.25))
     for col, (side, name) in enumerate(((curves.positive, "v > 0"), (curves.negative, "v < 0 (magnitudes)"))):
         top, bottom = axes[0, col], axes[1, col]
         sign = side.sign
