@@ -105,6 +105,30 @@ def inch_margins(size: tuple[float, float], nrows: int, ncols: int, left: float 
             "wspace": wgap / axes_w, "hspace": hgap / axes_h}
 
 
+def pin_titles(axes: Any) -> None:
+    """Keep each Axes' centre title at its default place above the Axes, unmeasured.
+
+    matplotlib otherwise measures every tick label of an Axes on each draw, to lift a title
+    above labels on the top side (a third of drawing a grid of small plots); the figures
+    here have their tick labels at the bottom, so the title stays where it is drawn anyway.
+    Titles set later are measured again. Call it after the titles are set.
+
+    Parameters
+    ----------
+    axes : Axes or array of Axes
+
+    Examples
+    --------
+    >>> fig, axes = new_figure(1, 2)
+    >>> _ = axes[0, 0].set_title("left"); pin_titles(axes)
+    >>> axes[0, 0].get_title(), axes[0, 0].title.get_position()
+    ('left', (0.5, 1.0))
+    """
+    for ax in np.asarray(axes, dtype=object).flat:
+        if ax.get_title():
+            ax.set_title(ax.get_title(), y=1.0)
+
+
 def axes_figure(ax: Any, nrows: int = 1, ncols: int = 1, size: tuple[float, float] = (9.0, 5.0)) -> tuple[Figure, Any]:
     """``(figure, axes array)`` of a given Axes (or sequence of Axes), or of a new figure when ``ax`` is None.
 

@@ -18,7 +18,7 @@ import threading
 from collections.abc import Callable, Sequence
 from typing import TYPE_CHECKING, Any
 
-from ident.plotting import inch_margins, new_figure, plot_columns
+from ident.plotting import inch_margins, new_figure, pin_titles, plot_columns
 
 if TYPE_CHECKING:  # pragma: no cover
     from matplotlib.figure import Figure
@@ -295,4 +295,5 @@ def plot_experiments(experiments: Sequence[Experiment]) -> Figure:
             plot_columns(bottom, d.time, d.friction, lw=0.8, label="true friction")
         bottom.set(xlabel="time [s]", ylabel="force [N]")
         bottom.legend(loc="best", fontsize=8)
+    pin_titles(axes)
     return fig

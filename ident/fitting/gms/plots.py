@@ -15,7 +15,7 @@ from numpy.typing import NDArray
 
 from ident.fitting.gms.prediction import nrmse
 from ident.fitting.gms.record import FrictionRecord
-from ident.plotting import axes_figure, inch_margins, new_figure, plot_columns
+from ident.plotting import axes_figure, inch_margins, new_figure, pin_titles, plot_columns
 from ident.units import unit_system
 
 if TYPE_CHECKING:  # pragma: no cover
@@ -144,4 +144,5 @@ def plot_gms_fit(fit: GMSFit) -> Figure:
     else:
         axes[1, 1].set_axis_off()
         axes[1, 2].set_axis_off()
+    pin_titles(axes)
     return fig

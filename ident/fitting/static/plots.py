@@ -12,7 +12,7 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from ident.errors import FitError
-from ident.plotting import inch_margins, new_figure
+from ident.plotting import inch_margins, new_figure, pin_titles
 
 if TYPE_CHECKING:  # pragma: no cover
     from ident.fitting.static.result import StaticFitResult
@@ -101,5 +101,6 @@ def plot_static_fit(result: StaticFitResult, ax: Any = None) -> Any:
         bottom.set_ylabel("residual [N]")
         bottom.set_xlabel("|velocity| [m/s]")
         top.legend(fontsize=8)
+    pin_titles(axes)
     fig.suptitle(title)
     return fig
