@@ -67,7 +67,7 @@ def main() -> None:
             import pstats
 
             profile = cProfile.Profile()
-            profile.runcall(lambda: figures.png_bytes(build(), pipeline.DPI))  # type: ignore[operator]
+            profile.runcall(lambda b=build: figures.png_bytes(b(), pipeline.DPI))  # type: ignore[misc, operator]
             pstats.Stats(profile).sort_stats("cumulative").print_stats(25)
         if args.png is not None:
             args.png.mkdir(parents=True, exist_ok=True)
