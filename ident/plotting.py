@@ -105,6 +105,32 @@ def inch_margins(size: tuple[float, float], nrows: int, ncols: int, left: float 
             "wspace": wgap / axes_w, "hspace": hgap / axes_h}
 
 
+LOG_MINOR_SUBS = (2.0, 5.0)
+"""Minor ticks (and minor grid lines) of a log axis, per decade [-]: 2 and 5 times each power of ten."""
+
+
+def log_scale(ax: Any, axis: Literal["x", "y"] = "x") -> None:
+    """Put an Axes' ``axis`` on a log scale with minor ticks at 2 and 5 of each decade.
+
+    matplotlib's default minor ticks are 2, 3, ..., 9 of each decade, each a tick object
+    with its lines and (empty) label laid out on every draw: most of the cost of drawing
+    a small log-axis figure. Two a decade still mark the decade's halves for a minor grid.
+
+    Examples
+    --------
+    >>> fig, axes = new_figure()
+    >>> ax = axes[0, 0]; _ = ax.plot([1e-4, 1e-1], [1.0, 2.0]); log_scale(ax)
+    >>> ax.get_xscale(), [round(float(t), 5) for t in ax.xaxis.get_minorticklocs() if 1e-3 < t < 1e-2]
+    ('log', [0.002, 0.005])
+    """
+    from matplotlib.ticker import LogLocator, NullFormatter
+
+    target = ax.xaxis if axis == "x" else ax.yaxis
+    (ax.set_xscale if axis == "x" else ax.set_yscale)("log")
+    target.set_minor_locator(LogLocator(subs=LOG_MINOR_SUBS))
+    target.set_minor_formatter(NullFormatter())
+
+
 def pin_titles(axes: Any) -> None:
     """Keep each Axes' centre title at its default place above the Axes, unmeasured.
 

@@ -459,7 +459,7 @@ class PlantFitResult:
         FitError
             A result without :attr:`model_frf` (not made by :func:`fit_plant`).
         """
-        from ident.plotting import axes_figure, inch_margins, new_figure
+        from ident.plotting import axes_figure, inch_margins, log_scale, new_figure
         u = unit_system(self.axis)
         if self.model_frf is None:
             raise FitError("this plant fit result carries no fitted FRF to draw (make it with fit_plant)")
@@ -497,7 +497,9 @@ class PlantFitResult:
         axes[2].set_ylabel("coherence")
         axes[2].set_xlabel("frequency [Hz]")
         for a in axes:
+            log_scale(a, "x")
             a.grid(True, which="both", alpha=0.3)
+        log_scale(axes[0], "y")
         fig.suptitle("plant FRF: torque to angle" if self.axis == "rotary" else "plant FRF: force to position")
         return fig
 

@@ -12,7 +12,7 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from ident.errors import FitError
-from ident.plotting import inch_margins, new_figure, pin_titles
+from ident.plotting import inch_margins, log_scale, new_figure, pin_titles
 
 if TYPE_CHECKING:  # pragma: no cover
     from ident.fitting.static.result import StaticFitResult
@@ -94,7 +94,7 @@ def plot_static_fit(result: StaticFitResult, ax: Any = None) -> Any:
                                 color="C0")
         bottom.axhline(0.0, color="k", lw=0.8)
         for a in (top, bottom):
-            a.set_xscale("log")
+            log_scale(a, "x")
             a.grid(True, which="both", alpha=0.3)
         top.set_title(name)
         top.set_ylabel("|friction| [N]")
