@@ -5,6 +5,7 @@ every figure's build function, then times each build and its PNG ``repeat`` time
 CPU and wall time kept). ``--png DIR`` writes the PNGs to look at.
 
     PYTHONPATH=. OPENBLAS_NUM_THREADS=1 python benchmarks/bench_figures.py [--repeat 3] [--png DIR]
+    PYTHONPATH=. OPENBLAS_NUM_THREADS=1 python benchmarks/bench_figures.py --children
 """
 
 from __future__ import annotations
@@ -37,12 +38,31 @@ def demo_builds() -> tuple[dict[str, object], float]:
     return builds, demo
 
 
+def children() -> None:
+    """One ``run_demo(background=True)``: wall time, CPU of this process and of the children it waited for."""
+    import resource
+
+    from ident import pipeline
+
+    w0 = time.perf_counter()
+    with tempfile.TemporaryDirectory() as tmp:
+        pipeline.run_demo(Path(tmp) / "D", seed=0, background=True)
+    me, kids = resource.getrusage(resource.RUSAGE_SELF), resource.getrusage(resource.RUSAGE_CHILDREN)
+    print(f"wall {time.perf_counter() - w0:5.2f} s  parent user {me.ru_utime:5.2f} sys {me.ru_stime:4.2f} s  "
+          f"children user {kids.ru_utime:5.2f} sys {kids.ru_stime:4.2f} s  load {os.getloadavg()[0]:.2f}")
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--repeat", type=int, default=3)
     parser.add_argument("--png", type=Path, default=None)
     parser.add_argument("--profile", default=None, help="print the cProfile of this figure's build and PNG")
+    parser.add_argument("--children", action="store_true",
+                        help="only run the demo (figures in child processes); print the parent and children CPU")
     args = parser.parse_args()
+    if args.children:
+        children()
+        return
 
     from ident import pipeline
     from ident.report import figures
@@ -68,7 +88,7 @@ def main() -> None:
 
             profile = cProfile.Profile()
             profile.runcall(lambda b=build: figures.png_bytes(b(), pipeline.DPI))  # type: ignore[misc, operator]
-            pstats.Stats(profile).sort_stats("cumulative").print_stats(25)
+            pstats.Stats(profile).sort_stats(os.environ.get("SORT", "cumulative")).print_stats(25)
         if args.png is not None:
             args.png.mkdir(parents=True, exist_ok=True)
             (args.png / (name.replace("/", "-"))).with_suffix(".png").write_bytes(png)
