@@ -18,7 +18,7 @@ import threading
 from collections.abc import Callable, Sequence
 from typing import TYPE_CHECKING, Any
 
-from ident.plotting import inch_margins, new_figure, pin_titles, plot_columns
+from ident.plotting import inch_margins, new_figure, plot_columns
 
 if TYPE_CHECKING:  # pragma: no cover
     from matplotlib.figure import Figure
@@ -277,6 +277,8 @@ def plot_experiments(experiments: Sequence[Experiment]) -> Figure:
     Every line is drawn through the extremes of each pixel column (:func:`~ident.plotting.plot_columns`):
     the look of every sample, each force spike kept, at a few thousand points a line.
     """
+    from ident.plotting import pin_titles
+
     size = (5.0 * len(experiments), 6.0)
     # Fixed margins: the texts are short and known (titles, one axis label each side).
     fig, axes = new_figure(2, len(experiments), size=size,
