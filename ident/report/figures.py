@@ -121,6 +121,8 @@ def plot_experiments(experiments: Sequence[Experiment]) -> Figure:
     Every line is drawn through the extremes of each pixel column (:func:`~ident.plotting.plot_columns`):
     the look of every sample, each force spike kept, at a few thousand points a line.
     """
+    from ident.plotting import pin_titles
+
     size = (5.0 * len(experiments), 6.0)
     # Fixed margins: the texts are short and known (titles, one axis label each side).
     fig, axes = new_figure(2, len(experiments), size=size,
@@ -139,4 +141,5 @@ def plot_experiments(experiments: Sequence[Experiment]) -> Figure:
             plot_columns(bottom, d.time, d.friction, lw=0.8, label="true friction")
         bottom.set(xlabel="time [s]", ylabel="force [N]")
         bottom.legend(loc="best", fontsize=8)
+    pin_titles(axes)
     return fig
