@@ -389,6 +389,10 @@ def test_figure_draws_the_stored_predictions(seed_fits) -> None:
     assert np.array_equal(refined, fit.model.simulate_displacement(fit.record.time, fit.record.position).force)
     fig = fit.plot()
     assert len(fig.axes) == 6
+    from test_plotting_figures import assert_texts_fit  # the fixed margins hold the texts
+
+    fig.canvas.draw()
+    assert_texts_fit(fig)
     drawn = fig.axes[2].lines[1].get_ydata()  # stage 2 hysteresis: measured, then the refined loop
     shown = np.isfinite(drawn)
     assert shown.sum() > 100 and np.array_equal(drawn[shown], refined[shown])
