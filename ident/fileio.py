@@ -387,11 +387,16 @@ class BackgroundContents:
         for name in names:
             if name in self._jobs or name in self._done or name in self._failed or names.count(name) > 1:
                 raise ValueError(f"content {name!r} submitted twice")
-        # Forking while other threads run may copy a lock one of them holds: then make it here.
-        if self._context is None or threading.active_count() > 1:
+        # Forking while other threads run may copy a lock one of them holds: then make it here,
+        # as when no child can be started.
+        if self._context is None or threading.active_count() > 1 or not self._fork(names, produce):
             self._order += names
             self._make_here(names, produce)
-            return
+
+    def _fork(self, names: tuple[str, ...], produce: Callable[[], Sequence[bytes]]) -> bool:
+        """Start the child that makes ``names``; False when none can be started (no memory or
+        process left), for the caller to make them itself, with signals no longer blocked."""
+        assert self._context is not None
         if self._prepare is not None:
             prepare, self._prepare = self._prepare, None
             prepare()
@@ -408,11 +413,9 @@ class BackgroundContents:
             child = self._context.Process(target=_produce_in_child, args=(produce, out), daemon=True)
             try:
                 child.start()
-            except OSError:  # no memory or process left for a child: make it here instead
+            except OSError:
                 out.close()
-                self._order += names
-                self._make_here(names, produce)
-                return
+                return False
             # Registered while signals are blocked: an interrupt waiting for them finds the
             # child known, and close() ends it.
             job = (names, produce, child, out)
@@ -425,6 +428,7 @@ class BackgroundContents:
             raise
         finally:
             signal.pthread_sigmask(signal.SIG_SETMASK, previous)
+        return True
 
     def make_here(self, name: str, produce: Callable[[], bytes]) -> None:
         """Make ``produce()`` in the caller now, kept under ``name`` as a child's content would be
