@@ -277,9 +277,13 @@ def _unshared_references() -> int:
     return release_like(owned.pop(0))
 
 
+_UNSHARED_REFERENCES = _unshared_references()
+""":func:`_unshared_references` of this interpreter, measured once."""
+
+
 def _release(spare: dict[tuple[int, int], list[NDArray[np.float64]]], buffer: NDArray[np.float64]) -> None:
     """Keep ``buffer`` for the next scenario unless something still refers to it (a view the reduce kept)."""
-    if sys.getrefcount(buffer) <= _unshared_references():
+    if sys.getrefcount(buffer) <= _UNSHARED_REFERENCES:
         spare.setdefault(buffer.shape, []).append(buffer)
 
 
