@@ -954,54 +954,55 @@ int ident_loop(int fk, const double *fp, double *fs, int ck, const double *cp, d
 
 /* ---- same-structure runs in data-parallel lanes (ident_simulate_many's hot case) ---- */
 
-/* VEC_W runs of one structure (GMS or a static map, PID or SMC with one law, the same sub-steps,
- * length and GMS element count; no loop properties, repetitive controller or observer) stepped
- * as the lanes of AVX vectors: IEEE +, -, *, / give the same bits in a vector lane as alone (no
+/* VEC_W (or VEC_WIDE) runs of one structure (GMS or a static map, PID or SMC with one law, the same
+ * sub-steps, length and GMS element count; no loop properties, repetitive controller or observer)
+ * stepped as the lanes of AVX vectors: IEEE +, -, *, / give the same bits in a vector lane as alone (no
  * fused multiply-add: -ffp-contract=off), the branches of the scalar code become selects of both
  * sides' values, and exp/pow are the scalar calls per lane where a lane needs them. So each lane
  * computes exactly the numbers of its run alone. Sample 0 (the controllers' first-sample set-up)
- * runs on the scalar path. x86-64 with AVX2 only (checked at run time); elsewhere the scalar loops. */
+ * runs on the scalar path. The one chain of a sub-step is latency-bound, so eight lanes in 512-bit
+ * vectors step about twice the runs of four in the same time where the core has full-width AVX-512
+ * units. x86-64 with AVX2 (four lanes) and AVX-512F and DQ (eight) only, checked at run time;
+ * elsewhere the scalar loops. */
 #if defined(__GNUC__) && defined(__x86_64__) && !defined(IDENT_NO_VECTOR_LANES)
 #define IDENT_VECTOR_LANES 1
 #include <immintrin.h>
 
-#define VEC_W 4
+#define VEC_W 4    /* lanes of the AVX2 loop (256-bit vectors) */
+#define VEC_WIDE 8 /* lanes of the AVX-512 loop (512-bit vectors), where the CPU has AVX-512F and DQ */
 #define VEC_MAX_ELEMENTS 16
 #define VEC_BLOCK 64 /* samples whose inputs are packed lane by lane at a time */
-#define VEC_TARGET __attribute__((target("avx2")))
-typedef double vd_t __attribute__((vector_size(VEC_W * sizeof(double))));
-typedef int64_t vm_t __attribute__((vector_size(VEC_W * sizeof(double))));
+typedef double vd4_t __attribute__((vector_size(4 * sizeof(double))));
+typedef int64_t vm4_t __attribute__((vector_size(4 * sizeof(double))));
+typedef double vd8_t __attribute__((vector_size(8 * sizeof(double))));
+typedef int64_t vm8_t __attribute__((vector_size(8 * sizeof(double))));
 
-/* a where m, else b (m from a comparison: all bits set or none) */
-#define VSEL(m, a, b) ((vd_t)_mm256_blendv_pd((__m256d)(b), (__m256d)(a), (__m256d)(m)))
-#define VMASK(m) _mm256_movemask_pd((__m256d)(m))
-#define VFLOOR(a) ((vd_t)_mm256_floor_pd((__m256d)(a)))
+/* The vector section below is written once for vectors vd_t of VW lanes (masks vm_t) and instantiated
+ * for each width: VW, vd_t, vm_t, VEC_TARGET and the three width-specific operations are defined before
+ * each instance, and its functions are named with the width (vec_loop4, vec_loop8: the macros below). */
+#define VCAT_(a, b) a##b
+#define VCAT(a, b) VCAT_(a, b)
+#define VFN(name) VCAT(name, VW)
+#define vrow VFN(vrow)
+#define vbits VFN(vbits)
+#define vec_stribeck_exp VFN(vec_stribeck_exp)
+#define vec_decay VFN(vec_decay)
+#define vec_loop VFN(vec_loop)
+#define vec_simulate VFN(vec_simulate)
+/* VSEL(m, a, b): a where m, else b (m from a comparison: all bits set or none); VMASK: the lanes of m as
+ * bits; VFLOOR: floor per lane. */
 #define VABS(a) ((vd_t)((vm_t)(a) & ~((vm_t){0} + INT64_MIN)))
 #define VCLAMP(u, lim) VSEL((u) > (lim), (lim), VSEL((u) < -(lim), -(lim), (u)))
-
-VEC_TARGET static inline vd_t vrow(const double *a)
-{
-    vd_t r;
-    memcpy(&r, a, sizeof r);
-    return r;
-}
-
-/* The mask of the lanes whose bit is set. */
-VEC_TARGET static inline vm_t vbits(int bits)
-{
-    int64_t m[VEC_W];
-    for (int l = 0; l < VEC_W; l++) {
-        m[l] = -(int64_t)(bits >> l & 1);
-    }
-    vm_t r;
-    memcpy(&r, m, sizeof r);
-    return r;
-}
+/* Input q of sample k0 + b of a block in vec_loop. */
+#define VIN(q) (packed[q] ? in[b][q] : shared[q] ? (vd_t){0.0} + shared[q][k0 + b] : zero)
 
 /* Whether the lanes qualify for the vector loop (see above). */
 static int vec_lanes_ok(const lane_t *lanes, int count)
 {
-    if (count != VEC_W || !__builtin_cpu_supports("avx2")) {
+    if ((count != VEC_W && count != VEC_WIDE) || !__builtin_cpu_supports("avx2")) {
+        return 0;
+    }
+    if (count == VEC_WIDE && !(__builtin_cpu_supports("avx512f") && __builtin_cpu_supports("avx512dq"))) {
         return 0;
     }
     const ident_run_t *a0 = &lanes[0].a;
@@ -1025,285 +1026,339 @@ static int vec_lanes_ok(const lane_t *lanes, int count)
     return 1;
 }
 
-/* e of the Stribeck level per lane (stribeck_level: exp(-(|v| / v_s)^delta), 0 where the level
- * is F_c exactly), the scalar calls for the lanes in mask `need`. */
-VEC_TARGET static vd_t vec_stribeck_exp(vd_t v, int need, const model_t *m)
-{
-    double e[VEC_W] = {0.0};
-    for (int l = 0; l < VEC_W; l++) {
-        if (need >> l & 1) {
-            const double *p = m[l].p;
-            e[l] = v[l] > 0.0 ? exp(-stribeck_power(v[l] / p[2], p[3])) : exp(-stribeck_power(-v[l] / p[7], p[8]));
-        }
-    }
-    return vrow(e);
+#define VEC_SECTION                                                                                                  \
+VEC_TARGET static inline vd_t vrow(const double *a)                                                                  \
+{                                                                                                                    \
+    vd_t r;                                                                                                          \
+    memcpy(&r, a, sizeof r);                                                                                         \
+    return r;                                                                                                        \
+}                                                                                                                    \
+                                                                                                                     \
+/* The mask of the lanes whose bit is set. */                                                                        \
+VEC_TARGET static inline vm_t vbits(int bits)                                                                        \
+{                                                                                                                    \
+    int64_t m[VW];                                                                                                   \
+    for (int l = 0; l < VW; l++) {                                                                                   \
+        m[l] = -(int64_t)(bits >> l & 1);                                                                            \
+    }                                                                                                                \
+    vm_t r;                                                                                                          \
+    memcpy(&r, m, sizeof r);                                                                                         \
+    return r;                                                                                                        \
+}                                                                                                                    \
+                                                                                                                     \
+/* e of the Stribeck level per lane (stribeck_level: exp(-(|v| / v_s)^delta), 0 where the level                      \
+ * is F_c exactly), the scalar calls for the lanes in mask `need`. */                                                \
+VEC_TARGET static vd_t vec_stribeck_exp(vd_t v, int need, const model_t *m)                                          \
+{                                                                                                                    \
+    double e[VW] = {0.0};                                                                                            \
+    for (int l = 0; l < VW; l++) {                                                                                   \
+        if (need >> l & 1) {                                                                                         \
+            const double *p = m[l].p;                                                                                \
+            e[l] = v[l] > 0.0 ? exp(-stribeck_power(v[l] / p[2], p[3])) : exp(-stribeck_power(-v[l] / p[7], p[8]));  \
+        }                                                                                                            \
+    }                                                                                                                \
+    return vrow(e);                                                                                                  \
+}                                                                                                                    \
+                                                                                                                     \
+/* The GMS relaxation factors exp(-C dt / |s|) of the lanes in mask `need` (gms_decay). */                           \
+VEC_TARGET static vd_t vec_decay(vd_t old, vd_t cdt, vd_t s, int need)                                               \
+{                                                                                                                    \
+    double e[VW];                                                                                                    \
+    memcpy(e, &old, sizeof e);                                                                                       \
+    for (int l = 0; l < VW; l++) {                                                                                   \
+        if (need >> l & 1) {                                                                                         \
+            e[l] = exp(cdt[l] / fabs(s[l]));                                                                         \
+        }                                                                                                            \
+    }                                                                                                                \
+    return vrow(e);                                                                                                  \
+}                                                                                                                    \
+                                                                                                                     \
+/* The vector loop; ne is the GMS element count (0: a static map), a constant in the common cases so that            \
+ * the elements' vectors live in registers. */                                                                       \
+VEC_TARGET static inline __attribute__((always_inline)) int vec_loop(lane_t *lanes, model_t *models, const int ne)   \
+{                                                                                                                    \
+    enum { W = VW };                                                                                                 \
+    const ident_run_t *a0 = &lanes[0].a;                                                                             \
+    const int ck = a0->ck, substeps = a0->substeps, gms = ne > 0;                                                    \
+    const int64_t n = a0->n;                                                                                         \
+    const double law = ck == SMC ? a0->cp[0] : 0.0;                                                                  \
+    /* Sample 0 on the scalar path: the controllers' first-sample set-up. */                                         \
+    for (int l = 0; l < W; l++) {                                                                                    \
+        lane_control(&lanes[l], 0);                                                                                  \
+        lane_plant(&lanes[l], &models[l], 0);                                                                        \
+    }                                                                                                                \
+    /* Per lane: the Stribeck constants (F_c+, F_s+ - F_c+, F_c-, F_s- - F_c-, the viscous slopes, the               \
+     * exact-level speeds), the plant's and the force limit, then the plant's state. */                              \
+    double row_[16][W];                                                                                              \
+    for (int l = 0; l < W; l++) {                                                                                    \
+        const lane_t *L = &lanes[l];                                                                                 \
+        const double *p = L->a.fp;                                                                                   \
+        const double row[16] = {p[0], p[1] - p[0], p[5], p[6] - p[5], p[4], p[9], models[l].v_pos, models[l].v_neg,  \
+                                L->h, L->inv_m, L->a.damping, L->a.u_max, L->a.quantum, L->x, L->v, L->F};           \
+        for (int i = 0; i < 16; i++) {                                                                               \
+            row_[i][l] = row[i];                                                                                     \
+        }                                                                                                            \
+    }                                                                                                                \
+    const vd_t p0 = vrow(row_[0]), dpos = vrow(row_[1]), p5 = vrow(row_[2]), dneg = vrow(row_[3]),                   \
+               p4 = vrow(row_[4]), p9 = vrow(row_[5]), v_pos = vrow(row_[6]), v_neg = vrow(row_[7]);                 \
+    const vd_t h = vrow(row_[8]), inv_m = vrow(row_[9]), damping = vrow(row_[10]), u_max = vrow(row_[11]),           \
+               quantum = vrow(row_[12]);                                                                             \
+    vd_t x = vrow(row_[13]), v = vrow(row_[14]), F = vrow(row_[15]);                                                 \
+    /* Controller constants and state. PID: c = [kp, ki Ts, kd, tf, u_max, Ts / tt, m_ff, d_ff], den = tf + Ts,      \
+     * s = cs[0..2]; SMC: c = [lam, K, width, mass, damping, tf, u_max], den = tf + Ts, s = cs[0..1]. */             \
+    double c[8][W], cden[W], cst[3][W];                                                                              \
+    for (int l = 0; l < W; l++) {                                                                                    \
+        const double *p = lanes[l].a.cp, *cs = lanes[l].a.cs, Ts = lanes[l].a.Ts;                                    \
+        if (ck == PID) {                                                                                             \
+            const double row[8] = {p[0], p[1] * Ts, p[2], p[3], p[4], Ts / p[5], p[6], p[7]};                        \
+            for (int i = 0; i < 8; i++) {                                                                            \
+                c[i][l] = row[i];                                                                                    \
+            }                                                                                                        \
+            cden[l] = p[3] + Ts;                                                                                     \
+            cst[2][l] = cs[2];                                                                                       \
+        } else {                                                                                                     \
+            const double row[8] = {p[1], p[2], p[3], p[4], p[5], p[6], p[7], 0.0};                                   \
+            for (int i = 0; i < 8; i++) {                                                                            \
+                c[i][l] = row[i];                                                                                    \
+            }                                                                                                        \
+            cden[l] = p[6] + Ts;                                                                                     \
+            cst[2][l] = 0.0;                                                                                         \
+        }                                                                                                            \
+        cst[0][l] = cs[0];                                                                                           \
+        cst[1][l] = cs[1];                                                                                           \
+    }                                                                                                                \
+    const vd_t c0 = vrow(c[0]), c1 = vrow(c[1]), c2 = vrow(c[2]), c3 = vrow(c[3]), c4 = vrow(c[4]), c5 = vrow(c[5]), \
+               c6 = vrow(c[6]), c7 = vrow(c[7]), den = vrow(cden);                                                   \
+    vd_t s0 = vrow(cst[0]), s1 = vrow(cst[1]), s2 = vrow(cst[2]);                                                    \
+    /* GMS constants and state; the relaxation factor cached per lane with its (s, dt), as gms_decay. */             \
+    vd_t ka[VEC_MAX_ELEMENTS], kw[VEC_MAX_ELEMENTS], Fi[VEC_MAX_ELEMENTS], fl[VEC_MAX_ELEMENTS];                     \
+    double g[4][VEC_MAX_ELEMENTS][W], dir_[W], cdt_[W], ds_[W], dd_[W], dc_[W];                                      \
+    for (int l = 0; l < W; l++) {                                                                                    \
+        ds_[l] = models[l].decay_s, dd_[l] = models[l].decay_dt, dc_[l] = models[l].decay;                           \
+        dir_[l] = 0.0, cdt_[l] = 0.0;                                                                                \
+        if (gms) {                                                                                                   \
+            const double *p = lanes[l].a.fp, *st = lanes[l].a.fs;                                                    \
+            dir_[l] = st[0];                                                                                         \
+            cdt_[l] = -p[10] * lanes[l].h; /* -C dt of gms_decay, the same product */                                \
+            for (int i = 0; i < ne; i++) {                                                                           \
+                g[0][i][l] = p[12 + i], g[1][i][l] = p[12 + ne + i], g[2][i][l] = st[1 + i];                         \
+                g[3][i][l] = st[1 + ne + i];                                                                         \
+            }                                                                                                        \
+        }                                                                                                            \
+    }                                                                                                                \
+    for (int i = 0; i < ne; i++) {                                                                                   \
+        ka[i] = vrow(g[0][i]), kw[i] = vrow(g[1][i]), Fi[i] = vrow(g[2][i]), fl[i] = vrow(g[3][i]);                  \
+    }                                                                                                                \
+    vd_t dir = vrow(dir_), dec_s = vrow(ds_), dec_dt = vrow(dd_), dec = vrow(dc_);                                   \
+    const vd_t cdt = vrow(cdt_);                                                                                     \
+    int noisy = 0, quant = 0;                                                                                        \
+    for (int l = 0; l < W; l++) {                                                                                    \
+        noisy |= lanes[l].a.y_noise ? 1 << l : 0;                                                                    \
+        quant |= lanes[l].a.quantum > 0.0 ? 1 << l : 0;                                                              \
+    }                                                                                                                \
+    const vm_t noisy_m = vbits(noisy), quant_m = vbits(quant);                                                       \
+    const vd_t one = (vd_t){0.0} + 1.0, zero = (vd_t){0.0};                                                          \
+    /* Inputs r, v_ref, a_ref, u_ff, f_ext, noise: none given (zeros, as the scalar path's 0.0), one array           \
+     * of all lanes (a sweep's reference: loaded once), or packed lane by lane for a block of samples. */            \
+    const double *shared[6];                                                                                         \
+    int packed[6];                                                                                                   \
+    for (int q = 0; q < 6; q++) {                                                                                    \
+        const double *first = NULL;                                                                                  \
+        int same = 1, given = 0;                                                                                     \
+        for (int l = 0; l < W; l++) {                                                                                \
+            const ident_run_t *a = &lanes[l].a;                                                                      \
+            const double *src[6] = {a->r, a->v_ref, a->a_ref, a->u_ff, a->f_ext, a->y_noise};                        \
+            first = l == 0 ? src[q] : first;                                                                         \
+            same &= src[q] == first;                                                                                 \
+            given |= src[q] != NULL;                                                                                 \
+        }                                                                                                            \
+        shared[q] = same ? first : NULL;                                                                             \
+        packed[q] = given && !same;                                                                                  \
+    }                                                                                                                \
+    vd_t in[VEC_BLOCK][6];                                                                                           \
+    /* Outputs of a block, lane by lane: x, y, v, u, F. */                                                           \
+    vd_t out[VEC_BLOCK][5];                                                                                          \
+    for (int64_t k0 = 1; k0 < n; k0 += VEC_BLOCK) {                                                                  \
+        const int nb = (int)(n - k0 < VEC_BLOCK ? n - k0 : VEC_BLOCK);                                               \
+        for (int l = 0; l < W; l++) {                                                                                \
+            const ident_run_t *a = &lanes[l].a;                                                                      \
+            const double *src[6] = {a->r, a->v_ref, a->a_ref, a->u_ff, a->f_ext, a->y_noise};                        \
+            for (int q = 0; q < 6; q++) {                                                                            \
+                if (packed[q]) {                                                                                     \
+                    for (int b = 0; b < nb; b++) {                                                                   \
+                        in[b][q][l] = src[q] ? src[q][k0 + b] : 0.0;                                                 \
+                    }                                                                                                \
+                }                                                                                                    \
+            }                                                                                                        \
+        }                                                                                                            \
+        for (int b = 0; b < nb; b++) {                                                                               \
+            const vd_t r = VIN(0), vref = VIN(1), aref = VIN(2), uff = VIN(3), fext = VIN(4);                        \
+            vd_t y = x;                                                                                              \
+            if (noisy) {                                                                                             \
+                y = VSEL(noisy_m, x + VIN(5), x);                                                                    \
+            }                                                                                                        \
+            if (quant) {                                                                                             \
+                const vd_t t = VFLOOR(y / quantum + 0.5);                                                            \
+                y = VSEL(quant_m, quantum * t, y);                                                                   \
+            }                                                                                                        \
+            vd_t u;                                                                                                  \
+            if (ck == PID) {                                                                                         \
+                const vd_t e = r - y;                                                                                \
+                const vd_t D = (c3 * s1 + c2 * (e - s2)) / den;                                                      \
+                const vd_t uu = uff + c6 * aref + c7 * vref + c0 * e + s0 + D;                                       \
+                const vd_t u_sat = VCLAMP(uu, c4);                                                                   \
+                s0 += c1 * e + c5 * (u_sat - uu);                                                                    \
+                s1 = D;                                                                                              \
+                s2 = e;                                                                                              \
+                u = u_sat;                                                                                           \
+            } else {                                                                                                 \
+                const vd_t v_hat = (c5 * s1 + (y - s0)) / den;                                                       \
+                s0 = y;                                                                                              \
+                s1 = v_hat;                                                                                          \
+                const vd_t e = r - y;                                                                                \
+                const vd_t de = vref - v_hat;                                                                        \
+                const vd_t sv = c0 * e + de;                                                                         \
+                vd_t sw;                                                                                             \
+                if (law == 0.0) {                                                                                    \
+                    sw = VSEL(sv > 0.0, one, VSEL(sv < 0.0, -one, zero));                                            \
+                } else if (law == 1.0) {                                                                             \
+                    sw = sv / (VABS(sv) + c2);                                                                       \
+                } else {                                                                                             \
+                    sw = sv / c2;                                                                                    \
+                    sw = VSEL(sw > 1.0, one, VSEL(sw < -1.0, -one, sw));                                             \
+                }                                                                                                    \
+                const vd_t uu = c3 * (aref + c0 * de) + c4 * vref + uff + c1 * sw;                                   \
+                u = VCLAMP(uu, c6);                                                                                  \
+            }                                                                                                        \
+            u = VCLAMP(u, u_max);                                                                                    \
+            out[b][0] = x, out[b][1] = y, out[b][2] = v, out[b][3] = u, out[b][4] = F;                               \
+            const vd_t force = u + fext;                                                                             \
+            for (int j = 0; j < substeps; j++) {                                                                     \
+                v += h * (force - damping * v - F) * inv_m;                                                          \
+                x += h * v;                                                                                          \
+                const vm_t pos = v > 0.0, neg = v < 0.0;                                                             \
+                const int need = VMASK((pos & ~(v > v_pos)) | (neg & ~(-v > v_neg)));                                \
+                const vd_t ex = need ? vec_stribeck_exp(v, need, models) : zero;                                     \
+                const vd_t s = VSEL(pos, p0 + dpos * ex, VSEL(neg, -(p5 + dneg * ex), zero));                        \
+                const vd_t visc = VSEL(v >= 0.0, p4 * v, p9 * v);                                                    \
+                if (!gms) {                                                                                          \
+                    F = s + visc;                                                                                    \
+                    continue;                                                                                        \
+                }                                                                                                    \
+                const vm_t moving = v != 0.0;                                                                        \
+                const vd_t d = VSEL(pos, one, -one);                                                                 \
+                const vm_t rev = moving & (d != dir);                                                                \
+                dir = VSEL(moving, d, dir);                                                                          \
+                vm_t slip = (vm_t){0};                                                                               \
+                vm_t stick[VEC_MAX_ELEMENTS];                                                                        \
+                vd_t target[VEC_MAX_ELEMENTS];                                                                       \
+_Pragma("GCC unroll 4")                                                                                              \
+                for (int i = 0; i < ne; i++) {                                                                       \
+                    fl[i] = VSEL(rev, zero, fl[i]);                                                                  \
+                    target[i] = kw[i] * s;                                                                           \
+                    stick[i] = (fl[i] == 0.0) & (d * Fi[i] < d * target[i]);                                         \
+                    slip |= ~stick[i];                                                                               \
+                }                                                                                                    \
+                const int renew = VMASK(slip & moving & ((s != dec_s) | (h != dec_dt)));                             \
+                if (renew) {                                                                                         \
+                    const vm_t rm = vbits(renew);                                                                    \
+                    dec = vec_decay(dec, cdt, s, renew);                                                             \
+                    dec_s = VSEL(rm, s, dec_s);                                                                      \
+                    dec_dt = VSEL(rm, h, dec_dt);                                                                    \
+                }                                                                                                    \
+                vd_t total = zero;                                                                                   \
+_Pragma("GCC unroll 4")                                                                                              \
+                for (int i = 0; i < ne; i++) {                                                                       \
+                    const vd_t Fo = Fi[i];                                                                           \
+                    const vd_t Fs = Fo + ka[i] * v * h;                                                              \
+                    const vm_t reach = d * Fs >= d * target[i];                                                      \
+                    const vd_t Fn = VSEL(stick[i], VSEL(reach, target[i], Fs), target[i] + (Fo - target[i]) * dec);  \
+                    const vd_t fn = VSEL(stick[i], VSEL(reach, one, zero), one);                                     \
+                    Fi[i] = VSEL(moving, Fn, Fo);                                                                    \
+                    fl[i] = VSEL(moving, fn, fl[i]);                                                                 \
+                    total += Fi[i];                                                                                  \
+                }                                                                                                    \
+                F = VSEL(moving, total + visc, total);                                                               \
+            }                                                                                                        \
+        }                                                                                                            \
+        /* The block's outputs to each run's rows (4 x 4 transposes in registers were not faster). */                \
+        for (int l = 0; l < W; l++) {                                                                                \
+            const ident_run_t *a = &lanes[l].a;                                                                      \
+            double *dst[5] = {a->out_x, a->out_y, a->out_v, a->out_u, a->out_f};                                     \
+            for (int q = 0; q < 5; q++) {                                                                            \
+                if (dst[q]) {                                                                                        \
+                    for (int b = 0; b < nb; b++) {                                                                   \
+                        dst[q][k0 + b] = out[b][q][l];                                                               \
+                    }                                                                                                \
+                }                                                                                                    \
+            }                                                                                                        \
+        }                                                                                                            \
+    }                                                                                                                \
+    for (int l = 0; l < W; l++) {                                                                                    \
+        double *cs = lanes[l].a.cs;                                                                                  \
+        cs[0] = s0[l], cs[1] = s1[l];                                                                                \
+        if (ck == PID) {                                                                                             \
+            cs[2] = s2[l];                                                                                           \
+        }                                                                                                            \
+        if (gms) {                                                                                                   \
+            double *st = lanes[l].a.fs;                                                                              \
+            st[0] = dir[l];                                                                                          \
+            for (int i = 0; i < ne; i++) {                                                                           \
+                st[1 + i] = Fi[i][l];                                                                                \
+                st[1 + ne + i] = fl[i][l];                                                                           \
+            }                                                                                                        \
+        }                                                                                                            \
+    }                                                                                                                \
+    return 0;                                                                                                        \
+}                                                                                                                    \
+                                                                                                                     \
+VEC_TARGET static int vec_simulate(lane_t *lanes, model_t *models)                                                   \
+{                                                                                                                    \
+    const int ne = lanes[0].a.fk == GMS ? (int)lanes[0].a.fp[11] : 0;                                                \
+    switch (ne) {                                                                                                    \
+    case 0:                                                                                                          \
+        return vec_loop(lanes, models, 0);                                                                           \
+    case 4:                                                                                                          \
+        return vec_loop(lanes, models, 4);                                                                           \
+    default:                                                                                                         \
+        return vec_loop(lanes, models, ne);                                                                          \
+    }                                                                                                                \
 }
 
-/* The GMS relaxation factors exp(-C dt / |s|) of the lanes in mask `need` (gms_decay). */
-VEC_TARGET static vd_t vec_decay(vd_t old, vd_t cdt, vd_t s, int need)
-{
-    double e[VEC_W];
-    memcpy(e, &old, sizeof e);
-    for (int l = 0; l < VEC_W; l++) {
-        if (need >> l & 1) {
-            e[l] = exp(cdt[l] / fabs(s[l]));
-        }
-    }
-    return vrow(e);
-}
+/* Four lanes in 256-bit vectors (AVX2). */
+#define VW 4
+#define vd_t vd4_t
+#define vm_t vm4_t
+#define VEC_TARGET __attribute__((target("avx2")))
+#define VSEL(m, a, b) ((vd_t)_mm256_blendv_pd((__m256d)(b), (__m256d)(a), (__m256d)(m)))
+#define VMASK(m) _mm256_movemask_pd((__m256d)(m))
+#define VFLOOR(a) ((vd_t)_mm256_floor_pd((__m256d)(a)))
+VEC_SECTION
+#undef VW
+#undef vd_t
+#undef vm_t
+#undef VEC_TARGET
+#undef VSEL
+#undef VMASK
+#undef VFLOOR
 
-/* The vector loop; ne is the GMS element count (0: a static map), a constant in the common cases so that
- * the elements' vectors live in registers. */
-VEC_TARGET static inline __attribute__((always_inline)) int vec_loop(lane_t *lanes, model_t *models, const int ne)
-{
-    enum { W = VEC_W };
-    const ident_run_t *a0 = &lanes[0].a;
-    const int ck = a0->ck, substeps = a0->substeps, gms = ne > 0;
-    const int64_t n = a0->n;
-    const double law = ck == SMC ? a0->cp[0] : 0.0;
-    /* Sample 0 on the scalar path: the controllers' first-sample set-up. */
-    for (int l = 0; l < W; l++) {
-        lane_control(&lanes[l], 0);
-        lane_plant(&lanes[l], &models[l], 0);
-    }
-    /* Per lane: the Stribeck constants (F_c+, F_s+ - F_c+, F_c-, F_s- - F_c-, the viscous slopes, the
-     * exact-level speeds), the plant's and the force limit, then the plant's state. */
-    double row_[16][W];
-    for (int l = 0; l < W; l++) {
-        const lane_t *L = &lanes[l];
-        const double *p = L->a.fp;
-        const double row[16] = {p[0], p[1] - p[0], p[5], p[6] - p[5], p[4], p[9], models[l].v_pos, models[l].v_neg,
-                                L->h, L->inv_m, L->a.damping, L->a.u_max, L->a.quantum, L->x, L->v, L->F};
-        for (int i = 0; i < 16; i++) {
-            row_[i][l] = row[i];
-        }
-    }
-    const vd_t p0 = vrow(row_[0]), dpos = vrow(row_[1]), p5 = vrow(row_[2]), dneg = vrow(row_[3]),
-               p4 = vrow(row_[4]), p9 = vrow(row_[5]), v_pos = vrow(row_[6]), v_neg = vrow(row_[7]);
-    const vd_t h = vrow(row_[8]), inv_m = vrow(row_[9]), damping = vrow(row_[10]), u_max = vrow(row_[11]),
-               quantum = vrow(row_[12]);
-    vd_t x = vrow(row_[13]), v = vrow(row_[14]), F = vrow(row_[15]);
-    /* Controller constants and state. PID: c = [kp, ki Ts, kd, tf, u_max, Ts / tt, m_ff, d_ff], den = tf + Ts,
-     * s = cs[0..2]; SMC: c = [lam, K, width, mass, damping, tf, u_max], den = tf + Ts, s = cs[0..1]. */
-    double c[8][W], cden[W], cst[3][W];
-    for (int l = 0; l < W; l++) {
-        const double *p = lanes[l].a.cp, *cs = lanes[l].a.cs, Ts = lanes[l].a.Ts;
-        if (ck == PID) {
-            const double row[8] = {p[0], p[1] * Ts, p[2], p[3], p[4], Ts / p[5], p[6], p[7]};
-            for (int i = 0; i < 8; i++) {
-                c[i][l] = row[i];
-            }
-            cden[l] = p[3] + Ts;
-            cst[2][l] = cs[2];
-        } else {
-            const double row[8] = {p[1], p[2], p[3], p[4], p[5], p[6], p[7], 0.0};
-            for (int i = 0; i < 8; i++) {
-                c[i][l] = row[i];
-            }
-            cden[l] = p[6] + Ts;
-            cst[2][l] = 0.0;
-        }
-        cst[0][l] = cs[0];
-        cst[1][l] = cs[1];
-    }
-    const vd_t c0 = vrow(c[0]), c1 = vrow(c[1]), c2 = vrow(c[2]), c3 = vrow(c[3]), c4 = vrow(c[4]), c5 = vrow(c[5]),
-               c6 = vrow(c[6]), c7 = vrow(c[7]), den = vrow(cden);
-    vd_t s0 = vrow(cst[0]), s1 = vrow(cst[1]), s2 = vrow(cst[2]);
-    /* GMS constants and state; the relaxation factor cached per lane with its (s, dt), as gms_decay. */
-    vd_t ka[VEC_MAX_ELEMENTS], kw[VEC_MAX_ELEMENTS], Fi[VEC_MAX_ELEMENTS], fl[VEC_MAX_ELEMENTS];
-    double g[4][VEC_MAX_ELEMENTS][W], dir_[W], cdt_[W], ds_[W], dd_[W], dc_[W];
-    for (int l = 0; l < W; l++) {
-        ds_[l] = models[l].decay_s, dd_[l] = models[l].decay_dt, dc_[l] = models[l].decay;
-        dir_[l] = 0.0, cdt_[l] = 0.0;
-        if (gms) {
-            const double *p = lanes[l].a.fp, *st = lanes[l].a.fs;
-            dir_[l] = st[0];
-            cdt_[l] = -p[10] * lanes[l].h; /* -C dt of gms_decay, the same product */
-            for (int i = 0; i < ne; i++) {
-                g[0][i][l] = p[12 + i], g[1][i][l] = p[12 + ne + i], g[2][i][l] = st[1 + i];
-                g[3][i][l] = st[1 + ne + i];
-            }
-        }
-    }
-    for (int i = 0; i < ne; i++) {
-        ka[i] = vrow(g[0][i]), kw[i] = vrow(g[1][i]), Fi[i] = vrow(g[2][i]), fl[i] = vrow(g[3][i]);
-    }
-    vd_t dir = vrow(dir_), dec_s = vrow(ds_), dec_dt = vrow(dd_), dec = vrow(dc_);
-    const vd_t cdt = vrow(cdt_);
-    int noisy = 0, quant = 0;
-    for (int l = 0; l < W; l++) {
-        noisy |= lanes[l].a.y_noise ? 1 << l : 0;
-        quant |= lanes[l].a.quantum > 0.0 ? 1 << l : 0;
-    }
-    const vm_t noisy_m = vbits(noisy), quant_m = vbits(quant);
-    const vd_t one = (vd_t){0.0} + 1.0, zero = (vd_t){0.0};
-    /* Inputs r, v_ref, a_ref, u_ff, f_ext, noise: none given (zeros, as the scalar path's 0.0), one array
-     * of all lanes (a sweep's reference: loaded once), or packed lane by lane for a block of samples. */
-    const double *shared[6];
-    int packed[6];
-    for (int q = 0; q < 6; q++) {
-        const double *first = NULL;
-        int same = 1, given = 0;
-        for (int l = 0; l < W; l++) {
-            const ident_run_t *a = &lanes[l].a;
-            const double *src[6] = {a->r, a->v_ref, a->a_ref, a->u_ff, a->f_ext, a->y_noise};
-            first = l == 0 ? src[q] : first;
-            same &= src[q] == first;
-            given |= src[q] != NULL;
-        }
-        shared[q] = same ? first : NULL;
-        packed[q] = given && !same;
-    }
-    vd_t in[VEC_BLOCK][6];
-    /* Outputs of a block, lane by lane: x, y, v, u, F. */
-    vd_t out[VEC_BLOCK][5];
-    for (int64_t k0 = 1; k0 < n; k0 += VEC_BLOCK) {
-        const int nb = (int)(n - k0 < VEC_BLOCK ? n - k0 : VEC_BLOCK);
-        for (int l = 0; l < W; l++) {
-            const ident_run_t *a = &lanes[l].a;
-            const double *src[6] = {a->r, a->v_ref, a->a_ref, a->u_ff, a->f_ext, a->y_noise};
-            for (int q = 0; q < 6; q++) {
-                if (packed[q]) {
-                    for (int b = 0; b < nb; b++) {
-                        in[b][q][l] = src[q] ? src[q][k0 + b] : 0.0;
-                    }
-                }
-            }
-        }
-        for (int b = 0; b < nb; b++) {
-#define VIN(q) (packed[q] ? in[b][q] : shared[q] ? (vd_t){0.0} + shared[q][k0 + b] : zero)
-            const vd_t r = VIN(0), vref = VIN(1), aref = VIN(2), uff = VIN(3), fext = VIN(4);
-            vd_t y = x;
-            if (noisy) {
-                y = VSEL(noisy_m, x + VIN(5), x);
-            }
-            if (quant) {
-                const vd_t t = VFLOOR(y / quantum + 0.5);
-                y = VSEL(quant_m, quantum * t, y);
-            }
-            vd_t u;
-            if (ck == PID) {
-                const vd_t e = r - y;
-                const vd_t D = (c3 * s1 + c2 * (e - s2)) / den;
-                const vd_t uu = uff + c6 * aref + c7 * vref + c0 * e + s0 + D;
-                const vd_t u_sat = VCLAMP(uu, c4);
-                s0 += c1 * e + c5 * (u_sat - uu);
-                s1 = D;
-                s2 = e;
-                u = u_sat;
-            } else {
-                const vd_t v_hat = (c5 * s1 + (y - s0)) / den;
-                s0 = y;
-                s1 = v_hat;
-                const vd_t e = r - y;
-                const vd_t de = vref - v_hat;
-                const vd_t sv = c0 * e + de;
-                vd_t sw;
-                if (law == 0.0) {
-                    sw = VSEL(sv > 0.0, one, VSEL(sv < 0.0, -one, zero));
-                } else if (law == 1.0) {
-                    sw = sv / (VABS(sv) + c2);
-                } else {
-                    sw = sv / c2;
-                    sw = VSEL(sw > 1.0, one, VSEL(sw < -1.0, -one, sw));
-                }
-                const vd_t uu = c3 * (aref + c0 * de) + c4 * vref + uff + c1 * sw;
-                u = VCLAMP(uu, c6);
-            }
-            u = VCLAMP(u, u_max);
-            out[b][0] = x, out[b][1] = y, out[b][2] = v, out[b][3] = u, out[b][4] = F;
-            const vd_t force = u + fext;
-            for (int j = 0; j < substeps; j++) {
-                v += h * (force - damping * v - F) * inv_m;
-                x += h * v;
-                const vm_t pos = v > 0.0, neg = v < 0.0;
-                const int need = VMASK((pos & ~(v > v_pos)) | (neg & ~(-v > v_neg)));
-                const vd_t ex = need ? vec_stribeck_exp(v, need, models) : zero;
-                const vd_t s = VSEL(pos, p0 + dpos * ex, VSEL(neg, -(p5 + dneg * ex), zero));
-                const vd_t visc = VSEL(v >= 0.0, p4 * v, p9 * v);
-                if (!gms) {
-                    F = s + visc;
-                    continue;
-                }
-                const vm_t moving = v != 0.0;
-                const vd_t d = VSEL(pos, one, -one);
-                const vm_t rev = moving & (d != dir);
-                dir = VSEL(moving, d, dir);
-                vm_t slip = (vm_t){0};
-                vm_t stick[VEC_MAX_ELEMENTS];
-                vd_t target[VEC_MAX_ELEMENTS];
-#pragma GCC unroll 4
-                for (int i = 0; i < ne; i++) {
-                    fl[i] = VSEL(rev, zero, fl[i]);
-                    target[i] = kw[i] * s;
-                    stick[i] = (fl[i] == 0.0) & (d * Fi[i] < d * target[i]);
-                    slip |= ~stick[i];
-                }
-                const int renew = VMASK(slip & moving & ((s != dec_s) | (h != dec_dt)));
-                if (renew) {
-                    const vm_t rm = vbits(renew);
-                    dec = vec_decay(dec, cdt, s, renew);
-                    dec_s = VSEL(rm, s, dec_s);
-                    dec_dt = VSEL(rm, h, dec_dt);
-                }
-                vd_t total = zero;
-#pragma GCC unroll 4
-                for (int i = 0; i < ne; i++) {
-                    const vd_t Fo = Fi[i];
-                    const vd_t Fs = Fo + ka[i] * v * h;
-                    const vm_t reach = d * Fs >= d * target[i];
-                    const vd_t Fn = VSEL(stick[i], VSEL(reach, target[i], Fs), target[i] + (Fo - target[i]) * dec);
-                    const vd_t fn = VSEL(stick[i], VSEL(reach, one, zero), one);
-                    Fi[i] = VSEL(moving, Fn, Fo);
-                    fl[i] = VSEL(moving, fn, fl[i]);
-                    total += Fi[i];
-                }
-                F = VSEL(moving, total + visc, total);
-            }
-        }
-        /* The block's outputs to each run's rows (4 x 4 transposes in registers were not faster). */
-        for (int l = 0; l < W; l++) {
-            const ident_run_t *a = &lanes[l].a;
-            double *dst[5] = {a->out_x, a->out_y, a->out_v, a->out_u, a->out_f};
-            for (int q = 0; q < 5; q++) {
-                if (dst[q]) {
-                    for (int b = 0; b < nb; b++) {
-                        dst[q][k0 + b] = out[b][q][l];
-                    }
-                }
-            }
-        }
-    }
-    for (int l = 0; l < W; l++) {
-        double *cs = lanes[l].a.cs;
-        cs[0] = s0[l], cs[1] = s1[l];
-        if (ck == PID) {
-            cs[2] = s2[l];
-        }
-        if (gms) {
-            double *st = lanes[l].a.fs;
-            st[0] = dir[l];
-            for (int i = 0; i < ne; i++) {
-                st[1 + i] = Fi[i][l];
-                st[1 + ne + i] = fl[i][l];
-            }
-        }
-    }
-    return 0;
-}
-
-VEC_TARGET static int vec_simulate(lane_t *lanes, model_t *models)
-{
-    const int ne = lanes[0].a.fk == GMS ? (int)lanes[0].a.fp[11] : 0;
-    switch (ne) {
-    case 0:
-        return vec_loop(lanes, models, 0);
-    case 4:
-        return vec_loop(lanes, models, 4);
-    default:
-        return vec_loop(lanes, models, ne);
-    }
-}
+/* Eight lanes in 512-bit vectors (AVX-512F and DQ): the same chain of operations as four lanes, so
+ * about twice the runs per unit of time where the core executes 512-bit operations at full width. */
+#define VW 8
+#define vd_t vd8_t
+#define vm_t vm8_t
+#define VEC_TARGET __attribute__((target("avx2,avx512f,avx512dq")))
+#define VSEL(m, a, b) ((vd_t)_mm512_mask_blend_pd(_mm512_movepi64_mask((__m512i)(m)), (__m512d)(b), (__m512d)(a)))
+#define VMASK(m) ((int)_mm512_movepi64_mask((__m512i)(m)))
+#define VFLOOR(a) ((vd_t)_mm512_roundscale_pd((__m512d)(a), _MM_FROUND_TO_NEG_INF | _MM_FROUND_NO_EXC))
+VEC_SECTION
+#undef VW
+#undef vd_t
+#undef vm_t
+#undef VEC_TARGET
+#undef VSEL
+#undef VMASK
+#undef VFLOOR
 #endif
 
 /* Runs of one structure ident_simulate_many steps as vector lanes on this machine (0: none). */
@@ -1316,8 +1371,22 @@ int ident_vector_lanes(void)
 #endif
 }
 
-/* ident_simulate of count independent runs stepped together: each VEC_W consecutive runs of one
- * structure as vector lanes (vec_simulate), the others in pairs, one sample of each in turn, so that
+/* Runs of one structure ident_simulate_many steps as the lanes of one wider vector loop on this machine
+ * (8 with AVX-512F and DQ; 0: none): passing that many such runs together steps them at once. */
+int ident_wide_lanes(void)
+{
+#ifdef IDENT_VECTOR_LANES
+    return __builtin_cpu_supports("avx2") && __builtin_cpu_supports("avx512f") && __builtin_cpu_supports("avx512dq")
+               ? VEC_WIDE
+               : 0;
+#else
+    return 0;
+#endif
+}
+
+/* ident_simulate of count independent runs stepped together: each VEC_WIDE consecutive runs of one
+ * structure as the lanes of one 512-bit vector loop where the CPU has AVX-512 (ident_wide_lanes), else
+ * each VEC_W as 256-bit lanes (vec_simulate4, ident_vector_lanes), the others in pairs, one sample of each in turn, so that
  * the core overlaps their serial chains (controller -> plant -> friction -> next sample). runs[i] holds the arguments of run i (its out_* and per_substep ignored, exact
  * 0 as in ident_simulate), outs[i] its buffer: the rows of its outputs mask in the order
  * t, x, y, v, u, f (IDENT_OUT_ALL: the IDENT_MANY_ROWS rows; the others are not stored), of n
@@ -1386,13 +1455,19 @@ int ident_simulate_many(int count, const ident_run_t *runs, double *const *outs)
         b.exact = 0;
         lane_start(&lanes[i], &models[i], &b);
     }
-    /* Quads of runs of one structure in vector lanes; the others in pairs of local lanes, whose
-     * states live in registers, the last one alone. */
+    /* Eights (with AVX-512) and quads of runs of one structure in vector lanes; the others in pairs of
+     * local lanes, whose states live in registers, the last one alone. */
     int vector_runs = 0;
     for (int i = 0; i < count;) {
 #ifdef IDENT_VECTOR_LANES
+        if (count - i >= VEC_WIDE && vec_lanes_ok(lanes + i, VEC_WIDE)) {
+            vec_simulate8(lanes + i, models + i);
+            i += VEC_WIDE;
+            vector_runs += VEC_WIDE;
+            continue;
+        }
         if (count - i >= VEC_W && vec_lanes_ok(lanes + i, VEC_W)) {
-            vec_simulate(lanes + i, models + i);
+            vec_simulate4(lanes + i, models + i);
             i += VEC_W;
             vector_runs += VEC_W;
             continue;

@@ -1,0 +1,101 @@
+"""Eight runs of one structure as the lanes of one 512-bit vector loop (AVX-512): each run's numbers
+are exactly those of it alone, for every friction structure and controller law of the vector lanes."""
+
+from __future__ import annotations
+
+from dataclasses import fields, replace
+
+import numpy as np
+import pytest
+
+from ident.control import PIDController, SMCController
+from ident.kernels import native
+from ident.models import GMS, AsymmetricStribeck, AxisPlant, Stribeck
+from ident.models.dynamic import kernel_of
+from ident.simulation.batch import ClosedLoopRun
+from ident.simulation.engine import ClosedLoopResponse, observer_kernel, simulate_interleaved
+
+LIB = native.load()
+WIDE = 0 if LIB is None else int(LIB.cdll.ident_wide_lanes())
+needs_wide = pytest.mark.skipif(WIDE == 0, reason="no 8-lane vector loop on this machine (AVX-512F and DQ)")
+TS = 1e-4
+
+
+def reference(n: int, amplitude: float, hz: float) -> np.ndarray:
+    """A sine of ``n`` samples at 10 kHz [m]: reversals, sticking, sliding."""
+    return amplitude * np.sin(2 * np.pi * hz * np.arange(n) * TS)
+
+
+def structures() -> dict[str, object]:
+    """GMS of 4 elements (its own code) and of other counts, Stribeck exponents 2, 1 and fitted
+    ones (pow), static maps, symmetric and not."""
+    asymmetric = AsymmetricStribeck(Stribeck(F_c=18.0, F_s=26.0, v_s=1.5e-3, delta=1.7),
+                                    Stribeck(F_c=22.0, F_s=24.0, v_s=2.5e-3, delta=2.3, sigma_2=40.0))
+    return {"gms": GMS(), "gms-pow": GMS(static=Stribeck(delta=2.37)), "gms-2": GMS(k=(2e6, 4e5), alpha=(0.7, 0.3)),
+            "gms-7": GMS(k=tuple(1e7 / 2**i for i in range(7)), alpha=(7, 6, 5, 4, 3, 2, 1), static=asymmetric),
+            "static": Stribeck(), "static-1": Stribeck(delta=1.0), "static-pow": asymmetric}
+
+
+def laws(mass: float) -> dict[str, object]:
+    return {"pid": PIDController.from_bandwidth(mass, 30.0), "smc": SMCController("smc", mass=mass),
+            "smc-pseudo": SMCController("smc-pseudo", mass=mass), "smc-sat": SMCController("smc-sat", mass=mass)}
+
+
+def eight(friction: object, controller: object, substeps: int, n: int = 2000) -> list[ClosedLoopRun]:
+    """Eight runs of one structure that differ in gains, mass, damping, reference (the lanes reverse,
+    stick and slip at different samples), noise, quantisation, feedforward, external force and start
+    position; the first three share one reference array."""
+    rng = np.random.default_rng(5)
+    shared = reference(n, 3e-3, 3.0)
+    runs = []
+    for lane in range(8):
+        plant = AxisPlant(mass=20.0 + 2 * lane, friction=friction, damping=1.5 * lane)
+        r = shared if lane < 3 else reference(n, 1e-3 * (1 + lane % 4), 1.0 + 0.6 * lane)
+        extra: dict[str, object] = {}
+        if lane % 4 == 1:
+            extra = {"position_noise": rng.normal(0, 2e-9, n), "encoder_resolution": 5e-9}
+        elif lane % 4 == 2:
+            extra = {"feedforward_force": 15.0 * np.tanh(np.gradient(r, TS) / 1e-3),
+                     "external_force": rng.normal(0, 0.5, n), "x0": float(r[0])}
+        elif lane == 7:
+            extra = {"encoder_resolution": 1e-8, "x0": 1e-4}
+        gain = replace(controller, K=controller.K * (1 + 0.15 * lane)) if isinstance(controller, SMCController) \
+            else replace(controller, kp=controller.kp * (1 + 0.15 * lane))
+        runs.append(ClosedLoopRun(plant, gain, r, TS, substeps=substeps, **extra))
+    return runs
+
+
+@needs_wide
+@pytest.mark.parametrize("friction", list(structures()))
+def test_eight_wide_lanes_are_bit_identical_to_each_run_alone(friction: str) -> None:
+    for controller in laws(20.0).values():
+        for substeps in (1, 2):
+            runs = eight(structures()[friction], controller, substeps)
+            calls = [{f.name: getattr(run, f.name) for f in fields(run)} for run in runs]
+            for ours, run in zip(simulate_interleaved(calls, "c"), runs):
+                theirs = run.run("c")
+                for name in (f.name for f in fields(ClosedLoopResponse)):
+                    assert np.array_equal(getattr(ours, name), getattr(theirs, name)), (friction, controller, name)
+
+
+@needs_wide
+def test_eight_runs_take_the_wide_loop_only_all_of_one_structure() -> None:
+    # Eight of one structure: the wide loop (eight vector runs); one other switching law among them
+    # (lane 5): the first four as a quad of 256-bit lanes, the rest on the scalar loops; every run's
+    # numbers those of it alone.
+    plant = AxisPlant(friction=GMS())
+    fk, fp, fs = kernel_of(plant.friction)
+    ob, obs = observer_kernel(plant.mass, 0.0, 0.0)
+
+    def call(K: float, law: str = "smc-pseudo") -> list:
+        ck, cp, cs = SMCController(law, K=K).kernel()
+        return [fk, fp, list(fs), ck, cp, list(cs), ob, list(obs), plant.mass, plant.damping, plant.force_limit,
+                TS, 1, reference(2500, 2e-3, 2.0 + K / 40), None, None, None, None, None, 0.0, 0.0]
+
+    for odd, expected in ((None, 8), (5, 4)):
+        laws_ = ["smc" if i == odd else "smc-pseudo" for i in range(8)]
+        counted: list[int] = []
+        outs = LIB.simulate_many([call(20.0 + 5 * i, law) for i, law in enumerate(laws_)], vector_runs=counted)
+        assert counted == [expected]
+        for i, (out, law) in enumerate(zip(outs, laws_)):
+            assert np.array_equal(out, LIB.simulate_many([call(20.0 + 5 * i, law)])[0])
