@@ -4,8 +4,9 @@ Run: ``PYTHONPATH=. python benchmarks/bench_kernel_step.py [--runs N] [--repeat 
 
 The C loops of ``simulate_many`` on prepared calls and preallocated buffers (no Python work
 inside the timing), GMS N = 4 with the SMC (ideal sign; a gain sweep of ``--runs`` runs, 10 kHz,
-one sub-step, the x axis of the circle test, see ``calls_of``): four runs at a time as vector lanes
-(where the CPU has AVX2) and each run alone (the scalar single-axis loop), once with the
+one sub-step, the x axis of the circle test, see ``calls_of``): four runs a call (the AVX2 vector
+lanes), eight a call (one 512-bit vector loop where the CPU has AVX-512, else two quads) and each run
+alone (the scalar single-axis loop), once with the
 Stribeck exponent delta = 2 (the square) and once with a fitted delta = 2.0021 (``pow``), all
 six output rows stored (as bench_engine's C loops) and, with delta = 2, only the position and
 the motor force (the rows the Monte Carlo keeps).
@@ -94,7 +95,7 @@ def other_library(source_file: Path) -> native.KernelLibrary:
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--runs", type=int, default=32, help="runs of the gain sweep (a multiple of 4)")
+    parser.add_argument("--runs", type=int, default=32, help="runs of the gain sweep (a multiple of 8)")
     parser.add_argument("--repeat", type=int, default=7, help="rounds; best and median CPU time")
     parser.add_argument("--seconds", type=float, default=5.0, help="simulated time of each run [s]")
     parser.add_argument("--against", type=Path, help="another tree's ident/kernels/ckernel.c, timed alternately")
@@ -123,8 +124,10 @@ def main() -> None:
         for case, fn in cases.items():
             for name, lib in libs.items():
                 times[case, name].append(fn(lib))
+    wide = int(libs["this"].cdll.ident_wide_lanes()) if hasattr(libs["this"].cdll, "ident_wide_lanes") else 0
     print(f"load average {', '.join(f'{x:.2f}' for x in os.getloadavg())}; vector lanes: "
-          f"{libs['this'].vector_lanes()}; GMS N=4, SMC; CPU ns per axis-step, best / median of {args.repeat}")
+          f"{libs['this'].vector_lanes()} (wide: {wide}); GMS N=4, SMC; CPU ns per axis-step, best / median of "
+          f"{args.repeat}")
     for case in cases:
         row = "  ".join(f"{name} {min(times[case, name]):6.2f} / {statistics.median(times[case, name]):6.2f}"
                         for name in libs)
