@@ -180,3 +180,53 @@ def test_bad_filter_designs_and_segments_are_refused() -> None:
     for nperseg in (1, 101):
         with pytest.raises(ValueError, match="segment length"):
             cross_spectral_density(x, x, 100.0, nperseg)
+
+
+def scipy_recursion(sos: np.ndarray, x: np.ndarray, pad: int) -> np.ndarray:
+    """scipy.signal.sosfiltfilt's steps with our start states (odd extension, sosfilt forwards and backwards)."""
+    from ident.data.filters import _steady_state
+
+    zi = _steady_state(sos).reshape(-1, 2)
+    ext = np.concatenate([2 * x[:1] - x[pad:0:-1], x, 2 * x[-1:] - x[-2:-pad - 2:-1]]) if pad else x
+    y = signal.sosfilt(sos, ext, zi=zi * ext[0])[0]
+    y = signal.sosfilt(sos, y[::-1], zi=zi * y[-1])[0][::-1]
+    return y[pad:len(y) - pad]
+
+
+@pytest.mark.parametrize("sos", [butter_lowpass_sos(4, 0.02), butter_lowpass_sos(3, 0.3), butter_lowpass_sos(1, 0.1),
+                                 cheby1_lowpass_sos(8, 0.05, 0.08), butter_lowpass_sos(11, 0.4)],
+                         ids=["butter4", "butter3", "butter1", "cheby8", "butter11"])
+def test_the_compiled_recursion_is_scipys_sosfilt_bit_for_bit(sos: np.ndarray) -> None:
+    # 1 to 9 rows (whole and partial groups of vector lanes), pads from none to the longest allowed.
+    from ident.data.filters import Workspace, compiled_recursion, sos_filtfilt
+
+    if compiled_recursion() is None:
+        pytest.skip("no compiled kernel")
+    work = Workspace()
+    rng = np.random.default_rng(7)
+    for rows, n, pad in [(1, 2000, 300), (2, 5001, 1000), (3, 40, 39), (4, 777, 0), (5, 1000, 27), (9, 300, 100)]:
+        x = walk(n, int(rng.integers(1000)), rows) + 1e-3 * np.sign(rng.normal(size=(rows, n)))
+        ours = sos_filtfilt(sos, list(x), pad, work, compiled=True)
+        np.testing.assert_array_equal(ours, np.stack([scipy_recursion(sos, row, pad) for row in x]))
+        close(ours, sos_filtfilt(sos, x, pad), 1e-9)  # the blocks, to rounding
+        close(ours, signal.sosfiltfilt(sos, x, padlen=pad), 1e-9)  # scipy's own start states, to rounding
+
+
+def test_the_compiled_recursion_refuses_bad_arguments() -> None:
+    from ident.data.filters import compiled_recursion, sos_filtfilt
+
+    lib = compiled_recursion()
+    if lib is None:
+        pytest.skip("no compiled kernel")
+    sos = butter_lowpass_sos(4, 0.1)
+    with pytest.raises(ValueError, match="one length"):
+        sos_filtfilt(sos, [np.zeros(100), np.zeros(99)], 10, compiled=True)
+    with pytest.raises(ValueError, match="padlen"):
+        sos_filtfilt(sos, [np.zeros(100)], 100, compiled=True)
+    with pytest.raises(ValueError, match="scratch"):
+        lib.sos_filtfilt(sos, np.zeros(4), [np.zeros(100)], 10, np.empty((1, 100)), np.empty(10))
+    with pytest.raises(ValueError, match="out"):
+        lib.sos_filtfilt(sos, np.zeros(4), [np.zeros(100)], 10, np.empty((2, 100)), np.empty(480))
+    with pytest.raises(ValueError, match="bad filter arguments"):
+        lib.sos_filtfilt(np.tile(sos[:1], (17, 1)), np.zeros(34), [np.zeros(100)], 10, np.empty((1, 100)),
+                         np.empty(480))

@@ -134,10 +134,13 @@ def test_a_plants_figures_are_those_of_its_whole_evaluation_bit_for_bit() -> Non
     start = int(np.searchsorted(ref.t, ref.evaluate_from))
     window = 0.05 * (ref.t[-1] - ref.evaluate_from)
     for spec in (RunSpec("pid"), RunSpec("smc-pseudo"), RunSpec("smc-pseudo", feedforward="gms")):
+        both, wholes = [], []
         for plant in draws.plants:
             rx, ry = (replace(run, plant=plant).run() for run in axis_runs(scenario, spec))
             whole = evaluate(scenario, rx, ry)
-            assert PlantMetrics(scenario)(rx, ry) == (whole.glitch_mean, whole.rms_error, whole.chattering)
+            both += [rx, ry]
+            wholes.append((whole.glitch_mean, whole.rms_error, whole.chattering))
+            assert PlantMetrics(scenario)(rx, ry) == (wholes[-1],)
             # No circle: the contour error is the x tracking error; a NaN in a window stays a NaN.
             px = rx.position.copy()
             px[int(np.searchsorted(ref.t, ref.reversals[0])) + 3] = np.nan
@@ -146,21 +149,35 @@ def test_a_plants_figures_are_those_of_its_whole_evaluation_bit_for_bit() -> Non
             f = spread_figures(*args, (rx.motor_force, ry.motor_force), None, ref.reversals, window, 2e-4)
             np.testing.assert_array_equal(f.glitches, w.glitches)
             assert np.isnan(f.glitches[0]) and np.isnan(f.glitch_mean) and np.isnan(f.rms_error)
+        # Both plants at once (their four forces filtered in one call): each plant's own numbers.
+        assert PlantMetrics(scenario)(*both) == tuple(wholes)
 
 
-def test_chattering_indices_are_the_former_formula_bit_for_bit() -> None:
-    # The high-pass part now overwrites the call's own stacked copy; the numbers are those of the
-    # former "u - zero-phase low-pass" of the stacked rows, and an array passed in is left alone.
+@pytest.mark.parametrize("compiled", [True, False])
+def test_chattering_indices_are_the_former_formula_bit_for_bit(compiled: bool, monkeypatch: pytest.MonkeyPatch
+                                                              ) -> None:
+    # The high-pass part overwrites the call's own memory; the numbers are those of "u - zero-phase
+    # low-pass" of the stacked rows (the compiled recursion, or in blocks without a compiler), and an
+    # array passed in is left alone.
+    import ident.validation.metrics as metrics
+
+    if not compiled:
+        monkeypatch.setattr(metrics, "compiled_recursion", lambda: None)
+    elif metrics.compiled_recursion() is None:
+        pytest.skip("no compiled kernel")
     rng = np.random.default_rng(11)
     u = np.cumsum(rng.standard_normal((2, 30_001)), axis=1) + 5.0 * np.sign(rng.standard_normal((2, 30_001)))
     sos, padlen = butter_lowpass_sos(4, 100.0 / 5000.0), 1000
-    high = u - sos_filtfilt(sos, u, padlen)
+    high = u - sos_filtfilt(sos, u, padlen, compiled=compiled)
     high *= high
     former = np.sqrt(np.mean(high, axis=1))
     kept = u.copy()
     np.testing.assert_array_equal(chattering_indices([u[0], u[1]], 1e-4, parallel=False), former)
     np.testing.assert_array_equal(chattering_indices(u, 1e-4), former)
     np.testing.assert_array_equal(u, kept)
+    # Rows filtered with others (lanes of a vector, or blocks): each row's own numbers.
+    many = np.concatenate([u, u[::-1] * 0.5, u[:1]])
+    np.testing.assert_array_equal(chattering_indices(list(many), 1e-4)[:2], former)
 
 
 def test_progress_counts_every_plant_run_once() -> None:

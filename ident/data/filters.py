@@ -4,6 +4,9 @@ The recursion of a cascade of second-order sections is evaluated in blocks of sa
 matrix products (a Toeplitz product inside a block, a prefix scan of the block transition
 between blocks): the numbers of the sample-by-sample recursion to rounding, without a loop
 over samples in Python and without importing ``scipy.signal`` (about a second of start-up).
+:func:`sos_filtfilt` with ``compiled=True`` runs the recursion itself, sample by sample, in
+the compiled kernel (:meth:`ident.kernels.native.KernelLibrary.sos_filtfilt`: scipy's numbers
+bit for bit, a few times faster), and in blocks where no compiler works.
 """
 
 from __future__ import annotations
@@ -14,6 +17,8 @@ from contextlib import contextmanager
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
+
+from ident.kernels import native
 
 BLOCK = 32
 """Samples per block of :func:`sos_filter` (the length of its small Toeplitz products)."""
@@ -175,6 +180,7 @@ class Workspace:
     def __init__(self) -> None:
         self._arrays: dict[str, NDArray[np.float64]] = {}
         self._sections: tuple[bytes, _Blocks] | None = None
+        self._designs: dict[tuple[int, float], NDArray[np.float64]] = {}
 
     def __reduce__(self) -> tuple[type, tuple[()]]:
         return (Workspace, ())
@@ -190,6 +196,17 @@ class Workspace:
         if flat is None or flat.size < size:
             flat = self._arrays[name] = np.empty(size)
         return flat[:size].reshape(shape)
+
+    def butter(self, order: int, cutoff: float) -> NDArray[np.float64]:
+        """:func:`butter_lowpass_sos` ``(order, cutoff)``, designed once for this workspace (read only)."""
+        key = (int(order), float(cutoff))
+        sos = self._designs.get(key)
+        if sos is None:
+            if len(self._designs) >= 8:  # a few designs are in use at a time
+                self._designs.clear()
+            sos = self._designs[key] = butter_lowpass_sos(order, cutoff)
+            sos.flags.writeable = False
+        return sos
 
     def blocks(self, sos: NDArray[np.float64]) -> _Blocks:
         """The block matrices of ``sos`` (:class:`_Blocks`), kept for the next call with the same sections."""
@@ -387,7 +404,7 @@ def _steady_state(sos: NDArray[np.float64]) -> NDArray[np.float64]:
 
 
 def sos_filtfilt(sos: NDArray[np.float64], x: NDArray[np.float64] | Sequence[NDArray[np.float64]], padlen: int,
-                 work: Workspace | None = None) -> NDArray[np.float64]:
+                 work: Workspace | None = None, compiled: bool = False) -> NDArray[np.float64]:
     """Zero-phase filtering of each row of ``x`` (``scipy.signal.sosfiltfilt`` with ``padlen``).
 
     Odd extension by ``padlen`` samples at both ends, a forward pass from the steady state
@@ -405,6 +422,12 @@ def sos_filtfilt(sos: NDArray[np.float64], x: NDArray[np.float64] | Sequence[NDA
     work : Workspace, optional
         Memory for the temporaries, reused from call to call (the same numbers); the result is
         then a view of it, valid until ``work``'s next use. Default: fresh memory.
+    compiled : bool
+        Run the recursion sample by sample in the compiled kernel when it loads
+        (:func:`compiled_recursion`): ``scipy.signal.sosfilt``'s operation order, so its numbers
+        bit for bit from these start states, several rows at once (about 3x faster for two
+        rows, 6x for four). Default, or without a compiler: in blocks (the same to rounding,
+        about 1e-13 of the signal).
 
     Returns
     -------
@@ -418,8 +441,13 @@ def sos_filtfilt(sos: NDArray[np.float64], x: NDArray[np.float64] | Sequence[NDA
     >>> y = sos_filtfilt(butter_lowpass_sos(4, 0.02), x[None], 1000)
     >>> bool(np.abs(y[0, 500:1500] - 3.0).max() < 1e-3)
     True
+    >>> bool(np.abs(sos_filtfilt(butter_lowpass_sos(4, 0.02), x[None], 1000, compiled=True) - y).max() < 1e-11)
+    True
     """
     work = Workspace() if work is None else work
+    lib = compiled_recursion() if compiled else None
+    if lib is not None:
+        return _recursion(lib, sos, x, padlen, work)
     blocks = work.blocks(sos)
     rows, width = len(x), len(x[0])
     m, n = 2 * len(sos), width + 2 * padlen
@@ -447,6 +475,26 @@ def sos_filtfilt(sos: NDArray[np.float64], x: NDArray[np.float64] | Sequence[NDA
     _put(buf, rows, 0, y[:, ::-1])
     y = _filter_blocks(blocks, buf, n, zi, work)[:, ::-1]
     return y[:, padlen:y.shape[1] - padlen]
+
+
+def compiled_recursion() -> native.KernelLibrary | None:
+    """The compiled kernel that runs :func:`sos_filtfilt`'s ``compiled=True`` (None: no compiler works)."""
+    return native.load()
+
+
+def _recursion(lib: native.KernelLibrary, sos: NDArray[np.float64],
+               x: NDArray[np.float64] | Sequence[NDArray[np.float64]], padlen: int, work: Workspace
+               ) -> NDArray[np.float64]:
+    """:func:`sos_filtfilt` of the rows of ``x`` sample by sample in the compiled kernel, into ``work``'s memory."""
+    rows = [np.ascontiguousarray(row, dtype=np.float64) for row in x]
+    width = len(rows[0])
+    for r, row in enumerate(rows):
+        if row.shape != (width,):
+            raise ValueError(f"the rows of x must have one length; row {r} has {len(row)} samples, not {width}")
+    if not 0 <= padlen < width:
+        raise ValueError(f"padlen must lie in [0, {width}) samples, got {padlen!r}")
+    out, scratch = work.take("output", (len(rows), width)), work.take("recursion", (4 * (width + 2 * padlen),))
+    return lib.sos_filtfilt(sos, _steady_state(sos), rows, padlen, out, scratch)
 
 
 def default_padlen(sos: NDArray[np.float64]) -> int:

@@ -1423,3 +1423,158 @@ int ident_simulate_many(int count, const ident_run_t *runs, double *const *outs)
     }
     return vector_runs;
 }
+
+/* ---- filters: zero-phase cascades of second-order sections, several rows at once ---- */
+
+/* ident_sos_filtfilt: scipy.signal.sosfiltfilt(sos, x, padlen=padlen) of count rows of width
+ * samples, with the start states given (steady: the sections' delays at a unit constant input,
+ * ident.data.filters._steady_state): the odd extension by padlen samples at each end, a forward
+ * pass from steady * its first sample, a backward pass from steady * the forward pass' last output.
+ * Each sample goes through the sections in scipy.signal.sosfilt's own operation order (direct form
+ * II transposed; IEEE double, no fused multiply-add), so each row is scipy's recursion bit for bit.
+ * The recursion is one serial chain per row: on x86-64, SOS_W rows step together as the lanes of a
+ * vector (a lane computes exactly its row alone); a short last group repeats its last row. sos: rows
+ * [b0, b1, b2, 1, a1, a2]; in[r], out[r]: row r's input and output (width samples each; an output
+ * may not overlap an input); scratch: SOS_W * (width + 2 * padlen) doubles (the forward pass).
+ * Returns 0, or -1 (nothing done) for sections out of [1, SOS_MAX_SECTIONS], count < 1 or padlen
+ * out of [0, width). */
+
+#define SOS_MAX_SECTIONS 16
+#if defined(__GNUC__) && defined(__x86_64__)
+#define SOS_W 4 /* AVX2 vectors where the processor has them (checked at run time), else SSE2 pairs */
+typedef double sos_v __attribute__((vector_size(SOS_W * sizeof(double))));
+#else
+#define SOS_W 1
+typedef double sos_v;
+#endif
+
+/* the samples i of the rows of a lane group */
+#if SOS_W == 4
+#define SOS_GATHER(row, i) ((sos_v){(row)[0][i], (row)[1][i], (row)[2][i], (row)[3][i]})
+#else
+#define SOS_GATHER(row, i) ((row)[0][i])
+#endif
+
+/* one sample x through the sections (its output in x), as scipy.signal.sosfilt computes it */
+static inline __attribute__((always_inline)) void sos_step(int ns, const double *sos, sos_v *z, sos_v *x)
+{
+    sos_v in = *x;
+    for (int s = 0; s < ns; s++) {
+        const double *c = sos + 6 * s;
+        sos_v y = c[0] * in + z[2 * s];
+        z[2 * s] = c[1] * in - c[4] * y + z[2 * s + 1];
+        z[2 * s + 1] = c[2] * in - c[5] * y;
+        in = y;
+    }
+    *x = in;
+}
+
+static inline __attribute__((always_inline)) void sos_group(int ns, const double *sos, const double *steady,
+                                                             const double *const *in, double *const *out,
+                                                             int64_t width, int64_t padlen, double *fwd)
+{
+    sos_v z[2 * SOS_MAX_SECTIONS], x;
+    int64_t n = width + 2 * padlen, k = 0;
+    sos_v first = 2.0 * SOS_GATHER(in, 0), last = 2.0 * SOS_GATHER(in, width - 1); /* numpy's 2 * x[0] - x[k] */
+    sos_v start = padlen ? first - SOS_GATHER(in, padlen) : SOS_GATHER(in, 0);
+    for (int j = 0; j < 2 * ns; j++) {
+        z[j] = steady[j] * start;
+    }
+    for (int64_t j = 0; j < padlen; j++, k++) {
+        x = first - SOS_GATHER(in, padlen - j);
+        sos_step(ns, sos, z, &x);
+        memcpy(fwd + SOS_W * k, &x, sizeof x); /* scratch need not be aligned for a vector */
+    }
+    for (int64_t j = 0; j < width; j++, k++) {
+        x = SOS_GATHER(in, j);
+        sos_step(ns, sos, z, &x);
+        memcpy(fwd + SOS_W * k, &x, sizeof x);
+    }
+    for (int64_t j = 0; j < padlen; j++, k++) {
+        x = last - SOS_GATHER(in, width - 2 - j);
+        sos_step(ns, sos, z, &x);
+        memcpy(fwd + SOS_W * k, &x, sizeof x);
+    }
+    memcpy(&start, fwd + SOS_W * (n - 1), sizeof start);
+    for (int j = 0; j < 2 * ns; j++) {
+        z[j] = steady[j] * start;
+    }
+    /* backwards: the samples of the right extension only set the state; those of the left one
+     * come after the last output (they change nothing kept) */
+    for (int64_t j = n - 1; j >= padlen; j--) {
+        memcpy(&x, fwd + SOS_W * j, sizeof x);
+        sos_step(ns, sos, z, &x);
+        if (j < padlen + width) {
+#if SOS_W == 4
+            out[0][j - padlen] = x[0];
+            out[1][j - padlen] = x[1];
+            out[2][j - padlen] = x[2];
+            out[3][j - padlen] = x[3];
+#else
+            out[0][j - padlen] = x;
+#endif
+        }
+    }
+}
+
+/* the group with the section count a constant where it is a common one (the state in registers) */
+static inline __attribute__((always_inline)) void sos_group_any(int ns, const double *sos, const double *steady,
+                                                                 const double *const *in, double *const *out,
+                                                                 int64_t width, int64_t padlen, double *fwd)
+{
+    switch (ns) {
+    case 1:
+        sos_group(1, sos, steady, in, out, width, padlen, fwd);
+        break;
+    case 2:
+        sos_group(2, sos, steady, in, out, width, padlen, fwd);
+        break;
+    case 4:
+        sos_group(4, sos, steady, in, out, width, padlen, fwd);
+        break;
+    default:
+        sos_group(ns, sos, steady, in, out, width, padlen, fwd);
+    }
+}
+
+static void sos_group_plain(int ns, const double *sos, const double *steady, const double *const *in,
+                            double *const *out, int64_t width, int64_t padlen, double *fwd)
+{
+    sos_group_any(ns, sos, steady, in, out, width, padlen, fwd);
+}
+
+#if defined(__GNUC__) && defined(__x86_64__)
+/* the same code with AVX2 vectors (one instruction a lane group; the same IEEE operations) */
+__attribute__((target("avx2"))) static void sos_group_avx2(int ns, const double *sos, const double *steady,
+                                                            const double *const *in, double *const *out,
+                                                            int64_t width, int64_t padlen, double *fwd)
+{
+    sos_group_any(ns, sos, steady, in, out, width, padlen, fwd);
+}
+#endif
+
+int ident_sos_filtfilt(int sections, const double *sos, const double *steady, int count, const double *const *in,
+                       double *const *out, int64_t width, int64_t padlen, double *scratch)
+{
+    if (sections < 1 || sections > SOS_MAX_SECTIONS || count < 1 || padlen < 0 || padlen >= width) {
+        return -1;
+    }
+    void (*group)(int, const double *, const double *, const double *const *, double *const *, int64_t, int64_t,
+                  double *) = sos_group_plain;
+#if defined(__GNUC__) && defined(__x86_64__)
+    if (__builtin_cpu_supports("avx2")) {
+        group = sos_group_avx2;
+    }
+#endif
+    for (int r = 0; r < count; r += SOS_W) {
+        const double *gi[SOS_W];
+        double *go[SOS_W];
+        for (int l = 0; l < SOS_W; l++) {
+            int q = r + l < count ? r + l : count - 1; /* a repeated row writes its own numbers again */
+            gi[l] = in[q];
+            go[l] = out[q];
+        }
+        group(sections, sos, steady, gi, go, width, padlen, scratch);
+    }
+    return 0;
+}

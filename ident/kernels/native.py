@@ -650,6 +650,72 @@ class KernelLibrary:
             st[:] = pack[len(p):].tolist()
         return out
 
+    def sos_filtfilt(self, sos: NDArray[np.float64], steady: NDArray[np.float64],
+                     rows: Sequence[NDArray[np.float64]], padlen: int, out: NDArray[np.float64],
+                     scratch: NDArray[np.float64]) -> NDArray[np.float64]:
+        """Zero-phase filtering of each of ``rows`` through second-order sections, into ``out``.
+
+        ``scipy.signal.sosfiltfilt(sos, row, padlen=padlen)`` with the start states ``steady``
+        (the sections' delays at a unit constant input, in ``sosfilt``'s ``zi`` order) times the
+        first sample of each pass: every sample goes through the sections in ``sosfilt``'s own
+        operation order, so each row is scipy's recursion bit for bit; four rows step together
+        as the lanes of a vector (:func:`ident.data.filters.sos_filtfilt` with ``compiled=True``).
+
+        Parameters
+        ----------
+        sos : ndarray, shape (n_sections, 6)
+            Sections ``[b0, b1, b2, 1, a1, a2]`` (1 to 16 of them).
+        steady : ndarray, shape (2 * n_sections,)
+            Delays at a unit constant input [-].
+        rows : sequence of ndarray, shape (n,)
+            Signals, C-contiguous float64 each, any unit.
+        padlen : int
+            Samples of odd extension at each end, ``0 <= padlen < n``.
+        out : ndarray, shape (len(rows), n)
+            C-contiguous float64, overlapping no row: the filtered rows.
+        scratch : ndarray
+            At least ``4 * (n + 2 * padlen)`` float64 of any contents (overwritten).
+
+        Returns
+        -------
+        ndarray
+            ``out``.
+
+        Examples
+        --------
+        >>> lib = load()
+        >>> sos = np.array([[0.5, 0.5, 0.0, 1.0, 0.0, 0.0]])  # the mean of two samples
+        >>> x = np.array([0.0, 2.0, 0.0, 2.0])
+        >>> steady = np.array([0.5, 0.0])
+        >>> y = None if lib is None else lib.sos_filtfilt(sos, steady, [x], 1, np.empty((1, 4)), np.empty(24))
+        >>> y is None or y.tolist() == [[0.0, 1.0, 1.0, 2.0]]
+        True
+        """
+        sos = np.ascontiguousarray(sos, dtype=np.float64)
+        steady = np.ascontiguousarray(steady, dtype=np.float64)
+        signals = [np.ascontiguousarray(row, dtype=np.float64) for row in rows]
+        count, n = len(signals), len(signals[0]) if signals else 0
+        if sos.ndim != 2 or sos.shape[1] != 6 or steady.shape != (2 * len(sos),):
+            raise ValueError("sos must have 6 columns and steady 2 values a section")
+        if any(row.shape != (n,) for row in signals):
+            raise ValueError("the rows must be 1-D arrays of one length")
+        if not (isinstance(out, np.ndarray) and out.dtype == np.float64 and out.flags.c_contiguous
+                and out.flags.writeable and out.shape == (count, n)):
+            raise ValueError(f"out must be a writable C-contiguous float64 array of shape ({count}, {n})")
+        if not (scratch.dtype == np.float64 and scratch.flags.c_contiguous and scratch.flags.writeable
+                and scratch.size >= 4 * (n + 2 * padlen)):
+            raise ValueError(f"scratch must be a writable C-contiguous float64 array of {4 * (n + 2 * padlen)} values")
+        if not count:
+            return out
+        ins = (_P * max(1, count))(*[_addr(row) for row in signals])
+        outs = (_P * max(1, count))(*[_addr(out) + 8 * n * r for r in range(count)])
+        fn = self.cdll.ident_sos_filtfilt  # declared here: the entry points of open() are not this section's
+        rc = fn(_I(len(sos)), _P(_addr(sos)), _P(_addr(steady)), _I(count), ins, outs, _I64(n), _I64(padlen),
+                _P(_addr(scratch)))
+        if rc != 0:
+            raise ValueError(f"bad filter arguments: {len(sos)} sections, {count} rows, padlen {padlen} of {n} samples")
+        return out
+
 
 def load(required: bool = False) -> KernelLibrary | None:
     """The compiled kernel, built on first use; ``None`` (one warning) when unavailable.

@@ -11,7 +11,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from ident.data.filters import Workspace, butter_lowpass_sos, sos_filtfilt
+from ident.data.filters import Workspace, compiled_recursion, sos_filtfilt
 from ident.units import axis_entry, render_unit
 
 CHATTER_CUTOFF_HZ = 100.0
@@ -78,8 +78,9 @@ def is_sorted(t: NDArray[np.float64]) -> bool:
 
 
 PARALLEL_SAMPLES = 200_000
-"""Rows at least this long are filtered in threads, one a row (numpy releases the GIL in the
-products, so the rows use the cores; the numbers are those of one thread)."""
+"""Rows at least this long are filtered in threads, one a row, where the filter runs in blocks
+(numpy releases the GIL in the products, so the rows use the cores; the numbers are those of
+one thread)."""
 
 
 def chattering_indices(u: NDArray[np.float64] | Sequence[NDArray[np.float64]], sample_time: float,
@@ -87,14 +88,16 @@ def chattering_indices(u: NDArray[np.float64] | Sequence[NDArray[np.float64]], s
                        work: Workspace | None = None) -> NDArray[np.float64]:
     """:func:`chattering_index` of each row of ``u`` [N].
 
-    Short rows are filtered together; rows of :data:`PARALLEL_SAMPLES` or more one at a time,
-    in threads unless ``parallel`` is False (then one after the other in this thread, reusing
-    the memory: for a caller that keeps the other core busy). ``u`` may be a list of equally
-    long rows (e.g. views of the runs' forces), filtered without a stacked copy. ``work`` is
-    memory the filter reuses from call to call (:class:`~ident.data.filters.Workspace`; for a
-    caller that filters many runs in one thread);
-    default: a new one for this call, which rows filtered in turn share (threads each have
-    their own). The numbers are the same either way.
+    The rows are filtered together, sample by sample in the compiled kernel (four rows at a
+    time as the lanes of a vector: pass many rows at once; scipy's recursion bit for bit).
+    Without a compiler the filter runs in blocks of matrix products (the same to rounding):
+    short rows together, rows of :data:`PARALLEL_SAMPLES` or more one at a time, in threads
+    unless ``parallel`` is False (then one after the other in this thread, reusing the memory:
+    for a caller that keeps the other core busy). ``u`` may be a list of equally long rows
+    (e.g. views of the runs' forces), filtered without a stacked copy. ``work`` is memory the
+    filter reuses from call to call (:class:`~ident.data.filters.Workspace`; for a caller that
+    filters many runs in one thread); default: a new one for this call, which rows filtered in
+    turn share (threads each have their own). The numbers are the same either way.
 
     Examples
     --------
@@ -108,18 +111,19 @@ def chattering_indices(u: NDArray[np.float64] | Sequence[NDArray[np.float64]], s
     given_apart = isinstance(u, (list, tuple))
     rows = [np.asarray(row, dtype=float) for row in u] if given_apart else np.atleast_2d(np.asarray(u, dtype=float))
     width = len(rows[0])
-    workers = min(len(rows), os.cpu_count() or 1)
-    # Long rows in threads, one a row; short ones, or on one core, filtered together (as the numbers
-    # have always been computed: rows given apart as if stacked, without the copy).
-    apart = workers >= 2 and width >= PARALLEL_SAMPLES
     here = Workspace() if work is None else work
-    groups: list[Any] = [[row] for row in rows] if apart else [rows]
-    sos = butter_lowpass_sos(4, cutoff_hz / (0.5 * fs))
+    sos = here.butter(4, cutoff_hz / (0.5 * fs))
     # Pad by several time constants of the filter, so the ends add no spurious content.
     padlen = min(width - 1, int(10 * fs / cutoff_hz))
+    compiled = compiled_recursion() is not None
+    workers = min(len(rows), os.cpu_count() or 1)
+    # In blocks: long rows in threads, one a row; short ones, or on one core, filtered together (rows
+    # given apart as if stacked, without the copy). Compiled: every row in one call (lanes of vectors).
+    apart = not compiled and workers >= 2 and width >= PARALLEL_SAMPLES
+    groups: list[Any] = [[row] for row in rows] if apart else [rows]
 
     def indices(group: Sequence[NDArray[np.float64]], memory: Workspace) -> NDArray[np.float64]:
-        low = sos_filtfilt(sos, group, padlen, memory)  # a view of memory: used before its next call
+        low = sos_filtfilt(sos, group, padlen, memory, compiled)  # a view of memory: used before its next call
         high = memory.take("high", low.shape)
         for r, row in enumerate(group):
             np.subtract(row, low[r], out=high[r])
@@ -138,7 +142,8 @@ def chattering_index(u: NDArray[np.float64], sample_time: float, cutoff_hz: floa
     """RMS of the control signal's part above ``cutoff_hz`` [N].
 
     The high-frequency part is ``u`` minus its zero-phase low-pass (4th-order Butterworth
-    run forwards and backwards, :func:`~ident.data.filters.sos_filtfilt`). Smooth control scores near 0;
+    run forwards and backwards, :func:`~ident.data.filters.sos_filtfilt`, sample by sample in
+    the compiled kernel where it loads). Smooth control scores near 0;
     switching between ``+K`` and ``-K`` at the sample rate scores about ``K``.
 
     Examples
@@ -423,7 +428,7 @@ def spread_figures(t: NDArray[np.float64], start: int, reference: tuple[NDArray[
                    position: tuple[NDArray[np.float64], NDArray[np.float64]],
                    force: tuple[NDArray[np.float64], NDArray[np.float64]], radius: float | None,
                    reversals: tuple[float, ...], window: float, sample_time: float,
-                   work: Workspace | None = None) -> SpreadFigures:
+                   work: Workspace | None = None, indices: NDArray[np.float64] | None = None) -> SpreadFigures:
     """RMS error, glitches and chattering of samples ``start:`` alone, bit for bit those of a whole evaluation.
 
     The same numbers as :func:`window_figures` (``rms_error``, ``glitches``) and the pooled
@@ -432,7 +437,9 @@ def spread_figures(t: NDArray[np.float64], start: int, reference: tuple[NDArray[
     chunk, the contour error only inside the glitch windows, the chattering filter in this
     thread (a caller that runs many of these, such as a Monte Carlo's workers, keeps the cores
     busy itself). Arguments as :func:`window_figures`; ``sample_time`` [s]; ``work`` the filter's
-    reused memory (:func:`chattering_indices`).
+    reused memory (:func:`chattering_indices`); ``indices`` the two forces' chattering indices
+    from ``start`` on [N] when the caller has them (e.g. filtered with other runs' forces in one
+    call: the same numbers), else None.
 
     Examples
     --------
@@ -461,8 +468,10 @@ def spread_figures(t: NDArray[np.float64], start: int, reference: tuple[NDArray[
             continue
         ce = rx[lo:hi] - px[lo:hi] if radius is None else contour_error(px[lo:hi], py[lo:hi], radius)
         glitches.append(float(np.abs(ce).max()))
-    indices = chattering_indices([force[0][start:], force[1][start:]], sample_time, parallel=False, work=work)
-    return SpreadFigures(float(np.sqrt(sum_sq / m)), tuple(glitches), math.sqrt(0.5 * float(np.sum(indices ** 2))))
+    if indices is None:
+        indices = chattering_indices([force[0][start:], force[1][start:]], sample_time, parallel=False, work=work)
+    pooled = math.sqrt(0.5 * float(np.sum(indices ** 2)))
+    return SpreadFigures(float(np.sqrt(sum_sq / m)), tuple(glitches), pooled)
 
 
 def _peak(so_far: float | None, values: NDArray[np.float64]) -> float:

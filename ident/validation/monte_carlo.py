@@ -40,7 +40,7 @@ from ident.simulation.batch import ClosedLoopRun, SampleBuffers, default_pool, s
 from ident.simulation.engine import ClosedLoopResponse
 from ident.units import render_unit
 from ident.validation.build import estimate_memory, memory_bound
-from ident.validation.metrics import RunMetrics, is_sorted, spread_figures
+from ident.validation.metrics import RunMetrics, chattering_indices, is_sorted, spread_figures
 from ident.validation.scenario import RunSpec, Scenario, axis_runs, encoder_noise, evaluate
 from ident.validation.setup import DEFAULT_PLANT, load_model_file
 
@@ -58,6 +58,10 @@ MAX_PLANTS_PER_BATCH = 32
 
 PLANTS_PER_TASK = 4
 """Plants of one task of :func:`run_monte_carlo` (few: the last tasks keep every worker busy)."""
+
+FILTER_PLANTS = 2
+"""Plants whose metrics a task computes together (:class:`PlantMetrics`): their 4 forces are the
+lanes of one vector of the compiled chattering filter, and the 4 runs those of one compiled loop."""
 
 
 def check_count(n: Any, name: str = "monte_carlo") -> int:
@@ -439,12 +443,14 @@ def metric_values(metrics: Sequence[RunMetrics | Sequence[float]]) -> dict[str, 
 
 @dataclass(frozen=True)
 class PlantMetrics:
-    """The ``reduce`` of a plant's two axes: :data:`METRICS` of the run, computed in the worker.
+    """The ``reduce`` of plants' two axes: :data:`METRICS` of each plant's run, computed in the worker.
 
-    ``simulate_batch(..., reduce=PlantMetrics(scenario), reduce_over=2)`` returns these few
-    numbers instead of the responses of both axes (16 arrays of the record's length), so
-    the metrics run on every worker, beside the simulation, and nothing large travels back.
-    The numbers are those of :func:`~ident.validation.scenario.evaluate`.
+    ``simulate_batch(..., reduce=PlantMetrics(scenario), reduce_over=2 * k)`` returns, for each
+    ``k`` plants (their x and y responses in turn), a tuple of ``k`` tuples of these few numbers
+    instead of the responses (16 arrays of the record's length each), so the metrics run on
+    every worker, beside the simulation, and nothing large travels back. The forces of the ``k``
+    plants are filtered in one call (the compiled filter steps four rows at a time as the lanes
+    of a vector). The numbers are those of :func:`~ident.validation.scenario.evaluate`.
     """
 
     scenario: Scenario
@@ -459,20 +465,26 @@ class PlantMetrics:
         ref = self.scenario.reference
         object.__setattr__(self, "chunked", is_sorted(ref.t) and all(tr >= ref.evaluate_from for tr in ref.reversals))
 
-    def __call__(self, rx: ClosedLoopResponse, ry: ClosedLoopResponse) -> tuple[float, ...]:
+    def __call__(self, *responses: ClosedLoopResponse) -> tuple[tuple[float, ...], ...]:
+        if len(responses) % 2:
+            raise ValueError(f"PlantMetrics takes the x and y responses of each plant, not {len(responses)} responses")
         scenario, ref = self.scenario, self.scenario.reference
+        pairs = list(zip(responses[::2], responses[1::2]))
         if not self.chunked:
-            metrics = evaluate(scenario, rx, ry)
-            return tuple(float(getattr(metrics, name)) for name in METRICS)
+            return tuple(tuple(float(getattr(m, name)) for name in METRICS)
+                         for m in (evaluate(scenario, rx, ry) for rx, ry in pairs))
         # The evaluation window is a slice (evaluate's own condition for its chunked figures): the
         # three numbers alone, the same bits, without the figures the Monte Carlo does not keep.
+        start = int(np.searchsorted(ref.t, ref.evaluate_from))
+        window = scenario.glitch_window or 0.05 * (ref.t[-1] - ref.evaluate_from)
         with nullcontext() if self.work is None else self.work.lend() as work:
-            found = spread_figures(ref.t, int(np.searchsorted(ref.t, ref.evaluate_from)),
-                                   (rx.reference, ry.reference), (rx.position, ry.position),
-                                   (rx.motor_force, ry.motor_force), ref.radius if ref.kind == "circle" else None,
-                                   ref.reversals, scenario.glitch_window or 0.05 * (ref.t[-1] - ref.evaluate_from),
-                                   scenario.sample_time, work)
-        return tuple(float(getattr(found, name)) for name in METRICS)
+            indices = chattering_indices([r.motor_force[start:] for r in responses], scenario.sample_time,
+                                         parallel=False, work=work)
+            found = [spread_figures(ref.t, start, (rx.reference, ry.reference), (rx.position, ry.position),
+                                    (rx.motor_force, ry.motor_force), ref.radius if ref.kind == "circle" else None,
+                                    ref.reversals, window, scenario.sample_time, work, indices[2 * i:2 * i + 2])
+                     for i, (rx, ry) in enumerate(pairs)]
+        return tuple(tuple(float(getattr(f, name)) for name in METRICS) for f in found)
 
 
 def run_monte_carlo(
@@ -560,8 +572,10 @@ def run_monte_carlo(
             if len(running) >= in_flight:
                 done += _collect(running, found, labels, done, total, progress)
             # One chunk a call: simulate_batch runs it in the worker's own thread, each quad of runs
-            # in one compiled loop, then each plant's metrics; only the three numbers come back.
-            running[pool.submit(simulate_batch, runs, reduce=reduce, reduce_over=axes, chunk_size=len(runs),
+            # in one compiled loop, then the metrics of its plants (their forces filtered together);
+            # only the three numbers of each plant come back.
+            together = axes * math.gcd(len(runs) // axes, FILTER_PLANTS)
+            running[pool.submit(simulate_batch, runs, reduce=reduce, reduce_over=together, chunk_size=len(runs),
                                 buffers=buffers)] = k
         while running:
             done += _collect(running, found, labels, done, total, progress)
@@ -592,7 +606,7 @@ def _collect(running: dict[Future, int], found: list[list[Sequence[float]]], lab
     count = 0
     for future in finished:
         k = running.pop(future)
-        found[k] = future.result()
+        found[k] = [plant for group in future.result() for plant in group]  # PlantMetrics: plants of a group
         count += len(found[k])
         if progress:
             progress(done + count, total, labels[k])
