@@ -224,9 +224,9 @@ def test_the_compiled_recursion_refuses_bad_arguments() -> None:
     with pytest.raises(ValueError, match="padlen"):
         sos_filtfilt(sos, [np.zeros(100)], 100, compiled=True)
     with pytest.raises(ValueError, match="scratch"):
-        lib.sos_filtfilt(sos, np.zeros(4), [np.zeros(100)], 10, np.empty((1, 100)), np.empty(10))
+        lib.sos_filtfilt(sos, np.zeros(4), [np.zeros(100)], 10, np.empty((1, 100)), np.empty(39))
     with pytest.raises(ValueError, match="out"):
-        lib.sos_filtfilt(sos, np.zeros(4), [np.zeros(100)], 10, np.empty((2, 100)), np.empty(480))
+        lib.sos_filtfilt(sos, np.zeros(4), [np.zeros(100)], 10, np.empty((2, 100)), np.empty(40))
     with pytest.raises(ValueError, match="bad filter arguments"):
         lib.sos_filtfilt(np.tile(sos[:1], (17, 1)), np.zeros(34), [np.zeros(100)], 10, np.empty((1, 100)),
-                         np.empty(480))
+                         np.empty(40))

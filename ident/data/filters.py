@@ -493,7 +493,7 @@ def _recursion(lib: native.KernelLibrary, sos: NDArray[np.float64],
             raise ValueError(f"the rows of x must have one length; row {r} has {len(row)} samples, not {width}")
     if not 0 <= padlen < width:
         raise ValueError(f"padlen must lie in [0, {width}) samples, got {padlen!r}")
-    out, scratch = work.take("output", (len(rows), width)), work.take("recursion", (4 * (width + 2 * padlen),))
+    out, scratch = work.take("output", (len(rows), width)), work.take("recursion", (4 * padlen,))
     return lib.sos_filtfilt(sos, _steady_state(sos), rows, padlen, out, scratch)
 
 

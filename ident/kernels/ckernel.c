@@ -1435,7 +1435,8 @@ int ident_simulate_many(int count, const ident_run_t *runs, double *const *outs)
  * The recursion is one serial chain per row: on x86-64, SOS_W rows step together as the lanes of a
  * vector (a lane computes exactly its row alone); a short last group repeats its last row. sos: rows
  * [b0, b1, b2, 1, a1, a2]; in[r], out[r]: row r's input and output (width samples each; an output
- * may not overlap an input); scratch: SOS_W * (width + 2 * padlen) doubles (the forward pass).
+ * may not overlap an input: the forward pass is kept in out); scratch: SOS_W * padlen doubles (the
+ * forward pass over the right extension).
  * Returns 0, or -1 (nothing done) for sections out of [1, SOS_MAX_SECTIONS], count < 1 or padlen
  * out of [0, width). */
 
@@ -1451,8 +1452,10 @@ typedef double sos_v;
 /* the samples i of the rows of a lane group */
 #if SOS_W == 4
 #define SOS_GATHER(row, i) ((sos_v){(row)[0][i], (row)[1][i], (row)[2][i], (row)[3][i]})
+#define SOS_SCATTER(row, i, v) ((row)[0][i] = (v)[0], (row)[1][i] = (v)[1], (row)[2][i] = (v)[2], (row)[3][i] = (v)[3])
 #else
 #define SOS_GATHER(row, i) ((row)[0][i])
+#define SOS_SCATTER(row, i, v) ((row)[0][i] = (v))
 #endif
 
 /* one sample x through the sections (its output in x), as scipy.signal.sosfilt computes it */
@@ -1471,85 +1474,83 @@ static inline __attribute__((always_inline)) void sos_step(int ns, const double 
 
 static inline __attribute__((always_inline)) void sos_group(int ns, const double *sos, const double *steady,
                                                              const double *const *in, double *const *out,
-                                                             int64_t width, int64_t padlen, double *fwd)
+                                                             int64_t width, int64_t padlen, double *right)
 {
     sos_v z[2 * SOS_MAX_SECTIONS], x;
-    int64_t n = width + 2 * padlen, k = 0;
     sos_v first = 2.0 * SOS_GATHER(in, 0), last = 2.0 * SOS_GATHER(in, width - 1); /* numpy's 2 * x[0] - x[k] */
     sos_v start = padlen ? first - SOS_GATHER(in, padlen) : SOS_GATHER(in, 0);
     for (int j = 0; j < 2 * ns; j++) {
         z[j] = steady[j] * start;
     }
-    for (int64_t j = 0; j < padlen; j++, k++) {
+    /* forwards: the left extension only sets the state (the backward pass ends before it), the
+     * signal's samples go to out, the right extension's to right */
+    for (int64_t j = 0; j < padlen; j++) {
         x = first - SOS_GATHER(in, padlen - j);
         sos_step(ns, sos, z, &x);
-        memcpy(fwd + SOS_W * k, &x, sizeof x); /* scratch need not be aligned for a vector */
     }
-    for (int64_t j = 0; j < width; j++, k++) {
+    for (int64_t j = 0; j < width; j++) {
         x = SOS_GATHER(in, j);
         sos_step(ns, sos, z, &x);
-        memcpy(fwd + SOS_W * k, &x, sizeof x);
+        SOS_SCATTER(out, j, x);
     }
-    for (int64_t j = 0; j < padlen; j++, k++) {
+    for (int64_t j = 0; j < padlen; j++) {
         x = last - SOS_GATHER(in, width - 2 - j);
         sos_step(ns, sos, z, &x);
-        memcpy(fwd + SOS_W * k, &x, sizeof x);
+        memcpy(right + SOS_W * j, &x, sizeof x); /* scratch need not be aligned for a vector */
     }
-    memcpy(&start, fwd + SOS_W * (n - 1), sizeof start);
+    if (padlen) {
+        memcpy(&start, right + SOS_W * (padlen - 1), sizeof start);
+    } else {
+        start = SOS_GATHER(out, width - 1);
+    }
     for (int j = 0; j < 2 * ns; j++) {
         z[j] = steady[j] * start;
     }
-    /* backwards: the samples of the right extension only set the state; those of the left one
-     * come after the last output (they change nothing kept) */
-    for (int64_t j = n - 1; j >= padlen; j--) {
-        memcpy(&x, fwd + SOS_W * j, sizeof x);
+    /* backwards: the right extension only sets the state; each output overwrites its input */
+    for (int64_t j = padlen - 1; j >= 0; j--) {
+        memcpy(&x, right + SOS_W * j, sizeof x);
         sos_step(ns, sos, z, &x);
-        if (j < padlen + width) {
-#if SOS_W == 4
-            out[0][j - padlen] = x[0];
-            out[1][j - padlen] = x[1];
-            out[2][j - padlen] = x[2];
-            out[3][j - padlen] = x[3];
-#else
-            out[0][j - padlen] = x;
-#endif
-        }
+    }
+    for (int64_t j = width - 1; j >= 0; j--) {
+        x = SOS_GATHER(out, j);
+        sos_step(ns, sos, z, &x);
+        SOS_SCATTER(out, j, x);
     }
 }
 
 /* the group with the section count a constant where it is a common one (the state in registers) */
 static inline __attribute__((always_inline)) void sos_group_any(int ns, const double *sos, const double *steady,
                                                                  const double *const *in, double *const *out,
-                                                                 int64_t width, int64_t padlen, double *fwd)
+                                                                 int64_t width, int64_t padlen, double *right)
 {
     switch (ns) {
     case 1:
-        sos_group(1, sos, steady, in, out, width, padlen, fwd);
+        sos_group(1, sos, steady, in, out, width, padlen, right);
         break;
     case 2:
-        sos_group(2, sos, steady, in, out, width, padlen, fwd);
+        sos_group(2, sos, steady, in, out, width, padlen, right);
         break;
     case 4:
-        sos_group(4, sos, steady, in, out, width, padlen, fwd);
+        sos_group(4, sos, steady, in, out, width, padlen, right);
         break;
     default:
-        sos_group(ns, sos, steady, in, out, width, padlen, fwd);
+        sos_group(ns, sos, steady, in, out, width, padlen, right);
     }
 }
 
 static void sos_group_plain(int ns, const double *sos, const double *steady, const double *const *in,
-                            double *const *out, int64_t width, int64_t padlen, double *fwd)
+                            double *const *out, int64_t width, int64_t padlen, double *right)
 {
-    sos_group_any(ns, sos, steady, in, out, width, padlen, fwd);
+    sos_group_any(ns, sos, steady, in, out, width, padlen, right);
 }
 
 #if defined(__GNUC__) && defined(__x86_64__)
 /* the same code with AVX2 vectors (one instruction a lane group; the same IEEE operations) */
 __attribute__((target("avx2"))) static void sos_group_avx2(int ns, const double *sos, const double *steady,
                                                             const double *const *in, double *const *out,
-                                                            int64_t width, int64_t padlen, double *fwd)
+                                                            int64_t width, int64_t padlen, double *right)
 {
-    sos_group_any(ns, sos, steady, in, out, width, padlen, fwd);
+    sos_group_any(ns, sos, steady, in, out, width, padlen, right);
 }
 #endif
 

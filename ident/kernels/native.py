@@ -674,7 +674,8 @@ class KernelLibrary:
         out : ndarray, shape (len(rows), n)
             C-contiguous float64, overlapping no row: the filtered rows.
         scratch : ndarray
-            At least ``4 * (n + 2 * padlen)`` float64 of any contents (overwritten).
+            At least ``4 * padlen`` float64 of any contents (overwritten: the forward pass over
+            the right extension; over the signal it is kept in ``out``).
 
         Returns
         -------
@@ -687,7 +688,7 @@ class KernelLibrary:
         >>> sos = np.array([[0.5, 0.5, 0.0, 1.0, 0.0, 0.0]])  # the mean of two samples
         >>> x = np.array([0.0, 2.0, 0.0, 2.0])
         >>> steady = np.array([0.5, 0.0])
-        >>> y = None if lib is None else lib.sos_filtfilt(sos, steady, [x], 1, np.empty((1, 4)), np.empty(24))
+        >>> y = None if lib is None else lib.sos_filtfilt(sos, steady, [x], 1, np.empty((1, 4)), np.empty(4))
         >>> y is None or y.tolist() == [[0.0, 1.0, 1.0, 2.0]]
         True
         """
@@ -703,8 +704,8 @@ class KernelLibrary:
                 and out.flags.writeable and out.shape == (count, n)):
             raise ValueError(f"out must be a writable C-contiguous float64 array of shape ({count}, {n})")
         if not (scratch.dtype == np.float64 and scratch.flags.c_contiguous and scratch.flags.writeable
-                and scratch.size >= 4 * (n + 2 * padlen)):
-            raise ValueError(f"scratch must be a writable C-contiguous float64 array of {4 * (n + 2 * padlen)} values")
+                and scratch.size >= 4 * padlen):
+            raise ValueError(f"scratch must be a writable C-contiguous float64 array of {4 * padlen} values")
         if not count:
             return out
         ins = (_P * max(1, count))(*[_addr(row) for row in signals])

@@ -124,7 +124,7 @@ def chattering_indices(u: NDArray[np.float64] | Sequence[NDArray[np.float64]], s
 
     def indices(group: Sequence[NDArray[np.float64]], memory: Workspace) -> NDArray[np.float64]:
         low = sos_filtfilt(sos, group, padlen, memory, compiled)  # a view of memory: used before its next call
-        high = memory.take("high", low.shape)
+        high = low if compiled else memory.take("high", low.shape)  # compiled: rows of its own, overwritten
         for r, row in enumerate(group):
             np.subtract(row, low[r], out=high[r])
         high *= high
