@@ -14,11 +14,12 @@ Measures, in one run, on the default circle test (R 30 mm, 0.1 Hz, one revolutio
    simulated second;
 3. their ratio, the runs that stepped as vector lanes (the count ``simulate_many`` returns), and
    the p50 / p95 of the mean glitch and the chattering of each run;
-4. with ``--stages K``, where one plant's time goes, on ``K`` plants in this thread (best of
-   them, CPU ms per axis per simulated second): drawing the plant, both axes in one compiled
-   loop, the Monte Carlo's metrics of the run (``PlantMetrics``, its filter memory kept from plant
-   to plant as in the tasks), the chattering filter among them, and, for comparison, every figure
-   of the run (``evaluate``).
+4. with ``--stages K``, where one plant's time goes, on ``K`` plants (rounded up to pairs) in
+   this thread (best of them, CPU ms per axis per simulated second): drawing the plant, both
+   axes in one compiled loop, the Monte Carlo's metrics of the run (``PlantMetrics`` of two
+   plants a call, its filter memory kept from call to call, as in the tasks), the chattering
+   filter among them (the four forces of two plants in one call), and, for comparison, every
+   figure of the run (``evaluate``).
 
 CPU time is the process's (every thread), steadier than wall time on a shared machine.
 """
@@ -131,6 +132,7 @@ def measure(model: str = "fitting/gms.json", plants: int = 200, python_seconds: 
 def stages(model: str = "fitting/gms.json", plants: int = 4, seed: int = 0, plant_params: str | None = None) -> str:
     """Where one plant's time goes (module docstring, item 4), as text."""
     scenario = build_scenario(model, ScenarioOptions(seed=seed), plant_params).scenario
+    plants += plants % 2  # whole pairs: the tasks' metrics take two plants a call
     c0 = time.process_time()
     draws = draw_plants(plant_uncertainty(model, plant_params), scenario.plant, plants, seed)
     draw_ms = 1e3 * (time.process_time() - c0) / plants
@@ -138,24 +140,32 @@ def stages(model: str = "fitting/gms.json", plants: int = 4, seed: int = 0, plan
     ref = scenario.reference
     start = int(np.searchsorted(ref.t, ref.evaluate_from))
     reduce, work = PlantMetrics(scenario, work=Workspaces()), Workspace()  # kept from plant to plant, as the tasks do
-    lines = ["where a plant's time goes (CPU ms per axis per simulated second, best of the plants; this thread):",
+    lines = ["where a plant's time goes (CPU ms per axis per simulated second, best of the plants or pairs of "
+             "plants; this thread):",
              f"  drawing and building a plant: {draw_ms:.2f} ms CPU a plant"]
     for spec in run_specs(RUNS[0], RUNS[1:]):
-        best = {"both axes in one loop": float("inf"), "its metrics (PlantMetrics)": float("inf"),
-                "of which the chattering filter": float("inf"), "evaluate (every figure)": float("inf")}
+        best = {"both axes in one loop": float("inf"), "its metrics (PlantMetrics, two plants a call)": float("inf"),
+                "of which the chattering filter (four forces a call)": float("inf"),
+                "evaluate (every figure)": float("inf")}
+        responses = []
         for plant in draws.plants:
             runs = [replace(run, plant=plant, signals=reduce.signals) for run in axis_runs(scenario, spec)]
             c0 = time.process_time()
             rx, ry = simulate_interleaved([{f.name: getattr(r, f.name) for f in fields(r)} for r in runs])
             c1 = time.process_time()
-            reduce(rx, ry)
-            c2 = time.process_time()
-            chattering_indices([rx.motor_force[start:], ry.motor_force[start:]], scenario.sample_time, parallel=False,
-                               work=work)
-            c3 = time.process_time()
             evaluate(scenario, rx, ry)
-            c4 = time.process_time()
-            for name, value in zip(best, (c1 - c0, c2 - c1, c3 - c2, c4 - c3)):
+            c2 = time.process_time()
+            best["both axes in one loop"] = min(best["both axes in one loop"], c1 - c0)
+            best["evaluate (every figure)"] = min(best["evaluate (every figure)"], c2 - c1)
+            responses += [rx, ry]
+        for i in range(0, len(responses), 4):
+            quad = responses[i:i + 4]
+            c0 = time.process_time()
+            reduce(*quad)
+            c1 = time.process_time()
+            chattering_indices([r.motor_force[start:] for r in quad], scenario.sample_time, parallel=False, work=work)
+            c2 = time.process_time()
+            for name, value in zip(list(best)[1:3], ((c1 - c0) / 2, (c2 - c1) / 2)):
                 best[name] = min(best[name], value)
         lines.append(f"  {spec.label:<14} " + ", ".join(f"{name} {1e3 * v / seconds:.3f}" for name, v in best.items()))
     return "\n".join(lines)
