@@ -317,3 +317,22 @@ def test_monte_carlo_on_a_dask_cluster() -> None:
             as cluster, distributed.Client(cluster) as client:
         remote = run_monte_carlo(scenario, specs, draws, executor=client.get_executor())
     assert remote.to_dict() == run_monte_carlo(scenario, specs, draws).to_dict()
+
+
+def test_the_contour_peak_is_the_whole_formulas_bit_for_bit() -> None:
+    from ident.validation.metrics import contour_error, contour_peak
+
+    rng = np.random.default_rng(21)
+    theta = rng.uniform(0.0, 2 * np.pi, 20_000)
+    cases = []
+    for scale in (1e-6, 1e-9, 1e-12, 0.0):  # errors down to exact points of the circle
+        r = 0.03 + scale * rng.standard_normal(theta.size)
+        cases.append((r * np.cos(theta), r * np.sin(theta)))
+    ties = np.full(50, 0.03 + 1e-7)
+    cases += [(ties, np.zeros(50)), (np.zeros(50), -ties), (np.zeros(7), np.zeros(7)),
+              (np.array([0.03, np.nan, 0.02]), np.zeros(3)), (np.array([0.03, np.inf]), np.array([np.nan, 0.0])),
+              (np.array([1e-200, 0.03]), np.zeros(2))]
+    for x, y in cases:
+        for radius in (0.03, 0.0, 1e-3):
+            whole = float(np.abs(contour_error(x, y, radius)).max())
+            assert contour_peak(x, y, radius) == whole or (np.isnan(whole) and np.isnan(contour_peak(x, y, radius)))

@@ -31,6 +31,35 @@ def contour_error(x: NDArray[np.float64], y: NDArray[np.float64], radius: float)
     return error
 
 
+EXTREME_MARGIN = 1e-12
+"""Relative margin of :func:`contour_peak`'s candidates in ``x^2 + y^2`` (a thousand times the
+rounding of ``hypot`` and of the sum of squares together)."""
+
+
+def contour_peak(x: NDArray[np.float64], y: NDArray[np.float64], radius: float) -> float:
+    """``max |contour_error(x, y, radius)|`` [m], bit for bit, with ``hypot`` at the extremes only.
+
+    ``|hypot(x, y) - R|`` (rounded) is largest at the largest or the smallest ``hypot``, and
+    ``hypot`` is within an ulp of ``sqrt(x^2 + y^2)``: only the samples whose ``x^2 + y^2`` lies
+    within :data:`EXTREME_MARGIN` of its largest or smallest value can hold either, so ``hypot``
+    (about 18 ns a sample in the C library) runs on those few. Non-finite or tiny sums (where
+    the squares lose their precision) take the whole formula.
+
+    Examples
+    --------
+    >>> x, y = np.array([0.0301, 0.03, 0.0299]), np.array([0.0, 1e-4, 0.0])
+    >>> contour_peak(x, y, 0.03) == float(np.abs(contour_error(x, y, 0.03)).max())
+    True
+    """
+    sq = np.square(x)
+    sq += np.square(y)
+    high, low = float(sq.max()), float(sq.min())
+    if not (np.isfinite(high) and low > 1e-280):
+        return float(np.abs(contour_error(x, y, radius)).max())
+    near = (sq >= high * (1.0 - EXTREME_MARGIN)) | (sq <= low * (1.0 + EXTREME_MARGIN))
+    return float(np.abs(contour_error(x[near], y[near], radius)).max())
+
+
 def glitch_heights(
     t: NDArray[np.float64], error: NDArray[np.float64], reversals: tuple[float, ...], window: float
 ) -> NDArray[np.float64]:
@@ -466,8 +495,8 @@ def spread_figures(t: NDArray[np.float64], start: int, reference: tuple[NDArray[
         if lo >= hi:
             glitches.append(float("nan"))
             continue
-        ce = rx[lo:hi] - px[lo:hi] if radius is None else contour_error(px[lo:hi], py[lo:hi], radius)
-        glitches.append(float(np.abs(ce).max()))
+        glitches.append(float(np.abs(rx[lo:hi] - px[lo:hi]).max()) if radius is None
+                        else contour_peak(px[lo:hi], py[lo:hi], radius))
     if indices is None:
         indices = chattering_indices([force[0][start:], force[1][start:]], sample_time, parallel=False, work=work)
     pooled = math.sqrt(0.5 * float(np.sum(indices ** 2)))
