@@ -175,9 +175,9 @@ def test_chattering_indices_are_the_former_formula_bit_for_bit(compiled: bool, m
     np.testing.assert_array_equal(chattering_indices([u[0], u[1]], 1e-4, parallel=False), former)
     np.testing.assert_array_equal(chattering_indices(u, 1e-4), former)
     np.testing.assert_array_equal(u, kept)
-    # Rows filtered with others (lanes of a vector, or blocks): each row's own numbers.
-    many = np.concatenate([u, u[::-1] * 0.5, u[:1]])
-    np.testing.assert_array_equal(chattering_indices(list(many), 1e-4)[:2], former)
+    if compiled:  # rows filtered with others (lanes of a vector): each row's own numbers
+        many = np.concatenate([u[::-1] * 0.5, u[:1], u])
+        np.testing.assert_array_equal(chattering_indices(list(many), 1e-4)[3:], former)
 
 
 def test_progress_counts_every_plant_run_once() -> None:

@@ -30,7 +30,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from ident.data.filters import Workspaces
+from ident.data.filters import Workspaces, compiled_recursion
 from ident.errors import FitError, InputError
 from ident.kernels import native
 from ident.modelfile import ModelFile, Uncertainty, element_names, parameter_uncertainty, read_model
@@ -450,7 +450,8 @@ class PlantMetrics:
     instead of the responses (16 arrays of the record's length each), so the metrics run on
     every worker, beside the simulation, and nothing large travels back. The forces of the ``k``
     plants are filtered in one call (the compiled filter steps four rows at a time as the lanes
-    of a vector). The numbers are those of :func:`~ident.validation.scenario.evaluate`.
+    of a vector; without a compiler, each plant's apart). The numbers are those of
+    :func:`~ident.validation.scenario.evaluate`.
     """
 
     scenario: Scenario
@@ -477,9 +478,13 @@ class PlantMetrics:
         # three numbers alone, the same bits, without the figures the Monte Carlo does not keep.
         start = int(np.searchsorted(ref.t, ref.evaluate_from))
         window = scenario.glitch_window or 0.05 * (ref.t[-1] - ref.evaluate_from)
+        forces = [r.motor_force[start:] for r in responses]
+        # The compiled filter computes each row's own numbers in any company; in blocks (no compiler)
+        # a row's last bits may depend on the rows beside it: there each plant's two forces alone.
+        step = len(forces) if compiled_recursion() is not None else 2
         with nullcontext() if self.work is None else self.work.lend() as work:
-            indices = chattering_indices([r.motor_force[start:] for r in responses], scenario.sample_time,
-                                         parallel=False, work=work)
+            indices = np.concatenate([chattering_indices(forces[i:i + step], scenario.sample_time, parallel=False,
+                                                         work=work) for i in range(0, len(forces), step)])
             found = [spread_figures(ref.t, start, (rx.reference, ry.reference), (rx.position, ry.position),
                                     (rx.motor_force, ry.motor_force), ref.radius if ref.kind == "circle" else None,
                                     ref.reversals, window, scenario.sample_time, work, indices[2 * i:2 * i + 2])
