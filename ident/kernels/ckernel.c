@@ -1432,34 +1432,103 @@ int ident_simulate_many(int count, const ident_run_t *runs, double *const *outs)
  * pass from steady * its first sample, a backward pass from steady * the forward pass' last output.
  * Each sample goes through the sections in scipy.signal.sosfilt's own operation order (direct form
  * II transposed; IEEE double, no fused multiply-add), so each row is scipy's recursion bit for bit.
- * The recursion is one serial chain per row: on x86-64, SOS_W rows step together as the lanes of a
- * vector (a lane computes exactly its row alone); a short last group repeats its last row. sos: rows
- * [b0, b1, b2, 1, a1, a2]; in[r], out[r]: row r's input and output (width samples each; an output
- * may not overlap an input: the forward pass is kept in out); scratch: SOS_W * padlen doubles (the
- * forward pass over the right extension).
- * Returns 0, or -1 (nothing done) for sections out of [1, SOS_MAX_SECTIONS], count < 1 or padlen
- * out of [0, width). */
+ * The recursion is one serial chain per row: with AVX2 (x86-64, checked at run time) four rows step
+ * together as the lanes of a vector (a lane computes exactly its row alone; a short last group
+ * repeats its last row), else one row after the other. sos: rows [b0, b1, b2, 1, a1, a2]; in[r],
+ * out[r]: row r's input and output (width samples each; an output may not overlap an input: the
+ * forward pass is kept in out); scratch: 4 * padlen doubles (the forward pass over the right
+ * extension). Returns 0, or -1 (nothing done) for sections out of [1, SOS_MAX_SECTIONS],
+ * count < 1 or padlen out of [0, width). */
 
 #define SOS_MAX_SECTIONS 16
-#if defined(__GNUC__) && defined(__x86_64__)
-#define SOS_W 4 /* AVX2 vectors where the processor has them (checked at run time), else SSE2 pairs */
-typedef double sos_v __attribute__((vector_size(SOS_W * sizeof(double))));
-#else
-#define SOS_W 1
-typedef double sos_v;
-#endif
-
-/* the samples i of the rows of a lane group */
-#if SOS_W == 4
-#define SOS_GATHER(row, i) ((sos_v){(row)[0][i], (row)[1][i], (row)[2][i], (row)[3][i]})
-#define SOS_SCATTER(row, i, v) ((row)[0][i] = (v)[0], (row)[1][i] = (v)[1], (row)[2][i] = (v)[2], (row)[3][i] = (v)[3])
-#else
-#define SOS_GATHER(row, i) ((row)[0][i])
-#define SOS_SCATTER(row, i, v) ((row)[0][i] = (v))
-#endif
 
 /* one sample x through the sections (its output in x), as scipy.signal.sosfilt computes it */
-static inline __attribute__((always_inline)) void sos_step(int ns, const double *sos, sos_v *z, sos_v *x)
+static inline __attribute__((always_inline)) void sos_step(int ns, const double *sos, double *z, double *x)
+{
+    double in = *x;
+    for (int s = 0; s < ns; s++) {
+        const double *c = sos + 6 * s;
+        double y = c[0] * in + z[2 * s];
+        z[2 * s] = c[1] * in - c[4] * y + z[2 * s + 1];
+        z[2 * s + 1] = c[2] * in - c[5] * y;
+        in = y;
+    }
+    *x = in;
+}
+
+/* one row: the forward pass over the left extension only sets the state (the backward pass ends
+ * before it), over the signal it goes to out, over the right extension to right; backwards, the
+ * right extension only sets the state and each output overwrites its input */
+static inline __attribute__((always_inline)) void sos_row(int ns, const double *sos, const double *steady,
+                                                           const double *in, double *out, int64_t width,
+                                                           int64_t padlen, double *right)
+{
+    double z[2 * SOS_MAX_SECTIONS], x;
+    double first = 2.0 * in[0], last = 2.0 * in[width - 1]; /* numpy's 2 * x[0] - x[k] */
+    double start = padlen ? first - in[padlen] : in[0];
+    for (int j = 0; j < 2 * ns; j++) {
+        z[j] = steady[j] * start;
+    }
+    for (int64_t j = 0; j < padlen; j++) {
+        x = first - in[padlen - j];
+        sos_step(ns, sos, z, &x);
+    }
+    for (int64_t j = 0; j < width; j++) {
+        x = in[j];
+        sos_step(ns, sos, z, &x);
+        out[j] = x;
+    }
+    for (int64_t j = 0; j < padlen; j++) {
+        x = last - in[width - 2 - j];
+        sos_step(ns, sos, z, &x);
+        right[j] = x;
+    }
+    start = padlen ? right[padlen - 1] : out[width - 1];
+    for (int j = 0; j < 2 * ns; j++) {
+        z[j] = steady[j] * start;
+    }
+    for (int64_t j = padlen - 1; j >= 0; j--) {
+        x = right[j];
+        sos_step(ns, sos, z, &x);
+    }
+    for (int64_t j = width - 1; j >= 0; j--) {
+        x = out[j];
+        sos_step(ns, sos, z, &x);
+        out[j] = x;
+    }
+}
+
+/* the row with the section count a constant where it is a common one (the state in registers) */
+static void sos_row_any(int ns, const double *sos, const double *steady, const double *in, double *out,
+                        int64_t width, int64_t padlen, double *right)
+{
+    switch (ns) {
+    case 1:
+        sos_row(1, sos, steady, in, out, width, padlen, right);
+        break;
+    case 2:
+        sos_row(2, sos, steady, in, out, width, padlen, right);
+        break;
+    case 4:
+        sos_row(4, sos, steady, in, out, width, padlen, right);
+        break;
+    default:
+        sos_row(ns, sos, steady, in, out, width, padlen, right);
+    }
+}
+
+#if defined(__GNUC__) && defined(__x86_64__)
+#define SOS_LANES 4
+#define SOS_TARGET __attribute__((target("avx2")))
+typedef double sos_v __attribute__((vector_size(SOS_LANES * sizeof(double))));
+
+/* sample i of the rows of a lane group, and back */
+#define SOS_GATHER(row, i) ((sos_v){(row)[0][i], (row)[1][i], (row)[2][i], (row)[3][i]})
+#define SOS_SCATTER(row, i, v) ((row)[0][i] = (v)[0], (row)[1][i] = (v)[1], (row)[2][i] = (v)[2], (row)[3][i] = (v)[3])
+
+/* sos_step in the lanes of a vector (the same IEEE operations in each lane) */
+SOS_TARGET static inline __attribute__((always_inline)) void sos_step_lanes(int ns, const double *sos, sos_v *z,
+                                                                            sos_v *x)
 {
     sos_v in = *x;
     for (int s = 0; s < ns; s++) {
@@ -1472,85 +1541,67 @@ static inline __attribute__((always_inline)) void sos_step(int ns, const double 
     *x = in;
 }
 
-static inline __attribute__((always_inline)) void sos_group(int ns, const double *sos, const double *steady,
-                                                             const double *const *in, double *const *out,
-                                                             int64_t width, int64_t padlen, double *right)
+/* sos_row of four rows as the lanes of a vector */
+SOS_TARGET static inline __attribute__((always_inline)) void sos_lanes(int ns, const double *sos,
+                                                                       const double *steady,
+                                                                       const double *const *in, double *const *out,
+                                                                       int64_t width, int64_t padlen, double *right)
 {
     sos_v z[2 * SOS_MAX_SECTIONS], x;
-    sos_v first = 2.0 * SOS_GATHER(in, 0), last = 2.0 * SOS_GATHER(in, width - 1); /* numpy's 2 * x[0] - x[k] */
+    sos_v first = 2.0 * SOS_GATHER(in, 0), last = 2.0 * SOS_GATHER(in, width - 1);
     sos_v start = padlen ? first - SOS_GATHER(in, padlen) : SOS_GATHER(in, 0);
     for (int j = 0; j < 2 * ns; j++) {
         z[j] = steady[j] * start;
     }
-    /* forwards: the left extension only sets the state (the backward pass ends before it), the
-     * signal's samples go to out, the right extension's to right */
     for (int64_t j = 0; j < padlen; j++) {
         x = first - SOS_GATHER(in, padlen - j);
-        sos_step(ns, sos, z, &x);
+        sos_step_lanes(ns, sos, z, &x);
     }
     for (int64_t j = 0; j < width; j++) {
         x = SOS_GATHER(in, j);
-        sos_step(ns, sos, z, &x);
+        sos_step_lanes(ns, sos, z, &x);
         SOS_SCATTER(out, j, x);
     }
     for (int64_t j = 0; j < padlen; j++) {
         x = last - SOS_GATHER(in, width - 2 - j);
-        sos_step(ns, sos, z, &x);
-        memcpy(right + SOS_W * j, &x, sizeof x); /* scratch need not be aligned for a vector */
+        sos_step_lanes(ns, sos, z, &x);
+        memcpy(right + SOS_LANES * j, &x, sizeof x); /* scratch need not be aligned for a vector */
     }
     if (padlen) {
-        memcpy(&start, right + SOS_W * (padlen - 1), sizeof start);
+        memcpy(&start, right + SOS_LANES * (padlen - 1), sizeof start);
     } else {
         start = SOS_GATHER(out, width - 1);
     }
     for (int j = 0; j < 2 * ns; j++) {
         z[j] = steady[j] * start;
     }
-    /* backwards: the right extension only sets the state; each output overwrites its input */
     for (int64_t j = padlen - 1; j >= 0; j--) {
-        memcpy(&x, right + SOS_W * j, sizeof x);
-        sos_step(ns, sos, z, &x);
+        memcpy(&x, right + SOS_LANES * j, sizeof x);
+        sos_step_lanes(ns, sos, z, &x);
     }
     for (int64_t j = width - 1; j >= 0; j--) {
         x = SOS_GATHER(out, j);
-        sos_step(ns, sos, z, &x);
+        sos_step_lanes(ns, sos, z, &x);
         SOS_SCATTER(out, j, x);
     }
 }
 
-/* the group with the section count a constant where it is a common one (the state in registers) */
-static inline __attribute__((always_inline)) void sos_group_any(int ns, const double *sos, const double *steady,
-                                                                 const double *const *in, double *const *out,
-                                                                 int64_t width, int64_t padlen, double *right)
+SOS_TARGET static void sos_lanes_any(int ns, const double *sos, const double *steady, const double *const *in,
+                                     double *const *out, int64_t width, int64_t padlen, double *right)
 {
     switch (ns) {
     case 1:
-        sos_group(1, sos, steady, in, out, width, padlen, right);
+        sos_lanes(1, sos, steady, in, out, width, padlen, right);
         break;
     case 2:
-        sos_group(2, sos, steady, in, out, width, padlen, right);
+        sos_lanes(2, sos, steady, in, out, width, padlen, right);
         break;
     case 4:
-        sos_group(4, sos, steady, in, out, width, padlen, right);
+        sos_lanes(4, sos, steady, in, out, width, padlen, right);
         break;
     default:
-        sos_group(ns, sos, steady, in, out, width, padlen, right);
+        sos_lanes(ns, sos, steady, in, out, width, padlen, right);
     }
-}
-
-static void sos_group_plain(int ns, const double *sos, const double *steady, const double *const *in,
-                            double *const *out, int64_t width, int64_t padlen, double *right)
-{
-    sos_group_any(ns, sos, steady, in, out, width, padlen, right);
-}
-
-#if defined(__GNUC__) && defined(__x86_64__)
-/* the same code with AVX2 vectors (one instruction a lane group; the same IEEE operations) */
-__attribute__((target("avx2"))) static void sos_group_avx2(int ns, const double *sos, const double *steady,
-                                                            const double *const *in, double *const *out,
-                                                            int64_t width, int64_t padlen, double *right)
-{
-    sos_group_any(ns, sos, steady, in, out, width, padlen, right);
 }
 #endif
 
@@ -1560,22 +1611,23 @@ int ident_sos_filtfilt(int sections, const double *sos, const double *steady, in
     if (sections < 1 || sections > SOS_MAX_SECTIONS || count < 1 || padlen < 0 || padlen >= width) {
         return -1;
     }
-    void (*group)(int, const double *, const double *, const double *const *, double *const *, int64_t, int64_t,
-                  double *) = sos_group_plain;
+    int r = 0;
 #if defined(__GNUC__) && defined(__x86_64__)
-    if (__builtin_cpu_supports("avx2")) {
-        group = sos_group_avx2;
+    if (count > 1 && __builtin_cpu_supports("avx2")) {
+        for (; r < count; r += SOS_LANES) {
+            const double *gi[SOS_LANES];
+            double *go[SOS_LANES];
+            for (int l = 0; l < SOS_LANES; l++) {
+                int q = r + l < count ? r + l : count - 1; /* a repeated row writes its own numbers again */
+                gi[l] = in[q];
+                go[l] = out[q];
+            }
+            sos_lanes_any(sections, sos, steady, gi, go, width, padlen, scratch);
+        }
     }
 #endif
-    for (int r = 0; r < count; r += SOS_W) {
-        const double *gi[SOS_W];
-        double *go[SOS_W];
-        for (int l = 0; l < SOS_W; l++) {
-            int q = r + l < count ? r + l : count - 1; /* a repeated row writes its own numbers again */
-            gi[l] = in[q];
-            go[l] = out[q];
-        }
-        group(sections, sos, steady, gi, go, width, padlen, scratch);
+    for (; r < count; r++) {
+        sos_row_any(sections, sos, steady, in[r], out[r], width, padlen, scratch);
     }
     return 0;
 }
