@@ -518,3 +518,32 @@ def test_validation_files_draw_the_same_figures_as_before(circle_runs) -> None:
     files = run_.files()
     assert [name for name, content in files.items() if callable(content)] == ["overview.png"]
     assert figure_bytes(files["overview.png"]()) == figure_bytes(circle_runs.plot())
+
+
+@pytest.mark.parametrize("friction", [
+    Stribeck(), Stribeck(F_c=30.0, F_s=10.0, v_s=0.05, delta=1.3, sigma_2=400.0), GMS(),
+    "asymmetric", "coulomb-viscous", "lugre",
+])
+def test_feasibility_bound_is_above_the_peak_and_decides_as_the_peak(friction) -> None:
+    from ident.errors import InputError
+    from ident.models import AsymmetricStribeck, CoulombViscous, LuGre
+    from ident.validation.scenario import check_feasible, force_bound, force_needed
+
+    made = {"asymmetric": AsymmetricStribeck(Stribeck(F_s=40.0, sigma_2=10.0), Stribeck(F_c=5.0, sigma_2=90.0)),
+            "coulomb-viscous": CoulombViscous(F_c=12.0, sigma_2=300.0), "lugre": LuGre()}
+    friction = made.get(friction, friction) if isinstance(friction, str) else friction
+    ref = circle_reference(0.03, 2.0, 1e-4, revolutions=0.5)  # a fast circle: the map's sides both matter
+    plant = AxisPlant(friction=friction, damping=7.0)
+    needs = [force_needed(plant, v, a) for v, a in ((ref.vx, ref.ax), (ref.vy, ref.ay))]
+    bounds = [force_bound(plant, v, a) for v, a in ((ref.vx, ref.ax), (ref.vy, ref.ay))]
+    assert all(n <= b for n, b in zip(needs, bounds)), (needs, bounds)
+    need = max(needs)
+    # A limit between the peak and the bound passes; one just under the peak is refused, quoting the peak.
+    for limit, refused in ((need * (1 + 1e-12), False), (need * (1 - 1e-6), True)):
+        scenario = Scenario(ref, AxisPlant(friction=friction, damping=7.0, force_limit=limit),
+                            DesignModel(20.0, 7.0, friction))
+        if refused:
+            with pytest.raises(InputError, match=f"needs {need:.1f} N but the motor is limited"):
+                check_feasible(scenario)
+        else:
+            check_feasible(scenario)

@@ -25,6 +25,7 @@ from ident.control.repetitive import RepetitiveControl
 from ident.errors import FitError, InputError
 from ident.models.dynamic import FrictionModel
 from ident.models.plant import AxisPlant
+from ident.models.static import AsymmetricStribeck, CoulombViscous, Stribeck
 from ident.simulation.batch import ClosedLoopRun, simulate_batch
 from ident.simulation.engine import ClosedLoopResponse
 from ident.simulation.replay import LoopProperties
@@ -281,10 +282,10 @@ def check_feasible(scenario: Scenario, executor: Executor | None = None) -> None
     ref = scenario.reference
     plants = scenario.plants
     if executor is None:
-        needs = [force_needed(plant, v, a) for plant, v, a in zip(plants, (ref.vx, ref.vy), (ref.ax, ref.ay))]
+        needs = [axis_need(plant, v, a) for plant, v, a in zip(plants, (ref.vx, ref.vy), (ref.ax, ref.ay))]
     else:
-        first = executor.submit(force_needed, plants[0], ref.vx, ref.ax)
-        second = force_needed(plants[1], ref.vy, ref.ay)
+        first = executor.submit(axis_need, plants[0], ref.vx, ref.ax)
+        second = axis_need(plants[1], ref.vy, ref.ay)
         needs = [first.result(), second]
     over = [i for i in range(2) if needs[i] > plants[i].force_limit]
     if over:
@@ -295,6 +296,53 @@ def check_feasible(scenario: Scenario, executor: Executor | None = None) -> None
             f"the reference needs {needs[i]:.1f} {unit}{where} but the motor is limited to "
             f"{plants[i].force_limit:.1f} {unit}: lower the feed or the radius"
         )
+
+
+def axis_need(plant: AxisPlant, v: NDArray[np.float64], a: NDArray[np.float64]) -> float:
+    """:func:`force_needed`, or its :func:`force_bound` when that is within the plant's force limit [N].
+
+    Either way the decision of :func:`check_feasible` is that of the exact peak (the peak is at
+    most the bound); the peak itself, sample by sample, is computed only when the bound
+    exceeds the limit, where the message quotes it.
+    """
+    bound = force_bound(plant, v, a)
+    return bound if bound <= plant.force_limit else force_needed(plant, v, a)
+
+
+BOUND_MARGIN = 1e-9
+"""Relative margin of :func:`force_bound` over the rounding of the sample-wise sums [-]."""
+
+
+def force_bound(plant: AxisPlant, v: NDArray[np.float64], a: NDArray[np.float64]) -> float:
+    """An upper bound of :func:`force_needed` from the extremes of ``v`` and ``a`` [N] (inf where none is known).
+
+    On a Stribeck, asymmetric Stribeck or Coulomb-viscous map with non-negative levels and
+    viscous coefficients, ``|F_ss(v)| <= peak + sigma_2 |v|`` (the level lies between
+    ``F_c`` and ``F_s``), so ``mass max|a| + damping max|v| + peak + sigma_2 max|v|`` bounds
+    the peak force; four reductions instead of the map at every sample. Any other map (or
+    a non-finite extreme) gives inf: then the peak is computed.
+
+    Examples
+    --------
+    >>> from ident.models import AxisPlant
+    >>> plant = AxisPlant()
+    >>> v = np.linspace(-0.1, 0.1, 50_001); a = 0.5 * np.cos(40.0 * v)
+    >>> need, bound = force_needed(plant, v, a), force_bound(plant, v, a)
+    >>> bool(need <= bound), round(need, 3), round(bound, 6)  # 20 kg x 0.5 + 25 N + 50 N s/m x 0.1
+    (True, 35.0, 40.0)
+    """
+    static = plant.friction.static
+    sides = ((static.positive, static.negative) if type(static) is AsymmetricStribeck
+             else (static,) if type(static) in (Stribeck, CoulombViscous) else ())
+    levels = [level for side in sides for level in (side.F_c, getattr(side, "F_s", side.F_c), side.sigma_2)]
+    if not sides or not all(level >= 0 for level in levels) or not len(v) or not len(a):
+        return math.inf
+    peak_v = max(float(v.max()), -float(v.min()))
+    peak_a = max(float(a.max()), -float(a.min()))
+    slope = max(side.sigma_2 for side in sides)
+    bound = (max(plant.mass, 0.0) * peak_a + max(plant.damping, 0.0) * peak_v + float(static.peak)
+             + slope * peak_v)
+    return bound * (1.0 + BOUND_MARGIN) if math.isfinite(bound) else math.inf
 
 
 FEASIBILITY_CHUNK = 1 << 14
