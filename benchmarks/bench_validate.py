@@ -1,14 +1,18 @@
 """What ``ident validate`` costs end to end, per simulated second, beside its kernel.
 
-Run: ``python benchmarks/bench_validate.py [--durations 3 23 103] [--repeat 3]``.
+Run: ``python benchmarks/bench_validate.py [--durations 3 23 103] [--repeat 5] [--other-tree DIR]``.
 
 Measures, in one run:
 
-1. ``python -m ident validate --controller smc --duration D --out TMP`` as a subprocess
-   (start-up, scenario, both axes' simulation, metrics, the overview figure, the files),
-   best wall time of ``--repeat`` for each duration D. The differences between durations
-   give the cost of one more simulated second per axis (the fixed start-up and figure
-   costs cancel).
+1. ``ident validate --controller smc --duration D --out TMP`` in a child process (start-up,
+   scenario, both axes' simulation, metrics, the figures, the files), ``--repeat`` rounds over
+   the durations one after the other (so that a round's durations share one load), with the
+   child's wall and CPU time and the wall time of its pieces (:data:`PIECES`, timed inside the
+   child by wrapping the library functions the command calls: :data:`_TIMED_COMMAND`). The
+   differences between durations give the cost of one more simulated second per axis (the
+   fixed start-up and figure costs cancel): from the best and from the median time of each
+   duration, and the best and the median of the rounds' own slopes (:func:`slope_lines`), wall
+   and CPU; each piece's cost from the difference of its medians (:func:`piece_lines`).
 2. The kernel alone and the plain-Python loop on the closed loop of
    ``benchmarks/bench_engine.py`` (one axis, GMS N = 4, SMC, 10 kHz), timed with its
    :func:`bench_engine.best_of`; the plain-Python loop of the command's own scenario (its
@@ -28,9 +32,9 @@ Measures, in one run:
    figure, made from two revolutions on, is a step between them, not a slope).
 
 With ``--other-tree DIR`` (e.g. a checkout of the commit before a change), the command is
-first timed in that checkout and in this one alternately, command by command, best of
-``--repeat`` each, with the CPU, system time and peak memory of each child
-(:func:`compare_trees`).
+first timed in that checkout and in this one alternately, command by command, ``--repeat``
+rounds, with the CPU, system time, peak memory and pieces of each child, best and median, the
+slopes and the pieces of both trees side by side (:func:`compare_trees`).
 
 The load average (``os.getloadavg``) is printed at the start and at the end: on a shared
 machine, compare the ratios of one run, and CPU times beside wall times.
@@ -49,6 +53,7 @@ Results go in benchmarks/RESULTS.md with the command and the machine.
 from __future__ import annotations
 
 import argparse
+import json
 import os
 import resource
 import subprocess
@@ -82,6 +87,108 @@ _STOP_AT_SIMULATION = (
     "main(['validate', '--controller', 'smc', '--duration', '3', '--out', sys.argv[1]])\n"
     "sys.exit(3)  # the simulation was never reached\n"
 )
+
+
+_TIMED_COMMAND = (
+    "import json, os, resource, sys, threading, time\n"
+    "T0 = time.perf_counter()\n"
+    "spans = []\n"
+    "def timed(module, name, piece):\n"
+    "    real = getattr(module, name)\n"
+    "    def call(*args, **kwargs):\n"
+    "        t = time.perf_counter()\n"
+    "        try:\n"
+    "            return real(*args, **kwargs)\n"
+    "        finally:\n"
+    "            spans.append((piece, t - T0, time.perf_counter() - T0))\n"
+    "    setattr(module, name, call)\n"
+    "import ident.validation.run as run\n"
+    "import ident.validation.scenario as scenario\n"
+    "for module, name, piece in ((run, 'validate', 'validate'), (run, 'draw_encoder_noise', 'noise'),\n"
+    "                            (run, 'build_scenario', 'scenario'), (scenario, 'check_feasible', 'feasibility'),\n"
+    "                            (scenario, 'simulate_batch', 'simulation'), (scenario, '_evaluate', 'metrics')):\n"
+    "    timed(module, name, piece)\n"
+    "from ident.cli import main\n"
+    "code = main(sys.argv[2:])\n"
+    "end = time.perf_counter() - T0\n"
+    "usage = resource.getrusage(resource.RUSAGE_SELF)\n"
+    "with open(sys.argv[1], 'w') as out:\n"
+    "    json.dump({'spans': spans, 'end': end, 'cpu': usage.ru_utime + usage.ru_stime}, out)\n"
+    "sys.exit(code)\n"
+)
+"""``ident validate`` run from ``main`` with its pieces timed (wall, from the child's start), written
+as JSON to ``argv[1]``; the command's arguments follow. The wrapped functions exist in every tree
+since the noise is drawn beside the scenario."""
+
+PIECES = ("start-up", "noise", "scenario", "feasibility", "simulation", "metrics", "figures and files")
+"""The pieces of :func:`command_split`: imports and parsing up to ``validate``; the noise draw (a
+thread beside the scenario: its own span); the scenario (files and reference); the feasibility
+check; the simulation (both axes); the metrics; everything after ``validate`` (matplotlib, the
+figures in a child and here, the files)."""
+
+
+def split_pieces(record: Mapping[str, Any]) -> dict[str, float]:
+    """Wall time [s] of each of :data:`PIECES` from one :data:`_TIMED_COMMAND` record."""
+    spans: dict[str, tuple[float, float]] = {}
+    for piece, start, end in record["spans"]:
+        spans.setdefault(piece, (start, end))  # the first call (the command makes one of each)
+    v0, v1 = spans["validate"]
+    out = {"start-up": v0, "figures and files": record["end"] - v1}
+    out.update({k: spans[k][1] - spans[k][0] if k in spans else 0.0
+                for k in ("noise", "scenario", "feasibility", "simulation", "metrics")})
+    return out
+
+
+def timed_command(tree: Path, duration: float, env: Mapping[str, str]) -> tuple[float, float, float, float,
+                                                                                 dict[str, float]]:
+    """Wall, CPU (user + system of the child and its children), system time [s], peak memory [MB] and the
+    pieces' wall times [s] (:func:`split_pieces`) of one ``ident validate --controller smc --duration D``
+    in the checkout ``tree`` (run from ``main`` with its pieces timed: :data:`_TIMED_COMMAND`)."""
+    with tempfile.TemporaryDirectory() as tmp:
+        record = os.path.join(tmp, "pieces.json")
+        args = ["validate", "--controller", "smc", "--duration", f"{duration:g}", "--out", os.path.join(tmp, "out")]
+        t0 = time.perf_counter()
+        child = subprocess.Popen([sys.executable, "-c", _TIMED_COMMAND, record, *args], cwd=tree,
+                                 env={**env, "PYTHONPATH": str(tree)}, stdout=subprocess.DEVNULL,
+                                 stderr=subprocess.DEVNULL)
+        _, status, usage = os.wait4(child.pid, 0)
+        wall = time.perf_counter() - t0
+        if status != 0:
+            raise RuntimeError(f"ident validate failed in {tree} (status {status})")
+        with open(record) as f:
+            pieces = split_pieces(json.load(f))
+    return wall, usage.ru_utime + usage.ru_stime, usage.ru_stime, usage.ru_maxrss / 1024, pieces
+
+
+def median(values: Sequence[float]) -> float:
+    """The median of ``values`` (the mean of the middle two of an even count)."""
+    ordered = sorted(values)
+    k = len(ordered) // 2
+    return ordered[k] if len(ordered) % 2 else 0.5 * (ordered[k - 1] + ordered[k])
+
+
+def per_axis_second(seconds: float, d0: float, d1: float) -> float:
+    """Seconds more between durations ``d0`` and ``d1`` -> ms per axis per simulated second (two axes)."""
+    return seconds / (d1 - d0) / 2 * 1e3
+
+
+def slope_lines(label: str, durations: Sequence[float], rounds: Sequence[Sequence[float]], what: str) -> list[str]:
+    """Lines of the cost per axis per simulated second between the shortest and each longer duration and
+    between neighbours: from the best and the median of each duration, and the best and the median of the
+    slopes of each round (``rounds[r][i]``: the time of duration ``i`` in round ``r``, run one after the
+    other, so that a round's slope is taken under one load)."""
+    pairs = [(0, i) for i in range(1, len(durations))] + [(i - 1, i) for i in range(2, len(durations))]
+    lines = []
+    for i, j in pairs:
+        d0, d1 = durations[i], durations[j]
+        col = [[r[k] for r in rounds] for k in (i, j)]
+        each = [per_axis_second(r[j] - r[i], d0, d1) for r in rounds]
+        best = per_axis_second(min(col[1]) - min(col[0]), d0, d1)
+        middle = per_axis_second(median(col[1]) - median(col[0]), d0, d1)
+        lines.append(f"  {label}D = {d0:g} -> {d1:g}: {what} best-best {best:6.3f}, "
+                     f"median-median {middle:6.3f}; per round: best "
+                     f"{min(each):6.3f}, median {median(each):6.3f} ms per axis per simulated s ({len(each)} rounds)")
+    return lines
 
 
 def child_env(cache: str) -> dict[str, str]:
@@ -184,7 +291,8 @@ def command_kernel_ms(duration: float, repeat: int) -> float:
 
 
 STAGES = ("scenario and noise", "  scenario and reference", "  noise", "feasibility check", "axis runs",
-          "simulation, 2 threads", "  simulation, serial", "metrics", "  chattering filter", "  chunked figures",
+          "simulation, 2 threads", "  simulation, serial",
+          "  simulation, interleaved", "metrics", "  chattering filter", "  chunked figures",
           "overview figure", "glitch per revolution figure", "  both figures, as the command",
           "metrics.json and report", "convergence check")
 """The steps of ``ident validate`` timed apart by :func:`stage_times`, in the command's order. The
@@ -249,21 +357,25 @@ def stage_times(duration: float, repeat: int) -> dict[str, tuple[float, float]]:
     with ThreadPoolExecutor(max_workers=2) as pool:
         (rx, ry), times[STAGES[5]] = _split(_timed(lambda: simulate_batch(runs, pool, chunk_size=1), repeat))
     _, times[STAGES[6]] = _split(_timed(lambda: [run.run() for run in runs], repeat))
-    metrics, times[STAGES[7]] = _split(_timed(lambda: evaluate(scenario, rx, ry), repeat))
+    together, times[STAGES[7]] = _split(_timed(lambda: simulate_batch(runs, None, chunk_size=2, interleave=2), repeat))
+    if not all(np.array_equal(getattr(a, k), getattr(b, k)) for a, b in zip((rx, ry), together)
+               for k in ("position", "motor_force")):
+        raise RuntimeError("the interleaved runs differ from the runs alone")
+    metrics, times[STAGES[8]] = _split(_timed(lambda: evaluate(scenario, rx, ry), repeat))
     ref = scenario.reference
     start = int(np.searchsorted(ref.t, ref.evaluate_from))
     forces = [rx.motor_force[start:], ry.motor_force[start:]]
-    _, times[STAGES[8]] = _split(_timed(lambda: chattering_indices(forces, scenario.sample_time), repeat))
+    _, times[STAGES[9]] = _split(_timed(lambda: chattering_indices(forces, scenario.sample_time), repeat))
     window = scenario.glitch_window or 0.05 * (ref.t[-1] - ref.evaluate_from)
-    _, times[STAGES[9]] = _split(_timed(lambda: window_figures(
+    _, times[STAGES[10]] = _split(_timed(lambda: window_figures(
         ref.t, start, (rx.reference, ry.reference), (rx.position, ry.position), (rx.motor_force, ry.motor_force),
         ref.radius, ref.reversals, window), repeat))
     result = ValidationResult(scenario, {spec.label: RunResult(spec, rx, ry, metrics)}, spec.label)
     run = ValidationRun(setup, result)
-    _, times[STAGES[10]] = _split(_timed(lambda: result.plot().savefig(io.BytesIO(), format="png", dpi=110), repeat))
+    _, times[STAGES[11]] = _split(_timed(lambda: result.plot().savefig(io.BytesIO(), format="png", dpi=110), repeat))
     glitches = run.revolution_glitches
     # Written from two revolutions on (D = 3 has none: a step between the durations, not a slope).
-    _, times[STAGES[11]] = _split(_timed(
+    _, times[STAGES[12]] = _split(_timed(
         lambda: glitches.plot().savefig(io.BytesIO(), format="png", dpi=110) if glitches.revolutions >= 2 else None,
         repeat))
     figures = {name: content for name, content in run.files().items() if callable(content)}
@@ -276,9 +388,9 @@ def stage_times(duration: float, repeat: int) -> dict[str, tuple[float, float]]:
             made.make_here(last, partial(_png, figures[last]))
             made.collect()
 
-    _, times[STAGES[12]] = _split(_timed(in_children, repeat))
-    _, times[STAGES[13]] = _split(_timed(lambda: (json.dumps(run.metrics(), indent=2), result.report()), repeat))
-    _, times[STAGES[14]] = _split(_timed(lambda: check_converged(result.runs), repeat))
+    _, times[STAGES[13]] = _split(_timed(in_children, repeat))
+    _, times[STAGES[14]] = _split(_timed(lambda: (json.dumps(run.metrics(), indent=2), result.report()), repeat))
+    _, times[STAGES[15]] = _split(_timed(lambda: check_converged(result.runs), repeat))
     return times
 
 
@@ -344,6 +456,10 @@ class Figures:
     own_python_cpu_ms: float = float("nan")
     own_kernel_ms: float = float("nan")
     """The same samples compiled (wall)."""
+    rounds: tuple[tuple[tuple[float, ...], tuple[float, ...]], ...] = ()
+    """Wall and CPU time [s] of the command at each duration, per round (the durations run one after the other)."""
+    pieces: dict[float, list[dict[str, float]]] = field(default_factory=dict)
+    """The command's pieces (:func:`split_pieces`) of each run, by duration."""
 
     def stage_ms(self) -> dict[str, tuple[float, float]]:
         """Wall and CPU ms per axis per simulated second of each step, from the shortest and longest run."""
@@ -373,8 +489,17 @@ class Figures:
         lines = [f"machine: {machine()}",
                  f"load average (1 min): {self.load[0]:.2f} at the start, {self.load[1]:.2f} at the end",
                  "ident validate --controller smc --duration D (best wall):"]
-        lines += [f"  D = {d:5g} s: {w:6.2f} s wall, {c:6.2f} s CPU"
-                  for d, w, c in zip(self.durations, self.walls, self.cpus)]
+        lines += [f"  D = {d:5g} s: {w:6.2f} s wall, {c:6.2f} s CPU (best)"
+                  + (f"; median {median([r[0][i] for r in self.rounds]):6.2f} s wall, "
+                     f"{median([r[1][i] for r in self.rounds]):6.2f} s CPU" if self.rounds else "")
+                  for i, (d, w, c) in enumerate(zip(self.durations, self.walls, self.cpus))]
+        if self.rounds:
+            lines.append(f"cost per axis per simulated s over {len(self.rounds)} rounds:")
+            lines += slope_lines("", self.durations, [r[0] for r in self.rounds], "wall")
+            lines += slope_lines("", self.durations, [r[1] for r in self.rounds], "CPU ")
+        if self.pieces:
+            lines += piece_lines({"this": self.pieces}, self.durations)
+        lines.append("the same from the best times:")
         # From the shortest run, then between neighbours (the longer ones share the figure that
         # two revolutions or more add).
         pairs = [(0, i) for i in range(1, len(self.durations))] + [(i - 1, i) for i in range(2, len(self.durations))]
@@ -438,10 +563,17 @@ def _measure(durations: Sequence[float], repeat: int, python_seconds: float, ker
     # every figure alike; the best of each.
     walls, cpus = [float("inf")] * len(durations), [float("inf")] * len(durations)
     kernel = python = kernel_cpu = python_cpu = own = own_cpu = own_c = float("inf")
+    rounds: list[tuple[tuple[float, ...], tuple[float, ...]]] = []
+    pieces: dict[float, list[dict[str, float]]] = {d: [] for d in durations}
     for _ in range(repeat):
+        wall_round, cpu_round = [], []
         for i, d in enumerate(durations):
-            wall, cpu = validate_times(d, env)
+            wall, cpu, _, _, split = timed_command(ROOT, d, env)
             walls[i], cpus[i] = min(walls[i], wall), min(cpus[i], cpu)
+            wall_round.append(wall)
+            cpu_round.append(cpu)
+            pieces[d].append(split)
+        rounds.append((tuple(wall_round), tuple(cpu_round)))
         wall, cpu = loop_costs("c", kernel_seconds, 1)
         kernel, kernel_cpu = min(kernel, wall), min(kernel_cpu, cpu)
         wall, cpu = loop_costs("python", python_seconds, 1)
@@ -456,53 +588,61 @@ def _measure(durations: Sequence[float], repeat: int, python_seconds: float, ker
     steps = step_costs(durations[0], 3 * repeat) if with_stages else {}
     return Figures(tuple(durations), tuple(walls), tuple(cpus), kernel, python, command,
                    {k: v[0] for k, v in timed.items()}, kernel_cpu, python_cpu, {k: v[1] for k, v in timed.items()},
-                   stages, (load, os.getloadavg()[0]), repeat, steps, own, own_cpu, own_c)
+                   stages, (load, os.getloadavg()[0]), repeat, steps, own, own_cpu, own_c, tuple(rounds), pieces)
 
 
-def tree_times(tree: Path, duration: float, env: Mapping[str, str]) -> tuple[float, float, float, float]:
-    """Wall, CPU (user + system), system time [s] and peak resident memory [MB] of one
-    ``ident validate --controller smc --duration D`` run in the checkout ``tree``."""
-    with tempfile.TemporaryDirectory() as tmp:
-        t0 = time.perf_counter()
-        child = subprocess.Popen([sys.executable, "-m", "ident", "validate", "--controller", "smc", "--duration",
-                                  f"{duration:g}", "--out", os.path.join(tmp, "out")], cwd=tree, env=env,
-                                 stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
-        _, status, usage = os.wait4(child.pid, 0)
-        wall = time.perf_counter() - t0
-    if status != 0:
-        raise RuntimeError(f"ident validate failed in {tree} (status {status})")
-    return wall, usage.ru_utime + usage.ru_stime, usage.ru_stime, usage.ru_maxrss / 1024
+def piece_lines(pieces: Mapping[str, Mapping[float, Sequence[Mapping[str, float]]]],
+                durations: Sequence[float]) -> list[str]:
+    """A table of the command's pieces (:data:`PIECES`): per tree the median wall time [ms] at each
+    duration and the cost per axis per simulated second [ms] from the difference of the medians
+    between the shortest and the longest duration and between the two longest (``pieces[tree][D]``:
+    one :func:`split_pieces` a run)."""
+    spans = [(durations[0], durations[-1])] + ([(durations[-2], durations[-1])] if len(durations) > 2 else [])
+    head = "".join(f"{k[:5] + ' ' + format(d, 'g'):>11s}" for k in pieces for d in durations)
+    head += "".join(f"{k[:5] + ' ' + format(a, 'g') + '->' + format(b, 'g'):>15s}" for k in pieces for a, b in spans)
+    lines = [f"  the command's pieces: median wall [ms] at each D, then ms per axis per simulated s "
+             f"({min(len(v) for p in pieces.values() for v in p.values())} runs each)", f"    {'piece':18s}{head}"]
+    for piece in PIECES:
+        med = {(k, d): median([run[piece] for run in pieces[k][d]]) for k in pieces for d in durations}
+        row = "".join(f"{med[(k, d)] * 1e3:11.1f}" for k in pieces for d in durations)
+        row += "".join(f"{per_axis_second(med[(k, b)] - med[(k, a)], a, b):15.3f}" for k in pieces for a, b in spans)
+        lines.append(f"    {piece:18s}{row}")
+    return lines
 
 
 def compare_trees(other: Path, durations: Sequence[float], repeat: int) -> str:
     """The command in another checkout (e.g. the commit before a change) and in this one, run
-    alternately command by command (the same load for both), best of ``repeat``: a table."""
+    alternately command by command (the same load for both), ``repeat`` rounds: per tree and
+    duration the best and the median wall and CPU time, system time and peak memory; the cost
+    per axis per simulated second (:func:`slope_lines`, wall and CPU); and the split of the
+    command's wall time into its pieces (:data:`PIECES`, medians, and their cost per axis per
+    simulated second between the shortest and the longest duration)."""
     trees = {"other": other.resolve(), "this": ROOT}
-    best = {(k, d): [float("inf")] * 4 for k in trees for d in durations}
+    runs: dict[tuple[str, float], list[tuple[float, float, float, float, dict[str, float]]]] = {
+        (k, d): [] for k in trees for d in durations}
     with tempfile.TemporaryDirectory() as cache:
         env = child_env(cache)
         for tree in trees.values():  # warm each tree's bytecode cache
-            tree_times(tree, durations[0], env)
-        load = os.getloadavg()[0]
+            timed_command(tree, durations[0], env)
+        load = os.getloadavg()
         for _ in range(repeat):
             for d in durations:
                 for k, tree in trees.items():
-                    best[(k, d)] = [min(a, b) for a, b in zip(best[(k, d)], tree_times(tree, d, env))]
+                    runs[(k, d)].append(timed_command(tree, d, env))
     lines = [f"ident validate --controller smc --duration D in {other} (other) and here (this), alternately, "
-             f"best of {repeat}; load {load:.2f} -> {os.getloadavg()[0]:.2f}"]
+             f"{repeat} rounds; load average {load[0]:.2f} -> {os.getloadavg()[0]:.2f}"]
     for k in trees:
-        lines += [f"  {k:5s} D = {d:5g} s: {w:6.2f} s wall, {c:6.2f} s CPU ({s:5.2f} system), maxrss {m:5.0f} MB"
-                  for d in durations for w, c, s, m in [best[(k, d)]]]
-        # From the shortest duration to each longer one, and between neighbours (23 -> 103 leaves
-        # out the glitch-per-revolution figure's step, which comes with the second revolution).
-        pairs = [(durations[0], d) for d in durations[1:]]
-        pairs += [(a, b) for a, b in zip(durations[1:], durations[2:])]
-        for d0, d in pairs:
-            (w0, c0, s0, m0), (w, c, s, m) = best[(k, d0)], best[(k, d)]
-            scale = 1e3 / ((d - d0) * 2)  # seconds more -> ms per axis per simulated s
-            lines.append(f"  {k:5s} D = {d0:g} -> {d:g}: {(w - w0) * scale:6.3f} ms wall, {(c - c0) * scale:6.3f} "
-                         f"ms CPU ({(s - s0) * scale:6.3f} system) per axis per simulated s; "
-                         f"{(m - m0) * 2**20 / ((d - d0) * 2 * 1e4):5.0f} bytes per sample per axis (maxrss)")
+        for d in durations:
+            got = runs[(k, d)]
+            walls, cpus = [g[0] for g in got], [g[1] for g in got]
+            lines.append(f"  {k:5s} D = {d:5g} s: wall best {min(walls):6.2f} median {median(walls):6.2f} s; CPU best "
+                         f"{min(cpus):6.2f} median {median(cpus):6.2f} s (system {median([g[2] for g in got]):5.2f}); "
+                         f"maxrss {median([g[3] for g in got]):5.0f} MB")
+        walls_of = [[runs[(k, d)][r][0] for d in durations] for r in range(repeat)]
+        cpus_of = [[runs[(k, d)][r][1] for d in durations] for r in range(repeat)]
+        lines += slope_lines(f"{k:5s} ", durations, walls_of, "wall")
+        lines += slope_lines(f"{k:5s} ", durations, cpus_of, "CPU ")
+    lines += piece_lines({k: {d: [g[4] for g in runs[(k, d)]] for d in durations} for k in trees}, durations)
     return "\n".join(lines)
 
 
