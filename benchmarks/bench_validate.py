@@ -94,7 +94,9 @@ _TIMED_COMMAND = (
     "T0 = time.perf_counter()\n"
     "spans = []\n"
     "def timed(module, name, piece):\n"
-    "    real = getattr(module, name)\n"
+    "    real = getattr(module, name, None)\n"
+    "    if real is None:  # an older tree without it: the piece counts 0\n"
+    "        return\n"
     "    def call(*args, **kwargs):\n"
     "        t = time.perf_counter()\n"
     "        try:\n"
@@ -117,8 +119,8 @@ _TIMED_COMMAND = (
     "sys.exit(code)\n"
 )
 """``ident validate`` run from ``main`` with its pieces timed (wall, from the child's start), written
-as JSON to ``argv[1]``; the command's arguments follow. The wrapped functions exist in every tree
-since the noise is drawn beside the scenario."""
+as JSON to ``argv[1]``; the command's arguments follow. A function a tree does not have (an older
+one) is left out: its piece counts 0."""
 
 PIECES = ("start-up", "noise", "scenario", "feasibility", "simulation", "metrics", "figures and files")
 """The pieces of :func:`command_split`: imports and parsing up to ``validate``; the noise draw (a
