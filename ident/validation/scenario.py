@@ -276,8 +276,11 @@ def check_feasible(scenario: Scenario, executor: Executor | None = None) -> None
 
     The force needed is ``mass |a_ref| + damping |v_ref| + |F_ss(v_ref)|``, with each
     axis' true plant and its friction map; when the axes differ, the message names the
-    axis that cannot follow. With an ``executor``, the x axis' peak is computed there while
-    this thread computes the y axis' (numpy releases the GIL in its loops).
+    axis that cannot follow. Each axis' need is first bounded from the reference's extremes
+    (:func:`axis_need`); the peak is computed sample by sample only where that bound exceeds
+    the limit, so the decision and the message are the peak's. With an ``executor``, the x
+    axis' need is computed there while this thread computes the y axis' (numpy releases the
+    GIL in its loops).
     """
     ref = scenario.reference
     plants = scenario.plants
