@@ -352,9 +352,9 @@ def test_recycled_buffers_never_overwrite_what_a_reduce_kept(monkeypatch) -> Non
     reused = []
     original = batch._buffer
 
-    def counted(spare, scenario):
+    def counted(spare, shape):
         reused.append(any(spare.values()))
-        return original(spare, scenario)
+        return original(spare, shape)
 
     monkeypatch.setattr(batch, "_buffer", counted)
     numbers = simulate_batch(runs, reduce=lambda r: float(r.position.sum()), chunk_size=len(runs), interleave=1)

@@ -47,6 +47,7 @@ import os
 import platform
 import shlex
 import shutil
+import struct
 import subprocess
 import tempfile
 import threading
@@ -55,7 +56,7 @@ from collections.abc import MutableSequence, Sequence
 from dataclasses import dataclass
 from importlib import resources
 from pathlib import Path
-from typing import Any, cast
+from typing import Any, NamedTuple, cast
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -83,6 +84,7 @@ _D = ctypes.c_double
 _P = ctypes.c_void_p
 _I = ctypes.c_int
 _I64 = ctypes.c_int64
+_BYTE = ctypes.c_char
 
 
 MAX_LANES = 8
@@ -206,6 +208,9 @@ def build(cc: list[str], source: str, target: Path) -> None:
 
 def _addr(arr: NDArray[np.float64]) -> int:
     """Address of the first element of a C-contiguous float64 array."""
+    if arr.flags.writeable and arr.size:
+        # Through the buffer protocol: a quarter of the time of ``__array_interface__`` (which builds a dict).
+        return ctypes.addressof(_BYTE.from_buffer(arr))  # type: ignore[arg-type]
     return arr.__array_interface__["data"][0]
 
 
@@ -258,15 +263,6 @@ def _repetitive_vectors(rp: Sequence[float] | None, rs: Sequence[float] | None) 
     return rp, rs
 
 
-def _optional_pointers(ptrs: Sequence[int], extra: Sequence[Sequence[Sequence[float]]]) -> list[int | float | None]:
-    """Pointers of the optional vector pairs (``()``: two NULLs), in order."""
-    out: list[int | float | None] = []
-    rest = iter(ptrs)
-    for pair in extra:
-        out += [next(rest) for _ in pair] if pair else [None, None]
-    return out
-
-
 def _loop_vectors(lp: Sequence[float] | None, ls: Sequence[float] | None) -> tuple[Sequence[float], ...]:
     """``(lp, ls)`` of loop properties after the size checks, or ``()`` for none."""
     if lp is None and ls is None:
@@ -281,59 +277,123 @@ def _loop_vectors(lp: Sequence[float] | None, ls: Sequence[float] | None) -> tup
     return lp, ls
 
 
-def _signals(n: int, signals: Sequence[object]) -> list[NDArray[np.float64] | None]:
+def _signals(n: int, signals: Sequence[object]) -> tuple[NDArray[np.float64] | None, ...]:
     """Contiguous float64 copies (or views) of the per-sample signals, each of length ``n``."""
-    out = [None if a is None else np.ascontiguousarray(a, dtype=np.float64) for a in signals]
+    out = tuple(None if a is None else np.ascontiguousarray(a, dtype=np.float64) for a in signals)
     for a in out:
         if a is not None and a.shape != (n,):
             raise ValueError(f"every signal needs {n} samples; got shape {a.shape}")
     return out
 
 
-def _prepare(
-    fk: int, fp: Sequence[float], fs: Sequence[float], ck: int, cp: Sequence[float], cs: Sequence[float],
-    ob: Sequence[float], obs: Sequence[float], signals: Sequence[object], rp: Sequence[float] | None,
-    rs: Sequence[float] | None, lp: Sequence[float] | None, ls: Sequence[float] | None,
-) -> tuple[int, list[NDArray[np.float64] | None], tuple[Sequence[float], ...], NDArray[np.float64], list[int],
-           list[int | float | None]]:
-    """One run's arguments checked and packed for C.
+_RUN_LAYOUT = struct.Struct("@" + "".join({_P: "P", _D: "d", _I64: "q", ctypes.c_int32: "i"}[field[1]]
+                                          for field in _Run._fields_))
+""":class:`_Run` as a :mod:`struct` format (native sizes and alignment, as the C compiler lays it out):
+:meth:`KernelLibrary.simulate_many` writes the runs' fields into one buffer with it, a tenth of the time
+of a ctypes constructor per run."""
 
-    ``signals`` are ``(r, v_ref, a_ref, u_ff, f_ext, y_noise)``. Returns the samples ``n``,
-    the contiguous signals, the small vectors (unpacked into after the call), their pack
-    and addresses, and the optional vector pairs' pointers (repetitive, loop).
+
+class PreparedRun(NamedTuple):
+    """One closed loop's arguments after the checks, laid out for :meth:`KernelLibrary.simulate_many`
+    (:func:`prepare_run`): the checks are made once, and the run's states stay here.
+
+    Attributes
+    ----------
+    vectors : tuple
+        ``fp, fs, cp, cs, ob, obs, rp, rs, lp, ls`` as given (None: a pair not used).
+    values : list of float
+        Those vectors one after the other (the C kernel reads and updates a copy of them).
+    offsets : tuple of int
+        Where each vector starts in ``values``, in bytes (-1: none, a NULL pointer).
+    signals : tuple
+        ``r, v_ref, a_ref, u_ff, f_ext, y_noise``: contiguous float64 arrays of ``n`` samples or None.
+    addresses : tuple of int
+        Their addresses (0: none).
+    scalars : tuple of float
+        ``command_scale, mass, damping, u_max, Ts, quantum, x0`` (units of :meth:`KernelLibrary.simulate`).
+    n : int
+        Samples.
+    kinds : tuple of int
+        Friction kind, controller kind and sub-steps.
     """
-    n = len(np.asarray(signals[0]))
-    sig = _signals(n, signals)
+
+    vectors: tuple[Sequence[float] | None, ...]
+    values: list[float]
+    offsets: tuple[int, ...]
+    signals: tuple[NDArray[np.float64] | None, ...]
+    addresses: tuple[int, ...]
+    scalars: tuple[float, ...]
+    n: int
+    kinds: tuple[int, int, int]
+
+
+def prepare_run(
+    fk: int, fp: Sequence[float], fs: Sequence[float], ck: int, cp: Sequence[float], cs: Sequence[float],
+    ob: Sequence[float], obs: Sequence[float], mass: float, damping: float, u_max: float, Ts: float, substeps: int,
+    r: ArrayLike, v_ref: ArrayLike | None, a_ref: ArrayLike | None, u_ff: ArrayLike | None, f_ext: ArrayLike | None,
+    y_noise: ArrayLike | None, quantum: float, x0: float, rp: Sequence[float] | None = None,
+    rs: Sequence[float] | None = None, lp: Sequence[float] | None = None, ls: Sequence[float] | None = None,
+    command_scale: float = 1.0,
+) -> PreparedRun:
+    """The arguments of :meth:`KernelLibrary.simulate` checked (``ValueError``) and laid out for C.
+
+    A :meth:`KernelLibrary.simulate_many` call of prepared runs makes no checks of its own but the
+    buffers' and leaves the states in the prepared run (the vectors given are not written to), so
+    several runs may share their vectors (one friction model's kernel form for a whole sweep).
+
+    Examples
+    --------
+    >>> run = prepare_run(0, [0.0, 0.0, 1.0, 1.0, 0.0] * 2, [], 0, [1e3, 0, 0, 1e-3, 1e3, 1.0, 0, 0],
+    ...                   [0.0, 0.0, 0.0, 1.0], [0.0] * 6, [0.0] * 4, 1.0, 0.0, 1e3, 1e-3, 1, [0.0, 1.0, 4.0],
+    ...                   None, None, None, None, None, 0.0, 0.0)
+    >>> run.n, run.offsets
+    (3, (0, 80, 80, 144, 176, 224, -1, -1, -1, -1))
+    """
+    n = len(np.asarray(r))
+    sig = _signals(n, (r, v_ref, a_ref, u_ff, f_ext, y_noise))
     if n < 2:
         raise ValueError("r must have at least 2 samples")
     _check_vectors(fk, fp, fs, ck, cp, cs, ob, obs)
-    extra = _repetitive_vectors(rp, rs), _loop_vectors(lp, ls)
-    vectors = (fp, fs, cp, cs, ob, obs, *extra[0], *extra[1])
-    pack, ptrs = _pack(vectors)
-    return n, sig, vectors, pack, ptrs, _optional_pointers(ptrs[6:], extra)
-
-
-def _pack(vectors: Sequence[Sequence[float]]) -> tuple[NDArray[np.float64], list[int]]:
-    """The small parameter/state vectors in one float64 buffer, and their addresses."""
+    rep = _repetitive_vectors(rp, rs) or (None, None)
+    loop = _loop_vectors(lp, ls) or (None, None)
+    vectors = (fp, fs, cp, cs, ob, obs, *rep, *loop)
     values: list[float] = []
-    ptrs = []
+    offsets = []
     for vector in vectors:
-        ptrs.append(8 * len(values))
-        values.extend(vector)
-    pack = np.array(values or [0.0], dtype=np.float64)
-    base = _addr(pack)
-    return pack, [base + offset for offset in ptrs]
+        if vector is None:
+            offsets.append(-1)
+        else:
+            offsets.append(8 * len(values))
+            values.extend(vector)
+    return PreparedRun(vectors, values, tuple(offsets), sig, tuple(0 if a is None else _addr(a) for a in sig),
+                       (float(command_scale), float(mass), float(damping), float(u_max), float(Ts), float(quantum),
+                        float(x0)), n, (int(fk), int(ck), int(substeps)))
 
 
-def _unpack(pack: NDArray[np.float64], vectors: Sequence[Sequence[float]]) -> None:
-    """Write the states (odd positions: fs, cs, obs, mutable) back into the caller's vectors."""
-    at = 0
-    for index, values in enumerate(vectors):
-        size = len(values)
-        if index % 2 and size:
+def _pack(runs: Sequence[PreparedRun]) -> tuple[NDArray[np.float64], list[int]]:
+    """The small vectors of every run in one float64 buffer, and the index of each run's first value."""
+    values: list[float] = []
+    starts = []
+    for run in runs:
+        starts.append(len(values))
+        values.extend(run.values)
+    return np.array(values or [0.0], dtype=np.float64), starts
+
+
+def _pointers(run: PreparedRun, address: int) -> list[int]:
+    """Addresses of a run's vectors ``fp ... ls`` when its values start at ``address`` (0: NULL)."""
+    return [address + offset if offset >= 0 else 0 for offset in run.offsets]
+
+
+def _unpack(pack: NDArray[np.float64], start: int, run: PreparedRun) -> None:
+    """Write a run's states (odd positions: fs, cs, obs, rs, ls, mutable) back into its vectors from
+    the pack where its values start at index ``start``."""
+    for index in range(1, len(run.vectors), 2):
+        values = run.vectors[index]
+        if values is not None and len(values):
+            at = start + run.offsets[index] // 8
             state = cast(MutableSequence[float], values)
-            state[:] = pack[at:at + size].tolist()
-        at += size
+            state[:] = pack[at:at + len(values)].tolist()
 
 
 @dataclass(frozen=True)
@@ -422,22 +482,19 @@ class KernelLibrary:
         True
         """
         n = len(np.asarray(r))
-        sig = _signals(n, (r, v_ref, a_ref, u_ff, f_ext, y_noise))
         outs = [_writable_f64(o, n, name) for o, name in
                 zip((out_x, out_y, out_v, out_u, out_f), ("out_x", "out_y", "out_v", "out_u", "out_f"))]
-        _check_vectors(fk, fp, fs, ck, cp, cs, ob, obs)
-        extra = _repetitive_vectors(rp, rs), _loop_vectors(lp, ls)
-        vectors = (fp, fs, cp, cs, ob, obs, *extra[0], *extra[1])
-        pack, ptrs = _pack(vectors)
-        rc_ptrs = _optional_pointers(ptrs[6:], extra) + [float(command_scale)]
+        run = prepare_run(fk, fp, fs, ck, cp, cs, ob, obs, mass, damping, u_max, Ts, substeps, r, v_ref, a_ref, u_ff,
+                          f_ext, y_noise, quantum, x0, rp, rs, lp, ls, command_scale)
+        pack, starts = _pack([run])
+        p = _pointers(run, _addr(pack))
         rc = self.cdll.ident_closed_loop(
-            fk, ptrs[0], ptrs[1], ck, ptrs[2], ptrs[3], ptrs[4], ptrs[5], *rc_ptrs,
-            mass, damping, u_max, Ts, substeps, n,
-            *[None if a is None else _addr(a) for a in sig], quantum, x0, *[_addr(o) for o in outs],
+            fk, p[0], p[1], ck, p[2], p[3], p[4], p[5], *p[6:], float(command_scale),
+            mass, damping, u_max, Ts, substeps, n, *run.addresses, quantum, x0, *[_addr(o) for o in outs],
         )
         if rc != 0:
             raise ValueError(f"unknown friction kind {fk!r} or controller kind {ck!r}")
-        _unpack(pack, vectors)
+        _unpack(pack, starts[0], run)
 
     def simulate(
         self,
@@ -473,18 +530,18 @@ class KernelLibrary:
         >>> out is None or out[:3].tolist() == [[0.0, 0.001, 0.002], [1000.0, 2000.0, 3000.0], [1e6, 1e6, 1e6]]
         True
         """
-        n, sig, vectors, pack, ptrs, opt = _prepare(fk, fp, fs, ck, cp, cs, ob, obs,
-                                                    (r, v_ref, a_ref, u_ff, f_ext, y_noise), rp, rs, lp, ls)
-        rc_ptrs = [*opt, float(command_scale)]
-        out = np.empty((8, n))
+        run = prepare_run(fk, fp, fs, ck, cp, cs, ob, obs, mass, damping, u_max, Ts, substeps, r, v_ref, a_ref, u_ff,
+                          f_ext, y_noise, quantum, x0, rp, rs, lp, ls, command_scale)
+        pack, starts = _pack([run])
+        p = _pointers(run, _addr(pack))
+        out = np.empty((8, run.n))
         rc = self.cdll.ident_simulate(
-            fk, ptrs[0], ptrs[1], ck, ptrs[2], ptrs[3], ptrs[4], ptrs[5], *rc_ptrs,
-            mass, damping, u_max, Ts, substeps, n,
-            *[None if a is None else _addr(a) for a in sig], quantum, x0, _addr(out),
+            fk, p[0], p[1], ck, p[2], p[3], p[4], p[5], *p[6:], float(command_scale),
+            mass, damping, u_max, Ts, substeps, run.n, *run.addresses, quantum, x0, _addr(out),
         )
         if rc != 0:
             raise ValueError(f"unknown friction kind {fk!r} or controller kind {ck!r}")
-        _unpack(pack, vectors)
+        _unpack(pack, starts[0], run)
         return out
 
     def simulate_many(self, calls: Sequence[Sequence[Any]], out: Sequence[NDArray[np.float64]] | None = None,
@@ -503,9 +560,10 @@ class KernelLibrary:
 
         Parameters
         ----------
-        calls : sequence of tuples
+        calls : sequence of tuples or PreparedRun
             The positional arguments of :meth:`simulate`, one tuple per run (its
-            optional trailing ``rp, rs, lp, ls, command_scale`` may be left out).
+            optional trailing ``rp, rs, lp, ls, command_scale`` may be left out; their states
+            are written back), or runs of :func:`prepare_run` (checked once; their states stay in them).
         out : sequence of ndarray, optional
             A writable C-contiguous float64 buffer per run, of shape :func:`many_rows`
             ``x n``, to fill (reused buffers spare the page faults of fresh memory);
@@ -547,38 +605,40 @@ class KernelLibrary:
             raise ValueError(f"out must have one buffer per call ({len(calls)}); got {len(out)}")
         if outputs is not None and len(outputs) != len(calls):
             raise ValueError(f"outputs must have one mask per call ({len(calls)}); got {len(outputs)}")
-        structs = (_Run * len(calls))()
-        keep: list[Any] = []
-        unpacks = []
-        outs = []
+        runs = []
         for index, call in enumerate(calls):
+            if isinstance(call, PreparedRun):
+                runs.append(call)
+                continue
             if not 21 <= len(call) <= 26:
                 raise ValueError(f"calls[{index}] must hold the 21 to 26 arguments of simulate(); got {len(call)}")
-            full: tuple[Any, ...] = (*call, *(None, None, None, None, 1.0)[len(call) - 21:])
-            (fk, fp, fs, ck, cp, cs, ob, obs, mass, damping, u_max, Ts, substeps, r, v_ref, a_ref, u_ff, f_ext,
-             y_noise, quantum, x0, rp, rs, lp, ls, command_scale) = full
-            n, sig, vectors, pack, ptrs, opt = _prepare(fk, fp, fs, ck, cp, cs, ob, obs,
-                                                        (r, v_ref, a_ref, u_ff, f_ext, y_noise), rp, rs, lp, ls)
+            runs.append(prepare_run(*call))
+        pack, starts = _pack(runs)
+        base = _addr(pack)
+        # The runs' fields written into one buffer (the layout of ident_run_t, :data:`_RUN_LAYOUT`).
+        size = _RUN_LAYOUT.size
+        raw = bytearray(size * len(runs))
+        outs = []
+        for index, run in enumerate(runs):
             mask = ALL_OUTPUTS if outputs is None else outputs[index]
-            rows = many_rows(v_ref is not None, a_ref is not None, mask)
+            signals, n = run.signals, run.n
+            rows = many_rows(signals[1] is not None, signals[2] is not None, mask)
             buf = np.empty((rows, n)) if out is None else out[index]
             if not (isinstance(buf, np.ndarray) and buf.dtype == np.float64 and buf.flags.c_contiguous
                     and buf.flags.writeable and buf.shape == (rows, n)):
                 raise ValueError(f"out[{index}] must be a writable C-contiguous float64 array of shape ({rows}, {n})")
-            structs[index] = _Run(*ptrs[:6], *opt, *[None if a is None else _addr(a) for a in sig],
-                                  None, None, None, None, None, float(command_scale), float(mass), float(damping),
-                                  float(u_max), float(Ts), float(quantum), float(x0), n, int(fk), int(ck),
-                                  int(substeps), 0, 0, mask)
-            keep += [pack, sig]
-            unpacks.append((pack, vectors))
+            _RUN_LAYOUT.pack_into(raw, size * index, *_pointers(run, base + 8 * starts[index]), *run.addresses,
+                                  0, 0, 0, 0, 0, *run.scalars, n, *run.kinds, 0, 0, mask)
             outs.append(buf)
-        pointers = (_P * len(calls))(*[_addr(b) for b in outs])
-        rc = self.cdll.ident_simulate_many(len(calls), structs, pointers)
+        structs = (_Run * len(runs)).from_buffer(raw)
+        pointers = (_P * len(runs))(*[_addr(b) for b in outs])
+        rc = self.cdll.ident_simulate_many(len(runs), structs, pointers)
         if rc < 0:
-            kinds = ", ".join(f"({c[0]!r}, {c[3]!r})" for c in calls)
+            kinds = ", ".join(f"({run.kinds[0]!r}, {run.kinds[1]!r})" for run in runs)
             raise ValueError(f"unknown friction or controller kind in {kinds}")
-        for pack, vectors in unpacks:
-            _unpack(pack, vectors)
+        for index, call in enumerate(calls):
+            if not isinstance(call, PreparedRun):
+                _unpack(pack, starts[index], runs[index])
         if vector_runs is not None:
             vector_runs.append(int(rc))
         return outs

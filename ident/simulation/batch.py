@@ -60,10 +60,10 @@ from ident.models.plant import AxisPlant
 from ident.simulation.engine import (
     BACKENDS,
     ClosedLoopResponse,
+    _prepare,
+    _run_compiled,
     check_signals,
-    output_mask,
     simulate_closed_loop,
-    simulate_interleaved,
 )
 from ident.simulation.replay import LoopProperties
 
@@ -123,8 +123,13 @@ def final_error(response: ClosedLoopResponse) -> float:
 
 
 def rms_error(response: ClosedLoopResponse) -> float:
-    """RMS tracking error over the run [m] (a ``reduce`` for sweeps)."""
-    return float(np.sqrt(np.mean(response.error**2)))
+    """RMS tracking error over the run [m] (a ``reduce`` for sweeps).
+
+    The numbers of ``numpy.sqrt(numpy.mean(error**2))`` (the same sum, then one division and a
+    correctly rounded square root) without ``numpy.mean``'s own work, a few microseconds a run.
+    """
+    error = response.error
+    return math.sqrt(float(np.add.reduce(error * error)) / len(error))
 
 
 def structure_key(scenario: ClosedLoopRun) -> tuple[Any, ...]:
@@ -219,10 +224,15 @@ def _run_chunk(
 ) -> list[Any]:
     """Worker task: run a chunk of scenarios (the worker loads the kernel itself).
 
-    Compatible scenarios go through one compiled loop ``interleave`` at a time; ``reduce``
-    takes each scenario's response, or the responses of each ``reduce_over`` consecutive ones;
-    with a reduce, the sample buffers come from ``buffers`` and go back there.
+    Every scenario is checked and put in kernel form first (what scenarios of the same plant,
+    friction model or controller share is made once); compatible scenarios go through one
+    compiled loop ``interleave`` at a time; ``reduce`` takes each scenario's response, or the
+    responses of each ``reduce_over`` consecutive ones; with a reduce, the sample buffers come
+    from ``buffers`` and go back there.
     """
+    lib = None if backend == "python" else native.load(required=backend == "c")
+    shared: dict[Any, Any] = {}
+    calls = [_call(scenario, backend, shared) for scenario in chunk]
     responses: list[Any] = [None] * len(chunk)
     units = len(chunk) // reduce_over
     out: list[Any] = [None] * units if reduce is not None else responses
@@ -230,26 +240,30 @@ def _run_chunk(
     # With a reduce, the sample buffers of finished scenarios serve the next ones (fresh memory
     # costs page faults, more so in threads), when nothing the reduce kept still refers to them;
     # as many as one compiled loop and the runs waiting for their reduce hold come from ``buffers``.
-    recycle = reduce is not None and backend != "python"
+    recycle = reduce is not None and lib is not None
     spare = buffers.lend(interleave + reduce_over) if recycle and buffers is not None else {}
     owned: dict[int, NDArray[np.float64]] = {}
-    for group in interleaved_groups(chunk, interleave if backend != "python" else 1):
+    for group in interleaved_groups(chunk, interleave if lib is not None else 1):
+        members = [calls[i] for i in group]
         bufs = None
-        if recycle:
-            bufs = [_buffer(spare, chunk[i]) for i in group]
-            owned.update(zip(group, bufs))
-        done = simulate_interleaved([_arguments(chunk[i]) for i in group], backend, bufs)
+        if lib is None:
+            done = [call.run_python() for call in members]
+        else:
+            if recycle:
+                bufs = [_buffer(spare, call.shape) for call in members]
+                owned.update(zip(group, bufs))
+            done = _run_compiled(members, lib, bufs)
         for i in reversed(group):
             responses[i] = done.pop()
-        del bufs, done
+        del bufs, done, members
         for i in group:
             unit = i // reduce_over
             waiting[unit] -= 1
             if reduce is not None and not waiting[unit]:
                 # Reduced as soon as complete: only a few responses are alive at a time.
-                members = range(unit * reduce_over, (unit + 1) * reduce_over)
-                out[unit] = reduce(*[responses[j] for j in members])
-                for j in members:
+                span = range(unit * reduce_over, (unit + 1) * reduce_over)
+                out[unit] = reduce(*[responses[j] for j in span])
+                for j in span:
                     responses[j] = None
                     if recycle:
                         _release(spare, owned.pop(j))
@@ -258,10 +272,17 @@ def _run_chunk(
     return out
 
 
-def _buffer(spare: dict[tuple[int, int], list[NDArray[np.float64]]], scenario: ClosedLoopRun) -> NDArray[np.float64]:
-    """A spare sample buffer of the scenario's shape, or a new one."""
-    shape = (native.many_rows(scenario.reference_velocity is not None, scenario.reference_acceleration is not None,
-                              output_mask(scenario.signals)), len(scenario.reference))
+def _call(scenario: ClosedLoopRun, backend: str, shared: dict[Any, Any]) -> Any:
+    """The scenario checked and in kernel form (``shared``: what runs of the chunk have in common)."""
+    s = scenario
+    return _prepare(s.plant, s.controller, s.reference, s.sample_time, s.substeps, s.reference_velocity,
+                    s.reference_acceleration, s.feedforward_force, s.external_force, s.position_noise,
+                    s.encoder_resolution, s.x0, s.observer_bandwidth_hz, s.repetitive, s.loop, s.command_scale,
+                    backend, s.signals, shared)
+
+
+def _buffer(spare: dict[tuple[int, int], list[NDArray[np.float64]]], shape: tuple[int, int]) -> NDArray[np.float64]:
+    """A spare sample buffer of this shape, or a new one."""
     free = spare.get(shape)
     return free.pop() if free else np.empty(shape)
 

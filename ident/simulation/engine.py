@@ -25,9 +25,9 @@ from __future__ import annotations
 
 import inspect
 import math
-from collections.abc import Mapping, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass
-from typing import TYPE_CHECKING, Any
+from typing import TYPE_CHECKING, Any, NamedTuple
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -37,7 +37,7 @@ from ident.control.repetitive import RepetitiveControl, repetitive_step
 from ident.kernels import friction as kernels
 from ident.kernels import native
 from ident.models.plant import AxisPlant
-from ident.models.position import at_position
+from ident.models.position import PositionDependent, at_position
 
 if TYPE_CHECKING:
     from ident.simulation.replay import LoopProperties
@@ -259,11 +259,12 @@ def observer_kernel(mass: float, damping: float, bandwidth_hz: float) -> tuple[l
 
 
 def check_run(plant: AxisPlant, reference: ArrayLike, sample_time: float, substeps: int,
-              backend: str) -> NDArray[np.float64]:
+              backend: str, h_max: float | None = None) -> NDArray[np.float64]:
     """The reference as a float array, after the checks every engine run makes (ValueError).
 
     Backend name, a 1-D reference of at least 2 samples, a positive sample time, an int
-    ``substeps >= 1`` and an integration step below :func:`step_limit`.
+    ``substeps >= 1`` and an integration step below :func:`step_limit` (``h_max`` [s]: that
+    limit when the caller has it already, e.g. once per plant of a batch; None: computed).
     """
     if backend not in BACKENDS:
         raise ValueError(f"The 'backend' parameter must be one of {', '.join(BACKENDS)}. Got {backend!r} instead.")
@@ -274,7 +275,7 @@ def check_run(plant: AxisPlant, reference: ArrayLike, sample_time: float, subste
         raise ValueError(f"The 'sample_time' parameter must be a positive number in s. Got {sample_time!r} instead.")
     if int(substeps) != substeps or substeps < 1:
         raise ValueError(f"The 'substeps' parameter must be an int >= 1. Got {substeps!r} instead.")
-    h_max = step_limit(plant)
+    h_max = step_limit(plant) if h_max is None else h_max
     if sample_time / substeps >= h_max:
         need = math.ceil(sample_time / h_max * 1.25)
         raise ValueError(
@@ -335,12 +336,22 @@ class ClosedLoopResponse:
     motor_force: NDArray[np.float64]
     friction: NDArray[np.float64]
 
-    def __getattribute__(self, name: str) -> Any:
-        value = object.__getattribute__(self, name)
-        if value is NOT_SELECTED:
+    def __post_init__(self) -> None:
+        # A signal not selected is not held: reading it falls to __getattr__, which says why (the
+        # other reads stay plain attribute reads: a batch makes millions).
+        held = object.__getattribute__(self, "__dict__")
+        for name in [name for name, value in held.items() if value is NOT_SELECTED]:
+            del held[name]
+
+    def __getattr__(self, name: str) -> Any:
+        if name in SIGNALS:
             raise AttributeError(f"{name} was not selected in this run (signals={self.signals}); simulate it with "
                                  f"{name!r} among signals (or signals=None: all)")
-        return value
+        derived = getattr(type(self), name, None)
+        if isinstance(derived, property):
+            # A property that reads a signal not held (``error``): its own error, which names that signal.
+            return derived.__get__(self)
+        raise AttributeError(f"{type(self).__name__!r} object has no attribute {name!r}")
 
     def __repr__(self) -> str:
         return f"ClosedLoopResponse(samples={len(self.reference)}, signals={self.signals})"
@@ -348,7 +359,7 @@ class ClosedLoopResponse:
     @property
     def signals(self) -> tuple[str, ...]:
         """The signals this response holds (:data:`SIGNALS` order)."""
-        return tuple(name for name in SIGNALS if object.__getattribute__(self, name) is not NOT_SELECTED)
+        return tuple(name for name in SIGNALS if name in self.__dict__)
 
     @property
     def error(self) -> NDArray[np.float64]:
@@ -465,37 +476,58 @@ def simulate_closed_loop(
     return _run_calls([call], backend)[0]
 
 
-@dataclass(frozen=True)
-class _Call:
+_ROW_SLOTS: tuple[tuple[int, ...], ...] = tuple(
+    tuple(bin(mask & ((1 << i) - 1)).count("1") if mask >> i & 1 else -1 for i in range(native.MANY_ROWS))
+    for mask in range(native.ALL_OUTPUTS + 1))
+"""Per ``outputs`` mask, the buffer row of each of :data:`OUTPUT_SIGNALS` (-1: not stored); the row
+after them is ``v_ref`` when the run has none."""
+
+def _response(*values: Any) -> ClosedLoopResponse:
+    """A :class:`ClosedLoopResponse` of the signals in :data:`SIGNALS` order (:data:`NOT_SELECTED`: not
+    held), the same object as its constructor's, made in half the time (the frozen dataclass's
+    ``__init__`` sets each field through ``object.__setattr__``: it counts in a batch of short runs)."""
+    response = object.__new__(ClosedLoopResponse)
+    object.__setattr__(response, "__dict__", {name: value for name, value in zip(SIGNALS, values)
+                                              if value is not NOT_SELECTED})
+    return response
+
+
+class _Call(NamedTuple):
     """One run in kernel form after the checks: the arguments of the kernel and what the response needs."""
 
-    args: tuple
+    args: tuple[Any, ...]
     r: NDArray[np.float64]
     external: NDArray[np.float64] | None
     drive_gain: float | None
     outputs: int = native.ALL_OUTPUTS
 
+    @property
+    def shape(self) -> tuple[int, int]:
+        """Shape of the run's buffer of :meth:`~ident.kernels.native.KernelLibrary.simulate_many`."""
+        return native.many_rows(self.args[14] is not None, self.args[15] is not None, self.outputs), len(self.r)
+
     def response(self, out: NDArray[np.float64]) -> ClosedLoopResponse:
         """The response of the buffer of :meth:`~ident.kernels.native.KernelLibrary.simulate_many`
         (the rows of t, x, y, v, u, f that ``outputs`` selects, then v_ref when the run has none)."""
-        rows = iter(out)
-        t, x, y, v, u, f = (next(rows) if self.outputs >> i & 1 else NOT_SELECTED for i in range(native.MANY_ROWS))
+        rows = list(out)
+        t, x, y, v, u, f = [rows[i] if i >= 0 else NOT_SELECTED for i in _ROW_SLOTS[self.outputs]]
         given = self.args[14]
-        vr = next(rows) if given is None else given
+        vr = rows[self.outputs.bit_count()] if given is None else given
         force = u
         if u is not NOT_SELECTED:
             force = u if self.drive_gain is None else self.drive_gain * u
             force = force if self.external is None else force + self.external
-        return ClosedLoopResponse(
-            t=t, reference=self.r, reference_velocity=vr, position=x, measured_position=y, velocity=v,
-            motor_force=force, friction=f,
-        )
+        return _response(t, self.r, vr, x, y, v, force, f)
 
     def run_python(self) -> ClosedLoopResponse:
         """The run on the plain-Python reference :func:`run_closed_loop`."""
         (fk, fp, fs, ck, cp, cs, ob, obs, mass, damping, u_max, sample_time, substeps, r, vr, ar, ff, fe, yn,
          quantum, x0, rp, rs, lp, ls, command_scale) = self.args
         n = len(r)
+        # The states may be shared with other runs (a batch's kernel forms, made once): the loop updates copies.
+        fs, cs, obs = list(fs), list(cs), list(obs)
+        rs = None if rs is None else list(rs)
+        ls = None if ls is None else list(ls)
         # Default feedforward signals: central differences of the reference.
         vr = np.gradient(r, sample_time) if vr is None else vr
         ar = np.gradient(vr, sample_time) if ar is None else ar
@@ -513,35 +545,76 @@ class _Call:
         return self.response(np.stack(kept) if kept else np.empty((0, n)))
 
 
+def _once(shared: dict[Any, Any], make: Callable[..., Any], obj: Any, *extra: Any) -> Any:
+    """``make(obj, *extra)``, made once per object (and ``extra``) in ``shared``, which keeps the object
+    (so that its id is not reused while the entry lives)."""
+    key = (make, id(obj), *extra)
+    hit = shared.get(key)
+    if hit is None or hit[0] is not obj:
+        hit = shared[key] = (obj, make(obj, *extra))
+    return hit[1]
+
+
+def _kernel(obj: Any) -> Any:
+    """``obj.kernel()`` (a controller's or a repetitive controller's kernel form)."""
+    return obj.kernel()
+
+
+def _loop_kernel(loop: LoopProperties, substeps: int) -> tuple[list[float], list[float]]:
+    """The kernel form of loop properties at ``substeps`` sub-steps per sample."""
+    return loop.kernel(substeps)
+
+
+def _friction_kernel(model: Any) -> tuple[int, list[float], list[float]]:
+    """The kernel form of a friction model that does not depend on the start position."""
+    return model.kernel()
+
+
+def _samples(name: str, value: ArrayLike | None, n: int) -> NDArray[np.float64] | None:
+    """A per-sample signal as a float array of ``n`` samples (ValueError otherwise), or None."""
+    if value is None:
+        return None
+    arr = np.asarray(value, dtype=float)
+    if arr.shape != (n,):
+        raise ValueError(f"{name} must have the length of reference ({n}); got shape {arr.shape}")
+    return arr
+
+
 def _prepare(
     plant: AxisPlant, controller: PIDController | SMCController | CascadeController | EMPSController,
     reference: ArrayLike, sample_time: float, substeps: int, reference_velocity: ArrayLike | None,
     reference_acceleration: ArrayLike | None, feedforward_force: ArrayLike | None, external_force: ArrayLike | None,
     position_noise: ArrayLike | None, encoder_resolution: float, x0: float, observer_bandwidth_hz: float,
     repetitive: RepetitiveControl | None, loop: LoopProperties | None, command_scale: float, backend: str,
-    signals: Sequence[str] | None = None,
+    signals: Sequence[str] | None = None, shared: dict[Any, Any] | None = None,
 ) -> _Call:
-    """The checks of :func:`simulate_closed_loop` and the kernel form of its arguments."""
-    outputs = output_mask(signals)
-    r = check_run(plant, reference, sample_time, substeps, backend)
+    """The checks of :func:`simulate_closed_loop` and the kernel form of its arguments.
+
+    ``shared``: a dict that the caller keeps over many runs (a batch's), where what runs of the
+    same objects have in common is made once: a plant's step limit and the kernel forms of its
+    friction model, of a controller, a repetitive controller and loop properties (their vectors are
+    then shared between the runs: the compiled loop and the Python reference update copies).
+    """
+    memo: dict[Any, Any] = {} if shared is None else shared
+    outputs = native.ALL_OUTPUTS if signals is None else output_mask(signals)
+    r = check_run(plant, reference, sample_time, substeps, backend, _once(memo, step_limit, plant))
     n = len(r)
-    inputs = {
-        "reference_velocity": reference_velocity, "reference_acceleration": reference_acceleration,
-        "feedforward_force": feedforward_force, "external_force": external_force, "position_noise": position_noise,
-    }
-    given: dict[str, NDArray[np.float64] | None] = {}
-    for name, value in inputs.items():
-        arr = given[name] = None if value is None else np.asarray(value, dtype=float)
-        if arr is not None and arr.shape != (n,):
-            raise ValueError(f"{name} must have the length of reference ({n}); got shape {arr.shape}")
-    vr, ar, ff, fe, yn = given.values()
-    # A position force starts at the plant's initial position, not at x = 0.
-    fk, fp, fs = at_position(plant.friction, x0).kernel()
-    ck, cp, cs = controller.kernel()
+    vr = _samples("reference_velocity", reference_velocity, n)
+    ar = _samples("reference_acceleration", reference_acceleration, n)
+    ff = _samples("feedforward_force", feedforward_force, n)
+    fe = _samples("external_force", external_force, n)
+    yn = _samples("position_noise", position_noise, n)
+    friction = plant.friction
+    if isinstance(friction, PositionDependent):
+        # A position force starts at the plant's initial position, not at x = 0.
+        fk, fp, fs = at_position(friction, x0).kernel()
+    else:
+        fk, fp, fs = _once(memo, _friction_kernel, friction)
+    ck, cp, cs = _once(memo, _kernel, controller)
     model_mass = getattr(controller, "mass", getattr(controller, "m_ff", plant.mass)) or plant.mass
     ob, obs = observer_kernel(model_mass, getattr(controller, "damping", 0.0), observer_bandwidth_hz)
-    rp, rs = (None, None) if repetitive is None else repetitive.kernel()
-    lp, ls = (None, None) if loop is None else loop.kernel(int(substeps))
+    rp, rs = (None, None) if repetitive is None else _once(memo, _kernel, repetitive)
+    lp, ls = (None, None) if loop is None else _once(memo, _loop_kernel, loop, int(substeps))
     args = (fk, fp, fs, ck, cp, cs, ob, obs, float(plant.mass), float(plant.damping), float(plant.force_limit),
             float(sample_time), int(substeps), r, vr, ar, ff, fe, yn, float(encoder_resolution), float(x0),
             rp, rs, lp, ls, float(command_scale))
@@ -594,16 +667,22 @@ def simulate_interleaved(runs: Sequence[Mapping[str, Any]], backend: str = "auto
 
 def _run_calls(calls: Sequence[_Call], backend: str, out: Sequence[NDArray[np.float64]] | None = None
                ) -> list[ClosedLoopResponse]:
-    """Checked runs on the compiled loop, up to :data:`~ident.kernels.native.MAX_LANES` at a time (one C
-    call each: t, the default feedforward signals and the loop), or one by one on the Python reference."""
+    """Checked runs on the compiled loop (:func:`_run_compiled`), or one by one on the Python reference."""
     lib = None if backend == "python" else native.load(required=backend == "c")
     if lib is None:
         return [call.run_python() for call in calls]
+    return _run_compiled(calls, lib, out)
+
+
+def _run_compiled(calls: Sequence[_Call], lib: native.KernelLibrary,
+                  out: Sequence[NDArray[np.float64]] | None = None) -> list[ClosedLoopResponse]:
+    """Checked runs on the compiled loop, up to :data:`~ident.kernels.native.MAX_LANES` at a time (one C
+    call each: t, the default feedforward signals and the loop)."""
     done: list[ClosedLoopResponse] = []
     for start in range(0, len(calls), native.MAX_LANES):
         group = calls[start:start + native.MAX_LANES]
         bufs = None if out is None else out[start:start + native.MAX_LANES]
-        filled = lib.simulate_many([c.args for c in group], bufs, [c.outputs for c in group])
+        filled = lib.simulate_many([native.prepare_run(*c.args) for c in group], bufs, [c.outputs for c in group])
         done += [call.response(buf) for call, buf in zip(group, filled)]
     return done
 
