@@ -41,6 +41,7 @@ True
 
 from __future__ import annotations
 
+import array
 import ctypes
 import hashlib
 import os
@@ -85,6 +86,7 @@ _P = ctypes.c_void_p
 _I = ctypes.c_int
 _I64 = ctypes.c_int64
 _BYTE = ctypes.c_char
+_F64 = np.dtype(np.float64)
 
 
 MAX_LANES = 8
@@ -118,9 +120,10 @@ def many_rows(v_ref_given: bool, a_ref_given: bool, outputs: int = ALL_OUTPUTS) 
     >>> many_rows(True, True), many_rows(False, False), many_rows(True, True, 0b10010)
     (6, 8, 2)
     """
-    if isinstance(outputs, bool) or not isinstance(outputs, int) or not 0 <= outputs <= ALL_OUTPUTS:
+    if type(outputs) is not int and (isinstance(outputs, bool) or not isinstance(outputs, int)) \
+            or not 0 <= outputs <= ALL_OUTPUTS:
         raise ValueError(f"The 'outputs' mask must be an int in [0, {ALL_OUTPUTS}]. Got {outputs!r} instead.")
-    return bin(outputs).count("1") + (not v_ref_given) + (not a_ref_given)
+    return outputs.bit_count() + (not v_ref_given) + (not a_ref_given)
 
 
 class _Run(ctypes.Structure):
@@ -240,10 +243,12 @@ def kernel_sizes(fk: int, fp: Sequence[float], ck: int | None = None) -> tuple[i
 
 def _check_vectors(fk: int, fp: Sequence[float], fs: Sequence[float], ck: int, cp: Sequence[float],
                    cs: Sequence[float], ob: Sequence[float], obs: Sequence[float]) -> None:
-    need = (*kernel_sizes(fk, fp, ck), 6, 4)
-    for name, values, size in zip(("fp", "fs", "cp", "cs", "ob", "obs"), (fp, fs, cp, cs, ob, obs), need):
-        if len(values) != size:
-            raise ValueError(f"{name} must have {size} values for these kernel kinds; got {len(values)}")
+    got = (len(fp), len(fs), len(cp), len(cs), len(ob), len(obs))
+    need = (*friction_sizes(fk, fp), *controller_sizes(ck), 6, 4)
+    if got != need:
+        name, size, length = next(item for item in zip(("fp", "fs", "cp", "cs", "ob", "obs"), need, got)
+                                  if item[1] != item[2])
+        raise ValueError(f"{name} must have {size} values for these kernel kinds; got {length}")
 
 
 def _repetitive_vectors(rp: Sequence[float] | None, rs: Sequence[float] | None) -> tuple[Sequence[float], ...]:
@@ -279,9 +284,10 @@ def _loop_vectors(lp: Sequence[float] | None, ls: Sequence[float] | None) -> tup
 
 def _signals(n: int, signals: Sequence[object]) -> tuple[NDArray[np.float64] | None, ...]:
     """Contiguous float64 copies (or views) of the per-sample signals, each of length ``n``."""
-    out = tuple(None if a is None else np.ascontiguousarray(a, dtype=np.float64) for a in signals)
+    out = tuple([None if a is None else np.ascontiguousarray(a, dtype=np.float64) for a in signals])
+    shape = (n,)
     for a in out:
-        if a is not None and a.shape != (n,):
+        if a is not None and a.shape != shape:
             raise ValueError(f"every signal needs {n} samples; got shape {a.shape}")
     return out
 
@@ -365,19 +371,21 @@ def prepare_run(
         else:
             offsets.append(8 * len(values))
             values.extend(vector)
-    return PreparedRun(vectors, values, tuple(offsets), sig, tuple(0 if a is None else _addr(a) for a in sig),
+    return PreparedRun(vectors, values, tuple(offsets), sig, tuple([0 if a is None else _addr(a) for a in sig]),
                        (float(command_scale), float(mass), float(damping), float(u_max), float(Ts), float(quantum),
                         float(x0)), n, (int(fk), int(ck), int(substeps)))
 
 
-def _pack(runs: Sequence[PreparedRun]) -> tuple[NDArray[np.float64], list[int]]:
-    """The small vectors of every run in one float64 buffer, and the index of each run's first value."""
+def _pack(runs: Sequence[PreparedRun]) -> tuple[array.array[float], int, list[int]]:
+    """The small vectors of every run in one buffer of doubles, its address, and the index of each
+    run's first value (an :class:`array.array`: made from a list in half the time of a numpy array)."""
     values: list[float] = []
     starts = []
     for run in runs:
         starts.append(len(values))
         values.extend(run.values)
-    return np.array(values or [0.0], dtype=np.float64), starts
+    pack = array.array("d", values or [0.0])
+    return pack, pack.buffer_info()[0], starts
 
 
 def _pointers(run: PreparedRun, address: int) -> list[int]:
@@ -385,7 +393,7 @@ def _pointers(run: PreparedRun, address: int) -> list[int]:
     return [address + offset if offset >= 0 else 0 for offset in run.offsets]
 
 
-def _unpack(pack: NDArray[np.float64], start: int, run: PreparedRun) -> None:
+def _unpack(pack: array.array[float], start: int, run: PreparedRun) -> None:
     """Write a run's states (odd positions: fs, cs, obs, rs, ls, mutable) back into its vectors from
     the pack where its values start at index ``start``."""
     for index in range(1, len(run.vectors), 2):
@@ -429,7 +437,7 @@ class KernelLibrary:
         lib.ident_gradient.restype = _I
         lib.ident_gradient.argtypes = [_P, _I64, _D, _P]
         lib.ident_simulate_many.restype = _I
-        lib.ident_simulate_many.argtypes = [_I, ctypes.POINTER(_Run), _P]
+        lib.ident_simulate_many.argtypes = [_I, _P, _P]
         lib.ident_vector_lanes.restype = _I
         lib.ident_vector_lanes.argtypes = []
         lib.ident_simulate.restype = _I
@@ -486,8 +494,8 @@ class KernelLibrary:
                 zip((out_x, out_y, out_v, out_u, out_f), ("out_x", "out_y", "out_v", "out_u", "out_f"))]
         run = prepare_run(fk, fp, fs, ck, cp, cs, ob, obs, mass, damping, u_max, Ts, substeps, r, v_ref, a_ref, u_ff,
                           f_ext, y_noise, quantum, x0, rp, rs, lp, ls, command_scale)
-        pack, starts = _pack([run])
-        p = _pointers(run, _addr(pack))
+        pack, base, starts = _pack([run])
+        p = _pointers(run, base)
         rc = self.cdll.ident_closed_loop(
             fk, p[0], p[1], ck, p[2], p[3], p[4], p[5], *p[6:], float(command_scale),
             mass, damping, u_max, Ts, substeps, n, *run.addresses, quantum, x0, *[_addr(o) for o in outs],
@@ -532,8 +540,8 @@ class KernelLibrary:
         """
         run = prepare_run(fk, fp, fs, ck, cp, cs, ob, obs, mass, damping, u_max, Ts, substeps, r, v_ref, a_ref, u_ff,
                           f_ext, y_noise, quantum, x0, rp, rs, lp, ls, command_scale)
-        pack, starts = _pack([run])
-        p = _pointers(run, _addr(pack))
+        pack, base, starts = _pack([run])
+        p = _pointers(run, base)
         out = np.empty((8, run.n))
         rc = self.cdll.ident_simulate(
             fk, p[0], p[1], ck, p[2], p[3], p[4], p[5], *p[6:], float(command_scale),
@@ -613,26 +621,27 @@ class KernelLibrary:
             if not 21 <= len(call) <= 26:
                 raise ValueError(f"calls[{index}] must hold the 21 to 26 arguments of simulate(); got {len(call)}")
             runs.append(prepare_run(*call))
-        pack, starts = _pack(runs)
-        base = _addr(pack)
-        # The runs' fields written into one buffer (the layout of ident_run_t, :data:`_RUN_LAYOUT`).
-        size = _RUN_LAYOUT.size
-        raw = bytearray(size * len(runs))
+        pack, base, starts = _pack(runs)
+        # The runs' fields in one buffer (the layout of ident_run_t, :data:`_RUN_LAYOUT`), then the
+        # addresses of their sample buffers.
+        size, count = _RUN_LAYOUT.size, len(runs)
+        raw = (_BYTE * ((size + 8) * count))()
         outs = []
         for index, run in enumerate(runs):
             mask = ALL_OUTPUTS if outputs is None else outputs[index]
             signals, n = run.signals, run.n
-            rows = many_rows(signals[1] is not None, signals[2] is not None, mask)
-            buf = np.empty((rows, n)) if out is None else out[index]
-            if not (isinstance(buf, np.ndarray) and buf.dtype == np.float64 and buf.flags.c_contiguous
-                    and buf.flags.writeable and buf.shape == (rows, n)):
-                raise ValueError(f"out[{index}] must be a writable C-contiguous float64 array of shape ({rows}, {n})")
-            _RUN_LAYOUT.pack_into(raw, size * index, *_pointers(run, base + 8 * starts[index]), *run.addresses,
-                                  0, 0, 0, 0, 0, *run.scalars, n, *run.kinds, 0, 0, mask)
+            shape = (many_rows(signals[1] is not None, signals[2] is not None, mask), n)
+            buf = np.empty(shape) if out is None else out[index]
+            if not (isinstance(buf, np.ndarray) and buf.shape == shape and (buf.dtype is _F64 or buf.dtype == _F64)
+                    and buf.flags.c_contiguous and buf.flags.writeable):
+                raise ValueError(f"out[{index}] must be a writable C-contiguous float64 array of shape {shape}")
+            at = base + 8 * starts[index]
+            _RUN_LAYOUT.pack_into(raw, size * index, *[at + offset if offset >= 0 else 0 for offset in run.offsets],
+                                  *run.addresses, 0, 0, 0, 0, 0, *run.scalars, n, *run.kinds, 0, 0, mask)
             outs.append(buf)
-        structs = (_Run * len(runs)).from_buffer(raw)
-        pointers = (_P * len(runs))(*[_addr(b) for b in outs])
-        rc = self.cdll.ident_simulate_many(len(runs), structs, pointers)
+        struct.pack_into(f"@{count}P", raw, size * count, *[_addr(b) for b in outs])
+        address = ctypes.addressof(raw)
+        rc = self.cdll.ident_simulate_many(count, address, address + size * count)
         if rc < 0:
             kinds = ", ".join(f"({run.kinds[0]!r}, {run.kinds[1]!r})" for run in runs)
             raise ValueError(f"unknown friction or controller kind in {kinds}")

@@ -344,6 +344,15 @@ class ClosedLoopResponse:
             del held[name]
 
     def __getattr__(self, name: str) -> Any:
+        held = self.__dict__
+        rows = held.get("_rows")
+        if rows is not None and name in SIGNALS:
+            # A signal of the compiled loop's buffer, made (a view of its row) the first time it is read:
+            # a reduce that reads two signals of a short run does not pay for the others.
+            value = rows[0].signal(rows[1], name)
+            if value is not None:
+                held[name] = value
+                return value
         if name in SIGNALS:
             raise AttributeError(f"{name} was not selected in this run (signals={self.signals}); simulate it with "
                                  f"{name!r} among signals (or signals=None: all)")
@@ -356,10 +365,16 @@ class ClosedLoopResponse:
     def __repr__(self) -> str:
         return f"ClosedLoopResponse(samples={len(self.reference)}, signals={self.signals})"
 
+    def __getstate__(self) -> dict[str, Any]:
+        # Pickled (a process pool's result) with its signals, not the buffer they are read from.
+        return {name: getattr(self, name) for name in self.signals}
+
     @property
     def signals(self) -> tuple[str, ...]:
         """The signals this response holds (:data:`SIGNALS` order)."""
-        return tuple(name for name in SIGNALS if name in self.__dict__)
+        held = self.__dict__
+        rows = held.get("_rows")
+        return tuple(name for name in SIGNALS if name in held or rows is not None and rows[0].holds(name))
 
     @property
     def error(self) -> NDArray[np.float64]:
@@ -482,14 +497,10 @@ _ROW_SLOTS: tuple[tuple[int, ...], ...] = tuple(
 """Per ``outputs`` mask, the buffer row of each of :data:`OUTPUT_SIGNALS` (-1: not stored); the row
 after them is ``v_ref`` when the run has none."""
 
-def _response(*values: Any) -> ClosedLoopResponse:
-    """A :class:`ClosedLoopResponse` of the signals in :data:`SIGNALS` order (:data:`NOT_SELECTED`: not
-    held), the same object as its constructor's, made in half the time (the frozen dataclass's
-    ``__init__`` sets each field through ``object.__setattr__``: it counts in a batch of short runs)."""
-    response = object.__new__(ClosedLoopResponse)
-    object.__setattr__(response, "__dict__", {name: value for name, value in zip(SIGNALS, values)
-                                              if value is not NOT_SELECTED})
-    return response
+_ROWS_OF: tuple[dict[str, int], ...] = tuple(
+    {name: slot for name, slot in zip(OUTPUT_SIGNALS, _ROW_SLOTS[mask]) if slot >= 0}
+    for mask in range(native.ALL_OUTPUTS + 1))
+"""Per ``outputs`` mask, the buffer row of each stored signal of :data:`OUTPUT_SIGNALS`."""
 
 
 class _Call(NamedTuple):
@@ -508,16 +519,36 @@ class _Call(NamedTuple):
 
     def response(self, out: NDArray[np.float64]) -> ClosedLoopResponse:
         """The response of the buffer of :meth:`~ident.kernels.native.KernelLibrary.simulate_many`
-        (the rows of t, x, y, v, u, f that ``outputs`` selects, then v_ref when the run has none)."""
-        rows = list(out)
-        t, x, y, v, u, f = [rows[i] if i >= 0 else NOT_SELECTED for i in _ROW_SLOTS[self.outputs]]
+        (the rows of t, x, y, v, u, f that ``outputs`` selects, then v_ref when the run has none).
+
+        The response holds the buffer and makes each signal from it when first read
+        (:meth:`signal`); made without the frozen dataclass's ``__init__`` (which sets each field
+        through ``object.__setattr__``), it is the same object as its constructor's.
+        """
+        response = object.__new__(ClosedLoopResponse)
         given = self.args[14]
-        vr = rows[self.outputs.bit_count()] if given is None else given
-        force = u
-        if u is not NOT_SELECTED:
-            force = u if self.drive_gain is None else self.drive_gain * u
-            force = force if self.external is None else force + self.external
-        return _response(t, self.r, vr, x, y, v, force, f)
+        held = {"reference": self.r, "_rows": (self, out)}
+        if given is not None:
+            held["reference_velocity"] = given
+        object.__setattr__(response, "__dict__", held)
+        return response
+
+    def holds(self, name: str) -> bool:
+        """Whether the buffer has the signal ``name`` (:data:`SIGNALS`) of the run's response."""
+        return name in _ROWS_OF[self.outputs] or name == "reference_velocity" and self.args[14] is None
+
+    def signal(self, out: NDArray[np.float64], name: str) -> NDArray[np.float64] | None:
+        """The signal ``name`` of the run's response from its buffer ``out`` (None: not stored)."""
+        if name == "reference_velocity":
+            return out[self.outputs.bit_count()] if self.args[14] is None else None
+        row = _ROWS_OF[self.outputs].get(name)
+        if row is None:
+            return None
+        value = out[row]
+        if name == "motor_force":
+            value = value if self.drive_gain is None else self.drive_gain * value
+            value = value if self.external is None else value + self.external
+        return value
 
     def run_python(self) -> ClosedLoopResponse:
         """The run on the plain-Python reference :func:`run_closed_loop`."""
@@ -565,9 +596,11 @@ def _loop_kernel(loop: LoopProperties, substeps: int) -> tuple[list[float], list
     return loop.kernel(substeps)
 
 
-def _friction_kernel(model: Any) -> tuple[int, list[float], list[float]]:
-    """The kernel form of a friction model that does not depend on the start position."""
-    return model.kernel()
+def _plant_kernel(plant: AxisPlant) -> tuple[float, tuple[int, list[float], list[float]] | None]:
+    """A plant's :func:`step_limit` and the kernel form of its friction model (None for a model with a
+    position force: its state starts at each run's start position)."""
+    friction = plant.friction
+    return step_limit(plant), None if isinstance(friction, PositionDependent) else friction.kernel()
 
 
 def _samples(name: str, value: ArrayLike | None, n: int) -> NDArray[np.float64] | None:
@@ -591,25 +624,22 @@ def _prepare(
     """The checks of :func:`simulate_closed_loop` and the kernel form of its arguments.
 
     ``shared``: a dict that the caller keeps over many runs (a batch's), where what runs of the
-    same objects have in common is made once: a plant's step limit and the kernel forms of its
-    friction model, of a controller, a repetitive controller and loop properties (their vectors are
+    same objects have in common is made once: a plant's step limit and the kernel form of its
+    friction model, those of a controller, a repetitive controller and loop properties (their vectors are
     then shared between the runs: the compiled loop and the Python reference update copies).
     """
     memo: dict[Any, Any] = {} if shared is None else shared
     outputs = native.ALL_OUTPUTS if signals is None else output_mask(signals)
-    r = check_run(plant, reference, sample_time, substeps, backend, _once(memo, step_limit, plant))
+    h_max, friction = _once(memo, _plant_kernel, plant)
+    r = check_run(plant, reference, sample_time, substeps, backend, h_max)
     n = len(r)
     vr = _samples("reference_velocity", reference_velocity, n)
     ar = _samples("reference_acceleration", reference_acceleration, n)
     ff = _samples("feedforward_force", feedforward_force, n)
     fe = _samples("external_force", external_force, n)
     yn = _samples("position_noise", position_noise, n)
-    friction = plant.friction
-    if isinstance(friction, PositionDependent):
-        # A position force starts at the plant's initial position, not at x = 0.
-        fk, fp, fs = at_position(friction, x0).kernel()
-    else:
-        fk, fp, fs = _once(memo, _friction_kernel, friction)
+    # A position force starts at the plant's initial position, not at x = 0.
+    fk, fp, fs = at_position(plant.friction, x0).kernel() if friction is None else friction
     ck, cp, cs = _once(memo, _kernel, controller)
     model_mass = getattr(controller, "mass", getattr(controller, "m_ff", plant.mass)) or plant.mass
     ob, obs = observer_kernel(model_mass, getattr(controller, "damping", 0.0), observer_bandwidth_hz)
