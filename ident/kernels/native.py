@@ -41,7 +41,6 @@ True
 
 from __future__ import annotations
 
-import array
 import ctypes
 import hashlib
 import os
@@ -242,9 +241,19 @@ def kernel_sizes(fk: int, fp: Sequence[float], ck: int | None = None) -> tuple[i
 
 
 def _check_vectors(fk: int, fp: Sequence[float], fs: Sequence[float], ck: int, cp: Sequence[float],
-                   cs: Sequence[float], ob: Sequence[float], obs: Sequence[float]) -> None:
+                   cs: Sequence[float], ob: Sequence[float], obs: Sequence[float],
+                   shared: dict[Any, Any] | None = None) -> None:
+    """The lengths of the small vectors for these kinds (ValueError); with ``shared``, the friction
+    sizes of a parameter list seen before (the same object, unchanged meanwhile) are not worked out again."""
     got = (len(fp), len(fs), len(cp), len(cs), len(ob), len(obs))
-    need = (*friction_sizes(fk, fp), *controller_sizes(ck), 6, 4)
+    if shared is None:
+        friction = friction_sizes(fk, fp)
+    else:
+        hit = shared.get(("friction sizes", fk, id(fp)))
+        if hit is None or hit[0] is not fp or hit[1] != got[0]:
+            hit = shared["friction sizes", fk, id(fp)] = (fp, got[0], friction_sizes(fk, fp))
+        friction = hit[2]
+    need = (*friction, *controller_sizes(ck), 6, 4)
     if got != need:
         name, size, length = next(item for item in zip(("fp", "fs", "cp", "cs", "ob", "obs"), need, got)
                                   if item[1] != item[2])
@@ -290,6 +299,35 @@ def _signals(n: int, signals: Sequence[object]) -> tuple[NDArray[np.float64] | N
         if a is not None and a.shape != shape:
             raise ValueError(f"every signal needs {n} samples; got shape {a.shape}")
     return out
+
+
+def _shared_signals(n: int, signals: Sequence[object], shared: dict[Any, Any]
+                    ) -> tuple[tuple[NDArray[np.float64] | None, ...], tuple[int, ...]]:
+    """:func:`_signals` and their addresses, with the address of an array seen before (and still a
+    contiguous float64 array of ``n`` samples) from ``shared``: one reference array serves a sweep."""
+    out: list[NDArray[np.float64] | None] = []
+    addresses = []
+    shape = (n,)
+    for a in signals:
+        if a is None:
+            out.append(None)
+            addresses.append(0)
+            continue
+        hit = shared.get(("signal", id(a)))
+        if hit is not None and hit[0] is a and a.shape == shape and a.dtype is _F64 and a.flags.c_contiguous:
+            out.append(a)
+            addresses.append(hit[1])
+            continue
+        arr = np.ascontiguousarray(a, dtype=np.float64)
+        if arr.shape != shape:
+            raise ValueError(f"every signal needs {n} samples; got shape {arr.shape}")
+        address = _addr(arr)
+        if arr is a:
+            # Kept in the entry: the array (and so its address) lives as long as the entry.
+            shared["signal", id(a)] = (a, address)
+        out.append(arr)
+        addresses.append(address)
+    return tuple(out), tuple(addresses)
 
 
 _RUN_LAYOUT = struct.Struct("@" + "".join({_P: "P", _D: "d", _I64: "q", ctypes.c_int32: "i"}[field[1]]
@@ -339,9 +377,13 @@ def prepare_run(
     r: ArrayLike, v_ref: ArrayLike | None, a_ref: ArrayLike | None, u_ff: ArrayLike | None, f_ext: ArrayLike | None,
     y_noise: ArrayLike | None, quantum: float, x0: float, rp: Sequence[float] | None = None,
     rs: Sequence[float] | None = None, lp: Sequence[float] | None = None, ls: Sequence[float] | None = None,
-    command_scale: float = 1.0,
+    command_scale: float = 1.0, *, shared: dict[Any, Any] | None = None,
 ) -> PreparedRun:
     """The arguments of :meth:`KernelLibrary.simulate` checked (``ValueError``) and laid out for C.
+
+    ``shared``: a dict kept over many runs whose friction parameter lists are not changed meanwhile
+    (a batch's, whose runs share their plants' kernel forms): the sizes of a parameter list seen
+    before and the addresses of the signal arrays seen before (kept in it) are not worked out again.
 
     A :meth:`KernelLibrary.simulate_many` call of prepared runs makes no checks of its own but the
     buffers' and leaves the states in the prepared run (the vectors given are not written to), so
@@ -356,10 +398,14 @@ def prepare_run(
     (3, (0, 80, 80, 144, 176, 224, -1, -1, -1, -1))
     """
     n = len(np.asarray(r))
-    sig = _signals(n, (r, v_ref, a_ref, u_ff, f_ext, y_noise))
+    if shared is None:
+        sig = _signals(n, (r, v_ref, a_ref, u_ff, f_ext, y_noise))
+        addresses = tuple([0 if a is None else _addr(a) for a in sig])
+    else:
+        sig, addresses = _shared_signals(n, (r, v_ref, a_ref, u_ff, f_ext, y_noise), shared)
     if n < 2:
         raise ValueError("r must have at least 2 samples")
-    _check_vectors(fk, fp, fs, ck, cp, cs, ob, obs)
+    _check_vectors(fk, fp, fs, ck, cp, cs, ob, obs, shared)
     rep = _repetitive_vectors(rp, rs) or (None, None)
     loop = _loop_vectors(lp, ls) or (None, None)
     vectors = (fp, fs, cp, cs, ob, obs, *rep, *loop)
@@ -371,21 +417,26 @@ def prepare_run(
         else:
             offsets.append(8 * len(values))
             values.extend(vector)
-    return PreparedRun(vectors, values, tuple(offsets), sig, tuple([0 if a is None else _addr(a) for a in sig]),
+    return PreparedRun(vectors, values, tuple(offsets), sig, addresses,
                        (float(command_scale), float(mass), float(damping), float(u_max), float(Ts), float(quantum),
                         float(x0)), n, (int(fk), int(ck), int(substeps)))
 
 
-def _pack(runs: Sequence[PreparedRun]) -> tuple[array.array[float], int, list[int]]:
-    """The small vectors of every run in one buffer of doubles, its address, and the index of each
-    run's first value (an :class:`array.array`: made from a list in half the time of a numpy array)."""
-    values: list[float] = []
+def _pack(runs: Sequence[PreparedRun], head: int = 0) -> tuple[ctypes.Array[ctypes.c_char], int, list[int]]:
+    """One buffer: ``head`` bytes for the caller, then the small vectors of every run as doubles.
+
+    Returns the buffer, its address and where each run's values start in it [bytes] (written with
+    :mod:`struct`: a third of the time of a numpy or :class:`array.array` conversion of the list).
+    """
     starts = []
+    at = head
     for run in runs:
-        starts.append(len(values))
-        values.extend(run.values)
-    pack = array.array("d", values or [0.0])
-    return pack, pack.buffer_info()[0], starts
+        starts.append(at)
+        at += 8 * len(run.values)
+    raw = (_BYTE * at)()
+    for run, start in zip(runs, starts):
+        struct.pack_into(f"@{len(run.values)}d", raw, start, *run.values)
+    return raw, ctypes.addressof(raw), starts
 
 
 def _pointers(run: PreparedRun, address: int) -> list[int]:
@@ -393,15 +444,14 @@ def _pointers(run: PreparedRun, address: int) -> list[int]:
     return [address + offset if offset >= 0 else 0 for offset in run.offsets]
 
 
-def _unpack(pack: array.array[float], start: int, run: PreparedRun) -> None:
+def _unpack(raw: ctypes.Array[ctypes.c_char], start: int, run: PreparedRun) -> None:
     """Write a run's states (odd positions: fs, cs, obs, rs, ls, mutable) back into its vectors from
-    the pack where its values start at index ``start``."""
+    the buffer of :func:`_pack` where its values start at byte ``start``."""
     for index in range(1, len(run.vectors), 2):
         values = run.vectors[index]
         if values is not None and len(values):
-            at = start + run.offsets[index] // 8
             state = cast(MutableSequence[float], values)
-            state[:] = pack[at:at + len(values)].tolist()
+            state[:] = struct.unpack_from(f"@{len(values)}d", raw, start + run.offsets[index])
 
 
 @dataclass(frozen=True)
@@ -495,7 +545,7 @@ class KernelLibrary:
         run = prepare_run(fk, fp, fs, ck, cp, cs, ob, obs, mass, damping, u_max, Ts, substeps, r, v_ref, a_ref, u_ff,
                           f_ext, y_noise, quantum, x0, rp, rs, lp, ls, command_scale)
         pack, base, starts = _pack([run])
-        p = _pointers(run, base)
+        p = _pointers(run, base + starts[0])
         rc = self.cdll.ident_closed_loop(
             fk, p[0], p[1], ck, p[2], p[3], p[4], p[5], *p[6:], float(command_scale),
             mass, damping, u_max, Ts, substeps, n, *run.addresses, quantum, x0, *[_addr(o) for o in outs],
@@ -541,7 +591,7 @@ class KernelLibrary:
         run = prepare_run(fk, fp, fs, ck, cp, cs, ob, obs, mass, damping, u_max, Ts, substeps, r, v_ref, a_ref, u_ff,
                           f_ext, y_noise, quantum, x0, rp, rs, lp, ls, command_scale)
         pack, base, starts = _pack([run])
-        p = _pointers(run, base)
+        p = _pointers(run, base + starts[0])
         out = np.empty((8, run.n))
         rc = self.cdll.ident_simulate(
             fk, p[0], p[1], ck, p[2], p[3], p[4], p[5], *p[6:], float(command_scale),
@@ -621,11 +671,10 @@ class KernelLibrary:
             if not 21 <= len(call) <= 26:
                 raise ValueError(f"calls[{index}] must hold the 21 to 26 arguments of simulate(); got {len(call)}")
             runs.append(prepare_run(*call))
-        pack, base, starts = _pack(runs)
-        # The runs' fields in one buffer (the layout of ident_run_t, :data:`_RUN_LAYOUT`), then the
-        # addresses of their sample buffers.
+        # One buffer: the runs' fields (the layout of ident_run_t, :data:`_RUN_LAYOUT`), the addresses
+        # of their sample buffers, then their small vectors.
         size, count = _RUN_LAYOUT.size, len(runs)
-        raw = (_BYTE * ((size + 8) * count))()
+        raw, address, starts = _pack(runs, (size + 8) * count)
         outs = []
         for index, run in enumerate(runs):
             mask = ALL_OUTPUTS if outputs is None else outputs[index]
@@ -635,19 +684,18 @@ class KernelLibrary:
             if not (isinstance(buf, np.ndarray) and buf.shape == shape and (buf.dtype is _F64 or buf.dtype == _F64)
                     and buf.flags.c_contiguous and buf.flags.writeable):
                 raise ValueError(f"out[{index}] must be a writable C-contiguous float64 array of shape {shape}")
-            at = base + 8 * starts[index]
+            at = address + starts[index]
             _RUN_LAYOUT.pack_into(raw, size * index, *[at + offset if offset >= 0 else 0 for offset in run.offsets],
                                   *run.addresses, 0, 0, 0, 0, 0, *run.scalars, n, *run.kinds, 0, 0, mask)
             outs.append(buf)
         struct.pack_into(f"@{count}P", raw, size * count, *[_addr(b) for b in outs])
-        address = ctypes.addressof(raw)
         rc = self.cdll.ident_simulate_many(count, address, address + size * count)
         if rc < 0:
             kinds = ", ".join(f"({run.kinds[0]!r}, {run.kinds[1]!r})" for run in runs)
             raise ValueError(f"unknown friction or controller kind in {kinds}")
         for index, call in enumerate(calls):
             if not isinstance(call, PreparedRun):
-                _unpack(pack, starts[index], runs[index])
+                _unpack(raw, starts[index], runs[index])
         if vector_runs is not None:
             vector_runs.append(int(rc))
         return outs

@@ -252,7 +252,7 @@ def _run_chunk(
             if recycle:
                 bufs = [_buffer(spare, call.shape) for call in members]
                 owned.update(zip(group, bufs))
-            done = _run_compiled(members, lib, bufs)
+            done = _run_compiled(members, lib, bufs, shared)
         for i in reversed(group):
             responses[i] = done.pop()
         del bufs, done, members

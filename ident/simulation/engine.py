@@ -705,14 +705,17 @@ def _run_calls(calls: Sequence[_Call], backend: str, out: Sequence[NDArray[np.fl
 
 
 def _run_compiled(calls: Sequence[_Call], lib: native.KernelLibrary,
-                  out: Sequence[NDArray[np.float64]] | None = None) -> list[ClosedLoopResponse]:
+                  out: Sequence[NDArray[np.float64]] | None = None,
+                  shared: dict[Any, Any] | None = None) -> list[ClosedLoopResponse]:
     """Checked runs on the compiled loop, up to :data:`~ident.kernels.native.MAX_LANES` at a time (one C
-    call each: t, the default feedforward signals and the loop)."""
+    call each: t, the default feedforward signals and the loop); ``shared``: the dict of
+    :func:`_prepare` (:func:`~ident.kernels.native.prepare_run` keeps what the runs share there too)."""
     done: list[ClosedLoopResponse] = []
     for start in range(0, len(calls), native.MAX_LANES):
         group = calls[start:start + native.MAX_LANES]
         bufs = None if out is None else out[start:start + native.MAX_LANES]
-        filled = lib.simulate_many([native.prepare_run(*c.args) for c in group], bufs, [c.outputs for c in group])
+        runs = [native.prepare_run(*c.args, shared=shared) for c in group]
+        filled = lib.simulate_many(runs, bufs, [c.outputs for c in group])
         done += [call.response(buf) for call, buf in zip(group, filled)]
     return done
 
