@@ -1,6 +1,6 @@
 """Closed-loop simulation speed: the compiled engine against the plain-Python reference.
 
-Run: ``python benchmarks/bench_engine.py [--seconds S] [--repeat R] [--batch N] [--quick]``.
+Run: ``python benchmarks/bench_engine.py [--seconds S] [--repeat R] [--batch N] [--rounds K] [--per-core] [--quick]``.
 
 Measures, in one run:
 
@@ -21,6 +21,10 @@ Measures, in one run:
 4. The batch's C loops alone (``simulate_many`` on prepared calls): CPU time per axis-step of
    runs alone, in pairs and as four vector lanes, for GMS with SMC, SMC-pseudo, PID, a fitted
    Stribeck exponent (``pow``) and the static map with PID.
+5. The per-core ratio timed alternately in one process (``--per-core``: this section alone): the
+   same runs each alone, with ``interleave=1`` and with ``interleave=4``, in turn for ``--rounds``
+   rounds, CPU and wall, best and median; then the Python work per run (runs of 100 and 300
+   samples, extrapolated to none).
 
 Timings are the best of ``--repeat`` runs; CPU time is the process's (it leaves out
 time the OS gave to other programs, so it is steadier on a shared machine). Results go
@@ -223,18 +227,85 @@ def batch(n_scenarios: int, seconds: float, repeat: int) -> None:
                   f"x{serial / wall:.2f} of serial)")
 
 
+def sweep(n_scenarios: int, seconds: float) -> list[ClosedLoopRun]:
+    """The batch's SMC gain sweep (GMS N = 4, 10 kHz, one sub-step): ``n_scenarios`` runs of ``seconds``."""
+    r = sine(seconds)
+    plant = AxisPlant(friction=GMS())
+    return [ClosedLoopRun(plant, SMCController("smc", K=float(k), lam=150.0 + k), r, TS, substeps=1)
+            for k in np.linspace(20.0, 60.0, n_scenarios)]
+
+
+def per_core(n_scenarios: int, seconds: float, rounds: int) -> None:
+    """The per-core ratio, timed alternately in one process: the same runs each alone
+    (``simulate_closed_loop``), through ``simulate_batch`` with ``interleave=1`` and with the default
+    ``interleave=4`` (vector lanes), one after the other in every round; CPU and wall, best and median.
+    Then the Python work per run: the same three on runs of 100 and 300 samples (0.01 and 0.03 s),
+    extrapolated to no samples (the compiled loop's part is the difference of the two)."""
+    scenarios = sweep(n_scenarios, seconds)
+    steps = sum(s.axis_steps for s in scenarios)
+    ways: dict[str, Callable[[list[ClosedLoopRun]], object]] = {
+        "each run alone": lambda runs: [rms_error(s.run()) for s in runs],
+        "interleave=1": lambda runs: simulate_batch(runs, max_workers=1, interleave=1, reduce=rms_error),
+        "interleave=4": lambda runs: simulate_batch(runs, max_workers=1, interleave=4, reduce=rms_error),
+    }
+
+    def alternate(runs: list[ClosedLoopRun], times: int) -> dict[str, tuple[list[float], list[float]]]:
+        taken: dict[str, tuple[list[float], list[float]]] = {name: ([], []) for name in ways}
+        for way in ways.values():
+            way(runs[:8])  # warm: the kernel loaded, the first buffers made
+        for _ in range(times):
+            for name, way in ways.items():
+                w0, c0 = time.perf_counter(), time.process_time()
+                way(runs)
+                taken[name][0].append(time.perf_counter() - w0)
+                taken[name][1].append(time.process_time() - c0)
+        return taken
+
+    print(f"  {n_scenarios} runs of {seconds:g} s ({steps:,} axis-steps), {rounds} rounds, the three ways in turn; "
+          f"load average {', '.join(f'{x:.2f}' for x in os.getloadavg())}")
+    taken = alternate(scenarios, rounds)
+    best = {name: (min(wall), min(cpu)) for name, (wall, cpu) in taken.items()}
+    median = {name: (float(np.median(wall)), float(np.median(cpu))) for name, (wall, cpu) in taken.items()}
+    for name in ways:
+        print(f"  {name:16s}: CPU {best[name][1] * 1e3:7.1f} ms best, {median[name][1] * 1e3:7.1f} ms median; "
+              f"wall {best[name][0] * 1e3:7.1f} / {median[name][0] * 1e3:7.1f} ms "
+              f"({steps / best[name][1]:12,.0f} axis-steps/s CPU)")
+    for name in ("each run alone", "interleave=1"):
+        print(f"  {name} / interleave=4: CPU x{best[name][1] / best['interleave=4'][1]:.2f} best, "
+              f"x{median[name][1] / median['interleave=4'][1]:.2f} median; wall "
+              f"x{best[name][0] / best['interleave=4'][0]:.2f} best, x{median[name][0] / median['interleave=4'][0]:.2f}"
+              f" median")
+    # The Python work per run: short runs, where the compiled loop is a few microseconds.
+    short = {n: sweep(max(2048, n_scenarios), n * TS) for n in (100, 300)}
+    per_run = {n: {name: min(cpu) / len(runs) for name, (_, cpu) in alternate(runs, rounds).items()}
+               for n, runs in short.items()}
+    for name in ways:
+        t100, t300 = per_run[100][name], per_run[300][name]
+        print(f"  {name:16s}: {t100 * 1e6:5.1f} us CPU per run of 100 samples, {t300 * 1e6:5.1f} of 300; "
+              f"Python work per run {(t100 - (t300 - t100) / 2) * 1e6:5.1f} us")
+    print(f"  load average at the end: {', '.join(f'{x:.2f}' for x in os.getloadavg())}")
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--seconds", type=float, default=2.0, help="simulated seconds of a single run")
     parser.add_argument("--repeat", type=int, default=5)
     parser.add_argument("--batch", type=int, default=256, help="scenarios of the batch (1 s each)")
     parser.add_argument("--quick", action="store_true", help="short runs (a smoke test of this script)")
+    parser.add_argument("--per-core", action="store_true",
+                        help="only the per-core ratio timed alternately (section 5)")
+    parser.add_argument("--rounds", type=int, default=7, help="rounds of the alternating measurement")
     args = parser.parse_args()
     if args.quick:
-        args.seconds, args.repeat, args.batch = 0.2, 2, 8
+        args.seconds, args.repeat, args.batch, args.rounds = 0.2, 2, 8, 2
     lib = native.load(required=True)
     print(f"machine: {machine()}")
     print(f"compiled kernel: {lib.path}; vector lanes: {lib.vector_lanes()}")
+    seconds = 1.0 if not args.quick else 0.2
+    if args.per_core:
+        print("\n5. per core, each run alone against four as vector lanes, alternately")
+        per_core(args.batch, seconds, args.rounds)
+        return
     print("\n1. single scenario, 30 mm / 0.5 Hz sine, 10 kHz, one sub-step")
     single("GMS N=4, SMC", AxisPlant(friction=GMS()), SMCController("smc"), args.seconds, args.repeat)
     bare_kernel(args.seconds, args.repeat)
@@ -249,6 +320,8 @@ def main() -> None:
     runs, seconds = max(4, args.batch // 4), 1.0 if not args.quick else 0.2
     print(f"\n4. the batch's C loops alone, {runs} runs of {seconds:g} s (vector lanes: {lib.vector_lanes()})")
     batch_kernel(runs, seconds, args.repeat)
+    print("\n5. per core, each run alone against four as vector lanes, alternately")
+    per_core(args.batch, seconds, args.rounds)
     print(f"\nload average at the end: {', '.join(f'{x:.2f}' for x in os.getloadavg())}")
 
 

@@ -21,6 +21,7 @@ from ident.control.repetitive import RepetitiveControl
 from ident.kernels import native
 from ident.models import GMS, AsymmetricStribeck, AxisPlant, LuGre, Stribeck
 from ident.models.dynamic import kernel_of
+from ident.models.position import PeriodicForce, PositionDependent
 from ident.simulation.batch import ClosedLoopRun, interleaved_groups, rms_error, simulate_batch
 from ident.simulation.engine import ClosedLoopResponse, observer_kernel, simulate_interleaved
 from ident.simulation.replay import LoopProperties
@@ -360,3 +361,94 @@ def test_recycled_buffers_never_overwrite_what_a_reduce_kept(monkeypatch) -> Non
     numbers = simulate_batch(runs, reduce=lambda r: float(r.position.sum()), chunk_size=len(runs), interleave=1)
     assert numbers == [float(a.position.sum()) for a in alone]
     assert reused == [False] + [True] * (len(runs) - 1)
+
+
+def shared_object_runs() -> list[ClosedLoopRun]:
+    """Runs that share plants, controllers, references, a repetitive controller and loop properties
+    (a batch makes their kernel forms once) in a mix of structures: GMS, a static map and a
+    position-dependent model started at different positions, PID and SMC, loop properties at two
+    and at four sub-steps, the observer, signal selections."""
+    rng = np.random.default_rng(5)
+    r = reference(1500, 2e-3, 3.0)
+    gms, static = AxisPlant(friction=GMS()), AxisPlant(friction=Stribeck(delta=1.7))
+    position = AxisPlant(friction=PositionDependent(GMS(), PeriodicForce(0.024, (1, 2), (2.4, 0.9), (0.0, 0.5))))
+    smc, pid = SMCController("smc-pseudo", mass=20.0), PIDController.from_bandwidth(20.0, 30.0)
+    rc = RepetitiveControl(period=300)
+    loop = LoopProperties(drive_gain=35.0, saturation=5.0, delay=1.5, measurement_filter=(0.6, 0.4))
+    runs = []
+    for plant in (gms, static, position):
+        for controller in (smc, pid, smc, replace(smc, K=smc.K * 1.5)):
+            runs.append(ClosedLoopRun(plant, controller, r, TS, substeps=1, x0=float(r[0])))
+    runs += [ClosedLoopRun(position, smc, r, TS, substeps=1, x0=x0) for x0 in (0.0, 0.003, -0.0071, 0.003)]
+    runs += [ClosedLoopRun(gms, smc, r, TS, substeps=substeps, loop=loop, command_scale=1 / 35.0, repetitive=rc)
+             for substeps in (2, 4, 2, 4)]
+    runs += [ClosedLoopRun(gms, pid, r, TS, substeps=1, observer_bandwidth_hz=40.0,
+                           position_noise=rng.normal(0, 2e-9, len(r)), signals=signals)
+             for signals in (None, ("position",), ("motor_force", "t"), None)]
+    return runs
+
+
+def assert_same_held(ours: ClosedLoopResponse, alone: ClosedLoopResponse) -> None:
+    assert ours.signals == alone.signals
+    for name in ours.signals:
+        assert np.array_equal(getattr(ours, name), getattr(alone, name)), name
+
+
+@needs_c
+@pytest.mark.parametrize("interleave", [1, 4])
+def test_runs_sharing_objects_give_the_numbers_of_each_alone(interleave: int) -> None:
+    # What a chunk's runs share is made once; no run sees another's states (the batch twice gives
+    # the same numbers: nothing shared was updated), each run's numbers are those of it alone.
+    runs = shared_object_runs()
+    alone = [run.run("c") for run in runs]
+    for _ in range(2):
+        for ours, theirs in zip(simulate_batch(runs, interleave=interleave, chunk_size=len(runs)), alone):
+            assert_same_held(ours, theirs)
+    # With a reduce and recycled buffers, in chunks over a pool's workers.
+    def sums(response: ClosedLoopResponse) -> list[float]:
+        return [float(getattr(response, name).sum()) for name in response.signals]
+
+    assert simulate_batch(runs, reduce=sums, chunk_size=7, interleave=interleave) == [sums(a) for a in alone]
+
+
+def test_runs_sharing_objects_on_the_python_backend() -> None:
+    short = [replace(run, reference=run.reference[:120], position_noise=None) for run in shared_object_runs()[::3]]
+    for ours, theirs in zip(simulate_batch(short, backend="python", chunk_size=len(short)),
+                            [run.run("python") for run in short]):
+        assert_same_held(ours, theirs)
+
+
+def test_rms_error_is_numpys_bit_for_bit() -> None:
+    rng = np.random.default_rng(3)
+    for n in (2, 7, 8, 9, 127, 128, 129, 1000, 4099):
+        e = rng.normal(0.0, 1e-6, n) * rng.uniform(0.1, 10.0, n)
+        response = ClosedLoopResponse(*[e] * 3, np.zeros(n), *[e] * 4)
+        assert rms_error(response) == float(np.sqrt(np.mean(response.error**2)))
+
+
+@needs_c
+def test_responses_read_their_signals_when_asked_and_pickle_whole() -> None:
+    import pickle
+
+    runs = shared_object_runs()[:4]
+    alone = [run.run("c") for run in runs]
+    lazy = simulate_batch(runs, chunk_size=len(runs))
+    # Nothing read yet: a copy (a process pool's result) carries every signal, the same numbers.
+    for ours, theirs in zip([pickle.loads(pickle.dumps(r)) for r in lazy], alone):
+        assert "_rows" not in vars(ours)
+        assert_same_held(ours, theirs)
+    assert lazy[0].position is lazy[0].position and lazy[0].signals == alone[0].signals
+
+
+def test_run_records_have_the_layout_of_the_ctypes_structure() -> None:
+    # The batch writes ident_run_t with struct; ctypes lays it out as the C compiler does.
+    import ctypes
+
+    names = [field[0] for field in native._Run._fields_]
+    values = [1000 + 8 * i if kind is ctypes.c_void_p else (0.5 + i if kind is ctypes.c_double else i)
+              for i, (_, kind) in enumerate(native._Run._fields_)]
+    raw = bytearray(native._RUN_LAYOUT.size)
+    native._RUN_LAYOUT.pack_into(raw, 0, *values)
+    record = native._Run.from_buffer(raw)
+    assert native._RUN_LAYOUT.size == ctypes.sizeof(native._Run)
+    assert [getattr(record, name) for name in names] == values
