@@ -55,6 +55,7 @@ import warnings
 from collections.abc import MutableSequence, Sequence
 from dataclasses import dataclass
 from importlib import resources
+from itertools import accumulate
 from pathlib import Path
 from typing import Any, NamedTuple, cast
 
@@ -348,7 +349,9 @@ class PreparedRun(NamedTuple):
     values : list of float
         Those vectors one after the other (the C kernel reads and updates a copy of them).
     offsets : tuple of int
-        Where each vector starts in ``values``, in bytes (-1: none, a NULL pointer).
+        Where ``fp, fs, cp, cs, ob, obs`` start in ``values``, in bytes.
+    extra : tuple of int or None
+        Where ``rp, rs, lp, ls`` start (-1: none, a NULL pointer); None: none of them.
     signals : tuple
         ``r, v_ref, a_ref, u_ff, f_ext, y_noise``: contiguous float64 arrays of ``n`` samples or None.
     addresses : tuple of int
@@ -364,6 +367,7 @@ class PreparedRun(NamedTuple):
     vectors: tuple[Sequence[float] | None, ...]
     values: list[float]
     offsets: tuple[int, ...]
+    extra: tuple[int, ...] | None
     signals: tuple[NDArray[np.float64] | None, ...]
     addresses: tuple[int, ...]
     scalars: tuple[float, ...]
@@ -394,8 +398,8 @@ def prepare_run(
     >>> run = prepare_run(0, [0.0, 0.0, 1.0, 1.0, 0.0] * 2, [], 0, [1e3, 0, 0, 1e-3, 1e3, 1.0, 0, 0],
     ...                   [0.0, 0.0, 0.0, 1.0], [0.0] * 6, [0.0] * 4, 1.0, 0.0, 1e3, 1e-3, 1, [0.0, 1.0, 4.0],
     ...                   None, None, None, None, None, 0.0, 0.0)
-    >>> run.n, run.offsets
-    (3, (0, 80, 80, 144, 176, 224, -1, -1, -1, -1))
+    >>> run.n, run.offsets, run.extra
+    (3, (0, 80, 80, 144, 176, 224), None)
     """
     n = len(np.asarray(r))
     if shared is None:
@@ -409,17 +413,22 @@ def prepare_run(
     rep = _repetitive_vectors(rp, rs) or (None, None)
     loop = _loop_vectors(lp, ls) or (None, None)
     vectors = (fp, fs, cp, cs, ob, obs, *rep, *loop)
-    values: list[float] = []
-    offsets = []
-    for vector in vectors:
-        if vector is None:
-            offsets.append(-1)
-        else:
-            offsets.append(8 * len(values))
-            values.extend(vector)
-    return PreparedRun(vectors, values, tuple(offsets), sig, addresses,
-                       (float(command_scale), float(mass), float(damping), float(u_max), float(Ts), float(quantum),
-                        float(x0)), n, (int(fk), int(ck), int(substeps)))
+    values = [*fp, *fs, *cp, *cs, *ob, *obs]
+    offsets = tuple([8 * start for start in accumulate((0, len(fp), len(fs), len(cp), len(cs), len(ob)))])
+    extra = None
+    if rep[0] is not None or loop[0] is not None:
+        extra = []
+        for vector in (*rep, *loop):
+            if vector is None:
+                extra.append(-1)
+            else:
+                extra.append(8 * len(values))
+                values.extend(vector)
+    # Made as a tuple (the named tuple's own constructor is a Python function: it counts for short runs).
+    return tuple.__new__(PreparedRun, (
+        vectors, values, offsets, None if extra is None else tuple(extra), sig, addresses,
+        (float(command_scale), float(mass), float(damping), float(u_max), float(Ts), float(quantum), float(x0)), n,
+        (int(fk), int(ck), int(substeps))))
 
 
 def _pack(runs: Sequence[PreparedRun], head: int = 0) -> tuple[ctypes.Array[ctypes.c_char], int, list[int]]:
@@ -439,19 +448,25 @@ def _pack(runs: Sequence[PreparedRun], head: int = 0) -> tuple[ctypes.Array[ctyp
     return raw, ctypes.addressof(raw), starts
 
 
+_NO_EXTRA = (0, 0, 0, 0)
+"""The NULL pointers of a run without repetitive controller and loop properties."""
+
+
 def _pointers(run: PreparedRun, address: int) -> list[int]:
     """Addresses of a run's vectors ``fp ... ls`` when its values start at ``address`` (0: NULL)."""
-    return [address + offset if offset >= 0 else 0 for offset in run.offsets]
+    extra = _NO_EXTRA if run.extra is None else [address + offset if offset >= 0 else 0 for offset in run.extra]
+    return [*map(address.__add__, run.offsets), *extra]
 
 
 def _unpack(raw: ctypes.Array[ctypes.c_char], start: int, run: PreparedRun) -> None:
     """Write a run's states (odd positions: fs, cs, obs, rs, ls, mutable) back into its vectors from
     the buffer of :func:`_pack` where its values start at byte ``start``."""
+    offsets = (*run.offsets, *(run.extra or (-1,) * 4))
     for index in range(1, len(run.vectors), 2):
         values = run.vectors[index]
         if values is not None and len(values):
             state = cast(MutableSequence[float], values)
-            state[:] = struct.unpack_from(f"@{len(values)}d", raw, start + run.offsets[index])
+            state[:] = struct.unpack_from(f"@{len(values)}d", raw, start + offsets[index])
 
 
 @dataclass(frozen=True)
@@ -685,7 +700,8 @@ class KernelLibrary:
                     and buf.flags.c_contiguous and buf.flags.writeable):
                 raise ValueError(f"out[{index}] must be a writable C-contiguous float64 array of shape {shape}")
             at = address + starts[index]
-            _RUN_LAYOUT.pack_into(raw, size * index, *[at + offset if offset >= 0 else 0 for offset in run.offsets],
+            _RUN_LAYOUT.pack_into(raw, size * index, *map(at.__add__, run.offsets),
+                                  *(_NO_EXTRA if run.extra is None else _pointers(run, at)[6:]),
                                   *run.addresses, 0, 0, 0, 0, 0, *run.scalars, n, *run.kinds, 0, 0, mask)
             outs.append(buf)
         struct.pack_into(f"@{count}P", raw, size * count, *[_addr(b) for b in outs])

@@ -308,9 +308,13 @@ def _release(spare: dict[tuple[int, int], list[NDArray[np.float64]]], buffer: ND
         spare.setdefault(buffer.shape, []).append(buffer)
 
 
+_FIELDS = tuple(f.name for f in fields(ClosedLoopRun))
+"""The fields of :class:`ClosedLoopRun`: the arguments of :func:`simulate_closed_loop` but ``backend``."""
+
+
 def _arguments(scenario: ClosedLoopRun) -> dict[str, Any]:
     """The keyword arguments of :func:`simulate_closed_loop` of a scenario."""
-    return {f.name: getattr(scenario, f.name) for f in fields(scenario)}
+    return {name: getattr(scenario, name) for name in _FIELDS}
 
 
 def simulate_batch(

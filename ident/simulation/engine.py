@@ -596,11 +596,14 @@ def _loop_kernel(loop: LoopProperties, substeps: int) -> tuple[list[float], list
     return loop.kernel(substeps)
 
 
-def _plant_kernel(plant: AxisPlant) -> tuple[float, tuple[int, list[float], list[float]] | None]:
-    """A plant's :func:`step_limit` and the kernel form of its friction model (None for a model with a
-    position force: its state starts at each run's start position)."""
+def _plant_kernel(plant: AxisPlant) -> tuple[float, tuple[int, list[float], list[float]] | None,
+                                             tuple[float, float, float]]:
+    """A plant's :func:`step_limit`, the kernel form of its friction model (None for a model with a
+    position force: its state starts at each run's start position), and its mass, damping and force
+    limit as floats."""
     friction = plant.friction
-    return step_limit(plant), None if isinstance(friction, PositionDependent) else friction.kernel()
+    return (step_limit(plant), None if isinstance(friction, PositionDependent) else friction.kernel(),
+            (float(plant.mass), float(plant.damping), float(plant.force_limit)))
 
 
 def _samples(name: str, value: ArrayLike | None, n: int) -> NDArray[np.float64] | None:
@@ -630,14 +633,15 @@ def _prepare(
     """
     memo: dict[Any, Any] = {} if shared is None else shared
     outputs = native.ALL_OUTPUTS if signals is None else output_mask(signals)
-    h_max, friction = _once(memo, _plant_kernel, plant)
+    h_max, friction, plant_values = _once(memo, _plant_kernel, plant)
     r = check_run(plant, reference, sample_time, substeps, backend, h_max)
     n = len(r)
-    vr = _samples("reference_velocity", reference_velocity, n)
-    ar = _samples("reference_acceleration", reference_acceleration, n)
-    ff = _samples("feedforward_force", feedforward_force, n)
-    fe = _samples("external_force", external_force, n)
-    yn = _samples("position_noise", position_noise, n)
+    # (Most runs have few of these: the common None is not a call.)
+    vr = None if reference_velocity is None else _samples("reference_velocity", reference_velocity, n)
+    ar = None if reference_acceleration is None else _samples("reference_acceleration", reference_acceleration, n)
+    ff = None if feedforward_force is None else _samples("feedforward_force", feedforward_force, n)
+    fe = None if external_force is None else _samples("external_force", external_force, n)
+    yn = None if position_noise is None else _samples("position_noise", position_noise, n)
     # A position force starts at the plant's initial position, not at x = 0.
     fk, fp, fs = at_position(plant.friction, x0).kernel() if friction is None else friction
     ck, cp, cs = _once(memo, _kernel, controller)
@@ -645,10 +649,10 @@ def _prepare(
     ob, obs = observer_kernel(model_mass, getattr(controller, "damping", 0.0), observer_bandwidth_hz)
     rp, rs = (None, None) if repetitive is None else _once(memo, _kernel, repetitive)
     lp, ls = (None, None) if loop is None else _once(memo, _loop_kernel, loop, int(substeps))
-    args = (fk, fp, fs, ck, cp, cs, ob, obs, float(plant.mass), float(plant.damping), float(plant.force_limit),
-            float(sample_time), int(substeps), r, vr, ar, ff, fe, yn, float(encoder_resolution), float(x0),
-            rp, rs, lp, ls, float(command_scale))
-    return _Call(args, r, fe, None if loop is None else float(loop.drive_gain), outputs)
+    args = (fk, fp, fs, ck, cp, cs, ob, obs, *plant_values, float(sample_time), int(substeps), r, vr, ar, ff, fe, yn,
+            float(encoder_resolution), float(x0), rp, rs, lp, ls, float(command_scale))
+    # Made as a tuple (the named tuple's own constructor is a Python function: it counts for short runs).
+    return tuple.__new__(_Call, (args, r, fe, None if loop is None else float(loop.drive_gain), outputs))
 
 
 def simulate_interleaved(runs: Sequence[Mapping[str, Any]], backend: str = "auto",
