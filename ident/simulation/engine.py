@@ -522,8 +522,9 @@ class _Call(NamedTuple):
         (the rows of t, x, y, v, u, f that ``outputs`` selects, then v_ref when the run has none).
 
         The response holds the buffer and makes each signal from it when first read
-        (:meth:`signal`); made without the frozen dataclass's ``__init__`` (which sets each field
-        through ``object.__setattr__``), it is the same object as its constructor's.
+        (:meth:`signal`: a reduce pays only for what it reads); it is made without the frozen
+        dataclass's ``__init__`` (which sets each field through ``object.__setattr__``) and reads,
+        compares and pickles as one of its constructor.
         """
         response = object.__new__(ClosedLoopResponse)
         given = self.args[14]
