@@ -476,7 +476,8 @@ class KernelLibrary:
     Signals are read from numpy buffers without copies when they are C-contiguous
     float64 (else converted once); outputs are written into the caller's buffers; the
     small parameter and state vectors are packed into one buffer per call and the
-    states written back into the caller's lists or arrays, like the Python reference.
+    states written back into the caller's lists or arrays, like the Python reference
+    (runs of :func:`prepare_run` keep theirs).
     """
 
     path: Path
