@@ -47,6 +47,7 @@ import os
 import platform
 import shlex
 import shutil
+import struct
 import subprocess
 import tempfile
 import threading
@@ -54,8 +55,9 @@ import warnings
 from collections.abc import MutableSequence, Sequence
 from dataclasses import dataclass
 from importlib import resources
+from itertools import accumulate
 from pathlib import Path
-from typing import Any, cast
+from typing import Any, NamedTuple, cast
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -83,6 +85,8 @@ _D = ctypes.c_double
 _P = ctypes.c_void_p
 _I = ctypes.c_int
 _I64 = ctypes.c_int64
+_BYTE = ctypes.c_char
+_F64 = np.dtype(np.float64)
 
 
 MAX_LANES = 8
@@ -116,9 +120,10 @@ def many_rows(v_ref_given: bool, a_ref_given: bool, outputs: int = ALL_OUTPUTS) 
     >>> many_rows(True, True), many_rows(False, False), many_rows(True, True, 0b10010)
     (6, 8, 2)
     """
-    if isinstance(outputs, bool) or not isinstance(outputs, int) or not 0 <= outputs <= ALL_OUTPUTS:
+    if type(outputs) is not int and (isinstance(outputs, bool) or not isinstance(outputs, int)) \
+            or not 0 <= outputs <= ALL_OUTPUTS:
         raise ValueError(f"The 'outputs' mask must be an int in [0, {ALL_OUTPUTS}]. Got {outputs!r} instead.")
-    return bin(outputs).count("1") + (not v_ref_given) + (not a_ref_given)
+    return outputs.bit_count() + (not v_ref_given) + (not a_ref_given)
 
 
 class _Run(ctypes.Structure):
@@ -206,6 +211,9 @@ def build(cc: list[str], source: str, target: Path) -> None:
 
 def _addr(arr: NDArray[np.float64]) -> int:
     """Address of the first element of a C-contiguous float64 array."""
+    if arr.flags.writeable and arr.size:
+        # Through the buffer protocol: a quarter of the time of ``__array_interface__`` (which builds a dict).
+        return ctypes.addressof(_BYTE.from_buffer(arr))  # type: ignore[arg-type]
     return arr.__array_interface__["data"][0]
 
 
@@ -234,11 +242,23 @@ def kernel_sizes(fk: int, fp: Sequence[float], ck: int | None = None) -> tuple[i
 
 
 def _check_vectors(fk: int, fp: Sequence[float], fs: Sequence[float], ck: int, cp: Sequence[float],
-                   cs: Sequence[float], ob: Sequence[float], obs: Sequence[float]) -> None:
-    need = (*kernel_sizes(fk, fp, ck), 6, 4)
-    for name, values, size in zip(("fp", "fs", "cp", "cs", "ob", "obs"), (fp, fs, cp, cs, ob, obs), need):
-        if len(values) != size:
-            raise ValueError(f"{name} must have {size} values for these kernel kinds; got {len(values)}")
+                   cs: Sequence[float], ob: Sequence[float], obs: Sequence[float],
+                   shared: dict[Any, Any] | None = None) -> None:
+    """The lengths of the small vectors for these kinds (ValueError); with ``shared``, the friction
+    sizes of a parameter list seen before (the same object, unchanged meanwhile) are not worked out again."""
+    got = (len(fp), len(fs), len(cp), len(cs), len(ob), len(obs))
+    if shared is None:
+        friction = friction_sizes(fk, fp)
+    else:
+        hit = shared.get(("friction sizes", fk, id(fp)))
+        if hit is None or hit[0] is not fp or hit[1] != got[0]:
+            hit = shared["friction sizes", fk, id(fp)] = (fp, got[0], friction_sizes(fk, fp))
+        friction = hit[2]
+    need = (*friction, *controller_sizes(ck), 6, 4)
+    if got != need:
+        name, size, length = next(item for item in zip(("fp", "fs", "cp", "cs", "ob", "obs"), need, got)
+                                  if item[1] != item[2])
+        raise ValueError(f"{name} must have {size} values for these kernel kinds; got {length}")
 
 
 def _repetitive_vectors(rp: Sequence[float] | None, rs: Sequence[float] | None) -> tuple[Sequence[float], ...]:
@@ -258,15 +278,6 @@ def _repetitive_vectors(rp: Sequence[float] | None, rs: Sequence[float] | None) 
     return rp, rs
 
 
-def _optional_pointers(ptrs: Sequence[int], extra: Sequence[Sequence[Sequence[float]]]) -> list[int | float | None]:
-    """Pointers of the optional vector pairs (``()``: two NULLs), in order."""
-    out: list[int | float | None] = []
-    rest = iter(ptrs)
-    for pair in extra:
-        out += [next(rest) for _ in pair] if pair else [None, None]
-    return out
-
-
 def _loop_vectors(lp: Sequence[float] | None, ls: Sequence[float] | None) -> tuple[Sequence[float], ...]:
     """``(lp, ls)`` of loop properties after the size checks, or ``()`` for none."""
     if lp is None and ls is None:
@@ -281,59 +292,181 @@ def _loop_vectors(lp: Sequence[float] | None, ls: Sequence[float] | None) -> tup
     return lp, ls
 
 
-def _signals(n: int, signals: Sequence[object]) -> list[NDArray[np.float64] | None]:
+def _signals(n: int, signals: Sequence[object]) -> tuple[NDArray[np.float64] | None, ...]:
     """Contiguous float64 copies (or views) of the per-sample signals, each of length ``n``."""
-    out = [None if a is None else np.ascontiguousarray(a, dtype=np.float64) for a in signals]
+    out = tuple([None if a is None else np.ascontiguousarray(a, dtype=np.float64) for a in signals])
+    shape = (n,)
     for a in out:
-        if a is not None and a.shape != (n,):
+        if a is not None and a.shape != shape:
             raise ValueError(f"every signal needs {n} samples; got shape {a.shape}")
     return out
 
 
-def _prepare(
-    fk: int, fp: Sequence[float], fs: Sequence[float], ck: int, cp: Sequence[float], cs: Sequence[float],
-    ob: Sequence[float], obs: Sequence[float], signals: Sequence[object], rp: Sequence[float] | None,
-    rs: Sequence[float] | None, lp: Sequence[float] | None, ls: Sequence[float] | None,
-) -> tuple[int, list[NDArray[np.float64] | None], tuple[Sequence[float], ...], NDArray[np.float64], list[int],
-           list[int | float | None]]:
-    """One run's arguments checked and packed for C.
+def _shared_signals(n: int, signals: Sequence[object], shared: dict[Any, Any]
+                    ) -> tuple[tuple[NDArray[np.float64] | None, ...], tuple[int, ...]]:
+    """:func:`_signals` and their addresses, with the address of an array seen before (and still a
+    contiguous float64 array of ``n`` samples) from ``shared``: one reference array serves a sweep."""
+    out: list[NDArray[np.float64] | None] = []
+    addresses = []
+    shape = (n,)
+    for a in signals:
+        if a is None:
+            out.append(None)
+            addresses.append(0)
+            continue
+        hit = shared.get(("signal", id(a)))
+        if hit is not None and hit[0] is a and a.shape == shape and a.dtype is _F64 and a.flags.c_contiguous:
+            out.append(a)
+            addresses.append(hit[1])
+            continue
+        arr = np.ascontiguousarray(a, dtype=np.float64)
+        if arr.shape != shape:
+            raise ValueError(f"every signal needs {n} samples; got shape {arr.shape}")
+        address = _addr(arr)
+        if arr is a:
+            # Kept in the entry: the array (and so its address) lives as long as the entry.
+            shared["signal", id(a)] = (a, address)
+        out.append(arr)
+        addresses.append(address)
+    return tuple(out), tuple(addresses)
 
-    ``signals`` are ``(r, v_ref, a_ref, u_ff, f_ext, y_noise)``. Returns the samples ``n``,
-    the contiguous signals, the small vectors (unpacked into after the call), their pack
-    and addresses, and the optional vector pairs' pointers (repetitive, loop).
+
+_RUN_LAYOUT = struct.Struct("@" + "".join({_P: "P", _D: "d", _I64: "q", ctypes.c_int32: "i"}[field[1]]
+                                          for field in _Run._fields_))
+""":class:`_Run` as a :mod:`struct` format (native sizes and alignment, as the C compiler lays it out):
+:meth:`KernelLibrary.simulate_many` writes the runs' fields into one buffer with it, a tenth of the time
+of a ctypes constructor per run."""
+
+
+class PreparedRun(NamedTuple):
+    """One closed loop's arguments after the checks, laid out for :meth:`KernelLibrary.simulate_many`
+    (:func:`prepare_run`): the checks are made once, and the run's states stay here.
+
+    Attributes
+    ----------
+    vectors : tuple
+        ``fp, fs, cp, cs, ob, obs, rp, rs, lp, ls`` as given (None: a pair not used).
+    values : list of float
+        Those vectors one after the other (the C kernel reads and updates a copy of them).
+    offsets : tuple of int
+        Where ``fp, fs, cp, cs, ob, obs`` start in ``values``, in bytes.
+    extra : tuple of int or None
+        Where ``rp, rs, lp, ls`` start (-1: none, a NULL pointer); None: none of them.
+    signals : tuple
+        ``r, v_ref, a_ref, u_ff, f_ext, y_noise``: contiguous float64 arrays of ``n`` samples or None.
+    addresses : tuple of int
+        Their addresses (0: none).
+    scalars : tuple of float
+        ``command_scale, mass, damping, u_max, Ts, quantum, x0`` (units of :meth:`KernelLibrary.simulate`).
+    n : int
+        Samples.
+    kinds : tuple of int
+        Friction kind, controller kind and sub-steps.
     """
-    n = len(np.asarray(signals[0]))
-    sig = _signals(n, signals)
+
+    vectors: tuple[Sequence[float] | None, ...]
+    values: list[float]
+    offsets: tuple[int, ...]
+    extra: tuple[int, ...] | None
+    signals: tuple[NDArray[np.float64] | None, ...]
+    addresses: tuple[int, ...]
+    scalars: tuple[float, ...]
+    n: int
+    kinds: tuple[int, int, int]
+
+
+def prepare_run(
+    fk: int, fp: Sequence[float], fs: Sequence[float], ck: int, cp: Sequence[float], cs: Sequence[float],
+    ob: Sequence[float], obs: Sequence[float], mass: float, damping: float, u_max: float, Ts: float, substeps: int,
+    r: ArrayLike, v_ref: ArrayLike | None, a_ref: ArrayLike | None, u_ff: ArrayLike | None, f_ext: ArrayLike | None,
+    y_noise: ArrayLike | None, quantum: float, x0: float, rp: Sequence[float] | None = None,
+    rs: Sequence[float] | None = None, lp: Sequence[float] | None = None, ls: Sequence[float] | None = None,
+    command_scale: float = 1.0, *, shared: dict[Any, Any] | None = None,
+) -> PreparedRun:
+    """The arguments of :meth:`KernelLibrary.simulate` checked (``ValueError``) and laid out for C.
+
+    ``shared``: a dict kept over many runs whose friction parameter lists are not changed meanwhile
+    (a batch's, whose runs share their plants' kernel forms): the sizes of a parameter list seen
+    before and the addresses of the signal arrays seen before (kept in it) are not worked out again.
+
+    A :meth:`KernelLibrary.simulate_many` call of prepared runs makes no checks of its own but the
+    buffers' and leaves the states in the prepared run (the vectors given are not written to), so
+    several runs may share their vectors (one friction model's kernel form for a whole sweep).
+
+    Examples
+    --------
+    >>> run = prepare_run(0, [0.0, 0.0, 1.0, 1.0, 0.0] * 2, [], 0, [1e3, 0, 0, 1e-3, 1e3, 1.0, 0, 0],
+    ...                   [0.0, 0.0, 0.0, 1.0], [0.0] * 6, [0.0] * 4, 1.0, 0.0, 1e3, 1e-3, 1, [0.0, 1.0, 4.0],
+    ...                   None, None, None, None, None, 0.0, 0.0)
+    >>> run.n, run.offsets, run.extra
+    (3, (0, 80, 80, 144, 176, 224), None)
+    """
+    n = len(np.asarray(r))
+    if shared is None:
+        sig = _signals(n, (r, v_ref, a_ref, u_ff, f_ext, y_noise))
+        addresses = tuple([0 if a is None else _addr(a) for a in sig])
+    else:
+        sig, addresses = _shared_signals(n, (r, v_ref, a_ref, u_ff, f_ext, y_noise), shared)
     if n < 2:
         raise ValueError("r must have at least 2 samples")
-    _check_vectors(fk, fp, fs, ck, cp, cs, ob, obs)
-    extra = _repetitive_vectors(rp, rs), _loop_vectors(lp, ls)
-    vectors = (fp, fs, cp, cs, ob, obs, *extra[0], *extra[1])
-    pack, ptrs = _pack(vectors)
-    return n, sig, vectors, pack, ptrs, _optional_pointers(ptrs[6:], extra)
+    _check_vectors(fk, fp, fs, ck, cp, cs, ob, obs, shared)
+    rep = _repetitive_vectors(rp, rs) or (None, None)
+    loop = _loop_vectors(lp, ls) or (None, None)
+    vectors = (fp, fs, cp, cs, ob, obs, *rep, *loop)
+    values = [*fp, *fs, *cp, *cs, *ob, *obs]
+    offsets = tuple([8 * start for start in accumulate((0, len(fp), len(fs), len(cp), len(cs), len(ob)))])
+    extra = None
+    if rep[0] is not None or loop[0] is not None:
+        extra = []
+        for vector in (*rep, *loop):
+            if vector is None:
+                extra.append(-1)
+            else:
+                extra.append(8 * len(values))
+                values.extend(vector)
+    # Made as a tuple (the named tuple's own constructor is a Python function: it counts for short runs).
+    return tuple.__new__(PreparedRun, (
+        vectors, values, offsets, None if extra is None else tuple(extra), sig, addresses,
+        (float(command_scale), float(mass), float(damping), float(u_max), float(Ts), float(quantum), float(x0)), n,
+        (int(fk), int(ck), int(substeps))))
 
 
-def _pack(vectors: Sequence[Sequence[float]]) -> tuple[NDArray[np.float64], list[int]]:
-    """The small parameter/state vectors in one float64 buffer, and their addresses."""
-    values: list[float] = []
-    ptrs = []
-    for vector in vectors:
-        ptrs.append(8 * len(values))
-        values.extend(vector)
-    pack = np.array(values or [0.0], dtype=np.float64)
-    base = _addr(pack)
-    return pack, [base + offset for offset in ptrs]
+def _pack(runs: Sequence[PreparedRun], head: int = 0) -> tuple[ctypes.Array[ctypes.c_char], int, list[int]]:
+    """One buffer: ``head`` bytes for the caller, then the small vectors of every run as doubles.
+
+    Returns the buffer, its address and where each run's values start in it [bytes] (written with
+    :mod:`struct`: a third of the time of a numpy or :class:`array.array` conversion of the list).
+    """
+    starts = []
+    at = head
+    for run in runs:
+        starts.append(at)
+        at += 8 * len(run.values)
+    raw = (_BYTE * at)()
+    for run, start in zip(runs, starts):
+        struct.pack_into(f"@{len(run.values)}d", raw, start, *run.values)
+    return raw, ctypes.addressof(raw), starts
 
 
-def _unpack(pack: NDArray[np.float64], vectors: Sequence[Sequence[float]]) -> None:
-    """Write the states (odd positions: fs, cs, obs, mutable) back into the caller's vectors."""
-    at = 0
-    for index, values in enumerate(vectors):
-        size = len(values)
-        if index % 2 and size:
+_NO_EXTRA = (0, 0, 0, 0)
+"""The NULL pointers of a run without repetitive controller and loop properties."""
+
+
+def _pointers(run: PreparedRun, address: int) -> list[int]:
+    """Addresses of a run's vectors ``fp ... ls`` when its values start at ``address`` (0: NULL)."""
+    extra = _NO_EXTRA if run.extra is None else [address + offset if offset >= 0 else 0 for offset in run.extra]
+    return [*map(address.__add__, run.offsets), *extra]
+
+
+def _unpack(raw: ctypes.Array[ctypes.c_char], start: int, run: PreparedRun) -> None:
+    """Write a run's states (odd positions: fs, cs, obs, rs, ls, mutable) back into its vectors from
+    the buffer of :func:`_pack` where its values start at byte ``start``."""
+    offsets = (*run.offsets, *(run.extra or (-1,) * 4))
+    for index in range(1, len(run.vectors), 2):
+        values = run.vectors[index]
+        if values is not None and len(values):
             state = cast(MutableSequence[float], values)
-            state[:] = pack[at:at + size].tolist()
-        at += size
+            state[:] = struct.unpack_from(f"@{len(values)}d", raw, start + offsets[index])
 
 
 @dataclass(frozen=True)
@@ -343,7 +476,8 @@ class KernelLibrary:
     Signals are read from numpy buffers without copies when they are C-contiguous
     float64 (else converted once); outputs are written into the caller's buffers; the
     small parameter and state vectors are packed into one buffer per call and the
-    states written back into the caller's lists or arrays, like the Python reference.
+    states written back into the caller's lists or arrays, like the Python reference
+    (runs of :func:`prepare_run` keep theirs).
     """
 
     path: Path
@@ -369,7 +503,7 @@ class KernelLibrary:
         lib.ident_gradient.restype = _I
         lib.ident_gradient.argtypes = [_P, _I64, _D, _P]
         lib.ident_simulate_many.restype = _I
-        lib.ident_simulate_many.argtypes = [_I, ctypes.POINTER(_Run), _P]
+        lib.ident_simulate_many.argtypes = [_I, _P, _P]
         lib.ident_vector_lanes.restype = _I
         lib.ident_vector_lanes.argtypes = []
         lib.ident_simulate.restype = _I
@@ -422,22 +556,19 @@ class KernelLibrary:
         True
         """
         n = len(np.asarray(r))
-        sig = _signals(n, (r, v_ref, a_ref, u_ff, f_ext, y_noise))
         outs = [_writable_f64(o, n, name) for o, name in
                 zip((out_x, out_y, out_v, out_u, out_f), ("out_x", "out_y", "out_v", "out_u", "out_f"))]
-        _check_vectors(fk, fp, fs, ck, cp, cs, ob, obs)
-        extra = _repetitive_vectors(rp, rs), _loop_vectors(lp, ls)
-        vectors = (fp, fs, cp, cs, ob, obs, *extra[0], *extra[1])
-        pack, ptrs = _pack(vectors)
-        rc_ptrs = _optional_pointers(ptrs[6:], extra) + [float(command_scale)]
+        run = prepare_run(fk, fp, fs, ck, cp, cs, ob, obs, mass, damping, u_max, Ts, substeps, r, v_ref, a_ref, u_ff,
+                          f_ext, y_noise, quantum, x0, rp, rs, lp, ls, command_scale)
+        pack, base, starts = _pack([run])
+        p = _pointers(run, base + starts[0])
         rc = self.cdll.ident_closed_loop(
-            fk, ptrs[0], ptrs[1], ck, ptrs[2], ptrs[3], ptrs[4], ptrs[5], *rc_ptrs,
-            mass, damping, u_max, Ts, substeps, n,
-            *[None if a is None else _addr(a) for a in sig], quantum, x0, *[_addr(o) for o in outs],
+            fk, p[0], p[1], ck, p[2], p[3], p[4], p[5], *p[6:], float(command_scale),
+            mass, damping, u_max, Ts, substeps, n, *run.addresses, quantum, x0, *[_addr(o) for o in outs],
         )
         if rc != 0:
             raise ValueError(f"unknown friction kind {fk!r} or controller kind {ck!r}")
-        _unpack(pack, vectors)
+        _unpack(pack, starts[0], run)
 
     def simulate(
         self,
@@ -473,18 +604,18 @@ class KernelLibrary:
         >>> out is None or out[:3].tolist() == [[0.0, 0.001, 0.002], [1000.0, 2000.0, 3000.0], [1e6, 1e6, 1e6]]
         True
         """
-        n, sig, vectors, pack, ptrs, opt = _prepare(fk, fp, fs, ck, cp, cs, ob, obs,
-                                                    (r, v_ref, a_ref, u_ff, f_ext, y_noise), rp, rs, lp, ls)
-        rc_ptrs = [*opt, float(command_scale)]
-        out = np.empty((8, n))
+        run = prepare_run(fk, fp, fs, ck, cp, cs, ob, obs, mass, damping, u_max, Ts, substeps, r, v_ref, a_ref, u_ff,
+                          f_ext, y_noise, quantum, x0, rp, rs, lp, ls, command_scale)
+        pack, base, starts = _pack([run])
+        p = _pointers(run, base + starts[0])
+        out = np.empty((8, run.n))
         rc = self.cdll.ident_simulate(
-            fk, ptrs[0], ptrs[1], ck, ptrs[2], ptrs[3], ptrs[4], ptrs[5], *rc_ptrs,
-            mass, damping, u_max, Ts, substeps, n,
-            *[None if a is None else _addr(a) for a in sig], quantum, x0, _addr(out),
+            fk, p[0], p[1], ck, p[2], p[3], p[4], p[5], *p[6:], float(command_scale),
+            mass, damping, u_max, Ts, substeps, run.n, *run.addresses, quantum, x0, _addr(out),
         )
         if rc != 0:
             raise ValueError(f"unknown friction kind {fk!r} or controller kind {ck!r}")
-        _unpack(pack, vectors)
+        _unpack(pack, starts[0], run)
         return out
 
     def simulate_many(self, calls: Sequence[Sequence[Any]], out: Sequence[NDArray[np.float64]] | None = None,
@@ -503,9 +634,10 @@ class KernelLibrary:
 
         Parameters
         ----------
-        calls : sequence of tuples
+        calls : sequence of tuples or PreparedRun
             The positional arguments of :meth:`simulate`, one tuple per run (its
-            optional trailing ``rp, rs, lp, ls, command_scale`` may be left out).
+            optional trailing ``rp, rs, lp, ls, command_scale`` may be left out; their states
+            are written back), or runs of :func:`prepare_run` (checked once; their states stay in them).
         out : sequence of ndarray, optional
             A writable C-contiguous float64 buffer per run, of shape :func:`many_rows`
             ``x n``, to fill (reused buffers spare the page faults of fresh memory);
@@ -547,38 +679,40 @@ class KernelLibrary:
             raise ValueError(f"out must have one buffer per call ({len(calls)}); got {len(out)}")
         if outputs is not None and len(outputs) != len(calls):
             raise ValueError(f"outputs must have one mask per call ({len(calls)}); got {len(outputs)}")
-        structs = (_Run * len(calls))()
-        keep: list[Any] = []
-        unpacks = []
-        outs = []
+        runs = []
         for index, call in enumerate(calls):
+            if isinstance(call, PreparedRun):
+                runs.append(call)
+                continue
             if not 21 <= len(call) <= 26:
                 raise ValueError(f"calls[{index}] must hold the 21 to 26 arguments of simulate(); got {len(call)}")
-            full: tuple[Any, ...] = (*call, *(None, None, None, None, 1.0)[len(call) - 21:])
-            (fk, fp, fs, ck, cp, cs, ob, obs, mass, damping, u_max, Ts, substeps, r, v_ref, a_ref, u_ff, f_ext,
-             y_noise, quantum, x0, rp, rs, lp, ls, command_scale) = full
-            n, sig, vectors, pack, ptrs, opt = _prepare(fk, fp, fs, ck, cp, cs, ob, obs,
-                                                        (r, v_ref, a_ref, u_ff, f_ext, y_noise), rp, rs, lp, ls)
+            runs.append(prepare_run(*call))
+        # One buffer: the runs' fields (the layout of ident_run_t, :data:`_RUN_LAYOUT`), the addresses
+        # of their sample buffers, then their small vectors.
+        size, count = _RUN_LAYOUT.size, len(runs)
+        raw, address, starts = _pack(runs, (size + 8) * count)
+        outs = []
+        for index, run in enumerate(runs):
             mask = ALL_OUTPUTS if outputs is None else outputs[index]
-            rows = many_rows(v_ref is not None, a_ref is not None, mask)
-            buf = np.empty((rows, n)) if out is None else out[index]
-            if not (isinstance(buf, np.ndarray) and buf.dtype == np.float64 and buf.flags.c_contiguous
-                    and buf.flags.writeable and buf.shape == (rows, n)):
-                raise ValueError(f"out[{index}] must be a writable C-contiguous float64 array of shape ({rows}, {n})")
-            structs[index] = _Run(*ptrs[:6], *opt, *[None if a is None else _addr(a) for a in sig],
-                                  None, None, None, None, None, float(command_scale), float(mass), float(damping),
-                                  float(u_max), float(Ts), float(quantum), float(x0), n, int(fk), int(ck),
-                                  int(substeps), 0, 0, mask)
-            keep += [pack, sig]
-            unpacks.append((pack, vectors))
+            signals, n = run.signals, run.n
+            shape = (many_rows(signals[1] is not None, signals[2] is not None, mask), n)
+            buf = np.empty(shape) if out is None else out[index]
+            if not (isinstance(buf, np.ndarray) and buf.shape == shape and (buf.dtype is _F64 or buf.dtype == _F64)
+                    and buf.flags.c_contiguous and buf.flags.writeable):
+                raise ValueError(f"out[{index}] must be a writable C-contiguous float64 array of shape {shape}")
+            at = address + starts[index]
+            _RUN_LAYOUT.pack_into(raw, size * index, *map(at.__add__, run.offsets),
+                                  *(_NO_EXTRA if run.extra is None else _pointers(run, at)[6:]),
+                                  *run.addresses, 0, 0, 0, 0, 0, *run.scalars, n, *run.kinds, 0, 0, mask)
             outs.append(buf)
-        pointers = (_P * len(calls))(*[_addr(b) for b in outs])
-        rc = self.cdll.ident_simulate_many(len(calls), structs, pointers)
+        struct.pack_into(f"@{count}P", raw, size * count, *[_addr(b) for b in outs])
+        rc = self.cdll.ident_simulate_many(count, address, address + size * count)
         if rc < 0:
-            kinds = ", ".join(f"({c[0]!r}, {c[3]!r})" for c in calls)
+            kinds = ", ".join(f"({run.kinds[0]!r}, {run.kinds[1]!r})" for run in runs)
             raise ValueError(f"unknown friction or controller kind in {kinds}")
-        for pack, vectors in unpacks:
-            _unpack(pack, vectors)
+        for index, call in enumerate(calls):
+            if not isinstance(call, PreparedRun):
+                _unpack(raw, starts[index], runs[index])
         if vector_runs is not None:
             vector_runs.append(int(rc))
         return outs

@@ -25,9 +25,9 @@ from __future__ import annotations
 
 import inspect
 import math
-from collections.abc import Mapping, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass
-from typing import TYPE_CHECKING, Any
+from typing import TYPE_CHECKING, Any, NamedTuple
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -37,7 +37,7 @@ from ident.control.repetitive import RepetitiveControl, repetitive_step
 from ident.kernels import friction as kernels
 from ident.kernels import native
 from ident.models.plant import AxisPlant
-from ident.models.position import at_position
+from ident.models.position import PositionDependent, at_position
 
 if TYPE_CHECKING:
     from ident.simulation.replay import LoopProperties
@@ -259,11 +259,12 @@ def observer_kernel(mass: float, damping: float, bandwidth_hz: float) -> tuple[l
 
 
 def check_run(plant: AxisPlant, reference: ArrayLike, sample_time: float, substeps: int,
-              backend: str) -> NDArray[np.float64]:
+              backend: str, h_max: float | None = None) -> NDArray[np.float64]:
     """The reference as a float array, after the checks every engine run makes (ValueError).
 
     Backend name, a 1-D reference of at least 2 samples, a positive sample time, an int
-    ``substeps >= 1`` and an integration step below :func:`step_limit`.
+    ``substeps >= 1`` and an integration step below :func:`step_limit` (``h_max`` [s]: that
+    limit when the caller has it already, e.g. once per plant of a batch; None: computed).
     """
     if backend not in BACKENDS:
         raise ValueError(f"The 'backend' parameter must be one of {', '.join(BACKENDS)}. Got {backend!r} instead.")
@@ -274,7 +275,7 @@ def check_run(plant: AxisPlant, reference: ArrayLike, sample_time: float, subste
         raise ValueError(f"The 'sample_time' parameter must be a positive number in s. Got {sample_time!r} instead.")
     if int(substeps) != substeps or substeps < 1:
         raise ValueError(f"The 'substeps' parameter must be an int >= 1. Got {substeps!r} instead.")
-    h_max = step_limit(plant)
+    h_max = step_limit(plant) if h_max is None else h_max
     if sample_time / substeps >= h_max:
         need = math.ceil(sample_time / h_max * 1.25)
         raise ValueError(
@@ -335,20 +336,45 @@ class ClosedLoopResponse:
     motor_force: NDArray[np.float64]
     friction: NDArray[np.float64]
 
-    def __getattribute__(self, name: str) -> Any:
-        value = object.__getattribute__(self, name)
-        if value is NOT_SELECTED:
+    def __post_init__(self) -> None:
+        # A signal not selected is not held: reading it falls to __getattr__, which says why (the
+        # other reads stay plain attribute reads: a batch makes millions).
+        held = object.__getattribute__(self, "__dict__")
+        for name in [name for name, value in held.items() if value is NOT_SELECTED]:
+            del held[name]
+
+    def __getattr__(self, name: str) -> Any:
+        held = self.__dict__
+        rows = held.get("_rows")
+        if rows is not None and name in SIGNALS:
+            # A signal of the compiled loop's buffer, made (a view of its row) the first time it is read:
+            # a reduce that reads two signals of a short run does not pay for the others.
+            value = rows[0].signal(rows[1], name)
+            if value is not None:
+                held[name] = value
+                return value
+        if name in SIGNALS:
             raise AttributeError(f"{name} was not selected in this run (signals={self.signals}); simulate it with "
                                  f"{name!r} among signals (or signals=None: all)")
-        return value
+        derived = getattr(type(self), name, None)
+        if isinstance(derived, property):
+            # A property that reads a signal not held (``error``): its own error, which names that signal.
+            return derived.__get__(self)
+        raise AttributeError(f"{type(self).__name__!r} object has no attribute {name!r}")
 
     def __repr__(self) -> str:
         return f"ClosedLoopResponse(samples={len(self.reference)}, signals={self.signals})"
 
+    def __getstate__(self) -> dict[str, Any]:
+        # Pickled (a process pool's result) with its signals, not the buffer they are read from.
+        return {name: getattr(self, name) for name in self.signals}
+
     @property
     def signals(self) -> tuple[str, ...]:
         """The signals this response holds (:data:`SIGNALS` order)."""
-        return tuple(name for name in SIGNALS if object.__getattribute__(self, name) is not NOT_SELECTED)
+        held = self.__dict__
+        rows = held.get("_rows")
+        return tuple(name for name in SIGNALS if name in held or rows is not None and rows[0].holds(name))
 
     @property
     def error(self) -> NDArray[np.float64]:
@@ -465,37 +491,75 @@ def simulate_closed_loop(
     return _run_calls([call], backend)[0]
 
 
-@dataclass(frozen=True)
-class _Call:
+_ROW_SLOTS: tuple[tuple[int, ...], ...] = tuple(
+    tuple(bin(mask & ((1 << i) - 1)).count("1") if mask >> i & 1 else -1 for i in range(native.MANY_ROWS))
+    for mask in range(native.ALL_OUTPUTS + 1))
+"""Per ``outputs`` mask, the buffer row of each of :data:`OUTPUT_SIGNALS` (-1: not stored); the row
+after them is ``v_ref`` when the run has none."""
+
+_ROWS_OF: tuple[dict[str, int], ...] = tuple(
+    {name: slot for name, slot in zip(OUTPUT_SIGNALS, _ROW_SLOTS[mask]) if slot >= 0}
+    for mask in range(native.ALL_OUTPUTS + 1))
+"""Per ``outputs`` mask, the buffer row of each stored signal of :data:`OUTPUT_SIGNALS`."""
+
+
+class _Call(NamedTuple):
     """One run in kernel form after the checks: the arguments of the kernel and what the response needs."""
 
-    args: tuple
+    args: tuple[Any, ...]
     r: NDArray[np.float64]
     external: NDArray[np.float64] | None
     drive_gain: float | None
     outputs: int = native.ALL_OUTPUTS
 
+    @property
+    def shape(self) -> tuple[int, int]:
+        """Shape of the run's buffer of :meth:`~ident.kernels.native.KernelLibrary.simulate_many`."""
+        return native.many_rows(self.args[14] is not None, self.args[15] is not None, self.outputs), len(self.r)
+
     def response(self, out: NDArray[np.float64]) -> ClosedLoopResponse:
         """The response of the buffer of :meth:`~ident.kernels.native.KernelLibrary.simulate_many`
-        (the rows of t, x, y, v, u, f that ``outputs`` selects, then v_ref when the run has none)."""
-        rows = iter(out)
-        t, x, y, v, u, f = (next(rows) if self.outputs >> i & 1 else NOT_SELECTED for i in range(native.MANY_ROWS))
+        (the rows of t, x, y, v, u, f that ``outputs`` selects, then v_ref when the run has none).
+
+        The response holds the buffer and makes each signal from it when first read
+        (:meth:`signal`: a reduce pays only for what it reads); it is made without the frozen
+        dataclass's ``__init__`` (which sets each field through ``object.__setattr__``) and reads,
+        compares and pickles as one of its constructor.
+        """
+        response = object.__new__(ClosedLoopResponse)
         given = self.args[14]
-        vr = next(rows) if given is None else given
-        force = u
-        if u is not NOT_SELECTED:
-            force = u if self.drive_gain is None else self.drive_gain * u
-            force = force if self.external is None else force + self.external
-        return ClosedLoopResponse(
-            t=t, reference=self.r, reference_velocity=vr, position=x, measured_position=y, velocity=v,
-            motor_force=force, friction=f,
-        )
+        held = {"reference": self.r, "_rows": (self, out)}
+        if given is not None:
+            held["reference_velocity"] = given
+        object.__setattr__(response, "__dict__", held)
+        return response
+
+    def holds(self, name: str) -> bool:
+        """Whether the buffer has the signal ``name`` (:data:`SIGNALS`) of the run's response."""
+        return name in _ROWS_OF[self.outputs] or name == "reference_velocity" and self.args[14] is None
+
+    def signal(self, out: NDArray[np.float64], name: str) -> NDArray[np.float64] | None:
+        """The signal ``name`` of the run's response from its buffer ``out`` (None: not stored)."""
+        if name == "reference_velocity":
+            return out[self.outputs.bit_count()] if self.args[14] is None else None
+        row = _ROWS_OF[self.outputs].get(name)
+        if row is None:
+            return None
+        value = out[row]
+        if name == "motor_force":
+            value = value if self.drive_gain is None else self.drive_gain * value
+            value = value if self.external is None else value + self.external
+        return value
 
     def run_python(self) -> ClosedLoopResponse:
         """The run on the plain-Python reference :func:`run_closed_loop`."""
         (fk, fp, fs, ck, cp, cs, ob, obs, mass, damping, u_max, sample_time, substeps, r, vr, ar, ff, fe, yn,
          quantum, x0, rp, rs, lp, ls, command_scale) = self.args
         n = len(r)
+        # The states may be shared with other runs (a batch's kernel forms, made once): the loop updates copies.
+        fs, cs, obs = list(fs), list(cs), list(obs)
+        rs = None if rs is None else list(rs)
+        ls = None if ls is None else list(ls)
         # Default feedforward signals: central differences of the reference.
         vr = np.gradient(r, sample_time) if vr is None else vr
         ar = np.gradient(vr, sample_time) if ar is None else ar
@@ -513,39 +577,83 @@ class _Call:
         return self.response(np.stack(kept) if kept else np.empty((0, n)))
 
 
+def _once(shared: dict[Any, Any], make: Callable[..., Any], obj: Any, *extra: Any) -> Any:
+    """``make(obj, *extra)``, made once per object (and ``extra``) in ``shared``, which keeps the object
+    (so that its id is not reused while the entry lives)."""
+    key = (make, id(obj), *extra)
+    hit = shared.get(key)
+    if hit is None or hit[0] is not obj:
+        hit = shared[key] = (obj, make(obj, *extra))
+    return hit[1]
+
+
+def _kernel(obj: Any) -> Any:
+    """``obj.kernel()`` (a controller's or a repetitive controller's kernel form)."""
+    return obj.kernel()
+
+
+def _loop_kernel(loop: LoopProperties, substeps: int) -> tuple[list[float], list[float]]:
+    """The kernel form of loop properties at ``substeps`` sub-steps per sample."""
+    return loop.kernel(substeps)
+
+
+def _plant_kernel(plant: AxisPlant) -> tuple[float, tuple[int, list[float], list[float]] | None,
+                                             tuple[float, float, float]]:
+    """A plant's :func:`step_limit`, the kernel form of its friction model (None for a model with a
+    position force: its state starts at each run's start position), and its mass, damping and force
+    limit as floats."""
+    friction = plant.friction
+    return (step_limit(plant), None if isinstance(friction, PositionDependent) else friction.kernel(),
+            (float(plant.mass), float(plant.damping), float(plant.force_limit)))
+
+
+def _samples(name: str, value: ArrayLike | None, n: int) -> NDArray[np.float64] | None:
+    """A per-sample signal as a float array of ``n`` samples (ValueError otherwise), or None."""
+    if value is None:
+        return None
+    arr = np.asarray(value, dtype=float)
+    if arr.shape != (n,):
+        raise ValueError(f"{name} must have the length of reference ({n}); got shape {arr.shape}")
+    return arr
+
+
 def _prepare(
     plant: AxisPlant, controller: PIDController | SMCController | CascadeController | EMPSController,
     reference: ArrayLike, sample_time: float, substeps: int, reference_velocity: ArrayLike | None,
     reference_acceleration: ArrayLike | None, feedforward_force: ArrayLike | None, external_force: ArrayLike | None,
     position_noise: ArrayLike | None, encoder_resolution: float, x0: float, observer_bandwidth_hz: float,
     repetitive: RepetitiveControl | None, loop: LoopProperties | None, command_scale: float, backend: str,
-    signals: Sequence[str] | None = None,
+    signals: Sequence[str] | None = None, shared: dict[Any, Any] | None = None,
 ) -> _Call:
-    """The checks of :func:`simulate_closed_loop` and the kernel form of its arguments."""
-    outputs = output_mask(signals)
-    r = check_run(plant, reference, sample_time, substeps, backend)
+    """The checks of :func:`simulate_closed_loop` and the kernel form of its arguments.
+
+    ``shared``: a dict that the caller keeps over many runs (a batch's), where what runs of the
+    same objects have in common is made once: a plant's step limit and the kernel form of its
+    friction model, those of a controller, a repetitive controller and loop properties (their vectors are
+    then shared between the runs: the compiled loop and the Python reference update copies).
+    """
+    memo: dict[Any, Any] = {} if shared is None else shared
+    outputs = native.ALL_OUTPUTS if signals is None else output_mask(signals)
+    h_max, friction, plant_values = _once(memo, _plant_kernel, plant)
+    r = check_run(plant, reference, sample_time, substeps, backend, h_max)
     n = len(r)
-    inputs = {
-        "reference_velocity": reference_velocity, "reference_acceleration": reference_acceleration,
-        "feedforward_force": feedforward_force, "external_force": external_force, "position_noise": position_noise,
-    }
-    given: dict[str, NDArray[np.float64] | None] = {}
-    for name, value in inputs.items():
-        arr = given[name] = None if value is None else np.asarray(value, dtype=float)
-        if arr is not None and arr.shape != (n,):
-            raise ValueError(f"{name} must have the length of reference ({n}); got shape {arr.shape}")
-    vr, ar, ff, fe, yn = given.values()
+    # (Most runs have few of these: the common None is not a call.)
+    vr = None if reference_velocity is None else _samples("reference_velocity", reference_velocity, n)
+    ar = None if reference_acceleration is None else _samples("reference_acceleration", reference_acceleration, n)
+    ff = None if feedforward_force is None else _samples("feedforward_force", feedforward_force, n)
+    fe = None if external_force is None else _samples("external_force", external_force, n)
+    yn = None if position_noise is None else _samples("position_noise", position_noise, n)
     # A position force starts at the plant's initial position, not at x = 0.
-    fk, fp, fs = at_position(plant.friction, x0).kernel()
-    ck, cp, cs = controller.kernel()
+    fk, fp, fs = at_position(plant.friction, x0).kernel() if friction is None else friction
+    ck, cp, cs = _once(memo, _kernel, controller)
     model_mass = getattr(controller, "mass", getattr(controller, "m_ff", plant.mass)) or plant.mass
     ob, obs = observer_kernel(model_mass, getattr(controller, "damping", 0.0), observer_bandwidth_hz)
-    rp, rs = (None, None) if repetitive is None else repetitive.kernel()
-    lp, ls = (None, None) if loop is None else loop.kernel(int(substeps))
-    args = (fk, fp, fs, ck, cp, cs, ob, obs, float(plant.mass), float(plant.damping), float(plant.force_limit),
-            float(sample_time), int(substeps), r, vr, ar, ff, fe, yn, float(encoder_resolution), float(x0),
-            rp, rs, lp, ls, float(command_scale))
-    return _Call(args, r, fe, None if loop is None else float(loop.drive_gain), outputs)
+    rp, rs = (None, None) if repetitive is None else _once(memo, _kernel, repetitive)
+    lp, ls = (None, None) if loop is None else _once(memo, _loop_kernel, loop, int(substeps))
+    args = (fk, fp, fs, ck, cp, cs, ob, obs, *plant_values, float(sample_time), int(substeps), r, vr, ar, ff, fe, yn,
+            float(encoder_resolution), float(x0), rp, rs, lp, ls, float(command_scale))
+    # Made as a tuple (the named tuple's own constructor is a Python function: it counts for short runs).
+    return tuple.__new__(_Call, (args, r, fe, None if loop is None else float(loop.drive_gain), outputs))
 
 
 def simulate_interleaved(runs: Sequence[Mapping[str, Any]], backend: str = "auto",
@@ -594,16 +702,25 @@ def simulate_interleaved(runs: Sequence[Mapping[str, Any]], backend: str = "auto
 
 def _run_calls(calls: Sequence[_Call], backend: str, out: Sequence[NDArray[np.float64]] | None = None
                ) -> list[ClosedLoopResponse]:
-    """Checked runs on the compiled loop, up to :data:`~ident.kernels.native.MAX_LANES` at a time (one C
-    call each: t, the default feedforward signals and the loop), or one by one on the Python reference."""
+    """Checked runs on the compiled loop (:func:`_run_compiled`), or one by one on the Python reference."""
     lib = None if backend == "python" else native.load(required=backend == "c")
     if lib is None:
         return [call.run_python() for call in calls]
+    return _run_compiled(calls, lib, out)
+
+
+def _run_compiled(calls: Sequence[_Call], lib: native.KernelLibrary,
+                  out: Sequence[NDArray[np.float64]] | None = None,
+                  shared: dict[Any, Any] | None = None) -> list[ClosedLoopResponse]:
+    """Checked runs on the compiled loop, up to :data:`~ident.kernels.native.MAX_LANES` at a time (one C
+    call each: t, the default feedforward signals and the loop); ``shared``: the dict of
+    :func:`_prepare` (:func:`~ident.kernels.native.prepare_run` keeps what the runs share there too)."""
     done: list[ClosedLoopResponse] = []
     for start in range(0, len(calls), native.MAX_LANES):
         group = calls[start:start + native.MAX_LANES]
         bufs = None if out is None else out[start:start + native.MAX_LANES]
-        filled = lib.simulate_many([c.args for c in group], bufs, [c.outputs for c in group])
+        runs = [native.prepare_run(*c.args, shared=shared) for c in group]
+        filled = lib.simulate_many(runs, bufs, [c.outputs for c in group])
         done += [call.response(buf) for call, buf in zip(group, filled)]
     return done
 
