@@ -151,3 +151,25 @@ def test_neutral_loop_properties_change_nothing_and_real_ones_do() -> None:
     np.testing.assert_allclose(fast.motor_force, ref.motor_force, rtol=0, atol=1e-9 * np.abs(ref.motor_force).max())
     assert np.abs(ref.motor_force).max() <= 350.0 + 1e-9
     assert np.abs(ref.error).max() > 1.2 * np.abs(plain.error).max()  # the delay costs tracking
+
+
+def test_motor_force_with_an_external_force_survives_reuse_of_the_callers_buffer() -> None:
+    # The motor force of a run with an external force is a new array (command + external force), not a
+    # view of the compiled loop's buffer: a caller reusing that buffer for the next run must not change it.
+    from ident.control.smc import SMCController
+    from ident.kernels import native
+    from ident.simulation.engine import simulate_interleaved
+
+    if native.load() is None:
+        pytest.skip("no compiled kernel")
+    ts, n = 1e-4, 500
+    plant = AxisPlant(friction=GMS())
+    ctrl = SMCController("smc-pseudo", mass=20.0)
+    first = dict(plant=plant, controller=ctrl, reference=1e-3 * np.sin(np.arange(n) * ts * 20), sample_time=ts,
+                 substeps=1, external_force=np.full(n, 0.5))
+    second = dict(first, reference=2e-3 * np.cos(np.arange(n) * ts * 30))
+    buf = np.empty((native.many_rows(False, False), n))
+    kept = simulate_interleaved([first], "c", [buf])[0]
+    simulate_interleaved([second], "c", [buf])
+    alone = simulate_interleaved([first], "c")[0]
+    np.testing.assert_array_equal(kept.motor_force, alone.motor_force)

@@ -531,6 +531,10 @@ class _Call(NamedTuple):
         held = {"reference": self.r, "_rows": (self, out)}
         if given is not None:
             held["reference_velocity"] = given
+        if (self.drive_gain is not None or self.external is not None) and "motor_force" in _ROWS_OF[self.outputs]:
+            # A new array rather than a view of the buffer: made now, so that a buffer the caller reuses
+            # for a later run cannot change it (the views read the buffer as the caller left it).
+            held["motor_force"] = self.signal(out, "motor_force")
         object.__setattr__(response, "__dict__", held)
         return response
 
