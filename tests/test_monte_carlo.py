@@ -13,8 +13,10 @@ import pytest
 from ident.cli import main
 from ident.data.filters import butter_lowpass_sos, sos_filtfilt
 from ident.errors import FitError, InputError
+from ident.kernels import native
 from ident.modelfile import model_from_dict, model_to_dict, parameter_uncertainty, write_model
 from ident.models import GMS, AxisPlant, Stribeck
+from ident.simulation.batch import default_interleave
 from ident.validation.build import ScenarioOptions, make_scenario
 from ident.validation.metrics import chattering_indices, is_sorted, spread_figures, window_figures
 from ident.validation.monte_carlo import (
@@ -187,15 +189,15 @@ def test_progress_counts_every_plant_run_once() -> None:
     specs = [RunSpec("pid"), RunSpec("smc-pseudo")]
     out = run_monte_carlo(scenario, specs, draws, progress=lambda *a: seen.append(a), plants_per_task=2)
     assert [d for d, _, _ in seen] == sorted(d for d, _, _ in seen) and seen[-1][:2] == (10, 10)
-    assert len(seen) == 6 and {label for _, _, label in seen} == {"pid", "smc-pseudo"}
+    # A task per 2 plants, rounded up to whole lane groups of 2 axes (eights: 4 plants, quads: 2).
+    per_task = max(2, default_interleave(native.load()) // 2)
+    assert len(seen) == 2 * -(-5 // per_task) and {label for _, _, label in seen} == {"pid", "smc-pseudo"}
     assert out.to_dict() == run_monte_carlo(scenario, specs, draws, plants_per_task=5).to_dict()
 
 
 def test_every_run_that_can_take_the_vector_lanes_takes_them(monkeypatch: pytest.MonkeyPatch) -> None:
     # The runs of one structure (smc-pseudo with and without feedforward share one) fill quads
     # together: of 2 x 5 runs of pid 8 can step as lanes, of 2 x 2 x 5 of smc-pseudo all 20.
-    from ident.kernels import native
-
     lib = native.load()
     if lib is None or lib.vector_lanes() != native.VECTOR_LANES:
         pytest.skip("no vector lanes on this machine")

@@ -98,6 +98,11 @@ VECTOR_LANES = 4
 (``VEC_W`` of ``ckernel.c``; where the CPU has AVX2, :meth:`KernelLibrary.vector_lanes`)."""
 
 
+WIDE_LANES = 8
+"""Runs of one structure that :meth:`KernelLibrary.simulate_many` steps as the lanes of one 512-bit
+vector (``VEC_WIDE`` of ``ckernel.c``; where the CPU has AVX-512F and DQ, :meth:`KernelLibrary.wide_lanes`)."""
+
+
 MANY_ROWS = 6
 """Rows of every run's buffer of :meth:`KernelLibrary.simulate_many` (``IDENT_MANY_ROWS`` of ``ckernel.c``)."""
 
@@ -506,6 +511,8 @@ class KernelLibrary:
         lib.ident_simulate_many.argtypes = [_I, _P, _P]
         lib.ident_vector_lanes.restype = _I
         lib.ident_vector_lanes.argtypes = []
+        lib.ident_wide_lanes.restype = _I
+        lib.ident_wide_lanes.argtypes = []
         lib.ident_simulate.restype = _I
         lib.ident_simulate.argtypes = [
             _I, _P, _P, _I, _P, _P, _P, _P, _P, _P, _P, _P, _D, _D, _D, _D, _D, _I, _I64,
@@ -627,10 +634,12 @@ class KernelLibrary:
         overlaps when their samples are stepped in turn; each gives exactly the numbers
         it gives alone (:meth:`simulate`), whatever its neighbours. Up to
         :data:`MAX_LANES` runs; they may differ in kinds, parameters and lengths. Each
-        :data:`VECTOR_LANES` consecutive runs of one structure (the same friction kind, GMS
+        :data:`WIDE_LANES` consecutive runs of one structure (the same friction kind, GMS
         or a static map, element count, controller kind, PID or SMC, and switching law, length
         and sub-steps; no loop properties, observer or repetitive controller) step as the
-        lanes of vectors where :meth:`vector_lanes` says so, with the same numbers.
+        lanes of one 512-bit vector loop where :meth:`wide_lanes` says so, else each
+        :data:`VECTOR_LANES` as the lanes of 256-bit vectors where :meth:`vector_lanes` says so,
+        with the same numbers; the others in pairs.
 
         Parameters
         ----------
@@ -647,7 +656,7 @@ class KernelLibrary:
             :data:`ALL_OUTPUTS`): a row not selected has no place in the buffer and the
             loop does not store it (the run's numbers are the same).
         vector_runs : list, optional
-            Appended with the number of runs that stepped as vector lanes.
+            Appended with the number of the runs of ``calls`` that stepped as vector lanes.
 
         Returns
         -------
@@ -728,6 +737,22 @@ class KernelLibrary:
         True
         """
         return int(self.cdll.ident_vector_lanes())
+
+    def wide_lanes(self) -> int:
+        """Runs of one structure that :meth:`simulate_many` steps as the lanes of one 512-bit vector loop
+        on this machine (:data:`WIDE_LANES` with AVX-512F and DQ on x86-64, else 0: quads of
+        :meth:`vector_lanes` at most). Eight such runs passed together step at once, at about 1.25x the
+        throughput of two quads (benchmarks/RESULTS.md), with the same numbers.
+
+        Examples
+        --------
+        >>> lib = load()
+        >>> lib is None or lib.wide_lanes() in (0, WIDE_LANES)
+        True
+        >>> lib is None or lib.wide_lanes() == 0 or lib.vector_lanes() == VECTOR_LANES
+        True
+        """
+        return int(self.cdll.ident_wide_lanes())
 
     def gradient(
         self, f: NDArray[np.float64], dx: float, out: NDArray[np.float64] | None = None

@@ -67,9 +67,27 @@ from ident.simulation.engine import (
 )
 from ident.simulation.replay import LoopProperties
 
-INTERLEAVE = 4
-"""Default runs per compiled loop of :func:`simulate_batch`: four runs of one structure step as the
-lanes of vectors (:data:`ident.kernels.native.VECTOR_LANES`; the best measured, benchmarks/RESULTS.md)."""
+INTERLEAVE = native.VECTOR_LANES
+"""Default runs per compiled loop of :func:`simulate_batch` where the kernel has no 512-bit lanes: four
+runs of one structure step as the lanes of 256-bit vectors (:data:`ident.kernels.native.VECTOR_LANES`;
+the best measured there, benchmarks/RESULTS.md). See :func:`default_interleave`."""
+
+
+def default_interleave(lib: native.KernelLibrary | None) -> int:
+    """The default ``interleave`` of :func:`simulate_batch` with the loaded kernel ``lib``.
+
+    Eight (:data:`ident.kernels.native.WIDE_LANES`) where the kernel steps eight runs of one structure
+    as the lanes of one 512-bit vector loop (:meth:`~ident.kernels.native.KernelLibrary.wide_lanes`:
+    AVX-512F and DQ; about 1.25x the throughput of two quads), else :data:`INTERLEAVE`. Eights are safe
+    anywhere: the kernel steps them as two quads or in pairs, with the same numbers.
+
+    Examples
+    --------
+    >>> lib = native.load()
+    >>> default_interleave(lib) in (native.VECTOR_LANES, native.WIDE_LANES), default_interleave(None)
+    (True, 4)
+    """
+    return (lib.wide_lanes() if lib is not None else 0) or INTERLEAVE
 
 
 @dataclass(frozen=True, eq=False)
@@ -138,8 +156,8 @@ def structure_key(scenario: ClosedLoopRun) -> tuple[Any, ...]:
     The friction model type, sub-steps, length, controller type and switching law, and which
     extras (loop properties, observer, repetitive controller) it has: runs with equal keys step
     together, :data:`ident.kernels.native.VECTOR_LANES` of them as the lanes of vectors where
-    the kernel supports their structure. A caller that groups its runs by this key into fours
-    (a Monte Carlo) lets every run it can take the vector path.
+    the kernel supports their structure. A caller that groups its runs by this key into groups of
+    :func:`default_interleave` (a Monte Carlo) lets every run it can take the widest vector path.
 
     Examples
     --------
@@ -219,7 +237,7 @@ class SampleBuffers:
 
 
 def _run_chunk(
-    chunk: Sequence[ClosedLoopRun], backend: str, reduce: Callable[..., Any] | None, interleave: int = 1,
+    chunk: Sequence[ClosedLoopRun], backend: str, reduce: Callable[..., Any] | None, interleave: int | None = 1,
     reduce_over: int = 1, buffers: SampleBuffers | None = None,
 ) -> list[Any]:
     """Worker task: run a chunk of scenarios (the worker loads the kernel itself).
@@ -228,9 +246,12 @@ def _run_chunk(
     friction model or controller share is made once); compatible scenarios go through one
     compiled loop ``interleave`` at a time; ``reduce`` takes each scenario's response, or the
     responses of each ``reduce_over`` consecutive ones; with a reduce, the sample buffers come
-    from ``buffers`` and go back there.
+    from ``buffers`` and go back there. ``interleave`` None: :func:`default_interleave` of the
+    worker's own kernel.
     """
     lib = None if backend == "python" else native.load(required=backend == "c")
+    if interleave is None:
+        interleave = default_interleave(lib)
     shared: dict[Any, Any] = {}
     calls = [_call(scenario, backend, shared) for scenario in chunk]
     responses: list[Any] = [None] * len(chunk)
@@ -325,7 +346,7 @@ def simulate_batch(
     chunk_size: int | None = None,
     max_workers: int | None = None,
     backend: str = "auto",
-    interleave: int = INTERLEAVE,
+    interleave: int | None = None,
     reduce_over: int = 1,
     buffers: SampleBuffers | None = None,
 ) -> list[Any]:
@@ -353,14 +374,16 @@ def simulate_batch(
         chunking.
     backend : {"auto", "python", "c"}
         Engine backend in the workers (see :func:`simulate_closed_loop`).
-    interleave : int
+    interleave : int, optional
         Compatible scenarios of a task (:func:`interleaved_groups`) stepped together in one
         compiled loop, up to this many (1 to :data:`ident.kernels.native.MAX_LANES`; 1: each
-        alone). The results are the same bit for bit. Four runs of one structure (GMS or a
+        alone). The results are the same bit for bit. Eight runs of one structure (GMS or a
         static map, PID or SMC, no loop properties, observer or repetitive controller) step as
-        the lanes of vectors on a CPU with AVX2 (about 2x the throughput per core of runs
-        alone), others in pairs whose serial chains the core overlaps (see benchmarks/RESULTS.md).
-        The Python backend runs them one after the other.
+        the lanes of one 512-bit vector loop on a CPU with AVX-512F and DQ (about 1.25x the
+        throughput of two quads), four as the lanes of 256-bit vectors on a CPU with AVX2 (about
+        2x the throughput per core of runs alone), others in pairs whose serial chains the core
+        overlaps (see benchmarks/RESULTS.md). Default: :func:`default_interleave` of each worker's
+        kernel (8 with AVX-512, else 4). The Python backend runs them one after the other.
     reduce_over : int
         Consecutive scenarios whose responses ``reduce`` takes together, as
         ``reduce(response_1, ..., response_k)`` (e.g. the two axes of one machine, which
@@ -390,7 +413,8 @@ def simulate_batch(
     """
     if backend not in BACKENDS:
         raise ValueError(f"The 'backend' parameter must be one of {', '.join(BACKENDS)}. Got {backend!r} instead.")
-    if isinstance(interleave, bool) or not isinstance(interleave, int) or not 1 <= interleave <= native.MAX_LANES:
+    if interleave is not None and (isinstance(interleave, bool) or not isinstance(interleave, int)
+                                   or not 1 <= interleave <= native.MAX_LANES):
         raise ValueError(f"The 'interleave' parameter must be an int in [1, {native.MAX_LANES}]. "
                          f"Got {interleave!r} instead.")
     if isinstance(reduce_over, bool) or not isinstance(reduce_over, int) or reduce_over < 1:

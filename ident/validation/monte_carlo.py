@@ -36,7 +36,14 @@ from ident.kernels import native
 from ident.modelfile import ModelFile, Uncertainty, element_names, parameter_uncertainty, read_model
 from ident.models.plant import AxisPlant
 from ident.models.registry import model_from_parameters
-from ident.simulation.batch import ClosedLoopRun, SampleBuffers, default_pool, simulate_batch, structure_key
+from ident.simulation.batch import (
+    ClosedLoopRun,
+    SampleBuffers,
+    default_interleave,
+    default_pool,
+    simulate_batch,
+    structure_key,
+)
 from ident.simulation.engine import ClosedLoopResponse
 from ident.units import render_unit
 from ident.validation.build import estimate_memory, memory_bound
@@ -507,7 +514,8 @@ def run_monte_carlo(
     of plants waits for its slowest one. The plant runs of runs whose loops share a structure
     (:func:`~ident.simulation.batch.structure_key`: pid; smc-pseudo with and without
     feedforward) fill the tasks together, so that every task but the last of a structure holds
-    whole quads of runs of one structure, which step as the lanes of vectors.
+    whole groups of runs of one structure that step as the lanes of one vector loop (eights where
+    the kernel has 512-bit lanes, else quads: :func:`~ident.simulation.batch.default_interleave`).
 
     Parameters
     ----------
@@ -526,8 +534,8 @@ def run_monte_carlo(
         every label; ``label`` is the run of the task's last plant run).
     plants_per_task : int
         Plant runs simulated in one task (their sample buffers serve the next ones), at most
-        :func:`plants_per_batch` of the record, rounded up so that their axes fill whole quads
-        of vector lanes (2 plants of 2 axes).
+        :func:`plants_per_batch` of the record, rounded up so that their axes fill whole groups
+        of vector lanes (4 plants of 2 axes where the kernel has 512-bit lanes, else 2).
 
     Returns
     -------
@@ -549,7 +557,7 @@ def run_monte_carlo(
     noise = encoder_noise(scenario)  # drawn once: the same numbers for every run and plant
     # Units (run, plant, the plant's axes of that run), by the structure of their runs: the units of
     # every run whose loops share a structure (pid; smc-pseudo with and without feedforward) go out
-    # together, so that every task holds whole quads of runs of one structure (vector lanes) and
+    # together, so that every task holds whole lane groups of runs of one structure (vector lanes) and
     # only the last task of a structure may hold fewer.
     by_structure: dict[tuple[Any, ...], list[tuple[int, int, list[ClosedLoopRun]]]] = {}
     for s, spec in enumerate(specs):
@@ -558,9 +566,13 @@ def run_monte_carlo(
             runs = [replace(run, plant=plant, signals=reduce.signals) for run in nominal]
             by_structure.setdefault(tuple(structure_key(run) for run in runs), []).append((s, p, runs))
     tasks: list[tuple[list[tuple[int, int]], list[ClosedLoopRun], int]] = []
+    # The runs a task's compiled loops take at once (simulate_batch's default there): eights where the
+    # kernel has 512-bit lanes; a worker without them takes an eight as two quads (the same numbers).
+    lanes = default_interleave(native.load())
     for key, units in by_structure.items():
-        # Plants a task: a multiple of those whose axes fill the vector lanes.
-        whole = native.VECTOR_LANES // math.gcd(native.VECTOR_LANES, len(key))
+        # Plants a task: a multiple of those whose axes fill the widest vector lanes (per structure
+        # of the axes: the runs of one structure step together).
+        whole = math.lcm(*(lanes // math.gcd(lanes, key.count(k)) for k in set(key)))
         step = whole * -(-per_task // whole)
         tasks += [([(s, p) for s, p, _ in units[i:i + step]], [run for *_, runs in units[i:i + step] for run in runs],
                    len(key)) for i in range(0, len(units), step)]
@@ -576,7 +588,7 @@ def run_monte_carlo(
         for k, (_, runs, axes) in enumerate(tasks):
             if len(running) >= in_flight:
                 done += _collect(running, found, labels, done, total, progress)
-            # One chunk a call: simulate_batch runs it in the worker's own thread, each quad of runs
+            # One chunk a call: simulate_batch runs it in the worker's own thread, each lane group of runs
             # in one compiled loop, then the metrics of its plants (their forces filtered together);
             # only the three numbers of each plant come back.
             together = axes * math.gcd(len(runs) // axes, FILTER_PLANTS)
