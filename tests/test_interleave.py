@@ -189,9 +189,10 @@ def test_vector_lanes_are_bit_identical_to_each_run_alone(friction: str) -> None
 @needs_c
 @VECTOR
 def test_only_quads_of_one_structure_take_the_vector_lanes() -> None:
-    # Eight runs of one structure: two quads of vector lanes, each run's numbers those of it alone.
-    # A quad with another switching law, an observer or another length among them takes the
-    # scalar loops (and keeps its numbers: the other tests).
+    # Eight runs of one structure: vector lanes (one eight with AVX-512, else two quads), each run's
+    # numbers those of it alone; three: padded to a quad. A quad with another switching law, an
+    # observer or another length among them is no quad: three padded to one, the fourth on the scalar
+    # loops (and every run keeps its numbers: the other tests).
     plant = AxisPlant(friction=GMS())
     fk, fp, fs = kernel_of(plant.friction)
     off = observer_kernel(plant.mass, 0.0, 0.0)
@@ -211,9 +212,12 @@ def test_only_quads_of_one_structure_take_the_vector_lanes() -> None:
     outs, counted = vector_runs(eight)
     assert counted == 8
     assert all(np.array_equal(a, b) for a, b in zip(outs, alone))
-    assert vector_runs([call(20.0) for _ in range(3)])[1] == 0
+    three = [call(20.0 + 5 * i) for i in range(3)]  # padded to a quad: the padding lane not counted
+    outs, counted = vector_runs(three)
+    assert counted == 3 and all(np.array_equal(a, b) for a, b in zip(outs, alone))
     for odd in (call(40.0, law="smc"), call(40.0, observer=observer_kernel(plant.mass, 0.0, 30.0)), call(40.0, 2400)):
-        assert vector_runs([call(20.0), call(25.0), call(30.0), odd])[1] == 0
+        # The three of one structure padded to a quad, the odd one alone.
+        assert vector_runs([call(20.0), call(25.0), call(30.0), odd])[1] == 3
 
 
 @needs_c

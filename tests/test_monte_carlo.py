@@ -196,7 +196,7 @@ def test_progress_counts_every_plant_run_once() -> None:
 
 
 def test_every_run_that_can_take_the_vector_lanes_takes_them(monkeypatch: pytest.MonkeyPatch) -> None:
-    # The runs of one structure (smc-pseudo with and without feedforward share one) fill quads
+    # The runs of one structure (smc-pseudo with and without feedforward share one) fill lane groups
     # together: of 2 x 5 runs of pid 8 can step as lanes, of 2 x 2 x 5 of smc-pseudo all 20.
     lib = native.load()
     if lib is None or lib.vector_lanes() != native.VECTOR_LANES:
@@ -214,10 +214,16 @@ def test_every_run_that_can_take_the_vector_lanes_takes_them(monkeypatch: pytest
         return filled
 
     monkeypatch.setattr(type(lib), "simulate_many", counted)
-    for per_task in (4, 3, 1):  # rounded up to whole quads (2 plants of 2 axes)
-        counts.clear()
-        out = run_monte_carlo(scenario, specs, draws, plants_per_task=per_task)
-        assert sum(n for n, _ in counts) == 30 and sum(v for _, v in counts) == 8 + 20
+    wide = lib.wide_lanes()
+    # With 512-bit lanes (eights), and as a kernel without them (quads): the same runs take lanes.
+    for lanes in sorted({wide or native.VECTOR_LANES, native.VECTOR_LANES}, reverse=True):
+        monkeypatch.setattr(type(lib), "wide_lanes", lambda self, lanes=lanes: 0 if lanes < 8 else wide)
+        for per_task in (4, 3, 1):  # rounded up to whole lane groups (4 or 2 plants of 2 axes)
+            counts.clear()
+            out = run_monte_carlo(scenario, specs, draws, plants_per_task=per_task)
+            assert sum(n for n, _ in counts) == 30 and sum(v for _, v in counts) == 8 + 20
+            # Every call of three runs or more is one structure's and takes vector lanes: whole groups.
+            assert max(n for n, _ in counts) == lanes and all(v == n for n, v in counts if n >= 3)
     monkeypatch.undo()
     assert out.to_dict() == run_monte_carlo(scenario, specs, draws, plants_per_task=5).to_dict()
 

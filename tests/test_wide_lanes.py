@@ -81,7 +81,7 @@ def test_eight_wide_lanes_are_bit_identical_to_each_run_alone(friction: str) -> 
 @needs_wide
 def test_eight_runs_take_the_wide_loop_only_all_of_one_structure() -> None:
     # Eight of one structure: the wide loop (eight vector runs); one other switching law among them
-    # (lane 5): the first four as a quad of 256-bit lanes, the rest on the scalar loops; every run's
+    # (lane 5): the first five padded to eight lanes, the rest on the scalar loops; every run's
     # numbers those of it alone.
     plant = AxisPlant(friction=GMS())
     fk, fp, fs = kernel_of(plant.friction)
@@ -92,10 +92,55 @@ def test_eight_runs_take_the_wide_loop_only_all_of_one_structure() -> None:
         return [fk, fp, list(fs), ck, cp, list(cs), ob, list(obs), plant.mass, plant.damping, plant.force_limit,
                 TS, 1, reference(2500, 2e-3, 2.0 + K / 40), None, None, None, None, None, 0.0, 0.0]
 
-    for odd, expected in ((None, 8), (5, 4)):
+    for odd, expected in ((None, 8), (5, 5)):
         laws_ = ["smc" if i == odd else "smc-pseudo" for i in range(8)]
         counted: list[int] = []
         outs = LIB.simulate_many([call(20.0 + 5 * i, law) for i, law in enumerate(laws_)], vector_runs=counted)
         assert counted == [expected]
         for i, (out, law) in enumerate(zip(outs, laws_)):
             assert np.array_equal(out, LIB.simulate_many([call(20.0 + 5 * i, law)])[0])
+
+
+@needs_wide
+@pytest.mark.parametrize("friction", ["gms", "gms-7", "static-pow"])
+def test_padded_lanes_give_each_run_its_numbers_alone(friction: str) -> None:
+    # 3 runs of one structure padded to a quad, 5 to 7 padded to eight: the padding lanes store
+    # nothing and keep their own states, so every real run's rows are exactly those of it alone.
+    for controller in (laws(20.0)["pid"], laws(20.0)["smc-sat"]):
+        for substeps in (1, 2):
+            runs = eight(structures()[friction], controller, substeps, n=800)
+            alone = [run.run("c") for run in runs]
+            for k in (3, 5, 6, 7):
+                calls = [{f.name: getattr(run, f.name) for f in fields(run)} for run in runs[:k]]
+                for ours, theirs in zip(simulate_interleaved(calls, "c"), alone):
+                    for name in (f.name for f in fields(ClosedLoopResponse)):
+                        assert np.array_equal(getattr(ours, name), getattr(theirs, name)), (friction, k, name)
+
+
+@needs_wide
+def test_padded_lanes_count_only_real_runs_and_leave_their_states() -> None:
+    plant = AxisPlant(friction=GMS())
+    fk, fp, fs = kernel_of(plant.friction)
+    ob, obs = observer_kernel(plant.mass, 0.0, 0.0)
+
+    def call(i: int, law: str) -> list:
+        ctrl = PIDController.from_bandwidth(plant.mass, 20.0 + 5 * i) if law == "pid" else \
+            SMCController(law, K=20.0 + 5 * i)
+        ck, cp, cs = ctrl.kernel()
+        return [fk, fp, list(fs), ck, cp, list(cs), ob, list(obs), plant.mass, plant.damping, plant.force_limit,
+                TS, 1, reference(1500, 2e-3, 2.0 + i / 3), None, None, None, None, None, 0.0, 0.0]
+
+    # (the runs' laws, the runs stepped as vector lanes): a padded quad, padded eights, an eight and a
+    # padded group before and after runs of another structure (which take the scalar loops; the groups
+    # start where the runs before them end: a pid run first pairs with the first smc run).
+    cases = [(["pid"] * 3, 3), (["smc"] * 5, 5), (["pid"] * 6, 6), (["smc-sat"] * 7, 7), (["pid"] * 8, 8),
+             (["smc"] * 6 + ["pid"] * 2, 6), (["pid"] + ["smc"] * 7, 6), (["pid"] * 2, 0), (["smc"] * 3 + ["pid"], 3)]
+    for laws_, expected in cases:
+        together = [call(i, law) for i, law in enumerate(laws_)]
+        counted: list[int] = []
+        outs = LIB.simulate_many(together, vector_runs=counted)
+        assert counted == [expected], laws_
+        for i, (out, law, ran) in enumerate(zip(outs, laws_, together)):
+            single = call(i, law)
+            assert np.array_equal(out, LIB.simulate_many([single])[0])
+            assert (ran[2], ran[5]) == (single[2], single[5])  # friction and controller states written back

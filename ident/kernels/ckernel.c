@@ -1384,16 +1384,57 @@ int ident_wide_lanes(void)
 #endif
 }
 
+#ifdef IDENT_VECTOR_LANES
+/* The first `real` runs of lanes (of one structure) padded to `width` vector lanes (VEC_W or VEC_WIDE) with
+ * copies of the last one, stepped as one vector loop; 1 if they qualify (and ran), else 0 (nothing run). A
+ * padding lane has its own copies of the friction and controller states (GMS: 1 + 2 N, PID 4, SMC 3 values)
+ * and stores no row (NULL rows, as an output not selected), so the real runs' numbers and states are
+ * exactly theirs alone; it costs what a real lane costs. */
+static int vec_padded(const lane_t *lanes, const model_t *models, int real, int width)
+{
+    lane_t group[VEC_WIDE];
+    model_t group_models[VEC_WIDE];
+    double fs_pad[VEC_WIDE][1 + 2 * VEC_MAX_ELEMENTS];
+    double cs_pad[VEC_WIDE][4];
+    for (int l = 0; l < width; l++) {
+        group[l] = lanes[l < real ? l : real - 1];
+        group_models[l] = models[l < real ? l : real - 1];
+    }
+    if (!vec_lanes_ok(group, width)) {
+        return 0;
+    }
+    for (int l = real; l < width; l++) {
+        ident_run_t *a = &group[l].a;
+        const size_t fs_n = a->fk == GMS ? (size_t)(1 + 2 * (int)a->fp[11]) : 0;
+        const size_t cs_n = a->ck == PID ? 4 : 3;
+        if (fs_n > 0) {
+            memcpy(fs_pad[l], a->fs, fs_n * sizeof(double));
+            a->fs = fs_pad[l];
+        }
+        memcpy(cs_pad[l], a->cs, cs_n * sizeof(double));
+        a->cs = cs_pad[l];
+        a->out_x = a->out_y = a->out_v = a->out_u = a->out_f = NULL;
+    }
+    if (width == VEC_WIDE) {
+        vec_simulate8(group, group_models);
+    } else {
+        vec_simulate4(group, group_models);
+    }
+    return 1;
+}
+#endif
+
 /* ident_simulate of count independent runs stepped together: each VEC_WIDE consecutive runs of one
  * structure as the lanes of one 512-bit vector loop where the CPU has AVX-512 (ident_wide_lanes), else
- * each VEC_W as 256-bit lanes (vec_simulate4, ident_vector_lanes), the others in pairs, one sample of each in turn, so that
+ * each VEC_W as 256-bit lanes (vec_simulate4, ident_vector_lanes); 5 to 7 such runs padded to VEC_WIDE lanes where
+ * the CPU has AVX-512, 3 padded to VEC_W (vec_padded); the others in pairs, one sample of each in turn, so that
  * the core overlaps their serial chains (controller -> plant -> friction -> next sample). runs[i] holds the arguments of run i (its out_* and per_substep ignored, exact
  * 0 as in ident_simulate), outs[i] its buffer: the rows of its outputs mask in the order
  * t, x, y, v, u, f (IDENT_OUT_ALL: the IDENT_MANY_ROWS rows; the others are not stored), of n
  * values each, plus one for each of v_ref and a_ref that is NULL: a given v_ref or a_ref is not copied. The
  * runs may differ in every argument, their lengths included. Each run computes exactly
  * the numbers it computes alone. Returns the number of runs stepped as vector lanes (0 or
- * more), -1 for an unknown kind or n < 2 (nothing run), -2 for a count out of [1, IDENT_MAX_LANES]. */
+ * more; padding lanes are not counted), -1 for an unknown kind or n < 2 (nothing run), -2 for a count out of [1, IDENT_MAX_LANES]. */
 int ident_simulate_many(int count, const ident_run_t *runs, double *const *outs)
 {
     if (count < 1 || count > IDENT_MAX_LANES) {
@@ -1455,9 +1496,14 @@ int ident_simulate_many(int count, const ident_run_t *runs, double *const *outs)
         b.exact = 0;
         lane_start(&lanes[i], &models[i], &b);
     }
-    /* Eights (with AVX-512) and quads of runs of one structure in vector lanes; the others in pairs of
-     * local lanes, whose states live in registers, the last one alone. */
+    /* Eights (with AVX-512) and quads of runs of one structure in vector lanes, 5 to 7 (with AVX-512) and 3
+     * padded to those (an eight costs about 1.55 quads, a quad 1.75 runs alone: kernel section of
+     * benchmarks/RESULTS.md); the others in pairs of local lanes, whose states live in registers, the
+     * last one alone. */
     int vector_runs = 0;
+#ifdef IDENT_VECTOR_LANES
+    const int wide = ident_wide_lanes() == VEC_WIDE;
+#endif
     for (int i = 0; i < count;) {
 #ifdef IDENT_VECTOR_LANES
         if (count - i >= VEC_WIDE && vec_lanes_ok(lanes + i, VEC_WIDE)) {
@@ -1466,10 +1512,20 @@ int ident_simulate_many(int count, const ident_run_t *runs, double *const *outs)
             vector_runs += VEC_WIDE;
             continue;
         }
-        if (count - i >= VEC_W && vec_lanes_ok(lanes + i, VEC_W)) {
+        int padded = 0;
+        for (int k = count - i < VEC_WIDE - 1 ? count - i : VEC_WIDE - 1; wide && k > VEC_W && !padded; k--) {
+            padded = vec_padded(lanes + i, models + i, k, VEC_WIDE) ? k : 0;
+        }
+        if (!padded && count - i >= VEC_W && vec_lanes_ok(lanes + i, VEC_W)) {
             vec_simulate4(lanes + i, models + i);
-            i += VEC_W;
-            vector_runs += VEC_W;
+            padded = VEC_W;
+        }
+        if (!padded && count - i >= VEC_W - 1 && vec_padded(lanes + i, models + i, VEC_W - 1, VEC_W)) {
+            padded = VEC_W - 1;
+        }
+        if (padded) {
+            i += padded;
+            vector_runs += padded;
             continue;
         }
 #endif
