@@ -1,6 +1,7 @@
 """Closed-loop simulation speed: the compiled engine against the plain-Python reference.
 
-Run: ``python benchmarks/bench_engine.py [--seconds S] [--repeat R] [--batch N] [--rounds K] [--per-core] [--quick]``.
+Run: ``python benchmarks/bench_engine.py [--seconds S] [--repeat R] [--batch N] [--rounds K] [--per-core] [--lanes]
+[--quick]``.
 
 Measures, in one run:
 
@@ -18,13 +19,15 @@ Measures, in one run:
    loop), each run alone, a new and a warm process pool, a thread pool passed in, with
    ``reduce`` (a metric back) and without (full responses back, to show the cost of
    moving results between processes).
-4. The batch's C loops alone (``simulate_many`` on prepared calls): CPU time per axis-step of
-   runs alone, in pairs and as four vector lanes, for GMS with SMC, SMC-pseudo, PID, a fitted
-   Stribeck exponent (``pow``) and the static map with PID.
+4. The batch's C loops alone (``simulate_many`` on prepared calls; ``--lanes``: this section
+   alone): CPU time per axis-step of runs alone, in pairs, as four vector lanes, in groups of 3 and
+   of 5 to 7 (padded to four and eight lanes where the kernel pads them, else a pair and one, a quad
+   and the rest) and in eights (one 512-bit loop with AVX-512, else two quads), for GMS with SMC,
+   SMC-pseudo, PID, a fitted Stribeck exponent (``pow``) and the static map with PID.
 5. The per-core ratio timed alternately in one process (``--per-core``: this section alone): the
-   same runs each alone, with ``interleave=1`` and with ``interleave=4``, in turn for ``--rounds``
-   rounds, CPU and wall, best and median; then the Python work per run (runs of 100 and 300
-   samples, extrapolated to none).
+   same runs each alone, with ``interleave=1``, ``interleave=4`` and the default (eights where the
+   kernel has 512-bit lanes, else four), in turn for ``--rounds`` rounds, CPU and wall, best and
+   median; then the Python work per run (runs of 100 and 300 samples, extrapolated to none).
 
 Timings are the best of ``--repeat`` runs; CPU time is the process's (it leaves out
 time the OS gave to other programs, so it is steadier on a shared machine). Results go
@@ -119,9 +122,14 @@ def bare_kernel(seconds: float, repeat: int) -> None:
           f"{wall / n * 1e9:7.1f} ns/step")
 
 
+GROUPS = (1, 2, 3, 4, 5, 6, 7, 8)
+"""Runs per ``simulate_many`` call of section 4."""
+
+
 def batch_kernel(n_runs: int, seconds: float, repeat: int) -> None:
     """The batch's C loops alone (``simulate_many`` on prepared calls, preallocated buffers): runs
-    alone, in pairs and as four vector lanes, per structure; CPU time per axis-step."""
+    alone and in groups of 2 to 8 (:data:`GROUPS`), per structure; CPU time per
+    axis-step (the calls in turn in every round, best of ``repeat``)."""
     lib = native.load(required=True)
     r = sine(seconds)
     n = len(r)
@@ -132,25 +140,28 @@ def batch_kernel(n_runs: int, seconds: float, repeat: int) -> None:
         plant = AxisPlant(friction=friction)
         fk, fp, fs = kernel_of(plant.friction)
         ob, obs = observer_kernel(plant.mass, 0.0, 0.0)
+        best = {}
         gains = np.linspace(20.0, 60.0, n_runs)
         controllers = [PIDController.from_bandwidth(plant.mass, 20.0 + g / 4) if law == "pid"
                        else SMCController(law, K=float(g), lam=150.0 + g) for g in gains]
-        best = {}
+        # Buffers made and touched once (fresh memory's page faults are not the loops' time).
+        bufs = [np.zeros((native.many_rows(False, False, native.ALL_OUTPUTS), n)) for _ in controllers]
         for _ in range(repeat):
-            for lanes in (1, 2, 4):
+            for lanes in GROUPS:
                 calls = []
                 for controller in controllers:
                     ck, cp, cs = controller.kernel()
                     calls.append([fk, fp, list(fs), ck, cp, list(cs), ob, list(obs), plant.mass, plant.damping,
                                   plant.force_limit, TS, 1, r, None, None, None, None, None, 0.0, 0.0])
-                bufs = [np.empty((native.many_rows(False, False, native.ALL_OUTPUTS), n)) for _ in calls]
+                whole = len(calls) - len(calls) % lanes  # whole groups only
                 c0 = time.process_time()
-                for i in range(0, len(calls), lanes):
+                for i in range(0, whole, lanes):
                     lib.simulate_many(calls[i:i + lanes], bufs[i:i + lanes])
-                best[lanes] = min(best.get(lanes, np.inf), time.process_time() - c0)
-        ns = {lanes: t / (n_runs * n) * 1e9 for lanes, t in best.items()}
-        print(f"  {name:30s}: {ns[1]:5.1f} / {ns[2]:5.1f} / {ns[4]:5.1f} ns CPU per axis-step alone / pairs / "
-              f"4 lanes: x{ns[1] / ns[4]:.2f} of alone, x{ns[2] / ns[4]:.2f} of pairs")
+                best[lanes] = min(best.get(lanes, np.inf), (time.process_time() - c0) / whole)
+        ns = {lanes: t / n * 1e9 for lanes, t in best.items()}
+        print(f"  {name:30s}: {' / '.join(f'{ns[k]:5.1f}' for k in GROUPS)} ns CPU per axis-step in groups of "
+              f"{' / '.join(map(str, GROUPS))}: 4 x{ns[1] / ns[4]:.2f} of alone, x{ns[2] / ns[4]:.2f} of pairs; "
+              f"8 x{ns[4] / ns[8]:.2f} of quads")
 
 
 def driven(repeat: int) -> None:
@@ -208,7 +219,7 @@ def batch(n_scenarios: int, seconds: float, repeat: int) -> None:
             return simulate_batch(scenarios, fresh, reduce=rms_error)
 
     cases: list[tuple[str, Callable[[], object]]] = [
-        ("default (threads, interleave=4), reduce", lambda: simulate_batch(scenarios, reduce=rms_error)),
+        ("default (threads, default interleave), reduce", lambda: simulate_batch(scenarios, reduce=rms_error)),
         ("threads, interleave=1 (each run alone), reduce",
          lambda: simulate_batch(scenarios, reduce=rms_error, interleave=1)),
         ("new process pool (incl. start), reduce", new_process_pool),
@@ -237,17 +248,21 @@ def sweep(n_scenarios: int, seconds: float) -> list[ClosedLoopRun]:
 
 def per_core(n_scenarios: int, seconds: float, rounds: int) -> None:
     """The per-core ratio, timed alternately in one process: the same runs each alone
-    (``simulate_closed_loop``), through ``simulate_batch`` with ``interleave=1`` and with the default
-    ``interleave=4`` (vector lanes), one after the other in every round; CPU and wall, best and median.
-    Then the Python work per run: the same three on runs of 100 and 300 samples (0.01 and 0.03 s),
-    extrapolated to no samples (the compiled loop's part is the difference of the two)."""
+    (``simulate_closed_loop``), through ``simulate_batch`` with ``interleave=1``, ``interleave=4`` (quads
+    of vector lanes) and its default (no ``interleave`` given: eights where the kernel has 512-bit
+    lanes), one after the other in every round; CPU and wall, best and median. Then the Python work
+    per run: the same on runs of 100 and 300 samples (0.01 and 0.03 s), extrapolated to no samples
+    (the compiled loop's part is the difference of the two)."""
     scenarios = sweep(n_scenarios, seconds)
     steps = sum(s.axis_steps for s in scenarios)
     ways: dict[str, Callable[[list[ClosedLoopRun]], object]] = {
         "each run alone": lambda runs: [rms_error(s.run()) for s in runs],
         "interleave=1": lambda runs: simulate_batch(runs, max_workers=1, interleave=1, reduce=rms_error),
         "interleave=4": lambda runs: simulate_batch(runs, max_workers=1, interleave=4, reduce=rms_error),
+        "default": lambda runs: simulate_batch(runs, max_workers=1, reduce=rms_error),
     }
+    lib = native.load(required=True)
+    print(f"  the default interleave: {_default_interleave(lib)}")
 
     def alternate(runs: list[ClosedLoopRun], times: int) -> dict[str, tuple[list[float], list[float]]]:
         taken: dict[str, tuple[list[float], list[float]]] = {name: ([], []) for name in ways}
@@ -270,11 +285,11 @@ def per_core(n_scenarios: int, seconds: float, rounds: int) -> None:
         print(f"  {name:16s}: CPU {best[name][1] * 1e3:7.1f} ms best, {median[name][1] * 1e3:7.1f} ms median; "
               f"wall {best[name][0] * 1e3:7.1f} / {median[name][0] * 1e3:7.1f} ms "
               f"({steps / best[name][1]:12,.0f} axis-steps/s CPU)")
-    for name in ("each run alone", "interleave=1"):
-        print(f"  {name} / interleave=4: CPU x{best[name][1] / best['interleave=4'][1]:.2f} best, "
-              f"x{median[name][1] / median['interleave=4'][1]:.2f} median; wall "
-              f"x{best[name][0] / best['interleave=4'][0]:.2f} best, x{median[name][0] / median['interleave=4'][0]:.2f}"
-              f" median")
+    for name, base in (("each run alone", "interleave=4"), ("interleave=1", "interleave=4"),
+                       ("each run alone", "default"), ("interleave=1", "default"), ("interleave=4", "default")):
+        print(f"  {name} / {base}: CPU x{best[name][1] / best[base][1]:.2f} best, "
+              f"x{median[name][1] / median[base][1]:.2f} median; wall "
+              f"x{best[name][0] / best[base][0]:.2f} best, x{median[name][0] / median[base][0]:.2f} median")
     # The Python work per run: short runs, where the compiled loop is a few microseconds.
     short = {n: sweep(max(2048, n_scenarios), n * TS) for n in (100, 300)}
     per_run = {n: {name: min(cpu) / len(runs) for name, (_, cpu) in alternate(runs, rounds).items()}
@@ -286,6 +301,12 @@ def per_core(n_scenarios: int, seconds: float, rounds: int) -> None:
     print(f"  load average at the end: {', '.join(f'{x:.2f}' for x in os.getloadavg())}")
 
 
+def _default_interleave(lib: native.KernelLibrary) -> int:
+    """simulate_batch's default interleave with ``lib`` (4 for a tree whose kernel has no wide lanes)."""
+    wide = getattr(lib, "wide_lanes", None)
+    return (wide() if wide is not None else 0) or native.VECTOR_LANES
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--seconds", type=float, default=2.0, help="simulated seconds of a single run")
@@ -294,17 +315,24 @@ def main() -> None:
     parser.add_argument("--quick", action="store_true", help="short runs (a smoke test of this script)")
     parser.add_argument("--per-core", action="store_true",
                         help="only the per-core ratio timed alternately (section 5)")
+    parser.add_argument("--lanes", action="store_true", help="only the batch's C loops in groups (section 4)")
     parser.add_argument("--rounds", type=int, default=7, help="rounds of the alternating measurement")
     args = parser.parse_args()
     if args.quick:
         args.seconds, args.repeat, args.batch, args.rounds = 0.2, 2, 8, 2
     lib = native.load(required=True)
     print(f"machine: {machine()}")
-    print(f"compiled kernel: {lib.path}; vector lanes: {lib.vector_lanes()}")
+    print(f"compiled kernel: {lib.path}; vector lanes: {lib.vector_lanes()}, default interleave: "
+          f"{_default_interleave(lib)}")
     seconds = 1.0 if not args.quick else 0.2
     if args.per_core:
-        print("\n5. per core, each run alone against four as vector lanes, alternately")
+        print("\n5. per core, each run alone against the default interleave, alternately")
         per_core(args.batch, seconds, args.rounds)
+        return
+    if args.lanes:
+        runs = max(56, args.batch // 4)
+        print(f"\n4. the batch's C loops alone, {runs} runs of {seconds:g} s (vector lanes: {lib.vector_lanes()})")
+        batch_kernel(runs, seconds, args.repeat)
         return
     print("\n1. single scenario, 30 mm / 0.5 Hz sine, 10 kHz, one sub-step")
     single("GMS N=4, SMC", AxisPlant(friction=GMS()), SMCController("smc"), args.seconds, args.repeat)
@@ -320,7 +348,7 @@ def main() -> None:
     runs, seconds = max(4, args.batch // 4), 1.0 if not args.quick else 0.2
     print(f"\n4. the batch's C loops alone, {runs} runs of {seconds:g} s (vector lanes: {lib.vector_lanes()})")
     batch_kernel(runs, seconds, args.repeat)
-    print("\n5. per core, each run alone against four as vector lanes, alternately")
+    print("\n5. per core, each run alone against the default interleave, alternately")
     per_core(args.batch, seconds, args.rounds)
     print(f"\nload average at the end: {', '.join(f'{x:.2f}' for x in os.getloadavg())}")
 
