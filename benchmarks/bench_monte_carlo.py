@@ -12,7 +12,8 @@ Measures, in one run, on the default circle test (R 30 mm, 0.1 Hz, one revolutio
 2. the plain-Python loop (``backend="python"`` of the engine), one axis of smc-pseudo on the
    nominal plant over the first ``S`` seconds of the same reference: milliseconds per
    simulated second;
-3. their ratio, the runs that stepped as vector lanes (the count ``simulate_many`` returns), and
+3. their ratio, the runs that stepped as vector lanes (the count ``simulate_many`` returns; the calls
+   by the runs they held: 8 where the kernel has 512-bit lanes), and
    the p50 / p95 of the mean glitch and the chattering of each run;
 4. with ``--stages K``, where one plant's time goes, on ``K`` plants (rounded up to pairs) in
    this thread (best of them, CPU ms per axis per simulated second): drawing the plant, both
@@ -66,6 +67,8 @@ class Figures:
     result: MonteCarloResult
     lanes: tuple[int, int] = (0, 0)
     """Runs of the compiled loop that stepped as vector lanes, and all its runs."""
+    calls: dict[int, int] | None = None
+    """Calls of the compiled loop by the runs they held (8: one 512-bit loop where the kernel has it)."""
 
     @property
     def ms_per_axis_second(self) -> float:
@@ -80,7 +83,8 @@ class Figures:
                  f"plain-Python loop (one axis, smc-pseudo): {self.python_ms:.1f} ms wall ({self.python_cpu_ms:.1f} ms "
                  f"CPU) per simulated second; ratio {self.python_ms / self.ms_per_axis_second:.0f}x wall, "
                  f"{self.python_cpu_ms * self.axis_seconds / (1e3 * self.cpu):.0f}x CPU",
-                 f"runs stepped as vector lanes: {self.lanes[0]} of {self.lanes[1]}",
+                 f"runs stepped as vector lanes: {self.lanes[0]} of {self.lanes[1]}; compiled-loop calls by runs: "
+                 f"{', '.join(f'{k}: {v}' for k, v in sorted((self.calls or {}).items(), reverse=True))}",
                  f"load average {', '.join(f'{x:.2f}' for x in os.getloadavg())}, {os.cpu_count()} cores"]
         for label in RUNS:
             b = self.result.block(label)
@@ -100,6 +104,7 @@ def measure(model: str = "fitting/gms.json", plants: int = 200, python_seconds: 
     specs = run_specs(RUNS[0], RUNS[1:])
     draws = draw_plants(plant_uncertainty(model, plant_params), scenario.plant, plants, seed)
     lanes = [0, 0]
+    sizes: dict[int, int] = {}
     lib = native.load()
     plain = native.KernelLibrary.simulate_many
 
@@ -107,6 +112,7 @@ def measure(model: str = "fitting/gms.json", plants: int = 200, python_seconds: 
         found: list[int] = []
         filled = plain(self, calls, out, outputs, found)
         lanes[0], lanes[1] = lanes[0] + found[0], lanes[1] + len(calls)
+        sizes[len(calls)] = sizes.get(len(calls), 0) + 1
         return filled
 
     # Counts what simulate_many returns (the runs it stepped as lanes), during this call only.
@@ -126,7 +132,7 @@ def measure(model: str = "fitting/gms.json", plants: int = 200, python_seconds: 
     short.run(backend="python")
     python_ms = 1e3 * (time.perf_counter() - p0) / (n * scenario.sample_time)
     python_cpu_ms = 1e3 * (time.process_time() - q0) / (n * scenario.sample_time)
-    return Figures(plants, axis_seconds, wall, cpu, python_ms, python_cpu_ms, result, (lanes[0], lanes[1]))
+    return Figures(plants, axis_seconds, wall, cpu, python_ms, python_cpu_ms, result, (lanes[0], lanes[1]), sizes)
 
 
 def stages(model: str = "fitting/gms.json", plants: int = 4, seed: int = 0, plant_params: str | None = None) -> str:
