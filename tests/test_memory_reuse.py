@@ -41,10 +41,12 @@ def test_sample_buffers_serve_the_next_call_and_never_what_a_reduce_kept(monkeyp
 
     monkeypatch.setattr(batch, "_buffer", counted)
     total = [float(a.position.sum()) for a in alone]
-    assert simulate_batch(group, reduce=lambda r: float(r.position.sum()), chunk_size=8, buffers=pool) == total
+    assert simulate_batch(group, reduce=lambda r: float(r.position.sum()), chunk_size=8, buffers=pool,
+                          interleave=4) == total
     assert fresh == [True] * 4 + [False] * 4  # the first quad's buffers serve the second
     fresh.clear()
-    assert simulate_batch(group, reduce=lambda r: float(r.position.sum()), chunk_size=8, buffers=pool) == total
+    assert simulate_batch(group, reduce=lambda r: float(r.position.sum()), chunk_size=8, buffers=pool,
+                          interleave=4) == total
     assert fresh == [False] * 8  # and the next call's runs
     # A reduce that keeps a view: those buffers go back to no one, in this call or the next.
     fresh.clear()
