@@ -341,3 +341,19 @@ def test_compiled_backend_speed_ratio() -> None:
     print(f"\n[figure] compiled vs Python, GMS N=4 SMC 10 kHz: {ratio:.0f}x "
           f"({best['c'] / 0.5 * 1e3:.2f} vs {best['python'] / 0.5 * 1e3:.1f} ms per simulated s)")
     assert ratio > 20.0
+
+
+def test_a_compiler_without_the_vector_intrinsics_still_builds_the_scalar_kernel(tmp_path) -> None:
+    # A wrapper compiler that refuses the vector sections (as one without AVX-512 support would) and
+    # builds the source with them compiled out: the kernel still builds and runs, with no vector lanes.
+    real = native.compiler()
+    if real is None:
+        pytest.skip("no C compiler")
+    wrapper = tmp_path / "cc"
+    wrapper.write_text("#!/bin/sh\ncase \" $* \" in *' -DIDENT_NO_VECTOR_LANES '*) exec "
+                       + " ".join(real) + " \"$@\";; esac\necho 'unknown target feature' >&2\nexit 1\n")
+    wrapper.chmod(0o755)
+    target = tmp_path / "k.so"
+    native.build([str(wrapper)], native.source_text(), target)
+    lib = native.KernelLibrary.open(target)
+    assert lib.vector_lanes() == 0 and lib.wide_lanes() == 0

@@ -205,7 +205,11 @@ def build(cc: list[str], source: str, target: Path) -> None:
         except subprocess.SubprocessError as exc:
             raise RuntimeError(f"{' '.join(cc)} did not finish: {exc}") from exc
         if proc.returncode != 0:
-            raise RuntimeError(f"{' '.join(cc)} failed ({proc.returncode}): {proc.stderr.strip()[:800]}")
+            # A compiler that does not know the AVX2/AVX-512 intrinsics still builds the scalar loops.
+            retry = subprocess.run([*cc, *FLAGS, "-DIDENT_NO_VECTOR_LANES", "-o", lib_tmp, src_tmp, "-lm"],
+                                   capture_output=True, text=True, check=False, timeout=120)
+            if retry.returncode != 0:
+                raise RuntimeError(f"{' '.join(cc)} failed ({proc.returncode}): {proc.stderr.strip()[:800]}")
         os.chmod(lib_tmp, 0o755)
         os.replace(lib_tmp, target)
     finally:
@@ -250,15 +254,18 @@ def _check_vectors(fk: int, fp: Sequence[float], fs: Sequence[float], ck: int, c
                    cs: Sequence[float], ob: Sequence[float], obs: Sequence[float],
                    shared: dict[Any, Any] | None = None) -> None:
     """The lengths of the small vectors for these kinds (ValueError); with ``shared``, the friction
-    sizes of a parameter list seen before (the same object, unchanged meanwhile) are not worked out again."""
+    sizes of parameter values seen before are not worked out again."""
     got = (len(fp), len(fs), len(cp), len(cs), len(ob), len(obs))
     if shared is None:
         friction = friction_sizes(fk, fp)
     else:
-        hit = shared.get(("friction sizes", fk, id(fp)))
-        if hit is None or hit[0] is not fp or hit[1] != got[0]:
-            hit = shared["friction sizes", fk, id(fp)] = (fp, got[0], friction_sizes(fk, fp))
-        friction = hit[2]
+        # Keyed on the values, not the list's identity: a list changed in place (a GMS element count) is
+        # worked out again rather than read past its end.
+        key = ("friction sizes", fk, tuple(fp))
+        hit = shared.get(key)
+        if hit is None:
+            hit = shared[key] = friction_sizes(fk, fp)
+        friction = hit
     need = (*friction, *controller_sizes(ck), 6, 4)
     if got != need:
         name, size, length = next(item for item in zip(("fp", "fs", "cp", "cs", "ob", "obs"), need, got)
@@ -513,6 +520,8 @@ class KernelLibrary:
         lib.ident_vector_lanes.argtypes = []
         lib.ident_wide_lanes.restype = _I
         lib.ident_wide_lanes.argtypes = []
+        lib.ident_sos_filtfilt.restype = _I
+        lib.ident_sos_filtfilt.argtypes = [_I, _P, _P, _I, _P, _P, _I64, _I64, _P]
         lib.ident_simulate.restype = _I
         lib.ident_simulate.argtypes = [
             _I, _P, _P, _I, _P, _P, _P, _P, _P, _P, _P, _P, _D, _D, _D, _D, _D, _I, _I64,
@@ -865,13 +874,15 @@ class KernelLibrary:
         if not (scratch.dtype == np.float64 and scratch.flags.c_contiguous and scratch.flags.writeable
                 and scratch.size >= 4 * padlen):
             raise ValueError(f"scratch must be a writable C-contiguous float64 array of {4 * padlen} values")
+        if any(np.may_share_memory(out, row) for row in signals):
+            # The forward pass is kept in ``out`` and the input read again for the right extension.
+            raise ValueError("out must not overlap a row")
         if not count:
             return out
         ins = (_P * max(1, count))(*[_addr(row) for row in signals])
         outs = (_P * max(1, count))(*[_addr(out) + 8 * n * r for r in range(count)])
-        fn = self.cdll.ident_sos_filtfilt  # declared here: the entry points of open() are not this section's
-        rc = fn(_I(len(sos)), _P(_addr(sos)), _P(_addr(steady)), _I(count), ins, outs, _I64(n), _I64(padlen),
-                _P(_addr(scratch)))
+        rc = self.cdll.ident_sos_filtfilt(len(sos), _addr(sos), _addr(steady), count, ins, outs, n, padlen,
+                                          _addr(scratch))
         if rc != 0:
             raise ValueError(f"bad filter arguments: {len(sos)} sections, {count} rows, padlen {padlen} of {n} samples")
         return out
