@@ -666,9 +666,10 @@ def simulate_interleaved(runs: Sequence[Mapping[str, Any]], backend: str = "auto
 
     One axis is a serial chain (controller, plant, friction, next sample) that leaves most of
     a core's pipeline idle; runs stepped in turn are independent chains the core overlaps, and
-    four consecutive runs of one structure step as the lanes of vectors (see
-    :meth:`~ident.kernels.native.KernelLibrary.simulate_many`): four take about twice one run's
-    time. Each run gives exactly the numbers it gives alone in :func:`simulate_closed_loop`
+    consecutive runs of one structure step as the lanes of vectors (eight in a 512-bit loop
+    where the CPU has AVX-512, else four in 256-bit ones, 3 or 5-7 runs padded; see
+    :meth:`~ident.kernels.native.KernelLibrary.simulate_many`): four take about half the time
+    of four runs alone. Each run gives exactly the numbers it gives alone in :func:`simulate_closed_loop`
     (bit for bit, with any neighbours: nothing is shared between them).
 
     Parameters
