@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import math
 from pathlib import Path
 
 import numpy as np
@@ -301,9 +302,11 @@ def _whole_record_figures(t, start, rx, ry, px, py, fx, fy, radius, reversals, w
 
     ex, ey = (rx - px)[start:], (ry - py)[start:]
     norm = np.hypot(ex, ey)
+    # The norm's RMS: sqrt of the mean of e_x^2 + e_y^2, the two axes' sums of squares added.
+    norm_rms = float(np.sqrt((np.sum(ex * ex) + np.sum(ey * ey)) / len(ex)))
     ce = (rx - px) if radius is None else contour_error(px, py, radius)
     u = np.concatenate([fx[start:], fy[start:]])
-    return (rms(norm), float(norm.max()), rms(ex), float(np.abs(ex).max()), rms(ey), float(np.abs(ey).max()),
+    return (norm_rms, float(norm.max()), rms(ex), float(np.abs(ex).max()), rms(ey), float(np.abs(ey).max()),
             rms(ce[start:]), float(np.abs(ce[start:]).max()), rms(u),
             tuple(glitch_heights(t, ce, reversals, window).tolist()))
 
@@ -327,6 +330,30 @@ def test_window_figures_are_the_whole_record_formulas_bit_for_bit(n: int, radius
     theirs = _whole_record_figures(t, start, rx, ry, px, py, fx, fy, radius, reversals, 0.05)
     assert ours[:9] == theirs[:9]
     assert ours[9][:3] == theirs[9][:3] and np.isnan(ours[9][3]) and np.isnan(theirs[9][3])
+    # The norm's RMS is that of hypot(e_x, e_y) and the exactly rounded one, to rounding.
+    ex, ey = (rx - px)[start:], (ry - py)[start:]
+    exact = math.sqrt(math.fsum(np.concatenate([ex * ex, ey * ey]).tolist()) / len(ex))
+    assert abs(w.rms_error - exact) <= 4e-16 * exact
+    assert abs(w.rms_error - float(np.sqrt(np.mean(np.hypot(ex, ey) ** 2)))) <= 4e-16 * exact
+
+
+@pytest.mark.parametrize("seed", range(3))
+def test_the_norm_peak_and_the_magnitude_peak_are_the_whole_formulas(seed: int) -> None:
+    from ident.validation.metrics import abs_peak, norm_peak
+
+    rng = np.random.default_rng(seed)
+    x, y = 1e-6 * rng.standard_normal(5_000), 1e-6 * rng.standard_normal(5_000)
+    # Ties of the largest norm in both orders, a sample of each sign and exact zeros.
+    x[10], y[10], x[20], y[20] = 3e-5, 4e-5, -4e-5, 3e-5
+    cases = [(x, y), (np.zeros(3), -np.zeros(3)), (np.array([1e-200, 0.0]), np.array([0.0, 1e-201])),
+             (np.array([1.0, np.nan]), np.array([0.0, 1.0])), (np.array([np.inf, 1.0]), np.array([np.nan, 0.0]))]
+    for a, b in cases:
+        whole, peak = float(np.hypot(a, b).max()), norm_peak(a, b)
+        assert peak == whole or (np.isnan(whole) and np.isnan(peak))
+        for values in (a, b):
+            whole = float(np.abs(values).max())
+            got = abs_peak(values)
+            assert (got == whole and math.copysign(1.0, got) == 1.0) or (np.isnan(whole) and np.isnan(got))
 
 
 def test_pairwise_sums_are_numpys_sum_for_any_length() -> None:
@@ -346,6 +373,19 @@ def test_chattering_of_rows_given_apart_is_that_of_the_stacked_rows() -> None:
     for n in (3_000, PARALLEL_SAMPLES + 5):
         u = np.stack([40.0 * np.sign(rng.standard_normal(n)), rng.standard_normal(n)])
         assert chattering_indices([u[0], u[1]], 1e-4).tolist() == chattering_indices(u, 1e-4).tolist()
+
+
+def test_a_spare_noise_serves_the_metrics_and_changes_no_number(circle_runs) -> None:
+    from ident.validation.scenario import encoder_noise
+
+    scenario, specs = circle_runs.scenario, [circle_runs.runs[label].spec for label in ("pid", "smc")]
+    kept, spare = encoder_noise(scenario), encoder_noise(scenario)
+    a = run_validation(scenario, specs, noise=kept)
+    b = run_validation(scenario, specs, noise=spare, spare_noise=True)
+    assert a.to_dict() == b.to_dict()
+    assert all(a.runs[label].axes == circle_runs.runs[label].axes for label in a.runs)
+    # Not lent: the caller's noise is untouched; lent: the last run's filter wrote over it.
+    assert np.array_equal(kept, encoder_noise(scenario)) and not np.array_equal(spare, kept)
 
 
 def test_run_metrics_in_chunks_are_the_whole_record_ones(circle_runs, monkeypatch) -> None:
@@ -449,13 +489,15 @@ def test_validate_draws_the_scenarios_noise_while_building_it(model_files, monke
     real = run_module.run_validation
 
     def spy(scenario, specs, *args, noise=None, **kwargs):
-        seen["scenario"], seen["noise"] = scenario, noise
+        # A copy: validate lends the noise's memory to the metrics once the runs are simulated.
+        seen["scenario"], seen["noise"], seen["spare"] = scenario, noise.copy(), kwargs.get("spare_noise")
         return real(scenario, specs, *args, noise=noise, **kwargs)
 
     monkeypatch.setattr(run_module, "run_validation", spy)
     options = ScenarioOptions(radius=0.01, frequency=0.5, sample_time=2e-4, seed=7)
     run_module.validate(model_files[0], "pid", options=options)
     assert seen["noise"] is not None and np.array_equal(seen["noise"], encoder_noise(seen["scenario"]))
+    assert seen["spare"] is True
     with pytest.raises(InputError, match="'noise' parameter must have shape"):
         real(seen["scenario"], [RunSpec("pid")], noise=seen["noise"][:, 1:])
 

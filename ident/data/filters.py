@@ -157,6 +157,10 @@ def _state_space(sos: NDArray[np.float64]) -> tuple[NDArray, NDArray, NDArray, f
     return a_mat, b_vec, c_vec, d
 
 
+OUTPUT = "output"
+"""Name of the output rows of the compiled :func:`sos_filtfilt` in its :class:`Workspace` (rows x samples)."""
+
+
 class Workspace:
     """Reusable memory of repeated zero-phase filtering (:func:`sos_filtfilt`), kept by its caller.
 
@@ -196,6 +200,28 @@ class Workspace:
         if flat is None or flat.size < size:
             flat = self._arrays[name] = np.empty(size)
         return flat[:size].reshape(shape)
+
+    def adopt(self, name: str, memory: NDArray[np.float64]) -> None:
+        """Take ``memory`` (a writeable C-contiguous float64 array its owner no longer reads) as the
+        memory of ``name``, unless ``name`` has as much already: no fresh pages for it.
+
+        The workspace then writes over it (e.g. a validation's encoder noise, dead once the last run
+        is simulated, becomes the output rows of the chattering filter: :data:`OUTPUT`).
+
+        Examples
+        --------
+        >>> work, spare = Workspace(), np.zeros((2, 8))
+        >>> work.adopt(OUTPUT, spare)
+        >>> bool(np.shares_memory(work.take(OUTPUT, (3, 5)), spare))
+        True
+        """
+        if not (isinstance(memory, np.ndarray) and memory.dtype == np.float64 and memory.flags.c_contiguous
+                and memory.flags.writeable):
+            raise ValueError("the 'memory' parameter must be a writeable C-contiguous float64 array")
+        flat = memory.reshape(-1)
+        kept = self._arrays.get(name)
+        if kept is None or kept.size < flat.size:
+            self._arrays[name] = flat
 
     def butter(self, order: int, cutoff: float) -> NDArray[np.float64]:
         """:func:`butter_lowpass_sos` ``(order, cutoff)``, designed once for this workspace (read only)."""
@@ -493,7 +519,7 @@ def _recursion(lib: native.KernelLibrary, sos: NDArray[np.float64],
             raise ValueError(f"the rows of x must have one length; row {r} has {len(row)} samples, not {width}")
     if not 0 <= padlen < width:
         raise ValueError(f"padlen must lie in [0, {width}) samples, got {padlen!r}")
-    out, scratch = work.take("output", (len(rows), width)), work.take("recursion", (4 * padlen,))
+    out, scratch = work.take(OUTPUT, (len(rows), width)), work.take("recursion", (4 * padlen,))
     return lib.sos_filtfilt(sos, _steady_state(sos), rows, padlen, out, scratch)
 
 

@@ -18,15 +18,17 @@ CHATTER_CUTOFF_HZ = 100.0
 """Corner of the high-pass part of the control signal that the chattering index measures."""
 
 
-def contour_error(x: NDArray[np.float64], y: NDArray[np.float64], radius: float) -> NDArray[np.float64]:
-    """Radial (contour) error of a circle test, ``sqrt(x^2 + y^2) - R`` [m], positive outwards.
+def contour_error(x: NDArray[np.float64], y: NDArray[np.float64], radius: float,
+                  out: NDArray[np.float64] | None = None) -> NDArray[np.float64]:
+    """Radial (contour) error of a circle test, ``sqrt(x^2 + y^2) - R`` [m], positive outwards
+    (into ``out`` when given: an array of ``x``'s shape).
 
     Examples
     --------
     >>> contour_error(np.array([0.0301]), np.array([0.0]), 0.03).round(6)
     array([0.0001])
     """
-    error = np.hypot(x, y)
+    error = np.hypot(x, y, out=out)
     error -= radius  # in place: one array of the record, not two
     return error
 
@@ -58,6 +60,42 @@ def contour_peak(x: NDArray[np.float64], y: NDArray[np.float64], radius: float) 
         return float(np.abs(contour_error(x, y, radius)).max())
     near = (sq >= high * (1.0 - EXTREME_MARGIN)) | (sq <= low * (1.0 + EXTREME_MARGIN))
     return float(np.abs(contour_error(x[near], y[near], radius)).max())
+
+
+def norm_peak(x: NDArray[np.float64], y: NDArray[np.float64], sq: NDArray[np.float64] | None = None) -> float:
+    """``max hypot(x, y)`` (in their unit), bit for bit, with ``hypot`` at the largest ``x^2 + y^2`` only.
+
+    ``hypot`` is within an ulp of ``sqrt(x^2 + y^2)``, so its largest value lies among the samples
+    whose ``x^2 + y^2`` is within :data:`EXTREME_MARGIN` of the largest (the argument of
+    :func:`contour_peak`); ``sq`` is ``x^2 + y^2`` when the caller has it. Non-finite or tiny sums
+    take the whole formula (a NaN gives NaN, as there).
+
+    Examples
+    --------
+    >>> x, y = np.array([3e-6, -1e-6, 0.0]), np.array([4e-6, 0.0, -2e-6])
+    >>> norm_peak(x, y) == float(np.hypot(x, y).max())
+    True
+    """
+    if sq is None:
+        sq = np.square(x)
+        sq += np.square(y)
+    high = float(sq.max()) if sq.size else math.nan
+    if not (math.isfinite(high) and high > 1e-280):
+        return float(np.hypot(x, y).max())
+    near = sq >= high * (1.0 - EXTREME_MARGIN)
+    return float(np.hypot(x[near], y[near]).max())
+
+
+def abs_peak(values: NDArray[np.float64]) -> float:
+    """``max |values|`` from the largest and the smallest value (no array of magnitudes; NaN gives NaN).
+
+    Examples
+    --------
+    >>> abs_peak(np.array([1.0, -3.0, 2.0])), abs_peak(np.array([-0.0]))
+    (3.0, 0.0)
+    """
+    # + 0.0: -0.0 (all values -0.0) becomes the 0.0 that np.abs(...).max() gives.
+    return float(np.maximum(values.max(), -values.min())) + 0.0
 
 
 def glitch_heights(
@@ -347,10 +385,11 @@ def window_figures(t: NDArray[np.float64], start: int, reference: tuple[NDArray[
                    reversals: tuple[float, ...], window: float) -> WindowFigures:
     """The figures of samples ``start:`` of an increasing time base, in chunks that stay in the cache.
 
-    The same numbers, bit for bit, as the whole-record formulas: ``rms`` of the error norm
-    ``hypot(e_x, e_y)``, of each axis' error ``r - x``, of the contour error
-    (:func:`contour_error`, or the x error when ``radius`` is None) and of the two forces
-    one after the other; peaks of their magnitudes; :func:`glitch_heights` of the contour
+    The same numbers, bit for bit, as the whole-record formulas: ``rms`` of each axis' error
+    ``r - x``, of the contour error (:func:`contour_error`, or the x error when ``radius`` is
+    None) and of the two forces one after the other; the RMS of the error norm from the two
+    axes' sums of squares, ``sqrt((sum e_x^2 + sum e_y^2) / m)`` (:func:`norm_rms`); peaks of the
+    magnitudes (the norm's ``hypot`` by :func:`norm_peak`); :func:`glitch_heights` of the contour
     error (sums by :func:`pairwise_sums`, peaks are exact in any order). No array of the
     record's length is made.
 
@@ -381,26 +420,37 @@ def window_figures(t: NDArray[np.float64], start: int, reference: tuple[NDArray[
     """
     m = len(t) - start
     bounds = glitch_bounds(t, reversals, window)
-    # Peaks of |norm|, |e_x|, |e_y|, |contour| and of each glitch window (None: no sample yet);
+    first, last = np.array([w0 for w0, _ in bounds], dtype=np.intp), np.array([w1 for _, w1 in bounds], dtype=np.intp)
+    live = first < last  # windows with samples
+    # Peaks of the norm, |e_x|, |e_y|, |contour| and of each glitch window (None: no sample yet);
     # np.maximum keeps a NaN, as the peak of the whole array would.
     peaks: list[float | None] = [None] * 4
     glitch: list[float | None] = [None] * len(bounds)
     (rx, ry), (px, py), (fx, fy) = reference, position, force
+    # A chunk's temporaries, reused from chunk to chunk (they stay in the cache).
+    size = min(m, PAIRWISE_LEAF)
+    ex_buf, ey_buf, sq_buf, sy_buf = (np.empty(size) for _ in range(4))
 
     def leaf(lo: int, hi: int) -> tuple[float, ...]:
         a, b = start + lo, start + hi
-        ex, ey = rx[a:b] - px[a:b], ry[a:b] - py[a:b]
-        norm = np.hypot(ex, ey)
-        ce = ex if radius is None else contour_error(px[a:b], py[a:b], radius)
-        sums = []
-        for k, values in enumerate((norm, ex, ey, ce)):
-            mag = np.abs(values)
-            peaks[k] = _peak(peaks[k], mag)
-            sums.append(float(np.add.reduce(np.square(values))))
-        for j, (w0, w1) in enumerate(bounds):  # mag: |contour error| of the chunk
-            if max(w0, a) < min(w1, b):
-                glitch[j] = _peak(glitch[j], mag[max(w0, a) - a:min(w1, b) - a])
-        return tuple(sums)
+        ex = np.subtract(rx[a:b], px[a:b], out=ex_buf[:b - a])
+        ey = np.subtract(ry[a:b], py[a:b], out=ey_buf[:b - a])
+        sq, sq_y = np.square(ex, out=sq_buf[:b - a]), np.square(ey, out=sy_buf[:b - a])
+        sums = [float(np.add.reduce(sq)), float(np.add.reduce(sq_y))]
+        sq += sq_y
+        peaks[0] = _peak(peaks[0], norm_peak(ex, ey, sq))
+        peaks[1], peaks[2] = _peak(peaks[1], abs_peak(ex)), _peak(peaks[2], abs_peak(ey))
+        if radius is None:
+            ce, sums_ce = ex, sums[0]
+        else:
+            ce = contour_error(px[a:b], py[a:b], radius, out=ex)  # e_x is done with
+            sums_ce = float(np.add.reduce(np.square(ce, out=sq)))
+        mag = np.abs(ce, out=sy_buf[:b - a])
+        peaks[3] = _peak(peaks[3], mag)
+        # The glitch windows that meet the chunk (mag: |contour error| of the chunk).
+        for j in np.flatnonzero(live & (first < b) & (last > a)).tolist():
+            glitch[j] = _peak(glitch[j], mag[max(int(first[j]), a) - a:min(int(last[j]), b) - a])
+        return (*sums, sums_ce)
 
     def force_leaf(lo: int, hi: int) -> tuple[float, ...]:
         # The two forces one after the other: a chunk may straddle the end of the first.
@@ -409,12 +459,25 @@ def window_figures(t: NDArray[np.float64], start: int, reference: tuple[NDArray[
         values = parts[0] if len(parts) == 1 else np.concatenate(parts)
         return (float(np.add.reduce(np.square(values))),)
 
-    sums = pairwise_sums(m, leaf)
+    sum_x, sum_y, sum_ce = pairwise_sums(m, leaf)
     (effort,) = pairwise_sums(2 * m, force_leaf)
-    r = [float(np.sqrt(s / m)) for s in sums]
+    r = [norm_rms(sum_x, sum_y, m), *(float(np.sqrt(s / m)) for s in (sum_x, sum_y, sum_ce))]
     p = [float("nan") if v is None else v for v in (*peaks, *glitch)]
     return WindowFigures(r[0], p[0], r[1], p[1], r[2], p[2], r[3], p[3], float(np.sqrt(effort / (2 * m))),
                          tuple(p[4:]))
+
+
+def norm_rms(sum_x: float, sum_y: float, count: int) -> float:
+    """RMS of the tracking-error norm from the sums of squares of its two axes' errors [m]:
+    ``sqrt((sum_x + sum_y) / count)``, the definition of ``rms_error`` (the chunked and the
+    whole-record figures and the Monte Carlo's: one formula, the same bits).
+
+    Examples
+    --------
+    >>> norm_rms(9.0, 16.0, 1)
+    5.0
+    """
+    return float(np.sqrt((sum_x + sum_y) / count))
 
 
 def glitch_bounds(t: NDArray[np.float64], reversals: tuple[float, ...], window: float) -> list[tuple[int, int]]:
@@ -462,8 +525,8 @@ def spread_figures(t: NDArray[np.float64], start: int, reference: tuple[NDArray[
 
     The same numbers as :func:`window_figures` (``rms_error``, ``glitches``) and the pooled
     :func:`chattering_indices` of the two forces, computed with only the samples each needs:
-    the error norm in chunks of :func:`pairwise_sums` through two buffers reused from chunk to
-    chunk, the contour error only inside the glitch windows, the chattering filter in this
+    the two axes' sums of squares in chunks of :func:`pairwise_sums` through a buffer reused from
+    chunk to chunk, the contour error only inside the glitch windows, the chattering filter in this
     thread (a caller that runs many of these, such as a Monte Carlo's workers, keeps the cores
     busy itself). Arguments as :func:`window_figures`; ``sample_time`` [s]; ``work`` the filter's
     reused memory (:func:`chattering_indices`); ``indices`` the two forces' chattering indices
@@ -480,15 +543,16 @@ def spread_figures(t: NDArray[np.float64], start: int, reference: tuple[NDArray[
     """
     m = len(t) - start
     (rx, ry), (px, py) = reference, position
-    ex_buf, ey_buf = np.empty(min(m, PAIRWISE_LEAF)), np.empty(min(m, PAIRWISE_LEAF))
+    buf = np.empty(min(m, PAIRWISE_LEAF))
 
     def leaf(lo: int, hi: int) -> tuple[float, ...]:
         a, b = start + lo, start + hi
-        ex, ey = np.subtract(rx[a:b], px[a:b], out=ex_buf[:b - a]), np.subtract(ry[a:b], py[a:b], out=ey_buf[:b - a])
-        norm = np.hypot(ex, ey, out=ex)
-        return (float(np.add.reduce(np.square(norm, out=norm))),)
+        ex = np.subtract(rx[a:b], px[a:b], out=buf[:b - a])
+        sum_x = float(np.add.reduce(np.square(ex, out=ex)))
+        ey = np.subtract(ry[a:b], py[a:b], out=buf[:b - a])
+        return sum_x, float(np.add.reduce(np.square(ey, out=ey)))
 
-    (sum_sq,) = pairwise_sums(m, leaf)
+    sum_x, sum_y = pairwise_sums(m, leaf)
     glitches = []
     for w0, w1 in glitch_bounds(t, reversals, window):
         lo, hi = max(w0, start), min(w1, len(t))
@@ -500,12 +564,13 @@ def spread_figures(t: NDArray[np.float64], start: int, reference: tuple[NDArray[
     if indices is None:
         indices = chattering_indices([force[0][start:], force[1][start:]], sample_time, parallel=False, work=work)
     pooled = math.sqrt(0.5 * float(np.sum(indices ** 2)))
-    return SpreadFigures(float(np.sqrt(sum_sq / m)), tuple(glitches), pooled)
+    return SpreadFigures(norm_rms(sum_x, sum_y, m), tuple(glitches), pooled)
 
 
-def _peak(so_far: float | None, values: NDArray[np.float64]) -> float:
-    """The larger of ``so_far`` (None: none yet) and the peak of ``values`` (NaN wins, as in ``max``)."""
-    peak = float(values.max())
+def _peak(so_far: float | None, values: NDArray[np.float64] | float) -> float:
+    """The larger of ``so_far`` (None: none yet) and the peak of ``values`` (an array or a number;
+    NaN wins, as in ``max``)."""
+    peak = values if isinstance(values, float) else float(values.max())
     return peak if so_far is None else float(np.maximum(so_far, peak))
 
 

@@ -435,7 +435,9 @@ def validate(
     dynamic = all(is_dynamic(design.friction) for design in setup.scenario.designs)
     specs = run_specs(controller, compare, feedforward, gains, dynamic=dynamic, period=period)
     source = None if monte_carlo is None else plant_uncertainty(model, plant_params, plant_model)
-    result = run_validation(setup.scenario, specs, baseline, progress=progress, executor=executor, noise=noise)
+    # The noise is read no more after the runs: its memory then serves their metrics.
+    result = run_validation(setup.scenario, specs, baseline, progress=progress, executor=executor, noise=noise,
+                            spare_noise=True)
     del noise  # freed: the sweep and the Monte Carlo draw their own
     swept = None
     if sweep is not None:

@@ -22,6 +22,7 @@ from numpy.typing import NDArray
 from ident.control import registry
 from ident.control.feedforward import friction_feedforward
 from ident.control.repetitive import RepetitiveControl
+from ident.data.filters import OUTPUT, Workspace
 from ident.errors import FitError, InputError
 from ident.models.dynamic import FrictionModel
 from ident.models.plant import AxisPlant
@@ -39,6 +40,7 @@ from ident.validation.metrics import (
     glitch_heights,
     glitch_per_revolution,
     is_sorted,
+    norm_rms,
     per_revolution_text,
     reduction_pct,
     rms,
@@ -452,11 +454,20 @@ def axis_runs(scenario: Scenario, spec: RunSpec, noise: NDArray[np.float64] | No
 
 
 def run_one(scenario: Scenario, spec: RunSpec, executor: Executor | None = None,
-            noise: NDArray[np.float64] | None = None) -> RunResult:
-    """Simulate both axes of one controller (in parallel on ``executor``) and evaluate it
-    (``noise``: the scenario's :func:`encoder_noise`, when the caller has it)."""
+            noise: NDArray[np.float64] | None = None, work: Workspace | None = None,
+            spare: bool = False) -> RunResult:
+    """Simulate both axes of one controller (in parallel on ``executor``) and evaluate it.
+
+    ``noise``: the scenario's :func:`encoder_noise`, when the caller has it; ``work``: memory
+    of the metrics' filter, reused from run to run (:class:`~ident.data.filters.Workspace`);
+    ``spare``: the caller reads ``noise`` no more, so once the run is simulated its memory
+    becomes the filter's output rows (no fresh pages for them).
+    """
     rx, ry = simulate_batch(axis_runs(scenario, spec, noise), executor, chunk_size=1)
-    metrics, axes = _evaluate(scenario, rx, ry)
+    if spare and noise is not None:
+        work = Workspace() if work is None else work
+        work.adopt(OUTPUT, noise)
+    metrics, axes = _evaluate(scenario, rx, ry, work)
     return RunResult(spec, rx, ry, metrics, axes)
 
 
@@ -492,9 +503,10 @@ def reversal_axes(reference: Reference) -> tuple[str, ...]:
     return tuple("x" if abs(ref.vx[i]) / peak_x <= abs(ref.vy[i]) / peak_y else "y" for i in at)
 
 
-def _evaluate(scenario: Scenario, rx: ClosedLoopResponse, ry: ClosedLoopResponse
+def _evaluate(scenario: Scenario, rx: ClosedLoopResponse, ry: ClosedLoopResponse, work: Workspace | None = None
               ) -> tuple[RunMetrics, tuple[AxisMetrics, AxisMetrics]]:
-    """The run's metrics and each axis' figures (one filtering pass for both)."""
+    """The run's metrics and each axis' figures (one filtering pass for both, in ``work``'s memory
+    when given)."""
     ref = scenario.reference
     window = scenario.glitch_window or 0.05 * (ref.t[-1] - ref.evaluate_from)
     if is_sorted(ref.t) and all(tr >= ref.evaluate_from for tr in ref.reversals):
@@ -504,7 +516,7 @@ def _evaluate(scenario: Scenario, rx: ClosedLoopResponse, ry: ClosedLoopResponse
         start = int(np.searchsorted(ref.t, ref.evaluate_from))
         with ThreadPoolExecutor(max_workers=1) as pool:
             filtering = pool.submit(chattering_indices, [rx.motor_force[start:], ry.motor_force[start:]],
-                                    scenario.sample_time, parallel=False)
+                                    scenario.sample_time, parallel=False, work=work)
             w = window_figures(ref.t, start, (rx.reference, ry.reference), (rx.position, ry.position),
                                (rx.motor_force, ry.motor_force), ref.radius if ref.kind == "circle" else None,
                                ref.reversals, window)
@@ -515,13 +527,13 @@ def _evaluate(scenario: Scenario, rx: ClosedLoopResponse, ry: ClosedLoopResponse
     else:
         keep = ref.t >= ref.evaluate_from
         ex, ey = rx.error[keep], ry.error[keep]
-        norm = np.hypot(ex, ey)
         ce = contour_error(rx.position, ry.position, ref.radius) if ref.kind == "circle" else rx.error
         glitches = glitch_heights(ref.t, ce, ref.reversals, window)
         forces = np.stack([rx.motor_force[keep], ry.motor_force[keep]])
-        figures = (rms(norm), float(norm.max()), rms(ex), rms(ey), float(np.abs(ex).max()), float(np.abs(ey).max()),
-                   rms(ce[keep]), float(np.abs(ce[keep]).max()), rms(forces.ravel()))
-        indices = chattering_indices(forces, scenario.sample_time)
+        norm = norm_rms(float(np.sum(np.square(ex))), float(np.sum(np.square(ey))), len(ex))
+        figures = (norm, float(np.hypot(ex, ey).max()), rms(ex), rms(ey), float(np.abs(ex).max()),
+                   float(np.abs(ey).max()), rms(ce[keep]), float(np.abs(ce[keep]).max()), rms(forces.ravel()))
+        indices = chattering_indices(forces, scenario.sample_time, work=work)
     # Both axes' chattering indices pooled by RMS.
     chatter = math.sqrt(0.5 * float(np.sum(indices ** 2)))
     rms_all, max_all, rms_x, rms_y, max_x, max_y, c_rms, c_max, effort = figures
@@ -648,6 +660,7 @@ def run_validation(
     progress: Callable[[int, int, str], None] | None = None,
     executor: Executor | None = None,
     noise: NDArray[np.float64] | None = None,
+    spare_noise: bool = False,
 ) -> ValidationResult:
     """Run every controller on the scenario and compute glitch reductions against the baseline.
 
@@ -667,6 +680,10 @@ def run_validation(
     noise : ndarray, shape (2, samples), optional
         The scenario's :func:`encoder_noise`, when the caller has drawn it already (e.g.
         while the reference was built); drawn here otherwise.
+    spare_noise : bool
+        The caller reads ``noise`` no more after this call: once the last run is simulated,
+        its memory is overwritten (the metrics' filter writes there instead of fresh pages).
+        The noise drawn here is always reused so.
     """
     for spec in specs:
         check_gains(spec.gains)
@@ -686,12 +703,13 @@ def run_validation(
             # The noise of every run, drawn once, beside the feasibility check (numpy releases the GIL).
             drawing = helper.submit(encoder_noise, scenario)
             check_feasible(scenario)
-            noise = drawing.result()
+            noise, spare_noise = drawing.result(), True
         else:
             check_feasible(scenario, helper)  # the two axes' peaks side by side
         pool = executor or stack.enter_context(ThreadPoolExecutor(max_workers=2))
+        work = Workspace()  # the metrics' filter memory, shared by the runs
         for i, spec in enumerate(specs):
-            runs[spec.label] = run_one(scenario, spec, pool, noise)
+            runs[spec.label] = run_one(scenario, spec, pool, noise, work, spare=spare_noise and i == len(specs) - 1)
             if progress:
                 progress(i + 1, len(specs), spec.label)
     check_converged(runs)
