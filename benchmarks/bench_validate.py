@@ -33,8 +33,8 @@ Measures, in one run:
 
 With ``--other-tree DIR`` (e.g. a checkout of the commit before a change), the command is
 first timed in that checkout and in this one alternately, command by command, ``--repeat``
-rounds, with the CPU, system time, peak memory and pieces of each child, best and median, the
-slopes and the pieces of both trees side by side (:func:`compare_trees`).
+rounds, with the CPU, system time, peak memory, minor page faults and pieces of each child, best
+and median, the slopes and the pieces of both trees side by side (:func:`compare_trees`).
 
 The load average (``os.getloadavg``) is printed at the start and at the end: on a shared
 machine, compare the ratios of one run, and CPU times beside wall times.
@@ -142,10 +142,11 @@ def split_pieces(record: Mapping[str, Any]) -> dict[str, float]:
 
 
 def timed_command(tree: Path, duration: float, env: Mapping[str, str]) -> tuple[float, float, float, float,
-                                                                                 dict[str, float]]:
-    """Wall, CPU (user + system of the child and its children), system time [s], peak memory [MB] and the
-    pieces' wall times [s] (:func:`split_pieces`) of one ``ident validate --controller smc --duration D``
-    in the checkout ``tree`` (run from ``main`` with its pieces timed: :data:`_TIMED_COMMAND`)."""
+                                                                                 dict[str, float], int]:
+    """Wall, CPU (user + system of the child and its children), system time [s], peak memory [MB], the
+    pieces' wall times [s] (:func:`split_pieces`) and the minor page faults (the child and its children:
+    fresh memory; with huge pages one fault maps 2 MB) of one ``ident validate --controller smc
+    --duration D`` in the checkout ``tree`` (run from ``main`` with its pieces timed: :data:`_TIMED_COMMAND`)."""
     with tempfile.TemporaryDirectory() as tmp:
         record = os.path.join(tmp, "pieces.json")
         args = ["validate", "--controller", "smc", "--duration", f"{duration:g}", "--out", os.path.join(tmp, "out")]
@@ -159,7 +160,7 @@ def timed_command(tree: Path, duration: float, env: Mapping[str, str]) -> tuple[
             raise RuntimeError(f"ident validate failed in {tree} (status {status})")
         with open(record) as f:
             pieces = split_pieces(json.load(f))
-    return wall, usage.ru_utime + usage.ru_stime, usage.ru_stime, usage.ru_maxrss / 1024, pieces
+    return wall, usage.ru_utime + usage.ru_stime, usage.ru_stime, usage.ru_maxrss / 1024, pieces, usage.ru_minflt
 
 
 def median(values: Sequence[float]) -> float:
@@ -570,7 +571,7 @@ def _measure(durations: Sequence[float], repeat: int, python_seconds: float, ker
     for _ in range(repeat):
         wall_round, cpu_round = [], []
         for i, d in enumerate(durations):
-            wall, cpu, _, _, split = timed_command(ROOT, d, env)
+            wall, cpu, _, _, split, _ = timed_command(ROOT, d, env)
             walls[i], cpus[i] = min(walls[i], wall), min(cpus[i], cpu)
             wall_round.append(wall)
             cpu_round.append(cpu)
@@ -615,12 +616,12 @@ def piece_lines(pieces: Mapping[str, Mapping[float, Sequence[Mapping[str, float]
 def compare_trees(other: Path, durations: Sequence[float], repeat: int) -> str:
     """The command in another checkout (e.g. the commit before a change) and in this one, run
     alternately command by command (the same load for both), ``repeat`` rounds: per tree and
-    duration the best and the median wall and CPU time, system time and peak memory; the cost
-    per axis per simulated second (:func:`slope_lines`, wall and CPU); and the split of the
-    command's wall time into its pieces (:data:`PIECES`, medians, and their cost per axis per
-    simulated second between the shortest and the longest duration)."""
+    duration the best and the median wall and CPU time, system time, peak memory and minor page
+    faults; the cost per axis per simulated second (:func:`slope_lines`, wall, CPU and system
+    time); and the split of the command's wall time into its pieces (:data:`PIECES`, medians, and
+    their cost per axis per simulated second between the shortest and the longest duration)."""
     trees = {"other": other.resolve(), "this": ROOT}
-    runs: dict[tuple[str, float], list[tuple[float, float, float, float, dict[str, float]]]] = {
+    runs: dict[tuple[str, float], list[tuple[float, float, float, float, dict[str, float], int]]] = {
         (k, d): [] for k in trees for d in durations}
     with tempfile.TemporaryDirectory() as cache:
         env = child_env(cache)
@@ -639,11 +640,14 @@ def compare_trees(other: Path, durations: Sequence[float], repeat: int) -> str:
             walls, cpus = [g[0] for g in got], [g[1] for g in got]
             lines.append(f"  {k:5s} D = {d:5g} s: wall best {min(walls):6.2f} median {median(walls):6.2f} s; CPU best "
                          f"{min(cpus):6.2f} median {median(cpus):6.2f} s (system {median([g[2] for g in got]):5.2f}); "
-                         f"maxrss {median([g[3] for g in got]):5.0f} MB")
+                         f"maxrss {median([g[3] for g in got]):5.0f} MB; "
+                         f"minor faults {median([g[5] for g in got]):7.0f}")
         walls_of = [[runs[(k, d)][r][0] for d in durations] for r in range(repeat)]
         cpus_of = [[runs[(k, d)][r][1] for d in durations] for r in range(repeat)]
+        system_of = [[runs[(k, d)][r][2] for d in durations] for r in range(repeat)]
         lines += slope_lines(f"{k:5s} ", durations, walls_of, "wall")
         lines += slope_lines(f"{k:5s} ", durations, cpus_of, "CPU ")
+        lines += slope_lines(f"{k:5s} ", durations, system_of, "sys ")
     lines += piece_lines({k: {d: [g[4] for g in runs[(k, d)]] for d in durations} for k in trees}, durations)
     return "\n".join(lines)
 
