@@ -201,9 +201,10 @@ class Workspace:
             flat = self._arrays[name] = np.empty(size)
         return flat[:size].reshape(shape)
 
-    def adopt(self, name: str, memory: NDArray[np.float64]) -> None:
-        """Take ``memory`` (a writeable C-contiguous float64 array its owner no longer reads) as the
-        memory of ``name``, unless ``name`` has as much already: no fresh pages for it.
+    def adopt(self, name: str, memory: NDArray[np.float64]) -> bool:
+        """Take ``memory``, an array its owner reads no more, as the memory of ``name``: no fresh
+        pages for it. Returns whether it was taken: not when it is no writeable C-contiguous
+        float64 array, nor when ``name`` has as much memory already.
 
         The workspace then writes over it (e.g. a validation's encoder noise, dead once the last run
         is simulated, becomes the output rows of the chattering filter: :data:`OUTPUT`).
@@ -211,17 +212,20 @@ class Workspace:
         Examples
         --------
         >>> work, spare = Workspace(), np.zeros((2, 8))
-        >>> work.adopt(OUTPUT, spare)
+        >>> work.adopt(OUTPUT, spare), work.adopt(OUTPUT, np.zeros(4)), work.adopt("x", spare[:, ::2])
+        (True, False, False)
         >>> bool(np.shares_memory(work.take(OUTPUT, (3, 5)), spare))
         True
         """
         if not (isinstance(memory, np.ndarray) and memory.dtype == np.float64 and memory.flags.c_contiguous
                 and memory.flags.writeable):
-            raise ValueError("the 'memory' parameter must be a writeable C-contiguous float64 array")
+            return False
         flat = memory.reshape(-1)
         kept = self._arrays.get(name)
-        if kept is None or kept.size < flat.size:
-            self._arrays[name] = flat
+        if kept is not None and kept.size >= flat.size:
+            return False
+        self._arrays[name] = flat
+        return True
 
     def butter(self, order: int, cutoff: float) -> NDArray[np.float64]:
         """:func:`butter_lowpass_sos` ``(order, cutoff)``, designed once for this workspace (read only)."""
