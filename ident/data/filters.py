@@ -157,6 +157,10 @@ def _state_space(sos: NDArray[np.float64]) -> tuple[NDArray, NDArray, NDArray, f
     return a_mat, b_vec, c_vec, d
 
 
+OUTPUT = "output"
+"""Name of the output rows of the compiled :func:`sos_filtfilt` in its :class:`Workspace` (rows x samples)."""
+
+
 class Workspace:
     """Reusable memory of repeated zero-phase filtering (:func:`sos_filtfilt`), kept by its caller.
 
@@ -196,6 +200,32 @@ class Workspace:
         if flat is None or flat.size < size:
             flat = self._arrays[name] = np.empty(size)
         return flat[:size].reshape(shape)
+
+    def adopt(self, name: str, memory: NDArray[np.float64]) -> bool:
+        """Take ``memory``, an array its owner reads no more, as the memory of ``name``: no fresh
+        pages for it. Returns whether it was taken: not when it is no writeable C-contiguous
+        float64 array, nor when ``name`` has as much memory already.
+
+        The workspace then writes over it (e.g. a validation's encoder noise, dead once the last run
+        is simulated, becomes the output rows of the chattering filter: :data:`OUTPUT`).
+
+        Examples
+        --------
+        >>> work, spare = Workspace(), np.zeros((2, 8))
+        >>> work.adopt(OUTPUT, spare), work.adopt(OUTPUT, np.zeros(4)), work.adopt("x", spare[:, ::2])
+        (True, False, False)
+        >>> bool(np.shares_memory(work.take(OUTPUT, (3, 5)), spare))
+        True
+        """
+        if not (isinstance(memory, np.ndarray) and memory.dtype == np.float64 and memory.flags.c_contiguous
+                and memory.flags.writeable):
+            return False
+        flat = memory.reshape(-1)
+        kept = self._arrays.get(name)
+        if kept is not None and kept.size >= flat.size:
+            return False
+        self._arrays[name] = flat
+        return True
 
     def butter(self, order: int, cutoff: float) -> NDArray[np.float64]:
         """:func:`butter_lowpass_sos` ``(order, cutoff)``, designed once for this workspace (read only)."""
@@ -493,7 +523,7 @@ def _recursion(lib: native.KernelLibrary, sos: NDArray[np.float64],
             raise ValueError(f"the rows of x must have one length; row {r} has {len(row)} samples, not {width}")
     if not 0 <= padlen < width:
         raise ValueError(f"padlen must lie in [0, {width}) samples, got {padlen!r}")
-    out, scratch = work.take("output", (len(rows), width)), work.take("recursion", (4 * padlen,))
+    out, scratch = work.take(OUTPUT, (len(rows), width)), work.take("recursion", (4 * padlen,))
     return lib.sos_filtfilt(sos, _steady_state(sos), rows, padlen, out, scratch)
 
 
