@@ -12,6 +12,7 @@ import numpy as np
 import pytest
 from scipy import signal
 
+from ident.data import filters
 from ident.data.filters import (
     butter_lowpass_sos,
     cheby1_lowpass_sos,
@@ -230,3 +231,14 @@ def test_the_compiled_recursion_refuses_bad_arguments() -> None:
     with pytest.raises(ValueError, match="bad filter arguments"):
         lib.sos_filtfilt(np.tile(sos[:1], (17, 1)), np.zeros(34), [np.zeros(100)], 10, np.empty((1, 100)),
                          np.empty(40))
+
+
+def test_a_result_filtered_again_through_the_same_workspace_is_filtered_as_a_copy() -> None:
+    # The compiled recursion keeps its forward pass in the workspace's output and reads the input
+    # again for the right extension: a row that is that output must be read as it was given.
+    sos = filters.butter_lowpass_sos(4, 0.1)
+    x = np.random.default_rng(1).normal(size=(2, 4000))
+    work = filters.Workspace()
+    once = filters.sos_filtfilt(sos, x, 30, work=work, compiled=True)
+    want = filters.sos_filtfilt(sos, once.copy(), 30, work=filters.Workspace(), compiled=True)
+    np.testing.assert_array_equal(filters.sos_filtfilt(sos, once, 30, work=work, compiled=True), want)

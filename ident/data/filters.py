@@ -524,6 +524,8 @@ def _recursion(lib: native.KernelLibrary, sos: NDArray[np.float64],
     if not 0 <= padlen < width:
         raise ValueError(f"padlen must lie in [0, {width}) samples, got {padlen!r}")
     out, scratch = work.take(OUTPUT, (len(rows), width)), work.take("recursion", (4 * padlen,))
+    # A row in the workspace's own output (a result filtered again) is read after the output is written.
+    rows = [row.copy() if np.may_share_memory(row, out) else row for row in rows]
     return lib.sos_filtfilt(sos, _steady_state(sos), rows, padlen, out, scratch)
 
 
