@@ -1629,23 +1629,21 @@ static inline __attribute__((always_inline)) void sos_row(int ns, const double *
     }
 }
 
-/* the row with the section count a constant where it is a common one (the state in registers) */
+/* F(ns, ...) with the section count a constant where it is a common one (the state in registers) */
+#define SOS_BY_SECTIONS(F, ns, ...)                                                                                  \
+    do {                                                                                                             \
+        switch (ns) {                                                                                                \
+        case 1: F(1, __VA_ARGS__); break;                                                                            \
+        case 2: F(2, __VA_ARGS__); break;                                                                            \
+        case 4: F(4, __VA_ARGS__); break;                                                                            \
+        default: F(ns, __VA_ARGS__);                                                                                 \
+        }                                                                                                            \
+    } while (0)
+
 static void sos_row_any(int ns, const double *sos, const double *steady, const double *in, double *out,
                         int64_t width, int64_t padlen, double *right)
 {
-    switch (ns) {
-    case 1:
-        sos_row(1, sos, steady, in, out, width, padlen, right);
-        break;
-    case 2:
-        sos_row(2, sos, steady, in, out, width, padlen, right);
-        break;
-    case 4:
-        sos_row(4, sos, steady, in, out, width, padlen, right);
-        break;
-    default:
-        sos_row(ns, sos, steady, in, out, width, padlen, right);
-    }
+    SOS_BY_SECTIONS(sos_row, ns, sos, steady, in, out, width, padlen, right);
 }
 
 #if defined(__GNUC__) && defined(__x86_64__)
@@ -1720,19 +1718,7 @@ SOS_TARGET static inline __attribute__((always_inline)) void sos_lanes(int ns, c
 SOS_TARGET static void sos_lanes_any(int ns, const double *sos, const double *steady, const double *const *in,
                                      double *const *out, int64_t width, int64_t padlen, double *right)
 {
-    switch (ns) {
-    case 1:
-        sos_lanes(1, sos, steady, in, out, width, padlen, right);
-        break;
-    case 2:
-        sos_lanes(2, sos, steady, in, out, width, padlen, right);
-        break;
-    case 4:
-        sos_lanes(4, sos, steady, in, out, width, padlen, right);
-        break;
-    default:
-        sos_lanes(ns, sos, steady, in, out, width, padlen, right);
-    }
+    SOS_BY_SECTIONS(sos_lanes, ns, sos, steady, in, out, width, padlen, right);
 }
 #endif
 
