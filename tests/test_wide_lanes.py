@@ -65,6 +65,16 @@ def eight(friction: object, controller: object, substeps: int, n: int = 2000) ->
     return runs
 
 
+def kernel_call(plant: AxisPlant, controller: PIDController | SMCController, n: int, frequency: float) -> list:
+    """The arguments of one run of :meth:`~ident.kernels.native.KernelLibrary.simulate_many`: ``plant``
+    under ``controller`` on a 2 mm sine of ``frequency`` [Hz], ``n`` samples, no other inputs."""
+    fk, fp, fs = kernel_of(plant.friction)
+    ob, obs = observer_kernel(plant.mass, 0.0, 0.0)
+    ck, cp, cs = controller.kernel()
+    return [fk, fp, list(fs), ck, cp, list(cs), ob, list(obs), plant.mass, plant.damping, plant.force_limit,
+            TS, 1, reference(n, 2e-3, frequency), None, None, None, None, None, 0.0, 0.0]
+
+
 @needs_wide
 @pytest.mark.parametrize("friction", list(structures()))
 def test_eight_wide_lanes_are_bit_identical_to_each_run_alone(friction: str) -> None:
@@ -84,13 +94,9 @@ def test_eight_runs_take_the_wide_loop_only_all_of_one_structure() -> None:
     # (lane 5): the first five padded to eight lanes, the rest on the scalar loops; every run's
     # numbers those of it alone.
     plant = AxisPlant(friction=GMS())
-    fk, fp, fs = kernel_of(plant.friction)
-    ob, obs = observer_kernel(plant.mass, 0.0, 0.0)
 
     def call(K: float, law: str = "smc-pseudo") -> list:
-        ck, cp, cs = SMCController(law, K=K).kernel()
-        return [fk, fp, list(fs), ck, cp, list(cs), ob, list(obs), plant.mass, plant.damping, plant.force_limit,
-                TS, 1, reference(2500, 2e-3, 2.0 + K / 40), None, None, None, None, None, 0.0, 0.0]
+        return kernel_call(plant, SMCController(law, K=K), 2500, 2.0 + K / 40)
 
     for odd, expected in ((None, 8), (5, 5)):
         laws_ = ["smc" if i == odd else "smc-pseudo" for i in range(8)]
@@ -120,15 +126,11 @@ def test_padded_lanes_give_each_run_its_numbers_alone(friction: str) -> None:
 @needs_wide
 def test_padded_lanes_count_only_real_runs_and_leave_their_states() -> None:
     plant = AxisPlant(friction=GMS())
-    fk, fp, fs = kernel_of(plant.friction)
-    ob, obs = observer_kernel(plant.mass, 0.0, 0.0)
 
     def call(i: int, law: str) -> list:
         ctrl = PIDController.from_bandwidth(plant.mass, 20.0 + 5 * i) if law == "pid" else \
             SMCController(law, K=20.0 + 5 * i)
-        ck, cp, cs = ctrl.kernel()
-        return [fk, fp, list(fs), ck, cp, list(cs), ob, list(obs), plant.mass, plant.damping, plant.force_limit,
-                TS, 1, reference(1500, 2e-3, 2.0 + i / 3), None, None, None, None, None, 0.0, 0.0]
+        return kernel_call(plant, ctrl, 1500, 2.0 + i / 3)
 
     # (the runs' laws, the runs stepped as vector lanes): a padded quad, padded eights, an eight and a
     # padded group before and after runs of another structure (which take the scalar loops; the groups
