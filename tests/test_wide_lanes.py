@@ -7,10 +7,11 @@ from dataclasses import fields, replace
 
 import numpy as np
 import pytest
+from test_interleave import vector_controllers, vector_frictions
 
 from ident.control import PIDController, SMCController
 from ident.kernels import native
-from ident.models import GMS, AsymmetricStribeck, AxisPlant, Stribeck
+from ident.models import GMS, AxisPlant
 from ident.models.dynamic import kernel_of
 from ident.simulation.batch import ClosedLoopRun
 from ident.simulation.engine import ClosedLoopResponse, observer_kernel, simulate_interleaved
@@ -24,21 +25,6 @@ TS = 1e-4
 def reference(n: int, amplitude: float, hz: float) -> np.ndarray:
     """A sine of ``n`` samples at 10 kHz [m]: reversals, sticking, sliding."""
     return amplitude * np.sin(2 * np.pi * hz * np.arange(n) * TS)
-
-
-def structures() -> dict[str, object]:
-    """GMS of 4 elements (its own code) and of other counts, Stribeck exponents 2, 1 and fitted
-    ones (pow), static maps, symmetric and not."""
-    asymmetric = AsymmetricStribeck(Stribeck(F_c=18.0, F_s=26.0, v_s=1.5e-3, delta=1.7),
-                                    Stribeck(F_c=22.0, F_s=24.0, v_s=2.5e-3, delta=2.3, sigma_2=40.0))
-    return {"gms": GMS(), "gms-pow": GMS(static=Stribeck(delta=2.37)), "gms-2": GMS(k=(2e6, 4e5), alpha=(0.7, 0.3)),
-            "gms-7": GMS(k=tuple(1e7 / 2**i for i in range(7)), alpha=(7, 6, 5, 4, 3, 2, 1), static=asymmetric),
-            "static": Stribeck(), "static-1": Stribeck(delta=1.0), "static-pow": asymmetric}
-
-
-def laws(mass: float) -> dict[str, object]:
-    return {"pid": PIDController.from_bandwidth(mass, 30.0), "smc": SMCController("smc", mass=mass),
-            "smc-pseudo": SMCController("smc-pseudo", mass=mass), "smc-sat": SMCController("smc-sat", mass=mass)}
 
 
 def eight(friction: object, controller: object, substeps: int, n: int = 2000) -> list[ClosedLoopRun]:
@@ -76,11 +62,11 @@ def kernel_call(plant: AxisPlant, controller: PIDController | SMCController, n: 
 
 
 @needs_wide
-@pytest.mark.parametrize("friction", list(structures()))
+@pytest.mark.parametrize("friction", list(vector_frictions()))
 def test_eight_wide_lanes_are_bit_identical_to_each_run_alone(friction: str) -> None:
-    for controller in laws(20.0).values():
+    for controller in vector_controllers(20.0).values():
         for substeps in (1, 2):
-            runs = eight(structures()[friction], controller, substeps)
+            runs = eight(vector_frictions()[friction], controller, substeps)
             calls = [{f.name: getattr(run, f.name) for f in fields(run)} for run in runs]
             for ours, run in zip(simulate_interleaved(calls, "c"), runs):
                 theirs = run.run("c")
@@ -112,9 +98,9 @@ def test_eight_runs_take_the_wide_loop_only_all_of_one_structure() -> None:
 def test_padded_lanes_give_each_run_its_numbers_alone(friction: str) -> None:
     # 3 runs of one structure padded to a quad, 5 to 7 padded to eight: the padding lanes store
     # nothing and keep their own states, so every real run's rows are exactly those of it alone.
-    for controller in (laws(20.0)["pid"], laws(20.0)["smc-sat"]):
+    for controller in (vector_controllers(20.0)["pid"], vector_controllers(20.0)["smc-sat"]):
         for substeps in (1, 2):
-            runs = eight(structures()[friction], controller, substeps, n=800)
+            runs = eight(vector_frictions()[friction], controller, substeps, n=800)
             alone = [run.run("c") for run in runs]
             for k in (3, 5, 6, 7):
                 calls = [{f.name: getattr(run, f.name) for f in fields(run)} for run in runs[:k]]
