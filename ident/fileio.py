@@ -293,13 +293,18 @@ def figure_bytes(figure: Figure, fmt: str = "png", dpi: int = 110) -> bytes:
 
 def warm_figures() -> None:
     """Import matplotlib's Agg drawing and load its default font (about 0.4 s), once in a parent
-    rather than in each of its children; changes no figure."""
+    rather than in each of its children; changes no figure.
+
+    One text on a bare figure, saved as a PNG, loads all of that (the modules, the font file,
+    the text layout, the PNG writer); an Axes would add about 20 ms a call and warm nothing
+    more, and the call lies between a command's results and its first child.
+    """
     from matplotlib.backends.backend_agg import FigureCanvasAgg
     from matplotlib.figure import Figure
 
     fig = Figure(figsize=(1.0, 1.0))
     FigureCanvasAgg(fig)
-    fig.add_subplot().set_title("0")
+    fig.text(0.5, 0.5, "0")
     figure_bytes(fig, "png", 10)
 
 
