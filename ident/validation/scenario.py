@@ -35,6 +35,7 @@ from ident.validation.gains import CONTROLLERS as CONTROLLERS  # re-exported: th
 from ident.validation.gains import DEFAULT_GAINS, GAINS
 from ident.validation.metrics import (
     RunMetrics,
+    abs_peak,
     chattering_indices,
     contour_error,
     glitch_heights,
@@ -342,8 +343,7 @@ def force_bound(plant: AxisPlant, v: NDArray[np.float64], a: NDArray[np.float64]
     levels = [level for side in sides for level in (side.F_c, getattr(side, "F_s", side.F_c), side.sigma_2)]
     if not sides or not all(level >= 0 for level in levels) or not len(v) or not len(a):
         return math.inf
-    peak_v = max(float(v.max()), -float(v.min()))
-    peak_a = max(float(a.max()), -float(a.min()))
+    peak_v, peak_a = abs_peak(v), abs_peak(a)
     slope = max(side.sigma_2 for side in sides)
     bound = (max(plant.mass, 0.0) * peak_a + max(plant.damping, 0.0) * peak_v + float(static.peak)
              + slope * peak_v)
@@ -498,8 +498,7 @@ def reversal_axes(reference: Reference) -> tuple[str, ...]:
     else:
         keep = ref.t >= ref.evaluate_from
         at = np.array([int(np.argmin(np.abs(ref.t - tr))) for tr in ref.reversals], dtype=int)
-    # |v| at its peak from the largest and the smallest value: no array of absolute values.
-    peak_x, peak_y = (max(float(v[keep].max()), -float(v[keep].min())) or 1.0 for v in (ref.vx, ref.vy))
+    peak_x, peak_y = (abs_peak(v[keep]) or 1.0 for v in (ref.vx, ref.vy))
     return tuple("x" if abs(ref.vx[i]) / peak_x <= abs(ref.vy[i]) / peak_y else "y" for i in at)
 
 
