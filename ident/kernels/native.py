@@ -719,9 +719,8 @@ class KernelLibrary:
                     and buf.flags.c_contiguous and buf.flags.writeable):
                 raise ValueError(f"out[{index}] must be a writable C-contiguous float64 array of shape {shape}")
             at = address + starts[index]
-            _RUN_LAYOUT.pack_into(raw, size * index, *map(at.__add__, run.offsets),
-                                  *(_NO_EXTRA if run.extra is None else _pointers(run, at)[6:]),
-                                  *run.addresses, 0, 0, 0, 0, 0, *run.scalars, n, *run.kinds, 0, 0, mask)
+            _RUN_LAYOUT.pack_into(raw, size * index, *_pointers(run, at), *run.addresses, 0, 0, 0, 0, 0,
+                                  *run.scalars, n, *run.kinds, 0, 0, mask)
             outs.append(buf)
         struct.pack_into(f"@{count}P", raw, size * count, *[_addr(b) for b in outs])
         rc = self.cdll.ident_simulate_many(count, address, address + size * count)
