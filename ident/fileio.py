@@ -512,6 +512,14 @@ class BackgroundContents:
         self.close()
 
 
+def _figure_format(path: str | os.PathLike) -> str:
+    """The figure format a path's ending names (``png``, ``svg``, ``pdf``...; InputError for none)."""
+    fmt = Path(path).suffix.lower().lstrip(".")
+    if not fmt:
+        raise InputError(f"{path}: a figure file needs an ending that names its format (.png, .svg, .pdf)")
+    return fmt
+
+
 # --------------------------------------------------------------------------- commit
 
 
@@ -637,9 +645,7 @@ class OutputSet:
 
     def add_figure(self, path: str | os.PathLike, figure: Figure, dpi: int = 110) -> None:
         """Add a matplotlib figure; the format follows the path's ending (png, svg, pdf...)."""
-        fmt = Path(path).suffix.lower().lstrip(".")
-        if not fmt:
-            raise InputError(f"{path}: a figure file needs an ending that names its format (.png, .svg, .pdf)")
+        fmt = _figure_format(path)
         self.add_writer(path, lambda tmp: figure.savefig(tmp, format=fmt, dpi=dpi))
 
     def add_made(self, path: str | os.PathLike, produce: Callable[[], bytes],
@@ -677,9 +683,7 @@ class OutputSet:
     def add_figure_builder(self, path: str | os.PathLike, build: Callable[[], Figure], dpi: int = 110) -> None:
         """Add a figure drawn by ``build()`` in a child process (:meth:`add_made`); the format follows
         the path's ending; the same bytes as :meth:`add_figure` of ``build()``'s figure."""
-        fmt = Path(path).suffix.lower().lstrip(".")
-        if not fmt:
-            raise InputError(f"{path}: a figure file needs an ending that names its format (.png, .svg, .pdf)")
+        fmt = _figure_format(path)
         self.add_made(path, lambda: figure_bytes(build(), fmt, dpi), prepare=warm_figures)
 
     def _made_bytes(self, key: str) -> bytes:
