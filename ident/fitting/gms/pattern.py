@@ -130,6 +130,15 @@ def _scan_in_place(P: NDArray[np.float64], X: NDArray[np.float64], m: int) -> ND
 
 
 
+def _step_factors(out: NDArray[np.float64], modes: NDArray[np.int8], decay: NDArray[np.float64]) -> None:
+    """The element forces' recursion factor of each step into ``out`` (shape of ``modes``): 1 where an
+    element sticks (mode 1), 0 where it is clamped at its slip level (2), the step's ``decay`` where
+    it slips (3)."""
+    out[:] = 1.0
+    np.copyto(out, decay[:, None], where=modes == 3)
+    np.copyto(out, 0.0, where=modes == 2)
+
+
 class PatternModel:
     """Fixed-pattern GMS over a record: residual and exact Jacobian in the log parameters.
 
@@ -257,9 +266,7 @@ class PatternModel:
             m, n = modes.shape
             P, X = _scan_buffers(m, n)
             a, b = P[:m], X[:m]
-            a[:] = 1.0
-            np.copyto(a, c["decay"][:, None], where=modes == 3)
-            np.copyto(a, 0.0, where=modes == 2)
+            _step_factors(a, modes, c["decay"])
             np.subtract(1.0, a, out=b)
             b *= c["target"]
             np.add(b, c["kv"], out=b, where=modes == 1)
@@ -354,9 +361,7 @@ class PatternModel:
             P, X = _scan_buffers(m, 4 * n)
             wide, b = P[:m].reshape(m, 4, n), X[:m].reshape(m, 4, n)
             a = wide[:, 0]
-            a[:] = 1.0
-            np.copyto(a, c["decay"][:, None], where=modes == 3)
-            np.copyto(a, 0.0, where=modes == 2)
+            _step_factors(a, modes, c["decay"])
             wide[:, 1:] = a[:, None, :]
             one_a = 1.0 - a
             F_pre = np.vstack([np.zeros((1, self.n)), F[:-1]])
