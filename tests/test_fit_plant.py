@@ -98,8 +98,9 @@ def test_records_without_broadband_excitation_are_refused():
     from ident.data.loaders import load_record
 
     # constant-velocity plateaus (no excitation of its own, 15 reversals): 151 coherent
-    # points, but the FRF is not that of a mass (the fit would give 28 kg for 20 kg)
-    with pytest.raises(FitError, match=r"does not follow 1/\(mass s\^2 \+ damping s\): rms log error"):
+    # points, but the FRF is not that of a mass (the fit gives 28 +/- 16 kg for 20 kg: the
+    # Welch segments disagree)
+    with pytest.raises(FitError, match=r"does not determine the plant: mass 2\d\.\d+ \+/- \d+ kg"):
         fit_plant(load_record(DATA / "constant_velocity.csv"))
     # pre-sliding reversals: a few coherent lines only, no FRF to fit
     with pytest.raises(InputError, match=r"only \d FRF points at excited frequencies .*\(need at least 10\)"):
@@ -115,7 +116,10 @@ def test_the_shipped_frf_record_gives_the_shipped_plant():
     res = fit_plant(load_record(DATA / "frf.csv"))
     truth = json.loads((DATA / "frf.truth.json").read_text())
     assert res.mass == pytest.approx(truth["parameters"]["mass"]["value"], rel=5e-4)
-    assert res.parameters[0].relative_stderr < 1e-3 and res.summary.rmse < 0.1
+    # 0.1 %: the residuals' 0.07 % and, in quadrature, the span of how the damping acts
+    # within a sample (damping T / (2 sqrt 3) = 0.014 kg)
+    assert res.parameters[0].relative_stderr < 2e-3 and res.summary.rmse < 0.1
+    assert res.uncertainty.discretisation_mass == pytest.approx(res.apparent_damping.value * 1e-3 / (2 * 3**0.5))
 
 
 def test_nperseg_must_fit_the_record(tmp_path, capsys):

@@ -13,6 +13,12 @@ start of the sample) to the coherent FRF points by weighted nonlinear least squa
 ``log H`` (relative errors in magnitude and phase). The fitted damping is the apparent
 one, ``damping + F_ss'(v0)``; given a static friction map, its slope at the move's speed
 is subtracted to give the plant's damping.
+
+The standard errors do not trust the coherence alone (it knows the H1 estimate's random
+error, not leakage, a transient or a model that is not the truth): each is the larger of
+the residual covariance's (inflated by the residuals' bin-to-bin correlation) and the
+leave-one-Welch-segment-out jackknife's; the mass's adds the half-band disagreement and
+the discretisation span ``damping T / (2 sqrt 3)`` (:class:`PlantUncertainty`).
 """
 
 from __future__ import annotations
@@ -27,7 +33,7 @@ from numpy.typing import ArrayLike, NDArray
 from ident.data.dataset import Dataset
 from ident.data.filters import cross_spectral_density
 from ident.errors import FitError, InputError
-from ident.fitting.lsq import LeastSquaresResult, fit_least_squares
+from ident.fitting.lsq import LeastSquaresResult, correlation_inflation, fit_least_squares
 from ident.fitting.results import FitSummary, ParameterEstimate, information_criteria, on_axis
 from ident.models.parameters import spec_by_name
 from ident.models.plant import PLANT_PARAMETERS
@@ -49,6 +55,8 @@ MAX_MASS_RELATIVE_STDERR = 0.10
 #: Largest rms error of ``log H`` between the estimate and the fitted model (about the mean
 #: relative error in magnitude and phase; else FitError: the FRF is not that of a mass).
 MAX_RMS_LOG_ERROR = 0.3
+#: Fewest Welch segments for the leave-one-segment-out jackknife of the standard errors.
+MIN_JACKKNIFE_SEGMENTS = 4
 
 
 @dataclass(frozen=True, eq=False)
@@ -131,16 +139,18 @@ def zoh_response(
         return np.asarray(1.0 / (mass * s**2 + damping * s), dtype=complex)
     T = float(sample_time)
     a = damping / mass
-    # A = [[0, 1], [0, -a]], B = [0, 1/m]; closed forms valid for a -> 0
+    # A = [[0, 1], [0, -a]], B = [0, 1/m]. The damping shows in the position gain b1 only
+    # at the order aT of T^2 / (2 m): b1 = T^2 g(aT) / m with g(x) = (x - 1 + e^-x) / x^2,
+    # by its series below 0.1 (the closed form loses 1e-16 / x^2 of it to cancellation,
+    # enough to stop a fit of the damping by finite differences short of its optimum).
     aT = a * T
-    if aT > 1e-6:
-        e = math.exp(-aT)
-        phi = (1.0 - e) / a  # int_0^T e^{-a t} dt
-        b1 = (T - phi) / (a * mass)  # position gain of a held force
+    e = math.exp(-aT)
+    phi = -math.expm1(-aT) / a if aT > 0 else T  # int_0^T e^{-a t} dt
+    if aT < 0.1:
+        g = sum((-aT) ** k / math.factorial(k + 2) for k in range(12))
     else:
-        e = 1.0 - aT + 0.5 * aT**2
-        phi = T * (1.0 - 0.5 * aT + aT**2 / 6.0)
-        b1 = T**2 / (2.0 * mass) * (1.0 - aT / 3.0 + aT**2 / 12.0)
+        g = (aT - 1.0 + e) / aT**2
+    b1 = T**2 * g / mass  # position gain of a held force
     b2 = phi / mass
     # A_d = [[1, phi], [0, e]], B_d = [b1, b2]
     z = np.exp(1j * w * T)
@@ -272,9 +282,7 @@ def estimate_frf(
     x = np.asarray(dataset.position[start:stop], dtype=float)
     f = np.asarray(dataset.force[start:stop], dtype=float)
     n = len(x)
-    if nperseg is None:
-        nperseg = 1 << int(math.floor(math.log2(max(n / 3.5, 2))))
-        nperseg = int(min(nperseg, 8192))
+    nperseg = _segment_length(n, nperseg)
     if n < 64 or nperseg < 32:
         raise InputError(f"{dataset.source or 'record'}: {n} samples moving in one direction are too few for an FRF "
                          "estimate (need at least 64)")
@@ -289,6 +297,44 @@ def estimate_frf(
     n_avg = max(1, int((n - nperseg) // (nperseg // 2) + 1))
     keep = freq > 0
     return FrequencyResponse(freq[keep], H[keep], np.nan_to_num(coh[keep]), Sff[keep], n_avg, 1.0 / fs)
+
+
+@dataclass(frozen=True)
+class PlantUncertainty:
+    """Where the standard errors of a plant fit come from (see :func:`fit_plant`).
+
+    Attributes
+    ----------
+    correlation_factor : float
+        Variance factor of the residuals' correlation from bin to bin (>= 1), in
+        ``residual_stderr``.
+    residual_stderr : dict of str to float or None
+        Standard errors from the weighted residuals' covariance (scaled by the residual
+        variance, inflated by ``correlation_factor``), by name.
+    jackknife_stderr : dict of str to float
+        Leave-one-Welch-segment-out jackknife standard errors, by name (empty with fewer
+        than ``MIN_JACKKNIFE_SEGMENTS`` segments).
+    band_mass : float
+        Systematic standard error of the mass from the disagreement of the lower and
+        upper half-band fits [kg] (0 when they agree).
+    discretisation_mass : float
+        Systematic standard uncertainty of the mass from how the damping acts within a
+        sample, ``damping T / (2 sqrt 3)`` [kg].
+    """
+
+    correlation_factor: float = 1.0
+    residual_stderr: dict[str, float | None] = field(default_factory=dict)
+    jackknife_stderr: dict[str, float] = field(default_factory=dict)
+    band_mass: float = 0.0
+    discretisation_mass: float = 0.0
+
+    def to_dict(self) -> dict[str, Any]:
+        """Plain dictionary (JSON-ready)."""
+        return {"correlation_factor": self.correlation_factor, "residual_stderr": dict(self.residual_stderr),
+                "jackknife_stderr": dict(self.jackknife_stderr), "band_mass": self.band_mass,
+                "discretisation_mass": self.discretisation_mass,
+                "rule": "stderr = max(residual, jackknife), in quadrature with band_mass and discretisation_mass "
+                        "for the mass"}
 
 
 @dataclass(frozen=True, eq=False)
@@ -333,6 +379,8 @@ class PlantFitResult:
         Axis kind (:mod:`ident.units`): on a rotary axis the mass is an inertia [kg m^2], the
         damping in N m s/rad, the FRF in rad/(N m), and the report, the figure and the model
         file name them so (:meth:`on_axis`).
+    uncertainty : PlantUncertainty
+        Where the standard errors come from.
     """
 
     parameters: tuple[ParameterEstimate, ...]
@@ -351,6 +399,7 @@ class PlantFitResult:
     one_direction: bool = True
     model_frf: NDArray[np.complex128] | None = None
     axis: str = "linear"
+    uncertainty: PlantUncertainty = field(default_factory=lambda: PlantUncertainty())
 
     def on_axis(self, axis: str) -> PlantFitResult:
         """This result with its units named for an axis kind (the numbers stay as fitted)."""
@@ -411,6 +460,14 @@ class PlantFitResult:
                          "subtracted from the apparent damping")
         lines.append(f"fit: {s.method}; rms log error {s.rmse:.3g}; condition number {s.condition:.3g}; "
                      f"C(mass, damping) = {self.correlation:.3f}")
+        b = self.uncertainty
+        if b.residual_stderr:
+            jack = (f"the leave-one-segment-out jackknife's ({self.frf.n_averages} segments)"
+                    if b.jackknife_stderr else "no jackknife (too few segments)")
+            lines.append(f"standard errors: the larger of the residuals' (bin-to-bin correlation factor "
+                         f"{b.correlation_factor:.2g}) and {jack}; the mass's with {b.band_mass:.2g} {u.mass} "
+                         f"(half-band disagreement) and {b.discretisation_mass:.2g} {u.mass} (damping T / (2 sqrt 3): "
+                         "how the damping acts within a sample) in quadrature")
         lines += [f"note: {n}" for n in self.notes]
         lines += [f"warning: {w}" for w in s.warnings]
         return "\n".join(lines)
@@ -435,6 +492,7 @@ class PlantFitResult:
                     "min_coherence": MIN_COHERENCE, "model": "zero-order hold, 1/(mass s^2 + damping s)"},
             "correlation_mass_damping": self.correlation if math.isfinite(self.correlation) else None,
             "notes": list(self.notes),
+            "uncertainty": self.uncertainty.to_dict(),
         })
         doc = model_to_dict(None, plant=self.values(), stderr=self.stderr(), fit=fit, axis=self.axis)
         for p in self.parameters:
@@ -504,41 +562,149 @@ class PlantFitResult:
         return fig
 
 
+def _log_sigma(coherence: NDArray[np.float64], n_averages: int) -> NDArray[np.float64]:
+    """Standard deviation of ``log H`` from the coherence [-].
+
+    ``sqrt((1 - coh) / (2 n coh))`` for ``n`` Welch averages (Bendat and Piersol), at least
+    ``1e-4``: the random error of the H1 estimate alone (no leakage, no model error).
+    """
+    coh = np.clip(coherence, 0.0, 0.9999)
+    sig = np.sqrt((1.0 - coh) / (2.0 * max(n_averages, 1) * coh))
+    return np.asarray(np.maximum(sig, 1e-4), dtype=np.float64)
+
+
+def _log_residual(frequency: NDArray[np.float64], response: NDArray[np.complex128], mass: float, damping: float,
+                  delay: float, sample_time: float) -> NDArray[np.complex128]:
+    """``log H - log H_model`` (phase wrapped to [-pi, pi)) [-]."""
+    r = np.log(response) - np.log(zoh_response(frequency, mass, max(damping, 0.0), sample_time)) \
+        + 1j * 2 * np.pi * frequency * delay
+    return np.asarray(r.real + 1j * ((r.imag + np.pi) % (2 * np.pi) - np.pi), dtype=np.complex128)
+
+
 def _fit_log(
-    frf: FrequencyResponse, mask: NDArray[np.bool_], m0: float, d0: float, fit_delay: bool
+    frequency: NDArray[np.float64], response: NDArray[np.complex128], sigma: NDArray[np.float64],
+    sample_time: float, x0: tuple[float, ...], fit_delay: bool,
 ) -> LeastSquaresResult:
     """Weighted NLS of ``log H`` in ``(mass, damping[, delay])``, the mass on a log scale.
 
     The residuals are the real and imaginary parts of ``log H - log H_model`` (phase
-    wrapped) over their standard deviations from the coherence.
+    wrapped) over ``sigma``, the standard deviation of ``log H`` at each point.
     """
-    f = frf.frequency[mask]
-    H = frf.response[mask]
-    coh = np.clip(frf.coherence[mask], 0.0, 0.9999)
-    # standard deviation of log H: sqrt((1 - coh) / (2 n coh)) (Bendat and Piersol)
-    sig = np.sqrt((1.0 - coh) / (2.0 * max(frf.n_averages, 1) * coh))
-    sig = np.maximum(sig, 1e-4)
-    T = frf.sample_time
-    lnH = np.log(H)
+    f, T = frequency, sample_time
+    m0, d0 = x0[0], x0[1]
     d_scale = max(abs(d0), m0 * 2 * np.pi * float(f.min()) * 0.01, 1e-9)
     names = ("mass", "damping", "delay")[:3 if fit_delay else 2]
+    weight = 1.0 / np.concatenate([sigma, sigma])
 
     def res(x: NDArray[np.float64]) -> NDArray[np.float64]:
-        m, d = x[0], x[1]
-        tau = x[2] if fit_delay else 0.0
-        r = lnH - np.log(zoh_response(f, m, max(d, 0.0), T)) + 1j * 2 * np.pi * f * tau
-        r = r.real + 1j * ((r.imag + np.pi) % (2 * np.pi) - np.pi)  # wrap the phase
-        return np.concatenate([r.real, r.imag]) / np.concatenate([sig, sig])
+        r = _log_residual(f, response, x[0], x[1], x[2] if fit_delay else 0.0, T)
+        return np.concatenate([r.real, r.imag]) * weight
 
-    x0 = [m0, max(d0, 0.0), 0.0][:len(names)]
+    start = [m0, max(d0, 0.0), x0[2] if len(x0) > 2 else 0.0][:len(names)]
     lo = [math.exp(-30.0), 0.0, -np.inf][:len(names)]
     hi = [math.exp(30.0), np.inf, np.inf][:len(names)]
-    sol = fit_least_squares(res, x0, lower=lo, upper=hi, names=names, log_scale=("mass",),
+    sol = fit_least_squares(res, start, lower=lo, upper=hi, names=names, log_scale=("mass",),
                             scale=[1.0, d_scale, T][:len(names)], scale_covariance=True, bound_tolerance=1e-9,
                             x_scale="jac", tr_solver="exact", xtol=1e-12, ftol=1e-12, gtol=1e-12, max_nfev=500)
     if sol.status <= 0:
         raise FitError(f"the plant fit did not converge ({sol.message})")
     return sol
+
+
+def _segment_length(n: int, nperseg: int | None) -> int:
+    """Welch segment length of :func:`estimate_frf` for ``n`` samples [samples]."""
+    if nperseg is None:
+        nperseg = 1 << int(math.floor(math.log2(max(n / 3.5, 2))))
+        nperseg = int(min(nperseg, 8192))
+    return int(nperseg)
+
+
+def _segment_spectra(dataset: Dataset, start: int, stop: int, nperseg: int, bins: NDArray[np.bool_]
+                     ) -> tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.complex128]]:
+    """``S_ff``, ``S_xx`` and ``S_fx`` of each Welch segment of :func:`estimate_frf` at ``bins`` (rows: segments).
+
+    Each segment alone through the same estimator (their mean over the segments is the
+    Welch estimate), for the leave-one-segment-out jackknife.
+    """
+    x = np.asarray(dataset.position[start:stop], dtype=float)
+    f = np.asarray(dataset.force[start:stop], dtype=float)
+    fs = 1.0 / dataset.sample_time
+    hop = nperseg - nperseg // 2
+    count = (len(x) - nperseg // 2) // hop
+    keep = np.flatnonzero(bins) + 1  # estimate_frf drops the zero frequency
+    out: tuple[list[Any], list[Any], list[Any]] = ([], [], [])
+    for k in range(count):
+        seg = slice(k * hop, k * hop + nperseg)
+        for spectra, (a, b) in zip(out, ((f, f), (x, x), (f, x))):
+            spectra.append(cross_spectral_density(a[seg], b[seg], fs, nperseg)[1][keep])
+    return (np.array(out[0], dtype=np.complex128).real, np.array(out[1], dtype=np.complex128).real,
+            np.array(out[2], dtype=np.complex128))
+
+
+def _jackknife(dataset: Dataset, start: int, stop: int, nperseg: int, frf: FrequencyResponse,
+               mask: NDArray[np.bool_], min_coherence: float, sol: LeastSquaresResult, fit_delay: bool
+               ) -> dict[str, float]:
+    """Leave-one-Welch-segment-out jackknife standard errors of the fit, by name.
+
+    What differs from segment to segment (a start-up transient in the first ones, an
+    excitation switched on inside one, drift, the leakage of each) moves the estimate; the
+    residual covariance does not see it. Each replicate is the whole estimate without one
+    segment: its own H1, coherence, weights and coherent points (the fitted ones of the
+    full record that stay coherent). Empty with fewer than
+    ``MIN_JACKKNIFE_SEGMENTS`` segments.
+    """
+    Sff, Sxx, Sfx = _segment_spectra(dataset, start, stop, nperseg, mask)
+    n = len(Sff)
+    if n < MIN_JACKKNIFE_SEGMENTS:
+        return {}
+    f = frf.frequency[mask]
+    total = (Sff.sum(axis=0), Sxx.sum(axis=0), Sfx.sum(axis=0))
+    draws = []
+    for k in range(n):
+        ff, xx, fx = total[0] - Sff[k], total[1] - Sxx[k], total[2] - Sfx[k]
+        with np.errstate(divide="ignore", invalid="ignore"):
+            H, coh = fx / ff, np.abs(fx) ** 2 / (ff * xx)
+        use = np.isfinite(H) & (np.nan_to_num(coh) >= min_coherence)
+        if int(use.sum()) < MIN_FRF_POINTS:
+            continue
+        try:
+            draws.append(_fit_log(f[use], H[use], _log_sigma(coh[use], n - 1), frf.sample_time, tuple(sol.values),
+                                  fit_delay).values)
+        except FitError:
+            continue
+    if len(draws) < MIN_JACKKNIFE_SEGMENTS:
+        return {}
+    d = np.array(draws)
+    k = len(d)
+    se = np.sqrt((k - 1) / k * np.sum((d - d.mean(axis=0)) ** 2, axis=0))
+    return {name: float(v) for name, v in zip(sol.names, se)}
+
+
+def _band_mass(frequency: NDArray[np.float64], response: NDArray[np.complex128], sigma: NDArray[np.float64],
+               sample_time: float, sol: LeastSquaresResult, fit_delay: bool) -> float:
+    """Systematic standard error of the mass from the fits to the lower and upper half-bands [kg].
+
+    A model that is not the truth (a current loop, a simulator's or drive's own
+    integration, a resonance) makes the mass depend on the band; where that shows (the
+    halves differ by more than twice their combined standard error), half the difference
+    is taken as a systematic standard error, else 0. A gain error common to the whole band
+    cannot show here. The damping is not split: it lives in the lowest points only. 0 when
+    a half has fewer than ``MIN_FRF_POINTS`` points or does not converge.
+    """
+    split = float(np.median(frequency))
+    masses = []
+    for part in (frequency <= split, frequency > split):
+        if int(part.sum()) < MIN_FRF_POINTS:
+            return 0.0
+        try:
+            half = _fit_log(frequency[part], response[part], sigma[part], sample_time, tuple(sol.values), fit_delay)
+        except FitError:
+            return 0.0
+        masses.append((float(half.values[0]), half.stderr_of("mass")))
+    (m_lo, se_lo), (m_hi, se_hi) = masses
+    if se_lo is None or se_hi is None or not abs(m_lo - m_hi) > 2.0 * math.hypot(se_lo, se_hi):
+        return 0.0
+    return 0.5 * abs(m_lo - m_hi)
 
 
 def _check_plausible(where: str, mass: float, mass_se: float | None, rms_log: float, n_points: int,
@@ -635,10 +801,16 @@ def fit_plant(
     >>> bool(abs(res.mass - 10.0) < 0.05)
     True
 
-    The damping's corner ``c / (2 pi m)`` = 0.16 Hz lies below the first FRF point (0.24 Hz):
-    it is loosely determined (a change of the record in its 15th digit moves it by 1 N s/m):
+    The axis starts from rest (it accelerates to 0.2 m/s through the record) and the
+    record's own step lets the damping act on the velocity at the start of each sample,
+    which reads as a mass lower by ``c T / 2`` (5 g): the standard errors carry both (the
+    segment jackknife, the discretisation term), and the damping's corner
+    ``c / (2 pi m)`` = 0.16 Hz below the first fitted point (1 Hz) is warned about:
 
-    >>> bool(abs(res.apparent_damping.value - 10.0) < 3.0)
+    >>> m, c = res.parameters[0], res.apparent_damping
+    >>> bool(abs(m.value - 10.0) < 3 * m.stderr), bool(abs(c.value - 10.0) < 3 * c.stderr)
+    (True, True)
+    >>> any("damping is poorly determined" in w for w in res.summary.warnings)
     True
     """
     where = dataset.source or "record"
@@ -689,13 +861,34 @@ def fit_plant(
     d0 = float(np.sum(inv.imag * w) / np.sum(w**2))
     if not (m0 > 0):
         raise FitError(f"{where}: the FRF does not look like a mass (negative real part of 1/H); no plant fit")
-    sol = _fit_log(frf, mask, m0, max(d0, 0.0), fit_delay)
+    sigma = _log_sigma(frf.coherence[mask], frf.n_averages)
+    sol = _fit_log(frf.frequency[mask], frf.response[mask], sigma, frf.sample_time, (m0, max(d0, 0.0)), fit_delay)
+    # Neighbouring bins of a Hann-windowed estimate share their errors, and a model error is
+    # smooth in frequency: the residuals' correlation, real and imaginary parts apart.
+    half = len(sol.residual) // 2
+    factor = max(correlation_inflation(sol.residual[:half])[0], correlation_inflation(sol.residual[half:])[0])
+    sol = sol.inflate(factor)
     fitted = sol.as_dict()
     m, d_app, tau = fitted["mass"], fitted["damping"], fitted.get("delay", 0.0)
     d_at_zero = "damping" in sol.at_bound
     cov, cond, res = sol.covariance, sol.condition, sol.residual
-    m_se, d_se = sol.stderr_of("mass"), sol.stderr_of("damping")
-    tau_se = sol.stderr_of("delay") if fit_delay else None
+    residual_se = {name: sol.stderr_of(name) for name in sol.names}
+    jack = _jackknife(dataset, start, stop, _segment_length(stop - start, nperseg), frf, mask, min_coherence, sol,
+                      fit_delay)
+    band = _band_mass(frf.frequency[mask], frf.response[mask], sigma, frf.sample_time, sol, fit_delay)
+
+    def honest(name: str) -> float | None:
+        se = residual_se[name]
+        return None if se is None else max(se, jack.get(name, 0.0))
+
+    # A damping acting on the velocity at the start of each sample (an explicit step) gives
+    # the FRF of this model with the mass lower by damping T / 2, a pure gain: the record
+    # cannot tell the two apart, so the mass carries it (uniform over that span).
+    disc = float(d_app) * frf.sample_time / (2.0 * math.sqrt(3.0))
+    m_stat, d_se = honest("mass"), honest("damping")
+    m_se = None if m_stat is None else math.sqrt(m_stat**2 + band**2 + disc**2)
+    tau_se = honest("delay") if fit_delay else None
+    budget = PlantUncertainty(factor, residual_se, jack, band, disc)
     corr = float(cov[0, 1] / math.sqrt(cov[0, 0] * cov[1, 1])) if (cov is not None and m_se and d_se) else math.nan
     v0 = float(np.mean(v[start:stop]))
     slope = None
@@ -725,6 +918,22 @@ def fit_plant(
             warnings.append("no static friction map given: the damping includes the viscous friction slope at the "
                             "move's speed; give the 'static' parameter (a fitted static map) to separate them")
     mass = ParameterEstimate("mass", float(m), m_se, MASS_SPEC.unit, MASS_SPEC.description)
+    f_lo = float(frf.frequency[mask].min())
+    corner = float(d_app) / (2.0 * math.pi * float(m))
+    if 0.0 < corner < f_lo:
+        se_text = (f"its standard error, {d_se:.2g} {u.damping} ({100 * d_se / d_app:.2g} %), includes the scatter "
+                   "over the Welch segments") if d_se else "it has no standard error"
+        warnings.append(f"the damping is poorly determined by the excited band: its corner damping / (2 pi mass) = "
+                        f"{corner:.3g} Hz lies below the lowest fitted frequency {f_lo:.3g} Hz, where it shows only as "
+                        f"a phase lead of {corner / f_lo:.2g} rad, so an unmodelled lag of 0.01 rad there moves it by "
+                        f"{100 * 0.01 * f_lo / corner:.2g} %; {se_text}; excite below the corner (a longer record) to "
+                        "determine it")
+    quarter = max((stop - start) // 4, 1)
+    v_first, v_last = float(np.mean(v[start:start + quarter])), float(np.mean(v[stop - quarter:stop]))
+    if abs(v_last - v_first) > 0.1 * abs(v0):
+        notes.append(f"the velocity is not steady in the analysed window ({v_first:.3g} {u.velocity} in its first "
+                     f"quarter, {v_last:.3g} in its last: a start-up or a drift); the leave-one-segment-out jackknife "
+                     "carries what that changes into the standard errors")
     rss = float(np.sum(res**2))
     n_res = len(res)
     aic, bic = information_criteria(rss, n_res, 3 if fit_delay else 2)
@@ -740,5 +949,6 @@ def fit_plant(
         parameters=(mass, damping), apparent_damping=apparent, delay=delay, friction_slope=slope, mean_velocity=v0,
         frf=frf, fitted=mask, reversals=reversals,
         window=(float(dataset.time[start]), float(dataset.time[stop - 1])), summary=summary, correlation=corr,
-        static_source=static_source, notes=tuple(notes), one_direction=not (reversals > 0 and (start, stop) == (0, n)))
+        static_source=static_source, notes=tuple(notes), one_direction=not (reversals > 0 and (start, stop) == (0, n)),
+        uncertainty=budget)
     return replace(result, model_frf=result.model_response(frf.frequency)).on_axis(axis)

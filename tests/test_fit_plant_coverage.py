@@ -1,0 +1,92 @@
+"""Plant fit: do the standard errors cover the truth over seeds, where the model is not the truth?
+
+Three kinds of record: the project's stationary FRF runs (a multisine on a constant-velocity
+move of the GMS axis), the docstring's record of :func:`fit_plant` (a broadband force from
+rest, integrated with the damping acting on the velocity at the start of each sample, so
+the axis accelerates through the record), and the realistic axis (its own simulator, with
+a current loop, a one-sample position delay, drift, noise and quantisation).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from ident.data.dataset import Dataset
+from ident.fitting.plant import fit_plant, zoh_response
+from ident.models.static import CoulombViscous
+
+
+def _from_rest(seed: int) -> Dataset:
+    """The record of fit_plant's docstring: 10 kg, 10 N s/m, 18 N friction, 20 +/- 5 N force."""
+    rng = np.random.default_rng(seed)
+    t = np.arange(0.0, 20.0, 1e-3)
+    u = 20.0 + 5.0 * rng.normal(0, 1, t.size)
+    x = np.zeros_like(t)
+    v = 0.0
+    for k in range(len(t) - 1):
+        acc = (u[k] - 10.0 * v - 18.0) / 10.0
+        x[k + 1] = x[k] + 1e-3 * v + 0.5e-6 * acc
+        v += 1e-3 * acc
+    return Dataset(time=t, position=x, force=u)
+
+
+def _within(value: float, truth: float, stderr: float | None, k: float = 3.0) -> bool:
+    return stderr is not None and abs(value - truth) < k * stderr
+
+
+def test_zoh_response_is_smooth_in_the_damping():
+    # the damping's share of the position gain is of the order damping T / mass of it: a
+    # closed form losing it to cancellation gives finite differences of noise, and a fit
+    # of the damping that stops anywhere in a wide valley
+    f, m, c, T = np.array([1.0, 100.0, 400.0]), 10.0, 10.0, 1e-3
+    slopes = [(zoh_response(f, m, c + h, T) - zoh_response(f, m, c - h, T)) / (2 * h) for h in (1e-6, 1e-3)]
+    assert np.allclose(slopes[0], slopes[1], rtol=1e-4, atol=0.0)
+
+
+def test_non_stationary_record_from_rest_is_covered():
+    hits_m, hits_c = 0, 0
+    for seed in range(1, 9):
+        res = fit_plant(_from_rest(seed), static=CoulombViscous(18.0, 10.0))
+        mass, app = res.parameters[0], res.apparent_damping
+        hits_m += _within(mass.value, 10.0, mass.stderr)
+        hits_c += _within(app.value, 10.0, app.stderr)
+        # honest, not blown up: the mass to 0.1 %, the damping to 10 %
+        assert mass.relative_stderr < 1e-3 and app.stderr < 1.0
+    assert hits_m >= 7 and hits_c >= 7
+    # the damping's corner (0.16 Hz) lies below the first fitted point: said, with why
+    assert any("damping is poorly determined by the excited band" in w for w in res.summary.warnings)
+    assert any("velocity is not steady" in n for n in res.notes)
+    budget = res.to_dict()["fit"]["uncertainty"]
+    assert set(budget["jackknife_stderr"]) == {"mass", "damping", "delay"}
+    assert budget["discretisation_mass"] == pytest.approx(res.apparent_damping.value * 1e-3 / (2 * np.sqrt(3)))
+
+
+def test_stationary_project_records_stay_covered():
+    from ident.data.generators import generate_frf
+
+    for seed in range(8):
+        exp = generate_frf(seed=seed)
+        res = fit_plant(exp.dataset)
+        mass, app = res.parameters[0], res.apparent_damping
+        assert _within(mass.value, exp.truth["parameters"]["mass"]["value"], mass.stderr)
+        assert _within(app.value, exp.truth["generator"]["effective_damping"], app.stderr)
+        assert mass.relative_stderr < 2e-3 and app.relative_stderr < 0.08
+
+
+def test_realistic_axis_with_drive_artifacts_is_covered():
+    from ident.data.realistic import RealisticAxis, realistic_record
+    from ident.modelfile import model_from_dict
+
+    # current loop (600 Hz), one-sample position delay, drift, noise, quantisation; not
+    # cogging, whose position force makes the FRF not that of a mass (refused)
+    axis = RealisticAxis().without("cogging")
+    for seed in range(4):
+        exp = realistic_record("frf", axis, seed=seed)
+        static = model_from_dict(exp.truth).model
+        v0, dv = exp.truth["generator"]["velocity"], 1e-7
+        apparent = float((static.force(v0 + dv) - static.force(v0 - dv)) / (2 * dv))
+        res = fit_plant(exp.dataset)
+        mass, app = res.parameters[0], res.apparent_damping
+        assert _within(mass.value, axis.mass, mass.stderr)
+        assert _within(app.value, apparent, app.stderr)
