@@ -57,6 +57,8 @@ MAX_MASS_RELATIVE_STDERR = 0.10
 MAX_RMS_LOG_ERROR = 0.3
 #: Fewest Welch segments for the leave-one-segment-out jackknife of the standard errors.
 MIN_JACKKNIFE_SEGMENTS = 4
+#: Most jackknife replicates: more segments are left out in this many groups of neighbours.
+MAX_JACKKNIFE_GROUPS = 16
 
 
 @dataclass(frozen=True, eq=False)
@@ -650,8 +652,9 @@ def _jackknife(dataset: Dataset, start: int, stop: int, nperseg: int, frf: Frequ
     excitation switched on inside one, drift, the leakage of each) moves the estimate; the
     residual covariance does not see it. Each replicate is the whole estimate without one
     segment: its own H1, coherence, weights and coherent points (the fitted ones of the
-    full record that stay coherent). Empty with fewer than
-    ``MIN_JACKKNIFE_SEGMENTS`` segments.
+    full record that stay coherent). More than ``MAX_JACKKNIFE_GROUPS`` segments are left
+    out in that many groups of neighbours (the delete-a-group jackknife). Empty with fewer
+    than ``MIN_JACKKNIFE_SEGMENTS`` segments.
     """
     Sff, Sxx, Sfx = _segment_spectra(dataset, start, stop, nperseg, mask)
     n = len(Sff)
@@ -660,16 +663,17 @@ def _jackknife(dataset: Dataset, start: int, stop: int, nperseg: int, frf: Frequ
     f = frf.frequency[mask]
     total = (Sff.sum(axis=0), Sxx.sum(axis=0), Sfx.sum(axis=0))
     draws = []
-    for k in range(n):
-        ff, xx, fx = total[0] - Sff[k], total[1] - Sxx[k], total[2] - Sfx[k]
+    for group in np.array_split(np.arange(n), min(n, MAX_JACKKNIFE_GROUPS)):
+        ff, xx = total[0] - Sff[group].sum(axis=0), total[1] - Sxx[group].sum(axis=0)
+        fx = total[2] - Sfx[group].sum(axis=0)
         with np.errstate(divide="ignore", invalid="ignore"):
             H, coh = fx / ff, np.abs(fx) ** 2 / (ff * xx)
         use = np.isfinite(H) & (np.nan_to_num(coh) >= min_coherence)
         if int(use.sum()) < MIN_FRF_POINTS:
             continue
         try:
-            draws.append(_fit_log(f[use], H[use], _log_sigma(coh[use], n - 1), frf.sample_time, tuple(sol.values),
-                                  fit_delay).values)
+            draws.append(_fit_log(f[use], H[use], _log_sigma(coh[use], n - len(group)), frf.sample_time,
+                                  tuple(sol.values), fit_delay).values)
         except FitError:
             continue
     if len(draws) < MIN_JACKKNIFE_SEGMENTS:
