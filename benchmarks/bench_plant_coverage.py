@@ -15,9 +15,12 @@ Kinds (``CASE``; default all):
 ``from-rest``
     The record of the ``fit_plant`` docstring, seeds 1-8: 10 kg, 10 N s/m, 18 N friction,
     a 20 +/- 5 N white force from rest (the axis accelerates to 0.2 m/s through the record),
-    stepped with the damping on the velocity at the start of each sample.
+    stepped with the damping on the velocity at the start of each sample; fitted with
+    ``integration_allowance`` (where the tree has it), as that record asks.
+``from-rest-plain``
+    The same record fitted without the allowance.
 ``steady``
-    The same, started at its steady speed 0.2 m/s (no start-up).
+    The same as ``from-rest``, started at its steady speed 0.2 m/s (no start-up).
 ``exact``, ``exact-steady``
     The same two, stepped by the exact zero-order-hold discretisation (the fit's own model).
 ``realistic-clean``, ``realistic-current``, ``realistic-delay``, ``realistic-drift``,
@@ -30,6 +33,7 @@ Kinds (``CASE``; default all):
 from __future__ import annotations
 
 import argparse
+import inspect
 import json
 import os
 import sys
@@ -70,6 +74,7 @@ def from_rest(seed: int, v0: float = 0.0, exact: bool = False) -> Record:
 
 
 def project(seed: int) -> Record:
+    """The project's FRF record of ``seed`` (``generate_frf``), its true mass and apparent damping."""
     from ident.data.generators import generate_frf
 
     exp = generate_frf(seed=seed)
@@ -94,6 +99,7 @@ NO_COGGING = ("asymmetry", "spread", "current-loop", "delay", "quantisation", "n
 CASES: dict[str, tuple[Callable[[int], Record], range]] = {
     "project": (project, range(10)),
     "from-rest": (from_rest, range(1, 9)),
+    "from-rest-plain": (from_rest, range(1, 9)),
     "steady": (lambda s: from_rest(s, 0.2), range(1, 9)),
     "exact": (lambda s: from_rest(s, exact=True), range(1, 9)),
     "exact-steady": (lambda s: from_rest(s, 0.2, exact=True), range(1, 9)),
@@ -105,6 +111,8 @@ CASES: dict[str, tuple[Callable[[int], Record], range]] = {
     "realistic-no-cogging": (lambda s: realistic(s, NO_COGGING), range(8)),
     "realistic": (lambda s: realistic(s, None), range(8)),
 }
+STEPPED = ("from-rest", "steady")
+"""Kinds whose simulator steps the damping within a sample: fitted with ``integration_allowance``."""
 
 
 def run(name: str) -> list[dict[str, Any]]:
@@ -114,8 +122,9 @@ def run(name: str) -> list[dict[str, Any]]:
     refused: list[str] = []
     for seed in seeds:
         data, mass, damping = make(seed)
+        allowance = name in STEPPED and "integration_allowance" in inspect.signature(fit_plant).parameters
         try:
-            res = fit_plant(data)
+            res = fit_plant(data, **({"integration_allowance": True} if allowance else {}))
         except (FitError, InputError) as exc:
             refused.append(f"seed {seed}: {str(exc)[:90]}")
             continue

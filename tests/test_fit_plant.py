@@ -38,7 +38,7 @@ def long_frf_runs():
     return {seed: generate_frf(seed=seed, n_periods=24) for seed in SEEDS}
 
 
-@pytest.mark.parametrize("damping", [0.0, 30.0, 3000.0])
+@pytest.mark.parametrize("damping", [0.0, 30.0, 3000.0, -10.0, -120.0])
 def test_zoh_response_matches_scipy_discretisation(damping):
     from scipy.signal import cont2discrete, dfreqresp
 
@@ -50,7 +50,7 @@ def test_zoh_response_matches_scipy_discretisation(damping):
 
     f = np.array([0.3, 3.0, 30.0, 300.0])
     _, H = dfreqresp(dlti(Ad, Bd, Cd, Dd, dt=T), w=2 * np.pi * f * T)
-    assert np.allclose(zoh_response(f, m, damping, T), H.ravel(), rtol=1e-6)
+    assert np.allclose(zoh_response(f, m, damping, T), H.ravel(), rtol=1e-9)  # negative: an unstable pole
     # the continuous model is the limit T -> 0
     assert zoh_response([0.5], m, damping, 1e-7)[0] == pytest.approx(zoh_response([0.5], m, damping, 0.0)[0], rel=1e-5)
 
@@ -116,10 +116,9 @@ def test_the_shipped_frf_record_gives_the_shipped_plant():
     res = fit_plant(load_record(DATA / "frf.csv"))
     truth = json.loads((DATA / "frf.truth.json").read_text())
     assert res.mass == pytest.approx(truth["parameters"]["mass"]["value"], rel=5e-4)
-    # 0.1 %: the residuals' 0.07 % and, in quadrature, the span of how the damping acts
-    # within a sample (damping T / (2 sqrt 3) = 0.014 kg)
-    assert res.parameters[0].relative_stderr < 2e-3 and res.summary.rmse < 0.1
-    assert res.uncertainty.discretisation_mass == pytest.approx(res.apparent_damping.value * 1e-3 / (2 * 3**0.5))
+    # 0.07 %: the residuals' (the record's damping acts continuously: no integration allowance)
+    assert res.parameters[0].relative_stderr < 1e-3 and res.summary.rmse < 0.1
+    assert res.uncertainty.integration_mass == 0.0
 
 
 def test_nperseg_must_fit_the_record(tmp_path, capsys):

@@ -13,7 +13,7 @@ import numpy as np
 import pytest
 
 from ident.data.dataset import Dataset
-from ident.fitting.plant import fit_plant, zoh_response
+from ident.fitting.plant import MAX_JACKKNIFE_GROUPS, MIN_JACKKNIFE_SEGMENTS, fit_plant, zoh_response
 from ident.models.static import CoulombViscous
 
 
@@ -45,21 +45,44 @@ def test_zoh_response_is_smooth_in_the_damping():
 
 
 def test_non_stationary_record_from_rest_is_covered():
-    hits_m, hits_c = 0, 0
+    hits_m, hits_c, plain_m, jack_wins = 0, 0, 0, 0
     for seed in range(1, 9):
-        res = fit_plant(_from_rest(seed), static=CoulombViscous(18.0, 10.0))
+        record = _from_rest(seed)
+        res = fit_plant(record, static=CoulombViscous(18.0, 10.0), integration_allowance=True)
         mass, app = res.parameters[0], res.apparent_damping
         hits_m += _within(mass.value, 10.0, mass.stderr)
         hits_c += _within(app.value, 10.0, app.stderr)
         # honest, not blown up: the mass to 0.1 %, the damping to 10 %
         assert mass.relative_stderr < 1e-3 and app.stderr < 1.0
-    assert hits_m >= 7 and hits_c >= 7
+        b = res.uncertainty
+        jack_wins += b.jackknife_stderr["damping"] > (b.residual_stderr["damping"] or 0.0)
+        # the record's explicit step reads as a mass lower by c T / 2: without the allowance
+        # the mass's error bar does not reach the truth
+        plain = fit_plant(record, static=CoulombViscous(18.0, 10.0)).parameters[0]
+        plain_m += _within(plain.value, 10.0, plain.stderr)
+    assert hits_m >= 7 and hits_c >= 7 and plain_m <= 2
+    # the start-up shows in the Welch segments: the jackknife, not the residuals, sets the damping's SE
+    assert jack_wins >= 6
     # the damping's corner (0.16 Hz) lies below the first fitted point: said, with why
     assert any("damping is poorly determined by the excited band" in w for w in res.summary.warnings)
     assert any("velocity is not steady" in n for n in res.notes)
     budget = res.to_dict()["fit"]["uncertainty"]
     assert set(budget["jackknife_stderr"]) == {"mass", "damping", "delay"}
-    assert budget["discretisation_mass"] == pytest.approx(res.apparent_damping.value * 1e-3 / (2 * np.sqrt(3)))
+    assert budget["jackknife_groups"] == res.frf.n_averages and budget["jackknife_replicates"] >= 4
+    assert budget["integration_mass"] == pytest.approx(res.apparent_damping.value * 1e-3 / (2 * np.sqrt(3)))
+
+
+def test_jackknife_groups_and_its_absence():
+    record = _from_rest(1)
+    # short segments: more than MAX_JACKKNIFE_GROUPS of them, left out in groups of neighbours
+    many = fit_plant(record, nperseg=256).uncertainty
+    assert many.jackknife_groups == MAX_JACKKNIFE_GROUPS and 4 <= many.jackknife_replicates <= MAX_JACKKNIFE_GROUPS
+    # three segments: no jackknife, and the report says the residuals' alone
+    few = fit_plant(record, nperseg=8192)
+    assert few.frf.n_averages < MIN_JACKKNIFE_SEGMENTS and few.uncertainty.jackknife_stderr == {}
+    assert few.uncertainty.jackknife_groups == 0
+    assert "too few segments for a jackknife" in few.report()
+    assert few.parameters[0].stderr == few.uncertainty.residual_stderr["mass"]
 
 
 def test_stationary_project_records_stay_covered():
@@ -90,3 +113,5 @@ def test_realistic_axis_with_drive_artifacts_is_covered():
         mass, app = res.parameters[0], res.apparent_damping
         assert _within(mass.value, axis.mass, mass.stderr)
         assert _within(app.value, apparent, app.stderr)
+        # the simulator's own structure makes the mass depend on the band: the half-band term sees it
+        assert res.uncertainty.band_mass > 0.0

@@ -59,6 +59,10 @@ def add_parser(subparsers: argparse._SubParsersAction) -> None:
     p.add_argument("--min-coherence", type=float, default=0.9, metavar="C",
                    help="lowest coherence of a fitted FRF point [0.9]")
     p.add_argument("--no-delay", action="store_true", help="do not fit a pure delay")
+    p.add_argument("--integration-allowance", action="store_true",
+                   help="the record comes from a simulator that steps the damping within a sample: the mass's "
+                        "standard error takes damping T / (2 sqrt 3) [kg] in quadrature (off: a drive's damping "
+                        "acts continuously)")
     add_plot_option(p)
     add_data_options(p)
     p.set_defaults(run=run)
@@ -92,6 +96,7 @@ def run(args: argparse.Namespace) -> int:
 
         check_same_axis(model_file.axis, dataset.axis, static_path, args.data)
     result = fit_plant(dataset, static=static, static_source=static_path, nperseg=args.nperseg,
-                       min_coherence=args.min_coherence, fit_delay=not args.no_delay)
+                       min_coherence=args.min_coherence, fit_delay=not args.no_delay,
+                       integration_allowance=args.integration_allowance)
     write_result(args.out, result.to_dict(), result.report(), result.plot if args.plot else None, args.plot)
     return 0

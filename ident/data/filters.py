@@ -690,12 +690,69 @@ def cross_spectral_density(x: ArrayLike, y: ArrayLike, sample_rate: float, npers
     >>> round(float(s[1:-1].real.mean()), 3)
     0.02
     """
+    products, scale = _segment_products(x, y, sample_rate, nperseg)
+    density = products.mean(axis=1) / scale
+    density[1:-1 if nperseg % 2 == 0 else None] *= 2.0
+    return np.asarray(np.fft.rfftfreq(nperseg, 1.0 / sample_rate), dtype=np.float64), density
+
+
+def welch_segments(n: int, nperseg: int) -> int:
+    """Segments of :func:`cross_spectral_density` in ``n`` samples: those that fit whole,
+    overlapping by ``nperseg // 2`` samples.
+
+    Examples
+    --------
+    >>> welch_segments(1000, 256), welch_segments(1000, 33)
+    (6, 57)
+    """
+    return (int(n) - nperseg // 2) // (nperseg - nperseg // 2)
+
+
+def segment_cross_spectra(x: ArrayLike, y: ArrayLike, sample_rate: float, nperseg: int
+                          ) -> tuple[NDArray[np.float64], NDArray[np.complex128]]:
+    """Each Welch segment's one-sided cross spectral density, whose mean over the segments
+    is :func:`cross_spectral_density` (to rounding): for estimates that leave segments out.
+
+    Parameters
+    ----------
+    x, y : array_like, shape (n,)
+        Signals of one length, units ``[x]`` and ``[y]``.
+    sample_rate : float
+        Sampling rate [Hz].
+    nperseg : int
+        Segment length, ``2 <= nperseg <= n`` [samples].
+
+    Returns
+    -------
+    frequency : ndarray, shape (nperseg // 2 + 1,)
+        [Hz].
+    densities : ndarray of complex, shape (welch_segments(n, nperseg), nperseg // 2 + 1)
+        ``[x] [y] / Hz``, a row per segment.
+
+    Examples
+    --------
+    >>> x = np.random.default_rng(0).normal(size=5000)
+    >>> f, rows = segment_cross_spectra(x, x, 100.0, 256)
+    >>> rows.shape == (welch_segments(5000, 256), 129)
+    True
+    >>> bool(np.allclose(rows.mean(axis=0), cross_spectral_density(x, x, 100.0, 256)[1], rtol=1e-12))
+    True
+    """
+    products, scale = _segment_products(x, y, sample_rate, nperseg)
+    rows = products.T / scale
+    rows[:, 1:-1 if nperseg % 2 == 0 else None] *= 2.0
+    return np.asarray(np.fft.rfftfreq(nperseg, 1.0 / sample_rate), dtype=np.float64), rows
+
+
+def _segment_products(x: ArrayLike, y: ArrayLike, sample_rate: float, nperseg: int
+                      ) -> tuple[NDArray[np.complex128], float]:
+    """``conj(X) Y`` of each detrended, Hann-windowed segment (columns), and the density scale
+    ``sample_rate * sum(window^2)`` of :func:`cross_spectral_density`."""
     a, b = np.asarray(x, dtype=np.float64), np.asarray(y, dtype=np.float64)
     if not 2 <= nperseg <= min(len(a), len(b)):
         raise ValueError(f"segment length must lie in [2, {min(len(a), len(b))}] samples, got {nperseg!r}")
     hop = nperseg - nperseg // 2
-    count = (len(a) - nperseg // 2) // hop
-    starts = np.arange(count) * hop
+    starts = np.arange(welch_segments(len(a), nperseg)) * hop
     window = 0.5 - 0.5 * np.cos(2.0 * np.pi * np.arange(nperseg) / nperseg)
     # Least-squares line of each segment, on scipy's abscissa (1..n)/n.
     design = np.column_stack([np.arange(1, nperseg + 1) / nperseg, np.ones(nperseg)])
@@ -710,6 +767,4 @@ def cross_spectral_density(x: ArrayLike, y: ArrayLike, sample_rate: float, npers
         products = (fa.real**2 + fa.imag**2).astype(np.complex128)  # a power: real to the bit
     else:
         products = np.conj(fa) * spectra(b)
-    density = products.mean(axis=1) / (sample_rate * float((window * window).sum()))
-    density[1:-1 if nperseg % 2 == 0 else None] *= 2.0
-    return np.asarray(np.fft.rfftfreq(nperseg, 1.0 / sample_rate), dtype=np.float64), density
+    return products, sample_rate * float((window * window).sum())

@@ -18,7 +18,9 @@ The standard errors do not trust the coherence alone (it knows the H1 estimate's
 error, not leakage, a transient or a model that is not the truth): each is the larger of
 the residual covariance's (inflated by the residuals' bin-to-bin correlation) and the
 leave-one-Welch-segment-out jackknife's; the mass's adds the half-band disagreement and
-the discretisation span ``damping T / (2 sqrt 3)`` (:class:`PlantUncertainty`).
+on request an allowance ``damping T / (2 sqrt 3)`` for a simulator's own integration
+(:class:`PlantErrorBudget`). A bias every segment shares (the leakage of short segments)
+is not seen.
 """
 
 from __future__ import annotations
@@ -31,7 +33,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from ident.data.dataset import Dataset
-from ident.data.filters import cross_spectral_density
+from ident.data.filters import cross_spectral_density, segment_cross_spectra, welch_segments
 from ident.errors import FitError, InputError
 from ident.fitting.lsq import LeastSquaresResult, correlation_inflation, fit_least_squares
 from ident.fitting.results import FitSummary, ParameterEstimate, information_criteria, on_axis
@@ -121,7 +123,8 @@ def zoh_response(
     mass : float
         Mass [kg].
     damping : float
-        Damping [N s/m], >= 0.
+        Damping [N s/m] (a plant's is >= 0; a negative one is an unstable pole, computed
+        the same way).
     sample_time : float
         Sample time [s] (0: continuous).
 
@@ -143,15 +146,15 @@ def zoh_response(
     a = damping / mass
     # A = [[0, 1], [0, -a]], B = [0, 1/m]. The damping shows in the position gain b1 only
     # at the order aT of T^2 / (2 m): b1 = T^2 g(aT) / m with g(x) = (x - 1 + e^-x) / x^2,
-    # by its series below 0.1 (the closed form loses 1e-16 / x^2 of it to cancellation,
+    # by its series for |x| < 0.1 (the closed form loses 1e-16 / x^2 of it to cancellation,
     # enough to stop a fit of the damping by finite differences short of its optimum).
     aT = a * T
     e = math.exp(-aT)
-    phi = -math.expm1(-aT) / a if aT > 0 else T  # int_0^T e^{-a t} dt
-    if aT < 0.1:
+    phi = -math.expm1(-aT) / a if aT != 0.0 else T  # int_0^T e^{-a t} dt
+    if abs(aT) < 0.1:
         g = sum((-aT) ** k / math.factorial(k + 2) for k in range(12))
     else:
-        g = (aT - 1.0 + e) / aT**2
+        g = (aT + math.expm1(-aT)) / aT**2
     b1 = T**2 * g / mass  # position gain of a held force
     b2 = phi / mass
     # A_d = [[1, phi], [0, e]], B_d = [b1, b2]
@@ -296,47 +299,62 @@ def estimate_frf(
     with np.errstate(divide="ignore", invalid="ignore"):
         H = Sfx / Sff
         coh = np.abs(Sfx) ** 2 / (Sff * Sxx)
-    n_avg = max(1, int((n - nperseg) // (nperseg // 2) + 1))
+    n_avg = max(1, welch_segments(n, nperseg))
     keep = freq > 0
     return FrequencyResponse(freq[keep], H[keep], np.nan_to_num(coh[keep]), Sff[keep], n_avg, 1.0 / fs)
 
 
 @dataclass(frozen=True)
-class PlantUncertainty:
+class PlantErrorBudget:
     """Where the standard errors of a plant fit come from (see :func:`fit_plant`).
+
+    The standard errors are in the units of the parameters (on a rotary axis the mass is an
+    inertia [kg m^2] and the damping in N m s/rad); ``damping`` here is the apparent damping
+    the FRF sees (the plant's carries the same standard error).
 
     Attributes
     ----------
     correlation_factor : float
-        Variance factor of the residuals' correlation from bin to bin (>= 1), in
+        Variance factor of the residuals' correlation from bin to bin [-] (>= 1), in
         ``residual_stderr``.
     residual_stderr : dict of str to float or None
         Standard errors from the weighted residuals' covariance (scaled by the residual
-        variance, inflated by ``correlation_factor``), by name.
+        variance, inflated by ``correlation_factor``), by name: mass [kg], damping [N s/m],
+        delay [s].
     jackknife_stderr : dict of str to float
-        Leave-one-Welch-segment-out jackknife standard errors, by name (empty with fewer
-        than ``MIN_JACKKNIFE_SEGMENTS`` segments).
+        Delete-a-group jackknife standard errors over the Welch segments, by name and in the
+        same units (empty with fewer than ``MIN_JACKKNIFE_SEGMENTS`` usable replicates).
+    jackknife_groups : int
+        Groups of neighbouring segments left out in turn (each segment alone up to
+        ``MAX_JACKKNIFE_GROUPS`` segments) [-]; 0: no jackknife.
+    jackknife_replicates : int
+        Those replicates whose fit succeeded [-] (the others count as missing in the formula).
     band_mass : float
-        Systematic standard error of the mass from the disagreement of the lower and
-        upper half-band fits [kg] (0 when they agree).
-    discretisation_mass : float
-        Systematic standard uncertainty of the mass from how the damping acts within a
-        sample, ``damping T / (2 sqrt 3)`` [kg].
+        Systematic standard error of the mass from the disagreement of the lower and upper
+        half-band fits beyond their own random error [kg] (0 when they agree).
+    integration_mass : float
+        Allowance for a record whose simulator steps the damping within a sample, explicitly
+        (reads as mass ``- damping T / 2``) or implicitly (``+ damping T / 2``):
+        ``damping T / (2 sqrt 3)``, uniform over that span [kg]; 0 unless asked
+        (``integration_allowance``): a drive's damping acts continuously.
     """
 
     correlation_factor: float = 1.0
     residual_stderr: dict[str, float | None] = field(default_factory=dict)
     jackknife_stderr: dict[str, float] = field(default_factory=dict)
+    jackknife_groups: int = 0
+    jackknife_replicates: int = 0
     band_mass: float = 0.0
-    discretisation_mass: float = 0.0
+    integration_mass: float = 0.0
 
     def to_dict(self) -> dict[str, Any]:
         """Plain dictionary (JSON-ready)."""
         return {"correlation_factor": self.correlation_factor, "residual_stderr": dict(self.residual_stderr),
-                "jackknife_stderr": dict(self.jackknife_stderr), "band_mass": self.band_mass,
-                "discretisation_mass": self.discretisation_mass,
-                "rule": "stderr = max(residual, jackknife), in quadrature with band_mass and discretisation_mass "
-                        "for the mass"}
+                "jackknife_stderr": dict(self.jackknife_stderr), "jackknife_groups": self.jackknife_groups,
+                "jackknife_replicates": self.jackknife_replicates, "band_mass": self.band_mass,
+                "integration_mass": self.integration_mass,
+                "rule": "stderr = max(residual, jackknife); the mass's in quadrature with band_mass and "
+                        "integration_mass"}
 
 
 @dataclass(frozen=True, eq=False)
@@ -381,7 +399,7 @@ class PlantFitResult:
         Axis kind (:mod:`ident.units`): on a rotary axis the mass is an inertia [kg m^2], the
         damping in N m s/rad, the FRF in rad/(N m), and the report, the figure and the model
         file name them so (:meth:`on_axis`).
-    uncertainty : PlantUncertainty
+    uncertainty : PlantErrorBudget
         Where the standard errors come from.
     """
 
@@ -401,7 +419,7 @@ class PlantFitResult:
     one_direction: bool = True
     model_frf: NDArray[np.complex128] | None = None
     axis: str = "linear"
-    uncertainty: PlantUncertainty = field(default_factory=lambda: PlantUncertainty())
+    uncertainty: PlantErrorBudget = field(default_factory=lambda: PlantErrorBudget())
 
     def on_axis(self, axis: str) -> PlantFitResult:
         """This result with its units named for an axis kind (the numbers stay as fitted)."""
@@ -464,12 +482,20 @@ class PlantFitResult:
                      f"C(mass, damping) = {self.correlation:.3f}")
         b = self.uncertainty
         if b.residual_stderr:
-            jack = (f"the leave-one-segment-out jackknife's ({self.frf.n_averages} segments)"
-                    if b.jackknife_stderr else "no jackknife (too few segments)")
-            lines.append(f"standard errors: the larger of the residuals' (bin-to-bin correlation factor "
-                         f"{b.correlation_factor:.2g}) and {jack}; the mass's with {b.band_mass:.2g} {u.mass} "
-                         f"(half-band disagreement) and {b.discretisation_mass:.2g} {u.mass} (damping T / (2 sqrt 3): "
-                         "how the damping acts within a sample) in quadrature")
+            residual = f"the residuals' (bin-to-bin correlation factor {b.correlation_factor:.2g})"
+            if not b.jackknife_stderr:
+                source = f"{residual}; too few segments for a jackknife"
+            else:
+                left = (f"{b.jackknife_groups} groups of the {self.frf.n_averages} segments"
+                        if b.jackknife_groups < self.frf.n_averages else f"each of the {self.frf.n_averages} segments")
+                source = (f"the larger of {residual} and a jackknife leaving out {left} in turn "
+                          f"({b.jackknife_replicates} fits)")
+            extra = [f"{b.band_mass:.2g} {u.mass} (half-band disagreement)"] if b.band_mass > 0.0 else []
+            if b.integration_mass > 0.0:
+                extra.append(f"{b.integration_mass:.2g} {u.mass} (the integration allowance)")
+            mass_part = (f"the mass's with {' and '.join(extra)} in quadrature" if extra
+                         else "the half-band fits of the mass agree")
+            lines.append(f"standard errors: {source}; {mass_part}")
         lines += [f"note: {n}" for n in self.notes]
         lines += [f"warning: {w}" for w in s.warnings]
         return "\n".join(lines)
@@ -625,45 +651,47 @@ def _segment_spectra(dataset: Dataset, start: int, stop: int, nperseg: int, bins
                      ) -> tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.complex128]]:
     """``S_ff``, ``S_xx`` and ``S_fx`` of each Welch segment of :func:`estimate_frf` at ``bins`` (rows: segments).
 
-    Each segment alone through the same estimator (their mean over the segments is the
-    Welch estimate), for the leave-one-segment-out jackknife.
+    Their mean over the segments is the Welch estimate (to rounding), for the
+    leave-segments-out jackknife.
     """
     x = np.asarray(dataset.position[start:stop], dtype=float)
     f = np.asarray(dataset.force[start:stop], dtype=float)
     fs = 1.0 / dataset.sample_time
-    hop = nperseg - nperseg // 2
-    count = (len(x) - nperseg // 2) // hop
     keep = np.flatnonzero(bins) + 1  # estimate_frf drops the zero frequency
-    out: tuple[list[Any], list[Any], list[Any]] = ([], [], [])
-    for k in range(count):
-        seg = slice(k * hop, k * hop + nperseg)
-        for spectra, (a, b) in zip(out, ((f, f), (x, x), (f, x))):
-            spectra.append(cross_spectral_density(a[seg], b[seg], fs, nperseg)[1][keep])
-    return (np.array(out[0], dtype=np.complex128).real, np.array(out[1], dtype=np.complex128).real,
-            np.array(out[2], dtype=np.complex128))
+    Sff, Sxx, Sfx = (segment_cross_spectra(a, b, fs, nperseg)[1][:, keep] for a, b in ((f, f), (x, x), (f, x)))
+    return Sff.real, Sxx.real, Sfx
 
 
 def _jackknife(dataset: Dataset, start: int, stop: int, nperseg: int, frf: FrequencyResponse,
                mask: NDArray[np.bool_], min_coherence: float, sol: LeastSquaresResult, fit_delay: bool
-               ) -> dict[str, float]:
-    """Leave-one-Welch-segment-out jackknife standard errors of the fit, by name.
+               ) -> tuple[dict[str, float], int, int]:
+    """Delete-a-group jackknife standard errors of the fit over the Welch segments.
 
     What differs from segment to segment (a start-up transient in the first ones, an
     excitation switched on inside one, drift, the leakage of each) moves the estimate; the
     residual covariance does not see it. Each replicate is the whole estimate without one
     segment: its own H1, coherence, weights and coherent points (the fitted ones of the
     full record that stay coherent). More than ``MAX_JACKKNIFE_GROUPS`` segments are left
-    out in that many groups of neighbours (the delete-a-group jackknife). Empty with fewer
-    than ``MIN_JACKKNIFE_SEGMENTS`` segments.
+    out in that many groups of neighbours. A replicate whose fit fails counts as missing:
+    the variance is ``(g - 1) / k`` times the replicates' sum of squares for ``k`` of ``g``
+    groups (``(g - 1) / g`` when all succeed).
+
+    Returns
+    -------
+    stderr : dict of str to float
+        By name (empty with fewer than ``MIN_JACKKNIFE_SEGMENTS`` segments or usable replicates).
+    groups, replicates : int
+        Groups left out in turn, and the replicates that gave a fit (0, 0: none tried).
     """
     Sff, Sxx, Sfx = _segment_spectra(dataset, start, stop, nperseg, mask)
     n = len(Sff)
     if n < MIN_JACKKNIFE_SEGMENTS:
-        return {}
+        return {}, 0, 0
     f = frf.frequency[mask]
     total = (Sff.sum(axis=0), Sxx.sum(axis=0), Sfx.sum(axis=0))
+    groups = np.array_split(np.arange(n), min(n, MAX_JACKKNIFE_GROUPS))
     draws = []
-    for group in np.array_split(np.arange(n), min(n, MAX_JACKKNIFE_GROUPS)):
+    for group in groups:
         ff, xx = total[0] - Sff[group].sum(axis=0), total[1] - Sxx[group].sum(axis=0)
         fx = total[2] - Sfx[group].sum(axis=0)
         with np.errstate(divide="ignore", invalid="ignore"):
@@ -676,24 +704,26 @@ def _jackknife(dataset: Dataset, start: int, stop: int, nperseg: int, frf: Frequ
                                   tuple(sol.values), fit_delay).values)
         except FitError:
             continue
-    if len(draws) < MIN_JACKKNIFE_SEGMENTS:
-        return {}
+    g, k = len(groups), len(draws)
+    if k < MIN_JACKKNIFE_SEGMENTS:
+        return {}, g, k
     d = np.array(draws)
-    k = len(d)
-    se = np.sqrt((k - 1) / k * np.sum((d - d.mean(axis=0)) ** 2, axis=0))
-    return {name: float(v) for name, v in zip(sol.names, se)}
+    se = np.sqrt((g - 1) / k * np.sum((d - d.mean(axis=0)) ** 2, axis=0))
+    return {name: float(v) for name, v in zip(sol.names, se)}, g, k
 
 
 def _band_mass(frequency: NDArray[np.float64], response: NDArray[np.complex128], sigma: NDArray[np.float64],
-               sample_time: float, sol: LeastSquaresResult, fit_delay: bool) -> float:
+               sample_time: float, sol: LeastSquaresResult, fit_delay: bool, factor: float) -> float:
     """Systematic standard error of the mass from the fits to the lower and upper half-bands [kg].
 
     A model that is not the truth (a current loop, a simulator's or drive's own
-    integration, a resonance) makes the mass depend on the band; where that shows (the
-    halves differ by more than twice their combined standard error), half the difference
-    is taken as a systematic standard error, else 0. A gain error common to the whole band
-    cannot show here. The damping is not split: it lives in the lowest points only. 0 when
-    a half has fewer than ``MIN_FRF_POINTS`` points or does not converge.
+    integration, a resonance) makes the mass depend on the band. Half the difference of
+    the two halves' masses, beyond what their own random errors explain (their standard
+    errors inflated by the full fit's bin-to-bin correlation ``factor``), is taken as a
+    systematic standard error: ``sqrt(max(0, (dm / 2)^2 - (se_lo^2 + se_hi^2) / 4))``. A gain
+    error common to the whole band cannot show here. The damping is not split: it lives in
+    the lowest points only. 0 when a half has fewer than ``MIN_FRF_POINTS`` points or does
+    not converge.
     """
     split = float(np.median(frequency))
     masses = []
@@ -706,9 +736,10 @@ def _band_mass(frequency: NDArray[np.float64], response: NDArray[np.complex128],
             return 0.0
         masses.append((float(half.values[0]), half.stderr_of("mass")))
     (m_lo, se_lo), (m_hi, se_hi) = masses
-    if se_lo is None or se_hi is None or not abs(m_lo - m_hi) > 2.0 * math.hypot(se_lo, se_hi):
+    if se_lo is None or se_hi is None:
         return 0.0
-    return 0.5 * abs(m_lo - m_hi)
+    excess = (0.5 * (m_lo - m_hi)) ** 2 - 0.25 * factor * (se_lo**2 + se_hi**2)
+    return math.sqrt(excess) if excess > 0.0 else 0.0
 
 
 def _check_plausible(where: str, mass: float, mass_se: float | None, rms_log: float, n_points: int,
@@ -752,6 +783,7 @@ def fit_plant(
     min_coherence: float = MIN_COHERENCE,
     f_max: float | None = None,
     fit_delay: bool = True,
+    integration_allowance: bool = False,
 ) -> PlantFitResult:
     """Fit the axis plant ``1 / (mass s^2 + damping s)`` to the FRF of a record.
 
@@ -774,6 +806,12 @@ def fit_plant(
         Also fit a pure delay ``exp(-j w tau)`` between the recorded force and position
         (computation and measurement delays of a drive; without it such a phase error is
         read as damping).
+    integration_allowance : bool
+        The record comes from a simulator that steps the damping within a sample (on the
+        velocity at its start, or at its end): such a record is the FRF of this model with
+        the mass lower (higher) by ``damping T / 2``, a gain no residual shows, so the mass's
+        standard error takes ``damping T / (2 sqrt 3)`` in quadrature [kg]. Off for a drive,
+        whose damping acts continuously.
 
     Returns
     -------
@@ -801,15 +839,16 @@ def fit_plant(
     ...     acc = (u[k] - 10.0 * v - 18.0) / 10.0
     ...     x[k + 1] = x[k] + 1e-3 * v + 0.5e-6 * acc
     ...     v += 1e-3 * acc
-    >>> res = fit_plant(Dataset(time=t, position=x, force=u), static=CoulombViscous(18.0, 10.0))
+    >>> record = Dataset(time=t, position=x, force=u)
+    >>> res = fit_plant(record, static=CoulombViscous(18.0, 10.0), integration_allowance=True)
     >>> bool(abs(res.mass - 10.0) < 0.05)
     True
 
-    The axis starts from rest (it accelerates to 0.2 m/s through the record) and the
-    record's own step lets the damping act on the velocity at the start of each sample,
-    which reads as a mass lower by ``c T / 2`` (5 g): the standard errors carry both (the
-    segment jackknife, the discretisation term), and the damping's corner
-    ``c / (2 pi m)`` = 0.16 Hz below the first fitted point (1 Hz) is warned about:
+    The axis starts from rest (it accelerates to 0.2 m/s through the record), and the
+    loop above lets the damping act on the velocity at the start of each sample, which
+    reads as a mass lower by ``c T / 2`` (5 g): the segment jackknife carries the first,
+    ``integration_allowance`` the second, and the damping's corner ``c / (2 pi m)`` =
+    0.16 Hz below the first fitted point (1 Hz) is warned about:
 
     >>> m, c = res.parameters[0], res.apparent_damping
     >>> bool(abs(m.value - 10.0) < 3 * m.stderr), bool(abs(c.value - 10.0) < 3 * c.stderr)
@@ -877,22 +916,22 @@ def fit_plant(
     d_at_zero = "damping" in sol.at_bound
     cov, cond, res = sol.covariance, sol.condition, sol.residual
     residual_se = {name: sol.stderr_of(name) for name in sol.names}
-    jack = _jackknife(dataset, start, stop, _segment_length(stop - start, nperseg), frf, mask, min_coherence, sol,
-                      fit_delay)
-    band = _band_mass(frf.frequency[mask], frf.response[mask], sigma, frf.sample_time, sol, fit_delay)
+    jack, groups, replicates = _jackknife(dataset, start, stop, _segment_length(stop - start, nperseg), frf, mask,
+                                          min_coherence, sol, fit_delay)
+    band = _band_mass(frf.frequency[mask], frf.response[mask], sigma, frf.sample_time, sol, fit_delay, factor)
 
-    def honest(name: str) -> float | None:
+    def larger(name: str) -> float | None:
         se = residual_se[name]
         return None if se is None else max(se, jack.get(name, 0.0))
 
-    # A damping acting on the velocity at the start of each sample (an explicit step) gives
-    # the FRF of this model with the mass lower by damping T / 2, a pure gain: the record
-    # cannot tell the two apart, so the mass carries it (uniform over that span).
-    disc = float(d_app) * frf.sample_time / (2.0 * math.sqrt(3.0))
-    m_stat, d_se = honest("mass"), honest("damping")
-    m_se = None if m_stat is None else math.sqrt(m_stat**2 + band**2 + disc**2)
-    tau_se = honest("delay") if fit_delay else None
-    budget = PlantUncertainty(factor, residual_se, jack, band, disc)
+    # A simulator that steps the damping on the velocity at the start (end) of each sample gives
+    # the FRF of this model with the mass lower (higher) by damping T / 2, a pure gain the record
+    # cannot tell from a mass: asked for, the mass carries that span as a uniform uncertainty.
+    integration = float(d_app) * frf.sample_time / (2.0 * math.sqrt(3.0)) if integration_allowance else 0.0
+    m_stat, d_se = larger("mass"), larger("damping")
+    m_se = None if m_stat is None else math.sqrt(m_stat**2 + band**2 + integration**2)
+    tau_se = larger("delay") if fit_delay else None
+    budget = PlantErrorBudget(factor, residual_se, jack, groups, replicates, band, integration)
     corr = float(cov[0, 1] / math.sqrt(cov[0, 0] * cov[1, 1])) if (cov is not None and m_se and d_se) else math.nan
     v0 = float(np.mean(v[start:stop]))
     slope = None
@@ -924,9 +963,13 @@ def fit_plant(
     mass = ParameterEstimate("mass", float(m), m_se, MASS_SPEC.unit, MASS_SPEC.description)
     f_lo = float(frf.frequency[mask].min())
     corner = float(d_app) / (2.0 * math.pi * float(m))
-    if 0.0 < corner < f_lo:
-        se_text = (f"its standard error, {d_se:.2g} {u.damping} ({100 * d_se / d_app:.2g} %), includes the scatter "
-                   "over the Welch segments") if d_se else "it has no standard error"
+    if 0.0 < corner < f_lo and not d_at_zero:
+        if not d_se:
+            se_text = "it has no standard error"
+        else:
+            by_segments = jack.get("damping", 0.0) >= (residual_se["damping"] or 0.0)
+            source = "the scatter over the Welch segments" if by_segments else "the residuals' scatter"
+            se_text = f"its standard error, {d_se:.2g} {u.damping} ({100 * d_se / d_app:.2g} %), is {source}"
         warnings.append(f"the damping is poorly determined by the excited band: its corner damping / (2 pi mass) = "
                         f"{corner:.3g} Hz lies below the lowest fitted frequency {f_lo:.3g} Hz, where it shows only as "
                         f"a phase lead of {corner / f_lo:.2g} rad, so an unmodelled lag of 0.01 rad there moves it by "
@@ -934,10 +977,12 @@ def fit_plant(
                         "determine it")
     quarter = max((stop - start) // 4, 1)
     v_first, v_last = float(np.mean(v[start:start + quarter])), float(np.mean(v[stop - quarter:stop]))
-    if abs(v_last - v_first) > 0.1 * abs(v0):
+    whole_with_reversals = reversals > 0 and (start, stop) == (0, n)
+    if abs(v_last - v_first) > 0.1 * abs(v0) and not whole_with_reversals:
+        carried = ("the jackknife over the Welch segments carries what that changes into the standard errors"
+                   if jack else "too few segments for a jackknife to carry what that changes into the standard errors")
         notes.append(f"the velocity is not steady in the analysed window ({v_first:.3g} {u.velocity} in its first "
-                     f"quarter, {v_last:.3g} in its last: a start-up or a drift); the leave-one-segment-out jackknife "
-                     "carries what that changes into the standard errors")
+                     f"quarter, {v_last:.3g} in its last: a start-up or a drift); {carried}")
     rss = float(np.sum(res**2))
     n_res = len(res)
     aic, bic = information_criteria(rss, n_res, 3 if fit_delay else 2)
