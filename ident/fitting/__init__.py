@@ -33,6 +33,7 @@ if TYPE_CHECKING:
     )
     from ident.fitting.plant import (
         FrequencyResponse,
+        PlantErrorBudget,
         PlantFitResult,
         estimate_frf,
         fit_plant,
@@ -69,6 +70,7 @@ _MODULES: dict[str, str] = {
     "KnotsFit": "ident.fitting.virgin",
     "ModelComparison": "ident.fitting.results",
     "ParameterEstimate": "ident.fitting.results",
+    "PlantErrorBudget": "ident.fitting.plant",
     "PlantFitResult": "ident.fitting.plant",
     "Plateau": "ident.fitting.plateaus",
     "PooledVirginCurve": "ident.fitting.virgin",
@@ -113,6 +115,7 @@ __all__ = [
     "KnotsFit",
     "ModelComparison",
     "ParameterEstimate",
+    "PlantErrorBudget",
     "PlantFitResult",
     "Plateau",
     "PooledVirginCurve",
