@@ -88,13 +88,17 @@ def test_jackknife_groups_and_its_absence():
 def test_stationary_project_records_stay_covered():
     from ident.data.generators import generate_frf
 
+    factors = []
     for seed in range(8):
         exp = generate_frf(seed=seed)
         res = fit_plant(exp.dataset)
+        factors.append(res.uncertainty.correlation_factor)
         mass, app = res.parameters[0], res.apparent_damping
         assert _within(mass.value, exp.truth["parameters"]["mass"]["value"], mass.stderr)
         assert _within(app.value, exp.truth["generator"]["effective_damping"], app.stderr)
         assert mass.relative_stderr < 2e-3 and app.relative_stderr < 0.08
+    # the Hann window's neighbouring bins share their errors: the residuals are correlated on some seeds
+    assert min(factors) >= 1.0 and max(factors) > 1.3
 
 
 def test_realistic_axis_with_drive_artifacts_is_covered():
@@ -115,3 +119,59 @@ def test_realistic_axis_with_drive_artifacts_is_covered():
         assert _within(app.value, apparent, app.stderr)
         # the simulator's own structure makes the mass depend on the band: the half-band term sees it
         assert res.uncertainty.band_mass > 0.0
+
+
+def test_jackknife_counts_failed_replicates_as_missing(monkeypatch):
+    import ident.fitting.plant as plant
+
+    record = _from_rest(2)
+    plain = plant._fit_log
+    calls, kept = [0], []
+    groups = fit_plant(record, nperseg=256).uncertainty.jackknife_groups
+
+    def failing(*args, **kwargs):  # the first call is the full fit, then the replicates, then the half-bands
+        calls[0] += 1
+        if 2 <= calls[0] <= 4:
+            raise plant.FitError("made to fail")
+        sol = plain(*args, **kwargs)
+        if calls[0] <= groups + 1:
+            kept.append(sol.values)
+        return sol
+
+    monkeypatch.setattr(plant, "_fit_log", failing)
+    res = fit_plant(record, nperseg=256)
+    b = res.uncertainty
+    k = len(kept) - 1  # less the full fit
+    assert b.jackknife_groups == groups and b.jackknife_replicates == k == groups - 3
+    d = np.array(kept[1:])
+    expected = np.sqrt((groups - 1) / k * np.sum((d - d.mean(axis=0)) ** 2, axis=0))
+    assert [b.jackknife_stderr[n] for n in ("mass", "damping", "delay")] == pytest.approx(expected, rel=1e-12)
+    assert any("3 of the jackknife's 16 replicate fits failed" in n for n in res.notes)
+
+
+def test_half_band_term_is_the_excess_over_random_error():
+    from ident.fitting.plant import _band_mass, _fit_log
+
+    f = np.linspace(5.0, 200.0, 80)
+    sigma = np.full(f.size, 1e-3)
+    upper = f > np.median(f)
+    # the upper half's response is that of a mass 1 % heavier: a model that is not the truth
+    H = np.where(upper, zoh_response(f, 10.1, 5.0, 1e-3), zoh_response(f, 10.0, 5.0, 1e-3))
+    sol = _fit_log(f, H, sigma, 1e-3, (10.0, 5.0), False)
+    band = _band_mass(f, H, sigma, 1e-3, sol, False, 1.0)
+    assert band == pytest.approx(0.05, rel=0.05)
+    # no gap, only noise: the halves differ by their random errors alone, and the term is 0 in
+    # about two thirds of the seeds (|z| < 1) and never far beyond them
+    exact = zoh_response(f, 10.0, 5.0, 1e-3)
+    zeros, sizes = 0, []
+    for seed in range(20):
+        rng = np.random.default_rng(seed)
+        noisy = exact * np.exp(1e-3 * (rng.normal(size=f.size) + 1j * rng.normal(size=f.size)))
+        fit = _fit_log(f, noisy, sigma, 1e-3, (10.0, 5.0), False)
+        term = _band_mass(f, noisy, sigma, 1e-3, fit, False, 1.0)
+        zeros += term == 0.0
+        sizes.append(term / (fit.stderr_of("mass") or 1.0))
+    assert zeros >= 9 and max(sizes) < 6.0
+    # a band the model follows: nothing
+    exact = zoh_response(f, 10.0, 5.0, 1e-3)
+    assert _band_mass(f, exact, sigma, 1e-3, _fit_log(f, exact, sigma, 1e-3, (10.0, 5.0), False), False, 1.0) == 0.0

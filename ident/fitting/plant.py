@@ -326,17 +326,22 @@ class PlantErrorBudget:
         same units (empty with fewer than ``MIN_JACKKNIFE_SEGMENTS`` usable replicates).
     jackknife_groups : int
         Groups of neighbouring segments left out in turn (each segment alone up to
-        ``MAX_JACKKNIFE_GROUPS`` segments) [-]; 0: no jackknife.
+        ``MAX_JACKKNIFE_GROUPS`` segments) [-]; 0: too few segments to try.
     jackknife_replicates : int
-        Those replicates whose fit succeeded [-] (the others count as missing in the formula).
+        Those replicates whose fit succeeded [-] (the others count as missing in the
+        formula; fewer than ``MIN_JACKKNIFE_SEGMENTS``: no jackknife).
     band_mass : float
         Systematic standard error of the mass from the disagreement of the lower and upper
-        half-band fits beyond their own random error [kg] (0 when they agree).
+        half-band fits beyond their own random error [kg; kg m^2 on a rotary axis] (0 when
+        they agree or could not be compared).
+    band_compared : bool
+        Whether both half-band fits were made (each half has ``MIN_FRF_POINTS`` points and
+        converges).
     integration_mass : float
         Allowance for a record whose simulator steps the damping within a sample, explicitly
         (reads as mass ``- damping T / 2``) or implicitly (``+ damping T / 2``):
-        ``damping T / (2 sqrt 3)``, uniform over that span [kg]; 0 unless asked
-        (``integration_allowance``): a drive's damping acts continuously.
+        ``damping T / (2 sqrt 3)``, uniform over that span [kg; kg m^2 on a rotary axis]; 0
+        unless asked (``integration_allowance``): a drive's damping acts continuously.
     """
 
     correlation_factor: float = 1.0
@@ -345,6 +350,7 @@ class PlantErrorBudget:
     jackknife_groups: int = 0
     jackknife_replicates: int = 0
     band_mass: float = 0.0
+    band_compared: bool = False
     integration_mass: float = 0.0
 
     def to_dict(self) -> dict[str, Any]:
@@ -352,6 +358,7 @@ class PlantErrorBudget:
         return {"correlation_factor": self.correlation_factor, "residual_stderr": dict(self.residual_stderr),
                 "jackknife_stderr": dict(self.jackknife_stderr), "jackknife_groups": self.jackknife_groups,
                 "jackknife_replicates": self.jackknife_replicates, "band_mass": self.band_mass,
+                "band_compared": self.band_compared,
                 "integration_mass": self.integration_mass,
                 "rule": "stderr = max(residual, jackknife); the mass's in quadrature with band_mass and "
                         "integration_mass"}
@@ -419,7 +426,7 @@ class PlantFitResult:
     one_direction: bool = True
     model_frf: NDArray[np.complex128] | None = None
     axis: str = "linear"
-    uncertainty: PlantErrorBudget = field(default_factory=lambda: PlantErrorBudget())
+    uncertainty: PlantErrorBudget = field(default_factory=PlantErrorBudget)
 
     def on_axis(self, axis: str) -> PlantFitResult:
         """This result with its units named for an axis kind (the numbers stay as fitted)."""
@@ -484,7 +491,9 @@ class PlantFitResult:
         if b.residual_stderr:
             residual = f"the residuals' (bin-to-bin correlation factor {b.correlation_factor:.2g})"
             if not b.jackknife_stderr:
-                source = f"{residual}; too few segments for a jackknife"
+                why = ("too few segments for a jackknife" if b.jackknife_groups == 0 else
+                       f"no jackknife: {b.jackknife_replicates} of its {b.jackknife_groups} replicate fits succeeded")
+                source = f"{residual}; {why}"
             else:
                 left = (f"{b.jackknife_groups} groups of the {self.frf.n_averages} segments"
                         if b.jackknife_groups < self.frf.n_averages else f"each of the {self.frf.n_averages} segments")
@@ -494,7 +503,8 @@ class PlantFitResult:
             if b.integration_mass > 0.0:
                 extra.append(f"{b.integration_mass:.2g} {u.mass} (the integration allowance)")
             mass_part = (f"the mass's with {' and '.join(extra)} in quadrature" if extra
-                         else "the half-band fits of the mass agree")
+                         else "the half-band fits of the mass agree" if b.band_compared
+                         else "no half-band comparison of the mass (a half with too few points or no fit)")
             lines.append(f"standard errors: {source}; {mass_part}")
         lines += [f"note: {n}" for n in self.notes]
         lines += [f"warning: {w}" for w in s.warnings]
@@ -713,31 +723,32 @@ def _jackknife(dataset: Dataset, start: int, stop: int, nperseg: int, frf: Frequ
 
 
 def _band_mass(frequency: NDArray[np.float64], response: NDArray[np.complex128], sigma: NDArray[np.float64],
-               sample_time: float, sol: LeastSquaresResult, fit_delay: bool, factor: float) -> float:
+               sample_time: float, sol: LeastSquaresResult, fit_delay: bool, factor: float) -> float | None:
     """Systematic standard error of the mass from the fits to the lower and upper half-bands [kg].
 
     A model that is not the truth (a current loop, a simulator's or drive's own
     integration, a resonance) makes the mass depend on the band. Half the difference of
     the two halves' masses, beyond what their own random errors explain (their standard
     errors inflated by the full fit's bin-to-bin correlation ``factor``), is taken as a
-    systematic standard error: ``sqrt(max(0, (dm / 2)^2 - (se_lo^2 + se_hi^2) / 4))``. A gain
+    systematic standard error: ``sqrt(max(0, (dm / 2)^2 - factor (se_lo^2 + se_hi^2) / 4))``
+    (the moments' estimate: ``E[(dm / 2)^2] = b^2 + factor (se_lo^2 + se_hi^2) / 4``). A gain
     error common to the whole band cannot show here. The damping is not split: it lives in
-    the lowest points only. 0 when a half has fewer than ``MIN_FRF_POINTS`` points or does
-    not converge.
+    the lowest points only. None when a half has fewer than ``MIN_FRF_POINTS`` points or does
+    not converge (not compared).
     """
     split = float(np.median(frequency))
     masses = []
     for part in (frequency <= split, frequency > split):
         if int(part.sum()) < MIN_FRF_POINTS:
-            return 0.0
+            return None
         try:
             half = _fit_log(frequency[part], response[part], sigma[part], sample_time, tuple(sol.values), fit_delay)
         except FitError:
-            return 0.0
+            return None
         masses.append((float(half.values[0]), half.stderr_of("mass")))
     (m_lo, se_lo), (m_hi, se_hi) = masses
     if se_lo is None or se_hi is None:
-        return 0.0
+        return None
     excess = (0.5 * (m_lo - m_hi)) ** 2 - 0.25 * factor * (se_lo**2 + se_hi**2)
     return math.sqrt(excess) if excess > 0.0 else 0.0
 
@@ -918,7 +929,8 @@ def fit_plant(
     residual_se = {name: sol.stderr_of(name) for name in sol.names}
     jack, groups, replicates = _jackknife(dataset, start, stop, _segment_length(stop - start, nperseg), frf, mask,
                                           min_coherence, sol, fit_delay)
-    band = _band_mass(frf.frequency[mask], frf.response[mask], sigma, frf.sample_time, sol, fit_delay, factor)
+    compared = _band_mass(frf.frequency[mask], frf.response[mask], sigma, frf.sample_time, sol, fit_delay, factor)
+    band = 0.0 if compared is None else compared
 
     def larger(name: str) -> float | None:
         se = residual_se[name]
@@ -931,7 +943,10 @@ def fit_plant(
     m_stat, d_se = larger("mass"), larger("damping")
     m_se = None if m_stat is None else math.sqrt(m_stat**2 + band**2 + integration**2)
     tau_se = larger("delay") if fit_delay else None
-    budget = PlantErrorBudget(factor, residual_se, jack, groups, replicates, band, integration)
+    budget = PlantErrorBudget(factor, residual_se, jack, groups, replicates, band, compared is not None, integration)
+    if replicates < groups:
+        notes.append(f"{groups - replicates} of the jackknife's {groups} replicate fits failed (too few coherent "
+                     "points without their segments, or no convergence); they count as missing in its standard errors")
     corr = float(cov[0, 1] / math.sqrt(cov[0, 0] * cov[1, 1])) if (cov is not None and m_se and d_se) else math.nan
     v0 = float(np.mean(v[start:stop]))
     slope = None
@@ -979,8 +994,9 @@ def fit_plant(
     v_first, v_last = float(np.mean(v[start:start + quarter])), float(np.mean(v[stop - quarter:stop]))
     whole_with_reversals = reversals > 0 and (start, stop) == (0, n)
     if abs(v_last - v_first) > 0.1 * abs(v0) and not whole_with_reversals:
-        carried = ("the jackknife over the Welch segments carries what that changes into the standard errors"
-                   if jack else "too few segments for a jackknife to carry what that changes into the standard errors")
+        carried = ("the jackknife over the Welch segments carries what that changes into the standard errors" if jack
+                   else "no jackknife carries what that changes into the standard errors (too few segments or "
+                   "replicate fits)")
         notes.append(f"the velocity is not steady in the analysed window ({v_first:.3g} {u.velocity} in its first "
                      f"quarter, {v_last:.3g} in its last: a start-up or a drift); {carried}")
     rss = float(np.sum(res**2))
