@@ -161,7 +161,7 @@ def test_half_band_term_is_the_excess_over_random_error():
     band = _band_mass(f, H, sigma, 1e-3, sol, False, 1.0)
     assert band == pytest.approx(0.05, rel=0.05)
     # no gap, only noise: the halves differ by their random errors alone, and the term is 0 in
-    # about two thirds of the seeds (within one standard deviation) and never far beyond them
+    # about two thirds of the runs (within one standard deviation) and never far beyond them
     exact = zoh_response(f, 10.0, 5.0, 1e-3)
     zeros, sizes = 0, []
     for seed in range(20):
