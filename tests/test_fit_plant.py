@@ -176,3 +176,11 @@ def test_cli_fit_plant_with_static_file(tmp_path, frf_runs, capsys, monkeypatch)
     code = main(["fit-plant", str(csv), "--static", str(tmp_path / "missing.json"), "--out", str(out)])
     err = capsys.readouterr().err.strip()
     assert code == 2 and "missing.json" in err and len(err.splitlines()) == 1
+
+
+def test_the_coherence_threshold_reported_is_the_one_used():
+    from ident.data.loaders import load_record
+
+    res = fit_plant(load_record(DATA / "frf.csv"), min_coherence=0.8)
+    assert "coherence >= 0.8 " in res.report().splitlines()[0]
+    assert res.to_dict()["fit"]["frf"]["min_coherence"] == 0.8

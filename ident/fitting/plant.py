@@ -408,6 +408,8 @@ class PlantFitResult:
         file name them so (:meth:`on_axis`).
     uncertainty : PlantErrorBudget
         Where the standard errors come from.
+    min_coherence : float
+        Lowest coherence of a fitted point [-] (the ``min_coherence`` the fit was given).
     """
 
     parameters: tuple[ParameterEstimate, ...]
@@ -427,6 +429,7 @@ class PlantFitResult:
     model_frf: NDArray[np.complex128] | None = None
     axis: str = "linear"
     uncertainty: PlantErrorBudget = field(default_factory=PlantErrorBudget)
+    min_coherence: float = MIN_COHERENCE
 
     def on_axis(self, axis: str) -> PlantFitResult:
         """This result with its units named for an axis kind (the numbers stay as fitted)."""
@@ -467,7 +470,7 @@ class PlantFitResult:
         lines = [
             f"plant fit: 1/(mass s^2 + damping s) behind a zero-order hold, H1 estimate "
             f"({self.frf.n_averages} Welch averages, {int(self.fitted.sum())} points with coherence >= "
-            f"{MIN_COHERENCE:g} from {f.min():.3g} to {f.max():.3g} Hz)" if len(f) else "plant fit",
+            f"{self.min_coherence:g} from {f.min():.3g} to {f.max():.3g} Hz)" if len(f) else "plant fit",
             (f"data: {s.source}, {self.window[0]:.3g}-{self.window[1]:.3g} s moving one way at "
              f"{self.mean_velocity:.4g} {u.velocity}; {self.reversals} reversal(s) in the record"
              if self.one_direction else
@@ -527,7 +530,7 @@ class PlantFitResult:
             "frf": {"n_averages": self.frf.n_averages, "n_points_fitted": int(self.fitted.sum()),
                     "f_min_hz": float(self.frf.frequency[self.fitted].min()) if self.fitted.any() else None,
                     "f_max_hz": float(self.frf.frequency[self.fitted].max()) if self.fitted.any() else None,
-                    "min_coherence": MIN_COHERENCE, "model": "zero-order hold, 1/(mass s^2 + damping s)"},
+                    "min_coherence": self.min_coherence, "model": "zero-order hold, 1/(mass s^2 + damping s)"},
             "correlation_mass_damping": self.correlation if math.isfinite(self.correlation) else None,
             "notes": list(self.notes),
             "uncertainty": self.uncertainty.to_dict(),
@@ -1015,5 +1018,5 @@ def fit_plant(
         frf=frf, fitted=mask, reversals=reversals,
         window=(float(dataset.time[start]), float(dataset.time[stop - 1])), summary=summary, correlation=corr,
         static_source=static_source, notes=tuple(notes), one_direction=not (reversals > 0 and (start, stop) == (0, n)),
-        uncertainty=budget)
+        uncertainty=budget, min_coherence=float(min_coherence))
     return replace(result, model_frf=result.model_response(frf.frequency)).on_axis(axis)
