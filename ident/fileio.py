@@ -181,6 +181,9 @@ def check_output_path(
         raise InputError(f"{label} {text!r}: the name holds a NUL character")
     target = Path(text)
     where = f"{label} {text}"
+    if not folder and text.endswith((os.sep, os.altsep or os.sep)):
+        # Path() drops the trailing separator: the file would be written under the folder's name.
+        raise InputError(f"{where}: ends in a separator, so it names a folder; give a file name inside it")
     if suffixes is not None and not folder:
         allowed = [s.lower().lstrip(".") for s in suffixes]
         ending = target.suffix.lower().lstrip(".")
@@ -210,7 +213,7 @@ def check_output_path(
         probe = probe.parent
     if not probe.is_dir():
         raise InputError(f"{where}: {probe} is a file, not a folder")
-    if not os.access(probe, os.W_OK | os.X_OK):
+    if not os.access(probe, os.W_OK | os.X_OK) or not _can_create_in(probe):
         raise InputError(f"{where}: the folder {probe} is not writable")
     for item in inputs:
         if item is None or os.fspath(item) == "":
@@ -228,6 +231,19 @@ def check_output_path(
                 if _same_file(source, Path(os.path.realpath(resolved / name))):
                     raise InputError(f"{where}: would overwrite the input {item} ({name}); choose another folder")
     return target
+
+
+def _can_create_in(folder: Path) -> bool:
+    """Whether a file can be created in ``folder``, tried: the permission bits do not tell for
+    root, a read-only file system or a pseudo file system (/proc, /sys). The trial file is removed."""
+    try:
+        handle, name = tempfile.mkstemp(prefix=".ident-write-check-", dir=folder)
+    except OSError:
+        return False
+    os.close(handle)
+    with contextlib.suppress(OSError):
+        os.unlink(name)
+    return True
 
 
 def check_distinct(paths: dict[str, str | os.PathLike | None]) -> None:

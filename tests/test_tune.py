@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import shlex
 from pathlib import Path
 
 import pytest
@@ -78,7 +79,13 @@ def test_cli_writes_tuned_json_and_the_validate_command(tmp_path: Path, capsys: 
     doc = json.loads((out / "tuned.json").read_text())
     assert {"controller", "gains", "metrics"} <= set(doc)
     printed = capsys.readouterr().out
-    assert "reproduce: ident validate" in printed and f"--bandwidth {doc['gains']['bandwidth']:.6g}" in printed
+    assert "reproduce: ident validate" in printed and f"--bandwidth {doc['gains']['bandwidth']!r}" in printed
+    # the command, run as written, gives the tuned figures (the gains to every digit)
+    args = shlex.split(doc["command"])[1:]
+    assert main([*args, "--out", str(tmp_path / "v")]) == 0
+    metrics = json.loads((tmp_path / "v" / "metrics.json").read_text())["pid"]
+    assert metrics["glitch_mean"] == pytest.approx(doc["metrics"]["glitch_mean"], rel=1e-12)
+    assert metrics["chattering"] == pytest.approx(doc["metrics"]["chattering"], rel=1e-12)
     assert main(["tune", "--controller", "pid", "--model", str(model), "--plant-params", str(model),
                  "--frequency", "0.5", "--duration", "0.5", "--sample-time", "2e-4", "--max-chattering", "1e-6",
                  "--out", str(tmp_path / "u")]) == 1

@@ -51,6 +51,12 @@ COMMAND_FLAGS: dict[str, dict[str, str]] = {
     },
     "demo": {"seed": "--seed", "out_dir": "--out"},
 }
+COMMAND_FLAGS["tune"] = {
+    "controller": "--controller", "max_chattering": "--max-chattering", "force_limit": "--force-limit",
+    "robust": "--robust", "plant_params": "--plant-params", "plant_model": "--plant-model", "radius": "--radius",
+    "frequency": "--frequency", "duration": "--duration", "revolutions": "--duration", "sample_time": "--sample-time",
+    "seed": "--seed",
+}
 
 # A quoted name, not a value (after "Got") and not a model file's parameter ("parameter 'x'",
 # "The 'x' parameter of model ..."), with the words around it that the flag replaces.

@@ -130,6 +130,8 @@ class ScenarioOptions:
             _finite(name, getattr(self, name), unit, positive=True)
         for name, unit in (("encoder_resolution", "m"), ("position_noise", "m"), ("observer_bandwidth_hz", "Hz")):
             _finite(name, getattr(self, name), unit, positive=False)
+        if not isinstance(self.seed, (int, np.integer)) or isinstance(self.seed, bool) or self.seed < 0:
+            raise InputError(f"The 'seed' parameter must be an int >= 0. Got {self.seed!r} instead.")
         if not isinstance(self.substeps, int) or isinstance(self.substeps, bool) or not 1 <= self.substeps <= 1000:
             raise InputError(f"The 'substeps' parameter must be an int in [1, 1000]. Got {self.substeps!r} instead.")
         if self.force_limit is not None:

@@ -130,7 +130,8 @@ class TuneResult:
         return dict(self.best.gains)
 
     def gain_flags(self) -> list[str]:
-        """``validate`` options that set the tuned gains (``--lam 412.3 ...``).
+        """``validate`` options that set the tuned gains (``--lam 412.3 ...``), each to every digit of
+        its float, so that the command gives the tuned figures exactly.
 
         Examples
         --------
@@ -138,7 +139,7 @@ class TuneResult:
         >>> TuneResult("pid", e, e, (e,)).gain_flags()
         ['--bandwidth', '42.5']
         """
-        return [item for name, value in self.best.gains.items() for item in (f"--{name}", f"{value:.6g}")]
+        return [item for name, value in self.best.gains.items() for item in (f"--{name}", repr(float(value)))]
 
     def report(self) -> str:
         """The search, the tuned gains and their figures beside the defaults'."""
