@@ -344,3 +344,15 @@ def test_the_contour_peak_is_the_whole_formulas_bit_for_bit() -> None:
         for radius in (0.03, 0.0, 1e-3):
             whole = float(np.abs(contour_error(x, y, radius)).max())
             assert contour_peak(x, y, radius) == whole or (np.isnan(whole) and np.isnan(contour_peak(x, y, radius)))
+
+
+def test_a_mass_standard_error_that_is_not_one_is_refused(tmp_path: Path) -> None:
+    model = tmp_path / "gms.json"
+    write_model(model, model_to_dict(GMS(), stderr={"C": 50.0}))
+    for bad in (-0.1, -1e-9):
+        plant = tmp_path / "plant.json"
+        doc = model_to_dict(None, plant={"mass": 20.0, "damping": 0.0}, stderr={"mass": 0.01})
+        doc["parameters"]["mass"]["stderr"] = bad
+        plant.write_text(json.dumps(doc))
+        with pytest.raises(InputError, match=r"plant.json: the mass' standard error .* is not a finite number >= 0"):
+            plant_uncertainty(model, plant_params=plant)

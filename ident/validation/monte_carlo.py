@@ -102,12 +102,16 @@ class PlantUncertainty:
         Standard error of the mass [kg] where the mass came from (None: held fixed).
     source : str
         The file's name for messages.
+    mass_source : str
+        The name of the file the mass and its standard error came from, for messages
+        (empty: ``source``).
     """
 
     model_file: ModelFile
     uncertainty: Uncertainty
     mass_stderr: float | None = None
     source: str = "model file"
+    mass_source: str = ""
 
     def split(self) -> tuple[tuple[str, ...], tuple[str, ...]]:
         """The numbers that vary (a standard error) and those held fixed (none), in file order.
@@ -149,13 +153,16 @@ def plant_uncertainty(model: str | os.PathLike, plant_params: str | os.PathLike 
     mf = load_model_file(friction_path, "plant model" if plant_model is not None else "model")
     u = parameter_uncertainty(mf, str(friction_path))
     plant_path = Path(plant_params) if plant_params is not None else DEFAULT_PLANT
-    mass_file = mf
+    mass_file, mass_source = mf, str(friction_path)
     if not (plant_model is not None and mf.plant_value("mass") is not None) and plant_path.exists():
-        mass_file = read_model(plant_path)
+        mass_file, mass_source = read_model(plant_path), str(plant_path)
     err = mass_file.stderr.get("mass") if mass_file.plant_value("mass") is not None else None
-    mass_stderr = float(err) if isinstance(err, (int, float)) and not isinstance(err, bool) and math.isfinite(err) \
-        and err >= 0 else None
-    found = PlantUncertainty(mf, u, mass_stderr, str(friction_path))
+    valid = isinstance(err, (int, float)) and not isinstance(err, bool) and math.isfinite(err) and err >= 0
+    if err is not None and not valid:
+        # as a friction parameter's: a standard error that is not one is refused, not read as "fixed"
+        raise InputError(f"{mass_source}: the mass' standard error {err!r} is not a finite number >= 0")
+    mass_stderr = float(err) if valid and err is not None else None
+    found = PlantUncertainty(mf, u, mass_stderr, str(friction_path), mass_source)
     if not found.split()[0]:
         raise InputError(f"{friction_path}: no parameter has a standard error (nor the mass); a Monte Carlo draw "
                          "has nothing to vary")
@@ -295,8 +302,10 @@ def draw_plants(source: PlantUncertainty, plant: AxisPlant, n: int, seed: int = 
     rejected = 0
     while len(plants) < n:
         if rejected > MAX_DRAWS_PER_PLANT * n:
+            files = source.source if source.mass_source in ("", source.source) or "mass" not in varied \
+                else f"{source.source} and the mass' of {source.mass_source}"
             raise FitError(f"only {len(plants)} of {len(plants) + rejected} plant draws were physically valid; "
-                           f"the standard errors of {source.source} are too large for a Monte Carlo draw")
+                           f"the standard errors of {files} are too large for a Monte Carlo draw")
         batch = nominal + rng.standard_normal((n - len(plants), len(varied))) @ L.T
         for row in batch:
             p = _plant_of(dict(zip(varied, (float(v) for v in row))), source, plant)
@@ -367,7 +376,8 @@ class MonteCarloResult:
         fixed = ", ".join(self.fixed) if self.fixed else "none"
         um, n = (f"[{render_unit(u, self.axis)}]" for u in ("um", "N"))
         lines = [f"monte carlo: {self.n} plants ({self.rejected} draws rejected as physically invalid, seed "
-                 f"{self.seed}); varied: {', '.join(self.varied)}; held fixed (no standard error): {fixed}",
+                 f"{self.seed}); varied: {', '.join(self.varied)}; held fixed (no standard error): {fixed}; "
+                 "not drawn: the plant's damping and force limit",
                  f"{'run':<16}{'glitch p50':>11}{'p95':>8}{'max':>8}{'rms p50':>9}{'p95':>8}"
                  f"{'chat p50':>10}{'p95':>8}{'max':>8}",
                  f"{'':<16}{um:>11}{um:>8}{um:>8}{um:>9}{um:>8}{n:>10}{n:>8}{n:>8}"]
