@@ -447,3 +447,18 @@ def test_position_force_error_carried_into_the_plateau_means_matches_its_scatter
     print(f"standardised plateau-mean errors: sd {spread:.2f} over {len(z)}")
     assert 0.5 < spread < 1.5
     assert plateau_covariance(d, fit_position_force(d, kind="none"), plateaus) is None
+
+
+def test_a_force_logged_with_the_wrong_sign_is_refused(tmp_path, capsys) -> None:
+    from pathlib import Path
+
+    from ident.cli import main
+
+    record = Path(__file__).resolve().parents[1] / "data" / "constant_velocity.csv"
+    out = tmp_path / "static.json"
+    assert main(["fit-static", str(record), "--force-gain", "-1", "--out", str(out)]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "the force opposes the motion on 28 of 28 plateaus" in err[0] and "force sign" in err[0]
+    assert not out.exists()
+    # the same record as logged fits
+    assert main(["fit-static", str(record), "--out", str(out)]) == 0

@@ -4,13 +4,14 @@
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from typing import Any
 
 import numpy as np
 
 from ident.data.dataset import Dataset
 from ident.errors import InputError
-from ident.fitting.plateaus import find_plateaus, plateau_arrays
+from ident.fitting.plateaus import Plateau, find_plateaus, plateau_arrays
 from ident.fitting.static.direction import check_asymmetric
 from ident.fitting.static.inverse_dynamics import (
     fit_inverse_dynamics,
@@ -122,7 +123,39 @@ def _fit_static(dataset: Dataset, *, model: str, asymmetric: bool | str, mass: f
         raise InputError(f"{source or 'record'}: no constant-velocity plateaus found (segments of at least 0.2 s at a "
                          "steady non-zero speed); for a general trajectory use the inverse-dynamics route: "
                          "set 'estimate_mass' or give the 'mass' parameter (kg)")
+    check_dissipative(plateaus, source)
     return fit_stribeck(plateaus, model=model, asymmetric=asymmetric, offset=offset, source=source, compare=compare)
+
+
+def check_dissipative(plateaus: Sequence[Plateau], source: str | None) -> None:
+    """Refuse plateaus on which the force, on average, works against the motion.
+
+    On a constant-velocity plateau the motor force balances the friction (and a constant
+    load), and friction dissipates: the mean over the plateaus of ``sign(v) F`` is positive
+    whatever a constant load adds, since the directions come in both signs. A negative mean
+    is a force logged with the wrong sign (or the wrong column).
+
+    Raises
+    ------
+    InputError
+        Naming how many plateaus have the force against the motion.
+
+    Examples
+    --------
+    >>> from ident.fitting.plateaus import Plateau
+    >>> ps = [Plateau(0, 1, 100, v, 0.0, -20.0 * np.sign(v), 0.01) for v in (0.01, -0.01, 0.02)]
+    >>> check_dissipative(ps, "r.csv")  # doctest: +ELLIPSIS
+    Traceback (most recent call last):
+    ...
+    ident.errors.InputError: r.csv: the force opposes the motion on 3 of 3 plateaus (mean ... -20 N), ...
+    """
+    if not plateaus:
+        return
+    power = np.array([np.sign(p.velocity) * p.force for p in plateaus])
+    if float(power.mean()) < 0.0:
+        raise InputError(f"{source or 'record'}: the force opposes the motion on {int((power < 0).sum())} of "
+                         f"{len(plateaus)} plateaus (mean force along the motion {float(power.mean()):.3g} N), which "
+                         "friction cannot do; check the force sign (a force gain of -1) and the column mapping")
 
 
 def _fit_with_position_force(dataset: Dataset, kind: str, *, model: str, asymmetric: bool | str, offset: bool,
@@ -143,6 +176,7 @@ def _fit_with_position_force(dataset: Dataset, kind: str, *, model: str, asymmet
     plateaus = find_plateaus(dataset, position_force=position.force_function)
     if not plateaus:
         raise InputError(f"{dataset.source or 'record'}: no constant-velocity plateaus found")
+    check_dissipative(plateaus, dataset.source)
     result = fit_stribeck(plateaus, model=model, asymmetric=asymmetric, offset=offset, source=dataset.source,
                           compare=compare, plateau_covariance=plateau_covariance(dataset, position, plateaus))
     return StaticPositionFit(**_fields(result), position=position)
