@@ -270,6 +270,10 @@ def test_validate_writes_a_monte_carlo_block_per_run(tmp_path: Path) -> None:
         assert block["n"] == 3 and block["rejected"] == 0 and "mass" in block["varied"]
         assert set(block["chattering"]) == {"p50", "p95", "max"}
     assert (out / "monte_carlo.png").exists()
+    # report.txt holds the printed Monte Carlo table too, with its p95 as metrics.json has it
+    report = (out / "report.txt").read_text()
+    p95 = metrics["smc-pseudo"]["monte_carlo"]["glitch_mean"]["p95"] * 1e6
+    assert "monte carlo: 3 plants" in report and f"{p95:.3f}" in report.split("monte carlo:")[1]
 
 
 def test_bad_correlation_blocks_are_refused() -> None:

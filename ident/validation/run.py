@@ -326,7 +326,10 @@ class ValidationRun:
         """
         files: dict[str, str | Callable[[], Any]] = {
             "metrics.json": json.dumps(self.metrics(), indent=2, allow_nan=False) + "\n",
-            "report.txt": self.result.report() + "\n",
+            # the printed tables but the notes (those say where the files came from)
+            "report.txt": "\n".join([self.result.report(),
+                                     *[part.report() for part in (self.sweep, self.monte_carlo) if part is not None]])
+                          + "\n",
             "overview.png": self.result.plot,
         }
         glitches = self.revolution_glitches
