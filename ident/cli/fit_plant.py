@@ -61,8 +61,8 @@ def add_parser(subparsers: argparse._SubParsersAction) -> None:
     p.add_argument("--no-delay", action="store_true", help="do not fit a pure delay")
     p.add_argument("--integration-allowance", action="store_true",
                    help="the record comes from a simulator that steps the damping within a sample: the mass's "
-                        "standard error takes damping T / (2 sqrt 3) [kg; kg m^2 on a rotary axis] in quadrature "
-                        "(off: a drive's damping acts continuously)")
+                        "standard error takes c T / (2 sqrt 3) in quadrature, c the apparent damping [kg; kg m^2 on "
+                        "a rotary axis] (off: a drive's damping acts continuously)")
     add_plot_option(p)
     add_data_options(p)
     p.set_defaults(run=run)

@@ -823,9 +823,9 @@ def fit_plant(
     integration_allowance : bool
         The record comes from a simulator that steps the damping within a sample (on the
         velocity at its start, or at its end): such a record is the FRF of this model with
-        the mass lower (higher) by ``damping T / 2``, a gain no residual shows, so the mass's
-        standard error takes ``damping T / (2 sqrt 3)`` in quadrature [kg]. Off for a drive,
-        whose damping acts continuously.
+        the mass lower (higher) by ``c T / 2``, ``c`` the apparent damping, a gain no
+        residual shows, so the mass's standard error takes ``c T / (2 sqrt 3)`` in
+        quadrature [kg]. Off for a drive, whose damping acts continuously.
 
     Returns
     -------
