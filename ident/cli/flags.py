@@ -48,6 +48,7 @@ COMMAND_FLAGS: dict[str, dict[str, str]] = {
         "values": "--sweep", "parameter": "--sweep", "bandwidth": "--bandwidth", "lam": "--lam", "K": "--K",
         "delta": "--delta", "phi": "--phi", "rc_gain": "--rc-gain", "rc_lead": "--rc-lead",
         "loop": "--loop", "monte_carlo": "--monte-carlo", "y": "the -x/-y options", "scale_y": "--scale-y",
+        "kp": "--kp", "kv": "--kv",
     },
     "demo": {"seed": "--seed", "out_dir": "--out"},
 }

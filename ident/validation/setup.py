@@ -198,9 +198,10 @@ def scale_friction(model: FrictionModel, factor: float) -> FrictionModel:
     return model_from_parameters(model.MODEL, values)
 
 
-def _check_factor(name: str, value: float) -> None:
+def _check_factor(name: str, value: float, of: str | None = None) -> None:
     if isinstance(value, bool) or not isinstance(value, (int, float)) or not (math.isfinite(value) and value > 0):
-        raise InputError(f"The {name!r} parameter must be a finite positive number [-]. Got {value!r} instead.")
+        what = f"The {name!r} parameter" if of is None else f"The {name!r} factor of {of!r}"
+        raise InputError(f"{what} must be a finite positive number [-]. Got {value!r} instead.")
 
 
 @dataclass(frozen=True)
@@ -226,10 +227,10 @@ class AxisScale:
         >>> AxisScale(mass=-1.0).check()
         Traceback (most recent call last):
         ...
-        ident.errors.InputError: The 'mass' parameter must be a finite positive number [-]. Got -1.0 instead.
+        ident.errors.InputError: The 'mass' factor of 'scale_y' must be a finite positive number [-]. Got -1.0 instead.
         """
-        _check_factor("mass", self.mass)
-        _check_factor("friction", self.friction)
+        _check_factor("mass", self.mass, "scale_y")
+        _check_factor("friction", self.friction, "scale_y")
 
     def describe(self) -> str:
         """``mass x0.6, friction x0.7``."""
