@@ -55,7 +55,7 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
 
 def run(args: argparse.Namespace) -> int:
     """Parse, check the outputs, tune (one call), write tuned.json, print the report and the command."""
-    from ident.cli.validate import print_progress
+    from ident.cli.validate import progress_printer
     from ident.errors import InputError
     from ident.fileio import OutputSet, check_output_path
     from ident.validation.build import ScenarioOptions
@@ -70,7 +70,7 @@ def run(args: argparse.Namespace) -> int:
                               sample_time=args.sample_time, seed=args.seed, force_limit=args.force_limit)
     setup, result = tune_from_files(args.model, args.controller, options, args.max_chattering, args.robust,
                                     plant_params=args.plant_params, plant_model=args.plant_model,
-                                    progress=print_progress)
+                                    progress=progress_printer())
     command = ["ident", "validate", "--model", args.model, "--controller", args.controller, *result.gain_flags()]
     for flag, value, default in (("--plant-params", args.plant_params, None), ("--plant-model", args.plant_model, None),
                                  ("--radius", args.radius, 0.03), ("--frequency", args.frequency, 0.1),

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import argparse
 import sys
+from collections.abc import Callable
 from pathlib import Path
 from typing import TYPE_CHECKING
 
@@ -188,13 +189,25 @@ def parse_sweep(text: str) -> tuple[str, list[float]]:
         raise InputError(f"--sweep {text!r}: expected distinct finite positive START and STOP and N >= 2") from None
 
 
-def print_progress(done: int, total: int, label: str) -> None:
-    """A one-line progress bar on stderr."""
-    width = 20
-    filled = int(width * done / total)
-    end = "\n" if done == total else ""
-    print(f"\r[{'#' * filled}{'.' * (width - filled)}] {done}/{total} {label:<16}", end=end, file=sys.stderr,
-          flush=True)
+def progress_printer() -> Callable[[int, int, str], None]:
+    """A one-line progress bar on stderr; into a file or a pipe, a plain line at each tenth of
+    the work and at its end (a log gets no carriage returns)."""
+    shown = [-1]  # the last tenth written to a file or pipe
+
+    def show(done: int, total: int, label: str) -> None:
+        width = 20
+        filled = int(width * done / total)
+        if not sys.stderr.isatty():
+            tenth = 10 * done // total
+            if tenth != shown[0]:
+                shown[0] = tenth
+                print(f"{done}/{total} {label}", file=sys.stderr, flush=True)
+            return
+        end = "\n" if done == total else ""
+        print(f"\r[{'#' * filled}{'.' * (width - filled)}] {done}/{total} {label:<16}", end=end, file=sys.stderr,
+              flush=True)
+
+    return show
 
 
 def run(args: argparse.Namespace) -> int:
@@ -231,7 +244,7 @@ def run(args: argparse.Namespace) -> int:
     scale_y = None if scale is None else AxisScale(*scale)
     run_ = validate(x.model, args.controller, args.compare, args.feedforward, gains, options,
                     plant_params=x.plant_params, plant_model=x.plant_model, baseline=args.baseline,
-                    sweep=sweep, progress=print_progress, y=y, scale_y=scale_y, monte_carlo=args.monte_carlo,
+                    sweep=sweep, progress=progress_printer(), y=y, scale_y=scale_y, monte_carlo=args.monte_carlo,
                     loop=args.loop)
     # The figures are drawn at once, in child processes where fork exists, the last one here.
     with OutputSet() as files:
