@@ -207,8 +207,12 @@ def _fit_plateaus(
         direction = {"_pos": " in the positive direction", "_neg": " in the negative direction"}.get(suffix, "")
         if n < need + 1:
             what = "a friction level" if model == "coulomb" else f"the {model} model"
+            # a simpler model only helps where there is one
+            advice = ("record plateaus at more speeds (a constant-velocity record; see ident plan)"
+                      if model in ("coulomb", "coulomb-viscous") else
+                      "record more speeds or use the coulomb-viscous model")
             raise InputError(f"{source or 'record'}: {n} constant-velocity plateaus{direction}, {what} "
-                             f"needs at least {need + 1}; record more speeds or use the coulomb-viscous model")
+                             f"needs at least {need + 1}; {advice}")
     if offset and not (np.any(v > 0) and np.any(v < 0)):
         raise InputError(f"{source or 'record'}: the 'offset' parameter needs plateaus in both directions")
 
