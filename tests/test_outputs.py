@@ -144,6 +144,8 @@ def json_ok(path: Path) -> bool:
     (["fit-static", "rec/cv.csv", "--out", "/proc/static.json"], "the folder /proc is not writable"),
     (["validate", "--controller", "smc", "--seed", "-1", "--out", "v"], "--seed must be an int >= 0"),
     (["tune", "--controller", "smc-pseudo", "--seed", "-1", "--out", "t"], "--seed must be an int >= 0"),
+    (["validate", "--controller", "smc", "--sample-time", "-1e-4", "--out", "v"],
+     "--sample-time must be a finite positive number [s]. Got -0.0001 instead."),
     (["generate", "frf", "--out", "rec/cv.csv/frf.csv"], "is a file, not a folder"),
     (["generate", "all", "--out", "rec/cv.csv"], "with 'all' --out names a folder"),
     (["generate", "all", "--out", "rec/cv.csv/data"], "is a file, not a folder"),

@@ -15,6 +15,7 @@ import contextlib
 import importlib
 import io
 import os
+import re
 import sys
 import warnings
 from collections.abc import Callable, Sequence
@@ -186,10 +187,39 @@ def _forget_unhandled_interrupt() -> None:
         pass
 
 
+def join_negative_values(words: Sequence[str]) -> list[str]:
+    """``--opt -1e-4`` as ``--opt=-1e-4``: argparse takes a negative number in exponent form (or
+    ``-inf``) after an option for another option ("expected one argument"); joined, the value
+    reaches the option's own check and its message.
+
+    Examples
+    --------
+    >>> join_negative_values(["validate", "--sample-time", "-1e-4", "--radius", "0.03", "-h"])
+    ['validate', '--sample-time=-1e-4', '--radius', '0.03', '-h']
+    >>> join_negative_values(["fit-gms", "--delay", "-inf", "--out", "-x.json"])
+    ['fit-gms', '--delay=-inf', '--out', '-x.json']
+    """
+    out: list[str] = []
+    i = 0
+    while i < len(words):
+        word = words[i]
+        if word.startswith("--") and word != "--" and "=" not in word and i + 1 < len(words) \
+                and _NEGATIVE_NUMBER.fullmatch(words[i + 1]):
+            out.append(f"{word}={words[i + 1]}")
+            i += 2
+        else:
+            out.append(word)
+            i += 1
+    return out
+
+
+_NEGATIVE_NUMBER = re.compile(r"-(?:\d+\.?\d*|\.\d+)(?:[eE][-+]?\d+)?|-inf(?:inity)?|-nan", re.IGNORECASE)
+
+
 def _main(argv: Sequence[str] | None) -> int:
     from ident.errors import FitError, InputError
 
-    words = list(sys.argv[1:] if argv is None else argv)
+    words = join_negative_values(sys.argv[1:] if argv is None else argv)
     # A command line that starts with a command needs that command's parser only.
     parser = _parser_for(words[0] if words else "")
     try:
