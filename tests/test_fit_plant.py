@@ -125,7 +125,8 @@ def test_nperseg_must_fit_the_record(tmp_path, capsys):
     t = np.arange(0.0, 4.0, 1e-3)
     d = Dataset(time=t, position=0.01 * t, force=np.random.default_rng(0).normal(0, 1, t.size), source="r.csv")
     for bad in (100000, 16, 2.5):
-        with pytest.raises(InputError, match=r"The 'nperseg' parameter must be an int in \[32, 4000\]"):
+        with pytest.raises(InputError, match=r"The 'nperseg' parameter must be an int in \[32, 3900\] \(the samples "
+                                             r"of the analysed one-direction run"):
             fit_plant(d, nperseg=bad)
     code = main(["fit-plant", str(DATA / "frf.csv"), "--nperseg", "100000", "--static", "none",
                  "--out", str(tmp_path / "plant.json")])

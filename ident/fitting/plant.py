@@ -880,10 +880,6 @@ def fit_plant(
     if not (0.0 < min_coherence < 1.0):
         raise InputError(f"The 'min_coherence' parameter must be in (0, 1). Got {min_coherence!r} instead.")
     n = dataset.n_samples
-    if nperseg is not None and not (isinstance(nperseg, (int, np.integer)) and not isinstance(nperseg, bool)
-                                    and 32 <= nperseg <= n):
-        raise InputError(f"The 'nperseg' parameter must be an int in [32, {n}] (the samples of {where}). "
-                         f"Got {nperseg!r} instead.")
     start, stop, reversals, v = one_direction_window(dataset)
     warnings: list[str] = []
     notes: list[str] = []
@@ -896,9 +892,12 @@ def fit_plant(
     elif reversals > 0:
         notes.append(f"the record reverses {reversals} times; only the longest one-direction run "
                      f"({dataset.time[start]:.3g}-{dataset.time[stop - 1]:.3g} s) is analysed")
-    if nperseg is not None and nperseg > stop - start:
-        raise InputError(f"The 'nperseg' parameter must be at most {stop - start}, the samples of the analysed "
-                         f"one-direction run of {where}. Got {nperseg!r} instead.")
+    if nperseg is not None and not (isinstance(nperseg, (int, np.integer)) and not isinstance(nperseg, bool)
+                                    and 32 <= nperseg <= stop - start):
+        # one bound, the analysed part's: the whole record's would be refused below anyway
+        raise InputError(f"The 'nperseg' parameter must be an int in [32, {stop - start}] (the samples of the "
+                         f"analysed {'whole record' if (start, stop) == (0, n) else 'one-direction run'} of {where}). "
+                         f"Got {nperseg!r} instead.")
     frf = estimate_frf(dataset, start, stop, nperseg)
     fs = 1.0 / frf.sample_time
     top = 0.4 * fs if f_max is None else float(f_max)
