@@ -197,7 +197,11 @@ def _fit(record: FrictionRecord, static: Any, n_fixed: int | None, elements: int
     try:
         pooled = pool_virgin_curves(estimates, reversals.resolution)
     except InputError as exc:
-        raise InputError(f"{where}: {exc}") from None
+        # a given delay or lag moves the force against the position: it may be what broke the curve
+        given = "" if drive is None or (drive.delay == 0.0 and drive.lag == 0.0) else \
+            f" (or the drive correction, {drive.report().removeprefix('drive: ')}, which shifts the force against " \
+            "the position)"
+        raise InputError(f"{where}: {exc}{given}") from None
     sum_W = float(np.asarray(static.kernel_params())[1])
     if abs(pooled.top - sum_W) > 0.05 * sum_W:
         warnings.append(f"the virgin curve's plateau ({pooled.top:.4g} N) differs from the static model's F_s "
