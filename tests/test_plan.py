@@ -306,3 +306,20 @@ def test_rotary_plan_names_its_units_and_keeps_them_through_the_file(tmp_path, c
     assert main(["generate", "constant-velocity", "--plan", str(out), "--out", str(record)]) == 0
     assert "rotary axis (rad, N m)" in capsys.readouterr().out
     assert load_record(record).axis == "rotary"
+
+
+@pytest.mark.parametrize(("kind", "settings"), [
+    ("constant-velocity", {"limits": MachineLimits(sample_time=1e-9)}),
+    ("constant-velocity", {"limits": MachineLimits(stroke=1e4), "hold_time": 1e7}),
+    ("presliding", {"frequency": 1e-9}),
+])
+def test_a_plan_too_long_to_hold_is_refused_before_it_is_built(kind: str, settings: dict) -> None:
+    with pytest.raises(InputError, match=r"The record would hold .* samples .*; at most 2e\+07"):
+        make_plan(kind, **settings)
+
+
+def test_an_frf_period_shorter_than_its_lowest_line_is_refused() -> None:
+    # the lines lie at multiples of 1 / period: 1e-9 s would put the one line at the sample rate
+    with pytest.raises(InputError, match=r"The 'period' parameter must be at least 1 / f_min = 0.5 s"):
+        make_plan("frf", period=1e-9)
+    assert min(make_plan("frf", period=0.5).settings["lines_hz"]) == pytest.approx(2.0)

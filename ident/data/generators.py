@@ -30,6 +30,7 @@ from numpy.typing import NDArray
 
 from ident.control.pid import PIDController
 from ident.data.dataset import Dataset
+from ident.errors import InputError
 from ident.models.plant import AxisPlant, default_axis
 from ident.simulation.engine import ClosedLoopResponse, simulate_closed_loop
 
@@ -106,6 +107,27 @@ class Experiment:
         return replace(self, dataset=replace(self.dataset, axis=axis), truth=document_on_axis(self.truth, axis))
 
 
+MAX_RECORD_SAMPLES = 20_000_000
+"""Most samples of a planned or generated record (2e7: 2000 s at 10 kHz, a CSV of about 2 GB)."""
+
+
+def check_record_size(samples: float, sample_time: float) -> None:
+    """Refuse a record longer than :data:`MAX_RECORD_SAMPLES` before any of it is built (InputError).
+
+    Examples
+    --------
+    >>> check_record_size(1e5, 1e-3)
+    >>> check_record_size(4.8e10, 1e-9)  # doctest: +ELLIPSIS
+    Traceback (most recent call last):
+    ...
+    ident.errors.InputError: The record would hold 4.8e+10 samples (48 s at a sample time of 1e-09 s); at most ...
+    """
+    if not samples <= MAX_RECORD_SAMPLES:
+        raise InputError(f"The record would hold {samples:.3g} samples ({samples * sample_time:.3g} s at a sample "
+                         f"time of {sample_time:g} s); at most {MAX_RECORD_SAMPLES:.0e}: lengthen the sample time "
+                         "or shorten the record (its holds, periods, stroke or frequencies)")
+
+
 def smooth_profile(points: list[tuple[float, float]], sample_time: float) -> NDArray[np.float64]:
     """Sampled signal through ``(duration, target)`` points with raised-cosine transitions.
 
@@ -119,10 +141,11 @@ def smooth_profile(points: list[tuple[float, float]], sample_time: float) -> NDA
     >>> y.round(3).tolist()
     [0.0, 0.293, 1.0, 1.707, 2.0, 2.0, 2.0]
     """
+    counts = [max(int(round(duration / sample_time)), 1) for duration, _ in points]
+    check_record_size(sum(counts) + 1, sample_time)
     pieces = [np.zeros(1)]
     start = 0.0
-    for duration, target in points:
-        n = max(int(round(duration / sample_time)), 1)
+    for n, (_, target) in zip(counts, points):
         s = np.arange(1, n + 1) / n
         pieces.append(start + (target - start) * 0.5 * (1.0 - np.cos(np.pi * s)))
         start = target

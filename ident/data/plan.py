@@ -53,6 +53,7 @@ from ident.data.generators import (
     MeasurementSetup,
     _integrate,
     _run,
+    check_record_size,
     multisine,
     nested_reversals,
     plateau_velocities,
@@ -704,6 +705,10 @@ def plan_frf(
                          f"Got {hi:g} Hz instead.")
     lines = _count("n_lines", n_lines, 1, 1000)
     t_period = _ceil_steps(_positive("period", period, "s"), ts)
+    if t_period * lo < 1.0 - 1e-9:
+        # the lines sit at multiples of 1 / period: a shorter period puts them above f_min, up to Nyquist
+        raise InputError(f"The 'period' parameter must be at least 1 / f_min = {1.0 / lo:.4g} s (the multisine's "
+                         f"lines lie at multiples of 1 / period). Got {period!r} instead.")
     if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)) or seed < 0:
         raise InputError(f"The 'seed' parameter must be an int >= 0. Got {seed!r} instead.")
     rest = _positive("rest_time", rest_time, "s")
@@ -725,6 +730,7 @@ def plan_frf(
             raise InputError(f"The 'stroke' parameter is too short for {n} multisine periods at {v0:g} m/s: it "
                              f"needs {v0 * (ramp + settle + (n + 2) * t_period) / 0.98:.3g} m. "
                              f"Got {settings['stroke']:g} m instead.")
+    check_record_size((n + 2) * t_period / ts, ts)
     per = int(round(t_period / ts))
     freqs = np.geomspace(lo, hi, lines)
     shape = multisine(freqs, 1.0, t_period, ts, n + 2, seed)  # acceleration, equal lines
