@@ -51,6 +51,8 @@ COMMAND_FLAGS: dict[str, dict[str, str]] = {
         "kp": "--kp", "kv": "--kv",
     },
     "demo": {"seed": "--seed", "out_dir": "--out"},
+    "predict": {**_DATA},
+    "replay": {**_DATA, "substeps": "--substeps"},
 }
 COMMAND_FLAGS["tune"] = {
     "controller": "--controller", "max_chattering": "--max-chattering", "force_limit": "--force-limit",

@@ -119,15 +119,15 @@ class ReplayResult:
         return fig
 
 
-def _plant(mf: ModelFile) -> tuple[AxisPlant, float]:
+def _plant(mf: ModelFile, where: str) -> tuple[AxisPlant, float]:
     if mf.model is None:
-        raise InputError(f"{mf.document.get('source', 'model file')}: a plant file has no friction model; "
-                         f"give a friction model file with 'mass'")
+        raise InputError(f"{where}: a plant file has no friction model; give a friction model file with 'mass'")
     mass = mf.plant_value("mass")
     if mass is None or not mass > 0:
         from ident.units import unit_system
 
-        raise InputError(f"The model file must carry a positive 'mass' [{unit_system(mf.axis).mass}] for a replay.")
+        raise InputError(f"{where}: the model file must carry a positive 'mass' [{unit_system(mf.axis).mass}] for a "
+                         "replay (a fit-static model of the inverse-dynamics route has one, as --estimate-mass gives)")
     damping = mf.plant_value("damping") or 0.0
     offset = mf.plant_value("offset") or 0.0
     return AxisPlant(mass=mass, damping=damping, friction=mf.model, force_limit=math.inf), offset
@@ -167,7 +167,7 @@ def replay(record: str | os.PathLike, model: str | os.PathLike, loop: str | os.P
         raise InputError(f"The 'substeps' parameter must be an int in [1, 10000]. Got {substeps!r} instead.")
     spec = read_loop(loop)
     mf = read_model(model)
-    plant, offset = _plant(mf)
+    plant, offset = _plant(mf, str(model))
     if substeps is None:
         substeps = spec.integrator_steps or 10
     if spec.integrator != "exact" and at_position(plant.friction, 0.0).kernel()[0] != STATIC:
