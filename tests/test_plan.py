@@ -323,3 +323,19 @@ def test_an_frf_period_shorter_than_its_lowest_line_is_refused() -> None:
     with pytest.raises(InputError, match=r"The 'period' parameter must be at least 1 / f_min = 0.5 s"):
         make_plan("frf", period=1e-9)
     assert min(make_plan("frf", period=0.5).settings["lines_hz"]) == pytest.approx(2.0)
+
+
+def test_a_plan_and_a_truth_of_two_axis_kinds_are_refused(tmp_path: Path, capsys: pytest.CaptureFixture) -> None:
+    from ident.modelfile import model_to_dict, write_model
+    from ident.models import GMS
+
+    truth = tmp_path / "gms.json"
+    write_model(truth, model_to_dict(GMS(), plant={"mass": 20.0}))
+    plan = tmp_path / "rotary.csv"
+    assert main(["plan", "presliding", "--rotary", "--out", str(plan)]) == 0
+    capsys.readouterr()
+    out = tmp_path / "g.csv"
+    assert main(["generate", "presliding", "--plan", str(plan), "--truth", str(truth), "--out", str(out)]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "is a model of a linear axis" in err[0] and "rotary axis" in err[0]
+    assert not out.exists()

@@ -167,6 +167,12 @@ def run_generate_plan(args: argparse.Namespace) -> int:
     plan = read_plan(args.plan)
     if plan.kind != args.experiment:
         raise InputError(f"--plan {args.plan}: a {plan.kind} plan, not {args.experiment}")
+    if args.truth:
+        from ident.modelfile import read_model
+        from ident.units import check_same_axis
+
+        check_same_axis(read_model(args.truth).axis, plan.axis, f"--truth {args.truth}", f"--plan {args.plan}",
+                        what="model")
     plant = plant_from_model(args.truth) if args.truth else None
     exp = simulate_plan(plan, plant=plant, seed=args.seed).on_axis(plan.axis)
     from ident.units import unit_system
