@@ -169,6 +169,9 @@ def test_closed_loop_fit_lowers_the_replayed_force_error(tmp_path, capsys):
                for name in ("mass", "F_c_pos", "F_c_neg", "sigma_2_pos", "sigma_2_neg"))
     doc = fit.to_dict()
     assert doc["parameters"]["mass"]["stderr"] == se["mass"] and "sigma_2_neg" in doc["parameters"]
+    # every printed parameter names its unit
+    rows = {line.split()[0]: " ".join(line.split()[4:]) for line in fit.report().splitlines() if "+/-" in line}
+    assert rows["mass"] == "kg" and rows["F_c_pos"] == "N" and rows["sigma_2_neg"] == "N s/m"
 
 
 def test_fit_static_closed_loop_refuses_column_options(tmp_path, capsys):

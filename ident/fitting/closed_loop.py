@@ -39,7 +39,8 @@ from ident.data.delay import autocorrelation_inflation
 from ident.data.loop import LoopRecord, LoopSpec, loop_record, measured_signals, read_loop, simulate_record
 from ident.errors import FitError, InputError
 from ident.modelfile import model_to_dict
-from ident.models.plant import AxisPlant
+from ident.models.parameters import spec_by_name
+from ident.models.plant import PLANT_PARAMETERS, AxisPlant
 from ident.models.static import AsymmetricStribeck, CoulombViscous, Stribeck
 
 LOG = logging.getLogger(__name__)
@@ -161,9 +162,14 @@ class ClosedLoopFit:
         if val:
             lines.append(f"validation record: {val}")
         lines.append(f"{self.chosen} (lowest {self.criterion.upper()}):")
+        specs = (*type(self.best.model()).PARAMETERS, *PLANT_PARAMETERS)
         for name, value in self.best.values.items():
             se = self.best.stderr.get(name)
-            lines.append(f"  {name:<12} {value:>12.6g} +/- {'n/a' if se is None else f'{se:.3g}'}")
+            try:
+                unit = spec_by_name(specs, name).unit
+            except KeyError:
+                unit = "N" if name == "offset" else "-"
+            lines.append(f"  {name:<12} {value:>12.6g} +/- {'n/a' if se is None else f'{se:.3g}':<10} {unit}")
         lines.append(f"standard errors: {UNCERTAINTY}")
         return "\n".join(lines)
 
