@@ -13,7 +13,8 @@ model's kernel parameters as ``static const`` data and a three-function interfac
     double F = ident_friction_step(&s, v, dt);   /* friction [N] after dt [s] at v [m/s] */
 
 so a step gives the numbers of the model's ``step`` and ``simulate_velocity`` (the same
-kernel). It needs ``<math.h>`` only (``exp``, ``pow``, ``fmod``); compile without
+kernel). It needs ``<math.h>`` only (a step calls ``exp`` and ``pow``, the bristle model ``fmod``, a
+position force ``sin``; the set-up ``log``, ``fmin`` and ``nextafter``); compile without
 ``-ffast-math`` and, for bit-identical numbers, with ``-ffp-contract=off``.
 """
 
@@ -232,7 +233,7 @@ class ExportResult:
             f"C99 export of model {self.model!r} (kernel {self.kind})",
             f"  state: {self.state_size} doubles, parameters: {self.parameter_count} doubles (const), no allocation",
             f"  step: at most {self.cost.flops} floating-point operations and {self.cost.libm} libm calls "
-            f"(exp/pow/fmod), about {self.cost.cycles()} cycles at most",
+            f"(exp, pow, fmod or sin), about {self.cost.cycles()} cycles at most",
             f"  {HEADER_NAME}: {len(self.header.splitlines())} lines, {SOURCE_NAME}: "
             f"{len(self.source.splitlines())} lines",
         ]
@@ -315,7 +316,7 @@ def export_c(model: FrictionModel, source: str = "", axis: str = "linear") -> Ex
         f" * {n} element(s) (0: none).",
         " *",
         f" * Bound per step (worst path, counted on the kernel): {cost.flops} floating-point",
-        f" * operations and comparisons, {cost.libm} libm calls (exp, pow, fmod); about",
+        f" * operations and comparisons, {cost.libm} libm calls (exp, pow, fmod or sin); about",
         f" * {cost.cycles()} cycles at most at 4 cycles an operation and 150 a libm call.",
         " * Compile without -ffast-math, with -ffp-contract=off for bit-identical numbers.",
         " *",
