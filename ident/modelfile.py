@@ -60,9 +60,13 @@ def describe(name: str) -> ParameterSpec:
     raise KeyError(name)
 
 
-def _entry(name: str, value: Any, stderr: Any = None, axis: str = "linear") -> dict[str, Any]:
+def _entry(name: str, value: Any, stderr: Any = None, axis: str = "linear",
+           own: Sequence[ParameterSpec] = ()) -> dict[str, Any]:
+    """A parameter's entry; its unit and meaning from the model's ``own`` table first (a name such as
+    ``k`` means another thing in another model), else from every model's."""
+    base = name.removesuffix("_pos").removesuffix("_neg")
     try:
-        spec = describe(name)
+        spec = next((s for s in own if s.name == base), None) or describe(name)
         unit, description = spec.unit_for(axis), spec.description
     except KeyError:
         unit, description = "", ""
@@ -118,7 +122,8 @@ def model_to_dict(
         "format": FORMAT,
         "version": VERSION,
         "model": name or (model.MODEL if model is not None else "plant"),
-        "parameters": {key: _entry(key, value, stderr.get(key), axis) for key, value in values.items()},
+        "parameters": {key: _entry(key, value, stderr.get(key), axis, getattr(model, "PARAMETERS", ()))
+                       for key, value in values.items()},
         "fit": dict(fit or {}),
     }
     if axis != "linear":

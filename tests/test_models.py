@@ -828,3 +828,14 @@ def test_bristle_checks_its_parameters():
     for bad in (dict(N=0), dict(N=2.5), dict(sigma_0=float("nan")), dict(delta_s=-1e-6), dict(sigma_2=-1.0)):
         with pytest.raises(ValueError, match=f"'{next(iter(bad))}' parameter"):
             Bristle(**bad)
+
+
+def test_a_model_files_parameters_carry_their_own_models_meaning() -> None:
+    # k and W mean other things in the GMS and in the Maxwell-slip model: each file says its own
+    from ident.modelfile import model_to_dict
+
+    for model in (GMS(), MaxwellSlip()):
+        doc = model_to_dict(model)["parameters"]
+        for spec in type(model).PARAMETERS:
+            assert doc[spec.name]["description"] == spec.description, (type(model).__name__, spec.name)
+            assert doc[spec.name]["unit"] == spec.unit
