@@ -273,6 +273,10 @@ class ValidationRun:
         The gain sweep of the first run, when asked for.
     monte_carlo : MonteCarloResult or None
         The runs over drawn plants, when asked for.
+    loop_source : str or None
+        The loop file the runs went through, when given.
+    loop_note : str
+        Its properties in one line (empty without a loop file).
     """
 
     setup: ScenarioSetup
@@ -280,6 +284,7 @@ class ValidationRun:
     sweep: SweepResult | None = None
     monte_carlo: MonteCarloResult | None = None
     loop_source: str | None = None
+    loop_note: str = ""
 
     def report(self) -> str:
         """The notes, the table of the runs and, with a sweep or a Monte Carlo, their tables."""
@@ -327,7 +332,7 @@ class ValidationRun:
         files: dict[str, str | Callable[[], Any]] = {
             "metrics.json": json.dumps(self.metrics(), indent=2, allow_nan=False) + "\n",
             # the printed tables but the notes (those say where the files came from)
-            "report.txt": "\n".join([self.result.report(),
+            "report.txt": "\n".join([*([self.loop_note] if self.loop_note else []), self.result.report(),
                                      *[part.report() for part in (self.sweep, self.monte_carlo) if part is not None]])
                           + "\n",
             "overview.png": self.result.plot,
@@ -449,4 +454,4 @@ def validate(
     if source is not None and monte_carlo is not None:
         draws = draw_plants(source, setup.scenario.plant, monte_carlo, options.seed)
         mc = run_monte_carlo(setup.scenario, specs, draws, executor=executor, progress=progress)
-    return ValidationRun(setup, result, swept, mc, None if loop is None else str(loop))
+    return ValidationRun(setup, result, swept, mc, None if loop is None else str(loop), loop_note)
