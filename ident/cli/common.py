@@ -118,13 +118,20 @@ def load_data(path: str | os.PathLike, columns: dict[str, str], force_gain: floa
               axis: str | None = None) -> Dataset:
     """Load a record (:func:`ident.data.loaders.load_record`) and print its summary line.
 
-    The line (``data/frf.csv: 26000 samples, 26.0 s at 1000 Hz``) comes before the
-    command's work, so that a record in the wrong units shows at once.
+    The line (``data/frf.csv: 26201 samples, 26.2 s at 1000 Hz, position 0..0.256 m,
+    |force| <= 47.7 N``) comes before the command's work, so that a record in the wrong
+    units (of time, position or force) shows at once.
     """
+    import numpy as np
+
     from ident.data.loaders import load_record
+    from ident.units import unit_system
 
     dataset = load_record(path, columns=columns or None, force_gain=force_gain, axis=axis)
-    print(f"{path}: {dataset.describe()}", flush=True)
+    u = unit_system(dataset.axis)
+    x, f = np.asarray(dataset.position), np.asarray(dataset.force)
+    print(f"{path}: {dataset.describe()}, position {x.min():.4g}..{x.max():.4g} {u.position}, |force| <= "
+          f"{np.abs(f).max():.4g} {u.force}", flush=True)
     return dataset
 
 
