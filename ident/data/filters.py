@@ -14,6 +14,7 @@ from __future__ import annotations
 import threading
 from collections.abc import Iterator, Sequence
 from contextlib import contextmanager
+from typing import Any
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -690,8 +691,13 @@ def cross_spectral_density(x: ArrayLike, y: ArrayLike, sample_rate: float, npers
     >>> round(float(s[1:-1].real.mean()), 3)
     0.02
     """
-    products, scale = _segment_products(x, y, sample_rate, nperseg)
-    density = products.mean(axis=1) / scale
+    a, b = _checked_pair(x, y, nperseg)
+    fa = _segment_ffts(a, nperseg)
+    if b is a or (b.shape == a.shape and np.array_equal(a, b)):
+        products = (fa.real**2 + fa.imag**2).astype(np.complex128)  # a power: real to the bit
+    else:
+        products = np.conj(fa) * _segment_ffts(b, nperseg)
+    density = products.mean(axis=1) / _density_scale(sample_rate, nperseg)
     density[1:-1 if nperseg % 2 == 0 else None] *= 2.0
     return np.asarray(np.fft.rfftfreq(nperseg, 1.0 / sample_rate), dtype=np.float64), density
 
@@ -708,10 +714,11 @@ def welch_segments(n: int, nperseg: int) -> int:
     return (int(n) - nperseg // 2) // (nperseg - nperseg // 2)
 
 
-def segment_cross_spectra(x: ArrayLike, y: ArrayLike, sample_rate: float, nperseg: int
-                          ) -> tuple[NDArray[np.float64], NDArray[np.complex128]]:
-    """Each Welch segment's one-sided cross spectral density, whose mean over the segments
-    is :func:`cross_spectral_density` (to rounding): for estimates that leave segments out.
+def segment_spectra(x: ArrayLike, y: ArrayLike, sample_rate: float, nperseg: int
+                    ) -> tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.float64], NDArray[np.complex128]]:
+    """Each Welch segment's one-sided densities ``S_xx``, ``S_yy`` and ``S_xy`` (rows), whose means
+    over the segments are :func:`cross_spectral_density`'s (to rounding): for estimates that leave
+    segments out. Each signal's segments are transformed once.
 
     Parameters
     ----------
@@ -726,45 +733,65 @@ def segment_cross_spectra(x: ArrayLike, y: ArrayLike, sample_rate: float, nperse
     -------
     frequency : ndarray, shape (nperseg // 2 + 1,)
         [Hz].
-    densities : ndarray of complex, shape (welch_segments(n, nperseg), nperseg // 2 + 1)
-        ``[x] [y] / Hz``, a row per segment.
+    xx, yy : ndarray, shape (welch_segments(n, nperseg), nperseg // 2 + 1)
+        ``[x]^2 / Hz`` and ``[y]^2 / Hz``, a row per segment.
+    xy : ndarray of complex, the same shape
+        ``[x] [y] / Hz``.
 
     Examples
     --------
-    >>> x = np.random.default_rng(0).normal(size=5000)
-    >>> f, rows = segment_cross_spectra(x, x, 100.0, 256)
-    >>> rows.shape == (welch_segments(5000, 256), 129)
+    >>> rng = np.random.default_rng(0)
+    >>> x, y = rng.normal(size=5000), rng.normal(size=5000)
+    >>> f, xx, yy, xy = segment_spectra(x, y, 100.0, 256)
+    >>> xx.shape == xy.shape == (welch_segments(5000, 256), 129)
     True
-    >>> bool(np.allclose(rows.mean(axis=0), cross_spectral_density(x, x, 100.0, 256)[1], rtol=1e-12))
+    >>> bool(np.allclose(xy.mean(axis=0), cross_spectral_density(x, y, 100.0, 256)[1], rtol=1e-12))
+    True
+    >>> bool(np.allclose(yy.mean(axis=0), cross_spectral_density(y, y, 100.0, 256)[1].real, rtol=1e-12))
     True
     """
-    products, scale = _segment_products(x, y, sample_rate, nperseg)
-    rows = products.T / scale
-    rows[:, 1:-1 if nperseg % 2 == 0 else None] *= 2.0
-    return np.asarray(np.fft.rfftfreq(nperseg, 1.0 / sample_rate), dtype=np.float64), rows
+    a, b = _checked_pair(x, y, nperseg)
+    fa, fb = _segment_ffts(a, nperseg), _segment_ffts(b, nperseg)
+    scale = _density_scale(sample_rate, nperseg)
+
+    def rows(products: NDArray[Any]) -> NDArray[Any]:
+        out = products.T / scale
+        out[:, 1:-1 if nperseg % 2 == 0 else None] *= 2.0
+        return out
+
+    def power(spectra: NDArray[np.complex128]) -> NDArray[np.float64]:
+        # as cross_spectral_density's power, complex to the division: the same bits
+        return np.asarray(rows((spectra.real**2 + spectra.imag**2).astype(np.complex128)).real)
+
+    return (np.asarray(np.fft.rfftfreq(nperseg, 1.0 / sample_rate), dtype=np.float64), power(fa), power(fb),
+            rows(np.conj(fa) * fb))
 
 
-def _segment_products(x: ArrayLike, y: ArrayLike, sample_rate: float, nperseg: int
-                      ) -> tuple[NDArray[np.complex128], float]:
-    """``conj(X) Y`` of each detrended, Hann-windowed segment (columns), and the density scale
-    ``sample_rate * sum(window^2)`` of :func:`cross_spectral_density`."""
+def _checked_pair(x: ArrayLike, y: ArrayLike, nperseg: int) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+    """The two signals as float arrays; a segment length they cannot hold is a ValueError."""
     a, b = np.asarray(x, dtype=np.float64), np.asarray(y, dtype=np.float64)
     if not 2 <= nperseg <= min(len(a), len(b)):
         raise ValueError(f"segment length must lie in [2, {min(len(a), len(b))}] samples, got {nperseg!r}")
+    return a, b
+
+
+def _hann(nperseg: int) -> NDArray[np.float64]:
+    """The periodic Hann window of the Welch segments."""
+    return np.asarray(0.5 - 0.5 * np.cos(2.0 * np.pi * np.arange(nperseg) / nperseg), dtype=np.float64)
+
+
+def _density_scale(sample_rate: float, nperseg: int) -> float:
+    """``sample_rate * sum(window^2)``: a segment's ``conj(X) Y`` over it is a density."""
+    window = _hann(nperseg)
+    return sample_rate * float((window * window).sum())
+
+
+def _segment_ffts(s: NDArray[np.float64], nperseg: int) -> NDArray[np.complex128]:
+    """rfft of each half-overlapping segment (columns), its least-squares line removed, Hann-windowed."""
     hop = nperseg - nperseg // 2
-    starts = np.arange(welch_segments(len(a), nperseg)) * hop
-    window = 0.5 - 0.5 * np.cos(2.0 * np.pi * np.arange(nperseg) / nperseg)
+    starts = np.arange(welch_segments(len(s), nperseg)) * hop
     # Least-squares line of each segment, on scipy's abscissa (1..n)/n.
     design = np.column_stack([np.arange(1, nperseg + 1) / nperseg, np.ones(nperseg)])
-
-    def spectra(s: NDArray[np.float64]) -> NDArray[np.complex128]:
-        seg = s[starts[:, None] + np.arange(nperseg)].T
-        seg = seg - design @ np.linalg.lstsq(design, seg, rcond=None)[0]
-        return np.fft.rfft(seg * window[:, None], axis=0)
-
-    fa = spectra(a)
-    if b is a or (b.shape == a.shape and np.array_equal(a, b)):
-        products = (fa.real**2 + fa.imag**2).astype(np.complex128)  # a power: real to the bit
-    else:
-        products = np.conj(fa) * spectra(b)
-    return products, sample_rate * float((window * window).sum())
+    seg = s[starts[:, None] + np.arange(nperseg)].T
+    seg = seg - design @ np.linalg.lstsq(design, seg, rcond=None)[0]
+    return np.asarray(np.fft.rfft(seg * _hann(nperseg)[:, None], axis=0), dtype=np.complex128)

@@ -33,7 +33,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from ident.data.dataset import Dataset
-from ident.data.filters import cross_spectral_density, segment_cross_spectra, welch_segments
+from ident.data.filters import cross_spectral_density, segment_spectra, welch_segments
 from ident.errors import FitError, InputError
 from ident.fitting.lsq import LeastSquaresResult, correlation_inflation, fit_least_squares
 from ident.fitting.results import FitSummary, ParameterEstimate, information_criteria, on_axis
@@ -671,8 +671,8 @@ def _segment_spectra(dataset: Dataset, start: int, stop: int, nperseg: int, bins
     f = np.asarray(dataset.force[start:stop], dtype=float)
     fs = 1.0 / dataset.sample_time
     keep = np.flatnonzero(bins) + 1  # estimate_frf drops the zero frequency
-    Sff, Sxx, Sfx = (segment_cross_spectra(a, b, fs, nperseg)[1][:, keep] for a, b in ((f, f), (x, x), (f, x)))
-    return Sff.real, Sxx.real, Sfx
+    _, Sff, Sxx, Sfx = segment_spectra(f, x, fs, nperseg)
+    return Sff[:, keep], Sxx[:, keep], Sfx[:, keep]
 
 
 def _jackknife(dataset: Dataset, start: int, stop: int, nperseg: int, frf: FrequencyResponse,
