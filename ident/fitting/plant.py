@@ -885,7 +885,9 @@ def fit_plant(
     notes: list[str] = []
     if stop - start < MIN_RUN_FRACTION * n:
         start, stop = 0, n
-    if reversals > 0 and (start, stop) == (0, n):
+    whole = (start, stop) == (0, n)
+    one_direction = not (reversals > 0 and whole)  # else the whole record, reversals and all, is analysed
+    if not one_direction:
         warnings.append(f"the axis reverses {reversals} times in the analysed record: pre-sliding friction biases "
                         "the FRF (mass typically 10-30 % low); excite with a multisine riding on a constant-velocity "
                         "move instead")
@@ -896,7 +898,7 @@ def fit_plant(
                                     and 32 <= nperseg <= stop - start):
         # one bound, the analysed part's: the whole record's would be refused below anyway
         raise InputError(f"The 'nperseg' parameter must be an int in [32, {stop - start}] (the samples of the "
-                         f"analysed {'whole record' if (start, stop) == (0, n) else 'one-direction run'} of {where}). "
+                         f"analysed {'whole record' if whole else 'one-direction run'} of {where}). "
                          f"Got {nperseg!r} instead.")
     frf = estimate_frf(dataset, start, stop, nperseg)
     fs = 1.0 / frf.sample_time
@@ -974,7 +976,7 @@ def fit_plant(
     else:
         damping = ParameterEstimate("damping", float(d_app), d_se, DAMPING_SPEC.unit, DAMPING_SPEC.description,
                                     note="apparent: includes the friction slope F_ss'(v0)")
-        if reversals == 0 or (start, stop) != (0, n):
+        if one_direction:
             warnings.append("no static friction map given: the damping includes the viscous friction slope at the "
                             "move's speed; give the 'static' parameter (a fitted static map) to separate them")
     mass = ParameterEstimate("mass", float(m), m_se, MASS_SPEC.unit, MASS_SPEC.description)
@@ -994,8 +996,7 @@ def fit_plant(
                         "determine it")
     quarter = max((stop - start) // 4, 1)
     v_first, v_last = float(np.mean(v[start:start + quarter])), float(np.mean(v[stop - quarter:stop]))
-    whole_with_reversals = reversals > 0 and (start, stop) == (0, n)
-    if abs(v_last - v_first) > 0.1 * abs(v0) and not whole_with_reversals:
+    if abs(v_last - v_first) > 0.1 * abs(v0) and one_direction:
         carried = ("the jackknife over the Welch segments carries what that changes into the standard errors" if jack
                    else "no jackknife carries what that changes into the standard errors (too few segments or "
                    "replicate fits)")
@@ -1008,7 +1009,7 @@ def fit_plant(
     log_err = np.log(mf / zoh_response(frf.frequency[mask], m, d_app, frf.sample_time)) \
         + 1j * 2 * np.pi * frf.frequency[mask] * tau
     rms = float(np.sqrt(np.mean(np.abs(log_err) ** 2)))
-    _check_plausible(where, m, m_se, rms, int(mask.sum()), reversals if (start, stop) == (0, n) else 0, axis)
+    _check_plausible(where, m, m_se, rms, int(mask.sum()), reversals if whole else 0, axis)
     summary = FitSummary(method="weighted nonlinear least squares on log H (weights from the coherence)",
                          n_samples=int(mask.sum()), rmse=rms, rss=rss, aic=aic, bic=bic, condition=cond,
                          source=where, warnings=tuple(warnings))
@@ -1016,6 +1017,6 @@ def fit_plant(
         parameters=(mass, damping), apparent_damping=apparent, delay=delay, friction_slope=slope, mean_velocity=v0,
         frf=frf, fitted=mask, reversals=reversals,
         window=(float(dataset.time[start]), float(dataset.time[stop - 1])), summary=summary, correlation=corr,
-        static_source=static_source, notes=tuple(notes), one_direction=not (reversals > 0 and (start, stop) == (0, n)),
+        static_source=static_source, notes=tuple(notes), one_direction=one_direction,
         uncertainty=budget, min_coherence=float(min_coherence))
     return replace(result, model_frf=result.model_response(frf.frequency)).on_axis(axis)
