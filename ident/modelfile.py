@@ -28,7 +28,7 @@ from numpy.typing import NDArray
 from ident.errors import InputError
 from ident.fileio import atomic_write_text
 from ident.models import FrictionModel
-from ident.models.parameters import ParameterSpec
+from ident.models.parameters import ParameterSpec, spec_by_name
 from ident.models.plant import PLANT_PARAMETERS
 from ident.models.registry import model_from_parameters, model_names, parameter_specs
 from ident.units import AXIS_KINDS, check_axis
@@ -53,20 +53,18 @@ def describe(name: str) -> ParameterSpec:
     >>> describe("sigma_2_neg").unit
     'N s/m'
     """
-    base = name.removesuffix("_pos").removesuffix("_neg")
-    for spec in ALL_SPECS:
-        if spec.name == base:
-            return spec
-    raise KeyError(name)
+    return spec_by_name(ALL_SPECS, name)
 
 
 def _entry(name: str, value: Any, stderr: Any = None, axis: str = "linear",
            own: Sequence[ParameterSpec] = ()) -> dict[str, Any]:
     """A parameter's entry; its unit and meaning from the model's ``own`` table first (a name such as
     ``k`` means another thing in another model), else from every model's."""
-    base = name.removesuffix("_pos").removesuffix("_neg")
     try:
-        spec = next((s for s in own if s.name == base), None) or describe(name)
+        try:
+            spec = spec_by_name(tuple(own), name)
+        except KeyError:
+            spec = describe(name)
         unit, description = spec.unit_for(axis), spec.description
     except KeyError:
         unit, description = "", ""
