@@ -331,7 +331,7 @@ class ValidationRun:
         """
         files: dict[str, str | Callable[[], Any]] = {
             "metrics.json": json.dumps(self.metrics(), indent=2, allow_nan=False) + "\n",
-            # the printed tables but the notes (those say where the files came from)
+            # the printed report but its notes on where the files came from (the loop line stays)
             "report.txt": "\n".join([*([self.loop_note] if self.loop_note else []), self.result.report(),
                                      *[part.report() for part in (self.sweep, self.monte_carlo) if part is not None]])
                           + "\n",
