@@ -65,6 +65,10 @@ def test_metrics_json_contract(circle_runs) -> None:
             assert key in m
     assert d["pid"]["glitch_reduction_pct"] == 0.0
     json.dumps(d, allow_nan=False)
+    # Every figure of a run has its unit (the lists and numbers; not the nested blocks).
+    for m in d.values():
+        figures = {k for k, v in m.items() if isinstance(v, (int, float, list)) and not isinstance(v, bool)}
+        assert figures <= set(m["units"]), figures - set(m["units"])
 
 
 @pytest.fixture()

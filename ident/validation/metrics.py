@@ -225,7 +225,9 @@ def chattering_index(u: NDArray[np.float64], sample_time: float, cutoff_hz: floa
 
 
 METRIC_UNITS: dict[str, str] = {"rms_error": "m", "max_error": "m", "glitches": "m", "glitch_mean": "m",
-                                "chattering": "N", "control_effort": "N", "glitch_reduction_pct": "%",
+                                "chattering": "N", "glitch_reduction_pct": "%",
+                                "rms_error_x": "m", "rms_error_y": "m", "max_error_x": "m", "max_error_y": "m",
+                                "contour_rms": "m", "contour_max": "m", "control_effort": "N",
                                 "glitch_per_revolution": "m"}
 """Linear SI unit of each unit-bearing figure of a run (``metrics.json`` ``units``); a rotary
 axis' are rendered from them (:func:`ident.units.render_unit`: rad, N m)."""
