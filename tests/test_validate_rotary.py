@@ -61,12 +61,12 @@ def test_rotary_validation_same_numbers_rotary_units(files, capsys):
         assert "axis_kind" not in lin[label] and rot[label].pop("axis_kind") == "rotary"
         # every key kept, in its place; the unit names of the axis kind
         assert list(rot[label]) == list(lin[label])
-        assert lin[label]["units"] == {"rms_error": "m", "max_error": "m", "glitches": "m", "glitch_mean": "m",
-                                       "chattering": "N", "control_effort": "N", "glitch_reduction_pct": "%",
-                                       "glitch_per_revolution": "m"}
-        assert rot[label]["units"] == {"rms_error": "rad", "max_error": "rad", "glitches": "rad",
-                                       "glitch_mean": "rad", "chattering": "N m", "control_effort": "N m",
-                                       "glitch_reduction_pct": "%", "glitch_per_revolution": "rad"}
+        lengths = ("rms_error", "max_error", "glitches", "glitch_mean", "rms_error_x", "rms_error_y",
+                   "max_error_x", "max_error_y", "contour_rms", "contour_max", "glitch_per_revolution")
+        assert lin[label]["units"] == {**dict.fromkeys(lengths, "m"), "chattering": "N", "control_effort": "N",
+                                       "glitch_reduction_pct": "%"}
+        assert rot[label]["units"] == {**dict.fromkeys(lengths, "rad"), "chattering": "N m", "control_effort": "N m",
+                                       "glitch_reduction_pct": "%"}
         # the same numbers: the loop does not know the units
         for key in lin[label]:
             if key not in ("units", "axes"):
@@ -78,15 +78,17 @@ def test_rotary_validation_same_numbers_rotary_units(files, capsys):
     report_lin = (folder / "v_lin" / "report.txt").read_text()
     report_rot = (folder / "v_rot" / "report.txt").read_text()
     assert report_rot in printed_rot and report_lin in printed_lin
-    head_rot = report_rot.splitlines()[1]
+    # the table after the notes: its header line, its units line, its rows
+    table_rot, table_lin = (text[text.index("\nrun ") + 1:] for text in (report_rot, report_lin))
+    head_rot = table_rot.splitlines()[1]
     assert head_rot.split() == ["[urad]", "[urad]", "rms", "[urad]", "mean[urad]", "[%]", "[N", "m]", "[N", "m]"]
-    assert report_lin.splitlines()[1].split() == ["[um]", "[um]", "rms", "[um]", "mean[um]", "[%]", "[N]", "[N]"]
+    assert table_lin.splitlines()[1].split() == ["[um]", "[um]", "rms", "[um]", "mean[um]", "[%]", "[N]", "[N]"]
     # two revolutions: the per-revolution glitches in urad on the joint
     assert "per rev [urad]:" in report_rot and "per rev [um]:" in report_lin
     assert "[um]" not in report_rot and "[N]" not in report_rot
     # the rows hold the same numbers
-    assert [line.replace("[urad]", "[um]").split() for line in report_rot.splitlines()[2:]] == \
-        [line.split() for line in report_lin.splitlines()[2:]]
+    assert [line.replace("[urad]", "[um]").split() for line in table_rot.splitlines()[2:]] == \
+        [line.split() for line in table_lin.splitlines()[2:]]
     assert "axis: rotary (angle rad, velocity rad/s, torque N m, inertia kg m^2): two joints" in printed_rot
     assert "N m s/rad" in printed_rot and "axis:" not in printed_lin and " kg and damping" in printed_lin
 

@@ -331,10 +331,8 @@ class ValidationRun:
         """
         files: dict[str, str | Callable[[], Any]] = {
             "metrics.json": json.dumps(self.metrics(), indent=2, allow_nan=False) + "\n",
-            # the printed report but its notes on where the files came from (the loop line stays)
-            "report.txt": "\n".join([*([self.loop_note] if self.loop_note else []), self.result.report(),
-                                     *[part.report() for part in (self.sweep, self.monte_carlo) if part is not None]])
-                          + "\n",
+            # the printed report, its notes included: a saved report says what it ran against
+            "report.txt": self.report() + "\n",
             "overview.png": self.result.plot,
         }
         glitches = self.revolution_glitches
