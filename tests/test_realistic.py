@@ -148,6 +148,20 @@ def test_cli_generate_realistic(tmp_path, capsys) -> None:
     assert mf.document["parameters"]["F_c_neg"]["value"] == 19.6
 
 
+def test_a_realistic_truth_as_the_plant_says_what_is_not_simulated() -> None:
+    from ident.modelfile import model_from_dict
+    from ident.validation.setup import plant_from_model_file
+
+    doc = json.loads(json.dumps(realistic_record("frf", AXIS, seed=0).truth))
+    plant, note = plant_from_model_file(model_from_dict(doc), "r.truth.json")
+    assert plant.mass == AXIS.mass
+    assert "not simulated" in note and all(f"{name}," in note or f"{name} sections" in note
+                                           for name in ("presliding", "position_force", "drive", "drift"))
+    for name in ("presliding", "position_force", "drive", "drift"):
+        del doc[name]
+    assert "not simulated" not in plant_from_model_file(model_from_dict(doc), "r.truth.json")[1]
+
+
 # --------------------------------------------------------------------------- static fits on it
 
 
