@@ -295,3 +295,25 @@ def test_gms_held_out_error_on_the_full_realistic_record() -> None:
           f"against the true friction")
     assert nrmse(predicted, truth) < 0.005
     assert measured < 1.5 * floor
+
+
+def test_plant_fit_on_the_realistic_frf_takes_out_the_cogging() -> None:
+    # The FRF record's move crosses the cogging pitch at 0.4 Hz and its harmonics: a force no
+    # mass explains. With the static fit's g(x) subtracted (here the truth's), the mass is found.
+    from ident.errors import FitError
+    from ident.fitting.plant import fit_plant
+    from ident.models.position import PeriodicForce
+    from ident.models.static import Stribeck
+
+    exp = realistic_record("frf", AXIS, seed=0)
+    static = Stribeck(AXIS.F_c_pos, AXIS.F_s_pos, AXIS.v_s_pos, AXIS.delta_pos, AXIS.sigma_2_pos)
+    harmonics = exp.truth["position_force"]["harmonics"]
+    pitch = harmonics[0]["pitch"]
+    g = PeriodicForce(pitch, tuple(int(round(pitch / h["pitch"])) for h in harmonics),
+                      tuple(h["amplitude"] for h in harmonics), tuple(h["phase"] for h in harmonics))
+    res = fit_plant(exp.dataset, static=static, position_force=g)
+    mass = res.parameters[0]
+    assert abs(mass.value - AXIS.mass) < 3 * mass.stderr
+    assert any("position force g(x) subtracted" in n for n in res.notes)
+    with pytest.raises(FitError, match="does not follow"):
+        fit_plant(exp.dataset, static=static)

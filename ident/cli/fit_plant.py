@@ -52,7 +52,8 @@ def add_parser(subparsers: argparse._SubParsersAction) -> None:
     p.add_argument("data", metavar="DATA", help="record of a force excitation: contract CSV or MATLAB .mat")
     p.add_argument("--out", default=DEFAULT_OUT, metavar="FILE", help=f"model file to write [{DEFAULT_OUT}]")
     p.add_argument("--static", default=None, metavar="FILE",
-                   help=f"static friction model file whose slope is subtracted from the damping "
+                   help=f"static friction model file whose slope is subtracted from the damping, and its "
+                        f"position force g(x) [N], if it has one, from the force "
                         f"[{DEFAULT_STATIC} if it exists; 'none' to keep the apparent damping]")
     p.add_argument("--nperseg", type=int, default=None, metavar="N",
                    help="Welch segment length in samples (default: a power of two giving >= 6 segments)")
@@ -77,11 +78,13 @@ def run(args: argparse.Namespace) -> int:
     from ident.errors import InputError
     from ident.fitting.plant import fit_plant
     from ident.modelfile import read_model
+    from ident.models.position import split_position
 
-    static = None
+    static = position_force = None
     if static_path and static_path.lower() != "none":
         model_file = read_model(static_path)
         static = None if model_file.model is None else model_file.model.static
+        position_force = None if model_file.model is None else split_position(model_file.model)[1]
         if static is None or not hasattr(static, "force"):
             raise InputError(f"{static_path}: a {model_file.name!r} model file has no static friction map; "
                              "give a fit-static or fit-gms model file")
@@ -97,6 +100,6 @@ def run(args: argparse.Namespace) -> int:
         check_same_axis(model_file.axis, dataset.axis, static_path, args.data)
     result = fit_plant(dataset, static=static, static_source=static_path, nperseg=args.nperseg,
                        min_coherence=args.min_coherence, fit_delay=not args.no_delay,
-                       integration_allowance=args.integration_allowance)
+                       integration_allowance=args.integration_allowance, position_force=position_force)
     write_result(args.out, result.to_dict(), result.report(), result.plot if args.plot else None, args.plot)
     return 0

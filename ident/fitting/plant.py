@@ -39,6 +39,7 @@ from ident.fitting.lsq import LeastSquaresResult, correlation_inflation, fit_lea
 from ident.fitting.results import FitSummary, ParameterEstimate, information_criteria, on_axis
 from ident.models.parameters import spec_by_name
 from ident.models.plant import PLANT_PARAMETERS
+from ident.models.position import PositionForce
 from ident.models.static import StaticMap
 from ident.units import axis_line, render_unit, unit_system
 
@@ -798,6 +799,7 @@ def fit_plant(
     f_max: float | None = None,
     fit_delay: bool = True,
     integration_allowance: bool = False,
+    position_force: PositionForce | None = None,
 ) -> PlantFitResult:
     """Fit the axis plant ``1 / (mass s^2 + damping s)`` to the FRF of a record.
 
@@ -826,6 +828,11 @@ def fit_plant(
         the mass lower (higher) by ``c T / 2``, ``c`` the apparent damping, a gain no
         residual shows, so the mass's standard error takes ``c T / (2 sqrt 3)`` in
         quadrature [kg]. Off for a drive, whose damping acts continuously.
+    position_force : PeriodicForce or TabulatedForce, optional
+        A force ``g(x)`` [N] of the axis' position (cogging, a cable), as fitted by the
+        static fit: it is subtracted from the record's force before the FRF. On a move at
+        speed ``v0`` a periodic ``g`` of pitch ``p`` is a force at ``v0 / p`` Hz and its
+        harmonics, inside the band, that no mass explains.
 
     Returns
     -------
@@ -874,6 +881,11 @@ def fit_plant(
     axis = getattr(dataset, "axis", "linear")
     u = unit_system(axis)
     x = np.asarray(dataset.position, dtype=float)
+    removed = ""
+    if position_force is not None:
+        g = position_force.force(x)
+        dataset = replace(dataset, force=np.asarray(dataset.force, dtype=float) - g)
+        removed = f"the position force g(x) subtracted from the force ({float(np.sqrt(np.mean(g**2))):.3g} {u.force} rms)"
     if float(np.ptp(x)) == 0.0:
         raise InputError(f"{where}: column 'position' is constant ({x[0]:g} {u.position}): the axis never moves, so "
                          "the record holds no frequency response")
@@ -882,7 +894,7 @@ def fit_plant(
     n = dataset.n_samples
     start, stop, reversals, v = one_direction_window(dataset)
     warnings: list[str] = []
-    notes: list[str] = []
+    notes: list[str] = [removed] if removed else []
     if stop - start < MIN_RUN_FRACTION * n:
         start, stop = 0, n
     whole = (start, stop) == (0, n)
@@ -978,7 +990,7 @@ def fit_plant(
                                     note="apparent: includes the friction slope F_ss'(v0)")
         if one_direction:
             warnings.append("no static friction map given: the damping includes the viscous friction slope at the "
-                            "move's speed; give the 'static' parameter (a fitted static map) to separate them")
+                            "move's speed; give a fitted static map (--static FILE; static= in Python) to separate them")
     mass = ParameterEstimate("mass", float(m), m_se, MASS_SPEC.unit, MASS_SPEC.description)
     f_lo = float(frf.frequency[mask].min())
     corner = float(d_app) / (2.0 * math.pi * float(m))
