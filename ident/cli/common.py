@@ -128,11 +128,42 @@ def load_data(path: str | os.PathLike, columns: dict[str, str], force_gain: floa
     from ident.units import unit_system
 
     dataset = load_record(path, columns=columns or None, force_gain=force_gain, axis=axis)
-    u = unit_system(dataset.axis)
-    x, f = np.asarray(dataset.position), np.asarray(dataset.force)
-    print(f"{path}: {dataset.describe()}, position {x.min():.4g}..{x.max():.4g} {u.position}, |force| <= "
-          f"{np.abs(f).max():.4g} {u.force}", flush=True)
+    print(record_line(path, dataset.describe(), dataset.position, dataset.force, dataset.axis), flush=True)
     return dataset
+
+
+def record_line(path: str | os.PathLike, description: str, position: Any, force: Any | None,
+                axis: str = "linear") -> str:
+    """The loaded-record line: ``PATH: DESCRIPTION, position LO..HI m, |force| <= F N``.
+
+    Parameters
+    ----------
+    path : path-like
+        The record's file.
+    description : str
+        Its samples, duration and rate (``Dataset.describe()``).
+    position : array_like
+        Position [m] (rad on a rotary axis).
+    force : array_like or None
+        Force [N] (N m), or None for a record without one.
+    axis : str
+        Axis kind (:mod:`ident.units`).
+
+    Examples
+    --------
+    >>> record_line("r.csv", "3 samples, 0.002 s at 1000 Hz", [0.0, 0.5, 1.0], [-2.0, 1.0, 0.0])
+    'r.csv: 3 samples, 0.002 s at 1000 Hz, position 0..1 m, |force| <= 2 N'
+    """
+    import numpy as np
+
+    from ident.units import unit_system
+
+    u = unit_system(axis)
+    x = np.asarray(position, dtype=float)
+    line = f"{path}: {description}, position {x.min():.4g}..{x.max():.4g} {u.position}"
+    if force is not None:
+        line += f", |force| <= {np.abs(np.asarray(force, dtype=float)).max():.4g} {u.force}"
+    return line
 
 
 def check_outputs(args, inputs: Iterable[str | os.PathLike | None], *, out: str | None = None,

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import argparse
 
-from ident.cli.common import add_data_options, add_plot_option, check_outputs, parse_columns
+from ident.cli.common import add_data_options, add_plot_option, check_outputs, parse_columns, record_line
 
 DESCRIPTION = """\
 Drive a model file's friction model along a record and write its force: each sample advances
@@ -55,7 +55,9 @@ def run(args: argparse.Namespace) -> int:
     record = load_prediction_record(args.data, parse_columns(args.column) or None, args.force_gain,
                                     "rotary" if args.rotary else None)
     axis = record.meta.get("axis", "linear")
-    print(f"{args.data}: {record.describe()}" + ("" if axis == "linear" else f", {axis} axis"), flush=True)
+    force = record.values.get("force")
+    print(record_line(args.data, record.describe(), record["position"], force, axis)
+          + ("" if axis == "linear" else f", {axis} axis"), flush=True)
     check_same_axis(model_file.axis, axis, str(args.model), str(args.data))
     result = predict(model_file.model, record, model_source=str(args.model), axis=axis)
     outputs = OutputSet()

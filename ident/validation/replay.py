@@ -82,7 +82,7 @@ class ReplayResult:
     def report(self) -> str:
         """Relative errors and NRMSE, one line per signal."""
         lines = [f"replay of {self.source.get('record', '?')} (model {self.source.get('model', '?')}, "
-                 f"loop {self.source.get('loop', '?')}; samples {self.first + 1}..{len(self.t)}, "
+                 f"loop {self.source.get('loop', '?')}; samples {self.first + 1}..{len(self.t)} of {len(self.t)}, "
                  f"{self.substeps} {self.integrator} plant steps per sample)",
                  f"{'signal':<{self._width}}{'rel. error [%]':>16}{'NRMSE [-]':>12}"]
         if self.axis != "linear":
