@@ -371,11 +371,14 @@ def validate(
     Parameters
     ----------
     model : path-like
-        Friction model file the controllers are designed on.
+        Friction model file the controllers are designed on (a fitted model object is
+        written first: :func:`ident.modelfile.write_model`).
     controller : str
-        ``pid``, ``smc``, ``smc-pseudo`` or ``smc-sat``.
+        A controller of :data:`~ident.control.registry.CONTROLLERS` (``pid``, ``smc``,
+        ``smc-pseudo``, ``smc-sat``, ``cascade``, ``emps``), with ``+ff`` for friction
+        feedforward and ``+rc`` for repetitive control (``smc-pseudo+ff+rc``).
     compare : sequence of str
-        More runs (see :func:`run_specs`).
+        More runs, each named as ``controller`` is (see :func:`run_specs`).
     feedforward : str
         ``none``, ``static`` or ``gms``: feedforward of ``controller`` and of the ``+ff`` runs.
     gains : dict, optional
@@ -401,6 +404,19 @@ def validate(
     loop : path-like, optional
         Loop file whose loop properties (delay, measurement filter, drive gain,
         saturation: :func:`circle_loop`) every run goes through.
+
+    Returns
+    -------
+    ValidationRun
+        The runs' metrics, figures and files (``report()``, ``metrics()``, ``files()``,
+        ``plot()``), with the sweep and the Monte Carlo when asked for.
+
+    Raises
+    ------
+    InputError
+        A bad argument, file or option, before any simulation.
+    FitError
+        A closed loop that diverged (non-finite position or metrics).
     """
     if monte_carlo is not None:
         check_count(monte_carlo)
