@@ -169,9 +169,13 @@ def test_closed_loop_fit_lowers_the_replayed_force_error(tmp_path, capsys):
                for name in ("mass", "F_c_pos", "F_c_neg", "sigma_2_pos", "sigma_2_neg"))
     doc = fit.to_dict()
     assert doc["parameters"]["mass"]["stderr"] == se["mass"] and "sigma_2_neg" in doc["parameters"]
-    # every printed parameter names its unit
+    # every printed parameter names its unit and its meaning; the offset is shown as held at 0
     rows = {line.split()[0]: " ".join(line.split()[4:]) for line in fit.report().splitlines() if "+/-" in line}
-    assert rows["mass"] == "kg" and rows["F_c_pos"] == "N" and rows["sigma_2_neg"] == "N s/m"
+    assert rows["mass"] == "kg moving mass of the axis" and rows["F_c_pos"].startswith("N Coulomb friction")
+    assert rows["sigma_2_neg"] == "N s/m viscous friction coefficient"
+    assert "  offset                  0 (held)     N      not identifiable" in fit.report()
+    assert doc["parameters"]["offset"]["fixed"] is True and doc["fit"]["rmse"] > 0 and doc["fit"]["warnings"] == []
+    assert 0 < doc["fit"]["effective_samples"] < doc["fit"]["n_samples"]
 
 
 def test_fit_static_closed_loop_refuses_column_options(tmp_path, capsys):
@@ -222,6 +226,11 @@ def test_closed_loop_standard_errors_cover_the_truth_under_coloured_noise(tmp_pa
                    header="t,qg,qm,vir", comments="")
         best = fit_closed_loop(path, loop, models=("symmetric",)).best
         z += [(best.values[k] - v) / best.stderr[k] for k, v in truth.items()]
+        if seed < 2:
+            # All candidates: on residuals correlated over ~39 samples the richer maps' better fit
+            # is counted on the effective samples, so the true symmetric map is chosen (counted as
+            # white samples, the 9-parameter map was, with levels 20 standard errors off).
+            assert fit_closed_loop(path, loop).chosen == "symmetric"
     z_arr = np.abs(np.array(z))
     assert np.mean(z_arr < 3.0) >= 0.9, z
     assert math.sqrt(float(np.mean(z_arr**2))) > 0.4, z

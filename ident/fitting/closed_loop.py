@@ -14,8 +14,12 @@ one, over the loop file's samples. The inverse-dynamics least-squares fit (IDIM-
 each with the mass (and the offset for the symmetric map: with direction-dependent levels a
 constant offset is their difference, not identifiable while the axis moves); the one with the
 lowest information criterion (BIC by default) is chosen. The force residuals of a closed loop
-are correlated in time, so the white-residual covariance ``s^2 (J^T J)^-1`` understates the
-uncertainty: the standard errors are the sandwich (batch-means) estimate
+are correlated in time, so the criteria count the effective samples ``n_eff = n / tau``
+(``tau = 1 + 2 sum rho_k``, the residuals' correlation time in samples, of the richest
+candidate): ``n_eff ln(RSS/n) + 2k`` and ``n_eff ln(RSS/n) + k ln n_eff``, the Gaussian
+likelihood of ``n_eff`` independent samples; counted as ``n`` white samples, every
+parameter would look ``tau`` times better founded than it is. For the same reason the
+white-residual covariance ``s^2 (J^T J)^-1`` understates the uncertainty: the standard errors are the sandwich (batch-means) estimate
 ``(J^T J)^-1 (sum_b S_b S_b^T) (J^T J)^-1`` with ``S_b`` the sum of ``J_t r_t`` over block
 ``b`` of consecutive samples, blocks of :func:`block_length` samples (many times the residuals'
 correlation time), never below the white-residual ones. The plant is integrated by the exact
@@ -28,7 +32,7 @@ import logging
 import math
 import os
 from collections.abc import Callable, Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from typing import Any
 
 import numpy as np
@@ -49,6 +53,16 @@ CANDIDATES = ("symmetric", "direction-dependent", "stribeck")
 CRITERIA = ("bic", "aic")
 UNCERTAINTY = ("sandwich (J^T J)^-1 M (J^T J)^-1 with M the batch means of the scores J_t r_t over blocks of "
                "20 residual correlation times (residuals correlated in time), never below s^2 (J^T J)^-1")
+HELD: dict[str, dict[str, tuple[str, float, str]]] = {
+    "symmetric": {},
+    "direction-dependent": {"offset": ("N", 0.0, "not identifiable with a level per direction (it is their "
+                                                 "difference): held at 0")},
+    "stribeck": {"delta_pos": ("-", 1.0, "Stribeck exponent held at 1 (an exponential rise from rest)"),
+                 "delta_neg": ("-", 1.0, "Stribeck exponent held at 1 (an exponential rise from rest)"),
+                 "offset": ("N", 0.0, "not identifiable with a level per direction (it is their difference): "
+                                      "held at 0")},
+}
+"""Parameters of each candidate that the fit does not vary: name -> (unit, value, why)."""
 
 _NAMES = {
     "symmetric": ("mass", "F_c", "sigma_2", "offset"),
@@ -84,7 +98,8 @@ class ClosedLoopCandidate:
     n_samples, n_parameters : int
         Residuals and parameters.
     aic, bic : float
-        Information criteria ``n ln(RSS/n) + 2k`` and ``n ln(RSS/n) + k ln n``.
+        Information criteria ``n_eff ln(RSS/n) + 2k`` and ``n_eff ln(RSS/n) + k ln n_eff``
+        (``n_eff``: :attr:`ClosedLoopFit.effective_samples`).
     relative_error_pct : float
         ``100 ||F - F_sim|| / ||F||`` on the fitted record [%].
     validation_pct : float or None
@@ -130,6 +145,11 @@ class ClosedLoopFit:
         First sample of the residuals.
     source : dict
         Record, loop and validation files.
+    effective_samples : float
+        ``n / tau``: the residuals' samples over their correlation time ``tau`` [samples],
+        the count the information criteria use.
+    warnings : tuple of str
+        What limits the chosen fit (parameters without a standard error).
     """
 
     chosen: str
@@ -141,6 +161,8 @@ class ClosedLoopFit:
     simulated_force: NDArray[np.float64]
     first: int
     source: dict[str, str]
+    effective_samples: float = math.nan
+    warnings: tuple[str, ...] = ()
 
     @property
     def best(self) -> ClosedLoopCandidate:
@@ -169,9 +191,22 @@ class ClosedLoopFit:
                 unit = spec_by_name(specs, name).unit
             except KeyError:
                 unit = "N" if name == "offset" else "-"
-            lines.append(f"  {name:<12} {value:>12.6g} +/- {'n/a' if se is None else f'{se:.3g}':<10} {unit}")
+            meaning = _meaning(specs, name)
+            lines.append(f"  {name:<12} {value:>12.6g} +/- {'n/a' if se is None else f'{se:.3g}':<10} {unit:<6} "
+                         f"{meaning}".rstrip())
+        for name, (unit, value, why) in HELD[self.chosen].items():
+            lines.append(f"  {name:<12} {value:>12.6g} (held)     {unit:<6} {why}")
+        n = self.best.n_samples
+        lines.append(f"criteria: on n_eff = {self.effective_samples:.4g} effective samples of {n} (the residuals' "
+                     f"correlation time {n / self.effective_samples:.3g} samples); rmse {self.rmse:.4g} N")
         lines.append(f"standard errors: {UNCERTAINTY}")
+        lines += [f"warning: {w}" for w in self.warnings]
         return "\n".join(lines)
+
+    @property
+    def rmse(self) -> float:
+        """RMS force residual of the chosen candidate [N]."""
+        return math.sqrt(self.best.rss / self.best.n_samples)
 
     def to_dict(self) -> dict[str, Any]:
         """Model-file document of the chosen model (mass and offset as plant values)."""
@@ -180,6 +215,7 @@ class ClosedLoopFit:
         fit = {
             "source": self.source["record"], "method": "closed-loop output error on the force",
             "loop": self.source["loop"], "n_samples": best.n_samples, "criterion": self.criterion,
+            "effective_samples": self.effective_samples, "rmse": self.rmse, "warnings": list(self.warnings),
             "relative_error_pct": best.relative_error_pct, "start": dict(self.start),
             "uncertainty": {"method": UNCERTAINTY},
             "candidates": [{"name": c.name, "n_parameters": c.n_parameters, "relative_error_pct": c.relative_error_pct,
@@ -189,7 +225,11 @@ class ClosedLoopFit:
         if best.validation_pct is not None:
             fit["validation"] = {"source": self.source.get("validate_on", ""),
                                  "relative_error_pct": best.validation_pct}
-        return model_to_dict(best.model(), plant=plant, stderr=dict(best.stderr), fit=fit)
+        document = model_to_dict(best.model(), plant=plant, stderr=dict(best.stderr), fit=fit)
+        for name, (_, _, why) in HELD[self.chosen].items():
+            if name in document["parameters"]:
+                document["parameters"][name].update(fixed=True, note=why)
+        return document
 
     def plot(self, ax: Any = None) -> Any:
         """Measured and simulated force of the chosen model against time."""
@@ -369,6 +409,7 @@ def fit_closed_loop(
     LOG.info("IDIM-LS start: %s", start)
     guesses: dict[str, float] = dict(start)
     fitted: list[ClosedLoopCandidate] = []
+    residuals: list[NDArray[np.float64]] = []
     for candidate in CANDIDATES:
         if candidate not in models and not (candidate == "symmetric" and len(models) > 0):
             continue
@@ -395,11 +436,19 @@ def fit_closed_loop(
             vpct = 100.0 * float(np.linalg.norm(vr)) / float(np.linalg.norm(vmeas[spec.errors_from_sample:]))
         LOG.info("%s: force error %.4g %%, %d simulations", candidate, rel, nfev)
         if candidate in models:
+            residuals.append(r)
             fitted.append(ClosedLoopCandidate(
                 name=candidate, values=values, stderr=stderr, rss=rss, n_samples=n, n_parameters=k,
-                aic=n * math.log(rss / n) + 2 * k, bic=n * math.log(rss / n) + k * math.log(n),
-                relative_error_pct=rel, validation_pct=vpct, evaluations=nfev))
+                aic=math.nan, bic=math.nan, relative_error_pct=rel, validation_pct=vpct, evaluations=nfev))
+    # One count of independent samples for every candidate: the richest one's residuals are the
+    # closest to the measurement's own noise (the others' hold their missing terms too).
+    richest = max(range(len(fitted)), key=lambda i: fitted[i].n_parameters)
+    n_eff = len(residuals[richest]) / autocorrelation_inflation(residuals[richest], max_lag=1000) ** 2
+    fitted = [replace(c, aic=n_eff * math.log(c.rss / c.n_samples) + 2 * c.n_parameters,
+                      bic=n_eff * math.log(c.rss / c.n_samples) + c.n_parameters * math.log(n_eff)) for c in fitted]
     best = min(fitted, key=lambda c: c.bic if criterion == "bic" else c.aic)
+    warnings = tuple(f"{name} has no standard error (at a bound, or not determined by the record): a Monte Carlo "
+                     "holds it fixed" for name, se in best.stderr.items() if se is None)
     plant = AxisPlant(mass=best.values["mass"], damping=0.0, friction=best.model(), force_limit=math.inf)
     sim = simulate_record(rec, spec, plant, best.values.get("offset", 0.0), substeps, integrator="exact")
     source = {"record": str(record), "loop": str(loop)}
@@ -407,4 +456,14 @@ def fit_closed_loop(
         source["validate_on"] = str(validate_on)
     return ClosedLoopFit(chosen=best.name, criterion=criterion, candidates=tuple(fitted), start=start, t=rec.t,
                          measured_force=measured, simulated_force=sim.force, first=spec.errors_from_sample,
-                         source=source)
+                         source=source, effective_samples=float(n_eff), warnings=warnings)
+
+
+def _meaning(specs: Sequence[Any], name: str) -> str:
+    """One-line meaning of a parameter (the offset's is not in the tables)."""
+    if name == "offset":
+        return "constant force offset of the drive"
+    try:
+        return str(spec_by_name(specs, name).description)
+    except KeyError:
+        return ""
