@@ -185,3 +185,20 @@ def test_the_coherence_threshold_reported_is_the_one_used():
     res = fit_plant(load_record(DATA / "frf.csv"), min_coherence=0.8)
     assert "coherence >= 0.8 " in res.report().splitlines()[0]
     assert res.to_dict()["fit"]["frf"]["min_coherence"] == 0.8
+
+
+def test_short_segments_carry_their_leakage_bias_and_a_damping_at_its_bound_says_so() -> None:
+    # 64-sample segments put the lowest coherent line at 62.5 Hz, four bins up: the leakage of
+    # the Hann window biases the mass 8 % low (18.43 kg for 20), 5 residual standard errors.
+    from pathlib import Path
+
+    from ident.data.loaders import load_record
+
+    record = load_record(Path(__file__).resolve().parents[1] / "data/frf.csv")
+    res = fit_plant(record, nperseg=64)
+    mass = res.parameters[0]
+    assert mass.value < 19.0 and abs(mass.value - 20.0) < 3 * mass.stderr
+    assert res.uncertainty.segments_mass > 1.0
+    assert any("segments this short bias the FRF" in w for w in res.summary.warnings)
+    assert any("ended at its bound 0" in w for w in res.summary.warnings)
+    assert fit_plant(record).uncertainty.segments_mass == 0.0

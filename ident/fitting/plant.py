@@ -19,8 +19,9 @@ error, not leakage, a transient or a model that is not the truth): each is the l
 the residual covariance's (inflated by the residuals' bin-to-bin correlation) and the
 leave-one-Welch-segment-out jackknife's; the mass's adds the half-band disagreement and
 on request an allowance ``damping T / (2 sqrt 3)`` for a simulator's own integration
-(:class:`PlantErrorBudget`). A bias every segment shares (the leakage of short segments)
-is not seen.
+(:class:`PlantErrorBudget`). A bias every segment shares is not seen by these; the leakage
+of segments shorter than the default is, by a comparison with the fit at the default
+length.
 """
 
 from __future__ import annotations
@@ -343,6 +344,11 @@ class PlantErrorBudget:
         (reads as mass ``- damping T / 2``) or implicitly (``+ damping T / 2``):
         ``damping T / (2 sqrt 3)``, uniform over that span [kg; kg m^2 on a rotary axis]; 0
         unless asked (``integration_allowance``): a drive's damping acts continuously.
+    segments_mass : float
+        With Welch segments shorter than the default: the disagreement of the mass with the
+        fit at the default segment length when it exceeds three of their combined standard
+        errors (short segments bias the FRF at the lowest fitted lines by leakage) [kg; kg
+        m^2 on a rotary axis]; else 0.
     """
 
     correlation_factor: float = 1.0
@@ -353,6 +359,7 @@ class PlantErrorBudget:
     band_mass: float = 0.0
     band_compared: bool = False
     integration_mass: float = 0.0
+    segments_mass: float = 0.0
 
     def to_dict(self) -> dict[str, Any]:
         """Plain dictionary (JSON-ready)."""
@@ -360,9 +367,9 @@ class PlantErrorBudget:
                 "jackknife_stderr": dict(self.jackknife_stderr), "jackknife_groups": self.jackknife_groups,
                 "jackknife_replicates": self.jackknife_replicates, "band_mass": self.band_mass,
                 "band_compared": self.band_compared,
-                "integration_mass": self.integration_mass,
-                "rule": "stderr = max(residual, jackknife); the mass's in quadrature with band_mass and "
-                        "integration_mass"}
+                "integration_mass": self.integration_mass, "segments_mass": self.segments_mass,
+                "rule": "stderr = max(residual, jackknife); the mass's in quadrature with band_mass, "
+                        "integration_mass and segments_mass"}
 
 
 @dataclass(frozen=True, eq=False)
@@ -506,6 +513,8 @@ class PlantFitResult:
             extra = [f"{b.band_mass:.2g} {u.mass} (half-band disagreement)"] if b.band_mass > 0.0 else []
             if b.integration_mass > 0.0:
                 extra.append(f"{b.integration_mass:.2g} {u.mass} (the integration allowance)")
+            if b.segments_mass > 0.0:
+                extra.append(f"{b.segments_mass:.2g} {u.mass} (disagreement with the default segments)")
             mass_part = (f"the mass's with {' and '.join(extra)} in quadrature" if extra
                          else "the half-band fits of the mass agree" if b.band_compared
                          else "no half-band comparison of the mass (a half with too few points or no fit)")
@@ -651,6 +660,49 @@ def _fit_log(
     if sol.status <= 0:
         raise FitError(f"the plant fit did not converge ({sol.message})")
     return sol
+
+
+def _fitted_bins(frf: FrequencyResponse, min_coherence: float, top: float) -> tuple[NDArray[np.bool_], int]:
+    """The FRF bins the fit uses, and the number of excited lines of a line spectrum (0 otherwise)."""
+    excited, lines = excited_bins(frf.input_psd)
+    mask = (frf.coherence >= min_coherence) & excited & (frf.frequency <= top) & np.isfinite(frf.response)
+    mask &= frf.frequency >= 2.0 * frf.frequency[0]  # leave out the first bins (window leakage of the detrend)
+    return mask, int(excited.sum()) if lines else 0
+
+
+def _fit_frf(frf: FrequencyResponse, mask: NDArray[np.bool_], fit_delay: bool, where: str
+             ) -> tuple[LeastSquaresResult, NDArray[np.float64], float]:
+    """The fit of ``frf`` at the bins ``mask``: solution (inflated), ``sigma`` of ``log H``, inflation factor."""
+    # linear start from 1/H = -m w^2 + j d w (continuous, low frequencies)
+    w = 2 * np.pi * frf.frequency[mask]
+    inv = 1.0 / frf.response[mask]
+    m0 = float(np.sum(-inv.real * w**2) / np.sum(w**4))
+    d0 = float(np.sum(inv.imag * w) / np.sum(w**2))
+    if not (m0 > 0):
+        raise FitError(f"{where}: the FRF does not look like a mass (negative real part of 1/H); no plant fit")
+    sigma = _log_sigma(frf.coherence[mask], frf.n_averages)
+    sol = _fit_log(frf.frequency[mask], frf.response[mask], sigma, frf.sample_time, (m0, max(d0, 0.0)), fit_delay)
+    # Neighbouring bins of a Hann-windowed estimate share their errors, and a model error is
+    # smooth in frequency: the residuals' correlation, real and imaginary parts apart.
+    half = len(sol.residual) // 2
+    factor = max(correlation_inflation(sol.residual[:half])[0], correlation_inflation(sol.residual[half:])[0])
+    return sol.inflate(factor), sigma, factor
+
+
+def _mass_fit(dataset: Dataset, start: int, stop: int, nperseg: int, min_coherence: float, top: float,
+              fit_delay: bool, where: str) -> tuple[float, float] | None:
+    """Mass [kg] and its residual standard error of the fit at segment length ``nperseg``
+    (None when that FRF has too few coherent points or its fit fails)."""
+    frf = estimate_frf(dataset, start, stop, nperseg)
+    mask, _ = _fitted_bins(frf, min_coherence, top)
+    if int(mask.sum()) < MIN_FRF_POINTS:
+        return None
+    try:
+        sol = _fit_frf(frf, mask, fit_delay, where)[0]
+    except FitError:
+        return None
+    se = sol.stderr_of("mass")
+    return None if se is None else (float(sol.as_dict()["mass"]), float(se))
 
 
 def _segment_length(n: int, nperseg: int | None) -> int:
@@ -915,29 +967,14 @@ def fit_plant(
     frf = estimate_frf(dataset, start, stop, nperseg)
     fs = 1.0 / frf.sample_time
     top = 0.4 * fs if f_max is None else float(f_max)
-    excited, lines = excited_bins(frf.input_psd)
-    if lines:
-        notes.append(f"line spectrum (multisine): only the {int(excited.sum())} bins at the excited lines are fitted")
-    mask = (frf.coherence >= min_coherence) & excited & (frf.frequency <= top) & np.isfinite(frf.response)
-    mask &= frf.frequency >= 2.0 * frf.frequency[0]  # leave out the first bins (window leakage of the detrend)
+    mask, excited_lines = _fitted_bins(frf, min_coherence, top)
+    if excited_lines:
+        notes.append(f"line spectrum (multisine): only the {excited_lines} bins at the excited lines are fitted")
     if int(mask.sum()) < MIN_FRF_POINTS:
         raise InputError(f"{where}: only {int(mask.sum())} FRF points at excited frequencies have a coherence >= "
                          f"{min_coherence:g} (need at least {MIN_FRF_POINTS}); the force does not excite the position "
                          "over a band (a broadband or multisine force excitation is needed)")
-    # linear start from 1/H = -m w^2 + j d w (continuous, low frequencies)
-    w = 2 * np.pi * frf.frequency[mask]
-    inv = 1.0 / frf.response[mask]
-    m0 = float(np.sum(-inv.real * w**2) / np.sum(w**4))
-    d0 = float(np.sum(inv.imag * w) / np.sum(w**2))
-    if not (m0 > 0):
-        raise FitError(f"{where}: the FRF does not look like a mass (negative real part of 1/H); no plant fit")
-    sigma = _log_sigma(frf.coherence[mask], frf.n_averages)
-    sol = _fit_log(frf.frequency[mask], frf.response[mask], sigma, frf.sample_time, (m0, max(d0, 0.0)), fit_delay)
-    # Neighbouring bins of a Hann-windowed estimate share their errors, and a model error is
-    # smooth in frequency: the residuals' correlation, real and imaginary parts apart.
-    half = len(sol.residual) // 2
-    factor = max(correlation_inflation(sol.residual[:half])[0], correlation_inflation(sol.residual[half:])[0])
-    sol = sol.inflate(factor)
+    sol, sigma, factor = _fit_frf(frf, mask, fit_delay, where)
     fitted = sol.as_dict()
     m, d_app, tau = fitted["mass"], fitted["damping"], fitted.get("delay", 0.0)
     d_at_zero = "damping" in sol.at_bound
@@ -957,9 +994,20 @@ def fit_plant(
     # cannot tell from a mass: asked for, the mass carries that span as a uniform uncertainty.
     integration = float(d_app) * frf.sample_time / (2.0 * math.sqrt(3.0)) if integration_allowance else 0.0
     m_stat, d_se = larger("mass"), larger("damping")
-    m_se = None if m_stat is None else math.sqrt(m_stat**2 + band**2 + integration**2)
+    default_length = _segment_length(stop - start, None)
+    segments = 0.0
+    if nperseg is not None and nperseg < default_length and m_stat is not None:
+        other = _mass_fit(dataset, start, stop, default_length, min_coherence, top, fit_delay, where)
+        if other is not None and abs(m - other[0]) > 3.0 * math.hypot(m_stat, other[1]):
+            segments = abs(m - other[0])
+            warnings.append(f"with segments of {nperseg} samples the mass is {m:.5g} {u.mass}, with the default "
+                            f"{default_length} {other[0]:.5g} +/- {other[1]:.2g}: segments this short bias the FRF at "
+                            f"its lowest fitted lines (leakage); the difference is in the mass's standard error "
+                            f"(use longer segments)")
+    m_se = None if m_stat is None else math.sqrt(m_stat**2 + band**2 + integration**2 + segments**2)
     tau_se = larger("delay") if fit_delay else None
-    budget = PlantErrorBudget(factor, residual_se, jack, groups, replicates, band, compared is not None, integration)
+    budget = PlantErrorBudget(factor, residual_se, jack, groups, replicates, band, compared is not None, integration,
+                              segments)
     if replicates < groups:
         notes.append(f"{groups - replicates} of the jackknife's {groups} replicate fits failed (too few coherent "
                      "points without their segments, or no convergence); they count as missing in its standard errors")
@@ -979,20 +1027,26 @@ def fit_plant(
         plant_d = float(d_app - slope)
         note = "apparent damping minus the friction slope"
         if plant_d < 0.0:
-            sigmas = f"{-plant_d / d_se:.1f} standard errors" if d_se else "no standard error"
-            warnings.append(f"the plant damping estimate {plant_d:.4g} {u.damping} is negative ({sigmas} below 0); the "
+            sigmas = (f"{-plant_d / d_se:.1f} standard errors below 0" if d_se
+                      else "the apparent damping it comes from has no standard error")
+            warnings.append(f"the plant damping estimate {plant_d:.4g} {u.damping} is negative ({sigmas}); the "
                             "model file holds 0 (a plant damping cannot be negative)")
             note = f"estimate {plant_d:.4g} {u.damping} is below 0: written as 0"
             plant_d = 0.0
         damping = ParameterEstimate("damping", plant_d, d_se, DAMPING_SPEC.unit, DAMPING_SPEC.description, note=note)
     else:
         damping = ParameterEstimate("damping", float(d_app), d_se, DAMPING_SPEC.unit, DAMPING_SPEC.description,
-                                    note="apparent: includes the friction slope F_ss'(v0)")
+                                    note="apparent: includes the friction slope F_ss'(v0)"
+                                         + (f"; at the bound 0 {u.damping}: no standard error" if d_at_zero else ""))
         if one_direction:
             warnings.append("no static friction map given: the damping includes the viscous friction slope at the "
                             "move's speed; give a fitted static map (--static FILE; static= in Python) to separate them")
     mass = ParameterEstimate("mass", float(m), m_se, MASS_SPEC.unit, MASS_SPEC.description)
     f_lo = float(frf.frequency[mask].min())
+    if d_at_zero:
+        warnings.append(f"the apparent damping ended at its bound 0 {u.damping}: the fitted band (from {f_lo:.3g} Hz) "
+                        "shows no damping, so the damping is not determined by this record and has no standard "
+                        "error; excite lower frequencies (a longer record, longer segments) to determine it")
     corner = float(d_app) / (2.0 * math.pi * float(m))
     if 0.0 < corner < f_lo and not d_at_zero:
         if not d_se:
