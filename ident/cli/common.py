@@ -122,10 +122,8 @@ def load_data(path: str | os.PathLike, columns: dict[str, str], force_gain: floa
     |force| <= 47.7 N``) comes before the command's work, so that a record in the wrong
     units (of time, position or force) shows at once.
     """
-    import numpy as np
 
     from ident.data.loaders import load_record
-    from ident.units import unit_system
 
     dataset = load_record(path, columns=columns or None, force_gain=force_gain, axis=axis)
     print(record_line(path, dataset.describe(), dataset.position, dataset.force, dataset.axis), flush=True)

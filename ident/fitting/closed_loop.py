@@ -19,7 +19,8 @@ are correlated in time, so the criteria count the effective samples ``n_eff = n 
 candidate): ``n_eff ln(RSS/n) + 2k`` and ``n_eff ln(RSS/n) + k ln n_eff``, the Gaussian
 likelihood of ``n_eff`` independent samples; counted as ``n`` white samples, every
 parameter would look ``tau`` times better founded than it is. For the same reason the
-white-residual covariance ``s^2 (J^T J)^-1`` understates the uncertainty: the standard errors are the sandwich (batch-means) estimate
+white-residual covariance ``s^2 (J^T J)^-1`` understates the uncertainty: the standard errors
+are the sandwich (batch-means) estimate
 ``(J^T J)^-1 (sum_b S_b S_b^T) (J^T J)^-1`` with ``S_b`` the sum of ``J_t r_t`` over block
 ``b`` of consecutive samples, blocks of :func:`block_length` samples (many times the residuals'
 correlation time), never below the white-residual ones. The plant is integrated by the exact
@@ -43,7 +44,7 @@ from ident.data.delay import autocorrelation_inflation
 from ident.data.loop import LoopRecord, LoopSpec, loop_record, measured_signals, read_loop, simulate_record
 from ident.errors import FitError, InputError
 from ident.modelfile import model_to_dict
-from ident.models.parameters import spec_by_name
+from ident.models.parameters import ParameterSpec, spec_by_name
 from ident.models.plant import PLANT_PARAMETERS, AxisPlant
 from ident.models.static import AsymmetricStribeck, CoulombViscous, Stribeck
 
@@ -459,7 +460,7 @@ def fit_closed_loop(
                          source=source, effective_samples=float(n_eff), warnings=warnings)
 
 
-def _meaning(specs: Sequence[Any], name: str) -> str:
+def _meaning(specs: tuple[ParameterSpec, ...], name: str) -> str:
     """One-line meaning of a parameter (the offset's is not in the tables)."""
     if name == "offset":
         return "constant force offset of the drive"

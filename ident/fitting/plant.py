@@ -937,7 +937,8 @@ def fit_plant(
     if position_force is not None:
         g = position_force.force(x)
         dataset = replace(dataset, force=np.asarray(dataset.force, dtype=float) - g)
-        removed = f"the position force g(x) subtracted from the force ({float(np.sqrt(np.mean(g**2))):.3g} {u.force} rms)"
+        rms_g = float(np.sqrt(np.mean(g**2)))
+        removed = f"the position force g(x) subtracted from the force ({rms_g:.3g} {u.force} rms)"
     if float(np.ptp(x)) == 0.0:
         raise InputError(f"{where}: column 'position' is constant ({x[0]:g} {u.position}): the axis never moves, so "
                          "the record holds no frequency response")
@@ -1040,7 +1041,8 @@ def fit_plant(
                                          + (f"; at the bound 0 {u.damping}: no standard error" if d_at_zero else ""))
         if one_direction:
             warnings.append("no static friction map given: the damping includes the viscous friction slope at the "
-                            "move's speed; give a fitted static map (--static FILE; static= in Python) to separate them")
+                            "move's speed; give a fitted static map (--static FILE; static= in Python) to separate "
+                            "them")
     mass = ParameterEstimate("mass", float(m), m_se, MASS_SPEC.unit, MASS_SPEC.description)
     f_lo = float(frf.frequency[mask].min())
     if d_at_zero:
