@@ -85,7 +85,9 @@ def add_parser(subparsers: argparse._SubParsersAction) -> None:
                    help="let the refinement move sum W (and so F_s) away from the static model")
     p.add_argument("--delay", default="none", metavar="auto|none|SECONDS",
                    help="delay of the logged position behind the logged force [s]: auto estimates it (GMS fit and "
-                        "force balance, two rounds), a number undoes that value, none uses the force as logged [none]")
+                        "force balance, two rounds), a number undoes that value, none for no delay; the force is "
+                        "taken at the position samples (the half sample of the hold) unless --mass is 0 and --delay "
+                        "and --lag are none [none]")
     p.add_argument("--lag", default="none", metavar="auto|none|SECONDS",
                    help="time constant of a first-order actuator (current-loop) lag between the commanded and the "
                         "acting force [s]: a number (1/(2 pi f) of a current loop of bandwidth f), auto (weakly "

@@ -20,7 +20,13 @@ from ident.data.delay import (
 from ident.errors import InputError
 from ident.fitting.gms.prediction import Validation, validate_model
 from ident.fitting.gms.record import FrictionRecord, default_weights, drive_corrected
-from ident.fitting.gms.refinement import fit_attraction, fit_level_shift, refine_gms, shifted_levels
+from ident.fitting.gms.refinement import (
+    TIMING_BOUND,
+    fit_attraction,
+    fit_level_shift,
+    refine_gms,
+    shifted_levels,
+)
 from ident.fitting.gms.result import GMSFit
 from ident.fitting.reversals import find_reversals
 from ident.fitting.virgin import (
@@ -90,10 +96,14 @@ def fit_gms(
         Called with one line of text at each step (the command line prints them).
     delay, lag : "none", "auto" or float
         Delay of the logged position behind the logged force [s] and time constant of a
-        first-order actuator lag [s] (:mod:`ident.data.delay`): ``"none"`` uses the force
-        as logged, a number undoes that value, ``"auto"`` estimates it
-        (:func:`estimate_gms_drive`). The fit record and the held-out records are then
-        fitted with the force that acted.
+        first-order actuator lag [s] (:mod:`ident.data.delay`): ``"none"`` for neither, a
+        number undoes that value, ``"auto"`` estimates it (:func:`estimate_gms_drive`). The
+        fit record and the held-out records are fitted with the force that acted at each
+        position sample: with a mass, the logged force is a command held over each sample,
+        which acts at a sample as the mean of the intervals either side (the hold's half
+        sample, :meth:`~ident.data.delay.DriveEstimate.at_samples`), with or without a delay
+        or lag; with mass 0 (a rig that measures friction) and neither, the force as logged.
+        A record already corrected (:func:`drive_corrected`) is taken as it is.
     shift_levels : bool
         With a direction-dependent static map, fit one level shift [N] of both directions'
         friction (the positive side's ``F_c`` and ``F_s`` up, the negative side's down:
@@ -177,6 +187,14 @@ def _fit(record: FrictionRecord, static: Any, n_fixed: int | None, elements: int
         say(f"  {drive.report()}")
         record = drive_corrected(record, drive)
         held_out = [(label, drive_corrected(rec, drive)) for label, rec in held_out]
+    elif record.drive is None and record.force is not None and record.mass > 0.0:
+        # A drive logs the command it holds over each sample: at a position sample that force
+        # acts as the mean of the intervals either side (half a sample late), the force that
+        # balances mass a there. Taken as logged, the friction leads the position by half a
+        # sample (k_1 0.17 % high, C 4 % low on the default axis).
+        hold = DriveEstimate.fixed(0.0, 0.0, _sample_time(record))
+        record = drive_corrected(record, hold)
+        held_out = [(label, drive_corrected(rec, hold)) for label, rec in held_out]
 
     warnings: list[str] = list(record.warnings)
     for label, rec in held_out:
@@ -259,6 +277,10 @@ def _fit(record: FrictionRecord, static: Any, n_fixed: int | None, elements: int
         say("  time-domain refinement of k, W, C")
         refinement = refine_gms(knots_model, record, weights, fit_sum_W=fit_sum_W, fit_C=attraction.identifiable,
                                 progress=progress)
+        if refinement.timing_stderr is not None and \
+                abs(refinement.timing) >= 0.99 * TIMING_BOUND * _sample_time(record):
+            warnings.append(f"the timing of the friction against the position is at its bound ({TIMING_BOUND:g} "
+                            f"sample): the force and the position are further apart in time; try --delay auto")
         C_row = next(p for p in refinement.parameters if p.name == "C")
         if C_row.note == "at its bound":
             warnings.append(f"the refined C is at its bound ({C_row.value:.3g} N/s)")

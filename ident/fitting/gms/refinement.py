@@ -29,7 +29,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Callable
-from dataclasses import dataclass, replace
+from dataclasses import dataclass, field, replace
 from typing import Any
 
 import numpy as np
@@ -52,13 +52,18 @@ COARSE_ROWS = 8000
 #: Relative cost tolerances and evaluation limits of the coarse and the full stage.
 COARSE_FTOL, FULL_FTOL = 1e-8, 1e-10
 MAX_NFEV_COARSE, MAX_NFEV_FULL = 30, 30
+#: Largest timing shift of the model's friction against the record's refined along with the
+#: parameters [samples].
+TIMING_BOUND = 1.0
 #: C is called not identifiable when the cost changes by less than this (relative)
 #: between C / 10 and C * 10.
 C_FLAT = 1e-4
 
 
-def _cost(model: GMS, record: FrictionRecord, w: NDArray[np.float64]) -> float:
+def _cost(model: GMS, record: FrictionRecord, w: NDArray[np.float64], timing: float = 0.0) -> float:
     F = model.simulate_displacement(record.time, record.position).force  # same numbers as simulate_pattern
+    if timing != 0.0:
+        F = F - timing * np.gradient(F)
     return float(np.sum(w * (F - record.friction) ** 2))
 
 
@@ -232,6 +237,15 @@ class Refinement:
     correlation : tuple of tuple of float, optional
         Correlation matrix of the ``parameters`` with a standard error, in their order
         (None without a covariance).
+    timing : float
+        Shift of the model's friction against the record's [s], fitted along with the
+        parameters (positive: the record's friction lags the model's); 0 when not fitted.
+    timing_stderr : float or None
+        Its standard error [s].
+    uncertainty : dict
+        What the standard errors are made of (JSON-ready: ``method``,
+        ``autocorrelation_factor``, ``timing`` [s], ``timing_stderr`` [s] and per
+        parameter ``stderr``, ``timing_held`` and ``timing``, in the parameter's unit).
     """
 
     model: GMS
@@ -243,6 +257,9 @@ class Refinement:
     stderr_inflation: float
     evaluations: int = 0
     correlation: tuple[tuple[float, ...], ...] | None = None
+    timing: float = 0.0
+    timing_stderr: float | None = None
+    uncertainty: dict[str, Any] = field(default_factory=dict)
 
 
 def refine_gms(
@@ -253,6 +270,7 @@ def refine_gms(
     fit_C: bool = True,
     coarse_rows: int = COARSE_ROWS,
     progress: Callable[[str], None] | None = None,
+    fit_timing: bool = True,
 ) -> Refinement:
     """Refine ``k_i``, ``W_i`` and ``C`` by time-domain least squares (module docstring).
 
@@ -261,6 +279,16 @@ def refine_gms(
     the full rate, only the rows of the least-squares problem are thinned), then on all
     residuals from there, so the solution is the full problem's; the coarse stage only
     makes the long way from the start cheap.
+
+    With ``fit_timing`` the model's friction is compared at a shifted time,
+    ``F(t - tau) ~ F - tau dF/dt`` with ``|tau|`` at most ``TIMING_BOUND`` samples, ``tau``
+    a parameter of the same least squares: a record's force and position are sampled at
+    instants that may be a fraction of a sample apart (the drive's own sampling, the
+    integration of a simulated record: the project's default axis reads about 0.05 ms, half
+    its plant step), and a model fitted with them taken as simultaneous is biased (``k_1``
+    and ``C`` by several standard errors there). The standard errors are marginal over
+    ``tau`` (``uncertainty`` says how much it adds). A delay of a sample or more is the
+    business of :func:`~ident.fitting.gms.estimate_gms_drive`.
 
     Parameters
     ----------
@@ -279,6 +307,8 @@ def refine_gms(
         Residual rows of the coarse stage (no coarse stage for records at most twice as long).
     progress : callable, optional
         Called with one line of text (the cost) at the start and after each stage.
+    fit_timing : bool
+        Fit the sub-sample timing of the model's friction against the record's along.
 
     Returns
     -------
@@ -305,13 +335,16 @@ def refine_gms(
         fit_sum_W = False
     pm = PatternModel(record, model.static, k0, W0, model.C, fit_sum_W, fit_C)
     lim = math.log(REFINE_FACTOR)
-    lower = np.full(pm.n_p, -lim)
-    upper = np.full(pm.n_p, lim)
+    n_free = pm.n_p + (1 if fit_timing else 0)
+    lower = np.full(n_free, -lim)
+    upper = np.full(n_free, lim)
     if fit_C:
-        lower[-1] = math.log(C_BOUNDS[0] / model.C)
-        upper[-1] = math.log(C_BOUNDS[1] / model.C)
-    th = np.zeros(pm.n_p)
-    F, modes = pm.exact_pattern(th)
+        lower[pm.n_p - 1] = math.log(C_BOUNDS[0] / model.C)
+        upper[pm.n_p - 1] = math.log(C_BOUNDS[1] / model.C)
+    if fit_timing:
+        lower[-1], upper[-1] = -TIMING_BOUND, TIMING_BOUND
+    th = np.zeros(n_free)
+    F, modes = pm.exact_pattern(th[:pm.n_p])
     cost_start = float(np.sum(w * (F - record.friction) ** 2))
     pm.set_pattern(modes)
     if progress is not None:
@@ -321,51 +354,95 @@ def refine_gms(
     stages = [("coarse", everything[::q], COARSE_FTOL, MAX_NFEV_COARSE)] if q > 1 else []
     stages.append(("full", everything, FULL_FTOL, MAX_NFEV_FULL))
     names = [f"log k_{i + 1}" for i in range(pm.n)] + [f"log W_{i + 1}" for i in range(pm.n_w)] \
-        + (["log C"] if fit_C else [])
+        + (["log C"] if fit_C else []) + (["timing"] if fit_timing else [])
     best_th = th
     changes: list[int] = []
     evaluations = 0
     for label, rows, ftol, max_nfev in stages:
         start_modes = pm.pattern.copy()
-        fun, jac = _stage_problem(pm, rows, sw[rows], record.friction[rows])
+        fun, jac = _stage_problem(pm, rows, sw[rows], record.friction[rows], fit_timing)
         # The solver's coordinates are the log offsets th themselves (scale 1, no log scale of its own).
         result = fit_least_squares(fun, best_th, jac=jac, lower=lower, upper=upper, names=names, x_scale=1.0,
                                    tr_solver=None, ftol=ftol, xtol=1e-10, gtol=1e-10, max_nfev=max_nfev)
         best_th = result.values.copy()
         evaluations += result.n_evaluations
-        pm.update_pattern(best_th)
+        pm.update_pattern(best_th[:pm.n_p])
         changes.append(int(np.sum(pm.pattern != start_modes)))
         if progress is not None:
             row_cost = 2 * result.cost * len(everything) / len(rows)
             progress(f"  refinement {label} ({len(rows)} rows): cost {row_cost:.6g} "
                      f"N^2, {result.n_evaluations} evaluations, pattern changes {changes[-1]}")
-    final = pm.model(best_th)
-    cost = _cost(final, record, w)  # the exact kernel
+    tau = float(best_th[-1]) if fit_timing else 0.0
+    final = pm.model(best_th[:pm.n_p])
+    cost = _cost(final, record, w, tau)  # the exact kernel
     if not cost <= cost_start:  # pragma: no cover - the least-squares solver never increases the cost
-        best_th, final, cost = th, pm.model(th), cost_start
+        best_th, final, cost, tau = th, pm.model(th[:pm.n_p]), cost_start, 0.0
     # Standard errors from the Jacobian at the solution (all rows).
-    pm.update_pattern(best_th)
-    sim, J = pm.jacobian(best_th)
+    pm.update_pattern(best_th[:pm.n_p])
+    sim, J = _shifted(pm, best_th, fit_timing)
     keep = w > 0
     r = (sim - record.friction)[keep] * sw[keep]
     Jw = J[keep] * sw[keep, None]
     cov, _cond = covariance_from_jacobian(Jw, r)
     inflation = autocorrelation_inflation(r)
-    params, corr = _element_estimates(pm, best_th, None if cov is None else cov * inflation**2, fit_C, lower, upper)
-    return Refinement(final, params, cost_start, cost, len(stages), tuple(changes), inflation, evaluations, corr)
+    if cov is not None:
+        cov = cov * inflation**2
+    ts = float(np.median(np.diff(record.time)))
+    timing_se = None if cov is None or not fit_timing else float(math.sqrt(cov[-1, -1])) * ts
+    # The model's parameters with the timing free: the submatrix of the covariance (marginal).
+    th_model, lo, hi = best_th[:pm.n_p], lower[:pm.n_p], upper[:pm.n_p]
+    params, corr = _element_estimates(pm, th_model, None if cov is None else cov[:pm.n_p, :pm.n_p], fit_C, lo, hi)
+    budget: dict[str, Any] = {"method": UNCERTAINTY_METHOD, "autocorrelation_factor": inflation}
+    if fit_timing:
+        # The same with the timing held at its estimate: what the residuals alone give.
+        held, _ = covariance_from_jacobian(Jw[:, :pm.n_p], r)
+        alone, _ = _element_estimates(pm, th_model, None if held is None else held * inflation**2, fit_C, lo, hi)
+        budget.update(timing=tau * ts, timing_stderr=timing_se, parameters={
+            p.name: {"stderr": p.stderr, "timing_held": q.stderr,
+                     "timing": None if p.stderr is None or q.stderr is None
+                     else math.sqrt(max(p.stderr**2 - q.stderr**2, 0.0))}
+            for p, q in zip(params, alone)})
+    return Refinement(final, params, cost_start, cost, len(stages), tuple(changes), inflation, evaluations, corr,
+                      tau * ts, timing_se, budget)
 
 
-def _stage_problem(pm: PatternModel, rows: NDArray[np.intp], sw: NDArray[np.float64], target: NDArray[np.float64]
-                   ) -> tuple[Callable[[NDArray[np.float64]], NDArray[np.float64]],
-                              Callable[[NDArray[np.float64]], NDArray[np.float64]]]:
+#: How :func:`refine_gms` obtains its standard errors, in words (the model file's ``fit.uncertainty.method``).
+UNCERTAINTY_METHOD = (
+    "Gauss-Newton covariance s^2 (J^T J)^-1 of the time-domain residuals at the solution, scaled by the "
+    "residuals' autocorrelation factor sqrt(1 + 2 sum rho_k); the timing of the model's friction against the "
+    "record's (a sub-sample shift: the drive's and the record's sampling of force and position) is a free "
+    "parameter of the fit, and the elements' and C's standard errors are marginal over it ('timing_held': "
+    "with it fixed; 'timing': the part it adds, in quadrature)")
+
+
+def _shifted(pm: PatternModel, p: NDArray[np.float64], fit_timing: bool
+             ) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+    """Friction and Jacobian at every sample with the timing shift ``p[-1]`` [samples] applied
+    (``F(t - tau T) ~ F - tau dF/dk``); the shift's own column last."""
+    if not fit_timing:
+        return pm.jacobian(p)
+    tau = float(p[-1])
+    y, J = pm.jacobian(p[:pm.n_p])
+    dy = np.gradient(y)
+    return y - tau * dy, np.c_[J - tau * np.gradient(J, axis=0), -dy]
+
+
+def _stage_problem(pm: PatternModel, rows: NDArray[np.intp], sw: NDArray[np.float64], target: NDArray[np.float64],
+                   fit_timing: bool = False) -> tuple[Callable[[NDArray[np.float64]], NDArray[np.float64]],
+                                                      Callable[[NDArray[np.float64]], NDArray[np.float64]]]:
     """Weighted residual and Jacobian on ``rows``, the pattern re-read at every evaluation."""
 
     def fun(p: NDArray[np.float64]) -> NDArray[np.float64]:
-        pm.update_pattern(p)
+        pm.update_pattern(p[:pm.n_p])
+        if fit_timing:
+            y = pm.simulate(p[:pm.n_p])
+            return sw * ((y - float(p[-1]) * np.gradient(y))[rows] - target)
         return sw * (pm.simulate(p, rows) - target)
 
     def jac(p: NDArray[np.float64]) -> NDArray[np.float64]:
-        pm.update_pattern(p)
+        pm.update_pattern(p[:pm.n_p])
+        if fit_timing:
+            return sw[:, None] * _shifted(pm, p, True)[1][rows]
         return sw[:, None] * pm.jacobian(p, rows)[1]
 
     return fun, jac

@@ -130,6 +130,7 @@ class GMSFit:
                   f"{self.record.cutoff_hz:g} Hz"),
                  *([] if (axis := axis_line(self.axis)) is None else [axis]),
                  *([] if self.drive is None else [self.drive.report()]),
+                 *([] if self.record.drive is None else [f"force: {HELD_FORCE}"]),
                  self.reversals.report(),
                  (f"virgin curve: {len(self.estimates)} branch estimates (Stribeck-corrected), top "
                   f"{self.pooled.top:.4g} {N}, pre-sliding range {self.pooled.u_saturation * 1e6:.3g} {micro}, "
@@ -149,6 +150,10 @@ class GMSFit:
                          f"evaluations over {r.outer_iterations} stage(s) (pattern changes {list(r.pattern_changes)}); "
                          f"standard errors x "
                          f"{r.stderr_inflation:.2f} for residual autocorrelation")
+            if r.timing_stderr is not None:
+                lines.append(f"timing of the model's friction against the record's, refined along: "
+                             f"{r.timing * 1e6:+.3g} +/- {r.timing_stderr * 1e6:.2g} us (the standard errors below "
+                             f"hold with it free)")
         lines.append(f"[[GMS parameters]] N = {m.n_elements}, sum W = {sum(m.W):.5g} {N}")
         lines.append(parameter_table(self.parameters()))
         lines.append("[[validation]] NRMSE of the friction prediction (driven by the measured displacement)")
@@ -184,6 +189,8 @@ class GMSFit:
             out["nrmse"] = fit_v[0].nrmse
         if self.drive is not None:
             out["drive"] = self.drive.to_dict()
+        if self.record.drive is not None:
+            out["force"] = HELD_FORCE
         if self.selection is not None:
             out["element_selection"] = self.selection.to_dict()
         if self.refinement is not None:
@@ -191,6 +198,7 @@ class GMSFit:
             out["refinement"] = {"cost_start": r.cost_start, "cost": r.cost, "outer_iterations": r.outer_iterations,
                                  "evaluations": r.evaluations,
                                  "pattern_changes": list(r.pattern_changes), "stderr_inflation": r.stderr_inflation}
+            out["uncertainty"] = r.uncertainty
         out["stage"] = self.stage
         out["level_shift"] = self.level_shift
         if self.comparison is not None:
@@ -251,6 +259,11 @@ class GMSFit:
             return plot_virgin_curve(self.pooled, knots=self.knots, ax=ax, model=self.model,
                                      units=unit_system(self.axis))
         return plot_gms_fit(self)
+
+
+#: How the fit takes a drive's logged force (the report's line and the model file's ``fit.force``).
+HELD_FORCE = ("the logged command, held over each sample, taken at the position samples (the mean of the intervals "
+              "either side: the hold's half sample)")
 
 
 def _carry_static(document: dict[str, Any], static: dict[str, Any]) -> None:

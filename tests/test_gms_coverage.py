@@ -1,0 +1,72 @@
+"""The GMS fit's standard errors cover the truth where the model is the truth (the default axis).
+
+benchmarks/bench_gms_coverage.py runs the same over ten seeds and with the demo's fitted static
+map and mass (benchmarks/RESULTS.md).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from ident.data.generators import MeasurementSetup, generate_presliding
+from ident.fitting.gms import fit_gms, measured_friction
+from ident.models.plant import default_axis
+
+SEEDS = (0, 1, 2)
+
+
+@pytest.fixture(scope="module")
+def fits() -> list:
+    truth = default_axis()
+    return [fit_gms(measured_friction(generate_presliding(seed=s).dataset, truth.mass), truth.friction.static,
+                    elements=4, compare=False, max_workers=1) for s in SEEDS]
+
+
+def test_every_element_parameter_and_C_is_within_3_standard_errors_of_the_truth(fits: list) -> None:
+    g = default_axis().friction
+    truth = {**{f"k_{i + 1}": k for i, k in enumerate(g.k)}, **{f"W_{i + 1}": w for i, w in enumerate(g.W)},
+             "C": g.C}
+    worst = {}
+    for fit in fits:
+        for p in fit.parameters():
+            if p.name in truth:
+                assert p.stderr is not None and p.stderr > 0, p
+                worst[p.name] = max(worst.get(p.name, 0.0), abs(p.value - truth[p.name]) / p.stderr)
+    assert set(worst) == set(truth)
+    assert max(worst.values()) <= 3.0, worst
+
+
+def test_the_timing_found_is_the_simulators_half_plant_step(fits: list) -> None:
+    # The engine's friction acts over each plant sub-step from its start: it lags the
+    # position by about half a sub-step, which the fit finds (and is not biased by).
+    setup = MeasurementSetup()
+    half_step = 0.5 * setup.sample_time / setup.substeps
+    for fit in fits:
+        r = fit.refinement
+        assert r.timing_stderr is not None and 0 < r.timing_stderr < 0.2 * half_step
+        assert abs(r.timing - half_step) < 0.3 * half_step, (r.timing, half_step)
+        parts = r.uncertainty["parameters"]["k_1"]
+        assert parts["timing_held"] < parts["stderr"] and parts["timing"] > 0
+        assert fit.to_dict()["uncertainty"]["timing"] == r.timing
+
+
+def test_the_held_force_is_taken_at_the_position_samples_for_a_drive_record_only() -> None:
+    exp = generate_presliding(seed=0, amplitudes=(25e-6, 8e-6), frequency=0.5, gross_amplitude=0.0)
+    static = default_axis().friction.static
+    drive = fit_gms(measured_friction(exp.dataset, 20.0), static, elements=2, compare=False, refine=False)
+    assert drive.drive is None and drive.record.drive is not None and drive.record.drive["delay"] == 0.0
+    assert drive.to_dict()["force"].startswith("the logged command")
+    assert "hold's half sample" in drive.report()
+    ds = exp.dataset
+    force = np.asarray(ds.force)
+    # A rig that measures friction (mass 0): the force as logged.
+    rig = fit_gms(measured_friction(ds, 0.0), static, elements=2, compare=False, refine=False)
+    assert rig.drive is None and rig.record.drive is None and "force" not in rig.to_dict()
+    assert np.array_equal(rig.record.friction, measured_friction(ds, 0.0).friction)
+    # Half a sample later: the held force's mean of the intervals either side, to the filter's rounding.
+    shifted = drive.record.force - measured_friction(ds, 20.0).force
+    held = type(ds)(time=ds.time, position=ds.position, force=np.r_[force[0], 0.5 * (force[1:] + force[:-1])])
+    mid = measured_friction(held, 20.0).force - measured_friction(ds, 20.0).force
+    inner = slice(50, -50)
+    assert np.max(np.abs(shifted[inner] - mid[inner])) < 0.05 * np.max(np.abs(mid[inner]))
