@@ -40,8 +40,9 @@ def _seeds(text: str) -> list[int]:
     return [int(s) for s in text.split(",")]
 
 
-def fitted_static_and_mass(seed: int) -> tuple[Any, float, float]:
-    """The demo's static map, mass and offset for ``seed`` (fit-static, then fit-plant)."""
+def fitted_static_and_mass(seed: int) -> tuple[Any, float, float, Any]:
+    """The demo's static map, mass and offset for ``seed`` (fit-static, then fit-plant), and the
+    map's covariance (None from a tree without ``static_covariance``)."""
     from ident.fitting.plant import fit_plant
     from ident.fitting.static import fit_static
     from ident.modelfile import model_from_dict
@@ -50,19 +51,27 @@ def fitted_static_and_mass(seed: int) -> tuple[Any, float, float]:
     static = model_from_dict(static_doc, "static fit").model
     plant = model_from_dict(fit_plant(generate("frf", seed=seed).dataset, static=static).to_dict(), "plant fit")
     offset = float(model_from_dict(static_doc).plant_value("offset") or 0.0)
-    return static, float(plant.plant_value("mass")), offset
+    try:
+        from ident.fitting.gms.result import static_covariance
+    except ImportError:
+        return static, float(plant.plant_value("mass")), offset, None
+    return static, float(plant.plant_value("mass")), offset, static_covariance(static_doc)
 
 
 def run(case: str, seed: int) -> dict[str, Any]:
     """One fit: values, standard errors and errors against the truth of every element parameter and C."""
     truth = default_axis()
     exp = generate_presliding(seed=seed)
+    extra = {}
     if case == "true-static":
         static, mass, offset = truth.friction.static, truth.mass, 0.0
     else:
-        static, mass, offset = fitted_static_and_mass(seed)
+        static, mass, offset, cov = fitted_static_and_mass(seed)
+        if cov is not None:
+            extra["static_covariance"] = cov
     t0 = time.process_time()
-    fit = fit_gms(measured_friction(exp.dataset, mass, offset), static, elements=4, compare=False, max_workers=1)
+    fit = fit_gms(measured_friction(exp.dataset, mass, offset), static, elements=4, compare=False, max_workers=1,
+                  **extra)
     seconds = time.process_time() - t0
     g = truth.friction
     true = {**{f"k_{i + 1}": k for i, k in enumerate(g.k)}, **{f"W_{i + 1}": w for i, w in enumerate(g.W)},

@@ -70,3 +70,34 @@ def test_the_held_force_is_taken_at_the_position_samples_for_a_drive_record_only
     mid = measured_friction(held, 20.0).force - measured_friction(ds, 20.0).force
     inner = slice(50, -50)
     assert np.max(np.abs(shifted[inner] - mid[inner])) < 0.05 * np.max(np.abs(mid[inner]))
+
+
+def test_the_static_maps_uncertainty_widens_the_elements_and_is_correlated_with_them(fits: list) -> None:
+    from dataclasses import replace
+
+    from ident.fitting.gms.result import static_covariance
+    from ident.modelfile import model_to_dict
+
+    fit = fits[0]
+    static = default_axis().friction.static
+    doc = model_to_dict(static, stderr={"F_c": 0.01, "F_s": 0.01, "v_s": 1e-5, "delta": 0.01, "sigma_2": 0.1})
+    names, cov = static_covariance(doc)
+    assert names == ("F_c", "F_s", "v_s", "delta", "sigma_2") and cov[1, 1] == 0.01**2
+    wide = replace(fit, static_covariance=(names, cov))
+    before = {p.name: p.stderr for p in fit.parameters()}
+    after = {p.name: p.stderr for p in wide.parameters()}
+    assert all(after[n] >= before[n] for n in before if before[n] is not None)
+    # sum W = F_s: the W_i move by as much as F_s together (the data decide how it is shared).
+    own, D = fit.refinement.static_sensitivity
+    assert abs(D[4:8, own.index("F_s")].sum() - 1.0) < 1e-3
+    assert max(after[f"W_{i + 1}"] for i in range(4)) > 0.25 * 0.01
+    budget = wide.to_dict()["uncertainty"]
+    assert budget["static_parameters"] == list(names) and budget["parameters"]["W_1"]["static"] > 0
+    # The model file from the static file carries the same, with the block between elements and map.
+    document = fit.model_document(static=doc)
+    assert document["parameters"]["W"]["stderr"] == [after[f"W_{i + 1}"] for i in range(4)]
+    block = document["fit"]["correlation"]
+    M = np.array(block["matrix"])
+    i, j = block["names"].index("W_1"), block["names"].index("F_s")
+    assert np.allclose(M, M.T) and M[i, j] > 0.1
+    assert np.linalg.eigvalsh(M).min() > -1e-4

@@ -139,6 +139,7 @@ def run(args: argparse.Namespace) -> int:
     from ident.data.delay import check_drive_setting
     from ident.errors import InputError
     from ident.fitting.gms import fit_gms, measured_friction
+    from ident.fitting.gms.result import static_covariance
     from ident.modelfile import read_model
 
     for flag, name, value in (("--delay", "delay", args.delay), ("--lag", "lag", args.lag)):
@@ -182,7 +183,8 @@ def run(args: argparse.Namespace) -> int:
         held_out.append((Path(validate_on).name, measured_friction(other, mass, offset, args.cutoff, position_force=g)))
     try:
         fit = fit_gms(record, static, elements=args.elements, refine=not args.no_refine, fit_sum_W=args.free_sum_w,
-                      held_out=held_out, compare=not args.no_compare, progress=progress, delay=args.delay, lag=args.lag)
+                      held_out=held_out, compare=not args.no_compare, progress=progress, delay=args.delay, lag=args.lag,
+                      static_covariance=static_covariance(mf.document))
     except InputError as exc:
         text = str(exc)
         for flag, name in (("--delay", "'delay'"), ("--lag", "'lag'")):

@@ -69,6 +69,7 @@ def fit_gms(
     lag: str | float = "none",
     shift_levels: bool = True,
     max_workers: int | None = None,
+    static_covariance: tuple[Sequence[str], Any] | None = None,
 ) -> GMSFit:
     """Identify a GMS from a record (module docstring), validate it, compare with LuGre/Dahl/static.
 
@@ -113,6 +114,11 @@ def fit_gms(
         Threads of the fit (default ``os.cpu_count()``, at most 3 used): the knots fit's
         starts run side by side, and the LuGre and Dahl fits beside the refinement. The
         result is the same for every count; 1 runs everything in the calling thread.
+    static_covariance : (names, array_like), optional
+        Covariance of the static map's parameters (model-file names such as ``F_s`` or
+        ``F_s_pos``, squared units; :func:`~ident.fitting.gms.result.static_covariance` of a
+        static model file): the refined standard errors then include what the map's error
+        moves (the fit holds the map fixed). None: the map is taken as exact.
 
     Returns
     -------
@@ -147,11 +153,15 @@ def fit_gms(
         raise InputError(f"The 'max_workers' parameter must be an int >= 1 or None. Got {max_workers!r} instead.")
     pool = ThreadPoolExecutor(max_workers=min(workers, MAX_THREADS)) if workers > 1 else None
     try:
-        return _fit(record, static, n_fixed, elements, refine, fit_sum_W, held_out, compare, max_elements,
-                    hysteresis, min_excursion, progress, delay, lag, shift_levels, workers, pool)
+        fit = _fit(record, static, n_fixed, elements, refine, fit_sum_W, held_out, compare, max_elements,
+                   hysteresis, min_excursion, progress, delay, lag, shift_levels, workers, pool)
     finally:
         if pool is not None:
             pool.shutdown(wait=True, cancel_futures=True)
+    if static_covariance is None:
+        return fit
+    names, cov = static_covariance
+    return replace(fit, static_covariance=(tuple(str(n) for n in names), np.asarray(cov, dtype=float)))
 
 
 #: Threads :func:`fit_gms` uses at most (the knots fit has three starts; the comparison one task).

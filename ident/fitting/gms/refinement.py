@@ -28,7 +28,7 @@ this start near the truth: its pattern is already almost the final one.
 from __future__ import annotations
 
 import math
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field, replace
 from typing import Any
 
@@ -246,6 +246,11 @@ class Refinement:
         What the standard errors are made of (JSON-ready: ``method``,
         ``autocorrelation_factor``, ``timing`` [s], ``timing_stderr`` [s] and per
         parameter ``stderr``, ``timing_held`` and ``timing``, in the parameter's unit).
+    values_covariance : ndarray or None
+        Covariance of ``k_i, W_i, alpha_i, C`` (:func:`value_names` order), the static map
+        held fixed.
+    static_sensitivity : (names, ndarray) or None
+        Derivatives of those values in each static parameter (:func:`with_static_uncertainty`).
     """
 
     model: GMS
@@ -260,6 +265,8 @@ class Refinement:
     timing: float = 0.0
     timing_stderr: float | None = None
     uncertainty: dict[str, Any] = field(default_factory=dict)
+    values_covariance: NDArray[np.float64] | None = field(default=None, repr=False)
+    static_sensitivity: tuple[tuple[str, ...], NDArray[np.float64]] | None = field(default=None, repr=False)
 
 
 def refine_gms(
@@ -392,6 +399,9 @@ def refine_gms(
     # The model's parameters with the timing free: the submatrix of the covariance (marginal).
     th_model, lo, hi = best_th[:pm.n_p], lower[:pm.n_p], upper[:pm.n_p]
     params, corr = _element_estimates(pm, th_model, None if cov is None else cov[:pm.n_p, :pm.n_p], fit_C, lo, hi)
+    base, G = _value_jacobian(pm, th_model)
+    own = None if cov is None else G @ cov[:pm.n_p, :pm.n_p] @ G.T
+    sensitivity = _static_sensitivity(final, record, keep, sw, tau, Jw, G, pm.n_p)
     budget: dict[str, Any] = {"method": UNCERTAINTY_METHOD, "autocorrelation_factor": inflation}
     if fit_timing:
         # The same with the timing held at its estimate: what the residuals alone give.
@@ -403,7 +413,98 @@ def refine_gms(
                      else math.sqrt(max(p.stderr**2 - q.stderr**2, 0.0))}
             for p, q in zip(params, alone)})
     return Refinement(final, params, cost_start, cost, len(stages), tuple(changes), inflation, evaluations, corr,
-                      tau * ts, timing_se, budget)
+                      tau * ts, timing_se, budget, own, sensitivity)
+
+
+def _static_sensitivity(model: GMS, record: FrictionRecord, keep: NDArray[np.bool_], sw: NDArray[np.float64],
+                        tau: float, Jw: NDArray[np.float64], G: NDArray[np.float64], n_p: int
+                        ) -> tuple[tuple[str, ...], NDArray[np.float64]] | None:
+    """How the refined ``k_i, W_i, alpha_i, C`` move with each parameter of the static map held fixed.
+
+    A static map off by ``ds`` moves the least-squares solution by ``-(J^T J)^-1 J^T J_s ds``
+    (``J_s`` the friction's derivatives in the static parameters, central differences of the
+    exact kernel), and ``W_i = alpha_i F_s`` moves with the reference level directly.
+    Returns the names and the derivatives, shape (values, names); None when ``J`` is singular.
+    """
+    static = model.static
+    base = static.parameters()
+    names = tuple(base)
+    cols, level = [], []
+    for name in names:
+        h = 1e-6 * max(abs(float(base[name])), 1e-6)
+        pair = []
+        for sign in (1.0, -1.0):
+            moved = type(static).from_parameters({**base, name: float(base[name]) + sign * h})
+            F = replace(model, static=moved).simulate_displacement(record.time, record.position).force
+            pair.append((F - tau * np.gradient(F) if tau != 0.0 else F, float(moved.kernel_params()[1])))
+        cols.append((pair[0][0] - pair[1][0]) / (2 * h))
+        level.append((pair[0][1] - pair[1][1]) / (2 * h))
+    Js = np.column_stack(cols)[keep] * sw[keep, None]
+    try:
+        delta = np.linalg.lstsq(Jw, Js, rcond=None)[0]
+    except np.linalg.LinAlgError:  # pragma: no cover - lstsq solves any shape
+        return None
+    D = -G @ delta[:n_p]
+    n = (G.shape[0] - 1) // 3
+    alpha = np.asarray(model.alpha, dtype=float)
+    D[n:2 * n] += alpha[:, None] * np.asarray(level)[None, :]
+    return names, D
+
+
+def with_static_uncertainty(refinement: Refinement, names: Sequence[str], covariance: ArrayLike
+                            ) -> tuple[tuple[ParameterEstimate, ...], tuple[tuple[float, ...], ...] | None,
+                                       dict[str, Any]]:
+    """The refined parameters' standard errors and correlations with the static map's uncertainty.
+
+    The GMS fit holds the static map fixed; an error of the map moves the refined values
+    (:func:`_static_sensitivity`). With the map's covariance ``covariance`` over ``names``
+    (model-file names of its parameters, those without a standard error left out), the
+    values' covariance becomes ``V + D S D^T``, and their covariance with the static
+    parameters ``D S``.
+
+    Parameters
+    ----------
+    refinement : Refinement
+        From :func:`refine_gms`.
+    names : sequence of str
+        Static parameters with a standard error (``F_c``, ``F_s``, ..., or their
+        ``_pos``/``_neg`` forms).
+    covariance : array_like
+        Their covariance, in squared units.
+
+    Returns
+    -------
+    parameters : tuple of ParameterEstimate
+        As :attr:`Refinement.parameters`, the standard errors widened.
+    correlation : tuple of tuple of float or None
+        Over the rows with a standard error, in their order.
+    budget : dict
+        ``static`` per parameter [its unit] (the part the map adds, in quadrature) and
+        ``cross``: ``{"names": static names, "covariance": {value name: [covariance with each]}}``.
+    """
+    rows = refinement.parameters
+    if refinement.values_covariance is None or refinement.static_sensitivity is None:
+        return rows, refinement.correlation, {}
+    own_names, D = refinement.static_sensitivity
+    pick = [i for i, name in enumerate(names) if name in own_names]
+    if not pick:
+        return rows, refinement.correlation, {}
+    S = np.asarray(covariance, dtype=float)[np.ix_(pick, pick)]
+    used = [names[i] for i in pick]
+    D = D[:, [own_names.index(name) for name in used]]
+    extra = D @ S @ D.T
+    n = (D.shape[0] - 1) // 3
+    base = np.array([row.value for row in rows])
+    C_at_bound = rows[-1].note == "at its bound"
+    fit_C = not rows[-1].fixed
+    params, corr = _estimates_from(n, base, refinement.values_covariance + extra, fit_C, C_at_bound)
+    # Rows without a standard error of their own keep it so (fixed, at a bound, no covariance).
+    params = tuple(new if old.stderr is not None else old for new, old in zip(params, rows))
+    cross = D @ S
+    budget = {"static": {row.name: float(math.sqrt(max(extra[i, i], 0.0))) for i, row in enumerate(rows)},
+              "cross": {"names": used, "covariance": {row.name: [float(v) for v in cross[i]]
+                                                      for i, row in enumerate(rows)}}}
+    return params, corr, budget
 
 
 #: How :func:`refine_gms` obtains its standard errors, in words (the model file's ``fit.uncertainty.method``).
@@ -448,12 +549,8 @@ def _stage_problem(pm: PatternModel, rows: NDArray[np.intp], sw: NDArray[np.floa
     return fun, jac
 
 
-def _element_estimates(pm: PatternModel, th: NDArray[np.float64], cov: NDArray[np.float64] | None, fit_C: bool,
-                       lower: NDArray[np.float64], upper: NDArray[np.float64]
-                       ) -> tuple[tuple[ParameterEstimate, ...], tuple[tuple[float, ...], ...] | None]:
-    """k_i, W_i, alpha_i, C with standard errors by the delta method (finite differences), and the
-    correlation matrix of those with a standard error (in their order)."""
-    n = pm.n
+def _value_jacobian(pm: PatternModel, th: NDArray[np.float64]) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+    """``k_i, W_i, alpha_i, C`` at ``th`` and their derivatives in ``th`` (central differences)."""
 
     def values(p: NDArray[np.float64]) -> NDArray[np.float64]:
         k, W, C = pm._physical(p)
@@ -467,11 +564,26 @@ def _element_estimates(pm: PatternModel, th: NDArray[np.float64], cov: NDArray[n
         e = np.zeros(len(th))
         e[j] = h
         G[:, j] = (values(th + e) - values(th - e)) / (2 * h)
-    var = None if cov is None else np.einsum("ij,jk,ik->i", G, cov, G)
+    return base, G
+
+
+def _element_estimates(pm: PatternModel, th: NDArray[np.float64], cov: NDArray[np.float64] | None, fit_C: bool,
+                       lower: NDArray[np.float64], upper: NDArray[np.float64]
+                       ) -> tuple[tuple[ParameterEstimate, ...], tuple[tuple[float, ...], ...] | None]:
+    """k_i, W_i, alpha_i, C with standard errors by the delta method (finite differences), and the
+    correlation matrix of those with a standard error (in their order)."""
+    base, G = _value_jacobian(pm, th)
+    return _estimates_from(pm.n, base, None if cov is None else G @ cov @ G.T, fit_C,
+                           bool(fit_C and (th[-1] <= lower[-1] + 1e-6 or th[-1] >= upper[-1] - 1e-6)))
+
+
+def _estimates_from(n: int, base: NDArray[np.float64], V: NDArray[np.float64] | None, fit_C: bool, C_at_bound: bool
+                    ) -> tuple[tuple[ParameterEstimate, ...], tuple[tuple[float, ...], ...] | None]:
+    """The rows and the correlation matrix of :func:`_element_estimates` from the values ``base`` of
+    ``k_i, W_i, alpha_i, C`` and their covariance ``V``."""
+    var = None if V is None else np.diag(V)
     specs = {s.name: s for s in GMS_PARAMETERS}
-    names = [f"k_{i + 1}" for i in range(n)] + [f"W_{i + 1}" for i in range(n)] + \
-            [f"alpha_{i + 1}" for i in range(n)] + ["C"]
-    at_bound = (th <= lower + 1e-6) | (th >= upper - 1e-6)
+    names = value_names(n)
     out = []
     for i, name in enumerate(names):
         spec = specs[name.split("_")[0] if name != "C" else "C"]
@@ -479,7 +591,7 @@ def _element_estimates(pm: PatternModel, th: NDArray[np.float64], cov: NDArray[n
         stderr = None if var is None or not (var[i] >= 0) else float(math.sqrt(var[i]))
         if name == "C" and not fit_C:
             stderr, note = None, "fixed: not identifiable from these data (no Stribeck effect)"
-        elif name == "C" and fit_C and at_bound[-1]:
+        elif name == "C" and C_at_bound:
             stderr, note = None, "at its bound"
         if var is None and not note:
             note = "covariance not available"
@@ -487,8 +599,14 @@ def _element_estimates(pm: PatternModel, th: NDArray[np.float64], cov: NDArray[n
                                      fixed=(name == "C" and not fit_C), note=note))
     keep = [i for i, row in enumerate(out) if row.stderr is not None and row.stderr > 0]
     corr = None
-    if cov is not None and keep:
-        sub = (G @ cov @ G.T)[np.ix_(keep, keep)]
+    if V is not None and keep:
+        sub = V[np.ix_(keep, keep)]
         scale = np.sqrt(np.diag(sub))
         corr = tuple(tuple(round(float(v), 6) for v in row) for row in np.clip(sub / np.outer(scale, scale), -1, 1))
     return tuple(out), corr
+
+
+def value_names(n: int) -> list[str]:
+    """Names of the refined values in their order: ``k_1..k_n, W_1..W_n, alpha_1..alpha_n, C``."""
+    return [f"k_{i + 1}" for i in range(n)] + [f"W_{i + 1}" for i in range(n)] + \
+        [f"alpha_{i + 1}" for i in range(n)] + ["C"]

@@ -61,6 +61,10 @@ class GMSFit:
     level_shift : float
         Shift of the direction-dependent static map's friction found on this record [N]
         (0: the static model as given).
+    static_covariance : (names, ndarray) or None
+        The static map's covariance the standard errors include
+        (:func:`~ident.fitting.gms.refinement.with_static_uncertainty`); None: the map taken
+        as exact (a model file written with its static file includes that file's).
     """
 
     record: FrictionRecord
@@ -80,6 +84,7 @@ class GMSFit:
     warnings: tuple[str, ...] = ()
     drive: Any = None
     level_shift: float = 0.0
+    static_covariance: tuple[tuple[str, ...], NDArray[np.float64]] | None = field(default=None, repr=False)
 
     @property
     def stage(self) -> str:
@@ -102,9 +107,19 @@ class GMSFit:
 
         return on_axis(self._parameters(), self.axis)
 
+    def _static_budget(self) -> tuple[tuple[ParameterEstimate, ...], Any, dict[str, Any]]:
+        """The refined rows, their correlation and the static part of their uncertainty."""
+        from ident.fitting.gms.refinement import with_static_uncertainty
+
+        r = self.refinement
+        assert r is not None
+        if self.static_covariance is None:
+            return r.parameters, r.correlation, {}
+        return with_static_uncertainty(r, *self.static_covariance)
+
     def _parameters(self) -> tuple[ParameterEstimate, ...]:
         if self.refinement is not None:
-            return self.refinement.parameters
+            return self._static_budget()[0]
         m = self.knots_model
         note = "knots fit only: no standard error"
         rows = [ParameterEstimate(f"k_{i + 1}", k, None, "N/m", "element stiffness", note=note)
@@ -198,7 +213,15 @@ class GMSFit:
             out["refinement"] = {"cost_start": r.cost_start, "cost": r.cost, "outer_iterations": r.outer_iterations,
                                  "evaluations": r.evaluations,
                                  "pattern_changes": list(r.pattern_changes), "stderr_inflation": r.stderr_inflation}
-            out["uncertainty"] = r.uncertainty
+            rows, _, static = self._static_budget()
+            budget = dict(r.uncertainty)
+            if static:
+                budget["method"] = f"{budget['method']}; {STATIC_METHOD}"
+                budget["static_parameters"] = static["cross"]["names"]
+                budget["parameters"] = {row.name: {**budget.get("parameters", {}).get(row.name, {}),
+                                                   "stderr": row.stderr, "static": static["static"][row.name]}
+                                        for row in rows}
+            out["uncertainty"] = budget
         out["stage"] = self.stage
         out["level_shift"] = self.level_shift
         if self.comparison is not None:
@@ -229,15 +252,25 @@ class GMSFit:
             "alpha": [params[f"alpha_{i + 1}"].stderr for i in range(n)],
             "C": params["C"].stderr,
         }
+        if static is not None and self.static_covariance is None and self.refinement is not None:
+            # The static file's covariance, which the fit was not given: the file holds it all the same.
+            found = static_covariance(static)
+            if found is not None:
+                from dataclasses import replace
+
+                return replace(self, static_covariance=found).model_document(plant, static)
         fit = self.to_dict()
-        r = self.refinement if self.stage == "refined" else None
-        if r is not None and r.correlation is not None:
-            # Names as the report's rows (element i of list parameter P: P_i, from 1), in the matrix's order.
-            names = [p.name for p in r.parameters if p.stderr is not None and p.stderr > 0]
-            fit["correlation"] = {"names": names, "matrix": [list(row) for row in r.correlation]}
+        cross = None
+        if self.stage == "refined":
+            rows, correlation, budget = self._static_budget()
+            if correlation is not None:
+                # Names as the report's rows (element i of list parameter P: P_i, from 1), in the matrix's order.
+                names = [p.name for p in rows if p.stderr is not None and p.stderr > 0]
+                fit["correlation"] = {"names": names, "matrix": [list(row) for row in correlation]}
+            cross = budget.get("cross")
         document = model_to_dict(self.model, plant=plant, stderr=stderr, fit=fit, axis=self.axis)
         if static is not None:
-            _carry_static(document, static)
+            _carry_static(document, static, cross)
         return document
 
     def prediction(self, stage: str, index: int = 0) -> NDArray[np.float64]:
@@ -266,9 +299,39 @@ HELD_FORCE = ("the logged command, held over each sample, taken at the position 
               "either side: the hold's half sample)")
 
 
-def _carry_static(document: dict[str, Any], static: dict[str, Any]) -> None:
+#: How the static map's uncertainty enters (``fit.uncertainty.method``, after the refinement's own).
+STATIC_METHOD = ("the static map, held fixed by the fit, adds D S D^T (S its covariance from the static file, D "
+                 "the derivatives of the refined values in its parameters: 'static', in quadrature)")
+
+
+def static_covariance(static: dict[str, Any]) -> tuple[tuple[str, ...], NDArray[np.float64]] | None:
+    """The covariance of a static model file's static-map parameters with a standard error (None: none).
+
+    Parameters
+    ----------
+    static : dict
+        A static model file's document (``fit-static``'s output).
+
+    Returns
+    -------
+    (names, ndarray) or None
+        Model-file names (``F_c``, ... or ``F_c_pos``, ...) and their covariance [squared units].
+    """
+    from ident.modelfile import model_from_dict, parameter_uncertainty
+
+    mf = model_from_dict(static, "static file")
+    if mf.model is None or getattr(mf.model, "static", None) is None:
+        return None
+    own = set(mf.model.static.parameters())
+    u = parameter_uncertainty(mf, "static file")
+    names = tuple(n for n in u.names if n in own and u.stderr[u.names.index(n)] > 0)
+    return (names, u.covariance(names)) if names else None
+
+
+def _carry_static(document: dict[str, Any], static: dict[str, Any], cross: dict[str, Any] | None = None) -> None:
     """Copy into a GMS model file the static file's standard errors of the parameters both
-    hold (same value), its correlation block and its position-force keys, in place."""
+    hold (same value), its correlation block and its position-force keys, in place; ``cross``
+    (the refined values' covariance with the static parameters) fills the block between them."""
     params, given = document["parameters"], static.get("parameters", {})
     carried = []
     for name, entry in given.items():
@@ -279,8 +342,10 @@ def _carry_static(document: dict[str, Any], static: dict[str, Any]) -> None:
             params[name]["stderr"] = entry["stderr"]
             carried.append(name)
     block = static.get("fit", {}).get("correlation")
-    if not carried or not block:
+    if not carried or (not block and cross is None):
         return
+    if not block:  # uncorrelated among themselves; the block between them and the elements follows
+        block = {"names": carried, "matrix": np.eye(len(carried)).tolist()}
     keep = [i for i, name in enumerate(block["names"]) if name in carried]
     names = [block["names"][i] for i in keep]
     matrix = [[block["matrix"][i][j] for j in keep] for i in keep]
@@ -289,6 +354,33 @@ def _carry_static(document: dict[str, Any], static: dict[str, Any]) -> None:
         document["fit"]["correlation"] = {"names": names, "matrix": matrix}
         return
     n, m = len(own["names"]), len(names)
-    rows = [list(row) + [0.0] * m for row in own["matrix"]] + [[0.0] * n + list(row) for row in matrix]
+    between = np.zeros((n, m))
+    if cross is not None:
+        se_own = {name: _flat_stderr(document, name) for name in own["names"]}
+        for j, name in enumerate(names):
+            if name in cross["names"]:
+                c = cross["names"].index(name)
+                se = float(params[name]["stderr"])
+                for i, row_name in enumerate(own["names"]):
+                    s_i = se_own[row_name]
+                    if s_i and se > 0 and row_name in cross["covariance"]:
+                        between[i, j] = round(float(np.clip(cross["covariance"][row_name][c] / (s_i * se), -1, 1)),
+                                              6)
+    rows = [list(row) + list(between[i]) for i, row in enumerate(own["matrix"])] + \
+        [list(between[:, j]) + list(row) for j, row in enumerate(matrix)]
     document["fit"]["correlation"] = {"names": list(own["names"]) + names, "matrix": rows}
+
+
+def _flat_stderr(document: dict[str, Any], name: str) -> float | None:
+    """The standard error of ``name`` (``P`` or element ``P_i``) in a model-file document."""
+    params = document["parameters"]
+    if name in params:
+        value = params[name].get("stderr")
+        return None if value is None else float(value)
+    key, _, index = name.rpartition("_")
+    entry = params.get(key)
+    if entry is None or not index.isdigit() or not isinstance(entry.get("stderr"), list):
+        return None
+    value = entry["stderr"][int(index) - 1]
+    return None if value is None else float(value)
 
