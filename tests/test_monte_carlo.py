@@ -74,8 +74,24 @@ def test_invalid_draws_are_rejected_and_counted() -> None:
 
 def test_hopeless_draws_fail_as_a_computation() -> None:
     mf = stribeck_file({"F_c": 1e4, "v_s": 1.0})
-    with pytest.raises(FitError, match="physically valid"):
+    with pytest.raises(FitError, match="physically valid") as info:
         draw_plants(PlantUncertainty(mf, parameter_uncertainty(mf)), AxisPlant(friction=mf.model), 50, seed=0)
+    # The message names what was rejected, worst first: F_c (negative or above F_s) in nearly
+    # every draw, v_s (1 m/s around 2 mm/s) negative in about half.
+    text = str(info.value)
+    assert "rejected most often had an invalid F_c (" in text and "v_s (" in text
+    assert text.index("F_c (") < text.index("v_s (")
+
+
+def test_the_rejection_names_the_element_with_too_large_a_standard_error() -> None:
+    gms = GMS()
+    # k_2..k_4 and C a hundred times their value: each negative in about half the draws.
+    mf = model_from_dict(model_to_dict(gms, stderr={"k": [1e4, 2.5e8, 6e7, 1.2e7], "C": 2e5,
+                                                    "alpha": [1e-3, 1e-3, 1e-3, 10.0]}))
+    with pytest.raises(FitError, match="rejected most often") as info:
+        draw_plants(PlantUncertainty(mf, parameter_uncertainty(mf)), AxisPlant(friction=mf.model), 20, seed=1)
+    text = str(info.value)
+    assert all(f"{name} (" in text for name in ("k_2", "k_3", "k_4", "C")) and "k_1 (" not in text
 
 
 def gms_setup(stderr: dict):

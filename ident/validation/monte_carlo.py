@@ -20,6 +20,7 @@ from __future__ import annotations
 
 import math
 import os
+from collections import Counter
 from collections.abc import Callable, Sequence
 from concurrent.futures import FIRST_COMPLETED, Executor, Future, wait
 from contextlib import nullcontext
@@ -251,6 +252,33 @@ def _plant_of(draw: dict[str, float], source: PlantUncertainty, plant: AxisPlant
         return None
 
 
+def _invalid_names(draw: dict[str, float], nominal: dict[str, float]) -> list[str]:
+    """The drawn numbers that make a draw invalid: a sign a positive nominal does not have, and
+    ``F_s`` below ``F_c`` (either side) where the nominal has it above (those of the two drawn).
+    ``nominal`` holds every number of the model (drawn or not).
+
+    Examples
+    --------
+    >>> nominal = {"k_1": 1e3, "C": 9.0, "F_c": 20.0, "F_s": 25.0}
+    >>> _invalid_names({"k_1": -5.0, "C": 10.0, "F_c": 21.0, "F_s": 20.0}, nominal)
+    ['k_1', 'F_c', 'F_s']
+    """
+    names = [name for name, value in draw.items() if nominal.get(name, 0.0) > 0 and not value > 0]
+    for low, high in (("F_c", "F_s"), ("F_c_pos", "F_s_pos"), ("F_c_neg", "F_s_neg")):
+        if (low in draw or high in draw) and low in nominal and high in nominal and nominal[high] >= nominal[low] \
+                and draw.get(high, nominal[high]) < draw.get(low, nominal[low]):
+            names += [name for name in (low, high) if name in draw]
+    return names
+
+
+def _blame(blamed: Counter[str], rejected: int) -> str:
+    """``; rejected most often for ...`` naming the worst parameters (nothing when none is known)."""
+    if not blamed:
+        return ""
+    worst = ", ".join(f"{name} ({count} of {rejected})" for name, count in blamed.most_common(5))
+    return f"; the draws rejected most often had an invalid {worst}: a relative standard error near or above 100 %"
+
+
 def draw_plants(source: PlantUncertainty, plant: AxisPlant, n: int, seed: int = 0) -> PlantDraws:
     """Draw ``n`` physically valid plants around ``plant`` (module docstring).
 
@@ -300,17 +328,25 @@ def draw_plants(source: PlantUncertainty, plant: AxisPlant, n: int, seed: int = 
     plants: list[AxisPlant] = []
     samples: list[NDArray[np.float64]] = []
     rejected = 0
+    blamed: Counter[str] = Counter()
+    every = {**{name: float(v) for key, value in source.model_file.values.items()
+                for name, v in zip(element_names(key, value), value if isinstance(value, (list, tuple)) else [value])
+                if isinstance(v, (int, float))},
+             **dict(zip(varied, (float(v) for v in nominal)))}
     while len(plants) < n:
         if rejected > MAX_DRAWS_PER_PLANT * n:
             files = source.source if source.mass_source in ("", source.source) or "mass" not in varied \
                 else f"{source.source} and the mass' of {source.mass_source}"
             raise FitError(f"only {len(plants)} of {len(plants) + rejected} plant draws were physically valid; "
-                           f"the standard errors of {files} are too large for a Monte Carlo draw")
+                           f"the standard errors of {files} are too large for a Monte Carlo draw"
+                           + _blame(blamed, rejected))
         batch = nominal + rng.standard_normal((n - len(plants), len(varied))) @ L.T
         for row in batch:
-            p = _plant_of(dict(zip(varied, (float(v) for v in row))), source, plant)
+            draw = dict(zip(varied, (float(v) for v in row)))
+            p = _plant_of(draw, source, plant)
             if p is None:
                 rejected += 1
+                blamed.update(_invalid_names(draw, every))
             else:
                 plants.append(p)
                 samples.append(row)
