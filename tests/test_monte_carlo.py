@@ -376,3 +376,17 @@ def test_a_mass_standard_error_that_is_not_one_is_refused(tmp_path: Path) -> Non
         plant.write_text(json.dumps(doc))
         with pytest.raises(InputError, match=r"plant.json: the mass' standard error .* is not a finite number >= 0"):
             plant_uncertainty(model, plant_params=plant)
+
+
+def test_gms_on_a_direction_dependent_map_draws_its_weights() -> None:
+    from ident.models import Stribeck
+    from ident.models.static import AsymmetricStribeck
+
+    gms = GMS(static=AsymmetricStribeck(Stribeck(F_s=26.0), Stribeck(F_s=24.0)))
+    mf = model_from_dict(model_to_dict(gms, stderr={"alpha": [1e-3] * 4, "F_s_pos": 0.05}))
+    draws = draw_plants(PlantUncertainty(mf, parameter_uncertainty(mf)), AxisPlant(friction=mf.model), 20, seed=2)
+    # W_i = alpha_i F_s of the positive side follows every draw: none is rejected for it.
+    assert draws.n == 20 and draws.rejected == 0
+    for plant in draws.plants:
+        f = plant.friction
+        assert np.allclose(f.W, np.asarray(f.alpha) * f.static.positive.F_s)

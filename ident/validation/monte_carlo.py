@@ -232,14 +232,17 @@ def _plant_of(draw: dict[str, float], source: PlantUncertainty, plant: AxisPlant
             nominal = model.parameters()
             if low in values and high in values and nominal[high] >= nominal[low] and values[high] < values[low]:
                 return None
-        if mf.name == "gms" and isinstance(values.get("F_s"), (int, float)):
+        # The reference level of W_i = alpha_i F_s: F_s, or the positive side's on a direction-dependent map.
+        level: Any = next((values[key] for key in ("F_s", "F_s_pos") if isinstance(values.get(key), (int, float))),
+                          None)
+        if mf.name == "gms" and level is not None:
             alpha = np.asarray(values["alpha"], dtype=float)
             if np.any(alpha <= 0):
                 return None
             if abs(alpha.sum() - 1.0) > 1e-12:
                 alpha = alpha / alpha.sum()
             values["alpha"] = alpha.tolist()
-            values["W"] = (alpha * float(values["F_s"])).tolist()  # type: ignore[arg-type]
+            values["W"] = (alpha * float(level)).tolist()
         try:
             friction = model_from_parameters(mf.name, values)
         except (TypeError, ValueError):
@@ -346,7 +349,8 @@ def draw_plants(source: PlantUncertainty, plant: AxisPlant, n: int, seed: int = 
             p = _plant_of(draw, source, plant)
             if p is None:
                 rejected += 1
-                blamed.update(_invalid_names(draw, every))
+                named = _invalid_names(draw, every)
+                blamed.update(named or ["(none of those: the model refused the draw)"])
             else:
                 plants.append(p)
                 samples.append(row)
