@@ -101,3 +101,41 @@ def test_the_static_maps_uncertainty_widens_the_elements_and_is_correlated_with_
     i, j = block["names"].index("W_1"), block["names"].index("F_s")
     assert np.allclose(M, M.T) and M[i, j] > 0.1
     assert np.linalg.eigvalsh(M).min() > -1e-4
+
+
+def test_a_shifted_direction_dependent_map_keeps_its_standard_errors_with_the_shifts() -> None:
+    from ident.models import Stribeck
+    from ident.models.static import AsymmetricStribeck
+    from ident.modelfile import model_to_dict
+
+    truth = default_axis()
+    # The true map is symmetric; this one has the positive side 0.05 N too high, the negative too low.
+    static = AsymmetricStribeck(Stribeck(F_c=20.05, F_s=25.05), Stribeck(F_c=19.95, F_s=24.95))
+    errors = {f"{name}_{side}": se for side in ("pos", "neg")
+              for name, se in (("F_c", 0.01), ("F_s", 0.01), ("v_s", 1e-5), ("delta", 0.01), ("sigma_2", 0.1))}
+    doc = model_to_dict(static, stderr=errors)
+    fit = fit_gms(measured_friction(generate_presliding(seed=0).dataset, truth.mass), static, elements=4,
+                  compare=False, max_workers=1)
+    se = fit.refinement.level_shift_stderr
+    assert se is not None and 0 < se < 0.01
+    assert abs(fit.level_shift + 0.05) < 3 * se + 0.005, (fit.level_shift, se)
+    params = fit.model_document(static=doc)["parameters"]
+    for name in ("F_c_pos", "F_s_pos", "F_c_neg", "F_s_neg"):
+        assert abs(params[name]["stderr"] - np.hypot(0.01, se)) < 1e-9, name
+        assert "level shift" in params[name]["note"]
+    assert params["v_s_pos"]["stderr"] == 1e-5 and "note" not in params["v_s_pos"]
+
+
+def test_auto_drops_elements_the_refinement_cannot_identify(monkeypatch) -> None:
+    import ident.fitting.gms.fit as gms_fit
+
+    exp = generate_presliding(seed=1, amplitudes=(25e-6, 8e-6, 3e-6), frequency=0.5, gross_amplitude=0.0)
+    rec = measured_friction(exp.dataset, mass=20.0)
+    static = default_axis().friction.static
+    chosen = fit_gms(rec, static, compare=False, max_workers=1)
+    assert chosen.model.n_elements > 1 and not gms_fit.unidentified_elements(chosen.refinement)
+    # With a limit no element meets, auto goes down to one element and says why.
+    monkeypatch.setattr(gms_fit, "MAX_RELATIVE_STDERR", 1e-12)
+    fewer = fit_gms(rec, static, compare=False, max_workers=1)
+    assert fewer.model.n_elements == 1 and fewer.selection.chosen == 1
+    assert "relative standard error above" in fewer.selection.rule

@@ -69,7 +69,8 @@ def add_parser(subparsers: argparse._SubParsersAction) -> None:
                         f"[{DEFAULT_STATIC}]")
     p.add_argument("--elements", default="auto", metavar="N|auto",
                    help="number of Maxwell-slip elements, 1..20, or auto (knee of the residual curve of the knots fits "
-                        "N = 1..16, stopped when two more elements gain less than 1 %% each) [auto]")
+                        "N = 1..16, stopped when two more elements gain less than 1 %% each; then one fewer while the "
+                        "refinement leaves an element's k or W with a relative standard error above 100 %%) [auto]")
     p.add_argument("--mass", type=float, default=None, metavar="KG",
                    help="moving mass [kg] (default: the static model file's, else plant.json beside it; 0 for the "
                         "tribometer, which measures friction)")

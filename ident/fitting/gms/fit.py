@@ -9,6 +9,7 @@ from dataclasses import replace
 from typing import Any
 
 import numpy as np
+from numpy.typing import NDArray
 
 from ident.data.delay import (
     DEFAULT_MAX_DELAY_SAMPLES,
@@ -22,6 +23,8 @@ from ident.fitting.gms.prediction import Validation, validate_model
 from ident.fitting.gms.record import FrictionRecord, default_weights, drive_corrected
 from ident.fitting.gms.refinement import (
     TIMING_BOUND,
+    AttractionFit,
+    Refinement,
     fit_attraction,
     fit_level_shift,
     refine_gms,
@@ -32,6 +35,7 @@ from ident.fitting.reversals import find_reversals
 from ident.fitting.virgin import (
     AUTO_MAX_ELEMENTS,
     MAX_ELEMENTS,
+    KnotsFit,
     fit_knots,
     pool_virgin_curves,
     select_elements,
@@ -247,12 +251,6 @@ def _fit(record: FrictionRecord, static: Any, n_fixed: int | None, elements: int
         except InputError as exc:
             raise InputError(f"{where}: {exc}") from None
     say(knots.report())
-    close = [j for j in range(knots.n_elements - 1) if knots.knots[j + 1] < knots.knots[j] * 1.05]
-    tiny = [j + 1 for j, a in enumerate(knots.alpha) if a < 1e-3]
-    if close or tiny:
-        warnings.append(f"{knots.n_elements} elements are more than the virgin curve resolves (coincident knots or "
-                        f"elements of negligible weight: {sorted(set([j + 1 for j in close] + tiny))}); fewer "
-                        f"elements or 'auto' is advised")
     weights = default_weights(record, reversals)
     if weights.min() == 0.0:
         left = record.time[weights == 0.0]
@@ -264,6 +262,84 @@ def _fit(record: FrictionRecord, static: Any, n_fixed: int | None, elements: int
 
         # The LuGre and Dahl fits need no GMS: they run beside the GMS stages.
         fitted = pool.submit(fit_lugre_dahl, record, static, float(knots.slopes[0]), weights)
+    attraction, knots_model, shift, refinement, notes = _stages(knots, static, record, weights, refine, fit_sum_W,
+                                                                 shift_levels, say, progress)
+    if selection is not None and refinement is not None:
+        # auto: an element the refinement cannot identify (a relative standard error above 100 %)
+        # is one too many; the next smaller N of the selection, until every element is identified.
+        dropped = []
+        while knots.n_elements > 1 and (bad := unidentified_elements(refinement)):
+            dropped.append(f"N = {knots.n_elements}: element(s) {', '.join(map(str, bad))}")
+            knots = next(f for f in selection.fits if f.n_elements == knots.n_elements - 1)
+            say(f"  element(s) {', '.join(map(str, bad))} of {knots.n_elements + 1} not identified (relative standard "
+                f"error above {100 * MAX_RELATIVE_STDERR:g} %): N = {knots.n_elements}")
+            attraction, knots_model, shift, refinement, notes = _stages(knots, static, record, weights, refine,
+                                                                         fit_sum_W, shift_levels, say, progress)
+            assert refinement is not None
+        if dropped:
+            selection = replace(selection, chosen=knots.n_elements,
+                                rule=f"{selection.rule}; then fewer while the refinement left an element unidentified "
+                                     f"(relative standard error above {100 * MAX_RELATIVE_STDERR:g} %: "
+                                     f"{'; '.join(dropped)})")
+    warnings += notes
+    close = [j for j in range(knots.n_elements - 1) if knots.knots[j + 1] < knots.knots[j] * 1.05]
+    tiny = [j + 1 for j, a in enumerate(knots.alpha) if a < 1e-3]
+    if close or tiny:
+        warnings.append(f"{knots.n_elements} elements are more than the virgin curve resolves (coincident knots or "
+                        f"elements of negligible weight: {sorted(set([j + 1 for j in close] + tiny))}); fewer "
+                        f"elements or 'auto' is advised")
+    stages: dict[str, GMS] = {"knots": knots_model}
+    if refinement is not None:
+        stages["refined"] = refinement.model
+    validations: dict[str, tuple[Validation, ...]] = {}
+    for stage, m in stages.items():
+        rows = [validate_model(m, record, "fit record", weights)]
+        rows += [validate_model(m, rec, label) for label, rec in held_out]
+        validations[stage] = tuple(rows)
+    comparison = None
+    if compare:
+        from ident.fitting.dynamic import compare_models
+
+        say("  LuGre and Dahl fits for the comparison")
+        comparison = compare_models(stages.get("refined", knots_model), static, record, weights, held_out,
+                                    sigma_0_start=float(knots.slopes[0]), progress=progress,
+                                    fitted=None if fitted is None else fitted.result())
+    return GMSFit(record, reversals, estimates, raw, pooled, selection, knots, attraction, knots_model, refinement,
+                  weights, validations, comparison, tuple(rec for _, rec in held_out), tuple(warnings), drive,
+                  shift)
+
+
+#: Most rounds of (shift step, refinement) after the first refinement of a shifted map.
+SHIFT_ROUNDS = 4
+
+#: ``auto`` drops elements while one has a relative standard error above this (k_i or W_i).
+MAX_RELATIVE_STDERR = 1.0
+
+
+def unidentified_elements(refinement: Refinement) -> list[int]:
+    """Elements (1-based) whose refined ``k_i`` or ``W_i`` has a relative standard error above
+    :data:`MAX_RELATIVE_STDERR` (without any covariance: the last element).
+
+    Examples
+    --------
+    >>> from ident.fitting.results import ParameterEstimate
+    >>> rows = (ParameterEstimate("k_1", 1e7, 1e4, "N/m", ""), ParameterEstimate("k_2", 200.0, 1e3, "N/m", ""),
+    ...         ParameterEstimate("W_1", 10.0, 0.1, "N", ""), ParameterEstimate("W_2", 1.0, 0.5, "N", ""))
+    >>> unidentified_elements(Refinement(GMS(), rows, 0.0, 0.0, 1, (), 1.0))
+    [2]
+    """
+    rows = [(int(p.name.partition("_")[2]), p) for p in refinement.parameters if p.name.partition("_")[0] in ("k", "W")]
+    if all(p.stderr is None for _, p in rows):  # no covariance at all: the last element is the one too many
+        return [max(i for i, _ in rows)] if rows else []
+    return sorted({i for i, p in rows if p.stderr is not None and p.stderr > MAX_RELATIVE_STDERR * abs(p.value)})
+
+
+def _stages(knots: KnotsFit, static: Any, record: FrictionRecord, weights: NDArray[np.float64], refine: bool,
+            fit_sum_W: bool, shift_levels: bool, say: Callable[[str], None],
+            progress: Callable[[str], None] | None
+            ) -> tuple[AttractionFit, GMS, float, Refinement | None, list[str]]:
+    """From the knots fit: C by the 1-D search, the level shift, the refinement; and their warnings."""
+    warnings: list[str] = []
     start = GMS.from_elements(knots.k, np.asarray(knots.W), 2000.0, static)
     say("  attraction C by 1-D search (elements fixed)")
     attraction = fit_attraction(start, record, weights)
@@ -286,7 +362,18 @@ def _fit(record: FrictionRecord, static: Any, n_fixed: int | None, elements: int
     if refine:
         say("  time-domain refinement of k, W, C")
         refinement = refine_gms(knots_model, record, weights, fit_sum_W=fit_sum_W, fit_C=attraction.identifiable,
-                                progress=progress)
+                                progress=progress, level_shift=shift != 0.0)
+        for _ in range(SHIFT_ROUNDS if shift != 0.0 else 0):
+            # The shift was found with the knots-stage elements, and it is correlated with them:
+            # the joint problem's Gauss-Newton step, then the refinement from there.
+            step, se = refinement.level_shift_step, refinement.level_shift_stderr
+            if step is None or se is None or abs(step) <= 0.1 * se:
+                break
+            shift += step
+            say(f"  level shift with the refined elements: {shift:+.4g} N; refinement again")
+            moved = replace(refinement.model, static=shifted_levels(refinement.model.static, step))
+            refinement = refine_gms(moved, record, weights, fit_sum_W=fit_sum_W, fit_C=attraction.identifiable,
+                                    progress=progress, level_shift=True)
         if refinement.timing_stderr is not None and \
                 abs(refinement.timing) >= 0.99 * TIMING_BOUND * _sample_time(record):
             warnings.append(f"the timing of the friction against the position is at its bound ({TIMING_BOUND:g} "
@@ -294,25 +381,7 @@ def _fit(record: FrictionRecord, static: Any, n_fixed: int | None, elements: int
         C_row = next(p for p in refinement.parameters if p.name == "C")
         if C_row.note == "at its bound":
             warnings.append(f"the refined C is at its bound ({C_row.value:.3g} N/s)")
-    stages: dict[str, GMS] = {"knots": knots_model}
-    if refinement is not None:
-        stages["refined"] = refinement.model
-    validations: dict[str, tuple[Validation, ...]] = {}
-    for stage, m in stages.items():
-        rows = [validate_model(m, record, "fit record", weights)]
-        rows += [validate_model(m, rec, label) for label, rec in held_out]
-        validations[stage] = tuple(rows)
-    comparison = None
-    if compare:
-        from ident.fitting.dynamic import compare_models
-
-        say("  LuGre and Dahl fits for the comparison")
-        comparison = compare_models(stages.get("refined", knots_model), static, record, weights, held_out,
-                                    sigma_0_start=float(knots.slopes[0]), progress=progress,
-                                    fitted=None if fitted is None else fitted.result())
-    return GMSFit(record, reversals, estimates, raw, pooled, selection, knots, attraction, knots_model, refinement,
-                  weights, validations, comparison, tuple(rec for _, rec in held_out), tuple(warnings), drive,
-                  shift)
+    return attraction, knots_model, shift, refinement, warnings
 
 
 #: Rounds of (knots-stage fit, delay and lag estimate) in :func:`estimate_gms_drive`.

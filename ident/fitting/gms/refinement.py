@@ -177,7 +177,8 @@ def shifted_levels(static: Any, shift: float) -> Any:
                                       F_s=static.negative.F_s - shift))
 
 
-def fit_level_shift(model: GMS, record: FrictionRecord, weights: ArrayLike | None = None) -> float:
+def fit_level_shift(model: GMS, record: FrictionRecord, weights: ArrayLike | None = None, timing: float = 0.0
+                    ) -> float:
     """The level shift [N] of a direction-dependent map minimising the time-domain residual.
 
     Bounded Brent search on ``shift`` within ``SHIFT_BOUND`` of the mean static level,
@@ -193,6 +194,9 @@ def fit_level_shift(model: GMS, record: FrictionRecord, weights: ArrayLike | Non
         The fit record.
     weights : array_like, optional
         Per-sample weights (default 1).
+    timing : float
+        Timing shift of the model's friction [samples] (:attr:`Refinement.timing` over the
+        sample time), as the refinement compares it.
 
     Returns
     -------
@@ -207,7 +211,7 @@ def fit_level_shift(model: GMS, record: FrictionRecord, weights: ArrayLike | Non
     bound = SHIFT_BOUND * 0.5 * (model.static.positive.F_s + model.static.negative.F_s)
 
     def cost(b: float) -> float:
-        return _cost(replace(model, static=shifted_levels(model.static, b)), record, w)
+        return _cost(replace(model, static=shifted_levels(model.static, b)), record, w, timing)
 
     res = minimize_scalar(cost, bounds=(-bound, bound), method="bounded", options={"xatol": 1e-4 * bound})
     return float(res.x) if res.fun < cost(0.0) else 0.0
@@ -251,6 +255,12 @@ class Refinement:
         held fixed.
     static_sensitivity : (names, ndarray) or None
         Derivatives of those values in each static parameter (:func:`with_static_uncertainty`).
+    level_shift_stderr : float or None
+        Standard error of the level shift of a direction-dependent map [N]
+        (:func:`fit_level_shift`), with the refined parameters free; None when no shift was fitted.
+    level_shift_step : float or None
+        The Gauss-Newton step [N] of the shift with the refined parameters free (0 at the
+        joint optimum; :func:`~ident.fitting.gms.fit_gms` steps and refines again).
     """
 
     model: GMS
@@ -267,6 +277,8 @@ class Refinement:
     uncertainty: dict[str, Any] = field(default_factory=dict)
     values_covariance: NDArray[np.float64] | None = field(default=None, repr=False)
     static_sensitivity: tuple[tuple[str, ...], NDArray[np.float64]] | None = field(default=None, repr=False)
+    level_shift_stderr: float | None = None
+    level_shift_step: float | None = None
 
 
 def refine_gms(
@@ -278,6 +290,7 @@ def refine_gms(
     coarse_rows: int = COARSE_ROWS,
     progress: Callable[[str], None] | None = None,
     fit_timing: bool = True,
+    level_shift: bool = False,
 ) -> Refinement:
     """Refine ``k_i``, ``W_i`` and ``C`` by time-domain least squares (module docstring).
 
@@ -316,6 +329,9 @@ def refine_gms(
         Called with one line of text (the cost) at the start and after each stage.
     fit_timing : bool
         Fit the sub-sample timing of the model's friction against the record's along.
+    level_shift : bool
+        The direction-dependent map's levels were shifted on this record
+        (:func:`fit_level_shift`): give the shift's standard error.
 
     Returns
     -------
@@ -401,7 +417,21 @@ def refine_gms(
     params, corr = _element_estimates(pm, th_model, None if cov is None else cov[:pm.n_p, :pm.n_p], fit_C, lo, hi)
     base, G = _value_jacobian(pm, th_model)
     own = None if cov is None else G @ cov[:pm.n_p, :pm.n_p] @ G.T
-    sensitivity = _static_sensitivity(final, record, keep, sw, tau, Jw, G, pm.n_p)
+    found = _static_sensitivity(final, record, keep, sw, tau, Jw, G, pm.n_p)
+    sensitivity = None if found is None else found[:2]
+    shift_se = shift_step = None
+    if level_shift and found is not None and isinstance(final.static, AsymmetricStribeck):
+        # The level shift (fitted before, on this record) as one more column of the same problem:
+        # its standard error with the elements, C and the timing free.
+        names_s, _, Js = found
+        sign = np.array([{"F_c_pos": 1.0, "F_s_pos": 1.0, "F_c_neg": -1.0, "F_s_neg": -1.0}.get(n, 0.0)
+                         for n in names_s])
+        Jj = np.c_[Jw, Js @ sign]
+        joint, _ = covariance_from_jacobian(Jj, r)
+        shift_se = None if joint is None else float(math.sqrt(joint[-1, -1])) * inflation
+        # The Gauss-Newton step of the joint problem in the shift (the others free): the shift
+        # was fitted with the knots-stage elements, and it is correlated with them.
+        shift_step = float(np.linalg.lstsq(Jj, -r, rcond=None)[0][-1])
     budget: dict[str, Any] = {"method": UNCERTAINTY_METHOD, "autocorrelation_factor": inflation}
     if fit_timing:
         # The same with the timing held at its estimate: what the residuals alone give.
@@ -413,18 +443,19 @@ def refine_gms(
                      else math.sqrt(max(p.stderr**2 - q.stderr**2, 0.0))}
             for p, q in zip(params, alone)})
     return Refinement(final, params, cost_start, cost, len(stages), tuple(changes), inflation, evaluations, corr,
-                      tau * ts, timing_se, budget, own, sensitivity)
+                      tau * ts, timing_se, budget, own, sensitivity, shift_se, shift_step)
 
 
 def _static_sensitivity(model: GMS, record: FrictionRecord, keep: NDArray[np.bool_], sw: NDArray[np.float64],
                         tau: float, Jw: NDArray[np.float64], G: NDArray[np.float64], n_p: int
-                        ) -> tuple[tuple[str, ...], NDArray[np.float64]] | None:
+                        ) -> tuple[tuple[str, ...], NDArray[np.float64], NDArray[np.float64]] | None:
     """How the refined ``k_i, W_i, alpha_i, C`` move with each parameter of the static map held fixed.
 
     A static map off by ``ds`` moves the least-squares solution by ``-(J^T J)^-1 J^T J_s ds``
     (``J_s`` the friction's derivatives in the static parameters, central differences of the
     exact kernel), and ``W_i = alpha_i F_s`` moves with the reference level directly.
-    Returns the names and the derivatives, shape (values, names); None when ``J`` is singular.
+    Returns the names, the derivatives, shape (values, names), and ``J_s`` (weighted, the
+    kept rows); None when ``J`` is singular.
     """
     static = model.static
     base = static.parameters()
@@ -448,7 +479,7 @@ def _static_sensitivity(model: GMS, record: FrictionRecord, keep: NDArray[np.boo
     n = (G.shape[0] - 1) // 3
     alpha = np.asarray(model.alpha, dtype=float)
     D[n:2 * n] += alpha[:, None] * np.asarray(level)[None, :]
-    return names, D
+    return names, D, Js
 
 
 def with_static_uncertainty(refinement: Refinement, names: Sequence[str], covariance: ArrayLike

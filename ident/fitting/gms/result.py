@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -113,13 +114,38 @@ class GMSFit:
 
         r = self.refinement
         assert r is not None
-        if self.static_covariance is None:
+        found = self.map_covariance()
+        if found is None:
             return r.parameters, r.correlation, {}
-        return with_static_uncertainty(r, *self.static_covariance)
+        return with_static_uncertainty(r, *found)
+
+    def map_covariance(self) -> tuple[tuple[str, ...], NDArray[np.float64]] | None:
+        """Covariance of the static map the model carries: :attr:`static_covariance` and, when
+        the levels were shifted on this record, the shift's variance on ``F_c_pos``, ``F_s_pos``
+        (``+``) and ``F_c_neg``, ``F_s_neg`` (``-``). None when neither is known."""
+        r = self.refinement
+        se = None if r is None or self.level_shift == 0.0 else r.level_shift_stderr
+        if se is None:
+            return self.static_covariance
+        names = list(self.static_covariance[0]) if self.static_covariance is not None else []
+        for name in SHIFTED:
+            if name not in names:
+                names.append(name)
+        cov = np.zeros((len(names), len(names)))
+        if self.static_covariance is not None:
+            k = len(self.static_covariance[0])
+            cov[:k, :k] = self.static_covariance[1]
+        sign = np.array([SHIFTED.get(name, 0.0) for name in names])
+        return tuple(names), cov + se**2 * np.outer(sign, sign)
 
     def _parameters(self) -> tuple[ParameterEstimate, ...]:
         if self.refinement is not None:
-            return self._static_budget()[0]
+            from dataclasses import replace
+
+            # The report rounds a value to its standard error: one that large would show one digit.
+            return tuple(replace(p, note=(f"{p.note}; " if p.note else "") + f"not determined: fitted {p.value:.6g}")
+                         if p.stderr is not None and p.stderr > abs(p.value) else p
+                         for p in self._static_budget()[0])
         m = self.knots_model
         note = "knots fit only: no standard error"
         rows = [ParameterEstimate(f"k_{i + 1}", k, None, "N/m", "element stiffness", note=note)
@@ -268,9 +294,12 @@ class GMSFit:
                 names = [p.name for p in rows if p.stderr is not None and p.stderr > 0]
                 fit["correlation"] = {"names": names, "matrix": [list(row) for row in correlation]}
             cross = budget.get("cross")
+        r = self.refinement
+        if self.level_shift != 0.0:
+            fit["level_shift_stderr"] = None if r is None else r.level_shift_stderr
         document = model_to_dict(self.model, plant=plant, stderr=stderr, fit=fit, axis=self.axis)
         if static is not None:
-            _carry_static(document, static, cross)
+            _carry_static(document, static, cross, self.map_covariance() if self.stage == "refined" else None)
         return document
 
     def prediction(self, stage: str, index: int = 0) -> NDArray[np.float64]:
@@ -328,20 +357,48 @@ def static_covariance(static: dict[str, Any]) -> tuple[tuple[str, ...], NDArray[
     return (names, u.covariance(names)) if names else None
 
 
-def _carry_static(document: dict[str, Any], static: dict[str, Any], cross: dict[str, Any] | None = None) -> None:
+#: The levels :func:`~ident.fitting.gms.refinement.shifted_levels` moves, with the sign of the move.
+SHIFTED = {"F_c_pos": 1.0, "F_s_pos": 1.0, "F_c_neg": -1.0, "F_s_neg": -1.0}
+
+
+def _carry_static(document: dict[str, Any], static: dict[str, Any], cross: dict[str, Any] | None = None,
+                  covariance: tuple[tuple[str, ...], NDArray[np.float64]] | None = None) -> None:
     """Copy into a GMS model file the static file's standard errors of the parameters both
-    hold (same value), its correlation block and its position-force keys, in place; ``cross``
-    (the refined values' covariance with the static parameters) fills the block between them."""
+    hold, its correlation block and its position-force keys, in place; ``cross`` (the refined
+    values' covariance with the static parameters) fills the block between them. A level the
+    fit shifted (another value) takes its standard error and correlations from ``covariance``
+    (:meth:`GMSFit.map_covariance`: the static file's and the shift's), with a note."""
     params, given = document["parameters"], static.get("parameters", {})
+    shift = document.get("fit", {}).get("level_shift", 0.0)
     carried = []
     for name, entry in given.items():
         if name.startswith("position_"):
             params[name] = entry
-        elif (name in params and isinstance(entry, dict) and entry.get("stderr") is not None
-              and params[name].get("stderr") is None and params[name].get("value") == entry.get("value")):
+        elif not (name in params and isinstance(entry, dict) and entry.get("stderr") is not None
+                  and params[name].get("stderr") is None):
+            continue
+        elif params[name].get("value") == entry.get("value"):
             params[name]["stderr"] = entry["stderr"]
             carried.append(name)
+        elif name in SHIFTED and shift:
+            moved = f"the static fit's {entry['value']:.6g} {entry.get('unit', '')}".rstrip()
+            if covariance is not None and name in covariance[0]:
+                i = covariance[0].index(name)
+                params[name]["stderr"] = float(math.sqrt(covariance[1][i, i]))
+                params[name]["note"] = (f"{moved} shifted by the level shift fitted on this record "
+                                        f"(fit.level_shift): the two standard errors in quadrature")
+                carried.append(name)
+            else:
+                params[name]["note"] = (f"{moved} shifted by the level shift fitted on this record "
+                                        f"(fit.level_shift), which has no standard error without the refinement")
     block = static.get("fit", {}).get("correlation")
+    if covariance is not None and set(carried) <= set(covariance[0]) and carried:
+        # The map's own covariance (the static file's, with the shift): one source for the block.
+        index = [covariance[0].index(name) for name in carried]
+        sub = covariance[1][np.ix_(index, index)]
+        scale = np.sqrt(np.diag(sub))
+        block = {"names": carried, "matrix": [[round(float(v), 6) for v in row]
+                                              for row in np.clip(sub / np.outer(scale, scale), -1, 1)]}
     if not carried or (not block and cross is None):
         return
     if not block:  # uncorrelated among themselves; the block between them and the elements follows
