@@ -104,9 +104,9 @@ def test_the_static_maps_uncertainty_widens_the_elements_and_is_correlated_with_
 
 
 def test_a_shifted_direction_dependent_map_keeps_its_standard_errors_with_the_shifts() -> None:
+    from ident.modelfile import model_to_dict
     from ident.models import Stribeck
     from ident.models.static import AsymmetricStribeck
-    from ident.modelfile import model_to_dict
 
     truth = default_axis()
     # The true map is symmetric; this one has the positive side 0.05 N too high, the negative too low.
