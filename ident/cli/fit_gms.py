@@ -69,7 +69,8 @@ def add_parser(subparsers: argparse._SubParsersAction) -> None:
                         f"[{DEFAULT_STATIC}]")
     p.add_argument("--elements", default="auto", metavar="N|auto",
                    help="number of Maxwell-slip elements, 1..20, or auto (knee of the residual curve of the knots fits "
-                        "N = 1..16, stopped when two more elements gain less than 1 %% each) [auto]")
+                        "N = 1..16, stopped when two more elements gain less than 1 %% each; then one fewer while the "
+                        "refinement leaves an element's k or W with a relative standard error above 100 %%) [auto]")
     p.add_argument("--mass", type=float, default=None, metavar="KG",
                    help="moving mass [kg] (default: the static model file's, else plant.json beside it; 0 for the "
                         "tribometer, which measures friction)")
@@ -85,7 +86,9 @@ def add_parser(subparsers: argparse._SubParsersAction) -> None:
                    help="let the refinement move sum W (and so F_s) away from the static model")
     p.add_argument("--delay", default="none", metavar="auto|none|SECONDS",
                    help="delay of the logged position behind the logged force [s]: auto estimates it (GMS fit and "
-                        "force balance, two rounds), a number undoes that value, none uses the force as logged [none]")
+                        "force balance, two rounds), a number undoes that value, none for no delay; the force is "
+                        "taken at the position samples (the half sample of the hold) unless --mass is 0 and --delay "
+                        "and --lag are none [none]")
     p.add_argument("--lag", default="none", metavar="auto|none|SECONDS",
                    help="time constant of a first-order actuator (current-loop) lag between the commanded and the "
                         "acting force [s]: a number (1/(2 pi f) of a current loop of bandwidth f), auto (weakly "
@@ -137,6 +140,7 @@ def run(args: argparse.Namespace) -> int:
     from ident.data.delay import check_drive_setting
     from ident.errors import InputError
     from ident.fitting.gms import fit_gms, measured_friction
+    from ident.fitting.gms.result import static_covariance
     from ident.modelfile import read_model
 
     for flag, name, value in (("--delay", "delay", args.delay), ("--lag", "lag", args.lag)):
@@ -180,7 +184,8 @@ def run(args: argparse.Namespace) -> int:
         held_out.append((Path(validate_on).name, measured_friction(other, mass, offset, args.cutoff, position_force=g)))
     try:
         fit = fit_gms(record, static, elements=args.elements, refine=not args.no_refine, fit_sum_W=args.free_sum_w,
-                      held_out=held_out, compare=not args.no_compare, progress=progress, delay=args.delay, lag=args.lag)
+                      held_out=held_out, compare=not args.no_compare, progress=progress, delay=args.delay, lag=args.lag,
+                      static_covariance=static_covariance(mf.document))
     except InputError as exc:
         text = str(exc)
         for flag, name in (("--delay", "'delay'"), ("--lag", "'lag'")):

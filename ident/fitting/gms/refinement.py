@@ -28,8 +28,8 @@ this start near the truth: its pattern is already almost the final one.
 from __future__ import annotations
 
 import math
-from collections.abc import Callable
-from dataclasses import dataclass, replace
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass, field, replace
 from typing import Any
 
 import numpy as np
@@ -52,13 +52,18 @@ COARSE_ROWS = 8000
 #: Relative cost tolerances and evaluation limits of the coarse and the full stage.
 COARSE_FTOL, FULL_FTOL = 1e-8, 1e-10
 MAX_NFEV_COARSE, MAX_NFEV_FULL = 30, 30
+#: Largest timing shift of the model's friction against the record's refined along with the
+#: parameters [samples].
+TIMING_BOUND = 1.0
 #: C is called not identifiable when the cost changes by less than this (relative)
 #: between C / 10 and C * 10.
 C_FLAT = 1e-4
 
 
-def _cost(model: GMS, record: FrictionRecord, w: NDArray[np.float64]) -> float:
+def _cost(model: GMS, record: FrictionRecord, w: NDArray[np.float64], timing: float = 0.0) -> float:
     F = model.simulate_displacement(record.time, record.position).force  # same numbers as simulate_pattern
+    if timing != 0.0:
+        F = F - timing * np.gradient(F)
     return float(np.sum(w * (F - record.friction) ** 2))
 
 
@@ -172,7 +177,8 @@ def shifted_levels(static: Any, shift: float) -> Any:
                                       F_s=static.negative.F_s - shift))
 
 
-def fit_level_shift(model: GMS, record: FrictionRecord, weights: ArrayLike | None = None) -> float:
+def fit_level_shift(model: GMS, record: FrictionRecord, weights: ArrayLike | None = None, timing: float = 0.0
+                    ) -> float:
     """The level shift [N] of a direction-dependent map minimising the time-domain residual.
 
     Bounded Brent search on ``shift`` within ``SHIFT_BOUND`` of the mean static level,
@@ -188,6 +194,9 @@ def fit_level_shift(model: GMS, record: FrictionRecord, weights: ArrayLike | Non
         The fit record.
     weights : array_like, optional
         Per-sample weights (default 1).
+    timing : float
+        Timing shift of the model's friction [samples] (:attr:`Refinement.timing` over the
+        sample time), as the refinement compares it.
 
     Returns
     -------
@@ -202,7 +211,7 @@ def fit_level_shift(model: GMS, record: FrictionRecord, weights: ArrayLike | Non
     bound = SHIFT_BOUND * 0.5 * (model.static.positive.F_s + model.static.negative.F_s)
 
     def cost(b: float) -> float:
-        return _cost(replace(model, static=shifted_levels(model.static, b)), record, w)
+        return _cost(replace(model, static=shifted_levels(model.static, b)), record, w, timing)
 
     res = minimize_scalar(cost, bounds=(-bound, bound), method="bounded", options={"xatol": 1e-4 * bound})
     return float(res.x) if res.fun < cost(0.0) else 0.0
@@ -232,6 +241,26 @@ class Refinement:
     correlation : tuple of tuple of float, optional
         Correlation matrix of the ``parameters`` with a standard error, in their order
         (None without a covariance).
+    timing : float
+        Shift of the model's friction against the record's [s], fitted along with the
+        parameters (positive: the record's friction lags the model's); 0 when not fitted.
+    timing_stderr : float or None
+        Its standard error [s].
+    uncertainty : dict
+        What the standard errors are made of (JSON-ready: ``method``,
+        ``autocorrelation_factor``, ``timing`` [s], ``timing_stderr`` [s] and per
+        parameter ``stderr``, ``timing_held`` and ``timing``, in the parameter's unit).
+    values_covariance : ndarray or None
+        Covariance of ``k_i, W_i, alpha_i, C`` (:func:`value_names` order), the static map
+        held fixed.
+    static_sensitivity : (names, ndarray) or None
+        Derivatives of those values in each static parameter (:func:`with_static_uncertainty`).
+    level_shift_stderr : float or None
+        Standard error of the level shift of a direction-dependent map [N]
+        (:func:`fit_level_shift`), with the refined parameters free; None when no shift was fitted.
+    level_shift_step : float or None
+        The Gauss-Newton step [N] of the shift with the refined parameters free (0 at the
+        joint optimum; :func:`~ident.fitting.gms.fit_gms` steps and refines again).
     """
 
     model: GMS
@@ -243,6 +272,13 @@ class Refinement:
     stderr_inflation: float
     evaluations: int = 0
     correlation: tuple[tuple[float, ...], ...] | None = None
+    timing: float = 0.0
+    timing_stderr: float | None = None
+    uncertainty: dict[str, Any] = field(default_factory=dict)
+    values_covariance: NDArray[np.float64] | None = field(default=None, repr=False)
+    static_sensitivity: tuple[tuple[str, ...], NDArray[np.float64]] | None = field(default=None, repr=False)
+    level_shift_stderr: float | None = None
+    level_shift_step: float | None = None
 
 
 def refine_gms(
@@ -253,6 +289,8 @@ def refine_gms(
     fit_C: bool = True,
     coarse_rows: int = COARSE_ROWS,
     progress: Callable[[str], None] | None = None,
+    fit_timing: bool = True,
+    level_shift: bool = False,
 ) -> Refinement:
     """Refine ``k_i``, ``W_i`` and ``C`` by time-domain least squares (module docstring).
 
@@ -261,6 +299,16 @@ def refine_gms(
     the full rate, only the rows of the least-squares problem are thinned), then on all
     residuals from there, so the solution is the full problem's; the coarse stage only
     makes the long way from the start cheap.
+
+    With ``fit_timing`` the model's friction is compared at a shifted time,
+    ``F(t - tau) ~ F - tau dF/dt`` with ``|tau|`` at most ``TIMING_BOUND`` samples, ``tau``
+    a parameter of the same least squares: a record's force and position are sampled at
+    instants that may be a fraction of a sample apart (the drive's own sampling, the
+    integration of a simulated record: the project's default axis reads about 0.05 ms, half
+    its plant step), and a model fitted with them taken as simultaneous is biased (``k_1``
+    and ``C`` by several standard errors there). The standard errors are marginal over
+    ``tau`` (``uncertainty`` says how much it adds). A delay of a sample or more is the
+    business of :func:`~ident.fitting.gms.estimate_gms_drive`.
 
     Parameters
     ----------
@@ -279,6 +327,11 @@ def refine_gms(
         Residual rows of the coarse stage (no coarse stage for records at most twice as long).
     progress : callable, optional
         Called with one line of text (the cost) at the start and after each stage.
+    fit_timing : bool
+        Fit the sub-sample timing of the model's friction against the record's along.
+    level_shift : bool
+        The direction-dependent map's levels were shifted on this record
+        (:func:`fit_level_shift`): give the shift's standard error.
 
     Returns
     -------
@@ -305,13 +358,16 @@ def refine_gms(
         fit_sum_W = False
     pm = PatternModel(record, model.static, k0, W0, model.C, fit_sum_W, fit_C)
     lim = math.log(REFINE_FACTOR)
-    lower = np.full(pm.n_p, -lim)
-    upper = np.full(pm.n_p, lim)
+    n_free = pm.n_p + (1 if fit_timing else 0)
+    lower = np.full(n_free, -lim)
+    upper = np.full(n_free, lim)
     if fit_C:
-        lower[-1] = math.log(C_BOUNDS[0] / model.C)
-        upper[-1] = math.log(C_BOUNDS[1] / model.C)
-    th = np.zeros(pm.n_p)
-    F, modes = pm.exact_pattern(th)
+        lower[pm.n_p - 1] = math.log(C_BOUNDS[0] / model.C)
+        upper[pm.n_p - 1] = math.log(C_BOUNDS[1] / model.C)
+    if fit_timing:
+        lower[-1], upper[-1] = -TIMING_BOUND, TIMING_BOUND
+    th = np.zeros(n_free)
+    F, modes = pm.exact_pattern(th[:pm.n_p])
     cost_start = float(np.sum(w * (F - record.friction) ** 2))
     pm.set_pattern(modes)
     if progress is not None:
@@ -321,62 +377,211 @@ def refine_gms(
     stages = [("coarse", everything[::q], COARSE_FTOL, MAX_NFEV_COARSE)] if q > 1 else []
     stages.append(("full", everything, FULL_FTOL, MAX_NFEV_FULL))
     names = [f"log k_{i + 1}" for i in range(pm.n)] + [f"log W_{i + 1}" for i in range(pm.n_w)] \
-        + (["log C"] if fit_C else [])
+        + (["log C"] if fit_C else []) + (["timing"] if fit_timing else [])
     best_th = th
     changes: list[int] = []
     evaluations = 0
     for label, rows, ftol, max_nfev in stages:
         start_modes = pm.pattern.copy()
-        fun, jac = _stage_problem(pm, rows, sw[rows], record.friction[rows])
+        fun, jac = _stage_problem(pm, rows, sw[rows], record.friction[rows], fit_timing)
         # The solver's coordinates are the log offsets th themselves (scale 1, no log scale of its own).
         result = fit_least_squares(fun, best_th, jac=jac, lower=lower, upper=upper, names=names, x_scale=1.0,
                                    tr_solver=None, ftol=ftol, xtol=1e-10, gtol=1e-10, max_nfev=max_nfev)
         best_th = result.values.copy()
         evaluations += result.n_evaluations
-        pm.update_pattern(best_th)
+        pm.update_pattern(best_th[:pm.n_p])
         changes.append(int(np.sum(pm.pattern != start_modes)))
         if progress is not None:
             row_cost = 2 * result.cost * len(everything) / len(rows)
             progress(f"  refinement {label} ({len(rows)} rows): cost {row_cost:.6g} "
                      f"N^2, {result.n_evaluations} evaluations, pattern changes {changes[-1]}")
-    final = pm.model(best_th)
-    cost = _cost(final, record, w)  # the exact kernel
+    tau = float(best_th[-1]) if fit_timing else 0.0
+    final = pm.model(best_th[:pm.n_p])
+    cost = _cost(final, record, w, tau)  # the exact kernel
     if not cost <= cost_start:  # pragma: no cover - the least-squares solver never increases the cost
-        best_th, final, cost = th, pm.model(th), cost_start
+        best_th, final, cost, tau = th, pm.model(th[:pm.n_p]), cost_start, 0.0
     # Standard errors from the Jacobian at the solution (all rows).
-    pm.update_pattern(best_th)
-    sim, J = pm.jacobian(best_th)
+    pm.update_pattern(best_th[:pm.n_p])
+    sim, J = _shifted(pm, best_th, fit_timing)
     keep = w > 0
     r = (sim - record.friction)[keep] * sw[keep]
     Jw = J[keep] * sw[keep, None]
     cov, _cond = covariance_from_jacobian(Jw, r)
     inflation = autocorrelation_inflation(r)
-    params, corr = _element_estimates(pm, best_th, None if cov is None else cov * inflation**2, fit_C, lower, upper)
-    return Refinement(final, params, cost_start, cost, len(stages), tuple(changes), inflation, evaluations, corr)
+    if cov is not None:
+        cov = cov * inflation**2
+    ts = float(np.median(np.diff(record.time)))
+    timing_se = None if cov is None or not fit_timing else float(math.sqrt(cov[-1, -1])) * ts
+    # The model's parameters with the timing free: the submatrix of the covariance (marginal).
+    th_model, lo, hi = best_th[:pm.n_p], lower[:pm.n_p], upper[:pm.n_p]
+    params, corr = _element_estimates(pm, th_model, None if cov is None else cov[:pm.n_p, :pm.n_p], fit_C, lo, hi)
+    base, G = _value_jacobian(pm, th_model)
+    own = None if cov is None else G @ cov[:pm.n_p, :pm.n_p] @ G.T
+    found = _static_sensitivity(final, record, keep, sw, tau, Jw, G, pm.n_p)
+    sensitivity = None if found is None else found[:2]
+    shift_se = shift_step = None
+    if level_shift and found is not None and isinstance(final.static, AsymmetricStribeck):
+        # The level shift (fitted before, on this record) as one more column of the same problem:
+        # its standard error with the elements, C and the timing free.
+        names_s, _, Js = found
+        sign = np.array([{"F_c_pos": 1.0, "F_s_pos": 1.0, "F_c_neg": -1.0, "F_s_neg": -1.0}.get(n, 0.0)
+                         for n in names_s])
+        Jj = np.c_[Jw, Js @ sign]
+        joint, _ = covariance_from_jacobian(Jj, r)
+        shift_se = None if joint is None else float(math.sqrt(joint[-1, -1])) * inflation
+        # The Gauss-Newton step of the joint problem in the shift (the others free): the shift
+        # was fitted with the knots-stage elements, and it is correlated with them.
+        shift_step = float(np.linalg.lstsq(Jj, -r, rcond=None)[0][-1])
+    budget: dict[str, Any] = {"method": UNCERTAINTY_METHOD, "autocorrelation_factor": inflation}
+    if fit_timing:
+        # The same with the timing held at its estimate: what the residuals alone give.
+        held, _ = covariance_from_jacobian(Jw[:, :pm.n_p], r)
+        alone, _ = _element_estimates(pm, th_model, None if held is None else held * inflation**2, fit_C, lo, hi)
+        budget.update(timing=tau * ts, timing_stderr=timing_se, parameters={
+            p.name: {"stderr": p.stderr, "timing_held": q.stderr,
+                     "timing": None if p.stderr is None or q.stderr is None
+                     else math.sqrt(max(p.stderr**2 - q.stderr**2, 0.0))}
+            for p, q in zip(params, alone)})
+    return Refinement(final, params, cost_start, cost, len(stages), tuple(changes), inflation, evaluations, corr,
+                      tau * ts, timing_se, budget, own, sensitivity, shift_se, shift_step)
 
 
-def _stage_problem(pm: PatternModel, rows: NDArray[np.intp], sw: NDArray[np.float64], target: NDArray[np.float64]
-                   ) -> tuple[Callable[[NDArray[np.float64]], NDArray[np.float64]],
-                              Callable[[NDArray[np.float64]], NDArray[np.float64]]]:
+def _static_sensitivity(model: GMS, record: FrictionRecord, keep: NDArray[np.bool_], sw: NDArray[np.float64],
+                        tau: float, Jw: NDArray[np.float64], G: NDArray[np.float64], n_p: int
+                        ) -> tuple[tuple[str, ...], NDArray[np.float64], NDArray[np.float64]] | None:
+    """How the refined ``k_i, W_i, alpha_i, C`` move with each parameter of the static map held fixed.
+
+    A static map off by ``ds`` moves the least-squares solution by ``-(J^T J)^-1 J^T J_s ds``
+    (``J_s`` the friction's derivatives in the static parameters, central differences of the
+    exact kernel), and ``W_i = alpha_i F_s`` moves with the reference level directly.
+    Returns the names, the derivatives, shape (values, names), and ``J_s`` (weighted, the
+    kept rows); None when ``J`` is singular.
+    """
+    static = model.static
+    base = static.parameters()
+    names = tuple(base)
+    cols, level = [], []
+    for name in names:
+        h = 1e-6 * max(abs(float(base[name])), 1e-6)
+        pair = []
+        for sign in (1.0, -1.0):
+            moved = type(static).from_parameters({**base, name: float(base[name]) + sign * h})
+            F = replace(model, static=moved).simulate_displacement(record.time, record.position).force
+            pair.append((F - tau * np.gradient(F) if tau != 0.0 else F, float(moved.kernel_params()[1])))
+        cols.append((pair[0][0] - pair[1][0]) / (2 * h))
+        level.append((pair[0][1] - pair[1][1]) / (2 * h))
+    Js = np.column_stack(cols)[keep] * sw[keep, None]
+    try:
+        delta = np.linalg.lstsq(Jw, Js, rcond=None)[0]
+    except np.linalg.LinAlgError:  # pragma: no cover - lstsq solves any shape
+        return None
+    D = -G @ delta[:n_p]
+    n = (G.shape[0] - 1) // 3
+    alpha = np.asarray(model.alpha, dtype=float)
+    D[n:2 * n] += alpha[:, None] * np.asarray(level)[None, :]
+    return names, D, Js
+
+
+def with_static_uncertainty(refinement: Refinement, names: Sequence[str], covariance: ArrayLike
+                            ) -> tuple[tuple[ParameterEstimate, ...], tuple[tuple[float, ...], ...] | None,
+                                       dict[str, Any]]:
+    """The refined parameters' standard errors and correlations with the static map's uncertainty.
+
+    The GMS fit holds the static map fixed; an error of the map moves the refined values
+    (:func:`_static_sensitivity`). With the map's covariance ``covariance`` over ``names``
+    (model-file names of its parameters, those without a standard error left out), the
+    values' covariance becomes ``V + D S D^T``, and their covariance with the static
+    parameters ``D S``.
+
+    Parameters
+    ----------
+    refinement : Refinement
+        From :func:`refine_gms`.
+    names : sequence of str
+        Static parameters with a standard error (``F_c``, ``F_s``, ..., or their
+        ``_pos``/``_neg`` forms).
+    covariance : array_like
+        Their covariance, in squared units.
+
+    Returns
+    -------
+    parameters : tuple of ParameterEstimate
+        As :attr:`Refinement.parameters`, the standard errors widened.
+    correlation : tuple of tuple of float or None
+        Over the rows with a standard error, in their order.
+    budget : dict
+        ``static`` per parameter [its unit] (the part the map adds, in quadrature) and
+        ``cross``: ``{"names": static names, "covariance": {value name: [covariance with each]}}``.
+    """
+    rows = refinement.parameters
+    if refinement.values_covariance is None or refinement.static_sensitivity is None:
+        return rows, refinement.correlation, {}
+    own_names, D = refinement.static_sensitivity
+    pick = [i for i, name in enumerate(names) if name in own_names]
+    if not pick:
+        return rows, refinement.correlation, {}
+    S = np.asarray(covariance, dtype=float)[np.ix_(pick, pick)]
+    used = [names[i] for i in pick]
+    D = D[:, [own_names.index(name) for name in used]]
+    extra = D @ S @ D.T
+    n = (D.shape[0] - 1) // 3
+    base = np.array([row.value for row in rows])
+    C_at_bound = rows[-1].note == "at its bound"
+    fit_C = not rows[-1].fixed
+    params, corr = _estimates_from(n, base, refinement.values_covariance + extra, fit_C, C_at_bound)
+    # Rows without a standard error of their own keep it so (fixed, at a bound, no covariance).
+    params = tuple(new if old.stderr is not None else old for new, old in zip(params, rows))
+    cross = D @ S
+    budget = {"static": {row.name: float(math.sqrt(max(extra[i, i], 0.0))) for i, row in enumerate(rows)},
+              "cross": {"names": used, "covariance": {row.name: [float(v) for v in cross[i]]
+                                                      for i, row in enumerate(rows)}}}
+    return params, corr, budget
+
+
+#: How :func:`refine_gms` obtains its standard errors, in words (the model file's ``fit.uncertainty.method``).
+UNCERTAINTY_METHOD = (
+    "Gauss-Newton covariance s^2 (J^T J)^-1 of the time-domain residuals at the solution, scaled by the "
+    "residuals' autocorrelation factor sqrt(1 + 2 sum rho_k); the timing of the model's friction against the "
+    "record's (a sub-sample shift: the drive's and the record's sampling of force and position) is a free "
+    "parameter of the fit, and the elements' and C's standard errors are marginal over it ('timing_held': "
+    "with it fixed; 'timing': the part it adds, in quadrature)")
+
+
+def _shifted(pm: PatternModel, p: NDArray[np.float64], fit_timing: bool
+             ) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+    """Friction and Jacobian at every sample with the timing shift ``p[-1]`` [samples] applied
+    (``F(t - tau T) ~ F - tau dF/dk``); the shift's own column last."""
+    if not fit_timing:
+        return pm.jacobian(p)
+    tau = float(p[-1])
+    y, J = pm.jacobian(p[:pm.n_p])
+    dy = np.gradient(y)
+    return y - tau * dy, np.c_[J - tau * np.gradient(J, axis=0), -dy]
+
+
+def _stage_problem(pm: PatternModel, rows: NDArray[np.intp], sw: NDArray[np.float64], target: NDArray[np.float64],
+                   fit_timing: bool = False) -> tuple[Callable[[NDArray[np.float64]], NDArray[np.float64]],
+                                                      Callable[[NDArray[np.float64]], NDArray[np.float64]]]:
     """Weighted residual and Jacobian on ``rows``, the pattern re-read at every evaluation."""
 
     def fun(p: NDArray[np.float64]) -> NDArray[np.float64]:
-        pm.update_pattern(p)
+        pm.update_pattern(p[:pm.n_p])
+        if fit_timing:
+            y = pm.simulate(p[:pm.n_p])
+            return sw * ((y - float(p[-1]) * np.gradient(y))[rows] - target)
         return sw * (pm.simulate(p, rows) - target)
 
     def jac(p: NDArray[np.float64]) -> NDArray[np.float64]:
-        pm.update_pattern(p)
+        pm.update_pattern(p[:pm.n_p])
+        if fit_timing:
+            return sw[:, None] * _shifted(pm, p, True)[1][rows]
         return sw[:, None] * pm.jacobian(p, rows)[1]
 
     return fun, jac
 
 
-def _element_estimates(pm: PatternModel, th: NDArray[np.float64], cov: NDArray[np.float64] | None, fit_C: bool,
-                       lower: NDArray[np.float64], upper: NDArray[np.float64]
-                       ) -> tuple[tuple[ParameterEstimate, ...], tuple[tuple[float, ...], ...] | None]:
-    """k_i, W_i, alpha_i, C with standard errors by the delta method (finite differences), and the
-    correlation matrix of those with a standard error (in their order)."""
-    n = pm.n
+def _value_jacobian(pm: PatternModel, th: NDArray[np.float64]) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+    """``k_i, W_i, alpha_i, C`` at ``th`` and their derivatives in ``th`` (central differences)."""
 
     def values(p: NDArray[np.float64]) -> NDArray[np.float64]:
         k, W, C = pm._physical(p)
@@ -390,11 +595,26 @@ def _element_estimates(pm: PatternModel, th: NDArray[np.float64], cov: NDArray[n
         e = np.zeros(len(th))
         e[j] = h
         G[:, j] = (values(th + e) - values(th - e)) / (2 * h)
-    var = None if cov is None else np.einsum("ij,jk,ik->i", G, cov, G)
+    return base, G
+
+
+def _element_estimates(pm: PatternModel, th: NDArray[np.float64], cov: NDArray[np.float64] | None, fit_C: bool,
+                       lower: NDArray[np.float64], upper: NDArray[np.float64]
+                       ) -> tuple[tuple[ParameterEstimate, ...], tuple[tuple[float, ...], ...] | None]:
+    """k_i, W_i, alpha_i, C with standard errors by the delta method (finite differences), and the
+    correlation matrix of those with a standard error (in their order)."""
+    base, G = _value_jacobian(pm, th)
+    return _estimates_from(pm.n, base, None if cov is None else G @ cov @ G.T, fit_C,
+                           bool(fit_C and (th[-1] <= lower[-1] + 1e-6 or th[-1] >= upper[-1] - 1e-6)))
+
+
+def _estimates_from(n: int, base: NDArray[np.float64], V: NDArray[np.float64] | None, fit_C: bool, C_at_bound: bool
+                    ) -> tuple[tuple[ParameterEstimate, ...], tuple[tuple[float, ...], ...] | None]:
+    """The rows and the correlation matrix of :func:`_element_estimates` from the values ``base`` of
+    ``k_i, W_i, alpha_i, C`` and their covariance ``V``."""
+    var = None if V is None else np.diag(V)
     specs = {s.name: s for s in GMS_PARAMETERS}
-    names = [f"k_{i + 1}" for i in range(n)] + [f"W_{i + 1}" for i in range(n)] + \
-            [f"alpha_{i + 1}" for i in range(n)] + ["C"]
-    at_bound = (th <= lower + 1e-6) | (th >= upper - 1e-6)
+    names = value_names(n)
     out = []
     for i, name in enumerate(names):
         spec = specs[name.split("_")[0] if name != "C" else "C"]
@@ -402,7 +622,7 @@ def _element_estimates(pm: PatternModel, th: NDArray[np.float64], cov: NDArray[n
         stderr = None if var is None or not (var[i] >= 0) else float(math.sqrt(var[i]))
         if name == "C" and not fit_C:
             stderr, note = None, "fixed: not identifiable from these data (no Stribeck effect)"
-        elif name == "C" and fit_C and at_bound[-1]:
+        elif name == "C" and C_at_bound:
             stderr, note = None, "at its bound"
         if var is None and not note:
             note = "covariance not available"
@@ -410,8 +630,14 @@ def _element_estimates(pm: PatternModel, th: NDArray[np.float64], cov: NDArray[n
                                      fixed=(name == "C" and not fit_C), note=note))
     keep = [i for i, row in enumerate(out) if row.stderr is not None and row.stderr > 0]
     corr = None
-    if cov is not None and keep:
-        sub = (G @ cov @ G.T)[np.ix_(keep, keep)]
+    if V is not None and keep:
+        sub = V[np.ix_(keep, keep)]
         scale = np.sqrt(np.diag(sub))
         corr = tuple(tuple(round(float(v), 6) for v in row) for row in np.clip(sub / np.outer(scale, scale), -1, 1))
     return tuple(out), corr
+
+
+def value_names(n: int) -> list[str]:
+    """Names of the refined values in their order: ``k_1..k_n, W_1..W_n, alpha_1..alpha_n, C``."""
+    return [f"k_{i + 1}" for i in range(n)] + [f"W_{i + 1}" for i in range(n)] + \
+        [f"alpha_{i + 1}" for i in range(n)] + ["C"]

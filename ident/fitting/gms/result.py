@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -61,6 +62,10 @@ class GMSFit:
     level_shift : float
         Shift of the direction-dependent static map's friction found on this record [N]
         (0: the static model as given).
+    static_covariance : (names, ndarray) or None
+        The static map's covariance the standard errors include
+        (:func:`~ident.fitting.gms.refinement.with_static_uncertainty`); None: the map taken
+        as exact (a model file written with its static file includes that file's).
     """
 
     record: FrictionRecord
@@ -80,6 +85,7 @@ class GMSFit:
     warnings: tuple[str, ...] = ()
     drive: Any = None
     level_shift: float = 0.0
+    static_covariance: tuple[tuple[str, ...], NDArray[np.float64]] | None = field(default=None, repr=False)
 
     @property
     def stage(self) -> str:
@@ -102,9 +108,44 @@ class GMSFit:
 
         return on_axis(self._parameters(), self.axis)
 
+    def _static_budget(self) -> tuple[tuple[ParameterEstimate, ...], Any, dict[str, Any]]:
+        """The refined rows, their correlation and the static part of their uncertainty."""
+        from ident.fitting.gms.refinement import with_static_uncertainty
+
+        r = self.refinement
+        assert r is not None
+        found = self.map_covariance()
+        if found is None:
+            return r.parameters, r.correlation, {}
+        return with_static_uncertainty(r, *found)
+
+    def map_covariance(self) -> tuple[tuple[str, ...], NDArray[np.float64]] | None:
+        """Covariance of the static map the model carries: :attr:`static_covariance` and, when
+        the levels were shifted on this record, the shift's variance on ``F_c_pos``, ``F_s_pos``
+        (``+``) and ``F_c_neg``, ``F_s_neg`` (``-``). None when neither is known."""
+        r = self.refinement
+        se = None if r is None or self.level_shift == 0.0 else r.level_shift_stderr
+        if se is None:
+            return self.static_covariance
+        names = list(self.static_covariance[0]) if self.static_covariance is not None else []
+        for name in SHIFTED:
+            if name not in names:
+                names.append(name)
+        cov = np.zeros((len(names), len(names)))
+        if self.static_covariance is not None:
+            k = len(self.static_covariance[0])
+            cov[:k, :k] = self.static_covariance[1]
+        sign = np.array([SHIFTED.get(name, 0.0) for name in names])
+        return tuple(names), cov + se**2 * np.outer(sign, sign)
+
     def _parameters(self) -> tuple[ParameterEstimate, ...]:
         if self.refinement is not None:
-            return self.refinement.parameters
+            from dataclasses import replace
+
+            # The report rounds a value to its standard error: one that large would show one digit.
+            return tuple(replace(p, note=(f"{p.note}; " if p.note else "") + f"not determined: fitted {p.value:.6g}")
+                         if p.stderr is not None and p.stderr > abs(p.value) else p
+                         for p in self._static_budget()[0])
         m = self.knots_model
         note = "knots fit only: no standard error"
         rows = [ParameterEstimate(f"k_{i + 1}", k, None, "N/m", "element stiffness", note=note)
@@ -130,6 +171,7 @@ class GMSFit:
                   f"{self.record.cutoff_hz:g} Hz"),
                  *([] if (axis := axis_line(self.axis)) is None else [axis]),
                  *([] if self.drive is None else [self.drive.report()]),
+                 *([] if self.record.drive is None else [f"force: {HELD_FORCE}"]),
                  self.reversals.report(),
                  (f"virgin curve: {len(self.estimates)} branch estimates (Stribeck-corrected), top "
                   f"{self.pooled.top:.4g} {N}, pre-sliding range {self.pooled.u_saturation * 1e6:.3g} {micro}, "
@@ -149,6 +191,10 @@ class GMSFit:
                          f"evaluations over {r.outer_iterations} stage(s) (pattern changes {list(r.pattern_changes)}); "
                          f"standard errors x "
                          f"{r.stderr_inflation:.2f} for residual autocorrelation")
+            if r.timing_stderr is not None:
+                lines.append(f"timing of the model's friction against the record's, refined along: "
+                             f"{r.timing * 1e6:+.3g} +/- {r.timing_stderr * 1e6:.2g} us (the standard errors below "
+                             f"hold with it free)")
         lines.append(f"[[GMS parameters]] N = {m.n_elements}, sum W = {sum(m.W):.5g} {N}")
         lines.append(parameter_table(self.parameters()))
         lines.append("[[validation]] NRMSE of the friction prediction (driven by the measured displacement)")
@@ -184,6 +230,8 @@ class GMSFit:
             out["nrmse"] = fit_v[0].nrmse
         if self.drive is not None:
             out["drive"] = self.drive.to_dict()
+        if self.record.drive is not None:
+            out["force"] = HELD_FORCE
         if self.selection is not None:
             out["element_selection"] = self.selection.to_dict()
         if self.refinement is not None:
@@ -191,6 +239,15 @@ class GMSFit:
             out["refinement"] = {"cost_start": r.cost_start, "cost": r.cost, "outer_iterations": r.outer_iterations,
                                  "evaluations": r.evaluations,
                                  "pattern_changes": list(r.pattern_changes), "stderr_inflation": r.stderr_inflation}
+            rows, _, static = self._static_budget()
+            budget = dict(r.uncertainty)
+            if static:
+                budget["method"] = f"{budget['method']}; {STATIC_METHOD}"
+                budget["static_parameters"] = static["cross"]["names"]
+                budget["parameters"] = {row.name: {**budget.get("parameters", {}).get(row.name, {}),
+                                                   "stderr": row.stderr, "static": static["static"][row.name]}
+                                        for row in rows}
+            out["uncertainty"] = budget
         out["stage"] = self.stage
         out["level_shift"] = self.level_shift
         if self.comparison is not None:
@@ -221,15 +278,28 @@ class GMSFit:
             "alpha": [params[f"alpha_{i + 1}"].stderr for i in range(n)],
             "C": params["C"].stderr,
         }
+        if static is not None and self.static_covariance is None and self.refinement is not None:
+            # The static file's covariance, which the fit was not given: the file holds it all the same.
+            found = static_covariance(static)
+            if found is not None:
+                from dataclasses import replace
+
+                return replace(self, static_covariance=found).model_document(plant, static)
         fit = self.to_dict()
-        r = self.refinement if self.stage == "refined" else None
-        if r is not None and r.correlation is not None:
-            # Names as the report's rows (element i of list parameter P: P_i, from 1), in the matrix's order.
-            names = [p.name for p in r.parameters if p.stderr is not None and p.stderr > 0]
-            fit["correlation"] = {"names": names, "matrix": [list(row) for row in r.correlation]}
+        cross = None
+        if self.stage == "refined":
+            rows, correlation, budget = self._static_budget()
+            if correlation is not None:
+                # Names as the report's rows (element i of list parameter P: P_i, from 1), in the matrix's order.
+                names = [p.name for p in rows if p.stderr is not None and p.stderr > 0]
+                fit["correlation"] = {"names": names, "matrix": [list(row) for row in correlation]}
+            cross = budget.get("cross")
+        r = self.refinement
+        if self.level_shift != 0.0:
+            fit["level_shift_stderr"] = None if r is None else r.level_shift_stderr
         document = model_to_dict(self.model, plant=plant, stderr=stderr, fit=fit, axis=self.axis)
         if static is not None:
-            _carry_static(document, static)
+            _carry_static(document, static, cross, self.map_covariance() if self.stage == "refined" else None)
         return document
 
     def prediction(self, stage: str, index: int = 0) -> NDArray[np.float64]:
@@ -253,21 +323,86 @@ class GMSFit:
         return plot_gms_fit(self)
 
 
-def _carry_static(document: dict[str, Any], static: dict[str, Any]) -> None:
+#: How the fit takes a drive's logged force (the report's line and the model file's ``fit.force``).
+HELD_FORCE = ("the logged command, held over each sample, taken at the position samples (the mean of the intervals "
+              "either side: the hold's half sample)")
+
+
+#: How the static map's uncertainty enters (``fit.uncertainty.method``, after the refinement's own).
+STATIC_METHOD = ("the static map, held fixed by the fit, adds D S D^T (S its covariance from the static file, D "
+                 "the derivatives of the refined values in its parameters: 'static', in quadrature)")
+
+
+def static_covariance(static: dict[str, Any]) -> tuple[tuple[str, ...], NDArray[np.float64]] | None:
+    """The covariance of a static model file's static-map parameters with a standard error (None: none).
+
+    Parameters
+    ----------
+    static : dict
+        A static model file's document (``fit-static``'s output).
+
+    Returns
+    -------
+    (names, ndarray) or None
+        Model-file names (``F_c``, ... or ``F_c_pos``, ...) and their covariance [squared units].
+    """
+    from ident.modelfile import model_from_dict, parameter_uncertainty
+
+    mf = model_from_dict(static, "static file")
+    if mf.model is None or getattr(mf.model, "static", None) is None:
+        return None
+    own = set(mf.model.static.parameters())
+    u = parameter_uncertainty(mf, "static file")
+    names = tuple(n for n in u.names if n in own and u.stderr[u.names.index(n)] > 0)
+    return (names, u.covariance(names)) if names else None
+
+
+#: The levels :func:`~ident.fitting.gms.refinement.shifted_levels` moves, with the sign of the move.
+SHIFTED = {"F_c_pos": 1.0, "F_s_pos": 1.0, "F_c_neg": -1.0, "F_s_neg": -1.0}
+
+
+def _carry_static(document: dict[str, Any], static: dict[str, Any], cross: dict[str, Any] | None = None,
+                  covariance: tuple[tuple[str, ...], NDArray[np.float64]] | None = None) -> None:
     """Copy into a GMS model file the static file's standard errors of the parameters both
-    hold (same value), its correlation block and its position-force keys, in place."""
+    hold, its correlation block and its position-force keys, in place; ``cross`` (the refined
+    values' covariance with the static parameters) fills the block between them. A level the
+    fit shifted (another value) takes its standard error and correlations from ``covariance``
+    (:meth:`GMSFit.map_covariance`: the static file's and the shift's), with a note."""
     params, given = document["parameters"], static.get("parameters", {})
+    shift = document.get("fit", {}).get("level_shift", 0.0)
     carried = []
     for name, entry in given.items():
         if name.startswith("position_"):
             params[name] = entry
-        elif (name in params and isinstance(entry, dict) and entry.get("stderr") is not None
-              and params[name].get("stderr") is None and params[name].get("value") == entry.get("value")):
+        elif not (name in params and isinstance(entry, dict) and entry.get("stderr") is not None
+                  and params[name].get("stderr") is None):
+            continue
+        elif params[name].get("value") == entry.get("value"):
             params[name]["stderr"] = entry["stderr"]
             carried.append(name)
+        elif name in SHIFTED and shift:
+            moved = f"the static fit's {entry['value']:.6g} {entry.get('unit', '')}".rstrip()
+            if covariance is not None and name in covariance[0]:
+                i = covariance[0].index(name)
+                params[name]["stderr"] = float(math.sqrt(covariance[1][i, i]))
+                params[name]["note"] = (f"{moved} shifted by the level shift fitted on this record "
+                                        f"(fit.level_shift): the two standard errors in quadrature")
+                carried.append(name)
+            else:
+                params[name]["note"] = (f"{moved} shifted by the level shift fitted on this record "
+                                        f"(fit.level_shift), which has no standard error without the refinement")
     block = static.get("fit", {}).get("correlation")
-    if not carried or not block:
+    if covariance is not None and set(carried) <= set(covariance[0]) and carried:
+        # The map's own covariance (the static file's, with the shift): one source for the block.
+        index = [covariance[0].index(name) for name in carried]
+        sub = covariance[1][np.ix_(index, index)]
+        scale = np.sqrt(np.diag(sub))
+        block = {"names": carried, "matrix": [[round(float(v), 6) for v in row]
+                                              for row in np.clip(sub / np.outer(scale, scale), -1, 1)]}
+    if not carried or (not block and cross is None):
         return
+    if not block:  # uncorrelated among themselves; the block between them and the elements follows
+        block = {"names": carried, "matrix": np.eye(len(carried)).tolist()}
     keep = [i for i, name in enumerate(block["names"]) if name in carried]
     names = [block["names"][i] for i in keep]
     matrix = [[block["matrix"][i][j] for j in keep] for i in keep]
@@ -276,6 +411,33 @@ def _carry_static(document: dict[str, Any], static: dict[str, Any]) -> None:
         document["fit"]["correlation"] = {"names": names, "matrix": matrix}
         return
     n, m = len(own["names"]), len(names)
-    rows = [list(row) + [0.0] * m for row in own["matrix"]] + [[0.0] * n + list(row) for row in matrix]
+    between = np.zeros((n, m))
+    if cross is not None:
+        se_own = {name: _flat_stderr(document, name) for name in own["names"]}
+        for j, name in enumerate(names):
+            if name in cross["names"]:
+                c = cross["names"].index(name)
+                se = float(params[name]["stderr"])
+                for i, row_name in enumerate(own["names"]):
+                    s_i = se_own[row_name]
+                    if s_i and se > 0 and row_name in cross["covariance"]:
+                        between[i, j] = round(float(np.clip(cross["covariance"][row_name][c] / (s_i * se), -1, 1)),
+                                              6)
+    rows = [list(row) + list(between[i]) for i, row in enumerate(own["matrix"])] + \
+        [list(between[:, j]) + list(row) for j, row in enumerate(matrix)]
     document["fit"]["correlation"] = {"names": list(own["names"]) + names, "matrix": rows}
+
+
+def _flat_stderr(document: dict[str, Any], name: str) -> float | None:
+    """The standard error of ``name`` (``P`` or element ``P_i``) in a model-file document."""
+    params = document["parameters"]
+    if name in params:
+        value = params[name].get("stderr")
+        return None if value is None else float(value)
+    key, _, index = name.rpartition("_")
+    entry = params.get(key)
+    if entry is None or not index.isdigit() or not isinstance(entry.get("stderr"), list):
+        return None
+    value = entry["stderr"][int(index) - 1]
+    return None if value is None else float(value)
 
