@@ -541,6 +541,20 @@ class PlantFitResult:
                 doc["parameters"][p.name]["note"] = p.note
         return doc
 
+    def fit_label(self) -> str:
+        """Legend text of the fitted FRF: the mass and the apparent damping it was drawn with.
+
+        The fitted curve is the FRF as measured, with the apparent damping ``damping +
+        F_ss'(v0)``, not the plant's damping of the model file; with a static map the
+        friction slope it includes follows.
+        """
+        u = unit_system(self.axis)
+        text = (f"fit: {'inertia' if self.axis == 'rotary' else 'mass'} {self.mass:.4g} {u.mass}, "
+                f"apparent damping {self.apparent_damping.value:.3g} {u.damping}")
+        if self.friction_slope is not None:
+            text += f" (friction slope {self.friction_slope:.3g} included)"
+        return text
+
     def plot(self, ax: Any = None) -> Any:
         """Bode plot of the estimate with the fit, and the coherence below.
 
@@ -559,7 +573,6 @@ class PlantFitResult:
             A result without :attr:`model_frf` (not made by :func:`fit_plant`).
         """
         from ident.plotting import axes_figure, inch_margins, log_scale, new_figure
-        u = unit_system(self.axis)
         if self.model_frf is None:
             raise FitError("this plant fit result carries no fitted FRF to draw (make it with fit_plant)")
         frf = self.frf
@@ -577,9 +590,7 @@ class PlantFitResult:
         shown = f <= 0.45 / frf.sample_time
         axes[0].loglog(f, np.abs(frf.response), ".", ms=2, color="0.6", label="H1 estimate")
         axes[0].loglog(f[used], np.abs(frf.response[used]), "o", ms=3, color="C0", label="fitted points")
-        axes[0].loglog(f[shown], np.abs(model[shown]), "-", color="C3",
-                       label=f"fit: {'inertia' if self.axis == 'rotary' else 'mass'} {self.mass:.4g} {u.mass}, "
-                             f"damping {self.apparent_damping.value:.3g} {u.damping}")
+        axes[0].loglog(f[shown], np.abs(model[shown]), "-", color="C3", label=self.fit_label())
         axes[0].set_ylabel(f"|H| [{render_unit('m/N', self.axis)}]")
         axes[0].legend(fontsize=8)
 
@@ -593,7 +604,7 @@ class PlantFitResult:
         axes[1].set_ylim(-360, 0)
         axes[2].semilogx(f, frf.coherence, "-", color="C2")
         axes[2].set_ylim(0, 1.05)
-        axes[2].set_ylabel("coherence")
+        axes[2].set_ylabel("coherence [-]")
         axes[2].set_xlabel("frequency [Hz]")
         for a in axes:
             log_scale(a, "x")
