@@ -131,6 +131,49 @@ def log_scale(ax: Any, axis: Literal["x", "y"] = "x") -> None:
     target.set_minor_formatter(NullFormatter())
 
 
+def plain_ticks(axis: Any, nbins: int = 3) -> None:
+    """Give an axis at most ``nbins + 1`` round ticks labelled with plain decimals, no offset.
+
+    matplotlib's default on a narrow range (a spread of 1e-5 about 0.9) is many ticks of
+    eight digits each, which run into each other, or an offset text (``+1.031``) the reader
+    has to add. Here each label is the whole value in the axis' own unit with as many
+    decimals as the tick step needs, so neighbouring labels differ.
+
+    Parameters
+    ----------
+    axis : matplotlib Axis
+        E.g. ``ax.xaxis``.
+    nbins : int
+        Most intervals between ticks [-].
+
+    Examples
+    --------
+    >>> fig, axes = new_figure()
+    >>> ax = axes[0, 0]; _ = ax.plot([0.90557, 0.90570], [0.0, 1.0]); plain_ticks(ax.xaxis)
+    >>> fig.canvas.draw(); [t.get_text() for t in ax.get_xticklabels()][:2]
+    ['0.90555', '0.90560']
+    """
+    from matplotlib.ticker import Formatter, MaxNLocator
+
+    class PlainDecimals(Formatter):
+        decimals = 0
+
+        def set_locs(self, locs: Any) -> None:
+            super().set_locs(locs)
+            steps = np.diff(np.asarray(locs, dtype=float))
+            step = float(np.min(np.abs(steps))) if len(steps) else 0.0
+            # the decimals of the step (0.25: two), so that neighbouring ticks read differently
+            self.decimals = next((d for d in range(16) if abs(step * 10**d - round(step * 10**d)) < 1e-6 * step * 10**d),
+                                 0) if step > 0 and np.isfinite(step) else 0
+
+        def __call__(self, x: float, pos: int | None = None) -> str:
+            text = f"{x:.{self.decimals}f}"
+            return "0" if float(text) == 0.0 else text
+
+    axis.set_major_locator(MaxNLocator(nbins=nbins, steps=[1, 2, 2.5, 5, 10]))
+    axis.set_major_formatter(PlainDecimals())
+
+
 def pin_titles(axes: Any) -> None:
     """Keep each Axes' centre title at its default place above the Axes, unmeasured.
 

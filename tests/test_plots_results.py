@@ -35,3 +35,20 @@ def test_plant_figure_names_the_apparent_damping_and_the_plants(plant_fit_with_m
     assert f"apparent damping {fit.apparent_damping.value:.3g}" in label
     assert f"friction slope {fit.friction_slope:.3g} included" in label
     assert coherence.get_ylabel() == "coherence [-]"
+
+
+def test_monte_carlo_ticks_are_few_plain_and_distinct() -> None:
+    from ident.validation.monte_carlo import METRICS, MonteCarloResult
+
+    rng = np.random.default_rng(0)
+    # a spread of parts per million about a level: the default ticks ran into each other
+    values = {label: {name: level * (1.0 + 1e-5 * rng.standard_normal(20)) for name in METRICS}
+              for label, level in (("pid", 0.9e-6), ("smc-pseudo", 1.031e-6))}
+    fig = MonteCarloResult(values, n=20, rejected=0).plot()
+    fig.canvas.draw()
+    assert not fig.get_layout_engine()
+    for ax in fig.axes:
+        lo, hi = ax.get_xlim()
+        labels = [t.get_text() for t in ax.get_xticklabels() if t.get_text() and lo <= t.get_position()[0] <= hi]
+        assert 2 <= len(labels) <= 4 and len(set(labels)) == len(labels), labels
+        assert ax.xaxis.get_offset_text().get_text() == ""

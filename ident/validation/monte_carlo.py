@@ -397,41 +397,16 @@ class MonteCarloResult:
         ax : matplotlib Axes, optional
             Draw the mean glitch of every run relative to its median [%] (one box per run)
             into these axes. Without it, a new figure: one row per run, one histogram per
-            metric of :data:`METRICS`, with its p50 (solid) and p95 (dashed).
+            metric of :data:`METRICS`, with its p50 (solid) and p95 (dashed)
+            (:func:`~ident.validation.plots.plot_monte_carlo`).
 
         Returns
         -------
         matplotlib.figure.Figure
         """
-        if ax is not None:
-            labels = list(self.values)
-            rel = [100.0 * (v / np.median(v) - 1.0) for v in
-                   (self.values[label]["glitch_mean"][np.isfinite(self.values[label]["glitch_mean"])]
-                    for label in labels)]
-            ax.boxplot(rel, whis=(5, 95))
-            ax.set_xticks(range(1, len(labels) + 1), labels)
-            ax.set_ylabel("mean glitch / its median - 1 [%]")
-            ax.set_title(f"Monte Carlo over {self.n} plants (whiskers: p5, p95)")
-            return ax.figure
-        from matplotlib.backends.backend_agg import FigureCanvasAgg
-        from matplotlib.figure import Figure
+        from ident.validation.plots import plot_monte_carlo
 
-        rows = len(self.values)
-        fig = Figure(figsize=(12, 2.6 * rows + 0.6), constrained_layout=True)
-        FigureCanvasAgg(fig)
-        axes = np.atleast_2d(fig.subplots(rows, len(METRICS), squeeze=False))
-        for i, (label, metrics) in enumerate(self.values.items()):
-            for axis, name in zip(axes[i], METRICS):
-                scale, unit = (1e6, "um") if METRICS[name] == "m" else (1.0, METRICS[name])
-                unit = render_unit(unit, self.axis)
-                v = metrics[name][np.isfinite(metrics[name])] * scale
-                axis.hist(v, bins=min(40, max(5, len(v) // 5)), color=f"C{i}", alpha=0.7)
-                axis.axvline(float(np.percentile(v, 50)), color="k", linewidth=1)
-                axis.axvline(float(np.percentile(v, 95)), color="k", linestyle="--", linewidth=1)
-                axis.set_xlabel(f"{name} [{unit}]")
-                axis.set_ylabel(f"{label}: plants")
-        fig.suptitle(f"Monte Carlo over {self.n} plants ({self.rejected} draws rejected; solid p50, dashed p95)")
-        return fig
+        return plot_monte_carlo(self, ax)
 
 
 def plants_per_batch(samples: int, n: int) -> int:

@@ -19,17 +19,20 @@ from ident.plotting import (
     drawn_indices,
     minmax_indices,
     minmax_run,
+    inch_margins,
     new_figure,
     pixel_columns,
+    plain_ticks,
 )
 
 __all__ = ["SCREEN_DPI", "ErrorColumns", "drawn_error", "error_columns", "glitch_bars",
            "magnified_contour", "minmax_indices", "pixel_columns", "plain_log_labels",
-           "plot_contour", "plot_sweep", "plot_validation"]
+           "plot_contour", "plot_monte_carlo", "plot_sweep", "plot_validation"]
 
 if TYPE_CHECKING:  # pragma: no cover
     from matplotlib.figure import Figure
 
+    from ident.validation.monte_carlo import MonteCarloResult
     from ident.validation.scenario import ValidationResult
     from ident.validation.sweep import SweepResult
 
@@ -306,4 +309,56 @@ def plot_sweep(result: SweepResult) -> Figure:
         ax.set(xlabel=f"{result.parameter} [{result.unit}]", ylabel=ylabel.format(**result.result.display_units))
         if _log_scale_possible(values) and values.max() / values.min() > 20:
             ax.set_xscale("log")
+    return fig
+
+
+def plot_monte_carlo(result: MonteCarloResult, ax: Any = None) -> Any:
+    """Distributions of the metrics over the drawn plants.
+
+    Parameters
+    ----------
+    result : MonteCarloResult
+    ax : matplotlib Axes, optional
+        Draw the mean glitch of every run relative to its median [%] (one box per run)
+        into these axes. Without it, a new figure: one row per run, one histogram per
+        metric, with its p50 (solid) and p95 (dashed); each x axis has three or four ticks
+        labelled in the metric's unit (a spread of parts per million stays readable).
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+    """
+    from ident.units import render_unit
+    from ident.validation.monte_carlo import METRICS
+
+    if ax is not None:
+        labels = list(result.values)
+        rel = [100.0 * (v / np.median(v) - 1.0) for v in
+               (result.values[label]["glitch_mean"][np.isfinite(result.values[label]["glitch_mean"])]
+                for label in labels)]
+        ax.boxplot(rel, whis=(5, 95))
+        ax.set_xticks(range(1, len(labels) + 1), labels)
+        ax.set_ylabel("mean glitch / its median - 1 [%]")
+        ax.set_title(f"Monte Carlo over {result.n} plants (whiskers: p5, p95)")
+        return ax.figure
+    rows = max(1, len(result.values))
+    size = (12.0, 2.6 * rows + 0.6)
+    # Fixed margins (no layout engine measuring every text twice): the tick labels are
+    # plain and few, the row labels on the left.
+    fig, axes = new_figure(rows, len(METRICS), size=size,
+                           margins=inch_margins(size, rows, len(METRICS), left=0.8, right=0.35, top=0.45, wgap=0.9,
+                                                  hgap=0.65))
+    for i, (label, metrics) in enumerate(result.values.items()):
+        for axis, name in zip(axes[i], METRICS):
+            scale, unit = (1e6, "um") if METRICS[name] == "m" else (1.0, METRICS[name])
+            unit = render_unit(unit, result.axis)
+            v = metrics[name][np.isfinite(metrics[name])] * scale
+            if len(v):
+                axis.hist(v, bins=min(40, max(5, len(v) // 5)), color=f"C{i}", alpha=0.7)
+                axis.axvline(float(np.percentile(v, 50)), color="k", linewidth=1)
+                axis.axvline(float(np.percentile(v, 95)), color="k", linestyle="--", linewidth=1)
+            plain_ticks(axis.xaxis)
+            axis.set_xlabel(f"{name} [{unit}]")
+            axis.set_ylabel(f"{label}: plants")
+    fig.suptitle(f"Monte Carlo over {result.n} plants ({result.rejected} draws rejected; solid p50, dashed p95)")
     return fig
