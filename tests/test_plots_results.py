@@ -52,3 +52,26 @@ def test_monte_carlo_ticks_are_few_plain_and_distinct() -> None:
         labels = [t.get_text() for t in ax.get_xticklabels() if t.get_text() and lo <= t.get_position()[0] <= hi]
         assert 2 <= len(labels) <= 4 and len(set(labels)) == len(labels), labels
         assert ax.xaxis.get_offset_text().get_text() == ""
+
+
+@pytest.fixture(scope="module")
+def sweep_run() -> Any:
+    from ident.validation.run import validate
+
+    # K = 5 N is below the static friction: the axis sticks and the error is millimetres.
+    return validate(FITTING / "gms.json", "smc-pseudo", plant_params=FITTING / "plant.json",
+                    sweep=("K", [5.0, 50.0, 200.0]))
+
+
+def test_sweep_figure_is_logarithmic_and_marks_the_runs_that_lost_the_track(sweep_run: Any) -> None:
+    from ident.validation.plots import lost_track
+
+    sweep = sweep_run.sweep
+    assert lost_track(sweep).tolist() == [True, False, False]
+    fig = sweep.plot()
+    glitch = fig.axes[0]
+    assert glitch.get_yscale() == "log"
+    assert any(t.startswith("lost the track") for t in legend_texts(glitch))
+    crosses = [line for line in glitch.get_lines() if line.get_marker() == "x"]
+    assert len(crosses) == 1 and crosses[0].get_xdata().tolist() == [5.0]
+    assert not fig.get_layout_engine()

@@ -27,7 +27,7 @@ from ident.plotting import (
 
 __all__ = ["SCREEN_DPI", "ErrorColumns", "drawn_error", "error_columns", "glitch_bars",
            "magnified_contour", "minmax_indices", "pixel_columns", "plain_log_labels",
-           "plot_contour", "plot_monte_carlo", "plot_sweep", "plot_validation"]
+           "lost_track", "plot_contour", "plot_monte_carlo", "plot_sweep", "plot_validation"]
 
 if TYPE_CHECKING:  # pragma: no cover
     from matplotlib.figure import Figure
@@ -299,16 +299,71 @@ SWEEP_PANELS = (("glitch_mean", 1e6, "glitch mean [{small}]"), ("rms_error", 1e6
                 ("chattering", 1.0, "chattering [{force}]"))
 """Panels of the sweep figure: metric, scale to the display unit, label (units from ``display_units``)."""
 
+LOST_TRACK_FRACTION = 0.1
+"""A run whose peak tracking error exceeds this fraction of the move's half span (the circle's
+radius) has lost the track: it is marked in the sweep figure [-]."""
+
+LOG_SPAN = 20.0
+"""Ratio of the largest to the smallest positive value above which a sweep axis is logarithmic [-]."""
+
+
+def lost_track(result: SweepResult) -> NDArray[np.bool_]:
+    """Whether each run of a sweep lost the track: a peak error above :data:`LOST_TRACK_FRACTION`
+    of the move's half span, or a metric that is not finite (a diverged loop).
+
+    Examples
+    --------
+    >>> from types import SimpleNamespace as NS
+    >>> ref = NS(x=np.array([-0.03, 0.03]), y=np.zeros(2))
+    >>> runs = {k: NS(metrics=NS(max_error=e)) for k, e in (("a", 8e-3), ("b", 2e-6), ("c", np.nan))}
+    >>> lost_track(NS(result=NS(scenario=NS(reference=ref), runs=runs))).tolist()
+    [True, False, True]
+    """
+    ref = result.result.scenario.reference
+    half_span = 0.5 * max(float(np.ptp(ref.x)), float(np.ptp(ref.y)))
+    peak = np.array([run.metrics.max_error for run in result.result.runs.values()], dtype=float)
+    return np.asarray(~np.isfinite(peak) | (peak > LOST_TRACK_FRACTION * half_span), dtype=bool)
+
 
 def plot_sweep(result: SweepResult) -> Figure:
-    """Glitch mean, RMS error and chattering against the swept gain."""
-    fig, axes = new_figure(1, 3, size=(13.0, 4.0))
+    """Glitch mean, RMS error and chattering against the swept gain.
+
+    An axis whose values span more than :data:`LOG_SPAN` is logarithmic, so the useful runs
+    do not sit on the zero line under a failed one. Runs that lost the track
+    (:func:`lost_track`) are drawn as red crosses; a diverged run (no finite value) as a
+    red dashed line at its gain.
+    """
+    from ident.plotting import log_scale
+
+    size = (13.0, 4.0)
+    # Fixed margins (no layout engine): three axis labels, short tick labels, one legend.
+    fig, axes = new_figure(1, 3, size=size,
+                           margins=inch_margins(size, 1, 3, left=0.8, right=0.2, top=0.45, wgap=0.9))
     values = np.asarray(result.values, dtype=float)
+    lost = lost_track(result)
+    units = result.result.display_units
     for ax, (name, scale, ylabel) in zip(axes[0], SWEEP_PANELS):
-        ax.plot(values, result.metric(name) * scale, "o-")
-        ax.set(xlabel=f"{result.parameter} [{result.unit}]", ylabel=ylabel.format(**result.result.display_units))
-        if _log_scale_possible(values) and values.max() / values.min() > 20:
-            ax.set_xscale("log")
+        y = result.metric(name) * scale
+        finite = np.isfinite(y)
+        ax.plot(values[finite], y[finite], "o-", color="C0", label="run")
+        bad = lost & finite
+        if bad.any():
+            ax.plot(values[bad], y[bad], "x", color="C3", ms=9, mew=2,
+                    label=f"lost the track (peak error > {100 * LOST_TRACK_FRACTION:.0f} % of the move)")
+        if (~finite).any():
+            ax.vlines(values[~finite], 0.0, 1.0, transform=ax.get_xaxis_transform(), colors="C3", lw=1.0,
+                      ls="--", label="diverged")
+        ax.set(xlabel=f"{result.parameter} [{result.unit}]", ylabel=ylabel.format(**units))
+        if _log_scale_possible(values) and values.max() / values.min() > LOG_SPAN:
+            log_scale(ax, "x")
+        shown = y[finite]
+        if _log_scale_possible(shown) and shown.max() / shown.min() > LOG_SPAN:
+            log_scale(ax, "y")
+            plain_log_labels(ax.yaxis)
+    if lost.any():
+        axes[0, 0].legend(fontsize=8, loc="best")
+    fig.suptitle(f"sweep of {result.parameter}: {len(values)} runs"
+                 + (f", {int(lost.sum())} lost the track" if lost.any() else ""))
     return fig
 
 
