@@ -75,3 +75,41 @@ def test_sweep_figure_is_logarithmic_and_marks_the_runs_that_lost_the_track(swee
     crosses = [line for line in glitch.get_lines() if line.get_marker() == "x"]
     assert len(crosses) == 1 and crosses[0].get_xdata().tolist() == [5.0]
     assert not fig.get_layout_engine()
+
+
+def assert_legend_below_the_axes(fig: Any, labels: list[str]) -> None:
+    fig.canvas.draw()
+    assert all(ax.get_legend() is None for ax in fig.axes)
+    (legend,) = fig.legends
+    assert [t.get_text() for t in legend.get_texts()] == labels
+    top = legend.get_window_extent().y1
+    assert all(top < ax.get_window_extent().y0 for ax in fig.axes)
+
+
+@pytest.fixture(scope="module")
+def seven_runs() -> Any:
+    from ident.validation.build import ScenarioOptions
+    from ident.validation.run import validate
+
+    return validate(FITTING / "gms.json", "pid", compare=["smc", "smc-pseudo", "smc-pseudo+ff", "pid+rc", "smc+rc",
+                                                           "smc-pseudo+rc"],
+                    plant_params=FITTING / "plant.json", options=ScenarioOptions(duration=20.0))
+
+
+def test_overview_and_per_revolution_legends_lie_below_the_axes(seven_runs: Any) -> None:
+    labels = list(seven_runs.result.runs)
+    assert len(labels) == 7
+    assert_legend_below_the_axes(seven_runs.result.plot(), [*labels, "reference"])
+    assert seven_runs.revolution_glitches.revolutions >= 2
+    assert_legend_below_the_axes(seven_runs.revolution_glitches.plot(), labels)
+
+
+def test_a_sine_overview_names_the_x_tracking_error() -> None:
+    from ident.validation.build import ScenarioOptions
+    from ident.validation.run import validate
+
+    run = validate(FITTING / "gms.json", "pid", plant_params=FITTING / "plant.json",
+                   options=ScenarioOptions(reference="sine"))
+    position, error = run.result.plot().axes[:2]
+    assert error.get_ylabel().startswith("x tracking error [") and "contour" not in error.get_title()
+    assert position.get_ylabel().startswith("x tracking error [") and position.get_xlabel().startswith("x reference")

@@ -27,12 +27,13 @@ from ident.plotting import (
 
 __all__ = ["SCREEN_DPI", "ErrorColumns", "drawn_error", "error_columns", "glitch_bars",
            "magnified_contour", "minmax_indices", "pixel_columns", "plain_log_labels",
-           "lost_track", "plot_contour", "plot_monte_carlo", "plot_sweep", "plot_validation"]
+           "error_name", "legend_below", "lost_track", "plot_contour", "plot_monte_carlo", "plot_revolution_glitches", "plot_sweep", "plot_validation"]
 
 if TYPE_CHECKING:  # pragma: no cover
     from matplotlib.figure import Figure
 
     from ident.validation.monte_carlo import MonteCarloResult
+    from ident.validation.run import RevolutionGlitches
     from ident.validation.scenario import ValidationResult
     from ident.validation.sweep import SweepResult
 
@@ -151,39 +152,48 @@ def error_columns(result: ValidationResult, columns: int, factor: int) -> dict[s
     return out
 
 
-def plot_contour(result: ValidationResult, ax: Any, columns: dict[str, ErrorColumns] | None = None) -> None:
-    """The contour (radial error magnified) of every run, or the position of a non-circle reference.
+def error_name(result: ValidationResult) -> str:
+    """What the drawn error of a result is: ``contour error`` of a circle, else ``x tracking error``."""
+    return "contour error" if result.scenario.reference.kind == "circle" else "x tracking error"
+
+
+def plot_contour(result: ValidationResult, ax: Any, columns: dict[str, ErrorColumns] | None = None,
+                 legend: bool = True) -> None:
+    """The contour (radial error magnified) of every run; for another reference, the x
+    tracking error against the x reference position (where along the stroke it errs).
 
     ``columns`` are the runs' :func:`error_columns` when the caller has them already (their
-    ``fine`` level at four points per pixel column of ``ax``).
+    ``fine`` level at four points per pixel column of ``ax``). ``legend``: label the runs in
+    ``ax`` (a figure with a legend of its own leaves it out).
     """
     ref = result.scenario.reference
     first = int(np.searchsorted(ref.t, ref.evaluate_from))
     peaks = [run.metrics.contour_max for run in result.runs.values()]
     peak = max((p for p in peaks if np.isfinite(p)), default=0.0) or 1e-9
     gain = 0.2 * ref.radius / peak if ref.kind == "circle" else 1.0
-    # Along the path, the extremes of the radial error (of the position otherwise) in runs
-    # of samples: a few per pixel of the circumference, every glitch peak kept.
+    # Along the path, the extremes of the error in runs of samples: a few per pixel of the
+    # circumference (of the time axis otherwise), every glitch peak kept.
     u = result.display_units
     fine = 4 * pixel_columns(ax)
-    circle = (columns if columns is not None else error_columns(result, fine, 1)) if ref.kind == "circle" else {}
+    columns = columns if columns is not None else error_columns(result, fine, 1)
     for label, run in result.runs.items():
-        x, y = run.x.position[first:], run.y.position[first:]
+        keep = columns[label].fine
         if ref.kind == "circle":
-            keep = circle[label].fine
+            x, y = run.x.position[first:], run.y.position[first:]
             xm, ym = magnified_contour(x[keep], y[keep], ref.radius, gain)
             ax.plot(xm * 1e3, ym * 1e3, lw=0.9, label=label)
         else:
-            keep = minmax_indices(x, fine)
-            ax.plot(ref.t[first:][keep], x[keep] * 1e3, lw=0.9, label=label)
+            ax.plot(run.x.reference[first:][keep] * 1e3, columns[label].error(keep) * 1e6, lw=0.9, label=label)
     if ref.kind == "circle":
         th = np.linspace(0, 2 * np.pi, 400)
         ax.plot(ref.radius * 1e3 * np.cos(th), ref.radius * 1e3 * np.sin(th), "k:", lw=0.8, label="reference")
         ax.set(aspect="equal", xlabel=f"x [{u['large']}]", ylabel=f"y [{u['large']}]",
                title=f"contour, radial error x{gain:,.0f} (peak {peak * 1e6:.2f} {u['small']})")
     else:
-        ax.set(xlabel="time [s]", ylabel=f"position [{u['large']}]", title="position")
-    ax.legend(fontsize=7, loc="best")
+        ax.set(xlabel=f"x reference [{u['large']}]", ylabel=f"x tracking error [{u['small']}]",
+               title="x tracking error against position")
+    if legend:
+        ax.legend(fontsize=7, loc="best")
 
 
 def glitch_bars(ax: Any, x: NDArray[np.floating], heights: NDArray[np.floating], width: float, color: str,
@@ -232,26 +242,65 @@ def glitch_bars(ax: Any, x: NDArray[np.floating], heights: NDArray[np.floating],
 
 
 OVERVIEW_MARGINS = {"left": 0.065, "right": 0.985, "bottom": 0.06, "top": 0.965, "wspace": 0.2, "hspace": 0.2}
-"""Subplot margins of the overview figure (fractions of its 12 x 9 inch)."""
+"""Subplot margins of the overview figure (fractions of its 12 x 9 inch), before the room of its legend."""
+
+LEGEND_COLUMNS = 8
+"""Most entries in one row of a legend below the axes (:func:`legend_below`)."""
+
+LEGEND_ROW = 0.22
+"""Height of one row of a legend below the axes at font size 8 [inch]."""
+
+
+def legend_below(fig: Figure, handles: list[Any], labels: list[str], bottom: float,
+                 columns: int = LEGEND_COLUMNS) -> float:
+    """One legend for the whole figure in rows under its axes, clear of every bar and line.
+
+    Parameters
+    ----------
+    fig : Figure
+    handles, labels : list
+        The entries (e.g. ``ax.get_legend_handles_labels()`` of one panel).
+    bottom : float
+        Room below the axes without the legend [inch] (tick labels and the x label).
+    columns : int
+        Most entries a row [-].
+
+    Returns
+    -------
+    float
+        The room below the axes with the legend [inch]: pass it to the figure's margins.
+    """
+    rows = -(-len(labels) // columns)
+    fig.legend(handles, labels, loc="lower center", bbox_to_anchor=(0.5, 0.0), ncol=min(len(labels), columns),
+               fontsize=8, frameon=False, handlelength=1.6, columnspacing=1.2, borderaxespad=0.2)
+    return bottom + rows * LEGEND_ROW + 0.05
 
 
 def plot_validation(result: ValidationResult) -> Figure:
     """Four panels: contour (error magnified), contour error against time with the reversals,
-    motor force of the x axis at its reversal, glitch height of each run at each reversal."""
+    motor force of the x axis at its reversal, glitch height of each run at each reversal;
+    the runs named in one legend below them. For a reference other than a circle the error
+    is the x tracking error, and the first panel shows it against the x reference position."""
     ref = result.scenario.reference
     from matplotlib.backends.backend_agg import FigureCanvasAgg
     from matplotlib.figure import Figure
 
     # Fixed margins instead of the constrained layout: that layout measures every text of the
     # figure twice, most of the cost of saving it; the panels' texts are short and fit.
-    fig = Figure(figsize=(12.0, 9.0))
+    size = (12.0, 9.0)
+    fig = Figure(figsize=size)
     FigureCanvasAgg(fig)
-    axes = fig.subplots(2, 2, squeeze=False, gridspec_kw=OVERVIEW_MARGINS)
+    # One legend below the panels for every run (the same colours in each panel), so none
+    # covers a bar or a line however many runs there are; its rows are known before drawing.
+    entries = len(result.runs) + (ref.kind == "circle")
+    rows = -(-entries // LEGEND_COLUMNS)
+    margins = {**OVERVIEW_MARGINS, "bottom": OVERVIEW_MARGINS["bottom"] + (rows * LEGEND_ROW + 0.05) / size[1]}
+    axes = fig.subplots(2, 2, squeeze=False, gridspec_kw=margins)
     ax_c, ax_e, ax_u, ax_g = axes[0, 0], axes[0, 1], axes[1, 0], axes[1, 1]
     # The error in one pass: four points per pixel column of the contour, one of the error panel.
     fine = 4 * pixel_columns(ax_c)
     columns = error_columns(result, fine, max(1, fine // pixel_columns(ax_e)))
-    plot_contour(result, ax_c, columns)
+    plot_contour(result, ax_c, columns, legend=False)
     # Lines drawn through the extremes of each pixel column (min/max decimation): the look
     # of every sample, every glitch peak kept, a few thousand points a line.
     first = int(np.searchsorted(ref.t, ref.evaluate_from))
@@ -272,7 +321,8 @@ def plot_validation(result: ValidationResult) -> Figure:
     ax_e.vlines(ref.reversals, 0.0, 1.0, transform=ax_e.get_xaxis_transform(), colors="0.6", lw=0.6, ls="--")
     u = result.display_units
     effort = "motor torque" if result.axis == "rotary" else "motor force"
-    ax_e.set(xlabel="time [s]", ylabel=f"contour error [{u['small']}]", title="contour error (reversals dashed)")
+    name = error_name(result)
+    ax_e.set(xlabel="time [s]", ylabel=f"{name} [{u['small']}]", title=f"{name} (reversals dashed)")
     ax_u.set(xlabel="time [s]", ylabel=f"{effort} x [{u['force']}]",
              title=f"control signal, x axis, at its reversal ({t_zoom:.1f} s)")
     labels = list(result.runs)
@@ -290,8 +340,8 @@ def plot_validation(result: ValidationResult) -> Figure:
         # Plain numbers (0.1, 1, 10): the default labels are math text, whose first use costs
         # the drawing a parser.
         plain_log_labels(ax_g.yaxis)
-    for ax in (ax_e, ax_u, ax_g):
-        ax.legend(fontsize=7, loc="best")
+    handles, names = ax_c.get_legend_handles_labels()
+    legend_below(fig, handles, names, OVERVIEW_MARGINS["bottom"] * size[1])
     return fig
 
 
@@ -416,4 +466,46 @@ def plot_monte_carlo(result: MonteCarloResult, ax: Any = None) -> Any:
             axis.set_xlabel(f"{name} [{unit}]")
             axis.set_ylabel(f"{label}: plants")
     fig.suptitle(f"Monte Carlo over {result.n} plants ({result.rejected} draws rejected; solid p50, dashed p95)")
+    return fig
+
+
+LABELLED_REVOLUTIONS = 12
+"""Most revolutions of the glitch-per-revolution figure that get a tick each."""
+
+
+def plot_revolution_glitches(glitches: RevolutionGlitches, ax: Any = None) -> Any:
+    """The mean glitch of each run against the revolution (into ``ax``, or a new figure).
+
+    On a new figure the runs are named in a legend below the axes (:func:`legend_below`),
+    where it covers no line however many runs there are.
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+    """
+    from ident.plotting import axes_figure
+
+    width, height, bottom = 6.0, 4.0, 0.5
+    rows = -(-len(glitches.runs) // 4) if ax is None else 0
+    size = (width, height + rows * LEGEND_ROW)
+    # Fixed margins on a new figure: the constrained layout would measure every text twice,
+    # most of the cost of saving a figure this small.
+    fig, axes = axes_figure(ax) if ax is not None else new_figure(
+        size=size, margins=inch_margins(size, 1, 1, bottom=bottom + (rows * LEGEND_ROW + 0.05 if rows else 0.0),
+                                        top=0.15, right=0.2))
+    target = axes[0, 0]
+    for label, values in glitches.runs.items():
+        target.plot(range(1, len(values) + 1), [v * 1e6 for v in values], "o-", label=label)
+    target.set(xlabel="revolution", ylabel=f"mean glitch [{glitches.unit}]", ylim=(0.0, None))
+    if glitches.revolutions <= LABELLED_REVOLUTIONS:
+        target.set_xticks(range(1, glitches.revolutions + 1))
+    else:  # whole revolutions, a few labels (each costs the drawing a tick)
+        from matplotlib.ticker import MaxNLocator
+
+        target.xaxis.set_major_locator(MaxNLocator(integer=True, steps=[1, 2, 5, 10]))
+    if glitches.runs:
+        if ax is None:
+            legend_below(fig, *target.get_legend_handles_labels(), bottom, columns=4)
+        else:
+            target.legend()
     return fig

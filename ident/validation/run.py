@@ -180,10 +180,6 @@ def loop_dict(props: LoopProperties, source: str, axis: str = "linear") -> dict[
             "units": {"delay": "samples", "drive_gain": f"{unit_system(axis).force}/cmd", "saturation": "cmd"}}
 
 
-LABELLED_REVOLUTIONS = 12
-"""Most revolutions of the glitch-per-revolution figure that get a tick each."""
-
-
 @dataclass(frozen=True)
 class RevolutionGlitches:
     """Mean glitch height of each revolution, per run (the learning of repetitive control).
@@ -236,27 +232,11 @@ class RevolutionGlitches:
         return {label: list(values) for label, values in self.runs.items()}
 
     def plot(self, ax: Any = None) -> Any:
-        """The glitch of each run against the revolution (into ``ax``, or a new figure); returns the figure."""
-        from ident.plotting import axes_figure, inch_margins, new_figure
+        """The glitch of each run against the revolution (into ``ax``, or a new figure); returns the figure
+        (:func:`~ident.validation.plots.plot_revolution_glitches`)."""
+        from ident.validation.plots import plot_revolution_glitches
 
-        # Fixed margins on a new figure: the constrained layout would measure every text twice,
-        # most of the cost of saving a figure this small.
-        size = (6.0, 4.0)
-        fig, axes = axes_figure(ax) if ax is not None else new_figure(
-            size=size, margins=inch_margins(size, 1, 1, bottom=0.5, top=0.15, right=0.2))
-        target = axes[0, 0]
-        for label, values in self.runs.items():
-            target.plot(range(1, len(values) + 1), [v * 1e6 for v in values], "o-", label=label)
-        target.set(xlabel="revolution", ylabel=f"mean glitch [{self.unit}]", ylim=(0.0, None))
-        if self.revolutions <= LABELLED_REVOLUTIONS:
-            target.set_xticks(range(1, self.revolutions + 1))
-        else:  # whole revolutions, a few labels (each costs the drawing a tick)
-            from matplotlib.ticker import MaxNLocator
-
-            target.xaxis.set_major_locator(MaxNLocator(integer=True, steps=[1, 2, 5, 10]))
-        if self.runs:
-            target.legend()
-        return fig
+        return plot_revolution_glitches(self, ax)
 
 
 @dataclass(frozen=True)
