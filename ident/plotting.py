@@ -174,6 +174,51 @@ def plain_ticks(axis: Any, nbins: int = 3) -> None:
     axis.set_major_formatter(PlainDecimals())
 
 
+def symlog_scale(ax: Any, linthresh: float, largest: float, axis: Literal["x", "y"] = "y",
+                 most: int = 5) -> list[float]:
+    """A symmetric-log axis with ticks at 0 and at plus and minus whole decades, in plain numbers.
+
+    matplotlib's default puts ticks inside the linear range (``10^-2`` just beside ``0`` and
+    ``-10^-2``), whose labels run into each other. Here the decades start at the first one
+    above ``linthresh``; with more than ``most`` decades a side, every other one is labelled.
+
+    Parameters
+    ----------
+    ax : matplotlib Axes
+    linthresh : float
+        Half-width of the linear range around 0 (data units), > 0.
+    largest : float
+        Largest magnitude shown (data units).
+    axis : {"x", "y"}
+    most : int
+        Most labelled decades a side [-].
+
+    Returns
+    -------
+    list of float
+        The ticks.
+
+    Examples
+    --------
+    >>> fig, axes = new_figure()
+    >>> symlog_scale(axes[0, 0], 0.05, 120.0)
+    [-100.0, -10.0, -1.0, -0.1, 0.0, 0.1, 1.0, 10.0, 100.0]
+    """
+    (ax.set_xscale if axis == "x" else ax.set_yscale)("symlog", linthresh=linthresh, linscale=1.0)
+    first = int(np.floor(np.log10(linthresh))) + 1
+    last = max(first, int(np.floor(np.log10(max(largest, linthresh)))))
+    every = 1 if last - first + 1 <= most else 2
+    decades = [10.0 ** k for k in range(last, first - 1, -every)][::-1]
+    ticks = [-d for d in decades[::-1]] + [0.0] + decades
+    target = ax.xaxis if axis == "x" else ax.yaxis
+    from matplotlib.ticker import FixedLocator, NullLocator
+
+    target.set_major_locator(FixedLocator(ticks))
+    target.set_minor_locator(NullLocator())
+    target.set_major_formatter(lambda x, pos: f"{x:g}")
+    return [round(t, 12) for t in ticks]
+
+
 def pin_titles(axes: Any) -> None:
     """Keep each Axes' centre title at its default place above the Axes, unmeasured.
 

@@ -113,3 +113,34 @@ def test_a_sine_overview_names_the_x_tracking_error() -> None:
     position, error = run.result.plot().axes[:2]
     assert error.get_ylabel().startswith("x tracking error [") and "contour" not in error.get_title()
     assert position.get_ylabel().startswith("x tracking error [") and position.get_xlabel().startswith("x reference")
+
+
+def test_presliding_plan_figure_zooms_on_the_nested_reversals() -> None:
+    from ident.data.plan import MachineLimits, plan_presliding
+
+    plan = plan_presliding(MachineLimits(stroke=0.1))
+    fig = plan.plot()
+    assert len(fig.axes) == 3
+    nested = fig.axes[2]
+    assert nested.get_ylabel() == "displacement [um]"
+    drawn = np.concatenate([line.get_ydata() for line in nested.get_lines()])
+    # the 30 um reversal is the largest drawn: no millimetre stroke flattens it
+    assert drawn.max() == pytest.approx(30.0, rel=1e-3) and drawn.min() == pytest.approx(-30.0, rel=1e-3)
+    assert len(plan.time) > 10_000 > len(fig.axes[0].get_lines()[0].get_xdata())
+
+
+def test_constant_velocity_plan_ticks_leave_the_linear_range_free() -> None:
+    from ident.data.plan import MachineLimits, plan_constant_velocity
+
+    plan = plan_constant_velocity(MachineLimits(stroke=0.1), pitch=0.024)
+    fig = plan.plot()
+    fig.canvas.draw()
+    velocity = fig.axes[1]
+    assert velocity.get_yscale() == "symlog"
+    linthresh = plan.settings["plateau_velocities"][0] * 1e3
+    ticks = [t for t in velocity.get_yticks() if t != 0.0]
+    assert ticks and all(abs(t) > linthresh for t in ticks)
+    labels = [t.get_text() for t in velocity.get_yticklabels()]
+    assert "0" in labels and len(set(labels)) == len(labels)
+    boxes = [t.get_window_extent() for t in velocity.get_yticklabels()]
+    assert all(a.y1 <= b.y0 or b.y1 <= a.y0 for i, a in enumerate(boxes) for b in boxes[i + 1:])

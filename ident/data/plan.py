@@ -246,13 +246,15 @@ class ExperimentPlan:
         return "\n".join(lines) + "\n" + buffer.getvalue()
 
     def plot(self, ax: Any = None) -> Any:
-        """Position and velocity against time.
+        """Position and velocity against time (and, for a pre-sliding plan, its nested reversals).
 
         Parameters
         ----------
         ax : matplotlib Axes, optional
             Draw the velocity [mm/s] into these axes. Default: a new figure with the
-            position [mm] above the velocity.
+            position [mm] above the velocity (on a symmetric-log axis for a constant-velocity
+            plan); a pre-sliding plan adds a third panel, the displacement from the start
+            [um] over the nested reversals, with the planned amplitudes.
 
         Returns
         -------
@@ -266,21 +268,55 @@ class ExperimentPlan:
             ax.set_ylabel(f"velocity [{u('mm/s')}]")
             ax.set_title(f"plan {self.kind}")
             return ax
-        from ident.plotting import new_figure
+        from ident.plotting import inch_margins, new_figure, plot_columns, symlog_scale
 
-        fig, axes = new_figure(2, 1, sharex=True)
+        zoom = self.kind == "presliding"
+        size = (9.0, 7.5 if zoom else 5.0)
+        # Fixed margins (no layout engine measuring every text twice): short labels, plain ticks.
+        fig, axes = new_figure(3 if zoom else 2, 1, size=size, sharex=not zoom,
+                               margins=inch_margins(size, 3 if zoom else 2, 1, left=0.85, right=0.2, bottom=0.55,
+                                                    top=0.35, hgap=0.8 if zoom else 0.2))
         top, bottom = axes[0, 0], axes[1, 0]
-        top.plot(self.time, self.position * 1e3, lw=0.8)
-        top.axhline(self.settings["stroke"] * 1e3, color="0.6", lw=0.6, ls="--")
-        top.axhline(0.0, color="0.6", lw=0.6, ls="--")
+        stroke = self.settings["stroke"] * 1e3
+        # Lines through the extremes of each pixel column: the look of every sample at a few
+        # thousand points (a constant-velocity plan has millions).
+        plot_columns(top, self.time, self.position * 1e3, lw=0.8)
+        if zoom:  # the millimetre strokes would be a flat line between the stroke's ends
+            top.set_title(f"plan {self.kind} (stroke 0..{stroke:.4g} {u('mm')})")
+        else:
+            top.axhline(stroke, color="0.6", lw=0.6, ls="--")
+            top.axhline(0.0, color="0.6", lw=0.6, ls="--")
+            top.set_title(f"plan {self.kind}")
         top.set_ylabel(f"position [{u('mm')}]")
-        top.set_title(f"plan {self.kind}")
-        bottom.plot(self.time, self.velocity * 1e3, lw=0.8)
+        plot_columns(bottom, self.time, self.velocity * 1e3, lw=0.8)
         bottom.set_ylabel(f"velocity [{u('mm/s')}]")
         bottom.set_xlabel("time [s]")
         if self.kind == "constant-velocity":
-            bottom.set_yscale("symlog", linthresh=max(self.settings["plateau_velocities"][0] * 1e3, 1e-6))
+            symlog_scale(bottom, max(self.settings["plateau_velocities"][0] * 1e3, 1e-6),
+                         float(np.max(np.abs(self.velocity))) * 1e3)
+        if zoom:
+            self._plot_nested(axes[2, 0])
         return fig
+
+    def _plot_nested(self, ax: Any) -> None:
+        """The nested reversals of a pre-sliding plan: displacement from the start [um] up to
+        the first gross stroke, with the planned amplitudes dotted."""
+        u = self._u
+        start, largest = self.settings["start_position"], self.settings["max_displacement"]
+        d = (self.position - start) * 1e6
+        beyond = np.flatnonzero(np.abs(d) > 1.5 * largest * 1e6)
+        end = len(d)
+        if len(beyond):  # up to the rest before the first gross stroke
+            rest = np.flatnonzero(self.velocity[:beyond[0]] == 0.0)
+            end = int(rest[-1]) + 1 if len(rest) else int(beyond[0])
+        from ident.plotting import plot_columns
+
+        plot_columns(ax, self.time[:end], d[:end], lw=0.8)
+        amplitudes = np.asarray(self.settings["amplitudes"], dtype=float) * 1e6
+        ax.hlines(np.r_[amplitudes, -amplitudes], 0.0, 1.0, transform=ax.get_yaxis_transform(), colors="0.6",
+                  lw=0.6, ls=":")
+        ax.set(xlabel="time [s]", ylabel=f"displacement [{u('um')}]",
+               title=f"nested reversals from rest at {start * 1e3:.4g} {u('mm')} (amplitudes dotted)")
 
 
 # --------------------------------------------------------------------------- checks
