@@ -144,3 +144,20 @@ def test_constant_velocity_plan_ticks_leave_the_linear_range_free() -> None:
     assert "0" in labels and len(set(labels)) == len(labels)
     boxes = [t.get_window_extent() for t in velocity.get_yticklabels()]
     assert all(a.y1 <= b.y0 or b.y1 <= a.y0 for i, a in enumerate(boxes) for b in boxes[i + 1:])
+
+
+@pytest.mark.parametrize("cogging", [False, True])
+def test_predict_figure_draws_a_position_force_panel_only_for_a_model_with_one(cogging: bool) -> None:
+    from ident.data.loaders import Columns
+    from ident.models import CoulombViscous, PeriodicForce, PositionDependent
+    from ident.validation.predict import predict
+
+    t = np.arange(0.0, 1.0, 1e-3)
+    model: Any = CoulombViscous(20.0, 50.0)
+    if cogging:
+        model = PositionDependent(model, PeriodicForce(0.004, (1,), (1.0,), (0.0,)))
+    record = Columns(values={"time": t, "position": 0.01 * t, "friction": 20.5 + np.sin(2 * np.pi * 2.5 * t)})
+    fig = predict(model, record).plot()
+    assert len(fig.axes) == (2 if cogging else 1)
+    assert fig.axes[0].get_ylabel().startswith("force [")
+    assert not fig.get_layout_engine()

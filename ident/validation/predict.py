@@ -117,6 +117,11 @@ class Prediction:
     model_source: str = ""
     axis: str = "linear"
 
+    @property
+    def has_position_force(self) -> bool:
+        """Whether the model has a position force ``g(x)`` (else :attr:`position_force` is zeros)."""
+        return " position force" in self.model_name
+
     def units(self) -> dict[str, str]:
         """Unit of each output column on the record's axis kind (:data:`UNITS` on a linear axis)."""
         from ident.units import render_unit
@@ -144,7 +149,7 @@ class Prediction:
                  f"the {self.velocity_source}" + ("" if self.axis == "linear" else f", {self.axis} axis"),
                  f"  friction {np.min(self.friction):.4g} .. {np.max(self.friction):.4g} {N}, "
                  + (f"position force {np.min(self.position_force):.4g} .. {np.max(self.position_force):.4g} {N}"
-                    if " position force" in self.model_name else "no position force in the model")]
+                    if self.has_position_force else "no position force in the model")]
         if self.measured_name is None:
             lines.append("  the record has no friction or force column: no error to report")
         else:
@@ -165,35 +170,46 @@ class Prediction:
                 "nrmse": self.nrmse, "nrmse_friction": self.nrmse_friction}
 
     def plot(self, ax: Any = None) -> Any:
-        """Force against time (predicted and measured) and the position force against position.
+        """Force against time (predicted and measured) and, for a model with one, the position
+        force against position.
 
         Parameters
         ----------
-        ax : sequence of two matplotlib Axes, optional
-            Default: a new figure.
+        ax : sequence of matplotlib Axes, optional
+            Two Axes (one without a position force). Default: a new figure.
 
         Returns
         -------
         matplotlib.figure.Figure
         """
-        from ident.plotting import axes_figure
+        from ident.plotting import axes_figure, inch_margins, new_figure, plot_columns
 
-        fig, grid = axes_figure(ax, 2, 1, size=(9, 7))
+        rows = 2 if self.has_position_force else 1
+        size = (9.0, 3.5 * rows)
+        # Fixed margins (no layout engine measuring every text twice): short labels, legend inside.
+        fig, grid = (new_figure(rows, 1, size=size, margins=inch_margins(size, rows, 1, left=0.85, right=0.2,
+                                                                         top=0.35, hgap=0.8))
+                     if ax is None else axes_figure(ax))
         axes = list(grid[:, 0])
+        # Lines through the extremes of each pixel column: every peak at a few thousand points.
         if self.measured is not None:
-            axes[0].plot(self.time, self.measured, color="0.6", lw=0.8, label=f"record: {self.measured_name}")
-        axes[0].plot(self.time, self.total, color="C3", lw=0.9, label="predicted total")
-        axes[0].plot(self.time, self.friction, color="C0", lw=0.7, ls="--", label="predicted friction")
+            plot_columns(axes[0], self.time, self.measured, color="0.6", lw=0.8, label=f"record: {self.measured_name}")
+        if rows == 2:
+            plot_columns(axes[0], self.time, self.total, color="C3", lw=0.9, label="predicted total")
+            plot_columns(axes[0], self.time, self.friction, color="C0", lw=0.7, ls="--", label="predicted friction")
+        else:  # the total is the friction
+            plot_columns(axes[0], self.time, self.friction, color="C3", lw=0.9, label="predicted friction (total)")
         axes[0].set_xlabel("time [s]")
         units = self.units()
         axes[0].set_ylabel(f"force [{units['total']}]")
         title = self.model_name if self.nrmse is None else f"{self.model_name}: NRMSE {100 * self.nrmse:.3g} %"
         axes[0].set_title(title, fontsize=9)
         axes[0].legend(fontsize=8)
-        order = np.argsort(self.position)
-        axes[1].plot(1e3 * self.position[order], self.position_force[order], color="C2", lw=1.0)
-        axes[1].set_xlabel(f"position [m{units['position']}]")
-        axes[1].set_ylabel(f"position force g(x) [{units['position_force']}]")
+        if rows == 2:
+            order = np.argsort(self.position)
+            axes[1].plot(1e3 * self.position[order], self.position_force[order], color="C2", lw=1.0)
+            axes[1].set_xlabel(f"position [m{units['position']}]")
+            axes[1].set_ylabel(f"position force g(x) [{units['position_force']}]")
         return fig
 
 
