@@ -161,3 +161,32 @@ def test_predict_figure_draws_a_position_force_panel_only_for_a_model_with_one(c
     assert len(fig.axes) == (2 if cogging else 1)
     assert fig.axes[0].get_ylabel().startswith("force [")
     assert not fig.get_layout_engine()
+
+
+def test_static_fit_figure_draws_the_fitted_position_force() -> None:
+    from ident.data.dataset import Dataset
+    from ident.fitting.static import fit_static
+    from ident.models import PeriodicForce
+    from ident.models.static import stribeck_curve
+
+    cogging = PeriodicForce(0.012, (1, 2), (1.5, 0.5), (0.4, 2.0))
+    v = []
+    for speed in (0.5e-3, 2e-3, 5e-3, 10e-3, 20e-3, 40e-3):
+        for sign in (1.0, -1.0):
+            v += [0.0] * 200 + [sign * speed] * 1000
+    v = np.array(v + [0.0] * 200)
+    t = np.arange(len(v)) * 1e-3
+    x = 0.01 + np.concatenate([[0.0], np.cumsum(v[:-1]) * 1e-3])
+    force = stribeck_curve(v, 20.0, 25.0, 2e-3, 2.0, 50.0) + cogging.force(x)
+    force = force + 0.05 * np.random.default_rng(0).standard_normal(len(t))
+    data = Dataset(time=t, position=x, force=force, source="passes")
+    plain = fit_static(data, compare=False).plot()
+    joint = fit_static(data, compare=False, position_force="auto")
+    fig = joint.plot()
+    assert len(fig.axes) == len(plain.axes) + 1 == 5
+    panel = fig.axes[-1]
+    assert panel.get_ylabel() == "g(x) [N]" and panel.get_title().startswith("position force: periodic")
+    fitted = next(line for line in panel.get_lines() if line.get_label().startswith("fitted g(x)"))
+    grid = fitted.get_xdata() * 1e-3
+    assert np.allclose(fitted.get_ydata(), joint.position.force_function(grid))
+    assert np.max(np.abs(fitted.get_ydata() - cogging.force(grid))) < 0.2

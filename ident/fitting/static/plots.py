@@ -2,7 +2,8 @@
 
 The friction-velocity map on log velocity axes, one panel per direction (magnitudes for
 ``v < 0``), plateaus with error bars (or binned inverse-dynamics samples), the fitted
-curve, and the residuals below. matplotlib is imported when a figure is made.
+curve, and the residuals below; with a fitted position force, ``g(x)`` under them.
+matplotlib is imported when a figure is made.
 """
 
 from __future__ import annotations
@@ -15,7 +16,43 @@ from ident.errors import FitError
 from ident.plotting import inch_margins, log_scale, new_figure, pin_titles
 
 if TYPE_CHECKING:  # pragma: no cover
+    from ident.fitting.position import PositionForceFit
     from ident.fitting.static.result import StaticFitResult
+
+
+POSITION_PANEL = 2.0
+"""Height of the position-force panel of a static fit with one [inch]."""
+
+POSITION_GAP = 0.75
+"""Room between the residual panels and the position-force panel (their x label, its title) [inch]."""
+
+
+def plot_position_force(position: PositionForceFit, ax: Any) -> None:
+    """The fitted position force ``g(x)`` on ``ax``: the pass-demeaned force of the fitted
+    samples (grey) and ``g`` (red) against position [mm].
+
+    Examples
+    --------
+    >>> from ident.fitting.position import PositionForceFit
+    >>> from ident.models import PeriodicForce
+    >>> x = np.linspace(0.0, 0.024, 200)
+    >>> g = PeriodicForce(0.012, (1,), (1.0,), (0.0,))
+    >>> fig, axes = new_figure()
+    >>> plot_position_force(PositionForceFit("periodic", g, pitch=0.012, x=x, residual=0 * x), axes[0, 0])
+    >>> axes[0, 0].get_ylabel(), round(float(axes[0, 0].get_lines()[1].get_ydata().max()), 3)
+    ('g(x) [N]', 1.0)
+    """
+    x = np.asarray(position.x, dtype=float)
+    shown = np.asarray(position.residual, dtype=float) + position.force_function(x)
+    ax.plot(x * 1e3, shown, ".", ms=1, alpha=0.3, color="0.5", label="F - friction level of each pass")
+    lo, hi = (float(x.min()), float(x.max())) if len(x) else (0.0, 1.0)
+    grid = np.linspace(lo, hi, 1000)
+    ax.plot(grid * 1e3, position.force_function(grid), "-", color="C3", lw=1.2, label=f"fitted g(x) ({position.kind})")
+    what = (f"pitch {position.pitch * 1e3:.4g} mm, {len(position.harmonics)} harmonics"
+            if position.kind == "periodic" and position.pitch is not None else f"{len(position.knots)} knots")
+    ax.set(xlabel="position [mm]", ylabel="g(x) [N]", title=f"position force: {position.kind}, {what}")
+    ax.grid(True, alpha=0.3)
+    ax.legend(fontsize=8, loc="upper right")
 
 
 def plot_static_fit(result: StaticFitResult, ax: Any = None) -> Any:
@@ -69,12 +106,18 @@ def plot_static_fit(result: StaticFitResult, ax: Any = None) -> Any:
         ax.set_title(title)
         ax.legend()
         return ax.figure
-    size = (10.0, 7.0)
+    position = getattr(result, "position", None)
+    cogging = position is not None and position.found
+    size = (10.0, 7.0 + (POSITION_PANEL + POSITION_GAP if cogging else 0.0))
+    bottom_room = 0.6 + (POSITION_PANEL + POSITION_GAP if cogging else 0.0)
     # Fixed margins (the constrained layout would measure every text twice before drawing):
     # the labels are fixed, tick labels at most about seven characters, the legends inside.
     fig, axes = new_figure(2, 2, size=size, sharex="col", height_ratios=[3, 1.3],
-                           margins=inch_margins(size, 2, 2, left=0.9, right=0.2, bottom=0.6, top=0.65, wgap=1.0,
-                                                hgap=0.25))
+                           margins=inch_margins(size, 2, 2, left=0.9, right=0.2, bottom=bottom_room, top=0.65,
+                                                wgap=1.0, hgap=0.25))
+    if cogging:  # the position force under the maps, across the figure's width
+        plot_position_force(position, fig.add_axes((0.9 / size[0], 0.6 / size[1], (size[0] - 1.1) / size[0],
+                                                    POSITION_PANEL / size[1])))
     for col, (side, name) in enumerate(((curves.positive, "v > 0"), (curves.negative, "v < 0 (magnitudes)"))):
         top, bottom = axes[0, col], axes[1, col]
         sign = side.sign
