@@ -333,3 +333,17 @@ def test_position_model_driven_by_position_gives_predict(tmp_path):
     scale = np.max(np.abs(pred.total))
     assert scale > 10.0
     np.testing.assert_allclose(got[1:], pred.total[1:], rtol=1e-9, atol=1e-9 * scale)
+
+
+def test_the_header_names_each_parameters_unit_and_meaning_and_integers_as_integers() -> None:
+    from ident.export.c99 import export_c
+    from ident.models import GMS, PeriodicForce, PositionDependent
+
+    header = export_c(GMS()).header
+    for name, unit in (("F_c", "N"), ("v_s", "m/s"), ("sigma_2", "N s/m"), ("k", "N/m"), ("W", "N"), ("C", "N/s")):
+        assert f" *   {name} [{unit}] = " in header, name
+    assert " *       Coulomb friction level in gross sliding" in header
+    cogging = export_c(PositionDependent(GMS(), PeriodicForce(0.012, (1, 2), (1.5, 0.5), (0.4, 2.0)))).header
+    assert " *   position_harmonic [-] = 1, 2\n" in cogging and " *   position_pitch [m] = 0.012\n" in cogging
+    rotary = export_c(GMS(), axis="rotary").header
+    assert " *   F_c [N m] = " in rotary and " *   v_s [rad/s] = " in rotary

@@ -30,6 +30,8 @@ from ident.errors import InputError
 from ident.kernels import native
 from ident.kernels.layout import POSITION_HEADER, STATIC_BLOCK, c_header, friction_layout, friction_sizes
 from ident.models import FrictionModel
+from ident.models.parameters import ParameterSpec, spec_by_name
+from ident.models.registry import parameter_specs
 
 HEADER_NAME = "ident_friction.h"
 """File name of the generated header."""
@@ -180,16 +182,44 @@ def _number(value: float) -> str:
     return text if any(c in text for c in ".en") else text + ".0"
 
 
+def _shown(value: Any) -> str:
+    """A parameter's value in the header comment: integers (harmonic numbers) as integers."""
+    if isinstance(value, (list, tuple)):
+        return ", ".join(_shown(v) for v in value)
+    if isinstance(value, int) and not isinstance(value, bool):
+        return str(value)
+    return _number(value)
+
+
 def _array(values: list[float], per_line: int = 4) -> str:
     rows = [", ".join(_number(v) for v in values[i : i + per_line]) for i in range(0, len(values), per_line)]
     return ",\n    ".join(rows)
 
 
-def _comment_lines(parameters: dict[str, Any]) -> list[str]:
+def _comment_lines(parameters: dict[str, Any], own: Sequence[ParameterSpec] = (), axis: str = "linear") -> list[str]:
+    """Two lines a parameter: ``name [unit] = value`` and its meaning, the unit and meaning those
+    of the model file (the model's ``own`` table first, as a name such as ``k`` differs between
+    models).
+
+    Examples
+    --------
+    >>> from ident.models import GMS
+    >>> _comment_lines({"F_c": 20.0}, GMS.PARAMETERS)
+    [' *   F_c [N] = 20.0', ' *       Coulomb friction level in gross sliding']
+    >>> _comment_lines({"position_harmonic": [1, 2]})[0]
+    ' *   position_harmonic [-] = 1, 2'
+    """
     lines = []
     for key, value in parameters.items():
-        shown = ", ".join(_number(v) for v in value) if isinstance(value, (list, tuple)) else _number(value)
-        lines.append(f" *   {key} = {shown}")
+        try:
+            try:
+                spec = spec_by_name(tuple(own), key)
+            except KeyError:
+                spec = spec_by_name(parameter_specs(), key)
+        except KeyError:  # pragma: no cover - every model parameter has a row
+            lines.append(f" *   {key} = {_shown(value)}")
+            continue
+        lines += [f" *   {key} [{spec.unit_for(axis)}] = {_shown(value)}", f" *       {spec.description}"]
     return lines
 
 
@@ -321,7 +351,7 @@ def export_c(model: FrictionModel, source: str = "", axis: str = "linear") -> Ex
         " * Compile without -ffast-math, with -ffp-contract=off for bit-identical numbers.",
         " *",
         " * Model parameters:",
-        *_comment_lines(parameters),
+        *_comment_lines(parameters, getattr(model, "PARAMETERS", ()), axis),
         " */",
         f"#ifndef {guard}",
         f"#define {guard}",

@@ -192,21 +192,11 @@ class ClosedLoopFit:
         return model_to_dict(best.model(), plant=plant, stderr=dict(best.stderr), fit=fit)
 
     def plot(self, ax: Any = None) -> Any:
-        """Measured and simulated force of the chosen model against time."""
-        from matplotlib.backends.backend_agg import FigureCanvasAgg
-        from matplotlib.figure import Figure
+        """Measured against simulated force of the chosen model
+        (:func:`~ident.fitting.static.plots.plot_closed_loop_fit`)."""
+        from ident.fitting.static.plots import plot_closed_loop_fit
 
-        if ax is None:
-            fig = Figure(figsize=(9, 4))
-            FigureCanvasAgg(fig)
-            ax = fig.add_subplot(1, 1, 1)
-        ax.plot(self.t, self.measured_force, lw=0.7, label="measured")
-        ax.plot(self.t, self.simulated_force, lw=0.7, ls="--", label=f"simulated ({self.chosen})")
-        ax.set_xlabel("time [s]")
-        ax.set_ylabel("force [N]")
-        ax.set_title(f"closed-loop fit: force error {self.best.relative_error_pct:.3g} %", fontsize=9)
-        ax.legend(loc="best", fontsize=8)
-        return ax.figure
+        return plot_closed_loop_fit(self, ax)
 
 
 def _residual_fn(rec: LoopRecord, spec: LoopSpec, measured: NDArray[np.float64], candidate: str, substeps: int

@@ -13,9 +13,10 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from ident.errors import FitError
-from ident.plotting import inch_margins, log_scale, new_figure, pin_titles
+from ident.plotting import inch_margins, log_scale, new_figure, pin_titles, plot_columns
 
 if TYPE_CHECKING:  # pragma: no cover
+    from ident.fitting.closed_loop import ClosedLoopFit
     from ident.fitting.position import PositionForceFit
     from ident.fitting.static.result import StaticFitResult
 
@@ -147,3 +148,73 @@ def plot_static_fit(result: StaticFitResult, ax: Any = None) -> Any:
     pin_titles(axes)
     fig.suptitle(title)
     return fig
+
+
+CLOSED_LOOP_SIZE = (12.0, 6.5)
+"""Size of the closed-loop fit figure [inch]."""
+
+
+def plot_closed_loop_fit(result: ClosedLoopFit, ax: Any = None) -> Any:
+    """Figure of a closed-loop fit: measured against simulated force.
+
+    Parameters
+    ----------
+    result : ClosedLoopFit
+    ax : matplotlib Axes, optional
+        Draw only the measured and simulated force against time on this Axes.
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+        Without ``ax``: the measured and simulated (chosen model) force against time, their
+        difference below it (from the first sample the fit uses), and the measured force
+        against the simulated one with the line of equality, beside them.
+    """
+    t, measured, simulated = result.t, result.measured_force, result.simulated_force
+    title = f"closed-loop fit of {result.chosen}: force error {result.best.relative_error_pct:.3g} %"
+    if ax is not None:
+        _force_lines(ax, result)
+        ax.set(xlabel="time [s]")
+        ax.set_title(title, fontsize=9)
+        return ax.figure
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+    from matplotlib.figure import Figure
+
+    width, height = CLOSED_LOOP_SIZE
+    fig = Figure(figsize=CLOSED_LOOP_SIZE)
+    FigureCanvasAgg(fig)
+
+    def box(left: float, bottom: float, w: float, h: float) -> tuple[float, float, float, float]:
+        return left / width, bottom / height, w / width, h / height
+
+    # Fixed places in inches (no layout engine): short labels, one legend inside.
+    top = fig.add_axes(box(0.85, 2.45, 7.1, 3.6))
+    low = fig.add_axes(box(0.85, 0.55, 7.1, 1.6), sharex=top)
+    scatter = fig.add_axes(box(8.85, 0.55, 3.0, 5.5))
+    _force_lines(top, result)
+    top.tick_params(labelbottom=False)
+    top.set_title(title, fontsize=10)
+    first = result.first
+    plot_columns(low, t[first:], measured[first:] - simulated[first:], color="C0", lw=0.6)
+    low.axhline(0.0, color="k", lw=0.8)
+    low.set(xlabel="time [s]", ylabel="measured - simulated [N]")
+    keep = slice(first, None, max(1, (len(t) - first) // 5000))  # a few thousand points show the cloud
+    scatter.plot(simulated[keep], measured[keep], ".", ms=1.5, alpha=0.3, color="C0")
+    both = np.r_[simulated[first:], measured[first:]]
+    lo, hi = (float(np.min(both)), float(np.max(both))) if len(both) else (0.0, 1.0)
+    scatter.plot([lo, hi], [lo, hi], "-", color="C3", lw=1.0, label="equal")
+    scatter.set(xlim=(lo, hi), ylim=(lo, hi), xlabel="simulated force [N]", ylabel="measured force [N]",
+                title="measured against simulated")
+    scatter.legend(fontsize=8, loc="upper left")
+    for a in (top, low, scatter):
+        a.grid(True, alpha=0.3)
+    return fig
+
+
+def _force_lines(ax: Any, result: ClosedLoopFit) -> None:
+    """Measured and simulated force against time, through each pixel column's extremes."""
+    plot_columns(ax, result.t, result.measured_force, color="0.5", lw=0.7, label="measured")
+    plot_columns(ax, result.t, result.simulated_force, color="C3", lw=0.7, ls="--",
+                 label=f"simulated ({result.chosen})")
+    ax.set_ylabel("force [N]")
+    ax.legend(loc="upper right", fontsize=8)
