@@ -190,3 +190,21 @@ def test_static_fit_figure_draws_the_fitted_position_force() -> None:
     grid = fitted.get_xdata() * 1e-3
     assert np.allclose(fitted.get_ydata(), joint.position.force_function(grid))
     assert np.max(np.abs(fitted.get_ydata() - cogging.force(grid))) < 0.2
+
+
+def test_closed_loop_fit_figure_draws_measured_against_simulated() -> None:
+    from ident.fitting.closed_loop import ClosedLoopCandidate, ClosedLoopFit
+
+    t = np.arange(0.0, 2.0, 1e-3)
+    measured = 30.0 * np.sign(np.sin(2 * np.pi * t)) + np.random.default_rng(0).standard_normal(len(t))
+    simulated = 30.0 * np.sign(np.sin(2 * np.pi * t))
+    candidate = ClosedLoopCandidate("coulomb-viscous", {"F_c": 30.0, "sigma_2": 0.0, "mass": 1.0}, {}, 1.0,
+                                    len(t), 3, 0.0, 0.0, 3.3, None, 10)
+    fit = ClosedLoopFit("coulomb-viscous", "bic", (candidate,), {}, t, measured, simulated, 5,
+                        {"record": "r", "loop": "l"})
+    fig = fit.plot()
+    assert len(fig.axes) == 3 and not fig.get_layout_engine()
+    force, difference, scatter = fig.axes
+    assert legend_texts(force) == ["measured", "simulated (coulomb-viscous)"]
+    assert np.allclose(difference.get_lines()[0].get_ydata().max(), (measured - simulated)[5:].max())
+    assert scatter.get_xlabel() == "simulated force [N]" and scatter.get_ylabel() == "measured force [N]"
