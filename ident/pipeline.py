@@ -219,14 +219,18 @@ def demo_page(result: DemoResult, figures: dict[str, bytes]) -> str:
                for kind, label in (("static", "static map"), ("plant", "plant"), ("gms", "GMS"))
                if result.comparisons[kind].summary]
     for test, runs in result.glitches().items():
-        parts = [f"{label} {g * 1e6:.2f} um" + ("" if not red else f" ({red:.0f} % less)")
+        parts = [f"{label} {g * 1e6:.2f} um" + ("" if not red else f" ({html.reduction_text(red)} % less)")
                  for label, (g, red) in runs.items()]
         summary.append(f"circle test {TESTS[test]}, glitch mean: {'; '.join(parts)}")
     sections = [("Summary", html.bullet_list(summary)),
                 ("Records", html.figure(figures["records"], "generated records: position and force"))]
     for kind, title in (("static", "Static friction map"), ("plant", "Plant"), ("gms", "GMS")):
         comparison = result.comparisons[kind]
-        body = html.parameter_table(comparison.document, comparison.truth, comparison.errors)
+        # Values the GMS file takes from the plant fit keep the plant fit's standard errors.
+        borrowed = {name: (entry["stderr"], "plant fit")
+                    for name, entry in result.comparisons["plant"].document.get("parameters", {}).items()
+                    if entry.get("stderr") is not None} if kind == "gms" else None
+        body = html.parameter_table(comparison.document, comparison.truth, comparison.errors, borrowed)
         warnings = comparison.document.get("fit", {}).get("warnings") or []
         body += "".join(html.warning(w) for w in warnings)
         sections.append((title, body + html.figure(figures[kind], title)))

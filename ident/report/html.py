@@ -40,16 +40,6 @@ class Step:
     seconds: float
 
 
-def _fmt(value: Any) -> str:
-    if value is None:
-        return "-"
-    if isinstance(value, list):
-        return ", ".join(_fmt(v) for v in value)
-    if isinstance(value, float):
-        return f"{value:.6g}"
-    return html.escape(str(value))
-
-
 def _fmt_error(error: Any) -> str:
     """A relative error [%] as computed by the caller (a list for element vectors)."""
     if error is None:
@@ -59,9 +49,50 @@ def _fmt_error(error: Any) -> str:
     return f"{error:+.3f}"
 
 
+def _with_stderr(value: Any, stderr: Any) -> str:
+    """A value (or element vector) with the decimals its standard error warrants, as the printed
+    reports give it (:func:`~ident.fitting.results.format_value`); ``-`` for None."""
+    from ident.fitting.results import format_value
+
+    if value is None:
+        return "-"
+    if isinstance(value, list):
+        errors = stderr if isinstance(stderr, list) and len(stderr) == len(value) else [None] * len(value)
+        return ", ".join(_with_stderr(v, e) for v, e in zip(value, errors))
+    if isinstance(value, bool) or not isinstance(value, (int, float)):
+        return html.escape(str(value))
+    if isinstance(value, int):
+        return str(value)
+    return format_value(float(value), stderr if isinstance(stderr, (int, float)) else None)
+
+
+def _stderr_text(stderr: Any) -> str:
+    """A standard error to two significant digits, as the printed reports give it."""
+    if stderr is None:
+        return "-"
+    if isinstance(stderr, list):
+        return ", ".join(_stderr_text(e) for e in stderr)
+    return f"{stderr:.2g}"
+
+
+def reduction_text(reduction: float) -> str:
+    """A glitch reduction [%] as every table and summary gives it (one decimal).
+
+    Examples
+    --------
+    >>> reduction_text(99.63)
+    '99.6'
+    """
+    return f"{reduction:.1f}"
+
+
 def parameter_table(document: dict[str, Any], truth: dict[str, Any] | None = None,
-                    errors: dict[str, Any] | None = None) -> str:
+                    errors: dict[str, Any] | None = None,
+                    borrowed: dict[str, tuple[Any, str]] | None = None) -> str:
     """HTML table of a model file's parameters (value, stderr, unit, meaning; truth and error % when given).
+
+    Values have the decimals their standard error warrants and standard errors two
+    significant digits, as in the printed reports.
 
     Parameters
     ----------
@@ -71,12 +102,16 @@ def parameter_table(document: dict[str, Any], truth: dict[str, Any] | None = Non
         Parameter name -> true value.
     errors : dict, optional
         Parameter name -> relative error [%] (a list for element vectors), as computed by the caller.
+    borrowed : dict, optional
+        Parameter name -> (standard error, where it comes from) for a value the document took
+        from another fit without its standard error (e.g. the mass from the plant fit).
 
     Examples
     --------
-    >>> doc = {"parameters": {"F_c": {"value": 20.1, "stderr": 0.02, "unit": "N", "description": "Coulomb"}}}
-    >>> page = parameter_table(doc, {"F_c": 20.0}, {"F_c": 0.5})
-    >>> "20.1" in page and "+0.500" in page
+    >>> doc = {"parameters": {"F_c": {"value": 20.000087737, "stderr": 0.00074, "unit": "N", "description": "Coulomb"},
+    ...                       "mass": {"value": 20.0038, "stderr": None, "unit": "kg", "description": "mass"}}}
+    >>> page = parameter_table(doc, {"F_c": 20.0}, {"F_c": 0.5}, borrowed={"mass": (0.0132, "plant fit")})
+    >>> ">20.00009<" in page and ">0.00074<" in page and "+0.500" in page and ">0.013 (plant fit)<" in page
     True
     """
     with_truth = truth is not None
@@ -84,11 +119,16 @@ def parameter_table(document: dict[str, Any], truth: dict[str, Any] | None = Non
     head += "<th>truth</th><th>error [%]</th></tr>" if with_truth else "</tr>"
     rows = [head]
     for name, entry in document.get("parameters", {}).items():
-        cells = [f"<td>{html.escape(name)}</td>", f"<td class=n>{_fmt(entry.get('value'))}</td>",
-                 f"<td class=n>{_fmt(entry.get('stderr'))}</td>", f"<td>{html.escape(entry.get('unit', ''))}</td>",
+        stderr, origin = entry.get("stderr"), ""
+        if stderr is None and name in (borrowed or {}):
+            stderr, where = (borrowed or {})[name]
+            origin = f" ({html.escape(where)})"
+        cells = [f"<td>{html.escape(name)}</td>", f"<td class=n>{_with_stderr(entry.get('value'), stderr)}</td>",
+                 f"<td class=n>{_stderr_text(stderr)}{origin}</td>",
+                 f"<td>{html.escape(entry.get('unit', ''))}</td>",
                  f"<td>{html.escape(entry.get('description', ''))}</td>"]
         if with_truth:
-            cells += [f"<td class=n>{_fmt((truth or {}).get(name))}</td>",
+            cells += [f"<td class=n>{_with_stderr((truth or {}).get(name), stderr)}</td>",
                       f"<td class=n>{_fmt_error((errors or {}).get(name))}</td>"]
         rows.append("<tr>" + "".join(cells) + "</tr>")
     return "<table>" + "".join(rows) + "</table>"
@@ -106,7 +146,7 @@ def metrics_table(metrics: dict[str, Any], baseline: str | None = None) -> str:
             f"<td class=n>{m['max_error'] * 1e6:.3f}</td><td class=n>{m['contour_rms'] * 1e6:.3f}</td>"
             f"<td class=n>{m['glitch_mean'] * 1e6:.3f}</td>"
             f"<td class=n>{', '.join(f'{g * 1e6:.2f}' for g in m['glitches'])}</td>"
-            f"<td class=n>{'base' if label == baseline else ('-' if red is None else f'{red:.1f}')}</td>"
+            f"<td class=n>{'base' if label == baseline else ('-' if red is None else reduction_text(red))}</td>"
             f"<td class=n>{m['chattering']:.3f}</td><td class=n>{m['control_effort']:.2f}</td></tr>")
     return "<table>" + "".join(rows) + "</table>"
 
