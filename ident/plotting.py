@@ -163,8 +163,8 @@ def plain_ticks(axis: Any, nbins: int = 3) -> None:
             steps = np.diff(np.asarray(locs, dtype=float))
             step = float(np.min(np.abs(steps))) if len(steps) else 0.0
             # the decimals of the step (0.25: two), so that neighbouring ticks read differently
-            self.decimals = next((d for d in range(16) if abs(step * 10**d - round(step * 10**d)) < 1e-6 * step * 10**d),
-                                 0) if step > 0 and np.isfinite(step) else 0
+            exact = (d for d in range(16) if abs(step * 10**d - round(step * 10**d)) < 1e-6 * step * 10**d)
+            self.decimals = next(exact, 0) if step > 0 and np.isfinite(step) else 0
 
         def __call__(self, x: float, pos: int | None = None) -> str:
             text = f"{x:.{self.decimals}f}"

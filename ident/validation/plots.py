@@ -17,17 +17,17 @@ from ident.plotting import (
     coarser_extremes,
     column_extremes,
     drawn_indices,
+    inch_margins,
     minmax_indices,
     minmax_run,
-    inch_margins,
     new_figure,
     pixel_columns,
     plain_ticks,
 )
 
-__all__ = ["SCREEN_DPI", "ErrorColumns", "drawn_error", "error_columns", "glitch_bars",
-           "magnified_contour", "minmax_indices", "pixel_columns", "plain_log_labels",
-           "error_name", "legend_below", "lost_track", "plot_contour", "plot_monte_carlo", "plot_revolution_glitches", "plot_sweep", "plot_validation"]
+__all__ = ["SCREEN_DPI", "ErrorColumns", "drawn_error", "error_columns", "error_name", "glitch_bars",
+           "legend_below", "lost_track", "magnified_contour", "minmax_indices", "pixel_columns", "plain_log_labels",
+           "plot_contour", "plot_monte_carlo", "plot_revolution_glitches", "plot_sweep", "plot_validation"]
 
 if TYPE_CHECKING:  # pragma: no cover
     from matplotlib.figure import Figure
@@ -505,7 +505,8 @@ def plot_revolution_glitches(glitches: RevolutionGlitches, ax: Any = None) -> An
         target.xaxis.set_major_locator(MaxNLocator(integer=True, steps=[1, 2, 5, 10]))
     if glitches.runs:
         if ax is None:
-            legend_below(fig, *target.get_legend_handles_labels(), bottom, columns=4)
+            handles, names = target.get_legend_handles_labels()
+            legend_below(fig, handles, names, bottom, columns=4)
         else:
             target.legend()
     return fig

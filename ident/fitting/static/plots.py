@@ -116,7 +116,7 @@ def plot_static_fit(result: StaticFitResult, ax: Any = None) -> Any:
     fig, axes = new_figure(2, 2, size=size, sharex="col", height_ratios=[3, 1.3],
                            margins=inch_margins(size, 2, 2, left=0.9, right=0.2, bottom=bottom_room, top=0.65,
                                                 wgap=1.0, hgap=0.25))
-    if cogging:  # the position force under the maps, across the figure's width
+    if position is not None and cogging:  # the position force under the maps, across the figure's width
         plot_position_force(position, fig.add_axes((0.9 / size[0], 0.6 / size[1], (size[0] - 1.1) / size[0],
                                                     POSITION_PANEL / size[1])))
     for col, (side, name) in enumerate(((curves.positive, "v > 0"), (curves.negative, "v < 0 (magnitudes)"))):
