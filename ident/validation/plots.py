@@ -271,7 +271,7 @@ def legend_below(fig: Figure, handles: list[Any], labels: list[str], bottom: flo
         The room below the axes with the legend [inch]: pass it to the figure's margins.
     """
     rows = -(-len(labels) // columns)
-    fig.legend(handles, labels, loc="lower center", bbox_to_anchor=(0.5, 0.0), ncol=min(len(labels), columns),
+    fig.legend(handles, labels, loc="lower center", ncol=min(len(labels), columns),
                fontsize=8, frameon=False, handlelength=1.6, columnspacing=1.2, borderaxespad=0.2)
     return bottom + rows * LEGEND_ROW + 0.05
 
