@@ -152,21 +152,33 @@ def plain_ticks(axis: Any, nbins: int = 3) -> None:
     >>> ax = axes[0, 0]; _ = ax.plot([0.90557, 0.90570], [0.0, 1.0]); plain_ticks(ax.xaxis)
     >>> fig.canvas.draw(); [t.get_text() for t in ax.get_xticklabels()][:2]
     ['0.90555', '0.90560']
+    >>> _ = ax.set_xlim(0.89998e-6, 0.90002e-6); fig.canvas.draw(); [t.get_text() for t in ax.get_xticklabels()][:2]
+    ['8.9998e-07', '9.0000e-07']
     """
     from matplotlib.ticker import Formatter, MaxNLocator
 
     class PlainDecimals(Formatter):
         decimals = 0
 
+        decimals = 0
+        significant = 0  # digits of a tiny value's scientific form (0: decimals)
+
         def set_locs(self, locs: Any) -> None:
             super().set_locs(locs)
-            steps = np.diff(np.asarray(locs, dtype=float))
+            values = np.asarray(locs, dtype=float)
+            steps = np.diff(values)
             step = float(np.min(np.abs(steps))) if len(steps) else 0.0
             # the decimals of the step (0.25: two), so that neighbouring ticks read differently
             exact = (d for d in range(16) if abs(step * 10**d - round(step * 10**d)) < 1e-6 * step * 10**d)
             self.decimals = next(exact, 0) if step > 0 and np.isfinite(step) else 0
+            largest = float(np.max(np.abs(values))) if len(values) else 0.0
+            # values below 1e-3 with many decimals read shorter in scientific form (8.9999e-07)
+            self.significant = (self.decimals + int(np.floor(np.log10(largest))) + 1
+                                if self.decimals > 5 and 0.0 < largest < 1e-3 else 0)
 
         def __call__(self, x: float, pos: int | None = None) -> str:
+            if self.significant and x != 0.0:
+                return f"{x:.{max(self.significant - 1, 0)}e}"
             text = f"{x:.{self.decimals}f}"
             return "0" if float(text) == 0.0 else text
 

@@ -7,6 +7,7 @@ from typing import Any
 
 import numpy as np
 import pytest
+from test_plotting_figures import assert_texts_fit
 
 ROOT = Path(__file__).resolve().parents[1]
 DATA, FITTING = ROOT / "data", ROOT / "fitting"
@@ -42,10 +43,11 @@ def test_monte_carlo_ticks_are_few_plain_and_distinct() -> None:
 
     rng = np.random.default_rng(0)
     # a spread of parts per million about a level: the default ticks ran into each other
-    values = {label: {name: level * (1.0 + 1e-5 * rng.standard_normal(20)) for name in METRICS}
-              for label, level in (("pid", 0.9e-6), ("smc-pseudo", 1.031e-6))}
+    levels = {"pid": (8.1465e-6, 0.9056e-6, 0.0533), "smc-pseudo": (1.1294e-6, 1.0314e-6, 0.2866)}
+    values = {label: {name: level * (1.0 + 1e-5 * rng.standard_normal(20)) for name, level in zip(METRICS, run)}
+              for label, run in levels.items()}
     fig = MonteCarloResult(values, n=20, rejected=0).plot()
-    fig.canvas.draw()
+    assert_texts_fit(fig)  # the fixed margins hold every label
     assert not fig.get_layout_engine()
     for ax in fig.axes:
         lo, hi = ax.get_xlim()
@@ -75,6 +77,7 @@ def test_sweep_figure_is_logarithmic_and_marks_the_runs_that_lost_the_track(swee
     crosses = [line for line in glitch.get_lines() if line.get_marker() == "x"]
     assert len(crosses) == 1 and crosses[0].get_xdata().tolist() == [5.0]
     assert not fig.get_layout_engine()
+    assert_texts_fit(fig)
 
 
 def assert_legend_below_the_axes(fig: Any, labels: list[str]) -> None:
@@ -100,6 +103,7 @@ def test_overview_and_per_revolution_legends_lie_below_the_axes(seven_runs: Any)
     labels = list(seven_runs.result.runs)
     assert len(labels) == 7
     assert_legend_below_the_axes(seven_runs.result.plot(), [*labels, "reference"])
+    assert_texts_fit(seven_runs.result.plot())
     assert seven_runs.revolution_glitches.revolutions >= 2
     assert_legend_below_the_axes(seven_runs.revolution_glitches.plot(), labels)
 
@@ -120,6 +124,7 @@ def test_presliding_plan_figure_zooms_on_the_nested_reversals() -> None:
 
     plan = plan_presliding(MachineLimits(stroke=0.1))
     fig = plan.plot()
+    assert_texts_fit(fig)
     assert len(fig.axes) == 3
     nested = fig.axes[2]
     assert nested.get_ylabel() == "displacement [um]"
@@ -134,7 +139,7 @@ def test_constant_velocity_plan_ticks_leave_the_linear_range_free() -> None:
 
     plan = plan_constant_velocity(MachineLimits(stroke=0.1), pitch=0.024)
     fig = plan.plot()
-    fig.canvas.draw()
+    assert_texts_fit(fig)
     velocity = fig.axes[1]
     assert velocity.get_yscale() == "symlog"
     linthresh = plan.settings["plateau_velocities"][0] * 1e3
@@ -183,6 +188,7 @@ def test_static_fit_figure_draws_the_fitted_position_force() -> None:
     plain = fit_static(data, compare=False).plot()
     joint = fit_static(data, compare=False, position_force="auto")
     fig = joint.plot()
+    assert_texts_fit(fig)
     assert len(fig.axes) == len(plain.axes) + 1 == 5
     panel = fig.axes[-1]
     assert panel.get_ylabel() == "g(x) [N]" and panel.get_title().startswith("position force: periodic")
@@ -203,6 +209,7 @@ def test_closed_loop_fit_figure_draws_measured_against_simulated() -> None:
     fit = ClosedLoopFit("coulomb-viscous", "bic", (candidate,), {}, t, measured, simulated, 5,
                         {"record": "r", "loop": "l"})
     fig = fit.plot()
+    assert_texts_fit(fig)
     assert len(fig.axes) == 3 and not fig.get_layout_engine()
     force, difference, scatter = fig.axes
     assert legend_texts(force) == ["measured", "simulated (coulomb-viscous)"]
