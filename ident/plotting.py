@@ -131,6 +131,106 @@ def log_scale(ax: Any, axis: Literal["x", "y"] = "x") -> None:
     target.set_minor_formatter(NullFormatter())
 
 
+def plain_ticks(axis: Any, nbins: int = 3) -> None:
+    """Give an axis at most ``nbins + 1`` round ticks labelled with plain decimals, no offset.
+
+    matplotlib's default on a narrow range (a spread of 1e-5 about 0.9) is many ticks of
+    eight digits each, which run into each other, or an offset text (``+1.031``) the reader
+    has to add. Here each label is the whole value in the axis' own unit with as many
+    decimals as the tick step needs, so neighbouring labels differ.
+
+    Parameters
+    ----------
+    axis : matplotlib Axis
+        E.g. ``ax.xaxis``.
+    nbins : int
+        Most intervals between ticks [-].
+
+    Examples
+    --------
+    >>> fig, axes = new_figure()
+    >>> ax = axes[0, 0]; _ = ax.plot([0.90557, 0.90570], [0.0, 1.0]); plain_ticks(ax.xaxis)
+    >>> fig.canvas.draw(); [t.get_text() for t in ax.get_xticklabels()][:2]
+    ['0.90555', '0.90560']
+    >>> _ = ax.set_xlim(0.89998e-6, 0.90002e-6); fig.canvas.draw(); [t.get_text() for t in ax.get_xticklabels()][:2]
+    ['8.9998e-07', '9.0000e-07']
+    """
+    from matplotlib.ticker import Formatter, MaxNLocator
+
+    class PlainDecimals(Formatter):
+        decimals = 0
+
+        decimals = 0
+        significant = 0  # digits of a tiny value's scientific form (0: decimals)
+
+        def set_locs(self, locs: Any) -> None:
+            super().set_locs(locs)
+            values = np.asarray(locs, dtype=float)
+            steps = np.diff(values)
+            step = float(np.min(np.abs(steps))) if len(steps) else 0.0
+            # the decimals of the step (0.25: two), so that neighbouring ticks read differently
+            exact = (d for d in range(16) if abs(step * 10**d - round(step * 10**d)) < 1e-6 * step * 10**d)
+            self.decimals = next(exact, 0) if step > 0 and np.isfinite(step) else 0
+            largest = float(np.max(np.abs(values))) if len(values) else 0.0
+            # values below 1e-3 with many decimals read shorter in scientific form (8.9999e-07)
+            self.significant = (self.decimals + int(np.floor(np.log10(largest))) + 1
+                                if self.decimals > 5 and 0.0 < largest < 1e-3 else 0)
+
+        def __call__(self, x: float, pos: int | None = None) -> str:
+            if self.significant and x != 0.0:
+                return f"{x:.{max(self.significant - 1, 0)}e}"
+            text = f"{x:.{self.decimals}f}"
+            return "0" if float(text) == 0.0 else text
+
+    axis.set_major_locator(MaxNLocator(nbins=nbins, steps=[1, 2, 2.5, 5, 10]))
+    axis.set_major_formatter(PlainDecimals())
+
+
+def symlog_scale(ax: Any, linthresh: float, largest: float, axis: Literal["x", "y"] = "y",
+                 most: int = 5) -> list[float]:
+    """A symmetric-log axis with ticks at 0 and at plus and minus whole decades, in plain numbers.
+
+    matplotlib's default puts ticks inside the linear range (``10^-2`` just beside ``0`` and
+    ``-10^-2``), whose labels run into each other. Here the decades start at the first one
+    above ``linthresh``; with more than ``most`` decades a side, every other one is labelled.
+
+    Parameters
+    ----------
+    ax : matplotlib Axes
+    linthresh : float
+        Half-width of the linear range around 0 (data units), > 0.
+    largest : float
+        Largest magnitude shown (data units).
+    axis : {"x", "y"}
+    most : int
+        Most labelled decades a side [-].
+
+    Returns
+    -------
+    list of float
+        The ticks.
+
+    Examples
+    --------
+    >>> fig, axes = new_figure()
+    >>> symlog_scale(axes[0, 0], 0.05, 120.0)
+    [-100.0, -10.0, -1.0, -0.1, 0.0, 0.1, 1.0, 10.0, 100.0]
+    """
+    (ax.set_xscale if axis == "x" else ax.set_yscale)("symlog", linthresh=linthresh, linscale=1.0)
+    first = int(np.floor(np.log10(linthresh))) + 1
+    last = max(first, int(np.floor(np.log10(max(largest, linthresh)))))
+    every = 1 if last - first + 1 <= most else 2
+    decades = [10.0 ** k for k in range(last, first - 1, -every)][::-1]
+    ticks = [-d for d in decades[::-1]] + [0.0] + decades
+    target = ax.xaxis if axis == "x" else ax.yaxis
+    from matplotlib.ticker import FixedLocator, NullLocator
+
+    target.set_major_locator(FixedLocator(ticks))
+    target.set_minor_locator(NullLocator())
+    target.set_major_formatter(lambda x, pos: f"{x:g}")
+    return [round(t, 12) for t in ticks]
+
+
 def pin_titles(axes: Any) -> None:
     """Keep each Axes' centre title at its default place above the Axes, unmeasured.
 

@@ -1,0 +1,217 @@
+"""What the result figures show: legends, axis labels and scales, panels (no pixel comparisons)."""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pytest
+from test_plotting_figures import assert_texts_fit
+
+ROOT = Path(__file__).resolve().parents[1]
+DATA, FITTING = ROOT / "data", ROOT / "fitting"
+
+
+def legend_texts(ax: Any) -> list[str]:
+    legend = ax.get_legend()
+    return [] if legend is None else [t.get_text() for t in legend.get_texts()]
+
+
+@pytest.fixture(scope="module")
+def plant_fit_with_map() -> Any:
+    from ident.data.loaders import load_record
+    from ident.fitting.plant import fit_plant
+    from ident.modelfile import read_model
+
+    static = read_model(FITTING / "static.json").model
+    return fit_plant(load_record(DATA / "frf.csv"), static=static, static_source="static.json")
+
+
+def test_plant_figure_names_the_apparent_damping_and_the_plants(plant_fit_with_map: Any) -> None:
+    fit = plant_fit_with_map
+    fig = fit.plot()
+    magnitude, coherence = fig.axes[0], fig.axes[2]
+    label = next(t for t in legend_texts(magnitude) if t.startswith("fit:"))
+    assert f"apparent damping {fit.apparent_damping.value:.3g}" in label
+    assert f"friction slope {fit.friction_slope:.3g} included" in label
+    assert coherence.get_ylabel() == "coherence [-]"
+
+
+def test_monte_carlo_ticks_are_few_plain_and_distinct() -> None:
+    from ident.validation.monte_carlo import METRICS, MonteCarloResult
+
+    rng = np.random.default_rng(0)
+    # a spread of parts per million about a level: the default ticks ran into each other
+    levels = {"pid": (8.1465e-6, 0.9056e-6, 0.0533), "smc-pseudo": (1.1294e-6, 1.0314e-6, 0.2866)}
+    values = {label: {name: level * (1.0 + 1e-5 * rng.standard_normal(20)) for name, level in zip(METRICS, run)}
+              for label, run in levels.items()}
+    fig = MonteCarloResult(values, n=20, rejected=0).plot()
+    assert_texts_fit(fig)  # the fixed margins hold every label
+    assert not fig.get_layout_engine()
+    for ax in fig.axes:
+        lo, hi = ax.get_xlim()
+        labels = [t.get_text() for t in ax.get_xticklabels() if t.get_text() and lo <= t.get_position()[0] <= hi]
+        assert 2 <= len(labels) <= 4 and len(set(labels)) == len(labels), labels
+        assert ax.xaxis.get_offset_text().get_text() == ""
+
+
+@pytest.fixture(scope="module")
+def sweep_run() -> Any:
+    from ident.validation.run import validate
+
+    # K = 5 N is below the static friction: the axis sticks and the error is millimetres.
+    return validate(FITTING / "gms.json", "smc-pseudo", plant_params=FITTING / "plant.json",
+                    sweep=("K", [5.0, 50.0, 200.0]))
+
+
+def test_sweep_figure_is_logarithmic_and_marks_the_runs_that_lost_the_track(sweep_run: Any) -> None:
+    from ident.validation.plots import lost_track
+
+    sweep = sweep_run.sweep
+    assert lost_track(sweep).tolist() == [True, False, False]
+    fig = sweep.plot()
+    glitch = fig.axes[0]
+    assert glitch.get_yscale() == "log"
+    assert any(t.startswith("lost the track") for t in legend_texts(glitch))
+    crosses = [line for line in glitch.get_lines() if line.get_marker() == "x"]
+    assert len(crosses) == 1 and crosses[0].get_xdata().tolist() == [5.0]
+    assert not fig.get_layout_engine()
+    assert_texts_fit(fig)
+
+
+def assert_legend_below_the_axes(fig: Any, labels: list[str]) -> None:
+    fig.canvas.draw()
+    assert all(ax.get_legend() is None for ax in fig.axes)
+    (legend,) = fig.legends
+    assert [t.get_text() for t in legend.get_texts()] == labels
+    top = legend.get_window_extent().y1
+    assert all(top < ax.get_window_extent().y0 for ax in fig.axes)
+
+
+@pytest.fixture(scope="module")
+def seven_runs() -> Any:
+    from ident.validation.build import ScenarioOptions
+    from ident.validation.run import validate
+
+    return validate(FITTING / "gms.json", "pid", compare=["smc", "smc-pseudo", "smc-pseudo+ff", "pid+rc", "smc+rc",
+                                                           "smc-pseudo+rc"],
+                    plant_params=FITTING / "plant.json", options=ScenarioOptions(duration=20.0))
+
+
+def test_overview_and_per_revolution_legends_lie_below_the_axes(seven_runs: Any) -> None:
+    labels = list(seven_runs.result.runs)
+    assert len(labels) == 7
+    assert_legend_below_the_axes(seven_runs.result.plot(), [*labels, "reference"])
+    assert_texts_fit(seven_runs.result.plot())
+    assert seven_runs.revolution_glitches.revolutions >= 2
+    assert_legend_below_the_axes(seven_runs.revolution_glitches.plot(), labels)
+
+
+def test_a_sine_overview_names_the_x_tracking_error() -> None:
+    from ident.validation.build import ScenarioOptions
+    from ident.validation.run import validate
+
+    run = validate(FITTING / "gms.json", "pid", plant_params=FITTING / "plant.json",
+                   options=ScenarioOptions(reference="sine"))
+    position, error = run.result.plot().axes[:2]
+    assert error.get_ylabel().startswith("x tracking error [") and "contour" not in error.get_title()
+    assert position.get_ylabel().startswith("x tracking error [") and position.get_xlabel().startswith("x reference")
+
+
+def test_presliding_plan_figure_zooms_on_the_nested_reversals() -> None:
+    from ident.data.plan import MachineLimits, plan_presliding
+
+    plan = plan_presliding(MachineLimits(stroke=0.1))
+    fig = plan.plot()
+    assert_texts_fit(fig)
+    assert len(fig.axes) == 3
+    nested = fig.axes[2]
+    assert nested.get_ylabel() == "displacement [um]"
+    drawn = np.concatenate([line.get_ydata() for line in nested.get_lines()])
+    # the 30 um reversal is the largest drawn: no millimetre stroke flattens it
+    assert drawn.max() == pytest.approx(30.0, rel=1e-3) and drawn.min() == pytest.approx(-30.0, rel=1e-3)
+    assert len(plan.time) > 10_000 > len(fig.axes[0].get_lines()[0].get_xdata())
+
+
+def test_constant_velocity_plan_ticks_leave_the_linear_range_free() -> None:
+    from ident.data.plan import MachineLimits, plan_constant_velocity
+
+    plan = plan_constant_velocity(MachineLimits(stroke=0.1), pitch=0.024)
+    fig = plan.plot()
+    assert_texts_fit(fig)
+    velocity = fig.axes[1]
+    assert velocity.get_yscale() == "symlog"
+    linthresh = plan.settings["plateau_velocities"][0] * 1e3
+    ticks = [t for t in velocity.get_yticks() if t != 0.0]
+    assert ticks and all(abs(t) > linthresh for t in ticks)
+    labels = [t.get_text() for t in velocity.get_yticklabels()]
+    assert "0" in labels and len(set(labels)) == len(labels)
+    boxes = [t.get_window_extent() for t in velocity.get_yticklabels()]
+    assert all(a.y1 <= b.y0 or b.y1 <= a.y0 for i, a in enumerate(boxes) for b in boxes[i + 1:])
+
+
+@pytest.mark.parametrize("cogging", [False, True])
+def test_predict_figure_draws_a_position_force_panel_only_for_a_model_with_one(cogging: bool) -> None:
+    from ident.data.loaders import Columns
+    from ident.models import CoulombViscous, PeriodicForce, PositionDependent
+    from ident.validation.predict import predict
+
+    t = np.arange(0.0, 1.0, 1e-3)
+    model: Any = CoulombViscous(20.0, 50.0)
+    if cogging:
+        model = PositionDependent(model, PeriodicForce(0.004, (1,), (1.0,), (0.0,)))
+    record = Columns(values={"time": t, "position": 0.01 * t, "friction": 20.5 + np.sin(2 * np.pi * 2.5 * t)})
+    fig = predict(model, record).plot()
+    assert len(fig.axes) == (2 if cogging else 1)
+    assert fig.axes[0].get_ylabel().startswith("force [")
+    assert not fig.get_layout_engine()
+
+
+def test_static_fit_figure_draws_the_fitted_position_force() -> None:
+    from ident.data.dataset import Dataset
+    from ident.fitting.static import fit_static
+    from ident.models import PeriodicForce
+    from ident.models.static import stribeck_curve
+
+    cogging = PeriodicForce(0.012, (1, 2), (1.5, 0.5), (0.4, 2.0))
+    v = []
+    for speed in (0.5e-3, 2e-3, 5e-3, 10e-3, 20e-3, 40e-3):
+        for sign in (1.0, -1.0):
+            v += [0.0] * 200 + [sign * speed] * 1000
+    v = np.array(v + [0.0] * 200)
+    t = np.arange(len(v)) * 1e-3
+    x = 0.01 + np.concatenate([[0.0], np.cumsum(v[:-1]) * 1e-3])
+    force = stribeck_curve(v, 20.0, 25.0, 2e-3, 2.0, 50.0) + cogging.force(x)
+    force = force + 0.05 * np.random.default_rng(0).standard_normal(len(t))
+    data = Dataset(time=t, position=x, force=force, source="passes")
+    plain = fit_static(data, compare=False).plot()
+    joint = fit_static(data, compare=False, position_force="auto")
+    fig = joint.plot()
+    assert_texts_fit(fig)
+    assert len(fig.axes) == len(plain.axes) + 1 == 5
+    panel = fig.axes[-1]
+    assert panel.get_ylabel() == "g(x) [N]" and panel.get_title().startswith("position force: periodic")
+    fitted = next(line for line in panel.get_lines() if line.get_label().startswith("fitted g(x)"))
+    grid = fitted.get_xdata() * 1e-3
+    assert np.allclose(fitted.get_ydata(), joint.position.force_function(grid))
+    assert np.max(np.abs(fitted.get_ydata() - cogging.force(grid))) < 0.2
+
+
+def test_closed_loop_fit_figure_draws_measured_against_simulated() -> None:
+    from ident.fitting.closed_loop import ClosedLoopCandidate, ClosedLoopFit
+
+    t = np.arange(0.0, 2.0, 1e-3)
+    measured = 30.0 * np.sign(np.sin(2 * np.pi * t)) + np.random.default_rng(0).standard_normal(len(t))
+    simulated = 30.0 * np.sign(np.sin(2 * np.pi * t))
+    candidate = ClosedLoopCandidate("coulomb-viscous", {"F_c": 30.0, "sigma_2": 0.0, "mass": 1.0}, {}, 1.0,
+                                    len(t), 3, 0.0, 0.0, 3.3, None, 10)
+    fit = ClosedLoopFit("coulomb-viscous", "bic", (candidate,), {}, t, measured, simulated, 5,
+                        {"record": "r", "loop": "l"})
+    fig = fit.plot()
+    assert_texts_fit(fig)
+    assert len(fig.axes) == 3 and not fig.get_layout_engine()
+    force, difference, scatter = fig.axes
+    assert legend_texts(force) == ["measured", "simulated (coulomb-viscous)"]
+    assert np.allclose(difference.get_lines()[0].get_ydata().max(), (measured - simulated)[5:].max())
+    assert scatter.get_xlabel() == "simulated force [N]" and scatter.get_ylabel() == "measured force [N]"
