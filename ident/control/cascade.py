@@ -15,7 +15,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
-from ident.models.parameters import ParameterSpec, check_values
+from ident.models.parameters import ParameterSpec, check_values, positive
 
 CASCADE = 2
 """Controller kernel kind of the cascade."""
@@ -82,9 +82,17 @@ class CascadeController:
             Velocity-loop over position-loop bandwidth [-].
         feedforward : bool
             Velocity and acceleration feedforward of the reference.
+
+        Raises
+        ------
+        InputError
+            A mass, bandwidth or ratio that is not a finite number > 0, or gains out of their
+            bounds.
         """
-        w = 2.0 * math.pi * bandwidth_hz
-        w_v = ratio * w
+        mass = positive(mass, "mass", "kg")
+        damping = positive(damping, "damping", "N s/m", zero=True)
+        w = 2.0 * math.pi * positive(bandwidth_hz, "bandwidth_hz", "Hz")
+        w_v = positive(ratio, "ratio", "-") * w
         return cls(
             kp=w, kv=max(mass * w_v - damping, 0.0), ti=4.0 / w_v, kvff=1.0 if feedforward else 0.0,
             kaff=mass if feedforward else 0.0, tf=1.0 / (10.0 * w_v), u_max=u_max,

@@ -12,6 +12,7 @@ from __future__ import annotations
 import numpy as np
 from numpy.typing import NDArray
 
+from ident.errors import InputError
 from ident.models.base import FrictionModel, is_dynamic
 from ident.models.position import position_force_of
 
@@ -50,12 +51,12 @@ def friction_feedforward(
     22.5
     """
     if kind not in FEEDFORWARD_KINDS:
-        raise ValueError(f"The 'kind' parameter must be one of {', '.join(FEEDFORWARD_KINDS)}. Got {kind!r} instead.")
+        raise InputError(f"The 'kind' parameter must be one of {', '.join(FEEDFORWARD_KINDS)}. Got {kind!r} instead.")
     if kind == "none":
         return np.zeros_like(t)
     if kind == "static":
         return np.asarray(model.static.force(v_ref), dtype=float) + position_force_of(model, x_ref)
     if not is_dynamic(model):
-        raise ValueError(f"The 'model' parameter must be a dynamic friction model for feedforward 'gms' "
+        raise InputError(f"The 'model' parameter must be a dynamic friction model for feedforward 'gms' "
                          f"(GMS, LuGre, Dahl, ...). Got the static map {model.MODEL!r} instead.")
     return model.simulate_displacement(t, x_ref).force

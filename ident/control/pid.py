@@ -14,7 +14,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
-from ident.models.parameters import ParameterSpec, check_values
+from ident.models.parameters import ParameterSpec, check_values, positive
 
 PID_PARAMETERS: tuple[ParameterSpec, ...] = (
     ParameterSpec("kp", "N/m", 0.0, math.inf, 9.4e5, "proportional gain"),
@@ -89,8 +89,17 @@ class PIDController:
             Derivative-filter pole over ``w`` [-].
         feedforward : bool
             Use mass and damping feedforward of the reference.
+
+        Raises
+        ------
+        InputError
+            A mass, bandwidth or filter ratio that is not a finite number > 0, or gains out of
+            their bounds (a negative damping or force limit).
         """
-        w = 2.0 * math.pi * bandwidth_hz
+        mass = positive(mass, "mass", "kg")
+        damping = positive(damping, "damping", "N s/m", zero=True)
+        w = 2.0 * math.pi * positive(bandwidth_hz, "bandwidth_hz", "Hz")
+        filter_ratio = positive(filter_ratio, "filter_ratio", "-")
         return cls(
             kp=3.0 * mass * w**2,
             ki=mass * w**3,

@@ -14,6 +14,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
+from ident.errors import InputError
 from ident.models.parameters import ParameterSpec, check_values
 
 SMC = 1
@@ -51,7 +52,7 @@ class SMCController:
     >>> SMCController("smc-fast")
     Traceback (most recent call last):
     ...
-    ValueError: unknown sliding mode controller 'smc-fast'; expected one of smc, smc-pseudo, smc-sat
+    ident.errors.InputError: unknown sliding mode controller 'smc-fast'; expected one of smc, smc-pseudo, smc-sat
     """
 
     switching: str = "smc"
@@ -69,14 +70,14 @@ class SMCController:
 
     def __post_init__(self) -> None:
         if self.switching not in SWITCHING:
-            raise ValueError(
+            raise InputError(
                 f"unknown sliding mode controller {self.switching!r}; expected one of {', '.join(SWITCHING)}"
             )
         check_values(self, SMC_PARAMETERS, finite=False)
         if self.switching == "smc-pseudo" and self.delta <= 0:
-            raise ValueError("The 'delta' parameter must be > 0 m/s for smc-pseudo.")
+            raise InputError("The 'delta' parameter must be > 0 m/s for smc-pseudo.")
         if self.switching == "smc-sat" and self.phi <= 0:
-            raise ValueError("The 'phi' parameter must be > 0 m/s for smc-sat.")
+            raise InputError("The 'phi' parameter must be > 0 m/s for smc-sat.")
 
     @classmethod
     def for_design(

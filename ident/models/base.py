@@ -18,6 +18,7 @@ from typing import Any, Protocol, runtime_checkable
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from ident.errors import InputError
 from ident.kernels import friction as kernels
 from ident.kernels import native
 from ident.models.parameters import ParameterSpec
@@ -70,7 +71,7 @@ class FrictionModel(Protocol):
 
     @classmethod
     def from_parameters(cls, values: Mapping[str, Any]) -> Any:
-        """The model from :meth:`parameters`-style values; ValueError for a missing or unknown name."""
+        """The model from :meth:`parameters`-style values; InputError for a missing or unknown name."""
         ...
 
     def simulate_displacement(
@@ -93,7 +94,7 @@ def is_dynamic(model: FrictionModel) -> bool:
 
 
 def take(values: Mapping[str, Any], names: Iterable[str], model: str, known: Iterable[str] = ()) -> dict[str, Any]:
-    """The values called ``names``; ValueError for a missing one, or for an unknown one.
+    """The values called ``names``; InputError for a missing one, or for an unknown one.
 
     Parameters
     ----------
@@ -111,44 +112,44 @@ def take(values: Mapping[str, Any], names: Iterable[str], model: str, known: Ite
     >>> take({"F_c": 1.0}, ["F_c", "v_s"], "stribeck")
     Traceback (most recent call last):
     ...
-    ValueError: The 'v_s' parameter of model 'stribeck' is missing.
+    ident.errors.InputError: The 'v_s' parameter of model 'stribeck' is missing.
     >>> take({"F_c": 1.0, "F_cc": 2.0}, ["F_c"], "coulomb-viscous")
     Traceback (most recent call last):
     ...
-    ValueError: The model 'coulomb-viscous' has no parameter 'F_cc'; its parameters are F_c.
+    ident.errors.InputError: The model 'coulomb-viscous' has no parameter 'F_cc'; its parameters are F_c.
     """
     names = list(names)
     allowed = set(names) | set(known)
     for name in values:
         if name not in allowed:
-            raise ValueError(f"The model '{model}' has no parameter {name!r}; its parameters are "
+            raise InputError(f"The model '{model}' has no parameter {name!r}; its parameters are "
                              f"{', '.join(sorted(allowed, key=str.lower))}.")
     for name in names:
         if name not in values:
-            raise ValueError(f"The {name!r} parameter of model '{model}' is missing.")
+            raise InputError(f"The {name!r} parameter of model '{model}' is missing.")
     return {name: values[name] for name in names}
 
 
 def number(value: Any, name: str) -> float:
-    """``value`` as a finite float; ValueError naming the parameter otherwise.
+    """``value`` as a finite float; InputError naming the parameter otherwise.
 
     Examples
     --------
     >>> number("x", "C")
     Traceback (most recent call last):
     ...
-    ValueError: The 'C' parameter must be a finite number. Got 'x' instead.
+    ident.errors.InputError: The 'C' parameter must be a finite number. Got 'x' instead.
     """
     if isinstance(value, bool) or not isinstance(value, (int, float, np.floating, np.integer)) \
             or not math.isfinite(float(value)):
-        raise ValueError(f"The {name!r} parameter must be a finite number. Got {value!r} instead.")
+        raise InputError(f"The {name!r} parameter must be a finite number. Got {value!r} instead.")
     return float(value)
 
 
 def numbers(value: Any, name: str) -> tuple[float, ...]:
-    """``value`` as a non-empty tuple of finite floats; ValueError naming the parameter otherwise."""
+    """``value`` as a non-empty tuple of finite floats; InputError naming the parameter otherwise."""
     if not isinstance(value, (list, tuple, np.ndarray)) or len(value) == 0:
-        raise ValueError(f"The {name!r} parameter must be a non-empty list of numbers. Got {value!r} instead.")
+        raise InputError(f"The {name!r} parameter must be a non-empty list of numbers. Got {value!r} instead.")
     return tuple(number(item, name) for item in value)
 
 
@@ -252,11 +253,11 @@ class KernelDriven:
         state: ArrayLike | None,
     ) -> FrictionResponse:
         if t.ndim != 1 or t.shape != x.shape or len(t) < 2:
-            raise ValueError("t and x (or v) must be 1-D arrays of the same length, at least 2")
+            raise InputError("t and x (or v) must be 1-D arrays of the same length, at least 2")
         if np.any(np.diff(t) <= 0):
-            raise ValueError("t must be strictly increasing")
+            raise InputError("t must be strictly increasing")
         if substeps < 1:
-            raise ValueError(f"The 'substeps' parameter must be an int >= 1. Got {substeps!r} instead.")
+            raise InputError(f"The 'substeps' parameter must be an int >= 1. Got {substeps!r} instead.")
         kind, p, st = self.kernel()
         if state is not None:
             st = [float(value) for value in np.asarray(state, dtype=float)]

@@ -29,6 +29,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from ident.errors import InputError
 from ident.kernels import friction as kernels
 from ident.models.base import KernelDriven, number, take
 from ident.models.parameters import ParameterSpec, check_values
@@ -78,7 +79,7 @@ class Bristle(KernelDriven):
 
     def __post_init__(self) -> None:
         if isinstance(self.N, bool) or not float(self.N).is_integer():
-            raise ValueError(f"The 'N' parameter must be an int in [1, 100000]. Got {self.N!r} instead.")
+            raise InputError(f"The 'N' parameter must be an int in [1, 100000]. Got {self.N!r} instead.")
         check_values(self, BRISTLE_PARAMETERS)
         object.__setattr__(self, "N", int(self.N))
 

@@ -22,10 +22,11 @@ from typing import Any
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from ident.errors import InputError
 from ident.kernels import friction as kernels
 from ident.kernels.layout import state_size
 from ident.models.base import FrictionModel, KernelDriven, number, numbers, take
-from ident.models.parameters import ParameterSpec, check_values
+from ident.models.parameters import ParameterSpec, as_floats, check_values
 from ident.models.static import (
     COULOMB_VISCOUS_PARAMETERS,
     SIDES,
@@ -212,7 +213,7 @@ class LuGre(_Dynamic):
         >>> LuGre.from_parameters({**Stribeck().parameters(), "sigma_0": 1e7})
         Traceback (most recent call last):
         ...
-        ValueError: The 'sigma_1' parameter of model 'lugre' is missing.
+        ident.errors.InputError: The 'sigma_1' parameter of model 'lugre' is missing.
         """
         own, static = cls._split(values, ("sigma_0", "sigma_1"))
         return cls(**{name: number(value, name) for name, value in own.items()}, static=static)
@@ -235,18 +236,21 @@ class LuGre(_Dynamic):
 
 def _check_levels(static: StaticMap, model: str) -> None:
     """The relaxation laws divide by |s(v)|: both directions need a positive friction level."""
+    if not callable(getattr(static, "kernel_params", None)):
+        raise InputError(f"The 'static' parameter of {model} must be a static friction map (Stribeck, "
+                         f"AsymmetricStribeck or CoulombViscous). Got {static!r} instead.")
     p = static.kernel_params()
     if min(p[0], p[1], p[5], p[6]) <= 0:
-        raise ValueError(f"{model} needs positive friction levels F_c and F_s in both directions; got {static!r}")
+        raise InputError(f"{model} needs positive friction levels F_c and F_s in both directions; got {static!r}")
 
 
 def _check_elements(k: tuple[float, ...], other: tuple[float, ...], other_name: str) -> None:
     if len(k) < 1 or len(k) != len(other):
-        raise ValueError(f"The 'k' and '{other_name}' parameters must be non-empty lists of the same length. "
+        raise InputError(f"The 'k' and '{other_name}' parameters must be non-empty lists of the same length. "
                          f"Got {len(k)} and {len(other)} values instead.")
     for name, values in (("k", k), (other_name, other)):
         if any((not math.isfinite(value)) or value < 0 for value in values):
-            raise ValueError(f"The '{name}' parameter must be a list of finite numbers >= 0. Got {list(values)!r} "
+            raise InputError(f"The '{name}' parameter must be a list of finite numbers >= 0. Got {list(values)!r} "
                              "instead.")
 
 
@@ -254,7 +258,7 @@ def _check_list(values: tuple[float, ...], spec: ParameterSpec) -> None:
     """Every element of a list parameter within its table row's bounds."""
     for value in values:
         if not (spec.lower <= value <= spec.upper):
-            raise ValueError(f"The '{spec.name}' parameter must be a list of finite numbers in [{spec.lower:g}, "
+            raise InputError(f"The '{spec.name}' parameter must be a list of finite numbers in [{spec.lower:g}, "
                              f"{spec.upper:g}] {spec.unit}. Got {list(values)!r} instead.")
 
 
@@ -309,8 +313,8 @@ class MaxwellSlip(_Dynamic):
     PARAMETERS = MAXWELL_SLIP_PARAMETERS
 
     def __post_init__(self) -> None:
-        object.__setattr__(self, "k", tuple(float(value) for value in self.k))
-        object.__setattr__(self, "W", tuple(float(value) for value in self.W))
+        object.__setattr__(self, "k", as_floats(self.k, "k", MAXWELL_SLIP_PARAMETERS[0].unit))
+        object.__setattr__(self, "W", as_floats(self.W, "W", MAXWELL_SLIP_PARAMETERS[1].unit))
         _check_elements(self.k, self.W, "W")
         _check_list(self.k, MAXWELL_SLIP_PARAMETERS[0])
         _check_list(self.W, MAXWELL_SLIP_PARAMETERS[1])
@@ -392,12 +396,12 @@ class GMS(_Dynamic):
     PARAMETERS = GMS_PARAMETERS
 
     def __post_init__(self) -> None:
-        object.__setattr__(self, "k", tuple(float(value) for value in self.k))
-        alpha = tuple(float(value) for value in self.alpha)
+        object.__setattr__(self, "k", as_floats(self.k, "k", GMS_PARAMETERS[0].unit))
+        alpha = as_floats(self.alpha, "alpha", GMS_PARAMETERS[1].unit)
         _check_elements(self.k, alpha, "alpha")
         total = sum(alpha)
         if total <= 0:
-            raise ValueError("alpha must have a positive sum")
+            raise InputError("alpha must have a positive sum")
         object.__setattr__(self, "alpha", tuple(value / total for value in alpha))
         _check_list(self.k, GMS_PARAMETERS[0])
         _check_list(self.alpha, GMS_PARAMETERS[1])
@@ -420,21 +424,21 @@ class GMS(_Dynamic):
         >>> GMS.from_parameters({**values, "alpha": [0.8, 0.6, 0.4, 0.2]})
         Traceback (most recent call last):
         ...
-        ValueError: The 'alpha' parameter must sum to 1. Got a sum of 2 instead.
+        ident.errors.InputError: The 'alpha' parameter must sum to 1. Got a sum of 2 instead.
         """
         own, static = cls._split(values, ("k", "alpha", "W", "C"))
         k, alpha, W = (numbers(own[name], name) for name in ("k", "alpha", "W"))
         if abs(sum(alpha) - 1.0) > 1e-9:
-            raise ValueError(f"The 'alpha' parameter must sum to 1. Got a sum of {sum(alpha):.12g} instead.")
+            raise InputError(f"The 'alpha' parameter must sum to 1. Got a sum of {sum(alpha):.12g} instead.")
         if any(value <= 0 for value in k):
-            raise ValueError(f"The 'k' parameter must be a list of positive stiffnesses in N/m. Got {list(k)!r} "
+            raise InputError(f"The 'k' parameter must be a list of positive stiffnesses in N/m. Got {list(k)!r} "
                              "instead.")
         model = cls(k=k, alpha=alpha, C=number(own["C"], "C"), static=static)
         # The weights as written (they sum to 1 to 1e-9): normalising again would move them by an ulp.
         object.__setattr__(model, "alpha", alpha)
         F_s = float(static.stribeck(1e-300))
         if len(W) != len(k) or any(abs(w - ref) > 1e-9 * F_s for w, ref in zip(W, model.W)):
-            raise ValueError(f"The 'W' parameter must be alpha_i F_s = {[float(f'{w:.12g}') for w in model.W]} N "
+            raise InputError(f"The 'W' parameter must be alpha_i F_s = {[float(f'{w:.12g}') for w in model.W]} N "
                              f"(F_s = {F_s:g} N). Got {list(W)!r} instead.")
         return model
 
@@ -449,7 +453,7 @@ class GMS(_Dynamic):
 
         In steady sliding the elements carry ``alpha_i s(v)``, so ``sum W`` must be the
         static map's break-away level ``F_s``; a mismatch beyond 1e-6 (relative) raises
-        ValueError rather than rescaling the elements silently.
+        InputError rather than rescaling the elements silently.
 
         Examples
         --------
@@ -458,12 +462,12 @@ class GMS(_Dynamic):
         >>> GMS.from_elements([1e7], [20.0], 2000.0, Stribeck())
         Traceback (most recent call last):
         ...
-        ValueError: sum W = 20 N differs from the static map's F_s = 25 N; scale W or the static map
+        ident.errors.InputError: sum W = 20 N differs from the static map's F_s = 25 N; scale W or the static map
         """
         W = np.asarray(W, dtype=float)
         F_s = float(static.stribeck(1e-300))
         if abs(W.sum() - F_s) > 1e-6 * F_s:
-            raise ValueError(f"sum W = {W.sum():g} N differs from the static map's F_s = {F_s:g} N; "
+            raise InputError(f"sum W = {W.sum():g} N differs from the static map's F_s = {F_s:g} N; "
                              "scale W or the static map")
         return cls(k=tuple(np.asarray(k, dtype=float)), alpha=tuple(W / W.sum()), C=C, static=static)
 

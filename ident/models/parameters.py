@@ -7,7 +7,12 @@ parameter's unit and meaning are written once, here and in the model modules.
 from __future__ import annotations
 
 import math
+import numbers
 from dataclasses import dataclass
+
+import numpy as np
+
+from ident.errors import InputError
 
 
 @dataclass(frozen=True)
@@ -70,7 +75,7 @@ def table_text(specs: tuple[ParameterSpec, ...]) -> str:
 
 
 def check_values(obj: object, specs: tuple[ParameterSpec, ...], finite: bool = True) -> None:
-    """Raise ValueError unless each attribute named in ``specs`` lies in its bounds.
+    """Raise InputError unless each attribute named in ``specs`` lies in its bounds.
 
     Parameters
     ----------
@@ -87,16 +92,69 @@ def check_values(obj: object, specs: tuple[ParameterSpec, ...], finite: bool = T
     >>> check_values(SimpleNamespace(m=-1.0), (ParameterSpec("m", "kg", 0, math.inf, 20.0, "mass"),))
     Traceback (most recent call last):
     ...
-    ValueError: The 'm' parameter must be a finite number in [0, inf] kg. Got -1.0 instead.
+    ident.errors.InputError: The 'm' parameter must be a finite number in [0, inf] kg. Got -1.0 instead.
     """
     for spec in specs:
         value = getattr(obj, spec.name)
+        if not is_real(value):
+            raise InputError(f"The '{spec.name}' parameter must be a number in [{spec.lower:g}, {spec.upper:g}] "
+                             f"{spec.unit}. Got {value!r} ({type(value).__name__}) instead.")
         if math.isnan(value) or not (spec.lower <= value <= spec.upper) or (finite and math.isinf(value)):
             kind = "a finite number" if finite else "a number"
-            raise ValueError(
+            raise InputError(
                 f"The '{spec.name}' parameter must be {kind} in [{spec.lower:g}, {spec.upper:g}] {spec.unit}. "
                 f"Got {value!r} instead."
             )
+
+
+def is_real(value: object) -> bool:
+    """Whether ``value`` is a real number (an int, float, numpy scalar or 0-d array; not a bool, str or None).
+
+    Examples
+    --------
+    >>> is_real(2), is_real(np.float32(1.5)), is_real("20"), is_real(True), is_real(None)
+    (True, True, False, False, False)
+    """
+    if isinstance(value, np.ndarray) and value.ndim == 0:
+        value = value[()]
+    return isinstance(value, numbers.Real) and not isinstance(value, (bool, np.bool_))
+
+
+def positive(value: object, name: str, unit: str, *, zero: bool = False) -> float:
+    """``value`` as a float when it is a finite number > 0 (``zero``: >= 0); InputError naming it otherwise.
+
+    Examples
+    --------
+    >>> positive(20, "bandwidth_hz", "Hz"), positive(0, "damping", "N s/m", zero=True)
+    (20.0, 0.0)
+    >>> positive(0.0, "bandwidth_hz", "Hz")
+    Traceback (most recent call last):
+    ...
+    ident.errors.InputError: The 'bandwidth_hz' parameter must be a finite number > 0 [Hz]. Got 0.0 instead.
+    """
+    number = float(value) if is_real(value) else math.nan  # type: ignore[arg-type]
+    if not (math.isfinite(number) and (number >= 0 if zero else number > 0)):
+        raise InputError(f"The {name!r} parameter must be a finite number {'>=' if zero else '>'} 0 [{unit}]. "
+                         f"Got {value!r} instead.")
+    return number
+
+
+def as_floats(values: object, name: str, unit: str) -> tuple[float, ...]:
+    """A list parameter as a tuple of floats; InputError naming it when it is not a list of numbers.
+
+    Examples
+    --------
+    >>> as_floats([1, 2.5], "k", "N/m")
+    (1.0, 2.5)
+    >>> as_floats("1e7", "k", "N/m")
+    Traceback (most recent call last):
+    ...
+    ident.errors.InputError: The 'k' parameter must be a list of numbers [N/m]. Got '1e7' instead.
+    """
+    items = list(values) if isinstance(values, (list, tuple, np.ndarray)) else None
+    if items is None or not all(is_real(item) for item in items):
+        raise InputError(f"The {name!r} parameter must be a list of numbers [{unit}]. Got {values!r} instead.")
+    return tuple(float(item) for item in items)
 
 
 def spec_by_name(specs: tuple[ParameterSpec, ...], name: str) -> ParameterSpec:

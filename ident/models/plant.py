@@ -5,6 +5,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
+from ident.errors import InputError
 from ident.models.dynamic import GMS, FrictionModel
 from ident.models.parameters import ParameterSpec, check_values
 
@@ -43,6 +44,9 @@ class AxisPlant:
 
     def __post_init__(self) -> None:
         check_values(self, PLANT_PARAMETERS, finite=False)
+        if not callable(getattr(self.friction, "kernel", None)):
+            raise InputError(f"The 'friction' parameter must be a friction model (e.g. GMS, Stribeck). "
+                             f"Got {self.friction!r} instead.")
 
 
 def default_axis() -> AxisPlant:

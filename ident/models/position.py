@@ -32,6 +32,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from ident.errors import InputError
 from ident.kernels.layout import FRICTION
 from ident.models.base import FrictionModel, FrictionResponse, KernelDriven, number, numbers, take
 from ident.models.parameters import ParameterSpec
@@ -62,7 +63,7 @@ POSITION_NAMES = tuple(spec.name for spec in POSITION_PARAMETERS)
 def _in_bounds(spec: ParameterSpec, values: tuple[float, ...]) -> None:
     for value in values:
         if not (spec.lower <= value <= spec.upper):
-            raise ValueError(f"The '{spec.name}' parameter must hold numbers in [{spec.lower:g}, {spec.upper:g}] "
+            raise InputError(f"The '{spec.name}' parameter must hold numbers in [{spec.lower:g}, {spec.upper:g}] "
                              f"{spec.unit}. Got {value!r} instead.")
 
 
@@ -100,13 +101,13 @@ class PeriodicForce:
     def __post_init__(self) -> None:
         n = len(self.harmonics)
         if n == 0 or len(self.amplitude) != n or len(self.phase) != n:
-            raise ValueError("The 'position_harmonic', 'position_amplitude' and 'position_phase' parameters must "
+            raise InputError("The 'position_harmonic', 'position_amplitude' and 'position_phase' parameters must "
                              f"have one entry per harmonic. Got {n}, {len(self.amplitude)} and {len(self.phase)}.")
         if any(int(h) != h for h in self.harmonics):
-            raise ValueError(f"The 'position_harmonic' parameter must hold integers. Got {self.harmonics!r} instead.")
+            raise InputError(f"The 'position_harmonic' parameter must hold integers. Got {self.harmonics!r} instead.")
         if not (math.isfinite(self.pitch) and PERIODIC_PARAMETERS[0].lower <= self.pitch
                 <= PERIODIC_PARAMETERS[0].upper):
-            raise ValueError(f"The 'position_pitch' parameter must be a finite number in [1e-06, 100] m. "
+            raise InputError(f"The 'position_pitch' parameter must be a finite number in [1e-06, 100] m. "
                              f"Got {self.pitch!r} instead.")
         for spec, values in zip(PERIODIC_PARAMETERS[1:], (self.harmonics, self.amplitude, self.phase)):
             _in_bounds(spec, tuple(float(v) for v in values))
@@ -146,7 +147,7 @@ class PeriodicForce:
         got = take(values, [spec.name for spec in PERIODIC_PARAMETERS], "position force")
         harmonics = numbers(got["position_harmonic"], "position_harmonic")
         if any(not h.is_integer() for h in harmonics):
-            raise ValueError(f"The 'position_harmonic' parameter must hold integers. Got {harmonics!r} instead.")
+            raise InputError(f"The 'position_harmonic' parameter must hold integers. Got {harmonics!r} instead.")
         return cls(number(got["position_pitch"], "position_pitch"), tuple(int(h) for h in harmonics),
                    numbers(got["position_amplitude"], "position_amplitude"),
                    numbers(got["position_phase"], "position_phase"))
@@ -212,10 +213,10 @@ class TabulatedForce:
 
     def __post_init__(self) -> None:
         if len(self.knots) < 2 or len(self.values) != len(self.knots):
-            raise ValueError("The 'position_knots' and 'position_table' parameters must have the same length, at "
+            raise InputError("The 'position_knots' and 'position_table' parameters must have the same length, at "
                              f"least 2. Got {len(self.knots)} and {len(self.values)}.")
         if np.any(np.diff(np.asarray(self.knots, dtype=float)) <= 0):
-            raise ValueError("The 'position_knots' parameter must be strictly increasing.")
+            raise InputError("The 'position_knots' parameter must be strictly increasing.")
         for spec, values in zip(TABULATED_PARAMETERS, (self.knots, self.values)):
             _in_bounds(spec, tuple(float(v) for v in values))
 
@@ -270,14 +271,15 @@ def position_force_from_parameters(values: Mapping[str, Any]) -> PositionForce:
     ...                                 "position_amplitude": [2.4], "position_phase": [0.0]}).pitch
     0.024
     >>> position_force_from_parameters({"position_pitch": 0.024, "position_knots": [0.0, 1.0]})
+    ... # doctest: +NORMALIZE_WHITESPACE
     Traceback (most recent call last):
     ...
-    ValueError: The position force is either periodic (position_pitch, position_harmonic, position_amplitude, \
-position_phase) or tabulated (position_knots, position_table), not both.
+    ident.errors.InputError: The position force is either periodic (position_pitch, position_harmonic,
+        position_amplitude, position_phase) or tabulated (position_knots, position_table), not both.
     """
     forms = [cls for cls in POSITION_FORCES.values() if any(spec.name in values for spec in cls.PARAMETERS)]
     if len(forms) != 1:
-        raise ValueError("The position force is either periodic (" + ", ".join(s.name for s in PERIODIC_PARAMETERS)
+        raise InputError("The position force is either periodic (" + ", ".join(s.name for s in PERIODIC_PARAMETERS)
                          + ") or tabulated (" + ", ".join(s.name for s in TABULATED_PARAMETERS) + "), not both.")
     force: PositionForce = forms[0].from_parameters(values)
     return force
@@ -319,12 +321,12 @@ class PositionDependent(KernelDriven):
 
     def __post_init__(self) -> None:
         if isinstance(self.friction, PositionDependent):
-            raise ValueError("The 'friction' parameter must be a friction model without a position force.")
+            raise InputError("The 'friction' parameter must be a friction model without a position force.")
         if not isinstance(self.position_force, (PeriodicForce, TabulatedForce)):
-            raise ValueError("The 'position_force' parameter must be a PeriodicForce or a TabulatedForce. "
+            raise InputError("The 'position_force' parameter must be a PeriodicForce or a TabulatedForce. "
                              f"Got {type(self.position_force).__name__} instead.")
         if not math.isfinite(self.x0):
-            raise ValueError(f"The 'x0' parameter must be a finite number in m. Got {self.x0!r} instead.")
+            raise InputError(f"The 'x0' parameter must be a finite number in m. Got {self.x0!r} instead.")
         object.__setattr__(self, "MODEL", str(self.friction.MODEL))
         object.__setattr__(self, "PARAMETERS", tuple(self.friction.PARAMETERS) + self.position_force.PARAMETERS)
 
@@ -365,7 +367,7 @@ class PositionDependent(KernelDriven):
         (1.0, -1.0)
         """
         if friction is None:
-            raise ValueError("The 'friction' parameter (the friction model's class) is required.")
+            raise InputError("The 'friction' parameter (the friction model's class) is required.")
         inner = {k: v for k, v in values.items() if k not in POSITION_NAMES}
         own = {k: v for k, v in values.items() if k in POSITION_NAMES}
         return cls(friction.from_parameters(inner), position_force_from_parameters(own))

@@ -21,6 +21,7 @@ from __future__ import annotations
 from collections.abc import Mapping
 from typing import Any, cast
 
+from ident.errors import InputError
 from ident.models.base import FrictionModel
 from ident.models.bristle import Bristle
 from ident.models.dynamic import GMS, Dahl, LuGre, MaxwellSlip
@@ -47,20 +48,20 @@ def model_names() -> tuple[str, ...]:
 
 
 def model_class(name: str) -> Any:
-    """The class registered as ``name``; ValueError naming the known models otherwise.
+    """The class registered as ``name``; InputError naming the known models otherwise.
 
     Examples
     --------
     >>> model_class("lugree")  # doctest: +NORMALIZE_WHITESPACE
     Traceback (most recent call last):
     ...
-    ValueError: The 'model' parameter must be one of stribeck, coulomb-viscous, dahl, lugre, maxwell-slip, gms,
-        bristle. Got 'lugree' instead.
+    ident.errors.InputError: The 'model' parameter must be one of stribeck, coulomb-viscous, dahl, lugre,
+        maxwell-slip, gms, bristle. Got 'lugree' instead.
     """
     try:
         return REGISTRY[name]
     except (KeyError, TypeError):
-        raise ValueError(f"The 'model' parameter must be one of {', '.join(REGISTRY)}. Got {name!r} instead.") from None
+        raise InputError(f"The 'model' parameter must be one of {', '.join(REGISTRY)}. Got {name!r} instead.") from None
 
 
 def model_from_parameters(name: str, values: Mapping[str, Any]) -> FrictionModel:

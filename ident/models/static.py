@@ -17,6 +17,7 @@ from typing import Any, TypeVar
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from ident.errors import InputError
 from ident.kernels.friction import STATIC
 from ident.models.base import KernelDriven, number, take
 from ident.models.parameters import ParameterSpec, check_values
@@ -167,14 +168,14 @@ class Stribeck(_Static):
     def from_parameters(cls, values: Mapping[str, Any]) -> Stribeck | AsymmetricStribeck:
         """The map from values by name; ``_pos``/``_neg`` names give an :class:`AsymmetricStribeck`.
 
-        Every parameter is required (no defaults); an unknown name raises ValueError.
+        Every parameter is required (no defaults); an unknown name raises InputError.
 
         Examples
         --------
         >>> Stribeck.from_parameters({"F_c": 20.0, "F_s": 25.0, "delta": 2.0, "sigma_2": 50.0})
         Traceback (most recent call last):
         ...
-        ValueError: The 'v_s' parameter of model 'stribeck' is missing.
+        ident.errors.InputError: The 'v_s' parameter of model 'stribeck' is missing.
         """
         if any(name.endswith(SIDES) for name in values):
             return AsymmetricStribeck.from_parameters(values)
@@ -349,14 +350,14 @@ def static_from_parameters(values: Mapping[str, Any], model: str = "stribeck") -
     >>> static_from_parameters({"F_c": 20.0, "F_s": 25.0, "sigma_2": 50.0, "delta": 2.0}, "gms")
     Traceback (most recent call last):
     ...
-    ValueError: The 'v_s' parameter of model 'gms' is missing.
+    ident.errors.InputError: The 'v_s' parameter of model 'gms' is missing.
     """
     stribeck = any(name.removesuffix("_pos").removesuffix("_neg") in STRIBECK_ONLY for name in values)
     cls = Stribeck if stribeck else CoulombViscous
     try:
         return cls.from_parameters(values)
     except ValueError as exc:
-        raise ValueError(str(exc).replace(f"model '{cls.MODEL}'", f"model '{model}'")) from None
+        raise InputError(str(exc).replace(f"model '{cls.MODEL}'", f"model '{model}'")) from None
 
 
 def with_values(model: Stribeck, **values: float) -> Stribeck:

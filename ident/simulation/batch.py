@@ -55,6 +55,7 @@ from numpy.typing import NDArray
 
 from ident.control import PIDController, SMCController
 from ident.control.repetitive import RepetitiveControl
+from ident.errors import InputError
 from ident.kernels import native
 from ident.models.plant import AxisPlant
 from ident.simulation.engine import (
@@ -122,7 +123,7 @@ class ClosedLoopRun:
     signals: tuple[str, ...] | None = None
 
     def __post_init__(self) -> None:
-        # Checked (ValueError) and put in canonical order when the scenario is made, not in a worker.
+        # Checked (InputError) and put in canonical order when the scenario is made, not in a worker.
         object.__setattr__(self, "signals", check_signals(self.signals))
 
     def run(self, backend: str = "auto") -> ClosedLoopResponse:
@@ -190,7 +191,7 @@ def interleaved_groups(scenarios: Sequence[ClosedLoopRun], interleave: int) -> l
     [[0, 1], [2, 4], [3]]
     """
     if interleave < 1:
-        raise ValueError(f"The 'interleave' parameter must be an int >= 1. Got {interleave!r} instead.")
+        raise InputError(f"The 'interleave' parameter must be an int >= 1. Got {interleave!r} instead.")
     open_groups: dict[tuple[Any, ...], list[int]] = {}
     groups: list[list[int]] = []
     for index, scenario in enumerate(scenarios):
@@ -412,28 +413,28 @@ def simulate_batch(
     True
     """
     if backend not in BACKENDS:
-        raise ValueError(f"The 'backend' parameter must be one of {', '.join(BACKENDS)}. Got {backend!r} instead.")
+        raise InputError(f"The 'backend' parameter must be one of {', '.join(BACKENDS)}. Got {backend!r} instead.")
     if interleave is not None and (isinstance(interleave, bool) or not isinstance(interleave, int)
                                    or not 1 <= interleave <= native.MAX_LANES):
-        raise ValueError(f"The 'interleave' parameter must be an int in [1, {native.MAX_LANES}]. "
+        raise InputError(f"The 'interleave' parameter must be an int in [1, {native.MAX_LANES}]. "
                          f"Got {interleave!r} instead.")
     if isinstance(reduce_over, bool) or not isinstance(reduce_over, int) or reduce_over < 1:
-        raise ValueError(f"The 'reduce_over' parameter must be an int >= 1. Got {reduce_over!r} instead.")
+        raise InputError(f"The 'reduce_over' parameter must be an int >= 1. Got {reduce_over!r} instead.")
     scenarios = list(scenarios)
     for index, scenario in enumerate(scenarios):
         if not isinstance(scenario, ClosedLoopRun):
-            raise TypeError(f"scenarios[{index}] must be a ClosedLoopRun; got {type(scenario).__name__}")
+            raise InputError(f"scenarios[{index}] must be a ClosedLoopRun; got {type(scenario).__name__}")
     if len(scenarios) % reduce_over:
-        raise ValueError(f"{len(scenarios)} scenarios do not make whole groups of reduce_over={reduce_over}")
+        raise InputError(f"{len(scenarios)} scenarios do not make whole groups of reduce_over={reduce_over}")
     if not scenarios:
         return []
     workers = max_workers if max_workers is not None else (os.cpu_count() or 1)
     if workers < 1:
-        raise ValueError(f"The 'max_workers' parameter must be an int >= 1. Got {max_workers!r} instead.")
+        raise InputError(f"The 'max_workers' parameter must be an int >= 1. Got {max_workers!r} instead.")
     if chunk_size is None:
         chunk_size = max(1, math.ceil(len(scenarios) / (4 * workers)))
     elif int(chunk_size) != chunk_size or chunk_size < 1:
-        raise ValueError(f"The 'chunk_size' parameter must be an int >= 1. Got {chunk_size!r} instead.")
+        raise InputError(f"The 'chunk_size' parameter must be an int >= 1. Got {chunk_size!r} instead.")
     chunk_size = reduce_over * math.ceil(int(chunk_size) / reduce_over)
     chunks = [scenarios[i : i + chunk_size] for i in range(0, len(scenarios), chunk_size)]
     task = (backend, reduce, interleave, reduce_over, SampleBuffers() if buffers is None else buffers)

@@ -34,6 +34,7 @@ from numpy.typing import ArrayLike, NDArray
 
 from ident.control import CONTROL_STEPS, CascadeController, EMPSController, PIDController, SMCController
 from ident.control.repetitive import RepetitiveControl, repetitive_step
+from ident.errors import InputError
 from ident.kernels import friction as kernels
 from ident.kernels import native
 from ident.models.plant import AxisPlant
@@ -56,7 +57,7 @@ order); ``reference`` and ``reference_velocity`` are what the loop reads, always
 
 
 def check_signals(signals: Sequence[str] | None) -> tuple[str, ...] | None:
-    """The selection of a run's output signals in :data:`SIGNALS` order (``None``: all); ValueError if bad.
+    """The selection of a run's output signals in :data:`SIGNALS` order (``None``: all); InputError if bad.
 
     Examples
     --------
@@ -65,16 +66,16 @@ def check_signals(signals: Sequence[str] | None) -> tuple[str, ...] | None:
     >>> check_signals(["speed"])  # doctest: +ELLIPSIS
     Traceback (most recent call last):
     ...
-    ValueError: The 'signals' parameter has an unknown signal 'speed'; expected names among t, reference, ...
+    ident.errors.InputError: The 'signals' parameter has an unknown signal 'speed'; expected names among t, ...
     """
     if signals is None:
         return None
     if isinstance(signals, str) or not all(isinstance(name, str) for name in signals):
-        raise ValueError(f"The 'signals' parameter must be a sequence of signal names, e.g. ('position', "
+        raise InputError(f"The 'signals' parameter must be a sequence of signal names, e.g. ('position', "
                          f"'motor_force'). Got {signals!r} instead.")
     for name in signals:
         if name not in SIGNALS:
-            raise ValueError(f"The 'signals' parameter has an unknown signal {name!r}; expected names among "
+            raise InputError(f"The 'signals' parameter has an unknown signal {name!r}; expected names among "
                              f"{', '.join(SIGNALS)}.")
     return tuple(name for name in SIGNALS if name in signals)
 
@@ -260,25 +261,25 @@ def observer_kernel(mass: float, damping: float, bandwidth_hz: float) -> tuple[l
 
 def check_run(plant: AxisPlant, reference: ArrayLike, sample_time: float, substeps: int,
               backend: str, h_max: float | None = None) -> NDArray[np.float64]:
-    """The reference as a float array, after the checks every engine run makes (ValueError).
+    """The reference as a float array, after the checks every engine run makes (InputError).
 
     Backend name, a 1-D reference of at least 2 samples, a positive sample time, an int
     ``substeps >= 1`` and an integration step below :func:`step_limit` (``h_max`` [s]: that
     limit when the caller has it already, e.g. once per plant of a batch; None: computed).
     """
     if backend not in BACKENDS:
-        raise ValueError(f"The 'backend' parameter must be one of {', '.join(BACKENDS)}. Got {backend!r} instead.")
+        raise InputError(f"The 'backend' parameter must be one of {', '.join(BACKENDS)}. Got {backend!r} instead.")
     r = np.ascontiguousarray(reference, dtype=float)
     if r.ndim != 1 or len(r) < 2:
-        raise ValueError("reference must be a 1-D array of at least 2 samples")
+        raise InputError("reference must be a 1-D array of at least 2 samples")
     if not (sample_time > 0 and math.isfinite(sample_time)):
-        raise ValueError(f"The 'sample_time' parameter must be a positive number in s. Got {sample_time!r} instead.")
+        raise InputError(f"The 'sample_time' parameter must be a positive number in s. Got {sample_time!r} instead.")
     if int(substeps) != substeps or substeps < 1:
-        raise ValueError(f"The 'substeps' parameter must be an int >= 1. Got {substeps!r} instead.")
+        raise InputError(f"The 'substeps' parameter must be an int >= 1. Got {substeps!r} instead.")
     h_max = step_limit(plant) if h_max is None else h_max
     if sample_time / substeps >= h_max:
         need = math.ceil(sample_time / h_max * 1.25)
-        raise ValueError(
+        raise InputError(
             f"integration step {sample_time / substeps:.3g} s exceeds the stability limit {h_max:.3g} s "
             f"of the contact stiffness; use substeps >= {need}"
         )
@@ -612,12 +613,12 @@ def _plant_kernel(plant: AxisPlant) -> tuple[float, tuple[int, list[float], list
 
 
 def _samples(name: str, value: ArrayLike | None, n: int) -> NDArray[np.float64] | None:
-    """A per-sample signal as a float array of ``n`` samples (ValueError otherwise), or None."""
+    """A per-sample signal as a float array of ``n`` samples (InputError otherwise), or None."""
     if value is None:
         return None
     arr = np.asarray(value, dtype=float)
     if arr.shape != (n,):
-        raise ValueError(f"{name} must have the length of reference ({n}); got shape {arr.shape}")
+        raise InputError(f"{name} must have the length of reference ({n}); got shape {arr.shape}")
     return arr
 
 

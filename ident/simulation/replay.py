@@ -22,6 +22,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from ident.control import CONTROL_STEPS
+from ident.errors import InputError
 from ident.kernels import friction as kernels
 from ident.kernels import native
 from ident.kernels.layout import controller_sizes, friction_sizes
@@ -60,7 +61,7 @@ def integrator_nodes(integrator: str) -> tuple[float, ...]:
     (0.0, 0.5, 0.5, 1.0)
     """
     if integrator not in INTEGRATORS:
-        raise ValueError(f"The 'integrator' parameter must be one of {', '.join(INTEGRATORS)}. "
+        raise InputError(f"The 'integrator' parameter must be one of {', '.join(INTEGRATORS)}. "
                          f"Got {integrator!r} instead.")
     return (0.5,) if integrator == "exact" else RK_TABLEAUS[integrator][2]
 
@@ -95,21 +96,21 @@ class LoopProperties:
 
     def __post_init__(self) -> None:
         if not (math.isfinite(self.drive_gain) and self.drive_gain > 0):
-            raise ValueError(f"The 'drive_gain' parameter must be a positive number. Got {self.drive_gain!r} instead.")
+            raise InputError(f"The 'drive_gain' parameter must be a positive number. Got {self.drive_gain!r} instead.")
         if not self.saturation > 0:
-            raise ValueError(f"The 'saturation' parameter must be > 0. Got {self.saturation!r} instead.")
+            raise InputError(f"The 'saturation' parameter must be > 0. Got {self.saturation!r} instead.")
         if isinstance(self.delay, bool) or not (math.isfinite(self.delay) and self.delay >= 0):
-            raise ValueError(f"The 'delay' parameter must be a number >= 0 [samples]. Got {self.delay!r} instead.")
+            raise InputError(f"The 'delay' parameter must be a number >= 0 [samples]. Got {self.delay!r} instead.")
         taps = self.measurement_filter
         if not taps or not all(math.isfinite(t) for t in taps):
-            raise ValueError(f"The 'measurement_filter' parameter must be finite FIR taps. Got {taps!r} instead.")
+            raise InputError(f"The 'measurement_filter' parameter must be finite FIR taps. Got {taps!r} instead.")
 
     def kernel(self, substeps: int = 1) -> tuple[list[float], list[float]]:
         """``(lp, ls)`` of :func:`ident.simulation.engine.loop_kernel` for ``substeps`` plant steps a sample."""
         whole = math.floor(self.delay)
         lag = (self.delay - whole) * substeps
         if abs(lag - round(lag)) > 1e-9:
-            raise ValueError(f"The 'substeps' parameter ({substeps}) must make the fraction of the delay "
+            raise InputError(f"The 'substeps' parameter ({substeps}) must make the fraction of the delay "
                              f"({self.delay - whole:g} samples) whole sub-steps.")
         return loop_kernel(self.drive_gain, self.saturation, whole, list(self.measurement_filter), round(lag))
 
@@ -163,7 +164,7 @@ def _compiled_loop(lib: native.KernelLibrary, fk: int, fp: list[float], fs: list
     rc = fn(fk, addr[0], addr[1], ck, addr[2], addr[3], addr[4], addr[5], mass, damping, Ts, substeps, n,
             addr[6], addr[7], addr[8], addr[9], x0, addr[10])
     if rc != 0:
-        raise ValueError(f"unknown friction kind {fk!r} or controller kind {ck!r}")
+        raise InputError(f"unknown friction kind {fk!r} or controller kind {ck!r}")
     return out.reshape(5, n)
 
 
@@ -345,18 +346,18 @@ def simulate_loop(
     r = check_run(plant, reference, sample_time, substeps, backend)
     n = len(r)
     if math.floor(loop.delay) >= n:
-        raise ValueError(f"The 'delay' parameter ({loop.delay} samples) must be shorter than the record ({n} samples).")
+        raise InputError(f"The 'delay' parameter ({loop.delay} samples) must be shorter than the record ({n} samples).")
     substeps = int(substeps)
     fa = np.zeros(n) if added_force is None else np.asarray(added_force, dtype=float)
     if fa.shape != (n,):
-        raise ValueError(f"added_force must have the length of reference ({n}); got shape {fa.shape}")
+        raise InputError(f"added_force must have the length of reference ({n}); got shape {fa.shape}")
     stages = len(integrator_nodes(integrator))
     if added_force_substeps is None:
         fsub = np.repeat(fa[:, None], substeps, axis=1)
     else:
         fsub = np.asarray(added_force_substeps, dtype=float)
         if fsub.shape not in ((n, substeps), (n, substeps, stages)):
-            raise ValueError(f"added_force_substeps must have shape {(n, substeps)} or {(n, substeps, stages)}; "
+            raise InputError(f"added_force_substeps must have shape {(n, substeps)} or {(n, substeps, stages)}; "
                              f"got {fsub.shape}")
     if integrator != "exact" and fsub.ndim == 2:
         fsub = np.repeat(fsub[:, :, None], stages, axis=2)
@@ -370,12 +371,12 @@ def simulate_loop(
     fk, fp, fs = at_position(plant.friction, x0).kernel()
     ck, cp, cs = controller.kernel()  # type: ignore[attr-defined]
     if (len(fp), len(fs)) != friction_sizes(fk, fp) or (len(cp), len(cs)) != controller_sizes(ck):
-        raise ValueError("malformed friction or controller kernel vectors")
+        raise InputError("malformed friction or controller kernel vectors")
     lp, ls = loop.kernel(substeps)
     args = (float(plant.mass), float(plant.damping), float(sample_time), substeps)
     if integrator != "exact":
         if fk != kernels.STATIC:
-            raise ValueError(f"The 'integrator' {integrator!r} needs a static friction map (no state, no position "
+            raise InputError(f"The 'integrator' {integrator!r} needs a static friction map (no state, no position "
                              f"force); use 'exact' for {type(plant.friction).__name__}.")
         x, y, v, u, f = _rk_loop(integrator, fp, ck, cp, cs, lp, *args, r, vr, ar, fsub, float(x0))
     elif (lib := None if backend == "python" else native.load(required=backend == "c")) is not None:
