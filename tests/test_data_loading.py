@@ -223,17 +223,16 @@ def test_csv_round_trip_is_exact(data: Dataset, comments: list[str]) -> None:
     assert back.meta["comments"] == [line.rstrip() for c in comments for line in (c.splitlines() or [""])]
 
 
-def test_write_csv_layout_and_refusal_of_nan(tmp_path: Path) -> None:
+def test_write_csv_layout_and_no_nan_dataset(tmp_path: Path) -> None:
     t = np.arange(25) * 0.1
     d = Dataset(time=t, position=t / 3, force=np.ones(25), friction=np.zeros(25))
     out = write_csv(d, tmp_path / "sub" / "d.csv", comments=["two\nlines"])
     lines = out.read_text().splitlines()
     assert lines[:3] == ["# two", "# lines", "time,position,force,friction"]
     assert lines[4].split(",")[1] == repr(0.1 / 3)
-    bad = Dataset(time=t, position=np.where(t > 1, np.nan, t), force=np.ones(25))
-    with pytest.raises(InputError, match=r"column 'position': sample 12 is nan"):
-        write_csv(bad, tmp_path / "bad.csv")
-    assert not (tmp_path / "bad.csv").exists()
+    # A dataset cannot hold a NaN (it is refused when made), so no file can get one.
+    with pytest.raises(InputError, match=r"index 11 \(sample 12\), column 'position' is NaN"):
+        Dataset(time=t, position=np.where(t > 1, np.nan, t), force=np.ones(25))
 
 
 # --------------------------------------------------------------------------- shipped data

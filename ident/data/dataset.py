@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import os
+from collections.abc import Mapping
 from dataclasses import dataclass, field, replace
 from typing import TYPE_CHECKING, Any
 
@@ -9,6 +11,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from ident.data.preprocess import Preprocessing
+from ident.errors import InputError
 
 if TYPE_CHECKING:
     import pandas as pd
@@ -60,6 +63,13 @@ def derivatives(
 class Dataset:
     """A record of an axis: time, position, motor force and optional columns, in SI.
 
+    Every column must be finite and ``time`` strictly increasing: a NaN, an inf or time
+    that repeats or goes backwards is refused when the dataset is made, in the words the
+    file readers use (:func:`ident.data.load_record`). :meth:`check` runs the readers'
+    remaining checks (enough samples, a moving axis, units plausible for SI) and the fits
+    run it on their record; :meth:`from_frame` makes a checked dataset of a pandas
+    DataFrame the way :func:`ident.data.load_record` reads a file.
+
     Parameters
     ----------
     time : ndarray
@@ -88,6 +98,11 @@ class Dataset:
     >>> d = Dataset(time=t, position=1e-3 * t, force=np.full_like(t, 20.0))
     >>> d.n_samples, round(d.sample_time, 6), round(float(d.velocity_estimate()[500]), 6)
     (1001, 0.001, 0.001)
+    >>> Dataset(time=t, position=1e-3 * t, force=np.where(t > 0.5, np.nan, 20.0))
+    Traceback (most recent call last):
+    ...
+    ident.errors.InputError: Dataset: index 501 (sample 502), column 'force' is NaN (500 non-finite values in all); \
+expected finite numbers
     """
 
     time: NDArray[np.float64]
@@ -101,19 +116,81 @@ class Dataset:
     axis: str = "linear"
 
     def __post_init__(self) -> None:
+        from ident.data.records import check_arrays
         from ident.units import check_axis
 
         check_axis(self.axis)
-        n = len(self.time)
+        if not isinstance(self.source, str):
+            raise InputError(f"The 'source' parameter must be a str (where the record comes from). "
+                             f"Got {self.source!r} instead.")
+        columns: dict[str, NDArray[np.float64]] = {}
         for name in ("time", "position", "force", *OPTIONAL_COLUMNS):
             value = getattr(self, name)
             if value is None:
                 continue
-            array = np.asarray(value, dtype=float)
+            try:
+                array = np.asarray(value, dtype=float)
+            except (TypeError, ValueError):
+                raise InputError(f"{self.source or 'Dataset'}: column {name!r} must be a 1-D array of numbers "
+                                 f"[{COLUMN_UNITS[name]}]; got {type(value).__name__}") from None
+            n = len(columns["time"]) if columns else array.size
             if array.shape != (n,):
-                raise ValueError(f"column '{name}' has shape {array.shape}, expected ({n},)")
+                raise InputError(f"{self.source or 'Dataset'}: column {name!r} has shape {array.shape}, expected "
+                                 f"({n},) (1-D, the length of time)")
+            columns[name] = array
+        check_arrays(self.source or "Dataset", columns)
+        for name, array in columns.items():
             array.setflags(write=False)
             object.__setattr__(self, name, array)
+
+    @classmethod
+    def from_frame(cls, frame: Any, columns: Mapping[str, str] | None = None, force_gain: float | None = None,
+                   axis: str | None = None, source: str = "DataFrame") -> Dataset:
+        """A checked dataset of a pandas DataFrame (or a mapping of 1-D arrays), read as a file is.
+
+        The same path as :func:`ident.data.load_record`: columns by contract name
+        (case-insensitive, a ``[unit]`` in the name honoured) or by ``columns``
+        (``HEADER:UNIT``), converted to SI, and every check of a file (finite values, time
+        strictly increasing, at least 20 samples, units plausible for SI) naming the column
+        and the index. See :func:`ident.data.load_frame`.
+
+        Examples
+        --------
+        >>> import pandas as pd
+        >>> t = np.arange(100) * 1e-3
+        >>> df = pd.DataFrame({"t": t, "x [mm]": 5.0 * t, "u": np.full(100, 2.0)})
+        >>> d = Dataset.from_frame(df, columns={"time": "t", "position": "x [mm]", "force": "u"})
+        >>> float(d.position[10]), d.source
+        (5e-05, 'DataFrame')
+        """
+        from ident.data.loaders import load_frame
+
+        return load_frame(frame, columns=columns, force_gain=force_gain, axis=axis, source=source)
+
+    def check(self) -> Dataset:
+        """The dataset itself after the file readers' remaining checks; InputError naming the column otherwise.
+
+        Besides what every dataset passes when it is made (finite values, time strictly
+        increasing): at least 20 samples, a position that is not constant, and, on a
+        linear axis, a position within 5 m span and 10 m of zero, a velocity below 20 m/s
+        and a force below 1e15 N, the limits :func:`ident.data.load_record` puts on a file
+        in SI (a column in millimetres given as metres is refused). The fits run it on
+        their record.
+
+        Examples
+        --------
+        >>> t = np.arange(0.0, 10.0, 1e-3)
+        >>> Dataset(time=t, position=0.01 * t, force=np.full_like(t, 20.0)).check().n_samples
+        10000
+        >>> Dataset(time=t, position=10.0 * t, force=np.full_like(t, 20.0)).check()  # doctest: +ELLIPSIS
+        Traceback (most recent call last):
+        ...
+        ident.errors.InputError: Dataset: column 'position' spans 99.99 m, implausible ... (divide by 1000)
+        """
+        from ident.data.records import check_record
+
+        check_record(self.source or "Dataset", self.columns(), self.axis)
+        return self
 
     @property
     def n_samples(self) -> int:
@@ -186,6 +263,33 @@ class Dataset:
         return replace(self, **cols)
 
 
+def require_dataset(record: object, caller: str, parameter: str = "dataset") -> Dataset:
+    """``record`` when it is a :class:`Dataset`; else InputError saying how to make one.
+
+    Parameters
+    ----------
+    record : object
+        What the caller was given.
+    caller : str
+        The function, for the message (``"fit_static"``).
+    parameter : str
+        Its parameter's name.
+
+    Examples
+    --------
+    >>> require_dataset("run.csv", "fit_static")  # doctest: +NORMALIZE_WHITESPACE
+    Traceback (most recent call last):
+    ...
+    ident.errors.InputError: fit_static: the 'dataset' parameter must be a Dataset (load_record(path) reads a file,
+        Dataset.from_frame(df) a pandas DataFrame); got str 'run.csv'
+    """
+    if not isinstance(record, Dataset):
+        shown = f" {record!r}" if isinstance(record, (str, os.PathLike)) else ""
+        raise InputError(f"{caller}: the {parameter!r} parameter must be a Dataset (load_record(path) reads a file, "
+                         f"Dataset.from_frame(df) a pandas DataFrame); got {type(record).__name__}{shown}")
+    return record
+
+
 def describe_time(time: NDArray[np.float64]) -> str:
     """One line for a time column: samples, the time they cover [s], the sampling rate [Hz].
 
@@ -230,15 +334,19 @@ class Columns:
     def __post_init__(self) -> None:
         for key in ("time", "position"):
             if key not in self.values:
-                raise ValueError(f"column {key!r} is missing; Columns always hold time and position")
+                raise InputError(f"column {key!r} is missing; Columns always hold time and position")
         n = len(self.values["time"])
         frozen: dict[str, NDArray[np.float64]] = {}
         for name, value in self.values.items():
             array = np.asarray(value, dtype=float)
             if array.shape != (n,):
-                raise ValueError(f"column {name!r} has shape {array.shape}, expected ({n},)")
-            array.setflags(write=False)
+                raise InputError(f"column {name!r} has shape {array.shape}, expected ({n},)")
             frozen[name] = array
+        from ident.data.records import check_arrays
+
+        check_arrays(self.source or "Columns", frozen)
+        for array in frozen.values():
+            array.setflags(write=False)
         object.__setattr__(self, "values", frozen)
 
     def __getitem__(self, key: str) -> NDArray[np.float64]:

@@ -74,7 +74,25 @@ def _mat_table(path: Path, raw: bytes) -> Table:
         reason = str(exc).splitlines()[0] if str(exc) else type(exc).__name__
         raise InputError(f"{path}: not a readable MATLAB .mat file ({reason})") from None
     variables = {k: v for k, v in content.items() if not k.startswith("__")}
-    return Table(path=path, kind="mat", names=tuple(variables), variables=variables)
+    table = Table(path=path, kind="mat", names=tuple(variables), variables=variables)
+    table._cache["layout_hint"] = _mat_layout_hint(variables)
+    return table
+
+
+def _mat_layout_hint(variables: Mapping[str, object]) -> str:
+    """What to do with matrices and structs, which no column mapping can pick apart ("" when none)."""
+    for name, value in variables.items():
+        if not isinstance(value, np.ndarray):
+            continue
+        if value.dtype.names:
+            fields = ", ".join(value.dtype.names[:6])
+            return (f"{name!r} is a struct ({fields}): save its fields as variables of their own "
+                    f"(save(file, '-struct', '{name}'))")
+        if value.dtype.kind in "biuf" and value.ndim == 2 and min(value.shape) > 1:
+            rows, cols = value.shape
+            return (f"{name!r} is a {rows}x{cols} matrix: save each column as a vector of its own "
+                    f"(t = {name}(:, 1); x = {name}(:, 2); ...)")
+    return ""
 
 
 # --------------------------------------------------------------------------- contract records
@@ -89,7 +107,7 @@ def contract_dataset(table: Table, mapping: Mapping[str, str], force_gain: float
     meta = _meta(table, resolved, notes, force_gain, fmt, messages, values["time"], extra_meta)
     if axis == "rotary":
         meta["axis"] = "rotary"
-    return Dataset(source=str(table.path), meta=meta, axis=meta.get("axis", "linear"), **values)
+    return Dataset(source=table.label, meta=meta, axis=meta.get("axis", "linear"), **values)
 
 
 def _meta(table: Table, resolved: Mapping[str, Column], notes: Mapping[str, dict], force_gain: float | None,
@@ -133,7 +151,8 @@ def emps_dataset(table: Table, gain: float | None) -> Dataset:
     if gain is None:
         if "gtau" not in scalars:
             raise InputError(f"{table.label}: no scalar variable 'gtau' (drive gain, N/V); "
-                             f"give the force gain explicitly (--force-gain 35.15065188)")
+                             f"give the force gain explicitly (--force-gain 35.15065188; "
+                             f"force_gain=35.15065188 in Python)")
         gain = scalars["gtau"]
         if not (math.isfinite(gain) and gain > 0.0):
             raise InputError(f"{table.label}: variable 'gtau' (drive gain) is {gain!r}, expected a positive N/V")

@@ -18,8 +18,9 @@ from __future__ import annotations
 
 import math
 import os
-from collections.abc import Iterable, Mapping, Sequence
+from collections.abc import Iterable, Iterator, Mapping, Sequence
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -42,7 +43,7 @@ from ident.data.records import (
     check_required,
     contract_columns,
 )
-from ident.data.tables import MIN_SAMPLES
+from ident.data.tables import MIN_SAMPLES, Table
 from ident.data.units import CONTRACT_COLUMNS, REQUIRED_COLUMNS, UNITS, unit_factor
 from ident.errors import InputError
 from ident.fileio import atomic_write
@@ -59,6 +60,7 @@ __all__ = [
     "csv_text",
     "load_columns",
     "load_emps",
+    "load_frame",
     "load_record",
     "load_tribometer",
     "unit_factor",
@@ -145,7 +147,7 @@ def load_record(path: str | os.PathLike, columns: Mapping[str, str] | None = Non
     Traceback (most recent call last):
     ...
     ident.errors.InputError: ...run.csv: column 'force' (header 'u [V]') is in V, expected N; give --force-gain G
-        (newtons per V)
+        (newtons per V; force_gain=G in Python)
     >>> folder.cleanup()
     """
     gain = check_force_gain(force_gain)
@@ -166,6 +168,90 @@ def load_record(path: str | os.PathLike, columns: Mapping[str, str] | None = Non
     return contract_dataset(table, mapping, gain, fmt=table.kind, axis=axis)
 
 
+
+
+class _FrameColumns(Mapping):
+    """The columns of a DataFrame (or a mapping of arrays) by their names as text, made arrays when read."""
+
+    def __init__(self, frame: Any, names: dict[str, Any]) -> None:
+        self._frame, self._names = frame, names
+
+    def __getitem__(self, name: str) -> np.ndarray:
+        value = np.asarray(self._frame[self._names[name]])
+        if value.dtype == object:  # a pandas column of a nullable type, or numbers as Python objects
+            try:
+                value = value.astype(float)
+            except (TypeError, ValueError):
+                pass  # left as it is: refused as "not numeric", naming the column
+        return value
+
+    def __iter__(self) -> Iterator[str]:
+        return iter(self._names)
+
+    def __len__(self) -> int:
+        return len(self._names)
+
+
+def load_frame(frame: Any, columns: Mapping[str, str] | None = None, force_gain: float | None = None,
+               axis: str | None = None, source: str = "DataFrame") -> Dataset:
+    """A record from a pandas DataFrame (or a mapping of 1-D arrays) in memory, read and checked as a file is.
+
+    The columns are looked up, converted to SI and checked exactly as :func:`load_record`
+    does with a file's: a column is found by its contract name (case-insensitive, a unit
+    in its name as ``position [mm]`` honoured) or by the ``columns`` mapping
+    (``HEADER:UNIT``); then finite values, time strictly increasing, at least 20 samples,
+    units plausible for SI, and the same warnings (time in ms, a non-uniform grid).
+    Messages name the column and the index (0-based) of the first bad sample.
+
+    Parameters
+    ----------
+    frame : pandas.DataFrame or mapping of str to array_like
+        The table; only the columns used are read.
+    columns, force_gain, axis :
+        As in :func:`load_record`.
+    source : str
+        How the record and the messages name the table.
+
+    Returns
+    -------
+    Dataset
+        ``source`` as given; ``meta`` as :func:`load_record`'s (``format`` ``"frame"``).
+
+    Raises
+    ------
+    InputError
+        As :func:`load_record`; also a ``frame`` that is neither a DataFrame nor a mapping.
+
+    Examples
+    --------
+    >>> import pandas as pd
+    >>> t = np.arange(100) * 1e-3
+    >>> df = pd.DataFrame({"time": t, "position (mm)": 5.0 * t, "force": np.full(100, 2.0)})
+    >>> d = load_frame(df)
+    >>> float(d.position[10]), d.meta["units"]["position"]
+    (5e-05, 'mm')
+    >>> df.loc[40, "force"] = np.nan
+    >>> load_frame(df)
+    Traceback (most recent call last):
+    ...
+    ident.errors.InputError: DataFrame: index 40 (sample 41), column 'force' is NaN; expected finite numbers
+    """
+    gain = check_force_gain(force_gain)
+    mapping = check_mapping(columns)
+    if axis is not None:
+        check_axis(axis)
+    if not isinstance(source, str):
+        raise InputError(f"The 'source' parameter must be a str. Got {source!r} instead.")
+    keys = getattr(frame, "columns", None)
+    if keys is None and isinstance(frame, Mapping):
+        keys = list(frame.keys())
+    if keys is None or isinstance(frame, (str, bytes, os.PathLike)):
+        raise InputError(f"The 'frame' parameter must be a pandas DataFrame or a mapping of column names to arrays; "
+                         f"got {type(frame).__name__} (for a file use load_record)")
+    names = {str(key): key for key in keys}
+    table = Table(path=Path(source), kind="frame", names=tuple(names), variables=_FrameColumns(frame, names),
+                  name=source)
+    return contract_dataset(table, mapping, gain, fmt="frame", axis=axis)
 
 
 def load_columns(path: str | os.PathLike, required: Sequence[str] = ("time", "position"),
@@ -350,7 +436,7 @@ def write_csv(dataset: Dataset, path: str | os.PathLike, comments: Iterable[str]
     Parameters
     ----------
     dataset : Dataset
-        The record; all values must be finite.
+        The record (its values are finite: a Dataset refuses NaN and inf).
     path : path-like
         Output file; written to a temporary file and renamed into place.
     comments : iterable of str, optional
@@ -364,7 +450,7 @@ def write_csv(dataset: Dataset, path: str | os.PathLike, comments: Iterable[str]
     Raises
     ------
     InputError
-        A NaN or inf in the dataset (the file would not load).
+        An output path that cannot be written (see :func:`ident.fileio.atomic_write`).
 
     Examples
     --------
@@ -379,7 +465,7 @@ def write_csv(dataset: Dataset, path: str | os.PathLike, comments: Iterable[str]
     True
     >>> folder.cleanup()
     """
-    text = csv_text(dataset, comments, where=str(path))
+    text = csv_text(dataset, comments)
 
     def write(tmp: Path) -> None:
         tmp.write_text(text, encoding="utf-8", newline="\n")
@@ -387,10 +473,8 @@ def write_csv(dataset: Dataset, path: str | os.PathLike, comments: Iterable[str]
     return atomic_write(path, write)
 
 
-def csv_text(dataset: Dataset, comments: Iterable[str] = (), where: str = "record") -> str:
+def csv_text(dataset: Dataset, comments: Iterable[str] = ()) -> str:
     """The text of :func:`write_csv`'s file (comments, header, repr-exact rows).
-
-    ``where`` names the output in the error of a non-finite value.
 
     Examples
     --------
@@ -400,12 +484,7 @@ def csv_text(dataset: Dataset, comments: Iterable[str] = (), where: str = "recor
     """
     if isinstance(comments, str):
         raise TypeError("comments must be a sequence of str (one per line), not a str")
-    cols = dataset.columns()
-    for name, values in cols.items():
-        bad = np.flatnonzero(~np.isfinite(values))
-        if bad.size:
-            raise InputError(f"{where}: cannot write column {name!r}: sample {int(bad[0]) + 1} is "
-                             f"{float(values[int(bad[0])])!r}; expected finite numbers")
+    cols = dataset.columns()  # finite: a Dataset refuses NaN and inf when it is made
     lines: list[str] = []
     for comment in comments:
         parts = str(comment).splitlines() or [""]

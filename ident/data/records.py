@@ -25,6 +25,7 @@ import sys
 import warnings
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
+from pathlib import Path
 from types import FrameType, MappingProxyType
 
 import numpy as np
@@ -93,10 +94,18 @@ class Column:
     unit_from: str       # "mapping", "header" or "none"
 
     def what(self, table: Table) -> str:
-        """``column 'force' (header 'u')`` or ``variable 'vir' (force)``, for messages."""
+        """``column 'force' (header 'u')``, ``variable 'vir' (force)`` or ``column 'u' (force)``, for messages."""
         if table.kind == "csv":
             return f"column {self.key!r} (header {self.name!r})"
-        return f"variable {self.name!r} ({self.key})"
+        if table.kind == "mat":
+            return f"variable {self.name!r} ({self.key})"
+        return f"column {self.key!r}" if self.name == self.key else f"column {self.name!r} ({self.key})"
+
+    def named(self, table: Table) -> str:
+        """``time (header 't')`` or, in memory, ``column 'time'``: the column as the subject of a message."""
+        if table.kind in ("csv", "mat"):
+            return f"{self.key} (header {self.name!r})"
+        return self.what(table)
 
 
 # --------------------------------------------------------------------------- arguments
@@ -136,9 +145,10 @@ def check_mapping(columns: Mapping[str, str] | None) -> dict[str, str]:
         if key not in CONTRACT_COLUMNS:
             close = difflib.get_close_matches(str(key), CONTRACT_COLUMNS, n=1)
             hint = f" (did you mean {close[0]!r}?)" if close else ""
-            raise InputError(f"--column: unknown key {key!r}{hint}; expected one of {', '.join(CONTRACT_COLUMNS)}")
+            raise InputError(f"column mapping (--column KEY=HEADER, columns={{KEY: HEADER}} in Python): unknown "
+                             f"key {key!r}{hint}; expected one of {', '.join(CONTRACT_COLUMNS)}")
         if not isinstance(spec, str) or not spec.strip():
-            raise InputError(f"--column {key}=: expected a header or variable name, got {spec!r}")
+            raise InputError(f"column mapping {key}=: expected a header or variable name (a str), got {spec!r}")
         out[key] = spec
     return out
 
@@ -168,25 +178,41 @@ def _indices(table: Table, wanted: str, *, fold_case: bool) -> list[int]:
     return [i for i, n in enumerate(table.names) if norm(split_header(n)[0]) == target]
 
 
-def _unique(table: Table, indices: list[int], what: str) -> int:
+def _unique(table: Table, indices: list[int], what: str, key: str) -> int:
     if len(indices) > 1:
         cols = ", ".join(str(i + 1) for i in indices)
         raise InputError(f"{table.label}: {what} matches several columns ({cols}: "
                          f"{', '.join(repr(table.names[i]) for i in indices)}); expected unique headers, "
-                         f"name the one to use with --column")
+                         f"name the one to use with {mapping_hint(table, key, table.names[indices[0]])}")
     return indices[0]
 
 
+def mapping_hint(table: Table, key: str, name: str, unit: str | None = None) -> str:
+    """How to map contract column ``key`` to ``name`` (in ``unit``): the command-line flag and the Python argument.
+
+    Examples
+    --------
+    >>> from pathlib import Path
+    >>> mapping_hint(Table(Path("r.csv"), "csv", ("t",)), "time", "t", "ms")
+    "--column time=t:ms (columns={'time': 't:ms'} in Python)"
+    >>> mapping_hint(Table(Path("df"), "frame", ("t",)), "time", "t")
+    "columns={'time': 't'}"
+    """
+    suffix = "" if unit is None else f":{unit}"
+    python = f"columns={{{key!r}: {name + suffix!r}}}"
+    return python if table.kind == "frame" else f"--column {key}={shell(name)}{suffix} ({python} in Python)"
+
+
 def _suggestion(table: Table, key: str) -> str:
-    """``--column key=NAME`` with the most likely NAME of the file, for error messages."""
+    """The mapping of ``key`` to the most likely name of the file (:func:`mapping_hint`), for error messages."""
     plain = {(split_header(n)[0]).casefold(): n for n in table.names}
     for guess in (key, *_USUAL_NAMES[key]):
         if guess in plain:
-            return f"--column {key}={shell(plain[guess])}"
+            return mapping_hint(table, key, plain[guess])
     close = difflib.get_close_matches(key, list(plain), n=1, cutoff=0.6)
     if close:
-        return f"--column {key}={shell(plain[close[0]])}"
-    return f"--column {key}=HEADER"
+        return mapping_hint(table, key, plain[close[0]])
+    return mapping_hint(table, key, table.noun.upper())
 
 
 def resolve(table: Table, key: str, spec: str | None, *, required: bool) -> Column | None:
@@ -196,10 +222,11 @@ def resolve(table: Table, key: str, spec: str | None, *, required: bool) -> Colu
         if not found:
             if not required:
                 return None
-            noun = "column" if table.kind == "csv" else "variable"
+            noun = "variable" if table.kind == "mat" else "column"
+            advice = table._cache.get("layout_hint") or f"map one with {_suggestion(table, key)}"
             raise InputError(f"{table.label}: no {noun} for {key!r} [{COLUMN_UNITS[key]}]; "
-                             f"{table.listing()}; map one with {_suggestion(table, key)}")
-        index = _unique(table, found, f"{key!r}")
+                             f"{table.listing()}; {advice}")
+        index = _unique(table, found, f"{key!r}", key)
         header_unit = split_header(table.names[index])[1]
         return Column(key, table.names[index], index, header_unit, "header" if header_unit else "none")
 
@@ -215,9 +242,9 @@ def resolve(table: Table, key: str, spec: str | None, *, required: bool) -> Colu
         close = [n for n in table.names if n.casefold() == header.strip().casefold()
                  or split_header(n)[0].casefold() == header.strip().casefold()]
         hint = f"; did you mean {close[0]!r}?" if close else ""
-        raise InputError(f"{table.label}: mapped {'header' if table.kind == 'csv' else 'variable'} "
-                         f"{header!r} (for {key}) does not exist; {table.listing()}{hint}")
-    index = _unique(table, found, f"mapping {key}={header!r}")
+        raise InputError(f"{table.label}: mapped {table.noun} "
+                         f"{header!r} (for {key}) does not exist; {table.listing()}{hint}{layout_hint(table)}")
+    index = _unique(table, found, f"mapping {key}={header!r}", key)
     if unit is not None:
         return Column(key, table.names[index], index, unit, "mapping")
     header_unit = split_header(table.names[index])[1]
@@ -243,7 +270,9 @@ def raw_values(table: Table, columns: Sequence[Column]) -> dict[str, NDArray[np.
             raise InputError(f"{table.label}: {what} is {kind}, expected a real numeric vector")
         shape = value.shape
         if value.ndim > 2 or (value.ndim == 2 and min(shape) != 1) or value.size < 2:
-            raise InputError(f"{table.label}: {what} has shape {shape}, expected a vector (N x 1 or 1 x N)")
+            matrix = "; save each column of a matrix as a vector of its own" if value.ndim == 2 and min(shape) > 1 \
+                else ""
+            raise InputError(f"{table.label}: {what} has shape {shape}, expected a vector (N x 1 or 1 x N){matrix}")
         values = value.astype(np.float64).ravel()
         if n_expected is not None and values.size != n_expected:
             raise InputError(f"{table.label}: {what} has {values.size} samples, expected {n_expected} "
@@ -263,8 +292,7 @@ def to_si(table: Table, column: Column, raw: NDArray[np.float64], force_gain: fl
     values = raw
     if column.key == "force" and column.unit in SIGNAL_UNITS:
         if force_gain is None:
-            raise InputError(f"{where} is in {column.unit}, expected N; give --force-gain G "
-                             f"(newtons per {column.unit})")
+            raise InputError(f"{where} is in {column.unit}, expected N; give {gain_hint(table, column.unit)}")
         mult, div = 1, 1
     elif column.unit is not None:
         mult, div = unit_ratio(column.unit, column.key, where=where)
@@ -292,6 +320,8 @@ def check_finite(table: Table, column: Column, raw: NDArray[np.float64], values:
         more = f" ({bad.size} non-finite values in all)" if bad.size > 1 else ""
         raise InputError(f"{table.label}: {table.where(i)}, {column.what(table)} is {kind}{more}; "
                          f"expected finite numbers")
+    if values is raw:
+        return
     bad = np.flatnonzero(~np.isfinite(values))
     if bad.size:
         i = int(bad[0])
@@ -308,7 +338,7 @@ def check_time(table: Table, column: Column, time: NDArray[np.float64]) -> None:
     if bad.size:
         i = int(bad[0]) + 1
         problem = "repeats" if time[i] == time[i - 1] else "goes backwards"
-        raise InputError(f"{table.label}: {table.where(i)}, time (header {column.name!r}) {problem}: "
+        raise InputError(f"{table.label}: {table.where(i)}, {column.named(table)} {problem}: "
                          f"{float(time[i])!r} s after {float(time[i - 1])!r} s; expected strictly increasing time")
 
 
@@ -328,7 +358,7 @@ def check_plausible(table: Table, columns: Mapping[str, Column], values: Mapping
     rotary = axis_of_columns({key: col.unit for key, col in columns.items()}, table.label, axis) == "rotary"
     pos = values["position"]
     if np.ptp(pos) == 0.0:
-        raise InputError(f"{table.label}: position (header {columns['position'].name!r}) is constant "
+        raise InputError(f"{table.label}: {columns['position'].named(table)} is constant "
                          f"({float(pos[0])!r} {'rad' if rotary else 'm'}); expected a moving axis")
     for key in () if rotary else ("position", "reference"):
         if key not in values:
@@ -337,19 +367,109 @@ def check_plausible(table: Table, columns: Mapping[str, Column], values: Mapping
         if span > MAX_POSITION_SPAN or peak > MAX_ABS_POSITION:
             col = columns[key]
             size = f"spans {span:.4g} m" if span > MAX_POSITION_SPAN else f"reaches {peak:.4g} m"
-            raise InputError(f"{table.label}: {key} (header {col.name!r}) {size}, implausible for a precision "
+            raise InputError(f"{table.label}: {col.named(table)} {size}, implausible for a precision "
                              f"axis in metres (limits {MAX_POSITION_SPAN:g} m span, {MAX_ABS_POSITION:g} m from zero); "
-                             f"if the file holds millimetres use --column {key}={shell(col.name)}:mm")
-    limits = (("velocity", MAX_SPEED, "m/s", "for a precision axis", "; if the file holds mm/s use "
-               "--column velocity={name}:mm/s"),
-              ("force", MAX_ABS_FORCE, "N", "for a drive", "; check the force column's unit and the force gain"))
-    for key, limit, unit, what, hint in limits:
+                             f"{unit_hint(table, col, 'mm')}")
+    limits = (("velocity", MAX_SPEED, "m/s", "for a precision axis"), ("force", MAX_ABS_FORCE, "N", "for a drive"))
+    for key, limit, unit, what in limits:
         if key in values and not (rotary and key == "velocity"):
             peak = float(np.max(np.abs(values[key])))
             if peak > limit:
-                name = columns[key].name
-                raise InputError(f"{table.label}: {key} (header {name!r}) reaches {peak:.4g} {unit}, implausible "
-                                 f"{what} (limit {limit:g} {unit}){hint.format(name=shell(name))}")
+                hint = unit_hint(table, columns[key], "mm/s") if key == "velocity" else \
+                    ("check the force's unit (N)" if table.kind == "memory" else
+                     "check the force column's unit and the force gain")
+                raise InputError(f"{table.label}: {columns[key].named(table)} reaches {peak:.4g} {unit}, implausible "
+                                 f"{what} (limit {limit:g} {unit}); {hint}")
+
+
+def unit_hint(table: Table, column: Column, unit: str) -> str:
+    """What to do when ``column`` seems to hold ``unit`` (mm, mm/s, ms) rather than SI, for messages.
+
+    Examples
+    --------
+    >>> from pathlib import Path
+    >>> unit_hint(Table(Path("r.csv"), "csv", ("x",)), Column("position", "x", 0, None, "none"), "mm")
+    "if the file holds mm use --column position=x:mm (columns={'position': 'x:mm'} in Python)"
+    >>> unit_hint(Table(Path("Dataset"), "memory", ("position",)), Column("position", "position", 0, None, "none"),
+    ...           "mm")
+    'if the values are in mm, give them in m (divide by 1000)'
+    """
+    if table.kind == "memory":
+        si = SI_UNIT[DIMENSION[column.key]]
+        mult, div = unit_ratio(unit, column.key, where=table.label)
+        return f"if the values are in {unit}, give them in {si} (divide by {div // mult})"
+    return f"if the {'file' if table.kind != 'frame' else 'table'} holds {unit} use " \
+           f"{mapping_hint(table, column.key, column.name, unit)}"
+
+
+def gain_hint(table: Table, per: str, gain: str = "G") -> str:
+    """The force gain argument by its command-line and Python names, in newtons ``per`` signal unit.
+
+    Examples
+    --------
+    >>> from pathlib import Path
+    >>> gain_hint(Table(Path("r.csv"), "csv", ("u",)), "V")
+    '--force-gain G (newtons per V; force_gain=G in Python)'
+    """
+    if table.kind == "frame":
+        return f"force_gain={gain} (newtons per {per})"
+    return f"--force-gain {gain} (newtons per {per}; force_gain={gain} in Python)"
+
+
+def layout_hint(table: Table) -> str:
+    """A hint for layouts the readers refuse (set by :mod:`ident.data.formats` and the text reader), or ""."""
+    hint = table._cache.get("layout_hint", "")
+    return f"; {hint}" if hint else ""
+
+
+def memory_table(label: str, columns: Mapping[str, NDArray[np.float64]]) -> tuple[Table, dict[str, Column]]:
+    """Arrays in memory (a :class:`~ident.data.dataset.Dataset`'s columns, in SI) as a table, for the file checks."""
+    table = Table(path=Path(label), kind="memory", names=tuple(columns), variables=columns, name=label)
+    return table, {key: Column(key, key, i, None, "none") for i, key in enumerate(columns)}
+
+
+def check_arrays(label: str, columns: Mapping[str, NDArray[np.float64]]) -> None:
+    """The checks of a file's values on arrays in memory: finite values, strictly increasing ``time``.
+
+    Parameters
+    ----------
+    label : str
+        How the message names the arrays (a dataset's source, or ``"Dataset"``).
+    columns : mapping of str to ndarray
+        Contract column -> values in SI, ``time`` among them.
+
+    Raises
+    ------
+    InputError
+        A NaN or inf (naming the column, the index and the sample), or time that repeats
+        or goes backwards, in the words :func:`ident.data.load_record` uses for a file.
+
+    Examples
+    --------
+    >>> t = np.arange(5.0)
+    >>> check_arrays("Dataset", {"time": t, "force": np.r_[1.0, np.nan, 1.0, 1.0, 1.0]})
+    Traceback (most recent call last):
+    ...
+    ident.errors.InputError: Dataset: index 1 (sample 2), column 'force' is NaN; expected finite numbers
+    """
+    table, cols = memory_table(label, columns)
+    for key, col in cols.items():
+        check_finite(table, col, columns[key], columns[key], None)
+    check_time(table, cols["time"], columns["time"])
+
+
+def check_record(label: str, columns: Mapping[str, NDArray[np.float64]], axis: str) -> None:
+    """The rest of a file's checks on a record in memory: enough samples, a moving axis, units plausible for SI.
+
+    :func:`check_arrays` (which every :class:`~ident.data.dataset.Dataset` passes when made)
+    plus at least :data:`MIN_SAMPLES` samples, a position that is not constant and, on a
+    linear ``axis``, position, reference, velocity and force within the plausibility limits
+    of a file in SI (:data:`MAX_POSITION_SPAN`, :data:`MAX_ABS_POSITION`,
+    :data:`MAX_SPEED`, :data:`MAX_ABS_FORCE`): a column in mm given as m is refused.
+    """
+    table, cols = memory_table(label, columns)
+    check_samples(label, columns["time"].size)
+    check_plausible(table, cols, columns, axis)
 
 
 def shell(name: str) -> str:
@@ -391,7 +511,7 @@ def time_warnings(column: Column, time: NDArray[np.float64]) -> list[str]:
     if column.unit_from == "none" and step >= MS_TIME_STEP:
         out.append(f"time (header {column.name!r}): median step {step:.4g} s ({1.0 / step:.4g} Hz); a drive record is "
                    f"sampled at 100 Hz or faster: if the column holds milliseconds use "
-                   f"--column time={shell(column.name)}:ms")
+                   f"--column time={shell(column.name)}:ms (columns={{'time': '{column.name}:ms'}} in Python)")
     span_samples = round(float(time[-1] - time[0]) / step) + 1
     missing = span_samples - time.size
     if missing > GAP_FRACTION * span_samples:

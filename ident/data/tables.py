@@ -60,11 +60,13 @@ class Table:
     Parameters
     ----------
     path : pathlib.Path
-        The file.
-    kind : {"csv", "mat"}
-        Text table or MAT file.
+        The file (for arrays in memory: their name).
+    kind : {"csv", "mat", "frame", "memory"}
+        Text table, MAT file, a table in memory (a pandas DataFrame or a mapping of
+        arrays, :func:`ident.data.load_frame`) or the columns of a
+        :class:`~ident.data.dataset.Dataset` (checked as a file's would be).
     names : tuple of str
-        Headers (text) or variable names (MAT), in file order.
+        Headers (text), variable names (MAT) or column names (in memory), in order.
     comments : tuple of str
         Comment lines before the header (all of them when the precise reader ran).
     delimiter, decimal : str
@@ -76,7 +78,9 @@ class Table:
     fast : bool
         Whether the scan allows the pandas fast path.
     variables : mapping
-        MAT: the raw arrays by name.
+        MAT and in memory: the raw arrays by name.
+    name : str
+        How messages name arrays in memory (``"DataFrame"``, a dataset's source); "": the path.
     """
 
     path: Path
@@ -89,18 +93,21 @@ class Table:
     header_line: int = 0
     fast: bool = False
     variables: Mapping[str, Any] = field(default_factory=dict)
+    name: str = ""
     _cache: dict = field(default_factory=dict, compare=False, repr=False)
 
     @property
     def label(self) -> str:
-        """The file, as named in messages."""
-        return str(self.path)
+        """The file (or the arrays in memory), as named in messages."""
+        return self.name or str(self.path)
 
     def where(self, index: int) -> str:
-        """Human position of sample ``index`` (0-based): the file line, or the MAT row."""
+        """Human position of sample ``index`` (0-based): the file line, the MAT row, or the array index."""
         if self.kind == "csv":
             return f"line {self.line_numbers()[index]} (sample {index + 1})"
-        return f"row {index + 1}"
+        if self.kind == "mat":
+            return f"row {index + 1}"
+        return f"index {index} (sample {index + 1})"
 
     def line_numbers(self) -> NDArray[np.int64]:
         """File line (1-based) of each data row of a text table (found by a pass over the file when needed)."""
@@ -114,7 +121,7 @@ class Table:
 
     def listing(self) -> str:
         """The headers or variables found, quoted, for messages."""
-        noun = "headers" if self.kind == "csv" else "variables"
+        noun = {"csv": "headers", "mat": "variables"}.get(self.kind, "columns")
         if not self.names:
             return f"no {noun} found"
         shown = ", ".join(repr(n) for n in self.names[:_MAX_LISTED])
@@ -124,6 +131,11 @@ class Table:
     def comment_lines(self) -> tuple[str, ...]:
         """All comment lines: those before the header and, once the precise reader ran, those after it."""
         return self.comments + self._cache.get("all_comments", ())
+
+    @property
+    def noun(self) -> str:
+        """What one of :attr:`names` is, for messages: ``header``, ``variable`` or ``column``."""
+        return {"csv": "header", "mat": "variable"}.get(self.kind, "column")
 
     @property
     def separator_name(self) -> str:
@@ -470,11 +482,16 @@ def _read_precise(table: Table, columns: Sequence[tuple[int, str]], indices: lis
                 values[index].append(value)
             numbers.append(number)
             sample += 1
+    units_row = len(bad) == len(indices) and all(sample == 0 for sample, _, _ in bad.values())
     for index, what in columns:
         if index in bad:
             _, number, cell = bad[index]
             shown = "an empty cell" if not cell.strip() else f"{cell.strip()!r}"
             hint = " (the file uses decimal commas)" if comma and "." in cell else ""
+            if units_row:
+                cells = ", ".join(repr(bad[i][2].strip()) for i in indices)
+                hint = (f"; line {number} looks like a row of units under the header ({cells}): write each "
+                        f"unit into its header as 'position [mm]', or make the line a comment with '#'")
             raise InputError(f"{table.label}: line {number} (sample {bad[index][0] + 1}), {what}: "
                              f"{shown} is not a number{hint}")
     table._cache["lines"] = np.frombuffer(numbers, dtype=np.int64)

@@ -74,6 +74,7 @@ SI_UNIT: Mapping[str, str] = MappingProxyType({"time": "s", "length": "m", "forc
 SIGNAL_UNITS = frozenset({"V", "mV", "A", "mA", "%"})
 
 _HEADER_UNIT = re.compile(r"^(?P<name>.*?)\s*\[(?P<unit>[^\[\]]*)\]\s*$")
+_PAREN_UNIT = re.compile(r"^(?P<name>.*?\S)\s*\((?P<unit>[^()]*)\)\s*$")
 
 
 def unit_factor(unit: str, column: str) -> float:
@@ -129,18 +130,31 @@ def unit_ratio(unit: str, key: str, where: str) -> tuple[int, int]:
 
 
 def split_header(header: str) -> tuple[str, str | None]:
-    """``"Position [mm]"`` -> ``("Position", "mm")``; no brackets -> ``(header, None)``.
+    """``"Position [mm]"`` -> ``("Position", "mm")``; no unit -> ``(header, None)``.
+
+    A unit in parentheses, ``"Position (mm)"``, is read too when the text in them is a
+    known unit (:data:`UNITS`, or a signal unit such as ``V``); other parentheses are part
+    of the name (``"force (motor)"``).
 
     Examples
     --------
-    >>> split_header("Position [mm]"), split_header("t")
-    (('Position', 'mm'), ('t', None))
+    >>> split_header("Position [mm]"), split_header("t"), split_header("time (ms)")
+    (('Position', 'mm'), ('t', None), ('time', 'ms'))
+    >>> split_header("force (motor)")
+    ('force (motor)', None)
     """
     match = _HEADER_UNIT.match(header)
     if not match:
+        paren = _PAREN_UNIT.match(header)
+        if paren and _known_unit(paren.group("unit").strip()):
+            return paren.group("name").strip(), paren.group("unit").strip()
         return header, None
     unit = match.group("unit").strip()
     return match.group("name").strip(), (unit or None)
+
+
+def _known_unit(unit: str) -> bool:
+    return unit in SIGNAL_UNITS or any(unit in units for units in UNITS.values())
 
 
 def axis_of_columns(units: Mapping[str, str | None], where: str, axis: str | None = None) -> str:

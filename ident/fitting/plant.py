@@ -32,7 +32,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from ident.data.dataset import Dataset
+from ident.data.dataset import Dataset, require_dataset
 from ident.data.filters import cross_spectral_density, segment_spectra, welch_segments
 from ident.errors import FitError, InputError
 from ident.fitting.lsq import LeastSquaresResult, correlation_inflation, fit_least_squares
@@ -834,7 +834,9 @@ def fit_plant(
     Raises
     ------
     InputError
-        A record without motion, too short, a bad ``nperseg`` or ``min_coherence``, or
+        Not a :class:`~ident.data.dataset.Dataset` or a ``static`` that is not a static map;
+        a record without motion, too short or one the file readers would refuse
+        (:meth:`~ident.data.dataset.Dataset.check`), a bad ``nperseg`` or ``min_coherence``, or
         fewer than ``MIN_FRF_POINTS`` coherent FRF points at excited frequencies (no
         broadband excitation).
     FitError
@@ -870,6 +872,10 @@ def fit_plant(
     >>> any("damping is poorly determined" in w for w in res.summary.warnings)
     True
     """
+    require_dataset(dataset, "fit_plant")
+    if static is not None and not callable(getattr(static, "force", None)):
+        raise InputError(f"fit_plant: the 'static' parameter must be a static friction map (e.g. the model of "
+                         f"fit_static, or read_model(path).model.static) or None; got {type(static).__name__}")
     where = dataset.source or "record"
     axis = getattr(dataset, "axis", "linear")
     u = unit_system(axis)
@@ -877,6 +883,7 @@ def fit_plant(
     if float(np.ptp(x)) == 0.0:
         raise InputError(f"{where}: column 'position' is constant ({x[0]:g} {u.position}): the axis never moves, so "
                          "the record holds no frequency response")
+    dataset.check()
     if not (0.0 < min_coherence < 1.0):
         raise InputError(f"The 'min_coherence' parameter must be in (0, 1). Got {min_coherence!r} instead.")
     n = dataset.n_samples

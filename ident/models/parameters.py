@@ -12,7 +12,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ident.errors import InputError
+from ident.errors import ParameterError
 
 
 @dataclass(frozen=True)
@@ -75,7 +75,7 @@ def table_text(specs: tuple[ParameterSpec, ...]) -> str:
 
 
 def check_values(obj: object, specs: tuple[ParameterSpec, ...], finite: bool = True) -> None:
-    """Raise InputError unless each attribute named in ``specs`` lies in its bounds.
+    """Raise :class:`~ident.errors.ParameterError` (an InputError) unless each attribute in ``specs`` is in bounds.
 
     Parameters
     ----------
@@ -92,16 +92,16 @@ def check_values(obj: object, specs: tuple[ParameterSpec, ...], finite: bool = T
     >>> check_values(SimpleNamespace(m=-1.0), (ParameterSpec("m", "kg", 0, math.inf, 20.0, "mass"),))
     Traceback (most recent call last):
     ...
-    ident.errors.InputError: The 'm' parameter must be a finite number in [0, inf] kg. Got -1.0 instead.
+    ident.errors.ParameterError: The 'm' parameter must be a finite number in [0, inf] kg. Got -1.0 instead.
     """
     for spec in specs:
         value = getattr(obj, spec.name)
         if not is_real(value):
-            raise InputError(f"The '{spec.name}' parameter must be a number in [{spec.lower:g}, {spec.upper:g}] "
+            raise ParameterError(f"The '{spec.name}' parameter must be a number in [{spec.lower:g}, {spec.upper:g}] "
                              f"{spec.unit}. Got {value!r} ({type(value).__name__}) instead.")
         if math.isnan(value) or not (spec.lower <= value <= spec.upper) or (finite and math.isinf(value)):
             kind = "a finite number" if finite else "a number"
-            raise InputError(
+            raise ParameterError(
                 f"The '{spec.name}' parameter must be {kind} in [{spec.lower:g}, {spec.upper:g}] {spec.unit}. "
                 f"Got {value!r} instead."
             )
@@ -121,7 +121,7 @@ def is_real(value: object) -> bool:
 
 
 def positive(value: object, name: str, unit: str, *, zero: bool = False) -> float:
-    """``value`` as a float when it is a finite number > 0 (``zero``: >= 0); InputError naming it otherwise.
+    """``value`` as a float when it is a finite number > 0 (``zero``: >= 0); ParameterError naming it otherwise.
 
     Examples
     --------
@@ -130,17 +130,17 @@ def positive(value: object, name: str, unit: str, *, zero: bool = False) -> floa
     >>> positive(0.0, "bandwidth_hz", "Hz")
     Traceback (most recent call last):
     ...
-    ident.errors.InputError: The 'bandwidth_hz' parameter must be a finite number > 0 [Hz]. Got 0.0 instead.
+    ident.errors.ParameterError: The 'bandwidth_hz' parameter must be a finite number > 0 [Hz]. Got 0.0 instead.
     """
     number = float(value) if is_real(value) else math.nan  # type: ignore[arg-type]
     if not (math.isfinite(number) and (number >= 0 if zero else number > 0)):
-        raise InputError(f"The {name!r} parameter must be a finite number {'>=' if zero else '>'} 0 [{unit}]. "
+        raise ParameterError(f"The {name!r} parameter must be a finite number {'>=' if zero else '>'} 0 [{unit}]. "
                          f"Got {value!r} instead.")
     return number
 
 
 def as_floats(values: object, name: str, unit: str) -> tuple[float, ...]:
-    """A list parameter as a tuple of floats; InputError naming it when it is not a list of numbers.
+    """A list parameter as a tuple of floats; ParameterError naming it when it is not a list of numbers.
 
     Examples
     --------
@@ -149,11 +149,11 @@ def as_floats(values: object, name: str, unit: str) -> tuple[float, ...]:
     >>> as_floats("1e7", "k", "N/m")
     Traceback (most recent call last):
     ...
-    ident.errors.InputError: The 'k' parameter must be a list of numbers [N/m]. Got '1e7' instead.
+    ident.errors.ParameterError: The 'k' parameter must be a list of numbers [N/m]. Got '1e7' instead.
     """
     items = list(values) if isinstance(values, (list, tuple, np.ndarray)) else None
     if items is None or not all(is_real(item) for item in items):
-        raise InputError(f"The {name!r} parameter must be a list of numbers [{unit}]. Got {values!r} instead.")
+        raise ParameterError(f"The {name!r} parameter must be a list of numbers [{unit}]. Got {values!r} instead.")
     return tuple(float(item) for item in items)
 
 

@@ -16,7 +16,7 @@ from pathlib import Path
 
 import numpy as np
 
-from ident.errors import InputError
+from ident.errors import InputError, ParameterError
 from ident.models.plant import AxisPlant
 from ident.units import axis_line, unit_system
 from ident.validation.gains import DEFAULT_GAINS
@@ -460,9 +460,9 @@ def _axis(files: AxisFiles, options: ScenarioOptions) -> tuple[DesignModel, Axis
                                           design=(f"model file {files.model}", design.axis))
         else:
             plant, note = plant_from_design(design, options.force_limit), "the design model (no mismatch)"
-    except InputError:
-        raise
     except ValueError as exc:  # a plant value out of its bounds (a negative damping in a plant file, ...)
+        if isinstance(exc, InputError) and not isinstance(exc, ParameterError):
+            raise  # it names its file already
         where = files.plant_model if files.plant_model is not None else design.sources.get(
             "mass and damping", "the design model")
         raise InputError(f"{where}: {exc}") from None

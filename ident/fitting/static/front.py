@@ -9,7 +9,7 @@ from typing import Any
 
 import numpy as np
 
-from ident.data.dataset import Dataset
+from ident.data.dataset import Dataset, require_dataset
 from ident.errors import InputError
 from ident.fitting.plateaus import Plateau, find_plateaus, plateau_arrays
 from ident.fitting.static.direction import check_asymmetric
@@ -76,7 +76,9 @@ def fit_static(
     Raises
     ------
     InputError
-        Constant position, no plateaus where they are needed, inconsistent options.
+        Not a :class:`~ident.data.dataset.Dataset`; constant position; a record the file
+        readers would refuse (:meth:`~ident.data.dataset.Dataset.check`: too short, a
+        position in mm given as m...); no plateaus where they are needed; inconsistent options.
 
     Examples
     --------
@@ -88,6 +90,7 @@ def fit_static(
     ident.errors.InputError: still.csv: column 'position' is constant (0 m): the axis never moves, so the record
         holds no friction-velocity information
     """
+    require_dataset(dataset, "fit_static")
     return _fit_static(dataset, model=model, asymmetric=asymmetric, mass=mass, estimate_mass=estimate_mass,
                        offset=offset, route=route, cutoff_hz=cutoff_hz, decimation=decimation, compare=compare,
                        position_force=position_force).on_axis(getattr(dataset, "axis", "linear"))
@@ -102,6 +105,7 @@ def _fit_static(dataset: Dataset, *, model: str, asymmetric: bool | str, mass: f
     if asymmetric != "auto":
         _offset_check(bool(asymmetric), offset)
     check_motion(dataset)
+    dataset.check()
     source = dataset.source
     if mass is not None and estimate_mass:
         raise InputError("give either the 'mass' parameter or 'estimate_mass', not both")
@@ -208,7 +212,8 @@ def validate_static(result: StaticFitResult, dataset: Dataset) -> StaticValidati
     Raises
     ------
     InputError
-        A plateau model on a record without plateaus, or a record without motion.
+        Not a fit and a :class:`~ident.data.dataset.Dataset`; a plateau model on a record
+        without plateaus, a record without motion or one the file readers would refuse.
 
     Examples
     --------
@@ -222,7 +227,12 @@ def validate_static(result: StaticFitResult, dataset: Dataset) -> StaticValidati
     >>> round(validate_static(res, Dataset(time=t, position=x, force=F)).relative_error_pct, 3)
     0.0
     """
+    if not isinstance(result, StaticFitResult):
+        raise InputError(f"validate_static: the 'result' parameter must be a StaticFitResult (from fit_static); "
+                         f"got {type(result).__name__}")
+    require_dataset(dataset, "validate_static")
     check_motion(dataset)
+    dataset.check()
     source = dataset.source
     values = result.values()
     model = result.model
