@@ -4,7 +4,8 @@ User mistakes (bad files, bad columns, bad values, bad model or controller param
 raise :class:`InputError`, a ``ValueError`` (:class:`ParameterError`, one of them, for a
 parameter out of its table's bounds); the command line turns it into one line on stderr and exit code 2.
 Computations that fail on valid input raise :class:`FitError`, a ``RuntimeError``
-(exit code 1).
+(exit code 1). A simulation that diverged warns with :class:`SimulationWarning`, saying
+when its state left every plausible bound.
 """
 
 from __future__ import annotations
@@ -24,3 +25,7 @@ class ParameterError(InputError):
 
 class FitError(RuntimeError):
     """A computation (fit, simulation) failed on valid input; the message says why."""
+
+
+class SimulationWarning(RuntimeWarning):
+    """A simulation that ran but whose result is not usable as it stands (a closed loop that diverged)."""

@@ -153,6 +153,44 @@ def numbers(value: Any, name: str) -> tuple[float, ...]:
     return tuple(number(item, name) for item in value)
 
 
+def driven_record(t: ArrayLike, signal: ArrayLike, name: str, unit: str,
+                  ) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+    """``t`` and the driving ``signal`` (``x`` or ``v``) as float arrays, checked; InputError naming the argument.
+
+    Both 1-D of one length of at least 2 samples, finite (the first NaN or inf is named),
+    ``t`` strictly increasing.
+
+    Examples
+    --------
+    >>> driven_record([0.0, 1.0, 2.0], [0.0, float("nan"), 1.0], "x", "m")
+    Traceback (most recent call last):
+    ...
+    ident.errors.InputError: The 'x' argument must be finite [m]: sample 1 (0-based) is nan.
+    """
+    arrays = []
+    for label, value, what in (("t", t, "s"), (name, signal, unit)):
+        try:
+            arrays.append(np.asarray(value, dtype=float))
+        except (TypeError, ValueError):
+            raise InputError(f"The {label!r} argument must be a 1-D array of numbers [{what}]. "
+                             f"Got {type(value).__name__} instead.") from None
+    tt, ss = arrays
+    if tt.ndim != 1 or tt.shape != ss.shape or len(tt) < 2:
+        raise InputError(f"The 't' and {name!r} arguments must be 1-D arrays of one length, at least 2 samples. "
+                         f"Got shapes {tt.shape} and {ss.shape} instead.")
+    for label, values, what in (("t", tt, "s"), (name, ss, unit)):
+        bad = np.flatnonzero(~np.isfinite(values))
+        if bad.size:
+            raise InputError(f"The {label!r} argument must be finite [{what}]: sample {int(bad[0])} (0-based) is "
+                             f"{float(values[bad[0]])!r}.")
+    steps = np.flatnonzero(~(np.diff(tt) > 0))
+    if steps.size:
+        i = int(steps[0]) + 1
+        raise InputError(f"The 't' argument must be strictly increasing [s]: sample {i} (0-based) is "
+                         f"{float(tt[i])!r} s after {float(tt[i - 1])!r} s.")
+    return tt, ss
+
+
 @dataclass(frozen=True)
 class FrictionResponse:
     """Friction force along a driven record.
@@ -217,8 +255,7 @@ class KernelDriven:
         state : array_like, optional
             Initial state (default: at rest, no memory).
         """
-        t = np.asarray(t, dtype=float)
-        v = np.asarray(v, dtype=float)
+        t, v = driven_record(t, v, "v", "m/s")
         x = np.concatenate([[0.0], np.cumsum(v[:-1] * np.diff(t))])
         return self._drive(t, x, v, substeps, state)
 
@@ -238,8 +275,7 @@ class KernelDriven:
         state : array_like, optional
             Initial state (default: at rest, no memory).
         """
-        t = np.asarray(t, dtype=float)
-        x = np.asarray(x, dtype=float)
+        t, x = driven_record(t, x, "x", "m")
         dt = np.diff(t)
         v = np.diff(x) / dt
         return self._drive(t, x, np.append(v, v[-1] if len(v) else 0.0), substeps, state)
@@ -252,11 +288,8 @@ class KernelDriven:
         substeps: int,
         state: ArrayLike | None,
     ) -> FrictionResponse:
-        if t.ndim != 1 or t.shape != x.shape or len(t) < 2:
-            raise InputError("t and x (or v) must be 1-D arrays of the same length, at least 2")
-        if np.any(np.diff(t) <= 0):
-            raise InputError("t must be strictly increasing")
-        if substeps < 1:
+        if isinstance(substeps, bool) or not isinstance(substeps, (int, float, np.integer, np.floating)) \
+                or not math.isfinite(substeps) or int(substeps) != substeps or substeps < 1:
             raise InputError(f"The 'substeps' parameter must be an int >= 1. Got {substeps!r} instead.")
         kind, p, st = self.kernel()
         if state is not None:

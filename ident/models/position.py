@@ -34,7 +34,7 @@ from numpy.typing import ArrayLike, NDArray
 
 from ident.errors import InputError
 from ident.kernels.layout import FRICTION
-from ident.models.base import FrictionModel, FrictionResponse, KernelDriven, number, numbers, take
+from ident.models.base import FrictionModel, FrictionResponse, KernelDriven, driven_record, number, numbers, take
 from ident.models.parameters import ParameterSpec
 
 PERIODIC_PARAMETERS: tuple[ParameterSpec, ...] = (
@@ -376,8 +376,8 @@ class PositionDependent(KernelDriven):
         self, t: ArrayLike, x: ArrayLike, substeps: int = 1, state: ArrayLike | None = None
     ) -> FrictionResponse:
         """Friction plus ``g`` along ``x(t)``; the integrated position starts at ``x[0]`` (or as ``state`` says)."""
-        x = np.asarray(x, dtype=float)
-        model = self if state is not None or x.size == 0 else replace(self, x0=float(x.flat[0]))
+        t, x = driven_record(t, x, "x", "m")
+        model = self if state is not None else replace(self, x0=float(x[0]))
         return KernelDriven.simulate_displacement(model, t, x, substeps, state)
 
     def simulate_velocity(

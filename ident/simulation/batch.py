@@ -423,7 +423,7 @@ def simulate_batch(
     scenarios = list(scenarios)
     for index, scenario in enumerate(scenarios):
         if not isinstance(scenario, ClosedLoopRun):
-            raise InputError(f"scenarios[{index}] must be a ClosedLoopRun; got {type(scenario).__name__}")
+            raise TypeError(f"scenarios[{index}] must be a ClosedLoopRun; got {type(scenario).__name__}")
     if len(scenarios) % reduce_over:
         raise InputError(f"{len(scenarios)} scenarios do not make whole groups of reduce_over={reduce_over}")
     if not scenarios:

@@ -25,6 +25,7 @@ from __future__ import annotations
 
 import inspect
 import math
+import warnings
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass
 from typing import TYPE_CHECKING, Any, NamedTuple
@@ -34,7 +35,7 @@ from numpy.typing import ArrayLike, NDArray
 
 from ident.control import CONTROL_STEPS, CascadeController, EMPSController, PIDController, SMCController
 from ident.control.repetitive import RepetitiveControl, repetitive_step
-from ident.errors import InputError
+from ident.errors import InputError, SimulationWarning
 from ident.kernels import friction as kernels
 from ident.kernels import native
 from ident.models.plant import AxisPlant
@@ -269,12 +270,20 @@ def check_run(plant: AxisPlant, reference: ArrayLike, sample_time: float, subste
     """
     if backend not in BACKENDS:
         raise InputError(f"The 'backend' parameter must be one of {', '.join(BACKENDS)}. Got {backend!r} instead.")
-    r = np.ascontiguousarray(reference, dtype=float)
+    try:
+        r = np.ascontiguousarray(reference, dtype=float)
+    except (TypeError, ValueError):
+        raise InputError(f"The 'reference' parameter must be a 1-D array of positions [m]. "
+                         f"Got {type(reference).__name__} instead.") from None
     if r.ndim != 1 or len(r) < 2:
-        raise InputError("reference must be a 1-D array of at least 2 samples")
-    if not (sample_time > 0 and math.isfinite(sample_time)):
+        raise InputError(f"The 'reference' parameter must be a 1-D array of at least 2 samples [m]. "
+                         f"Got shape {r.shape} instead.")
+    check_finite_samples("reference", r, "m")
+    if not (isinstance(sample_time, (int, float, np.integer, np.floating)) and sample_time > 0
+            and math.isfinite(sample_time)):
         raise InputError(f"The 'sample_time' parameter must be a positive number in s. Got {sample_time!r} instead.")
-    if int(substeps) != substeps or substeps < 1:
+    if isinstance(substeps, bool) or not isinstance(substeps, (int, float, np.integer, np.floating)) \
+            or not math.isfinite(substeps) or int(substeps) != substeps or substeps < 1:
         raise InputError(f"The 'substeps' parameter must be an int >= 1. Got {substeps!r} instead.")
     h_max = step_limit(plant) if h_max is None else h_max
     if sample_time / substeps >= h_max:
@@ -470,6 +479,20 @@ def simulate_closed_loop(
     -------
     ClosedLoopResponse
 
+    Raises
+    ------
+    InputError
+        A bad argument, checked before the run: a reference that is not a 1-D array of at
+        least 2 samples, a NaN or inf in it or in a per-sample signal (naming the argument
+        and the sample), a signal of another length, a bad sample time, ``substeps`` or
+        scalar setting, a step above the stability limit.
+
+    Warns
+    -----
+    SimulationWarning
+        The loop diverged (:func:`divergence`): it says which signal left the bounds first,
+        and when. The response is returned as it is (NaN from that sample on).
+
     Examples
     --------
     >>> from ident.models import GMS
@@ -489,7 +512,67 @@ def simulate_closed_loop(
     call = _prepare(plant, controller, reference, sample_time, substeps, reference_velocity, reference_acceleration,
                     feedforward_force, external_force, position_noise, encoder_resolution, x0, observer_bandwidth_hz,
                     repetitive, loop, command_scale, backend, signals)
-    return _run_calls([call], backend)[0]
+    response = _run_calls([call], backend)[0]
+    warn_diverged(response)
+    return response
+
+
+DIVERGED_FACTOR = 1e3
+"""A run whose last position is farther from zero than this many times ``max(1, |x0|, peak |reference|)``
+[m] has diverged (:func:`divergence`), as has one whose last sample is NaN or inf."""
+
+
+def divergence(response: ClosedLoopResponse) -> str | None:
+    """Why the run of ``response`` diverged, with the time it did, or None when it did not.
+
+    O(1) for a run that did not (its last sample is read): a run diverged when a stored
+    signal's last sample is NaN or inf, or the last position lies beyond
+    :data:`DIVERGED_FACTOR` times ``max(1, |x0|, peak |reference|)``. Only then are the
+    samples searched for the first that went non-finite or out of that bound. Only the
+    stored signals (``signals=``) are read.
+
+    Examples
+    --------
+    >>> from ident.models import GMS
+    >>> plant = AxisPlant(friction=GMS())
+    >>> t = np.arange(0, 1.0, 1e-3)
+    >>> stable = simulate_closed_loop(plant, PIDController.from_bandwidth(20.0, 20.0), 1e-3 * np.sin(t), 1e-3)
+    >>> divergence(stable) is None
+    True
+    """
+    call, out = response.__dict__["_rows"]
+    rows = _ROWS_OF[call.outputs]
+    n, ts, x0 = out.shape[1], call.args[11], call.args[20]
+    if not n:
+        return None
+    first, what = n, ""
+    if not np.isfinite(out[:, -1]).all():
+        for name, row in rows.items():
+            bad = np.flatnonzero(~np.isfinite(out[row]))
+            if bad.size and int(bad[0]) < first:
+                first, what = int(bad[0]), f"the {name.replace('_', ' ')} is {float(out[row, bad[0]])!r}"
+    elif "position" in rows:
+        x = out[rows["position"]]
+        floor = DIVERGED_FACTOR * max(1.0, abs(x0))
+        if abs(float(x[-1])) > floor:
+            r = call.r
+            bound = max(floor, DIVERGED_FACTOR * max(float(r.max()), -float(r.min())))
+            beyond = np.flatnonzero(np.abs(x) > bound)
+            if beyond.size:
+                first = int(beyond[0])
+                what = (f"the position reaches {float(x[first]):.4g} (more than {DIVERGED_FACTOR:g} times "
+                        f"max(1, |x0|, peak |reference|) = {bound / DIVERGED_FACTOR:.4g})")
+    if not what:
+        return None
+    return (f"the closed loop diverged: {what} from t = {first * ts:.6g} s (sample {first} of {n}); the samples "
+            f"after it are not usable (check the controller's gains against the plant and the sample time)")
+
+
+def warn_diverged(response: ClosedLoopResponse) -> None:
+    """Warn with :class:`~ident.errors.SimulationWarning` when the run diverged (:func:`divergence`)."""
+    reason = divergence(response)
+    if reason is not None:
+        warnings.warn(reason, SimulationWarning, stacklevel=3)
 
 
 _ROW_SLOTS: tuple[tuple[int, ...], ...] = tuple(
@@ -569,11 +652,19 @@ class _Call(NamedTuple):
         vr = np.gradient(r, sample_time) if vr is None else vr
         ar = np.gradient(vr, sample_time) if ar is None else ar
         zeros = [0.0] * n
-        outs = [[0.0] * n for _ in range(5)]
-        run_closed_loop(fk, fp, fs, ck, cp, cs, ob, obs, mass, damping, u_max, sample_time, substeps, r.tolist(),
-                        vr.tolist(), ar.tolist(), zeros if ff is None else ff.tolist(),
-                        zeros if fe is None else fe.tolist(), zeros if yn is None else yn.tolist(), quantum, x0,
-                        outs[0], outs[1], outs[2], outs[3], outs[4], rp, rs, lp, ls, command_scale)
+        # NaN until written: a run that blows up (an overflow or a division by zero in Python's floats, where
+        # the compiled loop goes on with inf and NaN) keeps NaN from the sample it stopped at, as the compiled one.
+        outs = [[math.nan] * n for _ in range(5)]
+        try:
+            run_closed_loop(fk, fp, fs, ck, cp, cs, ob, obs, mass, damping, u_max, sample_time, substeps, r.tolist(),
+                            vr.tolist(), ar.tolist(), zeros if ff is None else ff.tolist(),
+                            zeros if fe is None else fe.tolist(), zeros if yn is None else yn.tolist(), quantum, x0,
+                            outs[0], outs[1], outs[2], outs[3], outs[4], rp, rs, lp, ls, command_scale)
+        except ArithmeticError:
+            pass  # diverged: the samples from there on stay NaN (warn_diverged says when)
+        except ValueError as exc:
+            if "math domain error" not in str(exc):
+                raise
         # Every row is computed (the reference loop stores them all); the selected ones are kept.
         rows = [np.arange(n) * sample_time if self.outputs & 1 else None,
                 *(np.array(o) if self.outputs >> (i + 1) & 1 else None for i, o in enumerate(outs))]
@@ -612,14 +703,61 @@ def _plant_kernel(plant: AxisPlant) -> tuple[float, tuple[int, list[float], list
             (float(plant.mass), float(plant.damping), float(plant.force_limit)))
 
 
-def _samples(name: str, value: ArrayLike | None, n: int) -> NDArray[np.float64] | None:
-    """A per-sample signal as a float array of ``n`` samples (InputError otherwise), or None."""
+def _samples(name: str, value: ArrayLike | None, n: int, unit: str) -> NDArray[np.float64] | None:
+    """A per-sample signal as a finite float array of ``n`` samples (InputError otherwise), or None."""
     if value is None:
         return None
-    arr = np.asarray(value, dtype=float)
+    try:
+        arr = np.asarray(value, dtype=float)
+    except (TypeError, ValueError):
+        raise InputError(f"The {name!r} parameter must be an array of numbers [{unit}]. "
+                         f"Got {type(value).__name__} instead.") from None
     if arr.shape != (n,):
-        raise InputError(f"{name} must have the length of reference ({n}); got shape {arr.shape}")
+        raise InputError(f"The {name!r} parameter must have the length of reference ({n}). "
+                         f"Got shape {arr.shape} instead.")
+    check_finite_samples(name, arr, unit)
     return arr
+
+
+def check_finite_samples(name: str, values: NDArray[np.float64], unit: str) -> None:
+    """InputError naming ``name`` and its first NaN or inf sample, when it has one.
+
+    One vectorised pass; only a signal that has one is searched for the sample.
+
+    Examples
+    --------
+    >>> check_finite_samples("reference", np.array([0.0, np.nan, 1.0]), "m")
+    Traceback (most recent call last):
+    ...
+    ident.errors.InputError: The 'reference' parameter must be finite [m]: sample 1 (0-based) is nan.
+    """
+    finite = np.isfinite(values)
+    if finite.all():
+        return
+    bad = np.flatnonzero(~finite)
+    i = int(bad[0])
+    more = f" ({bad.size} non-finite samples in all)" if bad.size > 1 else ""
+    raise InputError(f"The {name!r} parameter must be finite [{unit}]: sample {i} (0-based) is "
+                     f"{float(values.flat[i])!r}{more}.")
+
+
+def _check_scalars(encoder_resolution: float, x0: float, observer_bandwidth_hz: float,
+                   command_scale: float) -> None:
+    """The scalar settings of a run: finite numbers, the resolution and the bandwidth >= 0 (InputError)."""
+    try:  # the common case in one expression (a batch makes thousands of runs)
+        if encoder_resolution >= 0.0 and observer_bandwidth_hz >= 0.0 \
+                and math.isfinite(encoder_resolution + x0 + observer_bandwidth_hz + command_scale):
+            return
+    except (TypeError, ValueError):
+        pass  # not numbers: named below
+    for name, value, unit, low in (("encoder_resolution", encoder_resolution, "m", 0.0), ("x0", x0, "m", None),
+                                   ("observer_bandwidth_hz", observer_bandwidth_hz, "Hz", 0.0),
+                                   ("command_scale", command_scale, "cmd/N", None)):
+        if isinstance(value, bool) or not isinstance(value, (int, float, np.integer, np.floating)) \
+                or not math.isfinite(value) or (low is not None and value < low):
+            bound = "" if low is None else f" >= {low:g}"
+            raise InputError(f"The {name!r} parameter must be a finite number{bound} [{unit}]. "
+                             f"Got {value!r} instead.")
 
 
 def _prepare(
@@ -643,11 +781,13 @@ def _prepare(
     r = check_run(plant, reference, sample_time, substeps, backend, h_max)
     n = len(r)
     # (Most runs have few of these: the common None is not a call.)
-    vr = None if reference_velocity is None else _samples("reference_velocity", reference_velocity, n)
-    ar = None if reference_acceleration is None else _samples("reference_acceleration", reference_acceleration, n)
-    ff = None if feedforward_force is None else _samples("feedforward_force", feedforward_force, n)
-    fe = None if external_force is None else _samples("external_force", external_force, n)
-    yn = None if position_noise is None else _samples("position_noise", position_noise, n)
+    vr = None if reference_velocity is None else _samples("reference_velocity", reference_velocity, n, "m/s")
+    ar = None if reference_acceleration is None else _samples("reference_acceleration", reference_acceleration, n,
+                                                              "m/s^2")
+    ff = None if feedforward_force is None else _samples("feedforward_force", feedforward_force, n, "N")
+    fe = None if external_force is None else _samples("external_force", external_force, n, "N")
+    yn = None if position_noise is None else _samples("position_noise", position_noise, n, "m")
+    _check_scalars(encoder_resolution, x0, observer_bandwidth_hz, command_scale)
     # A position force starts at the plant's initial position, not at x = 0.
     fk, fp, fs = at_position(plant.friction, x0).kernel() if friction is None else friction
     ck, cp, cs = _once(memo, _kernel, controller)
@@ -703,7 +843,10 @@ def simulate_interleaved(runs: Sequence[Mapping[str, Any]], backend: str = "auto
     >>> all(np.array_equal(a.position, simulate_closed_loop(**b).position) for a, b in zip(together, runs))
     True
     """
-    return _run_calls([_prepare(**{"backend": backend, **_DEFAULTS, **run}) for run in runs], backend, out)
+    responses = _run_calls([_prepare(**{"backend": backend, **_DEFAULTS, **run}) for run in runs], backend, out)
+    for response in responses:
+        warn_diverged(response)
+    return responses
 
 
 def _run_calls(calls: Sequence[_Call], backend: str, out: Sequence[NDArray[np.float64]] | None = None
