@@ -21,7 +21,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from ident.data.compare import nrmse
-from ident.data.dataset import Columns
+from ident.data.dataset import Columns, Dataset
 from ident.errors import InputError
 from ident.kernels import friction as kernels
 from ident.models.base import FrictionModel
@@ -197,15 +197,17 @@ class Prediction:
         return fig
 
 
-def predict(model: FrictionModel, record: Columns, *, model_source: str = "", axis: str = "linear") -> Prediction:
+def predict(model: FrictionModel, record: Columns | Dataset, *, model_source: str = "",
+            axis: str = "linear") -> Prediction:
     """The model's friction, position force and total along a record.
 
     Parameters
     ----------
     model : FrictionModel
         Any registered model, with or without a position force.
-    record : Columns
-        ``time`` [s] and ``position`` [m]; ``velocity`` [m/s] is used when present (else
+    record : Columns or Dataset
+        ``time`` [s] and ``position`` [m] (a :class:`~ident.data.dataset.Dataset`, from
+        :func:`ident.data.load_record`, is read as its columns); ``velocity`` [m/s] is used when present (else
         the backward differences of the position, the mean velocity of each interval);
         ``friction`` or ``force`` [N] are compared with the total when present. The
         first sample is the model at rest set in motion at the first velocity.
@@ -221,7 +223,9 @@ def predict(model: FrictionModel, record: Columns, *, model_source: str = "", ax
     Raises
     ------
     InputError
-        A record without ``time`` or ``position``.
+        A ``model`` that is not a friction model (a model file's path: read it with
+        :func:`ident.modelfile.read_model`), a ``record`` that is neither Columns nor a
+        Dataset, a record without ``time`` or ``position``.
 
     Examples
     --------
@@ -233,6 +237,15 @@ def predict(model: FrictionModel, record: Columns, *, model_source: str = "", ax
     >>> round(p.nrmse, 9), p.velocity_source, round(float(p.total[100]), 9)  # a quarter pitch in
     (0.0, 'position differences', 21.5)
     """
+    if not isinstance(model, FrictionModel):
+        hint = " (a model file's path: read_model(path).model)" if isinstance(model, (str, os.PathLike)) else ""
+        raise InputError(f"predict: the 'model' parameter must be a friction model{hint}; "
+                         f"got {type(model).__name__}")
+    if isinstance(record, Dataset):
+        record = Columns(values=record.columns(), source=record.source, meta=record.meta)
+    if not isinstance(record, Columns):
+        raise InputError(f"predict: the 'record' parameter must be Columns (load_prediction_record(path)) or a "
+                         f"Dataset (load_record(path)); got {type(record).__name__}")
     values = record.values
     for key in ("time", "position"):
         if key not in values:

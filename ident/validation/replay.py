@@ -127,7 +127,8 @@ def _plant(mf: ModelFile, where: str) -> tuple[AxisPlant, float]:
         from ident.units import unit_system
 
         raise InputError(f"{where}: the model file must carry a positive 'mass' [{unit_system(mf.axis).mass}] for a "
-                         "replay (a fit-static model of the inverse-dynamics route has one, as --estimate-mass gives)")
+                         "replay (a fit-static model of the inverse-dynamics route has one, as --estimate-mass, or "
+                         "estimate_mass=True in Python, gives)")
     damping = mf.plant_value("damping") or 0.0
     offset = mf.plant_value("offset") or 0.0
     return AxisPlant(mass=mass, damping=damping, friction=mf.model, force_limit=math.inf), offset

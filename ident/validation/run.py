@@ -348,6 +348,57 @@ class ValidationRun:
         return files
 
 
+def check_arguments(model: Any, controller: Any, compare: Any, gains: Any, options: Any, sweep: Any, baseline: Any,
+                    **paths: Any) -> tuple[str, ...]:
+    """The types of :func:`validate`'s arguments (InputError naming the one that is wrong); returns ``compare``.
+
+    ``compare`` may be one run label (a str) or a sequence of them.
+
+    Examples
+    --------
+    >>> check_arguments("m.json", "pid", "smc-pseudo", None, None, None, None)
+    ('smc-pseudo',)
+    >>> from ident.models import GMS
+    >>> check_arguments(GMS(), "pid", (), None, None, None, None)  # doctest: +NORMALIZE_WHITESPACE
+    Traceback (most recent call last):
+    ...
+    ident.errors.InputError: validate: the 'model' parameter must be a model file's path; got GMS (write a model
+        object to a file first: write_model(path, model_to_dict(model)), from ident.modelfile)
+    """
+    def path_like(value: Any) -> bool:
+        return isinstance(value, (str, os.PathLike))
+
+    if not path_like(model):
+        hint = (" (write a model object to a file first: write_model(path, model_to_dict(model)), from "
+                "ident.modelfile)" if callable(getattr(model, "kernel", None)) else "")
+        raise InputError(f"validate: the 'model' parameter must be a model file's path; got "
+                         f"{type(model).__name__}{hint}")
+    for name, value in paths.items():
+        if value is not None and not path_like(value):
+            raise InputError(f"validate: the {name!r} parameter must be a file's path or None; got "
+                             f"{type(value).__name__}")
+    if not isinstance(controller, str):
+        raise InputError(f"validate: the 'controller' parameter must be a run label (a str such as 'pid'); got "
+                         f"{type(controller).__name__}")
+    runs = (compare,) if isinstance(compare, str) else compare
+    if not isinstance(runs, Sequence) or not all(isinstance(item, str) for item in runs):
+        raise InputError(f"validate: the 'compare' parameter must be a run label or a sequence of them (str); "
+                         f"got {compare!r}")
+    if gains is not None and not isinstance(gains, dict):
+        raise InputError(f"validate: the 'gains' parameter must be a dict of gain name -> value or None; got "
+                         f"{type(gains).__name__}")
+    if options is not None and not isinstance(options, ScenarioOptions):
+        raise InputError(f"validate: the 'options' parameter must be a ScenarioOptions (e.g. "
+                         f"ScenarioOptions(radius=0.03)) or None; got {type(options).__name__}")
+    if sweep is not None and not (isinstance(sweep, (tuple, list)) and len(sweep) == 2 and isinstance(sweep[0], str)
+                                  and hasattr(sweep[1], "__len__") and not isinstance(sweep[1], str)):
+        raise InputError(f"validate: the 'sweep' parameter must be (gain name, sequence of values), e.g. "
+                         f"('bandwidth', [10.0, 20.0]); got {sweep!r}")
+    if baseline is not None and not isinstance(baseline, str):
+        raise InputError(f"validate: the 'baseline' parameter must be a run label (a str) or None; got {baseline!r}")
+    return tuple(runs)
+
+
 def validate(
     model: str | os.PathLike,
     controller: str,
@@ -376,8 +427,8 @@ def validate(
         Friction model file the controllers are designed on.
     controller : str
         ``pid``, ``smc``, ``smc-pseudo`` or ``smc-sat``.
-    compare : sequence of str
-        More runs (see :func:`run_specs`).
+    compare : str or sequence of str
+        More runs (see :func:`run_specs`); one label is one run.
     feedforward : str
         ``none``, ``static`` or ``gms``: feedforward of ``controller`` and of the ``+ff`` runs.
     gains : dict, optional
@@ -404,6 +455,8 @@ def validate(
         Loop file whose loop properties (delay, measurement filter, drive gain,
         saturation: :func:`circle_loop`) every run goes through.
     """
+    compare = check_arguments(model, controller, compare, gains, options, sweep, baseline,
+                              plant_params=plant_params, plant_model=plant_model, loop=loop)
     if monte_carlo is not None:
         check_count(monte_carlo)
         if y is not None or scale_y is not None:

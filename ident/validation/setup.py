@@ -73,7 +73,8 @@ def _mass_damping(model_file: ModelFile, plant_path: str | os.PathLike | None,
         missing = ""
     if plant_path is not None and Path(plant_path).exists():
         plant = read_model(plant_path)
-        what = f"plant file {plant_path}" if required else f"plant file {plant_path} (the default: pass --plant-params)"
+        what = f"plant file {plant_path}" if required else \
+            f"plant file {plant_path} (the default: pass --plant-params; plant_params= in Python)"
         check_axis_kinds([(f"model file {model_file.document.get('_path', 'model file')}", model_file.axis),
                           (what, plant.axis)])
         mass = plant.plant_value("mass")
@@ -90,7 +91,7 @@ def _mass_damping(model_file: ModelFile, plant_path: str | os.PathLike | None,
 def load_model_file(path: str | os.PathLike, what: str) -> ModelFile:
     """Read a friction model file for validation; a plant-only file is refused."""
     if not Path(path).exists():
-        hint = " (run `ident fit-gms` first, or pass --model FILE)" if what == "model" else ""
+        hint = " (run `ident fit-gms` first, or pass --model FILE; model= in Python)" if what == "model" else ""
         raise InputError(f"{path}: {what} file not found{hint}")
     mf = read_model(path)
     if mf.model is None:
