@@ -182,3 +182,27 @@ def test_library_messages_name_the_python_arguments_too(tmp_path: Path) -> None:
     mm.write_text("time,x,force\n" + "\n".join(f"{i * 1e-3},{i * 1.0},1" for i in range(40)))
     with pytest.raises(InputError, match=r"use --column position=x:mm \(columns=\{'position': 'x:mm'\} in Python\)"):
         load_record(mm, columns={"position": "x"})
+
+
+@pytest.mark.parametrize(("kwargs", "match"), [
+    ({"estimate_mass": "no"}, r"'estimate_mass' parameter must be True or False\. Got 'no'"),
+    ({"offset": "x"}, r"'offset' parameter must be True or False"),
+    ({"compare": "no"}, r"'compare' parameter must be True or False"),
+    ({"route": None}, r"'route' parameter must be one of auto, plateaus, inverse-dynamics\. Got None"),
+    ({"cutoff_hz": "x", "estimate_mass": True}, r"'cutoff_hz' parameter must be a number in Hz or None\. Got 'x'"),
+    ({"decimation": 2.5, "estimate_mass": True}, r"'decimation' parameter must be an int >= 1 or None"),
+])
+def test_fit_static_options_of_the_wrong_type_are_named(kwargs: dict, match: str) -> None:
+    # Each of these used to be read as truthy (or as the plateau route) and fitted without a word.
+    with pytest.raises(InputError, match=match):
+        fit_static(load_record(RECORD), **kwargs)
+
+
+@pytest.mark.parametrize(("kwargs", "match"), [
+    ({"fit_delay": "no"}, r"'fit_delay' parameter must be True or False"),
+    ({"min_coherence": "x"}, r"'min_coherence' parameter must be in \(0, 1\)\. Got 'x'"),
+    ({"f_max": "x"}, r"'f_max' parameter must be a finite number > 0 \[Hz\]\. Got 'x'"),
+])
+def test_fit_plant_options_of_the_wrong_type_are_named(kwargs: dict, match: str) -> None:
+    with pytest.raises(InputError, match=match):
+        fit_plant(load_record(ROOT / "data" / "frf.csv"), **kwargs)

@@ -37,7 +37,7 @@ from ident.data.filters import cross_spectral_density, segment_spectra, welch_se
 from ident.errors import FitError, InputError
 from ident.fitting.lsq import LeastSquaresResult, correlation_inflation, fit_least_squares
 from ident.fitting.results import FitSummary, ParameterEstimate, information_criteria, on_axis
-from ident.models.parameters import spec_by_name
+from ident.models.parameters import check_flag, is_real, positive, spec_by_name
 from ident.models.plant import PLANT_PARAMETERS
 from ident.models.static import StaticMap
 from ident.units import axis_line, render_unit, unit_system
@@ -873,6 +873,14 @@ def fit_plant(
     True
     """
     require_dataset(dataset, "fit_plant")
+    for flag, value in (("fit_delay", fit_delay), ("integration_allowance", integration_allowance)):
+        check_flag(value, flag)
+    if not isinstance(static_source, str):
+        raise InputError(f"The 'static_source' parameter must be a str. Got {static_source!r} instead.")
+    if f_max is not None:
+        positive(f_max, "f_max", "Hz")
+    if not is_real(min_coherence):
+        raise InputError(f"The 'min_coherence' parameter must be in (0, 1). Got {min_coherence!r} instead.")
     if static is not None and not callable(getattr(static, "force", None)):
         raise InputError(f"fit_plant: the 'static' parameter must be a static friction map (e.g. the model of "
                          f"fit_static, or read_model(path).model.static) or None; got {type(static).__name__}")

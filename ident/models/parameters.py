@@ -139,6 +139,23 @@ def positive(value: object, name: str, unit: str, *, zero: bool = False) -> floa
     return number
 
 
+def check_flag(value: object, name: str) -> bool:
+    """``value`` when it is True or False; ParameterError naming it otherwise (a truthy "no" is no yes).
+
+    Examples
+    --------
+    >>> check_flag(True, "offset")
+    True
+    >>> check_flag("no", "offset")
+    Traceback (most recent call last):
+    ...
+    ident.errors.ParameterError: The 'offset' parameter must be True or False. Got 'no' instead.
+    """
+    if not isinstance(value, (bool, np.bool_)):
+        raise ParameterError(f"The {name!r} parameter must be True or False. Got {value!r} instead.")
+    return bool(value)
+
+
 def as_floats(values: object, name: str, unit: str) -> tuple[float, ...]:
     """A list parameter as a tuple of floats; ParameterError naming it when it is not a list of numbers.
 

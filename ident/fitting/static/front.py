@@ -17,9 +17,10 @@ from ident.fitting.static.inverse_dynamics import (
     fit_inverse_dynamics,
     prepare_inverse_dynamics,
 )
-from ident.fitting.static.layout import _check_model, _offset_check, check_motion
+from ident.fitting.static.layout import ROUTES, _check_model, _offset_check, check_motion
 from ident.fitting.static.plateau_fit import fit_stribeck
 from ident.fitting.static.result import StaticFitResult, StaticValidation
+from ident.models.parameters import check_flag, is_real
 
 
 def fit_static(
@@ -91,9 +92,25 @@ def fit_static(
         holds no friction-velocity information
     """
     require_dataset(dataset, "fit_static")
+    _check_options(estimate_mass=estimate_mass, offset=offset, compare=compare, route=route, cutoff_hz=cutoff_hz,
+                   decimation=decimation)
     return _fit_static(dataset, model=model, asymmetric=asymmetric, mass=mass, estimate_mass=estimate_mass,
                        offset=offset, route=route, cutoff_hz=cutoff_hz, decimation=decimation, compare=compare,
                        position_force=position_force).on_axis(getattr(dataset, "axis", "linear"))
+
+
+def _check_options(*, estimate_mass: object, offset: object, compare: object, route: object, cutoff_hz: object,
+                   decimation: object) -> None:
+    """The types of :func:`fit_static`'s options (InputError naming the wrong one; the values are checked later)."""
+    for name, value in (("estimate_mass", estimate_mass), ("offset", offset), ("compare", compare)):
+        check_flag(value, name)
+    if not isinstance(route, str) or route not in ROUTES:
+        raise InputError(f"The 'route' parameter must be one of {', '.join(ROUTES)}. Got {route!r} instead.")
+    if cutoff_hz is not None and not is_real(cutoff_hz):  # its range, below the Nyquist frequency, is checked later
+        raise InputError(f"The 'cutoff_hz' parameter must be a number in Hz or None. Got {cutoff_hz!r} instead.")
+    if decimation is not None and (isinstance(decimation, bool) or not isinstance(decimation, (int, np.integer))
+                                   or decimation < 1):
+        raise InputError(f"The 'decimation' parameter must be an int >= 1 or None. Got {decimation!r} instead.")
 
 
 def _fit_static(dataset: Dataset, *, model: str, asymmetric: bool | str, mass: float | None, estimate_mass: bool,
