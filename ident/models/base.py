@@ -18,6 +18,7 @@ from typing import Any, Protocol, runtime_checkable
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from ident.errors import InputError
 from ident.kernels import friction as kernels
 from ident.kernels import native
 from ident.models.parameters import ParameterSpec
@@ -70,7 +71,7 @@ class FrictionModel(Protocol):
 
     @classmethod
     def from_parameters(cls, values: Mapping[str, Any]) -> Any:
-        """The model from :meth:`parameters`-style values; ValueError for a missing or unknown name."""
+        """The model from :meth:`parameters`-style values; InputError for a missing or unknown name."""
         ...
 
     def simulate_displacement(
@@ -93,7 +94,7 @@ def is_dynamic(model: FrictionModel) -> bool:
 
 
 def take(values: Mapping[str, Any], names: Iterable[str], model: str, known: Iterable[str] = ()) -> dict[str, Any]:
-    """The values called ``names``; ValueError for a missing one, or for an unknown one.
+    """The values called ``names``; InputError for a missing one, or for an unknown one.
 
     Parameters
     ----------
@@ -111,45 +112,83 @@ def take(values: Mapping[str, Any], names: Iterable[str], model: str, known: Ite
     >>> take({"F_c": 1.0}, ["F_c", "v_s"], "stribeck")
     Traceback (most recent call last):
     ...
-    ValueError: The 'v_s' parameter of model 'stribeck' is missing.
+    ident.errors.InputError: The 'v_s' parameter of model 'stribeck' is missing.
     >>> take({"F_c": 1.0, "F_cc": 2.0}, ["F_c"], "coulomb-viscous")
     Traceback (most recent call last):
     ...
-    ValueError: The model 'coulomb-viscous' has no parameter 'F_cc'; its parameters are F_c.
+    ident.errors.InputError: The model 'coulomb-viscous' has no parameter 'F_cc'; its parameters are F_c.
     """
     names = list(names)
     allowed = set(names) | set(known)
     for name in values:
         if name not in allowed:
-            raise ValueError(f"The model '{model}' has no parameter {name!r}; its parameters are "
+            raise InputError(f"The model '{model}' has no parameter {name!r}; its parameters are "
                              f"{', '.join(sorted(allowed, key=str.lower))}.")
     for name in names:
         if name not in values:
-            raise ValueError(f"The {name!r} parameter of model '{model}' is missing.")
+            raise InputError(f"The {name!r} parameter of model '{model}' is missing.")
     return {name: values[name] for name in names}
 
 
 def number(value: Any, name: str) -> float:
-    """``value`` as a finite float; ValueError naming the parameter otherwise.
+    """``value`` as a finite float; InputError naming the parameter otherwise.
 
     Examples
     --------
     >>> number("x", "C")
     Traceback (most recent call last):
     ...
-    ValueError: The 'C' parameter must be a finite number. Got 'x' instead.
+    ident.errors.InputError: The 'C' parameter must be a finite number. Got 'x' instead.
     """
     if isinstance(value, bool) or not isinstance(value, (int, float, np.floating, np.integer)) \
             or not math.isfinite(float(value)):
-        raise ValueError(f"The {name!r} parameter must be a finite number. Got {value!r} instead.")
+        raise InputError(f"The {name!r} parameter must be a finite number. Got {value!r} instead.")
     return float(value)
 
 
 def numbers(value: Any, name: str) -> tuple[float, ...]:
-    """``value`` as a non-empty tuple of finite floats; ValueError naming the parameter otherwise."""
+    """``value`` as a non-empty tuple of finite floats; InputError naming the parameter otherwise."""
     if not isinstance(value, (list, tuple, np.ndarray)) or len(value) == 0:
-        raise ValueError(f"The {name!r} parameter must be a non-empty list of numbers. Got {value!r} instead.")
+        raise InputError(f"The {name!r} parameter must be a non-empty list of numbers. Got {value!r} instead.")
     return tuple(number(item, name) for item in value)
+
+
+def driven_record(t: ArrayLike, signal: ArrayLike, name: str, unit: str,
+                  ) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+    """``t`` and the driving ``signal`` (``x`` or ``v``) as float arrays, checked; InputError naming the argument.
+
+    Both 1-D of one length of at least 2 samples, finite (the first NaN or inf is named),
+    ``t`` strictly increasing.
+
+    Examples
+    --------
+    >>> driven_record([0.0, 1.0, 2.0], [0.0, float("nan"), 1.0], "x", "m")
+    Traceback (most recent call last):
+    ...
+    ident.errors.InputError: The 'x' argument must be finite [m]: sample 1 (0-based) is nan.
+    """
+    arrays = []
+    for label, value, what in (("t", t, "s"), (name, signal, unit)):
+        try:
+            arrays.append(np.asarray(value, dtype=float))
+        except (TypeError, ValueError):
+            raise InputError(f"The {label!r} argument must be a 1-D array of numbers [{what}]. "
+                             f"Got {type(value).__name__} instead.") from None
+    tt, ss = arrays
+    if tt.ndim != 1 or tt.shape != ss.shape or len(tt) < 2:
+        raise InputError(f"The 't' and {name!r} arguments must be 1-D arrays of one length, at least 2 samples. "
+                         f"Got shapes {tt.shape} and {ss.shape} instead.")
+    for label, values, what in (("t", tt, "s"), (name, ss, unit)):
+        bad = np.flatnonzero(~np.isfinite(values))
+        if bad.size:
+            raise InputError(f"The {label!r} argument must be finite [{what}]: sample {int(bad[0])} (0-based) is "
+                             f"{float(values[bad[0]])!r}.")
+    steps = np.flatnonzero(~(np.diff(tt) > 0))
+    if steps.size:
+        i = int(steps[0]) + 1
+        raise InputError(f"The 't' argument must be strictly increasing [s]: sample {i} (0-based) is "
+                         f"{float(tt[i])!r} s after {float(tt[i - 1])!r} s.")
+    return tt, ss
 
 
 @dataclass(frozen=True)
@@ -216,8 +255,7 @@ class KernelDriven:
         state : array_like, optional
             Initial state (default: at rest, no memory).
         """
-        t = np.asarray(t, dtype=float)
-        v = np.asarray(v, dtype=float)
+        t, v = driven_record(t, v, "v", "m/s")
         x = np.concatenate([[0.0], np.cumsum(v[:-1] * np.diff(t))])
         return self._drive(t, x, v, substeps, state)
 
@@ -237,8 +275,7 @@ class KernelDriven:
         state : array_like, optional
             Initial state (default: at rest, no memory).
         """
-        t = np.asarray(t, dtype=float)
-        x = np.asarray(x, dtype=float)
+        t, x = driven_record(t, x, "x", "m")
         dt = np.diff(t)
         v = np.diff(x) / dt
         return self._drive(t, x, np.append(v, v[-1] if len(v) else 0.0), substeps, state)
@@ -251,12 +288,9 @@ class KernelDriven:
         substeps: int,
         state: ArrayLike | None,
     ) -> FrictionResponse:
-        if t.ndim != 1 or t.shape != x.shape or len(t) < 2:
-            raise ValueError("t and x (or v) must be 1-D arrays of the same length, at least 2")
-        if np.any(np.diff(t) <= 0):
-            raise ValueError("t must be strictly increasing")
-        if substeps < 1:
-            raise ValueError(f"The 'substeps' parameter must be an int >= 1. Got {substeps!r} instead.")
+        if isinstance(substeps, bool) or not isinstance(substeps, (int, float, np.integer, np.floating)) \
+                or not math.isfinite(substeps) or int(substeps) != substeps or substeps < 1:
+            raise InputError(f"The 'substeps' parameter must be an int >= 1. Got {substeps!r} instead.")
         kind, p, st = self.kernel()
         if state is not None:
             st = [float(value) for value in np.asarray(state, dtype=float)]
