@@ -461,15 +461,24 @@ def _static_sensitivity(model: GMS, record: FrictionRecord, keep: NDArray[np.boo
     base = static.parameters()
     names = tuple(base)
     cols, level = [], []
+    def at(values: dict[str, float]) -> tuple[NDArray[np.float64], float] | None:
+        try:
+            moved = type(static).from_parameters(values)
+        except ValueError:  # a step out of the parameter's bounds (sigma_2 = 0, say)
+            return None
+        F = replace(model, static=moved).simulate_displacement(record.time, record.position).force
+        return (F - tau * np.gradient(F) if tau != 0.0 else F), float(moved.kernel_params()[1])
+
+    middle = at(dict(base))
+    assert middle is not None
     for name in names:
         h = 1e-6 * max(abs(float(base[name])), 1e-6)
-        pair = []
-        for sign in (1.0, -1.0):
-            moved = type(static).from_parameters({**base, name: float(base[name]) + sign * h})
-            F = replace(model, static=moved).simulate_displacement(record.time, record.position).force
-            pair.append((F - tau * np.gradient(F) if tau != 0.0 else F, float(moved.kernel_params()[1])))
-        cols.append((pair[0][0] - pair[1][0]) / (2 * h))
-        level.append((pair[0][1] - pair[1][1]) / (2 * h))
+        # Central differences; one-sided at a bound.
+        up = at({**base, name: float(base[name]) + h}) or middle
+        down = at({**base, name: float(base[name]) - h}) or middle
+        span = h * ((up is not middle) + (down is not middle))
+        cols.append((up[0] - down[0]) / span if span else np.zeros_like(middle[0]))
+        level.append((up[1] - down[1]) / span if span else 0.0)
     Js = np.column_stack(cols)[keep] * sw[keep, None]
     try:
         delta = np.linalg.lstsq(Jw, Js, rcond=None)[0]
