@@ -139,3 +139,15 @@ def test_auto_drops_elements_the_refinement_cannot_identify(monkeypatch) -> None
     fewer = fit_gms(rec, static, compare=False, max_workers=1)
     assert fewer.model.n_elements == 1 and fewer.selection.chosen == 1
     assert "relative standard error above" in fewer.selection.rule
+
+
+def test_a_value_its_standard_error_exceeds_is_printed_in_full_in_a_note(fits: list) -> None:
+    from dataclasses import replace
+
+    fit = fits[0]
+    rows = tuple(replace(p, stderr=3.0 * p.value) if p.name == "C" else p for p in fit.refinement.parameters)
+    vague = replace(fit, refinement=replace(fit.refinement, parameters=rows))
+    C = next(p for p in vague.parameters() if p.name == "C")
+    assert C.note == f"not determined: fitted {C.value:.6g}"
+    assert f"[not determined: fitted {C.value:.6g}]" in vague.report()
+    assert all("not determined" not in p.note for p in fit.parameters())
