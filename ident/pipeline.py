@@ -351,6 +351,7 @@ def _run_demo(out: Path, seed: int, say: Callable[[str], None], made: Background
 
     # 4. GMS.
     from ident.fitting.gms import fit_gms, measured_friction
+    from ident.fitting.gms.result import static_covariance
 
     title = "GMS from pre-sliding (virgin curve, knots, C)"
     command = (f"fit-gms {data / RECORDS['presliding']} --static {fit_dir / 'static.json'} --out "
@@ -363,7 +364,8 @@ def _run_demo(out: Path, seed: int, say: Callable[[str], None], made: Background
     record = measured_friction(experiments["presliding"].dataset, mass, offset)
     held_out = [(RECORDS["presliding-heldout"], measured_friction(experiments["presliding-heldout"].dataset, mass,
                                                                    offset))]
-    gms = fit_gms(record, static_model, held_out=held_out)
+    # as `ident fit-gms` does: the elements' standard errors carry the static map's
+    gms = fit_gms(record, static_model, held_out=held_out, static_covariance=static_covariance(static_doc))
     gms_doc = gms.model_document(plant={"mass": mass, "offset": offset}, static=static_doc)
     gms_doc["fit"]["source"] = str(data / RECORDS["presliding"])
     gms_doc["fit"]["static_file"] = str(fit_dir / "static.json")

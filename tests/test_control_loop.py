@@ -129,9 +129,10 @@ def test_validate_runs_every_controller_through_the_loop_properties(tmp_path, ca
     printed = capsys.readouterr().out
     assert f"loop properties from {loop}: delay 2.5 samples, measurement filter [0.5, 0.5], drive gain 35 N/V, " \
            "saturation 10 V (350 N)" in printed
-    # the saved report says so too; without a loop it starts with its table
-    assert (outs["loop"] / "report.txt").read_text().startswith(f"loop properties from {loop}: delay 2.5 samples")
-    assert (outs["plain"] / "report.txt").read_text().startswith("run ")
+    # the saved report is the printed one: its notes, the loop line among them, then the table
+    saved = (outs["loop"] / "report.txt").read_text()
+    assert f"\nloop properties from {loop}: delay 2.5 samples" in saved and saved.startswith("design model: ")
+    assert "loop properties" not in (outs["plain"] / "report.txt").read_text()
     plain = _json.loads((outs["plain"] / "metrics.json").read_text())
     looped = _json.loads((outs["loop"] / "metrics.json").read_text())
     assert all("loop_properties" not in m for m in plain.values())

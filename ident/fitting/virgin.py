@@ -662,9 +662,10 @@ def fit_knots(
     n = int(n_elements)
     if n > pooled.max_elements:
         raise InputError(
-            f"--elements {n}: the data support at most {pooled.max_elements} element(s) ({pooled.n_presliding_points} "
-            f"measured points in the pre-sliding range 0..{pooled.u_saturation * 1e6:.3g} um, {POINTS_PER_ELEMENT} "
-            f"needed per element); use fewer elements or 'auto'")
+            f"The 'elements' parameter {n}: the data support at most {pooled.max_elements} element(s) "
+            f"({pooled.n_presliding_points} measured points in the pre-sliding range "
+            f"0..{pooled.u_saturation * 1e6:.3g} um, {POINTS_PER_ELEMENT} needed per element); use fewer elements "
+            "or 'auto'")
     u_unit = pooled.u_saturation / 10.0
     F_unit = pooled.top
     ut = pooled.u / u_unit

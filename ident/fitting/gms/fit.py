@@ -147,6 +147,13 @@ def fit_gms(
     >>> bool(fit.validations["refined"][0].nrmse < 0.01), fit.model.n_elements
     (True, 4)
     """
+    if not isinstance(record, FrictionRecord):
+        raise InputError(f"fit_gms: the 'record' parameter must be a FrictionRecord (measured_friction(dataset, "
+                         f"mass) makes one from a record); got {type(record).__name__}")
+    if not hasattr(static, "kernel_params"):
+        raise InputError(f"fit_gms: the 'static' parameter must be a static friction map (a Stribeck, "
+                         f"CoulombViscous or AsymmetricStribeck model; read_model(path).model of a fit-static "
+                         f"file); got {type(static).__name__}")
     n_fixed = _check_elements_arg(elements)
     if progress is not None and not callable(progress):
         raise InputError(f"The 'progress' parameter must be a callable taking one str, or None. Got {progress!r} "

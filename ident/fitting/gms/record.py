@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -121,10 +120,12 @@ def measured_friction(dataset: Any, mass: float, offset: float = 0.0, cutoff_hz:
     >>> round(float(r.friction[1000]), 6), round(r.cutoff_hz, 6)
     (4.0, 100.0)
     """
+    from ident.data.dataset import require_dataset
     from ident.data.preprocess import Preprocessing
+    from ident.models.parameters import positive
 
-    if not (math.isfinite(mass) and mass >= 0):
-        raise InputError(f"The 'mass' parameter must be a non-negative number in kg. Got {mass!r} instead.")
+    dataset = require_dataset(dataset, "measured_friction").check()
+    mass = positive(mass, "mass", "kg", zero=True)
     t = np.asarray(dataset.time, dtype=float)
     x = np.asarray(dataset.position, dtype=float)
     fs = 1.0 / float(np.median(np.diff(t)))
