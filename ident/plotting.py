@@ -255,19 +255,32 @@ def pin_titles(axes: Any) -> None:
             ax.set_title(ax.get_title(), y=1.0)
 
 
-def axes_figure(ax: Any, nrows: int = 1, ncols: int = 1, size: tuple[float, float] = (9.0, 5.0)) -> tuple[Figure, Any]:
+def axes_figure(ax: Any, nrows: int = 1, ncols: int = 1, size: tuple[float, float] = (9.0, 5.0), *,
+                need: int = 1, panels: str = "") -> tuple[Figure, Any]:
     """``(figure, axes array)`` of a given Axes (or sequence of Axes), or of a new figure when ``ax`` is None.
+
+    ``need``: how many axes the drawing fills; fewer given ones are refused (InputError naming
+    ``panels``, what they hold) rather than failing with an IndexError halfway through a drawing.
 
     Examples
     --------
     >>> fig, axes = axes_figure(None, 3, 1)
     >>> axes.shape, axes_figure(axes[0, 0])[1].shape, axes_figure(list(axes[:, 0]))[0] is fig
     ((3, 1), (1, 1), True)
+    >>> axes_figure(axes[0, 0], need=3, panels="magnitude, phase, coherence")  # doctest: +ELLIPSIS
+    Traceback (most recent call last):
+    ...
+    ident.errors.InputError: plot: this figure draws 3 panels (magnitude, phase, coherence); give a sequence of 3 ...
     """
     if ax is None:
         return new_figure(nrows, ncols, size)
     axes = np.array(ax if isinstance(ax, (list, tuple, np.ndarray)) else [ax], dtype=object)
     axes = axes.reshape(-1, 1) if axes.ndim == 1 else axes
+    if axes.size < need:
+        from ident.errors import InputError
+
+        raise InputError(f"plot: this figure draws {need} panels ({panels}); give a sequence of {need} matplotlib "
+                         f"Axes, or no ax for a new figure (got {axes.size})")
     return axes.flat[0].figure, axes
 
 

@@ -215,3 +215,19 @@ def test_closed_loop_fit_figure_draws_measured_against_simulated() -> None:
     assert legend_texts(force) == ["measured", "simulated (coulomb-viscous)"]
     assert np.allclose(difference.get_lines()[0].get_ydata().max(), (measured - simulated)[5:].max())
     assert scatter.get_xlabel() == "simulated force [N]" and scatter.get_ylabel() == "measured force [N]"
+
+
+def test_a_figure_of_several_panels_refuses_too_few_axes_in_one_line() -> None:
+    # plot(ax) with one Axes where a result draws three panels: an InputError naming them, not
+    # an IndexError halfway through the drawing.
+    from ident.data.loaders import load_record
+    from ident.errors import InputError
+    from ident.fitting.plant import fit_plant
+    from ident.plotting import new_figure
+
+    root = __import__("pathlib").Path(__file__).resolve().parents[1]
+    res = fit_plant(load_record(root / "data/frf.csv"))
+    fig, axes = new_figure(3, 1)
+    with pytest.raises(InputError, match="3 panels .magnitude, phase, coherence."):
+        res.plot(ax=axes[0, 0])
+    assert res.plot(ax=list(axes[:, 0])) is fig

@@ -592,7 +592,7 @@ class PlantFitResult:
         fig, grid = (new_figure(3, 1, size=size, sharex=True, height_ratios=[3, 2, 1],
                                 margins=inch_margins(size, 3, 1, left=0.95, right=0.2, bottom=0.55, top=0.4,
                                                      hgap=0.2))
-                     if ax is None else axes_figure(ax))
+                     if ax is None else axes_figure(ax, need=3, panels="magnitude, phase, coherence"))
         axes = list(grid[:, 0])
         f = frf.frequency
         used = self.fitted

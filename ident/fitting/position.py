@@ -229,7 +229,7 @@ class PositionForceFit:
         """
         from ident.plotting import axes_figure
 
-        fig, grid = axes_figure(ax, 2, 1, size=(9, 7))
+        fig, grid = axes_figure(ax, 2, 1, size=(9, 7), need=2, panels="g(x) against position, periodogram")
         axes = list(grid[:, 0])
         if self.x.size:
             axes[0].plot(1e3 * self.x, self.residual + self.force_function(self.x), ".", ms=1.5, color="0.6",

@@ -185,11 +185,12 @@ class Prediction:
         from ident.plotting import axes_figure, inch_margins, new_figure, plot_columns
 
         rows = 2 if self.has_position_force else 1
+        panels = ("force against time", "position force g(x) against position")
         size = (9.0, 3.5 * rows)
         # Fixed margins (no layout engine measuring every text twice): short labels, legend inside.
         fig, grid = (new_figure(rows, 1, size=size, margins=inch_margins(size, rows, 1, left=0.85, right=0.2,
                                                                          top=0.35, hgap=0.8))
-                     if ax is None else axes_figure(ax))
+                     if ax is None else axes_figure(ax, need=rows, panels=", ".join(panels[:rows])))
         axes = list(grid[:, 0])
         # Lines through the extremes of each pixel column: every peak at a few thousand points.
         if self.measured is not None:

@@ -106,7 +106,8 @@ class ReplayResult:
         """Measured and simulated signals, one panel per signal (``ax``: a sequence of 4 axes)."""
         from ident.plotting import axes_figure, new_figure
 
-        fig, grid = new_figure(4, 1, size=(9, 8), sharex=True) if ax is None else axes_figure(ax)
+        fig, grid = (new_figure(4, 1, size=(9, 8), sharex=True) if ax is None
+                     else axes_figure(ax, need=4, panels="position, velocity, acceleration, force"))
         axes = list(grid[:, 0])
         units = self.units()
         for a, name in zip(axes, SIGNALS):
