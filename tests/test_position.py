@@ -274,3 +274,22 @@ def test_realistic_axis_cogging_amplitude_and_pitch():
     assert math.isclose(fit.pitch, p1, rel_tol=0.005)
     assert math.isclose(fit.harmonics[0].amplitude, a1, rel_tol=0.01)
     assert math.isclose(fit.harmonics[1].amplitude, a2, rel_tol=0.02)
+
+
+@pytest.mark.parametrize("seed", [0, 1])
+def test_a_plateau_fit_without_the_position_force_warns_when_the_record_holds_one(seed, tmp_path, capsys):
+    """The default fit (no g) finds the cogging its plateau means keep and says how to fit it; a clean record
+    gets no such warning."""
+    data, _ = passes_record(COGGING, seed=seed)
+    first = fit_static(data, compare=False).summary.warnings[0]
+    assert "position-periodic force (pitch 12" in first and "standard errors do not cover it" in first
+    assert not any("position-periodic" in w for w in fit_static(passes_record(None, seed=seed)[0],
+                                                                 compare=False).summary.warnings)
+    assert not any("position-periodic" in w for w in fit_static(data, compare=False,
+                                                                 position_force="auto").summary.warnings)
+    csv = tmp_path / "cogged.csv"
+    np.savetxt(csv, np.column_stack([data.time, data.position, data.force]), delimiter=",",
+               header="time,position,force", comments="")
+    assert main(["fit-static", str(csv), "--out", str(tmp_path / "s.json")]) == 0
+    out = capsys.readouterr().out
+    assert "fit it with --position-force auto" in out and "position_force" not in out

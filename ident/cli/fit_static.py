@@ -85,7 +85,8 @@ def add_parser(subparsers: argparse._SubParsersAction) -> None:
     p.add_argument("--position-force", choices=("none", "auto", "periodic", "table"), default="none",
                    help="fit a position-dependent force g(x) with the plateaus (cogging: pitch and harmonics found "
                         "from the data; table: a spline over the stroke; auto: periodic when one is found) and "
-                        "store it in the model file [none]")
+                        "store it in the model file; with none the plateau fit still searches the record for a "
+                        "periodic one and warns when it finds one [none]")
     p.add_argument("--out", default=DEFAULT_OUT, metavar="FILE", help=f"model file to write [{DEFAULT_OUT}]")
     p.add_argument("--validate-on", default=None, metavar="FILE",
                    help="another record: report the fitted model's relative force error 100 |F - F_hat| / |F| [%%]")
@@ -121,9 +122,11 @@ def run(args: argparse.Namespace) -> int:
 
         result = replace(result, validation=validate_static(result, validation_data))
     from ident.cli.flags import to_flags
+    from ident.fitting.position import POSITION_HINT
     from ident.fitting.static.direction import DIRECTION_HINT
 
     report = to_flags("fit-static", result.report().replace(
-        DIRECTION_HINT, "fit with --asymmetric (or --asymmetric auto: the map of lower BIC)"))
+        DIRECTION_HINT, "fit with --asymmetric (or --asymmetric auto: the map of lower BIC)").replace(
+        POSITION_HINT, "fit it with --position-force auto"))
     write_result(args.out, result.to_dict(), report, result.plot if args.plot else None, args.plot)
     return 0

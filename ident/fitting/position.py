@@ -496,6 +496,45 @@ def _fit_periodic(data: _Passes, passes: tuple[Plateau, ...], kind: str, pitch: 
                             **base)  # type: ignore[arg-type]
 
 
+#: What the warning of a fit that leaves a found position force in its plateaus suggests;
+#: the command line puts its flag in its place.
+POSITION_HINT = "fit it with the map ('position_force' \"auto\")"
+
+
+def position_force_warning(dataset: Dataset) -> str | None:
+    """The warning of a plateau fit that leaves a significant position force in its plateau means.
+
+    :func:`fit_position_force` (``kind="auto"``, its own significance test) is run on the
+    record's constant-velocity passes; None when it finds no periodic force (or the passes
+    are too short to search one). A position force the plateau means keep moves each of
+    them by the part of ``g`` its plateau covers, an error their scatter need not show,
+    so the map's standard errors miss it.
+
+    Examples
+    --------
+    >>> t = np.arange(0.0, 12.0, 1e-3)
+    >>> v = np.where((t // 3) % 2 == 0, 0.02, -0.02)
+    >>> x = np.concatenate([[0.0], np.cumsum(v[:-1]) * 1e-3])
+    >>> noise = np.random.default_rng(0).normal(0.0, 0.05, t.size)
+    >>> print(position_force_warning(Dataset(time=t, position=x, force=np.sign(v) * 21.0 + noise)))
+    None
+    >>> g = 1.5 * np.sin(2 * np.pi * x / 0.012)
+    >>> position_force_warning(Dataset(time=t, position=x, force=np.sign(v) * 21.0 + g + noise))[:75]
+    'the plateau forces hold a position-periodic force (pitch 12 mm, harmonic 1 '
+    """
+    try:
+        found = fit_position_force(dataset, kind="auto")
+    except InputError:  # passes too short to search a pitch: nothing to say
+        return None
+    if not found.found or found.pitch is None:
+        return None
+    top = max(found.harmonics, key=lambda h: h.significance)
+    return (f"the plateau forces hold a position-periodic force (pitch {1e3 * found.pitch:.4g} mm, harmonic {top.n} "
+            f"of amplitude {top.amplitude:.2g} N at {top.significance:.0f} standard errors, false-alarm probability "
+            f"{FALSE_ALARM:g}) which this fit leaves in the plateau means, where the standard errors do not cover "
+            f"it; {POSITION_HINT}")
+
+
 def _residual(data: _Passes, lines: list[float]) -> NDArray[np.float64]:
     """Pass-demeaned force minus the joint fit of one sine pair per line (wavenumbers [1/m])."""
     phase = 2.0 * math.pi * np.outer(data.x, lines)
@@ -744,10 +783,12 @@ def plateau_covariance(
 
 __all__ = [
     "KINDS",
+    "POSITION_HINT",
     "Harmonic",
     "PositionForceFit",
     "StaticPositionFit",
     "check_kind",
     "fit_position_force",
     "plateau_covariance",
+    "position_force_warning",
 ]

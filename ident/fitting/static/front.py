@@ -5,6 +5,7 @@
 from __future__ import annotations
 
 from collections.abc import Sequence
+from dataclasses import replace
 from typing import Any
 
 import numpy as np
@@ -65,7 +66,10 @@ def fit_static(
     position_force : {"none", "auto", "periodic", "table"}
         Fit a position-dependent force ``g(x)`` jointly on the plateau route and take the
         plateau means of ``F - g(x)``, with ``g``'s uncertainty in their covariance
-        (:func:`ident.fitting.position.plateau_covariance`).
+        (:func:`ident.fitting.position.plateau_covariance`). ``none`` fits none, but the
+        plateau route still runs the periodic force's detection
+        (:func:`ident.fitting.position.position_force_warning`) and warns when it finds one:
+        the plateau means then keep it, and the map's standard errors do not cover it.
 
     Returns
     -------
@@ -124,7 +128,18 @@ def _fit_static(dataset: Dataset, *, model: str, asymmetric: bool | str, mass: f
                          "steady non-zero speed); for a general trajectory use the inverse-dynamics route: "
                          "set 'estimate_mass' or give the 'mass' parameter (kg)")
     check_dissipative(plateaus, source)
-    return fit_stribeck(plateaus, model=model, asymmetric=asymmetric, offset=offset, source=source, compare=compare)
+    result = fit_stribeck(plateaus, model=model, asymmetric=asymmetric, offset=offset, source=source, compare=compare)
+    return _warn_position_force(dataset, result)
+
+
+def _warn_position_force(dataset: Dataset, result: StaticFitResult) -> StaticFitResult:
+    """``result`` with a first warning when the record holds a position force the plateau means keep."""
+    from ident.fitting.position import position_force_warning
+
+    warning = position_force_warning(dataset)
+    if warning is None:
+        return result
+    return replace(result, summary=replace(result.summary, warnings=(warning, *result.summary.warnings)))
 
 
 def check_dissipative(plateaus: Sequence[Plateau], source: str | None) -> None:
