@@ -462,3 +462,40 @@ def test_a_force_logged_with_the_wrong_sign_is_refused(tmp_path, capsys) -> None
     assert not out.exists()
     # the same record as logged fits
     assert main(["fit-static", str(record), "--out", str(out)]) == 0
+
+
+def test_standard_errors_with_parameters_held_say_they_are_conditional_in_the_model_file():
+    """Held (not identifiable) or at a bound: the others' errors leave out its uncertainty, and the file says so."""
+    d = plateau_record(Stribeck().force, seed=4, speeds=np.geomspace(1e-2, 0.1, 8), noise=0.05)
+    method = fit_static(d, compare=False).to_dict()["fit"]["uncertainty"]["method"]
+    assert "conditional on F_s = " in method and "v_s = " in method and "delta = " in method
+    assert "the standard errors of F_c, sigma_2 hold these fixed" in method
+    from scipy.signal import lfilter
+
+    t = np.arange(0.0, 20.0, 1e-3)  # inverse dynamics at one speed: sigma_2 held at 0
+    v = lfilter([1 - math.exp(-0.05)], [1, -math.exp(-0.05)], 0.01 * np.sign(np.sin(2 * np.pi * 0.5 * t + 0.1)))
+    F = 20.0 * np.gradient(v, 1e-3) + 20.0 * np.sign(v) + np.random.default_rng(3).normal(0, 0.05, t.size)
+    res = fit_inverse_dynamics(Dataset(time=t, position=np.cumsum(v) * 1e-3, force=F), offset=False)
+    assert res["sigma_2"].stderr is None and res["mass"].stderr is not None
+    assert "conditional on sigma_2 = 0 (held)" in res.to_dict()["fit"]["uncertainty"]["method"]
+    clean = fit_static(plateau_record(Stribeck().force, seed=1, noise=0.05), compare=False)
+    assert "conditional" not in clean.to_dict()["fit"]["uncertainty"]["method"]
+
+
+def test_an_estimated_mass_at_its_bound_is_a_failed_fit(tmp_path, capsys):
+    """No mass explains a force that is a spring of the position (pre-sliding): exit 1 with why, no file."""
+    from pathlib import Path
+
+    from ident.errors import FitError
+
+    t = np.arange(0.0, 10.0, 1e-3)
+    x = 1e-3 * np.sin(2 * np.pi * 0.5 * t)
+    v = np.gradient(x, t)
+    spring = Dataset(time=t, position=x, force=2e4 * x + 5.0 * np.sign(v), source="spring.csv")
+    with pytest.raises(FitError, match="spring.csv: the estimated mass ended at its bound 1e-06 kg"):
+        fit_static(spring, estimate_mass=True, compare=False)
+    record = Path(__file__).resolve().parents[1] / "data" / "presliding.csv"
+    out = tmp_path / "s.json"
+    assert main(["fit-static", str(record), "--estimate-mass", "--out", str(out)]) == 1
+    err = capsys.readouterr().err
+    assert "mass ended at its bound" in err and "give --mass (kg)" in err and not out.exists()

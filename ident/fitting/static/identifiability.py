@@ -62,6 +62,32 @@ def flag_and_estimate(
     return sol, params, names, corr, warnings
 
 
+def conditional_on(params: Sequence[ParameterEstimate]) -> str:
+    """What the standard errors of ``params`` are conditional on (for ``fit.uncertainty``), or "".
+
+    A parameter held at its value (not identifiable) or ended at a bound has no standard
+    error, and the others' are those with it fixed: they leave out its uncertainty (and the
+    error its fixed value makes), so they are conditional on it, not the whole uncertainty.
+    A parameter given (the known mass) is not counted.
+
+    Examples
+    --------
+    >>> rows = [ParameterEstimate("F_c", 20.0, 0.1, "N", ""),
+    ...         ParameterEstimate("sigma_2", 0.0, None, "N s/m", "", note="at the bound 0 N s/m: no standard error")]
+    >>> conditional_on(rows)  # doctest: +ELLIPSIS
+    '; conditional on sigma_2 = 0 (at its bound): the standard errors of F_c hold it fixed...'
+    """
+    held = [p for p in params if p.stderr is None and not p.note.startswith("given")]
+    free = [p.name for p in params if p.stderr is not None]
+    if not held or not free:
+        return ""
+    what = ", ".join(f"{p.name} = {p.value:.4g} ({'at its bound' if p.note.startswith('at the bound') else 'held'})"
+                     for p in held)
+    return (f"; conditional on {what}: the standard errors of {', '.join(free)} hold "
+            f"{'it' if len(held) == 1 else 'these'} fixed and leave out {'its' if len(held) == 1 else 'their'} "
+            "uncertainty (not the whole uncertainty)")
+
+
 def _stribeck_flags(
     layout: _Layout, values: dict[str, float], stderr: dict[str, float | None], v: NDArray[np.float64],
     min_count: int, what: str, a: NDArray[np.float64] | None = None,

@@ -26,6 +26,7 @@ from ident.fitting.static.direction import OFFSET_ABSORBED, check_asymmetric, di
 from ident.fitting.static.identifiability import (
     MIN_STRIBECK_SAMPLES,
     STEADY_TIME,
+    conditional_on,
     flag_and_estimate,
     speed_span_warning,
 )
@@ -383,6 +384,19 @@ def fit_inverse_dynamics(
                    summary=replace(result.summary, warnings=tuple(warnings)))
 
 
+def _mass_at_bound(mass: float, residual: NDArray[np.float64], force: NDArray[np.float64], source: str) -> str:
+    """Why a fit whose estimated mass [kg] ended at its bound failed (the FitError's message)."""
+    from ident.fitting.static.layout import MASS_SPEC
+
+    bound = MASS_SPEC.lower if abs(mass - MASS_SPEC.lower) <= abs(mass - MASS_SPEC.upper) else MASS_SPEC.upper
+    rel = 100.0 * float(np.linalg.norm(residual) / max(float(np.linalg.norm(force)), 1e-300))
+    return (f"{source or 'record'}: the estimated mass ended at its bound {bound:g} kg (relative force error "
+            f"{rel:.3g} %): no mass explains the force with the static map, so the other parameters and their "
+            "standard errors mean nothing; the force is not mass times acceleration plus a static map of the "
+            "velocity (pre-sliding, hysteresis) or the accelerations are too small; give the 'mass' parameter (kg) "
+            "or fit a record with gross sliding and accelerations")
+
+
 def _fit_id(
     prep: InverseDynamicsData, model: str, asymmetric: bool, mass: float | None, estimate_mass: bool,
     offset: bool, source: str, level_only: str | None = None,
@@ -424,6 +438,8 @@ def _fit_id(
         return -np.hstack(cols)
 
     sol = solve(layout, residual, starts, max_nfev=100, jac=jacobian)
+    if "mass" in sol.at_bound:
+        raise FitError(_mass_at_bound(sol.values[i_mass], sol.residual, prep.force, source))
     values = dict(zip(layout.names, sol.values))
     sol, params, names, corr, warnings = flag_and_estimate(layout, sol, values, prep.velocity_d, MIN_STRIBECK_SAMPLES,
                                                            "decimated samples", mass, level_only,
@@ -442,7 +458,7 @@ def _fit_id(
     summary = FitSummary(method=f"{method} (relative force error {rel:.3g} %)", n_samples=n, rmse=rmse, rss=rss,
                          aic=aic, bic=bic, condition=sol.condition, source=source, warnings=tuple(warnings),
                          uncertainty="s^2 (J^T J)^-1 of the decimated samples, scaled by the residual variance "
-                                     "(the IDIM-LS standard errors)")
+                                     "(the IDIM-LS standard errors)" + conditional_on(params))
     friction_seen = prep.force - values.get("mass", mass or 0.0) * prep.acceleration_d - values.get("offset", 0.0)
     result = StaticFitResult(
         model_name=model, asymmetric=asymmetric, route="inverse-dynamics", parameters=params, fitted_names=names,

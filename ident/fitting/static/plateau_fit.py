@@ -21,6 +21,7 @@ from ident.fitting.results import FitSummary, ModelComparison, information_crite
 from ident.fitting.static.direction import OFFSET_ABSORBED, check_asymmetric, direction_test
 from ident.fitting.static.identifiability import (
     MIN_STRIBECK_PLATEAUS,
+    conditional_on,
     flag_and_estimate,
     speed_span_warning,
 )
@@ -289,6 +290,7 @@ def _fit_plateaus(
                         f"{spread:.2g} N, shared by neighbouring plateaus) and through the fit: A D C_g D^T A^T, "
                         "D the plateau means' sensitivity to the position force's parameters, C_g their "
                         "covariance, A = (J^T W J)^-1 J^T W")
+    uncertainty += conditional_on(params)
     summary = FitSummary(
         method=f"weighted bounded nonlinear least squares on plateau means (reduced chi-square {chi2_red:.3g})",
         n_samples=len(v), rmse=rmse, rss=rss_w, aic=aic, bic=bic, condition=sol.condition, source=source,
