@@ -499,3 +499,19 @@ def test_an_estimated_mass_at_its_bound_is_a_failed_fit(tmp_path, capsys):
     assert main(["fit-static", str(record), "--estimate-mass", "--out", str(out)]) == 1
     err = capsys.readouterr().err
     assert "mass ended at its bound" in err and "give --mass (kg)" in err and not out.exists()
+
+
+def test_a_small_reduced_chi_square_does_not_shrink_the_standard_errors():
+    """Plateau means closer to the map than their errors say (chance, with few degrees of freedom): the errors
+    are those of the plateaus' own errors, not scaled down by the reduced chi-square."""
+    speeds = np.geomspace(2e-4, 0.1, 4)
+    v = np.r_[speeds, -speeds]
+    rng = np.random.default_rng(1)
+    truth = Stribeck(20.0, 20.0, 2e-3, 2.0, 50.0)
+    plateaus = lambda noise: [Plateau(i, i + 1, 1000, vi, 1e-12, Fi, 0.05) for i, (vi, Fi) in  # noqa: E731
+                              enumerate(zip(v, truth.force(v) + noise * rng.standard_normal(v.size)))]
+    close = fit_stribeck(plateaus(0.002), model="coulomb-viscous", compare=False)
+    honest = fit_stribeck(plateaus(0.05), model="coulomb-viscous", compare=False)
+    assert close.summary.method.startswith("weighted") and "does not shrink them" in close.summary.uncertainty
+    for name in ("F_c", "sigma_2"):
+        assert close[name].stderr == pytest.approx(honest[name].stderr, rel=0.3), name

@@ -281,3 +281,27 @@ def test_gms_held_out_error_on_the_full_realistic_record() -> None:
           f"against the true friction")
     assert nrmse(predicted, truth) < 0.005
     assert measured < 1.5 * floor
+
+
+@pytest.mark.parametrize("drift", [False, True])
+def test_few_plateaus_standard_errors_cover_the_truth_and_warn(drift) -> None:
+    """Six speeds (12 plateaus for the 10 parameters of a direction-dependent map, 2 residual degrees of
+    freedom): the errors are not shrunk by a small reduced chi-square, widened by the Student-t factor when the
+    scatter is estimated, carry the drift's scatter, and a fit with all ten free warns of its few degrees of
+    freedom."""
+    from ident.data.plan import plan_constant_velocity
+    from ident.data.realistic import realistic_run
+
+    axis = AXIS.without("cogging") if drift else AXIS.without("cogging", "drift")
+    velocity = plan_constant_velocity(speeds=6).velocity
+    z = []
+    for seed in range(6):
+        res = fit_static(realistic_run(axis, velocity, seed=seed, name="constant-velocity").dataset,
+                         asymmetric=True, compare=False)
+        if all(p.stderr is not None for p in res.parameters):  # else fewer parameters, more freedom
+            assert any("only 2 residual degree(s) of freedom (12 plateaus)" in w for w in res.summary.warnings)
+        z += [abs(p.value - getattr(axis, p.name)) / p.stderr for p in res.parameters if p.stderr is not None]
+    z = np.array(z)
+    print(f"{len(z)} estimates: {np.mean(z <= 3):.3f} within 3 standard errors, max {z.max():.2f}")
+    # With the drift, part of it still hides in the levels (0.72 of the estimates within 3 before, max 14)
+    assert np.mean(z <= 3.0) >= (0.9 if drift else 1.0)

@@ -8,6 +8,7 @@ weighted nonlinear least squares. The weights are the effective variances
 
 from __future__ import annotations
 
+import math
 from collections.abc import Sequence
 from dataclasses import dataclass, replace
 
@@ -15,7 +16,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from ident.errors import FitError, InputError
-from ident.fitting.lsq import correlation_inflation, excess_scatter
+from ident.fitting.lsq import LeastSquaresResult, correlation_inflation, excess_scatter
 from ident.fitting.plateaus import Plateau, plateau_arrays
 from ident.fitting.results import FitSummary, ModelComparison, information_criteria
 from ident.fitting.static.direction import OFFSET_ABSORBED, check_asymmetric, direction_test
@@ -151,6 +152,85 @@ def fit_stribeck(
                    summary=replace(result.summary, warnings=tuple(warnings)))
 
 
+#: Residual degrees of freedom at or below which the fit warns that its error scale rests on few points.
+FEW_DOF = 4
+#: Two-sided probability at which the Student-t widening matches the normal quantile.
+T_LEVEL = 0.95
+
+
+def student_factor(dof: int) -> float:
+    """``t_dof / z`` at the two-sided ``T_LEVEL``: how much wider an interval is when the scale is estimated.
+
+    Examples
+    --------
+    >>> round(student_factor(2), 2), round(student_factor(10), 2), round(student_factor(1000), 3)
+    (2.2, 1.14, 1.001)
+    """
+    from scipy.special import ndtri, stdtrit
+
+    q = 0.5 + T_LEVEL / 2.0
+    return float(stdtrit(max(dof, 1), q) / ndtri(q))
+
+
+def few_dof_warning(n: int, dof: int) -> str:
+    """The warning of a plateau fit with ``dof`` residual degrees of freedom from ``n`` plateaus."""
+    return (f"only {dof} residual degree(s) of freedom ({n} plateaus): the scatter test and the errors' scale rest "
+            "on few points, so the standard errors are rough (not shrunk by a small reduced chi-square, widened by "
+            "the Student-t factor where a scatter is estimated); record more speeds (ident plan --speeds) or fit a "
+            "map of fewer parameters")
+
+
+class _HonestScale:
+    """What the plateaus' residuals cannot vouch for, added to the covariance of a plateau fit.
+
+    * no scatter beyond the plateaus' errors (``tau`` 0): the errors' scale is that of the
+      plateaus' own errors; a reduced chi-square below 1 (chance, with few degrees of
+      freedom) does not shrink them.
+    * a scatter ``tau`` estimated from the residuals: widened by the Student-t factor of
+      the residual degrees of freedom, and ``tau`` also carried as a force offset shared by
+      every plateau (a slow drift moves neighbouring plateaus together, and a direction-
+      dependent map takes that part into its levels, where no residual shows it).
+    * ``shared``: the covariance [N^2] of errors the plateau means share (a fitted position force).
+    """
+
+    def __init__(self, tau: float, shared: NDArray[np.float64] | None) -> None:
+        self.tau = tau
+        self.shared = shared
+        self.dof = 0
+        self.chi2 = 1.0
+        self.factor = 1.0
+        self.floored = False
+
+    def widen(self, sol: LeastSquaresResult, weights: NDArray[np.float64]) -> LeastSquaresResult:
+        """``sol`` (held parameters already out) with the covariance widened as the class says."""
+        self.dof = max(sol.n_residuals - len(sol.free()), 0)
+        self.chi2 = sol.rss / max(self.dof, 1)
+        if self.tau == 0.0 and self.chi2 < 1.0:
+            self.floored = True  # the covariance of the plateaus' own errors, unscaled
+            sol = replace(sol, scaled=False).hold(())
+        elif self.tau > 0.0:
+            self.factor = student_factor(self.dof) ** 2
+            sol = sol.inflate(self.factor)
+        data = np.zeros((len(weights), len(weights))) if self.shared is None else self.shared.copy()
+        data += self.tau**2
+        if np.any(data):
+            sol = add_data_covariance(sol, data * np.outer(weights, weights))
+        return sol
+
+    def describe(self) -> str:
+        """The ``fit.uncertainty`` clause for what :meth:`widen` did ("" when nothing)."""
+        out = ""
+        if self.floored:
+            out += (f"; the reduced chi-square {self.chi2:.3g} < 1 does not shrink them (the plateaus' own errors "
+                    "set the scale)")
+        elif self.tau > 0.0:
+            out += (f"; widened {math.sqrt(self.factor):.3g}x, the Student-t factor of {self.dof} residual degrees "
+                    f"of freedom at {100 * T_LEVEL:g} % (the scatter is estimated from the residuals); the "
+                    f"scatter {self.tau:.3g} N also carried as a force offset shared by every plateau (a slow "
+                    "drift, which a direction-dependent map takes into its levels)")
+        return out
+
+
 @dataclass(frozen=True, eq=False)
 class _PlateauFit:
     """One plateau fit and what a comparison on common weights needs."""
@@ -262,10 +342,12 @@ def _fit_plateaus(
         sol = sol.inflate(inflation)
     values = dict(zip(layout.names, sol.values))
     weights = 1.0 / sigma
-    widen = None if shared is None else (
-        lambda s: add_data_covariance(s, shared * np.outer(weights, weights)))  # noqa: E731
+    honest = _HonestScale(tau, shared)
     sol, params, names, corr, warnings = flag_and_estimate(layout, sol, values, v, MIN_STRIBECK_PLATEAUS, "plateaus",
-                                                           None, level_only, widen=widen)
+                                                           None, level_only,
+                                                           widen=lambda s: honest.widen(s, weights))
+    if honest.dof <= FEW_DOF:
+        warnings.append(few_dof_warning(len(v), honest.dof))
     if level_only:
         model = "coulomb-viscous"
     rss_w = sol.rss
@@ -281,6 +363,7 @@ def _fit_plateaus(
         uncertainty = ("s^2 (J^T J)^-1 from the plateaus' standard errors (batch means), scaled by the reduced "
                        "chi-square (no scatter beyond the plateaus' errors, chi-square test at "
                        f"{100 * (1 - SCATTER_TEST_LEVEL):g} %)")
+    uncertainty += honest.describe()
     if inflation > 1.0:
         uncertainty += (f"; covariance inflated {inflation:.3g}x for residuals correlated in time order (lag-one "
                         f"correlation {rho:.2f}: effective plateaus n (1 - rho) / (1 + rho))")
