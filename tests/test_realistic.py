@@ -287,7 +287,7 @@ def test_gms_held_out_error_on_the_full_realistic_record() -> None:
 def test_few_plateaus_standard_errors_cover_the_truth_and_warn(drift) -> None:
     """Six speeds (12 plateaus for the 10 parameters of a direction-dependent map, 2 residual degrees of
     freedom): the errors are not shrunk by a small reduced chi-square, widened by the Student-t factor when the
-    scatter is estimated, carry the drift's scatter, and a fit with all ten free warns of its few degrees of
+    scatter is estimated, carry the drift, and a fit with all ten free warns of its few degrees of
     freedom."""
     from ident.data.plan import plan_constant_velocity
     from ident.data.realistic import realistic_run
@@ -305,3 +305,23 @@ def test_few_plateaus_standard_errors_cover_the_truth_and_warn(drift) -> None:
     print(f"{len(z)} estimates: {np.mean(z <= 3):.3f} within 3 standard errors, max {z.max():.2f}")
     # With the drift, part of it still hides in the levels (0.72 of the estimates within 3 before, max 14)
     assert np.mean(z <= 3.0) >= (0.9 if drift else 1.0)
+
+
+def test_short_plateaus_carry_the_drift_over_seeds() -> None:
+    """27 plateaus of 0.5 s, speeds visited in one sweep: the slow drift moves both directions at a speed
+    together and the direction-dependent levels take it, where no residual shows it (F_c about 9 standard
+    errors off before the drift covariance); every estimate is now within 3 standard errors, and the model
+    file names the drift."""
+    from ident.data.plan import plan_constant_velocity
+    from ident.data.realistic import realistic_run
+
+    axis = AXIS.without("cogging")
+    velocity = plan_constant_velocity(hold_time=0.5, min_hold_time=0.3).velocity
+    z = []
+    for seed in range(6):
+        res = fit_static(realistic_run(axis, velocity, seed=seed, name="constant-velocity").dataset,
+                         asymmetric=True, compare=False)
+        z += [abs(p.value - getattr(axis, p.name)) / p.stderr for p in res.parameters]
+    print(f"max |error| / stderr over {len(z)} estimates: {max(z):.2f}")
+    assert max(z) <= 3.0
+    assert "slow drift of the force of rms" in res.to_dict()["fit"]["uncertainty"]["method"]

@@ -152,6 +152,8 @@ def fit_stribeck(
                    summary=replace(result.summary, warnings=tuple(warnings)))
 
 
+#: Correlation time of the drift covariance, as a fraction of the time the plateaus span [-].
+DRIFT_TIME = 0.5
 #: Residual degrees of freedom at or below which the fit warns that its error scale rests on few points.
 FEW_DOF = 4
 #: Two-sided probability at which the Student-t widening matches the normal quantile.
@@ -172,6 +174,41 @@ def student_factor(dof: int) -> float:
     return float(stdtrit(max(dof, 1), q) / ndtri(q))
 
 
+def drift_covariance(
+    sol: LeastSquaresResult, times: NDArray[np.float64], own: NDArray[np.float64], weights: NDArray[np.float64],
+) -> tuple[NDArray[np.float64], float]:
+    """A slow drift of the force that explains the plateaus' scatter: its correlation and rms [N].
+
+    The drift ``d(t)`` has the correlation ``K_ij = exp(-|t_i - t_j| / T)``, ``T`` the
+    fraction ``DRIFT_TIME`` of the time the plateaus span (``times`` [s]). Its variance is
+    found by moments from the weighted residuals of the free parameters,
+    ``E[r^T r] = tr(P D) + s_d^2 tr(P K_w P)``, ``P = I - J (J^T J)^-1 J^T``, ``D`` the
+    plateaus' own variances ``own^2`` [N^2] and ``K_w`` the kernel, both weighted by ``weights``
+    [1/N]: the residuals show only the part of the drift the map cannot take, and
+    ``tr(P K_w P)`` says how large that part is.
+
+    Examples
+    --------
+    >>> from ident.fitting.lsq import fit_least_squares
+    >>> t = np.arange(12.0); y = 0.1 * np.sin(2 * np.pi * t / 30.0) + 0.01 * np.cos(3.0 * t)
+    >>> w = np.full(12, 100.0)
+    >>> sol = fit_least_squares(lambda p: w * (y - p[0]), [0.0], lower=[-1.0], upper=[1.0], names=("c",),
+    ...                         tr_solver="exact")
+    >>> kernel, rms = drift_covariance(sol, t, np.full(12, 0.001), w)
+    >>> kernel.shape, round(rms, 2)
+    ((12, 12), 0.05)
+    """
+    span = float(np.ptp(times))
+    kernel = np.exp(-np.abs(times[:, None] - times[None, :]) / max(DRIFT_TIME * span, 1e-12))
+    keep = np.array([n in set(sol.free()) for n in sol.names])
+    jac = sol.jacobian[:, keep]
+    p = np.eye(len(times)) - jac @ np.linalg.pinv(jac.T @ jac) @ jac.T
+    seen = float(np.trace(p @ (kernel * np.outer(weights, weights)) @ p))
+    noise = float(np.sum(np.diag(p) * (own * weights) ** 2))
+    variance = max(0.0, (sol.rss - noise) / seen) if seen > 0 else 0.0
+    return kernel, math.sqrt(variance)
+
+
 def few_dof_warning(n: int, dof: int) -> str:
     """The warning of a plateau fit with ``dof`` residual degrees of freedom from ``n`` plateaus."""
     return (f"only {dof} residual degree(s) of freedom ({n} plateaus): the scatter test and the errors' scale rest "
@@ -187,19 +224,26 @@ class _HonestScale:
       plateaus' own errors; a reduced chi-square below 1 (chance, with few degrees of
       freedom) does not shrink them.
     * a scatter ``tau`` estimated from the residuals: widened by the Student-t factor of
-      the residual degrees of freedom, and ``tau`` also carried as a force offset shared by
-      every plateau (a slow drift moves neighbouring plateaus together, and a direction-
-      dependent map takes that part into its levels, where no residual shows it).
+      the residual degrees of freedom, and the scatter taken as a slow drift of the force
+      (:func:`drift_covariance`): neighbouring plateaus share it, and the part a map takes
+      into its parameters (the levels of a direction-dependent map, when the speeds are
+      visited in order) shows in no residual, so it is propagated into the covariance.
     * ``shared``: the covariance [N^2] of errors the plateau means share (a fitted position force).
+
+    ``times``: the plateaus' mid-times [s]; ``own``: their own standard errors [N].
     """
 
-    def __init__(self, tau: float, shared: NDArray[np.float64] | None) -> None:
+    def __init__(self, tau: float, shared: NDArray[np.float64] | None, times: NDArray[np.float64],
+                 own: NDArray[np.float64]) -> None:
         self.tau = tau
         self.shared = shared
+        self.times = times
+        self.own = own
         self.dof = 0
         self.chi2 = 1.0
         self.factor = 1.0
         self.floored = False
+        self.drift = 0.0
 
     def widen(self, sol: LeastSquaresResult, weights: NDArray[np.float64]) -> LeastSquaresResult:
         """``sol`` (held parameters already out) with the covariance widened as the class says."""
@@ -212,7 +256,9 @@ class _HonestScale:
             self.factor = student_factor(self.dof) ** 2
             sol = sol.inflate(self.factor)
         data = np.zeros((len(weights), len(weights))) if self.shared is None else self.shared.copy()
-        data += self.tau**2
+        if self.tau > 0.0:
+            kernel, self.drift = drift_covariance(sol, self.times, self.own, weights)
+            data += self.drift**2 * kernel
         if np.any(data):
             sol = add_data_covariance(sol, data * np.outer(weights, weights))
         return sol
@@ -225,9 +271,10 @@ class _HonestScale:
                     "set the scale)")
         elif self.tau > 0.0:
             out += (f"; widened {math.sqrt(self.factor):.3g}x, the Student-t factor of {self.dof} residual degrees "
-                    f"of freedom at {100 * T_LEVEL:g} % (the scatter is estimated from the residuals); the "
-                    f"scatter {self.tau:.3g} N also carried as a force offset shared by every plateau (a slow "
-                    "drift, which a direction-dependent map takes into its levels)")
+                    f"of freedom at {100 * T_LEVEL:g} % (the scatter is estimated from the residuals); plus a slow "
+                    f"drift of the force of rms {self.drift:.3g} N (correlation time {DRIFT_TIME:g} of the plateaus' "
+                    "time span, its size from the residuals' excess over the plateaus' own errors, the part the "
+                    "map absorbs included) propagated through the fit: A K A^T, A = (J^T W J)^-1 J^T W")
         return out
 
 
@@ -336,13 +383,14 @@ def _fit_plateaus(
                 break
     # Residuals that follow each other in time (a drift shared by neighbouring plateaus)
     # are fewer independent points than they look: inflate by the effective number.
+    # (With a scatter estimated, the drift covariance of _HonestScale carries it instead.)
     order = np.argsort([p.t_start for p in plateaus])
-    inflation, rho = correlation_inflation(sol.residual[order])
+    inflation, rho = correlation_inflation(sol.residual[order]) if tau == 0.0 else (1.0, 0.0)
     if inflation > 1.0:
         sol = sol.inflate(inflation)
     values = dict(zip(layout.names, sol.values))
     weights = 1.0 / sigma
-    honest = _HonestScale(tau, shared)
+    honest = _HonestScale(tau, shared, np.array([0.5 * (p.t_start + p.t_stop) for p in plateaus]), own)
     sol, params, names, corr, warnings = flag_and_estimate(layout, sol, values, v, MIN_STRIBECK_PLATEAUS, "plateaus",
                                                            None, level_only,
                                                            widen=lambda s: honest.widen(s, weights))
