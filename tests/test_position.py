@@ -281,8 +281,8 @@ def test_a_plateau_fit_without_the_position_force_warns_when_the_record_holds_on
     """The default fit (no g) finds the cogging its plateau means keep and says how to fit it; a clean record
     gets no such warning."""
     data, _ = passes_record(COGGING, seed=seed)
-    first = fit_static(data, compare=False).summary.warnings[0]
-    assert "position-periodic force (pitch 12" in first and "standard errors do not cover it" in first
+    last = fit_static(data, compare=False).summary.warnings[-1]
+    assert "position-periodic force (pitch 12" in last and "standard errors do not cover it" in last
     assert not any("position-periodic" in w for w in fit_static(passes_record(None, seed=seed)[0],
                                                                  compare=False).summary.warnings)
     assert not any("position-periodic" in w for w in fit_static(data, compare=False,

@@ -133,13 +133,13 @@ def _fit_static(dataset: Dataset, *, model: str, asymmetric: bool | str, mass: f
 
 
 def _warn_position_force(dataset: Dataset, result: StaticFitResult) -> StaticFitResult:
-    """``result`` with a first warning when the record holds a position force the plateau means keep."""
+    """``result`` with a last warning when the record holds a position force the plateau means keep."""
     from ident.fitting.position import position_force_warning
 
     warning = position_force_warning(dataset)
     if warning is None:
         return result
-    return replace(result, summary=replace(result.summary, warnings=(warning, *result.summary.warnings)))
+    return replace(result, summary=replace(result.summary, warnings=(*result.summary.warnings, warning)))
 
 
 def check_dissipative(plateaus: Sequence[Plateau], source: str | None) -> None:

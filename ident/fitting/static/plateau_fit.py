@@ -181,11 +181,13 @@ def drift_covariance(
 
     The drift ``d(t)`` has the correlation ``K_ij = exp(-|t_i - t_j| / T)``, ``T`` the
     fraction ``DRIFT_TIME`` of the time the plateaus span (``times`` [s]). Its variance is
-    found by moments from the weighted residuals of the free parameters,
-    ``E[r^T r] = tr(P D) + s_d^2 tr(P K_w P)``, ``P = I - J (J^T J)^-1 J^T``, ``D`` the
-    plateaus' own variances ``own^2`` [N^2] and ``K_w`` the kernel, both weighted by ``weights``
-    [1/N]: the residuals show only the part of the drift the map cannot take, and
-    ``tr(P K_w P)`` says how large that part is.
+    found by moments of the quadratic form the drift shows in, ``r^T K_w r`` of the weighted
+    residuals ``r`` of the free parameters: ``E[r^T K_w r] = tr(P D P K_w) + s_d^2 tr(P K_w P
+    K_w)``, ``P = I - J (J^T J)^-1 J^T``, ``D`` the plateaus' own variances ``own^2`` [N^2]
+    and ``K_w`` the kernel, both weighted by ``weights`` [1/N]. ``P`` counts the part of the
+    drift the map takes into its parameters (which no residual shows), and the form leaves
+    out what a drift cannot be: residuals of opposite sign in the two directions at one speed
+    (a map that does not quite fit), whose neighbours cancel in ``r^T K_w r``.
 
     Examples
     --------
@@ -203,9 +205,12 @@ def drift_covariance(
     keep = np.array([n in set(sol.free()) for n in sol.names])
     jac = sol.jacobian[:, keep]
     p = np.eye(len(times)) - jac @ np.linalg.pinv(jac.T @ jac) @ jac.T
-    seen = float(np.trace(p @ (kernel * np.outer(weights, weights)) @ p))
-    noise = float(np.sum(np.diag(p) * (own * weights) ** 2))
-    variance = max(0.0, (sol.rss - noise) / seen) if seen > 0 else 0.0
+    kw = kernel * np.outer(weights, weights)
+    pkp = p @ kw @ p
+    r = sol.residual
+    seen = float(np.sum(pkp * kw))
+    noise = float(np.sum(p @ np.diag((own * weights) ** 2) @ p * kw))
+    variance = max(0.0, (float(r @ kw @ r) - noise) / seen) if seen > 0 else 0.0
     return kernel, math.sqrt(variance)
 
 
@@ -273,8 +278,8 @@ class _HonestScale:
             out += (f"; widened {math.sqrt(self.factor):.3g}x, the Student-t factor of {self.dof} residual degrees "
                     f"of freedom at {100 * T_LEVEL:g} % (the scatter is estimated from the residuals); plus a slow "
                     f"drift of the force of rms {self.drift:.3g} N (correlation time {DRIFT_TIME:g} of the plateaus' "
-                    "time span, its size from the residuals' excess over the plateaus' own errors, the part the "
-                    "map absorbs included) propagated through the fit: A K A^T, A = (J^T W J)^-1 J^T W")
+                    "time span K, its size from the moments of the residuals' r^T K r, the part the map absorbs "
+                    "included) propagated through the fit: A K A^T, A = (J^T W J)^-1 J^T W")
         return out
 
 
