@@ -8,6 +8,7 @@ weighted nonlinear least squares. The weights are the effective variances
 
 from __future__ import annotations
 
+import math
 from collections.abc import Sequence
 from dataclasses import dataclass, replace
 
@@ -15,12 +16,13 @@ import numpy as np
 from numpy.typing import NDArray
 
 from ident.errors import FitError, InputError
-from ident.fitting.lsq import correlation_inflation, excess_scatter
+from ident.fitting.lsq import LeastSquaresResult, correlation_inflation, excess_scatter
 from ident.fitting.plateaus import Plateau, plateau_arrays
 from ident.fitting.results import FitSummary, ModelComparison, information_criteria
 from ident.fitting.static.direction import OFFSET_ABSORBED, check_asymmetric, direction_test
 from ident.fitting.static.identifiability import (
     MIN_STRIBECK_PLATEAUS,
+    conditional_on,
     flag_and_estimate,
     speed_span_warning,
 )
@@ -150,6 +152,137 @@ def fit_stribeck(
                    summary=replace(result.summary, warnings=tuple(warnings)))
 
 
+#: Correlation time of the drift covariance, as a fraction of the time the plateaus span [-].
+DRIFT_TIME = 0.5
+#: Residual degrees of freedom at or below which the fit warns that its error scale rests on few points.
+FEW_DOF = 4
+#: Two-sided probability at which the Student-t widening matches the normal quantile.
+T_LEVEL = 0.95
+
+
+def student_factor(dof: int) -> float:
+    """``t_dof / z`` at the two-sided ``T_LEVEL``: how much wider an interval is when the scale is estimated.
+
+    Examples
+    --------
+    >>> round(student_factor(2), 2), round(student_factor(10), 2), round(student_factor(1000), 3)
+    (2.2, 1.14, 1.001)
+    """
+    from scipy.special import ndtri, stdtrit
+
+    q = 0.5 + T_LEVEL / 2.0
+    return float(stdtrit(max(dof, 1), q) / ndtri(q))
+
+
+def drift_covariance(
+    sol: LeastSquaresResult, times: NDArray[np.float64], own: NDArray[np.float64], weights: NDArray[np.float64],
+) -> tuple[NDArray[np.float64], float]:
+    """A slow drift of the force that explains the plateaus' scatter: its correlation and rms [N].
+
+    The drift ``d(t)`` has the correlation ``K_ij = exp(-|t_i - t_j| / T)``, ``T`` the
+    fraction ``DRIFT_TIME`` of the time the plateaus span (``times`` [s]). Its variance is
+    found by moments of the quadratic form the drift shows in, ``r^T K_w r`` of the weighted
+    residuals ``r`` of the free parameters: ``E[r^T K_w r] = tr(P D P K_w) + s_d^2 tr(P K_w P
+    K_w)``, ``P = I - J (J^T J)^-1 J^T``, ``D`` the plateaus' own variances ``own^2`` [N^2]
+    and ``K_w`` the kernel, both weighted by ``weights`` [1/N]. ``P`` counts the part of the
+    drift the map takes into its parameters (which no residual shows), and the form leaves
+    out what a drift cannot be: residuals of opposite sign in the two directions at one speed
+    (a map that does not quite fit), whose neighbours cancel in ``r^T K_w r``.
+
+    Examples
+    --------
+    >>> from ident.fitting.lsq import fit_least_squares
+    >>> t = np.arange(12.0); y = 0.1 * np.sin(2 * np.pi * t / 30.0) + 0.01 * np.cos(3.0 * t)
+    >>> w = np.full(12, 100.0)
+    >>> sol = fit_least_squares(lambda p: w * (y - p[0]), [0.0], lower=[-1.0], upper=[1.0], names=("c",),
+    ...                         tr_solver="exact")
+    >>> kernel, rms = drift_covariance(sol, t, np.full(12, 0.001), w)
+    >>> kernel.shape, round(rms, 2)
+    ((12, 12), 0.05)
+    """
+    span = float(np.ptp(times))
+    kernel = np.exp(-np.abs(times[:, None] - times[None, :]) / max(DRIFT_TIME * span, 1e-12))
+    keep = np.array([n in set(sol.free()) for n in sol.names])
+    jac = sol.jacobian[:, keep]
+    p = np.eye(len(times)) - jac @ np.linalg.pinv(jac.T @ jac) @ jac.T
+    kw = kernel * np.outer(weights, weights)
+    pkp = p @ kw @ p
+    r = sol.residual
+    seen = float(np.sum(pkp * kw))
+    noise = float(np.sum(p @ np.diag((own * weights) ** 2) @ p * kw))
+    variance = max(0.0, (float(r @ kw @ r) - noise) / seen) if seen > 0 else 0.0
+    return kernel, math.sqrt(variance)
+
+
+def few_dof_warning(n: int, dof: int) -> str:
+    """The warning of a plateau fit with ``dof`` residual degrees of freedom from ``n`` plateaus."""
+    return (f"only {dof} residual degree(s) of freedom ({n} plateaus): the scatter test and the errors' scale rest "
+            "on few points, so the standard errors are rough (not shrunk by a small reduced chi-square, widened by "
+            "the Student-t factor where a scatter is estimated); record more speeds (ident plan --speeds) or fit a "
+            "map of fewer parameters")
+
+
+class _HonestScale:
+    """What the plateaus' residuals cannot vouch for, added to the covariance of a plateau fit.
+
+    * no scatter beyond the plateaus' errors (``tau`` 0): the errors' scale is that of the
+      plateaus' own errors; a reduced chi-square below 1 (chance, with few degrees of
+      freedom) does not shrink them.
+    * a scatter ``tau`` estimated from the residuals: widened by the Student-t factor of
+      the residual degrees of freedom, and the scatter taken as a slow drift of the force
+      (:func:`drift_covariance`): neighbouring plateaus share it, and the part a map takes
+      into its parameters (the levels of a direction-dependent map, when the speeds are
+      visited in order) shows in no residual, so it is propagated into the covariance.
+    * ``shared``: the covariance [N^2] of errors the plateau means share (a fitted position force).
+
+    ``times``: the plateaus' mid-times [s]; ``own``: their own standard errors [N].
+    """
+
+    def __init__(self, tau: float, shared: NDArray[np.float64] | None, times: NDArray[np.float64],
+                 own: NDArray[np.float64]) -> None:
+        self.tau = tau
+        self.shared = shared
+        self.times = times
+        self.own = own
+        self.dof = 0
+        self.chi2 = 1.0
+        self.factor = 1.0
+        self.floored = False
+        self.drift = 0.0
+
+    def widen(self, sol: LeastSquaresResult, weights: NDArray[np.float64]) -> LeastSquaresResult:
+        """``sol`` (held parameters already out) with the covariance widened as the class says."""
+        self.dof = max(sol.n_residuals - len(sol.free()), 0)
+        self.chi2 = sol.rss / max(self.dof, 1)
+        if self.tau == 0.0 and self.chi2 < 1.0:
+            self.floored = True  # the covariance of the plateaus' own errors, unscaled
+            sol = replace(sol, scaled=False).hold(())
+        elif self.tau > 0.0:
+            self.factor = student_factor(self.dof) ** 2
+            sol = sol.inflate(self.factor)
+        data = np.zeros((len(weights), len(weights))) if self.shared is None else self.shared.copy()
+        if self.tau > 0.0:
+            kernel, self.drift = drift_covariance(sol, self.times, self.own, weights)
+            data += self.drift**2 * kernel
+        if np.any(data):
+            sol = add_data_covariance(sol, data * np.outer(weights, weights))
+        return sol
+
+    def describe(self) -> str:
+        """The ``fit.uncertainty`` clause for what :meth:`widen` did ("" when nothing)."""
+        out = ""
+        if self.floored:
+            out += (f"; the reduced chi-square {self.chi2:.3g} < 1 does not shrink them (the plateaus' own errors "
+                    "set the scale)")
+        elif self.tau > 0.0:
+            out += (f"; widened {math.sqrt(self.factor):.3g}x, the Student-t factor of {self.dof} residual degrees "
+                    f"of freedom at {100 * T_LEVEL:g} % (the scatter is estimated from the residuals); plus a slow "
+                    f"drift of the force of rms {self.drift:.3g} N (correlation time {DRIFT_TIME:g} of the plateaus' "
+                    "time span K, its size from the moments of the residuals' r^T K r, the part the map absorbs "
+                    "included) propagated through the fit: A K A^T, A = (J^T W J)^-1 J^T W")
+        return out
+
+
 @dataclass(frozen=True, eq=False)
 class _PlateauFit:
     """One plateau fit and what a comparison on common weights needs."""
@@ -255,16 +388,19 @@ def _fit_plateaus(
                 break
     # Residuals that follow each other in time (a drift shared by neighbouring plateaus)
     # are fewer independent points than they look: inflate by the effective number.
+    # (With a scatter estimated, the drift covariance of _HonestScale carries it instead.)
     order = np.argsort([p.t_start for p in plateaus])
-    inflation, rho = correlation_inflation(sol.residual[order])
+    inflation, rho = correlation_inflation(sol.residual[order]) if tau == 0.0 else (1.0, 0.0)
     if inflation > 1.0:
         sol = sol.inflate(inflation)
     values = dict(zip(layout.names, sol.values))
     weights = 1.0 / sigma
-    widen = None if shared is None else (
-        lambda s: add_data_covariance(s, shared * np.outer(weights, weights)))  # noqa: E731
+    honest = _HonestScale(tau, shared, np.array([0.5 * (p.t_start + p.t_stop) for p in plateaus]), own)
     sol, params, names, corr, warnings = flag_and_estimate(layout, sol, values, v, MIN_STRIBECK_PLATEAUS, "plateaus",
-                                                           None, level_only, widen=widen)
+                                                           None, level_only,
+                                                           widen=lambda s: honest.widen(s, weights))
+    if honest.dof <= FEW_DOF:
+        warnings.append(few_dof_warning(len(v), honest.dof))
     if level_only:
         model = "coulomb-viscous"
     rss_w = sol.rss
@@ -280,6 +416,7 @@ def _fit_plateaus(
         uncertainty = ("s^2 (J^T J)^-1 from the plateaus' standard errors (batch means), scaled by the reduced "
                        "chi-square (no scatter beyond the plateaus' errors, chi-square test at "
                        f"{100 * (1 - SCATTER_TEST_LEVEL):g} %)")
+    uncertainty += honest.describe()
     if inflation > 1.0:
         uncertainty += (f"; covariance inflated {inflation:.3g}x for residuals correlated in time order (lag-one "
                         f"correlation {rho:.2f}: effective plateaus n (1 - rho) / (1 + rho))")
@@ -289,6 +426,7 @@ def _fit_plateaus(
                         f"{spread:.2g} N, shared by neighbouring plateaus) and through the fit: A D C_g D^T A^T, "
                         "D the plateau means' sensitivity to the position force's parameters, C_g their "
                         "covariance, A = (J^T W J)^-1 J^T W")
+    uncertainty += conditional_on(params)
     summary = FitSummary(
         method=f"weighted bounded nonlinear least squares on plateau means (reduced chi-square {chi2_red:.3g})",
         n_samples=len(v), rmse=rmse, rss=rss_w, aic=aic, bic=bic, condition=sol.condition, source=source,
