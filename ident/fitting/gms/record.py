@@ -164,7 +164,7 @@ def drive_corrected(record: FrictionRecord, drive: Any) -> FrictionRecord:
     >>> from ident.data.dataset import Dataset
     >>> from ident.data.delay import DriveEstimate
     >>> t = np.arange(0, 1, 1e-3)
-    >>> rec = measured_friction(Dataset(time=t, position=0 * t, force=np.sin(2 * np.pi * t)), mass=0.0)
+    >>> rec = measured_friction(Dataset(time=t, position=1e-6 * t, force=np.sin(2 * np.pi * t)), mass=0.0)
     >>> out = drive_corrected(rec, DriveEstimate.fixed(2.5e-3, 0.0, 1e-3))
     >>> bool(np.allclose(out.friction[3:], rec.friction[:-3])), out.drive["delay"]
     (True, 0.0025)
