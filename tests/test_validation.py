@@ -125,6 +125,8 @@ def test_validate_sweep(model_files, tmp_path: Path, capsys) -> None:
         (["--model", "{design}", "--controller", "pid", "--frequency", "20"], "the reference needs"),
         (["--model", "{design}", "--controller", "pid", "--compare", "lqr"], "--compare 'lqr'"),
         (["--model", "{design}", "--controller", "pid", "--sweep", "K=1:2"], "--sweep expects"),
+        (["--model", "{design}", "--controller", "smc-pseudo", "--feedforward", "static", "--compare",
+          "smc-pseudo+ff"], "--compare names smc-pseudo+ff again: --controller smc-pseudo with --feedforward static"),
     ],
 )
 def test_validate_bad_input_exits_2(model_files, tmp_path: Path, capsys, argv, message) -> None:
