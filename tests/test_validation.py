@@ -114,6 +114,11 @@ def test_validate_sweep(model_files, tmp_path: Path, capsys) -> None:
     # A wider pseudo-sliding layer is a softer loop: larger glitches.
     assert g[0] < g[1] < g[2]
     assert (out / "sweep.png").exists()
+    assert "lost the track" not in capsys.readouterr().out
+    # A switching gain far below the friction (F_s 24.6 N) cannot hold the axis: the table says so.
+    assert main(["validate", "--model", str(design), "--controller", "smc-pseudo", "--sweep", "K=2:60:3",
+                 "--out", str(tmp_path / "weak"), *FAST]) == 0
+    assert "note: K = 2, 10.95 N: the loop lost the track" in capsys.readouterr().out
 
 
 @pytest.mark.parametrize(

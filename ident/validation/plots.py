@@ -24,6 +24,7 @@ from ident.plotting import (
     pixel_columns,
     plain_ticks,
 )
+from ident.validation.sweep import LOST_TRACK_FRACTION, lost_track  # noqa: F401  (re-exported)
 
 __all__ = ["SCREEN_DPI", "ErrorColumns", "drawn_error", "error_columns", "error_name", "glitch_bars",
            "legend_below", "lost_track", "magnified_contour", "minmax_indices", "pixel_columns", "plain_log_labels",
@@ -349,30 +350,8 @@ SWEEP_PANELS = (("glitch_mean", 1e6, "glitch mean [{small}]"), ("rms_error", 1e6
                 ("chattering", 1.0, "chattering [{force}]"))
 """Panels of the sweep figure: metric, scale to the display unit, label (units from ``display_units``)."""
 
-LOST_TRACK_FRACTION = 0.1
-"""A run whose peak tracking error exceeds this fraction of the move's half span (the circle's
-radius) has lost the track: it is marked in the sweep figure [-]."""
-
 LOG_SPAN = 20.0
 """Ratio of the largest to the smallest positive value above which a sweep axis is logarithmic [-]."""
-
-
-def lost_track(result: SweepResult) -> NDArray[np.bool_]:
-    """Whether each run of a sweep lost the track: a peak error above :data:`LOST_TRACK_FRACTION`
-    of the move's half span, or a metric that is not finite (a diverged loop).
-
-    Examples
-    --------
-    >>> from types import SimpleNamespace as NS
-    >>> ref = NS(x=np.array([-0.03, 0.03]), y=np.zeros(2))
-    >>> runs = {k: NS(metrics=NS(max_error=e)) for k, e in (("a", 8e-3), ("b", 2e-6), ("c", np.nan))}
-    >>> lost_track(NS(result=NS(scenario=NS(reference=ref), runs=runs))).tolist()
-    [True, False, True]
-    """
-    ref = result.result.scenario.reference
-    half_span = 0.5 * max(float(np.ptp(ref.x)), float(np.ptp(ref.y)))
-    peak = np.array([run.metrics.max_error for run in result.result.runs.values()], dtype=float)
-    return np.asarray(~np.isfinite(peak) | (peak > LOST_TRACK_FRACTION * half_span), dtype=bool)
 
 
 def plot_sweep(result: SweepResult) -> Figure:

@@ -104,12 +104,12 @@ def run_specs(controller: str, compare: Sequence[str] = (), feedforward: str = "
         specs.append(RunSpec(name, ff, gains, repetitive=repetitive))
     labels = [s.label for s in specs]
     if len(set(labels)) != len(labels):
-        first = labels[0]
-        if first in labels[1:] and specs[0].feedforward != "none" and "+ff" not in str(controller):
+        own = labels[0]
+        if own in labels[1:] and specs[0].feedforward != "none" and "+ff" not in str(controller):
             # The controller's own run takes '+ff' from the feedforward option: a second '+ff' run
             # of the same controller is the same label (one feedforward model per command).
-            raise InputError(f"The 'compare' parameter names {first} again: the 'controller' {controller} with "
-                             f"'feedforward' {feedforward} is the run {first} (every +ff run of a validation takes "
+            raise InputError(f"The 'compare' parameter names {own} again: the 'controller' {controller} with "
+                             f"'feedforward' {feedforward} is the run {own} (every +ff run of a validation takes "
                              "that one feedforward model; compare static and GMS feedforward in two runs of "
                              "validate).")
         raise InputError(f"The 'compare' parameter must name each run once. Got {', '.join(labels)} instead.")

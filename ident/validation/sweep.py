@@ -70,8 +70,13 @@ class SweepResult:
         return np.array([getattr(run.metrics, name) for run in self.result.runs.values()], dtype=float)
 
     def report(self) -> str:
-        """A header line and the table of the runs."""
-        return f"sweep of {self.parameter} over {len(self.values)} values:\n" + self.result.report()
+        """A header line, the table of the runs, and a note naming the runs that lost the track."""
+        text = f"sweep of {self.parameter} over {len(self.values)} values:\n" + self.result.report()
+        lost = [f"{v:.4g}" for v, gone in zip(self.values, lost_track(self)) if gone]
+        if lost:
+            text += (f"\nnote: {self.parameter} = {', '.join(lost)} {self.unit}: the loop lost the track (peak error "
+                     f"above {LOST_TRACK_FRACTION:.0%} of the move's half span, or not finite)")
+        return text
 
     def to_dict(self) -> dict[str, Any]:
         """``sweep.json``: the parameter, its unit, the values and each run's metrics."""
@@ -89,6 +94,29 @@ class SweepResult:
         ax.plot(self.values, self.metric(name) * scale, "o-")
         ax.set(xlabel=f"{self.parameter} [{self.unit}]", ylabel=ylabel.format(**self.result.display_units))
         return ax.figure
+
+
+LOST_TRACK_FRACTION = 0.1
+"""A run whose peak tracking error exceeds this fraction of the move's half span (the circle's
+radius) has lost the track: it is marked in the sweep figure [-]."""
+
+
+def lost_track(result: SweepResult) -> NDArray[np.bool_]:
+    """Whether each run of a sweep lost the track: a peak error above :data:`LOST_TRACK_FRACTION`
+    of the move's half span, or a metric that is not finite (a diverged loop).
+
+    Examples
+    --------
+    >>> from types import SimpleNamespace as NS
+    >>> ref = NS(x=np.array([-0.03, 0.03]), y=np.zeros(2))
+    >>> runs = {k: NS(metrics=NS(max_error=e)) for k, e in (("a", 8e-3), ("b", 2e-6), ("c", np.nan))}
+    >>> lost_track(NS(result=NS(scenario=NS(reference=ref), runs=runs))).tolist()
+    [True, False, True]
+    """
+    ref = result.result.scenario.reference
+    half_span = 0.5 * max(float(np.ptp(ref.x)), float(np.ptp(ref.y)))
+    peak = np.array([run.metrics.max_error for run in result.result.runs.values()], dtype=float)
+    return np.asarray(~np.isfinite(peak) | (peak > LOST_TRACK_FRACTION * half_span), dtype=bool)
 
 
 def check_sweep(spec: RunSpec, parameter: str, values: Any) -> tuple[float, ...]:
