@@ -518,3 +518,24 @@ def test_branches_of_both_directions_pool_onto_one_curve_with_a_direction_depend
     pooled = pool_virgin_curves(est, rv.resolution)
     fit = fit_knots(pooled, 4, sum_W=28.0)
     assert np.allclose(fit.k, truth.k, rtol=0.03) and np.allclose(fit.W, truth.W, rtol=0.03)
+
+
+def test_a_jittered_record_made_in_memory_warns_once(tmp_path) -> None:
+    # A file's reader warns of a non-uniform grid; a record made in memory had none, so
+    # measured_friction does (and does not repeat a reader's warning).
+    import warnings
+
+    from ident.data.dataset import Dataset
+    from ident.data.loaders import load_record, write_csv
+    from ident.data.records import DataWarning
+    from ident.fitting.gms import measured_friction
+
+    t = np.sort(np.arange(0.0, 2.0, 1e-3) + np.random.default_rng(0).uniform(-2e-4, 2e-4, 2000))
+    record = Dataset(time=t, position=1e-5 * np.sin(t), force=np.sin(t))
+    with pytest.warns(DataWarning, match="non-uniform grid.*resample the record"):
+        measured_friction(record, 20.0)
+    path = write_csv(record, tmp_path / "jitter.csv")
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        measured_friction(load_record(path), 20.0)
+    assert sum("non-uniform" in str(w.message) for w in caught) == 1

@@ -138,6 +138,13 @@ def measured_friction(dataset: Any, mass: float, offset: float = 0.0, cutoff_hz:
     true = getattr(dataset, "friction", None)
     source = getattr(dataset, "source", "")
     irregular = time_step_warning(t, source)
+    if irregular is not None and not any("non-uniform" in str(m) for m in dataset.meta.get("warnings", ())):
+        # A record made in memory has had no reader to warn of its grid: the caller hears it here.
+        import warnings
+
+        from ident.data.records import DataWarning
+
+        warnings.warn(irregular, DataWarning, stacklevel=2)
     return FrictionRecord(t, x, friction, v, float(mass), float(offset), float(done.cutoff_hz or fc), source,
                           None if true is None else np.asarray(true, dtype=float),
                           () if irregular is None else (irregular,), done.to_dict(), force,
