@@ -136,11 +136,12 @@ class ModelComparison:
     n_parameters : int
         Number of fitted parameters.
     rss : float
-        (Weighted) residual sum of squares.
+        (Weighted) residual sum of squares [-] weighted by the points' standard errors, [N^2]
+        unweighted.
     rmse : float
         Root-mean-square force residual [N] (unweighted).
     aic, bic : float
-        Akaike and Bayesian information criteria, ``n ln(rss/n) + 2k`` and
+        Akaike and Bayesian information criteria [-], ``n ln(rss/n) + 2k`` and
         ``n ln(rss/n) + k ln n`` (lmfit's convention).
 
     Examples

@@ -92,8 +92,9 @@ class StaticFitResult:
     plateaus : tuple of Plateau
         Plateaus used (plateau route).
     points_velocity, points_force, points_stderr : ndarray
-        What was fitted, for plots: plateau means, or for inverse dynamics the decimated
-        velocity and ``F - mass a - offset`` (the friction seen in the record).
+        What was fitted, for plots: velocity [m/s], force [N] and its standard error [N] of
+        each plateau mean, or for inverse dynamics the decimated velocity and ``F - mass a -
+        offset`` (the friction seen in the record) [rad/s, N m on a rotary axis].
     processing : dict
         Filter and decimation settings (inverse dynamics).
     validation : StaticValidation or None
