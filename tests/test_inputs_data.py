@@ -76,7 +76,7 @@ def test_wrong_shapes_and_types_are_named() -> None:
     t = np.arange(30) * 1e-3
     with pytest.raises(InputError, match=r"column 'force' has shape \(29,\)"):
         Dataset(time=t, position=t, force=t[1:])
-    with pytest.raises(InputError, match=r"column 'force' must be a 1-D array of numbers \[N\]; got str"):
+    with pytest.raises(InputError, match=r"column 'force' must be a 1-D array of real numbers \[N\]; got str"):
         Dataset(time=t, position=t, force="twenty")
     with pytest.raises(InputError, match=r"column 'force' has shape \(\), expected \(30,\)"):
         Dataset(time=t, position=t, force=20.0)
@@ -206,3 +206,23 @@ def test_fit_static_options_of_the_wrong_type_are_named(kwargs: dict, match: str
 def test_fit_plant_options_of_the_wrong_type_are_named(kwargs: dict, match: str) -> None:
     with pytest.raises(InputError, match=match):
         fit_plant(load_record(ROOT / "data" / "frf.csv"), **kwargs)
+
+
+def test_a_dataset_leaves_the_callers_arrays_writable_and_refuses_complex_or_boolean_columns() -> None:
+    t = np.arange(100) * 1e-3
+    x = 1e-3 * t
+    d = Dataset(time=t, position=x, force=np.ones(100))
+    x[0] = 1.0  # the caller's array is the caller's
+    assert x.flags.writeable and not d.position.flags.writeable
+    for bad in (x + 0j, x > 0):
+        with pytest.raises(InputError, match="column 'position' must be a 1-D array of real numbers"):
+            Dataset(time=t, position=bad, force=np.ones(100))
+
+
+def test_a_dataset_in_milliseconds_warns_as_a_file_does() -> None:
+    from ident.data.records import DataWarning
+
+    t = np.arange(1000) * 1.0  # ms read as s
+    d = Dataset(time=t, position=1e-3 * np.sin(t / 100), force=20 * np.sign(np.cos(t / 100)))
+    with pytest.warns(DataWarning, match="median step 1 s .*divide it by 1000"):
+        d.check()

@@ -128,11 +128,16 @@ expected finite numbers
             value = getattr(self, name)
             if value is None:
                 continue
+            kind = np.asarray(value).dtype.kind
             try:
-                array = np.asarray(value, dtype=float)
+                if kind in "bc":  # a complex or boolean column is no measurement: not cast silently
+                    raise TypeError
+                # A read-only view: the caller's own array stays writable.
+                array = np.asarray(value, dtype=float).view()
             except (TypeError, ValueError):
-                raise InputError(f"{self.source or 'Dataset'}: column {name!r} must be a 1-D array of numbers "
-                                 f"[{COLUMN_UNITS[name]}]; got {type(value).__name__}") from None
+                raise InputError(f"{self.source or 'Dataset'}: column {name!r} must be a 1-D array of real numbers "
+                                 f"[{COLUMN_UNITS[name]}]; got {type(value).__name__}"
+                                 + (f" of dtype {np.asarray(value).dtype}" if kind in "bc" else "")) from None
             n = len(columns["time"]) if columns else array.size
             if array.shape != (n,):
                 raise InputError(f"{self.source or 'Dataset'}: column {name!r} has shape {array.shape}, expected "
@@ -187,9 +192,15 @@ expected finite numbers
         ...
         ident.errors.InputError: Dataset: column 'position' spans 99.99 m, implausible ... (divide by 1000)
         """
-        from ident.data.records import check_record
+        from ident.data.records import MS_TIME_STEP, check_record, warn
 
         check_record(self.source or "Dataset", self.columns(), self.axis)
+        step = self.sample_time
+        if step >= MS_TIME_STEP and not self.meta.get("warnings"):
+            # A file's reader warns of this (the dataset's meta holds its warnings); one made in memory here.
+            warn(self.source or "Dataset", [f"time: median step {step:.4g} s ({1.0 / step:.4g} Hz); a drive record "
+                                            "is sampled at 100 Hz or faster: if the time holds milliseconds, "
+                                            "divide it by 1000"])
         return self
 
     @property
@@ -338,7 +349,7 @@ class Columns:
         n = len(self.values["time"])
         frozen: dict[str, NDArray[np.float64]] = {}
         for name, value in self.values.items():
-            array = np.asarray(value, dtype=float)
+            array = np.asarray(value, dtype=float).view()  # read-only below; the caller's array stays writable
             if array.shape != (n,):
                 raise InputError(f"column {name!r} has shape {array.shape}, expected ({n},)")
             frozen[name] = array
