@@ -600,3 +600,14 @@ def test_feasibility_bound_is_above_the_peak_and_decides_as_the_peak(friction) -
                 check_feasible(scenario)
         else:
             check_feasible(scenario)
+
+
+def test_a_loop_at_its_force_limit_is_written_with_a_warning(model_files, tmp_path: Path, capsys) -> None:
+    # A PID placed far above what the sample rate carries chatters between the force limits:
+    # bounded (no divergence), but not a working loop, and the run says so.
+    design, _ = model_files
+    assert main(["validate", "--model", str(design), "--controller", "pid", "--bandwidth", "1500",
+                 "--duration", "3", "--out", str(tmp_path / "sat")]) == 0
+    err = capsys.readouterr().err
+    assert "warning: run 'pid': its motor force is" in err and "sits at its force limit" in err
+    assert "scenario.py" not in err  # one line for the user, not a source location

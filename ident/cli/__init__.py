@@ -276,10 +276,11 @@ def _one_line_warnings(command: str, fallback: Callable[..., None]) -> Callable[
     go to ``fallback``.
     """
     from ident.cli.flags import to_flags
+    from ident.errors import SimulationWarning  # a RuntimeWarning of the library's own, meant for the user
 
     def show(message: Warning | str, category: type[Warning], filename: str, lineno: int,
              file: TextIO | None = None, line: str | None = None) -> None:
-        if issubclass(category, UserWarning):
+        if issubclass(category, (UserWarning, SimulationWarning)):
             _say(f"ident {command}: warning: {to_flags(command, str(message))}")
         elif issubclass(category, RuntimeWarning):
             _say(f"ident {command}: warning: {message} ({os.path.basename(filename)} line {lineno})")

@@ -711,7 +711,7 @@ def run_validation(
             runs[spec.label] = run_one(scenario, spec, pool, noise, work, spare=spare_noise and i == len(specs) - 1)
             if progress:
                 progress(i + 1, len(specs), spec.label)
-    check_converged(runs)
+    check_converged(runs, min(plant.force_limit for plant in scenario.plants))
     g0 = runs[base].metrics.glitch_mean
     runs = {label: replace(run, metrics=replace(run.metrics,
                                                 glitch_reduction_pct=reduction_pct(g0, run.metrics.glitch_mean)))
@@ -719,8 +719,15 @@ def run_validation(
     return ValidationResult(scenario, runs, base)
 
 
-def check_converged(runs: dict[str, RunResult]) -> None:
-    """Raise FitError when a run's closed loop diverged (non-finite position or metrics).
+SATURATED_EFFORT = 0.5
+"""Fraction of the force limit above which a run's RMS motor force marks a loop that sits at
+its limit (a limit cycle or a bang-bang loop, not a working one) [-]."""
+
+
+def check_converged(runs: dict[str, RunResult], force_limit: float = math.inf) -> None:
+    """Raise FitError when a run's closed loop diverged (non-finite position or metrics); warn
+    (:class:`~ident.errors.SimulationWarning`) when its RMS motor force exceeds
+    :data:`SATURATED_EFFORT` of ``force_limit`` [N].
 
     Examples
     --------
@@ -734,3 +741,12 @@ def check_converged(runs: dict[str, RunResult]) -> None:
         if not finite:
             raise FitError(f"the closed loop diverged: run {label!r} gives an RMS error of {m.rms_error:.3g} m; "
                            "lower the gains or the observer bandwidth, or shorten the sample time")
+        if m.control_effort > SATURATED_EFFORT * force_limit:
+            import warnings
+
+            from ident.errors import SimulationWarning
+
+            warnings.warn(f"run {label!r}: its motor force is {m.control_effort:.4g} N RMS against the "
+                          f"{force_limit:.4g} N limit: the loop sits at its force limit (a limit cycle or chattering "
+                          "at saturation), so its errors and glitches are not those of a working loop; lower the "
+                          "gains or shorten the sample time", SimulationWarning, stacklevel=2)
