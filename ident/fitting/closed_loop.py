@@ -230,6 +230,10 @@ class ClosedLoopFit:
         for name, (_, _, why) in HELD[self.chosen].items():
             if name in document["parameters"]:
                 document["parameters"][name].update(fixed=True, note=why)
+        for side in ("_pos", "_neg"):
+            entries = document["parameters"]
+            if f"F_s{side}" in entries and entries[f"F_s{side}"]["value"] < entries[f"F_c{side}"]["value"]:
+                entries[f"F_s{side}"]["note"] = "below F_c: the friction rises from it at rest towards F_c"
         return document
 
     def plot(self, ax: Any = None) -> Any:
@@ -454,6 +458,12 @@ def _meaning(specs: tuple[ParameterSpec, ...], name: str) -> str:
     """One-line meaning of a parameter (the offset's is not in the tables)."""
     if name == "offset":
         return "constant force offset of the drive"
+    # The closed-loop map lets F_s lie below F_c (a rise from rest), where "break-away" and
+    # "drop" would mislead.
+    if name.startswith("F_s"):
+        return "friction level at zero speed (below F_c: the friction rises from it)"
+    if name.startswith("v_s"):
+        return "speed scale of the change from F_s to F_c"
     try:
         return str(spec_by_name(specs, name).description)
     except KeyError:

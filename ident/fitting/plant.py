@@ -847,9 +847,12 @@ def _check_plausible(where: str, mass: float, mass_se: float | None, rms_log: fl
                        f"{100 * MAX_MASS_RELATIVE_STDERR:.0f} % accepted{')' if mass_se is not None else ''}"
                        f"{hint}{advice}")
     if not rms_log <= MAX_RMS_LOG_ERROR:
+        # A record that is already the advised excitation fails here for a force the model lacks.
+        lacking = ("; or a force no mass explains is in the record: a position force (cogging: give a static file "
+                   "fitted with --position-force, whose g(x) is then subtracted) or the pre-sliding of reversals")
         raise FitError(f"{where}: the FRF does not follow 1/(mass s^2 + damping s): rms log error {rms_log:.2g} over "
                        f"{n_points} points (at most {MAX_RMS_LOG_ERROR:g} accepted; the fit gave mass {mass:.4g} {kg})"
-                       f"{hint}{advice}")
+                       f"{hint}{advice}{lacking}")
 
 
 def fit_plant(
@@ -998,9 +1001,11 @@ def fit_plant(
     if excited_lines:
         notes.append(f"line spectrum (multisine): only the {excited_lines} bins at the excited lines are fitted")
     if int(mask.sum()) < MIN_FRF_POINTS:
+        short = (f"; or the Welch segments of {nperseg} samples are too short for the band (the default is "
+                 f"{_segment_length(stop - start, None)})" if nperseg is not None else "")
         raise InputError(f"{where}: only {int(mask.sum())} FRF points at excited frequencies have a coherence >= "
                          f"{min_coherence:g} (need at least {MIN_FRF_POINTS}); the force does not excite the position "
-                         "over a band (a broadband or multisine force excitation is needed)")
+                         f"over a band (a broadband or multisine force excitation is needed){short}")
     sol, sigma, factor = _fit_frf(frf, mask, fit_delay, where)
     fitted = sol.as_dict()
     m, d_app, tau = fitted["mass"], fitted["damping"], fitted.get("delay", 0.0)

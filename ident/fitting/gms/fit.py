@@ -353,8 +353,9 @@ def _stages(knots: KnotsFit, static: Any, record: FrictionRecord, weights: NDArr
     knots_model = replace(start, C=attraction.C)
     if not attraction.identifiable:
         knots_model = replace(start, C=GMS_PARAMETERS[3].default)
-        warnings.append("C is not identifiable from these data (no Stribeck effect: pre-sliding only or a Coulomb "
-                        f"static model); kept at {knots_model.C:g} N/s")
+        warnings.append("C is not identifiable from these data (the fit does not change with it: no Stribeck effect "
+                        "in the record's sliding, a Coulomb static model, or a relaxation faster than the sampling "
+                        f"resolves); kept at {knots_model.C:g} N/s")
     elif attraction.at_bound:
         warnings.append(f"C is at its search bound ({attraction.C:.3g} N/s)")
     shift = fit_level_shift(knots_model, record, weights) if shift_levels else 0.0

@@ -630,7 +630,7 @@ def _estimates_from(n: int, base: NDArray[np.float64], V: NDArray[np.float64] | 
         note = ""
         stderr = None if var is None or not (var[i] >= 0) else float(math.sqrt(var[i]))
         if name == "C" and not fit_C:
-            stderr, note = None, "fixed: not identifiable from these data (no Stribeck effect)"
+            stderr, note = None, "fixed: not identifiable from these data (the fit does not change with it)"
         elif name == "C" and C_at_bound:
             stderr, note = None, "at its bound"
         if var is None and not note:
