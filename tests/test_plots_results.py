@@ -34,7 +34,7 @@ def test_plant_figure_names_the_apparent_damping_and_the_plants(plant_fit_with_m
     magnitude, coherence = fig.axes[0], fig.axes[2]
     label = next(t for t in legend_texts(magnitude) if t.startswith("fit:"))
     assert f"apparent damping {fit.apparent_damping.value:.3g}" in label
-    assert f"friction slope {fit.friction_slope:.3g} included" in label
+    assert f"friction slope {fit.friction_slope:.3g} N s/m included" in label
     assert coherence.get_ylabel() == "coherence [-]"
 
 

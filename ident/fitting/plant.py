@@ -562,7 +562,7 @@ class PlantFitResult:
         text = (f"fit: {'inertia' if self.axis == 'rotary' else 'mass'} {self.mass:.4g} {u.mass}, "
                 f"apparent damping {self.apparent_damping.value:.3g} {u.damping}")
         if self.friction_slope is not None:
-            text += f" (friction slope {self.friction_slope:.3g} included)"
+            text += f" (friction slope {self.friction_slope:.3g} {u.damping} included)"
         return text
 
     def plot(self, ax: Any = None) -> Any:
@@ -609,7 +609,10 @@ class PlantFitResult:
 
         axes[1].semilogx(f, phase(frf.response), ".", ms=2, color="0.6")
         axes[1].semilogx(f[used], phase(frf.response[used]), "o", ms=3, color="C0")
-        axes[1].semilogx(f[shown], phase(model[shown]), "-", color="C3")
+        # The fitted line unwrapped, cut where it leaves the panel (no vertical jump at -360).
+        line = np.degrees(np.unwrap(np.angle(model[shown])))
+        line = line - 360.0 * np.floor((line[0] + 360.0) / 360.0) if line.size else line
+        axes[1].semilogx(f[shown], np.where(line >= -360.0, line, np.nan), "-", color="C3")
         axes[1].set_ylabel("phase [deg]")
         axes[1].set_ylim(-360, 0)
         axes[2].semilogx(f, frf.coherence, "-", color="C2")

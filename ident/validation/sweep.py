@@ -79,8 +79,10 @@ class SweepResult:
         return text
 
     def to_dict(self) -> dict[str, Any]:
-        """``sweep.json``: the parameter, its unit, the values and each run's metrics."""
+        """``sweep.json``: the parameter, its unit, the values, those whose loop lost the track, and each run's
+        metrics."""
         return {"parameter": self.parameter, "unit": self.unit, "values": list(self.values),
+                "lost_track": [v for v, gone in zip(self.values, lost_track(self)) if gone],
                 "runs": self.result.to_dict()}
 
     def plot(self, ax: Any = None) -> Any:
