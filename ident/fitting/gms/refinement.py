@@ -416,7 +416,8 @@ def refine_gms(
     th_model, lo, hi = best_th[:pm.n_p], lower[:pm.n_p], upper[:pm.n_p]
     params, corr = _element_estimates(pm, th_model, None if cov is None else cov[:pm.n_p, :pm.n_p], fit_C, lo, hi)
     base, G = _value_jacobian(pm, th_model)
-    own = None if cov is None else G @ cov[:pm.n_p, :pm.n_p] @ G.T
+    with np.errstate(over="ignore", invalid="ignore"):  # as in _element_estimates
+        own = None if cov is None else G @ cov[:pm.n_p, :pm.n_p] @ G.T
     found = _static_sensitivity(final, record, keep, sw, tau, Jw, G, pm.n_p)
     sensitivity = None if found is None else found[:2]
     shift_se = shift_step = None
@@ -613,7 +614,9 @@ def _element_estimates(pm: PatternModel, th: NDArray[np.float64], cov: NDArray[n
     """k_i, W_i, alpha_i, C with standard errors by the delta method (finite differences), and the
     correlation matrix of those with a standard error (in their order)."""
     base, G = _value_jacobian(pm, th)
-    return _estimates_from(pm.n, base, None if cov is None else G @ cov @ G.T, fit_C,
+    with np.errstate(over="ignore", invalid="ignore"):  # a parameter the data leave free: inf, not a warning
+        V = None if cov is None else G @ cov @ G.T
+    return _estimates_from(pm.n, base, V, fit_C,
                            bool(fit_C and (th[-1] <= lower[-1] + 1e-6 or th[-1] >= upper[-1] - 1e-6)))
 
 
@@ -628,13 +631,15 @@ def _estimates_from(n: int, base: NDArray[np.float64], V: NDArray[np.float64] | 
     for i, name in enumerate(names):
         spec = specs[name.split("_")[0] if name != "C" else "C"]
         note = ""
-        stderr = None if var is None or not (var[i] >= 0) else float(math.sqrt(var[i]))
+        stderr = None if var is None or not (0 <= var[i] < math.inf) else float(math.sqrt(var[i]))
         if name == "C" and not fit_C:
             stderr, note = None, "fixed: not identifiable from these data (the fit does not change with it)"
         elif name == "C" and C_at_bound:
             stderr, note = None, "at its bound"
         if var is None and not note:
             note = "covariance not available"
+        elif stderr is None and not note:
+            note = "not determined by these data (no finite standard error)"
         out.append(ParameterEstimate(name, float(base[i]), stderr, spec.unit, spec.description,
                                      fixed=(name == "C" and not fit_C), note=note))
     keep = [i for i, row in enumerate(out) if row.stderr is not None and row.stderr > 0]
@@ -642,7 +647,9 @@ def _estimates_from(n: int, base: NDArray[np.float64], V: NDArray[np.float64] | 
     if V is not None and keep:
         sub = V[np.ix_(keep, keep)]
         scale = np.sqrt(np.diag(sub))
-        corr = tuple(tuple(round(float(v), 6) for v in row) for row in np.clip(sub / np.outer(scale, scale), -1, 1))
+        with np.errstate(over="ignore", invalid="ignore"):
+            corr = tuple(tuple(round(float(v), 6) for v in row)
+                         for row in np.clip(np.nan_to_num(sub / np.outer(scale, scale)), -1, 1))
     return tuple(out), corr
 
 
