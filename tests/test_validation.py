@@ -611,3 +611,5 @@ def test_a_loop_at_its_force_limit_is_written_with_a_warning(model_files, tmp_pa
     err = capsys.readouterr().err
     assert "warning: run 'pid': its motor force is" in err and "sits at its force limit" in err
     assert "scenario.py" not in err  # one line for the user, not a source location
+    saved = (tmp_path / "sat" / "report.txt").read_text()
+    assert "\nwarning: run 'pid': its motor force is" in saved and "warning: --sample-time" in saved

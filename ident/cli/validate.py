@@ -246,6 +246,12 @@ def run(args: argparse.Namespace) -> int:
                     plant_params=x.plant_params, plant_model=x.plant_model, baseline=args.baseline,
                     sweep=sweep, progress=progress_printer(), y=y, scale_y=scale_y, monte_carlo=args.monte_carlo,
                     loop=args.loop)
+    # The saved report's warnings in the words printed (the command's flags).
+    from dataclasses import replace
+
+    from ident.cli.flags import to_flags
+
+    run_ = replace(run_, warnings=tuple(to_flags("validate", w) for w in run_.warnings))
     # The figures are drawn at once, in child processes where fork exists, the last one here.
     with OutputSet() as files:
         for name, content in run_.files().items():

@@ -265,6 +265,8 @@ class ValidationRun:
         The loop file the runs went through, when given.
     loop_note : str
         Its properties in one line (empty without a loop file).
+    warnings : tuple of str
+        The warnings the run gave (the caller saw them as they came); ``report.txt`` ends with them.
     """
 
     setup: ScenarioSetup
@@ -273,6 +275,7 @@ class ValidationRun:
     monte_carlo: MonteCarloResult | None = None
     loop_source: str | None = None
     loop_note: str = ""
+    warnings: tuple[str, ...] = ()
 
     def report(self) -> str:
         """The notes, the table of the runs and, with a sweep or a Monte Carlo, their tables."""
@@ -319,8 +322,9 @@ class ValidationRun:
         """
         files: dict[str, str | Callable[[], Any]] = {
             "metrics.json": json.dumps(self.metrics(), indent=2, allow_nan=False) + "\n",
-            # the printed report, its notes included: a saved report says what it ran against
-            "report.txt": self.report() + "\n",
+            # the printed report, its notes included: a saved report says what it ran against, and
+            # the warnings printed meanwhile
+            "report.txt": self.report() + "".join(f"\nwarning: {w}" for w in self.warnings) + "\n",
             "overview.png": self.result.plot,
         }
         glitches = self.revolution_glitches
@@ -457,6 +461,51 @@ def validate(
     FitError
         A closed loop that diverged (non-finite position or metrics).
     """
+    import warnings
+
+    from ident.errors import SimulationWarning
+
+    # The warnings of the run are shown as they come (the caller's filters and display), and
+    # the ones meant for the user are kept for the saved report.
+    said: list[str] = []
+    shown = warnings.showwarning
+
+    def show_and_keep(message: Warning | str, category: type[Warning], filename: str, lineno: int,
+                      file: Any = None, line: str | None = None) -> None:
+        if issubclass(category, (UserWarning, SimulationWarning)) and str(message) not in said:
+            said.append(str(message))
+        shown(message, category, filename, lineno, file, line)
+
+    warnings.showwarning = show_and_keep
+    try:
+        run_ = _run_validation(
+            model, controller, compare=compare, feedforward=feedforward, gains=gains, options=options,
+            plant_params=plant_params, plant_model=plant_model, baseline=baseline, sweep=sweep,
+            progress=progress, executor=executor, y=y, scale_y=scale_y, monte_carlo=monte_carlo, loop=loop)
+    finally:
+        warnings.showwarning = shown
+    return replace(run_, warnings=tuple(said))
+
+
+def _run_validation(
+    model: str | os.PathLike,
+    controller: str,
+    compare: Sequence[str] = (),
+    feedforward: str = "none",
+    gains: dict | None = None,
+    options: ScenarioOptions | None = None,
+    plant_params: str | os.PathLike | None = None,
+    plant_model: str | os.PathLike | None = None,
+    baseline: str | None = None,
+    sweep: tuple[str, Sequence[float]] | None = None,
+    progress: Callable[[int, int, str], None] | None = None,
+    executor: Executor | None = None,
+    y: AxisFiles | None = None,
+    scale_y: AxisScale | None = None,
+    monte_carlo: int | None = None,
+    loop: str | os.PathLike | None = None,
+) -> ValidationRun:
+    """:func:`validate` itself (its warnings not yet gathered)."""
     compare = check_arguments(model, controller, compare, gains, options, sweep, baseline,
                               plant_params=plant_params, plant_model=plant_model, loop=loop)
     if monte_carlo is not None:
