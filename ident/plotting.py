@@ -281,7 +281,35 @@ def axes_figure(ax: Any, nrows: int = 1, ncols: int = 1, size: tuple[float, floa
 
         raise InputError(f"plot: this figure draws {need} panels ({panels}); give a sequence of {need} matplotlib "
                          f"Axes, or no ax for a new figure (got {axes.size})")
+    if need > 1 and axes.shape[1] > 1:
+        axes = axes.reshape(-1, 1)  # a grid of given axes serves the panels in reading order
     return axes.flat[0].figure, axes
+
+
+def single_axes(ax: Any, panel: str) -> Any:
+    """The one matplotlib Axes a drawing of one panel goes into: ``ax`` itself, or the only Axes
+    of a sequence of one; anything else is refused in one line naming the panel.
+
+    Examples
+    --------
+    >>> fig, axes = new_figure(2, 1)
+    >>> single_axes(axes[0, 0], "the map") is axes[0, 0], single_axes([axes[1, 0]], "the map") is axes[1, 0]
+    (True, True)
+    >>> single_axes(axes, "the map")  # doctest: +ELLIPSIS
+    Traceback (most recent call last):
+    ...
+    ident.errors.InputError: plot(ax): this result draws one panel (the map) into a given Axes; got 2 of them ...
+    """
+    if hasattr(ax, "plot"):
+        return ax
+    items = list(np.asarray(ax, dtype=object).flat) if isinstance(ax, (list, tuple, np.ndarray)) else []
+    if len(items) == 1 and hasattr(items[0], "plot"):
+        return items[0]
+    from ident.errors import InputError
+
+    raise InputError(f"plot(ax): this result draws one panel ({panel}) into a given Axes; got "
+                     f"{len(items) if items else type(ax).__name__} of them (give one matplotlib Axes, or none "
+                     "for the whole figure)")
 
 
 SCREEN_DPI = 200

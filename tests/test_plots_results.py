@@ -231,3 +231,17 @@ def test_a_figure_of_several_panels_refuses_too_few_axes_in_one_line() -> None:
     with pytest.raises(InputError, match="3 panels .magnitude, phase, coherence."):
         res.plot(ax=axes[0, 0])
     assert res.plot(ax=list(axes[:, 0])) is fig
+
+
+def test_a_one_panel_drawing_takes_one_axes_and_refuses_a_grid_in_one_line() -> None:
+    from ident.data.loaders import load_record
+    from ident.errors import InputError
+    from ident.fitting.static import fit_static
+    from ident.plotting import new_figure
+
+    root = Path(__file__).resolve().parents[1]
+    res = fit_static(load_record(root / "data/constant_velocity.csv"), compare=False)
+    fig, axes = new_figure(2, 2)
+    assert res.plot(ax=axes[0, 0]) is not None and res.plot(ax=[axes[0, 1]]) is not None
+    with pytest.raises(InputError, match="draws one panel"):
+        res.plot(ax=axes)

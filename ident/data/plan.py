@@ -263,6 +263,9 @@ class ExperimentPlan:
         """
         u = self._u
         if ax is not None:
+            from ident.plotting import single_axes
+
+            ax = single_axes(ax, "the planned velocity against time")
             ax.plot(self.time, self.velocity * 1e3, lw=0.8)
             ax.set_xlabel("time [s]")
             ax.set_ylabel(f"velocity [{u('mm/s')}]")

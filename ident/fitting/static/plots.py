@@ -13,7 +13,7 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from ident.errors import FitError
-from ident.plotting import inch_margins, log_scale, new_figure, pin_titles, plot_columns
+from ident.plotting import inch_margins, log_scale, new_figure, pin_titles, plot_columns, single_axes
 
 if TYPE_CHECKING:  # pragma: no cover
     from ident.fitting.closed_loop import ClosedLoopFit
@@ -97,6 +97,7 @@ def plot_static_fit(result: StaticFitResult, ax: Any = None) -> Any:
     grid = curves.speed
     title = f"{result.model_name}{' (direction-dependent)' if result.asymmetric else ''}, {result.route} route"
     if ax is not None:
+        ax = single_axes(ax, "the fitted map against velocity")
         vv, FF = curves.signed
         ax.plot(v, F, "o" if plateau else ".", ms=4 if plateau else 1, alpha=1 if plateau else 0.3,
                 label="plateaus" if plateau else "F - mass a - offset")
@@ -173,6 +174,7 @@ def plot_closed_loop_fit(result: ClosedLoopFit, ax: Any = None) -> Any:
     t, measured, simulated = result.t, result.measured_force, result.simulated_force
     title = f"closed-loop fit of {result.chosen}: force error {result.best.relative_error_pct:.3g} %"
     if ax is not None:
+        ax = single_axes(ax, "measured and simulated force against time")
         _force_lines(ax, result)
         ax.set(xlabel="time [s]")
         ax.set_title(title, fontsize=9)
