@@ -389,6 +389,38 @@ def check_arguments(model: Any, controller: Any, compare: Any, gains: Any, optio
     return tuple(runs)
 
 
+def _keeping_warnings(run: Callable[..., ValidationRun]) -> Callable[..., ValidationRun]:
+    """``run`` whose warnings are shown as they come (the caller's filters and display) and
+    whose result keeps the ones meant for the user (:attr:`ValidationRun.warnings`, for the
+    saved report)."""
+    import functools
+
+    @functools.wraps(run)
+    def keeping(*args: Any, **kwargs: Any) -> ValidationRun:
+        import warnings
+
+        from ident.errors import SimulationWarning
+
+        said: list[str] = []
+        shown = warnings.showwarning
+
+        def show_and_keep(message: Warning | str, category: type[Warning], filename: str, lineno: int,
+                          file: Any = None, line: str | None = None) -> None:
+            if issubclass(category, (UserWarning, SimulationWarning)) and str(message) not in said:
+                said.append(str(message))
+            shown(message, category, filename, lineno, file, line)
+
+        warnings.showwarning = show_and_keep
+        try:
+            run_ = run(*args, **kwargs)
+        finally:
+            warnings.showwarning = shown
+        return replace(run_, warnings=tuple(said))
+
+    return keeping
+
+
+@_keeping_warnings
 def validate(
     model: str | os.PathLike,
     controller: str,
@@ -461,51 +493,6 @@ def validate(
     FitError
         A closed loop that diverged (non-finite position or metrics).
     """
-    import warnings
-
-    from ident.errors import SimulationWarning
-
-    # The warnings of the run are shown as they come (the caller's filters and display), and
-    # the ones meant for the user are kept for the saved report.
-    said: list[str] = []
-    shown = warnings.showwarning
-
-    def show_and_keep(message: Warning | str, category: type[Warning], filename: str, lineno: int,
-                      file: Any = None, line: str | None = None) -> None:
-        if issubclass(category, (UserWarning, SimulationWarning)) and str(message) not in said:
-            said.append(str(message))
-        shown(message, category, filename, lineno, file, line)
-
-    warnings.showwarning = show_and_keep
-    try:
-        run_ = _run_validation(
-            model, controller, compare=compare, feedforward=feedforward, gains=gains, options=options,
-            plant_params=plant_params, plant_model=plant_model, baseline=baseline, sweep=sweep,
-            progress=progress, executor=executor, y=y, scale_y=scale_y, monte_carlo=monte_carlo, loop=loop)
-    finally:
-        warnings.showwarning = shown
-    return replace(run_, warnings=tuple(said))
-
-
-def _run_validation(
-    model: str | os.PathLike,
-    controller: str,
-    compare: Sequence[str] = (),
-    feedforward: str = "none",
-    gains: dict | None = None,
-    options: ScenarioOptions | None = None,
-    plant_params: str | os.PathLike | None = None,
-    plant_model: str | os.PathLike | None = None,
-    baseline: str | None = None,
-    sweep: tuple[str, Sequence[float]] | None = None,
-    progress: Callable[[int, int, str], None] | None = None,
-    executor: Executor | None = None,
-    y: AxisFiles | None = None,
-    scale_y: AxisScale | None = None,
-    monte_carlo: int | None = None,
-    loop: str | os.PathLike | None = None,
-) -> ValidationRun:
-    """:func:`validate` itself (its warnings not yet gathered)."""
     compare = check_arguments(model, controller, compare, gains, options, sweep, baseline,
                               plant_params=plant_params, plant_model=plant_model, loop=loop)
     if monte_carlo is not None:
