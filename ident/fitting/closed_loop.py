@@ -173,7 +173,12 @@ class ClosedLoopFit:
     def report(self) -> str:
         """Candidates (errors, criteria) and the chosen model's parameters with standard errors."""
         val = self.source.get("validate_on")
-        lines = [f"closed-loop fit (output error on the force) of {self.source['record']} in the loop "
+        from ident.data.dataset import describe_time
+
+        # the record's line first, as every data command prints one (a unit slip shows at once)
+        lines = [f"{self.source['record']}: {describe_time(self.t)}, |measured force| <= "
+                 f"{float(np.max(np.abs(self.measured_force))):.4g} N",
+                 f"closed-loop fit (output error on the force) of {self.source['record']} in the loop "
                  f"{self.source['loop']}; IDIM-LS start: "
                  + ", ".join(f"{k} {v:.6g}" for k, v in self.start.items()),
                  f"{'candidate':<22}{'k':>3}{'force err [%]':>15}{'validation [%]':>16}{'AIC':>12}{'BIC':>12}"]
