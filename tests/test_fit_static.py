@@ -515,3 +515,24 @@ def test_a_small_reduced_chi_square_does_not_shrink_the_standard_errors():
     assert close.summary.method.startswith("weighted") and "does not shrink them" in close.summary.uncertainty
     for name in ("F_c", "sigma_2"):
         assert close[name].stderr == pytest.approx(honest[name].stderr, rel=0.3), name
+
+
+def test_a_held_stribeck_shape_widens_the_levels_to_cover_the_truth(tmp_path):
+    # A plan of three speeds, the slowest inside the Stribeck region: many shapes fit the six
+    # plateaus, and the one held bends at the slowest plateau. The levels' errors conditional on
+    # it missed the truth by hundreds of them (F_c 21.47 +/- 0.0011 N for 20); with the
+    # coulomb-viscous fit's disagreement added they cover it.
+    from ident.cli import main
+    from ident.modelfile import read_model
+
+    plan = tmp_path / "plan.csv"
+    assert main(["plan", "constant-velocity", "--speeds", "3", "--out", str(plan)]) == 0
+    for seed in (1, 2):
+        record, fitted = tmp_path / f"r{seed}.csv", tmp_path / f"s{seed}.json"
+        assert main(["generate", "constant-velocity", "--plan", str(plan), "--seed", str(seed), "--out",
+                     str(record)]) == 0
+        assert main(["fit-static", str(record), "--out", str(fitted)]) == 0
+        mf = read_model(fitted)
+        for name, truth in (("F_c", 20.0), ("sigma_2", 50.0)):
+            assert abs(mf.values[name] - truth) < 3 * mf.stderr[name], (seed, name)
+        assert any("Stribeck shape is held" in w for w in mf.fit["warnings"])

@@ -143,6 +143,10 @@ def fit_stribeck(
     rows = [f.row(tau, plateaus) for f in fits]
     result = first.result
     warnings = list(result.summary.warnings)
+    if model == "stribeck" and not narrow and not result.identifiable:
+        result, note = _shape_held_widened(result, fits, plateaus, chosen_both, offset, source, shared)
+        if note:
+            warnings.append(note)
     if test is not None and test.differs and not chosen_both:
         warnings.insert(0, test.warning())
     if chosen_both and offset:
@@ -150,6 +154,43 @@ def fit_stribeck(
     return replace(result, comparison=tuple(sorted(rows, key=lambda r: MODELS.index(r.model))),
                    curves=map_curves(result), direction_test=test,
                    summary=replace(result.summary, warnings=tuple(warnings)))
+
+
+def _shape_held_widened(result: StaticFitResult, fits: list[_PlateauFit], plateaus: tuple[Plateau, ...],
+                        asymmetric: bool, offset: bool, source: str, shared: NDArray[np.float64] | None
+                        ) -> tuple[StaticFitResult, str]:
+    """A Stribeck fit whose shape (F_s, v_s, delta) the plateaus do not determine: its levels and
+    viscous slopes carry, in quadrature, their disagreement with the coulomb-viscous fit of the
+    same plateaus.
+
+    The held shape is one of many that fit; the standard errors conditional on it leave that out,
+    and a shape that bends at the slowest plateau moves F_c and sigma_2 far beyond them. The
+    coulomb-viscous map is the other end of what the data allow. Returns the result and the
+    warning ('' when the two agree or the coulomb-viscous fit fails).
+    """
+    other = next((f.result for f in fits[1:] if f.result.model.MODEL == "coulomb-viscous"), None)
+    if other is None:
+        try:
+            other = _fit_plateaus(plateaus, "coulomb-viscous", asymmetric, offset and not asymmetric, source,
+                                  shared=shared).result
+        except (InputError, FitError):
+            return result, ""
+    by_name = {q.name: q for q in other.parameters}
+    widened, moved = [], []
+    for p in result.parameters:
+        q = by_name.get(p.name)
+        if p.stderr is not None and q is not None and p.name.split("_pos")[0].split("_neg")[0] in ("F_c", "sigma_2"):
+            gap = abs(p.value - q.value)
+            if gap > p.stderr:
+                moved.append(f"{p.name} {gap:.3g} {p.unit}")
+            note = (f"{p.note}; " if p.note else "") + (f"with {gap:.3g} {p.unit}, its disagreement with the "
+                                                           "coulomb-viscous fit (the Stribeck shape held)")
+            p = replace(p, stderr=math.hypot(p.stderr, gap), note=note)
+        widened.append(p)
+    warning = ("the Stribeck shape is held, so the levels and slopes' standard errors add their disagreement with "
+               f"the coulomb-viscous fit of the same plateaus ({', '.join(moved)}); fit --model coulomb-viscous, or "
+               "record plateaus below the Stribeck velocity" if moved else "")
+    return replace(result, parameters=tuple(widened)), warning
 
 
 #: Correlation time of the drift covariance, as a fraction of the time the plateaus span [-].
