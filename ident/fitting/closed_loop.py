@@ -43,9 +43,9 @@ from ident.data.dataset import Dataset
 from ident.data.delay import autocorrelation_inflation
 from ident.data.loop import LoopRecord, LoopSpec, loop_record, measured_signals, read_loop, simulate_record
 from ident.errors import FitError, InputError
-from ident.modelfile import model_to_dict
+from ident.modelfile import PLANT_SPECS, model_to_dict
 from ident.models.parameters import ParameterSpec, spec_by_name
-from ident.models.plant import PLANT_PARAMETERS, AxisPlant
+from ident.models.plant import AxisPlant
 from ident.models.static import AsymmetricStribeck, CoulombViscous, Stribeck
 
 LOG = logging.getLogger(__name__)
@@ -190,16 +190,12 @@ class ClosedLoopFit:
         if val:
             lines.append(f"validation record: {val}")
         lines.append(f"{self.chosen} (lowest {self.criterion.upper()}):")
-        specs = (*type(self.best.model()).PARAMETERS, *PLANT_PARAMETERS)
+        specs = (*type(self.best.model()).PARAMETERS, *PLANT_SPECS)
         for name, value in self.best.values.items():
             se = self.best.stderr.get(name)
-            try:
-                unit = spec_by_name(specs, name).unit
-            except KeyError:
-                unit = "N" if name == "offset" else "-"
-            meaning = _meaning(specs, name)
-            lines.append(f"  {name:<12} {value:>12.6g} +/- {'n/a' if se is None else f'{se:.3g}':<10} {unit:<6} "
-                         f"{meaning}".rstrip())
+            spec = spec_by_name(specs, name)
+            lines.append(f"  {name:<12} {value:>12.6g} +/- {'n/a' if se is None else f'{se:.3g}':<10} "
+                         f"{spec.unit:<6} {_meaning(name, spec)}")
         for name, (unit, value, why) in HELD[self.chosen].items():
             lines.append(f"  {name:<12} {value:>12.6g} (held)     {unit:<6} {why}")
         n = self.best.n_samples
@@ -459,17 +455,12 @@ def fit_closed_loop(
                          source=source, effective_samples=float(n_eff), warnings=warnings)
 
 
-def _meaning(specs: tuple[ParameterSpec, ...], name: str) -> str:
-    """One-line meaning of a parameter (the offset's is not in the tables)."""
-    if name == "offset":
-        return "constant force offset of the drive"
+def _meaning(name: str, spec: ParameterSpec) -> str:
+    """One-line meaning of a parameter of a closed-loop candidate: its table's, but for F_s and v_s."""
     # The closed-loop map lets F_s lie below F_c (a rise from rest), where "break-away" and
     # "drop" would mislead.
     if name.startswith("F_s"):
         return "friction level at zero speed (below F_c: the friction rises from it)"
     if name.startswith("v_s"):
         return "speed scale of the change from F_s to F_c"
-    try:
-        return str(spec_by_name(specs, name).description)
-    except KeyError:
-        return ""
+    return spec.description
