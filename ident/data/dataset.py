@@ -128,16 +128,17 @@ expected finite numbers
             value = getattr(self, name)
             if value is None:
                 continue
-            kind = np.asarray(value).dtype.kind
+            got = type(value).__name__
             try:
-                if kind in "bc":  # a complex or boolean column is no measurement: not cast silently
+                raw = np.asarray(value)
+                if raw.dtype.kind in "bc":  # a complex or boolean column is no measurement: not cast silently
+                    got += f" of dtype {raw.dtype}"
                     raise TypeError
                 # A read-only view: the caller's own array stays writable.
-                array = np.asarray(value, dtype=float).view()
+                array = np.asarray(raw, dtype=float).view()
             except (TypeError, ValueError):
                 raise InputError(f"{self.source or 'Dataset'}: column {name!r} must be a 1-D array of real numbers "
-                                 f"[{COLUMN_UNITS[name]}]; got {type(value).__name__}"
-                                 + (f" of dtype {np.asarray(value).dtype}" if kind in "bc" else "")) from None
+                                 f"[{COLUMN_UNITS[name]}]; got {got}") from None
             n = len(columns["time"]) if columns else array.size
             if array.shape != (n,):
                 raise InputError(f"{self.source or 'Dataset'}: column {name!r} has shape {array.shape}, expected "
