@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import contextlib
 import math
+import warnings
 from collections.abc import Callable
 from concurrent.futures import Executor, ThreadPoolExecutor
 from dataclasses import dataclass, field, replace
@@ -23,7 +24,7 @@ from ident.control import registry
 from ident.control.feedforward import friction_feedforward
 from ident.control.repetitive import RepetitiveControl
 from ident.data.filters import OUTPUT, Workspace
-from ident.errors import FitError, InputError
+from ident.errors import FitError, InputError, SimulationWarning
 from ident.models.dynamic import FrictionModel
 from ident.models.plant import AxisPlant
 from ident.models.static import AsymmetricStribeck, CoulombViscous, Stribeck
@@ -742,10 +743,6 @@ def check_converged(runs: dict[str, RunResult], force_limit: float = math.inf) -
             raise FitError(f"the closed loop diverged: run {label!r} gives an RMS error of {m.rms_error:.3g} m; "
                            "lower the gains or the observer bandwidth, or shorten the sample time")
         if m.control_effort > SATURATED_EFFORT * force_limit:
-            import warnings
-
-            from ident.errors import SimulationWarning
-
             warnings.warn(f"run {label!r}: its motor force is {m.control_effort:.4g} N RMS against the "
                           f"{force_limit:.4g} N limit: the loop sits at its force limit (a limit cycle or chattering "
                           "at saturation), so its errors and glitches are not those of a working loop; lower the "
