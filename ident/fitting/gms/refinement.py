@@ -414,10 +414,10 @@ def refine_gms(
     timing_se = None if cov is None or not fit_timing else float(math.sqrt(cov[-1, -1])) * ts
     # The model's parameters with the timing free: the submatrix of the covariance (marginal).
     th_model, lo, hi = best_th[:pm.n_p], lower[:pm.n_p], upper[:pm.n_p]
-    params, corr = _element_estimates(pm, th_model, None if cov is None else cov[:pm.n_p, :pm.n_p], fit_C, lo, hi)
     base, G = _value_jacobian(pm, th_model)
-    with np.errstate(over="ignore", invalid="ignore"):  # as in _element_estimates
-        own = None if cov is None else G @ cov[:pm.n_p, :pm.n_p] @ G.T
+    own = _propagated(G, None if cov is None else cov[:pm.n_p, :pm.n_p])
+    C_at_bound = bool(fit_C and (th_model[-1] <= lo[-1] + 1e-6 or th_model[-1] >= hi[-1] - 1e-6))
+    params, corr = _estimates_from(pm.n, base, own, fit_C, C_at_bound)
     found = _static_sensitivity(final, record, keep, sw, tau, Jw, G, pm.n_p)
     sensitivity = None if found is None else found[:2]
     shift_se = shift_step = None
@@ -437,7 +437,8 @@ def refine_gms(
     if fit_timing:
         # The same with the timing held at its estimate: what the residuals alone give.
         held, _ = covariance_from_jacobian(Jw[:, :pm.n_p], r)
-        alone, _ = _element_estimates(pm, th_model, None if held is None else held * inflation**2, fit_C, lo, hi)
+        alone, _ = _estimates_from(pm.n, base, _propagated(G, None if held is None else held * inflation**2),
+                                   fit_C, C_at_bound)
         budget.update(timing=tau * ts, timing_stderr=timing_se, parameters={
             p.name: {"stderr": p.stderr, "timing_held": q.stderr,
                      "timing": None if p.stderr is None or q.stderr is None
@@ -608,22 +609,17 @@ def _value_jacobian(pm: PatternModel, th: NDArray[np.float64]) -> tuple[NDArray[
     return base, G
 
 
-def _element_estimates(pm: PatternModel, th: NDArray[np.float64], cov: NDArray[np.float64] | None, fit_C: bool,
-                       lower: NDArray[np.float64], upper: NDArray[np.float64]
-                       ) -> tuple[tuple[ParameterEstimate, ...], tuple[tuple[float, ...], ...] | None]:
-    """k_i, W_i, alpha_i, C with standard errors by the delta method (finite differences), and the
-    correlation matrix of those with a standard error (in their order)."""
-    base, G = _value_jacobian(pm, th)
+def _propagated(G: NDArray[np.float64], cov: NDArray[np.float64] | None) -> NDArray[np.float64] | None:
+    """The covariance ``G cov G^T`` of the refined values ``k_i, W_i, alpha_i, C`` by the delta
+    method (``G``: :func:`_value_jacobian`), or None without ``cov``."""
     with np.errstate(over="ignore", invalid="ignore"):  # a parameter the data leave free: inf, not a warning
-        V = None if cov is None else G @ cov @ G.T
-    return _estimates_from(pm.n, base, V, fit_C,
-                           bool(fit_C and (th[-1] <= lower[-1] + 1e-6 or th[-1] >= upper[-1] - 1e-6)))
+        return None if cov is None else G @ cov @ G.T
 
 
 def _estimates_from(n: int, base: NDArray[np.float64], V: NDArray[np.float64] | None, fit_C: bool, C_at_bound: bool
                     ) -> tuple[tuple[ParameterEstimate, ...], tuple[tuple[float, ...], ...] | None]:
-    """The rows and the correlation matrix of :func:`_element_estimates` from the values ``base`` of
-    ``k_i, W_i, alpha_i, C`` and their covariance ``V``."""
+    """``k_i, W_i, alpha_i, C`` with standard errors by the delta method, and the correlation matrix
+    of those with one (in their order), from their values ``base`` and covariance ``V``."""
     var = None if V is None else np.diag(V)
     specs = {s.name: s for s in GMS_PARAMETERS}
     names = value_names(n)
