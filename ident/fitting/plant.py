@@ -998,6 +998,7 @@ def fit_plant(
                          f"analysed {'whole record' if whole else 'one-direction run'} of {where}). "
                          f"Got {nperseg!r} instead.")
     frf = estimate_frf(dataset, start, stop, nperseg)
+    default_length = _segment_length(stop - start, None)
     fs = 1.0 / frf.sample_time
     top = 0.4 * fs if f_max is None else float(f_max)
     mask, excited_lines = _fitted_bins(frf, min_coherence, top)
@@ -1005,7 +1006,7 @@ def fit_plant(
         notes.append(f"line spectrum (multisine): only the {excited_lines} bins at the excited lines are fitted")
     if int(mask.sum()) < MIN_FRF_POINTS:
         short = (f"; or the Welch segments of {nperseg} samples are too short for the band (the default is "
-                 f"{_segment_length(stop - start, None)})" if nperseg is not None else "")
+                 f"{default_length})" if nperseg is not None else "")
         raise InputError(f"{where}: only {int(mask.sum())} FRF points at excited frequencies have a coherence >= "
                          f"{min_coherence:g} (need at least {MIN_FRF_POINTS}); the force does not excite the position "
                          f"over a band (a broadband or multisine force excitation is needed){short}")
@@ -1029,7 +1030,6 @@ def fit_plant(
     # cannot tell from a mass: asked for, the mass carries that span as a uniform uncertainty.
     integration = float(d_app) * frf.sample_time / (2.0 * math.sqrt(3.0)) if integration_allowance else 0.0
     m_stat, d_se = larger("mass"), larger("damping")
-    default_length = _segment_length(stop - start, None)
     segments = 0.0
     if nperseg is not None and nperseg < default_length and m_stat is not None:
         other = _mass_fit(dataset, start, stop, default_length, min_coherence, top, fit_delay, where)
