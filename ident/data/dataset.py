@@ -193,15 +193,13 @@ expected finite numbers
         ...
         ident.errors.InputError: Dataset: column 'position' spans 99.99 m, implausible ... (divide by 1000)
         """
-        from ident.data.records import MS_TIME_STEP, check_record, warn
+        from ident.data.records import check_record, milliseconds_warning, warn
 
         check_record(self.source or "Dataset", self.columns(), self.axis)
-        step = self.sample_time
-        if step >= MS_TIME_STEP and not self.meta.get("warnings"):
+        found = milliseconds_warning("time", self.sample_time, "divide it by 1000")
+        if found and not self.meta.get("warnings"):
             # A file's reader warns of this (the dataset's meta holds its warnings); one made in memory here.
-            warn(self.source or "Dataset", [f"time: median step {step:.4g} s ({1.0 / step:.4g} Hz); a drive record "
-                                            "is sampled at 100 Hz or faster: if the time holds milliseconds, "
-                                            "divide it by 1000"])
+            warn(self.source or "Dataset", [found])
         return self
 
     @property

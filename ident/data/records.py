@@ -492,6 +492,23 @@ def velocity_warning(time: NDArray[np.float64], position: NDArray[np.float64],
     return None
 
 
+def milliseconds_warning(label: str, step: float, advice: str) -> str | None:
+    """The warning of a time column whose median ``step`` [s] suggests milliseconds read as
+    seconds (at least :data:`MS_TIME_STEP`), with ``advice`` on what to do; else None.
+
+    Examples
+    --------
+    >>> milliseconds_warning("time", 1.0, "divide it by 1000")  # doctest: +ELLIPSIS
+    'time: median step 1 s (1 Hz); a drive record is ...: if the column holds milliseconds, divide it by 1000'
+    >>> milliseconds_warning("time", 1e-3, "") is None
+    True
+    """
+    if step < MS_TIME_STEP:
+        return None
+    return (f"{label}: median step {step:.4g} s ({1.0 / step:.4g} Hz); a drive record is sampled at 100 Hz or "
+            f"faster: if the column holds milliseconds, {advice}")
+
+
 def time_warnings(column: Column, time: NDArray[np.float64]) -> list[str]:
     """Warnings about the time grid: milliseconds read as seconds, missing rows, irregular steps.
 
@@ -508,10 +525,11 @@ def time_warnings(column: Column, time: NDArray[np.float64]) -> list[str]:
     steps = np.diff(time)
     step = float(np.median(steps))
     out: list[str] = []
-    if column.unit_from == "none" and step >= MS_TIME_STEP:
-        out.append(f"time (header {column.name!r}): median step {step:.4g} s ({1.0 / step:.4g} Hz); a drive record is "
-                   f"sampled at 100 Hz or faster: if the column holds milliseconds use "
-                   f"--column time={shell(column.name)}:ms (columns={{'time': '{column.name}:ms'}} in Python)")
+    if column.unit_from == "none":
+        found = milliseconds_warning(f"time (header {column.name!r})", step,
+                                     f"use --column time={shell(column.name)}:ms (columns={{'time': "
+                                     f"'{column.name}:ms'}} in Python)")
+        out += [found] if found else []
     span_samples = round(float(time[-1] - time[0]) / step) + 1
     missing = span_samples - time.size
     if missing > GAP_FRACTION * span_samples:
