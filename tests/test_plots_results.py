@@ -66,7 +66,7 @@ def sweep_run() -> Any:
 
 
 def test_sweep_figure_is_logarithmic_and_marks_the_runs_that_lost_the_track(sweep_run: Any) -> None:
-    from ident.validation.plots import lost_track
+    from ident.validation.sweep import lost_track
 
     sweep = sweep_run.sweep
     assert lost_track(sweep).tolist() == [True, False, False]

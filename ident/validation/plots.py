@@ -24,10 +24,10 @@ from ident.plotting import (
     pixel_columns,
     plain_ticks,
 )
-from ident.validation.sweep import LOST_TRACK_FRACTION, lost_track  # noqa: F401  (re-exported)
+from ident.validation.sweep import LOST_TRACK_FRACTION, lost_track
 
 __all__ = ["SCREEN_DPI", "ErrorColumns", "drawn_error", "error_columns", "error_name", "glitch_bars",
-           "legend_below", "lost_track", "magnified_contour", "minmax_indices", "pixel_columns", "plain_log_labels",
+           "legend_below", "magnified_contour", "minmax_indices", "pixel_columns", "plain_log_labels",
            "plot_contour", "plot_monte_carlo", "plot_revolution_glitches", "plot_sweep", "plot_validation"]
 
 if TYPE_CHECKING:  # pragma: no cover
