@@ -141,7 +141,8 @@ def test_every_exportable_kind_is_covered():
 
 
 def test_shipped_gms_model_bit_for_bit(tmp_path):
-    """The shipped GMS model file: with -ffp-contract=off the numbers are identical."""
+    """The shipped GMS model file: with -ffp-contract=off the numbers are the compiled kernel's, bit for
+    bit (the same text, its own exp and pow), and within rounding of the Python kernel's."""
     shipped = Path(__file__).resolve().parents[1] / "fitting" / "gms.json"
     if not shipped.exists():
         pytest.skip("no shipped fitting/gms.json")
@@ -152,7 +153,11 @@ def test_shipped_gms_model_bit_for_bit(tmp_path):
     v, dt = velocity_sequence(seed=3)
     got = compile_and_run(tmp_path, v, dt)
     want = reference(model, v, dt)
-    assert np.array_equal(got, want)
+    np.testing.assert_allclose(got, want, rtol=1e-13, atol=1e-13 * np.max(np.abs(want)))
+    lib = native.load()
+    if lib is not None:
+        kind, p, st = model.kernel()
+        assert np.array_equal(got, lib.drive(kind, p, list(st), v, dt, 1)[1:])
 
 
 def test_no_allocation_fixed_size_and_libm_only():

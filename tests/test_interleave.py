@@ -327,8 +327,12 @@ def test_interleaved_batch_throughput_per_core() -> None:
     (20.0, 25.0, 2.0), (20.00008773548138, 25.00041577304293, 2.002093791523774), (16.0, 24.0, 1.0),
     (16.0, 12.0, 0.6), (3.3, 3.3, 2.0), (0.0, 2.0, 3.7), (1e-3, 7.0, 0.25), (64.0, 64.0000001, 2.0)])
 def test_stribeck_level_shortcut_is_the_full_formula_bit_for_bit(F_c: float, F_s: float, delta: float) -> None:
-    # The compiled kernel skips the division, pow and exp where the level rounds to F_c; the
-    # Python kernel always computes the formula. Dense speeds around the threshold, both signs.
+    # The compiled kernel skips the division, pow and exp where the level rounds to F_c: the same
+    # bits as the full formula with the kernel's own exp and pow (tests/test_vmath.py), and within
+    # rounding of the Python kernel's (the math module's exp and pow). Dense speeds around the
+    # threshold, both signs.
+    from test_vmath import EXP, POW, own_math
+
     from ident.kernels import friction
 
     v_s = 2e-3
@@ -336,8 +340,16 @@ def test_stribeck_level_shortcut_is_the_full_formula_bit_for_bit(F_c: float, F_s
     v = np.concatenate([np.geomspace(1e-6, 10.0, 20_000), np.linspace(5e-3, 0.2, 20_000)])
     v = np.concatenate([v, -v, [0.0]])
     ours = LIB.drive(friction.STATIC, p, [], v, np.full(len(v), 1e-4), 1)[1:]
-    theirs = np.array([friction.static_step(p, [], float(x), 1e-4) for x in v])
-    assert np.array_equal(ours, theirs)
+    pos = v > 0.0
+    u = np.where(pos, v / p[2], -v / p[7])
+    d = np.where(pos, p[3], p[8])
+    w = np.where(d == 2.0, u * u, np.where(d == 1.0, u, own_math(POW, u, d)))
+    e = own_math(EXP, -w)
+    level = np.where(pos, p[0] + (p[1] - p[0]) * e, -(p[5] + (p[6] - p[5]) * e))
+    full = np.where(v == 0.0, 0.0, level) + np.where(v >= 0.0, p[4] * v, p[9] * v)
+    assert np.array_equal(ours, full)
+    python = np.array([friction.static_step(p, [], float(x), 1e-4) for x in v])
+    np.testing.assert_allclose(ours, python, rtol=1e-13, atol=1e-15 * max(F_c, F_s))
 
 
 @needs_c

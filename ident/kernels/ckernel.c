@@ -8,11 +8,15 @@
  *   ident/simulation/engine.py (run_closed_loop, with the disturbance observer)
  *   ident/control/repetitive.py (repetitive_step: the memory loop of one period)
  *   ident/models/dynamic.py    (simulate_displacement of the dynamic models)
- * Every expression keeps the reference's operation order, and the transcendental
- * functions are the C library's exp/pow/floor that CPython's math module and float
- * power call too, so the two backends agree to the last bit or so (the test suite
- * checks 1e-9 relative; see stribeck_power for the one deliberate exception). Compile without -ffast-math and with -ffp-contract=off
- * (no fused multiply-add: Python rounds every product).
+ * Every expression keeps the reference's operation order. The transcendental functions
+ * are the C library's (exp, pow, log, floor, fmod, sin...), which CPython's math module
+ * and float power call too, except in the Stribeck level and the GMS relaxation factor:
+ * there the kernel's own exp and pow (ident_exp, ident_pow below: IEEE + - * / and bit
+ * operations, the same text for the scalar code and the vector lanes, so that a run's
+ * numbers are the same bits in a vector lane as alone), within an ulp or so of the C
+ * library's. So the two backends agree to the last bit or so (the test suite checks
+ * 1e-9 relative). Compile without -ffast-math and with -ffp-contract=off (no fused
+ * multiply-add: Python rounds every product).
  *
  * Units: SI throughout (m, m/s, N, s), as in the Python modules.
  * No allocation, no global state: every call works on the buffers it is given.
@@ -42,6 +46,159 @@ int ident_kernel_abi(void) { return IDENT_KERNEL_ABI; }
 int ident_gradient(const double *f, int64_t n, double dx, double *out);
 
 /* ---- friction kernels (ident/kernels/friction.py) ------------------------------ */
+
+/* The kernel's own exp, log and pow of the Stribeck level and the GMS relaxation factor, in
+ * IEEE + - * / and exact bit operations only: IDENT_VMATH_ARITH below is their arithmetic,
+ * written once and instantiated for double here and for the vector lanes' types in the vector
+ * section, so that a run's numbers are the same bits in a vector lane as alone. exp: k =
+ * round(x / ln 2) by the 1.5 * 2^52 rounding constant, x - k ln 2 with ln 2 split in a 32-bit
+ * head (k ln2_hi exact) and a tail, a degree-11 polynomial on [-ln2/2, ln2/2] (a Chebyshev fit,
+ * relative error 1.6e-17) evaluated in Estrin's scheme (the step is one chain of dependent
+ * operations: its latency is what costs), then 2^k; beyond |x| = 708 two factors 2^(k/2) so that
+ * overflow and gradual underflow round once, as exp does. Near 0 (|x| <= 1/32, the relaxation
+ * factor's C dt / |s|) the Taylor polynomial of degree 8 without reduction. log: x = 2^k m, m in
+ * [sqrt(1/2), sqrt(2)), log(m) = 2 atanh(s), s = (m - 1) / (m + 1), by a degree-6 fit in s^2 and
+ * the exact identity f - f^2/2 + s (f^2/2 + R). pow(u, delta) = exp(delta log u). Measured
+ * against correctly rounded values (tests/test_vmath.py): exp and log within 1 ulp; pow within a
+ * few ulp (the rounding of delta log u, up to |delta log u| ulp). */
+#define IDENT_EXP_MAGIC 6755399441055744.0 /* 1.5 * 2^52: x + it rounds x to an integer */
+#define IDENT_EXP_MAGIC_BITS 0x4338000000000000LL
+#define IDENT_LOG2E 1.4426950408889634
+#define IDENT_LN2_HI 0.6931471803691238 /* 0x3fe62e42fee00000: 32 significant bits */
+#define IDENT_LN2_LO 1.9082149292705877e-10
+#define IDENT_SQRT_HALF_BITS 0x3fe6a09e667f3bcdLL
+
+#define IDENT_VMATH_ARITH(T, ATTR, EXP_CORE, EXP_SMALL, LOG_TAIL)                                                    \
+    /* exp(x) = 2^k p for |x| <= 1000: returns p, and in *t the rounding sum whose low bits are k. */                \
+    ATTR T EXP_CORE(T x, T *t)                                                                                       \
+    {                                                                                                                \
+        const T tt = x * IDENT_LOG2E + IDENT_EXP_MAGIC;                                                              \
+        const T kd = tt - IDENT_EXP_MAGIC;                                                                           \
+        const T r = (x - kd * IDENT_LN2_HI) - kd * IDENT_LN2_LO;                                                     \
+        const T r2 = r * r, r4 = r2 * r2, r8 = r4 * r4;                                                              \
+        const T a0 = 0.50000000000000011 + 0.16666666666666669 * r;                                                  \
+        const T a1 = 0.041666666666624136 + 0.0083333333333300633 * r;                                               \
+        const T a2 = 0.001388888891720967 + 0.00019841269863050506 * r;                                              \
+        const T a3 = 2.4801521302241082e-05 + 2.7557268464831627e-06 * r;                                            \
+        const T a4 = 2.7620085455018414e-07 + 2.5100383195867021e-08 * r;                                            \
+        *t = tt;                                                                                                     \
+        return 1.0 + ((r + a0 * r2) + ((a1 + a2 * r2) * r4 + (a3 + a4 * r2) * r8));                                  \
+    }                                                                                                                \
+    /* exp(y) for |y| <= 1/16: Taylor to degree 9 (remainder below 3e-19 relative), no reduction. */                 \
+    ATTR T EXP_SMALL(T y)                                                                                            \
+    {                                                                                                                \
+        const T y2 = y * y, y4 = y2 * y2, y8 = y4 * y4;                                                              \
+        const T a = 0.5 + 0.16666666666666666 * y;                                                                   \
+        const T b = (0.041666666666666664 + 0.008333333333333333 * y)                                                \
+                    + (0.001388888888888889 + 0.0001984126984126984 * y) * y2;                                       \
+        const T c = 2.48015873015873e-05 + 2.7557319223985893e-06 * y;                                               \
+        return 1.0 + ((y + a * y2) + (b * y4 + c * y8));                                                             \
+    }                                                                                                                \
+    /* log(2^kd m), m in [sqrt(1/2), sqrt(2)): with f = m - 1, s = f / (m + 1), z = s^2,                             \
+     * log m = f - f^2/2 + s (f^2/2 + R(z)), the terms grouped for a short chain. */                                 \
+    ATTR T LOG_TAIL(T m, T kd)                                                                                       \
+    {                                                                                                                \
+        const T f = m - 1.0;                                                                                         \
+        const T s = f / (m + 1.0);                                                                                   \
+        const T hfsq = 0.5 * f * f;                                                                                  \
+        const T head = kd * IDENT_LN2_HI + f, low = (s * hfsq - hfsq) + kd * IDENT_LN2_LO;                           \
+        const T z = s * s, w = z * z, z3 = z * w, z5 = z3 * w;                                                       \
+        const T R = ((0.66666666666666696 * z + 0.39999999999899383 * w)                                             \
+                     + (0.28571428626031065 + 0.2222221112572281 * z) * z3)                                          \
+                    + ((0.18182889786191042 + 0.15331699633543858 * z) + 0.14616721179861816 * w) * z5;              \
+        return head + (s * R + low);                                                                                 \
+    }
+
+IDENT_VMATH_ARITH(double, static inline, ident_exp_core, ident_exp_small, ident_log_tail)
+
+/* Bits of a double and back (exact). */
+typedef union {
+    double d;
+    long long i;
+} ident_bits_t;
+
+static inline long long ident_bits(double x)
+{
+    ident_bits_t b;
+    b.d = x;
+    return b.i;
+}
+
+static inline double ident_from_bits(long long i)
+{
+    ident_bits_t b;
+    b.i = i;
+    return b.d;
+}
+
+/* exp beyond |x| = 708, inf and NaN: x clamped to [-1000, 1000] (exp gives 0 and inf there
+ * alike), then 2^k in two factors, so that the product rounds once. */
+static double ident_exp_wide(double x)
+{
+    if (x != x) {
+        return x + x;
+    }
+    x = x > 1000.0 ? 1000.0 : (x < -1000.0 ? -1000.0 : x);
+    double t;
+    const double p = ident_exp_core(x, &t);
+    const long long k = ident_bits(t) - IDENT_EXP_MAGIC_BITS;
+    const long long k1 = (k + 2048) / 2 - 1024; /* floor(k / 2) */
+    return p * ident_from_bits((k1 + 1023) << 52) * ident_from_bits((k - k1 + 1023) << 52);
+}
+
+static inline double ident_exp(double x)
+{
+    if (!(fabs(x) <= 708.0)) {
+        return ident_exp_wide(x);
+    }
+    double t;
+    const double p = ident_exp_core(x, &t);
+    return p * ident_from_bits((ident_bits(t) - IDENT_EXP_MAGIC_BITS + 1023) << 52);
+}
+
+/* exp(x), by the short polynomial near 0 (the GMS relaxation factor). */
+static inline double ident_exp_near0(double x)
+{
+    return fabs(x) <= 0x1p-4 ? ident_exp_small(x) : ident_exp(x);
+}
+
+/* log of a positive normal x, plus off ln 2. */
+static inline double ident_log_normal(double x, double off)
+{
+    const long long b = ident_bits(x) - IDENT_SQRT_HALF_BITS; /* k 2^52 + the bits of m above sqrt(1/2)'s */
+    const long long k = (long long)((unsigned long long)(b + (1023LL << 52)) >> 52) - 1023;
+    const double m = ident_from_bits((b & ((1LL << 52) - 1)) + IDENT_SQRT_HALF_BITS);
+    return ident_log_tail(m, (double)k + off);
+}
+
+/* log of 0, subnormal, negative, inf and NaN arguments, as log gives them. */
+static double ident_log_special(double x)
+{
+    if (x > 0.0 && x < 0x1p-1022) {
+        return ident_log_normal(x * 0x1p54, -54.0);
+    }
+    if (x == 0.0) {
+        return -INFINITY;
+    }
+    return x < 0.0 ? NAN : x + x;
+}
+
+static inline double ident_log(double x)
+{
+    return x >= 0x1p-1022 && x < INFINITY ? ident_log_normal(x, 0.0) : ident_log_special(x);
+}
+
+/* u^delta for u >= 0 and delta > 0 (u = 0 gives 0: log 0 = -inf): exp(delta log u), or for delta
+ * in [1.5, 2.5] (the fitted Stribeck shapes near the Gaussian 2) u^2 exp((delta - 2) log u), whose
+ * small exponent takes the short polynomial and rounds less. */
+static inline double ident_pow(double u, double delta)
+{
+    const double lg = ident_log(u);
+    if (delta >= 1.5 && delta <= 2.5 && u >= 0x1p-500 && u <= 0x1p500) {
+        return u * u * ident_exp_near0((delta - 2.0) * lg);
+    }
+    return ident_exp(delta * lg);
+}
 
 /* Speed |v| beyond which the Stribeck level F_c + (F_s - F_c) exp(-(|v| / v_s)^delta) is
  * exactly F_c: there the product (F_s - F_c) exp(...) is below a quarter of the gap between
@@ -88,36 +245,37 @@ static inline model_t model_of(const double *p)
     return m;
 }
 
+/* The relaxation factor exp(-C dt / |s|) (its argument is small: the short polynomial). */
 static inline double gms_decay(model_t *m, double s, double dt)
 {
     if (s != m->decay_s || dt != m->decay_dt) {
         m->decay_s = s;
         m->decay_dt = dt;
-        m->decay = exp(-m->p[10] * dt / fabs(s));
+        m->decay = ident_exp_near0(-m->p[10] * dt / fabs(s));
     }
     return m->decay;
 }
 
-/* (|v| / v_s)^delta of the Stribeck curve. delta = 1 gives u exactly, as pow does (its
- * error is below 1 ulp). delta = 2, the common Gaussian shape, is u * u: the correctly
- * rounded square, faster than glibc's pow (which differs by 1 ulp in about 1 of 1200
- * calls). kernels.stribeck_power does the same, so the backends agree bit for bit. */
+/* (|v| / v_s)^delta of the Stribeck curve. delta = 1 gives u exactly, as pow does; delta =
+ * 2, the common Gaussian shape, is u * u: the correctly rounded square. kernels.stribeck_power
+ * does the same, so there the backends' powers are the same bits; other exponents take
+ * ident_pow here and the float power there (a few ulp apart: tests/test_vmath.py). */
 static inline double stribeck_power(double u, double delta)
 {
     if (delta == 2.0) {
         return u * u;
     }
-    return delta == 1.0 ? u : pow(u, delta);
+    return delta == 1.0 ? u : ident_pow(u, delta);
 }
 
 static inline double stribeck_level(const model_t *m, double v)
 {
     const double *p = m->p;
     if (v > 0.0) {
-        return p[0] + (p[1] - p[0]) * (v > m->v_pos ? 0.0 : exp(-stribeck_power(v / p[2], p[3])));
+        return p[0] + (p[1] - p[0]) * (v > m->v_pos ? 0.0 : ident_exp(-stribeck_power(v / p[2], p[3])));
     }
     if (v < 0.0) {
-        return -(p[5] + (p[6] - p[5]) * (-v > m->v_neg ? 0.0 : exp(-stribeck_power(-v / p[7], p[8]))));
+        return -(p[5] + (p[6] - p[5]) * (-v > m->v_neg ? 0.0 : ident_exp(-stribeck_power(-v / p[7], p[8]))));
     }
     return 0.0;
 }
@@ -958,7 +1116,7 @@ int ident_loop(int fk, const double *fp, double *fs, int ck, const double *cp, d
  * sub-steps, length and GMS element count; no loop properties, repetitive controller or observer)
  * stepped as the lanes of AVX vectors: IEEE +, -, *, / give the same bits in a vector lane as alone (no
  * fused multiply-add: -ffp-contract=off), the branches of the scalar code become selects of both
- * sides' values, and exp/pow are the scalar calls per lane where a lane needs them. So each lane
+ * sides' values, and exp/log/pow are the scalar functions' operations on vectors. So each lane
  * computes exactly the numbers of its run alone. Sample 0 (the controllers' first-sample set-up)
  * runs on the scalar path. The one chain of a sub-step is latency-bound, so eight lanes in 512-bit
  * vectors step about twice the runs of four in the same time where the core has full-width AVX-512
@@ -987,8 +1145,17 @@ typedef int64_t vm8_t __attribute__((vector_size(8 * sizeof(double))));
 #define vbits VFN(vbits)
 #define vec_stribeck_exp VFN(vec_stribeck_exp)
 #define vec_decay VFN(vec_decay)
+#define vexp_core VFN(vexp_core)
+#define vexp_small VFN(vexp_small)
+#define vlog_tail VFN(vlog_tail)
+#define vexp VFN(vexp)
+#define vexp_wide VFN(vexp_wide)
+#define vexp_near0 VFN(vexp_near0)
+#define vlog VFN(vlog)
+#define vpow VFN(vpow)
 #define vec_loop VFN(vec_loop)
 #define vec_simulate VFN(vec_simulate)
+#define vec_vmath VFN(vec_vmath)
 /* VSEL(m, a, b): a where m, else b (m from a comparison: all bits set or none); VMASK: the lanes of m as
  * bits; VFLOOR: floor per lane. */
 #define VABS(a) ((vd_t)((vm_t)(a) & ~((vm_t){0} + INT64_MIN)))
@@ -1046,32 +1213,96 @@ VEC_TARGET static inline vm_t vbits(int bits)                                   
     return r;                                                                                                        \
 }                                                                                                                    \
                                                                                                                      \
-/* e of the Stribeck level per lane (stribeck_level: exp(-(|v| / v_s)^delta), 0 where the level                      \
- * is F_c exactly), the scalar calls for the lanes in mask `need`. */                                                \
-VEC_TARGET static vd_t vec_stribeck_exp(vd_t v, int need, const model_t *m)                                          \
+IDENT_VMATH_ARITH(vd_t, VEC_INLINE, vexp_core, vexp_small, vlog_tail)                                                \
+                                                                                                                     \
+/* vexp beyond |x| = 708 in a lane: the two-factor scaling of ident_exp_wide for all lanes (the same bits            \
+ * where one factor is exact). */                                                                                    \
+VEC_TARGET __attribute__((noinline)) static vd_t vexp_wide(vd_t x)                                                   \
 {                                                                                                                    \
-    double e[VW] = {0.0};                                                                                            \
-    for (int l = 0; l < VW; l++) {                                                                                   \
-        if (need >> l & 1) {                                                                                         \
-            const double *p = m[l].p;                                                                                \
-            e[l] = v[l] > 0.0 ? exp(-stribeck_power(v[l] / p[2], p[3])) : exp(-stribeck_power(-v[l] / p[7], p[8]));  \
-        }                                                                                                            \
-    }                                                                                                                \
-    return vrow(e);                                                                                                  \
+    const vd_t lim = (vd_t){0.0} + 1000.0;                                                                           \
+    vd_t t;                                                                                                          \
+    const vd_t p = vexp_core(VSEL(x > 1000.0, lim, VSEL(x < -1000.0, -lim, x)), &t);                                 \
+    const vm_t k = (vm_t)t - IDENT_EXP_MAGIC_BITS, k1 = k >> 1;                                                      \
+    return p * (vd_t)((k1 + 1023) << 52) * (vd_t)((k - k1 + 1023) << 52);                                            \
 }                                                                                                                    \
                                                                                                                      \
-/* The GMS relaxation factors exp(-C dt / |s|) of the lanes in mask `need` (gms_decay). */                           \
-VEC_TARGET static vd_t vec_decay(vd_t old, vd_t cdt, vd_t s, int need)                                               \
+/* ident_exp per lane: the same operations. */                                                                       \
+VEC_INLINE vd_t vexp(vd_t x)                                                                                         \
 {                                                                                                                    \
-    double e[VW];                                                                                                    \
-    memcpy(e, &old, sizeof e);                                                                                       \
-    for (int l = 0; l < VW; l++) {                                                                                   \
-        if (need >> l & 1) {                                                                                         \
-            e[l] = exp(cdt[l] / fabs(s[l]));                                                                         \
+    if (VMASK(~(VABS(x) <= 708.0))) {                                                                                \
+        return vexp_wide(x);                                                                                         \
+    }                                                                                                                \
+    vd_t t;                                                                                                          \
+    const vd_t p = vexp_core(x, &t);                                                                                 \
+    return p * (vd_t)(((vm_t)t - IDENT_EXP_MAGIC_BITS + 1023) << 52);                                                \
+}                                                                                                                    \
+                                                                                                                     \
+/* ident_exp_near0 per lane. */                                                                                      \
+VEC_INLINE vd_t vexp_near0(vd_t x)                                                                                   \
+{                                                                                                                    \
+    const vm_t small = VABS(x) <= 0x1p-4;                                                                            \
+    const int sm = VMASK(small);                                                                                     \
+    if (sm == (1 << VW) - 1) {                                                                                       \
+        return vexp_small(x);                                                                                        \
+    }                                                                                                                \
+    const vd_t g = vexp(x);                                                                                          \
+    return sm ? VSEL(small, vexp_small(x), g) : g;                                                                   \
+}                                                                                                                    \
+                                                                                                                     \
+/* ident_log per lane; lanes outside the positive normal numbers by ident_log itself. */                             \
+VEC_INLINE vd_t vlog(vd_t x)                                                                                         \
+{                                                                                                                    \
+    const vm_t b = (vm_t)x - IDENT_SQRT_HALF_BITS, k = b >> 52;                                                      \
+    const vd_t m = (vd_t)((b & ((1LL << 52) - 1)) + IDENT_SQRT_HALF_BITS);                                           \
+    const vd_t kd = (vd_t)(k + IDENT_EXP_MAGIC_BITS) - IDENT_EXP_MAGIC; /* (double)k, exactly */                     \
+    vd_t r = vlog_tail(m, kd);                                                                                       \
+    const int bad = VMASK(~((x >= 0x1p-1022) & (x < INFINITY)));                                                     \
+    if (bad) {                                                                                                       \
+        for (int l = 0; l < VW; l++) {                                                                               \
+            if (bad >> l & 1) {                                                                                      \
+                r[l] = ident_log(x[l]);                                                                              \
+            }                                                                                                        \
         }                                                                                                            \
     }                                                                                                                \
-    return vrow(e);                                                                                                  \
+    return r;                                                                                                        \
 }                                                                                                                    \
+                                                                                                                     \
+/* ident_pow per lane. */                                                                                            \
+VEC_INLINE vd_t vpow(vd_t u, vd_t dl)                                                                                \
+{                                                                                                                    \
+    const vd_t lg = vlog(u);                                                                                         \
+    const vm_t near = (dl >= 1.5) & (dl <= 2.5) & (u >= 0x1p-500) & (u <= 0x1p500);                                  \
+    const int nm = VMASK(near);                                                                                      \
+    if (nm == (1 << VW) - 1) {                                                                                       \
+        return u * u * vexp_near0((dl - 2.0) * lg);                                                                  \
+    }                                                                                                                \
+    const vd_t g = vexp(dl * lg);                                                                                    \
+    return nm ? VSEL(near, u * u * vexp_near0((dl - 2.0) * lg), g) : g;                                              \
+}                                                                                                                    \
+                                                                                                                     \
+/* e of the Stribeck level per lane (stribeck_level: exp(-stribeck_power(|v| / v_s, delta)) of the                   \
+ * direction's v_s and delta), 0 in the lanes not in `need` (where the level is F_c exactly);                        \
+ * `powers`: some lane's delta is neither 1 nor 2 (a power by exp and log). */                                       \
+VEC_INLINE vd_t vec_stribeck_exp(vd_t v, vm_t pos, vm_t need, vd_t vs_pos, vd_t vs_neg, vd_t dl_pos, vd_t dl_neg,    \
+                                 int powers)                                                                         \
+{                                                                                                                    \
+    const vd_t one = (vd_t){0.0} + 1.0, dl = VSEL(pos, dl_pos, dl_neg);                                              \
+    const vd_t u = VSEL(need, VABS(v) / VSEL(pos, vs_pos, vs_neg), one);                                             \
+    const vm_t square = dl == 2.0;                                                                                   \
+    vd_t w = VSEL(square, u * u, u);                                                                                 \
+    if (powers) {                                                                                                    \
+        w = VSEL(square | (dl == 1.0), w, vpow(u, dl));                                                              \
+    }                                                                                                                \
+    return VSEL(need, vexp(-w), (vd_t){0.0});                                                                        \
+}                                                                                                                    \
+                                                                                                                     \
+/* The GMS relaxation factors exp(-C dt / |s|) of the lanes in mask `need` (gms_decay), the others                   \
+ * kept. */                                                                                                          \
+VEC_INLINE vd_t vec_decay(vd_t old, vd_t cdt, vd_t s, vm_t need)                                                     \
+{                                                                                                                    \
+    return VSEL(need, vexp_near0(VSEL(need, cdt / VABS(s), (vd_t){0.0})), old);                                      \
+}                                                                                                                    \
+                                                                                                                     \
                                                                                                                      \
 /* The vector loop; ne is the GMS element count (0: a static map), a constant in the common cases so that            \
  * the elements' vectors live in registers. */                                                                       \
@@ -1089,13 +1320,16 @@ VEC_TARGET static inline __attribute__((always_inline)) int vec_loop(lane_t *lan
     }                                                                                                                \
     /* Per lane: the Stribeck constants (F_c+, F_s+ - F_c+, F_c-, F_s- - F_c-, the viscous slopes, the               \
      * exact-level speeds), the plant's and the force limit, then the plant's state. */                              \
-    double row_[16][W];                                                                                              \
+    double row_[20][W];                                                                                              \
+    int powers = 0; /* some lane's Stribeck exponent is neither 1 nor 2 */                                           \
     for (int l = 0; l < W; l++) {                                                                                    \
         const lane_t *L = &lanes[l];                                                                                 \
         const double *p = L->a.fp;                                                                                   \
-        const double row[16] = {p[0], p[1] - p[0], p[5], p[6] - p[5], p[4], p[9], models[l].v_pos, models[l].v_neg,  \
-                                L->h, L->inv_m, L->a.damping, L->a.u_max, L->a.quantum, L->x, L->v, L->F};           \
-        for (int i = 0; i < 16; i++) {                                                                               \
+        const double row[20] = {p[0], p[1] - p[0], p[5], p[6] - p[5], p[4], p[9], models[l].v_pos, models[l].v_neg,  \
+                                L->h, L->inv_m, L->a.damping, L->a.u_max, L->a.quantum, L->x, L->v, L->F, p[2],      \
+                                p[7], p[3], p[8]};                                                                   \
+        powers |= (p[3] != 1.0 && p[3] != 2.0) || (p[8] != 1.0 && p[8] != 2.0);                                      \
+        for (int i = 0; i < 20; i++) {                                                                               \
             row_[i][l] = row[i];                                                                                     \
         }                                                                                                            \
     }                                                                                                                \
@@ -1104,6 +1338,7 @@ VEC_TARGET static inline __attribute__((always_inline)) int vec_loop(lane_t *lan
     const vd_t h = vrow(row_[8]), inv_m = vrow(row_[9]), damping = vrow(row_[10]), u_max = vrow(row_[11]),           \
                quantum = vrow(row_[12]);                                                                             \
     vd_t x = vrow(row_[13]), v = vrow(row_[14]), F = vrow(row_[15]);                                                 \
+    const vd_t vs_pos = vrow(row_[16]), vs_neg = vrow(row_[17]), dl_pos = vrow(row_[18]), dl_neg = vrow(row_[19]);   \
     /* Controller constants and state. PID: c = [kp, ki Ts, kd, tf, u_max, Ts / tt, m_ff, d_ff], den = tf + Ts,      \
      * s = cs[0..2]; SMC: c = [lam, K, width, mass, damping, tf, u_max], den = tf + Ts, s = cs[0..1]. */             \
     double c[8][W], cden[W], cst[3][W];                                                                              \
@@ -1237,8 +1472,9 @@ VEC_TARGET static inline __attribute__((always_inline)) int vec_loop(lane_t *lan
                 v += h * (force - damping * v - F) * inv_m;                                                          \
                 x += h * v;                                                                                          \
                 const vm_t pos = v > 0.0, neg = v < 0.0;                                                             \
-                const int need = VMASK((pos & ~(v > v_pos)) | (neg & ~(-v > v_neg)));                                \
-                const vd_t ex = need ? vec_stribeck_exp(v, need, models) : zero;                                     \
+                const vm_t need = (pos & ~(v > v_pos)) | (neg & ~(-v > v_neg));                                      \
+                const vd_t ex = VMASK(need) ? vec_stribeck_exp(v, pos, need, vs_pos, vs_neg, dl_pos, dl_neg, powers) \
+                                            : zero;                                                                  \
                 const vd_t s = VSEL(pos, p0 + dpos * ex, VSEL(neg, -(p5 + dneg * ex), zero));                        \
                 const vd_t visc = VSEL(v >= 0.0, p4 * v, p9 * v);                                                    \
                 if (!gms) {                                                                                          \
@@ -1262,7 +1498,7 @@ _Pragma("GCC unroll 4")                                                         
                 const int renew = VMASK(slip & moving & ((s != dec_s) | (h != dec_dt)));                             \
                 if (renew) {                                                                                         \
                     const vm_t rm = vbits(renew);                                                                    \
-                    dec = vec_decay(dec, cdt, s, renew);                                                             \
+                    dec = vec_decay(dec, cdt, s, rm);                                                                \
                     dec_s = VSEL(rm, s, dec_s);                                                                      \
                     dec_dt = VSEL(rm, h, dec_dt);                                                                    \
                 }                                                                                                    \
@@ -1312,6 +1548,24 @@ _Pragma("GCC unroll 4")                                                         
     return 0;                                                                                                        \
 }                                                                                                                    \
                                                                                                                      \
+/* The own functions of n values in vectors of this width (ident_vmath); the tail padded with 1. */                  \
+VEC_TARGET static void vec_vmath(int fn, const double *x, const double *y, int64_t n, double *out)                   \
+{                                                                                                                    \
+    for (int64_t i = 0; i < n; i += VW) {                                                                            \
+        double a[VW], b[VW], r[VW];                                                                                  \
+        for (int l = 0; l < VW; l++) {                                                                               \
+            a[l] = i + l < n ? x[i + l] : 1.0;                                                                       \
+            b[l] = i + l < n ? y[i + l] : 1.0;                                                                       \
+        }                                                                                                            \
+        const vd_t va = vrow(a), vb = vrow(b);                                                                       \
+        const vd_t vr = fn == 0 ? vexp(va) : fn == 1 ? vexp_near0(va) : fn == 2 ? vlog(va) : vpow(va, vb);    \
+        memcpy(r, &vr, sizeof r);                                                                                    \
+        for (int l = 0; l < VW && i + l < n; l++) {                                                                  \
+            out[i + l] = r[l];                                                                                       \
+        }                                                                                                            \
+    }                                                                                                                \
+}                                                                                                                    \
+                                                                                                                     \
 VEC_TARGET static int vec_simulate(lane_t *lanes, model_t *models)                                                   \
 {                                                                                                                    \
     const int ne = lanes[0].a.fk == GMS ? (int)lanes[0].a.fp[11] : 0;                                                \
@@ -1330,6 +1584,7 @@ VEC_TARGET static int vec_simulate(lane_t *lanes, model_t *models)              
 #define vd_t vd4_t
 #define vm_t vm4_t
 #define VEC_TARGET __attribute__((target("avx2")))
+#define VEC_INLINE VEC_TARGET static inline __attribute__((always_inline))
 #define VSEL(m, a, b) ((vd_t)_mm256_blendv_pd((__m256d)(b), (__m256d)(a), (__m256d)(m)))
 #define VMASK(m) _mm256_movemask_pd((__m256d)(m))
 #define VFLOOR(a) ((vd_t)_mm256_floor_pd((__m256d)(a)))
@@ -1338,6 +1593,7 @@ VEC_SECTION
 #undef vd_t
 #undef vm_t
 #undef VEC_TARGET
+#undef VEC_INLINE
 #undef VSEL
 #undef VMASK
 #undef VFLOOR
@@ -1348,6 +1604,7 @@ VEC_SECTION
 #define vd_t vd8_t
 #define vm_t vm8_t
 #define VEC_TARGET __attribute__((target("avx2,avx512f,avx512dq")))
+#define VEC_INLINE VEC_TARGET static inline __attribute__((always_inline))
 #define VSEL(m, a, b) ((vd_t)_mm512_mask_blend_pd(_mm512_movepi64_mask((__m512i)(m)), (__m512d)(b), (__m512d)(a)))
 #define VMASK(m) ((int)_mm512_movepi64_mask((__m512i)(m)))
 #define VFLOOR(a) ((vd_t)_mm512_roundscale_pd((__m512d)(a), _MM_FROUND_TO_NEG_INF | _MM_FROUND_NO_EXC))
@@ -1356,6 +1613,7 @@ VEC_SECTION
 #undef vd_t
 #undef vm_t
 #undef VEC_TARGET
+#undef VEC_INLINE
 #undef VSEL
 #undef VMASK
 #undef VFLOOR
@@ -1382,6 +1640,35 @@ int ident_wide_lanes(void)
 #else
     return 0;
 #endif
+}
+
+/* The kernel's own exp (fn 0), exp near 0 of the relaxation factor (1), log (2) and pow (3: x^y) of the
+ * n values x (and y), by the scalar functions (lanes 1) or the vector lanes' (lanes 4 or 8 where this
+ * machine steps that many): the check of their accuracy and of equal bits in a lane and alone.
+ * Returns 0, or -1 for an unknown function or lane count. */
+int ident_vmath(int fn, int lanes, const double *x, const double *y, int64_t n, double *out)
+{
+    if (fn < 0 || fn > 3) {
+        return -1;
+    }
+    if (lanes == 1) {
+        for (int64_t i = 0; i < n; i++) {
+            out[i] = fn == 0 ? ident_exp(x[i]) : fn == 1 ? ident_exp_near0(x[i]) : fn == 2 ? ident_log(x[i])
+                                                                                         : ident_pow(x[i], y[i]);
+        }
+        return 0;
+    }
+#ifdef IDENT_VECTOR_LANES
+    if (lanes == VEC_W && ident_vector_lanes() == VEC_W) {
+        vec_vmath4(fn, x, y, n, out);
+        return 0;
+    }
+    if (lanes == VEC_WIDE && ident_wide_lanes() == VEC_WIDE) {
+        vec_vmath8(fn, x, y, n, out);
+        return 0;
+    }
+#endif
+    return -1;
 }
 
 #ifdef IDENT_VECTOR_LANES

@@ -70,7 +70,8 @@ def stribeck_power(u: float, delta: float) -> float:
     """``u ** delta`` of the Stribeck curve; ``u * u`` for the common Gaussian shape.
 
     The product is correctly rounded and faster than ``pow``; the compiled kernel does the
-    same, so both backends give identical numbers.
+    same, so for ``delta`` 1 and 2 both backends give identical powers (other exponents: the
+    compiled kernel's own ``pow``, within a few ulp of this one).
     """
     if delta == 2.0:
         return u * u
