@@ -1,7 +1,7 @@
 """Monte Carlo through the closed loop: cost per axis per simulated second beside the Python loop.
 
 Run: ``python benchmarks/bench_monte_carlo.py [--model FILE] [--plant-params FILE] [--plants N]
-[--python-seconds S] [--stages K]``.
+[--python-seconds S] [--rounds R] [--stages K]``.
 
 Measures, in one run, on the default circle test (R 30 mm, 0.1 Hz, one revolution, 10 kHz):
 
@@ -12,9 +12,11 @@ Measures, in one run, on the default circle test (R 30 mm, 0.1 Hz, one revolutio
 2. the plain-Python loop (``backend="python"`` of the engine), one axis of smc-pseudo on the
    nominal plant over the first ``S`` seconds of the same reference: milliseconds per
    simulated second;
-3. their ratio, the runs that stepped as vector lanes (the count ``simulate_many`` returns; the calls
-   by the runs they held: 8 where the kernel has 512-bit lanes), and
-   the p50 / p95 of the mean glitch and the chattering of each run;
+3. their ratio (items 1 and 2 alternate ``R`` rounds, so that each ratio is of times taken
+   seconds apart, under one load; the median round is the figure), the runs that stepped as
+   vector lanes (the count ``simulate_many`` returns; the calls by the runs they held: 8 where
+   the kernel has 512-bit lanes), and the p50 / p95 of the mean glitch and the chattering of
+   each run;
 4. with ``--stages K``, where one plant's time goes, on ``K`` plants (rounded up to pairs) in
    this thread (best of them, CPU ms per axis per simulated second): drawing the plant, both
    axes in one compiled loop, the Monte Carlo's metrics of the run (``PlantMetrics`` of two
@@ -69,11 +71,19 @@ class Figures:
     """Runs of the compiled loop that stepped as vector lanes, and all its runs."""
     calls: dict[int, int] | None = None
     """Calls of the compiled loop by the runs they held (8: one 512-bit loop where the kernel has it)."""
+    rounds: tuple[tuple[float, float], ...] = ()
+    """Each round's Monte Carlo wall time [s] and plain-Python loop [ms wall per simulated second]
+    (the fields above are the median round's)."""
 
     @property
     def ms_per_axis_second(self) -> float:
         """Wall milliseconds per axis per simulated second of the Monte Carlo."""
         return 1e3 * self.wall / self.axis_seconds
+
+    @property
+    def ratio(self) -> float:
+        """The plain-Python loop's wall time per simulated second over the Monte Carlo's per axis."""
+        return self.python_ms / self.ms_per_axis_second
 
     def report(self) -> str:
         """The figures as text."""
@@ -86,6 +96,11 @@ class Figures:
                  f"runs stepped as vector lanes: {self.lanes[0]} of {self.lanes[1]}; compiled-loop calls by runs: "
                  f"{', '.join(f'{k}: {v}' for k, v in sorted((self.calls or {}).items(), reverse=True))}",
                  f"load average {', '.join(f'{x:.2f}' for x in os.getloadavg())}, {os.cpu_count()} cores"]
+        if len(self.rounds) > 1:
+            lines.insert(2, "rounds (Monte Carlo ms wall per axis per simulated second, Python loop ms, ratio): "
+                         + "; ".join(f"{1e3 * w / self.axis_seconds:.3f}, {p:.1f}, "
+                                     f"{p / (1e3 * w / self.axis_seconds):.0f}x" for w, p in self.rounds)
+                         + " (the median round above)")
         for label in RUNS:
             b = self.result.block(label)
             lines.append(f"  {label:<14} glitch p50 {b['glitch_mean']['p50'] * 1e6:.3f} um, p95 "
@@ -97,8 +112,16 @@ class Figures:
 
 
 def measure(model: str = "fitting/gms.json", plants: int = 200, python_seconds: float = 1.0,
-            seed: int = 0, plant_params: str | None = None) -> Figures:
-    """Time the Monte Carlo and the plain-Python loop in one run (module docstring)."""
+            seed: int = 0, plant_params: str | None = None, rounds: int = 1) -> Figures:
+    """Time the Monte Carlo and the plain-Python loop in one run, ``rounds`` times in turn (module
+    docstring); the figures of the median round by ratio, with every round's times."""
+    found = sorted((_measure_once(model, plants, python_seconds, seed, plant_params) for _ in range(rounds)),
+                   key=lambda f: f.ratio)
+    return replace(found[len(found) // 2], rounds=tuple((f.wall, f.python_ms) for f in found))
+
+
+def _measure_once(model: str, plants: int, python_seconds: float, seed: int, plant_params: str | None) -> Figures:
+    """One round of :func:`measure`."""
     setup = build_scenario(model, ScenarioOptions(seed=seed), plant_params)
     scenario = setup.scenario
     specs = run_specs(RUNS[0], RUNS[1:])
@@ -184,9 +207,10 @@ def main() -> None:
     parser.add_argument("--python-seconds", type=float, default=1.0)
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--plant-params", default=None)
+    parser.add_argument("--rounds", type=int, default=3, help="rounds of the Monte Carlo and the Python loop in turn")
     parser.add_argument("--stages", type=int, default=0, help="plants of the breakdown of a plant's time (0: none)")
     args = parser.parse_args()
-    figures = measure(args.model, args.plants, args.python_seconds, args.seed, args.plant_params)
+    figures = measure(args.model, args.plants, args.python_seconds, args.seed, args.plant_params, args.rounds)
     print(figures.report())
     if args.stages:
         print(stages(args.model, args.stages, args.seed, args.plant_params))

@@ -205,8 +205,8 @@ def test_progress_counts_every_plant_run_once() -> None:
     specs = [RunSpec("pid"), RunSpec("smc-pseudo")]
     out = run_monte_carlo(scenario, specs, draws, progress=lambda *a: seen.append(a), plants_per_task=2)
     assert [d for d, _, _ in seen] == sorted(d for d, _, _ in seen) and seen[-1][:2] == (10, 10)
-    # A task per 2 plants, rounded up to whole lane groups of 2 axes (eights: 4 plants, quads: 2).
-    per_task = max(2, default_interleave(native.load()) // 2)
+    # A task per 2 plants, rounded up to whole lane groups of one axis each (eights: 8 plants, quads: 4).
+    per_task = default_interleave(native.load())
     assert len(seen) == 2 * -(-5 // per_task) and {label for _, _, label in seen} == {"pid", "smc-pseudo"}
     assert out.to_dict() == run_monte_carlo(scenario, specs, draws, plants_per_task=5).to_dict()
 
@@ -234,7 +234,7 @@ def test_every_run_that_can_take_the_vector_lanes_takes_them(monkeypatch: pytest
     # With 512-bit lanes (eights), and as a kernel without them (quads): the same runs take lanes.
     for lanes in sorted({wide or native.VECTOR_LANES, native.VECTOR_LANES}, reverse=True):
         monkeypatch.setattr(type(lib), "wide_lanes", lambda self, lanes=lanes: 0 if lanes < 8 else wide)
-        for per_task in (4, 3, 1):  # rounded up to whole lane groups (4 or 2 plants of 2 axes)
+        for per_task in (4, 3, 1):  # rounded up to whole lane groups (8 or 4 plants: one axis each)
             counts.clear()
             out = run_monte_carlo(scenario, specs, draws, plants_per_task=per_task)
             assert sum(n for n, _ in counts) == 30 and sum(v for _, v in counts) == 8 + 20

@@ -180,7 +180,8 @@ def interleaved_groups(scenarios: Sequence[ClosedLoopRun], interleave: int) -> l
     (the lanes then cost alike and finish together), and the same controller type and switching
     law and the same extras (loop properties, observer, repetitive controller) or none, so that
     runs of one structure meet (they step as vector lanes, :data:`ident.kernels.native.VECTOR_LANES`
-    at a time); otherwise the scenarios' order is kept.
+    at a time); within a structure, runs of one reference array meet (their lanes then read it
+    once), otherwise the scenarios' order is kept.
 
     Examples
     --------
@@ -192,15 +193,17 @@ def interleaved_groups(scenarios: Sequence[ClosedLoopRun], interleave: int) -> l
     """
     if interleave < 1:
         raise InputError(f"The 'interleave' parameter must be an int >= 1. Got {interleave!r} instead.")
-    open_groups: dict[tuple[Any, ...], list[int]] = {}
-    groups: list[list[int]] = []
+    by_key: dict[tuple[Any, ...], list[int]] = {}
     for index, scenario in enumerate(scenarios):
-        key = structure_key(scenario)
-        group = open_groups.get(key)
-        if group is None or len(group) >= interleave:
-            group = open_groups[key] = []
-            groups.append(group)
-        group.append(index)
+        by_key.setdefault(structure_key(scenario), []).append(index)
+    groups: list[list[int]] = []
+    for members in by_key.values():
+        # Runs of one reference meet (a Monte Carlo's x axes, then its y axes): the compiled loop
+        # then reads one array for all its lanes instead of packing each lane's samples.
+        rank: dict[int, int] = {}
+        members.sort(key=lambda i: rank.setdefault(id(scenarios[i].reference), len(rank)))
+        groups += [members[k:k + interleave] for k in range(0, len(members), interleave)]
+    groups.sort(key=lambda group: min(group))
     return groups
 
 
@@ -261,9 +264,10 @@ def _run_chunk(
     waiting = [reduce_over] * units
     # With a reduce, the sample buffers of finished scenarios serve the next ones (fresh memory
     # costs page faults, more so in threads), when nothing the reduce kept still refers to them;
-    # as many as one compiled loop and the runs waiting for their reduce hold come from ``buffers``.
+    # as many as the chunk's runs come from ``buffers`` (its groups of one reference each may leave
+    # every unit waiting for the group of its other axis).
     recycle = reduce is not None and lib is not None
-    spare = buffers.lend(interleave + reduce_over) if recycle and buffers is not None else {}
+    spare = buffers.lend(len(chunk)) if recycle and buffers is not None else {}
     owned: dict[int, NDArray[np.float64]] = {}
     for group in interleaved_groups(chunk, interleave if lib is not None else 1):
         members = [calls[i] for i in group]

@@ -261,12 +261,14 @@ def observer_kernel(mass: float, damping: float, bandwidth_hz: float) -> tuple[l
 
 
 def check_run(plant: AxisPlant, reference: ArrayLike, sample_time: float, substeps: int,
-              backend: str, h_max: float | None = None) -> NDArray[np.float64]:
+              backend: str, h_max: float | None = None, shared: dict[Any, Any] | None = None) -> NDArray[np.float64]:
     """The reference as a float array, after the checks every engine run makes (InputError).
 
     Backend name, a 1-D reference of at least 2 samples, a positive sample time, an int
     ``substeps >= 1`` and an integration step below :func:`step_limit` (``h_max`` [s]: that
-    limit when the caller has it already, e.g. once per plant of a batch; None: computed).
+    limit when the caller has it already, e.g. once per plant of a batch; None: computed);
+    ``shared``: a batch's memo (:func:`_prepare`), where a reference array is checked for finite
+    samples once for all its runs.
     """
     if backend not in BACKENDS:
         raise InputError(f"The 'backend' parameter must be one of {', '.join(BACKENDS)}. Got {backend!r} instead.")
@@ -278,7 +280,7 @@ def check_run(plant: AxisPlant, reference: ArrayLike, sample_time: float, subste
     if r.ndim != 1 or len(r) < 2:
         raise InputError(f"The 'reference' parameter must be a 1-D array of at least 2 samples [m]. "
                          f"Got shape {r.shape} instead.")
-    check_finite_samples("reference", r, "m")
+    _finite(r, "reference", "m", shared)
     if not (isinstance(sample_time, (int, float, np.integer, np.floating)) and sample_time > 0
             and math.isfinite(sample_time)):
         raise InputError(f"The 'sample_time' parameter must be a positive number in s. Got {sample_time!r} instead.")
@@ -703,7 +705,8 @@ def _plant_kernel(plant: AxisPlant) -> tuple[float, tuple[int, list[float], list
             (float(plant.mass), float(plant.damping), float(plant.force_limit)))
 
 
-def _samples(name: str, value: ArrayLike | None, n: int, unit: str) -> NDArray[np.float64] | None:
+def _samples(name: str, value: ArrayLike | None, n: int, unit: str,
+             shared: dict[Any, Any] | None = None) -> NDArray[np.float64] | None:
     """A per-sample signal as a finite float array of ``n`` samples (InputError otherwise), or None."""
     if value is None:
         return None
@@ -715,8 +718,23 @@ def _samples(name: str, value: ArrayLike | None, n: int, unit: str) -> NDArray[n
     if arr.shape != (n,):
         raise InputError(f"The {name!r} parameter must have the length of reference ({n}). "
                          f"Got shape {arr.shape} instead.")
-    check_finite_samples(name, arr, unit)
+    _finite(arr, name, unit, shared)
     return arr
+
+
+def _finite(values: NDArray[np.float64], name: str, unit: str, shared: dict[Any, Any] | None) -> None:
+    """:func:`check_finite_samples`, once per array in ``shared`` (a batch's runs share their
+    reference, noise and feedforward arrays: each is checked once, not once a run)."""
+    if shared is None:
+        check_finite_samples(name, values, unit)
+    else:
+        _once(shared, _check_finite, values, name, unit)
+
+
+def _check_finite(values: NDArray[np.float64], name: str, unit: str) -> bool:
+    """:func:`check_finite_samples` as a maker of :func:`_once` (True: checked)."""
+    check_finite_samples(name, values, unit)
+    return True
 
 
 def check_finite_samples(name: str, values: NDArray[np.float64], unit: str) -> None:
@@ -778,15 +796,16 @@ def _prepare(
     memo: dict[Any, Any] = {} if shared is None else shared
     outputs = native.ALL_OUTPUTS if signals is None else output_mask(signals)
     h_max, friction, plant_values = _once(memo, _plant_kernel, plant)
-    r = check_run(plant, reference, sample_time, substeps, backend, h_max)
+    r = check_run(plant, reference, sample_time, substeps, backend, h_max, shared)
     n = len(r)
     # (Most runs have few of these: the common None is not a call.)
-    vr = None if reference_velocity is None else _samples("reference_velocity", reference_velocity, n, "m/s")
+    vr = None if reference_velocity is None else _samples("reference_velocity", reference_velocity, n, "m/s",
+                                                          shared)
     ar = None if reference_acceleration is None else _samples("reference_acceleration", reference_acceleration, n,
-                                                              "m/s^2")
-    ff = None if feedforward_force is None else _samples("feedforward_force", feedforward_force, n, "N")
-    fe = None if external_force is None else _samples("external_force", external_force, n, "N")
-    yn = None if position_noise is None else _samples("position_noise", position_noise, n, "m")
+                                                              "m/s^2", shared)
+    ff = None if feedforward_force is None else _samples("feedforward_force", feedforward_force, n, "N", shared)
+    fe = None if external_force is None else _samples("external_force", external_force, n, "N", shared)
+    yn = None if position_noise is None else _samples("position_noise", position_noise, n, "m", shared)
     _check_scalars(encoder_resolution, x0, observer_bandwidth_hz, command_scale)
     # A position force starts at the plant's initial position, not at x = 0.
     fk, fp, fs = at_position(plant.friction, x0).kernel() if friction is None else friction

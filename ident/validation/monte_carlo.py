@@ -595,9 +595,9 @@ def run_monte_carlo(
     # kernel has 512-bit lanes; a worker without them takes an eight as two quads (the same numbers).
     lanes = default_interleave(native.load())
     for key, units in by_structure.items():
-        # Plants a task: a multiple of those whose axes fill the widest vector lanes (per structure
-        # of the axes: the runs of one structure step together).
-        whole = math.lcm(*(lanes // math.gcd(lanes, key.count(k)) for k in set(key)))
+        # Plants a task: a multiple of the widest vector lanes, whose plants' runs of one axis (one
+        # reference) fill them (simulate_batch groups the runs of one structure by reference).
+        whole = lanes
         step = whole * -(-per_task // whole)
         tasks += [([(s, p) for s, p, _ in units[i:i + step]], [run for *_, runs in units[i:i + step] for run in runs],
                    len(key)) for i in range(0, len(units), step)]
