@@ -100,7 +100,7 @@ class Figures:
             lines.insert(2, "rounds (Monte Carlo ms wall per axis per simulated second, Python loop ms, ratio): "
                          + "; ".join(f"{1e3 * w / self.axis_seconds:.3f}, {p:.1f}, "
                                      f"{p / (1e3 * w / self.axis_seconds):.0f}x" for w, p in self.rounds)
-                         + " (the median round above)")
+                         + " (sorted by ratio; the median round above)")
         for label in RUNS:
             b = self.result.block(label)
             lines.append(f"  {label:<14} glitch p50 {b['glitch_mean']['p50'] * 1e6:.3f} um, p95 "
@@ -210,6 +210,8 @@ def main() -> None:
     parser.add_argument("--rounds", type=int, default=3, help="rounds of the Monte Carlo and the Python loop in turn")
     parser.add_argument("--stages", type=int, default=0, help="plants of the breakdown of a plant's time (0: none)")
     args = parser.parse_args()
+    if args.rounds < 1 or args.plants < 1:
+        parser.error("--rounds and --plants must be at least 1")
     figures = measure(args.model, args.plants, args.python_seconds, args.seed, args.plant_params, args.rounds)
     print(figures.report())
     if args.stages:

@@ -189,7 +189,8 @@ def test_the_kernels_are_embedded_not_rewritten():
 def test_step_cost_grows_with_the_elements():
     assert step_cost("gms", 8).flops - step_cost("gms", 4).flops == 4 * 12
     assert step_cost("bristle", 20).libm == 20
-    assert step_cost("gms", 4).cycles() == 4 * step_cost("gms", 4).flops + 150 * 3
+    assert step_cost("gms", 4).cycles() == 4 * step_cost("gms", 4).flops  # the own exp and pow: operations
+    assert step_cost("dahl", 0).libm == 2 and step_cost("lugre", 0).libm == 1 and step_cost("static", 0).libm == 0
 
 
 def test_library_refuses_what_is_not_a_friction_model():

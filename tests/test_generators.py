@@ -73,10 +73,10 @@ def test_seeds_change_noise_only(constant_velocity) -> None:
 @pytest.mark.parametrize("name", ["constant-velocity", "presliding", "presliding-heldout", "frf"])
 def test_shipped_records_are_what_the_generators_make(name: str) -> None:
     # The defaults in data/ are `ident generate all` (seed 0) on the compiled kernel; regenerate
-    # them when a generator or the kernel changes. The compiled kernel's numbers are the same on
-    # every machine (IEEE operations and its own exp and pow), so equality is exact; the Python
-    # kernel (the math module's exp and pow) agrees to rounding, which the constant-velocity
-    # loop's encoder quantisation amplifies to noise level.
+    # them when a generator or the kernel changes. The compiled kernel computes the Stribeck level
+    # and the GMS relaxation factor with IEEE operations alone (its own exp and pow), so equality
+    # is exact; the Python kernel (the math module's exp and pow) agrees to rounding, which the
+    # records' encoder quantisation amplifies to noise level.
     from pathlib import Path
 
     from ident.data.generators import generate

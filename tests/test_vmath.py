@@ -3,7 +3,7 @@
 The Stribeck level and the GMS relaxation factor of the compiled kernel use them instead of the C
 library's: IEEE ``+ - * /`` and exact bit operations only, one text for the scalar code and the
 vector lanes, so that a run's numbers are the same bits in a lane as alone. Checked here against
-the math module (the C library's functions, within half an ulp of the exact values) on random
+the math module (the C library's functions, within about half an ulp of the exact values) on random
 points, at the special values, and lanes against alone bit for bit.
 """
 
@@ -70,7 +70,7 @@ def test_exp_and_log_within_about_an_ulp() -> None:
         x = pts[fn][0]
         want = np.array([ref(v) for v in x])
         err = ulps(own_math(fn, x), want)
-        # the math module's are within half an ulp of the exact value: ours within 1.5
+        # the math module's are within about half an ulp of the exact value: ours within 2
         assert err.max() <= 2.0, (fn, err.max(), x[np.argmax(err)])
         assert err.mean() < 0.5
 

@@ -13,9 +13,11 @@ model's kernel parameters as ``static const`` data and a three-function interfac
     double F = ident_friction_step(&s, v, dt);   /* friction [N] after dt [s] at v [m/s] */
 
 so a step gives the numbers of the model's ``step`` and ``simulate_velocity`` (the same
-kernel). It needs ``<math.h>`` only (a step calls ``exp`` and ``pow``, the bristle model ``fmod``, a
-position force ``sin``; the set-up ``log``, ``fmin`` and ``nextafter``); compile without
-``-ffast-math`` and, for bit-identical numbers, with ``-ffp-contract=off``.
+kernel). It needs ``<math.h>`` only: the Stribeck level and the GMS relaxation factor use the
+kernel's own ``exp`` and ``pow`` (IEEE operations, inline), so a step of a static map or a GMS calls
+no library function; Dahl calls ``pow`` and ``exp``, LuGre's relaxation ``exp``, the bristle model
+``fmod``, a position force ``sin``; the set-up ``log``, ``pow``, ``fmin`` and ``nextafter``. Compile
+without ``-ffast-math`` and, for bit-identical numbers, with ``-ffp-contract=off``.
 """
 
 from __future__ import annotations
@@ -55,7 +57,8 @@ class StepCost:
     flops : int
         Floating-point operations and comparisons (``+ - * /``, ``fabs``, ``<``, ``==``...).
     libm : int
-        Calls of ``exp``, ``pow`` or ``fmod``.
+        Calls of the C library's ``exp``, ``pow``, ``fmod`` or ``sin`` (the kernel's own ``exp``
+        and ``pow`` count as operations).
     """
 
     flops: int
@@ -66,30 +69,40 @@ class StepCost:
 
         4 cycles is the latency of a double add or multiply on current x86-64 and ARM cores
         (a division counts as about 4 of them, which the per-operation margin covers in the
-        kernels' mix); 150 cycles bounds glibc's ``exp`` and ``pow`` (typically 20-60).
+        kernels' mix); 150 cycles bounds a C library's ``exp``, ``pow`` or ``sin`` (typically 20-60).
         ``fmod`` (bristle model) takes longer when the step is many ``delta_s`` long.
         """
         return 4 * self.flops + 150 * self.libm
+
+
+OWN_FUNCTION_OPERATIONS = {"exp": 36, "exp_near0": 38, "pow": 80}
+"""Operations (``+ - * /``, ``fabs``, comparisons, bit operations) on the longest path of the
+kernel's own ``ident_exp`` (beyond ``|x| = 708``: two scale factors), ``ident_exp_near0`` (an
+argument beyond 1/16: the reduction and ``ident_exp``) and ``ident_pow`` (``log`` and ``exp``),
+counted from ``ident/kernels/ckernel.c``."""
 
 
 def step_cost(kind: str, n: int) -> StepCost:
     """Worst-case operation count of one step of kernel ``kind`` with ``n`` elements.
 
     Counted along the longest path of the C kernel (negative velocity, ``delta`` neither 1
-    nor 2, every element on its longer branch); loops run exactly ``n`` times.
+    nor 2, every element on its longer branch, the own functions on their longer branches:
+    :data:`OWN_FUNCTION_OPERATIONS`); loops run exactly ``n`` times.
 
     Examples
     --------
     >>> step_cost("gms", 4)
-    StepCost(flops=71, libm=3)
+    StepCost(flops=225, libm=0)
     """
-    stribeck, viscous = 13, 2  # stribeck_level: 5 comparisons, 8 operations, pow + exp
+    own = OWN_FUNCTION_OPERATIONS
+    # stribeck_level: 5 comparisons, 8 operations, the own pow and exp
+    stribeck, viscous = 13 + own["pow"] + own["exp"], 2
     costs = {
-        "static": (stribeck + viscous + 1, 2),
+        "static": (stribeck + viscous + 1, 0),
         "dahl": (28, 2),
-        "lugre": (1 + stribeck + 4 + 1 + 5 + 6 + viscous, 3),
+        "lugre": (1 + stribeck + 4 + 1 + 5 + 6 + viscous, 1),
         "maxwell-slip": (1 + 6 * n + viscous + 1, 0),
-        "gms": (1 + stribeck + 2 + 4 + 12 * n + viscous + 1, 3),
+        "gms": (1 + stribeck + 2 + 4 + 12 * n + viscous + 1 + own["exp_near0"], 0),
         "bristle": (1 + 4 * n + 1 + viscous + 1, n),
     }
     flops, libm = costs[kind]
@@ -134,7 +147,7 @@ def position_step_cost(p: Sequence[float]) -> StepCost:
     --------
     >>> from ident.models import PeriodicForce, PositionDependent, Stribeck
     >>> position_step_cost(PositionDependent(Stribeck(), PeriodicForce()).kernel()[1])
-    StepCost(flops=22, libm=3)
+    StepCost(flops=138, libm=1)
     """
     inner_kind, _, _, form, count = (int(v) for v in p[STATIC_BLOCK:POSITION_HEADER])
     inner = friction_layout(inner_kind)

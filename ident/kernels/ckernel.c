@@ -13,9 +13,10 @@
  * and float power call too, except in the Stribeck level and the GMS relaxation factor:
  * there the kernel's own exp and pow (ident_exp, ident_pow below: IEEE + - * / and bit
  * operations, the same text for the scalar code and the vector lanes, so that a run's
- * numbers are the same bits in a vector lane as alone), within an ulp or so of the C
- * library's. So the two backends agree to the last bit or so (the test suite checks
- * 1e-9 relative). Compile without -ffast-math and with -ffp-contract=off (no fused
+ * numbers are the same bits in a vector lane as alone): exp within about an ulp of the C
+ * library's, pow within a few ulp for exponents near 2. So the two backends agree to
+ * rounding a step (the test suite checks 1e-9 relative); a loop that amplifies rounding
+ * (encoder quantisation, a sign-law SMC) then differs at its noise level. Compile without -ffast-math and with -ffp-contract=off (no fused
  * multiply-add: Python rounds every product).
  *
  * Units: SI throughout (m, m/s, N, s), as in the Python modules.
@@ -55,12 +56,13 @@ int ident_gradient(const double *f, int64_t n, double dx, double *out);
  * head (k ln2_hi exact) and a tail, a degree-11 polynomial on [-ln2/2, ln2/2] (a Chebyshev fit,
  * relative error 1.6e-17) evaluated in Estrin's scheme (the step is one chain of dependent
  * operations: its latency is what costs), then 2^k; beyond |x| = 708 two factors 2^(k/2) so that
- * overflow and gradual underflow round once, as exp does. Near 0 (|x| <= 1/32, the relaxation
- * factor's C dt / |s|) the Taylor polynomial of degree 8 without reduction. log: x = 2^k m, m in
- * [sqrt(1/2), sqrt(2)), log(m) = 2 atanh(s), s = (m - 1) / (m + 1), by a degree-6 fit in s^2 and
- * the exact identity f - f^2/2 + s (f^2/2 + R). pow(u, delta) = exp(delta log u). Measured
- * against correctly rounded values (tests/test_vmath.py): exp and log within 1 ulp; pow within a
- * few ulp (the rounding of delta log u, up to |delta log u| ulp). */
+ * overflow and gradual underflow round once, as exp does. Near 0 (|x| <= 1/16, the relaxation
+ * factor's C dt / |s|) the Taylor polynomial of degree 9 without reduction. log: x = 2^k m, m in
+ * [sqrt(1/2), sqrt(2)), log(m) = 2 atanh(s), s = (m - 1) / (m + 1), by a degree-7 fit in s^2 and
+ * the exact identity f - f^2/2 + s (f^2/2 + R). pow(u, delta) = exp(delta log u). Against exact
+ * values: exp within about 1.2 ulp, log 1 ulp; pow within a few ulp for delta in [1.5, 2.5], else
+ * up to about 2 |delta log u| + 2 ulp (the rounding of delta log u); tests/test_vmath.py checks
+ * them against the math module. */
 #define IDENT_EXP_MAGIC 6755399441055744.0 /* 1.5 * 2^52: x + it rounds x to an integer */
 #define IDENT_EXP_MAGIC_BITS 0x4338000000000000LL
 #define IDENT_LOG2E 1.4426950408889634

@@ -71,7 +71,8 @@ def stribeck_power(u: float, delta: float) -> float:
 
     The product is correctly rounded and faster than ``pow``; the compiled kernel does the
     same, so for ``delta`` 1 and 2 both backends give identical powers (other exponents: the
-    compiled kernel's own ``pow``, within a few ulp of this one).
+    compiled kernel's own ``pow``, within a few ulp of this one near 2, a few tens of ulp for
+    others).
     """
     if delta == 2.0:
         return u * u

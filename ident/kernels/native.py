@@ -6,8 +6,10 @@ source, the compiler and the flags, and loaded with :mod:`ctypes` (no new depend
 the kernel is ~300 lines of plain C, and ctypes releases the GIL during the call, so
 threads run kernels in parallel too). When no compiler works, :func:`load` returns
 ``None`` with a one-time :class:`CompiledBackendWarning` and the callers use the
-plain-Python reference backend, which computes the same numbers (to rounding: the
-kernel keeps the reference's operation order; see ``ckernel.c``) 35-70x slower.
+plain-Python reference backend, which computes the same numbers to rounding a step (the
+kernel keeps the reference's operation order, with its own ``exp`` and ``pow`` in the Stribeck
+level and the GMS relaxation factor; see ``ckernel.c``; a loop that amplifies rounding then
+differs at its noise level) 35-70x slower.
 
 Environment variables (read at each :func:`load`, so they can be changed at run time;
 each configuration is built or loaded once per process):
@@ -49,6 +51,7 @@ import shlex
 import shutil
 import struct
 import subprocess
+import sys
 import tempfile
 import threading
 import warnings
@@ -193,6 +196,8 @@ def build(cc: list[str], source: str, target: Path) -> None:
         When the folder is not writable.
     """
     target.parent.mkdir(parents=True, exist_ok=True)
+    if sys.stderr is not None and sys.stderr.isatty():  # a wait of seconds, once: say so at a terminal
+        print(f"compiling the simulation kernel once (a few seconds; cached in {target.parent})", file=sys.stderr)
     fd, src_tmp = tempfile.mkstemp(prefix=".ckernel-", suffix=".c", dir=target.parent)
     with os.fdopen(fd, "w", encoding="utf-8") as fh:
         fh.write(source)

@@ -294,7 +294,8 @@ class KernelDriven:
         kind, p, st = self.kernel()
         if state is not None:
             st = [float(value) for value in np.asarray(state, dtype=float)]
-        # The compiled kernel when a C compiler is available (same numbers).
+        # The compiled kernel when a C compiler is available (the same numbers to rounding: its
+        # own exp and pow in the Stribeck level and the GMS relaxation factor).
         lib = native.load()
         if lib is not None:
             forces = lib.drive(kind, p, st, v[:-1], np.diff(t) / substeps, int(substeps))

@@ -190,6 +190,10 @@ def interleaved_groups(scenarios: Sequence[ClosedLoopRun], interleave: int) -> l
     ...         (r, r, r[:50], r, r[:50])]
     >>> interleaved_groups(runs, 2)
     [[0, 1], [2, 4], [3]]
+    >>> from dataclasses import replace
+    >>> x, y = np.zeros(100), np.ones(100)  # two axes' references: each axis' runs meet
+    >>> interleaved_groups([replace(runs[0], reference=ref) for ref in (x, y, x, y)], 2)
+    [[0, 2], [1, 3]]
     """
     if interleave < 1:
         raise InputError(f"The 'interleave' parameter must be an int >= 1. Got {interleave!r} instead.")
@@ -201,7 +205,9 @@ def interleaved_groups(scenarios: Sequence[ClosedLoopRun], interleave: int) -> l
         # Runs of one reference meet (a Monte Carlo's x axes, then its y axes): the compiled loop
         # then reads one array for all its lanes instead of packing each lane's samples.
         rank: dict[int, int] = {}
-        members.sort(key=lambda i: rank.setdefault(id(scenarios[i].reference), len(rank)))
+        for i in members:
+            rank.setdefault(id(scenarios[i].reference), len(rank))
+        members.sort(key=lambda i: rank[id(scenarios[i].reference)])
         groups += [members[k:k + interleave] for k in range(0, len(members), interleave)]
     groups.sort(key=lambda group: min(group))
     return groups
@@ -212,7 +218,7 @@ class SampleBuffers:
 
     With a ``reduce``, the buffers of finished scenarios serve the next ones (fresh memory
     costs a page fault a page, more so in threads), when nothing the reduce kept still refers
-    to them. A chunk takes a few spare buffers when it starts and leaves its own when it ends,
+    to them. A chunk takes the spare buffers it holds at most at once when it starts and leaves its own when it ends,
     so one object may serve many calls at once in threads (it takes a lock); a copy (pickle,
     e.g. to another process) starts empty.
     """
@@ -264,12 +270,12 @@ def _run_chunk(
     waiting = [reduce_over] * units
     # With a reduce, the sample buffers of finished scenarios serve the next ones (fresh memory
     # costs page faults, more so in threads), when nothing the reduce kept still refers to them;
-    # as many as the chunk's runs come from ``buffers`` (its groups of one reference each may leave
-    # every unit waiting for the group of its other axis).
+    # as many as the chunk holds at once (_peak_buffers) come from ``buffers``.
+    groups = interleaved_groups(chunk, interleave if lib is not None else 1)
     recycle = reduce is not None and lib is not None
-    spare = buffers.lend(len(chunk)) if recycle and buffers is not None else {}
+    spare = buffers.lend(_peak_buffers(groups, reduce_over, units)) if recycle and buffers is not None else {}
     owned: dict[int, NDArray[np.float64]] = {}
-    for group in interleaved_groups(chunk, interleave if lib is not None else 1):
+    for group in groups:
         members = [calls[i] for i in group]
         bufs = None
         if lib is None:
@@ -296,6 +302,28 @@ def _run_chunk(
     if buffers is not None:
         buffers.keep(spare)
     return out
+
+
+def _peak_buffers(groups: Sequence[Sequence[int]], reduce_over: int, units: int) -> int:
+    """Responses alive at most while :func:`_run_chunk` runs ``groups`` in turn: each unit of
+    ``reduce_over`` consecutive runs is reduced, and its buffers freed, once all its runs are done
+    (groups of one reference each may leave a unit waiting for the group of its other axis).
+
+    Examples
+    --------
+    >>> _peak_buffers([[0, 2], [1, 3]], 2, 2)  # the x axes of two plants, then their y axes
+    4
+    >>> _peak_buffers([[0, 1], [2, 3]], 2, 2)
+    2
+    """
+    waiting, alive, peak = [reduce_over] * units, 0, 0
+    for group in groups:
+        alive += len(group)
+        peak = max(peak, alive)
+        for i in group:
+            waiting[i // reduce_over] -= 1
+            alive -= reduce_over if not waiting[i // reduce_over] else 0
+    return peak
 
 
 def _call(scenario: ClosedLoopRun, backend: str, shared: dict[Any, Any]) -> Any:

@@ -470,7 +470,9 @@ def simulate_closed_loop(
         cached, see :mod:`ident.kernels.native`), else the plain-Python reference
         with a one-time :class:`~ident.kernels.native.CompiledBackendWarning`;
         ``python``: the reference :func:`run_closed_loop`; ``c``: compiled, or
-        ``RuntimeError``. All give the same numbers (to rounding, ~1e-12 relative).
+        ``RuntimeError``. All give the same numbers to rounding a step (~1e-16 relative); a loop
+        that amplifies rounding (encoder quantisation, a sign-law SMC) then differs at its noise
+        level (docs/install.md).
     signals : sequence of str, optional
         The response's signals to keep (names of :data:`SIGNALS`, e.g. ``("position",
         "motor_force")``); the others are neither allocated nor stored by the loop (8 bytes
@@ -791,7 +793,8 @@ def _prepare(
     ``shared``: a dict that the caller keeps over many runs (a batch's), where what runs of the
     same objects have in common is made once: a plant's step limit and the kernel form of its
     friction model, those of a controller, a repetitive controller and loop properties (their vectors are
-    then shared between the runs: the compiled loop and the Python reference update copies).
+    then shared between the runs: the compiled loop and the Python reference update copies), and the
+    finite-sample check of each input array (the arrays must not change while the dict is kept).
     """
     memo: dict[Any, Any] = {} if shared is None else shared
     outputs = native.ALL_OUTPUTS if signals is None else output_mask(signals)

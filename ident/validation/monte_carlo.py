@@ -65,7 +65,8 @@ MAX_PLANTS_PER_BATCH = 32
 """Most plants simulated in one call of :func:`simulate_batch` (memory and progress)."""
 
 PLANTS_PER_TASK = 4
-"""Plants of one task of :func:`run_monte_carlo` (few: the last tasks keep every worker busy)."""
+"""Plants of one task of :func:`run_monte_carlo` (few: the last tasks keep every worker busy), rounded
+up there to whole lane groups of one axis (8 where the kernel has 512-bit lanes, else 4)."""
 
 FILTER_PLANTS = 2
 """Plants whose metrics a task computes together (:class:`PlantMetrics`): their 4 forces are the
@@ -559,8 +560,9 @@ def run_monte_carlo(
         every label; ``label`` is the run of the task's last plant run).
     plants_per_task : int
         Plant runs simulated in one task (their sample buffers serve the next ones), at most
-        :func:`plants_per_batch` of the record, rounded up so that their axes fill whole groups
-        of vector lanes (4 plants of 2 axes where the kernel has 512-bit lanes, else 2).
+        :func:`plants_per_batch` of the record, rounded up so that the runs of each axis (one
+        reference) fill whole groups of vector lanes (8 plants where the kernel has 512-bit lanes,
+        else 4).
 
     Returns
     -------
@@ -594,16 +596,15 @@ def run_monte_carlo(
     # The runs a task's compiled loops take at once (simulate_batch's default there): eights where the
     # kernel has 512-bit lanes; a worker without them takes an eight as two quads (the same numbers).
     lanes = default_interleave(native.load())
+    # Plants a task: a multiple of the widest vector lanes, whose plants' runs of one axis (one
+    # reference) fill them (simulate_batch groups the runs of one structure by reference).
+    step = lanes * -(-per_task // lanes)
     for key, units in by_structure.items():
-        # Plants a task: a multiple of the widest vector lanes, whose plants' runs of one axis (one
-        # reference) fill them (simulate_batch groups the runs of one structure by reference).
-        whole = lanes
-        step = whole * -(-per_task // whole)
         tasks += [([(s, p) for s, p, _ in units[i:i + step]], [run for *_, runs in units[i:i + step] for run in runs],
                    len(key)) for i in range(0, len(units), step)]
     # Tasks in flight at most: a batch's worth (plants_per_batch: what a cluster's executor holds
     # serialised stays bounded), and enough to keep every worker busy.
-    in_flight = max(2 * (os.cpu_count() or 1), -(-plants_per_batch(len(scenario.reference.t), draws.n) // per_task))
+    in_flight = max(2 * (os.cpu_count() or 1), -(-plants_per_batch(len(scenario.reference.t), draws.n) // step))
     pool = executor if executor is not None else default_pool()
     found: list[list[Sequence[float]]] = [[] for _ in tasks]
     running: dict[Future, int] = {}
