@@ -372,7 +372,9 @@ def export_c(model: FrictionModel, source: str = "", axis: str = "linear") -> Ex
         f"#define IDENT_FRICTION_STATE_SIZE {size}",
         "",
         "typedef struct {",
-        "    double state[IDENT_FRICTION_STATE_SIZE]; /* kernel state (element forces, strains...) */",
+        ("    double state[IDENT_FRICTION_STATE_SIZE]; /* the position [m], then the inner model's state */"
+         if layout.name == "position" else
+         "    double state[IDENT_FRICTION_STATE_SIZE]; /* kernel state (element forces, strains...) */"),
         "    double v_pos, v_neg;                    /* speeds where the Stribeck term is exactly 0 [m/s] */",
         "    double decay_s, decay_dt, decay;        /* last relaxation factor and its (s [N], dt [s]) */",
         "} ident_friction_state;",
@@ -380,7 +382,9 @@ def export_c(model: FrictionModel, source: str = "", axis: str = "linear") -> Ex
         "/* At rest, no pre-sliding memory. */",
         "void ident_friction_init(ident_friction_state *s);",
         "",
-        "/* Advance the state over dt [s] at constant velocity [m/s]; friction force [N] at the end. */",
+        *(["/* Advance the state over dt [s] at constant velocity [m/s]; friction force [N] at the end,",
+           " * g(x) at the new position included. */"] if layout.name == "position" else
+          ["/* Advance the state over dt [s] at constant velocity [m/s]; friction force [N] at the end. */"]),
         "double ident_friction_step(ident_friction_state *s, double velocity, double dt);",
         "",
         *(_POSITION_DECLARATIONS if layout.name == "position" else []),

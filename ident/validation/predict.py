@@ -204,8 +204,9 @@ class Prediction:
         units = self.units()
         axes[0].set_ylabel(f"force [{units['total']}]")
         title = self.model_name if self.nrmse is None else f"{self.model_name}: NRMSE {100 * self.nrmse:.3g} %"
-        axes[0].set_title(title, fontsize=9)
-        axes[0].legend(fontsize=8)
+        # The title on the left and the legend above the panel on the right: neither covers the record.
+        axes[0].set_title(title, fontsize=9, loc="left")
+        axes[0].legend(fontsize=8, loc=(0.4, 1.0), ncol=3, frameon=False, borderaxespad=0.2)
         if rows == 2:
             order = np.argsort(self.position)
             axes[1].plot(1e3 * self.position[order], self.position_force[order], color="C2", lw=1.0)
