@@ -539,3 +539,78 @@ def test_a_jittered_record_made_in_memory_warns_once(tmp_path) -> None:
         warnings.simplefilter("always")
         measured_friction(load_record(path), 20.0)
     assert sum("non-uniform" in str(w.message) for w in caught) == 1
+
+
+# ----------------------------------------------------------------------------- figures of the selection and LuGre/Dahl
+
+
+def _branch_estimate(y_of_u: Any) -> Any:
+    from ident.fitting.reversals import Branch
+    from ident.fitting.virgin import VirginEstimate
+
+    u = np.linspace(0, 6e-5, 601)
+    return VirginEstimate(Branch(0, 600, 1, 0.0, True, 6e-5, math.inf, True), u, y_of_u(u))
+
+
+def test_element_selection_figure_draws_the_residual_curve_and_the_choice() -> None:
+    from ident.errors import InputError
+    from ident.plotting import new_figure
+    from ident.units import ROTARY
+
+    pooled = pool_virgin_curves([_branch_estimate(lambda u: np.minimum(1e7 * u, 10.0) + np.minimum(1e6 * u, 10.0)
+                                                  + np.minimum(2e5 * u, 5.0))], 5e-9)
+    selection = select_elements(pooled, max_elements=5)
+    fig = selection.plot()
+    assert type(fig).__name__ == "Figure" and len(fig.axes) == 1
+    ax = fig.axes[0]
+    curve, chosen = ax.get_lines()
+    assert curve.get_xdata().tolist() == [f.n_elements for f in selection.fits]
+    assert chosen.get_xdata().tolist() == [selection.chosen] and chosen.get_ydata()[0] == selection.best.rms
+    assert ax.get_xlabel() == "elements N [-]" and ax.get_ylabel() == "RMS residual [N]"
+    assert ax.get_yscale() == "log"  # the residuals of this curve span decades
+    assert "knee of the residual curve" in ax.get_title().replace("\n", " ")
+    assert any(t.get_text().startswith(f"chosen: N = {selection.chosen}") for t in ax.get_legend().get_texts())
+    # into a given Axes (or a sequence of one), in the units of the axis kind; a grid is refused
+    fig2, axes = new_figure(1, 2)
+    assert selection.plot(ax=axes[0, 0], units=ROTARY) is fig2 and selection.plot(ax=[axes[0, 1]]) is fig2
+    assert axes[0, 0].get_ylabel() == "RMS residual [N m]"
+    with pytest.raises(InputError, match="draws one panel"):
+        selection.plot(ax=axes)
+
+
+def test_dynamic_fit_figure_draws_the_fitted_loop_with_its_parameters() -> None:
+    from ident.errors import InputError
+    from ident.fitting.dynamic import fit_dahl, fit_lugre
+    from ident.models import CoulombViscous, Dahl, LuGre
+    from ident.plotting import new_figure
+    from ident.units import ROTARY
+
+    t = np.arange(0, 2, 1e-3)
+    x = 2e-5 * np.sin(np.pi * t)
+    true = LuGre(sigma_0=2e6, sigma_1=1000.0, static=Stribeck())
+    rec = FrictionRecord(t, x, true.simulate_displacement(t, x).force, np.gradient(x, t), 0.0, 0.0, 100.0)
+    fit = fit_lugre(rec, Stribeck(), sigma_0_start=5e6)
+    fig = fit.plot()
+    assert type(fig).__name__ == "Figure" and len(fig.axes) == 1
+    ax = fig.axes[0]
+    assert ax.get_xlabel() == "displacement [um]" and ax.get_ylabel() == "friction [N]"
+    loop, slope, *levels = ax.get_lines()
+    assert len(levels) == 2
+    force = loop.get_ydata()
+    # from rest to the steady sliding levels of both directions (F_s at a crawl), five pre-sliding displacements wide
+    assert force[0] == 0.0 and np.isclose(force.max(), Stribeck().F_s, rtol=1e-3)
+    assert np.isclose(force.min(), -Stribeck().F_s, rtol=1e-3)
+    assert np.isclose(loop.get_xdata().max(), 5 * Stribeck().F_s / fit.model.sigma_0 * 1e6)
+    assert np.isclose(np.diff(slope.get_ydata())[0] / np.diff(slope.get_xdata())[0] * 1e6, fit.model.sigma_0)
+    title = ax.get_title().replace("\n", " ")
+    assert title.startswith("LuGre fit: RMSE") and "sigma_1 = " in title and "N s/m" in title
+    # a Dahl fit on a rotary axis into a given Axes; a grid is refused
+    dahl_true = Dahl(sigma_0=3e6, delta_d=1.5, static=CoulombViscous(20.0, 0.0))
+    rec = FrictionRecord(t, x, dahl_true.simulate_displacement(t, x).force, np.gradient(x, t), 0.0, 0.0, 100.0)
+    dahl = fit_dahl(rec, CoulombViscous(20.0, 0.0), sigma_0_start=1e7)
+    fig2, axes = new_figure(1, 2)
+    assert dahl.plot(ax=axes[0, 0], units=ROTARY) is fig2 and dahl.plot(ax=[axes[0, 1]]) is fig2
+    assert axes[0, 0].get_xlabel() == "displacement [urad]" and axes[0, 0].get_ylabel() == "friction [N m]"
+    assert "N m/rad" in axes[0, 0].get_title().replace("\n", " ")
+    with pytest.raises(InputError, match="draws one panel"):
+        dahl.plot(ax=axes)

@@ -293,3 +293,42 @@ def test_a_plateau_fit_without_the_position_force_warns_when_the_record_holds_on
     assert main(["fit-static", str(csv), "--out", str(tmp_path / "s.json")]) == 0
     out = capsys.readouterr().out
     assert "fit it with --position-force auto" in out and "position_force" not in out
+
+
+def test_static_position_fit_figure_draws_g_under_the_maps_or_alone_into_an_axes():
+    from ident.plotting import new_figure
+
+    data, _ = passes_record(COGGING)
+    joint = fit_static(data, compare=False, position_force="auto")
+    fig = joint.plot()
+    assert len(fig.axes) == 5  # both maps with their residuals, g(x) across the bottom
+    assert fig.axes[-1].get_ylabel() == "g(x) [N]" and fig.axes[-1].get_xlabel() == "position [mm]"
+    fig2, axes = new_figure(1, 2)
+    assert joint.plot(ax=axes[0, 0]) is fig2 and joint.plot(ax=[axes[0, 1]]) is fig2
+    ax = axes[0, 0]
+    assert ax.get_xlabel() == "position [mm]" and ax.get_ylabel() == "g(x) [N]"
+    assert ax.get_title().startswith("position force: periodic, pitch 12")
+    points, fitted = ax.get_lines()
+    assert np.allclose(points.get_xdata(), 1e3 * joint.position.x)
+    assert np.allclose(fitted.get_ydata(), joint.position.force_function(fitted.get_xdata() * 1e-3))
+    with pytest.raises(InputError, match="draws one panel .the position force"):
+        joint.plot(ax=axes)
+    # a record without a position force: the pass-demeaned points about g = 0, titled so
+    plain = fit_static(passes_record(None)[0], compare=False, position_force="auto")
+    fig3, axes3 = new_figure()
+    plain.plot(ax=axes3[0, 0])
+    assert axes3[0, 0].get_title() == "position force: none found"
+    assert len(plain.plot().axes) == 4  # no g panel under the maps
+
+
+def test_position_force_panel_of_a_rotary_axis_names_rotary_units():
+    from ident.fitting.position import PositionForceFit
+    from ident.fitting.static.plots import plot_position_force
+    from ident.plotting import new_figure
+    from ident.units import ROTARY
+
+    x = np.linspace(0.0, 0.024, 200)
+    fig, axes = new_figure()
+    plot_position_force(PositionForceFit("periodic", COGGING, pitch=0.012, x=x, residual=0 * x), axes[0, 0], ROTARY)
+    assert axes[0, 0].get_xlabel() == "position [mrad]" and axes[0, 0].get_ylabel() == "g(x) [N m]"
+    assert "pitch 12 mrad" in axes[0, 0].get_title()

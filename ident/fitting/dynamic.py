@@ -24,6 +24,7 @@ from ident.fitting.gms.prediction import Validation, predict_friction, validate_
 from ident.fitting.gms.record import FrictionRecord
 from ident.fitting.results import ParameterEstimate, estimates
 from ident.models.dynamic import DAHL_PARAMETERS, LUGRE_PARAMETERS, Dahl, LuGre
+from ident.units import LINEAR, UnitSystem
 
 
 @dataclass(frozen=True)
@@ -54,6 +55,38 @@ class DynamicFit:
         """Plain dictionary (JSON-ready)."""
         return {"model": self.model.MODEL, "rmse": self.rmse,
                 "parameters": {p.name: p.to_dict() for p in self.parameters}}
+
+    def plot(self, ax: Any = None, units: UnitSystem = LINEAR) -> Any:
+        """The fitted model's quasi-static hysteresis loop: friction against displacement from rest.
+
+        The fit holds its model, not its record: the loop is the model driven slowly along
+        ``0 -> A -> -A -> A`` (``A`` five pre-sliding displacements, the steady sliding level
+        over ``sigma_0``), with the initial slope and the sliding levels; the title gives the
+        parameters with their standard errors and the RMSE on the fit record
+        (:func:`~ident.fitting.plots.plot_dynamic_fit`). The measured loops against the
+        fitted ones are in the GMS fit's figure (:meth:`~ident.fitting.gms.GMSFit.plot`).
+
+        Parameters
+        ----------
+        ax : matplotlib Axes, optional
+            Draw into this Axes (or a sequence of one); default a new figure.
+        units : UnitSystem
+            Units of the axis kind: displacement [um] and friction [N]
+            (:data:`~ident.units.LINEAR`), or [urad] and [N m] (rotary).
+
+        Returns
+        -------
+        matplotlib.figure.Figure
+            The new figure, or that of ``ax``.
+
+        Raises
+        ------
+        InputError
+            ``ax`` is not one Axes (a grid of them, say).
+        """
+        from ident.fitting.plots import plot_dynamic_fit
+
+        return plot_dynamic_fit(self, ax, units)
 
 
 def _fit_two(make: Any, names: tuple[str, str], specs: Sequence[Any], starts: Sequence[tuple[float, float]],

@@ -694,6 +694,39 @@ class StaticPositionFit(StaticFitResult):
         doc["fit"]["position_force"] = self.position.to_dict()
         return doc
 
+    def plot(self, ax: Any = None) -> Any:
+        """The static fit's figure with the position force under it, or ``g(x)`` alone into ``ax``.
+
+        Parameters
+        ----------
+        ax : matplotlib Axes, optional
+            Draw the position force ``g(x)`` [N, N m on a rotary axis] against position [mm,
+            mrad] with the pass-demeaned force of the fitted samples into this Axes (or a
+            sequence of one). Without it, a new figure: the friction-velocity map of each
+            direction [m/s, N] with its residuals and, when a position force was found,
+            ``g(x)`` across the bottom (:func:`~ident.fitting.static.plots.plot_static_fit`).
+            The signed map alone into one Axes: ``StaticFitResult.plot(fit, ax)``.
+
+        Returns
+        -------
+        matplotlib.figure.Figure
+            The new figure, or that of ``ax``.
+
+        Raises
+        ------
+        InputError
+            ``ax`` is not one Axes (a grid of them, say).
+        """
+        from ident.fitting.static.plots import plot_position_force, plot_static_fit
+        from ident.plotting import single_axes
+        from ident.units import unit_system
+
+        if ax is None:
+            return plot_static_fit(self)
+        target = single_axes(ax, "the position force g(x) against position")
+        plot_position_force(self.position, target, unit_system(self.axis))
+        return target.figure
+
 
 def _sensitivity(force: PeriodicForce | TabulatedForce, x: NDArray[np.float64]) -> NDArray[np.float64]:
     """``dg/dtheta`` at positions ``x`` [m], one column per parameter [N per unit].

@@ -744,6 +744,33 @@ class ElementSelection:
         return {"chosen": self.chosen, "rule": self.rule,
                 "rms": {str(f.n_elements): f.rms for f in self.fits}}
 
+    def plot(self, ax: Any = None, units: UnitSystem = LINEAR) -> Any:
+        """The RMS residual of each knots fit against N, the chosen N marked, the rule as the title.
+
+        The residual axis is logarithmic when the residuals span more than a decade
+        (:func:`~ident.fitting.plots.plot_element_selection`).
+
+        Parameters
+        ----------
+        ax : matplotlib Axes, optional
+            Draw into this Axes (or a sequence of one); default a new figure.
+        units : UnitSystem
+            Units of the axis kind: the residual [N] (:data:`~ident.units.LINEAR`) or [N m] (rotary).
+
+        Returns
+        -------
+        matplotlib.figure.Figure
+            The new figure, or that of ``ax``.
+
+        Raises
+        ------
+        InputError
+            ``ax`` is not one Axes (a grid of them, say).
+        """
+        from ident.fitting.plots import plot_element_selection
+
+        return plot_element_selection(self, ax, units)
+
 
 def select_elements(
     pooled: PooledVirginCurve,

@@ -14,6 +14,7 @@ import numpy as np
 
 from ident.errors import FitError
 from ident.plotting import inch_margins, log_scale, new_figure, pin_titles, plot_columns, single_axes
+from ident.units import LINEAR, UnitSystem, unit_system
 
 if TYPE_CHECKING:  # pragma: no cover
     from ident.fitting.closed_loop import ClosedLoopFit
@@ -28,9 +29,17 @@ POSITION_GAP = 0.75
 """Room between the residual panels and the position-force panel (their x label, its title) [inch]."""
 
 
-def plot_position_force(position: PositionForceFit, ax: Any) -> None:
+def plot_position_force(position: PositionForceFit, ax: Any, units: UnitSystem = LINEAR) -> None:
     """The fitted position force ``g(x)`` on ``ax``: the pass-demeaned force of the fitted
-    samples (grey) and ``g`` (red) against position [mm].
+    samples (grey) and ``g`` (red) against position [mm, or mrad on a rotary axis].
+
+    Parameters
+    ----------
+    position : PositionForceFit
+        The fitted ``g`` with the samples it was fitted on.
+    ax : matplotlib Axes
+    units : UnitSystem
+        Units of the axis kind: ``g`` in N (:data:`~ident.units.LINEAR`) or N m (rotary).
 
     Examples
     --------
@@ -43,15 +52,20 @@ def plot_position_force(position: PositionForceFit, ax: Any) -> None:
     >>> axes[0, 0].get_ylabel(), round(float(axes[0, 0].get_lines()[1].get_ydata().max()), 3)
     ('g(x) [N]', 1.0)
     """
+    mm = units.render("mm")
     x = np.asarray(position.x, dtype=float)
     shown = np.asarray(position.residual, dtype=float) + position.force_function(x)
     ax.plot(x * 1e3, shown, ".", ms=1, alpha=0.3, color="0.5", label="F - friction level of each pass")
     lo, hi = (float(x.min()), float(x.max())) if len(x) else (0.0, 1.0)
     grid = np.linspace(lo, hi, 1000)
     ax.plot(grid * 1e3, position.force_function(grid), "-", color="C3", lw=1.2, label=f"fitted g(x) ({position.kind})")
-    what = (f"pitch {position.pitch * 1e3:.4g} mm, {len(position.harmonics)} harmonics"
-            if position.kind == "periodic" and position.pitch is not None else f"{len(position.knots)} knots")
-    ax.set(xlabel="position [mm]", ylabel="g(x) [N]", title=f"position force: {position.kind}, {what}")
+    if position.kind == "periodic" and position.pitch is not None:
+        what = f"periodic, pitch {position.pitch * 1e3:.4g} {mm}, {len(position.harmonics)} harmonics"
+    elif position.kind == "table":
+        what = f"table, {len(position.knots)} knots"
+    else:
+        what = "none found" if position.n_passes else "not fitted"
+    ax.set(xlabel=f"position [{mm}]", ylabel=f"g(x) [{units.force}]", title=f"position force: {what}")
     ax.grid(True, alpha=0.3)
     ax.legend(fontsize=8, loc="upper right")
 
@@ -119,7 +133,7 @@ def plot_static_fit(result: StaticFitResult, ax: Any = None) -> Any:
                                                 wgap=1.0, hgap=0.25))
     if position is not None and cogging:  # the position force under the maps, across the figure's width
         plot_position_force(position, fig.add_axes((0.9 / size[0], 0.6 / size[1], (size[0] - 1.1) / size[0],
-                                                    POSITION_PANEL / size[1])))
+                                                    POSITION_PANEL / size[1])), unit_system(result.axis))
     for col, (side, name) in enumerate(((curves.positive, "v > 0"), (curves.negative, "v < 0 (magnitudes)"))):
         top, bottom = axes[0, col], axes[1, col]
         sign = side.sign
