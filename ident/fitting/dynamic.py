@@ -45,11 +45,12 @@ class DynamicFit:
     parameters: tuple[ParameterEstimate, ...]
     rmse: float
 
-    def report(self) -> str:
-        """Parameter lines."""
-        from ident.fitting.results import parameter_table
+    def report(self, units: UnitSystem = LINEAR) -> str:
+        """Parameter lines, in the units of the axis kind (``units``: :data:`~ident.units.LINEAR` or rotary)."""
+        from ident.fitting.results import on_axis, parameter_table
 
-        return f"[[{self.model.MODEL}]] RMSE {self.rmse:.4g} N\n" + parameter_table(self.parameters)
+        return (f"[[{self.model.MODEL}]] RMSE {self.rmse:.4g} {units.force}\n"
+                + parameter_table(on_axis(self.parameters, units.axis)))
 
     def to_dict(self) -> dict[str, Any]:
         """Plain dictionary (JSON-ready)."""
@@ -221,16 +222,16 @@ class ComparisonTable:
     fits: dict[str, DynamicFit]
     models: dict[str, Any]
 
-    def report(self) -> str:
-        """The table as text: NRMSE [%] per model and record."""
+    def report(self, units: UnitSystem = LINEAR) -> str:
+        """The table as text: NRMSE [%] per model and record (RMSE in the units of the axis kind)."""
         labels = [v.label for v in self.rows[0].validations]
         head = f"  {'model':<8} {'dyn. par.':>9} " + " ".join(f"{lab[:22]:>22}" for lab in labels)
-        lines = ["[[model comparison]] friction NRMSE [%] (RMSE [N])", head]
+        lines = [f"[[model comparison]] friction NRMSE [%] (RMSE [{units.force}])", head]
         for r in self.rows:
             cells = " ".join(f"{100 * v.nrmse:>11.3f} ({v.rmse:7.3g})" for v in r.validations)
             lines.append(f"  {r.model:<8} {r.n_parameters:>9} {cells}")
         for fit in self.fits.values():
-            lines.append(fit.report())
+            lines.append(fit.report(units))
         return "\n".join(lines)
 
     def to_dict(self) -> dict[str, Any]:

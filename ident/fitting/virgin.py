@@ -778,6 +778,7 @@ def select_elements(
     sum_W: float | None = None,
     progress: Callable[[str], None] | None = None,
     executor: Executor | None = None,
+    units: UnitSystem = LINEAR,
 ) -> ElementSelection:
     """Choose N at the knee of the residual curve of the knots fits N = 1..max_elements.
 
@@ -801,6 +802,8 @@ def select_elements(
         Called with one line of text per N.
     executor : concurrent.futures.Executor, optional
         Runs each fit's starts side by side (:func:`fit_knots`).
+    units : UnitSystem
+        Units of the axis kind, for the progress lines and the rule's text (the fits are SI).
 
     Returns
     -------
@@ -825,7 +828,7 @@ def select_elements(
         best_so_far = min((f.rms for f in fits), default=math.inf)
         fits.append(fit_knots(pooled, n, sum_W=sum_W, executor=executor))
         if progress is not None:
-            progress(f"  knots fit N = {n}: RMS {fits[-1].rms:.4g} N")
+            progress(f"  knots fit N = {n}: RMS {fits[-1].rms:.4g} {units.force}")
         stale = stale + 1 if fits[-1].rms > (1.0 - AUTO_MIN_GAIN) * best_so_far else 0
         if stale >= AUTO_PATIENCE:
             break
@@ -836,7 +839,7 @@ def select_elements(
     stop = (f"; stopped at N = {tried}: {AUTO_PATIENCE} more elements gained less than "
             f"{100 * AUTO_MIN_GAIN:g} % each" if tried < top else "")
     rule = (f"knee of the residual curve: smallest N with RMS <= max({KNEE_FACTOR:g} x best, "
-            f"{KNEE_FLOOR:g} x top) = {limit:.3g} N over N = 1..{tried}{stop}")
+            f"{KNEE_FLOOR:g} x top) = {limit:.3g} {units.force} over N = 1..{tried}{stop}")
     return ElementSelection(tuple(fits), chosen, rule)
 
 

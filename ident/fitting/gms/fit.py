@@ -42,6 +42,7 @@ from ident.fitting.virgin import (
     virgin_curve_estimates,
 )
 from ident.models.dynamic import GMS, GMS_PARAMETERS
+from ident.units import unit_system
 
 
 def _check_elements_arg(elements: int | str) -> int | None:
@@ -250,7 +251,7 @@ def _fit(record: FrictionRecord, static: Any, n_fixed: int | None, elements: int
     if n_fixed is None:
         say("  choosing the number of elements (knots fits N = 1..)")
         selection = select_elements(pooled, max_elements=max_elements, sum_W=sum_W, progress=progress,
-                                    executor=pool)
+                                    executor=pool, units=unit_system(record.axis))
         knots = selection.best
     else:
         try:

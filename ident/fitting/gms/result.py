@@ -202,7 +202,7 @@ class GMSFit:
             for v in rows:
                 lines.append(f"  {stage:<8} {v.label:<28} NRMSE {100 * v.nrmse:7.3f} %   RMSE {v.rmse:.4g} {N}")
         if self.comparison is not None:
-            lines.append(self.comparison.report())
+            lines.append(self.comparison.report(u))
         for w in self.warnings:
             lines.append(f"warning: {w}")
         return "\n".join(lines)

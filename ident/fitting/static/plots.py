@@ -109,6 +109,7 @@ def plot_static_fit(result: StaticFitResult, ax: Any = None) -> Any:
     err = result.points_stderr
     plateau = result.route == "plateaus"
     grid = curves.speed
+    u = unit_system(result.axis)
     title = f"{result.model_name}{' (direction-dependent)' if result.asymmetric else ''}, {result.route} route"
     if ax is not None:
         ax = single_axes(ax, "the fitted map against velocity")
@@ -117,8 +118,8 @@ def plot_static_fit(result: StaticFitResult, ax: Any = None) -> Any:
                 label="plateaus" if plateau else "F - mass a - offset")
         ax.plot(vv, FF, "-", color="C3", label="fit")
         ax.set_xscale("symlog", linthresh=float(grid[0]))
-        ax.set_xlabel("velocity [m/s]")
-        ax.set_ylabel("friction [N]")
+        ax.set_xlabel(f"velocity [{u.velocity}]")
+        ax.set_ylabel(f"friction [{u.force}]")
         ax.set_title(title)
         ax.legend()
         return ax.figure
@@ -156,9 +157,9 @@ def plot_static_fit(result: StaticFitResult, ax: Any = None) -> Any:
             log_scale(a, "x")
             a.grid(True, which="both", alpha=0.3)
         top.set_title(name)
-        top.set_ylabel("|friction| [N]")
-        bottom.set_ylabel("residual [N]")
-        bottom.set_xlabel("|velocity| [m/s]")
+        top.set_ylabel(f"|friction| [{u.force}]")
+        bottom.set_ylabel(f"residual [{u.force}]")
+        bottom.set_xlabel(f"|velocity| [{u.velocity}]")
         top.legend(fontsize=8)
     pin_titles(axes)
     fig.suptitle(title)
