@@ -390,3 +390,20 @@ def test_gms_on_a_direction_dependent_map_draws_its_weights() -> None:
     for plant in draws.plants:
         f = plant.friction
         assert np.allclose(f.W, np.asarray(f.alpha) * f.static.positive.F_s)
+
+
+def test_standard_errors_conditional_on_a_held_parameter_are_said_to_be_a_lower_bound() -> None:
+    # A fit that held sigma_2 at its bound writes so in fit.uncertainty: the draw's spread leaves out
+    # sigma_2's own uncertainty, and the report and the block say it; a file without such words says nothing.
+    mf, scenario = gms_setup({"F_s": 0.5, "C": 300.0})
+    held = "s^2 (J^T J)^-1; conditional on sigma_2 = 0 (at its bound): the standard errors of F_c hold it fixed"
+    conditional = model_from_dict({**model_to_dict(mf.model, plant={"mass": 20.0}, stderr={"F_s": 0.5, "C": 300.0}),
+                                   "fit": {"uncertainty": held}})
+    specs = [RunSpec("pid")]
+    for source, said in ((PlantUncertainty(conditional, parameter_uncertainty(conditional)), True),
+                         (PlantUncertainty(mf, parameter_uncertainty(mf)), False)):
+        out = run_monte_carlo(scenario, specs, draw_plants(source, scenario.plant, 2, 0))
+        block = out.to_dict()["pid"]
+        assert ("conditional" in block) is said and ("lower bound" in out.report()) is said
+        if said:
+            assert block["conditional"].startswith("conditional on sigma_2 = 0 (at its bound)")

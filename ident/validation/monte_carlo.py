@@ -137,6 +137,36 @@ class PlantUncertainty:
         (varied if self.mass_stderr is not None else fixed).append("mass")
         return tuple(varied), tuple(fixed)
 
+    @property
+    def conditional(self) -> str:
+        """The file's own words where its standard errors are conditional on a parameter held at a bound
+        (its ``fit`` section's "conditional on ..." clauses), or "": the drawn spread then leaves out
+        that parameter's own uncertainty.
+
+        Examples
+        --------
+        >>> from ident.modelfile import model_from_dict, model_to_dict
+        >>> from ident.models import Stribeck
+        >>> mf = model_from_dict({**model_to_dict(Stribeck(), stderr={"F_c": 0.1}),
+        ...                       "fit": {"uncertainty": "s^2 (J^T J)^-1; conditional on sigma_2 = 0 (at its bound)"}})
+        >>> PlantUncertainty(mf, parameter_uncertainty(mf)).conditional
+        'conditional on sigma_2 = 0 (at its bound)'
+        """
+        found: list[str] = []
+
+        def walk(value: Any) -> None:
+            if isinstance(value, str) and "conditional on" in value:
+                found.append(value[value.index("conditional on"):].split(";")[0].strip())
+            elif isinstance(value, dict):
+                for item in value.values():
+                    walk(item)
+            elif isinstance(value, list):
+                for item in value:
+                    walk(item)
+
+        walk(self.model_file.fit)
+        return "; ".join(dict.fromkeys(found))
+
 
 def plant_uncertainty(model: str | os.PathLike, plant_params: str | os.PathLike | None = None,
                       plant_model: str | os.PathLike | None = None) -> PlantUncertainty:
@@ -203,6 +233,8 @@ class PlantDraws:
     fixed: tuple[str, ...] = ()
     rejected: int = 0
     seed: int = 0
+    conditional: str = ""
+    """:attr:`PlantUncertainty.conditional` of the file drawn from ("": none)."""
 
     @property
     def n(self) -> int:
@@ -356,7 +388,7 @@ def draw_plants(source: PlantUncertainty, plant: AxisPlant, n: int, seed: int = 
                 plants.append(p)
                 samples.append(row)
     return PlantDraws(tuple(plants), varied, np.array(samples).reshape(n, len(varied)), nominal, cov, fixed,
-                      rejected, int(seed))
+                      rejected, int(seed), source.conditional)
 
 
 @dataclass(frozen=True)
@@ -377,6 +409,9 @@ class MonteCarloResult:
         Seed of the draw.
     axis : {"linear", "rotary"}
         Axis kind: the units of the report, the figure and the ``units`` of the block.
+    conditional : str
+        Where the drawn standard errors are conditional on a parameter held at a bound
+        (:attr:`PlantUncertainty.conditional`; "": none): the spread is then a lower bound.
     """
 
     values: dict[str, dict[str, NDArray[np.float64]]]
@@ -386,6 +421,7 @@ class MonteCarloResult:
     fixed: tuple[str, ...] = ()
     seed: int = 0
     axis: str = "linear"
+    conditional: str = ""
 
     def block(self, label: str) -> dict[str, Any]:
         """The ``monte_carlo`` block of one run label of ``metrics.json`` (SI units of the axis kind).
@@ -405,6 +441,8 @@ class MonteCarloResult:
         out["varied"] = list(self.varied)
         out["fixed"] = list(self.fixed)
         out["units"] = {name: render_unit(unit, self.axis) for name, unit in METRICS.items()}
+        if self.conditional:
+            out["conditional"] = self.conditional
         return out
 
     def to_dict(self) -> dict[str, Any]:
@@ -422,6 +460,9 @@ class MonteCarloResult:
                  f"{'run':<16}{'glitch p50':>11}{'p95':>8}{'max':>8}{'rms p50':>9}{'p95':>8}"
                  f"{'chat p50':>10}{'p95':>8}{'max':>8}",
                  f"{'':<16}{um:>11}{um:>8}{um:>8}{um:>9}{um:>8}{n:>10}{n:>8}{n:>8}"]
+        if self.conditional:
+            lines.insert(1, f"note: the model file's standard errors are {self.conditional}: the spread below leaves "
+                            "out that parameter's own uncertainty (a lower bound)")
         for label in self.values:
             b = self.block(label)
             g, r, c = b["glitch_mean"], b["rms_error"], b["chattering"]
@@ -639,7 +680,8 @@ def run_monte_carlo(
                 raise FitError(f"the closed loop of run {spec.label!r} diverged on every drawn plant ({name}); "
                                "lower the gains or the standard errors")
         values[spec.label] = table
-    return MonteCarloResult(values, draws.n, draws.rejected, draws.names, draws.fixed, draws.seed, scenario.axis)
+    return MonteCarloResult(values, draws.n, draws.rejected, draws.names, draws.fixed, draws.seed, scenario.axis,
+                            draws.conditional)
 
 
 def _collect(running: dict[Future, int], found: list[list[Sequence[float]]], labels: Sequence[str],
