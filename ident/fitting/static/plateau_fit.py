@@ -469,7 +469,10 @@ def _fit_plateaus(
                         "covariance, A = (J^T W J)^-1 J^T W")
     uncertainty += conditional_on(params)
     summary = FitSummary(
-        method=f"weighted bounded nonlinear least squares on plateau means (reduced chi-square {chi2_red:.3g})",
+        # Both chi-squares named where there are two: with the scatter term, and on the plateaus' own errors.
+        method=("weighted bounded nonlinear least squares on plateau means (reduced chi-square "
+                + (f"{chi2_red:.3g} with the plateau-to-plateau scatter, {chi2_first:.3g} on the plateaus' own "
+                   "errors)" if tau > 0 else f"{chi2_red:.3g})")),
         n_samples=len(v), rmse=rmse, rss=rss_w, aic=aic, bic=bic, condition=sol.condition, source=source,
         warnings=tuple(warnings), uncertainty=uncertainty, scatter=tau)
     result = StaticFitResult(
