@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+from dataclasses import replace
 from pathlib import Path
 from typing import Any
 
@@ -215,6 +216,21 @@ def test_closed_loop_fit_figure_draws_measured_against_simulated() -> None:
     assert legend_texts(force) == ["measured", "simulated (coulomb-viscous)"]
     assert np.allclose(difference.get_lines()[0].get_ydata().max(), (measured - simulated)[5:].max())
     assert scatter.get_xlabel() == "simulated force [N]" and scatter.get_ylabel() == "measured force [N]"
+    # With the replayed loop's velocity kept: every candidate's friction map over its speeds, the chosen one bold.
+    other = ClosedLoopCandidate("symmetric", {"F_c": 25.0, "sigma_2": 100.0, "mass": 1.0}, {}, 2.0, len(t), 3,
+                                0.0, 0.0, 4.0, None, 10)
+    symmetric = ClosedLoopCandidate("symmetric", {"F_c": 30.0, "sigma_2": 0.0, "mass": 1.0}, {}, 1.0, len(t), 3,
+                                    0.0, 0.0, 3.3, None, 10)
+    velocity = 0.05 * np.cos(2 * np.pi * t)
+    fig = replace(fit, chosen="symmetric", candidates=(symmetric, replace(other, name="direction-dependent",
+                  values={"F_c_pos": 25.0, "F_c_neg": 25.0, "sigma_2_pos": 100.0, "sigma_2_neg": 100.0,
+                          "mass": 1.0})), velocity=velocity).plot()
+    assert_texts_fit(fig)
+    maps = fig.axes[3]
+    assert maps.get_xlabel() == "velocity [m/s]" and maps.get_ylabel() == "friction [N]"
+    assert legend_texts(maps) == ["symmetric (chosen)", "direction-dependent"]
+    chosen_line = maps.get_lines()[0]
+    assert np.isclose(chosen_line.get_xdata().max(), 0.05) and np.isclose(chosen_line.get_ydata().max(), 30.0)
 
 
 def test_a_figure_of_several_panels_refuses_too_few_axes_in_one_line() -> None:

@@ -151,6 +151,9 @@ class ClosedLoopFit:
         the count the information criteria use.
     warnings : tuple of str
         What limits the chosen fit (parameters without a standard error).
+    velocity : ndarray or None
+        Velocity of the chosen model's replayed loop [m/s] (the speeds the friction maps are
+        drawn over); None when not kept.
     """
 
     chosen: str
@@ -164,6 +167,7 @@ class ClosedLoopFit:
     source: dict[str, str]
     effective_samples: float = math.nan
     warnings: tuple[str, ...] = ()
+    velocity: NDArray[np.float64] | None = None
 
     @property
     def best(self) -> ClosedLoopCandidate:
@@ -452,7 +456,7 @@ def fit_closed_loop(
         source["validate_on"] = str(validate_on)
     return ClosedLoopFit(chosen=best.name, criterion=criterion, candidates=tuple(fitted), start=start, t=rec.t,
                          measured_force=measured, simulated_force=sim.force, first=spec.errors_from_sample,
-                         source=source, effective_samples=float(n_eff), warnings=warnings)
+                         source=source, effective_samples=float(n_eff), warnings=warnings, velocity=sim.velocity)
 
 
 def _meaning(name: str, spec: ParameterSpec) -> str:

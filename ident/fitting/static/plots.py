@@ -11,6 +11,7 @@ from __future__ import annotations
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
+from numpy.typing import NDArray
 
 from ident.errors import FitError
 from ident.plotting import inch_margins, log_scale, new_figure, pin_titles, plot_columns, single_axes
@@ -183,8 +184,9 @@ def plot_closed_loop_fit(result: ClosedLoopFit, ax: Any = None) -> Any:
     -------
     matplotlib.figure.Figure
         Without ``ax``: the measured and simulated (chosen model) force against time, their
-        difference below it (from the first sample the fit uses), and the measured force
-        against the simulated one with the line of equality, beside them.
+        difference below it (from the first sample the fit uses), and beside them the measured
+        force against the simulated one with the line of equality and, when the result keeps
+        the loop's velocity, every candidate's friction map over its speeds [m/s, N].
     """
     t, measured, simulated = result.t, result.measured_force, result.simulated_force
     title = f"closed-loop fit of {result.chosen}: force error {result.best.relative_error_pct:.3g} %"
@@ -207,7 +209,8 @@ def plot_closed_loop_fit(result: ClosedLoopFit, ax: Any = None) -> Any:
     # Fixed places in inches (no layout engine): short labels, one legend inside.
     top = fig.add_axes(box(0.85, 2.45, 7.1, 3.6))
     low = fig.add_axes(box(0.85, 0.55, 7.1, 1.6), sharex=top)
-    scatter = fig.add_axes(box(8.85, 0.55, 3.0, 5.5))
+    maps = result.velocity is not None and len(result.velocity) > 0
+    scatter = fig.add_axes(box(8.85, 3.45, 3.0, 2.6) if maps else box(8.85, 0.55, 3.0, 5.5))
     _force_lines(top, result)
     top.tick_params(labelbottom=False)
     top.set_title(title, fontsize=10)
@@ -225,7 +228,25 @@ def plot_closed_loop_fit(result: ClosedLoopFit, ax: Any = None) -> Any:
     scatter.legend(fontsize=8, loc="upper left")
     for a in (top, low, scatter):
         a.grid(True, alpha=0.3)
+    if maps:
+        assert result.velocity is not None
+        _candidate_maps(fig.add_axes(box(8.85, 0.55, 3.0, 2.2)), result, result.velocity)
     return fig
+
+
+def _candidate_maps(ax: Any, result: ClosedLoopFit, velocity: NDArray[np.float64]) -> None:
+    """Every candidate's friction map over the speeds of the replayed loop, the chosen one bold."""
+    top = float(np.max(np.abs(velocity)))
+    grid = np.linspace(-top, top, 801) if top > 0 else np.zeros(1)
+    for i, c in enumerate(result.candidates):
+        chosen = c.name == result.chosen
+        ax.plot(grid, c.model().steady_state(grid), color=f"C{i}", lw=1.6 if chosen else 0.8,
+                ls="-" if chosen else "--", label=c.name + (" (chosen)" if chosen else ""))
+    ax.axhline(0.0, color="k", lw=0.5)
+    ax.set(xlabel="velocity [m/s]", ylabel="friction [N]", title="the candidates' friction maps")
+    ax.title.set_fontsize(9)
+    ax.legend(fontsize=7, loc="upper left")
+    ax.grid(True, alpha=0.3)
 
 
 def _force_lines(ax: Any, result: ClosedLoopFit) -> None:
