@@ -85,7 +85,9 @@ def test_gms_on_a_rotary_record_same_numbers_rotary_units():
     assert doc["parameters"]["k"]["unit"] == "N m/rad" and "axis_kind" not in lin.model_document()
     assert "mass 20 kg m^2" in joint.report() and "sum W = 25 N m" in joint.report()
     # every line of the rotary report in rotary units, the knots table included
-    assert " N/m" not in joint.report() and " um " not in joint.report() and " urad " in joint.report()
+    assert " N/m" not in joint.report() and " um" not in joint.report() and " urad " in joint.report()
+    comparison = fit_gms(measured_friction(rot.dataset, mass=20.0), Stribeck(), elements=4).to_dict()["comparison"]
+    assert comparison["fits"]["lugre"]["parameters"]["sigma_0"]["unit"] == "N m/rad"
     assert " N/m" in lin.report() and " um " in lin.report()
     from ident.fitting.gms.plots import plot_hysteresis, plot_residuals
 

@@ -24,7 +24,7 @@ from ident.fitting.gms.prediction import Validation, predict_friction, validate_
 from ident.fitting.gms.record import FrictionRecord
 from ident.fitting.results import ParameterEstimate, estimates
 from ident.models.dynamic import DAHL_PARAMETERS, LUGRE_PARAMETERS, Dahl, LuGre
-from ident.units import LINEAR, UnitSystem
+from ident.units import LINEAR, UnitSystem, unit_system
 
 
 @dataclass(frozen=True)
@@ -52,10 +52,12 @@ class DynamicFit:
         return (f"[[{self.model.MODEL}]] RMSE {self.rmse:.4g} {units.force}\n"
                 + parameter_table(on_axis(self.parameters, units.axis)))
 
-    def to_dict(self) -> dict[str, Any]:
-        """Plain dictionary (JSON-ready)."""
+    def to_dict(self, units: UnitSystem = LINEAR) -> dict[str, Any]:
+        """Plain dictionary (JSON-ready), the parameters' units those of the axis kind (``units``)."""
+        from ident.fitting.results import on_axis
+
         return {"model": self.model.MODEL, "rmse": self.rmse,
-                "parameters": {p.name: p.to_dict() for p in self.parameters}}
+                "parameters": {p.name: p.to_dict() for p in on_axis(self.parameters, units.axis)}}
 
     def plot(self, ax: Any = None, units: UnitSystem = LINEAR) -> Any:
         """The fitted model's quasi-static hysteresis loop: friction against displacement from rest.
@@ -234,9 +236,10 @@ class ComparisonTable:
             lines.append(fit.report(units))
         return "\n".join(lines)
 
-    def to_dict(self) -> dict[str, Any]:
-        """Plain dictionary (JSON-ready)."""
-        return {"rows": [r.to_dict() for r in self.rows], "fits": {k: f.to_dict() for k, f in self.fits.items()}}
+    def to_dict(self, units: UnitSystem = LINEAR) -> dict[str, Any]:
+        """Plain dictionary (JSON-ready), units of the axis kind (``units``)."""
+        return {"rows": [r.to_dict() for r in self.rows],
+                "fits": {k: f.to_dict(units) for k, f in self.fits.items()}}
 
     def plot(self, ax: Any = None) -> Any:
         """Grouped bars of the friction NRMSE [%] of each model on each record (log scale).
@@ -339,12 +342,14 @@ def compare_models(
     (['gms', 'lugre', 'dahl', 'static'], 0.0)
     """
     w = np.ones(record.n_samples) if weights is None else np.asarray(weights, dtype=float)
+    u = unit_system(record.axis)
     lugre = fit_lugre(record, static, sigma_0_start, w) if fitted is None else fitted[0]
     if progress is not None:
-        progress(f"  LuGre: sigma_0 {lugre.model.sigma_0:.4g} N/m, sigma_1 {lugre.model.sigma_1:.4g} N s/m")
+        progress(f"  LuGre: sigma_0 {lugre.model.sigma_0:.4g} {u.render('N/m')}, sigma_1 {lugre.model.sigma_1:.4g} "
+                 f"{u.render('N s/m')}")
     dahl = fit_dahl(record, static, sigma_0_start, w) if fitted is None else fitted[1]
     if progress is not None:
-        progress(f"  Dahl: sigma_0 {dahl.model.sigma_0:.4g} N/m, delta_d {dahl.model.delta_d:.4g}")
+        progress(f"  Dahl: sigma_0 {dahl.model.sigma_0:.4g} {u.render('N/m')}, delta_d {dahl.model.delta_d:.4g}")
     models = {"gms": gms, "lugre": lugre.model, "dahl": dahl.model, "static": static}
     n_par = {"gms": 2 * gms.n_elements, "lugre": 2, "dahl": 2, "static": 0}
     rows = []

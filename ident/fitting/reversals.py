@@ -24,6 +24,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from ident.errors import InputError
+from ident.units import LINEAR, UnitSystem
 
 #: Hysteresis band in multiples of the position resolution (quantum or noise) by default.
 HYSTERESIS_FACTOR = 5.0
@@ -141,11 +142,12 @@ class Reversals:
         """Branches long enough for a virgin-curve estimate."""
         return tuple(b for b in self.branches if b.usable)
 
-    def report(self) -> str:
-        """Short text summary."""
-        lines = [f"{len(self.reversals)} reversals (hysteresis {self.hysteresis * 1e6:.3g} um, resolution "
-                 f"{self.resolution * 1e6:.3g} um), {len(self.branches)} branches, {len(self.usable_branches)} "
-                 f"with excursion >= {self.min_excursion * 1e6:.3g} um"
+    def report(self, units: UnitSystem = LINEAR) -> str:
+        """Short text summary (lengths in micro-units of the axis kind's position: um, or urad)."""
+        micro = "u" + units.position
+        lines = [f"{len(self.reversals)} reversals (hysteresis {self.hysteresis * 1e6:.3g} {micro}, resolution "
+                 f"{self.resolution * 1e6:.3g} {micro}), {len(self.branches)} branches, {len(self.usable_branches)} "
+                 f"with excursion >= {self.min_excursion * 1e6:.3g} {micro}"
                  + ("; starts at rest" if self.starts_at_rest else "; does not start at rest")]
         return "\n".join(lines)
 

@@ -195,6 +195,8 @@ def _fit(record: FrictionRecord, static: Any, n_fixed: int | None, elements: int
 
     for label, rec in held_out:
         check_same_axis(record.axis, rec.axis, record.source or "the fit record", label, "record")
+    u = unit_system(record.axis)
+    micro = "u" + u.position  # um, or urad on a rotary axis
     drive = None
     settings = _drive_settings(record, delay, lag)
     if settings != ("none", "none"):
@@ -225,14 +227,14 @@ def _fit(record: FrictionRecord, static: Any, n_fixed: int | None, elements: int
     reversals = find_reversals(record.time, record.position, hysteresis, min_excursion)
     if not reversals.reversals:
         raise InputError(f"{record.source or 'record'}: no velocity reversals found (hysteresis "
-                         f"{reversals.hysteresis * 1e6:.3g} um); expected a pre-sliding record with reversals "
+                         f"{reversals.hysteresis * 1e6:.3g} {micro}); expected a pre-sliding record with reversals "
                          f"(e.g. `ident generate presliding`)")
     raw = virgin_curve_estimates(record.position, record.friction, reversals)
     estimates = virgin_curve_estimates(record.position, record.friction, reversals, static=static,
                                        velocity=record.velocity)
     if not estimates:
         raise InputError(f"{record.source or 'record'}: {len(reversals.reversals)} reversal(s) but no branch longer "
-                         f"than {reversals.min_excursion * 1e6:.3g} um; expected pre-sliding excursions")
+                         f"than {reversals.min_excursion * 1e6:.3g} {micro}; expected pre-sliding excursions")
     where = record.source or "record"
     try:
         pooled = pool_virgin_curves(estimates, reversals.resolution)
@@ -244,21 +246,21 @@ def _fit(record: FrictionRecord, static: Any, n_fixed: int | None, elements: int
         raise InputError(f"{where}: {exc}{given}") from None
     sum_W = float(np.asarray(static.kernel_params())[1])
     if abs(pooled.top - sum_W) > 0.05 * sum_W:
-        warnings.append(f"the virgin curve's plateau ({pooled.top:.4g} N) differs from the static model's F_s "
-                        f"({sum_W:.4g} N) by {100 * (pooled.top / sum_W - 1):+.1f} %: check the static model, mass "
-                        f"and offset")
+        warnings.append(f"the virgin curve's plateau ({pooled.top:.4g} {u.force}) differs from the static model's "
+                        f"F_s ({sum_W:.4g} {u.force}) by {100 * (pooled.top / sum_W - 1):+.1f} %: check the static "
+                        "model, mass and offset")
     selection = None
     if n_fixed is None:
         say("  choosing the number of elements (knots fits N = 1..)")
         selection = select_elements(pooled, max_elements=max_elements, sum_W=sum_W, progress=progress,
-                                    executor=pool, units=unit_system(record.axis))
+                                    executor=pool, units=u)
         knots = selection.best
     else:
         try:
             knots = fit_knots(pooled, n_fixed, sum_W=sum_W, executor=pool)
         except InputError as exc:
             raise InputError(f"{where}: {exc}") from None
-    say(knots.report())
+    say(knots.report(u))
     weights = default_weights(record, reversals)
     if weights.min() == 0.0:
         left = record.time[weights == 0.0]
@@ -347,6 +349,7 @@ def _stages(knots: KnotsFit, static: Any, record: FrictionRecord, weights: NDArr
             progress: Callable[[str], None] | None
             ) -> tuple[AttractionFit, GMS, float, Refinement | None, list[str]]:
     """From the knots fit: C by the 1-D search, the level shift, the refinement; and their warnings."""
+    u = unit_system(record.axis)
     warnings: list[str] = []
     start = GMS.from_elements(knots.k, np.asarray(knots.W), 2000.0, static)
     say("  attraction C by 1-D search (elements fixed)")
@@ -356,14 +359,14 @@ def _stages(knots: KnotsFit, static: Any, record: FrictionRecord, weights: NDArr
         knots_model = replace(start, C=GMS_PARAMETERS[3].default)
         warnings.append("C is not identifiable from these data (the fit does not change with it: no Stribeck effect "
                         "in the record's sliding, a Coulomb static model, or a relaxation faster than the sampling "
-                        f"resolves); kept at {knots_model.C:g} N/s")
+                        f"resolves); kept at {knots_model.C:g} {u.render('N/s')}")
     elif attraction.at_bound:
-        warnings.append(f"C is at its search bound ({attraction.C:.3g} N/s)")
+        warnings.append(f"C is at its search bound ({attraction.C:.3g} {u.render('N/s')})")
     shift = fit_level_shift(knots_model, record, weights) if shift_levels else 0.0
     if shift != 0.0:
         # The map's two levels moved alike (what the static fit cannot tell from its position
         # force), then C again at those levels; the attraction flags stay the first search's.
-        say(f"  level shift of the direction-dependent map: {shift:+.4g} N")
+        say(f"  level shift of the direction-dependent map: {shift:+.4g} {u.force}")
         knots_model = replace(knots_model, static=shifted_levels(knots_model.static, shift))
         knots_model = replace(knots_model, C=fit_attraction(knots_model, record, weights).C
                               if attraction.identifiable else knots_model.C)
@@ -379,7 +382,7 @@ def _stages(knots: KnotsFit, static: Any, record: FrictionRecord, weights: NDArr
             if step is None or se is None or abs(step) <= 0.1 * se:
                 break
             shift += step
-            say(f"  level shift with the refined elements: {shift:+.4g} N; refinement again")
+            say(f"  level shift with the refined elements: {shift:+.4g} {u.force}; refinement again")
             moved = replace(refinement.model, static=shifted_levels(refinement.model.static, step))
             refinement = refine_gms(moved, record, weights, fit_sum_W=fit_sum_W, fit_C=attraction.identifiable,
                                     progress=progress, level_shift=True)
@@ -389,7 +392,7 @@ def _stages(knots: KnotsFit, static: Any, record: FrictionRecord, weights: NDArr
                             f"sample): the force and the position are further apart in time; try --delay auto")
         C_row = next(p for p in refinement.parameters if p.name == "C")
         if C_row.note == "at its bound":
-            warnings.append(f"the refined C is at its bound ({C_row.value:.3g} N/s)")
+            warnings.append(f"the refined C is at its bound ({C_row.value:.3g} {u.render('N/s')})")
     return attraction, knots_model, shift, refinement, warnings
 
 

@@ -42,6 +42,7 @@ from ident.fitting.lsq import covariance_from_jacobian
 from ident.fitting.results import ParameterEstimate
 from ident.models.dynamic import GMS, GMS_PARAMETERS
 from ident.models.static import AsymmetricStribeck, CoulombViscous
+from ident.units import unit_system
 
 #: Bounds of the attraction parameter searched by :func:`fit_attraction` [N/s].
 C_BOUNDS = (1.0, 1e7)
@@ -370,8 +371,10 @@ def refine_gms(
     F, modes = pm.exact_pattern(th[:pm.n_p])
     cost_start = float(np.sum(w * (F - record.friction) ** 2))
     pm.set_pattern(modes)
+    force = unit_system(record.axis).force
+    force_squared = f"{force}^2" if " " not in force else f"({force})^2"  # N^2, (N m)^2
     if progress is not None:
-        progress(f"  refinement start: cost {cost_start:.6g} N^2")
+        progress(f"  refinement start: cost {cost_start:.6g} {force_squared}")
     everything = np.flatnonzero(w > 0)
     q = max(1, len(everything) // max(int(coarse_rows), 1))
     stages = [("coarse", everything[::q], COARSE_FTOL, MAX_NFEV_COARSE)] if q > 1 else []
@@ -394,7 +397,7 @@ def refine_gms(
         if progress is not None:
             row_cost = 2 * result.cost * len(everything) / len(rows)
             progress(f"  refinement {label} ({len(rows)} rows): cost {row_cost:.6g} "
-                     f"N^2, {result.n_evaluations} evaluations, pattern changes {changes[-1]}")
+                     f"{force_squared}, {result.n_evaluations} evaluations, pattern changes {changes[-1]}")
     tau = float(best_th[-1]) if fit_timing else 0.0
     final = pm.model(best_th[:pm.n_p])
     cost = _cost(final, record, w, tau)  # the exact kernel

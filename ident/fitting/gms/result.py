@@ -21,6 +21,7 @@ from ident.fitting.virgin import (
     VirginEstimate,
 )
 from ident.models.dynamic import GMS
+from ident.units import unit_system
 
 
 @dataclass(frozen=True)
@@ -172,7 +173,7 @@ class GMSFit:
                  *([] if (axis := axis_line(self.axis)) is None else [axis]),
                  *([] if self.drive is None else [self.drive.report()]),
                  *([] if self.record.drive is None else [f"force: {HELD_FORCE}"]),
-                 self.reversals.report(),
+                 self.reversals.report(u),
                  (f"virgin curve: {len(self.estimates)} branch estimates (Stribeck-corrected), top "
                   f"{self.pooled.top:.4g} {N}, pre-sliding range {self.pooled.u_saturation * 1e6:.3g} {micro}, "
                   f"max spread {self.pooled.spread.max():.3g} {N}")]
@@ -251,7 +252,7 @@ class GMSFit:
         out["stage"] = self.stage
         out["level_shift"] = self.level_shift
         if self.comparison is not None:
-            out["comparison"] = self.comparison.to_dict()
+            out["comparison"] = self.comparison.to_dict(unit_system(self.axis))
         return out
 
     def model_document(self, plant: dict[str, float] | None = None,
