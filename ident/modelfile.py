@@ -38,7 +38,8 @@ VERSION = 1
 MODEL_NAMES = (*model_names(), "plant")
 
 OFFSET_PARAMETER = ParameterSpec(
-    "offset", "N", -math.inf, math.inf, 0.0, "constant force offset: F_motor = mass a + F_ss(v) + offset"
+    "offset", "N", -math.inf, math.inf, 0.0, "constant force offset: F_motor = mass a + F_ss(v) + offset",
+    "constant torque offset: tau_motor = inertia (angular acceleration) + F_ss(v) + offset"
 )
 PLANT_SPECS: tuple[ParameterSpec, ...] = PLANT_PARAMETERS + (OFFSET_PARAMETER,)
 """Plant values a model file may carry beside the friction model's parameters."""
@@ -65,7 +66,7 @@ def _entry(name: str, value: Any, stderr: Any = None, axis: str = "linear",
             spec = spec_by_name(tuple(own), name)
         except KeyError:
             spec = describe(name)
-        unit, description = spec.unit_for(axis), spec.description
+        unit, description = spec.unit_for(axis), spec.description_for(axis)
     except KeyError:
         unit, description = "", ""
     return {"value": value, "stderr": stderr, "unit": unit, "description": description}

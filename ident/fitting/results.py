@@ -262,16 +262,27 @@ def on_axis(params: Sequence[ParameterEstimate], axis: str) -> tuple[ParameterEs
 
     Examples
     --------
-    >>> rows = on_axis([ParameterEstimate("sigma_2", 0.5, 0.01, "N s/m"), ParameterEstimate("mass", 0.02, None, "kg")],
-    ...                "rotary")
-    >>> [p.unit for p in rows]
-    ['N m s/rad', 'kg m^2']
+    >>> rows = on_axis([ParameterEstimate("sigma_2", 0.5, 0.01, "N s/m"),
+    ...                 ParameterEstimate("mass", 0.02, None, "kg", "moving mass of the axis")], "rotary")
+    >>> [p.unit for p in rows], rows[1].description
+    (['N m s/rad', 'kg m^2'], 'moment of inertia of the joint')
     """
     from dataclasses import replace
 
+    from ident.modelfile import describe
     from ident.units import render_unit
 
-    return tuple(replace(p, unit=render_unit(p.unit, axis)) for p in params)
+    def meaning(p: ParameterEstimate) -> str:
+        # The table row's words on this axis kind where they differ (a torque, an inertia).
+        for name in (p.name, p.name.rsplit("_", 1)[0]):  # W_3: the row of W
+            try:
+                spec = describe(name)
+            except KeyError:
+                continue
+            return spec.description_for(axis) if p.description == spec.description else p.description
+        return p.description
+
+    return tuple(replace(p, unit=render_unit(p.unit, axis), description=meaning(p)) for p in params)
 
 
 @dataclass(frozen=True)

@@ -53,7 +53,8 @@ MAXWELL_SLIP_PARAMETERS: tuple[ParameterSpec, ...] = (
 GMS_PARAMETERS: tuple[ParameterSpec, ...] = (
     ParameterSpec("k", "N/m", 0.0, 1e12, 1e7, "stiffness of each Maxwell-slip element (list)"),
     ParameterSpec("alpha", "-", 0.0, 1.0, 0.25, "weight of each element in the Stribeck level, sum 1 (list)"),
-    ParameterSpec("W", "N", 0.0, 1e6, 10.0, "break-away force of each element, alpha_i F_s (list)"),
+    ParameterSpec("W", "N", 0.0, 1e6, 10.0, "break-away force of each element, alpha_i F_s (list)",
+                  "break-away torque of each element, alpha_i F_s (list)"),
     ParameterSpec("C", "N/s", 1e-3, 1e9, 2000.0,
                   "attraction parameter: rate at which slipping elements approach alpha_i s(v)"),
 )

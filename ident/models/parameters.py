@@ -31,6 +31,8 @@ class ParameterSpec:
         Value of the default illustrative axis.
     description : str
         One line saying what the parameter is.
+    rotary : str
+        The line on a rotary axis where its words differ (a torque, an inertia); "": the same.
 
     Examples
     --------
@@ -45,10 +47,22 @@ class ParameterSpec:
     upper: float
     default: float
     description: str
+    rotary: str = ""
 
     def line(self) -> str:
         """Return ``name [unit]: meaning (default value)`` for help texts."""
         return f"{self.name} [{self.unit}]: {self.description} (default {self.default:g})"
+
+    def description_for(self, axis: str = "linear") -> str:
+        """The one-line meaning on an axis kind (:attr:`rotary` where it has one on a rotary axis).
+
+        Examples
+        --------
+        >>> spec = ParameterSpec("mass", "kg", 0.0, math.inf, 20.0, "moving mass", "moment of inertia")
+        >>> spec.description_for("linear"), spec.description_for("rotary")
+        ('moving mass', 'moment of inertia')
+        """
+        return self.rotary if axis == "rotary" and self.rotary else self.description
 
     def unit_for(self, axis: str = "linear") -> str:
         """The unit on an axis kind (``linear``: :attr:`unit`; ``rotary``: rad, N m, kg m^2...).

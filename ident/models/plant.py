@@ -10,9 +10,10 @@ from ident.models.dynamic import GMS, FrictionModel
 from ident.models.parameters import ParameterSpec, check_values
 
 PLANT_PARAMETERS: tuple[ParameterSpec, ...] = (
-    ParameterSpec("mass", "kg", 1e-6, 1e6, 20.0, "moving mass of the axis"),
+    ParameterSpec("mass", "kg", 1e-6, 1e6, 20.0, "moving mass of the axis", "moment of inertia of the joint"),
     ParameterSpec("damping", "N s/m", 0.0, 1e7, 0.0, "linear damping of the plant, apart from friction"),
-    ParameterSpec("force_limit", "N", 0.0, math.inf, 400.0, "motor force saturation, |F_motor| <= force_limit"),
+    ParameterSpec("force_limit", "N", 0.0, math.inf, 400.0, "motor force saturation, |F_motor| <= force_limit",
+                  "motor torque saturation, |tau_motor| <= force_limit"),
 )
 
 
