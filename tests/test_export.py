@@ -353,3 +353,55 @@ def test_the_header_names_each_parameters_unit_and_meaning_and_integers_as_integ
     assert " *   position_harmonic [-] = 1, 2\n" in cogging and " *   position_pitch [m] = 0.012\n" in cogging
     rotary = export_c(GMS(), axis="rotary").header
     assert " *   F_c [N m] = " in rotary and " *   v_s [rad/s] = " in rotary
+
+
+# The interface comments of a linear export, as they were before rotary exports named their units.
+LINEAR_INTERFACE_LINES = (
+    " * returns the friction force [N] at the end of a step of dt [s] at constant velocity [m/s]",
+    "    double v_pos, v_neg;                    /* speeds where the Stribeck term is exactly 0 [m/s] */",
+    "    double decay_s, decay_dt, decay;        /* last relaxation factor and its (s [N], dt [s]) */",
+)
+LINEAR_POSITION_LINES = (
+    "    double state[IDENT_FRICTION_STATE_SIZE]; /* the position [m], then the inner model's state */",
+    "/* Advance the state over dt [s] at constant velocity [m/s]; friction force [N] at the end,",
+    "/* The model has a position force g(x): the state carries the position [m], which",
+    "/* Advance to the measured position [m] over dt [s] (velocity (position - previous) / dt,",
+    " * 0 when dt is 0); friction force with g at that position [N]. */",
+)
+
+
+def test_rotary_export_names_rotary_units_and_the_linear_one_is_unchanged(tmp_path, capsys):
+    """A rotary model file's export says rad, rad/s and N m (torque) wherever the linear one says m, m/s, N."""
+    linear_units = re.compile(r" \[(?:N|m|m/s|N/m|N s/m|N/s)\]")
+    cogging = PositionDependent(GMS(), PeriodicForce())
+    step = "/* Advance the state over dt [s] at constant velocity [m/s]; friction force [N] at the end. */"
+    for model, extra in ((GMS(), (step,)), (cogging, LINEAR_POSITION_LINES)):
+        linear = export_c(model, source="m.json")
+        lines = linear.header.splitlines()
+        for line in LINEAR_INTERFACE_LINES + extra:
+            assert line in lines, line
+        assert kernel_section() in linear.source and "rotary" not in linear.header + linear.source
+        rotary = export_c(model, source="m.json", axis="rotary")
+        assert linear_units.findall(rotary.header) == [] and linear_units.findall(rotary.source) == []
+        assert " * axis: rotary (angle rad, velocity rad/s, torque N m, inertia kg m^2)." in rotary.header
+        assert " * returns the friction torque [N m] at the end of a step of dt [s] at constant velocity [rad/s]" \
+            in rotary.header
+        assert "exactly 0 [rad/s] */" in rotary.header and "(s [N m], dt [s]) */" in rotary.header
+        assert "velocity [rad/s]; friction torque [N m] at the end" in rotary.header
+        assert "F_c exactly [rad/s] (exact_level_speed)" in rotary.source
+        # the same code and numbers: only comments differ
+        strip = re.compile(r"/\*.*?\*/", re.S)
+        assert strip.sub("", rotary.header) == strip.sub("", linear.header)
+        assert strip.sub("", rotary.source) == strip.sub("", linear.source)
+    assert "the angle [rad], then" in export_c(cogging, axis="rotary").header
+    # through the command, from a model file of a rotary axis
+    model_file = tmp_path / "joint.json"
+    write_model(model_file, model_to_dict(GMS(), axis="rotary"))
+    assert main(["export", str(model_file), "--out", str(tmp_path / "c")]) == 0
+    capsys.readouterr()
+    header = (tmp_path / "c" / HEADER_NAME).read_text(encoding="utf-8")
+    assert header == export_c(GMS(), source="joint.json", axis="rotary").header
+    comments = "\n".join(re.findall(r"/\*.*?\*/", header, flags=re.S))
+    for unit in ("[m/s]", "[N]", "[m]"):
+        assert unit not in comments, unit
+    assert "[rad/s]" in comments and "[N m]" in comments and "torque" in comments

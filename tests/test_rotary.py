@@ -156,7 +156,9 @@ def test_cli_rotary_fit_predict_export_and_mismatches(records, capsys):
                  str(folder / "s3.json")]) == 2
     assert "--rotary" in _one_error_line(capsys)
     assert main(["export", str(out), "--out", str(folder / "c")]) == 0
-    assert "rotary axis: force [N] is a torque [N m]" in (folder / "c" / "ident_friction.h").read_text()
+    header = (folder / "c" / "ident_friction.h").read_text()
+    assert " * axis: rotary (angle rad, velocity rad/s, torque N m, inertia kg m^2).\n" in header
+    assert "friction torque [N m]" in header and "[m/s]" not in header
     capsys.readouterr()
 
 

@@ -17,6 +17,10 @@ step kernel of the simulation engine, with the model's parameters as constant da
 numbers are those of the model in friction-ident. The header states the step's bound
 (operations, libm calls, cycles). Every registered model (static maps, direction-dependent
 ones included, Dahl, LuGre, Maxwell-slip, GMS, bristle) can be exported.
+
+A model file of a rotary axis (a joint; "axis_kind": "rotary", e.g. fitted on a record with
+--rotary) exports the same code and numbers, its comments in the joint's units: velocity
+[rad/s], friction torque [N m], angle [rad], and the parameters' units (N m/rad...).
 """
 
 EPILOG = "exit codes: 0 done, 2 bad usage or bad input (not a friction model file, --out not a folder)"

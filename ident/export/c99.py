@@ -18,6 +18,9 @@ kernel's own ``exp`` and ``pow`` (IEEE operations, inline), so a step of a stati
 no library function; Dahl calls ``pow`` and ``exp``, LuGre's relaxation ``exp``, the bristle model
 ``fmod``, a position force ``sin``; the set-up ``log``, ``pow``, ``fmin`` and ``nextafter``. Compile
 without ``-ffast-math`` and, for bit-identical numbers, with ``-ffp-contract=off``.
+
+A model of a rotary axis (``axis="rotary"``) gives the same code; every unit in the comments
+is the joint's (velocity [rad/s], friction torque [N m], angle [rad]: :mod:`ident.units`).
 """
 
 from __future__ import annotations
@@ -34,6 +37,7 @@ from ident.kernels.layout import POSITION_HEADER, STATIC_BLOCK, c_header, fricti
 from ident.models import FrictionModel
 from ident.models.parameters import ParameterSpec, spec_by_name
 from ident.models.registry import parameter_specs
+from ident.units import axis_line, unit_system
 
 HEADER_NAME = "ident_friction.h"
 """File name of the generated header."""
@@ -109,17 +113,46 @@ def step_cost(kind: str, n: int) -> StepCost:
     return StepCost(flops=flops, libm=libm)
 
 
-_POSITION_DECLARATIONS = [
-    "/* The model has a position force g(x): the state carries the position [m], which",
-    " * ident_friction_step integrates from the velocity. Set it once after init to where the",
-    " * axis is; or drive the model by the measured position instead of the velocity. */",
-    "void ident_friction_set_position(ident_friction_state *s, double position);",
-    "",
-    "/* Advance to the measured position [m] over dt [s] (velocity (position - previous) / dt,",
-    " * 0 when dt is 0); friction force with g at that position [N]. */",
-    "double ident_friction_step_position(ident_friction_state *s, double position, double dt);",
-    "",
-]
+def _position_declarations(axis: str = "linear") -> list[str]:
+    """Declarations of a position model's two more functions, their comments in the axis' units.
+
+    Examples
+    --------
+    >>> _position_declarations("rotary")[0]
+    '/* The model has an angle-dependent torque g(x): the state carries the angle [rad], which'
+    """
+    u = unit_system(axis)
+    rotary = axis != "linear"
+    what = "an angle-dependent torque" if rotary else "a position force"
+    place = "angle" if rotary else "position"
+    force = "torque" if rotary else "force"
+    return [
+        f"/* The model has {what} g(x): the state carries the {place} [{u.position}], which",
+        " * ident_friction_step integrates from the velocity. Set it once after init to where the",
+        f" * axis is; or drive the model by the measured {place} instead of the velocity. */",
+        "void ident_friction_set_position(ident_friction_state *s, double position);",
+        "",
+        f"/* Advance to the measured {place} [{u.position}] over dt [s] (velocity (position - previous) / dt,",
+        f" * 0 when dt is 0); friction {force} with g at that {place} [{u.force}]. */",
+        "double ident_friction_step_position(ident_friction_state *s, double position, double dt);",
+        "",
+    ]
+
+
+def _axis_units(text: str, axis: str) -> str:
+    """``text`` (C) with each bracketed unit after a space (``speeds ... [m/s]``; not an index
+    such as ``q[m]``) in the axis kind's unit of the same dimension (:func:`ident.units.render_unit`).
+
+    Examples
+    --------
+    >>> _axis_units("return q[m]; /* speed [m/s], range [-1, 1] */", "rotary")
+    'return q[m]; /* speed [rad/s], range [-1, 1] */'
+    """
+    if axis == "linear":
+        return text
+    table = unit_system(axis).table
+    return re.sub(r"(?<= )\[([^\]\n]+)\]", lambda m: f"[{table.get(m.group(1), m.group(1))}]", text)
+
 
 _POSITION_DEFINITIONS = [
     "void ident_friction_set_position(ident_friction_state *s, double position)",
@@ -302,8 +335,9 @@ def export_c(model: FrictionModel, source: str = "", axis: str = "linear") -> Ex
     source : str, optional
         Where the model comes from (a file name), quoted in the header comment.
     axis : {"linear", "rotary"}
-        Axis kind of the model (:mod:`ident.units`); a rotary model's header names its units
-        (torque [N m], angle [rad], velocity [rad/s] in the places of [N], [m], [m/s]).
+        Axis kind of the model (:mod:`ident.units`). On a rotary axis every unit in the comments
+        of both files is the rotary one (velocity [rad/s], friction torque [N m], angle [rad], the
+        parameters' units) and the header names the axis; the code and the numbers are the same.
 
     Returns
     -------
@@ -347,13 +381,18 @@ def export_c(model: FrictionModel, source: str = "", axis: str = "linear") -> Ex
     parameters = model.parameters() if callable(getattr(model, "parameters", None)) else {}
     origin = f" (from {source})" if source else ""
     guard = "IDENT_FRICTION_H"
+    u = unit_system(axis)
+    force = "torque" if axis != "linear" else "force"
+    axis_comment = [f" * {line}." for line in (axis_line(axis),) if line is not None]
     header = "\n".join([
         f"/* {HEADER_NAME}: friction model '{name}'{origin}, exported by friction-ident.",
+        *axis_comment,
         " *",
         " * Dependency-free C99 (libm only), for a real-time target:",
         " *   ident_friction_state s;  ident_friction_init(&s);",
         " *   double F = ident_friction_step(&s, velocity, dt);",
-        " * returns the friction force [N] at the end of a step of dt [s] at constant velocity [m/s]",
+        f" * returns the friction {force} [{u.force}] at the end of a step of dt [s] at constant velocity "
+        f"[{u.velocity}]",
         " * (SI units; the same kernel and numbers as the model's simulation in friction-ident).",
         " * No allocation, no global state, no recursion: every loop runs over the model's",
         f" * {n} element(s) (0: none).",
@@ -372,37 +411,44 @@ def export_c(model: FrictionModel, source: str = "", axis: str = "linear") -> Ex
         f"#define IDENT_FRICTION_STATE_SIZE {size}",
         "",
         "typedef struct {",
-        ("    double state[IDENT_FRICTION_STATE_SIZE]; /* the position [m], then the inner model's state */"
+        (f"    double state[IDENT_FRICTION_STATE_SIZE]; /* the {'angle' if axis != 'linear' else 'position'} "
+         f"[{u.position}], then the inner model's state */"
          if layout.name == "position" else
          "    double state[IDENT_FRICTION_STATE_SIZE]; /* kernel state (element forces, strains...) */"),
-        "    double v_pos, v_neg;                    /* speeds where the Stribeck term is exactly 0 [m/s] */",
-        "    double decay_s, decay_dt, decay;        /* last relaxation factor and its (s [N], dt [s]) */",
+        f"    double v_pos, v_neg;                    /* speeds where the Stribeck term is exactly 0 [{u.velocity}] */",
+        f"    double decay_s, decay_dt, decay;        /* last relaxation factor and its (s [{u.force}], dt [s]) */",
         "} ident_friction_state;",
         "",
         "/* At rest, no pre-sliding memory. */",
         "void ident_friction_init(ident_friction_state *s);",
         "",
-        *(["/* Advance the state over dt [s] at constant velocity [m/s]; friction force [N] at the end,",
-           " * g(x) at the new position included. */"] if layout.name == "position" else
-          ["/* Advance the state over dt [s] at constant velocity [m/s]; friction force [N] at the end. */"]),
+        *([f"/* Advance the state over dt [s] at constant velocity [{u.velocity}]; friction {force} [{u.force}] "
+           "at the end,",
+           f" * g(x) at the new {'angle' if axis != 'linear' else 'position'} included. */"]
+          if layout.name == "position" else
+          [f"/* Advance the state over dt [s] at constant velocity [{u.velocity}]; friction {force} [{u.force}] "
+           "at the end. */"]),
         "double ident_friction_step(ident_friction_state *s, double velocity, double dt);",
         "",
-        *(_POSITION_DECLARATIONS if layout.name == "position" else []),
+        *(_position_declarations(axis) if layout.name == "position" else []),
         f"#endif /* {guard} */",
         "",
     ])
     st0_text = _array([float(v) for v in st0]) if n_s else "0.0"
     source_text = "\n".join([
         f"/* {SOURCE_NAME}: friction model '{name}'{origin}, exported by friction-ident.",
+        *axis_comment,
         " * The kernel functions below are those of friction-ident's compiled simulation kernel,",
-        " * verbatim; the model is the constant parameter vector IDENT_P. */",
+        (" * verbatim; the model is the constant parameter vector IDENT_P. */" if axis == "linear" else
+         f" * verbatim (their unit comments in the {axis} axis' units); the model is the constant parameter"),
+        *([] if axis == "linear" else [" * vector IDENT_P. */"]),
         "#include <math.h>",
         "",
         f'#include "{HEADER_NAME}"',
         "",
         c_header().rstrip(),
         "",
-        kernel_section().rstrip(),
+        _axis_units(kernel_section(), axis).rstrip(),
         "",
         "/* ---- the exported model ------------------------------------------------------ */",
         "",
@@ -441,14 +487,6 @@ def export_c(model: FrictionModel, source: str = "", axis: str = "linear") -> Ex
         "",
         *(_POSITION_DEFINITIONS if layout.name == "position" else []),
     ])
-    if axis != "linear":
-        from ident.units import unit_system
-
-        u = unit_system(axis)
-        lines = header.split("\n")
-        lines.insert(1, f" * {axis} axis: force [N] is a torque [{u.force}], position [m] an angle [{u.position}], "
-                        f"velocity [m/s] [{u.velocity}] (the same numbers).")
-        header = "\n".join(lines)
     return ExportResult(model=name, kind=layout.name, header=header, source=source_text, state_size=size,
                         parameter_count=n_p, cost=cost)
 
