@@ -110,7 +110,8 @@ def test_axis_from_the_mapped_units_and_mixed_units_refused(tmp_path):
     assert load_record(csv, columns={"time": "t", "position": "q", "force": "tau"}, axis="rotary").axis == "rotary"
     with pytest.raises(InputError, match="is in mrad .* but column 'force' in N"):
         load_record(csv, columns={"time": "t", "position": "q:mrad", "force": "tau:N"})
-    with pytest.raises(InputError, match="is in mm, a unit of a linear axis, but the 'axis' parameter is 'rotary'"):
+    with pytest.raises(InputError, match="is in mm, a unit of a linear axis, but the 'axis' parameter declares a "
+                                         "rotary record: give it in rad, mrad or urad$"):
         load_record(csv, columns={"time": "t", "position": "q:mm", "force": "tau"}, axis="rotary")
     # a joint may turn many revolutions: no metre-based plausibility limit on its angle
     csv.write_text("time,position [rad],force [N m]\n" + "\n".join(f"{a},{40 * a},{2.0}" for a in t) + "\n")
@@ -154,7 +155,8 @@ def test_cli_rotary_fit_predict_export_and_mismatches(records, capsys):
     assert "is a record of a rotary axis" in _one_error_line(capsys)
     assert main(["fit-static", str(linear_csv), "--rotary", "--column", "position=position:mm", "--out",
                  str(folder / "s3.json")]) == 2
-    assert "--rotary" in _one_error_line(capsys)
+    assert _one_error_line(capsys).endswith("column 'position' is in mm, a unit of a linear axis, but --rotary "
+                                            "declares a rotary record: give it in rad, mrad or urad")
     assert main(["export", str(out), "--out", str(folder / "c")]) == 0
     header = (folder / "c" / "ident_friction.h").read_text()
     assert " * axis: rotary (angle rad, velocity rad/s, torque N m, inertia kg m^2).\n" in header

@@ -157,7 +157,7 @@ def load_record(path: str | os.PathLike, columns: Mapping[str, str] | None = Non
     table = read_table(path)
     if axis == "rotary" and not mapping and (is_emps(table) or is_tribometer(table)):
         raise InputError(f"{table.label}: a record of a linear axis (the {'EMPS' if is_emps(table) else 'tribometer'} "
-                         f"record, in m and N), but the 'axis' parameter is 'rotary'")
+                         f"record, in m and N), but the 'axis' parameter declares a rotary record")
     if not mapping and is_emps(table):
         return emps_dataset(table, gain)
     if not mapping and is_tribometer(table):

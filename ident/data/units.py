@@ -213,5 +213,20 @@ def axis_of_columns(units: Mapping[str, str | None], where: str, axis: str | Non
     if axis is not None and (rotary if axis == "linear" else linear):
         key, unit = next(iter((rotary if axis == "linear" else linear).items()))
         raise InputError(f"{where}: column {key!r} is in {unit}, a unit of a {'rotary' if rotary else 'linear'} "
-                         f"axis, but the 'axis' parameter is {axis!r}")
+                         f"axis, but the 'axis' parameter declares a {axis} record: give it in "
+                         f"{_unit_names(DIMENSION[key], axis)}")
     return axis or found
+
+
+def _unit_names(dimension: str, axis: str) -> str:
+    """The units of ``dimension`` on an axis kind, for a message (ASCII spellings, no aliases).
+
+    Examples
+    --------
+    >>> _unit_names("length", "rotary"), _unit_names("force", "linear")
+    ('rad, mrad or urad', 'N, kN, mN or uN')
+    """
+    rotary = ROTARY_UNITS[dimension]
+    names = [u for u in (rotary if axis == "rotary" else UNITS[dimension])
+             if u.isascii() and (axis == "rotary" or u not in rotary) and u not in {"Nm", "mNm", "kNm"}]
+    return ", ".join(names[:-1]) + " or " + names[-1] if len(names) > 1 else names[0]
