@@ -7,6 +7,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from ident.cli import main
 from ident.data import load_record
 from ident.errors import InputError
 from ident.modelfile import read_model
@@ -58,6 +59,14 @@ def test_validate_takes_one_compare_label_as_one_run() -> None:
         validate(str(GMS_FILE), "pid", compare="smc-nope")
 
 
-def test_missing_model_file_names_the_python_argument_too(tmp_path: Path) -> None:
-    with pytest.raises(InputError, match=r"pass --model FILE; model= in Python"):
+def test_missing_model_file_names_the_argument_and_the_flag(tmp_path: Path, capsys) -> None:
+    # The library names its parameter; the commands print the same message with their --model flag.
+    with pytest.raises(InputError, match=r"nope.json: model file not found \(run `ident fit-gms` first, or pass "
+                                         r"another file as the 'model' parameter\)$"):
         validate(str(tmp_path / "nope.json"), "pid")
+    for command in ("validate", "tune"):
+        out = tmp_path / command
+        assert main([command, "--model", str(tmp_path / "nope.json"), "--controller", "pid", "--out", str(out)]) == 2
+        err = capsys.readouterr().err.strip()
+        assert err == (f"ident {command}: error: {tmp_path / 'nope.json'}: model file not found (run `ident fit-gms` "
+                       "first, or pass another file as --model)"), err

@@ -48,14 +48,15 @@ COMMAND_FLAGS: dict[str, dict[str, str]] = {
         "values": "--sweep", "parameter": "--sweep", "bandwidth": "--bandwidth", "lam": "--lam", "K": "--K",
         "delta": "--delta", "phi": "--phi", "rc_gain": "--rc-gain", "rc_lead": "--rc-lead",
         "loop": "--loop", "monte_carlo": "--monte-carlo", "y": "the -x/-y options", "scale_y": "--scale-y",
-        "kp": "--kp", "kv": "--kv",
+        "kp": "--kp", "kv": "--kv", "model": "--model",
     },
     "demo": {"seed": "--seed", "out_dir": "--out"},
     "predict": {**_DATA},
     "replay": {**_DATA, "substeps": "--substeps"},
 }
 COMMAND_FLAGS["tune"] = {
-    "controller": "--controller", "max_chattering": "--max-chattering", "force_limit": "--force-limit",
+    "model": "--model", "controller": "--controller", "max_chattering": "--max-chattering",
+    "force_limit": "--force-limit",
     "robust": "--robust", "plant_params": "--plant-params", "plant_model": "--plant-model", "radius": "--radius",
     "frequency": "--frequency", "duration": "--duration", "revolutions": "--duration", "sample_time": "--sample-time",
     "seed": "--seed",

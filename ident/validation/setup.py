@@ -91,7 +91,7 @@ def _mass_damping(model_file: ModelFile, plant_path: str | os.PathLike | None,
 def load_model_file(path: str | os.PathLike, what: str) -> ModelFile:
     """Read a friction model file for validation; a plant-only file is refused."""
     if not Path(path).exists():
-        hint = " (run `ident fit-gms` first, or pass --model FILE; model= in Python)" if what == "model" else ""
+        hint = " (run `ident fit-gms` first, or pass another file as the 'model' parameter)" if what == "model" else ""
         raise InputError(f"{path}: {what} file not found{hint}")
     mf = read_model(path)
     if mf.model is None:
