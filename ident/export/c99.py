@@ -265,7 +265,7 @@ def _comment_lines(parameters: dict[str, Any], own: Sequence[ParameterSpec] = ()
         except KeyError:  # pragma: no cover - every model parameter has a row
             lines.append(f" *   {key} = {_shown(value)}")
             continue
-        lines += [f" *   {key} [{spec.unit_for(axis)}] = {_shown(value)}", f" *       {spec.description}"]
+        lines += [f" *   {key} [{spec.unit_for(axis)}] = {_shown(value)}", f" *       {spec.description_for(axis)}"]
     return lines
 
 
