@@ -105,6 +105,58 @@ def inch_margins(size: tuple[float, float], nrows: int, ncols: int, left: float 
             "wspace": wgap / axes_w, "hspace": hgap / axes_h}
 
 
+def tick_label_width(ax: Any, axis: Literal["x", "y"] = "y") -> float:
+    """Width of the widest tick label an axis of ``ax`` will draw [inch], measured without drawing.
+
+    The labels are those of the ticks in view once the data are drawn (the view limits as
+    they stand): call it after plotting, to size a fixed margin to the labels (e.g. a
+    position axis labelled -1000 needs more room than one labelled 50).
+
+    Examples
+    --------
+    >>> fig, axes = new_figure(size=(4.0, 3.0))
+    >>> _ = axes[0, 0].plot([0.0, 1.0], [-1000.0, 1000.0])
+    >>> narrow, wide = tick_label_width(axes[0, 0], "x"), tick_label_width(axes[0, 0])
+    >>> 0.1 < narrow < wide < 1.0
+    True
+    """
+    target = ax.yaxis if axis == "y" else ax.xaxis
+    lo, hi = sorted(target.get_view_interval())
+    slack = 1e-9 * (hi - lo)
+    locs = [v for v in target.get_majorticklocs() if lo - slack <= v <= hi + slack]
+    labels = target.get_major_formatter().format_ticks(locs)
+    prop = target.get_major_ticks()[0].label1.get_fontproperties()
+    renderer = ax.figure.canvas.get_renderer()
+    widths = [renderer.get_text_width_height_descent(text, prop, ismath=False)[0] for text in labels if text]
+    return max(widths, default=0.0) / ax.figure.dpi
+
+
+LEGEND_ABOVE = 0.25
+"""Height of one row of legend entries above an Axes at font size 8 (:func:`legend_above`) [inch]."""
+
+
+def legend_above(ax: Any) -> Any:
+    """The legend of ``ax`` in one row just above the Axes, left-aligned and frameless: it covers no data.
+
+    Leave :data:`LEGEND_ABOVE` of room above the Axes (the title lifted by as much, e.g.
+    ``set_title(..., pad=LEGEND_PAD)``).
+
+    Examples
+    --------
+    >>> fig, axes = new_figure(size=(4.0, 3.0))
+    >>> _ = axes[0, 0].plot([0.0, 1.0], label="a"); _ = axes[0, 0].plot([1.0, 0.0], label="b")
+    >>> [t.get_text() for t in legend_above(axes[0, 0]).get_texts()]
+    ['a', 'b']
+    """
+    labels = ax.get_legend_handles_labels()[1]
+    return ax.legend(loc=(0.0, 1.0), ncol=max(1, len(labels)), fontsize=8, frameon=False, borderaxespad=0.0,
+                     handlelength=1.6, columnspacing=1.2)
+
+
+LEGEND_PAD = 20.0
+"""Title pad above an Axes with a :func:`legend_above` [points]: the title clears the legend row."""
+
+
 LOG_MINOR_SUBS = (2.0, 5.0)
 """Minor ticks (and minor grid lines) of a log axis, per decade [-]: 2 and 5 times each power of ten."""
 

@@ -65,6 +65,17 @@ class UnitSystem:
     damping: str
 
     @property
+    def force_name(self) -> str:
+        """What the force is called in texts and figures: ``force``, or ``torque`` on a rotary axis.
+
+        Examples
+        --------
+        >>> f"motor {LINEAR.force_name} [{LINEAR.force}]", f"motor {ROTARY.force_name} [{ROTARY.force}]"
+        ('motor force [N]', 'motor torque [N m]')
+        """
+        return "torque" if self.axis == "rotary" else "force"
+
+    @property
     def table(self) -> Mapping[str, str]:
         """Linear SI unit -> this system's unit of the same dimension."""
         return _TABLES[self.axis]

@@ -148,6 +148,17 @@ def test_plan_file_round_trips_through_the_loader(tmp_path: Path) -> None:
             again.peaks() == pytest.approx(plan.peaks(), rel=1e-9, abs=1e-15)
 
 
+def test_plan_header_writes_short_numbers(tmp_path: Path) -> None:
+    plan = make_plan("presliding", MachineLimits(stroke=0.1)).on_axis("rotary")
+    text = plan.csv_text()
+    assert "# amplitudes [rad]: [3e-05, 2e-05, 1.2e-05, 6e-06, 3e-06]" in text
+    header = [line for line in text.splitlines() if line.startswith("#")]
+    assert not [line for line in header if "99999" in line or "00000" in line], header
+    path = tmp_path / "plan.csv"
+    path.write_text(text, encoding="utf-8")
+    assert read_plan(path).settings == plan.settings
+
+
 def test_an_edited_plan_beyond_its_limits_is_refused(tmp_path: Path) -> None:
     text = plan_constant_velocity(MachineLimits(stroke=0.05, max_velocity=0.01), speeds=2).csv_text()
     path = tmp_path / "edited.csv"

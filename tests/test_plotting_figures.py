@@ -117,3 +117,35 @@ def test_records_figure_texts_fit() -> None:
                for p in sorted(DATA.glob("*.csv"))]
     assert len(records) >= 3
     assert_texts_fit(plot_experiments(records))  # type: ignore[arg-type]
+
+
+def assert_legends_clear(fig: Any) -> None:
+    """Every Axes' legend inside the figure, off every Axes (so off the data) and clear of every text."""
+    texts = frame_texts(fig)  # draws the figure
+    renderer = fig.canvas.get_renderer()
+    width, height = fig.canvas.get_width_height()
+    for ax in fig.axes:
+        box = ax.get_legend().get_window_extent(renderer)
+        assert box.x0 >= -1 and box.y0 >= -1 and box.x1 <= width + 1 and box.y1 <= height + 1
+        assert not [k for k, other in enumerate(fig.axes) if overlaps(box, other.bbox)], "a legend covers an Axes"
+        assert not [s for s, b, _ in texts if overlaps(box, b)], "a legend runs into a text"
+
+
+@pytest.mark.parametrize("axis", ["linear", "rotary"])
+def test_records_figure_names_the_axis_kinds_units_with_legends_off_the_data(axis: str) -> None:
+    from ident.data.loaders import load_record
+    from ident.report.figures import plot_experiments
+
+    rotary = axis == "rotary"
+    for stem, small in (("presliding", True), ("frf", False), ("constant_velocity", False)):
+        record = SimpleNamespace(name=stem, dataset=load_record(DATA / f"{stem}.csv", axis=axis))
+        fig = plot_experiments([record])  # type: ignore[list-item]
+        top, bottom = fig.axes
+        unit = {(True, True): "urad", (True, False): "mrad", (False, True): "um", (False, False): "mm"}[rotary, small]
+        assert top.get_ylabel() == f"position [{unit}]"
+        assert bottom.get_ylabel() == ("torque [N m]" if rotary else "force [N]")
+        assert [t.get_text() for t in bottom.get_legend().get_texts()] == [
+            "motor torque" if rotary else "motor force", "true friction"]
+        # alone in its figure, the presliding record's -1000 tick labels cut its y label off before
+        assert_texts_fit(fig)
+        assert_legends_clear(fig)

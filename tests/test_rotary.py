@@ -163,7 +163,9 @@ def test_cli_rotary_fit_predict_export_and_mismatches(records, capsys):
 def test_generate_rotary_writes_a_joints_record_and_truth(tmp_path, capsys):
     out = tmp_path / "cv.csv"
     assert main(["generate", "constant-velocity", "--rotary", "--out", str(out)]) == 0
-    assert "rotary axis (rad, N m)" in capsys.readouterr().out
+    summary = capsys.readouterr().out
+    assert "rotary axis (rad, N m)" in summary
+    assert "position 0.000..65.700 mrad" in summary and "-0.000" not in summary  # no negative zero
     truth = json.loads((tmp_path / "cv.truth.json").read_text())
     assert truth["axis_kind"] == "rotary" and truth["parameters"]["mass"]["unit"] == "kg m^2"
     assert load_record(out).axis == "rotary"

@@ -62,6 +62,23 @@ def truth_path(csv_path: Path) -> Path:
     return csv_path.with_name(csv_path.stem + ".truth.json")
 
 
+def position_span(dataset: Dataset) -> str:
+    """The summary line's position range, in mm (mrad on a rotary axis), without a negative zero.
+
+    Examples
+    --------
+    >>> from types import SimpleNamespace as NS
+    >>> import numpy as np
+    >>> position_span(NS(position=np.array([-1e-9, 0.0657]), axis="rotary"))
+    'position 0.000..65.700 mrad'
+    """
+    from ident.units import render_unit
+
+    lo, hi = (f"{v * 1e3:.3f}" for v in (dataset.position.min(), dataset.position.max()))
+    lo, hi = (text.lstrip("-") if float(text) == 0.0 else text for text in (lo, hi))
+    return f"position {lo}..{hi} {render_unit('mm', dataset.axis)}"
+
+
 def _write_record(dataset: Dataset, comments: list[str], tmp: Path) -> None:
     from ident.data.loaders import write_csv
 
@@ -145,7 +162,7 @@ def run(args: argparse.Namespace) -> int:
 
         u = unit_system(d.axis)
         lines.append(f"{name}: {d.describe()}, "
-                     f"position {d.position.min() * 1e3:.3f}..{d.position.max() * 1e3:.3f} m{u.position}, "
+                     f"{position_span(d)}, "
                      f"|force| <= {abs(d.force).max():.1f} {u.force} -> {csv_path} (+ {truth_path(csv_path).name})")
         experiments.append(exp)
     if args.plot:

@@ -144,7 +144,7 @@ def run(args: argparse.Namespace) -> int:
 
 def run_generate_plan(args: argparse.Namespace) -> int:
     """``ident generate KIND --plan FILE.csv [--truth MODEL.json] --out X.csv``: a plan on the simulated axis."""
-    from ident.cli.generate import _write_record, _write_truth, truth_path
+    from ident.cli.generate import _write_record, _write_truth, position_span, truth_path
     from ident.errors import InputError
     from ident.fileio import OutputSet, check_output_path
 
@@ -195,9 +195,8 @@ def run_generate_plan(args: argparse.Namespace) -> int:
         add_figure(outputs, plot_experiments([exp]), args.plot)
     outputs.commit()
     d = exp.dataset
-    print(f"{plan.kind} (plan {args.plan}): {d.describe()}, position {d.position.min() * 1e3:.3f}.."
-          f"{d.position.max() * 1e3:.3f} {u.render('mm')}, |force| <= {abs(d.force).max():.1f} {u.force} -> {target} "
-          f"(+ {truth_path(target).name})")
+    print(f"{plan.kind} (plan {args.plan}): {d.describe()}, {position_span(d)}, |force| <= {abs(d.force).max():.1f} "
+          f"{u.force} -> {target} (+ {truth_path(target).name})")
     if args.plot:
         print(f"plot -> {args.plot}")
     return 0

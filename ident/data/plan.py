@@ -91,6 +91,28 @@ SETTING_UNITS = {
 _SETTING = re.compile(r"^(?P<name>\w+)(?: \[(?P<unit>[^\]]+)\])?: (?P<value>.*)$")
 
 
+SHORT_DIGITS = 12
+"""Significant digits of a plan setting in the file's header (the columns' precision)."""
+
+
+def short_numbers(value: Any) -> Any:
+    """``value`` with each float (also inside lists and dicts) rounded to :data:`SHORT_DIGITS`
+    significant digits, so that its JSON is short: ``2e-05``, not ``1.9999999999999998e-05``.
+
+    Examples
+    --------
+    >>> json.dumps(short_numbers({"a": [3e-05, 1e-05 * 2.0 * (1 - 1e-16), 4], "b": True}))
+    '{"a": [3e-05, 2e-05, 4], "b": true}'
+    """
+    if isinstance(value, float):
+        return float(f"{value:.{SHORT_DIGITS}g}") if math.isfinite(value) else value
+    if isinstance(value, (list, tuple)):
+        return [short_numbers(v) for v in value]
+    if isinstance(value, dict):
+        return {k: short_numbers(v) for k, v in value.items()}
+    return value
+
+
 @dataclass(frozen=True)
 class ExperimentPlan:
     """A reference trajectory for one identification record, with the settings that made it.
@@ -236,7 +258,7 @@ class ExperimentPlan:
             unit = SETTING_UNITS.get(name)
             unit = u(unit) if unit else unit
             label = f"{name} [{unit}]" if unit else name
-            lines.append(f"# {label}: {json.dumps(value, allow_nan=False)}")
+            lines.append(f"# {label}: {json.dumps(short_numbers(value), allow_nan=False)}")
         lines.append("time,position,velocity,acceleration")
         import io
 
@@ -667,7 +689,7 @@ def plan_presliding(
             points += [(duration / 2, peak), (duration / 2, 0.0)]
             previous = target
         points.append((rest, 0.0))
-    settings.update(max_displacement=amplitude, amplitudes=amplitudes, frequency=f,
+    settings.update(max_displacement=amplitude, amplitudes=short_numbers(amplitudes), frequency=f,
                     gross_amplitude=float(gross_amplitude), gross_frequency=gf, gross_cycles=cycles,
                     rest_time=rest, start_position=half)
     return _plan("presliding", settings, smooth_profile(points, ts), half)

@@ -115,31 +115,48 @@ class BackgroundFiles(BackgroundContents):
         self.submit(name, lambda: png_bytes(build(), dpi))
 
 
+YLABEL_ROOM = 0.42
+"""Room left of an Axes' widest y tick label in the records figure: ticks, pads and the y label [inch]."""
+
+
 def plot_experiments(experiments: Sequence[Experiment]) -> Figure:
     """One column per generated record: position and reference, then motor force and friction.
 
     Every line is drawn through the extremes of each pixel column (:func:`~ident.plotting.plot_columns`):
-    the look of every sample, each force spike kept, at a few thousand points a line.
+    the look of every sample, each force spike kept, at a few thousand points a line. The units
+    and words are the record's axis kind's (mm or um and N, "motor force"; mrad or urad and N m,
+    "motor torque" on a rotary axis). Each panel's legend is a row above it, clear of the lines;
+    the left margin and the gaps are sized to the widest tick labels.
     """
-    from ident.plotting import pin_titles
+    from ident.plotting import LEGEND_PAD, legend_above, tick_label_width
+    from ident.units import unit_system
 
-    size = (5.0 * len(experiments), 6.0)
-    # Fixed margins: the texts are short and known (titles, one axis label each side).
-    fig, axes = new_figure(2, len(experiments), size=size,
-                           margins=inch_margins(size, 2, len(experiments), left=0.7, wgap=0.85, hgap=0.45))
+    n = len(experiments)
+    size = (5.0 * n, 6.4)
+    # Fixed margins (no layout engine measuring every text twice): above each panel a legend
+    # row, and the title above the top one; the left room follows the tick labels (below).
+    room = {"top": 0.6, "hgap": 0.65}
+    fig, axes = new_figure(2, n, size=size, margins=inch_margins(size, 2, n, left=0.7, wgap=0.85, **room))
     for j, exp in enumerate(experiments):
         d = exp.dataset
+        u = unit_system(d.axis)
         top, bottom = axes[0, j], axes[1, j]
         scale, unit = (1e6, "um") if abs(d.position).max() < 1e-3 else (1e3, "mm")
         plot_columns(top, d.time, d.position * scale, label="position")
         if d.reference is not None:
             plot_columns(top, d.time, d.reference * scale, "--", lw=0.8, label="reference")
-        top.set(title=exp.name, ylabel=f"position [{unit}]")
-        top.legend(loc="best", fontsize=8)
-        plot_columns(bottom, d.time, d.force, lw=0.6, label="motor force")
+        top.set_ylabel(f"position [{u.render(unit)}]")
+        top.set_title(exp.name, y=1.0, pad=LEGEND_PAD)  # at its place, unmeasured (pin_titles)
+        legend_above(top)
+        plot_columns(bottom, d.time, d.force, lw=0.6, label=f"motor {u.force_name}")
         if d.friction is not None:
             plot_columns(bottom, d.time, d.friction, lw=0.8, label="true friction")
-        bottom.set(xlabel="time [s]", ylabel="force [N]")
-        bottom.legend(loc="best", fontsize=8)
-    pin_titles(axes)
+        bottom.set(xlabel="time [s]", ylabel=f"{u.force_name} [{u.force}]")
+        legend_above(bottom)
+    widths = [max(tick_label_width(ax) for ax in axes[:, j]) for j in range(n)]
+    grid = axes[0, 0].get_gridspec()
+    grid.update(**inch_margins(size, 2, n, left=widths[0] + YLABEL_ROOM,
+                               wgap=max(widths[1:], default=0.0) + YLABEL_ROOM + 0.15, **room))
+    for ax in axes.flat:  # the grid moves the Axes of pyplot's figures only
+        ax.set_position(ax.get_subplotspec().get_position(fig))
     return fig
