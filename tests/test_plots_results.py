@@ -261,3 +261,38 @@ def test_a_one_panel_drawing_takes_one_axes_and_refuses_a_grid_in_one_line() -> 
     assert res.plot(ax=axes[0, 0]) is not None and res.plot(ax=[axes[0, 1]]) is not None
     with pytest.raises(InputError, match="draws one panel"):
         res.plot(ax=axes)
+
+
+def test_monte_carlo_counts_of_plants_have_whole_number_ticks() -> None:
+    from ident.validation.monte_carlo import METRICS, MonteCarloResult
+
+    rng = np.random.default_rng(3)
+    # five plants (--monte-carlo 5): a histogram's counts of 0..2 got ticks at 0.5 and 1.5 plants
+    values = {"pid": {name: level * (1.0 + 0.1 * rng.standard_normal(5))
+                      for name, level in zip(METRICS, (8e-6, 9e-7, 0.05))}}
+    fig = MonteCarloResult(values, n=5, rejected=0, axis="rotary").plot()
+    fig.canvas.draw()
+    for ax in fig.axes:
+        lo, hi = ax.get_ylim()
+        ticks = [t for t in ax.get_yticks() if lo <= t <= hi]
+        assert len(ticks) >= 2 and all(float(t).is_integer() for t in ticks), ticks
+    assert_texts_fit(fig)
+
+
+def test_tune_figure_labels_the_chattering_limit_and_marks_lost_tracks() -> None:
+    from ident.validation.tune import Evaluation, TuneResult
+
+    ok = Evaluation({"bandwidth": 40.0}, 1e-6, 0.1, 50.0, 1e-7, True)
+    loud = Evaluation({"bandwidth": 80.0}, 5e-7, 0.9, 60.0, 1e-7, False)
+    lost = Evaluation({"bandwidth": 5.0}, 2e-2, 0.05, 30.0, 1e-2, False, lost_track=True)
+    result = TuneResult("pid", ok, ok, (ok, loud, lost), max_chattering=0.5, force_limit=400.0, axis="rotary")
+    ax = result.plot().axes[0]
+    texts = legend_texts(ax)
+    assert "chattering limit 0.5 N m" in texts
+    (limit,) = [line for line in ax.get_lines() if line.get_label() == "chattering limit 0.5 N m"]
+    assert limit.get_xdata()[0] == 0.5 and limit.get_linestyle() == "--"
+    marked = {c.get_label(): c.get_offsets().tolist() for c in ax.collections}
+    lost_label = next(t for t in texts if t.startswith("lost the track"))
+    assert marked[lost_label] == [[0.05, 2e4]]  # the lost design, a cross of its own
+    assert marked["feasible"] == [[0.1, 1.0]] and marked["outside the limits"] == [[0.9, 0.5]]
+    assert "(lost the track)" in TuneResult("pid", ok, lost, (ok, lost), axis="rotary").report()

@@ -89,3 +89,16 @@ def test_cli_writes_tuned_json_and_the_validate_command(tmp_path: Path, capsys: 
     assert main(["tune", "--controller", "pid", "--model", str(model), "--plant-params", str(model),
                  "--frequency", "0.5", "--duration", "0.5", "--sample-time", "2e-4", "--max-chattering", "1e-6",
                  "--out", str(tmp_path / "u")]) == 1
+
+
+def test_designs_that_lose_the_track_are_never_feasible() -> None:
+    from ident.validation.gains import DEFAULT_GAINS
+    from ident.validation.tune import evaluate_designs
+
+    defaults = {g: float(DEFAULT_GAINS[g]) for g in ("lam", "K", "delta")}
+    # K far below the static friction: the axis sticks; the last one's glitches are small, its error is the circle
+    designs = [defaults, {**defaults, "K": 1.0}, {**defaults, "K": 0.1, "lam": 10.0}]
+    found = evaluate_designs(scenario(), "smc-pseudo", designs, max_chattering=0.5)
+    assert [e.lost_track for e in found] == [False, True, True]
+    assert [e.feasible for e in found] == [True, False, False]
+    assert found[2].glitch_mean < 2 * found[0].glitch_mean and found[2].chattering < found[0].chattering

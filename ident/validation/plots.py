@@ -24,6 +24,7 @@ from ident.plotting import (
     pixel_columns,
     plain_ticks,
 )
+from ident.units import unit_system
 from ident.validation.sweep import LOST_TRACK_FRACTION, lost_track
 
 __all__ = ["SCREEN_DPI", "ErrorColumns", "drawn_error", "error_columns", "error_name", "glitch_bars",
@@ -321,7 +322,7 @@ def plot_validation(result: ValidationResult) -> Figure:
     # One collection for all reversal lines (full height), so the legend's placement stays cheap.
     ax_e.vlines(ref.reversals, 0.0, 1.0, transform=ax_e.get_xaxis_transform(), colors="0.6", lw=0.6, ls="--")
     u = result.display_units
-    effort = "motor torque" if result.axis == "rotary" else "motor force"
+    effort = f"motor {unit_system(result.axis).force_name}"
     name = error_name(result)
     ax_e.set(xlabel="time [s]", ylabel=f"{name} [{u['small']}]", title=f"{name} (reversals dashed)")
     ax_u.set(xlabel="time [s]", ylabel=f"{effort} x [{u['force']}]",
@@ -406,12 +407,15 @@ def plot_monte_carlo(result: MonteCarloResult, ax: Any = None) -> Any:
         Draw the mean glitch of every run relative to its median [%] (one box per run)
         into these axes. Without it, a new figure: one row per run, one histogram per
         metric, with its p50 (solid) and p95 (dashed); each x axis has three or four ticks
-        labelled in the metric's unit (a spread of parts per million stays readable).
+        labelled in the metric's unit (a spread of parts per million stays readable), each y
+        axis (counts of plants) whole-number ticks.
 
     Returns
     -------
     matplotlib.figure.Figure
     """
+    from matplotlib.ticker import MaxNLocator
+
     from ident.units import render_unit
     from ident.validation.monte_carlo import METRICS
 
@@ -442,6 +446,7 @@ def plot_monte_carlo(result: MonteCarloResult, ax: Any = None) -> Any:
                 axis.axvline(float(np.percentile(v, 50)), color="k", linewidth=1)
                 axis.axvline(float(np.percentile(v, 95)), color="k", linestyle="--", linewidth=1)
             plain_ticks(axis.xaxis)
+            axis.yaxis.set_major_locator(MaxNLocator(integer=True))  # counts of plants: whole numbers
             axis.set_xlabel(f"{name} [{unit}]")
             axis.set_ylabel(f"{label}: plants")
     fig.suptitle(f"Monte Carlo over {result.n} plants ({result.rejected} draws rejected; solid p50, dashed p95)")

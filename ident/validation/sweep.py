@@ -115,9 +115,23 @@ def lost_track(result: SweepResult) -> NDArray[np.bool_]:
     >>> lost_track(NS(result=NS(scenario=NS(reference=ref), runs=runs))).tolist()
     [True, False, True]
     """
-    ref = result.result.scenario.reference
-    half_span = 0.5 * max(float(np.ptp(ref.x)), float(np.ptp(ref.y)))
     peak = np.array([run.metrics.max_error for run in result.result.runs.values()], dtype=float)
+    return track_lost(peak, result.result.scenario.reference)
+
+
+def track_lost(peak_error: Any, reference: Any) -> NDArray[np.bool_]:
+    """The lost-track rule (of :func:`lost_track`, and of the tune figure's designs): whether each
+    peak tracking error [m] is above :data:`LOST_TRACK_FRACTION` of the move's half span (the
+    larger of the reference's x and y spans, halved: a circle's radius), or is not finite.
+
+    Examples
+    --------
+    >>> from types import SimpleNamespace as NS
+    >>> track_lost([8e-3, 2e-6, np.inf], NS(x=np.array([-0.03, 0.03]), y=np.zeros(2))).tolist()
+    [True, False, True]
+    """
+    half_span = 0.5 * max(float(np.ptp(reference.x)), float(np.ptp(reference.y)))
+    peak = np.asarray(peak_error, dtype=float)
     return np.asarray(~np.isfinite(peak) | (peak > LOST_TRACK_FRACTION * half_span), dtype=bool)
 
 

@@ -9,7 +9,8 @@ The search runs many designs per batch on :func:`ident.simulation.batch.simulate
    halving the log step when none improves, for :data:`REFINE_ROUNDS` rounds.
 
 A design is feasible when its chattering index is at most ``max_chattering`` [N] and its
-motor force never reaches the motor limit (no saturation) and its loop stays finite. With
+motor force never reaches the motor limit (no saturation) and its loop stays finite and keeps
+the track (the rule of ``validate --sweep``: :func:`ident.validation.sweep.track_lost`). With
 ``robust`` plants (:mod:`ident.validation.monte_carlo`), each design runs on every drawn
 plant and its objective and limits are their 95th percentiles (the peak force: its maximum).
 Manual tuning, one gain at a time, is :mod:`ident.validation.sweep`.
@@ -36,6 +37,7 @@ from ident.validation.build import ScenarioOptions, ScenarioSetup, build_scenari
 from ident.validation.gains import DEFAULT_GAINS, gain_unit
 from ident.validation.monte_carlo import PlantDraws, check_count, draw_plants, plant_uncertainty, plants_per_batch
 from ident.validation.scenario import RunSpec, Scenario, axis_runs, build_controller, check_feasible, evaluate
+from ident.validation.sweep import LOST_TRACK_FRACTION, track_lost
 
 SPAN = 4.0
 """The coarse grid spans each gain's default divided and multiplied by this."""
@@ -67,7 +69,10 @@ class Evaluation:
     rms_error : float
         RMS tracking error [m].
     feasible : bool
-        Within the limits, finite.
+        Within the limits, finite, on track.
+    lost_track : bool
+        The loop lost the track: its peak error [m] above :data:`~ident.validation.sweep.LOST_TRACK_FRACTION`
+        of the move's half span (:func:`~ident.validation.sweep.track_lost`); never feasible.
     """
 
     gains: dict[str, float]
@@ -76,6 +81,7 @@ class Evaluation:
     peak_force: float
     rms_error: float
     feasible: bool
+    lost_track: bool = False
 
     def to_dict(self, axis: str = "linear") -> dict[str, Any]:
         """``glitch_mean`` [m], ``chattering`` [N], ``peak_force`` [N], ``rms_error`` [m], ``feasible``
@@ -155,7 +161,8 @@ class TuneResult:
         for name, e in (("default", self.default), ("tuned", self.best)):
             gains = _gain_text(e.gains, self.axis)
             lines.append(f"{name:<10}{gains:<44}{e.glitch_mean * 1e6:>{wg}.4f}{e.chattering:>{wg}.4f}"
-                         f"{e.peak_force:>{wf}.2f}" + ("" if e.feasible else "  (outside the limits)"))
+                         f"{e.peak_force:>{wf}.2f}" + ("" if e.feasible else "  (lost the track)" if e.lost_track
+                                                       else "  (outside the limits)"))
         if self.default.glitch_mean > 0:
             lines.append(f"tuned / default mean glitch: {self.best.glitch_mean / self.default.glitch_mean:.3f}")
         return "\n".join(lines)
@@ -172,7 +179,9 @@ class TuneResult:
                 **axis_entry(self.axis)}
 
     def plot(self, ax: Any = None) -> Any:
-        """Mean glitch against chattering of every design; feasible ones filled, tuned and default marked.
+        """Mean glitch against chattering of every design; feasible ones filled, those outside the limits
+        open, those that lost the track red crosses, the chattering limit a labelled dashed line, tuned
+        and default marked.
 
         Parameters
         ----------
@@ -190,21 +199,28 @@ class TuneResult:
             fig = Figure(figsize=(7, 5), constrained_layout=True)
             FigureCanvasAgg(fig)
             ax = fig.subplots()
-        ok = [e for e in self.designs if e.feasible and math.isfinite(e.glitch_mean)]
-        bad = [e for e in self.designs if not e.feasible and math.isfinite(e.glitch_mean)
-               and math.isfinite(e.chattering)]
+        n = unit_system(self.axis).force
+        shown = [e for e in self.designs if math.isfinite(e.glitch_mean) and math.isfinite(e.chattering)]
+        ok = [e for e in shown if e.feasible]
+        bad = [e for e in shown if not e.feasible and not e.lost_track]
+        lost = [e for e in shown if e.lost_track]
         ax.scatter([e.chattering for e in bad], [e.glitch_mean * 1e6 for e in bad], s=12, facecolors="none",
                    edgecolors="0.6", label="outside the limits")
+        if lost:
+            ax.scatter([e.chattering for e in lost], [e.glitch_mean * 1e6 for e in lost], s=24, marker="x",
+                       color="C3", linewidths=1.0,
+                       label=f"lost the track (peak error > {100 * LOST_TRACK_FRACTION:.0f} % of the move)")
         ax.scatter([e.chattering for e in ok], [e.glitch_mean * 1e6 for e in ok], s=12, color="C0", label="feasible")
         ax.scatter([self.default.chattering], [self.default.glitch_mean * 1e6], marker="s", s=60, color="C1",
                    label="default gains")
         ax.scatter([self.best.chattering], [self.best.glitch_mean * 1e6], marker="*", s=140, color="C3",
                    label="tuned")
         if self.max_chattering is not None:
-            ax.axvline(self.max_chattering, color="C3", linestyle="--", linewidth=1)
+            ax.axvline(self.max_chattering, color="C3", linestyle="--", linewidth=1,
+                       label=f"chattering limit {self.max_chattering:g} {n}")
         ax.set_xscale("log")
         ax.set_yscale("log")
-        ax.set_xlabel(f"chattering [{unit_system(self.axis).force}]" + (" (p95)" if self.robust else ""))
+        ax.set_xlabel(f"chattering [{n}]" + (" (p95)" if self.robust else ""))
         ax.set_ylabel(f"mean glitch [{render_unit('um', self.axis)}]" + (" (p95)" if self.robust else ""))
         ax.set_title(f"tune {self.controller}: {len(self.designs)} designs")
         ax.legend(fontsize="small")
@@ -287,7 +303,7 @@ def evaluate_designs(scenario: Scenario, controller: str, designs: Sequence[dict
     keep = slice(start, None)
     per_batch = max(1, plants_per_batch(len(scenario.reference.t), len(designs) * len(true_plants)))
     jobs = [(d, p) for d in range(len(designs)) for p in range(len(true_plants))]
-    figures = np.full((len(jobs), 4), np.nan)
+    figures = np.full((len(jobs), 5), np.nan)
     for first in range(0, len(jobs), per_batch):
         chunk = jobs[first:first + per_batch]
         runs = []
@@ -299,7 +315,8 @@ def evaluate_designs(scenario: Scenario, controller: str, designs: Sequence[dict
             rx, ry = responses[2 * j], responses[2 * j + 1]
             with np.errstate(all="ignore"):
                 m = evaluate(scenario, rx, ry)
-            figures[first + j] = (m.glitch_mean, m.chattering, max(_peak(rx, keep), _peak(ry, keep)), m.rms_error)
+            figures[first + j] = (m.glitch_mean, m.chattering, max(_peak(rx, keep), _peak(ry, keep)), m.rms_error,
+                                  m.max_error)
         if progress:
             progress(first + len(chunk), len(jobs))
     out = []
@@ -307,12 +324,14 @@ def evaluate_designs(scenario: Scenario, controller: str, designs: Sequence[dict
         rows = figures[d * len(true_plants):(d + 1) * len(true_plants)]
         finite = bool(np.all(np.isfinite(rows)))
         if finite and len(rows) > 1:
-            glitch, chatter, rms = (float(np.percentile(rows[:, i], 95)) for i in (0, 1, 3))
+            glitch, chatter, rms, max_error = (float(np.percentile(rows[:, i], 95)) for i in (0, 1, 3, 4))
             peak = float(rows[:, 2].max())
         else:
-            glitch, chatter, peak, rms = (float(v) for v in rows[0]) if finite else (math.inf,) * 4
-        feasible = finite and peak < SATURATION * limit and (max_chattering is None or chatter <= max_chattering)
-        out.append(Evaluation(dict(gains), glitch, chatter, peak, rms, feasible))
+            glitch, chatter, peak, rms, max_error = (float(v) for v in rows[0]) if finite else (math.inf,) * 5
+        lost = bool(track_lost(max_error, scenario.reference))
+        feasible = (finite and not lost and peak < SATURATION * limit
+                    and (max_chattering is None or chatter <= max_chattering))
+        out.append(Evaluation(dict(gains), glitch, chatter, peak, rms, feasible, lost))
     return out
 
 
@@ -405,6 +424,10 @@ def _best_reached(designs: Sequence[Evaluation], max_chattering: float | None, f
     finite = [e for e in designs if math.isfinite(e.chattering) and math.isfinite(e.peak_force)]
     if not finite:
         return f"no gains of the {len(designs)} designs tried gave a stable loop"
+    finite = [e for e in finite if not e.lost_track]
+    if not finite:
+        return (f"no gains of the {len(designs)} designs tried kept the track (each loop's peak error above "
+                f"{100 * LOST_TRACK_FRACTION:.0f} % of the move's half span)")
     unsaturated = [e for e in finite if e.peak_force < SATURATION * force_limit]
     if max_chattering is not None and unsaturated:
         e = min(unsaturated, key=lambda d: d.chattering)
