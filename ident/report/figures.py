@@ -128,14 +128,14 @@ def plot_experiments(experiments: Sequence[Experiment]) -> Figure:
     "motor torque" on a rotary axis). Each panel's legend is a row above it, clear of the lines;
     the left margin and the gaps are sized to the widest tick labels.
     """
-    from ident.plotting import LEGEND_PAD, legend_above, tick_label_width
+    from ident.plotting import LEGEND_ABOVE, LEGEND_PAD, legend_above, tick_label_width
     from ident.units import unit_system
 
     n = len(experiments)
     size = (5.0 * n, 6.4)
     # Fixed margins (no layout engine measuring every text twice): above each panel a legend
     # row, and the title above the top one; the left room follows the tick labels (below).
-    room = {"top": 0.6, "hgap": 0.65}
+    room = {"top": 0.35 + LEGEND_ABOVE, "hgap": 0.4 + LEGEND_ABOVE}
     fig, axes = new_figure(2, n, size=size, margins=inch_margins(size, 2, n, left=0.7, wgap=0.85, **room))
     for j, exp in enumerate(experiments):
         d = exp.dataset
@@ -146,7 +146,7 @@ def plot_experiments(experiments: Sequence[Experiment]) -> Figure:
         if d.reference is not None:
             plot_columns(top, d.time, d.reference * scale, "--", lw=0.8, label="reference")
         top.set_ylabel(f"position [{u.render(unit)}]")
-        top.set_title(exp.name, y=1.0, pad=LEGEND_PAD)  # at its place, unmeasured (pin_titles)
+        top.set_title(exp.name, y=1.0, pad=LEGEND_PAD)  # above the legend row, at a fixed place (no layout engine)
         legend_above(top)
         plot_columns(bottom, d.time, d.force, lw=0.6, label=f"motor {u.force_name}")
         if d.friction is not None:

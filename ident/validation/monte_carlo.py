@@ -156,7 +156,8 @@ class PlantUncertainty:
 
         def walk(value: Any) -> None:
             if isinstance(value, str) and "conditional on" in value:
-                found.append(value[value.index("conditional on"):].split(";")[0].strip())
+                # the clause up to its first colon: what the standard errors hold fixed
+                found.append(value[value.index("conditional on"):].split(";")[0].split(":")[0].strip())
             elif isinstance(value, dict):
                 for item in value.values():
                     walk(item)
@@ -461,8 +462,8 @@ class MonteCarloResult:
                  f"{'chat p50':>10}{'p95':>8}{'max':>8}",
                  f"{'':<16}{um:>11}{um:>8}{um:>8}{um:>9}{um:>8}{n:>10}{n:>8}{n:>8}"]
         if self.conditional:
-            lines.insert(1, f"note: the model file's standard errors are {self.conditional}: the spread below leaves "
-                            "out that parameter's own uncertainty (a lower bound)")
+            lines.insert(1, f"note: the model file's standard errors are {self.conditional} (held in its fit), so "
+                            "the spread below leaves out the held parameters' own uncertainty: a lower bound")
         for label in self.values:
             b = self.block(label)
             g, r, c = b["glitch_mean"], b["rms_error"], b["chattering"]

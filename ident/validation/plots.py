@@ -379,7 +379,7 @@ def plot_sweep(result: SweepResult) -> Figure:
         bad = lost & finite
         if bad.any():
             ax.plot(values[bad], y[bad], "x", color="C3", ms=9, mew=2,
-                    label=f"lost the track (peak error > {100 * LOST_TRACK_FRACTION:.0f} % of the move)")
+                    label=f"lost the track (peak error > {100 * LOST_TRACK_FRACTION:.0f} % of the move's half span)")
         if (~finite).any():
             ax.vlines(values[~finite], 0.0, 1.0, transform=ax.get_xaxis_transform(), colors="C3", lw=1.0,
                       ls="--", label="diverged")

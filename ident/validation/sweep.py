@@ -100,7 +100,8 @@ class SweepResult:
 
 LOST_TRACK_FRACTION = 0.1
 """A run whose peak tracking error exceeds this fraction of the move's half span (the circle's
-radius) has lost the track: it is marked in the sweep figure [-]."""
+radius) has lost the track: it is marked in the sweep and tune figures, and a tuned design must
+keep the track [-]."""
 
 
 def lost_track(result: SweepResult) -> NDArray[np.bool_]:

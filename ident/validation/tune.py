@@ -72,7 +72,8 @@ class Evaluation:
         Within the limits, finite, on track.
     lost_track : bool
         The loop lost the track: its peak error [m] above :data:`~ident.validation.sweep.LOST_TRACK_FRACTION`
-        of the move's half span (:func:`~ident.validation.sweep.track_lost`); never feasible.
+        of the move's half span on any plant (:func:`~ident.validation.sweep.track_lost`); never feasible.
+        False for a loop that diverged (not finite: outside the limits).
     """
 
     gains: dict[str, float]
@@ -209,7 +210,7 @@ class TuneResult:
         if lost:
             ax.scatter([e.chattering for e in lost], [e.glitch_mean * 1e6 for e in lost], s=24, marker="x",
                        color="C3", linewidths=1.0,
-                       label=f"lost the track (peak error > {100 * LOST_TRACK_FRACTION:.0f} % of the move)")
+                       label=f"lost the track (peak error > {100 * LOST_TRACK_FRACTION:.0f} % of the move's half span)")
         ax.scatter([e.chattering for e in ok], [e.glitch_mean * 1e6 for e in ok], s=12, color="C0", label="feasible")
         ax.scatter([self.default.chattering], [self.default.glitch_mean * 1e6], marker="s", s=60, color="C1",
                    label="default gains")
@@ -324,11 +325,12 @@ def evaluate_designs(scenario: Scenario, controller: str, designs: Sequence[dict
         rows = figures[d * len(true_plants):(d + 1) * len(true_plants)]
         finite = bool(np.all(np.isfinite(rows)))
         if finite and len(rows) > 1:
-            glitch, chatter, rms, max_error = (float(np.percentile(rows[:, i], 95)) for i in (0, 1, 3, 4))
+            glitch, chatter, rms = (float(np.percentile(rows[:, i], 95)) for i in (0, 1, 3))
             peak = float(rows[:, 2].max())
         else:
-            glitch, chatter, peak, rms, max_error = (float(v) for v in rows[0]) if finite else (math.inf,) * 5
-        lost = bool(track_lost(max_error, scenario.reference))
+            glitch, chatter, peak, rms = (float(v) for v in rows[0][:4]) if finite else (math.inf,) * 4
+        # Lost on any drawn plant (as the force limit: the largest); a diverged loop is outside the limits.
+        lost = finite and bool(track_lost(float(rows[:, 4].max()), scenario.reference))
         feasible = (finite and not lost and peak < SATURATION * limit
                     and (max_chattering is None or chatter <= max_chattering))
         out.append(Evaluation(dict(gains), glitch, chatter, peak, rms, feasible, lost))
