@@ -144,7 +144,7 @@ class Reversals:
 
     def report(self, units: UnitSystem = LINEAR) -> str:
         """Short text summary (lengths in micro-units of the axis kind's position: um, or urad)."""
-        micro = "u" + units.position
+        micro = units.render("um")
         lines = [f"{len(self.reversals)} reversals (hysteresis {self.hysteresis * 1e6:.3g} {micro}, resolution "
                  f"{self.resolution * 1e6:.3g} {micro}), {len(self.branches)} branches, {len(self.usable_branches)} "
                  f"with excursion >= {self.min_excursion * 1e6:.3g} {micro}"

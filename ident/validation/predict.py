@@ -182,14 +182,22 @@ class Prediction:
         -------
         matplotlib.figure.Figure
         """
-        from ident.plotting import axes_figure, inch_margins, new_figure, plot_columns
+        from ident.plotting import (
+            LEGEND_ABOVE,
+            LEGEND_PAD,
+            axes_figure,
+            inch_margins,
+            legend_above,
+            new_figure,
+            plot_columns,
+        )
 
         rows = 2 if self.has_position_force else 1
         panels = ("force against time", "position force g(x) against position")
         size = (9.0, 3.5 * rows)
-        # Fixed margins (no layout engine measuring every text twice): short labels, legend inside.
+        # Fixed margins (no layout engine measuring every text twice): short labels, a legend row above.
         fig, grid = (new_figure(rows, 1, size=size, margins=inch_margins(size, rows, 1, left=0.85, right=0.2,
-                                                                         top=0.35, hgap=0.8))
+                                                                         top=0.35 + LEGEND_ABOVE, hgap=0.8))
                      if ax is None else axes_figure(ax, need=rows, panels=", ".join(panels[:rows])))
         axes = list(grid[:, 0])
         # Lines through the extremes of each pixel column: every peak at a few thousand points.
@@ -204,9 +212,9 @@ class Prediction:
         units = self.units()
         axes[0].set_ylabel(f"force [{units['total']}]")
         title = self.model_name if self.nrmse is None else f"{self.model_name}: NRMSE {100 * self.nrmse:.3g} %"
-        # The title on the left and the legend above the panel on the right: neither covers the record.
-        axes[0].set_title(title, fontsize=9, loc="left")
-        axes[0].legend(fontsize=8, loc=(0.4, 1.0), ncol=3, frameon=False, borderaxespad=0.2)
+        # The legend in a row above the panel, the title above it: neither covers the record.
+        axes[0].set_title(title, fontsize=9, pad=LEGEND_PAD)
+        legend_above(axes[0])
         if rows == 2:
             order = np.argsort(self.position)
             axes[1].plot(1e3 * self.position[order], self.position_force[order], color="C2", lw=1.0)

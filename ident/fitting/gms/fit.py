@@ -196,7 +196,7 @@ def _fit(record: FrictionRecord, static: Any, n_fixed: int | None, elements: int
     for label, rec in held_out:
         check_same_axis(record.axis, rec.axis, record.source or "the fit record", label, "record")
     u = unit_system(record.axis)
-    micro = "u" + u.position  # um, or urad on a rotary axis
+    micro = u.render("um")  # urad on a rotary axis
     drive = None
     settings = _drive_settings(record, delay, lag)
     if settings != ("none", "none"):

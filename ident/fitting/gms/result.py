@@ -165,7 +165,7 @@ class GMSFit:
 
         m = self.model
         u = unit_system(self.axis)
-        N, micro = u.force, "u" + u.position
+        N, micro = u.force, u.render("um")
         N2 = f"{N}^2" if " " not in N else f"({N})^2"
         lines = [(f"GMS fit of {self.record.source or 'record'}: {self.record.n_samples} samples, mass "
                   f"{self.record.mass:g} {u.mass}, offset {self.record.offset:g} {N}, friction low-passed at "
