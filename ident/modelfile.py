@@ -310,6 +310,37 @@ def element_names(name: str, value: Any) -> list[str]:
     return [name]
 
 
+def conditional_clauses(fit: Any) -> tuple[str, ...]:
+    """What a model file's standard errors are conditional on: each "conditional on ..." clause
+    of its ``fit`` section (up to the clause's first colon or semicolon), once each, in order.
+
+    A fit that holds a parameter at a bound gives the others' standard errors with it fixed
+    (:func:`~ident.fitting.static.identifiability.conditional_on`): they leave out its own
+    uncertainty.
+
+    Examples
+    --------
+    >>> conditional_clauses({"uncertainty": "s^2 (J^T J)^-1; conditional on sigma_2 = 0 (at its bound): ..."})
+    ('conditional on sigma_2 = 0 (at its bound)',)
+    >>> conditional_clauses({"uncertainty": "s^2 (J^T J)^-1"})
+    ()
+    """
+    found: list[str] = []
+
+    def walk(value: Any) -> None:
+        if isinstance(value, str) and "conditional on" in value:
+            found.append(value[value.index("conditional on"):].split(";")[0].split(":")[0].strip())
+        elif isinstance(value, dict):
+            for item in value.values():
+                walk(item)
+        elif isinstance(value, list):
+            for item in value:
+                walk(item)
+
+    walk(fit)
+    return tuple(dict.fromkeys(found))
+
+
 @dataclass(frozen=True)
 class Uncertainty:
     """Standard errors and correlations of a model file's numbers, element by element.

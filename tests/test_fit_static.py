@@ -482,6 +482,16 @@ def test_standard_errors_with_parameters_held_say_they_are_conditional_in_the_mo
     assert "conditional" not in clean.to_dict()["fit"]["uncertainty"]["method"]
 
 
+def test_a_comparison_row_says_which_parameter_at_a_bound_it_does_not_count():
+    """k of an information criterion leaves out a parameter held at a bound: the row says so."""
+    res = fit_static(plateau_record(Stribeck(sigma_2=0.0).force, seed=0, noise=0.05))
+    rows = {row["model"]: row for row in res.to_dict()["fit"]["comparison"]}
+    assert rows["stribeck"]["at_bound"] == ["sigma_2"] and rows["stribeck"]["n_parameters"] == 4
+    assert "k without sigma_2 (at a bound)" in res.report()
+    clean = fit_static(plateau_record(Stribeck().force, seed=1, noise=0.05))
+    assert all("at_bound" not in row for row in clean.to_dict()["fit"]["comparison"])
+
+
 def test_an_estimated_mass_at_its_bound_is_a_failed_fit(tmp_path, capsys):
     """No mass explains a force that is a spring of the position (pre-sliding): exit 1 with why, no file."""
     from pathlib import Path

@@ -101,6 +101,19 @@ def test_the_static_maps_uncertainty_widens_the_elements_and_is_correlated_with_
     i, j = block["names"].index("W_1"), block["names"].index("F_s")
     assert np.allclose(M, M.T) and M[i, j] > 0.1
     assert np.linalg.eigvalsh(M).min() > -1e-4
+    assert "static_conditional" not in document["fit"]
+    # A static file whose errors hold a parameter at a bound: the carried ones keep that condition,
+    # and a Monte Carlo on the GMS file says its spread leaves it out.
+    from ident.modelfile import model_from_dict, parameter_uncertainty
+    from ident.validation.monte_carlo import PlantUncertainty
+
+    held = {**doc, "fit": {"uncertainty": {"method": "s^2 (J^T J)^-1; conditional on sigma_2 = 0 (at its bound): "
+                                                     "the standard errors of F_c hold it fixed"}}}
+    carried = fit.model_document(static=held)
+    assert carried["fit"]["static_conditional"].endswith("from the static file, are conditional on sigma_2 = 0 "
+                                                         "(at its bound)")
+    mf = model_from_dict(carried)
+    assert PlantUncertainty(mf, parameter_uncertainty(mf)).conditional == "conditional on sigma_2 = 0 (at its bound)"
 
 
 def test_a_shifted_direction_dependent_map_keeps_its_standard_errors_with_the_shifts() -> None:

@@ -101,6 +101,30 @@ def test_gms_on_a_rotary_record_same_numbers_rotary_units():
                 held_out=[("h.csv", measured_friction(exp.dataset, mass=20.0))])
 
 
+def test_a_joints_position_force_is_reported_and_drawn_in_mrad_and_newton_metres():
+    from dataclasses import replace
+
+    from ident.fitting.position import fit_position_force
+
+    t = np.arange(0.0, 12.0, 1e-3)
+    v = np.where((t // 3) % 2 == 0, 0.02, -0.02)
+    x = np.concatenate([[0.0], np.cumsum(v[:-1]) * 1e-3])
+    force = np.sign(v) * 21.0 + 1.5 * np.sin(2 * np.pi * x / 0.012) + np.random.default_rng(0).normal(0, 0.05, t.size)
+    linear = Dataset(time=t, position=x, force=force)
+    joint = fit_position_force(replace(linear, axis="rotary"))
+    lin = fit_position_force(linear)
+    assert joint.axis == "rotary" and joint.pitch == lin.pitch  # the same numbers
+    assert "pitch 12.000" in joint.report() and " mrad, 1 harmonic" in joint.report() and " N m)" in joint.report()
+    assert " mm" not in joint.report() and " mm, 1 harmonic" in lin.report() and " N)" in lin.report()
+    fig = joint.plot()
+    top, bottom = fig.axes[:2]
+    assert (top.get_xlabel(), top.get_ylabel(), bottom.get_xlabel()) == ("position [mrad]", "g(x) [N m]",
+                                                                         "period [mrad]")
+    import matplotlib.pyplot as plt
+
+    plt.close(fig)
+
+
 def test_axis_from_the_mapped_units_and_mixed_units_refused(tmp_path):
     t = np.arange(200) * 1e-3
     rows = "\n".join(f"{a},{b},{c}" for a, b, c in zip(t, 5e-3 * np.sin(t), 3.0 + t))

@@ -33,7 +33,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Sequence
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from typing import Any
 
 import numpy as np
@@ -133,6 +133,9 @@ class PositionForceFit:
         (thinned), for the figure.
     warnings : tuple of str
         What the fit could not do.
+    axis : {"linear", "rotary"}
+        Axis kind of the record (:mod:`ident.units`): the report and the figure name mm and N,
+        or mrad and N m; the numbers are SI either way (m, N, or rad, N m).
     """
 
     kind: str
@@ -154,6 +157,7 @@ class PositionForceFit:
     x: NDArray[np.float64] = field(default_factory=lambda: np.zeros(0))
     residual: NDArray[np.float64] = field(default_factory=lambda: np.zeros(0))
     warnings: tuple[str, ...] = ()
+    axis: str = "linear"
 
     @property
     def found(self) -> bool:
@@ -176,7 +180,11 @@ class PositionForceFit:
         return {}
 
     def report(self) -> str:
-        """Report lines."""
+        """Report lines (in mm and N, or mrad and N m on a rotary axis)."""
+        from ident.units import unit_system
+
+        units = unit_system(self.axis)
+        mm, N = units.render("mm"), units.force
         if self.kind == "none":
             head = "position force: none found" if self.n_passes else "position force: not fitted"
             if self.n_passes:
@@ -189,20 +197,20 @@ class PositionForceFit:
         elif self.kind == "periodic":
             assert self.pitch is not None
             lines = [f"position force: periodic, pitch {format_value(1e3 * self.pitch, _scaled(self.pitch_stderr))} "
-                     f"+/- {_fmt(_scaled(self.pitch_stderr))} mm, {len(self.harmonics)} harmonic(s) "
+                     f"+/- {_fmt(_scaled(self.pitch_stderr))} {mm}, {len(self.harmonics)} harmonic(s) "
                      f"({self.n_passes} constant-velocity passes, {self.n_samples} samples, residual rms "
-                     f"{self.residual_rms:.3g} N)"]
+                     f"{self.residual_rms:.3g} {N})"]
             for h in self.harmonics:
-                lines.append(f"  n = {h.n} (period {1e3 * h.period:.4g} mm): amplitude "
-                             f"{format_value(h.amplitude, h.amplitude_stderr)} +/- {h.amplitude_stderr:.2g} N, "
+                lines.append(f"  n = {h.n} (period {1e3 * h.period:.4g} {mm}): amplitude "
+                             f"{format_value(h.amplitude, h.amplitude_stderr)} +/- {h.amplitude_stderr:.2g} {N}, "
                              f"phase {format_value(h.phase, h.phase_stderr)} +/- {h.phase_stderr:.2g} rad "
                              f"({h.significance:.1f} standard errors)")
         else:
             peak = float(np.max(np.abs(self.values))) if self.values.size else 0.0
             lines = [f"position force: table of {len(self.knots)} knots over {1e3 * self.knots[0]:.4g} .. "
-                     f"{1e3 * self.knots[-1]:.4g} mm, peak |g| {peak:.3g} N, knot stderr up to "
-                     f"{float(np.max(self.values_stderr)):.2g} N ({self.n_passes} passes, residual rms "
-                     f"{self.residual_rms:.3g} N)"]
+                     f"{1e3 * self.knots[-1]:.4g} {mm}, peak |g| {peak:.3g} {N}, knot stderr up to "
+                     f"{float(np.max(self.values_stderr)):.2g} {N} ({self.n_passes} passes, residual rms "
+                     f"{self.residual_rms:.3g} {N})"]
         lines += [f"warning: {w}" for w in self.warnings]
         return "\n".join(lines)
 
@@ -227,23 +235,19 @@ class PositionForceFit:
         -------
         matplotlib.figure.Figure
         """
+        from ident.fitting.static.plots import plot_position_force
         from ident.plotting import axes_figure
+        from ident.units import unit_system
 
+        units = unit_system(self.axis)
         fig, grid = axes_figure(ax, 2, 1, size=(9, 7), need=2, panels="g(x) against position, periodogram")
         axes = list(grid[:, 0])
-        if self.x.size:
-            axes[0].plot(1e3 * self.x, self.residual + self.force_function(self.x), ".", ms=1.5, color="0.6",
-                         label="pass-demeaned force")
-            grid = np.linspace(float(np.min(self.x)), float(np.max(self.x)), 2000)
-            axes[0].plot(1e3 * grid, self.force_function(grid), color="C3", lw=1.2, label=f"g(x): {self.kind}")
-            axes[0].legend(fontsize=8)
-        axes[0].set_xlabel("position [mm]")
-        axes[0].set_ylabel("force [N]")
+        plot_position_force(self, axes[0], units)
         if self.wavenumber.size:
             axes[1].semilogx(1e3 / self.wavenumber, self.power, color="C0", lw=0.8)
             axes[1].axhline(self.threshold, color="C3", ls="--", lw=0.8, label="false-alarm threshold")
             axes[1].legend(fontsize=8)
-        axes[1].set_xlabel("period [mm]")
+        axes[1].set_xlabel(f"period [{units.render('mm')}]")
         axes[1].set_ylabel("periodogram power [-]")
         return fig
 
@@ -395,6 +399,9 @@ def fit_position_force(
     (12.0, [(1, 1.5)])
     """
     check_kind(kind)
+    from ident.units import unit_system
+
+    mm = unit_system(dataset.axis).render("mm")
     if not (isinstance(max_harmonics, int) and 1 <= max_harmonics <= 10):
         raise InputError(f"The 'max_harmonics' parameter must be an int in [1, 10]. Got {max_harmonics!r} instead.")
     if not (isinstance(knots, int) and 4 <= knots <= 400):
@@ -402,7 +409,7 @@ def fit_position_force(
     if pitch is not None and not (math.isfinite(pitch) and pitch > 0):
         raise InputError(f"The 'pitch' parameter must be a positive number in m. Got {pitch!r} instead.")
     if kind == "none":
-        return PositionForceFit("none", None)
+        return PositionForceFit("none", None, axis=dataset.axis)
     if passes is None:
         passes = find_plateaus(dataset, check_force=False)
     if not passes:
@@ -410,21 +417,21 @@ def fit_position_force(
     data = _passes(dataset, passes)
     stroke = float(np.ptp(data.x))
     if pitch is not None and stroke < pitch:
-        raise InputError(f"{dataset.source or 'record'}: the constant-velocity passes cover {1e3 * stroke:.3g} mm, "
-                         f"less than one pitch ({1e3 * pitch:.3g} mm) of the position force; a position map needs "
+        raise InputError(f"{dataset.source or 'record'}: the constant-velocity passes cover {1e3 * stroke:.3g} {mm}, "
+                         f"less than one pitch ({1e3 * pitch:.3g} {mm}) of the position force; a position map needs "
                          "passes over at least one pitch")
     if kind == "table":
-        return _fit_table(data, passes, knots)
+        return replace(_fit_table(data, passes, knots), axis=dataset.axis)
     longest = float(np.max(data.travel))
     if pitch is None and longest < MIN_TRAVEL:
         raise InputError(f"{dataset.source or 'record'}: the longest constant-velocity pass covers "
-                         f"{1e3 * longest:.3g} mm, less than {1e3 * MIN_TRAVEL:.3g} mm: too short to find the pitch "
+                         f"{1e3 * longest:.3g} {mm}, less than {1e3 * MIN_TRAVEL:.3g} {mm}: too short to find the pitch "
                          "of a position force; record passes over at least one pitch")
-    return _fit_periodic(data, passes, kind, pitch, max_harmonics, dataset.source)
+    return replace(_fit_periodic(data, passes, kind, pitch, max_harmonics, mm), axis=dataset.axis)
 
 
 def _fit_periodic(data: _Passes, passes: tuple[Plateau, ...], kind: str, pitch: float | None,
-                  max_harmonics: int, source: str) -> PositionForceFit:
+                  max_harmonics: int, mm: str = "mm") -> PositionForceFit:
     y = data.demean(data.force)
     stroke = float(np.ptp(data.x))
     longest = float(np.max(data.travel))
@@ -486,7 +493,7 @@ def _fit_periodic(data: _Passes, passes: tuple[Plateau, ...], kind: str, pitch: 
                                 residual=y[::10], warnings=tuple(warnings), **base)  # type: ignore[arg-type]
     pitch, pitch_se, found, residual, inflation = _periodic_estimate(data, pitch, kept)
     if longest < pitch:
-        warnings.append(f"no pass covers a whole pitch ({1e3 * pitch:.3g} mm): the pitch rests on the joined "
+        warnings.append(f"no pass covers a whole pitch ({1e3 * pitch:.3g} {mm}): the pitch rests on the joined "
                         "passes only")
     force = PeriodicForce(pitch, tuple(h.n for h in found), tuple(h.amplitude for h in found),
                           tuple(h.phase for h in found))
@@ -529,8 +536,11 @@ def position_force_warning(dataset: Dataset) -> str | None:
     if not found.found or found.pitch is None:
         return None
     top = max(found.harmonics, key=lambda h: h.significance)
-    return (f"the plateau forces hold a position-periodic force (pitch {1e3 * found.pitch:.4g} mm, harmonic {top.n} "
-            f"of amplitude {top.amplitude:.2g} N at {top.significance:.0f} standard errors, false-alarm probability "
+    from ident.units import unit_system
+
+    units = unit_system(dataset.axis)
+    return (f"the plateau forces hold a position-periodic force (pitch {1e3 * found.pitch:.4g} {units.render('mm')}, "
+            f"harmonic {top.n} of amplitude {top.amplitude:.2g} {units.force} at {top.significance:.0f} standard errors, false-alarm probability "
             f"{FALSE_ALARM:g}) which this fit leaves in the plateau means, where the standard errors do not cover "
             f"it; {POSITION_HINT}")
 

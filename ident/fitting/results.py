@@ -134,7 +134,7 @@ class ModelComparison:
     n_samples : int
         Number of residuals (plateaus or decimated samples).
     n_parameters : int
-        Number of fitted parameters.
+        Number of fitted parameters (those that ended at a bound of their range not counted).
     rss : float
         (Weighted) residual sum of squares [-] weighted by the points' standard errors, [N^2]
         unweighted.
@@ -143,6 +143,9 @@ class ModelComparison:
     aic, bic : float
         Akaike and Bayesian information criteria [-], ``n ln(rss/n) + 2k`` and
         ``n ln(rss/n) + k ln n`` (lmfit's convention).
+    at_bound : tuple of str
+        Parameters that ended at a bound of their range: held there, not counted in
+        ``n_parameters``.
 
     Examples
     --------
@@ -158,17 +161,22 @@ class ModelComparison:
     rmse: float
     aic: float
     bic: float
+    at_bound: tuple[str, ...] = ()
 
     @classmethod
-    def from_rss(cls, model: str, n: int, k: int, rss: float, rmse: float) -> ModelComparison:
-        """Build a row from the residual sum of squares."""
+    def from_rss(cls, model: str, n: int, k: int, rss: float, rmse: float,
+                 at_bound: Sequence[str] = ()) -> ModelComparison:
+        """Build a row from the residual sum of squares (``at_bound``: the parameters not counted in ``k``)."""
         aic, bic = information_criteria(rss, n, k)
-        return cls(model, int(n), int(k), float(rss), float(rmse), aic, bic)
+        return cls(model, int(n), int(k), float(rss), float(rmse), aic, bic, tuple(at_bound))
 
     def to_dict(self) -> dict[str, Any]:
-        """Plain dictionary (JSON-ready)."""
-        return {"model": self.model, "n_samples": self.n_samples, "n_parameters": self.n_parameters,
-                "rss": self.rss, "rmse": self.rmse, "aic": self.aic, "bic": self.bic}
+        """Plain dictionary (JSON-ready); ``at_bound`` only where a parameter ended at a bound."""
+        out: dict[str, Any] = {"model": self.model, "n_samples": self.n_samples, "n_parameters": self.n_parameters,
+                               "rss": self.rss, "rmse": self.rmse, "aic": self.aic, "bic": self.bic}
+        if self.at_bound:
+            out["at_bound"] = list(self.at_bound)
+        return out
 
 
 def information_criteria(rss: float, n: int, k: int) -> tuple[float, float]:
@@ -383,6 +391,8 @@ def comparison_lines(rows: Sequence[ModelComparison], chosen: str) -> list[str]:
     ...         ModelComparison.from_rss("coulomb-viscous", 40, 2, 400.0, 0.3)]
     >>> print(comparison_lines(rows, "stribeck")[1])
       stribeck           5     40     0.1       5.8      14.2  fitted, lowest BIC
+    >>> print(comparison_lines([ModelComparison.from_rss("stribeck", 40, 4, 36.0, 0.1, ("sigma_2",))], "")[1])
+      stribeck           4     40     0.1       3.8      10.5  lowest BIC, k without sigma_2 (at a bound)
     """
     if not rows:
         return []
@@ -394,6 +404,8 @@ def comparison_lines(rows: Sequence[ModelComparison], chosen: str) -> list[str]:
             tags.append("fitted")
         if r.model == best:
             tags.append("lowest BIC")
+        if r.at_bound:
+            tags.append(f"k without {', '.join(r.at_bound)} (at a bound)")
         out.append(f"  {r.model:<16} {r.n_parameters:>3} {r.n_samples:>6} {r.rmse:>7.3g} {r.aic:>9.1f} {r.bic:>9.1f}"
                    + (f"  {', '.join(tags)}" if tags else ""))
     return out

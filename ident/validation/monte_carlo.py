@@ -34,7 +34,14 @@ from numpy.typing import NDArray
 from ident.data.filters import Workspaces, compiled_recursion
 from ident.errors import FitError, InputError
 from ident.kernels import native
-from ident.modelfile import ModelFile, Uncertainty, element_names, parameter_uncertainty, read_model
+from ident.modelfile import (
+    ModelFile,
+    Uncertainty,
+    conditional_clauses,
+    element_names,
+    parameter_uncertainty,
+    read_model,
+)
 from ident.models.plant import AxisPlant
 from ident.models.registry import model_from_parameters
 from ident.simulation.batch import (
@@ -152,21 +159,7 @@ class PlantUncertainty:
         >>> PlantUncertainty(mf, parameter_uncertainty(mf)).conditional
         'conditional on sigma_2 = 0 (at its bound)'
         """
-        found: list[str] = []
-
-        def walk(value: Any) -> None:
-            if isinstance(value, str) and "conditional on" in value:
-                # the clause up to its first colon: what the standard errors hold fixed
-                found.append(value[value.index("conditional on"):].split(";")[0].split(":")[0].strip())
-            elif isinstance(value, dict):
-                for item in value.values():
-                    walk(item)
-            elif isinstance(value, list):
-                for item in value:
-                    walk(item)
-
-        walk(self.model_file.fit)
-        return "; ".join(dict.fromkeys(found))
+        return "; ".join(conditional_clauses(self.model_file.fit))
 
 
 def plant_uncertainty(model: str | os.PathLike, plant_params: str | os.PathLike | None = None,

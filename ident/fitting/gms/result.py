@@ -13,6 +13,7 @@ from ident.fitting.gms.prediction import Validation
 from ident.fitting.gms.record import FrictionRecord
 from ident.fitting.gms.refinement import AttractionFit, Refinement
 from ident.fitting.results import ParameterEstimate
+from ident.modelfile import conditional_clauses
 from ident.fitting.reversals import Reversals
 from ident.fitting.virgin import (
     ElementSelection,
@@ -392,6 +393,11 @@ def _carry_static(document: dict[str, Any], static: dict[str, Any], cross: dict[
             else:
                 params[name]["note"] = (f"{moved} shifted by the level shift fitted on this record "
                                         f"(fit.level_shift), which has no standard error without the refinement")
+    held = conditional_clauses(static.get("fit", {}))
+    if carried and held:
+        # The carried standard errors keep the static fit's condition (a Monte Carlo reads it here).
+        document["fit"]["static_conditional"] = (f"the standard errors of {', '.join(carried)}, from the static "
+                                                 f"file, are {'; '.join(held)}")
     block = static.get("fit", {}).get("correlation")
     if covariance is not None and set(carried) <= set(covariance[0]) and carried:
         # The map's own covariance (the static file's, with the shift): one source for the block.

@@ -464,6 +464,6 @@ def _fit_id(
         model_name=model, asymmetric=asymmetric, route="inverse-dynamics", parameters=params, fitted_names=names,
         correlation=corr, summary=summary, points_velocity=prep.velocity_d, points_force=friction_seen,
         points_stderr=None, processing=prep.processing())
-    return result, ModelComparison.from_rss(model, n, k, rss, rmse)
+    return result, ModelComparison.from_rss(model, n, k, rss, rmse, tuple(sol.at_bound))
 
 

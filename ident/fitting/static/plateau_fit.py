@@ -335,6 +335,7 @@ class _PlateauFit:
     own: NDArray[np.float64]
     tau: float
     k: int
+    at_bound: tuple[str, ...] = ()
 
     def row(self, tau: float, plateaus: tuple[Plateau, ...]) -> ModelComparison:
         """The comparison row of this model fitted with the plateau errors widened by the scatter ``tau`` [N].
@@ -351,7 +352,7 @@ class _PlateauFit:
         sigma = np.sqrt(fit.own**2 + tau**2)
         rss = float(np.sum((fit.residual / sigma) ** 2))
         rmse = float(np.sqrt(np.mean(fit.residual**2)))
-        return ModelComparison.from_rss(fit.result.model_name, len(fit.residual), fit.k, rss, rmse)
+        return ModelComparison.from_rss(fit.result.model_name, len(fit.residual), fit.k, rss, rmse, fit.at_bound)
 
 
 def _fit_plateaus(
@@ -479,6 +480,6 @@ def _fit_plateaus(
         model_name=model, asymmetric=asymmetric, route="plateaus", parameters=params, fitted_names=names,
         correlation=corr, summary=summary, plateaus=plateaus, points_velocity=v,
         points_force=F - (values.get("offset", 0.0)), points_stderr=sigma)
-    return _PlateauFit(result, layout.model, offset, sol.residual * sigma, own, tau, k)
+    return _PlateauFit(result, layout.model, offset, sol.residual * sigma, own, tau, k, tuple(sol.at_bound))
 
 
