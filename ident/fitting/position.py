@@ -425,8 +425,8 @@ def fit_position_force(
     longest = float(np.max(data.travel))
     if pitch is None and longest < MIN_TRAVEL:
         raise InputError(f"{dataset.source or 'record'}: the longest constant-velocity pass covers "
-                         f"{1e3 * longest:.3g} {mm}, less than {1e3 * MIN_TRAVEL:.3g} {mm}: too short to find the pitch "
-                         "of a position force; record passes over at least one pitch")
+                         f"{1e3 * longest:.3g} {mm}, less than {1e3 * MIN_TRAVEL:.3g} {mm}: too short to find the "
+                         "pitch of a position force; record passes over at least one pitch")
     return replace(_fit_periodic(data, passes, kind, pitch, max_harmonics, mm), axis=dataset.axis)
 
 
@@ -540,8 +540,8 @@ def position_force_warning(dataset: Dataset) -> str | None:
 
     units = unit_system(dataset.axis)
     return (f"the plateau forces hold a position-periodic force (pitch {1e3 * found.pitch:.4g} {units.render('mm')}, "
-            f"harmonic {top.n} of amplitude {top.amplitude:.2g} {units.force} at {top.significance:.0f} standard errors, false-alarm probability "
-            f"{FALSE_ALARM:g}) which this fit leaves in the plateau means, where the standard errors do not cover "
+            f"harmonic {top.n} of amplitude {top.amplitude:.2g} {units.force} at {top.significance:.0f} standard "
+            f"errors, false-alarm probability {FALSE_ALARM:g}) which this fit leaves in the plateau means, where the standard errors do not cover "
             f"it; {POSITION_HINT}")
 
 

@@ -13,7 +13,6 @@ from ident.fitting.gms.prediction import Validation
 from ident.fitting.gms.record import FrictionRecord
 from ident.fitting.gms.refinement import AttractionFit, Refinement
 from ident.fitting.results import ParameterEstimate
-from ident.modelfile import conditional_clauses
 from ident.fitting.reversals import Reversals
 from ident.fitting.virgin import (
     ElementSelection,
@@ -21,6 +20,7 @@ from ident.fitting.virgin import (
     PooledVirginCurve,
     VirginEstimate,
 )
+from ident.modelfile import conditional_clauses
 from ident.models.dynamic import GMS
 from ident.units import unit_system
 
