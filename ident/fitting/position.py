@@ -541,8 +541,8 @@ def position_force_warning(dataset: Dataset) -> str | None:
     units = unit_system(dataset.axis)
     return (f"the plateau forces hold a position-periodic force (pitch {1e3 * found.pitch:.4g} {units.render('mm')}, "
             f"harmonic {top.n} of amplitude {top.amplitude:.2g} {units.force} at {top.significance:.0f} standard "
-            f"errors, false-alarm probability {FALSE_ALARM:g}) which this fit leaves in the plateau means, where the standard errors do not cover "
-            f"it; {POSITION_HINT}")
+            f"errors, false-alarm probability {FALSE_ALARM:g}) which this fit leaves in the plateau means, where "
+            f"the standard errors do not cover it; {POSITION_HINT}")
 
 
 def _residual(data: _Passes, lines: list[float]) -> NDArray[np.float64]:
