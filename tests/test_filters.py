@@ -213,6 +213,36 @@ def test_the_compiled_recursion_is_scipys_sosfilt_bit_for_bit(sos: np.ndarray) -
         close(ours, signal.sosfiltfilt(sos, x, padlen=pad), 1e-9)  # scipy's own start states, to rounding
 
 
+@pytest.mark.parametrize("sos", [butter_lowpass_sos(4, 0.02), butter_lowpass_sos(3, 0.3),
+                                 cheby1_lowpass_sos(8, 0.05, 0.08)], ids=["butter4", "butter3", "cheby8"])
+def test_the_fused_high_pass_mean_square_is_numpys_of_scipys_recursion_bit_for_bit(sos: np.ndarray) -> None:
+    # 1 to 17 rows (whole and partial groups of four and eight lanes), lengths across the pairwise
+    # tree's cases (under 8, up to 128, split), pads from none to the longest allowed.
+    from ident.data.filters import compiled_recursion, highpass_mean_squares
+
+    if compiled_recursion() is None:
+        pytest.skip("no compiled kernel")
+    rng = np.random.default_rng(11)
+    for rows, n, pad in [(1, 2000, 300), (2, 7, 6), (3, 128, 0), (4, 129, 100), (5, 5001, 1000), (8, 300, 299),
+                         (9, 1000, 27), (17, 40, 39)]:
+        x = walk(n, int(rng.integers(1000)), rows) * 10.0 ** rng.uniform(-4, 4, (rows, 1))
+        expected = np.mean(np.square(x - np.stack([scipy_recursion(sos, row, pad) for row in x])), axis=1)
+        np.testing.assert_array_equal(highpass_mean_squares(sos, list(x), pad), expected)
+
+
+def test_the_compiled_sums_of_squared_differences_are_numpys_bit_for_bit() -> None:
+    from ident.data.filters import compiled_recursion
+
+    lib = compiled_recursion()
+    if lib is None:
+        pytest.skip("no compiled kernel")
+    rng = np.random.default_rng(5)
+    for n in (0, 1, 7, 8, 9, 127, 128, 129, 136, 1000, 8193, 100_003):
+        a, b = rng.standard_normal((2, n)) * 10.0 ** rng.uniform(-6, 6, 2)[:, None]
+        assert lib.sq_diff_sums([a, b], [b, 0 * b]).tolist() == [np.add.reduce(np.square(a - b)),
+                                                                 np.add.reduce(np.square(b))]
+
+
 def test_the_compiled_recursion_refuses_bad_arguments() -> None:
     from ident.data.filters import compiled_recursion, sos_filtfilt
 
@@ -231,6 +261,12 @@ def test_the_compiled_recursion_refuses_bad_arguments() -> None:
     with pytest.raises(ValueError, match="bad filter arguments"):
         lib.sos_filtfilt(np.tile(sos[:1], (17, 1)), np.zeros(34), [np.zeros(100)], 10, np.empty((1, 100)),
                          np.empty(40))
+    with pytest.raises(ValueError, match="scratch must be"):
+        lib.sos_highpass_ms(sos, np.zeros(4), [np.zeros(100)], 10, np.empty(100))
+    with pytest.raises(ValueError, match="bad filter arguments"):
+        lib.sos_highpass_ms(sos, np.zeros(4), [np.zeros(100)], 100, np.empty(5000))
+    with pytest.raises(ValueError, match="as many"):
+        lib.sq_diff_sums([np.zeros(3)], [np.zeros(4)])
 
 
 def test_a_result_filtered_again_through_the_same_workspace_is_filtered_as_a_copy() -> None:

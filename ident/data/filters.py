@@ -530,6 +530,39 @@ def _recursion(lib: native.KernelLibrary, sos: NDArray[np.float64],
     return lib.sos_filtfilt(sos, _steady_state(sos), rows, padlen, out, scratch)
 
 
+def highpass_mean_squares(sos: NDArray[np.float64], rows: Sequence[NDArray[np.float64]], padlen: int,
+                          work: Workspace | None = None) -> NDArray[np.float64]:
+    """The mean square of each row's part above the zero-phase low-pass ``sos`` [row unit squared].
+
+    ``np.mean(np.square(row - sos_filtfilt(sos, row, padlen, compiled=True)))`` bit for bit, in
+    one call of the compiled kernel (:meth:`ident.kernels.native.KernelLibrary.sos_highpass_ms`:
+    the same recursion, no filtered rows kept; eight rows at a time with AVX-512F). ``work``:
+    the scratch memory, reused from call to call.
+
+    Raises
+    ------
+    RuntimeError
+        Without the compiled kernel (:func:`compiled_recursion` is None).
+
+    Examples
+    --------
+    >>> x = np.random.default_rng(0).standard_normal((3, 5000))
+    >>> y = sos_filtfilt(butter_lowpass_sos(4, 0.02), x, 1000, compiled=True)
+    >>> compiled_recursion() is None or bool(np.array_equal(
+    ...     highpass_mean_squares(butter_lowpass_sos(4, 0.02), list(x), 1000), np.mean(np.square(x - y), axis=1)))
+    True
+    """
+    lib = compiled_recursion()
+    if lib is None:
+        raise RuntimeError("highpass_mean_squares needs the compiled kernel")
+    rows = [np.ascontiguousarray(row, dtype=np.float64) for row in rows]
+    width = len(rows[0])
+    if not 0 <= padlen < width:
+        raise ValueError(f"padlen must lie in [0, {width}) samples, got {padlen!r}")
+    scratch = (work or Workspace()).take("highpass", (native.highpass_scratch(width, padlen),))
+    return lib.sos_highpass_ms(sos, _steady_state(sos), rows, padlen, scratch)
+
+
 def default_padlen(sos: NDArray[np.float64]) -> int:
     """scipy's default ``padlen`` of a zero-phase filter: three times its number of taps [samples].
 

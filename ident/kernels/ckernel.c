@@ -28,7 +28,7 @@
 #include <stdint.h>
 #include <string.h>
 
-#define IDENT_KERNEL_ABI 5
+#define IDENT_KERNEL_ABI 6
 
 /* Kind numbers: the #define block that ident/kernels/layout.py (c_header) prepends to
  * this file at build time, the one table of both backends. */
@@ -2034,6 +2034,228 @@ int ident_sos_filtfilt(int sections, const double *sos, const double *steady, in
 #endif
     for (; r < count; r++) {
         sos_row_any(sections, sos, steady, in[r], out[r], width, padlen, scratch);
+    }
+    return 0;
+}
+
+/* ---- the mean square of a signal's part above a zero-phase low-pass, and of differences ---- */
+
+/* numpy's pairwise summation of n values stride apart (np.add.reduce of an array: 0.0 plus this
+ * sum): fewer than 8 values added in turn; up to 128 in eight accumulators, combined
+ * ((0 + 1) + (2 + 3)) + ((4 + 5) + (6 + 7)), the rest then added in turn; more split in two at half
+ * the count rounded down to a multiple of 8, and the halves' sums added. The value of index i is
+ * VALUE(i), so that a sum of squares needs no array of the squares. */
+#define PAIRWISE_BODY(NAME, VALUE, T, ZERO)                                                                                   \
+    if (n < 8) {                                                                                                     \
+        T res = ZERO;                                                                                                \
+        for (int64_t i = 0; i < n; i++) {                                                                            \
+            res += VALUE(i);                                                                                         \
+        }                                                                                                            \
+        return res;                                                                                                  \
+    }                                                                                                                \
+    if (n <= 128) {                                                                                                  \
+        T r[8];                                                                                                      \
+        for (int j = 0; j < 8; j++) {                                                                                \
+            r[j] = VALUE(j);                                                                                         \
+        }                                                                                                            \
+        int64_t i = 8;                                                                                               \
+        for (; i < n - (n % 8); i += 8) {                                                                            \
+            for (int j = 0; j < 8; j++) {                                                                            \
+                r[j] += VALUE(i + j);                                                                                \
+            }                                                                                                        \
+        }                                                                                                            \
+        T res = ((r[0] + r[1]) + (r[2] + r[3])) + ((r[4] + r[5]) + (r[6] + r[7]));                                   \
+        for (; i < n; i++) {                                                                                         \
+            res += VALUE(i);                                                                                         \
+        }                                                                                                            \
+        return res;                                                                                                  \
+    }                                                                                                                \
+    int64_t n2 = n / 2;                                                                                              \
+    n2 -= n2 % 8;
+
+#define STRIDED(i) a[(i) * stride]
+static double pairwise_sum(const double *a, int64_t n, int64_t stride)
+{
+    PAIRWISE_BODY(pairwise_sum, STRIDED, double, 0.0)
+    return pairwise_sum(a, n2, stride) + pairwise_sum(a + n2 * stride, n - n2, stride);
+}
+#undef STRIDED
+
+/* (a[i] - b[i])^2 as numpy's subtract and then square round it */
+#define SQ_DIFF(i) ((a[i] - b[i]) * (a[i] - b[i]))
+static double pairwise_sq_diff(const double *a, const double *b, int64_t n)
+{
+    PAIRWISE_BODY(pairwise_sq_diff, SQ_DIFF, double, 0.0)
+    return pairwise_sq_diff(a, b, n2) + pairwise_sq_diff(a + n2, b + n2, n - n2);
+}
+#undef SQ_DIFF
+
+/* ident_sq_diff_sums: out[r] = the sum of (a[r][i] - b[r][i])^2 over n samples, bit for bit numpy's
+ * np.add.reduce(np.square(a[r] - b[r])) (pairwise), without the arrays of the differences. */
+void ident_sq_diff_sums(int count, const double *const *a, const double *const *b, int64_t n, double *out)
+{
+    for (int r = 0; r < count; r++) {
+        out[r] = pairwise_sq_diff(a[r], b[r], n);
+    }
+}
+
+/* ident_sos_highpass_ms: for each of count rows x of width samples, the mean square of
+ * x - scipy.signal.sosfiltfilt(sos, x, padlen=padlen) (the part above the low-pass), bit for bit
+ * np.mean(np.square(x - y)) of ident_sos_filtfilt's y: the same recursion in the same lanes, the
+ * forward pass kept lane by lane in scratch (so the backward pass reads whole vectors), the squared
+ * differences written over it, then numpy's pairwise sum of each lane's. With AVX-512F eight rows
+ * step together, with AVX2 four (x86-64, checked at run time), else one at a time; a short last
+ * group repeats its last row. scratch: 8 * (2 * width + padlen) doubles. Returns 0, or -1 (nothing done)
+ * for sections out of [1, SOS_MAX_SECTIONS], count < 1 or padlen out of [0, width). */
+#define SOS_MS_BODY(V, L, GATHER, LOAD, STORE, PAIRWISE)                                                             \
+    V z[2 * SOS_MAX_SECTIONS], x;                                                                                    \
+    const V first = 2.0 * GATHER(in, 0), last = 2.0 * GATHER(in, width - 1);                                        \
+    V start = padlen ? first - GATHER(in, padlen) : GATHER(in, 0);                                                   \
+    double *ext = buf + 2 * (L) * width; /* the right extension's forward pass */                                    \
+    for (int j = 0; j < 2 * ns; j++) {                                                                               \
+        z[j] = steady[j] * start;                                                                                    \
+    }                                                                                                                \
+    for (int64_t j = 0; j < padlen; j++) {                                                                           \
+        x = first - GATHER(in, padlen - j);                                                                          \
+        SOS_MS_STEP(V, ns, sos, z, x);                                                                               \
+    }                                                                                                                \
+    for (int64_t j = 0; j < width; j++) {                                                                            \
+        const V xin = GATHER(in, j);                                                                                 \
+        x = xin;                                                                                                     \
+        SOS_MS_STEP(V, ns, sos, z, x);                                                                               \
+        STORE(buf + 2 * (L) * j, xin);                                                                               \
+        STORE(buf + 2 * (L) * j + (L), x);                                                                           \
+    }                                                                                                                \
+    for (int64_t j = 0; j < padlen; j++) {                                                                           \
+        x = last - GATHER(in, width - 2 - j);                                                                        \
+        SOS_MS_STEP(V, ns, sos, z, x);                                                                               \
+        STORE(ext + (L) * j, x);                                                                                     \
+    }                                                                                                                \
+    start = padlen ? LOAD(ext + (L) * (padlen - 1)) : LOAD(buf + 2 * (L) * (width - 1) + (L));                       \
+    for (int j = 0; j < 2 * ns; j++) {                                                                               \
+        z[j] = steady[j] * start;                                                                                    \
+    }                                                                                                                \
+    for (int64_t j = padlen - 1; j >= 0; j--) {                                                                      \
+        x = LOAD(ext + (L) * j);                                                                                     \
+        SOS_MS_STEP(V, ns, sos, z, x);                                                                               \
+    }                                                                                                                \
+    for (int64_t j = width - 1; j >= 0; j--) {                                                                       \
+        x = LOAD(buf + 2 * (L) * j + (L));                                                                           \
+        SOS_MS_STEP(V, ns, sos, z, x);                                                                               \
+        const V d = LOAD(buf + 2 * (L) * j) - x;                                                                     \
+        STORE(buf + 2 * (L) * j + (L), d * d); /* over the forward pass just read */                                 \
+    }                                                                                                                \
+    const V sum = PAIRWISE(buf + (L), width);                                                                        \
+    for (int l = 0; l < (L); l++) {                                                                                  \
+        ms[l] = SOS_LANE(sum, l) / (double)width;                                                                    \
+    }
+
+/* one sample x through the sections, as sos_step */
+#define SOS_MS_STEP(V, ns, sos, z, x)                                                                                \
+    do {                                                                                                             \
+        for (int s_ = 0; s_ < (ns); s_++) {                                                                          \
+            const double *c_ = (sos) + 6 * s_;                                                                       \
+            const V y_ = c_[0] * (x) + (z)[2 * s_];                                                                  \
+            (z)[2 * s_] = c_[1] * (x) - c_[4] * y_ + (z)[2 * s_ + 1];                                                \
+            (z)[2 * s_ + 1] = c_[2] * (x) - c_[5] * y_;                                                              \
+            (x) = y_;                                                                                                \
+        }                                                                                                            \
+    } while (0)
+
+#define SOS_ROW_GATHER(row, i) ((row)[0][i])
+#define SOS_ROW_LOAD(p) (*(p))
+#define SOS_ROW_STORE(p, v) (*(p) = (v))
+#define SOS_ROW_PAIRWISE(a, n) pairwise_sum((a), (n), 2)
+#define SOS_LANE(v, l) (((const double *)&(v))[l])
+static inline __attribute__((always_inline)) void sos_ms_row(int ns, const double *sos, const double *steady,
+                                                              const double *const *in, int64_t width,
+                                                              int64_t padlen, double *buf, double *ms)
+{
+    SOS_MS_BODY(double, 1, SOS_ROW_GATHER, SOS_ROW_LOAD, SOS_ROW_STORE, SOS_ROW_PAIRWISE)
+}
+
+static void sos_ms_row_any(int ns, const double *sos, const double *steady, const double *const *in, int64_t width,
+                           int64_t padlen, double *buf, double *ms)
+{
+    SOS_BY_SECTIONS(sos_ms_row, ns, sos, steady, in, width, padlen, buf, ms);
+}
+
+#if defined(__GNUC__) && defined(__x86_64__)
+/* The lanes of one row group: GATHER reads sample i of each row, LOAD and STORE a vector at an
+ * address of scratch (not aligned for a vector: memcpy). */
+#define SOS_MS_LANES(L, V, TARGET)                                                                                   \
+    typedef double V __attribute__((vector_size((L) * sizeof(double))));                                            \
+    TARGET static inline __attribute__((always_inline)) V sos_gather##L(const double *const *row, int64_t i)  \
+    {                                                                                                                \
+        V v;                                                                                                         \
+        for (int l = 0; l < (L); l++) {                                                                              \
+            v[l] = row[l][i];                                                                                        \
+        }                                                                                                            \
+        return v;                                                                                                    \
+    }                                                                                                                \
+    TARGET static inline __attribute__((always_inline)) V sos_load##L(const double *p)                        \
+    {                                                                                                                \
+        V v;                                                                                                         \
+        memcpy(&v, p, sizeof v);                                                                                     \
+        return v;                                                                                                    \
+    }                                                                                                                \
+    /* pairwise_sum of each lane of n vectors at a (2 L doubles apart): the same tree in every lane */         \
+    TARGET static V sos_pairwise##L(const double *a, int64_t n)                                                     \
+    {                                                                                                                \
+        PAIRWISE_BODY(sos_pairwise##L, SOS_AT##L, V, ((V){0}))                                                       \
+        return sos_pairwise##L(a, n2) + sos_pairwise##L(a + 2 * (L) * n2, n - n2);                                  \
+    }                                                                                                                \
+    TARGET static inline __attribute__((always_inline)) void sos_ms_lanes##L(                                 \
+        int ns, const double *sos, const double *steady, const double *const *in, int64_t width, int64_t padlen,   \
+        double *buf, double *ms)                                                                                     \
+    {                                                                                                                \
+        SOS_MS_BODY(V, L, sos_gather##L, sos_load##L, SOS_VEC_STORE, sos_pairwise##L)                  \
+    }                                                                                                                \
+    TARGET static void sos_ms_lanes_any##L(int ns, const double *sos, const double *steady,                  \
+                                                 const double *const *in, int64_t width, int64_t padlen,           \
+                                                 double *buf, double *ms)                                          \
+    {                                                                                                                \
+        SOS_BY_SECTIONS(sos_ms_lanes##L, ns, sos, steady, in, width, padlen, buf, ms);                         \
+    }
+#define SOS_AT4(i) sos_load4(a + 8 * (i))
+#define SOS_AT8(i) sos_load8(a + 16 * (i))
+#define SOS_VEC_STORE(p, v)                                                                                          \
+    do {                                                                                                             \
+        const __typeof__(v) v_ = (v);                                                                                \
+        memcpy((p), &v_, sizeof v_);                                                                                 \
+    } while (0)
+SOS_MS_LANES(4, sos_ms_v4, __attribute__((target("avx2"))))
+SOS_MS_LANES(8, sos_ms_v8, __attribute__((target("avx2,avx512f"))))
+#endif
+
+int ident_sos_highpass_ms(int sections, const double *sos, const double *steady, int count,
+                          const double *const *in, int64_t width, int64_t padlen, double *scratch, double *ms)
+{
+    if (sections < 1 || sections > SOS_MAX_SECTIONS || count < 1 || padlen < 0 || padlen >= width) {
+        return -1;
+    }
+    int r = 0;
+#if defined(__GNUC__) && defined(__x86_64__)
+    const int lanes = count > 4 && __builtin_cpu_supports("avx512f") ? 8
+                      : count > 1 && __builtin_cpu_supports("avx2") ? 4 : 1;
+    for (; lanes > 1 && r < count; r += lanes) {
+        const double *group[8];
+        double found[8];
+        for (int l = 0; l < lanes; l++) {
+            group[l] = in[r + l < count ? r + l : count - 1]; /* a repeated row gives its own number again */
+        }
+        if (lanes == 8) {
+            sos_ms_lanes_any8(sections, sos, steady, group, width, padlen, scratch, found);
+        } else {
+            sos_ms_lanes_any4(sections, sos, steady, group, width, padlen, scratch, found);
+        }
+        for (int l = 0; l < lanes && r + l < count; l++) {
+            ms[r + l] = found[l];
+        }
+    }
+#endif
+    for (; r < count; r++) {
+        sos_ms_row_any(sections, sos, steady, in + r, width, padlen, scratch, ms + r);
     }
     return 0;
 }

@@ -67,7 +67,7 @@ from numpy.typing import ArrayLike, NDArray
 
 from ident.kernels.layout import c_header, controller_sizes, friction_sizes
 
-ABI = 5
+ABI = 6
 """ABI version the Python side expects from ``ident_kernel_abi()`` of the library."""
 
 FLAGS = ("-O2", "-shared", "-fPIC", "-ffp-contract=off", "-fno-fast-math")
@@ -527,6 +527,10 @@ class KernelLibrary:
         lib.ident_wide_lanes.argtypes = []
         lib.ident_sos_filtfilt.restype = _I
         lib.ident_sos_filtfilt.argtypes = [_I, _P, _P, _I, _P, _P, _I64, _I64, _P]
+        lib.ident_sos_highpass_ms.restype = _I
+        lib.ident_sos_highpass_ms.argtypes = [_I, _P, _P, _I, _P, _I64, _I64, _P, _P]
+        lib.ident_sq_diff_sums.restype = None
+        lib.ident_sq_diff_sums.argtypes = [_I, _P, _P, _I64, _P]
         lib.ident_simulate.restype = _I
         lib.ident_simulate.argtypes = [
             _I, _P, _P, _I, _P, _P, _P, _P, _P, _P, _P, _P, _D, _D, _D, _D, _D, _I, _I64,
@@ -890,6 +894,105 @@ class KernelLibrary:
         if rc != 0:
             raise ValueError(f"bad filter arguments: {len(sos)} sections, {count} rows, padlen {padlen} of {n} samples")
         return out
+
+    def sos_highpass_ms(self, sos: NDArray[np.float64], steady: NDArray[np.float64],
+                        rows: Sequence[NDArray[np.float64]], padlen: int,
+                        scratch: NDArray[np.float64]) -> NDArray[np.float64]:
+        """The mean square of each row's part above a zero-phase low-pass [row unit squared].
+
+        ``np.mean(np.square(row - y))`` bit for bit, ``y`` the row filtered by
+        :meth:`sos_filtfilt` (the same recursion in the same lanes), without the filtered rows:
+        the forward pass is kept lane by lane in ``scratch``, the squared differences written
+        over it and summed in numpy's pairwise order. Eight rows step together where the CPU
+        has AVX-512F, four with AVX2.
+
+        Parameters
+        ----------
+        sos, steady, rows, padlen
+            As :meth:`sos_filtfilt`.
+        scratch : ndarray
+            At least :func:`highpass_scratch` ``(n, padlen)`` float64 of any contents (overwritten).
+
+        Returns
+        -------
+        ndarray, shape (len(rows),)
+
+        Examples
+        --------
+        >>> lib = load()
+        >>> sos = np.array([[0.5, 0.5, 0.0, 1.0, 0.0, 0.0]])  # the mean of two samples
+        >>> x = np.array([0.0, 2.0, 0.0, 2.0])
+        >>> ms = None if lib is None else lib.sos_highpass_ms(sos, np.array([0.5, 0.0]), [x], 1, np.empty(80))
+        >>> ms is None or ms.tolist() == [0.5]  # x - [0, 1, 1, 2]: squares 0, 1, 1, 0
+        True
+        """
+        sos = np.ascontiguousarray(sos, dtype=np.float64)
+        steady = np.ascontiguousarray(steady, dtype=np.float64)
+        signals = [np.ascontiguousarray(row, dtype=np.float64) for row in rows]
+        count, n = len(signals), len(signals[0]) if signals else 0
+        if sos.ndim != 2 or sos.shape[1] != 6 or steady.shape != (2 * len(sos),):
+            raise ValueError("sos must have 6 columns and steady 2 values a section")
+        if any(row.shape != (n,) for row in signals):
+            raise ValueError("the rows must be 1-D arrays of one length")
+        need = highpass_scratch(n, padlen)
+        if not (scratch.dtype == np.float64 and scratch.flags.c_contiguous and scratch.flags.writeable
+                and scratch.size >= need):
+            raise ValueError(f"scratch must be a writable C-contiguous float64 array of {need} values")
+        if any(np.may_share_memory(scratch, row) for row in signals):
+            raise ValueError("scratch must not overlap a row")
+        ms = np.empty(count)
+        if not count:
+            return ms
+        ins = (_P * count)(*[_addr(row) for row in signals])
+        rc = self.cdll.ident_sos_highpass_ms(len(sos), _addr(sos), _addr(steady), count, ins, n, padlen,
+                                             _addr(scratch), _addr(ms))
+        if rc != 0:
+            raise ValueError(f"bad filter arguments: {len(sos)} sections, {count} rows, padlen {padlen} of {n} samples")
+        return ms
+
+    def sq_diff_sums(self, a: Sequence[NDArray[np.float64]], b: Sequence[NDArray[np.float64]]) -> NDArray[np.float64]:
+        """``np.add.reduce(np.square(a[r] - b[r]))`` of each pair of rows, bit for bit (numpy's
+        pairwise order), without the arrays of the differences.
+
+        Parameters
+        ----------
+        a, b : sequence of ndarray, shape (n,)
+            C-contiguous float64 rows of one length.
+
+        Returns
+        -------
+        ndarray, shape (len(a),)
+
+        Examples
+        --------
+        >>> lib = load()
+        >>> x = np.random.default_rng(0).standard_normal(10_001)
+        >>> lib is None or bool(lib.sq_diff_sums([x], [0.5 * x])[0] == np.add.reduce(np.square(x - 0.5 * x)))
+        True
+        """
+        rows_a = [np.ascontiguousarray(row, dtype=np.float64) for row in a]
+        rows_b = [np.ascontiguousarray(row, dtype=np.float64) for row in b]
+        n = len(rows_a[0]) if rows_a else 0
+        if len(rows_a) != len(rows_b) or any(row.shape != (n,) for row in rows_a + rows_b):
+            raise ValueError("a and b must be as many 1-D arrays of one length")
+        out = np.empty(len(rows_a))
+        if rows_a:
+            count = len(rows_a)
+            self.cdll.ident_sq_diff_sums(count, (_P * count)(*[_addr(r) for r in rows_a]),
+                                         (_P * count)(*[_addr(r) for r in rows_b]), n, _addr(out))
+        return out
+
+
+def highpass_scratch(n: int, padlen: int) -> int:
+    """Doubles of scratch :meth:`KernelLibrary.sos_highpass_ms` needs for rows of ``n`` samples:
+    each sample and its forward pass in eight lanes, and the forward pass over the right extension.
+
+    Examples
+    --------
+    >>> highpass_scratch(1000, 100)
+    16800
+    """
+    return 8 * (2 * n + padlen)
 
 
 def load(required: bool = False) -> KernelLibrary | None:

@@ -11,7 +11,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from ident.data.filters import Workspace, compiled_recursion, sos_filtfilt
+from ident.data.filters import Workspace, compiled_recursion, highpass_mean_squares, sos_filtfilt
 from ident.units import axis_entry, render_unit
 
 CHATTER_CUTOFF_HZ = 100.0
@@ -150,13 +150,22 @@ PARALLEL_SAMPLES = 200_000
 one thread)."""
 
 
+FUSED_ROWS = 4
+"""Rows from which the compiled filter also sums the squares itself
+(:func:`~ident.data.filters.highpass_mean_squares`: its memory is two lane groups' samples, so
+fewer rows, such as a validation's two forces, keep the filtered rows and subtract them)."""
+
+
 def chattering_indices(u: NDArray[np.float64] | Sequence[NDArray[np.float64]], sample_time: float,
                        cutoff_hz: float = CHATTER_CUTOFF_HZ, parallel: bool = True,
                        work: Workspace | None = None) -> NDArray[np.float64]:
     """:func:`chattering_index` of each row of ``u`` [N].
 
-    The rows are filtered together, sample by sample in the compiled kernel (four rows at a
-    time as the lanes of a vector: pass many rows at once; scipy's recursion bit for bit).
+    The rows are filtered together, sample by sample in the compiled kernel (eight rows at a
+    time as the lanes of a vector with AVX-512F, four with AVX2: pass many rows at once;
+    scipy's recursion bit for bit); from :data:`FUSED_ROWS` rows on, the mean square of each
+    row's part above the low-pass is summed there too, in numpy's order
+    (:func:`~ident.data.filters.highpass_mean_squares`).
     Without a compiler the filter runs in blocks of matrix products (the same to rounding):
     short rows together, rows of :data:`PARALLEL_SAMPLES` or more one at a time, in threads
     unless ``parallel`` is False (then one after the other in this thread, reusing the memory:
@@ -190,6 +199,8 @@ def chattering_indices(u: NDArray[np.float64] | Sequence[NDArray[np.float64]], s
     groups: list[Any] = [[row] for row in rows] if apart else [rows]
 
     def indices(group: Sequence[NDArray[np.float64]], memory: Workspace) -> NDArray[np.float64]:
+        if compiled and len(group) >= FUSED_ROWS:  # the same numbers in one pass, without the filtered rows
+            return np.sqrt(highpass_mean_squares(sos, group, padlen, memory))
         low = sos_filtfilt(sos, group, padlen, memory, compiled)  # a view of memory: used before its next call
         high = low if compiled else memory.take("high", low.shape)  # compiled: rows of its own, overwritten
         for r, row in enumerate(group):
@@ -527,8 +538,9 @@ def spread_figures(t: NDArray[np.float64], start: int, reference: tuple[NDArray[
 
     The same numbers as :func:`window_figures` (``rms_error``, ``glitches``) and the pooled
     :func:`chattering_indices` of the two forces, computed with only the samples each needs:
-    the two axes' sums of squares in chunks of :func:`pairwise_sums` through a buffer reused from
-    chunk to chunk, the contour error only inside the glitch windows, the chattering filter in this
+    the two axes' sums of squares in one pass of the compiled kernel (numpy's pairwise order;
+    without a compiler in chunks of :func:`pairwise_sums` through a buffer reused from chunk to
+    chunk), the contour error only inside the glitch windows, the chattering filter in this
     thread (a caller that runs many of these, such as a Monte Carlo's workers, keeps the cores
     busy itself). Arguments as :func:`window_figures`; ``sample_time`` [s]; ``work`` the filter's
     reused memory (:func:`chattering_indices`); ``indices`` the two forces' chattering indices
@@ -545,16 +557,20 @@ def spread_figures(t: NDArray[np.float64], start: int, reference: tuple[NDArray[
     """
     m = len(t) - start
     (rx, ry), (px, py) = reference, position
-    buf = np.empty(min(m, PAIRWISE_LEAF))
+    lib = compiled_recursion()
+    if lib is not None:  # numpy's sums in one pass, without the errors' arrays
+        sum_x, sum_y = (float(v) for v in lib.sq_diff_sums((rx[start:], ry[start:]), (px[start:], py[start:])))
+    else:
+        buf = np.empty(min(m, PAIRWISE_LEAF))
 
-    def leaf(lo: int, hi: int) -> tuple[float, ...]:
-        a, b = start + lo, start + hi
-        ex = np.subtract(rx[a:b], px[a:b], out=buf[:b - a])
-        sum_x = float(np.add.reduce(np.square(ex, out=ex)))
-        ey = np.subtract(ry[a:b], py[a:b], out=buf[:b - a])
-        return sum_x, float(np.add.reduce(np.square(ey, out=ey)))
+        def leaf(lo: int, hi: int) -> tuple[float, ...]:
+            a, b = start + lo, start + hi
+            ex = np.subtract(rx[a:b], px[a:b], out=buf[:b - a])
+            sum_x = float(np.add.reduce(np.square(ex, out=ex)))
+            ey = np.subtract(ry[a:b], py[a:b], out=buf[:b - a])
+            return sum_x, float(np.add.reduce(np.square(ey, out=ey)))
 
-    sum_x, sum_y = pairwise_sums(m, leaf)
+        sum_x, sum_y = pairwise_sums(m, leaf)
     glitches = []
     for w0, w1 in glitch_bounds(t, reversals, window):
         lo, hi = max(w0, start), min(w1, len(t))

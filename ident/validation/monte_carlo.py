@@ -75,9 +75,9 @@ PLANTS_PER_TASK = 4
 """Plants of one task of :func:`run_monte_carlo` (few: the last tasks keep every worker busy), rounded
 up there to whole lane groups of one axis (8 where the kernel has 512-bit lanes, else 4)."""
 
-FILTER_PLANTS = 2
-"""Plants whose metrics a task computes together (:class:`PlantMetrics`): their 4 forces are the
-lanes of one vector of the compiled chattering filter, and the 4 runs those of one compiled loop."""
+FILTER_PLANTS = 4
+"""Plants whose metrics a task computes together (:class:`PlantMetrics`): their 8 forces are the
+lanes of one vector of the compiled chattering filter (512-bit; two of 256 bits with AVX2)."""
 
 
 def check_count(n: Any, name: str = "monte_carlo") -> int:
