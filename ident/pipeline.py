@@ -329,6 +329,7 @@ def _run_demo(out: Path, seed: int, say: Callable[[str], None], made: Background
     t0 = step(title, command)
     static = fit_static(experiments["constant-velocity"].dataset, model="stribeck")
     static_doc = static.to_dict()
+    static_doc["fit"]["source"] = str(data / RECORDS["constant-velocity"])  # the record's file, as the others'
     from ident.models.static import AsymmetricStribeck, CoulombViscous, Stribeck
 
     static_model = model_from_dict(static_doc, "static fit").model
@@ -345,6 +346,7 @@ def _run_demo(out: Path, seed: int, say: Callable[[str], None], made: Background
     t0 = step(title, command)
     plant = fit_plant(experiments["frf"].dataset, static=static_model, static_source=str(fit_dir / "static.json"))
     plant_doc = plant.to_dict()
+    plant_doc["fit"]["source"] = str(data / RECORDS["frf"])
     plant_file = model_from_dict(plant_doc, "plant fit")
     made.submit_figure("plant", plant.plot)
     done(title, command, t0, plant.report())

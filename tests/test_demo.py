@@ -30,6 +30,9 @@ def test_demo_runs_the_whole_pipeline(tmp_path: Path, capsys) -> None:
     # Fitted static parameters sit close to the truth the report compares them with.
     static = json.loads((out / "fitting/static.json").read_text())["parameters"]
     assert abs(static["F_c"]["value"] - 20.0) < 0.1
+    # Each fit names the record file it was fitted on, as the equivalent command's would.
+    for name, record in (("static", "constant_velocity.csv"), ("plant", "frf.csv"), ("gms", "presliding.csv")):
+        assert json.loads((out / f"fitting/{name}.json").read_text())["fit"]["source"] == str(out / "data" / record)
 
 
 def test_shipped_fitted_models_are_what_the_fits_give(tmp_path: Path) -> None:

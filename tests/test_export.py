@@ -13,7 +13,7 @@ import pytest
 from ident.cli import main
 from ident.errors import InputError
 from ident.export import EXPORT_KINDS, HEADER_NAME, SOURCE_NAME, export_c, kernel_section
-from ident.export.c99 import step_cost
+from ident.export.c99 import STEP_STATE, step_cost
 from ident.kernels import friction as kernels
 from ident.kernels import native
 from ident.kernels.layout import FRICTION
@@ -169,6 +169,11 @@ def test_no_allocation_fixed_size_and_libm_only():
         size = int(re.search(r"#define IDENT_FRICTION_STATE_SIZE (\d+)", result.header).group(1))
         assert size == max(len(model.kernel()[2]), 1) == result.state_size
         assert "double state[IDENT_FRICTION_STATE_SIZE];" in result.header
+        # the struct's other doubles, counted in the report's size
+        struct = result.header[result.header.index("typedef struct {"):result.header.index("} ident_friction_state;")]
+        others = sum(len(line.split("/*")[0].split("double", 1)[1].split(",")) for line in struct.splitlines()
+                     if line.strip().startswith("double") and "state[" not in line)
+        assert others == STEP_STATE and f"state: {size + others} doubles" in result.report()
         assert f"{result.cost.flops} floating-point" in result.header
         assert json.loads(json.dumps(result.to_dict()))["step"]["libm_calls"] == result.cost.libm
         assert result.model in result.report()

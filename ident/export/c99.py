@@ -269,6 +269,11 @@ def _comment_lines(parameters: dict[str, Any], own: Sequence[ParameterSpec] = ()
     return lines
 
 
+STEP_STATE = 5
+"""Doubles of ``ident_friction_state`` beside the model's state: the speeds where the Stribeck term
+is exactly 0 (two) and the last relaxation factor with its level and time step (three)."""
+
+
 @dataclass(frozen=True)
 class ExportResult:
     """Generated C99 of one friction model.
@@ -284,7 +289,8 @@ class ExportResult:
     source : str
         Text of ``ident_friction.c``.
     state_size : int
-        Doubles of kernel state in ``ident_friction_state`` (at least 1: C has no empty array).
+        Doubles of kernel state in ``ident_friction_state`` (at least 1: C has no empty array), beside
+        its :data:`STEP_STATE` of the step.
     parameter_count : int
         Doubles of constant parameter data.
     cost : StepCost
@@ -307,7 +313,8 @@ class ExportResult:
         """Summary: model, storage, the step's bound and code size."""
         lines = [
             f"C99 export of model {self.model!r} (kernel {self.kind})",
-            f"  state: {self.state_size} doubles, parameters: {self.parameter_count} doubles (const), no allocation",
+            f"  state: {self.state_size + STEP_STATE} doubles ({self.state_size} of the model, {STEP_STATE} of the "
+            f"step), parameters: {self.parameter_count} doubles (const), no allocation",
             f"  step: at most {self.cost.flops} floating-point operations and {self.cost.libm} libm calls "
             f"(exp, pow, fmod or sin), about {self.cost.cycles()} cycles at most",
             f"  {HEADER_NAME}: {len(self.header.splitlines())} lines, {SOURCE_NAME}: "

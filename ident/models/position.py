@@ -63,8 +63,9 @@ POSITION_NAMES = tuple(spec.name for spec in POSITION_PARAMETERS)
 def _in_bounds(spec: ParameterSpec, values: tuple[float, ...]) -> None:
     for value in values:
         if not (spec.lower <= value <= spec.upper):
-            raise InputError(f"The '{spec.name}' parameter must hold numbers in [{spec.lower:g}, {spec.upper:g}] "
-                             f"{spec.unit}. Got {value!r} instead.")
+            unit = "" if spec.unit in ("", "-") else f" {spec.unit}"
+            raise InputError(f"The '{spec.name}' parameter must hold numbers in [{spec.lower:g}, {spec.upper:g}]"
+                             f"{unit}. Got {value!r} instead.")
 
 
 @dataclass(frozen=True)
