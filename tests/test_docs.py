@@ -10,6 +10,7 @@
 from __future__ import annotations
 
 import gc
+import importlib
 import importlib.util
 import re
 import sys
@@ -99,7 +100,7 @@ def test_relative_links_resolve(document: Path) -> None:
 
 def test_docs_cover_every_topic() -> None:
     index = (DOCS / "README.md").read_text(encoding="utf-8")
-    for page in ("install", "layout", "models", "model-file", "cli", "metrics", "data"):
+    for page in ("install", "layout", "models", "model-file", "cli", "library", "metrics", "data"):
         assert (DOCS / f"{page}.md").exists()
         assert f"]({page}.md)" in index, f"docs/README.md does not link {page}.md"
     cli = (DOCS / "cli.md").read_text(encoding="utf-8")
@@ -147,3 +148,27 @@ def test_license_ships_in_the_wheel_metadata() -> None:
     pyproject = (ROOT / "pyproject.toml").read_text(encoding="utf-8")
     assert re.search(r'^license = "MIT"$', pyproject, re.MULTILINE)
     assert re.search(r'^license-files = \["LICENSE"\]$', pyproject, re.MULTILINE)
+
+
+def test_the_library_page_names_what_exists_and_its_example_runs(tmp_path: Path, monkeypatch) -> None:
+    """Every dotted name of docs/library.md resolves, and its Python example runs on the shipped records."""
+    text = (DOCS / "library.md").read_text(encoding="utf-8")
+    missing = []
+    for name in sorted(set(re.findall(r"`(ident(?:\.\w+)+)", text))):
+        parts = name.split(".")
+        obj: object = importlib.import_module(parts[0])
+        for i, part in enumerate(parts[1:], 2):
+            obj = getattr(obj, part, None)
+            if obj is None:  # a module not imported yet by its package
+                try:
+                    obj = importlib.import_module(".".join(parts[:i]))
+                except ImportError:
+                    break
+        missing += [name] if obj is None else []
+    assert not missing, f"docs/library.md names what does not exist: {missing}"
+    (tmp_path / "data").symlink_to(ROOT / "data")
+    monkeypatch.chdir(tmp_path)
+    namespace: dict = {}
+    for block in re.findall(r"```python\n(.*?)```", text, flags=re.S):
+        exec(compile(block, "docs/library.md", "exec"), namespace)  # noqa: S102 - our own documentation
+    assert type(namespace["fig"]).__name__ == "Figure" and (tmp_path / "my_gms.json").exists()
