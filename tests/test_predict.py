@@ -3,15 +3,17 @@
 from __future__ import annotations
 
 import json
+from pathlib import Path
 
 import numpy as np
 import pytest
 
 from ident.cli import main
+from ident.data import load_emps, load_tribometer
 from ident.data.dataset import Columns
 from ident.errors import InputError
-from ident.modelfile import model_to_dict, write_model
-from ident.models import GMS, PeriodicForce, PositionDependent, Stribeck
+from ident.modelfile import model_to_dict, read_model, write_model
+from ident.models import GMS, CoulombViscous, Dahl, PeriodicForce, PositionDependent, Stribeck
 from ident.validation.predict import COLUMNS, load_prediction_record, predict
 
 COGGING = PeriodicForce(0.012, (1, 2), (1.5, 0.5), (0.4, 2.0))
@@ -92,3 +94,43 @@ def test_cli_refuses_a_record_without_position_and_writes_nothing(tmp_path, caps
     write_csv(tmp_path / "x.csv", {"time": t, "position": 0.01 * t})
     assert main(["predict", str(plant), str(tmp_path / "x.csv")]) == 2
     assert "no friction model" in capsys.readouterr().err
+
+
+DATA = Path(__file__).resolve().parents[1] / "data"
+TRIBOMETER = DATA / "tribometer" / "test_data_2.txt"
+EMPS = DATA / "emps" / "DATA_EMPS.mat"
+
+
+@pytest.mark.skipif(not TRIBOMETER.exists(), reason="tribometer record not shipped")
+def test_cli_reads_the_tribometer_record_as_the_fits_do(tmp_path, capsys):
+    """The friction with the sign of the velocity and the loaded part only, as load_tribometer gives them."""
+    model = Dahl(sigma_0=4e4, delta_d=1.0, static=CoulombViscous(F_c=2.3, sigma_2=0.0))
+    write_model(tmp_path / "m.json", model_to_dict(model))
+    out = tmp_path / "pred.csv"
+    assert main(["predict", str(tmp_path / "m.json"), str(TRIBOMETER), "--out", str(out)]) == 0
+    text = capsys.readouterr().out
+    record = load_tribometer(TRIBOMETER)
+    library = predict(read_model(tmp_path / "m.json").model, record)
+    assert f"NRMSE of the total against the record's 'friction' column: {100 * library.nrmse:.3f} %" in text
+    table = np.loadtxt(out, delimiter=",", skiprows=2)
+    assert np.array_equal(table[:, 0], record.time) and np.array_equal(table[:, 5], library.total)
+    # The file's own sign is opposite to the velocity: read as it is, the prediction is in antiphase with it.
+    raw = Columns(values={"time": record.time, "position": record.position, "friction": -record.friction})
+    assert library.nrmse < 0.5 < 1.5 < predict(model, raw).nrmse
+    assert load_prediction_record(TRIBOMETER).meta["format"] == "tribometer"
+
+
+@pytest.mark.skipif(not EMPS.exists(), reason="EMPS data not shipped")
+def test_cli_reads_the_emps_record_without_a_mapping(tmp_path, capsys):
+    write_model(tmp_path / "m.json", model_to_dict(CoulombViscous(F_c=20.0, sigma_2=200.0)))
+    mapped = ["--column", "time=t", "--column", "position=qm", "--column", "force=vir", "--force-gain", "35.15065188"]
+    outputs = []
+    for options in ([], mapped):
+        out = tmp_path / f"pred{len(outputs)}.csv"
+        assert main(["predict", str(tmp_path / "m.json"), str(EMPS), "--out", str(out), *options]) == 0
+        outputs.append((capsys.readouterr().out, out.read_text().splitlines()[1:]))
+    assert outputs[0][1] == outputs[1][1]
+    library = predict(read_model(tmp_path / "m.json").model, load_emps(EMPS))
+    assert f"'force' column: {100 * library.nrmse:.3f} %" in outputs[0][0]
+    assert main(["predict", str(tmp_path / "m.json"), str(EMPS), "--rotary"]) == 2
+    assert "a record of a linear axis (the EMPS record" in capsys.readouterr().err

@@ -11,9 +11,11 @@ Drive a model file's friction model along a record and write its force: each sam
 the model one step at that sample's velocity (the record's 'velocity' column when present, else
 the backward differences of the position) over the interval from the previous sample; the
 position force g(x) of the model file (cogging, a tabulated force; zero without one) is added at
-the record's position. The record needs 'time' and 'position'. When it has a 'friction' column
-(else a 'force' column), the NRMSE ||total - column|| / ||column - mean|| is printed, naming the
-column compared.
+the record's position. The record needs 'time' and 'position'; it is read as the fit commands read
+it, so the EMPS MAT files and the tribometer record are recognised without --column (the
+tribometer's friction with the sign of the velocity, its loaded part only). When it has a
+'friction' column (else a 'force' column), the NRMSE ||total - column|| / ||column - mean|| is
+printed, naming the column compared.
 
 output columns (CSV): time [s], position [m], velocity [m/s], friction [N], position_force [N],
 total [N] (total = friction + position_force)

@@ -155,17 +155,38 @@ def load_record(path: str | os.PathLike, columns: Mapping[str, str] | None = Non
     if axis is not None:
         check_axis(axis)
     table = read_table(path)
-    if axis == "rotary" and not mapping and (is_emps(table) or is_tribometer(table)):
+    known = known_record(table, mapping, gain, axis)
+    if known is not None:
+        return known
+    return contract_dataset(table, mapping, gain, fmt=table.kind, axis=axis)
+
+
+def known_record(table: Table, mapping: Mapping[str, str], gain: float | None, axis: str | None) -> Dataset | None:
+    """The dataset of a recognised record, as :func:`load_record` loads it; None for any other table.
+
+    Without a ``mapping``, a MAT file with the EMPS variables is loaded with
+    :func:`load_emps` (``gain`` overriding ``gtau`` [N/V]) and the tribometer's text file
+    with :func:`load_tribometer` and its defaults (friction sign flipped, loaded part only).
+    ``mapping``, ``gain`` and ``axis`` are checked already (:func:`load_record`'s
+    parameters); the readers of records without a force (``ident predict``) share this.
+
+    Raises
+    ------
+    InputError
+        ``axis="rotary"`` on either record (both are of linear axes), a ``gain`` on the
+        tribometer record.
+    """
+    if mapping or not (is_emps(table) or is_tribometer(table)):
+        return None
+    if axis == "rotary":
         raise InputError(f"{table.label}: a record of a linear axis (the {'EMPS' if is_emps(table) else 'tribometer'} "
                          f"record, in m and N), but the 'axis' parameter declares a rotary record")
-    if not mapping and is_emps(table):
+    if is_emps(table):
         return emps_dataset(table, gain)
-    if not mapping and is_tribometer(table):
-        if gain is not None:
-            raise InputError(f"{table.label}: the tribometer record measures friction in uN directly; "
-                             f"a force gain does not apply")
-        return tribometer_dataset(table, loaded_only=True, load_fraction=DEFAULT_LOAD_FRACTION)
-    return contract_dataset(table, mapping, gain, fmt=table.kind, axis=axis)
+    if gain is not None:
+        raise InputError(f"{table.label}: the tribometer record measures friction in uN directly; "
+                         f"a force gain does not apply")
+    return tribometer_dataset(table, loaded_only=True, load_fraction=DEFAULT_LOAD_FRACTION)
 
 
 

@@ -39,9 +39,13 @@ def load_prediction_record(path: str | os.PathLike, columns: Mapping[str, str] |
                            force_gain: float | None = None, axis: str | None = None) -> Columns:
     """Read ``time`` and ``position`` (required) and ``velocity``, ``friction``, ``force`` (when present), in SI.
 
-    The columns are found, converted and checked as by :func:`ident.data.loaders.load_record`
-    (``axis`` as there; ``meta["axis"]`` is ``"rotary"`` for a rotary axis' record);
-    a record without a position raises :class:`~ident.errors.InputError` naming the file.
+    The file is read as by :func:`ident.data.loaders.load_record` (``columns``,
+    ``force_gain`` and ``axis`` as there; ``meta["axis"]`` is ``"rotary"`` for a rotary
+    axis' record): without a mapping the EMPS MAT files are recognised (force =
+    ``gtau * vir``) and so is the tribometer record (its friction with the sign of the
+    velocity, the loaded part only, as :func:`ident.data.loaders.load_tribometer` gives
+    it). Other records need no ``force`` column here; a record without a position raises
+    :class:`~ident.errors.InputError` naming the file.
 
     Examples
     --------
@@ -56,11 +60,18 @@ def load_prediction_record(path: str | os.PathLike, columns: Mapping[str, str] |
     >>> folder.cleanup()
     """
     from ident.data.formats import _meta, read_table
+    from ident.data.loaders import known_record
     from ident.data.records import check_force_gain, check_mapping, contract_columns
+    from ident.units import check_axis
 
     gain = check_force_gain(force_gain)
     mapping = check_mapping(columns)
+    if axis is not None:
+        check_axis(axis)
     table = read_table(path)
+    known = known_record(table, mapping, gain, axis)
+    if known is not None:
+        return Columns(values=known.columns(), source=known.source, meta=known.meta)
     resolved, values, notes, messages = contract_columns(table, mapping, gain, ("time", "position"), OPTIONAL, axis)
     meta = _meta(table, resolved, notes, gain, table.kind, messages, values["time"], None)
     if axis == "rotary":
