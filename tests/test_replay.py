@@ -108,14 +108,29 @@ def test_backends_agree_on_a_replay(model, exact):
 
 
 def test_cli_writes_metrics(model, exact, tmp_path, capsys):
-    out = tmp_path / "run"
+    out, plot = tmp_path / "run", tmp_path / "figure.svg"
     code = main(["replay", str(EMPS / "DATA_EMPS_PULSES.mat"), "--model", str(model), "--loop",
-                 str(exact), "--out", str(out)])
+                 str(exact), "--out", str(out), "--plot", str(plot)])
     assert code == 0, capsys.readouterr().err
     metrics = json.loads((out / "metrics.json").read_text())
     assert set(metrics["relative_error_pct"]) == {"position", "velocity", "acceleration", "force"}
     assert metrics["relative_error_pct"]["force"] == pytest.approx(8.9409, rel=0.02)
-    assert (out / "replay.png").stat().st_size > 0
+    assert (out / "replay.png").read_bytes().startswith(b"\x89PNG")
+    # --plot writes the same figure too, in the format of its ending.
+    assert plot.read_text().count("<svg") == 1 and f"wrote {plot}" in capsys.readouterr().out
+
+
+@pytest.mark.parametrize("words, message", [
+    (["--plot", "{out}/replay.png"], "--plot {out}/replay.png: is the same file as --out replay.png {out}/replay.png"),
+    (["--plot", "{out}.txt"], "--plot {out}.txt: expected a file name ending in .png, .svg or .pdf"),
+    (["--figure", "x.png"], "unrecognized arguments: --figure x.png"),
+])
+def test_cli_refuses_a_bad_plot_in_one_line_before_the_replay(words, message, model, exact, tmp_path, capsys):
+    out = tmp_path / "run"
+    code = main(["replay", str(EMPS / "DATA_EMPS.mat"), "--model", str(model), "--loop", str(exact),
+                 "--out", str(out), *(w.format(out=out) for w in words)])
+    err = capsys.readouterr().err.strip().splitlines()
+    assert code == 2 and err == [f"ident replay: error: {message.format(out=out)}"] and not out.exists()
 
 
 def _loop(tmp_path, **changes) -> Path:
@@ -262,14 +277,42 @@ def test_runge_kutta_plant_step_skips_no_physics_away_from_zero_velocity():
         simulate_loop(AxisPlant(mass=95.0, friction=LuGre()), EMPSController(), r, 1e-3, loop, integrator="rk4")
 
 
-def test_replay_of_a_joints_model_names_rotary_units(model, exact, tmp_path):
-    """A model file of a rotary axis: the same figures, its signals in rad, rad/s, rad/s^2 and N m."""
+def _rotary(model: Path, exact: Path, tmp_path: Path) -> tuple[Path, Path]:
+    """The model file and the loop file as a joint's: the same numbers in N m and kg m^2, a drive gain in N m/V."""
     from ident.modelfile import document_on_axis
 
     path = tmp_path / "idim_rot.json"
     path.write_text(json.dumps(document_on_axis(json.loads(model.read_text()), "rotary")))
+    doc = json.loads(exact.read_text())
+    doc["drive_gain"]["unit"] = "N m/V"
+    loop = tmp_path / "exact_rot.json"
+    loop.write_text(json.dumps(doc))
+    return path, loop
+
+
+def test_replay_refuses_a_model_of_the_other_axis_kind(model, exact, tmp_path, capsys):
+    """The record's kind is its loop file's (a drive gain in N m/V: a joint); a model of the other kind, one line."""
+    rotary_model, rotary_loop = _rotary(model, exact, tmp_path)
+    record = EMPS / "DATA_EMPS.mat"
+    cases = [(rotary_model, exact, f"{rotary_model} is a model of a rotary axis (rad, N m) but {record} is a record "
+                                   f"of a linear axis (m, N)"),
+             (model, rotary_loop, f"{model} is a model of a linear axis (m, N) but {record} is a record of a rotary "
+                                  f"axis (rad, N m)")]
+    for model_file, loop, message in cases:
+        with pytest.raises(InputError) as caught:
+            replay(record, model_file, loop)
+        assert str(caught.value) == message
+        out = tmp_path / "out"
+        assert main(["replay", str(record), "--model", str(model_file), "--loop", str(loop), "--out", str(out)]) == 2
+        assert capsys.readouterr().err.strip().splitlines() == [f"ident replay: error: {message}"]
+        assert not out.exists()
+
+
+def test_replay_of_a_joints_model_names_rotary_units(model, exact, tmp_path):
+    """A model file of a rotary axis on a joint's loop: the same figures, its signals in rad, rad/s, rad/s^2 and N m."""
+    path, rotary_loop = _rotary(model, exact, tmp_path)
     lin = _replay("DATA_EMPS", model, exact)
-    rot = replay(EMPS / "DATA_EMPS.mat", path, exact, substeps=10)
+    rot = replay(EMPS / "DATA_EMPS.mat", path, rotary_loop, substeps=10)
     assert rot.relative_error_pct == lin.relative_error_pct and rot.axis == "rotary" and lin.axis == "linear"
     text = rot.report()
     assert "axis: rotary" in text and "position [rad]" in text and "force [N m]" in text

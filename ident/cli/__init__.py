@@ -223,7 +223,10 @@ def _main(argv: Sequence[str] | None) -> int:
     # A command line that starts with a command needs that command's parser only.
     parser = _parser_for(words[0] if words else "")
     try:
-        args = parser.parse_args(words)
+        args, extras = parser.parse_known_args(words)
+        if extras:  # a command's unknown arguments are its usage error: "ident replay: error: ..."
+            (_command_parser(parser, args.command) if args.command else parser).error(
+                f"unrecognized arguments: {' '.join(extras)}")
     except SystemExit as exc:  # usage error (2) or --help / --version (0)
         return exc.code if isinstance(exc.code, int) else 2
     if args.command is None:

@@ -11,7 +11,9 @@ and filters on the record's reference (and its added disturbances), with the mod
 plant (mass, friction of any model, offset). Compares simulated with measured position,
 velocity, acceleration and force: relative error 100 ||y - y_sim|| / ||y|| [%] and NRMSE,
 over the samples the loop file names. Writes DIR/metrics.json, DIR/report.txt and
-DIR/replay.png.
+DIR/replay.png (and the same figure to --plot FILE when given). The record's axis kind is the
+loop file's (rotary for columns named in rad or a drive gain in N m/V, else linear); a model
+file of the other kind is refused.
 """
 
 
@@ -31,6 +33,9 @@ def add_parser(subparsers: argparse._SubParsersAction) -> None:
     p.add_argument("--out", default="validation/replay", metavar="DIR",
                    help="output folder (default validation/replay); only metrics.json, report.txt and "
                         "replay.png are written there")
+    p.add_argument("--plot", default=None, metavar="FILE",
+                   help="also write the replay figure here (png, svg or pdf by the file's ending); DIR/replay.png "
+                        "is written in any case")
     p.set_defaults(run=run)
 
 
@@ -38,20 +43,30 @@ def run(args: argparse.Namespace) -> int:
     """Check the outputs, replay (one call), write the folder, print the table."""
     import json
 
-    from ident.fileio import OutputSet, check_output_path
+    from ident.cli.common import check_outputs
+    from ident.fileio import OutputSet, check_distinct
     from ident.validation.replay import replay
 
     out = Path(args.out)
-    check_output_path(out, folder=True, inputs=[args.data, args.model, args.loop],
-                      names=["metrics.json", "report.txt", "replay.png"], flag="--out")
+    check_outputs(args, [args.data, args.model, args.loop], folder=True,
+                  names=["metrics.json", "report.txt", "replay.png"])
+    if args.plot:
+        check_distinct({"--out replay.png": out / "replay.png", "--plot": args.plot})
     result = replay(args.data, args.model, args.loop, substeps=args.substeps)
     files = OutputSet()
     files.add_text(out / "metrics.json", json.dumps(result.to_dict(), indent=2, allow_nan=False) + "\n")
     files.add_text(out / "report.txt", result.report() + "\n")
-    files.add_figure(out / "replay.png", result.plot())
+    figure = result.plot()
+    files.add_figure(out / "replay.png", figure)
+    if args.plot:
+        from ident.report.figures import add_figure
+
+        add_figure(files, figure, args.plot)
     files.commit()
     print(result.report())
     print(f"metrics -> {out / 'metrics.json'}")
+    if args.plot:
+        print(f"wrote {args.plot}")
     return 0
 
 

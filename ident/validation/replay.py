@@ -18,13 +18,13 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from ident.data.loop import loop_record, measured_signals, read_loop, simulate_record
+from ident.data.loop import loop_axis, loop_record, measured_signals, read_loop, simulate_record
 from ident.errors import InputError
 from ident.kernels.friction import STATIC
 from ident.modelfile import ModelFile, read_model
 from ident.models.plant import AxisPlant
 from ident.models.position import at_position
-from ident.units import axis_entry
+from ident.units import axis_entry, check_same_axis
 
 SIGNALS = ("position", "velocity", "acceleration", "force")
 UNITS = {"position": "m", "velocity": "m/s", "acceleration": "m/s^2", "force": "N"}
@@ -163,12 +163,21 @@ def replay(record: str | os.PathLike, model: str | os.PathLike, loop: str | os.P
     Returns
     -------
     ReplayResult
+
+    Raises
+    ------
+    InputError
+        A bad loop or model file, a record without the loop file's columns, and a model file
+        of the other axis kind than the record: the record's kind is the loop file's
+        (:func:`ident.data.loop.loop_axis`: rotary for columns named in rad or a drive gain in
+        ``N m/V``, else linear).
     """
     if substeps is not None and (isinstance(substeps, bool) or not isinstance(substeps, int)
                                  or not 1 <= substeps <= 10000):
         raise InputError(f"The 'substeps' parameter must be an int in [1, 10000]. Got {substeps!r} instead.")
     spec = read_loop(loop)
     mf = read_model(model)
+    check_same_axis(mf.axis, loop_axis(spec), str(model), str(record))
     plant, offset = _plant(mf, str(model))
     if substeps is None:
         substeps = spec.integrator_steps or 10
