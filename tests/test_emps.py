@@ -86,3 +86,21 @@ def test_emps_stribeck_is_reported_without_inventing_static_friction(tmp_path, c
     assert "not identifiable" in captured.out and "coulomb-viscous" in captured.out
     rows = {row["model"]: row for row in mf.fit["comparison"]}
     assert set(rows) == {"stribeck", "coulomb-viscous"}
+
+
+def test_fit_gms_warns_that_the_record_holds_no_presliding(tmp_path, capsys):
+    """Strokes of gross sliding only (data/README.md: no pre-sliding data): the pooled virgin curve
+    is already at about two thirds of its plateau at its first grid point. The fit runs (its GMS
+    describes the reversals' transients) but must say so, not give a 'pre-sliding range' of 44 mm."""
+    _fit(tmp_path, capsys, "--offset")
+    out = tmp_path / "gms.json"
+    code = main(["fit-gms", str(EMPS / "DATA_EMPS.mat"), "--static", str(tmp_path / "static.json"),
+                 "--out", str(out), "--elements", "1", "--no-compare", "--quiet"])
+    captured = capsys.readouterr()
+    assert code == 0, captured.err
+    line = next(x for x in captured.out.splitlines() if x.startswith("virgin curve:"))
+    assert "pre-sliding not resolved" in line and "pre-sliding range" not in line, line
+    assert "warning: no pre-sliding in the record" in captured.out
+    fit = read_model(out).fit
+    assert fit["virgin_curve"]["presliding_resolved"] is False and fit["virgin_curve"]["first_level"] >= 0.5
+    assert any(w.startswith("no pre-sliding in the record") for w in fit["warnings"])

@@ -275,6 +275,46 @@ def test_knots_fit_meets_sum_W_by_construction(default_record, n: int) -> None:
     assert GMS.from_elements(fit.k, fit.W, 2000.0, Stribeck(F_s=F_s)).n_elements == n
 
 
+def test_the_plateau_and_the_presliding_range_are_read_where_several_branches_cover() -> None:
+    """Five Masing branches to 10 um and the loading from rest to 40 um, whose tail past 10 um
+    (alone on the grid) dips and rises to 23 N: the plateau is the curve's 20 N and the range
+    its 5 um, not the single tail's level and its far end."""
+    from ident.fitting.reversals import Branch
+    from ident.fitting.virgin import VirginEstimate, covered_extent
+
+    m = MaxwellSlip(k=(1e7, 2e6), W=(10.0, 10.0))  # saturates at 5 um, 20 N
+    short = np.linspace(0.0, 10e-6, 201)
+    long = np.linspace(0.0, 40e-6, 801)
+    beyond = np.clip(long - 10e-6, 0.0, None) / 30e-6
+    tail = m.virgin_curve(long) - 2.0 * np.sin(np.pi * beyond) + 3.0 * beyond
+    estimates = [VirginEstimate(Branch(0, 200, 1, 0.0, False, 1e-5, math.inf, True), short, m.virgin_curve(short))
+                 for _ in range(5)]
+    estimates.append(VirginEstimate(Branch(0, 800, 1, 0.0, True, 4e-5, math.inf, True), long, tail))
+    assert covered_extent(estimates) == pytest.approx(10e-6)
+    pooled = pool_virgin_curves(estimates, resolution=5e-9)
+    assert pooled.top == pytest.approx(20.0, rel=1e-6)
+    assert pooled.u_saturation == pytest.approx(4.975e-6, rel=0.02)  # 99.5 % of 20 N
+    assert pooled.u[-1] <= 10e-6 and pooled.count.min() >= 2
+    assert pooled.presliding_resolved and pooled.first_level < 0.01
+
+
+def test_a_flat_attraction_cost_keeps_the_models_c() -> None:
+    """Nothing slips (1 nm strokes): the cost does not change with C, and its grid minimum means
+    nothing; the C of the model searched from is kept, not at a bound."""
+    from dataclasses import replace
+
+    from ident.fitting.gms import fit_attraction
+
+    t = np.arange(0.0, 2.0, 1e-3)
+    x = 1e-9 * np.sin(np.pi * t)
+    F = TRUE.simulate_displacement(t, x).force
+    rec = FrictionRecord(t, x, F, np.gradient(x, t), 0.0, 0.0, 100.0)
+    fit = fit_attraction(replace(TRUE, C=1234.0), rec)
+    costs = [c for _, c in fit.grid]
+    assert max(costs) - min(costs) <= 1e-9 * max(max(costs), 1e-30)
+    assert (fit.C, fit.identifiable, fit.at_bound) == (1234.0, False, False)
+
+
 def _thinned(dataset: Dataset, fraction: float, seed: int) -> Dataset:
     keep = np.random.default_rng(seed).random(len(dataset.time)) >= fraction
     keep[0] = keep[-1] = True

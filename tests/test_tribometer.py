@@ -101,3 +101,88 @@ def test_cli_fit_static_then_fit_gms_end_to_end(tmp_path, capsys, monkeypatch) -
     rows = {r["model"]: r["validation"][0]["nrmse"] for r in doc["fit"]["comparison"]["rows"]}
     assert set(rows) == {"gms", "lugre", "dahl", "static"}
     assert rows["gms"] < rows["lugre"] < rows["static"]
+
+
+@pytest.fixture(scope="module")
+def exact_map_fit(record):
+    """The library's fit with the static map taken as exact (no static covariance), one element."""
+    static = fit_static(record)
+    fit = fit_gms(measured_friction(record, 0.0), static.model, elements=1, compare=False, max_workers=1)
+    return fit, static
+
+
+def test_the_plateau_and_the_presliding_range_come_from_the_masing_branches(exact_map_fit) -> None:
+    """The loading from rest runs to about 240 um in u, the 99 Masing branches to about 114 um: the
+    pooled curve beyond them is that one branch, which dips and rises again (it set a 'pre-sliding
+    range' of 212 um, beyond every Masing branch, where the knot is at 60 um)."""
+    fit, _ = exact_map_fit
+    pooled = fit.pooled
+    masing_ends = [e.u[-1] for e in pooled.estimates if not e.branch.from_rest]
+    assert len(masing_ends) >= 90
+    assert pooled.count.min() >= 2  # the grid is covered by several branches everywhere
+    assert pooled.u_saturation < min(masing_ends)
+    assert fit.knots.knots[0] < pooled.u_saturation < 2 * fit.knots.knots[0]
+    # the plateau is the Masing branches' own: the median of their ends' level
+    tails = [np.interp(0.9 * e.u[-1], e.u, e.force) for e in pooled.estimates if not e.branch.from_rest]
+    assert abs(pooled.top / np.median(tails) - 1) < 0.01
+    assert pooled.presliding_resolved and fit.to_dict()["virgin_curve"]["presliding_resolved"] is True
+    assert f"pre-sliding range {pooled.u_saturation * 1e6:.3g} um" in fit.report()
+
+
+def test_the_attraction_line_gives_the_c_that_the_model_keeps(exact_map_fit) -> None:
+    """C is not identifiable here (the scan is flat): the line must give the kept 2000 N/s, not
+    the minimum of a flat scan (it printed 3.162 N/s)."""
+    fit, _ = exact_map_fit
+    costs = [c for _, c in fit.attraction.grid]
+    assert not fit.attraction.identifiable and max(costs) - min(costs) < 1e-6 * min(costs)
+    assert fit.attraction.C == fit.knots_model.C == fit.model.C == 2000.0
+    assert not fit.attraction.at_bound
+    line = next(x for x in fit.report().splitlines() if x.startswith("attraction C"))
+    assert line.endswith("kept at its start value 2000 N/s"), line
+    assert fit.to_dict()["knots_stage"]["C"] == 2000.0
+
+
+def test_values_the_constraints_hold_are_printed_held_not_plus_minus_zero(exact_map_fit) -> None:
+    """One element, the map taken as exact: W_1 = sum W = F_s and alpha_1 = 1 are held, not known
+    to +/- 0; with the static fit's covariance W_1 has the standard error of F_c."""
+    from dataclasses import replace
+
+    from ident.fitting.gms.result import static_covariance
+
+    fit, static = exact_map_fit
+    report = fit.report()
+    assert "+/- 0 " not in report
+    rows = {p.name: p for p in fit.parameters()}
+    for name in ("W_1", "alpha_1"):
+        assert rows[name].stderr is None and rows[name].fixed and rows[name].note.startswith("held: "), rows[name]
+        assert f"{name:<11} = " in report and "(fixed)" in next(x for x in report.splitlines()
+                                                                if x.startswith(f"{name:<11} ="))
+    assert rows["k_1"].stderr is not None and rows["k_1"].stderr > 0
+    doc = fit.model_document()
+    assert doc["parameters"]["W"]["stderr"] == [None] and doc["parameters"]["alpha"]["stderr"] == [None]
+    with_map = replace(fit, static_covariance=static_covariance(static.to_dict()))
+    rows = {p.name: p for p in with_map.parameters()}
+    assert rows["W_1"].stderr == pytest.approx(static["F_c"].stderr, rel=1e-6)
+    assert rows["alpha_1"].stderr is None and rows["alpha_1"].note.startswith("held: ")
+    assert "+/- 0 " not in with_map.report()
+
+
+def test_an_estimated_delay_is_drawn_honestly_and_not_advised_again(record) -> None:
+    """With delay='auto' the delay steps to the fixed point of two rounds, off the last round's
+    scan: the star must sit on the scan it is drawn on, the estimate be labelled as off it, and
+    the report not advise --delay auto again."""
+    static = fit_static(record).model
+    fit = fit_gms(measured_friction(record, 0.0), static, elements=1, delay="auto", compare=False, max_workers=1)
+    d = fit.drive
+    assert d.delay_setting == "auto" and d.scan_minimum is not None and d.scan_minimum != d.delay
+    assert not any("try --delay auto" in w for w in fit.warnings)
+    timing = [w for w in fit.warnings if w.startswith("the timing")]
+    assert all("does not determine the delay" in w for w in timing)
+    ax = d.plot().axes[0]
+    scan_x, scan_y = ax.lines[0].get_data()
+    star_x, star_y = ax.lines[1].get_data()
+    assert star_y[0] == pytest.approx(np.interp(star_x[0], scan_x, scan_y), rel=0.01)  # on the scan
+    assert star_x[0] == pytest.approx(d.scan_minimum / d.sample_time)
+    labels = [t.get_text() for t in ax.get_legend().get_texts()]
+    assert labels[0].startswith("scan of the last round") and "off this scan" in labels[-1]
+    assert fit.to_dict()["drive"]["scan_minimum"] == d.scan_minimum

@@ -300,6 +300,11 @@ class DriveEstimate:
         RMS residual at each of them [N].
     method : str
         How the figures were found.
+    scan_minimum : float or None
+        The delay [s] that the scan's least squares found, where ``scan_rms`` and ``rms``
+        belong, when the estimate was moved off it (the fixed point of several rounds of
+        :func:`~ident.fitting.gms.estimate_gms_drive`, each round's scan against a model
+        fitted to the previous round's correction); None: the estimate is that delay.
 
     Examples
     --------
@@ -322,6 +327,7 @@ class DriveEstimate:
     scan_delay: tuple[float, ...] = field(default=(), repr=False)
     scan_rms: tuple[float, ...] = field(default=(), repr=False)
     method: str = "given"
+    scan_minimum: float | None = None
 
     @classmethod
     def fixed(cls, delay: float, lag: float, sample_time: float) -> DriveEstimate:
@@ -394,10 +400,14 @@ class DriveEstimate:
                 "delay_setting": self.delay_setting, "lag": self.lag, "lag_stderr": self.lag_stderr,
                 "lag_setting": self.lag_setting, "sample_time": self.sample_time, "n_samples": self.n_samples,
                 "rms_uncorrected": self.rms_uncorrected, "rms": self.rms, "stderr_inflation": self.stderr_inflation,
-                "method": self.method}
+                "method": self.method, "scan_minimum": self.scan_minimum}
 
     def plot(self, ax: Any = None) -> Any:
         """RMS residual against the delay of the coarse scan, the estimate marked (a new figure when ``ax`` is None).
+
+        The star is where the scan's least squares ended, on the scan; an estimate moved
+        off it (:attr:`scan_minimum`: the fixed point of several rounds) is the red line,
+        labelled as such, with no residual of its own on this scan.
 
         Examples
         --------
@@ -405,6 +415,9 @@ class DriveEstimate:
         ...                   (0.0, 1e-3, 2e-3), (2.0, 1.0, 2.0), "scan")
         >>> type(e.plot()).__name__
         'Figure'
+        >>> moved = replace(e, delay=3e-3, scan_minimum=1e-3)
+        >>> [t.get_text() for t in moved.plot().axes[0].get_legend().get_texts()][1:]
+        ['minimum of the scan, lag 0', 'estimate: fixed point of the rounds (3 samples), off this scan']
         """
         if ax is None:
             from matplotlib.backends.backend_agg import FigureCanvasAgg
@@ -416,15 +429,21 @@ class DriveEstimate:
         else:
             target, fig = ax, ax.figure
         ts = self.sample_time
+        moved = self.scan_minimum is not None
         if self.scan_delay:
-            target.plot(np.asarray(self.scan_delay) / ts, self.scan_rms, "o-", ms=3, label="scan (lag at start)")
+            target.plot(np.asarray(self.scan_delay) / ts, self.scan_rms, "o-", ms=3,
+                        label="scan of the last round (lag at start)" if moved else "scan (lag at start)")
         if self.rms is not None:
-            target.plot([self.delay_samples], [self.rms], "r*", ms=12, label=f"estimate, lag {_ms(self.lag)}")
-        target.axvline(self.delay_samples, color="r", lw=0.8)
+            at = self.scan_minimum if self.scan_minimum is not None else self.delay
+            target.plot([at / ts], [self.rms], "r*" if not moved else "k*", ms=12,
+                        label=f"{'minimum of the scan' if moved else 'estimate'}, lag {_ms(self.lag)}")
+        target.axvline(self.delay_samples, color="r", lw=0.8,
+                       label=f"estimate: fixed point of the rounds ({self.delay_samples:.3g} samples), off this scan"
+                       if moved else None)
         target.set_xlabel("delay of the position behind the force [samples]")
         target.set_ylabel("RMS residual [N]")
         target.set_title(self.report().split(";")[0], fontsize=8)
-        if self.scan_delay or self.rms is not None:
+        if self.scan_delay or self.rms is not None or moved:
             target.legend(fontsize=8)
         return fig
 

@@ -16,7 +16,12 @@ sliding and changes nothing in pre-sliding (``v -> 0``); only the lag of the att
 
 The pooled curve is the median of the branch estimates on a common grid of ``u`` (dense
 near zero, where the stiff elements break) with their spread (standard deviation across
-branches) and the number of branches at each point.
+branches) and the number of branches at each point. Its plateau (``top``) and the end of
+the pre-sliding range (``u_saturation``) are read only where several branches cover the
+grid (:func:`covered_extent`): beyond the Masing branches' reach the median would be one
+branch's tail (the loading from rest runs twice as far in ``u``). A curve already at half
+its plateau at the first grid point resolves no pre-sliding
+(:attr:`PooledVirginCurve.presliding_resolved`: a record of gross-sliding strokes only).
 
 The knots-and-slopes fit (:func:`fit_knots`) is a bounded NLP solved by ipopt through
 casadi: knots ``Delta_1 < ... < Delta_N`` and element stiffnesses ``k_j >= 0`` (slopes
@@ -71,6 +76,13 @@ AUTO_MIN_GAIN = 0.01
 POINTS_PER_ELEMENT = 4
 #: The pre-sliding range ends where the pooled curve reaches this fraction of its top.
 SATURATION_LEVEL = 0.995
+#: The plateau and the saturation are read where at least this many branches cover the grid...
+MIN_BRANCHES = 2
+#: ... and at least this fraction of them (:func:`covered_extent`).
+MIN_BRANCH_FRACTION = 0.1
+#: A pooled curve already at this fraction of its top at its first grid point resolves no
+#: pre-sliding (:attr:`PooledVirginCurve.presliding_resolved`).
+UNRESOLVED_RISE = 0.5
 #: ipopt settings of the knots fit (scaled problem: curve and knots of order one).
 #: Largest relative miss of ``sum W = F_s`` by the knots fit's solver that is scaled away.
 SUM_W_RESIDUAL = 1e-3
@@ -264,9 +276,11 @@ class PooledVirginCurve:
     count : ndarray
         Number of branches covering each grid point.
     top : float
-        Level of the curve at the end of the grid [N] (its plateau).
+        Level of the curve at the end of the grid covered by enough branches [N] (its
+        plateau; :func:`covered_extent`).
     u_saturation : float
-        Where the pooled curve first reaches 99.5 % of ``top`` [m]: the pre-sliding range.
+        Where the pooled curve first reaches 99.5 % of ``top`` [m], in the covered part:
+        the pre-sliding range.
     resolution : float
         Position resolution of the record [m].
     estimates : tuple of VirginEstimate
@@ -283,6 +297,18 @@ class PooledVirginCurve:
     estimates: tuple[VirginEstimate, ...] = field(repr=False, default=())
 
     @property
+    def first_level(self) -> float:
+        """The pooled curve at its first grid point as a fraction of ``top`` [-]."""
+        return float(self.mean[0] / self.top) if self.top > 0 else math.nan
+
+    @property
+    def presliding_resolved(self) -> bool:
+        """False when the curve is at :data:`UNRESOLVED_RISE` of its top at its first grid
+        point: the rise from a reversal is not resolved (a record of gross-sliding strokes
+        only), so the knots and ``u_saturation`` are not pre-sliding figures."""
+        return bool(self.first_level < UNRESOLVED_RISE)
+
+    @property
     def n_presliding_points(self) -> int:
         """Measured points in the pre-sliding range: the most distinct displacements below
         ``u_saturation`` that any one branch estimate has (the grid is finer than the data)."""
@@ -297,11 +323,42 @@ class PooledVirginCurve:
         """Summary (JSON-ready; the arrays are left out)."""
         return {"n_branches": len(self.estimates), "n_grid": len(self.u), "top": self.top,
                 "u_saturation": self.u_saturation, "max_spread": float(self.spread.max()),
-                "max_elements": self.max_elements}
+                "max_elements": self.max_elements, "presliding_resolved": self.presliding_resolved,
+                "first_level": self.first_level}
 
     def plot(self, ax: Any = None, knots: KnotsFit | None = None) -> Any:
         """All branch estimates, the pooled mean with its spread (and a knots fit)."""
         return plot_virgin_curve(self, knots=knots, ax=ax)
+
+
+def covered_extent(estimates: Sequence[VirginEstimate]) -> float:
+    """The displacement up to which enough branch estimates reach to pool them [m].
+
+    At least :data:`MIN_BRANCHES` estimates and at least :data:`MIN_BRANCH_FRACTION` of them
+    (all of them when there are fewer): every estimate covers ``0..u_end``, so the number
+    of branches at a grid point falls with ``u``, and this is where it falls below that.
+
+    Parameters
+    ----------
+    estimates : sequence of VirginEstimate
+        From :func:`virgin_curve_estimates` (at least one).
+
+    Returns
+    -------
+    float
+        The end of the covered part [m].
+
+    Examples
+    --------
+    >>> from ident.fitting.reversals import Branch
+    >>> b = Branch(0, 10, 1, 0.0, True, 1e-4, math.inf, True)
+    >>> est = [VirginEstimate(b, np.array([0.0, end]), np.array([0.0, 1.0])) for end in (2e-4, 1e-4, 1e-4, 9e-5)]
+    >>> round(covered_extent(est) * 1e6, 1), round(covered_extent(est[:1]) * 1e6, 1)
+    (100.0, 200.0)
+    """
+    ends = np.sort([float(e.u[-1]) for e in estimates])[::-1]
+    need = min(len(ends), max(MIN_BRANCHES, math.ceil(MIN_BRANCH_FRACTION * len(ends))))
+    return float(ends[need - 1])
 
 
 def pool_virgin_curves(
@@ -318,8 +375,8 @@ def pool_virgin_curves(
     n_grid : int
         Points of each of the two grids (geometric and linear) that make the pooled grid.
     u_max : float, optional
-        End of the grid [m]; default three times the saturation displacement (at most
-        the largest estimate).
+        End of the grid [m]; default three times the saturation displacement, at most
+        the end of the part covered by enough branches (:func:`covered_extent`).
 
     Returns
     -------
@@ -368,11 +425,19 @@ def pool_virgin_curves(
         median = 0.5 * (ordered[lo_i, cols] + ordered[hi_i, cols])
         return np.where(count > 0, median, 0.0), spread, count
 
+    # The plateau and the saturation are read only where enough branches cover the grid (the
+    # count falls with u: every estimate covers 0..its end): past that, the median is one
+    # branch's tail (the loading from rest runs twice as far as the Masing branches).
+    u_cover = covered_extent(estimates)
+
     def saturation(grid: NDArray[np.float64], mean: NDArray[np.float64]) -> tuple[float, float]:
-        tail = mean[grid >= 0.8 * grid[-1]]
-        top = float(np.median(tail))
-        above = np.flatnonzero(mean >= SATURATION_LEVEL * top)
-        return top, float(grid[above[0]]) if len(above) else float(grid[-1])
+        inside = grid <= u_cover
+        if not inside.any():  # no grid point is covered by enough branches: the longest alone
+            inside = np.ones(len(grid), dtype=bool)
+        g, m = grid[inside], mean[inside]
+        top = float(np.median(m[g >= 0.8 * g[-1]]))
+        above = np.flatnonzero(m >= SATURATION_LEVEL * top)
+        return top, float(g[above[0]]) if len(above) else float(g[-1])
 
     coarse = np.geomspace(lo, u_data, 200)
     cmean, _, _ = pool(coarse)
@@ -382,7 +447,7 @@ def pool_virgin_curves(
                          "force sign and the column mapping")
     end = u_data if u_max is None else min(float(u_max), u_data)
     if u_max is None:
-        end = min(u_data, 3.0 * u_sat)
+        end = min(max(u_cover, lo * 1.01), 3.0 * u_sat, u_data)
     grid = np.unique(np.r_[np.geomspace(lo, end, n_grid), np.linspace(0, end, n_grid + 1)[1:]])
     mean, spread, count = pool(grid)
     top, u_sat = saturation(grid, mean) if u_max is None else (top, u_sat)

@@ -14,6 +14,7 @@ from numpy.typing import NDArray
 from ident.data.delay import (
     DEFAULT_MAX_DELAY_SAMPLES,
     DriveEstimate,
+    _ms,
     check_drive_setting,
     estimate_drive,
     sampled_friction_average,
@@ -36,6 +37,7 @@ from ident.fitting.virgin import (
     AUTO_MAX_ELEMENTS,
     MAX_ELEMENTS,
     KnotsFit,
+    PooledVirginCurve,
     fit_knots,
     pool_virgin_curves,
     select_elements,
@@ -244,6 +246,8 @@ def _fit(record: FrictionRecord, static: Any, n_fixed: int | None, elements: int
             f" (or the drive correction, {drive.report().removeprefix('drive: ')}, which shifts the force against " \
             "the position)"
         raise InputError(f"{where}: {exc}{given}") from None
+    if not pooled.presliding_resolved:
+        warnings.append(no_presliding_warning(pooled, micro))
     sum_W = float(np.asarray(static.kernel_params())[1])
     if abs(pooled.top - sum_W) > 0.05 * sum_W:
         warnings.append(f"the virgin curve's plateau ({pooled.top:.4g} {u.force}) differs from the static model's "
@@ -319,6 +323,28 @@ def _fit(record: FrictionRecord, static: Any, n_fixed: int | None, elements: int
                   shift)
 
 
+def no_presliding_warning(pooled: PooledVirginCurve, micro: str = "um") -> str:
+    """The warning of a record whose virgin curve resolves no pre-sliding
+    (:attr:`~ident.fitting.virgin.PooledVirginCurve.presliding_resolved` false).
+
+    Examples
+    --------
+    >>> from ident.fitting.reversals import Branch
+    >>> from ident.fitting.virgin import VirginEstimate
+    >>> u = np.r_[0.0, np.geomspace(1e-7, 0.1, 1000)]  # a 1 um rise, then 0.1 m of sliding
+    >>> b = Branch(0, 1000, 1, 0.0, True, 0.1, float("inf"), True)
+    >>> pooled = pool_virgin_curves([VirginEstimate(b, u, np.minimum(1e7 * u, 10.0) + 50.0 * u)], 5e-8)
+    >>> pooled.presliding_resolved, no_presliding_warning(pooled)[:72]
+    (False, 'no pre-sliding in the record: the virgin curve is at 69 % of its plateau')
+    """
+    longest = max(float(e.u[-1]) for e in pooled.estimates)
+    return (f"no pre-sliding in the record: the virgin curve is at {100 * pooled.first_level:.0f} % of its plateau "
+            f"already at its first point (u = {pooled.u[0] * 1e6:.3g} {micro}, the branches run to "
+            f"{longest * 1e6:.3g} {micro}), so the friction's rise after a reversal is not resolved: the elements "
+            "(k_i, W_i) are fitted to the transients of gross-sliding reversals, and the pre-sliding range is not "
+            "measured (a record with slow reversals inside the pre-sliding range is needed to identify it)")
+
+
 #: Most rounds of (shift step, refinement) after the first refinement of a shifted map.
 SHIFT_ROUNDS = 4
 
@@ -351,12 +377,12 @@ def _stages(knots: KnotsFit, static: Any, record: FrictionRecord, weights: NDArr
     """From the knots fit: C by the 1-D search, the level shift, the refinement; and their warnings."""
     u = unit_system(record.axis)
     warnings: list[str] = []
-    start = GMS.from_elements(knots.k, np.asarray(knots.W), 2000.0, static)
+    # C starts at its default, which is kept when the data do not determine it
+    start = GMS.from_elements(knots.k, np.asarray(knots.W), GMS_PARAMETERS[3].default, static)
     say("  attraction C by 1-D search (elements fixed)")
     attraction = fit_attraction(start, record, weights)
     knots_model = replace(start, C=attraction.C)
     if not attraction.identifiable:
-        knots_model = replace(start, C=GMS_PARAMETERS[3].default)
         warnings.append("C is not identifiable from these data (the fit does not change with it: no Stribeck effect "
                         "in the record's sliding, a Coulomb static model, or a relaxation faster than the sampling "
                         f"resolves); kept at {knots_model.C:g} {u.render('N/s')}")
@@ -388,12 +414,38 @@ def _stages(knots: KnotsFit, static: Any, record: FrictionRecord, weights: NDArr
                                     progress=progress, level_shift=True)
         if refinement.timing_stderr is not None and \
                 abs(refinement.timing) >= 0.99 * TIMING_BOUND * _sample_time(record):
-            warnings.append(f"the timing of the friction against the position is at its bound ({TIMING_BOUND:g} "
-                            f"sample): the force and the position are further apart in time; try --delay auto")
+            warnings.append(timing_warning(record))
         C_row = next(p for p in refinement.parameters if p.name == "C")
         if C_row.note == "at its bound":
             warnings.append(f"the refined C is at its bound ({C_row.value:.3g} {u.render('N/s')})")
     return attraction, knots_model, shift, refinement, warnings
+
+
+def timing_warning(record: FrictionRecord) -> str:
+    """The warning of a refined timing at its bound: advice to estimate the delay, or, when
+    the record's delay was estimated already (``delay="auto"``), that this record does not
+    determine it.
+
+    Examples
+    --------
+    >>> t = np.arange(5) * 1e-3
+    >>> rec = FrictionRecord(t, t, t, t, 0.0, 0.0, 100.0)
+    >>> timing_warning(rec)[-16:]
+    'try --delay auto'
+    >>> from ident.data.delay import DriveEstimate
+    >>> auto = replace(DriveEstimate.fixed(-3e-3, 0.0, 1e-3), delay_setting="auto")
+    >>> "try" in timing_warning(replace(rec, drive=auto.to_dict()))
+    False
+    """
+    head = (f"the timing of the friction against the position is at its bound ({TIMING_BOUND:g} sample): the force "
+            "and the position are further apart in time")
+    drive = record.drive or {}
+    if drive.get("delay_setting") != "auto":
+        return f"{head}; try --delay auto"
+    return (f"{head}, although the delay was estimated (delay auto: {_ms(float(drive['delay']))}, "
+            f"{float(drive['delay_samples']):.3g} samples): with that delay undone the refinement's timing is "
+            "still at its bound, so the two disagree and this record does not determine the delay (it is "
+            "uncertain beyond the drive line's standard error)")
 
 
 #: Rounds of (knots-stage fit, delay and lag estimate) in :func:`estimate_gms_drive`.
@@ -508,6 +560,7 @@ def estimate_gms_drive(
     assert estimate is not None
     if at.delay != estimate.delay:
         at = replace(at, method=f"{at.method}; the delay stepped to the fixed point of {len(points)} rounds of GMS fit "
-                                f"and estimate (standard error and residual of the last round)")
+                                f"and estimate (standard error and residual of the last round, at its own delay "
+                                f"{_ms(estimate.delay)})", scan_minimum=estimate.delay)
     return at
 

@@ -76,12 +76,13 @@ class AttractionFit:
     Attributes
     ----------
     C : float
-        Estimate [N/s].
+        Estimate [N/s]; when not identifiable, the ``C`` of the model searched from (a
+        flat cost chooses none: its minimum on the grid means nothing), which is kept.
     identifiable : bool
         False when the cost hardly changes between C / 10 and 10 C (no Stribeck
         effect in the data: e.g. pre-sliding only, or a Coulomb static model).
     at_bound : bool
-        True when the estimate is at a search bound.
+        True when the estimate is at a search bound (never when not identifiable).
     grid : tuple of tuple of float
         ``(C, cost)`` of the coarse grid.
     """
@@ -103,7 +104,7 @@ def fit_attraction(
     Parameters
     ----------
     model : GMS
-        Elements and static part (its ``C`` is ignored).
+        Elements and static part (its ``C`` is kept when the cost does not change with ``C``).
     record : FrictionRecord
         Measured friction and displacement.
     weights : array_like, optional
@@ -143,9 +144,11 @@ def fit_attraction(
     c_best = cost(best)
     spread = max(abs(cost(min(best + 1, hi)) - c_best), abs(cost(max(best - 1, lo)) - c_best))
     identifiable = spread > C_FLAT * max(c_best, 1e-300)
-    at_bound = best <= lo + 1e-3 or best >= hi - 1e-3
-    return AttractionFit(10.0**best, bool(identifiable), bool(at_bound),
-                         tuple((float(10.0**g), float(c)) for g, c in zip(grid, costs)))
+    at_bound = identifiable and (best <= lo + 1e-3 or best >= hi - 1e-3)
+    scan = tuple((float(10.0**g), float(c)) for g, c in zip(grid, costs))
+    if not identifiable:  # a flat cost: its grid minimum is noise; the model's C is kept
+        return AttractionFit(float(model.C), False, False, scan)
+    return AttractionFit(10.0**best, True, bool(at_bound), scan)
 
 
 
@@ -543,8 +546,10 @@ def with_static_uncertainty(refinement: Refinement, names: Sequence[str], covari
     C_at_bound = rows[-1].note == "at its bound"
     fit_C = not rows[-1].fixed
     params, corr = _estimates_from(n, base, refinement.values_covariance + extra, fit_C, C_at_bound)
-    # Rows without a standard error of their own keep it so (fixed, at a bound, no covariance).
-    params = tuple(new if old.stderr is not None else old for new, old in zip(params, rows))
+    # Rows without a standard error of their own keep it so (fixed, at a bound, no covariance);
+    # a row the constraints held (sum W = F_s) takes what the map's error moves it by.
+    params = tuple(new if old.stderr is not None or old.note.startswith(HELD) else old
+                   for new, old in zip(params, rows))
     cross = D @ S
     budget = {"static": {row.name: float(math.sqrt(max(extra[i, i], 0.0))) for i, row in enumerate(rows)},
               "cross": {"names": used, "covariance": {row.name: [float(v) for v in cross[i]]
@@ -635,12 +640,16 @@ def _estimates_from(n: int, base: NDArray[np.float64], V: NDArray[np.float64] | 
             stderr, note = None, "fixed: not identifiable from these data (the fit does not change with it)"
         elif name == "C" and C_at_bound:
             stderr, note = None, "at its bound"
+        elif stderr is not None and stderr <= HELD_TOLERANCE * abs(float(base[i])):
+            # No variance at all: a value the fit's constraints hold (one element's weight is 1;
+            # its W is sum W = F_s), not one known exactly.
+            stderr, note = None, _held_note(name, n)
         if var is None and not note:
             note = "covariance not available"
         elif stderr is None and not note:
             note = "not determined by these data (no finite standard error)"
         out.append(ParameterEstimate(name, float(base[i]), stderr, spec.unit, spec.description,
-                                     fixed=(name == "C" and not fit_C), note=note))
+                                     fixed=(name == "C" and not fit_C) or note.startswith(HELD), note=note))
     keep = [i for i, row in enumerate(out) if row.stderr is not None and row.stderr > 0]
     corr = None
     if V is not None and keep:
@@ -650,6 +659,28 @@ def _estimates_from(n: int, base: NDArray[np.float64], V: NDArray[np.float64] | 
             corr = tuple(tuple(round(float(v), 6) for v in row)
                          for row in np.clip(np.nan_to_num(sub / np.outer(scale, scale)), -1, 1))
     return tuple(out), corr
+
+
+#: A refined value whose standard error is below this fraction of it has none: it is held.
+HELD_TOLERANCE = 1e-12
+#: How the note of a held value begins (:func:`with_static_uncertainty` widens such a row).
+HELD = "held: "
+
+
+def _held_note(name: str, n: int) -> str:
+    """The note of a refined value the constraints hold (no variance of its own).
+
+    Examples
+    --------
+    >>> _held_note("alpha_1", 1)
+    'held: the weight of the only element is 1'
+    """
+    if name.startswith("alpha") and n == 1:
+        return f"{HELD}the weight of the only element is 1"
+    if name.startswith("W") and n == 1:
+        return (f"{HELD}sum W = F_s of the static map, which the fit holds (taken as exact: no static covariance "
+                "given)")
+    return f"{HELD}the fit's constraints fix it (sum W = F_s of the static map, taken as exact)"
 
 
 def value_names(n: int) -> list[str]:

@@ -159,6 +159,17 @@ class GMSFit:
         rows.append(ParameterEstimate("C", m.C, None, "N/s", "attraction parameter", note=note))
         return tuple(rows)
 
+    def _attraction_line(self, unit: str) -> str:
+        """The report's line of the knots stage's ``C``: the value the stage-1 model has."""
+        a, C = self.attraction, self.knots_model.C
+        if not a.identifiable:
+            span = f" over {a.grid[0][0]:.3g}..{a.grid[-1][0]:.3g} {unit}" if a.grid else ""
+            return (f"attraction C (elements fixed): not identifiable (the cost does not change with it{span}): "
+                    f"kept at its start value {C:.4g} {unit}")
+        again = " (searched again at the shifted levels)" if self.level_shift != 0.0 else ""
+        return (f"attraction C (elements fixed): {C:.4g} {unit}{again}"
+                + ("  [at its search bound]" if a.at_bound else ""))
+
     def report(self) -> str:
         """lmfit-style text report of both stages, the validation and the comparison."""
         from ident.fitting.results import parameter_table
@@ -168,6 +179,10 @@ class GMSFit:
         u = unit_system(self.axis)
         N, micro = u.force, u.render("um")
         N2 = f"{N}^2" if " " not in N else f"({N})^2"
+        pooled = self.pooled
+        extent = (f"pre-sliding range {pooled.u_saturation * 1e6:.3g} {micro}" if pooled.presliding_resolved
+                  else f"pre-sliding not resolved (at {100 * pooled.first_level:.0f} % of the top at "
+                       f"u = {pooled.u[0] * 1e6:.3g} {micro}, the first point)")
         lines = [(f"GMS fit of {self.record.source or 'record'}: {self.record.n_samples} samples, mass "
                   f"{self.record.mass:g} {u.mass}, offset {self.record.offset:g} {N}, friction low-passed at "
                   f"{self.record.cutoff_hz:g} Hz"),
@@ -176,14 +191,11 @@ class GMSFit:
                  *([] if self.record.drive is None else [f"force: {HELD_FORCE}"]),
                  self.reversals.report(u),
                  (f"virgin curve: {len(self.estimates)} branch estimates (Stribeck-corrected), top "
-                  f"{self.pooled.top:.4g} {N}, pre-sliding range {self.pooled.u_saturation * 1e6:.3g} {micro}, "
-                  f"max spread {self.pooled.spread.max():.3g} {N}")]
+                  f"{pooled.top:.4g} {N}, {extent}, max spread {pooled.spread.max():.3g} {N}")]
         if self.selection is not None:
             lines.append(self.selection.report(u))
         lines.append(self.knots.report(u))
-        lines.append(f"attraction C (elements fixed): {self.attraction.C:.4g} {u.render('N/s')}"
-                     + ("" if self.attraction.identifiable else "  [not identifiable: kept]")
-                     + ("  [at its search bound]" if self.attraction.at_bound else ""))
+        lines.append(self._attraction_line(u.render("N/s")))
         if self.level_shift != 0.0:
             lines.append(f"level shift of the direction-dependent static map on this record: {self.level_shift:+.4g} "
                          f"{N} (F_c, F_s of the positive side up, of the negative side down by it)")
