@@ -77,6 +77,10 @@ def test_cli_writes_the_columns_and_prints_the_nrmse(tmp_path, capsys):
     table = np.loadtxt(out, delimiter=",", skiprows=2)
     assert table.shape == (len(t), 6) and np.array_equal(table[:, 5], truth)
     assert png.stat().st_size > 1000
+    # the figure says what the error is measured against, as the report does
+    fig = predict(model, Columns(values={"time": t, "position": x, "force": truth})).plot()
+    assert fig.axes[0].get_title().endswith("NRMSE of the total against the record's force 0 % (the inertial force "
+                                            "included)")
 
 
 def test_cli_refuses_a_record_without_position_and_writes_nothing(tmp_path, capsys):

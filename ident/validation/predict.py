@@ -222,7 +222,11 @@ class Prediction:
         axes[0].set_xlabel("time [s]")
         units = self.units()
         axes[0].set_ylabel(f"force [{units['total']}]")
-        title = self.model_name if self.nrmse is None else f"{self.model_name}: NRMSE {100 * self.nrmse:.3g} %"
+        title = self.model_name
+        if self.nrmse is not None:
+            title += f": NRMSE of the total against the record's {self.measured_name} {100 * self.nrmse:.3g} %"
+            if self.measured_name == "force":  # as the report says: the column holds mass a as well
+                title += " (the inertial force included)"
         # The legend in a row above the panel, the title above it: neither covers the record.
         axes[0].set_title(title, fontsize=9, pad=LEGEND_PAD)
         legend_above(axes[0])

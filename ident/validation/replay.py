@@ -104,19 +104,27 @@ class ReplayResult:
 
     def plot(self, ax: Any = None) -> Any:
         """Measured and simulated signals, one panel per signal (``ax``: a sequence of 4 axes)."""
-        from ident.plotting import axes_figure, new_figure
+        from pathlib import Path
+
+        from ident.plotting import axes_figure, new_figure, plot_columns
 
         fig, grid = (new_figure(4, 1, size=(9, 8), sharex=True) if ax is None
                      else axes_figure(ax, need=4, panels="position, velocity, acceleration, force"))
         axes = list(grid[:, 0])
         units = self.units()
         for a, name in zip(axes, SIGNALS):
-            a.plot(self.t, self.measured[name], lw=0.8, label="measured")
-            a.plot(self.t, self.simulated[name], lw=0.8, ls="--", label="simulated")
+            # Through each pixel column's extremes; the measured line wider, so that it shows beside the simulated.
+            plot_columns(a, self.t, self.measured[name], lw=1.6, color="0.6", label="measured")
+            plot_columns(a, self.t, self.simulated[name], lw=0.8, ls="--", color="C3", label="simulated")
             a.set_ylabel(f"{name} [{units[name]}]")
-            a.set_title(f"{name}: {self.relative_error_pct[name]:.4g} %", fontsize=9)
+            a.set_title(f"{name}: relative error {self.relative_error_pct[name]:.4g} %, NRMSE "
+                        f"{self.nrmse[name]:.3g}", fontsize=9)
         axes[0].legend(loc="best", fontsize=8)
         axes[-1].set_xlabel("time [s]")
+        if ax is None:
+            names = {key: Path(value).name for key, value in self.source.items()}
+            fig.suptitle(f"replay of {names.get('record', 'the record')} with {names.get('model', 'the model')}",
+                         fontsize=10)
         return fig
 
 
