@@ -135,11 +135,12 @@ LEGEND_ABOVE = 0.25
 """Height of one row of legend entries above an Axes at font size 8 (:func:`legend_above`) [inch]."""
 
 
-def legend_above(ax: Any) -> Any:
+def legend_above(ax: Any, ncol: int | None = None) -> Any:
     """The legend of ``ax`` in one row just above the Axes, left-aligned and frameless: it covers no data.
 
     Leave :data:`LEGEND_ABOVE` of room above the Axes (the title lifted by as much, e.g.
-    ``set_title(..., pad=LEGEND_PAD)``).
+    ``set_title(..., pad=LEGEND_PAD)``); ``ncol`` entries a row (default all in one) make as
+    many rows as they need, each :data:`LEGEND_ABOVE` high.
 
     Examples
     --------
@@ -149,7 +150,7 @@ def legend_above(ax: Any) -> Any:
     ['a', 'b']
     """
     labels = ax.get_legend_handles_labels()[1]
-    return ax.legend(loc=(0.0, 1.0), ncol=max(1, len(labels)), fontsize=8, frameon=False, borderaxespad=0.0,
+    return ax.legend(loc=(0.0, 1.0), ncol=ncol or max(1, len(labels)), fontsize=8, frameon=False, borderaxespad=0.0,
                      handlelength=1.6, columnspacing=1.2)
 
 

@@ -563,9 +563,14 @@ def test_element_selection_figure_draws_the_residual_curve_and_the_choice() -> N
     fig = selection.plot()
     assert type(fig).__name__ == "Figure" and len(fig.axes) == 1
     ax = fig.axes[0]
-    curve, chosen = ax.get_lines()
+    curve, chosen, limit = ax.get_lines()
     assert curve.get_xdata().tolist() == [f.n_elements for f in selection.fits]
     assert chosen.get_xdata().tolist() == [selection.chosen] and chosen.get_ydata()[0] == selection.best.rms
+    # the knee rule's limit, the first fit below it the chosen one
+    from ident.fitting.virgin import KNEE_FACTOR, KNEE_FLOOR
+
+    assert limit.get_ydata()[0] == selection.limit == max(KNEE_FACTOR * min(curve.get_ydata()), KNEE_FLOOR * pooled.top)
+    assert [f.n_elements for f in selection.fits if f.rms <= selection.limit][0] == selection.chosen
     assert ax.get_xlabel() == "elements N [-]" and ax.get_ylabel() == "RMS residual [N]"
     assert ax.get_yscale() == "log"  # the residuals of this curve span decades
     assert "knee of the residual curve" in ax.get_title().replace("\n", " ")

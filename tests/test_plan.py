@@ -289,7 +289,7 @@ def test_plan_results_carry_report_dict_and_plot() -> None:
     from matplotlib.figure import Figure
 
     ax = Figure().add_subplot()
-    assert plan.plot(ax) is ax and len(ax.lines) == 1
+    assert plan.plot(ax) is ax.figure and len(ax.lines) == 1
 
 
 def test_rotary_plan_names_its_units_and_keeps_them_through_the_file(tmp_path, capsys):

@@ -296,3 +296,116 @@ def test_tune_figure_labels_the_chattering_limit_and_marks_lost_tracks() -> None
     assert marked[lost_label] == [[0.05, 2e4]]  # the lost design, a cross of its own
     assert marked["feasible"] == [[0.1, 1.0]] and marked["outside the limits"] == [[0.9, 0.5]]
     assert "(lost the track)" in TuneResult("pid", ok, lost, (ok, lost), axis="rotary").report()
+
+
+# ------------------------------------------------------------------ every result's plot(ax=None) returns a Figure
+
+
+def plotting_classes() -> set[str]:
+    """``module.Class`` of every class under ident/ with a ``plot`` method (read from the source)."""
+    import ast
+
+    found = set()
+    for path in sorted((ROOT / "ident").rglob("*.py")):
+        module = ".".join(path.relative_to(ROOT).with_suffix("").parts)
+        for node in ast.walk(ast.parse(path.read_text())):
+            if isinstance(node, ast.ClassDef) and any(
+                    isinstance(item, ast.FunctionDef) and item.name == "plot" for item in node.body):
+                found.add(f"{module}.{node.name}")
+    return found
+
+
+@pytest.fixture(scope="module")
+def rotary_gms_fit() -> Any:
+    """A GMS fit (with LuGre and Dahl) on a joint's pre-sliding record: its sub-results name rotary units."""
+    from ident.data.generators import generate_presliding
+    from ident.fitting.gms import fit_gms, measured_friction
+    from ident.models import Stribeck
+
+    exp = generate_presliding(seed=1, amplitudes=(25e-6, 8e-6, 3e-6), frequency=0.5, gross_amplitude=0.0)
+    fit = fit_gms(measured_friction(exp.on_axis("rotary").dataset, mass=20.0), Stribeck())
+    assert fit.axis == "rotary" and fit.selection is not None and fit.comparison is not None
+    return fit
+
+
+def every_result(gms: Any, plant: Any, sweep: Any) -> dict[str, Any]:
+    """One instance of each result class that draws itself, by ``module.Class``."""
+    from ident.data.delay import DriveEstimate
+    from ident.data.loaders import Columns, load_record
+    from ident.data.plan import MachineLimits, plan_presliding
+    from ident.fitting.closed_loop import ClosedLoopCandidate, ClosedLoopFit
+    from ident.fitting.position import fit_position_force
+    from ident.fitting.static import fit_static
+    from ident.models import CoulombViscous
+    from ident.pipeline import DemoResult
+    from ident.validation.monte_carlo import METRICS, MonteCarloResult
+    from ident.validation.predict import predict
+    from ident.validation.replay import SIGNALS, ReplayResult
+    from ident.validation.tune import Evaluation, TuneResult
+
+    t = np.arange(0.0, 1.0, 1e-3)
+    signals = {name: np.sin(2 * np.pi * t) for name in SIGNALS}
+    candidate = ClosedLoopCandidate("coulomb-viscous", {"F_c": 30.0, "sigma_2": 0.0, "mass": 1.0}, {}, 1.0, len(t),
+                                    3, 0.0, 0.0, 3.3, None, 10)
+    record = Columns(values={"time": t, "position": 0.01 * t, "friction": 20.5 + np.sin(2 * np.pi * 2.5 * t)})
+    good = Evaluation({"bandwidth": 40.0}, 1e-6, 0.1, 50.0, 1e-7, True)
+    rng = np.random.default_rng(0)
+    static = fit_static(load_record(DATA / "constant_velocity.csv"), compare=False, position_force="auto")
+    return {
+        "ident.validation.tune.TuneResult": TuneResult("pid", good, good, (good,), max_chattering=0.5),
+        "ident.validation.replay.ReplayResult": ReplayResult(t, signals, signals, 0, dict.fromkeys(SIGNALS, 0.0),
+                                                             dict.fromkeys(SIGNALS, 0.0), 1, {}),
+        "ident.validation.monte_carlo.MonteCarloResult": MonteCarloResult(
+            {"pid": {name: 1.0 + 0.1 * rng.standard_normal(5) for name in METRICS}}, n=5, rejected=0),
+        "ident.validation.scenario.ValidationResult": sweep.result,
+        "ident.validation.run.RevolutionGlitches": sweep.revolution_glitches,
+        "ident.validation.run.ValidationRun": sweep,
+        "ident.validation.predict.Prediction": predict(CoulombViscous(20.0, 50.0), record),
+        "ident.validation.sweep.SweepResult": sweep.sweep,
+        "ident.data.plan.ExperimentPlan": plan_presliding(MachineLimits(stroke=0.1)),
+        "ident.data.delay.DriveEstimate": DriveEstimate(1e-3, 1e-5, 0.0, None, "auto", "none", 1e-3, 10, 2.0, 1.0,
+                                                        1.0, (0.0, 1e-3, 2e-3), (2.0, 1.0, 2.0), "scan"),
+        "ident.pipeline.DemoResult": DemoResult(*[None] * 6, validations={"circle": sweep.result},  # type: ignore
+                                                steps=(), files=(), seconds=0.0),
+        "ident.fitting.gms.result.GMSFit": gms,
+        "ident.fitting.static.result.StaticFitResult": fit_static(load_record(DATA / "constant_velocity.csv"),
+                                                                  compare=False),
+        "ident.fitting.position.StaticPositionFit": static,
+        "ident.fitting.position.PositionForceFit": fit_position_force(load_record(DATA / "constant_velocity.csv")),
+        "ident.fitting.plant.PlantFitResult": plant,
+        "ident.fitting.closed_loop.ClosedLoopFit": ClosedLoopFit("coulomb-viscous", "bic", (candidate,), {}, t,
+                                                                 signals["force"], signals["force"], 5, {}),
+        "ident.fitting.virgin.PooledVirginCurve": gms.pooled,
+        "ident.fitting.virgin.KnotsFit": gms.knots,
+        "ident.fitting.virgin.ElementSelection": gms.selection,
+        "ident.fitting.dynamic.DynamicFit": gms.comparison.fits["lugre"],
+        "ident.fitting.dynamic.ComparisonTable": gms.comparison,
+        "ident.fitting.reversals.Reversals": gms.reversals,
+    }
+
+
+def test_every_result_plot_returns_a_figure_of_its_own_or_of_the_given_axes(
+        rotary_gms_fit: Any, plant_fit_with_map: Any, sweep_run: Any) -> None:
+    # The README's contract: result.plot(ax=None) is a new matplotlib Figure (save it with
+    # fig.savefig), plot(ax=...) draws into the given Axes and returns their figure.
+    import re
+
+    from matplotlib.figure import Figure
+
+    from ident.errors import InputError
+    from ident.plotting import new_figure
+
+    results = every_result(rotary_gms_fit, plant_fit_with_map, sweep_run)
+    assert set(results) == plotting_classes()  # a new result class that draws itself is checked here too
+    for name, result in results.items():
+        assert f"{type(result).__module__}.{type(result).__name__}" == name
+        fig = result.plot()
+        assert isinstance(fig, Figure) and fig.axes, name
+        given, axes = new_figure(4, 1)
+        try:
+            drawn = result.plot(ax=axes[0, 0])
+        except InputError as exc:  # a result of several panels asks for as many Axes
+            need = int(re.search(r"draws (\d) panels", str(exc)).group(1))  # type: ignore[union-attr]
+            drawn = result.plot(ax=list(axes[:need, 0]))
+        assert drawn is given, name
+        assert any(ax.has_data() for ax in given.axes), name

@@ -9,6 +9,7 @@ a record of the other is refused in one line (exit 2).
 from __future__ import annotations
 
 import json
+import re
 
 import numpy as np
 import pytest
@@ -226,3 +227,51 @@ def test_fit_plant_of_a_joint_names_inertia_and_rotary_damping(tmp_path, capsys)
     static.write_text(json.dumps(model_to_dict(Stribeck(), axis="rotary")))
     assert main(["fit-plant", str(frf), "--static", str(static), "--out", str(tmp_path / "p2.json")]) == 2
     assert "is a model of a rotary axis" in _one_error_line(capsys)
+
+
+#: Linear unit names that no text of a joint's result may hold: um, N/m, N s/m, m/s, [m], mm, and the
+#: force N after a number or in brackets but not in N m (nor the element count "N = 4").
+LINEAR_UNITS = re.compile(r"\bum\b|N/m|N s/m|(?:\d|\[|\() ?N\b(?! m| =)|\bm/s|\[m\]|\bmm\b")
+
+
+def figure_texts(fig) -> str:
+    from matplotlib.text import Text
+
+    return "\n".join(t.get_text() for t in fig.findobj(Text) if t.get_text())
+
+
+def test_the_sub_results_of_a_joints_gms_fit_report_serialise_and_draw_in_rotary_units():
+    """The selection, knots, reversals, comparison and LuGre/Dahl results of a joint's GMS fit carry its axis."""
+    exp = generate_presliding(seed=1, amplitudes=(25e-6, 8e-6, 3e-6), frequency=0.5, gross_amplitude=0.0)
+    fit = fit_gms(measured_friction(exp.on_axis("rotary").dataset, mass=20.0), Stribeck())
+    lugre, dahl = fit.comparison.fits["lugre"], fit.comparison.fits["dahl"]
+    parts = {"selection": fit.selection, "knots": fit.knots, "reversals": fit.reversals, "pooled": fit.pooled,
+             "comparison": fit.comparison, "lugre": lugre, "dahl": dahl}
+    assert {name: part.axis for name, part in parts.items()} == dict.fromkeys(parts, "rotary")
+    texts = {}
+    for name, part in parts.items():
+        report = part.report() if hasattr(part, "report") else ""
+        fig = part.plot()
+        texts[name] = (report, json.dumps(part.to_dict()), figure_texts(fig))
+        for text in texts[name]:
+            assert not LINEAR_UNITS.findall(text), (name, LINEAR_UNITS.findall(text), text)
+    report, _, drawn = texts["selection"]
+    assert "RMS residual [N m]" in drawn and f"RMS {fit.selection.best.rms:.4g} N m  <- chosen" in report
+    report, _, drawn = texts["knots"]
+    assert " urad  S = " in report and " N m/rad  k = " in report and "[urad]" in drawn and "[N m]" in drawn
+    assert "hysteresis 0.025 urad" in texts["reversals"][0] and "position [urad]" in texts["reversals"][2]
+    assert "[urad]" in texts["pooled"][2] and "F_vc [N m]" in texts["pooled"][2]
+    report, document, _ = texts["comparison"]
+    assert "(RMSE [N m])" in report and "N m s/rad" in report
+    assert json.loads(document)["fits"]["lugre"]["parameters"]["sigma_1"]["unit"] == "N m s/rad"
+    report, document, drawn = texts["lugre"]
+    units = {k: v["unit"] for k, v in json.loads(document)["parameters"].items()}
+    assert units == {"sigma_0": "N m/rad", "sigma_1": "N m s/rad"} and "N m/rad" in report
+    assert "friction [N m]" in drawn and "displacement [urad]" in drawn and "N m/rad" in drawn
+    assert json.loads(texts["dahl"][1])["parameters"]["sigma_0"]["unit"] == "N m/rad"
+    # the units= arguments still name another axis kind's units
+    assert " um " in fit.knots.report(LINEAR) and "[[lugre]] RMSE" in lugre.report(LINEAR)
+    assert lugre.to_dict(LINEAR)["parameters"]["sigma_0"]["unit"] == "N/m"
+    # the same fit on the linear record names the linear units, which the pattern finds
+    lin = fit_gms(measured_friction(exp.dataset, mass=20.0), Stribeck(), compare=False)
+    assert LINEAR_UNITS.findall(lin.knots.report()) and LINEAR_UNITS.findall(figure_texts(lin.reversals.plot()))

@@ -280,8 +280,8 @@ class ExperimentPlan:
 
         Returns
         -------
-        matplotlib.figure.Figure or Axes
-            The new figure, or ``ax``.
+        matplotlib.figure.Figure
+            The new figure, or that of ``ax``.
         """
         u = self._u
         if ax is not None:
@@ -292,7 +292,7 @@ class ExperimentPlan:
             ax.set_xlabel("time [s]")
             ax.set_ylabel(f"velocity [{u('mm/s')}]")
             ax.set_title(f"plan {self.kind}")
-            return ax
+            return ax.figure
         from ident.plotting import inch_margins, new_figure, plot_columns, symlog_scale
 
         zoom = self.kind == "presliding"

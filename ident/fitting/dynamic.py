@@ -24,7 +24,7 @@ from ident.fitting.gms.prediction import Validation, predict_friction, validate_
 from ident.fitting.gms.record import FrictionRecord
 from ident.fitting.results import ParameterEstimate, estimates
 from ident.models.dynamic import DAHL_PARAMETERS, LUGRE_PARAMETERS, Dahl, LuGre
-from ident.units import LINEAR, UnitSystem, unit_system
+from ident.units import UnitSystem, unit_system
 
 
 @dataclass(frozen=True)
@@ -39,27 +39,37 @@ class DynamicFit:
         The two dynamic parameters with standard errors.
     rmse : float
         RMS residual on the fit record [N].
+    axis : {"linear", "rotary"}
+        Axis kind of the fit record (:mod:`ident.units`): the report, the dictionary and the
+        figure name N, N/m, N s/m, or N m, N m/rad, N m s/rad; the numbers are SI either way.
     """
 
     model: Any
     parameters: tuple[ParameterEstimate, ...]
     rmse: float
+    axis: str = "linear"
 
-    def report(self, units: UnitSystem = LINEAR) -> str:
-        """Parameter lines, in the units of the axis kind (``units``: :data:`~ident.units.LINEAR` or rotary)."""
+    def _units(self, units: UnitSystem | None) -> UnitSystem:
+        return unit_system(self.axis) if units is None else units
+
+    def report(self, units: UnitSystem | None = None) -> str:
+        """Parameter lines, in the units of the axis kind (``units``, default those of :attr:`axis`)."""
         from ident.fitting.results import on_axis, parameter_table
 
+        units = self._units(units)
         return (f"[[{self.model.MODEL}]] RMSE {self.rmse:.4g} {units.force}\n"
                 + parameter_table(on_axis(self.parameters, units.axis)))
 
-    def to_dict(self, units: UnitSystem = LINEAR) -> dict[str, Any]:
-        """Plain dictionary (JSON-ready), the parameters' units those of the axis kind (``units``)."""
+    def to_dict(self, units: UnitSystem | None = None) -> dict[str, Any]:
+        """Plain dictionary (JSON-ready), the parameters' units those of the axis kind (``units``,
+        default those of :attr:`axis`)."""
         from ident.fitting.results import on_axis
 
+        units = self._units(units)
         return {"model": self.model.MODEL, "rmse": self.rmse,
                 "parameters": {p.name: p.to_dict() for p in on_axis(self.parameters, units.axis)}}
 
-    def plot(self, ax: Any = None, units: UnitSystem = LINEAR) -> Any:
+    def plot(self, ax: Any = None, units: UnitSystem | None = None) -> Any:
         """The fitted model's quasi-static hysteresis loop: friction against displacement from rest.
 
         The fit holds its model, not its record: the loop is the model driven slowly along
@@ -73,9 +83,10 @@ class DynamicFit:
         ----------
         ax : matplotlib Axes, optional
             Draw into this Axes (or a sequence of one); default a new figure.
-        units : UnitSystem
+        units : UnitSystem, optional
             Units of the axis kind: displacement [um] and friction [N]
-            (:data:`~ident.units.LINEAR`), or [urad] and [N m] (rotary).
+            (:data:`~ident.units.LINEAR`), or [urad] and [N m] (rotary); default those of
+            :attr:`axis`.
 
         Returns
         -------
@@ -89,7 +100,7 @@ class DynamicFit:
         """
         from ident.fitting.plots import plot_dynamic_fit
 
-        return plot_dynamic_fit(self, ax, units)
+        return plot_dynamic_fit(self, ax, self._units(units))
 
 
 def _fit_two(make: Any, names: tuple[str, str], specs: Sequence[Any], starts: Sequence[tuple[float, float]],
@@ -123,7 +134,7 @@ def _fit_two(make: Any, names: tuple[str, str], specs: Sequence[Any], starts: Se
     rmse = float(np.sqrt(np.mean((best.residual[keep] / sw[keep]) ** 2)))
     notes = {name: "at its bound" for name in best.at_bound}
     rows = estimates(names, [a, b], cov, specs, notes=notes, unidentifiable=notes.keys())
-    return DynamicFit(model, rows, rmse)
+    return DynamicFit(model, rows, rmse, record.axis)
 
 
 def fit_lugre(
@@ -218,14 +229,20 @@ class ComparisonTable:
         ``{"lugre": DynamicFit, "dahl": DynamicFit}``.
     models : dict
         Every compared model by name (for plots).
+    axis : {"linear", "rotary"}
+        Axis kind of the records (:mod:`ident.units`): the units the report and the
+        dictionary name (N, or N m); the numbers are SI either way.
     """
 
     rows: tuple[ComparisonRow, ...]
     fits: dict[str, DynamicFit]
     models: dict[str, Any]
+    axis: str = "linear"
 
-    def report(self, units: UnitSystem = LINEAR) -> str:
-        """The table as text: NRMSE [%] per model and record (RMSE in the units of the axis kind)."""
+    def report(self, units: UnitSystem | None = None) -> str:
+        """The table as text: NRMSE [%] per model and record (RMSE in the units of the axis kind:
+        ``units``, default those of :attr:`axis`)."""
+        units = unit_system(self.axis) if units is None else units
         labels = [v.label for v in self.rows[0].validations]
         head = f"  {'model':<8} {'dyn. par.':>9} " + " ".join(f"{lab[:22]:>22}" for lab in labels)
         lines = [f"[[model comparison]] friction NRMSE [%] (RMSE [{units.force}])", head]
@@ -236,24 +253,40 @@ class ComparisonTable:
             lines.append(fit.report(units))
         return "\n".join(lines)
 
-    def to_dict(self, units: UnitSystem = LINEAR) -> dict[str, Any]:
-        """Plain dictionary (JSON-ready), units of the axis kind (``units``)."""
+    def to_dict(self, units: UnitSystem | None = None) -> dict[str, Any]:
+        """Plain dictionary (JSON-ready), units of the axis kind (``units``, default those of :attr:`axis`)."""
+        units = unit_system(self.axis) if units is None else units
         return {"rows": [r.to_dict() for r in self.rows],
                 "fits": {k: f.to_dict(units) for k, f in self.fits.items()}}
 
     def plot(self, ax: Any = None) -> Any:
         """Grouped bars of the friction NRMSE [%] of each model on each record (log scale).
 
+        Parameters
+        ----------
+        ax : matplotlib Axes, optional
+            Draw into this Axes (or a sequence of one); default a new figure.
+
+        Returns
+        -------
+        matplotlib.figure.Figure
+            The new figure, or that of ``ax``.
+
+        Raises
+        ------
+        InputError
+            ``ax`` is not one Axes (a grid of them, say).
+
         Examples
         --------
         >>> rows = (ComparisonRow("gms", 8, (Validation("fit record", 0.002, 0.05, 10),)),
         ...         ComparisonRow("lugre", 2, (Validation("fit record", 0.1, 2.0, 10),)))
-        >>> ComparisonTable(rows, {}, {}).plot().get_ylabel()
+        >>> ComparisonTable(rows, {}, {}).plot().axes[0].get_ylabel()
         'friction NRMSE [%]'
         """
-        from ident.plotting import axes_figure
+        from ident.fitting.plots import one_panel
 
-        ax = axes_figure(ax, size=(7.0, 4.5))[1][0, 0]
+        fig, ax = one_panel(ax, "the NRMSE of each model")
         labels = [v.label for v in self.rows[0].validations]
         width = 0.8 / max(len(labels), 1)
         for j, lab in enumerate(labels):
@@ -266,7 +299,7 @@ class ComparisonTable:
         ax.set_yscale("log")
         ax.set(ylabel="friction NRMSE [%]", title="model comparison")
         ax.legend(fontsize=7)
-        return ax
+        return fig
 
 
 def fit_lugre_dahl(record: FrictionRecord, static: Any, sigma_0_start: float, weights: ArrayLike | None = None
@@ -356,4 +389,4 @@ def compare_models(
     for name, m in models.items():
         vals = [validate_model(m, record, "fit record", w)] + [validate_model(m, rec, label) for label, rec in held_out]
         rows.append(ComparisonRow(name, n_par[name], tuple(vals)))
-    return ComparisonTable(tuple(rows), {"lugre": lugre, "dahl": dahl}, models)
+    return ComparisonTable(tuple(rows), {"lugre": lugre, "dahl": dahl}, models, record.axis)

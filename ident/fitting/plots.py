@@ -8,7 +8,6 @@ and returns the figure. matplotlib is imported when a figure is made.
 
 from __future__ import annotations
 
-import textwrap
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
@@ -29,8 +28,16 @@ LOG_SPAN = 10.0
 """Largest over smallest RMS residual beyond which the residual axis is logarithmic [-]."""
 
 
-def _panel(ax: Any, panel: str) -> tuple[Figure, Any]:
-    """The figure and Axes a one-panel drawing goes into: a new figure's when ``ax`` is None."""
+def one_panel(ax: Any, panel: str) -> tuple[Figure, Any]:
+    """The figure and Axes a one-panel drawing goes into: a new figure's (:data:`ONE_PANEL`) when
+    ``ax`` is None, else the one Axes ``ax`` is (or holds; anything else is refused in one line).
+
+    Examples
+    --------
+    >>> fig, ax = one_panel(None, "the loop")
+    >>> one_panel([ax], "the loop") == (fig, ax), fig.get_size_inches().tolist()
+    (True, [7.0, 4.5])
+    """
     if ax is None:
         fig, axes = new_figure(size=ONE_PANEL)
         return fig, axes[0, 0]
@@ -62,13 +69,16 @@ def plot_element_selection(selection: ElementSelection, ax: Any = None, units: U
     >>> ax.get_ylabel(), ax.get_yscale()
     ('RMS residual [N]', 'log')
     """
-    fig, ax = _panel(ax, "the RMS residual against the element count")
+    fig, ax = one_panel(ax, "the RMS residual against the element count")
     n = np.array([f.n_elements for f in selection.fits])
     rms = np.array([f.rms for f in selection.fits])
     ax.plot(n, rms, "o-", color="C0", ms=4, lw=1.0, label="knots fit")
     best = selection.best
     ax.plot([best.n_elements], [best.rms], "*", color="C3", ms=14,
             label=f"chosen: N = {best.n_elements} (RMS {best.rms:.3g} {units.force})")
+    if np.isfinite(selection.limit):
+        ax.axhline(selection.limit, color="0.5", ls="--", lw=0.8,
+                   label=f"knee limit {selection.limit:.3g} {units.force}")
     positive = rms[rms > 0]
     if len(positive) and positive.max() > LOG_SPAN * positive.min():
         log_scale(ax, "y")
@@ -76,9 +86,10 @@ def plot_element_selection(selection: ElementSelection, ax: Any = None, units: U
 
     ax.xaxis.set_major_locator(MaxNLocator(integer=True))
     ax.set(xlabel="elements N [-]", ylabel=f"RMS residual [{units.force}]")
-    ax.set_title(textwrap.fill(f"element count, {selection.rule}", 90), fontsize=8)
+    # The rule's head (its whole text, with the limit's formula, is in the report).
+    ax.set_title(f"element count: {selection.rule.split(':')[0]}", fontsize=9)
     ax.grid(True, which="both", alpha=0.3)
-    ax.legend(fontsize=8, loc="upper right")
+    ax.legend(fontsize=8, loc="best")
     return fig
 
 
@@ -125,8 +136,9 @@ def plot_dynamic_fit(fit: DynamicFit, ax: Any = None, units: UnitSystem = LINEAR
     ('displacement [um]', 'friction [N]')
     """
     from ident.fitting.results import format_value
+    from ident.plotting import LEGEND_ABOVE, LEGEND_PAD, legend_above
 
-    fig, ax = _panel(ax, "the fitted model's loop against displacement")
+    fig, ax = one_panel(ax, "the fitted model's loop against displacement")
     model = fit.model
     up = float(model.steady_state(QUASI_STATIC_SPEED))
     down = float(model.steady_state(-QUASI_STATIC_SPEED))
@@ -138,18 +150,22 @@ def plot_dynamic_fit(fit: DynamicFit, ax: Any = None, units: UnitSystem = LINEAR
     force = model.simulate_displacement(t, x).force
     um = 1e6
     name = type(model).__name__
-    ax.plot(x * um, force, color="C3", lw=1.2, label=f"{name}, from rest, +/- {amplitude * um:.3g} u{units.position}")
+    ax.plot(x * um, force, color="C3", lw=1.2, label=f"{name} from rest")
     ramp = np.array([0.0, up / sigma_0])
-    ax.plot(ramp * um, sigma_0 * ramp, "--", color="k", lw=0.8,
-            label=f"initial slope sigma_0 = {sigma_0:.4g} {units.stiffness}")
+    ax.plot(ramp * um, sigma_0 * ramp, "--", color="k", lw=0.8, label="initial slope sigma_0")
     for level in (up, down):
-        ax.axhline(level, color="0.5", ls=":", lw=0.8, label="steady sliding level" if level == up else None)
-    shown = ", ".join(f"{p.name} = {format_value(p.value, p.stderr)}"
-                      + (f" +/- {p.stderr:.2g}" if p.stderr is not None else "")
-                      + (f" {units.render(p.unit)}" if p.unit and p.unit != "-" else "") for p in fit.parameters)
-    ax.set(xlabel=f"displacement [u{units.position}]", ylabel=f"friction [{units.force}]")
-    ax.set_title(textwrap.fill(f"{name} fit: RMSE {fit.rmse:.3g} {units.force} on the fit record"
-                               + (f"; {shown}" if shown else ""), 90), fontsize=8)
+        ax.axhline(level, color="0.5", ls=":", lw=0.8, label="sliding levels" if level == up else None)
+    ax.set(xlabel=f"displacement [{units.render('um')}]", ylabel=f"friction [{units.force}]")
+    # One line a parameter (short lines: the title fits a narrow given Axes), its note
+    # ("at its bound") as the report gives it.
+    lines = [f"{name} fit: RMSE {fit.rmse:.3g} {units.force} on the fit record"]
+    for p in fit.parameters:
+        unit = f" {units.render(p.unit)}" if p.unit and p.unit != "-" else ""
+        spread = f" +/- {p.stderr:.2g}" if p.stderr is not None else " (no stderr)"
+        lines.append(f"{p.name} = {format_value(p.value, p.stderr)}{spread}{unit}" + (f" [{p.note}]" if p.note else ""))
+    # Above the Axes: the legend in rows of two (narrow enough for a given Axes), the title over it.
+    rows = 2
+    ax.set_title("\n".join(lines), fontsize=8, pad=LEGEND_PAD + (rows - 1) * 72.0 * LEGEND_ABOVE)
     ax.grid(True, alpha=0.3)
-    ax.legend(fontsize=8, loc="best")
+    legend_above(ax, ncol=2)
     return fig

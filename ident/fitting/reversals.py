@@ -17,14 +17,14 @@ that limit is twice the virgin excursion.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from ident.errors import InputError
-from ident.units import LINEAR, UnitSystem
+from ident.units import UnitSystem, check_axis, unit_system
 
 #: Hysteresis band in multiples of the position resolution (quantum or noise) by default.
 HYSTERESIS_FACTOR = 5.0
@@ -127,6 +127,11 @@ class Reversals:
         Whether the record starts at rest (no pre-sliding memory).
     rest_stop : int
         Last index of the initial rest (``-1`` when not at rest).
+    axis : {"linear", "rotary"}
+        Axis kind of the record (:mod:`ident.units`): the report and the figure name um, or
+        urad; the numbers are SI either way (m, or rad).
+    time, position : ndarray
+        The record the reversals were found in (time [s], position [m]), for the figure.
     """
 
     reversals: tuple[Reversal, ...]
@@ -136,15 +141,21 @@ class Reversals:
     resolution: float
     starts_at_rest: bool
     rest_stop: int
+    axis: str = "linear"
+    time: NDArray[np.float64] = field(default_factory=lambda: np.zeros(0), repr=False, compare=False)
+    position: NDArray[np.float64] = field(default_factory=lambda: np.zeros(0), repr=False, compare=False)
 
     @property
     def usable_branches(self) -> tuple[Branch, ...]:
         """Branches long enough for a virgin-curve estimate."""
         return tuple(b for b in self.branches if b.usable)
 
-    def report(self, units: UnitSystem = LINEAR) -> str:
-        """Short text summary (lengths in micro-units of the axis kind's position: um, or urad)."""
-        micro = units.render("um")
+    def report(self, units: UnitSystem | None = None) -> str:
+        """Short text summary (lengths in micro-units of the axis kind's position: um, or urad).
+
+        ``units`` (default: those of :attr:`axis`) names the units of another axis kind.
+        """
+        micro = (units or unit_system(self.axis)).render("um")
         lines = [f"{len(self.reversals)} reversals (hysteresis {self.hysteresis * 1e6:.3g} {micro}, resolution "
                  f"{self.resolution * 1e6:.3g} {micro}), {len(self.branches)} branches, {len(self.usable_branches)} "
                  f"with excursion >= {self.min_excursion * 1e6:.3g} {micro}"
@@ -158,27 +169,49 @@ class Reversals:
                 "reversals": [r.to_dict() for r in self.reversals],
                 "branches": [b.to_dict() for b in self.branches]}
 
-    def plot(self, t: ArrayLike, x: ArrayLike, ax: Any = None) -> Any:
-        """Position [um] against time ``t`` [s] (the record these reversals were found in,
-        ``x`` [m]) with the confirmed reversals marked; returns the axes.
+    def plot(self, ax: Any = None, t: ArrayLike | None = None, x: ArrayLike | None = None) -> Any:
+        """The position against time with the confirmed reversals marked.
+
+        Parameters
+        ----------
+        ax : matplotlib Axes, optional
+            Draw into this Axes (or a sequence of one); default a new figure.
+        t, x : array_like, optional
+            Time [s] and position [m] of the record these reversals were found in; default
+            the record :func:`find_reversals` was given (:attr:`time`, :attr:`position`).
+            The position is drawn in micro-units of the axis kind (um, or urad).
+
+        Returns
+        -------
+        matplotlib.figure.Figure
+            The new figure, or that of ``ax``.
+
+        Raises
+        ------
+        InputError
+            ``ax`` is not one Axes, or no record to draw (none kept, none given).
 
         Examples
         --------
         >>> t = np.linspace(0, 2, 2001); x = 1e-5 * np.sin(np.pi * t)
-        >>> find_reversals(t, x).plot(t, x).get_ylabel()
+        >>> find_reversals(t, x).plot().axes[0].get_ylabel()
         'position [um]'
         """
-        from ident.plotting import axes_figure
+        from ident.fitting.plots import one_panel
 
-        t = np.asarray(t, dtype=float)
-        x = np.asarray(x, dtype=float)
-        ax = axes_figure(ax, size=(7.0, 4.5))[1][0, 0]
+        t = self.time if t is None else np.asarray(t, dtype=float)
+        x = self.position if x is None else np.asarray(x, dtype=float)
+        if t.shape != x.shape or not t.size or any(r.index >= t.size for r in self.reversals):
+            raise InputError("Reversals.plot: no record of these reversals to draw; give t and x, the time and "
+                             "position the reversals were found in")
+        fig, ax = one_panel(ax, "the position against time with its reversals")
+        micro = unit_system(self.axis).render("um")
         ax.plot(t, x * 1e6, lw=0.8, color="0.3")
         idx = [r.index for r in self.reversals]
         ax.plot(t[idx], x[idx] * 1e6, "o", ms=3, color="C3", label=f"{len(idx)} reversals")
-        ax.set(xlabel="time [s]", ylabel="position [um]")
+        ax.set(xlabel="time [s]", ylabel=f"position [{micro}]")
         ax.legend(fontsize=8)
-        return ax
+        return fig
 
 
 def position_resolution(x: ArrayLike) -> float:
@@ -212,6 +245,7 @@ def find_reversals(
     hysteresis: float | None = None,
     min_excursion: float | None = None,
     rest_duration: float = REST_DURATION,
+    axis: str = "linear",
 ) -> Reversals:
     """Confirmed velocity reversals of a displacement record and the branches between them.
 
@@ -228,6 +262,8 @@ def find_reversals(
         Shortest branch that gives a virgin-curve estimate [m]. Default: 40 hysteresis bands.
     rest_duration : float
         The record starts at rest when it stays within the band for this long [s].
+    axis : {"linear", "rotary"}
+        Axis kind of the record (:mod:`ident.units`), for the units the result names.
 
     Returns
     -------
@@ -252,6 +288,7 @@ def find_reversals(
     """
     t = np.asarray(t, dtype=float)
     x = np.asarray(x, dtype=float)
+    axis = check_axis(axis)
     if x.ndim != 1 or len(x) < 3 or t.shape != x.shape:
         raise InputError("reversal detection needs time and position arrays of the same length, at least 3 samples")
     resolution = position_resolution(x)
@@ -321,4 +358,4 @@ def find_reversals(
         branches.append(Branch(start, stop, direction, origin, from_rest, excursion, extent,
                                excursion >= min_excursion))
     return Reversals(reversals, tuple(branches), float(hysteresis), float(min_excursion), float(resolution),
-                     bool(starts_at_rest), int(rest_stop if starts_at_rest else -1))
+                     bool(starts_at_rest), int(rest_stop if starts_at_rest else -1), axis, t, x)

@@ -50,7 +50,7 @@ from numpy.typing import ArrayLike, NDArray
 from ident.errors import FitError, InputError
 from ident.fitting.reversals import Branch, Reversals
 from ident.models.static import side_parameters
-from ident.units import LINEAR, UnitSystem
+from ident.units import UnitSystem, unit_system
 
 if TYPE_CHECKING:
     from casadi import MX
@@ -271,6 +271,9 @@ class PooledVirginCurve:
         Position resolution of the record [m].
     estimates : tuple of VirginEstimate
         The branch estimates that were pooled.
+    axis : {"linear", "rotary"}
+        Axis kind of the record (:mod:`ident.units`): the figure names um and N, or urad and
+        N m; the numbers are SI either way. The knots fits of this curve take it on.
     """
 
     u: NDArray[np.float64]
@@ -281,6 +284,7 @@ class PooledVirginCurve:
     u_saturation: float
     resolution: float
     estimates: tuple[VirginEstimate, ...] = field(repr=False, default=())
+    axis: str = "linear"
 
     @property
     def n_presliding_points(self) -> int:
@@ -300,7 +304,21 @@ class PooledVirginCurve:
                 "max_elements": self.max_elements}
 
     def plot(self, ax: Any = None, knots: KnotsFit | None = None) -> Any:
-        """All branch estimates, the pooled mean with its spread (and a knots fit)."""
+        """All branch estimates, the pooled mean with its spread (and a knots fit), in the units of
+        :attr:`axis` (:func:`plot_virgin_curve`).
+
+        Parameters
+        ----------
+        ax : matplotlib Axes, optional
+            Draw into this Axes (or a sequence of one); default a new figure.
+        knots : KnotsFit, optional
+            A knots fit of this curve, drawn with its knots.
+
+        Returns
+        -------
+        matplotlib.figure.Figure
+            The new figure, or that of ``ax``.
+        """
         return plot_virgin_curve(self, knots=knots, ax=ax)
 
 
@@ -415,6 +433,11 @@ class KnotsFit:
     sum_W_residual : float
         ``sum W - F_s`` of the solver's solution [N], removed by scaling the ``k_j``
         (the solver meets the constraint only to its tolerance); 0 when ``sum W`` is free.
+    axis : {"linear", "rotary"}
+        Axis kind of the record (:mod:`ident.units`): the report and the figure name um, N/m
+        and N, or urad, N m/rad and N m; the numbers are SI either way.
+    pooled : PooledVirginCurve or None
+        The pooled curve the fit was made on (:func:`fit_knots`), drawn under it by :meth:`plot`.
     """
 
     knots: tuple[float, ...]
@@ -423,6 +446,8 @@ class KnotsFit:
     sum_W_fixed: bool
     starts: tuple[float, ...] = ()
     sum_W_residual: float = 0.0
+    axis: str = "linear"
+    pooled: PooledVirginCurve | None = field(default=None, repr=False, compare=False)
 
     @property
     def n_elements(self) -> int:
@@ -451,8 +476,10 @@ class KnotsFit:
 
         return virgin_curve(u, self.k, self.W)
 
-    def report(self, units: UnitSystem = LINEAR) -> str:
-        """Text block: one line per element, in the units of the axis kind (``units``)."""
+    def report(self, units: UnitSystem | None = None) -> str:
+        """Text block: one line per element, in the units of the axis kind (``units``, default
+        those of :attr:`axis`)."""
+        units = unit_system(self.axis) if units is None else units
         N, S = units.force, units.stiffness
         lines = [f"knots-and-slopes fit, N = {self.n_elements} (weighted RMS {self.rms:.3g} {N}"
                  + (", sum W fixed to F_s" if self.sum_W_fixed else "")
@@ -469,9 +496,41 @@ class KnotsFit:
                 "k": list(self.k), "W": list(self.W), "alpha": list(self.alpha), "rms": self.rms,
                 "sum_W_fixed": self.sum_W_fixed, "sum_W_residual": self.sum_W_residual}
 
-    def plot(self, pooled: PooledVirginCurve, ax: Any = None) -> Any:
-        """The pooled data with this fit and its knots."""
-        return pooled.plot(ax=ax, knots=self)
+    def plot(self, ax: Any = None, pooled: PooledVirginCurve | None = None) -> Any:
+        """This fit's virgin curve and its knots over the pooled curve it was fitted to.
+
+        Parameters
+        ----------
+        ax : matplotlib Axes, optional
+            Draw into this Axes (or a sequence of one); default a new figure.
+        pooled : PooledVirginCurve, optional
+            The pooled curve drawn under the fit (:func:`plot_virgin_curve`); default
+            :attr:`pooled`. Without either, the fitted curve alone up to 1.5 times the last knot.
+
+        Returns
+        -------
+        matplotlib.figure.Figure
+            The new figure, or that of ``ax``.
+
+        Examples
+        --------
+        >>> fit = KnotsFit((1e-6, 1e-5), (1e7, 1e6), 0.01, True, axis="rotary")
+        >>> ax = fit.plot().axes[0]
+        >>> ax.get_xlabel(), ax.get_ylabel()
+        ('u = displacement from the reversal / 2 [urad]', 'virgin curve F_vc [N m]')
+        """
+        pooled = self.pooled if pooled is None else pooled
+        if pooled is not None:
+            return plot_virgin_curve(pooled, knots=self, ax=ax, units=unit_system(self.axis))
+        from ident.fitting.plots import one_panel
+
+        fig, ax = one_panel(ax, "the knots fit's virgin curve")
+        u = np.linspace(0.0, 1.5 * max(self.knots, default=0.0), 301)
+        kn = np.asarray(self.knots)
+        ax.plot(u * 1e6, self.virgin_curve(u), color="C3", lw=1.0, label=f"knots fit, N = {self.n_elements}")
+        ax.plot(kn * 1e6, self.virgin_curve(kn), "s", color="C3", ms=4)
+        _virgin_labels(ax, unit_system(self.axis))
+        return fig
 
 
 @contextlib.contextmanager
@@ -705,7 +764,8 @@ def fit_knots(
     knots = tuple(float(v) for v in knots_m)
     k = tuple(float(v) for v in k_si)
     rms = math.sqrt(obj) * F_unit
-    return KnotsFit(knots, k, rms, sum_W is not None, tuple(float(r[0]) for r in results), residual)
+    return KnotsFit(knots, k, rms, sum_W is not None, tuple(float(r[0]) for r in results), residual, pooled.axis,
+                    pooled)
 
 
 @dataclass(frozen=True)
@@ -720,19 +780,27 @@ class ElementSelection:
         The selected N.
     rule : str
         How it was chosen (the knee rule in words).
+    limit : float
+        The knee rule's RMS limit [N] (nan when not known).
+    axis : {"linear", "rotary"}
+        Axis kind of the record (:mod:`ident.units`): the report and the figure name N, or N m.
     """
 
     fits: tuple[KnotsFit, ...]
     chosen: int
     rule: str
+    limit: float = math.nan
+    axis: str = "linear"
 
     @property
     def best(self) -> KnotsFit:
         """The fit with the chosen N."""
         return next(f for f in self.fits if f.n_elements == self.chosen)
 
-    def report(self, units: UnitSystem = LINEAR) -> str:
-        """Residual per N with the choice marked (force in the units of the axis kind)."""
+    def report(self, units: UnitSystem | None = None) -> str:
+        """Residual per N with the choice marked (force in the units of the axis kind: ``units``,
+        default those of :attr:`axis`)."""
+        units = unit_system(self.axis) if units is None else units
         lines = [f"element count: {self.rule}"]
         for f in self.fits:
             mark = "  <- chosen" if f.n_elements == self.chosen else ""
@@ -744,8 +812,8 @@ class ElementSelection:
         return {"chosen": self.chosen, "rule": self.rule,
                 "rms": {str(f.n_elements): f.rms for f in self.fits}}
 
-    def plot(self, ax: Any = None, units: UnitSystem = LINEAR) -> Any:
-        """The RMS residual of each knots fit against N, the chosen N marked, the rule as the title.
+    def plot(self, ax: Any = None, units: UnitSystem | None = None) -> Any:
+        """The RMS residual of each knots fit against N, the chosen N and the knee rule's limit marked.
 
         The residual axis is logarithmic when the residuals span more than a decade
         (:func:`~ident.fitting.plots.plot_element_selection`).
@@ -754,8 +822,9 @@ class ElementSelection:
         ----------
         ax : matplotlib Axes, optional
             Draw into this Axes (or a sequence of one); default a new figure.
-        units : UnitSystem
-            Units of the axis kind: the residual [N] (:data:`~ident.units.LINEAR`) or [N m] (rotary).
+        units : UnitSystem, optional
+            Units of the axis kind: the residual [N] (:data:`~ident.units.LINEAR`) or [N m]
+            (rotary); default those of :attr:`axis`.
 
         Returns
         -------
@@ -769,7 +838,7 @@ class ElementSelection:
         """
         from ident.fitting.plots import plot_element_selection
 
-        return plot_element_selection(self, ax, units)
+        return plot_element_selection(self, ax, unit_system(self.axis) if units is None else units)
 
 
 def select_elements(
@@ -778,7 +847,7 @@ def select_elements(
     sum_W: float | None = None,
     progress: Callable[[str], None] | None = None,
     executor: Executor | None = None,
-    units: UnitSystem = LINEAR,
+    units: UnitSystem | None = None,
 ) -> ElementSelection:
     """Choose N at the knee of the residual curve of the knots fits N = 1..max_elements.
 
@@ -802,8 +871,9 @@ def select_elements(
         Called with one line of text per N.
     executor : concurrent.futures.Executor, optional
         Runs each fit's starts side by side (:func:`fit_knots`).
-    units : UnitSystem
-        Units of the axis kind, for the progress lines and the rule's text (the fits are SI).
+    units : UnitSystem, optional
+        Units of the axis kind, for the progress lines and the rule's text (the fits are SI);
+        default those of ``pooled.axis``.
 
     Returns
     -------
@@ -818,6 +888,7 @@ def select_elements(
     >>> select_elements(pool_virgin_curves([VirginEstimate(b, u, y)], 5e-9), max_elements=5).chosen
     3
     """
+    units = unit_system(pooled.axis) if units is None else units
     top = min(int(max_elements), pooled.max_elements)
     if top < 1:
         raise InputError(f"the data support no element ({pooled.n_presliding_points} measured points in the "
@@ -840,7 +911,14 @@ def select_elements(
             f"{100 * AUTO_MIN_GAIN:g} % each" if tried < top else "")
     rule = (f"knee of the residual curve: smallest N with RMS <= max({KNEE_FACTOR:g} x best, "
             f"{KNEE_FLOOR:g} x top) = {limit:.3g} {units.force} over N = 1..{tried}{stop}")
-    return ElementSelection(tuple(fits), chosen, rule)
+    return ElementSelection(tuple(fits), chosen, rule, limit, pooled.axis)
+
+
+def _virgin_labels(ax: Any, units: UnitSystem) -> None:
+    """The axis labels and the legend of a virgin-curve figure."""
+    ax.set(xlabel=f"u = displacement from the reversal / 2 [{units.render('um')}]",
+           ylabel=f"virgin curve F_vc [{units.force}]")
+    ax.legend(fontsize=7, loc="lower right")
 
 
 def plot_virgin_curve(
@@ -849,7 +927,7 @@ def plot_virgin_curve(
     ax: Any = None,
     model: Any = None,
     raw: Sequence[VirginEstimate] | None = None,
-    units: UnitSystem = LINEAR,
+    units: UnitSystem | None = None,
 ) -> Any:
     """Branch estimates (thin), the pooled curve with its spread, the knots fit with its knots.
 
@@ -859,18 +937,19 @@ def plot_virgin_curve(
         Pooled curve; its ``estimates`` are drawn thin.
     knots : KnotsFit, optional
         Piecewise-linear fit (line and knot markers).
-    ax : matplotlib axes, optional
-        Drawn on a new figure (Agg canvas) when None.
+    ax : matplotlib Axes, optional
+        Draw into this Axes (or a sequence of one); default a new figure (Agg canvas).
     model : GMS, optional
         The identified model: its virgin curve ``sum_i min(k_i u, W_i)`` (dashed).
     raw : sequence of VirginEstimate, optional
         Uncorrected Masing estimates (drawn in orange, thin).
-    units : UnitSystem
-        Units of the axis kind the labels name (:data:`ident.units.LINEAR` by default).
+    units : UnitSystem, optional
+        Units of the axis kind the labels name (default those of ``pooled.axis``).
 
     Returns
     -------
-    matplotlib axes
+    matplotlib.figure.Figure
+        The new figure, or that of ``ax``.
 
     Examples
     --------
@@ -878,13 +957,14 @@ def plot_virgin_curve(
     >>> u = np.linspace(0, 6e-5, 601)
     >>> e = VirginEstimate(Branch(0, 600, 1, 0.0, True, 6e-5, math.inf, True), u, np.minimum(1e7 * u, 10.0))
     >>> p = pool_virgin_curves([e], 5e-9)
-    >>> plot_virgin_curve(p, fit_knots(p, 1)).get_xlabel()
+    >>> plot_virgin_curve(p, fit_knots(p, 1)).axes[0].get_xlabel()
     'u = displacement from the reversal / 2 [um]'
     """
-    from ident.plotting import axes_figure
+    from ident.fitting.plots import one_panel
 
+    units = unit_system(pooled.axis) if units is None else units
     um = 1e6
-    ax = axes_figure(ax, size=(7.0, 4.5))[1][0, 0]
+    fig, ax = one_panel(ax, "the virgin curve")
     end = pooled.u[-1]
     for j, e in enumerate(raw or ()):
         keep = e.u <= end
@@ -904,7 +984,5 @@ def plot_virgin_curve(
         ax.plot(kn * um, knots.virgin_curve(kn), "s", color="C3", ms=4)
     if model is not None:
         ax.plot(pooled.u * um, model.virgin_curve(pooled.u), "--", color="k", lw=1.0, label="refined GMS")
-    ax.set(xlabel=f"u = displacement from the reversal / 2 [u{units.position}]",
-           ylabel=f"virgin curve F_vc [{units.force}]")
-    ax.legend(fontsize=7, loc="lower right")
-    return ax
+    _virgin_labels(ax, units)
+    return fig

@@ -224,7 +224,7 @@ def _fit(record: FrictionRecord, static: Any, n_fixed: int | None, elements: int
     for label, rec in held_out:
         warnings += [f"held-out record {label}: {w}" for w in rec.warnings]
     say(f"fit-gms: {record.n_samples} samples of {record.source or 'record'}")
-    reversals = find_reversals(record.time, record.position, hysteresis, min_excursion)
+    reversals = find_reversals(record.time, record.position, hysteresis, min_excursion, axis=record.axis)
     if not reversals.reversals:
         raise InputError(f"{record.source or 'record'}: no velocity reversals found (hysteresis "
                          f"{reversals.hysteresis * 1e6:.3g} {micro}); expected a pre-sliding record with reversals "
@@ -237,7 +237,7 @@ def _fit(record: FrictionRecord, static: Any, n_fixed: int | None, elements: int
                          f"than {reversals.min_excursion * 1e6:.3g} {micro}; expected pre-sliding excursions")
     where = record.source or "record"
     try:
-        pooled = pool_virgin_curves(estimates, reversals.resolution)
+        pooled = replace(pool_virgin_curves(estimates, reversals.resolution), axis=record.axis)
     except InputError as exc:
         # a given delay or lag moves the force against the position: it may be what broke the curve
         given = "" if drive is None or (drive.delay == 0.0 and drive.lag == 0.0) else \

@@ -15,7 +15,16 @@ from numpy.typing import NDArray
 
 from ident.fitting.gms.prediction import nrmse
 from ident.fitting.gms.record import FrictionRecord
-from ident.plotting import axes_figure, inch_margins, new_figure, pin_titles, plot_columns
+from ident.plotting import (
+    LEGEND_ABOVE,
+    LEGEND_PAD,
+    axes_figure,
+    inch_margins,
+    legend_above,
+    new_figure,
+    pin_titles,
+    plot_columns,
+)
 from ident.units import unit_system
 
 if TYPE_CHECKING:  # pragma: no cover
@@ -60,6 +69,9 @@ def plot_hysteresis(
     span : float, optional
         Show only the samples within ``span`` [m] of the start (:func:`presliding_window`).
     title : str
+        Title of the panel; a second line says what the legend's percentages are. The
+        legend is a row above the Axes (:func:`~ident.plotting.legend_above`), off the loops:
+        leave :data:`~ident.plotting.LEGEND_ABOVE` and two title lines of room above it.
 
     Examples
     --------
@@ -77,10 +89,13 @@ def plot_hysteresis(
     ax.plot(xm, np.where(keep, record.friction, np.nan), color="0.5", lw=2.0, label="measured")
     for j, (label, F) in enumerate(predictions.items()):
         ax.plot(xm, np.where(keep, F, np.nan), lw=0.8, color=f"C{(j + 3) % 10}",
-                label=f"{label} (NRMSE of the samples shown {100 * nrmse(F, record.friction, keep):.2f} %)")
+                label=f"{label} {100 * nrmse(F, record.friction, keep):.2f} %")
     u = unit_system(record.axis)
-    ax.set(xlabel=f"displacement [u{u.position}]", ylabel=f"friction [{u.force}]", title=title)
-    ax.legend(fontsize=7, loc="upper left")
+    ax.set(xlabel=f"displacement [{u.render('um')}]", ylabel=f"friction [{u.force}]")
+    # At a fixed place above the legend row (y=1.0: not moved by a layout's measuring).
+    ax.set_title("\n".join([*([title] if title else []), "NRMSE of the samples shown"]), fontsize=10, y=1.0,
+                 pad=LEGEND_PAD)
+    legend_above(ax)
     return ax
 
 
@@ -118,9 +133,11 @@ def plot_gms_fit(fit: GMSFit) -> Figure:
 
     size = (17.0, 9.5)
     # Fixed margins (no constrained layout measuring every text twice): titles and labels
-    # are known, tick labels short, the legends inside the axes.
+    # are known, tick labels short; the hysteresis panels' legends are rows above them
+    # (under two title lines), the others' inside the axes.
+    above = LEGEND_ABOVE + 0.2
     fig, axes = new_figure(2, 3, size=size, margins=inch_margins(size, 2, 3, left=0.8, right=0.2, bottom=0.6,
-                                                                 top=0.35, wgap=0.9, hgap=0.85))
+                                                                 top=0.35 + above, wgap=0.9, hgap=0.85 + above))
     plot_virgin_curve(fit.pooled, fit.knots, ax=axes[0, 0], model=fit.refinement.model if fit.refinement else None,
                       raw=fit.raw_estimates, units=unit_system(fit.axis))
     axes[0, 0].set_title("virgin curve: Masing estimates, knots fit, refined")
@@ -144,5 +161,5 @@ def plot_gms_fit(fit: GMSFit) -> Figure:
     else:
         axes[1, 1].set_axis_off()
         axes[1, 2].set_axis_off()
-    pin_titles(axes)
+    pin_titles([axes[0, 0], axes[1, 0], axes[1, 1]])  # the hysteresis panels' titles are placed already
     return fig
