@@ -409,3 +409,34 @@ def test_every_result_plot_returns_a_figure_of_its_own_or_of_the_given_axes(
             drawn = result.plot(ax=list(axes[:need, 0]))
         assert drawn is given, name
         assert any(ax.has_data() for ax in given.axes), name
+
+
+def test_loop_figures_keep_their_legends_off_the_data_and_their_titles_short(rotary_gms_fit: Any) -> None:
+    from test_plotting_figures import assert_legends_clear
+
+    from ident.plotting import new_figure
+
+    fit = rotary_gms_fit
+    lugre, dahl = fit.comparison.fits["lugre"], fit.comparison.fits["dahl"]
+    # three given Axes side by side: no title runs into a neighbour or out of the figure
+    fig, axes = new_figure(1, 3, size=(12.0, 4.0))
+    for ax, part in zip(axes[0], (fit.selection, lugre, dahl)):
+        assert part.plot(ax=ax) is fig
+    assert_texts_fit(fig)
+    for ax, part in zip(axes[0, 1:], (lugre, dahl)):
+        title = ax.get_title().splitlines()
+        assert len(title) == 1 + len(part.parameters), title  # one line a parameter
+        for line, p in zip(title[1:], part.parameters):
+            assert line.startswith(f"{p.name} = ") and line.endswith(f" [{p.note}]") == bool(p.note), line
+    assert any(p.note == "at its bound" for p in lugre.parameters)  # sigma_1 at its lower bound on this record
+    for part in (lugre, dahl):  # the legend a row above the loop, clear of the title
+        assert_legends_clear(part.plot())
+    # the GMS figure's hysteresis panels: the legends above the loops, off every Axes
+    fig = fit.plot()
+    fig.canvas.draw()
+    for k in (1, 2, 5):
+        box = fig.axes[k].get_legend().get_window_extent()
+        assert box.y0 >= fig.axes[k].bbox.y1 - 1
+        assert not [j for j, other in enumerate(fig.axes) if j != k and box.overlaps(other.bbox)]
+        assert fig.axes[k].title.get_window_extent().y0 >= box.y1 - 1
+    assert_texts_fit(fig)
