@@ -546,3 +546,67 @@ def test_a_held_stribeck_shape_widens_the_levels_to_cover_the_truth(tmp_path):
         for name, truth in (("F_c", 20.0), ("sigma_2", 50.0)):
             assert abs(mf.values[name] - truth) < 3 * mf.stderr[name], (seed, name)
         assert any("Stribeck shape is held" in w for w in mf.fit["warnings"])
+
+
+def test_the_comparison_row_of_a_refit_says_so_and_a_linear_coefficient_keeps_its_standard_error(tmp_path, capsys):
+    """On the shipped record the coulomb-viscous fit scatters more than the Stribeck fit: its comparison row
+    is a refit on the common weights (sigma_2 at its bound there, not in the fit printed), and says so."""
+    from pathlib import Path
+
+    from ident.fitting.static.identifiability import NOT_FROM_ZERO
+
+    record = Path(__file__).resolve().parents[1] / "data" / "constant_velocity.csv"
+    out = tmp_path / "cv.json"
+    assert main(["fit-static", str(record), "--model", "coulomb-viscous", "--out", str(out)]) == 0
+    printed = capsys.readouterr().out
+    doc = json.loads(out.read_text())
+    rows = {row["model"]: row for row in doc["fit"]["comparison"]}
+    assert rows["coulomb-viscous"]["refit"] is True and "refit" not in rows["stribeck"]
+    line = next(line for line in printed.splitlines() if line.strip().startswith("coulomb-viscous"))
+    assert "fitted (refit on the common weights)" in line
+    assert "model comparison (the same plateaus on common weights" in printed
+    sigma_2 = doc["parameters"]["sigma_2"]
+    assert sigma_2["stderr"] > sigma_2["value"] > 0  # the fit printed: not at its bound, its standard error kept
+    assert sigma_2["note"] == NOT_FROM_ZERO and "identifiable" not in sigma_2
+    assert "F_c" in doc["parameters"] and "note" not in doc["parameters"]["F_c"]
+
+
+def test_the_hints_of_the_warnings_read_as_sentences_and_the_file_keeps_the_printed_words(tmp_path, capsys):
+    from ident.fitting.position import POSITION_HINT
+    from ident.fitting.static.direction import DIRECTION_HINT
+
+    assert "asymmetric=True" in DIRECTION_HINT and "('" not in DIRECTION_HINT
+    assert POSITION_HINT == 'fit it with the map (position_force="auto")'
+    asym = plateau_record(lambda v: np.where(v > 0, 22.0, 18.0) * np.sign(v) + 50.0 * v, 0,
+                          speeds=np.geomspace(1e-3, 0.1, 6))
+    result = fit_static(asym, model="coulomb-viscous")
+    assert result.summary.warnings[0].endswith(DIRECTION_HINT)
+    path = tmp_path / "asym.csv"
+    from ident.data.loaders import write_csv
+
+    write_csv(asym, path)
+    out = tmp_path / "asym.json"
+    assert main(["fit-static", str(path), "--model", "coulomb-viscous", "--out", str(out)]) == 0
+    printed = capsys.readouterr().out
+    warnings = json.loads(out.read_text())["fit"]["warnings"]
+    assert warnings[0].endswith("fit with --asymmetric (or --asymmetric auto: the map of lower BIC)")
+    assert all(f"warning: {w}" in printed for w in warnings)
+
+
+def test_a_one_speed_record_tests_its_directions_and_auto_writes_the_test():
+    """The shipped tribometer record (one sliding speed): the two directions' levels are compared."""
+    from pathlib import Path
+
+    from ident.data.loaders import load_tribometer
+
+    record = load_tribometer(Path(__file__).resolve().parents[1] / "data" / "tribometer" / "test_data_2.txt")
+    for asymmetric in (False, "auto"):
+        result = fit_static(record, asymmetric=asymmetric)
+        test = result.direction_test
+        assert test is not None and [d.name for d in test.differences] == ["F_c"]
+        assert "direction test: F_c" in result.report() and "direction_test" in result.to_dict()["fit"]
+        assert result.asymmetric == (test.chosen == "direction-dependent")
+    both = fit_static(record, asymmetric=True)
+    span = both.summary.warnings[0]
+    assert "(positive direction, a factor" in span and "(negative direction, a factor" in span
+    assert span.count("(") == span.count(")")

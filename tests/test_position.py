@@ -332,3 +332,26 @@ def test_position_force_panel_of_a_rotary_axis_names_rotary_units():
     plot_position_force(PositionForceFit("periodic", COGGING, pitch=0.012, x=x, residual=0 * x), axes[0, 0], ROTARY)
     assert axes[0, 0].get_xlabel() == "position [mrad]" and axes[0, 0].get_ylabel() == "g(x) [N m]"
     assert "pitch 12 mrad" in axes[0, 0].get_title()
+
+
+def test_a_table_position_force_writes_its_model_file_on_the_shipped_record(tmp_path, capsys):
+    """A table has no periodogram: its threshold is null in the file, and its figure says so."""
+    import json
+    from pathlib import Path
+
+    from ident.fitting.position import PositionForceFit
+
+    record = Path(__file__).resolve().parents[1] / "data" / "constant_velocity.csv"
+    out = tmp_path / "table.json"
+    assert main(["fit-static", str(record), "--position-force", "table", "--model", "coulomb-viscous",
+                 "--out", str(out)]) == 0
+    doc = json.loads(out.read_text())  # strict JSON: no NaN
+    section = doc["fit"]["position_force"]
+    assert section["kind"] == "table" and section["threshold"] is None and section["peak_power"] is None
+    assert section["n_knots"] == 40 and len(doc["parameters"]["position_table"]["value"]) == 40
+    assert isinstance(read_model(out).model, PositionDependent)
+    assert "error" not in capsys.readouterr().err
+    table = fit_position_force(passes_record(TABLE)[0], kind="table", knots=12)
+    fig = table.plot()
+    assert not fig.axes[1].axison and "no periodogram" in fig.axes[1].texts[0].get_text()
+    assert PositionForceFit("none", None).to_dict()["residual_rms"] is None

@@ -226,3 +226,67 @@ def test_fit_plant_of_a_joint_names_inertia_and_rotary_damping(tmp_path, capsys)
     static.write_text(json.dumps(model_to_dict(Stribeck(), axis="rotary")))
     assert main(["fit-plant", str(frf), "--static", str(static), "--out", str(tmp_path / "p2.json")]) == 2
     assert "is a model of a rotary axis" in _one_error_line(capsys)
+
+
+# A linear unit in a text: N alone (not N m), N s/m, m/s, kg alone (not kg m^2), a number in m.
+LINEAR_UNIT = r"(?<![\w/^])N(?! m)(?!\w)|(?<!\w)m/s\b|(?<![\w/])kg(?! m\^2)|\d m\b(?![/^])"
+
+
+def linear_units(texts):
+    """The linear units found in each text (none expected on a rotary axis)."""
+    import re
+
+    return {text: re.findall(LINEAR_UNIT, text) for text in texts if re.search(LINEAR_UNIT, text)}
+
+
+def fit_texts(result):
+    """Every text a static fit builds: the report, the model file's fit section and parameter notes."""
+    doc = result.to_dict()
+    notes = [p.get("note", "") for p in doc["parameters"].values()]
+    return [result.report(), json.dumps(doc["fit"]), *notes, *result.summary.warnings]
+
+
+def test_every_text_of_a_rotary_static_fit_names_rotary_units(tmp_path, capsys):
+    """The uncertainty, identifiability, direction, validation and position-force texts of a joint's fit
+    name N m, N m s/rad, rad/s and kg m^2 (the fits are unit-agnostic; the texts are built for the axis)."""
+    from ident.data.realistic import realistic_record
+    from ident.errors import FitError
+
+    real = realistic_record("constant-velocity", seed=0).on_axis("rotary").dataset
+    plain = generate("constant-velocity", seed=3).on_axis("rotary").dataset
+    shape_held = fit_static(real)  # shape held, direction differs, scatter and drift, a position force warned
+    held_texts = " ".join(fit_texts(shape_held))
+    for expected in ("its disagreement with the coulomb-viscous fit", "the friction depends on the direction",
+                     "F_s - F_c = ", "plateau-to-plateau scatter of", "slow drift of the torque of rms",
+                     "position-periodic force"):
+        assert expected in held_texts
+    fits = {
+        "shape held": shape_held.validate(plain),
+        "position force": fit_static(real, asymmetric=True, position_force="auto"),
+        "coulomb-viscous": fit_static(plain, model="coulomb-viscous"),
+        "inverse dynamics": fit_static(plain, estimate_mass=True, offset=True),
+    }
+    assert "relative torque error" in fits["shape held"].report()
+    assert "position force's uncertainty carried into the plateau means" in fits["position force"].report()
+    assert any("(at a bound)" in line for line in fits["coulomb-viscous"].report().splitlines())
+    for name, result in fits.items():
+        assert result.axis == "rotary"
+        assert linear_units(fit_texts(result)) == {}, name
+    # the failure of an estimated inertia names its unit
+    t = np.arange(0.0, 10.0, 1e-3)
+    x = 1e-3 * np.sin(2 * np.pi * 0.5 * t)
+    spring = Dataset(time=t, position=x, force=2e4 * x + 5.0 * np.sign(np.gradient(x, t)), source="spring.csv",
+                     axis="rotary")
+    with pytest.raises(FitError) as failed:
+        fit_static(spring, estimate_mass=True, compare=False)
+    assert "estimated inertia ended at its bound 1e-06 kg m^2" in str(failed.value)
+    assert linear_units([str(failed.value)]) == {}
+    # the command line writes the same words into the model file
+    record = write_csv(real, tmp_path / "real_rot.csv")
+    out = tmp_path / "sr.json"
+    assert main(["fit-static", str(record), "--out", str(out)]) == 0
+    printed = capsys.readouterr().out
+    doc = json.loads(out.read_text())
+    assert doc["axis_kind"] == "rotary" and linear_units(doc["fit"]["warnings"]) == {}
+    for warning in doc["fit"]["warnings"]:
+        assert f"warning: {warning}" in printed

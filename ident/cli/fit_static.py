@@ -121,12 +121,26 @@ def run(args: argparse.Namespace) -> int:
         from dataclasses import replace
 
         result = replace(result, validation=validate_static(result, validation_data))
+    doc = result.to_dict()
+    doc["fit"]["warnings"] = [cli_words(w) for w in doc["fit"]["warnings"]]
+    write_result(args.out, doc, cli_words(result.report()), result.plot if args.plot else None, args.plot)
+    return 0
+
+
+def cli_words(text: str) -> str:
+    """``text`` (the report, or a warning of the model file) in the command's words: its flags in
+    place of the library's parameters and of the hints worded for a Python call.
+
+    Examples
+    --------
+    >>> from ident.fitting.static.direction import DIRECTION_HINT
+    >>> cli_words(f"the friction depends on the direction: ...; {DIRECTION_HINT}")
+    'the friction depends on the direction: ...; fit with --asymmetric (or --asymmetric auto: the map of lower BIC)'
+    """
     from ident.cli.flags import to_flags
     from ident.fitting.position import POSITION_HINT
     from ident.fitting.static.direction import DIRECTION_HINT
 
-    report = to_flags("fit-static", result.report().replace(
+    return to_flags("fit-static", text.replace(
         DIRECTION_HINT, "fit with --asymmetric (or --asymmetric auto: the map of lower BIC)").replace(
         POSITION_HINT, "fit it with --position-force auto"))
-    write_result(args.out, result.to_dict(), report, result.plot if args.plot else None, args.plot)
-    return 0

@@ -356,9 +356,16 @@ def correlated_covariance(jacobian: NDArray[np.float64], residual: NDArray[np.fl
 def idim_start(rec: LoopRecord, spec: LoopSpec) -> dict[str, float]:
     """IDIM-LS estimates (coulomb-viscous, mass, offset) of a loop record: the start of the output-error fit."""
     from ident.fitting.static import fit_static
+    from ident.fitting.static.inverse_dynamics import MASS_HINT
+    from ident.units import LINEAR
 
     dataset = Dataset(time=rec.t, position=rec.position, force=spec.drive_gain * rec.command, source=rec.source)
-    result = fit_static(dataset, model="coulomb-viscous", estimate_mass=True, offset=True, compare=False)
+    try:
+        result = fit_static(dataset, model="coulomb-viscous", estimate_mass=True, offset=True, compare=False)
+    except FitError as exc:  # a closed-loop fit takes no known mass: its own advice
+        raise FitError(str(exc).replace(MASS_HINT.format(mass=LINEAR.mass), "the closed-loop fit needs its "
+                                        "IDIM-LS start: fit a record of the loop with gross sliding and "
+                                        "accelerations")) from None
     values = result.values()
     return {name: float(values[name]) for name in ("mass", "F_c", "sigma_2", "offset")}
 

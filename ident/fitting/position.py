@@ -215,11 +215,21 @@ class PositionForceFit:
         return "\n".join(lines)
 
     def to_dict(self) -> dict[str, Any]:
-        """Summary (JSON-ready; the fit section of a model file)."""
+        """Summary (JSON-ready; the fit section of a model file).
+
+        A table has no periodogram: its ``threshold`` and ``peak_power`` are None, as is
+        the ``residual_rms`` of a force not fitted.
+
+        Examples
+        --------
+        >>> PositionForceFit("none", None).to_dict()["threshold"] is None
+        True
+        """
         return {"kind": self.kind, "pitch": self.pitch, "pitch_stderr": self.pitch_stderr,
                 "harmonics": [h.to_dict() for h in self.harmonics], "n_passes": self.n_passes,
-                "n_samples": self.n_samples, "residual_rms": self.residual_rms, "variance_inflation": self.inflation,
-                "stderr_method": STDERR_METHOD, "false_alarm": FALSE_ALARM, "threshold": self.threshold,
+                "n_samples": self.n_samples, "residual_rms": _finite(self.residual_rms),
+                "variance_inflation": self.inflation, "stderr_method": STDERR_METHOD, "false_alarm": FALSE_ALARM,
+                "threshold": _finite(self.threshold),
                 "peak_power": float(np.max(self.power)) if self.power.size else None,
                 "n_knots": int(self.knots.size), "warnings": list(self.warnings)}
 
@@ -247,9 +257,19 @@ class PositionForceFit:
             axes[1].semilogx(1e3 / self.wavenumber, self.power, color="C0", lw=0.8)
             axes[1].axhline(self.threshold, color="C3", ls="--", lw=0.8, label="false-alarm threshold")
             axes[1].legend(fontsize=8)
-        axes[1].set_xlabel(f"period [{units.render('mm')}]")
-        axes[1].set_ylabel("periodogram power [-]")
+            axes[1].set_xlabel(f"period [{units.render('mm')}]")
+            axes[1].set_ylabel("periodogram power [-]")
+        else:  # a table (or a force not fitted) is found by no periodogram: say so, draw no empty axes
+            axes[1].set_axis_off()
+            why = ("a table of knot values over the stroke: no periodogram (no pitch searched)" if self.kind == "table"
+                   else "no periodogram: not fitted")
+            axes[1].text(0.5, 0.5, why, ha="center", va="center", transform=axes[1].transAxes, fontsize=10)
         return fig
+
+
+def _finite(value: float) -> float | None:
+    """``value``, or None where it is not a finite number (nothing computed)."""
+    return float(value) if math.isfinite(value) else None
 
 
 def _scaled(value: float | None) -> float | None:
@@ -505,7 +525,7 @@ def _fit_periodic(data: _Passes, passes: tuple[Plateau, ...], kind: str, pitch: 
 
 #: What the warning of a fit that leaves a found position force in its plateaus suggests;
 #: the command line puts its flag in its place.
-POSITION_HINT = "fit it with the map ('position_force' \"auto\")"
+POSITION_HINT = "fit it with the map (position_force=\"auto\")"
 
 
 def position_force_warning(dataset: Dataset) -> str | None:

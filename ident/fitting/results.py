@@ -20,7 +20,10 @@ from numpy.typing import NDArray
 from ident.fitting.lsq import covariance_from_jacobian, linear_least_squares  # noqa: F401 (re-exported)
 from ident.models.parameters import ParameterSpec
 
-#: A parameter whose relative standard error exceeds this is reported as not identifiable.
+#: A nonlinear shape parameter (F_s, v_s, delta of the Stribeck map) whose relative standard error
+#: exceeds this is reported as not identifiable (its linearised standard error means nothing); a
+#: coefficient the map is linear in (F_c, sigma_2) keeps its standard error and gets a note that it
+#: does not tell the value from 0 (:func:`ident.fitting.static.identifiability.flag_and_estimate`).
 MAX_RELATIVE_STDERR = 1.0
 #: Correlations above this (in magnitude) are listed in reports.
 REPORT_CORRELATION = 0.9
@@ -146,6 +149,9 @@ class ModelComparison:
     at_bound : tuple of str
         Parameters that ended at a bound of their range: held there, not counted in
         ``n_parameters``.
+    refit : bool
+        True when the row is the model refitted on the comparison's common weights, whose
+        values can differ from those of the fit it stands for (plateau route).
 
     Examples
     --------
@@ -162,20 +168,25 @@ class ModelComparison:
     aic: float
     bic: float
     at_bound: tuple[str, ...] = ()
+    refit: bool = False
 
     @classmethod
     def from_rss(cls, model: str, n: int, k: int, rss: float, rmse: float,
-                 at_bound: Sequence[str] = ()) -> ModelComparison:
-        """Build a row from the residual sum of squares (``at_bound``: the parameters not counted in ``k``)."""
+                 at_bound: Sequence[str] = (), refit: bool = False) -> ModelComparison:
+        """Build a row from the residual sum of squares (``at_bound``: the parameters not counted in ``k``;
+        ``refit``: the model refitted on the comparison's weights)."""
         aic, bic = information_criteria(rss, n, k)
-        return cls(model, int(n), int(k), float(rss), float(rmse), aic, bic, tuple(at_bound))
+        return cls(model, int(n), int(k), float(rss), float(rmse), aic, bic, tuple(at_bound), bool(refit))
 
     def to_dict(self) -> dict[str, Any]:
-        """Plain dictionary (JSON-ready); ``at_bound`` only where a parameter ended at a bound."""
+        """Plain dictionary (JSON-ready); ``at_bound`` only where a parameter ended at a bound, ``refit``
+        only where the row is a refit."""
         out: dict[str, Any] = {"model": self.model, "n_samples": self.n_samples, "n_parameters": self.n_parameters,
                                "rss": self.rss, "rmse": self.rmse, "aic": self.aic, "bic": self.bic}
         if self.at_bound:
             out["at_bound"] = list(self.at_bound)
+        if self.refit:
+            out["refit"] = True
         return out
 
 
@@ -385,6 +396,9 @@ def correlation_lines(
 def comparison_lines(rows: Sequence[ModelComparison], chosen: str) -> list[str]:
     """Report lines of a model comparison, the preferred model (lowest BIC) marked.
 
+    The row of the model reported above it is marked ``fitted``, or ``fitted (refit on the
+    common weights)`` when the row is a refit whose values differ from the reported fit's.
+
     Examples
     --------
     >>> rows = [ModelComparison.from_rss("stribeck", 40, 5, 36.0, 0.1),
@@ -393,6 +407,8 @@ def comparison_lines(rows: Sequence[ModelComparison], chosen: str) -> list[str]:
       stribeck           5     40     0.1       5.8      14.2  fitted, lowest BIC
     >>> print(comparison_lines([ModelComparison.from_rss("stribeck", 40, 4, 36.0, 0.1, ("sigma_2",))], "")[1])
       stribeck           4     40     0.1       3.8      10.5  lowest BIC, k without sigma_2 (at a bound)
+    >>> print(comparison_lines([ModelComparison.from_rss("stribeck", 40, 5, 36.0, 0.1, refit=True)], "stribeck")[1])
+      stribeck           5     40     0.1       5.8      14.2  fitted (refit on the common weights), lowest BIC
     """
     if not rows:
         return []
@@ -401,7 +417,7 @@ def comparison_lines(rows: Sequence[ModelComparison], chosen: str) -> list[str]:
     for r in rows:
         tags = []
         if r.model == chosen:
-            tags.append("fitted")
+            tags.append("fitted (refit on the common weights)" if r.refit else "fitted")
         if r.model == best:
             tags.append("lowest BIC")
         if r.at_bound:

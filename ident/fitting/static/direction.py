@@ -24,6 +24,7 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from ident.fitting.results import format_value
+from ident.units import LINEAR, UnitSystem
 
 if TYPE_CHECKING:  # pragma: no cover
     from ident.fitting.static.result import StaticFitResult
@@ -31,8 +32,10 @@ if TYPE_CHECKING:  # pragma: no cover
 #: Standard errors apart from which two directions' values count as different.
 Z_LIMIT = 3.0
 
-#: What a warning suggests; the command line puts its flags in its place.
-DIRECTION_HINT = "fit the direction-dependent map ('asymmetric' True, or \"auto\" to choose by BIC)"
+#: What a warning suggests, in the words of the Python call; the command line puts its flags in
+#: its place (in its report and in the model file it writes).
+DIRECTION_HINT = ("fit the direction-dependent map (asymmetric=True), or let the BIC choose between the two "
+                  "(asymmetric=\"auto\")")
 
 #: The note of an ``auto`` fit with an offset that chose the direction-dependent map.
 OFFSET_ABSORBED = ("the direction-dependent map has no offset: a constant force is indistinguishable from a "
@@ -167,7 +170,7 @@ class DirectionTest:
 
 def direction_test(
     symmetric: StaticFitResult, asymmetric: StaticFitResult, bic_symmetric: float, bic_asymmetric: float,
-    offset: bool,
+    offset: bool, units: UnitSystem = LINEAR,
 ) -> DirectionTest:
     """Compare a symmetric fit with the direction-dependent fit of the same data.
 
@@ -179,6 +182,8 @@ def direction_test(
         Their BIC on the same weights.
     offset : bool
         Whether the symmetric fit has an offset (``F_c``, ``F_s`` then not compared).
+    units : UnitSystem
+        The axis kind's units, which the differences name (the fits' rows carry the linear ones).
 
     Returns
     -------
@@ -202,7 +207,7 @@ def direction_test(
             cov = float(corr[names.index(p.name), names.index(n.name)]) * p.stderr * n.stderr
         var = p.stderr**2 + n.stderr**2 - 2.0 * cov
         z = (p.value - n.value) / math.sqrt(var) if var > 0 else (math.inf if p.value != n.value else 0.0)
-        rows.append(DirectionDifference(name, p.unit, p.value, p.stderr, n.value, n.stderr, float(z)))
+        rows.append(DirectionDifference(name, units.render(p.unit), p.value, p.stderr, n.value, n.stderr, float(z)))
     bic_s = float(bic_symmetric) if np.isfinite(bic_symmetric) else math.inf
     return DirectionTest(tuple(rows), bic_s, float(bic_asymmetric), excluded, note)
 

@@ -22,6 +22,7 @@ from ident.fitting.static.layout import ROUTES, _check_model, _offset_check, che
 from ident.fitting.static.plateau_fit import fit_stribeck
 from ident.fitting.static.result import StaticFitResult, StaticValidation
 from ident.models.parameters import check_flag, is_real
+from ident.units import LINEAR, UnitSystem, unit_system
 
 
 def fit_static(
@@ -75,8 +76,8 @@ def fit_static(
     Returns
     -------
     StaticFitResult
-        On a rotary record (``dataset.axis == "rotary"``) its units are rad, N m, kg m^2
-        (:meth:`StaticFitResult.on_axis`).
+        On a rotary record (``dataset.axis == "rotary"``) its units are rad, N m, kg m^2: in
+        the parameters and in every text (warnings, notes, ``fit.uncertainty``).
 
     Raises
     ------
@@ -100,7 +101,7 @@ def fit_static(
                    decimation=decimation)
     return _fit_static(dataset, model=model, asymmetric=asymmetric, mass=mass, estimate_mass=estimate_mass,
                        offset=offset, route=route, cutoff_hz=cutoff_hz, decimation=decimation, compare=compare,
-                       position_force=position_force).on_axis(getattr(dataset, "axis", "linear"))
+                       position_force=position_force)
 
 
 def _check_options(*, estimate_mass: object, offset: object, compare: object, route: object, cutoff_hz: object,
@@ -120,7 +121,7 @@ def _check_options(*, estimate_mass: object, offset: object, compare: object, ro
 def _fit_static(dataset: Dataset, *, model: str, asymmetric: bool | str, mass: float | None, estimate_mass: bool,
                 offset: bool, route: str, cutoff_hz: float | None, decimation: int | None, compare: bool,
                 position_force: str) -> StaticFitResult:
-    """:func:`fit_static` on a linear axis' units."""
+    """:func:`fit_static` after the types of its options are checked."""
     _check_model(model, route)
     check_asymmetric(asymmetric)
     if asymmetric != "auto":
@@ -128,6 +129,8 @@ def _fit_static(dataset: Dataset, *, model: str, asymmetric: bool | str, mass: f
     check_motion(dataset)
     dataset.check()
     source = dataset.source
+    axis = dataset.axis
+    units = unit_system(axis)
     if mass is not None and estimate_mass:
         raise InputError("give either the 'mass' parameter or 'estimate_mass', not both")
     wants_id = route == "inverse-dynamics" or (route == "auto" and (mass is not None or estimate_mass))
@@ -139,7 +142,7 @@ def _fit_static(dataset: Dataset, *, model: str, asymmetric: bool | str, mass: f
     if wants_id:
         return fit_inverse_dynamics(dataset, model=model, asymmetric=asymmetric, mass=mass,
                                     estimate_mass=estimate_mass, offset=offset, cutoff_hz=cutoff_hz,
-                                    decimation=decimation, source=source, compare=compare)
+                                    decimation=decimation, source=source, compare=compare, axis=axis)
     if position_force != "none":
         return _fit_with_position_force(dataset, position_force, model=model, asymmetric=asymmetric,
                                         offset=offset, compare=compare)
@@ -147,9 +150,10 @@ def _fit_static(dataset: Dataset, *, model: str, asymmetric: bool | str, mass: f
     if not plateaus:
         raise InputError(f"{source or 'record'}: no constant-velocity plateaus found (segments of at least 0.2 s at a "
                          "steady non-zero speed); for a general trajectory use the inverse-dynamics route: "
-                         "set 'estimate_mass' or give the 'mass' parameter (kg)")
-    check_dissipative(plateaus, source)
-    result = fit_stribeck(plateaus, model=model, asymmetric=asymmetric, offset=offset, source=source, compare=compare)
+                         f"set 'estimate_mass' or give the 'mass' parameter ({units.mass})")
+    check_dissipative(plateaus, source, units)
+    result = fit_stribeck(plateaus, model=model, asymmetric=asymmetric, offset=offset, source=source, compare=compare,
+                          axis=axis)
     return _warn_position_force(dataset, result)
 
 
@@ -163,13 +167,13 @@ def _warn_position_force(dataset: Dataset, result: StaticFitResult) -> StaticFit
     return replace(result, summary=replace(result.summary, warnings=(*result.summary.warnings, warning)))
 
 
-def check_dissipative(plateaus: Sequence[Plateau], source: str | None) -> None:
+def check_dissipative(plateaus: Sequence[Plateau], source: str | None, units: UnitSystem = LINEAR) -> None:
     """Refuse plateaus on which the force, on average, works against the motion.
 
     On a constant-velocity plateau the motor force balances the friction (and a constant
     load), and friction dissipates: the mean over the plateaus of ``sign(v) F`` is positive
     whatever a constant load adds, since the directions come in both signs. A negative mean
-    is a force logged with the wrong sign (or the wrong column).
+    is a force logged with the wrong sign (or the wrong column). The message names ``units``.
 
     Raises
     ------
@@ -190,7 +194,8 @@ def check_dissipative(plateaus: Sequence[Plateau], source: str | None) -> None:
     power = np.array([np.sign(p.velocity) * p.force for p in plateaus])
     if float(power.mean()) < 0.0:
         raise InputError(f"{source or 'record'}: the force opposes the motion on {int((power < 0).sum())} of "
-                         f"{len(plateaus)} plateaus (mean force along the motion {float(power.mean()):.3g} N), which "
+                         f"{len(plateaus)} plateaus (mean {units.force_name} along the motion "
+                         f"{float(power.mean()):.3g} {units.force}), which "
                          "friction cannot do; check the force sign (a force gain of -1) and the column mapping")
 
 
@@ -207,14 +212,16 @@ def _fit_with_position_force(dataset: Dataset, kind: str, *, model: str, asymmet
     position = fit_position_force(dataset, kind=kind)
     if not position.found:
         return StaticPositionFit(**_fields(fit_stribeck(find_plateaus(dataset), model=model, asymmetric=asymmetric,
-                                                        offset=offset, source=dataset.source, compare=compare)),
+                                                        offset=offset, source=dataset.source, compare=compare,
+                                                        axis=dataset.axis)),
                                  position=position)
     plateaus = find_plateaus(dataset, position_force=position.force_function)
     if not plateaus:
         raise InputError(f"{dataset.source or 'record'}: no constant-velocity plateaus found")
-    check_dissipative(plateaus, dataset.source)
+    check_dissipative(plateaus, dataset.source, unit_system(dataset.axis))
     result = fit_stribeck(plateaus, model=model, asymmetric=asymmetric, offset=offset, source=dataset.source,
-                          compare=compare, plateau_covariance=plateau_covariance(dataset, position, plateaus))
+                          compare=compare, plateau_covariance=plateau_covariance(dataset, position, plateaus),
+                          axis=dataset.axis)
     return StaticPositionFit(**_fields(result), position=position)
 
 
@@ -286,4 +293,4 @@ def validate_static(result: StaticFitResult, dataset: Dataset) -> StaticValidati
         method = f"{len(plateaus)} plateau means"
     err = y - pred
     rel = 100.0 * float(np.linalg.norm(err) / np.linalg.norm(y))
-    return StaticValidation(rel, float(np.sqrt(np.mean(err**2))), len(y), method, source)
+    return StaticValidation(rel, float(np.sqrt(np.mean(err**2))), len(y), method, source, result.axis)

@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Callable, Sequence
+from dataclasses import replace
 
 import numpy as np
 from numpy.typing import NDArray
@@ -23,6 +24,7 @@ from ident.fitting.static.layout import STRIBECK_ONLY, _Layout
 from ident.fitting.static.solve import estimates
 from ident.models.parameters import spec_by_name
 from ident.models.static import STRIBECK_PARAMETERS
+from ident.units import LINEAR, UnitSystem
 
 #: Fewest plateaus per direction below the Stribeck velocity for F_s, v_s, delta.
 MIN_STRIBECK_PLATEAUS = 2
@@ -39,22 +41,23 @@ MIN_SPEED_SPAN = 2.0
 def flag_and_estimate(
     layout: _Layout, sol: LeastSquaresResult, values: dict[str, float], v: NDArray[np.float64], min_count: int,
     what: str, mass: float | None, level_only: str | None, a: NDArray[np.float64] | None = None,
-    widen: Callable[[LeastSquaresResult], LeastSquaresResult] | None = None,
+    widen: Callable[[LeastSquaresResult], LeastSquaresResult] | None = None, units: UnitSystem = LINEAR,
 ) -> tuple[LeastSquaresResult, tuple[ParameterEstimate, ...], tuple[str, ...], NDArray[np.float64] | None, list[str]]:
     """Shared end of both routes: flag what the data cannot identify, hold it for the
     covariance of the others, and build the parameter rows and warnings.
 
     ``widen``: applied to the solution after the hold (errors the residuals do not show,
     :func:`~ident.fitting.static.solve.add_data_covariance`); identifiability is judged
-    before it. Returns ``(sol, params, names, corr, warnings)``.
+    before it. The warnings and notes name ``units`` (the axis kind's). Returns ``(sol, params,
+    names, corr, warnings)``.
     """
     stderr0 = {n: sol.stderr_of(n) for n in layout.names}
-    bad, warnings, notes = _stribeck_flags(layout, values, stderr0, v, min_count, what, a=a)
+    bad, warnings, notes = _stribeck_flags(layout, values, stderr0, v, min_count, what, a=a, units=units)
     if bad:
         sol = sol.hold(bad)
     if widen is not None:
         sol = widen(sol)
-    params, names, corr = estimates(layout, sol, bad, notes, mass)
+    params, names, corr = estimates(layout, sol, bad, notes, mass, units)
     if level_only:
         params = level_only_rows(params, layout)
         warnings.insert(0, level_only)
@@ -88,9 +91,39 @@ def conditional_on(params: Sequence[ParameterEstimate]) -> str:
             "uncertainty (not the whole uncertainty)")
 
 
+#: The note of a coefficient the map is linear in whose standard error exceeds its value.
+NOT_FROM_ZERO = "standard error exceeds the value: the data do not tell it from 0 (its standard error holds: linear)"
+
+
+def note_linear_coefficients(params: Sequence[ParameterEstimate]) -> tuple[ParameterEstimate, ...]:
+    """``params`` with a note on each coefficient the map is linear in (``F_c``, ``sigma_2``) whose
+    standard error exceeds ``MAX_RELATIVE_STDERR`` times its value.
+
+    Such a coefficient is identifiable: its standard error is that of a linear least-squares
+    coefficient and holds however large it is; the value is merely not told from 0. The
+    nonlinear shape parameters (``F_s``, ``v_s``, ``delta``) are flagged not identifiable
+    instead (their linearised standard errors mean nothing then).
+
+    Examples
+    --------
+    >>> rows = note_linear_coefficients([ParameterEstimate("sigma_2", 4.0, 14.0, "N s/m"),
+    ...                                  ParameterEstimate("F_c", 23.0, 0.5, "N")])
+    >>> rows[0].note[:36], rows[0].identifiable, rows[1].note
+    ('standard error exceeds the value: th', True, '')
+    """
+    out = []
+    for p in params:
+        base = p.name.removesuffix("_pos").removesuffix("_neg")
+        if (base in ("F_c", "sigma_2") and p.stderr is not None and p.identifiable
+                and p.stderr > MAX_RELATIVE_STDERR * abs(p.value) and NOT_FROM_ZERO not in p.note):
+            p = replace(p, note=f"{p.note}; {NOT_FROM_ZERO}" if p.note else NOT_FROM_ZERO)
+        out.append(p)
+    return tuple(out)
+
+
 def _stribeck_flags(
     layout: _Layout, values: dict[str, float], stderr: dict[str, float | None], v: NDArray[np.float64],
-    min_count: int, what: str, a: NDArray[np.float64] | None = None,
+    min_count: int, what: str, a: NDArray[np.float64] | None = None, units: UnitSystem = LINEAR,
 ) -> tuple[set[str], list[str], dict[str, str]]:
     """Names the data cannot determine, warnings, and notes (Stribeck parameters only).
 
@@ -118,15 +151,15 @@ def _stribeck_flags(
         reasons = []
         if n_low < min_count:
             slowest = float(speeds.min()) if len(speeds) else math.nan
-            detail = f"slowest |v| = {slowest:.3g} m/s, " if a is None else ""
-            reasons.append(f"{side}only {n_low} {what_low} below the fitted v_s = {v_s:.3g} m/s "
+            detail = f"slowest |v| = {slowest:.3g} {units.velocity}, " if a is None else ""
+            reasons.append(f"{side}only {n_low} {what_low} below the fitted v_s = {v_s:.3g} {units.velocity} "
                            f"({detail}need {min_count})")
         drop = values["F_s" + suffix] - values["F_c" + suffix]
         big = [n for n in names if stderr.get(n) is None
                or abs(stderr[n] or 0.0) > MAX_RELATIVE_STDERR * abs(values[n])]
         if big and not reasons:
             reasons.append(f"{side}relative standard error above {100 * MAX_RELATIVE_STDERR:.0f} % for "
-                           f"{', '.join(big)} (F_s - F_c = {drop:.3g} N)")
+                           f"{', '.join(big)} (F_s - F_c = {drop:.3g} {units.force})")
         if reasons:
             bad.update(names)
             for n in names:
@@ -138,22 +171,27 @@ def _stribeck_flags(
     return bad, warnings, notes
 
 
-def speed_span_warning(asymmetric: bool, speeds: NDArray[np.float64], what: str) -> str | None:
+def speed_span_warning(asymmetric: bool, speeds: NDArray[np.float64], what: str,
+                       units: UnitSystem = LINEAR) -> str | None:
     """Why the friction level is all these data give, or None when the speeds span enough.
 
-    ``speeds``: signed sliding velocities (plateau means, or quasi-steady samples); their
-    span is ``max |v| / min |v|`` per direction (both directions pooled for a symmetric
-    map), robustly (5th to 95th percentile) for more than 20 values.
+    ``speeds``: signed sliding velocities (plateau means, or quasi-steady samples) [m/s, or
+    rad/s with the rotary ``units``]; their span is ``max |v| / min |v|`` per direction (both
+    directions pooled for a symmetric map), robustly (5th to 95th percentile) for more than 20 values.
 
     Examples
     --------
     >>> print(speed_span_warning(False, np.array([2.5e-4, -2.48e-4, 2.52e-4]), "plateaus"))  # doctest: +ELLIPSIS
-    the plateaus span only |v| = 0.000248..0.000252 m/s (a factor 1.02; ...
+    the plateaus span only |v| = 0.000248..0.000252 m/s (a factor 1.02); a factor of at least 2 is needed: ...
+    >>> print(speed_span_warning(True, np.array([2.5e-4, -2.48e-4, 2.52e-4, -2.5e-4]), "plateaus"))
+    ... # doctest: +ELLIPSIS +NORMALIZE_WHITESPACE
+    the plateaus span only |v| = 0.00025..0.000252 m/s (positive direction, a factor 1.01); |v| = 0.000248..0.00025
+    m/s (negative direction, a factor 1.01); a factor of at least 2 is needed: ...
     >>> speed_span_warning(False, np.array([1e-3, -4e-3, 1e-2]), "plateaus") is None
     True
     """
-    groups = [("", np.abs(speeds))] if not asymmetric else [(" (positive direction)", speeds[speeds > 0]),
-                                                              (" (negative direction)", -speeds[speeds < 0])]
+    groups = [("", np.abs(speeds))] if not asymmetric else [("positive direction, ", speeds[speeds > 0]),
+                                                              ("negative direction, ", -speeds[speeds < 0])]
     narrow = []
     for label, s in groups:
         s = s[s > 0]
@@ -162,10 +200,10 @@ def speed_span_warning(asymmetric: bool, speeds: NDArray[np.float64], what: str)
         lo, hi = (float(np.percentile(s, 5)), float(np.percentile(s, 95))) if len(s) > 20 else \
             (float(s.min()), float(s.max()))
         if hi < MIN_SPEED_SPAN * lo:
-            narrow.append(f"|v| = {lo:.3g}..{hi:.3g} m/s{label} (a factor {hi / lo:.3g}")
+            narrow.append(f"|v| = {lo:.3g}..{hi:.3g} {units.velocity} ({label}a factor {hi / lo:.3g})")
     if not narrow:
         return None
-    return (f"the {what} span only {'; '.join(narrow)}; at least {MIN_SPEED_SPAN:g} is needed): viscous and "
+    return (f"the {what} span only {'; '.join(narrow)}; a factor of at least {MIN_SPEED_SPAN:g} is needed: viscous and "
             f"Coulomb friction cannot be told apart, nor F_s, v_s, delta found; fitted the friction level F_c with "
             f"sigma_2 held at 0 (model coulomb-viscous): F_c is the friction at the recorded speed, any viscous "
             f"part included; record several speeds (a factor {MIN_SPEED_SPAN:g} or more apart) for the full map")

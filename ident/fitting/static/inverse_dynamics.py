@@ -28,6 +28,7 @@ from ident.fitting.static.identifiability import (
     STEADY_TIME,
     conditional_on,
     flag_and_estimate,
+    note_linear_coefficients,
     speed_span_warning,
 )
 from ident.fitting.static.layout import (
@@ -40,6 +41,7 @@ from ident.fitting.static.layout import (
 )
 from ident.fitting.static.result import StaticFitResult, map_curves
 from ident.fitting.static.solve import solve
+from ident.units import LINEAR, UnitSystem, check_axis, unit_system
 
 
 @dataclass(frozen=True, eq=False)
@@ -281,6 +283,7 @@ def fit_inverse_dynamics(
     decimation: int | None = None,
     source: str = "",
     compare: bool = True,
+    axis: str | None = None,
 ) -> StaticFitResult:
     """Fit ``F_motor = mass a + F_ss(v) + offset`` on a trajectory (IDIM-LS).
 
@@ -306,6 +309,9 @@ def fit_inverse_dynamics(
         Data source, for the report.
     compare : bool
         Also fit the other model and compare.
+    axis : {"linear", "rotary"}, optional
+        Axis kind, whose units the result names (:mod:`ident.units`); default: the record's
+        (``dataset.axis``), linear for prepared data.
 
     Returns
     -------
@@ -331,16 +337,19 @@ def fit_inverse_dynamics(
     """
     _check_model(model)
     check_asymmetric(asymmetric)
+    if axis is None:
+        axis = "linear" if isinstance(dataset, InverseDynamicsData) else getattr(dataset, "axis", "linear")
+    units = unit_system(check_axis(axis))
     auto = asymmetric == "auto"
     both = bool(asymmetric) and not auto
     if not auto:
         _offset_check(both, offset)
     if mass is not None:
         if not (isinstance(mass, (int, float)) and math.isfinite(mass) and mass > 0):
-            raise InputError(f"The 'mass' parameter must be a positive number in kg. Got {mass!r} instead.")
+            raise InputError(f"The 'mass' parameter must be a positive number in {units.mass}. Got {mass!r} instead.")
         estimate_mass = False
     elif not estimate_mass:
-        raise InputError("the inverse-dynamics route needs the mass: give the 'mass' parameter (kg) or set "
+        raise InputError(f"the inverse-dynamics route needs the mass: give the 'mass' parameter ({units.mass}) or set "
                          "'estimate_mass'")
     if isinstance(dataset, InverseDynamicsData):
         prep = dataset
@@ -350,17 +359,21 @@ def fit_inverse_dynamics(
         prep = prepare_inverse_dynamics(dataset, cutoff_hz, decimation)
     v, a = prep.velocity_d, prep.acceleration_d
     sliding = (np.abs(v) > 0.05 * np.max(np.abs(v))) & (np.abs(a) * STEADY_TIME < 0.5 * np.abs(v))
-    narrow = speed_span_warning(both, v[sliding], "quasi-steady sliding samples")
+    what = "quasi-steady sliding samples"
+    narrow = speed_span_warning(both, v[sliding], what, units)
     first = _fit_id(prep, "coulomb" if narrow else model, both, mass, estimate_mass, offset and not both, source,
-                    narrow)
+                    narrow, units)
     test = None
-    if not both and not narrow:
+    if not both:
+        # One speed: the two directions' friction levels are still compared (a level per direction).
+        narrow_sides = (speed_span_warning(True, v[sliding], what, units) or narrow) if narrow else None
         try:
-            other_side = _fit_id(prep, model, True, mass, estimate_mass, False, source)
+            other_side = _fit_id(prep, "coulomb" if narrow else model, True, mass, estimate_mass, False, source,
+                                 narrow_sides, units)
         except (InputError, FitError):
             other_side = None
         if other_side is not None:
-            test = direction_test(first[0], other_side[0], first[1].bic, other_side[1].bic, offset)
+            test = direction_test(first[0], other_side[0], first[1].bic, other_side[1].bic, offset, units)
             if auto and test.prefers_asymmetric:
                 test = replace(test, chosen="direction-dependent")
                 first = other_side
@@ -370,7 +383,7 @@ def fit_inverse_dynamics(
         other = "coulomb-viscous" if model == "stribeck" else "stribeck"
         try:
             rows.append(_fit_id(prep, other, chosen_both, mass, estimate_mass, offset and not chosen_both,
-                                source)[1])
+                                source, units=units)[1])
         except (InputError, FitError):
             pass
     result = first[0]
@@ -381,25 +394,33 @@ def fit_inverse_dynamics(
         warnings.insert(0, OFFSET_ABSORBED)
     return replace(result, comparison=tuple(sorted(rows, key=lambda r: MODELS.index(r.model))),
                    curves=map_curves(result), direction_test=test,
-                   summary=replace(result.summary, warnings=tuple(warnings)))
+                   parameters=note_linear_coefficients(result.parameters),
+                   summary=replace(result.summary, warnings=tuple(warnings))).on_axis(axis)
 
 
-def _mass_at_bound(mass: float, residual: NDArray[np.float64], force: NDArray[np.float64], source: str) -> str:
-    """Why a fit whose estimated mass [kg] ended at its bound failed (the FitError's message)."""
+#: What the failure of an estimated mass suggests (``{mass}``: the unit of the mass); a fit that
+#: takes no known mass (the closed-loop fit's start) puts its own advice in its place.
+MASS_HINT = "give the 'mass' parameter ({mass}) or fit a record with gross sliding and accelerations"
+
+
+def _mass_at_bound(mass: float, residual: NDArray[np.float64], force: NDArray[np.float64], source: str,
+                   units: UnitSystem = LINEAR) -> str:
+    """Why a fit whose estimated mass [kg, kg m^2] ended at its bound failed (the FitError's message)."""
     from ident.fitting.static.layout import MASS_SPEC
 
     bound = MASS_SPEC.lower if abs(mass - MASS_SPEC.lower) <= abs(mass - MASS_SPEC.upper) else MASS_SPEC.upper
     rel = 100.0 * float(np.linalg.norm(residual) / max(float(np.linalg.norm(force)), 1e-300))
-    return (f"{source or 'record'}: the estimated mass ended at its bound {bound:g} kg (relative force error "
-            f"{rel:.3g} %): no mass explains the force with the static map, so the other parameters and their "
-            "standard errors mean nothing; the force is not mass times acceleration plus a static map of the "
-            "velocity (pre-sliding, hysteresis) or the accelerations are too small; give the 'mass' parameter (kg) "
-            "or fit a record with gross sliding and accelerations")
+    what = "inertia" if units.axis == "rotary" else "mass"
+    return (f"{source or 'record'}: the estimated {what} ended at its bound {bound:g} {units.mass} (relative "
+            f"{units.force_name} error {rel:.3g} %): no {what} explains the {units.force_name} with the static "
+            f"map, so the other parameters and their standard errors mean nothing; the {units.force_name} is not "
+            f"{what} times acceleration plus a static map of the velocity (pre-sliding, hysteresis) or the "
+            f"accelerations are too small; {MASS_HINT.format(mass=units.mass)}")
 
 
 def _fit_id(
     prep: InverseDynamicsData, model: str, asymmetric: bool, mass: float | None, estimate_mass: bool,
-    offset: bool, source: str, level_only: str | None = None,
+    offset: bool, source: str, level_only: str | None = None, units: UnitSystem = LINEAR,
 ) -> tuple[StaticFitResult, ModelComparison]:
     layout = _Layout(model, asymmetric, mass=estimate_mass, offset=offset)
     v_full = prep.velocity
@@ -439,11 +460,11 @@ def _fit_id(
 
     sol = solve(layout, residual, starts, max_nfev=100, jac=jacobian)
     if "mass" in sol.at_bound:
-        raise FitError(_mass_at_bound(sol.values[i_mass], sol.residual, prep.force, source))
+        raise FitError(_mass_at_bound(sol.values[i_mass], sol.residual, prep.force, source, units))
     values = dict(zip(layout.names, sol.values))
     sol, params, names, corr, warnings = flag_and_estimate(layout, sol, values, prep.velocity_d, MIN_STRIBECK_SAMPLES,
                                                            "decimated samples", mass, level_only,
-                                                           a=prep.acceleration_d)
+                                                           a=prep.acceleration_d, units=units)
     if level_only:
         model = "coulomb-viscous"
     rss = float(np.sum(sol.residual**2))

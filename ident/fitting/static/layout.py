@@ -31,6 +31,7 @@ from ident.models.static import (
     StaticMap,
     Stribeck,
 )
+from ident.units import unit_system
 
 MODELS = ("stribeck", "coulomb-viscous")
 ROUTES = ("auto", "plateaus", "inverse-dynamics")
@@ -273,5 +274,6 @@ def check_motion(dataset: Dataset) -> None:
     x = np.asarray(dataset.position, dtype=float)
     if len(x) == 0 or float(np.ptp(x)) == 0.0:
         value = float(x[0]) if len(x) else math.nan
-        raise InputError(f"{dataset.source or 'record'}: column 'position' is constant ({value:g} m): the axis "
+        unit = unit_system(getattr(dataset, "axis", "linear")).position
+        raise InputError(f"{dataset.source or 'record'}: column 'position' is constant ({value:g} {unit}): the axis "
                          "never moves, so the record holds no friction-velocity information")

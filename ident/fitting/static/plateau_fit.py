@@ -24,6 +24,7 @@ from ident.fitting.static.identifiability import (
     MIN_STRIBECK_PLATEAUS,
     conditional_on,
     flag_and_estimate,
+    note_linear_coefficients,
     speed_span_warning,
 )
 from ident.fitting.static.layout import (
@@ -36,6 +37,7 @@ from ident.fitting.static.layout import (
 )
 from ident.fitting.static.result import StaticFitResult, map_curves
 from ident.fitting.static.solve import add_data_covariance, solve
+from ident.units import LINEAR, UnitSystem, unit_system
 
 #: Quantile of the chi-square test beyond which the plateaus scatter more than their own errors.
 SCATTER_TEST_LEVEL = 0.99
@@ -52,6 +54,7 @@ def fit_stribeck(
     source: str = "",
     compare: bool = True,
     plateau_covariance: NDArray[np.float64] | None = None,
+    axis: str = "linear",
 ) -> StaticFitResult:
     """Fit a static friction map to constant-velocity plateaus.
 
@@ -78,6 +81,10 @@ def fit_stribeck(
         ``(n, n)`` covariance [N^2] of errors the plateau means share beyond their own
         (those of a fitted position force, :func:`ident.fitting.position.plateau_covariance`),
         propagated into the parameters' covariance.
+    axis : {"linear", "rotary"}
+        Axis kind of the plateaus (:mod:`ident.units`): the result's parameters, warnings,
+        notes and uncertainty texts name its units (N m, N m s/rad on a rotary axis; the
+        numbers are the same).
 
     Returns
     -------
@@ -102,6 +109,7 @@ def fit_stribeck(
     """
     _check_model(model)
     check_asymmetric(asymmetric)
+    units = unit_system(axis)
     auto = asymmetric == "auto"
     if not auto:
         _offset_check(bool(asymmetric), offset)
@@ -109,24 +117,27 @@ def fit_stribeck(
     if not plateaus:
         raise InputError(f"{source or 'record'}: no constant-velocity plateaus to fit")
     both = bool(asymmetric) and not auto
-    narrow = speed_span_warning(both, plateau_arrays(plateaus)["velocity"], "plateaus")
+    speeds = plateau_arrays(plateaus)["velocity"]
+    narrow = speed_span_warning(both, speeds, "plateaus", units)
     shared = None if plateau_covariance is None else np.asarray(plateau_covariance, dtype=float)
     if shared is not None and shared.shape != (len(plateaus), len(plateaus)):
         raise InputError(f"The 'plateau_covariance' parameter must be a {len(plateaus)} x {len(plateaus)} matrix. "
                          f"Got shape {shared.shape} instead.")
     first = _fit_plateaus(plateaus, "coulomb" if narrow else model, both, offset and not both, source, narrow,
-                          shared=shared)
+                          shared=shared, units=units)
     test = None
-    if not both and not narrow:
+    if not both:
+        # One speed: the two directions' friction levels are still compared (a level per direction).
+        narrow_sides = (speed_span_warning(True, speeds, "plateaus", units) or narrow) if narrow else None
         try:  # a symmetric fit without scatter leaves none to the direction-dependent one
-            other_side = _fit_plateaus(plateaus, model, True, False, source, tau_fixed=0.0 if first.tau == 0 else None,
-                                       shared=shared)
+            other_side = _fit_plateaus(plateaus, "coulomb" if narrow else model, True, False, source, narrow_sides,
+                                       tau_fixed=0.0 if first.tau == 0 else None, shared=shared, units=units)
         except (InputError, FitError):
             other_side = None
         if other_side is not None:
             tau = min(first.tau, other_side.tau)
             test = direction_test(first.result, other_side.result, first.row(tau, plateaus).bic,
-                                  other_side.row(tau, plateaus).bic, offset)
+                                  other_side.row(tau, plateaus).bic, offset, units)
             if auto and test.prefers_asymmetric:
                 test = replace(test, chosen="direction-dependent")
                 first = other_side
@@ -136,7 +147,7 @@ def fit_stribeck(
         other = "coulomb-viscous" if model == "stribeck" else "stribeck"
         try:
             fits.append(_fit_plateaus(plateaus, other, chosen_both, offset and not chosen_both, source,
-                                      tau_fixed=0.0 if first.tau == 0 else None, shared=shared))
+                                      tau_fixed=0.0 if first.tau == 0 else None, shared=shared, units=units))
         except (InputError, FitError):
             pass
     tau = min(f.tau for f in fits)
@@ -144,7 +155,7 @@ def fit_stribeck(
     result = first.result
     warnings = list(result.summary.warnings)
     if model == "stribeck" and not narrow and not result.identifiable:
-        result, note = _shape_held_widened(result, fits, plateaus, chosen_both, offset, source, shared)
+        result, note = _shape_held_widened(result, fits, plateaus, chosen_both, offset, source, shared, units)
         if note:
             warnings.append(note)
     if test is not None and test.differs and not chosen_both:
@@ -153,12 +164,13 @@ def fit_stribeck(
         warnings.insert(0, OFFSET_ABSORBED)
     return replace(result, comparison=tuple(sorted(rows, key=lambda r: MODELS.index(r.model))),
                    curves=map_curves(result), direction_test=test,
-                   summary=replace(result.summary, warnings=tuple(warnings)))
+                   parameters=note_linear_coefficients(result.parameters),
+                   summary=replace(result.summary, warnings=tuple(warnings))).on_axis(axis)
 
 
 def _shape_held_widened(result: StaticFitResult, fits: list[_PlateauFit], plateaus: tuple[Plateau, ...],
-                        asymmetric: bool, offset: bool, source: str, shared: NDArray[np.float64] | None
-                        ) -> tuple[StaticFitResult, str]:
+                        asymmetric: bool, offset: bool, source: str, shared: NDArray[np.float64] | None,
+                        units: UnitSystem = LINEAR) -> tuple[StaticFitResult, str]:
     """A Stribeck fit whose shape (F_s, v_s, delta) the plateaus do not determine: its levels and
     viscous slopes carry, in quadrature, their disagreement with the coulomb-viscous fit of the
     same plateaus.
@@ -180,15 +192,15 @@ def _shape_held_widened(result: StaticFitResult, fits: list[_PlateauFit], platea
     for p in result.parameters:
         q = by_name.get(p.name)
         if p.stderr is not None and q is not None and p.name.split("_pos")[0].split("_neg")[0] in ("F_c", "sigma_2"):
-            gap = abs(p.value - q.value)
+            gap, unit = abs(p.value - q.value), units.render(p.unit)
             if gap > p.stderr:
-                moved.append(f"{p.name} {gap:.3g} {p.unit}")
-            note = (f"{p.note}; " if p.note else "") + (f"with {gap:.3g} {p.unit}, its disagreement with the "
+                moved.append(f"{p.name} {gap:.3g} {unit}")
+            note = (f"{p.note}; " if p.note else "") + (f"with {gap:.3g} {unit}, its disagreement with the "
                                                            "coulomb-viscous fit (the Stribeck shape held)")
             p = replace(p, stderr=math.hypot(p.stderr, gap), note=note)
         widened.append(p)
     warning = ("the Stribeck shape is held, so the levels and slopes' standard errors add their disagreement with "
-               f"the coulomb-viscous fit of the same plateaus ({', '.join(moved)}); fit --model coulomb-viscous, or "
+               f"the coulomb-viscous fit of the same plateaus ({', '.join(moved)}); fit the coulomb-viscous model, or "
                "record plateaus below the Stribeck velocity" if moved else "")
     return replace(result, parameters=tuple(widened)), warning
 
@@ -218,7 +230,7 @@ def student_factor(dof: int) -> float:
 def drift_covariance(
     sol: LeastSquaresResult, times: NDArray[np.float64], own: NDArray[np.float64], weights: NDArray[np.float64],
 ) -> tuple[NDArray[np.float64], float]:
-    """A slow drift of the force that explains the plateaus' scatter: its correlation and rms [N].
+    """A slow drift of the force that explains the plateaus' scatter: its correlation and rms [N, N m].
 
     The drift ``d(t)`` has the correlation ``K_ij = exp(-|t_i - t_j| / T)``, ``T`` the
     fraction ``DRIFT_TIME`` of the time the plateaus span (``times`` [s]). Its variance is
@@ -276,12 +288,14 @@ class _HonestScale:
       visited in order) shows in no residual, so it is propagated into the covariance.
     * ``shared``: the covariance [N^2] of errors the plateau means share (a fitted position force).
 
-    ``times``: the plateaus' mid-times [s]; ``own``: their own standard errors [N].
+    ``times``: the plateaus' mid-times [s]; ``own``: their own standard errors [N];
+    ``units``: those :meth:`describe` names.
     """
 
     def __init__(self, tau: float, shared: NDArray[np.float64] | None, times: NDArray[np.float64],
-                 own: NDArray[np.float64]) -> None:
+                 own: NDArray[np.float64], units: UnitSystem = LINEAR) -> None:
         self.tau = tau
+        self.units = units
         self.shared = shared
         self.times = times
         self.own = own
@@ -318,9 +332,10 @@ class _HonestScale:
         elif self.tau > 0.0:
             out += (f"; widened {math.sqrt(self.factor):.3g}x, the Student-t factor of {self.dof} residual degrees "
                     f"of freedom at {100 * T_LEVEL:g} % (the scatter is estimated from the residuals); plus a slow "
-                    f"drift of the force of rms {self.drift:.3g} N (correlation time {DRIFT_TIME:g} of the plateaus' "
-                    "time span K, its size from the moments of the residuals' r^T K r, the part the map absorbs "
-                    "included) propagated through the fit: A K A^T, A = (J^T W J)^-1 J^T W")
+                    f"drift of the {self.units.force_name} of rms {self.drift:.3g} {self.units.force} (correlation "
+                    f"time {DRIFT_TIME:g} of the plateaus' time span K, its size from the moments of the residuals' "
+                    "r^T K r, the part the map absorbs included) "
+                    "propagated through the fit: A K A^T, A = (J^T W J)^-1 J^T W")
         return out
 
 
@@ -352,20 +367,22 @@ class _PlateauFit:
         sigma = np.sqrt(fit.own**2 + tau**2)
         rss = float(np.sum((fit.residual / sigma) ** 2))
         rmse = float(np.sqrt(np.mean(fit.residual**2)))
-        return ModelComparison.from_rss(fit.result.model_name, len(fit.residual), fit.k, rss, rmse, fit.at_bound)
+        return ModelComparison.from_rss(fit.result.model_name, len(fit.residual), fit.k, rss, rmse, fit.at_bound,
+                                        refit=fit is not self)
 
 
 def _fit_plateaus(
     plateaus: tuple[Plateau, ...], model: str, asymmetric: bool, offset: bool, source: str,
     level_only: str | None = None, tau_fixed: float | None = None, start: NDArray[np.float64] | None = None,
     own_fixed: NDArray[np.float64] | None = None, shared: NDArray[np.float64] | None = None,
+    units: UnitSystem = LINEAR,
 ) -> _PlateauFit:
     """One plateau fit; ``model`` ``coulomb`` with ``level_only`` (the warning) for a one-speed record.
 
     ``tau_fixed``: the plateau-to-plateau scatter [N] to use instead of estimating it;
     ``start`` and ``own_fixed`` (the plateaus' errors [N]): a refit with other weights, one
     solve from ``start``; ``shared``: covariance [N^2] of errors shared by the plateau
-    means, added to the parameters' covariance.
+    means, added to the parameters' covariance; ``units``: those the texts name.
     """
     layout = _Layout(model, asymmetric, mass=False, offset=offset)
     cols = plateau_arrays(plateaus)
@@ -437,10 +454,10 @@ def _fit_plateaus(
         sol = sol.inflate(inflation)
     values = dict(zip(layout.names, sol.values))
     weights = 1.0 / sigma
-    honest = _HonestScale(tau, shared, np.array([0.5 * (p.t_start + p.t_stop) for p in plateaus]), own)
+    honest = _HonestScale(tau, shared, np.array([0.5 * (p.t_start + p.t_stop) for p in plateaus]), own, units)
     sol, params, names, corr, warnings = flag_and_estimate(layout, sol, values, v, MIN_STRIBECK_PLATEAUS, "plateaus",
                                                            None, level_only,
-                                                           widen=lambda s: honest.widen(s, weights))
+                                                           widen=lambda s: honest.widen(s, weights), units=units)
     if honest.dof <= FEW_DOF:
         warnings.append(few_dof_warning(len(v), honest.dof))
     if level_only:
@@ -452,7 +469,7 @@ def _fit_plateaus(
     chi2_red = rss_w / max(len(v) - k, 1)
     if tau > 0:
         uncertainty = (f"s^2 (J^T J)^-1 with each plateau's standard error widened by a plateau-to-plateau scatter "
-                       f"of {tau:.3g} N (the plateaus scatter beyond their own errors: reduced chi-square "
+                       f"of {tau:.3g} {units.force} (the plateaus scatter beyond their own errors: reduced chi-square "
                        f"{chi2_first:.3g} before, chi-square test at {100 * (1 - SCATTER_TEST_LEVEL):g} %)")
     else:
         uncertainty = ("s^2 (J^T J)^-1 from the plateaus' standard errors (batch means), scaled by the reduced "
@@ -465,7 +482,8 @@ def _fit_plateaus(
     if shared is not None:
         spread = float(np.sqrt(np.mean(np.diag(shared))))
         uncertainty += (f"; plus the position force's uncertainty carried into the plateau means (rms "
-                        f"{spread:.2g} N, shared by neighbouring plateaus) and through the fit: A D C_g D^T A^T, "
+                        f"{spread:.2g} {units.force}, shared by neighbouring plateaus) and through the fit: "
+                        "A D C_g D^T A^T, "
                         "D the plateau means' sensitivity to the position force's parameters, C_g their "
                         "covariance, A = (J^T W J)^-1 J^T W")
     uncertainty += conditional_on(params)

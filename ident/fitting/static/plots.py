@@ -14,7 +14,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from ident.errors import FitError
-from ident.plotting import inch_margins, log_scale, new_figure, pin_titles, plot_columns, single_axes
+from ident.plotting import inch_margins, log_scale, new_figure, pin_titles, plain_ticks, plot_columns, single_axes
 from ident.units import LINEAR, UnitSystem, unit_system
 
 if TYPE_CHECKING:  # pragma: no cover
@@ -68,7 +68,7 @@ def plot_position_force(position: PositionForceFit, ax: Any, units: UnitSystem =
         what = "none found" if position.n_passes else "not fitted"
     ax.set(xlabel=f"position [{mm}]", ylabel=f"g(x) [{units.force}]", title=f"position force: {what}")
     ax.grid(True, alpha=0.3)
-    ax.legend(fontsize=8, loc="upper right")
+    ax.legend(fontsize=8, loc="best")  # the samples can fill any corner (a table's swing, a stroke's end)
 
 
 def plot_static_fit(result: StaticFitResult, ax: Any = None) -> Any:
@@ -112,19 +112,26 @@ def plot_static_fit(result: StaticFitResult, ax: Any = None) -> Any:
     grid = curves.speed
     u = unit_system(result.axis)
     title = f"{result.model_name}{' (direction-dependent)' if result.asymmetric else ''}, {result.route} route"
+    position = getattr(result, "position", None)
+    if position is not None and not position.found:  # asked for, none found: the title says so
+        title += ", position force: " + ("none found" if position.n_passes else "not fitted")
+    samples = seen_label(result)
     if ax is not None:
         ax = single_axes(ax, "the fitted map against velocity")
         vv, FF = curves.signed
         ax.plot(v, F, "o" if plateau else ".", ms=4 if plateau else 1, alpha=1 if plateau else 0.3,
-                label="plateaus" if plateau else "F - mass a - offset")
-        ax.plot(vv, FF, "-", color="C3", label="fit")
+                label="plateaus" if plateau else samples)
+        # the map jumps at v = 0 (sgn v): no line joins the two directions
+        half = len(grid)
+        ax.plot(np.r_[vv[:half], np.nan, vv[half:]], np.r_[FF[:half], np.nan, FF[half:]], "-", color="C3",
+                label="fit")
         ax.set_xscale("symlog", linthresh=float(grid[0]))
+        _symlog_ticks(ax.xaxis, float(grid[0]), float(np.max(np.abs(v))) if v.size else float(grid[-1]))
         ax.set_xlabel(f"velocity [{u.velocity}]")
         ax.set_ylabel(f"friction [{u.force}]")
         ax.set_title(title)
         ax.legend()
         return ax.figure
-    position = getattr(result, "position", None)
     cogging = position is not None and position.found
     size = (10.0, 7.0 + (POSITION_PANEL + POSITION_GAP if cogging else 0.0))
     bottom_room = 0.6 + (POSITION_PANEL + POSITION_GAP if cogging else 0.0)
@@ -147,7 +154,7 @@ def plot_static_fit(result: StaticFitResult, ax: Any = None) -> Any:
                          label="plateaus (+/- stderr)")
             bottom.errorbar(np.abs(v[sel]), side.residual, yerr=e, fmt="o", ms=3, capsize=2, color="C0")
         else:
-            top.plot(np.abs(v[sel]), sign * F[sel], ".", ms=1, alpha=0.25, color="0.5", label="F - mass a - offset")
+            top.plot(np.abs(v[sel]), sign * F[sel], ".", ms=1, alpha=0.25, color="0.5", label=samples)
             if len(side.bin_speed):
                 top.errorbar(side.bin_speed, side.bin_force, yerr=side.bin_stderr, fmt="o", ms=3, capsize=2,
                              color="C0", label="binned means")
@@ -157,14 +164,67 @@ def plot_static_fit(result: StaticFitResult, ax: Any = None) -> Any:
         for a in (top, bottom):
             log_scale(a, "x")
             a.grid(True, which="both", alpha=0.3)
+        if grid[-1] < 10.0 * grid[0]:  # less than a decade: perhaps no decade tick, so plain round ones
+            plain_ticks(bottom.xaxis, nbins=4)
+        if col == 1:  # the directions on one friction scale, to be compared at a glance
+            top.sharey(axes[0, 0])
+            bottom.sharey(axes[1, 0])
         top.set_title(name)
-        top.set_ylabel(f"|friction| [{u.force}]")
+        top.set_ylabel(f"friction opposing the motion [{u.force}]")
         bottom.set_ylabel(f"residual [{u.force}]")
         bottom.set_xlabel(f"|velocity| [{u.velocity}]")
         top.legend(fontsize=8)
+    for row in axes:  # the shared friction (and residual) scale covers both directions' data
+        row[0].autoscale_view(scalex=False)
     pin_titles(axes)
     fig.suptitle(title)
     return fig
+
+
+def seen_label(result: StaticFitResult) -> str:
+    """The legend of the inverse-dynamics samples: the force less what the fit takes out of it.
+
+    Examples
+    --------
+    >>> from ident.fitting.static import StaticFitResult
+    >>> from ident.fitting.results import FitSummary, ParameterEstimate
+    >>> rows = (ParameterEstimate("F_c", 20.0, 0.1), ParameterEstimate("mass", 95.0, 0.1))
+    >>> fit = StaticFitResult("coulomb-viscous", False, "inverse-dynamics", rows, (), None,
+    ...                       FitSummary("", 0, 0.0, 0.0, 0.0, 0.0, 1.0))
+    >>> seen_label(fit)
+    'F - mass a'
+    """
+    names = {p.name for p in result.parameters}
+    rotary = result.axis == "rotary"
+    text = ("torque" if rotary else "F") + (" - inertia a" if rotary else " - mass a") * ("mass" in names)
+    return text + " - offset" * ("offset" in names)
+
+
+def _symlog_ticks(axis: Any, linthresh: float, top: float) -> None:
+    """Ticks of a symmetric-log velocity axis that do not run into each other: 0 and the decades
+    beyond the linear zone ``|v| < linthresh`` [m/s] (whose own decade would crowd 0), or, when
+    no decade lies within ``top`` (the fastest speed), plus and minus that speed rounded."""
+    from matplotlib.ticker import FixedLocator, FuncFormatter, NullLocator
+
+    first = int(np.floor(np.log10(linthresh))) + 1
+    decades = [10.0**k for k in range(first, int(np.floor(np.log10(top))) + 1) if 10.0**k > 3.0 * linthresh] \
+        if top > 0 else []
+    if len(decades) > 3:  # every other decade, from the fastest: room for each label
+        decades = decades[::-2][::-1]
+
+    def label(x: float, _: Any) -> str:
+        if x == 0:
+            return "0"
+        k = np.log10(abs(x))
+        if abs(k - round(k)) < 1e-9:
+            return f"${'-' if x < 0 else ''}10^{{{int(round(k))}}}$"
+        return f"{x:g}"
+
+    if not decades:
+        decades = [float(f"{top:.2g}")] if top > 0 else []
+    axis.set_major_locator(FixedLocator(sorted([-d for d in decades] + [0.0] + decades)))
+    axis.set_major_formatter(FuncFormatter(label))
+    axis.set_minor_locator(NullLocator())
 
 
 CLOSED_LOOP_SIZE = (12.0, 6.5)

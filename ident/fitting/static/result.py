@@ -24,7 +24,7 @@ from ident.fitting.results import (
 from ident.fitting.static.direction import DirectionTest
 from ident.fitting.static.layout import STRIBECK_ONLY, static_model
 from ident.models.static import StaticMap
-from ident.units import axis_line, render_unit
+from ident.units import axis_line, render_unit, unit_system
 
 
 @dataclass(frozen=True)
@@ -43,11 +43,15 @@ class StaticValidation:
         What was compared.
     source : str
         The validation record.
+    axis : {"linear", "rotary"}
+        Axis kind, whose force unit :meth:`line` names (N, or N m).
 
     Examples
     --------
     >>> StaticValidation(5.98, 3.4, 2480, "inverse dynamics", "pulses.mat").line()
     'validation on pulses.mat: relative force error 5.98 % (rmse 3.4 N, 2480 samples, inverse dynamics)'
+    >>> StaticValidation(4.68, 1.08, 28, "28 plateau means", "cv.csv", "rotary").line()
+    'validation on cv.csv: relative torque error 4.68 % (rmse 1.08 N m, 28 samples, 28 plateau means)'
     """
 
     relative_error_pct: float
@@ -55,11 +59,14 @@ class StaticValidation:
     n_samples: int
     method: str
     source: str = ""
+    axis: str = "linear"
 
     def line(self) -> str:
         """One report line."""
-        return (f"validation on {self.source or 'record'}: relative force error {self.relative_error_pct:.3g} % "
-                f"(rmse {self.rmse:.3g} N, {self.n_samples} samples, {self.method})")
+        units = unit_system(self.axis)
+        return (f"validation on {self.source or 'record'}: relative {units.force_name} error "
+                f"{self.relative_error_pct:.3g} % (rmse {self.rmse:.3g} {units.force}, {self.n_samples} samples, "
+                f"{self.method})")
 
     def to_dict(self) -> dict[str, Any]:
         """Plain dictionary (JSON-ready)."""
@@ -178,19 +185,15 @@ class StaticFitResult:
         """This result on an axis kind: the parameters' units (and the model file's) named for it.
 
         The numbers stay as fitted (the fit is unit-agnostic); a rotary axis' result names rad,
-        N m, N m s/rad and kg m^2 (:mod:`ident.units`).
+        N m, N m s/rad and kg m^2 (:mod:`ident.units`). The fits call it last, with the axis
+        kind they were given, for which they built their texts (warnings, notes, the
+        uncertainty, the direction test): a result is put on its axis once.
         """
         from dataclasses import replace
 
         if axis == self.axis:
             return self
-        test = self.direction_test
-        if test is not None:
-            from ident.units import render_unit
-
-            test = replace(test, differences=tuple(replace(d, unit=render_unit(d.unit, axis))
-                                                   for d in test.differences))
-        return replace(self, parameters=on_axis(self.parameters, axis), direction_test=test, axis=axis)
+        return replace(self, parameters=on_axis(self.parameters, axis), axis=axis)
 
     # ---- output
 
@@ -221,7 +224,7 @@ class StaticFitResult:
         if corr:
             lines.append("correlations |r| >= 0.9: " + "; ".join(corr))
         if self.comparison:
-            lines.append("model comparison (same data):")
+            lines.append(COMPARISON_HEADS["plateaus" if self.route == "plateaus" else "inverse-dynamics"])
             lines += comparison_lines(self.comparison, self.model_name)
         if self.direction_test is not None:
             lines.append(self.direction_test.line())
@@ -281,6 +284,13 @@ class StaticFitResult:
 
         return plot_static_fit(self, ax=ax)
 
+
+#: The head of the model comparison of each route: what its rows are.
+COMPARISON_HEADS = {
+    "plateaus": ("model comparison (the same plateaus on common weights: each plateau's error widened by the "
+                 "smallest scatter of the compared fits; a fit made with another scatter refit for its row):"),
+    "inverse-dynamics": "model comparison (the same decimated samples, unweighted):",
+}
 
 #: Points of the fitted curve drawn by :meth:`StaticFitResult.plot`.
 CURVE_POINTS = 400

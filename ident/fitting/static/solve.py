@@ -20,6 +20,7 @@ from numpy.typing import NDArray
 from ident.fitting.lsq import LeastSquaresResult, fit_least_squares
 from ident.fitting.results import ParameterEstimate, correlation_matrix
 from ident.fitting.static.layout import MASS_SPEC, _Layout
+from ident.units import LINEAR, UnitSystem
 
 
 def solve(
@@ -72,9 +73,12 @@ def add_data_covariance(sol: LeastSquaresResult, covariance: NDArray[np.float64]
 
 def estimates(
     layout: _Layout, sol: LeastSquaresResult, unidentifiable: set[str], notes: dict[str, str],
-    fixed_mass: float | None,
+    fixed_mass: float | None, units: UnitSystem = LINEAR,
 ) -> tuple[tuple[ParameterEstimate, ...], tuple[str, ...], NDArray[np.float64] | None]:
-    """Parameter rows, the names with a covariance, and their correlation matrix."""
+    """Parameter rows, the names with a covariance, and their correlation matrix.
+
+    The rows carry their table's (linear SI) units; their notes name ``units`` (the axis kind's).
+    """
     rows = []
     cov = sol.covariance
     for i, name in enumerate(layout.names):
@@ -83,7 +87,7 @@ def estimates(
         note = notes.get(name, "")
         if name in sol.at_bound:
             bound = spec.lower if abs(sol.values[i] - spec.lower) <= abs(sol.values[i] - spec.upper) else spec.upper
-            note = note or f"at the bound {bound:g} {spec.unit}: no standard error"
+            note = note or f"at the bound {bound:g} {units.render(spec.unit)}: no standard error"
         elif cov is not None and math.isfinite(cov[i, i]) and name not in unidentifiable:
             stderr = math.sqrt(max(cov[i, i], 0.0))
         elif not note:
