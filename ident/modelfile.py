@@ -30,7 +30,7 @@ from ident.fileio import atomic_write_text
 from ident.models import FrictionModel
 from ident.models.parameters import ParameterSpec, spec_by_name
 from ident.models.plant import PLANT_PARAMETERS
-from ident.models.registry import model_from_parameters, model_names, parameter_specs
+from ident.models.registry import REGISTRY, model_from_parameters, model_names, parameter_specs
 from ident.units import AXIS_KINDS, check_axis
 
 FORMAT = "ident-model"
@@ -135,20 +135,40 @@ def document_on_axis(document: dict[str, Any], axis: str) -> dict[str, Any]:
     """A copy of a linear axis' model-file document with its units named for ``axis``.
 
     The values stay; each parameter's unit is that of its table row on the axis kind
-    (:func:`ident.units.render_unit`), and a rotary document carries ``"axis_kind": "rotary"``.
-    The input is not modified.
+    (:func:`ident.units.render_unit`), and so is its description where it is the row's own
+    (:meth:`~ident.models.parameters.ParameterSpec.description_for`: "moment of inertia of the
+    joint" for a mass; a note of the document's own stays). A rotary document carries
+    ``"axis_kind": "rotary"``. The input is not modified.
 
     Examples
     --------
     >>> from ident.models import Stribeck
-    >>> doc = document_on_axis(model_to_dict(Stribeck()), "rotary")
+    >>> doc = document_on_axis(model_to_dict(Stribeck(), plant={"mass": 2.0}), "rotary")
     >>> doc["axis_kind"], doc["parameters"]["v_s"]["unit"], model_to_dict(Stribeck())["parameters"]["v_s"]["unit"]
     ('rotary', 'rad/s', 'm/s')
+    >>> doc["parameters"]["mass"]["description"], document_on_axis(doc, "linear")["parameters"]["mass"]["description"]
+    ('moment of inertia of the joint', 'moving mass of the axis')
     """
     check_axis(axis)
     out = dict(document)
-    out["parameters"] = {key: dict(entry, unit=_entry(key, None, None, axis)["unit"] or entry.get("unit", ""))
-                         for key, entry in document.get("parameters", {}).items()}
+    model = document.get("model")
+    own = tuple(getattr(REGISTRY.get(model), "PARAMETERS", ())) if isinstance(model, str) else ()
+
+    def on_axis(key: str, entry: dict[str, Any]) -> dict[str, Any]:
+        named = _entry(key, None, None, axis, own)
+        moved = dict(entry, unit=named["unit"] or entry.get("unit", ""))
+        try:
+            try:
+                spec = spec_by_name(own, key)
+            except KeyError:
+                spec = describe(key)
+        except KeyError:
+            return moved
+        if entry.get("description") in (spec.description, spec.rotary or spec.description):
+            moved["description"] = spec.description_for(axis)
+        return moved
+
+    out["parameters"] = {key: on_axis(key, entry) for key, entry in document.get("parameters", {}).items()}
     if axis != "linear":
         out["axis_kind"] = axis
     else:

@@ -141,7 +141,8 @@ SHORT = ["--model", str(ROOT / "fitting" / "gms.json"), "--plant-params", str(RO
 
 
 @pytest.mark.parametrize(("argv", "expected"), [
-    (["--K", "inf"], "ident validate: error: --K must be positive and finite [N]. Got inf instead."),
+    (["--K", "inf"], "ident validate: error: --K must be positive and finite [N; N m on a rotary axis]. Got inf "
+                     "instead."),
     (["--sample-time", "1e-9", "--duration", "0.001"],
      "ident validate: error: --duration must be at least 0.25 s (a quarter revolution at 1 Hz). Got 0.001 instead."),
     (["--encoder", "1"], "ident validate: error: --encoder (1 m) must be finer than a tenth of the radius (0.003 m). "
@@ -207,7 +208,7 @@ GMS_CHEAP = ("--mass", "20", "--elements", "4", "--no-refine", "--no-compare", "
 
 @pytest.mark.parametrize(("case", "code", "line"), [
     (fuzz_cli.Case("fit-gms", ("fit-gms", "@ps", "--static", "@static", *GMS_CHEAP, "--cutoff", "5e-324"), None,
-                   False, False), 2, "ident fit-gms: error: --cutoff must be in (0, 500) Hz"),
+                   False, False), 2, "ident fit-gms: error: --cutoff must be at least "),
     (fuzz_cli.Case("validate", ("validate", "--controller", "pid", "--model", "@gms", "--plant-params", "@bad",
                                 "--frequency", "1", "--duration", "0.25", "--sample-time", "1e-3", "--out", "out/val"),
                    ("plant", "negative_value", 0.36), False, False),

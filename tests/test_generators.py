@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import json
+
 import numpy as np
 import pytest
 
@@ -91,3 +93,36 @@ def test_shipped_records_are_what_the_generators_make(name: str) -> None:
     fresh = generate(name, seed=0).dataset
     for column in ("time", "position", "force", "reference", "friction"):
         np.testing.assert_array_equal(getattr(shipped, column), getattr(fresh, column), err_msg=column)
+
+
+def test_heldout_truth_records_the_given_seed_and_its_noise_seed() -> None:
+    """The held-out record's noise is drawn with seed + 1000, but its truth file (and the dataset's meta)
+    give the seed the user gave, with the noise seed beside it under its own name; the noise is that
+    of seed + 1000 (the shipped record stays the same)."""
+    from ident.data.generators import HELD_OUT_PRESLIDING, generate
+
+    exp = generate("presliding-heldout", seed=3)
+    generator = exp.truth["generator"]
+    assert (generator["seed"], generator["noise_seed"], exp.dataset.meta["seed"]) == (3, 1003, 3)
+    assert "(seed 3)" in exp.truth["fit"]["source"]
+    same_noise = generate_presliding(seed=1003, experiment_name="presliding-heldout", **HELD_OUT_PRESLIDING)
+    np.testing.assert_array_equal(exp.dataset.force, same_noise.dataset.force)
+    assert "noise_seed" not in same_noise.truth["generator"] and same_noise.truth["generator"]["seed"] == 1003
+    assert "noise_seed" not in generate("presliding", seed=3).truth["generator"]
+
+
+def test_a_joints_truth_file_names_a_joints_words_and_units() -> None:
+    """A record read as a joint's (generate --rotary) has the descriptions of a joint in its truth file,
+    as a fitted rotary file has; read back as linear, the linear words return."""
+    from ident.data.generators import generate
+
+    exp = generate("presliding")
+    joint = exp.on_axis("rotary").truth["parameters"]
+    assert joint["mass"]["description"] == "moment of inertia of the joint" and joint["mass"]["unit"] == "kg m^2"
+    assert joint["force_limit"]["description"] == "motor torque saturation, |tau_motor| <= force_limit"
+    assert joint["W"]["description"] == "break-away torque of each element, alpha_i F_s (list)"
+    assert joint["W"]["unit"] == "N m" and joint["k"]["unit"] == "N m/rad"
+    words = json.dumps(joint)
+    assert "force saturation" not in words and "mass of the axis" not in words and "break-away force" not in words
+    back = exp.on_axis("rotary").on_axis("linear").truth
+    assert back["parameters"] == exp.truth["parameters"] and "axis_kind" not in back

@@ -70,3 +70,42 @@ def test_missing_model_file_names_the_argument_and_the_flag(tmp_path: Path, caps
         err = capsys.readouterr().err.strip()
         assert err == (f"ident {command}: error: {tmp_path / 'nope.json'}: model file not found (run `ident fit-gms` "
                        "first, or pass another file as --model)"), err
+
+
+@pytest.mark.parametrize(("cutoff", "message"), [
+    ("1e-9", "--cutoff must be at least 0.165 Hz: {data} (60501 samples, 60.5 s) must last ten time constants "
+             "1 / cutoff of the zero-phase filter, plus 60 samples. Got 1e-09 instead."),
+    ("1e-3", "--cutoff must be at least 0.165 Hz"),
+    ("0.05", "--cutoff must be at least 0.165 Hz"),
+    ("0", "--cutoff must be in (0, 500) Hz (below the Nyquist frequency of {data}). Got 0.0 instead."),
+    ("600", "--cutoff must be in (0, 500) Hz"),
+])
+def test_fit_gms_refuses_a_cutoff_the_record_cannot_hold_in_one_line(tmp_path: Path, capsys, cutoff: str,
+                                                                     message: str) -> None:
+    """A cut-off whose zero-phase filter settles over more than the record (the rule of fit-static's
+    filter) or that is not below the Nyquist frequency is refused before the fit: one line naming
+    --cutoff, no numpy warning, no word of the force sign, nothing written."""
+    data = ROOT / "data" / "presliding.csv"
+    out = tmp_path / "g.json"
+    code = main(["fit-gms", str(data), "--static", str(ROOT / "fitting" / "static.json"), "--cutoff", cutoff,
+                 "--quiet", "--out", str(out)])
+    err = capsys.readouterr().err.strip().splitlines()
+    assert code == 2 and len(err) == 1, err
+    assert err[0].startswith("ident fit-gms: error: " + message.format(data=data)), err
+    assert not out.exists()
+
+
+def test_fit_gms_names_a_joints_inertia_in_its_mass_refusal(tmp_path: Path, capsys) -> None:
+    from ident.data.generators import generate
+    from ident.data.loaders import write_csv
+    from ident.fitting.static import fit_static
+    from ident.modelfile import write_model
+
+    exp = generate("presliding").on_axis("rotary")
+    record = write_csv(exp.dataset, tmp_path / "joint.csv")
+    static = tmp_path / "static.json"
+    write_model(static, fit_static(generate("constant-velocity").on_axis("rotary").dataset, compare=False).to_dict())
+    assert main(["fit-gms", str(record), "--static", str(static), "--mass", "-1", "--out",
+                 str(tmp_path / "g.json")]) == 2
+    assert capsys.readouterr().err.strip() == ("ident fit-gms: error: --mass -1.0: expected a non-negative inertia "
+                                               "in kg m^2")

@@ -350,3 +350,64 @@ def test_a_plan_and_a_truth_of_two_axis_kinds_are_refused(tmp_path: Path, capsys
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and "is a model of a linear axis" in err[0] and "rotary axis" in err[0]
     assert not out.exists()
+
+
+@pytest.mark.parametrize("argv, message", [
+    (["constant-velocity", "--stroke", "0.0001"], "--stroke is too short for the plateau at 0.0002889 rad/s: it needs "
+                                                  "0.000146 rad (0.5 s at speed, --min-hold-time, plus its speed "
+                                                  "changes). Got 0.0001 rad instead."),
+    (["presliding", "--max-displacement", "0.2"], "--max-displacement must be at most half --stroke (0.05 rad): the "
+                                                  "plan starts in the middle of the stroke. Got 0.2 rad instead."),
+    (["constant-velocity", "--max-velocity", "-1"], "--max-velocity must be a number > 0 rad/s. Got -1.0 instead."),
+    (["constant-velocity", "--pitch", "0.5"], "it needs 1.5 rad (3 pitches of 0.5 rad, plus its speed changes). "
+                                              "Got 0.1 rad instead."),
+    (["frf", "--force-limit", "0.01", "--mass", "20"], "one multisine period at 0.01 rad/s: it needs 0.356 rad. "
+                                                       "Got 0.1 rad instead."),
+    (["frf", "--force-limit", "100"], "--force-limit needs --mass (kg m^2) and the other way round"),
+    (["frf", "--velocity", "1"], "--velocity must be at most --max-velocity / 1.5 (0.06667 rad/s)"),
+    (["presliding", "--force-limit", "10", "--mass", "5", "--friction-force", "12"],
+     "--force-limit must exceed --friction-force (12 N m): no torque is left to accelerate the axis. Got 10 N m "
+     "instead."),
+])
+def test_a_joints_plan_refusals_name_rotary_units(tmp_path: Path, capsys, argv, message) -> None:
+    out = tmp_path / "p.csv"
+    assert main(["plan", *argv, "--rotary", "--out", str(out)]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and message in err[0], err
+    words = err[0].replace("N m", "torque-unit")
+    assert " m/s" not in words and " m " not in words and " m)" not in words and "(kg)" not in words
+    assert not out.exists()
+    # the linear plan's message keeps its units
+    assert main(["plan", *argv, "--out", str(out)]) == 2
+    linear = capsys.readouterr().err
+    assert "rad" not in linear and ("m" in linear or "(kg)" in linear)
+
+
+def test_a_plan_of_over_an_hour_is_written_with_a_warning_of_its_size() -> None:
+    """A plan longer than an hour (or of more samples than an hour at 1 kHz) says how long it lasts, how
+    large its file is and which settings shorten it; the default plans say nothing."""
+    from ident.data.plan import LONG_PLAN_SAMPLES, LONG_PLAN_SECONDS
+
+    # 3 pitches of 40 mm at the slowest plateau (0.05 mm/s) hold 2400 s each way; 100 Hz keeps it small
+    slow = plan_constant_velocity(MachineLimits(stroke=0.3, sample_time=0.01), speeds=2, pitch=0.04)
+    assert slow.duration > LONG_PLAN_SECONDS and len(slow.time) < LONG_PLAN_SAMPLES
+    (warning,) = slow.warnings()
+    size = len(slow.csv_text().encode()) / 1e6
+    assert warning.startswith(f"the plan lasts 1.33 h ({len(slow.time)} samples, a plan file of about ")
+    assert float(warning.split("about ")[1].split(" MB")[0]) == pytest.approx(size, rel=0.05)
+    assert "fewer 'pitches' or a larger 'stribeck_velocity'" in warning
+    assert slow.report().splitlines()[-1] == f"warning: {warning}"
+    assert "fewer --pitches or a larger --stribeck-velocity" in _flags(slow.report())
+    fine = plan_constant_velocity(MachineLimits(stroke=0.3, sample_time=0.01), speeds=2, pitch=0.004)
+    assert fine.duration < LONG_PLAN_SECONDS and fine.warnings() == () and "warning" not in fine.report()
+    for kind in PLAN_KINDS:
+        assert make_plan(kind).warnings() == ()
+    many = make_plan("presliding", MachineLimits(sample_time=1e-5), gross_amplitude=0.0)
+    assert len(many.time) > LONG_PLAN_SAMPLES and many.duration < LONG_PLAN_SECONDS
+    assert "a longer 'sample_time' thins it" in many.warnings()[0]
+
+
+def _flags(text: str) -> str:
+    from ident.cli.flags import to_flags
+
+    return to_flags("plan", text)

@@ -362,3 +362,29 @@ def test_short_plateaus_carry_the_drift_over_seeds() -> None:
     print(f"{len(z)} estimates: {np.mean(z <= 3):.3f} within 3 standard errors, max {z.max():.2f}")
     assert np.mean(z <= 3.0) >= 0.95 and z.max() < 4.0
     assert "slow drift of the force of rms" in res.to_dict()["fit"]["uncertainty"]["method"]
+
+
+def test_a_joints_realistic_truth_names_a_joints_units_and_words() -> None:
+    """generate --axis realistic --rotary: the position force in N m per rad, the drift in N m on the
+    joint, the drive's note in torque and angle; the generator's axis_kind (the simulator) is explained
+    beside the top-level one (the units); the numbers are the linear file's."""
+    exp = realistic_run(AXIS, np.full(300, 0.01), seed=2)
+    linear, joint = exp.truth, exp.on_axis("rotary").truth
+    assert joint["axis_kind"] == "rotary" and joint["generator"]["axis_kind"] == "realistic"
+    assert "top-level axis_kind" in joint["generator"]["note"] and linear["generator"]["note"] == \
+        joint["generator"]["note"]
+    assert [h["units"] for h in joint["position_force"]["harmonics"]] == \
+        [{"amplitude": "N m", "pitch": "rad", "phase": "rad"}] * 2
+    assert [h["units"] for h in linear["position_force"]["harmonics"]] == \
+        [{"amplitude": "N", "pitch": "m", "phase": "rad"}] * 2
+    assert joint["drift"]["form"].endswith("[N m] on the joint") and linear["drift"]["form"].endswith("[N] on the axis")
+    assert joint["drive"]["note"].startswith("torque = command (logged); the motor torque follows it")
+    assert "tau_motor" in joint["position_force"]["form"] and "F_motor" in linear["position_force"]["form"]
+    for section in ("position_force", "drive", "drift", "presliding", "axis"):
+        numbers = {k: v for k, v in linear[section].items() if k not in ("form", "note", "harmonics")}
+        assert {k: v for k, v in joint[section].items() if k in numbers} == numbers, section
+    assert [(h["amplitude"], h["pitch"]) for h in joint["position_force"]["harmonics"]] == [(2.4, 0.024),
+                                                                                           (0.9, 0.012)]
+    assert joint["parameters"]["mass"]["description"] == "moment of inertia of the joint"
+    held_out = realistic_record("presliding-heldout", AXIS.without("noise"), seed=0).truth["generator"]
+    assert (held_out["seed"], held_out["noise_seed"]) == (0, 1000)

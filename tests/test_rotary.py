@@ -226,3 +226,79 @@ def test_fit_plant_of_a_joint_names_inertia_and_rotary_damping(tmp_path, capsys)
     static.write_text(json.dumps(model_to_dict(Stribeck(), axis="rotary")))
     assert main(["fit-plant", str(frf), "--static", str(static), "--out", str(tmp_path / "p2.json")]) == 2
     assert "is a model of a rotary axis" in _one_error_line(capsys)
+
+
+def _short_loop_records(folder):
+    """The first 3 s of the frf record with its reference, as a linear axis' CSV (no units) and a joint's
+    (rad, N m in the header), and a loop file for each (a PID at 20 Hz, drive gain 1 force unit per cmd)."""
+    from dataclasses import replace
+
+    exp = generate("frf")
+    keep = slice(0, 3000)
+    d = exp.dataset
+    short = replace(d, time=d.time[keep], position=d.position[keep], force=d.force[keep],
+                    reference=d.reference[keep], friction=None, velocity=None)
+    paths = {}
+    for axis in ("linear", "rotary"):
+        csv = write_csv(replace(short, axis=axis), folder / f"{axis}.csv")
+        header = next(line for line in csv.read_text().splitlines() if not line.startswith("#")).split(",")
+        loop = folder / f"{axis}_loop.json"
+        loop.write_text(json.dumps({
+            "format": "ident-loop", "version": 1, "controller": {"name": "pid", "gains": {"bandwidth": 20}},
+            "drive_gain": {"value": 1.0, "unit": ("N m" if axis == "rotary" else "N") + "/cmd"},
+            "columns": dict(zip(("time", "position", "command", "reference"), header))}))
+        paths[axis] = (csv, loop)
+    return paths
+
+
+def test_closed_loop_fit_of_a_joint_names_rotary_units_and_predicts_on_its_record(tmp_path, capsys):
+    """The closed-loop fit is unit-agnostic: a joint's record (rad, N m headers) gives the linear record's
+    numbers, reported and written in rad, N m and kg m^2 with axis_kind rotary, and predict takes the model
+    on the joint's record; linear units with --rotary are refused in one line."""
+    from ident.fitting.closed_loop import fit_closed_loop
+
+    paths = _short_loop_records(tmp_path)
+    lin = fit_closed_loop(*paths["linear"], models=("symmetric",))
+    rot = fit_closed_loop(*paths["rotary"], models=("symmetric",))
+    assert (lin.axis, rot.axis) == ("linear", "rotary")
+    assert lin.best.values == rot.best.values and lin.best.stderr == rot.best.stderr
+    report = rot.report()
+    assert "axis: rotary (angle rad, velocity rad/s, torque N m, inertia kg m^2)" in report
+    assert " kg m^2 moment of inertia of the joint" in report and "N m s/rad" in report
+    assert f"rmse {rot.rmse:.4g} N m" in report and "|measured torque| <= " in report
+    assert " kg  " not in report and " N s/m" not in report and " N\n" not in report
+    assert " kg  " in lin.report() and "axis:" not in lin.report()
+    doc, doc_lin = rot.to_dict(), lin.to_dict()
+    assert doc["axis_kind"] == "rotary" and "axis_kind" not in doc_lin
+    assert {k: v["unit"] for k, v in doc["parameters"].items()} == {
+        "F_c": "N m", "sigma_2": "N m s/rad", "mass": "kg m^2", "offset": "N m"}
+    assert doc["parameters"]["mass"]["description"] == "moment of inertia of the joint"
+    fig = rot.plot()
+    labels = [(a.get_xlabel(), a.get_ylabel()) for a in fig.axes]
+    assert ("simulated torque [N m]", "measured torque [N m]") in labels
+    assert ("velocity [rad/s]", "friction [N m]") in labels and ("time [s]", "measured - simulated [N m]") in labels
+    assert not any("[N]" in x or "[N]" in y or "m/s" in x for x, y in labels)
+    import matplotlib.pyplot as plt
+
+    plt.close(fig)
+    # the command: --rotary with a loop file without units is a joint's fit; its model predicts on the joint
+    csv, loop = paths["rotary"]
+    out = tmp_path / "cl.json"
+    assert main(["fit-static", str(csv), "--closed-loop", str(loop), "--model", "coulomb-viscous", "--out",
+                 str(out)]) == 0
+    assert read_model(out).axis == "rotary"
+    assert main(["predict", str(out), str(csv), "--out", str(tmp_path / "p.csv")]) == 0
+    capsys.readouterr()
+    lin_csv, lin_loop = paths["linear"]
+    doc = json.loads(lin_loop.read_text())
+    bare = tmp_path / "bare_loop.json"
+    bare.write_text(json.dumps(dict(doc, drive_gain=1.0)))
+    assert main(["fit-static", str(lin_csv), "--closed-loop", str(bare), "--rotary", "--model", "coulomb-viscous",
+                 "--out", str(tmp_path / "cl2.json")]) == 0
+    assert read_model(tmp_path / "cl2.json").axis == "rotary"
+    capsys.readouterr()
+    assert main(["fit-static", str(lin_csv), "--closed-loop", str(lin_loop), "--rotary", "--out",
+                 str(tmp_path / "cl3.json")]) == 2
+    assert _one_error_line(capsys).endswith("(the force of its drive gain in N/cmd): column 'force' is in N, a unit "
+                                            "of a linear axis, but --rotary declares a rotary record: give it in "
+                                            "N m, mN m or kN m")

@@ -136,7 +136,14 @@ def test_rotary_tune_names_rotary_units(files, capsys):
                                        "rms_error": "rad"}
     assert doc["limits"]["units"] == {"max_chattering": "N m", "force_limit": "N m"}
     printed = capsys.readouterr().out
-    assert "glitch [urad]" in printed and "peak F [N m]" in printed and "motor force 400 N m" in printed
+    assert "glitch [urad]" in printed and "peak torque [N m]" in printed and "motor torque 400 N m" in printed
+    assert "motor force" not in printed and "peak F" not in printed
+    # a limit refused in the joint's unit, once the model file has told the axis kind (before any simulation)
+    assert main(["tune", "--controller", "pid", "--model", str(paths["rot"]), "--plant-params",
+                 str(paths["plant_rot"]), "--max-chattering", "-1", "--out", str(folder / "t2")]) == 2
+    assert _one_error_line(capsys) == ("ident tune: error: --max-chattering must be a finite positive number [N m]. "
+                                       "Got -1.0 instead.")
+    assert not (folder / "t2").exists()
 
 
 def test_loop_properties_name_the_drive_gain_per_axis_kind():
@@ -188,3 +195,32 @@ def test_rotary_monte_carlo_same_draws_rotary_units(files, capsys):
         assert block == lin
     table = printed["rot"][printed["rot"].index("monte carlo:"):]
     assert "[urad]" in table and "[N m]" in table and "[um]" not in table
+
+
+def test_option_messages_name_both_units_before_the_axis_is_known(files, capsys):
+    """validate checks its options before any file is read: a bad radius, encoder, noise, gain or
+    force limit is refused in one line naming the unit of both axis kinds (on a joint's files too),
+    and a +rc run without --duration says that the default is one revolution, not a Python None."""
+    folder, paths = files
+    cases = [
+        (["--controller", "pid", "--radius", "-1"], "--radius must be a finite positive number [m; rad on a rotary "
+                                                    "axis]. Got -1.0 instead."),
+        (["--controller", "pid", "--encoder", "-1"], "--encoder must be a finite non-negative number [m; rad on a "
+                                                     "rotary axis]. Got -1.0 instead."),
+        (["--controller", "pid", "--noise", "-1"], "--noise must be a finite non-negative number [m; rad on a "
+                                                   "rotary axis]. Got -1.0 instead."),
+        (["--controller", "smc-pseudo", "--K", "-1"], "--K must be positive and finite [N; N m on a rotary axis]. "
+                                                      "Got -1.0 instead."),
+        (["--controller", "smc-pseudo", "--delta", "-1"], "--delta must be positive and finite [m/s; rad/s on a "
+                                                          "rotary axis]. Got -1.0 instead."),
+        (["--controller", "pid", "--force-limit", "-1"], "--force-limit must be a finite positive number [N; N m on "
+                                                         "a rotary axis]. Got -1.0 instead."),
+        (["--controller", "pid+rc"], "--duration must cover at least 2 revolutions for repetitive control (20 s at "
+                                     "0.1 Hz). Got the default of one revolution instead."),
+    ]
+    for argv in cases:
+        out = folder / "v_bad"
+        assert main(["validate", "--model", str(paths["rot"]), "--plant-params", str(paths["plant_rot"]), *argv[0],
+                     "--out", str(out)]) == 2
+        assert _one_error_line(capsys) == "ident validate: error: " + argv[1]
+        assert not out.exists()

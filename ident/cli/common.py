@@ -15,12 +15,13 @@ if TYPE_CHECKING:  # pragma: no cover
 
 
 def add_column_option(parser: argparse.ArgumentParser,
-                      what: str = "(time, position, force, velocity, reference, friction)") -> None:
-    """``--column KEY=HEADER[:UNIT]`` (repeatable)."""
+                      what: str = "(time, position, force, velocity, reference, friction)",
+                      units: str = "mm, um, nm, uN, mN, kN, ms...") -> None:
+    """``--column KEY=HEADER[:UNIT]`` (repeatable); ``units`` gives examples of the units its columns take."""
     parser.add_argument(
         "--column", action="append", default=[], metavar="KEY=HEADER[:UNIT]",
         help=f"map a contract column {what} to a header or MAT variable of the file, optionally with its "
-             "unit (mm, um, nm, uN, mN, kN, ms...); repeatable",
+             f"unit ({units}); repeatable",
     )
 
 

@@ -72,14 +72,15 @@ def add_parser(subparsers: argparse._SubParsersAction) -> None:
                         "N = 1..16, stopped when two more elements gain less than 1 %% each; then one fewer while the "
                         "refinement leaves an element's k or W with a relative standard error above 100 %%) [auto]")
     p.add_argument("--mass", type=float, default=None, metavar="KG",
-                   help="moving mass [kg] (default: the static model file's, else plant.json beside it; 0 for the "
-                        "tribometer, which measures friction)")
+                   help="moving mass [kg; the inertia in kg m^2 on a rotary axis] (default: the static model file's, "
+                        "else plant.json beside it; 0 for the tribometer, which measures friction)")
     p.add_argument("--out", default=DEFAULT_OUT, metavar="FILE", help=f"model file to write [{DEFAULT_OUT}]")
     p.add_argument("--validate-on", default=None, metavar="FILE",
                    help="a second record for validation only (same column mapping and force gain) [without DATA: "
                         f"{DEFAULT_HELD_OUT} when it exists]")
     p.add_argument("--cutoff", type=float, default=None, metavar="HZ",
-                   help="zero-phase low-pass of force and position [Hz] (default fs/10)")
+                   help="zero-phase low-pass of force and position [Hz], below the Nyquist frequency; the record "
+                        "must last ten time constants 1 / cutoff plus 60 samples (default fs/10)")
     p.add_argument("--no-refine", action="store_true", help="stop after the knots fit and C (stage 1)")
     p.add_argument("--no-compare", action="store_true", help="skip the LuGre and Dahl fits")
     p.add_argument("--free-sum-w", action="store_true",
@@ -160,7 +161,10 @@ def run(args: argparse.Namespace) -> int:
     if args.mass is not None:
         mass, mass_from = float(args.mass), "--mass"
         if not (math.isfinite(mass) and mass >= 0):
-            raise InputError(f"--mass {args.mass}: expected a non-negative mass in kg")
+            from ident.units import unit_system
+
+            raise InputError(f"--mass {args.mass}: expected a non-negative "
+                             f"{'mass' if dataset.axis == 'linear' else 'inertia'} in {unit_system(dataset.axis).mass}")
     elif direct:
         mass, mass_from = 0.0, "none: the rig measures friction directly"
     elif (file_mass := mf.plant_value("mass")) is not None:

@@ -27,7 +27,8 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     """Register the command."""
     p = sub.add_parser(
         "generate",
-        help="simulate identification records (constant-velocity, presliding, frf) on a simulated axis",
+        help="simulate identification records (constant-velocity, presliding, presliding-heldout, frf, or all) on "
+             "a simulated axis",
         description="Simulate identification records of the default illustrative axis (or, with --axis realistic, "
                     "of a realistic linear-motor axis) in closed loop and write each as a contract CSV plus "
                     "FILE.truth.json (the true model in model-file format).",

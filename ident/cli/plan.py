@@ -125,16 +125,17 @@ def run(args: argparse.Namespace) -> int:
     from ident.data.plan import MachineLimits, make_plan
     from ident.fileio import OutputSet
 
-    plan = make_plan(args.kind, MachineLimits(**limits), **settings)  # type: ignore[arg-type]
-    if args.rotary:
-        plan = plan.on_axis("rotary")
+    axis = "rotary" if args.rotary else "linear"
+    plan = make_plan(args.kind, MachineLimits(**limits, axis=axis), **settings)  # type: ignore[arg-type]
     outputs = OutputSet()
     outputs.add_text(args.out, plan.csv_text())
     if args.plot:
         from ident.report.figures import add_figure
 
         add_figure(outputs, plan.plot(), args.plot)
-    print(plan.report())
+    from ident.cli.flags import to_flags
+
+    print(to_flags("plan", plan.report()))
     outputs.commit()
     print(f"wrote {args.out}")
     if args.plot:

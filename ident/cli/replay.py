@@ -57,7 +57,7 @@ def run(args: argparse.Namespace) -> int:
 
 def run_closed_loop_fit(args: argparse.Namespace) -> int:
     """``ident fit-static DATA --closed-loop LOOP.json``: fit (one call), write the model file, print."""
-    from ident.cli.common import write_result
+    from ident.cli.common import data_axis, write_result
     from ident.errors import InputError
     from ident.fitting.closed_loop import CANDIDATES, fit_closed_loop
 
@@ -73,6 +73,7 @@ def run_closed_loop_fit(args: argparse.Namespace) -> int:
         models = ("direction-dependent",) if args.asymmetric is True else ("symmetric", "direction-dependent")
     else:
         models = ("direction-dependent", "stribeck") if args.asymmetric is True else CANDIDATES
-    result = fit_closed_loop(args.data, args.closed_loop, models=models, validate_on=args.validate_on)
+    result = fit_closed_loop(args.data, args.closed_loop, models=models, validate_on=args.validate_on,
+                             axis=data_axis(args))
     write_result(args.out, result.to_dict(), result.report(), result.plot if args.plot else None, args.plot)
     return 0

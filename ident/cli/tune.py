@@ -34,7 +34,8 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
                         "plant model file's, else 400)")
     p.add_argument("--robust", type=int, default=None, metavar="N",
                    help="tune on the p95 over N >= 1 plants drawn from the model file's standard errors and "
-                        "correlations (as validate --monte-carlo; --seed seeds the draw)")
+                        "correlations (as validate --monte-carlo; --seed seeds the draw) (default off: the nominal "
+                        "plant only)")
     p.add_argument("--model", default="fitting/gms.json", help="friction model file the controllers are designed on "
                    "(default fitting/gms.json)")
     p.add_argument("--plant-params", default=None, metavar="FILE",

@@ -55,7 +55,7 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--reference", default="circle", metavar="circle|sine|FILE.csv",
                    help="circle test, one-axis sine, or a CSV with time and position (and y) columns [m; rad on a "
                         "rotary axis: a position unit of the other axis kind is refused]")
-    add_column_option(p, "(time, position) of a --reference file")
+    add_column_option(p, "(time, position) of a --reference file", units="s, ms, mm, um, nm, mrad, urad...")
     p.add_argument("--radius", type=float, default=0.03,
                    help="circle radius / sine amplitude [m; rad on a rotary axis, a joint angle] (default 0.03)")
     p.add_argument("--frequency", type=float, default=0.1, help="revolutions (or sine periods) per second [Hz] "
@@ -87,8 +87,9 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
                         "grid or columns)")
     p.add_argument("--out", default=None, metavar="DIR", help="output folder (default validation/<controller>/); only "
                    "the command's own files (metrics.json, report.txt, overview.png, glitch_per_revolution.png, "
-                   "sweep.*) are written there")
-    p.add_argument("--plot", default=None, metavar="FILE", help="also write the overview figure here")
+                   "sweep.json and sweep.png with --sweep, monte_carlo.png with --monte-carlo) are written there")
+    p.add_argument("--plot", default=None, metavar="FILE.png",
+                   help="also write the overview figure here (a .png file, as the figures in --out)")
     for axis in AXES:
         p.add_argument(f"--model-{axis}", default=None, metavar="FILE",
                        help=f"friction model file the {axis} axis' controller is designed on (its gains placed by "

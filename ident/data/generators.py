@@ -80,6 +80,10 @@ class Experiment:
         Further true signals by name, one value per sample (the realistic axis of
         :mod:`ident.data.realistic` adds ``position_force`` [N], ``drift_force`` [N],
         ``command`` [N] and ``actuator_force`` [N]); empty for the default generators.
+    sections : callable or None
+        ``sections(axis)``: the truth's further sections named for an axis kind (the realistic
+        axis' position force, drive, drift: :meth:`ident.data.realistic.RealisticAxis.truth_sections`),
+        which :meth:`on_axis` puts in the truth; None for the default generators.
     """
 
     name: str
@@ -87,24 +91,31 @@ class Experiment:
     truth: dict[str, Any]
     response: ClosedLoopResponse = field(repr=False)
     signals: dict[str, NDArray[np.float64]] = field(default_factory=dict, repr=False)
+    sections: Callable[[str], dict[str, Any]] | None = field(default=None, repr=False, compare=False)
 
     def on_axis(self, axis: str) -> Experiment:
         """The same record read as the record of another axis kind (``rotary``: rad, N m, kg m^2).
 
         The numbers stay; the dataset's :attr:`~ident.data.dataset.Dataset.axis` and the
-        truth document's units (and its ``axis_kind`` key) change (:mod:`ident.units`).
+        truth document's units, its parameters' descriptions (``moment of inertia of the
+        joint``), its further :attr:`sections` and its ``axis_kind`` key change (:mod:`ident.units`).
 
         Examples
         --------
         >>> exp = generate("constant-velocity").on_axis("rotary")
         >>> exp.dataset.axis, exp.truth["axis_kind"], exp.truth["parameters"]["mass"]["unit"]
         ('rotary', 'rotary', 'kg m^2')
+        >>> exp.truth["parameters"]["W"]["description"]
+        'break-away torque of each element, alpha_i F_s (list)'
         """
         from dataclasses import replace
 
         from ident.modelfile import document_on_axis
 
-        return replace(self, dataset=replace(self.dataset, axis=axis), truth=document_on_axis(self.truth, axis))
+        truth = document_on_axis(self.truth, axis)
+        if self.sections is not None:
+            truth.update(self.sections(axis))
+        return replace(self, dataset=replace(self.dataset, axis=axis), truth=truth)
 
 
 MAX_RECORD_SAMPLES = 20_000_000
@@ -157,10 +168,13 @@ def _integrate(v: NDArray[np.float64], sample_time: float) -> NDArray[np.float64
     return np.concatenate([[0.0], np.cumsum(0.5 * (v[1:] + v[:-1]) * sample_time)])
 
 
-def _truth(plant: AxisPlant, name: str, setup: MeasurementSetup, seed: int, extra: dict[str, Any]) -> dict[str, Any]:
+def _truth(plant: AxisPlant, name: str, setup: MeasurementSetup, seed: int, extra: dict[str, Any],
+           noise_seed: int | None = None) -> dict[str, Any]:
     from ident.modelfile import model_to_dict
 
-    generator = {"experiment": name, "seed": seed, **asdict(setup), **extra}
+    # The seed the user gave; a record whose noise is drawn from another one names it too.
+    seeds = {"seed": seed} if noise_seed is None or noise_seed == seed else {"seed": seed, "noise_seed": noise_seed}
+    generator = {"experiment": name, **seeds, **asdict(setup), **extra}
     return model_to_dict(
         plant.friction,
         plant={"mass": plant.mass, "damping": plant.damping, "force_limit": plant.force_limit},
@@ -177,6 +191,7 @@ def _run(
     reference_velocity: NDArray[np.float64],
     external_force: NDArray[np.float64] | None,
     extra: dict[str, Any],
+    noise_seed: int | None = None,
 ) -> Experiment:
     Ts = setup.sample_time
     r = _integrate(reference_velocity, Ts)
@@ -186,14 +201,15 @@ def _run(
         reference_acceleration=np.gradient(reference_velocity, Ts), external_force=external_force,
         encoder_resolution=setup.encoder_resolution,
     )
-    rng = np.random.default_rng(seed)
+    rng = np.random.default_rng(seed if noise_seed is None else noise_seed)
     force = response.motor_force + setup.force_noise * rng.standard_normal(len(r))
     dataset = Dataset(
         time=response.t, position=response.measured_position, force=force, reference=r,
         friction=response.friction, source=f"generated:{name}",
         meta={"experiment": name, "seed": seed},
     )
-    return Experiment(name=name, dataset=dataset, truth=_truth(plant, name, setup, seed, extra), response=response)
+    return Experiment(name=name, dataset=dataset, truth=_truth(plant, name, setup, seed, extra, noise_seed),
+                      response=response)
 
 
 def plateau_velocities(v_min: float = 5e-5, v_max: float = 0.1, n: int = 14) -> NDArray[np.float64]:
@@ -304,6 +320,8 @@ def generate_presliding(
     gross_frequency: float = 0.5,
     gross_cycles: int = 2,
     experiment_name: str = "presliding",
+    *,
+    noise_seed: int | None = None,
 ) -> Experiment:
     """Pre-sliding run: nested reversals from rest, then gross sliding.
 
@@ -318,7 +336,7 @@ def generate_presliding(
     Parameters
     ----------
     seed : int
-        Seed of the force noise.
+        Seed of the record (of its force noise unless ``noise_seed`` is given), recorded in the truth.
     plant : AxisPlant, optional
         Simulated axis (default :func:`~ident.models.default_axis`).
     setup : MeasurementSetup
@@ -335,6 +353,8 @@ def generate_presliding(
         Their number.
     experiment_name : str
         Name recorded in the dataset and the truth file.
+    noise_seed : int, optional
+        Seed of the force noise when it is not ``seed`` (the truth's ``generator.noise_seed``).
 
     Examples
     --------
@@ -345,7 +365,7 @@ def generate_presliding(
     plant = plant or default_axis()
     vr, extra = presliding_reference(setup.sample_time, amplitudes, frequency, gross_amplitude, gross_frequency,
                                      gross_cycles)
-    return _run(experiment_name, plant, setup, seed, vr, None, extra)
+    return _run(experiment_name, plant, setup, seed, vr, None, extra, noise_seed)
 
 
 def presliding_reference(
@@ -522,16 +542,19 @@ def generate_presliding_heldout(seed: int = 0, plant: AxisPlant | None = None,
     """A second pre-sliding record for validation only (:data:`HELD_OUT_PRESLIDING`).
 
     Nested reversals at 25, 15, 8, 4, 2 um at 0.2 Hz, then two 0.5 mm cycles at 1 Hz. Its
-    noise is drawn with ``seed + 1000``, so it never repeats the fit record's noise.
+    noise is drawn with ``seed + 1000``, so it never repeats the fit record's noise; the truth
+    records ``seed`` as given and that noise seed as ``generator.noise_seed``.
 
     Examples
     --------
     >>> exp = generate_presliding_heldout(seed=0)
     >>> exp.name, exp.truth["generator"]["amplitudes"][0]
     ('presliding-heldout', 2.5e-05)
+    >>> exp.truth["generator"]["seed"], exp.truth["generator"]["noise_seed"], exp.dataset.meta["seed"]
+    (0, 1000, 0)
     """
-    return generate_presliding(seed=seed + 1000, plant=plant, setup=setup, experiment_name="presliding-heldout",
-                               **HELD_OUT_PRESLIDING)
+    return generate_presliding(seed=seed, plant=plant, setup=setup, experiment_name="presliding-heldout",
+                               noise_seed=seed + 1000, **HELD_OUT_PRESLIDING)
 
 
 def generate(name: str, seed: int = 0) -> Experiment:

@@ -125,6 +125,8 @@ class LoopSpec:
 
 
 def _number(doc: dict[str, Any], key: str, where: str, unit: str | None = None) -> float:
+    if key not in doc:
+        raise InputError(f"{where}: '{key}' is missing; it is required (a number{f' [{unit}]' if unit else ''})")
     entry = doc.get(key)
     value = entry.get("value") if isinstance(entry, dict) else entry
     if isinstance(value, bool) or not isinstance(value, (int, float)) or math.isnan(value):
@@ -170,9 +172,10 @@ def loop_from_dict(doc: Any, where: str = "loop file") -> LoopSpec:
     if extra:
         raise InputError(f"{where}: controller {name!r} has no gain {extra[0]!r}; its gains: "
                          f"{', '.join(registry.CONTROLLERS[name].gains)}")
-    drive_gain = _number(doc, "drive_gain", where, "N/cmd")
+    drive_gain = _number(doc, "drive_gain", where, "N/cmd; N m/cmd on a rotary axis")
     if not drive_gain > 0 or not math.isfinite(drive_gain):
-        raise InputError(f"{where}: 'drive_gain' must be positive and finite [N/cmd]. Got {drive_gain!r} instead.")
+        raise InputError(f"{where}: 'drive_gain' must be positive and finite [N/cmd; N m/cmd on a rotary axis]. "
+                         f"Got {drive_gain!r} instead.")
     dg = doc["drive_gain"]
     command_unit = str(dg.get("unit", "N/cmd")).split("/")[-1] if isinstance(dg, dict) else "cmd"
     saturation = _number(doc, "saturation", where, "cmd") if doc.get("saturation") is not None else math.inf
@@ -258,6 +261,49 @@ def read_loop(path: str | os.PathLike) -> LoopSpec:
     except (json.JSONDecodeError, UnicodeDecodeError) as exc:
         raise InputError(f"{p}: not a JSON loop file ({exc})") from None
     return loop_from_dict(doc, str(p))
+
+
+def loop_axis(spec: LoopSpec, axis: str | None = None) -> str:
+    """Axis kind of the records of a loop file, from the units in its column names and drive gain.
+
+    A column named ``position [rad]`` (or ``reference [mrad]``, a command column ``torque [N m]``),
+    or a drive gain in ``N m/V``, makes the records a rotary axis' (a joint's:
+    :mod:`ident.units`); a loop file without such units (the EMPS files) is a linear axis'.
+
+    Parameters
+    ----------
+    spec : LoopSpec
+        The parsed loop file.
+    axis : {"linear", "rotary"}, optional
+        The axis kind the record is said to be of (None: from the units alone).
+
+    Returns
+    -------
+    str
+        ``linear`` or ``rotary``; InputError for units of both kinds, or of the other kind than ``axis``
+        (:func:`ident.data.units.axis_of_columns`).
+
+    Examples
+    --------
+    >>> doc = {"format": "ident-loop", "version": 1, "controller": {"name": "pid", "gains": {"bandwidth": 20}},
+    ...        "drive_gain": {"value": 1.0, "unit": "N m/cmd"},
+    ...        "columns": {"time": "t", "reference": "r [rad]", "position": "q [rad]", "command": "u"}}
+    >>> emps = dict(doc, drive_gain=35.15, columns={"time": "t", "reference": "qg", "position": "qm", "command": "vir"})
+    >>> loop_axis(loop_from_dict(doc)), loop_axis(loop_from_dict(emps)), loop_axis(loop_from_dict(emps), "rotary")
+    ('rotary', 'linear', 'rotary')
+    """
+    from ident.data.units import UNITS, axis_of_columns, split_header
+
+    units = {key: split_header(spec.columns[key])[1] for key in ("position", "reference", "command")}
+    force = units.pop("command")
+    where = spec.source
+    if force not in UNITS["force"]:  # a command in V or cmd: the drive gain's unit names the force (N/V)
+        gain = spec.document.get("drive_gain")
+        unit = gain.get("unit") if isinstance(gain, dict) else None
+        force = unit.rpartition("/")[0].strip() if isinstance(unit, str) and "/" in unit else None
+        if force is not None:
+            where += f" (the force of its drive gain in {unit})"
+    return axis_of_columns({**units, "force": force}, where, axis)
 
 
 @dataclass(frozen=True)

@@ -60,7 +60,7 @@ from ident.data.generators import (
     smooth_profile,
 )
 from ident.errors import InputError
-from ident.units import axis_entry
+from ident.units import axis_entry, check_axis, unit_system
 
 if TYPE_CHECKING:  # pragma: no cover
     from ident.models.plant import AxisPlant
@@ -76,6 +76,12 @@ STRIBECK_FRACTION = 40.0
 
 PRESLIDING_RATIOS = (1.0, 2.0 / 3.0, 0.4, 0.2, 0.1)
 """Reversal amplitudes of the pre-sliding plan as fractions of ``max_displacement``."""
+
+LONG_PLAN_SECONDS = 3600.0
+"""A plan lasting longer than this [s] (an hour of the machine's time) is reported with a warning."""
+
+LONG_PLAN_SAMPLES = 3_600_000
+"""A plan of more samples than this (an hour at 1 kHz, a plan file of about 150 MB) is reported with a warning."""
 
 SETTING_UNITS = {
     "stroke": "m", "max_velocity": "m/s", "max_acceleration": "m/s^2", "max_jerk": "m/s^3",
@@ -200,8 +206,52 @@ class ExperimentPlan:
             "duration": self.duration,
         }
 
+    def warnings(self) -> tuple[str, ...]:
+        """What a user may not expect of the plan: one that lasts over :data:`LONG_PLAN_SECONDS` or holds
+        over :data:`LONG_PLAN_SAMPLES` samples, with its size and the settings that shorten it.
+
+        Examples
+        --------
+        >>> plan_presliding(MachineLimits(stroke=0.01), gross_amplitude=0.0).warnings()
+        ()
+        >>> slow = plan_constant_velocity(MachineLimits(stroke=0.3, sample_time=0.01), speeds=2, pitch=0.04)
+        >>> print(slow.warnings()[0])  # doctest: +NORMALIZE_WHITESPACE
+        the plan lasts 1.33 h (480481 samples, a plan file of about 13.3 MB): the slowest plateau (5e-05 m/s)
+        holds 2400 s each way to travel 3 pitches of 0.04 m: fewer 'pitches' or a larger 'stribeck_velocity'
+        (the slowest plateau runs 40 times slower) shorten it
+        """
+        samples = len(self.time)
+        if self.duration <= LONG_PLAN_SECONDS and samples <= LONG_PLAN_SAMPLES:
+            return ()
+        s, u = self.settings, self._u
+        if self.kind == "constant-velocity":
+            slowest, hold = s["plateau_velocities"][0], s["plateau_holds"][0]
+            how = (f"the slowest plateau ({slowest:.4g} {u('m/s')}) holds {hold:.4g} s each way"
+                   + (f" to travel {s['pitches']} pitches of {s['pitch']:g} {u('m')}: fewer 'pitches' or a larger "
+                      "'stribeck_velocity' (the slowest plateau runs 40 times slower) shorten it"
+                      if s.get("pitch") is not None and hold > s["hold_time"] else
+                      ": a larger 'stribeck_velocity', fewer 'speeds' or a shorter 'hold_time' shorten it"))
+        elif self.kind == "presliding":
+            how = "a higher 'frequency' of the nested strokes or fewer 'gross_cycles' shorten it"
+        else:
+            how = "fewer 'periods' or a shorter 'period' shorten it"
+        if samples > LONG_PLAN_SAMPLES:
+            how += ", a longer 'sample_time' thins it"
+        return (f"the plan lasts {_hours(self.duration)} ({samples} samples, a plan file of about "
+                f"{self._csv_megabytes():.3g} MB): {how}",)
+
+    def _csv_megabytes(self) -> float:
+        """Size of :meth:`csv_text` [MB], from the rows of a thousand samples spread over the plan."""
+        import io
+
+        pick = np.unique(np.linspace(0, len(self.time) - 1, min(len(self.time), 1000)).astype(int))
+        buffer = io.StringIO()
+        np.savetxt(buffer, np.column_stack([self.time, self.position, self.velocity, self.acceleration])[pick],
+                   fmt="%.12g", delimiter=",")
+        return len(buffer.getvalue()) / len(pick) * len(self.time) / 1e6
+
     def report(self) -> str:
-        """A few lines: the plan's size, its peaks against its limits."""
+        """A few lines: the plan's size, its peaks against its limits (and :meth:`warnings`)."""
         from ident.data.dataset import describe_time
 
         s, p, u = self.settings, self.peaks(), self._u
@@ -231,6 +281,7 @@ class ExperimentPlan:
             lines.append(f"  {len(s['lines_hz'])} lines {s['lines_hz'][0]:.3g}..{s['lines_hz'][-1]:.3g} Hz, "
                          f"{s['periods']} periods of {s['period']:.3g} s on {s['velocity'] * 1e3:.4g} {u('mm/s')}, "
                          f"{s['line_acceleration']:.3g} {u('m/s^2')} a line")
+        lines += [f"warning: {w}" for w in self.warnings()]
         return "\n".join(lines)
 
     def to_dict(self) -> dict[str, Any]:
@@ -391,6 +442,10 @@ class MachineLimits:
         Moving mass [kg] (given with ``force_limit``).
     friction_force : float
         Largest friction force expected [N], kept out of ``force_limit``.
+    axis : {"linear", "rotary"}
+        Axis kind (:mod:`ident.units`): on a rotary axis (a joint) the limits are in rad, rad/s,
+        rad/s^2, rad/s^3, N m and kg m^2 (the same numbers), and so are the messages and the
+        plans made within them (:attr:`ExperimentPlan.axis`).
 
     Raises
     ------
@@ -405,6 +460,10 @@ class MachineLimits:
     Traceback (most recent call last):
     ...
     ident.errors.InputError: The 'stroke' parameter must be a number > 0 m. Got 0.0 instead.
+    >>> MachineLimits(max_velocity=-1.0, axis="rotary")
+    Traceback (most recent call last):
+    ...
+    ident.errors.InputError: The 'max_velocity' parameter must be a number > 0 rad/s. Got -1.0 instead.
     """
 
     stroke: float = 0.1
@@ -415,24 +474,26 @@ class MachineLimits:
     force_limit: float | None = None
     mass: float | None = None
     friction_force: float = 0.0
+    axis: str = "linear"
 
     def __post_init__(self) -> None:
-        _positive("stroke", self.stroke, "m")
-        _positive("max_velocity", self.max_velocity, "m/s")
-        _positive("max_acceleration", self.max_acceleration, "m/s^2")
-        _positive("max_jerk", self.max_jerk, "m/s^3")
+        u = unit_system(check_axis(self.axis)).render
+        _positive("stroke", self.stroke, u("m"))
+        _positive("max_velocity", self.max_velocity, u("m/s"))
+        _positive("max_acceleration", self.max_acceleration, u("m/s^2"))
+        _positive("max_jerk", self.max_jerk, u("m/s^3"))
         _positive("sample_time", self.sample_time, "s", upper=0.1)
-        friction = _non_negative("friction_force", self.friction_force, "N")
+        friction = _non_negative("friction_force", self.friction_force, u("N"))
         if (self.force_limit is None) != (self.mass is None):
-            raise InputError("The 'force_limit' parameter needs the 'mass' parameter (kg) and the other way round: "
-                             "together they give an acceleration limit")
+            raise InputError(f"The 'force_limit' parameter needs the 'mass' parameter ({u('kg')}) and the other way "
+                             f"round: together they give an acceleration limit")
         if self.force_limit is not None and self.mass is not None:
-            force = _positive("force_limit", self.force_limit, "N")
-            _positive("mass", self.mass, "kg")
+            force = _positive("force_limit", self.force_limit, u("N"))
+            _positive("mass", self.mass, u("kg"))
             if force <= friction:
                 raise InputError(f"The 'force_limit' parameter must exceed the 'friction_force' parameter "
-                                 f"({friction:g} N): no force is left to accelerate the axis. Got {force:g} N "
-                                 f"instead.")
+                                 f"({friction:g} {u('N')}): no {unit_system(self.axis).force_name} is left to "
+                                 f"accelerate the axis. Got {force:g} {u('N')} instead.")
 
     @property
     def acceleration_limit(self) -> float:
@@ -450,6 +511,17 @@ class MachineLimits:
                             friction_force=float(self.friction_force))
         settings["acceleration_limit"] = self.acceleration_limit
         return settings
+
+
+def _hours(seconds: float) -> str:
+    """A duration in hours, or in minutes below an hour.
+
+    Examples
+    --------
+    >>> _hours(6511.4), _hours(1200.0)
+    ('1.81 h', '20 min')
+    """
+    return f"{seconds / 3600:.3g} h" if seconds >= 3600 else f"{seconds / 60:.3g} min"
 
 
 def _ceil_steps(duration: float, step: float, multiple: int = 1) -> float:
@@ -486,14 +558,15 @@ def _bump(distance: float, settings: dict[str, Any], shortest: float) -> tuple[f
     return duration, 2 * distance / duration
 
 
-def _plan(kind: str, settings: dict[str, Any], velocity: NDArray[np.float64], start: float) -> ExperimentPlan:
+def _plan(kind: str, settings: dict[str, Any], velocity: NDArray[np.float64], start: float,
+          axis: str = "linear") -> ExperimentPlan:
     ts = settings["sample_time"]
     position = start + _integrate(velocity, ts)
     # Clip the rounding of the integration (1e-18 m) at the stroke's ends.
     position = np.clip(position, 0.0, settings["stroke"])
     time = np.arange(len(velocity)) * ts
     return ExperimentPlan(kind=kind, settings=settings, time=time, position=position, velocity=velocity,
-                          acceleration=np.gradient(velocity, ts))
+                          acceleration=np.gradient(velocity, ts), axis=axis)
 
 
 # --------------------------------------------------------------------------- plans
@@ -557,7 +630,8 @@ def plan_constant_velocity(
         0.0161 m (0.5 s at speed, 'min_hold_time', plus its speed changes). Got 0.01 m instead.
     """
     settings = limits.to_dict()
-    vs = _positive("stribeck_velocity", stribeck_velocity, "m/s")
+    u = unit_system(limits.axis).render
+    vs = _positive("stribeck_velocity", stribeck_velocity, u("m/s"))
     n = _count("speeds", speeds, 2, 100)
     hold = _positive("hold_time", hold_time, "s")
     shortest = _positive("min_hold_time", min_hold_time, "s")
@@ -565,14 +639,14 @@ def plan_constant_velocity(
         raise InputError(f"The 'min_hold_time' parameter must be at most 'hold_time' ({hold:g} s). "
                          f"Got {shortest:g} s instead.")
     if pitch is not None:
-        pitch = _positive("pitch", pitch, "m")
+        pitch = _positive("pitch", pitch, u("m"))
     n_pitches = _count("pitches", pitches, 1, 1000)
     rest = _positive("rest_time", rest_time, "s")
     slowest = vs / STRIBECK_FRACTION
     if settings["max_velocity"] <= slowest:
         raise InputError(f"The 'max_velocity' parameter must be above the slowest plateau speed, "
-                         f"'stribeck_velocity' / {STRIBECK_FRACTION:g} = {slowest:.4g} m/s. "
-                         f"Got {settings['max_velocity']:g} m/s instead.")
+                         f"'stribeck_velocity' / {STRIBECK_FRACTION:g} = {slowest:.4g} {u('m/s')}. "
+                         f"Got {settings['max_velocity']:g} {u('m/s')} instead.")
     ts = settings["sample_time"]
     velocities = [float(f"{v:.12g}") for v in plateau_velocities(slowest, settings["max_velocity"], n)]
     velocities[-1] = min(velocities[-1], settings["max_velocity"])
@@ -586,10 +660,10 @@ def plan_constant_velocity(
         room = (settings["stroke"] - v * ramp) / v  # travel of both speed changes: v * ramp
         if room < need * (1 - 1e-9):
             why = (f"{need:.3g} s at speed, 'min_hold_time'" if need <= _ceil_steps(shortest, ts)
-                   else f"{n_pitches} pitches of {pitch:g} m")
-            raise InputError(f"The 'stroke' parameter is too short for the plateau at {v:.4g} m/s: it needs "
-                             f"{v * (need + ramp):.3g} m ({why}, plus its speed changes). "
-                             f"Got {settings['stroke']:g} m instead.")
+                   else f"{n_pitches} pitches of {pitch:g} {u('m')}")
+            raise InputError(f"The 'stroke' parameter is too short for the plateau at {v:.4g} {u('m/s')}: it "
+                             f"needs {v * (need + ramp):.3g} {u('m')} ({why}, plus its speed changes). "
+                             f"Got {settings['stroke']:g} {u('m')} instead.")
         duration = max(math.floor(min(hold, room) / ts + 1e-9) * ts, need)
         holds.append(duration)
         ramps.append(ramp)
@@ -600,7 +674,7 @@ def plan_constant_velocity(
     settings.update(stribeck_velocity=vs, speeds=n, hold_time=hold, min_hold_time=shortest, pitch=pitch,
                     pitches=n_pitches, rest_time=rest, plateau_velocities=velocities,
                     plateau_holds=[round(h, 12) for h in holds], start_position=0.0)
-    return _plan("constant-velocity", settings, smooth_profile(points, ts), 0.0)
+    return _plan("constant-velocity", settings, smooth_profile(points, ts), 0.0, limits.axis)
 
 
 def plan_presliding(
@@ -657,17 +731,18 @@ def plan_presliding(
         the plan starts in the middle of the stroke. Got 0.001 m instead.
     """
     settings = limits.to_dict()
-    amplitude = _positive("max_displacement", max_displacement, "m")
+    u = unit_system(limits.axis).render
+    amplitude = _positive("max_displacement", max_displacement, u("m"))
     f = _positive("frequency", frequency, "Hz")
-    gross_amplitude = _non_negative("gross_amplitude", gross_amplitude, "m")
+    gross_amplitude = _non_negative("gross_amplitude", gross_amplitude, u("m"))
     gf = _positive("gross_frequency", gross_frequency, "Hz")
     cycles = _count("gross_cycles", gross_cycles, 1, 100)
     rest = _positive("rest_time", rest_time, "s")
     half = settings["stroke"] / 2
     for name, value in (("max_displacement", amplitude), ("gross_amplitude", float(gross_amplitude))):
         if value > half:
-            raise InputError(f"The '{name}' parameter must be at most half the 'stroke' ({half:g} m): the plan "
-                             f"starts in the middle of the stroke. Got {value:g} m instead.")
+            raise InputError(f"The '{name}' parameter must be at most half the 'stroke' ({half:g} {u('m')}): the "
+                             f"plan starts in the middle of the stroke. Got {value:g} {u('m')} instead.")
     ts = settings["sample_time"]
     amplitudes = [amplitude * r for r in PRESLIDING_RATIOS]
     reversals = [0.0] + nested_reversals(tuple(amplitudes))
@@ -692,7 +767,7 @@ def plan_presliding(
     settings.update(max_displacement=amplitude, amplitudes=short_numbers(amplitudes), frequency=f,
                     gross_amplitude=float(gross_amplitude), gross_frequency=gf, gross_cycles=cycles,
                     rest_time=rest, start_position=half)
-    return _plan("presliding", settings, smooth_profile(points, ts), half)
+    return _plan("presliding", settings, smooth_profile(points, ts), half, limits.axis)
 
 
 def plan_frf(
@@ -753,12 +828,13 @@ def plan_frf(
     (True, 4)
     """
     settings = limits.to_dict()
+    u = unit_system(limits.axis).render
     ts = settings["sample_time"]
-    v0 = _positive("velocity", velocity, "m/s")
+    v0 = _positive("velocity", velocity, u("m/s"))
     if 1.5 * v0 > settings["max_velocity"]:
         raise InputError(f"The 'velocity' parameter must be at most 'max_velocity' / 1.5 "
-                         f"({settings['max_velocity'] / 1.5:.4g} m/s): the multisine adds up to half the speed. "
-                         f"Got {v0:g} m/s instead.")
+                         f"({settings['max_velocity'] / 1.5:.4g} {u('m/s')}): the multisine adds up to half the "
+                         f"speed. Got {v0:g} {u('m/s')} instead.")
     lo = _positive("f_min", f_min, "Hz")
     hi = _positive("f_max", f_max, "Hz")
     if hi >= 0.5 / ts or hi < lo:
@@ -781,16 +857,16 @@ def plan_frf(
     fits = math.floor(room / t_period + 1e-9) - 2
     if periods is None:
         if fits < 1:
-            raise InputError(f"The 'stroke' parameter is too short for one multisine period at {v0:g} m/s: it "
-                             f"needs {v0 * (ramp + settle + 3 * t_period) / 0.98:.3g} m. "
-                             f"Got {settings['stroke']:g} m instead.")
+            raise InputError(f"The 'stroke' parameter is too short for one multisine period at {v0:g} "
+                             f"{u('m/s')}: it needs {v0 * (ramp + settle + 3 * t_period) / 0.98:.3g} {u('m')}. "
+                             f"Got {settings['stroke']:g} {u('m')} instead.")
         n = min(fits, 24)
     else:
         n = _count("periods", periods, 1, 1000)
         if n > fits:
-            raise InputError(f"The 'stroke' parameter is too short for {n} multisine periods at {v0:g} m/s: it "
-                             f"needs {v0 * (ramp + settle + (n + 2) * t_period) / 0.98:.3g} m. "
-                             f"Got {settings['stroke']:g} m instead.")
+            raise InputError(f"The 'stroke' parameter is too short for {n} multisine periods at {v0:g} "
+                             f"{u('m/s')}: it needs {v0 * (ramp + settle + (n + 2) * t_period) / 0.98:.3g} {u('m')}. "
+                             f"Got {settings['stroke']:g} {u('m')} instead.")
     check_record_size((n + 2) * t_period / ts, ts)
     per = int(round(t_period / ts))
     freqs = np.geomspace(lo, hi, lines)
@@ -819,9 +895,9 @@ def plan_frf(
                     excitation_stop=round(start + n * t_period, 12), start_position=0.0)
     top = float(_integrate(v, ts).max())
     if top > settings["stroke"]:
-        raise InputError(f"The 'stroke' parameter is too short for the FRF move: it reaches {top:.4g} m. "
-                         f"Got {settings['stroke']:g} m instead.")
-    return _plan("frf", settings, v, 0.0)
+        raise InputError(f"The 'stroke' parameter is too short for the FRF move: it reaches {top:.4g} {u('m')}. "
+                         f"Got {settings['stroke']:g} {u('m')} instead.")
+    return _plan("frf", settings, v, 0.0, limits.axis)
 
 
 _MAKERS: dict[str, Callable[..., ExperimentPlan]] = {

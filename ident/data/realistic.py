@@ -283,15 +283,40 @@ class RealisticAxis:
             g = g + amplitude * np.sin(2 * np.pi * x / pitch + phase)
         return g
 
-    def truth_sections(self) -> dict[str, Any]:
-        """Truth-file sections beyond the static map: position force, drive, pre-sliding, axis settings."""
+    def truth_sections(self, axis: str = "linear") -> dict[str, Any]:
+        """Truth-file sections beyond the static map: position force, drive, pre-sliding, drift, axis settings.
+
+        Parameters
+        ----------
+        axis : {"linear", "rotary"}
+            Axis kind the units and words are named for (:mod:`ident.units`: N, m, force; N m,
+            rad, torque on a joint); the numbers are the same.
+
+        Examples
+        --------
+        >>> joint = RealisticAxis().truth_sections("rotary")
+        >>> joint["position_force"]["harmonics"][0]["units"], joint["drift"]["form"]
+        ({'amplitude': 'N m', 'pitch': 'rad', 'phase': 'rad'}, 'd(t) = amplitude sin(2 pi t / period + phase) [N m] \
+on the joint')
+        """
+        from ident.units import unit_system
+
+        u = unit_system(axis)
         tau = 1.0 / (2 * np.pi * self.current_loop_hz) if self.current_loop_hz > 0 else 0.0
+        if axis == "linear":
+            balance, where = "m a = F_motor - F - g(x)", "axis"
+            note = ("force = command (logged); the motor force follows it through a first-order lag of "
+                    "actuator_time_constant [s]; the logged position is position_delay [s] late")
+        else:
+            balance, where = "inertia (angular acceleration) = tau_motor - F - g(x)", "joint"
+            note = ("torque = command (logged); the motor torque follows it through a first-order lag of "
+                    "actuator_time_constant [s]; the logged angle is position_delay [s] late")
         return {
             "position_force": {
                 "kind": "periodic",
-                "form": "g(x) = sum_j amplitude_j sin(2 pi x / pitch_j + phase_j); m a = F_motor - F - g(x)",
-                "harmonics": [{"amplitude": a, "pitch": p, "phase": ph, "units": {"amplitude": "N", "pitch": "m",
-                                                                                  "phase": "rad"}}
+                "form": f"g(x) = sum_j amplitude_j sin(2 pi x / pitch_j + phase_j); {balance}",
+                "harmonics": [{"amplitude": a, "pitch": p, "phase": ph,
+                               "units": {"amplitude": u.force, "pitch": u.position, "phase": "rad"}}
                               for a, p, ph in self.cogging],
             },
             "drive": {
@@ -299,8 +324,7 @@ class RealisticAxis:
                 "actuator_time_constant": tau,
                 "position_delay": self.log_delay * self.sample_time,
                 "position_delay_samples": self.log_delay,
-                "note": "force = command (logged); the motor force follows it through a first-order lag of "
-                        "actuator_time_constant [s]; the logged position is position_delay [s] late",
+                "note": note,
             },
             "presliding": {
                 "law": "distributed Maxwell-slip: F_i = clip(F_i + k_i dx, -s_neg(|v|) / N, s_pos(|v|) / N)",
@@ -310,11 +334,16 @@ class RealisticAxis:
                 "contact_stiffness": float(self.stiffnesses().sum()),
             },
             "drift": {"amplitude": self.drift_amplitude, "period": self.drift_period, "phase": self.drift_phase,
-                      "form": "d(t) = amplitude sin(2 pi t / period + phase) [N] on the axis"},
+                      "form": f"d(t) = amplitude sin(2 pi t / period + phase) [{u.force}] on the {where}"},
             "axis": {k: (list(map(list, v)) if k == "cogging" else v) for k, v in asdict(self).items()},
         }
 
 
+
+
+AXIS_KIND_NOTE = ("generator.axis_kind names the simulated axis (realistic); the units are named by the file's "
+                  "top-level axis_kind (rotary: rad, N m, kg m^2; absent: a linear axis in m, N, kg)")
+"""The truth file's ``generator.note``: the two meanings of ``axis_kind`` in one file."""
 
 
 def _level(v_abs: float, F_c: float, F_s: float, v_s: float, delta: float) -> float:
@@ -543,7 +572,8 @@ def realistic_run(
         t=sim["t"], reference=sim["reference"], reference_velocity=sim["reference_velocity"],
         position=sim["position"], measured_position=encoder, velocity=sim["velocity"],
         motor_force=sim["actuator_force"], friction=sim["friction"])
-    generator = {"experiment": name, "axis_kind": "realistic", "seed": seed, **(extra or {})}
+    seeds = {"seed": seed} if noise_seed is None or noise_seed == seed else {"seed": seed, "noise_seed": noise_seed}
+    generator = {"experiment": name, "axis_kind": "realistic", "note": AXIS_KIND_NOTE, **seeds, **(extra or {})}
     from ident.modelfile import model_to_dict
 
     truth = model_to_dict(
@@ -554,4 +584,5 @@ def realistic_run(
         extra={"generator": generator, **axis.truth_sections()},
     )
     signals = {key: sim[key] for key in ("position_force", "drift_force", "command", "actuator_force")}
-    return Experiment(name=name, dataset=dataset, truth=truth, response=response, signals=signals)
+    return Experiment(name=name, dataset=dataset, truth=truth, response=response, signals=signals,
+                      sections=axis.truth_sections)

@@ -41,12 +41,21 @@ from numpy.typing import NDArray
 
 from ident.data.dataset import Dataset
 from ident.data.delay import autocorrelation_inflation
-from ident.data.loop import LoopRecord, LoopSpec, loop_record, measured_signals, read_loop, simulate_record
+from ident.data.loop import (
+    LoopRecord,
+    LoopSpec,
+    loop_axis,
+    loop_record,
+    measured_signals,
+    read_loop,
+    simulate_record,
+)
 from ident.errors import FitError, InputError
 from ident.modelfile import PLANT_SPECS, model_to_dict
 from ident.models.parameters import ParameterSpec, spec_by_name
 from ident.models.plant import AxisPlant
 from ident.models.static import AsymmetricStribeck, CoulombViscous, Stribeck
+from ident.units import axis_line, check_axis, unit_system
 
 LOG = logging.getLogger(__name__)
 
@@ -63,7 +72,7 @@ HELD: dict[str, dict[str, tuple[str, float, str]]] = {
                  "offset": ("N", 0.0, "not identifiable with a level per direction (it is their difference): "
                                       "held at 0")},
 }
-"""Parameters of each candidate that the fit does not vary: name -> (unit, value, why)."""
+"""Parameters of each candidate that the fit does not vary: name -> (linear SI unit, value, why)."""
 
 _NAMES = {
     "symmetric": ("mass", "F_c", "sigma_2", "offset"),
@@ -93,9 +102,10 @@ class ClosedLoopCandidate:
     name : str
         ``symmetric``, ``direction-dependent`` or ``stribeck``.
     values, stderr : dict
-        Parameter values and standard errors (SI units: N, N s/m, m/s, kg).
+        Parameter values and standard errors (SI units: N, N s/m, m/s, kg; on a rotary axis
+        N m, N m s/rad, rad/s, kg m^2).
     rss : float
-        Residual sum of squares of the force [N^2].
+        Residual sum of squares of the force [N^2, (N m)^2 on a rotary axis].
     n_samples, n_parameters : int
         Residuals and parameters.
     aic, bic : float
@@ -141,7 +151,7 @@ class ClosedLoopFit:
     start : dict
         The IDIM-LS start (mass, F_c, sigma_2, offset).
     t, measured_force, simulated_force : ndarray
-        Record time [s], measured and simulated (chosen model) force [N].
+        Record time [s], measured and simulated (chosen model) force [N, N m on a rotary axis].
     first : int
         First sample of the residuals.
     source : dict
@@ -152,8 +162,11 @@ class ClosedLoopFit:
     warnings : tuple of str
         What limits the chosen fit (parameters without a standard error).
     velocity : ndarray or None
-        Velocity of the chosen model's replayed loop [m/s] (the speeds the friction maps are
-        drawn over); None when not kept.
+        Velocity of the chosen model's replayed loop [m/s, rad/s] (the speeds the friction maps
+        are drawn over); None when not kept.
+    axis : {"linear", "rotary"}
+        Axis kind of the record (:mod:`ident.units`): a rotary axis' report, model file and
+        figure name rad, N m and kg m^2 (the numbers are the same).
     """
 
     chosen: str
@@ -168,6 +181,7 @@ class ClosedLoopFit:
     effective_samples: float = math.nan
     warnings: tuple[str, ...] = ()
     velocity: NDArray[np.float64] | None = None
+    axis: str = "linear"
 
     @property
     def best(self) -> ClosedLoopCandidate:
@@ -179,13 +193,18 @@ class ClosedLoopFit:
         val = self.source.get("validate_on")
         from ident.data.dataset import describe_time
 
+        u = unit_system(self.axis)
         # the record's line first, as every data command prints one (a unit slip shows at once)
-        lines = [f"{self.source['record']}: {describe_time(self.t)}, |measured force| <= "
-                 f"{float(np.max(np.abs(self.measured_force))):.4g} N",
-                 f"closed-loop fit (output error on the force) of {self.source['record']} in the loop "
+        lines = [f"{self.source['record']}: {describe_time(self.t)}, |measured {u.force_name}| <= "
+                 f"{float(np.max(np.abs(self.measured_force))):.4g} {u.force}"]
+        axis = axis_line(self.axis)
+        if axis is not None:
+            lines.append(axis)
+        lines += [f"closed-loop fit (output error on the {u.force_name}) of {self.source['record']} in the loop "
                  f"{self.source['loop']}; IDIM-LS start: "
                  + ", ".join(f"{k} {v:.6g}" for k, v in self.start.items()),
-                 f"{'candidate':<22}{'k':>3}{'force err [%]':>15}{'validation [%]':>16}{'AIC':>12}{'BIC':>12}"]
+                 f"{'candidate':<22}{'k':>3} {u.force_name + ' err [%]':>14}{'validation [%]':>16}{'AIC':>12}"
+                 f"{'BIC':>12}"]
         for c in self.candidates:
             v = "-" if c.validation_pct is None else f"{c.validation_pct:.4g}"
             mark = "  <- chosen" if c.name == self.chosen else ""
@@ -199,27 +218,29 @@ class ClosedLoopFit:
             se = self.best.stderr.get(name)
             spec = spec_by_name(specs, name)
             lines.append(f"  {name:<12} {value:>12.6g} +/- {'n/a' if se is None else f'{se:.3g}':<10} "
-                         f"{spec.unit:<6} {_meaning(name, spec)}")
+                         f"{spec.unit_for(self.axis):<6} {_meaning(name, spec, self.axis)}")
         for name, (unit, value, why) in HELD[self.chosen].items():
-            lines.append(f"  {name:<12} {value:>12.6g} (held)     {unit:<6} {why}")
+            lines.append(f"  {name:<12} {value:>12.6g} (held)     {u.render(unit):<6} {why}")
         n = self.best.n_samples
         lines.append(f"criteria: on n_eff = {self.effective_samples:.4g} effective samples of {n} (the residuals' "
-                     f"correlation time {n / self.effective_samples:.3g} samples); rmse {self.rmse:.4g} N")
+                     f"correlation time {n / self.effective_samples:.3g} samples); rmse {self.rmse:.4g} {u.force}")
         lines.append(f"standard errors: {UNCERTAINTY}")
         lines += [f"warning: {w}" for w in self.warnings]
         return "\n".join(lines)
 
     @property
     def rmse(self) -> float:
-        """RMS force residual of the chosen candidate [N]."""
+        """RMS force residual of the chosen candidate [N, N m on a rotary axis]."""
         return math.sqrt(self.best.rss / self.best.n_samples)
 
     def to_dict(self) -> dict[str, Any]:
-        """Model-file document of the chosen model (mass and offset as plant values)."""
+        """Model-file document of the chosen model (mass and offset as plant values; a rotary
+        axis' document carries ``"axis_kind": "rotary"`` and its units)."""
         best = self.best
         plant = {"mass": best.values["mass"], "offset": best.values.get("offset", 0.0)}
         fit = {
-            "source": self.source["record"], "method": "closed-loop output error on the force",
+            "source": self.source["record"],
+            "method": f"closed-loop output error on the {unit_system(self.axis).force_name}",
             "loop": self.source["loop"], "n_samples": best.n_samples, "criterion": self.criterion,
             "effective_samples": self.effective_samples, "rmse": self.rmse, "warnings": list(self.warnings),
             "relative_error_pct": best.relative_error_pct, "start": dict(self.start),
@@ -231,7 +252,7 @@ class ClosedLoopFit:
         if best.validation_pct is not None:
             fit["validation"] = {"source": self.source.get("validate_on", ""),
                                  "relative_error_pct": best.validation_pct}
-        document = model_to_dict(best.model(), plant=plant, stderr=dict(best.stderr), fit=fit)
+        document = model_to_dict(best.model(), plant=plant, stderr=dict(best.stderr), fit=fit, axis=self.axis)
         for name, (_, _, why) in HELD[self.chosen].items():
             if name in document["parameters"]:
                 document["parameters"][name].update(fixed=True, note=why)
@@ -353,11 +374,12 @@ def correlated_covariance(jacobian: NDArray[np.float64], residual: NDArray[np.fl
     return cov * np.outer(widen, widen)
 
 
-def idim_start(rec: LoopRecord, spec: LoopSpec) -> dict[str, float]:
+def idim_start(rec: LoopRecord, spec: LoopSpec, axis: str = "linear") -> dict[str, float]:
     """IDIM-LS estimates (coulomb-viscous, mass, offset) of a loop record: the start of the output-error fit."""
     from ident.fitting.static import fit_static
 
-    dataset = Dataset(time=rec.t, position=rec.position, force=spec.drive_gain * rec.command, source=rec.source)
+    dataset = Dataset(time=rec.t, position=rec.position, force=spec.drive_gain * rec.command, source=rec.source,
+                      axis=axis)
     result = fit_static(dataset, model="coulomb-viscous", estimate_mass=True, offset=True, compare=False)
     values = result.values()
     return {name: float(values[name]) for name in ("mass", "F_c", "sigma_2", "offset")}
@@ -371,6 +393,7 @@ def fit_closed_loop(
     criterion: str = "bic",
     substeps: int = 5,
     validate_on: str | os.PathLike | None = None,
+    axis: str | None = None,
 ) -> ClosedLoopFit:
     """Fit friction, mass and offset by the output error of the replayed force.
 
@@ -388,6 +411,10 @@ def fit_closed_loop(
         Plant steps per controller sample, in [1, 100].
     validate_on : path, optional
         A second record of the same loop: every candidate's force error there.
+    axis : {"linear", "rotary"}, optional
+        Axis kind of the record; None: from the units the loop file's columns and drive gain
+        carry (:func:`ident.data.loop.loop_axis`: ``position [rad]``, ``N m/V`` make a joint's
+        record, whose results name rad, N m and kg m^2). Units of the other kind are refused.
 
     Returns
     -------
@@ -401,11 +428,14 @@ def fit_closed_loop(
         raise InputError(f"The 'criterion' parameter must be one of {', '.join(CRITERIA)}. Got {criterion!r} instead.")
     if isinstance(substeps, bool) or not isinstance(substeps, int) or not 1 <= substeps <= 100:
         raise InputError(f"The 'substeps' parameter must be an int in [1, 100]. Got {substeps!r} instead.")
+    if axis is not None:
+        check_axis(axis)
     spec = read_loop(loop)
+    kind = loop_axis(spec, axis)
     rec = loop_record(record, spec)
     val = None if validate_on is None else loop_record(validate_on, spec)
     measured = measured_signals(rec, spec)["force"]
-    start = idim_start(rec, spec)
+    start = idim_start(rec, spec, kind)
     LOG.info("IDIM-LS start: %s", start)
     guesses: dict[str, float] = dict(start)
     fitted: list[ClosedLoopCandidate] = []
@@ -456,10 +486,11 @@ def fit_closed_loop(
         source["validate_on"] = str(validate_on)
     return ClosedLoopFit(chosen=best.name, criterion=criterion, candidates=tuple(fitted), start=start, t=rec.t,
                          measured_force=measured, simulated_force=sim.force, first=spec.errors_from_sample,
-                         source=source, effective_samples=float(n_eff), warnings=warnings, velocity=sim.velocity)
+                         source=source, effective_samples=float(n_eff), warnings=warnings, velocity=sim.velocity,
+                         axis=kind)
 
 
-def _meaning(name: str, spec: ParameterSpec) -> str:
+def _meaning(name: str, spec: ParameterSpec, axis: str = "linear") -> str:
     """One-line meaning of a parameter of a closed-loop candidate: its table's, but for F_s and v_s."""
     # The closed-loop map lets F_s lie below F_c (a rise from rest), where "break-away" and
     # "drop" would mislead.
@@ -467,4 +498,4 @@ def _meaning(name: str, spec: ParameterSpec) -> str:
         return "friction level at zero speed (below F_c: the friction rises from it)"
     if name.startswith("v_s"):
         return "speed scale of the change from F_s to F_c"
-    return spec.description
+    return spec.description_for(axis)

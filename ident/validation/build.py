@@ -19,7 +19,7 @@ import numpy as np
 from ident.errors import InputError, ParameterError
 from ident.models.plant import AxisPlant
 from ident.units import axis_line, unit_system
-from ident.validation.gains import DEFAULT_GAINS
+from ident.validation.gains import DEFAULT_GAINS, unit_help
 from ident.validation.references import (
     Reference,
     circle_reference,
@@ -126,16 +126,17 @@ class ScenarioOptions:
         ident.errors.InputError: The 'duration' parameter must be at least 2.5 s (a quarter revolution at 0.1 Hz).
             Got 1.0 instead.
         """
+        # Checked before a model file gives the axis kind: the units of both kinds are named.
         for name, unit in (("radius", "m"), ("frequency", "Hz"), ("sample_time", "s")):
-            _finite(name, getattr(self, name), unit, positive=True)
+            _finite(name, getattr(self, name), unit_help(unit), positive=True)
         for name, unit in (("encoder_resolution", "m"), ("position_noise", "m"), ("observer_bandwidth_hz", "Hz")):
-            _finite(name, getattr(self, name), unit, positive=False)
+            _finite(name, getattr(self, name), unit_help(unit), positive=False)
         if not isinstance(self.seed, (int, np.integer)) or isinstance(self.seed, bool) or self.seed < 0:
             raise InputError(f"The 'seed' parameter must be an int >= 0. Got {self.seed!r} instead.")
         if not isinstance(self.substeps, int) or isinstance(self.substeps, bool) or not 1 <= self.substeps <= 1000:
             raise InputError(f"The 'substeps' parameter must be an int in [1, 1000]. Got {self.substeps!r} instead.")
         if self.force_limit is not None:
-            _finite("force_limit", self.force_limit, "N", positive=True)
+            _finite("force_limit", self.force_limit, unit_help("N"), positive=True)
         if self.duration is not None:
             _finite("duration", self.duration, "s", positive=True)
             minimum = (0.5 if self.reference == "sine" else 0.25) / self.frequency

@@ -130,7 +130,8 @@ def reference_period(options: ScenarioOptions) -> int:
     >>> reference_period(ScenarioOptions())  # doctest: +ELLIPSIS
     Traceback (most recent call last):
     ...
-    ident.errors.InputError: The 'duration' parameter must cover at least 2 revolutions ... Got None instead ...
+    ident.errors.InputError: The 'duration' parameter must cover at least 2 revolutions ... Got the default of one \
+revolution instead.
     """
     if options.reference not in ("circle", "sine"):
         raise InputError(f"The 'reference' parameter must be circle or sine for repetitive control (a +rc run "
@@ -138,7 +139,8 @@ def reference_period(options: ScenarioOptions) -> int:
     n = period_samples(options.frequency, options.sample_time)
     revolutions = 1.0 if options.duration is None else options.duration * options.frequency
     if revolutions < 2.0 - 1e-9:
-        got = "None instead (one revolution)" if options.duration is None else f"{options.duration!r} instead"
+        got = ("the default of one revolution instead" if options.duration is None
+               else f"{options.duration!r} instead")
         raise InputError(f"The 'duration' parameter must cover at least 2 revolutions for repetitive control "
                          f"({2.0 / options.frequency:g} s at {options.frequency:g} Hz). Got {got}.")
     return n

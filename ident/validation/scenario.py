@@ -33,7 +33,7 @@ from ident.simulation.engine import ClosedLoopResponse
 from ident.simulation.replay import LoopProperties
 from ident.units import UnitSystem, render_unit, unit_system
 from ident.validation.gains import CONTROLLERS as CONTROLLERS  # re-exported: the names validate accepts
-from ident.validation.gains import DEFAULT_GAINS, GAINS
+from ident.validation.gains import DEFAULT_GAINS, GAINS, unit_help
 from ident.validation.metrics import (
     RunMetrics,
     abs_peak,
@@ -198,13 +198,13 @@ def check_gains(gains: dict) -> None:
     >>> check_gains({"K": float("inf")})
     Traceback (most recent call last):
     ...
-    ident.errors.InputError: The 'K' parameter must be positive and finite [N]. Got inf instead.
+    ident.errors.InputError: The 'K' parameter must be positive and finite [N; N m on a rotary axis]. Got inf instead.
     """
     for name, value in gains.items():
         if name not in GAINS:
             raise InputError(f"The 'gains' parameter has an unknown gain {name!r}; expected {', '.join(GAINS)}.")
         if not (isinstance(value, (int, float)) and math.isfinite(value) and value > 0):
-            raise InputError(f"The {name!r} parameter must be positive and finite [{GAINS[name][0]}]. "
+            raise InputError(f"The {name!r} parameter must be positive and finite [{unit_help(GAINS[name][0])}]. "
                              f"Got {value!r} instead.")
 
 

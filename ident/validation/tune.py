@@ -151,14 +151,17 @@ class TuneResult:
     def report(self) -> str:
         """The search, the tuned gains and their figures beside the defaults'."""
         what = "p95 over " + f"{self.robust} drawn plants" if self.robust else "nominal plant"
-        n, um = unit_system(self.axis).force, render_unit("um", self.axis)
+        u = unit_system(self.axis)
+        n, um = u.force, render_unit("um", self.axis)
         # Wider columns for the longer rotary units; a linear axis' as they always were.
-        wg, wf = (12, 11) if self.axis == "linear" else (15, 14)
+        wg, wf = (12, 11) if self.axis == "linear" else (15, 18)
+        peak = "peak F" if self.axis == "linear" else f"peak {u.force_name}"
         limit = "none" if self.max_chattering is None else f"{self.max_chattering:g} {n}"
         lines = [f"tune {self.controller}: {self.search}",
-                 f"limits: chattering {limit}, motor force {self.force_limit:g} {n} (no saturation); figures: {what}",
+                 f"limits: chattering {limit}, motor {u.force_name} {self.force_limit:g} {n} (no saturation); "
+                 f"figures: {what}",
                  f"{'design':<10}{'gains':<44}{f'glitch [{um}]':>{wg}}{f'chatter [{n}]':>{wg}}"
-                 f"{f'peak F [{n}]':>{wf}}"]
+                 f"{f'{peak} [{n}]':>{wf}}"]
         for name, e in (("default", self.default), ("tuned", self.best)):
             gains = _gain_text(e.gains, self.axis)
             lines.append(f"{name:<10}{gains:<44}{e.glitch_mean * 1e6:>{wg}.4f}{e.chattering:>{wg}.4f}"
@@ -228,8 +231,10 @@ class TuneResult:
         return ax.figure
 
 
-def check_limits(controller: str, max_chattering: float | None, force_limit: float) -> tuple[str, ...]:
-    """The controller's gains; limits impossible on their face raise InputError.
+def check_limits(controller: str, max_chattering: float | None, force_limit: float,
+                 axis: str = "linear") -> tuple[str, ...]:
+    """The controller's gains; limits impossible on their face raise InputError (naming N, or N m on a
+    rotary ``axis``).
 
     Examples
     --------
@@ -239,14 +244,19 @@ def check_limits(controller: str, max_chattering: float | None, force_limit: flo
     Traceback (most recent call last):
     ...
     ident.errors.InputError: The 'max_chattering' parameter must be a finite positive number [N]. Got 0.0 instead.
+    >>> check_limits("pid", -1.0, 400.0, "rotary")
+    Traceback (most recent call last):
+    ...
+    ident.errors.InputError: The 'max_chattering' parameter must be a finite positive number [N m]. Got -1.0 instead.
     """
     gains = registry.entry(controller).gains
+    n = unit_system(axis).force
     if max_chattering is not None and not (isinstance(max_chattering, (int, float)) and math.isfinite(max_chattering)
                                            and max_chattering > 0):
-        raise InputError(f"The 'max_chattering' parameter must be a finite positive number [N]. "
+        raise InputError(f"The 'max_chattering' parameter must be a finite positive number [{n}]. "
                          f"Got {max_chattering!r} instead.")
     if not (isinstance(force_limit, (int, float)) and math.isfinite(force_limit) and force_limit > 0):
-        raise InputError(f"The 'force_limit' parameter must be a finite positive number [N]. Got {force_limit!r} "
+        raise InputError(f"The 'force_limit' parameter must be a finite positive number [{n}]. Got {force_limit!r} "
                          "instead.")
     return gains
 
@@ -373,7 +383,7 @@ def tune(
     FitError
         No design meets the limits (the message says the best reached).
     """
-    gains = check_limits(controller, max_chattering, scenario.plant.force_limit)
+    gains = check_limits(controller, max_chattering, scenario.plant.force_limit, scenario.axis)
     check_feasible(scenario)
     defaults = {g: float(DEFAULT_GAINS[g]) for g in gains}
     grid = coarse_grid(gains)
@@ -422,7 +432,8 @@ def _best_reached(designs: Sequence[Evaluation], max_chattering: float | None, f
                   axis: str = "linear") -> str:
     """The FitError line when no design is feasible: what the best design reached (forces in N, N m on a
     rotary ``axis``)."""
-    n = unit_system(axis).force
+    u = unit_system(axis)
+    n = u.force
     finite = [e for e in designs if math.isfinite(e.chattering) and math.isfinite(e.peak_force)]
     if not finite:
         return f"no gains of the {len(designs)} designs tried gave a stable loop"
@@ -436,7 +447,8 @@ def _best_reached(designs: Sequence[Evaluation], max_chattering: float | None, f
         return (f"no gains meet the limits: the lowest chattering reached without saturation is {e.chattering:.3g} "
                 f"{n} (limit {max_chattering:g} {n}; gains {_gain_text(e.gains, axis)}) over {len(designs)} designs")
     e = min(finite, key=lambda d: d.peak_force)
-    return (f"no gains meet the limits: the lowest peak motor force reached is {e.peak_force:.4g} {n} (motor limit "
+    return (f"no gains meet the limits: the lowest peak motor {u.force_name} reached is {e.peak_force:.4g} {n} "
+            f"(motor limit "
             f"{force_limit:g} {n}; gains {_gain_text(e.gains, axis)}) over {len(designs)} designs")
 
 
@@ -470,8 +482,10 @@ def tune_from_files(
         check_count(robust, "robust")
     options = options or ScenarioOptions()
     options.check()
-    check_limits(controller, max_chattering, options.force_limit if options.force_limit is not None else 1.0)
+    check_limits(controller, None, 1.0)  # the controller, before any file is read
     setup = build_scenario(model, options, plant_params, plant_model)
+    # The limits once the axis kind is known (their unit: N, or N m on a joint), before any simulation.
+    check_limits(controller, max_chattering, setup.scenario.plant.force_limit, setup.scenario.axis)
     plants = None
     if robust is not None:
         source = plant_uncertainty(model, plant_params, plant_model)

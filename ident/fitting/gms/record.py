@@ -109,7 +109,11 @@ def measured_friction(dataset: Any, mass: float, offset: float = 0.0, cutoff_hz:
     Raises
     ------
     InputError
-        Negative or non-finite mass, or a cut-off above the Nyquist frequency.
+        Negative or non-finite mass, a cut-off that is not positive or not below the Nyquist
+        frequency, or one so low that the record is shorter than ten of the filter's time
+        constants ``1 / cutoff_hz`` (plus 60 samples; the rule of the inverse-dynamics filter,
+        :func:`ident.fitting.static.inverse_dynamics.prepare_inverse_dynamics`): the filter
+        would smooth the reversals away.
 
     Examples
     --------
@@ -119,17 +123,25 @@ def measured_friction(dataset: Any, mass: float, offset: float = 0.0, cutoff_hz:
     >>> r = measured_friction(d, mass=20.0, offset=1.0)
     >>> round(float(r.friction[1000]), 6), round(r.cutoff_hz, 6)
     (4.0, 100.0)
+    >>> measured_friction(d, mass=20.0, cutoff_hz=1.0)  # doctest: +NORMALIZE_WHITESPACE
+    Traceback (most recent call last):
+    ...
+    ident.errors.InputError: The 'cutoff_hz' parameter must be at least 5.15 Hz: the record (2000 samples, 2 s)
+        must last ten time constants 1 / cutoff of the zero-phase filter, plus 60 samples. Got 1.0 instead.
     """
     from ident.data.dataset import require_dataset
     from ident.data.preprocess import Preprocessing
     from ident.models.parameters import positive
+    from ident.units import render_unit
 
     dataset = require_dataset(dataset, "measured_friction").check()
-    mass = positive(mass, "mass", "kg", zero=True)
+    mass = positive(mass, "mass", render_unit("kg", dataset.axis), zero=True)
     t = np.asarray(dataset.time, dtype=float)
     x = np.asarray(dataset.position, dtype=float)
     fs = 1.0 / float(np.median(np.diff(t)))
     fc = fs / 10.0 if cutoff_hz is None else cutoff_hz
+    if cutoff_hz is not None:
+        check_cutoff(cutoff_hz, len(t), fs, getattr(dataset, "source", "") or "the record")
     done = Preprocessing(cutoff_hz=fc, filter_force=True).apply(t, x, np.asarray(dataset.force, dtype=float))
     v, a, force = done.velocity, done.acceleration, np.asarray(done.force, dtype=float)
     friction = force - mass * a - offset
@@ -149,6 +161,36 @@ def measured_friction(dataset: Any, mass: float, offset: float = 0.0, cutoff_hz:
                           None if true is None else np.asarray(true, dtype=float),
                           () if irregular is None else (irregular,), done.to_dict(), force,
                           axis=getattr(dataset, "axis", "linear"))
+
+
+def check_cutoff(cutoff_hz: Any, n: int, fs: float, where: str = "the record") -> None:
+    """Refuse a low-pass cut-off the record cannot use (InputError, one line): not a positive number below
+    the Nyquist frequency ``fs / 2``, or so low that the ``n`` samples at ``fs`` [Hz] last fewer than ten
+    time constants ``1 / cutoff_hz`` of the filter plus 60 samples (the transients of the zero-phase
+    filter at both ends would fill the record).
+
+    Examples
+    --------
+    >>> check_cutoff(100.0, 60000, 1000.0)
+    >>> check_cutoff(1e-9, 60000, 1000.0)  # doctest: +NORMALIZE_WHITESPACE
+    Traceback (most recent call last):
+    ...
+    ident.errors.InputError: The 'cutoff_hz' parameter must be at least 0.167 Hz: the record (60000 samples, 60 s)
+        must last ten time constants 1 / cutoff of the zero-phase filter, plus 60 samples. Got 1e-09 instead.
+    """
+    import math
+
+    from ident.models.parameters import is_real
+
+    nyquist = 0.5 * fs
+    if not (is_real(cutoff_hz) and math.isfinite(cutoff_hz) and 0.0 < cutoff_hz < nyquist):
+        raise InputError(f"The 'cutoff_hz' parameter must be in (0, {nyquist:g}) Hz (below the Nyquist frequency of "
+                         f"{where}). Got {cutoff_hz!r} instead.")
+    lowest = 10.0 * fs / max(n - 60, 1)
+    if cutoff_hz < lowest:
+        raise InputError(f"The 'cutoff_hz' parameter must be at least {lowest:.3g} Hz: {where} ({n} samples, "
+                         f"{n / fs:.3g} s) must last ten time constants 1 / cutoff of the zero-phase filter, plus "
+                         f"60 samples. Got {cutoff_hz!r} instead.")
 
 
 def drive_corrected(record: FrictionRecord, drive: Any) -> FrictionRecord:

@@ -186,12 +186,14 @@ def plot_closed_loop_fit(result: ClosedLoopFit, ax: Any = None) -> Any:
         Without ``ax``: the measured and simulated (chosen model) force against time, their
         difference below it (from the first sample the fit uses), and beside them the measured
         force against the simulated one with the line of equality and, when the result keeps
-        the loop's velocity, every candidate's friction map over its speeds [m/s, N].
+        the loop's velocity, every candidate's friction map over its speeds [m/s, N; rad/s,
+        N m on a rotary axis].
     """
+    u = unit_system(result.axis)
     t, measured, simulated = result.t, result.measured_force, result.simulated_force
-    title = f"closed-loop fit of {result.chosen}: force error {result.best.relative_error_pct:.3g} %"
+    title = f"closed-loop fit of {result.chosen}: {u.force_name} error {result.best.relative_error_pct:.3g} %"
     if ax is not None:
-        ax = single_axes(ax, "measured and simulated force against time")
+        ax = single_axes(ax, f"measured and simulated {u.force_name} against time")
         _force_lines(ax, result)
         ax.set(xlabel="time [s]")
         ax.set_title(title, fontsize=9)
@@ -217,13 +219,14 @@ def plot_closed_loop_fit(result: ClosedLoopFit, ax: Any = None) -> Any:
     first = result.first
     plot_columns(low, t[first:], measured[first:] - simulated[first:], color="C0", lw=0.6)
     low.axhline(0.0, color="k", lw=0.8)
-    low.set(xlabel="time [s]", ylabel="measured - simulated [N]")
+    low.set(xlabel="time [s]", ylabel=f"measured - simulated [{u.force}]")
     keep = slice(first, None, max(1, (len(t) - first) // 5000))  # a few thousand points show the cloud
     scatter.plot(simulated[keep], measured[keep], ".", ms=1.5, alpha=0.3, color="C0")
     both = np.r_[simulated[first:], measured[first:]]
     lo, hi = (float(np.min(both)), float(np.max(both))) if len(both) else (0.0, 1.0)
     scatter.plot([lo, hi], [lo, hi], "-", color="C3", lw=1.0, label="equal")
-    scatter.set(xlim=(lo, hi), ylim=(lo, hi), xlabel="simulated force [N]", ylabel="measured force [N]",
+    scatter.set(xlim=(lo, hi), ylim=(lo, hi), xlabel=f"simulated {u.force_name} [{u.force}]",
+                ylabel=f"measured {u.force_name} [{u.force}]",
                 title="measured against simulated")
     scatter.legend(fontsize=8, loc="upper left")
     for a in (top, low, scatter):
@@ -243,7 +246,8 @@ def _candidate_maps(ax: Any, result: ClosedLoopFit, velocity: NDArray[np.float64
         ax.plot(grid, c.model().steady_state(grid), color=f"C{i}", lw=1.6 if chosen else 0.8,
                 ls="-" if chosen else "--", label=c.name + (" (chosen)" if chosen else ""))
     ax.axhline(0.0, color="k", lw=0.5)
-    ax.set(xlabel="velocity [m/s]", ylabel="friction [N]", title="the candidates' friction maps")
+    u = unit_system(result.axis)
+    ax.set(xlabel=f"velocity [{u.velocity}]", ylabel=f"friction [{u.force}]", title="the candidates' friction maps")
     ax.title.set_fontsize(9)
     ax.legend(fontsize=7, loc="upper left")
     ax.grid(True, alpha=0.3)
@@ -254,5 +258,6 @@ def _force_lines(ax: Any, result: ClosedLoopFit) -> None:
     plot_columns(ax, result.t, result.measured_force, color="0.5", lw=0.7, label="measured")
     plot_columns(ax, result.t, result.simulated_force, color="C3", lw=0.7, ls="--",
                  label=f"simulated ({result.chosen})")
-    ax.set_ylabel("force [N]")
+    u = unit_system(result.axis)
+    ax.set_ylabel(f"{u.force_name} [{u.force}]")
     ax.legend(loc="upper right", fontsize=8)
