@@ -448,8 +448,7 @@ def _best_reached(designs: Sequence[Evaluation], max_chattering: float | None, f
                 f"{n} (limit {max_chattering:g} {n}; gains {_gain_text(e.gains, axis)}) over {len(designs)} designs")
     e = min(finite, key=lambda d: d.peak_force)
     return (f"no gains meet the limits: the lowest peak motor {u.force_name} reached is {e.peak_force:.4g} {n} "
-            f"(motor limit "
-            f"{force_limit:g} {n}; gains {_gain_text(e.gains, axis)}) over {len(designs)} designs")
+            f"(motor limit {force_limit:g} {n}; gains {_gain_text(e.gains, axis)}) over {len(designs)} designs")
 
 
 def _gain_text(gains: dict[str, float], axis: str = "linear") -> str:
