@@ -226,3 +226,17 @@ def test_a_dataset_in_milliseconds_warns_as_a_file_does() -> None:
     d = Dataset(time=t, position=1e-3 * np.sin(t / 100), force=20 * np.sign(np.cos(t / 100)))
     with pytest.warns(DataWarning, match="median step 1 s .*divide it by 1000"):
         d.check()
+
+
+def test_a_loop_file_without_its_drive_gain_says_it_is_missing() -> None:
+    from ident.data.loop import loop_from_dict
+
+    doc = {"format": "ident-loop", "version": 1, "controller": {"name": "pid", "gains": {"bandwidth": 20}},
+           "columns": {"time": "t", "reference": "r", "position": "q", "command": "u"}}
+    with pytest.raises(InputError) as missing:
+        loop_from_dict(doc, "loop.json")
+    assert str(missing.value) == ("loop.json: 'drive_gain' is missing; it is required (a number [N/cmd; N m/cmd on a "
+                                  "rotary axis])")
+    with pytest.raises(InputError, match=r"'drive_gain' must be a number \[N/cmd; N m/cmd on a rotary axis\]\. Got "
+                                         r"'x' instead"):
+        loop_from_dict(dict(doc, drive_gain="x"), "loop.json")
