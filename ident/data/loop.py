@@ -125,6 +125,8 @@ class LoopSpec:
 
 
 def _number(doc: dict[str, Any], key: str, where: str, unit: str | None = None) -> float:
+    if key not in doc:
+        raise InputError(f"{where}: '{key}' is missing; it is required (a number{f' [{unit}]' if unit else ''})")
     entry = doc.get(key)
     value = entry.get("value") if isinstance(entry, dict) else entry
     if isinstance(value, bool) or not isinstance(value, (int, float)) or math.isnan(value):
@@ -170,9 +172,10 @@ def loop_from_dict(doc: Any, where: str = "loop file") -> LoopSpec:
     if extra:
         raise InputError(f"{where}: controller {name!r} has no gain {extra[0]!r}; its gains: "
                          f"{', '.join(registry.CONTROLLERS[name].gains)}")
-    drive_gain = _number(doc, "drive_gain", where, "N/cmd")
+    drive_gain = _number(doc, "drive_gain", where, "N/cmd; N m/cmd on a rotary axis")
     if not drive_gain > 0 or not math.isfinite(drive_gain):
-        raise InputError(f"{where}: 'drive_gain' must be positive and finite [N/cmd]. Got {drive_gain!r} instead.")
+        raise InputError(f"{where}: 'drive_gain' must be positive and finite [N/cmd; N m/cmd on a rotary axis]. "
+                         f"Got {drive_gain!r} instead.")
     dg = doc["drive_gain"]
     command_unit = str(dg.get("unit", "N/cmd")).split("/")[-1] if isinstance(dg, dict) else "cmd"
     saturation = _number(doc, "saturation", where, "cmd") if doc.get("saturation") is not None else math.inf
