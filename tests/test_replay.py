@@ -15,6 +15,8 @@ import pytest
 
 from ident.cli import main
 from ident.errors import InputError
+from ident.modelfile import model_to_dict, write_model
+from ident.models.static import CoulombViscous
 from ident.validation.replay import replay
 
 EMPS = Path(__file__).resolve().parents[1] / "data" / "emps"
@@ -193,11 +195,35 @@ def test_closed_loop_fit_lowers_the_replayed_force_error(tmp_path, capsys):
     assert 0 < doc["fit"]["effective_samples"] < doc["fit"]["n_samples"]
 
 
-def test_fit_static_closed_loop_refuses_column_options(tmp_path, capsys):
-    code = main(["fit-static", str(EMPS / "DATA_EMPS.mat"), "--closed-loop", str(EMPS / "loop.json"),
-                 "--column", "time=t", "--out", str(tmp_path / "m.json")])
-    err = capsys.readouterr().err
-    assert code == 2 and "--column does not apply with --closed-loop" in err
+def test_column_and_force_gain_stand_in_for_the_loop_files_in_replay_and_the_closed_loop_fit(tmp_path, capsys):
+    """--column KEY=HEADER and --force-gain G replace the loop file's column and drive gain: the same
+    ones give the same numbers, another gain other numbers; a key the loop has not, a unit suffix, a
+    column the record has not and --mass under --closed-loop are refused in one line."""
+    model = tmp_path / "m.json"
+    write_model(model, model_to_dict(CoulombViscous(F_c=20.4, sigma_2=212.0),
+                                     plant={"mass": 95.1, "offset": -3.1}))
+    record, loop = str(EMPS / "DATA_EMPS_PULSES.mat"), str(EMPS / "loop.json")
+
+    def force_error(*options: str) -> float:
+        out = tmp_path / f"r{len(list(tmp_path.iterdir()))}"
+        assert main(["replay", record, "--model", str(model), "--loop", loop, "--out", str(out), *options]) == 0
+        return json.loads((out / "metrics.json").read_text())["relative_error_pct"]["force"]
+
+    plain = force_error()
+    assert force_error("--column", "command=vir", "--column", "position=qm", "--force-gain", "35.15065188") == plain
+    assert force_error("--force-gain", "30") != plain
+    capsys.readouterr()
+    for options, said in ((["--column", "force=vir"], "not a record column of a loop file"),
+                          (["--column", "position=qm:mm"], "read in its own units"),
+                          (["--column", "position=nope"], "'nope'"),
+                          (["--force-gain", "-1"], "--force-gain must be a positive number [N/V]")):
+        code = main(["replay", record, "--model", str(model), "--loop", loop, "--out", str(tmp_path / "x"),
+                     *options])
+        err = capsys.readouterr().err.strip().splitlines()
+        assert code == 2 and len(err) == 1 and said in err[0], (options, err)
+    code = main(["fit-static", str(EMPS / "DATA_EMPS.mat"), "--closed-loop", loop, "--mass", "95",
+                 "--out", str(tmp_path / "m2.json")])
+    assert code == 2 and "--mass does not apply with --closed-loop" in capsys.readouterr().err
 
 
 def test_closed_loop_standard_errors_cover_the_truth_under_coloured_noise(tmp_path):

@@ -40,6 +40,30 @@ def add_data_options(parser: argparse.ArgumentParser) -> None:
     )
 
 
+def loop_overrides(args: argparse.Namespace) -> tuple[dict[str, str], float | None]:
+    """``--column KEY=HEADER`` and ``--force-gain G`` of a command with a loop file: the record
+    columns and the drive gain in place of the loop file's (:func:`ident.data.loop.with_overrides`).
+
+    The loop file's columns are read in its own units, so a ``:UNIT`` suffix is refused.
+
+    Examples
+    --------
+    >>> loop_overrides(argparse.Namespace(column=["position=q_motor"], force_gain=35.0))
+    ({'position': 'q_motor'}, 35.0)
+    """
+    from ident.data.units import SIGNAL_UNITS, UNITS
+    from ident.errors import InputError
+
+    columns = parse_columns(getattr(args, "column", []) or [])
+    known = SIGNAL_UNITS.union(*UNITS.values())
+    for key, header in columns.items():
+        name, sep, unit = header.rpartition(":")
+        if sep and name and unit.strip() in known:
+            raise InputError(f"--column {key}={header}: a loop file's columns are read in its own units (s, m or rad, "
+                             f"the command unit); give --column {key}={name}")
+    return columns, getattr(args, "force_gain", None)
+
+
 def data_axis(args: argparse.Namespace) -> str | None:
     """``"rotary"`` with ``--rotary``, else None (the axis kind from the record's units)."""
     return "rotary" if getattr(args, "rotary", False) else None

@@ -33,6 +33,14 @@ def add_parser(subparsers: argparse._SubParsersAction) -> None:
     p.add_argument("--out", default="validation/replay", metavar="DIR",
                    help="output folder (default validation/replay); only metrics.json, report.txt and "
                         "replay.png are written there")
+    p.add_argument("--column", action="append", default=[], metavar="KEY=HEADER",
+                   help="read the loop column KEY (time, reference, position, command) from the record's HEADER "
+                        "(a header or MAT variable) in place of the loop file's; repeatable")
+    p.add_argument("--force-gain", type=float, default=None, metavar="G",
+                   help="drive gain G [N/cmd] (force per command unit) in place of the loop file's")
+    p.add_argument("--rotary", action="store_true",
+                   help="the record is of a rotary axis (a joint: rad, N m), as columns in rad or a drive gain in "
+                        "N m/V of the loop file also say")
     p.add_argument("--plot", default=None, metavar="FILE",
                    help="also write the replay figure here (png, svg or pdf by the file's ending); DIR/replay.png "
                         "is written in any case")
@@ -52,7 +60,11 @@ def run(args: argparse.Namespace) -> int:
                   names=["metrics.json", "report.txt", "replay.png"])
     if args.plot:
         check_distinct({"--out replay.png": out / "replay.png", "--plot": args.plot})
-    result = replay(args.data, args.model, args.loop, substeps=args.substeps)
+    from ident.cli.common import data_axis, loop_overrides
+
+    columns, force_gain = loop_overrides(args)
+    result = replay(args.data, args.model, args.loop, substeps=args.substeps, columns=columns, force_gain=force_gain,
+                    axis=data_axis(args))
     files = OutputSet()
     files.add_text(out / "metrics.json", json.dumps(result.to_dict(), indent=2, allow_nan=False) + "\n")
     files.add_text(out / "report.txt", result.report() + "\n")
@@ -72,15 +84,13 @@ def run(args: argparse.Namespace) -> int:
 
 def run_closed_loop_fit(args: argparse.Namespace) -> int:
     """``ident fit-static DATA --closed-loop LOOP.json``: fit (one call), write the model file, print."""
-    from ident.cli.common import data_axis, write_result
+    from ident.cli.common import data_axis, loop_overrides, write_result
     from ident.errors import InputError
     from ident.fitting.closed_loop import CANDIDATES, fit_closed_loop
 
-    ignored = [flag for flag, value in (("--column", args.column), ("--force-gain", args.force_gain),
-                                         ("--mass", args.mass)) if value]
-    if ignored:
-        raise InputError(f"{ignored[0]} does not apply with --closed-loop: the loop file maps the columns and "
-                         f"gives the drive gain, and the mass is fitted")
+    if args.mass:
+        raise InputError("--mass does not apply with --closed-loop: the mass is fitted")
+    columns, force_gain = loop_overrides(args)
     # --model and --asymmetric narrow the candidates; without them the criterion chooses among all.
     if args.model == "stribeck":
         models: tuple[str, ...] = ("stribeck",)
@@ -89,6 +99,6 @@ def run_closed_loop_fit(args: argparse.Namespace) -> int:
     else:
         models = ("direction-dependent", "stribeck") if args.asymmetric is True else CANDIDATES
     result = fit_closed_loop(args.data, args.closed_loop, models=models, validate_on=args.validate_on,
-                             axis=data_axis(args))
+                             axis=data_axis(args), columns=columns, force_gain=force_gain)
     write_result(args.out, result.to_dict(), result.report(), result.plot if args.plot else None, args.plot)
     return 0

@@ -15,6 +15,7 @@ from __future__ import annotations
 import json
 import math
 import os
+from collections.abc import Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -261,6 +262,66 @@ def read_loop(path: str | os.PathLike) -> LoopSpec:
     except (json.JSONDecodeError, UnicodeDecodeError) as exc:
         raise InputError(f"{p}: not a JSON loop file ({exc})") from None
     return loop_from_dict(doc, str(p))
+
+
+def with_overrides(spec: LoopSpec, columns: Mapping[str, str] | None = None,
+                   force_gain: float | None = None) -> LoopSpec:
+    """The loop file ``spec`` with some record columns and the drive gain given otherwise.
+
+    For a record of the same loop whose columns are named differently, or a drive whose gain
+    was measured again, without a second loop file (``--column KEY=HEADER`` and
+    ``--force-gain G`` of ``ident replay`` and ``ident fit-static --closed-loop``).
+
+    Parameters
+    ----------
+    spec : LoopSpec
+        The parsed loop file.
+    columns : mapping, optional
+        Record column of some of ``time``, ``reference``, ``position``, ``command``.
+    force_gain : float, optional
+        The drive gain: force per command unit [N/cmd], positive.
+
+    Returns
+    -------
+    LoopSpec
+
+    Raises
+    ------
+    InputError
+        A key that is not a loop column, an empty column name, or a gain that is not a
+        positive finite number.
+
+    Examples
+    --------
+    >>> doc = {"format": "ident-loop", "version": 1, "controller": {"name": "pid", "gains": {"bandwidth": 20}},
+    ...        "drive_gain": 35.15, "columns": {"time": "t", "reference": "qg", "position": "qm", "command": "vir"}}
+    >>> spec = with_overrides(loop_from_dict(doc), {"position": "q_motor"}, 35.0)
+    >>> spec.columns["position"], spec.columns["time"], spec.drive_gain
+    ('q_motor', 't', 35.0)
+    >>> with_overrides(loop_from_dict(doc), {"force": "u"})
+    Traceback (most recent call last):
+    ...
+    ident.errors.InputError: The 'columns' parameter names 'force', not a record column of a loop file: expected \
+time, reference, position or command.
+    """
+    from dataclasses import replace
+
+    given = dict(columns or {})
+    for key, header in given.items():
+        if key not in COLUMN_KEYS:
+            raise InputError(f"The 'columns' parameter names {key!r}, not a record column of a loop file: expected "
+                             f"{', '.join(COLUMN_KEYS[:-1])} or {COLUMN_KEYS[-1]}.")
+        if not isinstance(header, str) or not header.strip():
+            raise InputError(f"The 'columns' parameter must give a column name of the record for {key!r}. "
+                             f"Got {header!r} instead.")
+    if force_gain is not None and not (isinstance(force_gain, (int, float)) and not isinstance(force_gain, bool)
+                                       and math.isfinite(force_gain) and force_gain > 0):
+        raise InputError(f"The 'force_gain' parameter must be a positive number [N/{spec.command_unit}]. "
+                         f"Got {force_gain!r} instead.")
+    if not given and force_gain is None:
+        return spec
+    return replace(spec, columns={**spec.columns, **given},
+                   drive_gain=spec.drive_gain if force_gain is None else float(force_gain))
 
 
 def loop_axis(spec: LoopSpec, axis: str | None = None) -> str:

@@ -32,7 +32,7 @@ from __future__ import annotations
 import logging
 import math
 import os
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, replace
 from typing import Any
 
@@ -49,6 +49,7 @@ from ident.data.loop import (
     measured_signals,
     read_loop,
     simulate_record,
+    with_overrides,
 )
 from ident.errors import FitError, InputError
 from ident.modelfile import PLANT_SPECS, model_to_dict
@@ -400,6 +401,8 @@ def fit_closed_loop(
     substeps: int = 5,
     validate_on: str | os.PathLike | None = None,
     axis: str | None = None,
+    columns: Mapping[str, str] | None = None,
+    force_gain: float | None = None,
 ) -> ClosedLoopFit:
     """Fit friction, mass and offset by the output error of the replayed force.
 
@@ -421,6 +424,11 @@ def fit_closed_loop(
         Axis kind of the record; None: from the units the loop file's columns and drive gain
         carry (:func:`ident.data.loop.loop_axis`: ``position [rad]``, ``N m/V`` make a joint's
         record, whose results name rad, N m and kg m^2). Units of the other kind are refused.
+    columns : mapping, optional
+        Record columns of some of ``time``, ``reference``, ``position``, ``command`` in place of
+        the loop file's (:func:`ident.data.loop.with_overrides`).
+    force_gain : float, optional
+        Drive gain [N/cmd] in place of the loop file's.
 
     Returns
     -------
@@ -436,7 +444,7 @@ def fit_closed_loop(
         raise InputError(f"The 'substeps' parameter must be an int in [1, 100]. Got {substeps!r} instead.")
     if axis is not None:
         check_axis(axis)
-    spec = read_loop(loop)
+    spec = with_overrides(read_loop(loop), columns, force_gain)
     kind = loop_axis(spec, axis)
     rec = loop_record(record, spec)
     val = None if validate_on is None else loop_record(validate_on, spec)

@@ -12,13 +12,14 @@ from __future__ import annotations
 
 import math
 import os
+from collections.abc import Mapping
 from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
 
-from ident.data.loop import loop_axis, loop_record, measured_signals, read_loop, simulate_record
+from ident.data.loop import loop_axis, loop_record, measured_signals, read_loop, simulate_record, with_overrides
 from ident.errors import InputError
 from ident.kernels.friction import STATIC
 from ident.modelfile import ModelFile, read_model
@@ -151,7 +152,8 @@ def _errors(measured: NDArray[np.float64], simulated: NDArray[np.float64]) -> tu
 
 
 def replay(record: str | os.PathLike, model: str | os.PathLike, loop: str | os.PathLike,
-           substeps: int | None = None, backend: str = "auto") -> ReplayResult:
+           substeps: int | None = None, backend: str = "auto", columns: Mapping[str, str] | None = None,
+           force_gain: float | None = None, axis: str | None = None) -> ReplayResult:
     """Simulate a measured experiment in its loop with a model and compare with the measurement.
 
     Parameters
@@ -167,6 +169,13 @@ def replay(record: str | os.PathLike, model: str | os.PathLike, loop: str | os.P
         names another ``integrator``); default: the loop file's ``integrator.steps``, else 10.
     backend : {"auto", "python", "c"}
         Engine backend.
+    columns : mapping, optional
+        Record columns of some of ``time``, ``reference``, ``position``, ``command`` in place of
+        the loop file's (:func:`ident.data.loop.with_overrides`).
+    force_gain : float, optional
+        Drive gain [N/cmd] in place of the loop file's.
+    axis : {"linear", "rotary"}, optional
+        Axis kind of the record; None: the loop file's (:func:`ident.data.loop.loop_axis`).
 
     Returns
     -------
@@ -183,9 +192,9 @@ def replay(record: str | os.PathLike, model: str | os.PathLike, loop: str | os.P
     if substeps is not None and (isinstance(substeps, bool) or not isinstance(substeps, int)
                                  or not 1 <= substeps <= 10000):
         raise InputError(f"The 'substeps' parameter must be an int in [1, 10000]. Got {substeps!r} instead.")
-    spec = read_loop(loop)
+    spec = with_overrides(read_loop(loop), columns, force_gain)
     mf = read_model(model)
-    check_same_axis(mf.axis, loop_axis(spec), str(model), str(record))
+    check_same_axis(mf.axis, loop_axis(spec, axis), str(model), str(record))
     plant, offset = _plant(mf, str(model))
     if substeps is None:
         substeps = spec.integrator_steps or 10
