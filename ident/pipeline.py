@@ -243,7 +243,7 @@ def demo_page(result: DemoResult, figures: dict[str, bytes]) -> str:
 
 
 def run_demo(out_dir: str | os.PathLike, seed: int = 0, progress: Callable[[str], None] | None = None,
-             background: bool = False) -> DemoResult:
+             background: bool = False, plot: str | os.PathLike | None = None) -> DemoResult:
     """Run the whole pipeline on the default axis and write its files and ``report.html``.
 
     Parameters
@@ -260,6 +260,9 @@ def run_demo(out_dir: str | os.PathLike, seed: int = 0, progress: Callable[[str]
         platform can fork; ``ident demo`` does), or each in turn in this process (default:
         a library caller's threads, BLAS's included, are then never forked). The files are
         the same.
+    plot : path-like, optional
+        Also write the circle test on the fitted model (``validation/circle/overview.png``: the
+        runs' contours and radial errors) here, as png, svg or pdf by the file's ending.
 
     Returns
     -------
@@ -273,11 +276,18 @@ def run_demo(out_dir: str | os.PathLike, seed: int = 0, progress: Callable[[str]
     if isinstance(seed, bool) or not isinstance(seed, int) or seed < 0:
         raise InputError(f"The 'seed' parameter must be an int >= 0. Got {seed!r} instead.")
     out = check_output_path(out_dir, folder=True, flag="out_dir")
+    if plot is not None:
+        from ident.fileio import check_distinct
+        from ident.report.figures import FORMATS
+
+        check_output_path(plot, flag="plot", suffixes=FORMATS)
+        check_distinct({"'out_dir' circle figure": out / "validation" / "circle" / "overview.png", "'plot'": plot})
     with BackgroundFiles(dpi=DPI, background=background) as made:
-        return _run_demo(out, seed, progress or (lambda text: None), made)
+        return _run_demo(out, seed, progress or (lambda text: None), made, plot)
 
 
-def _run_demo(out: Path, seed: int, say: Callable[[str], None], made: BackgroundFiles) -> DemoResult:
+def _run_demo(out: Path, seed: int, say: Callable[[str], None], made: BackgroundFiles,
+              plot: str | os.PathLike | None = None) -> DemoResult:
     """The steps of :func:`run_demo` (checked arguments), figures and CSV files made by ``made``."""
     from ident.errors import FitError, InputError
     from ident.fileio import OutputSet
@@ -427,6 +437,13 @@ def _run_demo(out: Path, seed: int, say: Callable[[str], None], made: Background
     for name, png in figures.items():
         files.add_bytes(fig / f"{name}.png", png)
     files.add_text(out / "report.html", demo_page(result_, figures))
+    if plot is not None:  # the circle test on the fitted model: the one drawn, or drawn again in another format
+        if Path(plot).suffix.lower() == ".png":
+            files.add_bytes(Path(plot), figures["circle"])
+        else:
+            from ident.report.figures import add_figure
+
+            add_figure(files, validations["circle"].plot(), plot)
     written = files.commit()
     from dataclasses import replace
 

@@ -12,7 +12,8 @@ from ident.cli import main
 
 def test_demo_runs_the_whole_pipeline(tmp_path: Path, capsys) -> None:
     out = tmp_path / "demo"
-    assert main(["demo", "--out", str(out)]) == 0
+    assert main(["demo", "--out", str(out), "--plot", str(tmp_path / "circle.png")]) == 0
+    assert (tmp_path / "circle.png").read_bytes() == (out / "validation/circle/overview.png").read_bytes()
     for name in ("data/constant_velocity.csv", "data/presliding.truth.json", "fitting/static.json",
                  "fitting/plant.json", "fitting/gms.json", "validation/circle/metrics.json",
                  "validation/circle-mismatch/metrics.json"):
@@ -99,7 +100,10 @@ def test_demo_bad_input_exits_2_before_any_work(tmp_path: Path, capsys) -> None:
     afile = tmp_path / "x.csv"
     afile.write_text("mine")
     for argv, message in ((["--seed", "-1", "--out", str(tmp_path / "d")], "--seed must be an int >= 0"),
-                          (["--out", str(afile)], "exists and is not a folder")):
+                          (["--out", str(afile)], "exists and is not a folder"),
+                          (["--out", str(tmp_path / "d"), "--plot", str(tmp_path / "c.txt")], "--plot"),
+                          (["--out", str(tmp_path / "d"), "--plot", str(tmp_path / "d/validation/circle/overview.png")],
+                           "is the same file as --out")):
         assert main(["demo", *argv]) == 2
         err = capsys.readouterr().err
         assert message in err and len(err.strip().splitlines()) == 1, err

@@ -63,9 +63,13 @@ def test_limits_impossible_on_their_face_are_bad_input(tmp_path: Path, capsys: p
         tune(scenario(force_limit=5.0), "pid")
     assert main(["tune", "--controller", "pid", "--max-chattering", "0", "--out", str(tmp_path / "t")]) == 2
     assert main(["tune", "--controller", "pid", "--robust", "0", "--out", str(tmp_path / "t")]) == 2
+    # a --plot that is the folder's own figure, or of an unknown kind, before any work
+    assert main(["tune", "--controller", "pid", "--out", str(tmp_path / "t"), "--plot",
+                 str(tmp_path / "t" / "tune.png")]) == 2
+    assert main(["tune", "--controller", "pid", "--out", str(tmp_path / "t"), "--plot", str(tmp_path / "a.txt")]) == 2
     assert not (tmp_path / "t").exists()
     err = capsys.readouterr().err.strip().splitlines()
-    assert len(err) == 2
+    assert len(err) == 4 and "is the same file as --out tune.png" in err[2] and "--plot" in err[3]
 
 
 def test_cli_writes_tuned_json_and_the_validate_command(tmp_path: Path, capsys: pytest.CaptureFixture) -> None:
@@ -75,9 +79,11 @@ def test_cli_writes_tuned_json_and_the_validate_command(tmp_path: Path, capsys: 
     write_model(model, model_to_dict(GMS(), plant={"mass": 20.0, "damping": 0.0}))
     out = tmp_path / "t"
     assert main(["tune", "--controller", "pid", "--model", str(model), "--plant-params", str(model),
-                 "--frequency", "0.5", "--duration", "0.5", "--sample-time", "2e-4", "--out", str(out)]) == 0
+                 "--frequency", "0.5", "--duration", "0.5", "--sample-time", "2e-4", "--out", str(out),
+                 "--plot", str(tmp_path / "tune.svg")]) == 0
     doc = json.loads((out / "tuned.json").read_text())
     assert {"controller", "gains", "metrics"} <= set(doc)
+    assert (out / "tune.png").stat().st_size > 1000 and (tmp_path / "tune.svg").read_text().startswith("<?xml")
     printed = capsys.readouterr().out
     assert "reproduce: ident validate" in printed and f"--bandwidth {doc['gains']['bandwidth']!r}" in printed
     # the command, run as written, gives the tuned figures (the gains to every digit)

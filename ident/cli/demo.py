@@ -17,6 +17,9 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     )
     p.add_argument("--out", default="demo", metavar="DIR", help="output folder (default demo/)")
     p.add_argument("--seed", type=int, default=0, help="seed of the generated records, >= 0 (default 0)")
+    p.add_argument("--plot", default=None, metavar="FILE",
+                   help="also write the circle test on the fitted model (DIR/validation/circle/overview.png) here "
+                        "(png, svg or pdf by the file's ending)")
     p.set_defaults(run=run)
 
 
@@ -24,7 +27,8 @@ def run(args: argparse.Namespace) -> int:
     """Run the pipeline (one call), print the summary."""
     from ident.pipeline import run_demo
 
-    result = run_demo(args.out, seed=args.seed, progress=lambda line: print(line, flush=True), background=True)
+    result = run_demo(args.out, seed=args.seed, progress=lambda line: print(line, flush=True), background=True,
+                      plot=args.plot)
     print(result.report())
     print(f"report -> {result.out_dir / 'report.html'} ({result.seconds:.1f} s in all, {len(result.files)} files)")
     return 0

@@ -50,7 +50,7 @@ COMMAND_FLAGS: dict[str, dict[str, str]] = {
         "loop": "--loop", "monte_carlo": "--monte-carlo", "y": "the -x/-y options", "scale_y": "--scale-y",
         "kp": "--kp", "kv": "--kv", "model": "--model",
     },
-    "demo": {"seed": "--seed", "out_dir": "--out"},
+    "demo": {"seed": "--seed", "out_dir": "--out", "plot": "--plot"},
     "predict": {**_DATA},
     "replay": {**_DATA, "substeps": "--substeps"},
 }

@@ -51,14 +51,18 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--seed", type=int, default=0, help="seed of the encoder noise and of the plant draw (default 0)")
     p.add_argument("--out", default=None, metavar="DIR",
                    help="output folder (default tuning/<controller>/): tuned.json and tune.png")
+    p.add_argument("--plot", default=None, metavar="FILE",
+                   help="also write the tuning figure here (png, svg or pdf by the file's ending); DIR/tune.png "
+                        "is written in any case")
     p.set_defaults(run=run)
 
 
 def run(args: argparse.Namespace) -> int:
     """Parse, check the outputs, tune (one call), write tuned.json, print the report and the command."""
+    from ident.cli.common import check_outputs
     from ident.cli.validate import progress_printer
     from ident.errors import InputError
-    from ident.fileio import OutputSet, check_output_path
+    from ident.fileio import OutputSet, check_distinct
     from ident.validation.build import ScenarioOptions
     from ident.validation.tune import tune_from_files
 
@@ -66,7 +70,9 @@ def run(args: argparse.Namespace) -> int:
         raise InputError(f"--robust must be an integer >= 1 (plants to draw); got {args.robust}")
     out = Path(args.out if args.out is not None else Path("tuning") / args.controller)
     inputs = [p for p in (args.model, args.plant_params, args.plant_model) if p]
-    check_output_path(out, folder=True, inputs=inputs, names=["tuned.json", "tune.png"], flag="--out")
+    check_outputs(args, inputs, out=str(out), folder=True, names=["tuned.json", "tune.png"])
+    if args.plot:
+        check_distinct({"--out tune.png": out / "tune.png", "--plot": args.plot})
     options = ScenarioOptions(radius=args.radius, frequency=args.frequency, duration=args.duration,
                               sample_time=args.sample_time, seed=args.seed, force_limit=args.force_limit)
     setup, result = tune_from_files(args.model, args.controller, options, args.max_chattering, args.robust,
@@ -84,10 +90,17 @@ def run(args: argparse.Namespace) -> int:
     document = {**result.to_dict(), "command": shlex.join(command)}
     files = OutputSet()
     files.add_text(out / "tuned.json", json.dumps(document, indent=2, allow_nan=False) + "\n")
-    files.add_figure(out / "tune.png", result.plot())
+    figure = result.plot()
+    files.add_figure(out / "tune.png", figure)
+    if args.plot:
+        from ident.report.figures import add_figure
+
+        add_figure(files, figure, args.plot)
     files.commit()
     print("\n".join(setup.notes))
     print(result.report())
     print(f"tuned -> {out / 'tuned.json'}")
     print(f"reproduce: {shlex.join(command)}")
+    if args.plot:
+        print(f"wrote {args.plot}")
     return 0
