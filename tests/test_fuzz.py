@@ -145,8 +145,8 @@ SHORT = ["--model", str(ROOT / "fitting" / "gms.json"), "--plant-params", str(RO
                      "instead."),
     (["--sample-time", "1e-9", "--duration", "0.001"],
      "ident validate: error: --duration must be at least 0.25 s (a quarter revolution at 1 Hz). Got 0.001 instead."),
-    (["--encoder", "1"], "ident validate: error: --encoder (1 m) must be finer than a tenth of the radius (0.003 m). "
-                         "Got 1.0 instead."),
+    (["--encoder", "1"], "ident validate: error: --encoder (1 m; rad on a rotary axis) must be finer than a tenth of "
+                         "the radius (0.003). Got 1.0 instead."),
     (["--sample-time", "5e-3"], "ident validate: error: --substeps must be at least 3 for a --sample-time of 0.005 s: "
                                 "the integration step 0.005 s exceeds the stability limit 0.00246 s of the plant's "
                                 "contact stiffness. Got 1 instead."),

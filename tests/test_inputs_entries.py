@@ -95,6 +95,18 @@ def test_fit_gms_refuses_a_cutoff_the_record_cannot_hold_in_one_line(tmp_path: P
     assert not out.exists()
 
 
+def test_fit_gms_with_a_cutoff_that_smooths_the_presliding_away_says_so(tmp_path: Path, capsys) -> None:
+    """A cut-off the record can hold but far below the default: the fit fails on the virgin curve,
+    and the one line names the cut-off as a cause beside the force sign."""
+    data = ROOT / "data" / "presliding.csv"
+    code = main(["fit-gms", str(data), "--static", str(ROOT / "fitting" / "static.json"), "--cutoff", "0.2",
+                 "--quiet", "--out", str(tmp_path / "g.json")])
+    err = capsys.readouterr().err.strip().splitlines()
+    assert code == 2 and len(err) == 1, err
+    assert "the force filter's cut-off of 0.2 Hz, which may smooth the pre-sliding away: the default is 100 Hz" \
+        in err[0]
+
+
 def test_fit_gms_names_a_joints_inertia_in_its_mass_refusal(tmp_path: Path, capsys) -> None:
     from ident.data.generators import generate
     from ident.data.loaders import write_csv

@@ -159,7 +159,7 @@ def test_validate_bad_input_exits_2(model_files, tmp_path: Path, capsys, argv, m
         (["--encoder", "nan"], "--encoder must be a finite non-negative number [m; rad on a rotary axis]. Got nan"),
         (["--observer", "nan"], "--observer must be a finite non-negative number [Hz]. Got nan"),
         (["--noise", "inf"], "--noise must be a finite non-negative number [m; rad on a rotary axis]"),
-        (["--encoder", "1"], "--encoder (1 m) must be finer than a tenth of the radius (0.003 m)"),
+        (["--encoder", "1"], "--encoder (1 m; rad on a rotary axis) must be finer than a tenth of the radius (0.003)"),
         (["--plant-params", "{tmp}/plnat.json"], "--plant-params {tmp}/plnat.json does not exist"),
         (["--duration", "inf"], "--duration must be a finite positive number [s]. Got inf"),
         (["--sample-time", "inf"], "--sample-time must be a finite positive number [s]. Got inf"),

@@ -27,7 +27,7 @@ COMMAND_FLAGS: dict[str, dict[str, str]] = {
     "fit-static": {
         **_DATA, "mass": "--mass", "estimate_mass": "--estimate-mass", "offset": "--offset",
         "asymmetric": "--asymmetric", "cutoff_hz": "--cutoff", "decimation": "--decimate", "model": "--model",
-        "route": "--route",
+        "route": "--route", "position_force": "--position-force",
     },
     "fit-plant": {
         **_DATA, "static": "--static", "nperseg": "--nperseg", "min_coherence": "--min-coherence",
@@ -62,6 +62,8 @@ COMMAND_FLAGS["tune"] = {
     "seed": "--seed",
 }
 
+_OR_NONE = re.compile(r",? or None\b")
+
 # A quoted name, not a value (after "Got") and not a model file's parameter ("parameter 'x'",
 # "The 'x' parameter of model ..."), with the words around it that the flag replaces.
 _NAME = re.compile(r"(?P<the>\b[Tt]he )?(?<!Got )(?<!parameter )'(?P<name>\w+)'"
@@ -88,11 +90,17 @@ def to_flags(command: str, message: str) -> str:
     "--elements must be an int in [1, 20] or 'auto'. Got 'mass' instead."
     >>> to_flags("validate", "m.json: The 'delta' parameter of model 'stribeck' is missing.")
     "m.json: The 'delta' parameter of model 'stribeck' is missing."
+    >>> to_flags("fit-gms", "The 'cutoff_hz' parameter must be a positive frequency in Hz or None. Got 0 instead.")
+    '--cutoff must be a positive frequency in Hz. Got 0 instead.'
     """
     flags = COMMAND_FLAGS.get(command, {})
+    said: list[bool] = []
 
     def flag(match: re.Match[str]) -> str:
         name = flags.get(match.group("name"))
+        said.append(name is not None)
         return match.group(0) if name is None else name
 
-    return _NAME.sub(flag, message)
+    text = _NAME.sub(flag, message)
+    # A flag is given or left out, never None: the library's "or None" has no meaning on the command line.
+    return _OR_NONE.sub("", text) if any(said) else text

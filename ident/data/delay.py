@@ -656,7 +656,10 @@ def estimate_record_drive(
     from ident.data.preprocess import Preprocessing
 
     if not (isinstance(mass, (int, float)) and math.isfinite(mass) and mass >= 0):
-        raise InputError(f"The 'mass' parameter must be a non-negative number in kg. Got {mass!r} instead.")
+        from ident.units import unit_system
+
+        raise InputError(f"The 'mass' parameter must be a non-negative number in {unit_system(dataset.axis).mass}. "
+                         f"Got {mass!r} instead.")
     t = np.asarray(dataset.time, dtype=np.float64)
     steps = Preprocessing(cutoff_hz=cutoff_hz, filter_force=True)
     done = steps.apply(t, dataset.position, dataset.force)

@@ -168,8 +168,8 @@ def _finite(name: str, value: float, unit: str, positive: bool) -> None:
 def _check_encoder(resolution: float, size: float, what: str) -> None:
     """An encoder coarser than a tenth of the path's size measures nothing useful (InputError)."""
     if resolution > 0.1 * size:
-        raise InputError(f"The 'encoder_resolution' parameter ({resolution:g} m) must be finer than a tenth of the "
-                         f"{what} ({0.1 * size:g} m). Got {resolution!r} instead.")
+        raise InputError(f"The 'encoder_resolution' parameter ({resolution:g} m; rad on a rotary axis) must be finer "
+                         f"than a tenth of the {what} ({0.1 * size:g}). Got {resolution!r} instead.")
 
 
 def loop_bandwidths(specs: Sequence[RunSpec], observer_bandwidth_hz: float = 0.0,
@@ -253,8 +253,8 @@ def check_step(plant: AxisPlant, sample_time: float, substeps: int) -> None:
 def _check_noise(noise: float, size: float, what: str) -> None:
     """Encoder noise above a tenth of the path's size buries the response (InputError)."""
     if noise > 0.1 * size:
-        raise InputError(f"The 'position_noise' parameter ({noise:g} m) must be below a tenth of the {what} "
-                         f"({0.1 * size:g} m). Got {noise!r} instead.")
+        raise InputError(f"The 'position_noise' parameter ({noise:g} m; rad on a rotary axis) must be below a tenth "
+                         f"of the {what} ({0.1 * size:g}). Got {noise!r} instead.")
 
 
 def memory_bound() -> int:

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import math
 import os
 from collections.abc import Callable, Sequence
 from concurrent.futures import Executor, ThreadPoolExecutor
@@ -245,6 +246,11 @@ def _fit(record: FrictionRecord, static: Any, n_fixed: int | None, elements: int
         given = "" if drive is None or (drive.delay == 0.0 and drive.lag == 0.0) else \
             f" (or the drive correction, {drive.report().removeprefix('drive: ')}, which shifts the force against " \
             "the position)"
+        # a cut-off below the default (a tenth of the sample rate) may have smoothed the pre-sliding away
+        fs = 1.0 / float(np.median(np.diff(record.time))) if len(record.time) > 1 else math.inf
+        if record.cutoff_hz < 0.1 * fs * (1.0 - 1e-9):
+            given += (f" (or the force filter's cut-off of {record.cutoff_hz:g} Hz, which may smooth the pre-sliding "
+                      f"away: the default is {0.1 * fs:g} Hz)")
         raise InputError(f"{where}: {exc}{given}") from None
     if not pooled.presliding_resolved:
         warnings.append(no_presliding_warning(pooled, micro))

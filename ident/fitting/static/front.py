@@ -138,7 +138,8 @@ def _fit_static(dataset: Dataset, *, model: str, asymmetric: bool | str, mass: f
         raise InputError("the plateau route does not use a mass (accelerations vanish on plateaus); drop 'mass' / "
                          "'estimate_mass' or use the inverse-dynamics route")
     if wants_id and position_force != "none":
-        raise InputError("a position force is fitted on the plateau route only; drop 'position_force' or the mass")
+        given = "mass" if mass is not None else "estimate_mass"
+        raise InputError(f"a position force is fitted on the plateau route only; drop 'position_force' or '{given}'")
     if wants_id:
         return fit_inverse_dynamics(dataset, model=model, asymmetric=asymmetric, mass=mass,
                                     estimate_mass=estimate_mass, offset=offset, cutoff_hz=cutoff_hz,
