@@ -868,14 +868,8 @@ class KernelLibrary:
         >>> y is None or y.tolist() == [[0.0, 1.0, 1.0, 2.0]]
         True
         """
-        sos = np.ascontiguousarray(sos, dtype=np.float64)
-        steady = np.ascontiguousarray(steady, dtype=np.float64)
-        signals = [np.ascontiguousarray(row, dtype=np.float64) for row in rows]
+        sos, steady, signals = _sos_arguments(sos, steady, rows)
         count, n = len(signals), len(signals[0]) if signals else 0
-        if sos.ndim != 2 or sos.shape[1] != 6 or steady.shape != (2 * len(sos),):
-            raise ValueError("sos must have 6 columns and steady 2 values a section")
-        if any(row.shape != (n,) for row in signals):
-            raise ValueError("the rows must be 1-D arrays of one length")
         if not (isinstance(out, np.ndarray) and out.dtype == np.float64 and out.flags.c_contiguous
                 and out.flags.writeable and out.shape == (count, n)):
             raise ValueError(f"out must be a writable C-contiguous float64 array of shape ({count}, {n})")
@@ -926,14 +920,8 @@ class KernelLibrary:
         >>> ms is None or ms.tolist() == [0.5]  # x - [0, 1, 1, 2]: squares 0, 1, 1, 0
         True
         """
-        sos = np.ascontiguousarray(sos, dtype=np.float64)
-        steady = np.ascontiguousarray(steady, dtype=np.float64)
-        signals = [np.ascontiguousarray(row, dtype=np.float64) for row in rows]
+        sos, steady, signals = _sos_arguments(sos, steady, rows)
         count, n = len(signals), len(signals[0]) if signals else 0
-        if sos.ndim != 2 or sos.shape[1] != 6 or steady.shape != (2 * len(sos),):
-            raise ValueError("sos must have 6 columns and steady 2 values a section")
-        if any(row.shape != (n,) for row in signals):
-            raise ValueError("the rows must be 1-D arrays of one length")
         need = highpass_scratch(n, padlen)
         if not (scratch.dtype == np.float64 and scratch.flags.c_contiguous and scratch.flags.writeable
                 and scratch.size >= need):
@@ -981,6 +969,20 @@ class KernelLibrary:
             self.cdll.ident_sq_diff_sums(count, (_P * count)(*[_addr(r) for r in rows_a]),
                                          (_P * count)(*[_addr(r) for r in rows_b]), n, _addr(out))
         return out
+
+
+def _sos_arguments(sos: NDArray[np.float64], steady: NDArray[np.float64], rows: Sequence[NDArray[np.float64]]
+                   ) -> tuple[NDArray[np.float64], NDArray[np.float64], list[NDArray[np.float64]]]:
+    """The sections, start states and rows of the compiled filters as C-contiguous float64 (ValueError:
+    sections without 6 columns, start states not 2 a section, rows of other lengths)."""
+    sos = np.ascontiguousarray(sos, dtype=np.float64)
+    steady = np.ascontiguousarray(steady, dtype=np.float64)
+    signals = [np.ascontiguousarray(row, dtype=np.float64) for row in rows]
+    if sos.ndim != 2 or sos.shape[1] != 6 or steady.shape != (2 * len(sos),):
+        raise ValueError("sos must have 6 columns and steady 2 values a section")
+    if any(row.shape != (len(signals[0]),) for row in signals):
+        raise ValueError("the rows must be 1-D arrays of one length")
+    return sos, steady, signals
 
 
 def highpass_scratch(n: int, padlen: int) -> int:
