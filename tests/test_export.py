@@ -410,3 +410,25 @@ def test_rotary_export_names_rotary_units_and_the_linear_one_is_unchanged(tmp_pa
     for unit in ("[m/s]", "[N]", "[m]"):
         assert unit not in comments, unit
     assert "[rad/s]" in comments and "[N m]" in comments and "torque" in comments
+
+
+def test_plot_draws_the_exported_steps_friction(tmp_path, capsys):
+    """--plot: the steady-sliding map and a slow cycle from rest, the model's own numbers, in the axis' units;
+    a --plot of another kind is refused before anything is written."""
+    from ident.models import GMS
+
+    model = GMS()
+    fig = export_c(model).plot()
+    left, right = fig.axes[:2]
+    v, F = left.get_lines()[0].get_data()
+    np.testing.assert_allclose(F, model.steady_state(np.asarray(v) * 1e-3), rtol=1e-12)
+    x, F = right.get_lines()[0].get_data()
+    assert F[0] == 0.0 and abs(float(np.max(F)) - model.steady_state(np.array([1e-9]))[0]) < 0.2 * float(np.max(F))
+    assert (left.get_xlabel(), right.get_xlabel()) == ("velocity [mm/s]", "displacement [um]")
+    joint = export_c(model, axis="rotary").plot()
+    assert (joint.axes[0].get_xlabel(), joint.axes[1].get_ylabel()) == ("velocity [mrad/s]", "friction [N m]")
+    shipped = Path(__file__).resolve().parents[1] / "fitting" / "gms.json"
+    assert main(["export", str(shipped), "--out", str(tmp_path / "c"), "--plot", str(tmp_path / "f.png")]) == 0
+    assert (tmp_path / "f.png").stat().st_size > 1000 and f"wrote {tmp_path / 'f.png'}" in capsys.readouterr().out
+    assert main(["export", str(shipped), "--out", str(tmp_path / "d"), "--plot", str(tmp_path / "f.txt")]) == 2
+    assert not (tmp_path / "d").exists()

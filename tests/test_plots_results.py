@@ -333,6 +333,7 @@ def every_result(gms: Any, plant: Any, sweep: Any) -> dict[str, Any]:
     from ident.data.delay import DriveEstimate
     from ident.data.loaders import Columns, load_record
     from ident.data.plan import MachineLimits, plan_presliding
+    from ident.export import export_c
     from ident.fitting.closed_loop import ClosedLoopCandidate, ClosedLoopFit
     from ident.fitting.position import fit_position_force
     from ident.fitting.static import fit_static
@@ -353,6 +354,7 @@ def every_result(gms: Any, plant: Any, sweep: Any) -> dict[str, Any]:
     static = fit_static(load_record(DATA / "constant_velocity.csv"), compare=False, position_force="auto")
     return {
         "ident.validation.tune.TuneResult": TuneResult("pid", good, good, (good,), max_chattering=0.5),
+        "ident.export.c99.ExportResult": export_c(gms.model, axis=gms.axis),
         "ident.validation.replay.ReplayResult": ReplayResult(t, signals, signals, 0, dict.fromkeys(SIGNALS, 0.0),
                                                              dict.fromkeys(SIGNALS, 0.0), 1, {}),
         "ident.validation.monte_carlo.MonteCarloResult": MonteCarloResult(

@@ -34,6 +34,9 @@ def add_parser(subparsers: argparse._SubParsersAction) -> None:
     p.add_argument("model", metavar="MODEL.json", help="model file of a friction model (fit-static, fit-gms, truth)")
     p.add_argument("--out", required=True, metavar="DIR",
                    help="folder to write ident_friction.h and ident_friction.c into (created if missing)")
+    p.add_argument("--plot", default=None, metavar="FILE",
+                   help="also write a figure of the exported step's friction (against velocity, and along a slow "
+                        "pre-sliding cycle) here (png, svg or pdf)")
     p.set_defaults(run=run)
 
 
@@ -60,8 +63,14 @@ def run(args: argparse.Namespace) -> int:
     files = OutputSet()
     for name, text in result.files().items():
         files.add_text(out / name, text)
+    if args.plot:
+        from ident.report.figures import add_figure
+
+        add_figure(files, result.plot(), args.plot)
     files.commit()
     print(result.report())
     for name in result.files():
         print(f"wrote {out / name}")
+    if args.plot:
+        print(f"wrote {args.plot}")
     return 0

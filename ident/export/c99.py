@@ -28,7 +28,7 @@ from __future__ import annotations
 import math
 import re
 from collections.abc import Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import Any
 
 from ident.errors import InputError
@@ -295,6 +295,10 @@ class ExportResult:
         Doubles of constant parameter data.
     cost : StepCost
         Worst-case operations of one step.
+    friction : FrictionModel or None
+        The model exported (for :meth:`plot`).
+    axis : {"linear", "rotary"}
+        Axis kind of the model (:mod:`ident.units`).
     """
 
     model: str
@@ -304,6 +308,8 @@ class ExportResult:
     state_size: int
     parameter_count: int
     cost: StepCost
+    friction: FrictionModel | None = field(default=None, compare=False, repr=False)
+    axis: str = "linear"
 
     def files(self) -> dict[str, str]:
         """File name -> text of the two generated files."""
@@ -321,6 +327,64 @@ class ExportResult:
             f"{len(self.source.splitlines())} lines",
         ]
         return "\n".join(lines)
+
+    def plot(self, ax: Any = None) -> Any:
+        """The friction the exported step returns: against velocity in steady sliding, and along a
+        slow displacement cycle over the pre-sliding range (hysteresis), as the simulator's kernel
+        computes it (the exported C gives its numbers).
+
+        Parameters
+        ----------
+        ax : sequence of two matplotlib Axes, optional
+            Default: a new figure.
+
+        Returns
+        -------
+        matplotlib.figure.Figure
+            The new figure, or that of ``ax``.
+
+        Raises
+        ------
+        InputError
+            No model kept (a result made without one), or not two Axes.
+        """
+        import numpy as np
+
+        from ident.plotting import axes_figure
+
+        model = self.friction
+        if model is None:
+            raise InputError("this export result keeps no model to draw; export_c keeps the one it exports")
+        u = unit_system(self.axis)
+        fig, grid = axes_figure(ax, 1, 2, size=(10.0, 4.0), need=2,
+                                panels="friction against velocity, friction along a displacement cycle")
+        left, right = np.asarray(grid).ravel()[:2]
+        static = model.static
+        speeds = [float(getattr(static, name)) for name in ("v_s", "v_s_pos", "v_s_neg") if hasattr(static, name)]
+        v_max = 10.0 * min(speeds) if speeds and min(speeds) > 0 else 0.01  # ten Stribeck speeds, else 10 mm/s
+        v = np.linspace(-v_max, v_max, 801)
+        left.plot(1e3 * v, model.steady_state(v), color="C3", lw=1.2)
+        left.axhline(0.0, color="k", lw=0.5)
+        left.set(xlabel=f"velocity [{u.render('mm/s')}]", ylabel=f"friction [{u.force}]",
+                 title="steady sliding")
+        # A cycle over three times the pre-sliding range (the break-away level over the contact
+        # stiffness; 0.1 mm for a static map), slowly: at most a tenth of the Stribeck speed.
+        level = float(np.max(np.abs(model.steady_state(np.array([-v_max, v_max, 1e-3 * v_max])))))
+        stiffness = float(model.contact_stiffness)
+        amplitude = 3.0 * level / stiffness if stiffness > 0 and level > 0 else 1e-4
+        period = 2.0 * math.pi * amplitude / (0.1 * v_max / 10.0)
+        t = np.linspace(0.0, 1.25 * period, 5001)
+        x = amplitude * np.sin(2.0 * math.pi * t / period)
+        right.plot(1e6 * x, model.simulate_displacement(t, x).force, color="C0", lw=1.0)
+        right.axhline(0.0, color="k", lw=0.5)
+        right.set(xlabel=f"displacement [{u.render('um')}]", ylabel=f"friction [{u.force}]",
+                  title=f"a slow cycle of +-{1e6 * amplitude:.3g} {u.render('um')} from rest")
+        for a in (left, right):
+            a.grid(True, alpha=0.3)
+            a.title.set_fontsize(9)
+        if ax is None:
+            fig.suptitle(f"exported {self.model}: the step's friction", fontsize=10)
+        return fig
 
     def to_dict(self) -> dict[str, Any]:
         """JSON-ready summary (without the texts)."""
@@ -495,7 +559,7 @@ def export_c(model: FrictionModel, source: str = "", axis: str = "linear") -> Ex
         *(_POSITION_DEFINITIONS if layout.name == "position" else []),
     ])
     return ExportResult(model=name, kind=layout.name, header=header, source=source_text, state_size=size,
-                        parameter_count=n_p, cost=cost)
+                        parameter_count=n_p, cost=cost, friction=model, axis=axis)
 
 
 __all__ = ["EXPORT_KINDS", "HEADER_NAME", "SOURCE_NAME", "ExportResult", "StepCost", "export_c",
