@@ -77,8 +77,8 @@ def test_missing_model_file_names_the_argument_and_the_flag(tmp_path: Path, caps
              "1 / cutoff of the zero-phase filter, plus 60 samples. Got 1e-09 instead."),
     ("1e-3", "--cutoff must be at least 0.165 Hz"),
     ("0.05", "--cutoff must be at least 0.165 Hz"),
-    ("0", "--cutoff must be in (0, 500) Hz (below the Nyquist frequency of {data}). Got 0.0 instead."),
-    ("600", "--cutoff must be in (0, 500) Hz"),
+    ("0", "--cutoff must be in [0.165, 500) Hz (below the Nyquist frequency of {data}). Got 0.0 instead."),
+    ("600", "--cutoff must be in [0.165, 500) Hz"),
 ])
 def test_fit_gms_refuses_a_cutoff_the_record_cannot_hold_in_one_line(tmp_path: Path, capsys, cutoff: str,
                                                                      message: str) -> None:

@@ -212,11 +212,24 @@ def test_column_and_force_gain_stand_in_for_the_loop_files_in_replay_and_the_clo
     plain = force_error()
     assert force_error("--column", "command=vir", "--column", "position=qm", "--force-gain", "35.15065188") == plain
     assert force_error("--force-gain", "30") != plain
+    # the same record with other column names: found through --column alone, the same numbers
+    from scipy.io import loadmat
+
+    mat = loadmat(record)
+    renamed = tmp_path / "renamed.csv"
+    columns = np.column_stack([np.ravel(mat[name]) for name in ("t", "qg", "qm", "vir", "pulses_N")])
+    renamed.write_text("time_s,ref,pos,cmd,pulses_N\n"
+                       + "\n".join(",".join(map(repr, row)) for row in columns.tolist()) + "\n")
+    mat_record, record = record, str(renamed)
+    assert force_error("--column", "time=time_s", "--column", "reference=ref", "--column", "position=pos",
+                       "--column", "command=cmd") == plain
+    record = mat_record
     capsys.readouterr()
     for options, said in ((["--column", "force=vir"], "not a record column of a loop file"),
                           (["--column", "position=qm:mm"], "read in its own units"),
                           (["--column", "position=nope"], "'nope'"),
-                          (["--force-gain", "-1"], "--force-gain must be a positive number [N/V]")):
+                          (["--force-gain", "-1"],
+                           "--force-gain must be a positive number [N/V; N m/V on a rotary axis]")):
         code = main(["replay", record, "--model", str(model), "--loop", loop, "--out", str(tmp_path / "x"),
                      *options])
         err = capsys.readouterr().err.strip().splitlines()
@@ -341,10 +354,10 @@ def test_replay_of_a_joints_model_names_rotary_units(model, exact, tmp_path):
     rot = replay(EMPS / "DATA_EMPS.mat", path, rotary_loop, substeps=10)
     assert rot.relative_error_pct == lin.relative_error_pct and rot.axis == "rotary" and lin.axis == "linear"
     text = rot.report()
-    assert "axis: rotary" in text and "position [rad]" in text and "force [N m]" in text
+    assert "axis: rotary" in text and "position [rad]" in text and "torque [N m]" in text
     assert "[m]" not in lin.report() and "axis" not in lin.report()
     doc = rot.to_dict()
     assert doc["axis_kind"] == "rotary" and doc["units"]["velocity"] == "rad/s" and "axis_kind" not in lin.to_dict()
     fig = rot.plot()
     assert [a.get_ylabel() for a in fig.axes] == ["position [rad]", "velocity [rad/s]", "acceleration [rad/s^2]",
-                                                 "force [N m]"]
+                                                 "torque [N m]"]

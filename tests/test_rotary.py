@@ -411,6 +411,5 @@ def test_closed_loop_fit_of_a_joint_names_rotary_units_and_predicts_on_its_recor
     capsys.readouterr()
     assert main(["fit-static", str(lin_csv), "--closed-loop", str(lin_loop), "--rotary", "--out",
                  str(tmp_path / "cl3.json")]) == 2
-    assert _one_error_line(capsys).endswith("(the force of its drive gain in N/cmd): column 'force' is in N, a unit "
-                                            "of a linear axis, but --rotary declares a rotary record: give it in "
-                                            "N m, mN m or kN m")
+    assert _one_error_line(capsys).endswith(": the drive gain is in N/cmd, a gain of a linear axis, but --rotary "
+                                            "declares a rotary record: give the drive gain in N m/cmd")

@@ -37,7 +37,8 @@ def add_parser(subparsers: argparse._SubParsersAction) -> None:
                    help="read the loop column KEY (time, reference, position, command) from the record's HEADER "
                         "(a header or MAT variable) in place of the loop file's; repeatable")
     p.add_argument("--force-gain", type=float, default=None, metavar="G",
-                   help="drive gain G [N/cmd] (force per command unit) in place of the loop file's")
+                   help="drive gain G [N/cmd; N m/cmd on a rotary axis] (force per command unit) in place of the "
+                        "loop file's")
     p.add_argument("--rotary", action="store_true",
                    help="the record is of a rotary axis (a joint: rad, N m), as columns in rad or a drive gain in "
                         "N m/V of the loop file also say")

@@ -536,8 +536,9 @@ def highpass_mean_squares(sos: NDArray[np.float64], rows: Sequence[NDArray[np.fl
 
     ``np.mean(np.square(row - sos_filtfilt(sos, row, padlen, compiled=True)))`` bit for bit, in
     one call of the compiled kernel (:meth:`ident.kernels.native.KernelLibrary.sos_highpass_ms`:
-    the same recursion, no filtered rows kept; eight rows at a time with AVX-512F). ``work``:
-    the scratch memory, reused from call to call.
+    the same recursion, no filtered rows kept; eight rows at a time with AVX-512F, four with
+    AVX2). Its memory is each sample with its forward pass in every lane: two rows' worth a
+    row when the rows fill the lanes. ``work``: the scratch memory, reused from call to call.
 
     Raises
     ------
@@ -559,7 +560,8 @@ def highpass_mean_squares(sos: NDArray[np.float64], rows: Sequence[NDArray[np.fl
     width = len(rows[0])
     if not 0 <= padlen < width:
         raise ValueError(f"padlen must lie in [0, {width}) samples, got {padlen!r}")
-    scratch = (work or Workspace()).take("highpass", (native.highpass_scratch(width, padlen),))
+    lanes = lib.highpass_lanes(len(rows))
+    scratch = (work or Workspace()).take("highpass", (native.highpass_scratch(width, padlen, lanes),))
     return lib.sos_highpass_ms(sos, _steady_state(sos), rows, padlen, scratch)
 
 

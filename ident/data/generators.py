@@ -168,13 +168,22 @@ def _integrate(v: NDArray[np.float64], sample_time: float) -> NDArray[np.float64
     return np.concatenate([[0.0], np.cumsum(0.5 * (v[1:] + v[:-1]) * sample_time)])
 
 
+def seed_entries(seed: int, noise_seed: int | None = None) -> dict[str, int]:
+    """A truth file's seeds: the one the user gave, and the noise's own where it is another.
+
+    Examples
+    --------
+    >>> seed_entries(0), seed_entries(0, 1000)
+    ({'seed': 0}, {'seed': 0, 'noise_seed': 1000})
+    """
+    return {"seed": seed} if noise_seed is None or noise_seed == seed else {"seed": seed, "noise_seed": noise_seed}
+
+
 def _truth(plant: AxisPlant, name: str, setup: MeasurementSetup, seed: int, extra: dict[str, Any],
            noise_seed: int | None = None) -> dict[str, Any]:
     from ident.modelfile import model_to_dict
 
-    # The seed the user gave; a record whose noise is drawn from another one names it too.
-    seeds = {"seed": seed} if noise_seed is None or noise_seed == seed else {"seed": seed, "noise_seed": noise_seed}
-    generator = {"experiment": name, **seeds, **asdict(setup), **extra}
+    generator = {"experiment": name, **seed_entries(seed, noise_seed), **asdict(setup), **extra}
     return model_to_dict(
         plant.friction,
         plant={"mass": plant.mass, "damping": plant.damping, "force_limit": plant.force_limit},

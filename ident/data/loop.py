@@ -316,7 +316,8 @@ time, reference, position or command.
                              f"Got {header!r} instead.")
     if force_gain is not None and not (isinstance(force_gain, (int, float)) and not isinstance(force_gain, bool)
                                        and math.isfinite(force_gain) and force_gain > 0):
-        raise InputError(f"The 'force_gain' parameter must be a positive number [N/{spec.command_unit}]. "
+        raise InputError(f"The 'force_gain' parameter must be a positive number [N/{spec.command_unit}; "
+                         f"N m/{spec.command_unit} on a rotary axis]. "
                          f"Got {force_gain!r} instead.")
     if not given and force_gain is None:
         return spec
@@ -357,14 +358,26 @@ def loop_axis(spec: LoopSpec, axis: str | None = None) -> str:
 
     units = {key: split_header(spec.columns[key])[1] for key in ("position", "reference", "command")}
     force = units.pop("command")
-    where = spec.source
+    gain_unit = None
     if force not in UNITS["force"]:  # a command in V or cmd: the drive gain's unit names the force (N/V)
         gain = spec.document.get("drive_gain")
         unit = gain.get("unit") if isinstance(gain, dict) else None
         force = unit.rpartition("/")[0].strip() if isinstance(unit, str) and "/" in unit else None
-        if force is not None:
-            where += f" (the force of its drive gain in {unit})"
-    return axis_of_columns({**units, "force": force}, where, axis)
+        gain_unit = unit if force is not None else None
+    try:
+        return axis_of_columns({**units, "force": force}, spec.source, axis)
+    except InputError:
+        if gain_unit is None:
+            raise
+        axis_of_columns(units, spec.source, axis)  # a column of the other kind: its own message
+        # the columns agree: the drive gain's unit, not a column, is of the other kind
+        if axis is not None:
+            raise InputError(f"{spec.source}: the drive gain is in {gain_unit}, a gain of a "
+                             f"{'linear' if axis == 'rotary' else 'rotary'} axis, but the 'axis' parameter declares "
+                             f"a {axis} record: give the drive gain in {'N m' if axis == 'rotary' else 'N'}/"
+                             f"{spec.command_unit}") from None
+        raise InputError(f"{spec.source}: the drive gain is in {gain_unit}, a unit of the other axis kind than the "
+                         "columns': give every unit of one axis kind") from None
 
 
 @dataclass(frozen=True)

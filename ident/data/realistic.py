@@ -65,6 +65,7 @@ from ident.data.generators import (
     constant_velocity_reference,
     frf_reference,
     presliding_reference,
+    seed_entries,
 )
 from ident.models.static import AsymmetricStribeck, Stribeck
 from ident.simulation.engine import ClosedLoopResponse
@@ -572,8 +573,8 @@ def realistic_run(
         t=sim["t"], reference=sim["reference"], reference_velocity=sim["reference_velocity"],
         position=sim["position"], measured_position=encoder, velocity=sim["velocity"],
         motor_force=sim["actuator_force"], friction=sim["friction"])
-    seeds = {"seed": seed} if noise_seed is None or noise_seed == seed else {"seed": seed, "noise_seed": noise_seed}
-    generator = {"experiment": name, "axis_kind": "realistic", "note": AXIS_KIND_NOTE, **seeds, **(extra or {})}
+    generator = {"experiment": name, "axis_kind": "realistic", "note": AXIS_KIND_NOTE, **seed_entries(seed, noise_seed),
+                 **(extra or {})}
     from ident.modelfile import model_to_dict
 
     truth = model_to_dict(

@@ -28,7 +28,7 @@
 #include <stdint.h>
 #include <string.h>
 
-#define IDENT_KERNEL_ABI 6
+#define IDENT_KERNEL_ABI 7
 
 /* Kind numbers: the #define block that ident/kernels/layout.py (c_header) prepends to
  * this file at build time, the one table of both backends. */
@@ -2105,7 +2105,7 @@ void ident_sq_diff_sums(int count, const double *const *a, const double *const *
  * forward pass kept lane by lane in scratch (so the backward pass reads whole vectors), the squared
  * differences written over it, then numpy's pairwise sum of each lane's. With AVX-512F eight rows
  * step together, with AVX2 four (x86-64, checked at run time), else one at a time; a short last
- * group repeats its last row. scratch: 8 * (2 * width + padlen) doubles. Returns 0, or -1 (nothing done)
+ * group repeats its last row. scratch: ident_highpass_lanes(count) * (2 * width + padlen) doubles. Returns 0, or -1 (nothing done)
  * for sections out of [1, SOS_MAX_SECTIONS], count < 1 or padlen out of [0, width). */
 #define SOS_MS_BODY(V, L, GATHER, LOAD, STORE, PAIRWISE)                                                             \
     V z[2 * SOS_MAX_SECTIONS], x;                                                                                    \
@@ -2228,6 +2228,18 @@ SOS_MS_LANES(4, sos_ms_v4, __attribute__((target("avx2"))))
 SOS_MS_LANES(8, sos_ms_v8, __attribute__((target("avx2,avx512f"))))
 #endif
 
+/* ident_highpass_lanes: the rows of count that ident_sos_highpass_ms steps together (its scratch
+ * holds that many lanes: lanes * (2 * width + padlen) doubles) */
+int ident_highpass_lanes(int count)
+{
+#if defined(__GNUC__) && defined(__x86_64__)
+    return count > 4 && __builtin_cpu_supports("avx512f") ? 8 : count > 1 && __builtin_cpu_supports("avx2") ? 4 : 1;
+#else
+    (void)count;
+    return 1;
+#endif
+}
+
 int ident_sos_highpass_ms(int sections, const double *sos, const double *steady, int count,
                           const double *const *in, int64_t width, int64_t padlen, double *scratch, double *ms)
 {
@@ -2236,8 +2248,7 @@ int ident_sos_highpass_ms(int sections, const double *sos, const double *steady,
     }
     int r = 0;
 #if defined(__GNUC__) && defined(__x86_64__)
-    const int lanes = count > 4 && __builtin_cpu_supports("avx512f") ? 8
-                      : count > 1 && __builtin_cpu_supports("avx2") ? 4 : 1;
+    const int lanes = ident_highpass_lanes(count);
     for (; lanes > 1 && r < count; r += lanes) {
         const double *group[8];
         double found[8];

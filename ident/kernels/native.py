@@ -67,7 +67,7 @@ from numpy.typing import ArrayLike, NDArray
 
 from ident.kernels.layout import c_header, controller_sizes, friction_sizes
 
-ABI = 6
+ABI = 7
 """ABI version the Python side expects from ``ident_kernel_abi()`` of the library."""
 
 FLAGS = ("-O2", "-shared", "-fPIC", "-ffp-contract=off", "-fno-fast-math")
@@ -529,6 +529,8 @@ class KernelLibrary:
         lib.ident_sos_filtfilt.argtypes = [_I, _P, _P, _I, _P, _P, _I64, _I64, _P]
         lib.ident_sos_highpass_ms.restype = _I
         lib.ident_sos_highpass_ms.argtypes = [_I, _P, _P, _I, _P, _I64, _I64, _P, _P]
+        lib.ident_highpass_lanes.restype = _I
+        lib.ident_highpass_lanes.argtypes = [_I]
         lib.ident_sq_diff_sums.restype = None
         lib.ident_sq_diff_sums.argtypes = [_I, _P, _P, _I64, _P]
         lib.ident_simulate.restype = _I
@@ -905,7 +907,8 @@ class KernelLibrary:
         sos, steady, rows, padlen
             As :meth:`sos_filtfilt`.
         scratch : ndarray
-            At least :func:`highpass_scratch` ``(n, padlen)`` float64 of any contents (overwritten).
+            At least :func:`highpass_scratch` ``(n, padlen, self.highpass_lanes(len(rows)))`` float64 of
+            any contents (overwritten).
 
         Returns
         -------
@@ -922,7 +925,7 @@ class KernelLibrary:
         """
         sos, steady, signals = _sos_arguments(sos, steady, rows)
         count, n = len(signals), len(signals[0]) if signals else 0
-        need = highpass_scratch(n, padlen)
+        need = highpass_scratch(n, padlen, self.highpass_lanes(count))
         if not (scratch.dtype == np.float64 and scratch.flags.c_contiguous and scratch.flags.writeable
                 and scratch.size >= need):
             raise ValueError(f"scratch must be a writable C-contiguous float64 array of {need} values")
@@ -937,6 +940,18 @@ class KernelLibrary:
         if rc != 0:
             raise ValueError(f"bad filter arguments: {len(sos)} sections, {count} rows, padlen {padlen} of {n} samples")
         return ms
+
+    def highpass_lanes(self, count: int) -> int:
+        """Rows of ``count`` that :meth:`sos_highpass_ms` steps together on this machine: 8 with
+        AVX-512F (more than four rows), 4 with AVX2 (more than one), else 1.
+
+        Examples
+        --------
+        >>> lib = load()
+        >>> lib is None or (lib.highpass_lanes(1), lib.highpass_lanes(8) in (1, 4, 8)) == (1, True)
+        True
+        """
+        return int(self.cdll.ident_highpass_lanes(int(count)))
 
     def sq_diff_sums(self, a: Sequence[NDArray[np.float64]], b: Sequence[NDArray[np.float64]]) -> NDArray[np.float64]:
         """``np.add.reduce(np.square(a[r] - b[r]))`` of each pair of rows, bit for bit (numpy's
@@ -985,16 +1000,17 @@ def _sos_arguments(sos: NDArray[np.float64], steady: NDArray[np.float64], rows: 
     return sos, steady, signals
 
 
-def highpass_scratch(n: int, padlen: int) -> int:
-    """Doubles of scratch :meth:`KernelLibrary.sos_highpass_ms` needs for rows of ``n`` samples:
-    each sample and its forward pass in eight lanes, and the forward pass over the right extension.
+def highpass_scratch(n: int, padlen: int, lanes: int) -> int:
+    """Doubles of scratch :meth:`KernelLibrary.sos_highpass_ms` needs for rows of ``n`` samples
+    stepped ``lanes`` at a time (:meth:`KernelLibrary.highpass_lanes`): each sample and its forward
+    pass in every lane, and the forward pass over the right extension.
 
     Examples
     --------
-    >>> highpass_scratch(1000, 100)
+    >>> highpass_scratch(1000, 100, 8)
     16800
     """
-    return 8 * (2 * n + padlen)
+    return lanes * (2 * n + padlen)
 
 
 def load(required: bool = False) -> KernelLibrary | None:

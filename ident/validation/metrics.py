@@ -152,8 +152,10 @@ one thread)."""
 
 FUSED_ROWS = 4
 """Rows from which the compiled filter also sums the squares itself
-(:func:`~ident.data.filters.highpass_mean_squares`: its memory is two lane groups' samples, so
-fewer rows, such as a validation's two forces, keep the filtered rows and subtract them)."""
+(:func:`~ident.data.filters.highpass_mean_squares`), faster in one pass. It keeps each sample
+with its forward pass in every vector lane, twice the memory of the filtered rows when the rows
+fill the lanes and more when they do not: fewer rows, such as a validation's two long forces,
+keep the filtered rows and subtract them."""
 
 
 def chattering_indices(u: NDArray[np.float64] | Sequence[NDArray[np.float64]], sample_time: float,
@@ -161,10 +163,10 @@ def chattering_indices(u: NDArray[np.float64] | Sequence[NDArray[np.float64]], s
                        work: Workspace | None = None) -> NDArray[np.float64]:
     """:func:`chattering_index` of each row of ``u`` [N].
 
-    The rows are filtered together, sample by sample in the compiled kernel (eight rows at a
-    time as the lanes of a vector with AVX-512F, four with AVX2: pass many rows at once;
-    scipy's recursion bit for bit); from :data:`FUSED_ROWS` rows on, the mean square of each
-    row's part above the low-pass is summed there too, in numpy's order
+    The rows are filtered together, sample by sample in the compiled kernel (four rows at a
+    time as the lanes of a vector with AVX2: pass many rows at once; scipy's recursion bit for
+    bit); from :data:`FUSED_ROWS` rows on, the mean square of each row's part above the
+    low-pass is summed there too, in numpy's order, eight rows at a time with AVX-512F
     (:func:`~ident.data.filters.highpass_mean_squares`).
     Without a compiler the filter runs in blocks of matrix products (the same to rounding):
     short rows together, rows of :data:`PARALLEL_SAMPLES` or more one at a time, in threads

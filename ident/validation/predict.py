@@ -224,7 +224,7 @@ class Prediction:
         axes[0].set_ylabel(f"force [{units['total']}]")
         title = self.model_name
         if self.nrmse is not None:
-            title += f": NRMSE of the total against the record's {self.measured_name} {100 * self.nrmse:.3g} %"
+            title += f": NRMSE of the total against the record's {self.measured_name} {100 * self.nrmse:.4g} %"
             if self.measured_name == "force":  # as the report says: the column holds mass a as well
                 title += " (the inertial force included)"
         # The legend in a row above the panel, the title above it: neither covers the record.

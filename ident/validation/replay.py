@@ -92,9 +92,15 @@ class ReplayResult:
             lines.insert(1, str(axis_line(self.axis)))
         units = self.units()
         for name in SIGNALS:
-            label = name if self.axis == "linear" else f"{name} [{units[name]}]"
+            label = name if self.axis == "linear" else f"{self._said(name)} [{units[name]}]"
             lines.append(f"{label:<{self._width}}{self.relative_error_pct[name]:>16.6g}{self.nrmse[name]:>12.4g}")
         return "\n".join(lines)
+
+    def _said(self, name: str) -> str:
+        """A signal's name in texts: the force is a torque on a rotary axis (the keys stay the contract's)."""
+        from ident.units import unit_system
+
+        return unit_system(self.axis).force_name if name == "force" else name
 
     def to_dict(self) -> dict[str, Any]:
         """The metrics (``relative_error_pct``, ``nrmse``) and where they come from."""
@@ -117,8 +123,8 @@ class ReplayResult:
             # Through each pixel column's extremes; the measured line wider, so that it shows beside the simulated.
             plot_columns(a, self.t, self.measured[name], lw=1.6, color="0.6", label="measured")
             plot_columns(a, self.t, self.simulated[name], lw=0.8, ls="--", color="C3", label="simulated")
-            a.set_ylabel(f"{name} [{units[name]}]")
-            a.set_title(f"{name}: relative error {self.relative_error_pct[name]:.4g} %, NRMSE "
+            a.set_ylabel(f"{self._said(name)} [{units[name]}]")
+            a.set_title(f"{self._said(name)}: relative error {self.relative_error_pct[name]:.4g} %, NRMSE "
                         f"{self.nrmse[name]:.3g}", fontsize=9)
         axes[0].legend(loc="best", fontsize=8)
         axes[-1].set_xlabel("time [s]")

@@ -140,14 +140,16 @@ def plot_gms_fit(fit: GMSFit) -> Figure:
                                                                  top=0.35 + above, wgap=0.9, hgap=0.85 + above))
     plot_virgin_curve(fit.pooled, fit.knots, ax=axes[0, 0], model=fit.refinement.model if fit.refinement else None,
                       raw=fit.raw_estimates, units=unit_system(fit.axis))
-    axes[0, 0].set_title("virgin curve: Masing estimates, knots fit, refined")
+    axes[0, 0].set_title("virgin curve: Masing estimates, knots fit" + (", refined" if fit.refinement else ""))
     span = 4.0 * fit.pooled.u_saturation
     knots = fit.prediction("knots")
     plot_hysteresis(fit.record, {"stage 1: knots fit + C": knots}, ax=axes[0, 1], span=span,
                     title="fit record, stage 1 (knots)")
     refined = fit.prediction("refined") if fit.refinement is not None else None
     stage2 = {"stage 2: refined": refined} if refined is not None else {"stage 1": knots}
-    plot_hysteresis(fit.record, stage2, ax=axes[0, 2], span=span, title="fit record, stage 2 (time-domain refinement)")
+    plot_hysteresis(fit.record, stage2, ax=axes[0, 2], span=span,
+                    title="fit record, stage 2 (time-domain refinement)" if refined is not None
+                    else "fit record, stage 1 (no refinement run)")
     stages = {"stage 1 (knots)": knots}
     stages.update({"stage 2 (refined)": refined} if refined is not None else {})
     plot_residuals(fit.record, stages, ax=axes[1, 0])

@@ -183,10 +183,11 @@ def check_cutoff(cutoff_hz: Any, n: int, fs: float, where: str = "the record") -
     from ident.models.parameters import is_real
 
     nyquist = 0.5 * fs
-    if not (is_real(cutoff_hz) and math.isfinite(cutoff_hz) and 0.0 < cutoff_hz < nyquist):
-        raise InputError(f"The 'cutoff_hz' parameter must be in (0, {nyquist:g}) Hz (below the Nyquist frequency of "
-                         f"{where}). Got {cutoff_hz!r} instead.")
     lowest = 10.0 * fs / max(n - 60, 1)
+    if not (is_real(cutoff_hz) and math.isfinite(cutoff_hz) and 0.0 < cutoff_hz < nyquist):
+        low = f"[{lowest:.3g}" if lowest < nyquist else "(0"  # the bound below, where the record has one
+        raise InputError(f"The 'cutoff_hz' parameter must be in {low}, {nyquist:g}) Hz (below the Nyquist frequency "
+                         f"of {where}). Got {cutoff_hz!r} instead.")
     if cutoff_hz < lowest:
         raise InputError(f"The 'cutoff_hz' parameter must be at least {lowest:.3g} Hz: {where} ({n} samples, "
                          f"{n / fs:.3g} s) must last ten time constants 1 / cutoff of the zero-phase filter, plus "
