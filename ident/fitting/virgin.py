@@ -323,6 +323,27 @@ class PooledVirginCurve:
         """Most elements these data support: measured pre-sliding points / 4 (two per parameter)."""
         return int(min(MAX_ELEMENTS, self.n_presliding_points // POINTS_PER_ELEMENT))
 
+    def report(self, units: UnitSystem | None = None) -> str:
+        """One line: the branches pooled, the top, the pre-sliding range (or that it is not resolved)
+        and the largest spread, in the units of :attr:`axis` (or ``units``).
+
+        Examples
+        --------
+        >>> u = np.r_[0.0, np.geomspace(1e-7, 1e-4, 400)]
+        >>> b = Branch(0, 400, 1, 0.0, True, 1e-4, float("inf"), True)
+        >>> print(pool_virgin_curves([VirginEstimate(b, u, np.minimum(1e6 * u, 10.0))], 5e-8).report())
+        virgin curve: 1 branch estimates (Stribeck-corrected), top 10 N, pre-sliding range 9.98 um, max spread 0 N
+        """
+        from ident.units import unit_system
+
+        u = units or unit_system(self.axis)
+        N, micro = u.force, u.render("um")
+        extent = (f"pre-sliding range {self.u_saturation * 1e6:.3g} {micro}" if self.presliding_resolved
+                  else f"pre-sliding not resolved (at {100 * self.first_level:.0f} % of the top at "
+                       f"u = {self.u[0] * 1e6:.3g} {micro}, the first point)")
+        return (f"virgin curve: {len(self.estimates)} branch estimates (Stribeck-corrected), top {self.top:.4g} {N}, "
+                f"{extent}, max spread {self.spread.max():.3g} {N}")
+
     def to_dict(self) -> dict[str, Any]:
         """Summary (JSON-ready; the arrays are left out)."""
         return {"n_branches": len(self.estimates), "n_grid": len(self.u), "top": self.top,

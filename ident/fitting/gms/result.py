@@ -177,12 +177,8 @@ class GMSFit:
 
         m = self.model
         u = unit_system(self.axis)
-        N, micro = u.force, u.render("um")
+        N = u.force
         N2 = f"{N}^2" if " " not in N else f"({N})^2"
-        pooled = self.pooled
-        extent = (f"pre-sliding range {pooled.u_saturation * 1e6:.3g} {micro}" if pooled.presliding_resolved
-                  else f"pre-sliding not resolved (at {100 * pooled.first_level:.0f} % of the top at "
-                       f"u = {pooled.u[0] * 1e6:.3g} {micro}, the first point)")
         lines = [(f"GMS fit of {self.record.source or 'record'}: {self.record.n_samples} samples, mass "
                   f"{self.record.mass:g} {u.mass}, offset {self.record.offset:g} {N}, friction low-passed at "
                   f"{self.record.cutoff_hz:g} Hz"),
@@ -190,8 +186,7 @@ class GMSFit:
                  *([] if self.drive is None else [self.drive.report()]),
                  *([] if self.record.drive is None else [f"force: {HELD_FORCE}"]),
                  self.reversals.report(u),
-                 (f"virgin curve: {len(self.estimates)} branch estimates (Stribeck-corrected), top "
-                  f"{pooled.top:.4g} {N}, {extent}, max spread {pooled.spread.max():.3g} {N}")]
+                 self.pooled.report(u)]
         if self.selection is not None:
             lines.append(self.selection.report(u))
         lines.append(self.knots.report(u))
