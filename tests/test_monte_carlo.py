@@ -271,7 +271,7 @@ def test_a_file_without_standard_errors(tmp_path: Path, capsys: pytest.CaptureFi
     assert varied == ("C",) and "F_c" in fixed and "k_1" in fixed and "mass" in fixed and "W_1" not in fixed
 
 
-def test_validate_writes_a_monte_carlo_block_per_run(tmp_path: Path) -> None:
+def test_validate_writes_a_monte_carlo_block_per_run(tmp_path: Path, capsys: pytest.CaptureFixture) -> None:
     model = tmp_path / "gms.json"
     write_model(model, model_to_dict(GMS(), plant={"mass": 20.0, "damping": 0.0},
                                      stderr={"k": [1e5] * 4, "mass": 0.2}))
@@ -290,6 +290,12 @@ def test_validate_writes_a_monte_carlo_block_per_run(tmp_path: Path) -> None:
     report = (out / "report.txt").read_text()
     p95 = metrics["smc-pseudo"]["monte_carlo"]["glitch_mean"]["p95"] * 1e6
     assert "monte carlo: 3 plants" in report and f"{p95:.3f}" in report.split("monte carlo:")[1]
+    # a later run without --monte-carlo into the same folder says the figure left there is not its own
+    figure = (out / "monte_carlo.png").read_bytes()
+    assert main(["validate", "--model", str(model), "--plant-params", str(model), "--controller", "smc-pseudo",
+                 "--frequency", "0.5", "--duration", "0.5", "--sample-time", "2e-4", "--out", str(out)]) == 0
+    assert f"note: monte_carlo.png in {out} is of an earlier run (this run wrote none)" in capsys.readouterr().out
+    assert (out / "monte_carlo.png").read_bytes() == figure and "monte_carlo" not in (out / "metrics.json").read_text()
 
 
 def test_bad_correlation_blocks_are_refused() -> None:

@@ -230,6 +230,14 @@ def test_plot_survives_non_positive_glitches(circle_runs) -> None:
     fig.canvas.draw()
     assert fig.axes[3].get_yscale() == "linear"
     assert circle_runs.plot().axes[3].get_yscale() == "log"
+    # Runs within tenfold of each other: bars from 0 on a linear axis, so that their lengths compare.
+    close = {k: replace(r, metrics=replace(r.metrics, glitches=tuple(1e-6 * (1 + i) for i, _ in
+                                                                       enumerate(r.metrics.glitches))))
+             for k, r in circle_runs.runs.items()}
+    bars = replace(circle_runs, runs=close).plot().axes[3]
+    assert bars.get_yscale() == "linear" and bars.get_ylim()[0] == 0.0
+    assert circle_runs.plot().axes[3].get_ylim()[0] == 10.0 ** np.floor(np.log10(min(
+        min(r.metrics.glitches) for r in circle_runs.runs.values()) * 1e6))
 
 
 def test_plot_into_given_axes(circle_runs) -> None:

@@ -174,5 +174,5 @@ def run(args: argparse.Namespace) -> int:
     for line in lines:
         print(line)
     if args.plot:
-        print(f"plot -> {args.plot}")
+        print(f"wrote {args.plot}")
     return 0

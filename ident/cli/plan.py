@@ -199,5 +199,5 @@ def run_generate_plan(args: argparse.Namespace) -> int:
     print(f"{plan.kind} (plan {args.plan}): {d.describe()}, {position_span(d)}, |force| <= {abs(d.force).max():.1f} "
           f"{u.force} -> {target} (+ {truth_path(target).name})")
     if args.plot:
-        print(f"plot -> {args.plot}")
+        print(f"wrote {args.plot}")
     return 0

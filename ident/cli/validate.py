@@ -254,8 +254,9 @@ def run(args: argparse.Namespace) -> int:
 
     run_ = replace(run_, warnings=tuple(to_flags("validate", w) for w in run_.warnings))
     # The figures are drawn at once, in child processes where fork exists, the last one here.
+    written = run_.files()
     with OutputSet() as files:
-        for name, content in run_.files().items():
+        for name, content in written.items():
             if isinstance(content, str):
                 files.add_text(out / name, content)
             else:
@@ -266,4 +267,15 @@ def run(args: argparse.Namespace) -> int:
         files.commit()
     print(report)
     print(f"metrics -> {out / 'metrics.json'}")
+    if args.plot:
+        print(f"wrote {args.plot}")
+    # Files a run of other options writes, left in the folder from an earlier run: say so (never deleted).
+    earlier = [name for name in OPTIONAL_OUTPUTS if name not in written and (out / name).exists()]
+    if earlier:
+        print(f"note: {', '.join(earlier)} in {out} {'is' if len(earlier) == 1 else 'are'} of an earlier run "
+              "(this run wrote none), left as it was")
     return 0
+
+
+OPTIONAL_OUTPUTS = ("glitch_per_revolution.png", "sweep.json", "sweep.png", "monte_carlo.png")
+"""The files of ``--out`` that only some runs write (``ValidationRun.files``)."""

@@ -1056,7 +1056,8 @@ def fit_plant(
                                  "damping seen by the FRF: plant damping + friction slope at the move's speed",
                                  note=f"at the bound 0 {u.damping}: no standard error" if d_at_zero else "")
     delay = ParameterEstimate("delay", float(tau), tau_se, "s",
-                              "pure delay between recorded force and position (negative: lead)",
+                              "delay between recorded force and position (negative: lead): a pure delay, or a lag of "
+                              "the drive or the friction that the plant model has not",
                               fixed=not fit_delay, note="" if fit_delay else "not fitted")
     if slope is not None:
         plant_d = float(d_app - slope)

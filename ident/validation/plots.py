@@ -5,6 +5,7 @@ The functions draw only what a result carries: responses, metrics and the refere
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 from typing import TYPE_CHECKING, Any
 
@@ -337,11 +338,17 @@ def plot_validation(result: ValidationResult) -> Figure:
     every = max(1, -(-n // 8))
     ax_g.set_xticks(np.arange(0, n, every) + 0.4 - width / 2, [f"{t:.1f} s" for t in ref.reversals[::every]])
     ax_g.set(ylabel=f"glitch height [{u['small']}]", title="glitch height at each reversal")
-    if _log_scale_possible(heights):
+    # Bars from 0 on a linear axis, so that their lengths compare; a log axis only where the runs
+    # differ tenfold or more, from the decade below the smallest (a bar's length a ratio to it).
+    if _log_scale_possible(heights) and heights.max() >= 10.0 * heights.min():
         ax_g.set_yscale("log")
+        ax_g.set_ylim(10.0 ** math.floor(math.log10(float(heights.min()))), None)
+        ax_g.set_title("glitch height at each reversal (log scale)")
         # Plain numbers (0.1, 1, 10): the default labels are math text, whose first use costs
         # the drawing a parser.
         plain_log_labels(ax_g.yaxis)
+    else:
+        ax_g.set_ylim(0.0, None)
     handles, names = ax_c.get_legend_handles_labels()
     legend_below(fig, handles, names, OVERVIEW_MARGINS["bottom"] * size[1])
     return fig

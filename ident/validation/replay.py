@@ -130,8 +130,8 @@ class ReplayResult:
         axes[-1].set_xlabel("time [s]")
         if ax is None:
             names = {key: Path(value).name for key, value in self.source.items()}
-            fig.suptitle(f"replay of {names.get('record', 'the record')} with {names.get('model', 'the model')}",
-                         fontsize=10)
+            fig.suptitle(f"replay of {names.get('record', 'the record')} with {names.get('model', 'the model')} "
+                         f"in the loop of {names.get('loop', 'its loop file')}", fontsize=10)
         return fig
 
 
@@ -206,8 +206,8 @@ def replay(record: str | os.PathLike, model: str | os.PathLike, loop: str | os.P
         substeps = spec.integrator_steps or 10
     if spec.integrator != "exact" and at_position(plant.friction, 0.0).kernel()[0] != STATIC:
         raise InputError(f"{loop}: the integrator {spec.integrator!r} needs a static friction map; the model "
-                         f"file's {mf.document.get('model')!r} has a state or a position force (use the 'exact' "
-                         f"integrator)")
+                         f"file's {mf.document.get('model')!r} has a state or a position force: set \"integrator\": "
+                         f"{{\"method\": \"exact\"}} in the loop file (a copy of it) for this model")
     rec = loop_record(record, spec)
     sim = simulate_record(rec, spec, plant, offset, substeps, backend)
     measured = measured_signals(rec, spec)

@@ -48,6 +48,28 @@ from ident.models.dynamic import GMS, GMS_PARAMETERS
 from ident.units import unit_system
 
 
+def _check_held_out(held_out: Any) -> tuple[tuple[str, FrictionRecord], ...]:
+    """``held_out`` as ``(label, FrictionRecord)`` pairs (InputError naming what was given otherwise).
+
+    Examples
+    --------
+    >>> _check_held_out(())
+    ()
+    >>> _check_held_out(42)
+    Traceback (most recent call last):
+    ...
+    ident.errors.InputError: The 'held_out' parameter must be a sequence of (label, FrictionRecord) pairs, e.g. \
+[("held-out.csv", measured_friction(dataset, mass))]. Got int instead.
+    """
+    if isinstance(held_out, FrictionRecord) or not isinstance(held_out, (list, tuple)) or not all(
+            isinstance(item, (list, tuple)) and len(item) == 2 and isinstance(item[1], FrictionRecord)
+            for item in held_out):
+        raise InputError("The 'held_out' parameter must be a sequence of (label, FrictionRecord) pairs, e.g. "
+                         "[(\"held-out.csv\", measured_friction(dataset, mass))]. Got "
+                         f"{type(held_out).__name__} instead.")
+    return tuple((str(label), rec) for label, rec in held_out)
+
+
 def _check_elements_arg(elements: int | str) -> int | None:
     if elements == "auto":
         return None
@@ -159,6 +181,7 @@ def fit_gms(
                          f"CoulombViscous or AsymmetricStribeck model; read_model(path).model of a fit-static "
                          f"file); got {type(static).__name__}")
     n_fixed = _check_elements_arg(elements)
+    held_out = _check_held_out(held_out)
     if progress is not None and not callable(progress):
         raise InputError(f"The 'progress' parameter must be a callable taking one str, or None. Got {progress!r} "
                          f"instead.")
