@@ -202,3 +202,20 @@ def test_short_segments_carry_their_leakage_bias_and_a_damping_at_its_bound_says
     assert any("segments this short bias the FRF" in w for w in res.summary.warnings)
     assert any("ended at its bound 0" in w for w in res.summary.warnings)
     assert fit_plant(record).uncertainty.segments_mass == 0.0
+
+
+def test_a_plant_no_command_would_read_is_not_written(tmp_path, capsys):
+    """A time column in milliseconds read as seconds: the mass comes out 1e6 times too large, beyond
+    the model file's bounds; the fit fails in one line (exit 1) and writes nothing."""
+    root = Path(__file__).resolve().parents[1]
+    lines = (root / "data" / "frf.csv").read_text().splitlines()
+    body = [line for line in lines if not line.startswith("#")]
+    header, rows = body[0], body[1:]
+    ms = [",".join([repr(1e3 * float(r.split(",")[0])), *r.split(",")[1:]]) for r in rows]
+    (tmp_path / "frf_ms.csv").write_text("\n".join([header, *ms]) + "\n")
+    out = tmp_path / "p.json"
+    assert main(["fit-plant", str(tmp_path / "frf_ms.csv"), "--out", str(out)]) == 1
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 2 and "if the column holds milliseconds" in err[0], err  # the reader's warning, then
+    assert "not written" in err[1] and "outside [1e-06, 1e+06] kg" in err[1], err  # the one line of the failure
+    assert not out.exists()

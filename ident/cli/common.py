@@ -251,6 +251,37 @@ def check_finite_document(document: Any, path: str | os.PathLike) -> None:
     walk(document, "")
 
 
+def check_readable_document(document: dict, path: str | os.PathLike) -> None:
+    """Refuse to write a model file that the commands would refuse to read (FitError, exit 1).
+
+    A fit on a record in the wrong units (a time column in milliseconds, say) can give values
+    outside the model file's bounds, such as a mass of 2e7 kg; written, the file would be
+    refused by every command that reads it.
+
+    Examples
+    --------
+    >>> check_readable_document({"format": "ident-model", "version": 1, "model": "plant",
+    ...                          "parameters": {"mass": {"value": 2e7}}}, "p.json")
+    Traceback (most recent call last):
+    ...
+    ident.errors.FitError: p.json: not written: the fit gave a value no command would read ...
+    """
+    from ident.errors import FitError
+    from ident.modelfile import PLANT_SPECS, model_from_dict
+
+    try:
+        mf = model_from_dict(document, str(path))
+        for spec in PLANT_SPECS:  # the bounds the axis plant of a replay or a validation holds them to
+            value = mf.plant_value(spec.name)
+            if value is not None and not spec.lower <= value <= spec.upper:
+                raise InputError(f"the {spec.name!r} parameter is {value:.6g} {spec.unit}, outside [{spec.lower:g}, "
+                                 f"{spec.upper:g}] {spec.unit}")
+    except InputError as exc:
+        raise FitError(f"{path}: not written: the fit gave a value no command would read ({exc}); the record's "
+                       "units are probably wrong (check its time, position and force units and --force-gain)") \
+            from None
+
+
 def write_result(out: str, document: dict, report: str, make_figure, plot: str | None) -> None:
     """Draw the figure (if asked), then commit the model file and the figure together, print.
 
@@ -263,6 +294,7 @@ def write_result(out: str, document: dict, report: str, make_figure, plot: str |
 
     figure = make_figure() if make_figure is not None and plot else None
     check_finite_document(document, out)
+    check_readable_document(document, out)
     outputs = OutputSet()
     outputs.add_writer(out, lambda tmp: write_model(tmp, document))
     if figure is not None and plot is not None:
