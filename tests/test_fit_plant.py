@@ -217,5 +217,5 @@ def test_a_plant_no_command_would_read_is_not_written(tmp_path, capsys):
     assert main(["fit-plant", str(tmp_path / "frf_ms.csv"), "--out", str(out)]) == 1
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 2 and "if the column holds milliseconds" in err[0], err  # the reader's warning, then
-    assert "not written" in err[1] and "outside [1e-06, 1e+06] kg" in err[1], err  # the one line of the failure
+    assert "not written" in err[1] and "mass 2.00038e+07 kg, outside [1e-06, 1e+06] kg" in err[1], err  # the failure
     assert not out.exists()

@@ -442,3 +442,11 @@ def test_loop_figures_keep_their_legends_off_the_data_and_their_titles_short(rot
         assert not [j for j, other in enumerate(fig.axes) if j != k and box.overlaps(other.bbox)]
         assert fig.axes[k].title.get_window_extent().y0 >= box.y1 - 1
     assert_texts_fit(fig)
+
+
+def test_the_optional_files_of_a_validation_folder_are_named_once(sweep_run: Any) -> None:
+    # validate's note on files left from an earlier run reads this list: every file only some runs write
+    from ident.validation.run import OPTIONAL_FILES
+
+    optional = set(sweep_run.files()) - {"metrics.json", "report.txt", "overview.png"}
+    assert optional and optional <= set(OPTIONAL_FILES)

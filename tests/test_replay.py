@@ -347,6 +347,18 @@ def test_replay_refuses_a_model_of_the_other_axis_kind(model, exact, tmp_path, c
         assert not out.exists()
 
 
+def test_a_gain_given_with_rotary_replays_a_joint_on_a_linear_loop_file(model, exact, tmp_path):
+    """--rotary with --force-gain G: the loop file's own gain (in N/V) no longer names the axis kind,
+    so a joint's model replays on it; the numbers are those of the joint's loop file."""
+    path, rotary_loop = _rotary(model, exact, tmp_path)
+    gain = json.loads(exact.read_text())["drive_gain"]["value"]
+    joint = replay(EMPS / "DATA_EMPS.mat", path, rotary_loop, substeps=10)
+    given = replay(EMPS / "DATA_EMPS.mat", path, exact, substeps=10, force_gain=gain, axis="rotary")
+    assert given.axis == "rotary" and given.relative_error_pct == joint.relative_error_pct
+    with pytest.raises(InputError, match="gain of a linear axis"):
+        replay(EMPS / "DATA_EMPS.mat", path, exact, substeps=10, axis="rotary")
+
+
 def test_replay_of_a_joints_model_names_rotary_units(model, exact, tmp_path):
     """A model file of a rotary axis on a joint's loop: the same figures, its signals in rad, rad/s, rad/s^2 and N m."""
     path, rotary_loop = _rotary(model, exact, tmp_path)

@@ -236,7 +236,7 @@ def test_plot_survives_non_positive_glitches(circle_runs) -> None:
              for k, r in circle_runs.runs.items()}
     bars = replace(circle_runs, runs=close).plot().axes[3]
     assert bars.get_yscale() == "linear" and bars.get_ylim()[0] == 0.0
-    assert circle_runs.plot().axes[3].get_ylim()[0] == 10.0 ** np.floor(np.log10(min(
+    assert circle_runs.plot().axes[3].get_ylim()[0] == 10.0 ** np.floor(np.log10(0.5 * min(
         min(r.metrics.glitches) for r in circle_runs.runs.values()) * 1e6))
 
 

@@ -252,7 +252,7 @@ def check_finite_document(document: Any, path: str | os.PathLike) -> None:
 
 
 def check_readable_document(document: dict, path: str | os.PathLike) -> None:
-    """Refuse to write a model file that the commands would refuse to read (FitError, exit 1).
+    """Refuse to write a model file whose plant a validation or a replay would refuse (FitError, exit 1).
 
     A fit on a record in the wrong units (a time column in milliseconds, say) can give values
     outside the model file's bounds, such as a mass of 2e7 kg; written, the file would be
@@ -264,22 +264,24 @@ def check_readable_document(document: dict, path: str | os.PathLike) -> None:
     ...                          "parameters": {"mass": {"value": 2e7}}}, "p.json")
     Traceback (most recent call last):
     ...
-    ident.errors.FitError: p.json: not written: the fit gave a value no command would read ...
+    ident.errors.FitError: p.json: not written: the fit gave a value that a validation or a replay of the file ...
     """
     from ident.errors import FitError
     from ident.modelfile import PLANT_SPECS, model_from_dict
+    from ident.units import render_unit
 
     try:
         mf = model_from_dict(document, str(path))
         for spec in PLANT_SPECS:  # the bounds the axis plant of a replay or a validation holds them to
             value = mf.plant_value(spec.name)
-            if value is not None and not spec.lower <= value <= spec.upper:
-                raise InputError(f"the {spec.name!r} parameter is {value:.6g} {spec.unit}, outside [{spec.lower:g}, "
-                                 f"{spec.upper:g}] {spec.unit}")
+            rig = spec.name == "mass" and value == 0.0  # a rig that measures friction itself: no mass
+            if value is not None and not rig and not spec.lower <= value <= spec.upper:
+                unit = render_unit(spec.unit, mf.axis)
+                raise InputError(f"{spec.name} {value:.6g} {unit}, outside [{spec.lower:g}, {spec.upper:g}] {unit}")
     except InputError as exc:
-        raise FitError(f"{path}: not written: the fit gave a value no command would read ({exc}); the record's "
-                       "units are probably wrong (check its time, position and force units and --force-gain)") \
-            from None
+        raise FitError(f"{path}: not written: the fit gave a value that a validation or a replay of the file would "
+                       f"refuse ({exc}); the record's units are probably wrong (check its time, position and force "
+                       "units and --force-gain)") from None
 
 
 def write_result(out: str, document: dict, report: str, make_figure, plot: str | None) -> None:
@@ -292,9 +294,9 @@ def write_result(out: str, document: dict, report: str, make_figure, plot: str |
     from ident.fileio import OutputSet
     from ident.modelfile import write_model
 
-    figure = make_figure() if make_figure is not None and plot else None
     check_finite_document(document, out)
     check_readable_document(document, out)
+    figure = make_figure() if make_figure is not None and plot else None
     outputs = OutputSet()
     outputs.add_writer(out, lambda tmp: write_model(tmp, document))
     if figure is not None and plot is not None:

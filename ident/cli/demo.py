@@ -31,4 +31,6 @@ def run(args: argparse.Namespace) -> int:
                       plot=args.plot)
     print(result.report())
     print(f"report -> {result.out_dir / 'report.html'} ({result.seconds:.1f} s in all, {len(result.files)} files)")
+    if args.plot:
+        print(f"wrote {args.plot}")
     return 0

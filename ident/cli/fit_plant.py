@@ -38,8 +38,8 @@ def _epilog() -> str:
     rows = [s for s in PLANT_PARAMETERS if s.name in ("mass", "damping")]
     lines = ["parameters:"]
     lines += [f"  {s.name:<8} {'[' + s.unit + ']':<8} {s.description}" for s in rows]
-    lines += ["  delay    [s]      delay between recorded force and position: a pure delay, or a lag the plant "
-              "model has not (fit section of the file)",
+    lines += ["  delay    [s]      delay between recorded force and position: a pure delay, or a lag of the drive "
+              "or of the friction, which the plant model does not hold (fit section of the file)",
               "", "exit codes: 0 done, 1 the fit failed, 2 bad usage or bad input"]
     return "\n".join(lines)
 

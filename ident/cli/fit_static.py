@@ -91,7 +91,9 @@ def add_parser(subparsers: argparse._SubParsersAction) -> None:
     p.add_argument("--validate-on", default=None, metavar="FILE",
                    help="another record: report the fitted model's relative force error 100 |F - F_hat| / |F| [%%]")
     p.add_argument("--closed-loop", default=None, metavar="LOOP.json", help="fit by the output error of the force "
-                   "replayed in this loop file's loop (IDIM-LS start; candidates compared by BIC)")
+                   "replayed in this loop file's loop (IDIM-LS start; candidates compared by BIC); with it, "
+                   "--column KEY=HEADER names a loop column (time, reference, position, command) and --force-gain "
+                   "the drive gain [N/cmd], in place of the loop file's")
     add_plot_option(p)
     add_data_options(p)
     p.set_defaults(run=run)

@@ -270,12 +270,11 @@ def run(args: argparse.Namespace) -> int:
     if args.plot:
         print(f"wrote {args.plot}")
     # Files a run of other options writes, left in the folder from an earlier run: say so (never deleted).
-    earlier = [name for name in OPTIONAL_OUTPUTS if name not in written and (out / name).exists()]
+    from ident.validation.run import OPTIONAL_FILES
+
+    earlier = [name for name in OPTIONAL_FILES if name not in written and (out / name).exists()
+               and not (args.plot and Path(args.plot).resolve() == (out / name).resolve())]
     if earlier:
         print(f"note: {', '.join(earlier)} in {out} {'is' if len(earlier) == 1 else 'are'} of an earlier run "
               "(this run wrote none), left as it was")
     return 0
-
-
-OPTIONAL_OUTPUTS = ("glitch_per_revolution.png", "sweep.json", "sweep.png", "monte_carlo.png")
-"""The files of ``--out`` that only some runs write (``ValidationRun.files``)."""

@@ -321,8 +321,11 @@ time, reference, position or command.
                          f"Got {force_gain!r} instead.")
     if not given and force_gain is None:
         return spec
-    return replace(spec, columns={**spec.columns, **given},
-                   drive_gain=spec.drive_gain if force_gain is None else float(force_gain))
+    if force_gain is None:
+        return replace(spec, columns={**spec.columns, **given})
+    # The gain given has no unit: the loop file's unit no longer says the axis kind (loop_axis).
+    return replace(spec, columns={**spec.columns, **given}, drive_gain=float(force_gain),
+                   document={**spec.document, "drive_gain": float(force_gain)})
 
 
 def loop_axis(spec: LoopSpec, axis: str | None = None) -> str:

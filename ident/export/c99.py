@@ -365,8 +365,9 @@ class ExportResult:
         v = np.linspace(-v_max, v_max, 801)
         left.plot(1e3 * v, model.steady_state(v), color="C3", lw=1.2)
         left.axhline(0.0, color="k", lw=0.5)
+        g = getattr(model, "position_force", None)  # a position force is in the step, not in this panel
         left.set(xlabel=f"velocity [{u.render('mm/s')}]", ylabel=f"friction [{u.force}]",
-                 title="steady sliding")
+                 title="steady sliding" + ("" if g is None else " (without the position force g(x))"))
         # A cycle over three times the pre-sliding range (the break-away level over the contact
         # stiffness; 0.1 mm for a static map), slowly: at most a tenth of the Stribeck speed.
         level = float(np.max(np.abs(model.steady_state(np.array([-v_max, v_max, 1e-3 * v_max])))))
@@ -383,7 +384,8 @@ class ExportResult:
             a.grid(True, alpha=0.3)
             a.title.set_fontsize(9)
         if ax is None:
-            fig.suptitle(f"exported {self.model}: the step's friction", fontsize=10)
+            what = self.model if self.kind != "position" else f"{self.model} with a position force"
+            fig.suptitle(f"exported {what}: the step's friction", fontsize=10)
         return fig
 
     def to_dict(self) -> dict[str, Any]:

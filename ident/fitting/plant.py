@@ -1057,7 +1057,7 @@ def fit_plant(
                                  note=f"at the bound 0 {u.damping}: no standard error" if d_at_zero else "")
     delay = ParameterEstimate("delay", float(tau), tau_se, "s",
                               "delay between recorded force and position (negative: lead): a pure delay, or a lag of "
-                              "the drive or the friction that the plant model has not",
+                              "the drive or of the friction, which the plant model does not hold",
                               fixed=not fit_delay, note="" if fit_delay else "not fitted")
     if slope is not None:
         plant_d = float(d_app - slope)

@@ -41,13 +41,13 @@ def format_value(value: float, stderr: float | None = None) -> str:
 
     A value smaller than its standard error keeps two significant digits (never rounded to 0):
 
-    >>> format_value(1.68637e7, 2.3e9), format_value(1.00089, 470.0)
-    ('1.7e+07', '1')
+    >>> format_value(1.68637e7, 2.3e9), format_value(1.00089, 470.0), format_value(0.5, 0.6)
+    ('1.7e+07', '1.0', '0.50')
     """
     if stderr is None or not math.isfinite(stderr) or stderr <= 0 or not math.isfinite(value):
         return f"{value:.6g}"
     if value != 0.0 and abs(value) < stderr:
-        return f"{value:.2g}"
+        return f"{value:#.2g}".rstrip(".")  # two digits, a trailing zero kept ("1.0"), no bare point
     decimals = 1 - int(math.floor(math.log10(stderr)))
     if (abs(value) >= 1e-3 or value == 0.0) and decimals <= 9:
         if decimals < 0:

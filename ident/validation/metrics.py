@@ -166,8 +166,8 @@ def chattering_indices(u: NDArray[np.float64] | Sequence[NDArray[np.float64]], s
     The rows are filtered together, sample by sample in the compiled kernel (four rows at a
     time as the lanes of a vector with AVX2: pass many rows at once; scipy's recursion bit for
     bit); from :data:`FUSED_ROWS` rows on, the mean square of each row's part above the
-    low-pass is summed there too, in numpy's order, eight rows at a time with AVX-512F
-    (:func:`~ident.data.filters.highpass_mean_squares`).
+    low-pass is summed there too, in numpy's order, eight rows at a time with AVX-512F from
+    five rows on (:func:`~ident.data.filters.highpass_mean_squares`).
     Without a compiler the filter runs in blocks of matrix products (the same to rounding):
     short rows together, rows of :data:`PARALLEL_SAMPLES` or more one at a time, in threads
     unless ``parallel`` is False (then one after the other in this thread, reusing the memory:

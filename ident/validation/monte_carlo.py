@@ -517,8 +517,9 @@ class PlantMetrics:
     ``k`` plants (their x and y responses in turn), a tuple of ``k`` tuples of these few numbers
     instead of the responses (16 arrays of the record's length each), so the metrics run on
     every worker, beside the simulation, and nothing large travels back. The forces of the ``k``
-    plants are filtered in one call (the compiled filter steps their eight forces as the lanes of
-    one vector with AVX-512F, as two of four with AVX2; without a compiler, each plant's apart).
+    plants are filtered in one call (the compiled filter steps their forces as the lanes of vectors:
+    the eight of four plants as one with AVX-512F, as two of four with AVX2; without a compiler,
+    each plant's apart).
     The numbers are those of :func:`~ident.validation.scenario.evaluate`.
     """
 

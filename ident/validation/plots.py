@@ -339,10 +339,11 @@ def plot_validation(result: ValidationResult) -> Figure:
     ax_g.set_xticks(np.arange(0, n, every) + 0.4 - width / 2, [f"{t:.1f} s" for t in ref.reversals[::every]])
     ax_g.set(ylabel=f"glitch height [{u['small']}]", title="glitch height at each reversal")
     # Bars from 0 on a linear axis, so that their lengths compare; a log axis only where the runs
-    # differ tenfold or more, from the decade below the smallest (a bar's length a ratio to it).
+    # differ tenfold or more, from the decade below half the smallest (no bar shorter than a third
+    # of a decade).
     if _log_scale_possible(heights) and heights.max() >= 10.0 * heights.min():
         ax_g.set_yscale("log")
-        ax_g.set_ylim(10.0 ** math.floor(math.log10(float(heights.min()))), None)
+        ax_g.set_ylim(10.0 ** math.floor(math.log10(0.5 * float(heights.min()))), None)
         ax_g.set_title("glitch height at each reversal (log scale)")
         # Plain numbers (0.1, 1, 10): the default labels are math text, whose first use costs
         # the drawing a parser.

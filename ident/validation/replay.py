@@ -123,6 +123,9 @@ class ReplayResult:
             # Through each pixel column's extremes; the measured line wider, so that it shows beside the simulated.
             plot_columns(a, self.t, self.measured[name], lw=1.6, color="0.6", label="measured")
             plot_columns(a, self.t, self.simulated[name], lw=0.8, ls="--", color="C3", label="simulated")
+            if self.first > 0:  # the samples the errors leave out (the loop file's errors_from_sample)
+                a.axvspan(float(self.t[0]), float(self.t[self.first]), color="0.9", zorder=0,
+                          label="not compared" if a is axes[0] else None)
             a.set_ylabel(f"{self._said(name)} [{units[name]}]")
             a.set_title(f"{self._said(name)}: relative error {self.relative_error_pct[name]:.4g} %, NRMSE "
                         f"{self.nrmse[name]:.3g}", fontsize=9)

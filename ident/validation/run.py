@@ -249,6 +249,11 @@ class RevolutionGlitches:
         return plot_revolution_glitches(self, ax)
 
 
+OPTIONAL_FILES = ("glitch_per_revolution.png", "sweep.json", "sweep.png", "monte_carlo.png")
+"""Files of a validation's folder that only some runs write (:meth:`ValidationRun.files`: two
+revolutions or more, a sweep, a Monte Carlo)."""
+
+
 @dataclass(frozen=True)
 class ValidationRun:
     """A validation as the ``validate`` command runs it.

@@ -61,12 +61,14 @@ def _check_held_out(held_out: Any) -> tuple[tuple[str, FrictionRecord], ...]:
     ident.errors.InputError: The 'held_out' parameter must be a sequence of (label, FrictionRecord) pairs, e.g. \
 [("held-out.csv", measured_friction(dataset, mass))]. Got int instead.
     """
-    if isinstance(held_out, FrictionRecord) or not isinstance(held_out, (list, tuple)) or not all(
-            isinstance(item, (list, tuple)) and len(item) == 2 and isinstance(item[1], FrictionRecord)
-            for item in held_out):
-        raise InputError("The 'held_out' parameter must be a sequence of (label, FrictionRecord) pairs, e.g. "
-                         "[(\"held-out.csv\", measured_friction(dataset, mass))]. Got "
-                         f"{type(held_out).__name__} instead.")
+    pairs = "a sequence of (label, FrictionRecord) pairs, e.g. [(\"held-out.csv\", measured_friction(dataset, mass))]"
+    if isinstance(held_out, FrictionRecord) or not isinstance(held_out, (list, tuple)):
+        raise InputError(f"The 'held_out' parameter must be {pairs}. Got {type(held_out).__name__} instead.")
+    for i, item in enumerate(held_out):
+        if not (isinstance(item, (list, tuple)) and len(item) == 2 and isinstance(item[1], FrictionRecord)):
+            got = type(item).__name__ if not isinstance(item, (list, tuple)) else \
+                f"a {len(item)}-item {type(item).__name__} of {', '.join(type(v).__name__ for v in item)}"
+            raise InputError(f"The 'held_out' parameter must be {pairs}. Got {got} as item {i} instead.")
     return tuple((str(label), rec) for label, rec in held_out)
 
 

@@ -345,8 +345,12 @@ def fit_inverse_dynamics(
     if not auto:
         _offset_check(both, offset)
     if mass is not None:
-        if not (isinstance(mass, (int, float)) and math.isfinite(mass) and mass > 0):
-            raise InputError(f"The 'mass' parameter must be a positive number in {units.mass}. Got {mass!r} instead.")
+        from ident.models.plant import PLANT_PARAMETERS
+
+        top = next(spec.upper for spec in PLANT_PARAMETERS if spec.name == "mass")  # the model file's bound
+        if not (isinstance(mass, (int, float)) and math.isfinite(mass) and 0 < mass <= top):
+            raise InputError(f"The 'mass' parameter must be a positive number up to {top:g} {units.mass}. Got "
+                             f"{mass!r} instead.")
         estimate_mass = False
     elif not estimate_mass:
         raise InputError(f"the inverse-dynamics route needs the mass: give the 'mass' parameter ({units.mass}) or set "
