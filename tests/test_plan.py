@@ -243,16 +243,22 @@ def test_cli_plan_then_generate_then_fit(tmp_path: Path, capsys) -> None:
 
 def test_cli_generate_plan_on_a_model_file(tmp_path: Path) -> None:
     from ident.modelfile import model_to_dict, write_model
-    from ident.models import Stribeck
+    from ident.models import GMS, Stribeck
 
     plan_csv, model, record = tmp_path / "ps.csv", tmp_path / "axis.json", tmp_path / "rec.csv"
     assert main(["plan", "presliding", "--stroke", "0.01", "--gross-amplitude", "0", "--frequency", "1",
                  "--out", str(plan_csv)]) == 0
-    write_model(model, model_to_dict(Stribeck(F_c=5.0, F_s=6.0), plant={"mass": 4.0}))
+    write_model(model, model_to_dict(GMS(static=Stribeck(F_c=5.0, F_s=6.0)), plant={"mass": 4.0}))
     assert main(["generate", "presliding", "--plan", str(plan_csv), "--truth", str(model), "--out", str(record)]) == 0
     truth = json.loads((tmp_path / "rec.truth.json").read_text())
-    assert truth["model"] == "stribeck" and truth["parameters"]["mass"]["value"] == 4.0
+    assert truth["model"] == "gms" and truth["parameters"]["mass"]["value"] == 4.0
     assert truth["parameters"]["F_c"]["value"] == 5.0
+    # a static map has no stiction on the simulated axis: refused in one line, nothing written
+    static = tmp_path / "static.json"
+    write_model(static, model_to_dict(Stribeck(F_c=5.0, F_s=6.0), plant={"mass": 4.0}))
+    assert main(["generate", "presliding", "--plan", str(plan_csv), "--truth", str(static), "--out",
+                 str(tmp_path / "s.csv")]) == 2
+    assert not (tmp_path / "s.csv").exists()
 
 
 @pytest.mark.parametrize("argv, message", [

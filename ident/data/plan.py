@@ -1063,25 +1063,35 @@ def plant_from_model(path: str | os.PathLike) -> AxisPlant:
     Raises
     ------
     InputError
-        A file that cannot be read, or a plant-only file (no friction model).
+        A file that cannot be read, a plant-only file (no friction model), or a static map: the
+        simulated axis steps its friction explicitly, so a map without a state has no stiction,
+        and where the velocity crosses zero or stays near it (a slow plateau, a reversal) its
+        friction switches sign from step to step.
 
     Examples
     --------
     >>> import tempfile, pathlib
     >>> from ident.modelfile import model_to_dict, write_model
-    >>> from ident.models import Stribeck
+    >>> from ident.models import GMS, Stribeck
     >>> p = pathlib.Path(tempfile.mkdtemp()) / "m.json"
-    >>> write_model(p, model_to_dict(Stribeck(F_c=10.0), plant={"mass": 5.0}))
+    >>> write_model(p, model_to_dict(GMS(static=Stribeck(F_c=10.0, F_s=12.0)), plant={"mass": 5.0}))
     >>> axis = plant_from_model(p)
-    >>> axis.mass, axis.friction.F_c, axis.force_limit
+    >>> axis.mass, axis.friction.static.F_c, axis.force_limit
     (5.0, 10.0, 400.0)
     """
+    from ident.kernels.friction import STATIC
     from ident.modelfile import read_model
     from ident.models.plant import AxisPlant, default_axis
+    from ident.models.position import at_position
 
     model_file = read_model(path)
     if model_file.model is None:
         raise InputError(f"{path}: a plant file has no friction model; give a friction model file")
+    if at_position(model_file.model, 0.0).kernel()[0] == STATIC:
+        raise InputError(f"{path}: a static map ({model_file.name!r}) has no stiction on the simulated axis: where "
+                         "the velocity crosses zero or stays near it, its friction switches sign from step to step; "
+                         "give a model with a state (a fit-gms file, or a LuGre, Dahl, Maxwell-slip or bristle "
+                         "model) as --truth")
     base = default_axis()
     values = {name: model_file.plant_value(name) for name in ("mass", "damping", "force_limit")}
     try:
