@@ -264,6 +264,22 @@ def test_reference_csv_with_time_and_position_only(model_files, tmp_path: Path) 
     assert len(metrics["pid"]["glitches"]) == 6
 
 
+def test_a_reference_file_coarser_than_the_controllers_adds_no_chattering(model_files, tmp_path: Path, capsys) -> None:
+    """A smooth move logged at 1 kHz for controllers at 10 kHz: interpolated by a cubic spline (no steps
+    in the feedforward's acceleration for the loop to chatter on), it scores as the same move at 10 kHz."""
+    design, _ = model_files
+    chattering = {}
+    for rate in (1000, 10000):
+        t = np.arange(0.0, 2.0 + 0.5 / rate, 1.0 / rate)
+        csv = tmp_path / f"ref{rate}.csv"
+        np.savetxt(csv, np.c_[t, 0.005 * (1 - np.cos(np.pi * t))], delimiter=",", header="time,position", comments="")
+        assert main(["validate", "--model", str(design), "--controller", "pid", "--reference", str(csv),
+                     "--out", str(tmp_path / f"v{rate}")]) == 0
+        chattering[rate] = json.loads((tmp_path / f"v{rate}" / "metrics.json").read_text())["pid"]["chattering"]
+    assert abs(chattering[1000] / chattering[10000] - 1) < 0.1, chattering
+    assert "interpolated by a cubic spline from its 1000 Hz" in capsys.readouterr().out
+
+
 def test_reference_csv_in_ms_is_refused_by_its_size(model_files, tmp_path: Path, capsys, monkeypatch) -> None:
     from ident.validation import build
 

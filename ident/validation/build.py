@@ -346,7 +346,17 @@ def _reference(options: ScenarioOptions, runs: int, axis: str = "linear") -> tup
     check_memory(int(span / options.sample_time) + 1, runs, "'sample_time' or give a shorter reference "
                  f"({span:.6g} s long; a time column in ms?)")
     t = np.arange(time[0], time[-1], options.sample_time)
-    x = np.interp(t, time, position)
+    step = float(np.median(np.diff(time))) if len(time) > 1 else options.sample_time
+    if step > 1.01 * options.sample_time and len(time) >= 4:
+        # A file coarser than the controllers: a cubic spline, so that the reference's velocity and
+        # acceleration (the feedforward) have no steps at the file's samples for the loop to chatter on.
+        from scipy.interpolate import CubicSpline
+
+        x = CubicSpline(time, position)(t)
+        summary += (f"; interpolated by a cubic spline from its {1.0 / step:.4g} Hz to the controllers' "
+                    f"{1.0 / options.sample_time:.4g} Hz")
+    else:
+        x = np.interp(t, time, position)
     _check_encoder(options.encoder_resolution, 0.5 * float(np.ptp(x)), "reference's half stroke")
     _check_noise(options.position_noise, 0.5 * float(np.ptp(x)), "reference's half stroke")
     ref = reference_from_samples(t - t[0], x, None)
