@@ -637,3 +637,12 @@ def test_a_loop_at_its_force_limit_is_written_with_a_warning(model_files, tmp_pa
     assert "scenario.py" not in err  # one line for the user, not a source location
     saved = (tmp_path / "sat" / "report.txt").read_text()
     assert "\nwarning: run 'pid': its motor force is" in saved and "warning: --sample-time" in saved
+
+
+def test_the_report_names_a_disturbance_observer(model_files, tmp_path: Path) -> None:
+    # it changes every run's numbers, so the saved report (and the printed notes) say it ran
+    design, _ = model_files
+    out = tmp_path / "obs"
+    assert main(["validate", "--model", str(design), "--controller", "pid", "--observer", "50", "--frequency", "0.5",
+                 "--duration", "0.5", "--sample-time", "2e-4", "--out", str(out)]) == 0
+    assert "disturbance observer: 50 Hz bandwidth on every run" in (out / "report.txt").read_text()

@@ -457,6 +457,9 @@ def make_scenario(design: DesignModel, plant: AxisPlant, options: ScenarioOption
                f"{1 / options.sample_time:.0f} Hz"),)
     if summary is not None:
         notes += (f"reference file: {summary}",)
+    if options.observer_bandwidth_hz > 0:  # it changes every run: the saved report says so
+        notes += (f"disturbance observer: {options.observer_bandwidth_hz:g} Hz bandwidth on every run, with the "
+                  "design model's mass and damping",)
     return ScenarioSetup(scenario, notes)
 
 
