@@ -211,7 +211,7 @@ def test_planned_presliding_record_recovers_the_gms_elements() -> None:
      "'max_displacement' parameter must be at most half the 'stroke'"),
     (lambda: plan_frf(MachineLimits(stroke=0.01)), "too short for one multisine period"),
     (lambda: plan_frf(velocity=0.1), "The 'velocity' parameter must be at most 'max_velocity' / 1.5"),
-    (lambda: plan_frf(f_max=600.0), "The 'f_max' parameter must be in [f_min, Nyquist)"),
+    (lambda: plan_frf(f_max=600.0), "The 'f_max' parameter must be in ['f_min', Nyquist)"),
     (lambda: make_plan("frf", pitch=1e-3), "The 'pitch' parameter does not apply to the frf plan."),
     (lambda: make_plan("circle"), "The 'kind' parameter must be one of"),
 ])

@@ -182,8 +182,8 @@ def test_two_axes_metrics_and_report(tmp_path: Path, monkeypatch, capsys) -> Non
     (["--model", "{a}", "--scale-y", "mass=0.6,weight=2"], "--scale-y expects mass=M,friction=F"),
     (["--model", "{a}", "--scale-y", "mass=0.6,mass=0.5"], "--scale-y expects"),
     (["--model", "{a}", "--scale-y", "friction=low"], "friction must be a number"),
-    (["--model", "{a}", "--scale-y", "mass=0"], "The 'mass' factor of --scale-y must be a finite positive number"),
-    (["--model", "{a}", "--scale-y", "friction=inf"], "The 'friction' factor of --scale-y must be a finite positive"),
+    (["--model", "{a}", "--scale-y", "mass=0"], "--scale-y's mass factor must be a finite positive number"),
+    (["--model", "{a}", "--scale-y", "friction=inf"], "--scale-y's friction factor must be a finite positive"),
     (["--model-x", "{a}", "--model-y", "{tmp}/missing.json"], "missing.json: model file not found"),
     # R 10 mm at 0.5 Hz: 300 x 20 kg x 0.099 m/s^2 = 592 N (+ friction) on the y axis.
     (["--model", "{a}", "--scale-y", "mass=300"], "on the y axis but the motor is limited to 400.0 N"),

@@ -838,7 +838,7 @@ def plan_frf(
     lo = _positive("f_min", f_min, "Hz")
     hi = _positive("f_max", f_max, "Hz")
     if hi >= 0.5 / ts or hi < lo:
-        raise InputError(f"The 'f_max' parameter must be in [f_min, Nyquist) = [{lo:g}, {0.5 / ts:g}) Hz. "
+        raise InputError(f"The 'f_max' parameter must be in ['f_min', Nyquist) = [{lo:g}, {0.5 / ts:g}) Hz. "
                          f"Got {hi:g} Hz instead.")
     lines = _count("n_lines", n_lines, 1, 1000)
     t_period = _ceil_steps(_positive("period", period, "s"), ts)

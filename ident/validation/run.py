@@ -170,7 +170,8 @@ def circle_loop(path: str | os.PathLike, substeps: int, axis: str = "linear") ->
         raise InputError(f"The 'substeps' parameter must make the delay of {path} ({spec.delay:g} samples) whole "
                          f"sub-steps; use a multiple of {need}. Got {substeps!r} instead.")
     unit, force = spec.command_unit, unit_system(axis).force
-    note = (f"loop properties from {path}: delay {spec.delay:g} samples, measurement filter "
+    note = (f"loop properties from {path}: delay {spec.delay:g} sample{'' if spec.delay == 1 else 's'} of the circle "
+            f"test's controller, measurement filter "
             f"{list(spec.measurement_filter)}, drive gain {spec.drive_gain:g} {force}/{unit}, saturation "
             f"{spec.saturation:g} {unit} ({spec.drive_gain * spec.saturation:.4g} {force})")
     return props, note

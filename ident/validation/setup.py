@@ -224,7 +224,7 @@ def scale_friction(model: FrictionModel, factor: float) -> FrictionModel:
 
 def _check_factor(name: str, value: float, of: str | None = None) -> None:
     if isinstance(value, bool) or not isinstance(value, (int, float)) or not (math.isfinite(value) and value > 0):
-        what = f"The {name!r} parameter" if of is None else f"The {name!r} factor of {of!r}"
+        what = f"The {name!r} parameter" if of is None else f"The {of!r} parameter's {name} factor"
         raise InputError(f"{what} must be a finite positive number [-]. Got {value!r} instead.")
 
 
@@ -248,10 +248,10 @@ class AxisScale:
 
         Examples
         --------
-        >>> AxisScale(mass=-1.0).check()
+        >>> AxisScale(mass=-1.0).check()  # doctest: +ELLIPSIS
         Traceback (most recent call last):
         ...
-        ident.errors.InputError: The 'mass' factor of 'scale_y' must be a finite positive number [-]. Got -1.0 instead.
+        ident.errors.InputError: The 'scale_y' parameter's mass factor must be a finite positive number [-]. ...
         """
         _check_factor("mass", self.mass, "scale_y")
         _check_factor("friction", self.friction, "scale_y")
