@@ -17,12 +17,13 @@ Measures, in one run, on the default circle test (R 30 mm, 0.1 Hz, one revolutio
    vector lanes (the count ``simulate_many`` returns; the calls by the runs they held: 8 where
    the kernel has 512-bit lanes), and the p50 / p95 of the mean glitch and the chattering of
    each run;
-4. with ``--stages K``, where one plant's time goes, on ``K`` plants (rounded up to pairs) in
+4. with ``--stages K``, where one plant's time goes, on ``K`` plants (rounded up to whole groups of
+   :data:`~ident.validation.monte_carlo.FILTER_PLANTS`) in
    this thread (best of them, CPU ms per axis per simulated second): drawing the plant, both
-   axes in one compiled loop, the Monte Carlo's metrics of the run (``PlantMetrics`` of two
-   plants a call, its filter memory kept from call to call, as in the tasks), the chattering
-   filter among them (the four forces of two plants in one call), and, for comparison, every
-   figure of the run (``evaluate``).
+   axes in one compiled loop, the Monte Carlo's metrics of the run (``PlantMetrics`` of
+   ``FILTER_PLANTS`` plants a call, its filter memory kept from call to call, as in the tasks),
+   the chattering index among them (the forces of those plants in one call), and, for
+   comparison, every figure of the run (``evaluate``).
 
 CPU time is the process's (every thread), steadier than wall time on a shared machine.
 """
@@ -44,6 +45,7 @@ from ident.simulation.engine import simulate_interleaved
 from ident.validation.build import ScenarioOptions, build_scenario
 from ident.validation.metrics import chattering_indices
 from ident.validation.monte_carlo import (
+    FILTER_PLANTS,
     MonteCarloResult,
     PlantMetrics,
     draw_plants,
@@ -161,7 +163,7 @@ def _measure_once(model: str, plants: int, python_seconds: float, seed: int, pla
 def stages(model: str = "fitting/gms.json", plants: int = 4, seed: int = 0, plant_params: str | None = None) -> str:
     """Where one plant's time goes (module docstring, item 4), as text."""
     scenario = build_scenario(model, ScenarioOptions(seed=seed), plant_params).scenario
-    plants += plants % 2  # whole pairs: the tasks' metrics take two plants a call
+    plants += -plants % FILTER_PLANTS  # whole groups: the tasks' metrics take FILTER_PLANTS plants a call
     c0 = time.process_time()
     draws = draw_plants(plant_uncertainty(model, plant_params), scenario.plant, plants, seed)
     draw_ms = 1e3 * (time.process_time() - c0) / plants
@@ -169,12 +171,13 @@ def stages(model: str = "fitting/gms.json", plants: int = 4, seed: int = 0, plan
     ref = scenario.reference
     start = int(np.searchsorted(ref.t, ref.evaluate_from))
     reduce, work = PlantMetrics(scenario, work=Workspaces()), Workspace()  # kept from plant to plant, as the tasks do
-    lines = ["where a plant's time goes (CPU ms per axis per simulated second, best of the plants or pairs of "
+    lines = ["where a plant's time goes (CPU ms per axis per simulated second, best of the plants or groups of "
              "plants; this thread):",
              f"  drawing and building a plant: {draw_ms:.2f} ms CPU a plant"]
     for spec in run_specs(RUNS[0], RUNS[1:]):
-        best = {"both axes in one loop": float("inf"), "its metrics (PlantMetrics, two plants a call)": float("inf"),
-                "of which the chattering filter (four forces a call)": float("inf"),
+        best = {"both axes in one loop": float("inf"),
+                f"its metrics (PlantMetrics, {FILTER_PLANTS} plants a call)": float("inf"),
+                f"of which the chattering index ({2 * FILTER_PLANTS} forces a call)": float("inf"),
                 "evaluate (every figure)": float("inf")}
         responses = []
         for plant in draws.plants:
@@ -187,14 +190,14 @@ def stages(model: str = "fitting/gms.json", plants: int = 4, seed: int = 0, plan
             best["both axes in one loop"] = min(best["both axes in one loop"], c1 - c0)
             best["evaluate (every figure)"] = min(best["evaluate (every figure)"], c2 - c1)
             responses += [rx, ry]
-        for i in range(0, len(responses), 4):
-            quad = responses[i:i + 4]
+        for i in range(0, len(responses), 2 * FILTER_PLANTS):
+            group = responses[i:i + 2 * FILTER_PLANTS]
             c0 = time.process_time()
-            reduce(*quad)
+            reduce(*group)
             c1 = time.process_time()
-            chattering_indices([r.motor_force[start:] for r in quad], scenario.sample_time, parallel=False, work=work)
+            chattering_indices([r.motor_force[start:] for r in group], scenario.sample_time, parallel=False, work=work)
             c2 = time.process_time()
-            for name, value in zip(list(best)[1:3], ((c1 - c0) / 2, (c2 - c1) / 2)):
+            for name, value in zip(list(best)[1:3], ((c1 - c0) / FILTER_PLANTS, (c2 - c1) / FILTER_PLANTS)):
                 best[name] = min(best[name], value)
         lines.append(f"  {spec.label:<14} " + ", ".join(f"{name} {1e3 * v / seconds:.3f}" for name, v in best.items()))
     return "\n".join(lines)
