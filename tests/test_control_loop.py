@@ -127,7 +127,8 @@ def test_validate_runs_every_controller_through_the_loop_properties(tmp_path, ca
         assert main(["validate", "--model", str(design), "--controller", "cascade", "--compare", "pid",
                      "--out", str(outs[name]), "--substeps", "2", *VALIDATE_FAST, *extra]) == 0
     printed = capsys.readouterr().out
-    assert f"loop properties from {loop}: delay 2.5 samples, measurement filter [0.5, 0.5], drive gain 35 N/V, " \
+    assert f"loop properties from {loop}: delay 2.5 samples of the circle test's controller, measurement filter " \
+           "[0.5, 0.5], drive gain 35 N/V, " \
            "saturation 10 V (350 N)" in printed
     # the saved report is the printed one: its notes, the loop line among them, then the table
     saved = (outs["loop"] / "report.txt").read_text()

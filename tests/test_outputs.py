@@ -225,7 +225,11 @@ def test_failed_plot_writes_no_model(work: Path, monkeypatch: pytest.MonkeyPatch
 
     target = work / "plotfail" / "static.json"
     with pytest.raises(RuntimeError, match="plotting failed"):
-        common.write_result(str(target), {"format": "x"}, "report", broken_figure, str(work / "plotfail" / "p.png"))
+        from ident.modelfile import model_to_dict
+        from ident.models import Stribeck
+
+        common.write_result(str(target), model_to_dict(Stribeck()), "report", broken_figure,
+                            str(work / "plotfail" / "p.png"))
     assert calls and not (work / "plotfail").exists()
 
 
