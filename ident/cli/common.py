@@ -51,14 +51,13 @@ def loop_overrides(args: argparse.Namespace) -> tuple[dict[str, str], float | No
     >>> loop_overrides(argparse.Namespace(column=["position=q_motor"], force_gain=35.0))
     ({'position': 'q_motor'}, 35.0)
     """
-    from ident.data.units import SIGNAL_UNITS, UNITS
+    from ident.data.units import known_unit
     from ident.errors import InputError
 
     columns = parse_columns(getattr(args, "column", []) or [])
-    known = SIGNAL_UNITS.union(*UNITS.values())
     for key, header in columns.items():
         name, sep, unit = header.rpartition(":")
-        if sep and name and unit.strip() in known:
+        if sep and name and known_unit(unit.strip()):
             raise InputError(f"--column {key}={header}: a loop file's columns are read in its own units (s, m or rad, "
                              f"the command unit); give --column {key}={name}")
     return columns, getattr(args, "force_gain", None)

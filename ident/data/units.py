@@ -146,14 +146,21 @@ def split_header(header: str) -> tuple[str, str | None]:
     match = _HEADER_UNIT.match(header)
     if not match:
         paren = _PAREN_UNIT.match(header)
-        if paren and _known_unit(paren.group("unit").strip()):
+        if paren and known_unit(paren.group("unit").strip()):
             return paren.group("name").strip(), paren.group("unit").strip()
         return header, None
     unit = match.group("unit").strip()
     return match.group("name").strip(), (unit or None)
 
 
-def _known_unit(unit: str) -> bool:
+def known_unit(unit: str) -> bool:
+    """Whether ``unit`` is a unit this module converts (:data:`UNITS`) or a signal unit (``V``, ``A``...).
+
+    Examples
+    --------
+    >>> known_unit("mm"), known_unit("V"), known_unit("motor")
+    (True, True, False)
+    """
     return unit in SIGNAL_UNITS or any(unit in units for units in UNITS.values())
 
 

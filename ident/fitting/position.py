@@ -45,6 +45,7 @@ from ident.fitting.plateaus import Plateau, find_plateaus
 from ident.fitting.results import format_value
 from ident.fitting.static.result import StaticFitResult
 from ident.models.position import PeriodicForce, TabulatedForce
+from ident.units import unit_system
 
 KINDS = ("auto", "none", "periodic", "table")
 """Values of the ``kind`` parameter: ``auto`` fits a periodic force when one is found."""
@@ -181,8 +182,6 @@ class PositionForceFit:
 
     def report(self) -> str:
         """Report lines (in mm and N, or mrad and N m on a rotary axis)."""
-        from ident.units import unit_system
-
         units = unit_system(self.axis)
         mm, N = units.render("mm"), units.force
         if self.kind == "none":
@@ -247,8 +246,6 @@ class PositionForceFit:
         """
         from ident.fitting.static.plots import plot_position_force
         from ident.plotting import axes_figure
-        from ident.units import unit_system
-
         units = unit_system(self.axis)
         fig, grid = axes_figure(ax, 2, 1, size=(9, 7), need=2, panels="g(x) against position, periodogram")
         axes = list(grid[:, 0])
@@ -419,8 +416,6 @@ def fit_position_force(
     (12.0, [(1, 1.5)])
     """
     check_kind(kind)
-    from ident.units import unit_system
-
     mm = unit_system(dataset.axis).render("mm")
     if not (isinstance(max_harmonics, int) and 1 <= max_harmonics <= 10):
         raise InputError(f"The 'max_harmonics' parameter must be an int in [1, 10]. Got {max_harmonics!r} instead.")
@@ -556,8 +551,6 @@ def position_force_warning(dataset: Dataset) -> str | None:
     if not found.found or found.pitch is None:
         return None
     top = max(found.harmonics, key=lambda h: h.significance)
-    from ident.units import unit_system
-
     units = unit_system(dataset.axis)
     return (f"the plateau forces hold a position-periodic force (pitch {1e3 * found.pitch:.4g} {units.render('mm')}, "
             f"harmonic {top.n} of amplitude {top.amplitude:.2g} {units.force} at {top.significance:.0f} standard "
@@ -749,8 +742,6 @@ class StaticPositionFit(StaticFitResult):
         """
         from ident.fitting.static.plots import plot_position_force, plot_static_fit
         from ident.plotting import single_axes
-        from ident.units import unit_system
-
         if ax is None:
             return plot_static_fit(self)
         target = single_axes(ax, "the position force g(x) against position")

@@ -1862,17 +1862,24 @@ int ident_simulate_many(int count, const ident_run_t *runs, double *const *outs)
 
 #define SOS_MAX_SECTIONS 16
 
-/* one sample x through the sections (its output in x), as scipy.signal.sosfilt computes it */
+/* one sample x (a variable of type V: a double, or a vector of lanes) through the sections, as
+ * scipy.signal.sosfilt computes it */
+#define SOS_STEP(V, ns, sos, z, x)                                                                                \
+    do {                                                                                                             \
+        for (int s_ = 0; s_ < (ns); s_++) {                                                                          \
+            const double *c_ = (sos) + 6 * s_;                                                                       \
+            const V y_ = c_[0] * (x) + (z)[2 * s_];                                                                  \
+            (z)[2 * s_] = c_[1] * (x) - c_[4] * y_ + (z)[2 * s_ + 1];                                                \
+            (z)[2 * s_ + 1] = c_[2] * (x) - c_[5] * y_;                                                              \
+            (x) = y_;                                                                                                \
+        }                                                                                                            \
+    } while (0)
+
+/* one sample x through the sections (its output in x) */
 static inline __attribute__((always_inline)) void sos_step(int ns, const double *sos, double *z, double *x)
 {
     double in = *x;
-    for (int s = 0; s < ns; s++) {
-        const double *c = sos + 6 * s;
-        double y = c[0] * in + z[2 * s];
-        z[2 * s] = c[1] * in - c[4] * y + z[2 * s + 1];
-        z[2 * s + 1] = c[2] * in - c[5] * y;
-        in = y;
-    }
+    SOS_STEP(double, ns, sos, z, in);
     *x = in;
 }
 
@@ -1949,13 +1956,7 @@ SOS_TARGET static inline __attribute__((always_inline)) void sos_step_lanes(int 
                                                                             sos_v *x)
 {
     sos_v in = *x;
-    for (int s = 0; s < ns; s++) {
-        const double *c = sos + 6 * s;
-        sos_v y = c[0] * in + z[2 * s];
-        z[2 * s] = c[1] * in - c[4] * y + z[2 * s + 1];
-        z[2 * s + 1] = c[2] * in - c[5] * y;
-        in = y;
-    }
+    SOS_STEP(sos_v, ns, sos, z, in);
     *x = in;
 }
 
@@ -2045,7 +2046,7 @@ int ident_sos_filtfilt(int sections, const double *sos, const double *steady, in
  * ((0 + 1) + (2 + 3)) + ((4 + 5) + (6 + 7)), the rest then added in turn; more split in two at half
  * the count rounded down to a multiple of 8, and the halves' sums added. The value of index i is
  * VALUE(i), so that a sum of squares needs no array of the squares. */
-#define PAIRWISE_BODY(NAME, VALUE, T, ZERO)                                                                                   \
+#define PAIRWISE_BODY(VALUE, T, ZERO)                                                                                         \
     if (n < 8) {                                                                                                     \
         T res = ZERO;                                                                                                \
         for (int64_t i = 0; i < n; i++) {                                                                            \
@@ -2076,7 +2077,7 @@ int ident_sos_filtfilt(int sections, const double *sos, const double *steady, in
 #define STRIDED(i) a[(i) * stride]
 static double pairwise_sum(const double *a, int64_t n, int64_t stride)
 {
-    PAIRWISE_BODY(pairwise_sum, STRIDED, double, 0.0)
+    PAIRWISE_BODY(STRIDED, double, 0.0)
     return pairwise_sum(a, n2, stride) + pairwise_sum(a + n2 * stride, n - n2, stride);
 }
 #undef STRIDED
@@ -2085,7 +2086,7 @@ static double pairwise_sum(const double *a, int64_t n, int64_t stride)
 #define SQ_DIFF(i) ((a[i] - b[i]) * (a[i] - b[i]))
 static double pairwise_sq_diff(const double *a, const double *b, int64_t n)
 {
-    PAIRWISE_BODY(pairwise_sq_diff, SQ_DIFF, double, 0.0)
+    PAIRWISE_BODY(SQ_DIFF, double, 0.0)
     return pairwise_sq_diff(a, b, n2) + pairwise_sq_diff(a + n2, b + n2, n - n2);
 }
 #undef SQ_DIFF
@@ -2117,18 +2118,18 @@ void ident_sq_diff_sums(int count, const double *const *a, const double *const *
     }                                                                                                                \
     for (int64_t j = 0; j < padlen; j++) {                                                                           \
         x = first - GATHER(in, padlen - j);                                                                          \
-        SOS_MS_STEP(V, ns, sos, z, x);                                                                               \
+        SOS_STEP(V, ns, sos, z, x);                                                                               \
     }                                                                                                                \
     for (int64_t j = 0; j < width; j++) {                                                                            \
         const V xin = GATHER(in, j);                                                                                 \
         x = xin;                                                                                                     \
-        SOS_MS_STEP(V, ns, sos, z, x);                                                                               \
+        SOS_STEP(V, ns, sos, z, x);                                                                               \
         STORE(buf + 2 * (L) * j, xin);                                                                               \
         STORE(buf + 2 * (L) * j + (L), x);                                                                           \
     }                                                                                                                \
     for (int64_t j = 0; j < padlen; j++) {                                                                           \
         x = last - GATHER(in, width - 2 - j);                                                                        \
-        SOS_MS_STEP(V, ns, sos, z, x);                                                                               \
+        SOS_STEP(V, ns, sos, z, x);                                                                               \
         STORE(ext + (L) * j, x);                                                                                     \
     }                                                                                                                \
     start = padlen ? LOAD(ext + (L) * (padlen - 1)) : LOAD(buf + 2 * (L) * (width - 1) + (L));                       \
@@ -2137,11 +2138,11 @@ void ident_sq_diff_sums(int count, const double *const *a, const double *const *
     }                                                                                                                \
     for (int64_t j = padlen - 1; j >= 0; j--) {                                                                      \
         x = LOAD(ext + (L) * j);                                                                                     \
-        SOS_MS_STEP(V, ns, sos, z, x);                                                                               \
+        SOS_STEP(V, ns, sos, z, x);                                                                               \
     }                                                                                                                \
     for (int64_t j = width - 1; j >= 0; j--) {                                                                       \
         x = LOAD(buf + 2 * (L) * j + (L));                                                                           \
-        SOS_MS_STEP(V, ns, sos, z, x);                                                                               \
+        SOS_STEP(V, ns, sos, z, x);                                                                               \
         const V d = LOAD(buf + 2 * (L) * j) - x;                                                                     \
         STORE(buf + 2 * (L) * j + (L), d * d); /* over the forward pass just read */                                 \
     }                                                                                                                \
@@ -2150,17 +2151,6 @@ void ident_sq_diff_sums(int count, const double *const *a, const double *const *
         ms[l] = SOS_LANE(sum, l) / (double)width;                                                                    \
     }
 
-/* one sample x through the sections, as sos_step */
-#define SOS_MS_STEP(V, ns, sos, z, x)                                                                                \
-    do {                                                                                                             \
-        for (int s_ = 0; s_ < (ns); s_++) {                                                                          \
-            const double *c_ = (sos) + 6 * s_;                                                                       \
-            const V y_ = c_[0] * (x) + (z)[2 * s_];                                                                  \
-            (z)[2 * s_] = c_[1] * (x) - c_[4] * y_ + (z)[2 * s_ + 1];                                                \
-            (z)[2 * s_ + 1] = c_[2] * (x) - c_[5] * y_;                                                              \
-            (x) = y_;                                                                                                \
-        }                                                                                                            \
-    } while (0)
 
 #define SOS_ROW_GATHER(row, i) ((row)[0][i])
 #define SOS_ROW_LOAD(p) (*(p))
@@ -2202,7 +2192,7 @@ static void sos_ms_row_any(int ns, const double *sos, const double *steady, cons
     /* pairwise_sum of each lane of n vectors at a (2 L doubles apart): the same tree in every lane */         \
     TARGET static V sos_pairwise##L(const double *a, int64_t n)                                                     \
     {                                                                                                                \
-        PAIRWISE_BODY(sos_pairwise##L, SOS_AT##L, V, ((V){0}))                                                       \
+        PAIRWISE_BODY(SOS_AT##L, V, ((V){0}))                                                                        \
         return sos_pairwise##L(a, n2) + sos_pairwise##L(a + 2 * (L) * n2, n - n2);                                  \
     }                                                                                                                \
     TARGET static inline __attribute__((always_inline)) void sos_ms_lanes##L(                                 \

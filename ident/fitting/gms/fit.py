@@ -22,7 +22,7 @@ from ident.data.delay import (
 )
 from ident.errors import InputError
 from ident.fitting.gms.prediction import Validation, validate_model
-from ident.fitting.gms.record import FrictionRecord, default_weights, drive_corrected
+from ident.fitting.gms.record import FrictionRecord, default_cutoff, default_weights, drive_corrected
 from ident.fitting.gms.refinement import (
     TIMING_BOUND,
     AttractionFit,
@@ -271,11 +271,11 @@ def _fit(record: FrictionRecord, static: Any, n_fixed: int | None, elements: int
         given = "" if drive is None or (drive.delay == 0.0 and drive.lag == 0.0) else \
             f" (or the drive correction, {drive.report().removeprefix('drive: ')}, which shifts the force against " \
             "the position)"
-        # a cut-off below the default (a tenth of the sample rate) may have smoothed the pre-sliding away
+        # a cut-off below the default may have smoothed the pre-sliding away
         fs = 1.0 / float(np.median(np.diff(record.time))) if len(record.time) > 1 else math.inf
-        if record.cutoff_hz < 0.1 * fs * (1.0 - 1e-9):
+        if record.cutoff_hz < default_cutoff(fs) * (1.0 - 1e-9):
             given += (f" (or the force filter's cut-off of {record.cutoff_hz:g} Hz, which may smooth the pre-sliding "
-                      f"away: the default is {0.1 * fs:g} Hz)")
+                      f"away: the default is {default_cutoff(fs):g} Hz)")
         raise InputError(f"{where}: {exc}{given}") from None
     if not pooled.presliding_resolved:
         warnings.append(no_presliding_warning(pooled, micro))

@@ -139,7 +139,7 @@ def measured_friction(dataset: Any, mass: float, offset: float = 0.0, cutoff_hz:
     t = np.asarray(dataset.time, dtype=float)
     x = np.asarray(dataset.position, dtype=float)
     fs = 1.0 / float(np.median(np.diff(t)))
-    fc = fs / 10.0 if cutoff_hz is None else cutoff_hz
+    fc = default_cutoff(fs) if cutoff_hz is None else cutoff_hz
     if cutoff_hz is not None:
         check_cutoff(cutoff_hz, len(t), fs, getattr(dataset, "source", "") or "the record")
     done = Preprocessing(cutoff_hz=fc, filter_force=True).apply(t, x, np.asarray(dataset.force, dtype=float))
@@ -161,6 +161,17 @@ def measured_friction(dataset: Any, mass: float, offset: float = 0.0, cutoff_hz:
                           None if true is None else np.asarray(true, dtype=float),
                           () if irregular is None else (irregular,), done.to_dict(), force,
                           axis=getattr(dataset, "axis", "linear"))
+
+
+def default_cutoff(fs: float) -> float:
+    """The force filter's cut-off [Hz] when none is given: a tenth of the sample rate ``fs`` [Hz].
+
+    Examples
+    --------
+    >>> default_cutoff(1000.0)
+    100.0
+    """
+    return fs / 10.0
 
 
 def check_cutoff(cutoff_hz: Any, n: int, fs: float, where: str = "the record") -> None:
