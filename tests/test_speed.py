@@ -17,7 +17,7 @@ import pytest
 from scipy import signal
 
 from ident.data.filters import SMALL_PRODUCT, butter_lowpass_sos, sos_filter, sos_filtfilt
-from ident.validation.metrics import chattering_index, chattering_indices, contour_error
+from ident.validation.metrics import chattering_index, chattering_indices, contour_error, contour_peak
 from ident.validation.plots import minmax_indices, plain_log_labels
 from ident.validation.references import _crossings, circle_reference
 
@@ -239,7 +239,22 @@ def test_end_to_end_cost_per_simulated_second_is_near_the_kernels() -> None:
 def test_contour_error_is_the_formula_bit_for_bit() -> None:
     rng = np.random.default_rng(3)
     x, y = rng.normal(0.0, 0.03, 5000), rng.normal(0.0, 0.03, 5000)
-    assert np.array_equal(contour_error(x, y, 0.03), np.hypot(x, y) - 0.03)
+    assert np.array_equal(contour_error(x, y, 0.03), np.sqrt(x * x + y * y) - 0.03)
+    # Within an ulp of the radius of hypot's (the overflow-safe form) on a circle's positions.
+    assert np.abs(contour_error(x, y, 0.03) - (np.hypot(x, y) - 0.03)).max() <= np.spacing(np.hypot(x, y)).max()
+
+
+def test_contour_peak_is_the_peak_of_every_sample() -> None:
+    # The peak from the two extremes of x^2 + y^2 is the peak over all samples, bit for bit,
+    # whichever side of the circle the extremes lie (and a NaN gives NaN).
+    rng = np.random.default_rng(4)
+    for shift in (-1e-6, 0.0, 1e-6):
+        theta = rng.uniform(0.0, 2.0 * np.pi, 20001)
+        rho = 0.03 + shift + 2e-7 * rng.standard_normal(theta.size)
+        x, y = rho * np.cos(theta), rho * np.sin(theta)
+        assert contour_peak(x, y, 0.03) == float(np.abs(contour_error(x, y, 0.03)).max())
+    x[7] = np.nan
+    assert np.isnan(contour_peak(x, y, 0.03))
 
 
 def test_a_command_line_loads_its_own_command_only() -> None:

@@ -537,18 +537,21 @@ def test_validate_draws_the_scenarios_noise_while_building_it(model_files, monke
         real(seen["scenario"], [RunSpec("pid")], noise=seen["noise"][:, 1:])
 
 
-_FAILING_FIGURE = r"""
+_COUNTED_FORKS = r"""
 import sys
 import ident.fileio as fileio
 import ident.validation.run as run_module
 from ident.cli import main
 
-forks = []
+forks = [0]
 submit = fileio.BackgroundContents.submit_group
 def counted(self, names, produce):
     submit(self, names, produce)
     forks.append(self.forked)
 fileio.BackgroundContents.submit_group = counted
+"""
+
+_FAILING_FIGURE = _COUNTED_FORKS + r"""
 def broken(self, ax=None):
     raise RuntimeError("no room left for the figure")
 run_module.ValidationResult.plot = broken
@@ -557,10 +560,30 @@ print("exit", code, "forked", max(forks))
 """
 
 
+def test_validate_draws_its_two_figures_without_a_child(model_files, tmp_path: Path) -> None:
+    """The overview and the small glitch-per-revolution figure are drawn one after the other in
+    the command's process: a child would cost more (the fork, and every page either process
+    then touches copied) than the small figure it draws beside; a third figure takes children."""
+    import os
+    import subprocess
+    import sys
+
+    root = Path(__file__).resolve().parents[1]
+    script = _COUNTED_FORKS + 'code = main(sys.argv[1:])\nprint("exit", code, "forked", max(forks))\n'
+    for extra, forked in (((), 0), (("--plot", str(tmp_path / "again.png")), 2)):
+        out = tmp_path / f"run{forked}"
+        argv = ["validate", "--model", str(model_files[0]), "--controller", "pid", "--duration", "23",
+                "--out", str(out), *FAST, *extra]
+        done = subprocess.run([sys.executable, "-c", script, *argv], capture_output=True, text=True,
+                              timeout=120, env={**os.environ, "PYTHONPATH": str(root)})
+        assert done.stdout.splitlines()[-1] == f"exit 0 forked {forked}", done.stdout + done.stderr
+        assert (out / "glitch_per_revolution.png").exists()
+
+
 def test_validate_figure_failing_in_its_child_exits_1_with_a_message(model_files, tmp_path: Path) -> None:
-    """The overview fails in its forked child (the glitch-per-revolution figure, the last, is
-    drawn in the caller; a fresh process: the suite's threads would draw all in the caller):
-    exit 1, one line naming the file and the error, the old folder untouched."""
+    """The overview fails in its forked child (with ``--plot``, three figures: the last is drawn
+    in the caller; a fresh process: the suite's threads would draw all in the caller): exit 1,
+    one line naming the file and the error, the old folder untouched, the plot not written."""
     import os
     import subprocess
     import sys
@@ -570,10 +593,12 @@ def test_validate_figure_failing_in_its_child_exits_1_with_a_message(model_files
     out.mkdir()
     (out / "metrics.json").write_text("old")
     root = Path(__file__).resolve().parents[1]
-    argv = ["validate", "--model", str(design), "--controller", "pid", "--duration", "4", "--out", str(out), *FAST]
+    argv = ["validate", "--model", str(design), "--controller", "pid", "--duration", "4", "--out", str(out), *FAST,
+            "--plot", str(tmp_path / "plot.png")]
     done = subprocess.run([sys.executable, "-c", _FAILING_FIGURE, *argv], capture_output=True, text=True,
                           timeout=120, env={**os.environ, "PYTHONPATH": str(root)})
-    assert done.stdout.splitlines()[-1] == "exit 1 forked 1", done.stdout + done.stderr
+    assert done.stdout.splitlines()[-1] == "exit 1 forked 2", done.stdout + done.stderr
+    assert not (tmp_path / "plot.png").exists()
     last = done.stderr.strip().splitlines()[-1]
     assert last == (f"ident validate: failed: {out / 'overview.png'}: could not be made "
                     f"(RuntimeError: no room left for the figure)"), done.stderr

@@ -23,29 +23,33 @@ def contour_error(x: NDArray[np.float64], y: NDArray[np.float64], radius: float,
     """Radial (contour) error of a circle test, ``sqrt(x^2 + y^2) - R`` [m], positive outwards
     (into ``out`` when given: an array of ``x``'s shape).
 
+    The square root of the sum of squares, not ``hypot``: within an ulp of it (3.5e-18 m on a
+    30 mm circle), at less than half its cost, and monotone in ``x^2 + y^2``, so that its peak
+    follows from that sum's extremes (:func:`contour_peak`). Positions in metres lie far from
+    where the squares overflow or underflow.
+
     Examples
     --------
     >>> contour_error(np.array([0.0301]), np.array([0.0]), 0.03).round(6)
     array([0.0001])
     """
-    error = np.hypot(x, y, out=out)
+    error = np.multiply(x, x, out=out)
+    error += np.square(y)
+    np.sqrt(error, out=error)
     error -= radius  # in place: one array of the record, not two
     return error
 
 
 EXTREME_MARGIN = 1e-12
-"""Relative margin of :func:`contour_peak`'s candidates in ``x^2 + y^2`` (a thousand times the
+"""Relative margin of :func:`norm_peak`'s candidates in ``x^2 + y^2`` (a thousand times the
 rounding of ``hypot`` and of the sum of squares together)."""
 
 
 def contour_peak(x: NDArray[np.float64], y: NDArray[np.float64], radius: float) -> float:
-    """``max |contour_error(x, y, radius)|`` [m], bit for bit, with ``hypot`` at the extremes only.
+    """``max |contour_error(x, y, radius)|`` [m], bit for bit, from the extremes of ``x^2 + y^2``.
 
-    ``|hypot(x, y) - R|`` (rounded) is largest at the largest or the smallest ``hypot``, and
-    ``hypot`` is within an ulp of ``sqrt(x^2 + y^2)``: only the samples whose ``x^2 + y^2`` lies
-    within :data:`EXTREME_MARGIN` of its largest or smallest value can hold either, so ``hypot``
-    (about 18 ns a sample in the C library) runs on those few. Non-finite or tiny sums (where
-    the squares lose their precision) take the whole formula.
+    The rounded ``sqrt(s) - R`` never decreases with ``s``, so its magnitude is largest at the
+    largest or the smallest ``s``: two square roots instead of one a sample (a NaN gives NaN).
 
     Examples
     --------
@@ -53,22 +57,20 @@ def contour_peak(x: NDArray[np.float64], y: NDArray[np.float64], radius: float) 
     >>> contour_peak(x, y, 0.03) == float(np.abs(contour_error(x, y, 0.03)).max())
     True
     """
-    sq = np.square(x)
+    sq = np.multiply(x, x)
     sq += np.square(y)
-    high, low = float(sq.max()), float(sq.min())
-    if not (np.isfinite(high) and low > 1e-280):
-        return float(np.abs(contour_error(x, y, radius)).max())
-    near = (sq >= high * (1.0 - EXTREME_MARGIN)) | (sq <= low * (1.0 + EXTREME_MARGIN))
-    return float(np.abs(contour_error(x[near], y[near], radius)).max())
+    ends = np.sqrt(np.array([sq.max(), sq.min()]))
+    ends -= radius
+    return float(np.abs(ends).max())
 
 
 def norm_peak(x: NDArray[np.float64], y: NDArray[np.float64], sq: NDArray[np.float64] | None = None) -> float:
     """``max hypot(x, y)`` (in their unit), bit for bit, with ``hypot`` at the largest ``x^2 + y^2`` only.
 
     ``hypot`` is within an ulp of ``sqrt(x^2 + y^2)``, so its largest value lies among the samples
-    whose ``x^2 + y^2`` is within :data:`EXTREME_MARGIN` of the largest (the argument of
-    :func:`contour_peak`); ``sq`` is ``x^2 + y^2`` when the caller has it. Non-finite or tiny sums
-    take the whole formula (a NaN gives NaN, as there).
+    whose ``x^2 + y^2`` is within :data:`EXTREME_MARGIN` of the largest; ``sq`` is ``x^2 + y^2``
+    when the caller has it. Non-finite or tiny sums take the whole formula (a NaN gives NaN, as
+    there).
 
     Examples
     --------

@@ -26,6 +26,7 @@ from ident.plotting import (
     plain_ticks,
 )
 from ident.units import unit_system
+from ident.validation.metrics import contour_error
 from ident.validation.sweep import LOST_TRACK_FRACTION, lost_track
 
 __all__ = ["SCREEN_DPI", "ErrorColumns", "drawn_error", "error_columns", "error_name", "glitch_bars",
@@ -89,10 +90,9 @@ def _log_scale_possible(values: NDArray[np.float64]) -> bool:
 def drawn_error(result: ValidationResult, label: str) -> Values:
     """The drawn error of a run over the evaluation window [m], at a slice or an index array of it.
 
-    The contour error of a circle, ``sqrt(x^2 + y^2) - R`` (a few products a sample; the
-    metrics use the overflow-safe ``hypot``, the two differ by rounding, far below a pixel),
-    else the x axis' tracking error. Each call computes the samples it is given: the same
-    numbers for a sample whichever slice it comes in.
+    The contour error of a circle (:func:`~ident.validation.metrics.contour_error`, the
+    metrics' numbers), else the x axis' tracking error. Each call computes the samples it is
+    given: the same numbers for a sample whichever slice it comes in.
     """
     ref = result.scenario.reference
     first = int(np.searchsorted(ref.t, ref.evaluate_from))
@@ -100,15 +100,7 @@ def drawn_error(result: ValidationResult, label: str) -> Values:
     if ref.kind == "circle":
         x, y, radius = run.x.position[first:], run.y.position[first:], ref.radius
 
-        def contour(k: Any) -> NDArray[np.float64]:
-            xk, yk = x[k], y[k]
-            err = xk * xk
-            err += yk * yk
-            np.sqrt(err, out=err)
-            err -= radius
-            return err
-
-        return contour
+        return lambda k: contour_error(x[k], y[k], radius)
     reference, position = run.x.reference[first:], run.x.position[first:]
     return lambda k: reference[k] - position[k]
 
