@@ -293,6 +293,10 @@ def command_kernel_ms(duration: float, repeat: int) -> float:
     return wall / duration / 2 * 1e3
 
 
+FLOOR_STAGES = ("scenario and noise", "simulation, 2 threads", "metrics")
+"""The steps of :data:`STAGES` whose CPU time bounds the cost of one more simulated second from below
+(:meth:`Figures.floor_cpu_ms`): the reference and its encoder noise, both axes' simulation, the metrics."""
+
 STAGES = ("scenario and noise", "  scenario and reference", "  noise", "feasibility check", "axis runs",
           "simulation, 2 threads", "  simulation, serial",
           "  simulation, interleaved", "metrics", "  chattering filter", "  chunked figures",
@@ -545,7 +549,18 @@ class Figures:
                              f"{cpu:6.3f} CPU")
             total = sum(v[0] for k, v in stages.items() if not k.startswith(" "))
             lines.append(f"  {'sum (2 threads)':30s} {'':17s}      {total:6.3f} wall")
+            floor, cores = self.floor_cpu_ms(), os.cpu_count() or 1
+            lines.append(f"floor: the CPU that every simulated second costs ({', '.join(FLOOR_STAGES)}): "
+                         f"{floor:6.3f} ms per axis per simulated s; on {cores} cores at best {floor / cores:6.3f} ms "
+                         f"wall, at most {self.own_python_ms * cores / floor:5.1f}x the command's own Python loop")
         return "\n".join(lines)
+
+    def floor_cpu_ms(self) -> float:
+        """CPU ms per axis per simulated second of the steps whose work grows with the duration and
+        that the command cannot leave out (:data:`FLOOR_STAGES`): no end to end cost on this machine's
+        cores can be below it divided by their count (every step perfectly parallel, no figure)."""
+        stages = self.stage_ms()
+        return sum(stages[k][1] for k in FLOOR_STAGES)
 
 
 def measure(durations: Sequence[float] = (3.0, 23.0, 103.0), repeat: int = 3, python_seconds: float = 2.0,
