@@ -280,7 +280,42 @@ def model_from_dict(document: dict[str, Any], where: str = "model file") -> Mode
             model = model_from_parameters(name, friction)
     except (TypeError, ValueError) as exc:
         raise InputError(f"{where}: {exc}") from None
+    _check_units(params, axis, getattr(model, "PARAMETERS", ()), where)
     return ModelFile(name=name, model=model, values=values, stderr=stderr, fit=dict(fit), document=document)
+
+
+def _unit_key(unit: str) -> str:
+    """A unit's spelling without spaces and product signs (``N s/m``, ``N*s/m`` and ``Ns/m`` alike)."""
+    return "".join(c for c in unit if c not in " *\u00b7")
+
+
+def _check_units(params: dict[str, Any], axis: str, own: Sequence[ParameterSpec], where: str) -> None:
+    """Refuse a parameter whose ``unit`` is not the one its value is read in (InputError).
+
+    The values are read in SI units (rad, N m and kg m^2 on a rotary axis) whatever the file
+    says; a file edited to say ``mm/s`` would otherwise be read a thousand times too fast. An
+    entry without a ``unit`` is read in the table's unit.
+
+    Examples
+    --------
+    >>> from ident.models import GMS
+    >>> doc = model_to_dict(GMS())
+    >>> doc["parameters"]["v_s"]["unit"] = "mm/s"
+    >>> model_from_dict(doc, "gms.json")
+    Traceback (most recent call last):
+    ...
+    ident.errors.InputError: gms.json: parameter 'v_s' is in 'mm/s'; a model file holds it in 'm/s' (convert ...
+    """
+    for key, entry in params.items():
+        unit = entry.get("unit")
+        if unit is None:
+            continue
+        expected = _entry(key, 0.0, None, axis, own)["unit"]
+        if not expected:  # a parameter the tables do not know: no unit to hold it to
+            continue
+        if not isinstance(unit, str) or _unit_key(unit) != _unit_key(expected):
+            raise InputError(f"{where}: parameter {key!r} is in {unit!r}; a model file holds it in {expected!r} "
+                             f"(convert the value and write its unit as {expected!r})")
 
 
 def _constant(name: str) -> float:

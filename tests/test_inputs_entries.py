@@ -121,3 +121,34 @@ def test_fit_gms_names_a_joints_inertia_in_its_mass_refusal(tmp_path: Path, caps
                  str(tmp_path / "g.json")]) == 2
     assert capsys.readouterr().err.strip() == ("ident fit-gms: error: --mass -1.0: expected a non-negative inertia "
                                                "in kg m^2")
+
+
+@pytest.mark.parametrize("name, unit", [("v_s", "mm/s"), ("F_c", "kN"), ("k", "N/mm"), ("mass", "g")])
+def test_a_model_file_in_other_units_is_refused_in_one_line(tmp_path: Path, capsys, name: str, unit: str) -> None:
+    # The values are read in SI units whatever the file says: a file that says mm/s would be
+    # read a thousand times too fast, so it is refused before any work (exit 2, one line).
+    import json
+
+    document = json.loads(GMS_FILE.read_text())
+    if name == "mass":
+        document["parameters"]["mass"] = {"value": 20000.0, "unit": unit}
+    document["parameters"][name]["unit"] = unit
+    path = tmp_path / "edited.json"
+    path.write_text(json.dumps(document))
+    assert main(["validate", "--model", str(path), "--controller", "pid", "--out", str(tmp_path / "v")]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    expected = read_model(GMS_FILE).document["parameters"].get(name, {"unit": "kg"})["unit"]
+    assert err == [f"ident validate: error: {path}: parameter {name!r} is in {unit!r}; a model file holds it in "
+                   f"{expected!r} (convert the value and write its unit as {expected!r})"]
+    assert not (tmp_path / "v").exists()
+
+
+def test_a_model_files_unit_may_be_spelt_with_a_product_sign_or_left_out(tmp_path: Path) -> None:
+    import json
+
+    document = json.loads(GMS_FILE.read_text())
+    document["parameters"]["sigma_2"]["unit"] = "N*s/m"
+    del document["parameters"]["F_c"]["unit"]
+    path = tmp_path / "spelt.json"
+    path.write_text(json.dumps(document))
+    assert read_model(path).model == read_model(GMS_FILE).model
