@@ -150,7 +150,7 @@ def test_jackknife_counts_failed_replicates_as_missing(monkeypatch):
 
 
 def test_half_band_term_is_the_excess_over_random_error():
-    from ident.fitting.plant import _band_mass, _fit_log
+    from ident.fitting.plant import _band_terms, _fit_log
 
     f = np.linspace(5.0, 200.0, 80)
     sigma = np.full(f.size, 1e-3)
@@ -158,7 +158,7 @@ def test_half_band_term_is_the_excess_over_random_error():
     # the upper half's response is that of a mass 1 % heavier: a model that is not the truth
     H = np.where(upper, zoh_response(f, 10.1, 5.0, 1e-3), zoh_response(f, 10.0, 5.0, 1e-3))
     sol = _fit_log(f, H, sigma, 1e-3, (10.0, 5.0), False)
-    band = _band_mass(f, H, sigma, 1e-3, sol, False, 1.0)
+    band = _band_terms(f, H, sigma, 1e-3, sol, False, 1.0)["mass"]
     assert band == pytest.approx(0.05, rel=0.05)
     # no gap, only noise: the halves differ by their random errors alone, and the term is 0 in
     # about two thirds of the runs (within one standard deviation) and never far beyond them
@@ -168,10 +168,35 @@ def test_half_band_term_is_the_excess_over_random_error():
         rng = np.random.default_rng(seed)
         noisy = exact * np.exp(1e-3 * (rng.normal(size=f.size) + 1j * rng.normal(size=f.size)))
         fit = _fit_log(f, noisy, sigma, 1e-3, (10.0, 5.0), False)
-        term = _band_mass(f, noisy, sigma, 1e-3, fit, False, 1.0)
+        term = _band_terms(f, noisy, sigma, 1e-3, fit, False, 1.0)["mass"]
         zeros += term == 0.0
         sizes.append(term / (fit.stderr_of("mass") or 1.0))
     assert zeros >= 9 and max(sizes) < 6.0
     # a band the model follows: nothing
     exact = zoh_response(f, 10.0, 5.0, 1e-3)
-    assert _band_mass(f, exact, sigma, 1e-3, _fit_log(f, exact, sigma, 1e-3, (10.0, 5.0), False), False, 1.0) == 0.0
+    sol = _fit_log(f, exact, sigma, 1e-3, (10.0, 5.0), False)
+    assert _band_terms(f, exact, sigma, 1e-3, sol, False, 1.0) == {"mass": 0.0}
+
+
+def test_half_band_term_of_the_delay_sees_a_lag_that_the_delay_stands_for():
+    from ident.fitting.plant import _band_terms, _fit_log
+
+    f = np.linspace(5.0, 200.0, 80)
+    sigma = np.full(f.size, 1e-3)
+    w = 2.0 * np.pi * f
+    plain = zoh_response(f, 10.0, 5.0, 1e-3)
+    # a pure delay of 1 ms: both halves see it, no term
+    delayed = plain * np.exp(-1j * w * 1e-3)
+    sol = _fit_log(f, delayed, sigma, 1e-3, (10.0, 5.0, 0.0), True)
+    assert sol.values[2] == pytest.approx(1e-3, rel=1e-6)
+    terms = _band_terms(f, delayed, sigma, 1e-3, sol, True, 1.0)
+    assert terms["mass"] < 1e-6 * 10.0 and terms["delay"] < 1e-6 * 1e-3  # rounding of a noise-free fit
+    # a first-order lag of 0.8 ms: its apparent delay atan(w tau) / w falls across the band, so the
+    # halves disagree, and the term is about half their difference
+    lagged = plain / (1.0 + 1j * w * 8e-4)
+    sol = _fit_log(f, lagged, sigma, 1e-3, (10.0, 5.0, 0.0), True)
+    split = f <= np.median(f)
+    halves = [_fit_log(f[p], lagged[p], sigma[p], 1e-3, tuple(sol.values), True).values[2] for p in (split, ~split)]
+    terms = _band_terms(f, lagged, sigma, 1e-3, sol, True, 1.0)
+    assert terms["delay"] == pytest.approx(0.5 * abs(halves[0] - halves[1]), rel=0.05)
+    assert terms["delay"] > 0.05 * sol.values[2]

@@ -349,6 +349,9 @@ class PlantErrorBudget:
         fit at the default segment length when it exceeds three of their combined standard
         errors (short segments bias the FRF at the lowest fitted lines by leakage) [kg; kg
         m^2 on a rotary axis]; else 0.
+    band_delay : float
+        Systematic standard error of the delay from the half-band fits, as ``band_mass`` [s]: a
+        lag of the drive, which the pure delay stands for, gives each half another delay.
     """
 
     correlation_factor: float = 1.0
@@ -360,6 +363,7 @@ class PlantErrorBudget:
     band_compared: bool = False
     integration_mass: float = 0.0
     segments_mass: float = 0.0
+    band_delay: float = 0.0
 
     def to_dict(self) -> dict[str, Any]:
         """Plain dictionary (JSON-ready)."""
@@ -368,8 +372,9 @@ class PlantErrorBudget:
                 "jackknife_replicates": self.jackknife_replicates, "band_mass": self.band_mass,
                 "band_compared": self.band_compared,
                 "integration_mass": self.integration_mass, "segments_mass": self.segments_mass,
+                "band_delay": self.band_delay,
                 "rule": "stderr = max(residual, jackknife); the mass's in quadrature with band_mass, "
-                        "integration_mass and segments_mass"}
+                        "integration_mass and segments_mass, the delay's with band_delay"}
 
 
 @dataclass(frozen=True, eq=False)
@@ -518,6 +523,8 @@ class PlantFitResult:
             mass_part = (f"the mass's with {' and '.join(extra)} in quadrature" if extra
                          else "the half-band fits of the mass agree" if b.band_compared
                          else "no half-band comparison of the mass (a half with too few points or no fit)")
+            if b.band_delay > 0.0:
+                mass_part += f"; the delay's with {b.band_delay:.2g} s (half-band disagreement) in quadrature"
             lines.append(f"standard errors: {source}; {mass_part}")
         lines += [f"note: {n}" for n in self.notes]
         lines += [f"warning: {w}" for w in s.warnings]
@@ -792,35 +799,40 @@ def _jackknife(dataset: Dataset, start: int, stop: int, nperseg: int, frf: Frequ
     return {name: float(v) for name, v in zip(sol.names, se)}, g, k
 
 
-def _band_mass(frequency: NDArray[np.float64], response: NDArray[np.complex128], sigma: NDArray[np.float64],
-               sample_time: float, sol: LeastSquaresResult, fit_delay: bool, factor: float) -> float | None:
-    """Systematic standard error of the mass from the fits to the lower and upper half-bands [kg].
+def _band_terms(frequency: NDArray[np.float64], response: NDArray[np.complex128], sigma: NDArray[np.float64],
+                sample_time: float, sol: LeastSquaresResult, fit_delay: bool, factor: float) -> dict[str, float] | None:
+    """Systematic standard errors of the mass [kg] and the delay [s] from the fits to the lower
+    and upper half-bands (``mass``, and ``delay`` when it is fitted).
 
     A model that is not the truth (a current loop, a simulator's or drive's own
-    integration, a resonance) makes the mass depend on the band. Half the difference of
-    the two halves' masses, beyond what their own random errors explain (their standard
-    errors inflated by the full fit's bin-to-bin correlation ``factor``), is taken as a
-    systematic standard error: ``sqrt(max(0, (dm / 2)^2 - factor (se_lo^2 + se_hi^2) / 4))``
-    (the moments' estimate: ``E[(dm / 2)^2] = b^2 + factor (se_lo^2 + se_hi^2) / 4``). A gain
+    integration, a resonance) makes the mass depend on the band, and a lag that the pure
+    delay stands for makes the delay depend on it (a lag's phase grows slower than a delay's).
+    Half the difference of the two halves' values, beyond what their own random errors explain
+    (their standard errors inflated by the full fit's bin-to-bin correlation ``factor``), is
+    taken as a systematic standard error: ``sqrt(max(0, (dp / 2)^2 - factor (se_lo^2 + se_hi^2) / 4))``
+    (the moments' estimate: ``E[(dp / 2)^2] = b^2 + factor (se_lo^2 + se_hi^2) / 4``). A gain
     error common to the whole band cannot show here. The damping is not split: it lives in
     the lowest points only. None when a half has fewer than ``MIN_FRF_POINTS`` points or does
     not converge (not compared).
     """
     split = float(np.median(frequency))
-    masses = []
+    halves = []
     for part in (frequency <= split, frequency > split):
         if int(part.sum()) < MIN_FRF_POINTS:
             return None
         try:
-            half = _fit_log(frequency[part], response[part], sigma[part], sample_time, tuple(sol.values), fit_delay)
+            halves.append(_fit_log(frequency[part], response[part], sigma[part], sample_time, tuple(sol.values),
+                                   fit_delay))
         except FitError:
             return None
-        masses.append((float(half.values[0]), half.stderr_of("mass")))
-    (m_lo, se_lo), (m_hi, se_hi) = masses
-    if se_lo is None or se_hi is None:
-        return None
-    excess = (0.5 * (m_lo - m_hi)) ** 2 - 0.25 * factor * (se_lo**2 + se_hi**2)
-    return math.sqrt(excess) if excess > 0.0 else 0.0
+    terms = {}
+    for name in ("mass", "delay") if fit_delay else ("mass",):
+        (lo, se_lo), (hi, se_hi) = ((float(h.values[h.names.index(name)]), h.stderr_of(name)) for h in halves)
+        if se_lo is None or se_hi is None:
+            return None
+        excess = (0.5 * (lo - hi)) ** 2 - 0.25 * factor * (se_lo**2 + se_hi**2)
+        terms[name] = math.sqrt(excess) if excess > 0.0 else 0.0
+    return terms
 
 
 def _check_plausible(where: str, mass: float, mass_se: float | None, rms_log: float, n_points: int,
@@ -1018,8 +1030,8 @@ def fit_plant(
     residual_se = {name: sol.stderr_of(name) for name in sol.names}
     jack, groups, replicates = _jackknife(dataset, start, stop, _segment_length(stop - start, nperseg), frf, mask,
                                           min_coherence, sol, fit_delay)
-    compared = _band_mass(frf.frequency[mask], frf.response[mask], sigma, frf.sample_time, sol, fit_delay, factor)
-    band = 0.0 if compared is None else compared
+    compared = _band_terms(frf.frequency[mask], frf.response[mask], sigma, frf.sample_time, sol, fit_delay, factor)
+    band, band_delay = (0.0, 0.0) if compared is None else (compared["mass"], compared.get("delay", 0.0))
 
     def larger(name: str) -> float | None:
         se = residual_se[name]
@@ -1040,9 +1052,10 @@ def fit_plant(
                             f"its lowest fitted lines (leakage); the difference is in the mass's standard error "
                             f"(use longer segments)")
     m_se = None if m_stat is None else math.sqrt(m_stat**2 + band**2 + integration**2 + segments**2)
-    tau_se = larger("delay") if fit_delay else None
+    tau_stat = larger("delay") if fit_delay else None
+    tau_se = None if tau_stat is None else math.hypot(tau_stat, band_delay)
     budget = PlantErrorBudget(factor, residual_se, jack, groups, replicates, band, compared is not None, integration,
-                              segments)
+                              segments, band_delay)
     if replicates < groups:
         notes.append(f"{groups - replicates} of the jackknife's {groups} replicate fits failed (too few coherent "
                      "points without their segments, or no convergence); they count as missing in its standard errors")
