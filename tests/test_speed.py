@@ -7,6 +7,7 @@ and the plain-Python loop's."""
 from __future__ import annotations
 
 import math
+import os
 import re
 import subprocess
 import sys
@@ -226,14 +227,17 @@ def test_end_to_end_cost_per_simulated_second_is_near_the_kernels() -> None:
     sys.path.insert(0, str(ROOT / "benchmarks"))
     from bench_validate import measure
 
-    figures = measure(durations=(3.0, 103.0), repeat=2, python_seconds=1.0, kernel_seconds=10.0, with_stages=False)
+    figures = measure(durations=(3.0, 103.0), repeat=3, python_seconds=1.0, kernel_seconds=10.0, with_stages=True)
     print(figures.report())
-    # Ratios of times taken in the same run, never a wall-clock limit. The targets: at least 50x
-    # the plain-Python loop per axis per simulated second, and at most 1 ms where the kernel
-    # loop takes 0.3 ms (start-up and figure cancel in the difference; simulation, metrics,
-    # copies and drawing per sample stay).
-    assert figures.python_ms >= 50.0 * figures.end_to_end_ms()
+    # Ratios of times taken in the same run, never a wall-clock limit. The target of at most 1 ms
+    # where the kernel loop takes 0.3 ms (start-up and figures cancel in the difference;
+    # simulation, metrics, copies and drawing per sample stay), and at most twice the floor: the
+    # CPU of what every simulated second must do (the reference and its noise, the simulation,
+    # the metrics) spread over the cores. 50x the plain-Python loop lies below that floor on a
+    # machine whose Python loop takes under about 25 ms a simulated second (the report's last line).
+    cores = os.cpu_count() or 1
     assert figures.end_to_end_ms() <= 1.0 / 0.3 * figures.kernel_ms
+    assert figures.end_to_end_ms() <= 2.0 * figures.floor_cpu_ms() / cores
 
 
 def test_contour_error_is_the_formula_bit_for_bit() -> None:
