@@ -295,7 +295,12 @@ def command_kernel_ms(duration: float, repeat: int) -> float:
 
 FLOOR_STAGES = ("scenario and noise", "simulation, 2 threads", "metrics")
 """The steps of :data:`STAGES` whose CPU time bounds the cost of one more simulated second from below
-(:meth:`Figures.floor_cpu_ms`): the reference and its encoder noise, both axes' simulation, the metrics."""
+as the command computes them (:meth:`Figures.floor_cpu_ms`): the reference and its encoder noise,
+both axes' simulation, the metrics."""
+
+STRICT_FLOOR_STAGES = ("  noise", "simulation, 2 threads")
+"""The two of them no implementation can make cheaper without other numbers: numpy's normal draws
+of the encoder noise, and the simulation, one chain of dependent operations a step per axis."""
 
 STAGES = ("scenario and noise", "  scenario and reference", "  noise", "feasibility check", "axis runs",
           "simulation, 2 threads", "  simulation, serial",
@@ -549,18 +554,20 @@ class Figures:
                              f"{cpu:6.3f} CPU")
             total = sum(v[0] for k, v in stages.items() if not k.startswith(" "))
             lines.append(f"  {'sum (2 threads)':30s} {'':17s}      {total:6.3f} wall")
-            floor, cores = self.floor_cpu_ms(), os.cpu_count() or 1
-            lines.append(f"floor: the CPU that every simulated second costs ({', '.join(FLOOR_STAGES)}): "
-                         f"{floor:6.3f} ms per axis per simulated s; on {cores} cores at best {floor / cores:6.3f} ms "
-                         f"wall, at most {self.own_python_ms * cores / floor:5.1f}x the command's own Python loop")
+            cores = os.cpu_count() or 1
+            for what, steps in (("floor", STRICT_FLOOR_STAGES), ("with the reference and the metrics", FLOOR_STAGES)):
+                floor = self.floor_cpu_ms(steps)
+                lines.append(f"{what} ({', '.join(s.strip() for s in steps)}): {floor:6.3f} ms CPU per axis per "
+                             f"simulated s; on {cores} cores at best {floor / cores:6.3f} ms wall, at most "
+                             f"{self.own_python_ms * cores / floor:5.1f}x the command's own Python loop")
         return "\n".join(lines)
 
-    def floor_cpu_ms(self) -> float:
-        """CPU ms per axis per simulated second of the steps whose work grows with the duration and
-        that the command cannot leave out (:data:`FLOOR_STAGES`): no end to end cost on this machine's
-        cores can be below it divided by their count (every step perfectly parallel, no figure)."""
+    def floor_cpu_ms(self, steps: Sequence[str] | None = None) -> float:
+        """CPU ms per axis per simulated second of ``steps`` (default :data:`FLOOR_STAGES`): no end to
+        end cost on this machine's cores can be below it divided by their count (every step
+        perfectly parallel, no figure, no fresh memory)."""
         stages = self.stage_ms()
-        return sum(stages[k][1] for k in FLOOR_STAGES)
+        return sum(stages[k][1] for k in (FLOOR_STAGES if steps is None else steps))
 
 
 def measure(durations: Sequence[float] = (3.0, 23.0, 103.0), repeat: int = 3, python_seconds: float = 2.0,
