@@ -37,6 +37,46 @@ def test_every_element_parameter_and_C_is_within_3_standard_errors_of_the_truth(
     assert max(worst.values()) <= 3.0, worst
 
 
+#: Where the planned pre-sliding record's axis starts within an encoder count (fractions of a count).
+PHASES = (0.0, 0.25, 0.5, 0.75)
+
+
+@pytest.fixture(scope="module")
+def planned_fits() -> list:
+    from ident.data.plan import make_plan, simulate_plan
+
+    truth = default_axis()
+    plan = make_plan("presliding")
+    return [fit_gms(measured_friction(simulate_plan(plan, seed=i, encoder_phase=phase).dataset, truth.mass),
+                    truth.friction.static, elements=4, compare=False, max_workers=1)
+            for i, phase in enumerate(PHASES)]
+
+
+def test_the_planned_presliding_fits_cover_the_truth_at_every_encoder_phase(planned_fits: list) -> None:
+    # The noise seed leaves the simulated motion as it is; where the axis starts within an encoder
+    # count does not. Near each turn of the plan's rest-to-rest strokes the axis creeps and the loop
+    # hunts on the counts, so the quantised position that drives the model is off by up to a count
+    # there, differently at each phase and the same at every seed. The residuals' standard errors
+    # miss that (k_1, k_2, W_1 by up to 17 of them); the branch jackknife's carry it. 36 values: a
+    # bound of 3.5 standard errors keeps honest ones from failing by chance (about 2 %).
+    g = default_axis().friction
+    truth = {**{f"k_{i + 1}": k for i, k in enumerate(g.k)}, **{f"W_{i + 1}": w for i, w in enumerate(g.W)},
+             "C": g.C}
+    worst: dict[str, float] = {}
+    widened = 0
+    for fit in planned_fits:
+        parts = fit.refinement.uncertainty["parameters"]
+        assert fit.refinement.uncertainty["jackknife_branches"] == len(fit.reversals.reversals) + 1
+        for p in fit.parameters():
+            if p.name in truth:
+                assert p.stderr is not None and p.stderr >= parts[p.name]["residual"] * (1 - 1e-9), p
+                widened += parts[p.name]["jackknife"] > parts[p.name]["residual"]
+                worst[p.name] = max(worst.get(p.name, 0.0), abs(p.value - truth[p.name]) / p.stderr)
+    assert set(worst) == set(truth)
+    assert max(worst.values()) <= 3.5, worst
+    assert widened >= len(PHASES), widened
+
+
 def test_the_timing_found_is_the_simulators_half_plant_step(fits: list) -> None:
     # The engine's friction acts over each plant sub-step from its start: it lags the
     # position by about half a sub-step, which the fit finds (and is not biased by).
@@ -44,7 +84,10 @@ def test_the_timing_found_is_the_simulators_half_plant_step(fits: list) -> None:
     half_step = 0.5 * setup.sample_time / setup.substeps
     for fit in fits:
         r = fit.refinement
-        assert r.timing_stderr is not None and 0 < r.timing_stderr < 0.2 * half_step
+        # Its standard error is the branch jackknife's (the encoder's counts move the timing from turn
+        # to turn): a few us, against the residuals' 5 us.
+        assert r.timing_stderr is not None and 0 < r.timing_stderr < 0.5 * half_step
+        assert r.uncertainty["jackknife_branches"] == len(fit.reversals.reversals) + 1
         assert abs(r.timing - half_step) < 0.3 * half_step, (r.timing, half_step)
         parts = r.uncertainty["parameters"]["k_1"]
         assert parts["timing_held"] < parts["stderr"] and parts["timing"] > 0

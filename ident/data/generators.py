@@ -201,14 +201,17 @@ def _run(
     external_force: NDArray[np.float64] | None,
     extra: dict[str, Any],
     noise_seed: int | None = None,
+    start: float = 0.0,
 ) -> Experiment:
+    """Run the reference on the axis; ``start`` [m]: where the axis and its reference start (0 is
+    the middle of an encoder count; the record's positions are measured from the encoder's zero)."""
     Ts = setup.sample_time
-    r = _integrate(reference_velocity, Ts)
+    r = start + _integrate(reference_velocity, Ts)
     pid = PIDController.from_bandwidth(plant.mass, setup.bandwidth_hz, plant.damping, u_max=plant.force_limit)
     response = simulate_closed_loop(
         plant, pid, r, Ts, substeps=setup.substeps, reference_velocity=reference_velocity,
         reference_acceleration=np.gradient(reference_velocity, Ts), external_force=external_force,
-        encoder_resolution=setup.encoder_resolution,
+        encoder_resolution=setup.encoder_resolution, x0=start,
     )
     rng = np.random.default_rng(seed if noise_seed is None else noise_seed)
     force = response.motor_force + setup.force_noise * rng.standard_normal(len(r))

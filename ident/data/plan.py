@@ -1010,12 +1010,19 @@ def simulate_plan(
     plant: AxisPlant | None = None,
     setup: MeasurementSetup | None = None,
     seed: int = 0,
+    encoder_phase: float = 0.0,
 ) -> Experiment:
     """Run a plan on the simulated axis: the record a drive would measure, with its truth.
 
     The plan's velocity is the reference of the closed-loop generator of
     :mod:`ident.data.generators` (PID with acceleration feedforward, quantised encoder,
     force noise); positions are relative to the plan's first position.
+
+    The force noise is all that ``seed`` changes: the simulated motion, and so the encoder's
+    quantisation error along it, is the same for every seed. Where the axis starts within an
+    encoder count (``encoder_phase``) changes that error, as another run of the same plan on
+    the machine would: in pre-sliding, where the axis creeps and the loop hunts on the counts
+    near each turn, it is what a fit's error is made of as much as the noise.
 
     Parameters
     ----------
@@ -1028,6 +1035,11 @@ def simulate_plan(
         at the plan's sample time.
     seed : int
         Seed of the force noise (>= 0).
+    encoder_phase : float
+        Where the axis starts within an encoder count, as a fraction of the encoder resolution
+        in [0, 1) (0: in the middle of a count); the record's position and reference are
+        measured from the encoder's zero, so they start within a count of 0. The truth's
+        ``generator`` section records it when it is not 0.
 
     Returns
     -------
@@ -1039,6 +1051,9 @@ def simulate_plan(
     >>> exp = simulate_plan(plan_presliding(MachineLimits(stroke=0.01), max_displacement=10e-6, gross_amplitude=0.0))
     >>> exp.name, exp.truth["generator"]["plan"]["max_displacement"]
     ('presliding', 1e-05)
+    >>> plan = plan_presliding(MachineLimits(stroke=0.01), max_displacement=10e-6, gross_amplitude=0.0)
+    >>> simulate_plan(plan, encoder_phase=0.5).truth["generator"]["encoder_phase"]
+    0.5
     """
     from ident.models.plant import default_axis
 
@@ -1050,8 +1065,14 @@ def simulate_plan(
     elif abs(setup.sample_time - plan.sample_time) > 1e-9 * plan.sample_time:
         raise InputError(f"The 'setup' parameter's sample_time ({setup.sample_time:g} s) must be the plan's "
                          f"({plan.sample_time:g} s).")
-    extra = {"plan": dict(plan.settings), "plan_kind": plan.kind}
-    return _run(plan.kind, plant, setup, int(seed), np.asarray(plan.velocity, dtype=float), None, extra)
+    if isinstance(encoder_phase, bool) or not isinstance(encoder_phase, (int, float, np.integer, np.floating)) \
+            or not 0.0 <= encoder_phase < 1.0:
+        raise InputError(f"The 'encoder_phase' parameter must be a number in [0, 1). Got {encoder_phase!r} instead.")
+    extra: dict[str, Any] = {"plan": dict(plan.settings), "plan_kind": plan.kind}
+    if encoder_phase:
+        extra["encoder_phase"] = float(encoder_phase)
+    return _run(plan.kind, plant, setup, int(seed), np.asarray(plan.velocity, dtype=float), None, extra,
+                start=float(encoder_phase) * setup.encoder_resolution)
 
 
 def plant_from_model(path: str | os.PathLike) -> AxisPlant:

@@ -307,8 +307,9 @@ def _fit(record: FrictionRecord, static: Any, n_fixed: int | None, elements: int
 
         # The LuGre and Dahl fits need no GMS: they run beside the GMS stages.
         fitted = pool.submit(fit_lugre_dahl, record, static, float(knots.slopes[0]), weights)
+    turns = tuple(rev.index for rev in reversals.reversals)
     attraction, knots_model, shift, refinement, notes = _stages(knots, static, record, weights, refine, fit_sum_W,
-                                                                 shift_levels, say, progress)
+                                                                 shift_levels, say, progress, turns)
     if selection is not None and refinement is not None:
         # auto: an element the refinement cannot identify (a relative standard error above 100 %)
         # is one too many; the next smaller N of the selection, until every element is identified.
@@ -319,7 +320,7 @@ def _fit(record: FrictionRecord, static: Any, n_fixed: int | None, elements: int
             say(f"  element(s) {', '.join(map(str, bad))} of {knots.n_elements + 1} not identified (relative standard "
                 f"error above {100 * MAX_RELATIVE_STDERR:g} %): N = {knots.n_elements}")
             attraction, knots_model, shift, refinement, notes = _stages(knots, static, record, weights, refine,
-                                                                         fit_sum_W, shift_levels, say, progress)
+                                                                         fit_sum_W, shift_levels, say, progress, turns)
             assert refinement is not None
         if dropped:
             selection = replace(selection, chosen=knots.n_elements,
@@ -403,9 +404,10 @@ def unidentified_elements(refinement: Refinement) -> list[int]:
 
 def _stages(knots: KnotsFit, static: Any, record: FrictionRecord, weights: NDArray[np.float64], refine: bool,
             fit_sum_W: bool, shift_levels: bool, say: Callable[[str], None],
-            progress: Callable[[str], None] | None
+            progress: Callable[[str], None] | None, turns: Sequence[int] | None = None
             ) -> tuple[AttractionFit, GMS, float, Refinement | None, list[str]]:
-    """From the knots fit: C by the 1-D search, the level shift, the refinement; and their warnings."""
+    """From the knots fit: C by the 1-D search, the level shift, the refinement; and their warnings
+    (``turns``: the record's reversals, the branches of the refinement's jackknife)."""
     u = unit_system(record.axis)
     warnings: list[str] = []
     # C starts at its default, which is kept when the data do not determine it
@@ -431,7 +433,7 @@ def _stages(knots: KnotsFit, static: Any, record: FrictionRecord, weights: NDArr
     if refine:
         say("  time-domain refinement of k, W, C")
         refinement = refine_gms(knots_model, record, weights, fit_sum_W=fit_sum_W, fit_C=attraction.identifiable,
-                                progress=progress, level_shift=shift != 0.0)
+                                progress=progress, level_shift=shift != 0.0, branches=turns)
         for _ in range(SHIFT_ROUNDS if shift != 0.0 else 0):
             # The shift was found with the knots-stage elements, and it is correlated with them:
             # the joint problem's Gauss-Newton step, then the refinement from there.
@@ -442,7 +444,7 @@ def _stages(knots: KnotsFit, static: Any, record: FrictionRecord, weights: NDArr
             say(f"  level shift with the refined elements: {shift:+.4g} {u.force}; refinement again")
             moved = replace(refinement.model, static=shifted_levels(refinement.model.static, step))
             refinement = refine_gms(moved, record, weights, fit_sum_W=fit_sum_W, fit_C=attraction.identifiable,
-                                    progress=progress, level_shift=True)
+                                    progress=progress, level_shift=True, branches=turns)
         if refinement.timing_stderr is not None and \
                 abs(refinement.timing) >= 0.99 * TIMING_BOUND * _sample_time(record):
             warnings.append(timing_warning(record))

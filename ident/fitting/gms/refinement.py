@@ -59,6 +59,8 @@ TIMING_BOUND = 1.0
 #: C is called not identifiable when the cost changes by less than this (relative)
 #: between C / 10 and C * 10.
 C_FLAT = 1e-4
+#: The delete-one-branch jackknife of :func:`refine_gms` needs this many branches more than free parameters.
+JACKKNIFE_SPARE_BRANCHES = 2
 
 
 def _cost(model: GMS, record: FrictionRecord, w: NDArray[np.float64], timing: float = 0.0) -> float:
@@ -295,6 +297,7 @@ def refine_gms(
     progress: Callable[[str], None] | None = None,
     fit_timing: bool = True,
     level_shift: bool = False,
+    branches: Sequence[int] | None = None,
 ) -> Refinement:
     """Refine ``k_i``, ``W_i`` and ``C`` by time-domain least squares (module docstring).
 
@@ -313,6 +316,17 @@ def refine_gms(
     and ``C`` by several standard errors there). The standard errors are marginal over
     ``tau`` (``uncertainty`` says how much it adds). A delay of a sample or more is the
     business of :func:`~ident.fitting.gms.estimate_gms_drive`.
+
+    The standard errors do not trust the residuals alone: each one (``k_i``, ``W_i``,
+    ``alpha_i``, ``C``, the timing) is the larger of the residual covariance's (times the
+    residuals' autocorrelation factor) and that of a delete-one-branch jackknife over the
+    record's branches (the runs between its reversals, :func:`branch_jackknife`), the
+    correlations the residuals'. An error that
+    the residuals do not show as noise, but that differs from turn to turn, is seen by the
+    second: a model driven by an encoder's quantised position (near a turn, where the axis
+    creeps and the closed loop hunts on the encoder's counts, the position is known to a count
+    only, and the same at every noise seed), drift, a model that is not the truth. An error
+    that every branch shares is seen by neither.
 
     Parameters
     ----------
@@ -336,6 +350,10 @@ def refine_gms(
     level_shift : bool
         The direction-dependent map's levels were shifted on this record
         (:func:`fit_level_shift`): give the shift's standard error.
+    branches : sequence of int, optional
+        Sample indices of the record's reversals, where its branches for the jackknife
+        begin (:func:`~ident.fitting.gms.fit_gms` gives those of its reversals); default those
+        :func:`~ident.fitting.reversals.find_reversals` finds with its default settings.
 
     Returns
     -------
@@ -416,12 +434,24 @@ def refine_gms(
     inflation = autocorrelation_inflation(r)
     if cov is not None:
         cov = cov * inflation**2
+    if branches is None:
+        from ident.fitting.reversals import find_reversals
+
+        branches = [rev.index for rev in find_reversals(record.time, record.position, axis=record.axis).reversals]
+    branch_of = branch_labels(record.n_samples, branches)[keep]
+    n_branches = len(np.unique(branch_of))
+    jack = None if cov is None else branch_jackknife(Jw, r, branch_of)
     ts = float(np.median(np.diff(record.time)))
-    timing_se = None if cov is None or not fit_timing else float(math.sqrt(cov[-1, -1])) * ts
-    # The model's parameters with the timing free: the submatrix of the covariance (marginal).
+    wide = widened(cov, jack)
+    timing_se = None if wide is None or not fit_timing else float(math.sqrt(wide[-1, -1])) * ts
+    # The model's parameters with the timing free: the submatrix of the covariance (marginal), the
+    # residuals' and the jackknife's, each value's variance the larger of the two.
     th_model, lo, hi = best_th[:pm.n_p], lower[:pm.n_p], upper[:pm.n_p]
     base, G = _value_jacobian(pm, th_model)
-    own = _propagated(G, None if cov is None else cov[:pm.n_p, :pm.n_p])
+    sub = slice(None, pm.n_p)
+    own_res = _propagated(G, None if cov is None else cov[sub, sub])
+    own_jack = _propagated(G, None if jack is None else jack[sub, sub])
+    own = widened(own_res, own_jack)
     C_at_bound = bool(fit_C and (th_model[-1] <= lo[-1] + 1e-6 or th_model[-1] >= hi[-1] - 1e-6))
     params, corr = _estimates_from(pm.n, base, own, fit_C, C_at_bound)
     found = _static_sensitivity(final, record, keep, sw, tau, Jw, G, pm.n_p)
@@ -439,17 +469,28 @@ def refine_gms(
         # The Gauss-Newton step of the joint problem in the shift (the others free): the shift
         # was fitted with the knots-stage elements, and it is correlated with them.
         shift_step = float(np.linalg.lstsq(Jj, -r, rcond=None)[0][-1])
-    budget: dict[str, Any] = {"method": UNCERTAINTY_METHOD, "autocorrelation_factor": inflation}
+    budget: dict[str, Any] = {"method": UNCERTAINTY_METHOD, "autocorrelation_factor": inflation,
+                              "jackknife_branches": n_branches if jack is not None else 0}
+    if jack is None:
+        budget["jackknife_note"] = (f"no jackknife: {n_branches} branches for {Jw.shape[1]} free parameters" if
+                                    n_branches < Jw.shape[1] + JACKKNIFE_SPARE_BRANCHES else
+                                    "no jackknife: a branch holds all the record says of a parameter")
+    res_rows, _ = _estimates_from(pm.n, base, own_res, fit_C, C_at_bound)
+    jack_rows, _ = _estimates_from(pm.n, base, own_jack, fit_C, C_at_bound)
+    parts: dict[str, dict[str, Any]] = {
+        p.name: {"stderr": p.stderr, "residual": res.stderr, "jackknife": None if jack is None else jk.stderr}
+        for p, res, jk in zip(params, res_rows, jack_rows)}
     if fit_timing:
-        # The same with the timing held at its estimate: what the residuals alone give.
-        held, _ = covariance_from_jacobian(Jw[:, :pm.n_p], r)
-        alone, _ = _estimates_from(pm.n, base, _propagated(G, None if held is None else held * inflation**2),
-                                   fit_C, C_at_bound)
-        budget.update(timing=tau * ts, timing_stderr=timing_se, parameters={
-            p.name: {"stderr": p.stderr, "timing_held": q.stderr,
-                     "timing": None if p.stderr is None or q.stderr is None
-                     else math.sqrt(max(p.stderr**2 - q.stderr**2, 0.0))}
-            for p, q in zip(params, alone)})
+        # The same with the timing held at its estimate: the covariances conditional on it.
+        def held_at(c: NDArray[np.float64] | None) -> NDArray[np.float64] | None:
+            return None if c is None else _propagated(G, c[sub, sub] - np.outer(c[sub, -1], c[-1, sub]) / c[-1, -1])
+
+        alone, _ = _estimates_from(pm.n, base, widened(held_at(cov), held_at(jack)), fit_C, C_at_bound)
+        for p, kept in zip(params, alone):
+            parts[p.name].update(timing_held=kept.stderr, timing=None if p.stderr is None or kept.stderr is None
+                                 else math.sqrt(max(p.stderr**2 - kept.stderr**2, 0.0)))
+        budget.update(timing=tau * ts, timing_stderr=timing_se)
+    budget["parameters"] = parts
     return Refinement(final, params, cost_start, cost, len(stages), tuple(changes), inflation, evaluations, corr,
                       tau * ts, timing_se, budget, own, sensitivity, shift_se, shift_step)
 
@@ -557,10 +598,101 @@ def with_static_uncertainty(refinement: Refinement, names: Sequence[str], covari
     return params, corr, budget
 
 
+def branch_labels(n: int, reversals: Sequence[int]) -> NDArray[np.intp]:
+    """The branch of each of ``n`` samples: 0 up to the first of the ``reversals`` (sample
+    indices), then one more from each reversal on.
+
+    Examples
+    --------
+    >>> branch_labels(6, [2, 4]).tolist()
+    [0, 0, 1, 1, 2, 2]
+    """
+    cuts = np.unique(np.clip(np.asarray(list(reversals), dtype=np.intp), 1, max(n - 1, 1)))
+    return np.searchsorted(cuts, np.arange(n), side="right").astype(np.intp)
+
+
+def branch_jackknife(J: ArrayLike, r: ArrayLike, label: ArrayLike) -> NDArray[np.float64] | None:
+    """Delete-one-branch jackknife covariance of a least-squares solution, linearised.
+
+    Leaving out the rows of branch ``g`` moves the Gauss-Newton solution by
+    ``d_g = -(H - M_g)^-1 (s - s_g)`` (``H = J^T J``, ``M_g = J_g^T J_g``, ``s = J^T r``,
+    ``s_g = J_g^T r_g``); the covariance is ``(G - 1) / G sum (d_g - mean)(d_g - mean)^T`` over
+    the ``G`` branches. Unlike ``s^2 (J^T J)^-1`` it does not assume the residuals' error to be
+    the same kind in every branch, nor independent from sample to sample: an error that moves
+    the fit differently from one branch to the next is carried whatever its time structure.
+
+    Parameters
+    ----------
+    J : array_like, shape (n, k)
+        Jacobian of the (weighted) residuals.
+    r : array_like, shape (n,)
+        The (weighted) residuals at the solution.
+    label : array_like of int, shape (n,)
+        Branch of each row (:func:`branch_labels`).
+
+    Returns
+    -------
+    ndarray or None
+        ``(k, k)`` covariance; None with fewer than ``k + JACKKNIFE_SPARE_BRANCHES`` branches,
+        or when leaving one out leaves a parameter undetermined.
+
+    Examples
+    --------
+    >>> rng = np.random.default_rng(0)
+    >>> x = np.linspace(0, 1, 400); J = np.c_[np.ones(400), x]
+    >>> r = 0.1 * rng.standard_normal(400); r -= J @ np.linalg.lstsq(J, r, rcond=None)[0]
+    >>> cov = branch_jackknife(J, r, np.repeat(np.arange(20), 20))
+    >>> s2 = r @ r / 398 * np.linalg.inv(J.T @ J)
+    >>> bool(0.5 < cov[0, 0] / s2[0, 0] < 2.0)
+    True
+    """
+    J = np.asarray(J, dtype=float)
+    r = np.asarray(r, dtype=float)
+    label = np.asarray(label)
+    groups = np.unique(label)
+    k = J.shape[1]
+    if len(groups) < k + JACKKNIFE_SPARE_BRANCHES:
+        return None
+    H = J.T @ J
+    s = J.T @ r
+    norms = np.sqrt(np.maximum(np.diag(H), 1e-300))
+    steps = []
+    for g in groups:
+        rows = label == g
+        Jg = J[rows]
+        A = (H - Jg.T @ Jg) / np.outer(norms, norms)  # column-scaled: its condition is the data's
+        if not np.all(np.isfinite(A)) or np.linalg.cond(A) > 1e12:
+            return None
+        steps.append(-np.linalg.solve(A, (s - Jg.T @ r[rows]) / norms) / norms)
+    D = np.array(steps)
+    D = D - D.mean(axis=0)
+    return np.asarray(D.T @ D * (len(groups) - 1) / len(groups))
+
+
+def widened(cov: NDArray[np.float64] | None, jack: NDArray[np.float64] | None) -> NDArray[np.float64] | None:
+    """``cov`` with each parameter's variance raised to ``jack``'s where that is larger (the
+    correlations kept): the rule ``stderr = max(residual, jackknife)`` of :func:`refine_gms`.
+
+    Examples
+    --------
+    >>> widened(np.array([[1.0, 0.5], [0.5, 1.0]]), np.diag([4.0, 0.25])).tolist()
+    [[4.0, 1.0], [1.0, 1.0]]
+    """
+    if cov is None or jack is None:
+        return cov
+    with np.errstate(divide="ignore", invalid="ignore"):
+        factor = np.sqrt(np.maximum(1.0, np.nan_to_num(np.diag(jack) / np.diag(cov), nan=1.0, posinf=1.0)))
+    return np.asarray(cov * np.outer(factor, factor))
+
+
 #: How :func:`refine_gms` obtains its standard errors, in words (the model file's ``fit.uncertainty.method``).
 UNCERTAINTY_METHOD = (
     "Gauss-Newton covariance s^2 (J^T J)^-1 of the time-domain residuals at the solution, scaled by the "
-    "residuals' autocorrelation factor sqrt(1 + 2 sum rho_k); the timing of the model's friction against the "
+    "residuals' autocorrelation factor sqrt(1 + 2 sum rho_k) ('residual'), each value's variance raised to "
+    "that of a delete-one-branch jackknife over the runs between the record's reversals where that is larger, "
+    "the correlations kept ('jackknife': it carries an error that differs from turn to turn, such as that of a "
+    "model driven by an encoder's quantised position, which the residuals do not show as noise; an error every "
+    "branch shares is not seen); the timing of the model's friction against the "
     "record's (a sub-sample shift: the drive's and the record's sampling of force and position) is a free "
     "parameter of the fit, and the elements' and C's standard errors are marginal over it ('timing_held': "
     "with it fixed; 'timing': the part it adds, in quadrature)")

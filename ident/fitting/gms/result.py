@@ -199,7 +199,7 @@ class GMSFit:
             lines.append(f"time-domain refinement: cost {r.cost_start:.5g} -> {r.cost:.5g} {N2} in {r.evaluations} "
                          f"evaluations over {r.outer_iterations} stage(s) (pattern changes {list(r.pattern_changes)}); "
                          f"standard errors x "
-                         f"{r.stderr_inflation:.2f} for residual autocorrelation")
+                         f"{r.stderr_inflation:.2f} for residual autocorrelation{jackknife_line(r.uncertainty)}")
             if r.timing_stderr is not None:
                 lines.append(f"timing of the model's friction against the record's, refined along: "
                              f"{r.timing * 1e6:+.3g} +/- {r.timing_stderr * 1e6:.2g} us (the standard errors below "
@@ -335,6 +335,29 @@ class GMSFit:
 #: How the fit takes a drive's logged force (the report's line and the model file's ``fit.force``).
 HELD_FORCE = ("the logged command, held over each sample, taken at the position samples (the mean of the intervals "
               "either side: the hold's half sample)")
+
+
+def jackknife_line(budget: dict[str, Any]) -> str:
+    """What the refinement's branch jackknife did to the standard errors, as the end of the report's
+    refinement line (``budget``: :attr:`~ident.fitting.gms.refinement.Refinement.uncertainty`).
+
+    Examples
+    --------
+    >>> jackknife_line({"jackknife_branches": 15, "parameters": {
+    ...     "k_1": {"stderr": 4.0, "residual": 1.0}, "C": {"stderr": 2.0, "residual": 2.0}}})
+    ", each raised to a delete-one-branch jackknife's (15 branches) where larger: up to x 4 (k_1)"
+    >>> jackknife_line({"jackknife_branches": 0, "jackknife_note": "no jackknife: 3 branches for 5 free parameters"})
+    '; no jackknife: 3 branches for 5 free parameters'
+    """
+    branches = int(budget.get("jackknife_branches", 0))
+    if not branches:
+        note = budget.get("jackknife_note")
+        return f"; {note}" if note else ""
+    ratios = {name: part["stderr"] / part["residual"] for name, part in budget.get("parameters", {}).items()
+              if part.get("stderr") and part.get("residual")}
+    name, top = max(ratios.items(), key=lambda item: item[1], default=("", 1.0))
+    widest = f"up to x {top:.2g} ({name})" if top > 1.0 + 1e-9 else "none was"
+    return f", each raised to a delete-one-branch jackknife's ({branches} branches) where larger: {widest}"
 
 
 #: How the static map's uncertainty enters (``fit.uncertainty.method``, after the refinement's own).
