@@ -57,8 +57,9 @@ def test_the_planned_presliding_fits_cover_the_truth_at_every_encoder_phase(plan
     # count does not. Near each turn of the plan's rest-to-rest strokes the axis creeps and the loop
     # hunts on the counts, so the quantised position that drives the model is off by up to a count
     # there, differently at each phase and the same at every seed. The residuals' standard errors
-    # miss that (k_1, k_2, W_1 by up to 17 of them); the branch jackknife's carry it. 36 values: a
-    # bound of 3.5 standard errors keeps honest ones from failing by chance (about 2 %).
+    # miss that (k_1, k_2, W_1 by up to 19 of them here); the branch jackknife's carry it. A jackknife
+    # over 15 branches is itself uncertain (its errors go as a t with 14 degrees of freedom, beyond 3
+    # in 1 % of values, beyond 4 in 0.13 %): 36 values are held to 4.
     g = default_axis().friction
     truth = {**{f"k_{i + 1}": k for i, k in enumerate(g.k)}, **{f"W_{i + 1}": w for i, w in enumerate(g.W)},
              "C": g.C}
@@ -73,7 +74,7 @@ def test_the_planned_presliding_fits_cover_the_truth_at_every_encoder_phase(plan
                 widened += parts[p.name]["jackknife"] > parts[p.name]["residual"]
                 worst[p.name] = max(worst.get(p.name, 0.0), abs(p.value - truth[p.name]) / p.stderr)
     assert set(worst) == set(truth)
-    assert max(worst.values()) <= 3.5, worst
+    assert max(worst.values()) <= 4.0, worst
     assert widened >= len(PHASES), widened
 
 
