@@ -263,7 +263,8 @@ class Refinement:
         Derivatives of those values in each static parameter (:func:`with_static_uncertainty`).
     level_shift_stderr : float or None
         Standard error of the level shift of a direction-dependent map [N]
-        (:func:`fit_level_shift`), with the refined parameters free; None when no shift was fitted.
+        (:func:`fit_level_shift`), with the refined parameters free, the larger of the residuals'
+        and the branch jackknife's as the others; None when no shift was fitted.
     level_shift_step : float or None
         The Gauss-Newton step [N] of the shift with the refined parameters free (0 at the
         joint optimum; :func:`~ident.fitting.gms.fit_gms` steps and refines again).
@@ -465,7 +466,9 @@ def refine_gms(
                          for n in names_s])
         Jj = np.c_[Jw, Js @ sign]
         joint, _ = covariance_from_jacobian(Jj, r)
-        shift_se = None if joint is None else float(math.sqrt(joint[-1, -1])) * inflation
+        # The same rule as the others': the residuals' or the branch jackknife's, the larger.
+        joint = widened(None if joint is None else joint * inflation**2, branch_jackknife(Jj, r, branch_of))
+        shift_se = None if joint is None else float(math.sqrt(joint[-1, -1]))
         # The Gauss-Newton step of the joint problem in the shift (the others free): the shift
         # was fitted with the knots-stage elements, and it is correlated with them.
         shift_step = float(np.linalg.lstsq(Jj, -r, rcond=None)[0][-1])
