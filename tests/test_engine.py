@@ -173,3 +173,31 @@ def test_motor_force_with_an_external_force_survives_reuse_of_the_callers_buffer
     simulate_interleaved([second], "c", [buf])
     alone = simulate_interleaved([first], "c")[0]
     np.testing.assert_array_equal(kept.motor_force, alone.motor_force)
+
+
+@pytest.mark.parametrize("backend", ["python", "auto"])
+def test_the_observer_estimates_what_the_feedforward_leaves(backend: str) -> None:
+    # A friction feedforward that is the plant's own friction along the reference leaves the
+    # observer nothing to estimate: the run with both is the run with the feedforward alone (to
+    # the observer's small start-up), not one with the friction compensated twice. A feedforward
+    # of half the friction leaves the other half to the observer, which then does as well as with
+    # no feedforward at all.
+    from ident.models import CoulombViscous
+
+    t = np.arange(0.0, 2.0, 2e-4)
+    ref = 1e-3 * np.sin(2.0 * np.pi * 1.0 * t)
+    v_ref = np.gradient(ref, t)
+    friction = CoulombViscous(10.0, 40.0)
+    plant = AxisPlant(friction=friction)
+    pid = PIDController.from_bandwidth(plant.mass, 30.0)
+    full = np.asarray(friction.force(v_ref))
+
+    def peak(ff: np.ndarray | None, observer: float) -> float:
+        out = simulate_closed_loop(plant, pid, ref, 2e-4, substeps=1, reference_velocity=v_ref,
+                                   feedforward_force=ff, observer_bandwidth_hz=observer, backend=backend)
+        return float(np.abs(out.error[t > 0.5]).max())
+
+    alone = peak(full, 0.0)
+    assert peak(full, 30.0) <= 1.2 * alone + 2e-7
+    assert peak(0.5 * full, 30.0) <= 1.2 * peak(None, 30.0)
+    assert peak(full, 30.0) < 0.5 * peak(None, 30.0)

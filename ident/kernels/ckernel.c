@@ -949,7 +949,9 @@ LANE_INLINE void lane_control(lane_t *L, int64_t k)
         const double ex = y - obs[0];
         const double x_hat = obs[0], v_hat = obs[1];
         obs[0] = x_hat + Ts * (v_hat + l1 * ex);
-        obs[1] = v_hat + Ts * ((u - d_hat * v_hat - obs[2]) / m_hat + l2 * ex);
+        /* The observer's force is the command less the friction feedforward: it estimates what the
+         * feedforward leaves of the disturbance (the two add up to it, not to twice the friction). */
+        obs[1] = v_hat + Ts * ((u - uff - d_hat * v_hat - obs[2]) / m_hat + l2 * ex);
         obs[2] -= Ts * m_hat * l3 * ex;
     }
     if (u > u_max) {

@@ -178,7 +178,8 @@ def run_closed_loop(
                 ls[hist0 + i] = ls[hist0 + i - 1]
             if n_taps > 1:
                 ls[hist0] = ym
-        u = control_step(cp, cs, r[k], v_ref[k], a_ref[k], y, 0.0 if u_ff is None else u_ff[k], Ts)
+        uff = 0.0 if u_ff is None else u_ff[k]
+        u = control_step(cp, cs, r[k], v_ref[k], a_ref[k], y, uff, Ts)
         if rp is not None and rs is not None:
             u += repetitive_step(rp, rs, r[k] - y)
         if ob[0] != 0.0:
@@ -195,7 +196,9 @@ def run_closed_loop(
             ex = y - obs[0]
             x_hat, v_hat = obs[0], obs[1]
             obs[0] = x_hat + Ts * (v_hat + l1 * ex)
-            obs[1] = v_hat + Ts * ((u - d_hat * v_hat - obs[2]) / m_hat + l2 * ex)
+            # Its force is the command less the friction feedforward: it estimates what the
+            # feedforward leaves of the disturbance, so that the two add up to it.
+            obs[1] = v_hat + Ts * ((u - uff - d_hat * v_hat - obs[2]) / m_hat + l2 * ex)
             obs[2] -= Ts * m_hat * l3 * ex
         if u > u_max:
             u = u_max
@@ -246,9 +249,11 @@ def observer_kernel(mass: float, damping: float, bandwidth_hz: float) -> tuple[l
     """Parameters and initial state of the disturbance observer (``bandwidth_hz = 0``: off).
 
     A third-order extended-state observer on the encoder position estimates the lumped
-    force ``F_d`` in ``mass a = u - damping v - F_d`` (friction and model error) with a
-    triple pole at ``-w`` (``w = 2 pi bandwidth_hz``); the controller adds the estimate
-    to its command. Gains: ``l1 = 3 w``, ``l2 = 3 w^2``, ``l3 = w^3``.
+    force ``F_d`` in ``mass a = u - u_ff - damping v - F_d`` (friction and model error, less
+    the friction feedforward ``u_ff`` the command holds) with a triple pole at ``-w``
+    (``w = 2 pi bandwidth_hz``); the controller adds the estimate to its command, so that
+    feedforward and estimate together compensate the disturbance. Gains: ``l1 = 3 w``,
+    ``l2 = 3 w^2``, ``l3 = w^3``.
 
     Examples
     --------
