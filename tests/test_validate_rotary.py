@@ -51,9 +51,16 @@ def _validate(paths, kind, out, *extra):
 def test_rotary_validation_same_numbers_rotary_units(files, capsys):
     folder, paths = files
     assert _validate(paths, "lin", folder / "v_lin") == 0
-    printed_lin = capsys.readouterr().out
+    printed_lin, said_lin = capsys.readouterr()
     assert _validate(paths, "rot", folder / "v_rot") == 0
-    printed_rot = capsys.readouterr().out
+    printed_rot, said_rot = capsys.readouterr()
+    # A static map as the plant: one warning on stderr (the saved report ends with it), the same on both axes.
+    for said in (said_lin, said_rot):
+        assert [line for line in said.splitlines() if "warning" in line] == [
+            "ident validate: warning: the plant's friction is a static map, which has no stiction on the simulated "
+            "axis (where the velocity crosses zero or stays near it, its friction switches sign from step to step), "
+            "so the glitches and the chattering are not those of a real axis; give a model with a state (a fit-gms "
+            "file) as the plant (--plant-model) to validate a compensator"]
     lin = json.loads((folder / "v_lin" / "metrics.json").read_text())
     rot = json.loads((folder / "v_rot" / "metrics.json").read_text())
     assert list(rot) == list(lin) == ["pid", "smc-pseudo+ff"]
@@ -75,8 +82,8 @@ def test_rotary_validation_same_numbers_rotary_units(files, capsys):
             a_lin, a_rot = lin[label]["axes"][axis], rot[label]["axes"][axis]
             assert {k: v for k, v in a_rot.items() if k != "sources"} == \
                 {k: v for k, v in a_lin.items() if k != "sources"}
-    report_lin = (folder / "v_lin" / "report.txt").read_text()
-    report_rot = (folder / "v_rot" / "report.txt").read_text()
+    report_lin, report_rot = ("".join(line for line in (folder / run / "report.txt").read_text().splitlines(True)
+                                      if not line.startswith("warning: ")) for run in ("v_lin", "v_rot"))
     assert report_rot in printed_rot and report_lin in printed_lin
     # the table after the notes: its header line, its units line, its rows
     table_rot, table_lin = (text[text.index("\nrun ") + 1:] for text in (report_rot, report_lin))

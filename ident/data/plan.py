@@ -1100,19 +1100,16 @@ def plant_from_model(path: str | os.PathLike) -> AxisPlant:
     >>> axis.mass, axis.friction.static.F_c, axis.force_limit
     (5.0, 10.0, 400.0)
     """
-    from ident.kernels.friction import STATIC
     from ident.modelfile import read_model
     from ident.models.plant import AxisPlant, default_axis
-    from ident.models.position import at_position
+    from ident.simulation.engine import NO_STICTION, without_stiction
 
     model_file = read_model(path)
     if model_file.model is None:
         raise InputError(f"{path}: a plant file has no friction model; give a friction model file")
-    if at_position(model_file.model, 0.0).kernel()[0] == STATIC:
-        raise InputError(f"{path}: a static map ({model_file.name!r}) has no stiction on the simulated axis: where "
-                         "the velocity crosses zero or stays near it, its friction switches sign from step to step; "
-                         "give a model with a state (a fit-gms file, or a LuGre, Dahl, Maxwell-slip or bristle "
-                         "model) as --truth")
+    if without_stiction(model_file.model):
+        raise InputError(f"{path}: a static map ({model_file.name!r}) {NO_STICTION}; give a model with a state "
+                         "(a fit-gms file, or a LuGre, Dahl, Maxwell-slip or bristle model) as --truth")
     base = default_axis()
     values = {name: model_file.plant_value(name) for name in ("mass", "damping", "force_limit")}
     try:

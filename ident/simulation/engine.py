@@ -100,6 +100,25 @@ def contact_stiffness(plant: AxisPlant) -> float:
     return float(plant.friction.contact_stiffness)
 
 
+NO_STICTION = ("has no stiction on the simulated axis (where the velocity crosses zero or stays near it, its "
+               "friction switches sign from step to step)")
+"""What a static map is in a simulated closed loop, after "a static map" (:func:`without_stiction`)."""
+
+
+def without_stiction(friction: Any) -> bool:
+    """Whether the closed loop steps ``friction`` as a static map, a friction without stiction
+    (:data:`NO_STICTION`; a position force around it changes nothing): its glitches at the
+    reversals and the chattering it excites are not those of a real axis.
+
+    Examples
+    --------
+    >>> from ident.models import GMS, Stribeck
+    >>> without_stiction(Stribeck()), without_stiction(GMS())
+    (True, False)
+    """
+    return at_position(friction, 0.0).kernel()[0] == kernels.STATIC
+
+
 def step_limit(plant: AxisPlant) -> float:
     """Largest stable integration step [s] of the plant with its contact, ``2 / w_c``.
 
