@@ -9,6 +9,9 @@ a current loop, a one-sample position delay, drift, noise and quantisation).
 
 from __future__ import annotations
 
+import math
+from pathlib import Path
+
 import numpy as np
 import pytest
 
@@ -196,7 +199,22 @@ def test_half_band_term_of_the_delay_sees_a_lag_that_the_delay_stands_for():
     lagged = plain / (1.0 + 1j * w * 8e-4)
     sol = _fit_log(f, lagged, sigma, 1e-3, (10.0, 5.0, 0.0), True)
     split = f <= np.median(f)
-    halves = [_fit_log(f[p], lagged[p], sigma[p], 1e-3, tuple(sol.values), True).values[2] for p in (split, ~split)]
+    halves = [_fit_log(f[p], lagged[p], sigma[p], 1e-3, tuple(sol.values), True, damping=float(sol.values[1])).values[1]
+              for p in (split, ~split)]
     terms = _band_terms(f, lagged, sigma, 1e-3, sol, True, 1.0)
     assert terms["delay"] == pytest.approx(0.5 * abs(halves[0] - halves[1]), rel=0.05)
     assert terms["delay"] > 0.05 * sol.values[2]
+
+
+def test_half_band_term_of_the_delay_is_not_the_upper_halfs_damping_at_its_bound():
+    # The shipped FRF record: its damping's corner lies below the band, so fitted free in the upper
+    # half it ran to 0 and the delay took its phase (a term of 2.9 us, twice the delay's own
+    # standard error, on a simulator without any lag). Held at the full fit's value, the halves
+    # agree to their random errors.
+    from ident.data import load_record
+
+    res = fit_plant(load_record(Path(__file__).resolve().parents[1] / "data" / "frf.csv"))
+    b = res.uncertainty
+    assert b.band_compared and b.band_delay < b.residual_stderr["delay"]
+    assert res.delay.stderr == pytest.approx(math.hypot(max(b.residual_stderr["delay"], b.jackknife_stderr["delay"]),
+                                                        b.band_delay), rel=1e-12)

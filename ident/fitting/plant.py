@@ -655,9 +655,10 @@ def _log_residual(frequency: NDArray[np.float64], response: NDArray[np.complex12
 
 def _fit_log(
     frequency: NDArray[np.float64], response: NDArray[np.complex128], sigma: NDArray[np.float64],
-    sample_time: float, x0: tuple[float, ...], fit_delay: bool,
+    sample_time: float, x0: tuple[float, ...], fit_delay: bool, damping: float | None = None,
 ) -> LeastSquaresResult:
-    """Weighted NLS of ``log H`` in ``(mass, damping[, delay])``, the mass on a log scale.
+    """Weighted NLS of ``log H`` in ``(mass, damping[, delay])``, the mass on a log scale;
+    with ``damping`` given [N s/m], the damping is held at it and the fit is in ``(mass[, delay])``.
 
     The residuals are the real and imaginary parts of ``log H - log H_model`` (phase
     wrapped) over ``sigma``, the standard deviation of ``log H`` at each point.
@@ -665,19 +666,22 @@ def _fit_log(
     f, T = frequency, sample_time
     m0, d0 = x0[0], x0[1]
     d_scale = max(abs(d0), m0 * 2 * np.pi * float(f.min()) * 0.01, 1e-9)
-    names = ("mass", "damping", "delay")[:3 if fit_delay else 2]
+    names = tuple(n for n in ("mass", "damping", "delay")[:3 if fit_delay else 2] if n != "damping" or damping is None)
     weight = 1.0 / np.concatenate([sigma, sigma])
 
     def res(x: NDArray[np.float64]) -> NDArray[np.float64]:
-        r = _log_residual(f, response, x[0], x[1], x[2] if fit_delay else 0.0, T)
+        v = dict(zip(names, x))
+        r = _log_residual(f, response, v["mass"], v.get("damping", damping or 0.0), v.get("delay", 0.0), T)
         return np.concatenate([r.real, r.imag]) * weight
 
-    start = [m0, max(d0, 0.0), x0[2] if len(x0) > 2 else 0.0][:len(names)]
-    lo = [math.exp(-30.0), 0.0, -np.inf][:len(names)]
-    hi = [math.exp(30.0), np.inf, np.inf][:len(names)]
-    sol = fit_least_squares(res, start, lower=lo, upper=hi, names=names, log_scale=("mass",),
-                            scale=[1.0, d_scale, T][:len(names)], scale_covariance=True, bound_tolerance=1e-9,
-                            x_scale="jac", tr_solver="exact", xtol=1e-12, ftol=1e-12, gtol=1e-12, max_nfev=500)
+    start = {"mass": m0, "damping": max(d0, 0.0), "delay": x0[2] if len(x0) > 2 else 0.0}
+    lo = {"mass": math.exp(-30.0), "damping": 0.0, "delay": -np.inf}
+    hi = {"mass": math.exp(30.0), "damping": np.inf, "delay": np.inf}
+    scale = {"mass": 1.0, "damping": d_scale, "delay": T}
+    sol = fit_least_squares(res, [start[n] for n in names], lower=[lo[n] for n in names], upper=[hi[n] for n in names],
+                            names=names, log_scale=("mass",), scale=[scale[n] for n in names], scale_covariance=True,
+                            bound_tolerance=1e-9, x_scale="jac", tr_solver="exact", xtol=1e-12, ftol=1e-12,
+                            gtol=1e-12, max_nfev=500)
     if sol.status <= 0:
         raise FitError(f"the plant fit did not converge ({sol.message})")
     return sol
@@ -812,8 +816,10 @@ def _band_terms(frequency: NDArray[np.float64], response: NDArray[np.complex128]
     taken as a systematic standard error: ``sqrt(max(0, (dp / 2)^2 - factor (se_lo^2 + se_hi^2) / 4))``
     (the moments' estimate: ``E[(dp / 2)^2] = b^2 + factor (se_lo^2 + se_hi^2) / 4``). A gain
     error common to the whole band cannot show here. The damping is not split: it lives in
-    the lowest points only. None when a half has fewer than ``MIN_FRF_POINTS`` points or does
-    not converge (not compared).
+    the lowest points only, so each half is fitted with it held at the full fit's value (free,
+    it runs to its bound in the upper half, and the delay takes its phase). A parameter that a
+    half leaves without a standard error (at a bound) is not compared: its term is 0. None
+    when a half has fewer than ``MIN_FRF_POINTS`` points or does not converge (not compared).
     """
     split = float(np.median(frequency))
     halves = []
@@ -822,14 +828,15 @@ def _band_terms(frequency: NDArray[np.float64], response: NDArray[np.complex128]
             return None
         try:
             halves.append(_fit_log(frequency[part], response[part], sigma[part], sample_time, tuple(sol.values),
-                                   fit_delay))
+                                   fit_delay, damping=float(sol.values[1])))
         except FitError:
             return None
     terms = {}
     for name in ("mass", "delay") if fit_delay else ("mass",):
         (lo, se_lo), (hi, se_hi) = ((float(h.values[h.names.index(name)]), h.stderr_of(name)) for h in halves)
         if se_lo is None or se_hi is None:
-            return None
+            terms[name] = 0.0
+            continue
         excess = (0.5 * (lo - hi)) ** 2 - 0.25 * factor * (se_lo**2 + se_hi**2)
         terms[name] = math.sqrt(excess) if excess > 0.0 else 0.0
     return terms
