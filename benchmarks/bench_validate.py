@@ -293,14 +293,21 @@ def command_kernel_ms(duration: float, repeat: int) -> float:
     return wall / duration / 2 * 1e3
 
 
-FLOOR_STAGES = ("scenario and noise", "simulation, 2 threads", "metrics")
-"""The steps of :data:`STAGES` whose CPU time bounds the cost of one more simulated second from below
-as the command computes them (:meth:`Figures.floor_cpu_ms`): the reference and its encoder noise,
-both axes' simulation, the metrics."""
+SIMULATION_VARIANTS = ("simulation, 2 threads", "  simulation, serial", "  simulation, interleaved")
+"""The steps of :data:`STAGES` that compute the same bits of both axes' simulation in other ways; the
+cheapest in CPU stands for the simulation in :meth:`Figures.steps_cpu_ms`."""
 
-STRICT_FLOOR_STAGES = ("  noise", "simulation, 2 threads")
-"""The two of them no implementation can make cheaper without other numbers: numpy's normal draws
-of the encoder noise, and the simulation, one chain of dependent operations a step per axis."""
+PER_SECOND_STEPS = {"the noise and the simulation": ("  noise", SIMULATION_VARIANTS),
+                    "with the reference and the metrics": ("scenario and noise", SIMULATION_VARIANTS, "metrics")}
+"""Steps whose CPU one more simulated second needs as this implementation computes them
+(:meth:`Figures.steps_cpu_ms`): numpy's normal draws of the encoder noise (the numbers must stay
+the same) and the simulation (one chain of dependent operations a step per axis; its cheapest
+variant), then with the reference and the metrics. Spread perfectly over the command's two
+threads (two axes), with no figure and no fresh memory, they bound its end-to-end cost from
+below; a cheaper implementation of them would lower the bound."""
+
+COMMAND_THREADS = 2
+"""Threads the command's per-second steps run on at once (its two axes)."""
 
 STAGES = ("scenario and noise", "  scenario and reference", "  noise", "feasibility check", "axis runs",
           "simulation, 2 threads", "  simulation, serial",
@@ -310,9 +317,9 @@ STAGES = ("scenario and noise", "  scenario and reference", "  noise", "feasibil
 """The steps of ``ident validate`` timed apart by :func:`stage_times`, in the command's order. The
 indented ones are shown beside, not added: the scenario and the noise drawn alone (the command
 draws the noise in a thread while it builds the scenario), the serial simulation, the two parts
-of the metrics (side by side in the command), and the two figures drawn at once as the command draws
-them, the overview in a forked child and the last one here (wall time; the child's CPU time is
-not the process's)."""
+of the metrics (side by side in the command), and the figures drawn as the command draws them:
+two one after the other in this process, three or more at once, each but the last in a forked
+child (wall time; a child's CPU time is not the process's)."""
 
 
 def _timed(call: Callable[[], Any], repeat: int) -> tuple[Any, float, float]:
@@ -392,8 +399,8 @@ def stage_times(duration: float, repeat: int) -> dict[str, tuple[float, float]]:
         repeat))
     figures = {name: content for name, content in run.files().items() if callable(content)}
 
-    def in_children() -> None:  # as the command's OutputSet does it: the last one here
-        with BackgroundContents() as made:
+    def in_children() -> None:  # as the command's OutputSet does it: the last one here, two in turn
+        with BackgroundContents(background=len(figures) > 2) as made:
             *first, last = figures
             for name in first:
                 made.submit(name, partial(_png, figures[name]))
@@ -554,20 +561,21 @@ class Figures:
                              f"{cpu:6.3f} CPU")
             total = sum(v[0] for k, v in stages.items() if not k.startswith(" "))
             lines.append(f"  {'sum (2 threads)':30s} {'':17s}      {total:6.3f} wall")
-            cores = os.cpu_count() or 1
-            for what, steps in (("floor", STRICT_FLOOR_STAGES), ("with the reference and the metrics", FLOOR_STAGES)):
-                floor = self.floor_cpu_ms(steps)
-                lines.append(f"{what} ({', '.join(s.strip() for s in steps)}): {floor:6.3f} ms CPU per axis per "
-                             f"simulated s; on {cores} cores at best {floor / cores:6.3f} ms wall, at most "
-                             f"{self.own_python_ms * cores / floor:5.1f}x the command's own Python loop")
+            threads = min(os.cpu_count() or 1, COMMAND_THREADS)
+            for what in PER_SECOND_STEPS:
+                cpu = self.steps_cpu_ms(what)
+                lines.append(f"this implementation's per-second steps, {what}: {cpu:6.3f} ms CPU per axis per "
+                             f"simulated s; on its {threads} threads at best {cpu / threads:6.3f} ms wall, at most "
+                             f"{self.own_python_ms * threads / cpu:5.1f}x the command's own Python loop")
         return "\n".join(lines)
 
-    def floor_cpu_ms(self, steps: Sequence[str] | None = None) -> float:
-        """CPU ms per axis per simulated second of ``steps`` (default :data:`FLOOR_STAGES`): no end to
-        end cost on this machine's cores can be below it divided by their count (every step
-        perfectly parallel, no figure, no fresh memory)."""
+    def steps_cpu_ms(self, what: str = "with the reference and the metrics") -> float:
+        """CPU ms per axis per simulated second of the steps :data:`PER_SECOND_STEPS` names ``what``
+        (the simulation's cheapest variant): the end-to-end cost cannot be below it divided by
+        the command's threads (every step perfectly parallel, no figure, no fresh memory)."""
         stages = self.stage_ms()
-        return sum(stages[k][1] for k in (FLOOR_STAGES if steps is None else steps))
+        return sum(min(stages[k][1] for k in step) if isinstance(step, tuple) else stages[step][1]
+                   for step in PER_SECOND_STEPS[what])
 
 
 def measure(durations: Sequence[float] = (3.0, 23.0, 103.0), repeat: int = 3, python_seconds: float = 2.0,
