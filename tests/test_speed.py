@@ -246,6 +246,10 @@ def test_contour_error_is_the_formula_bit_for_bit() -> None:
     rng = np.random.default_rng(3)
     x, y = rng.normal(0.0, 0.03, 5000), rng.normal(0.0, 0.03, 5000)
     assert np.array_equal(contour_error(x, y, 0.03), np.sqrt(x * x + y * y) - 0.03)
+    # Into one of its inputs: the same numbers.
+    for which in (0, 1):
+        xy = [x.copy(), y.copy()]
+        assert np.array_equal(contour_error(xy[0], xy[1], 0.03, out=xy[which]), np.sqrt(x * x + y * y) - 0.03)
     # Within an ulp of the radius of hypot's (the overflow-safe form) on a circle's positions.
     assert np.abs(contour_error(x, y, 0.03) - (np.hypot(x, y) - 0.03)).max() <= np.spacing(np.hypot(x, y)).max()
 

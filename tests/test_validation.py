@@ -561,23 +561,25 @@ print("exit", code, "forked", max(forks))
 
 
 def test_validate_draws_its_two_figures_without_a_child(model_files, tmp_path: Path) -> None:
-    """The overview and the small glitch-per-revolution figure are drawn one after the other in
-    the command's process: a child would cost more (the fork, and every page either process
-    then touches copied) than the small figure it draws beside; a third figure takes children."""
+    """The overview and the small glitch-per-revolution figure alone are drawn one after the other
+    in the command's process: a child would cost more (the fork, and every page either process
+    then touches copied) than the small figure it draws beside; a third figure, or the overview
+    with another (its --plot copy), takes children."""
     import os
     import subprocess
     import sys
 
     root = Path(__file__).resolve().parents[1]
     script = _COUNTED_FORKS + 'code = main(sys.argv[1:])\nprint("exit", code, "forked", max(forks))\n'
-    for extra, forked in (((), 0), (("--plot", str(tmp_path / "again.png")), 2)):
-        out = tmp_path / f"run{forked}"
-        argv = ["validate", "--model", str(model_files[0]), "--controller", "pid", "--duration", "23",
+    for duration, extra, forked in (("23", (), 0), ("23", ("--plot", str(tmp_path / "again.png")), 2),
+                                    ("2", ("--plot", str(tmp_path / "short.png")), 1)):
+        out = tmp_path / f"run{duration}-{forked}"
+        argv = ["validate", "--model", str(model_files[0]), "--controller", "pid", "--duration", duration,
                 "--out", str(out), *FAST, *extra]
         done = subprocess.run([sys.executable, "-c", script, *argv], capture_output=True, text=True,
                               timeout=120, env={**os.environ, "PYTHONPATH": str(root)})
         assert done.stdout.splitlines()[-1] == f"exit 0 forked {forked}", done.stdout + done.stderr
-        assert (out / "glitch_per_revolution.png").exists()
+        assert (out / "glitch_per_revolution.png").exists() == (duration == "23")
 
 
 def test_validate_figure_failing_in_its_child_exits_1_with_a_message(model_files, tmp_path: Path) -> None:

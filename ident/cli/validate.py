@@ -254,11 +254,12 @@ def run(args: argparse.Namespace) -> int:
 
     run_ = replace(run_, warnings=tuple(to_flags("validate", w) for w in run_.warnings))
     # The figures are drawn at once, in child processes where fork exists, the last one here; the
-    # overview and the small glitch figure alone are drawn here one after the other: a child would
+    # overview with the small glitch figure alone are drawn here one after the other: a child would
     # cost more (the fork, then every page either process touches copied) than the small figure.
     written = run_.files()
-    figures = sum(not isinstance(content, str) for content in written.values()) + bool(args.plot)
-    with OutputSet(background=figures > 2) as files:
+    figures = {name for name, content in written.items() if not isinstance(content, str)} | (
+        {"--plot"} if args.plot else set())
+    with OutputSet(background=figures != {"overview.png", "glitch_per_revolution.png"}) as files:
         for name, content in written.items():
             if isinstance(content, str):
                 files.add_text(out / name, content)

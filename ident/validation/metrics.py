@@ -33,10 +33,11 @@ def contour_error(x: NDArray[np.float64], y: NDArray[np.float64], radius: float,
     >>> contour_error(np.array([0.0301]), np.array([0.0]), 0.03).round(6)
     array([0.0001])
     """
+    squares = np.square(y)  # first: ``out`` may be ``y``
     error = np.multiply(x, x, out=out)
-    error += np.square(y)
+    error += squares
     np.sqrt(error, out=error)
-    error -= radius  # in place: one array of the record, not two
+    error -= radius
     return error
 
 
@@ -70,7 +71,7 @@ def norm_peak(x: NDArray[np.float64], y: NDArray[np.float64], sq: NDArray[np.flo
     ``hypot`` is within an ulp of ``sqrt(x^2 + y^2)``, so its largest value lies among the samples
     whose ``x^2 + y^2`` is within :data:`EXTREME_MARGIN` of the largest; ``sq`` is ``x^2 + y^2``
     when the caller has it. Non-finite or tiny sums take the whole formula (a NaN gives NaN, as
-    there).
+    ``np.hypot(x, y).max()`` does).
 
     Examples
     --------

@@ -62,7 +62,7 @@ def magnified_contour(x: NDArray[np.float64], y: NDArray[np.float64], radius: fl
     0.04
     """
     angle = np.arctan2(y, x)
-    rho = radius + gain * (np.hypot(x, y) - radius)
+    rho = radius + gain * contour_error(x, y, radius)
     return rho * np.cos(angle), rho * np.sin(angle)
 
 
