@@ -269,6 +269,8 @@ def model_from_dict(document: dict[str, Any], where: str = "model file") -> Mode
     for key in plant_names & set(values):
         if isinstance(values[key], bool) or not isinstance(values[key], (int, float)):
             raise InputError(f"{where}: parameter {key!r} must be a number; got {values[key]!r}")
+    # Units first: a value in other units would be refused by its bounds under the wrong name.
+    _check_units(params, axis, getattr(REGISTRY.get(name), "PARAMETERS", ()), where)
     try:
         model: FrictionModel | None
         if name == "plant":
@@ -280,13 +282,13 @@ def model_from_dict(document: dict[str, Any], where: str = "model file") -> Mode
             model = model_from_parameters(name, friction)
     except (TypeError, ValueError) as exc:
         raise InputError(f"{where}: {exc}") from None
-    _check_units(params, axis, getattr(model, "PARAMETERS", ()), where)
     return ModelFile(name=name, model=model, values=values, stderr=stderr, fit=dict(fit), document=document)
 
 
 def _unit_key(unit: str) -> str:
-    """A unit's spelling without spaces and product signs (``N s/m``, ``N*s/m`` and ``Ns/m`` alike)."""
-    return "".join(c for c in unit if c not in " *\u00b7")
+    """A unit's words, one space apart (``N s/m``, ``N*s/m`` and ``N  s/m`` alike; ``N ms/rad``, a
+    newton millisecond, is not ``N m s/rad``)."""
+    return " ".join(unit.replace("*", " ").replace("\u00b7", " ").split())
 
 
 def _check_units(params: dict[str, Any], axis: str, own: Sequence[ParameterSpec], where: str) -> None:
@@ -294,7 +296,8 @@ def _check_units(params: dict[str, Any], axis: str, own: Sequence[ParameterSpec]
 
     The values are read in SI units (rad, N m and kg m^2 on a rotary axis) whatever the file
     says; a file edited to say ``mm/s`` would otherwise be read a thousand times too fast. An
-    entry without a ``unit`` is read in the table's unit.
+    entry without a ``unit`` (or with an empty one) is read in the table's unit. A unit of the
+    other axis kind names the ``axis_kind`` key instead.
 
     Examples
     --------
@@ -304,18 +307,24 @@ def _check_units(params: dict[str, Any], axis: str, own: Sequence[ParameterSpec]
     >>> model_from_dict(doc, "gms.json")
     Traceback (most recent call last):
     ...
-    ident.errors.InputError: gms.json: parameter 'v_s' is in 'mm/s'; a model file holds it in 'm/s' (convert ...
+    ident.errors.InputError: gms.json: parameter 'v_s' says 'mm/s'; a model file holds it in 'm/s': write its ...
     """
+    other = "linear" if axis == "rotary" else "rotary"
     for key, entry in params.items():
-        unit = entry.get("unit")
-        if unit is None:
+        unit = entry.get("unit") if isinstance(entry, dict) else None
+        if unit is None or unit == "":
             continue
         expected = _entry(key, 0.0, None, axis, own)["unit"]
         if not expected:  # a parameter the tables do not know: no unit to hold it to
             continue
-        if not isinstance(unit, str) or _unit_key(unit) != _unit_key(expected):
-            raise InputError(f"{where}: parameter {key!r} is in {unit!r}; a model file holds it in {expected!r} "
-                             f"(convert the value and write its unit as {expected!r})")
+        if isinstance(unit, str) and _unit_key(unit) == _unit_key(expected):
+            continue
+        if isinstance(unit, str) and _unit_key(unit) == _unit_key(_entry(key, 0.0, None, other, own)["unit"]):
+            kind = ('"axis_kind": "rotary"' if other == "rotary" else 'no "axis_kind" (or "axis_kind": "linear")')
+            raise InputError(f"{where}: parameter {key!r} says {unit!r}, a {other} axis' unit, but the file is a "
+                             f"{axis} axis' model; a {other} axis' model file has {kind}")
+        raise InputError(f"{where}: parameter {key!r} says {unit!r}; a model file holds it in {expected!r}: write "
+                         f"its value in {expected!r} and its unit as {expected!r}")
 
 
 def _constant(name: str) -> float:

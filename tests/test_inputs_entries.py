@@ -138,8 +138,8 @@ def test_a_model_file_in_other_units_is_refused_in_one_line(tmp_path: Path, caps
     assert main(["validate", "--model", str(path), "--controller", "pid", "--out", str(tmp_path / "v")]) == 2
     err = capsys.readouterr().err.strip().splitlines()
     expected = read_model(GMS_FILE).document["parameters"].get(name, {"unit": "kg"})["unit"]
-    assert err == [f"ident validate: error: {path}: parameter {name!r} is in {unit!r}; a model file holds it in "
-                   f"{expected!r} (convert the value and write its unit as {expected!r})"]
+    assert err == [f"ident validate: error: {path}: parameter {name!r} says {unit!r}; a model file holds it in "
+                   f"{expected!r}: write its value in {expected!r} and its unit as {expected!r}"]
     assert not (tmp_path / "v").exists()
 
 
@@ -148,7 +148,28 @@ def test_a_model_files_unit_may_be_spelt_with_a_product_sign_or_left_out(tmp_pat
 
     document = json.loads(GMS_FILE.read_text())
     document["parameters"]["sigma_2"]["unit"] = "N*s/m"
+    document["parameters"]["delta"]["unit"] = ""
     del document["parameters"]["F_c"]["unit"]
     path = tmp_path / "spelt.json"
     path.write_text(json.dumps(document))
     assert read_model(path).model == read_model(GMS_FILE).model
+
+
+@pytest.mark.parametrize("key, unit, says", [
+    ("sigma_2", "N ms/m", "a model file holds it in 'N s/m'"),  # a newton millisecond: not N m s
+    ("F_c", "N m", "a rotary axis' unit, but the file is a linear axis' model; a rotary axis' model file has "
+                   '"axis_kind": "rotary"'),
+    ("v_s", "mm/s", "a model file holds it in 'm/s'")])
+def test_a_model_files_unit_is_refused_before_its_bounds(tmp_path: Path, key: str, unit: str, says: str) -> None:
+    # The unit is named, not the bound the value breaks in the unit it is read in (v_s = 20 "mm/s").
+    import json
+
+    document = json.loads(GMS_FILE.read_text())
+    document["parameters"][key]["unit"] = unit
+    if key == "v_s":
+        document["parameters"][key]["value"] = 20.0
+    path = tmp_path / "edited.json"
+    path.write_text(json.dumps(document))
+    with pytest.raises(InputError, match=f"parameter {key!r} says {unit!r}") as caught:
+        read_model(path)
+    assert says in str(caught.value)
