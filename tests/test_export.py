@@ -432,3 +432,33 @@ def test_plot_draws_the_exported_steps_friction(tmp_path, capsys):
     assert (tmp_path / "f.png").stat().st_size > 1000 and f"wrote {tmp_path / 'f.png'}" in capsys.readouterr().out
     assert main(["export", str(shipped), "--out", str(tmp_path / "d"), "--plot", str(tmp_path / "f.txt")]) == 2
     assert not (tmp_path / "d").exists()
+
+
+def test_header_of_a_position_model_counts_the_inner_models_elements_and_the_position_loop():
+    """A GMS with a position force runs its loops over the GMS's elements (and g's harmonics or knots):
+    the header says the inner model's count, as it does for the GMS alone."""
+    gms = GMS(k=(1e7, 2e6, 4e5), alpha=(0.5, 0.3, 0.2), C=1500.0, static=ASYMMETRIC)
+    alone = export_c(gms).header
+    assert " * 3 element(s) (0: none).\n" in alone
+    cogging = export_c(PositionDependent(gms, PeriodicForce(0.012, (1, 2), (1.5, 0.5), (0.4, 2.0)))).header
+    assert " * 3 element(s) (0: none) and the position force's 2 harmonic(s).\n" in cogging
+    table = export_c(MODELS["stribeck-table-position"]).header
+    assert " * 0 element(s) (0: none) and a binary search over the position force's 3 knots.\n" in table
+
+
+def test_plot_of_a_position_model_spans_ten_stribeck_speeds_and_both_panels_leave_g_out():
+    """A direction-dependent GMS with cogging: the velocity axis reaches ten Stribeck speeds (the larger
+    side's), and the slow cycle, as the steady-sliding panel, is the friction model's alone, from 0 N at rest."""
+    gms = GMS(k=(1e7, 2e6, 4e5), alpha=(0.5, 0.3, 0.2), C=1500.0, static=ASYMMETRIC)
+    g = PeriodicForce(0.024, (1,), (2.0,), (1.0,))  # g(0) = 2 sin(1) N: a cycle with it would start at 1.7 N
+    fig = export_c(PositionDependent(gms, g)).plot()
+    left, right = fig.axes[:2]
+    v, F = left.get_lines()[0].get_data()
+    assert float(np.max(v)) == pytest.approx(10.0 * 1e3 * 3e-3, rel=1e-12)  # ten times v_s of the negative side
+    np.testing.assert_allclose(F, gms.steady_state(np.asarray(v) * 1e-3), rtol=1e-12)
+    x, F = right.get_lines()[0].get_data()
+    assert F[0] == 0.0  # at rest: no g(0) in it
+    assert float(np.max(F)) <= ASYMMETRIC.positive.F_s and float(np.min(F)) >= -ASYMMETRIC.negative.F_s
+    for panel in (left, right):
+        assert panel.get_title().endswith(" (without the position force g(x))"), panel.get_title()
+    assert "without g(x)" in fig.texts[0].get_text()

@@ -33,9 +33,17 @@ from typing import Any
 
 from ident.errors import InputError
 from ident.kernels import native
-from ident.kernels.layout import POSITION_HEADER, STATIC_BLOCK, c_header, friction_layout, friction_sizes
+from ident.kernels.layout import (
+    FRICTION,
+    POSITION_HEADER,
+    STATIC_BLOCK,
+    c_header,
+    friction_layout,
+    friction_sizes,
+)
 from ident.models import FrictionModel
 from ident.models.parameters import ParameterSpec, spec_by_name
+from ident.models.position import split_position
 from ident.models.registry import parameter_specs
 from ident.units import axis_line, unit_system
 
@@ -170,6 +178,39 @@ _POSITION_DEFINITIONS = [
 ]
 
 
+def element_count(kind: int, p: Sequence[float]) -> tuple[str, int]:
+    """``(kernel name, element count)`` of the friction model a step runs over its elements: for
+    a model with a position force (kind ``position``) the inner model's, whose parameters start
+    at :data:`~ident.kernels.layout.POSITION_HEADER`; 0 for a kernel without elements.
+
+    Examples
+    --------
+    >>> from ident.models import GMS, PeriodicForce, PositionDependent
+    >>> kind, p, _ = PositionDependent(GMS(), PeriodicForce()).kernel()
+    >>> element_count(kind, p)
+    ('gms', 4)
+    """
+    layout = friction_layout(kind)
+    if layout.name == "position":
+        layout, p = friction_layout(int(p[STATIC_BLOCK])), p[POSITION_HEADER:]
+    return layout.name, int(p[layout.count_index]) if layout.count_index is not None else 0
+
+
+def _position_loop(p: Sequence[float]) -> str:
+    """What the position force's ``g(x)`` loops over, for the header: its harmonics, or a binary
+    search over its knots (``p`` of a ``position`` kernel).
+
+    Examples
+    --------
+    >>> from ident.models import GMS, PeriodicForce, PositionDependent
+    >>> _position_loop(PositionDependent(GMS(), PeriodicForce()).kernel()[1])
+    " and the position force's 1 harmonic(s)"
+    """
+    form, count = (int(v) for v in p[STATIC_BLOCK + 3:POSITION_HEADER])
+    return (f" and the position force's {count} harmonic(s)" if form == 0 else
+            f" and a binary search over the position force's {count} knots")
+
+
 def position_step_cost(p: Sequence[float]) -> StepCost:
     """Worst-case operation count of one step of a ``position`` kernel with parameters ``p``.
 
@@ -182,11 +223,9 @@ def position_step_cost(p: Sequence[float]) -> StepCost:
     >>> position_step_cost(PositionDependent(Stribeck(), PeriodicForce()).kernel()[1])
     StepCost(flops=138, libm=1)
     """
-    inner_kind, _, _, form, count = (int(v) for v in p[STATIC_BLOCK:POSITION_HEADER])
-    inner = friction_layout(inner_kind)
-    q = p[POSITION_HEADER:]
-    n = int(q[inner.count_index]) if inner.count_index is not None else 0
-    base = step_cost(inner.name, n)
+    form, count = (int(v) for v in p[STATIC_BLOCK + 3:POSITION_HEADER])
+    inner, n = element_count(FRICTION["position"].kind, p)
+    base = step_cost(inner, n)
     if form == 0:
         return StepCost(flops=base.flops + 2 + 4 * count, libm=base.libm + count)
     search = 3 * max(1, math.ceil(math.log2(max(count, 2))))
@@ -267,6 +306,22 @@ def _comment_lines(parameters: dict[str, Any], own: Sequence[ParameterSpec] = ()
             continue
         lines += [f" *   {key} [{spec.unit_for(axis)}] = {_shown(value)}", f" *       {spec.description_for(axis)}"]
     return lines
+
+
+def stribeck_speeds(model: FrictionModel) -> list[float]:
+    """The Stribeck speeds [m/s] of a model's static map: ``v_s``, or ``v_s_pos`` and ``v_s_neg`` of
+    a direction-dependent one (none for a map without, such as Coulomb-viscous).
+
+    Examples
+    --------
+    >>> from ident.models import GMS, AsymmetricStribeck, CoulombViscous, Stribeck
+    >>> stribeck_speeds(GMS(static=AsymmetricStribeck(Stribeck(v_s=2e-3), Stribeck(v_s=3e-3))))
+    [0.002, 0.003]
+    >>> stribeck_speeds(CoulombViscous())
+    []
+    """
+    values = model.static.parameters()
+    return [float(values[name]) for name in ("v_s", "v_s_pos", "v_s_neg") if name in values and values[name] > 0]
 
 
 STEP_STATE = 5
@@ -359,33 +414,37 @@ class ExportResult:
         fig, grid = axes_figure(ax, 1, 2, size=(10.0, 4.0), need=2,
                                 panels="friction against velocity, friction along a displacement cycle")
         left, right = np.asarray(grid).ravel()[:2]
-        static = model.static
-        speeds = [float(getattr(static, name)) for name in ("v_s", "v_s_pos", "v_s_neg") if hasattr(static, name)]
-        v_max = 10.0 * min(speeds) if speeds and min(speeds) > 0 else 0.01  # ten Stribeck speeds, else 10 mm/s
+        # Both panels draw the friction model; a position force g(x) (added by the step at the
+        # integrated position) would only shift the cycle by g at its start.
+        friction, g = split_position(model)
+        without = "" if g is None else " (without the position force g(x))"
+        speeds = stribeck_speeds(friction)
+        v_max = 10.0 * max(speeds) if speeds else 0.01  # ten Stribeck speeds (the larger side's), else 10 mm/s
         v = np.linspace(-v_max, v_max, 801)
-        left.plot(1e3 * v, model.steady_state(v), color="C3", lw=1.2)
+        left.plot(1e3 * v, friction.steady_state(v), color="C3", lw=1.2)
         left.axhline(0.0, color="k", lw=0.5)
-        g = getattr(model, "position_force", None)  # a position force is in the step, not in this panel
         left.set(xlabel=f"velocity [{u.render('mm/s')}]", ylabel=f"friction [{u.force}]",
-                 title="steady sliding" + ("" if g is None else " (without the position force g(x))"))
+                 title="steady sliding" + without)
         # A cycle over three times the pre-sliding range (the break-away level over the contact
-        # stiffness; 0.1 mm for a static map), slowly: at most a tenth of the Stribeck speed.
-        level = float(np.max(np.abs(model.steady_state(np.array([-v_max, v_max, 1e-3 * v_max])))))
-        stiffness = float(model.contact_stiffness)
+        # stiffness; 0.1 mm for a static map), slowly: at most a tenth of the (smaller) Stribeck
+        # speed, else 0.1 mm/s.
+        level = float(np.max(np.abs(friction.steady_state(np.array([-v_max, v_max, 1e-3 * v_max])))))
+        stiffness = float(friction.contact_stiffness)
         amplitude = 3.0 * level / stiffness if stiffness > 0 and level > 0 else 1e-4
-        period = 2.0 * math.pi * amplitude / (0.1 * v_max / 10.0)
+        period = 2.0 * math.pi * amplitude / (0.1 * (min(speeds) if speeds else 1e-3))
         t = np.linspace(0.0, 1.25 * period, 5001)
         x = amplitude * np.sin(2.0 * math.pi * t / period)
-        right.plot(1e6 * x, model.simulate_displacement(t, x).force, color="C0", lw=1.0)
+        right.plot(1e6 * x, friction.simulate_displacement(t, x).force, color="C0", lw=1.0)
         right.axhline(0.0, color="k", lw=0.5)
         right.set(xlabel=f"displacement [{u.render('um')}]", ylabel=f"friction [{u.force}]",
-                  title=f"a slow cycle of +-{1e6 * amplitude:.3g} {u.render('um')} from rest")
+                  title=f"a slow cycle of +-{1e6 * amplitude:.3g} {u.render('um')} from rest" + without)
         for a in (left, right):
             a.grid(True, alpha=0.3)
             a.title.set_fontsize(9)
         if ax is None:
-            what = self.model if self.kind != "position" else f"{self.model} with a position force"
-            fig.suptitle(f"exported {what}: the step's friction", fontsize=10)
+            what = (f"exported {self.model}: the step's friction" if self.kind != "position" else
+                    f"exported {self.model} with a position force: the step's friction without g(x)")
+            fig.suptitle(what, fontsize=10)
         return fig
 
     def to_dict(self) -> dict[str, Any]:
@@ -447,7 +506,7 @@ def export_c(model: FrictionModel, source: str = "", axis: str = "linear") -> Ex
         raise InputError(f"The 'model' parameter must have a kernel of kind {', '.join(EXPORT_KINDS)} "
                          f"(driven by velocity alone). Got kind {name!r} instead.")
     n_p, n_s = friction_sizes(kind_number, p)
-    n = int(p[layout.count_index]) if layout.count_index is not None else 0
+    n = element_count(kind_number, p)[1]
     name = str(getattr(model, "MODEL", layout.name))
     cost = position_step_cost(p) if layout.name == "position" else step_cost(layout.name, n)
     size = max(n_s, 1)
@@ -468,7 +527,7 @@ def export_c(model: FrictionModel, source: str = "", axis: str = "linear") -> Ex
         f"[{u.velocity}]",
         " * (SI units; the same kernel and numbers as the model's simulation in friction-ident).",
         " * No allocation, no global state, no recursion: every loop runs over the model's",
-        f" * {n} element(s) (0: none).",
+        f" * {n} element(s) (0: none){_position_loop(p) if layout.name == 'position' else ''}.",
         " *",
         f" * Bound per step (worst path, counted on the kernel): {cost.flops} floating-point",
         f" * operations and comparisons, {cost.libm} libm calls (exp, pow, fmod or sin); about",
@@ -564,5 +623,5 @@ def export_c(model: FrictionModel, source: str = "", axis: str = "linear") -> Ex
                         parameter_count=n_p, cost=cost, friction=model, axis=axis)
 
 
-__all__ = ["EXPORT_KINDS", "HEADER_NAME", "SOURCE_NAME", "ExportResult", "StepCost", "export_c",
-           "kernel_section", "position_step_cost", "step_cost"]
+__all__ = ["EXPORT_KINDS", "HEADER_NAME", "SOURCE_NAME", "ExportResult", "StepCost", "element_count", "export_c",
+           "kernel_section", "position_step_cost", "step_cost", "stribeck_speeds"]
