@@ -64,14 +64,16 @@ def write_csv(path, columns: dict[str, np.ndarray]) -> None:
 def test_cli_writes_the_columns_and_prints_the_nrmse(tmp_path, capsys):
     t, x = sine_record()
     model = PositionDependent(Stribeck(), COGGING)
-    truth = predict(model, Columns(values={"time": t, "position": x})).total
-    write_csv(tmp_path / "rec.csv", {"time": t, "position": x, "friction": truth})
+    alone = predict(model, Columns(values={"time": t, "position": x}))
+    truth = alone.total
+    # the record's friction column as a generated record holds it: the friction without g(x)
+    write_csv(tmp_path / "rec.csv", {"time": t, "position": x, "friction": alone.friction})
     write_model(tmp_path / "m.json", model_to_dict(model, plant={"mass": 20.0}))
     out, png = tmp_path / "pred.csv", tmp_path / "pred.png"
     assert main(["predict", str(tmp_path / "m.json"), str(tmp_path / "rec.csv"), "--out", str(out),
                  "--plot", str(png)]) == 0
     text = capsys.readouterr().out
-    assert "NRMSE of the total against the record's 'friction' column: 0.000 %" in text
+    assert "NRMSE of the friction part against the record's 'friction' column: 0.000 %" in text
     lines = out.read_text().splitlines()
     assert lines[1] == ",".join(COLUMNS)
     table = np.loadtxt(out, delimiter=",", skiprows=2)
@@ -138,3 +140,34 @@ def test_cli_reads_the_emps_record_without_a_mapping(tmp_path, capsys):
     assert f"'force' column: {100 * library.nrmse:.3f} %" in outputs[0][0]
     assert main(["predict", str(tmp_path / "m.json"), str(EMPS), "--rotary"]) == 2
     assert "a record of a linear axis (the EMPS record" in capsys.readouterr().err
+
+
+def test_with_a_position_force_the_like_for_like_error_leads_report_figure_and_summary():
+    """A record's friction column without g(x) (as a generated record holds it, docs/data.md): the friction
+    part's NRMSE comes first in the report, in the figure's title and in the summary; the total's, which
+    then measures g(x), after it and said as what it is."""
+    t, x = sine_record()
+    model = PositionDependent(GMS(), COGGING)
+    rng = np.random.default_rng(1)
+    friction = predict(GMS(), Columns(values={"time": t, "position": x})).friction + 0.05 * rng.standard_normal(len(t))
+    p = predict(model, Columns(values={"time": t, "position": x, "friction": friction}))
+    assert 0.0 < p.nrmse_friction < 0.01 < 0.05 < p.nrmse  # g(x) is the total's error
+    assert (p.compared, p.nrmse_compared) == ("friction", p.nrmse_friction)
+    lines = [line for line in p.report().splitlines() if "NRMSE" in line]
+    assert lines == [f"  NRMSE of the friction part against the record's 'friction' column: "
+                     f"{100 * p.nrmse_friction:.3f} %",
+                     f"  NRMSE of the total (friction + g(x)) against it: {100 * p.nrmse:.3f} %"]
+    assert "measures g(x)" in p.report().split(lines[1])[1]
+    title = p.plot().axes[0].get_title()
+    assert title.startswith(f"gms + periodic position force: NRMSE of the friction part against the record's "
+                            f"friction {100 * p.nrmse_friction:.4g} % ")
+    assert title.endswith(f"(the total with g(x): {100 * p.nrmse:.4g} %)")
+    summary = p.to_dict()
+    assert list(summary)[list(summary).index("compared_with"):][:3] == ["compared_with", "compared", "nrmse_compared"]
+    assert summary["nrmse_compared"] == p.nrmse_friction and summary["nrmse"] == p.nrmse
+    # a force column is compared with the total (it holds g(x), and mass a); without g the total is the friction
+    force = predict(model, Columns(values={"time": t, "position": x, "force": friction + COGGING.force(x)}))
+    assert (force.compared, force.nrmse_compared) == ("total", force.nrmse)
+    plain = predict(GMS(), Columns(values={"time": t, "position": x, "friction": friction}))
+    assert plain.compared == "friction" and plain.nrmse_compared == plain.nrmse_friction == plain.nrmse
+    assert sum("NRMSE" in line for line in plain.report().splitlines()) == 1

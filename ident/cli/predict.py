@@ -14,8 +14,10 @@ position force g(x) of the model file (cogging, a tabulated force; zero without 
 the record's position. The record needs 'time' and 'position'; it is read as the fit commands read
 it, so the EMPS MAT files and the tribometer record are recognised without --column (the
 tribometer's friction with the sign of the velocity, its loaded part only). When it has a
-'friction' column (else a 'force' column), the NRMSE ||total - column|| / ||column - mean|| is
-printed, naming the column compared.
+'friction' column, the NRMSE ||friction - column|| / ||column - mean|| of the friction part is
+printed first (a generated record's friction column is the friction without the position
+force), then, for a model with a position force, the total's against it (which then measures
+g(x)); without one, the total's against its 'force' column.
 
 output columns (CSV): time [s], position [m], velocity [m/s], friction [N], position_force [N],
 total [N] (total = friction + position_force)

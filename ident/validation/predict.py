@@ -5,8 +5,9 @@
 from the previous sample) and adds the position force ``g(x)`` at the record's position
 (:mod:`ident.models.position`; zero for a model without one). The result carries the
 columns ``time, position, velocity, friction, position_force, total`` [s, m, m/s, N, N,
-N] and, when the record has a ``friction`` or ``force`` column, the NRMSE of the total
-against it.
+N] and the NRMSE against the record's ``friction`` column (of the friction part: the column
+of a generated record is the friction without the position force, ``docs/data.md``; the total's
+is given too) or, without one, its ``force`` column (of the total).
 """
 
 from __future__ import annotations
@@ -97,13 +98,15 @@ class Prediction:
     velocity_source : str
         ``"velocity column"`` or ``"position differences"``.
     measured_name : str or None
-        The record's column compared with ``total`` (``friction``, else ``force``).
+        The record's column compared (``friction``, else ``force``).
     measured : ndarray or None
         That column [N].
     nrmse : float or None
         NRMSE of ``total`` against ``measured`` [-].
     nrmse_friction : float or None
-        NRMSE of ``friction`` alone against the record's ``friction`` column [-].
+        NRMSE of ``friction`` alone against the record's ``friction`` column [-]. The like-for-like
+        number (:attr:`compared`) for a model with a position force: a generated record's
+        ``friction`` column holds the friction without it.
     model_name : str
         The model's registry name (with ``+ position force`` when it has one).
     source, model_source : str
@@ -133,6 +136,19 @@ class Prediction:
         """Whether the model has a position force ``g(x)`` (else :attr:`position_force` is zeros)."""
         return " position force" in self.model_name
 
+    @property
+    def compared(self) -> str | None:
+        """The predicted column whose NRMSE leads (:attr:`nrmse_compared`): ``friction`` against the
+        record's ``friction`` column (friction without the position force, as a generated record
+        holds it; the same as the total for a model without one), ``total`` against a ``force``
+        column; None without either."""
+        return None if self.measured_name is None else ("friction" if self.measured_name == "friction" else "total")
+
+    @property
+    def nrmse_compared(self) -> float | None:
+        """NRMSE of :attr:`compared` against the record's column [-]."""
+        return self.nrmse_friction if self.compared == "friction" else self.nrmse
+
     def units(self) -> dict[str, str]:
         """Unit of each output column on the record's axis kind (:data:`UNITS` on a linear axis)."""
         from ident.units import render_unit
@@ -161,24 +177,28 @@ class Prediction:
                  f"  friction {np.min(self.friction):.4g} .. {np.max(self.friction):.4g} {N}, "
                  + (f"position force {np.min(self.position_force):.4g} .. {np.max(self.position_force):.4g} {N}"
                     if self.has_position_force else "no position force in the model")]
+        total = 100 * (self.nrmse if self.nrmse is not None else math.nan)
         if self.measured_name is None:
             lines.append("  the record has no friction or force column: no error to report")
+        elif self.measured_name == "friction" and self.has_position_force:
+            lines += [f"  NRMSE of the friction part against the record's 'friction' column: "
+                      f"{100 * (self.nrmse_friction if self.nrmse_friction is not None else math.nan):.3f} %",
+                      "    (like for like: a generated record's friction column is the friction without g(x))",
+                      f"  NRMSE of the total (friction + g(x)) against it: {total:.3f} %",
+                      "    (against friction alone this measures g(x); the number to read when the column includes "
+                      "g(x))"]
         else:
-            lines.append(f"  NRMSE of the total against the record's '{self.measured_name}' column: "
-                         f"{100 * (self.nrmse if self.nrmse is not None else math.nan):.3f} %")
+            lines.append(f"  NRMSE of the total against the record's '{self.measured_name}' column: {total:.3f} %")
             if self.measured_name == "force":
                 lines.append("  (the force column also holds the inertial force mass a: the error includes it)")
-            if self.nrmse_friction is not None:
-                lines.append("  NRMSE of the friction part alone against 'friction': "
-                             f"{100 * self.nrmse_friction:.3f} %")
         return "\n".join(lines)
 
     def to_dict(self) -> dict[str, Any]:
         """Summary (JSON-ready; the columns are in :meth:`columns`)."""
         return {"model": self.model_name, "model_file": self.model_source, "source": self.source,
                 "n_samples": len(self.time), "velocity_source": self.velocity_source, "columns": list(COLUMNS),
-                "units": self.units(), "compared_with": self.measured_name,
-                "nrmse": self.nrmse, "nrmse_friction": self.nrmse_friction}
+                "units": self.units(), "compared_with": self.measured_name, "compared": self.compared,
+                "nrmse_compared": self.nrmse_compared, "nrmse": self.nrmse, "nrmse_friction": self.nrmse_friction}
 
     def plot(self, ax: Any = None) -> Any:
         """Force against time (predicted and measured) and, for a model with one, the position
@@ -223,7 +243,10 @@ class Prediction:
         units = self.units()
         axes[0].set_ylabel(f"force [{units['total']}]")
         title = self.model_name
-        if self.nrmse is not None:
+        if self.nrmse is not None and self.nrmse_friction is not None and rows == 2:  # as the report: like for like
+            title += (f": NRMSE of the friction part against the record's friction {100 * self.nrmse_friction:.4g} % "
+                      f"(the total with g(x): {100 * self.nrmse:.4g} %)")
+        elif self.nrmse is not None:
             title += f": NRMSE of the total against the record's {self.measured_name} {100 * self.nrmse:.4g} %"
             if self.measured_name == "force":  # as the report says: the column holds mass a as well
                 title += " (the inertial force included)"
@@ -250,8 +273,9 @@ def predict(model: FrictionModel, record: Columns | Dataset, *, model_source: st
         ``time`` [s] and ``position`` [m] (a :class:`~ident.data.dataset.Dataset`, from
         :func:`ident.data.load_record`, is read as its columns); ``velocity`` [m/s] is used when present (else
         the backward differences of the position, the mean velocity of each interval);
-        ``friction`` or ``force`` [N] are compared with the total when present. The
-        first sample is the model at rest set in motion at the first velocity.
+        ``friction`` [N] (friction without the position force, as a generated record holds it)
+        is compared with the friction part and with the total, else ``force`` [N] with the
+        total. The first sample is the model at rest set in motion at the first velocity.
     model_source : str
         The model file, for the report.
     axis : {"linear", "rotary"}
@@ -273,10 +297,10 @@ def predict(model: FrictionModel, record: Columns | Dataset, *, model_source: st
     >>> from ident.models import CoulombViscous, PeriodicForce, PositionDependent
     >>> t = np.arange(0.0, 1.0, 1e-3)
     >>> model = PositionDependent(CoulombViscous(20.0, 50.0), PeriodicForce(0.004, (1,), (1.0,), (0.0,)))
-    >>> rec = Columns(values={"time": t, "position": 0.01 * t, "friction": 20.5 + np.sin(2 * np.pi * 2.5 * t)})
+    >>> rec = Columns(values={"time": t, "position": 0.01 * t, "force": 20.5 + np.sin(2 * np.pi * 2.5 * t)})
     >>> p = predict(model, rec)
-    >>> round(p.nrmse, 9), p.velocity_source, round(float(p.total[100]), 9)  # a quarter pitch in
-    (0.0, 'position differences', 21.5)
+    >>> round(p.nrmse, 9), p.compared, p.velocity_source, round(float(p.total[100]), 9)  # a quarter pitch in
+    (0.0, 'total', 'position differences', 21.5)
     """
     if not isinstance(model, FrictionModel):
         hint = " (a model file's path: read_model(path).model)" if isinstance(model, (str, os.PathLike)) else ""
