@@ -659,3 +659,22 @@ def test_dynamic_fit_figure_draws_the_fitted_loop_with_its_parameters() -> None:
     assert "N m/rad" in axes[0, 0].get_title().replace("\n", " ")
     with pytest.raises(InputError, match="draws one panel"):
         dahl.plot(ax=axes)
+
+
+def test_comparison_table_shows_a_long_held_out_name_in_full_and_keeps_its_columns_aligned():
+    """A held-out file's name longer than a cell (realistic_presliding_heldout.csv) heads its column in full,
+    and every cell ends where its header does."""
+    from ident.fitting.dynamic import ComparisonRow, ComparisonTable
+    from ident.fitting.gms.prediction import Validation
+
+    labels = ("fit record", "realistic_presliding_heldout.csv")
+    rows = tuple(ComparisonRow(model, n, tuple(Validation(label, e * (1 + j), r, 100)
+                                               for j, label in enumerate(labels)))
+                 for model, n, e, r in (("gms", 24, 0.00432, 0.0902), ("static", 0, 1.10728, 23.1)))
+    lines = ComparisonTable(rows, {}, {}).report().splitlines()
+    head = lines[1]
+    assert head.endswith(" realistic_presliding_heldout.csv") and head.split()[-2:] == ["record", labels[1]]
+    cells = (("0.432 ( 0.0902)", "0.864 ( 0.0902)"), ("110.728 (   23.1)", "221.456 (   23.1)"))
+    for line, values in zip(lines[2:4], cells):
+        assert line.endswith(values[1]) and len(line) == len(head)
+        assert line.index(values[0]) + len(values[0]) == head.index("fit record") + len("fit record")

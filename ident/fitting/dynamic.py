@@ -241,13 +241,15 @@ class ComparisonTable:
 
     def report(self, units: UnitSystem | None = None) -> str:
         """The table as text: NRMSE [%] per model and record (RMSE in the units of the axis kind:
-        ``units``, default those of :attr:`axis`)."""
+        ``units``, default those of :attr:`axis`), a column per record headed by its label in full."""
         units = unit_system(self.axis) if units is None else units
         labels = [v.label for v in self.rows[0].validations]
-        head = f"  {'model':<8} {'dyn. par.':>9} " + " ".join(f"{lab[:22]:>22}" for lab in labels)
+        # Each column as wide as its record's label (a held-out file name in full) or its cells.
+        widths = [max(21, len(lab)) for lab in labels]
+        head = f"  {'model':<8} {'dyn. par.':>9} " + " ".join(f"{lab:>{w}}" for lab, w in zip(labels, widths))
         lines = [f"[[model comparison]] friction NRMSE [%] (RMSE [{units.force}])", head]
         for r in self.rows:
-            cells = " ".join(f"{100 * v.nrmse:>11.3f} ({v.rmse:7.3g})" for v in r.validations)
+            cells = " ".join(f"{f'{100 * v.nrmse:.3f} ({v.rmse:7.3g})':>{w}}" for v, w in zip(r.validations, widths))
             lines.append(f"  {r.model:<8} {r.n_parameters:>9} {cells}")
         for fit in self.fits.values():
             lines.append(fit.report(units))
