@@ -365,6 +365,75 @@ def element_names(name: str, value: Any) -> list[str]:
     return [name]
 
 
+def stderr_exceeds_value(value: float, stderr: float | None) -> bool:
+    """fit-gms's rule for a refined number its data do not determine: a standard error above the
+    value's magnitude (its linearised standard error then means nothing; the report notes "not
+    determined" and the file flags ``"identifiable": false``).
+
+    Examples
+    --------
+    >>> stderr_exceeds_value(2.5e6, 5.1e44), stderr_exceeds_value(6.3e4, 2.7e5), stderr_exceeds_value(3e4, 1.2e4)
+    (True, True, False)
+    >>> stderr_exceeds_value(1.0, None)
+    False
+    """
+    return stderr is not None and stderr > abs(value)
+
+
+GMS_REFINED = ("k", "alpha", "W", "C")
+"""The parameters of a GMS file whose standard errors are fit-gms's own (the refined elements and ``C``)."""
+
+
+def not_determined(mf: ModelFile, where: str = "model file") -> tuple[str, ...]:
+    """The numbers a model file marks as not determined by its fit (:func:`element_names`), in file order.
+
+    An entry's ``"identifiable": false`` marks its number (every element of a list parameter), a
+    list of booleans each element of a list parameter. A GMS file's refined ``k``, ``alpha``, ``W``
+    and ``C`` without the flag (a file written before fit-gms wrote it) are marked by the rule fit-gms
+    flags them by, a standard error above the value (:func:`stderr_exceeds_value`). A Monte Carlo
+    holds these numbers at their values.
+
+    Raises
+    ------
+    InputError
+        An ``identifiable`` that is neither a boolean nor, for a list parameter, a list of as many.
+
+    Examples
+    --------
+    >>> from ident.models import GMS
+    >>> doc = model_to_dict(GMS(), stderr={"C": 5.1e44, "k": [1.0, 1e9, 1.0, 1.0]})
+    >>> not_determined(model_from_dict(doc))
+    ('k_2', 'C')
+    >>> doc["parameters"]["k"]["identifiable"] = [True, True, False, True]
+    >>> doc["parameters"]["C"]["identifiable"] = True
+    >>> not_determined(model_from_dict(doc))
+    ('k_3',)
+    """
+    found: list[str] = []
+    params = mf.document.get("parameters", {}) if isinstance(mf.document, dict) else {}
+    for key, value in mf.values.items():
+        names = element_names(key, value)
+        entry = params.get(key) if isinstance(params, dict) else None
+        flag = entry.get("identifiable") if isinstance(entry, dict) else None
+        if flag is None:
+            if mf.name != "gms" or key not in GMS_REFINED:
+                continue
+            items = value if isinstance(value, (list, tuple)) else [value]
+            errs = mf.stderr.get(key)
+            errs = list(errs) if isinstance(errs, (list, tuple)) else [errs] * len(items)
+            flags = [not (isinstance(v, (int, float)) and isinstance(e, (int, float)) and not isinstance(e, bool)
+                          and stderr_exceeds_value(float(v), float(e))) for v, e in zip(items, errs)]
+        elif isinstance(flag, bool):
+            flags = [flag] * len(names)
+        elif isinstance(flag, list) and len(flag) == len(names) and all(isinstance(f, bool) for f in flag):
+            flags = list(flag)
+        else:
+            raise InputError(f"{where}: the 'identifiable' of parameter {key!r} must be true, false or, for a list, "
+                             f"a list of {len(names)} of those; got {flag!r}")
+        found += [name for name, ok in zip(names, flags) if not ok]
+    return tuple(found)
+
+
 def conditional_clauses(fit: Any) -> tuple[str, ...]:
     """What a model file's standard errors are conditional on: each "conditional on ..." clause
     of its ``fit`` section (up to the clause's first colon or semicolon), once each, in order.

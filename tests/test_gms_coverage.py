@@ -202,9 +202,15 @@ def test_a_value_its_standard_error_exceeds_is_printed_in_full_in_a_note(fits: l
     from dataclasses import replace
 
     fit = fits[0]
-    rows = tuple(replace(p, stderr=3.0 * p.value) if p.name == "C" else p for p in fit.refinement.parameters)
+    rows = tuple(replace(p, stderr=3.0 * p.value) if p.name in ("C", "k_2") else p for p in fit.refinement.parameters)
     vague = replace(fit, refinement=replace(fit.refinement, parameters=rows))
     C = next(p for p in vague.parameters() if p.name == "C")
     assert C.note == f"not determined: fitted {C.value:.6g}"
     assert f"[not determined: fitted {C.value:.6g}]" in vague.report()
     assert all("not determined" not in p.note for p in fit.parameters())
+    # The model file flags it (its standard error kept), so that a Monte Carlo holds it at its value.
+    entry = vague.model_document()["parameters"]["C"]
+    assert entry["identifiable"] is False and entry["note"] == C.note and entry["stderr"] == C.stderr
+    k = vague.model_document()["parameters"]["k"]
+    assert k["identifiable"] == [True, False, True, True] and k["note"].startswith("k_2: not determined: fitted")
+    assert all("identifiable" not in e for e in fit.model_document()["parameters"].values())

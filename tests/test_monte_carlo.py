@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import re
 from concurrent.futures import ThreadPoolExecutor
 from dataclasses import replace
 from pathlib import Path
@@ -79,19 +80,65 @@ def test_hopeless_draws_fail_as_a_computation() -> None:
     # The message names what was rejected, worst first: F_c (negative or above F_s) in nearly
     # every draw, v_s (1 m/s around 2 mm/s) negative in about half.
     text = str(info.value)
-    assert "rejected most often had an invalid F_c (" in text and "v_s (" in text
-    assert text.index("F_c (") < text.index("v_s (")
+    found = re.search(r"; the numbers drawn invalid most often \(out of their range, or F_s below F_c\) were F_c "
+                      r"\(in (\d+) of the (\d+) rejected draws\) and v_s \(in (\d+)\): a relative standard error", text)
+    assert found is not None and "model refused" not in text, text
+    f_c, rejected, v_s = (int(g) for g in found.groups())
+    assert f"only 0 of {rejected} plant draws" in text
+    assert f_c > 0.9 * rejected and 0.4 * rejected < v_s < 0.6 * rejected
 
 
 def test_the_rejection_names_the_element_with_too_large_a_standard_error() -> None:
     gms = GMS()
-    # k_2..k_4 and C a hundred times their value: each negative in about half the draws.
-    mf = model_from_dict(model_to_dict(gms, stderr={"k": [1e4, 2.5e8, 6e7, 1.2e7], "C": 2e5,
-                                                    "alpha": [1e-3, 1e-3, 1e-3, 10.0]}))
-    with pytest.raises(FitError, match="rejected most often") as info:
+    # k_2..k_4 and C a hundred times their value: each negative (C: or above its range) in about half the
+    # draws. The file says they are determined (identifiable: true), so they are drawn.
+    doc = model_to_dict(gms, stderr={"k": [1e4, 2.5e8, 6e7, 1.2e7], "C": 2e5, "alpha": [1e-3, 1e-3, 1e-3, 10.0]})
+    for key in ("k", "alpha", "C"):
+        doc["parameters"][key]["identifiable"] = True
+    mf = model_from_dict(doc)
+    with pytest.raises(FitError, match="drawn invalid most often") as info:
         draw_plants(PlantUncertainty(mf, parameter_uncertainty(mf)), AxisPlant(friction=mf.model), 20, seed=1)
     text = str(info.value)
-    assert all(f"{name} (" in text for name in ("k_2", "k_3", "k_4", "C")) and "k_1 (" not in text
+    assert all(f"{name} (in " in text for name in ("k_2", "k_3", "k_4", "C")) and "k_1 (" not in text
+    assert "none of those" not in text and "model refused" not in text
+
+
+def test_numbers_the_fit_left_undetermined_are_held_and_named() -> None:
+    # C = 2.5e6 +- 5.1e44 N/s: what fit-gms wrote on a clean record before it flagged such a number. A
+    # standard error above the value is fit-gms's "not determined"; the draw holds C at its value.
+    gms = replace(GMS(), C=2.458e6)
+    doc = model_to_dict(gms, plant={"mass": 22.0}, stderr={"k": [1e3] * 4, "C": 5.1e44, "F_c": 0.01})
+    mf, scenario = gms_setup({})
+    for written in (doc, {**doc, "parameters": {**doc["parameters"],
+                                                "C": {**doc["parameters"]["C"], "identifiable": False}}}):
+        source = PlantUncertainty(model_from_dict(written), parameter_uncertainty(model_from_dict(written)))
+        assert source.not_determined == ("C",)
+        draws = draw_plants(source, AxisPlant(mass=22.0, friction=gms), 30, seed=0)
+        assert draws.rejected == 0 and "C" not in draws.names and "C" in draws.fixed
+        assert draws.not_determined == ("C",) and all(p.friction.C == gms.C for p in draws.plants)
+        assert "k_1" in draws.names and "F_c" in draws.names
+    # The report and the block name it among the numbers held fixed, with the reason (C = 2000 +- 5e4 N/s).
+    flagged = model_from_dict(model_to_dict(mf.model, plant={"mass": 20.0}, stderr={"C": 5e4, "F_s": 0.5}))
+    source = PlantUncertainty(flagged, parameter_uncertainty(flagged))
+    out = run_monte_carlo(scenario, [RunSpec("pid")], draw_plants(source, scenario.plant, 2, 0))
+    assert out.not_determined == ("C",) and out.to_dict()["pid"]["not_determined"] == ["C"]
+    assert "; held fixed: C (not determined by its fit: its standard error means nothing), " in out.report()
+    assert "varied: F_s;" in out.report()
+    # A file that insists (identifiable: true) has C drawn: negative or above its range (1e9 N/s) in every
+    # draw, which the message says in one sentence (the model refused none of them with C in its range).
+    forced = {**doc, "parameters": {**doc["parameters"], "C": {**doc["parameters"]["C"], "identifiable": True}}}
+    source = PlantUncertainty(model_from_dict(forced), parameter_uncertainty(model_from_dict(forced)))
+    with pytest.raises(FitError) as info:
+        draw_plants(source, AxisPlant(mass=22.0, friction=gms), 10, seed=0)
+    text = str(info.value)
+    assert re.search(r"; the number drawn invalid most often \(out of its range, or F_s below F_c\) was C \(in "
+                     r"(\d+) of the \1 rejected draws\): a relative standard error near or above 100 % gives such "
+                     r"draws$", text), text
+    # An explicit "identifiable": false holds a number whatever its standard error; a bad flag is refused.
+    bad = model_to_dict(GMS(), stderr={"C": 10.0})
+    bad["parameters"]["C"]["identifiable"] = "no"
+    with pytest.raises(InputError, match="the 'identifiable' of parameter 'C' must be true, false"):
+        PlantUncertainty(model_from_dict(bad), parameter_uncertainty(model_from_dict(bad))).split()
 
 
 def gms_setup(stderr: dict):
@@ -413,3 +460,14 @@ def test_standard_errors_conditional_on_a_held_parameter_are_said_to_be_a_lower_
         assert ("conditional" in block) is said and ("lower bound" in out.report()) is said
         if said:
             assert block["conditional"].startswith("conditional on sigma_2 = 0 (at its bound)")
+
+
+def test_the_figure_names_its_axes_in_words_and_the_axis_kinds_units() -> None:
+    from ident.validation.monte_carlo import METRICS, MonteCarloResult
+
+    rng = np.random.default_rng(0)
+    values = {"pid": {name: 1e-6 + 1e-8 * rng.standard_normal(6) for name in METRICS}}
+    for axis, small, force in (("linear", "um", "N"), ("rotary", "urad", "N m")):
+        fig = MonteCarloResult(values, n=6, rejected=0, axis=axis).plot()
+        assert [ax.get_xlabel() for ax in fig.axes] == [f"glitch mean [{small}]", f"RMS error [{small}]",
+                                                        f"chattering [{force}]"]

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import json
 import shlex
+from dataclasses import replace
 from pathlib import Path
 
 import pytest
@@ -108,3 +109,38 @@ def test_designs_that_lose_the_track_are_never_feasible() -> None:
     assert [e.lost_track for e in found] == [False, True, True]
     assert [e.feasible for e in found] == [True, False, False]
     assert found[2].glitch_mean < 2 * found[0].glitch_mean and found[2].chattering < found[0].chattering
+
+
+def test_designs_far_off_the_track_are_drawn_apart_and_chosen_last(monkeypatch: pytest.MonkeyPatch) -> None:
+    import ident.validation.tune as tuning
+    from ident.validation.gains import DEFAULT_GAINS
+
+    defaults = {g: float(DEFAULT_GAINS[g]) for g in ("lam", "K", "delta")}
+    # K = 10 N, below the break-away force (26 N): the axis drags 2.6 mm behind on a 30 mm circle, within the
+    # lost-track rule (3 mm), so within the limits; it is far off the track (peak error > 0.3 mm).
+    found = tuning.evaluate_designs(scenario(), "smc-pseudo", [defaults, {**defaults, "K": 10.0}], max_chattering=0.5)
+    assert [e.feasible for e in found] == [True, True] and [e.lost_track for e in found] == [False, False]
+    assert [e.far_off for e in found] == [False, True]
+    assert found[0].max_error < 3e-4 < found[1].max_error < 3e-3 and found[1].glitch_mean > 1e-3
+    assert found[1].to_dict()["far_off"] is True and found[1].to_dict()["max_error"] == found[1].max_error
+    # The figure: the far-off design in a class of its own with its rule, not among the feasible points.
+    near, far = found
+    ax = tuning.TuneResult("smc-pseudo", near, near, (near, far), max_chattering=0.5, force_limit=400.0).plot().axes[0]
+    marked = {c.get_label(): c.get_offsets().tolist() for c in ax.collections}
+    label = "within the limits but far off the track (peak error > 1 % of the move's half span)"
+    assert marked[label] == [[far.chattering, far.glitch_mean * 1e6]]
+    assert marked["feasible"] == [[near.chattering, near.glitch_mean * 1e6]]
+    # The search takes a design near the track before a far-off one with a smaller glitch (a steady lag
+    # has small glitches), and a far-off one only when no other is feasible; the report marks it then.
+    steady = replace(far, gains={**far.gains, "lam": 1.0}, glitch_mean=near.glitch_mean / 10)
+
+    def fake(sc, controller, designs, *args, **kwargs):
+        return [steady if abs(d["K"] - defaults["K"] / 4.0) < 1e-9 else replace(near, gains=dict(d)) for d in designs]
+
+    monkeypatch.setattr(tuning, "evaluate_designs", fake)
+    chosen = tuning.tune(scenario(), "smc-pseudo", max_chattering=0.5)
+    assert steady in chosen.designs and min(chosen.designs, key=lambda e: e.glitch_mean) == steady
+    assert not chosen.best.far_off and chosen.best.glitch_mean == near.glitch_mean
+    monkeypatch.setattr(tuning, "evaluate_designs", lambda sc, c, designs, *a, **k: [steady for _ in designs])
+    only = tuning.tune(scenario(), "smc-pseudo", max_chattering=0.5)
+    assert only.best.far_off and "(far off the track: peak error > 1 % of the move's half span)" in only.report()

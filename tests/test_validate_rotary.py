@@ -133,7 +133,7 @@ def test_rotary_tune_names_rotary_units(files, capsys):
     doc = json.loads((out / "tuned.json").read_text())
     assert doc["axis_kind"] == "rotary"
     assert doc["metrics"]["units"] == {"glitch_mean": "rad", "chattering": "N m", "peak_force": "N m",
-                                       "rms_error": "rad"}
+                                       "rms_error": "rad", "max_error": "rad"}
     assert doc["limits"]["units"] == {"max_chattering": "N m", "force_limit": "N m"}
     printed = capsys.readouterr().out
     assert "glitch [urad]" in printed and "peak torque [N m]" in printed and "motor torque 400 N m" in printed

@@ -4,10 +4,13 @@ The controllers stay designed on the nominal (design) model; only the true plant
 Each draw takes the friction numbers and the mass that have a standard error from a
 multivariate normal around their values, with the fitted correlations
 (:func:`ident.modelfile.parameter_uncertainty`); parameters without a standard error are
-held fixed. Physically invalid draws (a value out of its model's bounds, such as a
-negative ``k``, ``W``, ``F_c`` or mass; ``F_s < F_c`` when the nominal has ``F_s >= F_c``) are
-rejected and counted, and drawing goes on until ``n`` plants are accepted. In a GMS the
-element forces follow the drawn weights and level, ``W_i = alpha_i F_s``.
+held fixed, and so are those the file marks not determined by its fit
+(:func:`ident.modelfile.not_determined`: ``"identifiable": false``, such as a GMS ``C`` whose
+standard error exceeds its value), whose standard error means nothing. Physically invalid draws
+(a value out of its model's bounds, such as a negative ``k``, ``W``, ``F_c`` or mass, or a ``C``
+above its range; ``F_s < F_c`` when the nominal has ``F_s >= F_c``) are rejected and counted,
+and drawing goes on until ``n`` plants are accepted. In a GMS the element forces follow the
+drawn weights and level, ``W_i = alpha_i F_s``.
 
 Every run of every plant goes through :func:`ident.simulation.batch.simulate_batch`, a few
 plants per task, the tasks of every run on one executor (any
@@ -20,6 +23,7 @@ from __future__ import annotations
 
 import math
 import os
+import re
 from collections import Counter
 from collections.abc import Callable, Sequence
 from concurrent.futures import FIRST_COMPLETED, Executor, Future, wait
@@ -35,13 +39,16 @@ from ident.data.filters import Workspaces, compiled_recursion
 from ident.errors import FitError, InputError
 from ident.kernels import native
 from ident.modelfile import (
+    ALL_SPECS,
     ModelFile,
     Uncertainty,
     conditional_clauses,
     element_names,
+    not_determined,
     parameter_uncertainty,
     read_model,
 )
+from ident.models.parameters import spec_by_name
 from ident.models.plant import AxisPlant
 from ident.models.registry import model_from_parameters
 from ident.simulation.batch import (
@@ -122,8 +129,24 @@ class PlantUncertainty:
     source: str = "model file"
     mass_source: str = ""
 
+    @property
+    def not_determined(self) -> tuple[str, ...]:
+        """The numbers the file marks not determined by its fit (:func:`ident.modelfile.not_determined`),
+        held fixed whatever their standard error, in file order.
+
+        Examples
+        --------
+        >>> from ident.modelfile import model_from_dict, model_to_dict
+        >>> from ident.models import GMS
+        >>> mf = model_from_dict(model_to_dict(GMS(), stderr={"C": 5.1e44, "k": [1e3] * 4}))
+        >>> PlantUncertainty(mf, parameter_uncertainty(mf)).not_determined
+        ('C',)
+        """
+        return not_determined(self.model_file, self.source)
+
     def split(self) -> tuple[tuple[str, ...], tuple[str, ...]]:
-        """The numbers that vary (a standard error) and those held fixed (none), in file order.
+        """The numbers that vary (a standard error, determined by the fit) and those held fixed (none, or
+        not determined: :attr:`not_determined`), in file order.
 
         Examples
         --------
@@ -138,8 +161,9 @@ class PlantUncertainty:
         skip = DERIVED.get(self.model_file.name, ())
         candidates = [n for key, value in model.parameters().items() if key not in skip
                       for n in element_names(key, value)]
-        u = self.uncertainty
-        varied = [n for n in candidates if n in u.names and math.isfinite(u.stderr[u.names.index(n)])]
+        u, vague = self.uncertainty, set(self.not_determined)
+        varied = [n for n in candidates if n in u.names and math.isfinite(u.stderr[u.names.index(n)])
+                  and n not in vague]
         fixed = [n for n in candidates if n not in varied]
         (varied if self.mass_stderr is not None else fixed).append("mass")
         return tuple(varied), tuple(fixed)
@@ -190,8 +214,10 @@ def plant_uncertainty(model: str | os.PathLike, plant_params: str | os.PathLike 
     mass_stderr = float(err) if valid and err is not None else None
     found = PlantUncertainty(mf, u, mass_stderr, str(friction_path), mass_source)
     if not found.split()[0]:
-        raise InputError(f"{friction_path}: no parameter has a standard error (nor the mass); a Monte Carlo draw "
-                         "has nothing to vary")
+        vague = found.not_determined
+        marked = f" ({', '.join(vague)}: not determined by its fit, held fixed)" if vague else ""
+        raise InputError(f"{friction_path}: no parameter has a standard error{marked} (nor the mass); a Monte Carlo "
+                         "draw has nothing to vary")
     return found
 
 
@@ -212,7 +238,7 @@ class PlantDraws:
     covariance : ndarray
         The covariance drawn from, in squared units.
     fixed : tuple of str
-        Numbers held fixed (no standard error).
+        Numbers held fixed (no standard error, or not determined).
     rejected : int
         Physically invalid draws thrown away.
     seed : int
@@ -229,6 +255,8 @@ class PlantDraws:
     seed: int = 0
     conditional: str = ""
     """:attr:`PlantUncertainty.conditional` of the file drawn from ("": none)."""
+    not_determined: tuple[str, ...] = ()
+    """The numbers of ``fixed`` held because the file marks them not determined by its fit."""
 
     @property
     def n(self) -> int:
@@ -236,8 +264,10 @@ class PlantDraws:
         return len(self.plants)
 
 
-def _plant_of(draw: dict[str, float], source: PlantUncertainty, plant: AxisPlant) -> AxisPlant | None:
-    """The plant of one draw, or None when it is physically invalid."""
+def _plant_of(draw: dict[str, float], source: PlantUncertainty, plant: AxisPlant,
+              why: list[str] | None = None) -> AxisPlant | None:
+    """The plant of one draw, or None when it is physically invalid (the model's own reason, where it
+    refused the values, appended to ``why``)."""
     mf = source.model_file
     model = mf.model
     assert model is not None
@@ -272,7 +302,9 @@ def _plant_of(draw: dict[str, float], source: PlantUncertainty, plant: AxisPlant
             values["W"] = (alpha * float(level)).tolist()
         try:
             friction = model_from_parameters(mf.name, values)
-        except (TypeError, ValueError):
+        except (TypeError, ValueError) as exc:
+            if why is not None:
+                why.append(str(exc))
             return None
     if not mass > 0:
         return None
@@ -282,18 +314,34 @@ def _plant_of(draw: dict[str, float], source: PlantUncertainty, plant: AxisPlant
         return None
 
 
-def _invalid_names(draw: dict[str, float], nominal: dict[str, float]) -> list[str]:
-    """The drawn numbers that make a draw invalid: a sign a positive nominal does not have, and
-    ``F_s`` below ``F_c`` (either side) where the nominal has it above (those of the two drawn).
-    ``nominal`` holds every number of the model (drawn or not).
+def _invalid_names(draw: dict[str, float], nominal: dict[str, float], specs: Sequence[Any] = ()) -> list[str]:
+    """The drawn numbers that make a draw invalid: a sign a positive nominal does not have, a value out
+    of its parameter's range (``specs``: the model's parameter table first, then every model's) where
+    the nominal is in it, and ``F_s`` below ``F_c`` (either side) where the nominal has it above (those
+    of the two drawn). ``nominal`` holds every number of the model (drawn or not).
 
     Examples
     --------
     >>> nominal = {"k_1": 1e3, "C": 9.0, "F_c": 20.0, "F_s": 25.0}
     >>> _invalid_names({"k_1": -5.0, "C": 10.0, "F_c": 21.0, "F_s": 20.0}, nominal)
     ['k_1', 'F_c', 'F_s']
+    >>> _invalid_names({"C": 3e9}, nominal)  # GMS C: 1e-3 to 1e9 N/s
+    ['C']
     """
-    names = [name for name, value in draw.items() if nominal.get(name, 0.0) > 0 and not value > 0]
+    def out_of_range(name: str, value: float) -> bool:
+        # The row of the number itself (sigma_2, F_c_pos), else of its list parameter (k_3: k).
+        for key in dict.fromkeys((name, re.sub(r"_\d+$", "", name))):
+            for table in (tuple(specs), ALL_SPECS):
+                try:
+                    spec = spec_by_name(table, key)
+                except KeyError:
+                    continue
+                low, high = spec.lower, spec.upper
+                return low <= nominal.get(name, low) <= high and not low <= value <= high
+        return False
+
+    names = [name for name, value in draw.items()
+             if (nominal.get(name, 0.0) > 0 and not value > 0) or out_of_range(name, value)]
     for low, high in (("F_c", "F_s"), ("F_c_pos", "F_s_pos"), ("F_c_neg", "F_s_neg")):
         if (low in draw or high in draw) and low in nominal and high in nominal and nominal[high] >= nominal[low] \
                 and draw.get(high, nominal[high]) < draw.get(low, nominal[low]):
@@ -301,12 +349,54 @@ def _invalid_names(draw: dict[str, float], nominal: dict[str, float]) -> list[st
     return names
 
 
-def _blame(blamed: Counter[str], rejected: int) -> str:
-    """``; rejected most often for ...`` naming the worst parameters (nothing when none is known)."""
-    if not blamed:
-        return ""
-    worst = ", ".join(f"{name} ({count} of {rejected})" for name, count in blamed.most_common(5))
-    return f"; the draws rejected most often had an invalid {worst}: a relative standard error near or above 100 %"
+def _blame(blamed: Counter[str], rejected: int, refused: int = 0, reason: str = "") -> str:
+    """The end of the FitError of a hopeless draw: the numbers drawn invalid most often, with the
+    rejected draws each made invalid, and the draws the model refused with every drawn number valid
+    (``refused``; ``reason``: the model's first reason). Nothing when neither is known.
+
+    Examples
+    --------
+    >>> from collections import Counter
+    >>> print(_blame(Counter({"C": 110, "k_2": 3}), 210, 100, "the weights must sum to 1"))
+    ... # doctest: +NORMALIZE_WHITESPACE
+    ; the numbers drawn invalid most often (out of their range, or F_s below F_c) were C (in 110 of the 210
+    rejected draws) and k_2 (in 3): a relative standard error near or above 100 % gives such draws; the model
+    refused 100 of the 210 rejected draws with every drawn number in its range (the weights must sum to 1)
+    >>> print(_blame(Counter({"F_c": 40}), 40))  # doctest: +NORMALIZE_WHITESPACE
+    ; the number drawn invalid most often (out of its range, or F_s below F_c) was F_c (in 40 of the 40 rejected
+    draws): a relative standard error near or above 100 % gives such draws
+    """
+    out = ""
+    if blamed:
+        (first, count), *rest = blamed.most_common(5)
+        items = [f"{first} (in {count} of the {rejected} rejected draws)", *(f"{n} (in {c})" for n, c in rest)]
+        names = items[0] if not rest else f"{', '.join(items[:-1])} and {items[-1]}"
+        what = "numbers" if rest else "number"
+        out = (f"; the {what} drawn invalid most often (out of {'their' if rest else 'its'} range, or F_s below F_c) "
+               f"{'were' if rest else 'was'} {names}: a relative standard error near or above 100 % gives such draws")
+    if refused:
+        out += (f"; the model refused {refused} of the {rejected} rejected draws with every drawn number in its range"
+                + (f" ({reason})" if reason else ""))
+    return out
+
+
+def held_fixed(fixed: Sequence[str], vague: Sequence[str] = ()) -> str:
+    """The "held fixed" words of a report: the numbers of ``fixed`` by why they are held (those of
+    ``vague``: the file marks them not determined by its fit; the others have no standard error).
+
+    Examples
+    --------
+    >>> held_fixed(["F_s", "C", "mass"], ["C"])
+    'held fixed: C (not determined by its fit: its standard error means nothing), F_s, mass (no standard error)'
+    >>> held_fixed(["position_harmonic_1"]), held_fixed([])
+    ('held fixed (no standard error): position_harmonic_1', 'held fixed (no standard error): none')
+    """
+    bare = [name for name in fixed if name not in vague]
+    marked = [name for name in fixed if name in vague]
+    if not marked:
+        return f"held fixed (no standard error): {', '.join(bare) or 'none'}"
+    text = f"held fixed: {', '.join(marked)} (not determined by its fit: its standard error means nothing)"
+    return text + (f", {', '.join(bare)} (no standard error)" if bare else "")
 
 
 def draw_plants(source: PlantUncertainty, plant: AxisPlant, n: int, seed: int = 0) -> PlantDraws:
@@ -357,8 +447,10 @@ def draw_plants(source: PlantUncertainty, plant: AxisPlant, n: int, seed: int = 
     rng = np.random.default_rng(seed)
     plants: list[AxisPlant] = []
     samples: list[NDArray[np.float64]] = []
-    rejected = 0
+    rejected = refused = 0
     blamed: Counter[str] = Counter()
+    reasons: list[str] = []  # the model's own words where it refused a draw with every number in range
+    specs = tuple(getattr(source.model_file.model, "PARAMETERS", ()))
     every = {**{name: float(v) for key, value in source.model_file.values.items()
                 for name, v in zip(element_names(key, value), value if isinstance(value, (list, tuple)) else [value])
                 if isinstance(v, (int, float))},
@@ -369,20 +461,25 @@ def draw_plants(source: PlantUncertainty, plant: AxisPlant, n: int, seed: int = 
                 else f"{source.source} and the mass' of {source.mass_source}"
             raise FitError(f"only {len(plants)} of {len(plants) + rejected} plant draws were physically valid; "
                            f"the standard errors of {files} are too large for a Monte Carlo draw"
-                           + _blame(blamed, rejected))
+                           + _blame(blamed, rejected, refused, reasons[0] if reasons else ""))
         batch = nominal + rng.standard_normal((n - len(plants), len(varied))) @ L.T
         for row in batch:
             draw = dict(zip(varied, (float(v) for v in row)))
-            p = _plant_of(draw, source, plant)
+            why: list[str] = []
+            p = _plant_of(draw, source, plant, why)
             if p is None:
                 rejected += 1
-                named = _invalid_names(draw, every)
-                blamed.update(named or ["(none of those: the model refused the draw)"])
+                named = _invalid_names(draw, every, specs)
+                blamed.update(named)
+                if not named:
+                    refused += 1
+                    reasons += why[:1] if not reasons else []
             else:
                 plants.append(p)
                 samples.append(row)
+    vague = set(source.not_determined)
     return PlantDraws(tuple(plants), varied, np.array(samples).reshape(n, len(varied)), nominal, cov, fixed,
-                      rejected, int(seed), source.conditional)
+                      rejected, int(seed), source.conditional, tuple(name for name in fixed if name in vague))
 
 
 @dataclass(frozen=True)
@@ -406,6 +503,8 @@ class MonteCarloResult:
     conditional : str
         Where the drawn standard errors are conditional on a parameter held at a bound
         (:attr:`PlantUncertainty.conditional`; "": none): the spread is then a lower bound.
+    not_determined : tuple of str
+        The numbers of ``fixed`` held because the file marks them not determined by its fit.
     """
 
     values: dict[str, dict[str, NDArray[np.float64]]]
@@ -416,6 +515,7 @@ class MonteCarloResult:
     seed: int = 0
     axis: str = "linear"
     conditional: str = ""
+    not_determined: tuple[str, ...] = ()
 
     def block(self, label: str) -> dict[str, Any]:
         """The ``monte_carlo`` block of one run label of ``metrics.json`` (SI units of the axis kind).
@@ -434,6 +534,8 @@ class MonteCarloResult:
         out["diverged"] = diverged
         out["varied"] = list(self.varied)
         out["fixed"] = list(self.fixed)
+        if self.not_determined:
+            out["not_determined"] = list(self.not_determined)
         out["units"] = {name: render_unit(unit, self.axis) for name, unit in METRICS.items()}
         if self.conditional:
             out["conditional"] = self.conditional
@@ -446,10 +548,9 @@ class MonteCarloResult:
     def report(self) -> str:
         """One line on the draw, then p50 / p95 / max of glitch [um], RMS error [um], chattering [N] per run
         (urad and N m on a rotary axis)."""
-        fixed = ", ".join(self.fixed) if self.fixed else "none"
         um, n = (f"[{render_unit(u, self.axis)}]" for u in ("um", "N"))
         lines = [f"monte carlo: {self.n} plants ({self.rejected} draws rejected as physically invalid, seed "
-                 f"{self.seed}); varied: {', '.join(self.varied)}; held fixed (no standard error): {fixed}; "
+                 f"{self.seed}); varied: {', '.join(self.varied)}; {held_fixed(self.fixed, self.not_determined)}; "
                  "not drawn: the plant's damping and force limit",
                  f"{'run':<16}{'glitch p50':>11}{'p95':>8}{'max':>8}{'rms p50':>9}{'p95':>8}"
                  f"{'chat p50':>10}{'p95':>8}{'max':>8}",
@@ -676,7 +777,7 @@ def run_monte_carlo(
                                "lower the gains or the standard errors")
         values[spec.label] = table
     return MonteCarloResult(values, draws.n, draws.rejected, draws.names, draws.fixed, draws.seed, scenario.axis,
-                            draws.conditional)
+                            draws.conditional, draws.not_determined)
 
 
 def _collect(running: dict[Future, int], found: list[list[Sequence[float]]], labels: Sequence[str],

@@ -436,10 +436,12 @@ def plot_monte_carlo(result: MonteCarloResult, ax: Any = None) -> Any:
     fig, axes = new_figure(rows, len(METRICS), size=size,
                            margins=inch_margins(size, rows, len(METRICS), left=0.8, right=0.35, top=0.45, wgap=0.9,
                                                   hgap=0.65))
+    # The sweep figure's words and units (um and N; urad and N m on a rotary axis).
+    units = {"small": render_unit("um", result.axis), "force": render_unit("N", result.axis)}
+    words = {name: (scale, text.format(**units)) for name, scale, text in SWEEP_PANELS}
     for i, (label, metrics) in enumerate(result.values.items()):
         for axis, name in zip(axes[i], METRICS):
-            scale, unit = (1e6, "um") if METRICS[name] == "m" else (1.0, METRICS[name])
-            unit = render_unit(unit, result.axis)
+            scale, xlabel = words[name]
             v = metrics[name][np.isfinite(metrics[name])] * scale
             if len(v):
                 axis.hist(v, bins=min(40, max(5, len(v) // 5)), color=f"C{i}", alpha=0.7)
@@ -447,7 +449,7 @@ def plot_monte_carlo(result: MonteCarloResult, ax: Any = None) -> Any:
                 axis.axvline(float(np.percentile(v, 95)), color="k", linestyle="--", linewidth=1)
             plain_ticks(axis.xaxis)
             axis.yaxis.set_major_locator(MaxNLocator(integer=True))  # counts of plants: whole numbers
-            axis.set_xlabel(f"{name} [{unit}]")
+            axis.set_xlabel(xlabel)
             axis.set_ylabel(f"{label}: plants")
     fig.suptitle(f"Monte Carlo over {result.n} plants ({result.rejected} draws rejected; solid p50, dashed p95)")
     return fig

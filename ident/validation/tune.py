@@ -10,7 +10,10 @@ The search runs many designs per batch on :func:`ident.simulation.batch.simulate
 
 A design is feasible when its chattering index is at most ``max_chattering`` [N] and its
 motor force never reaches the motor limit (no saturation) and its loop stays finite and keeps
-the track (the rule of ``validate --sweep``: :func:`ident.validation.sweep.track_lost`). With
+the track (the rule of ``validate --sweep``: :func:`ident.validation.sweep.track_lost`). A feasible
+design whose peak error is above :data:`FAR_OFF_FRACTION` of the move's half span is far off the
+track: the search takes the least mean glitch among the feasible designs near the track, a far-off
+one only when there is none (the report then marks it), and the figure draws them apart. With
 ``robust`` plants (:mod:`ident.validation.monte_carlo`), each design runs on every drawn
 plant and its objective and limits are their 95th percentiles (the peak force: its maximum).
 Manual tuning, one gain at a time, is :mod:`ident.validation.sweep`.
@@ -35,7 +38,14 @@ from ident.simulation.engine import ClosedLoopResponse
 from ident.units import axis_entry, render_unit, unit_system
 from ident.validation.build import ScenarioOptions, ScenarioSetup, build_scenario
 from ident.validation.gains import DEFAULT_GAINS, gain_unit
-from ident.validation.monte_carlo import PlantDraws, check_count, draw_plants, plant_uncertainty, plants_per_batch
+from ident.validation.monte_carlo import (
+    PlantDraws,
+    check_count,
+    draw_plants,
+    held_fixed,
+    plant_uncertainty,
+    plants_per_batch,
+)
 from ident.validation.scenario import RunSpec, Scenario, axis_runs, build_controller, check_feasible, evaluate
 from ident.validation.sweep import LOST_TRACK_FRACTION, track_lost
 
@@ -50,6 +60,11 @@ REFINE_ROUNDS = 6
 
 SATURATION = 0.999
 """A peak motor force at or above this fraction of the motor limit counts as saturating."""
+
+FAR_OFF_FRACTION = 0.01
+"""A design on track whose peak error [m] is above this fraction of the move's half span is far off
+the track (the figure draws it apart; it stays feasible, by the lost-track rule, but the search
+never chooses it while a design nearer the track is feasible)."""
 
 
 @dataclass(frozen=True)
@@ -74,6 +89,11 @@ class Evaluation:
         The loop lost the track: its peak error [m] above :data:`~ident.validation.sweep.LOST_TRACK_FRACTION`
         of the move's half span on any plant (:func:`~ident.validation.sweep.track_lost`); never feasible.
         False for a loop that diverged (not finite: outside the limits).
+    max_error : float
+        Peak tracking error [m] (over the drawn plants: the largest); nan where unknown.
+    far_off : bool
+        On track but far off it: a peak error above :data:`FAR_OFF_FRACTION` of the move's half span
+        (on any plant). Such a design can be feasible; the figure draws it apart.
     """
 
     gains: dict[str, float]
@@ -83,15 +103,18 @@ class Evaluation:
     rms_error: float
     feasible: bool
     lost_track: bool = False
+    max_error: float = math.nan
+    far_off: bool = False
 
     def to_dict(self, axis: str = "linear") -> dict[str, Any]:
-        """``glitch_mean`` [m], ``chattering`` [N], ``peak_force`` [N], ``rms_error`` [m], ``feasible``
-        (rad and N m on a rotary ``axis``: the ``units``)."""
+        """``glitch_mean`` [m], ``chattering`` [N], ``peak_force`` [N], ``rms_error`` [m], ``max_error`` [m]
+        (None where unknown), ``feasible``, ``far_off`` (rad and N m on a rotary ``axis``: the ``units``)."""
         u = unit_system(axis)
         return {"glitch_mean": self.glitch_mean, "chattering": self.chattering, "peak_force": self.peak_force,
-                "rms_error": self.rms_error, "feasible": self.feasible,
+                "rms_error": self.rms_error, "max_error": self.max_error if math.isfinite(self.max_error) else None,
+                "feasible": self.feasible, "far_off": self.far_off,
                 "units": {"glitch_mean": u.position, "chattering": u.force, "peak_force": u.force,
-                          "rms_error": u.position}}
+                          "rms_error": u.position, "max_error": u.position}}
 
 
 @dataclass(frozen=True)
@@ -165,8 +188,9 @@ class TuneResult:
         for name, e in (("default", self.default), ("tuned", self.best)):
             gains = _gain_text(e.gains, self.axis)
             lines.append(f"{name:<10}{gains:<44}{e.glitch_mean * 1e6:>{wg}.4f}{e.chattering:>{wg}.4f}"
-                         f"{e.peak_force:>{wf}.2f}" + ("" if e.feasible else "  (lost the track)" if e.lost_track
-                                                       else "  (outside the limits)"))
+                         f"{e.peak_force:>{wf}.2f}" + ("  (lost the track)" if e.lost_track
+                                                       else "  (outside the limits)" if not e.feasible
+                                                       else f"  (far off the track: {FAR_OFF})" if e.far_off else ""))
         if self.default.glitch_mean > 0:
             lines.append(f"tuned / default mean glitch: {self.best.glitch_mean / self.default.glitch_mean:.3f}")
         return "\n".join(lines)
@@ -183,9 +207,10 @@ class TuneResult:
                 **axis_entry(self.axis)}
 
     def plot(self, ax: Any = None) -> Any:
-        """Mean glitch against chattering of every design; feasible ones filled, those outside the limits
-        open, those that lost the track red crosses, the chattering limit a labelled dashed line, tuned
-        and default marked.
+        """Mean glitch against chattering of every design; feasible ones filled, feasible ones far off the
+        track (:data:`FAR_OFF_FRACTION`) open diamonds, those outside the limits open circles, those that
+        lost the track red crosses (each class with its rule in the legend), the chattering limit a
+        labelled dashed line, tuned and default marked.
 
         Parameters
         ----------
@@ -196,16 +221,18 @@ class TuneResult:
         -------
         matplotlib.figure.Figure
         """
+        own = ax is None
         if ax is None:
             from matplotlib.backends.backend_agg import FigureCanvasAgg
             from matplotlib.figure import Figure
 
-            fig = Figure(figsize=(7, 5), constrained_layout=True)
+            fig = Figure(figsize=(8, 6), constrained_layout=True)
             FigureCanvasAgg(fig)
             ax = fig.subplots()
         n = unit_system(self.axis).force
         shown = [e for e in self.designs if math.isfinite(e.glitch_mean) and math.isfinite(e.chattering)]
-        ok = [e for e in shown if e.feasible]
+        ok = [e for e in shown if e.feasible and not e.far_off]
+        far = [e for e in shown if e.feasible and e.far_off]
         bad = [e for e in shown if not e.feasible and not e.lost_track]
         lost = [e for e in shown if e.lost_track]
         ax.scatter([e.chattering for e in bad], [e.glitch_mean * 1e6 for e in bad], s=12, facecolors="none",
@@ -214,6 +241,9 @@ class TuneResult:
             ax.scatter([e.chattering for e in lost], [e.glitch_mean * 1e6 for e in lost], s=24, marker="x",
                        color="C3", linewidths=1.0,
                        label=f"lost the track (peak error > {100 * LOST_TRACK_FRACTION:.0f} % of the move's half span)")
+        if far:
+            ax.scatter([e.chattering for e in far], [e.glitch_mean * 1e6 for e in far], s=22, marker="D",
+                       facecolors="none", edgecolors="C0", label=f"within the limits but far off the track ({FAR_OFF})")
         ax.scatter([e.chattering for e in ok], [e.glitch_mean * 1e6 for e in ok], s=12, color="C0", label="feasible")
         ax.scatter([self.default.chattering], [self.default.glitch_mean * 1e6], marker="s", s=60, color="C1",
                    label="default gains")
@@ -227,8 +257,19 @@ class TuneResult:
         ax.set_xlabel(f"chattering [{n}]" + (" (p95)" if self.robust else ""))
         ax.set_ylabel(f"mean glitch [{render_unit('um', self.axis)}]" + (" (p95)" if self.robust else ""))
         ax.set_title(f"tune {self.controller}: {len(self.designs)} designs")
-        ax.legend(fontsize="small")
+        if own:
+            # Room above the points for the legend in two columns (the classes' rules are long): the
+            # glitch axis goes up by a third of its decades.
+            lo, hi = ax.get_ylim()
+            ax.set_ylim(lo, hi * (hi / lo) ** (1 / 3))
+            ax.legend(fontsize="x-small", loc="upper center", ncol=2)
+        else:
+            ax.legend(fontsize="small")
         return ax.figure
+
+
+FAR_OFF = f"peak error > {100 * FAR_OFF_FRACTION:g} % of the move's half span"
+"""The rule of a design far off the track (:attr:`Evaluation.far_off`), in the report and the figure."""
 
 
 def check_limits(controller: str, max_chattering: float | None, force_limit: float,
@@ -340,10 +381,14 @@ def evaluate_designs(scenario: Scenario, controller: str, designs: Sequence[dict
         else:
             glitch, chatter, peak, rms = (float(v) for v in rows[0][:4]) if finite else (math.inf,) * 4
         # Lost on any drawn plant (as the force limit: the largest); a diverged loop is outside the limits.
-        lost = finite and bool(track_lost(float(rows[:, 4].max()), scenario.reference))
+        worst = float(rows[:, 4].max()) if finite else math.nan
+        lost = finite and bool(track_lost(worst, scenario.reference))
+        # Far off: the lost-track rule at FAR_OFF_FRACTION of the half span instead of LOST_TRACK_FRACTION.
+        far = finite and not lost and bool(track_lost(worst * LOST_TRACK_FRACTION / FAR_OFF_FRACTION,
+                                                      scenario.reference))
         feasible = (finite and not lost and peak < SATURATION * limit
                     and (max_chattering is None or chatter <= max_chattering))
-        out.append(Evaluation(dict(gains), glitch, chatter, peak, rms, feasible, lost))
+        out.append(Evaluation(dict(gains), glitch, chatter, peak, rms, feasible, lost, worst, far))
     return out
 
 
@@ -405,7 +450,7 @@ def tune(
     feasible = [e for e in designs if e.feasible]
     if not feasible:
         raise FitError(_best_reached(designs, max_chattering, scenario.plant.force_limit, scenario.axis))
-    best = min(feasible, key=lambda e: e.glitch_mean)
+    best = min(feasible, key=_rank)
     step = math.log(SPAN) / (GRID_POINTS.get(len(gains), 4) - 1)
     rounds = 0
     for _ in range(REFINE_ROUNDS):
@@ -414,9 +459,9 @@ def tune(
         neighbours = [{**best.gains, g: best.gains[g] * f} for g in gains for f in (factor, 1 / factor)]
         found = run(neighbours, "refine")
         designs += found
-        better = [e for e in found if e.feasible and e.glitch_mean < best.glitch_mean]
+        better = [e for e in found if e.feasible and _rank(e) < _rank(best)]
         if better:
-            best = min(better, key=lambda e: e.glitch_mean)
+            best = min(better, key=_rank)
         else:
             step /= 2.0
     if progress:
@@ -426,6 +471,13 @@ def tune(
               f"improves); {len(designs)} designs in all")
     return TuneResult(controller, best, default, tuple(designs), max_chattering, scenario.plant.force_limit,
                       0 if plants is None else plants.n, search, scenario.axis)
+
+
+def _rank(e: Evaluation) -> tuple[bool, float]:
+    """The search's order of feasible designs: those near the track first (not :attr:`Evaluation.far_off`),
+    then the least mean glitch: a design far off the track (a steady error, small glitches) is chosen
+    only when no feasible design is near it."""
+    return e.far_off, e.glitch_mean
 
 
 def _best_reached(designs: Sequence[Evaluation], max_chattering: float | None, force_limit: float,
@@ -490,6 +542,6 @@ def tune_from_files(
         source = plant_uncertainty(model, plant_params, plant_model)
         plants = draw_plants(source, setup.scenario.plant, robust, options.seed)
         setup = replace(setup, notes=(*setup.notes, f"robust: {plants.n} plants drawn ({plants.rejected} rejected); "
-                                      f"varied {', '.join(plants.names)}; held fixed (no standard error): "
-                                      f"{', '.join(plants.fixed) or 'none'}"))
+                                      f"varied {', '.join(plants.names)}; "
+                                      f"{held_fixed(plants.fixed, plants.not_determined)}"))
     return setup, tune(setup.scenario, controller, max_chattering, plants, executor, progress)

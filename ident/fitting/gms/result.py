@@ -20,7 +20,7 @@ from ident.fitting.virgin import (
     PooledVirginCurve,
     VirginEstimate,
 )
-from ident.modelfile import conditional_clauses
+from ident.modelfile import conditional_clauses, stderr_exceeds_value
 from ident.models.dynamic import GMS
 from ident.units import unit_system
 
@@ -144,9 +144,11 @@ class GMSFit:
         if self.refinement is not None:
             from dataclasses import replace
 
-            # The report rounds a value to its standard error: one that large would show one digit.
-            return tuple(replace(p, note=(f"{p.note}; " if p.note else "") + f"not determined: fitted {p.value:.6g}")
-                         if p.stderr is not None and p.stderr > abs(p.value) else p
+            # The report rounds a value to its standard error: one that large would show one digit. The
+            # file flags such a value (identifiable: false), which a Monte Carlo holds at its value.
+            return tuple(replace(p, identifiable=False,
+                                 note=(f"{p.note}; " if p.note else "") + f"not determined: fitted {p.value:.6g}")
+                         if stderr_exceeds_value(p.value, p.stderr) else p
                          for p in self._static_budget()[0])
         m = self.knots_model
         note = "knots fit only: no standard error"
@@ -307,6 +309,7 @@ class GMSFit:
         if self.level_shift != 0.0:
             fit["level_shift_stderr"] = None if r is None else r.level_shift_stderr
         document = model_to_dict(self.model, plant=plant, stderr=stderr, fit=fit, axis=self.axis)
+        _flag_not_determined(document, params, n)
         if static is not None:
             _carry_static(document, static, cross, self.map_covariance() if self.stage == "refined" else None)
         return document
@@ -463,6 +466,19 @@ def _carry_static(document: dict[str, Any], static: dict[str, Any], cross: dict[
     rows = [list(row) + list(between[i]) for i, row in enumerate(own["matrix"])] + \
         [list(between[:, j]) + list(row) for j, row in enumerate(matrix)]
     document["fit"]["correlation"] = {"names": list(own["names"]) + names, "matrix": rows}
+
+
+def _flag_not_determined(document: dict[str, Any], params: dict[str, ParameterEstimate], n: int) -> None:
+    """Mark in a GMS model file the refined numbers the data do not determine (``params``' rows that are
+    not identifiable): ``"identifiable": false`` (a list of booleans for ``k``, ``W``, ``alpha``) and
+    their notes, in place. The standard error stays as computed."""
+    for key in ("k", "W", "alpha", "C"):
+        rows = [params[f"{key}_{i + 1}"] for i in range(n)] if key != "C" else [params["C"]]
+        if all(p.identifiable for p in rows):
+            continue
+        entry = document["parameters"][key]
+        entry["identifiable"] = [p.identifiable for p in rows] if key != "C" else False
+        entry["note"] = "; ".join(p.note if key == "C" else f"{p.name}: {p.note}" for p in rows if not p.identifiable)
 
 
 def _flat_stderr(document: dict[str, Any], name: str) -> float | None:
