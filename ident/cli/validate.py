@@ -108,8 +108,9 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
                         "friction=0.7: 40 %% lighter, friction 30 %% lower; a factor left out is 1)")
     p.add_argument("--monte-carlo", type=int, default=None, metavar="N",
                    help="also run every controller on N >= 1 plants drawn from the true plant's file's standard "
-                        "errors and correlations (--seed seeds the draw; parameters without a standard error are "
-                        "held fixed); adds a monte_carlo block per run to metrics.json and monte_carlo.png")
+                        "errors and correlations (--seed seeds the draw; parameters without a standard error, "
+                        "or that the fit did not determine, are held fixed); adds a monte_carlo block per run to "
+                        "metrics.json and monte_carlo.png")
     p.set_defaults(run=run)
 
 
