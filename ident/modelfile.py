@@ -31,7 +31,7 @@ from ident.models import FrictionModel
 from ident.models.parameters import ParameterSpec, spec_by_name
 from ident.models.plant import PLANT_PARAMETERS
 from ident.models.registry import REGISTRY, model_from_parameters, model_names, parameter_specs
-from ident.units import AXIS_KINDS, check_axis
+from ident.units import AXIS_KINDS, check_axis, unit_words
 
 FORMAT = "ident-model"
 VERSION = 1
@@ -285,12 +285,6 @@ def model_from_dict(document: dict[str, Any], where: str = "model file") -> Mode
     return ModelFile(name=name, model=model, values=values, stderr=stderr, fit=dict(fit), document=document)
 
 
-def _unit_key(unit: str) -> str:
-    """A unit's words, one space apart (``N s/m``, ``N*s/m`` and ``N  s/m`` alike; ``N ms/rad``, a
-    newton millisecond, is not ``N m s/rad``)."""
-    return " ".join(unit.replace("*", " ").replace("\u00b7", " ").split())
-
-
 def _check_units(params: dict[str, Any], axis: str, own: Sequence[ParameterSpec], where: str) -> None:
     """Refuse a parameter whose ``unit`` is not the one its value is read in (InputError).
 
@@ -317,9 +311,9 @@ def _check_units(params: dict[str, Any], axis: str, own: Sequence[ParameterSpec]
         expected = _entry(key, 0.0, None, axis, own)["unit"]
         if not expected:  # a parameter the tables do not know: no unit to hold it to
             continue
-        if isinstance(unit, str) and _unit_key(unit) == _unit_key(expected):
+        if isinstance(unit, str) and unit_words(unit) == unit_words(expected):
             continue
-        if isinstance(unit, str) and _unit_key(unit) == _unit_key(_entry(key, 0.0, None, other, own)["unit"]):
+        if isinstance(unit, str) and unit_words(unit) == unit_words(_entry(key, 0.0, None, other, own)["unit"]):
             kind = ('"axis_kind": "rotary"' if other == "rotary" else 'no "axis_kind" (or "axis_kind": "linear")')
             raise InputError(f"{where}: parameter {key!r} says {unit!r}, a {other} axis' unit, but the file is a "
                              f"{axis} axis' model; a {other} axis' model file has {kind}")

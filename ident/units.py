@@ -154,6 +154,18 @@ def render_unit(si_unit: str, axis: str = "linear") -> str:
     return unit_system(axis).render(si_unit)
 
 
+def unit_words(unit: str) -> str:
+    """A unit's words one space apart, a product written with a space or ``*``: how two spellings of
+    a unit in a file are compared (``N ms/m``, a newton millisecond, is not ``N m s/m``).
+
+    Examples
+    --------
+    >>> unit_words("N*s/m") == unit_words("N  s/m") == "N s/m", unit_words("N ms/m")
+    (True, 'N ms/m')
+    """
+    return " ".join(unit.replace("*", " ").replace("\u00b7", " ").split())
+
+
 def axis_line(axis: str) -> str | None:
     """The report line naming a rotary axis' units (None for a linear axis, whose reports stay as they are).
 

@@ -373,3 +373,19 @@ def test_replay_of_a_joints_model_names_rotary_units(model, exact, tmp_path):
     fig = rot.plot()
     assert [a.get_ylabel() for a in fig.axes] == ["position [rad]", "velocity [rad/s]", "acceleration [rad/s^2]",
                                                  "torque [N m]"]
+
+
+@pytest.mark.parametrize("where, unit", [("drive_gain", "kN/V"), ("kv", "mV s/um"), ("kp", "1/ms")])
+def test_a_loop_file_in_other_units_is_refused_in_one_line(where: str, unit: str) -> None:
+    # The values are read in N per command unit and in each gain's unit whatever the file says:
+    # a drive gain in kN/V would be read a thousand times too weak.
+    from ident.data.loop import loop_from_dict
+
+    document = json.loads((Path(__file__).resolve().parents[1] / "data" / "emps" / "loop.json").read_text())
+    entry = document["drive_gain"] if where == "drive_gain" else document["controller"]["gains"][where]
+    entry["unit"] = unit
+    key = "drive_gain" if where == "drive_gain" else f"controller.gains.{where}"
+    with pytest.raises(InputError, match=f"loop.json: {key!r} says {unit!r}; a loop file holds it in "):
+        loop_from_dict(document, "loop.json")
+    entry["unit"] = {"drive_gain": "N*m/V", "kv": "V*s/m", "kp": "1/s"}[where]  # other spellings, a joint's force
+    loop_from_dict(document, "loop.json")

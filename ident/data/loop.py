@@ -28,6 +28,7 @@ from ident.data.filters import butter_lowpass_sos, filtfilt
 from ident.errors import InputError
 from ident.models.plant import AxisPlant
 from ident.simulation.replay import INTEGRATORS, LoopProperties, LoopResponse, integrator_nodes, simulate_loop
+from ident.units import AXIS_KINDS, render_unit, unit_words
 
 FORMAT = "ident-loop"
 VERSION = 1
@@ -135,6 +136,21 @@ def _number(doc: dict[str, Any], key: str, where: str, unit: str | None = None) 
     return float(value)
 
 
+def _check_unit(entry: Any, key: str, expected: tuple[str, ...], where: str) -> None:
+    """Refuse an entry whose ``unit`` is none of ``expected`` (its value is read in them; InputError).
+
+    The force of the drive gain (N, or N m on a rotary axis) and each gain's unit with the drive
+    gain's command unit for ``cmd``; a unit left out or empty is read in the expected one.
+    """
+    unit = entry.get("unit") if isinstance(entry, dict) else None
+    if unit is None or unit == "":
+        return
+    if not isinstance(unit, str) or unit_words(unit) not in {unit_words(e) for e in expected}:
+        shown = " or ".join(repr(e) for e in expected)
+        raise InputError(f"{where}: {key!r} says {unit!r}; a loop file holds it in {shown}: write its value in "
+                         f"that unit and its unit as such")
+
+
 def loop_from_dict(doc: Any, where: str = "loop file") -> LoopSpec:
     """Parse a loop-file document; InputError naming the key for anything missing or wrong.
 
@@ -179,6 +195,10 @@ def loop_from_dict(doc: Any, where: str = "loop file") -> LoopSpec:
                          f"Got {drive_gain!r} instead.")
     dg = doc["drive_gain"]
     command_unit = str(dg.get("unit", "N/cmd")).split("/")[-1] if isinstance(dg, dict) else "cmd"
+    _check_unit(dg, "drive_gain", (f"N/{command_unit}", f"N m/{command_unit}"), where)
+    for gain in gains:  # each gain's unit on either axis kind, its command unit the drive gain's
+        spelt = (render_unit(registry.GAINS[gain][0], axis).replace("cmd", command_unit) for axis in AXIS_KINDS)
+        _check_unit(raw_gains[gain], f"controller.gains.{gain}", tuple(dict.fromkeys(spelt)), where)
     saturation = _number(doc, "saturation", where, "cmd") if doc.get("saturation") is not None else math.inf
     if not saturation > 0:
         raise InputError(f"{where}: 'saturation' must be > 0 [cmd] or null. Got {saturation!r} instead.")
