@@ -388,3 +388,27 @@ def test_a_joints_realistic_truth_names_a_joints_units_and_words() -> None:
     assert joint["parameters"]["mass"]["description"] == "moment of inertia of the joint"
     held_out = realistic_record("presliding-heldout", AXIS.without("noise"), seed=0).truth["generator"]
     assert (held_out["seed"], held_out["noise_seed"]) == (0, 1000)
+
+
+def test_generate_switches_artifacts_off_from_the_command_line(tmp_path, capsys) -> None:
+    # `--without` gives the records of RealisticAxis().without(...): the same numbers, the truth file
+    # the axis without them, and the CSV's first comment names them; a name not among the artifacts,
+    # or the default axis, is refused in one line before any work.
+    from ident.cli import main
+    from ident.data import load_record
+
+    out = tmp_path / "cv.csv"
+    assert main(["generate", "presliding", "--axis", "realistic", "--without", "cogging, drift", "--out",
+                 str(out)]) == 0
+    exp = realistic_record("presliding", RealisticAxis().without("cogging", "drift"))
+    assert np.array_equal(load_record(out).force, exp.dataset.force)
+    assert json.loads((tmp_path / "cv.truth.json").read_text()) == json.loads(json.dumps(exp.truth))
+    assert out.read_text().splitlines()[0].endswith("realistic axis, without cogging, drift: presliding, seed 0")
+    capsys.readouterr()
+    for argv, said in ((["--axis", "realistic", "--without", "gravity"], "--without gravity: expected artifacts among "
+                        + ", ".join(ARTIFACTS) + ", separated by commas"),
+                       (["--without", "noise"], "--without applies with --axis realistic only")):
+        assert main(["generate", "presliding", *argv, "--out", str(tmp_path / "x.csv")]) == 2
+        err = capsys.readouterr().err.strip().splitlines()
+        assert len(err) == 1 and said in err[0], err
+    assert not (tmp_path / "x.csv").exists()

@@ -44,6 +44,10 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
                         "GMS model) or 'realistic' (another simulator: direction-dependent friction, a spread of "
                         "160 pre-sliding elements, cogging, a 600 Hz current loop, the position logged one "
                         "sample late, 10 nm encoder, drift; files realistic_<experiment>.csv) (default default)")
+    p.add_argument("--without", default=None, metavar="ARTIFACT[,ARTIFACT...]",
+                   help="with --axis realistic: switch these artifacts off, among asymmetry, spread, cogging, "
+                        "current-loop, delay, quantisation, noise, drift (e.g. --without cogging,drift), to see "
+                        "what each costs a fit (default none)")
     p.add_argument("--plan", default=None, metavar="FILE.csv",
                    help="run this plan (from 'ident plan', of the same kind) instead of the default record; "
                         "needs --out")
@@ -92,10 +96,37 @@ def _write_truth(document: dict[str, Any], tmp: Path) -> None:
     write_model(tmp, document)
 
 
+def without_artifacts(text: str | None, axis: str) -> tuple[str, ...]:
+    """The artifacts ``--without`` names (InputError for a name not among the realistic axis', or
+    without ``--axis realistic``).
+
+    Examples
+    --------
+    >>> without_artifacts("cogging, drift", "realistic")
+    ('cogging', 'drift')
+    >>> without_artifacts(None, "default")
+    ()
+    """
+    from ident.data.realistic import ARTIFACTS
+    from ident.errors import InputError
+
+    if text is None:
+        return ()
+    if axis != "realistic":
+        raise InputError(f"--without applies with --axis realistic only (the default axis has no artifacts to "
+                         f"switch off); got --axis {axis}")
+    names = tuple(dict.fromkeys(part.strip() for part in text.split(",") if part.strip()))
+    unknown = [name for name in names if name not in ARTIFACTS]
+    if unknown or not names:
+        raise InputError(f"--without {text}: expected artifacts among {', '.join(ARTIFACTS)}, separated by commas")
+    return names
+
+
 def run(args: argparse.Namespace) -> int:
     """Generate, commit every CSV + truth file (and the figure) together, print a summary."""
     from ident.errors import InputError
 
+    artifacts = without_artifacts(args.without, args.axis)
     if args.plan is not None or args.truth is not None:
         from ident.cli.plan import run_generate_plan
 
@@ -128,16 +159,17 @@ def run(args: argparse.Namespace) -> int:
         check_outputs(args, inputs=(), out=str(target))
         check_output_path(truth_path(target), flag="--out (truth file)")
     from ident.data.generators import generate
-    from ident.data.realistic import realistic_record
+    from ident.data.realistic import RealisticAxis, realistic_record
 
     outputs = OutputSet()
     experiments = []
     lines = []
     for name in names:
         if args.axis == "realistic":
-            exp = realistic_record(name, seed=args.seed)
+            exp = realistic_record(name, RealisticAxis().without(*artifacts), seed=args.seed)
+            off = f", without {', '.join(artifacts)}" if artifacts else ""
             comments = [
-                f"friction-ident generated record of the realistic axis: {name}, seed {args.seed}",
+                f"friction-ident generated record of the realistic axis{off}: {name}, seed {args.seed}",
                 "units: time s, position m (encoder, quantised, logged one sample late), force N (the force "
                 "command with noise; the motor force follows it through the current loop), reference m, "
                 "friction N (true friction, without the position force)",
