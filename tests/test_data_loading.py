@@ -591,6 +591,19 @@ def test_non_uniform_time_is_warned_with_figures(tmp_path: Path) -> None:
         load_record(write(tmp_path, table("time,position,force", good_rows(1000)), "uniform.csv"))
 
 
+def test_a_few_missing_samples_are_warned_naming_where(tmp_path: Path) -> None:
+    # 3 samples of 46 575 missing (0.006 %): far below the 1 % of irregular steps, still a gap
+    t = np.delete(np.arange(46575.0), [1000, 1001, 4999]) / 1000
+    rows = [f"{float(ti)!r},{float(1e-4 * np.sin(30 * ti))!r},1.0" for ti in t]
+    with pytest.warns(DataWarning) as caught:
+        d = load_record(write(tmp_path, table("time,position,force", rows), "missing.csv"))
+    message = " ".join(str(w.message) for w in caught)
+    assert ("non-uniform grid: 3 of the 46575 samples (0.00644 %) the time span holds at the median step 0.001 s, "
+            "in 2 gaps (2 after sample 1000 at t = 0.999 s, 1 after sample 4997 at t = 4.998 s), are missing"
+            in message)
+    assert len(d.meta["warnings"]) == 1
+
+
 def test_shipped_records_load_without_warnings_and_describe_themselves() -> None:
     with warnings.catch_warnings():
         warnings.simplefilter("error", DataWarning)

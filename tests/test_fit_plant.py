@@ -110,6 +110,41 @@ def test_records_without_broadband_excitation_are_refused():
         fit_plant(load_record(DATA / "presliding_heldout.csv"))
 
 
+def _without_rows(record: Dataset, rows) -> Dataset:
+    """``record`` with the samples ``rows`` dropped (a logger's missing rows)."""
+    from dataclasses import replace
+
+    keep = np.ones(record.n_samples, dtype=bool)
+    keep[rows] = False
+    cols = {k: (None if getattr(record, k) is None else getattr(record, k)[keep])
+            for k in ("time", "position", "force", "velocity", "reference", "friction")}
+    return replace(record, **cols)
+
+
+def test_gaps_of_the_time_grid_are_named_and_avoided():
+    from ident.data.loaders import load_record
+
+    record = load_record(DATA / "frf.csv")
+    # a 50 ms gap: the longer stretch without it (from 10.05 s) is analysed, and the fit says so
+    res = fit_plant(_without_rows(record, np.arange(10000, 10050)))
+    found = [w for w in res.summary.warnings if "time grid" in w]
+    assert len(found) == 1 and "50 samples of the 0.001 s grid missing in 1 gap (50 after sample 10000 at " \
+        "t = 9.999 s)" in found[0] and "only its longest stretch without a gap, 10.05-" in found[0]
+    assert res.window[0] >= 10.05
+    # 100 single rows dropped at random: no long stretch without a gap; the fit warns
+    rows = np.random.default_rng(1).choice(np.arange(1000, 25000), 100, replace=False)
+    res = fit_plant(_without_rows(record, rows))
+    assert any("no stretch without a gap holds 30 % of the record" in w and "100 samples of the 0.001 s grid "
+               "missing in 9" in w for w in res.summary.warnings)
+    # a failed fit of a record with gaps names the gaps, not the excitation
+    plateaus = load_record(DATA / "constant_velocity.csv")
+    rows = np.random.default_rng(2).choice(np.arange(1000, plateaus.n_samples - 1000), 100, replace=False)
+    with pytest.raises(FitError, match=r"; the time grid has gaps \(100 samples "
+                                       r"of the 0.001 s grid missing in \d+ gaps \(.* after sample") as caught:
+        fit_plant(_without_rows(plateaus, rows))
+    assert "excite with a multisine" not in str(caught.value)
+
+
 def test_the_shipped_frf_record_gives_the_shipped_plant():
     from ident.data.loaders import load_record
 

@@ -226,6 +226,24 @@ def test_a_clean_record_reports_no_position_force(seed):
     assert fit.kind == "none" and not fit.found and "none found" in fit.report()
 
 
+def test_a_line_not_taken_says_why_and_warns_of_no_pitch():
+    """A periodogram line beyond the threshold whose pitch's harmonics are not significant
+    (10 nm quantisation alone, no noise): none is taken, the report says why, and no warning
+    says that a line's period was taken."""
+    from ident.data.realistic import ARTIFACTS, RealisticAxis, realistic_record
+
+    axis = RealisticAxis().without(*(a for a in ARTIFACTS if a != "quantisation"))
+    fit = fit_position_force(realistic_record("constant-velocity", axis=axis, seed=3).dataset)
+    assert fit.kind == "none" and fit.warnings == ()
+    assert float(np.max(fit.power)) > fit.threshold and len(fit.rejected) == 3
+    tried, best, needed = fit.rejected
+    assert best < needed
+    assert (f"not taken: the fit of its pitch ({1e3 * tried:.4g} mm) to every sample of the passes finds no harmonic "
+            f"amplitude significant, the largest at {best:.2g} standard errors where {needed:.2g} are needed"
+            in fit.report())
+    assert "warning" not in fit.report()
+
+
 def test_tabulated_force_recovered():
     smooth = TabulatedForce(tuple(np.linspace(0.0, 0.08, 7)), (0.0, 1.0, 0.5, -0.8, -0.2, 0.6, 0.0))
     data, _ = passes_record(smooth)

@@ -316,6 +316,64 @@ def describe_time(time: NDArray[np.float64]) -> str:
     return f"{len(time)} samples, {_figure(covered, 4)} s at {1.0 / step:.5g} Hz"
 
 
+#: A step of at least this many median steps holds missing samples (a gap of the time grid).
+GAP_STEP = 1.5
+
+
+def time_gaps(time: NDArray[np.float64]) -> list[tuple[int, float, int]]:
+    """The gaps of a time grid: where samples are missing at the median step.
+
+    A step of at least :data:`GAP_STEP` (1.5) median steps is a gap of
+    ``round(step / median) - 1`` missing samples (jitter of a few per cent is not a gap).
+
+    Parameters
+    ----------
+    time : ndarray
+        Strictly increasing time [s].
+
+    Returns
+    -------
+    list of (int, float, int)
+        For each gap in time order: the index of the sample before it (0-based), that
+        sample's time [s], and the number of samples missing [-].
+
+    Examples
+    --------
+    >>> t = np.delete(np.arange(1000.0), [10, 500, 501, 502]) / 1000
+    >>> time_gaps(t)
+    [(9, 0.009, 1), (498, 0.499, 3)]
+    >>> time_gaps(np.arange(100) * 1e-3)
+    []
+    """
+    t = np.asarray(time, dtype=float)
+    if t.size < 3:
+        return []
+    steps = np.diff(t)
+    step = float(np.median(steps))
+    at = np.flatnonzero(steps >= GAP_STEP * step)
+    return [(int(i), float(t[i]), max(int(round(float(steps[i]) / step)) - 1, 1)) for i in at]
+
+
+def describe_gaps(gaps: list[tuple[int, float, int]], shown: int = 3) -> str:
+    """Where the gaps of :func:`time_gaps` are, in one phrase (``in 2 gaps (...)``).
+
+    The ``shown`` largest are named by the 1-based number of the sample before them (the
+    data row, header lines apart), its time and the samples missing after it.
+
+    Examples
+    --------
+    >>> describe_gaps([(9, 0.009, 1), (498, 0.499, 3)])
+    'in 2 gaps (3 after sample 499 at t = 0.499 s, 1 after sample 10 at t = 0.009 s)'
+    >>> describe_gaps([(i, i * 1e-3, 1) for i in range(5)], shown=2)
+    'in 5 gaps (1 after sample 1 at t = 0 s, 1 after sample 2 at t = 0.001 s, and 3 more)'
+    """
+    largest = sorted(gaps, key=lambda g: (-g[2], g[0]))[:shown]
+    named = [f"{m} after sample {i + 1} at t = {t:.6g} s" for i, t, m in largest]
+    if len(gaps) > shown:
+        named.append(f"and {len(gaps) - shown} more")
+    return f"in {len(gaps)} gap{'s' if len(gaps) != 1 else ''} ({', '.join(named)})"
+
+
 @dataclass(frozen=True)
 class Columns:
     """Some contract columns of a file in SI, e.g. a position reference (time and position only).

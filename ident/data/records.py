@@ -9,9 +9,10 @@ the file and the column, row or value. Values that are valid but suspect warn wi
   least :data:`MS_TIME_STEP` (0.05 s, i.e. sampled at 20 Hz or slower). A drive record
   for friction identification is sampled at 100 Hz or faster, so such a step is far
   likelier to be 1 ms (or 50 us) written as a number of milliseconds;
-* **a non-uniform time grid**: more than :data:`GAP_FRACTION` (1 %) of the samples the
-  time span holds at the median step are missing, or more than 1 % of the steps differ
-  from the median step by more than :data:`STEP_TOLERANCE` (5 %).
+* **a non-uniform time grid**: any sample missing (a step of at least 1.5 median steps,
+  :func:`~ident.data.dataset.time_gaps`; the warning names the largest gaps by sample
+  number and time), or more than :data:`GAP_FRACTION` (1 %) of the steps differ from the
+  median step by more than :data:`STEP_TOLERANCE` (5 %).
 """
 
 from __future__ import annotations
@@ -31,7 +32,7 @@ from types import FrameType, MappingProxyType
 import numpy as np
 from numpy.typing import NDArray
 
-from ident.data.dataset import COLUMN_UNITS, derivatives, describe_time
+from ident.data.dataset import COLUMN_UNITS, derivatives, describe_gaps, describe_time, time_gaps
 from ident.data.tables import MIN_SAMPLES, Table, read_columns
 from ident.data.units import (
     CONTRACT_COLUMNS,
@@ -62,7 +63,7 @@ MAX_ABS_FORCE = 1e15
 VELOCITY_MISMATCH_FACTOR = 20.0
 #: A time column without unit whose median step is at least this [s] is suspected to be in ms.
 MS_TIME_STEP = 0.05
-#: Fraction of missing samples (at the median step) above which the time grid is called non-uniform.
+#: Fraction of irregular steps above which the time grid is called non-uniform (a missing sample always is).
 GAP_FRACTION = 0.01
 #: Relative deviation from the median step above which a step counts as irregular.
 STEP_TOLERANCE = 0.05
@@ -520,7 +521,7 @@ def time_warnings(column: Column, time: NDArray[np.float64]) -> list[str]:
     >>> t = np.delete(np.arange(1000) * 1e-3, np.arange(100, 400))
     >>> time_warnings(col, t)  # doctest: +NORMALIZE_WHITESPACE
     ["time (header 't'): non-uniform grid: 300 of the 1000 samples (30 %) the time span holds at the median step
-        0.001 s are missing"]
+        0.001 s, in 1 gap (300 after sample 100 at t = 0.099 s), are missing"]
     """
     steps = np.diff(time)
     step = float(np.median(steps))
@@ -530,12 +531,13 @@ def time_warnings(column: Column, time: NDArray[np.float64]) -> list[str]:
                                      f"use --column time={shell(column.name)}:ms (columns={{'time': "
                                      f"'{column.name}:ms'}} in Python)")
         out += [found] if found else []
-    span_samples = round(float(time[-1] - time[0]) / step) + 1
-    missing = span_samples - time.size
-    if missing > GAP_FRACTION * span_samples:
+    gaps = time_gaps(time)
+    if gaps:
+        missing = sum(g[2] for g in gaps)
+        span_samples = time.size + missing
         out.append(f"time (header {column.name!r}): non-uniform grid: {missing} of the {span_samples} samples "
-                   f"({100.0 * missing / span_samples:.3g} %) the time span holds at the median step {step:.4g} s "
-                   f"are missing")
+                   f"({100.0 * missing / span_samples:.3g} %) the time span holds at the median step {step:.4g} s, "
+                   f"{describe_gaps(gaps)}, are missing")
     else:
         irregular = int(np.count_nonzero(np.abs(steps - step) > STEP_TOLERANCE * step))
         if irregular > GAP_FRACTION * steps.size:

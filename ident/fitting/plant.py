@@ -835,9 +835,55 @@ def _band_terms(frequency: NDArray[np.float64], response: NDArray[np.complex128]
     return terms
 
 
+def _gap_free(dataset: Dataset, start: int, stop: int, warnings: list[str]) -> tuple[int, int, str]:
+    """The part of the samples ``start:stop`` the FRF is estimated on, given the gaps of the time grid.
+
+    The Welch FFT assumes a uniform grid: a gap (samples missing,
+    :func:`~ident.data.dataset.time_gaps`) is a jump of the force and the position that
+    no mass explains. Without a gap the range is kept. With gaps the longest stretch
+    without one is taken when it holds ``MIN_RUN_FRACTION`` of the record; else the range
+    is kept. Either way a warning naming the gaps goes into ``warnings``.
+
+    Returns
+    -------
+    start, stop : int
+        The range to analyse.
+    cause : str
+        With gaps, the phrase naming them for a failed fit's message (else empty).
+    """
+    from ident.data.dataset import describe_gaps, time_gaps
+
+    t = np.asarray(dataset.time, dtype=float)
+    gaps = [g for g in time_gaps(t) if start <= g[0] < stop - 1]
+    if not gaps:
+        return start, stop, ""
+    missing = sum(g[2] for g in gaps)
+    found = (f"{missing} sample{'s' if missing != 1 else ''} of the {dataset.sample_time:.4g} s grid missing "
+             f"{describe_gaps(gaps)}")
+    edges = [start] + [g[0] + 1 for g in gaps] + [stop]
+    a, b = max(zip(edges[:-1], edges[1:]), key=lambda r: r[1] - r[0])
+    if b - a >= MIN_RUN_FRACTION * dataset.n_samples:
+        warnings.append(f"the time grid of the analysed window is not uniform ({found}): the Welch FFT assumes a "
+                        f"uniform grid, so only its longest stretch without a gap, {t[a]:.6g}-{t[b - 1]:.6g} s, is "
+                        "analysed")
+        return a, b, (f"the record has gaps ({found}); only its longest stretch without one, {t[a]:.6g}-"
+                      f"{t[b - 1]:.6g} s, was analysed: a stretch cut from the middle of a move may start or end "
+                      "off the excitation's pattern; fill the missing samples or record without gaps")
+    warnings.append(f"the time grid of the analysed window is not uniform ({found}) and no stretch without a gap holds "
+                    f"{100 * MIN_RUN_FRACTION:.0f} % of the record: the Welch FFT, which assumes a uniform grid, sees "
+                    "a jump of the force and the position at each gap, which biases the FRF; fill the missing samples "
+                    "or record without gaps")
+    return start, stop, (f"the time grid has gaps ({found}), where the Welch FFT, which assumes a uniform grid, sees "
+                         "jumps of the force and the position that no plant explains; fill the missing samples or "
+                         "record without gaps")
+
+
 def _check_plausible(where: str, mass: float, mass_se: float | None, rms_log: float, n_points: int,
-                     reversals: int, axis: str = "linear") -> None:
+                     reversals: int, axis: str = "linear", cause: str = "") -> None:
     """Refuse a plant the record does not determine (FitError with the reason).
+
+    ``cause``, when given, is the likely reason that replaces the advice on the excitation
+    (gaps of the time grid).
 
     Examples
     --------
@@ -852,7 +898,8 @@ def _check_plausible(where: str, mass: float, mass_se: float | None, rms_log: fl
     """
     hint = (f"; the axis reverses {reversals} times in the analysed record, where pre-sliding friction shapes the "
             "response" if reversals else "")
-    advice = "; excite with a multisine (or broadband force) riding on a constant-velocity move"
+    advice = (f"; {cause}" if cause else
+              "; excite with a multisine (or broadband force) riding on a constant-velocity move")
     rel = None if mass_se is None else abs(mass_se / mass)
     kg = unit_system(axis).mass
     if rel is None or not rel <= MAX_MASS_RELATIVE_STDERR:
@@ -1003,6 +1050,7 @@ def fit_plant(
     elif reversals > 0:
         notes.append(f"the record reverses {reversals} times; only the longest one-direction run "
                      f"({dataset.time[start]:.3g}-{dataset.time[stop - 1]:.3g} s) is analysed")
+    start, stop, gap_cause = _gap_free(dataset, start, stop, warnings)
     if nperseg is not None and not (isinstance(nperseg, (int, np.integer)) and not isinstance(nperseg, bool)
                                     and 32 <= nperseg <= stop - start):
         # one bound, the analysed part's: the whole record's would be refused below anyway
@@ -1019,10 +1067,16 @@ def fit_plant(
     if int(mask.sum()) < MIN_FRF_POINTS:
         short = (f"; or the Welch segments of {nperseg} samples are too short for the band (the default is "
                  f"{default_length})" if nperseg is not None else "")
+        cause = gap_cause or ("the force does not excite the position over a band (a broadband or multisine force "
+                              f"excitation is needed){short}")
         raise InputError(f"{where}: only {int(mask.sum())} FRF points at excited frequencies have a coherence >= "
-                         f"{min_coherence:g} (need at least {MIN_FRF_POINTS}); the force does not excite the position "
-                         f"over a band (a broadband or multisine force excitation is needed){short}")
-    sol, sigma, factor = _fit_frf(frf, mask, fit_delay, where)
+                         f"{min_coherence:g} (need at least {MIN_FRF_POINTS}); {cause}")
+    try:
+        sol, sigma, factor = _fit_frf(frf, mask, fit_delay, where)
+    except FitError as error:
+        if not gap_cause:
+            raise
+        raise FitError(f"{error}; {gap_cause}") from None
     fitted = sol.as_dict()
     m, d_app, tau = fitted["mass"], fitted["damping"], fitted.get("delay", 0.0)
     d_at_zero = "damping" in sol.at_bound
@@ -1125,7 +1179,7 @@ def fit_plant(
     log_err = np.log(mf / zoh_response(frf.frequency[mask], m, d_app, frf.sample_time)) \
         + 1j * 2 * np.pi * frf.frequency[mask] * tau
     rms = float(np.sqrt(np.mean(np.abs(log_err) ** 2)))
-    _check_plausible(where, m, m_se, rms, int(mask.sum()), reversals if whole else 0, axis)
+    _check_plausible(where, m, m_se, rms, int(mask.sum()), reversals if whole else 0, axis, gap_cause)
     summary = FitSummary(method="weighted nonlinear least squares on log H (weights from the coherence)",
                          n_samples=int(mask.sum()), rmse=rms, rss=rss, aic=aic, bic=bic, condition=cond,
                          source=where, warnings=tuple(warnings))

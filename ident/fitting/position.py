@@ -134,6 +134,11 @@ class PositionForceFit:
         (thinned), for the figure.
     warnings : tuple of str
         What the fit could not do.
+    rejected : tuple of float
+        When a periodogram line beyond the threshold gave no significant harmonic (``kind``
+        ``none``): the pitch tried [m], the largest significance of its harmonics'
+        amplitudes (amplitude over standard error) [-] and the significance they needed [-];
+        else empty.
     axis : {"linear", "rotary"}
         Axis kind of the record (:mod:`ident.units`): the report and the figure name mm and N,
         or mrad and N m; the numbers are SI either way (m, N, or rad, N m).
@@ -158,6 +163,7 @@ class PositionForceFit:
     x: NDArray[np.float64] = field(default_factory=lambda: np.zeros(0))
     residual: NDArray[np.float64] = field(default_factory=lambda: np.zeros(0))
     warnings: tuple[str, ...] = ()
+    rejected: tuple[float, ...] = ()
     axis: str = "linear"
 
     @property
@@ -188,10 +194,17 @@ class PositionForceFit:
             head = "position force: none found" if self.n_passes else "position force: not fitted"
             if self.n_passes:
                 peak = float(np.max(self.power)) if self.power.size else 0.0
-                why = ("no periodogram line beyond" if peak <= self.threshold else
-                       "no harmonic significant at its threshold; strongest periodogram line")
-                head += (f" ({self.n_passes} constant-velocity passes, {self.n_samples} samples; {why} "
-                         f"{peak:.3g} against the false-alarm threshold {self.threshold:.3g})")
+                line = f"strongest periodogram line {peak:.3g} against the false-alarm threshold {self.threshold:.3g}"
+                if peak <= self.threshold:
+                    why = f"no periodogram line beyond the threshold: {line}"
+                elif self.rejected:
+                    tried, best, needed = self.rejected
+                    why = (f"{line}, not taken: the fit of its pitch ({1e3 * tried:.4g} {mm}) to every sample of "
+                           f"the passes finds no harmonic amplitude significant, the largest at {best:.2g} standard "
+                           f"errors where {needed:.2g} are needed")
+                else:
+                    why = f"no harmonic significant at its threshold; {line}"
+                head += f" ({self.n_passes} constant-velocity passes, {self.n_samples} samples; {why})"
             lines = [head]
         elif self.kind == "periodic":
             assert self.pitch is not None
@@ -502,10 +515,14 @@ def _fit_periodic(data: _Passes, passes: tuple[Plateau, ...], kind: str, pitch: 
         kept = significant
         pitch = _refine_pitch(data, pitch, kept, dk / 4)
     if not kept:
+        # nothing is taken: a warning on which line's period was tried would say the opposite
+        warnings = [w for w in warnings if not w.startswith("the strong lines of the periodogram")]
         if kind == "periodic":
             warnings.append("no harmonic of the pitch is significant: no position force fitted")
+        largest = float(max((h.significance for h in est[2]), default=0.0))
         return PositionForceFit("none", None, residual_rms=float(np.sqrt(np.mean(y**2))), x=data.x[::10],
-                                residual=y[::10], warnings=tuple(warnings), **base)  # type: ignore[arg-type]
+                                residual=y[::10], warnings=tuple(warnings), rejected=(float(pitch), largest, t_limit),
+                                **base)  # type: ignore[arg-type]
     pitch, pitch_se, found, residual, inflation = _periodic_estimate(data, pitch, kept)
     if longest < pitch:
         warnings.append(f"no pass covers a whole pitch ({1e3 * pitch:.3g} {mm}): the pitch rests on the joined "
