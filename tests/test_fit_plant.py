@@ -145,6 +145,57 @@ def test_gaps_of_the_time_grid_are_named_and_avoided():
     assert "excite with a multisine" not in str(caught.value)
 
 
+def test_a_lag_of_the_drive_shows_in_the_delay_only_in_part_as_its_description_says():
+    from ident.data.realistic import ARTIFACTS, RealisticAxis, realistic_record
+
+    fits, lag = {}, 0.0
+    for only in ("none", "delay", "current-loop"):
+        exp = realistic_record("frf", axis=RealisticAxis().without(*(a for a in ARTIFACTS if a != only)), seed=3)
+        fits[only] = fit_plant(exp.dataset)
+        lag = exp.truth["drive"]["actuator_time_constant"] or lag
+    base = fits["none"].delay.value
+    # a pure delay (one sample late) shows in full; the mass does not move
+    assert fits["delay"].delay.value - base == pytest.approx(1e-3, abs=3 * fits["delay"].delay.stderr)
+    assert fits["delay"].mass == pytest.approx(fits["none"].mass, rel=1e-3)
+    # a first-order lag shows as a third of itself, and the mass comes out higher
+    shift = fits["current-loop"].delay.value - base
+    assert 0.2 * lag < shift < 0.5 * lag
+    assert fits["current-loop"].mass > fits["none"].mass
+    text = fits["current-loop"].delay.description
+    assert "a pure delay in full" in text and "lag of the drive (a current loop) only in part, the mass taking" in text
+    assert text in fits["current-loop"].report()
+
+
+def test_the_counts_of_lines_and_fitted_points_agree():
+    from ident.data.loaders import load_record
+
+    res = fit_plant(load_record(DATA / "frf.csv"))
+    n = int(res.fitted.sum())
+    lines = int(excited_bins(res.frf.input_psd)[0].sum())
+    report = res.report()
+    assert f"{n} points with coherence >= 0.9 from" in report.splitlines()[0]
+    assert (f"note: line spectrum (multisine): only bins where the force has a line are fitted; {lines} bins stand 10x "
+            f"above the force spectrum's median (the excitation's lines and any other peak of the force), {n} of them "
+            "with coherence >= 0.9 from 0.488 to 400 Hz") in report
+
+
+def test_a_quantised_position_without_noise_is_named_as_the_likely_cause():
+    """The realistic axis' 10 nm encoder alone (no noise to dither it): the force holds tones of
+    the quantisation error that the loop feeds back, and the mass is not determined."""
+    from ident.data.realistic import ARTIFACTS, RealisticAxis, realistic_record
+    from ident.fitting.plant import position_quantum
+
+    axis = RealisticAxis().without(*(a for a in ARTIFACTS if a != "quantisation"))
+    record = realistic_record("frf", axis=axis, seed=3).dataset
+    assert position_quantum(record.position) == pytest.approx(1e-8, rel=1e-6)
+    with pytest.raises(FitError, match=r"does not determine the plant: .*; the position is quantised in steps of "
+                                       r"0\.01 um \(an encoder's count\): with little noise in the loop") as caught:
+        fit_plant(record)
+    assert "excite with a multisine" not in str(caught.value)
+    # the same axis with its noise fits: the message is not given for a quantised position alone
+    assert position_quantum(realistic_record("frf", seed=3).dataset.position) is not None
+
+
 def test_the_shipped_frf_record_gives_the_shipped_plant():
     from ident.data.loaders import load_record
 

@@ -59,6 +59,9 @@ MAX_MASS_RELATIVE_STDERR = 0.10
 #: Largest rms error of ``log H`` between the estimate and the fitted model (about the mean
 #: relative error in magnitude and phase; else FitError: the FRF is not that of a mass).
 MAX_RMS_LOG_ERROR = 0.3
+#: What the fitted delay stands for (the report's and the model file's description).
+DELAY_DESCRIPTION = ("delay between recorded force and position (negative: lead): a pure delay in full; a first-order "
+                     "lag of the drive (a current loop) only in part, the mass taking the rest")
 #: Fewest Welch segments for the leave-one-segment-out jackknife of the standard errors.
 MIN_JACKKNIFE_SEGMENTS = 4
 #: Most jackknife replicates: more segments are left out in this many groups of neighbours.
@@ -878,12 +881,48 @@ def _gap_free(dataset: Dataset, start: int, stop: int, warnings: list[str]) -> t
                          "record without gaps")
 
 
+def position_quantum(position: ArrayLike) -> float | None:
+    """The step [m] a quantised position (an encoder's count) moves in, or None when it is not quantised.
+
+    Quantised: every sample-to-sample change is a whole number of the smallest nonzero
+    change (to 0.1 %), over at least 100 changes. A record that never moves by a single
+    step (no standstill or slow part) is not seen as quantised.
+
+    Examples
+    --------
+    >>> x = np.cumsum(np.tile([0, 1, 3, 250], 100)) * 1e-8  # counts of a 10 nm encoder
+    >>> round(position_quantum(x) * 1e9, 6)
+    10.0
+    >>> position_quantum(np.linspace(0.0, 1e-3, 500) ** 1.5) is None
+    True
+    """
+    d = np.abs(np.diff(np.asarray(position, dtype=float)))
+    d = d[d > 0.0]
+    if d.size < 100:
+        return None
+    q = float(np.min(d))
+    ratio = d / q
+    return q if bool(np.all(np.abs(ratio - np.round(ratio)) < 1e-3)) else None
+
+
+def _quantisation_cause(quantum: float | None, axis: str) -> str:
+    """The likely cause of a failed fit on a quantised position (empty when it is not quantised)."""
+    if quantum is None:
+        return ""
+    step = unit_system(axis).render("um")
+    return (f"the position is quantised in steps of {quantum * 1e6:.3g} {step} (an encoder's count): with little "
+            "noise in the loop to dither it, the quantisation error is a deterministic signal whose tones the "
+            "feedback puts into the force, coherent with the position but not through the plant, and they vary from "
+            "Welch segment to segment (the likely cause when the record is already a multisine on a constant-velocity "
+            "move); a record with noise in the loop, or a finer encoder, avoids it")
+
+
 def _check_plausible(where: str, mass: float, mass_se: float | None, rms_log: float, n_points: int,
                      reversals: int, axis: str = "linear", cause: str = "") -> None:
     """Refuse a plant the record does not determine (FitError with the reason).
 
     ``cause``, when given, is the likely reason that replaces the advice on the excitation
-    (gaps of the time grid).
+    (gaps of the time grid, a quantised position).
 
     Examples
     --------
@@ -949,7 +988,10 @@ def fit_plant(
     fit_delay : bool
         Also fit a pure delay ``exp(-j w tau)`` between the recorded force and position
         (computation and measurement delays of a drive; without it such a phase error is
-        read as damping).
+        read as damping). A first-order lag ``1 / (1 + s tau)`` of the drive (a current loop)
+        is not a delay: its phase grows slower and its gain falls, so the fitted delay takes
+        only part of ``tau`` and the mass comes out higher (a 0.27 ms lag on the realistic
+        axis' 3-200 Hz multisine: the delay 0.09 ms, a third of it; the mass 0.6 % higher).
     integration_allowance : bool
         The record comes from a simulator that steps the damping within a sample (on the
         velocity at its start, or at its end): such a record is the FRF of this model with
@@ -1063,7 +1105,10 @@ def fit_plant(
     top = 0.4 * fs if f_max is None else float(f_max)
     mask, excited_lines = _fitted_bins(frf, min_coherence, top)
     if excited_lines:
-        notes.append(f"line spectrum (multisine): only the {excited_lines} bins at the excited lines are fitted")
+        notes.append(f"line spectrum (multisine): only bins where the force has a line are fitted; {excited_lines} "
+                     f"bins stand 10x above the force spectrum's median (the excitation's lines and any other peak of "
+                     f"the force), {int(mask.sum())} of them with coherence "
+                     f">= {min_coherence:g} from {2.0 * frf.frequency[0]:.3g} to {top:.3g} Hz")
     if int(mask.sum()) < MIN_FRF_POINTS:
         short = (f"; or the Welch segments of {nperseg} samples are too short for the band (the default is "
                  f"{default_length})" if nperseg is not None else "")
@@ -1123,8 +1168,7 @@ def fit_plant(
                                  "damping seen by the FRF: plant damping + friction slope at the move's speed",
                                  note=f"at the bound 0 {u.damping}: no standard error" if d_at_zero else "")
     delay = ParameterEstimate("delay", float(tau), tau_se, "s",
-                              "delay between recorded force and position (negative: lead): a pure delay, or a lag of "
-                              "the drive or of the friction, which the plant model does not hold",
+                              DELAY_DESCRIPTION,
                               fixed=not fit_delay, note="" if fit_delay else "not fitted")
     if slope is not None:
         plant_d = float(d_app - slope)
@@ -1179,7 +1223,8 @@ def fit_plant(
     log_err = np.log(mf / zoh_response(frf.frequency[mask], m, d_app, frf.sample_time)) \
         + 1j * 2 * np.pi * frf.frequency[mask] * tau
     rms = float(np.sqrt(np.mean(np.abs(log_err) ** 2)))
-    _check_plausible(where, m, m_se, rms, int(mask.sum()), reversals if whole else 0, axis, gap_cause)
+    cause = gap_cause or _quantisation_cause(position_quantum(dataset.position), axis)
+    _check_plausible(where, m, m_se, rms, int(mask.sum()), reversals if whole else 0, axis, cause)
     summary = FitSummary(method="weighted nonlinear least squares on log H (weights from the coherence)",
                          n_samples=int(mask.sum()), rmse=rms, rss=rss, aic=aic, bic=bic, condition=cond,
                          source=where, warnings=tuple(warnings))
