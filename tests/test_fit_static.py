@@ -610,3 +610,39 @@ def test_a_one_speed_record_tests_its_directions_and_auto_writes_the_test():
     span = both.summary.warnings[0]
     assert "(positive direction, a factor" in span and "(negative direction, a factor" in span
     assert span.count("(") == span.count(")")
+
+
+@pytest.mark.parametrize("seed", [7, 15, 16])
+def test_the_readme_figures_of_the_realistic_axis_hold_on_its_worst_seeds(seed):
+    """The README's accuracy on the realistic axis (seeds 0-16): these seeds give its worst levels
+    (7), sigma_2 (15) and amplitude (16); the biases it names have their stated sign."""
+    import re
+    from pathlib import Path
+
+    from ident.data.realistic import RealisticAxis, realistic_record
+
+    text = " ".join((Path(__file__).resolve().parents[1] / "README.md").read_text().split())
+
+    def figure(pattern: str) -> float:
+        found = re.search(pattern, text)
+        assert found, pattern
+        return float(found.group(1))
+
+    pitch_bound, amp_bound = figure(r"the cogging pitch within ([\d.]+) %"), figure(r"its amplitudes within ([\d.]+) %")
+    level_bound = figure(r"the friction levels per direction within ([\d.]+) %")
+    sigma_bound = figure(r"\(sigma_2 within ([\d.]+) %\)")
+    z_bound = figure(r"every error within ([\d.]+) of its standard errors")
+    axis = RealisticAxis()
+    exp = realistic_record("constant-velocity", axis, seed)
+    res = fit_static(exp.dataset, asymmetric=True, compare=False, position_force="auto")
+    for key in ("F_c_pos", "F_c_neg", "F_s_pos", "F_s_neg", "sigma_2_pos", "sigma_2_neg"):
+        est, true = res[key], getattr(axis, key)
+        assert abs(100 * (est.value / true - 1.0)) <= (sigma_bound if key.startswith("sigma") else level_bound), key
+        assert abs(est.value - true) <= z_bound * est.stderr, key
+    g = res.position
+    truth = exp.truth["position_force"]["harmonics"]
+    assert 0.0 < 100 * (1.0 - g.pitch / truth[0]["pitch"]) <= pitch_bound  # short on every seed
+    for h in g.harmonics:
+        assert abs(100 * (h.amplitude / truth[h.n - 1]["amplitude"] - 1.0)) <= amp_bound
+        assert h.phase < truth[h.n - 1]["phase"]  # low on every seed
+    assert g.harmonics[0].amplitude > truth[0]["amplitude"]  # the 2.4 N amplitude high on every seed
