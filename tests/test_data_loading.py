@@ -574,6 +574,21 @@ def test_time_in_milliseconds_is_warned_with_the_fix(tmp_path: Path) -> None:
     assert fixed.sample_time == pytest.approx(1e-3) and fixed.meta["warnings"] == []
 
 
+def test_a_sample_index_time_column_takes_the_sample_time_as_its_unit(tmp_path: Path) -> None:
+    rows = [f"{i},{float(1e-4 * np.sin(0.3 * i))!r},{5.0 + i}" for i in range(200)]  # a 2 kHz logger's index
+    path = write(tmp_path, table("Sample,position,force", rows), "index.csv")
+    with pytest.warns(DataWarning, match=r"if it counts samples, give the sample time as its unit: --column "
+                                         r"time=Sample:0\.5ms for a 2 kHz logger"):
+        load_record(path, columns={"time": "Sample"})
+    with warnings.catch_warnings():
+        warnings.simplefilter("error", DataWarning)
+        d = load_record(path, columns={"time": "Sample:0.5ms"})
+    assert d.sample_time == pytest.approx(5e-4) and d.time[-1] == pytest.approx(199 * 5e-4)
+    assert load_record(path, columns={"time": "Sample:250 us"}).sample_time == pytest.approx(2.5e-4)
+    message = error_of(path, columns={"time": "Sample:0ms"})
+    assert "unknown unit '0ms' for time" in message and "a positive number before one of them: 0.5ms" in message
+
+
 def test_non_uniform_time_is_warned_with_figures(tmp_path: Path) -> None:
     t = np.arange(1000) * 1e-3
     keep = np.ones(1000, bool)

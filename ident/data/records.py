@@ -527,9 +527,12 @@ def time_warnings(column: Column, time: NDArray[np.float64]) -> list[str]:
     step = float(np.median(steps))
     out: list[str] = []
     if column.unit_from == "none":
-        found = milliseconds_warning(f"time (header {column.name!r})", step,
-                                     f"use --column time={shell(column.name)}:ms (columns={{'time': "
-                                     f"'{column.name}:ms'}} in Python)")
+        advice = (f"use --column time={shell(column.name)}:ms (columns={{'time': '{column.name}:ms'}} in Python)")
+        if bool(np.all(steps == 1.0)):  # 0, 1, 2, ...: a logger's sample index counts like this too
+            advice += (f"; if it counts samples, give the sample time as its unit: --column "
+                       f"time={shell(column.name)}:0.5ms for a 2 kHz logger (columns={{'time': '{column.name}:0.5ms'}} "
+                       "in Python)")
+        found = milliseconds_warning(f"time (header {column.name!r})", step, advice)
         out += [found] if found else []
     gaps = time_gaps(time)
     if gaps:

@@ -8,7 +8,8 @@ to be in SI already. Known units, by the dimension of the contract column:
 ========== ==========================================================
 dimension  units
 ========== ==========================================================
-time       s, sec, ms, us, min
+time       s, sec, ms, us, min, and a number before one of them for a column that
+           counts steps of that time (``0.5ms``: a logger's sample index at 2 kHz)
 length     m, cm, mm, um, nm (``µm`` and ``μm`` are accepted too)
 force      N, kN, mN, uN (``µN``)
 velocity   m/s, mm/s, um/s, nm/s, m/min, mm/min
@@ -121,12 +122,39 @@ def unit_ratio(unit: str, key: str, where: str) -> tuple[int, int]:
     table = UNITS[dimension]
     if unit in table:
         return table[unit]
+    scaled = _scaled_time(unit) if dimension == "time" else None
+    if scaled is not None:
+        return scaled
     other = [dim for dim, units in UNITS.items() if unit in units]
     known = ", ".join(u for u in table if u.isascii())
+    if dimension == "time":
+        known += " (or a positive number before one of them: 0.5ms, a column counting steps of 0.5 ms)"
     if other:
         raise InputError(f"{where}: unit {unit!r} is a {other[0]} unit, expected a {dimension} unit for {key}: "
                          f"one of {known}")
     raise InputError(f"{where}: unknown unit {unit!r} for {key}; expected one of {known}")
+
+
+_SCALED_TIME = re.compile(r"^(?P<count>\d+(?:\.\d*)?|\.\d+)\s*(?P<unit>[^\d\s.]\S*)$")
+
+
+def _scaled_time(unit: str) -> tuple[int, int] | None:
+    """``(multiplier, divisor)`` of a time unit with a number in front (``0.5ms``: the column
+    counts steps of 0.5 ms, as a logger's sample index does), or None when ``unit`` is not one.
+
+    Examples
+    --------
+    >>> _scaled_time("0.5ms"), _scaled_time("250 us"), _scaled_time("2s"), _scaled_time("ms"), _scaled_time("0ms")
+    ((1, 2000), (1, 4000), (2, 1), None, None)
+    """
+    from fractions import Fraction
+
+    match = _SCALED_TIME.match(unit.strip())
+    if not match or match.group("unit") not in UNITS["time"]:
+        return None
+    mult, div = UNITS["time"][match.group("unit")]
+    ratio = Fraction(match.group("count")) * Fraction(mult, div)
+    return (ratio.numerator, ratio.denominator) if ratio > 0 else None
 
 
 def split_header(header: str) -> tuple[str, str | None]:
