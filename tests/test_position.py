@@ -238,9 +238,9 @@ def test_a_line_not_taken_says_why_and_warns_of_no_pitch():
     assert float(np.max(fit.power)) > fit.threshold and len(fit.rejected) == 3
     tried, best, needed = fit.rejected
     assert best < needed
-    assert (f"not taken: the fit of its pitch ({1e3 * tried:.4g} mm) to every sample of the passes finds no harmonic "
-            f"amplitude significant, the largest at {best:.2g} standard errors where {needed:.2g} are needed"
-            in fit.report())
+    assert (f"not taken: the fit of the harmonics of pitch {1e3 * tried:.4g} mm to every sample of the passes finds "
+            f"no harmonic amplitude significant, the largest at {best:.2g} standard errors where {needed:.2g} are "
+            "needed" in fit.report())
     assert "warning" not in fit.report()
 
 

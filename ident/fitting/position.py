@@ -199,9 +199,9 @@ class PositionForceFit:
                     why = f"no periodogram line beyond the threshold: {line}"
                 elif self.rejected:
                     tried, best, needed = self.rejected
-                    why = (f"{line}, not taken: the fit of its pitch ({1e3 * tried:.4g} {mm}) to every sample of "
-                           f"the passes finds no harmonic amplitude significant, the largest at {best:.2g} standard "
-                           f"errors where {needed:.2g} are needed")
+                    why = (f"{line}, not taken: the fit of the harmonics of pitch {1e3 * tried:.4g} {mm} to every "
+                           f"sample of the passes finds no harmonic amplitude significant, the largest at {best:.2g} "
+                           f"standard errors where {needed:.2g} are needed")
                 else:
                     why = f"no harmonic significant at its threshold; {line}"
                 head += f" ({self.n_passes} constant-velocity passes, {self.n_samples} samples; {why})"
