@@ -155,15 +155,17 @@ def render_unit(si_unit: str, axis: str = "linear") -> str:
 
 
 def unit_words(unit: str) -> str:
-    """A unit's words one space apart, a product written with a space or ``*``: how two spellings of
-    a unit in a file are compared (``N ms/m``, a newton millisecond, is not ``N m s/m``).
+    """A unit's words one space apart, a product written with a space or ``*``, no space around a
+    ``/``: how two spellings of a unit in a file are compared (``N ms/m``, a newton millisecond, is
+    not ``N m s/m``).
 
     Examples
     --------
-    >>> unit_words("N*s/m") == unit_words("N  s/m") == "N s/m", unit_words("N ms/m")
+    >>> unit_words("N*s/m") == unit_words("N  s / m") == "N s/m", unit_words("N ms/m")
     (True, 'N ms/m')
     """
-    return " ".join(unit.replace("*", " ").replace("\u00b7", " ").split())
+    words = " ".join(unit.replace("*", " ").replace("\u00b7", " ").split())
+    return words.replace(" /", "/").replace("/ ", "/")
 
 
 def axis_line(axis: str) -> str | None:

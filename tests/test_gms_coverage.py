@@ -58,8 +58,8 @@ def test_the_planned_presliding_fits_cover_the_truth_at_every_encoder_phase(plan
     # hunts on the counts, so the quantised position that drives the model is off by up to a count
     # there, differently at each phase and the same at every seed. The residuals' standard errors
     # miss that (k_1, k_2, W_1 by up to 19 of them here); the branch jackknife's carry it. A jackknife
-    # over 15 branches is itself uncertain (its errors go as a t with 14 degrees of freedom, beyond 3
-    # in 1 % of values, beyond 4 in 0.13 %): 36 values are held to 4.
+    # over 15 unequal branches is itself uncertain (its errors go about as a t with 5 to 10 degrees
+    # of freedom): 36 values are held to 4.
     g = default_axis().friction
     truth = {**{f"k_{i + 1}": k for i, k in enumerate(g.k)}, **{f"W_{i + 1}": w for i, w in enumerate(g.W)},
              "C": g.C}
@@ -71,6 +71,7 @@ def test_the_planned_presliding_fits_cover_the_truth_at_every_encoder_phase(plan
         for p in fit.parameters():
             if p.name in truth:
                 assert p.stderr is not None and p.stderr >= parts[p.name]["residual"] * (1 - 1e-9), p
+                assert parts[p.name]["jackknife"] is None or p.stderr >= parts[p.name]["jackknife"] * (1 - 1e-9), p
                 widened += parts[p.name]["jackknife"] > parts[p.name]["residual"]
                 worst[p.name] = max(worst.get(p.name, 0.0), abs(p.value - truth[p.name]) / p.stderr)
     assert set(worst) == set(truth)
@@ -214,3 +215,20 @@ def test_a_value_its_standard_error_exceeds_is_printed_in_full_in_a_note(fits: l
     k = vague.model_document()["parameters"]["k"]
     assert k["identifiable"] == [True, False, True, True] and k["note"].startswith("k_2: not determined: fitted")
     assert all("identifiable" not in e for e in fit.model_document()["parameters"].values())
+
+
+def test_the_widened_covariance_is_at_least_both_in_every_direction() -> None:
+    # The residuals' covariance raised to the jackknife's: for any combination of the values (a
+    # break-away displacement W_i / k_i, the sum of the k_i, a Monte Carlo's draw), its variance is at
+    # least the residuals' and the jackknife's, not only each value's alone.
+    from ident.fitting.gms.refinement import widened
+
+    rng = np.random.default_rng(5)
+    for _ in range(20):
+        a, b = rng.normal(size=(2, 6, 6))
+        res, jack = a @ a.T, b @ b.T * rng.uniform(0.2, 5.0)
+        wide = widened(res, jack)
+        assert np.allclose(wide, wide.T) and np.linalg.eigvalsh(wide).min() >= -1e-9 * np.abs(wide).max()
+        for d in rng.normal(size=(50, 6)):
+            assert d @ wide @ d >= max(d @ res @ d, d @ jack @ d) * (1 - 1e-9)
+    assert widened(None, np.eye(2)) is None and np.array_equal(widened(np.eye(2), None), np.eye(2))

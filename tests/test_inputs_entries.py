@@ -147,7 +147,7 @@ def test_a_model_files_unit_may_be_spelt_with_a_product_sign_or_left_out(tmp_pat
     import json
 
     document = json.loads(GMS_FILE.read_text())
-    document["parameters"]["sigma_2"]["unit"] = "N*s/m"
+    document["parameters"]["sigma_2"]["unit"] = "N*s / m"
     document["parameters"]["delta"]["unit"] = ""
     del document["parameters"]["F_c"]["unit"]
     path = tmp_path / "spelt.json"

@@ -403,7 +403,16 @@ def test_generate_switches_artifacts_off_from_the_command_line(tmp_path, capsys)
     exp = realistic_record("presliding", RealisticAxis().without("cogging", "drift"))
     assert np.array_equal(load_record(out).force, exp.dataset.force)
     assert json.loads((tmp_path / "cv.truth.json").read_text()) == json.loads(json.dumps(exp.truth))
-    assert out.read_text().splitlines()[0].endswith("realistic axis, without cogging, drift: presliding, seed 0")
+    first, units = out.read_text().splitlines()[:2]
+    assert first.endswith("realistic axis, without cogging, drift: presliding, seed 0")
+    assert units == ("# units: time s, position m (encoder, quantised, logged one sample late), force N (the force "
+                     "command with noise; the motor force follows it through the current loop), reference m, "
+                     "friction N (true friction)")
+    assert main(["generate", "presliding", "--axis", "realistic", "--without", "noise,delay", "--out",
+                 str(tmp_path / "nd.csv")]) == 0
+    assert (tmp_path / "nd.csv").read_text().splitlines()[1] == (
+        "# units: time s, position m (encoder, quantised), force N (the force command; the motor force follows it "
+        "through the current loop), reference m, friction N (true friction, without the position force)")
     capsys.readouterr()
     for argv, said in ((["--axis", "realistic", "--without", "gravity"], "--without gravity: expected artifacts among "
                         + ", ".join(ARTIFACTS) + ", separated by commas"),

@@ -387,5 +387,11 @@ def test_a_loop_file_in_other_units_is_refused_in_one_line(where: str, unit: str
     key = "drive_gain" if where == "drive_gain" else f"controller.gains.{where}"
     with pytest.raises(InputError, match=f"loop.json: {key!r} says {unit!r}; a loop file holds it in "):
         loop_from_dict(document, "loop.json")
-    entry["unit"] = {"drive_gain": "N*m/V", "kv": "V*s/m", "kp": "1/s"}[where]  # other spellings, a joint's force
-    loop_from_dict(document, "loop.json")
+    for spelt in ({"drive_gain": "N*m/V", "kv": "V*s/m", "kp": "1/s"}[where],  # other spellings, a joint's force
+                  {"drive_gain": "N / V", "kv": "V s / m", "kp": "1 / s"}[where]):
+        entry["unit"] = spelt
+        loop_from_dict(document, "loop.json")
+    if where == "drive_gain":  # a force alone is no drive gain
+        entry["unit"] = "N"
+        with pytest.raises(InputError, match="'drive_gain' says 'N'; its unit is a force per command unit"):
+            loop_from_dict(document, "loop.json")

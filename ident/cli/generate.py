@@ -122,6 +122,23 @@ def without_artifacts(text: str | None, axis: str) -> tuple[str, ...]:
     return names
 
 
+def realistic_units_comment(artifacts: tuple[str, ...] = ()) -> str:
+    """The units line of a realistic record's CSV, naming the artifacts that are on.
+
+    Examples
+    --------
+    >>> realistic_units_comment(("quantisation", "delay", "noise", "current-loop", "cogging"))
+    'units: time s, position m (encoder), force N (the force command), reference m, friction N (true friction)'
+    """
+    position = ", ".join(["encoder", *(["quantised"] if "quantisation" not in artifacts else []),
+                          *(["logged one sample late"] if "delay" not in artifacts else [])])
+    force = "the force command" + (" with noise" if "noise" not in artifacts else "")
+    if "current-loop" not in artifacts:
+        force += "; the motor force follows it through the current loop"
+    friction = "true friction" + (", without the position force" if "cogging" not in artifacts else "")
+    return f"units: time s, position m ({position}), force N ({force}), reference m, friction N ({friction})"
+
+
 def run(args: argparse.Namespace) -> int:
     """Generate, commit every CSV + truth file (and the figure) together, print a summary."""
     from ident.errors import InputError
@@ -168,12 +185,8 @@ def run(args: argparse.Namespace) -> int:
         if args.axis == "realistic":
             exp = realistic_record(name, RealisticAxis().without(*artifacts), seed=args.seed)
             off = f", without {', '.join(artifacts)}" if artifacts else ""
-            comments = [
-                f"friction-ident generated record of the realistic axis{off}: {name}, seed {args.seed}",
-                "units: time s, position m (encoder, quantised, logged one sample late), force N (the force "
-                "command with noise; the motor force follows it through the current loop), reference m, "
-                "friction N (true friction, without the position force)",
-            ]
+            comments = [f"friction-ident generated record of the realistic axis{off}: {name}, seed {args.seed}",
+                        realistic_units_comment(artifacts)]
         else:
             exp = generate(name, seed=args.seed)
             comments = [

@@ -194,7 +194,11 @@ def loop_from_dict(doc: Any, where: str = "loop file") -> LoopSpec:
         raise InputError(f"{where}: 'drive_gain' must be positive and finite [N/cmd; N m/cmd on a rotary axis]. "
                          f"Got {drive_gain!r} instead.")
     dg = doc["drive_gain"]
-    command_unit = str(dg.get("unit", "N/cmd")).split("/")[-1] if isinstance(dg, dict) else "cmd"
+    spelt = dg.get("unit") if isinstance(dg, dict) else None
+    if spelt not in (None, "") and (not isinstance(spelt, str) or "/" not in spelt):
+        raise InputError(f"{where}: 'drive_gain' says {spelt!r}; its unit is a force per command unit, such as "
+                         "'N/V' (N m/V for a joint)")
+    command_unit = unit_words(str(spelt or "N/cmd")).split("/")[-1] if isinstance(dg, dict) else "cmd"
     _check_unit(dg, "drive_gain", (f"N/{command_unit}", f"N m/{command_unit}"), where)
     for gain in gains:  # each gain's unit on either axis kind, its command unit the drive gain's
         spelt = (render_unit(registry.GAINS[gain][0], axis).replace("cmd", command_unit) for axis in AXIS_KINDS)

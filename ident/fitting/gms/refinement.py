@@ -263,8 +263,8 @@ class Refinement:
         Derivatives of those values in each static parameter (:func:`with_static_uncertainty`).
     level_shift_stderr : float or None
         Standard error of the level shift of a direction-dependent map [N]
-        (:func:`fit_level_shift`), with the refined parameters free, the larger of the residuals'
-        and the branch jackknife's as the others; None when no shift was fitted.
+        (:func:`fit_level_shift`), with the refined parameters free, the residuals' raised to the
+        branch jackknife's as the others' (:func:`widened`); None when no shift was fitted.
     level_shift_step : float or None
         The Gauss-Newton step [N] of the shift with the refined parameters free (0 at the
         joint optimum; :func:`~ident.fitting.gms.fit_gms` steps and refines again).
@@ -318,11 +318,12 @@ def refine_gms(
     ``tau`` (``uncertainty`` says how much it adds). A delay of a sample or more is the
     business of :func:`~ident.fitting.gms.estimate_gms_drive`.
 
-    The standard errors do not trust the residuals alone: each one (``k_i``, ``W_i``,
-    ``alpha_i``, ``C``, the timing) is the larger of the residual covariance's (times the
-    residuals' autocorrelation factor) and that of a delete-one-branch jackknife over the
-    record's branches (the runs between its reversals, :func:`branch_jackknife`), the
-    correlations the residuals'. An error that
+    The standard errors do not trust the residuals alone: the covariance of the values (``k_i``,
+    ``W_i``, ``alpha_i``, ``C``, the timing) is the residual covariance's (times the residuals'
+    autocorrelation factor) raised to that of a delete-one-branch jackknife over the record's
+    branches (the runs between its reversals, :func:`branch_jackknife`) in every direction
+    where the jackknife's is the larger (:func:`widened`): each value's standard error, and any
+    combination's, is at least both. An error that
     the residuals do not show as noise, but that differs from turn to turn, is seen by the
     second: a model driven by an encoder's quantised position (near a turn, where the axis
     creeps and the closed loop hunts on the encoder's counts, the position is known to a count
@@ -673,27 +674,35 @@ def branch_jackknife(J: ArrayLike, r: ArrayLike, label: ArrayLike) -> NDArray[np
 
 
 def widened(cov: NDArray[np.float64] | None, jack: NDArray[np.float64] | None) -> NDArray[np.float64] | None:
-    """``cov`` with each parameter's variance raised to ``jack``'s where that is larger (the
-    correlations kept): the rule ``stderr = max(residual, jackknife)`` of :func:`refine_gms`.
+    """``cov + P(jack - cov)``, ``P`` the difference's positive part (its eigenvalues below 0 set to
+    0): at least ``cov`` and ``jack`` in every direction, so that each value's standard error,
+    and that of any combination of them (a break-away displacement ``W_i / k_i``, the sum of the
+    ``k_i``, a Monte Carlo's draw), is at least the residuals' and the jackknife's; the rule of
+    :func:`refine_gms`. None when ``cov`` is; ``cov`` when ``jack`` is None.
 
     Examples
     --------
-    >>> widened(np.array([[1.0, 0.5], [0.5, 1.0]]), np.diag([4.0, 0.25])).tolist()
-    [[4.0, 1.0], [1.0, 1.0]]
+    >>> wide = widened(np.array([[1.0, 0.5], [0.5, 1.0]]), np.diag([4.0, 0.25]))
+    >>> [round(float(v), 3) for v in np.diag(wide)]
+    [4.014, 1.052]
+    >>> a = np.array([1.0, -1.0])  # a direction where the residuals' variance is the larger
+    >>> bool(a @ wide @ a >= a @ np.array([[1.0, 0.5], [0.5, 1.0]]) @ a)
+    True
     """
     if cov is None or jack is None:
         return cov
-    with np.errstate(divide="ignore", invalid="ignore"):
-        factor = np.sqrt(np.maximum(1.0, np.nan_to_num(np.diag(jack) / np.diag(cov), nan=1.0, posinf=1.0)))
-    return np.asarray(cov * np.outer(factor, factor))
+    diff = 0.5 * ((jack - cov) + (jack - cov).T)
+    values, vectors = np.linalg.eigh(diff)
+    return np.asarray(cov + (vectors * np.maximum(values, 0.0)) @ vectors.T)
 
 
 #: How :func:`refine_gms` obtains its standard errors, in words (the model file's ``fit.uncertainty.method``).
 UNCERTAINTY_METHOD = (
     "Gauss-Newton covariance s^2 (J^T J)^-1 of the time-domain residuals at the solution, scaled by the "
-    "residuals' autocorrelation factor sqrt(1 + 2 sum rho_k) ('residual'), each value's variance raised to "
-    "that of a delete-one-branch jackknife over the runs between the record's reversals where that is larger, "
-    "the correlations kept ('jackknife': it carries an error that differs from turn to turn, such as that of a "
+    "residuals' autocorrelation factor sqrt(1 + 2 sum rho_k) ('residual'), raised to that of a delete-one-"
+    "branch jackknife over the runs between the record's reversals in every direction where that is larger "
+    "(cov + the positive part of jack - cov: each value's and each combination's variance at least both; "
+    "'jackknife': it carries an error that differs from turn to turn, such as that of a "
     "model driven by an encoder's quantised position, which the residuals do not show as noise; an error every "
     "branch shares is not seen); the timing of the model's friction against the "
     "record's (a sub-sample shift: the drive's and the record's sampling of force and position) is a free "
