@@ -28,7 +28,7 @@ from numpy.typing import NDArray
 from ident.errors import InputError
 from ident.fileio import atomic_write_text
 from ident.models import FrictionModel
-from ident.models.parameters import ParameterSpec, spec_by_name
+from ident.models.parameters import ParameterSpec, spec_by_name, stderr_exceeds_value
 from ident.models.plant import PLANT_PARAMETERS
 from ident.models.registry import REGISTRY, model_from_parameters, model_names, parameter_specs
 from ident.units import AXIS_KINDS, check_axis, unit_words
@@ -366,21 +366,6 @@ def element_names(name: str, value: Any) -> list[str]:
     if isinstance(value, (list, tuple)):
         return [f"{name}_{i + 1}" for i in range(len(value))]
     return [name]
-
-
-def stderr_exceeds_value(value: float, stderr: float | None) -> bool:
-    """fit-gms's rule for a refined number its data do not determine: a standard error above the
-    value's magnitude (its linearised standard error then means nothing; the report notes "not
-    determined" and the file flags ``"identifiable": false``).
-
-    Examples
-    --------
-    >>> stderr_exceeds_value(2.5e6, 5.1e44), stderr_exceeds_value(6.3e4, 2.7e5), stderr_exceeds_value(3e4, 1.2e4)
-    (True, True, False)
-    >>> stderr_exceeds_value(1.0, None)
-    False
-    """
-    return stderr is not None and stderr > abs(value)
 
 
 GMS_REFINED = ("k", "alpha", "W", "C")

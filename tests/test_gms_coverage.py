@@ -186,6 +186,7 @@ def test_a_shifted_direction_dependent_map_keeps_its_standard_errors_with_the_sh
 
 def test_auto_drops_elements_the_refinement_cannot_identify(monkeypatch) -> None:
     import ident.fitting.gms.fit as gms_fit
+    import ident.models.parameters as parameters
 
     exp = generate_presliding(seed=1, amplitudes=(25e-6, 8e-6, 3e-6), frequency=0.5, gross_amplitude=0.0)
     rec = measured_friction(exp.dataset, mass=20.0)
@@ -193,7 +194,7 @@ def test_auto_drops_elements_the_refinement_cannot_identify(monkeypatch) -> None
     chosen = fit_gms(rec, static, compare=False, max_workers=1)
     assert chosen.model.n_elements > 1 and not gms_fit.unidentified_elements(chosen.refinement)
     # With a limit no element meets, auto goes down to one element and says why.
-    monkeypatch.setattr(gms_fit, "MAX_RELATIVE_STDERR", 1e-12)
+    monkeypatch.setattr(parameters, "MAX_RELATIVE_STDERR", 1e-12)
     fewer = fit_gms(rec, static, compare=False, max_workers=1)
     assert fewer.model.n_elements == 1 and fewer.selection.chosen == 1
     assert "relative standard error above" in fewer.selection.rule

@@ -72,7 +72,8 @@ def scenarios() -> list[ClosedLoopRun]:
                       command_scale=1 / 35.0),
         ClosedLoopRun(plant, PIDController.from_bandwidth(plant.mass, 30.0), r, TS, substeps=1,
                       position_noise=rng.normal(0, 2e-9, len(r)), encoder_resolution=5e-9,
-                      observer_bandwidth_hz=40.0, external_force=rng.normal(0, 0.5, len(r))),
+                      observer_bandwidth_hz=40.0, external_force=rng.normal(0, 0.5, len(r)),
+                      feedforward_force=15.0 * np.tanh(np.gradient(r, TS) / 1e-3)),  # the observer's force less it
     ]
     return runs
 

@@ -122,7 +122,7 @@ def test_numbers_the_fit_left_undetermined_are_held_and_named() -> None:
     source = PlantUncertainty(flagged, parameter_uncertainty(flagged))
     out = run_monte_carlo(scenario, [RunSpec("pid")], draw_plants(source, scenario.plant, 2, 0))
     assert out.not_determined == ("C",) and out.to_dict()["pid"]["not_determined"] == ["C"]
-    assert "; held fixed: C (not determined by its fit: its standard error means nothing), " in out.report()
+    assert "; held fixed: C (not determined by its fit: the percentiles are conditional on its value), " in out.report()
     assert "varied: F_s;" in out.report()
     # A file that insists (identifiable: true) has C drawn: negative or above its range (1e9 N/s) in every
     # draw, which the message says in one sentence (the model refused none of them with C in its range).

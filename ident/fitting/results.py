@@ -18,13 +18,12 @@ import numpy as np
 from numpy.typing import NDArray
 
 from ident.fitting.lsq import covariance_from_jacobian, linear_least_squares  # noqa: F401 (re-exported)
-from ident.models.parameters import ParameterSpec
+from ident.models.parameters import MAX_RELATIVE_STDERR, ParameterSpec  # noqa: F401 (re-exported)
 
-#: A nonlinear shape parameter (F_s, v_s, delta of the Stribeck map) whose relative standard error
-#: exceeds this is reported as not identifiable (its linearised standard error means nothing); a
-#: coefficient the map is linear in (F_c, sigma_2) keeps its standard error and gets a note that it
-#: does not tell the value from 0 (:func:`ident.fitting.static.identifiability.flag_and_estimate`).
-MAX_RELATIVE_STDERR = 1.0
+# A nonlinear shape parameter (F_s, v_s, delta of the Stribeck map) whose relative standard error
+# exceeds MAX_RELATIVE_STDERR is reported as not identifiable; a coefficient the map is linear in
+# (F_c, sigma_2) keeps its standard error and gets a note that it does not tell the value from 0
+# (ident.fitting.static.identifiability.flag_and_estimate).
 #: Correlations above this (in magnitude) are listed in reports.
 REPORT_CORRELATION = 0.9
 

@@ -88,6 +88,26 @@ def table_text(specs: tuple[ParameterSpec, ...]) -> str:
     return "\n".join(spec.line() for spec in specs)
 
 
+MAX_RELATIVE_STDERR = 1.0
+"""A fitted number whose standard error exceeds this times its magnitude is not determined by its
+data (:func:`stderr_exceeds_value`): its linearised standard error is no distribution to draw from."""
+
+
+def stderr_exceeds_value(value: float, stderr: float | None) -> bool:
+    """Whether a fitted number is not determined by its data: a standard error above
+    :data:`MAX_RELATIVE_STDERR` times its magnitude (fit-static's shape parameters, fit-gms's
+    elements and ``C``, the Monte Carlo's held numbers: one rule).
+
+    Examples
+    --------
+    >>> stderr_exceeds_value(2.5e6, 5.1e44), stderr_exceeds_value(6.3e4, 2.7e5), stderr_exceeds_value(3e4, 1.2e4)
+    (True, True, False)
+    >>> stderr_exceeds_value(1.0, None)
+    False
+    """
+    return stderr is not None and stderr > MAX_RELATIVE_STDERR * abs(value)
+
+
 def check_values(obj: object, specs: tuple[ParameterSpec, ...], finite: bool = True) -> None:
     """Raise :class:`~ident.errors.ParameterError` (an InputError) unless each attribute in ``specs`` is in bounds.
 

@@ -6,7 +6,8 @@ multivariate normal around their values, with the fitted correlations
 (:func:`ident.modelfile.parameter_uncertainty`); parameters without a standard error are
 held fixed, and so are those the file marks not determined by its fit
 (:func:`ident.modelfile.not_determined`: ``"identifiable": false``, such as a GMS ``C`` whose
-standard error exceeds its value), whose standard error means nothing. Physically invalid draws
+standard error exceeds its value): a linearised standard error that large is no distribution to
+draw from, so the percentiles are conditional on those values, as the report says. Physically invalid draws
 (a value out of its model's bounds, such as a negative ``k``, ``W``, ``F_c`` or mass, or a ``C``
 above its range; ``F_s < F_c`` when the nominal has ``F_s >= F_c``) are rejected and counted,
 and drawing goes on until ``n`` plants are accepted. In a GMS the element forces follow the
@@ -386,8 +387,8 @@ def held_fixed(fixed: Sequence[str], vague: Sequence[str] = ()) -> str:
 
     Examples
     --------
-    >>> held_fixed(["F_s", "C", "mass"], ["C"])
-    'held fixed: C (not determined by its fit: its standard error means nothing), F_s, mass (no standard error)'
+    >>> print(held_fixed(["F_s", "C", "mass"], ["C"]))
+    held fixed: C (not determined by its fit: the percentiles are conditional on its value), F_s, mass (no ...
     >>> held_fixed(["position_harmonic_1"]), held_fixed([])
     ('held fixed (no standard error): position_harmonic_1', 'held fixed (no standard error): none')
     """
@@ -395,7 +396,7 @@ def held_fixed(fixed: Sequence[str], vague: Sequence[str] = ()) -> str:
     marked = [name for name in fixed if name in vague]
     if not marked:
         return f"held fixed (no standard error): {', '.join(bare) or 'none'}"
-    text = f"held fixed: {', '.join(marked)} (not determined by its fit: its standard error means nothing)"
+    text = f"held fixed: {', '.join(marked)} (not determined by its fit: the percentiles are conditional on its value)"
     return text + (f", {', '.join(bare)} (no standard error)" if bare else "")
 
 

@@ -45,6 +45,7 @@ from ident.fitting.virgin import (
     virgin_curve_estimates,
 )
 from ident.models.dynamic import GMS, GMS_PARAMETERS
+from ident.models.parameters import MAX_RELATIVE_STDERR, stderr_exceeds_value
 from ident.units import unit_system
 
 
@@ -381,9 +382,6 @@ def no_presliding_warning(pooled: PooledVirginCurve, micro: str = "um") -> str:
 SHIFT_ROUNDS = 4
 
 #: ``auto`` drops elements while one has a relative standard error above this (k_i or W_i).
-MAX_RELATIVE_STDERR = 1.0
-
-
 def unidentified_elements(refinement: Refinement) -> list[int]:
     """Elements (1-based) whose refined ``k_i`` or ``W_i`` has a relative standard error above
     :data:`MAX_RELATIVE_STDERR` (without any covariance: the last element).
@@ -399,7 +397,7 @@ def unidentified_elements(refinement: Refinement) -> list[int]:
     rows = [(int(p.name.partition("_")[2]), p) for p in refinement.parameters if p.name.partition("_")[0] in ("k", "W")]
     if all(p.stderr is None for _, p in rows):  # no covariance at all: the last element is the one too many
         return [max(i for i, _ in rows)] if rows else []
-    return sorted({i for i, p in rows if p.stderr is not None and p.stderr > MAX_RELATIVE_STDERR * abs(p.value)})
+    return sorted({i for i, p in rows if stderr_exceeds_value(p.value, p.stderr)})
 
 
 def _stages(knots: KnotsFit, static: Any, record: FrictionRecord, weights: NDArray[np.float64], refine: bool,

@@ -476,9 +476,11 @@ def refine_gms(
     budget: dict[str, Any] = {"method": UNCERTAINTY_METHOD, "autocorrelation_factor": inflation,
                               "jackknife_branches": n_branches if jack is not None else 0}
     if jack is None:
-        budget["jackknife_note"] = (f"no jackknife: {n_branches} branches for {Jw.shape[1]} free parameters" if
-                                    n_branches < Jw.shape[1] + JACKKNIFE_SPARE_BRANCHES else
-                                    "no jackknife: a branch holds all the record says of a parameter")
+        budget["jackknife_note"] = (
+            "no jackknife: no residual covariance (J^T J singular)" if cov is None else
+            f"no jackknife: {n_branches} branches for {Jw.shape[1]} free parameters"
+            if n_branches < Jw.shape[1] + JACKKNIFE_SPARE_BRANCHES else
+            "no jackknife: a branch holds all the record says of a parameter")
     res_rows, _ = _estimates_from(pm.n, base, own_res, fit_C, C_at_bound)
     jack_rows, _ = _estimates_from(pm.n, base, own_jack, fit_C, C_at_bound)
     parts: dict[str, dict[str, Any]] = {

@@ -209,9 +209,10 @@ class GMSFit:
         lines.append(f"[[GMS parameters]] N = {m.n_elements}, sum W = {sum(m.W):.5g} {N}")
         lines.append(parameter_table(self.parameters()))
         lines.append("[[validation]] NRMSE of the friction prediction (driven by the measured displacement)")
+        width = max([28, *(len(v.label) for rows in self.validations.values() for v in rows)])
         for stage, rows in self.validations.items():
             for v in rows:
-                lines.append(f"  {stage:<8} {v.label:<28} NRMSE {100 * v.nrmse:7.3f} %   RMSE {v.rmse:.4g} {N}")
+                lines.append(f"  {stage:<8} {v.label:<{width}} NRMSE {100 * v.nrmse:7.3f} %   RMSE {v.rmse:.4g} {N}")
         if self.comparison is not None:
             lines.append(self.comparison.report(u))
         for w in self.warnings:

@@ -22,7 +22,7 @@ from ident.fitting.lsq import LeastSquaresResult
 from ident.fitting.results import MAX_RELATIVE_STDERR, ParameterEstimate
 from ident.fitting.static.layout import STRIBECK_ONLY, _Layout
 from ident.fitting.static.solve import estimates
-from ident.models.parameters import spec_by_name
+from ident.models.parameters import spec_by_name, stderr_exceeds_value
 from ident.models.static import STRIBECK_PARAMETERS
 from ident.units import LINEAR, UnitSystem
 
@@ -115,7 +115,7 @@ def note_linear_coefficients(params: Sequence[ParameterEstimate]) -> tuple[Param
     for p in params:
         base = p.name.removesuffix("_pos").removesuffix("_neg")
         if (base in ("F_c", "sigma_2") and p.stderr is not None and p.identifiable
-                and p.stderr > MAX_RELATIVE_STDERR * abs(p.value) and NOT_FROM_ZERO not in p.note):
+                and stderr_exceeds_value(p.value, p.stderr) and NOT_FROM_ZERO not in p.note):
             p = replace(p, note=f"{p.note}; {NOT_FROM_ZERO}" if p.note else NOT_FROM_ZERO)
         out.append(p)
     return tuple(out)
