@@ -10,6 +10,7 @@ line (exit 2) before any simulation.
 from __future__ import annotations
 
 import json
+from pathlib import Path
 
 import pytest
 
@@ -231,3 +232,17 @@ def test_option_messages_name_both_units_before_the_axis_is_known(files, capsys)
                      "--out", str(out)]) == 2
         assert _one_error_line(capsys) == "ident validate: error: " + argv[1]
         assert not out.exists()
+
+
+def test_a_linear_loop_file_is_refused_for_a_joints_circle_test(files, capsys):
+    # The EMPS loop file's drive gain is in N/V, a linear axis' gain: for a joint's model file the
+    # circle test refuses it in one line before any simulation, as a replay does.
+    folder, paths = files
+    loop = Path(__file__).resolve().parents[1] / "data" / "emps" / "loop.json"
+    assert _validate(paths, "rot", folder / "v_loop", "--loop", str(loop)) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert err == [f"ident validate: error: {loop}: its units are a linear axis' (the drive gain or the columns), "
+                   "the model file's a rotary axis': give the loop file's units of a rotary axis (the drive gain "
+                   "in N m/V)"]
+    assert not (folder / "v_loop").exists()
+    assert _validate(paths, "lin", folder / "v_loop_lin", "--loop", str(loop)) == 0

@@ -694,3 +694,14 @@ def test_a_static_map_plant_is_said_to_have_no_stiction(model_files, tmp_path: P
     for design, plant in ((static, model_files[1]), (model_files[0], None)):
         said = validate(design, "pid", options=options, plant_model=plant).warnings
         assert not [w for w in said if "static map" in w], said
+
+
+def test_metrics_json_says_when_the_observer_was_on(model_files) -> None:
+    from ident.validation.build import ScenarioOptions
+    from ident.validation.run import validate
+
+    fast = dict(radius=0.01, frequency=0.5, sample_time=2e-4, duration=2.0)
+    on = validate(model_files[0], "pid", options=ScenarioOptions(observer_bandwidth_hz=40.0, **fast)).metrics()
+    off = validate(model_files[0], "pid", options=ScenarioOptions(**fast)).metrics()
+    assert on["pid"]["observer_bandwidth_hz"] == 40.0 and on["pid"]["units"]["observer_bandwidth_hz"] == "Hz"
+    assert "observer_bandwidth_hz" not in off["pid"] and "observer_bandwidth_hz" not in off["pid"]["units"]

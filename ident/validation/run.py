@@ -13,7 +13,7 @@ from fractions import Fraction
 from typing import Any
 
 from ident.control.repetitive import RepetitiveControl, period_samples
-from ident.data.loop import read_loop
+from ident.data.loop import loop_axis, read_loop
 from ident.errors import InputError
 from ident.models.base import is_dynamic
 from ident.simulation.replay import LoopProperties
@@ -163,6 +163,13 @@ def circle_loop(path: str | os.PathLike, substeps: int, axis: str = "linear") ->
         Axis kind of the scenario: the note names the drive gain in N (N m on a rotary axis) per command unit.
     """
     spec = read_loop(path)
+    try:  # units of the other axis kind (a drive gain in N/V for a joint) are refused, as in a replay
+        loop_axis(spec, axis)
+    except InputError:
+        force = unit_system(axis).force
+        raise InputError(f"{path}: its units are a {'linear' if axis == 'rotary' else 'rotary'} axis' (the drive "
+                         f"gain or the columns), the model file's a {axis} axis': give the loop file's units of a "
+                         f"{axis} axis (the drive gain in {force}/{spec.command_unit})") from None
     props = LoopProperties(spec.drive_gain, spec.saturation, spec.delay, spec.measurement_filter)
     lag = (spec.delay - math.floor(spec.delay)) * substeps
     if abs(lag - round(lag)) > 1e-9:
@@ -295,9 +302,16 @@ class ValidationRun:
         return "\n".join(parts)
 
     def metrics(self) -> dict[str, Any]:
-        """``metrics.json``: the runs' metrics, each with its ``monte_carlo`` block when one was run
-        and ``loop_properties`` when a loop file ran."""
+        """``metrics.json``: the runs' metrics, each with its ``monte_carlo`` block when one was run,
+        ``loop_properties`` when a loop file ran and ``observer_bandwidth_hz`` [Hz] when the
+        disturbance observer was on."""
         out = self.result.to_dict()
+        observer = self.setup.scenario.observer_bandwidth_hz
+        if observer > 0:
+            for values in out.values():
+                values["observer_bandwidth_hz"] = observer
+                if isinstance(values.get("units"), dict):
+                    values["units"]["observer_bandwidth_hz"] = "Hz"
         if self.monte_carlo is not None:
             for label, block in self.monte_carlo.to_dict().items():
                 out[label]["monte_carlo"] = block
