@@ -618,7 +618,7 @@ def test_validation_files_draw_the_same_figures_as_before(circle_runs) -> None:
     from ident.validation.build import ScenarioSetup
     from ident.validation.run import ValidationRun
 
-    run_ = ValidationRun(ScenarioSetup(SimpleNamespace(loop=None)), circle_runs)  # type: ignore[arg-type]
+    run_ = ValidationRun(ScenarioSetup(SimpleNamespace(loop=None, observer_bandwidth_hz=0.0)), circle_runs)  # type: ignore[arg-type]
     files = run_.files()
     assert [name for name, content in files.items() if callable(content)] == ["overview.png"]
     assert figure_bytes(files["overview.png"]()) == figure_bytes(circle_runs.plot())

@@ -371,13 +371,14 @@ def check_plausible(table: Table, columns: Mapping[str, Column], values: Mapping
             raise InputError(f"{table.label}: {col.named(table)} {size}, implausible for a precision "
                              f"axis in metres (limits {MAX_POSITION_SPAN:g} m span, {MAX_ABS_POSITION:g} m from zero); "
                              f"{unit_hint(table, col, 'mm')}")
-    limits = (("velocity", MAX_SPEED, "m/s", "for a precision axis"), ("force", MAX_ABS_FORCE, "N", "for a drive"))
+    limits = (("velocity", MAX_SPEED, "m/s", "for a precision axis"),
+              ("force", MAX_ABS_FORCE, "N m" if rotary else "N", "for a drive"))
     for key, limit, unit, what in limits:
         if key in values and not (rotary and key == "velocity"):
             peak = float(np.max(np.abs(values[key])))
             if peak > limit:
                 hint = unit_hint(table, columns[key], "mm/s") if key == "velocity" else \
-                    ("check the force's unit (N)" if table.kind == "memory" else
+                    (f"check the force's unit ({'N m' if rotary else 'N'})" if table.kind == "memory" else
                      "check the force column's unit and the force gain")
                 raise InputError(f"{table.label}: {columns[key].named(table)} reaches {peak:.4g} {unit}, implausible "
                                  f"{what} (limit {limit:g} {unit}); {hint}")

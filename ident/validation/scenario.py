@@ -720,7 +720,7 @@ def run_validation(
             runs[spec.label] = run_one(scenario, spec, pool, noise, work, spare=spare_noise and i == len(specs) - 1)
             if progress:
                 progress(i + 1, len(specs), spec.label)
-    check_converged(runs, min(plant.force_limit for plant in scenario.plants))
+    check_converged(runs, min(plant.force_limit for plant in scenario.plants), scenario.axis)
     g0 = runs[base].metrics.glitch_mean
     runs = {label: replace(run, metrics=replace(run.metrics,
                                                 glitch_reduction_pct=reduction_pct(g0, run.metrics.glitch_mean)))
@@ -733,10 +733,11 @@ SATURATED_EFFORT = 0.5
 its limit (a limit cycle or a bang-bang loop, not a working one) [-]."""
 
 
-def check_converged(runs: dict[str, RunResult], force_limit: float = math.inf) -> None:
+def check_converged(runs: dict[str, RunResult], force_limit: float = math.inf, axis: str = "linear") -> None:
     """Raise FitError when a run's closed loop diverged (non-finite position or metrics); warn
     (:class:`~ident.errors.SimulationWarning`) when its RMS motor force exceeds
-    :data:`SATURATED_EFFORT` of ``force_limit`` [N].
+    :data:`SATURATED_EFFORT` of ``force_limit`` [N; N m on a rotary ``axis``, whose units the
+    messages name].
 
     Examples
     --------
@@ -748,10 +749,13 @@ def check_converged(runs: dict[str, RunResult], force_limit: float = math.inf) -
         finite = all(math.isfinite(v) for v in numbers) and bool(np.isfinite(run.x.position).all()
                                                               and np.isfinite(run.y.position).all())
         if not finite:
-            raise FitError(f"the closed loop diverged: run {label!r} gives an RMS error of {m.rms_error:.3g} m; "
+            raise FitError(f"the closed loop diverged: run {label!r} gives an RMS error of {m.rms_error:.3g} "
+                           f"{unit_system(axis).position}; "
                            "lower the gains or the observer bandwidth, or shorten the sample time")
         if m.control_effort > SATURATED_EFFORT * force_limit:
-            warnings.warn(f"run {label!r}: its motor force is {m.control_effort:.4g} N RMS against the "
-                          f"{force_limit:.4g} N limit: the loop sits at its force limit (a limit cycle or chattering "
-                          "at saturation), so its errors and glitches are not those of a working loop; lower the "
-                          "gains or shorten the sample time", SimulationWarning, stacklevel=2)
+            u = unit_system(axis)
+            warnings.warn(f"run {label!r}: its motor {u.force_name} is {m.control_effort:.4g} {u.force} RMS "
+                          f"against the {force_limit:.4g} {u.force} limit: the loop sits at its {u.force_name} limit "
+                          "(a limit cycle or chattering at saturation), so its errors and glitches are not those "
+                          "of a working loop; lower the gains or shorten the sample time", SimulationWarning,
+                          stacklevel=2)

@@ -74,7 +74,7 @@ def _mass_damping(model_file: ModelFile, plant_path: str | os.PathLike | None,
     if plant_path is not None and Path(plant_path).exists():
         plant = read_model(plant_path)
         what = f"plant file {plant_path}" if required else \
-            f"plant file {plant_path} (the default: pass --plant-params; plant_params= in Python)"
+            f"plant file {plant_path} (the default: pass --plant-params)"
         check_axis_kinds([(f"model file {model_file.document.get('_path', 'model file')}", model_file.axis),
                           (what, plant.axis)])
         mass = plant.plant_value("mass")
