@@ -101,14 +101,17 @@ def compare_with_truth(kind: str, document: dict[str, Any], truth_document: dict
 
 
 def summary_error(name: str, value: float, errors: Any) -> str:
-    """``F_c +0.12 %``, or for an element vector (summarised by its largest error) ``k within 0.50 %``.
+    """``F_c +0.12 %``, or for an element vector (summarised by its largest error) ``k within 0.50 %``:
+    a bound, rounded up (0.064 % is "within 0.07 %", not 0.06).
 
     Examples
     --------
-    >>> summary_error("k", 0.5, [0.1, -0.5]), summary_error("F_c", 0.12, 0.12)
-    ('k within 0.50 %', 'F_c +0.12 %')
+    >>> summary_error("k", 0.5, [0.1, -0.5]), summary_error("F_c", 0.12, 0.12), summary_error("k", 0.064, [0.064])
+    ('k within 0.50 %', 'F_c +0.12 %', 'k within 0.07 %')
     """
-    return f"{name} within {value:.2f} %" if isinstance(errors, list) else f"{name} {value:+.2f} %"
+    if isinstance(errors, list):
+        return f"{name} within {math.ceil(round(value * 100, 9)) / 100:.2f} %"
+    return f"{name} {value:+.2f} %"
 
 
 @dataclass(frozen=True)
