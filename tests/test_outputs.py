@@ -606,3 +606,23 @@ def test_figures_made_in_children_are_the_callers_bytes_and_failures_are_fit_err
     assert not (tmp_path / "failed").exists()
     late = [line for line in lines if line.startswith("late")]
     assert late and late[0].startswith("late 0 slow: not made within 0.3 s"), done.stdout
+
+
+def test_writing_over_a_records_truth_file_warns(tmp_path: Path, capsys) -> None:
+    # `--out x.truth.json` for the record x.csv replaces its true values (the command's right, as cp's):
+    # one warning says so; another name gives none.
+    import shutil
+
+    from ident.cli import main
+
+    root = Path(__file__).resolve().parents[1] / "data"
+    for name in ("constant_velocity.csv", "constant_velocity.truth.json"):
+        shutil.copy(root / name, tmp_path / name)
+    record, truth = tmp_path / "constant_velocity.csv", tmp_path / "constant_velocity.truth.json"
+    assert main(["fit-static", str(record), "--out", str(truth)]) == 0
+    said = [line for line in capsys.readouterr().err.splitlines() if "truth file" in line]
+    assert said == [f"ident fit-static: warning: --out {truth} is the truth file of the record {record}: the fit "
+                    "replaces the record's true values, which no other file holds (write the fit elsewhere to keep "
+                    "them)"]
+    assert main(["fit-static", str(record), "--out", str(tmp_path / "fit.json")]) == 0
+    assert "truth file" not in capsys.readouterr().err

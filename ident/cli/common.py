@@ -6,6 +6,7 @@ import argparse
 import math
 import os
 from collections.abc import Iterable
+from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
 from ident.errors import InputError
@@ -188,6 +189,32 @@ def record_line(path: str | os.PathLike, description: str, position: Any, force:
     return line
 
 
+def warn_truth_target(target: str | os.PathLike, inputs: Iterable[str | os.PathLike]) -> None:
+    """Warn when ``target`` is the truth file of a record among ``inputs`` (``x.csv`` ->
+    ``x.truth.json``, as ``ident generate`` names it): writing there replaces the record's true
+    values, which nothing else holds.
+
+    Examples
+    --------
+    >>> import warnings
+    >>> with warnings.catch_warnings(record=True) as caught:
+    ...     warnings.simplefilter("always")
+    ...     warn_truth_target("data/frf.truth.json", ["data/frf.csv"])
+    >>> str(caught[0].message)  # doctest: +ELLIPSIS
+    '--out data/frf.truth.json is the truth file of the record data/frf.csv: ...'
+    """
+    import warnings
+
+    out = Path(os.path.realpath(target))
+    for source in inputs:
+        record = Path(source)
+        if record.suffix.lower() in (".csv", ".mat") and out == Path(os.path.realpath(
+                record.with_name(record.stem + ".truth.json"))):
+            warnings.warn(f"--out {target} is the truth file of the record {source}: the fit replaces the "
+                          "record's true values, which no other file holds (write the fit elsewhere to keep them)",
+                          stacklevel=2)
+
+
 def check_outputs(args, inputs: Iterable[str | os.PathLike | None], *, out: str | None = None,
                   folder: bool = False, names: Iterable[str] | None = None) -> None:
     """Refuse bad ``--out`` and ``--plot`` paths before any work is done (InputError, exit 2).
@@ -212,6 +239,7 @@ def check_outputs(args, inputs: Iterable[str | os.PathLike | None], *, out: str 
     target = out if out is not None else getattr(args, "out", None)
     if target is not None:
         check_output_path(target, folder=folder, inputs=sources, flag="--out", names=names)
+        warn_truth_target(target, sources)
     plot = getattr(args, "plot", None)
     if plot is not None:
         check_output_path(plot, inputs=sources, flag="--plot", suffixes=FORMATS)
