@@ -200,8 +200,8 @@ def warn_truth_target(target: str | os.PathLike, inputs: Iterable[str | os.PathL
     >>> with warnings.catch_warnings(record=True) as caught:
     ...     warnings.simplefilter("always")
     ...     warn_truth_target("data/frf.truth.json", ["data/frf.csv"])
-    >>> str(caught[0].message)  # doctest: +ELLIPSIS
-    '--out data/frf.truth.json is the truth file of the record data/frf.csv: ...'
+    >>> print(caught[0].message)  # doctest: +ELLIPSIS
+    --out data/frf.truth.json is the truth file of the record data/frf.csv: the fit replaces ...
     """
     import warnings
 
