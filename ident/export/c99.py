@@ -425,12 +425,15 @@ class ExportResult:
         left.axhline(0.0, color="k", lw=0.5)
         left.set(xlabel=f"velocity [{u.render('mm/s')}]", ylabel=f"friction [{u.force}]",
                  title="steady sliding" + without)
-        # A cycle over three times the pre-sliding range (the break-away level over the contact
-        # stiffness; 0.1 mm for a static map), slowly: at most a tenth of the (smaller) Stribeck
-        # speed, else 0.1 mm/s.
+        # A cycle over three times the pre-sliding range (the largest element's break-away
+        # displacement W_i / k_i, where every element slips; without elements the break-away level
+        # over the contact stiffness; 0.1 mm for a static map), slowly: at most a tenth of the
+        # (smaller) Stribeck speed, else 0.1 mm/s.
         level = float(np.max(np.abs(friction.steady_state(np.array([-v_max, v_max, 1e-3 * v_max])))))
         stiffness = float(friction.contact_stiffness)
-        amplitude = 3.0 * level / stiffness if stiffness > 0 and level > 0 else 1e-4
+        breaks = [d for d in getattr(friction, "break_displacements", ()) if math.isfinite(d) and d > 0]
+        reach = max(breaks) if breaks else (level / stiffness if stiffness > 0 and level > 0 else 0.0)
+        amplitude = 3.0 * reach if reach > 0 else 1e-4
         period = 2.0 * math.pi * amplitude / (0.1 * (min(speeds) if speeds else 1e-3))
         t = np.linspace(0.0, 1.25 * period, 5001)
         x = amplitude * np.sin(2.0 * math.pi * t / period)
