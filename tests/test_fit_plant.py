@@ -305,3 +305,19 @@ def test_a_plant_no_command_would_read_is_not_written(tmp_path, capsys):
     assert len(err) == 2 and "if the column holds milliseconds" in err[0], err  # the reader's warning, then
     assert "not written" in err[1] and "mass 2.00038e+07 kg, outside [1e-06, 1e+06] kg" in err[1], err  # the failure
     assert not out.exists()
+
+
+def test_the_default_static_file_of_the_other_axis_kind_is_named_as_the_default(tmp_path, capsys, monkeypatch):
+    # A joint's FRF record with the linear default fitting/static.json: one line that says the file
+    # was the default and how to give another (or none).
+    from ident.cli import main
+    from ident.data.generators import generate
+    from ident.data.loaders import write_csv
+
+    record = tmp_path / "frf.csv"
+    write_csv(generate("frf").on_axis("rotary").dataset, record)
+    monkeypatch.chdir(Path(__file__).resolve().parents[1])
+    assert main(["fit-plant", str(record), "--out", str(tmp_path / "p.json")]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert err[-1] == (f"ident fit-plant: error: fitting/static.json (the default: pass --static FILE, or --static "
+                       f"none) is a model of a linear axis (m, N) but {record} is a record of a rotary axis (rad, N m)")

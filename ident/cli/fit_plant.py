@@ -99,7 +99,9 @@ def run(args: argparse.Namespace) -> int:
     if static is not None:
         from ident.units import check_same_axis
 
-        check_same_axis(model_file.axis, dataset.axis, static_path, args.data)
+        named = static_path if args.static is not None else (f"{static_path} (the default: pass --static FILE, or "
+                                                              "--static none)")
+        check_same_axis(model_file.axis, dataset.axis, named, args.data)
     result = fit_plant(dataset, static=static, static_source=static_path, nperseg=args.nperseg,
                        min_coherence=args.min_coherence, fit_delay=not args.no_delay,
                        integration_allowance=args.integration_allowance, position_force=position_force)
