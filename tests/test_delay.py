@@ -187,3 +187,22 @@ def test_fixed_estimate_is_identity_at_zero() -> None:
     e = DriveEstimate.fixed(0.0, 0.0, TS)
     f = np.arange(5.0)
     assert e.is_identity and np.array_equal(e.apply(np.arange(5) * TS, f), f)
+
+
+def test_the_drive_delays_standard_error_carries_an_error_that_differs_from_branch_to_branch() -> None:
+    # A reference whose delay is 1.3 ms on some branches and 1.7 ms on others (an error of the record
+    # that changes from turn to turn): the residuals alone see a fit of small scatter, the branch
+    # jackknife sees the branches disagree, and its standard error covers the mean delay.
+    from ident.data.delay import acting_force, estimate_drive
+
+    t = np.arange(8000) * 1e-3
+    f = np.sin(2 * np.pi * 3 * t) + 0.5 * np.sin(2 * np.pi * 40 * t) + 0.3 * np.sin(2 * np.pi * 17 * t)
+    cuts = list(range(500, 8000, 500))
+    ref = np.empty_like(t)
+    for j, (lo, hi) in enumerate(zip([0, *cuts], [*cuts, 8000])):
+        ref[lo:hi] = acting_force(t, f, delay=1.3e-3 if j % 2 else 1.7e-3)[lo:hi]
+    alone = estimate_drive(t, f, ref, hold=False)
+    jack = estimate_drive(t, f, ref, hold=False, branches=cuts)
+    assert jack.delay == alone.delay and jack.delay_stderr > 3.0 * alone.delay_stderr
+    assert abs(jack.delay - 1.5e-3) <= 3.0 * jack.delay_stderr
+    assert "jackknife" in jack.method and "jackknife" not in alone.method

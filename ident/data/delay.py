@@ -25,6 +25,7 @@ record take the first (or last) value.
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 from dataclasses import dataclass, field, replace
 from typing import Any
 
@@ -448,6 +449,104 @@ class DriveEstimate:
         return fig
 
 
+JACKKNIFE_SPARE_BRANCHES = 2
+"""Branches more than free parameters a delete-one-branch jackknife needs (:func:`branch_jackknife`)."""
+
+
+def branch_labels(n: int, reversals: Sequence[int]) -> NDArray[np.intp]:
+    """The branch of each of ``n`` samples: 0 up to the first of the ``reversals`` (sample
+    indices), then one more from each reversal on.
+
+    Examples
+    --------
+    >>> branch_labels(6, [2, 4]).tolist()
+    [0, 0, 1, 1, 2, 2]
+    """
+    cuts = np.unique(np.clip(np.asarray(list(reversals), dtype=np.intp), 1, max(n - 1, 1)))
+    return np.searchsorted(cuts, np.arange(n), side="right").astype(np.intp)
+
+
+def branch_jackknife(J: ArrayLike, r: ArrayLike, label: ArrayLike) -> NDArray[np.float64] | None:
+    """Delete-one-branch jackknife covariance of a least-squares solution, linearised.
+
+    Leaving out the rows of branch ``g`` moves the Gauss-Newton solution by
+    ``d_g = -(H - M_g)^-1 (s - s_g)`` (``H = J^T J``, ``M_g = J_g^T J_g``, ``s = J^T r``,
+    ``s_g = J_g^T r_g``); the covariance is ``(G - 1) / G sum (d_g - mean)(d_g - mean)^T`` over
+    the ``G`` branches. Unlike ``s^2 (J^T J)^-1`` it does not assume the residuals' error to be
+    the same kind in every branch, nor independent from sample to sample: an error that moves
+    the fit differently from one branch to the next is carried whatever its time structure.
+
+    Parameters
+    ----------
+    J : array_like, shape (n, k)
+        Jacobian of the (weighted) residuals.
+    r : array_like, shape (n,)
+        The (weighted) residuals at the solution.
+    label : array_like of int, shape (n,)
+        Branch of each row (:func:`branch_labels`).
+
+    Returns
+    -------
+    ndarray or None
+        ``(k, k)`` covariance; None with fewer than ``k + JACKKNIFE_SPARE_BRANCHES`` branches,
+        or when leaving one out leaves a parameter undetermined.
+
+    Examples
+    --------
+    >>> rng = np.random.default_rng(0)
+    >>> x = np.linspace(0, 1, 400); J = np.c_[np.ones(400), x]
+    >>> r = 0.1 * rng.standard_normal(400); r -= J @ np.linalg.lstsq(J, r, rcond=None)[0]
+    >>> cov = branch_jackknife(J, r, np.repeat(np.arange(20), 20))
+    >>> s2 = r @ r / 398 * np.linalg.inv(J.T @ J)
+    >>> bool(0.5 < cov[0, 0] / s2[0, 0] < 2.0)
+    True
+    """
+    J = np.asarray(J, dtype=float)
+    r = np.asarray(r, dtype=float)
+    label = np.asarray(label)
+    groups = np.unique(label)
+    k = J.shape[1]
+    if len(groups) < k + JACKKNIFE_SPARE_BRANCHES:
+        return None
+    H = J.T @ J
+    s = J.T @ r
+    norms = np.sqrt(np.maximum(np.diag(H), 1e-300))
+    steps = []
+    for g in groups:
+        rows = label == g
+        Jg = J[rows]
+        A = (H - Jg.T @ Jg) / np.outer(norms, norms)  # column-scaled: its condition is the data's
+        if not np.all(np.isfinite(A)) or np.linalg.cond(A) > 1e12:
+            return None
+        steps.append(-np.linalg.solve(A, (s - Jg.T @ r[rows]) / norms) / norms)
+    D = np.array(steps)
+    D = D - D.mean(axis=0)
+    return np.asarray(D.T @ D * (len(groups) - 1) / len(groups))
+
+
+def widened(cov: NDArray[np.float64] | None, jack: NDArray[np.float64] | None) -> NDArray[np.float64] | None:
+    """``cov + P(jack - cov)``, ``P`` the difference's positive part (its eigenvalues below 0 set to
+    0): at least ``cov`` and ``jack`` in every direction, so that each value's standard error,
+    and that of any combination of them (a break-away displacement ``W_i / k_i``, the sum of the
+    ``k_i``, a Monte Carlo's draw), is at least the residuals' and the jackknife's; the rule of
+    :func:`refine_gms`. None when ``cov`` is; ``cov`` when ``jack`` is None.
+
+    Examples
+    --------
+    >>> wide = widened(np.array([[1.0, 0.5], [0.5, 1.0]]), np.diag([4.0, 0.25]))
+    >>> [round(float(v), 3) for v in np.diag(wide)]
+    [4.014, 1.052]
+    >>> a = np.array([1.0, -1.0])  # a direction where the residuals' variance is the larger
+    >>> bool(a @ wide @ a >= a @ np.array([[1.0, 0.5], [0.5, 1.0]]) @ a)
+    True
+    """
+    if cov is None or jack is None:
+        return cov
+    diff = 0.5 * ((jack - cov) + (jack - cov).T)
+    values, vectors = np.linalg.eigh(diff)
+    return np.asarray(cov + (vectors * np.maximum(values, 0.0)) @ vectors.T)
+
+
 def estimate_drive(
     time: ArrayLike,
     force: ArrayLike,
@@ -457,6 +556,7 @@ def estimate_drive(
     weights: ArrayLike | None = None,
     max_delay: float | None = None,
     hold: bool = True,
+    branches: Sequence[int] | None = None,
 ) -> DriveEstimate:
     """Fit the delay and lag that turn a logged force into a reference force, in least squares.
 
@@ -487,6 +587,11 @@ def estimate_drive(
         :func:`sampled_friction_average` of a friction: the acting force is compared
         through :func:`held_force_average`, and a record without delay or lag gives 0.
         False compares the acting force itself.
+    branches : sequence of int, optional
+        Sample indices of the record's reversals: the standard errors are then the residuals'
+        raised to a delete-one-branch jackknife's over the runs between them (:func:`widened`),
+        which carries an error that differs from turn to turn (a quantised position near each
+        turn); None: the residuals' alone.
 
     Returns
     -------
@@ -595,15 +700,21 @@ def estimate_drive(
     dof = max(r.size - len(free), 1)
     stderr: dict[str, float | None] = dict.fromkeys(free)
     J = np.asarray(sol.jac, dtype=np.float64)
+    jack = None
     try:
         cov = np.linalg.inv(J.T @ J) * float(np.sum(r**2)) / dof * inflation**2
+        if branches is not None:
+            jack = branch_jackknife(J, r, branch_labels(t.size, branches)[keep])
+            wide = widened(cov, jack)
+            cov = cov if wide is None else wide
         for i, name in enumerate(free):
             stderr[name] = float(math.sqrt(max(cov[i, i], 0.0)))
     except np.linalg.LinAlgError:
         pass
     method = ("delay scanned in whole, then quarter samples, then " if d_fixed is None else "") + \
         f"bounded least squares of {' and '.join(free)} (acting force against the reference), standard errors " \
-        f"from the Jacobian x {inflation:.2f} for residual autocorrelation"
+        f"from the Jacobian x {inflation:.2f} for residual autocorrelation" + \
+        ("" if jack is None else ", raised to a delete-one-branch jackknife's over the runs between reversals")
     return DriveEstimate(float(d_hat), stderr.get("delay"), float(tau_hat), stderr.get("lag"), d_name, l_name, ts,
                          int(keep.sum()), rms0, rms_of(r), inflation, tuple(scan), tuple(costs), method)
 

@@ -562,7 +562,8 @@ def estimate_gms_drive(
                         hysteresis=hysteresis, min_excursion=min_excursion, max_workers=max_workers)
         F = stage.model.simulate_displacement(record.time, record.position).force
         seen = np.asarray(filt.apply(record.time, record.position, sampled_friction_average(F)).force)
-        found = estimate_drive(record.time, force, inertia + seen, settings[0], settings[1], weights=stage.weights)
+        found = estimate_drive(record.time, force, inertia + seen, settings[0], settings[1], weights=stage.weights,
+                               branches=[rev.index for rev in stage.reversals.reversals])
         if progress is not None:
             progress(f"  drive round {j + 1}: {found.report()}")
         return found, stage.model.n_elements

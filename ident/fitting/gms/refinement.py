@@ -35,7 +35,13 @@ from typing import Any
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from ident.data.delay import autocorrelation_inflation
+from ident.data.delay import (
+    JACKKNIFE_SPARE_BRANCHES,
+    autocorrelation_inflation,
+    branch_jackknife,
+    branch_labels,
+    widened,
+)
 from ident.fitting.gms.pattern import PatternModel
 from ident.fitting.gms.record import FrictionRecord
 from ident.fitting.lsq import covariance_from_jacobian
@@ -59,8 +65,6 @@ TIMING_BOUND = 1.0
 #: C is called not identifiable when the cost changes by less than this (relative)
 #: between C / 10 and C * 10.
 C_FLAT = 1e-4
-#: The delete-one-branch jackknife of :func:`refine_gms` needs this many branches more than free parameters.
-JACKKNIFE_SPARE_BRANCHES = 2
 
 
 def _cost(model: GMS, record: FrictionRecord, w: NDArray[np.float64], timing: float = 0.0) -> float:
@@ -602,100 +606,6 @@ def with_static_uncertainty(refinement: Refinement, names: Sequence[str], covari
               "cross": {"names": used, "covariance": {row.name: [float(v) for v in cross[i]]
                                                       for i, row in enumerate(rows)}}}
     return params, corr, budget
-
-
-def branch_labels(n: int, reversals: Sequence[int]) -> NDArray[np.intp]:
-    """The branch of each of ``n`` samples: 0 up to the first of the ``reversals`` (sample
-    indices), then one more from each reversal on.
-
-    Examples
-    --------
-    >>> branch_labels(6, [2, 4]).tolist()
-    [0, 0, 1, 1, 2, 2]
-    """
-    cuts = np.unique(np.clip(np.asarray(list(reversals), dtype=np.intp), 1, max(n - 1, 1)))
-    return np.searchsorted(cuts, np.arange(n), side="right").astype(np.intp)
-
-
-def branch_jackknife(J: ArrayLike, r: ArrayLike, label: ArrayLike) -> NDArray[np.float64] | None:
-    """Delete-one-branch jackknife covariance of a least-squares solution, linearised.
-
-    Leaving out the rows of branch ``g`` moves the Gauss-Newton solution by
-    ``d_g = -(H - M_g)^-1 (s - s_g)`` (``H = J^T J``, ``M_g = J_g^T J_g``, ``s = J^T r``,
-    ``s_g = J_g^T r_g``); the covariance is ``(G - 1) / G sum (d_g - mean)(d_g - mean)^T`` over
-    the ``G`` branches. Unlike ``s^2 (J^T J)^-1`` it does not assume the residuals' error to be
-    the same kind in every branch, nor independent from sample to sample: an error that moves
-    the fit differently from one branch to the next is carried whatever its time structure.
-
-    Parameters
-    ----------
-    J : array_like, shape (n, k)
-        Jacobian of the (weighted) residuals.
-    r : array_like, shape (n,)
-        The (weighted) residuals at the solution.
-    label : array_like of int, shape (n,)
-        Branch of each row (:func:`branch_labels`).
-
-    Returns
-    -------
-    ndarray or None
-        ``(k, k)`` covariance; None with fewer than ``k + JACKKNIFE_SPARE_BRANCHES`` branches,
-        or when leaving one out leaves a parameter undetermined.
-
-    Examples
-    --------
-    >>> rng = np.random.default_rng(0)
-    >>> x = np.linspace(0, 1, 400); J = np.c_[np.ones(400), x]
-    >>> r = 0.1 * rng.standard_normal(400); r -= J @ np.linalg.lstsq(J, r, rcond=None)[0]
-    >>> cov = branch_jackknife(J, r, np.repeat(np.arange(20), 20))
-    >>> s2 = r @ r / 398 * np.linalg.inv(J.T @ J)
-    >>> bool(0.5 < cov[0, 0] / s2[0, 0] < 2.0)
-    True
-    """
-    J = np.asarray(J, dtype=float)
-    r = np.asarray(r, dtype=float)
-    label = np.asarray(label)
-    groups = np.unique(label)
-    k = J.shape[1]
-    if len(groups) < k + JACKKNIFE_SPARE_BRANCHES:
-        return None
-    H = J.T @ J
-    s = J.T @ r
-    norms = np.sqrt(np.maximum(np.diag(H), 1e-300))
-    steps = []
-    for g in groups:
-        rows = label == g
-        Jg = J[rows]
-        A = (H - Jg.T @ Jg) / np.outer(norms, norms)  # column-scaled: its condition is the data's
-        if not np.all(np.isfinite(A)) or np.linalg.cond(A) > 1e12:
-            return None
-        steps.append(-np.linalg.solve(A, (s - Jg.T @ r[rows]) / norms) / norms)
-    D = np.array(steps)
-    D = D - D.mean(axis=0)
-    return np.asarray(D.T @ D * (len(groups) - 1) / len(groups))
-
-
-def widened(cov: NDArray[np.float64] | None, jack: NDArray[np.float64] | None) -> NDArray[np.float64] | None:
-    """``cov + P(jack - cov)``, ``P`` the difference's positive part (its eigenvalues below 0 set to
-    0): at least ``cov`` and ``jack`` in every direction, so that each value's standard error,
-    and that of any combination of them (a break-away displacement ``W_i / k_i``, the sum of the
-    ``k_i``, a Monte Carlo's draw), is at least the residuals' and the jackknife's; the rule of
-    :func:`refine_gms`. None when ``cov`` is; ``cov`` when ``jack`` is None.
-
-    Examples
-    --------
-    >>> wide = widened(np.array([[1.0, 0.5], [0.5, 1.0]]), np.diag([4.0, 0.25]))
-    >>> [round(float(v), 3) for v in np.diag(wide)]
-    [4.014, 1.052]
-    >>> a = np.array([1.0, -1.0])  # a direction where the residuals' variance is the larger
-    >>> bool(a @ wide @ a >= a @ np.array([[1.0, 0.5], [0.5, 1.0]]) @ a)
-    True
-    """
-    if cov is None or jack is None:
-        return cov
-    diff = 0.5 * ((jack - cov) + (jack - cov).T)
-    values, vectors = np.linalg.eigh(diff)
-    return np.asarray(cov + (vectors * np.maximum(values, 0.0)) @ vectors.T)
 
 
 #: How :func:`refine_gms` obtains its standard errors, in words (the model file's ``fit.uncertainty.method``).
