@@ -173,10 +173,13 @@ def test_the_counts_of_lines_and_fitted_points_agree():
     n = int(res.fitted.sum())
     lines = int(excited_bins(res.frf.input_psd)[0].sum())
     report = res.report()
-    assert f"{n} points with coherence >= 0.9 from" in report.splitlines()[0]
+    chosen = res.frf.frequency[res.fitted]
+    span = f"from {chosen.min():.3g} to {chosen.max():.3g} Hz"
+    assert f"{n} points with coherence >= 0.9 {span}" in report.splitlines()[0]
+    # the note's range is that of the same points (the band searched said apart)
     assert (f"note: line spectrum (multisine): only bins where the force has a line are fitted; {lines} bins stand 10x "
             f"above the force spectrum's median (the excitation's lines and any other peak of the force), {n} of them "
-            "with coherence >= 0.9 from 0.488 to 400 Hz") in report
+            f"with coherence >= 0.9 {span} (searched from 0.488 to 400 Hz)") in report
 
 
 def test_a_quantised_position_without_noise_is_named_as_the_likely_cause():

@@ -1112,10 +1112,12 @@ def fit_plant(
     top = 0.4 * fs if f_max is None else float(f_max)
     mask, excited_lines = _fitted_bins(frf, min_coherence, top)
     if excited_lines:
+        chosen = frf.frequency[mask]
+        span = f" from {chosen.min():.3g} to {chosen.max():.3g} Hz" if chosen.size else ""
         notes.append(f"line spectrum (multisine): only bins where the force has a line are fitted; {excited_lines} "
                      f"bins stand 10x above the force spectrum's median (the excitation's lines and any other peak of "
-                     f"the force), {int(mask.sum())} of them with coherence "
-                     f">= {min_coherence:g} from {2.0 * frf.frequency[0]:.3g} to {top:.3g} Hz")
+                     f"the force), {int(mask.sum())} of them with coherence >= {min_coherence:g}{span} (searched "
+                     f"from {2.0 * frf.frequency[0]:.3g} to {top:.3g} Hz)")
     if int(mask.sum()) < MIN_FRF_POINTS:
         short = (f"; or the Welch segments of {nperseg} samples are too short for the band (the default is "
                  f"{default_length})" if nperseg is not None else "")

@@ -459,7 +459,7 @@ def make_scenario(design: DesignModel, plant: AxisPlant, options: ScenarioOption
         notes += (f"reference file: {summary}",)
     if options.observer_bandwidth_hz > 0:  # it changes every run: the saved report says so
         notes += (f"disturbance observer: {options.observer_bandwidth_hz:g} Hz bandwidth on every run, with the "
-                  "design model's mass and damping",)
+                  f"design model's {'mass' if design.axis == 'linear' else 'inertia'} and damping",)
     return ScenarioSetup(scenario, notes)
 
 

@@ -27,6 +27,7 @@ from ident.errors import InputError
 from ident.kernels import friction as kernels
 from ident.models.base import FrictionModel
 from ident.models.position import split_position
+from ident.units import unit_system
 
 COLUMNS = ("time", "position", "velocity", "friction", "position_force", "total")
 """The prediction's columns, in order."""
@@ -241,7 +242,7 @@ class Prediction:
             plot_columns(axes[0], self.time, self.friction, color="C3", lw=0.9, label="predicted friction (total)")
         axes[0].set_xlabel("time [s]")
         units = self.units()
-        axes[0].set_ylabel(f"force [{units['total']}]")
+        axes[0].set_ylabel(f"{unit_system(self.axis).force_name} [{units['total']}]")
         title = self.model_name
         if self.nrmse is not None and self.nrmse_friction is not None and rows == 2:  # as the report: like for like
             title += (f": NRMSE of the friction part against the record's friction {100 * self.nrmse_friction:.4g} % "

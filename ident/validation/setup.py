@@ -151,7 +151,8 @@ def plant_from_model_file(mf: ModelFile, source: str, plant_path: str | os.PathL
         limit = mf.plant_value("force_limit")
     if limit is None:
         limit = default_axis().force_limit
-    note = f"friction {source}, mass and damping from {where}"
+    mass_word = "mass" if mf.axis == "linear" else "inertia"
+    note = f"friction {source}, {mass_word} {mass:g} {unit_system(mf.axis).mass} and damping from {where}"
     left = unsimulated_sections(mf)
     if left:
         # A realistic axis' truth file describes more than a model file can simulate: say what is left out.
