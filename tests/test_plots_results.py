@@ -74,7 +74,8 @@ def test_sweep_figure_is_logarithmic_and_marks_the_runs_that_lost_the_track(swee
     fig = sweep.plot()
     glitch = fig.axes[0]
     assert glitch.get_yscale() == "log"
-    assert any(t.startswith("lost the track") for t in legend_texts(glitch))
+    # one legend below the panels, clear of every point and tick label
+    assert_legend_below_the_axes(fig, ["run", "lost the track (peak error > 10 % of the move's half span)"])
     crosses = [line for line in glitch.get_lines() if line.get_marker() == "x"]
     assert len(crosses) == 1 and crosses[0].get_xdata().tolist() == [5.0]
     assert not fig.get_layout_engine()
@@ -286,8 +287,12 @@ def test_tune_figure_labels_the_chattering_limit_and_marks_lost_tracks() -> None
     loud = Evaluation({"bandwidth": 80.0}, 5e-7, 0.9, 60.0, 1e-7, False)
     lost = Evaluation({"bandwidth": 5.0}, 2e-2, 0.05, 30.0, 1e-2, False, lost_track=True)
     result = TuneResult("pid", ok, ok, (ok, loud, lost), max_chattering=0.5, force_limit=400.0, axis="rotary")
-    ax = result.plot().axes[0]
-    texts = legend_texts(ax)
+    fig = result.plot()
+    ax = fig.axes[0]
+    # one legend below the axes (covering no point and no line)
+    (legend,) = fig.legends
+    texts = [t.get_text() for t in legend.get_texts()]
+    assert_legend_below_the_axes(fig, texts)
     assert "chattering limit 0.5 N m" in texts
     (limit,) = [line for line in ax.get_lines() if line.get_label() == "chattering limit 0.5 N m"]
     assert limit.get_xdata()[0] == 0.5 and limit.get_linestyle() == "--"

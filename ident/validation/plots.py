@@ -365,12 +365,15 @@ def plot_sweep(result: SweepResult) -> Figure:
     """
     from ident.plotting import log_scale
 
-    size = (13.0, 4.0)
-    # Fixed margins (no layout engine): three axis labels, short tick labels, one legend.
-    fig, axes = new_figure(1, 3, size=size,
-                           margins=inch_margins(size, 1, 3, left=0.8, right=0.2, top=0.45, wgap=0.9))
     values = np.asarray(result.values, dtype=float)
     lost = lost_track(result)
+    diverged = any(not np.all(np.isfinite(result.metric(name))) for name, _, _ in SWEEP_PANELS)
+    # Fixed margins (no layout engine): three axis labels, short tick labels; a legend, when there is
+    # one, in a row below the panels, where it covers no point and no tick label.
+    bottom = 0.55 + (LEGEND_ROW + 0.05 if lost.any() or diverged else 0.0)
+    size = (13.0, 4.0 + bottom - 0.55)
+    fig, axes = new_figure(1, 3, size=size,
+                           margins=inch_margins(size, 1, 3, left=0.8, right=0.2, top=0.45, wgap=0.9, bottom=bottom))
     units = result.result.display_units
     for ax, (name, scale, ylabel) in zip(axes[0], SWEEP_PANELS):
         y = result.metric(name) * scale
@@ -390,8 +393,12 @@ def plot_sweep(result: SweepResult) -> Figure:
         if _log_scale_possible(shown) and shown.max() / shown.min() > LOG_SPAN:
             log_scale(ax, "y")
             plain_log_labels(ax.yaxis)
-    if lost.any():
-        axes[0, 0].legend(fontsize=8, loc="best")
+    if lost.any() or diverged:
+        entries: dict[str, Any] = {}
+        for ax in axes[0]:
+            for handle, label in zip(*ax.get_legend_handles_labels()):
+                entries.setdefault(label, handle)
+        legend_below(fig, list(entries.values()), list(entries), 0.55)
     fig.suptitle(f"sweep of {result.parameter}: {len(values)} runs"
                  + (f", {int(lost.sum())} lost the track" if lost.any() else ""))
     return fig

@@ -221,20 +221,26 @@ class TuneResult:
         -------
         matplotlib.figure.Figure
         """
-        own = ax is None
-        if ax is None:
-            from matplotlib.backends.backend_agg import FigureCanvasAgg
-            from matplotlib.figure import Figure
+        from ident.validation.plots import LEGEND_ROW, legend_below
 
-            fig = Figure(figsize=(8, 6), constrained_layout=True)
-            FigureCanvasAgg(fig)
-            ax = fig.subplots()
+        own = ax is None
         n = unit_system(self.axis).force
         shown = [e for e in self.designs if math.isfinite(e.glitch_mean) and math.isfinite(e.chattering)]
         ok = [e for e in shown if e.feasible and not e.far_off]
         far = [e for e in shown if e.feasible and e.far_off]
         bad = [e for e in shown if not e.feasible and not e.lost_track]
         lost = [e for e in shown if e.lost_track]
+        if ax is None:
+            from ident.plotting import inch_margins, new_figure
+
+            # The legend in two columns below the axes (the classes' rules are long), where it covers
+            # no point and no line; fixed margins with its rows' room.
+            entries = 4 + bool(lost) + bool(far) + (self.max_chattering is not None)
+            bottom = 0.6 + -(-entries // 2) * LEGEND_ROW + 0.05
+            size = (8.0, 5.0 + bottom)
+            _, axes = new_figure(size=size, margins=inch_margins(size, 1, 1, left=0.9, right=0.25, bottom=bottom,
+                                                                 top=0.4))
+            ax = axes[0, 0]
         ax.scatter([e.chattering for e in bad], [e.glitch_mean * 1e6 for e in bad], s=12, facecolors="none",
                    edgecolors="0.6", label="outside the limits")
         if lost:
@@ -258,11 +264,8 @@ class TuneResult:
         ax.set_ylabel(f"mean glitch [{render_unit('um', self.axis)}]" + (" (p95)" if self.robust else ""))
         ax.set_title(f"tune {self.controller}: {len(self.designs)} designs")
         if own:
-            # Room above the points for the legend in two columns (the classes' rules are long): the
-            # glitch axis goes up by a third of its decades.
-            lo, hi = ax.get_ylim()
-            ax.set_ylim(lo, hi * (hi / lo) ** (1 / 3))
-            ax.legend(fontsize="x-small", loc="upper center", ncol=2)
+            handles, labels = ax.get_legend_handles_labels()
+            legend_below(ax.figure, handles, labels, 0.6, columns=2)
         else:
             ax.legend(fontsize="small")
         return ax.figure
