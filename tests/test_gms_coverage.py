@@ -233,3 +233,4 @@ def test_the_widened_covariance_is_at_least_both_in_every_direction() -> None:
         for d in rng.normal(size=(50, 6)):
             assert d @ wide @ d >= max(d @ res @ d, d @ jack @ d) * (1 - 1e-9)
     assert widened(None, np.eye(2)) is None and np.array_equal(widened(np.eye(2), None), np.eye(2))
+    assert np.array_equal(widened(np.eye(2), np.full((2, 2), np.nan)), np.eye(2))  # no jackknife to raise it to

@@ -395,3 +395,13 @@ def test_a_loop_file_in_other_units_is_refused_in_one_line(where: str, unit: str
         entry["unit"] = "N"
         with pytest.raises(InputError, match="'drive_gain' says 'N'; its unit is a force per command unit"):
             loop_from_dict(document, "loop.json")
+
+
+def test_a_joints_drive_gain_spelt_with_a_product_sign_makes_its_loop_file_a_joints() -> None:
+    # N*m/V is the unit check's N m/V: the loop file's axis kind reads it so too.
+    from ident.data.loop import loop_axis, loop_from_dict
+
+    document = json.loads((Path(__file__).resolve().parents[1] / "data" / "emps" / "loop.json").read_text())
+    for spelt in ("N*m/V", "N m / V", "N\u00b7m/V"):
+        document["drive_gain"]["unit"] = spelt
+        assert loop_axis(loop_from_dict(document, "loop.json")) == "rotary", spelt

@@ -196,20 +196,23 @@ def warn_truth_target(target: str | os.PathLike, inputs: Iterable[str | os.PathL
 
     Examples
     --------
-    >>> import warnings
+    >>> import tempfile, warnings
+    >>> folder = Path(tempfile.mkdtemp())
     >>> with warnings.catch_warnings(record=True) as caught:
     ...     warnings.simplefilter("always")
-    ...     warn_truth_target("data/frf.truth.json", ["data/frf.csv"])
-    >>> print(caught[0].message)  # doctest: +ELLIPSIS
-    --out data/frf.truth.json is the truth file of the record data/frf.csv: the fit replaces ...
+    ...     warn_truth_target(folder / "frf.truth.json", [folder / "frf.csv"])  # no truth file yet: nothing
+    ...     _ = (folder / "frf.truth.json").write_text("{}")
+    ...     warn_truth_target(folder / "frf.truth.json", [folder / "frf.csv"])
+    >>> len(caught), str(caught[0].message).split(": ")[1].startswith("the fit replaces the record's true values")
+    (1, True)
     """
     import warnings
 
     out = Path(os.path.realpath(target))
     for source in inputs:
         record = Path(source)
-        if record.suffix.lower() in (".csv", ".mat") and out == Path(os.path.realpath(
-                record.with_name(record.stem + ".truth.json"))):
+        truth = record.with_name(record.stem + ".truth.json")
+        if record.suffix.lower() in (".csv", ".mat") and truth.exists() and out == Path(os.path.realpath(truth)):
             warnings.warn(f"--out {target} is the truth file of the record {source}: the fit replaces the "
                           "record's true values, which no other file holds (write the fit elsewhere to keep them)",
                           stacklevel=2)

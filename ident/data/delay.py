@@ -529,7 +529,7 @@ def widened(cov: NDArray[np.float64] | None, jack: NDArray[np.float64] | None) -
     0): at least ``cov`` and ``jack`` in every direction, so that each value's standard error,
     and that of any combination of them (a break-away displacement ``W_i / k_i``, the sum of the
     ``k_i``, a Monte Carlo's draw), is at least the residuals' and the jackknife's; the rule of
-    :func:`refine_gms`. None when ``cov`` is; ``cov`` when ``jack`` is None.
+    :func:`refine_gms`. None when ``cov`` is; ``cov`` when ``jack`` is None or not finite.
 
     Examples
     --------
@@ -540,7 +540,7 @@ def widened(cov: NDArray[np.float64] | None, jack: NDArray[np.float64] | None) -
     >>> bool(a @ wide @ a >= a @ np.array([[1.0, 0.5], [0.5, 1.0]]) @ a)
     True
     """
-    if cov is None or jack is None:
+    if cov is None or jack is None or not np.all(np.isfinite(jack)):
         return cov
     diff = 0.5 * ((jack - cov) + (jack - cov).T)
     values, vectors = np.linalg.eigh(diff)

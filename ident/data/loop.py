@@ -389,7 +389,7 @@ def loop_axis(spec: LoopSpec, axis: str | None = None) -> str:
     if force not in UNITS["force"]:  # a command in V or cmd: the drive gain's unit names the force (N/V)
         gain = spec.document.get("drive_gain")
         unit = gain.get("unit") if isinstance(gain, dict) else None
-        force = unit.rpartition("/")[0].strip() if isinstance(unit, str) and "/" in unit else None
+        force = unit_words(unit).rpartition("/")[0] if isinstance(unit, str) and "/" in unit else None
         gain_unit = unit if force is not None else None
     try:
         return axis_of_columns({**units, "force": force}, spec.source, axis)

@@ -166,10 +166,11 @@ def circle_loop(path: str | os.PathLike, substeps: int, axis: str = "linear") ->
     try:  # units of the other axis kind (a drive gain in N/V for a joint) are refused, as in a replay
         loop_axis(spec, axis)
     except InputError:
+        own = loop_axis(spec)  # units of both kinds: its own message
         force = unit_system(axis).force
-        raise InputError(f"{path}: its units are a {'linear' if axis == 'rotary' else 'rotary'} axis' (the drive "
-                         f"gain or the columns), the model file's a {axis} axis': give the loop file's units of a "
-                         f"{axis} axis (the drive gain in {force}/{spec.command_unit})") from None
+        raise InputError(f"{path}: its units are a {own} axis' (the drive gain or the columns), the model file's "
+                         f"a {axis} axis': give the loop file's units of a {axis} axis (the drive gain in "
+                         f"{force}/{spec.command_unit})") from None
     props = LoopProperties(spec.drive_gain, spec.saturation, spec.delay, spec.measurement_filter)
     lag = (spec.delay - math.floor(spec.delay)) * substeps
     if abs(lag - round(lag)) > 1e-9:

@@ -349,7 +349,7 @@ def jackknife_line(budget: dict[str, Any]) -> str:
     --------
     >>> jackknife_line({"jackknife_branches": 15, "parameters": {
     ...     "k_1": {"stderr": 4.0, "residual": 1.0}, "C": {"stderr": 2.0, "residual": 2.0}}})
-    ", each raised to a delete-one-branch jackknife's (15 branches) where larger: up to x 4 (k_1)"
+    ", raised to a delete-one-branch jackknife's (15 branches) in every direction where larger: up to x 4 (k_1)"
     >>> jackknife_line({"jackknife_branches": 0, "jackknife_note": "no jackknife: 3 branches for 5 free parameters"})
     '; no jackknife: 3 branches for 5 free parameters'
     """
@@ -361,7 +361,8 @@ def jackknife_line(budget: dict[str, Any]) -> str:
               if part.get("stderr") and part.get("residual")}
     name, top = max(ratios.items(), key=lambda item: item[1], default=("", 1.0))
     widest = f"up to x {top:.2g} ({name})" if top > 1.0 + 1e-9 else "none was"
-    return f", each raised to a delete-one-branch jackknife's ({branches} branches) where larger: {widest}"
+    return (f", raised to a delete-one-branch jackknife's ({branches} branches) in every direction where larger: "
+            f"{widest}")
 
 
 #: How the static map's uncertainty enters (``fit.uncertainty.method``, after the refinement's own).
