@@ -33,12 +33,26 @@ def contour_error(x: NDArray[np.float64], y: NDArray[np.float64], radius: float,
     >>> contour_error(np.array([0.0301]), np.array([0.0]), 0.03).round(6)
     array([0.0001])
     """
-    squares = np.square(y)  # first: ``out`` may be ``y``
-    error = np.multiply(x, x, out=out)
-    error += squares
+    error = radius_squares(x, y, out)
     np.sqrt(error, out=error)
     error -= radius
     return error
+
+
+def radius_squares(x: NDArray[np.float64], y: NDArray[np.float64],
+                   out: NDArray[np.float64] | None = None) -> NDArray[np.float64]:
+    """``x^2 + y^2`` [m^2] (into ``out``, which may be ``x`` or ``y``): the one operation order of
+    :func:`contour_error` and :func:`contour_peak`, whose bits must agree.
+
+    Examples
+    --------
+    >>> radius_squares(np.array([3.0]), np.array([4.0])).tolist()
+    [25.0]
+    """
+    squares = np.square(y)  # first: ``out`` may be ``y``
+    total = np.multiply(x, x, out=out)
+    total += squares
+    return total
 
 
 EXTREME_MARGIN = 1e-12
@@ -58,8 +72,7 @@ def contour_peak(x: NDArray[np.float64], y: NDArray[np.float64], radius: float) 
     >>> contour_peak(x, y, 0.03) == float(np.abs(contour_error(x, y, 0.03)).max())
     True
     """
-    sq = np.multiply(x, x)
-    sq += np.square(y)
+    sq = radius_squares(x, y)
     ends = np.sqrt(np.array([sq.max(), sq.min()]))
     ends -= radius
     return float(np.abs(ends).max())
