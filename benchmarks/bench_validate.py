@@ -344,7 +344,7 @@ def stage_times(duration: float, repeat: int) -> dict[str, tuple[float, float]]:
     from ident.simulation.batch import simulate_batch
     from ident.validation.build import ScenarioOptions, build_scenario
     from ident.validation.metrics import chattering_indices, window_figures
-    from ident.validation.run import ValidationRun
+    from ident.validation.run import ValidationRun, drawn_in_children
     from ident.validation.scenario import (
         RunResult,
         RunSpec,
@@ -399,8 +399,8 @@ def stage_times(duration: float, repeat: int) -> dict[str, tuple[float, float]]:
         repeat))
     figures = {name: content for name, content in run.files().items() if callable(content)}
 
-    def in_children() -> None:  # as the command's OutputSet does it: the last one here, two in turn
-        with BackgroundContents(background=len(figures) > 2) as made:
+    def in_children() -> None:  # as the command's OutputSet does it: the last one here, or all in turn
+        with BackgroundContents(background=drawn_in_children(figures)) as made:
             *first, last = figures
             for name in first:
                 made.submit(name, partial(_png, figures[name]))

@@ -255,12 +255,12 @@ def run(args: argparse.Namespace) -> int:
 
     run_ = replace(run_, warnings=tuple(to_flags("validate", w) for w in run_.warnings))
     # The figures are drawn at once, in child processes where fork exists, the last one here; the
-    # overview with the small glitch figure alone are drawn here one after the other: a child would
-    # cost more (the fork, then every page either process touches copied) than the small figure.
+    # overview with the small glitch figure alone in turn (drawn_in_children).
+    from ident.validation.run import drawn_in_children
+
     written = run_.files()
-    figures = {name for name, content in written.items() if not isinstance(content, str)} | (
-        {"--plot"} if args.plot else set())
-    with OutputSet(background=figures != {"overview.png", "glitch_per_revolution.png"}) as files:
+    figures = [name for name, content in written.items() if not isinstance(content, str)]
+    with OutputSet(background=drawn_in_children(figures + (["--plot"] if args.plot else []))) as files:
         for name, content in written.items():
             if isinstance(content, str):
                 files.add_text(out / name, content)

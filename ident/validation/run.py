@@ -6,7 +6,7 @@ import contextlib
 import json
 import math
 import os
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Iterable, Sequence
 from concurrent.futures import Executor, ThreadPoolExecutor
 from dataclasses import dataclass, replace
 from fractions import Fraction
@@ -256,6 +256,24 @@ class RevolutionGlitches:
         from ident.validation.plots import plot_revolution_glitches
 
         return plot_revolution_glitches(self, ax)
+
+
+DRAWN_IN_TURN = frozenset({"overview.png", "glitch_per_revolution.png"})
+"""Figures a validation draws one after the other in its own process when they are all it draws
+(:func:`drawn_in_children`): a child process would cost more (the fork, then every page either
+process touches copied) than the small glitch figure it would draw beside the overview."""
+
+
+def drawn_in_children(names: Iterable[str]) -> bool:
+    """Whether figures ``names`` (file names; any other name, such as a ``--plot`` copy, counts as
+    another figure) are drawn at once in child processes where fork exists, not in turn here.
+
+    Examples
+    --------
+    >>> drawn_in_children(["overview.png", "glitch_per_revolution.png"]), drawn_in_children(["overview.png", "x.png"])
+    (False, True)
+    """
+    return not set(names) <= DRAWN_IN_TURN
 
 
 OPTIONAL_FILES = ("glitch_per_revolution.png", "sweep.json", "sweep.png", "monte_carlo.png")
