@@ -31,7 +31,7 @@ from ident.models import FrictionModel
 from ident.models.parameters import ParameterSpec, spec_by_name, stderr_exceeds_value
 from ident.models.plant import PLANT_PARAMETERS
 from ident.models.registry import REGISTRY, model_from_parameters, model_names, parameter_specs
-from ident.units import AXIS_KINDS, check_axis, unit_words
+from ident.units import AXIS_KINDS, check_axis, spelt_as, stated_unit
 
 FORMAT = "ident-model"
 VERSION = 1
@@ -305,15 +305,15 @@ def _check_units(params: dict[str, Any], axis: str, own: Sequence[ParameterSpec]
     """
     other = "linear" if axis == "rotary" else "rotary"
     for key, entry in params.items():
-        unit = entry.get("unit") if isinstance(entry, dict) else None
-        if unit is None or unit == "":
+        unit = stated_unit(entry)
+        if unit is None:
             continue
         expected = _entry(key, 0.0, None, axis, own)["unit"]
         if not expected:  # a parameter the tables do not know: no unit to hold it to
             continue
-        if isinstance(unit, str) and unit_words(unit) == unit_words(expected):
+        if spelt_as(unit, expected):
             continue
-        if isinstance(unit, str) and unit_words(unit) == unit_words(_entry(key, 0.0, None, other, own)["unit"]):
+        if spelt_as(unit, _entry(key, 0.0, None, other, own)["unit"]):
             kind = ('"axis_kind": "rotary"' if other == "rotary" else 'no "axis_kind" (or "axis_kind": "linear")')
             raise InputError(f"{where}: parameter {key!r} says {unit!r}, a {other} axis' unit, but the file is a "
                              f"{axis} axis' model; a {other} axis' model file has {kind}")

@@ -168,6 +168,30 @@ def unit_words(unit: str) -> str:
     return words.replace(" /", "/").replace("/ ", "/")
 
 
+def stated_unit(entry: object) -> object | None:
+    """The unit a file's ``{"value": ..., "unit": ...}`` entry states: None where it states none (a
+    bare number, no ``unit`` key, or an empty one), else the entry's ``unit`` as written.
+
+    Examples
+    --------
+    >>> stated_unit({"value": 1.0, "unit": "N/V"}), stated_unit({"value": 1.0, "unit": ""}), stated_unit(2.0)
+    ('N/V', None, None)
+    """
+    unit = entry.get("unit") if isinstance(entry, dict) else None
+    return None if unit is None or unit == "" else unit
+
+
+def spelt_as(unit: object, *expected: str) -> bool:
+    """Whether ``unit`` is a text that spells one of ``expected`` (:func:`unit_words`).
+
+    Examples
+    --------
+    >>> spelt_as("N*s / m", "N s/m"), spelt_as("N ms/m", "N s/m", "N m s/rad"), spelt_as(3, "N")
+    (True, False, False)
+    """
+    return isinstance(unit, str) and unit_words(unit) in {unit_words(e) for e in expected}
+
+
 def axis_line(axis: str) -> str | None:
     """The report line naming a rotary axis' units (None for a linear axis, whose reports stay as they are).
 

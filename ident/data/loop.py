@@ -28,7 +28,7 @@ from ident.data.filters import butter_lowpass_sos, filtfilt
 from ident.errors import InputError
 from ident.models.plant import AxisPlant
 from ident.simulation.replay import INTEGRATORS, LoopProperties, LoopResponse, integrator_nodes, simulate_loop
-from ident.units import AXIS_KINDS, render_unit, unit_words
+from ident.units import AXIS_KINDS, render_unit, spelt_as, stated_unit, unit_words
 
 FORMAT = "ident-loop"
 VERSION = 1
@@ -142,10 +142,8 @@ def _check_unit(entry: Any, key: str, expected: tuple[str, ...], where: str) -> 
     The force of the drive gain (N, or N m on a rotary axis) and each gain's unit with the drive
     gain's command unit for ``cmd``; a unit left out or empty is read in the expected one.
     """
-    unit = entry.get("unit") if isinstance(entry, dict) else None
-    if unit is None or unit == "":
-        return
-    if not isinstance(unit, str) or unit_words(unit) not in {unit_words(e) for e in expected}:
+    unit = stated_unit(entry)
+    if unit is not None and not spelt_as(unit, *expected):
         shown = " or ".join(repr(e) for e in expected)
         raise InputError(f"{where}: {key!r} says {unit!r}; a loop file holds it in {shown}: write its value in "
                          f"that unit and its unit as such")
@@ -194,8 +192,8 @@ def loop_from_dict(doc: Any, where: str = "loop file") -> LoopSpec:
         raise InputError(f"{where}: 'drive_gain' must be positive and finite [N/cmd; N m/cmd on a rotary axis]. "
                          f"Got {drive_gain!r} instead.")
     dg = doc["drive_gain"]
-    spelt = dg.get("unit") if isinstance(dg, dict) else None
-    if spelt not in (None, "") and (not isinstance(spelt, str) or "/" not in spelt):
+    spelt = stated_unit(dg)
+    if spelt is not None and (not isinstance(spelt, str) or "/" not in spelt):
         raise InputError(f"{where}: 'drive_gain' says {spelt!r}; its unit is a force per command unit, such as "
                          "'N/V' (N m/V for a joint)")
     command_unit = unit_words(str(spelt or "N/cmd")).split("/")[-1] if isinstance(dg, dict) else "cmd"
