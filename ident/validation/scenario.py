@@ -743,6 +743,7 @@ def check_converged(runs: dict[str, RunResult], force_limit: float = math.inf, a
     --------
     >>> check_converged({})
     """
+    u = unit_system(axis)
     for label, run in runs.items():
         m = run.metrics
         numbers = (m.rms_error, m.max_error, m.contour_rms, m.glitch_mean, m.chattering, m.control_effort)
@@ -750,10 +751,9 @@ def check_converged(runs: dict[str, RunResult], force_limit: float = math.inf, a
                                                               and np.isfinite(run.y.position).all())
         if not finite:
             raise FitError(f"the closed loop diverged: run {label!r} gives an RMS error of {m.rms_error:.3g} "
-                           f"{unit_system(axis).position}; "
+                           f"{u.position}; "
                            "lower the gains or the observer bandwidth, or shorten the sample time")
         if m.control_effort > SATURATED_EFFORT * force_limit:
-            u = unit_system(axis)
             warnings.warn(f"run {label!r}: its motor {u.force_name} is {m.control_effort:.4g} {u.force} RMS "
                           f"against the {force_limit:.4g} {u.force} limit: the loop sits at its {u.force_name} limit "
                           "(a limit cycle or chattering at saturation), so its errors and glitches are not those "
