@@ -270,9 +270,9 @@ def test_every_run_that_can_take_the_vector_lanes_takes_them(monkeypatch: pytest
     counts: list[tuple[int, int]] = []
     plain = type(lib).simulate_many
 
-    def counted(self, calls, out=None, outputs=None, vector_runs=None):  # type: ignore[no-untyped-def]
+    def counted(self, calls, out=None, outputs=None, vector_runs=None, exact=False):  # type: ignore[no-untyped-def]
         found: list[int] = []
-        filled = plain(self, calls, out, outputs, found)
+        filled = plain(self, calls, out, outputs, found, exact)
         counts.append((len(calls), found[0]))
         return filled
 

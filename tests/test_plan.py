@@ -253,12 +253,20 @@ def test_cli_generate_plan_on_a_model_file(tmp_path: Path) -> None:
     truth = json.loads((tmp_path / "rec.truth.json").read_text())
     assert truth["model"] == "gms" and truth["parameters"]["mass"]["value"] == 4.0
     assert truth["parameters"]["F_c"]["value"] == 5.0
-    # a static map has no stiction on the simulated axis: refused in one line, nothing written
+    # a static map is simulated too: stepped exactly, it holds the axis at rest at each reversal
     static = tmp_path / "static.json"
     write_model(static, model_to_dict(Stribeck(F_c=5.0, F_s=6.0), plant={"mass": 4.0}))
     assert main(["generate", "presliding", "--plan", str(plan_csv), "--truth", str(static), "--out",
-                 str(tmp_path / "s.csv")]) == 2
-    assert not (tmp_path / "s.csv").exists()
+                 str(tmp_path / "s.csv")]) == 0
+    assert json.loads((tmp_path / "s.truth.json").read_text())["model"] == "stribeck"
+    from ident.data import load_record
+
+    held = load_record(tmp_path / "s.csv")
+    # The true friction changes sign at the reversals only (stepped without stiction, it would flip
+    # from step to step wherever the axis comes to rest).
+    sign = np.sign(held.friction[held.friction != 0.0])
+    turns = np.count_nonzero(np.diff(np.sign(np.diff(held.reference))))
+    assert 0 < np.count_nonzero(sign[1:] != sign[:-1]) <= turns
 
 
 @pytest.mark.parametrize("argv, message", [

@@ -152,14 +152,21 @@ def test_backends_agree_in_closed_loop_and_driven(name, g):
 
 
 def test_closed_loop_position_is_the_plant_position():
-    """With a static inner map the friction is F_ss(v) + g(x) at the plant's own v and x, at every sample."""
+    """With a static inner map the friction is F_ss(v) + g(x) at the plant's own v and x at every sample
+    where it moves; at rest (it sticks at the reversals) the force it holds, within F_s around g(x)."""
     model = at_position(PositionDependent(Stribeck(), COGGING), 0.03)
     plant = AxisPlant(friction=model)
     t = np.arange(0.0, 2.0, 1e-3)
     r = 0.03 * np.cos(2 * np.pi * 0.5 * t)
     res = simulate_closed_loop(plant, PIDController.from_bandwidth(plant.mass, 20.0), r, 1e-3, x0=0.03)
-    expected = Stribeck().force(res.velocity) + COGGING.force(res.position)
-    assert np.max(np.abs(res.friction[1:] - expected[1:])) < 1e-9
+    g = COGGING.force(res.position)
+    moving = res.velocity != 0.0
+    moving[0] = False
+    expected = Stribeck().force(res.velocity) + g
+    assert np.max(np.abs(res.friction[moving] - expected[moving])) < 1e-9
+    rest = np.flatnonzero(~moving)[1:]
+    assert rest.size > 10
+    assert np.all(np.abs(res.friction[rest] - g[rest]) <= Stribeck().F_s + 1e-9)
 
 
 def test_model_file_round_trip_and_refusals(tmp_path):

@@ -55,13 +55,9 @@ def test_rotary_validation_same_numbers_rotary_units(files, capsys):
     printed_lin, said_lin = capsys.readouterr()
     assert _validate(paths, "rot", folder / "v_rot") == 0
     printed_rot, said_rot = capsys.readouterr()
-    # A static map as the plant: one warning on stderr (the saved report ends with it), the same on both axes.
+    # A static map as the plant (stepped exactly, it sticks): no warning on either axis kind.
     for said in (said_lin, said_rot):
-        assert [line for line in said.splitlines() if "warning" in line] == [
-            "ident validate: warning: the plant's friction is a static map, which has no stiction on the simulated "
-            "axis (where the velocity crosses zero or stays near it, its friction switches sign from step to step), "
-            "so the glitches and the chattering are not those of a real axis; give a model with a state (a fit-gms "
-            "file) as the plant (--plant-model) to validate a compensator"]
+        assert [line for line in said.splitlines() if "warning" in line] == []
     lin = json.loads((folder / "v_lin" / "metrics.json").read_text())
     rot = json.loads((folder / "v_rot" / "metrics.json").read_text())
     assert list(rot) == list(lin) == ["pid", "smc-pseudo+ff"]

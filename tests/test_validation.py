@@ -675,25 +675,27 @@ def test_the_report_names_a_disturbance_observer(model_files, tmp_path: Path) ->
     assert "disturbance observer: 50 Hz bandwidth on every run" in (out / "report.txt").read_text()
 
 
-def test_a_static_map_plant_is_said_to_have_no_stiction(model_files, tmp_path: Path) -> None:
-    """A static map as the plant (the design model itself, or --plant-model) is stepped without
-    stiction: the run says so once; a plant with a state (a GMS) gets no such warning, whatever
-    the design model."""
+def test_a_static_map_plant_sticks_at_the_reversals(model_files, tmp_path: Path) -> None:
+    """A static map as the plant is stepped exactly: each axis comes to rest at its reversals (and
+    nowhere else) and stays there while the force is within the break-away level, with no warning."""
     from ident.validation.build import ScenarioOptions
     from ident.validation.run import validate
 
     static = tmp_path / "static.json"
     write_model(static, model_to_dict(Stribeck(20.3, 24.6, 2.1e-3, 1.9, 51.0), plant={"mass": 20.4, "damping": 0.0}))
     options = ScenarioOptions(radius=0.01, frequency=0.5, sample_time=2e-4, duration=2.0)
-    said = validate(static, "pid", options=options).warnings
-    assert [w for w in said if "static map" in w] == [
-        "the plant's friction is a static map, which has no stiction on the simulated axis (where the velocity "
-        "crosses zero or stays near it, its friction switches sign from step to step), so the glitches and the "
-        "chattering are not those of a real axis; give a model with a state (a fit-gms file) as the plant "
-        "(--plant-model) to validate a compensator"]
-    for design, plant in ((static, model_files[1]), (model_files[0], None)):
-        said = validate(design, "pid", options=options, plant_model=plant).warnings
-        assert not [w for w in said if "static map" in w], said
+    done = validate(static, "pid", options=options)
+    assert not [w for w in done.warnings if "static map" in w or "stiction" in w], done.warnings
+    run = done.result.runs["pid"]
+    ref = done.result.scenario.reference
+    for axis in (run.x, run.y):
+        # At rest for whole samples (stepped without stiction, an axis would creep through them).
+        rest = np.flatnonzero(np.diff(axis.position) == 0.0) * options.sample_time
+        rest = rest[rest >= ref.evaluate_from]  # after the start from rest
+        assert rest.size >= 5
+        # The circle starts at a reversal of the x axis, which the evaluation does not count.
+        turns = np.array([ref.evaluate_from, *ref.reversals])
+        assert np.all(np.min(np.abs(rest[:, None] - turns[None, :]), axis=1) < 0.1)
 
 
 def test_metrics_json_says_when_the_observer_was_on(model_files) -> None:

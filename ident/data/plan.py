@@ -1084,10 +1084,7 @@ def plant_from_model(path: str | os.PathLike) -> AxisPlant:
     Raises
     ------
     InputError
-        A file that cannot be read, a plant-only file (no friction model), or a static map: the
-        simulated axis steps its friction explicitly, so a map without a state has no stiction,
-        and where the velocity crosses zero or stays near it (a slow plateau, a reversal) its
-        friction switches sign from step to step.
+        A file that cannot be read, or a plant-only file (no friction model).
 
     Examples
     --------
@@ -1102,14 +1099,10 @@ def plant_from_model(path: str | os.PathLike) -> AxisPlant:
     """
     from ident.modelfile import read_model
     from ident.models.plant import AxisPlant, default_axis
-    from ident.simulation.engine import NO_STICTION, without_stiction
 
     model_file = read_model(path)
     if model_file.model is None:
         raise InputError(f"{path}: a plant file has no friction model; give a friction model file")
-    if without_stiction(model_file.model):
-        raise InputError(f"{path}: a static map ({model_file.name!r}) {NO_STICTION}; give a model with a state "
-                         "(a fit-gms file, or a LuGre, Dahl, Maxwell-slip or bristle model) as --truth")
     base = default_axis()
     values = {name: model_file.plant_value(name) for name in ("mass", "damping", "force_limit")}
     try:

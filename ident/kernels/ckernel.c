@@ -881,7 +881,8 @@ static inline int lane_start(lane_t *L, model_t *m, const ident_run_t *a)
     L->F = friction_step(a->fk, m, a->fs, 0.0, 0.0);
     L->inv_m = 1.0 / a->mass;
     L->observer = a->ob != NULL && a->ob[0] != 0.0;
-    L->exact_static = a->exact && a->fk == STATIC;
+    /* A static map, alone or with a position force around it (the same static block first). */
+    L->exact_static = a->exact && (a->fk == STATIC || (a->fk == POSITION && (int)a->fp[10] == STATIC));
     L->hist = L->looped ? ls + 3 : NULL;
     L->line = L->looped ? ls + 3 + L->n_taps - 1 : NULL;
     return 0;
@@ -892,7 +893,8 @@ static inline int lane_start(lane_t *L, model_t *m, const ident_run_t *a)
  * controller, the observer, the force limit u_max; with loop properties the command (times
  * command_scale) through the delay line, the loop's saturation and the drive gain, the
  * previous command acting for lag sub-steps; then the plant with f_ext per sample (or per
- * sub-step), by semi-implicit Euler, or exactly for a static map with `exact`. */
+ * sub-step), by semi-implicit Euler, or exactly for a static map (with or without a position force) with
+ * `exact`. */
 LANE_INLINE void lane_control(lane_t *L, int64_t k)
 {
     const ident_run_t *a = &L->a;
@@ -1013,12 +1015,23 @@ LANE_INLINE void lane_plant(lane_t *L, model_t *m, int64_t k)
     double x = L->x, v = L->v, F = L->F, force = L->force;
     const double force_prev = L->force_prev;
     if (L->exact_static) {
+        /* A position force g(x) is held over each sub-step at its start, as a force on the mass. */
+        const double *g = fk == POSITION ? fp + IDENT_POSITION_HEADER + (int)fp[11] : NULL;
+        const int form = g ? (int)fp[13] : 0, n_g = g ? (int)fp[14] : 0;
+        double net = 0.0;
         for (int i = 0; i < substeps; i++) {
             const double fi = i < lag ? force_prev : force;
             const double fe = f_ext ? (per_substep ? f_ext[k * substeps + i] : f_ext[k]) : 0.0;
-            static_exact_step(m, &x, &v, fi + fe, inv_m, damping, h);
+            const double fg = g ? position_force_value(g, form, n_g, x) : 0.0;
+            net = fi + fe - fg;
+            static_exact_step(m, &x, &v, net, inv_m, damping, h);
         }
-        F = static_step(m, v);
+        /* At rest the map holds the force on the mass, up to its break-away levels. */
+        F = v != 0.0 ? static_step(m, v) : (net > fp[1] ? fp[1] : (net < -fp[6] ? -fp[6] : net));
+        if (g) {
+            fs[0] = x;
+            F += position_force_value(g, form, n_g, x);
+        }
     } else if (lag == 0 && !per_substep) {
         force = force + (f_ext ? f_ext[k] : 0.0);
         switch (fk) {
@@ -1116,8 +1129,9 @@ int ident_loop(int fk, const double *fp, double *fs, int ck, const double *cp, d
 
 /* ---- same-structure runs in data-parallel lanes (ident_simulate_many's hot case) ---- */
 
-/* VEC_W (or VEC_WIDE) runs of one structure (GMS or a static map, PID or SMC with one law, the same
- * sub-steps, length and GMS element count; no loop properties, repetitive controller or observer)
+/* VEC_W (or VEC_WIDE) runs of one structure (GMS or a static map stepped by the friction kernel, PID or SMC
+ * with one law, the same sub-steps, length and GMS element count; no loop properties, repetitive controller,
+ * observer or exact static step)
  * stepped as the lanes of AVX vectors: IEEE +, -, *, / give the same bits in a vector lane as alone (no
  * fused multiply-add: -ffp-contract=off), the branches of the scalar code become selects of both
  * sides' values, and exp/log/pow are the scalar functions' operations on vectors. So each lane
@@ -1186,7 +1200,7 @@ static int vec_lanes_ok(const lane_t *lanes, int count)
     for (int l = 0; l < count; l++) {
         const lane_t *L = &lanes[l];
         const ident_run_t *a = &L->a;
-        if (L->looped || L->observer || (a->rp && a->rs) || a->fk != a0->fk || a->ck != a0->ck
+        if (L->looped || L->observer || L->exact_static || (a->rp && a->rs) || a->fk != a0->fk || a->ck != a0->ck
             || a->substeps != a0->substeps || a->n != a0->n || a->n < 2) {
             return 0;
         }
@@ -1719,8 +1733,8 @@ static int vec_padded(const lane_t *lanes, const model_t *models, int real, int 
  * structure as the lanes of one 512-bit vector loop where the CPU has AVX-512 (ident_wide_lanes), else
  * each VEC_W as 256-bit lanes (vec_simulate4, ident_vector_lanes); 5 to 7 such runs padded to VEC_WIDE lanes where
  * the CPU has AVX-512, 3 padded to VEC_W (vec_padded); the others in pairs, one sample of each in turn, so that
- * the core overlaps their serial chains (controller -> plant -> friction -> next sample). runs[i] holds the arguments of run i (its out_* and per_substep ignored, exact
- * 0 as in ident_simulate), outs[i] its buffer: the rows of its outputs mask in the order
+ * the core overlaps their serial chains (controller -> plant -> friction -> next sample). runs[i] holds the arguments of run i (its out_* and per_substep ignored;
+ * exact: a static map stepped by static_exact_step, in pairs or alone, not as vector lanes), outs[i] its buffer: the rows of its outputs mask in the order
  * t, x, y, v, u, f (IDENT_OUT_ALL: the IDENT_MANY_ROWS rows; the others are not stored), of n
  * values each, plus one for each of v_ref and a_ref that is NULL: a given v_ref or a_ref is not copied. The
  * runs may differ in every argument, their lengths included. Each run computes exactly
@@ -1784,7 +1798,7 @@ int ident_simulate_many(int count, const ident_run_t *runs, double *const *outs)
         b.out_u = rows[4];
         b.out_f = rows[5];
         b.per_substep = 0;
-        b.exact = 0;
+        b.exact = b.exact != 0;
         lane_start(&lanes[i], &models[i], &b);
     }
     /* Eights (with AVX-512) and quads of runs of one structure in vector lanes, 5 to 7 (with AVX-512) and 3

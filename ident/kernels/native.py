@@ -647,7 +647,7 @@ class KernelLibrary:
 
     def simulate_many(self, calls: Sequence[Sequence[Any]], out: Sequence[NDArray[np.float64]] | None = None,
                       outputs: Sequence[int] | None = None,
-                      vector_runs: list[int] | None = None) -> list[NDArray[np.float64]]:
+                      vector_runs: list[int] | None = None, exact: bool = False) -> list[NDArray[np.float64]]:
         """Several closed loops stepped together in one compiled loop (lean outputs).
 
         The runs are independent chains (controller, plant, friction), which the core
@@ -655,8 +655,8 @@ class KernelLibrary:
         it gives alone (:meth:`simulate`), whatever its neighbours. Up to
         :data:`MAX_LANES` runs; they may differ in kinds, parameters and lengths. Each
         :data:`WIDE_LANES` consecutive runs of one structure (the same friction kind, GMS
-        or a static map, element count, controller kind, PID or SMC, and switching law, length
-        and sub-steps; no loop properties, observer or repetitive controller) step as the
+        or a static map without ``exact``, element count, controller kind, PID or SMC, and switching
+        law, length and sub-steps; no loop properties, observer or repetitive controller) step as the
         lanes of one 512-bit vector loop where :meth:`wide_lanes` says so, else each
         :data:`VECTOR_LANES` as the lanes of 256-bit vectors where :meth:`vector_lanes` says so,
         with the same numbers; the others in pairs.
@@ -677,6 +677,10 @@ class KernelLibrary:
             loop does not store it (the run's numbers are the same).
         vector_runs : list, optional
             Appended with the number of the runs of ``calls`` that stepped as vector lanes.
+        exact : bool
+            Step a static map's plant exactly (``exact`` of
+            :func:`~ident.simulation.engine.run_closed_loop`: it sticks while the force stays
+            within its static level), not by the friction kernel's sub-steps.
 
         Returns
         -------
@@ -731,7 +735,7 @@ class KernelLibrary:
                 raise ValueError(f"out[{index}] must be a writable C-contiguous float64 array of shape {shape}")
             at = address + starts[index]
             _RUN_LAYOUT.pack_into(raw, size * index, *_pointers(run, at), *run.addresses, 0, 0, 0, 0, 0,
-                                  *run.scalars, n, *run.kinds, 0, 0, mask)
+                                  *run.scalars, n, *run.kinds, 0, int(exact), mask)
             outs.append(buf)
         struct.pack_into(f"@{count}P", raw, size * count, *[_addr(b) for b in outs])
         rc = self.cdll.ident_simulate_many(count, address, address + size * count)

@@ -38,6 +38,7 @@ from ident.control.repetitive import RepetitiveControl, repetitive_step
 from ident.errors import InputError, SimulationWarning
 from ident.kernels import friction as kernels
 from ident.kernels import native
+from ident.kernels.layout import POSITION_HEADER
 from ident.models.plant import AxisPlant
 from ident.models.position import PositionDependent, at_position
 
@@ -100,25 +101,6 @@ def contact_stiffness(plant: AxisPlant) -> float:
     return float(plant.friction.contact_stiffness)
 
 
-NO_STICTION = ("has no stiction on the simulated axis (where the velocity crosses zero or stays near it, its "
-               "friction switches sign from step to step)")
-"""What a static map is in a simulated closed loop, after "a static map" (:func:`without_stiction`)."""
-
-
-def without_stiction(friction: Any) -> bool:
-    """Whether the closed loop steps ``friction`` as a static map, a friction without stiction
-    (:data:`NO_STICTION`; a position force around it changes nothing): its glitches at the
-    reversals and the chattering it excites are not those of a real axis.
-
-    Examples
-    --------
-    >>> from ident.models import GMS, Stribeck
-    >>> without_stiction(Stribeck()), without_stiction(GMS())
-    (True, False)
-    """
-    return at_position(friction, 0.0).kernel()[0] == kernels.STATIC
-
-
 def step_limit(plant: AxisPlant) -> float:
     """Largest stable integration step [s] of the plant with its contact, ``2 / w_c``.
 
@@ -164,7 +146,9 @@ def run_closed_loop(
     for the first ``lag_substeps`` sub-steps. The force of ``f_ext`` (per sample, or per
     sub-step with ``per_substep``) is added and the plant ``mass a = force - damping v - F``
     is advanced by ``substeps`` semi-implicit Euler steps with the friction kernel, or,
-    with ``exact`` and a static map, exactly (:func:`static_exact_step`).
+    with ``exact`` and a static map (alone or with a position force, held over each sub-step at
+    its start), exactly (:func:`static_exact_step`): it sticks while the force stays within its
+    static level.
     """
     friction_step = kernels.STEPS[fk]
     control_step = CONTROL_STEPS[ck]
@@ -173,7 +157,10 @@ def run_closed_loop(
     v = 0.0
     F = friction_step(fp, fs, 0.0, 0.0)
     inv_m = 1.0 / mass
-    exact = exact and fk == kernels.STATIC
+    # A static map, alone or with a position force around it (whose parameters start with the same
+    # static block): g(x) is held over each sub-step at its start, as a force on the mass.
+    exact = exact and (fk == kernels.STATIC or fk == kernels.POSITION and int(fp[10]) == kernels.STATIC)
+    at_g = POSITION_HEADER + int(fp[11]) if exact and fk == kernels.POSITION else 0
     gain, u_sat, n_delay, lag, n_taps = 1.0, math.inf, 0, 0, 1
     if lp is not None and ls is not None:
         gain, u_sat, n_delay, lag, n_taps = lp[0], lp[1], int(lp[2]), int(lp[3]), int(lp[4])
@@ -247,8 +234,15 @@ def run_closed_loop(
             for i in range(substeps):
                 fi = force_prev if i < lag else force
                 fe = 0.0 if f_ext is None else (f_ext[base + i] if per_substep else f_ext[k])
-                x, v = static_exact_step(fp, x, v, fi + fe, inv_m, damping, h)
-            F = friction_step(fp, fs, v, h)
+                fg = kernels.position_force_value(fp, at_g, int(fp[13]), int(fp[14]), x) if at_g else 0.0
+                net = fi + fe - fg
+                x, v = static_exact_step(fp, x, v, net, inv_m, damping, h)
+            # At rest the map holds the force on the mass, up to its break-away levels.
+            F = kernels.static_step(fp, [], v, h) if v != 0.0 else (fp[1] if net > fp[1] else
+                                                                    -fp[6] if net < -fp[6] else net)
+            if at_g:
+                fs[0] = x
+                F += kernels.position_force_value(fp, at_g, int(fp[13]), int(fp[14]), x)
         elif lag == 0 and not per_substep:
             force = force + (0.0 if f_ext is None else f_ext[k])
             for _ in range(substeps):
@@ -360,7 +354,8 @@ class ClosedLoopResponse:
     motor_force : ndarray
         Force of the motor, after saturation, plus the external force [N].
     friction : ndarray
-        Friction force [N].
+        Friction force [N]; for a static map at rest, the force it holds (within its
+        break-away levels).
     """
 
     t: NDArray[np.float64]
@@ -446,6 +441,11 @@ def simulate_closed_loop(
     signals: Sequence[str] | None = None,
 ) -> ClosedLoopResponse:
     """Run one axis in closed loop on a sampled reference.
+
+    A plant whose friction is a static map (with or without a position force) is stepped
+    exactly (:func:`static_exact_step`): it sticks at rest while the force on the mass stays
+    within the break-away levels, where the map alone, stepped like a model with a state,
+    would switch sign from step to step.
 
     Parameters
     ----------
@@ -687,7 +687,8 @@ class _Call(NamedTuple):
             run_closed_loop(fk, fp, fs, ck, cp, cs, ob, obs, mass, damping, u_max, sample_time, substeps, r.tolist(),
                             vr.tolist(), ar.tolist(), zeros if ff is None else ff.tolist(),
                             zeros if fe is None else fe.tolist(), zeros if yn is None else yn.tolist(), quantum, x0,
-                            outs[0], outs[1], outs[2], outs[3], outs[4], rp, rs, lp, ls, command_scale)
+                            outs[0], outs[1], outs[2], outs[3], outs[4], rp, rs, lp, ls, command_scale,
+                            exact=True)
         except ArithmeticError:
             pass  # diverged: the samples from there on stay NaN (warn_diverged says when)
         except ValueError as exc:
@@ -915,7 +916,7 @@ def _run_compiled(calls: Sequence[_Call], lib: native.KernelLibrary,
         group = calls[start:start + native.MAX_LANES]
         bufs = None if out is None else out[start:start + native.MAX_LANES]
         runs = [native.prepare_run(*c.args, shared=shared) for c in group]
-        filled = lib.simulate_many(runs, bufs, [c.outputs for c in group])
+        filled = lib.simulate_many(runs, bufs, [c.outputs for c in group], exact=True)
         done += [call.response(buf) for call, buf in zip(group, filled)]
     return done
 

@@ -29,7 +29,7 @@ from ident.models.dynamic import FrictionModel
 from ident.models.plant import AxisPlant
 from ident.models.static import AsymmetricStribeck, CoulombViscous, Stribeck
 from ident.simulation.batch import ClosedLoopRun, simulate_batch
-from ident.simulation.engine import NO_STICTION, ClosedLoopResponse, without_stiction
+from ident.simulation.engine import ClosedLoopResponse
 from ident.simulation.replay import LoopProperties
 from ident.units import UnitSystem, render_unit, unit_system
 from ident.validation.gains import CONTROLLERS as CONTROLLERS  # re-exported: the names validate accepts
@@ -276,9 +276,8 @@ class RunResult:
 
 
 def check_feasible(scenario: Scenario, executor: Executor | None = None) -> None:
-    """Refuse a reference an axis cannot follow within its force limit (InputError); warn of a
-    plant without stiction (a static map, :func:`~ident.simulation.engine.without_stiction`):
-    the last check before any simulation.
+    """Refuse a reference an axis cannot follow within its force limit (InputError): the last
+    check before any simulation.
 
     The force needed is ``mass |a_ref| + damping |v_ref| + |F_ss(v_ref)|``, with each
     axis' true plant and its friction map; when the axes differ, the message names the
@@ -305,12 +304,6 @@ def check_feasible(scenario: Scenario, executor: Executor | None = None) -> None
             f"the reference needs {needs[i]:.1f} {unit}{where} but the motor is limited to "
             f"{plants[i].force_limit:.1f} {unit}: lower the feed or the radius"
         )
-    stateless = [AXES[i] for i in range(2) if without_stiction(plants[i].friction)]
-    if stateless:
-        which = "the plant's" if not scenario.axes_differ else f"the {' and '.join(stateless)} axis' plant's"
-        warnings.warn(f"{which} friction is a static map, which {NO_STICTION}, so the glitches and the chattering "
-                      "are not those of a real axis; give a model with a state (a fit-gms file) as the plant "
-                      "(--plant-model) to validate a compensator", stacklevel=2)
 
 
 def axis_need(plant: AxisPlant, v: NDArray[np.float64], a: NDArray[np.float64]) -> float:
