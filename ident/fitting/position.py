@@ -19,8 +19,8 @@ linear in its coefficients:
   squares with zero mean (a constant belongs to the friction levels).
 
 Standard errors use the residual variance inflated for the residuals' lag-1
-autocorrelation (``n / n_eff``, ``n_eff = n (1 - rho) / (1 + rho)``), each raised to the
-leave-one-pass-out jackknife's where that is larger (what differs from pass to pass,
+autocorrelation (``n / n_eff``, ``n_eff = n (1 - rho) / (1 + rho)``), their covariance raised
+to the leave-one-pass-out jackknife's in every direction (what differs from pass to pass,
 such as speed-dependent effects the model lacks, shows there).
 
 :func:`fit_position_force` returns a :class:`PositionForceFit`; a static fit with it
@@ -40,6 +40,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from ident.data.dataset import Dataset
+from ident.data.delay import widened
 from ident.errors import InputError
 from ident.fitting.plateaus import Plateau, find_plateaus
 from ident.fitting.results import format_value
@@ -54,8 +55,8 @@ FALSE_ALARM = 1e-6
 """False-alarm probability of the periodogram's line and of each harmonic's test."""
 MIN_TRAVEL = 2e-3
 """Shortest pass travel [m] in which a pitch is searched."""
-STDERR_METHOD = ("residual variance with lag-1 autocorrelation inflation, each standard error raised to the "
-                 "leave-one-pass-out jackknife's where larger")
+STDERR_METHOD = ("residual variance with lag-1 autocorrelation inflation, the covariance raised to the "
+                 "leave-one-pass-out jackknife's in every direction")
 """How the standard errors of a periodic force are made (written to the model file)."""
 MIN_PERIOD = 1e-3
 """Shortest period [m] searched (cogging and screw pitches are longer)."""
@@ -664,7 +665,9 @@ def _parameter_covariance(jac: NDArray[np.float64], residual: NDArray[np.float64
 
 def _honest_covariance(cov: NDArray[np.float64], jac: NDArray[np.float64], residual: NDArray[np.float64],
                        data: _Passes) -> NDArray[np.float64]:
-    """``cov`` with each standard error raised to the leave-one-pass-out jackknife's where that is larger.
+    """``cov`` raised to the leave-one-pass-out jackknife's covariance in every direction
+    (:func:`~ident.data.delay.widened`), so that an amplitude or a phase, which combine two
+    coefficients, is at least as uncertain as either says.
 
     The jackknife sees what differs from pass to pass (speed-dependent effects the model
     lacks); each leave-out solution is the linearised step from the full fit.
@@ -678,9 +681,9 @@ def _honest_covariance(cov: NDArray[np.float64], jac: NDArray[np.float64], resid
         jg, rg = jac[inside], residual[inside]
         steps.append(np.linalg.lstsq(full - jg.T @ jg, -(jg.T @ rg), rcond=None)[0])
     d = np.array(steps)
-    jack = (data.n_groups - 1) / data.n_groups * np.sum((d - d.mean(axis=0)) ** 2, axis=0)
-    scale = np.sqrt(np.maximum(1.0, jack / np.maximum(np.diag(cov), 1e-300)))
-    return np.asarray(cov * np.outer(scale, scale), dtype=np.float64)
+    d = d - d.mean(axis=0)
+    jack = (data.n_groups - 1) / data.n_groups * (d.T @ d)
+    return np.asarray(widened(cov, jack), dtype=np.float64)
 
 
 def _fit_table(data: _Passes, passes: tuple[Plateau, ...], knots: int) -> PositionForceFit:
