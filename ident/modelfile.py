@@ -216,6 +216,40 @@ class ModelFile:
         value = self.values.get(name)
         return None if value is None else float(value)
 
+    def unsimulated_sections(self) -> tuple[str, ...]:
+        """The sections of the file (:data:`PLANT_SECTIONS`) that describe the axis but are not
+        simulated when its friction model is a plant.
+
+        Examples
+        --------
+        >>> ModelFile("stribeck", None, {}, document={"presliding": {}, "drift": {}}).unsimulated_sections()
+        ('presliding', 'drift')
+        """
+        return tuple(name for name in PLANT_SECTIONS if name in self.document)
+
+
+PLANT_SECTIONS: dict[str, str] = {"presliding": "its pre-sliding elements", "position_force": "its position force",
+                                  "drive": "its drive's lag and delay", "drift": "its drift force"}
+"""Sections of a model or truth file (a realistic axis' truth file) that describe the axis beyond
+its friction model, and what they hold; a simulated plant is the friction model, its mass and
+damping only."""
+
+
+def unsimulated_note(mf: ModelFile) -> str:
+    """What of ``mf`` a plant made of its friction model leaves out, as a clause
+    (:meth:`ModelFile.unsimulated_sections`; empty when nothing).
+
+    Examples
+    --------
+    >>> unsimulated_note(ModelFile("stribeck", None, {}, document={"drift": {}}))
+    "not simulated: its drift force (the file's drift sections): the plant is its stribeck model alone"
+    """
+    left = mf.unsimulated_sections()
+    if not left:
+        return ""
+    return (f"not simulated: {', '.join(PLANT_SECTIONS[name] for name in left)} (the file's "
+            f"{', '.join(left)} sections): the plant is its {mf.name} model alone")
+
 
 def _finite(value: Any, name: str, where: str) -> None:
     """Refuse a non-finite number anywhere in a parameter value (NaN, inf, 1e999)."""

@@ -269,6 +269,34 @@ def test_cli_generate_plan_on_a_model_file(tmp_path: Path) -> None:
     assert 0 < np.count_nonzero(sign[1:] != sign[:-1]) <= turns
 
 
+def test_cli_generate_plan_friction_column_is_without_the_position_force(tmp_path: Path, capsys) -> None:
+    """A truth with a position force: the record's friction column is the map's friction without g(x),
+    as the docs say and predict compares (with g it would ripple by the cogging's amplitude on a
+    plateau); a realistic truth file's sections that the plan's axis does not simulate are named."""
+    from ident.data import load_record
+    from ident.modelfile import model_to_dict, write_model
+    from ident.models import Stribeck
+    from ident.models.position import PeriodicForce, PositionDependent
+
+    plan_csv, model, record = tmp_path / "cv.csv", tmp_path / "cog.json", tmp_path / "rec.csv"
+    assert main(["plan", "constant-velocity", "--out", str(plan_csv)]) == 0
+    cogged = PositionDependent(Stribeck(F_c=20.0, F_s=25.0), PeriodicForce(0.024, (1,), (2.0,), (0.6,)))
+    write_model(model, model_to_dict(cogged, plant={"mass": 20.0}))
+    assert main(["generate", "constant-velocity", "--plan", str(plan_csv), "--truth", str(model), "--out",
+                 str(record)]) == 0
+    d = load_record(record)
+    v = np.gradient(d.reference, d.time)
+    fast = np.abs(v - v.max()) < 1e-9 * v.max()  # the fastest plateau
+    assert fast.sum() > 200 and float(np.std(d.friction[fast])) < 0.3
+    capsys.readouterr()
+    realistic = tmp_path / "real.csv"
+    assert main(["generate", "constant-velocity", "--axis", "realistic", "--out", str(realistic)]) == 0
+    assert main(["generate", "constant-velocity", "--plan", str(plan_csv), "--truth", str(tmp_path / "real.truth.json"),
+                 "--out", str(tmp_path / "r2.csv")]) == 0
+    said = capsys.readouterr().err
+    assert "not simulated: its pre-sliding elements, its position force" in said
+
+
 @pytest.mark.parametrize("argv, message", [
     (["plan", "constant-velocity", "--stroke", "0", "--out", "{tmp}/p.csv"], "--stroke must be a number > 0 m"),
     (["plan", "constant-velocity", "--max-velocity", "1e-5", "--out", "{tmp}/p.csv"],

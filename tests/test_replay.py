@@ -76,7 +76,8 @@ def test_published_integrator_reproduces_all_eight_published_figures(record, mod
 def test_replay_reproduces_the_published_relative_errors(record, model, exact):
     """Exact plant step: position, velocity and force within 2 % of the published figures. The acceleration is
     the plant's own at the sample instants; where the simulated axis sticks (about 75 samples)
-    the published Simulink run chatters between the two signs of sign(dq) (our a = force / M there, sign(0) = 0),
+    the published Simulink run chatters between the two signs of sign(dq) (our axis is at rest there, its friction
+    holding the force: a = 0),
     which the published figure includes: within 6 % on DATA_EMPS, 2 % on the pulses record."""
     result = _replay(record, model, exact)
     for name, value in PUBLISHED[record].items():

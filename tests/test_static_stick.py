@@ -74,6 +74,8 @@ def test_a_position_force_around_the_map_holds_or_moves_the_mass(backend: str) -
     zero = np.zeros(500)
     at_rest = _run(plant, zero, backend, x0=0.0001)  # g = 1.3 N
     assert np.all(at_rest.position == 0.0001)
+    # The friction holds g there, from the first sample on: the total on the mass is zero.
+    assert np.all(at_rest.friction == 0.0)
     pushed = _run(plant, zero, backend, x0=0.0025)  # g = 20 N: pushed towards -x, to where |g| <= F_c
     x_end = float(pushed.position[-1])
     assert x_end < 0.0025 and np.all(pushed.velocity[-100:] == 0.0)

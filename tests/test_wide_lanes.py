@@ -132,3 +132,26 @@ def test_padded_lanes_count_only_real_runs_and_leave_their_states() -> None:
             single = call(i, law)
             assert np.array_equal(out, LIB.simulate_many([single])[0])
             assert (ran[2], ran[5]) == (single[2], single[5])  # friction and controller states written back
+
+
+@pytest.mark.skipif(native.load() is None or native.load().vector_lanes() == 0, reason="no vector lanes")
+def test_static_maps_take_the_vector_lanes_only_without_the_exact_step() -> None:
+    # The kernel's vector loop still steps static maps by their friction kernel (exact=False); the
+    # engine's exact step (exact=True) runs them in pairs. Either way each run gives its numbers alone.
+    lib = native.load()
+    assert lib is not None
+    plant = AxisPlant(friction=vector_frictions()["static-pow"])
+
+    def calls() -> list[list]:  # new states each time (a call's states are written back)
+        return [kernel_call(plant, PIDController.from_bandwidth(plant.mass, 20.0 + 5 * i), 1500, 2.0 + i / 3)
+                for i in range(4)]
+
+    outs = {}
+    for exact in (False, True):
+        counted: list[int] = []
+        outs[exact] = lib.simulate_many(calls(), vector_runs=counted, exact=exact)
+        assert counted == [0 if exact else 4]
+        for call, out in zip(calls(), outs[exact]):
+            assert np.array_equal(out, lib.simulate_many([call], exact=exact)[0])
+    # The exact step sticks where the friction kernel's sign flips: the two differ.
+    assert not np.array_equal(outs[False][0], outs[True][0])

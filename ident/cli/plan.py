@@ -183,7 +183,8 @@ def run_generate_plan(args: argparse.Namespace) -> int:
         f"friction-ident generated record: {plan.kind} plan {args.plan}, seed {args.seed}"
         + (f", axis {args.truth}" if args.truth else ", default axis"),
         f"units: time s, position {u.position} (encoder, quantised, from the plan's first position), force "
-        f"{u.force} (motor force with noise), reference {u.position}, friction {u.force} (true friction)",
+        f"{u.force} (motor force with noise), reference {u.position}, friction {u.force} (true friction, without a "
+        "position force)",
         f"truth: {truth_path(target).name}",
     ]
     check_finite_document(exp.truth, truth_path(target))

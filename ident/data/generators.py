@@ -32,6 +32,7 @@ from ident.control.pid import PIDController
 from ident.data.dataset import Dataset
 from ident.errors import InputError
 from ident.models.plant import AxisPlant, default_axis
+from ident.models.position import position_force_of
 from ident.simulation.engine import ClosedLoopResponse, simulate_closed_loop
 
 EXPERIMENTS = ("constant-velocity", "presliding", "presliding-heldout", "frf")
@@ -215,9 +216,12 @@ def _run(
     )
     rng = np.random.default_rng(seed if noise_seed is None else noise_seed)
     force = response.motor_force + setup.force_noise * rng.standard_normal(len(r))
+    # The friction column is the friction without a position force g(x), as the realistic axis
+    # writes it (the truth file holds g apart).
+    friction = response.friction - position_force_of(plant.friction, response.position)
     dataset = Dataset(
         time=response.t, position=response.measured_position, force=force, reference=r,
-        friction=response.friction, source=f"generated:{name}",
+        friction=friction, source=f"generated:{name}",
         meta={"experiment": name, "seed": seed},
     )
     return Experiment(name=name, dataset=dataset, truth=_truth(plant, name, setup, seed, extra, noise_seed),

@@ -41,6 +41,7 @@ import json
 import math
 import os
 import re
+import warnings
 from collections.abc import Callable
 from dataclasses import dataclass, field
 from typing import TYPE_CHECKING, Any
@@ -1097,12 +1098,15 @@ def plant_from_model(path: str | os.PathLike) -> AxisPlant:
     >>> axis.mass, axis.friction.static.F_c, axis.force_limit
     (5.0, 10.0, 400.0)
     """
-    from ident.modelfile import read_model
+    from ident.modelfile import read_model, unsimulated_note
     from ident.models.plant import AxisPlant, default_axis
 
     model_file = read_model(path)
     if model_file.model is None:
         raise InputError(f"{path}: a plant file has no friction model; give a friction model file")
+    left = unsimulated_note(model_file)
+    if left:
+        warnings.warn(f"{path}: {left}", stacklevel=2)
     base = default_axis()
     values = {name: model_file.plant_value(name) for name in ("mass", "damping", "force_limit")}
     try:

@@ -883,6 +883,11 @@ static inline int lane_start(lane_t *L, model_t *m, const ident_run_t *a)
     L->observer = a->ob != NULL && a->ob[0] != 0.0;
     /* A static map, alone or with a position force around it (the same static block first). */
     L->exact_static = a->exact && (a->fk == STATIC || (a->fk == POSITION && (int)a->fp[10] == STATIC));
+    if (L->exact_static && a->fk == POSITION) {
+        /* At rest the map holds g(x0) as it holds any force (lane_plant), up to its break-away levels. */
+        const double g = L->F, held = -g > a->fp[1] ? a->fp[1] : (-g < -a->fp[6] ? -a->fp[6] : -g);
+        L->F = held + g;
+    }
     L->hist = L->looped ? ls + 3 : NULL;
     L->line = L->looped ? ls + 3 + L->n_taps - 1 : NULL;
     return 0;

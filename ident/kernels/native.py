@@ -609,7 +609,9 @@ class KernelLibrary:
         rp: Sequence[float] | None = None, rs: MutableSequence[float] | None = None,
         lp: Sequence[float] | None = None, ls: MutableSequence[float] | None = None, command_scale: float = 1.0,
     ) -> NDArray[np.float64]:
-        """The whole of ``simulate_closed_loop``'s numerics in one call (one buffer out).
+        """The whole of :func:`~ident.simulation.engine.run_closed_loop`'s numerics in one call (one buffer out),
+        with its default ``exact=False``: a static map stepped by its friction kernel (the engine's
+        runs go through :meth:`simulate_many` with ``exact=True``).
 
         As :meth:`closed_loop`, with ``v_ref`` and ``a_ref`` optional (``None``: the
         ``numpy.gradient`` of ``r`` and of ``v_ref``, computed in C with the same numbers).

@@ -410,13 +410,14 @@ def simulate_batch(
     interleave : int, optional
         Compatible scenarios of a task (:func:`interleaved_groups`) stepped together in one
         compiled loop, up to this many (1 to :data:`ident.kernels.native.MAX_LANES`; 1: each
-        alone). The results are the same bit for bit. Eight runs of one structure (GMS or a
-        static map, PID or SMC, no loop properties, observer or repetitive controller) step as
+        alone). The results are the same bit for bit. Eight runs of one structure (a GMS friction
+        model, a PID or SMC controller, no loop properties, observer or repetitive controller) step as
         the lanes of one 512-bit vector loop on a CPU with AVX-512F and DQ (about 1.25x the
         throughput of two quads), four as the lanes of 256-bit vectors on a CPU with AVX2 (about
         2x the throughput per core of runs alone), others in pairs whose serial chains the core
-        overlaps (see benchmarks/RESULTS.md). Default: :func:`default_interleave` of each worker's
-        kernel (8 with AVX-512, else 4). The Python backend runs them one after the other.
+        overlaps (a static map's plant, stepped exactly, among them; see benchmarks/RESULTS.md).
+        Default: :func:`default_interleave` of each worker's kernel (8 with AVX-512, else 4).
+        The Python backend runs them one after the other.
     reduce_over : int
         Consecutive scenarios whose responses ``reduce`` takes together, as
         ``reduce(response_1, ..., response_k)`` (e.g. the two axes of one machine, which

@@ -11,6 +11,9 @@ integrate their own relaxations exactly; the step limit comes from the contact
 stiffness: the pre-sliding spring ``k_tot = sum k_i`` (or ``sigma_0``) with the mass has
 ``w_c = sqrt(k_tot / mass)``, and semi-implicit Euler is stable for ``h w_c < 2``;
 :func:`step_limit` reports it and :func:`simulate_closed_loop` refuses steps beyond it.
+A static map has no state to hold the axis at rest, so a plant with one is stepped exactly
+instead (:func:`static_exact_step`, ``exact`` of :func:`run_closed_loop`): it sticks while
+the force stays within its break-away levels.
 
 :func:`run_closed_loop` is the kernel: plain lists of numbers in and out, no objects, no
 allocation per step. It is the plain-Python reference backend. The compiled backend
@@ -161,6 +164,8 @@ def run_closed_loop(
     # static block): g(x) is held over each sub-step at its start, as a force on the mass.
     exact = exact and (fk == kernels.STATIC or fk == kernels.POSITION and int(fp[10]) == kernels.STATIC)
     at_g = POSITION_HEADER + int(fp[11]) if exact and fk == kernels.POSITION else 0
+    if at_g:  # at rest the map holds g(x0) as it holds any force (below), up to its break-away levels
+        F = (fp[1] if -F > fp[1] else -fp[6] if -F < -fp[6] else -F) + F
     gain, u_sat, n_delay, lag, n_taps = 1.0, math.inf, 0, 0, 1
     if lp is not None and ls is not None:
         gain, u_sat, n_delay, lag, n_taps = lp[0], lp[1], int(lp[2]), int(lp[3]), int(lp[4])

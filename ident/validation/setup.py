@@ -10,7 +10,7 @@ from pathlib import Path
 from typing import Any
 
 from ident.errors import InputError
-from ident.modelfile import ModelFile, describe, read_model
+from ident.modelfile import ModelFile, describe, read_model, unsimulated_note
 from ident.models.base import FrictionModel
 from ident.models.plant import AxisPlant, default_axis
 from ident.models.position import POSITION_NAMES
@@ -117,24 +117,6 @@ def plant_from_design(design: DesignModel, force_limit: float | None = None) -> 
                      force_limit=default_axis().force_limit if force_limit is None else force_limit)
 
 
-PLANT_SECTIONS: dict[str, str] = {"presliding": "its pre-sliding elements", "position_force": "its position force",
-                                  "drive": "its drive's lag and delay", "drift": "its drift force"}
-"""Sections of a model or truth file that describe the axis beyond its friction model, and
-what they hold; the circle test's plant is the friction model, its mass and damping only."""
-
-
-def unsimulated_sections(mf: ModelFile) -> tuple[str, ...]:
-    """The sections of ``mf`` that describe the axis but are not simulated as its plant.
-
-    Examples
-    --------
-    >>> from ident.modelfile import ModelFile
-    >>> unsimulated_sections(ModelFile("stribeck", None, {}, document={"presliding": {}, "drift": {}}))
-    ('presliding', 'drift')
-    """
-    return tuple(name for name in PLANT_SECTIONS if name in mf.document)
-
-
 def plant_from_model_file(mf: ModelFile, source: str, plant_path: str | os.PathLike | None = None,
                           force_limit: float | None = None, plant_required: bool = False) -> tuple[AxisPlant, str]:
     """The true plant of a model or truth file already read; returns it and a note.
@@ -153,11 +135,10 @@ def plant_from_model_file(mf: ModelFile, source: str, plant_path: str | os.PathL
         limit = default_axis().force_limit
     mass_word = "mass" if mf.axis == "linear" else "inertia"
     note = f"friction {source}, {mass_word} {mass:g} {unit_system(mf.axis).mass} and damping from {where}"
-    left = unsimulated_sections(mf)
+    left = unsimulated_note(mf)
     if left:
         # A realistic axis' truth file describes more than a model file can simulate: say what is left out.
-        note += (f"; not simulated: {', '.join(PLANT_SECTIONS[name] for name in left)} (the file's "
-                 f"{', '.join(left)} sections): the plant is its {mf.name} model alone")
+        note += f"; {left}"
     return AxisPlant(mass=mass, damping=damping, friction=mf.model, force_limit=limit), note
 
 
