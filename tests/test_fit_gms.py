@@ -334,6 +334,25 @@ def test_missing_rows_are_named(capsys) -> None:
     assert rec.warnings[0] in fit.warnings and rec.warnings[0] in fit.report()
 
 
+def test_a_record_of_an_axis_without_pre_sliding_is_said_to_have_none() -> None:
+    """A pre-sliding plan run on a static map (the axis sticks at each reversal and slides off): the
+    friction swings with the position at rest, so the fit says that the record holds no pre-sliding,
+    not that the static model is wrong; a GMS axis' record gets no such warning."""
+    from ident.data.plan import make_plan, simulate_plan
+    from ident.models import AxisPlant
+
+    static = Stribeck(F_c=20.0, F_s=25.0)
+    plan = make_plan("presliding")
+    said = {}
+    for name, friction in (("static", static), ("gms", GMS(static=static))):
+        exp = simulate_plan(plan, plant=AxisPlant(friction=friction), seed=0)
+        fit = fit_gms(measured_friction(exp.dataset, mass=20.0), static, elements=1, refine=False, compare=False)
+        said[name] = fit.warnings
+    assert [w for w in said["static"] if w.startswith("no pre-sliding in the record: at the median reversal")]
+    assert not [w for w in said["static"] if "differs from the static model" in w]
+    assert not [w for w in said["gms"] if "no pre-sliding" in w]
+
+
 # ----------------------------------------------------------------------------- recovery over seeds
 
 

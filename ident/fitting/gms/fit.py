@@ -10,7 +10,7 @@ from dataclasses import replace
 from typing import Any
 
 import numpy as np
-from numpy.typing import NDArray
+from numpy.typing import ArrayLike, NDArray
 
 from ident.data.delay import (
     DEFAULT_MAX_DELAY_SAMPLES,
@@ -33,10 +33,11 @@ from ident.fitting.gms.refinement import (
     shifted_levels,
 )
 from ident.fitting.gms.result import GMSFit
-from ident.fitting.reversals import find_reversals
+from ident.fitting.reversals import Reversals, find_reversals
 from ident.fitting.virgin import (
     AUTO_MAX_ELEMENTS,
     MAX_ELEMENTS,
+    UNRESOLVED_RISE,
     KnotsFit,
     PooledVirginCurve,
     fit_knots,
@@ -278,10 +279,17 @@ def _fit(record: FrictionRecord, static: Any, n_fixed: int | None, elements: int
             given += (f" (or the force filter's cut-off of {record.cutoff_hz:g} Hz, which may smooth the pre-sliding "
                       f"away: the default is {default_cutoff(fs):g} Hz)")
         raise InputError(f"{where}: {exc}{given}") from None
+    # The measured friction may also swing at a reversal while the position stays put: an axis that sticks
+    # and slides off without pre-sliding (the Stribeck-corrected curve is then the map's own error, near
+    # zero, and says nothing of it).
+    at_rest = rise_at_rest(record.position, record.friction, reversals)
+    unresolved = not pooled.presliding_resolved or (at_rest is not None and at_rest >= UNRESOLVED_RISE)
     if not pooled.presliding_resolved:
         warnings.append(no_presliding_warning(pooled, micro))
+    elif unresolved:
+        warnings.append(no_motion_warning(at_rest, reversals.resolution, micro))
     sum_W = float(np.asarray(static.kernel_params())[1])
-    if abs(pooled.top - sum_W) > 0.05 * sum_W:
+    if not unresolved and abs(pooled.top - sum_W) > 0.05 * sum_W:
         warnings.append(f"the virgin curve's plateau ({pooled.top:.4g} {u.force}) differs from the static model's "
                         f"F_s ({sum_W:.4g} {u.force}) by {100 * (pooled.top / sum_W - 1):+.1f} %: check the static "
                         "model, mass and offset")
@@ -354,6 +362,63 @@ def _fit(record: FrictionRecord, static: Any, n_fixed: int | None, elements: int
     return GMSFit(record, reversals, estimates, raw, pooled, selection, knots, attraction, knots_model, refinement,
                   weights, validations, comparison, tuple(rec for _, rec in held_out), tuple(warnings), drive,
                   shift)
+
+
+#: Encoder resolutions from a turning point within which the position counts as not moved (:func:`rise_at_rest`).
+REST_COUNTS = 2.0
+
+
+def rise_at_rest(position: ArrayLike, friction: ArrayLike, reversals: Reversals) -> float | None:
+    """The median over the reversals of the friction's swing while the position stays within
+    :data:`REST_COUNTS` resolutions of the turning point, as a fraction of its swing along the
+    whole branch [-] (None without a usable branch after a reversal).
+
+    A pre-sliding contact rises over a displacement (a GMS of 27 um: about 1 % of the swing
+    within 20 nm); an axis that sticks at the reversal and slides off swings at once (about 1).
+
+    Examples
+    --------
+    >>> t = np.arange(400) * 1e-3
+    >>> x = np.r_[np.linspace(0, 1e-3, 100), np.full(100, 1e-3), np.linspace(1e-3, 0, 200)]
+    >>> f = np.r_[np.full(100, 10.0), np.linspace(10.0, -10.0, 100), np.full(200, -10.0)]  # at rest: swings
+    >>> rev = find_reversals(t, x)
+    >>> round(rise_at_rest(x, f, rev), 2)
+    1.0
+    """
+    x, f = np.asarray(position, dtype=float), np.asarray(friction, dtype=float)
+    near = REST_COUNTS * max(reversals.resolution, 0.0)
+    ratios = []
+    for b in reversals.branches:
+        if b.from_rest or not b.usable:
+            continue
+        close = np.abs(x - b.origin) <= near
+        lo = b.start
+        while lo > 0 and close[lo - 1]:
+            lo -= 1
+        hi = b.start
+        while hi < b.stop and close[hi + 1]:
+            hi += 1
+        swing = float(np.ptp(f[lo:b.stop + 1]))
+        if swing > 0.0:
+            ratios.append(float(np.ptp(f[lo:hi + 1])) / swing)
+    return float(np.median(ratios)) if ratios else None
+
+
+def no_motion_warning(at_rest: float | None, resolution: float, micro: str = "um") -> str:
+    """The warning of a record whose friction swings at the reversals with the position at rest
+    (:func:`rise_at_rest` at :data:`~ident.fitting.virgin.UNRESOLVED_RISE` or more).
+
+    Examples
+    --------
+    >>> no_motion_warning(0.97, 1e-8)[:60]
+    'no pre-sliding in the record: at the median reversal 97 % of'
+    """
+    return (f"no pre-sliding in the record: at the median reversal {100 * (at_rest or 0.0):.0f} % of the friction's "
+            f"swing happens while the position stays within {REST_COUNTS:g} resolutions "
+            f"({REST_COUNTS * resolution * 1e6:.3g} {micro}) of the turning point: the axis sticks and slides off, "
+            "so the elements (k_i, W_i) and the "
+            "pre-sliding range are not measured (a contact with a pre-sliding range above the resolution, or a finer "
+            "encoder, is needed to identify them)")
 
 
 def no_presliding_warning(pooled: PooledVirginCurve, micro: str = "um") -> str:
