@@ -87,6 +87,7 @@ def test_cli_writes_tuned_json_and_the_validate_command(tmp_path: Path, capsys: 
     assert (out / "tune.png").stat().st_size > 1000 and (tmp_path / "tune.svg").read_text().startswith("<?xml")
     printed = capsys.readouterr().out
     assert "reproduce: ident validate" in printed and f"--bandwidth {doc['gains']['bandwidth']!r}" in printed
+    assert isinstance(doc["converged"], bool) and doc["convergence"] in printed.splitlines()
     # the command, run as written, gives the tuned figures (the gains to every digit)
     args = shlex.split(doc["command"])[1:]
     assert main([*args, "--out", str(tmp_path / "v")]) == 0
@@ -144,3 +145,62 @@ def test_designs_far_off_the_track_are_drawn_apart_and_chosen_last(monkeypatch: 
     monkeypatch.setattr(tuning, "evaluate_designs", lambda sc, c, designs, *a, **k: [steady for _ in designs])
     only = tuning.tune(scenario(), "smc-pseudo", max_chattering=0.5)
     assert only.best.far_off and "(far off the track: peak error > 1 % of the move's half span)" in only.report()
+
+
+def _fake_glitch(monkeypatch: pytest.MonkeyPatch, glitch) -> None:
+    """Replace the simulation by a glitch [m] of the bandwidth [Hz] alone (every design feasible)."""
+    import ident.validation.tune as tuning
+
+    def fake(sc, controller, designs, *args, **kwargs):
+        return [tuning.Evaluation(dict(d), glitch(d["bandwidth"]), 0.1, 50.0, 1e-7, True) for d in designs]
+
+    monkeypatch.setattr(tuning, "evaluate_designs", fake)
+
+
+def test_the_search_goes_on_while_it_still_improves(monkeypatch: pytest.MonkeyPatch) -> None:
+    import math
+
+    from ident.validation.tune import REFINE_ROUNDS
+
+    # The least glitch at 400 Hz: the grid's best is its edge (120 Hz) and each of the first REFINE_ROUNDS
+    # rounds steps up by 4^(1/8) (to 339 Hz), still improving; the search must go on to 404 Hz.
+    _fake_glitch(monkeypatch, lambda bw: 1e-6 * (1.0 + math.log(bw / 400.0) ** 2))
+    result = tune(scenario(), "pid")
+    step = 4.0 ** (1 / 8)
+    assert result.gains["bandwidth"] == pytest.approx(120.0 * step ** 7, rel=1e-12)
+    assert result.converged and result.convergence.startswith("converged: no neighbour")
+    # one more round up, then one that improves on neither neighbour
+    assert f"after {REFINE_ROUNDS + 2} refinement rounds" in result.convergence
+    # both neighbours of the tuned design at the last step were tried, and are worse
+    tried = {round(e.gains["bandwidth"], 6): e.glitch_mean for e in result.designs}
+    for f in (step, 1 / step):
+        assert tried[round(result.gains["bandwidth"] * f, 6)] > result.best.glitch_mean
+    doc = result.to_dict()
+    assert doc["converged"] is True and doc["convergence"] == result.convergence
+    assert result.convergence in result.report().splitlines()
+
+
+def test_a_search_stopped_at_a_bound_or_at_its_last_round_says_it_did_not_converge(
+        monkeypatch: pytest.MonkeyPatch) -> None:
+    from ident.validation.tune import EDGE, MAX_REFINE_ROUNDS
+
+    # Ever better with the bandwidth: the search stops at the sample time's bound (10 samples per period of
+    # the 2e-4 s sample time: 500 Hz), never beyond it, and says so.
+    _fake_glitch(monkeypatch, lambda bw: 1e-6 * 100.0 / bw)
+    result = tune(scenario(), "pid")
+    assert result.gains["bandwidth"] == pytest.approx(500.0, rel=1e-12)
+    assert max(e.gains["bandwidth"] for e in result.designs) == result.gains["bandwidth"]
+    assert not result.converged
+    assert result.convergence == (f"{EDGE}: bandwidth 500 Hz at its bound 500 Hz (10 samples per period at the "
+                                  "0.0002 s sample time); the search goes no further, a better design may lie "
+                                  "beyond it")
+    assert result.convergence in result.report().splitlines()
+    assert result.to_dict()["converged"] is False and result.to_dict()["convergence"] == result.convergence
+    assert "(not converged" in result.plot().axes[0].get_title()
+    # Ever better with a lower bandwidth (no bound below): the search ends at its last round, still improving.
+    _fake_glitch(monkeypatch, lambda bw: 1e-6 * bw)
+    result = tune(scenario(), "pid")
+    assert len(result.designs) == 10 + 2 * MAX_REFINE_ROUNDS
+    assert result.gains["bandwidth"] == min(e.gains["bandwidth"] for e in result.designs)
+    assert not result.converged and result.convergence.startswith(
+        f"{EDGE}: the mean glitch still fell at the last of the {MAX_REFINE_ROUNDS} refinement rounds")

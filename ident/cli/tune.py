@@ -16,7 +16,8 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
         "tune",
         help="choose a controller's gains: least mean glitch within chattering and force limits",
         description="Gain tuning on the validation scenario (circle test by default): a coarse log grid around "
-                    "the default gains, then a local refinement, many designs per batch. Writes DIR/tuned.json "
+                    "the default gains, then a local refinement (on while a round still improves; the report says "
+                    "when the search did not converge), many designs per batch. Writes DIR/tuned.json "
                     "and tune.png and prints the `ident validate` command that reproduces the tuned run. "
                     "One gain at a time by hand: `ident validate --sweep`. On a rotary model file (a joint) "
                     "every [m] below is rad and [N] N m, as in validate.",

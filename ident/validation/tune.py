@@ -6,7 +6,14 @@ The search runs many designs per batch on :func:`ident.simulation.batch.simulate
    default: 9 values for one gain, 7 for two, 5 for three);
 2. a local refinement from the best feasible design: every gain multiplied and divided by
    a step (all ``2 d`` neighbours in one batch), moving to the best improving neighbour and
-   halving the log step when none improves, for :data:`REFINE_ROUNDS` rounds.
+   halving the log step when none improves, for :data:`REFINE_ROUNDS` rounds, and on past them
+   while a round still improves (at most :data:`MAX_REFINE_ROUNDS`), so that the search does not
+   end on a step that was still improving. A neighbour never goes beyond its gain's bound
+   (:func:`gain_bounds`: a loop bandwidth within the sample time's rule, ``K`` below the motor limit).
+
+The search converged when its last round improved on no neighbour and the tuned design is at no
+bound; otherwise (the tuned design at a bound, or still improving at the last round) the result
+says it did not converge (:attr:`TuneResult.converged`, :attr:`TuneResult.convergence`).
 
 A design is feasible when its chattering index is at most ``max_chattering`` [N] and its
 motor force never reaches the motor limit (no saturation) and its loop stays finite and keeps
@@ -36,7 +43,7 @@ from ident.errors import FitError, InputError
 from ident.simulation.batch import simulate_batch
 from ident.simulation.engine import ClosedLoopResponse
 from ident.units import axis_entry, render_unit, unit_system
-from ident.validation.build import ScenarioOptions, ScenarioSetup, build_scenario
+from ident.validation.build import SAMPLES_PER_BANDWIDTH, ScenarioOptions, ScenarioSetup, build_scenario
 from ident.validation.gains import DEFAULT_GAINS, gain_unit
 from ident.validation.monte_carlo import (
     PlantDraws,
@@ -56,7 +63,10 @@ GRID_POINTS = {1: 9, 2: 7, 3: 5}
 """Coarse grid values per gain, by the number of gains."""
 
 REFINE_ROUNDS = 6
-"""Rounds of the local refinement."""
+"""Rounds of the local refinement (more while the last one still improved: :data:`MAX_REFINE_ROUNDS`)."""
+
+MAX_REFINE_ROUNDS = 30
+"""Most rounds of the local refinement: past :data:`REFINE_ROUNDS` only while each round improves."""
 
 SATURATION = 0.999
 """A peak motor force at or above this fraction of the motor limit counts as saturating."""
@@ -142,6 +152,12 @@ class TuneResult:
     axis : str
         Axis kind of the scenario (:mod:`ident.units`): the units named in the report, the
         figure and ``tuned.json`` (rad, N m on a rotary axis).
+    converged : bool
+        Whether the search converged: its last round improved on no neighbour and the tuned
+        design is at no gain's bound (:func:`gain_bounds`).
+    convergence : str
+        One line saying so (``converged: ...``), or why not (``not converged: the best design is
+        at the edge of the searched range: ...``); empty where unknown.
     """
 
     controller: str
@@ -153,6 +169,8 @@ class TuneResult:
     robust: int = 0
     search: str = ""
     axis: str = "linear"
+    converged: bool = True
+    convergence: str = ""
 
     @property
     def gains(self) -> dict[str, float]:
@@ -193,10 +211,13 @@ class TuneResult:
                                                        else f"  (far off the track: {FAR_OFF})" if e.far_off else ""))
         if self.default.glitch_mean > 0:
             lines.append(f"tuned / default mean glitch: {self.best.glitch_mean / self.default.glitch_mean:.3f}")
+        if self.convergence:
+            lines.append(self.convergence)
         return "\n".join(lines)
 
     def to_dict(self) -> dict[str, Any]:
-        """``tuned.json``: ``controller``, ``gains``, ``metrics``, then the defaults, the limits and the search."""
+        """``tuned.json``: ``controller``, ``gains``, ``metrics``, then the defaults, the limits, the search and
+        whether it converged."""
         n = unit_system(self.axis).force
         return {"controller": self.controller, "gains": self.gains, "metrics": self.best.to_dict(self.axis),
                 "gain_units": {k: gain_unit(k, self.axis) for k in self.best.gains},
@@ -204,6 +225,7 @@ class TuneResult:
                 "limits": {"max_chattering": self.max_chattering, "force_limit": self.force_limit,
                            "units": {"max_chattering": n, "force_limit": n}},
                 "robust": self.robust, "search": self.search, "designs": len(self.designs),
+                "converged": self.converged, "convergence": self.convergence,
                 **axis_entry(self.axis)}
 
     def plot(self, ax: Any = None) -> Any:
@@ -262,7 +284,8 @@ class TuneResult:
         ax.set_yscale("log")
         ax.set_xlabel(f"chattering [{n}]" + (" (p95)" if self.robust else ""))
         ax.set_ylabel(f"mean glitch [{render_unit('um', self.axis)}]" + (" (p95)" if self.robust else ""))
-        ax.set_title(f"tune {self.controller}: {len(self.designs)} designs")
+        ax.set_title(f"tune {self.controller}: {len(self.designs)} designs"
+                     + ("" if self.converged else " (not converged: the tuned design at the edge of the search)"))
         if own:
             handles, labels = ax.get_legend_handles_labels()
             legend_below(ax.figure, handles, labels, 0.6, columns=2)
@@ -303,6 +326,58 @@ def check_limits(controller: str, max_chattering: float | None, force_limit: flo
         raise InputError(f"The 'force_limit' parameter must be a finite positive number [{n}]. Got {force_limit!r} "
                          "instead.")
     return gains
+
+
+def gain_bounds(gains: Sequence[str], sample_time: float, force_limit: float) -> dict[str, tuple[float, str]]:
+    """The largest value the refinement may give each bounded gain, with the rule (one phrase).
+
+    A loop bandwidth (``bandwidth`` [Hz], ``lam / (2 pi)`` [Hz]) within the sample time's rule of
+    ``validate`` (:data:`~ident.validation.build.SAMPLES_PER_BANDWIDTH` samples per period), the SMC
+    switching gain ``K`` [N] below the motor limit ``force_limit`` [N] (a larger one alone saturates the
+    motor). The other gains have no bound but the refinement's rounds.
+
+    Parameters
+    ----------
+    gains : sequence of str
+        The tuned gains.
+    sample_time : float
+        Controller sample time [s].
+    force_limit : float
+        Motor force limit [N] (N m on a rotary axis).
+
+    Returns
+    -------
+    dict
+        Gain name -> (bound, rule), only for the bounded gains.
+
+    Examples
+    --------
+    >>> gain_bounds(["bandwidth"], 1e-4, 400.0)
+    {'bandwidth': (1000.0, '10 samples per period at the 0.0001 s sample time')}
+    >>> {g: round(b) for g, (b, _) in gain_bounds(["lam", "K", "delta"], 1e-4, 400.0).items()}
+    {'lam': 6283, 'K': 400}
+    """
+    rate = 1.0 / (SAMPLES_PER_BANDWIDTH * sample_time)
+    sampling = f"{SAMPLES_PER_BANDWIDTH:g} samples per period at the {sample_time:g} s sample time"
+    rules = {"bandwidth": (rate, sampling), "lam": (2.0 * math.pi * rate, "lam / (2 pi) at " + sampling),
+             "K": (float(force_limit), "the motor limit")}
+    return {g: rules[g] for g in gains if g in rules}
+
+
+def _neighbours(gains: dict[str, float], factor: float,
+                bounds: dict[str, tuple[float, str]]) -> list[dict[str, float]]:
+    """Every gain multiplied and divided by ``factor``, a multiplied one held to its bound (none that would
+    not move)."""
+    out = []
+    for g, value in gains.items():
+        for f in (factor, 1 / factor):
+            moved = value * f
+            if g in bounds and f > 1:
+                moved = min(moved, bounds[g][0])
+                if moved <= value:
+                    continue
+            out.append({**gains, g: moved})
+    return out
 
 
 def coarse_grid(gains: Sequence[str]) -> list[dict[str, float]]:
@@ -435,11 +510,15 @@ def tune(
     check_feasible(scenario)
     defaults = {g: float(DEFAULT_GAINS[g]) for g in gains}
     grid = coarse_grid(gains)
+    bounds = gain_bounds(gains, scenario.sample_time, scenario.plant.force_limit)
     total = len(grid) + 1 + 2 * len(gains) * REFINE_ROUNDS
 
     done = [0]
 
     def run(designs: list[dict[str, float]], stage: str) -> list[Evaluation]:
+        nonlocal total
+        total = max(total, done[0] + len(designs))  # the rounds past REFINE_ROUNDS
+
         def step(runs: int, of: int) -> None:
             if progress:
                 progress(min(done[0] + len(designs) * runs // of, total), total, stage)
@@ -456,13 +535,17 @@ def tune(
     best = min(feasible, key=_rank)
     step = math.log(SPAN) / (GRID_POINTS.get(len(gains), 4) - 1)
     rounds = 0
-    for _ in range(REFINE_ROUNDS):
+    improved = False
+    factor = math.exp(step)
+    # REFINE_ROUNDS rounds, and on while the last one improved: never end on a step still improving.
+    while rounds < REFINE_ROUNDS or (improved and rounds < MAX_REFINE_ROUNDS):
         rounds += 1
         factor = math.exp(step)
-        neighbours = [{**best.gains, g: best.gains[g] * f} for g in gains for f in (factor, 1 / factor)]
+        neighbours = _neighbours(best.gains, factor, bounds)
         found = run(neighbours, "refine")
         designs += found
         better = [e for e in found if e.feasible and _rank(e) < _rank(best)]
+        improved = bool(better)
         if better:
             best = min(better, key=_rank)
         else:
@@ -472,8 +555,44 @@ def tune(
     search = (f"coarse log grid of {len(grid)} designs (each gain x{1 / SPAN:g}..x{SPAN:g} its default), then "
               f"{rounds} rounds of local refinement ({2 * len(gains)} neighbours a round, step halved when none "
               f"improves); {len(designs)} designs in all")
+    outside = sum(not e.feasible for e in found)  # the last round's neighbours outside the limits
+    converged, convergence = _convergence(best, bounds, improved, rounds, factor, outside, scenario.axis)
     return TuneResult(controller, best, default, tuple(designs), max_chattering, scenario.plant.force_limit,
-                      0 if plants is None else plants.n, search, scenario.axis)
+                      0 if plants is None else plants.n, search, scenario.axis, converged, convergence)
+
+
+EDGE = "not converged: the best design is at the edge of the searched range"
+"""The start of the line of a search that did not converge (:attr:`TuneResult.convergence`)."""
+
+
+def _convergence(best: Evaluation, bounds: dict[str, tuple[float, str]], improved: bool, rounds: int, factor: float,
+                 outside: int = 0, axis: str = "linear") -> tuple[bool, str]:
+    """Whether the search converged, and the line saying so or why not (the tuned design at a gain's bound, or
+    still improving at the last round); ``outside``: the last round's neighbours outside the limits.
+
+    Examples
+    --------
+    >>> e = Evaluation({"bandwidth": 1000.0}, 1e-8, 1.0, 50.0, 1e-8, True)
+    >>> print(_convergence(e, {"bandwidth": (1000.0, "10 samples per period")}, False, 8, 1.19)[1])
+    ... # doctest: +NORMALIZE_WHITESPACE
+    not converged: the best design is at the edge of the searched range: bandwidth 1000 Hz at its bound
+        1000 Hz (10 samples per period); the search goes no further, a better design may lie beyond it
+    >>> print(*_convergence(e, {}, False, 6, 1.09, outside=1))  # doctest: +NORMALIZE_WHITESPACE
+    True converged: no neighbour of the tuned design improved at the last step (x1.09), after 6 refinement
+        rounds (1 of its neighbours outside the limits)
+    """
+    at = [g for g in bounds if best.gains[g] >= bounds[g][0] * (1 - 1e-12)]
+    if at:
+        what = "; ".join(f"{g} {best.gains[g]:.4g} {gain_unit(g, axis)} "
+                         f"{'at' if best.gains[g] <= bounds[g][0] * (1 + 1e-12) else 'beyond'} its bound "
+                         f"{bounds[g][0]:.4g} {gain_unit(g, axis)} ({bounds[g][1]})" for g in at)
+        return False, f"{EDGE}: {what}; the search goes no further, a better design may lie beyond it"
+    if improved:
+        return False, (f"{EDGE}: the mean glitch still fell at the last of the {rounds} refinement rounds "
+                       f"(step x{factor:.4g}); a better design may lie further on")
+    return True, (f"converged: no neighbour of the tuned design improved at the last step (x{factor:.4g}), "
+                  f"after {rounds} refinement rounds" + (f" ({outside} of its neighbours outside the limits)"
+                                                         if outside else ""))
 
 
 def _rank(e: Evaluation) -> tuple[bool, float]:
