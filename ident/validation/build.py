@@ -24,6 +24,7 @@ from ident.validation.references import (
     Reference,
     circle_reference,
     circle_samples,
+    quarter_turns,
     reference_from_samples,
     sine_reference,
 )
@@ -77,7 +78,9 @@ class ScenarioOptions:
     frequency : float
         Revolutions (or sine periods) per second [Hz].
     duration : float or None
-        Evaluated duration after the run-in [s]; None: one revolution.
+        Evaluated duration after the run-in [s], rounded to whole quarter revolutions (quarter
+        periods of a sine: :func:`~ident.validation.references.quarter_turns`); None: one
+        revolution.
     sample_time : float
         Controller sample time [s].
     substeps : int
@@ -409,6 +412,84 @@ def _note(design: DesignModel) -> str:
             f"damping {design.damping:g} {u.damping} from {design.sources.get('mass and damping', 'memory')}")
 
 
+def reference_note(ref: Reference, options: ScenarioOptions) -> str:
+    """The report's line on the reference: its reversals, the span evaluated and the sample rate; for
+    a built-in reference, the duration when it was rounded to whole quarter revolutions.
+
+    Examples
+    --------
+    >>> options = ScenarioOptions(duration=3.0, sample_time=1e-3)
+    >>> reference_note(make_reference(options), options)  # doctest: +NORMALIZE_WHITESPACE
+    'reference: circle, 1 reversal evaluated from 1.0 to 3.5 s at 1000 Hz (the duration, 3 s, rounded to
+        whole quarter revolutions: 1, 2.5 s)'
+    """
+    n = len(ref.reversals)
+    line = (f"reference: {ref.kind}, {n} reversal{'s' if n != 1 else ''} evaluated from {ref.evaluate_from:.1f} "
+            f"to {ref.t[-1]:.1f} s at {1 / options.sample_time:.0f} Hz")
+    if options.reference in REFERENCE_KINDS and options.duration is not None:
+        quarters = quarter_turns(options.duration * options.frequency)
+        span = quarters / (4.0 * options.frequency)
+        if not math.isclose(span, options.duration, rel_tol=1e-9):
+            turn = "revolutions" if options.reference == "circle" else "periods"
+            line += f" (the duration, {options.duration:g} s, rounded to whole quarter {turn}: {quarters}, {span:g} s)"
+    return line
+
+
+def warn_position_range(scenario: Scenario) -> None:
+    """Warn (:class:`PlausibilityWarning`, one line) when the reference runs a moving axis beyond the
+    knots of a tabulated position force of its design model or its plant.
+
+    A table holds ``g`` at its end values beyond its knots, where it was not identified; a
+    periodic force is periodic by its definition and gives no warning.
+
+    Examples
+    --------
+    >>> import warnings
+    >>> from ident.models import Stribeck
+    >>> from ident.models.position import PositionDependent, TabulatedForce
+    >>> from ident.validation.references import circle_reference
+    >>> table = PositionDependent(Stribeck(), TabulatedForce((0.0, 0.06), (1.0, -1.0)))
+    >>> plant = AxisPlant(friction=table)
+    >>> scenario = Scenario(circle_reference(0.03, 0.1, 1e-3), plant, DesignModel(20.0, 0.0, table))
+    >>> with warnings.catch_warnings(record=True) as caught:
+    ...     warnings.simplefilter("always")
+    ...     warn_position_range(scenario)
+    >>> print(caught[0].message)  # doctest: +NORMALIZE_WHITESPACE
+    a tabulated position force is held at its end values beyond its knots, where it was not identified, and
+        the reference runs there: the design model and the plant have knots from 0 to 60 mm; the reference's x
+        spans -30 to 30 mm, its y -30 to 30 mm
+    """
+    from ident.models.position import TabulatedForce, split_position
+
+    ref = scenario.reference
+    mm = scenario.units.render("mm")
+    differ = scenario.axes_differ
+    knots: dict[tuple[float, float], list[str]] = {}
+    spans: list[str] = []
+    for axis, positions, design, plant in zip(("x", "y"), (ref.x, ref.y), scenario.designs, scenario.plants):
+        lo, hi = float(np.min(positions)), float(np.max(positions))
+        if not hi > lo:
+            continue  # an axis at rest: g at one position, a constant
+        outside = False
+        for role, model in (("design model", design.friction), ("plant", plant.friction)):
+            g = split_position(model)[1]
+            if isinstance(g, TabulatedForce) and (lo < g.knots[0] or hi > g.knots[-1]):
+                outside = True
+                name = f"the {axis} axis' {role}" if differ else f"the {role}"
+                names = knots.setdefault((g.knots[0], g.knots[-1]), [])
+                if name not in names:
+                    names.append(name)
+        if outside:
+            spans.append(f"{axis}{'' if spans else ' spans'} {lo / 1e-3:.4g} to {hi / 1e-3:.4g} {mm}")
+    if not knots:
+        return
+    held = "; ".join(f"{' and '.join(names)} {'has' if len(names) == 1 else 'have'} knots from {k0 / 1e-3:.4g} "
+                     f"to {k1 / 1e-3:.4g} {mm}" for (k0, k1), names in knots.items())
+    warnings.warn("a tabulated position force is held at its end values beyond its knots, where it was not "
+                  f"identified, and the reference runs there: {held}; the reference's {', its '.join(spans)}",
+                  PlausibilityWarning, stacklevel=2)
+
+
 def make_scenario(design: DesignModel, plant: AxisPlant, options: ScenarioOptions, runs: int = 1,
                   plant_note: str = "the design model (no mismatch)", design_y: DesignModel | None = None,
                   plant_y: AxisPlant | None = None, plant_note_y: str | None = None) -> ScenarioSetup:
@@ -453,10 +534,10 @@ def make_scenario(design: DesignModel, plant: AxisPlant, options: ScenarioOption
         notes = (f"design model: {_note(design)}", f"plant: {plant_note}")
     if design.axis != "linear":
         notes = (f"{axis_line(design.axis)}: two joints tracing the reference in joint space", *notes)
-    notes += ((f"reference: {ref.kind}, {len(ref.reversals)} reversals evaluated, {ref.t[-1]:.1f} s at "
-               f"{1 / options.sample_time:.0f} Hz"),)
+    notes += (reference_note(ref, options),)
     if summary is not None:
         notes += (f"reference file: {summary}",)
+    warn_position_range(scenario)
     if options.observer_bandwidth_hz > 0:  # it changes every run: the saved report says so
         notes += (f"disturbance observer: {options.observer_bandwidth_hz:g} Hz bandwidth on every run, with the "
                   f"design model's {'mass' if design.axis == 'linear' else 'inertia'} and damping",)

@@ -27,6 +27,7 @@ from ident.plotting import (
 )
 from ident.units import unit_system
 from ident.validation.metrics import contour_error
+from ident.validation.scenario import reversal_axes
 from ident.validation.sweep import LOST_TRACK_FRACTION, lost_track
 
 __all__ = ["SCREEN_DPI", "ErrorColumns", "drawn_error", "error_columns", "error_name", "glitch_bars",
@@ -273,9 +274,11 @@ def legend_below(fig: Figure, handles: list[Any], labels: list[str], bottom: flo
 
 def plot_validation(result: ValidationResult) -> Figure:
     """Four panels: contour (error magnified), contour error against time with the reversals,
-    motor force of the x axis at its reversal, glitch height of each run at each reversal;
-    the runs named in one legend below them. For a reference other than a circle the error
-    is the x tracking error, and the first panel shows it against the x reference position."""
+    motor force of the x axis at its first reversal (of the y axis at its reversal when the x
+    axis has none, :func:`~ident.validation.scenario.reversal_axes`), glitch height of each run
+    at each reversal; the runs named in one legend below them. For a reference other than a
+    circle the error is the x tracking error, and the first panel shows it against the x
+    reference position."""
     ref = result.scenario.reference
     from matplotlib.backends.backend_agg import FigureCanvasAgg
     from matplotlib.figure import Figure
@@ -299,8 +302,11 @@ def plot_validation(result: ValidationResult) -> Figure:
     # Lines drawn through the extremes of each pixel column (min/max decimation): the look
     # of every sample, every glitch peak kept, a few thousand points a line.
     first = int(np.searchsorted(ref.t, ref.evaluate_from))
-    # The control panel zooms on the x axis' reversal (odd crossings of the circle: theta = pi).
-    t_zoom = ref.reversals[1] if ref.kind == "circle" and len(ref.reversals) > 1 else ref.reversals[0]
+    # The control panel zooms on the x axis' first reversal; on the reversal of the y axis, and on
+    # its force, when the x axis has none in the run (a circle of one quarter revolution).
+    owners = reversal_axes(ref)
+    zoom = owners.index("x") if "x" in owners else 0
+    t_zoom, zoom_axis = ref.reversals[zoom], owners[zoom]
     lo, hi = np.searchsorted(ref.t, t_zoom - 0.2, side="right"), np.searchsorted(ref.t, t_zoom + 0.3)
     columns_u = pixel_columns(ax_u)
     for label, run in result.runs.items():
@@ -308,7 +314,7 @@ def plot_validation(result: ValidationResult) -> Figure:
         ax_e.plot(ref.t[first:][keep], columns[label].error(keep) * 1e6, lw=0.8, label=label)
         # Chattering runs go to the back, translucent, so the smooth ones stay visible.
         loud = run.metrics.chattering > 1.0
-        force = run.x.motor_force[lo:hi]
+        force = (run.x if zoom_axis == "x" else run.y).motor_force[lo:hi]
         keep = minmax_indices(force, columns_u)
         ax_u.plot(ref.t[lo:hi][keep], force[keep], lw=0.6, label=label, alpha=0.3 if loud else 0.9,
                   zorder=1 if loud else 2)
@@ -318,8 +324,8 @@ def plot_validation(result: ValidationResult) -> Figure:
     effort = f"motor {unit_system(result.axis).force_name}"
     name = error_name(result)
     ax_e.set(xlabel="time [s]", ylabel=f"{name} [{u['small']}]", title=f"{name} (reversals dashed)")
-    ax_u.set(xlabel="time [s]", ylabel=f"{effort} x [{u['force']}]",
-             title=f"control signal, x axis, at its reversal ({t_zoom:.1f} s)")
+    ax_u.set(xlabel="time [s]", ylabel=f"{effort} {zoom_axis} [{u['force']}]",
+             title=f"control signal, {zoom_axis} axis, at its reversal ({t_zoom:.1f} s)")
     labels = list(result.runs)
     n = len(ref.reversals)
     width = 0.8 / max(len(labels), 1)

@@ -117,12 +117,24 @@ def _check_circle(radius: float, frequency: float, sample_time: float, revolutio
                          f"reversal). Got {revolutions!r} instead.")
 
 
+def quarter_turns(revolutions: float) -> int:
+    """Whole quarter revolutions (quarter periods of a sine) a reference of ``revolutions`` evaluates:
+    ``round(4 revolutions)``, one quadrant crossing each.
+
+    Examples
+    --------
+    >>> quarter_turns(0.3), quarter_turns(1.0)  # --duration 3 s and 10 s at 0.1 Hz
+    (1, 4)
+    """
+    return round(4 * revolutions)
+
+
 def _crossings(frequency: float, revolutions: float, ramp_time: float) -> tuple[float, ...]:
     """Times of the evaluated quadrant crossings (theta = k pi / 2 after the run-in) [s]."""
     omega = 2.0 * math.pi * frequency
     theta_ramp = omega * 0.5 * ramp_time
     k0 = math.floor(theta_ramp / (math.pi / 2)) + 1
-    n_cross = round(4 * revolutions)
+    n_cross = quarter_turns(revolutions)
     return tuple(ramp_time + ((k0 + j) * math.pi / 2 - theta_ramp) / omega for j in range(n_cross))
 
 
@@ -151,8 +163,10 @@ def circle_reference(
     """Circle test ``x = R cos(theta)``, ``y = R sin(theta)``, centred at the origin.
 
     The angular rate rises smoothly to ``2 pi frequency`` over ``ramp_time`` (no step
-    in velocity at the start); the evaluated part is the following ``revolutions``, whose
-    quadrant crossings (one axis reverses at each) are listed in ``reversals``.
+    in velocity at the start); the evaluated part is the following ``revolutions``, rounded to
+    whole quarter revolutions (:func:`quarter_turns`), whose quadrant crossings (one axis
+    reverses at each) are listed in ``reversals``; it runs from ``evaluate_from`` to ``tail``
+    after the last crossing.
 
     Parameters
     ----------
@@ -163,7 +177,7 @@ def circle_reference(
     sample_time : float
         Controller sample time [s].
     revolutions : float
-        Evaluated revolutions after the run-in.
+        Evaluated revolutions after the run-in (rounded to whole quarter revolutions).
     ramp_time : float
         Run-in of the angular rate [s].
     tail : float
