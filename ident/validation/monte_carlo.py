@@ -73,6 +73,10 @@ METRICS: dict[str, str] = {"glitch_mean": "m", "rms_error": "m", "chattering": "
 DERIVED: dict[str, tuple[str, ...]] = {"gms": ("W",)}
 """Parameters that follow from others and are never drawn (GMS: ``W_i = alpha_i F_s``)."""
 
+STRUCTURE = ("position_harmonic", "position_knots")
+"""Parameters that are a model's structure, not estimates (a periodic force's harmonic numbers, a
+table's knot positions): never drawn, and not listed as held fixed."""
+
 MAX_DRAWS_PER_PLANT = 20
 """Draws allowed per accepted plant before the draw is given up (FitError)."""
 
@@ -159,7 +163,7 @@ class PlantUncertainty:
         """
         model = self.model_file.model
         assert model is not None  # load_model_file refuses plant-only files
-        skip = DERIVED.get(self.model_file.name, ())
+        skip = (*DERIVED.get(self.model_file.name, ()), *STRUCTURE)
         candidates = [n for key, value in model.parameters().items() if key not in skip
                       for n in element_names(key, value)]
         u, vague = self.uncertainty, set(self.not_determined)
@@ -216,7 +220,8 @@ def plant_uncertainty(model: str | os.PathLike, plant_params: str | os.PathLike 
     found = PlantUncertainty(mf, u, mass_stderr, str(friction_path), mass_source)
     if not found.split()[0]:
         vague = found.not_determined
-        marked = f" ({', '.join(vague)}: not determined by its fit, held fixed)" if vague else ""
+        its = "its" if len(vague) == 1 else "their"
+        marked = f" ({', '.join(vague)}: not determined by {its} fit, held fixed)" if vague else ""
         raise InputError(f"{friction_path}: no parameter has a standard error{marked} (nor the mass); a Monte Carlo "
                          "draw has nothing to vary")
     return found
@@ -389,14 +394,18 @@ def held_fixed(fixed: Sequence[str], vague: Sequence[str] = ()) -> str:
     --------
     >>> print(held_fixed(["F_s", "C", "mass"], ["C"]))
     held fixed: C (not determined by its fit: the percentiles are conditional on its value), F_s, mass (no ...
-    >>> held_fixed(["position_harmonic_1"]), held_fixed([])
-    ('held fixed (no standard error): position_harmonic_1', 'held fixed (no standard error): none')
+    >>> print(held_fixed(["v_s", "delta"], ["v_s", "delta"]))
+    held fixed: v_s, delta (not determined by their fit: the percentiles are conditional on their values)
+    >>> held_fixed(["mass"]), held_fixed([])
+    ('held fixed (no standard error): mass', 'held fixed (no standard error): none')
     """
     bare = [name for name in fixed if name not in vague]
     marked = [name for name in fixed if name in vague]
     if not marked:
         return f"held fixed (no standard error): {', '.join(bare) or 'none'}"
-    text = f"held fixed: {', '.join(marked)} (not determined by its fit: the percentiles are conditional on its value)"
+    its, value = ("its", "its value") if len(marked) == 1 else ("their", "their values")
+    text = (f"held fixed: {', '.join(marked)} (not determined by {its} fit: the percentiles are conditional on "
+            f"{value})")
     return text + (f", {', '.join(bare)} (no standard error)" if bare else "")
 
 

@@ -31,6 +31,7 @@ from ident.fitting.gms.refinement import (
     fit_level_shift,
     refine_gms,
     shifted_levels,
+    timing_at_bound,
 )
 from ident.fitting.gms.result import GMSFit
 from ident.fitting.reversals import Reversals, find_reversals
@@ -379,9 +380,9 @@ def rise_at_rest(position: ArrayLike, friction: ArrayLike, reversals: Reversals)
     Examples
     --------
     >>> t = np.arange(400) * 1e-3
-    >>> x = np.r_[np.linspace(0, 1e-3, 100), np.full(100, 1e-3), np.linspace(1e-3, 0, 200)]
+    >>> x = 1e-5 * np.r_[np.linspace(0, 1, 100), np.full(100, 1.0), np.linspace(1, -1, 200)]  # 10 um up, 20 down
     >>> f = np.r_[np.full(100, 10.0), np.linspace(10.0, -10.0, 100), np.full(200, -10.0)]  # at rest: swings
-    >>> rev = find_reversals(t, x)
+    >>> rev = find_reversals(t, x, min_excursion=5e-6)
     >>> round(rise_at_rest(x, f, rev), 2)
     1.0
     """
@@ -508,8 +509,7 @@ def _stages(knots: KnotsFit, static: Any, record: FrictionRecord, weights: NDArr
             moved = replace(refinement.model, static=shifted_levels(refinement.model.static, step))
             refinement = refine_gms(moved, record, weights, fit_sum_W=fit_sum_W, fit_C=attraction.identifiable,
                                     progress=progress, level_shift=True, branches=turns)
-        if refinement.timing_stderr is not None and \
-                abs(refinement.timing) >= 0.99 * TIMING_BOUND * _sample_time(record):
+        if refinement.timing_stderr is not None and timing_at_bound(refinement.timing, record.time):
             warnings.append(timing_warning(record))
         C_row = next(p for p in refinement.parameters if p.name == "C")
         if C_row.note == "at its bound":

@@ -62,6 +62,18 @@ MAX_NFEV_COARSE, MAX_NFEV_FULL = 30, 30
 #: Largest timing shift of the model's friction against the record's refined along with the
 #: parameters [samples].
 TIMING_BOUND = 1.0
+
+
+def timing_at_bound(timing: float, time: NDArray[np.float64]) -> bool:
+    """Whether a refined timing [s] lies at its bound, :data:`TIMING_BOUND` samples of the record's
+    ``time`` [s] (its median step), where its standard error no longer applies.
+
+    Examples
+    --------
+    >>> timing_at_bound(-1e-3, np.arange(5) * 1e-3), timing_at_bound(2e-4, np.arange(5) * 1e-3)
+    (True, False)
+    """
+    return bool(abs(timing) >= 0.99 * TIMING_BOUND * float(np.median(np.diff(time))))
 #: C is called not identifiable when the cost changes by less than this (relative)
 #: between C / 10 and C * 10.
 C_FLAT = 1e-4

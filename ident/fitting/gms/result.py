@@ -11,7 +11,7 @@ from numpy.typing import NDArray
 
 from ident.fitting.gms.prediction import Validation
 from ident.fitting.gms.record import FrictionRecord
-from ident.fitting.gms.refinement import AttractionFit, Refinement
+from ident.fitting.gms.refinement import TIMING_BOUND, AttractionFit, Refinement, timing_at_bound
 from ident.fitting.results import ParameterEstimate
 from ident.fitting.reversals import Reversals
 from ident.fitting.virgin import (
@@ -203,9 +203,11 @@ class GMSFit:
                          f"standard errors x "
                          f"{r.stderr_inflation:.2f} for residual autocorrelation{jackknife_line(r.uncertainty)}")
             if r.timing_stderr is not None:
-                lines.append(f"timing of the model's friction against the record's, refined along: "
-                             f"{r.timing * 1e6:+.3g} +/- {r.timing_stderr * 1e6:.2g} us (the standard errors below "
-                             f"hold with it free)")
+                timing = (f"{r.timing * 1e6:+.3g} us, at its bound ({TIMING_BOUND:g} sample: no standard error)"
+                          if timing_at_bound(r.timing, self.record.time)
+                          else f"{r.timing * 1e6:+.3g} +/- {r.timing_stderr * 1e6:.2g} us")
+                lines.append(f"timing of the model's friction against the record's, refined along: {timing} (the "
+                             "standard errors below hold with it free)")
         lines.append(f"[[GMS parameters]] N = {m.n_elements}, sum W = {sum(m.W):.5g} {N}")
         lines.append(parameter_table(self.parameters()))
         lines.append("[[validation]] NRMSE of the friction prediction (driven by the measured displacement)")
