@@ -346,10 +346,10 @@ def test_a_record_of_an_axis_without_pre_sliding_is_said_to_have_none() -> None:
     said = {}
     for name, friction in (("static", static), ("gms", GMS(static=static))):
         exp = simulate_plan(plan, plant=AxisPlant(friction=friction), seed=0)
-        fit = fit_gms(measured_friction(exp.dataset, mass=20.0), static, elements=1, refine=False, compare=False)
+        fit = fit_gms(measured_friction(exp.dataset, mass=20.0), static, elements=1, compare=False)
         said[name] = fit.warnings
     assert [w for w in said["static"] if w.startswith("no pre-sliding in the record: at the median reversal")]
-    assert not [w for w in said["static"] if "differs from the static model" in w]
+    assert not [w for w in said["static"] if "differs from the static model" in w or "--delay auto" in w]
     assert not [w for w in said["gms"] if "no pre-sliding" in w]
 
 

@@ -337,6 +337,9 @@ def _fit(record: FrictionRecord, static: Any, n_fixed: int | None, elements: int
                                 rule=f"{selection.rule}; then fewer while the refinement left an element unidentified "
                                      f"(relative standard error above {100 * MAX_RELATIVE_STDERR:g} %: "
                                      f"{'; '.join(dropped)})")
+    if unresolved:
+        # Without pre-sliding the timing has no rise to align: a delay estimate would fit the stick's edge.
+        notes = [note.removesuffix("; try --delay auto") for note in notes]
     warnings += notes
     close = [j for j in range(knots.n_elements - 1) if knots.knots[j + 1] < knots.knots[j] * 1.05]
     tiny = [j + 1 for j, a in enumerate(knots.alpha) if a < 1e-3]
