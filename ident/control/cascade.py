@@ -31,6 +31,10 @@ CASCADE_PARAMETERS: tuple[ParameterSpec, ...] = (
 )
 
 
+VELOCITY_RATIO = 4.0
+"""Velocity-loop over position-loop bandwidth of :meth:`CascadeController.from_bandwidth` [-]."""
+
+
 @dataclass(frozen=True)
 class CascadeController:
     """Cascade P / PI controller (see :data:`CASCADE_PARAMETERS` for units).
@@ -59,7 +63,7 @@ class CascadeController:
     @classmethod
     def from_bandwidth(
         cls, mass: float, bandwidth_hz: float, damping: float = 0.0, u_max: float = 400.0,
-        ratio: float = 4.0, feedforward: bool = True,
+        ratio: float = VELOCITY_RATIO, feedforward: bool = True,
     ) -> CascadeController:
         """Tune for a mass plant: position loop at ``bandwidth_hz``, velocity loop ``ratio`` times faster.
 

@@ -177,13 +177,19 @@ def _check_encoder(resolution: float, size: float, what: str) -> None:
 
 def loop_bandwidths(specs: Sequence[RunSpec], observer_bandwidth_hz: float = 0.0,
                     sweep: tuple[str, Sequence[float]] | None = None) -> dict[str, float]:
-    """The bandwidths [Hz] of the runs' loops: PID ``bandwidth``, SMC ``lam / (2 pi)``, the observer.
+    """The bandwidths [Hz] of the runs' loops: PID ``bandwidth``, a cascade's velocity loop
+    (:data:`~ident.control.cascade.VELOCITY_RATIO` times its ``bandwidth``), SMC ``lam / (2 pi)``,
+    the EMPS law's position loop ``kp / (2 pi)``, the observer.
 
     Examples
     --------
     >>> loop_bandwidths([RunSpec("pid"), RunSpec("smc", gains={"lam": 600.0})])  # doctest: +ELLIPSIS
     {'pid bandwidth': 30.0, 'smc lam / (2 pi)': 95.49...}
+    >>> loop_bandwidths([RunSpec("cascade", gains={"bandwidth": 50.0}), RunSpec("emps")])  # doctest: +ELLIPSIS
+    {'cascade velocity loop (4 x bandwidth)': 200.0, 'emps kp / (2 pi)': 25.49...}
     """
+    from ident.control.cascade import VELOCITY_RATIO
+
     found: dict[str, float] = {}
     for i, spec in enumerate(specs):
         gains = {**DEFAULT_GAINS, **spec.gains}
@@ -191,6 +197,11 @@ def loop_bandwidths(specs: Sequence[RunSpec], observer_bandwidth_hz: float = 0.0
             gains[sweep[0]] = max(float(v) for v in sweep[1])
         if spec.controller == "pid":
             found[f"{spec.label} bandwidth"] = float(gains["bandwidth"])
+        elif spec.controller == "cascade":
+            found[f"{spec.label} velocity loop ({VELOCITY_RATIO:g} x bandwidth)"] = VELOCITY_RATIO * float(
+                gains["bandwidth"])
+        elif spec.controller == "emps":
+            found[f"{spec.label} kp / (2 pi)"] = float(gains["kp"]) / (2.0 * math.pi)
         else:
             found[f"{spec.label} lam / (2 pi)"] = float(gains["lam"]) / (2.0 * math.pi)
     if observer_bandwidth_hz > 0:
