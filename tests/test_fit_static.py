@@ -646,3 +646,28 @@ def test_the_readme_figures_of_the_realistic_axis_hold_on_its_worst_seeds(seed):
         assert abs(100 * (h.amplitude / truth[h.n - 1]["amplitude"] - 1.0)) <= amp_bound
         assert h.phase < truth[h.n - 1]["phase"]  # low on every seed
     assert g.harmonics[0].amplitude > truth[0]["amplitude"]  # the 2.4 N amplitude high on every seed
+
+
+def test_a_cogging_over_slow_short_plateaus_is_found_and_the_levels_cover_the_truth(tmp_path, capsys):
+    # A plan record of a direction-dependent map with a cogging of 2.4 N at 24 mm over a 66 mm
+    # stroke: the slow plateaus each cover a small part of a pitch. The periodogram took the
+    # smooth cogging for noise (its smoothness for a correlation inflating that noise 199
+    # times): "none found", and the levels were off by 5 to 6 standard errors.
+    from ident.modelfile import model_to_dict, write_model
+    from ident.models import PeriodicForce, PositionDependent
+
+    static = AsymmetricStribeck(Stribeck(22.3, 27.84, 2.67e-3, 1.94, 47.9), Stribeck(19.68, 24.15, 1.75e-3, 2.04, 54.9))
+    cogging = PeriodicForce(0.02397, (1, 2), (2.41, 0.90), (0.593, 2.286))
+    truth, plan = tmp_path / "truth.json", tmp_path / "plan.csv"
+    write_model(truth, model_to_dict(PositionDependent(static, cogging), plant={"mass": 20.0}))
+    assert main(["plan", "constant-velocity", "--hold-time", "0.5", "--min-hold-time", "0.3", "--out", str(plan)]) == 0
+    record, fitted = tmp_path / "r.csv", tmp_path / "s.json"
+    assert main(["generate", "constant-velocity", "--plan", str(plan), "--truth", str(truth), "--seed", "1",
+                 "--out", str(record)]) == 0
+    assert main(["fit-static", str(record), "--asymmetric", "--position-force", "auto", "--out", str(fitted)]) == 0
+    assert "position force: periodic, pitch 23.9" in capsys.readouterr().out
+    mf = read_model(fitted)
+    for side, curve in (("_pos", static.positive), ("_neg", static.negative)):
+        for name in ("F_c", "F_s", "v_s", "delta", "sigma_2"):
+            assert abs(mf.values[name + side] - getattr(curve, name)) < 3 * mf.stderr[name + side], name + side
+    assert abs(mf.values["position_pitch"] - cogging.pitch) < 3 * mf.stderr["position_pitch"]

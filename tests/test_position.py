@@ -251,6 +251,35 @@ def test_a_line_not_taken_says_why_and_warns_of_no_pitch():
     assert "warning" not in fit.report()
 
 
+def test_a_force_of_position_the_periodic_form_misses_is_warned_of(tmp_path, capsys):
+    """A period longer than the stroke (no periodic force found): the tables of both directions
+    agree on it, so a periodic fit and the default fit warn that the levels may hold it; a clean
+    record and the quantised one (its passes' own transients, not a force of position) do not."""
+    from ident.data.realistic import ARTIFACTS, RealisticAxis, realistic_record
+    from ident.fitting.position import TABLE_HINT
+
+    data, _ = passes_record(PeriodicForce(0.1, (1,), (1.0,), (0.3,)))
+    fit = fit_position_force(data, kind="periodic")
+    chi, needed, scale = fit.table_test
+    assert fit.kind == "none" and chi > needed and scale >= 1.0
+    warning = fit.warnings[-1]
+    assert warning.startswith("a position force the periodic form does not find is in the passes")
+    assert warning.endswith(TABLE_HINT) and "standard errors do not include it" in warning
+    assert f"chi-square {chi:.3g} with 39 degrees of freedom against {needed:.3g}" in warning
+    assert fit.to_dict()["table_chi_square"] == chi and "tables of the two directions agree" not in fit.report()
+    assert fit_static(data, compare=False).summary.warnings[-1] == warning
+    csv = tmp_path / "slow.csv"
+    np.savetxt(csv, np.column_stack([data.time, data.position, data.force]), delimiter=",",
+               header="time,position,force", comments="")
+    assert main(["fit-static", str(csv), "--position-force", "periodic", "--out", str(tmp_path / "s.json")]) == 0
+    assert "fit it as a table (--position-force table) or record longer passes" in capsys.readouterr().out
+    axis = RealisticAxis().without(*(a for a in ARTIFACTS if a != "quantisation"))
+    for record in (passes_record(None)[0], realistic_record("constant-velocity", axis=axis, seed=3).dataset):
+        clean = fit_position_force(record, kind="periodic")
+        assert clean.table_test[0] < clean.table_test[1] and not any(w.endswith(TABLE_HINT) for w in clean.warnings)
+    assert "nor do tables of the two directions agree on a force of position" in clean.report()
+
+
 def test_tabulated_force_recovered():
     smooth = TabulatedForce(tuple(np.linspace(0.0, 0.08, 7)), (0.0, 1.0, 0.5, -0.8, -0.2, 0.6, 0.0))
     data, _ = passes_record(smooth)

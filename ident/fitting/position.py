@@ -10,13 +10,22 @@ linear in its coefficients:
   position (the reduction of the residual sum of squares by one sine pair, scanned over
   wavenumbers between one longest pass and four samples of the fastest pass), the
   strongest line tested against the noise with a false-alarm probability over the
-  frequencies searched, the pitch taken as the longest period of which that line is a
-  harmonic and which itself carries a significant line, then refined (with its standard
-  error) by Gauss-Newton on the full model. Harmonics ``n = 1 .. max_harmonics`` are
-  fitted by linear least squares and kept when significant (amplitude over its standard
-  error beyond the Bonferroni threshold), so a record without a position force reports none.
+  frequencies searched (the noise level that of the residual, or that of the force once a
+  table over the stroke is removed when it is lower: a slow position force would otherwise
+  count as noise, and its smoothness as a correlation inflating that noise), the pitch
+  taken as the longest period of which that line is a harmonic and which itself carries a
+  significant line, then refined (with its standard error) by Gauss-Newton on the full
+  model. Harmonics ``n = 1 .. max_harmonics`` are fitted by linear least squares and kept
+  when significant (amplitude over its standard error beyond the Bonferroni threshold), so
+  a record without a position force reports none.
 * tabulated: a natural cubic spline over the stroke, its knot values by linear least
   squares with zero mean (a constant belongs to the friction levels).
+
+When the periodic search finds no force, the table is tested: its knot values against zero
+(Wald chi-square with ``knots - 1`` degrees of freedom, the same false-alarm probability).
+Beyond the threshold a position force is there that the periodic form misses (a period
+longer than the passes, a force that is not periodic): ``auto`` fits the table, and
+``periodic`` warns that the friction levels may hold it.
 
 Standard errors use the residual variance inflated for the residuals' lag-1
 autocorrelation (``n / n_eff``, ``n_eff = n (1 - rho) / (1 + rho)``), their covariance raised
@@ -49,7 +58,8 @@ from ident.models.position import PeriodicForce, TabulatedForce
 from ident.units import unit_system
 
 KINDS = ("auto", "none", "periodic", "table")
-"""Values of the ``kind`` parameter: ``auto`` fits a periodic force when one is found."""
+"""Values of the ``kind`` parameter: ``auto`` fits a periodic force when one is found, else a
+table when its knot values are significant."""
 
 FALSE_ALARM = 1e-6
 """False-alarm probability of the periodogram's line and of each harmonic's test."""
@@ -140,6 +150,11 @@ class PositionForceFit:
         ``none``): the pitch tried [m], the largest significance of its harmonics'
         amplitudes (amplitude over standard error) [-] and the significance they needed [-];
         else empty.
+    table_test : tuple of float
+        When the periodic search found no force: the chi-square of the tables of the two
+        directions (:func:`_table_test`) [-], its threshold at the false-alarm probability
+        [-] and the scale of their disagreement [-]; beyond the threshold the fit warns (a
+        force of position that the periodic form misses). Else empty.
     axis : {"linear", "rotary"}
         Axis kind of the record (:mod:`ident.units`): the report and the figure name mm and N,
         or mrad and N m; the numbers are SI either way (m, N, or rad, N m).
@@ -165,6 +180,7 @@ class PositionForceFit:
     residual: NDArray[np.float64] = field(default_factory=lambda: np.zeros(0))
     warnings: tuple[str, ...] = ()
     rejected: tuple[float, ...] = ()
+    table_test: tuple[float, ...] = ()
     axis: str = "linear"
 
     @property
@@ -205,6 +221,9 @@ class PositionForceFit:
                            f"standard errors where {needed:.2g} are needed")
                 else:
                     why = f"no harmonic significant at its threshold; {line}"
+                if self.table_test and self.table_test[0] <= self.table_test[1]:
+                    why += (f"; nor do tables of the two directions agree on a force of position: chi-square "
+                            f"{self.table_test[0]:.3g} against {self.table_test[1]:.3g}")
                 head += f" ({self.n_passes} constant-velocity passes, {self.n_samples} samples; {why})"
             lines = [head]
         elif self.kind == "periodic":
@@ -230,8 +249,10 @@ class PositionForceFit:
     def to_dict(self) -> dict[str, Any]:
         """Summary (JSON-ready; the fit section of a model file).
 
-        A table has no periodogram: its ``threshold`` and ``peak_power`` are None, as is
-        the ``residual_rms`` of a force not fitted.
+        A table asked for has no periodogram: its ``threshold`` and ``peak_power`` are None,
+        as is the ``residual_rms`` of a force not fitted. ``table_chi_square``,
+        ``table_threshold`` and ``table_scale`` are the two directions' table test when the
+        periodic search found none (else None).
 
         Examples
         --------
@@ -244,7 +265,11 @@ class PositionForceFit:
                 "variance_inflation": self.inflation, "stderr_method": STDERR_METHOD, "false_alarm": FALSE_ALARM,
                 "threshold": _finite(self.threshold),
                 "peak_power": float(np.max(self.power)) if self.power.size else None,
-                "n_knots": int(self.knots.size), "warnings": list(self.warnings)}
+                "n_knots": int(self.knots.size),
+                "table_chi_square": self.table_test[0] if self.table_test else None,
+                "table_threshold": self.table_test[1] if self.table_test else None,
+                "table_scale": self.table_test[2] if self.table_test else None,
+                "warnings": list(self.warnings)}
 
     def plot(self, ax: Any = None) -> Any:
         """``g`` against position with the pass-demeaned force, and the periodogram.
@@ -371,6 +396,13 @@ def _periodogram(data: _Passes, residual: NDArray[np.float64], k: NDArray[np.flo
     return power
 
 
+def _chi_square_threshold(dof: int) -> float:
+    """Chi-square with ``dof`` degrees of freedom of false-alarm probability FALSE_ALARM."""
+    from scipy.stats import chi2
+
+    return float(chi2.isf(FALSE_ALARM, dof))
+
+
 def _threshold(m: int) -> float:
     """Normalised power (chi-square with 2 dof over 2) of false-alarm probability FALSE_ALARM over ``m`` trials."""
     return float(-math.log(-math.expm1(math.log1p(-FALSE_ALARM) / max(m, 1))))
@@ -398,7 +430,8 @@ def fit_position_force(
     dataset : Dataset
         A constant-velocity record (time, position, force; the reference when present).
     kind : {"auto", "none", "periodic", "table"}
-        ``auto``: a periodic force when the periodogram finds one, else none.
+        ``auto``: a periodic force when the periodogram finds one, else a table when its knot
+        values are jointly significant (see the module text), else none.
     pitch : float, optional
         A known pitch [m] (a motor's magnet pitch); default: found from the data.
     max_harmonics : int
@@ -456,11 +489,23 @@ def fit_position_force(
         raise InputError(f"{dataset.source or 'record'}: the longest constant-velocity pass covers "
                          f"{1e3 * longest:.3g} {mm}, less than {1e3 * MIN_TRAVEL:.3g} {mm}: too short to find the "
                          "pitch of a position force; record passes over at least one pitch")
-    return replace(_fit_periodic(data, passes, kind, pitch, max_harmonics, mm), axis=dataset.axis)
+    table = _solve_table(data, knots)
+    fit = _fit_periodic(data, passes, kind, pitch, max_harmonics, mm, table.sigma2)
+    if fit.found:
+        return replace(fit, axis=dataset.axis)
+    # No periodic force: a table over the stroke whose knot values are jointly significant
+    # shows a position force the periodic form missed (too long a period, not periodic,
+    # or too weak a line), which would stay in the plateau means.
+    test = _table_test(data, passes, knots)
+    if test is None or test[0] <= test[1]:
+        return replace(fit, table_test=() if test is None else test, axis=dataset.axis)
+    return replace(fit, table_test=test, axis=dataset.axis, warnings=(*fit.warnings, table_warning(test, knots)))
 
 
 def _fit_periodic(data: _Passes, passes: tuple[Plateau, ...], kind: str, pitch: float | None,
-                  max_harmonics: int, mm: str = "mm") -> PositionForceFit:
+                  max_harmonics: int, mm: str = "mm", smooth: float = math.inf) -> PositionForceFit:
+    """The periodic search; ``smooth`` [N^2] is the inflated noise variance of the force once
+    a table over the stroke is removed (:func:`_solve_table`), a floor of the noise level."""
     y = data.demean(data.force)
     stroke = float(np.ptp(data.x))
     longest = float(np.max(data.travel))
@@ -470,7 +515,9 @@ def _fit_periodic(data: _Passes, passes: tuple[Plateau, ...], kind: str, pitch: 
     k = np.arange(1.0 / lam_max, 1.0 / lam_min + dk, dk)
     threshold = _threshold(max(1, int(len(k) / OVERSAMPLE)))
     # Lines one at a time (each removed before the next is looked for), with the noise
-    # level of the residual at that stage.
+    # level of the residual at that stage, or that of the force once a smooth function of
+    # position (the table) is removed when it is lower: a slow position force left in the
+    # residual would count as noise, and its smoothness as a correlation inflating it.
     lines: list[float] = []
     heights: list[float] = []
     power = np.zeros(len(k))
@@ -479,6 +526,7 @@ def _fit_periodic(data: _Passes, passes: tuple[Plateau, ...], kind: str, pitch: 
     for _ in range(max_harmonics + 2):
         sigma2 = float(np.dot(residual, residual)) / max(len(y) - data.n_groups - 2 * len(lines), 1) \
             * _inflation(residual, data.group)
+        sigma2 = min(sigma2, smooth)
         power = _periodogram(data, residual, k, sigma2)
         first = power if not lines else first
         best = int(np.argmax(power))
@@ -539,14 +587,27 @@ def _fit_periodic(data: _Passes, passes: tuple[Plateau, ...], kind: str, pitch: 
 #: What the warning of a fit that leaves a found position force in its plateaus suggests;
 #: the command line puts its flag in its place.
 POSITION_HINT = "fit it with the map (position_force=\"auto\")"
+#: What the warning of a periodic fit that misses a position force a table finds suggests.
+TABLE_HINT = "fit it as a table ('position_force' table) or record longer passes"
+
+
+def table_warning(test: tuple[float, ...], knots: int) -> str:
+    """The warning of a periodic search that finds nothing where the two directions' tables
+    agree on a force of position (``test`` from :func:`_table_test`)."""
+    return (f"a position force the periodic form does not find is in the passes: tables of {knots} knots fitted to "
+            f"each direction's passes over the positions both cover agree on one (chi-square {test[0]:.3g} with "
+            f"{knots - 1} degrees of freedom against {test[1]:.3g} at the false-alarm probability {FALSE_ALARM:g}, "
+            f"their difference scaling the errors by {test[2]:.2g}); the friction levels may hold it and their "
+            f"standard errors do not include it; {TABLE_HINT}")
 
 
 def position_force_warning(dataset: Dataset) -> str | None:
     """The warning of a plateau fit that leaves a significant position force in its plateau means.
 
     :func:`fit_position_force` (``kind="auto"``, its own significance test) is run on the
-    record's constant-velocity passes; None when it finds no periodic force (or the passes
-    are too short to search one). A position force the plateau means keep moves each of
+    record's constant-velocity passes; None when it finds none (or the passes are too short
+    to search one). When it finds no periodic force but the two directions' tables agree on
+    one, the warning is that of :func:`table_warning`. A position force the plateau means keep moves each of
     them by the part of ``g`` its plateau covers, an error their scatter need not show,
     so the map's standard errors miss it.
 
@@ -566,10 +627,10 @@ def position_force_warning(dataset: Dataset) -> str | None:
         found = fit_position_force(dataset, kind="auto")
     except InputError:  # passes too short to search a pitch: nothing to say
         return None
-    if not found.found or found.pitch is None:
-        return None
-    top = max(found.harmonics, key=lambda h: h.significance)
+    if found.pitch is None:  # the periodic search found none; the two directions' tables may still agree on one
+        return next((w for w in found.warnings if w.endswith(TABLE_HINT)), None)
     units = unit_system(dataset.axis)
+    top = max(found.harmonics, key=lambda h: h.significance)
     return (f"the plateau forces hold a position-periodic force (pitch {1e3 * found.pitch:.4g} {units.render('mm')}, "
             f"harmonic {top.n} of amplitude {top.amplitude:.2g} {units.force} at {top.significance:.0f} standard "
             f"errors, false-alarm probability {FALSE_ALARM:g}) which this fit leaves in the plateau means, where "
@@ -686,28 +747,92 @@ def _honest_covariance(cov: NDArray[np.float64], jac: NDArray[np.float64], resid
     return np.asarray(widened(cov, jack), dtype=np.float64)
 
 
-def _fit_table(data: _Passes, passes: tuple[Plateau, ...], knots: int) -> PositionForceFit:
-    lo, hi = float(np.min(data.x)), float(np.max(data.x))
-    grid = np.linspace(lo, hi, knots)
+@dataclass(frozen=True)
+class _TableSolution:
+    """The least-squares table over the stroke: knots [m], zero-mean values [N], their
+    covariance [N^2], the pass-demeaned residual [N], its correlation inflation [-], the
+    inflated noise variance [N^2], and the values' coordinates ``z`` in the zero-mean basis
+    with their covariance raised to the leave-one-pass-out jackknife's [N, N^2]."""
+
+    grid: NDArray[np.float64]
+    values: NDArray[np.float64]
+    cov: NDArray[np.float64]
+    residual: NDArray[np.float64]
+    inflation: float
+    sigma2: float
+    z: NDArray[np.float64]
+    cov_z: NDArray[np.float64]
+
+
+def _solve_table(data: _Passes, knots: int, grid: NDArray[np.float64] | None = None,
+                 jackknife: bool = False) -> _TableSolution:
+    if grid is None:
+        grid = np.linspace(float(np.min(data.x)), float(np.max(data.x)), knots)
     basis = np.column_stack([TabulatedForce(tuple(grid), tuple(np.eye(knots)[i])).force(data.x)
                              for i in range(knots)])
     a = data.demean(basis)
     y = data.demean(data.force)
     # Zero-mean knot values: the constant belongs to the pass levels (the friction map).
     q = np.linalg.qr(np.concatenate([np.ones((knots, 1)), np.eye(knots)], axis=1))[0][:, 1:]
-    z, *_ = np.linalg.lstsq(a @ q, y, rcond=None)
+    aq = a @ q
+    z, *_ = np.linalg.lstsq(aq, y, rcond=None)
     values = q @ z
     residual = y - a @ values
     inflation = _inflation(residual, data.group)
     dof = max(len(y) - data.n_groups - (knots - 1), 1)
     sigma2 = float(np.dot(residual, residual)) / dof * inflation
-    aq = a @ q
-    cov = q @ (sigma2 * np.linalg.pinv(aq.T @ aq)) @ q.T
-    force = TabulatedForce(tuple(float(g) for g in grid), tuple(float(v) for v in values))
-    return PositionForceFit("table", force, knots=grid, values=values, values_stderr=np.sqrt(np.diag(cov)),
-                            n_passes=len(passes), n_samples=len(data.x),
-                            residual_rms=float(np.sqrt(np.mean(residual**2))), inflation=inflation,
-                            passes=passes, x=data.x[::10], residual=residual[::10])
+    cov_z = sigma2 * np.linalg.pinv(aq.T @ aq)
+    return _TableSolution(grid, values, q @ cov_z @ q.T, residual, inflation, sigma2, np.asarray(z, dtype=float),
+                          _honest_covariance(cov_z, aq, residual, data) if jackknife else cov_z)
+
+
+def _subset(data: _Passes, keep: NDArray[np.bool_]) -> _Passes:
+    """The samples ``keep`` of ``data``, its passes numbered anew."""
+    _, group = np.unique(data.group[keep], return_inverse=True)
+    group = np.asarray(group, dtype=np.intp)
+    return _Passes(data.x[keep], data.force[keep], group, int(group.max()) + 1 if group.size else 0,
+                   data.travel, data.spacing)
+
+
+def _table_test(data: _Passes, passes: tuple[Plateau, ...], knots: int) -> tuple[float, float, float] | None:
+    """Whether a force of position that the periodic form misses is in the passes.
+
+    Over the positions both directions cover, a table is fitted to the positive passes and
+    one to the negative passes. A force of position is the same in both; what a pass adds
+    of its own (its start and end transients) is not. Returns the Wald chi-square of their
+    mean against zero [-], divided by the scale ``s`` of their disagreement (the chi-square
+    of their difference per degree of freedom, at least 1: the share of the stated errors
+    by which the directions differ), the threshold at the false-alarm probability [-]
+    (``knots - 1`` degrees of freedom) and ``s`` [-]; None when the directions share less
+    than two knots' spacings of the stroke or fewer than three passes each.
+    """
+    sign = np.array([math.copysign(1.0, p.velocity) for p in passes])[data.group]
+    cover = [(float(np.min(data.x[sign == d])), float(np.max(data.x[sign == d]))) if np.any(sign == d) else None
+             for d in (1.0, -1.0)]
+    if cover[0] is None or cover[1] is None:
+        return None
+    lo, hi = max(cover[0][0], cover[1][0]), min(cover[0][1], cover[1][1])
+    grid = np.linspace(lo, hi, knots)
+    inside = (data.x >= lo) & (data.x <= hi)
+    halves = [_subset(data, inside & (sign == d)) for d in (1.0, -1.0)]
+    if hi - lo < 2.0 * float(np.ptp(data.x)) / (knots - 1) or min(h.n_groups for h in halves) < 3:
+        return None
+    fits = [_solve_table(h, knots, grid, jackknife=True) for h in halves]
+    diff, spread = fits[0].z - fits[1].z, fits[0].cov_z + fits[1].cov_z
+    scale = max(1.0, float(diff @ np.linalg.pinv(spread) @ diff) / (knots - 1))
+    mean = 0.5 * (fits[0].z + fits[1].z)
+    chi = float(mean @ np.linalg.pinv(0.25 * spread * scale) @ mean)
+    return chi, _chi_square_threshold(knots - 1), scale
+
+
+def _fit_table(data: _Passes, passes: tuple[Plateau, ...], knots: int,
+               table: _TableSolution | None = None) -> PositionForceFit:
+    table = _solve_table(data, knots) if table is None else table
+    force = TabulatedForce(tuple(float(g) for g in table.grid), tuple(float(v) for v in table.values))
+    return PositionForceFit("table", force, knots=table.grid, values=table.values,
+                            values_stderr=np.sqrt(np.diag(table.cov)), n_passes=len(passes), n_samples=len(data.x),
+                            residual_rms=float(np.sqrt(np.mean(table.residual**2))), inflation=table.inflation,
+                            passes=passes, x=data.x[::10], residual=table.residual[::10])
 
 
 @dataclass(frozen=True, eq=False)
@@ -858,10 +983,12 @@ def plateau_covariance(
 __all__ = [
     "KINDS",
     "POSITION_HINT",
+    "TABLE_HINT",
     "Harmonic",
     "PositionForceFit",
     "StaticPositionFit",
     "check_kind",
+    "table_warning",
     "fit_position_force",
     "plateau_covariance",
     "position_force_warning",
