@@ -671,3 +671,34 @@ def test_a_cogging_over_slow_short_plateaus_is_found_and_the_levels_cover_the_tr
         for name in ("F_c", "F_s", "v_s", "delta", "sigma_2"):
             assert abs(mf.values[name + side] - getattr(curve, name)) < 3 * mf.stderr[name + side], name + side
     assert abs(mf.values["position_pitch"] - cogging.pitch) < 3 * mf.stderr["position_pitch"]
+
+
+def test_the_report_names_the_plan_speeds_that_gave_no_plateau(tmp_path, capsys):
+    # The two slowest speeds of a 14-speed plan stick at each start and overshoot: their holds
+    # settle too late to give a plateau. The fit said only "24 plateaus: 12 positive, 12 negative".
+    from ident.fitting.plateaus import LostSegment, lost_line
+    from ident.modelfile import model_to_dict, write_model
+
+    truth, plan = tmp_path / "truth.json", tmp_path / "plan.csv"
+    write_model(truth, model_to_dict(Stribeck(20.0, 25.0, 2e-3, 2.0, 50.0), plant={"mass": 20.0}))
+    assert main(["plan", "constant-velocity", "--hold-time", "0.5", "--min-hold-time", "0.3", "--out", str(plan)]) == 0
+    record, fitted = tmp_path / "r.csv", tmp_path / "s.json"
+    assert main(["generate", "constant-velocity", "--plan", str(plan), "--truth", str(truth), "--seed", "1",
+                 "--out", str(record)]) == 0
+    capsys.readouterr()
+    assert main(["fit-static", str(record), "--out", str(fitted)]) == 0
+    lines = capsys.readouterr().out.splitlines()
+    head = next(i for i, line in enumerate(lines) if line.startswith("static friction fit:"))
+    assert "(24 plateaus: 12 positive, 12 negative)" in lines[head]
+    lost = json.loads(fitted.read_text())["fit"]["lost_plateaus"]
+    speeds = sorted({round(abs(g["velocity"]) * 1e3, 2) for g in lost})
+    assert len(lost) == 4 and speeds == [0.05, 0.09] and {g["reason"] for g in lost} == {"short"}
+    assert all(g["settled"] < g["needed"] for g in lost)
+    line = lines[head + 1]
+    assert line.startswith("no plateau from 4 constant-speed segments of the record: +0.05, -0.05, +0.0897, "
+                           "-0.0897 mm/s too short after the start transient (break-away, stick-slip")
+    assert line.endswith("s of the 0.21 s needed")
+    rotary = lost_line([LostSegment(0.0, 0.5, 1e-4, "speed", 0.5)], "rotary")
+    assert rotary == ("no plateau from 1 constant-speed segment of the record: +0.1 mrad/s its measured speed is "
+                      "not constant")
+    assert lost_line([]) is None

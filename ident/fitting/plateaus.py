@@ -22,12 +22,16 @@ for a transient. ``check_force=False`` keeps such constant-velocity passes (sett
 stationarity judged on velocity and tracking error only), and ``position_force`` removes a
 known ``g(x)`` from the force before any test and mean (:mod:`ident.fitting.position`
 fits it from those passes).
+
+:func:`lost_plateaus` gives the constant-speed segments (at least ``min_duration`` long)
+that gave no plateau and why (:class:`LostSegment`); :func:`lost_line` words them for a
+report.
 """
 
 from __future__ import annotations
 
 import math
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from typing import Any
 
@@ -99,6 +103,89 @@ class Plateau:
                 "velocity": self.velocity, "velocity_stderr": self.velocity_stderr,
                 "force": self.force, "force_stderr": self.force_stderr,
                 "reference_velocity": self.reference_velocity}
+
+
+@dataclass(frozen=True)
+class LostSegment:
+    """A constant-speed segment of at least ``min_duration`` that gave no plateau, and why.
+
+    Parameters
+    ----------
+    t_start, t_stop : float
+        Time span of the segment [s].
+    velocity : float
+        Its speed (median block slope of the reference, or of the position) [m/s].
+    reason : {"short", "drift", "speed", "sign"}
+        ``short``: too short once its transients (the start after a break-away, stick-slip)
+        are dropped; ``drift``: its force does not settle (a position force drifts it, say);
+        ``speed``: its measured speed is not constant; ``sign``: it moved against its speed.
+    settled : float
+        What was left once its transients were dropped [s] (``short``), else its length.
+    signal : str
+        ``short``: the signal that settled last (``speed``, ``force`` or ``tracking error``);
+        else empty.
+    needed : float
+        The settled length a plateau needs: ``min_duration`` in whole blocks [s].
+
+    Examples
+    --------
+    >>> LostSegment(1.0, 1.5, 5e-5, "short", 0.12, "speed").reason
+    'short'
+    """
+
+    t_start: float
+    t_stop: float
+    velocity: float
+    reason: str
+    settled: float
+    signal: str = ""
+    needed: float = 0.2
+
+    def to_dict(self) -> dict[str, Any]:
+        """Plain dictionary (JSON-ready)."""
+        return {"t_start": self.t_start, "t_stop": self.t_stop, "velocity": self.velocity, "reason": self.reason,
+                "settled": self.settled, "signal": self.signal, "needed": self.needed}
+
+
+def lost_line(lost: Sequence[LostSegment], axis: str = "linear") -> str | None:
+    """One report line naming the speeds of the segments lost and why, in the axis' units
+    (mm/s, or mrad/s on a rotary axis); None when none was lost.
+
+    Examples
+    --------
+    >>> lost = [LostSegment(0.2, 0.7, s * 5e-5, "short", 0.01, "tracking error", 0.2) for s in (1, -1)]
+    >>> lost_line(lost + [LostSegment(5.0, 5.5, 0.01, "drift", 0.5)])  # doctest: +NORMALIZE_WHITESPACE
+    'no plateau from 3 constant-speed segments of the record: +0.05, -0.05 mm/s too short after the start
+    transient (break-away, stick-slip; the tracking error settles last): 0.01 s of the 0.20 s needed; +10 mm/s
+    its force does not settle (it drifts, as a position force makes it)'
+    """
+    from ident.units import unit_system
+
+    if not lost:
+        return None
+    speed = unit_system(axis).render("mm/s")
+    groups: dict[tuple[str, bool], list[LostSegment]] = {}
+    for segment in lost:  # a short segment whose force settled last drifted with the position, not at its start
+        groups.setdefault((segment.reason, segment.signal == "force"), []).append(segment)
+    parts = []
+    for (reason, force), segments in groups.items():
+        speeds = ", ".join(f"{1e3 * g.velocity:+.3g}" for g in segments) + f" {speed}"
+        if reason == "short":
+            lo, hi = min(g.settled for g in segments), max(g.settled for g in segments)
+            left = f"{lo:.2f}" if f"{lo:.2f}" == f"{hi:.2f}" else f"{lo:.2f} to {hi:.2f}"
+            if force:
+                why = "too short once the force settles (it drifts, as a position force makes it)"
+            else:
+                signals = " or the ".join(dict.fromkeys(g.signal for g in segments if g.signal))
+                why = "too short after the start transient (break-away, stick-slip" + (
+                    f"; the {signals} settles last)" if signals else ")")
+            parts.append(f"{speeds} {why}: {left} s of the {max(g.needed for g in segments):.2f} s needed")
+        else:
+            parts.append(f"{speeds} " + {"drift": "its force does not settle (it drifts, as a position force makes it)",
+                                         "speed": "its measured speed is not constant",
+                                         "sign": "it moved against its speed"}[reason])
+    what = "segment" if len(lost) == 1 else "segments"
+    return f"no plateau from {len(lost)} constant-speed {what} of the record: " + "; ".join(parts)
 
 
 def _block_slopes(t: NDArray[np.float64], p: NDArray[np.float64], block: int) -> NDArray[np.float64]:
@@ -292,6 +379,47 @@ def find_plateaus(
     >>> [(round(p.velocity, 4), round(p.force, 1)) for p in ps]
     [(0.01, 21.0), (-0.02, -22.0)]
     """
+    return _scan(dataset, tolerance=tolerance, min_duration=min_duration, settle=settle, use_reference=use_reference,
+                 position_force=position_force, check_force=check_force)[0]
+
+
+def lost_plateaus(
+    dataset: Dataset,
+    *,
+    tolerance: float = 0.02,
+    min_duration: float = 0.2,
+    settle: float = 0.0,
+    use_reference: bool | None = None,
+    position_force: Callable[[NDArray[np.float64]], NDArray[np.float64]] | None = None,
+    check_force: bool = True,
+) -> tuple[LostSegment, ...]:
+    """The constant-speed segments :func:`find_plateaus` (same parameters) gives no plateau for.
+
+    A segment counts when it moves at one non-zero speed for at least ``min_duration``
+    before its transients are dropped (a planned hold, not a ramp or a dwell).
+
+    Returns
+    -------
+    tuple of LostSegment
+        In time order.
+
+    Examples
+    --------
+    >>> t = np.arange(0.0, 4.0, 1e-3)
+    >>> v = np.where(t < 2.0, 0.01, -0.02)
+    >>> x = np.cumsum(v) * 1e-3
+    >>> F = np.where(v > 0, 21.0, -22.0) + np.where(t < 1.9, 0.0, 5.0 * (t - 1.9))
+    >>> [(round(s.velocity, 3), s.reason) for s in lost_plateaus(Dataset(time=t, position=x, force=F))]
+    [(-0.02, 'drift')]
+    """
+    return _scan(dataset, tolerance=tolerance, min_duration=min_duration, settle=settle, use_reference=use_reference,
+                 position_force=position_force, check_force=check_force)[1]
+
+
+def _scan(dataset: Dataset, *, tolerance: float, min_duration: float, settle: float, use_reference: bool | None,
+          position_force: Callable[[NDArray[np.float64]], NDArray[np.float64]] | None, check_force: bool
+          ) -> tuple[tuple[Plateau, ...], tuple[LostSegment, ...]]:
+    """The plateaus of :func:`find_plateaus` and the segments lost (:func:`lost_plateaus`)."""
     if not (0.0 < tolerance < 1.0):
         raise InputError(f"The 'tolerance' parameter must be in (0, 1). Got {tolerance!r} instead.")
     if not (min_duration > 0.0):
@@ -311,7 +439,7 @@ def find_plateaus(
     block = max(3, int(round(BLOCK_DURATION / dt)))
     nb = len(t) // block
     if nb < 4:
-        return ()
+        return (), ()
     vb = _block_slopes(t, guide, block)
     tblock = block * dt
     atol = max(4.0 * _robust_sigma(vb), 2.0 * _resolution(guide) / tblock, 1e-12)
@@ -329,6 +457,12 @@ def find_plateaus(
     min_blocks = max(4, int(math.ceil(min_duration / tblock)))
     settle_blocks = int(math.ceil(settle / tblock)) if settle > 0 else 0
     plateaus = []
+    lost: list[LostSegment] = []
+
+    def lose(j0: int, j1: int, v: float, reason: str, settled: float, signal: str = "") -> None:
+        lost.append(LostSegment(float(t[j0 * block]), float(t[min(j1 * block, len(t) - 1)]), v, reason,
+                                float(settled), signal, min_blocks * tblock))
+
     for j0, j1 in _segments(vb, tolerance, atol):
         j1 -= 1  # the last block may hold the start of the next move
         if j1 - j0 < min_blocks:
@@ -338,32 +472,38 @@ def find_plateaus(
             continue  # a dwell, or a speed that cannot be told from zero
         start = j0 + settle_blocks
         if j1 - start < min_blocks:
+            lose(j0, j1, v_seg, "short", max(j1 - start, 0) * tblock)
             continue
-        signals = [(vmeas, max(v_floor, 0.5 * tolerance * abs(v_seg)))]
+        signals = [("speed", vmeas, max(v_floor, 0.5 * tolerance * abs(v_seg)))]
         f_level = FORCE_TOLERANCE_SHARE * tolerance * float(np.median(np.abs(fb[start:j1])))
         if check_force:
-            signals.append((fb, f_floor))
+            signals.append(("force", fb, f_floor))
         if err_b is not None:
-            signals.append((err_b, e_floor))
-        head = max(_settled_from(sig[start:j1], floor) for sig, floor in signals)
-        tail = max(_settled_from(sig[start:j1][::-1], floor) for sig, floor in signals)
-        start, j1 = start + head, j1 - tail
+            signals.append(("tracking error", err_b, e_floor))
+        heads = [_settled_from(sig[start:j1], floor) for _, sig, floor in signals]
+        tails = [_settled_from(sig[start:j1][::-1], floor) for _, sig, floor in signals]
+        j_end = j1
+        start, j1 = start + max(heads), j1 - max(tails)
         if j1 - start < min_blocks:
+            last = signals[int(np.argmax(heads))][0] if max(heads) >= max(tails) else signals[int(np.argmax(tails))][0]
+            lose(j0, j_end, v_seg, "short", max(j1 - start, 0) * tblock, last)
             continue
         stationary = _stationary_from(fb, start, j1, min_blocks, f_level) if check_force else start
         if stationary is None or not _constant_speed(vb[stationary:j1], tolerance, atol):
+            lose(j0, j_end, v_seg, "drift" if stationary is None else "speed", (j_end - j0) * tblock)
             continue
         start = stationary
         i0, i1 = start * block, j1 * block
         ts, xs = t[i0:i1], x[i0:i1]
         velocity, velocity_se = _slope_with_stderr(ts, xs)
         if velocity == 0.0 or np.sign(velocity) != np.sign(v_seg):
+            lose(j0, j_end, v_seg, "sign", (j_end - j0) * tblock)
             continue
         mean_force, force_se = batch_mean(force[i0:i1])
         ref_v = _slope(ts, guide[i0:i1]) if use_reference else None
         plateaus.append(Plateau(float(ts[0]), float(ts[-1]), int(i1 - i0), velocity, velocity_se,
                                 mean_force, force_se, ref_v))
-    return tuple(plateaus)
+    return tuple(plateaus), tuple(lost)
 
 
 def plateau_arrays(plateaus: tuple[Plateau, ...]) -> dict[str, NDArray[np.float64]]:

@@ -12,7 +12,7 @@ import numpy as np
 
 from ident.data.dataset import Dataset, require_dataset
 from ident.errors import InputError
-from ident.fitting.plateaus import Plateau, find_plateaus, plateau_arrays
+from ident.fitting.plateaus import Plateau, find_plateaus, lost_plateaus, plateau_arrays
 from ident.fitting.static.direction import check_asymmetric
 from ident.fitting.static.inverse_dynamics import (
     fit_inverse_dynamics,
@@ -155,7 +155,7 @@ def _fit_static(dataset: Dataset, *, model: str, asymmetric: bool | str, mass: f
     check_dissipative(plateaus, source, units)
     result = fit_stribeck(plateaus, model=model, asymmetric=asymmetric, offset=offset, source=source, compare=compare,
                           axis=axis)
-    return _warn_position_force(dataset, result)
+    return _warn_position_force(dataset, replace(result, lost=lost_plateaus(dataset)))
 
 
 def _warn_position_force(dataset: Dataset, result: StaticFitResult) -> StaticFitResult:
@@ -212,10 +212,9 @@ def _fit_with_position_force(dataset: Dataset, kind: str, *, model: str, asymmet
     check_kind(kind)
     position = fit_position_force(dataset, kind=kind)
     if not position.found:
-        return StaticPositionFit(**_fields(fit_stribeck(find_plateaus(dataset), model=model, asymmetric=asymmetric,
-                                                        offset=offset, source=dataset.source, compare=compare,
-                                                        axis=dataset.axis)),
-                                 position=position)
+        plain = fit_stribeck(find_plateaus(dataset), model=model, asymmetric=asymmetric, offset=offset,
+                             source=dataset.source, compare=compare, axis=dataset.axis)
+        return StaticPositionFit(**{**_fields(plain), "lost": lost_plateaus(dataset)}, position=position)
     plateaus = find_plateaus(dataset, position_force=position.force_function)
     if not plateaus:
         raise InputError(f"{dataset.source or 'record'}: no constant-velocity plateaus found")
@@ -223,7 +222,8 @@ def _fit_with_position_force(dataset: Dataset, kind: str, *, model: str, asymmet
     result = fit_stribeck(plateaus, model=model, asymmetric=asymmetric, offset=offset, source=dataset.source,
                           compare=compare, plateau_covariance=plateau_covariance(dataset, position, plateaus),
                           axis=dataset.axis)
-    return StaticPositionFit(**_fields(result), position=position)
+    lost = lost_plateaus(dataset, position_force=position.force_function)
+    return StaticPositionFit(**{**_fields(result), "lost": lost}, position=position)
 
 
 def _fields(result: StaticFitResult) -> dict[str, Any]:

@@ -11,7 +11,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from ident.data.dataset import Dataset
-from ident.fitting.plateaus import Plateau
+from ident.fitting.plateaus import LostSegment, Plateau, lost_line
 from ident.fitting.results import (
     FitSummary,
     ModelComparison,
@@ -111,6 +111,9 @@ class StaticFitResult:
     direction_test : DirectionTest or None
         The symmetric map tested against the direction-dependent one (fits asked
         symmetric or ``auto``; None for a fit asked direction-dependent).
+    lost : tuple of LostSegment
+        Constant-speed segments of the record that gave no plateau (plateau route,
+        :func:`~ident.fitting.plateaus.lost_plateaus`), named in the report's second line.
     """
 
     model_name: str
@@ -130,6 +133,7 @@ class StaticFitResult:
     curves: MapCurves | None = None
     direction_test: DirectionTest | None = None
     axis: str = "linear"
+    lost: tuple[LostSegment, ...] = ()
 
     # ---- values
 
@@ -210,6 +214,9 @@ class StaticFitResult:
             head += (f" (IDIM-LS: Butterworth {pr.get('cutoff_hz', 0):.4g} Hz filtfilt, central differences, "
                      f"decimation {pr.get('decimation')}, {s.n_samples} samples)")
         lines = [head]
+        lost = lost_line(self.lost, self.axis) if self.route == "plateaus" else None
+        if lost is not None:
+            lines.append(lost)
         if s.source:
             lines.append(f"data: {s.source}")
         axis = axis_line(self.axis)
@@ -253,6 +260,7 @@ class StaticFitResult:
         })
         if self.route == "plateaus":
             fit["plateaus"] = [p.to_dict() for p in self.plateaus]
+            fit["lost_plateaus"] = [g.to_dict() for g in self.lost]
         if self.processing:
             fit["processing"] = dict(self.processing)
         if self.validation is not None:
