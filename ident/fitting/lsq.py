@@ -460,6 +460,22 @@ def fit_least_squares(
         message=str(best.message), status=int(best.status), **_covariance(J, r, ~active, d, scale_covariance))
 
 
+def chi_square_isf(dof: float, alpha: float) -> float:
+    """The chi-square value with ``dof`` degrees of freedom exceeded with probability ``alpha`` [-].
+
+    ``2 Q^-1(dof / 2, alpha)`` with the regularised upper incomplete gamma function (what
+    ``scipy.stats.chi2.isf`` gives, without that module's import time).
+
+    Examples
+    --------
+    >>> round(chi_square_isf(1, 0.05), 4), round(chi_square_isf(10, 0.01), 3)
+    (3.8415, 23.209)
+    """
+    from scipy.special import gammainccinv
+
+    return 2.0 * float(gammainccinv(dof / 2.0, alpha))
+
+
 def excess_scatter(residuals: ArrayLike, stderr: ArrayLike, dof: int) -> float:
     """Scatter ``tau`` the points show beyond their own standard errors (Paule-Mandel).
 

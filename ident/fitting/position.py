@@ -51,6 +51,7 @@ from numpy.typing import NDArray
 from ident.data.dataset import Dataset
 from ident.data.delay import widened
 from ident.errors import InputError
+from ident.fitting.lsq import chi_square_isf
 from ident.fitting.plateaus import Plateau, find_plateaus
 from ident.fitting.results import format_value
 from ident.fitting.static.result import StaticFitResult
@@ -394,13 +395,6 @@ def _periodogram(data: _Passes, residual: NDArray[np.float64], k: NDArray[np.flo
         red = np.where(ok, (cc * ys**2 - 2 * sc * ys * yc + ss * yc**2) / np.where(ok, det, 1.0), 0.0)
         power[chunk] = red * step / (2.0 * sigma2)
     return power
-
-
-def _chi_square_threshold(dof: int) -> float:
-    """Chi-square with ``dof`` degrees of freedom of false-alarm probability FALSE_ALARM."""
-    from scipy.stats import chi2
-
-    return float(chi2.isf(FALSE_ALARM, dof))
 
 
 def _threshold(m: int) -> float:
@@ -822,7 +816,7 @@ def _table_test(data: _Passes, passes: tuple[Plateau, ...], knots: int) -> tuple
     scale = max(1.0, float(diff @ np.linalg.pinv(spread) @ diff) / (knots - 1))
     mean = 0.5 * (fits[0].z + fits[1].z)
     chi = float(mean @ np.linalg.pinv(0.25 * spread * scale) @ mean)
-    return chi, _chi_square_threshold(knots - 1), scale
+    return chi, chi_square_isf(knots - 1, FALSE_ALARM), scale
 
 
 def _fit_table(data: _Passes, passes: tuple[Plateau, ...], knots: int,

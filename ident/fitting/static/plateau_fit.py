@@ -16,7 +16,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from ident.errors import FitError, InputError
-from ident.fitting.lsq import LeastSquaresResult, correlation_inflation, excess_scatter
+from ident.fitting.lsq import LeastSquaresResult, chi_square_isf, correlation_inflation, excess_scatter
 from ident.fitting.plateaus import Plateau, plateau_arrays
 from ident.fitting.results import FitSummary, ModelComparison, information_criteria
 from ident.fitting.static.direction import OFFSET_ABSORBED, check_asymmetric, direction_test
@@ -428,8 +428,6 @@ def _fit_plateaus(
     # Plateau-to-plateau scatter beyond the plateaus' own errors (a drift, a position
     # force, a model that does not quite fit): when the chi-square test rejects the
     # plateaus' errors, a common scatter tau is added to each (random-effects weights).
-    from scipy.special import gammaincinv  # chi2.ppf(q, k) = 2 P^-1(k / 2, q), without scipy.stats' import
-
     own = sigma.copy() if own_fixed is None else own_fixed
     chi2_first = sol.rss / max(sol.dof, 1)
     tau = 0.0
@@ -438,7 +436,7 @@ def _fit_plateaus(
         if tau > 0 and own_fixed is None:
             sigma = np.sqrt(own**2 + tau**2)
             sol = solve(layout, residual_fn, [sol.values], max_nfev=RESOLVE_NFEV, dense=True)
-    elif sol.dof >= 1 and sol.rss > 2.0 * float(gammaincinv(sol.dof / 2.0, SCATTER_TEST_LEVEL)):
+    elif sol.dof >= 1 and sol.rss > chi_square_isf(sol.dof, 1.0 - SCATTER_TEST_LEVEL):
         for _ in range(3):
             previous, tau = tau, excess_scatter(sol.residual * sigma, own, sol.dof)
             sigma = np.sqrt(own**2 + tau**2)
