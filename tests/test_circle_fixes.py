@@ -65,10 +65,25 @@ def test_reference_line_says_the_span_evaluated_and_the_rounding() -> None:
     # One quarter revolution of 2.5 s at 0.1 Hz, from the run-in's end to the reference's end.
     assert len(ref.reversals) == 1
     assert math.isclose(ref.t[-1] - ref.evaluate_from, 2.5, rel_tol=1e-9)
-    assert _scenario_note(options) == ("reference: circle, 1 reversal evaluated from 1.0 to 3.5 s at 1000 Hz "
-                                       "(the duration, 3 s, rounded to whole quarter revolutions: 1, 2.5 s)")
+    assert _scenario_note(options) == ("reference: circle, 1 reversal (at 3 s) evaluated from 1.0 to 3.5 s at 1000 "
+                                       "Hz (the duration, 3 s, rounded to whole quarter revolutions: 1, 2.5 s)")
     sine = ScenarioOptions(reference="sine", duration=7.0, sample_time=1e-3)
     assert _scenario_note(sine).endswith("(the duration, 7 s, rounded to whole quarter periods: 3, 7.5 s)")
+    # A half rounds up (6.25 s at 0.1 Hz is 2.5 quarters: 3, as 8.75 s is 4), never to the even neighbour.
+    for duration, quarters in ((6.25, 3), (8.75, 4)):
+        circle = make_reference(ScenarioOptions(duration=duration, sample_time=1e-3))
+        assert len(circle.reversals) == quarters
+
+
+@pytest.mark.parametrize("duration", [5.0, 7.0, 10.0, 12.5, 15.0, 20.0])
+def test_a_sine_evaluates_every_peak_in_its_window(duration: float) -> None:
+    # The sine's reversals are its peaks between the run-in's end and its last evaluated quarter period
+    # (12.5 s at 0.1 Hz: 5 quarters holding three peaks, at 3, 8 and 13 s, where two were counted).
+    ref = make_reference(ScenarioOptions(reference="sine", duration=duration, sample_time=1e-3))
+    peaks = ref.t[1:-1][(np.diff(np.sign(ref.vx))[:-1] != 0) & (ref.t[1:-1] > ref.evaluate_from)]
+    assert len(ref.reversals) == len(peaks) >= 1
+    assert np.allclose(ref.reversals, peaks, atol=2e-3)
+    assert ref.t[-1] >= ref.reversals[-1] + 0.5 - 2e-3
 
 
 @pytest.mark.parametrize("duration", [None, 10.0, 5.0])
@@ -76,8 +91,9 @@ def test_reference_line_without_rounding_says_no_rounding(duration) -> None:
     options = ScenarioOptions(duration=duration, sample_time=1e-3)
     ref = make_reference(options)
     n = len(ref.reversals)
-    assert _scenario_note(options) == (f"reference: circle, {n} reversals evaluated from {ref.evaluate_from:.1f} "
-                                       f"to {ref.t[-1]:.1f} s at 1000 Hz")
+    span = f"{round(ref.reversals[0], 3):g} to {round(ref.reversals[-1], 3):g} s"
+    assert _scenario_note(options) == (f"reference: circle, {n} reversals ({span}) evaluated from "
+                                       f"{ref.evaluate_from:.1f} to {ref.t[-1]:.1f} s at 1000 Hz")
 
 
 SHORT = ScenarioOptions(frequency=0.5, duration=1.0, sample_time=2e-4)

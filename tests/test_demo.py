@@ -47,8 +47,10 @@ def test_shipped_fitted_models_are_what_the_fits_give(tmp_path: Path) -> None:
     assert main(["fit-gms", str(root / "data/presliding.csv"), "--static", str(out / "static.json"),
                  "--out", str(out / "gms.json"), "--quiet"]) == 0
     for name in ("static.json", "plant.json", "gms.json"):
-        shipped = json.loads((root / "fitting" / name).read_text())["parameters"]
-        fresh = json.loads((out / name).read_text())["parameters"]
+        shipped_doc, fresh_doc = (json.loads((folder / name).read_text()) for folder in (root / "fitting", out))
+        # The fit's sections too: a key the fit now writes is in the shipped file (refitted with it).
+        assert shipped_doc["fit"].keys() == fresh_doc["fit"].keys(), name
+        shipped, fresh = shipped_doc["parameters"], fresh_doc["parameters"]
         assert shipped.keys() == fresh.keys(), name
         for key, entry in shipped.items():
             # The uncertainty travels too (a Monte Carlo on the shipped files draws from it).

@@ -104,3 +104,14 @@ def test_fit_gms_warns_that_the_record_holds_no_presliding(tmp_path, capsys):
     fit = read_model(out).fit
     assert fit["virgin_curve"]["presliding_resolved"] is False and fit["virgin_curve"]["first_level"] >= 0.5
     assert any(w.startswith("no pre-sliding in the record") for w in fit["warnings"])
+
+
+def test_the_drive_command_mapped_as_force_without_its_gain_is_refused(tmp_path, capsys):
+    # force=vir without --force-gain would take volts for newtons (a mass of 2.7 kg): refused in one line
+    # that names the file's gain, before any fit, and nothing is written.
+    out = tmp_path / "static.json"
+    code = main(["fit-static", str(EMPS / "DATA_EMPS.mat"), *COLUMNS[:6], "--model", "coulomb-viscous",
+                 "--estimate-mass", "--out", str(out)])
+    err = capsys.readouterr().err.strip()
+    assert code == 2 and len(err.splitlines()) == 1 and not out.exists()
+    assert "is the EMPS drive's command in V" in err and f"--force-gain {GAIN}" in err

@@ -349,8 +349,13 @@ def test_a_record_of_an_axis_without_pre_sliding_is_said_to_have_none() -> None:
         fit = fit_gms(measured_friction(exp.dataset, mass=20.0), static, elements=1, compare=False)
         said[name] = fit.warnings
     assert [w for w in said["static"] if w.startswith("no pre-sliding in the record: at the median reversal")]
-    assert not [w for w in said["static"] if "differs from the static model" in w or "--delay auto" in w]
+    assert not [w for w in said["static"] if "differs from the static model" in w or "--delay auto" in w
+                or "further apart in time" in w]
     assert not [w for w in said["gms"] if "no pre-sliding" in w]
+    # A delay estimated on it is the stick's edge, not the drive's (the record has none): said so.
+    exp = simulate_plan(plan, plant=AxisPlant(friction=static), seed=0)
+    fit = fit_gms(measured_friction(exp.dataset, mass=20.0), static, elements=1, compare=False, delay="auto")
+    assert [w for w in fit.warnings if w.startswith("the delay estimated (delay auto: ") and "is not the drive's" in w]
 
 
 # ----------------------------------------------------------------------------- recovery over seeds

@@ -697,8 +697,16 @@ def test_the_report_names_the_plan_speeds_that_gave_no_plateau(tmp_path, capsys)
     line = lines[head + 1]
     assert line.startswith("no plateau from 4 constant-speed segments of the record: +0.05, -0.05, +0.0897, "
                            "-0.0897 mm/s too short after the start transient (break-away, stick-slip")
-    assert line.endswith("s of the 0.21 s needed")
+    assert line.endswith("s of the 0.20 s needed")
     rotary = lost_line([LostSegment(0.0, 0.5, 1e-4, "speed", 0.5)], "rotary")
     assert rotary == ("no plateau from 1 constant-speed segment of the record: +0.1 mrad/s its measured speed is "
                       "not constant")
     assert lost_line([]) is None
+    # A segment cut short at its end is not said to be cut at its start; many segments of one kind are
+    # counted with their range of speeds, not listed one by one.
+    end = lost_line([LostSegment(0.0, 0.5, 1e-4, "short", 0.1, "speed", 0.2, "end")])
+    assert "too short before its end transient" in end and "start transient" not in end
+    speeds = np.linspace(1e-4, 2e-4, 40) * np.resize([1, -1], 40)
+    many = lost_line([LostSegment(0.0, 0.5, v, "drift", 0.5) for v in speeds])
+    assert many == ("no plateau from 40 constant-speed segments of the record: 40 segments at 0.1 to 0.2 mm/s (both "
+                    "ways) its force does not settle (it drifts, as a position force makes it)")

@@ -124,6 +124,18 @@ def test_cli_reads_the_tribometer_record_as_the_fits_do(tmp_path, capsys):
     raw = Columns(values={"time": record.time, "position": record.position, "friction": -record.friction})
     assert library.nrmse < 0.5 < 1.5 < predict(model, raw).nrmse
     assert load_prediction_record(TRIBOMETER).meta["format"] == "tribometer"
+    # A measured friction column is not called a generated record's true friction.
+    assert "generated record" not in text
+
+
+def test_a_generated_records_friction_column_is_named_the_true_friction(tmp_path, capsys):
+    # The shipped held-out record (ident generate's header): the error against its noise-free friction
+    # column is told apart from fit-gms's, against the measured F - m a.
+    root = Path(__file__).resolve().parents[1]
+    assert main(["predict", str(root / "fitting/gms.json"), str(root / "data/presliding_heldout.csv"),
+                 "--out", str(tmp_path / "p.csv")]) == 0
+    assert "(a generated record: its friction column is the true friction, without noise; fit-gms compares" \
+        in capsys.readouterr().out
 
 
 @pytest.mark.skipif(not EMPS.exists(), reason="EMPS data not shipped")

@@ -16,6 +16,7 @@ import pytest
 from ident.cli import main
 from ident.errors import InputError
 from ident.modelfile import model_to_dict, write_model
+from ident.models import LuGre
 from ident.models.static import CoulombViscous
 from ident.validation.replay import replay
 
@@ -121,6 +122,26 @@ def test_cli_writes_metrics(model, exact, tmp_path, capsys):
     assert (out / "replay.png").read_bytes().startswith(b"\x89PNG")
     # --plot writes the same figure too, in the format of its ending.
     assert plot.read_text().count("<svg") == 1 and f"wrote {plot}" in capsys.readouterr().out
+
+
+def test_an_integrator_given_stands_in_for_the_loop_files(model, exact, tmp_path, capsys):
+    # --integrator exact on the shipped loop (which names dormand-prince) is the loop file without its
+    # integrator; a model with a state needs it there, and the refusal without it says so.
+    given = replay(EMPS / "DATA_EMPS_PULSES.mat", model, EMPS / "loop.json", integrator="exact")
+    alone = _replay("DATA_EMPS_PULSES", model, exact)
+    assert given.integrator == "exact" and given.substeps == alone.substeps == 10
+    for name in alone.simulated:
+        assert np.array_equal(given.simulated[name], alone.simulated[name]), name
+    lugre = tmp_path / "lugre.json"
+    write_model(lugre, model_to_dict(LuGre(static=CoulombViscous(20.39, 203.5)), plant={"mass": 95.11}))
+    words = ["replay", str(EMPS / "DATA_EMPS_PULSES.mat"), "--model", str(lugre), "--loop", str(EMPS / "loop.json"),
+             "--out", str(tmp_path / "run")]
+    assert main(words) == 2
+    assert "(--integrator exact)" in capsys.readouterr().err
+    assert main([*words, "--integrator", "exact"]) == 0
+    assert json.loads((tmp_path / "run" / "metrics.json").read_text())["integrator"] == "exact"
+    assert main([*words, "--integrator", "rk5"]) == 2
+    assert "--integrator rk5: expected one of exact, euler, heun" in capsys.readouterr().err
 
 
 @pytest.mark.parametrize("words, message", [

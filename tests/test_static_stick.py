@@ -83,9 +83,13 @@ def test_a_position_force_around_the_map_holds_or_moves_the_mass(backend: str) -
 
 
 @needs_c
-def test_the_backends_agree_on_a_sticking_circle_test() -> None:
-    """A PID circle test on a Stribeck plant: both backends stick at the same samples."""
-    plant = AxisPlant(friction=Stribeck())
+@pytest.mark.parametrize("cogging", [False, True])
+def test_the_backends_agree_on_a_sticking_circle_test(cogging: bool) -> None:
+    """A PID circle test on a Stribeck plant, alone or with a cogging force around it: both backends
+    stick at the same samples."""
+    static = Stribeck()
+    friction = PositionDependent(static, PeriodicForce(0.002, (1,), (3.0,), (0.4,))) if cogging else static
+    plant = AxisPlant(friction=friction)
     pid = PIDController.from_bandwidth(plant.mass, 20.0)
     t = np.arange(0.0, 2.0, TS)
     r = 1e-3 * np.sin(2.0 * math.pi * t)

@@ -147,12 +147,12 @@ def test_designs_far_off_the_track_are_drawn_apart_and_chosen_last(monkeypatch: 
     assert only.best.far_off and "(far off the track: peak error > 1 % of the move's half span)" in only.report()
 
 
-def _fake_glitch(monkeypatch: pytest.MonkeyPatch, glitch) -> None:
-    """Replace the simulation by a glitch [m] of the bandwidth [Hz] alone (every design feasible)."""
+def _fake_glitch(monkeypatch: pytest.MonkeyPatch, glitch, gain: str = "bandwidth") -> None:
+    """Replace the simulation by a glitch [m] of one gain alone (every design feasible)."""
     import ident.validation.tune as tuning
 
     def fake(sc, controller, designs, *args, **kwargs):
-        return [tuning.Evaluation(dict(d), glitch(d["bandwidth"]), 0.1, 50.0, 1e-7, True) for d in designs]
+        return [tuning.Evaluation(dict(d), glitch(d[gain]), 0.1, 50.0, 1e-7, True) for d in designs]
 
     monkeypatch.setattr(tuning, "evaluate_designs", fake)
 
@@ -204,3 +204,26 @@ def test_a_search_stopped_at_a_bound_or_at_its_last_round_says_it_did_not_conver
     assert result.gains["bandwidth"] == min(e.gains["bandwidth"] for e in result.designs)
     assert not result.converged and result.convergence.startswith(
         f"{EDGE}: the mean glitch still fell at the last of the {MAX_REFINE_ROUNDS} refinement rounds")
+
+
+@pytest.mark.parametrize("controller, gain", [("pid", "bandwidth"), ("cascade", "bandwidth"), ("emps", "kp"),
+                                              ("smc-pseudo", "lam")])
+def test_the_tuned_loop_stays_within_validates_sample_time_rule(monkeypatch: pytest.MonkeyPatch, controller: str,
+                                                                gain: str) -> None:
+    import warnings
+
+    from ident.validation.build import check_sampling, loop_bandwidths
+
+    # Ever better with the gain of the controller's fastest loop: the search ends at its bound, which
+    # validate's sample-time check of that loop (a cascade's velocity loop at 4 x its bandwidth, the EMPS
+    # law's kp / (2 pi)) must accept, and a design 1 % beyond it must not.
+    _fake_glitch(monkeypatch, lambda value: 1e-6 / value, gain)
+    sc = scenario()
+    result = tune(sc, controller)
+    assert not result.converged and "at its bound" in result.convergence
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        check_sampling(sc.sample_time, loop_bandwidths([RunSpec(controller, gains=result.gains)]))
+    beyond = {**result.gains, gain: 1.01 * result.gains[gain]}
+    with pytest.warns(Warning, match="slow for the loop"):
+        check_sampling(sc.sample_time, loop_bandwidths([RunSpec(controller, gains=beyond)]))

@@ -125,7 +125,7 @@ def test_validate_sweep(model_files, tmp_path: Path, capsys) -> None:
     ("argv", "message"),
     [
         (["--model", "{tmp}/missing.json", "--controller", "pid"], "missing.json: model file not found"),
-        (["--model", "{design}", "--controller", "pd"], "invalid choice: 'pd'"),
+        (["--model", "{design}", "--controller", "pd"], "--controller 'pd' is not a run"),
         (["--model", "{design}", "--controller", "smc", "--K", "-5"], "--K must be positive"),
         (["--model", "{design}", "--controller", "pid", "--frequency", "20"], "the reference needs"),
         (["--model", "{design}", "--controller", "pid", "--compare", "lqr"], "--compare 'lqr'"),

@@ -273,17 +273,19 @@ def _one_line_warnings(command: str, fallback: Callable[..., None]) -> Callable[
     """A ``warnings.showwarning`` that prints a UserWarning as ``ident CMD: warning: <message>``.
 
     Data warnings (:class:`ident.data.records.DataWarning`) and the other warnings of the
-    library are meant for the user: one line each, without the Python file and source line.
+    library (every class defined in ``ident``) are meant for the user: one line each, without the
+    Python file and source line.
     A RuntimeWarning (numpy's overflow from values out of range, ...) is one line too, with
     the module and line it came from. Other warnings (a library's DeprecationWarning, ...)
     go to ``fallback``.
     """
     from ident.cli.flags import to_flags
-    from ident.errors import SimulationWarning  # a RuntimeWarning of the library's own, meant for the user
 
     def show(message: Warning | str, category: type[Warning], filename: str, lineno: int,
              file: TextIO | None = None, line: str | None = None) -> None:
-        if issubclass(category, (UserWarning, SimulationWarning)):
+        # The library's own warning classes (a RuntimeWarning such as SimulationWarning or
+        # CompiledBackendWarning among them) are meant for the user, as every UserWarning is.
+        if issubclass(category, UserWarning) or category.__module__.partition(".")[0] == "ident":
             _say(f"ident {command}: warning: {to_flags(command, str(message))}")
         elif issubclass(category, RuntimeWarning):
             _say(f"ident {command}: warning: {message} ({os.path.basename(filename)} line {lineno})")

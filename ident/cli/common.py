@@ -15,6 +15,52 @@ if TYPE_CHECKING:  # pragma: no cover
     from ident.data.dataset import Dataset
 
 
+HELP_WIDTH = 79
+"""Width of the hand-laid lines of a command's help (its parameter table, its examples) [characters]."""
+
+
+def parameter_rows(rows: Iterable[tuple[str, str, str]]) -> list[str]:
+    """A help epilog's parameter table: name, ``[unit]`` and meaning, the meaning wrapped under itself.
+
+    Examples
+    --------
+    >>> for line in parameter_rows([("delay", "s", "delay between recorded force and position " * 3)]):
+    ...     print(line.rstrip())
+      delay    [s]      delay between recorded force and position delay between
+                        recorded force and position delay between recorded force
+                        and position
+    """
+    import textwrap
+
+    lines = []
+    for name, unit, meaning in rows:
+        head = f"  {name:<8} {'[' + unit + ']':<8} "
+        lines += textwrap.wrap(meaning, HELP_WIDTH, initial_indent=head, subsequent_indent=" " * len(head),
+                               break_on_hyphens=False) or [head]
+    return lines
+
+
+def example_lines(what: str, command: str) -> list[str]:
+    """A help epilog's example: ``example (what):`` and the command below it, wrapped at its options.
+
+    Examples
+    --------
+    >>> for line in example_lines("EMPS", "ident fit-static DATA --column time=t --column position=qm "
+    ...                                   "--column force=vir --force-gain 35.15065188 --model coulomb-viscous"):
+    ...     print(line)
+    example (EMPS):
+      ident fit-static DATA --column time=t --column position=qm --column force=vir
+        --force-gain 35.15065188 --model coulomb-viscous
+    """
+    lines = [f"example ({what}):", " "]
+    # Break between options only, so that each keeps its value on its line.
+    for piece in command.replace(" --", "\0--").split("\0"):
+        if len(lines[-1]) + 1 + len(piece) > HELP_WIDTH and lines[-1].strip():
+            lines.append("   ")
+        lines[-1] += " " + piece
+    return lines
+
+
 def add_column_option(parser: argparse.ArgumentParser,
                       what: str = "(time, position, force, velocity, reference, friction)",
                       units: str = "mm, um, nm, uN, mN, kN, ms...") -> None:

@@ -52,8 +52,10 @@ EPILOG = """\
 exit codes: 0 done, 1 a fit failed, 2 bad usage or bad input (missing static model, no reversals,
 no pre-sliding range, more elements than the data support)
 examples:
-  ident generate all && ident fit-static data/constant_velocity.csv && ident fit-plant data/frf.csv && ident fit-gms
-  ident fit-gms data/tribometer/test_data_2.txt --static fitting/tribometer_static.json   (mass 0: measured friction)
+  ident generate all && ident fit-static data/constant_velocity.csv
+    && ident fit-plant data/frf.csv && ident fit-gms
+  ident fit-gms data/tribometer/test_data_2.txt --static fitting/tribometer_static.json
+    (mass 0: the rig measures friction directly)
 """
 
 
@@ -141,9 +143,11 @@ def run(args: argparse.Namespace) -> int:
     from ident.data.delay import check_drive_setting
     from ident.errors import InputError
     from ident.fitting.gms import fit_gms, measured_friction
+    from ident.fitting.gms.fit import check_elements
     from ident.fitting.gms.result import static_covariance
     from ident.modelfile import read_model
 
+    check_elements(args.elements)  # before the record loads
     for flag, name, value in (("--delay", "delay", args.delay), ("--lag", "lag", args.lag)):
         try:
             check_drive_setting(name, value)

@@ -11,6 +11,7 @@ from ident.cli.common import (
     check_outputs,
     data_axis,
     load_data,
+    parameter_rows,
     parse_columns,
     write_result,
 )
@@ -37,11 +38,11 @@ def _epilog() -> str:
 
     rows = [s for s in PLANT_PARAMETERS if s.name in ("mass", "damping")]
     lines = ["parameters:"]
-    lines += [f"  {s.name:<8} {'[' + s.unit + ']':<8} {s.description}" for s in rows]
-    lines += ["  delay    [s]      delay between recorded force and position (fit section of the file): a pure "
-              "delay shows in full; a first-order lag of the drive (a current loop) only in part, the mass taking the "
-              "rest (a 0.27 ms lag on a 3-200 Hz multisine: a delay of 0.09 ms and a mass 0.6 % higher)",
-              "", "exit codes: 0 done, 1 the fit failed, 2 bad usage or bad input"]
+    lines += parameter_rows([*((s.name, s.unit, s.description) for s in rows), (
+        "delay", "s", "delay between recorded force and position (fit section of the file): a pure delay shows in "
+        "full; a first-order lag of the drive (a current loop) only in part, the mass taking the rest (a 0.27 ms lag "
+        "on a 3-200 Hz multisine: a delay of 0.09 ms and a mass 0.6 % higher)")])
+    lines += ["", "exit codes: 0 done, 1 the fit failed, 2 bad usage or bad input"]
     return "\n".join(lines)
 
 

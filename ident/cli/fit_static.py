@@ -9,7 +9,9 @@ from ident.cli.common import (
     add_plot_option,
     check_outputs,
     data_axis,
+    example_lines,
     load_data,
+    parameter_rows,
     parse_columns,
     write_result,
 )
@@ -43,13 +45,13 @@ def _epilog() -> str:
 
     rows = STRIBECK_PARAMETERS + (PLANT_PARAMETERS[0], OFFSET_PARAMETER)
     lines = ["parameters (suffixes _pos/_neg with --asymmetric):"]
-    lines += [f"  {s.name:<8} {'[' + s.unit + ']':<8} {s.description}" for s in rows]
-    lines += ["", "exit codes: 0 done, 1 the fit failed, 2 bad usage or bad input",
-              "example (EMPS benchmark): ident fit-static data/emps/DATA_EMPS.mat --column time=t --column position=qm "
-              "--column force=vir --force-gain 35.15065188 --model coulomb-viscous --estimate-mass --offset "
-              "--out fitting/emps_static.json",
-              "example (one-speed tribometer record, friction measured directly, no mass): ident fit-static "
-              "data/tribometer/test_data_2.txt --out fitting/tribometer_static.json"]
+    lines += parameter_rows((s.name, s.unit, s.description) for s in rows)
+    lines += ["", "exit codes: 0 done, 1 the fit failed, 2 bad usage or bad input"]
+    lines += example_lines("EMPS benchmark", "ident fit-static data/emps/DATA_EMPS.mat --column time=t --column "
+                           "position=qm --column force=vir --force-gain 35.15065188 --model coulomb-viscous "
+                           "--estimate-mass --offset --out fitting/emps_static.json")
+    lines += example_lines("one-speed tribometer record, friction measured directly, no mass",
+                           "ident fit-static data/tribometer/test_data_2.txt --out fitting/tribometer_static.json")
     return "\n".join(lines)
 
 

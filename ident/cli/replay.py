@@ -30,6 +30,11 @@ def add_parser(subparsers: argparse._SubParsersAction) -> None:
                    help="plant steps per controller sample, in [1, 10000] (default: the loop file's "
                         "integrator steps, else 10; static maps are integrated exactly unless the loop file "
                         "names another integrator)")
+    p.add_argument("--integrator", default=None, metavar="METHOD",
+                   help="the plant's integrator in place of the loop file's: exact (any model; a state's own step, "
+                        "static maps exactly) or euler, heun, bogacki-shampine, rk4, dormand-prince (static maps "
+                        "only); needed to replay a GMS, LuGre or Dahl model in a loop file that names a Runge-Kutta "
+                        "method, as the shipped EMPS loop does")
     p.add_argument("--out", default="validation/replay", metavar="DIR",
                    help="output folder (default validation/replay); only metrics.json, report.txt and "
                         "replay.png are written there")
@@ -56,6 +61,13 @@ def run(args: argparse.Namespace) -> int:
     from ident.fileio import OutputSet, check_distinct
     from ident.validation.replay import replay
 
+    if args.integrator is not None:
+        from ident.errors import InputError
+        from ident.simulation.replay import INTEGRATORS
+
+        # Checked here: the library's message names its parameter, as a loop file names its key.
+        if args.integrator not in INTEGRATORS:
+            raise InputError(f"--integrator {args.integrator}: expected one of {', '.join(INTEGRATORS)}")
     out = Path(args.out)
     check_outputs(args, [args.data, args.model, args.loop], folder=True,
                   names=["metrics.json", "report.txt", "replay.png"])
@@ -65,7 +77,7 @@ def run(args: argparse.Namespace) -> int:
 
     columns, force_gain = loop_overrides(args)
     result = replay(args.data, args.model, args.loop, substeps=args.substeps, columns=columns, force_gain=force_gain,
-                    axis=data_axis(args))
+                    axis=data_axis(args), integrator=args.integrator)
     files = OutputSet()
     files.add_text(out / "metrics.json", json.dumps(result.to_dict(), indent=2, allow_nan=False) + "\n")
     files.add_text(out / "report.txt", result.report() + "\n")

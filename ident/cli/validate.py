@@ -38,10 +38,10 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--plant-model", default=None, metavar="FILE",
                    help="true plant to run against (e.g. a *.truth.json): validation under model mismatch "
                         "(default: the design model itself)")
-    runs = [f"{name}{suffix}" for suffix in ("", "+ff", "+rc", "+ff+rc") for name in CONTROLLERS]
-    p.add_argument("--controller", required=True, choices=runs, metavar="CTRL",
+    p.add_argument("--controller", required=True, metavar="CTRL",
                    help="; ".join(f"{name}: {entry.summary}" for name, entry in CONTROLLERS.items())
-                   + "; append +rc for repetitive control (e.g. pid+rc)")
+                   + "; append +ff for friction feedforward (as in --compare), +rc for repetitive control (e.g. "
+                     "pid+rc), or +ff+rc")
     p.add_argument("--compare", nargs="+", default=[], metavar="CTRL",
                    help="more runs on the same scenario; append +ff for friction feedforward (e.g. smc-pseudo+ff), "
                         "+rc for repetitive control (a memory loop of one revolution; circle or sine reference, "
@@ -218,9 +218,10 @@ def run(args: argparse.Namespace) -> int:
     from ident.fileio import OutputSet, check_distinct, check_output_path
     from ident.validation.build import ScenarioOptions
     from ident.validation.gains import GAINS
-    from ident.validation.run import validate
+    from ident.validation.run import parse_run, validate
     from ident.validation.setup import AxisScale
 
+    parse_run(args.controller, "controller")  # before it names the output folder
     sweep = parse_sweep(args.sweep) if args.sweep else None
     out = Path(args.out if args.out is not None else Path("validation") / args.controller)
     names = ["metrics.json", "report.txt", "overview.png", "glitch_per_revolution.png"] \

@@ -56,6 +56,8 @@ class CascadeController:
 
     KIND = CASCADE
     PARAMETERS = CASCADE_PARAMETERS
+    FASTEST_LOOP = ("bandwidth", VELOCITY_RATIO, f"velocity loop ({VELOCITY_RATIO:g} x bandwidth)")
+    """Its fastest loop: the gain that places it, its bandwidth per unit of that gain [Hz], its name."""
 
     def __post_init__(self) -> None:
         check_values(self, CASCADE_PARAMETERS, finite=False)

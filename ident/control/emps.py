@@ -43,6 +43,8 @@ class EMPSController:
 
     KIND = EMPS
     PARAMETERS = EMPS_PARAMETERS
+    FASTEST_LOOP = ("kp", 1.0 / (2.0 * math.pi), "kp / (2 pi)")
+    """Its fastest loop: the gain that places it, its bandwidth per unit of that gain [Hz], its name."""
 
     def __post_init__(self) -> None:
         check_values(self, EMPS_PARAMETERS)

@@ -53,6 +53,8 @@ class PIDController:
 
     KIND = PID
     PARAMETERS = PID_PARAMETERS
+    FASTEST_LOOP = ("bandwidth", 1.0, "bandwidth")
+    """Its fastest loop: the gain that places it, its bandwidth per unit of that gain [Hz], its name."""
 
     def __post_init__(self) -> None:
         check_values(self, PID_PARAMETERS, finite=False)

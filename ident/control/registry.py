@@ -2,8 +2,9 @@
 
 A pure table (no numpy: command help reads it): name -> the class (``module:Class``, imported
 when needed), a one-line summary and the gains a user sets, each with its unit and meaning.
-A new controller is a new module in ``ident.control`` with a frozen dataclass (``kernel()`` and
-``for_design(mass, damping, u_max, gains, name)``) and one line here; ``ident validate``,
+A new controller is a new module in ``ident.control`` with a frozen dataclass (``kernel()``,
+``for_design(mass, damping, u_max, gains, name)`` and ``FASTEST_LOOP``, the gain that places its
+fastest loop, for the sample-time rule) and one line here; ``ident validate``,
 its gain table (:mod:`ident.validation.gains`) and the scenario builder read this table.
 
 Examples

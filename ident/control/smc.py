@@ -67,6 +67,8 @@ class SMCController:
 
     KIND = SMC
     PARAMETERS = SMC_PARAMETERS
+    FASTEST_LOOP = ("lam", 1.0 / (2.0 * math.pi), "lam / (2 pi)")
+    """Its fastest loop: the gain that places it, its bandwidth per unit of that gain [Hz], its name."""
 
     def __post_init__(self) -> None:
         if self.switching not in SWITCHING:

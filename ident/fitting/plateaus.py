@@ -126,6 +126,9 @@ class LostSegment:
         else empty.
     needed : float
         The settled length a plateau needs: ``min_duration`` in whole blocks [s].
+    transient : {"start", "end", ""}
+        ``short``: where the longer of the transients dropped lies (``start``: after the segment's
+        start, a break-away; ``end``: before its end, the signal leaving its level early); else empty.
 
     Examples
     --------
@@ -140,11 +143,12 @@ class LostSegment:
     settled: float
     signal: str = ""
     needed: float = 0.2
+    transient: str = ""
 
     def to_dict(self) -> dict[str, Any]:
         """Plain dictionary (JSON-ready)."""
         return {"t_start": self.t_start, "t_stop": self.t_stop, "velocity": self.velocity, "reason": self.reason,
-                "settled": self.settled, "signal": self.signal, "needed": self.needed}
+                "settled": self.settled, "signal": self.signal, "needed": self.needed, "transient": self.transient}
 
 
 def lost_line(lost: Sequence[LostSegment], axis: str = "linear") -> str | None:
@@ -164,12 +168,13 @@ def lost_line(lost: Sequence[LostSegment], axis: str = "linear") -> str | None:
     if not lost:
         return None
     speed = unit_system(axis).render("mm/s")
-    groups: dict[tuple[str, bool], list[LostSegment]] = {}
+    groups: dict[tuple[str, bool, str], list[LostSegment]] = {}
     for segment in lost:  # a short segment whose force settled last drifted with the position, not at its start
-        groups.setdefault((segment.reason, segment.signal == "force"), []).append(segment)
+        force = segment.signal == "force"
+        groups.setdefault((segment.reason, force, "" if force else segment.transient), []).append(segment)
     parts = []
-    for (reason, force), segments in groups.items():
-        speeds = ", ".join(f"{1e3 * g.velocity:+.3g}" for g in segments) + f" {speed}"
+    for (reason, force, transient), segments in groups.items():
+        speeds = _speeds(np.array([g.velocity for g in segments]), speed)
         if reason == "short":
             lo, hi = min(g.settled for g in segments), max(g.settled for g in segments)
             left = f"{lo:.2f}" if f"{lo:.2f}" == f"{hi:.2f}" else f"{lo:.2f} to {hi:.2f}"
@@ -177,7 +182,8 @@ def lost_line(lost: Sequence[LostSegment], axis: str = "linear") -> str | None:
                 why = "too short once the force settles (it drifts, as a position force makes it)"
             else:
                 signals = " or the ".join(dict.fromkeys(g.signal for g in segments if g.signal))
-                why = "too short after the start transient (break-away, stick-slip" + (
+                why = ("too short before its end transient (the signal leaves its level early" if transient == "end"
+                       else "too short after the start transient (break-away, stick-slip") + (
                     f"; the {signals} settles last)" if signals else ")")
             parts.append(f"{speeds} {why}: {left} s of the {max(g.needed for g in segments):.2f} s needed")
         else:
@@ -186,6 +192,28 @@ def lost_line(lost: Sequence[LostSegment], axis: str = "linear") -> str | None:
                                          "sign": "it moved against its speed"}[reason])
     what = "segment" if len(lost) == 1 else "segments"
     return f"no plateau from {len(lost)} constant-speed {what} of the record: " + "; ".join(parts)
+
+
+LISTED_SPEEDS = 6
+"""Most speeds of one kind of lost segment the report lists; more are given as their number and range."""
+
+
+def _speeds(velocity: NDArray[np.float64], unit: str) -> str:
+    """The lost segments' speeds [m/s, rad/s] in the report's unit (mm/s, mrad/s): each, or how many and their range.
+
+    Examples
+    --------
+    >>> _speeds(np.array([5e-5, -5e-5]), "mm/s")
+    '+0.05, -0.05 mm/s'
+    >>> _speeds(np.linspace(1e-5, 1e-3, 20) * np.resize([1, -1], 20), "mm/s")
+    '20 segments at 0.01 to 1 mm/s (both ways)'
+    """
+    if len(velocity) <= LISTED_SPEEDS:
+        return ", ".join(f"{1e3 * v:+.3g}" for v in velocity) + f" {unit}"
+    low, high = (f"{1e3 * float(f(np.abs(velocity))):.3g}" for f in (np.min, np.max))
+    way = "both ways" if np.any(velocity > 0) and np.any(velocity < 0) else (
+        "positive" if velocity[0] > 0 else "negative")
+    return f"{len(velocity)} segments at {low if low == high else f'{low} to {high}'} {unit} ({way})"
 
 
 def _block_slopes(t: NDArray[np.float64], p: NDArray[np.float64], block: int) -> NDArray[np.float64]:
@@ -454,14 +482,16 @@ def _scan(dataset: Dataset, *, tolerance: float, min_duration: float, settle: fl
         err_b = err[: nb * block].reshape(nb, block).mean(axis=1)
         e_floor = 4.0 * _robust_sigma(err_b) + _resolution(x)
 
-    min_blocks = max(4, int(math.ceil(min_duration / tblock)))
-    settle_blocks = int(math.ceil(settle / tblock)) if settle > 0 else 0
+    # Whole blocks, a rounding of the time step (0.2 s of 1 ms steps is 200.00000000000003 of them)
+    # not counting as one more.
+    min_blocks = max(4, int(math.ceil(min_duration / tblock * (1.0 - 1e-9))))
+    settle_blocks = int(math.ceil(settle / tblock * (1.0 - 1e-9))) if settle > 0 else 0
     plateaus = []
     lost: list[LostSegment] = []
 
-    def lose(j0: int, j1: int, v: float, reason: str, settled: float, signal: str = "") -> None:
+    def lose(j0: int, j1: int, v: float, reason: str, settled: float, signal: str = "", transient: str = "") -> None:
         lost.append(LostSegment(float(t[j0 * block]), float(t[min(j1 * block, len(t) - 1)]), v, reason,
-                                float(settled), signal, min_blocks * tblock))
+                                float(settled), signal, min_blocks * tblock, transient))
 
     for j0, j1 in _segments(vb, tolerance, atol):
         j1 -= 1  # the last block may hold the start of the next move
@@ -472,7 +502,7 @@ def _scan(dataset: Dataset, *, tolerance: float, min_duration: float, settle: fl
             continue  # a dwell, or a speed that cannot be told from zero
         start = j0 + settle_blocks
         if j1 - start < min_blocks:
-            lose(j0, j1, v_seg, "short", max(j1 - start, 0) * tblock)
+            lose(j0, j1, v_seg, "short", max(j1 - start, 0) * tblock, transient="start")
             continue
         signals = [("speed", vmeas, max(v_floor, 0.5 * tolerance * abs(v_seg)))]
         f_level = FORCE_TOLERANCE_SHARE * tolerance * float(np.median(np.abs(fb[start:j1])))
@@ -485,8 +515,9 @@ def _scan(dataset: Dataset, *, tolerance: float, min_duration: float, settle: fl
         j_end = j1
         start, j1 = start + max(heads), j1 - max(tails)
         if j1 - start < min_blocks:
-            last = signals[int(np.argmax(heads))][0] if max(heads) >= max(tails) else signals[int(np.argmax(tails))][0]
-            lose(j0, j_end, v_seg, "short", max(j1 - start, 0) * tblock, last)
+            at_start = max(heads) >= max(tails)
+            last = signals[int(np.argmax(heads if at_start else tails))][0]
+            lose(j0, j_end, v_seg, "short", max(j1 - start, 0) * tblock, last, "start" if at_start else "end")
             continue
         stationary = _stationary_from(fb, start, j1, min_blocks, f_level) if check_force else start
         if stationary is None or not _constant_speed(vb[stationary:j1], tolerance, atol):

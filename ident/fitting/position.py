@@ -24,8 +24,8 @@ linear in its coefficients:
 When the periodic search finds no force, the table is tested: its knot values against zero
 (Wald chi-square with ``knots - 1`` degrees of freedom, the same false-alarm probability).
 Beyond the threshold a position force is there that the periodic form misses (a period
-longer than the passes, a force that is not periodic): ``auto`` fits the table, and
-``periodic`` warns that the friction levels may hold it.
+longer than the passes, a force that is not periodic): ``auto`` and ``periodic`` then fit none
+and warn that the friction levels may hold it, suggesting ``table``.
 
 Standard errors use the residual variance inflated for the residuals' lag-1
 autocorrelation (``n / n_eff``, ``n_eff = n (1 - rho) / (1 + rho)``), their covariance raised
@@ -59,8 +59,8 @@ from ident.models.position import PeriodicForce, TabulatedForce
 from ident.units import unit_system
 
 KINDS = ("auto", "none", "periodic", "table")
-"""Values of the ``kind`` parameter: ``auto`` fits a periodic force when one is found, else a
-table when its knot values are significant."""
+"""Values of the ``kind`` parameter: ``auto`` fits a periodic force when one is found, else none
+(with a warning when a table's knot values are significant)."""
 
 FALSE_ALARM = 1e-6
 """False-alarm probability of the periodogram's line and of each harmonic's test."""
@@ -424,8 +424,8 @@ def fit_position_force(
     dataset : Dataset
         A constant-velocity record (time, position, force; the reference when present).
     kind : {"auto", "none", "periodic", "table"}
-        ``auto``: a periodic force when the periodogram finds one, else a table when its knot
-        values are jointly significant (see the module text), else none.
+        ``auto``: a periodic force when the periodogram finds one, else none, with a warning
+        when the two directions' tables agree on a force of position (see the module text).
     pitch : float, optional
         A known pitch [m] (a motor's magnet pitch); default: found from the data.
     max_harmonics : int

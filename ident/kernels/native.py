@@ -1042,8 +1042,9 @@ def load(required: bool = False) -> KernelLibrary | None:
             raise RuntimeError(f"the compiled backend is unavailable: {reason}")
         if first:
             warnings.warn(
-                f"ident: compiled simulation backend unavailable ({reason}); using the plain-Python "
-                "backend (same results, about 35-70x slower). Install a C compiler (gcc) or set IDENT_CC.",
+                f"compiled simulation backend unavailable ({reason}); using the plain-Python "
+                "backend (the same results to rounding, about 35-70x slower). Install a C compiler (gcc) or set "
+                "IDENT_CC.",
                 CompiledBackendWarning,
                 stacklevel=2,
             )

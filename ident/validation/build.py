@@ -177,9 +177,10 @@ def _check_encoder(resolution: float, size: float, what: str) -> None:
 
 def loop_bandwidths(specs: Sequence[RunSpec], observer_bandwidth_hz: float = 0.0,
                     sweep: tuple[str, Sequence[float]] | None = None) -> dict[str, float]:
-    """The bandwidths [Hz] of the runs' loops: PID ``bandwidth``, a cascade's velocity loop
-    (:data:`~ident.control.cascade.VELOCITY_RATIO` times its ``bandwidth``), SMC ``lam / (2 pi)``,
-    the EMPS law's position loop ``kp / (2 pi)``, the observer.
+    """The bandwidths [Hz] of the runs' loops: each controller's fastest loop (its ``FASTEST_LOOP``:
+    PID ``bandwidth``, a cascade's velocity loop, :data:`~ident.control.cascade.VELOCITY_RATIO`
+    times its ``bandwidth``, SMC ``lam / (2 pi)``, the EMPS law's position loop ``kp / (2 pi)``), the
+    observer.
 
     Examples
     --------
@@ -188,22 +189,16 @@ def loop_bandwidths(specs: Sequence[RunSpec], observer_bandwidth_hz: float = 0.0
     >>> loop_bandwidths([RunSpec("cascade", gains={"bandwidth": 50.0}), RunSpec("emps")])  # doctest: +ELLIPSIS
     {'cascade velocity loop (4 x bandwidth)': 200.0, 'emps kp / (2 pi)': 25.49...}
     """
-    from ident.control.cascade import VELOCITY_RATIO
+    from ident.control.registry import controller_class
 
     found: dict[str, float] = {}
     for i, spec in enumerate(specs):
         gains = {**DEFAULT_GAINS, **spec.gains}
-        if sweep is not None and i == 0 and sweep[0] in ("bandwidth", "lam") and len(sweep[1]):
-            gains[sweep[0]] = max(float(v) for v in sweep[1])
-        if spec.controller == "pid":
-            found[f"{spec.label} bandwidth"] = float(gains["bandwidth"])
-        elif spec.controller == "cascade":
-            found[f"{spec.label} velocity loop ({VELOCITY_RATIO:g} x bandwidth)"] = VELOCITY_RATIO * float(
-                gains["bandwidth"])
-        elif spec.controller == "emps":
-            found[f"{spec.label} kp / (2 pi)"] = float(gains["kp"]) / (2.0 * math.pi)
-        else:
-            found[f"{spec.label} lam / (2 pi)"] = float(gains["lam"]) / (2.0 * math.pi)
+        gain, per_unit, name = controller_class(spec.controller).FASTEST_LOOP
+        # A sweep of that gain (in the first run) runs it up to its largest value.
+        if sweep is not None and i == 0 and sweep[0] == gain and len(sweep[1]):
+            gains[gain] = max(float(v) for v in sweep[1])
+        found[f"{spec.label} {name}"] = per_unit * float(gains[gain])
     if observer_bandwidth_hz > 0:
         found["observer"] = float(observer_bandwidth_hz)
     return found
@@ -233,7 +228,8 @@ def check_sampling(sample_time: float, bandwidths: dict[str, float]) -> None:
         return
     name, fastest = max(bandwidths.items(), key=lambda item: item[1])
     rate = 1.0 / sample_time
-    if fastest * SAMPLES_PER_BANDWIDTH > rate:
+    # A loop placed at the rule itself (tune's bound) passes: the rounding of the product is no margin.
+    if fastest * SAMPLES_PER_BANDWIDTH > rate * (1.0 + 1e-12):
         need = fastest * SAMPLES_PER_BANDWIDTH
         warnings.warn(f"The 'sample_time' parameter ({sample_time:g} s, a {rate:.3g} Hz sample rate) is slow for the "
                       f"loop: {name} {fastest:.3g} Hz needs a sample rate of at least {need:.3g} Hz "
@@ -431,12 +427,20 @@ def reference_note(ref: Reference, options: ScenarioOptions) -> str:
     --------
     >>> options = ScenarioOptions(duration=3.0, sample_time=1e-3)
     >>> reference_note(make_reference(options), options)  # doctest: +NORMALIZE_WHITESPACE
-    'reference: circle, 1 reversal evaluated from 1.0 to 3.5 s at 1000 Hz (the duration, 3 s, rounded to
-        whole quarter revolutions: 1, 2.5 s)'
+    'reference: circle, 1 reversal (at 3 s) evaluated from 1.0 to 3.5 s at 1000 Hz (the duration, 3 s,
+        rounded to whole quarter revolutions: 1, 2.5 s)'
+    >>> options = ScenarioOptions(frequency=1.0, duration=2.4, sample_time=1e-3)
+    >>> reference_note(make_reference(options), options)  # doctest: +NORMALIZE_WHITESPACE
+    'reference: circle, 10 reversals (1.25 to 3.5 s) evaluated from 1.0 to 4.0 s at 1000 Hz (the duration,
+        2.4 s, rounded to whole quarter revolutions: 10, 2.5 s)'
     """
     n = len(ref.reversals)
-    line = (f"reference: {ref.kind}, {n} reversal{'s' if n != 1 else ''} evaluated from {ref.evaluate_from:.1f} "
-            f"to {ref.t[-1]:.1f} s at {1 / options.sample_time:.0f} Hz")
+    # The reversals' own span beside the window's: the window runs from the run-in's end, before the
+    # first, to the tail after the last.
+    first, last = (f"{round(t, 3):g}" for t in (ref.reversals[0], ref.reversals[-1])) if n else ("", "")
+    at = "none" if not n else f"at {first} s" if n == 1 else f"{first} to {last} s"
+    line = (f"reference: {ref.kind}, {n} reversal{'s' if n != 1 else ''} ({at}) evaluated from "
+            f"{ref.evaluate_from:.1f} to {ref.t[-1]:.1f} s at {1 / options.sample_time:.0f} Hz")
     if options.reference in REFERENCE_KINDS and options.duration is not None:
         quarters = quarter_turns(options.duration * options.frequency)
         span = quarters / (4.0 * options.frequency)

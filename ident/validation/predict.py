@@ -114,6 +114,9 @@ class Prediction:
         The record and the model file.
     axis : {"linear", "rotary"}
         Axis kind (:mod:`ident.units`): on a rotary axis the columns are in rad, rad/s, N m.
+    generated : bool
+        Whether the record is one of ``ident generate`` (its header says so): its ``friction``
+        column is then the true friction, without noise.
     """
 
     time: NDArray[np.float64]
@@ -131,6 +134,7 @@ class Prediction:
     source: str = ""
     model_source: str = ""
     axis: str = "linear"
+    generated: bool = False
 
     @property
     def has_position_force(self) -> bool:
@@ -190,6 +194,9 @@ class Prediction:
                       "g(x))"]
         else:
             lines.append(f"  NRMSE of the total against the record's '{self.measured_name}' column: {total:.3f} %")
+            if self.measured_name == "friction" and self.generated:
+                lines.append("  (a generated record: its friction column is the true friction, without noise; fit-gms "
+                             "compares with the measured friction F - m a, noise included, and reports more)")
             if self.measured_name == "force":
                 lines.append("  (the force column also holds the inertial force mass a: the error includes it)")
         return "\n".join(lines)
@@ -342,5 +349,7 @@ def predict(model: FrictionModel, record: Columns | Dataset, *, model_source: st
     total_error = None if measured is None else nrmse(total, measured)
     friction_error = nrmse(friction, measured) if measured_name == "friction" and measured is not None else None
     name = str(model.MODEL) + ("" if g is None else f" + {g.KIND} position force")
+    comments = (record.meta or {}).get("comments") or []
+    generated = any(str(line).lstrip("# ").startswith("friction-ident generated record") for line in comments)
     return Prediction(t, x, v, friction, position_force, total, velocity_source, measured_name, measured,
-                      total_error, friction_error, name, record.source, model_source, axis)
+                      total_error, friction_error, name, record.source, model_source, axis, generated)

@@ -119,14 +119,16 @@ def _check_circle(radius: float, frequency: float, sample_time: float, revolutio
 
 def quarter_turns(revolutions: float) -> int:
     """Whole quarter revolutions (quarter periods of a sine) a reference of ``revolutions`` evaluates:
-    ``round(4 revolutions)``, one quadrant crossing each.
+    ``4 revolutions`` to the nearest whole number, a half up, one quadrant crossing each.
 
     Examples
     --------
     >>> quarter_turns(0.3), quarter_turns(1.0)  # --duration 3 s and 10 s at 0.1 Hz
     (1, 4)
+    >>> quarter_turns(0.625), quarter_turns(0.875)  # --duration 6.25 s and 8.75 s at 0.1 Hz
+    (3, 4)
     """
-    return round(4 * revolutions)
+    return math.floor(4 * revolutions + 0.5)
 
 
 def _crossings(frequency: float, revolutions: float, ramp_time: float) -> tuple[float, ...]:
@@ -253,12 +255,13 @@ def sine_reference(
     _check_circle(amplitude, frequency, sample_time, periods, ramp_time, tail, 0.5, "half a period", "periods")
     circle = circle_reference(amplitude, frequency, sample_time, periods, ramp_time, tail)
     zeros = np.zeros_like(circle.t)
-    # The circle's y axis is a sine; its reversals are every other crossing.
+    # The circle's y axis is a sine; its reversals are the evaluated crossings at its peaks, the odd
+    # multiples of pi / 2 (a sine of 1.25 periods may hold three of its five crossings).
     omega = 2.0 * math.pi * frequency
     theta_ramp = omega * 0.5 * ramp_time
-    rev = [th for th in ((k + 0.5) * math.pi for k in range(100))
-           if th > theta_ramp][: round(2 * periods)]
-    times = tuple(ramp_time + (th - theta_ramp) / omega for th in rev)
+    k0 = math.floor(theta_ramp / (math.pi / 2)) + 1
+    times = tuple(ramp_time + (k * math.pi / 2 - theta_ramp) / omega
+                  for k in range(k0, k0 + quarter_turns(periods)) if k % 2 == 1)
     return Reference(circle.t, circle.y, zeros, circle.vy, zeros, circle.ay, zeros, times, circle.evaluate_from,
                      "sine", 0.0)
 

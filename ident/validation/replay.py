@@ -13,7 +13,7 @@ from __future__ import annotations
 import math
 import os
 from collections.abc import Mapping
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from typing import Any
 
 import numpy as np
@@ -162,7 +162,7 @@ def _errors(measured: NDArray[np.float64], simulated: NDArray[np.float64]) -> tu
 
 def replay(record: str | os.PathLike, model: str | os.PathLike, loop: str | os.PathLike,
            substeps: int | None = None, backend: str = "auto", columns: Mapping[str, str] | None = None,
-           force_gain: float | None = None, axis: str | None = None) -> ReplayResult:
+           force_gain: float | None = None, axis: str | None = None, integrator: str | None = None) -> ReplayResult:
     """Simulate a measured experiment in its loop with a model and compare with the measurement.
 
     Parameters
@@ -185,6 +185,10 @@ def replay(record: str | os.PathLike, model: str | os.PathLike, loop: str | os.P
         Drive gain [N/cmd] in place of the loop file's.
     axis : {"linear", "rotary"}, optional
         Axis kind of the record; None: the loop file's (:func:`ident.data.loop.loop_axis`).
+    integrator : str, optional
+        The plant's integrator in place of the loop file's: ``exact`` (any model: static maps
+        stepped exactly, a model with a state by its own step) or a Runge-Kutta method of
+        :data:`~ident.simulation.replay.INTEGRATORS` (static maps only).
 
     Returns
     -------
@@ -201,16 +205,24 @@ def replay(record: str | os.PathLike, model: str | os.PathLike, loop: str | os.P
     if substeps is not None and (isinstance(substeps, bool) or not isinstance(substeps, int)
                                  or not 1 <= substeps <= 10000):
         raise InputError(f"The 'substeps' parameter must be an int in [1, 10000]. Got {substeps!r} instead.")
+    from ident.simulation.replay import INTEGRATORS
+
+    if integrator is not None and integrator not in INTEGRATORS:
+        raise InputError(f"The 'integrator' parameter must be one of {', '.join(INTEGRATORS)}. Got {integrator!r} "
+                         "instead.")
     spec = with_overrides(read_loop(loop), columns, force_gain)
+    if integrator is not None:
+        spec = replace(spec, integrator=integrator)
     mf = read_model(model)
     check_same_axis(mf.axis, loop_axis(spec, axis), str(model), str(record))
     plant, offset = _plant(mf, str(model))
     if substeps is None:
         substeps = spec.integrator_steps or 10
     if spec.integrator != "exact" and at_position(plant.friction, 0.0).kernel()[0] != STATIC:
-        raise InputError(f"{loop}: the integrator {spec.integrator!r} needs a static friction map; the model "
-                         f"file's {mf.document.get('model')!r} has a state or a position force: set \"integrator\": "
-                         f"{{\"method\": \"exact\"}} in the loop file (a copy of it) for this model")
+        where = f"{loop}: the loop file's integrator" if integrator is None else "the integrator"
+        raise InputError(f"{where} {spec.integrator!r} needs a static friction map; the model file's "
+                         f"{mf.document.get('model')!r} has a state or a position force: replay it with the integrator "
+                         "'exact' (--integrator exact)")
     rec = loop_record(record, spec)
     sim = simulate_record(rec, spec, plant, offset, substeps, backend)
     measured = measured_signals(rec, spec)

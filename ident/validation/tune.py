@@ -328,16 +328,21 @@ def check_limits(controller: str, max_chattering: float | None, force_limit: flo
     return gains
 
 
-def gain_bounds(gains: Sequence[str], sample_time: float, force_limit: float) -> dict[str, tuple[float, str]]:
+def gain_bounds(controller: str, gains: Sequence[str], sample_time: float,
+                force_limit: float) -> dict[str, tuple[float, str]]:
     """The largest value the refinement may give each bounded gain, with the rule (one phrase).
 
-    A loop bandwidth (``bandwidth`` [Hz], ``lam / (2 pi)`` [Hz]) within the sample time's rule of
-    ``validate`` (:data:`~ident.validation.build.SAMPLES_PER_BANDWIDTH` samples per period), the SMC
-    switching gain ``K`` [N] below the motor limit ``force_limit`` [N] (a larger one alone saturates the
-    motor). The other gains have no bound but the refinement's rounds.
+    The gain that places the controller's fastest loop (its ``FASTEST_LOOP``: PID ``bandwidth``,
+    a cascade's velocity loop at 4 x ``bandwidth``, SMC ``lam / (2 pi)``, the EMPS law's
+    ``kp / (2 pi)``) within the sample time's rule of ``validate``
+    (:data:`~ident.validation.build.SAMPLES_PER_BANDWIDTH` samples per period), the SMC switching
+    gain ``K`` [N] below the motor limit ``force_limit`` [N] (a larger one alone saturates the motor).
+    The other gains have no bound but the refinement's rounds.
 
     Parameters
     ----------
+    controller : str
+        Registered controller name.
     gains : sequence of str
         The tuned gains.
     sample_time : float
@@ -352,14 +357,19 @@ def gain_bounds(gains: Sequence[str], sample_time: float, force_limit: float) ->
 
     Examples
     --------
-    >>> gain_bounds(["bandwidth"], 1e-4, 400.0)
+    >>> gain_bounds("pid", ["bandwidth"], 1e-4, 400.0)
     {'bandwidth': (1000.0, '10 samples per period at the 0.0001 s sample time')}
-    >>> {g: round(b) for g, (b, _) in gain_bounds(["lam", "K", "delta"], 1e-4, 400.0).items()}
+    >>> gain_bounds("cascade", ["bandwidth"], 1e-3, 400.0)
+    {'bandwidth': (25.0, 'velocity loop (4 x bandwidth) at 10 samples per period at the 0.001 s sample time')}
+    >>> {g: round(b) for g, (b, _) in gain_bounds("smc-pseudo", ["lam", "K", "delta"], 1e-4, 400.0).items()}
     {'lam': 6283, 'K': 400}
     """
+    from ident.control.registry import controller_class
+
+    gain, per_unit, name = controller_class(controller).FASTEST_LOOP
     rate = 1.0 / (SAMPLES_PER_BANDWIDTH * sample_time)
     sampling = f"{SAMPLES_PER_BANDWIDTH:g} samples per period at the {sample_time:g} s sample time"
-    rules = {"bandwidth": (rate, sampling), "lam": (2.0 * math.pi * rate, "lam / (2 pi) at " + sampling),
+    rules = {gain: (rate / per_unit, sampling if name == gain else f"{name} at {sampling}"),
              "K": (float(force_limit), "the motor limit")}
     return {g: rules[g] for g in gains if g in rules}
 
@@ -510,7 +520,7 @@ def tune(
     check_feasible(scenario)
     defaults = {g: float(DEFAULT_GAINS[g]) for g in gains}
     grid = coarse_grid(gains)
-    bounds = gain_bounds(gains, scenario.sample_time, scenario.plant.force_limit)
+    bounds = gain_bounds(controller, gains, scenario.sample_time, scenario.plant.force_limit)
     total = len(grid) + 1 + 2 * len(gains) * REFINE_ROUNDS
 
     done = [0]
@@ -553,7 +563,7 @@ def tune(
     if progress:
         progress(total, total, "done")
     search = (f"coarse log grid of {len(grid)} designs (each gain x{1 / SPAN:g}..x{SPAN:g} its default), then "
-              f"{rounds} rounds of local refinement ({2 * len(gains)} neighbours a round, step halved when none "
+              f"{rounds} rounds of local refinement (up to {2 * len(gains)} neighbours a round, step halved when none "
               f"improves); {len(designs)} designs in all")
     outside = sum(not e.feasible for e in found)  # the last round's neighbours outside the limits
     converged, convergence = _convergence(best, bounds, improved, rounds, factor, outside, scenario.axis)

@@ -75,7 +75,8 @@ def _check_held_out(held_out: Any) -> tuple[tuple[str, FrictionRecord], ...]:
     return tuple((str(label), rec) for label, rec in held_out)
 
 
-def _check_elements_arg(elements: int | str) -> int | None:
+def check_elements(elements: int | str) -> int | None:
+    """The ``elements`` setting checked: ``"auto"`` (None) or a whole number of elements in 1 .. MAX_ELEMENTS."""
     if elements == "auto":
         return None
     try:
@@ -185,7 +186,7 @@ def fit_gms(
         raise InputError(f"fit_gms: the 'static' parameter must be a static friction map (a Stribeck, "
                          f"CoulombViscous or AsymmetricStribeck model; read_model(path).model of a fit-static "
                          f"file); got {type(static).__name__}")
-    n_fixed = _check_elements_arg(elements)
+    n_fixed = check_elements(elements)
     held_out = _check_held_out(held_out)
     if progress is not None and not callable(progress):
         raise InputError(f"The 'progress' parameter must be a callable taking one str, or None. Got {progress!r} "
@@ -289,6 +290,11 @@ def _fit(record: FrictionRecord, static: Any, n_fixed: int | None, elements: int
         warnings.append(no_presliding_warning(pooled, micro))
     elif unresolved:
         warnings.append(no_motion_warning(at_rest, reversals.resolution, micro))
+    undone = record.drive or {}  # the drive correction the record carries
+    if unresolved and undone.get("delay_setting") == "auto":
+        warnings.append(f"the delay estimated (delay auto: {_ms(float(undone['delay']))}) is not the drive's: "
+                        "without pre-sliding in the record it aligns the friction's jump at the reversals, the stick's "
+                        "edge, with the position")
     sum_W = float(np.asarray(static.kernel_params())[1])
     if not unresolved and abs(pooled.top - sum_W) > 0.05 * sum_W:
         warnings.append(f"the virgin curve's plateau ({pooled.top:.4g} {u.force}) differs from the static model's "
@@ -319,7 +325,7 @@ def _fit(record: FrictionRecord, static: Any, n_fixed: int | None, elements: int
         fitted = pool.submit(fit_lugre_dahl, record, static, float(knots.slopes[0]), weights)
     turns = tuple(rev.index for rev in reversals.reversals)
     attraction, knots_model, shift, refinement, notes = _stages(knots, static, record, weights, refine, fit_sum_W,
-                                                                 shift_levels, say, progress, turns)
+                                                                 shift_levels, say, progress, turns, not unresolved)
     if selection is not None and refinement is not None:
         # auto: an element the refinement cannot identify (a relative standard error above 100 %)
         # is one too many; the next smaller N of the selection, until every element is identified.
@@ -330,16 +336,14 @@ def _fit(record: FrictionRecord, static: Any, n_fixed: int | None, elements: int
             say(f"  element(s) {', '.join(map(str, bad))} of {knots.n_elements + 1} not identified (relative standard "
                 f"error above {100 * MAX_RELATIVE_STDERR:g} %): N = {knots.n_elements}")
             attraction, knots_model, shift, refinement, notes = _stages(knots, static, record, weights, refine,
-                                                                         fit_sum_W, shift_levels, say, progress, turns)
+                                                                         fit_sum_W, shift_levels, say, progress, turns,
+                                                                         not unresolved)
             assert refinement is not None
         if dropped:
             selection = replace(selection, chosen=knots.n_elements,
                                 rule=f"{selection.rule}; then fewer while the refinement left an element unidentified "
                                      f"(relative standard error above {100 * MAX_RELATIVE_STDERR:g} %: "
                                      f"{'; '.join(dropped)})")
-    if unresolved:
-        # Without pre-sliding the timing has no rise to align: a delay estimate would fit the stick's edge.
-        notes = [note.removesuffix("; try --delay auto") for note in notes]
     warnings += notes
     close = [j for j in range(knots.n_elements - 1) if knots.knots[j + 1] < knots.knots[j] * 1.05]
     tiny = [j + 1 for j, a in enumerate(knots.alpha) if a < 1e-3]
@@ -392,16 +396,18 @@ def rise_at_rest(position: ArrayLike, friction: ArrayLike, reversals: Reversals)
     x, f = np.asarray(position, dtype=float), np.asarray(friction, dtype=float)
     near = REST_COUNTS * max(reversals.resolution, 0.0)
     ratios = []
+    previous = 0
     for b in reversals.branches:
+        # The rest around a turning point lies within the branch before it and this one: each sample is
+        # looked at twice at most, however many branches the record has.
+        lo = previous
+        previous = b.start
         if b.from_rest or not b.usable:
             continue
-        close = np.abs(x - b.origin) <= near
-        lo = b.start
-        while lo > 0 and close[lo - 1]:
-            lo -= 1
-        hi = b.start
-        while hi < b.stop and close[hi + 1]:
-            hi += 1
+        far = np.abs(x[lo:b.stop + 1] - b.origin) > near
+        before, after = np.flatnonzero(far[:b.start - lo]), np.flatnonzero(far[b.start - lo + 1:])
+        lo = lo + int(before[-1]) + 1 if len(before) else lo
+        hi = b.start + int(after[0]) if len(after) else b.stop
         swing = float(np.ptp(f[lo:b.stop + 1]))
         if swing > 0.0:
             ratios.append(float(np.ptp(f[lo:hi + 1])) / swing)
@@ -471,10 +477,11 @@ def unidentified_elements(refinement: Refinement) -> list[int]:
 
 def _stages(knots: KnotsFit, static: Any, record: FrictionRecord, weights: NDArray[np.float64], refine: bool,
             fit_sum_W: bool, shift_levels: bool, say: Callable[[str], None],
-            progress: Callable[[str], None] | None, turns: Sequence[int] | None = None
+            progress: Callable[[str], None] | None, turns: Sequence[int] | None = None, presliding: bool = True
             ) -> tuple[AttractionFit, GMS, float, Refinement | None, list[str]]:
     """From the knots fit: C by the 1-D search, the level shift, the refinement; and their warnings
-    (``turns``: the record's reversals, the branches of the refinement's jackknife)."""
+    (``turns``: the record's reversals, the branches of the refinement's jackknife; ``presliding``:
+    whether the record holds pre-sliding, :func:`timing_warning`)."""
     u = unit_system(record.axis)
     warnings: list[str] = []
     # C starts at its default, which is kept when the data do not determine it
@@ -513,17 +520,18 @@ def _stages(knots: KnotsFit, static: Any, record: FrictionRecord, weights: NDArr
             refinement = refine_gms(moved, record, weights, fit_sum_W=fit_sum_W, fit_C=attraction.identifiable,
                                     progress=progress, level_shift=True, branches=turns)
         if refinement.timing_stderr is not None and timing_at_bound(refinement.timing, record.time):
-            warnings.append(timing_warning(record))
+            warnings.append(timing_warning(record, presliding))
         C_row = next(p for p in refinement.parameters if p.name == "C")
         if C_row.note == "at its bound":
             warnings.append(f"the refined C is at its bound ({C_row.value:.3g} {u.render('N/s')})")
     return attraction, knots_model, shift, refinement, warnings
 
 
-def timing_warning(record: FrictionRecord) -> str:
+def timing_warning(record: FrictionRecord, presliding: bool = True) -> str:
     """The warning of a refined timing at its bound: advice to estimate the delay, or, when
     the record's delay was estimated already (``delay="auto"``), that this record does not
-    determine it.
+    determine it; on a record without pre-sliding (``presliding`` false), that the timing aligns
+    the stick's edge and says nothing of a delay.
 
     Examples
     --------
@@ -535,11 +543,18 @@ def timing_warning(record: FrictionRecord) -> str:
     >>> auto = replace(DriveEstimate.fixed(-3e-3, 0.0, 1e-3), delay_setting="auto")
     >>> "try" in timing_warning(replace(rec, drive=auto.to_dict()))
     False
+    >>> timing_warning(rec, presliding=False)[-56:]
+    "stick's edge, with the position, which measures no delay"
     """
-    head = (f"the timing of the friction against the position is at its bound ({TIMING_BOUND:g} sample): the force "
-            "and the position are further apart in time")
+    head = f"the timing of the friction against the position is at its bound ({TIMING_BOUND:g} sample)"
     drive = record.drive or {}
-    if drive.get("delay_setting") != "auto":
+    auto = drive.get("delay_setting") == "auto"
+    if not presliding:
+        # Without pre-sliding there is no rise to align: the force jumps when the axis slides off.
+        return (f"{head}: without pre-sliding in the record (above) it aligns the friction's jump at the reversals, "
+                "the stick's edge, with the position, which measures no delay")
+    head += ": the force and the position are further apart in time"
+    if not auto:
         return f"{head}; try --delay auto"
     return (f"{head}, although the delay was estimated (delay auto: {_ms(float(drive['delay']))}, "
             f"{float(drive['delay_samples']):.3g} samples): with that delay undone the refinement's timing is "
