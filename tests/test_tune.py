@@ -227,3 +227,16 @@ def test_the_tuned_loop_stays_within_validates_sample_time_rule(monkeypatch: pyt
     beyond = {**result.gains, gain: 1.01 * result.gains[gain]}
     with pytest.warns(Warning, match="slow for the loop"):
         check_sampling(sc.sample_time, loop_bandwidths([RunSpec(controller, gains=beyond)]))
+
+
+def test_a_slow_sample_time_keeps_the_grid_within_the_bound(monkeypatch: pytest.MonkeyPatch) -> None:
+    # At 1 ms a cascade's bandwidth is bounded at 25 Hz (its velocity loop at 100 Hz), below its 30 Hz
+    # default: the grid's values past it are taken at it, the defaults stay a reference row only, and the
+    # tuned design keeps validate's sample-time rule.
+    _fake_glitch(monkeypatch, lambda value: 1e-6 / value)
+    design = DesignModel(mass=20.0, damping=0.0, friction=GMS())
+    sc = make_scenario(design, AxisPlant(mass=20.0, friction=GMS()), replace(SHORT, sample_time=1e-3)).scenario
+    result = tune(sc, "cascade")
+    assert result.gains["bandwidth"] == pytest.approx(25.0, rel=1e-12)
+    assert max(e.gains["bandwidth"] for e in result.designs if e is not result.default) <= 25.0 * (1 + 1e-12)
+    assert "the defaults are past their bound (bandwidth 30 > 25 Hz), a reference only" in result.search

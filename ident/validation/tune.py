@@ -519,8 +519,14 @@ def tune(
     gains = check_limits(controller, max_chattering, scenario.plant.force_limit, scenario.axis)
     check_feasible(scenario)
     defaults = {g: float(DEFAULT_GAINS[g]) for g in gains}
-    grid = coarse_grid(gains)
     bounds = gain_bounds(controller, gains, scenario.sample_time, scenario.plant.force_limit)
+    # A grid value past a gain's bound (a slow sample time) is taken at the bound: no design the
+    # search can choose breaks validate's sample-time rule.
+    grid = []
+    for point in coarse_grid(gains):
+        held = {g: min(v, bounds[g][0]) if g in bounds else v for g, v in point.items()}
+        if held not in grid:
+            grid.append(held)
     total = len(grid) + 1 + 2 * len(gains) * REFINE_ROUNDS
 
     done = [0]
@@ -539,7 +545,8 @@ def tune(
 
     default, *coarse = run([defaults, *grid], "grid")
     designs = [default, *coarse]
-    feasible = [e for e in designs if e.feasible]
+    # The defaults are the reference row; beyond a bound (a slow sample time) they are not a candidate.
+    feasible = [e for e in designs if e.feasible and all(e.gains[g] <= bounds[g][0] * (1 + 1e-12) for g in bounds)]
     if not feasible:
         raise FitError(_best_reached(designs, max_chattering, scenario.plant.force_limit, scenario.axis))
     best = min(feasible, key=_rank)
@@ -565,6 +572,11 @@ def tune(
     search = (f"coarse log grid of {len(grid)} designs (each gain x{1 / SPAN:g}..x{SPAN:g} its default), then "
               f"{rounds} rounds of local refinement (up to {2 * len(gains)} neighbours a round, step halved when none "
               f"improves); {len(designs)} designs in all")
+    past = [g for g in bounds if defaults[g] > bounds[g][0] * (1 + 1e-12)]
+    if past:
+        search += ("; the defaults are past their bound (" + ", ".join(
+            f"{g} {defaults[g]:.4g} > {bounds[g][0]:.4g} {gain_unit(g, scenario.axis)}" for g in past)
+            + "), a reference only, not a candidate")
     outside = sum(not e.feasible for e in found)  # the last round's neighbours outside the limits
     converged, convergence = _convergence(best, bounds, improved, rounds, factor, outside, scenario.axis)
     return TuneResult(controller, best, default, tuple(designs), max_chattering, scenario.plant.force_limit,
@@ -593,8 +605,7 @@ def _convergence(best: Evaluation, bounds: dict[str, tuple[float, str]], improve
     """
     at = [g for g in bounds if best.gains[g] >= bounds[g][0] * (1 - 1e-12)]
     if at:
-        what = "; ".join(f"{g} {best.gains[g]:.4g} {gain_unit(g, axis)} "
-                         f"{'at' if best.gains[g] <= bounds[g][0] * (1 + 1e-12) else 'beyond'} its bound "
+        what = "; ".join(f"{g} {best.gains[g]:.4g} {gain_unit(g, axis)} at its bound "
                          f"{bounds[g][0]:.4g} {gain_unit(g, axis)} ({bounds[g][1]})" for g in at)
         return False, f"{EDGE}: {what}; the search goes no further, a better design may lie beyond it"
     if improved:
