@@ -165,3 +165,13 @@ def test_tune_warns_when_the_circle_leaves_the_table(models) -> None:
         tune_from_files(models["stroke"], "pid", options=SHORT)
     said = _range_warnings([str(w.message) for w in caught])
     assert len(said) == 1 and "knots from 0 to 60 mm" in said[0] and "x spans -30 to 30 mm" in said[0]
+
+
+@pytest.mark.parametrize("reference, share", [("circle", 0.25), ("sine", 0.5)])
+def test_the_shortest_duration_allowed_runs_at_any_frequency(reference: str, share: float) -> None:
+    # A --duration of exactly a quarter revolution (half a sine period), whose product with the frequency
+    # may round below it, gives one reversal rather than a refusal.
+    for frequency in (0.1, 0.09, 0.18, 0.36, 0.41, 0.47, 0.72, 0.73):  # all but 0.1 round below
+        ref = make_reference(ScenarioOptions(reference=reference, frequency=frequency, duration=share / frequency,
+                                             sample_time=1e-3))
+        assert len(ref.reversals) == 1

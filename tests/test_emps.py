@@ -11,6 +11,7 @@ border 5 fs / cut-off) is that recipe.
 
 from __future__ import annotations
 
+import math
 import os
 from pathlib import Path
 
@@ -56,9 +57,12 @@ def test_emps_idim_ls_matches_published_estimates(tmp_path, capsys):
     for name in ("mass", "sigma_2", "F_c"):
         assert values[name] == pytest.approx(PUBLISHED[name], rel=0.01), name
     assert abs(values["offset"] - PUBLISHED["offset"]) < 0.1
-    # relative standard deviations of the paper: M 0.11 %, Fv 0.56 %, Fc 0.50 %
+    # relative standard deviations of the paper: M 0.11 %, Fv 0.56 %, Fc 0.50 %, the IDIM-LS ones, kept in
+    # the model file beside the standard errors, which the block jackknife widens (correlated residuals)
+    idim_ls = mf.fit["processing"]["idim_ls_stderr"]
     for name, rel in (("mass", 0.0011), ("sigma_2", 0.0056), ("F_c", 0.0050)):
-        assert mf.stderr[name] / values[name] == pytest.approx(rel, rel=0.25), name
+        assert idim_ls[name] / values[name] == pytest.approx(rel, rel=0.25), name
+        assert mf.stderr[name] >= idim_ls[name]
     assert "4.0" in report  # relative force error of the fit, published 4.08 %
     validation = mf.fit["validation"]["relative_error_pct"]
     assert validation == pytest.approx(PUBLISHED_CROSS_VALIDATION, abs=0.1)
@@ -115,3 +119,23 @@ def test_the_drive_command_mapped_as_force_without_its_gain_is_refused(tmp_path,
     err = capsys.readouterr().err.strip()
     assert code == 2 and len(err.splitlines()) == 1 and not out.exists()
     assert "is the EMPS drive's command in V" in err and f"--force-gain {GAIN}" in err
+
+
+def test_the_two_records_agree_within_the_standard_errors(tmp_path, capsys):
+    # The estimation and the pulses records of one machine: their Coulomb-viscous fits agree within the
+    # standard errors (the IDIM-LS ones widened by the block jackknife: the decimated residuals are
+    # correlated), where the IDIM-LS errors alone put sigma_2 3.4 and F_c 2.6 of theirs apart.
+    fits = {}
+    for record in ("DATA_EMPS", "DATA_EMPS_PULSES"):
+        out = tmp_path / f"{record}.json"
+        assert main(["fit-static", str(EMPS / f"{record}.mat"), *COLUMNS, "--model", "coulomb-viscous",
+                     "--estimate-mass", "--offset", "--out", str(out)]) == 0
+        fits[record] = read_model(out)
+    capsys.readouterr()
+    a, b = fits["DATA_EMPS"], fits["DATA_EMPS_PULSES"]
+    for name in ("F_c", "sigma_2", "offset"):
+        apart = abs(a.values[name] - b.values[name]) / math.hypot(a.stderr[name], b.stderr[name])
+        naive = abs(a.values[name] - b.values[name]) / math.hypot(
+            *(f.fit["processing"]["idim_ls_stderr"][name] for f in (a, b)))
+        assert apart < 1.5, (name, apart)
+        assert naive > 2.5 or name == "offset", (name, naive)  # what the IDIM-LS errors alone say

@@ -702,3 +702,10 @@ def test_comparison_table_shows_a_long_held_out_name_in_full_and_keeps_its_colum
     for line, values in zip(lines[2:4], cells):
         assert line.endswith(values[1]) and len(line) == len(head)
         assert line.index(values[0]) + len(values[0]) == head.index("fit record") + len("fit record")
+
+
+def test_a_bad_elements_option_is_refused_before_the_record_loads(tmp_path, capsys):
+    record = Path(__file__).resolve().parents[1] / "data" / "presliding.csv"
+    assert main(["fit-gms", str(record), "--elements", "0", "--out", str(tmp_path / "g.json")]) == 2
+    out, err = capsys.readouterr()
+    assert out == "" and err.strip().endswith("--elements must be an int in [1, 20] or 'auto'. Got '0' instead.")

@@ -10,15 +10,23 @@ from __future__ import annotations
 
 import json
 import math
+from pathlib import Path
 
 import numpy as np
 import pytest
 
 from ident.cli import main
 from ident.data.dataset import Dataset
+from ident.data.loaders import load_record
 from ident.errors import InputError
 from ident.fitting.plateaus import Plateau, batch_mean, find_plateaus
-from ident.fitting.static import fit_inverse_dynamics, fit_static, fit_stribeck, validate_static
+from ident.fitting.static import (
+    fit_inverse_dynamics,
+    fit_static,
+    fit_stribeck,
+    prepare_inverse_dynamics,
+    validate_static,
+)
 from ident.modelfile import read_model
 from ident.models.static import AsymmetricStribeck, CoulombViscous, Stribeck
 
@@ -260,6 +268,24 @@ def test_inverse_dynamics_recovers_mass_friction_offset():
     v2 = np.gradient(x2, t)
     F2 = 30.0 * np.gradient(v2, t) + 18.0 * np.sign(v2) + 90.0 * v2 + 2.0
     assert validate_static(res, Dataset(time=t, position=x2, force=F2)).relative_error_pct < 3.0
+
+
+def test_inverse_dynamics_leaves_out_the_rests_of_a_stop_and_go_record():
+    """The shipped constant-velocity record rests half its time (holds between the speeds), where a stuck
+    axis's friction holds any force up to break-away: those samples left out, the levels and the mass
+    are those of the truth within 3 standard errors (with the rests: F_c 22.3 +/- 0.15 N against 20)."""
+    root = Path(__file__).resolve().parents[1]
+    record = load_record(root / "data" / "constant_velocity.csv")
+    truth = json.loads((root / "data" / "constant_velocity.truth.json").read_text())
+    res = fit_inverse_dynamics(record, model="stribeck", offset=False, compare=False)
+    assert res.processing["rest_left_out_s"] > 0.4 * (record.time[-1] - record.time[0])
+    for name in ("F_c", "mass"):
+        value = truth["parameters"][name]["value"]
+        assert abs(res[name].value - value) < 3.0 * res[name].stderr, (name, res[name].value, value)
+    # A trajectory that never rests keeps every sample (the EMPS records: exactly IDIM-LS).
+    t = np.arange(0.0, 4.0, 1e-3)
+    prep = prepare_inverse_dynamics(Dataset(time=t, position=0.01 * np.sin(2 * np.pi * t), force=np.zeros_like(t)))
+    assert prep.rows is None and prep.rest_time == 0.0
 
 
 def test_inverse_dynamics_needs_a_mass_option():

@@ -626,3 +626,17 @@ def test_writing_over_a_records_truth_file_warns(tmp_path: Path, capsys) -> None
                     "them)"]
     assert main(["fit-static", str(record), "--out", str(tmp_path / "fit.json")]) == 0
     assert "truth file" not in capsys.readouterr().err
+
+
+def test_the_librarys_own_runtime_warnings_print_without_a_file_and_line(capsys: pytest.CaptureFixture) -> None:
+    # The compiled-backend warning is a RuntimeWarning of the library's own, meant for the user: one line
+    # without the Python file and line; numpy's RuntimeWarning keeps them (a place to look).
+    from ident.cli import _one_line_warnings
+    from ident.kernels.native import CompiledBackendWarning
+
+    show = _one_line_warnings("validate", lambda *args: None)
+    show("compiled simulation backend unavailable (no C compiler)", CompiledBackendWarning, "/x/batch.py", 262)
+    show("overflow encountered in exp", RuntimeWarning, "/x/numpy/core.py", 12)
+    lines = capsys.readouterr().err.splitlines()
+    assert lines == ["ident validate: warning: compiled simulation backend unavailable (no C compiler)",
+                     "ident validate: warning: overflow encountered in exp (core.py line 12)"]

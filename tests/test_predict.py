@@ -134,7 +134,7 @@ def test_a_generated_records_friction_column_is_named_the_true_friction(tmp_path
     root = Path(__file__).resolve().parents[1]
     assert main(["predict", str(root / "fitting/gms.json"), str(root / "data/presliding_heldout.csv"),
                  "--out", str(tmp_path / "p.csv")]) == 0
-    assert "(a generated record: its friction column is the true friction, without noise; fit-gms compares" \
+    assert "(a generated record: its friction column is the true friction, without noise; the fits compare" \
         in capsys.readouterr().out
 
 

@@ -49,13 +49,15 @@ def example_lines(what: str, command: str) -> list[str]:
     ...                                   "--column force=vir --force-gain 35.15065188 --model coulomb-viscous"):
     ...     print(line)
     example (EMPS):
-      ident fit-static DATA --column time=t --column position=qm --column force=vir
-        --force-gain 35.15065188 --model coulomb-viscous
+      ident fit-static DATA --column time=t --column position=qm \\
+        --column force=vir --force-gain 35.15065188 --model coulomb-viscous
     """
     lines = [f"example ({what}):", " "]
-    # Break between options only, so that each keeps its value on its line.
+    # Break between options only, so that each keeps its value on its line; a backslash ends each
+    # line but the last, so that the lines paste into a shell as one command.
     for piece in command.replace(" --", "\0--").split("\0"):
-        if len(lines[-1]) + 1 + len(piece) > HELP_WIDTH and lines[-1].strip():
+        if len(lines[-1]) + 3 + len(piece) > HELP_WIDTH and lines[-1].strip():
+            lines[-1] += " \\"
             lines.append("   ")
         lines[-1] += " " + piece
     return lines

@@ -52,8 +52,8 @@ EPILOG = """\
 exit codes: 0 done, 1 a fit failed, 2 bad usage or bad input (missing static model, no reversals,
 no pre-sliding range, more elements than the data support)
 examples:
-  ident generate all && ident fit-static data/constant_velocity.csv
-    && ident fit-plant data/frf.csv && ident fit-gms
+  ident generate all && ident fit-static data/constant_velocity.csv && \\
+    ident fit-plant data/frf.csv && ident fit-gms
   ident fit-gms data/tribometer/test_data_2.txt --static fitting/tribometer_static.json
     (mass 0: the rig measures friction directly)
 """

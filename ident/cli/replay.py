@@ -29,7 +29,7 @@ def add_parser(subparsers: argparse._SubParsersAction) -> None:
     p.add_argument("--substeps", type=int, default=None, metavar="N",
                    help="plant steps per controller sample, in [1, 10000] (default: the loop file's "
                         "integrator steps, else 10; static maps are integrated exactly unless the loop file "
-                        "names another integrator)")
+                        "or --integrator names another integrator)")
     p.add_argument("--integrator", default=None, metavar="METHOD",
                    help="the plant's integrator in place of the loop file's: exact (any model; a state's own step, "
                         "static maps exactly) or euler, heun, bogacki-shampine, rk4, dormand-prince (static maps "

@@ -179,10 +179,10 @@ def known_record(table: Table, mapping: Mapping[str, str], gain: float | None, a
     if mapping and gain is None and is_emps(table) and mapping.get("force", "").strip() == "vir":
         # Mapped without a unit, the command would be taken as newtons: a mass 35 times too small.
         gtau = np.asarray(table.variables.get("gtau", np.nan), dtype=float).ravel()
-        stored = f" (the file's gtau: --force-gain {gtau[0]:.10g})" if gtau.size == 1 and np.isfinite(gtau[0]) else ""
+        stored = f"the file's gtau: --force-gain {gtau[0]:.10g}; " if gtau.size == 1 and np.isfinite(gtau[0]) else ""
         raise InputError(f"{table.label}: variable 'vir' (for force) is the EMPS drive's command in V, force = "
-                         f"gtau vir; give --force-gain G in N/V{stored}, or leave out --column to read the record as "
-                         "the file describes it")
+                         f"gtau vir; give --force-gain G in N/V ({stored}force_gain=G in Python), or leave out "
+                         "--column (the mapping in Python) to read the record as the file describes it")
     if mapping or not (is_emps(table) or is_tribometer(table)):
         return None
     if axis == "rotary":

@@ -13,7 +13,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Callable, Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from typing import Any
 
 import numpy as np
@@ -24,6 +24,7 @@ from ident.fitting.gms.prediction import Validation, predict_friction, validate_
 from ident.fitting.gms.record import FrictionRecord
 from ident.fitting.results import ParameterEstimate, estimates
 from ident.models.dynamic import DAHL_PARAMETERS, LUGRE_PARAMETERS, Dahl, LuGre
+from ident.models.parameters import stderr_exceeds_value
 from ident.units import UnitSystem, unit_system
 
 
@@ -134,6 +135,9 @@ def _fit_two(make: Any, names: tuple[str, str], specs: Sequence[Any], starts: Se
     rmse = float(np.sqrt(np.mean((best.residual[keep] / sw[keep]) ** 2)))
     notes = {name: "at its bound" for name in best.at_bound}
     rows = estimates(names, [a, b], cov, specs, notes=notes, unidentifiable=notes.keys())
+    # A standard error above the value: the record does not determine it (printed as such).
+    rows = tuple(replace(p, identifiable=False, note="not determined by the record")
+                 if stderr_exceeds_value(p.value, p.stderr) else p for p in rows)
     return DynamicFit(model, rows, rmse, record.axis)
 
 

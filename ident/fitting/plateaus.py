@@ -182,9 +182,12 @@ def lost_line(lost: Sequence[LostSegment], axis: str = "linear") -> str | None:
                 why = "too short once the force settles (it drifts, as a position force makes it)"
             else:
                 signals = " or the ".join(dict.fromkeys(g.signal for g in segments if g.signal))
-                why = ("too short before its end transient (the signal leaves its level early" if transient == "end"
-                       else "too short after the start transient (break-away, stick-slip") + (
-                    f"; the {signals} settles last)" if signals else ")")
+                if transient == "end":
+                    why = "too short before its end transient (" + (
+                        f"the {signals} leaves its level early)" if signals else "a signal leaves its level early)")
+                else:
+                    why = "too short after the start transient (break-away, stick-slip" + (
+                        f"; the {signals} settles last)" if signals else ")")
             parts.append(f"{speeds} {why}: {left} s of the {max(g.needed for g in segments):.2f} s needed")
         else:
             parts.append(f"{speeds} " + {"drift": "its force does not settle (it drifts, as a position force makes it)",

@@ -107,7 +107,14 @@ class ParameterEstimate:
 
     def line(self) -> str:
         """One report line: ``name = value +/- stderr unit (rel %)  meaning [note]``."""
-        value = format_value(self.value, self.stderr)
+        # A value its data do not determine (flagged so): its standard error, however large, is no
+        # rounding for it, and it goes to the note.
+        undetermined = not self.identifiable and self.stderr is not None and not self.fixed
+        value = format_value(self.value, None if undetermined else self.stderr)
+        if undetermined:
+            body = f"{self.name:<11} = {value:>12}     {'(no stderr)':<9} {self.unit:<6} {'':<10}"
+            text = f"{body} {self.description}".rstrip()
+            return text + f"  [{(self.note + '; ') if self.note else ''}standard error {self.stderr:.2g} {self.unit}]"
         if self.stderr is not None:
             rel = self.relative_stderr
             rel_text = f"({100 * rel:.2g} %)" if rel is not None else ""

@@ -195,8 +195,8 @@ class Prediction:
         else:
             lines.append(f"  NRMSE of the total against the record's '{self.measured_name}' column: {total:.3f} %")
             if self.measured_name == "friction" and self.generated:
-                lines.append("  (a generated record: its friction column is the true friction, without noise; fit-gms "
-                             "compares with the measured friction F - m a, noise included, and reports more)")
+                lines.append("  (a generated record: its friction column is the true friction, without noise; the fits "
+                             "compare their models with the measured force, noise included, and so give more)")
             if self.measured_name == "force":
                 lines.append("  (the force column also holds the inertial force mass a: the error includes it)")
         return "\n".join(lines)

@@ -112,7 +112,7 @@ def _check_circle(radius: float, frequency: float, sample_time: float, revolutio
     _positive(name, revolutions, "-")
     _positive("ramp_time", ramp_time, "s", zero=True)
     _positive("tail", tail, "s", zero=True)
-    if revolutions < minimum:
+    if revolutions < minimum * (1.0 - 1e-9):  # a duration of exactly a quarter, times the frequency, may round below
         raise InputError(f"The {name!r} parameter must be at least {minimum:g} ({what}, one evaluated "
                          f"reversal). Got {revolutions!r} instead.")
 

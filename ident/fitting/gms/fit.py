@@ -294,7 +294,8 @@ def _fit(record: FrictionRecord, static: Any, n_fixed: int | None, elements: int
     if unresolved and undone.get("delay_setting") == "auto":
         warnings.append(f"the delay estimated (delay auto: {_ms(float(undone['delay']))}) is not the drive's: "
                         "without pre-sliding in the record it aligns the friction's jump at the reversals, the stick's "
-                        "edge, with the position")
+                        "edge, with the position; the fit undid it all the same: fit again with --delay none, or a "
+                        "delay measured otherwise (fit-plant's)")
     sum_W = float(np.asarray(static.kernel_params())[1])
     if not unresolved and abs(pooled.top - sum_W) > 0.05 * sum_W:
         warnings.append(f"the virgin curve's plateau ({pooled.top:.4g} {u.force}) differs from the static model's "

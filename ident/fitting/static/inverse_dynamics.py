@@ -7,6 +7,12 @@ decimated (parallel filtering with an order-8 Chebyshev filter run both ways, th
 sample in ``decimation`` kept). Linear models (Coulomb-viscous) are solved by least
 squares in one step, exactly IDIM-LS; the Stribeck map by nonlinear least squares on the
 same decimated columns.
+
+Samples where the axis rests (its filtered speed below :data:`REST_SHARE` of its 99th
+percentile for :data:`REST_TIME` or longer, and the decimation filter's reach around them)
+are left out of every fit: a stuck axis's friction holds whatever force acts, up to the
+break-away level, which no map of the velocity describes. A trajectory that never stops (the
+EMPS records: no rest of 20 ms) keeps every sample, exactly IDIM-LS.
 """
 
 from __future__ import annotations
@@ -40,8 +46,19 @@ from ident.fitting.static.layout import (
     check_motion,
 )
 from ident.fitting.static.result import StaticFitResult, map_curves
-from ident.fitting.static.solve import solve
+from ident.fitting.static.solve import block_jackknife, solve
 from ident.units import LINEAR, UnitSystem, check_axis, unit_system
+
+REST_SHARE = 0.01
+"""Speed below which the axis may rest, as a share of its 99th-percentile speed [-]."""
+REST_TIME = 0.02
+"""Shortest time below that speed that counts as a rest [s] (a reversal passes zero in less)."""
+JACKKNIFE_BLOCKS = 20
+"""Runs of neighbouring decimated samples of the delete-one-block jackknife that widens the
+IDIM-LS covariance (:func:`~ident.fitting.static.solve.block_jackknife`) [-]."""
+REST_REACH = 4
+"""Decimation factors around a rest whose decimated samples the rest's force still reaches [-]
+(the order-8 decimation filter's impulse response, run both ways)."""
 
 
 @dataclass(frozen=True, eq=False)
@@ -66,6 +83,11 @@ class InverseDynamicsData:
         Decimation factor.
     border : int
         Samples dropped at each end (edge effects of filter and differences).
+    rows : ndarray of int, optional
+        The decimated samples kept (away from the rests), indices into the decimation of the
+        full-rate columns; None: all (``force`` and the other decimated columns are these rows).
+    rest_time : float
+        Time at rest left out [s].
     """
 
     velocity: NDArray[np.float64]
@@ -77,16 +99,22 @@ class InverseDynamicsData:
     cutoff_hz: float
     decimation: int
     border: int
+    rows: NDArray[np.intp] | None = None
+    rest_time: float = 0.0
 
     def decimate(self, columns: NDArray[np.float64]) -> NDArray[np.float64]:
-        """Parallel filtering and decimation of full-rate columns (axis 0)."""
-        return _decimate(columns, self.decimation)
+        """Parallel filtering and decimation of full-rate columns (axis 0), the kept rows only."""
+        out = _decimate(columns, self.decimation)
+        return out if self.rows is None else out[self.rows]
 
     def processing(self) -> dict[str, Any]:
         """Settings as a plain dictionary."""
         return {"filter": "butterworth order 4, filtfilt", "cutoff_hz": self.cutoff_hz,
                 "derivatives": "central differences", "decimation": self.decimation,
-                "decimation_filter": "chebyshev I order 8, zero phase", "border_samples": self.border}
+                "decimation_filter": "chebyshev I order 8, zero phase", "border_samples": self.border,
+                "rest_left_out_s": self.rest_time,
+                "rest_rule": f"speed below {100 * REST_SHARE:g} % of its 99th percentile for {1e3 * REST_TIME:g} ms "
+                             f"or more, and {REST_REACH} decimation factors around"}
 
 
 
@@ -118,16 +146,21 @@ class _DecimatedFriction:
     columns (Stribeck). The Coulomb-viscous map needs no decimation after the first.
     """
 
-    def __init__(self, layout: _Layout, v: NDArray[np.float64], q: int) -> None:
-        self.layout, self.q = layout, q
+    def __init__(self, layout: _Layout, v: NDArray[np.float64], q: int, rows: NDArray[np.intp] | None = None) -> None:
+        self.layout, self.q, self.rows = layout, q, rows
         self.masks = layout.side_masks(v)
         sgn = np.sign(v)
         self.v = v
         self.sgn = [np.where(m, sgn, 0.0) for m in self.masks]
-        lin = _decimate_rows(np.array([c for m, g in zip(self.masks, self.sgn) for c in (g, np.where(m, v, 0.0))]), q)
+        lin = self._decimate(np.array([c for m, g in zip(self.masks, self.sgn) for c in (g, np.where(m, v, 0.0))]))
         self.d_sgn, self.d_v = lin[0::2], lin[1::2]
         self._key: bytes | None = None
         self._d_e: NDArray[np.float64] | None = None
+
+    def _decimate(self, rows: NDArray[np.float64]) -> NDArray[np.float64]:
+        """:func:`_decimate_rows` of full-rate rows, the kept decimated samples only."""
+        out = _decimate_rows(rows, self.q)
+        return out if self.rows is None else out[:, self.rows]
 
     def _exp_terms(self, side: int, v_s: float, delta: float) -> tuple[NDArray[np.float64], ...]:
         """``sgn E``, ``ud`` and ``ln u`` of one direction at full rate (zero outside it)."""
@@ -146,7 +179,7 @@ class _DecimatedFriction:
             return self.d_sgn.T.copy()
         if model == "coulomb-viscous":
             return np.column_stack([c for a, b in zip(self.d_sgn, self.d_v) for c in (a, b)])
-        d_e = _decimate_rows(np.array([self._exp_terms(s, v_s, delta)[0] for s in range(len(self.masks))]), self.q)
+        d_e = self._decimate(np.array([self._exp_terms(s, v_s, delta)[0] for s in range(len(self.masks))]))
         return np.column_stack([c for a, e, b in zip(self.d_sgn, d_e, self.d_v) for c in (a - e, e, b)])
 
     def _decimated_exp(self, p: NDArray[np.float64]) -> NDArray[np.float64]:
@@ -154,7 +187,7 @@ class _DecimatedFriction:
         if key != self._key or self._d_e is None:
             k = len(self.layout.side_names)
             rows = [self._exp_terms(s, p[s * k + 2], p[s * k + 3])[0] for s in range(len(self.masks))]
-            self._d_e, self._key = _decimate_rows(np.array(rows), self.q), key
+            self._d_e, self._key = self._decimate(np.array(rows)), key
         return self._d_e
 
     def force(self, p: NDArray[np.float64]) -> NDArray[np.float64]:
@@ -190,7 +223,7 @@ class _DecimatedFriction:
             m = self.masks[s]
             rows += [np.where(m, sgn_e * (F_s - F_c) * delta * ud / v_s, 0.0),
                      np.where(m, -sgn_e * (F_s - F_c) * ud * lnu, 0.0)]
-        d_j = _decimate_rows(np.array(rows), self.q)
+        d_j = self._decimate(np.array(rows))
         cols = []
         for s in range(len(self.masks)):
             cols += [self.d_sgn[s] - d_e[s], d_e[s], d_j[2 * s], d_j[2 * s + 1], self.d_v[s]]
@@ -266,9 +299,38 @@ def prepare_inverse_dynamics(
     vel, acc = vel[keep], acc[keep]
     force = np.asarray(dataset.force, dtype=float)[keep]
     cols = _decimate(np.column_stack([force, acc, vel]), q)
+    rows, rest_time = _away_from_rest(vel, q, dt, len(cols))
+    if rows is not None and len(rows) < max(30, 3 * 8):
+        raise InputError(f"{where}: the axis rests for {rest_time:.3g} s of the record and moves too little for "
+                         f"inverse dynamics ({len(rows)} decimated samples left away from its rests)")
+    pick = slice(None) if rows is None else rows
     return InverseDynamicsData(
-        velocity=vel, acceleration=acc, force=cols[:, 0], acceleration_d=cols[:, 1], velocity_d=cols[:, 2],
-        time_d=t[keep][::q], cutoff_hz=fc, decimation=q, border=nb)
+        velocity=vel, acceleration=acc, force=cols[pick, 0], acceleration_d=cols[pick, 1], velocity_d=cols[pick, 2],
+        time_d=t[keep][::q][pick], cutoff_hz=fc, decimation=q, border=nb, rows=rows, rest_time=rest_time)
+
+
+def _away_from_rest(velocity: NDArray[np.float64], q: int, dt: float,
+                    n_rows: int) -> tuple[NDArray[np.intp] | None, float]:
+    """The decimated rows away from the rests of a full-rate ``velocity`` [m/s] (module text), and the
+    time at rest [s]; (None, 0.0) when the axis never rests.
+
+    Examples
+    --------
+    >>> v = np.r_[np.ones(500), np.zeros(300), -np.ones(500)]  # a 0.3 s rest at 1 kHz
+    >>> rows, rest = _away_from_rest(v, 10, 1e-3, 130)
+    >>> rest, len(rows), int(rows[45]), int(rows[46])
+    (0.3, 92, 45, 84)
+    """
+    slow = np.abs(velocity) < REST_SHARE * float(np.percentile(np.abs(velocity), 99))
+    edges = np.flatnonzero(np.diff(np.r_[0, slow.astype(np.int8), 0]))
+    starts, stops = edges[0::2], edges[1::2]
+    long = (stops - starts) * dt >= REST_TIME
+    if not long.any():
+        return None, 0.0
+    keep = np.ones(n_rows, dtype=bool)
+    for i0, i1 in zip(starts[long], stops[long]):
+        keep[max(0, i0 // q - REST_REACH):min(n_rows, -(-i1 // q) + REST_REACH)] = False
+    return np.flatnonzero(keep), float(np.sum(stops[long] - starts[long]) * dt)
 
 
 def fit_inverse_dynamics(
@@ -441,7 +503,7 @@ def _fit_id(
             raise InputError(f"{source or 'record'}: too few samples moving in the {direction} direction for a "
                              f"direction-dependent fit")
     ones = np.ones(len(y))
-    friction = _DecimatedFriction(layout, v_full, prep.decimation)
+    friction = _DecimatedFriction(layout, v_full, prep.decimation, prep.rows)
     starts = _grid_starts(layout, v_full, y, ones, extra, None, n_keep=1, basis=friction.grid_basis)
     i_mass = layout.n_friction
     i_offset = i_mass + (1 if estimate_mass else 0)
@@ -466,9 +528,26 @@ def _fit_id(
     if "mass" in sol.at_bound:
         raise FitError(_mass_at_bound(sol.values[i_mass], sol.residual, prep.force, source, units))
     values = dict(zip(layout.names, sol.values))
+    idim_ls: dict[str, float] = {}
+
+    def widen(held: Any) -> Any:
+        # The decimated residuals are correlated (the filters, a model error that lasts): the
+        # IDIM-LS covariance, kept for comparison with published figures, is raised to a
+        # delete-one-block jackknife's in every direction.
+        from ident.data.delay import widened
+
+        idim_ls.update({n: se for n in held.names if (se := held.stderr_of(n)) is not None})
+        jack = block_jackknife(held, JACKKNIFE_BLOCKS)
+        if held.covariance is None or jack is None:
+            return held
+        free = [held.names.index(n) for n in held.free()]  # the held and bounded rows are not numbers
+        cov = held.covariance.copy()
+        cov[np.ix_(free, free)] = widened(cov[np.ix_(free, free)], jack[np.ix_(free, free)])
+        return replace(held, covariance=cov)
+
     sol, params, names, corr, warnings = flag_and_estimate(layout, sol, values, prep.velocity_d, MIN_STRIBECK_SAMPLES,
                                                            "decimated samples", mass, level_only,
-                                                           a=prep.acceleration_d, units=units)
+                                                           a=prep.acceleration_d, widen=widen, units=units)
     if level_only:
         model = "coulomb-viscous"
     rss = float(np.sum(sol.residual**2))
@@ -483,12 +562,15 @@ def _fit_id(
     summary = FitSummary(method=f"{method} (relative force error {rel:.3g} %)", n_samples=n, rmse=rmse, rss=rss,
                          aic=aic, bic=bic, condition=sol.condition, source=source, warnings=tuple(warnings),
                          uncertainty="s^2 (J^T J)^-1 of the decimated samples, scaled by the residual variance "
-                                     "(the IDIM-LS standard errors)" + conditional_on(params))
+                                     "(the IDIM-LS standard errors, fit.processing.idim_ls_stderr), raised to a "
+                                     f"delete-one-block jackknife's over {JACKKNIFE_BLOCKS} runs of neighbouring "
+                                     "samples in every direction (correlated residuals)" + conditional_on(params))
     friction_seen = prep.force - values.get("mass", mass or 0.0) * prep.acceleration_d - values.get("offset", 0.0)
     result = StaticFitResult(
         model_name=model, asymmetric=asymmetric, route="inverse-dynamics", parameters=params, fitted_names=names,
         correlation=corr, summary=summary, points_velocity=prep.velocity_d, points_force=friction_seen,
-        points_stderr=None, processing=prep.processing())
+        points_stderr=None, processing={**prep.processing(), "idim_ls_stderr": {
+            p.name: idim_ls[p.name] for p in params if p.stderr is not None and p.name in idim_ls}})
     return result, ModelComparison.from_rss(model, n, k, rss, rmse, tuple(sol.at_bound))
 
 

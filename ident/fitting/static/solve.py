@@ -71,6 +71,48 @@ def add_data_covariance(sol: LeastSquaresResult, covariance: NDArray[np.float64]
     return replace(sol, covariance=cov)
 
 
+def block_jackknife(sol: LeastSquaresResult, blocks: int) -> NDArray[np.float64] | None:
+    """The delete-one-block jackknife covariance of a least-squares solution, linearised.
+
+    The residuals, in the order they were taken, are cut into ``blocks`` runs of neighbours;
+    leaving run ``b`` out moves the free parameters by one Gauss-Newton step,
+    ``(J_-b^T J_-b)^-1 J_b^T r_b`` (exact for a model linear in them), and the spread of those
+    moves is the jackknife's covariance, ``(B - 1) / B sum (d_b - mean)(d_b - mean)^T``. Residuals
+    correlated over a run (a filtered record, a model error that lasts) spread them more than the
+    residual variance says. Returned in the parameters' own units, the held and bounded ones 0;
+    None without a covariance or with too few residuals a block.
+
+    Examples
+    --------
+    >>> from ident.fitting.lsq import fit_least_squares
+    >>> t = np.linspace(0.0, 1.0, 400)
+    >>> y = 2.0 + 3.0 * t + 0.2 * np.sin(40.0 * t)  # a slow error: correlated residuals
+    >>> sol = fit_least_squares(lambda p: y - p[0] - p[1] * t, [[0.0, 0.0]], lower=[-9.0, -9.0], upper=[9.0, 9.0],
+    ...                         names=("a", "b"))
+    >>> jack = block_jackknife(sol, 20)
+    >>> bool(jack[1, 1] > 3.0 * sol.covariance[1, 1])
+    True
+    """
+    if sol.covariance is None:
+        return None
+    out = set(sol.held) | set(sol.at_bound)
+    keep = np.array([n not in out for n in sol.names])
+    n = len(sol.residual)
+    if not keep.any() or n < 4 * blocks:
+        return None
+    jac, r = sol.jacobian[:, keep], sol.residual
+    normal = jac.T @ jac
+    moves = []
+    for rows in np.array_split(np.arange(n), blocks):
+        part = jac[rows]
+        moves.append(np.linalg.lstsq(normal - part.T @ part, part.T @ r[rows], rcond=None)[0])
+    d = np.array(moves) - np.mean(moves, axis=0)
+    scale = sol.derivative[keep]
+    jack = np.zeros_like(sol.covariance)
+    jack[np.ix_(keep, keep)] = (blocks - 1) / blocks * (d.T @ d) * np.outer(scale, scale)
+    return jack
+
+
 def estimates(
     layout: _Layout, sol: LeastSquaresResult, unidentifiable: set[str], notes: dict[str, str],
     fixed_mass: float | None, units: UnitSystem = LINEAR,
@@ -107,4 +149,4 @@ def estimates(
     return tuple(rows), names, corr
 
 
-__all__ = ["add_data_covariance", "estimates", "solve"]
+__all__ = ["add_data_covariance", "block_jackknife", "estimates", "solve"]
