@@ -709,3 +709,15 @@ def test_a_bad_elements_option_is_refused_before_the_record_loads(tmp_path, caps
     assert main(["fit-gms", str(record), "--elements", "0", "--out", str(tmp_path / "g.json")]) == 2
     out, err = capsys.readouterr()
     assert out == "" and err.strip().endswith("--elements must be an int in [1, 20] or 'auto'. Got '0' instead.")
+
+
+def test_a_delay_given_far_beyond_a_drives_is_questioned() -> None:
+    # A delay of 60 samples (a drive has a few): said in a warning, the fit going on.
+    from ident.data.loaders import load_record
+
+    record = measured_friction(load_record(Path(__file__).resolve().parents[1] / "data" / "presliding.csv"),
+                               mass=20.0)
+    fit = fit_gms(record, Stribeck(), elements=1, refine=False, compare=False, delay=0.06)
+    assert [w for w in fit.warnings if w.startswith("the delay given (60 ms, 60 samples) is far beyond a drive's")]
+    plain = fit_gms(record, Stribeck(), elements=1, refine=False, compare=False, delay=2e-3)
+    assert not [w for w in plain.warnings if "far beyond a drive's" in w]

@@ -208,7 +208,9 @@ def test_a_value_its_standard_error_exceeds_is_printed_in_full_in_a_note(fits: l
     vague = replace(fit, refinement=replace(fit.refinement, parameters=rows))
     C = next(p for p in vague.parameters() if p.name == "C")
     assert C.note == f"not determined: fitted {C.value:.6g}"
-    assert f"[not determined: fitted {C.value:.6g}]" in vague.report()
+    line = next(line for line in vague.report().splitlines() if line.lstrip().startswith("C "))
+    assert line.endswith(f"[not determined: fitted {C.value:.6g}; standard error {C.stderr:.2g} {C.unit}]")
+    assert "+/-" not in line  # a value rounded to that standard error would show one digit
     assert all("not determined" not in p.note for p in fit.parameters())
     # The model file flags it (its standard error kept), so that a Monte Carlo holds it at its value.
     entry = vague.model_document()["parameters"]["C"]

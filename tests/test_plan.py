@@ -241,6 +241,35 @@ def test_cli_plan_then_generate_then_fit(tmp_path: Path, capsys) -> None:
         assert abs(fit[name].value - expected) <= max(4 * fit[name].stderr, 1e-9)
 
 
+def test_cli_generate_plan_on_the_realistic_axis(tmp_path: Path, capsys) -> None:
+    """A plan run on the realistic axis (another simulator, with its artifacts): its reference is the
+    plan's, its truth the realistic axis's, and the direction-dependent levels come back within 3
+    standard errors; --without switches artifacts off, and a plan at another sample time is refused."""
+    from ident.data.loaders import load_record
+    from ident.fitting.static import fit_static
+
+    plan_csv, record = tmp_path / "cv.csv", tmp_path / "r.csv"
+    assert main(["plan", "constant-velocity", "--out", str(plan_csv)]) == 0
+    assert main(["generate", "constant-velocity", "--plan", str(plan_csv), "--axis", "realistic", "--out",
+                 str(record)]) == 0
+    truth = json.loads((tmp_path / "r.truth.json").read_text())
+    assert truth["generator"]["axis_kind"] == "realistic" and truth["generator"]["plan"] == str(plan_csv)
+    assert record.read_text().startswith("# friction-ident generated record of the realistic axis: ")
+    data, plan = load_record(record), read_plan(plan_csv)
+    assert np.max(np.abs(data.reference - (plan.position - plan.position[0]))) < 1e-9  # the velocity integrated
+    fit = fit_static(data, asymmetric=True, position_force="auto")  # its cogging fitted, as the warning advises
+    for name in ("F_c_pos", "F_c_neg", "F_s_pos", "F_s_neg"):
+        assert abs(fit[name].value - truth["parameters"][name]["value"]) < 3 * fit[name].stderr, name
+    assert main(["generate", "constant-velocity", "--plan", str(plan_csv), "--axis", "realistic", "--without",
+                 "cogging,drift", "--out", str(tmp_path / "r2.csv")]) == 0
+    assert "without cogging, drift" in (tmp_path / "r2.csv").read_text().splitlines()[0]
+    assert main(["plan", "constant-velocity", "--sample-time", "5e-4", "--out", str(tmp_path / "fast.csv")]) == 0
+    capsys.readouterr()
+    assert main(["generate", "constant-velocity", "--plan", str(tmp_path / "fast.csv"), "--axis", "realistic",
+                 "--out", str(tmp_path / "r3.csv")]) == 2
+    assert "the realistic axis samples at 0.001 s" in capsys.readouterr().err
+
+
 def test_cli_generate_plan_on_a_model_file(tmp_path: Path) -> None:
     from ident.modelfile import model_to_dict, write_model
     from ident.models import GMS, Stribeck
@@ -309,6 +338,8 @@ def test_cli_generate_plan_friction_column_is_without_the_position_force(tmp_pat
     (["generate", "presliding", "--plan", "{tmp}/cv.csv", "--out", "{tmp}/r.csv"], "a constant-velocity plan"),
     (["generate", "constant-velocity", "--plan", "{tmp}/cv.csv"], "--plan needs --out"),
     (["generate", "constant-velocity", "--plan", "{tmp}/nothing.csv", "--out", "{tmp}/r.csv"], "nothing.csv"),
+    (["generate", "constant-velocity", "--plan", "{tmp}/cv.csv", "--axis", "realistic", "--truth", "{tmp}/cv.csv",
+      "--out", "{tmp}/r.csv"], "--axis realistic and --truth name two axes"),
 ])
 def test_cli_bad_input_exits_2_with_one_line(tmp_path: Path, capsys, argv, message) -> None:
     (tmp_path / "cv.csv").write_text(plan_constant_velocity(MachineLimits(stroke=0.05, max_velocity=0.01),

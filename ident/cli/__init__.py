@@ -123,6 +123,13 @@ def main(argv: Sequence[str] | None = None) -> int:
         # Remembered: a library may turn the interrupt into another error (an interrupted
         # import raises ImportError), which is then still reported as the interrupt.
         received.append(signum)
+        if argv is None:  # the console script's own process, which ends with this command
+            # A worker thread that then fails on what the interrupt left half done (a module whose
+            # import it cut short) must not print a traceback after the command's one line.
+            import threading
+
+            threading.excepthook = lambda args: None
+            sys.unraisablehook = lambda unraisable: None
         if signum == signal.SIGTERM:
             from ident.fileio import Terminated
 

@@ -49,7 +49,8 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
                         "current-loop, delay, quantisation, noise, drift (e.g. --without cogging,drift), to see "
                         "what each costs a fit (default none)")
     p.add_argument("--plan", default=None, metavar="FILE.csv",
-                   help="run this plan (from 'ident plan', of the same kind) instead of the default record; "
+                   help="run this plan (from 'ident plan', of the same kind) instead of the default record, on "
+                        "the default axis, the realistic one (--axis realistic, with --without) or --truth's; "
                         "needs --out")
     p.add_argument("--truth", default=None, metavar="MODEL.json",
                    help="with --plan: simulate the axis of this model file (friction, and mass, damping, force "
@@ -147,14 +148,14 @@ def run(args: argparse.Namespace) -> int:
     if args.plan is not None or args.truth is not None:
         from ident.cli.plan import run_generate_plan
 
-        if args.axis != "default":
-            raise InputError(f"--axis {args.axis} does not apply with --plan: a plan runs on the default axis "
-                             f"or on the --truth model file")
+        if args.axis != "default" and args.truth is not None:
+            raise InputError(f"--axis {args.axis} and --truth name two axes: a plan runs on the default axis, on "
+                             "the realistic one (--axis realistic) or on the --truth model file")
         if args.rotary:
             raise InputError("--rotary does not apply with --plan: the plan's units (and the --truth model "
                              "file's axis) say it")
 
-        return run_generate_plan(args)
+        return run_generate_plan(args, artifacts)
     if args.seed < 0:
         raise InputError(f"--seed {args.seed}: expected a non-negative integer")
     names = list(DEFAULT_FILES) if args.experiment == "all" else [args.experiment]

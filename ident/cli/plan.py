@@ -143,8 +143,9 @@ def run(args: argparse.Namespace) -> int:
     return 0
 
 
-def run_generate_plan(args: argparse.Namespace) -> int:
-    """``ident generate KIND --plan FILE.csv [--truth MODEL.json] --out X.csv``: a plan on the simulated axis."""
+def run_generate_plan(args: argparse.Namespace, artifacts: tuple[str, ...] = ()) -> int:
+    """``ident generate KIND --plan FILE.csv [--truth MODEL.json | --axis realistic [--without ...]] --out X.csv``:
+    a plan on the simulated axis (``artifacts``: those of the realistic axis switched off)."""
     from ident.cli.generate import _write_record, _write_truth, position_span, truth_path
     from ident.errors import InputError
     from ident.fileio import OutputSet, check_output_path
@@ -174,19 +175,42 @@ def run_generate_plan(args: argparse.Namespace) -> int:
 
         check_same_axis(read_model(args.truth).axis, plan.axis, f"--truth {args.truth}", f"--plan {args.plan}",
                         what="model")
-    plant = plant_from_model(args.truth) if args.truth else None
-    exp = simulate_plan(plan, plant=plant, seed=args.seed).on_axis(plan.axis)
+    realistic = args.axis == "realistic"
+    if realistic:
+        import numpy as np
+
+        from ident.data.realistic import RealisticAxis, realistic_run
+
+        axis = RealisticAxis().without(*artifacts)
+        if plan.axis != "linear":
+            raise InputError(f"--plan {args.plan}: a rotary plan; the realistic axis is linear (m, N)")
+        if abs(plan.sample_time - axis.sample_time) > 1e-9 * axis.sample_time:
+            raise InputError(f"--plan {args.plan}: planned at a {plan.sample_time:g} s sample time; the realistic "
+                             f"axis samples at {axis.sample_time:g} s (ident plan --sample-time {axis.sample_time:g})")
+        # The plan's velocity is the reference of the realistic axis's own loop, from the plan's first position.
+        exp = realistic_run(axis, np.asarray(plan.velocity, dtype=float), seed=args.seed, name=plan.kind,
+                            extra={"plan": str(args.plan)})
+    else:
+        plant = plant_from_model(args.truth) if args.truth else None
+        exp = simulate_plan(plan, plant=plant, seed=args.seed).on_axis(plan.axis)
     from ident.units import unit_system
 
     u = unit_system(plan.axis)
-    comments = [
-        f"friction-ident generated record: {plan.kind} plan {args.plan}, seed {args.seed}"
-        + (f", axis {args.truth}" if args.truth else ", default axis"),
-        f"units: time s, position {u.position} (encoder, quantised, from the plan's first position), force "
-        f"{u.force} (motor force with noise), reference {u.position}, friction {u.force} (true friction, without a "
-        "position force)",
-        f"truth: {truth_path(target).name}",
-    ]
+    if realistic:
+        from ident.cli.generate import realistic_units_comment
+
+        off = f" without {', '.join(artifacts)}" if artifacts else ""
+        comments = [f"friction-ident generated record of the realistic axis{off}: {plan.kind} plan {args.plan}, "
+                    f"seed {args.seed}", realistic_units_comment(artifacts), f"truth: {truth_path(target).name}"]
+    else:
+        comments = [
+            f"friction-ident generated record: {plan.kind} plan {args.plan}, seed {args.seed}"
+            + (f", axis {args.truth}" if args.truth else ", default axis"),
+            f"units: time s, position {u.position} (encoder, quantised, from the plan's first position), force "
+            f"{u.force} (motor force with noise), reference {u.position}, friction {u.force} (true friction, without "
+            "a position force)",
+            f"truth: {truth_path(target).name}",
+        ]
     check_finite_document(exp.truth, truth_path(target))
     outputs = OutputSet()
     outputs.add_writer(target, partial(_write_record, exp.dataset, comments))

@@ -255,6 +255,13 @@ def _fit(record: FrictionRecord, static: Any, n_fixed: int | None, elements: int
     warnings: list[str] = list(record.warnings)
     for label, rec in held_out:
         warnings += [f"held-out record {label}: {w}" for w in rec.warnings]
+    dt = _sample_time(record)
+    for name, value in zip(("delay", "lag"), settings):
+        if not isinstance(value, str) and abs(value) > PLAUSIBLE_DRIVE_SAMPLES * dt:
+            # A drive's delay or current-loop lag is a few samples; seconds of it undo the record.
+            warnings.append(f"the {name} given ({_ms(float(value))}, {abs(value) / dt:.3g} samples) is far beyond a "
+                            f"drive's (a few samples; {PLAUSIBLE_DRIVE_SAMPLES:g} at most here): check its unit, "
+                            "seconds")
     say(f"fit-gms: {record.n_samples} samples of {record.source or 'record'}")
     reversals = find_reversals(record.time, record.position, hysteresis, min_excursion, axis=record.axis)
     if not reversals.reversals:
@@ -562,6 +569,9 @@ def timing_warning(record: FrictionRecord, presliding: bool = True) -> str:
             "still at its bound, so the two disagree and this record does not determine the delay (it is "
             "uncertain beyond the drive line's standard error)")
 
+
+#: The largest delay or lag given [samples] that no warning questions (:func:`fit_gms`).
+PLAUSIBLE_DRIVE_SAMPLES = 50
 
 #: Rounds of (knots-stage fit, delay and lag estimate) in :func:`estimate_gms_drive`.
 DRIVE_ROUNDS = 2
