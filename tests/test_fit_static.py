@@ -271,9 +271,9 @@ def test_inverse_dynamics_recovers_mass_friction_offset():
 
 
 def test_inverse_dynamics_leaves_out_the_rests_of_a_stop_and_go_record():
-    """The shipped constant-velocity record rests half its time (holds between the speeds), where a stuck
-    axis's friction holds any force up to break-away: those samples left out, the levels and the mass
-    are those of the truth within 3 standard errors (with the rests: F_c 22.3 +/- 0.15 N against 20)."""
+    """The shipped constant-velocity record rests or creeps half its time (its holds, and its plateaus below
+    1 mm/s, where the axis sticks and slips): those samples left out, the level and the mass are the
+    truth's within 3 standard errors (with them: F_c 22.3 +/- 0.15 N against 20)."""
     root = Path(__file__).resolve().parents[1]
     record = load_record(root / "data" / "constant_velocity.csv")
     truth = json.loads((root / "data" / "constant_velocity.truth.json").read_text())

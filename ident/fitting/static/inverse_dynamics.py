@@ -8,11 +8,14 @@ sample in ``decimation`` kept). Linear models (Coulomb-viscous) are solved by le
 squares in one step, exactly IDIM-LS; the Stribeck map by nonlinear least squares on the
 same decimated columns.
 
-Samples where the axis rests (its filtered speed below :data:`REST_SHARE` of its 99th
-percentile for :data:`REST_TIME` or longer, and the decimation filter's reach around them)
-are left out of every fit: a stuck axis's friction holds whatever force acts, up to the
-break-away level, which no map of the velocity describes. A trajectory that never stops (the
-EMPS records: no rest of 20 ms) keeps every sample, exactly IDIM-LS.
+Samples where the axis rests or creeps (its filtered speed below :data:`REST_SHARE` of its 99th
+percentile for :data:`REST_TIME` or longer, and the decimation filter's reach around them) are
+left out of every fit, as IDIM practice leaves out the samples near zero speed: a stuck axis's
+friction holds whatever force acts, up to the break-away level, and a creeping one sticks and
+slips, in pre-sliding, with ``sign(v)`` of its filtered speed flipping; neither is a map of the
+velocity. A reversal passes zero speed in less than :data:`REST_TIME` and keeps its samples, so
+a trajectory that never stops (the EMPS records) keeps every sample, exactly IDIM-LS. The
+Stribeck region below that speed is the plateau route's.
 """
 
 from __future__ import annotations
@@ -50,7 +53,9 @@ from ident.fitting.static.solve import block_jackknife, solve
 from ident.units import LINEAR, UnitSystem, check_axis, unit_system
 
 REST_SHARE = 0.01
-"""Speed below which the axis may rest, as a share of its 99th-percentile speed [-]."""
+"""Speed below which the axis rests or creeps, as a share of its 99th-percentile speed [-]. Only
+the rests (4 encoder counts in 20 ms: 2 s of the shipped constant-velocity record, where this rule
+takes 24 s) leave the creeping plateaus in, and F_c at 22.5 +/- 0.5 N against a true 20."""
 REST_TIME = 0.02
 """Shortest time below that speed that counts as a rest [s] (a reversal passes zero in less)."""
 JACKKNIFE_BLOCKS = 20
