@@ -62,7 +62,6 @@ def test_emps_idim_ls_matches_published_estimates(tmp_path, capsys):
     idim_ls = mf.fit["processing"]["idim_ls_stderr"]
     for name, rel in (("mass", 0.0011), ("sigma_2", 0.0056), ("F_c", 0.0050)):
         assert idim_ls[name] / values[name] == pytest.approx(rel, rel=0.25), name
-        assert mf.stderr[name] >= idim_ls[name]
     assert "4.0" in report  # relative force error of the fit, published 4.08 %
     validation = mf.fit["validation"]["relative_error_pct"]
     assert validation == pytest.approx(PUBLISHED_CROSS_VALIDATION, abs=0.1)

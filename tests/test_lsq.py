@@ -95,3 +95,23 @@ def test_best_of_several_starts_and_errors():
         fit_least_squares(lambda x: x, [1.0, 2.0], lower=[0.0], upper=[2.0], names=("p",))
     with pytest.raises(InputError, match="lower bound >= 0"):
         fit_least_squares(lambda x: x, [1.0], lower=[-1.0], upper=[2.0], names=("p",), log_scale=("p",))
+
+
+def test_the_linearised_block_jackknife_is_the_refit_one_for_a_linear_model() -> None:
+    # Leaving each of 10 runs out and refitting gives the jackknife's spread; for a model linear in its
+    # parameters the one Gauss-Newton step of block_jackknife is that refit exactly.
+    from ident.fitting.static.solve import block_jackknife
+
+    rng = np.random.default_rng(3)
+    t = np.linspace(0.0, 1.0, 300)
+    y = 1.0 + 2.0 * t + np.convolve(rng.standard_normal(320), np.ones(20) / 20, "valid")[:300]  # correlated
+
+    def fit(rows):
+        return fit_least_squares(lambda p: y[rows] - p[0] - p[1] * t[rows], [[0.0, 0.0]], lower=[-9.0, -9.0],
+                                 upper=[9.0, 9.0], names=("a", "b"))
+
+    whole = fit(np.arange(300))
+    moves = np.array([fit(np.setdiff1d(np.arange(300), rows)).values for rows in np.array_split(np.arange(300), 10)])
+    d = moves - moves.mean(axis=0)
+    np.testing.assert_allclose(block_jackknife(whole, 10), 0.9 * d.T @ d, rtol=1e-6)
+    assert block_jackknife(whole, 10)[1, 1] > 2.0 * whole.covariance[1, 1]  # the correlation shows

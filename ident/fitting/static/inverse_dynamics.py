@@ -541,6 +541,8 @@ def _fit_id(
         # delete-one-block jackknife's in every direction.
         from ident.data.delay import widened
 
+        held = held.hold(())  # the IDIM-LS covariance with the parameters held so far (none widened)
+        idim_ls.clear()
         idim_ls.update({n: se for n in held.names if (se := held.stderr_of(n)) is not None})
         jack = block_jackknife(held, JACKKNIFE_BLOCKS)
         if held.covariance is None or jack is None:
@@ -550,8 +552,10 @@ def _fit_id(
         cov[np.ix_(free, free)] = widened(cov[np.ix_(free, free)], jack[np.ix_(free, free)])
         return replace(held, covariance=cov)
 
-    sol, params, names, corr, warnings = flag_and_estimate(layout, sol, values, prep.velocity_d, MIN_STRIBECK_SAMPLES,
-                                                           "decimated samples", mass, level_only,
+    # What the data cannot identify is judged on the widened errors too (a shape parameter whose
+    # IDIM-LS error is below its value, its jackknife's above, is not identified).
+    sol, params, names, corr, warnings = flag_and_estimate(layout, widen(sol), values, prep.velocity_d,
+                                                           MIN_STRIBECK_SAMPLES, "decimated samples", mass, level_only,
                                                            a=prep.acceleration_d, widen=widen, units=units)
     if level_only:
         model = "coulomb-viscous"
