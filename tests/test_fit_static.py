@@ -272,14 +272,15 @@ def test_inverse_dynamics_recovers_mass_friction_offset():
 
 def test_inverse_dynamics_leaves_out_the_rests_of_a_stop_and_go_record():
     """The shipped constant-velocity record rests or creeps half its time (its holds, and its plateaus below
-    1 mm/s, where the axis sticks and slips): those samples left out, the level and the mass are the
-    truth's within 3 standard errors (with them: F_c 22.3 +/- 0.15 N against 20)."""
+    1 mm/s, where the axis sticks and slips): those samples left out, with 8 decimation factors around,
+    the level, the viscous slope and the mass are the truth's within 3 standard errors (with them: F_c
+    22.3 +/- 0.15 N against 20; with 4 factors around, sigma_2 3.4 standard errors off)."""
     root = Path(__file__).resolve().parents[1]
     record = load_record(root / "data" / "constant_velocity.csv")
     truth = json.loads((root / "data" / "constant_velocity.truth.json").read_text())
     res = fit_inverse_dynamics(record, model="stribeck", offset=False, compare=False)
     assert res.processing["rest_left_out_s"] > 0.4 * (record.time[-1] - record.time[0])
-    for name in ("F_c", "mass"):
+    for name in ("F_c", "sigma_2", "mass"):
         value = truth["parameters"][name]["value"]
         assert abs(res[name].value - value) < 3.0 * res[name].stderr, (name, res[name].value, value)
     # A trajectory that never rests keeps every sample (the EMPS records: exactly IDIM-LS).

@@ -61,9 +61,11 @@ REST_TIME = 0.02
 JACKKNIFE_BLOCKS = 20
 """Runs of neighbouring decimated samples of the delete-one-block jackknife that widens the
 IDIM-LS covariance (:func:`~ident.fitting.static.solve.block_jackknife`) [-]."""
-REST_REACH = 4
+REST_REACH = 8
 """Decimation factors around a rest whose decimated samples the rest's force still reaches [-]
-(the order-8 decimation filter's impulse response, run both ways)."""
+(the order-8 decimation filter's impulse response, run both ways, and the break-away after the
+rest: on the shipped constant-velocity record 4 left sigma_2 3.4 standard errors off, 8 leaves
+F_c, sigma_2 and the mass within 1.7)."""
 
 
 @dataclass(frozen=True, eq=False)
@@ -323,8 +325,8 @@ def _away_from_rest(velocity: NDArray[np.float64], q: int, dt: float,
     --------
     >>> v = np.r_[np.ones(500), np.zeros(300), -np.ones(500)]  # a 0.3 s rest at 1 kHz
     >>> rows, rest = _away_from_rest(v, 10, 1e-3, 130)
-    >>> rest, len(rows), int(rows[45]), int(rows[46])
-    (0.3, 92, 45, 84)
+    >>> rest, len(rows), int(rows[41]), int(rows[42])
+    (0.3, 84, 41, 88)
     """
     slow = np.abs(velocity) < REST_SHARE * float(np.percentile(np.abs(velocity), 99))
     edges = np.flatnonzero(np.diff(np.r_[0, slow.astype(np.int8), 0]))
