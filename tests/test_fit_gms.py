@@ -721,3 +721,23 @@ def test_a_delay_given_far_beyond_a_drives_is_questioned() -> None:
     assert [w for w in fit.warnings if w.startswith("the delay given (60 ms, 60 samples) is far beyond a drive's")]
     plain = fit_gms(record, Stribeck(), elements=1, refine=False, compare=False, delay=2e-3)
     assert not [w for w in plain.warnings if "far beyond a drive's" in w]
+
+
+def test_a_timing_of_most_of_a_sample_advises_estimating_the_delay() -> None:
+    # The shipped record with its force logged 0.6 samples late: the refined timing takes it (+0.59
+    # samples, 3 standard errors and more) and the fit advises --delay auto short of the timing's bound;
+    # the record as generated (its own 0.05 sample) gets no such advice.
+    from dataclasses import replace
+
+    from ident.data.delay import fractional_shift
+    from ident.data.loaders import load_record
+
+    record = load_record(Path(__file__).resolve().parents[1] / "data" / "presliding.csv")
+    static = read_model(Path(__file__).resolve().parents[1] / "fitting" / "static.json").model
+    said = {}
+    for shift in (0.0, 0.6):
+        shifted = replace(record, force=fractional_shift(record.force, shift)) if shift else record
+        fit = fit_gms(measured_friction(shifted, mass=20.0), static, elements=4, compare=False)
+        said[shift] = [w for w in fit.warnings if w.startswith("the timing of the friction against the position is")]
+    assert said[0.0] == []
+    assert len(said[0.6]) == 1 and said[0.6][0].endswith("that far apart in time; try --delay auto")

@@ -529,6 +529,14 @@ def _stages(knots: KnotsFit, static: Any, record: FrictionRecord, weights: NDArr
                                     progress=progress, level_shift=True, branches=turns)
         if refinement.timing_stderr is not None and timing_at_bound(refinement.timing, record.time):
             warnings.append(timing_warning(record, presliding))
+        elif presliding and refinement.timing_stderr is not None and \
+                (record.drive or {}).get("delay_setting") != "auto":
+            timing, se, dt = refinement.timing, refinement.timing_stderr, _sample_time(record)
+            if abs(timing) > HALF_SAMPLE * dt and abs(timing) > 3.0 * se:
+                # Short of the bound, a timing of most of a sample is still a delay the refinement absorbs.
+                warnings.append(f"the timing of the friction against the position is {1e6 * timing:+.3g} us +/- "
+                                f"{1e6 * se:.2g} ({timing / dt:+.2f} samples): the force and the position are that "
+                                "far apart in time; try --delay auto")
         C_row = next(p for p in refinement.parameters if p.name == "C")
         if C_row.note == "at its bound":
             warnings.append(f"the refined C is at its bound ({C_row.value:.3g} {u.render('N/s')})")
@@ -569,6 +577,9 @@ def timing_warning(record: FrictionRecord, presliding: bool = True) -> str:
             "still at its bound, so the two disagree and this record does not determine the delay (it is "
             "uncertain beyond the drive line's standard error)")
 
+
+#: A refined timing beyond this share of a sample [-] (and 3 standard errors) advises ``--delay auto``.
+HALF_SAMPLE = 0.5
 
 #: The largest delay or lag given [samples] that no warning questions (:func:`fit_gms`).
 PLAUSIBLE_DRIVE_SAMPLES = 50
