@@ -309,7 +309,7 @@ def _run_demo(out: Path, seed: int, say: Callable[[str], None], made: Background
         steps.append(Step(title, "ident " + command, output, time.perf_counter() - t0))
 
     # 1. Records.
-    from ident.data.generators import generate
+    from ident.data.generators import generate, record_header
     from ident.report.figures import plot_experiments
 
     title, command = "Generate the identification records", f"generate all --out {data} --seed {seed}"
@@ -320,9 +320,7 @@ def _run_demo(out: Path, seed: int, say: Callable[[str], None], made: Background
     for name, exp in experiments.items():
         csv = data / RECORDS[name]
         truth = csv.with_name(csv.stem + ".truth.json")
-        comments = [f"friction-ident generated record: {name}, seed {seed}",
-                    ("units: time s, position m (encoder, quantised), force N (motor force with noise), reference m, "
-                    "friction N (true friction)"), f"truth: {truth.name}"]
+        comments = [*record_header(name, seed), f"truth: {truth.name}"]
         csvs[str(csv)] = (exp.dataset, comments)
         files.add_writer(csv, _made_writer(made, str(csv)))
         files.add_text(truth, json.dumps(exp.truth, indent=2, allow_nan=False) + "\n")

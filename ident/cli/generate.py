@@ -123,23 +123,6 @@ def without_artifacts(text: str | None, axis: str) -> tuple[str, ...]:
     return names
 
 
-def realistic_units_comment(artifacts: tuple[str, ...] = ()) -> str:
-    """The units line of a realistic record's CSV, naming the artifacts that are on.
-
-    Examples
-    --------
-    >>> realistic_units_comment(("quantisation", "delay", "noise", "current-loop", "cogging"))
-    'units: time s, position m (encoder), force N (the force command), reference m, friction N (true friction)'
-    """
-    position = ", ".join(["encoder", *(["quantised"] if "quantisation" not in artifacts else []),
-                          *(["logged one sample late"] if "delay" not in artifacts else [])])
-    force = "the force command" + (" with noise" if "noise" not in artifacts else "")
-    if "current-loop" not in artifacts:
-        force += "; the motor force follows it through the current loop"
-    friction = "true friction" + (", without the position force" if "cogging" not in artifacts else "")
-    return f"units: time s, position m ({position}), force N ({force}), reference m, friction N ({friction})"
-
-
 def run(args: argparse.Namespace) -> int:
     """Generate, commit every CSV + truth file (and the figure) together, print a summary."""
     from ident.errors import InputError
@@ -176,8 +159,8 @@ def run(args: argparse.Namespace) -> int:
         targets = {args.experiment: target}
         check_outputs(args, inputs=(), out=str(target))
         check_output_path(truth_path(target), flag="--out (truth file)")
-    from ident.data.generators import generate
-    from ident.data.realistic import RealisticAxis, realistic_record
+    from ident.data.generators import generate, record_header
+    from ident.data.realistic import RealisticAxis, realistic_header, realistic_record
 
     outputs = OutputSet()
     experiments = []
@@ -185,16 +168,10 @@ def run(args: argparse.Namespace) -> int:
     for name in names:
         if args.axis == "realistic":
             exp = realistic_record(name, RealisticAxis().without(*artifacts), seed=args.seed)
-            off = f", without {', '.join(artifacts)}" if artifacts else ""
-            comments = [f"friction-ident generated record of the realistic axis{off}: {name}, seed {args.seed}",
-                        realistic_units_comment(artifacts)]
+            comments = realistic_header(name, args.seed, artifacts)
         else:
             exp = generate(name, seed=args.seed)
-            comments = [
-                f"friction-ident generated record: {name}, seed {args.seed}",
-                "units: time s, position m (encoder, quantised), force N (motor force with noise), reference m, "
-                "friction N (true friction)",
-            ]
+            comments = record_header(name, args.seed)
         if args.rotary:
             exp = exp.on_axis("rotary")
             comments[1] = ("units of a rotary axis (the same numbers): time s, position rad, force N m, reference "

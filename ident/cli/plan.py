@@ -196,15 +196,16 @@ def run_generate_plan(args: argparse.Namespace, artifacts: tuple[str, ...] = ())
     from ident.units import unit_system
 
     u = unit_system(plan.axis)
-    if realistic:
-        from ident.cli.generate import realistic_units_comment
+    from ident.data.generators import GENERATED_RECORD
 
-        off = f" without {', '.join(artifacts)}" if artifacts else ""
-        comments = [f"friction-ident generated record of the realistic axis{off}: {plan.kind} plan {args.plan}, "
-                    f"seed {args.seed}", realistic_units_comment(artifacts), f"truth: {truth_path(target).name}"]
+    if realistic:
+        from ident.data.realistic import realistic_header
+
+        comments = [*realistic_header(f"{plan.kind} plan {args.plan}", args.seed, artifacts),
+                    f"truth: {truth_path(target).name}"]
     else:
         comments = [
-            f"friction-ident generated record: {plan.kind} plan {args.plan}, seed {args.seed}"
+            f"{GENERATED_RECORD}: {plan.kind} plan {args.plan}, seed {args.seed}"
             + (f", axis {args.truth}" if args.truth else ", default axis"),
             f"units: time s, position {u.position} (encoder, quantised, from the plan's first position), force "
             f"{u.force} (motor force with noise), reference {u.position}, friction {u.force} (true friction, without "

@@ -21,7 +21,7 @@ Randomness (force noise, multisine phases) comes only from ``numpy.random.defaul
 from __future__ import annotations
 
 import math
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from dataclasses import asdict, dataclass, field
 from typing import Any, TypedDict
 
@@ -36,6 +36,34 @@ from ident.models.position import position_force_of
 from ident.simulation.engine import ClosedLoopResponse, simulate_closed_loop
 
 EXPERIMENTS = ("constant-velocity", "presliding", "presliding-heldout", "frf")
+
+GENERATED_RECORD = "friction-ident generated record"
+"""The first words of a generated record's CSV header (:func:`is_generated` reads them back)."""
+
+
+def record_header(what: str, seed: int) -> list[str]:
+    """The CSV header lines of a record of the default axis: what it is, its seed, its units.
+
+    Examples
+    --------
+    >>> record_header("frf", 0)[0]
+    'friction-ident generated record: frf, seed 0'
+    """
+    return [f"{GENERATED_RECORD}: {what}, seed {seed}",
+            "units: time s, position m (encoder, quantised), force N (motor force with noise), reference m, "
+            "friction N (true friction)"]
+
+
+def is_generated(comments: Sequence[str]) -> bool:
+    """Whether a record's header lines (``#`` or not) say that ``ident generate`` made it: its
+    ``friction`` column is then the true friction, without noise.
+
+    Examples
+    --------
+    >>> is_generated(record_header("frf", 0)), is_generated(["a logger's export"])
+    (True, False)
+    """
+    return any(str(line).lstrip("# ").startswith(GENERATED_RECORD) for line in comments)
 
 
 @dataclass(frozen=True)

@@ -60,6 +60,7 @@ from numpy.typing import ArrayLike, NDArray
 from ident.control.pid import PIDController, pid_step
 from ident.data.dataset import Dataset
 from ident.data.generators import (
+    GENERATED_RECORD,
     HELD_OUT_PRESLIDING,
     Experiment,
     constant_velocity_reference,
@@ -455,6 +456,36 @@ def simulate_axis(
     out["reference"] = r
     out["reference_velocity"] = vr
     return out
+
+
+def realistic_units_comment(artifacts: tuple[str, ...] = ()) -> str:
+    """The units line of a realistic record's CSV, naming the artifacts that are on.
+
+    Examples
+    --------
+    >>> realistic_units_comment(("quantisation", "delay", "noise", "current-loop", "cogging"))
+    'units: time s, position m (encoder), force N (the force command), reference m, friction N (true friction)'
+    """
+    position = ", ".join(["encoder", *(["quantised"] if "quantisation" not in artifacts else []),
+                          *(["logged one sample late"] if "delay" not in artifacts else [])])
+    force = "the force command" + (" with noise" if "noise" not in artifacts else "")
+    if "current-loop" not in artifacts:
+        force += "; the motor force follows it through the current loop"
+    friction = "true friction" + (", without the position force" if "cogging" not in artifacts else "")
+    return f"units: time s, position m ({position}), force N ({force}), reference m, friction N ({friction})"
+
+
+def realistic_header(what: str, seed: int, artifacts: tuple[str, ...] = ()) -> list[str]:
+    """The CSV header lines of a record of the realistic axis: what it is, its seed and the artifacts
+    switched off, its units (:func:`realistic_units_comment`).
+
+    Examples
+    --------
+    >>> realistic_header("frf", 2, ("cogging", "drift"))[0]
+    'friction-ident generated record of the realistic axis, without cogging, drift: frf, seed 2'
+    """
+    off = f", without {', '.join(artifacts)}" if artifacts else ""
+    return [f"{GENERATED_RECORD} of the realistic axis{off}: {what}, seed {seed}", realistic_units_comment(artifacts)]
 
 
 def realistic_record(kind: str, axis: RealisticAxis = RealisticAxis(), seed: int = 0) -> Experiment:

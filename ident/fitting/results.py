@@ -110,21 +110,22 @@ class ParameterEstimate:
         # A value its data do not determine (flagged so): its standard error, however large, is no
         # rounding for it, and it goes to the note.
         undetermined = not self.identifiable and self.stderr is not None and not self.fixed
-        value = format_value(self.value, None if undetermined else self.stderr)
-        if undetermined:
-            body = f"{self.name:<11} = {value:>12}     {'(no stderr)':<9} {self.unit:<6} {'':<10}"
-            text = f"{body} {self.description}".rstrip()
-            return text + f"  [{(self.note + '; ') if self.note else ''}standard error {self.stderr:.2g} {self.unit}]"
-        if self.stderr is not None:
+        shown = None if undetermined else self.stderr
+        value = format_value(self.value, shown)
+        if shown is not None:
             rel = self.relative_stderr
             rel_text = f"({100 * rel:.2g} %)" if rel is not None else ""
-            body = f"{self.name:<11} = {value:>12} +/- {self.stderr:<9.2g} {self.unit:<6} {rel_text:<10}"
+            body = f"{self.name:<11} = {value:>12} +/- {shown:<9.2g} {self.unit:<6} {rel_text:<10}"
         else:
             why = "(fixed)" if self.fixed else "(no stderr)"
             body = f"{self.name:<11} = {value:>12}     {why:<9} {self.unit:<6} {'':<10}"
         text = f"{body} {self.description}".rstrip()
-        if self.note:
-            text += f"  [{self.note}]"
+        note = self.note
+        if undetermined:
+            note = f"{note}; " if note else ""
+            note += f"standard error {self.stderr:.2g} {self.unit}"
+        if note:
+            text += f"  [{note}]"
         return text
 
     def to_dict(self) -> dict[str, Any]:

@@ -349,7 +349,8 @@ def predict(model: FrictionModel, record: Columns | Dataset, *, model_source: st
     total_error = None if measured is None else nrmse(total, measured)
     friction_error = nrmse(friction, measured) if measured_name == "friction" and measured is not None else None
     name = str(model.MODEL) + ("" if g is None else f" + {g.KIND} position force")
-    comments = (record.meta or {}).get("comments") or []
-    generated = any(str(line).lstrip("# ").startswith("friction-ident generated record") for line in comments)
+    from ident.data.generators import is_generated
+
+    generated = is_generated((record.meta or {}).get("comments") or [])
     return Prediction(t, x, v, friction, position_force, total, velocity_source, measured_name, measured,
                       total_error, friction_error, name, record.source, model_source, axis, generated)

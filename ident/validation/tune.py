@@ -374,6 +374,17 @@ def gain_bounds(controller: str, gains: Sequence[str], sample_time: float,
     return {g: rules[g] for g in gains if g in rules}
 
 
+def _past_bounds(gains: dict[str, float], bounds: dict[str, tuple[float, str]]) -> list[str]:
+    """The gains of a design past their bound (:func:`gain_bounds`), beyond the rounding of a value set at it.
+
+    Examples
+    --------
+    >>> _past_bounds({"bandwidth": 30.0, "K": 40.0}, {"bandwidth": (25.0, ""), "K": (400.0, "")})
+    ['bandwidth']
+    """
+    return [g for g in bounds if gains[g] > bounds[g][0] * (1 + 1e-12)]
+
+
 def _neighbours(gains: dict[str, float], factor: float,
                 bounds: dict[str, tuple[float, str]]) -> list[dict[str, float]]:
     """Every gain multiplied and divided by ``factor``, a multiplied one held to its bound (none that would
@@ -546,7 +557,7 @@ def tune(
     default, *coarse = run([defaults, *grid], "grid")
     designs = [default, *coarse]
     # The defaults are the reference row; beyond a bound (a slow sample time) they are not a candidate.
-    feasible = [e for e in designs if e.feasible and all(e.gains[g] <= bounds[g][0] * (1 + 1e-12) for g in bounds)]
+    feasible = [e for e in designs if e.feasible and not _past_bounds(e.gains, bounds)]
     if not feasible:
         raise FitError(_best_reached(designs, max_chattering, scenario.plant.force_limit, scenario.axis))
     best = min(feasible, key=_rank)
@@ -572,7 +583,7 @@ def tune(
     search = (f"coarse log grid of {len(grid)} designs (each gain x{1 / SPAN:g}..x{SPAN:g} its default), then "
               f"{rounds} rounds of local refinement (up to {2 * len(gains)} neighbours a round, step halved when none "
               f"improves); {len(designs)} designs in all")
-    past = [g for g in bounds if defaults[g] > bounds[g][0] * (1 + 1e-12)]
+    past = _past_bounds(defaults, bounds)
     if past:
         search += ("; the defaults are past their bound (" + ", ".join(
             f"{g} {defaults[g]:.4g} > {bounds[g][0]:.4g} {gain_unit(g, scenario.axis)}" for g in past)

@@ -464,7 +464,6 @@ def no_presliding_warning(pooled: PooledVirginCurve, micro: str = "um") -> str:
 #: Most rounds of (shift step, refinement) after the first refinement of a shifted map.
 SHIFT_ROUNDS = 4
 
-#: ``auto`` drops elements while one has a relative standard error above this (k_i or W_i).
 def unidentified_elements(refinement: Refinement) -> list[int]:
     """Elements (1-based) whose refined ``k_i`` or ``W_i`` has a relative standard error above
     :data:`MAX_RELATIVE_STDERR` (without any covariance: the last element).
@@ -489,7 +488,7 @@ def _stages(knots: KnotsFit, static: Any, record: FrictionRecord, weights: NDArr
             ) -> tuple[AttractionFit, GMS, float, Refinement | None, list[str]]:
     """From the knots fit: C by the 1-D search, the level shift, the refinement; and their warnings
     (``turns``: the record's reversals, the branches of the refinement's jackknife; ``presliding``:
-    whether the record holds pre-sliding, :func:`timing_warning`)."""
+    whether the record holds pre-sliding, :func:`timing_note`)."""
     u = unit_system(record.axis)
     warnings: list[str] = []
     # C starts at its default, which is kept when the data do not determine it
@@ -527,20 +526,31 @@ def _stages(knots: KnotsFit, static: Any, record: FrictionRecord, weights: NDArr
             moved = replace(refinement.model, static=shifted_levels(refinement.model.static, step))
             refinement = refine_gms(moved, record, weights, fit_sum_W=fit_sum_W, fit_C=attraction.identifiable,
                                     progress=progress, level_shift=True, branches=turns)
-        if refinement.timing_stderr is not None and timing_at_bound(refinement.timing, record.time):
-            warnings.append(timing_warning(record, presliding))
-        elif presliding and refinement.timing_stderr is not None and \
-                (record.drive or {}).get("delay_setting") != "auto":
-            timing, se, dt = refinement.timing, refinement.timing_stderr, _sample_time(record)
-            if abs(timing) > HALF_SAMPLE * dt and abs(timing) > 3.0 * se:
-                # Short of the bound, a timing of most of a sample is still a delay the refinement absorbs.
-                warnings.append(f"the timing of the friction against the position is {1e6 * timing:+.3g} us +/- "
-                                f"{1e6 * se:.2g} ({timing / dt:+.2f} samples): the force and the position are that "
-                                "far apart in time; try --delay auto")
+        note = timing_note(refinement, record, presliding)
+        if note is not None:
+            warnings.append(note)
         C_row = next(p for p in refinement.parameters if p.name == "C")
         if C_row.note == "at its bound":
             warnings.append(f"the refined C is at its bound ({C_row.value:.3g} {u.render('N/s')})")
     return attraction, knots_model, shift, refinement, warnings
+
+
+def timing_note(refinement: Refinement, record: FrictionRecord, presliding: bool = True) -> str | None:
+    """The warning a refined timing calls for, if any: at its bound, :func:`timing_warning`; short of
+    it, on a record with pre-sliding whose delay was not estimated, a timing beyond
+    :data:`HALF_SAMPLE` of a sample and 3 standard errors (a delay the refinement absorbs).
+    """
+    timing, se = refinement.timing, refinement.timing_stderr
+    if se is None:
+        return None
+    if timing_at_bound(timing, record.time):
+        return timing_warning(record, presliding)
+    dt = _sample_time(record)
+    if not presliding or (record.drive or {}).get("delay_setting") == "auto" or \
+            not (abs(timing) > HALF_SAMPLE * dt and abs(timing) > 3.0 * se):
+        return None
+    return (f"the timing of the friction against the position is {1e6 * timing:+.3g} us +/- {1e6 * se:.2g} "
+            f"({timing / dt:+.2f} samples): the force and the position are that far apart in time; try --delay auto")
 
 
 def timing_warning(record: FrictionRecord, presliding: bool = True) -> str:

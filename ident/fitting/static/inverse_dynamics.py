@@ -28,6 +28,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from ident.data.dataset import Dataset
+from ident.data.delay import widened
 from ident.data.filters import butter_lowpass_sos, decimate, filtfilt
 from ident.errors import FitError, InputError
 from ident.fitting.results import FitSummary, ModelComparison, information_criteria
@@ -58,6 +59,8 @@ the rests (4 encoder counts in 20 ms: 2 s of the shipped constant-velocity recor
 takes 24 s) leave the creeping plateaus in, and F_c at 22.5 +/- 0.5 N against a true 20."""
 REST_TIME = 0.02
 """Shortest time below that speed that counts as a rest [s] (a reversal passes zero in less)."""
+MIN_ROWS = 30
+"""Fewest decimated samples an inverse-dynamics fit takes (the record's length, then what its rests leave)."""
 JACKKNIFE_BLOCKS = 20
 """Runs of neighbouring decimated samples of the delete-one-block jackknife that widens the
 IDIM-LS covariance (:func:`~ident.fitting.static.solve.block_jackknife`) [-]."""
@@ -296,9 +299,10 @@ def prepare_inverse_dynamics(
         raise InputError(f"The 'decimation' parameter must be an int >= 1. Got {decimation!r} instead.")
     nb = int(round(5.0 * fs / fc)) if border is None else int(border)
     n = len(t)
-    if n - 2 * nb < max(30 * q, 60):
+    least = 2 * nb + max(MIN_ROWS * q, 60)
+    if n < least:
         raise InputError(f"{where}: {n} samples are too few for inverse dynamics with a {fc:g} Hz filter "
-                         f"(border {nb} samples each end, decimation {q}); need at least {2 * nb + max(30 * q, 60)}")
+                         f"(border {nb} samples each end, decimation {q}); need at least {least}")
     xf = filtfilt(butter_lowpass_sos(4, fc / (0.5 * fs)), np.asarray(dataset.position, dtype=float))
     vel = np.gradient(xf, t)
     acc = np.gradient(vel, t)
@@ -307,7 +311,7 @@ def prepare_inverse_dynamics(
     force = np.asarray(dataset.force, dtype=float)[keep]
     cols = _decimate(np.column_stack([force, acc, vel]), q)
     rows, rest_time = _away_from_rest(vel, q, dt, len(cols))
-    if rows is not None and len(rows) < max(30, 3 * 8):
+    if rows is not None and len(rows) < MIN_ROWS:
         raise InputError(f"{where}: the axis rests for {rest_time:.3g} s of the record and moves too little for "
                          f"inverse dynamics ({len(rows)} decimated samples left away from its rests)")
     pick = slice(None) if rows is None else rows
@@ -541,8 +545,6 @@ def _fit_id(
         # The decimated residuals are correlated (the filters, a model error that lasts): the
         # IDIM-LS covariance, kept for comparison with published figures, is raised to a
         # delete-one-block jackknife's in every direction.
-        from ident.data.delay import widened
-
         held = held.hold(())  # the IDIM-LS covariance with the parameters held so far (none widened)
         idim_ls.clear()
         idim_ls.update({n: se for n in held.names if (se := held.stderr_of(n)) is not None})
